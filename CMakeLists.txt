@@ -1,0 +1,81 @@
+cmake_minimum_required(VERSION 3.18)
+project(vdbscan VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(VDBSCAN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(VDBSCAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# Order matters on Debian 12: TBB (config) and Ceres must come before OpenVDB, whose
+# find module would otherwise define some of TBB's imported targets a second time.
+find_package(TBB CONFIG REQUIRED)
+find_package(Ceres REQUIRED)
+list(APPEND CMAKE_MODULE_PATH "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB"
+     "/usr/lib/cmake/OpenVDB" "/usr/local/lib/cmake/OpenVDB")
+find_package(OpenVDB REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(embree 3 REQUIRED)
+
+set(VDBSCAN_WARNINGS -Wall -Wextra)
+
+# The library is one static library per module (libvdbscan/src/<module>/*.cc), each linking
+# only the modules it builds on, so a module and its tests build without the others.
+# `vdbscan::vdbscan` is all of them.
+function(vdbscan_module name)
+  cmake_parse_arguments(M "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/libvdbscan/src/${name}/*.cc")
+  set(target vdbscan_${name})
+  if(sources)
+    add_library(${target} STATIC ${sources})
+    target_compile_options(${target} PRIVATE ${VDBSCAN_WARNINGS})
+    target_link_libraries(${target} PUBLIC ${M_DEPS} PRIVATE ${M_PRIVATE_DEPS})
+    target_include_directories(${target} PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/libvdbscan/include")
+  else()
+    add_library(${target} INTERFACE)
+    target_link_libraries(${target} INTERFACE ${M_DEPS})
+    target_include_directories(${target} INTERFACE "${CMAKE_CURRENT_SOURCE_DIR}/libvdbscan/include")
+  endif()
+  set_property(GLOBAL APPEND PROPERTY VDBSCAN_MODULES ${target})
+endfunction()
+
+vdbscan_module(core DEPS OpenVDB::openvdb TBB::tbb nlohmann_json::nlohmann_json)
+target_compile_definitions(vdbscan_core PUBLIC VDBSCAN_VERSION="${PROJECT_VERSION}")
+vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen)
+vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS})
+vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS embree)
+vdbscan_module(mesh DEPS vdbscan_geometry)
+vdbscan_module(carve DEPS vdbscan_io)
+
+get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
+add_library(vdbscan INTERFACE)
+target_link_libraries(vdbscan INTERFACE ${VDBSCAN_ALL_MODULES} Ceres::ceres)
+add_library(vdbscan::vdbscan ALIAS vdbscan)
+
+# The command: tools/*.cc; each subcommand registers itself (tools/command.h).
+file(GLOB VDBSCAN_TOOL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc")
+add_executable(vdbscan_cli ${VDBSCAN_TOOL_SOURCES})
+set_target_properties(vdbscan_cli PROPERTIES OUTPUT_NAME vdbscan)
+target_compile_options(vdbscan_cli PRIVATE ${VDBSCAN_WARNINGS})
+target_link_libraries(vdbscan_cli PRIVATE vdbscan CLI11::CLI11)
+
+if(VDBSCAN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VDBSCAN_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

@@ -1,0 +1,9 @@
+find_package(benchmark REQUIRED)
+# Micro-benchmarks: one executable per benchmarks/bench_*.cc. Built, never run by ctest.
+file(GLOB VDBSCAN_BENCH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cc")
+foreach(source ${VDBSCAN_BENCH_SOURCES})
+  get_filename_component(name "${source}" NAME_WE)
+  add_executable(${name} "${source}")
+  target_compile_options(${name} PRIVATE ${VDBSCAN_WARNINGS})
+  target_link_libraries(${name} PRIVATE vdbscan benchmark::benchmark)
+endforeach()

@@ -1,0 +1,89 @@
+#include "vdbscan/core/workspace.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "support/test_support.h"
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+namespace {
+
+TEST(Workspace, SaveLoadKeepsGridsTransformAndMetadata) {
+  Workspace ws = Workspace::withSpacing(openvdb::Vec3d(0.5, 0.5, 2.0), openvdb::Vec3d(1, 2, 3));
+  auto solid = ws.create<openvdb::BoolGrid>("solid");
+  solid->tree().setValue(openvdb::Coord(1, 2, 3), true);
+  solid->tree().addTile(2, openvdb::Coord(4096, 0, 0), true, true);  // an active 128^3 tile
+  auto density = ws.create<openvdb::FloatGrid>("density", -1000.f);
+  density->tree().setValue(openvdb::Coord(-5, 7, 9), 408.5f);
+  ws.setMeta("units", "mm");
+  ws.setMeta("parameters", R"({"threshold": 1590})");
+
+  const std::string path = test::tempDir("ws") + "/sub/dir/w.vdb";
+  ws.save(path);
+  const Workspace back = Workspace::load(path);
+
+  EXPECT_EQ(back.names(), (std::vector<std::string>{"density", "solid"}));
+  EXPECT_EQ(back.transform(), ws.transform());
+  EXPECT_NEAR(back.voxelSize()[2], 2.0, 1e-12);
+  const openvdb::Vec3d w = back.transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  EXPECT_NEAR((w - openvdb::Vec3d(1, 2, 3)).length(), 0.0, 1e-12);
+  EXPECT_EQ(back.meta("units"), "mm");
+  EXPECT_EQ(back.meta("parameters"), R"({"threshold": 1590})");
+  auto s = back.get<openvdb::BoolGrid>("solid");
+  EXPECT_EQ(s->activeVoxelCount(), solid->activeVoxelCount());
+  EXPECT_EQ(s->tree().activeTileCount(), 1u);
+  auto d = back.get<openvdb::FloatGrid>("density");
+  EXPECT_EQ(d->tree().getValue(openvdb::Coord(-5, 7, 9)), 408.5f);
+  EXPECT_EQ(d->background(), -1000.f);
+  // Workspace metadata does not leak into the grids' own metadata.
+  for (auto it = d->beginMeta(); it != d->endMeta(); ++it) {
+    EXPECT_EQ(it->first.rfind("vdbscan:", 0), std::string::npos) << it->first;
+  }
+}
+
+TEST(Workspace, EmptyWorkspaceKeepsItsTransform) {
+  Workspace ws(0.25, openvdb::Vec3d(-1, 0, 1));
+  const std::string path = test::tempDir("ws") + "/empty.vdb";
+  ws.save(path);
+  EXPECT_EQ(Workspace::load(path).transform(), ws.transform());
+}
+
+TEST(Workspace, RejectsMismatchedTransformAndWrongTypes) {
+  Workspace ws(1.0);
+  auto g = openvdb::FloatGrid::create();
+  g->setTransform(openvdb::math::Transform::createLinearTransform(2.0));
+  EXPECT_THROW(ws.insert("sdf", g), InputError);
+  ws.create<openvdb::FloatGrid>("sdf");
+  EXPECT_THROW(ws.get<openvdb::BoolGrid>("sdf"), InputError);
+  EXPECT_THROW(ws.base("nothing"), InputError);
+  EXPECT_THROW(Workspace(0.0), InputError);
+}
+
+TEST(Workspace, MalformedFilesGiveDocumentedErrors) {
+  const std::string dir = test::tempDir("ws");
+  EXPECT_THROW(Workspace::load(dir + "/missing.vdb"), IoError);
+  std::ofstream(dir + "/garbage.vdb") << "this is not a vdb file";
+  EXPECT_THROW(Workspace::load(dir + "/garbage.vdb"), InputError);
+}
+
+TEST(Workspace, FailedSaveLeavesExistingFileUntouched) {
+  const std::string dir = test::tempDir("ws");
+  const std::string path = dir + "/keep.vdb";
+  Workspace ws(1.0);
+  ws.create<openvdb::FloatGrid>("a")->tree().setValue(openvdb::Coord(0), 1.f);
+  ws.save(path);
+  const auto size = std::filesystem::file_size(path);
+  // A folder where the file should go makes the rename fail: the old file must survive.
+  std::filesystem::create_directories(dir + "/blocked.vdb/x");
+  EXPECT_THROW(ws.save(dir + "/blocked.vdb"), IoError);
+  EXPECT_EQ(std::filesystem::file_size(path), size);
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+  }
+}
+
+}  // namespace
+}  // namespace vdbscan

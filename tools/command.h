@@ -1,0 +1,66 @@
+// The `vdbscan` command's plumbing: every subcommand lives in its own tools/cmd_*.cc, registers
+// itself with registerCommand(), parses its flags into an Options struct, calls one library
+// entry point and records what it did in the Context's report. main.cc does the rest: common
+// flags, the progress bar, Ctrl-C, the JSON report, and exit codes (CLI.md).
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+
+namespace vdbscan::cli {
+
+/// What a running subcommand can use and must fill in.
+struct Context {
+  Parallelism parallelism;   ///< from --threads
+  bool quiet = false;        ///< from --quiet: print no summary
+  Progress* progress = nullptr;  ///< progress bar on stderr (or silent); never null
+  /// The --json report: main sets `command` and `version`; the command fills `inputs`,
+  /// `outputs`, `parameters`, `summary`; `timings_s` is filled by Timer.
+  nlohmann::json report = nlohmann::json::object();
+
+  /// Prints a line of the human summary on stdout unless --quiet.
+  void print(const std::string& line) const;
+  void addInput(const std::string& path) { report["inputs"].push_back(path); }
+  void addOutput(const std::string& path) { report["outputs"].push_back(path); }
+};
+
+/// Records the wall time of a stage into report["timings_s"][name] when it goes out of scope.
+class Timer {
+ public:
+  Timer(Context& ctx, std::string name);
+  ~Timer();
+  double seconds() const;
+
+ private:
+  Context& ctx_;
+  std::string name_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+struct CommandSpec {
+  std::string name;
+  std::string summary;  ///< one line for `vdbscan --help`
+  int order = 100;      ///< position in the help listing
+  std::function<void(CLI::App&)> setup;  ///< adds the command's own flags and help text
+  std::function<int(Context&)> run;      ///< returns the exit status (0 on success)
+};
+
+/// Called from a static initialiser in each cmd_*.cc. Returns true.
+bool registerCommand(CommandSpec spec);
+const std::vector<CommandSpec>& registeredCommands();
+
+/// Exit codes of the contract (CLI.md).
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitBadInput = 2;
+constexpr int kExitCancelled = 130;
+
+}  // namespace vdbscan::cli
