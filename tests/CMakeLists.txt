@@ -24,7 +24,7 @@ foreach(module ${VDBSCAN_TEST_DIRS})
   target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   target_compile_options(${target} PRIVATE ${VDBSCAN_WARNINGS})
   set(module_lib vdbscan_${module})
-  if(NOT TARGET ${module_lib})
+  if(module STREQUAL "cli" OR NOT TARGET ${module_lib})
     set(module_lib vdbscan)
   endif()
   target_link_libraries(${target} PRIVATE ${module_lib} ${VDBSCAN_TEST_EXTRA_${module}}
