@@ -1,0 +1,36 @@
+// Image files: reading colour images and silhouette masks, writing images atomically.
+//
+// Errors (core/error.h): IoError when the file is missing or unreadable, InputError when it
+// exists but is not a decodable image (or cannot be encoded in the requested format); both
+// messages name the file.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <string>
+
+namespace vdbscan {
+
+/// Reads an image with OpenCV's decoders (PNG, JPEG, PPM/PGM, BMP, TIFF...). `flags` are
+/// cv::imread flags; the default gives 8-bit BGR (CV_8UC3). Never returns an empty Mat.
+cv::Mat readImage(const std::string& path, int flags = cv::IMREAD_COLOR);
+
+/// Reads a silhouette mask as CV_8UC1 with exactly two values: 255 (object) where the pixel is
+/// non-zero in any colour channel, 0 (background) elsewhere. Accepts 8- or 16-bit (and float)
+/// grey, grey+alpha, colour or colour+alpha images; an alpha channel is ignored, so a
+/// transparent-black pixel is background and an opaque-black one too.
+cv::Mat readMask(const std::string& path);
+
+/// Width and height in pixels, read from the file header for PNG, JPEG and PPM/PGM/PBM
+/// (no decoding) and by decoding for any other format. Same errors as readImage().
+cv::Size readImageSize(const std::string& path);
+
+/// Writes `image` atomically (temporary file, then rename); the format follows the extension
+/// (case-insensitive): .png (8/16-bit, 1/3/4 channels), .jpg/.jpeg (8-bit, 1/3 channels,
+/// quality 95), .ppm (8/16-bit, 3 channels), .pgm (8/16-bit, 1 channel). InputError for an
+/// empty image, another extension, or a depth/channel count the format cannot hold;
+/// IoError when the file cannot be written.
+void writeImage(const std::string& path, const cv::Mat& image);
+
+}  // namespace vdbscan

@@ -1,0 +1,204 @@
+#include "vdbscan/io/image_io.h"
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+namespace vdbscan {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string lowerExtension(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext;
+}
+
+// IoError unless `path` is a readable regular file; cv::imread alone cannot tell a missing
+// file from a corrupt one.
+void requireReadableFile(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw IoError(path + ": no such file");
+  if (fs::is_directory(path, ec)) throw IoError(path + ": is a folder, not an image file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path + ": cannot open for reading");
+}
+
+[[noreturn]] void throwNotDecodable(const std::string& path) {
+  throw InputError(path + ": not a decodable image (expected PNG, JPEG, PPM, ...)");
+}
+
+unsigned be16(const unsigned char* p) { return (unsigned(p[0]) << 8) | p[1]; }
+unsigned be32(const unsigned char* p) {
+  return (unsigned(p[0]) << 24) | (unsigned(p[1]) << 16) | (unsigned(p[2]) << 8) | p[3];
+}
+
+// PNG: signature, then the IHDR chunk whose first 8 bytes are width and height.
+bool pngSize(std::istream& in, cv::Size* size) {
+  unsigned char h[24];
+  in.read(reinterpret_cast<char*>(h), 24);
+  if (in.gcount() != 24) return false;
+  static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (!std::equal(sig, sig + 8, h) || std::string(reinterpret_cast<char*>(h + 12), 4) != "IHDR")
+    return false;
+  *size = cv::Size(static_cast<int>(be32(h + 16)), static_cast<int>(be32(h + 20)));
+  return size->width > 0 && size->height > 0;
+}
+
+// JPEG: walk the marker segments to the first start-of-frame (SOF0..SOF15 except DHT 0xC4,
+// JPG 0xC8 and DAC 0xCC), which holds height then width.
+bool jpegSize(std::istream& in, cv::Size* size) {
+  unsigned char b[2];
+  in.read(reinterpret_cast<char*>(b), 2);
+  if (in.gcount() != 2 || b[0] != 0xFF || b[1] != 0xD8) return false;
+  for (;;) {
+    int c = in.get();
+    if (c == EOF) return false;
+    if (c != 0xFF) return false;
+    int marker;
+    do {
+      marker = in.get();
+    } while (marker == 0xFF);
+    if (marker == EOF) return false;
+    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;
+    if (marker == 0xD9 || marker == 0xDA) return false;  // no frame header before the scan
+    unsigned char len[2];
+    in.read(reinterpret_cast<char*>(len), 2);
+    if (in.gcount() != 2) return false;
+    const unsigned length = be16(len);
+    if (length < 2) return false;
+    if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+      unsigned char f[5];
+      in.read(reinterpret_cast<char*>(f), 5);
+      if (in.gcount() != 5) return false;
+      *size = cv::Size(static_cast<int>(be16(f + 3)), static_cast<int>(be16(f + 1)));
+      return size->width > 0 && size->height > 0;
+    }
+    in.seekg(length - 2, std::ios::cur);
+    if (!in) return false;
+  }
+}
+
+// Netpbm: "P1".."P6", then width and height as decimal tokens, '#' comments to end of line.
+bool pnmSize(std::istream& in, cv::Size* size) {
+  char p[2];
+  in.read(p, 2);
+  if (in.gcount() != 2 || p[0] != 'P' || p[1] < '1' || p[1] > '6') return false;
+  long values[2];
+  for (long& v : values) {
+    int c = in.get();
+    for (;;) {
+      if (c == '#') {
+        while (c != EOF && c != '\n') c = in.get();
+      } else if (c == ' ' || c == '\t' || c == '\r' || c == '\n') {
+        c = in.get();
+      } else {
+        break;
+      }
+    }
+    if (c == EOF || !std::isdigit(c)) return false;
+    v = 0;
+    while (c != EOF && std::isdigit(c)) {
+      v = v * 10 + (c - '0');
+      if (v > (1L << 30)) return false;
+      c = in.get();
+    }
+  }
+  *size = cv::Size(static_cast<int>(values[0]), static_cast<int>(values[1]));
+  return size->width > 0 && size->height > 0;
+}
+
+}  // namespace
+
+cv::Mat readImage(const std::string& path, int flags) {
+  requireReadableFile(path);
+  cv::Mat image;
+  try {
+    image = cv::imread(path, flags);
+  } catch (const cv::Exception&) {
+    throwNotDecodable(path);
+  }
+  if (image.empty()) throwNotDecodable(path);
+  return image;
+}
+
+cv::Mat readMask(const std::string& path) {
+  const cv::Mat raw = readImage(path, cv::IMREAD_UNCHANGED);
+  std::vector<cv::Mat> channels;
+  cv::split(raw, channels);
+  // Grey+alpha and colour+alpha: drop the alpha plane.
+  if (channels.size() == 2 || channels.size() == 4) channels.pop_back();
+  cv::Mat mask = cv::Mat::zeros(raw.size(), CV_8UC1);
+  for (const cv::Mat& c : channels) {
+    cv::Mat nonzero;
+    cv::compare(c, cv::Scalar(0), nonzero, cv::CMP_GT);
+    mask |= nonzero;
+  }
+  return mask;
+}
+
+cv::Size readImageSize(const std::string& path) {
+  requireReadableFile(path);
+  const std::string ext = lowerExtension(path);
+  std::ifstream in(path, std::ios::binary);
+  cv::Size size;
+  bool ok = false;
+  if (ext == ".png") {
+    ok = pngSize(in, &size);
+  } else if (ext == ".jpg" || ext == ".jpeg") {
+    ok = jpegSize(in, &size);
+  } else if (ext == ".ppm" || ext == ".pgm" || ext == ".pbm" || ext == ".pnm") {
+    ok = pnmSize(in, &size);
+  }
+  if (ok) return size;
+  // Unknown format or a header this parser does not follow: let OpenCV decide.
+  return readImage(path, cv::IMREAD_UNCHANGED).size();
+}
+
+void writeImage(const std::string& path, const cv::Mat& image) {
+  if (image.empty()) throw InputError(path + ": cannot write an empty image");
+  const std::string ext = lowerExtension(path);
+  const int depth = image.depth();
+  const int channels = image.channels();
+  std::vector<int> params;
+  bool fits = false;
+  if (ext == ".png") {
+    fits = (depth == CV_8U || depth == CV_16U) &&
+           (channels == 1 || channels == 3 || channels == 4);
+  } else if (ext == ".jpg" || ext == ".jpeg") {
+    fits = depth == CV_8U && (channels == 1 || channels == 3);
+    params = {cv::IMWRITE_JPEG_QUALITY, 95};
+  } else if (ext == ".ppm") {
+    fits = (depth == CV_8U || depth == CV_16U) && channels == 3;
+  } else if (ext == ".pgm") {
+    fits = (depth == CV_8U || depth == CV_16U) && channels == 1;
+  } else {
+    throw InputError(path + ": unsupported image extension '" + ext +
+                     "' (use .png, .jpg, .jpeg, .ppm or .pgm)");
+  }
+  if (!fits) {
+    throw InputError(path + ": a " + ext + " file cannot hold an image of type " +
+                     cv::typeToString(image.type()));
+  }
+  std::vector<uchar> bytes;
+  bool encoded = false;
+  try {
+    encoded = cv::imencode(ext, image, bytes, params);
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": cannot encode image: " + e.what());
+  }
+  if (!encoded) throw InputError(path + ": cannot encode image as " + ext);
+  writeTextAtomically(path, std::string(bytes.begin(), bytes.end()));
+}
+
+}  // namespace vdbscan
