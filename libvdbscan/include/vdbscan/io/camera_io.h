@@ -1,0 +1,70 @@
+// Camera-set files: Middlebury `*_par.txt`, plain lists of 3x4 projection matrices, and the
+// project's own `cameras.json`. Conventions and formats are documented in
+// docs/formats-cameras.md.
+//
+// Errors: IoError when a file cannot be read or written; InputError for malformed content,
+// with "FILE:LINE: problem" (wrong number count, non-numeric token, count line disagreeing
+// with the camera lines, singular or non-rotation matrix, missing JSON field).
+#pragma once
+
+#include "vdbscan/geometry/camera.h"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace vdbscan {
+
+enum class CameraFileFormat {
+  MiddleburyPar,      ///< count line, then `name k11..k33 r11..r33 t1 t2 t3` per camera
+  ProjectionMatrices, ///< 12 numbers per camera (one line, or three lines of 4), image order
+  Json,               ///< the project's cameras.json (format "vdbscan-cameras", version 1)
+};
+
+/// Version of the cameras.json schema written by writeCamerasJson().
+constexpr int kCamerasJsonVersion = 1;
+
+/// Picks the format: `.json` (or content starting with '{') is Json; a name ending in
+/// `_par.txt`, or content whose first line is a single integer followed by a line starting
+/// with a non-numeric token, is MiddleburyPar; anything else is ProjectionMatrices.
+/// IoError when the file cannot be read.
+CameraFileFormat detectCameraFileFormat(const std::string& path);
+
+/// Middlebury parameters: the first non-blank line is the camera count, then one line per
+/// camera `name k11 k12 k13 k21 k22 k23 k31 k32 k33 r11 .. r33 t1 t2 t3` with P = K [R | t].
+/// The file has no image size, so every camera gets `width` x `height` (pixels, > 0). Names
+/// are stored without extension ("dinoSR0001.png" -> "dinoSR0001"). K is divided by K(2,2);
+/// R must be a rotation to 1e-6 and is re-orthonormalised.
+CameraSet readMiddleburyPar(const std::string& path, int width, int height);
+
+/// A text file of projection matrices in image order: 12 numbers per camera, row-major,
+/// either on one line or on three lines of 4; `#` starts a comment, blank lines are ignored.
+/// Each P is decomposed (Camera::fromProjectionMatrix) into K, R, t; cameras have no names.
+CameraSet readProjectionMatrices(const std::string& path, int width, int height);
+
+/// The project's cameras.json. `units`, when given, receives the file's world unit ("m").
+CameraSet readCamerasJson(const std::string& path, std::string* units = nullptr);
+
+/// Any of the three, chosen by detectCameraFileFormat(). `width`, `height` are used only by
+/// the formats that do not store the image size (InputError when those need them and they
+/// are <= 0).
+CameraSet readCameras(const std::string& path, int width = 0, int height = 0);
+
+/// The cameras.json document for `cameras`; `units` names the world unit.
+nlohmann::json camerasToJson(const CameraSet& cameras, const std::string& units = "m");
+/// Parses a cameras.json document; `source` names it in error messages.
+CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source,
+                          std::string* units = nullptr);
+
+/// Writes cameras.json atomically (full double precision, so a read gives the same numbers).
+void writeCamerasJson(const std::string& path, const CameraSet& cameras,
+                      const std::string& units = "m");
+
+/// Writes a Middlebury `_par.txt` atomically, 17 significant digits. The name column is the
+/// camera's name, with `image_extension` appended when the name has no extension (unnamed
+/// cameras become "view0001" ...). InputError when a camera has distortion, which the format
+/// cannot hold.
+void writeMiddleburyPar(const std::string& path, const CameraSet& cameras,
+                        const std::string& image_extension = ".png");
+
+}  // namespace vdbscan
