@@ -35,13 +35,24 @@ struct Mesh {
   /// Appends `other`, re-indexing its faces. Attributes present in only one side are filled
   /// with defaults (normal 0, colour grey 128, label 0).
   void append(const Mesh& other);
-  /// Applies `world_from_mesh` to vertices (and its rotation to normals).
+  /// Applies `world_from_mesh` to vertices. Normals get the inverse transpose of its linear
+  /// part, renormalised: its rotation for a rigid transform, and still perpendicular to the
+  /// surface under scaling or shear. A mirroring transform (negative determinant) also reverses
+  /// every face so that faces stay counter-clockwise seen from outside.
   void transform(const Eigen::Affine3d& world_from_mesh);
   /// Axis-aligned bounds; empty box for an empty mesh.
   Eigen::AlignedBox3d bounds() const;
   /// Throws InputError (with `what` as the source name) when an index is out of range or an
   /// attribute array has the wrong length.
+  /// Labels, when present, must cover every face: triangle_labels.size() == triangles.size()
+  /// and quad_labels.size() == quads.size().
   void validate(const std::string& what = "mesh") const;
 };
+
+/// The two triangles Mesh::triangulate() makes of `quad`: split along its shorter diagonal
+/// (ties go to the 0-2 diagonal), both keeping the quad's orientation. Indices must be valid
+/// for `vertices`.
+std::array<Eigen::Vector3i, 2> splitQuad(const std::vector<Eigen::Vector3d>& vertices,
+                                         const Eigen::Vector4i& quad);
 
 }  // namespace vdbscan
