@@ -1,0 +1,269 @@
+#include "vdbscan/io/dataset.h"
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/image_io.h"
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+namespace vdbscan {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+bool isImageExtension(const std::string& ext, bool for_masks) {
+  static const char* const kImages[] = {".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm"};
+  static const char* const kMaskExtra[] = {".pbm", ".bmp", ".tif", ".tiff"};
+  const std::string e = lower(ext);
+  for (const char* k : kImages)
+    if (e == k) return true;
+  if (for_masks)
+    for (const char* k : kMaskExtra)
+      if (e == k) return true;
+  return false;
+}
+
+// Regular files directly in `folder`, sorted by file name.
+std::vector<fs::path> listFiles(const std::string& folder) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    if (it->is_regular_file(ec)) files.push_back(it->path());
+  }
+  if (ec) throw IoError(folder + ": cannot list folder: " + ec.message());
+  std::sort(files.begin(), files.end(),
+            [](const fs::path& a, const fs::path& b) { return a.filename() < b.filename(); });
+  return files;
+}
+
+std::string sizeText(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+
+std::string joinNames(const std::vector<fs::path>& paths) {
+  std::string s;
+  for (const auto& p : paths) s += (s.empty() ? "" : ", ") + p.filename().string();
+  return s;
+}
+
+// The camera file of `folder` by the documented priority; "" when there is none.
+std::string discoverCameraFile(const std::string& folder, const std::vector<fs::path>& files,
+                               int width, int height) {
+  std::vector<fs::path> par, matrices;
+  for (const auto& f : files) {
+    const std::string name = f.filename().string();
+    if (name == "cameras.json") return f.string();
+    const std::string lname = lower(name);
+    if (endsWith(lname, "_par.txt")) {
+      par.push_back(f);
+    } else if (endsWith(lname, ".txt") && lname.rfind("readme", 0) != 0 &&
+               !endsWith(lname, "_ang.txt") && !endsWith(lname, "_good_silhouette_images.txt")) {
+      matrices.push_back(f);
+    }
+  }
+  if (par.size() == 1) return par[0].string();
+  if (par.size() > 1) {
+    throw InputError(folder + ": several Middlebury camera files (" + joinNames(par) +
+                     "); choose one with --cameras");
+  }
+  std::vector<fs::path> valid;
+  for (const auto& f : matrices) {
+    try {
+      if (detectCameraFileFormat(f.string()) != CameraFileFormat::ProjectionMatrices) continue;
+      readProjectionMatrices(f.string(), width, height);
+      valid.push_back(f);
+    } catch (const InputError&) {
+      // Not a camera file: some other note in the folder.
+    }
+  }
+  if (valid.size() == 1) return valid[0].string();
+  if (valid.size() > 1) {
+    throw InputError(folder + ": several projection-matrix files (" + joinNames(valid) +
+                     "); choose one with --cameras");
+  }
+  return "";
+}
+
+}  // namespace
+
+std::vector<int> Dataset::goodViews() const {
+  std::vector<int> views;
+  for (size_t i = 0; i < image_paths.size(); ++i) {
+    if (good_silhouette.empty() || good_silhouette[i]) views.push_back(static_cast<int>(i));
+  }
+  return views;
+}
+
+Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) throw IoError(folder + ": no such data-set folder");
+  Dataset ds;
+  ds.folder = folder;
+  const std::vector<fs::path> files = listFiles(folder);
+
+  std::vector<std::string> stems;
+  std::vector<cv::Size> sizes;
+  for (const auto& f : files) {
+    if (!isImageExtension(f.extension().string(), false)) continue;
+    ds.image_paths.push_back(f.string());
+    stems.push_back(f.stem().string());
+  }
+  if (ds.image_paths.empty()) {
+    throw InputError(folder + ": no images found (expected .png, .jpg, .jpeg, .ppm, .pgm or .pnm files)");
+  }
+  for (size_t i = 1; i < stems.size(); ++i) {
+    for (size_t j = 0; j < i; ++j) {
+      if (stems[i] == stems[j]) {
+        throw InputError(folder + ": images '" + fs::path(ds.image_paths[j]).filename().string() +
+                         "' and '" + fs::path(ds.image_paths[i]).filename().string() +
+                         "' have the same base name; keep one");
+      }
+    }
+  }
+  for (const auto& p : ds.image_paths) sizes.push_back(readImageSize(p));
+
+  // Cameras.
+  if (!options.cameras_file.empty()) {
+    if (!fs::is_regular_file(options.cameras_file, ec))
+      throw IoError(options.cameras_file + ": no such camera file");
+    ds.camera_file = options.cameras_file;
+  } else {
+    ds.camera_file = discoverCameraFile(folder, files, sizes[0].width, sizes[0].height);
+    if (ds.camera_file.empty()) {
+      throw InputError(folder + ": no camera file found (expected cameras.json, a Middlebury "
+                                "*_par.txt, or a .txt of 3x4 projection matrices); give one with --cameras");
+    }
+  }
+  const CameraFileFormat format = detectCameraFileFormat(ds.camera_file);
+  CameraSet file_cameras;
+  if (format == CameraFileFormat::Json) {
+    file_cameras = readCamerasJson(ds.camera_file, &ds.units);
+  } else {
+    file_cameras = readCameras(ds.camera_file, sizes[0].width, sizes[0].height);
+  }
+  if (file_cameras.size() != ds.image_paths.size()) {
+    throw InputError(ds.camera_file + ": holds " + std::to_string(file_cameras.size()) +
+                     " cameras but the folder " + folder + " has " +
+                     std::to_string(ds.image_paths.size()) + " images");
+  }
+  const bool by_name = std::all_of(file_cameras.begin(), file_cameras.end(),
+                                   [](const Camera& c) { return !c.name().empty(); });
+  std::vector<size_t> camera_of(ds.image_paths.size());
+  if (by_name) {
+    std::map<std::string, size_t> index;
+    for (size_t c = 0; c < file_cameras.size(); ++c) {
+      if (!index.emplace(file_cameras[c].name(), c).second) {
+        throw InputError(ds.camera_file + ": two cameras are named '" + file_cameras[c].name() + "'");
+      }
+    }
+    for (size_t i = 0; i < stems.size(); ++i) {
+      const auto it = index.find(stems[i]);
+      if (it == index.end()) {
+        throw InputError(ds.camera_file + ": has no camera named '" + stems[i] + "' for image " +
+                         ds.image_paths[i]);
+      }
+      camera_of[i] = it->second;
+    }
+  } else {
+    for (size_t i = 0; i < camera_of.size(); ++i) camera_of[i] = i;
+  }
+  for (size_t i = 0; i < ds.image_paths.size(); ++i) {
+    const Camera& src = file_cameras[camera_of[i]];
+    const int w = sizes[i].width, h = sizes[i].height;
+    if (format == CameraFileFormat::Json) {
+      if (src.width() != w || src.height() != h) {
+        throw InputError("image " + ds.image_paths[i] + " is " + sizeText(w, h) + " but its camera " +
+                         (src.name().empty() ? "#" + std::to_string(camera_of[i] + 1)
+                                             : "'" + src.name() + "'") +
+                         " in " + ds.camera_file + " is " + sizeText(src.width(), src.height()));
+      }
+      ds.cameras.push_back(src);
+    } else {
+      // These formats carry no image size: the camera takes its image's.
+      Camera cam(src.K(), src.camFromWorld(), w, h, src.distortion());
+      cam.setName(src.name());
+      ds.cameras.push_back(std::move(cam));
+    }
+    if (ds.cameras.back().name().empty()) ds.cameras.back().setName(stems[i]);
+  }
+
+  // Masks.
+  std::string masks_dir = options.masks_dir;
+  if (!masks_dir.empty()) {
+    if (!fs::is_directory(masks_dir, ec)) throw IoError(masks_dir + ": no such mask folder");
+  } else if (fs::is_directory(fs::path(folder) / "masks", ec)) {
+    masks_dir = (fs::path(folder) / "masks").string();
+  }
+  if (!masks_dir.empty()) {
+    std::map<std::string, std::vector<fs::path>> by_stem;
+    for (const auto& f : listFiles(masks_dir)) {
+      if (isImageExtension(f.extension().string(), true)) by_stem[f.stem().string()].push_back(f);
+    }
+    for (size_t i = 0; i < stems.size(); ++i) {
+      const auto it = by_stem.find(stems[i]);
+      if (it == by_stem.end()) {
+        throw InputError(masks_dir + ": no mask for image " + ds.image_paths[i] + " (expected " +
+                         stems[i] + ".png or another image file with that base name)");
+      }
+      if (it->second.size() > 1) {
+        throw InputError(masks_dir + ": several masks for image " + ds.image_paths[i] + " (" +
+                         joinNames(it->second) + ")");
+      }
+      const std::string mask = it->second[0].string();
+      const cv::Size ms = readImageSize(mask);
+      if (ms != sizes[i]) {
+        throw InputError("mask " + mask + " is " + sizeText(ms.width, ms.height) + " but image " +
+                         ds.image_paths[i] + " is " + sizeText(sizes[i].width, sizes[i].height));
+      }
+      ds.mask_paths.push_back(mask);
+    }
+  }
+
+  // Middlebury list of the views with usable silhouettes.
+  std::vector<fs::path> lists;
+  for (const auto& f : files) {
+    if (endsWith(lower(f.filename().string()), "_good_silhouette_images.txt")) lists.push_back(f);
+  }
+  if (lists.size() > 1) {
+    throw InputError(folder + ": several good-silhouette lists (" + joinNames(lists) + ")");
+  }
+  if (lists.size() == 1) {
+    ds.good_silhouette_file = lists[0].string();
+    ds.good_silhouette.assign(ds.image_paths.size(), false);
+    std::istringstream in(readTextFile(ds.good_silhouette_file));
+    std::string line;
+    int number = 0;
+    while (std::getline(in, line)) {
+      ++number;
+      const auto hash = line.find('#');
+      if (hash != std::string::npos) line.erase(hash);
+      std::istringstream words(line);
+      std::string name;
+      if (!(words >> name)) continue;
+      const std::string stem = fs::path(name).stem().string();
+      const auto it = std::find(stems.begin(), stems.end(), stem);
+      if (it == stems.end()) {
+        throw InputError(ds.good_silhouette_file, number,
+                         "'" + name + "' is not an image of the data set in " + folder);
+      }
+      ds.good_silhouette[static_cast<size_t>(it - stems.begin())] = true;
+    }
+  }
+  return ds;
+}
+
+}  // namespace vdbscan
