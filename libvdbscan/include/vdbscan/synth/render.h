@@ -1,0 +1,89 @@
+// Simulated camera images of a mesh: silhouettes, depth maps and shaded colour images.
+//
+// Every renderer samples pixel centres (Camera convention: pixel (i, j) is centred at image
+// point (i, j)), with optional n x n supersampling inside each pixel; rays come from
+// Camera::ray, so lens distortion is honoured. Rows are rendered in parallel with TBB; each
+// pixel depends on nothing but its own rays, so any thread count gives the same image bit for
+// bit.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/camera.h"
+#include "vdbscan/geometry/mesh.h"
+#include "vdbscan/synth/raycaster.h"
+
+namespace vdbscan {
+
+/// A deterministic solid texture: a 3-D checkerboard of two colours whose cells also vary in
+/// brightness (a hash of the cell index), so that photo-consistency has something to match.
+struct TextureOptions {
+  /// Edge of a checker cell, world units; 0 = the object's bounding-box diagonal / 16.
+  double cell_size = 0;
+  Color color_a = {200, 70, 40};    ///< RGB
+  Color color_b = {235, 215, 150};  ///< RGB
+  /// Brightness of each cell is scaled by a factor in [1 - variation, 1].
+  double variation = 0.3;
+  std::uint32_t seed = 1;
+};
+
+/// The texture's RGB colour at a world point (cell_size must be > 0 here).
+Color textureColor(const Eigen::Vector3d& point_in_world, const TextureOptions& options);
+
+struct SilhouetteOptions {
+  /// Samples per pixel along each axis (1 = pixel centre only); a pixel is set (255) when at
+  /// least half of its samples hit the mesh. 1..16.
+  int supersampling = 1;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+struct DepthOptions {
+  /// Value of pixels whose ray hits nothing, and of those hitting beyond max_depth.
+  double background = 0.0;
+  /// Largest depth reported, world units (camera z).
+  double max_depth = std::numeric_limits<double>::infinity();
+  void validate() const;
+};
+
+struct ColorOptions {
+  /// Samples per pixel along each axis, averaged (anti-aliasing). 1..16.
+  int supersampling = 1;
+  /// Background RGB where no ray hits.
+  Color background = {0, 0, 0};
+  /// Direction *towards* the light (need not be unit length), in the camera frame when
+  /// `light_in_camera` (x right, y down, z forward; the default is above, left and behind
+  /// the camera, so every turntable view is lit alike), else in the world frame.
+  Eigen::Vector3d light_direction = Eigen::Vector3d(-0.3, -0.5, -1.0);
+  bool light_in_camera = true;
+  /// Fraction of the albedo seen without direct light, in [0, 1].
+  double ambient = 0.25;
+  /// Cast shadows from the directional light (one occlusion ray per hit).
+  bool shadows = false;
+  /// Albedo source: the solid texture when true; else the mesh's vertex colours
+  /// (interpolated) when it has them; else `albedo`.
+  bool texture = true;
+  TextureOptions texture_options;
+  Color albedo = {200, 200, 200};  ///< RGB
+  void validate() const;
+};
+
+/// Binary silhouette, CV_8UC1, 255 where the mesh is seen, 0 elsewhere.
+cv::Mat renderSilhouette(const RayCaster& caster, const Camera& camera, const SilhouetteOptions& options = {},
+                         Parallelism parallelism = {}, Progress* progress = nullptr);
+
+/// Depth map, CV_64FC1: camera-z depth (not distance along the ray) of the closest hit, world
+/// units, at each pixel centre; DepthOptions::background where nothing is hit.
+cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOptions& options = {},
+                    Parallelism parallelism = {}, Progress* progress = nullptr);
+
+/// Colour image, CV_8UC3 in OpenCV's BGR order: Lambertian shading
+/// albedo * (ambient + (1 - ambient) * max(0, n.l)) with the geometric normal turned towards
+/// the viewer, optionally shadowed, over a uniform background.
+cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOptions& options = {},
+                    Parallelism parallelism = {}, Progress* progress = nullptr);
+
+}  // namespace vdbscan
