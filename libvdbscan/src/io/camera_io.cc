@@ -76,12 +76,13 @@ bool isInteger(const std::string& token, long* value) {
   return true;
 }
 
-// A rotation from a file written with limited precision: checked to 1e-6, then projected onto
+// A rotation from a file written with limited precision (Middlebury dino: 1.5e-6 off
+// orthonormal): checked to 1e-4, then projected onto
 // SO(3) so that the Isometry3d is exactly rigid.
 Eigen::Matrix3d checkedRotation(const Eigen::Matrix3d& R, const std::string& where_file,
                                 int where_line, const std::string& who) {
   const double err = (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  if (!R.allFinite() || err > 1e-6 || R.determinant() <= 0) {
+  if (!R.allFinite() || err > 1e-4 || R.determinant() <= 0) {
     std::ostringstream msg;
     msg << who << "R is not a rotation (|R R^T - I| = " << err << ", det = " << R.determinant()
         << ")";

@@ -34,7 +34,8 @@ CameraFileFormat detectCameraFileFormat(const std::string& path);
 /// camera `name k11 k12 k13 k21 k22 k23 k31 k32 k33 r11 .. r33 t1 t2 t3` with P = K [R | t].
 /// The file has no image size, so every camera gets `width` x `height` (pixels, > 0). Names
 /// are stored without extension ("dinoSR0001.png" -> "dinoSR0001"). K is divided by K(2,2);
-/// R must be a rotation to 1e-6 and is re-orthonormalised.
+/// R must be a rotation to 1e-4 (max abs entry of R R^T - I) and is replaced by the nearest
+/// rotation (SVD), which moves the dino's projections by under 0.01 px.
 CameraSet readMiddleburyPar(const std::string& path, int width, int height);
 
 /// A text file of projection matrices in image order: 12 numbers per camera, row-major,
