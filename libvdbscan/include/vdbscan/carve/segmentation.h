@@ -1,0 +1,83 @@
+// Silhouettes from photographs: foreground / background segmentation (docs/turntable.md).
+//
+// Every method produces a CV_8UC1 mask (255 = object, 0 = background), then applies the same
+// clean-up: dilate by `dilate_px`, then erode by `erode_px`, with elliptical (disc) kernels of
+// 2r + 1 pixels -- the Middlebury recipe's "dilate 10 px, erode 7 px" is the 21x21 / 15x15
+// pair. Images are 8-bit BGR (OpenCV's order, as readImage() returns them) or grey.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+
+namespace vdbscan {
+
+enum class SegmentMethod {
+  Threshold,   ///< max colour channel > threshold (dark backdrop), the Middlebury recipe
+  Otsu,        ///< max colour channel against Otsu's threshold of its histogram
+  Edges,       ///< Sobel gradient magnitude, closed, holes flood-filled (Azevedo et al.)
+  Background,  ///< largest channel difference from a background plate > threshold
+  ColorKey     ///< colour distance from a key colour (blue / green / black backdrop) > threshold
+};
+
+/// "threshold", "otsu", "edges", "background", "colorkey".
+std::string segmentMethodName(SegmentMethod method);
+/// Inverse of segmentMethodName(); InputError listing the names when unknown.
+SegmentMethod parseSegmentMethod(const std::string& name);
+
+struct SegmentOptions {
+  SegmentMethod method = SegmentMethod::Threshold;
+  /// Threshold: foreground where max(B, G, R) / 255 > threshold (0.19 = the Middlebury recipe,
+  /// i.e. >= 49 of 255). In [0, 1).
+  double threshold = 0.19;
+  /// Clean-up radii in pixels (>= 0): dilate first (fills dark gaps inside the object), then
+  /// erode (takes back most of the growth). 10 / 7 = the Middlebury recipe.
+  int dilate_px = 10;
+  int erode_px = 7;
+  /// Edges: foreground edge where the Sobel gradient magnitude of the grey image, in grey
+  /// levels per pixel (3x3 Sobel / 8), exceeds this. > 0.
+  double edge_threshold = 12.0;
+  /// Edges: radius (px) of the closing that joins the edge fragments before the flood fill.
+  int edge_close_px = 3;
+  /// Background: the plate (same size, BGR or grey like the images); foreground where the
+  /// largest absolute channel difference / 255 exceeds `difference_threshold`.
+  cv::Mat background;
+  double difference_threshold = 0.1;
+  /// Colour key: backdrop colour as B, G, R (0..255; default pure blue) and the Euclidean
+  /// distance / 255 beyond which a pixel is foreground (e.g. {0, 0, 0} for a black backdrop).
+  std::array<int, 3> key_bgr = {255, 0, 0};
+  double key_distance = 0.35;
+  /// Keep only the largest connected object region (drops specks). Off for the recipe.
+  bool largest_component = false;
+
+  /// True when valid; otherwise false with the reason in `why`.
+  bool validate(std::string* why = nullptr) const;
+};
+
+struct SegmentSummary {
+  std::vector<double> foreground_fraction;  ///< per image, in [0, 1]
+  std::vector<double> thresholds;           ///< per image: the threshold used (Otsu's, in [0, 1])
+};
+
+/// Segments one image. InputError when the options are invalid, the image is empty or not
+/// 8-bit with 1 or 3 channels, or the background plate's size/type differs from the image's.
+cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options = {}, double* threshold_used = nullptr);
+
+/// Segments every image (in parallel over images); one mask per image, in order.
+std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const SegmentOptions& options = {},
+                                   SegmentSummary* summary = nullptr, const Parallelism& parallelism = {},
+                                   Progress* progress = nullptr);
+
+/// Dilates by `dilate_px` then erodes by `erode_px` with elliptical kernels of 2r + 1 pixels.
+cv::Mat dilateErode(const cv::Mat& mask, int dilate_px, int erode_px);
+
+/// Fraction of non-zero pixels of a mask.
+double foregroundFraction(const cv::Mat& mask);
+
+}  // namespace vdbscan

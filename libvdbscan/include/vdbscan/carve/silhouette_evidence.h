@@ -1,0 +1,93 @@
+// Silhouettes as carving evidence (docs/carving-engine.md, "Silhouettes").
+//
+// One view per mask and camera. A box of voxels is classified by the bounding rectangle of its
+// projected footprint, in rounded pixel coordinates (pixel = floor(u + 0.5), the Camera
+// convention), against a summed-area table of the mask:
+//   - no foreground pixel in the rectangle, rectangle inside the image, box in front of the
+//     camera: Empty;
+//   - every pixel of the rectangle's in-image part foreground (or no part in the image): Full
+//     (seen only when the whole rectangle is inside the image);
+//   - otherwise Split. Boxes straddling the camera plane are Split.
+// Pixels outside the image prove nothing, so a box or voxel projecting there is never carved
+// by that view. In VoxelTest::Centre mode the box stands for its voxel centres, so the
+// rectangle test is conservative with respect to the per-voxel centre rule exactly (the dense
+// visual-hull rule); in VoxelTest::Footprint mode it stands for the voxels' whole cubes.
+//
+// Lens distortion is not a projective map: the image of a box is not the hull of its corner
+// images. With distortion, the box is bounded on the undistorted normalised image plane (where
+// it is the hull of the corner projections), clipped to the region that can reach the image,
+// and the rectangle's border is mapped through the distortion, sampled densely; the bounding
+// box of the mapped border, padded by a quarter of the largest sample spacing, bounds the
+// footprint (the distortion is one-to-one within the image, so the image of a rectangle is the
+// region enclosed by the image of its border).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vdbscan/carve/evidence.h"
+#include "vdbscan/geometry/camera.h"
+
+namespace vdbscan {
+
+class SilhouetteEvidence : public Evidence {
+ public:
+  /// One view per (mask, camera): masks CV_8UC1 (non-zero = object), each of its camera's
+  /// width x height. `names` (optional) label the views in reports; by default the cameras'
+  /// names. Throws InputError when there are no views, the counts differ, a mask is empty,
+  /// not 8-bit single-channel, of another size than its camera's image, or has no object
+  /// pixel at all (the message names the view).
+  SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cameras, std::vector<std::string> names = {});
+
+  /// The same with raw 3x4 projection matrices P = K [R | t] (world -> homogeneous pixels, no
+  /// distortion), used as given: the exactness test follows the published rule on the numbers
+  /// of the calibration file. Images are the masks' size.
+  static SilhouetteEvidence fromProjectionMatrices(std::vector<cv::Mat> masks, const std::vector<Matrix34d>& P,
+                                                   std::vector<std::string> names = {});
+
+  std::string name() const override { return "silhouettes"; }
+  int viewCount() const override { return static_cast<int>(views_.size()); }
+  std::string viewName(int view) const override { return views_[view].name; }
+  /// The view's background fraction: the emptier the mask, the more it carves.
+  double carvePrior(int view) const override { return views_[view].background_fraction; }
+
+  void bind(const EvidenceFrame& frame) override;
+  Classification classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState* state) const override;
+  Classification classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const override;
+
+  /// Foreground pixels of `view`'s mask in the pixel rectangle [i0, i1] x [j0, j1] (clipped
+  /// to the image), by the summed-area table.
+  std::uint64_t foregroundCount(int view, int i0, int j0, int i1, int j1) const;
+
+ private:
+  struct View {
+    std::string name;
+    int width = 0, height = 0;
+    std::vector<std::uint8_t> mask;  ///< 1 = object, row-major
+    std::vector<std::uint32_t> sat;  ///< (width + 1) x (height + 1) summed-area table
+    double background_fraction = 0;
+    bool distorted = false;
+    Matrix34d P = Matrix34d::Zero();             ///< world -> homogeneous pixel (pinhole)
+    Matrix34d cam_from_world = Matrix34d::Zero();  ///< [R | t], for the distorted path
+    Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+    Distortion distortion;
+    /// Undistorted normalised coordinates that can reach the image (bounding box of the
+    /// undistorted image border, padded): outside it a point projects outside the image.
+    double nx0 = 0, nx1 = 0, ny0 = 0, ny1 = 0;
+    // After bind(): the same maps composed with index -> world.
+    Matrix34d M = Matrix34d::Zero();  ///< index -> homogeneous pixel (pinhole) or camera frame (distorted)
+  };
+
+  SilhouetteEvidence() = default;
+  void addView(const cv::Mat& mask, const std::string& name, int width, int height);
+  Classification classifyRect(const View& v, double u0, double v0, double u1, double v1, bool partial) const;
+
+  std::vector<View> views_;
+  VoxelTest voxel_test_ = VoxelTest::Footprint;
+  bool bound_ = false;
+};
+
+}  // namespace vdbscan

@@ -1,0 +1,80 @@
+#include "vdbscan/carve/dense_hull.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::vector<Matrix34d>& P,
+                                const Eigen::Vector3d& world_min, const Eigen::Vector3d& world_max,
+                                const openvdb::Coord& resolution, const DenseHullOptions& options,
+                                const Parallelism& parallelism, Progress* progress) {
+  if (masks.empty()) throw InputError("dense hull: zero views");
+  if (masks.size() != P.size()) throw InputError("dense hull: masks and projection matrices differ in number");
+  for (std::size_t v = 0; v < masks.size(); ++v) {
+    if (masks[v].empty() || masks[v].type() != CV_8UC1 || !masks[v].isContinuous()) {
+      throw InputError("dense hull: mask " + std::to_string(v) + " must be a non-empty continuous CV_8UC1 image");
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
+    if (resolution[a] < 1) throw InputError("dense hull: resolution must be >= 1");
+    if (!(world_max[a] > world_min[a])) throw InputError("dense hull: empty box");
+  }
+  DenseHullResult r;
+  r.resolution = resolution;
+  const int nx = resolution[0], ny = resolution[1], nz = resolution[2];
+  r.occupancy.assign(static_cast<std::size_t>(nx) * ny * nz, 0);
+  const Eigen::Vector3d step = (world_max - world_min).cwiseQuotient(Eigen::Vector3d(nx, ny, nz));
+  const int views = static_cast<int>(masks.size());
+  std::atomic<std::uint64_t> kept{0}, projections{0};
+  std::atomic<int> slices{0};
+  const auto t0 = std::chrono::steady_clock::now();
+  runWithThreads(parallelism, [&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, nz), [&](const tbb::blocked_range<int>& range) {
+      std::uint64_t k_kept = 0, k_proj = 0;
+      for (int k = range.begin(); k != range.end(); ++k) {
+        const double z = world_min.z() + (k + 0.5) * step.z();
+        for (int j = 0; j < ny; ++j) {
+          const double y = world_min.y() + (j + 0.5) * step.y();
+          std::uint8_t* out = &r.occupancy[static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k)];
+          for (int i = 0; i < nx; ++i) {
+            const double x = world_min.x() + (i + 0.5) * step.x();
+            bool keep = true;
+            for (int v = 0; v < views; ++v) {
+              const Matrix34d& M = P[v];
+              ++k_proj;
+              const double w = M(2, 0) * x + M(2, 1) * y + M(2, 2) * z + M(2, 3);
+              if (w <= 0) continue;
+              const double u = M(0, 0) * x + M(0, 1) * y + M(0, 2) * z + M(0, 3);
+              const double vv = M(1, 0) * x + M(1, 1) * y + M(1, 2) * z + M(1, 3);
+              const double fi = std::floor(u / w + 0.5), fj = std::floor(vv / w + 0.5);
+              const cv::Mat& m = masks[v];
+              if (!(fi >= 0 && fi < m.cols && fj >= 0 && fj < m.rows)) continue;
+              if (m.data[static_cast<std::size_t>(fj) * m.cols + static_cast<std::size_t>(fi)] == 0) {
+                keep = false;
+                if (options.early_exit) break;
+              }
+            }
+            out[i] = keep;
+            k_kept += keep;
+          }
+        }
+        reportOrThrow(progress, static_cast<double>(++slices) / nz);
+      }
+      kept += k_kept;
+      projections += k_proj;
+    });
+  });
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.kept = kept;
+  r.projections = projections;
+  return r;
+}
+
+}  // namespace vdbscan

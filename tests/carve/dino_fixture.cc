@@ -1,0 +1,56 @@
+#include "dino_fixture.h"
+
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+
+#include "vdbscan/carve/segmentation.h"
+#include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/image_io.h"
+
+namespace vdbscan::test {
+
+const Dino& loadDino(const std::string& folder) {
+  static std::map<std::string, Dino> cache;
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto it = cache.find(folder);
+  if (it != cache.end()) return it->second;
+  Dino d;
+  std::set<std::string> good;
+  {
+    std::ifstream in(folder + "/dinoSR_good_silhouette_images.txt");
+    std::string line;
+    while (in >> line) good.insert(line);
+  }
+  const CameraSet all = readMiddleburyPar(folder + "/dinoSR_par.txt", 640, 480);
+  std::ifstream par(folder + "/dinoSR_par.txt");
+  int count = 0;
+  par >> count;
+  for (int c = 0; c < count; ++c) {
+    std::string name;
+    double k[9], r[9], t[3];
+    par >> name;
+    for (double& x : k) par >> x;
+    for (double& x : r) par >> x;
+    for (double& x : t) par >> x;
+    if (!good.count(name)) continue;
+    Eigen::Matrix3d K, R;
+    K << k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8];
+    R << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
+    Matrix34d Rt;
+    Rt.leftCols<3>() = R;
+    Rt.col(3) = Eigen::Vector3d(t[0], t[1], t[2]);
+    d.P.push_back(K * Rt);
+    d.names.push_back(name.substr(0, name.size() - 4));
+    d.images.push_back(readImage(folder + "/" + name));
+    d.cameras.push_back(all[c]);
+  }
+  SegmentOptions recipe;  // the defaults are the recipe
+  d.masks = segmentImages(d.images, recipe);
+  return cache.emplace(folder, std::move(d)).first->second;
+}
+
+}  // namespace vdbscan::test
