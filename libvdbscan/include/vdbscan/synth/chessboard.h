@@ -1,0 +1,77 @@
+// Simulated photographs of a planar calibration chessboard, for testing camera calibration
+// against an exact answer.
+//
+// Board frame (millimetres or any unit, the same as `square_size`): the board lies in the
+// plane z = 0; inner corner (i, j) (column i, row j, 0-based) is at (i * square, j * square, 0),
+// so the inner corners are exactly calib::BoardSpec::objectPoints() of a board with
+// squares_x - 1 by squares_y - 1 inner corners. The square that touches corner (0, 0) from
+// the -x/-y side is black; colours alternate. A white margin surrounds the squares (the
+// classic detector needs it); outside it is a uniform background.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/geometry/camera.h"
+
+namespace vdbscan {
+
+/// The printed board.
+struct ChessboardSpec {
+  int squares_x = 7;          ///< squares along board x (inner corners: squares_x - 1), >= 3
+  int squares_y = 9;          ///< squares along board y, >= 3
+  double square_size = 30.0;  ///< edge of a square, board units (mm), > 0
+  double margin = 1.0;        ///< width of the white border around the squares, in squares, >= 0
+  void validate() const;      ///< InputError naming the bad field
+  /// Inner corners in the board frame, row by row (x fastest), as OpenCV orders them.
+  std::vector<Eigen::Vector3d> innerCorners() const;
+};
+
+struct ChessboardRenderOptions {
+  /// Samples per pixel along each axis, averaged (anti-aliasing), 1..16.
+  int supersampling = 4;
+  /// Grey levels (0..255) of the black and white squares and of the background.
+  double black = 30, white = 225, background = 110;
+  /// Gaussian blur applied after sampling (optics), standard deviation in pixels; 0 = none.
+  double blur_sigma_px = 0.0;
+  /// Additive Gaussian noise on the grey levels, standard deviation in grey levels; 0 = none.
+  double noise_sigma = 0.0;
+  /// Seed of the noise (deterministic for a given seed).
+  std::uint32_t seed = 1;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+/// Renders many views of one board through one lens: the undistorted ray of every sample is
+/// computed once at construction (undistortion is the expensive part), then each render is a
+/// ray-plane intersection per sample. Rows are rendered in parallel; the image does not depend
+/// on the thread count.
+class ChessboardRenderer {
+ public:
+  /// `camera` gives K, distortion and image size (its pose is ignored).
+  ChessboardRenderer(const ChessboardSpec& board, const Camera& camera,
+                     const ChessboardRenderOptions& options = {}, Parallelism parallelism = {});
+
+  /// 8-bit grey image (CV_8UC1) of the board at `cam_from_board` (board units). `seed`
+  /// overrides options.seed for the noise so that views get independent noise.
+  cv::Mat render(const Eigen::Isometry3d& cam_from_board, std::uint32_t seed) const;
+  cv::Mat render(const Eigen::Isometry3d& cam_from_board) const { return render(cam_from_board, options_.seed); }
+
+ private:
+  ChessboardSpec board_;
+  ChessboardRenderOptions options_;
+  Parallelism parallelism_;
+  int width_ = 0, height_ = 0;
+  std::vector<Eigen::Vector2f> rays_;  ///< normalised (x/z, y/z) per sample, row-major
+};
+
+/// One view: `camera.camFromWorld()` is taken as cam_from_board.
+cv::Mat renderChessboard(const ChessboardSpec& board, const Camera& camera,
+                         const ChessboardRenderOptions& options = {}, Parallelism parallelism = {});
+
+}  // namespace vdbscan

@@ -1,0 +1,159 @@
+#include "vdbscan/calib/board.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
+
+namespace vdbscan {
+
+BoardSpec BoardSpec::parse(const std::string& text, double square) {
+  BoardSpec b;
+  b.square = square;
+  const auto x = text.find_first_of("xX");
+  bool ok = x != std::string::npos && x > 0 && x + 1 < text.size();
+  if (ok) {
+    try {
+      std::size_t used1 = 0, used2 = 0;
+      b.cols = std::stoi(text.substr(0, x), &used1);
+      b.rows = std::stoi(text.substr(x + 1), &used2);
+      ok = used1 == x && used2 == text.size() - x - 1;
+    } catch (const std::exception&) {
+      ok = false;
+    }
+  }
+  if (!ok) throw InputError("board '" + text + "': expected COLSxROWS inner corners, e.g. 9x6");
+  b.validate();
+  return b;
+}
+
+void BoardSpec::validate() const {
+  if (cols < 2 || rows < 2)
+    throw InputError("board " + std::to_string(cols) + "x" + std::to_string(rows) +
+                     ": needs at least 2x2 inner corners");
+  if (cols == rows)
+    throw InputError("board " + std::to_string(cols) + "x" + std::to_string(rows) +
+                     ": square grids are ambiguous (90 degree symmetry); use a board with COLS != ROWS");
+  if (!(square > 0) || !std::isfinite(square)) throw InputError("board square size must be > 0");
+}
+
+std::vector<Eigen::Vector3d> BoardSpec::objectPoints() const {
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(cornerCount());
+  for (int j = 0; j < rows; ++j)
+    for (int i = 0; i < cols; ++i) points.emplace_back(i * square, j * square, 0.0);
+  return points;
+}
+
+Eigen::Matrix4d BoardSpec::flip() const {
+  // (x, y, z) -> (W - x, H - y, z): a rotation by pi about z through (W/2, H/2).
+  Eigen::Matrix4d f = Eigen::Matrix4d::Identity();
+  f(0, 0) = -1;
+  f(1, 1) = -1;
+  f(0, 3) = (cols - 1) * square;
+  f(1, 3) = (rows - 1) * square;
+  return f;
+}
+
+DetectorKind parseDetectorKind(const std::string& text) {
+  if (text == "classic") return DetectorKind::Classic;
+  if (text == "sb") return DetectorKind::SectorBased;
+  throw InputError("detector '" + text + "': expected classic or sb");
+}
+
+std::string toString(DetectorKind kind) { return kind == DetectorKind::Classic ? "classic" : "sb"; }
+
+void DetectionOptions::validate() const {
+  if (subpix_half_window < 1) throw InputError("DetectionOptions.subpix_half_window must be >= 1");
+  if (subpix_max_iterations < 1) throw InputError("DetectionOptions.subpix_max_iterations must be >= 1");
+  if (!(subpix_epsilon > 0)) throw InputError("DetectionOptions.subpix_epsilon must be > 0");
+}
+
+BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options) {
+  board.validate();
+  options.validate();
+  if (image.empty()) throw InputError("detectBoard: empty image");
+  cv::Mat grey;
+  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  else grey = image;
+  if (grey.depth() != CV_8U) throw InputError("detectBoard: expected an 8-bit image");
+
+  BoardDetection d;
+  d.image_size = grey.size();
+  const cv::Size pattern(board.cols, board.rows);
+  std::vector<cv::Point2f> corners;
+  bool found = false;
+  if (options.detector == DetectorKind::Classic) {
+    int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE;
+    if (options.fast_check) flags |= cv::CALIB_CB_FAST_CHECK;
+    found = cv::findChessboardCorners(grey, pattern, corners, flags);
+    if (found) {
+      const int h = options.subpix_half_window;
+      cv::cornerSubPix(grey, corners, cv::Size(h, h), cv::Size(-1, -1),
+                       cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT,
+                                        options.subpix_max_iterations, options.subpix_epsilon));
+    }
+  } else {
+    found = cv::findChessboardCornersSB(grey, pattern, corners, cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_EXHAUSTIVE |
+                                                                    cv::CALIB_CB_ACCURACY);
+  }
+  if (found && static_cast<int>(corners.size()) == board.cornerCount()) {
+    d.found = true;
+    d.corners.reserve(corners.size());
+    for (const auto& c : corners) d.corners.emplace_back(c.x, c.y);
+  } else {
+    d.failure = "no " + std::to_string(board.cols) + "x" + std::to_string(board.rows) + " board found (" +
+                toString(options.detector) + " detector)";
+  }
+  return d;
+}
+
+std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_paths, const BoardSpec& board,
+                                         const DetectionOptions& options, Parallelism parallelism,
+                                         Progress* progress) {
+  board.validate();
+  options.validate();
+  const int n = static_cast<int>(image_paths.size());
+  // Sizes first, from the headers, so that a mismatch is reported before any slow work.
+  std::vector<cv::Size> sizes(n);
+  for (int i = 0; i < n; ++i) {
+    sizes[i] = readImageSize(image_paths[i]);
+    if (sizes[i] != sizes[0]) {
+      std::ostringstream msg;
+      msg << image_paths[i] << ": image is " << sizes[i].width << "x" << sizes[i].height << " but "
+          << image_paths[0] << " is " << sizes[0].width << "x" << sizes[0].height
+          << "; all calibration images must come from one camera at one resolution";
+      throw InputError(msg.str());
+    }
+  }
+  std::vector<BoardDetection> out(n);
+  ProgressStage stage(progress, "detecting");
+  std::atomic<int> done{0};
+  runWithThreads(parallelism, [&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, n, 1), [&](const tbb::blocked_range<int>& r) {
+      for (int i = r.begin(); i != r.end(); ++i) {
+        const cv::Mat grey = readImage(image_paths[i], cv::IMREAD_GRAYSCALE);
+        out[i] = detectBoard(grey, board, options);
+        out[i].path = image_paths[i];
+        out[i].name = std::filesystem::path(image_paths[i]).stem().string();
+        stage.update(static_cast<double>(++done) / n);
+      }
+    });
+  });
+  return out;
+}
+
+void reverseCornerOrder(BoardDetection& detection) {
+  std::reverse(detection.corners.begin(), detection.corners.end());
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,35 @@
+// Helpers shared by the calib .cc files (not installed).
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "vdbscan/calib/zhang.h"
+
+namespace vdbscan::calib_internal {
+
+Eigen::Isometry3d poseFromVector(const double* pose);  ///< (rotation vector, translation)
+Vector6d poseToVector(const Eigen::Isometry3d& T);
+std::array<double, 9> intrinsicsToArray(const Camera& camera);
+Camera cameraFromArray(const std::array<double, 9>& a, int width, int height);
+
+struct BundleResult {
+  int iterations = 0;
+  int corners = 0;
+  int free_parameters = 0;
+  double sigma0_sq = 0;  ///< SSR / (2 N - P), px^2
+  std::array<double, 9> intrinsic_sigma{};
+  std::vector<Vector6d> pose_sigma;
+  bool covariance_ok = false;
+};
+
+/// Refines intrinsics (unless `hold_intrinsics`) and poses on the reprojection error of
+/// `observations[v][k]` of `object_points[k]`, then (optionally) their covariance.
+/// `held_intrinsics` are indices into the 9 intrinsics held constant; `aspect` > 0 ties
+/// fy = aspect * fx.
+BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>& observations,
+                          const std::vector<Eigen::Vector3d>& object_points, std::array<double, 9>& intrinsics,
+                          std::vector<Vector6d>& poses, const std::vector<int>& held_intrinsics, double aspect,
+                          bool hold_intrinsics, bool covariance);
+
+}  // namespace vdbscan::calib_internal

@@ -1,0 +1,323 @@
+#include "vdbscan/calib/calibrate.h"
+
+#include <opencv2/core/persistence.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "calib_internal.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/image_io.h"
+
+namespace vdbscan {
+
+CalibrationMode parseCalibrationMode(const std::string& text) {
+  if (text == "full") return CalibrationMode::Full;
+  if (text == "intrinsics") return CalibrationMode::IntrinsicsOnly;
+  if (text == "extrinsics") return CalibrationMode::ExtrinsicsOnly;
+  throw InputError("mode '" + text + "': expected full, intrinsics or extrinsics");
+}
+
+std::string toString(CalibrationMode mode) {
+  switch (mode) {
+    case CalibrationMode::Full: return "full";
+    case CalibrationMode::IntrinsicsOnly: return "intrinsics";
+    case CalibrationMode::ExtrinsicsOnly: return "extrinsics";
+  }
+  return "full";
+}
+
+void CalibrationOptions::validate() const {
+  detection.validate();
+  intrinsics.validate();
+  turntable.validate();
+  if (turntable_views < 0) throw InputError("CalibrationOptions.turntable_views must be >= 0");
+  if (mode == CalibrationMode::ExtrinsicsOnly && !known_intrinsics)
+    throw InputError("extrinsics mode needs known intrinsics (--intrinsics FILE)");
+  if (mode == CalibrationMode::IntrinsicsOnly && turntable_views > 0)
+    throw InputError("a turntable needs the board poses: use mode full or extrinsics, not intrinsics");
+}
+
+namespace {
+
+// Extrinsics-only: poses under the known camera, summarised like an intrinsic calibration.
+IntrinsicsResult posesUnderKnownIntrinsics(const std::vector<BoardDetection>& detections, const BoardSpec& board,
+                                           const Camera& known, bool covariance) {
+  IntrinsicsResult r;
+  r.camera = Camera(known.K(), Eigen::Isometry3d::Identity(), known.width(), known.height(), known.distortion());
+  r.views = estimateBoardPoses(detections, board, r.camera, covariance);
+  double ss = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < detections.size(); ++i) {
+    const BoardDetection& d = detections[i];
+    if (!d.found) {
+      r.failed_views.push_back(d.name);
+      continue;
+    }
+    if (d.image_size.width != known.width() || d.image_size.height != known.height())
+      throw InputError(d.name + ": image is " + std::to_string(d.image_size.width) + "x" +
+                       std::to_string(d.image_size.height) + " but the intrinsics are for " +
+                       std::to_string(known.width()) + "x" + std::to_string(known.height()));
+    ++r.used_views;
+    for (const auto& e : r.views[i].residuals) {
+      ss += e.squaredNorm();
+      sx += e.x();
+      sy += e.y();
+      sxx += e.x() * e.x();
+      syy += e.y() * e.y();
+      ++n;
+    }
+  }
+  if (r.used_views == 0) throw InputError("no image shows the board; nothing to calibrate");
+  r.corners = n;
+  r.free_parameters = 6 * r.used_views;
+  r.rms_px = std::sqrt(ss / n);
+  r.sigma0_px = 2 * n > r.free_parameters ? std::sqrt(ss / (2 * n - r.free_parameters)) : 0.0;
+  r.residual_sigma_x = n > 1 ? std::sqrt(std::max(0.0, (sxx - sx * sx / n) / (n - 1))) : 0.0;
+  r.residual_sigma_y = n > 1 ? std::sqrt(std::max(0.0, (syy - sy * sy / n) / (n - 1))) : 0.0;
+  r.covariance_ok = covariance;
+  return r;
+}
+
+IntrinsicsResult solve(const std::vector<BoardDetection>& detections, const BoardSpec& board,
+                       const CalibrationOptions& options, Progress* progress) {
+  if (options.mode == CalibrationMode::ExtrinsicsOnly)
+    return posesUnderKnownIntrinsics(detections, board, *options.known_intrinsics, options.intrinsics.covariance);
+  return calibrateIntrinsics(detections, board, options.intrinsics, progress);
+}
+
+}  // namespace
+
+CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, const BoardSpec& board,
+                                      const CalibrationOptions& options, Progress* progress) {
+  board.validate();
+  options.validate();
+  const int n = static_cast<int>(detections.size());
+  if (options.turntable_views > n)
+    throw InputError("turntable of " + std::to_string(options.turntable_views) + " positions but only " +
+                     std::to_string(n) + " images");
+  for (int i = 0; i < options.turntable_views; ++i)
+    if (!detections[i].found)
+      throw InputError((detections[i].path.empty() ? detections[i].name : detections[i].path) +
+                       ": turntable position " + std::to_string(i) + " shows no board; every position needs one");
+  CalibrationResult result;
+  result.mode = options.mode;
+  result.board = board;
+  result.flipped.assign(n, false);
+  result.intrinsics = solve(detections, board, options, progress);
+
+  if (options.turntable_views > 0) {
+    std::vector<Eigen::Isometry3d> poses;
+    for (int i = 0; i < options.turntable_views; ++i) poses.push_back(result.intrinsics.views[i].cam_from_board);
+    const std::vector<bool> flipped = resolveCornerOrder(poses, board);
+    if (std::find(flipped.begin(), flipped.end(), true) != flipped.end()) {
+      // Same intrinsics (the grid maps onto itself), but the poses and their covariance are
+      // those of the reversed numbering: solve again rather than transform the covariance.
+      for (int i = 0; i < options.turntable_views; ++i)
+        if (flipped[i]) {
+          reverseCornerOrder(detections[i]);
+          result.flipped[i] = true;
+        }
+      result.intrinsics = solve(detections, board, options, progress);
+      poses.clear();
+      for (int i = 0; i < options.turntable_views; ++i) poses.push_back(result.intrinsics.views[i].cam_from_board);
+    }
+    result.turntable = fitTurntable(poses, options.turntable);
+  }
+
+  const Camera& K = result.intrinsics.camera;
+  auto viewCamera = [&](int i, const Eigen::Isometry3d& pose) {
+    Camera c(K.K(), pose, K.width(), K.height(), K.distortion());
+    c.setName(detections[i].name);
+    return c;
+  };
+  if (options.mode == CalibrationMode::IntrinsicsOnly) {
+    Camera c = K;
+    c.setName("camera");
+    result.cameras.push_back(c);
+  } else if (result.turntable) {
+    for (int i = 0; i < options.turntable_views; ++i)
+      result.cameras.push_back(viewCamera(i, result.turntable->cam_from_world[i]));
+  } else {
+    for (int i = 0; i < n; ++i)
+      if (detections[i].found) result.cameras.push_back(viewCamera(i, result.intrinsics.views[i].cam_from_board));
+  }
+  result.detections = std::move(detections);
+  return result;
+}
+
+CalibrationResult calibrateImages(const std::vector<std::string>& image_paths, const BoardSpec& board,
+                                  const CalibrationOptions& options, Parallelism parallelism, Progress* progress) {
+  options.validate();
+  if (image_paths.empty()) throw InputError("no calibration images given");
+  auto detections = detectBoards(image_paths, board, options.detection, parallelism, progress);
+  return calibrateDetections(std::move(detections), board, options, progress);
+}
+
+namespace {
+
+nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma) {
+  const Vector6d v = calib_internal::poseToVector(T);
+  nlohmann::json j;
+  j["rvec"] = {v[0], v[1], v[2]};
+  j["tvec"] = {v[3], v[4], v[5]};
+  j["rvec_sigma"] = {sigma[0], sigma[1], sigma[2]};
+  j["tvec_sigma"] = {sigma[3], sigma[4], sigma[5]};
+  return j;
+}
+
+}  // namespace
+
+nlohmann::json calibrationReportJson(const CalibrationResult& r) {
+  const IntrinsicsResult& in = r.intrinsics;
+  nlohmann::json j;
+  j["mode"] = toString(r.mode);
+  j["board"] = {{"cols", r.board.cols}, {"rows", r.board.rows}, {"square", r.board.square}, {"units", "mm"}};
+  j["image_size"] = {in.camera.width(), in.camera.height()};
+  j["rms_px"] = in.rms_px;
+  j["opencv_rms_px"] = in.opencv_rms_px;
+  j["residual_sigma_px"] = {{"x", in.residual_sigma_x}, {"y", in.residual_sigma_y}};
+  j["sigma0_px"] = in.sigma0_px;
+  j["corners"] = in.corners;
+  j["free_parameters"] = in.free_parameters;
+  j["used_views"] = in.used_views;
+  j["failed_views"] = in.failed_views;
+  j["outlier_views"] = in.outlier_views;
+  j["refit"] = in.refit;
+  j["covariance"] = in.covariance_ok;
+  const auto values = calib_internal::intrinsicsToArray(in.camera);
+  nlohmann::json intr = nlohmann::json::object();
+  for (int k = 0; k < 9; ++k)
+    intr[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", in.sigma[k]}};
+  j["intrinsics"] = intr;
+  j["views"] = nlohmann::json::array();
+  for (std::size_t i = 0; i < in.views.size(); ++i) {
+    const ViewCalibration& v = in.views[i];
+    nlohmann::json jv;
+    jv["name"] = v.name;
+    if (i < r.detections.size() && !r.detections[i].path.empty()) jv["image"] = r.detections[i].path;
+    jv["detected"] = v.detected;
+    if (!v.detected && i < r.detections.size()) jv["failure"] = r.detections[i].failure;
+    jv["used"] = v.used;
+    jv["outlier"] = v.outlier;
+    if (i < r.flipped.size()) jv["corner_order_reversed"] = static_cast<bool>(r.flipped[i]);
+    if (v.detected) {
+      jv["rms_px"] = v.rms_px;
+      jv["cam_from_board"] = poseJson(v.cam_from_board, v.pose_sigma);
+    }
+    j["views"].push_back(jv);
+  }
+  if (r.turntable) {
+    const TurntableFit& t = *r.turntable;
+    nlohmann::json jt;
+    jt["axis_in_cam"] = {t.axis_in_cam.x(), t.axis_in_cam.y(), t.axis_in_cam.z()};
+    jt["axis_point_in_cam"] = {t.axis_point_in_cam.x(), t.axis_point_in_cam.y(), t.axis_point_in_cam.z()};
+    std::vector<double> deg;
+    for (double a : t.angles_rad) deg.push_back(a * 180.0 / M_PI);
+    jt["angles_deg"] = deg;
+    jt["rms_rotation_deg"] = t.rms_rotation_deg;
+    jt["rms_translation_mm"] = t.rms_translation;
+    j["turntable"] = jt;
+  }
+  return j;
+}
+
+namespace {
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void writeOpenCvStorage(const std::string& path, const CalibrationResult& r, bool xml) {
+  const IntrinsicsResult& in = r.intrinsics;
+  cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
+                                                (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
+  fs << "image_width" << in.camera.width() << "image_height" << in.camera.height();
+  fs << "board_width" << r.board.cols << "board_height" << r.board.rows << "square_size" << r.board.square;
+  cv::Mat K(3, 3, CV_64F);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = in.camera.K()(a, b);
+  const Distortion& d = in.camera.distortion();
+  fs << "camera_matrix" << K;
+  fs << "distortion_coefficients" << (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
+  fs << "intrinsics_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(in.sigma.data())).clone();
+  fs << "avg_reprojection_error" << in.rms_px;
+  fs << "residual_std_x" << in.residual_sigma_x << "residual_std_y" << in.residual_sigma_y;
+  // One row per camera of the set: rvec, tvec (OpenCV's extrinsic_parameters layout).
+  cv::Mat ext(static_cast<int>(r.cameras.size()), 6, CV_64F);
+  for (std::size_t i = 0; i < r.cameras.size(); ++i) {
+    const Vector6d v = calib_internal::poseToVector(r.cameras[i].camFromWorld());
+    for (int k = 0; k < 6; ++k) ext.at<double>(static_cast<int>(i), k) = v[k];
+  }
+  if (!r.cameras.empty() && r.mode != CalibrationMode::IntrinsicsOnly) fs << "extrinsic_parameters" << ext;
+  std::vector<std::string> names;
+  for (const auto& c : r.cameras) names.push_back(c.name());
+  fs << "camera_names" << names;
+  writeTextAtomically(path, fs.releaseAndGetString());
+}
+
+}  // namespace
+
+void writeCalibration(const std::string& path, const CalibrationResult& result) {
+  const std::string name = lower(std::filesystem::path(path).filename().string());
+  if (endsWith(name, ".json")) {
+    writeCamerasJson(path, result.cameras, "mm");
+  } else if (endsWith(name, "_par.txt")) {
+    if (!result.intrinsics.camera.distortion().isZero())
+      throw InputError(path + ": the Middlebury _par.txt format cannot hold lens distortion; calibrate without "
+                              "distortion (--radial 0 --no-tangential) or write .json or .yml");
+    writeMiddleburyPar(path, result.cameras, ".png");
+  } else if (endsWith(name, ".yml") || endsWith(name, ".yaml")) {
+    writeOpenCvStorage(path, result, false);
+  } else if (endsWith(name, ".xml")) {
+    writeOpenCvStorage(path, result, true);
+  } else {
+    throw InputError(path + ": unknown camera-set format; use .json, _par.txt, .yml/.yaml or .xml");
+  }
+}
+
+cv::Mat drawCalibrationOverlay(const CalibrationResult& result, int index) {
+  if (index < 0 || index >= static_cast<int>(result.detections.size()))
+    throw InputError("overlay: view index out of range");
+  const BoardDetection& d = result.detections[index];
+  if (d.path.empty()) throw InputError(d.name + ": no image file to draw on");
+  cv::Mat image = readImage(d.path, cv::IMREAD_COLOR);
+  const ViewCalibration& v = result.intrinsics.views[index];
+  for (std::size_t k = 0; k < d.corners.size(); ++k) {
+    const cv::Point2d c(d.corners[k].x(), d.corners[k].y());
+    cv::circle(image, c, 4, cv::Scalar(0, 200, 0), 1, cv::LINE_AA);
+    if (k < v.residuals.size()) {
+      const cv::Point2d p = c + cv::Point2d(v.residuals[k].x(), v.residuals[k].y());
+      cv::drawMarker(image, p, cv::Scalar(0, 0, 255), cv::MARKER_CROSS, 7, 1, cv::LINE_AA);
+    }
+  }
+  if (!d.corners.empty())  // the first corner marks the numbering (board origin)
+    cv::circle(image, cv::Point2d(d.corners[0].x(), d.corners[0].y()), 8, cv::Scalar(255, 0, 0), 2, cv::LINE_AA);
+  const std::string label = d.found ? d.name + "  rms " + cv::format("%.3f px", v.rms_px) + (v.outlier ? "  OUTLIER" : "")
+                                    : d.name + "  no board";
+  cv::putText(image, label, cv::Point(10, 24), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
+  return image;
+}
+
+std::vector<std::string> writeCalibrationOverlays(const std::string& dir, const CalibrationResult& result) {
+  makeDirectories(dir);
+  std::vector<std::string> paths;
+  for (int i = 0; i < static_cast<int>(result.detections.size()); ++i) {
+    if (result.detections[i].path.empty()) continue;
+    const std::string path = (std::filesystem::path(dir) / (result.detections[i].name + ".png")).string();
+    writeImage(path, drawCalibrationOverlay(result, i));
+    paths.push_back(path);
+  }
+  return paths;
+}
+
+}  // namespace vdbscan

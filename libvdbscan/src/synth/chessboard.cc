@@ -1,0 +1,125 @@
+#include "vdbscan/synth/chessboard.h"
+
+#include <opencv2/imgproc.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <random>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+void ChessboardSpec::validate() const {
+  if (squares_x < 3) throw InputError("ChessboardSpec.squares_x must be >= 3");
+  if (squares_y < 3) throw InputError("ChessboardSpec.squares_y must be >= 3");
+  if (!(square_size > 0) || !std::isfinite(square_size)) throw InputError("ChessboardSpec.square_size must be > 0");
+  if (!(margin >= 0)) throw InputError("ChessboardSpec.margin must be >= 0");
+}
+
+std::vector<Eigen::Vector3d> ChessboardSpec::innerCorners() const {
+  std::vector<Eigen::Vector3d> corners;
+  for (int j = 0; j < squares_y - 1; ++j)
+    for (int i = 0; i < squares_x - 1; ++i) corners.emplace_back(i * square_size, j * square_size, 0.0);
+  return corners;
+}
+
+void ChessboardRenderOptions::validate() const {
+  if (supersampling < 1 || supersampling > 16) throw InputError("ChessboardRenderOptions.supersampling must be in 1..16");
+  for (double v : {black, white, background})
+    if (!(v >= 0 && v <= 255)) throw InputError("ChessboardRenderOptions grey levels must be in 0..255");
+  if (!(blur_sigma_px >= 0)) throw InputError("ChessboardRenderOptions.blur_sigma_px must be >= 0");
+  if (!(noise_sigma >= 0)) throw InputError("ChessboardRenderOptions.noise_sigma must be >= 0");
+}
+
+ChessboardRenderer::ChessboardRenderer(const ChessboardSpec& board, const Camera& camera,
+                                       const ChessboardRenderOptions& options, Parallelism parallelism)
+    : board_(board), options_(options), parallelism_(parallelism), width_(camera.width()), height_(camera.height()) {
+  board_.validate();
+  options_.validate();
+  if (width_ <= 0 || height_ <= 0) throw InputError("ChessboardRenderer: camera has no image size");
+  const int n = options_.supersampling;
+  const std::size_t row_samples = static_cast<std::size_t>(width_) * n * n;
+  rays_.resize(row_samples * height_);
+  runWithThreads(parallelism_, [&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y != rows.end(); ++y) {
+        std::size_t k = row_samples * y;
+        for (int x = 0; x < width_; ++x)
+          for (int sy = 0; sy < n; ++sy)
+            for (int sx = 0; sx < n; ++sx) {
+              const Eigen::Vector2d pixel(x + (sx + 0.5) / n - 0.5, y + (sy + 0.5) / n - 0.5);
+              const Eigen::Vector3d d = camera.pixelToCameraDirection(pixel);
+              rays_[k++] = Eigen::Vector2f(static_cast<float>(d.x() / d.z()), static_cast<float>(d.y() / d.z()));
+            }
+      }
+    });
+  });
+}
+
+cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std::uint32_t seed) const {
+  const int n = options_.supersampling;
+  const std::size_t row_samples = static_cast<std::size_t>(width_) * n * n;
+  const Eigen::Matrix3d R = cam_from_board.linear();
+  const Eigen::Vector3d t = cam_from_board.translation();
+  const Eigen::Vector3d normal = R.col(2);
+  const double plane = normal.dot(t);
+  const double s = board_.square_size;
+  // Squares span [-s, (squares-1) s] from corner (0,0); the margin adds `margin` squares.
+  const double x0 = -s - board_.margin * s, x1 = (board_.squares_x - 1) * s + board_.margin * s;
+  const double y0 = -s - board_.margin * s, y1 = (board_.squares_y - 1) * s + board_.margin * s;
+  const double sx_max = (board_.squares_x - 1) * s, sy_max = (board_.squares_y - 1) * s;
+  cv::Mat image(height_, width_, CV_32FC1);
+  runWithThreads(parallelism_, [&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y != rows.end(); ++y) {
+        std::size_t k = row_samples * y;
+        float* out = image.ptr<float>(y);
+        for (int x = 0; x < width_; ++x) {
+          double sum = 0;
+          for (int q = 0; q < n * n; ++q, ++k) {
+            const Eigen::Vector3d d(rays_[k].x(), rays_[k].y(), 1.0);
+            const double denom = normal.dot(d);
+            double value = options_.background;
+            if (std::abs(denom) > 1e-12) {
+              const double lambda = plane / denom;
+              if (lambda > 0) {
+                const Eigen::Vector3d p = R.transpose() * (lambda * d - t);
+                if (p.x() >= x0 && p.x() < x1 && p.y() >= y0 && p.y() < y1) {
+                  value = options_.white;
+                  if (p.x() >= -s && p.x() < sx_max && p.y() >= -s && p.y() < sy_max) {
+                    const long a = static_cast<long>(std::floor(p.x() / s)) + 1;
+                    const long b = static_cast<long>(std::floor(p.y() / s)) + 1;
+                    if ((a + b) % 2 == 0) value = options_.black;
+                  }
+                }
+              }
+            }
+            sum += value;
+          }
+          out[x] = static_cast<float>(sum / (n * n));
+        }
+      }
+    });
+  });
+  if (options_.blur_sigma_px > 0) cv::GaussianBlur(image, image, cv::Size(0, 0), options_.blur_sigma_px);
+  if (options_.noise_sigma > 0) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<float> noise(0.0f, static_cast<float>(options_.noise_sigma));
+    for (int y = 0; y < height_; ++y) {
+      float* row = image.ptr<float>(y);
+      for (int x = 0; x < width_; ++x) row[x] += noise(rng);
+    }
+  }
+  cv::Mat grey;
+  image.convertTo(grey, CV_8UC1);  // rounds and saturates to 0..255
+  return grey;
+}
+
+cv::Mat renderChessboard(const ChessboardSpec& board, const Camera& camera, const ChessboardRenderOptions& options,
+                         Parallelism parallelism) {
+  return ChessboardRenderer(board, camera, options, parallelism).render(camera.camFromWorld());
+}
+
+}  // namespace vdbscan
