@@ -67,6 +67,7 @@ TEST(Dataset, JsonCamerasMatchedByName) {
   const std::string dir = makeFolder("ds_json", 3, 32, 24);
   CameraSet cams = ringCameras(3, 32, 24);
   for (int i = 0; i < 3; ++i) cams[static_cast<size_t>(i)].setName("view" + std::to_string(i));
+  cams[2].setName("view2.png");  // a name with its extension matches too
   // Written in reverse order: the names, not the order, decide.
   writeCamerasJson(dir + "/cameras.json", CameraSet(cams.rbegin(), cams.rend()));
   fs::create_directories(dir + "/masks");

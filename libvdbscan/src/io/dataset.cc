@@ -52,6 +52,12 @@ std::vector<fs::path> listFiles(const std::string& folder) {
   return files;
 }
 
+// A camera name as an image base name: "view0001.png" and "view0001" both match view0001.png.
+std::string matchKey(const std::string& name) {
+  const fs::path p(name);
+  return isImageExtension(p.extension().string(), true) ? p.stem().string() : name;
+}
+
 std::string sizeText(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
 
 std::string joinNames(const std::vector<fs::path>& paths) {
@@ -166,7 +172,7 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   if (by_name) {
     std::map<std::string, size_t> index;
     for (size_t c = 0; c < file_cameras.size(); ++c) {
-      if (!index.emplace(file_cameras[c].name(), c).second) {
+      if (!index.emplace(matchKey(file_cameras[c].name()), c).second) {
         throw InputError(ds.camera_file + ": two cameras are named '" + file_cameras[c].name() + "'");
       }
     }
@@ -198,7 +204,7 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
       cam.setName(src.name());
       ds.cameras.push_back(std::move(cam));
     }
-    if (ds.cameras.back().name().empty()) ds.cameras.back().setName(stems[i]);
+    ds.cameras.back().setName(stems[i]);
   }
 
   // Masks.

@@ -47,7 +47,8 @@ struct Plane {
 class Camera {
  public:
   Camera() = default;
-  /// `K` upper triangular with K(2,2) = 1; `width`, `height` in pixels (> 0).
+  /// `K` upper triangular with K(2,2) = 1 and fx, fy > 0 (pixels); `width`, `height` in pixels
+  /// (> 0). Throws InputError otherwise.
   Camera(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_from_world, int width,
          int height, const Distortion& distortion = {});
 

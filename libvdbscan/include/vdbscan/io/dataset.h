@@ -35,8 +35,7 @@ struct Dataset {
   std::vector<std::string> mask_paths;
   /// The camera file used.
   std::string camera_file;
-  /// One camera per image, named after the image's base name when the camera file names them.
-  /// Their width and height are the image's.
+  /// One camera per image, renamed to the image's base name; width and height are the image's.
   CameraSet cameras;
   /// World unit when the camera file says it (cameras.json), else "".
   std::string units;
