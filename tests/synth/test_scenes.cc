@@ -4,8 +4,10 @@
 
 #include <cmath>
 
+#include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
 namespace {
@@ -124,6 +126,30 @@ TEST(Scenes, BadNamesAndOptionsAreInputErrors) {
   o = {};
   o.holes = 0;
   EXPECT_THROW(makeScene("box-holes", o), InputError);
+}
+
+TEST(Scenes, LoadSceneTakesANameOrAMeshFile) {
+  SceneInfo info;
+  const Mesh torus = loadScene("torus", {}, &info);
+  EXPECT_EQ(info.genus, 1);
+  EXPECT_EQ(torus.triangles.size(), makeScene("torus").triangles.size());
+
+  const std::string path = test::tempDir("scenes") + "/dent.ply";
+  writeMesh(path, makeScene("box-dent"));
+  SceneOptions mm;
+  mm.scale = 1000;
+  const Mesh back = loadScene(path, mm, &info);
+  EXPECT_EQ(info.name, path);
+  EXPECT_EQ(info.genus, -1);
+  // Default PLY vertices are float: 1e-7 relative.
+  EXPECT_NEAR(enclosedVolume(back), sceneInfo("box-dent").volume * 1e9, 1e-6 * 280000);
+
+  try {
+    loadScene("/no/such/mesh.ply");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("box-holes"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

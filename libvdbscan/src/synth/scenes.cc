@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <sstream>
 #include <tuple>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
 
@@ -20,9 +22,10 @@ const std::vector<std::string>& names() {
   return list;
 }
 
-[[noreturn]] void throwUnknown(const std::string& name) {
+[[noreturn]] void throwUnknown(const std::string& name, bool or_file = false) {
   std::ostringstream ss;
-  ss << "unknown scene '" << name << "'; valid scenes:";
+  ss << (or_file ? "'" + name + "' is neither a mesh file nor a built-in scene" : "unknown scene '" + name + "'")
+     << "; valid scenes:";
   for (const auto& n : names()) ss << " " << n;
   throw InputError(ss.str());
 }
@@ -326,6 +329,27 @@ SceneInfo sceneInfo(const std::string& name, const SceneOptions& options) {
     info.units = s == 1000.0 ? "mm" : units.str();
   }
   return info;
+}
+
+Mesh loadScene(const std::string& name_or_path, const SceneOptions& options, SceneInfo* info) {
+  if (isSceneName(name_or_path)) {
+    if (info) *info = sceneInfo(name_or_path, options);
+    return makeScene(name_or_path, options);
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(name_or_path, ec)) throwUnknown(name_or_path, true);
+  options.validate();
+  Mesh mesh = readMesh(name_or_path);
+  mesh.triangulate();
+  if (options.scale != 1.0) {
+    for (auto& v : mesh.vertices) v *= options.scale;
+  }
+  if (info) {
+    *info = SceneInfo{};
+    info->name = name_or_path;
+    info->units = "";
+  }
+  return mesh;
 }
 
 }  // namespace vdbscan

@@ -71,4 +71,11 @@ Mesh makeScene(const std::string& name, const SceneOptions& options = {});
 /// The analytic facts of a built-in scene built with `options` (same errors as makeScene).
 SceneInfo sceneInfo(const std::string& name, const SceneOptions& options = {});
 
+/// A built-in scene by name, or else a mesh file (PLY, OBJ, STL, OFF) read with readMesh
+/// (io/mesh_io.h), triangulated and scaled by `options.scale`. `info` (optional) receives
+/// sceneInfo() for a built-in scene, or for a file its name with the facts left unknown.
+/// Throws InputError when `name_or_path` is neither a scene name nor an existing file (the
+/// message lists the valid names), and whatever readMesh throws for a bad file.
+Mesh loadScene(const std::string& name_or_path, const SceneOptions& options = {}, SceneInfo* info = nullptr);
+
 }  // namespace vdbscan
