@@ -5,6 +5,9 @@
 #include "command.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
+#include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/io/dataset.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -61,6 +64,75 @@ int infoWorkspace(Context& ctx) {
   return kExitOk;
 }
 
+int infoMesh(Context& ctx) {
+  const Mesh mesh = readMesh(opt.path);
+  const MeshTopology t = analyzeTopology(mesh);
+  const Eigen::AlignedBox3d box = mesh.bounds();
+  auto& s = ctx.report["summary"];
+  s["kind"] = "mesh";
+  s["vertices"] = mesh.vertices.size();
+  s["triangles"] = mesh.triangles.size();
+  s["quads"] = mesh.quads.size();
+  s["attributes"] = {{"normals", mesh.hasNormals()}, {"colors", mesh.hasColors()}, {"labels", mesh.hasLabels()}};
+  if (!box.isEmpty()) {
+    s["bounds"] = {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}};
+  }
+  s["closed"] = t.closed;
+  s["manifold"] = t.manifold;
+  s["oriented"] = t.oriented;
+  s["boundary_edges"] = t.boundary_edges;
+  s["nonmanifold_edges"] = t.nonmanifold_edges;
+  s["nonmanifold_vertices"] = t.nonmanifold_vertices;
+  s["components"] = t.components;
+  s["euler_characteristic"] = t.euler_characteristic;
+  s["genus"] = t.genus;
+  s["area"] = surfaceArea(mesh);
+  s["volume"] = enclosedVolume(mesh);
+  std::ostringstream line;
+  line << opt.path << ": mesh, " << mesh.vertices.size() << " vertices, " << mesh.triangles.size()
+       << " triangles, " << mesh.quads.size() << " quads";
+  ctx.print(line.str());
+  if (!box.isEmpty()) {
+    ctx.print("  bounds " + fmt3(openvdb::Vec3d(box.min().data())) + " - " + fmt3(openvdb::Vec3d(box.max().data())));
+  }
+  std::ostringstream topo;
+  topo << "  " << (t.closed ? "closed" : "open (" + std::to_string(t.boundary_edges) + " boundary edges)") << ", "
+       << (t.manifold ? "manifold" : "NOT manifold") << ", " << (t.oriented ? "oriented" : "NOT oriented") << ", "
+       << t.components << " component(s), Euler characteristic " << t.euler_characteristic;
+  if (t.genus >= 0) topo << ", genus " << t.genus;
+  ctx.print(topo.str());
+  std::ostringstream integrals;
+  integrals << "  area " << surfaceArea(mesh) << ", enclosed volume " << enclosedVolume(mesh);
+  ctx.print(integrals.str());
+  return kExitOk;
+}
+
+int infoDataset(Context& ctx) {
+  const Dataset ds = openDataset(opt.path);
+  auto& s = ctx.report["summary"];
+  s["kind"] = "dataset";
+  s["images"] = ds.size();
+  s["masks"] = ds.mask_paths.size();
+  s["camera_file"] = ds.camera_file;
+  s["units"] = ds.units;
+  s["good_views"] = ds.goodViews().size();
+  if (!ds.cameras.empty()) s["image_size"] = {ds.cameras[0].width(), ds.cameras[0].height()};
+  ctx.print(opt.path + ": data set, " + std::to_string(ds.size()) + " images, " +
+            (ds.hasMasks() ? std::to_string(ds.mask_paths.size()) + " masks" : "no masks") + ", cameras from " +
+            ds.camera_file);
+  if (!ds.cameras.empty()) {
+    const Camera& c = ds.cameras[0];
+    std::ostringstream line;
+    line << "  image size " << c.width() << "x" << c.height() << ", first camera fx " << c.fx() << " fy " << c.fy()
+         << " centre " << c.center().transpose();
+    ctx.print(line.str());
+  }
+  if (!ds.good_silhouette.empty()) {
+    ctx.print("  " + std::to_string(ds.goodViews().size()) + " views listed as good in " + ds.good_silhouette_file);
+  }
+  return kExitOk;
+}
+
 int run(Context& ctx) {
   ctx.addInput(opt.path);
   ctx.report["parameters"]["path"] = opt.path;
@@ -68,7 +140,9 @@ int run(Context& ctx) {
   if (!fs::exists(opt.path)) throw IoError(opt.path + ": no such file or folder");
   std::string ext = fs::path(opt.path).extension().string();
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (fs::is_directory(opt.path)) return infoDataset(ctx);
   if (ext == ".vdb") return infoWorkspace(ctx);
+  if (ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off") return infoMesh(ctx);
   throw InputError(opt.path + ": not a .vdb workspace, a mesh or a data-set folder");
 }
 

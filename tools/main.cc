@@ -111,6 +111,14 @@ int runMain(int argc, char** argv) {
     sub->add_flag("--quiet", ctx.quiet, "Print no summary and no progress");
     sub->add_option("--json", json_path, "Also write a machine-readable JSON report to this file");
     spec.setup(*sub);
+    // A command may set a long description (what it does, an example): keep the one-line
+    // summary for `vdbscan --help` and show the long text after the options.
+    if (sub->get_description() != spec.summary) {
+      const std::string details = sub->get_description();
+      const std::string footer = sub->get_footer();
+      sub->description(spec.summary);
+      sub->footer("\n" + details + (footer.empty() ? "" : "\n" + footer));
+    }
     sub->callback([&chosen, &spec] { chosen = &spec; });
   }
 

@@ -69,3 +69,34 @@ TEST(Cli, InfoDescribesAWorkspaceAndWritesJson) {
 
 }  // namespace
 }  // namespace vdbscan::test
+
+namespace vdbscan::test {
+namespace {
+
+TEST(Cli, InfoOnTheRealBunnyAndDino) {
+  VDBSCAN_REQUIRE_DATA(bunny, "meshes/bunny-lowres.obj");
+  VDBSCAN_REQUIRE_DATA(dino, "middlebury/dinoSparseRing");
+  const std::string dir = tempDir("cli");
+  auto m = runCli("info " + shellQuote(bunny) + " --json " + shellQuote(dir + "/m.json"));
+  ASSERT_EQ(m.status, 0) << m.err;
+  std::ifstream min(dir + "/m.json");
+  const auto jm = nlohmann::json::parse(min);
+  // Published facts of this file (../shared/data/README.md).
+  EXPECT_EQ(jm["summary"]["vertices"], 1839);
+  EXPECT_EQ(jm["summary"]["triangles"], 3674);
+  EXPECT_EQ(jm["summary"]["closed"], true);
+  EXPECT_EQ(jm["summary"]["manifold"], true);
+  EXPECT_EQ(jm["summary"]["genus"], 0);
+  EXPECT_GT(jm["summary"]["volume"].get<double>(), 0.0);
+
+  auto d = runCli("info " + shellQuote(dino) + " --json " + shellQuote(dir + "/d.json"));
+  ASSERT_EQ(d.status, 0) << d.err;
+  std::ifstream din(dir + "/d.json");
+  const auto jd = nlohmann::json::parse(din);
+  EXPECT_EQ(jd["summary"]["images"], 16);
+  EXPECT_EQ(jd["summary"]["good_views"], 15);
+  EXPECT_EQ(jd["summary"]["image_size"][0], 640);
+}
+
+}  // namespace
+}  // namespace vdbscan::test

@@ -1,0 +1,230 @@
+// `vdbscan simulate turntable`: render a synthetic turntable data set (colour images, exact
+// masks, cameras, ground truth) from a built-in scene or a mesh file. `range` and `ct` are
+// reserved for the range-scan and CT simulators.
+#include <filesystem>
+#include <sstream>
+
+#include "command.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/synth/scenes.h"
+#include "vdbscan/synth/turntable.h"
+
+namespace vdbscan::cli {
+namespace {
+
+struct SimulateArgs {
+  std::string kind;
+  std::string scene;
+  std::string out;
+  TurntableOptions turntable;
+  SceneOptions scene_options;
+  std::string up = "z";
+  std::vector<double> distortion;
+  std::vector<int> background;
+  std::string units;
+  bool overwrite = false;
+} args;
+
+void setup(CLI::App& app) {
+  app.description(
+      "Render a synthetic data set with exact ground truth.\n"
+      "\n"
+      "  turntable  a camera on a ring around the object (= the object on a turntable): colour\n"
+      "             images DIR/view_000.png..., exact silhouettes DIR/masks/view_000.png...,\n"
+      "             DIR/cameras.json, DIR/ground_truth.ply (the scene, world units) and\n"
+      "             DIR/manifest.json. The folder is a data set for `vdbscan hull` and friends.\n"
+      "  range, ct  not yet available.\n"
+      "\n"
+      "Built-in scenes (metres): sphere, torus, box, box-holes, box-dent (a pit the visual hull\n"
+      "cannot see), bowl, test-part (1 x 4 x 9 cm), city (three boxes hiding each other); or\n"
+      "give a mesh file (.ply .obj .stl .off). The turntable axis is --up through the centre of\n"
+      "the object's bounding box; --distance 0 places the cameras so the object is fully seen.\n"
+      "\n"
+      "Example:\n"
+      "  vdbscan simulate turntable --scene box-dent --views 36 --out data/dent\n"
+      "  vdbscan simulate turntable --scene bunny.obj --up y --width 1024 --height 768 "
+      "--focal 1200 --out data/bunny");
+  app.add_option("KIND", args.kind, "What to simulate: turntable (range, ct: not yet available)")
+      ->required()
+      ->check(CLI::IsMember({"turntable", "range", "ct"}));
+  app.add_option("--scene", args.scene, "Built-in scene name or mesh file");
+  app.add_option("--out", args.out, "Output data-set folder (created)");
+  TurntableOptions& t = args.turntable;
+  app.add_option("--views", t.views, "Number of views on the ring")->capture_default_str();
+  app.add_option("--width", t.width, "Image width, pixels")->capture_default_str();
+  app.add_option("--height", t.height, "Image height, pixels")->capture_default_str();
+  app.add_option("--focal", t.focal_px, "Focal length, pixels")->capture_default_str();
+  app.add_option("--distance", t.distance,
+                 "Camera to object centre, world units (0 = automatic: object fully in view)")
+      ->capture_default_str();
+  app.add_option("--elevation", t.elevation_deg, "Camera elevation above the object centre, degrees")
+      ->capture_default_str();
+  app.add_option("--start-azimuth", t.start_azimuth_deg, "Azimuth of the first view, degrees")
+      ->capture_default_str();
+  app.add_option("--up", args.up, "Turntable axis: x, y or z (the bunny is y-up)")
+      ->check(CLI::IsMember({"x", "y", "z"}))
+      ->capture_default_str();
+  app.add_flag("--texture,!--no-texture", t.texture, "Procedural 3-D checker texture (default on)");
+  app.add_flag("--shadows", t.shadows, "Cast shadows in the colour images");
+  app.add_option("--background", args.background, "Background colour R,G,B (0..255), default 0,0,0")
+      ->delimiter(',')
+      ->expected(3);
+  app.add_option("--distortion", args.distortion, "Lens distortion k1,k2,p1,p2,k3 (OpenCV order)")
+      ->delimiter(',')
+      ->expected(5);
+  app.add_option("--supersampling", t.supersampling, "Samples per pixel along each axis")->capture_default_str();
+  app.add_option("--scale", t.object_scale, "Scale the object by this factor (1000: metres -> millimetres)")
+      ->capture_default_str();
+  app.add_option("--units", args.units, "World unit recorded in the files (default: m, mm for --scale 1000, "
+                                        "'unknown' for a mesh file)");
+  app.add_option("--resolution", args.scene_options.resolution, "Segments around curved built-in scenes")
+      ->capture_default_str();
+  app.add_option("--holes", args.scene_options.holes, "Holes of the box-holes scene (its genus)")
+      ->capture_default_str();
+  app.add_flag("--overwrite", args.overwrite, "Replace a data set already in --out");
+}
+
+std::string defaultUnits(bool built_in, double scale) {
+  if (!built_in) return "unknown";
+  if (scale == 1.0) return "m";
+  if (scale == 1000.0) return "mm";
+  if (scale == 100.0) return "cm";
+  std::ostringstream ss;
+  ss << "m/" << scale;
+  return ss.str();
+}
+
+/// A folder that already holds files may only be replaced with --overwrite, and then only the
+/// files a turntable data set consists of are removed (stale views would join the new set).
+void prepareFolder(const std::string& out, bool overwrite) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(out, ec)) return;
+  if (!fs::is_directory(out, ec)) throw InputError(out + ": --out exists and is not a folder");
+  if (fs::is_empty(out, ec)) return;
+  if (!overwrite) {
+    throw InputError(out + ": the folder is not empty; choose another --out or pass --overwrite");
+  }
+  auto isView = [](const fs::path& p) {
+    const std::string name = p.filename().string();
+    return name.rfind("view_", 0) == 0 && p.extension() == ".png";
+  };
+  for (const fs::path& dir : {fs::path(out), fs::path(out) / "masks"}) {
+    if (!fs::is_directory(dir, ec)) continue;
+    for (const auto& entry : fs::directory_iterator(dir)) {
+      if (entry.is_regular_file() && isView(entry.path())) fs::remove(entry.path(), ec);
+    }
+  }
+  for (const char* name : {"cameras.json", "ground_truth.ply", "manifest.json"}) {
+    fs::remove(fs::path(out) / name, ec);
+  }
+}
+
+int run(Context& ctx) {
+  if (args.kind != "turntable") {
+    throw InputError("simulate " + args.kind + " is not yet available (available: simulate turntable)");
+  }
+  if (args.scene.empty()) throw InputError("simulate turntable needs --scene NAME-or-MESH");
+  if (args.out.empty()) throw InputError("simulate turntable needs --out DIR");
+
+  TurntableOptions t = args.turntable;
+  t.up = args.up == "x" ? Eigen::Vector3d::UnitX() : args.up == "y" ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  if (!args.distortion.empty()) {
+    t.distortion = Distortion{args.distortion[0], args.distortion[1], args.distortion[2], args.distortion[3],
+                              args.distortion[4]};
+  }
+  if (!args.background.empty()) {
+    for (int k = 0; k < 3; ++k) {
+      if (args.background[k] < 0 || args.background[k] > 255) {
+        throw InputError("--background: each of R,G,B must be in 0..255");
+      }
+      t.background[k] = static_cast<std::uint8_t>(args.background[k]);
+    }
+  }
+  const bool built_in = isSceneName(args.scene);
+  t.scene_name = args.scene;
+  t.units = args.units.empty() ? defaultUnits(built_in, t.object_scale) : args.units;
+  t.validate();
+  prepareFolder(args.out, args.overwrite);
+
+  SceneInfo info;
+  Mesh scene;
+  {
+    Timer timer(ctx, "load_scene");
+    scene = loadScene(args.scene, args.scene_options, &info);
+  }
+  if (!built_in) ctx.addInput(args.scene);
+
+  auto& p = ctx.report["parameters"];
+  p["kind"] = args.kind;
+  p["scene"] = args.scene;
+  p["views"] = t.views;
+  p["width"] = t.width;
+  p["height"] = t.height;
+  p["focal_px"] = t.focal_px;
+  p["distance"] = t.distance;
+  p["elevation_deg"] = t.elevation_deg;
+  p["start_azimuth_deg"] = t.start_azimuth_deg;
+  p["up"] = args.up;
+  p["texture"] = t.texture;
+  p["shadows"] = t.shadows;
+  p["supersampling"] = t.supersampling;
+  p["object_scale"] = t.object_scale;
+  p["units"] = t.units;
+  p["distortion"] = {t.distortion.k1, t.distortion.k2, t.distortion.p1, t.distortion.p2, t.distortion.k3};
+  p["background_rgb"] = {t.background[0], t.background[1], t.background[2]};
+  if (built_in) {
+    p["resolution"] = args.scene_options.resolution;
+    p["holes"] = args.scene_options.holes;
+  }
+
+  TurntableSummary s;
+  {
+    Timer timer(ctx, "render_and_write");
+    s = writeTurntable(scene, t, args.out, ctx.parallelism, ctx.progress);
+  }
+  ctx.addOutput(args.out);
+  for (const auto& f : s.images) ctx.addOutput(f);
+  for (const auto& f : s.masks) ctx.addOutput(f);
+  ctx.addOutput(s.cameras_file);
+  ctx.addOutput(s.ground_truth);
+  ctx.addOutput(s.manifest);
+
+  auto& sum = ctx.report["summary"];
+  sum["views"] = s.views;
+  sum["triangles"] = s.triangles;
+  sum["distance"] = s.distance;
+  sum["min_coverage"] = s.min_coverage;
+  sum["max_coverage"] = s.max_coverage;
+  sum["views_touching_border"] = s.views_touching_border;
+  if (built_in) {
+    const double k = t.object_scale;
+    sum["ground_truth_volume"] = info.volume * k * k * k;
+    sum["ground_truth_area"] = info.area * k * k;
+    sum["ground_truth_genus"] = info.genus;
+    sum["ground_truth_volume_exact"] = info.exact;
+  }
+
+  std::ostringstream line;
+  line << "wrote " << s.views << " views of '" << args.scene << "' (" << s.triangles << " triangles) to "
+       << args.out << ": " << s.views << " images, " << s.views << " masks, cameras.json, ground_truth.ply, "
+       << "manifest.json";
+  ctx.print(line.str());
+  std::ostringstream detail;
+  detail << "  " << t.width << "x" << t.height << " px, focal " << t.focal_px << " px, camera distance "
+         << s.distance << " " << t.units << ", elevation " << t.elevation_deg << " deg; object covers "
+         << static_cast<int>(100 * s.min_coverage + 0.5) << "-" << static_cast<int>(100 * s.max_coverage + 0.5)
+         << " % of the image";
+  ctx.print(detail.str());
+  if (s.views_touching_border > 0) {
+    ctx.print("  warning: the object touches the image border in " + std::to_string(s.views_touching_border) +
+              " views (raise --distance or lower --focal)");
+  }
+  return kExitOk;
+}
+
+const bool registered =
+    registerCommand({"simulate", "Render synthetic data sets with exact ground truth (turntable)", 10, setup, run});
+
+}  // namespace
+}  // namespace vdbscan::cli
