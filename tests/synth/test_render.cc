@@ -211,6 +211,11 @@ TEST(Render, ImagesAreDeterministicAndIndependentOfThreads) {
   const cv::Mat s1 = renderSilhouette(caster, cam, so, Parallelism{1});
   const cv::Mat s2 = renderSilhouette(caster, cam, so, Parallelism{2});
   EXPECT_TRUE(sameBits(s1, s2));
+  // The colour pass's own silhouette is the same image.
+  cv::Mat s3;
+  const cv::Mat c4 = renderColor(caster, cam, co, Parallelism{2}, nullptr, &s3);
+  EXPECT_TRUE(sameBits(c4, c1));
+  EXPECT_TRUE(sameBits(s3, s1));
   EXPECT_GT(cv::countNonZero(s1), 1000);
   const cv::Mat d1 = renderDepth(caster, cam, {}, Parallelism{1});
   const cv::Mat d2 = renderDepth(caster, cam, {}, Parallelism{2});

@@ -141,7 +141,7 @@ cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOp
 }
 
 cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOptions& options,
-                    Parallelism parallelism, Progress* progress) {
+                    Parallelism parallelism, Progress* progress, cv::Mat* silhouette) {
   options.validate();
   checkCamera(camera);
   TextureOptions texture = options.texture_options;
@@ -155,12 +155,17 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
   const bool vertex_colors = !options.texture && mesh.hasColors();
   const int n = options.supersampling;
   const double shadow_eps = 1e-7 * caster.bounds().diagonal().norm();
+  const int needed = (n * n + 1) / 2;
   cv::Mat image(camera.height(), camera.width(), CV_8UC3);
+  cv::Mat mask;
+  if (silhouette) mask.create(camera.height(), camera.width(), CV_8UC1);
   forEachRow(camera.height(), parallelism, progress, "colour", [&](int y) {
     auto* out = image.ptr<cv::Vec3b>(y);
+    auto* mask_row = silhouette ? mask.ptr<std::uint8_t>(y) : nullptr;
     RayHit hit;
     for (int x = 0; x < camera.width(); ++x) {
       double rgb[3] = {0, 0, 0};
+      int hits = 0;
       for (int sy = 0; sy < n; ++sy) {
         for (int sx = 0; sx < n; ++sx) {
           const Ray ray = camera.ray(Eigen::Vector2d(x + subOffset(sx, n), y + subOffset(sy, n)));
@@ -168,6 +173,7 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
             for (int k = 0; k < 3; ++k) rgb[k] += options.background[k];
             continue;
           }
+          ++hits;
           const Eigen::Vector3d normal = hit.frontFacing(ray.direction) ? hit.normal : Eigen::Vector3d(-hit.normal);
           double lit = std::max(0.0, normal.dot(light));
           if (lit > 0 && options.shadows && caster.occluded(Ray{hit.point, light}, shadow_eps)) lit = 0;
@@ -188,6 +194,7 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
           for (int k = 0; k < 3; ++k) rgb[k] += albedo[k] * shade;
         }
       }
+      if (mask_row) mask_row[x] = hits >= needed ? 255 : 0;
       cv::Vec3b& px = out[x];
       for (int k = 0; k < 3; ++k) {
         const long v = std::lround(rgb[k] / (n * n));
@@ -195,6 +202,7 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
       }
     }
   });
+  if (silhouette) *silhouette = mask;
   return image;
 }
 

@@ -212,8 +212,6 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
   summary.triangles = scaled.triangles.size();
   summary.min_coverage = 1.0;
 
-  SilhouetteOptions silhouette;
-  silhouette.supersampling = options.supersampling;
   ColorOptions color;
   color.supersampling = options.supersampling;
   color.background = options.background;
@@ -225,10 +223,10 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
     for (int k = 0; k < options.views; ++k) {
       const Camera& cam = cameras[k];
       const double n = options.views;
-      SubProgress color_progress(progress, k / n, (k + 0.7) / n);
-      SubProgress mask_progress(progress, (k + 0.7) / n, (k + 1) / n);
-      const cv::Mat image = renderColor(caster, cam, color, parallelism, &color_progress);
-      const cv::Mat mask = renderSilhouette(caster, cam, silhouette, parallelism, &mask_progress);
+      SubProgress view_progress(progress, k / n, (k + 1) / n);
+      // One pass gives both: the mask is the majority vote of the colour image's samples.
+      cv::Mat mask;
+      const cv::Mat image = renderColor(caster, cam, color, parallelism, &view_progress, &mask);
       const std::string image_path = (fs::path(out_dir) / (cam.name() + ".png")).string();
       const std::string mask_path = (fs::path(masks_dir) / (cam.name() + ".png")).string();
       writeImage(image_path, image);

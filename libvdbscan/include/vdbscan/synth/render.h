@@ -82,8 +82,10 @@ cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOp
 
 /// Colour image, CV_8UC3 in OpenCV's BGR order: Lambertian shading
 /// albedo * (ambient + (1 - ambient) * max(0, n.l)) with the geometric normal turned towards
-/// the viewer, optionally shadowed, over a uniform background.
+/// the viewer, optionally shadowed, over a uniform background. When `silhouette` is given it
+/// also receives the silhouette of the same samples (what renderSilhouette with the same
+/// supersampling gives), at no extra ray cost.
 cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOptions& options = {},
-                    Parallelism parallelism = {}, Progress* progress = nullptr);
+                    Parallelism parallelism = {}, Progress* progress = nullptr, cv::Mat* silhouette = nullptr);
 
 }  // namespace vdbscan
