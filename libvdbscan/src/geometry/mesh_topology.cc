@@ -7,7 +7,6 @@
 #include <limits>
 #include <numeric>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "vdbscan/core/error.h"
@@ -235,13 +234,6 @@ double enclosedVolume(const Mesh& mesh) {
 
 namespace {
 
-struct PositionKey {
-  std::uint64_t bits[3];
-  bool operator==(const PositionKey& o) const {
-    return bits[0] == o.bits[0] && bits[1] == o.bits[1] && bits[2] == o.bits[2];
-  }
-};
-
 std::uint64_t mix(std::uint64_t x) {  // splitmix64 finaliser
   x += 0x9e3779b97f4a7c15ULL;
   x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -249,11 +241,9 @@ std::uint64_t mix(std::uint64_t x) {  // splitmix64 finaliser
   return x ^ (x >> 31);
 }
 
-struct KeyHash {
-  std::size_t operator()(const PositionKey& k) const {
-    return static_cast<std::size_t>(mix(k.bits[0] ^ mix(k.bits[1] ^ mix(k.bits[2]))));
-  }
-};
+std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
+  return mix(a ^ mix(b ^ mix(c)));
+}
 
 std::uint64_t doubleBits(double x) {
   if (x == 0) x = 0;  // -0 and +0 are the same position
@@ -262,11 +252,50 @@ std::uint64_t doubleBits(double x) {
   return b;
 }
 
-std::uint64_t cellIndex(double x, double tolerance) {
-  const double c = std::floor(x / tolerance);
+std::int64_t cellIndex(double x) {
+  const double c = std::floor(x);
   const double limit = 9.0e18;  // keeps the conversion defined for absurd coordinates
-  return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::clamp(c, -limit, limit)));
+  return static_cast<std::int64_t>(std::clamp(c, -limit, limit));
 }
+
+/// Open-addressing hash table of int ids (-1 = empty slot) with linear probing; the caller
+/// supplies the hash and equality of ids, so keys live in the caller's arrays. Grows to keep
+/// the load under one half.
+class IdTable {
+ public:
+  explicit IdTable(std::size_t expected) {
+    std::size_t cap = 16;
+    while (cap < 2 * expected) cap *= 2;
+    slots_.assign(cap, -1);
+  }
+  /// The slot holding an id `same` accepts, or the empty slot where it would go.
+  template <typename Same>
+  std::size_t find(std::uint64_t hash, Same&& same) const {
+    const std::size_t mask = slots_.size() - 1;
+    std::size_t h = static_cast<std::size_t>(hash) & mask;
+    while (slots_[h] >= 0 && !same(slots_[h])) h = (h + 1) & mask;
+    return h;
+  }
+  int& at(std::size_t slot) { return slots_[slot]; }
+  /// Call after filling an empty slot; `hash_of(id)` re-hashes when the table grows.
+  template <typename HashOf>
+  void added(HashOf&& hash_of) {
+    if (++used_ * 2 <= slots_.size()) return;
+    std::vector<int> old(slots_.size() * 2, -1);
+    old.swap(slots_);
+    const std::size_t mask = slots_.size() - 1;
+    for (int id : old) {
+      if (id < 0) continue;
+      std::size_t h = static_cast<std::size_t>(hash_of(id)) & mask;
+      while (slots_[h] >= 0) h = (h + 1) & mask;
+      slots_[h] = id;
+    }
+  }
+
+ private:
+  std::vector<int> slots_;
+  std::size_t used_ = 0;
+};
 
 }  // namespace
 
@@ -282,44 +311,72 @@ Mesh weldVertices(const Mesh& mesh, double tolerance) {
   kept.reserve(n);
 
   if (tolerance == 0) {
-    std::unordered_map<PositionKey, int, KeyHash> first;
-    first.reserve(n);
+    auto hash_of_point = [](const Eigen::Vector3d& p) {
+      return hash3(doubleBits(p[0]), doubleBits(p[1]), doubleBits(p[2]));
+    };
+    auto same_point = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+      return doubleBits(a[0]) == doubleBits(b[0]) && doubleBits(a[1]) == doubleBits(b[1]) &&
+             doubleBits(a[2]) == doubleBits(b[2]);
+    };
+    // STL soups repeat each position about six times, so n / 4 distinct is a fair first guess.
+    IdTable table(n / 4);
     for (std::size_t i = 0; i < n; ++i) {
-      const auto& p = mesh.vertices[i];
-      const PositionKey key{{doubleBits(p[0]), doubleBits(p[1]), doubleBits(p[2])}};
-      auto [it, inserted] = first.emplace(key, static_cast<int>(kept.size()));
-      if (inserted) kept.push_back(static_cast<int>(i));
-      remap[i] = it->second;
+      const Eigen::Vector3d& p = mesh.vertices[i];
+      const std::size_t slot = table.find(hash_of_point(p), [&](int k) {
+        return same_point(mesh.vertices[kept[k]], p);
+      });
+      int id = table.at(slot);
+      if (id < 0) {
+        id = table.at(slot) = static_cast<int>(kept.size());
+        kept.push_back(static_cast<int>(i));
+        table.added([&](int k) { return hash_of_point(mesh.vertices[kept[k]]); });
+      }
+      remap[i] = id;
     }
   } else {
-    // Cells of the tolerance's size: a vertex's partner is in its own cell or a neighbour.
-    std::unordered_map<PositionKey, std::vector<int>, KeyHash> cells;
-    cells.reserve(n);
+    // Cells twice the tolerance wide: a partner within the tolerance lies in the vertex's own
+    // cell or, per axis, in the one neighbour on the side of the cell the vertex is in, so
+    // 8 cells are searched instead of 27. Each cell keeps a list of its kept vertices.
+    const double cell = 2 * tolerance;
     const double tol2 = tolerance * tolerance;
+    std::vector<std::array<std::int64_t, 3>> kept_cell;
+    std::vector<int> next_in_cell;
+    auto hash_of_cell = [](const std::array<std::int64_t, 3>& c) {
+      return hash3(static_cast<std::uint64_t>(c[0]), static_cast<std::uint64_t>(c[1]),
+                   static_cast<std::uint64_t>(c[2]));
+    };
+    IdTable heads(n / 2);
     for (std::size_t i = 0; i < n; ++i) {
-      const auto& p = mesh.vertices[i];
-      const std::uint64_t c[3] = {cellIndex(p[0], tolerance), cellIndex(p[1], tolerance),
-                                  cellIndex(p[2], tolerance)};
+      const Eigen::Vector3d& p = mesh.vertices[i];
+      std::array<std::int64_t, 3> home, side;
+      for (int a = 0; a < 3; ++a) {
+        const double u = p[a] / cell;
+        home[a] = cellIndex(u);
+        side[a] = u - std::floor(u) < 0.5 ? home[a] - 1 : home[a] + 1;
+      }
       int best = -1;
-      for (int dx = -1; dx <= 1; ++dx) {
-        for (int dy = -1; dy <= 1; ++dy) {
-          for (int dz = -1; dz <= 1; ++dz) {
-            const PositionKey key{{c[0] + dx, c[1] + dy, c[2] + dz}};
-            auto it = cells.find(key);
-            if (it == cells.end()) continue;
-            for (int k : it->second) {
-              if ((best < 0 || k < best) &&
-                  (mesh.vertices[kept[k]] - p).squaredNorm() <= tol2) {
-                best = k;
-              }
-            }
+      std::size_t home_slot = 0;
+      for (int corner = 0; corner < 8; ++corner) {
+        const std::array<std::int64_t, 3> c = {corner & 1 ? side[0] : home[0],
+                                               corner & 2 ? side[1] : home[1],
+                                               corner & 4 ? side[2] : home[2]};
+        const std::size_t slot =
+            heads.find(hash_of_cell(c), [&](int k) { return kept_cell[k] == c; });
+        if (corner == 0) home_slot = slot;
+        for (int k = heads.at(slot); k >= 0; k = next_in_cell[k]) {
+          if ((best < 0 || k < best) && (mesh.vertices[kept[k]] - p).squaredNorm() <= tol2) {
+            best = k;
           }
         }
       }
       if (best < 0) {
         best = static_cast<int>(kept.size());
         kept.push_back(static_cast<int>(i));
-        cells[PositionKey{{c[0], c[1], c[2]}}].push_back(best);
+        kept_cell.push_back(home);
+        const int head = heads.at(home_slot);
+        next_in_cell.push_back(head);
+        heads.at(home_slot) = best;
+        if (head < 0) heads.added([&](int k) { return hash_of_cell(kept_cell[k]); });
       }
       remap[i] = best;
     }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -611,6 +612,25 @@ Mesh readObj(const std::string& file, const std::string& data) {
   std::vector<PendingFace> faces;
   std::vector<int> corner_vertex;
 
+  {
+    // Counting the statements first spares the vectors their repeated growth on big files.
+    std::size_t v_lines = 0, f_lines = 0;
+    for (std::size_t b = 0; b < data.size();) {
+      if (b + 1 < data.size() && data[b + 1] == ' ') {
+        v_lines += data[b] == 'v';
+        f_lines += data[b] == 'f';
+      }
+      const std::size_t e = data.find('\n', b);
+      if (e == std::string::npos) break;
+      b = e + 1;
+    }
+    mesh.vertices.reserve(v_lines);
+    rgb.reserve(v_lines);
+    faces.reserve(f_lines);
+    corner_vertex.reserve(3 * f_lines);
+    corner_normal.reserve(3 * f_lines);
+    mesh.triangles.reserve(f_lines);
+  }
   Lines lines(data);
   std::string_view line;
   std::vector<std::string_view> tok;
@@ -1197,7 +1217,26 @@ Mesh readMesh(const std::string& path) {
   readableExtension(path);
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw IoError(path + ": is a folder, not a mesh file");
-  return parseMesh(readTextFile(path), path);
+  // One read into a buffer of the file's size: a stream copy of a large mesh file costs more
+  // than parsing it.
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) {
+    throw IoError(path + (fs::exists(path, ec) ? ": cannot be read: " + std::string(std::strerror(errno))
+                                               : ": no such file"));
+  }
+  std::string bytes;
+  const auto size = fs::file_size(path, ec);
+  if (!ec) bytes.resize(static_cast<std::size_t>(size));
+  std::size_t got = bytes.empty() ? 0 : std::fread(&bytes[0], 1, bytes.size(), f);
+  bytes.resize(got);
+  // Whatever the size said (a file still growing, a pipe), read to the end.
+  char chunk[1 << 16];
+  std::size_t n;
+  while ((n = std::fread(chunk, 1, sizeof chunk, f)) > 0) bytes.append(chunk, n);
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) throw IoError(path + ": read failed");
+  return parseMesh(bytes, path);
 }
 
 void writeMesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options) {
