@@ -1,0 +1,50 @@
+// Colours of a reconstructed surface sampled from the photographs that see it.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/camera.h"
+#include "vdbscan/geometry/mesh.h"
+
+namespace vdbscan {
+
+struct ColorizeOptions {
+  /// A view sees a vertex when the segment from the camera centre to the vertex meets no other
+  /// part of the mesh closer than `occlusion_margin` (world units) to the vertex. 0 = 1 % of
+  /// the mesh's bounding-box diagonal (about a voxel of a 128^3 reconstruction).
+  double occlusion_margin = 0;
+  /// Views whose direction is within this angle (degrees) of grazing are ignored.
+  double max_angle_deg = 80.0;
+  /// Colour of vertices that no view sees.
+  Color unseen = {128, 128, 128};
+};
+
+struct ColorizeSummary {
+  std::size_t vertices = 0;
+  std::size_t unseen_vertices = 0;      ///< no view saw them
+  double mean_views_per_vertex = 0;     ///< over seen vertices
+};
+
+/// Sets `mesh.colors`: per vertex the average of the images' pixels (bilinear) over the views
+/// that see it, weighted by cos^2 of the angle between the vertex normal and the direction to
+/// the camera. Normals come from `mesh.normals`, or from the faces when absent. `images` are
+/// 8-bit BGR (or grey), one per camera, each of its camera's size (InputError otherwise).
+/// Visibility is exact ray casting against the mesh itself.
+void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
+                       const ColorizeOptions& options = {}, ColorizeSummary* summary = nullptr,
+                       const Parallelism& parallelism = {}, Progress* progress = nullptr);
+
+/// Per-vertex unit normals from the area-weighted face normals (quads split).
+std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh);
+
+/// Renders `mesh` (with its vertex colours, grey without) as seen by `camera`: headlight
+/// Lambertian shading of the interpolated colour, `background` where nothing is hit. CV_8UC3 BGR
+/// of the camera's size.
+cv::Mat renderMeshPreview(const Mesh& mesh, const Camera& camera, const Color& background = {255, 255, 255},
+                          const Parallelism& parallelism = {});
+
+}  // namespace vdbscan

@@ -1,0 +1,179 @@
+#include "vdbscan/pipeline/colorize.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cmath>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/synth/raycaster.h"
+
+namespace vdbscan {
+
+namespace {
+
+Eigen::Vector3d sampleBilinear(const cv::Mat& image, double u, double v) {
+  // Pixel centres at integer coordinates (Camera convention); clamp at the border.
+  const double x = std::clamp(u, 0.0, image.cols - 1.0), y = std::clamp(v, 0.0, image.rows - 1.0);
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const int x1 = std::min(x0 + 1, image.cols - 1), y1 = std::min(y0 + 1, image.rows - 1);
+  const double fx = x - x0, fy = y - y0;
+  auto px = [&](int r, int c) -> Eigen::Vector3d {
+    if (image.channels() == 1) {
+      const double g = image.at<std::uint8_t>(r, c);
+      return {g, g, g};
+    }
+    const cv::Vec3b& b = image.at<cv::Vec3b>(r, c);
+    return {double(b[2]), double(b[1]), double(b[0])};  // BGR -> RGB
+  };
+  return (1 - fy) * ((1 - fx) * px(y0, x0) + fx * px(y0, x1)) + fy * ((1 - fx) * px(y1, x0) + fx * px(y1, x1));
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh) {
+  std::vector<Eigen::Vector3d> acc(mesh.vertices.size(), Eigen::Vector3d::Zero());
+  auto addTriangle = [&](int a, int b, int c) {
+    const Eigen::Vector3d n = (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
+    acc[a] += n;
+    acc[b] += n;
+    acc[c] += n;
+  };
+  for (const auto& t : mesh.triangles) addTriangle(t[0], t[1], t[2]);
+  for (const auto& q : mesh.quads) {
+    addTriangle(q[0], q[1], q[2]);
+    addTriangle(q[0], q[2], q[3]);
+  }
+  std::vector<Eigen::Vector3f> out(acc.size());
+  for (std::size_t i = 0; i < acc.size(); ++i) {
+    const double len = acc[i].norm();
+    out[i] = len > 0 ? Eigen::Vector3f((acc[i] / len).cast<float>()) : Eigen::Vector3f::Zero();
+  }
+  return out;
+}
+
+void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
+                       const ColorizeOptions& options, ColorizeSummary* summary, const Parallelism& parallelism,
+                       Progress* progress) {
+  if (images.size() != cameras.size()) {
+    throw InputError("colorize: " + std::to_string(images.size()) + " images but " + std::to_string(cameras.size()) +
+                     " cameras");
+  }
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    const cv::Mat& im = images[i];
+    if (im.empty() || im.depth() != CV_8U || (im.channels() != 1 && im.channels() != 3)) {
+      throw InputError("colorize: image of view " + cameras[i].name() + " is not 8-bit grey or BGR");
+    }
+    if (im.cols != cameras[i].width() || im.rows != cameras[i].height()) {
+      throw InputError("colorize: image of view " + cameras[i].name() + " is " + std::to_string(im.cols) + "x" +
+                       std::to_string(im.rows) + " but its camera is " + std::to_string(cameras[i].width()) + "x" +
+                       std::to_string(cameras[i].height()));
+    }
+  }
+  ColorizeSummary local;
+  local.vertices = mesh.vertices.size();
+  mesh.colors.assign(mesh.vertices.size(), options.unseen);
+  if (mesh.faceCount() == 0 || cameras.empty()) {
+    local.unseen_vertices = mesh.vertices.size();
+    if (summary) *summary = local;
+    return;
+  }
+  const std::vector<Eigen::Vector3f> normals = mesh.hasNormals() ? mesh.normals : faceAveragedNormals(mesh);
+  const RayCaster caster(mesh);
+  const double margin =
+      options.occlusion_margin > 0 ? options.occlusion_margin : 0.01 * caster.bounds().diagonal().norm();
+  const double min_cos = std::cos(options.max_angle_deg * M_PI / 180.0);
+  std::vector<Eigen::Vector3d> centers;
+  for (const auto& c : cameras) centers.push_back(c.center());
+
+  std::atomic<std::size_t> unseen{0}, view_sum{0}, done{0};
+  const std::size_t n = mesh.vertices.size();
+  auto body = [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Eigen::Vector3d x = mesh.vertices[i];
+      const Eigen::Vector3d normal = normals[i].cast<double>();
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      double weight = 0;
+      int views = 0;
+      for (std::size_t v = 0; v < cameras.size(); ++v) {
+        Eigen::Vector3d to_cam = centers[v] - x;
+        const double dist = to_cam.norm();
+        if (dist <= margin) continue;
+        to_cam /= dist;
+        const double c = normal.dot(to_cam);
+        if (c < min_cos) continue;
+        Eigen::Vector2d pix;
+        if (!cameras[v].project(x, &pix) || !cameras[v].inImage(pix)) continue;
+        // Cast from the vertex towards the camera, starting past the vertex's own surface.
+        if (caster.occluded(Ray{x, to_cam}, margin, dist)) continue;
+        const double w = c * c;
+        sum += w * sampleBilinear(images[v], pix.x(), pix.y());
+        weight += w;
+        ++views;
+      }
+      if (weight > 0) {
+        const Eigen::Vector3d rgb = sum / weight;
+        mesh.colors[i] = {static_cast<std::uint8_t>(std::lround(std::clamp(rgb[0], 0.0, 255.0))),
+                          static_cast<std::uint8_t>(std::lround(std::clamp(rgb[1], 0.0, 255.0))),
+                          static_cast<std::uint8_t>(std::lround(std::clamp(rgb[2], 0.0, 255.0)))};
+        view_sum += views;
+      } else {
+        ++unseen;
+      }
+    }
+    const std::size_t d = done += r.size();
+    reportOrThrow(progress, double(d) / double(n));
+  };
+  const tbb::blocked_range<std::size_t> range(0, n, 1024);
+  if (parallelism.serial()) {
+    for (std::size_t b = 0; b < n; b += 1024) body(tbb::blocked_range<std::size_t>(b, std::min(n, b + 1024)));
+  } else {
+    runWithThreads(parallelism, [&] { tbb::parallel_for(range, body); });
+  }
+  local.unseen_vertices = unseen;
+  const std::size_t seen = n - local.unseen_vertices;
+  local.mean_views_per_vertex = seen ? double(view_sum) / double(seen) : 0.0;
+  if (summary) *summary = local;
+}
+
+cv::Mat renderMeshPreview(const Mesh& mesh, const Camera& camera, const Color& background,
+                          const Parallelism& parallelism) {
+  cv::Mat out(camera.height(), camera.width(), CV_8UC3,
+              cv::Scalar(background[2], background[1], background[0]));
+  if (mesh.faceCount() == 0) return out;
+  const RayCaster caster(mesh);
+  const Mesh& tri = caster.mesh();  // same vertices, quads split
+  const bool colored = mesh.hasColors();
+  auto rows = [&](const tbb::blocked_range<int>& r) {
+    for (int y = r.begin(); y != r.end(); ++y) {
+      for (int x = 0; x < camera.width(); ++x) {
+        const Ray ray = camera.ray(Eigen::Vector2d(x, y));
+        RayHit hit;
+        if (!caster.intersect(ray, &hit)) continue;
+        const Eigen::Vector3i& t = tri.triangles[hit.triangle];
+        Eigen::Vector3d rgb(170, 170, 170);
+        if (colored) {
+          auto c = [&](int v) {
+            return Eigen::Vector3d(mesh.colors[v][0], mesh.colors[v][1], mesh.colors[v][2]);
+          };
+          rgb = (1 - hit.u - hit.v) * c(t[0]) + hit.u * c(t[1]) + hit.v * c(t[2]);
+        }
+        const double shade = 0.35 + 0.65 * std::abs(hit.normal.dot(ray.direction));
+        rgb *= colored ? std::min(1.0, 0.6 + 0.4 * shade) : shade;
+        out.at<cv::Vec3b>(y, x) = cv::Vec3b(cv::saturate_cast<std::uint8_t>(rgb[2]),
+                                            cv::saturate_cast<std::uint8_t>(rgb[1]),
+                                            cv::saturate_cast<std::uint8_t>(rgb[0]));
+      }
+    }
+  };
+  const tbb::blocked_range<int> range(0, camera.height(), 8);
+  if (parallelism.serial()) {
+    rows(range);
+  } else {
+    runWithThreads(parallelism, [&] { tbb::parallel_for(range, rows); });
+  }
+  return out;
+}
+
+}  // namespace vdbscan

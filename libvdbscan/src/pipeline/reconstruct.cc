@@ -1,0 +1,135 @@
+#include "vdbscan/pipeline/reconstruct.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+
+#include <nlohmann/json.hpp>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
+
+namespace vdbscan {
+
+namespace {
+
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+bool ReconstructOptions::validate(std::string* why) const {
+  auto fail = [&](const std::string& w) {
+    if (why) *why = w;
+    return false;
+  };
+  if (method != "hull") {
+    return fail("reconstruct: method '" + method +
+                "' is not available; 'hull' is (space-carving and gvc are planned)");
+  }
+  std::string inner;
+  if (!hull.validate(&inner)) return fail(inner);
+  if (!segmentation.validate(&inner)) return fail(inner);
+  return true;
+}
+
+Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options,
+                                    const Parallelism& parallelism, Progress* progress) {
+  std::string why;
+  if (!options.validate(&why)) throw InputError(why);
+  if (dataset.size() == 0) throw InputError(dataset.folder + ": the data set has no images");
+  const auto t_start = std::chrono::steady_clock::now();
+  ReconstructSummary s;
+  s.images = static_cast<int>(dataset.size());
+  s.views_used = options.good_views_only ? dataset.goodViews() : std::vector<int>();
+  if (s.views_used.empty()) {
+    for (int i = 0; i < s.images; ++i) s.views_used.push_back(i);
+  }
+
+  // Load the images of the views used (colours and, without masks, segmentation need them).
+  auto t0 = std::chrono::steady_clock::now();
+  std::vector<cv::Mat> images, masks;
+  CameraSet cameras;
+  {
+    ProgressStage stage(progress, "loading");
+    for (std::size_t k = 0; k < s.views_used.size(); ++k) {
+      const int i = s.views_used[k];
+      if (options.color || !dataset.hasMasks()) images.push_back(readImage(dataset.image_paths[i]));
+      if (dataset.hasMasks()) masks.push_back(readMask(dataset.mask_paths[i]));
+      cameras.push_back(dataset.cameras[i]);
+      stage.update(double(k + 1) / double(s.views_used.size()));
+    }
+  }
+  s.load_s = since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  if (dataset.hasMasks()) {
+    s.masks_source = "files";
+  } else {
+    SegmentSummary seg;
+    masks = segmentImages(images, options.segmentation, &seg, parallelism, progress);
+    s.masks_source = segmentMethodName(options.segmentation.method);
+  }
+  for (const auto& m : masks) s.foreground_fraction.push_back(foregroundFraction(m));
+  s.segment_s = since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  Workspace ws = visualHull(masks, cameras, options.hull, &s.hull, parallelism, progress);
+  s.carve_s = since(t0);
+  const auto solid = ws.get<openvdb::BoolGrid>("solid");
+  s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
+  if (s.kept_voxels == 0) {
+    throw InputError(dataset.folder + ": the silhouettes carve everything away (no common object in the views; "
+                                      "check the masks and the cameras)");
+  }
+
+  t0 = std::chrono::steady_clock::now();
+  MesherOptions mo;
+  mo.triangles = options.triangles;
+  mo.sharp_features = options.sharp_features;
+  mo.parallelism = parallelism;
+  Mesh mesh;
+  {
+    ProgressStage stage(progress, "meshing");
+    mesh = meshMask(*solid, mo, nullptr, progress);
+  }
+  s.mesh_s = since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  if (options.color) {
+    ProgressStage stage(progress, "colouring");
+    colorizeFromViews(mesh, images, cameras, options.colorize, &s.colorize, parallelism, progress);
+  }
+  s.color_s = since(t0);
+  s.mesh_vertices = mesh.vertices.size();
+  s.mesh_faces = mesh.faceCount();
+  s.topology = analyzeTopology(mesh);
+
+  // Preview: the first photograph used beside the reconstruction seen by its camera.
+  cv::Mat rendered = renderMeshPreview(mesh, cameras.front(), {255, 255, 255}, parallelism);
+  cv::Mat photo;
+  if (!images.empty()) {
+    photo = images.front().channels() == 3 ? images.front() : cv::Mat();
+    if (photo.empty()) cv::cvtColor(images.front(), photo, cv::COLOR_GRAY2BGR);
+  } else {
+    cv::cvtColor(masks.front(), photo, cv::COLOR_GRAY2BGR);
+  }
+  cv::Mat preview;
+  cv::hconcat(photo, rendered, preview);
+
+  nlohmann::json params = {{"method", options.method},
+                           {"resolution", options.hull.resolution},
+                           {"voxel_size", options.hull.voxel_size},
+                           {"good_views_only", options.good_views_only},
+                           {"masks", s.masks_source},
+                           {"views", s.views_used}};
+  ws.setMeta("provenance", "vdbscan reconstruct " + std::string(VDBSCAN_VERSION) + " of " + dataset.folder);
+  ws.setMeta("parameters", params.dump());
+  if (!dataset.units.empty()) ws.setMeta("units", dataset.units);
+  s.total_s = since(t_start);
+  return Reconstruction{std::move(ws), std::move(mesh), std::move(preview), std::move(s)};
+}
+
+}  // namespace vdbscan
