@@ -100,7 +100,7 @@ FeatureResult compare(const OrientedBox& box, double voxel, const std::string& n
   // Volume of the sharp mesh against the exact one.
   const double volume = 8 * box.half.prod();
   const double vs = test::enclosedVolumeOf(ms), vp = test::enclosedVolumeOf(mp);
-  std::cout << "[ " << name << " ] median distance of vertices within 1.5 voxels of an edge, in voxels: plain "
+  std::cout << "[ " << name << " ] median distance to the surface of the vertices in cells on an edge, in voxels: plain "
             << r.plain << ", sharp " << r.sharp << ", OpenVDB volumeToMesh " << r.openvdb << "; volume error plain "
             << 100 * (vp / volume - 1) << " %, sharp " << 100 * (vs / volume - 1) << " %\n";
   // The QEF keeps edges and corners: less volume lost than by centroid placement.

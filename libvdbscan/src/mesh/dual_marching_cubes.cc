@@ -100,6 +100,14 @@ class CaseTable {
   }
   const CaseEntry& operator()(int config, int res) const { return entries_[config * 64 + res]; }
   static std::uint8_t ambiguousMask(int config) {
+    static const std::array<std::uint8_t, 256> masks = [] {
+      std::array<std::uint8_t, 256> m{};
+      for (int c = 0; c < 256; ++c) m[std::size_t(c)] = computeAmbiguousMask(c);
+      return m;
+    }();
+    return masks[std::size_t(config)];
+  }
+  static std::uint8_t computeAmbiguousMask(int config) {
     const FaceGeometry& fg = faceGeometry();
     std::uint8_t mask = 0;
     for (int f = 0; f < 6; ++f) {
@@ -109,7 +117,6 @@ class CaseTable {
     }
     return mask;
   }
-
  private:
   static void build(const FaceGeometry& fg, int config, int res, CaseEntry& e) {
     std::fill(std::begin(e.edge_patch), std::end(e.edge_patch), kNone);
@@ -123,7 +130,7 @@ class CaseTable {
       link[e1][nlink[e1]++] = e0;
       (void)f;
     };
-    e.ambiguous = ambiguousMask(config);
+    e.ambiguous = computeAmbiguousMask(config);
     for (int f = 0; f < 6; ++f) {
       bool in[4];
       for (int k = 0; k < 4; ++k) in[k] = (config >> fg.corners[f][k]) & 1;
@@ -353,9 +360,20 @@ template <typename TreeT>
 std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
   std::vector<Coord> blocks;
   for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+    // The lower neighbour block along an axis only has cells reaching into this leaf through
+    // its face at local coordinate 0 on that axis: add it only when an inside sample is there.
+    bool reach[8] = {false};
+    for (auto v = leaf->cbeginValueAll(); v; ++v) {
+      if (!(sign * (static_cast<double>(*v) - iso) <= 0)) continue;
+      const Coord l = v.getCoord() - leaf->origin();
+      const int zero = (l.x() == 0) | ((l.y() == 0) << 1) | ((l.z() == 0) << 2);
+      for (int c = 0; c < 8; ++c) {
+        if ((c & zero) == c) reach[c] = true;
+      }
+    }
     const Coord o = leaf->origin();
     for (int c = 0; c < 8; ++c) {
-      blocks.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
+      if (reach[c]) blocks.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
     }
   }
   using IterT = typename TreeT::ValueAllCIter;

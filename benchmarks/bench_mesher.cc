@@ -1,0 +1,188 @@
+// Dual marching cubes against OpenVDB's volumeToMesh on the same in-memory volumes, 1 and 2
+// threads. Peers outside C++ (VTK flying edges, scikit-image) run in benchmarks/mesher_peers.py
+// on the same volumes. Results: docs/benchmarks-mesher.md.
+//
+// Volumes:
+// - "synthetic": 256^3 float density, a torus and two balls of density 1000 blurred over about
+//   two voxels in air of 0, iso 500 (the same formula as mesher_peers.py).
+// - "CThead": $VDBSCAN_DATA/ct/CThead (113 slices of 256 x 256 int16 big-endian, spacing 1:1:2),
+//   iso 1590 (bone), inside above. Skipped when the data is absent.
+//
+// "end to end" times start from the dense float array: ours includes building the sparse grid
+// (denseToSparseForMeshing); OpenVDB's includes tools::copyFromDense.
+#include <benchmark/benchmark.h>
+#include <openvdb/tools/Dense.h>
+#include <openvdb/tools/VolumeToMesh.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
+
+namespace {
+
+using namespace vdbscan;
+
+struct Volume {
+  openvdb::Coord dims;
+  std::vector<float> data;  // x fastest
+  openvdb::Vec3d spacing{1, 1, 1};
+  double iso = 0;
+  bool ok = false;
+};
+
+Volume makeSynthetic() {
+  Volume v;
+  v.dims = openvdb::Coord(256, 256, 256);
+  v.iso = 500;
+  v.data.resize(256u * 256u * 256u);
+  for (int z = 0; z < 256; ++z)
+    for (int y = 0; y < 256; ++y)
+      for (int x = 0; x < 256; ++x) {
+        const double px = x - 127.5, py = y - 127.5, pz = z - 127.5;
+        const double torus = std::hypot(std::hypot(px, py) - 70.0, pz) - 25.0;
+        const double ball1 = std::sqrt((px - 40) * (px - 40) + (py + 30) * (py + 30) + (pz - 60) * (pz - 60)) - 35.0;
+        const double ball2 = std::sqrt((px + 50) * (px + 50) + (py - 45) * (py - 45) + (pz + 55) * (pz + 55)) - 28.0;
+        const double d = std::min(torus, std::min(ball1, ball2));
+        v.data[std::size_t(x) + 256u * (std::size_t(y) + 256u * z)] = float(1000.0 / (1.0 + std::exp(d / 1.0)));
+      }
+  v.ok = true;
+  return v;
+}
+
+Volume loadCThead() {
+  Volume v;
+  const char* root = std::getenv("VDBSCAN_DATA");
+  if (!root) return v;
+  v.dims = openvdb::Coord(256, 256, 113);
+  v.spacing = openvdb::Vec3d(1, 1, 2);
+  v.iso = 1590;
+  v.data.resize(256u * 256u * 113u);
+  for (int k = 0; k < 113; ++k) {
+    std::ifstream in(std::string(root) + "/ct/CThead/CThead." + std::to_string(k + 1), std::ios::binary);
+    std::vector<unsigned char> bytes(256 * 256 * 2);
+    if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()))) return Volume{};
+    for (int i = 0; i < 256 * 256; ++i) {
+      const auto s = static_cast<std::int16_t>((bytes[2 * i] << 8) | bytes[2 * i + 1]);
+      v.data[std::size_t(k) * 65536u + std::size_t(i)] = float(s);
+    }
+  }
+  v.ok = true;
+  return v;
+}
+
+const Volume& volume(const std::string& name) {
+  static std::map<std::string, Volume> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) it = cache.emplace(name, name == "CThead" ? loadCThead() : makeSynthetic()).first;
+  return it->second;
+}
+
+openvdb::math::Transform::Ptr transformOf(const Volume& v) {
+  openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+  m.setToScale(v.spacing);
+  return openvdb::math::Transform::createLinearTransform(m);
+}
+
+void setTopologyCounters(benchmark::State& state, const Mesh& mesh) {
+  const MeshTopology t = analyzeTopology(mesh);
+  state.counters["quads"] = double(mesh.quads.size());
+  state.counters["triangles"] = double(mesh.triangles.size());
+  state.counters["closed"] = t.closed;
+  state.counters["manifold"] = t.manifold;
+  state.counters["boundary_edges"] = double(t.boundary_edges);
+  state.counters["nonmanifold_edges"] = double(t.nonmanifold_edges);
+}
+
+// Ours, end to end from the dense array.
+void BM_DMC_EndToEnd(benchmark::State& state, const std::string& name) {
+  openvdb::initialize();
+  const Volume& v = volume(name);
+  if (!v.ok) {
+    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
+    return;
+  }
+  MesherOptions o;
+  o.iso = v.iso;
+  o.inside_above = true;
+  o.parallelism.threads = int(state.range(0));
+  Mesh mesh;
+  MesherSummary s;
+  for (auto _ : state) {
+    auto grid = denseToSparseForMeshing(v.data.data(), v.dims, v.iso, true, 0.0f, o.parallelism);
+    grid->setTransform(transformOf(v));
+    mesh = meshGrid(*grid, o, &s);
+    benchmark::DoNotOptimize(mesh.vertices.data());
+  }
+  setTopologyCounters(state, mesh);
+}
+
+// Ours on an already sparse grid (meshing only).
+void BM_DMC_MeshOnly(benchmark::State& state, const std::string& name) {
+  openvdb::initialize();
+  const Volume& v = volume(name);
+  if (!v.ok) {
+    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
+    return;
+  }
+  MesherOptions o;
+  o.iso = v.iso;
+  o.inside_above = true;
+  o.parallelism.threads = int(state.range(0));
+  auto grid = denseToSparseForMeshing(v.data.data(), v.dims, v.iso, true, 0.0f, o.parallelism);
+  grid->setTransform(transformOf(v));
+  Mesh mesh;
+  for (auto _ : state) {
+    mesh = meshGrid(*grid, o);
+    benchmark::DoNotOptimize(mesh.vertices.data());
+  }
+  setTopologyCounters(state, mesh);
+}
+
+// OpenVDB: dense copy into a grid, then volumeToMesh (adaptivity 0).
+void BM_VolumeToMesh_EndToEnd(benchmark::State& state, const std::string& name) {
+  openvdb::initialize();
+  const Volume& v = volume(name);
+  if (!v.ok) {
+    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
+    return;
+  }
+  tbb::task_arena arena(int(state.range(0)));
+  std::vector<openvdb::Vec3s> points;
+  std::vector<openvdb::Vec4I> quads;
+  for (auto _ : state) {
+    arena.execute([&] {
+      openvdb::tools::Dense<const float, openvdb::tools::LayoutXYZ> dense(
+          openvdb::CoordBBox(openvdb::Coord(0), v.dims.offsetBy(-1)), v.data.data());
+      auto grid = openvdb::FloatGrid::create(0.0f);
+      grid->setTransform(transformOf(v));
+      openvdb::tools::copyFromDense(dense, *grid, 1e-3f);
+      points.clear();
+      quads.clear();
+      openvdb::tools::volumeToMesh(*grid, points, quads, v.iso);
+    });
+    benchmark::DoNotOptimize(points.data());
+  }
+  Mesh mesh;
+  for (const auto& p : points) mesh.vertices.emplace_back(p[0], p[1], p[2]);
+  for (const auto& q : quads) mesh.quads.emplace_back(int(q[0]), int(q[1]), int(q[2]), int(q[3]));
+  setTopologyCounters(state, mesh);
+}
+
+}  // namespace
+
+// tools::Dense LayoutXYZ is x fastest, like our arrays (LayoutZYX, the default, is z fastest).
+BENCHMARK_CAPTURE(BM_DMC_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_MeshOnly, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+BENCHMARK_MAIN();
