@@ -229,7 +229,7 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
   std::vector<cv::Mat> rvecs, tvecs;
   Fit fit;
   fit.opencv_rms = cv::calibrateCamera(object_points, image_points, size, K, dist, rvecs, tvecs, flags,
-                                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
+                                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, DBL_EPSILON));
   fit.intrinsics = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), dist.at<double>(0),
                     dist.at<double>(1), dist.at<double>(2), dist.at<double>(3), dist.at<double>(4)};
   for (std::size_t v = 0; v < views.size(); ++v) {

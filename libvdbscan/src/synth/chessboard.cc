@@ -39,28 +39,33 @@ ChessboardRenderer::ChessboardRenderer(const ChessboardSpec& board, const Camera
   board_.validate();
   options_.validate();
   if (width_ <= 0 || height_ <= 0) throw InputError("ChessboardRenderer: camera has no image size");
-  const int n = options_.supersampling;
-  const std::size_t row_samples = static_cast<std::size_t>(width_) * n * n;
-  rays_.resize(row_samples * height_);
+  // Nodes at pixel points -0.5 + g * step, covering the whole image [-0.5, size - 0.5].
+  grid_w_ = (width_ + kGridStep - 1) / kGridStep + 1;
+  grid_h_ = (height_ + kGridStep - 1) / kGridStep + 1;
+  grid_.resize(static_cast<std::size_t>(grid_w_) * grid_h_);
   runWithThreads(parallelism_, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
-      for (int y = rows.begin(); y != rows.end(); ++y) {
-        std::size_t k = row_samples * y;
-        for (int x = 0; x < width_; ++x)
-          for (int sy = 0; sy < n; ++sy)
-            for (int sx = 0; sx < n; ++sx) {
-              const Eigen::Vector2d pixel(x + (sx + 0.5) / n - 0.5, y + (sy + 0.5) / n - 0.5);
-              const Eigen::Vector3d d = camera.pixelToCameraDirection(pixel);
-              rays_[k++] = Eigen::Vector2f(static_cast<float>(d.x() / d.z()), static_cast<float>(d.y() / d.z()));
-            }
-      }
+    tbb::parallel_for(tbb::blocked_range<int>(0, grid_h_), [&](const tbb::blocked_range<int>& rows) {
+      for (int gy = rows.begin(); gy != rows.end(); ++gy)
+        for (int gx = 0; gx < grid_w_; ++gx) {
+          const Eigen::Vector3d d =
+              camera.pixelToCameraDirection(Eigen::Vector2d(-0.5 + gx * kGridStep, -0.5 + gy * kGridStep));
+          grid_[static_cast<std::size_t>(gy) * grid_w_ + gx] = Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
+        }
     });
   });
 }
 
+Eigen::Vector2d ChessboardRenderer::ray(double px, double py) const {
+  const double u = (px + 0.5) / kGridStep, v = (py + 0.5) / kGridStep;
+  const int gx = std::min(static_cast<int>(u), grid_w_ - 2), gy = std::min(static_cast<int>(v), grid_h_ - 2);
+  const double fx = u - gx, fy = v - gy;
+  const Eigen::Vector2d* row0 = &grid_[static_cast<std::size_t>(gy) * grid_w_ + gx];
+  const Eigen::Vector2d* row1 = row0 + grid_w_;
+  return (1 - fy) * ((1 - fx) * row0[0] + fx * row0[1]) + fy * ((1 - fx) * row1[0] + fx * row1[1]);
+}
+
 cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std::uint32_t seed) const {
   const int n = options_.supersampling;
-  const std::size_t row_samples = static_cast<std::size_t>(width_) * n * n;
   const Eigen::Matrix3d R = cam_from_board.linear();
   const Eigen::Vector3d t = cam_from_board.translation();
   const Eigen::Vector3d normal = R.col(2);
@@ -74,12 +79,12 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   runWithThreads(parallelism_, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
       for (int y = rows.begin(); y != rows.end(); ++y) {
-        std::size_t k = row_samples * y;
         float* out = image.ptr<float>(y);
         for (int x = 0; x < width_; ++x) {
           double sum = 0;
-          for (int q = 0; q < n * n; ++q, ++k) {
-            const Eigen::Vector3d d(rays_[k].x(), rays_[k].y(), 1.0);
+          for (int q = 0; q < n * n; ++q) {
+            const Eigen::Vector2d r = ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5);
+            const Eigen::Vector3d d(r.x(), r.y(), 1.0);
             const double denom = normal.dot(d);
             double value = options_.background;
             if (std::abs(denom) > 1e-12) {

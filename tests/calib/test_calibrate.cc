@@ -1,0 +1,125 @@
+// The pipeline's error handling and outputs.
+#include "vdbscan/calib/calibrate.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "support/test_support.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/synth/chessboard.h"
+
+namespace vdbscan {
+namespace {
+
+std::vector<std::string> leftImages(const std::string& dir, int count) {
+  std::vector<std::string> paths;
+  for (int i = 1; i <= 14 && static_cast<int>(paths.size()) < count; ++i) {
+    if (i == 10) continue;
+    char name[32];
+    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
+    paths.push_back(dir + name);
+  }
+  return paths;
+}
+
+template <typename F>
+std::string inputErrorMessage(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no InputError)";
+}
+
+TEST(CalibrateErrors, TooFewViews) {
+  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
+  const std::string msg =
+      inputErrorMessage([&] { calibrateImages(leftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
+  EXPECT_NE(msg.find("only 2 of 2 views"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("at least 3"), std::string::npos) << msg;
+}
+
+TEST(CalibrateErrors, BoardThatNeverDetects) {
+  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
+  const std::string msg =
+      inputErrorMessage([&] { calibrateImages(leftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
+  EXPECT_NE(msg.find("only 0 of 4 views show the 8x5 board"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("left01"), std::string::npos) << msg;  // the failed views are named
+}
+
+TEST(CalibrateErrors, ImagesOfDifferentSizes) {
+  const std::string dir = test::tempDir("calib-sizes");
+  writeImage(dir + "/a.png", cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)));
+  writeImage(dir + "/b.png", cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)));
+  writeImage(dir + "/c.png", cv::Mat(600, 800, CV_8UC1, cv::Scalar(128)));
+  const std::string msg = inputErrorMessage(
+      [&] { calibrateImages({dir + "/a.png", dir + "/b.png", dir + "/c.png"}, BoardSpec::parse("9x6", 25)); });
+  EXPECT_NE(msg.find("c.png: image is 800x600 but"), std::string::npos) << msg;
+}
+
+TEST(CalibrateErrors, BadOptions) {
+  EXPECT_THROW(BoardSpec::parse("9by6", 25), InputError);
+  EXPECT_THROW(BoardSpec::parse("6x6", 25), InputError);
+  EXPECT_THROW(BoardSpec::parse("9x6", 0), InputError);
+  EXPECT_THROW(parseDetectorKind("fast"), InputError);
+  CalibrationOptions o;
+  o.mode = CalibrationMode::ExtrinsicsOnly;
+  EXPECT_THROW(o.validate(), InputError);  // no intrinsics
+}
+
+// Outputs, outlier exclusion, extrinsics-only and sector-based detection on the real images.
+TEST(CalibrateRealData, OutputsAndModes) {
+  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
+  const BoardSpec board = BoardSpec::parse("9x6", 25);
+  CalibrationOptions opt;
+  opt.intrinsics.exclude_outliers = true;
+  const CalibrationResult r = calibrateImages(leftImages(dir, 13), board, opt);
+  EXPECT_TRUE(r.intrinsics.refit);
+  EXPECT_EQ(r.intrinsics.used_views, 12);
+  EXPECT_LT(r.intrinsics.rms_px, 0.3);  // without left02
+  EXPECT_EQ(r.cameras.size(), 13u);     // left02 still gets its pose
+  const std::string out = test::tempDir("calib-out");
+  writeCalibration(out + "/cameras.json", r);
+  const CameraSet back = readCamerasJson(out + "/cameras.json");
+  ASSERT_EQ(back.size(), 13u);
+  EXPECT_NEAR(back[3].fx(), r.intrinsics.camera.fx(), 1e-9);
+  EXPECT_NEAR((back[3].camFromWorld().translation() - r.cameras[3].camFromWorld().translation()).norm(), 0, 1e-9);
+  writeCalibration(out + "/cameras.yml", r);
+  cv::FileStorage fs(out + "/cameras.yml", cv::FileStorage::READ);
+  cv::Mat K;
+  fs["camera_matrix"] >> K;
+  EXPECT_NEAR(K.at<double>(0, 0), r.intrinsics.camera.fx(), 1e-6);
+  EXPECT_THROW(writeCalibration(out + "/cams_par.txt", r), InputError);  // distortion
+  EXPECT_THROW(writeCalibration(out + "/cams.txt", r), InputError);
+  const nlohmann::json report = calibrationReportJson(r);
+  EXPECT_EQ(report["outlier_views"], nlohmann::json::array({"left02"}));
+  EXPECT_GT(report["intrinsics"]["fx"]["sigma"].get<double>(), 0.0);
+  const auto overlays = writeCalibrationOverlays(out + "/overlays", r);
+  EXPECT_EQ(overlays.size(), 13u);
+  EXPECT_EQ(readImageSize(overlays[0]), cv::Size(640, 480));
+
+  // Extrinsics only, with these intrinsics: the same poses.
+  CalibrationOptions ext;
+  ext.mode = CalibrationMode::ExtrinsicsOnly;
+  ext.known_intrinsics = r.intrinsics.camera;
+  const CalibrationResult e = calibrateImages(leftImages(dir, 13), board, ext);
+  for (std::size_t i = 0; i < 13; ++i) {
+    if (i == 1) continue;  // left02 was excluded from the joint fit
+    EXPECT_LT((e.cameras[i].camFromWorld().translation() - r.cameras[i].camFromWorld().translation()).norm(), 0.05);
+  }
+
+  // Sector-based detector: Debian 12's OpenCV 4.6 gives about 0.234 px on this set.
+  CalibrationOptions sb;
+  sb.detection.detector = DetectorKind::SectorBased;
+  const CalibrationResult s = calibrateImages(leftImages(dir, 13), board, sb);
+  std::printf("sb: rms %.4f fx %.3f\n", s.intrinsics.rms_px, s.intrinsics.camera.fx());
+  EXPECT_NEAR(s.intrinsics.rms_px, 0.234, 0.03);
+}
+
+}  // namespace
+}  // namespace vdbscan
