@@ -212,7 +212,7 @@ int run(Context& ctx) {
   ctx.print(line.str());
   std::ostringstream detail;
   detail << "  " << t.width << "x" << t.height << " px, focal " << t.focal_px << " px, camera distance "
-         << s.distance << " " << t.units << ", elevation " << t.elevation_deg << " deg; object covers "
+         << s.distance << " " << (t.units == "unknown" ? "world units" : t.units) << ", elevation " << t.elevation_deg << " deg; object covers "
          << static_cast<int>(100 * s.min_coverage + 0.5) << "-" << static_cast<int>(100 * s.max_coverage + 0.5)
          << " % of the image";
   ctx.print(detail.str());

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <string>
 
 #include <Eigen/LU>
 
@@ -42,6 +44,12 @@ double sphereImageArea(const Eigen::Vector3d& c, double R, double fx, double fy)
   return kPi * std::abs(M.determinant()) / std::pow(A.determinant(), 1.5) * fx * fy;
 }
 
+std::string sci(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", x);
+  return buf;
+}
+
 bool sameBits(const cv::Mat& a, const cv::Mat& b) {
   return a.type() == b.type() && a.size() == b.size() && a.isContinuous() && b.isContinuous() &&
          std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
@@ -58,6 +66,7 @@ TEST(Render, SphereSilhouetteOnTheAxisIsTheCircleOfTheTangentCone) {
   const double r_img = f * R / std::sqrt(d * d - R * R);
   const double expected = kPi * r_img * r_img;
   const double area = cv::countNonZero(mask);
+  RecordProperty("relative_area_error", sci(area / expected - 1));
   EXPECT_NEAR(area, expected, 0.01 * expected) << "r_img " << r_img;
   // Only 0 and 255.
   EXPECT_EQ(cv::countNonZero(mask == 0) + cv::countNonZero(mask == 255), mask.rows * mask.cols);
@@ -75,6 +84,7 @@ TEST(Render, OffAxisSphereSilhouetteIsTheExactEllipse) {
   const Eigen::Vector3d c = cam.camFromWorld() * Eigen::Vector3d::Zero();
   const double expected = sphereImageArea(c, 0.05, cam.fx(), cam.fy());
   const double area = cv::countNonZero(mask);
+  RecordProperty("relative_area_error", sci(area / expected - 1));
   EXPECT_NEAR(area, expected, 0.01 * expected);
   // It is not a circle: the sphere is seen 20 degrees off the optical axis.
   EXPECT_GT((cam.project(Eigen::Vector3d::Zero()) - Eigen::Vector2d(cam.cx(), cam.cy())).norm(), 140);
@@ -111,6 +121,7 @@ TEST(Render, DepthOfATiltedPlaneIsExactAtEveryPixel) {
       worst = std::max(worst, std::abs(depth.at<double>(v, u) - z) / z);
     }
   }
+  RecordProperty("worst_relative_depth_error", sci(worst));
   EXPECT_LT(worst, 1e-6);
   EXPECT_LT(worst, 1e-12) << "the double refinement should make planes exact";
 }
