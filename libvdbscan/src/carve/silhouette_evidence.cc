@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "index_frame.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
@@ -13,25 +14,26 @@ namespace {
 // projected with different floating-point operations, so the rectangle is grown by far more
 // than their rounding differences (1e-13 px) and far less than anything that matters.
 constexpr double kRectSlack = 1e-6;
-// Samples per edge when mapping a rectangle's border through the lens distortion.
-constexpr int kBorderSamples = 16;
+/// A closed interval, for a guaranteed (and inclusion-monotone) enclosure of the distortion
+/// over a rectangle: a sub-rectangle always gets a sub-enclosure, so a block's verdict is
+/// never less conservative than its voxels' verdicts.
+struct Interval {
+  double lo, hi;
+};
+Interval operator+(Interval a, Interval b) { return {a.lo + b.lo, a.hi + b.hi}; }
+Interval operator+(Interval a, double c) { return {a.lo + c, a.hi + c}; }
+Interval operator*(double c, Interval a) { return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo}; }
+Interval operator*(Interval a, Interval b) {
+  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])), std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
+}
+Interval sqr(Interval a) {
+  const double l = a.lo * a.lo, h = a.hi * a.hi;
+  if (a.lo <= 0 && a.hi >= 0) return {0.0, std::max(l, h)};
+  return {std::min(l, h), std::max(l, h)};
+}
 
 int clampToInt(double x) { return static_cast<int>(std::clamp(x, -1e9, 1e9)); }
-
-/// index -> world as a 4x4 affine matrix (OpenVDB's maps are row-vector; build from images
-/// of the basis instead of reading matrix layouts).
-Eigen::Matrix4d indexToWorldMatrix(const openvdb::math::Transform& xform) {
-  const openvdb::Vec3d o = xform.indexToWorld(openvdb::Vec3d(0, 0, 0));
-  Eigen::Matrix4d A = Eigen::Matrix4d::Identity();
-  for (int a = 0; a < 3; ++a) {
-    openvdb::Vec3d e(0, 0, 0);
-    e[a] = 1;
-    const openvdb::Vec3d w = xform.indexToWorld(e) - o;
-    A.block<3, 1>(0, a) = Eigen::Vector3d(w[0], w[1], w[2]);
-  }
-  A.block<3, 1>(0, 3) = Eigen::Vector3d(o[0], o[1], o[2]);
-  return A;
-}
 
 }  // namespace
 
@@ -136,7 +138,7 @@ SilhouetteEvidence SilhouetteEvidence::fromProjectionMatrices(std::vector<cv::Ma
 
 void SilhouetteEvidence::bind(const EvidenceFrame& frame) {
   if (!frame.index_to_world) throw InputError("silhouettes: bind() without a transform");
-  const Eigen::Matrix4d A = indexToWorldMatrix(*frame.index_to_world);
+  const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(*frame.index_to_world);
   for (View& v : views_) v.M = (v.distorted ? v.cam_from_world : v.P) * A;
   voxel_test_ = frame.voxel_test;
   bound_ = true;
@@ -213,31 +215,16 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
   x1 = std::min(x1, v.nx1);
   y0 = std::max(y0, v.ny0);
   y1 = std::min(y1, v.ny1);
-  double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300, chord = 0;
-  Eigen::Vector2d prev;
-  bool has_prev = false;
-  auto add = [&](double x, double y) {
-    const Eigen::Vector2d d = v.distortion.distort(Eigen::Vector2d(x, y));
-    const Eigen::Vector3d p = v.K * Eigen::Vector3d(d.x(), d.y(), 1.0);
-    const Eigen::Vector2d q(p.x(), p.y());
-    u0 = std::min(u0, q.x());
-    u1 = std::max(u1, q.x());
-    w0 = std::min(w0, q.y());
-    w1 = std::max(w1, q.y());
-    if (has_prev) chord = std::max(chord, (q - prev).norm());
-    prev = q;
-    has_prev = true;
-  };
-  // Walk the border once, counter-clockwise, so consecutive samples are neighbours.
-  for (int s = 0; s < kBorderSamples; ++s) add(x0 + (x1 - x0) * s / kBorderSamples, y0);
-  for (int s = 0; s < kBorderSamples; ++s) add(x1, y0 + (y1 - y0) * s / kBorderSamples);
-  for (int s = 0; s < kBorderSamples; ++s) add(x1 - (x1 - x0) * s / kBorderSamples, y1);
-  for (int s = 0; s <= kBorderSamples; ++s) add(x0, y1 - (y1 - y0) * s / kBorderSamples);
-  // Between two samples the mapped border bulges from its chord by far less than a quarter of
-  // the chord wherever the distortion is smooth and one-to-one (it turns by well under 90
-  // degrees across 1/16 of an edge).
-  const double pad = 0.25 * chord;
-  return classifyRect(v, u0 - pad, w0 - pad, u1 + pad, w1 + pad, partial);
+  // OpenCV's model evaluated in interval arithmetic over [x0, x1] x [y0, y1].
+  const Distortion& d = v.distortion;
+  const Interval X{x0, x1}, Y{y0, y1};
+  const Interval x2 = sqr(X), y2 = sqr(Y), r2 = x2 + y2, xy = X * Y;
+  const Interval radial = (r2 * ((r2 * ((d.k3 * r2) + d.k2)) + d.k1)) + 1.0;
+  const Interval xd = (X * radial) + ((2.0 * d.p1) * xy) + (d.p2 * (r2 + (2.0 * x2)));
+  const Interval yd = (Y * radial) + (d.p1 * (r2 + (2.0 * y2))) + ((2.0 * d.p2) * xy);
+  const Interval u = (v.K(0, 0) * xd) + (v.K(0, 1) * yd) + v.K(0, 2);
+  const Interval w = (v.K(1, 1) * yd) + v.K(1, 2);
+  return classifyRect(v, u.lo, w.lo, u.hi, w.hi, partial);
 }
 
 Classification SilhouetteEvidence::classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const {

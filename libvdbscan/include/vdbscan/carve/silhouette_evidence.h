@@ -15,11 +15,12 @@
 //
 // Lens distortion is not a projective map: the image of a box is not the hull of its corner
 // images. With distortion, the box is bounded on the undistorted normalised image plane (where
-// it is the hull of the corner projections), clipped to the region that can reach the image,
-// and the rectangle's border is mapped through the distortion, sampled densely; the bounding
-// box of the mapped border, padded by a quarter of the largest sample spacing, bounds the
-// footprint (the distortion is one-to-one within the image, so the image of a rectangle is the
-// region enclosed by the image of its border).
+// it is the hull of the corner projections), clipped to the region that can reach the image
+// (outside it a point projects outside the image, where nothing is proved), and the
+// distortion polynomial is evaluated over that rectangle in interval arithmetic. The interval
+// result encloses the footprint with certainty (no sampling) and is inclusion-monotone, so a
+// block is never classified less conservatively than the voxels inside it: the hierarchy
+// keeps exactly the voxels the per-voxel rule keeps, with or without distortion (tested).
 #pragma once
 
 #include <opencv2/core.hpp>

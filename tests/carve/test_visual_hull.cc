@@ -1,0 +1,101 @@
+// The visual hull on the real Middlebury dino (15 good views, recipe masks): inside the
+// published box grown by 10 %, reprojecting onto every view's mask with IoU >= 0.97; serial
+// and parallel runs give the same grid; bad inputs give InputError.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "dino_fixture.h"
+#include "support/test_support.h"
+#include "vdbscan/carve/silhouette_evidence.h"
+#include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+namespace {
+
+Eigen::AlignedBox3d publishedBox(const test::Dino& d, double grow) {
+  Eigen::AlignedBox3d b(d.box_min, d.box_max);
+  const Eigen::Vector3d g = b.sizes() * grow;
+  return Eigen::AlignedBox3d(b.min() - g, b.max() + g);
+}
+
+TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
+  VDBSCAN_REQUIRE_DATA(folder, "middlebury/dinoSparseRing");
+  const test::Dino& dino = test::loadDino(folder);
+  VisualHullOptions opt;
+  opt.resolution = 256;
+  // The classic (voxel-centre) hull: the conservative footprint test grows the hull by about
+  // a voxel footprint plus a pixel (IoU 0.946 .. 0.976 at this resolution), measured.
+  ASSERT_EQ(opt.carve.voxel_test, VoxelTest::Centre);
+  VisualHullSummary s;
+  Workspace ws = visualHull(dino.masks, dino.cameras, opt, &s);
+  auto solid = ws.get<openvdb::BoolGrid>("solid");
+  std::cout << s.carve.fullReport() << "\nbox " << s.box.min().transpose() << " .. " << s.box.max().transpose() << "\n";
+  ASSERT_GT(solid->activeVoxelCount(), 0);
+  // Every active voxel's cube lies inside the published box grown by 10 % (tolerance: none).
+  const Eigen::AlignedBox3d grown = publishedBox(dino, 0.10);
+  const openvdb::CoordBBox ib = solid->evalActiveVoxelBoundingBox();
+  for (int c = 0; c < 8; ++c) {
+    const openvdb::Vec3d idx((c & 1) ? ib.max().x() + 0.5 : ib.min().x() - 0.5, (c & 2) ? ib.max().y() + 0.5 : ib.min().y() - 0.5,
+                             (c & 4) ? ib.max().z() + 0.5 : ib.min().z() - 0.5);
+    const openvdb::Vec3d w = solid->transform().indexToWorld(idx);
+    EXPECT_TRUE(grown.contains(Eigen::Vector3d(w[0], w[1], w[2]))) << "hull corner " << w;
+  }
+  const auto reproj = reprojectSolid(*solid, dino.cameras);
+  for (std::size_t v = 0; v < reproj.size(); ++v) {
+    const double iou = maskIoU(reproj[v], dino.masks[v]);
+    cv::Mat r = reproj[v] != 0, m = dino.masks[v] != 0;
+    std::cout << dino.names[v] << " IoU " << iou << " extra " << cv::countNonZero(r & ~m) << " missing " << cv::countNonZero(m & ~r) << " mask " << cv::countNonZero(m) << "\n";
+    EXPECT_GE(iou, 0.97) << dino.names[v];
+  }
+}
+
+TEST(VisualHull, SerialAndParallelGiveTheSameGrid) {
+  VDBSCAN_REQUIRE_DATA(folder, "middlebury/dinoSparseRing");
+  const test::Dino& dino = test::loadDino(folder);
+  for (VoxelTest mode : {VoxelTest::Centre, VoxelTest::Footprint}) {
+    VisualHullOptions opt;
+    opt.resolution = 128;
+    opt.box = publishedBox(dino, 0.05);
+    opt.carve.voxel_test = mode;
+    auto a = visualHull(dino.masks, dino.cameras, opt, nullptr, Parallelism{1}).get<openvdb::BoolGrid>("solid");
+    auto b = visualHull(dino.masks, dino.cameras, opt, nullptr, Parallelism{2}).get<openvdb::BoolGrid>("solid");
+    EXPECT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
+    EXPECT_TRUE(a->tree().hasSameTopology(b->tree()));
+    EXPECT_EQ(a->tree().leafCount(), b->tree().leafCount());
+    EXPECT_EQ(a->tree().activeTileCount(), b->tree().activeTileCount());
+  }
+}
+
+TEST(VisualHull, BadInputsGiveInputError) {
+  Camera cam(Eigen::Matrix3d::Identity(), Eigen::Isometry3d::Identity(), 64, 48);
+  cv::Mat good(48, 64, CV_8UC1, cv::Scalar(0));
+  cv::circle(good, cv::Point(32, 24), 10, cv::Scalar(255), -1);
+  // Zero views.
+  EXPECT_THROW(SilhouetteEvidence({}, {}), InputError);
+  // Mask size different from the camera's image size; the message names the sizes.
+  try {
+    SilhouetteEvidence({cv::Mat(40, 64, CV_8UC1, cv::Scalar(255))}, {cam});
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("64x40"), std::string::npos) << e.what();
+  }
+  // Empty mask (no object pixel) and empty image.
+  EXPECT_THROW(SilhouetteEvidence({cv::Mat(48, 64, CV_8UC1, cv::Scalar(0))}, {cam}), InputError);
+  EXPECT_THROW(SilhouetteEvidence({cv::Mat()}, {cam}), InputError);
+  // Counts differ; wrong type.
+  EXPECT_THROW(SilhouetteEvidence({good, good}, {cam}), InputError);
+  EXPECT_THROW(SilhouetteEvidence({cv::Mat(48, 64, CV_8UC3, cv::Scalar(255, 255, 255))}, {cam}), InputError);
+  // visualHull: one view cannot bound a working box; invalid options.
+  EXPECT_THROW(visualHull({good}, {cam}), InputError);
+  VisualHullOptions bad;
+  bad.resolution = 0;
+  EXPECT_THROW(visualHull({good}, {cam}, bad), InputError);
+  CarveOptions co;
+  co.start_block = 100;
+  EXPECT_FALSE(co.validate());
+}
+
+}  // namespace
+}  // namespace vdbscan
