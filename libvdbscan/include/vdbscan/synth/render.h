@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <limits>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
