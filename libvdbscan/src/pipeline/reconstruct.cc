@@ -100,7 +100,11 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   t0 = std::chrono::steady_clock::now();
   if (options.color) {
     ProgressStage stage(progress, "colouring");
-    colorizeFromViews(mesh, images, cameras, options.colorize, &s.colorize, parallelism, progress);
+    ColorizeOptions co = options.colorize;
+    // The hull's surface is terraced at the voxel scale: a ray leaving a vertex towards a camera
+    // may graze the next terrace, so the self-occlusion margin is a few voxels by default.
+    if (co.occlusion_margin <= 0) co.occlusion_margin = 3.0 * ws.voxelSize().length();
+    colorizeFromViews(mesh, images, cameras, co, &s.colorize, parallelism, progress);
   }
   s.color_s = since(t0);
   s.mesh_vertices = mesh.vertices.size();
