@@ -112,17 +112,17 @@ Eigen::Matrix3d rotation(double degrees, const Eigen::Vector3d& axis) {
   return Eigen::AngleAxisd(degrees * M_PI / 180, axis.normalized()).toRotationMatrix();
 }
 
-TEST(SharpFeatures, RotatedBoxEdgesAreCloserWithTheQEF) {
+TEST(SharpFeatures, RotatedBoxEdgesAreThreeTimesCloserWithTheQEF) {
   const OrientedBox box{{12.3, 8.7, 6.1}, {0.37, -0.21, 0.13}, rotation(23, {1, 2, 3})};
   const FeatureResult r = compare(box, 1.0, "box");
-  EXPECT_LT(r.sharp, r.plain);
+  EXPECT_LT(r.sharp * 3, r.plain);
 }
 
-TEST(SharpFeatures, CTTestPartEdgesAreCloserWithTheQEF) {
+TEST(SharpFeatures, CTTestPartEdgesAreThreeTimesCloserWithTheQEF) {
   // The CT paper's aluminium block, 1 x 4 x 9 cm, at 1 mm voxels (units: mm), tilted.
   const OrientedBox part{{5.0, 20.0, 45.0}, {0.31, 0.17, -0.42}, rotation(17, {2, -1, 1})};
   const FeatureResult r = compare(part, 1.0, "test-part");
-  EXPECT_LT(r.sharp, r.plain);
+  EXPECT_LT(r.sharp * 3, r.plain);
 }
 
 }  // namespace

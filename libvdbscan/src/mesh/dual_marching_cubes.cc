@@ -35,7 +35,8 @@ using openvdb::Vec3d;
 
 constexpr std::uint8_t kNone = 0xFF;
 constexpr int kBlock = 8;                 // cells per block side (= leaf side)
-constexpr int kPad = kBlock + 3;          // samples per side: block -1 .. block +9
+constexpr int kMargin = 2;                // samples read before the block on each axis
+constexpr int kPad = kBlock + 5;          // samples per side: block -2 .. block +10
 constexpr int kPad2 = kPad * kPad;
 
 // Corner c of a cell has offset (c & 1, (c >> 1) & 1, (c >> 2) & 1). Edge ids: axis * 4 +
@@ -213,7 +214,7 @@ struct BlockOutput {
 // always g <= 0 and g grows towards the outside.
 struct Samples {
   double g[kPad * kPad * kPad];
-  static int index(int x, int y, int z) { return (x + 1) + kPad * (y + 1) + kPad2 * (z + 1); }
+  static int index(int x, int y, int z) { return (x + kMargin) + kPad * (y + kMargin) + kPad2 * (z + kMargin); }
   double at(int x, int y, int z) const { return g[index(x, y, z)]; }
   Vec3d gradient(int x, int y, int z) const {
     const int i = index(x, y, z);
@@ -226,7 +227,7 @@ template <typename TreeT>
 void fetchSamples(const TreeT& tree, openvdb::tree::ValueAccessor<const TreeT>& acc, const Coord& origin,
                   double iso, double sign, Samples& out) {
   using LeafT = typename TreeT::LeafNodeType;
-  const Coord lo = origin.offsetBy(-1), hi = origin.offsetBy(kBlock + 1);
+  const Coord lo = origin.offsetBy(-kMargin), hi = origin.offsetBy(kBlock + kMargin);
   for (int bz = -1; bz <= 1; ++bz) {
     for (int by = -1; by <= 1; ++by) {
       for (int bx = -1; bx <= 1; ++bx) {
@@ -235,12 +236,15 @@ void fetchSamples(const TreeT& tree, openvdb::tree::ValueAccessor<const TreeT>& 
         const Coord b = Coord::minComponent(hi, leaf_origin.offsetBy(kBlock - 1));
         const LeafT* leaf = acc.probeConstLeaf(leaf_origin);
         if (leaf) {
+          const auto* data = leaf->buffer().data();
           for (int z = a.z(); z <= b.z(); ++z)
-            for (int y = a.y(); y <= b.y(); ++y)
+            for (int y = a.y(); y <= b.y(); ++y) {
+              double* row = out.g + Samples::index(0, y - origin.y(), z - origin.z()) - origin.x();
+              const int yz = ((y & 7) << 3) | (z & 7);
               for (int x = a.x(); x <= b.x(); ++x) {
-                const double v = static_cast<double>(leaf->getValue(Coord(x, y, z)));
-                out.g[Samples::index(x - origin.x(), y - origin.y(), z - origin.z())] = sign * (v - iso);
+                row[x] = sign * (static_cast<double>(data[((x & 7) << 6) | yz]) - iso);
               }
+            }
         } else {
           const double gv = sign * (static_cast<double>(acc.getValue(leaf_origin)) - iso);
           for (int z = a.z(); z <= b.z(); ++z)
@@ -293,13 +297,15 @@ struct PatchPoint {
 
 inline Vec3d cornerOffset(int c) { return Vec3d(c & 1, (c >> 1) & 1, (c >> 2) & 1); }
 
-inline PatchPoint edgeCrossing(const Samples& s, int x, int y, int z, int edge, const double corner_g[8]) {
+inline PatchPoint edgeCrossing(const Samples& s, int x, int y, int z, int edge, const double corner_g[8],
+                               bool with_normal = true) {
   const int axis = edgeAxis(edge), c0 = edgeBaseCorner(edge), c1 = c0 | (1 << axis);
   const double g0 = corner_g[c0], g1 = corner_g[c1];
   const double t = g0 / (g0 - g1);
   PatchPoint pt;
   pt.p = cornerOffset(c0);
   pt.p[axis] += t;
+  if (!with_normal) return pt;
   const Vec3d n0 = s.gradient(x + (c0 & 1), y + ((c0 >> 1) & 1), z + ((c0 >> 2) & 1));
   const Vec3d n1 = s.gradient(x + (c1 & 1), y + ((c1 >> 1) & 1), z + ((c1 >> 2) & 1));
   pt.n = n0 + (n1 - n0) * t;
@@ -318,21 +324,80 @@ inline Vec3d gradientAt(const Samples& s, int x, int y, int z, const Vec3d& p) {
   return out;
 }
 
-Vec3d placeVertex(const PatchPoint* pts, int n, bool sharp, double cutoff) {
+// Tangent planes for the QEF of a patch: the crossings of every sign-changing edge within one
+// cell of the patch's cell (4^3 samples), each weighted by how much the gradients at its two
+// samples agree (central differences that straddle an edge or corner of the shape disagree,
+// and their planes are rounded) and by how much it faces the patch's own mean normal (planes
+// of another sheet of the surface are left out).
+int neighbourhoodPlanes(const Samples& s, int x, int y, int z, const Vec3d& mean_normal, PatchPoint* out,
+                        double* weight, int capacity) {
+  int n = 0;
+  for (int a = 0; a < 3; ++a) {
+    const int step = a == 0 ? 1 : a == 1 ? kPad : kPad2;
+    for (int k = -1; k <= 2; ++k)
+      for (int j = -1; j <= 2; ++j)
+        for (int i = -1; i <= 2; ++i) {
+          int q[3] = {i, j, k};
+          if (q[a] == 2) continue;
+          const int i0 = Samples::index(x + q[0], y + q[1], z + q[2]);
+          const double g0 = s.g[i0], g1 = s.g[i0 + step];
+          if ((g0 <= 0) == (g1 <= 0) || n == capacity) continue;
+          const double t = g0 / (g0 - g1);
+          const Vec3d n0 = s.gradient(x + q[0], y + q[1], z + q[2]);
+          int q1[3] = {q[0], q[1], q[2]};
+          q1[a] += 1;
+          const Vec3d n1 = s.gradient(x + q1[0], y + q1[1], z + q1[2]);
+          const double l0 = n0.length(), l1 = n1.length();
+          if (!(l0 > 0 && l1 > 0)) continue;
+          const double agree = std::max(0.0, n0.dot(n1) / (l0 * l1));
+          Vec3d nn = n0 + (n1 - n0) * t;
+          const double len = nn.length();
+          if (!(len > 0)) continue;
+          nn /= len;
+          const double facing = std::max(0.0, nn.dot(mean_normal));
+          double w = agree * agree;  // agree^32: only nearly linear neighbourhoods count fully
+          w *= w;
+          w *= w;
+          w *= w;
+          w *= w;
+          w *= facing * facing;
+          if (!(w > 1e-6)) continue;
+          PatchPoint pt;
+          pt.p = Vec3d(q[0], q[1], q[2]);
+          pt.p[a] += t;
+          pt.n = nn;
+          out[n] = pt;
+          weight[n] = w;
+          ++n;
+        }
+  }
+  return n;
+}
+
+Vec3d placeVertex(const Samples& s, int x, int y, int z, const PatchPoint* pts, int n, bool sharp, double cutoff) {
   Vec3d c(0.0);
   for (int i = 0; i < n; ++i) c += pts[i].p;
   c *= 1.0 / n;
   if (!sharp) return c;
+  Vec3d mean_normal(0.0);
+  for (int i = 0; i < n; ++i) {
+    const double len = pts[i].n.length();
+    if (len > 0) mean_normal += pts[i].n / len;
+  }
+  const double mlen = mean_normal.length();
+  if (!(mlen > 0)) return c;
+  mean_normal /= mlen;
+  PatchPoint planes[144];
+  double weights[144];
+  const int np = neighbourhoodPlanes(s, x, y, z, mean_normal, planes, weights, 144);
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   int used = 0;
-  for (int i = 0; i < n; ++i) {
-    const double len = pts[i].n.length();
-    if (!(len > 0)) continue;
-    const Eigen::Vector3d nn(pts[i].n[0] / len, pts[i].n[1] / len, pts[i].n[2] / len);
-    const Eigen::Vector3d d(pts[i].p[0] - c[0], pts[i].p[1] - c[1], pts[i].p[2] - c[2]);
-    A += nn * nn.transpose();
-    b += nn * nn.dot(d);
+  for (int i = 0; i < np; ++i) {
+    const Eigen::Vector3d nn(planes[i].n[0], planes[i].n[1], planes[i].n[2]);
+    const Eigen::Vector3d d(planes[i].p[0] - c[0], planes[i].p[1] - c[1], planes[i].p[2] - c[2]);
+    A += weights[i] * nn * nn.transpose();
+    b += weights[i] * nn * nn.dot(d);
     ++used;
   }
   if (used == 0) return c;
@@ -340,17 +405,17 @@ Vec3d placeVertex(const PatchPoint* pts, int n, bool sharp, double cutoff) {
   const Eigen::Vector3d lambda = eig.eigenvalues();
   const double lmax = lambda.maxCoeff();
   if (!(lmax > 0)) return c;
-  Eigen::Vector3d y = Eigen::Vector3d::Zero();
+  Eigen::Vector3d delta = Eigen::Vector3d::Zero();
   for (int k = 0; k < 3; ++k) {
     // Singular values of the normal stack are sqrt(lambda).
     if (lambda[k] > cutoff * cutoff * lmax) {
       const Eigen::Vector3d v = eig.eigenvectors().col(k);
-      y += v * (v.dot(b) / lambda[k]);
+      delta += v * (v.dot(b) / lambda[k]);
     }
   }
-  Vec3d x(c[0] + y[0], c[1] + y[1], c[2] + y[2]);
-  for (int k = 0; k < 3; ++k) x[k] = std::clamp(x[k], 0.0, 1.0);
-  return x;
+  Vec3d placed(c[0] + delta[0], c[1] + delta[1], c[2] + delta[2]);
+  for (int k = 0; k < 3; ++k) placed[k] = std::clamp(placed[k], 0.0, 1.0);
+  return placed;
 }
 
 // Blocks of cells to visit: every cell with a sign change has an inside corner, which lies
@@ -451,6 +516,7 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
   }
   const CaseTable& table = caseTable();
   const bool sharp = options_.sharp_features;
+  const bool with_normals = options_.normals;
   const double cutoff = options_.qef_singular_cutoff;
 
   Mesh mesh;
@@ -497,11 +563,11 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
                 for (int p = 0; p < e.num_patches; ++p) {
                   int n = 0;
                   for (int edge = 0; edge < 12; ++edge) {
-                    if (e.edge_patch[edge] == p) pts[n++] = edgeCrossing(s, x, y, z, edge, cg);
+                    if (e.edge_patch[edge] == p) pts[n++] = edgeCrossing(s, x, y, z, edge, cg, sharp);
                   }
-                  const Vec3d local = placeVertex(pts, n, sharp, cutoff);
+                  const Vec3d local = placeVertex(s, x, y, z, pts, n, sharp, cutoff);
                   bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
-                  bo.gradients.push_back(gradientAt(s, x, y, z, local));
+                  if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
                 }
                 // Doubled-edge fix on the +axis faces: both this cell and its neighbour hold
                 // both segments of the shared face in one patch.
@@ -518,7 +584,7 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
                   const Vec3d local = (p0.p + p1.p) * 0.5;
                   rec.split_vertex[a] = std::int32_t(bo.positions.size());
                   bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
-                  bo.gradients.push_back(gradientAt(s, x, y, z, local));
+                  if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
                   ++bo.split_vertices;
                 }
                 bo.cell_index[rec.local] = std::int16_t(bo.cells.size());
