@@ -135,6 +135,8 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
       cv::Mat edges = mag > options.edge_threshold * 8.0;  // 3x3 Sobel weighs a unit step by 8
       if (options.edge_close_px > 0) cv::morphologyEx(edges, edges, cv::MORPH_CLOSE, disc(options.edge_close_px));
       raw = fillEnclosed(edges);
+      // A 3x3 Sobel responds one pixel on both sides of a step: take back the outer pixel.
+      cv::erode(raw, raw, disc(1));
       used = options.edge_threshold / 255.0;
       break;
     }

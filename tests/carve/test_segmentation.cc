@@ -1,0 +1,131 @@
+// Segmentation: a synthetic image with a known disc must come out with the disc's area within
+// a stated tolerance for every method; the dino recipe masks are the exactness test's masks.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+
+#include "dino_fixture.h"
+#include "support/test_support.h"
+#include "vdbscan/carve/segmentation.h"
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+namespace {
+
+constexpr int kW = 320, kH = 240, kR = 60;
+const double kDiscArea = M_PI * kR * kR;  // 11,310 px
+
+/// A disc of colour `fg` on a backdrop `bg`, with mild deterministic noise (+-6 grey levels)
+/// so the methods see something like a photograph.
+cv::Mat discImage(const cv::Scalar& fg, const cv::Scalar& bg) {
+  cv::Mat img(kH, kW, CV_8UC3, bg);
+  cv::circle(img, cv::Point(kW / 2, kH / 2), kR, fg, -1, cv::LINE_8);
+  cv::Mat noise(kH, kW, CV_8UC3);
+  cv::RNG rng(7);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 13);
+  cv::Mat out;
+  cv::add(img, noise, out);
+  cv::subtract(out, cv::Scalar(6, 6, 6), out);
+  return out;
+}
+
+double area(const cv::Mat& m) { return cv::countNonZero(m); }
+
+SegmentOptions noMorphology(SegmentMethod m) {
+  SegmentOptions o;
+  o.method = m;
+  o.dilate_px = 0;
+  o.erode_px = 0;
+  return o;
+}
+
+// Tolerance: 1.5 % of the disc's area (a one-pixel rim is 3.3 %), except where stated.
+constexpr double kTol = 0.015;
+
+TEST(Segmentation, ThresholdRecipeOnDarkBackdrop) {
+  const cv::Mat img = discImage(cv::Scalar(150, 160, 170), cv::Scalar(15, 15, 15));
+  EXPECT_NEAR(area(segmentImage(img, noMorphology(SegmentMethod::Threshold))), kDiscArea, kTol * kDiscArea);
+  // The recipe's dilate 10 / erode 7 grows a disc's radius by 3 px: area pi (r + 3)^2.
+  const double grown = M_PI * (kR + 3) * (kR + 3);
+  EXPECT_NEAR(area(segmentImage(img)), grown, kTol * grown);
+}
+
+TEST(Segmentation, ThresholdIsStrictlyAboveRecipeLevel) {
+  // 0.19 on a 0..1 scale: 48 stays background, 49 is object.
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(0, 48, 0));
+  img(cv::Rect(0, 0, 5, 10)).setTo(cv::Scalar(49, 0, 0));
+  EXPECT_EQ(area(segmentImage(img, noMorphology(SegmentMethod::Threshold))), 50);
+}
+
+TEST(Segmentation, OtsuFindsTheDisc) {
+  const cv::Mat img = discImage(cv::Scalar(200, 200, 200), cv::Scalar(60, 60, 60));
+  double t = 0;
+  EXPECT_NEAR(area(segmentImage(img, noMorphology(SegmentMethod::Otsu), &t)), kDiscArea, kTol * kDiscArea);
+  EXPECT_GE(t, 66 / 255.0);  // any level between the two classes separates them
+  EXPECT_LT(t, 194 / 255.0);
+}
+
+TEST(Segmentation, EdgesFloodFillTheDisc) {
+  const cv::Mat img = discImage(cv::Scalar(190, 180, 170), cv::Scalar(70, 80, 90));
+  SegmentOptions o = noMorphology(SegmentMethod::Edges);
+  // The edge band's outer pixel is eroded back; the noise leaves a ragged rim: 2 % tolerance.
+  EXPECT_NEAR(area(segmentImage(img, o)), kDiscArea, 0.02 * kDiscArea);
+}
+
+TEST(Segmentation, BackgroundPlateDifference) {
+  const cv::Mat plate = discImage(cv::Scalar(100, 120, 140), cv::Scalar(100, 120, 140));
+  const cv::Mat img = discImage(cv::Scalar(30, 200, 90), cv::Scalar(100, 120, 140));
+  SegmentOptions o = noMorphology(SegmentMethod::Background);
+  o.background = plate;
+  EXPECT_NEAR(area(segmentImage(img, o)), kDiscArea, kTol * kDiscArea);
+  o.background = cv::Mat(10, 10, CV_8UC3);
+  EXPECT_THROW(segmentImage(img, o), InputError);
+}
+
+TEST(Segmentation, ColorKeyBlueAndBlackBackdrops) {
+  SegmentOptions o = noMorphology(SegmentMethod::ColorKey);
+  o.key_bgr = {255, 0, 0};
+  const cv::Mat blue = discImage(cv::Scalar(40, 160, 220), cv::Scalar(250, 10, 10));
+  EXPECT_NEAR(area(segmentImage(blue, o)), kDiscArea, kTol * kDiscArea);
+  o.key_bgr = {0, 0, 0};
+  o.key_distance = 0.2;
+  const cv::Mat black = discImage(cv::Scalar(120, 120, 120), cv::Scalar(8, 8, 8));
+  EXPECT_NEAR(area(segmentImage(black, o)), kDiscArea, kTol * kDiscArea);
+}
+
+TEST(Segmentation, BadInputsAndSummary) {
+  EXPECT_THROW(segmentImage(cv::Mat()), InputError);
+  EXPECT_THROW(segmentImage(cv::Mat(4, 4, CV_16UC1, cv::Scalar(0))), InputError);
+  SegmentOptions bad;
+  bad.threshold = 1.5;
+  EXPECT_THROW(segmentImage(cv::Mat(4, 4, CV_8UC1, cv::Scalar(0)), bad), InputError);
+  EXPECT_THROW(parseSegmentMethod("magic"), InputError);
+  EXPECT_EQ(parseSegmentMethod("otsu"), SegmentMethod::Otsu);
+  const cv::Mat img = discImage(cv::Scalar(150, 160, 170), cv::Scalar(15, 15, 15));
+  SegmentSummary s;
+  segmentImages({img, img}, noMorphology(SegmentMethod::Threshold), &s, Parallelism{1});
+  ASSERT_EQ(s.foreground_fraction.size(), 2u);
+  EXPECT_NEAR(s.foreground_fraction[0], kDiscArea / (kW * kH), kTol * kDiscArea / (kW * kH));
+}
+
+TEST(Segmentation, DinoRecipeMatchesTheExactnessMasks) {
+  VDBSCAN_REQUIRE_DATA(folder, "middlebury/dinoSparseRing");
+  const test::Dino& dino = test::loadDino(folder);
+  // The exactness masks by the recipe's own steps, written out independently.
+  for (std::size_t v = 0; v < dino.images.size(); ++v) {
+    std::vector<cv::Mat> ch;
+    cv::split(dino.images[v], ch);
+    cv::Mat mx = cv::max(cv::max(ch[0], ch[1]), ch[2]);
+    cv::Mat m = mx >= 49, d, e;
+    cv::dilate(m, d, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(21, 21)));
+    cv::erode(d, e, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(15, 15)));
+    EXPECT_EQ(cv::countNonZero(e != dino.masks[v]), 0) << dino.names[v];
+    EXPECT_GT(foregroundFraction(dino.masks[v]), 0.2);
+    EXPECT_LT(foregroundFraction(dino.masks[v]), 0.6);
+  }
+}
+
+}  // namespace
+}  // namespace vdbscan
