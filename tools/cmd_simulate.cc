@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
@@ -81,7 +82,9 @@ void setup(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--holes", args.scene_options.holes, "Holes of the box-holes scene (its genus)")
       ->capture_default_str();
-  app.add_flag("--overwrite", args.overwrite, "Replace a data set already in --out");
+  app.add_flag("--overwrite", args.overwrite,
+               "Write into a non-empty --out that holds no simulated data set (a previous one is always "
+               "replaced)");
 }
 
 std::string defaultUnits(bool built_in, double scale) {
@@ -94,16 +97,28 @@ std::string defaultUnits(bool built_in, double scale) {
   return ss.str();
 }
 
-/// A folder that already holds files may only be replaced with --overwrite, and then only the
-/// files a turntable data set consists of are removed (stale views would join the new set).
+/// Whether `folder` holds a data set written by this command (its manifest says so).
+bool isSimulatedDataset(const std::string& folder) {
+  try {
+    const auto manifest = nlohmann::json::parse(readTextFile(folder + "/manifest.json"));
+    return manifest.value("format", "") == "vdbscan-turntable";
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+/// A previous simulated data set in --out is replaced; any other non-empty folder only with
+/// --overwrite. Either way only the files a turntable data set consists of are removed first,
+/// since stale views would otherwise join the new set.
 void prepareFolder(const std::string& out, bool overwrite) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(out, ec)) return;
   if (!fs::is_directory(out, ec)) throw InputError(out + ": --out exists and is not a folder");
   if (fs::is_empty(out, ec)) return;
-  if (!overwrite) {
-    throw InputError(out + ": the folder is not empty; choose another --out or pass --overwrite");
+  if (!overwrite && !isSimulatedDataset(out)) {
+    throw InputError(out + ": the folder is not empty and holds no simulated data set; choose another --out "
+                           "or pass --overwrite");
   }
   auto isView = [](const fs::path& p) {
     const std::string name = p.filename().string();
