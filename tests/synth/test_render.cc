@@ -8,6 +8,7 @@
 #include <string>
 
 #include <Eigen/LU>
+#include <opencv2/imgproc.hpp>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/scenes.h"
@@ -70,6 +71,14 @@ TEST(Render, SphereSilhouetteOnTheAxisIsTheCircleOfTheTangentCone) {
   EXPECT_NEAR(area, expected, 0.01 * expected) << "r_img " << r_img;
   // Only 0 and 255.
   EXPECT_EQ(cv::countNonZero(mask == 0) + cv::countNonZero(mask == 255), mask.rows * mask.cols);
+  // Watertight traversal: no ray slips between the 65,000 triangles, so the disc has no
+  // pin-holes (filling its outer contour adds nothing).
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(mask.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  ASSERT_EQ(contours.size(), 1u);
+  cv::Mat filled = cv::Mat::zeros(mask.size(), CV_8UC1);
+  cv::drawContours(filled, contours, 0, cv::Scalar(255), cv::FILLED);
+  EXPECT_EQ(cv::countNonZero(filled != mask), 0);
 }
 
 TEST(Render, OffAxisSphereSilhouetteIsTheExactEllipse) {
