@@ -285,6 +285,51 @@ void writeCalibration(const std::string& path, const CalibrationResult& result) 
   }
 }
 
+Camera readIntrinsics(const std::string& path) {
+  const std::string name = lower(std::filesystem::path(path).filename().string());
+  if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
+  if (endsWith(name, ".json")) {
+    const CameraSet set = readCamerasJson(path);
+    if (set.empty()) throw InputError(path + ": camera set is empty");
+    const Camera& c = set.front();
+    return Camera(c.K(), Eigen::Isometry3d::Identity(), c.width(), c.height(), c.distortion());
+  }
+  if (!(endsWith(name, ".yml") || endsWith(name, ".yaml") || endsWith(name, ".xml")))
+    throw InputError(path + ": intrinsics must be a .json camera set or an OpenCV .yml/.yaml/.xml file");
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": not a readable OpenCV FileStorage file");
+  }
+  if (!fs.isOpened()) throw IoError(path + ": cannot open");
+  cv::Mat K, dist;
+  int width = 0, height = 0;
+  fs["camera_matrix"] >> K;
+  fs["distortion_coefficients"] >> dist;
+  fs["image_width"] >> width;
+  fs["image_height"] >> height;
+  if (K.rows != 3 || K.cols != 3) throw InputError(path + ": missing or malformed camera_matrix (3x3)");
+  if (width <= 0 || height <= 0) throw InputError(path + ": missing image_width / image_height");
+  K.convertTo(K, CV_64F);
+  Eigen::Matrix3d Ke;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) Ke(a, b) = K.at<double>(a, b);
+  Distortion d;
+  if (!dist.empty()) {
+    dist.convertTo(dist, CV_64F);
+    const int n = static_cast<int>(dist.total());
+    if (n < 4) throw InputError(path + ": distortion_coefficients needs at least 4 values");
+    const double* v = dist.ptr<double>();
+    d.k1 = v[0];
+    d.k2 = v[1];
+    d.p1 = v[2];
+    d.p2 = v[3];
+    d.k3 = n > 4 ? v[4] : 0.0;
+  }
+  return Camera(Ke, Eigen::Isometry3d::Identity(), width, height, d);
+}
+
 cv::Mat drawCalibrationOverlay(const CalibrationResult& result, int index) {
   if (index < 0 || index >= static_cast<int>(result.detections.size()))
     throw InputError("overlay: view index out of range");

@@ -9,8 +9,8 @@
 
 namespace vdbscan {
 
-void TurntableOptions::validate() const {
-  if (min_positions < 2) throw InputError("TurntableOptions.min_positions must be >= 2");
+void TurntableFitOptions::validate() const {
+  if (min_positions < 2) throw InputError("TurntableFitOptions.min_positions must be >= 2");
 }
 
 namespace {
@@ -42,7 +42,7 @@ std::vector<bool> resolveCornerOrder(std::vector<Eigen::Isometry3d>& poses, cons
   return flipped;
 }
 
-TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const TurntableOptions& options) {
+TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const TurntableFitOptions& options) {
   options.validate();
   const int n = static_cast<int>(poses.size());
   if (n < options.min_positions)

@@ -42,7 +42,7 @@ struct CalibrationOptions {
   /// camera set holds one camera per position, corner order is made consistent along the
   /// sequence and the axis is fitted.
   int turntable_views = 0;
-  TurntableOptions turntable;
+  TurntableFitOptions turntable;
   /// Intrinsics for ExtrinsicsOnly (K, distortion, image size; the pose is ignored).
   std::optional<Camera> known_intrinsics;
   void validate() const;  ///< InputError naming the bad field
@@ -81,6 +81,13 @@ nlohmann::json calibrationReportJson(const CalibrationResult& result);
 /// `*.yaml` or `*.xml` OpenCV FileStorage (camera_matrix, distortion_coefficients, image size,
 /// per view rvec/tvec and their standard deviations). InputError for another extension.
 void writeCalibration(const std::string& path, const CalibrationResult& result);
+
+/// Reads intrinsics (K, distortion, image size) for the extrinsics-only mode: the first camera
+/// of a camera set (`.json`, via io/camera_io.h), or an OpenCV FileStorage file (`.yml`,
+/// `.yaml`, `.xml`) with camera_matrix, distortion_coefficients (4, 5 or more; only the
+/// first five are used) and image_width / image_height, as written by writeCalibration() and by
+/// OpenCV's calibration sample. IoError when unreadable, InputError when a field is missing.
+Camera readIntrinsics(const std::string& path);
 
 /// Draws the detected corners (green circles) and the reprojected ones (red crosses) on the
 /// image of view `index` (read from its path), 8-bit BGR.

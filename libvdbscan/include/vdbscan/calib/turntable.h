@@ -17,7 +17,7 @@
 
 namespace vdbscan {
 
-struct TurntableOptions {
+struct TurntableFitOptions {
   /// Replace the measured poses by the exact circle model A(theta_i) * cam_from_board_0
   /// (axis, angles and the reference pose fitted to all positions), which averages the pose
   /// noise of the single views out of the axis-parallel components.
@@ -41,14 +41,14 @@ struct TurntableFit {
   /// rotation angle between them (degrees) and of the board-origin distance (board units).
   double rms_rotation_deg = 0, rms_translation = 0;
   /// The object views' cam_from_world: the measured poses, or the circle model's when
-  /// TurntableOptions::regularize.
+  /// TurntableFitOptions::regularize.
   std::vector<Eigen::Isometry3d> cam_from_world;
 };
 
 /// Fits the axis, the angles and the reference pose to a sequence of board poses (in table
 /// order). InputError with fewer than options.min_positions poses or when the poses are not
 /// rotations about a common axis (all identical).
-TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& cam_from_board, const TurntableOptions& options = {});
+TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& cam_from_board, const TurntableFitOptions& options = {});
 
 /// Resolves the 180-degree corner-order ambiguity along a sequence: each pose after the first
 /// is replaced by pose * board.flip() when that is closer in rotation to the (resolved)
