@@ -52,9 +52,11 @@ struct MesherOptions {
   bool inside_above = false;
   /// Emit triangles (each quad split along its shorter diagonal) instead of quads.
   bool triangles = false;
-  /// Place each dual vertex at the least-squares point of the tangent planes at its edge
-  /// crossings (a QEF, Ju et al. 2002), clamped to its cell, instead of at the centroid of the
-  /// crossings. Keeps machined edges and corners sharp.
+  /// Place each dual vertex at the least-squares point of tangent planes (a QEF, Ju et al.
+  /// 2002), clamped to its cell, instead of at the centroid of its edge crossings. The planes
+  /// are those of the crossings within one cell around it, weighted by how well the gradients
+  /// at their two samples agree (docs/mesher.md). Keeps machined edges and corners sharp;
+  /// about 2.5x slower.
   bool sharp_features = false;
   /// QEF only: singular values below this fraction of the largest are dropped (the
   /// directions the tangent planes do not constrain stay at the centroid). In (0, 1).
@@ -131,11 +133,14 @@ Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options = {},
 
 /// Builds a sparse grid from a dense x-fastest array of `dims` samples (sample (i,j,k) at
 /// data[i + dims.x * (j + dims.y * k)], index (i,j,k)) for meshing at (`iso`,
-/// `inside_above`): only the 8^3 blocks whose samples, with a one-sample margin, straddle the
-/// iso value become leaves; uniformly inside blocks become active tiles holding an inside
-/// value; outside blocks stay background (`background`, which must be outside). The mesh of
-/// the result equals the mesh of the full dense copy (crossings only read leaf samples).
-/// Normals near a tile may differ slightly from the dense copy's (the tile is uniform).
+/// `inside_above`): an 8^3 block becomes a leaf when it, or one of its 26 neighbours, is not
+/// uniformly on one side of the iso value; other uniformly inside blocks become active 8^3
+/// tiles holding one of their inside values; the rest stays background (`background`, which
+/// must be outside; samples beyond the array are background). Every sample the mesher reads
+/// for a sign-changing cell (corners, central differences, the QEF's neighbourhood) is then the
+/// array's own value, so the mesh equals that of the full dense copy exactly. Only valid for
+/// meshing at this iso value and side. Throws InputError for null data, empty dims, or an
+/// inside background.
 openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims,
                                                 double iso, bool inside_above, float background,
                                                 const Parallelism& parallelism = {});
