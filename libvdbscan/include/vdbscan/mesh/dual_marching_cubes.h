@@ -136,9 +136,10 @@ Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options = {},
 /// `inside_above`): an 8^3 block becomes a leaf when it, or one of its 26 neighbours, is not
 /// uniformly on one side of the iso value; other uniformly inside blocks become active 8^3
 /// tiles holding one of their inside values; the rest stays background (`background`, which
-/// must be outside; samples beyond the array are background). Every sample the mesher reads
-/// for a sign-changing cell (corners, central differences, the QEF's neighbourhood) is then the
-/// array's own value, so the mesh equals that of the full dense copy exactly. Only valid for
+/// must be outside; samples beyond the array are background). The corners of every
+/// sign-changing cell then lie in leaves, so the cells, the faces and the centroid vertex
+/// positions equal those of the full dense copy exactly; normals and QEF positions read up to
+/// three samples further and can differ where such a read falls into a tile. Only valid for
 /// meshing at this iso value and side. Throws InputError for null data, empty dims, or an
 /// inside background.
 openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims,
