@@ -32,6 +32,20 @@ DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::ve
   r.occupancy.assign(static_cast<std::size_t>(nx) * ny * nz, 0);
   const Eigen::Vector3d step = (world_max - world_min).cwiseQuotient(Eigen::Vector3d(nx, ny, nz));
   const int views = static_cast<int>(masks.size());
+  // Flat per-view data, so the inner loop reads plain arrays (a fair, compiled baseline).
+  struct ViewData {
+    double p[12];
+    const std::uint8_t* mask;
+    int w, h;
+  };
+  std::vector<ViewData> vd(views);
+  for (int v = 0; v < views; ++v) {
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) vd[v].p[4 * r + c] = P[v](r, c);
+    vd[v].mask = masks[v].data;
+    vd[v].w = masks[v].cols;
+    vd[v].h = masks[v].rows;
+  }
   std::atomic<std::uint64_t> kept{0}, projections{0};
   std::atomic<int> slices{0};
   const auto t0 = std::chrono::steady_clock::now();
@@ -47,16 +61,16 @@ DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::ve
             const double x = world_min.x() + (i + 0.5) * step.x();
             bool keep = true;
             for (int v = 0; v < views; ++v) {
-              const Matrix34d& M = P[v];
+              const ViewData& m = vd[v];
+              const double* M = m.p;
               ++k_proj;
-              const double w = M(2, 0) * x + M(2, 1) * y + M(2, 2) * z + M(2, 3);
+              const double w = M[8] * x + M[9] * y + M[10] * z + M[11];
               if (w <= 0) continue;
-              const double u = M(0, 0) * x + M(0, 1) * y + M(0, 2) * z + M(0, 3);
-              const double vv = M(1, 0) * x + M(1, 1) * y + M(1, 2) * z + M(1, 3);
+              const double u = M[0] * x + M[1] * y + M[2] * z + M[3];
+              const double vv = M[4] * x + M[5] * y + M[6] * z + M[7];
               const double fi = std::floor(u / w + 0.5), fj = std::floor(vv / w + 0.5);
-              const cv::Mat& m = masks[v];
-              if (!(fi >= 0 && fi < m.cols && fj >= 0 && fj < m.rows)) continue;
-              if (m.data[static_cast<std::size_t>(fj) * m.cols + static_cast<std::size_t>(fi)] == 0) {
+              if (!(fi >= 0 && fi < m.w && fj >= 0 && fj < m.h)) continue;
+              if (m.mask[static_cast<std::size_t>(fj) * m.w + static_cast<std::size_t>(fi)] == 0) {
                 keep = false;
                 if (options.early_exit) break;
               }
