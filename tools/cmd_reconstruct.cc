@@ -69,13 +69,6 @@ void setup(CLI::App& app) {
 }
 
 int run(Context& ctx) {
-  DatasetOptions dso;
-  dso.cameras_file = opt.cameras;
-  dso.masks_dir = opt.masks;
-  Timer t_open(ctx, "open");
-  const Dataset ds = openDataset(opt.dataset, dso);
-  ctx.addInput(opt.dataset);
-
   ReconstructOptions ro;
   ro.method = opt.method;
   ro.hull.resolution = opt.resolution;
@@ -90,6 +83,18 @@ int run(Context& ctx) {
   ro.color = !opt.no_color;
   ro.triangles = !opt.quads;
   ro.sharp_features = opt.sharp;
+  std::string why;
+  if (!ro.validate(&why)) throw InputError(why);
+
+  DatasetOptions dso;
+  dso.cameras_file = opt.cameras;
+  dso.masks_dir = opt.masks;
+  Dataset ds;
+  {
+    Timer t_open(ctx, "open");
+    ds = openDataset(opt.dataset, dso);
+  }
+  ctx.addInput(opt.dataset);
 
   const Reconstruction r = reconstructTurntable(ds, ro, ctx.parallelism, ctx.progress);
   const ReconstructSummary& s = r.summary;
@@ -105,7 +110,8 @@ int run(Context& ctx) {
     r.workspace.save(ws_path);
     writeImage(preview_path, r.preview);
   }
-  for (const auto& p : {mesh_path, ws_path, preview_path, report_path}) ctx.addOutput(p);
+  for (const auto& p : {mesh_path, ws_path, preview_path}) ctx.addOutput(p);
+  ctx.writeReportTo(report_path);
 
   auto& timings = ctx.report["timings_s"];
   timings["load"] = s.load_s;
@@ -140,8 +146,6 @@ int run(Context& ctx) {
       {"genus", s.topology.genus},
       {"unseen_vertices", s.colorize.unseen_vertices},
       {"carve", s.hull.carve.briefReport()}};
-  // report.json is the same report as --json, written last so that it lists every output.
-  writeTextAtomically(report_path, ctx.report.dump(2) + "\n");
 
   std::ostringstream line;
   line << "reconstructed " << ds.folder << " from " << s.views_used.size() << " of " << s.images << " views ("

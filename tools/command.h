@@ -30,6 +30,13 @@ struct Context {
   void print(const std::string& line) const;
   void addInput(const std::string& path) { report["inputs"].push_back(path); }
   void addOutput(const std::string& path) { report["outputs"].push_back(path); }
+  /// Asks main to write the final report (the same as --json, total time included) to `path`
+  /// too, atomically, after the command returns successfully; listed as an output.
+  void writeReportTo(const std::string& path) {
+    report_copies.push_back(path);
+    addOutput(path);
+  }
+  std::vector<std::string> report_copies;
 };
 
 /// Records the wall time of a stage into report["timings_s"][name] when it goes out of scope.

@@ -166,9 +166,12 @@ int runMain(int argc, char** argv) {
     std::cerr << prefix << "failed: " << e.what() << "\n";
     return kExitFailure;
   }
-  if (!json_path.empty()) {
+  if (status == kExitOk && !json_path.empty()) ctx.report_copies.push_back(json_path);
+  if (status != kExitOk && !json_path.empty()) ctx.report_copies = {json_path};
+  const std::string text = ctx.report.dump(2) + "\n";
+  for (const auto& path : ctx.report_copies) {
     try {
-      writeTextAtomically(json_path, ctx.report.dump(2) + "\n");
+      writeTextAtomically(path, text);
     } catch (const std::exception& e) {
       std::cerr << prefix << "error: " << e.what() << "\n";
       return kExitBadInput;

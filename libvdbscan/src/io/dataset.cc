@@ -68,7 +68,7 @@ std::string joinNames(const std::vector<fs::path>& paths) {
 
 // The camera file of `folder` by the documented priority; "" when there is none.
 std::string discoverCameraFile(const std::string& folder, const std::vector<fs::path>& files,
-                               int width, int height) {
+                               int width, int height, std::string* rejected) {
   std::vector<fs::path> par, matrices;
   for (const auto& f : files) {
     const std::string name = f.filename().string();
@@ -92,8 +92,9 @@ std::string discoverCameraFile(const std::string& folder, const std::vector<fs::
       if (detectCameraFileFormat(f.string()) != CameraFileFormat::ProjectionMatrices) continue;
       readProjectionMatrices(f.string(), width, height);
       valid.push_back(f);
-    } catch (const InputError&) {
-      // Not a camera file: some other note in the folder.
+    } catch (const InputError& e) {
+      // Perhaps some other note in the folder; kept to explain a failed discovery.
+      if (rejected) *rejected += std::string(rejected->empty() ? "" : "; ") + e.what();
     }
   }
   if (valid.size() == 1) return valid[0].string();
@@ -148,10 +149,12 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
       throw IoError(options.cameras_file + ": no such camera file");
     ds.camera_file = options.cameras_file;
   } else {
-    ds.camera_file = discoverCameraFile(folder, files, sizes[0].width, sizes[0].height);
+    std::string rejected;
+    ds.camera_file = discoverCameraFile(folder, files, sizes[0].width, sizes[0].height, &rejected);
     if (ds.camera_file.empty()) {
       throw InputError(folder + ": no camera file found (expected cameras.json, a Middlebury "
-                                "*_par.txt, or a .txt of 3x4 projection matrices); give one with --cameras");
+                                "*_par.txt, or a .txt of 3x4 projection matrices); give one with --cameras" +
+                       (rejected.empty() ? std::string() : "; not camera files: " + rejected));
     }
   }
   const CameraFileFormat format = detectCameraFileFormat(ds.camera_file);

@@ -1,0 +1,82 @@
+// The turntable pipeline through the command line: simulate -> reconstruct -> info, and the
+// errors a user meets first.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "cli/cli_runner.h"
+#include "support/test_support.h"
+
+namespace vdbscan::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+TEST(CliTurntable, SimulateReconstructInfo) {
+  const std::string dir = tempDir("cli_tt");
+  const std::string data = dir + "/torus", out = dir + "/recon";
+  auto sim = runCli("simulate turntable --scene torus --views 12 --width 200 --height 150 --focal 250 "
+                    "--elevation 45 --out " + shellQuote(data));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  auto rec = runCli("reconstruct " + shellQuote(data) + " --resolution 64 --out " + shellQuote(out) +
+                    " --json " + shellQuote(dir + "/r.json"));
+  ASSERT_EQ(rec.status, 0) << rec.err;
+  for (const char* f : {"mesh.ply", "workspace.vdb", "preview.png", "report.json"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  }
+  const auto report = readJson(out + "/report.json");
+  EXPECT_EQ(report, readJson(dir + "/r.json"));
+  EXPECT_EQ(report["command"], "reconstruct");
+  EXPECT_EQ(report["summary"]["views_used"], 12);
+  EXPECT_EQ(report["summary"]["closed"], true);
+  EXPECT_EQ(report["summary"]["manifold"], true);
+  EXPECT_GT(report["summary"]["kept_voxels"].get<long>(), 0);
+  for (const char* stage : {"load", "carve", "mesh", "color", "total"}) {
+    EXPECT_TRUE(report["timings_s"].contains(stage)) << stage;
+  }
+  // The mesh written reads back with the same counts and checks.
+  auto info = runCli("info " + shellQuote(out + "/mesh.ply") + " --json " + shellQuote(dir + "/i.json"));
+  ASSERT_EQ(info.status, 0) << info.err;
+  const auto i = readJson(dir + "/i.json");
+  EXPECT_EQ(i["summary"]["vertices"], report["summary"]["mesh_vertices"]);
+  EXPECT_EQ(i["summary"]["closed"], true);
+  EXPECT_EQ(i["summary"]["attributes"]["colors"], true);
+  // The workspace holds the solid grid with the same voxel count.
+  auto ws = runCli("info " + shellQuote(out + "/workspace.vdb") + " --json " + shellQuote(dir + "/w.json"));
+  ASSERT_EQ(ws.status, 0) << ws.err;
+  EXPECT_EQ(readJson(dir + "/w.json")["summary"]["grids"][0]["active_voxels"], report["summary"]["kept_voxels"]);
+}
+
+TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
+  const std::string dir = tempDir("cli_tt");
+  fs::create_directories(dir + "/empty");
+  auto r = runCli("reconstruct " + shellQuote(dir + "/empty") + " --out " + shellQuote(dir + "/o"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("empty"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/o/mesh.ply"));
+
+  // A camera file with a malformed line: the message names the file and the line.
+  const std::string data = dir + "/bad";
+  ASSERT_EQ(runCli("simulate turntable --scene sphere --views 3 --width 64 --height 48 --focal 80 --out " +
+                   shellQuote(data)).status, 0);
+  fs::remove(data + "/cameras.json");
+  std::ofstream(data + "/P.txt") << "# three cameras\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 zero 0 1 0 0 0 0 1 5\n";
+  auto m = runCli("reconstruct " + shellQuote(data) + " --out " + shellQuote(dir + "/o2"));
+  EXPECT_EQ(m.status, 2);
+  EXPECT_NE(m.err.find("P.txt:4"), std::string::npos) << m.err;
+
+  auto u = runCli("reconstruct " + shellQuote(data) + " --method gvc --out " + shellQuote(dir + "/o3"));
+  EXPECT_EQ(u.status, 2);
+  EXPECT_NE(u.err.find("gvc"), std::string::npos) << u.err;
+}
+
+}  // namespace
+}  // namespace vdbscan::test
