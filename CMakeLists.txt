@@ -60,6 +60,7 @@ vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS embree)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 vdbscan_module(carve DEPS vdbscan_io)
 vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_synth)
+vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
