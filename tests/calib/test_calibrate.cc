@@ -72,6 +72,18 @@ TEST(CalibrateErrors, BadOptions) {
   EXPECT_THROW(o.validate(), InputError);  // no intrinsics
 }
 
+TEST(CalibrateRealData, SerialAndParallelDetectionAgree) {
+  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
+  const BoardSpec board = BoardSpec::parse("9x6", 25);
+  const auto serial = detectBoards(leftImages(dir, 6), board, {}, Parallelism{1});
+  const auto parallel = detectBoards(leftImages(dir, 6), board, {}, Parallelism{2});
+  ASSERT_EQ(serial.size(), parallel.size());
+  for (std::size_t i = 0; i < serial.size(); ++i) {
+    EXPECT_EQ(serial[i].name, parallel[i].name);
+    EXPECT_EQ(serial[i].corners, parallel[i].corners);  // bit for bit
+  }
+}
+
 // Outputs, outlier exclusion, extrinsics-only and sector-based detection on the real images.
 TEST(CalibrateRealData, OutputsAndModes) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");

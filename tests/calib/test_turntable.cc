@@ -5,8 +5,9 @@
 //
 // Noise: the accuracy test calibrates the detected corners as they are (about 0.1 px from
 // the truth). The uncertainty test adds 0.3 px Gaussian noise per coordinate to the exact
-// corner projections and compares the reported standard deviations with the spread over 30
-// repetitions (not 50, and not re-rendered, to keep the test short). With 0.3 px of corner
+// corner projections and compares the reported standard deviations with the spread over 50
+// repetitions (the noise goes on the corners, not into re-rendered images, to keep the test
+// short). With 0.3 px of corner
 // noise this geometry gives sigma(cy) = 1.8 px, so the accuracy bounds of issue 5 (principal
 // point < 1 px, poses < 0.1 deg) are checked at the detector's own noise level, not at 0.3 px.
 #include "vdbscan/calib/calibrate.h"
@@ -257,7 +258,7 @@ TEST(Turntable, StandardDeviationsMatchMonteCarlo) {
   IntrinsicsOptions opt = simulatedLensModel();
   const IntrinsicsResult reported = calibrateIntrinsics(withCornerNoise(exact, 1), b, opt);
   opt.covariance = false;
-  constexpr int kRuns = 30;
+  constexpr int kRuns = 50;
   std::vector<std::array<double, 9>> intr;
   std::vector<Vector6d> pose0;  // a turntable view's pose, rotation vector + translation
   const auto t0 = std::chrono::steady_clock::now();

@@ -103,8 +103,7 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
                                         options.subpix_max_iterations, options.subpix_epsilon));
     }
   } else {
-    found = cv::findChessboardCornersSB(grey, pattern, corners, cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_EXHAUSTIVE |
-                                                                    cv::CALIB_CB_ACCURACY);
+    found = cv::findChessboardCornersSB(grey, pattern, corners, cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_ACCURACY);
   }
   if (found && static_cast<int>(corners.size()) == board.cornerCount()) {
     d.found = true;

@@ -143,23 +143,29 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
   r.intrinsic_sigma.fill(0.0);
   if (!covariance || dof <= 0) return r;
 
-  ceres::Covariance::Options cov_options;
-  cov_options.algorithm_type = ceres::DENSE_SVD;
-  cov_options.num_threads = 1;
-  ceres::Covariance cov(cov_options);
   std::vector<std::pair<const double*, const double*>> blocks;
   if (!hold_intrinsics) blocks.emplace_back(intrinsics.data(), intrinsics.data());
   for (auto& p : poses) blocks.emplace_back(p.data(), p.data());
-  if (!cov.Compute(blocks, &problem)) return r;
+  // Sparse QR is fast (the Jacobian is block sparse) but refuses a rank-deficient Jacobian;
+  // dense SVD then gives the answer (or reports the deficiency) at a higher cost.
+  ceres::Covariance::Options cov_options;
+  cov_options.algorithm_type = ceres::SPARSE_QR;
+  cov_options.num_threads = 1;
+  auto cov = std::make_unique<ceres::Covariance>(cov_options);
+  if (!cov->Compute(blocks, &problem)) {
+    cov_options.algorithm_type = ceres::DENSE_SVD;
+    cov = std::make_unique<ceres::Covariance>(cov_options);
+    if (!cov->Compute(blocks, &problem)) return r;
+  }
   if (!hold_intrinsics) {
     Eigen::Matrix<double, 9, 9, Eigen::RowMajor> C;
-    cov.GetCovarianceBlock(intrinsics.data(), intrinsics.data(), C.data());
+    cov->GetCovarianceBlock(intrinsics.data(), intrinsics.data(), C.data());
     for (int i = 0; i < 9; ++i) r.intrinsic_sigma[i] = std::sqrt(std::max(0.0, C(i, i) * r.sigma0_sq));
     if (aspect > 0) r.intrinsic_sigma[1] = r.intrinsic_sigma[0] * aspect;
   }
   for (std::size_t v = 0; v < poses.size(); ++v) {
     Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
-    cov.GetCovarianceBlock(poses[v].data(), poses[v].data(), C.data());
+    cov->GetCovarianceBlock(poses[v].data(), poses[v].data(), C.data());
     for (int i = 0; i < 6; ++i) r.pose_sigma[v][i] = std::sqrt(std::max(0.0, C(i, i) * r.sigma0_sq));
   }
   r.covariance_ok = true;
@@ -218,7 +224,9 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
     for (const auto& c : d->corners) pts.emplace_back(float(c.x()), float(c.y()));
     image_points.push_back(std::move(pts));
   }
-  int flags = 0;
+  // LU instead of OpenCV's default SVD in its Levenberg-Marquardt steps: several times
+  // faster with many views, and the Ceres refinement that follows lands on the same optimum.
+  int flags = cv::CALIB_USE_LU;
   if (!opt.tangential) flags |= cv::CALIB_ZERO_TANGENT_DIST;
   if (opt.radial < 3) flags |= cv::CALIB_FIX_K3;
   if (opt.radial < 2) flags |= cv::CALIB_FIX_K2;
