@@ -2,13 +2,16 @@
 // carves a voxel of the true object (completeness 100 % at one voxel tolerance: every voxel
 // whose centre and whose six axis neighbours' centres are inside the mesh is kept), and the
 // hull reprojected into every view matches the rendered mask with IoU >= 0.99. Once more with
-// lens distortion, which the silhouette evidence handles conservatively.
+// lens distortion, which the silhouette evidence handles conservatively. The hull meshed with
+// the project's dual marching cubes is closed and manifold.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/synth/raycaster.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
@@ -20,6 +23,7 @@ namespace {
 struct Result {
   double min_iou = 1;
   std::uint64_t checked = 0, violations = 0;
+  bool closed = false, manifold = false;
 };
 
 Result runScene(const std::string& scene_name, const Distortion& distortion, VoxelTest mode, int resolution) {
@@ -85,6 +89,10 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
         ++r.checked;
         if (deepInside(c)) ++r.violations;
       }
+  // The hull meshed by the project's mesher is watertight.
+  const MeshTopology topo = analyzeTopology(meshMask(*solid));
+  r.closed = topo.closed;
+  r.manifold = topo.manifold;
   std::cout << scene_name << (distortion.isZero() ? "" : " (distorted)") << ": " << s.carve.briefReport()
             << "; min IoU " << r.min_iou << "; completeness checks " << r.checked << ", violations " << r.violations
             << "\n";
@@ -93,6 +101,8 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
 
 TEST(SyntheticHull, TorusCompleteAndReprojects) {
   const Result r = runScene("torus", Distortion{}, VoxelTest::Centre, 200);
+  EXPECT_TRUE(r.closed);
+  EXPECT_TRUE(r.manifold);
   EXPECT_EQ(r.violations, 0u);
   EXPECT_GT(r.checked, 1000u);
   EXPECT_GE(r.min_iou, 0.99);
@@ -100,6 +110,8 @@ TEST(SyntheticHull, TorusCompleteAndReprojects) {
 
 TEST(SyntheticHull, BoxDentCompleteAndReprojects) {
   const Result r = runScene("box-dent", Distortion{}, VoxelTest::Centre, 200);
+  EXPECT_TRUE(r.closed);
+  EXPECT_TRUE(r.manifold);
   EXPECT_EQ(r.violations, 0u);
   EXPECT_GT(r.checked, 1000u);
   EXPECT_GE(r.min_iou, 0.99);

@@ -99,3 +99,47 @@ TEST(VisualHull, BadInputsGiveInputError) {
 
 }  // namespace
 }  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+// min_views: a voxel must be seen whole by that many views. With every view seeing the whole
+// scene, min_views = V keeps the same hull; V + 1 keeps nothing.
+TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
+  const int W = 64, H = 48;
+  CameraSet cams;
+  std::vector<cv::Mat> masks;
+  for (int v = 0; v < 4; ++v) {
+    // Cameras on a ring at distance 1, looking at the origin.
+    const double a = v * M_PI / 2;
+    const Eigen::Vector3d c(std::cos(a), std::sin(a), 0.0);
+    const Eigen::Vector3d z = -c, x = Eigen::Vector3d::UnitZ().cross(z).normalized(), y = z.cross(x);
+    Eigen::Matrix3d R;
+    R.row(0) = x;
+    R.row(1) = y;
+    R.row(2) = z;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = R;
+    T.translation() = -R * c;
+    Eigen::Matrix3d K;
+    K << 60, 0, (W - 1) / 2.0, 0, 60, (H - 1) / 2.0, 0, 0, 1;
+    cams.emplace_back(K, T, W, H);
+    cv::Mat m(H, W, CV_8UC1, cv::Scalar(0));
+    cv::circle(m, cv::Point(W / 2, H / 2), 10, cv::Scalar(255), -1);
+    masks.push_back(m);
+  }
+  VisualHullOptions opt;
+  opt.resolution = 32;
+  opt.box = Eigen::AlignedBox3d(Eigen::Vector3d(-0.2, -0.2, -0.2), Eigen::Vector3d(0.2, 0.2, 0.2));
+  const auto base = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  opt.carve.min_views = 4;
+  const auto all = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  opt.carve.min_views = 5;
+  const auto none = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  EXPECT_GT(base->activeVoxelCount(), 1000);
+  EXPECT_EQ(all->activeVoxelCount(), base->activeVoxelCount());
+  EXPECT_EQ(none->activeVoxelCount(), 0);
+}
+
+}  // namespace
+}  // namespace vdbscan
