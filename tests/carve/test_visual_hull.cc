@@ -143,3 +143,25 @@ TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
 
 }  // namespace
 }  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+struct CancelAtOnce : Progress {
+  bool update(double f) override {
+    requestCancel();
+    return Progress::update(f);
+  }
+};
+
+TEST(VisualHull, ProgressCancelsTheCarve) {
+  Camera cam(Eigen::Matrix3d::Identity(), Eigen::Isometry3d::Identity(), 64, 48);
+  cv::Mat m(48, 64, CV_8UC1, cv::Scalar(255));
+  SilhouetteEvidence ev({m}, {cam});
+  const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(-1, -1, 1), openvdb::Vec3d(1, 1, 3), openvdb::Coord(64));
+  CancelAtOnce progress;
+  EXPECT_THROW(carve({&ev}, vol, CarveOptions{}, nullptr, Parallelism{2}, &progress), Cancelled);
+}
+
+}  // namespace
+}  // namespace vdbscan
