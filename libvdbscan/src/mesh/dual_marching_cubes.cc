@@ -214,6 +214,16 @@ struct BlockOutput {
 // always g <= 0 and g grows towards the outside.
 struct Samples {
   double g[kPad * kPad * kPad];
+  std::uint8_t in[kPad * kPad * kPad];  // g <= 0
+  void classify() {
+    for (int i = 0; i < kPad * kPad * kPad; ++i) in[i] = g[i] <= 0;
+  }
+  /// Marching-cubes configuration of cell (x,y,z): bit c set when corner c is inside.
+  int config(int x, int y, int z) const {
+    const int i = index(x, y, z);
+    return in[i] | (in[i + 1] << 1) | (in[i + kPad] << 2) | (in[i + kPad + 1] << 3) | (in[i + kPad2] << 4) |
+           (in[i + kPad2 + 1] << 5) | (in[i + kPad2 + kPad] << 6) | (in[i + kPad2 + kPad + 1] << 7);
+  }
   static int index(int x, int y, int z) { return (x + kMargin) + kPad * (y + kMargin) + kPad2 * (z + kMargin); }
   double at(int x, int y, int z) const { return g[index(x, y, z)]; }
   Vec3d gradient(int x, int y, int z) const {
@@ -428,10 +438,11 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
     // The lower neighbour block along an axis only has cells reaching into this leaf through
     // its face at local coordinate 0 on that axis: add it only when an inside sample is there.
     bool reach[8] = {false};
-    for (auto v = leaf->cbeginValueAll(); v; ++v) {
-      if (!(sign * (static_cast<double>(*v) - iso) <= 0)) continue;
-      const Coord l = v.getCoord() - leaf->origin();
-      const int zero = (l.x() == 0) | ((l.y() == 0) << 1) | ((l.z() == 0) << 2);
+    const auto* data = leaf->buffer().data();
+    for (int offset = 0; offset < kBlock * kBlock * kBlock; ++offset) {
+      if (!(sign * (static_cast<double>(data[offset]) - iso) <= 0)) continue;
+      // Leaf offsets are x-major: offset = x << 6 | y << 3 | z.
+      const int zero = ((offset >> 6) == 0) | ((((offset >> 3) & 7) == 0) << 1) | (((offset & 7) == 0) << 2);
       for (int c = 0; c < 8; ++c) {
         if ((c & zero) == c) reach[c] = true;
       }
@@ -536,21 +547,23 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
       for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
         const Coord origin = blocks[bi];
         fetchSamples(tree, acc, origin, iso, sign, s);
+        s.classify();
         BlockOutput& bo = out[bi];
-        bool any_in = false, any_out = false;
-        for (int z = 0; z <= kBlock && !(any_in && any_out); ++z)
-          for (int y = 0; y <= kBlock; ++y)
-            for (int x = 0; x <= kBlock; ++x) {
-              if (s.at(x, y, z) <= 0) any_in = true; else any_out = true;
-            }
-        if (any_in && any_out) {
+        int n_in = 0;
+        for (int z = 0; z <= kBlock; ++z)
+          for (int y = 0; y <= kBlock; ++y) {
+            const std::uint8_t* row = s.in + Samples::index(0, y, z);
+            for (int x = 0; x <= kBlock; ++x) n_in += row[x];
+          }
+        if (n_in > 0 && n_in < (kBlock + 1) * (kBlock + 1) * (kBlock + 1)) {
           bo.cell_index.assign(kBlock * kBlock * kBlock, -1);
           for (int z = 0; z < kBlock; ++z)
             for (int y = 0; y < kBlock; ++y)
               for (int x = 0; x < kBlock; ++x) {
+                const int quick = s.config(x, y, z);
+                if (quick == 0 || quick == 255) continue;
                 double cg[8];
                 const int config = cellConfig(s, x, y, z, cg);
-                if (config == 0 || config == 255) continue;
                 const int res = cellResolution(config, cg);
                 const CaseEntry& e = table(config, res);
                 CellRecord rec;
