@@ -60,7 +60,12 @@ vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS embree)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 vdbscan_module(carve DEPS vdbscan_io)
 vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_synth)
-vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io)
+# DICOM series (ct/volume_io): GDCM's image layer only, linked privately; its config file does
+# not pull VTK in. zlib for gzip-encoded NRRD.
+set(GDCM_SKIP_USE_VTK ON)
+find_package(GDCM REQUIRED CONFIG)
+find_package(ZLIB REQUIRED)
+vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)

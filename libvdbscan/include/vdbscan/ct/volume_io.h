@@ -1,0 +1,131 @@
+// CT volume readers: headerless raw (one file or a numbered stack of slice files), NRRD
+// (attached or detached header; raw or gzip encoding) and DICOM series (GDCM), each into a
+// Workspace holding one FloatGrid "density" with the scan's spacing in its transform.
+//
+// Conventions
+// - Index space: sample (i, j, k) is column i, row j of slice k (x fastest in the file), at
+//   index point (i, j, k). World = origin + i * axis_i + j * axis_j + k * axis_k, where the
+//   axes are the voxel steps in world units (raw: diagonal, from the spacing option; NRRD:
+//   `space directions` or `spacings`; DICOM: orientation times pixel spacing and the slice
+//   step). Nothing is resampled: anisotropic slices keep their spacing.
+// - Units of the values: as stored, with the DICOM RescaleSlope / RescaleIntercept applied
+//   (Hounsfield units for CT). Values are stored as float: integers beyond 2^24 lose precision.
+// - Sparse air: a sample whose value is <= the background value is not stored; it reads as
+//   the grid's background value (= that background value), inactive. Every other sample is
+//   an active voxel. The background is VolumeReadOptions::background when set; otherwise the
+//   DICOM PixelPaddingValue when every slice declares the same one; otherwise the lowest value
+//   of the sample type (float: the lowest finite float), so that nothing but samples at that
+//   floor is dropped. Set it to the scanner's padding (outside the field of view) or to just
+//   above the air value to keep air sparse.
+// - Streaming: files are read one slice at a time; no more than one slice is ever held as a
+//   dense array, so memory grows with the stored (non-background) voxels only.
+//
+// Errors: IoError when a file cannot be opened or read; InputError naming the file for a
+// truncated file, a size that does not match the dimensions, mixed slice sizes, a malformed
+// header (NRRD: with its line), an inconsistent DICOM series (mixed sizes, orientations or
+// sample formats, duplicate positions, uneven slice spacing i.e. a missing slice).
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <optional>
+#include <string>
+
+#include "vdbscan/core/progress.h"
+#include "vdbscan/core/workspace.h"
+
+namespace vdbscan {
+
+/// Sample type of a raw or NRRD file.
+enum class SampleType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
+
+/// Byte order of multi-byte samples.
+enum class ByteOrder { Little, Big };
+
+/// Bytes per sample of `type`.
+std::size_t sampleBytes(SampleType type);
+/// "int8", "uint16", "float32", ...
+std::string sampleTypeName(SampleType type);
+
+/// Parses "int16be", "uint16le", "uint8", "float32le", "int32", ...: a type name (int8, uint8,
+/// int16, uint16, int32, uint32, float32, float64) and an optional byte order suffix "le"
+/// (default) or "be". Throws InputError naming the text.
+void parseRawType(const std::string& text, SampleType* type, ByteOrder* order);
+
+/// Layout of a headerless raw volume.
+struct RawLayout {
+  openvdb::Coord dims{0, 0, 0};          ///< samples along x (columns), y (rows), z (slices); > 0
+  SampleType type = SampleType::Int16;
+  ByteOrder order = ByteOrder::Little;
+  openvdb::Vec3d spacing{1.0, 1.0, 1.0};  ///< voxel size per axis, world units; > 0
+  openvdb::Vec3d origin{0.0, 0.0, 0.0};   ///< world position of sample (0,0,0)
+  /// Bytes skipped at the start of each file (a vendor header). The rest of the file must be
+  /// exactly the samples: a single file holds dims.z slices, a stack file one slice.
+  std::size_t header_bytes = 0;
+
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+/// File formats readVolume() knows.
+enum class VolumeFormat {
+  Auto,   ///< .nrrd / .nhdr -> Nrrd; a folder -> Dicom unless raw dims are given; else Raw
+  Raw,    ///< headerless: one file, a folder of numbered slice files, or the first of them
+  Nrrd,
+  Dicom,  ///< a folder holding one DICOM series (other files in it are skipped)
+};
+
+struct VolumeReadOptions {
+  VolumeFormat format = VolumeFormat::Auto;
+  /// Layout for raw input (required then: dims, type, order, spacing). Auto picks Raw when
+  /// raw.dims is set.
+  RawLayout raw;
+  /// Samples <= this value are inactive background (see the file comment for the default).
+  std::optional<double> background;
+  /// Name of the grid in the returned workspace.
+  std::string grid_name = "density";
+
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+/// What readVolume() read.
+struct VolumeSummary {
+  std::string format;           ///< "raw", "raw stack", "nrrd", "dicom"
+  std::string sample_type;      ///< as stored in the file(s), e.g. "int16"
+  openvdb::Coord dims{0, 0, 0};
+  openvdb::Vec3d spacing{0.0, 0.0, 0.0};  ///< world units per voxel along i, j, k
+  openvdb::Vec3d origin{0.0, 0.0, 0.0};   ///< world position of sample (0,0,0)
+  std::size_t files = 0;                  ///< files read
+  std::size_t skipped_files = 0;          ///< DICOM folder: files that are not DICOM
+  double background = 0.0;                ///< the background value used
+  double min_value = 0.0;                 ///< over every sample, after rescaling
+  double max_value = 0.0;
+  std::size_t active_voxels = 0;          ///< samples above the background
+  double rescale_slope = 1.0;             ///< DICOM (1 for other formats)
+  double rescale_intercept = 0.0;
+  double seconds = 0.0;
+
+  /// One line: format, dims, spacing, range, active voxels, time.
+  std::string briefReport() const;
+};
+
+/// Reads a CT volume into a workspace holding one FloatGrid named options.grid_name (its
+/// grid class fog volume, its background the background value), with the transform described
+/// in the file comment. Raw stacks: the files of the folder (or the siblings of the given
+/// file) whose names end in a number and share the given file's prefix, in numeric order
+/// ("CThead.1" .. "CThead.113"); their count must equal raw.dims.z. DICOM: sorted by
+/// ImagePositionPatient along the slice normal; spacing from PixelSpacing and the positions.
+/// Throws InputError / IoError as described above, Cancelled via `progress` (once per slice).
+Workspace readVolume(const std::string& path, const VolumeReadOptions& options = {},
+                     VolumeSummary* summary = nullptr, Progress* progress = nullptr);
+
+/// Writes `values` (x fastest, dims.x * dims.y * dims.z samples, converted to `type` with
+/// rounding and clamping for integer types) as a headerless raw file. For tests and for
+/// exchanging volumes with other tools. Throws InputError for a size mismatch, IoError when
+/// the file cannot be written.
+void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
+                    SampleType type, ByteOrder order);
+
+}  // namespace vdbscan

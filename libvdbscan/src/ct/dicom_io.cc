@@ -1,0 +1,303 @@
+// DICOM series reader (GDCM). Two passes: headers first (no pixel data) to sort and check the
+// series, then one slice at a time through the sink, so at most one slice is held densely.
+#include <gdcmAttribute.h>
+#include <gdcmDataSet.h>
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <gdcmReader.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "volume_internal.h"
+
+namespace fs = std::filesystem;
+
+namespace vdbscan::ct_internal {
+namespace {
+
+struct SliceHeader {
+  std::string file;
+  int rows = 0, cols = 0;
+  openvdb::Vec3d position{0.0}, row_dir{1, 0, 0}, col_dir{0, 1, 0};
+  double pixel_spacing_row = 1.0;  // between rows (along the column direction), mm
+  double pixel_spacing_col = 1.0;  // between columns (along the row direction), mm
+  double slope = 1.0, intercept = 0.0;
+  double thickness = 0.0;
+  int bits_allocated = 0, pixel_representation = 0;
+  bool has_padding = false;
+  double padding = 0.0;  // stored value, before rescaling
+  double along_normal = 0.0;
+};
+
+/// True when the file carries the DICOM Part 10 preamble ("DICM" at byte 128).
+bool hasDicmMagic(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  char b[132] = {};
+  in.read(b, 132);
+  return in.gcount() == 132 && std::memcmp(b + 128, "DICM", 4) == 0;
+}
+
+template <std::uint16_t G, std::uint16_t E>
+bool has(const gdcm::DataSet& ds) {
+  return ds.FindDataElement(gdcm::Tag(G, E)) && !ds.GetDataElement(gdcm::Tag(G, E)).IsEmpty();
+}
+
+/// Reads the header of `file`; false when it is not a DICOM image at all (skipped).
+bool readHeader(const std::string& file, SliceHeader* h) {
+  gdcm::Reader reader;
+  reader.SetFileName(file.c_str());
+  const std::set<gdcm::Tag> skip;
+  if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010), skip)) {
+    if (hasDicmMagic(file)) throw InputError(file + ": DICOM file whose header cannot be parsed");
+    return false;
+  }
+  const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  if (!has<0x0028, 0x0010>(ds) || !has<0x0028, 0x0011>(ds)) {
+    if (hasDicmMagic(file)) throw InputError(file + ": DICOM file without an image (no Rows / Columns)");
+    return false;
+  }
+  h->file = file;
+  gdcm::Attribute<0x0028, 0x0010> rows;
+  rows.SetFromDataSet(ds);
+  gdcm::Attribute<0x0028, 0x0011> cols;
+  cols.SetFromDataSet(ds);
+  h->rows = rows.GetValue();
+  h->cols = cols.GetValue();
+  if (!has<0x0020, 0x0032>(ds)) throw InputError(file + ": DICOM slice without ImagePositionPatient (0020,0032): cannot place it in the series");
+  gdcm::Attribute<0x0020, 0x0032> ipp;
+  ipp.SetFromDataSet(ds);
+  h->position = openvdb::Vec3d(ipp.GetValue(0), ipp.GetValue(1), ipp.GetValue(2));
+  if (has<0x0020, 0x0037>(ds)) {
+    gdcm::Attribute<0x0020, 0x0037> iop;
+    iop.SetFromDataSet(ds);
+    h->row_dir = openvdb::Vec3d(iop.GetValue(0), iop.GetValue(1), iop.GetValue(2));
+    h->col_dir = openvdb::Vec3d(iop.GetValue(3), iop.GetValue(4), iop.GetValue(5));
+    if (h->row_dir.length() < 0.5 || h->col_dir.length() < 0.5) throw InputError(file + ": ImageOrientationPatient (0020,0037) is degenerate");
+    h->row_dir.normalize();
+    h->col_dir.normalize();
+  }
+  if (has<0x0028, 0x0030>(ds)) {
+    gdcm::Attribute<0x0028, 0x0030> ps;
+    ps.SetFromDataSet(ds);
+    h->pixel_spacing_row = ps.GetValue(0);
+    h->pixel_spacing_col = ps.GetValue(1);
+    if (!(h->pixel_spacing_row > 0) || !(h->pixel_spacing_col > 0)) throw InputError(file + ": PixelSpacing (0028,0030) must be positive");
+  }
+  if (has<0x0028, 0x1053>(ds)) {
+    gdcm::Attribute<0x0028, 0x1053> slope;
+    slope.SetFromDataSet(ds);
+    h->slope = slope.GetValue();
+  }
+  if (has<0x0028, 0x1052>(ds)) {
+    gdcm::Attribute<0x0028, 0x1052> intercept;
+    intercept.SetFromDataSet(ds);
+    h->intercept = intercept.GetValue();
+  }
+  if (has<0x0018, 0x0050>(ds)) {
+    gdcm::Attribute<0x0018, 0x0050> thick;
+    thick.SetFromDataSet(ds);
+    h->thickness = thick.GetValue();
+  }
+  gdcm::Attribute<0x0028, 0x0100> bits;
+  if (has<0x0028, 0x0100>(ds)) {
+    bits.SetFromDataSet(ds);
+    h->bits_allocated = bits.GetValue();
+  }
+  if (has<0x0028, 0x0103>(ds)) {
+    gdcm::Attribute<0x0028, 0x0103> rep;
+    rep.SetFromDataSet(ds);
+    h->pixel_representation = rep.GetValue();
+  }
+  // PixelPaddingValue is US or SS by PixelRepresentation: read its two bytes directly
+  // (little-endian transfer syntaxes, by far the most common for CT).
+  if (has<0x0028, 0x0120>(ds)) {
+    const gdcm::ByteValue* bv = ds.GetDataElement(gdcm::Tag(0x0028, 0x0120)).GetByteValue();
+    if (bv && bv->GetLength() >= 2) {
+      const auto* p = reinterpret_cast<const unsigned char*>(bv->GetPointer());
+      const std::uint16_t u = std::uint16_t(p[0] | (p[1] << 8));
+      h->padding = h->pixel_representation == 1 ? double(std::int16_t(u)) : double(u);
+      h->has_padding = true;
+    }
+  }
+  return true;
+}
+
+std::string vecText(const openvdb::Vec3d& v) {
+  std::ostringstream os;
+  os << "(" << v[0] << ", " << v[1] << ", " << v[2] << ")";
+  return os.str();
+}
+
+}  // namespace
+
+Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
+                          VolumeSummary* summary, Progress* progress) {
+  if (!fs::is_directory(folder)) throw IoError(folder + ": not a folder (a DICOM series is read from its folder)");
+  std::vector<std::string> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
+    if (e.is_regular_file()) files.push_back(e.path().string());
+  }
+  if (ec) throw IoError(folder + ": cannot list folder: " + ec.message());
+  std::sort(files.begin(), files.end());
+
+  std::vector<SliceHeader> slices;
+  std::size_t skipped = 0;
+  for (const auto& f : files) {
+    SliceHeader h;
+    if (readHeader(f, &h)) {
+      slices.push_back(h);
+    } else {
+      ++skipped;
+    }
+  }
+  if (slices.empty()) throw InputError(folder + ": no DICOM image in this folder");
+
+  // Consistency: one size, one orientation, one sample format.
+  const SliceHeader& ref = slices.front();
+  for (const auto& s : slices) {
+    if (s.rows != ref.rows || s.cols != ref.cols) {
+      std::ostringstream os;
+      os << s.file << ": slice of " << s.cols << "x" << s.rows << " pixels in a series of "
+         << ref.cols << "x" << ref.rows << " (" << ref.file << ")";
+      throw InputError(os.str());
+    }
+    if ((s.row_dir - ref.row_dir).length() > 1e-4 || (s.col_dir - ref.col_dir).length() > 1e-4) {
+      throw InputError(s.file + ": orientation " + vecText(s.row_dir) + " " + vecText(s.col_dir) +
+                       " differs from " + vecText(ref.row_dir) + " " + vecText(ref.col_dir) + " of " + ref.file);
+    }
+    if (std::abs(s.pixel_spacing_row - ref.pixel_spacing_row) > 1e-6 * ref.pixel_spacing_row ||
+        std::abs(s.pixel_spacing_col - ref.pixel_spacing_col) > 1e-6 * ref.pixel_spacing_col) {
+      throw InputError(s.file + ": pixel spacing differs from that of " + ref.file);
+    }
+    if (s.bits_allocated != ref.bits_allocated || s.pixel_representation != ref.pixel_representation) {
+      throw InputError(s.file + ": sample format (BitsAllocated / PixelRepresentation) differs from that of " + ref.file);
+    }
+  }
+  const openvdb::Vec3d normal = ref.row_dir.cross(ref.col_dir).unit();
+  for (auto& s : slices) s.along_normal = s.position.dot(normal);
+  std::stable_sort(slices.begin(), slices.end(),
+                   [](const SliceHeader& a, const SliceHeader& b) { return a.along_normal < b.along_normal; });
+
+  const double in_plane = std::min(ref.pixel_spacing_row, ref.pixel_spacing_col);
+  double step = ref.thickness > 0 ? ref.thickness : in_plane;
+  if (slices.size() > 1) {
+    for (std::size_t i = 1; i < slices.size(); ++i) {
+      if (slices[i].along_normal - slices[i - 1].along_normal < 1e-3 * in_plane) {
+        std::ostringstream os;
+        os << slices[i].file << ": duplicate slice position " << slices[i].along_normal
+           << " along the slice normal, also held by " << slices[i - 1].file;
+        throw InputError(os.str());
+      }
+    }
+    step = (slices.back().along_normal - slices.front().along_normal) / double(slices.size() - 1);
+    for (std::size_t i = 1; i < slices.size(); ++i) {
+      const double d = slices[i].along_normal - slices[i - 1].along_normal;
+      if (std::abs(d - step) > 0.01 * step) {
+        std::ostringstream os;
+        os << slices[i].file << ": uneven slice spacing: " << d << " from " << slices[i - 1].file
+           << " where the series averages " << step << " (a missing slice?)";
+        throw InputError(os.str());
+      }
+    }
+  }
+
+  double background = 0.0;
+  if (options.background) {
+    background = *options.background;
+  } else {
+    bool same_padding = ref.has_padding;
+    for (const auto& s : slices) {
+      same_padding = same_padding && s.has_padding && s.padding * s.slope + s.intercept == ref.padding * ref.slope + ref.intercept;
+    }
+    if (same_padding) {
+      background = ref.padding * ref.slope + ref.intercept;
+    } else {
+      const SampleType t = ref.bits_allocated <= 8 ? (ref.pixel_representation ? SampleType::Int8 : SampleType::UInt8)
+                           : ref.bits_allocated <= 16 ? (ref.pixel_representation ? SampleType::Int16 : SampleType::UInt16)
+                                                      : (ref.pixel_representation ? SampleType::Int32 : SampleType::UInt32);
+      // The type's floor mapped through the rescale: the lowest value a slice can hold.
+      double lo = std::numeric_limits<double>::infinity();
+      for (const auto& s : slices) lo = std::min(lo, typeFloor(t) * s.slope + s.intercept);
+      background = std::isfinite(lo) ? lo : typeFloor(t);
+    }
+  }
+
+  const openvdb::Coord dims(ref.cols, ref.rows, int(slices.size()));
+  SliceSink sink(dims, background);
+  const std::size_t n = std::size_t(ref.cols) * std::size_t(ref.rows);
+  std::vector<char> buffer;
+  std::vector<float> values(n);
+  std::string sample_type;
+  for (std::size_t k = 0; k < slices.size(); ++k) {
+    reportOrThrow(progress, double(k) / double(slices.size()));
+    const SliceHeader& s = slices[k];
+    gdcm::ImageReader reader;
+    reader.SetFileName(s.file.c_str());
+    if (!reader.Read()) throw InputError(s.file + ": DICOM pixel data cannot be read (truncated or corrupt file?)");
+    const gdcm::Image& image = reader.GetImage();
+    const gdcm::PixelFormat pf = image.GetPixelFormat();
+    if (pf.GetSamplesPerPixel() != 1) throw InputError(s.file + ": " + std::to_string(pf.GetSamplesPerPixel()) + " samples per pixel; CT slices have 1");
+    if (image.GetDimension(0) != unsigned(ref.cols) || image.GetDimension(1) != unsigned(ref.rows)) {
+      throw InputError(s.file + ": pixel data size differs from its Rows / Columns");
+    }
+    SampleType type;
+    switch (pf.GetScalarType()) {
+      case gdcm::PixelFormat::INT8: type = SampleType::Int8; break;
+      case gdcm::PixelFormat::UINT8: type = SampleType::UInt8; break;
+      case gdcm::PixelFormat::INT12:
+      case gdcm::PixelFormat::INT16: type = SampleType::Int16; break;
+      case gdcm::PixelFormat::UINT12:
+      case gdcm::PixelFormat::UINT16: type = SampleType::UInt16; break;
+      case gdcm::PixelFormat::INT32: type = SampleType::Int32; break;
+      case gdcm::PixelFormat::UINT32: type = SampleType::UInt32; break;
+      case gdcm::PixelFormat::FLOAT32: type = SampleType::Float32; break;
+      case gdcm::PixelFormat::FLOAT64: type = SampleType::Float64; break;
+      default: throw InputError(s.file + ": unsupported DICOM pixel format");
+    }
+    const std::size_t want = n * sampleBytes(type);
+    const unsigned long have = image.GetBufferLength();
+    if (have < want) throw InputError(s.file + ": pixel data holds " + std::to_string(have) + " bytes, " + std::to_string(want) + " needed (truncated?)");
+    buffer.resize(have);
+    if (!image.GetBuffer(buffer.data())) throw InputError(s.file + ": DICOM pixel data cannot be decoded (truncated or corrupt file?)");
+    // GDCM hands out the samples in the host's byte order.
+    const std::uint16_t one = 1;
+    unsigned char little = 0;
+    std::memcpy(&little, &one, 1);
+    decodeSamples(reinterpret_cast<const unsigned char*>(buffer.data()), n, type,
+                  little ? ByteOrder::Little : ByteOrder::Big, s.slope, s.intercept, values.data());
+    sink.addSlice(int(k), values.data());
+    sample_type = sampleTypeName(type);
+  }
+  reportOrThrow(progress, 1.0);
+
+  // Column index i steps along the row direction by the spacing between columns, and row index
+  // j along the column direction by the spacing between rows (DICOM PS3.3 C.7.6.2.1.1).
+  const std::array<openvdb::Vec3d, 3> axes = {ref.row_dir * ref.pixel_spacing_col,
+                                              ref.col_dir * ref.pixel_spacing_row, normal * step};
+  const openvdb::Vec3d origin = slices.front().position;
+  if (summary) {
+    summary->format = "dicom";
+    summary->sample_type = sample_type;
+    summary->dims = dims;
+    summary->spacing = openvdb::Vec3d(ref.pixel_spacing_col, ref.pixel_spacing_row, step);
+    summary->origin = origin;
+    summary->files = slices.size();
+    summary->skipped_files = skipped;
+    summary->background = background;
+    summary->min_value = sink.minValue();
+    summary->max_value = sink.maxValue();
+    summary->rescale_slope = ref.slope;
+    summary->rescale_intercept = ref.intercept;
+  }
+  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
+}
+
+}  // namespace vdbscan::ct_internal

@@ -1,0 +1,50 @@
+// Shared by the CT readers: sample decoding and the slice-by-slice sink into a sparse grid.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vdbscan/ct/volume_io.h"
+
+namespace vdbscan::ct_internal {
+
+/// Lowest value of `type` as a double (float: lowest finite float).
+double typeFloor(SampleType type);
+
+/// Decodes `count` samples of `type` / `order` from `bytes` into `out`, as slope * v + intercept.
+void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type,
+                   ByteOrder order, double slope, double intercept, float* out);
+
+/// Receives the slices of a volume in order and keeps the samples above the background.
+class SliceSink {
+ public:
+  SliceSink(const openvdb::Coord& dims, double background);
+  /// Stores slice `k` (dims.x * dims.y values, x fastest).
+  void addSlice(int k, const float* values);
+  openvdb::FloatGrid::Ptr grid() const { return grid_; }
+  double minValue() const { return min_; }
+  double maxValue() const { return max_; }
+
+ private:
+  openvdb::Coord dims_;
+  float background_;
+  openvdb::FloatGrid::Ptr grid_;
+  openvdb::FloatGrid::Accessor acc_;
+  double min_, max_;
+};
+
+/// Workspace with the grid, the voxel steps `axes` (world vector per index step along i, j, k)
+/// and `origin` (world position of sample (0,0,0)); diagonal axes give Workspace::withSpacing.
+Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& name,
+                              const std::array<openvdb::Vec3d, 3>& axes,
+                              const openvdb::Vec3d& origin);
+
+/// DICOM series in `folder` (dicom_io.cc).
+Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
+                          VolumeSummary* summary, Progress* progress);
+
+}  // namespace vdbscan::ct_internal

@@ -1,0 +1,787 @@
+#include "vdbscan/ct/volume_io.h"
+
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cctype>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <sstream>
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "volume_internal.h"
+
+namespace fs = std::filesystem;
+
+namespace vdbscan {
+
+std::size_t sampleBytes(SampleType type) {
+  switch (type) {
+    case SampleType::Int8:
+    case SampleType::UInt8: return 1;
+    case SampleType::Int16:
+    case SampleType::UInt16: return 2;
+    case SampleType::Int32:
+    case SampleType::UInt32:
+    case SampleType::Float32: return 4;
+    case SampleType::Float64: return 8;
+  }
+  return 1;
+}
+
+std::string sampleTypeName(SampleType type) {
+  switch (type) {
+    case SampleType::Int8: return "int8";
+    case SampleType::UInt8: return "uint8";
+    case SampleType::Int16: return "int16";
+    case SampleType::UInt16: return "uint16";
+    case SampleType::Int32: return "int32";
+    case SampleType::UInt32: return "uint32";
+    case SampleType::Float32: return "float32";
+    case SampleType::Float64: return "float64";
+  }
+  return "?";
+}
+
+void parseRawType(const std::string& text, SampleType* type, ByteOrder* order) {
+  std::string base = text;
+  ByteOrder bo = ByteOrder::Little;
+  auto endsWith = [&](const char* s) {
+    const std::size_t n = std::strlen(s);
+    return base.size() > n && base.compare(base.size() - n, n, s) == 0;
+  };
+  if (endsWith("be")) {
+    bo = ByteOrder::Big;
+    base.resize(base.size() - 2);
+  } else if (endsWith("le")) {
+    base.resize(base.size() - 2);
+  }
+  static const std::pair<const char*, SampleType> names[] = {
+      {"int8", SampleType::Int8},       {"uint8", SampleType::UInt8},
+      {"int16", SampleType::Int16},     {"uint16", SampleType::UInt16},
+      {"int32", SampleType::Int32},     {"uint32", SampleType::UInt32},
+      {"float32", SampleType::Float32}, {"float64", SampleType::Float64}};
+  for (const auto& [name, t] : names) {
+    if (base == name) {
+      if (type) *type = t;
+      if (order) *order = bo;
+      return;
+    }
+  }
+  throw InputError("raw sample type '" + text +
+                   "' unknown: use int8, uint8, int16, uint16, int32, uint32, float32 or "
+                   "float64, with 'le' (default) or 'be' appended for the byte order, e.g. "
+                   "int16be");
+}
+
+void RawLayout::validate() const {
+  if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
+    std::ostringstream os;
+    os << "raw dims must be positive, got " << dims.x() << "," << dims.y() << "," << dims.z();
+    throw InputError(os.str());
+  }
+  for (int a = 0; a < 3; ++a) {
+    if (!(spacing[a] > 0.0) || !std::isfinite(spacing[a])) {
+      std::ostringstream os;
+      os << "raw spacing must be positive and finite, got " << spacing[0] << "," << spacing[1]
+         << "," << spacing[2];
+      throw InputError(os.str());
+    }
+    if (!std::isfinite(origin[a])) throw InputError("raw origin must be finite");
+  }
+}
+
+void VolumeReadOptions::validate() const {
+  if (format == VolumeFormat::Raw || (format == VolumeFormat::Auto && raw.dims.x() != 0)) {
+    raw.validate();
+  }
+  if (background && !std::isfinite(*background)) {
+    throw InputError("background value must be finite");
+  }
+  if (grid_name.empty()) throw InputError("grid name must not be empty");
+}
+
+std::string VolumeSummary::briefReport() const {
+  std::ostringstream os;
+  os << format << " " << sample_type << ", " << dims.x() << "x" << dims.y() << "x" << dims.z()
+     << " samples, spacing " << spacing[0] << " x " << spacing[1] << " x " << spacing[2]
+     << ", values " << min_value << " .. " << max_value << ", " << active_voxels
+     << " active voxels above background " << background << ", " << files << " file(s), "
+     << seconds << " s";
+  return os.str();
+}
+
+namespace ct_internal {
+
+double typeFloor(SampleType type) {
+  switch (type) {
+    case SampleType::Int8: return -128.0;
+    case SampleType::UInt8:
+    case SampleType::UInt16:
+    case SampleType::UInt32: return 0.0;
+    case SampleType::Int16: return -32768.0;
+    case SampleType::Int32: return -2147483648.0;
+    case SampleType::Float32:
+    case SampleType::Float64: return -double(std::numeric_limits<float>::max());
+  }
+  return 0.0;
+}
+
+namespace {
+template <typename T>
+T load(const unsigned char* p, bool swap) {
+  unsigned char b[sizeof(T)];
+  if (swap) {
+    for (std::size_t i = 0; i < sizeof(T); ++i) b[i] = p[sizeof(T) - 1 - i];
+  } else {
+    std::memcpy(b, p, sizeof(T));
+  }
+  T v;
+  std::memcpy(&v, b, sizeof(T));
+  return v;
+}
+
+template <typename T>
+void decodeAs(const unsigned char* bytes, std::size_t count, bool swap, double slope,
+              double intercept, float* out) {
+  const bool identity = slope == 1.0 && intercept == 0.0;
+  for (std::size_t i = 0; i < count; ++i) {
+    const double v = double(load<T>(bytes + i * sizeof(T), swap));
+    out[i] = float(identity ? v : slope * v + intercept);
+  }
+}
+
+bool hostIsLittle() {
+  const std::uint16_t one = 1;
+  unsigned char b;
+  std::memcpy(&b, &one, 1);
+  return b == 1;
+}
+}  // namespace
+
+void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type,
+                   ByteOrder order, double slope, double intercept, float* out) {
+  const bool swap = (order == ByteOrder::Little) != hostIsLittle();
+  switch (type) {
+    case SampleType::Int8: decodeAs<std::int8_t>(bytes, count, false, slope, intercept, out); break;
+    case SampleType::UInt8: decodeAs<std::uint8_t>(bytes, count, false, slope, intercept, out); break;
+    case SampleType::Int16: decodeAs<std::int16_t>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::UInt16: decodeAs<std::uint16_t>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::Int32: decodeAs<std::int32_t>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::UInt32: decodeAs<std::uint32_t>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::Float32: decodeAs<float>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::Float64: decodeAs<double>(bytes, count, swap, slope, intercept, out); break;
+  }
+}
+
+SliceSink::SliceSink(const openvdb::Coord& dims, double background)
+    : dims_(dims),
+      background_(float(background)),
+      grid_(openvdb::FloatGrid::create(float(background))),
+      acc_(grid_->getAccessor()),
+      min_(std::numeric_limits<double>::infinity()),
+      max_(-std::numeric_limits<double>::infinity()) {}
+
+void SliceSink::addSlice(int k, const float* values) {
+  std::size_t n = 0;
+  for (int j = 0; j < dims_.y(); ++j) {
+    for (int i = 0; i < dims_.x(); ++i, ++n) {
+      const float v = values[n];
+      if (!std::isfinite(v)) continue;  // NaN / inf samples carry no density: left as background
+      min_ = std::min(min_, double(v));
+      max_ = std::max(max_, double(v));
+      if (v > background_) acc_.setValue(openvdb::Coord(i, j, k), v);
+    }
+  }
+}
+
+Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& name,
+                              const std::array<openvdb::Vec3d, 3>& axes,
+                              const openvdb::Vec3d& origin) {
+  bool diagonal = true;
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      if (a != b && axes[a][b] != 0.0) diagonal = false;
+    }
+    if (!(axes[a][a] > 0.0)) diagonal = false;
+  }
+  Workspace ws = [&] {
+    if (diagonal) {
+      return Workspace::withSpacing(openvdb::Vec3d(axes[0][0], axes[1][1], axes[2][2]), origin);
+    }
+    // OpenVDB applies row vectors: world = index * M, so row a of M is axis a.
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) m(a, b) = axes[a][b];
+      m(3, a) = origin[a];
+    }
+    return Workspace(openvdb::math::Transform::createLinearTransform(m));
+  }();
+  grid->setTransform(ws.transformPtr());
+  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+  ws.insert(name, grid);
+  return ws;
+}
+
+}  // namespace ct_internal
+
+using namespace ct_internal;
+
+namespace {
+
+std::uintmax_t fileSize(const std::string& path) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) throw IoError(path + ": cannot read file size: " + ec.message());
+  return size;
+}
+
+std::string dimsText(const openvdb::Coord& d) {
+  std::ostringstream os;
+  os << d.x() << "x" << d.y() << "x" << d.z();
+  return os.str();
+}
+
+/// Splits "CThead.113" into ("CThead.", 113); false when the name does not end in a digit.
+bool splitNumbered(const std::string& name, std::string* prefix, long* number) {
+  std::size_t p = name.size();
+  while (p > 0 && std::isdigit(static_cast<unsigned char>(name[p - 1]))) --p;
+  if (p == name.size() || name.size() - p > 9) return false;
+  *prefix = name.substr(0, p);
+  *number = std::stol(name.substr(p));
+  return true;
+}
+
+/// The numbered slice files of a raw stack: the files of `dir` named PREFIX<number>.
+std::vector<std::string> numberedFiles(const fs::path& dir, const std::string* wanted_prefix) {
+  std::vector<std::pair<long, std::string>> found;
+  std::string prefix0;
+  bool have_prefix = wanted_prefix != nullptr;
+  if (have_prefix) prefix0 = *wanted_prefix;
+  std::error_code ec;
+  std::vector<fs::path> entries;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file()) entries.push_back(e.path());
+  }
+  if (ec) throw IoError(dir.string() + ": cannot list folder: " + ec.message());
+  std::sort(entries.begin(), entries.end());
+  for (const auto& p : entries) {
+    std::string prefix;
+    long number = 0;
+    if (!splitNumbered(p.filename().string(), &prefix, &number)) continue;
+    if (!have_prefix) {
+      prefix0 = prefix;
+      have_prefix = true;
+    }
+    if (prefix != prefix0) continue;
+    found.emplace_back(number, p.string());
+  }
+  std::sort(found.begin(), found.end());
+  for (std::size_t i = 1; i < found.size(); ++i) {
+    if (found[i].first == found[i - 1].first) {
+      throw InputError(found[i].second + ": slice number " + std::to_string(found[i].first) +
+                       " also used by " + found[i - 1].second);
+    }
+  }
+  std::vector<std::string> files;
+  for (auto& f : found) files.push_back(std::move(f.second));
+  return files;
+}
+
+Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
+                  VolumeSummary* summary, Progress* progress) {
+  const RawLayout& L = options.raw;
+  L.validate();
+  const std::size_t slice_samples = std::size_t(L.dims.x()) * std::size_t(L.dims.y());
+  const std::size_t slice_bytes = slice_samples * sampleBytes(L.type);
+  const std::uintmax_t volume_bytes = std::uintmax_t(slice_bytes) * std::uintmax_t(L.dims.z());
+
+  // One file holding the volume, or a stack of one file per slice.
+  std::vector<std::string> files;
+  bool stack = false;
+  if (fs::is_directory(path)) {
+    files = numberedFiles(path, nullptr);
+    if (files.empty()) throw InputError(path + ": folder holds no numbered slice files");
+    stack = true;
+  } else {
+    if (!fs::exists(path)) throw IoError(path + ": no such file");
+    const std::uintmax_t size = fileSize(path);
+    std::string prefix;
+    long number = 0;
+    const bool numbered = splitNumbered(fs::path(path).filename().string(), &prefix, &number);
+    if (size == L.header_bytes + volume_bytes || !numbered || L.dims.z() == 1) {
+      files = {path};
+    } else {
+      fs::path dir = fs::path(path).parent_path();
+      if (dir.empty()) dir = ".";
+      files = numberedFiles(dir, &prefix);
+      stack = true;
+    }
+  }
+  if (stack && files.size() != std::size_t(L.dims.z())) {
+    std::ostringstream os;
+    os << path << ": raw stack has " << files.size() << " numbered slice files ("
+       << files.front() << " .. " << files.back() << ") but dims " << dimsText(L.dims)
+       << " ask for " << L.dims.z();
+    throw InputError(os.str());
+  }
+  for (const auto& f : files) {
+    const std::uintmax_t size = fileSize(f);
+    const std::uintmax_t want = L.header_bytes + (stack ? slice_bytes : volume_bytes);
+    if (size != want) {
+      std::ostringstream os;
+      os << f << ": " << (size < want ? "truncated: " : "wrong dimensions: ") << "file has "
+         << size << " bytes, but " << (stack ? "one " : "") << dimsText(stack ? openvdb::Coord(L.dims.x(), L.dims.y(), 1) : L.dims)
+         << " " << sampleTypeName(L.type) << (stack ? " slice" : " volume");
+      if (L.header_bytes) os << " after a " << L.header_bytes << "-byte header";
+      os << " needs " << want;
+      if (!stack && size > L.header_bytes && (size - L.header_bytes) % slice_bytes == 0) {
+        os << " (the file holds " << (size - L.header_bytes) / slice_bytes << " slices)";
+      }
+      throw InputError(os.str());
+    }
+  }
+
+  const double background = options.background ? *options.background : typeFloor(L.type);
+  SliceSink sink(L.dims, background);
+  std::vector<unsigned char> bytes(slice_bytes);
+  std::vector<float> values(slice_samples);
+  std::ifstream in;
+  for (int k = 0; k < L.dims.z(); ++k) {
+    reportOrThrow(progress, double(k) / L.dims.z());
+    const std::string& f = stack ? files[k] : files[0];
+    if (stack || k == 0) {
+      in.close();
+      in.clear();
+      in.open(f, std::ios::binary);
+      if (!in) throw IoError(f + ": cannot open");
+      in.seekg(std::streamoff(L.header_bytes));
+    }
+    in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(slice_bytes));
+    if (std::size_t(in.gcount()) != slice_bytes) {
+      throw InputError(f + ": truncated while reading slice " + std::to_string(k));
+    }
+    decodeSamples(bytes.data(), slice_samples, L.type, L.order, 1.0, 0.0, values.data());
+    sink.addSlice(k, values.data());
+  }
+  reportOrThrow(progress, 1.0);
+
+  if (summary) {
+    summary->format = stack ? "raw stack" : "raw";
+    summary->sample_type = sampleTypeName(L.type) + (sampleBytes(L.type) > 1 ? (L.order == ByteOrder::Big ? "be" : "le") : "");
+    summary->dims = L.dims;
+    summary->spacing = L.spacing;
+    summary->origin = L.origin;
+    summary->files = files.size();
+    summary->background = background;
+    summary->min_value = sink.minValue();
+    summary->max_value = sink.maxValue();
+  }
+  const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(L.spacing[0], 0, 0),
+                                              openvdb::Vec3d(0, L.spacing[1], 0),
+                                              openvdb::Vec3d(0, 0, L.spacing[2])};
+  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, L.origin);
+}
+
+// ---------------------------------------------------------------------------------------
+// NRRD (http://teem.sourceforge.net/nrrd/format.html): the fields a CT volume needs.
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r");
+  return s.substr(b, e - b + 1);
+}
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+SampleType nrrdType(const std::string& file, int line, const std::string& text) {
+  const std::string t = lower(text);
+  static const std::pair<const char*, SampleType> names[] = {
+      {"signed char", SampleType::Int8},   {"int8", SampleType::Int8},
+      {"int8_t", SampleType::Int8},        {"uchar", SampleType::UInt8},
+      {"unsigned char", SampleType::UInt8}, {"uint8", SampleType::UInt8},
+      {"uint8_t", SampleType::UInt8},      {"short", SampleType::Int16},
+      {"short int", SampleType::Int16},    {"signed short", SampleType::Int16},
+      {"signed short int", SampleType::Int16}, {"int16", SampleType::Int16},
+      {"int16_t", SampleType::Int16},      {"ushort", SampleType::UInt16},
+      {"unsigned short", SampleType::UInt16}, {"unsigned short int", SampleType::UInt16},
+      {"uint16", SampleType::UInt16},      {"uint16_t", SampleType::UInt16},
+      {"int", SampleType::Int32},          {"signed int", SampleType::Int32},
+      {"int32", SampleType::Int32},        {"int32_t", SampleType::Int32},
+      {"uint", SampleType::UInt32},        {"unsigned int", SampleType::UInt32},
+      {"uint32", SampleType::UInt32},      {"uint32_t", SampleType::UInt32},
+      {"float", SampleType::Float32},      {"double", SampleType::Float64}};
+  for (const auto& [name, type] : names) {
+    if (t == name) return type;
+  }
+  throw InputError(file, line, "NRRD type '" + text + "' is not supported (8/16/32-bit integers, float, double)");
+}
+
+std::vector<double> parseNumbers(const std::string& file, int line, const std::string& field,
+                                 const std::string& text) {
+  std::vector<double> out;
+  std::istringstream is(text);
+  std::string tok;
+  while (is >> tok) {
+    char* end = nullptr;
+    const double v = std::strtod(tok.c_str(), &end);
+    if (end == tok.c_str() || *end != '\0') {
+      throw InputError(file, line, "NRRD field '" + field + "': '" + tok + "' is not a number");
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+/// "(1,0,0) (0,1,0) (0,0,2)" or "none (1,0,0) ..." -> vectors (none skipped).
+std::vector<openvdb::Vec3d> parseVectors(const std::string& file, int line, const std::string& text) {
+  std::vector<openvdb::Vec3d> out;
+  std::size_t p = 0;
+  while (true) {
+    const auto open = text.find('(', p);
+    if (open == std::string::npos) break;
+    const auto close = text.find(')', open);
+    if (close == std::string::npos) throw InputError(file, line, "NRRD vector without ')'");
+    std::string inner = text.substr(open + 1, close - open - 1);
+    std::replace(inner.begin(), inner.end(), ',', ' ');
+    const auto v = parseNumbers(file, line, "space directions", inner);
+    if (v.size() != 3) throw InputError(file, line, "NRRD vector '" + text.substr(open, close - open + 1) + "' is not 3-D");
+    out.emplace_back(v[0], v[1], v[2]);
+    p = close + 1;
+  }
+  return out;
+}
+
+/// Reads `n` bytes from either a plain stream or a gzip stream.
+class DataReader {
+ public:
+  DataReader(const std::string& file, std::uintmax_t offset, bool gzip, long byte_skip,
+             std::uintmax_t data_bytes)
+      : file_(file), gzip_(gzip) {
+    if (gzip) {
+      std::FILE* f = std::fopen(file.c_str(), "rb");
+      if (!f) throw IoError(file + ": cannot open");
+      if (std::fseek(f, long(offset), SEEK_SET) != 0) {
+        std::fclose(f);
+        throw InputError(file + ": data offset beyond the end of the file");
+      }
+      // gzdopen takes the descriptor; the FILE must then not be closed separately.
+      gz_ = gzdopen(dup(fileno(f)), "rb");
+      const long pos = std::ftell(f);
+      std::fclose(f);
+      if (!gz_) throw IoError(file + ": cannot open the gzip stream");
+      (void)pos;
+      if (byte_skip > 0) skip(std::size_t(byte_skip));
+    } else {
+      const std::uintmax_t size = fileSize(file);
+      std::uintmax_t start = offset;
+      if (byte_skip == -1) {
+        if (size < data_bytes) {
+          throw InputError(file + ": truncated: " + std::to_string(size) + " bytes, the data alone needs " + std::to_string(data_bytes));
+        }
+        start = size - data_bytes;
+      } else {
+        start += std::uintmax_t(byte_skip);
+      }
+      if (size < start + data_bytes) {
+        std::ostringstream os;
+        os << file << ": truncated: the data needs " << data_bytes << " bytes from offset " << start
+           << ", the file has " << size << " bytes";
+        throw InputError(os.str());
+      }
+      in_.open(file, std::ios::binary);
+      if (!in_) throw IoError(file + ": cannot open");
+      in_.seekg(std::streamoff(start));
+    }
+  }
+  ~DataReader() {
+    if (gz_) gzclose(gz_);
+  }
+  DataReader(const DataReader&) = delete;
+  DataReader& operator=(const DataReader&) = delete;
+
+  void read(unsigned char* out, std::size_t n, int slice) {
+    if (gzip_) {
+      std::size_t got = 0;
+      while (got < n) {
+        const unsigned chunk = unsigned(std::min<std::size_t>(n - got, 1u << 30));
+        const int r = gzread(gz_, out + got, chunk);
+        if (r < 0) {
+          int err = 0;
+          throw InputError(file_ + ": corrupt gzip data in slice " + std::to_string(slice) + ": " + gzerror(gz_, &err));
+        }
+        if (r == 0) break;
+        got += std::size_t(r);
+      }
+      if (got != n) throw InputError(file_ + ": truncated: gzip data ends in slice " + std::to_string(slice));
+    } else {
+      in_.read(reinterpret_cast<char*>(out), std::streamsize(n));
+      if (std::size_t(in_.gcount()) != n) throw InputError(file_ + ": truncated in slice " + std::to_string(slice));
+    }
+  }
+
+ private:
+  void skip(std::size_t n) {
+    std::vector<unsigned char> buf(std::min<std::size_t>(n, 1 << 16));
+    while (n > 0) {
+      const std::size_t c = std::min(n, buf.size());
+      if (gzread(gz_, buf.data(), unsigned(c)) != int(c)) throw InputError(file_ + ": gzip data shorter than its byte skip");
+      n -= c;
+    }
+  }
+
+  std::string file_;
+  bool gzip_;
+  gzFile gz_ = nullptr;
+  std::ifstream in_;
+};
+
+Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
+                   VolumeSummary* summary, Progress* progress) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path + ": cannot open");
+  std::string line;
+  int lineno = 1;
+  if (!std::getline(in, line) || line.rfind("NRRD000", 0) != 0) {
+    throw InputError(path, 1, "not a NRRD file (it must start with NRRD000N)");
+  }
+  SampleType type = SampleType::UInt8;
+  bool have_type = false;
+  int dimension = 0;
+  std::vector<double> sizes, spacings, origin_v;
+  std::vector<openvdb::Vec3d> directions;
+  ByteOrder order = ByteOrder::Little;
+  bool have_endian = false;
+  std::string encoding = "raw";
+  std::string data_file;
+  long line_skip = 0, byte_skip = 0;
+  bool blank_seen = false;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) {
+      blank_seen = true;
+      break;
+    }
+    if (line[0] == '#') continue;
+    if (line.find(":=") != std::string::npos && line.find(": ") == std::string::npos) continue;  // key/value pair
+    const auto colon = line.find(": ");
+    if (colon == std::string::npos) throw InputError(path, lineno, "NRRD header line is not 'field: value': '" + line + "'");
+    const std::string field = lower(trim(line.substr(0, colon)));
+    const std::string value = trim(line.substr(colon + 2));
+    if (field == "type") {
+      type = nrrdType(path, lineno, value);
+      have_type = true;
+    } else if (field == "dimension") {
+      dimension = std::atoi(value.c_str());
+      if (dimension < 2 || dimension > 3) throw InputError(path, lineno, "NRRD dimension " + value + ": only 2-D slices and 3-D volumes are read");
+    } else if (field == "sizes") {
+      sizes = parseNumbers(path, lineno, field, value);
+    } else if (field == "spacings") {
+      spacings = parseNumbers(path, lineno, field, value);
+    } else if (field == "space directions") {
+      directions = parseVectors(path, lineno, value);
+    } else if (field == "space origin") {
+      const auto v = parseVectors(path, lineno, value);
+      if (v.size() != 1) throw InputError(path, lineno, "NRRD space origin must be one vector");
+      origin_v = {v[0][0], v[0][1], v[0][2]};
+    } else if (field == "endian") {
+      if (value == "big") order = ByteOrder::Big;
+      else if (value == "little") order = ByteOrder::Little;
+      else throw InputError(path, lineno, "NRRD endian '" + value + "' (little or big)");
+      have_endian = true;
+    } else if (field == "encoding") {
+      encoding = lower(value);
+      if (encoding == "gz") encoding = "gzip";
+      if (encoding != "raw" && encoding != "gzip") {
+        throw InputError(path, lineno, "NRRD encoding '" + value + "' is not supported (raw, gzip)");
+      }
+    } else if (field == "data file" || field == "datafile") {
+      if (value.rfind("LIST", 0) == 0 || value.find('%') != std::string::npos) {
+        throw InputError(path, lineno, "NRRD multi-file data ('" + value + "') is not supported: give one data file");
+      }
+      data_file = value;
+    } else if (field == "line skip" || field == "lineskip") {
+      line_skip = std::atol(value.c_str());
+    } else if (field == "byte skip" || field == "byteskip") {
+      byte_skip = std::atol(value.c_str());
+      if (byte_skip < -1) throw InputError(path, lineno, "NRRD byte skip must be >= -1");
+    }
+    // Other fields (kinds, units, space, content, centerings, ...) do not change the samples.
+  }
+  if (!have_type) throw InputError(path, lineno, "NRRD header has no 'type' field");
+  if (dimension == 0) throw InputError(path, lineno, "NRRD header has no 'dimension' field");
+  if (int(sizes.size()) != dimension) throw InputError(path, lineno, "NRRD 'sizes' must list " + std::to_string(dimension) + " numbers");
+  if (sampleBytes(type) > 1 && !have_endian) throw InputError(path, lineno, "NRRD header has no 'endian' field for multi-byte samples");
+  if (byte_skip == -1 && encoding != "raw") throw InputError(path, lineno, "NRRD byte skip -1 is only allowed with raw encoding");
+
+  openvdb::Coord dims(1, 1, 1);
+  for (int a = 0; a < dimension; ++a) {
+    if (!(sizes[a] >= 1) || sizes[a] != std::floor(sizes[a]) || sizes[a] > 1e7) throw InputError(path, lineno, "NRRD size " + std::to_string(sizes[a]) + " is not a positive integer");
+    dims[a] = int(sizes[a]);
+  }
+  std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(1, 0, 0), openvdb::Vec3d(0, 1, 0), openvdb::Vec3d(0, 0, 1)};
+  if (!directions.empty()) {
+    if (int(directions.size()) != dimension) throw InputError(path, lineno, "NRRD 'space directions' must give one vector per axis");
+    for (int a = 0; a < dimension; ++a) axes[a] = directions[a];
+  } else if (!spacings.empty()) {
+    if (int(spacings.size()) != dimension) throw InputError(path, lineno, "NRRD 'spacings' must list one number per axis");
+    for (int a = 0; a < dimension; ++a) {
+      if (!(spacings[a] > 0) || !std::isfinite(spacings[a])) throw InputError(path, lineno, "NRRD spacing must be positive");
+      axes[a] = openvdb::Vec3d(0);
+      axes[a][a] = spacings[a];
+    }
+  }
+  if (std::abs(axes[0].cross(axes[1]).dot(axes[2])) <= 0.0) throw InputError(path, lineno, "NRRD space directions are degenerate");
+  openvdb::Vec3d origin(0);
+  if (!origin_v.empty()) origin = openvdb::Vec3d(origin_v[0], origin_v[1], origin_v[2]);
+
+  // Where the samples are: after the blank line, or in the detached data file.
+  std::string data_path = path;
+  std::uintmax_t offset = 0;
+  if (data_file.empty()) {
+    if (!blank_seen) throw InputError(path, lineno, "NRRD header without a blank line before the data, and no 'data file'");
+    offset = std::uintmax_t(in.tellg());
+  } else {
+    fs::path p(data_file);
+    if (p.is_relative()) p = fs::path(path).parent_path() / p;
+    data_path = p.string();
+    if (!fs::exists(data_path)) throw IoError(path + ": data file " + data_path + " not found");
+  }
+  if (line_skip > 0) {
+    std::ifstream d(data_path, std::ios::binary);
+    d.seekg(std::streamoff(offset));
+    std::string skipped;
+    for (long i = 0; i < line_skip; ++i) {
+      if (!std::getline(d, skipped)) throw InputError(data_path + ": shorter than its line skip");
+    }
+    offset = std::uintmax_t(d.tellg());
+  }
+  in.close();
+
+  const std::size_t slice_samples = std::size_t(dims.x()) * std::size_t(dims.y());
+  const std::size_t slice_bytes = slice_samples * sampleBytes(type);
+  DataReader reader(data_path, offset, encoding == "gzip", byte_skip, slice_bytes * std::size_t(dims.z()));
+  const double background = options.background ? *options.background : typeFloor(type);
+  SliceSink sink(dims, background);
+  std::vector<unsigned char> bytes(slice_bytes);
+  std::vector<float> values(slice_samples);
+  for (int k = 0; k < dims.z(); ++k) {
+    reportOrThrow(progress, double(k) / dims.z());
+    reader.read(bytes.data(), slice_bytes, k);
+    decodeSamples(bytes.data(), slice_samples, type, order, 1.0, 0.0, values.data());
+    sink.addSlice(k, values.data());
+  }
+  reportOrThrow(progress, 1.0);
+  if (summary) {
+    summary->format = "nrrd";
+    summary->sample_type = sampleTypeName(type);
+    summary->dims = dims;
+    summary->spacing = openvdb::Vec3d(axes[0].length(), axes[1].length(), axes[2].length());
+    summary->origin = origin;
+    summary->files = data_file.empty() ? 1 : 2;
+    summary->background = background;
+    summary->min_value = sink.minValue();
+    summary->max_value = sink.maxValue();
+  }
+  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
+}
+
+template <typename T>
+void putSample(unsigned char* p, T v, bool swap) {
+  unsigned char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  for (std::size_t i = 0; i < sizeof(T); ++i) p[i] = swap ? b[sizeof(T) - 1 - i] : b[i];
+}
+
+template <typename T>
+void encodeAs(const float* values, std::size_t n, bool swap, unsigned char* out) {
+  for (std::size_t i = 0; i < n; ++i) {
+    T v;
+    if constexpr (std::is_integral_v<T>) {
+      const double r = std::round(double(values[i]));
+      const double lo = double(std::numeric_limits<T>::lowest());
+      const double hi = double(std::numeric_limits<T>::max());
+      v = T(std::clamp(std::isfinite(r) ? r : 0.0, lo, hi));
+    } else {
+      v = T(values[i]);
+    }
+    putSample(out + i * sizeof(T), v, swap);
+  }
+}
+
+}  // namespace
+
+void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
+                    SampleType type, ByteOrder order) {
+  if (!values || dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
+    throw InputError(path + ": writeRawVolume needs data and positive dims");
+  }
+  const std::size_t n = std::size_t(dims.x()) * dims.y() * dims.z();
+  std::vector<unsigned char> bytes(n * sampleBytes(type));
+  const bool swap = (order == ByteOrder::Little) != []{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
+  switch (type) {
+    case SampleType::Int8: encodeAs<std::int8_t>(values, n, false, bytes.data()); break;
+    case SampleType::UInt8: encodeAs<std::uint8_t>(values, n, false, bytes.data()); break;
+    case SampleType::Int16: encodeAs<std::int16_t>(values, n, swap, bytes.data()); break;
+    case SampleType::UInt16: encodeAs<std::uint16_t>(values, n, swap, bytes.data()); break;
+    case SampleType::Int32: encodeAs<std::int32_t>(values, n, swap, bytes.data()); break;
+    case SampleType::UInt32: encodeAs<std::uint32_t>(values, n, swap, bytes.data()); break;
+    case SampleType::Float32: encodeAs<float>(values, n, swap, bytes.data()); break;
+    case SampleType::Float64: encodeAs<double>(values, n, swap, bytes.data()); break;
+  }
+  writeTextAtomically(path, std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
+Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
+                     VolumeSummary* summary, Progress* progress) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  ProgressStage stage(progress, "reading volume");
+  VolumeFormat format = options.format;
+  if (format == VolumeFormat::Auto) {
+    const std::string ext = lower(fs::path(path).extension().string());
+    if (ext == ".nrrd" || ext == ".nhdr") {
+      format = VolumeFormat::Nrrd;
+    } else if (options.raw.dims.x() != 0) {
+      format = VolumeFormat::Raw;
+    } else if (fs::is_directory(path)) {
+      format = VolumeFormat::Dicom;
+    } else if (!fs::exists(path)) {
+      throw IoError(path + ": no such file or folder");
+    } else {
+      throw InputError(path + ": unknown volume format: give a .nrrd/.nhdr file, a DICOM folder, "
+                       "or the raw layout (dims, sample type, spacing) for headerless raw data");
+    }
+  }
+  VolumeSummary local;
+  VolumeSummary* s = summary ? summary : &local;
+  *s = VolumeSummary{};
+  Workspace ws = [&] {
+    switch (format) {
+      case VolumeFormat::Nrrd: return readNrrd(path, options, s, progress);
+      case VolumeFormat::Dicom: return readDicomSeries(path, options, s, progress);
+      default: return readRaw(path, options, s, progress);
+    }
+  }();
+  auto grid = ws.get<openvdb::FloatGrid>(options.grid_name);
+  s->active_voxels = std::size_t(grid->activeVoxelCount());
+  if (!std::isfinite(s->min_value)) s->min_value = s->max_value = s->background;
+  ws.setMeta("provenance", "vdbscan readVolume: " + s->format + " " + path);
+  s->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return ws;
+}
+
+}  // namespace vdbscan
