@@ -5,6 +5,7 @@
 #include <gdcmImage.h>
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
+#include <gdcmTrace.h>
 
 #include <algorithm>
 #include <cmath>
@@ -36,12 +37,15 @@ struct SliceHeader {
   double along_normal = 0.0;
 };
 
-/// True when the file carries the DICOM Part 10 preamble ("DICM" at byte 128).
+/// True when the file carries the DICOM Part 10 preamble ("DICM" at byte 128), or starts
+/// like a preamble-less data set (implicit little-endian, first tag in group 0008 or 0002,
+/// as old CT files are).
 bool hasDicmMagic(const std::string& file) {
   std::ifstream in(file, std::ios::binary);
-  char b[132] = {};
-  in.read(b, 132);
-  return in.gcount() == 132 && std::memcmp(b + 128, "DICM", 4) == 0;
+  unsigned char b[132] = {};
+  in.read(reinterpret_cast<char*>(b), 132);
+  if (in.gcount() == 132 && std::memcmp(b + 128, "DICM", 4) == 0) return true;
+  return in.gcount() >= 8 && (b[0] == 0x08 || b[0] == 0x02) && b[1] == 0x00 && b[3] == 0x00;
 }
 
 template <std::uint16_t G, std::uint16_t E>
@@ -55,7 +59,7 @@ bool readHeader(const std::string& file, SliceHeader* h) {
   reader.SetFileName(file.c_str());
   const std::set<gdcm::Tag> skip;
   if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010), skip)) {
-    if (hasDicmMagic(file)) throw InputError(file + ": DICOM file whose header cannot be parsed");
+    if (hasDicmMagic(file)) throw InputError(file + ": DICOM file that cannot be parsed (truncated or corrupt?)");
     return false;
   }
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
@@ -147,6 +151,10 @@ Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& op
   }
   if (ec) throw IoError(folder + ": cannot list folder: " + ec.message());
   std::sort(files.begin(), files.end());
+  // The library never prints: GDCM's own warnings would go to stderr; our errors say it all.
+  gdcm::Trace::WarningOff();
+  gdcm::Trace::ErrorOff();
+  gdcm::Trace::DebugOff();
 
   std::vector<SliceHeader> slices;
   std::size_t skipped = 0;

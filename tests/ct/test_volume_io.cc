@@ -1,0 +1,452 @@
+// Readers: exact round trips against values we wrote, errors on malformed input, and the
+// real data sets with their published facts (data/README.md).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/ct/threshold.h"
+#include "vdbscan/ct/volume_io.h"
+
+namespace fs = std::filesystem;
+
+namespace vdbscan {
+namespace {
+
+const openvdb::Coord kDims(5, 4, 3);
+
+/// Values that fit every type: 0..119 with a sign pattern for signed types.
+std::vector<float> pattern(bool is_signed, double scale = 1.0) {
+  std::vector<float> v(std::size_t(kDims.x() * kDims.y() * kDims.z()));
+  for (std::size_t n = 0; n < v.size(); ++n) {
+    const double x = double(n) * scale;
+    v[n] = float(is_signed && n % 3 == 1 ? -x : x);
+  }
+  return v;
+}
+
+void expectGridEquals(const Workspace& ws, const std::vector<float>& values, double background) {
+  auto grid = ws.get<openvdb::FloatGrid>("density");
+  auto acc = grid->getConstAccessor();
+  std::size_t n = 0, active = 0;
+  for (int k = 0; k < kDims.z(); ++k) {
+    for (int j = 0; j < kDims.y(); ++j) {
+      for (int i = 0; i < kDims.x(); ++i, ++n) {
+        const openvdb::Coord c(i, j, k);
+        if (values[n] > background) {
+          ASSERT_TRUE(acc.isValueOn(c)) << c;
+          ASSERT_EQ(acc.getValue(c), values[n]) << c;
+          ++active;
+        } else {
+          ASSERT_FALSE(acc.isValueOn(c)) << c;
+          ASSERT_EQ(acc.getValue(c), float(background)) << c;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(std::size_t(grid->activeVoxelCount()), active);
+}
+
+TEST(VolumeIo, ParseRawType) {
+  SampleType t;
+  ByteOrder o;
+  parseRawType("int16be", &t, &o);
+  EXPECT_EQ(t, SampleType::Int16);
+  EXPECT_EQ(o, ByteOrder::Big);
+  parseRawType("uint16le", &t, &o);
+  EXPECT_EQ(t, SampleType::UInt16);
+  EXPECT_EQ(o, ByteOrder::Little);
+  parseRawType("float32", &t, &o);
+  EXPECT_EQ(t, SampleType::Float32);
+  EXPECT_EQ(o, ByteOrder::Little);
+  EXPECT_THROW(parseRawType("int12be", &t, &o), InputError);
+  EXPECT_THROW(parseRawType("", &t, &o), InputError);
+}
+
+TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
+  const std::string dir = test::tempDir("ct_raw");
+  struct Case { const char* name; bool is_signed; double scale; };
+  const Case cases[] = {{"int8", true, 1.0},        {"uint8", false, 2.0},
+                        {"int16le", true, 250.0},   {"int16be", true, 250.0},
+                        {"uint16le", false, 500.0}, {"uint16be", false, 500.0},
+                        {"int32le", true, 1e5},     {"int32be", true, 1e5},
+                        {"float32le", true, 0.37},  {"float32be", true, 0.37}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    VolumeReadOptions opt;
+    parseRawType(c.name, &opt.raw.type, &opt.raw.order);
+    const std::vector<float> values = pattern(c.is_signed, c.scale);
+    const std::string path = dir + "/" + c.name + ".raw";
+    writeRawVolume(path, values.data(), kDims, opt.raw.type, opt.raw.order);
+    EXPECT_EQ(fs::file_size(path), values.size() * sampleBytes(opt.raw.type));
+    opt.raw.dims = kDims;
+    opt.raw.spacing = openvdb::Vec3d(0.5, 0.75, 2.0);
+    VolumeSummary s;
+    Workspace ws = readVolume(path, opt, &s);
+    EXPECT_EQ(s.format, "raw");
+    EXPECT_EQ(s.dims, kDims);
+    // Default background: the type's floor, below every value written.
+    expectGridEquals(ws, values, s.background);
+    EXPECT_DOUBLE_EQ(ws.voxelSize()[0], 0.5);
+    EXPECT_DOUBLE_EQ(ws.voxelSize()[1], 0.75);
+    EXPECT_DOUBLE_EQ(ws.voxelSize()[2], 2.0);
+    // Sample (i,j,k) sits at world (i sx, j sy, k sz).
+    const openvdb::Vec3d w = ws.transform().indexToWorld(openvdb::Coord(4, 3, 2));
+    EXPECT_NEAR((w - openvdb::Vec3d(2.0, 2.25, 4.0)).length(), 0.0, 1e-12);
+    // An explicit background keeps air sparse: values <= 10 * scale are inactive.
+    opt.background = 10.0 * c.scale;
+    Workspace sparse = readVolume(path, opt, &s);
+    expectGridEquals(sparse, values, *opt.background);
+    EXPECT_EQ(sparse.get<openvdb::FloatGrid>("density")->background(), float(*opt.background));
+  }
+}
+
+TEST(VolumeIo, RawNumberedStackInNumericOrder) {
+  const std::string dir = test::tempDir("ct_stack");
+  const std::vector<float> values = pattern(false, 3.0);
+  const std::size_t slice = std::size_t(kDims.x() * kDims.y());
+  // Numbers 1, 2, 10: numeric order differs from the alphabetical one.
+  const int numbers[] = {1, 2, 10};
+  for (int k = 0; k < 3; ++k) {
+    writeRawVolume(dir + "/head." + std::to_string(numbers[k]), values.data() + k * slice,
+                   openvdb::Coord(kDims.x(), kDims.y(), 1), SampleType::UInt16, ByteOrder::Big);
+  }
+  std::ofstream(dir + "/README.txt") << "not a slice";
+  VolumeReadOptions opt;
+  opt.raw.dims = kDims;
+  opt.raw.type = SampleType::UInt16;
+  opt.raw.order = ByteOrder::Big;
+  opt.raw.spacing = openvdb::Vec3d(1, 1, 2);
+  for (const std::string& path : {dir, dir + "/head.1"}) {
+    VolumeSummary s;
+    Workspace ws = readVolume(path, opt, &s);
+    EXPECT_EQ(s.format, "raw stack");
+    EXPECT_EQ(s.files, 3u);
+    expectGridEquals(ws, values, s.background);
+  }
+  // Wrong slice count.
+  opt.raw.dims = openvdb::Coord(kDims.x(), kDims.y(), 4);
+  EXPECT_THROW(readVolume(dir, opt), InputError);
+  // One slice of another size: the error names it.
+  opt.raw.dims = kDims;
+  writeRawVolume(dir + "/head.2", values.data(), openvdb::Coord(kDims.x(), kDims.y() - 1, 1),
+                 SampleType::UInt16, ByteOrder::Big);
+  try {
+    readVolume(dir, opt);
+    FAIL() << "mixed slice sizes accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("head.2"), std::string::npos) << e.what();
+  }
+}
+
+TEST(VolumeIo, RawSizeErrorsNameTheFile) {
+  const std::string dir = test::tempDir("ct_raw_err");
+  const std::vector<float> values = pattern(false);
+  const std::string path = dir + "/v.raw";
+  writeRawVolume(path, values.data(), kDims, SampleType::UInt8, ByteOrder::Little);
+  VolumeReadOptions opt;
+  opt.raw.type = SampleType::UInt8;
+  // Truncated: asks for one more slice than the file holds.
+  opt.raw.dims = openvdb::Coord(5, 4, 4);
+  try {
+    readVolume(path, opt);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("v.raw: truncated"), std::string::npos) << e.what();
+  }
+  // Wrong dimensions: file too long.
+  opt.raw.dims = openvdb::Coord(5, 4, 2);
+  EXPECT_THROW(readVolume(path, opt), InputError);
+  opt.raw.dims = openvdb::Coord(5, 0, 3);
+  EXPECT_THROW(readVolume(path, opt), InputError);
+  opt.raw.dims = kDims;
+  opt.raw.spacing = openvdb::Vec3d(1, -1, 1);
+  EXPECT_THROW(readVolume(path, opt), InputError);
+  opt.raw.spacing = openvdb::Vec3d(1);
+  EXPECT_THROW(readVolume(dir + "/missing.raw", opt), IoError);
+  // Header bytes are skipped.
+  {
+    std::ofstream f(dir + "/h.raw", std::ios::binary);
+    f << "HDR!";
+    const std::string body = readTextFile(path);
+    f << body;
+  }
+  opt.raw.header_bytes = 4;
+  expectGridEquals(readVolume(dir + "/h.raw", opt), values, 0.0);  // uint8 floor
+}
+
+std::string writeNrrdBody(const std::vector<float>& values, bool big) {
+  std::string bytes(values.size() * 2, '\0');
+  for (std::size_t n = 0; n < values.size(); ++n) {
+    const auto v = std::uint16_t(std::int16_t(values[n]));
+    bytes[2 * n + (big ? 1 : 0)] = char(v & 0xff);
+    bytes[2 * n + (big ? 0 : 1)] = char(v >> 8);
+  }
+  return bytes;
+}
+
+TEST(VolumeIo, NrrdAttachedAndDetached) {
+  const std::string dir = test::tempDir("ct_nrrd");
+  const std::vector<float> values = pattern(true, 100.0);
+  const std::string header =
+      "NRRD0004\n# a comment\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\n"
+      "encoding: raw\nspace: left-posterior-superior\n"
+      "space directions: (0.5,0,0) (0,0.5,0) (0,0,1.25)\nspace origin: (10,20,30)\n"
+      "kinds: domain domain domain\n";
+  {
+    std::ofstream f(dir + "/a.nrrd", std::ios::binary);
+    f << header << "\n" << writeNrrdBody(values, true);
+  }
+  VolumeSummary s;
+  Workspace a = readVolume(dir + "/a.nrrd", {}, &s);
+  EXPECT_EQ(s.format, "nrrd");
+  expectGridEquals(a, values, -32768.0);
+  EXPECT_NEAR((a.voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
+  const openvdb::Vec3d w = a.transform().indexToWorld(openvdb::Coord(2, 2, 2));
+  EXPECT_NEAR((w - openvdb::Vec3d(11, 21, 32.5)).length(), 0.0, 1e-12);
+
+  // Detached: header .nhdr, data in a .raw file beside it, little-endian, spacings field.
+  {
+    std::ofstream h(dir + "/d.nhdr");
+    h << "NRRD0004\ntype: int16\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: raw\n"
+         "spacings: 0.7 0.7 5\ndata file: d.raw\n";
+    std::ofstream d(dir + "/d.raw", std::ios::binary);
+    d << writeNrrdBody(values, false);
+  }
+  Workspace d = readVolume(dir + "/d.nhdr", {}, &s);
+  expectGridEquals(d, values, -32768.0);
+  EXPECT_NEAR((d.voxelSize() - openvdb::Vec3d(0.7, 0.7, 5)).length(), 0.0, 1e-12);
+  EXPECT_EQ(s.files, 2u);
+}
+
+TEST(VolumeIo, NrrdGzip) {
+  const std::string dir = test::tempDir("ct_nrrd_gz");
+  const std::vector<float> values = pattern(true, 100.0);
+  // gzip the body with the system's gzip-compatible zlib through a tiny writer: gzopen.
+  const std::string body = writeNrrdBody(values, false);
+  {
+    std::ofstream f(dir + "/g.nhdr");
+    f << "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: gzip\n"
+         "data file: g.raw.gz\n";
+  }
+  const std::string cmd = "gzip -c > '" + dir + "/g.raw.gz'";
+  FILE* p = popen(cmd.c_str(), "w");
+  ASSERT_NE(p, nullptr);
+  fwrite(body.data(), 1, body.size(), p);
+  ASSERT_EQ(pclose(p), 0);
+  expectGridEquals(readVolume(dir + "/g.nhdr"), values, -32768.0);
+  // Truncated gzip stream.
+  const std::string gz = readTextFile(dir + "/g.raw.gz");
+  {
+    std::ofstream f(dir + "/g.raw.gz", std::ios::binary | std::ios::trunc);
+    f << gz.substr(0, gz.size() / 2);
+  }
+  EXPECT_THROW(readVolume(dir + "/g.nhdr"), InputError);
+}
+
+TEST(VolumeIo, NrrdMalformed) {
+  const std::string dir = test::tempDir("ct_nrrd_bad");
+  const std::vector<float> values = pattern(true, 100.0);
+  auto write = [&](const std::string& name, const std::string& header, std::size_t body_bytes) {
+    std::ofstream f(dir + "/" + name, std::ios::binary);
+    f << header << "\n" << writeNrrdBody(values, true).substr(0, body_bytes);
+  };
+  const std::string good = "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: raw\n";
+  write("trunc.nrrd", good, 100);
+  try {
+    readVolume(dir + "/trunc.nrrd");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("trunc.nrrd: truncated"), std::string::npos) << e.what();
+  }
+  write("magic.nrrd", "PNRD0004\ntype: short\n", 120);
+  EXPECT_THROW(readVolume(dir + "/magic.nrrd"), InputError);
+  write("sizes.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4\nendian: big\n", 120);
+  EXPECT_THROW(readVolume(dir + "/sizes.nrrd"), InputError);
+  write("type.nrrd", "NRRD0004\ntype: block\ndimension: 3\nsizes: 5 4 3\n", 120);
+  try {
+    readVolume(dir + "/type.nrrd");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("type.nrrd:2"), std::string::npos) << e.what();
+  }
+  write("enc.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: hex\n", 120);
+  EXPECT_THROW(readVolume(dir + "/enc.nrrd"), InputError);
+  write("noendian.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\n", 120);
+  EXPECT_THROW(readVolume(dir + "/noendian.nrrd"), InputError);
+  {
+    std::ofstream h(dir + "/nodata.nhdr");
+    h << good << "data file: absent.raw\n";
+  }
+  EXPECT_THROW(readVolume(dir + "/nodata.nhdr"), IoError);
+}
+
+TEST(VolumeIo, UnknownFormat) {
+  const std::string dir = test::tempDir("ct_unknown");
+  std::ofstream(dir + "/x.bin") << "data";
+  EXPECT_THROW(readVolume(dir + "/x.bin"), InputError);
+  EXPECT_THROW(readVolume(dir + "/absent.bin"), IoError);
+  // A folder of non-DICOM files.
+  EXPECT_THROW(readVolume(dir), InputError);
+}
+
+// ---- real data -------------------------------------------------------------------------
+
+TEST(VolumeIoData, CTheadStack) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/CThead");
+  VolumeReadOptions opt;
+  opt.raw.dims = openvdb::Coord(256, 256, 113);
+  parseRawType("int16be", &opt.raw.type, &opt.raw.order);
+  opt.raw.spacing = openvdb::Vec3d(1, 1, 2);  // aspect 1:1:2; absolute mm not recorded
+  VolumeSummary s;
+  Workspace ws = readVolume(dir + "/CThead.1", opt, &s);
+  EXPECT_EQ(s.files, 113u);
+  // Published: values 0..3272.
+  EXPECT_EQ(s.min_value, 0.0);
+  EXPECT_EQ(s.max_value, 3272.0);
+  EXPECT_EQ(s.active_voxels, std::size_t(256) * 256 * 113);  // floor -32768: nothing dropped
+  EXPECT_DOUBLE_EQ(ws.voxelSize()[2] / ws.voxelSize()[0], 2.0);
+}
+
+/// The mode of the histogram within [lo, hi] (one bin per integer).
+double modeWithin(const Histogram& h, double lo, double hi) {
+  std::uint64_t best = 0;
+  double mode = 0;
+  for (std::size_t b = 0; b < h.counts.size(); ++b) {
+    if (h.center(b) >= lo && h.center(b) <= hi && h.counts[b] > best) {
+      best = h.counts[b];
+      mode = h.center(b);
+    }
+  }
+  return mode;
+}
+
+TEST(VolumeIoData, DicomPhantom) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/egsnrc-dicom-phantom");
+  VolumeSummary s;
+  VolumeReadOptions opt;
+  opt.background = -1400.0;  // the padding outside the field of view is -1500
+  Workspace ws = readVolume(dir, opt, &s);
+  EXPECT_EQ(s.format, "dicom");
+  EXPECT_EQ(s.files, 10u);
+  EXPECT_EQ(s.skipped_files, 3u);  // README.md, LICENCE.md, slice_names
+  EXPECT_EQ(s.dims, openvdb::Coord(512, 512, 10));
+  EXPECT_NEAR(s.spacing[0], 0.69, 1e-6);
+  EXPECT_NEAR(s.spacing[1], 0.69, 1e-6);
+  EXPECT_NEAR(s.spacing[2], 5.0, 1e-6);
+  const openvdb::Vec3d vs = ws.voxelSize();
+  EXPECT_NEAR(vs[0], 0.69, 1e-6);
+  EXPECT_NEAR(vs[2], 5.0, 1e-6);
+  // Slice 0 is the first of slice_names (the data set's z order) at its ImagePositionPatient.
+  EXPECT_NEAR((s.origin - openvdb::Vec3d(-176.295, -176.295, s.origin[2])).length(), 0.0, 1e-3);
+  // HU: air about -1000, tissue about 8, bone about 408 (data/README.md).
+  auto grid = ws.get<openvdb::FloatGrid>("density");
+  const Histogram h = computeHistogram(*grid);
+  const double air = modeWithin(h, -1300, -700), tissue = modeWithin(h, -200, 200);
+  // Bone has no histogram peak (a broad spread from the partial volume of 5 mm slices): its
+  // median in [150, 1300) HU stands for it (measured 441; a separate small cluster near
+  // 1400 HU is left out).
+  std::uint64_t above = 0, seen = 0;
+  for (std::size_t b = 0; b < h.counts.size(); ++b) above += h.center(b) >= 150 && h.center(b) < 1300 ? h.counts[b] : 0;
+  double bone = 0;
+  for (std::size_t b = 0; b < h.counts.size(); ++b) {
+    if (h.center(b) < 150 || h.center(b) >= 1300) continue;
+    seen += h.counts[b];
+    if (2 * seen >= above) {
+      bone = h.center(b);
+      break;
+    }
+  }
+  std::cout << s.briefReport() << "; modes: air " << air << ", tissue " << tissue << ", bone "
+            << bone << "\n";
+  EXPECT_NEAR(air, -1000.0, 50.0);
+  EXPECT_NEAR(tissue, 8.0, 30.0);
+  EXPECT_NEAR(bone, 408.0, 0.1 * 408.0);
+}
+
+TEST(VolumeIoData, DicomSliceOrderFollowsPositions) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/egsnrc-dicom-phantom");
+  // slice_names lists the files in increasing z; reading a copy holding only its first two
+  // files, the lower one is slice 0 whatever the file names.
+  std::ifstream names(dir + "/slice_names");
+  std::string first, second;
+  names >> first >> second;
+  first = fs::path(first).filename().string();
+  second = fs::path(second).filename().string();
+  const std::string tmp = test::tempDir("ct_dicom_order");
+  fs::copy_file(dir + "/" + first, tmp + "/b.ct");
+  fs::copy_file(dir + "/" + second, tmp + "/a.ct");
+  VolumeSummary two;
+  readVolume(tmp, {}, &two);
+  VolumeSummary full;
+  readVolume(dir, {}, &full);
+  EXPECT_NEAR((two.origin - full.origin).length(), 0.0, 1e-9);
+  EXPECT_NEAR(two.spacing[2], 5.0, 1e-6);
+}
+
+/// Copies the phantom's DICOM files into a fresh folder.
+std::string copyPhantom(const std::string& dir, const std::string& tag) {
+  const std::string tmp = test::tempDir(tag);
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() == ".ct") fs::copy_file(e.path(), tmp + "/" + e.path().filename().string());
+  }
+  return tmp;
+}
+
+void expectInputErrorNaming(const std::string& path, const std::string& needle) {
+  try {
+    readVolume(path);
+    ADD_FAILURE() << "accepted " << path;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+/// Replaces the first occurrence of `from` by `to` (same length) in a file.
+void patchFile(const std::string& path, const std::string& from, const std::string& to) {
+  std::string bytes = readTextFile(path);
+  const auto p = bytes.find(from);
+  ASSERT_NE(p, std::string::npos);
+  ASSERT_EQ(from.size(), to.size());
+  bytes.replace(p, from.size(), to);
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+}
+
+TEST(VolumeIoData, DicomInconsistentSeriesRejected) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/egsnrc-dicom-phantom");
+  const std::string a = "1998052815582995.ct", b = "1998052815584358.ct";
+  {  // duplicate position: one slice twice under another name
+    const std::string tmp = copyPhantom(dir, "ct_dicom_dup");
+    fs::copy_file(tmp + "/" + a, tmp + "/zz_copy.ct");
+    expectInputErrorNaming(tmp, "duplicate slice position");
+  }
+  {  // a missing slice in the middle: uneven spacing
+    const std::string tmp = copyPhantom(dir, "ct_dicom_gap");
+    fs::remove(tmp + "/1998052815591152.ct");
+    expectInputErrorNaming(tmp, "uneven slice spacing");
+  }
+  {  // truncated pixel data
+    const std::string tmp = copyPhantom(dir, "ct_dicom_trunc");
+    fs::resize_file(tmp + "/" + b, 300000);
+    expectInputErrorNaming(tmp, b);
+  }
+  {  // mixed orientation: one slice's row and column directions swapped
+    const std::string tmp = copyPhantom(dir, "ct_dicom_orient");
+    patchFile(tmp + "/" + b, "1.000000\\0.000000\\0.000000\\0.000000\\1.000000",
+              "0.000000\\1.000000\\0.000000\\1.000000\\0.000000");
+    expectInputErrorNaming(tmp, "orientation");
+  }
+  {  // mixed sizes: one slice claims 256 columns (0028,0011 US 512 -> 256)
+    const std::string tmp = copyPhantom(dir, "ct_dicom_size");
+    patchFile(tmp + "/" + b, std::string("\x28\x00\x11\x00\x02\x00\x00\x00\x00\x02", 10),
+              std::string("\x28\x00\x11\x00\x02\x00\x00\x00\x00\x01", 10));
+    expectInputErrorNaming(tmp, "pixels in a series of 512x512");
+  }
+}
+
+}  // namespace
+}  // namespace vdbscan
