@@ -1,0 +1,228 @@
+// `vdbscan ct VOLUME --threshold otsu|mpm|vpm|iso50|VALUE --out MESH`: CT volume -> threshold
+// -> isosurface (docs/ct.md).
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "command.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/mesh_io.h"
+
+namespace vdbscan::cli {
+namespace {
+
+struct CtCliOptions {
+  std::string volume;
+  std::string out;
+  std::string threshold = "otsu";
+  std::string format = "auto";
+  std::vector<int> raw_dims;
+  std::string raw_type = "int16le";
+  std::vector<double> spacing;
+  std::vector<double> origin;
+  std::size_t header_bytes = 0;
+  std::optional<double> background;
+  int bins = 0;
+  std::optional<double> reference_volume;
+  bool sharp = false;
+  bool triangles = false;
+  bool no_normals = false;
+  std::string workspace;
+  std::string histogram_csv;
+} opt;
+
+void setup(CLI::App& app) {
+  app.description(
+      "Read a CT volume, choose a threshold from its histogram and extract the material's\n"
+      "surface (value >= threshold) as a closed, manifold mesh with the project's dual\n"
+      "marching cubes (docs/ct.md). VOLUME is a .nrrd/.nhdr file, a folder holding one DICOM\n"
+      "series, or headerless raw data (one file, a folder of numbered slice files, or the\n"
+      "first of them) described by --raw-dims, --raw-type and --spacing. The anisotropic\n"
+      "spacing is kept (no resampling); the mesh is in world units (DICOM, NRRD: mm).\n"
+      "Samples <= --background are dropped as air (sparse) and read as that value; the\n"
+      "histogram and the thresholds use the kept samples only. Thresholds: otsu, mpm\n"
+      "(moment-preserving, Tsai), vpm (volume-preserving: needs --reference-volume in world\n"
+      "units^3), iso50 (half-way between the background and material histogram peaks), or a\n"
+      "number. Every method's value goes into the report.\n"
+      "Examples:\n"
+      "  vdbscan ct ../shared/data/ct/CThead --raw-dims 256,256,113 --raw-type int16be \\\n"
+      "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
+      "  vdbscan ct ../shared/data/ct/egsnrc-dicom-phantom --background -1400 --threshold 200 \\\n"
+      "      --out bone.ply --workspace phantom.vdb --json report.json");
+  app.add_option("VOLUME", opt.volume, "NRRD file, DICOM folder, or raw file / slice folder")->required();
+  app.add_option("--out", opt.out, "Output mesh (.ply, .obj or .stl)")->required();
+  app.add_option("--threshold", opt.threshold, "otsu | mpm | vpm | iso50 | a value in the volume's units")
+      ->capture_default_str();
+  app.add_option("--format", opt.format, "auto | raw | nrrd | dicom")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "raw", "nrrd", "dicom"}));
+  app.add_option("--raw-dims", opt.raw_dims, "Raw input: samples X,Y,Z (columns, rows, slices)")
+      ->delimiter(',')
+      ->expected(3);
+  app.add_option("--raw-type", opt.raw_type,
+                 "Raw input: int8, uint8, int16, uint16, int32, uint32, float32, float64, with le "
+                 "(default) or be appended, e.g. int16be")
+      ->capture_default_str();
+  app.add_option("--spacing", opt.spacing, "Raw input: voxel size SX,SY,SZ in world units (default 1,1,1)")
+      ->delimiter(',')
+      ->expected(3);
+  app.add_option("--origin", opt.origin, "Raw input: world position of sample (0,0,0) (default 0,0,0)")
+      ->delimiter(',')
+      ->expected(3);
+  app.add_option("--header-bytes", opt.header_bytes, "Raw input: bytes to skip at the start of each file");
+  app.add_option("--background", opt.background,
+                 "Samples <= this value are air/padding, left sparse (default: the DICOM padding "
+                 "value, else the lowest value of the sample type)");
+  app.add_option("--bins", opt.bins, "Histogram bins (default: one per integer for integer data, else 1024)");
+  app.add_option("--reference-volume", opt.reference_volume, "Reference volume for vpm, world units^3");
+  app.add_flag("--sharp", opt.sharp, "Sharp features: QEF vertex placement (keeps machined edges and corners)");
+  app.add_flag("--triangles", opt.triangles, "Write triangles instead of quads");
+  app.add_flag("--no-normals", opt.no_normals, "Do not compute vertex normals");
+  app.add_option("--workspace", opt.workspace, "Also save the density grid as a workspace .vdb");
+  app.add_option("--histogram", opt.histogram_csv, "Also write the histogram as CSV (bin_low,bin_high,count)");
+}
+
+ThresholdOptions parseThreshold(const std::string& text) {
+  ThresholdOptions t;
+  if (text == "otsu") t.method = ThresholdMethod::Otsu;
+  else if (text == "mpm") t.method = ThresholdMethod::MomentPreserving;
+  else if (text == "vpm") t.method = ThresholdMethod::VolumePreserving;
+  else if (text == "iso50") t.method = ThresholdMethod::Iso50;
+  else {
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0') {
+      throw InputError("--threshold '" + text + "': use otsu, mpm, vpm, iso50 or a number");
+    }
+    t.method = ThresholdMethod::Manual;
+    t.manual = v;
+  }
+  return t;
+}
+
+int run(Context& ctx) {
+  // Everything the flags can get wrong is checked before the volume is read.
+  CtSurfaceOptions so;
+  so.threshold = parseThreshold(opt.threshold);
+  so.threshold.reference_volume = opt.reference_volume;
+  so.histogram.bins = opt.bins;
+  so.sharp_features = opt.sharp;
+  so.triangles = opt.triangles;
+  so.normals = !opt.no_normals;
+  so.parallelism = ctx.parallelism;
+  so.validate();
+
+  VolumeReadOptions ro;
+  ro.format = opt.format == "raw"    ? VolumeFormat::Raw
+              : opt.format == "nrrd" ? VolumeFormat::Nrrd
+              : opt.format == "dicom" ? VolumeFormat::Dicom
+                                     : VolumeFormat::Auto;
+  const bool raw = ro.format == VolumeFormat::Raw || (ro.format == VolumeFormat::Auto && !opt.raw_dims.empty());
+  if (raw) {
+    if (opt.raw_dims.empty()) throw InputError("raw input needs --raw-dims X,Y,Z");
+    ro.raw.dims = openvdb::Coord(opt.raw_dims[0], opt.raw_dims[1], opt.raw_dims[2]);
+    parseRawType(opt.raw_type, &ro.raw.type, &ro.raw.order);
+    if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
+    if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
+    ro.raw.header_bytes = opt.header_bytes;
+  } else if (!opt.spacing.empty() || !opt.origin.empty() || opt.header_bytes) {
+    throw InputError("--spacing, --origin and --header-bytes describe raw input (give --raw-dims); "
+                     "NRRD and DICOM carry their own");
+  }
+  ro.background = opt.background;
+  ro.validate();
+
+  VolumeSummary vs;
+  Workspace ws = [&] {
+    Timer t(ctx, "read");
+    return readVolume(opt.volume, ro, &vs, ctx.progress);
+  }();
+  ctx.addInput(opt.volume);
+  auto density = ws.get<openvdb::FloatGrid>("density");
+
+  CtSurfaceSummary ss;
+  Mesh mesh = [&] {
+    Timer t(ctx, "threshold_and_mesh");
+    return extractCtSurface(*density, so, &ss, ctx.progress);
+  }();
+  ctx.report["timings_s"]["histogram"] = ss.seconds_histogram;
+  ctx.report["timings_s"]["mesh"] = ss.seconds_mesh;
+  {
+    Timer t(ctx, "write");
+    writeMesh(opt.out, mesh);
+    ctx.addOutput(opt.out);
+    if (!opt.workspace.empty()) {
+      std::ostringstream params;
+      params << "{\"threshold\": \"" << opt.threshold << "\", \"background\": " << vs.background << "}";
+      ws.setMeta("units", vs.format == "dicom" ? "mm" : "");
+      ws.setMeta("parameters", params.str());
+      ws.save(opt.workspace);
+      ctx.addOutput(opt.workspace);
+    }
+    if (!opt.histogram_csv.empty()) {
+      std::ostringstream csv;
+      csv.precision(10);
+      csv << "bin_low,bin_high,count\n";
+      const Histogram& h = ss.histogram;
+      for (std::size_t b = 0; b < h.counts.size(); ++b) csv << h.edge(b) << "," << h.edge(b + 1) << "," << h.counts[b] << "\n";
+      writeTextAtomically(opt.histogram_csv, csv.str());
+      ctx.addOutput(opt.histogram_csv);
+    }
+  }
+
+  auto& p = ctx.report["parameters"];
+  p["threshold"] = opt.threshold;
+  p["format"] = vs.format;
+  p["background"] = vs.background;
+  p["bins"] = ss.histogram.counts.size();
+  if (opt.reference_volume) p["reference_volume"] = *opt.reference_volume;
+  p["sharp"] = opt.sharp;
+  p["triangles"] = opt.triangles;
+  p["threads"] = ctx.parallelism.threads;
+  if (raw) {
+    p["raw_dims"] = opt.raw_dims;
+    p["raw_type"] = opt.raw_type;
+  }
+  auto& s = ctx.report["summary"];
+  s["volume"] = {{"format", vs.format},
+                 {"sample_type", vs.sample_type},
+                 {"dims", {vs.dims.x(), vs.dims.y(), vs.dims.z()}},
+                 {"spacing", {vs.spacing[0], vs.spacing[1], vs.spacing[2]}},
+                 {"origin", {vs.origin[0], vs.origin[1], vs.origin[2]}},
+                 {"files", vs.files},
+                 {"min", vs.min_value},
+                 {"max", vs.max_value},
+                 {"active_voxels", vs.active_voxels}};
+  const Histogram& h = ss.histogram;
+  s["histogram"] = {{"bins", h.counts.size()},   {"low", h.lo},          {"high", h.hi()},
+                    {"bin_width", h.width},      {"samples", h.total},   {"min", h.min_value},
+                    {"max", h.max_value},        {"background_peak", ss.thresholds.peaks.background},
+                    {"material_peak", ss.thresholds.peaks.material}};
+  const ThresholdReport& tr = ss.thresholds;
+  s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+  if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
+  s["threshold_method"] = thresholdMethodName(tr.method);
+  s["threshold"] = tr.threshold;
+  s["voxels_above"] = tr.voxels_above;
+  s["voxel_volume_above"] = tr.volume_above;
+  s["mesh"] = {{"vertices", mesh.vertices.size()},  {"quads", mesh.quads.size()},
+               {"triangles", mesh.triangles.size()}, {"closed", ss.topology.closed},
+               {"manifold", ss.topology.manifold},   {"oriented", ss.topology.oriented},
+               {"genus", ss.topology.genus},         {"components", ss.topology.components},
+               {"enclosed_volume", ss.enclosed_volume}, {"area", ss.surface_area}};
+
+  ctx.print(opt.volume + ": " + vs.briefReport());
+  ctx.print(ss.briefReport());
+  std::ostringstream line;
+  line << opt.out << ": " << mesh.vertices.size() << " vertices";
+  ctx.print(line.str());
+  return kExitOk;
+}
+
+const bool registered = registerCommand({"ct", "CT volume (raw, NRRD, DICOM) -> threshold -> closed mesh", 70, setup, run});
+
+}  // namespace
+}  // namespace vdbscan::cli
