@@ -1,0 +1,47 @@
+// Stereo calibration: two cameras seeing the same chessboard poses (left/right image pairs)
+// -> each camera's intrinsics and the relative pose right_from_left, with uncertainties.
+//
+// Frames: right_from_left maps left-camera coordinates to right-camera coordinates (board
+// units, mm): a point X_left = cam_from_board_left X is X_right = right_from_left X_left.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "vdbscan/calib/zhang.h"
+
+namespace vdbscan {
+
+struct StereoOptions {
+  /// Lens model and outlier rule of each camera's own calibration (applied to all its views).
+  /// fix_aspect_ratio is not supported here (InputError).
+  IntrinsicsOptions intrinsics;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+struct StereoResult {
+  /// Each camera calibrated alone, from all its views with a board (first step).
+  IntrinsicsResult left, right;
+  /// Both cameras' intrinsics after the joint fit (K, distortion, size; identity pose).
+  Camera left_camera, right_camera;
+  std::array<double, 9> left_sigma{}, right_sigma{};  ///< as IntrinsicsResult::sigma
+  Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
+  /// Standard deviations of right_from_left: rotation vector (rad), translation (board units).
+  Vector6d right_from_left_sigma = Vector6d::Zero();
+  double baseline = 0;      ///< |translation|, board units
+  double rms_px = 0;        ///< joint RMS over both cameras' corners of the pairs
+  int pairs = 0;            ///< pairs with the board found in both images
+  std::vector<std::string> skipped_pairs;  ///< "left/right" names of pairs missing a board
+  bool covariance_ok = false;
+};
+
+/// Calibrates each camera (calibrateIntrinsics), initialises the relative pose with
+/// cv::stereoCalibrate (intrinsics fixed), then refines everything jointly with Ceres — both
+/// intrinsics, every pair's left board pose and right_from_left, on the reprojection error in
+/// both images — and takes the covariance there (sigma^2 = SSR / (2N - P)), so the relative
+/// pose's uncertainty includes that of the intrinsics. `left[i]` and `right[i]` are a pair.
+/// InputError when the lists differ in length or fewer than 3 pairs show the board in both.
+StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std::vector<BoardDetection>& right,
+                             const BoardSpec& board, const StereoOptions& options = {}, Progress* progress = nullptr);
+
+}  // namespace vdbscan

@@ -1,0 +1,211 @@
+#include "vdbscan/calib/stereo.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <opencv2/calib3d.hpp>
+
+#include <cmath>
+#include <memory>
+
+#include "calib_internal.h"
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+using namespace calib_internal;
+
+namespace {
+
+// Projection with OpenCV's model of a camera-frame point p (intrinsics[9]).
+template <typename T>
+void projectCamera(const T* intr, const T* p, T* uv) {
+  const T x = p[0] / p[2], y = p[1] / p[2];
+  const T r2 = x * x + y * y;
+  const T radial = T(1) + r2 * (intr[4] + r2 * (intr[5] + r2 * intr[8]));
+  const T xd = x * radial + T(2) * intr[6] * x * y + intr[7] * (r2 + T(2) * x * x);
+  const T yd = y * radial + intr[6] * (r2 + T(2) * y * y) + T(2) * intr[7] * x * y;
+  uv[0] = intr[0] * xd + intr[2];
+  uv[1] = intr[1] * yd + intr[3];
+}
+
+template <typename T>
+void transform(const T* pose, const T* X, T* out) {
+  ceres::AngleAxisRotatePoint(pose, X, out);
+  out[0] += pose[3];
+  out[1] += pose[4];
+  out[2] += pose[5];
+}
+
+struct LeftCost {
+  Eigen::Vector2d obs;
+  Eigen::Vector3d X;
+  template <typename T>
+  bool operator()(const T* intr, const T* pose, T* res) const {
+    const T Xb[3] = {T(X.x()), T(X.y()), T(X.z())};
+    T p[3], uv[2];
+    transform(pose, Xb, p);
+    projectCamera(intr, p, uv);
+    res[0] = uv[0] - T(obs.x());
+    res[1] = uv[1] - T(obs.y());
+    return true;
+  }
+};
+
+struct RightCost {
+  Eigen::Vector2d obs;
+  Eigen::Vector3d X;
+  template <typename T>
+  bool operator()(const T* intr, const T* pose, const T* rel, T* res) const {
+    const T Xb[3] = {T(X.x()), T(X.y()), T(X.z())};
+    T pl[3], pr[3], uv[2];
+    transform(pose, Xb, pl);
+    transform(rel, pl, pr);
+    projectCamera(intr, pr, uv);
+    res[0] = uv[0] - T(obs.x());
+    res[1] = uv[1] - T(obs.y());
+    return true;
+  }
+};
+
+std::vector<int> heldIntrinsics(const IntrinsicsOptions& o) {
+  std::vector<int> held;
+  if (o.fix_principal_point) held.insert(held.end(), {2, 3});
+  if (o.radial < 1) held.push_back(4);
+  if (o.radial < 2) held.push_back(5);
+  if (!o.tangential) held.insert(held.end(), {6, 7});
+  if (o.radial < 3) held.push_back(8);
+  return held;
+}
+
+cv::Mat toCvK(const Camera& c) {
+  cv::Mat K(3, 3, CV_64F);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = c.K()(a, b);
+  return K;
+}
+
+cv::Mat toCvDist(const Camera& c) {
+  const Distortion& d = c.distortion();
+  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
+}
+
+}  // namespace
+
+void StereoOptions::validate() const {
+  intrinsics.validate();
+  if (intrinsics.fix_aspect_ratio) throw InputError("StereoOptions: fix_aspect_ratio is not supported in the joint fit");
+}
+
+StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std::vector<BoardDetection>& right,
+                             const BoardSpec& board, const StereoOptions& options, Progress* progress) {
+  board.validate();
+  options.validate();
+  if (left.size() != right.size())
+    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " + std::to_string(right.size()) +
+                     " right images; they must come in pairs");
+  ProgressStage stage(progress, "stereo");
+  StereoResult r;
+  r.left = calibrateIntrinsics(left, board, options.intrinsics, nullptr);
+  stage.update(0.3);
+  r.right = calibrateIntrinsics(right, board, options.intrinsics, nullptr);
+  stage.update(0.6);
+  std::vector<int> pairs;
+  for (std::size_t i = 0; i < left.size(); ++i) {
+    if (left[i].found && right[i].found) pairs.push_back(static_cast<int>(i));
+    else r.skipped_pairs.push_back(left[i].name + "/" + right[i].name);
+  }
+  r.pairs = static_cast<int>(pairs.size());
+  if (r.pairs < 3)
+    throw InputError("stereo: only " + std::to_string(r.pairs) + " pairs show the board in both images; need at least 3");
+
+  // Initial relative pose: OpenCV with both intrinsics fixed.
+  const auto object = board.objectPoints();
+  std::vector<cv::Point3f> obj_cv;
+  for (const auto& X : object) obj_cv.emplace_back(float(X.x()), float(X.y()), float(X.z()));
+  std::vector<std::vector<cv::Point3f>> objs(pairs.size(), obj_cv);
+  std::vector<std::vector<cv::Point2f>> pl, pr;
+  for (int i : pairs) {
+    std::vector<cv::Point2f> a, b;
+    for (const auto& c : left[i].corners) a.emplace_back(float(c.x()), float(c.y()));
+    for (const auto& c : right[i].corners) b.emplace_back(float(c.x()), float(c.y()));
+    pl.push_back(a);
+    pr.push_back(b);
+  }
+  cv::Mat Kl = toCvK(r.left.camera), Dl = toCvDist(r.left.camera), Kr = toCvK(r.right.camera),
+          Dr = toCvDist(r.right.camera), R, T, E, F;
+  cv::stereoCalibrate(objs, pl, pr, Kl, Dl, Kr, Dr, left[pairs[0]].image_size, R, T, E, F, cv::CALIB_FIX_INTRINSIC);
+  Eigen::Isometry3d rel = Eigen::Isometry3d::Identity();
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) rel.linear()(a, b) = R.at<double>(a, b);
+    rel.translation()[a] = T.at<double>(a);
+  }
+
+  // Joint refinement.
+  std::array<double, 9> il = intrinsicsToArray(r.left.camera), ir = intrinsicsToArray(r.right.camera);
+  std::vector<Vector6d> poses;
+  for (int i : pairs) poses.push_back(poseToVector(r.left.views[i].cam_from_board));
+  Vector6d relv = poseToVector(rel);
+  ceres::Problem problem;
+  for (std::size_t v = 0; v < pairs.size(); ++v) {
+    const int i = pairs[v];
+    for (std::size_t k = 0; k < object.size(); ++k) {
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<LeftCost, 2, 9, 6>(new LeftCost{left[i].corners[k], object[k]}), nullptr,
+          il.data(), poses[v].data());
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<RightCost, 2, 9, 6, 6>(new RightCost{right[i].corners[k], object[k]}),
+          nullptr, ir.data(), poses[v].data(), relv.data());
+    }
+  }
+  const std::vector<int> held = heldIntrinsics(options.intrinsics);
+  if (!held.empty()) {
+    problem.SetManifold(il.data(), new ceres::SubsetManifold(9, held));
+    problem.SetManifold(ir.data(), new ceres::SubsetManifold(9, held));
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;
+  so.max_num_iterations = 100;
+  so.function_tolerance = so.gradient_tolerance = so.parameter_tolerance = 1e-14;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  stage.update(0.9);
+
+  const int n = 2 * r.pairs * static_cast<int>(object.size());
+  const int p = 2 * (9 - static_cast<int>(held.size())) + 6 * r.pairs + 6;
+  const double sigma0_sq = 2 * summary.final_cost / (2 * n - p);
+  r.rms_px = std::sqrt(2 * summary.final_cost / n);
+  r.left_camera = cameraFromArray(il, r.left.camera.width(), r.left.camera.height());
+  r.right_camera = cameraFromArray(ir, r.right.camera.width(), r.right.camera.height());
+  r.right_from_left = poseFromVector(relv.data());
+  r.baseline = r.right_from_left.translation().norm();
+
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.num_threads = 1;
+  std::vector<std::pair<const double*, const double*>> blocks = {
+      {il.data(), il.data()}, {ir.data(), ir.data()}, {relv.data(), relv.data()}};
+  auto cov = std::make_unique<ceres::Covariance>(co);
+  bool ok = cov->Compute(blocks, &problem);
+  if (!ok) {
+    co.algorithm_type = ceres::DENSE_SVD;
+    cov = std::make_unique<ceres::Covariance>(co);
+    ok = cov->Compute(blocks, &problem);
+  }
+  if (ok) {
+    Eigen::Matrix<double, 9, 9, Eigen::RowMajor> C9;
+    cov->GetCovarianceBlock(il.data(), il.data(), C9.data());
+    for (int k = 0; k < 9; ++k) r.left_sigma[k] = std::sqrt(std::max(0.0, C9(k, k) * sigma0_sq));
+    cov->GetCovarianceBlock(ir.data(), ir.data(), C9.data());
+    for (int k = 0; k < 9; ++k) r.right_sigma[k] = std::sqrt(std::max(0.0, C9(k, k) * sigma0_sq));
+    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C6;
+    cov->GetCovarianceBlock(relv.data(), relv.data(), C6.data());
+    for (int k = 0; k < 6; ++k) r.right_from_left_sigma[k] = std::sqrt(std::max(0.0, C6(k, k) * sigma0_sq));
+    r.covariance_ok = true;
+  }
+  stage.update(1.0);
+  return r;
+}
+
+}  // namespace vdbscan
