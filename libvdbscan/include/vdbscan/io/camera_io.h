@@ -1,6 +1,6 @@
 // Camera-set files: Middlebury `*_par.txt`, plain lists of 3x4 projection matrices, and the
 // project's own `cameras.json`. Conventions and formats are documented in
-// docs/formats-cameras.md.
+// docs/formats.md.
 //
 // Errors: IoError when a file cannot be read or written; InputError for malformed content,
 // with "FILE:LINE: problem" (wrong number count, non-numeric token, count line disagreeing

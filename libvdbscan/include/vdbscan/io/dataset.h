@@ -1,4 +1,4 @@
-// The data-set folder of the command line (CLI.md, "Data-set folder"; docs/formats-cameras.md):
+// The data-set folder of the command line (CLI.md, "Data-set folder"; docs/formats.md):
 //
 //   FOLDER/  images (*.png, *.jpg, *.jpeg, *.ppm, *.pgm, *.pnm; sorted by file name)
 //            one camera file: cameras.json, or *_par.txt (Middlebury), or a .txt of 3x4

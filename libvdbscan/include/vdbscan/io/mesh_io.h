@@ -1,5 +1,5 @@
 // Mesh files: PLY, OBJ, STL and OFF, chosen by the file's extension (case-insensitive).
-// docs/formats-meshes.md lists what each format keeps and loses.
+// docs/formats.md lists what each format keeps and loses.
 //
 // Errors: a file that cannot be opened, read or written raises IoError; content that cannot be
 // used raises InputError naming the file and the line (text formats) or the byte offset and
