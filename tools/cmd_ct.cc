@@ -39,8 +39,9 @@ void setup(CLI::App& app) {
       "Read a CT volume, choose a threshold from its histogram and extract the material's\n"
       "surface (value >= threshold) as a closed, manifold mesh with the project's dual\n"
       "marching cubes (docs/ct.md). VOLUME is a .nrrd/.nhdr file, a folder holding one DICOM\n"
-      "series, or headerless raw data (one file, a folder of numbered slice files, or the\n"
-      "first of them) described by --raw-dims, --raw-type and --spacing. The anisotropic\n"
+      "series, 8/16-bit PNG / TIFF slices (a folder, or one multi-page TIFF; --spacing), or\n"
+      "headerless raw data (one file, a folder of numbered slice files, or the first of\n"
+      "them) described by --raw-dims, --raw-type and --spacing. The anisotropic\n"
       "spacing is kept (no resampling); the mesh is in world units (DICOM, NRRD: mm).\n"
       "Samples <= --background are dropped as air (sparse) and read as that value; the\n"
       "histogram and the thresholds use the kept samples only. Thresholds: otsu, mpm\n"
@@ -56,9 +57,9 @@ void setup(CLI::App& app) {
   app.add_option("--out", opt.out, "Output mesh (.ply, .obj or .stl)")->required();
   app.add_option("--threshold", opt.threshold, "otsu | mpm | vpm | iso50 | a value in the volume's units")
       ->capture_default_str();
-  app.add_option("--format", opt.format, "auto | raw | nrrd | dicom")
+  app.add_option("--format", opt.format, "auto | raw | nrrd | dicom | image (PNG / TIFF stack)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"auto", "raw", "nrrd", "dicom"}));
+      ->check(CLI::IsMember({"auto", "raw", "nrrd", "dicom", "image"}));
   app.add_option("--raw-dims", opt.raw_dims, "Raw input: samples X,Y,Z (columns, rows, slices)")
       ->delimiter(',')
       ->expected(3);
@@ -66,10 +67,10 @@ void setup(CLI::App& app) {
                  "Raw input: int8, uint8, int16, uint16, int32, uint32, float32, float64, with le "
                  "(default) or be appended, e.g. int16be")
       ->capture_default_str();
-  app.add_option("--spacing", opt.spacing, "Raw input: voxel size SX,SY,SZ in world units (default 1,1,1)")
+  app.add_option("--spacing", opt.spacing, "Raw and image stacks: voxel size SX,SY,SZ in world units (default 1,1,1)")
       ->delimiter(',')
       ->expected(3);
-  app.add_option("--origin", opt.origin, "Raw input: world position of sample (0,0,0) (default 0,0,0)")
+  app.add_option("--origin", opt.origin, "Raw and image stacks: world position of sample (0,0,0) (default 0,0,0)")
       ->delimiter(',')
       ->expected(3);
   app.add_option("--header-bytes", opt.header_bytes, "Raw input: bytes to skip at the start of each file");
@@ -117,6 +118,7 @@ int run(Context& ctx) {
 
   VolumeReadOptions ro;
   ro.format = opt.format == "raw"    ? VolumeFormat::Raw
+              : opt.format == "image" ? VolumeFormat::ImageStack
               : opt.format == "nrrd" ? VolumeFormat::Nrrd
               : opt.format == "dicom" ? VolumeFormat::Dicom
                                      : VolumeFormat::Auto;
@@ -128,9 +130,11 @@ int run(Context& ctx) {
     if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
     if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
     ro.raw.header_bytes = opt.header_bytes;
-  } else if (!opt.spacing.empty() || !opt.origin.empty() || opt.header_bytes) {
-    throw InputError("--spacing, --origin and --header-bytes describe raw input (give --raw-dims); "
-                     "NRRD and DICOM carry their own");
+  } else {
+    if (opt.header_bytes) throw InputError("--header-bytes describes raw input (give --raw-dims)");
+    // Image stacks take their spacing from here too; NRRD and DICOM carry their own.
+    if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
+    if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
   }
   ro.background = opt.background;
   ro.validate();
@@ -141,6 +145,10 @@ int run(Context& ctx) {
     return readVolume(opt.volume, ro, &vs, ctx.progress);
   }();
   ctx.addInput(opt.volume);
+  if ((vs.format == "nrrd" || vs.format == "dicom") && (!opt.spacing.empty() || !opt.origin.empty())) {
+    throw InputError(opt.volume + ": --spacing and --origin apply to raw and image-stack input; " +
+                     vs.format + " carries its own");
+  }
   auto density = ws.get<openvdb::FloatGrid>("density");
 
   CtSurfaceSummary ss;

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
@@ -18,6 +20,16 @@ namespace vdbscan {
 namespace {
 
 const openvdb::Coord kDims(5, 4, 3);
+
+void expectInputErrorNaming(const std::string& path, const std::string& needle) {
+  try {
+    readVolume(path);
+    ADD_FAILURE() << "accepted " << path;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
 
 /// Values that fit every type: 0..119 with a sign pattern for signed types.
 std::vector<float> pattern(bool is_signed, double scale = 1.0) {
@@ -294,6 +306,55 @@ TEST(VolumeIo, UnknownFormat) {
   EXPECT_THROW(readVolume(dir), InputError);
 }
 
+TEST(VolumeIo, PngStackAndMultiPageTiff) {
+  const std::string dir = test::tempDir("ct_images");
+  // Three 16-bit PNG slices numbered 1, 2, 10 (numeric order differs from alphabetical).
+  std::vector<cv::Mat> slices;
+  for (int k = 0; k < 3; ++k) {
+    cv::Mat m(4, 5, CV_16U);
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 5; ++i) m.at<std::uint16_t>(j, i) = std::uint16_t(1000 * k + 40 * j + i + 1);
+    slices.push_back(m);
+  }
+  const int numbers[] = {1, 2, 10};
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(cv::imwrite(dir + "/slice_" + std::to_string(numbers[k]) + ".png", slices[k]));
+  }
+  VolumeReadOptions opt;
+  opt.raw.spacing = openvdb::Vec3d(0.2, 0.2, 1.5);
+  VolumeSummary s;
+  Workspace ws = readVolume(dir, opt, &s);
+  EXPECT_EQ(s.format, "image stack");
+  EXPECT_EQ(s.sample_type, "uint16");
+  EXPECT_EQ(s.dims, openvdb::Coord(5, 4, 3));
+  EXPECT_NEAR((ws.voxelSize() - openvdb::Vec3d(0.2, 0.2, 1.5)).length(), 0.0, 1e-12);
+  auto acc = ws.get<openvdb::FloatGrid>("density")->getConstAccessor();
+  for (int k = 0; k < 3; ++k)
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 5; ++i) {
+        ASSERT_EQ(acc.getValue(openvdb::Coord(i, j, k)), float(slices[k].at<std::uint16_t>(j, i)));
+      }
+  // Multi-page 8-bit TIFF, read page by page.
+  std::vector<cv::Mat> pages;
+  for (const auto& m : slices) {
+    cv::Mat b;
+    m.convertTo(b, CV_8U, 0.1);
+    pages.push_back(b);
+  }
+  const std::string tif = test::tempDir("ct_tiff") + "/stack.tif";
+  ASSERT_TRUE(cv::imwritemulti(tif, pages));
+  Workspace t = readVolume(tif, opt, &s);
+  EXPECT_EQ(s.dims, openvdb::Coord(5, 4, 3));
+  EXPECT_EQ(s.sample_type, "uint8");
+  auto tacc = t.get<openvdb::FloatGrid>("density")->getConstAccessor();
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(tacc.getValue(openvdb::Coord(4, 3, k)), float(pages[k].at<std::uint8_t>(3, 4)));
+  // A slice of another size, then an undecodable one: errors naming the file.
+  ASSERT_TRUE(cv::imwrite(dir + "/slice_2.png", cv::Mat(3, 5, CV_16U, cv::Scalar(7))));
+  expectInputErrorNaming(dir, "slice_2.png");
+  std::ofstream(dir + "/slice_2.png", std::ios::trunc) << "not a png";
+  expectInputErrorNaming(dir, "slice_2.png");
+}
+
 // ---- real data -------------------------------------------------------------------------
 
 TEST(VolumeIoData, CTheadStack) {
@@ -397,14 +458,6 @@ std::string copyPhantom(const std::string& dir, const std::string& tag) {
   return tmp;
 }
 
-void expectInputErrorNaming(const std::string& path, const std::string& needle) {
-  try {
-    readVolume(path);
-    ADD_FAILURE() << "accepted " << path;
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-  }
-}
 
 /// Replaces the first occurrence of `from` by `to` (same length) in a file.
 void patchFile(const std::string& path, const std::string& from, const std::string& to) {

@@ -47,4 +47,15 @@ Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& n
 Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
                           VolumeSummary* summary, Progress* progress);
 
+/// PNG / TIFF slices (image_stack_io.cc).
+Workspace readImageStack(const std::string& path, const VolumeReadOptions& options,
+                         VolumeSummary* summary, Progress* progress);
+
+/// True when `path` is a .png / .tif / .tiff file name (case-insensitive).
+bool isImageFile(const std::string& path);
+
+/// The files of `dir` named PREFIX<number> in numeric order (the prefix of the first such
+/// file, or `wanted_prefix`); InputError when two share a number.
+std::vector<std::string> numberedFiles(const std::string& dir, const std::string* wanted_prefix);
+
 }  // namespace vdbscan::ct_internal

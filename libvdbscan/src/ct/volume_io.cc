@@ -261,7 +261,7 @@ bool splitNumbered(const std::string& name, std::string* prefix, long* number) {
 }
 
 /// The numbered slice files of a raw stack: the files of `dir` named PREFIX<number>.
-std::vector<std::string> numberedFiles(const fs::path& dir, const std::string* wanted_prefix) {
+std::vector<std::string> numberedFilesIn(const fs::path& dir, const std::string* wanted_prefix) {
   std::vector<std::pair<long, std::string>> found;
   std::string prefix0;
   bool have_prefix = wanted_prefix != nullptr;
@@ -308,7 +308,7 @@ Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
   std::vector<std::string> files;
   bool stack = false;
   if (fs::is_directory(path)) {
-    files = numberedFiles(path, nullptr);
+    files = numberedFilesIn(path, nullptr);
     if (files.empty()) throw InputError(path + ": folder holds no numbered slice files");
     stack = true;
   } else {
@@ -322,7 +322,7 @@ Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
     } else {
       fs::path dir = fs::path(path).parent_path();
       if (dir.empty()) dir = ".";
-      files = numberedFiles(dir, &prefix);
+      files = numberedFilesIn(dir, &prefix);
       stack = true;
     }
   }
@@ -699,6 +699,19 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
   return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
 }
 
+}  // namespace
+
+std::vector<std::string> ct_internal::numberedFiles(const std::string& dir, const std::string* wanted_prefix) {
+  return numberedFilesIn(fs::path(dir), wanted_prefix);
+}
+
+bool ct_internal::isImageFile(const std::string& path) {
+  const std::string ext = lower(fs::path(path).extension().string());
+  return ext == ".png" || ext == ".tif" || ext == ".tiff";
+}
+
+namespace {
+
 template <typename T>
 void putSample(unsigned char* p, T v, bool swap) {
   unsigned char b[sizeof(T)];
@@ -757,8 +770,17 @@ Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
       format = VolumeFormat::Nrrd;
     } else if (options.raw.dims.x() != 0) {
       format = VolumeFormat::Raw;
+    } else if (isImageFile(path)) {
+      format = VolumeFormat::ImageStack;
     } else if (fs::is_directory(path)) {
       format = VolumeFormat::Dicom;
+      std::error_code ec;
+      for (const auto& e : fs::directory_iterator(path, ec)) {
+        if (e.is_regular_file() && isImageFile(e.path().string())) {
+          format = VolumeFormat::ImageStack;
+          break;
+        }
+      }
     } else if (!fs::exists(path)) {
       throw IoError(path + ": no such file or folder");
     } else {
@@ -773,6 +795,7 @@ Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
     switch (format) {
       case VolumeFormat::Nrrd: return readNrrd(path, options, s, progress);
       case VolumeFormat::Dicom: return readDicomSeries(path, options, s, progress);
+      case VolumeFormat::ImageStack: return readImageStack(path, options, s, progress);
       default: return readRaw(path, options, s, progress);
     }
   }();

@@ -1,5 +1,6 @@
 // CT volume readers: headerless raw (one file or a numbered stack of slice files), NRRD
-// (attached or detached header; raw or gzip encoding) and DICOM series (GDCM), each into a
+// (attached or detached header; raw or gzip encoding), DICOM series (GDCM) and PNG / TIFF
+// image stacks (OpenCV, 8/16-bit, one file per slice or multi-page TIFF), each into a
 // Workspace holding one FloatGrid "density" with the scan's spacing in its transform.
 //
 // Conventions
@@ -70,10 +71,16 @@ struct RawLayout {
 
 /// File formats readVolume() knows.
 enum class VolumeFormat {
-  Auto,   ///< .nrrd / .nhdr -> Nrrd; a folder -> Dicom unless raw dims are given; else Raw
+  /// .nrrd / .nhdr -> Nrrd; raw dims given -> Raw; .png / .tif / .tiff, or a folder holding
+  /// such images -> ImageStack; another folder -> Dicom.
+  Auto,
   Raw,    ///< headerless: one file, a folder of numbered slice files, or the first of them
   Nrrd,
   Dicom,  ///< a folder holding one DICOM series (other files in it are skipped)
+  /// 8/16-bit greyscale images (OpenCV): a folder of .png / .tif / .tiff slices (numeric order
+  /// of the number their names end in, else alphabetical), one multi-page .tif / .tiff, or one
+  /// .png. Spacing and origin from RawLayout::spacing / origin.
+  ImageStack,
 };
 
 struct VolumeReadOptions {
@@ -92,7 +99,7 @@ struct VolumeReadOptions {
 
 /// What readVolume() read.
 struct VolumeSummary {
-  std::string format;           ///< "raw", "raw stack", "nrrd", "dicom"
+  std::string format;           ///< "raw", "raw stack", "nrrd", "dicom", "image stack"
   std::string sample_type;      ///< as stored in the file(s), e.g. "int16"
   openvdb::Coord dims{0, 0, 0};
   openvdb::Vec3d spacing{0.0, 0.0, 0.0};  ///< world units per voxel along i, j, k

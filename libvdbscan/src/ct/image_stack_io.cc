@@ -1,0 +1,164 @@
+// PNG / TIFF slice stacks through OpenCV, one slice decoded at a time (multi-page TIFF: one
+// page at a time), 8/16-bit greyscale kept at full depth (IMREAD_ANYDEPTH).
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <set>
+#include <filesystem>
+#include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "volume_internal.h"
+
+namespace fs = std::filesystem;
+
+namespace vdbscan::ct_internal {
+namespace {
+
+constexpr int kFlags = cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE;
+
+SampleType typeOf(const cv::Mat& m, const std::string& file) {
+  switch (m.depth()) {
+    case CV_8U: return SampleType::UInt8;
+    case CV_8S: return SampleType::Int8;
+    case CV_16U: return SampleType::UInt16;
+    case CV_16S: return SampleType::Int16;
+    case CV_32S: return SampleType::Int32;
+    case CV_32F: return SampleType::Float32;
+    case CV_64F: return SampleType::Float64;
+    default: throw InputError(file + ": unsupported image depth");
+  }
+}
+
+/// One slice as float, x fastest.
+void toFloat(const cv::Mat& m, std::vector<float>* out) {
+  cv::Mat f;
+  m.convertTo(f, CV_32F);
+  out->resize(std::size_t(f.rows) * std::size_t(f.cols));
+  for (int r = 0; r < f.rows; ++r) {
+    const float* row = f.ptr<float>(r);
+    std::copy(row, row + f.cols, out->data() + std::size_t(r) * f.cols);
+  }
+}
+
+}  // namespace
+
+Workspace readImageStack(const std::string& path, const VolumeReadOptions& options,
+                         VolumeSummary* summary, Progress* progress) {
+  for (int a = 0; a < 3; ++a) {
+    if (!(options.raw.spacing[a] > 0) || !std::isfinite(options.raw.spacing[a])) {
+      throw InputError("image stack spacing must be positive and finite");
+    }
+  }
+  // The slices: (file, page) pairs.
+  std::vector<std::pair<std::string, int>> slices;
+  if (fs::is_directory(path)) {
+    std::vector<std::string> images;
+    for (const auto& e : fs::directory_iterator(path)) {
+      if (e.is_regular_file() && isImageFile(e.path().string())) images.push_back(e.path().string());
+    }
+    std::sort(images.begin(), images.end());
+    if (images.empty()) throw InputError(path + ": folder holds no .png / .tif / .tiff image");
+    // Numeric order when the images are numbered like slice files; else alphabetical.
+    std::vector<std::string> numbered;
+    {
+      std::string prefix = fs::path(images.front()).stem().string();
+      while (!prefix.empty() && std::isdigit(static_cast<unsigned char>(prefix.back()))) prefix.pop_back();
+      std::vector<std::pair<long, std::string>> byNumber;
+      for (const auto& f : images) {
+        const std::string stem = fs::path(f).stem().string();
+        if (stem.size() <= prefix.size() || stem.compare(0, prefix.size(), prefix) != 0) break;
+        const std::string digits = stem.substr(prefix.size());
+        if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) break;
+        byNumber.emplace_back(std::stol(digits), f);
+      }
+      if (byNumber.size() == images.size()) {
+        std::sort(byNumber.begin(), byNumber.end());
+        for (std::size_t i = 1; i < byNumber.size(); ++i) {
+          if (byNumber[i].first == byNumber[i - 1].first) {
+            throw InputError(byNumber[i].second + ": slice number also used by " + byNumber[i - 1].second);
+          }
+        }
+        for (auto& p : byNumber) numbered.push_back(p.second);
+      }
+    }
+    for (const auto& f : numbered.empty() ? images : numbered) slices.emplace_back(f, -1);
+  } else {
+    if (!fs::exists(path)) throw IoError(path + ": no such file");
+    const std::string ext = fs::path(path).extension().string();
+    std::size_t pages = 1;
+    if (ext != ".png" && ext != ".PNG") {
+      try {
+        pages = cv::imcount(path, kFlags);
+      } catch (const cv::Exception& e) {
+        throw InputError(path + ": cannot read as TIFF: " + e.what());
+      }
+      if (pages == 0) throw InputError(path + ": TIFF without pages");
+    }
+    for (std::size_t p = 0; p < pages; ++p) slices.emplace_back(path, pages > 1 ? int(p) : -1);
+  }
+
+  auto load = [&](const std::pair<std::string, int>& s) {
+    cv::Mat m;
+    try {
+      if (s.second < 0) {
+        m = cv::imread(s.first, kFlags);
+      } else {
+        std::vector<cv::Mat> one;
+        if (cv::imreadmulti(s.first, one, s.second, 1, kFlags) && !one.empty()) m = one.front();
+      }
+    } catch (const cv::Exception& e) {
+      throw InputError(s.first + ": cannot decode image: " + e.what());
+    }
+    if (m.empty()) {
+      throw InputError(s.first + (s.second >= 0 ? " page " + std::to_string(s.second) : std::string()) +
+                       ": cannot decode image (truncated or not an image?)");
+    }
+    return m;
+  };
+
+  cv::Mat first = load(slices.front());
+  const openvdb::Coord dims(first.cols, first.rows, int(slices.size()));
+  const SampleType type = typeOf(first, slices.front().first);
+  const double background = options.background ? *options.background : typeFloor(type);
+  SliceSink sink(dims, background);
+  std::vector<float> values;
+  std::set<std::string> files;
+  for (std::size_t k = 0; k < slices.size(); ++k) {
+    reportOrThrow(progress, double(k) / double(slices.size()));
+    cv::Mat m = k == 0 ? first : load(slices[k]);
+    const std::string where = slices[k].first + (slices[k].second >= 0 ? " page " + std::to_string(slices[k].second) : std::string());
+    if (m.cols != dims.x() || m.rows != dims.y()) {
+      std::ostringstream os;
+      os << where << ": slice of " << m.cols << "x" << m.rows << " pixels in a stack of " << dims.x()
+         << "x" << dims.y() << " (" << slices.front().first << ")";
+      throw InputError(os.str());
+    }
+    if (typeOf(m, where) != type) {
+      throw InputError(where + ": sample type " + sampleTypeName(typeOf(m, where)) + " in a stack of " + sampleTypeName(type));
+    }
+    toFloat(m, &values);
+    sink.addSlice(int(k), values.data());
+    files.insert(slices[k].first);
+  }
+  reportOrThrow(progress, 1.0);
+  const openvdb::Vec3d& sp = options.raw.spacing;
+  if (summary) {
+    summary->format = "image stack";
+    summary->sample_type = sampleTypeName(type);
+    summary->dims = dims;
+    summary->spacing = sp;
+    summary->origin = options.raw.origin;
+    summary->files = files.size();
+    summary->background = background;
+    summary->min_value = sink.minValue();
+    summary->max_value = sink.maxValue();
+  }
+  const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(sp[0], 0, 0), openvdb::Vec3d(0, sp[1], 0),
+                                              openvdb::Vec3d(0, 0, sp[2])};
+  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, options.raw.origin);
+}
+
+}  // namespace vdbscan::ct_internal
