@@ -80,7 +80,8 @@ struct BoardDetection {
   std::string failure;   ///< why not found (for the report); "" when found
 };
 
-/// Detects `board` in an 8-bit grey or colour image.
+/// Detects `board` in an 8-bit grey or colour image. The whole board should be in the image:
+/// OpenCV 4.6's classic detector can take minutes on a board cut by the image border.
 BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options = {});
 
 /// Reads every image (grey) and detects the board in each, in parallel over images; the result

@@ -49,9 +49,10 @@ struct ChessboardRenderOptions {
 
 /// Renders many views of one board through one lens. Undistortion (Camera::pixelToCameraDirection,
 /// a Newton iteration) is the expensive part, so it is done once at construction on a grid of
-/// every 4th pixel and interpolated bilinearly per sample: the distortion field is smooth, and
-/// the interpolated ray is within 1e-3 px of the exact one for |k1| <= 0.3 at up to 1280 px.
-/// Each render is then a ray-plane intersection per sample. Rows are rendered in parallel; the
+/// every 4th pixel and interpolated bilinearly per sample: the distortion field is smooth, so
+/// the error is second order in the grid step (on the 1280x960, k1 = -0.12 lens of the tests the
+/// detected corners of the renders are within 0.1 px RMS of the exact projections, detector
+/// error included). Each render is then a ray-plane intersection per sample. Rows are rendered in parallel; the
 /// image does not depend on the thread count.
 class ChessboardRenderer {
  public:
