@@ -251,6 +251,13 @@ TEST(VolumeIo, NrrdGzip) {
   fwrite(body.data(), 1, body.size(), p);
   ASSERT_EQ(pclose(p), 0);
   expectGridEquals(readVolume(dir + "/g.nhdr"), values, -32768.0);
+  // Attached header with gzip data after it.
+  {
+    std::ofstream f(dir + "/att.nrrd", std::ios::binary);
+    f << "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: gz\n\n"
+      << readTextFile(dir + "/g.raw.gz");
+  }
+  expectGridEquals(readVolume(dir + "/att.nrrd"), values, -32768.0);
   // Truncated gzip stream.
   const std::string gz = readTextFile(dir + "/g.raw.gz");
   {

@@ -119,9 +119,11 @@ Histogram computeHistogram(const openvdb::FloatGrid& grid, const HistogramOption
   h.counts.assign(bins, 0);
 
   using Counts = std::vector<std::uint64_t>;
+  // The functional reduce copies the count vector once per range: ranges of 64 leaves keep
+  // that small next to the counting.
   Counts counts = runWithThreads(options.parallelism, [&] {
     return tbb::parallel_reduce(
-        leaves.leafRange(), Counts(bins, 0),
+        leaves.leafRange(64), Counts(bins, 0),
         [&](const LeafRange& r, Counts acc) {
           for (auto leaf = r.begin(); leaf; ++leaf) {
             for (auto v = leaf->cbeginValueOn(); v; ++v) ++acc[h.bin(*v)];

@@ -477,12 +477,10 @@ class DataReader {
         std::fclose(f);
         throw InputError(file + ": data offset beyond the end of the file");
       }
-      // gzdopen takes the descriptor; the FILE must then not be closed separately.
+      // gzdopen owns a duplicate of the descriptor, which shares the position set by fseek.
       gz_ = gzdopen(dup(fileno(f)), "rb");
-      const long pos = std::ftell(f);
       std::fclose(f);
       if (!gz_) throw IoError(file + ": cannot open the gzip stream");
-      (void)pos;
       if (byte_skip > 0) skip(std::size_t(byte_skip));
     } else {
       const std::uintmax_t size = fileSize(file);
