@@ -233,6 +233,21 @@ TEST(VolumeIo, NrrdAttachedAndDetached) {
   expectGridEquals(d, values, -32768.0);
   EXPECT_NEAR((d.voxelSize() - openvdb::Vec3d(0.7, 0.7, 5)).length(), 0.0, 1e-12);
   EXPECT_EQ(s.files, 2u);
+
+  // Rotated axes (a quarter turn about z) are kept in the transform, not resampled.
+  {
+    std::ofstream f(dir + "/r.nrrd", std::ios::binary);
+    f << "NRRD0005\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: raw\n"
+         "space directions: (0,0.5,0) (-0.5,0,0) (0,0,1.25)\nspace origin: (1,2,3)\n\n"
+      << writeNrrdBody(values, true);
+  }
+  Workspace r = readVolume(dir + "/r.nrrd");
+  expectGridEquals(r, values, -32768.0);
+  const openvdb::Vec3d wi = r.transform().indexToWorld(openvdb::Vec3d(1, 0, 0));
+  const openvdb::Vec3d wj = r.transform().indexToWorld(openvdb::Vec3d(0, 1, 0));
+  EXPECT_NEAR((wi - openvdb::Vec3d(1, 2.5, 3)).length(), 0.0, 1e-12);
+  EXPECT_NEAR((wj - openvdb::Vec3d(0.5, 2, 3)).length(), 0.0, 1e-12);
+  EXPECT_NEAR((r.voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
 }
 
 TEST(VolumeIo, NrrdGzip) {
