@@ -53,7 +53,7 @@ void setup(CLI::App& app) {
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
       "  vdbscan ct ../shared/data/ct/egsnrc-dicom-phantom --background -1400 --threshold 200 \\\n"
       "      --out bone.ply --workspace phantom.vdb --json report.json");
-  app.add_option("VOLUME", opt.volume, "NRRD file, DICOM folder, or raw file / slice folder")->required();
+  app.add_option("VOLUME", opt.volume, "NRRD file, DICOM folder, PNG/TIFF stack, or raw file / slice folder")->required();
   app.add_option("--out", opt.out, "Output mesh (.ply, .obj or .stl)")->required();
   app.add_option("--threshold", opt.threshold, "otsu | mpm | vpm | iso50 | a value in the volume's units")
       ->capture_default_str();
@@ -165,7 +165,7 @@ int run(Context& ctx) {
     if (!opt.workspace.empty()) {
       std::ostringstream params;
       params << "{\"threshold\": \"" << opt.threshold << "\", \"background\": " << vs.background << "}";
-      ws.setMeta("units", vs.format == "dicom" ? "mm" : "");
+      if (vs.format == "dicom") ws.setMeta("units", "mm");  // DICOM positions are in mm
       ws.setMeta("parameters", params.str());
       ws.save(opt.workspace);
       ctx.addOutput(opt.workspace);
@@ -230,7 +230,7 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand({"ct", "CT volume (raw, NRRD, DICOM) -> threshold -> closed mesh", 70, setup, run});
+const bool registered = registerCommand({"ct", "CT volume (raw, NRRD, DICOM, PNG/TIFF) -> threshold -> closed mesh", 70, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli
