@@ -319,6 +319,19 @@ TEST(VolumeIo, NrrdMalformed) {
   EXPECT_THROW(readVolume(dir + "/nodata.nhdr"), IoError);
 }
 
+TEST(VolumeIo, CancelledBetweenSlices) {
+  struct StopAtHalf : Progress {
+    bool update(double fraction) override { return fraction < 0.5; }
+  } stop;
+  const std::string dir = test::tempDir("ct_cancel");
+  const std::vector<float> values = pattern(false);
+  writeRawVolume(dir + "/v.raw", values.data(), kDims, SampleType::UInt8, ByteOrder::Little);
+  VolumeReadOptions opt;
+  opt.raw.dims = kDims;
+  opt.raw.type = SampleType::UInt8;
+  EXPECT_THROW(readVolume(dir + "/v.raw", opt, nullptr, &stop), Cancelled);
+}
+
 TEST(VolumeIo, UnknownFormat) {
   const std::string dir = test::tempDir("ct_unknown");
   std::ofstream(dir + "/x.bin") << "data";
