@@ -4,27 +4,19 @@
 #include <sstream>
 
 #include "command.h"
+#include "turntable_flags.h"
 #include "vdbscan/carve/segmentation.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/io/image_io.h"
+#include "vdbscan/pipeline/silhouettes.h"
 
 namespace vdbscan::cli {
 namespace {
 
 struct HullCliOptions {
-  std::string dataset;
+  TurntableFlags turntable;
   std::string out;
-  std::string cameras, masks;
-  int resolution = 128;
-  double voxel_size = 0;
-  std::vector<double> box;
-  std::string segment = "threshold";
-  double threshold = 0.19;
-  std::string views = "good";
-  std::string voxel_test = "centre";
-  int min_views = 0;
 } opt;
 
 void setup(CLI::App& app) {
@@ -42,103 +34,42 @@ void setup(CLI::App& app) {
       "  vdbscan hull ../shared/data/middlebury/dinoSparseRing --resolution 256 --out dino.vdb\n"
       "  vdbscan hull data/torus --voxel-size 0.0005 --box -0.06,-0.06,-0.02,0.06,0.06,0.02 --out torus.vdb\n"
       "  vdbscan info dino.vdb");
-  app.add_option("DATASET", opt.dataset, "Data-set folder")->required();
+  addTurntableFlags(app, opt.turntable);
   app.add_option("--out", opt.out, "Workspace file (.vdb) to write")->required();
-  app.add_option("--resolution", opt.resolution, "Voxels along the longest side of the working box")
-      ->capture_default_str()
-      ->check(CLI::Range(4, 8192));
-  app.add_option("--voxel-size", opt.voxel_size, "Voxel edge in world units (overrides --resolution)");
-  app.add_option("--box", opt.box, "Working box minx,miny,minz,maxx,maxy,maxz, world units (default: from the cameras)")
-      ->delimiter(',')
-      ->expected(6);
-  app.add_option("--cameras", opt.cameras, "Camera file to use instead of the folder's");
-  app.add_option("--masks", opt.masks, "Mask folder to use instead of DATASET/masks");
-  app.add_option("--segment", opt.segment, "Segmentation when there are no masks: threshold|otsu|edges|colorkey")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"threshold", "otsu", "edges", "colorkey"}));
-  app.add_option("--threshold", opt.threshold, "Threshold of --segment threshold, in [0,1)")->capture_default_str();
-  app.add_option("--views", opt.views, "good (the data set's good-silhouette list, if any) or all")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"good", "all"}));
-  app.add_option("--voxel-test", opt.voxel_test, "centre (classic hull) or footprint (conservative)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"centre", "footprint"}));
-  app.add_option("--min-views", opt.min_views, "Keep only voxels seen whole by at least this many views")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
 }
 
 int run(Context& ctx) {
-  DatasetOptions dso;
-  dso.cameras_file = opt.cameras;
-  dso.masks_dir = opt.masks;
+  const TurntableFlags& f = opt.turntable;
+  const VisualHullOptions ho = hullOptions(f);
+  const SilhouetteInputOptions so = silhouetteOptions(f);
   Dataset ds;
   {
     Timer t(ctx, "open");
-    ds = openDataset(opt.dataset, dso);
+    ds = openDataset(f.dataset, datasetOptions(f));
   }
-  ctx.addInput(opt.dataset);
+  ctx.addInput(f.dataset);
   ctx.addInput(ds.camera_file);
-  std::vector<int> use;
-  if (opt.views == "good") {
-    use = ds.goodViews();
-  } else {
-    for (std::size_t i = 0; i < ds.size(); ++i) use.push_back(static_cast<int>(i));
-  }
-  if (use.empty()) throw InputError(opt.dataset + ": no view to carve with");
-
-  std::vector<cv::Mat> masks;
-  CameraSet cameras;
-  std::string masks_source = "files";
+  SilhouetteInputs in;
   {
     Timer t(ctx, "masks");
-    for (int i : use) cameras.push_back(ds.cameras[i]);
-    if (ds.hasMasks()) {
-      for (int i : use) masks.push_back(readMask(ds.mask_paths[i]));
-    } else {
-      SegmentOptions so;
-      so.method = parseSegmentMethod(opt.segment);
-      so.threshold = opt.threshold;
-      std::vector<cv::Mat> images;
-      for (int i : use) images.push_back(readImage(ds.image_paths[i]));
-      masks = segmentImages(images, so, nullptr, ctx.parallelism, ctx.progress);
-      masks_source = "segment " + opt.segment;
-    }
+    in = loadSilhouettes(ds, so, ctx.parallelism, ctx.progress);
   }
-
-  VisualHullOptions ho;
-  ho.resolution = opt.resolution;
-  ho.voxel_size = opt.voxel_size;
-  if (!opt.box.empty()) {
-    ho.box = Eigen::AlignedBox3d(Eigen::Vector3d(opt.box[0], opt.box[1], opt.box[2]),
-                                 Eigen::Vector3d(opt.box[3], opt.box[4], opt.box[5]));
-    if (ho.box.isEmpty()) throw InputError("hull: --box min must be below max on every axis");
-  }
-  ho.carve.voxel_test = opt.voxel_test == "centre" ? VoxelTest::Centre : VoxelTest::Footprint;
-  ho.carve.min_views = opt.min_views;
+  const CameraSet& cameras = in.cameras;
+  const std::string masks_source = in.masks_source == "files" ? "files" : "segment " + in.masks_source;
   VisualHullSummary hs;
   Workspace ws(1.0);
   {
     Timer t(ctx, "carve");
-    ws = visualHull(masks, cameras, ho, &hs, ctx.parallelism, ctx.progress);
+    ws = visualHull(in.masks, cameras, ho, &hs, ctx.parallelism, ctx.progress);
   }
 
-  nlohmann::json params;
-  params["resolution"] = opt.resolution;
-  params["voxel_size"] = opt.voxel_size;
+  nlohmann::json params = toJson(f);
   params["box"] = {hs.box.min().x(), hs.box.min().y(), hs.box.min().z(), hs.box.max().x(), hs.box.max().y(), hs.box.max().z()};
   params["box_source"] = hs.box_source;
-  params["views"] = opt.views;
-  params["voxel_test"] = opt.voxel_test;
-  params["min_views"] = opt.min_views;
   params["masks"] = masks_source;
-  if (!ds.hasMasks()) {
-    params["segment"] = opt.segment;
-    params["threshold"] = opt.threshold;
-  }
   ws.setMeta("units", ds.units.empty() ? "camera world units" : ds.units);
   ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " hull of " + std::to_string(cameras.size()) + " views of " +
-                               opt.dataset + " (cameras " + ds.camera_file + ", masks " + masks_source + ")");
+                               f.dataset + " (cameras " + ds.camera_file + ", masks " + masks_source + ")");
   ws.setMeta("parameters", params.dump());
   {
     Timer t(ctx, "write");

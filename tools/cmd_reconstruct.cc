@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "turntable_flags.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/dataset.h"
@@ -14,16 +15,9 @@ namespace vdbscan::cli {
 namespace {
 
 struct ReconstructCliOptions {
-  std::string dataset;
+  TurntableFlags turntable;
   std::string out;
-  std::string cameras, masks;
   std::string method = "hull";
-  int resolution = 128;
-  double voxel_size = 0;
-  std::string segment = "threshold";
-  double threshold = 0.19;
-  std::string views = "good";
-  std::vector<double> box;
   bool no_color = false;
   bool quads = false;
   bool sharp = false;
@@ -45,56 +39,33 @@ void setup(CLI::App& app) {
       "  vdbscan simulate turntable --scene torus --views 36 --out data/torus\n"
       "  vdbscan reconstruct data/torus --out out/torus\n"
       "  vdbscan reconstruct ../shared/data/middlebury/dinoSparseRing --resolution 256 --out out/dino");
-  app.add_option("DATASET", opt.dataset, "Data-set folder")->required();
+  addTurntableFlags(app, opt.turntable);
   app.add_option("--out", opt.out, "Output folder (created)")->required();
   app.add_option("--method", opt.method, "hull (space-carving and gvc are planned)")->capture_default_str();
-  app.add_option("--resolution", opt.resolution, "Voxels along the longest side of the working box")
-      ->capture_default_str()
-      ->check(CLI::Range(8, 4096));
-  app.add_option("--voxel-size", opt.voxel_size, "Voxel edge in world units (overrides --resolution)");
-  app.add_option("--box", opt.box, "Working box minx,miny,minz,maxx,maxy,maxz (default: from the cameras)")
-      ->delimiter(',')
-      ->expected(6);
-  app.add_option("--cameras", opt.cameras, "Camera file to use instead of the folder's");
-  app.add_option("--masks", opt.masks, "Mask folder to use instead of DATASET/masks");
-  app.add_option("--segment", opt.segment, "Segmentation when there are no masks: threshold|otsu|edges|colorkey")
-      ->capture_default_str();
-  app.add_option("--threshold", opt.threshold, "Threshold of --segment threshold, in [0,1)")->capture_default_str();
-  app.add_option("--views", opt.views, "good (the data set's good-silhouette list, if any) or all")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"good", "all"}));
   app.add_flag("--no-color", opt.no_color, "Do not sample vertex colours from the photographs");
   app.add_flag("--quads", opt.quads, "Write quads instead of triangles");
   app.add_flag("--sharp", opt.sharp, "Sharp-feature placement of the dual vertices (QEF)");
 }
 
 int run(Context& ctx) {
+  const TurntableFlags& f = opt.turntable;
   ReconstructOptions ro;
   ro.method = opt.method;
-  ro.hull.resolution = opt.resolution;
-  ro.hull.voxel_size = opt.voxel_size;
-  if (!opt.box.empty()) {
-    ro.hull.box = Eigen::AlignedBox3d(Eigen::Vector3d(opt.box[0], opt.box[1], opt.box[2]),
-                                      Eigen::Vector3d(opt.box[3], opt.box[4], opt.box[5]));
-  }
-  ro.segmentation.method = parseSegmentMethod(opt.segment);
-  ro.segmentation.threshold = opt.threshold;
-  ro.good_views_only = opt.views == "good";
+  ro.hull = hullOptions(f);
+  ro.silhouettes = silhouetteOptions(f);
   ro.color = !opt.no_color;
   ro.triangles = !opt.quads;
   ro.sharp_features = opt.sharp;
   std::string why;
   if (!ro.validate(&why)) throw InputError(why);
 
-  DatasetOptions dso;
-  dso.cameras_file = opt.cameras;
-  dso.masks_dir = opt.masks;
   Dataset ds;
   {
     Timer t_open(ctx, "open");
-    ds = openDataset(opt.dataset, dso);
+    ds = openDataset(f.dataset, datasetOptions(f));
   }
-  ctx.addInput(opt.dataset);
+  ctx.addInput(f.dataset);
+  ctx.addInput(ds.camera_file);
 
   const Reconstruction r = reconstructTurntable(ds, ro, ctx.parallelism, ctx.progress);
   const ReconstructSummary& s = r.summary;
@@ -114,16 +85,15 @@ int run(Context& ctx) {
   ctx.writeReportTo(report_path);
 
   auto& timings = ctx.report["timings_s"];
-  timings["load"] = s.load_s;
-  timings["segment"] = s.segment_s;
+  timings["masks"] = s.masks_s;
   timings["carve"] = s.carve_s;
   timings["mesh"] = s.mesh_s;
   timings["color"] = s.color_s;
-  ctx.report["parameters"] = {{"dataset", opt.dataset},   {"method", opt.method},
-                              {"resolution", opt.resolution}, {"voxel_size", opt.voxel_size},
-                              {"views", opt.views},       {"segment", opt.segment},
-                              {"threshold", opt.threshold}, {"color", !opt.no_color},
-                              {"triangles", !opt.quads},  {"sharp", opt.sharp}};
+  ctx.report["parameters"] = toJson(f);
+  ctx.report["parameters"]["method"] = opt.method;
+  ctx.report["parameters"]["color"] = !opt.no_color;
+  ctx.report["parameters"]["triangles"] = !opt.quads;
+  ctx.report["parameters"]["sharp"] = opt.sharp;
   const openvdb::Vec3d vs = s.hull.voxel_size;
   ctx.report["summary"] = {
       {"images", s.images},

@@ -39,7 +39,7 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   EXPECT_EQ(report["summary"]["closed"], true);
   EXPECT_EQ(report["summary"]["manifold"], true);
   EXPECT_GT(report["summary"]["kept_voxels"].get<long>(), 0);
-  for (const char* stage : {"load", "carve", "mesh", "color", "total"}) {
+  for (const char* stage : {"masks", "carve", "mesh", "color", "total"}) {
     EXPECT_TRUE(report["timings_s"].contains(stage)) << stage;
   }
   // The mesh written reads back with the same counts and checks.
@@ -53,6 +53,11 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   auto ws = runCli("info " + shellQuote(out + "/workspace.vdb") + " --json " + shellQuote(dir + "/w.json"));
   ASSERT_EQ(ws.status, 0) << ws.err;
   EXPECT_EQ(readJson(dir + "/w.json")["summary"]["grids"][0]["active_voxels"], report["summary"]["kept_voxels"]);
+  // `hull` with the same flags carves the same solid as `reconstruct`.
+  auto hull = runCli("hull " + shellQuote(data) + " --resolution 64 --out " + shellQuote(dir + "/h.vdb") +
+                     " --json " + shellQuote(dir + "/h.json"));
+  ASSERT_EQ(hull.status, 0) << hull.err;
+  EXPECT_EQ(readJson(dir + "/h.json")["summary"]["kept_voxels"], report["summary"]["kept_voxels"]);
 }
 
 TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {

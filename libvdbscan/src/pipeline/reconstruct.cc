@@ -31,7 +31,7 @@ bool ReconstructOptions::validate(std::string* why) const {
   }
   std::string inner;
   if (!hull.validate(&inner)) return fail(inner);
-  if (!segmentation.validate(&inner)) return fail(inner);
+  if (!silhouettes.segmentation.validate(&inner)) return fail(inner);
   return true;
 }
 
@@ -43,40 +43,18 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   const auto t_start = std::chrono::steady_clock::now();
   ReconstructSummary s;
   s.images = static_cast<int>(dataset.size());
-  s.views_used = options.good_views_only ? dataset.goodViews() : std::vector<int>();
-  if (s.views_used.empty()) {
-    for (int i = 0; i < s.images; ++i) s.views_used.push_back(i);
-  }
-
-  // Load the images of the views used (colours and, without masks, segmentation need them).
   auto t0 = std::chrono::steady_clock::now();
-  std::vector<cv::Mat> images, masks;
-  CameraSet cameras;
-  {
-    ProgressStage stage(progress, "loading");
-    for (std::size_t k = 0; k < s.views_used.size(); ++k) {
-      const int i = s.views_used[k];
-      if (options.color || !dataset.hasMasks()) images.push_back(readImage(dataset.image_paths[i]));
-      if (dataset.hasMasks()) masks.push_back(readMask(dataset.mask_paths[i]));
-      cameras.push_back(dataset.cameras[i]);
-      stage.update(double(k + 1) / double(s.views_used.size()));
-    }
-  }
-  s.load_s = since(t0);
+  SilhouetteInputOptions so = options.silhouettes;
+  so.keep_images = options.color;
+  SilhouetteInputs in = loadSilhouettes(dataset, so, parallelism, progress);
+  s.views_used = in.views;
+  s.masks_source = in.masks_source;
+  s.foreground_fraction = in.foreground_fraction;
+  const CameraSet& cameras = in.cameras;
+  s.masks_s = since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  if (dataset.hasMasks()) {
-    s.masks_source = "files";
-  } else {
-    SegmentSummary seg;
-    masks = segmentImages(images, options.segmentation, &seg, parallelism, progress);
-    s.masks_source = segmentMethodName(options.segmentation.method);
-  }
-  for (const auto& m : masks) s.foreground_fraction.push_back(foregroundFraction(m));
-  s.segment_s = since(t0);
-
-  t0 = std::chrono::steady_clock::now();
-  Workspace ws = visualHull(masks, cameras, options.hull, &s.hull, parallelism, progress);
+  Workspace ws = visualHull(in.masks, cameras, options.hull, &s.hull, parallelism, progress);
   s.carve_s = since(t0);
   const auto solid = ws.get<openvdb::BoolGrid>("solid");
   s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
@@ -104,7 +82,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
     // The hull's surface is terraced at the voxel scale: a ray leaving a vertex towards a camera
     // may graze the next terrace, so the self-occlusion margin is a few voxels by default.
     if (co.occlusion_margin <= 0) co.occlusion_margin = 3.0 * ws.voxelSize().length();
-    colorizeFromViews(mesh, images, cameras, co, &s.colorize, parallelism, progress);
+    colorizeFromViews(mesh, in.images, cameras, co, &s.colorize, parallelism, progress);
   }
   s.color_s = since(t0);
   s.mesh_vertices = mesh.vertices.size();
@@ -114,11 +92,11 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   // Preview: the first photograph used beside the reconstruction seen by its camera.
   cv::Mat rendered = renderMeshPreview(mesh, cameras.front(), {255, 255, 255}, parallelism);
   cv::Mat photo;
-  if (!images.empty()) {
-    photo = images.front().channels() == 3 ? images.front() : cv::Mat();
-    if (photo.empty()) cv::cvtColor(images.front(), photo, cv::COLOR_GRAY2BGR);
+  const cv::Mat& first = in.images.empty() ? in.masks.front() : in.images.front();
+  if (first.channels() == 3) {
+    photo = first;
   } else {
-    cv::cvtColor(masks.front(), photo, cv::COLOR_GRAY2BGR);
+    cv::cvtColor(first, photo, cv::COLOR_GRAY2BGR);
   }
   cv::Mat preview;
   cv::hconcat(photo, rendered, preview);
@@ -126,7 +104,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   nlohmann::json params = {{"method", options.method},
                            {"resolution", options.hull.resolution},
                            {"voxel_size", options.hull.voxel_size},
-                           {"good_views_only", options.good_views_only},
+                           {"good_views_only", options.silhouettes.good_views_only},
                            {"masks", s.masks_source},
                            {"views", s.views_used}};
   ws.setMeta("provenance", "vdbscan reconstruct " + std::string(VDBSCAN_VERSION) + " of " + dataset.folder);

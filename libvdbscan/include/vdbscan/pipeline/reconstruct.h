@@ -17,6 +17,7 @@
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/pipeline/colorize.h"
+#include "vdbscan/pipeline/silhouettes.h"
 
 namespace vdbscan {
 
@@ -25,10 +26,8 @@ struct ReconstructOptions {
   std::string method = "hull";
   /// Carving: resolution, working box, engine options.
   VisualHullOptions hull;
-  /// Used when the data set has no masks.
-  SegmentOptions segmentation;
-  /// Carve with the data set's listed good-silhouette views only (Middlebury), else all.
-  bool good_views_only = true;
+  /// Which views, and the segmentation used when the data set has no masks.
+  SilhouetteInputOptions silhouettes;
   /// Mesh with triangles (true) or quads (false); sharp-feature placement of the dual vertices.
   bool triangles = true;
   bool sharp_features = false;
@@ -50,7 +49,7 @@ struct ReconstructSummary {
   std::size_t mesh_vertices = 0, mesh_faces = 0;
   MeshTopology topology;
   ColorizeSummary colorize;
-  double load_s = 0, segment_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;
+  double masks_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;
 };
 
 struct Reconstruction {

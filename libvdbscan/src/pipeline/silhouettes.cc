@@ -1,0 +1,39 @@
+#include "vdbscan/pipeline/silhouettes.h"
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
+
+namespace vdbscan {
+
+SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options,
+                                 const Parallelism& parallelism, Progress* progress) {
+  SilhouetteInputs in;
+  if (options.good_views_only) {
+    in.views = dataset.goodViews();
+  } else {
+    for (std::size_t i = 0; i < dataset.size(); ++i) in.views.push_back(static_cast<int>(i));
+  }
+  if (in.views.empty()) throw InputError(dataset.folder + ": no view to carve with");
+  const bool read_images = options.keep_images || !dataset.hasMasks();
+  {
+    ProgressStage stage(progress, "reading");
+    for (std::size_t k = 0; k < in.views.size(); ++k) {
+      const int i = in.views[k];
+      in.cameras.push_back(dataset.cameras[i]);
+      if (read_images) in.images.push_back(readImage(dataset.image_paths[i]));
+      if (dataset.hasMasks()) in.masks.push_back(readMask(dataset.mask_paths[i]));
+      stage.update(double(k + 1) / double(in.views.size()));
+    }
+  }
+  if (dataset.hasMasks()) {
+    in.masks_source = "files";
+  } else {
+    in.masks = segmentImages(in.images, options.segmentation, nullptr, parallelism, progress);
+    in.masks_source = segmentMethodName(options.segmentation.method);
+    if (!options.keep_images) in.images.clear();
+  }
+  for (const auto& m : in.masks) in.foreground_fraction.push_back(foregroundFraction(m));
+  return in;
+}
+
+}  // namespace vdbscan
