@@ -2,7 +2,7 @@
 // 9x6 corners; needs VDBSCAN_DATA, skips otherwise) and 48 simulated 1280x960 views of a 6x8
 // board (24 turntable positions + 24 tilted views, rendered once outside the timing).
 // Calibration includes the Ceres refinement and the covariance of all parameters.
-// Results: docs/benchmarks-calib.md.
+// Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>

@@ -2,7 +2,7 @@
 // views, recipe masks, voxel-centre rule on an N^3 partition of the published box): time,
 // voxel-view tests, kept voxels (identical by construction, checked here), memory of the
 // result, 1 vs 2 threads. Needs VDBSCAN_DATA (the shared data folder); skips otherwise.
-// Results: docs/benchmarks-carve.md.
+// Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>

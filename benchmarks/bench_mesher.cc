@@ -1,6 +1,6 @@
 // Dual marching cubes against OpenVDB's volumeToMesh on the same in-memory volumes, 1 and 2
 // threads. Peers outside C++ (VTK flying edges, scikit-image) run in benchmarks/mesher_peers.py
-// on the same volumes. Results: docs/benchmarks-mesher.md.
+// on the same volumes. Results: docs/benchmarks.md.
 //
 // Volumes:
 // - "synthetic": 256^3 float density, a torus and two balls of density 1000 blurred over about
