@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/ct_surface.h"
@@ -216,11 +217,9 @@ int run(Context& ctx) {
   s["threshold"] = tr.threshold;
   s["voxels_above"] = tr.voxels_above;
   s["voxel_volume_above"] = tr.volume_above;
-  s["mesh"] = {{"vertices", mesh.vertices.size()},  {"quads", mesh.quads.size()},
-               {"triangles", mesh.triangles.size()}, {"closed", ss.topology.closed},
-               {"manifold", ss.topology.manifold},   {"oriented", ss.topology.oriented},
-               {"genus", ss.topology.genus},         {"components", ss.topology.components},
-               {"enclosed_volume", ss.enclosed_volume}, {"area", ss.surface_area}};
+  s["mesh"] = meshFacts(mesh, ss.topology);
+  s["mesh"]["enclosed_volume"] = ss.enclosed_volume;
+  s["mesh"]["area"] = ss.surface_area;
 
   ctx.print(opt.volume + ": " + vs.briefReport());
   ctx.print(ss.briefReport());

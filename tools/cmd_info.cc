@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "mesh_report.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -70,24 +71,14 @@ int infoMesh(Context& ctx) {
   const Eigen::AlignedBox3d box = mesh.bounds();
   auto& s = ctx.report["summary"];
   s["kind"] = "mesh";
-  s["vertices"] = mesh.vertices.size();
-  s["triangles"] = mesh.triangles.size();
-  s["quads"] = mesh.quads.size();
+  s.update(meshFacts(mesh, t));
   s["attributes"] = {{"normals", mesh.hasNormals()}, {"colors", mesh.hasColors()}, {"labels", mesh.hasLabels()}};
   if (!box.isEmpty()) {
     s["bounds"] = {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}};
   }
-  s["closed"] = t.closed;
-  s["manifold"] = t.manifold;
-  s["oriented"] = t.oriented;
-  s["boundary_edges"] = t.boundary_edges;
-  s["nonmanifold_edges"] = t.nonmanifold_edges;
-  s["nonmanifold_vertices"] = t.nonmanifold_vertices;
-  s["components"] = t.components;
-  s["euler_characteristic"] = t.euler_characteristic;
-  s["genus"] = t.genus;
-  s["area"] = surfaceArea(mesh);
-  s["volume"] = enclosedVolume(mesh);
+  const double area = surfaceArea(mesh), volume = enclosedVolume(mesh);
+  s["area"] = area;
+  s["volume"] = volume;
   std::ostringstream line;
   line << opt.path << ": mesh, " << mesh.vertices.size() << " vertices, " << mesh.triangles.size()
        << " triangles, " << mesh.quads.size() << " quads";
@@ -95,14 +86,9 @@ int infoMesh(Context& ctx) {
   if (!box.isEmpty()) {
     ctx.print("  bounds " + fmt3(openvdb::Vec3d(box.min().data())) + " - " + fmt3(openvdb::Vec3d(box.max().data())));
   }
-  std::ostringstream topo;
-  topo << "  " << (t.closed ? "closed" : "open (" + std::to_string(t.boundary_edges) + " boundary edges)") << ", "
-       << (t.manifold ? "manifold" : "NOT manifold") << ", " << (t.oriented ? "oriented" : "NOT oriented") << ", "
-       << t.components << " component(s), Euler characteristic " << t.euler_characteristic;
-  if (t.genus >= 0) topo << ", genus " << t.genus;
-  ctx.print(topo.str());
+  ctx.print("  " + meshFactsLine(t));
   std::ostringstream integrals;
-  integrals << "  area " << surfaceArea(mesh) << ", enclosed volume " << enclosedVolume(mesh);
+  integrals << "  area " << area << ", enclosed volume " << volume;
   ctx.print(integrals.str());
   return kExitOk;
 }

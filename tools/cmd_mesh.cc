@@ -2,6 +2,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "mesh_report.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -121,23 +122,15 @@ int run(Context& ctx) {
   p["triangles"] = mo.triangles;
   p["threads"] = ctx.parallelism.threads;
   auto& s = ctx.report["summary"];
-  s["vertices"] = mesh.vertices.size();
-  s["quads"] = mesh.quads.size();
-  s["triangles"] = mesh.triangles.size();
+  s.update(meshFacts(mesh, topo));
   s["cells"] = summary.cells;
   s["split_vertices"] = summary.split_vertices;
-  s["closed"] = topo.closed;
-  s["manifold"] = topo.manifold;
-  s["oriented"] = topo.oriented;
-  s["genus"] = topo.genus;
-  s["components"] = topo.components;
   s["area"] = surfaceArea(mesh);
   s["volume"] = enclosedVolume(mesh);
   std::ostringstream line;
   line << opt.out << ": " << mesh.vertices.size() << " vertices, " << mesh.quads.size() << " quads, "
-       << mesh.triangles.size() << " triangles; " << (topo.closed ? "closed" : "OPEN") << ", "
-       << (topo.manifold ? "manifold" : "NON-MANIFOLD") << ", genus " << topo.genus << ", "
-       << topo.components << " component(s); meshed in " << summary.seconds << " s";
+       << mesh.triangles.size() << " triangles; " << meshFactsLine(topo) << "; meshed in " << summary.seconds
+       << " s";
   ctx.print(line.str());
   return kExitOk;
 }

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "mesh_report.h"
 #include "turntable_flags.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
@@ -108,12 +109,7 @@ int run(Context& ctx) {
       {"voxel_size", {vs[0], vs[1], vs[2]}},
       {"kept_voxels", s.kept_voxels},
       {"volume", s.hull.volume},
-      {"mesh_vertices", s.mesh_vertices},
-      {"mesh_faces", s.mesh_faces},
-      {"closed", s.topology.closed},
-      {"manifold", s.topology.manifold},
-      {"oriented", s.topology.oriented},
-      {"genus", s.topology.genus},
+      {"mesh", meshFacts(r.mesh, s.topology)},
       {"unseen_vertices", s.colorize.unseen_vertices},
       {"carve", s.hull.carve.briefReport()}};
 
@@ -121,7 +117,7 @@ int run(Context& ctx) {
   line << "reconstructed " << ds.folder << " from " << s.views_used.size() << " of " << s.images << " views ("
        << s.masks_source << " masks): " << s.kept_voxels << " voxels at " << s.hull.resolution.x() << "x"
        << s.hull.resolution.y() << "x" << s.hull.resolution.z() << ", mesh " << s.mesh_vertices << " vertices "
-       << s.mesh_faces << " faces, " << (s.topology.closed && s.topology.manifold ? "closed and manifold" : "NOT closed/manifold")
+       << s.mesh_faces << " faces (" << meshFactsLine(s.topology) << ")"
        << ", " << s.total_s << " s";
   ctx.print(line.str());
   ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path);

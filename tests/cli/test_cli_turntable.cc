@@ -36,8 +36,8 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   EXPECT_EQ(report, readJson(dir + "/r.json"));
   EXPECT_EQ(report["command"], "reconstruct");
   EXPECT_EQ(report["summary"]["views_used"], 12);
-  EXPECT_EQ(report["summary"]["closed"], true);
-  EXPECT_EQ(report["summary"]["manifold"], true);
+  EXPECT_EQ(report["summary"]["mesh"]["closed"], true);
+  EXPECT_EQ(report["summary"]["mesh"]["manifold"], true);
   EXPECT_GT(report["summary"]["kept_voxels"].get<long>(), 0);
   for (const char* stage : {"masks", "carve", "mesh", "color", "total"}) {
     EXPECT_TRUE(report["timings_s"].contains(stage)) << stage;
@@ -46,7 +46,8 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   auto info = runCli("info " + shellQuote(out + "/mesh.ply") + " --json " + shellQuote(dir + "/i.json"));
   ASSERT_EQ(info.status, 0) << info.err;
   const auto i = readJson(dir + "/i.json");
-  EXPECT_EQ(i["summary"]["vertices"], report["summary"]["mesh_vertices"]);
+  EXPECT_EQ(i["summary"]["vertices"], report["summary"]["mesh"]["vertices"]);
+  EXPECT_EQ(i["summary"]["genus"], report["summary"]["mesh"]["genus"]);
   EXPECT_EQ(i["summary"]["closed"], true);
   EXPECT_EQ(i["summary"]["attributes"]["colors"], true);
   // The workspace holds the solid grid with the same voxel count.
