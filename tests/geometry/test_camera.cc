@@ -258,3 +258,26 @@ TEST(Camera, FrustumPlanesAreTightWithoutDistortion) {
 
 }  // namespace
 }  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+TEST(Camera, LookAtPointsTheAxisAtTheTargetWithUpUp) {
+  Eigen::Matrix3d K;
+  K << 500, 0, 319.5, 0, 500, 239.5, 0, 0, 1;
+  const Eigen::Vector3d centre(1, -2, 0.5), target(0.1, 0.2, -0.3), up(0, 0, 1);
+  const Camera cam = Camera::lookAt(centre, target, up, K, 640, 480);
+  EXPECT_LT((cam.center() - centre).norm(), 1e-12);
+  EXPECT_LT((cam.viewDirection() - (target - centre).normalized()).norm(), 1e-12);
+  EXPECT_LT((cam.project(target) - Eigen::Vector2d(319.5, 239.5)).norm(), 1e-9);  // target at the principal point
+  // A point above the target images above it (smaller v), one to the camera's right to the right.
+  EXPECT_LT(cam.project(target + 0.1 * up).y(), 239.5);
+  const Eigen::Vector3d right = (target - centre).cross(up).normalized();
+  EXPECT_GT(cam.project(target + 0.1 * right).x(), 319.5);
+  EXPECT_NEAR(cam.camFromWorld().linear().determinant(), 1.0, 1e-12);
+  EXPECT_THROW(Camera::lookAt(centre, centre, up, K, 640, 480), InputError);
+  EXPECT_THROW(Camera::lookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero(), up, K, 640, 480), InputError);
+}
+
+}  // namespace
+}  // namespace vdbscan

@@ -11,21 +11,9 @@ namespace vdbscan {
 namespace {
 
 Camera lookingAtOrigin(const Eigen::Vector3d& center, int w, int h, double f) {
-  // Camera z towards the origin, y down roughly along -z world.
-  const Eigen::Vector3d z = (-center).normalized();
-  Eigen::Vector3d y = Eigen::Vector3d(0, 0, -1);
-  y = (y - y.dot(z) * z).normalized();
-  const Eigen::Vector3d x = y.cross(z);
-  Eigen::Matrix3d R;
-  R.row(0) = x;
-  R.row(1) = y;
-  R.row(2) = z;
-  Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
-  cam_from_world.linear() = R;
-  cam_from_world.translation() = -R * center;
   Eigen::Matrix3d K;
   K << f, 0, (w - 1) / 2.0, 0, f, (h - 1) / 2.0, 0, 0, 1;
-  return Camera(K, cam_from_world, w, h);
+  return Camera::lookAt(center, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), K, w, h);
 }
 
 // Two cameras on opposite sides of a sphere, each seeing a uniformly coloured image: exact

@@ -21,15 +21,9 @@ constexpr double kPi = 3.14159265358979323846;
 /// A camera at `centre` looking at `target`, image up along world +z.
 Camera lookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target, double f, int w, int h,
               const Distortion& d = {}) {
-  const Eigen::Vector3d z = (target - centre).normalized();
-  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Isometry3d world_from_cam = Eigen::Isometry3d::Identity();
-  world_from_cam.linear() << x, y, z;
-  world_from_cam.translation() = centre;
   Eigen::Matrix3d K;
   K << f, 0, 0.5 * (w - 1), 0, f, 0.5 * (h - 1), 0, 0, 1;
-  return Camera(K, world_from_cam.inverse(), w, h, d);
+  return Camera::lookAt(centre, target, Eigen::Vector3d::UnitZ(), K, w, h, d);
 }
 
 /// Exact area, in pixels, of the image of a sphere (centre `c` in camera coordinates, radius

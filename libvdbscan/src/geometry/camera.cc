@@ -140,6 +140,24 @@ Camera Camera::fromProjectionMatrix(const Matrix34d& P, int width, int height) {
   return Camera(K, cam_from_world, width, height);
 }
 
+Camera Camera::lookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target, const Eigen::Vector3d& up,
+                      const Eigen::Matrix3d& K, int width, int height, const Distortion& distortion) {
+  const Eigen::Vector3d axis = target - center;
+  if (!(axis.norm() > 0)) throw InputError("Camera::lookAt: the centre equals the target");
+  // Camera axes in the world: z towards the target, x to the right, y down the image.
+  const Eigen::Vector3d z = axis.normalized();
+  const Eigen::Vector3d side = z.cross(up);
+  if (!(side.norm() > 1e-12 * std::max(1.0, up.norm()))) {
+    throw InputError("Camera::lookAt: the up direction is parallel to the viewing axis");
+  }
+  const Eigen::Vector3d x = side.normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Isometry3d world_from_cam = Eigen::Isometry3d::Identity();
+  world_from_cam.linear() << x, y, z;
+  world_from_cam.translation() = center;
+  return Camera(K, world_from_cam.inverse(), width, height, distortion);
+}
+
 Eigen::Vector3d Camera::center() const {
   return -(cam_from_world_.linear().transpose() * cam_from_world_.translation());
 }

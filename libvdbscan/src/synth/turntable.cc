@@ -102,16 +102,7 @@ CameraSet ringCameras(const TurntableOptions& o, const Ring& ring, double distan
     const double az = (o.start_azimuth_deg + 360.0 * k / o.views) * kPi / 180.0;
     const Eigen::Vector3d centre =
         ring.center + distance * (std::cos(el) * (std::cos(az) * e1 + std::sin(az) * e2) + std::sin(el) * up);
-    // Camera axes in the world: z towards the object, x to the right, y down the image.
-    const Eigen::Vector3d z = (ring.center - centre).normalized();
-    const Eigen::Vector3d x = z.cross(up).normalized();
-    const Eigen::Vector3d y = z.cross(x);
-    Eigen::Matrix3d world_from_cam_rotation;
-    world_from_cam_rotation << x, y, z;
-    Eigen::Isometry3d world_from_cam = Eigen::Isometry3d::Identity();
-    world_from_cam.linear() = world_from_cam_rotation;
-    world_from_cam.translation() = centre;
-    Camera camera(K, world_from_cam.inverse(), o.width, o.height, o.distortion);
+    Camera camera = Camera::lookAt(centre, ring.center, up, K, o.width, o.height, o.distortion);
     camera.setName(viewName(k, o.views));
     cameras.push_back(std::move(camera));
   }

@@ -56,6 +56,13 @@ class Camera {
   /// K(2,2) = 1, R a proper rotation. Throws InputError when P's left 3x3 block is singular.
   static Camera fromProjectionMatrix(const Matrix34d& P, int width, int height);
 
+  /// A camera at `center_in_world` whose optical axis points at `target_in_world`, with the
+  /// image's up direction (camera -y) as close to `up_in_world` as the axis allows. InputError
+  /// when the centre equals the target or `up_in_world` is parallel to the axis.
+  static Camera lookAt(const Eigen::Vector3d& center_in_world, const Eigen::Vector3d& target_in_world,
+                       const Eigen::Vector3d& up_in_world, const Eigen::Matrix3d& K, int width, int height,
+                       const Distortion& distortion = {});
+
   const Eigen::Matrix3d& K() const { return K_; }
   double fx() const { return K_(0, 0); }
   double fy() const { return K_(1, 1); }
