@@ -113,17 +113,10 @@ TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
     // Cameras on a ring at distance 1, looking at the origin.
     const double a = v * M_PI / 2;
     const Eigen::Vector3d c(std::cos(a), std::sin(a), 0.0);
-    const Eigen::Vector3d z = -c, x = Eigen::Vector3d::UnitZ().cross(z).normalized(), y = z.cross(x);
-    Eigen::Matrix3d R;
-    R.row(0) = x;
-    R.row(1) = y;
-    R.row(2) = z;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = R;
-    T.translation() = -R * c;
     Eigen::Matrix3d K;
     K << 60, 0, (W - 1) / 2.0, 0, 60, (H - 1) / 2.0, 0, 0, 1;
-    cams.emplace_back(K, T, W, H);
+    // Image up is world -z (the frame this test was written in).
+    cams.push_back(Camera::lookAt(c, Eigen::Vector3d::Zero(), -Eigen::Vector3d::UnitZ(), K, W, H));
     cv::Mat m(H, W, CV_8UC1, cv::Scalar(0));
     cv::circle(m, cv::Point(W / 2, H / 2), 10, cv::Scalar(255), -1);
     masks.push_back(m);

@@ -14,6 +14,8 @@
 namespace vdbscan {
 namespace {
 
+using test::inputErrorOf;
+
 Camera makeCamera(std::mt19937& rng, const std::string& name, const Distortion& d = {}) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
@@ -33,21 +35,6 @@ Camera makeCamera(std::mt19937& rng, const std::string& name, const Distortion& 
 
 void writeFile(const std::string& path, const std::string& text) {
   std::ofstream(path) << text;
-}
-
-// The message of the InputError `f` throws, or "" (with a test failure) when it throws none.
-template <typename F>
-std::string inputErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "expected InputError, nothing thrown";
-  return "";
 }
 
 void expectSameCamera(const Camera& a, const Camera& b, double tol) {

@@ -14,6 +14,8 @@
 namespace vdbscan {
 namespace {
 
+using test::inputErrorOf;
+
 namespace fs = std::filesystem;
 
 // Cameras on a ring around the origin, looking at it, for `width` x `height` images.
@@ -22,19 +24,11 @@ CameraSet ringCameras(int n, int width, int height) {
   for (int i = 0; i < n; ++i) {
     const double a = 2 * M_PI * i / n;
     const Eigen::Vector3d centre(3 * std::cos(a), 0, 3 * std::sin(a));
-    const Eigen::Vector3d z = -centre.normalized(), y(0, -1, 0), x = y.cross(z);
-    Eigen::Matrix3d R;
-    R.row(0) = x;
-    R.row(1) = y;
-    R.row(2) = z;
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.linear() = R;
-    pose.translation() = -R * centre;
     Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
     K(0, 0) = K(1, 1) = 50 + i;
     K(0, 2) = (width - 1) / 2.0;
     K(1, 2) = (height - 1) / 2.0;
-    cams.emplace_back(K, pose, width, height);
+    cams.push_back(Camera::lookAt(centre, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), K, width, height));
   }
   return cams;
 }
@@ -47,20 +41,6 @@ std::string makeFolder(const std::string& tag, int n, int width, int height) {
                cv::Mat(height, width, CV_8UC3, cv::Scalar(i, 2 * i, 3 * i)));
   }
   return dir;
-}
-
-template <typename F>
-std::string inputErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "expected InputError, nothing thrown";
-  return "";
 }
 
 TEST(Dataset, JsonCamerasMatchedByName) {

@@ -3,7 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <exception>
 #include <string>
+
+#include "vdbscan/core/error.h"
 
 namespace vdbscan::test {
 
@@ -16,6 +19,22 @@ std::string dataPath(const std::string& relative);
 
 /// A fresh empty folder under the system temp folder, removed at the end of the test program.
 std::string tempDir(const std::string& tag);
+
+/// The message of the InputError `f` throws, or "" (with a test failure) when it throws none
+/// or another exception.
+template <typename F>
+std::string inputErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected InputError, got: " << e.what();
+    return "";
+  }
+  ADD_FAILURE() << "expected InputError, nothing thrown";
+  return "";
+}
 
 }  // namespace vdbscan::test
 
