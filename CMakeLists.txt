@@ -79,6 +79,9 @@ add_executable(vdbscan_cli ${VDBSCAN_TOOL_SOURCES})
 set_target_properties(vdbscan_cli PROPERTIES OUTPUT_NAME vdbscan)
 target_compile_options(vdbscan_cli PRIVATE ${VDBSCAN_WARNINGS})
 target_link_libraries(vdbscan_cli PRIVATE vdbscan CLI11::CLI11)
+# `vdbscan bench` finds the peer scripts in the source tree.
+set_source_files_properties(tools/cmd_bench.cc PROPERTIES COMPILE_DEFINITIONS
+                            VDBSCAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 if(VDBSCAN_BUILD_TESTS)
   enable_testing()
