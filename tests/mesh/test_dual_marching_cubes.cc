@@ -266,30 +266,81 @@ TEST(DualMarchingCubes, MaterialAtTheDataBorderIsClosed) {
 }
 
 TEST(DualMarchingCubes, DenseToSparseGivesTheSameMeshAsADenseCopy) {
+  // Integer samples at an integer iso (samples equal to it are common), and the same field
+  // scaled by 1/1000 at iso 0.3, which no float represents: the block scans compare in float
+  // against the nearest float on the inside side, the cells in double, and both must agree.
   const openvdb::Coord dims(96, 81, 67);
-  std::vector<float> data(std::size_t(dims.x()) * dims.y() * dims.z());
-  auto dense = openvdb::FloatGrid::create(0.0f);
-  auto acc = dense->getAccessor();
-  for (int z = 0; z < dims.z(); ++z)
-    for (int y = 0; y < dims.y(); ++y)
-      for (int x = 0; x < dims.x(); ++x) {
-        const double d = std::hypot(x - 40.3, y - 35.1, (z - 33.2) * 1.5);
-        const float v = float(std::round(1000.0 * std::exp(-d * d / 150.0)));
-        data[std::size_t(x) + dims.x() * (std::size_t(y) + std::size_t(dims.y()) * z)] = v;
-        acc.setValue(Coord(x, y, z), v);
+  for (const auto& [scale, iso] : {std::pair{1.0f, 300.0}, std::pair{0.001f, 0.3}}) {
+    for (const bool inside_above : {true, false}) {
+      SCOPED_TRACE("iso " + std::to_string(iso) + (inside_above ? " above" : " below"));
+      const float background = inside_above ? 0.0f : 1000.0f * scale;
+      std::vector<float> data(std::size_t(dims.x()) * dims.y() * dims.z());
+      auto dense = openvdb::FloatGrid::create(background);
+      auto acc = dense->getAccessor();
+      for (int z = 0; z < dims.z(); ++z)
+        for (int y = 0; y < dims.y(); ++y)
+          for (int x = 0; x < dims.x(); ++x) {
+            const double d = std::hypot(x - 40.3, y - 35.1, (z - 33.2) * 1.5);
+            float v = float(std::round(1000.0 * std::exp(-d * d / 150.0))) * scale;
+            if (!inside_above) v = 1000.0f * scale - v;
+            data[std::size_t(x) + dims.x() * (std::size_t(y) + std::size_t(dims.y()) * z)] = v;
+            acc.setValue(Coord(x, y, z), v);
+          }
+      MesherOptions o;
+      o.iso = inside_above ? iso : 1000.0 * double(scale) - iso;
+      o.inside_above = inside_above;
+      o.sharp_features = true;
+      auto sparse = denseToSparseForMeshing(data.data(), dims, o.iso, inside_above, background);
+      EXPECT_LT(sparse->tree().leafCount(), dense->tree().leafCount());
+      const Mesh a = meshGrid(*dense, o), b = meshGrid(*sparse, o);
+      ASSERT_FALSE(a.empty());
+      EXPECT_TRUE(a.vertices == b.vertices);
+      EXPECT_TRUE(a.normals == b.normals);
+      EXPECT_TRUE(a.quads == b.quads);
+      EXPECT_TRUE(a.triangles == b.triangles);
+      const auto t = test::checkTopology(b);
+      EXPECT_TRUE(t.ok()) << t.problem;
+    }
+  }
+}
+
+TEST(DualMarchingCubes, SamplesExactlyAtTheIsoValueAreInside) {
+  // A 3^3 plateau of samples at the iso value itself (for iso 0.3, which no float represents:
+  // the nearest float on the inside side), in air, once across a leaf boundary (7..9) and
+  // once starting on a leaf's lower face (8..10, reached only by the cells of the block
+  // below). Its surface is closed with one quad per sign-changing edge: 6 faces x 9.
+  for (const double iso : {300.0, 0.3}) {
+    for (const bool inside_above : {true, false}) {
+      for (const int start : {7, 8}) {
+        SCOPED_TRACE("iso " + std::to_string(iso) + (inside_above ? " above" : " below") + " start " +
+                     std::to_string(start));
+        float v = float(iso);
+        if (inside_above && double(v) < iso) v = std::nextafter(v, 1e30f);
+        if (!inside_above && double(v) > iso) v = std::nextafter(v, -1e30f);
+        const float air = inside_above ? 0.0f : float(2.0 * iso);
+        const openvdb::Coord dims(20, 20, 20);
+        std::vector<float> data(std::size_t(dims.x()) * dims.y() * dims.z(), air);
+        auto grid = openvdb::FloatGrid::create(air);
+        for (int z = start; z < start + 3; ++z)
+          for (int y = start; y < start + 3; ++y)
+            for (int x = start; x < start + 3; ++x) {
+              grid->tree().setValue(Coord(x, y, z), v);
+              data[std::size_t(x) + dims.x() * (std::size_t(y) + std::size_t(dims.y()) * z)] = v;
+            }
+        MesherOptions o;
+        o.iso = iso;
+        o.inside_above = inside_above;
+        auto sparse = denseToSparseForMeshing(data.data(), dims, iso, inside_above, air);
+        for (const auto* g : {grid.get(), sparse.get()}) {
+          const Mesh m = meshGrid(*g, o);
+          EXPECT_EQ(m.quads.size(), 54u);
+          const auto t = test::checkTopology(m);
+          EXPECT_TRUE(t.ok()) << t.problem;
+          EXPECT_EQ(t.genus, 0);
+        }
       }
-  MesherOptions o;
-  o.iso = 300;
-  o.inside_above = true;
-  o.sharp_features = true;
-  auto sparse = denseToSparseForMeshing(data.data(), dims, o.iso, true, 0.0f);
-  EXPECT_LT(sparse->tree().leafCount(), dense->tree().leafCount());
-  const Mesh a = meshGrid(*dense, o), b = meshGrid(*sparse, o);
-  ASSERT_FALSE(a.empty());
-  EXPECT_TRUE(a.vertices == b.vertices);
-  EXPECT_TRUE(a.normals == b.normals);
-  EXPECT_TRUE(a.quads == b.quads);
-  EXPECT_TRUE(a.triangles == b.triangles);
+    }
+  }
 }
 
 TEST(DualMarchingCubes, ColoursAndLabelsComeFromTheirGrids) {

@@ -13,6 +13,8 @@
 #include <openvdb/tools/Interpolation.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_sort.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -22,6 +24,7 @@
 #include <cmath>
 #include <cstdint>
 #include <sstream>
+#include <type_traits>
 #include <vector>
 
 #include "vdbscan/core/error.h"
@@ -211,61 +214,67 @@ struct BlockOutput {
 };
 
 // Samples of a block's neighbourhood, as g = value - iso (or iso - value), so that inside is
-// always g <= 0 and g grows towards the outside.
+// always g <= 0 and g grows towards the outside. Stored z fastest, as in OpenVDB's leaves, so
+// that filling it copies contiguous runs.
+constexpr int kStepX = kPad2, kStepY = kPad, kStepZ = 1;
+
 struct Samples {
   double g[kPad * kPad * kPad];
-  std::uint8_t in[kPad * kPad * kPad];  // g <= 0
-  void classify() {
-    for (int i = 0; i < kPad * kPad * kPad; ++i) in[i] = g[i] <= 0;
-  }
+  std::uint8_t in[kPad * kPad * kPad];  // g <= 0; set for the block's 9^3 cell corners only
   /// Marching-cubes configuration of cell (x,y,z): bit c set when corner c is inside.
   int config(int x, int y, int z) const {
     const int i = index(x, y, z);
-    return in[i] | (in[i + 1] << 1) | (in[i + kPad] << 2) | (in[i + kPad + 1] << 3) | (in[i + kPad2] << 4) |
-           (in[i + kPad2 + 1] << 5) | (in[i + kPad2 + kPad] << 6) | (in[i + kPad2 + kPad + 1] << 7);
+    return in[i] | (in[i + kStepX] << 1) | (in[i + kStepY] << 2) | (in[i + kStepX + kStepY] << 3) |
+           (in[i + kStepZ] << 4) | (in[i + kStepX + kStepZ] << 5) | (in[i + kStepY + kStepZ] << 6) |
+           (in[i + kStepX + kStepY + kStepZ] << 7);
   }
-  static int index(int x, int y, int z) { return (x + kMargin) + kPad * (y + kMargin) + kPad2 * (z + kMargin); }
+  static int index(int x, int y, int z) {
+    return kStepX * (x + kMargin) + kStepY * (y + kMargin) + kStepZ * (z + kMargin);
+  }
   double at(int x, int y, int z) const { return g[index(x, y, z)]; }
   Vec3d gradient(int x, int y, int z) const {
     const int i = index(x, y, z);
-    return Vec3d(0.5 * (g[i + 1] - g[i - 1]), 0.5 * (g[i + kPad] - g[i - kPad]),
-                 0.5 * (g[i + kPad2] - g[i - kPad2]));
+    return Vec3d(0.5 * (g[i + kStepX] - g[i - kStepX]), 0.5 * (g[i + kStepY] - g[i - kStepY]),
+                 0.5 * (g[i + kStepZ] - g[i - kStepZ]));
   }
 };
 
+/// Fills s.g for the samples origin-margin .. origin+8+margin of the block at `origin` (block
+/// coordinates -margin .. 8+margin; margin <= kMargin): one run per (x, y) from each of the
+/// up to 27 leaves (or tiles) it touches.
 template <typename TreeT>
-void fetchSamples(const TreeT& tree, openvdb::tree::ValueAccessor<const TreeT>& acc, const Coord& origin,
-                  double iso, double sign, Samples& out) {
+void fetchSamples(openvdb::tree::ValueAccessor<const TreeT>& acc, const Coord& origin, int margin, double iso,
+                  double sign, Samples& out) {
   using LeafT = typename TreeT::LeafNodeType;
-  const Coord lo = origin.offsetBy(-kMargin), hi = origin.offsetBy(kBlock + kMargin);
-  for (int bz = -1; bz <= 1; ++bz) {
-    for (int by = -1; by <= 1; ++by) {
-      for (int bx = -1; bx <= 1; ++bx) {
+  const Coord lo = origin.offsetBy(-margin), hi = origin.offsetBy(kBlock + margin);
+  const int b_lo = margin > 0 ? -1 : 0;
+  for (int bx = b_lo; bx <= 1; ++bx) {
+    for (int by = b_lo; by <= 1; ++by) {
+      for (int bz = b_lo; bz <= 1; ++bz) {
         const Coord leaf_origin = origin + Coord(bx * kBlock, by * kBlock, bz * kBlock);
         const Coord a = Coord::maxComponent(lo, leaf_origin);
         const Coord b = Coord::minComponent(hi, leaf_origin.offsetBy(kBlock - 1));
+        const int nz = b.z() - a.z() + 1;
         const LeafT* leaf = acc.probeConstLeaf(leaf_origin);
         if (leaf) {
           const auto* data = leaf->buffer().data();
-          for (int z = a.z(); z <= b.z(); ++z)
+          for (int x = a.x(); x <= b.x(); ++x)
             for (int y = a.y(); y <= b.y(); ++y) {
-              double* row = out.g + Samples::index(0, y - origin.y(), z - origin.z()) - origin.x();
-              const int yz = ((y & 7) << 3) | (z & 7);
-              for (int x = a.x(); x <= b.x(); ++x) {
-                row[x] = sign * (static_cast<double>(data[((x & 7) << 6) | yz]) - iso);
-              }
+              const auto* src = data + (((x & 7) << 6) | ((y & 7) << 3) | (a.z() & 7));
+              double* dst = out.g + Samples::index(x - origin.x(), y - origin.y(), a.z() - origin.z());
+              for (int k = 0; k < nz; ++k) dst[k] = sign * (static_cast<double>(src[k]) - iso);
             }
         } else {
           const double gv = sign * (static_cast<double>(acc.getValue(leaf_origin)) - iso);
-          for (int z = a.z(); z <= b.z(); ++z)
-            for (int y = a.y(); y <= b.y(); ++y)
-              for (int x = a.x(); x <= b.x(); ++x)
-                out.g[Samples::index(x - origin.x(), y - origin.y(), z - origin.z())] = gv;
+          for (int x = a.x(); x <= b.x(); ++x)
+            for (int y = a.y(); y <= b.y(); ++y) {
+              double* dst = out.g + Samples::index(x - origin.x(), y - origin.y(), a.z() - origin.z());
+              std::fill(dst, dst + nz, gv);
+            }
         }
       }
     }
   }
-  (void)tree;
 }
 
 // Configuration and face resolution of the cell at (x,y,z) of the block (x,y,z may be 8,
@@ -343,7 +352,7 @@ int neighbourhoodPlanes(const Samples& s, int x, int y, int z, const Vec3d& mean
                         double* weight, int capacity) {
   int n = 0;
   for (int a = 0; a < 3; ++a) {
-    const int step = a == 0 ? 1 : a == 1 ? kPad : kPad2;
+    const int step = a == 0 ? kStepX : a == 1 ? kStepY : kStepZ;
     for (int k = -1; k <= 2; ++k)
       for (int j = -1; j <= 2; ++j)
         for (int i = -1; i <= 2; ++i) {
@@ -431,27 +440,73 @@ Vec3d placeVertex(const Samples& s, int x, int y, int z, const PatchPoint* pts, 
 // Blocks of cells to visit: every cell with a sign change has an inside corner, which lies
 // either in a leaf (the cell is in that leaf's block or one of its seven lower neighbours) or
 // in an inside tile (the cell straddles the tile's boundary: one of its shell blocks).
-template <typename TreeT>
-std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
-  std::vector<Coord> blocks;
-  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-    // The lower neighbour block along an axis only has cells reaching into this leaf through
-    // its face at local coordinate 0 on that axis: add it only when an inside sample is there.
-    bool reach[8] = {false};
-    const auto* data = leaf->buffer().data();
-    for (int offset = 0; offset < kBlock * kBlock * kBlock; ++offset) {
-      if (!(sign * (static_cast<double>(data[offset]) - iso) <= 0)) continue;
-      // Leaf offsets are x-major: offset = x << 6 | y << 3 | z.
-      const int zero = ((offset >> 6) == 0) | ((((offset >> 3) & 7) == 0) << 1) | (((offset & 7) == 0) << 2);
-      for (int c = 0; c < 8; ++c) {
-        if ((c & zero) == c) reach[c] = true;
-      }
+// Samples at or below (inside_above: at or above) the iso value are inside. Equivalent to
+// sign * (value - iso) <= 0 (a difference of doubles is zero only when they are equal). For
+// float samples the comparison is made in float against the nearest float on the inside side
+// of iso, which gives the same answer for every float and lets the compiler vectorise it.
+template <typename ValueT>
+inline int countInside(const ValueT* data, int n, double iso, bool inside_above) {
+  int count = 0;
+  if constexpr (std::is_same_v<ValueT, float>) {
+    float bound = static_cast<float>(iso);
+    if (inside_above && static_cast<double>(bound) < iso) bound = std::nextafter(bound, HUGE_VALF);
+    if (!inside_above && static_cast<double>(bound) > iso) bound = std::nextafter(bound, -HUGE_VALF);
+    if (inside_above) {
+      for (int i = 0; i < n; ++i) count += data[i] >= bound;
+    } else {
+      for (int i = 0; i < n; ++i) count += data[i] <= bound;
     }
-    const Coord o = leaf->origin();
-    for (int c = 0; c < 8; ++c) {
-      if (reach[c]) blocks.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
+  } else {
+    for (int i = 0; i < n; ++i) {
+      const double v = static_cast<double>(data[i]);
+      count += inside_above ? v >= iso : v <= iso;
     }
   }
+  return count;
+}
+
+template <typename TreeT>
+std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
+  using LeafT = typename TreeT::LeafNodeType;
+  const bool inside_above = sign < 0;
+  std::vector<const LeafT*> leaves;
+  leaves.reserve(tree.leafCount());
+  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+  // Per leaf, the blocks whose cells can reach an inside sample of it (parallel over leaves,
+  // each thread into its own list; sorted below, so the thread count does not matter).
+  using Blocks = std::vector<Coord>;
+  tbb::enumerable_thread_specific<Blocks> per_thread;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
+    Blocks& found = per_thread.local();
+    for (std::size_t li = r.begin(); li != r.end(); ++li) {
+      const auto* data = leaves[li]->buffer().data();
+      if (countInside(data, kBlock * kBlock * kBlock, iso, inside_above) == 0) continue;
+      // The lower neighbour block along an axis only has cells reaching into this leaf
+      // through its face at local coordinate 0 on that axis: add it only when an inside
+      // sample is there. Leaf offsets are x-major: offset = x << 6 | y << 3 | z.
+      // reach[c]: an inside sample on the lower faces of all the axes in c.
+      auto inside = [&](int offset) { return sign * (static_cast<double>(data[offset]) - iso) <= 0; };
+      bool reach[8] = {true, false, false, false, false, false, false, false};
+      reach[1] = countInside(data, kBlock * kBlock, iso, inside_above) > 0;  // x = 0: offsets 0..63
+      for (int u = 0; u < kBlock; ++u)
+        for (int v = 0; v < kBlock; ++v) {
+          reach[2] |= inside((u << 6) | v);         // y = 0: (x, z) = (u, v)
+          reach[4] |= inside((u << 6) | (v << 3));  // z = 0: (x, y) = (u, v)
+        }
+      for (int v = 0; v < kBlock; ++v) {  // the lines where two faces meet, and their corner
+        reach[3] |= inside(v);       // x = 0, y = 0: z = v
+        reach[5] |= inside(v << 3);  // x = 0, z = 0: y = v
+        reach[6] |= inside(v << 6);  // y = 0, z = 0: x = v
+      }
+      reach[7] = inside(0);
+      const Coord o = leaves[li]->origin();
+      for (int c = 0; c < 8; ++c) {
+        if (reach[c]) found.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
+      }
+    }
+  });
+  Blocks blocks;
+  for (const Blocks& b : per_thread) blocks.insert(blocks.end(), b.begin(), b.end());
   using IterT = typename TreeT::ValueAllCIter;
   IterT it = tree.cbeginValueAll();
   it.setMaxDepth(IterT::LEAF_DEPTH - 1);
@@ -480,7 +535,7 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
       }
     }
   }
-  std::sort(blocks.begin(), blocks.end());
+  tbb::parallel_sort(blocks.begin(), blocks.end());
   blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
   return blocks;
 }
@@ -541,68 +596,85 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
     const double total_work = 2.0 * std::max<std::size_t>(nblocks, 1);
 
     // Pass 1: cells, patches, vertices.
+    // Samples needed around a block: the neighbour cell's corners (doubled-edge check) and the
+    // central differences of the normals reach one sample beyond the block, the QEF's 4^3
+    // neighbourhood of gradients two.
+    const int margin = sharp ? 2 : 1;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nblocks, 4), [&](const tbb::blocked_range<std::size_t>& r) {
       openvdb::tree::ValueAccessor<const TreeT> acc(tree);
       Samples s;
       for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
         const Coord origin = blocks[bi];
-        fetchSamples(tree, acc, origin, iso, sign, s);
-        s.classify();
+        fetchSamples(acc, origin, margin, iso, sign, s);
         BlockOutput& bo = out[bi];
+        // Classify the 9^3 corners of the block's cells.
         int n_in = 0;
-        for (int z = 0; z <= kBlock; ++z)
+        for (int x = 0; x <= kBlock; ++x)
           for (int y = 0; y <= kBlock; ++y) {
-            const std::uint8_t* row = s.in + Samples::index(0, y, z);
-            for (int x = 0; x <= kBlock; ++x) n_in += row[x];
+            const int i0 = Samples::index(x, y, 0);
+            for (int z = 0; z <= kBlock; ++z) {
+              const std::uint8_t inside = s.g[i0 + z] <= 0;
+              s.in[i0 + z] = inside;
+              n_in += inside;
+            }
           }
         if (n_in > 0 && n_in < (kBlock + 1) * (kBlock + 1) * (kBlock + 1)) {
-          bo.cell_index.assign(kBlock * kBlock * kBlock, -1);
+          // The cells with a sign change, in x-fastest order; then room for their records.
+          std::uint16_t surface[kBlock * kBlock * kBlock];
+          int n_surface = 0;
           for (int z = 0; z < kBlock; ++z)
             for (int y = 0; y < kBlock; ++y)
               for (int x = 0; x < kBlock; ++x) {
                 const int quick = s.config(x, y, z);
-                if (quick == 0 || quick == 255) continue;
-                double cg[8];
-                const int config = cellConfig(s, x, y, z, cg);
-                const int res = cellResolution(config, cg);
-                const CaseEntry& e = table(config, res);
-                CellRecord rec;
-                rec.local = std::uint16_t(x + kBlock * (y + kBlock * z));
-                rec.entry = std::uint16_t(config * 64 + res);
-                rec.first_vertex = std::int32_t(bo.positions.size());
-                rec.split_vertex[0] = rec.split_vertex[1] = rec.split_vertex[2] = -1;
-                bo.ambiguous_faces += std::size_t(__builtin_popcount(e.ambiguous));
-                PatchPoint pts[12];
-                for (int p = 0; p < e.num_patches; ++p) {
-                  int n = 0;
-                  for (int edge = 0; edge < 12; ++edge) {
-                    if (e.edge_patch[edge] == p) pts[n++] = edgeCrossing(s, x, y, z, edge, cg, sharp);
-                  }
-                  const Vec3d local = placeVertex(s, x, y, z, pts, n, sharp, cutoff);
-                  bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
-                  if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
-                }
-                // Doubled-edge fix on the +axis faces: both this cell and its neighbour hold
-                // both segments of the shared face in one patch.
-                for (int a = 0; a < 3; ++a) {
-                  const int f = 2 * a + 1;
-                  if (!((e.same_patch >> f) & 1)) continue;
-                  const int nx = x + (a == 0), ny = y + (a == 1), nz = z + (a == 2);
-                  double ng[8];
-                  const int nconfig = cellConfig(s, nx, ny, nz, ng);
-                  const CaseEntry& ne = table(nconfig, cellResolution(nconfig, ng));
-                  if (!((ne.same_patch >> (2 * a)) & 1)) continue;
-                  const PatchPoint p0 = edgeCrossing(s, x, y, z, e.split_edge[f][0], cg);
-                  const PatchPoint p1 = edgeCrossing(s, x, y, z, e.split_edge[f][1], cg);
-                  const Vec3d local = (p0.p + p1.p) * 0.5;
-                  rec.split_vertex[a] = std::int32_t(bo.positions.size());
-                  bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
-                  if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
-                  ++bo.split_vertices;
-                }
-                bo.cell_index[rec.local] = std::int16_t(bo.cells.size());
-                bo.cells.push_back(rec);
+                if (quick != 0 && quick != 255) surface[n_surface++] = std::uint16_t(x + kBlock * (y + kBlock * z));
               }
+          bo.cell_index.assign(kBlock * kBlock * kBlock, -1);
+          bo.cells.reserve(std::size_t(n_surface));
+          bo.positions.reserve(std::size_t(n_surface) + 4);
+          if (with_normals) bo.gradients.reserve(std::size_t(n_surface) + 4);
+          for (int si = 0; si < n_surface; ++si) {
+            const int x = surface[si] % kBlock, y = (surface[si] / kBlock) % kBlock, z = surface[si] / (kBlock * kBlock);
+            double cg[8];
+            const int config = cellConfig(s, x, y, z, cg);
+            const int res = cellResolution(config, cg);
+            const CaseEntry& e = table(config, res);
+            CellRecord rec;
+            rec.local = std::uint16_t(x + kBlock * (y + kBlock * z));
+            rec.entry = std::uint16_t(config * 64 + res);
+            rec.first_vertex = std::int32_t(bo.positions.size());
+            rec.split_vertex[0] = rec.split_vertex[1] = rec.split_vertex[2] = -1;
+            bo.ambiguous_faces += std::size_t(__builtin_popcount(e.ambiguous));
+            PatchPoint pts[12];
+            for (int p = 0; p < e.num_patches; ++p) {
+              int n = 0;
+              for (int edge = 0; edge < 12; ++edge) {
+                if (e.edge_patch[edge] == p) pts[n++] = edgeCrossing(s, x, y, z, edge, cg, sharp);
+              }
+              const Vec3d local = placeVertex(s, x, y, z, pts, n, sharp, cutoff);
+              bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
+              if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
+            }
+            // Doubled-edge fix on the +axis faces: both this cell and its neighbour hold
+            // both segments of the shared face in one patch.
+            for (int a = 0; a < 3; ++a) {
+              const int f = 2 * a + 1;
+              if (!((e.same_patch >> f) & 1)) continue;
+              const int nx = x + (a == 0), ny = y + (a == 1), nz = z + (a == 2);
+              double ng[8];
+              const int nconfig = cellConfig(s, nx, ny, nz, ng);
+              const CaseEntry& ne = table(nconfig, cellResolution(nconfig, ng));
+              if (!((ne.same_patch >> (2 * a)) & 1)) continue;
+              const PatchPoint p0 = edgeCrossing(s, x, y, z, e.split_edge[f][0], cg, false);
+              const PatchPoint p1 = edgeCrossing(s, x, y, z, e.split_edge[f][1], cg, false);
+              const Vec3d local = (p0.p + p1.p) * 0.5;
+              rec.split_vertex[a] = std::int32_t(bo.positions.size());
+              bo.positions.push_back(Vec3d(origin.x() + x, origin.y() + y, origin.z() + z) + local);
+              if (with_normals) bo.gradients.push_back(gradientAt(s, x, y, z, local));
+              ++bo.split_vertices;
+            }
+            bo.cell_index[rec.local] = std::int16_t(bo.cells.size());
+            bo.cells.push_back(rec);
+          }
         }
         reportOrThrow(progress, double(++done) / total_work);
       }
@@ -883,8 +955,7 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
   if (!data) throw InputError("denseToSparseForMeshing: null data");
   if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) throw InputError("denseToSparseForMeshing: empty dimensions");
   const double sign = inside_above ? -1.0 : 1.0;
-  auto inside = [&](float v) { return sign * (double(v) - iso) <= 0; };
-  if (inside(background)) throw InputError("denseToSparseForMeshing: the background value is inside");
+  if (sign * (double(background) - iso) <= 0) throw InputError("denseToSparseForMeshing: the background value is inside");
   const int nbx = (dims.x() + 7) / 8, nby = (dims.y() + 7) / 8, nbz = (dims.z() + 7) / 8;
   const std::size_t nb = std::size_t(nbx) * nby * nbz;
   // Per block: 0 all outside, 1 all inside, 2 mixed. Samples beyond the array are background.
@@ -895,21 +966,16 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t b = r.begin(); b != r.end(); ++b) {
         const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-        bool any_in = false, any_out = false;
         const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
-        if (x1 - bx * 8 < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8) any_out = true;  // partly background
+        const int nx = x1 - bx * 8;
+        int n_in = 0;
         for (int z = bz * 8; z < z1; ++z)
           for (int y = by * 8; y < y1; ++y) {
-            const float* row = data + (std::size_t(z) * dims.y() + y) * dims.x();
-            for (int x = bx * 8; x < x1; ++x) {
-              if (inside(row[x])) {
-                if (!any_in) inside_value[b] = row[x];
-                any_in = true;
-              } else {
-                any_out = true;
-              }
-            }
+            n_in += dmc_internal::countInside(data + (std::size_t(z) * dims.y() + y) * dims.x() + bx * 8, nx, iso, inside_above);
           }
+        const bool partial = nx < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;  // partly background
+        const bool any_in = n_in > 0, any_out = partial || n_in < nx * (y1 - by * 8) * (z1 - bz * 8);
+        if (any_in && !any_out) inside_value[b] = data[(std::size_t(bz * 8) * dims.y() + by * 8) * dims.x() + bx * 8];
         cls[b] = any_in && any_out ? 2 : (any_in ? 1 : 0);
       }
     });
@@ -940,17 +1006,20 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
         if (!make_leaf[b]) continue;
         const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
         auto* leaf = new openvdb::FloatTree::LeafNodeType(Coord(bx * 8, by * 8, bz * 8), background, true);
-        for (int z = 0; z < 8; ++z)
-          for (int y = 0; y < 8; ++y)
-            for (int x = 0; x < 8; ++x) {
-              const int gx = bx * 8 + x, gy = by * 8 + y, gz = bz * 8 + z;
-              const openvdb::Index offset = openvdb::Index((x << 6) | (y << 3) | z);
-              if (gx < dims.x() && gy < dims.y() && gz < dims.z()) {
-                leaf->setValueOnly(offset, data[(std::size_t(gz) * dims.y() + gy) * dims.x() + gx]);
-              } else {
-                leaf->setValueOff(offset, background);
-              }
+        float* values = leaf->buffer().data();
+        const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
+        // Samples beyond the array stay inactive background.
+        const bool partial = x1 - bx * 8 < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;
+        if (partial) leaf->setValuesOff();
+        for (int z = bz * 8; z < z1; ++z)
+          for (int y = by * 8; y < y1; ++y) {
+            const float* row = data + (std::size_t(z) * dims.y() + y) * dims.x();
+            for (int x = bx * 8; x < x1; ++x) {
+              const openvdb::Index offset = openvdb::Index(((x & 7) << 6) | ((y & 7) << 3) | (z & 7));
+              values[offset] = row[x];
+              if (partial) leaf->setValueOn(offset);
             }
+          }
         leaves[b] = leaf;
       }
     });
