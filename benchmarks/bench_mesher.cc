@@ -100,59 +100,48 @@ void setTopologyCounters(benchmark::State& state, const Mesh& mesh) {
   state.counters["nonmanifold_edges"] = double(t.nonmanifold_edges);
 }
 
-// Ours, end to end from the dense array.
-void BM_DMC_EndToEnd(benchmark::State& state, const std::string& name) {
+// The named volume, or null after marking the benchmark skipped.
+const Volume* requireVolume(benchmark::State& state, const std::string& name) {
   openvdb::initialize();
   const Volume& v = volume(name);
-  if (!v.ok) {
-    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
-    return;
-  }
+  if (v.ok) return &v;
+  state.SkipWithError("volume not available (set VDBSCAN_DATA)");
+  return nullptr;
+}
+
+// Ours: end to end from the dense array (dense-to-sparse + mesh), or meshing only an already
+// sparse grid; --sharp (QEF vertex placement) when `sharp`.
+void runDmc(benchmark::State& state, const std::string& name, bool end_to_end, bool sharp) {
+  const Volume* v = requireVolume(state, name);
+  if (!v) return;
   MesherOptions o;
-  o.iso = v.iso;
+  o.iso = v->iso;
   o.inside_above = true;
+  o.sharp_features = sharp;
   o.parallelism.threads = int(state.range(0));
+  auto sparse = [&] {
+    auto grid = denseToSparseForMeshing(v->data.data(), v->dims, v->iso, true, 0.0f, o.parallelism);
+    grid->setTransform(transformOf(*v));
+    return grid;
+  };
+  openvdb::FloatGrid::Ptr grid = end_to_end ? nullptr : sparse();
   Mesh mesh;
-  MesherSummary s;
   for (auto _ : state) {
-    auto grid = denseToSparseForMeshing(v.data.data(), v.dims, v.iso, true, 0.0f, o.parallelism);
-    grid->setTransform(transformOf(v));
-    mesh = meshGrid(*grid, o, &s);
+    mesh = meshGrid(end_to_end ? *sparse() : *grid, o);
     benchmark::DoNotOptimize(mesh.vertices.data());
   }
   setTopologyCounters(state, mesh);
 }
 
-// Ours on an already sparse grid (meshing only).
-void BM_DMC_MeshOnly(benchmark::State& state, const std::string& name) {
-  openvdb::initialize();
-  const Volume& v = volume(name);
-  if (!v.ok) {
-    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
-    return;
-  }
-  MesherOptions o;
-  o.iso = v.iso;
-  o.inside_above = true;
-  o.parallelism.threads = int(state.range(0));
-  auto grid = denseToSparseForMeshing(v.data.data(), v.dims, v.iso, true, 0.0f, o.parallelism);
-  grid->setTransform(transformOf(v));
-  Mesh mesh;
-  for (auto _ : state) {
-    mesh = meshGrid(*grid, o);
-    benchmark::DoNotOptimize(mesh.vertices.data());
-  }
-  setTopologyCounters(state, mesh);
-}
+void BM_DMC_EndToEnd(benchmark::State& state, const std::string& name) { runDmc(state, name, true, false); }
+void BM_DMC_MeshOnly(benchmark::State& state, const std::string& name) { runDmc(state, name, false, false); }
+void BM_DMC_Sharp_MeshOnly(benchmark::State& state, const std::string& name) { runDmc(state, name, false, true); }
 
 // OpenVDB: dense copy into a grid, then volumeToMesh (adaptivity 0).
 void BM_VolumeToMesh_EndToEnd(benchmark::State& state, const std::string& name) {
-  openvdb::initialize();
-  const Volume& v = volume(name);
-  if (!v.ok) {
-    state.SkipWithError("volume not available (set VDBSCAN_DATA)");
-    return;
-  }
+  const Volume* pv = requireVolume(state, name);
+  if (!pv) return;
+  const Volume& v = *pv;
   tbb::task_arena arena(int(state.range(0)));
   std::vector<openvdb::Vec3s> points;
   std::vector<openvdb::Vec4I> quads;
@@ -183,6 +172,7 @@ BENCHMARK_CAPTURE(BM_DMC_MeshOnly, synthetic, std::string("synthetic"))->Arg(1)-
 BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_Sharp_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();
