@@ -1,12 +1,15 @@
 // `vdbscan simulate turntable`: render a synthetic turntable data set (colour images, exact
-// masks, cameras, ground truth) from a built-in scene or a mesh file. `range` and `ct` are
-// reserved for the range-scan and CT simulators.
+// masks, cameras, ground truth) from a built-in scene or a mesh file. `simulate ct`: a CT
+// phantom volume (synth/ct_phantom.h) written as NRRD. `range` is reserved for the range-scan
+// simulator.
 #include <filesystem>
 #include <sstream>
 
 #include "command.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/synth/ct_phantom.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 
@@ -24,6 +27,10 @@ struct SimulateArgs {
   std::vector<int> background;
   std::string units;
   bool overwrite = false;
+  // simulate ct
+  CtPhantomOptions phantom;
+  std::vector<double> ct_spacing;
+  std::string ct_type = "float32";
 } args;
 
 void setup(CLI::App& app) {
@@ -34,7 +41,12 @@ void setup(CLI::App& app) {
       "             images DIR/view_000.png..., exact silhouettes DIR/masks/view_000.png...,\n"
       "             DIR/cameras.json, DIR/ground_truth.ply (the scene, world units) and\n"
       "             DIR/manifest.json. The folder is a data set for `vdbscan hull` and friends.\n"
-      "  range, ct  not yet available.\n"
+      "  ct         a CT scan of the object (partial volume, slice profile, in-plane blur,\n"
+      "             noise, tilt about the scanner x axis) as one NRRD volume --out FILE.nrrd\n"
+      "             that `vdbscan ct` reads. Lengths in the scene's units (metres unless\n"
+      "             --scale): the defaults are the CT paper's scanner (0.205 mm pixels, 1.5 mm\n"
+      "             slices every 1 mm), multiplied by --scale.\n"
+      "  range      not yet available.\n"
       "\n"
       "Built-in scenes (metres): sphere, torus, box, box-holes, box-dent (a pit the visual hull\n"
       "cannot see), bowl, test-part (1 x 4 x 9 cm), city (three boxes hiding each other); or\n"
@@ -44,12 +56,34 @@ void setup(CLI::App& app) {
       "Example:\n"
       "  vdbscan simulate turntable --scene box-dent --views 36 --out data/dent\n"
       "  vdbscan simulate turntable --scene bunny.obj --up y --width 1024 --height 768 "
-      "--focal 1200 --out data/bunny");
-  app.add_option("KIND", args.kind, "What to simulate: turntable (range, ct: not yet available)")
+      "--focal 1200 --out data/bunny\n"
+      "  vdbscan simulate ct --scene test-part --blur 0.3e-3 --noise 10 --air -1000 --material 2000 "
+      "--out part.nrrd");
+  app.add_option("KIND", args.kind, "What to simulate: turntable or ct (range: not yet available)")
       ->required()
       ->check(CLI::IsMember({"turntable", "range", "ct"}));
   app.add_option("--scene", args.scene, "Built-in scene name or mesh file");
-  app.add_option("--out", args.out, "Output data-set folder (created)");
+  app.add_option("--out", args.out, "Output data-set folder (created); ct: the NRRD volume file");
+  CtPhantomOptions& ph = args.phantom;
+  app.add_option("--spacing", args.ct_spacing, "ct: pixel x, y and slice step z, world units (default 0.205e-3,0.205e-3,1e-3 x scale)")
+      ->delimiter(',')
+      ->expected(3);
+  app.add_option("--slice-thickness", ph.slice_thickness, "ct: width of the slice profile, world units (default 1.5e-3 x scale; 0 = point)");
+  app.add_option("--blur", ph.blur_sigma, "ct: in-plane Gaussian point-spread sigma, world units (default 0)");
+  app.add_option("--tilt", ph.tilt_deg, "ct: part rotated about the scanner x axis through its centroid, degrees")
+      ->capture_default_str();
+  app.add_option("--air", ph.background_value, "ct: value of empty space")->capture_default_str();
+  app.add_option("--material", ph.material_value, "ct: value of fully covered voxels")->capture_default_str();
+  app.add_option("--noise", ph.noise_sigma, "ct: Gaussian noise sigma, value units")->capture_default_str();
+  app.add_option("--margin", ph.margin, "ct: air around the part, world units (default 2e-3 x scale)");
+  app.add_option("--seed", ph.seed, "ct: noise seed")->capture_default_str();
+  app.add_option("--subsamples", ph.subsamples, "ct: sub-sample rows per pixel across y (x is exact)")
+      ->capture_default_str();
+  app.add_option("--slice-subsamples", ph.slice_subsamples, "ct: sub-samples across the slice profile")
+      ->capture_default_str();
+  app.add_option("--type", args.ct_type, "ct: NRRD sample type: float32 or int16 (rounded)")
+      ->check(CLI::IsMember({"float32", "int16", "uint16"}))
+      ->capture_default_str();
   TurntableOptions& t = args.turntable;
   app.add_option("--views", t.views, "Number of views on the ring")->capture_default_str();
   app.add_option("--width", t.width, "Image width, pixels")->capture_default_str();
@@ -135,9 +169,103 @@ void prepareFolder(const std::string& out, bool overwrite) {
   }
 }
 
+int runCt(Context& ctx) {
+  if (args.scene.empty()) throw InputError("simulate ct needs --scene NAME-or-MESH");
+  if (args.out.empty()) throw InputError("simulate ct needs --out VOLUME.nrrd");
+  const double scale = args.turntable.object_scale;
+  SceneOptions so = args.scene_options;
+  so.scale = scale;
+  CtPhantomOptions o = args.phantom;
+  const CtPhantomOptions defaults;
+  // Lengths left at their defaults follow the scene's scale (they are metres).
+  if (o.slice_thickness == defaults.slice_thickness) o.slice_thickness *= scale;
+  if (o.margin == defaults.margin) o.margin *= scale;
+  o.spacing = args.ct_spacing.empty() ? defaults.spacing * scale
+                                      : openvdb::Vec3d(args.ct_spacing[0], args.ct_spacing[1], args.ct_spacing[2]);
+  o.parallelism = ctx.parallelism;
+  // Keep the noise of the air in the file: store samples down to 6 sigma below it (a lower
+  // one occurs once in 1e9 samples), and read them back with that background.
+  if (o.noise_sigma > 0) o.grid_background = o.background_value - 6.0 * o.noise_sigma;
+  o.validate();
+  SampleType type;
+  ByteOrder order;
+  parseRawType(args.ct_type, &type, &order);
+
+  const bool built_in = isSceneName(args.scene);
+  SceneInfo info;
+  Mesh scene;
+  {
+    Timer timer(ctx, "load_scene");
+    scene = loadScene(args.scene, so, &info);
+  }
+  if (!built_in) ctx.addInput(args.scene);
+  CtPhantomSummary s;
+  Workspace ws = [&] {
+    Timer timer(ctx, "scan");
+    return makeCtPhantom(scene, o, &s, ctx.progress);
+  }();
+  {
+    Timer timer(ctx, "write");
+    writeNrrdVolume(args.out, *ws.get<openvdb::FloatGrid>(o.grid_name), s.dims, type, ctx.progress);
+  }
+  ctx.addOutput(args.out);
+
+  auto& p = ctx.report["parameters"];
+  p["kind"] = "ct";
+  p["scene"] = args.scene;
+  p["object_scale"] = scale;
+  p["spacing"] = {o.spacing[0], o.spacing[1], o.spacing[2]};
+  p["slice_thickness"] = o.slice_thickness;
+  p["blur_sigma"] = o.blur_sigma;
+  p["tilt_deg"] = o.tilt_deg;
+  p["air"] = o.background_value;
+  p["material"] = o.material_value;
+  p["noise_sigma"] = o.noise_sigma;
+  p["margin"] = o.margin;
+  p["seed"] = o.seed;
+  p["subsamples"] = o.subsamples;
+  p["slice_subsamples"] = o.slice_subsamples;
+  p["type"] = args.ct_type;
+  if (built_in) {
+    p["resolution"] = so.resolution;
+    p["holes"] = so.holes;
+  }
+  auto& sum = ctx.report["summary"];
+  sum["dims"] = {s.dims.x(), s.dims.y(), s.dims.z()};
+  sum["origin"] = {s.origin[0], s.origin[1], s.origin[2]};
+  sum["part_volume"] = s.part_volume;
+  sum["coverage_volume"] = s.coverage_volume;
+  sum["active_voxels"] = s.active_voxels;
+  nlohmann::json m = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int c = 0; c < 4; ++c) row.push_back(s.scan_from_part.matrix()(r, c));
+    m.push_back(row);
+  }
+  sum["scan_from_part"] = m;
+  if (built_in) {
+    sum["ground_truth_volume"] = info.volume;
+    sum["ground_truth_area"] = info.area;
+  }
+  std::ostringstream line;
+  line << "wrote " << args.out << ": CT scan of '" << args.scene << "', " << s.dims.x() << "x" << s.dims.y() << "x"
+       << s.dims.z() << " " << args.ct_type << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1] << " x "
+       << o.spacing[2] << ", slice thickness " << o.slice_thickness << ", blur " << o.blur_sigma << ", tilt "
+       << o.tilt_deg << " deg";
+  ctx.print(line.str());
+  std::ostringstream detail;
+  detail << "  part volume " << s.part_volume << " (coverage " << s.coverage_volume << "), air " << o.background_value
+         << ", material " << o.material_value << ", noise " << o.noise_sigma << "; read back with: vdbscan ct "
+         << args.out << " --background " << o.grid_background.value_or(o.background_value)
+         << " --threshold vpm --reference-volume " << s.part_volume;
+  ctx.print(detail.str());
+  return kExitOk;
+}
+
 int run(Context& ctx) {
+  if (args.kind == "ct") return runCt(ctx);
   if (args.kind != "turntable") {
-    throw InputError("simulate " + args.kind + " is not yet available (available: simulate turntable)");
+    throw InputError("simulate " + args.kind + " is not yet available (available: simulate turntable, simulate ct)");
   }
   if (args.scene.empty()) throw InputError("simulate turntable needs --scene NAME-or-MESH");
   if (args.out.empty()) throw InputError("simulate turntable needs --out DIR");
@@ -239,7 +367,7 @@ int run(Context& ctx) {
 }
 
 const bool registered =
-    registerCommand({"simulate", "Render synthetic data sets with exact ground truth (turntable)", 10, setup, run});
+    registerCommand({"simulate", "Render synthetic data sets with exact ground truth (turntable, ct)", 10, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

@@ -13,6 +13,8 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/ct/volume_io.h"
+#include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/scenes.h"
 
 namespace fs = std::filesystem;
 
@@ -534,6 +536,56 @@ TEST(VolumeIoData, DicomInconsistentSeriesRejected) {
               std::string("\x28\x00\x11\x00\x02\x00\x00\x00\x00\x01", 10));
     expectInputErrorNaming(tmp, "pixels in a series of 512x512");
   }
+}
+
+}  // namespace
+}  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+// writeNrrdVolume -> readVolume gives the same samples and transform: a noisy phantom (values
+// of every sign, a non-trivial origin, anisotropic spacing) in float32 bit for bit, and in
+// int16 rounded.
+TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
+  const std::string dir = test::tempDir("nrrd_write");
+  CtPhantomOptions po;
+  po.spacing = openvdb::Vec3d(0.7e-3, 0.6e-3, 1.1e-3);
+  po.blur_sigma = 0.5e-3;
+  po.noise_sigma = 15.0;
+  po.background_value = -1000.0;
+  po.material_value = 1200.0;
+  po.grid_background = -1000.0 - 6 * 15.0;
+  CtPhantomSummary ps;
+  Workspace ws = makeCtPhantom(makeScene("torus", SceneOptions{0.3, 24, 3}), po, &ps);
+  const auto& grid = *ws.get<openvdb::FloatGrid>("density");
+  for (SampleType type : {SampleType::Float32, SampleType::Int16}) {
+    const std::string path = dir + "/phantom_" + sampleTypeName(type) + ".nrrd";
+    writeNrrdVolume(path, grid, ps.dims, type);
+    VolumeReadOptions ro;
+    ro.background = *po.grid_background;
+    VolumeSummary vs;
+    Workspace back = readVolume(path, ro, &vs);
+    EXPECT_EQ(vs.dims, ps.dims);
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_NEAR(vs.spacing[a], po.spacing[a], 1e-15);
+      EXPECT_NEAR(vs.origin[a], ps.origin[a], 1e-15);
+    }
+    const auto& g = *back.get<openvdb::FloatGrid>("density");
+    auto acc = g.getConstAccessor();
+    std::size_t mismatched = 0;
+    for (int k = 0; k < ps.dims.z(); ++k)
+      for (int j = 0; j < ps.dims.y(); ++j)
+        for (int i = 0; i < ps.dims.x(); ++i) {
+          const openvdb::Coord c(i, j, k);
+          const float want = type == SampleType::Float32 ? grid.tree().getValue(c) : std::round(grid.tree().getValue(c));
+          if (acc.getValue(c) != want) ++mismatched;
+        }
+    EXPECT_EQ(mismatched, 0u) << sampleTypeName(type);
+    if (type == SampleType::Float32) EXPECT_EQ(g.activeVoxelCount(), grid.activeVoxelCount());
+  }
+  EXPECT_NE(test::inputErrorOf([&] { writeNrrdVolume(dir + "/bad.nrrd", grid, openvdb::Coord(0, 4, 4)); }).find("dims"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -101,9 +101,10 @@ TEST(CtPhantom, BlurAndTiltKeepTheVolume) {
     // The normalised kernel moves value but keeps the sum (float storage: 1e-6 relative).
     EXPECT_NEAR(sum / 1000.0 * voxel, s.coverage_volume, 1e-6 * s.coverage_volume);
     // Midpoint sampling places a face to within half a sub-sample: area x half-step bounds the
-    // volume error (faces perpendicular to y: dy / 16; across the profile: 1.5 mm / 64). At 45
+    // volume error (faces perpendicular to y: dy / 32; across the profile: 1.5 mm / 64). At 45
     // degrees the big faces are oblique and their errors partly cancel; the bound still holds.
-    const double bound = 2 * (0.01 * 0.09) * o.spacing[1] / 16 + 2 * (0.01 * 0.04 + 0.01 * 0.09) * 1.5e-3 / 64;
+    const double bound = 2 * (0.01 * 0.09) * o.spacing[1] / (2 * o.subsamples) +
+                         2 * (0.01 * 0.04 + 0.01 * 0.09) * 1.5e-3 / (2 * o.slice_subsamples);
     EXPECT_NEAR(s.coverage_volume, s.part_volume, bound) << "tilt " << tilt;
     // The tilt is a rotation about x through the centroid.
     const Eigen::Vector3d c(0.05e-3, 0.07e-3, 0.0);

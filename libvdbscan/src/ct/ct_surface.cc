@@ -1,6 +1,7 @@
 #include "vdbscan/ct/ct_surface.h"
 
 #include <chrono>
+#include <cmath>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
@@ -10,6 +11,12 @@ namespace vdbscan {
 void CtSurfaceOptions::validate() const {
   threshold.validate();
   histogram.validate();
+  if (!(vpm_tolerance > 0.0) || !std::isfinite(vpm_tolerance)) {
+    throw InputError("ct surface option vpm_tolerance must be positive");
+  }
+  if (vpm_max_steps < 1 || vpm_max_steps > 100) {
+    throw InputError("ct surface option vpm_max_steps must be in 1..100");
+  }
 }
 
 std::string CtSurfaceSummary::briefReport() const {
@@ -66,6 +73,52 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   mo.parallelism = options.parallelism;
   t0 = std::chrono::steady_clock::now();
   Mesh mesh = meshGrid(density, mo, &s.mesher, progress);
+  const bool refine = options.refine_vpm && s.thresholds.method == ThresholdMethod::VolumePreserving;
+  if (refine) {
+    // The enclosed volume falls monotonically as the threshold rises. Keep a bracket
+    // [lo, hi] once the reference is straddled; secant steps inside it, bisection when a
+    // secant step leaves it (regula falsi with the Illinois safeguard would also do).
+    const double reference = *options.threshold.reference_volume;
+    s.vpm_count_threshold = t;
+    double ta = t, va = enclosedVolume(mesh);
+    s.vpm_steps = 1;
+    double lo = s.histogram.min_value, hi = s.histogram.max_value;
+    double vlo = NAN, vhi = NAN;  // volumes at the bracket ends, when evaluated
+    auto record = [&](double tt, double vv) {
+      if (vv > reference) { if (tt > lo) { lo = tt; vlo = vv; } }
+      else if (tt < hi) { hi = tt; vhi = vv; }
+    };
+    record(ta, va);
+    double tb = NAN, vb = NAN;
+    while (std::abs(va / reference - 1.0) > options.vpm_tolerance && s.vpm_steps < options.vpm_max_steps) {
+      double next;
+      if (std::isnan(tb)) {
+        // First step: one percent of the value range in the direction that helps.
+        next = ta + (va > reference ? 1.0 : -1.0) * 0.01 * (s.histogram.max_value - s.histogram.min_value);
+      } else {
+        next = vb != va ? ta + (reference - va) * (tb - ta) / (vb - va) : 0.5 * (lo + hi);
+      }
+      if (!(next > lo && next < hi)) {
+        next = (!std::isnan(vlo) && !std::isnan(vhi)) ? 0.5 * (lo + hi)
+               : va > reference ? 0.5 * (ta + hi) : 0.5 * (lo + ta);
+      }
+      next = std::max(next, std::nextafter(background, 1e300));
+      mo.iso = next;
+      Mesh trial = meshGrid(density, mo, &s.mesher, progress);
+      ++s.vpm_steps;
+      const double v = enclosedVolume(trial);
+      record(next, v);
+      tb = ta;
+      vb = va;
+      ta = next;
+      va = v;
+      mesh = std::move(trial);
+    }
+    s.thresholds.volume_preserving = ta;
+    s.thresholds.threshold = ta;
+    s.thresholds.voxels_above = s.histogram.countAtOrAbove(ta);
+    s.thresholds.volume_above = s.thresholds.voxels_above * s.histogram.voxel_volume;
+  }
   s.seconds_mesh = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   s.topology = analyzeTopology(mesh);
   s.enclosed_volume = enclosedVolume(mesh);

@@ -756,6 +756,85 @@ void writeRawVolume(const std::string& path, const float* values, const openvdb:
   writeTextAtomically(path, std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
+namespace {
+
+/// Samples of `n` floats encoded as `type`, little-endian, appended to `out`.
+void encodeLittle(const float* values, std::size_t n, SampleType type, std::vector<unsigned char>* out) {
+  out->resize(n * sampleBytes(type));
+  const bool swap = ![]{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
+  unsigned char* p = out->data();
+  switch (type) {
+    case SampleType::Int8: encodeAs<std::int8_t>(values, n, false, p); break;
+    case SampleType::UInt8: encodeAs<std::uint8_t>(values, n, false, p); break;
+    case SampleType::Int16: encodeAs<std::int16_t>(values, n, swap, p); break;
+    case SampleType::UInt16: encodeAs<std::uint16_t>(values, n, swap, p); break;
+    case SampleType::Int32: encodeAs<std::int32_t>(values, n, swap, p); break;
+    case SampleType::UInt32: encodeAs<std::uint32_t>(values, n, swap, p); break;
+    case SampleType::Float32: encodeAs<float>(values, n, swap, p); break;
+    case SampleType::Float64: encodeAs<double>(values, n, swap, p); break;
+  }
+}
+
+const char* nrrdTypeName(SampleType type) {
+  switch (type) {
+    case SampleType::Int8: return "int8";
+    case SampleType::UInt8: return "uint8";
+    case SampleType::Int16: return "int16";
+    case SampleType::UInt16: return "uint16";
+    case SampleType::Int32: return "int32";
+    case SampleType::UInt32: return "uint32";
+    case SampleType::Float32: return "float";
+    case SampleType::Float64: return "double";
+  }
+  return "float";
+}
+
+}  // namespace
+
+void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, const openvdb::Coord& dims,
+                     SampleType type, Progress* progress) {
+  if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
+    throw InputError(path + ": writeNrrdVolume needs positive dims");
+  }
+  if (!grid.transform().isLinear()) throw InputError(path + ": NRRD needs a linear transform");
+  const auto& xf = grid.transform();
+  const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+  std::ostringstream h;
+  h.precision(17);
+  h << "NRRD0004\n# written by vdbscan\ntype: " << nrrdTypeName(type) << "\ndimension: 3\nspace dimension: 3\n"
+    << "sizes: " << dims.x() << " " << dims.y() << " " << dims.z() << "\nspace directions:";
+  for (int a = 0; a < 3; ++a) {
+    openvdb::Vec3d e(0);
+    e[a] = 1.0;
+    const openvdb::Vec3d d = xf.indexToWorld(e) - o;
+    h << " (" << d[0] << "," << d[1] << "," << d[2] << ")";
+  }
+  h << "\nspace origin: (" << o[0] << "," << o[1] << "," << o[2] << ")\n";
+  if (sampleBytes(type) > 1) h << "endian: little\n";
+  h << "encoding: raw\n\n";
+  const std::string header = h.str();
+  ProgressStage stage(progress, "writing NRRD");
+  writeFileAtomically(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw IoError(tmp + ": cannot open for writing");
+    out.write(header.data(), std::streamsize(header.size()));
+    auto acc = grid.getConstAccessor();
+    std::vector<float> slice(std::size_t(dims.x()) * dims.y());
+    std::vector<unsigned char> bytes;
+    for (int k = 0; k < dims.z(); ++k) {
+      stage.update(double(k) / dims.z());
+      std::size_t n = 0;
+      for (int j = 0; j < dims.y(); ++j) {
+        for (int i = 0; i < dims.x(); ++i) slice[n++] = acc.getValue(openvdb::Coord(i, j, k));
+      }
+      encodeLittle(slice.data(), slice.size(), type, &bytes);
+      out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+    }
+    out.close();
+    if (!out) throw IoError(path + ": write failed (disk full?)");
+  });
+}
+
 Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
                      VolumeSummary* summary, Progress* progress) {
   options.validate();

@@ -148,6 +148,9 @@ void CtPhantomOptions::validate() const {
     throw InputError("ct phantom slice_subsamples must be in 1..1024, got " + std::to_string(slice_subsamples));
   }
   if (grid_name.empty()) throw InputError("ct phantom grid_name must not be empty");
+  if (grid_background && !std::isfinite(*grid_background)) {
+    throw InputError("ct phantom grid_background must be finite");
+  }
 }
 
 std::string CtPhantomSummary::briefReport() const {
@@ -228,6 +231,7 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
   const std::vector<double> kx = gaussianKernel(options.blur_sigma / sp[0]);
   const std::vector<double> ky = gaussianKernel(options.blur_sigma / sp[1]);
   const double bg = options.background_value;
+  const float store_floor = float(options.grid_background.value_or(bg));
   const double range = options.material_value - options.background_value;
   const double inv_samples = 1.0 / (double(sub_y) * double(sub_z));
 
@@ -241,7 +245,7 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
   };
   tbb::enumerable_thread_specific<Local> locals([&] {
     Local l;
-    l.grid = openvdb::FloatGrid::create(float(bg));
+    l.grid = openvdb::FloatGrid::create(store_floor);
     return l;
   });
   std::atomic<int> done{0};
@@ -350,13 +354,12 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
     std::mt19937_64 rng(splitmix(options.seed ^ splitmix(std::uint64_t(k) + 1)));
     std::normal_distribution<double> noise(0.0, 1.0);
     auto acc = L.grid->getAccessor();
-    const float fbg = float(bg);
     for (int j = 0; j < ny; ++j) {
       for (int i = 0; i < nx; ++i) {
         double v = bg + range * L.cover[std::size_t(j) * nx + i];
         if (options.noise_sigma > 0.0) v += options.noise_sigma * noise(rng);
         const float f = float(v);
-        if (f > fbg) acc.setValue(openvdb::Coord(i, j, k), f);
+        if (f > store_floor) acc.setValue(openvdb::Coord(i, j, k), f);
       }
     }
   };
@@ -377,7 +380,7 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
     if (cancelled.load()) throw Cancelled();
   }
 
-  openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(float(bg));
+  openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(store_floor);
   double coverage_sum = 0.0;
   bool open_row = false;
   // Slices are disjoint, so merging the per-thread trees is order-independent.

@@ -26,6 +26,16 @@ struct CtSurfaceOptions {
   bool sharp_features = false;  ///< QEF vertex placement (MesherOptions::sharp_features)
   bool triangles = false;       ///< triangles instead of quads
   bool normals = true;          ///< per-vertex normals from the density gradient
+  /// Volume-preserving method as the CT paper defines it: the threshold whose *mesh* encloses
+  /// the reference volume. The histogram's voxel count (volumePreservingThreshold) is the
+  /// first guess; the threshold is then refined by safeguarded secant steps on the enclosed
+  /// volume of the mesh (each step one meshing) until it is within `vpm_tolerance` of the
+  /// reference. Needed because the voxel count is quantised for faces parallel to the
+  /// lattice (every row through such a face has the same samples), which puts the mesh up to
+  /// half a voxel off per face. false: keep the voxel-count threshold.
+  bool refine_vpm = true;
+  double vpm_tolerance = 1e-5;  ///< relative volume error at which the refinement stops
+  int vpm_max_steps = 12;       ///< meshings at most in the refinement
   Parallelism parallelism;      ///< threads for the histogram and the mesher; 1 = serial, same result
 
   /// Throws InputError naming the bad field.
@@ -41,6 +51,10 @@ struct CtSurfaceSummary {
   double surface_area = 0.0;     ///< world units^2
   double seconds_histogram = 0.0;
   double seconds_mesh = 0.0;
+  /// Refined vpm: the voxel-count threshold it started from, and the meshings it took (0 when
+  /// not refined).
+  double vpm_count_threshold = 0.0;
+  int vpm_steps = 0;
 
   /// Two lines: thresholds, then mesh counts and topology.
   std::string briefReport() const;
@@ -49,7 +63,8 @@ struct CtSurfaceSummary {
 /// Histogram of `density`, thresholds, then the isosurface at the chosen threshold. Throws
 /// InputError when the options are invalid, the grid is empty, the threshold is at or below
 /// the grid's background value (name and both values in the message) or above every sample
-/// (no surface); Cancelled via `progress`.
+/// (no surface); Cancelled via `progress`. With the volume-preserving method and refine_vpm,
+/// thresholds.volume_preserving and thresholds.threshold hold the refined value.
 Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions& options = {},
                       CtSurfaceSummary* summary = nullptr, Progress* progress = nullptr);
 

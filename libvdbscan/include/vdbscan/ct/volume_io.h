@@ -135,4 +135,13 @@ Workspace readVolume(const std::string& path, const VolumeReadOptions& options =
 void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
                     SampleType type, ByteOrder order);
 
+/// Writes samples (0,0,0) .. dims - 1 of `grid` (inactive samples as the grid's background) as
+/// a NRRD file with attached header: `type` (integers rounded and clamped), little-endian, raw
+/// encoding, `space directions` / `space origin` from the grid's transform (its linear part
+/// and the world position of index (0,0,0)), so that readVolume() reads the same samples and
+/// transform back. Streams one slice at a time; written atomically. Throws InputError for
+/// non-positive dims or a non-linear transform, IoError when the file cannot be written.
+void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, const openvdb::Coord& dims,
+                     SampleType type = SampleType::Float32, Progress* progress = nullptr);
+
 }  // namespace vdbscan

@@ -20,15 +20,16 @@
 //   edge rule) and sampled by the midpoint rule across y (`subsamples` rows per pixel) and
 //   across the slice profile (`slice_subsamples`): a face perpendicular to y or z is placed to
 //   within dy / (2 subsamples), resp. slice_thickness / (2 slice_subsamples).
-// - Stored like readVolume() with VolumeReadOptions::background = background_value: a FloatGrid
-//   "density" (fog volume, background = background_value) whose samples <= the background are
-//   not stored; every other sample is an active voxel.
+// - Stored like readVolume() with VolumeReadOptions::background = grid_background (default
+//   background_value): a FloatGrid "density" (fog volume, background = that value) whose
+//   samples <= it are not stored; every other sample is an active voxel.
 #pragma once
 
 #include <Eigen/Geometry>
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "vdbscan/core/parallel.h"
@@ -50,11 +51,17 @@ struct CtPhantomOptions {
   std::uint64_t seed = 1;            ///< noise seed; the noise of slice k depends on (seed, k) only
   Parallelism parallelism;           ///< slices in parallel; 1 thread gives the same grid
   /// Sub-sample rows per pixel across y (1..256); x is integrated exactly.
-  int subsamples = 8;
+  int subsamples = 16;
   /// Sub-samples across the slice profile (1..1024); unused when slice_thickness is 0.
   int slice_subsamples = 32;
   /// Name of the grid in the returned workspace.
   std::string grid_name = "density";
+  /// Samples <= this are not stored and the grid's background is this value, as readVolume()
+  /// with VolumeReadOptions::background = grid_background. Default: background_value (air
+  /// sparse; with noise about half the air samples fall below it). Set it lower, e.g.
+  /// background_value - 6 noise_sigma, to keep the air's noise (a NRRD written from the grid
+  /// then holds it).
+  std::optional<double> grid_background;
 
   /// Throws InputError naming the bad field.
   void validate() const;
