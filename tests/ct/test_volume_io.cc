@@ -582,7 +582,9 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
           if (acc.getValue(c) != want) ++mismatched;
         }
     EXPECT_EQ(mismatched, 0u) << sampleTypeName(type);
-    if (type == SampleType::Float32) EXPECT_EQ(g.activeVoxelCount(), grid.activeVoxelCount());
+    if (type == SampleType::Float32) {
+      EXPECT_EQ(g.activeVoxelCount(), grid.activeVoxelCount());
+    }
   }
   EXPECT_NE(test::inputErrorOf([&] { writeNrrdVolume(dir + "/bad.nrrd", grid, openvdb::Coord(0, 4, 4)); }).find("dims"),
             std::string::npos);
