@@ -9,6 +9,7 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/filters.h"
 #include "vdbscan/ct/volume_io.h"
 #include "vdbscan/io/mesh_io.h"
 
@@ -33,6 +34,14 @@ struct CtCliOptions {
   bool no_normals = false;
   std::string workspace;
   std::string histogram_csv;
+  std::string mesher = "dmc";
+  int median = 0;
+  int diffusion = 0;
+  double kappa = 50.0;
+  double gaussian = 0.0;
+  int downsample = 1;
+  int bits = 0;
+  std::vector<double> bits_range;
 } opt;
 
 void setup(CLI::App& app) {
@@ -49,6 +58,11 @@ void setup(CLI::App& app) {
       "(moment-preserving, Tsai), vpm (volume-preserving: needs --reference-volume in world\n"
       "units^3), iso50 (half-way between the background and material histogram peaks), or a\n"
       "number. Every method's value goes into the report.\n"
+      "Filters, applied in this order before the histogram: --downsample F (in-plane block\n"
+      "means, 512 -> 256 is 2), --bits B (values onto 2^B levels), --median R (2-D per\n"
+      "slice), --diffusion N (Perona-Malik, N iterations, --kappa), --gaussian SIGMA (world\n"
+      "units). --mesher mc: the CT paper's classic marching cubes instead of dual marching\n"
+      "cubes. vpm is refined until the mesh encloses the reference volume.\n"
       "Examples:\n"
       "  vdbscan ct ../shared/data/ct/CThead --raw-dims 256,256,113 --raw-type int16be \\\n"
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
@@ -84,7 +98,22 @@ void setup(CLI::App& app) {
   app.add_flag("--triangles", opt.triangles, "Write triangles instead of quads");
   app.add_flag("--no-normals", opt.no_normals, "Do not compute vertex normals");
   app.add_option("--workspace", opt.workspace, "Also save the density grid as a workspace .vdb");
-  app.add_option("--histogram", opt.histogram_csv, "Also write the histogram as CSV (bin_low,bin_high,count)");
+  app.add_option("--histogram", opt.histogram_csv,
+                 "Also write the histogram: FILE.svg a plot (log counts, every threshold), else CSV "
+                 "(bin_low,bin_high,count)");
+  app.add_option("--mesher", opt.mesher, "dmc (dual marching cubes) or mc (classic marching cubes, face-mean "
+                                         "disambiguation)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dmc", "mc"}));
+  app.add_option("--median", opt.median, "2-D median per slice of radius R pixels (1 = 3 x 3)");
+  app.add_option("--diffusion", opt.diffusion, "Perona-Malik anisotropic diffusion, N iterations");
+  app.add_option("--kappa", opt.kappa, "Diffusion edge scale, value units per smallest voxel step")->capture_default_str();
+  app.add_option("--gaussian", opt.gaussian, "Gaussian filter sigma, world units");
+  app.add_option("--downsample", opt.downsample, "In-plane under-sampling factor (2: 512 -> 256)")->capture_default_str();
+  app.add_option("--bits", opt.bits, "Intensity under-sampling: values onto 2^B levels (8: 12 -> 8 bits)");
+  app.add_option("--bits-range", opt.bits_range, "Value range LO,HI the --bits levels span (default: min..max)")
+      ->delimiter(',')
+      ->expected(2);
 }
 
 ThresholdOptions parseThreshold(const std::string& text) {
@@ -115,7 +144,31 @@ int run(Context& ctx) {
   so.triangles = opt.triangles;
   so.normals = !opt.no_normals;
   so.parallelism = ctx.parallelism;
+  so.mesher = opt.mesher == "mc" ? CtMesher::MarchingCubes : CtMesher::DualMarchingCubes;
   so.validate();
+  MedianFilterOptions median;
+  median.radius = opt.median;
+  median.parallelism = ctx.parallelism;
+  if (opt.median) median.validate();
+  DiffusionOptions diffusion;
+  diffusion.iterations = opt.diffusion;
+  diffusion.kappa = opt.kappa;
+  diffusion.parallelism = ctx.parallelism;
+  if (opt.diffusion) diffusion.validate();
+  GaussianFilterOptions gaussian;
+  gaussian.sigma = opt.gaussian;
+  gaussian.parallelism = ctx.parallelism;
+  if (opt.gaussian != 0.0) gaussian.validate();
+  if (opt.downsample < 1 || opt.downsample > 64) throw InputError("--downsample must be in 1..64");
+  QuantizeOptions quantize;
+  quantize.bits = opt.bits;
+  if (!opt.bits_range.empty()) {
+    quantize.lo = opt.bits_range[0];
+    quantize.hi = opt.bits_range[1];
+    if (!(quantize.hi > quantize.lo)) throw InputError("--bits-range: HI must be above LO");
+  }
+  quantize.parallelism = ctx.parallelism;
+  if (opt.bits) quantize.validate();
 
   VolumeReadOptions ro;
   ro.format = opt.format == "raw"    ? VolumeFormat::Raw
@@ -151,6 +204,36 @@ int run(Context& ctx) {
                      vs.format + " carries its own");
   }
   auto density = ws.get<openvdb::FloatGrid>("density");
+  nlohmann::json filters = nlohmann::json::array();
+  {
+    Timer t(ctx, "filters");
+    if (opt.downsample > 1) {
+      density = downsampleInPlane(*density, opt.downsample, ctx.parallelism, ctx.progress);
+      Workspace resampled(density->transform().copy());
+      for (const auto& [k, v] : ws.allMeta()) resampled.setMeta(k, v);
+      density->setTransform(resampled.transformPtr());
+      resampled.insert("density", density);
+      ws = std::move(resampled);
+      filters.push_back({{"downsample", opt.downsample}});
+    }
+    if (opt.bits) {
+      density = quantizeIntensity(*density, quantize, ctx.progress);
+      filters.push_back({{"bits", opt.bits}});
+    }
+    if (opt.median) {
+      density = medianFilterSlices(*density, median, ctx.progress);
+      filters.push_back({{"median", opt.median}});
+    }
+    if (opt.diffusion) {
+      density = anisotropicDiffusion(*density, diffusion, ctx.progress);
+      filters.push_back({{"diffusion", opt.diffusion}, {"kappa", opt.kappa}});
+    }
+    if (opt.gaussian != 0.0) {
+      density = gaussianFilter(*density, gaussian, ctx.progress);
+      filters.push_back({{"gaussian", opt.gaussian}});
+    }
+    if (!filters.empty()) ws.insert("density", density);
+  }
 
   CtSurfaceSummary ss;
   Mesh mesh = [&] {
@@ -171,7 +254,12 @@ int run(Context& ctx) {
       ws.save(opt.workspace);
       ctx.addOutput(opt.workspace);
     }
-    if (!opt.histogram_csv.empty()) {
+    const bool svg = opt.histogram_csv.size() > 4 &&
+                     opt.histogram_csv.compare(opt.histogram_csv.size() - 4, 4, ".svg") == 0;
+    if (svg) {
+      writeTextAtomically(opt.histogram_csv, histogramSvg(ss.histogram, ss.thresholds, opt.volume));
+      ctx.addOutput(opt.histogram_csv);
+    } else if (!opt.histogram_csv.empty()) {
       std::ostringstream csv;
       csv.precision(10);
       csv << "bin_low,bin_high,count\n";
@@ -191,6 +279,8 @@ int run(Context& ctx) {
   p["sharp"] = opt.sharp;
   p["triangles"] = opt.triangles;
   p["threads"] = ctx.parallelism.threads;
+  p["mesher"] = opt.mesher;
+  p["filters"] = filters;
   if (raw) {
     p["raw_dims"] = opt.raw_dims;
     p["raw_type"] = opt.raw_type;
@@ -217,6 +307,10 @@ int run(Context& ctx) {
   s["threshold"] = tr.threshold;
   s["voxels_above"] = tr.voxels_above;
   s["voxel_volume_above"] = tr.volume_above;
+  if (ss.vpm_steps > 0) {
+    s["vpm_voxel_count_threshold"] = ss.vpm_count_threshold;
+    s["vpm_meshings"] = ss.vpm_steps;
+  }
   s["mesh"] = meshFacts(mesh, ss.topology);
   s["mesh"]["enclosed_volume"] = ss.enclosed_volume;
   s["mesh"]["area"] = ss.surface_area;

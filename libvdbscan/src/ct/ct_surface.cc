@@ -20,13 +20,15 @@ void CtSurfaceOptions::validate() const {
 }
 
 std::string CtSurfaceSummary::briefReport() const {
+  const bool mc = mesher_used == CtMesher::MarchingCubes;
   std::ostringstream os;
   os << "thresholds: otsu " << thresholds.otsu << ", mpm " << thresholds.moment_preserving;
   if (thresholds.volume_preserving) os << ", vpm " << *thresholds.volume_preserving;
   os << ", iso50 " << thresholds.iso50 << " (peaks " << thresholds.peaks.background << " / "
      << thresholds.peaks.material << "); used " << thresholdMethodName(thresholds.method) << " "
      << thresholds.threshold << "\n"
-     << "mesh: " << mesher.quads << " quads, " << mesher.triangles << " triangles; "
+     << "mesh (" << (mc ? "marching cubes" : "dual marching cubes") << "): " << (mc ? 0 : mesher.quads)
+     << " quads, " << (mc ? marching_cubes.triangles : mesher.triangles) << " triangles; "
      << (topology.closed ? "closed" : "OPEN") << ", " << (topology.manifold ? "manifold" : "NON-MANIFOLD")
      << ", genus " << topology.genus << ", " << topology.components << " component(s); volume "
      << enclosed_volume << ", area " << surface_area;
@@ -39,6 +41,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   CtSurfaceSummary local;
   CtSurfaceSummary& s = summary ? *summary : local;
   s = CtSurfaceSummary{};
+  s.mesher_used = options.mesher;
 
   auto t0 = std::chrono::steady_clock::now();
   HistogramOptions ho = options.histogram;
@@ -71,8 +74,19 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   mo.sharp_features = options.sharp_features;
   mo.normals = options.normals;
   mo.parallelism = options.parallelism;
+  MarchingCubesOptions mco;
+  mco.inside_above = true;
+  mco.parallelism = options.parallelism;
+  auto meshAt = [&](double iso) {
+    if (options.mesher == CtMesher::MarchingCubes) {
+      mco.iso = iso;
+      return marchingCubes(density, mco, &s.marching_cubes, progress);
+    }
+    mo.iso = iso;
+    return meshGrid(density, mo, &s.mesher, progress);
+  };
   t0 = std::chrono::steady_clock::now();
-  Mesh mesh = meshGrid(density, mo, &s.mesher, progress);
+  Mesh mesh = meshAt(t);
   const bool refine = options.refine_vpm && s.thresholds.method == ThresholdMethod::VolumePreserving;
   if (refine) {
     // The enclosed volume falls monotonically as the threshold rises. Keep a bracket
@@ -103,8 +117,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
                : va > reference ? 0.5 * (ta + hi) : 0.5 * (lo + ta);
       }
       next = std::max(next, std::nextafter(background, 1e300));
-      mo.iso = next;
-      Mesh trial = meshGrid(density, mo, &s.mesher, progress);
+      Mesh trial = meshAt(next);
       ++s.vpm_steps;
       const double v = enclosedVolume(trial);
       record(next, v);

@@ -17,15 +17,21 @@
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
+#include "vdbscan/mesh/marching_cubes.h"
 
 namespace vdbscan {
 
+/// Which isosurface extractor: the project's dual marching cubes (quads, sharp features
+/// optional) or the CT paper's classic marching cubes (triangles, face-mean disambiguation).
+enum class CtMesher { DualMarchingCubes, MarchingCubes };
+
 struct CtSurfaceOptions {
+  CtMesher mesher = CtMesher::DualMarchingCubes;
   ThresholdOptions threshold;   ///< method (default Otsu), manual value, reference volume
   HistogramOptions histogram;   ///< bins (default automatic); its parallelism is overridden
-  bool sharp_features = false;  ///< QEF vertex placement (MesherOptions::sharp_features)
-  bool triangles = false;       ///< triangles instead of quads
-  bool normals = true;          ///< per-vertex normals from the density gradient
+  bool sharp_features = false;  ///< QEF vertex placement (MesherOptions::sharp_features); dmc only
+  bool triangles = false;       ///< triangles instead of quads (marching cubes: always triangles)
+  bool normals = true;          ///< per-vertex normals from the density gradient; dmc only
   /// Volume-preserving method as the CT paper defines it: the threshold whose *mesh* encloses
   /// the reference volume. The histogram's voxel count (volumePreservingThreshold) is the
   /// first guess; the threshold is then refined by safeguarded secant steps on the enclosed
@@ -45,7 +51,9 @@ struct CtSurfaceOptions {
 struct CtSurfaceSummary {
   Histogram histogram;
   ThresholdReport thresholds;   ///< every method's value and the one used
-  MesherSummary mesher;
+  CtMesher mesher_used = CtMesher::DualMarchingCubes;
+  MesherSummary mesher;            ///< dual marching cubes run (the last one when vpm is refined)
+  MarchingCubesSummary marching_cubes;  ///< classic marching cubes run, when that mesher is used
   MeshTopology topology;
   double enclosed_volume = 0.0;  ///< world units^3
   double surface_area = 0.0;     ///< world units^2

@@ -121,4 +121,10 @@ struct ThresholdOptions {
 /// Computes every method on `h` and picks the one asked for.
 ThresholdReport selectThreshold(const Histogram& h, const ThresholdOptions& options);
 
+/// The histogram as an SVG plot (text of a standalone .svg file, 800 x 400 px): counts on a
+/// log scale (CT histograms are dominated by air), one vertical line per threshold method of
+/// `report` (otsu, mpm, vpm when set, iso50) and the one used drawn thicker, the two peaks
+/// marked, value axis with ticks. Bins are merged (summed) down to at most 800 columns.
+std::string histogramSvg(const Histogram& h, const ThresholdReport& report, const std::string& title = "");
+
 }  // namespace vdbscan
