@@ -1,0 +1,134 @@
+// CT pipeline micro-benchmarks, 1 and 2 threads: the phantom of the paper's test part, and
+// load (readVolume) + threshold (histogram, every method) + mesh (dual and classic marching
+// cubes) on CThead and on a 512^3 phantom sphere. The end-to-end comparison with VTK flying
+// edges and scikit-image, each reading the same raw file in its own process with its peak
+// memory, is benchmarks/ct_peers.py. Results: docs/benchmarks.md.
+//
+// The 512^3 phantom (a sphere of radius 0.05 m, 0.2 mm voxels, air -1000, material 1000,
+// 1-pixel blur, noise 20) is written once to $TMPDIR/vdbscan_bench_ct/sphere512.raw (float32
+// little-endian, 512 MB) with its dims in sphere512.txt, for ct_peers.py to read too.
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace {
+
+using namespace vdbscan;
+namespace fs = std::filesystem;
+
+std::string benchDir() {
+  const char* t = std::getenv("TMPDIR");
+  const fs::path d = fs::path(t ? t : "/tmp") / "vdbscan_bench_ct";
+  fs::create_directories(d);
+  return d.string();
+}
+
+/// The raw phantom and its read options (written on first use).
+const VolumeReadOptions& sphere512() {
+  static const VolumeReadOptions ro = [] {
+    const std::string raw = benchDir() + "/sphere512.raw", txt = benchDir() + "/sphere512.txt";
+    VolumeReadOptions o;
+    o.raw.type = SampleType::Float32;
+    const double h = 0.104 / 511.0;
+    o.raw.spacing = openvdb::Vec3d(h);
+    o.background = -500.0;  // air (-1000 + noise) is dropped: sparse
+    if (!fs::exists(txt)) {
+      CtPhantomOptions po;
+      po.spacing = openvdb::Vec3d(h);
+      po.slice_thickness = h;
+      po.blur_sigma = h;
+      po.background_value = -1000;
+      po.material_value = 1000;
+      po.noise_sigma = 20;
+      po.grid_background = -1000 - 8 * 20.0;  // keep the air's noise in the file
+      po.subsamples = 2;
+      po.slice_subsamples = 2;
+      CtPhantomSummary ps;
+      Workspace ws = makeCtPhantom(makeScene("sphere", SceneOptions{1.0, 256, 3}), po, &ps);
+      const auto& g = *ws.get<openvdb::FloatGrid>("density");
+      std::vector<float> v(std::size_t(ps.dims.x()) * ps.dims.y() * ps.dims.z());
+      auto acc = g.getConstAccessor();
+      std::size_t n = 0;
+      for (int k = 0; k < ps.dims.z(); ++k)
+        for (int j = 0; j < ps.dims.y(); ++j)
+          for (int i = 0; i < ps.dims.x(); ++i) v[n++] = acc.getValue(openvdb::Coord(i, j, k));
+      writeRawVolume(raw, v.data(), ps.dims, SampleType::Float32, ByteOrder::Little);
+      std::ofstream(txt) << ps.dims.x() << " " << ps.dims.y() << " " << ps.dims.z() << " " << h << "\n";
+    }
+    std::ifstream in(txt);
+    int x, y, z;
+    in >> x >> y >> z;
+    o.raw.dims = openvdb::Coord(x, y, z);
+    return o;
+  }();
+  return ro;
+}
+
+std::string cthead() {
+  const char* d = std::getenv("VDBSCAN_DATA");
+  const std::string p = std::string(d ? d : "../shared/data") + "/ct/CThead";
+  return fs::exists(p) ? p : "";
+}
+
+VolumeReadOptions ctheadOptions() {
+  VolumeReadOptions o;
+  o.raw.dims = openvdb::Coord(256, 256, 113);
+  parseRawType("int16be", &o.raw.type, &o.raw.order);
+  o.raw.spacing = openvdb::Vec3d(1, 1, 2);
+  o.background = 900;
+  return o;
+}
+
+void BM_Phantom_TestPart(benchmark::State& state) {
+  CtPhantomOptions o;
+  o.blur_sigma = 0.3e-3;
+  o.noise_sigma = 10;
+  o.parallelism.threads = int(state.range(0));
+  const Mesh part = makeScene("test-part");
+  CtPhantomSummary s;
+  for (auto _ : state) benchmark::DoNotOptimize(makeCtPhantom(part, o, &s));
+  state.counters["voxels"] = double(s.dims.x()) * s.dims.y() * s.dims.z();
+}
+
+void BM_LoadThresholdMesh(benchmark::State& state, const std::string& volume, bool mc) {
+  const bool head = volume == "CThead";
+  const std::string path = head ? cthead() : benchDir() + "/sphere512.raw";
+  if (path.empty()) {
+    state.SkipWithError("CThead not found (set VDBSCAN_DATA)");
+    return;
+  }
+  const VolumeReadOptions ro = head ? ctheadOptions() : sphere512();
+  CtSurfaceOptions so;
+  so.threshold.method = ThresholdMethod::Otsu;
+  so.mesher = mc ? CtMesher::MarchingCubes : CtMesher::DualMarchingCubes;
+  so.triangles = true;
+  so.normals = false;
+  so.parallelism.threads = int(state.range(0));
+  CtSurfaceSummary s;
+  for (auto _ : state) {
+    Workspace ws = readVolume(path, ro);
+    benchmark::DoNotOptimize(extractCtSurface(*ws.get<openvdb::FloatGrid>("density"), so, &s));
+  }
+  state.counters["threshold"] = s.thresholds.threshold;
+  state.counters["triangles"] = double(mc ? s.marching_cubes.triangles : s.mesher.triangles);
+  state.counters["closed"] = s.topology.closed;
+  state.counters["manifold"] = s.topology.manifold;
+}
+
+}  // namespace
+
+BENCHMARK(BM_Phantom_TestPart)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_dmc, std::string("CThead"), false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_mc, std::string("CThead"), true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_dmc, std::string("sphere512"), false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_mc, std::string("sphere512"), true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+
+BENCHMARK_MAIN();
