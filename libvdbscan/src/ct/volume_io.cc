@@ -733,35 +733,11 @@ void encodeAs(const float* values, std::size_t n, bool swap, unsigned char* out)
   }
 }
 
-}  // namespace
-
-void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
-                    SampleType type, ByteOrder order) {
-  if (!values || dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
-    throw InputError(path + ": writeRawVolume needs data and positive dims");
-  }
-  const std::size_t n = std::size_t(dims.x()) * dims.y() * dims.z();
-  std::vector<unsigned char> bytes(n * sampleBytes(type));
-  const bool swap = (order == ByteOrder::Little) != []{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
-  switch (type) {
-    case SampleType::Int8: encodeAs<std::int8_t>(values, n, false, bytes.data()); break;
-    case SampleType::UInt8: encodeAs<std::uint8_t>(values, n, false, bytes.data()); break;
-    case SampleType::Int16: encodeAs<std::int16_t>(values, n, swap, bytes.data()); break;
-    case SampleType::UInt16: encodeAs<std::uint16_t>(values, n, swap, bytes.data()); break;
-    case SampleType::Int32: encodeAs<std::int32_t>(values, n, swap, bytes.data()); break;
-    case SampleType::UInt32: encodeAs<std::uint32_t>(values, n, swap, bytes.data()); break;
-    case SampleType::Float32: encodeAs<float>(values, n, swap, bytes.data()); break;
-    case SampleType::Float64: encodeAs<double>(values, n, swap, bytes.data()); break;
-  }
-  writeTextAtomically(path, std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-}
-
-namespace {
-
-/// Samples of `n` floats encoded as `type`, little-endian, appended to `out`.
-void encodeLittle(const float* values, std::size_t n, SampleType type, std::vector<unsigned char>* out) {
+/// `n` floats encoded as `type` in byte order `order` into `out` (resized).
+void encodeSamples(const float* values, std::size_t n, SampleType type, ByteOrder order,
+                   std::vector<unsigned char>* out) {
   out->resize(n * sampleBytes(type));
-  const bool swap = ![]{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
+  const bool swap = (order == ByteOrder::Little) != []{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
   unsigned char* p = out->data();
   switch (type) {
     case SampleType::Int8: encodeAs<std::int8_t>(values, n, false, p); break;
@@ -775,18 +751,26 @@ void encodeLittle(const float* values, std::size_t n, SampleType type, std::vect
   }
 }
 
-const char* nrrdTypeName(SampleType type) {
-  switch (type) {
-    case SampleType::Int8: return "int8";
-    case SampleType::UInt8: return "uint8";
-    case SampleType::Int16: return "int16";
-    case SampleType::UInt16: return "uint16";
-    case SampleType::Int32: return "int32";
-    case SampleType::UInt32: return "uint32";
-    case SampleType::Float32: return "float";
-    case SampleType::Float64: return "double";
+}  // namespace
+
+void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
+                    SampleType type, ByteOrder order) {
+  if (!values || dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
+    throw InputError(path + ": writeRawVolume needs data and positive dims");
   }
-  return "float";
+  const std::size_t n = std::size_t(dims.x()) * dims.y() * dims.z();
+  std::vector<unsigned char> bytes;
+  encodeSamples(values, n, type, order, &bytes);
+  writeTextAtomically(path, std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
+namespace {
+
+const char* nrrdTypeName(SampleType type) {
+  if (type == SampleType::Float32) return "float";
+  if (type == SampleType::Float64) return "double";
+  static const std::string names[] = {"int8", "uint8", "int16", "uint16", "int32", "uint32"};
+  return names[int(type)].c_str();
 }
 
 }  // namespace
@@ -827,7 +811,7 @@ void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, co
       for (int j = 0; j < dims.y(); ++j) {
         for (int i = 0; i < dims.x(); ++i) slice[n++] = acc.getValue(openvdb::Coord(i, j, k));
       }
-      encodeLittle(slice.data(), slice.size(), type, &bytes);
+      encodeSamples(slice.data(), slice.size(), type, ByteOrder::Little, &bytes);
       out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
     }
     out.close();
