@@ -1,5 +1,6 @@
 #include "vdbscan/mesh/marching_cubes.h"
 
+#include <openvdb/tools/Dense.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -131,13 +132,18 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
   const int slabs = hi.z() - lo.z();  // slab s between planes lo.z + s and lo.z + s + 1
   const Tables& T = tables();
 
-  auto readPlane = [&](int k, Plane* p) {
-    p->w.resize(std::size_t(nx) * ny);
-    auto acc = grid.getConstAccessor();
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i) {
-        p->w[std::size_t(j) * nx + i] = float(sgn * acc.getValue(openvdb::Coord(lo.x() + i, lo.y() + j, k)));
-      }
+  // Planes k0 .. k0 + count - 1 of the padded box, leaf by leaf (tools::copyToDense), into
+  // planes[0 .. count).
+  auto readPlanes = [&](int k0, int count, Plane* planes) {
+    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
+        openvdb::CoordBBox(openvdb::Coord(lo.x(), lo.y(), k0), openvdb::Coord(hi.x(), hi.y(), k0 + count - 1)));
+    openvdb::tools::copyToDense(grid.tree(), dense, /*serial=*/true);
+    const std::size_t n = std::size_t(nx) * ny;
+    for (int m = 0; m < count; ++m) {
+      planes[m].w.resize(n);
+      const float* src = dense.data() + n * std::size_t(m);
+      for (std::size_t q = 0; q < n; ++q) planes[m].w[q] = float(sgn * src[q]);
+    }
   };
   auto in = [iso](float w) { return double(w) >= iso; };
 
@@ -145,10 +151,11 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
   std::vector<std::size_t> count(std::size_t(slabs) + 1, 0);
   runWithThreads(options.parallelism, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, slabs, 1), [&](const tbb::blocked_range<int>& r) {
-      Plane p0, p1;
+      Plane pl[2];
+      const Plane& p0 = pl[0];
+      const Plane& p1 = pl[1];
       for (int s = r.begin(); s != r.end(); ++s) {
-        readPlane(lo.z() + s, &p0);
-        readPlane(lo.z() + s + 1, &p1);
+        readPlanes(lo.z() + s, 2, pl);
         std::size_t n = 0;
         for (int j = 0; j < ny; ++j)
           for (int i = 0; i < nx; ++i) {
@@ -181,15 +188,16 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
   const auto& xf = grid.transform();
   runWithThreads(options.parallelism, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, slabs, 1), [&](const tbb::blocked_range<int>& r) {
-      Plane p0, p1, p2;
+      Plane pl[3];
+      const Plane& p0 = pl[0];
+      const Plane& p1 = pl[1];
+      const Plane& p2 = pl[2];
       std::vector<int> x0, y0, z0, x1, y1;
       for (int s = r.begin(); s != r.end(); ++s) {
         if (stop.load()) return;
         const int k = lo.z() + s;
-        readPlane(k, &p0);
-        readPlane(k + 1, &p1);
         const bool last = s + 1 == slabs;
-        if (!last) readPlane(k + 2, &p2);
+        readPlanes(k, last ? 2 : 3, pl);
         const std::size_t npl = std::size_t(nx) * ny;
         x0.assign(npl, -1);
         y0.assign(npl, -1);
