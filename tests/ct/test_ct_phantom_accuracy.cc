@@ -107,7 +107,7 @@ TEST(CtPhantomAccuracy, VolumePreservingMeshEnclosesTheReferenceVolume) {
                 r.s.thresholds.moment_preserving);
     // The acceptance bound of the issue: 0.1 %. The paper defines vpm by the reconstructed
     // model's volume, which the refinement matches (tolerance 1e-5); the voxel-count first
-    // guess is quantised by the faces parallel to the lattice and is 0.4 % off here.
+    // guess is 0.4 % off here.
     EXPECT_LT(std::abs(r.refined_error), 1e-3) << "tilt " << tilt;
     EXPECT_LE(r.s.vpm_steps, 8);
     EXPECT_TRUE(r.s.topology.closed);

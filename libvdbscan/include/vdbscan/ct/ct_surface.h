@@ -36,9 +36,10 @@ struct CtSurfaceOptions {
   /// the reference volume. The histogram's voxel count (volumePreservingThreshold) is the
   /// first guess; the threshold is then refined by safeguarded secant steps on the enclosed
   /// volume of the mesh (each step one meshing) until it is within `vpm_tolerance` of the
-  /// reference. Needed because the voxel count is quantised for faces parallel to the
-  /// lattice (every row through such a face has the same samples), which puts the mesh up to
-  /// half a voxel off per face. false: keep the voxel-count threshold.
+  /// reference. Needed because the voxel count is not the mesh's volume (it counts whole
+  /// samples, in steps of a face's area for faces parallel to the lattice; the mesh
+  /// interpolates across blurred edges): 0.4 % apart on the simulated test part. false: keep
+  /// the voxel-count threshold.
   bool refine_vpm = true;
   double vpm_tolerance = 1e-5;  ///< relative volume error at which the refinement stops
   int vpm_max_steps = 12;       ///< meshings at most in the refinement
