@@ -31,6 +31,8 @@ struct SimulateArgs {
   CtPhantomOptions phantom;
   std::vector<double> ct_spacing;
   std::string ct_type = "float32";
+  CLI::Option* ct_thickness = nullptr;  // given on the command line, or the default to scale
+  CLI::Option* ct_margin = nullptr;
 } args;
 
 void setup(CLI::App& app) {
@@ -68,14 +70,14 @@ void setup(CLI::App& app) {
   app.add_option("--spacing", args.ct_spacing, "ct: pixel x, y and slice step z, world units (default 0.205e-3,0.205e-3,1e-3 x scale)")
       ->delimiter(',')
       ->expected(3);
-  app.add_option("--slice-thickness", ph.slice_thickness, "ct: width of the slice profile, world units (default 1.5e-3 x scale; 0 = point)");
+  args.ct_thickness = app.add_option("--slice-thickness", ph.slice_thickness, "ct: width of the slice profile, world units (default 1.5e-3 x scale; 0 = point)");
   app.add_option("--blur", ph.blur_sigma, "ct: in-plane Gaussian point-spread sigma, world units (default 0)");
   app.add_option("--tilt", ph.tilt_deg, "ct: part rotated about the scanner x axis through its centroid, degrees")
       ->capture_default_str();
   app.add_option("--air", ph.background_value, "ct: value of empty space")->capture_default_str();
   app.add_option("--material", ph.material_value, "ct: value of fully covered voxels")->capture_default_str();
   app.add_option("--noise", ph.noise_sigma, "ct: Gaussian noise sigma, value units")->capture_default_str();
-  app.add_option("--margin", ph.margin, "ct: air around the part, world units (default 2e-3 x scale)");
+  args.ct_margin = app.add_option("--margin", ph.margin, "ct: air around the part, world units (default 2e-3 x scale)");
   app.add_option("--seed", ph.seed, "ct: noise seed")->capture_default_str();
   app.add_option("--subsamples", ph.subsamples, "ct: sub-sample rows per pixel across y (x is exact)")
       ->capture_default_str();
@@ -177,9 +179,9 @@ int runCt(Context& ctx) {
   so.scale = scale;
   CtPhantomOptions o = args.phantom;
   const CtPhantomOptions defaults;
-  // Lengths left at their defaults follow the scene's scale (they are metres).
-  if (o.slice_thickness == defaults.slice_thickness) o.slice_thickness *= scale;
-  if (o.margin == defaults.margin) o.margin *= scale;
+  // Lengths not given follow the scene's scale (their defaults are metres).
+  if (args.ct_thickness->count() == 0) o.slice_thickness = defaults.slice_thickness * scale;
+  if (args.ct_margin->count() == 0) o.margin = defaults.margin * scale;
   o.spacing = args.ct_spacing.empty() ? defaults.spacing * scale
                                       : openvdb::Vec3d(args.ct_spacing[0], args.ct_spacing[1], args.ct_spacing[2]);
   o.parallelism = ctx.parallelism;
