@@ -7,8 +7,8 @@
 //   background are not stored and read as the background. A filter works on the box of the
 //   active voxels (the scan), reading unstored samples as the background, and returns a new
 //   grid with the same rule: results <= the background are not stored. Nothing outside that
-//   box is created (the scan's field of view does not grow). Memory: two float copies of the
-//   box (the median: one slice at a time).
+//   box is created (the scan's field of view does not grow). Memory: two dense float copies
+//   of the box (quantisation: a copy of the grid).
 // - Slices are index planes k = const (the scan axis is index z); in-plane means index x, y.
 // - Lengths (sigma) in world units; the spacing of each axis comes from the grid's transform,
 //   so anisotropic slices are filtered isotropically in the world.
