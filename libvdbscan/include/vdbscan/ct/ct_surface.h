@@ -17,15 +17,32 @@
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
+#include "vdbscan/mesh/marching_cubes.h"
 
 namespace vdbscan {
 
+/// Which isosurface extractor: the project's dual marching cubes (quads, sharp features
+/// optional) or the CT paper's classic marching cubes (triangles, face-mean disambiguation).
+enum class CtMesher { DualMarchingCubes, MarchingCubes };
+
 struct CtSurfaceOptions {
+  CtMesher mesher = CtMesher::DualMarchingCubes;
   ThresholdOptions threshold;   ///< method (default Otsu), manual value, reference volume
   HistogramOptions histogram;   ///< bins (default automatic); its parallelism is overridden
-  bool sharp_features = false;  ///< QEF vertex placement (MesherOptions::sharp_features)
-  bool triangles = false;       ///< triangles instead of quads
-  bool normals = true;          ///< per-vertex normals from the density gradient
+  bool sharp_features = false;  ///< QEF vertex placement (MesherOptions::sharp_features); dmc only
+  bool triangles = false;       ///< triangles instead of quads (marching cubes: always triangles)
+  bool normals = true;          ///< per-vertex normals from the density gradient; dmc only
+  /// Volume-preserving method as the CT paper defines it: the threshold whose *mesh* encloses
+  /// the reference volume. The histogram's voxel count (volumePreservingThreshold) is the
+  /// first guess; the threshold is then refined by safeguarded secant steps on the enclosed
+  /// volume of the mesh (each step one meshing) until it is within `vpm_tolerance` of the
+  /// reference. Needed because the voxel count is not the mesh's volume (it counts whole
+  /// samples, in steps of a face's area for faces parallel to the lattice; the mesh
+  /// interpolates across blurred edges): 0.4 % apart on the simulated test part. false: keep
+  /// the voxel-count threshold.
+  bool refine_vpm = true;
+  double vpm_tolerance = 1e-5;  ///< relative volume error at which the refinement stops
+  int vpm_max_steps = 12;       ///< meshings at most in the refinement
   Parallelism parallelism;      ///< threads for the histogram and the mesher; 1 = serial, same result
 
   /// Throws InputError naming the bad field.
@@ -35,12 +52,18 @@ struct CtSurfaceOptions {
 struct CtSurfaceSummary {
   Histogram histogram;
   ThresholdReport thresholds;   ///< every method's value and the one used
-  MesherSummary mesher;
+  CtMesher mesher_used = CtMesher::DualMarchingCubes;
+  MesherSummary mesher;            ///< dual marching cubes run (the last one when vpm is refined)
+  MarchingCubesSummary marching_cubes;  ///< classic marching cubes run, when that mesher is used
   MeshTopology topology;
   double enclosed_volume = 0.0;  ///< world units^3
   double surface_area = 0.0;     ///< world units^2
   double seconds_histogram = 0.0;
   double seconds_mesh = 0.0;
+  /// Refined vpm: the voxel-count threshold it started from, and the meshings it took (0 when
+  /// not refined).
+  double vpm_count_threshold = 0.0;
+  int vpm_steps = 0;
 
   /// Two lines: thresholds, then mesh counts and topology.
   std::string briefReport() const;
@@ -49,7 +72,8 @@ struct CtSurfaceSummary {
 /// Histogram of `density`, thresholds, then the isosurface at the chosen threshold. Throws
 /// InputError when the options are invalid, the grid is empty, the threshold is at or below
 /// the grid's background value (name and both values in the message) or above every sample
-/// (no surface); Cancelled via `progress`.
+/// (no surface); Cancelled via `progress`. With the volume-preserving method and refine_vpm,
+/// thresholds.volume_preserving and thresholds.threshold hold the refined value.
 Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions& options = {},
                       CtSurfaceSummary* summary = nullptr, Progress* progress = nullptr);
 
