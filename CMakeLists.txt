@@ -67,6 +67,9 @@ find_package(GDCM REQUIRED CONFIG)
 find_package(ZLIB REQUIRED)
 vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
+# Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
+# for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer.
+vdbscan_module(inspect DEPS vdbscan_pipeline)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

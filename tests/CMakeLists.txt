@@ -9,6 +9,7 @@ set(VDBSCAN_TEST_EXTRA_mesh vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_carve vdbscan_synth vdbscan_mesh)
 set(VDBSCAN_TEST_EXTRA_calib vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth)
+set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
 
 file(GLOB VDBSCAN_TEST_DIRS LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"

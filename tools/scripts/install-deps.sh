@@ -6,7 +6,8 @@ set -euo pipefail
 
 packages=(build-essential cmake ccache pkg-config
   libopenvdb-dev libboost-iostreams-dev libopencv-dev libeigen3-dev libtbb-dev libceres-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libembree-dev libgdcm-dev zlib1g-dev)
+  libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libembree-dev libgdcm-dev zlib1g-dev
+  libnanoflann-dev)
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-vtk9 python3-skimage python3-numpy python3-open3d liboctomap-dev octomap-tools time)
 fi

@@ -1,0 +1,83 @@
+// Exact closest points on a triangle mesh: the point-to-triangle distance in double precision
+// and a bounding-volume hierarchy (an AABB tree) over the mesh's triangles, so that a query
+// costs O(log triangles) instead of O(triangles). Used by the ICP (inspect/icp.h) and by the
+// deviation measurement (inspect/deviation.h).
+//
+// Frames and units: every point is in the frame of the mesh the tree was built from, in its
+// world units. Quads are split as Mesh::triangulate() does; triangle indices count the mesh's
+// triangles first, then two per quad.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/mesh.h"
+
+namespace vdbscan {
+
+/// The point of triangle (a, b, c) closest to `p`, exact up to double rounding (Ericson,
+/// "Real-Time Collision Detection", 5.1.5: Voronoi regions of the vertices, edges and face).
+/// `barycentric` (optional) receives the weights of a, b, c. A degenerate triangle gives the
+/// closest point of its longest edge (or of its point).
+Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                       Eigen::Vector3d* barycentric = nullptr);
+
+/// What TriangleTree::closest() found.
+struct ClosestHit {
+  double distance = std::numeric_limits<double>::infinity();  ///< world units; inf when none
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();            ///< on the mesh
+  int triangle = -1;                                          ///< -1 when none within reach
+  Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();      ///< of the triangle's corners
+  bool found() const { return triangle >= 0; }
+};
+
+/// An AABB tree over a mesh's triangles: median split of the triangle centroids along the
+/// longest axis of their bounds, leaves of at most 4 triangles; queries visit the nearer child
+/// first and skip every box farther than the best distance so far. Construction copies the
+/// vertices and triangles (quads split); queries are const and thread-safe.
+class TriangleTree {
+ public:
+  /// Throws InputError when the mesh is invalid (Mesh::validate) or has no faces.
+  explicit TriangleTree(const Mesh& mesh);
+
+  /// The closest point of the mesh to `p`, searching only within `max_distance` (world
+  /// units); a miss leaves `found()` false.
+  ClosestHit closest(const Eigen::Vector3d& p,
+                     double max_distance = std::numeric_limits<double>::infinity()) const;
+
+  /// closest() for every point, in parallel (same result for any thread count). Reports to
+  /// `progress` every 4096 points; throws Cancelled.
+  std::vector<ClosestHit> closestAll(const std::vector<Eigen::Vector3d>& points,
+                                     const Parallelism& parallelism = {},
+                                     Progress* progress = nullptr,
+                                     double max_distance = std::numeric_limits<double>::infinity()) const;
+
+  /// Unit geometric normal of triangle `t` ((v1-v0) x (v2-v0)); zero for a degenerate one.
+  Eigen::Vector3d triangleNormal(int t) const;
+
+  const std::vector<Eigen::Vector3d>& vertices() const { return vertices_; }
+  const std::vector<Eigen::Vector3i>& triangles() const { return triangles_; }
+  std::size_t nodeCount() const { return nodes_.size(); }
+
+ private:
+  struct Node {
+    Eigen::AlignedBox3d box;
+    std::int32_t first = 0;  ///< leaf: first index into order_; inner: left child
+    std::int32_t count = 0;  ///< leaf: triangle count; inner: 0 (right child = left + 1)
+  };
+  void build();
+
+  std::vector<Eigen::Vector3d> vertices_;
+  std::vector<Eigen::Vector3i> triangles_;
+  std::vector<std::int32_t> order_;  ///< triangle indices, grouped by leaf
+  std::vector<Node> nodes_;
+};
+
+}  // namespace vdbscan

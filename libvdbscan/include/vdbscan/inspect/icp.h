@@ -1,0 +1,154 @@
+// Rigid (optionally uniformly scaled) registration of a point set to a target surface by the
+// Iterative Closest Point method (Besl & McKay 1992), as the CT accuracy paper uses it: a
+// robust ICP that drops far correspondences, similarly to least median of squares (Masuda &
+// Yokoya 1995), after an optional coarse pre-alignment by moments.
+//
+// Frames: the source points are in the source frame, the target in the target frame; the
+// result is `target_from_source` (x_target = s R x_source + t). Units: the target's world
+// units for every distance and tolerance.
+//
+// Metrics (docs/inspection.md):
+// - point-to-point: each step is the closed-form similarity of the matched pairs (Umeyama
+//   1991; scale only with IcpOptions::estimate_scale);
+// - point-to-plane (Chen & Medioni 1992): each step minimises the squared distances to the
+//   tangent planes at the matched target points, linearised in the rotation about the
+//   inliers' centroid (6 unknowns, 7 with scale), then re-orthonormalised exactly.
+// Rejection, every iteration, on the point-to-point distance of each pair:
+// - LeastMedian: keep pairs within `lmeds_k` robust standard deviations, sigma = 1.4826 x the
+//   median distance (Rousseeuw & Leroy), so up to half the pairs may be outliers;
+// - Trimmed: keep the `trim_fraction` closest pairs (Chetverikov et al. 2002);
+// - None: keep every pair (within `max_distance` when set).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/mesh.h"
+
+namespace vdbscan {
+
+enum class IcpMetric { PointToPoint, PointToPlane };
+enum class IcpRejection { None, Trimmed, LeastMedian };
+enum class CoarseAlignment {
+  None,     ///< start from IcpOptions::initial (identity when unset)
+  Moments,  ///< centroids and principal axes, the 4 proper sign choices tried (see alignIcp)
+};
+enum class IcpStop {
+  Converged,      ///< the last step moved less than the tolerances
+  MaxIterations,  ///< IcpOptions::max_iterations reached
+};
+
+const char* icpMetricName(IcpMetric m);        ///< "point-to-point", "point-to-plane"
+const char* icpRejectionName(IcpRejection r);  ///< "none", "trimmed", "lmeds"
+const char* icpStopName(IcpStop s);            ///< "converged", "max-iterations"
+
+/// The surface points are registered to: a triangle mesh (exact closest points on its
+/// triangles, inspect/closest_point.h; the normal is the triangle's) or a point cloud (nearest
+/// point by a k-d tree, nanoflann; normals as given). Built once, queried by every iteration;
+/// const queries are thread-safe.
+class IcpTarget {
+ public:
+  /// Throws InputError when the mesh is invalid or has no faces.
+  static IcpTarget fromMesh(const Mesh& mesh);
+  /// `normals` empty (point-to-point only) or one unit normal per point. Throws InputError for
+  /// no points or a normal count that does not match.
+  static IcpTarget fromPoints(std::vector<Eigen::Vector3d> points,
+                              std::vector<Eigen::Vector3d> normals = {});
+  ~IcpTarget();
+  IcpTarget(IcpTarget&&) noexcept;
+  IcpTarget& operator=(IcpTarget&&) noexcept;
+
+  /// Nearest target point to `p`, its unit normal (zero when the target has none) and the
+  /// squared distance. `hint` (optional, in/out): the triangle or point index of an earlier
+  /// answer for a nearby query, or -1; its distance bounds the search, which makes the
+  /// iterations after the first much cheaper. The answer is the nearest either way (of equally
+  /// near ones, possibly another). Receives the index of the answer.
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal,
+               double* distance2, int* hint = nullptr) const;
+  bool hasNormals() const;
+  /// Area-weighted (mesh) or point (cloud) centroid and covariance of the target surface.
+  void moments(Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) const;
+  Eigen::AlignedBox3d bounds() const;
+
+  struct Impl;
+
+ private:
+  explicit IcpTarget(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+struct IcpOptions {
+  IcpMetric metric = IcpMetric::PointToPlane;
+  IcpRejection rejection = IcpRejection::LeastMedian;
+  /// LeastMedian: pairs farther than lmeds_k * 1.4826 * median distance are dropped. > 0.
+  double lmeds_k = 2.5;
+  /// Trimmed: fraction of the pairs kept, the closest ones. In (0, 1].
+  double trim_fraction = 0.9;
+  /// Pairs farther than this are dropped before the rejection above; 0 = no limit. World units.
+  double max_distance = 0;
+  CoarseAlignment coarse = CoarseAlignment::None;
+  /// Starting target_from_source when `coarse` is None (identity when unset); a rotation,
+  /// translation and optional uniform scale. Setting it together with Moments is an error.
+  std::optional<Eigen::Affine3d> initial;
+  /// Also estimate a uniform scale (data in other units, e.g. metres against millimetres).
+  bool estimate_scale = false;
+  int max_iterations = 100;  ///< > 0
+  /// Converged when one step moves the source centroid less than this (world units; 0 = 1e-9
+  /// of the target's bounding-box diagonal) and rotates by less than `rotation_tolerance_deg`
+  /// (and changes the scale by less than 1e-9).
+  double translation_tolerance = 0;
+  double rotation_tolerance_deg = 1e-7;
+  /// Register a deterministic stride subset of at most this many source points; 0 = all.
+  std::size_t max_points = 0;
+  Parallelism parallelism;  ///< correspondences in parallel; any thread count, same result
+
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+struct IcpSummary {
+  Eigen::Affine3d target_from_source = Eigen::Affine3d::Identity();
+  double scale = 1.0;        ///< uniform scale inside target_from_source (1 without estimate_scale)
+  int iterations = 0;        ///< steps of the final run (coarse candidates not counted)
+  IcpStop stop = IcpStop::MaxIterations;
+  std::size_t source_points = 0;  ///< points registered (after max_points)
+  std::size_t inliers = 0;        ///< pairs kept by the last rejection
+  double rejection_distance = 0;  ///< the last rejection's distance limit (inf for None)
+  double initial_rms = 0;  ///< RMS point-to-point distance of the kept pairs at the start
+  /// At the result: RMS of the metric's residual (distance to the tangent plane for
+  /// point-to-plane) and of the point-to-point distance, over the kept pairs.
+  double final_rms = 0;
+  double final_rms_distance = 0;
+  int coarse_candidate = -1;  ///< Moments: which of the 4 sign choices won (0..3)
+  double seconds = 0;
+
+  /// One line: metric, iterations, stop reason, RMS before and after, inliers, scale.
+  std::string briefReport() const;
+};
+
+/// Registers `source_points` (source frame) to `target`: coarse pre-alignment (Moments: for
+/// each of the 4 proper rotations mapping the source's principal axes to the target's, a short
+/// run of at most 8 iterations on at most 2000 points at the moments' scale; the one with the
+/// lowest mean squared distance over its closest 80 % of pairs wins), then ICP until converged or max_iterations. Returns
+/// target_from_source. Throws InputError for invalid options, fewer than 6 source points,
+/// point-to-plane against a target without normals, or when a step keeps too few pairs to fix
+/// a transform (the message says how many); Cancelled via `progress`.
+Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, const IcpTarget& target,
+                         const IcpOptions& options = {}, IcpSummary* summary = nullptr,
+                         Progress* progress = nullptr);
+
+/// Centroid and covariance of a point set (equal weights).
+void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid,
+                  Eigen::Matrix3d* covariance);
+
+/// Rotation angle of a (scaled) rotation-translation, degrees.
+double rotationAngleDeg(const Eigen::Affine3d& transform);
+
+}  // namespace vdbscan

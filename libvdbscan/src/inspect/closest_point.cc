@@ -1,0 +1,225 @@
+#include "vdbscan/inspect/closest_point.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <numeric>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                       Eigen::Vector3d* barycentric) {
+  auto done = [&](double wa, double wb, double wc) {
+    if (barycentric) *barycentric = Eigen::Vector3d(wa, wb, wc);
+    return Eigen::Vector3d(wa * a + wb * b + wc * c);
+  };
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return done(1, 0, 0);
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return done(0, 1, 0);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return done(1 - v, v, 0);
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return done(0, 0, 1);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return done(1 - w, 0, w);
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return done(0, 1 - w, w);
+  }
+  const double sum = va + vb + vc;
+  if (!(sum > 0)) {
+    // Degenerate (zero-area) triangle that fell through every vertex and edge test: the
+    // closest of its three edges.
+    Eigen::Vector3d best = a, w(1, 0, 0);
+    double best_d2 = (p - a).squaredNorm();
+    const Eigen::Vector3d* corner[3] = {&a, &b, &c};
+    for (int e = 0; e < 3; ++e) {
+      const Eigen::Vector3d& u = *corner[e];
+      const Eigen::Vector3d& v = *corner[(e + 1) % 3];
+      const double len2 = (v - u).squaredNorm();
+      const double s = len2 > 0 ? std::clamp((p - u).dot(v - u) / len2, 0.0, 1.0) : 0.0;
+      const Eigen::Vector3d q = u + s * (v - u);
+      if ((p - q).squaredNorm() < best_d2) {
+        best_d2 = (p - q).squaredNorm();
+        best = q;
+        w.setZero();
+        w[e] = 1 - s;
+        w[(e + 1) % 3] = s;
+      }
+    }
+    if (barycentric) *barycentric = w;
+    return best;
+  }
+  const double v = vb / sum, w = vc / sum;
+  return done(1 - v - w, v, w);
+}
+
+TriangleTree::TriangleTree(const Mesh& mesh) {
+  mesh.validate("reconstruction mesh");
+  if (mesh.faceCount() == 0) throw InputError("closest-point tree: the mesh has no faces");
+  vertices_ = mesh.vertices;
+  triangles_ = mesh.triangles;
+  triangles_.reserve(mesh.triangles.size() + 2 * mesh.quads.size());
+  for (const auto& q : mesh.quads) {
+    for (const auto& t : splitQuad(mesh.vertices, q)) triangles_.push_back(t);
+  }
+  build();
+}
+
+void TriangleTree::build() {
+  const std::size_t n = triangles_.size();
+  order_.resize(n);
+  std::iota(order_.begin(), order_.end(), 0);
+  std::vector<Eigen::Vector3d> centroid(n);
+  std::vector<Eigen::AlignedBox3d> tri_box(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& t = triangles_[i];
+    centroid[i] = (vertices_[t[0]] + vertices_[t[1]] + vertices_[t[2]]) / 3.0;
+    tri_box[i] = Eigen::AlignedBox3d(vertices_[t[0]]);
+    tri_box[i].extend(vertices_[t[1]]);
+    tri_box[i].extend(vertices_[t[2]]);
+  }
+  nodes_.reserve(2 * (n / 2 + 1));
+  nodes_.push_back(Node{});
+  struct Task {
+    std::int32_t node, begin, end;
+  };
+  std::vector<Task> stack{{0, 0, static_cast<std::int32_t>(n)}};
+  while (!stack.empty()) {
+    const Task task = stack.back();
+    stack.pop_back();
+    Eigen::AlignedBox3d box, cbox;
+    for (std::int32_t i = task.begin; i < task.end; ++i) {
+      box.extend(tri_box[order_[i]]);
+      cbox.extend(centroid[order_[i]]);
+    }
+    nodes_[task.node].box = box;
+    const std::int32_t count = task.end - task.begin;
+    int axis = 0;
+    cbox.sizes().maxCoeff(&axis);
+    if (count <= 4 || cbox.sizes()[axis] <= 0) {
+      nodes_[task.node].first = task.begin;
+      nodes_[task.node].count = count;
+      continue;
+    }
+    const std::int32_t mid = task.begin + count / 2;
+    std::nth_element(order_.begin() + task.begin, order_.begin() + mid, order_.begin() + task.end,
+                     [&](std::int32_t x, std::int32_t y) {
+                       const double cx = centroid[x][axis], cy = centroid[y][axis];
+                       return cx < cy || (cx == cy && x < y);
+                     });
+    const auto left = static_cast<std::int32_t>(nodes_.size());
+    nodes_.push_back(Node{});
+    nodes_.push_back(Node{});
+    nodes_[task.node].first = left;
+    nodes_[task.node].count = 0;
+    stack.push_back({left + 1, mid, task.end});
+    stack.push_back({left, task.begin, mid});
+  }
+}
+
+namespace {
+double boxDistance2(const Eigen::AlignedBox3d& box, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d d = (box.min() - p).cwiseMax(p - box.max()).cwiseMax(0.0);
+  return d.squaredNorm();
+}
+}  // namespace
+
+ClosestHit TriangleTree::closest(const Eigen::Vector3d& p, double max_distance) const {
+  ClosestHit hit;
+  double best2 = max_distance * max_distance;
+  struct Entry {
+    std::int32_t node;
+    double d2;
+  };
+  Entry stack[128];
+  int top = 0;
+  const double root2 = boxDistance2(nodes_[0].box, p);
+  if (root2 > best2) return hit;
+  stack[top++] = {0, root2};
+  while (top > 0) {
+    const Entry e = stack[--top];
+    if (e.d2 > best2) continue;
+    const Node& node = nodes_[e.node];
+    if (node.count > 0) {
+      for (std::int32_t i = node.first; i < node.first + node.count; ++i) {
+        const auto& t = triangles_[order_[i]];
+        Eigen::Vector3d bary;
+        const Eigen::Vector3d q = closestPointOnTriangle(p, vertices_[t[0]], vertices_[t[1]], vertices_[t[2]], &bary);
+        const double d2 = (q - p).squaredNorm();
+        if (d2 < best2 || (d2 == best2 && hit.triangle < 0)) {
+          best2 = d2;
+          hit.point = q;
+          hit.triangle = order_[i];
+          hit.barycentric = bary;
+        }
+      }
+      continue;
+    }
+    const std::int32_t l = node.first, r = node.first + 1;
+    const double dl = boxDistance2(nodes_[l].box, p), dr = boxDistance2(nodes_[r].box, p);
+    // Farther child below the nearer one, so the nearer is searched first and tightens best2.
+    if (dl <= dr) {
+      if (dr <= best2) stack[top++] = {r, dr};
+      if (dl <= best2) stack[top++] = {l, dl};
+    } else {
+      if (dl <= best2) stack[top++] = {l, dl};
+      if (dr <= best2) stack[top++] = {r, dr};
+    }
+  }
+  if (hit.found()) hit.distance = std::sqrt(best2);
+  return hit;
+}
+
+std::vector<ClosestHit> TriangleTree::closestAll(const std::vector<Eigen::Vector3d>& points,
+                                                 const Parallelism& parallelism, Progress* progress,
+                                                 double max_distance) const {
+  std::vector<ClosestHit> hits(points.size());
+  ProgressStage stage(progress, "closest points");
+  constexpr std::size_t kBlock = 4096;
+  const std::size_t blocks = (points.size() + kBlock - 1) / kBlock;
+  std::atomic<std::size_t> done{0};
+  std::atomic<bool> cancel{false};
+  auto run = [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) {
+      if (cancel.load()) return;
+      const std::size_t end = std::min(points.size(), (b + 1) * kBlock);
+      for (std::size_t i = b * kBlock; i < end; ++i) hits[i] = closest(points[i], max_distance);
+      const double f = static_cast<double>(++done) / static_cast<double>(blocks);
+      if (progress && !progress->update(f)) cancel.store(true);
+    }
+  };
+  const tbb::blocked_range<std::size_t> range(0, blocks, 1);
+  if (parallelism.serial()) {
+    run(range);
+  } else {
+    runWithThreads(parallelism, [&] { tbb::parallel_for(range, run); });
+  }
+  if (cancel.load()) throw Cancelled();
+  return hits;
+}
+
+Eigen::Vector3d TriangleTree::triangleNormal(int t) const {
+  const auto& f = triangles_[t];
+  const Eigen::Vector3d n = (vertices_[f[1]] - vertices_[f[0]]).cross(vertices_[f[2]] - vertices_[f[0]]);
+  const double len = n.norm();
+  return len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
+}
+
+}  // namespace vdbscan

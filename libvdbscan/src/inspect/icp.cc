@@ -1,0 +1,582 @@
+#include "vdbscan/inspect/icp.h"
+
+#include <nanoflann.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/inspect/closest_point.h"
+
+namespace vdbscan {
+
+const char* icpMetricName(IcpMetric m) {
+  return m == IcpMetric::PointToPoint ? "point-to-point" : "point-to-plane";
+}
+const char* icpRejectionName(IcpRejection r) {
+  switch (r) {
+    case IcpRejection::None: return "none";
+    case IcpRejection::Trimmed: return "trimmed";
+    case IcpRejection::LeastMedian: return "lmeds";
+  }
+  return "?";
+}
+const char* icpStopName(IcpStop s) { return s == IcpStop::Converged ? "converged" : "max-iterations"; }
+
+// ---------------------------------------------------------------------------------------------
+// Targets
+
+struct IcpTarget::Impl {
+  virtual ~Impl() = default;
+  virtual void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const = 0;
+  virtual bool hasNormals() const = 0;
+  virtual void moments(Eigen::Vector3d* c, Eigen::Matrix3d* cov) const = 0;
+  virtual Eigen::AlignedBox3d bounds() const = 0;
+};
+
+namespace {
+
+struct MeshTargetImpl final : IcpTarget::Impl {
+  explicit MeshTargetImpl(const Mesh& mesh) : tree(mesh) {
+    normals.resize(tree.triangles().size());
+    for (std::size_t t = 0; t < normals.size(); ++t) normals[t] = tree.triangleNormal(static_cast<int>(t));
+  }
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
+    ClosestHit hit;
+    if (hint && *hint >= 0) {
+      const auto& t = tree.triangles()[*hint];
+      const auto& v = tree.vertices();
+      const Eigen::Vector3d h = closestPointOnTriangle(p, v[t[0]], v[t[1]], v[t[2]]);
+      // The hint's own distance bounds the search (a hair more, for rounding); if nothing is
+      // found within it, the hint itself is the answer.
+      const double bound = (h - p).norm();
+      hit = tree.closest(p, bound * (1 + 1e-12) + 1e-300);
+      if (!hit.found()) {
+        hit.point = h;
+        hit.triangle = *hint;
+        hit.distance = bound;
+      }
+    } else {
+      hit = tree.closest(p);
+    }
+    if (hint) *hint = hit.triangle;
+    *q = hit.point;
+    *n = normals[hit.triangle];
+    *d2 = hit.distance * hit.distance;
+  }
+  bool hasNormals() const override { return true; }
+  void moments(Eigen::Vector3d* c, Eigen::Matrix3d* cov) const override {
+    // Exact surface moments of the triangles: int x dA = A (a+b+c)/3 and
+    // int x x^T dA = A/12 (a a^T + b b^T + c c^T + s s^T) with s = a+b+c.
+    double area = 0;
+    Eigen::Vector3d first = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+    const auto& v = tree.vertices();
+    for (const auto& t : tree.triangles()) {
+      const Eigen::Vector3d &a = v[t[0]], &b = v[t[1]], &cc = v[t[2]];
+      const double A = 0.5 * (b - a).cross(cc - a).norm();
+      const Eigen::Vector3d s = a + b + cc;
+      area += A;
+      first += A * s / 3.0;
+      second += A / 12.0 * (a * a.transpose() + b * b.transpose() + cc * cc.transpose() + s * s.transpose());
+    }
+    if (!(area > 0)) throw InputError("ICP target: the mesh has zero area");
+    *c = first / area;
+    *cov = second / area - (*c) * c->transpose();
+  }
+  Eigen::AlignedBox3d bounds() const override {
+    Eigen::AlignedBox3d box;
+    for (const auto& t : tree.triangles())
+      for (int k = 0; k < 3; ++k) box.extend(tree.vertices()[t[k]]);
+    return box;
+  }
+  TriangleTree tree;
+  std::vector<Eigen::Vector3d> normals;
+};
+
+struct CloudAdaptor {
+  const std::vector<Eigen::Vector3d>* pts;
+  std::size_t kdtree_get_point_count() const { return pts->size(); }
+  double kdtree_get_pt(std::size_t i, std::size_t dim) const { return (*pts)[i][static_cast<int>(dim)]; }
+  template <class B>
+  bool kdtree_get_bbox(B&) const { return false; }
+};
+using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
+                                                   CloudAdaptor, 3, std::uint32_t>;
+
+struct CloudTargetImpl final : IcpTarget::Impl {
+  CloudTargetImpl(std::vector<Eigen::Vector3d> p, std::vector<Eigen::Vector3d> n)
+      : points(std::move(p)), normals(std::move(n)), adaptor{&points},
+        index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+    index.buildIndex();
+  }
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
+    std::uint32_t i = 0;
+    double dist2 = 0;
+    nanoflann::KNNResultSet<double, std::uint32_t> result(1);
+    result.init(&i, &dist2);
+    if (hint && *hint >= 0) {
+      // Seed the result with the hint: the search then only visits cells closer than it.
+      i = static_cast<std::uint32_t>(*hint);
+      dist2 = (points[i] - p).squaredNorm();
+    }
+    index.findNeighbors(result, p.data(), nanoflann::SearchParams(0, 0, false));
+    if (hint) *hint = static_cast<int>(i);
+    *q = points[i];
+    *n = normals.empty() ? Eigen::Vector3d::Zero() : normals[i];
+    *d2 = dist2;
+  }
+  bool hasNormals() const override { return !normals.empty(); }
+  void moments(Eigen::Vector3d* c, Eigen::Matrix3d* cov) const override { pointMoments(points, c, cov); }
+  Eigen::AlignedBox3d bounds() const override {
+    Eigen::AlignedBox3d box;
+    for (const auto& p : points) box.extend(p);
+    return box;
+  }
+  std::vector<Eigen::Vector3d> points, normals;
+  CloudAdaptor adaptor;
+  KdTree index;
+};
+
+}  // namespace
+
+IcpTarget::IcpTarget(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+IcpTarget::~IcpTarget() = default;
+IcpTarget::IcpTarget(IcpTarget&&) noexcept = default;
+IcpTarget& IcpTarget::operator=(IcpTarget&&) noexcept = default;
+
+IcpTarget IcpTarget::fromMesh(const Mesh& mesh) { return IcpTarget(std::make_unique<MeshTargetImpl>(mesh)); }
+
+IcpTarget IcpTarget::fromPoints(std::vector<Eigen::Vector3d> points, std::vector<Eigen::Vector3d> normals) {
+  if (points.empty()) throw InputError("ICP target: no points");
+  if (!normals.empty() && normals.size() != points.size()) {
+    throw InputError("ICP target: " + std::to_string(normals.size()) + " normals for " +
+                     std::to_string(points.size()) + " points");
+  }
+  for (const auto& p : points) {
+    if (!p.allFinite()) throw InputError("ICP target: a point is not finite");
+  }
+  return IcpTarget(std::make_unique<CloudTargetImpl>(std::move(points), std::move(normals)));
+}
+
+void IcpTarget::nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal,
+                        double* distance2, int* hint) const {
+  impl_->nearest(p, point, normal, distance2, hint);
+}
+bool IcpTarget::hasNormals() const { return impl_->hasNormals(); }
+void IcpTarget::moments(Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) const {
+  impl_->moments(centroid, covariance);
+}
+Eigen::AlignedBox3d IcpTarget::bounds() const { return impl_->bounds(); }
+
+// ---------------------------------------------------------------------------------------------
+// Options
+
+void IcpOptions::validate() const {
+  auto bad = [](const std::string& field, const std::string& why) {
+    throw InputError("ICP option " + field + " " + why);
+  };
+  if (!(lmeds_k > 0) || !std::isfinite(lmeds_k)) bad("lmeds_k", "must be a positive number");
+  if (!(trim_fraction > 0 && trim_fraction <= 1)) bad("trim_fraction", "must be in (0, 1]");
+  if (!(max_distance >= 0) || !std::isfinite(max_distance)) bad("max_distance", "must be >= 0 (0 = no limit)");
+  if (max_iterations <= 0) bad("max_iterations", "must be positive");
+  if (!(translation_tolerance >= 0) || !std::isfinite(translation_tolerance)) bad("translation_tolerance", "must be >= 0");
+  if (!(rotation_tolerance_deg >= 0) || !std::isfinite(rotation_tolerance_deg)) bad("rotation_tolerance_deg", "must be >= 0");
+  if (coarse == CoarseAlignment::Moments && initial) bad("initial", "cannot be combined with coarse = moments");
+  if (initial) {
+    const Eigen::Matrix3d L = initial->linear();
+    const double det = L.determinant();
+    if (!initial->matrix().allFinite() || !(det > 0)) bad("initial", "must be a finite transform with positive determinant");
+    const double s = std::cbrt(det);
+    const Eigen::Matrix3d R = L / s;
+    if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6) {
+      bad("initial", "must be a rotation, translation and uniform scale (its 3x3 part is not s R)");
+    }
+  }
+}
+
+void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : points) c += p;
+  c /= std::max<std::size_t>(1, points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) cov += (p - c) * (p - c).transpose();
+  cov /= std::max<std::size_t>(1, points.size());
+  *centroid = c;
+  *covariance = cov;
+}
+
+double rotationAngleDeg(const Eigen::Affine3d& transform) {
+  Eigen::Matrix3d L = transform.linear();
+  L /= std::cbrt(L.determinant());
+  const double c = std::clamp((L.trace() - 1) / 2, -1.0, 1.0);
+  // acos loses precision near 0; the sine from the skew part keeps small angles exact.
+  const Eigen::Vector3d w(L(2, 1) - L(1, 2), L(0, 2) - L(2, 0), L(1, 0) - L(0, 1));
+  return std::atan2(0.5 * w.norm(), c) * 180.0 / M_PI;
+}
+
+std::string IcpSummary::briefReport() const {
+  std::ostringstream s;
+  s.precision(4);
+  s << "ICP: " << iterations << " iterations (" << icpStopName(stop) << "), RMS " << initial_rms << " -> "
+    << final_rms_distance << " (plane residual " << final_rms << "), " << inliers << " of " << source_points
+    << " pairs kept";
+  if (scale != 1.0) s << ", scale " << scale;
+  return s.str();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The iteration
+
+namespace {
+
+constexpr std::size_t kChunk = 4096;
+
+struct Pair {
+  Eigen::Vector3d x, q, n;  ///< transformed source point, target point, target normal
+  double d2 = 0;
+  int hint = -1;  ///< the target index matched last time
+  bool keep = false;
+};
+
+template <typename F>
+void forChunks(std::size_t n, const Parallelism& par, F&& f) {
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  auto body = [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c != r.end(); ++c) f(c, c * kChunk, std::min(n, (c + 1) * kChunk));
+  };
+  const tbb::blocked_range<std::size_t> range(0, chunks, 1);
+  if (par.serial()) body(range);
+  else runWithThreads(par, [&] { tbb::parallel_for(range, body); });
+}
+
+class Icp {
+ public:
+  Icp(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target, const IcpOptions& o)
+      : src_(src), target_(target), o_(o), pairs_(src.size()) {}
+
+  // Correspondences of every source point under T, then the rejection. Returns the number kept.
+  std::size_t match(const Eigen::Affine3d& T) {
+    const double cap2 = o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
+    forChunks(src_.size(), o_.parallelism, [&](std::size_t, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i) {
+        Pair& p = pairs_[i];
+        p.x = T * src_[i];
+        target_.nearest(p.x, &p.q, &p.n, &p.d2, &p.hint);
+        p.keep = p.d2 <= cap2;
+      }
+    });
+    std::vector<double> d;
+    d.reserve(pairs_.size());
+    for (const Pair& p : pairs_)
+      if (p.keep) d.push_back(p.d2);
+    double limit2 = std::numeric_limits<double>::infinity();
+    if (!d.empty() && o_.rejection != IcpRejection::None) {
+      if (o_.rejection == IcpRejection::LeastMedian) {
+        auto mid = d.begin() + d.size() / 2;
+        std::nth_element(d.begin(), mid, d.end());
+        const double sigma = 1.4826 * std::sqrt(*mid);
+        limit2 = std::pow(o_.lmeds_k * sigma, 2);
+      } else {
+        const std::size_t keep = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(o_.trim_fraction * d.size())));
+        auto kth = d.begin() + (keep - 1);
+        std::nth_element(d.begin(), kth, d.end());
+        limit2 = *kth;
+      }
+    }
+    rejection_distance_ = std::sqrt(limit2);
+    std::size_t kept = 0;
+    sum_d2_ = 0;
+    for (Pair& p : pairs_) {
+      p.keep = p.keep && p.d2 <= limit2;
+      if (o_.metric == IcpMetric::PointToPlane && p.n.squaredNorm() == 0) p.keep = false;
+      if (p.keep) {
+        ++kept;
+        sum_d2_ += p.d2;
+      }
+    }
+    kept_ = kept;
+    return kept;
+  }
+
+  double rmsDistance() const { return kept_ ? std::sqrt(sum_d2_ / kept_) : 0.0; }
+  double rmsPlane() const {
+    double s = 0;
+    for (const Pair& p : pairs_)
+      if (p.keep) s += std::pow((p.x - p.q).dot(p.n), 2);
+    return kept_ ? std::sqrt(s / kept_) : 0.0;
+  }
+  double rejectionDistance() const { return rejection_distance_; }
+  std::size_t kept() const { return kept_; }
+
+  // The step that best maps the kept x onto their targets; applied on the left of T.
+  Eigen::Affine3d step() const {
+    // Chunked sums in a fixed order: the same result for any thread count.
+    const std::size_t chunks = (pairs_.size() + kChunk - 1) / kChunk;
+    std::vector<Eigen::Vector3d> csum(chunks, Eigen::Vector3d::Zero());
+    std::vector<std::size_t> ccount(chunks, 0);
+    forChunks(pairs_.size(), o_.parallelism, [&](std::size_t c, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i)
+        if (pairs_[i].keep) {
+          csum[c] += pairs_[i].x;
+          ++ccount[c];
+        }
+    });
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    std::size_t n = 0;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      centroid += csum[c];
+      n += ccount[c];
+    }
+    centroid /= static_cast<double>(n);
+    return o_.metric == IcpMetric::PointToPoint ? stepPointToPoint(centroid, chunks) : stepPointToPlane(centroid, chunks);
+  }
+
+ private:
+  Eigen::Affine3d stepPointToPoint(const Eigen::Vector3d& cx, std::size_t chunks) const {
+    std::vector<Eigen::Vector3d> qsum(chunks, Eigen::Vector3d::Zero());
+    forChunks(pairs_.size(), o_.parallelism, [&](std::size_t c, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i)
+        if (pairs_[i].keep) qsum[c] += pairs_[i].q;
+    });
+    Eigen::Vector3d cq = Eigen::Vector3d::Zero();
+    for (const auto& s : qsum) cq += s;
+    cq /= static_cast<double>(kept_);
+    std::vector<Eigen::Matrix3d> csum(chunks, Eigen::Matrix3d::Zero());
+    std::vector<double> cvar(chunks, 0.0);
+    forChunks(pairs_.size(), o_.parallelism, [&](std::size_t c, std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i)
+        if (pairs_[i].keep) {
+          const Eigen::Vector3d a = pairs_[i].x - cx;
+          csum[c] += (pairs_[i].q - cq) * a.transpose();
+          cvar[c] += a.squaredNorm();
+        }
+    });
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    double var = 0;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      H += csum[c];
+      var += cvar[c];
+    }
+    // Umeyama: R = U S V^T with S fixing the determinant; scale = trace(D S) / var(x).
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Vector3d S(1, 1, (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1);
+    const Eigen::Matrix3d R = svd.matrixU() * S.asDiagonal() * svd.matrixV().transpose();
+    const double s = o_.estimate_scale && var > 0 ? svd.singularValues().dot(S) / var : 1.0;
+    Eigen::Affine3d D = Eigen::Affine3d::Identity();
+    D.linear() = s * R;
+    D.translation() = cq - s * R * cx;
+    return D;
+  }
+
+  Eigen::Affine3d stepPointToPlane(const Eigen::Vector3d& c, std::size_t chunks) const {
+    using Mat7 = Eigen::Matrix<double, 7, 7>;
+    using Vec7 = Eigen::Matrix<double, 7, 1>;
+    const int k = o_.estimate_scale ? 7 : 6;
+    std::vector<Mat7> cA(chunks, Mat7::Zero());
+    std::vector<Vec7> cb(chunks, Vec7::Zero());
+    forChunks(pairs_.size(), o_.parallelism, [&](std::size_t ci, std::size_t b, std::size_t e) {
+      Mat7 A = Mat7::Zero();
+      Vec7 rhs = Vec7::Zero();
+      for (std::size_t i = b; i < e; ++i) {
+        const Pair& p = pairs_[i];
+        if (!p.keep) continue;
+        // Residual of x' = y + w x y + ds y + c + t against the plane (q, n), y = x - c.
+        const Eigen::Vector3d y = p.x - c;
+        Vec7 J;
+        J.head<3>() = y.cross(p.n);
+        J.segment<3>(3) = p.n;
+        J[6] = y.dot(p.n);
+        const double r = (p.x - p.q).dot(p.n);
+        A.selfadjointView<Eigen::Upper>().rankUpdate(J);
+        rhs -= J * r;
+      }
+      cA[ci] = A;
+      cb[ci] = rhs;
+    });
+    Mat7 A = Mat7::Zero();
+    Vec7 rhs = Vec7::Zero();
+    for (std::size_t ci = 0; ci < chunks; ++ci) {
+      A += cA[ci];
+      rhs += cb[ci];
+    }
+    A = A.selfadjointView<Eigen::Upper>();
+    Vec7 x = Vec7::Zero();
+    x.head(k) = A.topLeftCorner(k, k).ldlt().solve(rhs.head(k));
+    if (!x.allFinite()) throw InputError("ICP: the point-to-plane system is singular (planar or degenerate target?)");
+    const Eigen::Vector3d w = x.head<3>();
+    const double angle = w.norm();
+    const Eigen::Matrix3d R = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    const double s = o_.estimate_scale ? 1.0 + x[6] : 1.0;
+    Eigen::Affine3d D = Eigen::Affine3d::Identity();
+    D.linear() = s * R;
+    D.translation() = c + x.segment<3>(3) - s * R * c;
+    return D;
+  }
+
+  const std::vector<Eigen::Vector3d>& src_;
+  const IcpTarget& target_;
+  const IcpOptions& o_;
+  std::vector<Pair> pairs_;
+  std::size_t kept_ = 0;
+  double sum_d2_ = 0;
+  double rejection_distance_ = 0;
+};
+
+struct RunResult {
+  Eigen::Affine3d T;
+  int iterations = 0;
+  IcpStop stop = IcpStop::MaxIterations;
+  double initial_rms = 0;
+};
+
+void requirePairs(std::size_t kept, bool scale) {
+  const std::size_t need = scale ? 7 : 6;
+  if (kept < need) {
+    throw InputError("ICP: only " + std::to_string(kept) + " correspondences kept (need " + std::to_string(need) +
+                     "); the start is too far off or max_distance too small");
+  }
+}
+
+RunResult runIcp(Icp& icp, Eigen::Affine3d T, const IcpOptions& o, int max_iterations, double ttol,
+                 Progress* progress, double progress_lo, double progress_hi) {
+  RunResult r;
+  const double rtol = o.rotation_tolerance_deg;
+  for (int it = 0; it < max_iterations; ++it) {
+    requirePairs(icp.match(T), o.estimate_scale);
+    if (it == 0) r.initial_rms = icp.rmsDistance();
+    const Eigen::Affine3d D = icp.step();
+    // The source centroid's displacement, the rotation and the scale change of this step.
+    const Eigen::Vector3d c = T * Eigen::Vector3d::Zero();
+    const double moved = (D * c - c).norm();
+    const double scale_change = std::abs(std::cbrt(D.linear().determinant()) - 1.0);
+    T = D * T;
+    r.iterations = it + 1;
+    reportOrThrow(progress, progress_lo + (progress_hi - progress_lo) * (it + 1) / max_iterations);
+    if (moved < ttol && rotationAngleDeg(D) < rtol && scale_change < 1e-9) {
+      r.stop = IcpStop::Converged;
+      break;
+    }
+  }
+  r.T = T;
+  return r;
+}
+
+// The 4 proper rotations taking the source's principal axes onto the target's, and a scale.
+std::vector<Eigen::Affine3d> momentCandidates(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target,
+                                              bool scale) {
+  Eigen::Vector3d cs, ct;
+  Eigen::Matrix3d Cs, Ct;
+  pointMoments(src, &cs, &Cs);
+  target.moments(&ct, &Ct);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Cs), et(Ct);
+  Eigen::Matrix3d Es = es.eigenvectors(), Et = et.eigenvectors();
+  if (Es.determinant() < 0) Es.col(0) *= -1;
+  if (Et.determinant() < 0) Et.col(0) *= -1;
+  const double s = scale && Cs.trace() > 0 ? std::sqrt(Ct.trace() / Cs.trace()) : 1.0;
+  std::vector<Eigen::Affine3d> out;
+  for (const Eigen::Vector3d& sign : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1, -1, -1), Eigen::Vector3d(-1, 1, -1),
+                                      Eigen::Vector3d(-1, -1, 1)}) {
+    Eigen::Affine3d T = Eigen::Affine3d::Identity();
+    const Eigen::Matrix3d R = Et * sign.asDiagonal() * Es.transpose();
+    T.linear() = s * R;
+    T.translation() = ct - s * R * cs;
+    out.push_back(T);
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3d> strideSubset(const std::vector<Eigen::Vector3d>& pts, std::size_t max_points) {
+  if (max_points == 0 || pts.size() <= max_points) return pts;
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(max_points);
+  for (std::size_t k = 0; k < max_points; ++k) out.push_back(pts[k * pts.size() / max_points]);
+  return out;
+}
+
+}  // namespace
+
+Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, const IcpTarget& target,
+                         const IcpOptions& options, IcpSummary* summary, Progress* progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
+  if (source_points.size() < 6) {
+    throw InputError("ICP: " + std::to_string(source_points.size()) + " source points (need at least 6)");
+  }
+  for (const auto& p : source_points) {
+    if (!p.allFinite()) throw InputError("ICP: a source point is not finite");
+  }
+  if (options.metric == IcpMetric::PointToPlane && !target.hasNormals()) {
+    throw InputError("ICP: point-to-plane needs target normals (give them, or use point-to-point)");
+  }
+  ProgressStage stage(progress, "registration");
+  const std::vector<Eigen::Vector3d> src = strideSubset(source_points, options.max_points);
+  const double diag = target.bounds().diagonal().norm();
+  const double ttol = options.translation_tolerance > 0 ? options.translation_tolerance : 1e-9 * diag;
+
+  IcpSummary s;
+  Eigen::Affine3d start = options.initial.value_or(Eigen::Affine3d::Identity());
+  if (options.coarse == CoarseAlignment::Moments) {
+    const std::vector<Eigen::Vector3d> few = strideSubset(src, 2000);
+    // The short runs keep the moments' scale: free, a wrong candidate could shrink onto
+    // part of the target and win.
+    IcpOptions short_run = options;
+    short_run.estimate_scale = false;
+    Icp icp(few, target, short_run);
+    double best = std::numeric_limits<double>::infinity();
+    const auto candidates = momentCandidates(src, target, options.estimate_scale);
+    for (std::size_t k = 0; k < candidates.size(); ++k) {
+      Eigen::Affine3d T = candidates[k];
+      try {
+        T = runIcp(icp, T, short_run, 8, ttol, progress, 0.05 * k, 0.05 * (k + 1)).T;
+      } catch (const InputError&) {
+        continue;  // this candidate lost every pair: it is not the answer
+      }
+      // Score on the closest 80 % of the pairs, the same for every candidate whatever the
+      // rejection rule (enough to see a mismatch, robust to 20 % outliers).
+      std::vector<double> d(few.size());
+      for (std::size_t i = 0; i < few.size(); ++i) {
+        Eigen::Vector3d q, n;
+        target.nearest(T * few[i], &q, &n, &d[i]);
+      }
+      const std::size_t keep = few.size() * 4 / 5;
+      std::nth_element(d.begin(), d.begin() + keep, d.end());
+      double sum = 0;
+      for (std::size_t i = 0; i < keep; ++i) sum += d[i];
+      if (sum < best) {
+        best = sum;
+        start = T;
+        s.coarse_candidate = static_cast<int>(k);
+      }
+    }
+    if (s.coarse_candidate < 0) throw InputError("ICP: no moment-based start kept enough correspondences");
+  }
+
+  Icp icp(src, target, options);
+  RunResult r = runIcp(icp, start, options, options.max_iterations, ttol, progress, 0.2, 1.0);
+  requirePairs(icp.match(r.T), options.estimate_scale);
+  s.target_from_source = r.T;
+  s.scale = std::cbrt(r.T.linear().determinant());
+  s.iterations = r.iterations;
+  s.stop = r.stop;
+  s.source_points = src.size();
+  s.inliers = icp.kept();
+  s.rejection_distance = icp.rejectionDistance();
+  s.initial_rms = r.initial_rms;
+  s.final_rms_distance = icp.rmsDistance();
+  s.final_rms = options.metric == IcpMetric::PointToPlane ? icp.rmsPlane() : s.final_rms_distance;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (summary) *summary = s;
+  return r.T;
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,124 @@
+// Closest points on triangles and the AABB tree, against analytic distances (a plane, a box)
+// and against brute force over every triangle (a sphere).
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "support/test_support.h"
+#include "vdbscan/inspect/closest_point.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+// Exactness: the issue asks for 1e-6 relative; the double computation is good to ~1e-12
+// relative for these magnitudes, so 1e-6 leaves room only for a wrong triangle or region.
+constexpr double kRel = 1e-6;
+
+double bruteForce(const Mesh& tri, const Eigen::Vector3d& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& t : tri.triangles) {
+    const Eigen::Vector3d q = closestPointOnTriangle(p, tri.vertices[t[0]], tri.vertices[t[1]], tri.vertices[t[2]]);
+    best = std::min(best, (q - p).norm());
+  }
+  return best;
+}
+
+TEST(ClosestPointOnTriangle, EveryVoronoiRegion) {
+  const Eigen::Vector3d a(0, 0, 0), b(4, 0, 0), c(0, 3, 0);
+  Eigen::Vector3d w;
+  // Face interior, straight above.
+  EXPECT_TRUE(closestPointOnTriangle({1, 1, 2}, a, b, c, &w).isApprox(Eigen::Vector3d(1, 1, 0)));
+  EXPECT_NEAR(w.sum(), 1.0, 1e-15);
+  // Vertex regions.
+  EXPECT_EQ(closestPointOnTriangle({-1, -1, 5}, a, b, c), a);
+  EXPECT_EQ(closestPointOnTriangle({6, -1, 0}, a, b, c), b);
+  EXPECT_EQ(closestPointOnTriangle({-1, 5, 1}, a, b, c), c);
+  // Edge regions: below ab, left of ac, beyond the hypotenuse bc.
+  EXPECT_TRUE(closestPointOnTriangle({2, -3, 1}, a, b, c).isApprox(Eigen::Vector3d(2, 0, 0)));
+  EXPECT_TRUE(closestPointOnTriangle({-2, 1, -1}, a, b, c).isApprox(Eigen::Vector3d(0, 1, 0)));
+  // bc: x/4 + y/3 = 1; from the midpoint (2, 1.5) along the outward normal (3, 4)/5.
+  const Eigen::Vector3d m(2, 1.5, 0), n(0.6, 0.8, 0);
+  EXPECT_LT((closestPointOnTriangle(m + 2.5 * n + Eigen::Vector3d(0, 0, 1), a, b, c) - m).norm(), 1e-14);
+  // Degenerate (collinear) triangle: closest point of its segment.
+  EXPECT_TRUE(closestPointOnTriangle({1, 1, 0}, a, b, Eigen::Vector3d(2, 0, 0)).isApprox(Eigen::Vector3d(1, 0, 0)));
+}
+
+TEST(TriangleTree, PointsAtKnownOffsetsFromAPlane) {
+  // A 20 x 20 square in z = 0, refined to many triangles so that the tree has depth.
+  Mesh plane;
+  plane.vertices = {{-10, -10, 0}, {10, -10, 0}, {10, 10, 0}, {-10, 10, 0}};
+  plane.quads = {Eigen::Vector4i(0, 1, 2, 3)};
+  const Mesh fine = refineMesh(plane, 0.7);
+  const TriangleTree tree(fine);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> xy(-9.5, 9.5), h(-3, 3);
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d p(xy(rng), xy(rng), h(rng));
+    const ClosestHit hit = tree.closest(p);
+    ASSERT_TRUE(hit.found());
+    EXPECT_NEAR(hit.distance, std::abs(p.z()), kRel * std::max(1e-3, std::abs(p.z())));
+    EXPECT_LT((hit.point - Eigen::Vector3d(p.x(), p.y(), 0)).norm(), 1e-12);
+  }
+}
+
+TEST(TriangleTree, BoxDistanceIsTheAnalyticOne) {
+  SceneOptions so;
+  so.scale = 1000;  // the CT paper's part in mm: 10 x 40 x 90
+  const Mesh box = refineMesh(makeScene("test-part", so), 3.0);
+  const Eigen::Vector3d half(5, 20, 45);
+  const TriangleTree tree(box);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 3000; ++i) {
+    const Eigen::Vector3d p = Eigen::Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(half + Eigen::Vector3d::Constant(8));
+    // Unsigned distance to a box's surface: outside, the norm of the excess; inside, the
+    // smallest gap to a face.
+    const Eigen::Vector3d q = p.cwiseAbs() - half;
+    const double expected = q.maxCoeff() > 0 ? q.cwiseMax(0.0).norm() : -q.maxCoeff();
+    const ClosestHit hit = tree.closest(p);
+    ASSERT_TRUE(hit.found());
+    EXPECT_NEAR(hit.distance, expected, kRel * std::max(1e-3, expected)) << p.transpose();
+  }
+  // max_distance: a point 8 mm off a face is not found within 5 mm, found within 10.
+  EXPECT_FALSE(tree.closest({13, 0, 0}, 5.0).found());
+  EXPECT_NEAR(tree.closest({13, 0, 0}, 10.0).distance, 8.0, 1e-12);
+}
+
+TEST(TriangleTree, SphereMatchesBruteForceAndParallelMatchesSerial) {
+  SceneOptions so;
+  so.resolution = 48;
+  const Mesh sphere = makeScene("sphere", so);  // radius 0.05
+  const TriangleTree tree(sphere);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.08, 0.08);
+  std::vector<Eigen::Vector3d> pts(3000);
+  for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  const auto serial = tree.closestAll(pts, Parallelism{1});
+  const auto parallel = tree.closestAll(pts, Parallelism{2});
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const double expected = bruteForce(sphere, pts[i]);
+    EXPECT_NEAR(serial[i].distance, expected, kRel * expected);
+    EXPECT_EQ(serial[i].distance, parallel[i].distance);
+    EXPECT_EQ(serial[i].triangle, parallel[i].triangle);
+  }
+}
+
+TEST(TriangleTree, QuadsAreSplitAndBadMeshesRejected) {
+  Mesh quad;
+  quad.vertices = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  quad.quads = {Eigen::Vector4i(0, 1, 2, 3)};
+  const TriangleTree tree(quad);
+  EXPECT_EQ(tree.triangles().size(), 2u);
+  EXPECT_NEAR(tree.closest({0.25, 0.75, -2}).distance, 2.0, 1e-15);
+  Mesh empty;
+  empty.vertices = {{0, 0, 0}};
+  EXPECT_NE(test::inputErrorOf([&] { TriangleTree t(empty); }).find("no faces"), std::string::npos);
+  Mesh bad = quad;
+  bad.quads[0][2] = 9;
+  test::inputErrorOf([&] { TriangleTree t(bad); });
+}
+
+}  // namespace
+}  // namespace vdbscan

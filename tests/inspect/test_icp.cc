@@ -1,0 +1,211 @@
+// ICP against known transforms. The acceptance case: a mesh moved by a known
+// transform, 10 % of its vertices replaced by outliers and a hole cut, registered against an
+// independently sampled copy of the surface: transform within 0.01 voxel and 0.01 degrees.
+// Units here are voxels (the part is about 60 voxels across).
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "support/test_support.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/inspect/icp.h"
+
+namespace vdbscan {
+namespace {
+
+// An irregular tetrahedron: no symmetry, distinct principal axes, so its pose is unique.
+Mesh part() {
+  Mesh m;
+  m.vertices = {{0, 0, 0}, {60, 0, 0}, {10, 45, 0}, {15, 12, 35}};
+  m.triangles = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {2, 0, 3}};
+  return m;
+}
+
+Eigen::Affine3d knownTransform() {
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  T.linear() = Eigen::AngleAxisd(25.0 * M_PI / 180, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(5, -3, 7);
+  return T;
+}
+
+// Source: the part refined to 1.5-voxel edges, in the source frame (truth^-1 applied, so that
+// target_from_source = truth), 10 % of the vertices replaced by outliers up to 10 voxels off
+// the surface, and every vertex within 8 voxels of one point of a face removed (the hole).
+std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigned seed) {
+  const Mesh fine = refineMesh(part(), 1.5);
+  const Eigen::Vector3d hole_center(20, 15, 0);  // on the bottom face z = 0
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-10, 10);
+  std::vector<Eigen::Vector3d> out;
+  std::size_t i = 0;
+  for (const auto& v : fine.vertices) {
+    if ((v - hole_center).norm() < 8) continue;
+    Eigen::Vector3d p = v;
+    if (i++ % 10 == 0) p += Eigen::Vector3d(u(rng), u(rng), u(rng));  // outlier
+    out.push_back(truth.inverse() * p);
+  }
+  return out;
+}
+
+// Random points uniformly on the part's faces with their exact normals: a copy of the
+// surface that shares no point with the source.
+void sampleSurface(const Mesh& m, std::size_t n, unsigned seed, std::vector<Eigen::Vector3d>* pts,
+                   std::vector<Eigen::Vector3d>* normals) {
+  std::mt19937 rng(seed);
+  std::vector<double> area;
+  for (const auto& t : m.triangles)
+    area.push_back((m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm());
+  std::discrete_distribution<int> face(area.begin(), area.end());
+  std::uniform_real_distribution<double> u(0, 1);
+  for (std::size_t k = 0; k < n; ++k) {
+    const auto& t = m.triangles[face(rng)];
+    double a = u(rng), b = u(rng);
+    if (a + b > 1) {
+      a = 1 - a;
+      b = 1 - b;
+    }
+    const Eigen::Vector3d &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
+    pts->push_back(p0 + a * (p1 - p0) + b * (p2 - p0));
+    normals->push_back((p1 - p0).cross(p2 - p0).normalized());
+  }
+}
+
+void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel, double tol_deg) {
+  const Eigen::Affine3d err = truth.inverse() * found;
+  EXPECT_LT(rotationAngleDeg(err), tol_deg);
+  // Translation error where it matters: the largest displacement of a part corner.
+  double worst = 0;
+  for (const auto& v : part().vertices) worst = std::max(worst, (found * (truth.inverse() * v) - v).norm());
+  EXPECT_LT(worst, tol_voxel);
+}
+
+TEST(Icp, AcceptanceAgainstAnIndependentMeshFromMoments) {
+  const Eigen::Affine3d truth = knownTransform();
+  const auto src = damagedSource(truth, 1);
+  // Target: the same surface cut into different triangles (0.9-voxel edges).
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  IcpOptions o;
+  o.coarse = CoarseAlignment::Moments;
+  IcpSummary s;
+  const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+  SCOPED_TRACE(s.briefReport());
+  expectRecovered(T, truth, 0.01, 0.01);
+  EXPECT_EQ(s.stop, IcpStop::Converged);
+  // The kept pairs are the 90 % inliers (exactly on the surface) less the outliers that
+  // happen to lie near it; their residual is round-off.
+  EXPECT_GT(s.inliers, 0.85 * src.size());
+  EXPECT_LT(s.inliers, 0.95 * src.size());
+  EXPECT_LT(s.final_rms_distance, 1e-6);
+}
+
+TEST(Icp, AcceptanceAgainstAnIndependentPointCloud) {
+  const Eigen::Affine3d truth = knownTransform();
+  const auto src = damagedSource(truth, 2);
+  std::vector<Eigen::Vector3d> pts, normals;
+  sampleSurface(part(), 200000, 5, &pts, &normals);  // about 0.05 voxel^2 per sample
+  const IcpTarget target = IcpTarget::fromPoints(pts, normals);
+  IcpOptions o;
+  o.coarse = CoarseAlignment::Moments;
+  IcpSummary s;
+  const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+  SCOPED_TRACE(s.briefReport());
+  // Point-to-plane against exact tangent planes: only pairs matched across a crease are
+  // biased, and the median rule drops most of them.
+  expectRecovered(T, truth, 0.01, 0.01);
+}
+
+TEST(Icp, PointToPointTrimmedFromAUserStart) {
+  const Eigen::Affine3d truth = knownTransform();
+  const auto src = damagedSource(truth, 3);
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  IcpOptions o;
+  o.metric = IcpMetric::PointToPoint;
+  o.rejection = IcpRejection::Trimmed;
+  o.trim_fraction = 0.8;  // below the 90 % inlier share, so no outlier is kept at the end
+  o.max_iterations = 500;
+  o.max_points = 2500;    // a stride subset, to keep this slowly converging case quick
+  Eigen::Affine3d start = truth;
+  start.prerotate(Eigen::AngleAxisd(4.0 * M_PI / 180, Eigen::Vector3d::UnitX()));
+  start.pretranslate(Eigen::Vector3d(1.5, -2, 1));
+  o.initial = start;
+  IcpSummary s;
+  const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+  SCOPED_TRACE(s.briefReport());
+  // Point-to-point converges linearly; 500 steps bring it well within the acceptance bounds.
+  expectRecovered(T, truth, 0.01, 0.01);
+  EXPECT_EQ(s.inliers, static_cast<std::size_t>(std::ceil(0.8 * 2500)));
+}
+
+TEST(Icp, UniformScaleForDataInOtherUnits) {
+  // Source in "metres" of a part modelled in millimetres: scale 1000 and a rotation.
+  Eigen::Affine3d truth = knownTransform();
+  truth.linear() *= 1000.0;
+  truth.translation() *= 1000.0;
+  std::vector<Eigen::Vector3d> src;
+  const Mesh fine = refineMesh(part(), 2.0);
+  Mesh cad = part();
+  for (auto& v : cad.vertices) v *= 1000.0;
+  for (const auto& v : fine.vertices) src.push_back(truth.inverse() * (1000.0 * v));
+  for (int metric = 0; metric < 2; ++metric) {
+    IcpOptions o;
+    o.metric = metric ? IcpMetric::PointToPlane : IcpMetric::PointToPoint;
+    o.coarse = CoarseAlignment::Moments;
+    o.estimate_scale = true;
+    // No outliers here, so no rejection: on noise-free data the median rule keeps only the
+    // pairs that fit to round-off, and the three faces around a corner of a polyhedron fit
+    // exactly under any scaling about that corner (docs/inspection.md, limitations).
+    o.rejection = IcpRejection::None;
+    // Point-to-point converges linearly, and slowly in scale: tighter step tolerances.
+    o.max_iterations = metric ? 100 : 3000;
+    if (!metric) o.translation_tolerance = 1e-9;
+    IcpSummary s;
+    const Eigen::Affine3d T = alignIcp(src, IcpTarget::fromMesh(cad), o, &s);
+    SCOPED_TRACE(s.briefReport());
+    // The scale to 1e-6 relative, the pose as above in the part's own units (x 1000).
+    EXPECT_NEAR(s.scale, 1000.0, 1e-3);
+    EXPECT_LT(rotationAngleDeg(truth.inverse() * T), 0.01);
+    EXPECT_LT((T.translation() - truth.translation()).norm(), 0.01 * 1000.0);
+  }
+}
+
+TEST(Icp, SerialAndParallelGiveTheSameTransform) {
+  const Eigen::Affine3d truth = knownTransform();
+  const auto src = damagedSource(truth, 4);
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  IcpOptions o;
+  o.coarse = CoarseAlignment::Moments;
+  o.parallelism.threads = 1;
+  const Eigen::Affine3d a = alignIcp(src, target, o);
+  o.parallelism.threads = 2;
+  const Eigen::Affine3d b = alignIcp(src, target, o);
+  EXPECT_EQ(a.matrix(), b.matrix());
+}
+
+TEST(Icp, BadInputIsRejectedWithTheFieldName) {
+  const IcpTarget mesh = IcpTarget::fromMesh(part());
+  const std::vector<Eigen::Vector3d> src(part().vertices.begin(), part().vertices.end());
+  auto err = [&](IcpOptions o) { return test::inputErrorOf([&] { alignIcp(src, mesh, o); }); };
+  IcpOptions o;
+  o.trim_fraction = 0;
+  EXPECT_NE(err(o).find("trim_fraction"), std::string::npos);
+  o = {};
+  o.max_iterations = 0;
+  EXPECT_NE(err(o).find("max_iterations"), std::string::npos);
+  o = {};
+  o.coarse = CoarseAlignment::Moments;
+  o.initial = Eigen::Affine3d::Identity();
+  EXPECT_NE(err(o).find("initial"), std::string::npos);
+  o = {};
+  Eigen::Affine3d shear = Eigen::Affine3d::Identity();
+  shear(0, 1) = 0.3;
+  o.initial = shear;
+  EXPECT_NE(err(o).find("initial"), std::string::npos);
+  // Too few points, and point-to-plane without target normals.
+  EXPECT_NE(test::inputErrorOf([&] { alignIcp({{0, 0, 0}}, mesh); }).find("at least 6"), std::string::npos);
+  const IcpTarget cloud = IcpTarget::fromPoints(src);
+  EXPECT_NE(test::inputErrorOf([&] { alignIcp(src, cloud); }).find("normals"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { IcpTarget::fromPoints(src, {{0, 0, 1}}); }).find("normals"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace vdbscan
