@@ -248,6 +248,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
     r.cad.triangles = allTriangles(cad);
   }
   r.classes = classifyVertices(r.cad, options.classes, &r.dihedral_sum_deg);
+  r.class_options = options.classes;
   const auto normals = angleWeightedNormals(r.cad);
   r.cad.normals.resize(normals.size());
   for (std::size_t i = 0; i < normals.size(); ++i) r.cad.normals[i] = normals[i].cast<float>();

@@ -93,6 +93,7 @@ struct DeviationResult {
   std::vector<double> dihedral_sum_deg; ///< per cad vertex
   DeviationStats overall;
   std::array<DeviationStats, kVertexClassCount> per_class;
+  VertexClassOptions class_options;  ///< the thresholds the classes came from
   std::size_t missing = 0;  ///< used vertices beyond max_distance
   double seconds_tree = 0, seconds_queries = 0;
   /// Lines of the paper's table: overall and per class, median, 80 %, max +, max -.

@@ -1,0 +1,101 @@
+// The inspection pipeline of the CT accuracy paper in one call, and its report: register the
+// reconstruction to the CAD model (inspect/icp.h), measure the signed deviation at every CAD
+// vertex (inspect/deviation.h), and write report.json, a self-contained report.html (tables,
+// an SVG histogram, PNG views coloured by deviation with a colour bar, embedded as data URIs)
+// and deviation.ply (the CAD with a per-vertex `deviation` property and colours).
+//
+// Frames: the result and every output are in the CAD frame; `cad_from_reconstruction` maps
+// the reconstruction into it. Units: the CAD's.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include <string>
+#include <vector>
+
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/mesh.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/inspect/icp.h"
+
+namespace vdbscan {
+
+struct InspectionOptions {
+  /// Register before measuring; false measures the reconstruction where it is (it must then
+  /// already be in the CAD frame).
+  bool register_icp = true;
+  /// Source: the reconstruction's vertices (a stride subset of at most `icp.max_points`);
+  /// target: the CAD's triangles. Defaults: point-to-plane, least-median rejection, identity
+  /// start (a reconstruction of the part in the scanner's frame is usually close); use
+  /// coarse = Moments for an arbitrary pose. Its parallelism is overridden by `parallelism`.
+  IcpOptions icp = [] {
+    IcpOptions o;
+    o.max_points = 200000;
+    return o;
+  }();
+  DeviationOptions deviation;  ///< its parallelism is overridden by `parallelism`
+  Parallelism parallelism;
+  void validate() const;
+};
+
+struct InspectionResult {
+  Eigen::Affine3d cad_from_reconstruction = Eigen::Affine3d::Identity();
+  bool registered = false;
+  IcpSummary icp;             ///< when registered
+  DeviationResult deviation;  ///< in the CAD frame
+  double seconds_icp = 0, seconds_deviation = 0;
+  /// ICP line (when registered) and the deviation table.
+  std::string briefReport() const;
+};
+
+/// Registers `reconstruction` to `cad` and measures the deviations. Throws InputError for
+/// invalid meshes or options (and whatever alignIcp / measureDeviation throw); Cancelled.
+InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options = {},
+                             Progress* progress = nullptr);
+
+struct ReportOptions {
+  std::string title = "Inspection report";
+  std::string units = "";  ///< shown after every length ("mm"); "" = world units
+  /// Deviation mapped to the ends of the colour scale (blue -range, red +range); 0 = the 95th
+  /// percentile of |deviation| (at least 1e-12).
+  double color_range = 0;
+  int image_size = 480;     ///< pixels, each of the 4 views (square); 64..4096
+  int histogram_bins = 50;  ///< 4..1000
+  /// Shown in the report's "inputs" table (name -> value), e.g. file names and parameters.
+  std::vector<std::pair<std::string, std::string>> inputs;
+  void validate() const;
+};
+
+/// The colour range ReportOptions::color_range resolves to for `result`.
+double reportColorRange(const DeviationResult& result, const ReportOptions& options);
+
+/// The report as JSON: per class and overall {count, share, median, p80, max_positive,
+/// max_negative, mean, rms}, the ICP summary and transform, missing vertices, timings.
+nlohmann::json inspectionJson(const InspectionResult& result, const ReportOptions& options = {});
+
+/// Writes the CAD as measured with per-vertex float `deviation` (NaN where not measured),
+/// uchar `class` (0 planar, 1 curved, 2 edge, 3 corner), normals and deviation colours:
+/// binary little-endian PLY, atomically. readMesh() reads it back (skipping the scalars).
+void writeDeviationPly(const std::string& path, const DeviationResult& result, double color_range);
+
+/// The CAD coloured by deviation seen from 4 directions around it (`size` pixels square each,
+/// BGR): from +x-y+z, -x+y+z, +x+y-z, -x-y-z, so that every face of a box is seen at least
+/// once.
+std::vector<cv::Mat> renderDeviationViews(const DeviationResult& result, double color_range, int size,
+                                          const Parallelism& parallelism = {});
+
+/// The self-contained HTML page (no external references).
+std::string inspectionHtml(const InspectionResult& result, const ReportOptions& options = {},
+                           const Parallelism& parallelism = {});
+
+/// Writes `out_dir`/report.json, report.html and deviation.ply, each atomically (the folder
+/// is created). Throws IoError when a file cannot be written, InputError for bad options.
+void writeInspectionReport(const std::string& out_dir, const InspectionResult& result,
+                           const ReportOptions& options = {}, const Parallelism& parallelism = {});
+
+/// RFC 4648 base64 of `bytes` (for data URIs).
+std::string base64Encode(const std::string& bytes);
+
+}  // namespace vdbscan

@@ -1,0 +1,393 @@
+#include "vdbscan/inspect/inspection.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/geometry/camera.h"
+#include "vdbscan/pipeline/colorize.h"
+
+namespace vdbscan {
+
+void InspectionOptions::validate() const {
+  icp.validate();
+  deviation.validate();
+}
+
+std::string InspectionResult::briefReport() const {
+  std::string s;
+  if (registered) s = icp.briefReport() + "\n";
+  return s + deviation.briefReport();
+}
+
+InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options,
+                             Progress* progress) {
+  options.validate();
+  reconstruction.validate("reconstruction");
+  cad.validate("CAD");
+  if (reconstruction.faceCount() == 0) throw InputError("reconstruction: no faces");
+  if (cad.faceCount() == 0) throw InputError("CAD: no faces");
+  InspectionResult r;
+  Mesh recon = reconstruction;
+  recon.normals.clear();
+  recon.colors.clear();
+  if (options.register_icp) {
+    const auto t0 = std::chrono::steady_clock::now();
+    IcpOptions icp = options.icp;
+    icp.parallelism = options.parallelism;
+    // Only vertices used by a face: a mesh file may carry stray points.
+    std::vector<char> used(recon.vertices.size(), 0);
+    for (const auto& t : recon.triangles)
+      for (int k = 0; k < 3; ++k) used[t[k]] = 1;
+    for (const auto& q : recon.quads)
+      for (int k = 0; k < 4; ++k) used[q[k]] = 1;
+    std::vector<Eigen::Vector3d> pts;
+    for (std::size_t i = 0; i < recon.vertices.size(); ++i)
+      if (used[i]) pts.push_back(recon.vertices[i]);
+    r.cad_from_reconstruction = alignIcp(pts, IcpTarget::fromMesh(cad), icp, &r.icp, progress);
+    r.registered = true;
+    recon.transform(r.cad_from_reconstruction);
+    r.seconds_icp = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  DeviationOptions dev = options.deviation;
+  dev.parallelism = options.parallelism;
+  r.deviation = measureDeviation(recon, cad, dev, progress);
+  r.seconds_deviation = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  return r;
+}
+
+void ReportOptions::validate() const {
+  if (!(color_range >= 0) || !std::isfinite(color_range)) throw InputError("report option color_range must be >= 0 (0 = automatic)");
+  if (image_size < 64 || image_size > 4096) throw InputError("report option image_size must be in 64..4096");
+  if (histogram_bins < 4 || histogram_bins > 1000) throw InputError("report option histogram_bins must be in 4..1000");
+}
+
+double reportColorRange(const DeviationResult& result, const ReportOptions& options) {
+  if (options.color_range > 0) return options.color_range;
+  std::vector<double> a;
+  for (double d : result.signed_distance)
+    if (!std::isnan(d)) a.push_back(std::abs(d));
+  if (a.empty()) return 1e-12;
+  const std::size_t k = static_cast<std::size_t>(std::ceil(0.95 * a.size())) - 1;
+  std::nth_element(a.begin(), a.begin() + k, a.end());
+  return std::max(1e-12, a[k]);
+}
+
+namespace {
+
+nlohmann::json statsJson(const DeviationStats& s, std::size_t total) {
+  return {{"count", s.count},
+          {"share", total ? static_cast<double>(s.count) / total : 0.0},
+          {"median", s.median},
+          {"p80", s.p80},
+          {"max_abs", s.max_abs},
+          {"max_positive", s.max_positive},
+          {"max_negative", s.max_negative},
+          {"mean", s.mean},
+          {"rms", s.rms}};
+}
+
+nlohmann::json matrixJson(const Eigen::Affine3d& T) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int i = 0; i < 4; ++i) rows.push_back({T(i, 0), T(i, 1), T(i, 2), T(i, 3)});
+  return rows;
+}
+
+std::string htmlEscape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string fmt(double v, int digits = 4) {
+  if (std::isnan(v)) return "&ndash;";
+  std::ostringstream s;
+  s << std::setprecision(digits) << v;
+  return s.str();
+}
+
+std::string colorHex(const Color& c) {
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", c[0], c[1], c[2]);
+  return buf;
+}
+
+// An SVG histogram of the signed deviations, bars coloured as the views.
+std::string histogramSvg(const DeviationResult& r, double color_range, int bins, const std::string& units) {
+  std::vector<double> d;
+  for (double v : r.signed_distance)
+    if (!std::isnan(v)) d.push_back(v);
+  const double lim = std::max({std::abs(r.overall.max_negative), std::abs(r.overall.max_positive), 1e-12});
+  std::vector<std::size_t> counts(bins, 0);
+  for (double v : d) {
+    const int b = std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1);
+    ++counts[b];
+  }
+  const std::size_t peak = std::max<std::size_t>(1, *std::max_element(counts.begin(), counts.end()));
+  const double W = 640, H = 240, left = 60, bottom = 40, top = 10, right = 10;
+  const double pw = W - left - right, ph = H - top - bottom;
+  std::ostringstream s;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' viewBox='0 0 " << W << " " << H
+    << "' font-family='sans-serif' font-size='11'>";
+  for (int b = 0; b < bins; ++b) {
+    const double h = ph * counts[b] / static_cast<double>(peak);
+    const double centre = -lim + (b + 0.5) * 2 * lim / bins;
+    s << "<rect x='" << left + pw * b / bins << "' y='" << top + ph - h << "' width='" << pw / bins * 0.92
+      << "' height='" << h << "' fill='" << colorHex(deviationColor(centre, color_range)) << "'><title>"
+      << fmt(-lim + b * 2 * lim / bins) << " .. " << fmt(-lim + (b + 1) * 2 * lim / bins) << ": " << counts[b]
+      << "</title></rect>";
+  }
+  s << "<line x1='" << left << "' y1='" << top + ph << "' x2='" << left + pw << "' y2='" << top + ph << "' stroke='black'/>";
+  s << "<line x1='" << left << "' y1='" << top << "' x2='" << left << "' y2='" << top + ph << "' stroke='black'/>";
+  for (int k = 0; k <= 4; ++k) {
+    const double v = -lim + k * lim / 2, x = left + pw * k / 4;
+    s << "<line x1='" << x << "' y1='" << top + ph << "' x2='" << x << "' y2='" << top + ph + 4 << "' stroke='black'/>";
+    s << "<text x='" << x << "' y='" << top + ph + 16 << "' text-anchor='middle'>" << fmt(v, 3) << "</text>";
+  }
+  s << "<text x='" << left + pw / 2 << "' y='" << H - 6 << "' text-anchor='middle'>signed deviation"
+    << (units.empty() ? "" : " (" + htmlEscape(units) + ")") << ", positive = reconstruction outside the CAD</text>";
+  s << "<text x='" << left - 6 << "' y='" << top + 10 << "' text-anchor='end'>" << peak << "</text>";
+  s << "<text x='" << left - 6 << "' y='" << top + ph << "' text-anchor='end'>0</text>";
+  s << "<text x='14' y='" << top + ph / 2 << "' text-anchor='middle' transform='rotate(-90 14 " << top + ph / 2
+    << ")'>vertices</text></svg>";
+  return s.str();
+}
+
+std::string colorBarSvg(double range, const std::string& units) {
+  std::ostringstream s;
+  const int W = 420, H = 46;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
+    << "' font-family='sans-serif' font-size='11'><defs><linearGradient id='bar'>";
+  for (int k = 0; k <= 8; ++k) {
+    s << "<stop offset='" << k / 8.0 << "' stop-color='" << colorHex(deviationColor(-range + k * range / 4, range))
+      << "'/>";
+  }
+  s << "</linearGradient></defs><rect x='10' y='4' width='" << W - 20 << "' height='18' fill='url(#bar)' stroke='black'/>";
+  for (int k = 0; k <= 4; ++k) {
+    const double x = 10 + (W - 20) * k / 4.0;
+    s << "<text x='" << x << "' y='38' text-anchor='middle'>" << (k == 0 ? "&le; " : k == 4 ? "&ge; " : "")
+      << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + htmlEscape(units) : "") << "</text>";
+  }
+  s << "</svg>";
+  return s.str();
+}
+
+}  // namespace
+
+nlohmann::json inspectionJson(const InspectionResult& result, const ReportOptions& options) {
+  const DeviationResult& d = result.deviation;
+  nlohmann::json j;
+  j["units"] = options.units;
+  j["cad_vertices"] = d.cad.vertices.size();
+  j["missing_vertices"] = d.missing;
+  j["overall"] = statsJson(d.overall, d.overall.count);
+  for (int c = 0; c < kVertexClassCount; ++c) {
+    j["classes"][vertexClassName(static_cast<VertexClass>(c))] = statsJson(d.per_class[c], d.overall.count);
+  }
+  j["class_thresholds_deg"] = {{"planar_max", d.class_options.planar_max_deg},
+                               {"edge_min", d.class_options.edge_min_deg},
+                               {"corner_min", d.class_options.corner_min_deg}};
+  j["color_range"] = reportColorRange(d, options);
+  j["registered"] = result.registered;
+  j["cad_from_reconstruction"] = matrixJson(result.cad_from_reconstruction);
+  if (result.registered) {
+    const IcpSummary& s = result.icp;
+    j["icp"] = {{"iterations", s.iterations},
+                {"stop", icpStopName(s.stop)},
+                {"source_points", s.source_points},
+                {"inliers", s.inliers},
+                {"rejection_distance", s.rejection_distance},
+                {"initial_rms", s.initial_rms},
+                {"final_rms", s.final_rms},
+                {"final_rms_distance", s.final_rms_distance},
+                {"scale", s.scale},
+                {"rotation_deg", rotationAngleDeg(result.cad_from_reconstruction)},
+                {"coarse_candidate", s.coarse_candidate}};
+  }
+  j["timings_s"] = {{"icp", result.seconds_icp},
+                    {"deviation", result.seconds_deviation},
+                    {"tree", d.seconds_tree},
+                    {"queries", d.seconds_queries}};
+  return j;
+}
+
+void writeDeviationPly(const std::string& path, const DeviationResult& r, double color_range) {
+  const Mesh& m = r.cad;
+  std::ostringstream header;
+  header << "ply\nformat binary_little_endian 1.0\ncomment vdbscan inspect: deviation = signed distance to the "
+            "reconstruction (positive outside the CAD), class 0 planar 1 curved 2 edge 3 corner\n"
+         << "element vertex " << m.vertices.size()
+         << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty "
+            "float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty float "
+            "deviation\nproperty uchar class\n"
+         << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+  std::string bytes = header.str();
+  const std::size_t vertex_bytes = 6 * 4 + 3 + 4 + 1;
+  bytes.reserve(bytes.size() + m.vertices.size() * vertex_bytes + m.triangles.size() * 13);
+  auto put = [&](const void* p, std::size_t n) { bytes.append(static_cast<const char*>(p), n); };
+  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
+    const float xyz[3] = {static_cast<float>(m.vertices[i].x()), static_cast<float>(m.vertices[i].y()),
+                          static_cast<float>(m.vertices[i].z())};
+    put(xyz, sizeof xyz);
+    const Eigen::Vector3f n = m.normals.empty() ? Eigen::Vector3f::Zero() : m.normals[i];
+    const float nxyz[3] = {n.x(), n.y(), n.z()};
+    put(nxyz, sizeof nxyz);
+    const Color c = deviationColor(r.signed_distance[i], color_range);
+    put(c.data(), 3);
+    const float dev = static_cast<float>(r.signed_distance[i]);
+    put(&dev, 4);
+    const auto cls = static_cast<std::uint8_t>(r.classes[i]);
+    put(&cls, 1);
+  }
+  for (const auto& t : m.triangles) {
+    const std::uint8_t three = 3;
+    put(&three, 1);
+    const std::int32_t idx[3] = {t[0], t[1], t[2]};
+    put(idx, sizeof idx);
+  }
+  writeTextAtomically(path, bytes);
+}
+
+std::vector<cv::Mat> renderDeviationViews(const DeviationResult& r, double color_range, int size,
+                                          const Parallelism& parallelism) {
+  Mesh colored = r.cad;
+  colored.normals.clear();
+  colored.colors.resize(colored.vertices.size());
+  for (std::size_t i = 0; i < colored.vertices.size(); ++i) {
+    colored.colors[i] = deviationColor(r.signed_distance[i], color_range);
+  }
+  const Eigen::AlignedBox3d box = colored.bounds();
+  const Eigen::Vector3d centre = box.center();
+  const double radius = std::max(0.5 * box.diagonal().norm(), 1e-12);
+  // The bounding sphere fills 90 % of the image at distance 3 radii.
+  const double dist = 3 * radius;
+  const double half_angle = std::asin(1.0 / 3.0) / 0.9;
+  const double f = 0.5 * size / std::tan(half_angle);
+  Eigen::Matrix3d K;
+  K << f, 0, 0.5 * size - 0.5, 0, f, 0.5 * size - 0.5, 0, 0, 1;
+  std::vector<cv::Mat> out;
+  for (const Eigen::Vector3d& dir : {Eigen::Vector3d(1, -1, 0.8), Eigen::Vector3d(-1, 1, 0.8),
+                                    Eigen::Vector3d(1, 1, -0.8), Eigen::Vector3d(-1, -1, -0.8)}) {
+    const Camera cam = Camera::lookAt(centre + dist * dir.normalized(), centre, Eigen::Vector3d::UnitZ(), K, size, size);
+    out.push_back(renderMeshPreview(colored, cam, {255, 255, 255}, parallelism));
+  }
+  return out;
+}
+
+std::string base64Encode(const std::string& bytes) {
+  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  std::size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+                       static_cast<unsigned char>(bytes[i + 2]);
+    out += table[v >> 18];
+    out += table[(v >> 12) & 63];
+    out += table[(v >> 6) & 63];
+    out += table[v & 63];
+  }
+  if (i < bytes.size()) {
+    unsigned v = static_cast<unsigned char>(bytes[i]) << 16;
+    if (i + 1 < bytes.size()) v |= static_cast<unsigned char>(bytes[i + 1]) << 8;
+    out += table[v >> 18];
+    out += table[(v >> 12) & 63];
+    out += i + 1 < bytes.size() ? table[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+std::string inspectionHtml(const InspectionResult& result, const ReportOptions& options,
+                           const Parallelism& parallelism) {
+  options.validate();
+  const DeviationResult& d = result.deviation;
+  const double range = reportColorRange(d, options);
+  const std::string u = options.units.empty() ? "" : " " + htmlEscape(options.units);
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" << htmlEscape(options.title)
+    << "</title><style>body{font-family:sans-serif;margin:24px;color:#222;max-width:1100px}"
+       "table{border-collapse:collapse;margin:8px 0 18px}td,th{border:1px solid #bbb;padding:4px 10px;text-align:right}"
+       "th{background:#eee}td:first-child,th:first-child{text-align:left}.views img{margin:4px;border:1px solid #ccc}"
+       "h2{margin-top:28px}.note{color:#555;font-size:90%}</style></head><body>\n";
+  h << "<h1>" << htmlEscape(options.title) << "</h1>\n";
+  if (!options.inputs.empty()) {
+    h << "<table>";
+    for (const auto& [k, v] : options.inputs) h << "<tr><th>" << htmlEscape(k) << "</th><td>" << htmlEscape(v) << "</td></tr>";
+    h << "</table>\n";
+  }
+  h << "<h2>Deviation from the CAD model</h2>\n<p class='note'>Distance from each CAD vertex to the closest point of "
+       "the reconstruction, signed by the CAD normal (positive: the reconstruction is outside the CAD model). "
+       "Median and 80 % are quantiles of the absolute distance.</p>\n";
+  h << "<table><tr><th>vertices</th><th>count</th><th>share</th><th>median (50 %)" << u << "</th><th>80 %" << u
+    << "</th><th>max +" << u << "</th><th>max &minus;" << u << "</th><th>mean" << u << "</th><th>RMS" << u << "</th></tr>\n";
+  auto row = [&](const std::string& name, const DeviationStats& s) {
+    h << "<tr><td>" << name << "</td><td>" << s.count << "</td><td>"
+      << fmt(d.overall.count ? 100.0 * s.count / d.overall.count : 0.0, 3) << " %</td><td>" << fmt(s.median)
+      << "</td><td>" << fmt(s.p80) << "</td><td>" << fmt(s.max_positive) << "</td><td>" << fmt(s.max_negative)
+      << "</td><td>" << fmt(s.mean) << "</td><td>" << fmt(s.rms) << "</td></tr>\n";
+  };
+  row("<b>overall</b>", d.overall);
+  for (int c = 0; c < kVertexClassCount; ++c) row(vertexClassName(static_cast<VertexClass>(c)), d.per_class[c]);
+  h << "</table>\n";
+  if (d.missing) h << "<p>" << d.missing << " CAD vertices have no reconstruction within reach (left out, grey).</p>\n";
+  h << "<h2>Distribution</h2>\n" << histogramSvg(d, range, options.histogram_bins, options.units) << "\n";
+  h << "<h2>Views</h2>\n<div>" << colorBarSvg(range, options.units) << "</div>\n<div class='views'>";
+  for (const cv::Mat& img : renderDeviationViews(d, range, options.image_size, parallelism)) {
+    std::vector<unsigned char> png;
+    cv::imencode(".png", img, png);
+    h << "<img alt='CAD coloured by deviation' width='" << options.image_size << "' height='" << options.image_size
+      << "' src='data:image/png;base64," << base64Encode(std::string(png.begin(), png.end())) << "'>";
+  }
+  h << "</div>\n";
+  h << "<h2>Registration</h2>\n";
+  if (result.registered) {
+    const IcpSummary& s = result.icp;
+    h << "<table><tr><th>ICP</th><td>" << s.iterations << " iterations, " << icpStopName(s.stop) << "</td></tr>"
+      << "<tr><th>pairs kept</th><td>" << s.inliers << " of " << s.source_points << " (limit " << fmt(s.rejection_distance)
+      << u << ")</td></tr><tr><th>RMS before / after</th><td>" << fmt(s.initial_rms) << " / " << fmt(s.final_rms_distance)
+      << u << "</td></tr><tr><th>rotation</th><td>" << fmt(rotationAngleDeg(result.cad_from_reconstruction))
+      << "&deg;</td></tr><tr><th>scale</th><td>" << fmt(s.scale, 8) << "</td></tr></table>\n";
+  } else {
+    h << "<p>Not registered: the reconstruction was measured where it is.</p>\n";
+  }
+  h << "<p>cad_from_reconstruction:</p><table>";
+  for (int i = 0; i < 4; ++i) {
+    h << "<tr>";
+    for (int k = 0; k < 4; ++k) h << "<td>" << fmt(result.cad_from_reconstruction(i, k), 9) << "</td>";
+    h << "</tr>";
+  }
+  h << "</table>\n<p class='note'>Vertex classes from the sum of absolute dihedral angles around each CAD vertex "
+       "(Delingette et al.). Written by vdbscan "
+    << VDBSCAN_VERSION << ".</p>\n</body></html>\n";
+  return h.str();
+}
+
+void writeInspectionReport(const std::string& out_dir, const InspectionResult& result, const ReportOptions& options,
+                           const Parallelism& parallelism) {
+  options.validate();
+  makeDirectories(out_dir);
+  const double range = reportColorRange(result.deviation, options);
+  writeTextAtomically(out_dir + "/report.json", inspectionJson(result, options).dump(2) + "\n");
+  writeTextAtomically(out_dir + "/report.html", inspectionHtml(result, options, parallelism));
+  writeDeviationPly(out_dir + "/deviation.ply", result.deviation, range);
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,295 @@
+// `vdbscan inspect RECON CAD --out DIR`: register a reconstruction to its CAD model, measure
+// the signed deviation at every CAD vertex, and write report.json, report.html and
+// deviation.ply (docs/inspection.md).
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "command.h"
+#include "mesh_report.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/core/workspace.h"
+#include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan::cli {
+namespace {
+
+struct InspectCliOptions {
+  std::string recon, cad, out;
+  double cad_scale = 1.0;
+  // Registration.
+  bool no_register = false;
+  std::string metric = "point-to-plane";
+  std::string rejection = "lmeds";
+  double trim = 0.9;
+  double lmeds_k = 2.5;
+  double max_distance = 0;
+  std::string coarse = "none";
+  std::string initial;
+  bool scale = false;
+  int max_iterations = 100;
+  std::size_t icp_points = 200000;
+  // Measurement.
+  double samples = 0;
+  double planar_max = 2.0, edge_min = 60.0, corner_min = 230.0;
+  // Report.
+  double range = 0;
+  std::string units;
+  int image_size = 480;
+  std::string registered_mesh;
+  // CT input.
+  bool ct = false;
+  std::string threshold = "otsu";
+  std::vector<int> raw_dims;
+  std::string raw_type = "int16le";
+  std::vector<double> spacing, origin;
+  std::optional<double> background;
+  int bins = 0;
+  std::optional<double> reference_volume;
+  bool sharp = false;
+} opt;
+
+void setup(CLI::App& app) {
+  app.description(
+      "Compare a reconstruction with its CAD model as the CT accuracy paper does\n"
+      "(docs/inspection.md): register RECON to CAD by a robust ICP (point-to-plane, least-median\n"
+      "rejection; --coarse moments for an arbitrary pose, --initial for a known one), then\n"
+      "measure at every CAD vertex the distance to the closest point of the reconstruction,\n"
+      "signed by the CAD normal (positive: the reconstruction lies outside the CAD). Vertices\n"
+      "are classed planar / curved / edge / corner by the sum of the absolute dihedral angles\n"
+      "around them. Writes DIR/report.json, DIR/report.html (tables, histogram, coloured\n"
+      "views; self-contained) and DIR/deviation.ply (CAD with a per-vertex 'deviation'\n"
+      "property and colours). Meshes: PLY, OBJ, STL, OFF; CAD may also be a built-in scene\n"
+      "name (vdbscan simulate --help). With --ct, RECON is a CT volume (as for `vdbscan ct`,\n"
+      "or a .vdb workspace with a 'density' grid) meshed first; --threshold vpm then takes the\n"
+      "CAD's volume as its reference unless --reference-volume is given.\n"
+      "Examples:\n"
+      "  vdbscan inspect scan.ply part.stl --samples 0.5 --units mm --out out/inspect\n"
+      "  vdbscan inspect --ct phantom.vdb test-part --cad-scale 1000 --threshold mpm --sharp --out out/ct");
+  app.add_option("RECON", opt.recon, "Reconstructed mesh (or, with --ct, a CT volume)")->required();
+  app.add_option("CAD", opt.cad, "CAD mesh (PLY, OBJ, STL, OFF) or built-in scene name")->required();
+  app.add_option("--out", opt.out, "Output folder")->required();
+  app.add_option("--cad-scale", opt.cad_scale, "Multiply the CAD's coordinates (e.g. 1000: metres to mm)")->capture_default_str();
+  app.add_flag("--no-register", opt.no_register, "Measure RECON where it is (already in the CAD frame)");
+  app.add_option("--metric", opt.metric, "ICP metric")->check(CLI::IsMember({"point-to-plane", "point-to-point"}))->capture_default_str();
+  app.add_option("--rejection", opt.rejection, "Far pairs: lmeds (2.5 robust sigma), trimmed, none")
+      ->check(CLI::IsMember({"lmeds", "trimmed", "none"}))
+      ->capture_default_str();
+  app.add_option("--trim", opt.trim, "Trimmed: fraction of pairs kept")->capture_default_str();
+  app.add_option("--lmeds-k", opt.lmeds_k, "Least-median: robust sigmas kept")->capture_default_str();
+  app.add_option("--max-distance", opt.max_distance, "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
+  app.add_option("--coarse", opt.coarse, "Pre-alignment: none (identity or --initial) or moments")
+      ->check(CLI::IsMember({"none", "moments"}))
+      ->capture_default_str();
+  app.add_option("--initial", opt.initial, "Start transform cad_from_recon: a text file of 16 numbers (4x4, row-major) or 12 (3x4)");
+  app.add_flag("--scale", opt.scale, "Also estimate a uniform scale (RECON in other units)");
+  app.add_option("--max-iterations", opt.max_iterations, "ICP iterations at most")->capture_default_str();
+  app.add_option("--icp-points", opt.icp_points, "Register a subset of at most this many RECON vertices (0 = all)")->capture_default_str();
+  app.add_option("--samples", opt.samples, "Refine the CAD so no edge exceeds this length: dense samples (CAD units; 0 = its vertices)");
+  app.add_option("--planar-max-deg", opt.planar_max, "Dihedral sum at most this: planar")->capture_default_str();
+  app.add_option("--edge-min-deg", opt.edge_min, "Dihedral sum at least this: edge (below: curved)")->capture_default_str();
+  app.add_option("--corner-min-deg", opt.corner_min, "Dihedral sum at least this: corner")->capture_default_str();
+  app.add_option("--range", opt.range, "Deviation at the ends of the colour scale (0 = 95th percentile of |deviation|)");
+  app.add_option("--units", opt.units, "Unit name shown in the report (e.g. mm)");
+  app.add_option("--image-size", opt.image_size, "Pixels of each rendered view")->capture_default_str();
+  app.add_option("--registered", opt.registered_mesh, "Also write RECON moved into the CAD frame (mesh file)");
+  app.add_flag("--ct", opt.ct, "RECON is a CT volume: mesh it first (flags below as for `vdbscan ct`)");
+  app.add_option("--threshold", opt.threshold, "--ct: otsu | mpm | vpm | iso50 | a value")->capture_default_str();
+  app.add_option("--raw-dims", opt.raw_dims, "--ct raw input: samples X,Y,Z")->delimiter(',')->expected(3);
+  app.add_option("--raw-type", opt.raw_type, "--ct raw input: sample type, e.g. int16be")->capture_default_str();
+  app.add_option("--spacing", opt.spacing, "--ct raw and image stacks: voxel size SX,SY,SZ")->delimiter(',')->expected(3);
+  app.add_option("--origin", opt.origin, "--ct raw and image stacks: position of sample (0,0,0)")->delimiter(',')->expected(3);
+  app.add_option("--background", opt.background, "--ct: samples <= this are air, left sparse");
+  app.add_option("--bins", opt.bins, "--ct: histogram bins");
+  app.add_option("--reference-volume", opt.reference_volume, "--ct vpm: reference volume (default: the CAD's)");
+  app.add_flag("--sharp", opt.sharp, "--ct: sharp-feature meshing (QEF vertex placement)");
+}
+
+Eigen::Affine3d readTransform(const std::string& path) {
+  std::istringstream in(readTextFile(path));
+  std::vector<double> v;
+  std::string tok;
+  while (in >> tok) {
+    // Accept JSON-ish or comma-separated numbers too: strip brackets and commas.
+    std::string clean;
+    for (char c : tok)
+      if (c != '[' && c != ']' && c != ',') clean += c;
+    if (clean.empty()) continue;
+    char* end = nullptr;
+    const double x = std::strtod(clean.c_str(), &end);
+    if (*end != '\0') throw InputError(path, 0, "not a number: '" + tok + "' (expected 12 or 16 numbers, row-major)");
+    v.push_back(x);
+  }
+  if (v.size() != 12 && v.size() != 16) {
+    throw InputError(path, 0, "expected 12 or 16 numbers (a 3x4 or 4x4 matrix, row-major), found " + std::to_string(v.size()));
+  }
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 4; ++k) T(i, k) = v[i * 4 + k];
+  if (v.size() == 16 && (v[12] != 0 || v[13] != 0 || v[14] != 0 || v[15] != 1)) {
+    throw InputError(path, 0, "the last row of a 4x4 transform must be 0 0 0 1");
+  }
+  return T;
+}
+
+ThresholdOptions thresholdFromFlag(const std::string& text) {
+  static const std::map<std::string, ThresholdMethod> methods = {{"otsu", ThresholdMethod::Otsu},
+                                                                 {"mpm", ThresholdMethod::MomentPreserving},
+                                                                 {"vpm", ThresholdMethod::VolumePreserving},
+                                                                 {"iso50", ThresholdMethod::Iso50}};
+  ThresholdOptions t;
+  if (const auto it = methods.find(text); it != methods.end()) {
+    t.method = it->second;
+    return t;
+  }
+  char* end = nullptr;
+  t.manual = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0') throw InputError("--threshold '" + text + "': use otsu, mpm, vpm, iso50 or a number");
+  t.method = ThresholdMethod::Manual;
+  return t;
+}
+
+Mesh meshCtVolume(Context& ctx, const Mesh& cad) {
+  CtSurfaceOptions so;
+  so.threshold = thresholdFromFlag(opt.threshold);
+  so.threshold.reference_volume = opt.reference_volume;
+  if (so.threshold.method == ThresholdMethod::VolumePreserving && !so.threshold.reference_volume) {
+    so.threshold.reference_volume = std::abs(enclosedVolume(cad));  // the paper's VPM: the CAD's volume
+  }
+  so.histogram.bins = opt.bins;
+  so.sharp_features = opt.sharp;
+  so.parallelism = ctx.parallelism;
+  so.validate();
+  Workspace ws = [&] {
+    Timer t(ctx, "read");
+    if (opt.recon.size() > 4 && opt.recon.substr(opt.recon.size() - 4) == ".vdb") return Workspace::load(opt.recon);
+    VolumeReadOptions ro;
+    if (!opt.raw_dims.empty()) {
+      ro.format = VolumeFormat::Raw;
+      ro.raw.dims = openvdb::Coord(opt.raw_dims[0], opt.raw_dims[1], opt.raw_dims[2]);
+      parseRawType(opt.raw_type, &ro.raw.type, &ro.raw.order);
+    }
+    if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
+    if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
+    ro.background = opt.background;
+    ro.validate();
+    VolumeSummary vs;
+    return readVolume(opt.recon, ro, &vs, ctx.progress);
+  }();
+  if (!ws.has("density")) throw InputError(opt.recon + ": the workspace has no 'density' grid");
+  auto density = ws.get<openvdb::FloatGrid>("density");
+  CtSurfaceSummary ss;
+  Mesh mesh = [&] {
+    Timer t(ctx, "threshold_and_mesh");
+    return extractCtSurface(*density, so, &ss, ctx.progress);
+  }();
+  const ThresholdReport& tr = ss.thresholds;
+  auto& s = ctx.report["summary"]["ct"];
+  s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+  if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
+  s["threshold_method"] = thresholdMethodName(tr.method);
+  s["threshold"] = tr.threshold;
+  s["mesh"] = meshFacts(mesh, ss.topology);
+  ctx.print(opt.recon + ": " + ss.briefReport());
+  return mesh;
+}
+
+int run(Context& ctx) {
+  InspectionOptions io;
+  io.register_icp = !opt.no_register;
+  io.icp.metric = opt.metric == "point-to-point" ? IcpMetric::PointToPoint : IcpMetric::PointToPlane;
+  io.icp.rejection = opt.rejection == "trimmed" ? IcpRejection::Trimmed
+                     : opt.rejection == "none"  ? IcpRejection::None
+                                                : IcpRejection::LeastMedian;
+  io.icp.trim_fraction = opt.trim;
+  io.icp.lmeds_k = opt.lmeds_k;
+  io.icp.max_distance = opt.max_distance;
+  io.icp.coarse = opt.coarse == "moments" ? CoarseAlignment::Moments : CoarseAlignment::None;
+  io.icp.estimate_scale = opt.scale;
+  io.icp.max_iterations = opt.max_iterations;
+  io.icp.max_points = opt.icp_points;
+  io.deviation.sample_spacing = opt.samples;
+  io.deviation.classes.planar_max_deg = opt.planar_max;
+  io.deviation.classes.edge_min_deg = opt.edge_min;
+  io.deviation.classes.corner_min_deg = opt.corner_min;
+  io.parallelism = ctx.parallelism;
+  if (!opt.initial.empty()) {
+    io.icp.initial = readTransform(opt.initial);
+    ctx.addInput(opt.initial);
+  }
+  if (!(opt.cad_scale > 0)) throw InputError("--cad-scale must be positive");
+  io.validate();
+  ReportOptions ro;
+  ro.color_range = opt.range;
+  ro.units = opt.units;
+  ro.image_size = opt.image_size;
+  ro.validate();
+
+  SceneOptions cad_scale;
+  cad_scale.scale = opt.cad_scale;
+  const Mesh cad = [&] {
+    Timer t(ctx, "read_cad");
+    return loadScene(opt.cad, cad_scale);
+  }();
+  ctx.addInput(opt.cad);
+  const Mesh recon = [&] {
+    if (opt.ct) return meshCtVolume(ctx, cad);
+    if (!opt.raw_dims.empty() || !opt.spacing.empty() || opt.sharp || opt.background || opt.reference_volume) {
+      throw InputError("the CT flags (--raw-dims, --spacing, --sharp, --background, --reference-volume) need --ct");
+    }
+    Timer t(ctx, "read_recon");
+    return readMesh(opt.recon);
+  }();
+  ctx.addInput(opt.recon);
+
+  const InspectionResult r = [&] {
+    Timer t(ctx, "inspect");
+    return inspectMesh(recon, cad, io, ctx.progress);
+  }();
+  ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + opt.threshold + (opt.sharp ? ", sharp" : "") + ")" : "")},
+               {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
+               {"registration", opt.no_register ? "none" : opt.metric + ", " + opt.rejection + ", start " + opt.coarse +
+                                                               (opt.initial.empty() ? "" : " from " + opt.initial)},
+               {"CAD vertices", std::to_string(r.deviation.cad.vertices.size()) +
+                                    (opt.samples > 0 ? " (refined to edges <= " + std::to_string(opt.samples) + ")" : "")}};
+  {
+    Timer t(ctx, "report");
+    writeInspectionReport(opt.out, r, ro, ctx.parallelism);
+    for (const char* f : {"report.json", "report.html", "deviation.ply"}) ctx.addOutput(opt.out + "/" + f);
+    if (!opt.registered_mesh.empty()) {
+      Mesh moved = recon;
+      moved.transform(r.cad_from_reconstruction);
+      writeMesh(opt.registered_mesh, moved);
+      ctx.addOutput(opt.registered_mesh);
+    }
+  }
+  auto& p = ctx.report["parameters"];
+  p["register"] = !opt.no_register;
+  p["metric"] = opt.metric;
+  p["rejection"] = opt.rejection;
+  p["coarse"] = opt.coarse;
+  p["scale"] = opt.scale;
+  p["samples"] = opt.samples;
+  p["cad_scale"] = opt.cad_scale;
+  p["class_thresholds_deg"] = {opt.planar_max, opt.edge_min, opt.corner_min};
+  p["threads"] = ctx.parallelism.threads;
+  if (opt.ct) {
+    p["threshold"] = opt.threshold;
+    p["sharp"] = opt.sharp;
+  }
+  ctx.report["summary"]["inspection"] = inspectionJson(r, ro);
+  ctx.print(r.briefReport());
+  ctx.print(opt.out + ": report.html, report.json, deviation.ply");
+  return kExitOk;
+}
+
+const bool registered = registerCommand({"inspect", "Register a reconstruction to its CAD model; deviation report", 80, setup, run});
+
+}  // namespace
+}  // namespace vdbscan::cli
