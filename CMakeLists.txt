@@ -68,8 +68,9 @@ find_package(ZLIB REQUIRED)
 vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
-# for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer.
-vdbscan_module(inspect DEPS vdbscan_pipeline)
+# for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer,
+# ct for CT volumes.
+vdbscan_module(inspect DEPS vdbscan_pipeline vdbscan_ct)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

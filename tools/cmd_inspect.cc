@@ -155,49 +155,25 @@ ThresholdOptions thresholdFromFlag(const std::string& text) {
   return t;
 }
 
-Mesh meshCtVolume(Context& ctx, const Mesh& cad) {
-  CtSurfaceOptions so;
-  so.threshold = thresholdFromFlag(opt.threshold);
-  so.threshold.reference_volume = opt.reference_volume;
-  if (so.threshold.method == ThresholdMethod::VolumePreserving && !so.threshold.reference_volume) {
-    so.threshold.reference_volume = std::abs(enclosedVolume(cad));  // the paper's VPM: the CAD's volume
+// --ct: the volume as `vdbscan ct` reads it, or a .vdb workspace's "density" grid.
+Workspace readCtVolume(Context& ctx) {
+  Timer t(ctx, "read");
+  if (opt.recon.size() > 4 && opt.recon.substr(opt.recon.size() - 4) == ".vdb") {
+    Workspace ws = Workspace::load(opt.recon);
+    if (!ws.has("density")) throw InputError(opt.recon + ": the workspace has no 'density' grid");
+    return ws;
   }
-  so.histogram.bins = opt.bins;
-  so.sharp_features = opt.sharp;
-  so.parallelism = ctx.parallelism;
-  so.validate();
-  Workspace ws = [&] {
-    Timer t(ctx, "read");
-    if (opt.recon.size() > 4 && opt.recon.substr(opt.recon.size() - 4) == ".vdb") return Workspace::load(opt.recon);
-    VolumeReadOptions ro;
-    if (!opt.raw_dims.empty()) {
-      ro.format = VolumeFormat::Raw;
-      ro.raw.dims = openvdb::Coord(opt.raw_dims[0], opt.raw_dims[1], opt.raw_dims[2]);
-      parseRawType(opt.raw_type, &ro.raw.type, &ro.raw.order);
-    }
-    if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
-    if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
-    ro.background = opt.background;
-    ro.validate();
-    VolumeSummary vs;
-    return readVolume(opt.recon, ro, &vs, ctx.progress);
-  }();
-  if (!ws.has("density")) throw InputError(opt.recon + ": the workspace has no 'density' grid");
-  auto density = ws.get<openvdb::FloatGrid>("density");
-  CtSurfaceSummary ss;
-  Mesh mesh = [&] {
-    Timer t(ctx, "threshold_and_mesh");
-    return extractCtSurface(*density, so, &ss, ctx.progress);
-  }();
-  const ThresholdReport& tr = ss.thresholds;
-  auto& s = ctx.report["summary"]["ct"];
-  s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
-  if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
-  s["threshold_method"] = thresholdMethodName(tr.method);
-  s["threshold"] = tr.threshold;
-  s["mesh"] = meshFacts(mesh, ss.topology);
-  ctx.print(opt.recon + ": " + ss.briefReport());
-  return mesh;
+  VolumeReadOptions ro;
+  if (!opt.raw_dims.empty()) {
+    ro.format = VolumeFormat::Raw;
+    ro.raw.dims = openvdb::Coord(opt.raw_dims[0], opt.raw_dims[1], opt.raw_dims[2]);
+    parseRawType(opt.raw_type, &ro.raw.type, &ro.raw.order);
+  }
+  if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
+  if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
+  ro.background = opt.background;
+  ro.validate();
+  return readVolume(opt.recon, ro, nullptr, ctx.progress);
 }
 
 int run(Context& ctx) {
@@ -238,20 +214,42 @@ int run(Context& ctx) {
     return loadScene(opt.cad, cad_scale);
   }();
   ctx.addInput(opt.cad);
-  const Mesh recon = [&] {
-    if (opt.ct) return meshCtVolume(ctx, cad);
+  Mesh recon;
+  InspectionResult r;
+  if (opt.ct) {
+    CtSurfaceOptions so;
+    so.threshold = thresholdFromFlag(opt.threshold);
+    so.threshold.reference_volume = opt.reference_volume;  // vpm without it: the CAD's volume
+    so.histogram.bins = opt.bins;
+    so.sharp_features = opt.sharp;
+    so.validate();
+    const Workspace ws = readCtVolume(ctx);
+    ctx.addInput(opt.recon);
+    CtSurfaceSummary ss;
+    {
+      Timer t(ctx, "mesh_and_inspect");
+      r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, so, io, &ss, &recon, ctx.progress);
+    }
+    const ThresholdReport& tr = ss.thresholds;
+    auto& s = ctx.report["summary"]["ct"];
+    s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+    if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
+    s["threshold_method"] = thresholdMethodName(tr.method);
+    s["threshold"] = tr.threshold;
+    s["mesh"] = meshFacts(recon, ss.topology);
+    ctx.print(opt.recon + ": " + ss.briefReport());
+  } else {
     if (!opt.raw_dims.empty() || !opt.spacing.empty() || opt.sharp || opt.background || opt.reference_volume) {
       throw InputError("the CT flags (--raw-dims, --spacing, --sharp, --background, --reference-volume) need --ct");
     }
-    Timer t(ctx, "read_recon");
-    return readMesh(opt.recon);
-  }();
-  ctx.addInput(opt.recon);
-
-  const InspectionResult r = [&] {
+    {
+      Timer t(ctx, "read_recon");
+      recon = readMesh(opt.recon);
+    }
+    ctx.addInput(opt.recon);
     Timer t(ctx, "inspect");
-    return inspectMesh(recon, cad, io, ctx.progress);
-  }();
+    r = inspectMesh(recon, cad, io, ctx.progress);
+  }
   ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + opt.threshold + (opt.sharp ? ", sharp" : "") + ")" : "")},
                {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
                {"registration", opt.no_register ? "none" : opt.metric + ", " + opt.rejection + ", start " + opt.coarse +

@@ -70,6 +70,33 @@ Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
   return done(1 - v - w, v, w);
 }
 
+std::vector<std::uint32_t> mortonOrder(const std::vector<Eigen::Vector3d>& pts) {
+  Eigen::AlignedBox3d box;
+  for (const auto& p : pts) box.extend(p);
+  const Eigen::Vector3d lo = box.min();
+  const double size = std::max(box.sizes().maxCoeff(), 1e-300);
+  auto spread = [](std::uint64_t v) {  // 21 bits -> every third bit of 63
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffULL;
+    v = (v | v << 16) & 0x1f0000ff0000ffULL;
+    v = (v | v << 8) & 0x100f00f00f00f00fULL;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+    v = (v | v << 2) & 0x1249249249249249ULL;
+    return v;
+  };
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Eigen::Vector3d q = (pts[i] - lo) / size * 2097151.0;
+    keyed[i] = {spread(static_cast<std::uint64_t>(q.x())) | spread(static_cast<std::uint64_t>(q.y())) << 1 |
+                    spread(static_cast<std::uint64_t>(q.z())) << 2,
+                static_cast<std::uint32_t>(i)};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::uint32_t> order(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) order[i] = keyed[i].second;
+  return order;
+}
+
 TriangleTree::TriangleTree(const Mesh& mesh) {
   mesh.validate("reconstruction mesh");
   if (mesh.faceCount() == 0) throw InputError("closest-point tree: the mesh has no faces");
@@ -132,6 +159,10 @@ void TriangleTree::build() {
     stack.push_back({left + 1, mid, task.end});
     stack.push_back({left, task.begin, mid});
   }
+  corners_.resize(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) corners_[3 * i + k] = vertices_[triangles_[order_[i]][k]];
+  }
 }
 
 namespace {
@@ -159,9 +190,9 @@ ClosestHit TriangleTree::closest(const Eigen::Vector3d& p, double max_distance) 
     const Node& node = nodes_[e.node];
     if (node.count > 0) {
       for (std::int32_t i = node.first; i < node.first + node.count; ++i) {
-        const auto& t = triangles_[order_[i]];
+        const Eigen::Vector3d* c = &corners_[3 * static_cast<std::size_t>(i)];
         Eigen::Vector3d bary;
-        const Eigen::Vector3d q = closestPointOnTriangle(p, vertices_[t[0]], vertices_[t[1]], vertices_[t[2]], &bary);
+        const Eigen::Vector3d q = closestPointOnTriangle(p, c[0], c[1], c[2], &bary);
         const double d2 = (q - p).squaredNorm();
         if (d2 < best2 || (d2 == best2 && hit.triangle < 0)) {
           best2 = d2;
@@ -192,6 +223,7 @@ std::vector<ClosestHit> TriangleTree::closestAll(const std::vector<Eigen::Vector
                                                  double max_distance) const {
   std::vector<ClosestHit> hits(points.size());
   ProgressStage stage(progress, "closest points");
+  const std::vector<std::uint32_t> order = mortonOrder(points);
   constexpr std::size_t kBlock = 4096;
   const std::size_t blocks = (points.size() + kBlock - 1) / kBlock;
   std::atomic<std::size_t> done{0};
@@ -200,7 +232,7 @@ std::vector<ClosestHit> TriangleTree::closestAll(const std::vector<Eigen::Vector
     for (std::size_t b = r.begin(); b != r.end(); ++b) {
       if (cancel.load()) return;
       const std::size_t end = std::min(points.size(), (b + 1) * kBlock);
-      for (std::size_t i = b * kBlock; i < end; ++i) hits[i] = closest(points[i], max_distance);
+      for (std::size_t k = b * kBlock; k < end; ++k) hits[order[k]] = closest(points[order[k]], max_distance);
       const double f = static_cast<double>(++done) / static_cast<double>(blocks);
       if (progress && !progress->update(f)) cancel.store(true);
     }

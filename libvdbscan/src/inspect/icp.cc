@@ -115,9 +115,18 @@ using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<
 
 struct CloudTargetImpl final : IcpTarget::Impl {
   CloudTargetImpl(std::vector<Eigen::Vector3d> p, std::vector<Eigen::Vector3d> n)
-      : points(std::move(p)), normals(std::move(n)), adaptor{&points},
+      : points(sorted(p, p)), normals(sorted(n, p)), adaptor{&points},
         index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
     index.buildIndex();
+  }
+  // `values` in the Morton order of `pts` (hints index the sorted arrays).
+  static std::vector<Eigen::Vector3d> sorted(const std::vector<Eigen::Vector3d>& values,
+                                             const std::vector<Eigen::Vector3d>& pts) {
+    if (values.empty()) return {};
+    std::vector<Eigen::Vector3d> out;
+    out.reserve(values.size());
+    for (std::uint32_t i : mortonOrder(pts)) out.push_back(values[i]);
+    return out;
   }
   void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
     std::uint32_t i = 0;
@@ -262,13 +271,14 @@ void forChunks(std::size_t n, const Parallelism& par, F&& f) {
 class Icp {
  public:
   Icp(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target, const IcpOptions& o)
-      : src_(src), target_(target), o_(o), pairs_(src.size()) {}
+      : src_(src), target_(target), o_(o), pairs_(src.size()), order_(mortonOrder(src)) {}
 
   // Correspondences of every source point under T, then the rejection. Returns the number kept.
   std::size_t match(const Eigen::Affine3d& T) {
     const double cap2 = o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
     forChunks(src_.size(), o_.parallelism, [&](std::size_t, std::size_t b, std::size_t e) {
-      for (std::size_t i = b; i < e; ++i) {
+      for (std::size_t k = b; k < e; ++k) {
+        const std::uint32_t i = order_[k];  // queries in Morton order; results by index
         Pair& p = pairs_[i];
         p.x = T * src_[i];
         target_.nearest(p.x, &p.q, &p.n, &p.d2, &p.hint);
@@ -427,6 +437,7 @@ class Icp {
   const IcpTarget& target_;
   const IcpOptions& o_;
   std::vector<Pair> pairs_;
+  std::vector<std::uint32_t> order_;
   std::size_t kept_ = 0;
   double sum_d2_ = 0;
   double rejection_distance_ = 0;

@@ -13,6 +13,7 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/camera.h"
+#include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/pipeline/colorize.h"
 
 namespace vdbscan {
@@ -62,6 +63,19 @@ InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const 
   dev.parallelism = options.parallelism;
   r.deviation = measureDeviation(recon, cad, dev, progress);
   r.seconds_deviation = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  return r;
+}
+
+InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, CtSurfaceOptions ct,
+                                 const InspectionOptions& options, CtSurfaceSummary* ct_summary, Mesh* reconstruction,
+                                 Progress* progress) {
+  if (ct.threshold.method == ThresholdMethod::VolumePreserving && !ct.threshold.reference_volume) {
+    ct.threshold.reference_volume = std::abs(enclosedVolume(cad));
+  }
+  ct.parallelism = options.parallelism;
+  const Mesh recon = extractCtSurface(density, ct, ct_summary, progress);
+  InspectionResult r = inspectMesh(recon, cad, options, progress);
+  if (reconstruction) *reconstruction = recon;
   return r;
 }
 

@@ -29,6 +29,11 @@ Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
                                        const Eigen::Vector3d& b, const Eigen::Vector3d& c,
                                        Eigen::Vector3d* barycentric = nullptr);
 
+/// The indices of `points` sorted along a Morton (Z-order) curve of their bounding box (21
+/// bits per axis): neighbours in space become neighbours in the order, so queries issued in
+/// it reuse the tree nodes and cache lines of the previous one.
+std::vector<std::uint32_t> mortonOrder(const std::vector<Eigen::Vector3d>& points);
+
 /// What TriangleTree::closest() found.
 struct ClosestHit {
   double distance = std::numeric_limits<double>::infinity();  ///< world units; inf when none
@@ -52,7 +57,8 @@ class TriangleTree {
   ClosestHit closest(const Eigen::Vector3d& p,
                      double max_distance = std::numeric_limits<double>::infinity()) const;
 
-  /// closest() for every point, in parallel (same result for any thread count). Reports to
+  /// closest() for every point, in parallel (same result for any thread count), visited in
+  /// Morton (Z-curve) order so that consecutive queries share tree nodes in cache. Reports to
   /// `progress` every 4096 points; throws Cancelled.
   std::vector<ClosestHit> closestAll(const std::vector<Eigen::Vector3d>& points,
                                      const Parallelism& parallelism = {},
@@ -77,6 +83,9 @@ class TriangleTree {
   std::vector<Eigen::Vector3d> vertices_;
   std::vector<Eigen::Vector3i> triangles_;
   std::vector<std::int32_t> order_;  ///< triangle indices, grouped by leaf
+  /// The corners of triangle order_[i] at [3i, 3i+3): leaves read their triangles from one
+  /// contiguous block instead of chasing indices (queries are memory-bound on big meshes).
+  std::vector<Eigen::Vector3d> corners_;
   std::vector<Node> nodes_;
 };
 

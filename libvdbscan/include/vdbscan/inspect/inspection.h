@@ -16,6 +16,7 @@
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/icp.h"
@@ -54,6 +55,14 @@ struct InspectionResult {
 /// invalid meshes or options (and whatever alignIcp / measureDeviation throw); Cancelled.
 InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options = {},
                              Progress* progress = nullptr);
+
+/// The paper's whole chain on a CT volume: extractCtSurface (ct/ct_surface.h) then
+/// inspectMesh. A volume-preserving threshold without a reference volume takes the CAD's
+/// enclosed volume, as the paper defines VPM. `ct.parallelism` is overridden by
+/// `options.parallelism`. `reconstruction` (optional) receives the mesh in the volume's frame.
+InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, CtSurfaceOptions ct,
+                                 const InspectionOptions& options = {}, CtSurfaceSummary* ct_summary = nullptr,
+                                 Mesh* reconstruction = nullptr, Progress* progress = nullptr);
 
 struct ReportOptions {
   std::string title = "Inspection report";

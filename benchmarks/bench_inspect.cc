@@ -1,0 +1,284 @@
+// Inspection: ICP and closest-point distances, with Open3D beside them in
+// benchmarks/inspect_peers.py (same point sets, written here to $VDBSCAN_BENCH_TMP, default
+// /tmp/vdbscan-bench-inspect), and the CT accuracy paper's parameter study (`--study`).
+// Results: docs/benchmarks.md and docs/inspection.md.
+//
+// ICP case: the Stanford bunny ($VDBSCAN_DATA/meshes/bunny-lowres.obj; a test-part block with
+// a sphere on it when absent) scaled to a 100-unit bounding-box diagonal; 100k source points
+// and 100k independent target points sampled uniformly on its faces (target normals: the
+// face normals), Gaussian noise of 0.05 units on both, stored as float; the source moved by
+// 3° and 1 unit. Point-to-plane, no rejection but a 5-unit correspondence limit, at most 30
+// iterations: Open3D's registration_icp defaults, so both do the same job.
+// Distance case: a sphere of radius 50 and 1,046,528 triangles, 1M query points within 0.5 of it.
+#include <benchmark/benchmark.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/inspect/closest_point.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/inspect/icp.h"
+#include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace {
+
+using namespace vdbscan;
+
+std::string tmpDir() {
+  const char* d = std::getenv("VDBSCAN_BENCH_TMP");
+  return d && *d ? d : "/tmp/vdbscan-bench-inspect";
+}
+
+Mesh icpSurface(std::string* name) {
+  const char* data = std::getenv("VDBSCAN_DATA");
+  Mesh m;
+  if (data && *data) {
+    try {
+      m = readMesh(std::string(data) + "/meshes/bunny-lowres.obj");
+      *name = "bunny";
+    } catch (const std::exception&) {
+    }
+  }
+  if (m.empty()) {
+    m = makeScene("test-part");
+    Mesh ball = makeScene("sphere");
+    for (auto& v : ball.vertices) v = 0.2 * v + Eigen::Vector3d(0.005, 0.0, 0.045);
+    m.append(ball);
+    *name = "test-part+sphere";
+  }
+  m.triangulate();
+  const Eigen::AlignedBox3d box = m.bounds();
+  const double s = 100.0 / box.diagonal().norm();
+  for (auto& v : m.vertices) v = (v - box.center()) * s;
+  return m;
+}
+
+void samplePoints(const Mesh& m, std::size_t n, unsigned seed, double noise, std::vector<Eigen::Vector3d>* pts,
+                  std::vector<Eigen::Vector3d>* normals) {
+  std::mt19937 rng(seed);
+  std::vector<double> area;
+  for (const auto& t : m.triangles)
+    area.push_back((m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm());
+  std::discrete_distribution<int> face(area.begin(), area.end());
+  std::uniform_real_distribution<double> u(0, 1);
+  std::normal_distribution<double> g(0, noise);
+  for (std::size_t k = 0; k < n; ++k) {
+    const auto& t = m.triangles[face(rng)];
+    double a = u(rng), b = u(rng);
+    if (a + b > 1) {
+      a = 1 - a;
+      b = 1 - b;
+    }
+    const Eigen::Vector3d &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
+    Eigen::Vector3d p = p0 + a * (p1 - p0) + b * (p2 - p0) + Eigen::Vector3d(g(rng), g(rng), g(rng));
+    pts->push_back(p.cast<float>().cast<double>());  // stored as float for both sides
+    if (normals) normals->push_back((p1 - p0).cross(p2 - p0).normalized().cast<float>().cast<double>());
+  }
+}
+
+struct IcpCase {
+  std::vector<Eigen::Vector3d> src, tgt, tgt_normals;
+  Eigen::Affine3d truth = Eigen::Affine3d::Identity();  // target_from_source
+  std::string surface;
+};
+
+const IcpCase& icpCase() {
+  static const IcpCase c = [] {
+    IcpCase c;
+    const Mesh m = icpSurface(&c.surface);
+    c.truth.linear() = Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d(1, 1, 0.3).normalized()).toRotationMatrix();
+    c.truth.translation() = Eigen::Vector3d(0.6, -0.5, 0.6);
+    std::vector<Eigen::Vector3d> src_in_target;
+    samplePoints(m, 100000, 1, 0.05, &src_in_target, nullptr);
+    for (const auto& p : src_in_target) c.src.push_back((c.truth.inverse() * p).cast<float>().cast<double>());
+    samplePoints(m, 100000, 2, 0.05, &c.tgt, &c.tgt_normals);
+    Mesh s, t;
+    s.vertices = c.src;
+    t.vertices = c.tgt;
+    for (const auto& n : c.tgt_normals) t.normals.push_back(n.cast<float>());
+    makeDirectories(tmpDir());
+    writeMesh(tmpDir() + "/icp_source.ply", s);
+    writeMesh(tmpDir() + "/icp_target.ply", t);
+    return c;
+  }();
+  return c;
+}
+
+IcpOptions benchIcpOptions(int threads) {
+  IcpOptions o;
+  o.metric = IcpMetric::PointToPlane;
+  o.rejection = IcpRejection::None;
+  o.max_distance = 5.0;
+  o.max_iterations = 30;
+  o.translation_tolerance = 1e-5;  // 1e-7 of the diagonal
+  o.rotation_tolerance_deg = 1e-5;
+  o.parallelism.threads = threads;
+  return o;
+}
+
+void BM_IcpPointToPlane100k(benchmark::State& state) {
+  const IcpCase& c = icpCase();
+  const int threads = static_cast<int>(state.range(0));
+  IcpSummary s;
+  Eigen::Affine3d T;
+  double seconds = 1e30;  // best of the iterations, as the peer's best of 3
+  for (auto _ : state) {
+    // Open3D's registration_icp builds its k-d tree inside the call: so do we here.
+    const auto t0 = std::chrono::steady_clock::now();
+    const IcpTarget target = IcpTarget::fromPoints(c.tgt, c.tgt_normals);
+    T = alignIcp(c.src, target, benchIcpOptions(threads), &s);
+    seconds = std::min(seconds, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  const Eigen::Affine3d err = c.truth.inverse() * T;
+  state.counters["iterations"] = s.iterations;
+  state.counters["rms"] = s.final_rms_distance;
+  state.counters["rot_err_deg"] = rotationAngleDeg(err);
+  state.counters["trans_err"] = (T.translation() - c.truth.translation()).norm();
+  state.counters["best_s"] = seconds;
+  nlohmann::json j;
+  j["surface"] = c.surface;
+  j["threads"] = threads;
+  j["iterations"] = s.iterations;
+  j["rms"] = s.final_rms_distance;
+  j["inliers"] = s.inliers;
+  j["seconds"] = seconds;  // target build + registration, as Open3D's call
+  for (int i = 0; i < 4; ++i) j["target_from_source"].push_back({T(i, 0), T(i, 1), T(i, 2), T(i, 3)});
+  for (int i = 0; i < 4; ++i) j["truth"].push_back({c.truth(i, 0), c.truth(i, 1), c.truth(i, 2), c.truth(i, 3)});
+  writeTextAtomically(tmpDir() + "/icp_ours_" + std::to_string(threads) + ".json", j.dump(2));
+}
+BENCHMARK(BM_IcpPointToPlane100k)->Arg(1)->Arg(2)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+struct DistanceCase {
+  Mesh sphere;
+  std::vector<Eigen::Vector3d> queries;
+};
+
+const DistanceCase& distanceCase() {
+  static const DistanceCase c = [] {
+    DistanceCase c;
+    SceneOptions so;
+    so.resolution = 1024;  // 1024 x 512 quads -> 1,048,576 triangles (less at the poles)
+    so.scale = 1000;
+    c.sphere = makeScene("sphere", so);
+    std::mt19937 rng(9);
+    std::normal_distribution<double> g(0, 1);
+    // A shell of +-0.5 (1 % of the radius) around the sphere: where CAD vertices lie from a
+    // reconstruction being inspected.
+    std::uniform_real_distribution<double> r(49.5, 50.5);
+    for (int i = 0; i < 1000000; ++i) {
+      const Eigen::Vector3d d = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+      c.queries.push_back((r(rng) * d).cast<float>().cast<double>());
+    }
+    Mesh q;
+    q.vertices = c.queries;
+    writeMesh(tmpDir() + "/dist_mesh.ply", c.sphere);
+    writeMesh(tmpDir() + "/dist_queries.ply", q);
+    return c;
+  }();
+  return c;
+}
+
+void BM_TreeBuild1M(benchmark::State& state) {
+  const DistanceCase& c = distanceCase();
+  for (auto _ : state) {
+    TriangleTree tree(c.sphere);
+    benchmark::DoNotOptimize(tree.nodeCount());
+  }
+  state.counters["triangles"] = static_cast<double>(c.sphere.triangles.size());
+}
+BENCHMARK(BM_TreeBuild1M)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_DistanceQueries1M(benchmark::State& state) {
+  const DistanceCase& c = distanceCase();
+  const TriangleTree tree(c.sphere);
+  const int threads = static_cast<int>(state.range(0));
+  double sum = 0;
+  for (auto _ : state) {
+    const auto hits = tree.closestAll(c.queries, Parallelism{threads});
+    sum = 0;
+    for (const auto& h : hits) sum += h.distance;
+  }
+  state.counters["queries_per_s"] =
+      benchmark::Counter(static_cast<double>(c.queries.size()), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["mean_dist"] = sum / c.queries.size();
+}
+BENCHMARK(BM_DistanceQueries1M)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// ---------------------------------------------------------------------------------------------
+// The CT accuracy paper's parameter study on phantoms of its test part.
+
+struct StudyRow {
+  const char* name;
+  double tilt_deg, slice_step, slice_thickness;
+  ThresholdMethod method;
+};
+
+int runStudy() {
+  SceneOptions so;
+  so.scale = 1000;
+  const Mesh cad = makeScene("test-part", so);
+  const StudyRow rows[] = {
+      {"reference (0°, 1.5 mm / 1 mm, VPM)", 0, 1.0, 1.5, ThresholdMethod::VolumePreserving},
+      {"45° orientation", 45, 1.0, 1.5, ThresholdMethod::VolumePreserving},
+      {"slices 3 mm / 3 mm", 0, 3.0, 3.0, ThresholdMethod::VolumePreserving},
+      {"Otsu threshold", 0, 1.0, 1.5, ThresholdMethod::Otsu},
+      {"MPM threshold", 0, 1.0, 1.5, ThresholdMethod::MomentPreserving},
+  };
+  std::printf("| setting | meshing | threshold | overall median | overall max | edges median | edges max | corners median | corners max | planar median | planar max |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const StudyRow& row : rows) {
+    CtPhantomOptions po;
+    po.spacing = openvdb::Vec3d(0.205, 0.205, row.slice_step);
+    po.slice_thickness = row.slice_thickness;
+    po.blur_sigma = 0.3;
+    po.noise_sigma = 5.0;
+    po.margin = 2.0;
+    po.tilt_deg = row.tilt_deg;
+    CtPhantomSummary ps;
+    const Workspace ws = makeCtPhantom(cad, po, &ps);
+    for (bool sharp : {false, true}) {
+      InspectionOptions io;
+      io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
+      io.deviation.sample_spacing = 0.5;
+      CtSurfaceOptions ct;
+      ct.threshold.method = row.method;
+      ct.sharp_features = sharp;
+      CtSurfaceSummary cs;
+      const InspectionResult r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, ct, io, &cs);
+      const auto& d = r.deviation;
+      auto cls = [&](VertexClass c) { return d.per_class[static_cast<int>(c)]; };
+      std::printf("| %s | %s | %.1f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", row.name,
+                  sharp ? "sharp" : "plain", cs.thresholds.threshold, d.overall.median, d.overall.max_abs,
+                  cls(VertexClass::Edge).median, cls(VertexClass::Edge).max_abs, cls(VertexClass::Corner).median,
+                  cls(VertexClass::Corner).max_abs, cls(VertexClass::Planar).median, cls(VertexClass::Planar).max_abs);
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--study") == 0) return runStudy();
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

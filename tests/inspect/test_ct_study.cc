@@ -1,0 +1,59 @@
+// One setting of the CT accuracy paper's parameter study, end to end: a phantom of its test
+// part (synth/ct_phantom.h) scanned at its reference parameters with a realistic medical-CT
+// point spread, meshed at the moment-preserving threshold, registered and measured. The full
+// table (orientations, slice widths, thresholds) is printed by `bench_inspect --study`
+// (docs/inspection.md).
+#include <gtest/gtest.h>
+
+#include "vdbscan/inspect/inspection.h"
+#include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
+  SceneOptions so;
+  so.scale = 1000;  // mm: the paper's 10 x 40 x 90 mm aluminium block
+  const Mesh cad = makeScene("test-part", so);
+  // The paper's reference acquisition: 0.205 mm pixels, 1 mm slice step, 1.5 mm slice
+  // thickness, part axis along the scan axis. Point spread: in-plane Gaussian sigma 0.3 mm
+  // (FWHM 0.71 mm, a sharp medical kernel), the 1.5 mm box slice profile; noise 0.5 % of the
+  // air-to-aluminium contrast.
+  CtPhantomOptions po;
+  po.spacing = openvdb::Vec3d(0.205, 0.205, 1.0);
+  po.slice_thickness = 1.5;
+  po.blur_sigma = 0.3;
+  po.noise_sigma = 5.0;
+  po.margin = 2.0;
+  po.subsamples = 4;
+  po.slice_subsamples = 16;
+  CtPhantomSummary ps;
+  const Workspace ws = makeCtPhantom(cad, po, &ps);
+  const auto& density = *ws.get<openvdb::FloatGrid>("density");
+
+  InspectionOptions io;
+  io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
+  io.deviation.sample_spacing = 1.0;  // a uniform CAD triangulation, as the paper's
+  CtSurfaceOptions ct;
+  ct.threshold.method = ThresholdMethod::MomentPreserving;
+  auto run = [&](bool sharp) {
+    ct.sharp_features = sharp;
+    return inspectCtVolume(density, cad, ct, io);
+  };
+  const InspectionResult plain = run(false), sharp = run(true);
+  auto median = [](const InspectionResult& r, VertexClass c) { return r.deviation.per_class[static_cast<int>(c)].median; };
+  SCOPED_TRACE("plain:\n" + plain.briefReport() + "\nsharp:\n" + sharp.briefReport());
+  // The paper, reference parameters (its section 4.2): edges 0.34 mm, corners 0.74 mm,
+  // planar 0.03 mm. Measured here (sharp): edges ~0.19, corners ~0.48, planar ~0.01; the
+  // bounds are the paper's own numbers.
+  EXPECT_LT(median(sharp, VertexClass::Edge), 0.34);
+  EXPECT_LT(median(sharp, VertexClass::Corner), 0.74);
+  EXPECT_LT(median(sharp, VertexClass::Planar), 0.03);
+  // Sharp-feature placement is what removes the erosion: plain meshing rounds the edges more.
+  EXPECT_LT(median(sharp, VertexClass::Edge), median(plain, VertexClass::Edge));
+  EXPECT_EQ(sharp.deviation.per_class[static_cast<int>(VertexClass::Corner)].count, 8u);
+}
+
+}  // namespace
+}  // namespace vdbscan
