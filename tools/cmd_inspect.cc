@@ -219,7 +219,10 @@ int run(Context& ctx) {
   if (opt.ct) {
     CtSurfaceOptions so;
     so.threshold = thresholdFromFlag(opt.threshold);
-    so.threshold.reference_volume = opt.reference_volume;  // vpm without it: the CAD's volume
+    so.threshold.reference_volume = opt.reference_volume;
+    if (so.threshold.method == ThresholdMethod::VolumePreserving && !so.threshold.reference_volume) {
+      so.threshold.reference_volume = std::abs(enclosedVolume(cad));  // the paper's VPM: the CAD's volume
+    }
     so.histogram.bins = opt.bins;
     so.sharp_features = opt.sharp;
     so.validate();

@@ -1,0 +1,144 @@
+// End-to-end checks of `vdbscan inspect` (docs/inspection.md): mesh files in several formats,
+// a built-in scene as CAD, a user start transform, a CT phantom through --ct, bad input.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "cli/cli_runner.h"
+#include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan::test {
+namespace {
+
+Mesh cadPart() {
+  SceneOptions so;
+  so.scale = 1000;  // mm
+  return makeScene("test-part", so);
+}
+
+// The CAD eroded by 0.2 mm per side and moved by 1.5° and (0.5, -0.3, 0.8) mm.
+Mesh erodedMoved() {
+  Mesh m = refineMesh(cadPart(), 1.5);
+  for (auto& v : m.vertices) v -= 0.2 * v.cwiseSign();
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  T.linear() = Eigen::AngleAxisd(1.5 * M_PI / 180, Eigen::Vector3d(1, 0.5, -0.2).normalized()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(0.5, -0.3, 0.8);
+  m.transform(T);
+  return m;
+}
+
+nlohmann::json readJson(const std::string& path) { return nlohmann::json::parse(readTextFile(path)); }
+
+TEST(CliInspect, MeshFilesReportTheErosion) {
+  const std::string dir = tempDir("cli_inspect");
+  writeMesh(dir + "/cad.stl", cadPart());
+  writeMesh(dir + "/recon.obj", erodedMoved());
+  const auto r = runCli("inspect " + shellQuote(dir + "/recon.obj") + " " + shellQuote(dir + "/cad.stl") +
+                        " --samples 2 --units mm --image-size 96 --out " + shellQuote(dir + "/out") + " --json " +
+                        shellQuote(dir + "/run.json") + " --registered " + shellQuote(dir + "/moved.ply"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("corner"), std::string::npos) << r.out;
+  for (const char* f : {"report.json", "report.html", "deviation.ply"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir + "/out/" + f)) << f;
+  }
+  const auto j = readJson(dir + "/out/report.json");
+  // Registration undoes the motion up to the shallow minima of an eroded box (see
+  // test_inspection.cc): class medians within 0.003 mm of 0.2, 0.2 sqrt 2, 0.2 sqrt 3.
+  EXPECT_NEAR(j["classes"]["planar"]["median"].get<double>(), 0.2, 0.003);
+  EXPECT_NEAR(j["classes"]["edge"]["median"].get<double>(), 0.2 * std::sqrt(2.0), 0.003);
+  EXPECT_NEAR(j["classes"]["corner"]["median"].get<double>(), 0.2 * std::sqrt(3.0), 0.003);
+  EXPECT_EQ(j["classes"]["corner"]["count"].get<int>(), 8);
+  const auto run = readJson(dir + "/run.json");
+  EXPECT_EQ(run["command"], "inspect");
+  EXPECT_EQ(run["summary"]["inspection"]["overall"]["count"], j["overall"]["count"]);
+  EXPECT_EQ(run["outputs"].size(), 4u);
+  // The registered copy sits on the eroded box around the CAD: its bounds are the CAD's
+  // shrunk by 0.2 mm, to the registration tolerance.
+  const Eigen::AlignedBox3d b = readMesh(dir + "/moved.ply").bounds();
+  EXPECT_LT((b.max() - Eigen::Vector3d(4.8, 19.8, 44.8)).cwiseAbs().maxCoeff(), 0.05);
+}
+
+TEST(CliInspect, SceneCadNoRegistrationAndInitialTransform) {
+  const std::string dir = tempDir("cli_inspect_scene");
+  Mesh grown = refineMesh(cadPart(), 2.0);
+  for (auto& v : grown.vertices) v += 0.1 * v.cwiseSign();
+  writeMesh(dir + "/grown.ply", grown);
+  // Already in the CAD frame: measured as is, +0.1 mm everywhere (to the PLY's float storage:
+  // 45 mm x 2^-24 = 3e-6 mm, so 1e-5).
+  auto r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --no-register --samples 3 --out " +
+                  shellQuote(dir + "/a"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto j = readJson(dir + "/a/report.json");
+  EXPECT_NEAR(j["overall"]["median"].get<double>(), 0.1, 1e-5);
+  EXPECT_NEAR(j["overall"]["max_positive"].get<double>(), 0.1, 1e-5);
+  EXPECT_FALSE(j["registered"].get<bool>());
+  // A start transform file (3x4, row-major): the identity, with commas and brackets allowed.
+  writeTextAtomically(dir + "/start.txt", "[1, 0, 0, 0,\n 0, 1, 0, 0,\n 0, 0, 1, 0]\n");
+  r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --initial " +
+             shellQuote(dir + "/start.txt") + " --samples 3 --out " + shellQuote(dir + "/b"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  j = readJson(dir + "/b/report.json");
+  // The symmetric fit is the start; ICP may settle in a shallow minimum nearby (see
+  // test_inspection.cc): 0.003 mm.
+  EXPECT_NEAR(j["overall"]["median"].get<double>(), 0.1, 0.003);
+}
+
+TEST(CliInspect, CtPhantomWorkspace) {
+  const std::string dir = tempDir("cli_inspect_ct");
+  const Mesh cad = cadPart();
+  writeMesh(dir + "/cad.ply", cad);
+  CtPhantomOptions po;  // the paper's reference scan, mm (docs/inspection.md)
+  po.spacing = openvdb::Vec3d(0.205, 0.205, 1.0);
+  po.slice_thickness = 1.5;
+  po.blur_sigma = 0.3;
+  po.margin = 2.0;
+  po.subsamples = 2;
+  po.slice_subsamples = 8;
+  makeCtPhantom(cad, po).save(dir + "/phantom.vdb");
+  const auto r = runCli("inspect --ct " + shellQuote(dir + "/phantom.vdb") + " " + shellQuote(dir + "/cad.ply") +
+                        " --threshold vpm --sharp --samples 1 --image-size 96 --out " + shellQuote(dir + "/out") +
+                        " --json " + shellQuote(dir + "/run.json"));
+  ASSERT_EQ(r.status, 0) << r.err << r.out;
+  const auto j = readJson(dir + "/out/report.json");
+  // The paper's reference erosion is 0.34 mm at edges and 0.74 mm at corners; sharp-feature
+  // meshing of the phantom stays well below (test_ct_study.cc has the full argument).
+  EXPECT_LT(j["classes"]["edge"]["median"].get<double>(), 0.34);
+  EXPECT_LT(j["classes"]["corner"]["median"].get<double>(), 0.74);
+  const auto run = readJson(dir + "/run.json");
+  EXPECT_EQ(run["summary"]["ct"]["threshold_method"], "vpm");
+  // vpm took the CAD's volume as its reference: the threshold is near the half-way value.
+  EXPECT_NEAR(run["summary"]["ct"]["threshold"].get<double>(), 500.0, 50.0);
+}
+
+TEST(CliInspect, BadInputExitsWithTwoAndNamesTheProblem) {
+  const std::string dir = tempDir("cli_inspect_bad");
+  writeMesh(dir + "/cad.ply", cadPart());
+  auto r = runCli("inspect /nonexistent/recon.ply " + shellQuote(dir + "/cad.ply") + " --out " + shellQuote(dir + "/o"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("/nonexistent/recon.ply"), std::string::npos) << r.err;
+  r = runCli("inspect " + shellQuote(dir + "/cad.ply") + " " + shellQuote(dir + "/cad.ply") + " --sharp --out " +
+             shellQuote(dir + "/o"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--ct"), std::string::npos) << r.err;
+  writeTextAtomically(dir + "/bad.txt", "1 0 0 x");
+  r = runCli("inspect " + shellQuote(dir + "/cad.ply") + " " + shellQuote(dir + "/cad.ply") + " --initial " +
+             shellQuote(dir + "/bad.txt") + " --out " + shellQuote(dir + "/o"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("bad.txt"), std::string::npos) << r.err;
+  r = runCli("inspect " + shellQuote(dir + "/cad.ply") + " " + shellQuote(dir + "/cad.ply") +
+             " --trim 1.5 --rejection trimmed --out " + shellQuote(dir + "/o"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("trim_fraction"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/o/report.html"));  // nothing half-written
+}
+
+}  // namespace
+}  // namespace vdbscan::test
