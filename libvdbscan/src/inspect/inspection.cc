@@ -186,16 +186,17 @@ std::string histogramSvg(const DeviationResult& r, double color_range, int bins,
 
 std::string colorBarSvg(double range, const std::string& units) {
   std::ostringstream s;
-  const int W = 420, H = 46;
+  const int W = 480, H = 46, pad = 40;  // room for the end labels
   s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
     << "' font-family='sans-serif' font-size='11'><defs><linearGradient id='bar'>";
   for (int k = 0; k <= 8; ++k) {
     s << "<stop offset='" << k / 8.0 << "' stop-color='" << colorHex(deviationColor(-range + k * range / 4, range))
       << "'/>";
   }
-  s << "</linearGradient></defs><rect x='10' y='4' width='" << W - 20 << "' height='18' fill='url(#bar)' stroke='black'/>";
+  s << "</linearGradient></defs><rect x='" << pad << "' y='4' width='" << W - 2 * pad
+    << "' height='18' fill='url(#bar)' stroke='black'/>";
   for (int k = 0; k <= 4; ++k) {
-    const double x = 10 + (W - 20) * k / 4.0;
+    const double x = pad + (W - 2 * pad) * k / 4.0;
     s << "<text x='" << x << "' y='38' text-anchor='middle'>" << (k == 0 ? "&le; " : k == 4 ? "&ge; " : "")
       << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + htmlEscape(units) : "") << "</text>";
   }
