@@ -66,26 +66,16 @@ Mesh icpSurface(std::string* name) {
   return m;
 }
 
+// Uniform samples of the surface with Gaussian noise, stored as float for both sides.
 void samplePoints(const Mesh& m, std::size_t n, unsigned seed, double noise, std::vector<Eigen::Vector3d>* pts,
                   std::vector<Eigen::Vector3d>* normals) {
-  std::mt19937 rng(seed);
-  std::vector<double> area;
-  for (const auto& t : m.triangles)
-    area.push_back((m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm());
-  std::discrete_distribution<int> face(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<Eigen::Vector3d> p, nrm;
+  samplePointsOnSurface(m, n, seed, &p, &nrm);
+  std::mt19937 rng(seed + 1000);
   std::normal_distribution<double> g(0, noise);
   for (std::size_t k = 0; k < n; ++k) {
-    const auto& t = m.triangles[face(rng)];
-    double a = u(rng), b = u(rng);
-    if (a + b > 1) {
-      a = 1 - a;
-      b = 1 - b;
-    }
-    const Eigen::Vector3d &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
-    Eigen::Vector3d p = p0 + a * (p1 - p0) + b * (p2 - p0) + Eigen::Vector3d(g(rng), g(rng), g(rng));
-    pts->push_back(p.cast<float>().cast<double>());  // stored as float for both sides
-    if (normals) normals->push_back((p1 - p0).cross(p2 - p0).normalized().cast<float>().cast<double>());
+    pts->push_back((p[k] + Eigen::Vector3d(g(rng), g(rng), g(rng))).cast<float>().cast<double>());
+    if (normals) normals->push_back(nrm[k].cast<float>().cast<double>());
   }
 }
 

@@ -47,29 +47,6 @@ std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigne
   return out;
 }
 
-// Random points uniformly on the part's faces with their exact normals: a copy of the
-// surface that shares no point with the source.
-void sampleSurface(const Mesh& m, std::size_t n, unsigned seed, std::vector<Eigen::Vector3d>* pts,
-                   std::vector<Eigen::Vector3d>* normals) {
-  std::mt19937 rng(seed);
-  std::vector<double> area;
-  for (const auto& t : m.triangles)
-    area.push_back((m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm());
-  std::discrete_distribution<int> face(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
-  for (std::size_t k = 0; k < n; ++k) {
-    const auto& t = m.triangles[face(rng)];
-    double a = u(rng), b = u(rng);
-    if (a + b > 1) {
-      a = 1 - a;
-      b = 1 - b;
-    }
-    const Eigen::Vector3d &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
-    pts->push_back(p0 + a * (p1 - p0) + b * (p2 - p0));
-    normals->push_back((p1 - p0).cross(p2 - p0).normalized());
-  }
-}
-
 void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel, double tol_deg) {
   const Eigen::Affine3d err = truth.inverse() * found;
   EXPECT_LT(rotationAngleDeg(err), tol_deg);
@@ -102,7 +79,9 @@ TEST(Icp, AcceptanceAgainstAnIndependentPointCloud) {
   const Eigen::Affine3d truth = knownTransform();
   const auto src = damagedSource(truth, 2);
   std::vector<Eigen::Vector3d> pts, normals;
-  sampleSurface(part(), 200000, 5, &pts, &normals);  // about 0.05 voxel^2 per sample
+  // Random points of the faces with their exact normals: a copy of the surface that shares
+  // no point with the source; about 0.05 voxel^2 per sample.
+  samplePointsOnSurface(part(), 200000, 5, &pts, &normals);
   const IcpTarget target = IcpTarget::fromPoints(pts, normals);
   IcpOptions o;
   o.coarse = CoarseAlignment::Moments;
@@ -201,10 +180,10 @@ TEST(Icp, BadInputIsRejectedWithTheFieldName) {
   o.initial = shear;
   EXPECT_NE(err(o).find("initial"), std::string::npos);
   // Too few points, and point-to-plane without target normals.
-  EXPECT_NE(test::inputErrorOf([&] { alignIcp({{0, 0, 0}}, mesh); }).find("at least 6"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { alignIcp(std::vector<Eigen::Vector3d>{Eigen::Vector3d::Zero()}, mesh); }).find("at least 6"), std::string::npos);
   const IcpTarget cloud = IcpTarget::fromPoints(src);
   EXPECT_NE(test::inputErrorOf([&] { alignIcp(src, cloud); }).find("normals"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { IcpTarget::fromPoints(src, {{0, 0, 1}}); }).find("normals"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { IcpTarget::fromPoints(src, std::vector<Eigen::Vector3d>{Eigen::Vector3d::UnitZ()}); }).find("normals"), std::string::npos);
 }
 
 }  // namespace

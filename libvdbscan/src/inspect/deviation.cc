@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <random>
 #include <cmath>
 #include <sstream>
 #include <unordered_map>
@@ -186,6 +187,33 @@ Mesh refineMesh(const Mesh& mesh, double max_edge) {
     out.triangles = std::move(next);
   }
   return out;
+}
+
+void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
+                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals) {
+  mesh.validate("mesh");
+  const auto tris = allTriangles(mesh);
+  std::vector<double> area;
+  double total = 0;
+  for (const auto& t : tris) {
+    area.push_back((mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm());
+    total += area.back();
+  }
+  if (!(total > 0)) throw InputError("samplePointsOnSurface: the mesh has no area");
+  std::mt19937 rng(seed);
+  std::discrete_distribution<std::size_t> face(area.begin(), area.end());
+  std::uniform_real_distribution<double> u(0, 1);
+  for (std::size_t k = 0; k < count; ++k) {
+    const auto& t = tris[face(rng)];
+    double a = u(rng), b = u(rng);
+    if (a + b > 1) {  // fold the square onto the triangle: uniform by area
+      a = 1 - a;
+      b = 1 - b;
+    }
+    const Eigen::Vector3d &p0 = mesh.vertices[t[0]], &p1 = mesh.vertices[t[1]], &p2 = mesh.vertices[t[2]];
+    points->push_back(p0 + a * (p1 - p0) + b * (p2 - p0));
+    if (normals) normals->push_back(faceNormal(mesh, t));
+  }
 }
 
 DeviationStats deviationStats(const std::vector<double>& d) {

@@ -58,6 +58,14 @@ std::vector<Eigen::Vector3d> angleWeightedNormals(const Mesh& mesh);
 /// positive or the result would exceed 50 million triangles.
 Mesh refineMesh(const Mesh& mesh, double max_edge);
 
+/// `count` points drawn uniformly (by area) on the mesh's faces (quads split), with the unit
+/// normal of the face each lies on, from a std::mt19937 seeded with `seed`: the same points for
+/// the same arguments on every platform's standard library that implements the distributions
+/// alike (used for independent samples of a surface in tests and benchmarks). Throws
+/// InputError for an invalid mesh or one of zero area.
+void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
+                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals = nullptr);
+
 /// Statistics of signed distances, as the paper's tables: quantiles of the absolute distance
 /// (nearest rank: the smallest value with at least p of the samples at or below it) and the
 /// extreme signed values.
