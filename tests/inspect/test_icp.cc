@@ -162,7 +162,7 @@ TEST(Icp, SerialAndParallelGiveTheSameTransform) {
 
 TEST(Icp, BadInputIsRejectedWithTheFieldName) {
   const IcpTarget mesh = IcpTarget::fromMesh(part());
-  const std::vector<Eigen::Vector3d> src(part().vertices.begin(), part().vertices.end());
+  const std::vector<Eigen::Vector3d> src = refineMesh(part(), 20.0).vertices;  // enough points
   auto err = [&](IcpOptions o) { return test::inputErrorOf([&] { alignIcp(src, mesh, o); }); };
   IcpOptions o;
   o.trim_fraction = 0;
