@@ -270,15 +270,16 @@ void forChunks(std::size_t n, const Parallelism& par, F&& f) {
 
 class Icp {
  public:
+  // The source points are kept in Morton order: consecutive queries then hit the same tree
+  // nodes, and the pairs are written and summed in memory order.
   Icp(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target, const IcpOptions& o)
-      : src_(src), target_(target), o_(o), pairs_(src.size()), order_(mortonOrder(src)) {}
+      : src_(inMortonOrder(src)), target_(target), o_(o), pairs_(src.size()) {}
 
   // Correspondences of every source point under T, then the rejection. Returns the number kept.
   std::size_t match(const Eigen::Affine3d& T) {
     const double cap2 = o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
     forChunks(src_.size(), o_.parallelism, [&](std::size_t, std::size_t b, std::size_t e) {
-      for (std::size_t k = b; k < e; ++k) {
-        const std::uint32_t i = order_[k];  // queries in Morton order; results by index
+      for (std::size_t i = b; i < e; ++i) {
         Pair& p = pairs_[i];
         p.x = T * src_[i];
         target_.nearest(p.x, &p.q, &p.n, &p.d2, &p.hint);
@@ -286,11 +287,13 @@ class Icp {
       }
     });
     std::vector<double> d;
-    d.reserve(pairs_.size());
-    for (const Pair& p : pairs_)
-      if (p.keep) d.push_back(p.d2);
+    if (o_.rejection != IcpRejection::None) {
+      d.reserve(pairs_.size());
+      for (const Pair& p : pairs_)
+        if (p.keep) d.push_back(p.d2);
+    }
     double limit2 = std::numeric_limits<double>::infinity();
-    if (!d.empty() && o_.rejection != IcpRejection::None) {
+    if (!d.empty()) {
       if (o_.rejection == IcpRejection::LeastMedian) {
         auto mid = d.begin() + d.size() / 2;
         std::nth_element(d.begin(), mid, d.end());
@@ -433,11 +436,17 @@ class Icp {
     return D;
   }
 
-  const std::vector<Eigen::Vector3d>& src_;
+  static std::vector<Eigen::Vector3d> inMortonOrder(const std::vector<Eigen::Vector3d>& pts) {
+    std::vector<Eigen::Vector3d> out;
+    out.reserve(pts.size());
+    for (std::uint32_t i : mortonOrder(pts)) out.push_back(pts[i]);
+    return out;
+  }
+
+  const std::vector<Eigen::Vector3d> src_;
   const IcpTarget& target_;
   const IcpOptions& o_;
   std::vector<Pair> pairs_;
-  std::vector<std::uint32_t> order_;
   std::size_t kept_ = 0;
   double sum_d2_ = 0;
   double rejection_distance_ = 0;
