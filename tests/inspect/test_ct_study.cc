@@ -45,8 +45,8 @@ TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
   auto median = [](const InspectionResult& r, VertexClass c) { return r.deviation.per_class[static_cast<int>(c)].median; };
   SCOPED_TRACE("plain:\n" + plain.briefReport() + "\nsharp:\n" + sharp.briefReport());
   // The paper, reference parameters (its section 4.2): edges 0.34 mm, corners 0.74 mm,
-  // planar 0.03 mm. Measured here (sharp): edges ~0.19, corners ~0.48, planar ~0.01; the
-  // bounds are the paper's own numbers.
+  // planar 0.03 mm. The study table (docs/inspection.md, MPM, sharp, 0.5 mm CAD spacing) has
+  // edges 0.203, corners 0.482, planar 0.002; the bounds are the paper's own numbers.
   EXPECT_LT(median(sharp, VertexClass::Edge), 0.34);
   EXPECT_LT(median(sharp, VertexClass::Corner), 0.74);
   EXPECT_LT(median(sharp, VertexClass::Planar), 0.03);
