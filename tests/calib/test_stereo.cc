@@ -7,61 +7,33 @@
 #include <cstdio>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
 
 namespace vdbscan {
 namespace {
 
-Camera makeCamera(double f, double cx, double cy, double k1) {
-  Eigen::Matrix3d K;
-  K << f, 0, cx, 0, f * 0.998, cy, 0, 0, 1;
-  Distortion d;
-  d.k1 = k1;
-  d.k2 = 0.05;
-  return Camera(K, Eigen::Isometry3d::Identity(), 1280, 960, d);
-}
-
 TEST(Stereo, RecoversKnownRelativePose) {
-  const Camera left = makeCamera(1800, 645.3, 478.2, -0.12), right = makeCamera(1750, 630.1, 490.4, -0.10);
-  Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
-  right_from_left.linear() = Eigen::AngleAxisd(8 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  right_from_left.translation() = Eigen::Vector3d(-120, 2, 5);
+  // 120 mm baseline, 8 degrees convergence, 12 board poses 900 mm away (synth/calibration_rig.h);
+  // every board is wholly inside both images (the classic detector can take minutes on a
+  // board cut by the image border).
+  const ChessboardSpec spec;  // 7x9 squares of 30 mm
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, spec);
+  const Eigen::Isometry3d& right_from_left = rig.right_from_left;
   BoardSpec board;
   board.cols = 6;
   board.rows = 8;
   board.square = 30;
-  ChessboardSpec spec;
-  spec.squares_x = 7;
-  spec.squares_y = 9;
-  spec.square_size = 30;
   ChessboardRenderOptions ro;
   ro.supersampling = 2;
   ro.blur_sigma_px = 0.8;
   ro.noise_sigma = 2;
-  const ChessboardRenderer rl(spec, left, ro), rr(spec, right, ro);
+  const ChessboardRenderer rl(spec, rig.left, ro), rr(spec, rig.right, ro);
   DetectionOptions dopt;
   dopt.subpix_half_window = 7;
   std::vector<BoardDetection> dl, dr;
-  const Eigen::Vector3d half(75, 105, 0);
-  for (int i = 0; i < 12; ++i) {
-    const double a = i * M_PI / 6;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = (Eigen::AngleAxisd(0.55 * std::cos(a), Eigen::Vector3d::UnitX()) *
-                  Eigen::AngleAxisd(0.55 * std::sin(a), Eigen::Vector3d::UnitY()) *
-                  Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d::UnitZ()))
-                     .toRotationMatrix();
-    T.translation() = Eigen::Vector3d(20, 0, 900) - T.linear() * half;
-    // The whole board (squares and a margin) must be in both images: the classic detector
-    // can take minutes on a board cut by the image border.
-    for (const auto& [cam, pose] : {std::pair<const Camera*, Eigen::Isometry3d>{&left, T}, {&right, right_from_left * T}}) {
-      Camera c = *cam;
-      c.setCamFromWorld(pose);
-      for (double x : {-60.0, 210.0})
-        for (double y : {-60.0, 270.0}) {
-          const Eigen::Vector2d px = c.project(Eigen::Vector3d(x, y, 0));
-          ASSERT_TRUE(px.x() > 10 && px.x() < 1270 && px.y() > 10 && px.y() < 950) << "view " << i;
-        }
-    }
+  for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
+    const Eigen::Isometry3d& T = rig.left_from_board[i];
     dl.push_back(detectBoard(rl.render(T, 1 + i), board, dopt));
     dr.push_back(detectBoard(rr.render(right_from_left * T, 100 + i), board, dopt));
     dl.back().name = "L" + std::to_string(i);

@@ -24,6 +24,8 @@ void IntrinsicsOptions::validate() const {
   if (!(outlier_k > 0)) throw InputError("IntrinsicsOptions.outlier_k must be > 0");
   if (!(outlier_min_ratio >= 1)) throw InputError("IntrinsicsOptions.outlier_min_ratio must be >= 1");
   if (min_views < 3) throw InputError("IntrinsicsOptions.min_views must be >= 3 (Zhang needs three views of a plane)");
+  if (max_initial_views != 0 && max_initial_views < 3)
+    throw InputError("IntrinsicsOptions.max_initial_views must be 0 (all) or >= 3");
 }
 
 namespace calib_internal {
@@ -211,17 +213,31 @@ struct Fit {
   BundleResult bundle;
 };
 
-// cv::calibrateCamera on the given views, then the Ceres refinement and covariance.
+// Which views initialise: all of them, or `max_views` spread evenly through the list.
+std::vector<std::size_t> initialViews(std::size_t n, int max_views) {
+  std::vector<std::size_t> idx;
+  if (max_views <= 0 || n <= static_cast<std::size_t>(max_views)) {
+    for (std::size_t v = 0; v < n; ++v) idx.push_back(v);
+    return idx;
+  }
+  for (int k = 0; k < max_views; ++k) idx.push_back(static_cast<std::size_t>(k) * n / max_views);
+  return idx;
+}
+
+// cv::calibrateCamera on the given views (or an evenly spread subset of them, the other
+// views' poses then from solvePnP under its intrinsics), then the Ceres refinement of all
+// views together and the covariance.
 Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& board, const IntrinsicsOptions& opt,
              cv::Size size) {
   const auto object = board.objectPoints();
   std::vector<cv::Point3f> obj_cv;
   for (const auto& X : object) obj_cv.emplace_back(float(X.x()), float(X.y()), float(X.z()));
-  std::vector<std::vector<cv::Point3f>> object_points(views.size(), obj_cv);
+  const std::vector<std::size_t> init = initialViews(views.size(), opt.max_initial_views);
+  std::vector<std::vector<cv::Point3f>> object_points(init.size(), obj_cv);
   std::vector<std::vector<cv::Point2f>> image_points;
-  for (const auto* d : views) {
+  for (std::size_t v : init) {
     std::vector<cv::Point2f> pts;
-    for (const auto& c : d->corners) pts.emplace_back(float(c.x()), float(c.y()));
+    for (const auto& c : views[v]->corners) pts.emplace_back(float(c.x()), float(c.y()));
     image_points.push_back(std::move(pts));
   }
   // LU instead of OpenCV's default SVD in its Levenberg-Marquardt steps: several times
@@ -240,13 +256,27 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
                                        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, DBL_EPSILON));
   fit.intrinsics = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), dist.at<double>(0),
                     dist.at<double>(1), dist.at<double>(2), dist.at<double>(3), dist.at<double>(4)};
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    Vector6d p;
+  fit.poses.assign(views.size(), Vector6d::Zero());
+  std::vector<bool> have(views.size(), false);
+  for (std::size_t k = 0; k < init.size(); ++k) {
     for (int i = 0; i < 3; ++i) {
-      p[i] = rvecs[v].at<double>(i);
-      p[3 + i] = tvecs[v].at<double>(i);
+      fit.poses[init[k]][i] = rvecs[k].at<double>(i);
+      fit.poses[init[k]][3 + i] = tvecs[k].at<double>(i);
     }
-    fit.poses.push_back(p);
+    have[init[k]] = true;
+  }
+  std::vector<cv::Point3d> obj_d(object.size());
+  for (std::size_t k = 0; k < object.size(); ++k) obj_d[k] = cv::Point3d(object[k].x(), object[k].y(), object[k].z());
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    if (have[v]) continue;
+    std::vector<cv::Point2d> pts;
+    for (const auto& c : views[v]->corners) pts.emplace_back(c.x(), c.y());
+    cv::Mat rvec, tvec;
+    cv::solvePnP(obj_d, pts, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE);
+    for (int i = 0; i < 3; ++i) {
+      fit.poses[v][i] = rvec.at<double>(i);
+      fit.poses[v][3 + i] = tvec.at<double>(i);
+    }
   }
   std::vector<int> held;
   const double aspect = opt.fix_aspect_ratio ? fit.intrinsics[1] / fit.intrinsics[0] : 0.0;

@@ -54,6 +54,13 @@ struct IntrinsicsOptions {
   bool covariance = true;
   /// Fewest views with a detected board; fewer is an InputError.
   int min_views = 3;
+  /// cv::calibrateCamera initialises on at most this many views, spread evenly through the
+  /// list (0 = all); the other views' poses come from solvePnP under its intrinsics, and the
+  /// Ceres refinement of all views together then reaches the joint optimum. OpenCV's
+  /// Levenberg-Marquardt forms a dense normal matrix over every view's pose, so its cost
+  /// grows with the cube of the view count; above a few dozen views this is the faster way
+  /// to the same answer.
+  int max_initial_views = 24;
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -79,7 +86,7 @@ struct IntrinsicsResult {
   std::array<double, 9> sigma{};
   std::vector<ViewCalibration> views;  ///< one per input detection, same order
   double rms_px = 0;                   ///< over all corners of the used views
-  double opencv_rms_px = 0;            ///< what cv::calibrateCamera returned for the final fit
+  double opencv_rms_px = 0;            ///< what cv::calibrateCamera returned for the final fit (its views)
   /// Standard deviations of the residuals in x and in y, pixels (as the turntable paper reports).
   double residual_sigma_x = 0, residual_sigma_y = 0;
   /// sqrt(SSR / (2 N - P)): the noise level the standard deviations are scaled by, pixels.
