@@ -1,10 +1,12 @@
 // `vdbscan calibrate IMAGES... --board COLSxROWS --square MM --out CAMERAS`: chessboard camera
 // calibration (Zhang), with standard deviations, outlier views and the turntable axis.
+#include <cmath>
 #include <cstdio>
 #include <sstream>
 
 #include "command.h"
 #include "vdbscan/calib/calibrate.h"
+#include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 
@@ -27,7 +29,8 @@ struct CalibrateArgs {
   int radial = 3;
   bool no_tangential = false;
   bool fix_aspect = false;
-  std::string report;
+  std::vector<std::string> right;
+  std::string stereo_list;
 } args;
 
 void setup(CLI::App& app) {
@@ -48,8 +51,11 @@ void setup(CLI::App& app) {
       "Turntable: list the N table positions first, in order, then any extra tilted views:\n"
       "  vdbscan calibrate pos*.png tilt*.png --board 6x8 --square 30 --turntable 24 --out cameras.json\n"
       "Known intrinsics, poses only:\n"
-      "  vdbscan calibrate obj*.png --board 6x8 --square 30 --mode extrinsics --intrinsics cam.yml --out cameras.json");
-  app.add_option("IMAGES", args.images, "Chessboard photographs (one camera, one image size)")->required();
+      "  vdbscan calibrate obj*.png --board 6x8 --square 30 --mode extrinsics --intrinsics cam.yml --out cameras.json\n"
+      "Stereo rig (left/right pairs of the same board poses, in the same order; or OpenCV's list):\n"
+      "  vdbscan calibrate left*.jpg --right right*.jpg --board 9x6 --square 25 --out stereo.yml\n"
+      "  vdbscan calibrate --stereo-list data/opencv-chessboard/stereo_calib.xml --board 9x6 --square 25 --out rig.json");
+  app.add_option("IMAGES", args.images, "Chessboard photographs (one camera, one image size); with --right the left ones");
   app.add_option("--board", args.board, "Inner corners COLSxROWS, e.g. 9x6")->required();
   app.add_option("--square", args.square, "Edge of one square, mm (the unit of all translations)")
       ->required()
@@ -73,12 +79,101 @@ void setup(CLI::App& app) {
   app.add_option("--radial", args.radial, "Radial distortion terms to estimate: 0..3 (k1 k2 k3)")->check(CLI::Range(0, 3));
   app.add_flag("--no-tangential", args.no_tangential, "Hold the tangential terms p1 p2 at zero");
   app.add_flag("--fix-aspect", args.fix_aspect, "Hold fy = fx (OpenCV CALIB_FIX_ASPECT_RATIO)");
+  app.add_option("--right", args.right,
+                 "Stereo: the right camera's images, pair by pair with IMAGES (the left ones); --out then holds "
+                 "both cameras (.json: 'left' at the origin and 'right'; .yml/.xml: M1 D1 M2 D2 R T E F)");
+  app.add_option("--stereo-list", args.stereo_list,
+                 "Stereo: the pairs from an OpenCV image list (stereo_calib.xml: left, right, left, right, ...)");
 }
 
 std::string fmt(const char* f, double a, double b = 0) {
   char buf[128];
   std::snprintf(buf, sizeof(buf), f, a, b);
   return buf;
+}
+
+std::string vec3(const double* v, const char* f) {
+  return "(" + fmt(f, v[0]) + ", " + fmt(f, v[1]) + ", " + fmt(f, v[2]) + ")";
+}
+
+std::string intrinsicsLine(const char* label, const Camera& c, const std::array<double, 9>& sigma) {
+  return std::string("  ") + label + " fx " + fmt("%.2f +- %.2f", c.fx(), sigma[0]) + "  fy " +
+         fmt("%.2f +- %.2f", c.fy(), sigma[1]) + "  cx " + fmt("%.2f +- %.2f", c.cx(), sigma[2]) + "  cy " +
+         fmt("%.2f +- %.2f", c.cy(), sigma[3]) + "  k1 " + fmt("%.4f +- %.4f", c.distortion().k1, sigma[4]);
+}
+
+int runStereo(Context& ctx, const BoardSpec& board, const CalibrationOptions& opt) {
+  if (!args.stereo_list.empty() && (!args.right.empty() || !args.images.empty()))
+    throw InputError("--stereo-list gives the pairs; do not also give IMAGES or --right");
+  if (args.turntable > 0 || args.regularize || args.mode != "full" || !args.intrinsics.empty() ||
+      !args.overlays.empty() || args.fix_aspect)
+    throw InputError("stereo calibration takes none of --turntable, --regularize, --mode, --intrinsics, --overlays, "
+                     "--fix-aspect");
+  std::vector<std::string> left = args.images, right = args.right;
+  if (!args.stereo_list.empty()) {
+    ctx.addInput(args.stereo_list);
+    for (const auto& [l, r] : readStereoImageList(args.stereo_list)) {
+      left.push_back(l);
+      right.push_back(r);
+    }
+  }
+  if (left.size() != right.size())
+    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " + std::to_string(right.size()) +
+                     " right images (--right); they must come in pairs, in the same order");
+  for (const auto& p : left) ctx.addInput(p);
+  for (const auto& p : right) ctx.addInput(p);
+  auto& par = ctx.report["parameters"];
+  par["stereo"] = true;
+  par["stereo_list"] = args.stereo_list;
+
+  std::vector<BoardDetection> dl, dr;
+  {
+    Timer t(ctx, "detect");
+    dl = detectBoards(left, board, opt.detection, ctx.parallelism, ctx.progress);
+    dr = detectBoards(right, board, opt.detection, ctx.parallelism, ctx.progress);
+  }
+  StereoOptions so;
+  so.intrinsics = opt.intrinsics;
+  StereoResult r;
+  {
+    Timer t(ctx, "calibrate");
+    r = calibrateStereo(dl, dr, board, so, ctx.progress);
+  }
+  {
+    Timer t(ctx, "write");
+    writeStereoCalibration(args.out, r, board);
+    ctx.addOutput(args.out);
+  }
+  const nlohmann::json report = stereoReportJson(r, board);
+  ctx.report["calibration"] = report;
+  auto& s = ctx.report["summary"];
+  s["pairs"] = r.pairs;
+  s["skipped_pairs"] = r.skipped_pairs;
+  s["rms_px"] = r.rms_px;
+  s["baseline"] = r.baseline;
+  s["right_from_left"] = report["right_from_left"];
+  s["intrinsics"] = report["intrinsics"];
+
+  ctx.print(std::to_string(r.pairs) + " of " + std::to_string(left.size()) + " pairs used, joint RMS " +
+            fmt("%.3f px", r.rms_px) + " (each camera alone: left " + fmt("%.3f", r.left.rms_px) + ", right " +
+            fmt("%.3f px)", r.right.rms_px));
+  ctx.print(intrinsicsLine("left ", r.left_camera, r.left_sigma));
+  ctx.print(intrinsicsLine("right", r.right_camera, r.right_sigma));
+  const Eigen::AngleAxisd aa(r.right_from_left.rotation());
+  Vector6d v;
+  v << aa.angle() * aa.axis(), r.right_from_left.translation();
+  const Vector6d& sg = r.right_from_left_sigma;
+  ctx.print("  right_from_left: rotation " + fmt("%.3f deg", aa.angle() * 180.0 / M_PI) +
+            ", rvec " + vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad");
+  ctx.print("    t " + vec3(v.data() + 3, "%.3f") + " +- " + vec3(sg.data() + 3, "%.3f") + " mm, baseline " +
+            fmt("%.3f mm", r.baseline));
+  if (!r.skipped_pairs.empty()) {
+    std::string line = "  pairs without a board in both images:";
+    for (const auto& n : r.skipped_pairs) line += " " + n;
+    ctx.print(line);
+  }
+  ctx.print("  wrote " + args.out);
+  return kExitOk;
 }
 
 int run(Context& ctx) {
@@ -93,6 +188,16 @@ int run(Context& ctx) {
   opt.intrinsics.fix_aspect_ratio = args.fix_aspect;
   opt.turntable_views = args.turntable;
   opt.turntable.regularize = args.regularize;
+  auto& par0 = ctx.report["parameters"];
+  par0["board"] = args.board;
+  par0["square_mm"] = args.square;
+  par0["detector"] = args.detector;
+  par0["subpix_half_window"] = args.subpix_half_window;
+  par0["radial"] = args.radial;
+  par0["tangential"] = !args.no_tangential;
+  par0["exclude_outliers"] = args.exclude_outliers;
+  if (!args.right.empty() || !args.stereo_list.empty()) return runStereo(ctx, board, opt);
+  if (args.images.empty()) throw InputError("no calibration images given (IMAGES, or --right / --stereo-list for a rig)");
   if (!args.intrinsics.empty()) {
     if (opt.mode != CalibrationMode::ExtrinsicsOnly)
       throw InputError("--intrinsics is only used with --mode extrinsics");
@@ -101,16 +206,9 @@ int run(Context& ctx) {
   }
   for (const auto& p : args.images) ctx.addInput(p);
   auto& par = ctx.report["parameters"];
-  par["board"] = args.board;
-  par["square_mm"] = args.square;
-  par["detector"] = args.detector;
-  par["subpix_half_window"] = args.subpix_half_window;
   par["mode"] = args.mode;
-  par["exclude_outliers"] = args.exclude_outliers;
   par["turntable"] = args.turntable;
   par["regularize"] = args.regularize;
-  par["radial"] = args.radial;
-  par["tangential"] = !args.no_tangential;
   par["fix_aspect"] = args.fix_aspect;
 
   CalibrationResult result;

@@ -5,7 +5,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 
+#include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -63,6 +65,49 @@ TEST(Stereo, RecoversKnownRelativePose) {
 
   std::vector<BoardDetection> fewer(dr.begin(), dr.end() - 1);
   EXPECT_THROW(calibrateStereo(dl, fewer, board, opt), InputError);
+}
+
+// E and F follow cv::stereoCalibrate's conventions: exact pinhole projections of any point
+// satisfy x_right^T F x_left = 0, E = [t]x R, F(2,2) = 1.
+TEST(Stereo, EssentialAndFundamentalMatrices) {
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, ChessboardSpec{});
+  StereoResult r;
+  r.left_camera = Camera(rig.left.K(), Eigen::Isometry3d::Identity(), 1280, 960);
+  r.right_camera = Camera(rig.right.K(), rig.right_from_left, 1280, 960);
+  r.right_from_left = rig.right_from_left;
+  const Eigen::Matrix3d F = fundamentalMatrix(r);
+  EXPECT_NEAR(F(2, 2), 1.0, 1e-12);
+  const Eigen::Vector3d t = r.right_from_left.translation();
+  EXPECT_LT((essentialMatrix(r) * r.right_from_left.linear().transpose() * t).norm(), 1e-9);  // E = [t]x R, not R [t]x
+  for (const Eigen::Vector3d X : {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
+    const Eigen::Vector2d a = r.left_camera.project(X), b = r.right_camera.project(X);
+    const Eigen::Vector3d line = F * Eigen::Vector3d(a.x(), a.y(), 1);
+    EXPECT_LT(std::abs(Eigen::Vector3d(b.x(), b.y(), 1).dot(line)) / line.head<2>().norm(), 1e-9);
+  }
+}
+
+TEST(Stereo, ImageListErrors) {
+  const std::string dir = test::tempDir("stereo_list");
+  EXPECT_THROW(readStereoImageList(dir + "/missing.xml"), IoError);
+  {
+    std::ofstream f(dir + "/pairs.txt");
+    f << "a.png b.png\n";
+  }
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"), std::string::npos);
+  {
+    std::ofstream f(dir + "/none.yml");
+    f << "%YAML:1.0\n---\nimages: [ a.png ]\n";
+  }
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"), std::string::npos);
+  {
+    std::ofstream f(dir + "/ok.yml");
+    f << "%YAML:1.0\n---\nimagelist: [ l1.png, r1.png, /abs/l2.png, r2.png ]\n";
+  }
+  const auto pairs = readStereoImageList(dir + "/ok.yml");
+  ASSERT_EQ(pairs.size(), 2u);
+  EXPECT_EQ(pairs[0].first, dir + "/l1.png");
+  EXPECT_EQ(pairs[1].first, "/abs/l2.png");
+  EXPECT_EQ(pairs[1].second, dir + "/r2.png");
 }
 
 }  // namespace

@@ -2,7 +2,10 @@
 #pragma once
 
 #include <array>
+#include <string>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 #include "vdbscan/calib/zhang.h"
 
@@ -12,6 +15,13 @@ Eigen::Isometry3d poseFromVector(const double* pose);  ///< (rotation vector, tr
 Vector6d poseToVector(const Eigen::Isometry3d& T);
 std::array<double, 9> intrinsicsToArray(const Camera& camera);
 Camera cameraFromArray(const std::array<double, 9>& a, int width, int height);
+
+/// Lower-case file name of `path` and whether it ends with `suffix` (output formats by name).
+std::string lowerFileName(const std::string& path);
+bool endsWith(const std::string& s, const std::string& suffix);
+/// K and the five distortion coefficients (k1 k2 p1 p2 k3) as OpenCV matrices.
+cv::Mat cvCameraMatrix(const Camera& camera);
+cv::Mat cvDistortion(const Camera& camera);
 
 struct BundleResult {
   int iterations = 0;

@@ -228,27 +228,14 @@ nlohmann::json calibrationReportJson(const CalibrationResult& r) {
 
 namespace {
 
-std::string lower(std::string s) {
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 void writeOpenCvStorage(const std::string& path, const CalibrationResult& r, bool xml) {
   const IntrinsicsResult& in = r.intrinsics;
   cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
                                                 (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
   fs << "image_width" << in.camera.width() << "image_height" << in.camera.height();
   fs << "board_width" << r.board.cols << "board_height" << r.board.rows << "square_size" << r.board.square;
-  cv::Mat K(3, 3, CV_64F);
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = in.camera.K()(a, b);
-  const Distortion& d = in.camera.distortion();
-  fs << "camera_matrix" << K;
-  fs << "distortion_coefficients" << (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
+  fs << "camera_matrix" << calib_internal::cvCameraMatrix(in.camera);
+  fs << "distortion_coefficients" << calib_internal::cvDistortion(in.camera);
   fs << "intrinsics_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(in.sigma.data())).clone();
   fs << "avg_reprojection_error" << in.rms_px;
   fs << "residual_std_x" << in.residual_sigma_x << "residual_std_y" << in.residual_sigma_y;
@@ -268,7 +255,8 @@ void writeOpenCvStorage(const std::string& path, const CalibrationResult& r, boo
 }  // namespace
 
 void writeCalibration(const std::string& path, const CalibrationResult& result) {
-  const std::string name = lower(std::filesystem::path(path).filename().string());
+  using calib_internal::endsWith;
+  const std::string name = calib_internal::lowerFileName(path);
   if (endsWith(name, ".json")) {
     writeCamerasJson(path, result.cameras, "mm");
   } else if (endsWith(name, "_par.txt")) {
@@ -286,7 +274,8 @@ void writeCalibration(const std::string& path, const CalibrationResult& result) 
 }
 
 Camera readIntrinsics(const std::string& path) {
-  const std::string name = lower(std::filesystem::path(path).filename().string());
+  using calib_internal::endsWith;
+  const std::string name = calib_internal::lowerFileName(path);
   if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
   if (endsWith(name, ".json")) {
     const CameraSet set = readCamerasJson(path);

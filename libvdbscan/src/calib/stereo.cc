@@ -4,11 +4,16 @@
 #include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 
+#include <opencv2/core/persistence.hpp>
+
 #include <cmath>
+#include <filesystem>
 #include <memory>
 
 #include "calib_internal.h"
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
 
@@ -77,18 +82,6 @@ std::vector<int> heldIntrinsics(const IntrinsicsOptions& o) {
   return held;
 }
 
-cv::Mat toCvK(const Camera& c) {
-  cv::Mat K(3, 3, CV_64F);
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = c.K()(a, b);
-  return K;
-}
-
-cv::Mat toCvDist(const Camera& c) {
-  const Distortion& d = c.distortion();
-  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
-}
-
 }  // namespace
 
 void StereoOptions::validate() const {
@@ -131,8 +124,8 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
     pl.push_back(a);
     pr.push_back(b);
   }
-  cv::Mat Kl = toCvK(r.left.camera), Dl = toCvDist(r.left.camera), Kr = toCvK(r.right.camera),
-          Dr = toCvDist(r.right.camera), R, T, E, F;
+  cv::Mat Kl = cvCameraMatrix(r.left.camera), Dl = cvDistortion(r.left.camera), Kr = cvCameraMatrix(r.right.camera),
+          Dr = cvDistortion(r.right.camera), R, T, E, F;
   cv::stereoCalibrate(objs, pl, pr, Kl, Dl, Kr, Dr, left[pairs[0]].image_size, R, T, E, F, cv::CALIB_FIX_INTRINSIC);
   Eigen::Isometry3d rel = Eigen::Isometry3d::Identity();
   for (int a = 0; a < 3; ++a) {
@@ -206,6 +199,133 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
   }
   stage.update(1.0);
   return r;
+}
+
+Eigen::Matrix3d essentialMatrix(const StereoResult& r) {
+  const Eigen::Vector3d t = r.right_from_left.translation();
+  Eigen::Matrix3d tx;
+  tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  return tx * r.right_from_left.linear();
+}
+
+Eigen::Matrix3d fundamentalMatrix(const StereoResult& r) {
+  Eigen::Matrix3d F = r.right_camera.K().inverse().transpose() * essentialMatrix(r) * r.left_camera.K().inverse();
+  if (std::abs(F(2, 2)) > 0) F /= F(2, 2);
+  return F;
+}
+
+std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path) {
+  const std::string name = lowerFileName(path);
+  if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
+  if (!(endsWith(name, ".xml") || endsWith(name, ".yml") || endsWith(name, ".yaml")))
+    throw InputError(path + ": an image-pair list must be an OpenCV FileStorage .xml, .yml or .yaml file");
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception&) {
+    throw InputError(path + ": not a readable OpenCV FileStorage file");
+  }
+  if (!fs.isOpened()) throw IoError(path + ": cannot open");
+  const cv::FileNode list = fs["imagelist"];
+  if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
+  std::vector<std::string> names;
+  for (const auto& node : list) {
+    if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
+    names.push_back(node.string());
+  }
+  if (names.empty() || names.size() % 2 != 0)
+    throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +
+                     " names; it must list left, right, left, right, ...");
+  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  auto resolve = [&](const std::string& n) {
+    const std::filesystem::path p(n);
+    return (p.is_absolute() ? p : dir / p).string();
+  };
+  std::vector<std::pair<std::string, std::string>> pairs;
+  for (std::size_t i = 0; i < names.size(); i += 2) pairs.emplace_back(resolve(names[i]), resolve(names[i + 1]));
+  return pairs;
+}
+
+namespace {
+
+nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
+  const auto values = intrinsicsToArray(camera);
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < 9; ++k) j[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", sigma[k]}};
+  return j;
+}
+
+nlohmann::json matrixJson(const Eigen::Matrix3d& M) {
+  nlohmann::json j = nlohmann::json::array();
+  for (int a = 0; a < 3; ++a) j.push_back({M(a, 0), M(a, 1), M(a, 2)});
+  return j;
+}
+
+}  // namespace
+
+nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
+  nlohmann::json j;
+  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
+  j["image_size"] = {{"left", {r.left_camera.width(), r.left_camera.height()}},
+                     {"right", {r.right_camera.width(), r.right_camera.height()}}};
+  j["pairs"] = r.pairs;
+  j["skipped_pairs"] = r.skipped_pairs;
+  j["rms_px"] = r.rms_px;
+  j["rms_px_alone"] = {{"left", r.left.rms_px}, {"right", r.right.rms_px}};
+  j["outlier_views"] = {{"left", r.left.outlier_views}, {"right", r.right.outlier_views}};
+  j["covariance"] = r.covariance_ok;
+  j["intrinsics"] = {{"left", intrinsicsJson(r.left_camera, r.left_sigma)},
+                     {"right", intrinsicsJson(r.right_camera, r.right_sigma)}};
+  const Vector6d v = poseToVector(r.right_from_left);
+  const Vector6d& sg = r.right_from_left_sigma;
+  j["right_from_left"] = {{"rvec", {v[0], v[1], v[2]}},
+                          {"tvec", {v[3], v[4], v[5]}},
+                          {"rvec_sigma", {sg[0], sg[1], sg[2]}},
+                          {"tvec_sigma", {sg[3], sg[4], sg[5]}},
+                          {"R", matrixJson(r.right_from_left.linear())},
+                          {"angle_deg", Eigen::AngleAxisd(r.right_from_left.linear()).angle() * 180.0 / M_PI}};
+  j["baseline"] = r.baseline;
+  j["E"] = matrixJson(essentialMatrix(r));
+  j["F"] = matrixJson(fundamentalMatrix(r));
+  return j;
+}
+
+void writeStereoCalibration(const std::string& path, const StereoResult& r, const BoardSpec& board) {
+  const std::string name = lowerFileName(path);
+  if (endsWith(name, ".json")) {
+    Camera left = r.left_camera, right = r.right_camera;
+    left.setCamFromWorld(Eigen::Isometry3d::Identity());
+    right.setCamFromWorld(r.right_from_left);
+    left.setName("left");
+    right.setName("right");
+    writeCamerasJson(path, {left, right}, "mm");
+    return;
+  }
+  const bool xml = endsWith(name, ".xml");
+  if (!xml && !endsWith(name, ".yml") && !endsWith(name, ".yaml"))
+    throw InputError(path + ": unknown stereo output format; use .json, .yml/.yaml or .xml");
+  cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
+                                                (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
+  auto toCv = [](const Eigen::Matrix3d& M) {
+    cv::Mat m(3, 3, CV_64F);
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) m.at<double>(a, b) = M(a, b);
+    return m;
+  };
+  fs << "image_width" << r.left_camera.width() << "image_height" << r.left_camera.height();
+  fs << "board_width" << board.cols << "board_height" << board.rows << "square_size" << board.square;
+  fs << "M1" << cvCameraMatrix(r.left_camera) << "D1" << cvDistortion(r.left_camera);
+  fs << "M2" << cvCameraMatrix(r.right_camera) << "D2" << cvDistortion(r.right_camera);
+  const Eigen::Vector3d t = r.right_from_left.translation();
+  fs << "R" << toCv(r.right_from_left.linear()) << "T" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
+  fs << "E" << toCv(essentialMatrix(r)) << "F" << toCv(fundamentalMatrix(r));
+  fs << "rms" << r.rms_px << "pairs" << r.pairs;
+  fs << "M1_D1_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.left_sigma.data())).clone();
+  fs << "M2_D2_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.right_sigma.data())).clone();
+  cv::Mat sg(6, 1, CV_64F);
+  for (int k = 0; k < 6; ++k) sg.at<double>(k) = r.right_from_left_sigma[k];
+  fs << "rvec_T_std_deviations" << sg;
+  writeTextAtomically(path, fs.releaseAndGetString());
 }
 
 }  // namespace vdbscan

@@ -5,7 +5,9 @@
 #include <opencv2/calib3d.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <memory>
 #include <sstream>
 
@@ -65,6 +67,28 @@ Camera cameraFromArray(const std::array<double, 9>& a, int width, int height) {
   d.p2 = a[7];
   d.k3 = a[8];
   return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
+}
+
+std::string lowerFileName(const std::string& path) {
+  std::string s = std::filesystem::path(path).filename().string();
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+cv::Mat cvCameraMatrix(const Camera& camera) {
+  cv::Mat K(3, 3, CV_64F);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = camera.K()(a, b);
+  return K;
+}
+
+cv::Mat cvDistortion(const Camera& camera) {
+  const Distortion& d = camera.distortion();
+  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
 }
 
 /// OpenCV's pinhole + distortion model on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
@@ -441,11 +465,7 @@ std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection
   const auto object = board.objectPoints();
   std::vector<cv::Point3d> obj_cv;
   for (const auto& X : object) obj_cv.emplace_back(X.x(), X.y(), X.z());
-  cv::Mat K(3, 3, CV_64F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) K.at<double>(r, c) = intrinsics.K()(r, c);
-  const Distortion& d = intrinsics.distortion();
-  const cv::Mat dist = (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
+  const cv::Mat K = cvCameraMatrix(intrinsics), dist = cvDistortion(intrinsics);
   std::array<double, 9> intr = intrinsicsToArray(intrinsics);
   std::vector<ViewCalibration> out(detections.size());
   for (std::size_t i = 0; i < detections.size(); ++i) {

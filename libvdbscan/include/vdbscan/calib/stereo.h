@@ -6,7 +6,10 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "vdbscan/calib/zhang.h"
 
@@ -43,5 +46,29 @@ struct StereoResult {
 /// InputError when the lists differ in length or fewer than 3 pairs show the board in both.
 StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std::vector<BoardDetection>& right,
                              const BoardSpec& board, const StereoOptions& options = {}, Progress* progress = nullptr);
+
+/// The essential matrix E = [t]x R and the fundamental matrix F = K_r^-T E K_l^-1 (scaled so
+/// that F(2,2) = 1, as cv::stereoCalibrate) of right_from_left = [R | t]: corresponding
+/// undistorted pixels satisfy x_right^T F x_left = 0.
+Eigen::Matrix3d essentialMatrix(const StereoResult& result);
+Eigen::Matrix3d fundamentalMatrix(const StereoResult& result);
+
+/// Reads an image-pair list as OpenCV's stereo sample takes it (`stereo_calib.xml`: a
+/// FileStorage `.xml`/`.yml`/`.yaml` with a sequence `imagelist` of left, right, left, right,
+/// ... names). Relative names are taken relative to the list's folder. IoError when
+/// unreadable, InputError when `imagelist` is missing, empty or of odd length.
+std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path);
+
+/// The JSON report: pairs used and skipped, joint RMS, each camera's intrinsics with standard
+/// deviations (after the joint fit), right_from_left as rotation vector (rad) and translation
+/// (board units) with standard deviations, baseline, E and F.
+nlohmann::json stereoReportJson(const StereoResult& result, const BoardSpec& board);
+
+/// Writes the rig atomically by the name's extension: `*.json` the project's camera set with
+/// two cameras, "left" (world = the left camera frame, identity pose) and "right"
+/// (cam_from_world = right_from_left), units mm; `*.yml`, `*.yaml` or `*.xml` OpenCV
+/// FileStorage with the names of OpenCV's stereo sample and of cv::stereoCalibrate (M1 D1 M2
+/// D2 R T E F, image size, rms) plus the standard deviations. InputError for another extension.
+void writeStereoCalibration(const std::string& path, const StereoResult& result, const BoardSpec& board);
 
 }  // namespace vdbscan
