@@ -167,8 +167,15 @@ int runStereo(Context& ctx, const BoardSpec& board, const CalibrationOptions& op
             ", rvec " + vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad");
   ctx.print("    t " + vec3(v.data() + 3, "%.3f") + " +- " + vec3(sg.data() + 3, "%.3f") + " mm, baseline " +
             fmt("%.3f mm", r.baseline));
+  for (const auto& [side, res] : {std::pair<const char*, const IntrinsicsResult*>{"left", &r.left}, {"right", &r.right}})
+    if (!res->outlier_views.empty()) {
+      std::string line = std::string("  outlier views of the ") + side + " camera" +
+                         (args.exclude_outliers ? " (their pairs left out):" : ":");
+      for (const auto& n : res->outlier_views) line += " " + n;
+      ctx.print(line);
+    }
   if (!r.skipped_pairs.empty()) {
-    std::string line = "  pairs without a board in both images:";
+    std::string line = "  pairs left out:";
     for (const auto& n : r.skipped_pairs) line += " " + n;
     ctx.print(line);
   }

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -62,6 +63,20 @@ TEST(Stereo, RecoversKnownRelativePose) {
     EXPECT_LT(std::abs(t_err[k]), 4 * s.right_from_left_sigma[3 + k] + 1e-3) << "t" << k;
   }
   EXPECT_NEAR(s.right_camera.fx(), 1750, 0.002 * 1750);
+
+  // A view with 3 px errors is an outlier of its camera; with exclude_outliers its pair stays
+  // out of the joint fit, and the relative pose is still recovered.
+  std::vector<BoardDetection> bad = dl;
+  for (std::size_t k = 0; k < bad[4].corners.size(); ++k) bad[4].corners[k] += Eigen::Vector2d(k % 2 ? 3 : -3, k % 3 ? 2 : -2);
+  opt.intrinsics.exclude_outliers = true;
+  const StereoResult e = calibrateStereo(bad, dr, board, opt);
+  EXPECT_EQ(e.left.outlier_views, std::vector<std::string>{"L4"});
+  // The right camera's own rule may flag a clean view as well: R0's corners are 0.17 px off
+  // against a median of 0.05 px (more than the rule's 3 x median); its pair is left out too.
+  EXPECT_NE(std::find(e.skipped_pairs.begin(), e.skipped_pairs.end(), "L4/R4"), e.skipped_pairs.end());
+  EXPECT_EQ(e.pairs + static_cast<int>(e.skipped_pairs.size()), 12);
+  EXPECT_LE(e.skipped_pairs.size(), 2u);
+  EXPECT_LT((e.right_from_left.translation() - right_from_left.translation()).norm(), 1.0);
 
   std::vector<BoardDetection> fewer(dr.begin(), dr.end() - 1);
   EXPECT_THROW(calibrateStereo(dl, fewer, board, opt), InputError);

@@ -104,7 +104,11 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
   stage.update(0.6);
   std::vector<int> pairs;
   for (std::size_t i = 0; i < left.size(); ++i) {
-    if (left[i].found && right[i].found) pairs.push_back(static_cast<int>(i));
+    // With exclude_outliers, a pair whose left or right view was dropped as an outlier by its
+    // camera's own fit stays out of the joint fit too.
+    const bool excluded = options.intrinsics.exclude_outliers && left[i].found && right[i].found &&
+                          !(r.left.views[i].used && r.right.views[i].used);
+    if (left[i].found && right[i].found && !excluded) pairs.push_back(static_cast<int>(i));
     else r.skipped_pairs.push_back(left[i].name + "/" + right[i].name);
   }
   r.pairs = static_cast<int>(pairs.size());

@@ -16,7 +16,8 @@
 namespace vdbscan {
 
 struct StereoOptions {
-  /// Lens model and outlier rule of each camera's own calibration (applied to all its views).
+  /// Lens model and outlier rule of each camera's own calibration (applied to all its views);
+  /// with exclude_outliers the pairs with an outlier view are left out of the joint fit.
   /// fix_aspect_ratio is not supported here (InputError).
   IntrinsicsOptions intrinsics;
   void validate() const;  ///< InputError naming the bad field
@@ -34,7 +35,9 @@ struct StereoResult {
   double baseline = 0;      ///< |translation|, board units
   double rms_px = 0;        ///< joint RMS over both cameras' corners of the pairs
   int pairs = 0;            ///< pairs with the board found in both images
-  std::vector<std::string> skipped_pairs;  ///< "left/right" names of pairs missing a board
+  /// "left/right" names of the pairs left out: a board missing in either image, or (with
+  /// intrinsics.exclude_outliers) either view an outlier of its camera's own fit.
+  std::vector<std::string> skipped_pairs;
   bool covariance_ok = false;
 };
 
