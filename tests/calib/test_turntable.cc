@@ -187,6 +187,15 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
       ss_rel += rel * rel;
     }
     const TurntableFit fit = fitTurntable(measured, regularized);
+    if (run == 0) {  // the pipeline's --regularize gives the object views exactly these poses
+      CalibrationOptions ropt = opt;
+      ropt.turntable.regularize = true;
+      ropt.intrinsics.covariance = false;
+      const CalibrationResult rr = calibrateDetections(dets, b, ropt);
+      ASSERT_EQ(static_cast<int>(rr.cameras.size()), c.positions);
+      for (int i = 0; i < c.positions; ++i)
+        EXPECT_TRUE(rr.cameras[i].camFromWorld().isApprox(fit.cam_from_world[i], 1e-9)) << "position " << i;
+    }
     for (int i = 0; i < c.positions; ++i) {
       worst_reg_deg = std::max(worst_reg_deg, rotationErrorDeg(fit.cam_from_world[i], c.cam_from_board[i]));
       worst_reg_rel = std::max(worst_reg_rel, relativeTranslationError(fit.cam_from_world[i], c.cam_from_board[i]));
