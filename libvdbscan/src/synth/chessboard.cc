@@ -5,6 +5,8 @@
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <random>
 
 #include "vdbscan/core/error.h"
@@ -75,34 +77,80 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   const double x0 = -s - board_.margin * s, x1 = (board_.squares_x - 1) * s + board_.margin * s;
   const double y0 = -s - board_.margin * s, y1 = (board_.squares_y - 1) * s + board_.margin * s;
   const double sx_max = (board_.squares_x - 1) * s, sy_max = (board_.squares_y - 1) * s;
+  // Region of a board point: the cell (a, b) of the square grid inside the printed outline
+  // (squares and margin; every cell clipped to the outline is convex), else one of four
+  // convex background pieces (left of, right of, above, below the outline), or no hit.
+  constexpr std::int64_t kNoHit = std::numeric_limits<std::int64_t>::min();
+  auto region = [&](const Eigen::Vector2d& r) -> std::int64_t {
+    const Eigen::Vector3d d(r.x(), r.y(), 1.0);
+    const double denom = normal.dot(d);
+    if (!(std::abs(denom) > 1e-12)) return kNoHit;
+    const double lambda = plane / denom;
+    if (!(lambda > 0)) return kNoHit;
+    const Eigen::Vector3d p = R.transpose() * (lambda * d - t);
+    if (p.x() < x0) return -1;
+    if (p.x() >= x1) return -2;
+    if (p.y() < y0) return -3;
+    if (p.y() >= y1) return -4;
+    const std::int64_t a = static_cast<std::int64_t>(std::floor(p.x() / s)) + 1;
+    const std::int64_t b = static_cast<std::int64_t>(std::floor(p.y() / s)) + 1;
+    return (a + (1 << 20)) * (std::int64_t(1) << 32) + (b + (1 << 20));
+  };
+  // The grey level of a board point, as one sample.
+  auto sample = [&](const Eigen::Vector2d& r) {
+    const Eigen::Vector3d d(r.x(), r.y(), 1.0);
+    const double denom = normal.dot(d);
+    double value = options_.background;
+    if (std::abs(denom) > 1e-12) {
+      const double lambda = plane / denom;
+      if (lambda > 0) {
+        const Eigen::Vector3d p = R.transpose() * (lambda * d - t);
+        if (p.x() >= x0 && p.x() < x1 && p.y() >= y0 && p.y() < y1) {
+          value = options_.white;
+          if (p.x() >= -s && p.x() < sx_max && p.y() >= -s && p.y() < sy_max) {
+            const long a = static_cast<long>(std::floor(p.x() / s)) + 1;
+            const long b = static_cast<long>(std::floor(p.y() / s)) + 1;
+            if ((a + b) % 2 == 0) value = options_.black;
+          }
+        }
+      }
+    }
+    return value;
+  };
+  // Adaptive supersampling: the rays of a pixel's samples are convex combinations of the rays
+  // of its four corners (the ray field is bilinear within a grid cell, and a pixel never
+  // straddles two cells), so their board points lie in the convex hull of the corners' board
+  // points. When all four corners are in the same convex region, every sample has that
+  // region's grey level and one sample gives the pixel's value exactly.
+  const bool adaptive = options_.adaptive && n > 1;
+  std::vector<std::int64_t> corner_region;
+  const std::size_t stride = static_cast<std::size_t>(width_) + 1;
+  if (adaptive) {
+    corner_region.resize(stride * (height_ + 1));
+    runWithThreads(parallelism_, [&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, height_ + 1), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y != rows.end(); ++y)
+          for (int x = 0; x <= width_; ++x)
+            corner_region[y * stride + x] = region(ray(x - 0.5, y - 0.5));
+      });
+    });
+  }
   cv::Mat image(height_, width_, CV_32FC1);
   runWithThreads(parallelism_, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
       for (int y = rows.begin(); y != rows.end(); ++y) {
         float* out = image.ptr<float>(y);
         for (int x = 0; x < width_; ++x) {
-          double sum = 0;
-          for (int q = 0; q < n * n; ++q) {
-            const Eigen::Vector2d r = ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5);
-            const Eigen::Vector3d d(r.x(), r.y(), 1.0);
-            const double denom = normal.dot(d);
-            double value = options_.background;
-            if (std::abs(denom) > 1e-12) {
-              const double lambda = plane / denom;
-              if (lambda > 0) {
-                const Eigen::Vector3d p = R.transpose() * (lambda * d - t);
-                if (p.x() >= x0 && p.x() < x1 && p.y() >= y0 && p.y() < y1) {
-                  value = options_.white;
-                  if (p.x() >= -s && p.x() < sx_max && p.y() >= -s && p.y() < sy_max) {
-                    const long a = static_cast<long>(std::floor(p.x() / s)) + 1;
-                    const long b = static_cast<long>(std::floor(p.y() / s)) + 1;
-                    if ((a + b) % 2 == 0) value = options_.black;
-                  }
-                }
-              }
+          if (adaptive) {
+            const std::int64_t c = corner_region[y * stride + x];
+            if (c != kNoHit && c == corner_region[y * stride + x + 1] && c == corner_region[(y + 1) * stride + x] &&
+                c == corner_region[(y + 1) * stride + x + 1]) {
+              out[x] = static_cast<float>(sample(ray(x, y)));
+              continue;
             }
-            sum += value;
           }
+          double sum = 0;
+          for (int q = 0; q < n * n; ++q) sum += sample(ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5));
           out[x] = static_cast<float>(sum / (n * n));
         }
       }

@@ -44,6 +44,11 @@ struct ChessboardRenderOptions {
   double noise_sigma = 0.0;
   /// Seed of the noise (deterministic for a given seed).
   std::uint32_t seed = 1;
+  /// Supersample only the pixels that may straddle an edge (those whose four corners do not
+  /// all fall in one square, the margin's one cell or one side of the background); the others
+  /// get their single value directly. The image is the same as with every pixel supersampled
+  /// (see ChessboardRenderer::render) and several times faster to make.
+  bool adaptive = true;
   void validate() const;  ///< InputError naming the bad field
 };
 
