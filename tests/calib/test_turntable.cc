@@ -260,5 +260,28 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
               lo, hi);
 }
 
+// OpenCV initialising on 24 of the 72 views (IntrinsicsOptions::max_initial_views) reaches
+// the same optimum as on all of them: the Ceres refinement of all views has one minimum here.
+TEST(Turntable, InitialisingOnASubsetReachesTheSameOptimum) {
+  std::vector<BoardDetection> dets = exactDetections();
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, kNoisePx);
+  for (auto& d : dets)
+    for (auto& p : d.corners) p += Eigen::Vector2d(noise(rng), noise(rng));
+  IntrinsicsOptions opt = simulatedLensModel();
+  opt.covariance = false;
+  const IntrinsicsResult subset = calibrateIntrinsics(dets, board(), opt);
+  opt.max_initial_views = 0;
+  const IntrinsicsResult all = calibrateIntrinsics(dets, board(), opt);
+  // 1e-6 px: both stop at Ceres' tolerances (1e-14 relative), far below the 0.24 px sigma.
+  EXPECT_NEAR(subset.camera.fx(), all.camera.fx(), 1e-6);
+  EXPECT_NEAR(subset.camera.cx(), all.camera.cx(), 1e-6);
+  EXPECT_NEAR(subset.camera.cy(), all.camera.cy(), 1e-6);
+  EXPECT_NEAR(subset.camera.distortion().k1, all.camera.distortion().k1, 1e-9);
+  EXPECT_NEAR(subset.rms_px, all.rms_px, 1e-9);
+  for (std::size_t i = 0; i < dets.size(); ++i)
+    EXPECT_LT((subset.views[i].cam_from_board.translation() - all.views[i].cam_from_board.translation()).norm(), 1e-6);
+}
+
 }  // namespace
 }  // namespace vdbscan
