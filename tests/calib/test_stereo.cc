@@ -3,65 +3,40 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 
+#include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
 
 namespace vdbscan {
 namespace {
 
-Camera makeCamera(double f, double cx, double cy, double k1) {
-  Eigen::Matrix3d K;
-  K << f, 0, cx, 0, f * 0.998, cy, 0, 0, 1;
-  Distortion d;
-  d.k1 = k1;
-  d.k2 = 0.05;
-  return Camera(K, Eigen::Isometry3d::Identity(), 1280, 960, d);
-}
-
 TEST(Stereo, RecoversKnownRelativePose) {
-  const Camera left = makeCamera(1800, 645.3, 478.2, -0.12), right = makeCamera(1750, 630.1, 490.4, -0.10);
-  Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
-  right_from_left.linear() = Eigen::AngleAxisd(8 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  right_from_left.translation() = Eigen::Vector3d(-120, 2, 5);
+  // 120 mm baseline, 8 degrees convergence, 12 board poses 900 mm away (synth/calibration_rig.h);
+  // every board is wholly inside both images (the classic detector can take minutes on a
+  // board cut by the image border).
+  const ChessboardSpec spec;  // 7x9 squares of 30 mm
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, spec);
+  const Eigen::Isometry3d& right_from_left = rig.right_from_left;
   BoardSpec board;
   board.cols = 6;
   board.rows = 8;
   board.square = 30;
-  ChessboardSpec spec;
-  spec.squares_x = 7;
-  spec.squares_y = 9;
-  spec.square_size = 30;
   ChessboardRenderOptions ro;
   ro.supersampling = 2;
   ro.blur_sigma_px = 0.8;
   ro.noise_sigma = 2;
-  const ChessboardRenderer rl(spec, left, ro), rr(spec, right, ro);
+  const ChessboardRenderer rl(spec, rig.left, ro), rr(spec, rig.right, ro);
   DetectionOptions dopt;
   dopt.subpix_half_window = 7;
   std::vector<BoardDetection> dl, dr;
-  const Eigen::Vector3d half(75, 105, 0);
-  for (int i = 0; i < 12; ++i) {
-    const double a = i * M_PI / 6;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = (Eigen::AngleAxisd(0.55 * std::cos(a), Eigen::Vector3d::UnitX()) *
-                  Eigen::AngleAxisd(0.55 * std::sin(a), Eigen::Vector3d::UnitY()) *
-                  Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d::UnitZ()))
-                     .toRotationMatrix();
-    T.translation() = Eigen::Vector3d(20, 0, 900) - T.linear() * half;
-    // The whole board (squares and a margin) must be in both images: the classic detector
-    // can take minutes on a board cut by the image border.
-    for (const auto& [cam, pose] : {std::pair<const Camera*, Eigen::Isometry3d>{&left, T}, {&right, right_from_left * T}}) {
-      Camera c = *cam;
-      c.setCamFromWorld(pose);
-      for (double x : {-60.0, 210.0})
-        for (double y : {-60.0, 270.0}) {
-          const Eigen::Vector2d px = c.project(Eigen::Vector3d(x, y, 0));
-          ASSERT_TRUE(px.x() > 10 && px.x() < 1270 && px.y() > 10 && px.y() < 950) << "view " << i;
-        }
-    }
+  for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
+    const Eigen::Isometry3d& T = rig.left_from_board[i];
     dl.push_back(detectBoard(rl.render(T, 1 + i), board, dopt));
     dr.push_back(detectBoard(rr.render(right_from_left * T, 100 + i), board, dopt));
     dl.back().name = "L" + std::to_string(i);
@@ -89,8 +64,65 @@ TEST(Stereo, RecoversKnownRelativePose) {
   }
   EXPECT_NEAR(s.right_camera.fx(), 1750, 0.002 * 1750);
 
+  // A view with 3 px errors is an outlier of its camera; with exclude_outliers its pair stays
+  // out of the joint fit, and the relative pose is still recovered.
+  std::vector<BoardDetection> bad = dl;
+  for (std::size_t k = 0; k < bad[4].corners.size(); ++k) bad[4].corners[k] += Eigen::Vector2d(k % 2 ? 3 : -3, k % 3 ? 2 : -2);
+  opt.intrinsics.exclude_outliers = true;
+  const StereoResult e = calibrateStereo(bad, dr, board, opt);
+  EXPECT_EQ(e.left.outlier_views, std::vector<std::string>{"L4"});
+  // The right camera's own rule may flag a clean view as well: R0's corners are 0.17 px off
+  // against a median of 0.05 px (more than the rule's 3 x median); its pair is left out too.
+  EXPECT_NE(std::find(e.skipped_pairs.begin(), e.skipped_pairs.end(), "L4/R4"), e.skipped_pairs.end());
+  EXPECT_EQ(e.pairs + static_cast<int>(e.skipped_pairs.size()), 12);
+  EXPECT_LE(e.skipped_pairs.size(), 2u);
+  EXPECT_LT((e.right_from_left.translation() - right_from_left.translation()).norm(), 1.0);
+
   std::vector<BoardDetection> fewer(dr.begin(), dr.end() - 1);
   EXPECT_THROW(calibrateStereo(dl, fewer, board, opt), InputError);
+}
+
+// E and F follow cv::stereoCalibrate's conventions: exact pinhole projections of any point
+// satisfy x_right^T F x_left = 0, E = [t]x R, F(2,2) = 1.
+TEST(Stereo, EssentialAndFundamentalMatrices) {
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, ChessboardSpec{});
+  StereoResult r;
+  r.left_camera = Camera(rig.left.K(), Eigen::Isometry3d::Identity(), 1280, 960);
+  r.right_camera = Camera(rig.right.K(), rig.right_from_left, 1280, 960);
+  r.right_from_left = rig.right_from_left;
+  const Eigen::Matrix3d F = fundamentalMatrix(r);
+  EXPECT_NEAR(F(2, 2), 1.0, 1e-12);
+  const Eigen::Vector3d t = r.right_from_left.translation();
+  EXPECT_LT((essentialMatrix(r) * r.right_from_left.linear().transpose() * t).norm(), 1e-9);  // E = [t]x R, not R [t]x
+  for (const Eigen::Vector3d X : {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
+    const Eigen::Vector2d a = r.left_camera.project(X), b = r.right_camera.project(X);
+    const Eigen::Vector3d line = F * Eigen::Vector3d(a.x(), a.y(), 1);
+    EXPECT_LT(std::abs(Eigen::Vector3d(b.x(), b.y(), 1).dot(line)) / line.head<2>().norm(), 1e-9);
+  }
+}
+
+TEST(Stereo, ImageListErrors) {
+  const std::string dir = test::tempDir("stereo_list");
+  EXPECT_THROW(readStereoImageList(dir + "/missing.xml"), IoError);
+  {
+    std::ofstream f(dir + "/pairs.txt");
+    f << "a.png b.png\n";
+  }
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"), std::string::npos);
+  {
+    std::ofstream f(dir + "/none.yml");
+    f << "%YAML:1.0\n---\nimages: [ a.png ]\n";
+  }
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"), std::string::npos);
+  {
+    std::ofstream f(dir + "/ok.yml");
+    f << "%YAML:1.0\n---\nimagelist: [ l1.png, r1.png, /abs/l2.png, r2.png ]\n";
+  }
+  const auto pairs = readStereoImageList(dir + "/ok.yml");
+  ASSERT_EQ(pairs.size(), 2u);
+  EXPECT_EQ(pairs[0].first, dir + "/l1.png");
+  EXPECT_EQ(pairs[1].first, "/abs/l2.png");
+  EXPECT_EQ(pairs[1].second, dir + "/r2.png");
 }
 
 }  // namespace

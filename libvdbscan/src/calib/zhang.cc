@@ -5,7 +5,9 @@
 #include <opencv2/calib3d.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <memory>
 #include <sstream>
 
@@ -24,6 +26,8 @@ void IntrinsicsOptions::validate() const {
   if (!(outlier_k > 0)) throw InputError("IntrinsicsOptions.outlier_k must be > 0");
   if (!(outlier_min_ratio >= 1)) throw InputError("IntrinsicsOptions.outlier_min_ratio must be >= 1");
   if (min_views < 3) throw InputError("IntrinsicsOptions.min_views must be >= 3 (Zhang needs three views of a plane)");
+  if (max_initial_views != 0 && max_initial_views < 3)
+    throw InputError("IntrinsicsOptions.max_initial_views must be 0 (all) or >= 3");
 }
 
 namespace calib_internal {
@@ -63,6 +67,28 @@ Camera cameraFromArray(const std::array<double, 9>& a, int width, int height) {
   d.p2 = a[7];
   d.k3 = a[8];
   return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
+}
+
+std::string lowerFileName(const std::string& path) {
+  std::string s = std::filesystem::path(path).filename().string();
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+cv::Mat cvCameraMatrix(const Camera& camera) {
+  cv::Mat K(3, 3, CV_64F);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = camera.K()(a, b);
+  return K;
+}
+
+cv::Mat cvDistortion(const Camera& camera) {
+  const Distortion& d = camera.distortion();
+  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
 }
 
 /// OpenCV's pinhole + distortion model on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
@@ -211,17 +237,31 @@ struct Fit {
   BundleResult bundle;
 };
 
-// cv::calibrateCamera on the given views, then the Ceres refinement and covariance.
+// Which views initialise: all of them, or `max_views` spread evenly through the list.
+std::vector<std::size_t> initialViews(std::size_t n, int max_views) {
+  std::vector<std::size_t> idx;
+  if (max_views <= 0 || n <= static_cast<std::size_t>(max_views)) {
+    for (std::size_t v = 0; v < n; ++v) idx.push_back(v);
+    return idx;
+  }
+  for (int k = 0; k < max_views; ++k) idx.push_back(static_cast<std::size_t>(k) * n / max_views);
+  return idx;
+}
+
+// cv::calibrateCamera on the given views (or an evenly spread subset of them, the other
+// views' poses then from solvePnP under its intrinsics), then the Ceres refinement of all
+// views together and the covariance.
 Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& board, const IntrinsicsOptions& opt,
              cv::Size size) {
   const auto object = board.objectPoints();
   std::vector<cv::Point3f> obj_cv;
   for (const auto& X : object) obj_cv.emplace_back(float(X.x()), float(X.y()), float(X.z()));
-  std::vector<std::vector<cv::Point3f>> object_points(views.size(), obj_cv);
+  const std::vector<std::size_t> init = initialViews(views.size(), opt.max_initial_views);
+  std::vector<std::vector<cv::Point3f>> object_points(init.size(), obj_cv);
   std::vector<std::vector<cv::Point2f>> image_points;
-  for (const auto* d : views) {
+  for (std::size_t v : init) {
     std::vector<cv::Point2f> pts;
-    for (const auto& c : d->corners) pts.emplace_back(float(c.x()), float(c.y()));
+    for (const auto& c : views[v]->corners) pts.emplace_back(float(c.x()), float(c.y()));
     image_points.push_back(std::move(pts));
   }
   // LU instead of OpenCV's default SVD in its Levenberg-Marquardt steps: several times
@@ -240,13 +280,27 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
                                        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, DBL_EPSILON));
   fit.intrinsics = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), dist.at<double>(0),
                     dist.at<double>(1), dist.at<double>(2), dist.at<double>(3), dist.at<double>(4)};
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    Vector6d p;
+  fit.poses.assign(views.size(), Vector6d::Zero());
+  std::vector<bool> have(views.size(), false);
+  for (std::size_t k = 0; k < init.size(); ++k) {
     for (int i = 0; i < 3; ++i) {
-      p[i] = rvecs[v].at<double>(i);
-      p[3 + i] = tvecs[v].at<double>(i);
+      fit.poses[init[k]][i] = rvecs[k].at<double>(i);
+      fit.poses[init[k]][3 + i] = tvecs[k].at<double>(i);
     }
-    fit.poses.push_back(p);
+    have[init[k]] = true;
+  }
+  std::vector<cv::Point3d> obj_d(object.size());
+  for (std::size_t k = 0; k < object.size(); ++k) obj_d[k] = cv::Point3d(object[k].x(), object[k].y(), object[k].z());
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    if (have[v]) continue;
+    std::vector<cv::Point2d> pts;
+    for (const auto& c : views[v]->corners) pts.emplace_back(c.x(), c.y());
+    cv::Mat rvec, tvec;
+    cv::solvePnP(obj_d, pts, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE);
+    for (int i = 0; i < 3; ++i) {
+      fit.poses[v][i] = rvec.at<double>(i);
+      fit.poses[v][3 + i] = tvec.at<double>(i);
+    }
   }
   std::vector<int> held;
   const double aspect = opt.fix_aspect_ratio ? fit.intrinsics[1] / fit.intrinsics[0] : 0.0;
@@ -411,11 +465,7 @@ std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection
   const auto object = board.objectPoints();
   std::vector<cv::Point3d> obj_cv;
   for (const auto& X : object) obj_cv.emplace_back(X.x(), X.y(), X.z());
-  cv::Mat K(3, 3, CV_64F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) K.at<double>(r, c) = intrinsics.K()(r, c);
-  const Distortion& d = intrinsics.distortion();
-  const cv::Mat dist = (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
+  const cv::Mat K = cvCameraMatrix(intrinsics), dist = cvDistortion(intrinsics);
   std::array<double, 9> intr = intrinsicsToArray(intrinsics);
   std::vector<ViewCalibration> out(detections.size());
   for (std::size_t i = 0; i < detections.size(); ++i) {
