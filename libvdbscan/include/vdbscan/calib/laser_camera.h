@@ -1,0 +1,152 @@
+// Laser–camera extrinsic calibration: the rigid transform `cam_from_laser` that puts the points
+// of a laser range scanner on geometry the calibrated camera sees (Sorg, "Metric alignment of
+// laser range scans and calibrated images using linear structures"; Zhang & Pless 2004 for
+// the board-plane constraint).
+//
+// Every constraint is "these laser points lie on this plane of the camera frame":
+// - a 3-D straight line seen by both sensors: the image line back-projects to a plane through
+//   the camera centre (offset 0, normal K^T l for a pixel line l, distortion removed), and the
+//   laser point(s) on that line must lie on it (one point per line for a 2-D scanner whose
+//   scan plane crosses the line);
+// - a calibration board: the camera's board pose gives the board plane, and the laser points
+//   that hit the board must lie on it.
+// The estimate minimises the sum of squared signed distances n . (R p + t) + d over all
+// points (Levenberg–Marquardt, Ceres, on SE(3) = unit quaternion x R^3).
+//
+// Frames and units: laser frame = the scanner's (a 2-D scanner measures in its z = 0 plane);
+// camera frame as geometry/camera.h (x right, y down, z forward). Lengths in the unit of the
+// laser points (mm for the Hokuyo logs); residuals in that unit; angles in radians unless the
+// name says _deg. Covariances in the tangent space: rotation as a small rotation vector in
+// the camera frame (left perturbation, cam_from_laser' = Exp(w) * cam_from_laser), then
+// translation.
+#pragma once
+
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "vdbscan/core/progress.h"
+
+namespace vdbscan {
+
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+/// Laser points constrained to one plane of the camera frame: n . x + offset = 0.
+struct PlaneConstraint {
+  std::string label;                             ///< for reports ("line 3", "Image-06 board")
+  Eigen::Vector3d normal_in_cam = Eigen::Vector3d::UnitZ();  ///< unit length
+  double offset = 0;                             ///< 0 for a plane through the camera centre
+  std::vector<Eigen::Vector3d> points_in_laser;  ///< at least one
+};
+
+/// The plane through the camera centre and an image line given by two (undistorted,
+/// normalised) points x/z, y/z. InputError when the points coincide.
+PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a_normalised, const Eigen::Vector2d& b_normalised);
+
+enum class LaserLoss { None, Huber, Cauchy };
+/// "none", "huber" or "cauchy"; InputError otherwise.
+LaserLoss parseLaserLoss(const std::string& text);
+std::string toString(LaserLoss loss);
+
+struct LaserCalibrationOptions {
+  /// Start from `initial_cam_from_laser` instead of the closed-form linear estimate.
+  bool use_initial_guess = false;
+  Eigen::Isometry3d initial_cam_from_laser = Eigen::Isometry3d::Identity();
+  /// Robust loss on the point-to-plane distance and its scale (laser units): quadratic up to
+  /// about loss_scale, then linear (Huber) or logarithmic (Cauchy).
+  LaserLoss loss = LaserLoss::None;
+  double loss_scale = 10.0;
+  /// Analytic Jacobians (default) or Ceres automatic differentiation: same results to
+  /// rounding, the analytic one is faster.
+  bool analytic_jacobian = true;
+  int max_iterations = 100;
+  /// Degeneracy rule: the data is reported degenerate when the reciprocal condition number
+  /// of the column-normalised Jacobian (smallest over largest singular value) is below this.
+  /// Random lines give about 1e-1; parallel lines give the noise level of the plane normals
+  /// (about 1e-3 at 3 px) or rounding (1e-9) without noise. See docs/laser-camera.md.
+  double min_rcond = 1e-2;
+  bool covariance = true;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+struct LaserCalibrationSummary {
+  Eigen::Isometry3d cam_from_laser = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d initial_cam_from_laser = Eigen::Isometry3d::Identity();
+  std::string initialisation;  ///< "closed form" or "user guess"
+  std::string termination;     ///< Ceres' termination type ("CONVERGENCE", ...)
+  std::string message;         ///< Ceres' message
+  bool converged = false;
+  int iterations = 0;
+  int constraints = 0;  ///< point-plane pairs
+  int planes = 0;       ///< PlaneConstraint entries
+  double initial_rms = 0, final_rms = 0;  ///< sqrt(mean squared distance), laser units
+  double max_abs_residual = 0;
+  /// Signed distances at the estimate, per plane constraint, per point (laser units).
+  std::vector<std::vector<double>> residuals;
+  /// Reciprocal condition number of the column-normalised Jacobian at the estimate, and the
+  /// tangent direction (rotation vector, translation; unit length) it is weakest in.
+  double rcond = 0;
+  Eigen::Matrix<double, 6, 1> weakest_direction = Eigen::Matrix<double, 6, 1>::Zero();
+  bool degenerate = false;
+  std::string degeneracy;  ///< why, when degenerate
+  /// sigma0^2 (J^T J)^-1 with sigma0^2 = SSR / (N - 6); zero when not computed.
+  Matrix6d covariance = Matrix6d::Zero();
+  bool covariance_ok = false;
+  double rotation_sigma_deg = 0;     ///< sqrt of the trace of the rotation block, degrees
+  double translation_sigma = 0;      ///< sqrt of the trace of the translation block
+  double seconds = 0;
+  std::string briefReport() const;
+};
+
+/// Estimates cam_from_laser from plane constraints. InputError when there are fewer than 6
+/// point-plane pairs (6 unknowns), when a plane has no point or a zero normal, or when the
+/// closed-form start is asked for with too few pairs (9 for points in a plane z = 0 of the
+/// laser, 12 otherwise; give a guess instead). Degenerate data (rank loss) is not an error:
+/// the summary says degenerate = true and why; the estimate is then not unique.
+LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
+                                             const LaserCalibrationOptions& options = {},
+                                             Progress* progress = nullptr);
+
+/// The closed-form linear estimate used as the start: n^T (R p + t) + d = 0 is linear in the
+/// entries of R (its first two columns when every z is 0) and t; the null vector of the
+/// stacked system is scaled, R projected on SO(3), and the sign chosen that puts the points in
+/// front of the camera. Same InputErrors as calibrateLaserCamera's closed-form start.
+Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& constraints);
+
+/// Rotation error angle(R_true^T R_est) in degrees, and translation error |t - t_est| / |t|
+/// in percent: the paper's e_rot and e_tr.
+double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
+double translationErrorPercent(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
+
+// ---- The paper's synthetic protocol -----------------------------------------------------
+
+struct LineSceneOptions {
+  int lines = 20;
+  double image_noise_px = 0;  ///< std. dev. of the Gaussian noise on each image end point
+  double range_noise = 0;     ///< std. dev. of the laser point along its beam (laser units)
+  /// A 640x480 camera (the TAPAS camera's K) and a laser 120 mm to the side of it, rotated by
+  /// a few degrees; lines cross the scan plane 1 to 3 m away in the camera's view.
+  double focal_px = 646.0;
+  int width = 640, height = 480;
+  Eigen::Isometry3d cam_from_laser = Eigen::Isometry3d::Identity();  ///< set by the constructor
+  /// All lines parallel to one direction (the degenerate case) instead of random directions.
+  bool parallel = false;
+  LineSceneOptions();
+};
+
+struct LineScene {
+  Eigen::Isometry3d cam_from_laser;                 ///< ground truth
+  std::vector<PlaneConstraint> constraints;         ///< one laser point per line
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> image_segments;  ///< noisy, pixels
+};
+
+/// One random scene of the protocol: each 3-D line crosses the laser's scan plane at a point
+/// in front of both sensors; its image is the segment between the projections of the points
+/// 250 mm either side of the crossing (kept inside the image), with noise added to both end
+/// points; the plane constraint is built from the noisy segment.
+LineScene simulateLineScene(const LineSceneOptions& options, std::mt19937& rng);
+
+}  // namespace vdbscan

@@ -1,0 +1,442 @@
+#include "vdbscan/calib/laser_camera.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/SVD>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+namespace laser_camera_internal {
+
+using Se3Manifold = ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>;
+
+/// Parameter block: quaternion x y z w (Eigen's memory order), then translation.
+using Pose7 = std::array<double, 7>;
+
+Pose7 toPose7(const Eigen::Isometry3d& T) {
+  const Eigen::Quaterniond q(T.rotation());
+  return {q.x(), q.y(), q.z(), q.w(), T.translation().x(), T.translation().y(), T.translation().z()};
+}
+
+Eigen::Isometry3d fromPose7(const Pose7& x) {
+  Eigen::Quaterniond q(x[3], x[0], x[1], x[2]);
+  q.normalize();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = q.toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x[4], x[5], x[6]);
+  return T;
+}
+
+/// Signed distance n . (R p + t) + d, automatic derivatives.
+struct PointPlaneAuto {
+  Eigen::Vector3d n, p;
+  double d;
+  template <typename T>
+  bool operator()(const T* x, T* r) const {
+    const T q_wxyz[4] = {x[3], x[0], x[1], x[2]};
+    const T pt[3] = {T(p.x()), T(p.y()), T(p.z())};
+    T rp[3];
+    ceres::QuaternionRotatePoint(q_wxyz, pt, rp);
+    r[0] = T(n.x()) * (rp[0] + x[4]) + T(n.y()) * (rp[1] + x[5]) + T(n.z()) * (rp[2] + x[6]) + T(d);
+    return true;
+  }
+};
+
+/// The same residual with its Jacobian written out. In the tangent space (left rotation
+/// increment w, translation increment v) dr/dw = (R p) x n and dr/dv = n; Ceres wants the
+/// Jacobian in the 7 ambient coordinates, and J_ambient = J_tangent * 4 P^T (P the 4x3
+/// PlusJacobian of the quaternion manifold, whose columns are orthogonal with norm 1/2 at a
+/// unit quaternion) satisfies J_ambient * P = J_tangent, which is all Ceres uses.
+class PointPlaneAnalytic final : public ceres::SizedCostFunction<1, 7> {
+ public:
+  PointPlaneAnalytic(const Eigen::Vector3d& n, double d, const Eigen::Vector3d& p) : n_(n), p_(p), d_(d) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const double* x = parameters[0];
+    const Eigen::Quaterniond q = Eigen::Quaterniond(x[3], x[0], x[1], x[2]).normalized();
+    const Eigen::Vector3d rp = q * p_;
+    const Eigen::Vector3d t(x[4], x[5], x[6]);
+    residuals[0] = n_.dot(rp + t) + d_;
+    if (jacobians && jacobians[0]) {
+      const Eigen::Vector3d dw = rp.cross(n_);
+      double P[12];
+      ceres::EigenQuaternionManifold().PlusJacobian(x, P);
+      Eigen::Map<const Eigen::Matrix<double, 4, 3, Eigen::RowMajor>> Pm(P);
+      const Eigen::Vector4d dq = 4.0 * Pm * dw;
+      for (int i = 0; i < 4; ++i) jacobians[0][i] = dq[i];
+      for (int i = 0; i < 3; ++i) jacobians[0][4 + i] = n_[i];
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d n_, p_;
+  double d_;
+};
+
+std::string terminationName(ceres::TerminationType t) { return ceres::TerminationTypeToString(t); }
+
+Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& M) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+  return svd.matrixU() * D * svd.matrixV().transpose();
+}
+
+int countPairs(const std::vector<PlaneConstraint>& constraints) {
+  int n = 0;
+  for (const auto& c : constraints) n += static_cast<int>(c.points_in_laser.size());
+  return n;
+}
+
+void checkConstraints(const std::vector<PlaneConstraint>& constraints) {
+  for (std::size_t i = 0; i < constraints.size(); ++i) {
+    const auto& c = constraints[i];
+    const std::string name = c.label.empty() ? "constraint " + std::to_string(i) : c.label;
+    if (c.points_in_laser.empty()) throw InputError(name + ": no laser point");
+    if (!(std::abs(c.normal_in_cam.norm() - 1.0) < 1e-6))
+      throw InputError(name + ": plane normal is not unit length (norm " + std::to_string(c.normal_in_cam.norm()) + ")");
+    if (!std::isfinite(c.offset)) throw InputError(name + ": plane offset is not finite");
+    for (const auto& p : c.points_in_laser)
+      if (!p.allFinite()) throw InputError(name + ": a laser point is not finite");
+  }
+}
+
+}  // namespace laser_camera_internal
+
+using namespace laser_camera_internal;
+
+PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  const Eigen::Vector3d n = Eigen::Vector3d(a.x(), a.y(), 1.0).cross(Eigen::Vector3d(b.x(), b.y(), 1.0));
+  if (n.norm() < 1e-15) throw InputError("image line: its two points coincide");
+  PlaneConstraint c;
+  c.normal_in_cam = n.normalized();
+  c.offset = 0;
+  return c;
+}
+
+LaserLoss parseLaserLoss(const std::string& text) {
+  if (text == "none") return LaserLoss::None;
+  if (text == "huber") return LaserLoss::Huber;
+  if (text == "cauchy") return LaserLoss::Cauchy;
+  throw InputError("loss: '" + text + "' is not one of none, huber, cauchy");
+}
+
+std::string toString(LaserLoss loss) {
+  switch (loss) {
+    case LaserLoss::Huber: return "huber";
+    case LaserLoss::Cauchy: return "cauchy";
+    default: return "none";
+  }
+}
+
+void LaserCalibrationOptions::validate() const {
+  if (!(loss_scale > 0)) throw InputError("LaserCalibrationOptions.loss_scale must be > 0");
+  if (max_iterations < 1) throw InputError("LaserCalibrationOptions.max_iterations must be >= 1");
+  if (!(min_rcond >= 0 && min_rcond < 1)) throw InputError("LaserCalibrationOptions.min_rcond must be in [0, 1)");
+  const Eigen::Matrix3d R = initial_cam_from_laser.rotation();
+  if (use_initial_guess && !((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() < 1e-6))
+    throw InputError("LaserCalibrationOptions.initial_cam_from_laser is not a rigid transform");
+}
+
+Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& constraints) {
+  checkConstraints(constraints);
+  bool planar = true, offsets = false;
+  double scale = 0;
+  int n = 0;
+  for (const auto& c : constraints) {
+    offsets = offsets || c.offset != 0;
+    for (const auto& p : c.points_in_laser) {
+      planar = planar && p.z() == 0;
+      scale += p.norm();
+      ++n;
+    }
+  }
+  scale = n > 0 ? scale / n : 1.0;
+  if (!(scale > 0)) scale = 1.0;
+  const int rot_cols = planar ? 2 : 3;
+  const int unknowns = 3 * rot_cols + 3 + (offsets ? 1 : 0);
+  // A homogeneous system in `unknowns` entries has a unique null vector (up to scale) with at
+  // least unknowns - 1 independent rows.
+  if (n < unknowns - 1)
+    throw InputError("closed-form start: " + std::to_string(n) + " point-plane pairs, at least " +
+                     std::to_string(unknowns - 1) + " needed (" +
+                     (planar ? "points in the laser's z = 0 plane" : "3-D points") + "); give an initial guess");
+  // Points and offsets divided by their mean size so that every column is of order 1.
+  Eigen::MatrixXd A(n, unknowns);
+  int row = 0;
+  for (const auto& c : constraints)
+    for (const auto& p : c.points_in_laser) {
+      const Eigen::Vector3d ps = p / scale;
+      int col = 0;
+      for (int j = 0; j < rot_cols; ++j)
+        for (int i = 0; i < 3; ++i) A(row, col++) = c.normal_in_cam[i] * ps[j];  // R(i, j) * p_j
+      for (int i = 0; i < 3; ++i) A(row, col++) = c.normal_in_cam[i];
+      if (offsets) A(row, col++) = c.offset / scale;
+      ++row;
+    }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);  // full: A may have fewer rows than columns
+  Eigen::VectorXd x = svd.matrixV().col(unknowns - 1);
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  for (int j = 0; j < rot_cols; ++j) M.col(j) = x.segment<3>(3 * j);
+  Eigen::Vector3d t = x.segment<3>(3 * rot_cols);
+  double lambda;  // the factor that makes x the true (R, t / scale, 1)
+  if (offsets) {
+    lambda = 1.0 / x[unknowns - 1];
+  } else {
+    lambda = 0;
+    for (int j = 0; j < rot_cols; ++j) lambda += M.col(j).norm();
+    lambda = rot_cols / lambda;
+    // The sign: the points must be in front of the camera.
+    int in_front = 0;
+    for (const auto& c : constraints)
+      for (const auto& p : c.points_in_laser) in_front += ((lambda * (M * (p / scale) + t)).z() > 0) ? 1 : -1;
+    if (in_front < 0) lambda = -lambda;
+  }
+  M *= lambda;
+  t *= lambda * scale;
+  if (planar) {
+    M.col(2) = M.col(0).cross(M.col(1));
+    // |c0 x c1| ~ 1 for near-orthonormal columns; normalise so the projection sees a scaled rotation.
+    if (M.col(2).norm() > 0) M.col(2).normalize();
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = nearestRotation(M);
+  T.translation() = t;
+  return T;
+}
+
+LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
+                                             const LaserCalibrationOptions& options, Progress* progress) {
+  const auto start = std::chrono::steady_clock::now();
+  options.validate();
+  checkConstraints(constraints);
+  const int n = countPairs(constraints);
+  if (n < 6)
+    throw InputError("laser-camera calibration: " + std::to_string(n) +
+                     " point-plane pairs, at least 6 needed (6 unknowns)");
+  ProgressStage stage(progress, "laser-camera calibration");
+
+  LaserCalibrationSummary s;
+  s.constraints = n;
+  s.planes = static_cast<int>(constraints.size());
+  if (options.use_initial_guess) {
+    s.initial_cam_from_laser = options.initial_cam_from_laser;
+    s.initialisation = "user guess";
+  } else {
+    s.initial_cam_from_laser = closedFormCamFromLaser(constraints);
+    s.initialisation = "closed form";
+  }
+  stage.update(0.1);
+
+  Pose7 x = toPose7(s.initial_cam_from_laser);
+  ceres::Problem problem;
+  for (const auto& c : constraints)
+    for (const auto& p : c.points_in_laser) {
+      ceres::CostFunction* cost =
+          options.analytic_jacobian
+              ? static_cast<ceres::CostFunction*>(new PointPlaneAnalytic(c.normal_in_cam, c.offset, p))
+              : new ceres::AutoDiffCostFunction<PointPlaneAuto, 1, 7>(new PointPlaneAuto{c.normal_in_cam, p, c.offset});
+      ceres::LossFunction* loss = nullptr;
+      if (options.loss == LaserLoss::Huber) loss = new ceres::HuberLoss(options.loss_scale);
+      if (options.loss == LaserLoss::Cauchy) loss = new ceres::CauchyLoss(options.loss_scale);
+      problem.AddResidualBlock(cost, loss, x.data());
+    }
+  problem.SetManifold(x.data(), new Se3Manifold);
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = options.max_iterations;
+  so.function_tolerance = 1e-15;
+  so.gradient_tolerance = 1e-15;
+  so.parameter_tolerance = 1e-15;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary cs;
+  ceres::Solve(so, &problem, &cs);
+  stage.update(0.8);
+
+  s.cam_from_laser = fromPose7(x);
+  s.termination = terminationName(cs.termination_type);
+  s.message = cs.message;
+  s.converged = cs.termination_type == ceres::CONVERGENCE;
+  s.iterations = static_cast<int>(cs.iterations.size());
+
+  // Plain (non-robust) residuals at the start and at the estimate.
+  auto residualsAt = [&](const Eigen::Isometry3d& T) {
+    std::vector<std::vector<double>> r;
+    for (const auto& c : constraints) {
+      r.emplace_back();
+      for (const auto& p : c.points_in_laser) r.back().push_back(c.normal_in_cam.dot(T * p) + c.offset);
+    }
+    return r;
+  };
+  auto rms = [&](const std::vector<std::vector<double>>& r) {
+    double ss = 0;
+    for (const auto& v : r)
+      for (double e : v) ss += e * e;
+    return std::sqrt(ss / n);
+  };
+  s.initial_rms = rms(residualsAt(s.initial_cam_from_laser));
+  s.residuals = residualsAt(s.cam_from_laser);
+  s.final_rms = rms(s.residuals);
+  for (const auto& v : s.residuals)
+    for (double e : v) s.max_abs_residual = std::max(s.max_abs_residual, std::abs(e));
+
+  // Jacobian in the tangent space (Ceres evaluates through the manifold), unweighted.
+  Eigen::MatrixXd J(n, 6);
+  {
+    int row = 0;
+    const Eigen::Matrix3d R = s.cam_from_laser.rotation();
+    for (const auto& c : constraints)
+      for (const auto& p : c.points_in_laser) {
+        J.block<1, 3>(row, 0) = (R * p).cross(c.normal_in_cam).transpose();
+        J.block<1, 3>(row, 3) = c.normal_in_cam.transpose();
+        ++row;
+      }
+  }
+  Eigen::VectorXd norms = J.colwise().norm();
+  Eigen::MatrixXd Jn = J;
+  for (int j = 0; j < 6; ++j) Jn.col(j) /= std::max(norms[j], 1e-300);
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(Jn, Eigen::ComputeThinV);
+  const auto& sv = svd.singularValues();
+  s.rcond = sv[0] > 0 ? sv[5] / sv[0] : 0;
+  Eigen::Matrix<double, 6, 1> weak = svd.matrixV().col(5);
+  for (int j = 0; j < 6; ++j) weak[j] /= std::max(norms[j], 1e-300);
+  s.weakest_direction = weak.normalized();
+  if (s.rcond < options.min_rcond) {
+    s.degenerate = true;
+    std::ostringstream why;
+    const Eigen::Vector3d wr = s.weakest_direction.head<3>(), wt = s.weakest_direction.tail<3>();
+    why << "the constraints do not fix the transform: reciprocal condition number " << s.rcond << " < "
+        << options.min_rcond << "; weakest along ";
+    if (wt.norm() >= wr.norm())
+      why << "translation (" << wt.x() / wt.norm() << ", " << wt.y() / wt.norm() << ", " << wt.z() / wt.norm()
+          << ") in the camera frame (e.g. all lines parallel to it)";
+    else
+      why << "rotation about (" << wr.x() / wr.norm() << ", " << wr.y() / wr.norm() << ", " << wr.z() / wr.norm()
+          << ") in the camera frame";
+    s.degeneracy = why.str();
+  }
+
+  if (options.covariance && n > 6 && !s.degenerate) {
+    // The residual noise is not the same for every point: an error of the image line turns
+    // the plane by an angle, and the distance error grows with the point's distance from the
+    // camera. The usual sigma0^2 (J^T J)^-1 then understates the spread by about 2x on the
+    // synthetic protocol, so the covariance is the heteroscedasticity-consistent sandwich
+    // (J^T J)^-1 J^T diag(r^2) J (J^T J)^-1 with the small-sample factor N / (N - 6) (HC1,
+    // MacKinnon & White 1985); with equal noise it equals the usual one.
+    Eigen::VectorXd r(n);
+    int row = 0;
+    for (const auto& v : s.residuals)
+      for (double e : v) r[row++] = e;
+    const Matrix6d JtJ = J.transpose() * J;
+    Eigen::JacobiSVD<Matrix6d> js(JtJ, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    if (js.singularValues()[5] > 1e-12 * js.singularValues()[0]) {
+      const Matrix6d bread = js.solve(Matrix6d::Identity());
+      const Matrix6d meat = J.transpose() * r.array().square().matrix().asDiagonal() * J;
+      s.covariance = bread * meat * bread * (static_cast<double>(n) / (n - 6));
+      s.covariance = 0.5 * (s.covariance + s.covariance.transpose()).eval();
+      s.covariance_ok = true;
+      s.rotation_sigma_deg = std::sqrt(std::max(0.0, s.covariance.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
+      s.translation_sigma = std::sqrt(std::max(0.0, s.covariance.bottomRightCorner<3, 3>().trace()));
+    }
+  }
+  stage.update(1.0);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
+std::string LaserCalibrationSummary::briefReport() const {
+  std::ostringstream o;
+  const Eigen::AngleAxisd aa(cam_from_laser.rotation());
+  const Eigen::Vector3d t = cam_from_laser.translation();
+  o << "cam_from_laser: rotation " << aa.angle() * 180.0 / M_PI << " deg about (" << aa.axis().x() << ", "
+    << aa.axis().y() << ", " << aa.axis().z() << "), translation (" << t.x() << ", " << t.y() << ", " << t.z()
+    << "); " << constraints << " point-plane pairs on " << planes << " planes; RMS " << initial_rms << " -> "
+    << final_rms << " (max " << max_abs_residual << "); " << iterations << " iterations, " << termination
+    << " (start: " << initialisation << ")";
+  if (covariance_ok) o << "; sigma rotation " << rotation_sigma_deg << " deg, translation " << translation_sigma;
+  o << "; rcond " << rcond;
+  if (degenerate) o << "; DEGENERATE: " << degeneracy;
+  return o.str();
+}
+
+double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate) {
+  const Eigen::Matrix3d D = truth.rotation().transpose() * estimate.rotation();
+  return Eigen::AngleAxisd(D).angle() * 180.0 / M_PI;
+}
+
+double translationErrorPercent(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate) {
+  return (truth.translation() - estimate.translation()).norm() / truth.translation().norm() * 100.0;
+}
+
+LineSceneOptions::LineSceneOptions() {
+  // Laser 120 mm left of and 40 mm below the camera, turned 4 degrees about an oblique axis;
+  // its scan plane (laser z = 0) is the camera's x-z plane, tilted 5 degrees down.
+  Eigen::Matrix3d base;
+  base << 1, 0, 0,  //
+      0, 0, -1,     //
+      0, 1, 0;     // laser x -> camera x, laser y -> camera z (forward), laser z -> camera -y
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Matrix3d wobble =
+      Eigen::AngleAxisd(4.0 * M_PI / 180.0, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  cam_from_laser.linear() = wobble * tilt * base;
+  cam_from_laser.translation() = Eigen::Vector3d(-120.0, 40.0, 15.0);
+}
+
+LineScene simulateLineScene(const LineSceneOptions& o, std::mt19937& rng) {
+  if (o.lines < 1) throw InputError("LineSceneOptions.lines must be >= 1");
+  LineScene scene;
+  scene.cam_from_laser = o.cam_from_laser;
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const Eigen::Matrix3d R = o.cam_from_laser.rotation();
+  const Eigen::Vector3d lz = R.col(2);  // laser z (scan-plane normal) in the camera frame
+  auto project = [&](const Eigen::Vector3d& X) {
+    return Eigen::Vector2d(o.focal_px * X.x() / X.z() + 0.5 * (o.width - 1), o.focal_px * X.y() / X.z() + 0.5 * (o.height - 1));
+  };
+  auto inside = [&](const Eigen::Vector2d& u) { return u.x() >= 0 && u.y() >= 0 && u.x() <= o.width - 1 && u.y() <= o.height - 1; };
+  const Eigen::Vector3d parallel_dir = (lz + 0.3 * R.col(0)).normalized();
+  int guard = 0;
+  while (static_cast<int>(scene.constraints.size()) < o.lines) {
+    if (++guard > 1000 * o.lines) throw InputError("simulateLineScene: cannot place the lines in the view");
+    // A point of the scan plane, 1 to 3 m ahead of the laser, within the laser's 60 degree fan
+    // towards the camera's view.
+    const double range = 1000.0 + 2000.0 * uni(rng);
+    const double angle = (60.0 + 60.0 * uni(rng)) * M_PI / 180.0;
+    const Eigen::Vector3d p_laser(range * std::cos(angle), range * std::sin(angle), 0.0);
+    const Eigen::Vector3d X = o.cam_from_laser * p_laser;
+    if (X.z() < 500.0 || !inside(project(X))) continue;
+    // A direction well out of the scan plane (at least 30 degrees), else the crossing is ill defined.
+    Eigen::Vector3d d;
+    if (o.parallel) {
+      d = parallel_dir;
+    } else {
+      d = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+      if (std::abs(d.dot(lz)) < 0.5) continue;
+    }
+    const Eigen::Vector3d A = X - 250.0 * d, B = X + 250.0 * d;
+    if (A.z() < 300.0 || B.z() < 300.0) continue;
+    Eigen::Vector2d a = project(A), b = project(B);
+    if (!inside(a) || !inside(b) || (a - b).norm() < 40.0) continue;
+    a += o.image_noise_px * Eigen::Vector2d(gauss(rng), gauss(rng));
+    b += o.image_noise_px * Eigen::Vector2d(gauss(rng), gauss(rng));
+    const Eigen::Vector2d c(0.5 * (o.width - 1), 0.5 * (o.height - 1));
+    PlaneConstraint pc = planeThroughCameraCenter((a - c) / o.focal_px, (b - c) / o.focal_px);
+    const Eigen::Vector3d p_noisy = p_laser * (1.0 + o.range_noise * gauss(rng) / range);
+    pc.points_in_laser.push_back(p_noisy);
+    pc.label = "line " + std::to_string(scene.constraints.size());
+    scene.constraints.push_back(std::move(pc));
+    scene.image_segments.emplace_back(a, b);
+  }
+  return scene;
+}
+
+}  // namespace vdbscan
