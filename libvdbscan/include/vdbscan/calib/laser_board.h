@@ -1,0 +1,85 @@
+// Laser–camera calibration with a chessboard as the common target (Zhang & Pless 2004): in
+// every pose the camera finds the board plane (board pose under known intrinsics), the laser
+// profile crosses the board, and the laser points on the board must lie on that plane.
+// Built on laser_profile.h (segments of the profile), calib/zhang.h (board poses) and
+// laser_camera.h (the estimator).
+//
+// Which laser points are on the board: without a guess, the straight profile segment whose
+// distance from the laser matches the camera's distance to the board best (the sensors sit
+// close together, so the two distances differ by the lever arm only), then, with the first
+// estimate, every beam within `inlier_distance` of the board plane and inside the board's
+// outline; a few rounds. With a guess, the second rule from the start.
+//
+// Units: the board's (mm, from --square) for translations and residuals; frames as in
+// laser_camera.h; pixels with the Camera convention.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "vdbscan/calib/board.h"
+#include "vdbscan/calib/laser_camera.h"
+#include "vdbscan/calib/laser_io.h"
+#include "vdbscan/core/progress.h"
+
+namespace vdbscan {
+
+struct BoardLaserOptions {
+  BoardSpec board;
+  DetectionOptions detection;
+  ProfileOptions profile;
+  LaserCalibrationOptions calibration;
+  /// The board's usable outline: the inner-corner grid grown by this many squares on every
+  /// side (1 = the checkered area of a board whose outer squares are whole).
+  double outline_margin_squares = 1.0;
+  /// After the first estimate, beams within this distance of the board plane (board units)
+  /// and inside the outline are the board's.
+  double inlier_distance = 40.0;
+  int rounds = 3;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+struct BoardLaserView {
+  std::string image, scan;  ///< paths
+  bool board_found = false;
+  std::string failure;      ///< why the view was not used
+  Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
+  double board_rms_px = 0;  ///< reprojection RMS of the board pose
+  PlaneConstraint plane;    ///< board plane in the camera frame and the laser points on it
+  std::vector<int> beams;   ///< the beams of those points
+  /// Board outline in the image (pixels, 4 corners, distortion applied).
+  std::vector<Eigen::Vector2d> outline_px;
+  /// Of the laser points on the board, projected with the estimate: how many fall inside the
+  /// outline in the image.
+  int projected_inside = 0;
+  double rms = 0;           ///< point-to-plane RMS at the estimate
+};
+
+struct BoardLaserResult {
+  std::vector<BoardLaserView> views;
+  LaserCalibrationSummary summary;
+  int used_views = 0;
+  double fraction_inside = 0;  ///< over all board points of the used views
+  std::string briefReport() const;
+};
+
+/// Calibrates from pairs (scan k with image k). Scans must be 2-D profiles (Hokuyo logs) so
+/// that the board's segment can be found. InputError for different list lengths, fewer than
+/// 3 usable views, or a scan without a profile.
+BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
+                                    const Camera& intrinsics, const BoardLaserOptions& options = {},
+                                    Progress* progress = nullptr);
+
+/// The image of view `index` with the board outline (green), the detected corners (blue) and
+/// the scan's points projected with the estimate (red: on the board, yellow: the rest), 8-bit
+/// BGR, read from the view's image path.
+cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<LaserScan>& scans,
+                              const Camera& intrinsics, int index);
+
+/// Whether `p` lies inside the convex polygon `poly` (either orientation).
+bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p);
+
+}  // namespace vdbscan

@@ -1,0 +1,230 @@
+#include "vdbscan/calib/laser_board.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include <opencv2/imgproc.hpp>
+
+#include "vdbscan/calib/zhang.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
+
+namespace vdbscan {
+namespace laser_board_internal {
+
+/// Board frame point -> outline test in board coordinates (z ignored).
+bool insideOutline(const BoardSpec& b, double margin_squares, const Eigen::Vector3d& q_board) {
+  const double m = margin_squares * b.square;
+  return q_board.x() >= -m && q_board.x() <= (b.cols - 1) * b.square + m && q_board.y() >= -m &&
+         q_board.y() <= (b.rows - 1) * b.square + m;
+}
+
+std::vector<Eigen::Vector3d> outlineInBoard(const BoardSpec& b, double margin_squares) {
+  const double m = margin_squares * b.square, X = (b.cols - 1) * b.square + m, Y = (b.rows - 1) * b.square + m;
+  return {{-m, -m, 0}, {X, -m, 0}, {X, Y, 0}, {-m, Y, 0}};
+}
+
+/// Whether `analysis` has a segment on the same line as `s` (direction within 2 degrees,
+/// distance from the scanner within 30 mm, overlapping): the static background.
+bool lineFoundIn(const ProfileSegment& s, const ProfileAnalysis& analysis) {
+  const double d = s.point.x() * s.direction.y() - s.point.y() * s.direction.x();
+  for (const ProfileSegment& t : analysis.segments) {
+    const double c = std::abs(s.direction.dot(t.direction));
+    if (c < std::cos(2.0 * M_PI / 180.0)) continue;
+    const double sign = s.direction.dot(t.direction) > 0 ? 1.0 : -1.0;
+    const double e = sign * (t.point.x() * t.direction.y() - t.point.y() * t.direction.x());
+    if (std::abs(e - d) > 30.0) continue;
+    const double a0 = s.direction.dot(s.start_point), a1 = s.direction.dot(s.end_point);
+    const double b0 = s.direction.dot(t.start_point), b1 = s.direction.dot(t.end_point);
+    if (std::max(std::min(a0, a1), std::min(b0, b1)) < std::min(std::max(a0, a1), std::max(b0, b1))) return true;
+  }
+  return false;
+}
+
+}  // namespace laser_board_internal
+
+using namespace laser_board_internal;
+
+void BoardLaserOptions::validate() const {
+  board.validate();
+  detection.validate();
+  profile.validate();
+  calibration.validate();
+  if (!(outline_margin_squares >= 0)) throw InputError("BoardLaserOptions.outline_margin_squares must be >= 0");
+  if (!(inlier_distance > 0)) throw InputError("BoardLaserOptions.inlier_distance must be > 0");
+  if (rounds < 1) throw InputError("BoardLaserOptions.rounds must be >= 1");
+}
+
+bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
+  int sign = 0;
+  for (std::size_t i = 0; i < poly.size(); ++i) {
+    const Eigen::Vector2d a = poly[i], b = poly[(i + 1) % poly.size()];
+    const double c = (b - a).x() * (p - a).y() - (b - a).y() * (p - a).x();
+    const int s = c > 0 ? 1 : (c < 0 ? -1 : 0);
+    if (s == 0) continue;
+    if (sign == 0) sign = s;
+    if (s != sign) return false;
+  }
+  return true;
+}
+
+BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
+                                    const Camera& intrinsics, const BoardLaserOptions& options, Progress* progress) {
+  options.validate();
+  if (scans.size() != images.size())
+    throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
+                     " images: scan k goes with image k");
+  for (const auto& s : scans)
+    if (!s.profile) throw InputError(s.path + ": the board constraint needs a 2-D range profile (a .log scan)");
+  const BoardSpec& board = options.board;
+
+  BoardLaserResult result;
+  const std::vector<BoardDetection> detections = detectBoards(images, board, options.detection, {}, progress);
+  const std::vector<ViewCalibration> poses = estimateBoardPoses(detections, board, intrinsics, false);
+  std::vector<ProfileAnalysis> analyses;
+  for (const auto& s : scans) analyses.push_back(analyseProfile(*s.profile, options.profile));
+
+  result.views.resize(scans.size());
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    BoardLaserView& v = result.views[k];
+    v.image = images[k];
+    v.scan = scans[k].path;
+    if (!detections[k].found) {
+      v.failure = "no board in the image (" + detections[k].failure + ")";
+      continue;
+    }
+    v.board_found = true;
+    v.cam_from_board = poses[k].cam_from_board;
+    v.board_rms_px = poses[k].rms_px;
+    v.plane.label = scans[k].name + " / " + detections[k].name;
+    v.plane.normal_in_cam = v.cam_from_board.rotation().col(2);
+    v.plane.offset = -v.plane.normal_in_cam.dot(v.cam_from_board.translation());
+    for (const auto& q : outlineInBoard(board, options.outline_margin_squares))
+      v.outline_px.push_back(intrinsics.project(v.cam_from_board * q));
+    // First guess of the board's beams: the board moves between poses and the room does
+    // not, so the board is the straight segment with the most beams among those whose line
+    // is not found in most of the other scans.
+    const ProfileSegment* best = nullptr;
+    for (const ProfileSegment& s : analyses[k].segments) {
+      if (s.length() < 2.0 * board.square || s.inliers < 2 * options.profile.min_segment_points) continue;
+      int seen = 0;
+      for (std::size_t j = 0; j < scans.size(); ++j)
+        if (j != k && lineFoundIn(s, analyses[j])) ++seen;
+      if (2 * seen >= static_cast<int>(scans.size()) - 1) continue;
+      if (!best || s.inliers > best->inliers) best = &s;
+    }
+    if (!best) {
+      v.failure = "no straight segment in the scan that moves with the board";
+      v.board_found = false;
+      continue;
+    }
+    v.beams = best->beams;
+  }
+
+  auto collect = [&]() {
+    std::vector<PlaneConstraint> cs;
+    for (auto& v : result.views) {
+      if (!v.board_found || v.beams.size() < 2) continue;
+      v.plane.points_in_laser.clear();
+      const LaserScan& s = scans[&v - result.views.data()];
+      for (int i : v.beams) v.plane.points_in_laser.push_back(s.profile->point(i));
+      cs.push_back(v.plane);
+    }
+    return cs;
+  };
+
+  LaserCalibrationOptions copt = options.calibration;
+  std::vector<PlaneConstraint> cs;
+  if (copt.use_initial_guess) {
+    // Select by the guess from the start.
+    result.summary.cam_from_laser = copt.initial_cam_from_laser;
+  } else {
+    cs = collect();
+    if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " usable views, at least 3 needed");
+    result.summary = calibrateLaserCamera(cs, copt, progress);
+  }
+  for (int round = 0; round < options.rounds; ++round) {
+    const Eigen::Isometry3d T = result.summary.cam_from_laser;
+    for (std::size_t k = 0; k < scans.size(); ++k) {
+      BoardLaserView& v = result.views[k];
+      if (!v.board_found) continue;
+      v.beams.clear();
+      const Eigen::Isometry3d board_from_laser = v.cam_from_board.inverse() * T;
+      const RangeProfile& p = *scans[k].profile;
+      for (int i = 0; i < p.size(); ++i) {
+        if (p.ranges[i] < options.profile.min_range || p.ranges[i] > options.profile.max_range) continue;
+        const Eigen::Vector3d q = board_from_laser * p.point(i);
+        // A generous outline for the selection (the board itself is larger than its squares).
+        if (std::abs(q.z()) < options.inlier_distance && insideOutline(board, options.outline_margin_squares + 2.0, q))
+          v.beams.push_back(i);
+      }
+    }
+    cs = collect();
+    if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " views with laser points on the board, at least 3 needed");
+    copt.use_initial_guess = true;
+    copt.initial_cam_from_laser = T;
+    result.summary = calibrateLaserCamera(cs, copt, progress);
+    if (!options.calibration.use_initial_guess) result.summary.initialisation = "closed form, then reselected";
+  }
+
+  // The check: the board's laser points, projected with the estimate, inside the outline.
+  int total = 0, inside = 0;
+  std::size_t c = 0;
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    BoardLaserView& v = result.views[k];
+    if (!v.board_found || v.plane.points_in_laser.empty()) continue;
+    ++result.used_views;
+    v.projected_inside = 0;
+    double ss = 0;
+    for (const auto& p : v.plane.points_in_laser) {
+      Eigen::Vector2d px;
+      const Eigen::Vector3d X = result.summary.cam_from_laser * p;
+      if (intrinsics.project(X, &px) && insideConvexPolygon(v.outline_px, px)) ++v.projected_inside;
+      const double r = v.plane.normal_in_cam.dot(X) + v.plane.offset;
+      ss += r * r;
+    }
+    v.rms = std::sqrt(ss / v.plane.points_in_laser.size());
+    total += static_cast<int>(v.plane.points_in_laser.size());
+    inside += v.projected_inside;
+    ++c;
+  }
+  result.fraction_inside = total > 0 ? static_cast<double>(inside) / total : 0.0;
+  return result;
+}
+
+std::string BoardLaserResult::briefReport() const {
+  std::ostringstream o;
+  o << used_views << " of " << views.size() << " views used; " << 100.0 * fraction_inside
+    << " % of the board's laser points project inside the board outline; " << summary.briefReport();
+  return o.str();
+}
+
+cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<LaserScan>& scans,
+                              const Camera& intrinsics, int index) {
+  const BoardLaserView& v = result.views.at(index);
+  cv::Mat img = readImage(v.image, cv::IMREAD_COLOR);
+  auto pt = [](const Eigen::Vector2d& p) { return cv::Point(cvRound(p.x() * 16), cvRound(p.y() * 16)); };
+  if (v.outline_px.size() == 4)
+    for (int i = 0; i < 4; ++i)
+      cv::line(img, pt(v.outline_px[i]), pt(v.outline_px[(i + 1) % 4]), cv::Scalar(0, 200, 0), 2, cv::LINE_AA, 4);
+  const LaserScan& s = scans.at(index);
+  std::vector<char> on_board(s.profile ? s.profile->size() : 0, 0);
+  for (int i : v.beams)
+    if (i < static_cast<int>(on_board.size())) on_board[i] = 1;
+  const auto& T = result.summary.cam_from_laser;
+  auto draw = [&](const Eigen::Vector3d& p, bool board) {
+    Eigen::Vector2d px;
+    if (intrinsics.project(T * p, &px) && intrinsics.inImage(px))
+      cv::circle(img, pt(px), 2 * 16, board ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 220, 255), -1, cv::LINE_AA, 4);
+  };
+  if (s.profile) {
+    for (int i = 0; i < s.profile->size(); ++i)
+      if (s.profile->ranges[i] > 0) draw(s.profile->point(i), on_board[i]);
+  } else {
+    for (const auto& p : s.points_in_laser) draw(p, false);
+  }
+  return img;
+}
+
+}  // namespace vdbscan

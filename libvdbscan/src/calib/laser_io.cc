@@ -1,0 +1,156 @@
+#include "vdbscan/calib/laser_io.h"
+
+#include <cmath>
+#include <filesystem>
+#include <regex>
+#include <sstream>
+
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/mesh_io.h"
+
+namespace vdbscan {
+namespace laser_io_internal {
+
+std::string lowerExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+/// The numbers between the brackets of "NAME = [ ... ]" in `text`; InputError when absent.
+std::vector<double> bracketNumbers(const std::string& text, const std::string& name, const std::string& path) {
+  const std::regex re("(^|[^A-Za-z0-9_])" + name + "\\s*=\\s*\\[([^\\]]*)\\]");
+  std::smatch m;
+  if (!std::regex_search(text, m, re)) throw InputError(path, 0, "no '" + name + " = [ ... ]' found");
+  std::string body = m[2].str();
+  for (char& c : body)
+    if (c == ';' || c == ',') c = ' ';
+  std::istringstream in(body);
+  std::vector<double> v;
+  std::string tok;
+  while (in >> tok) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(tok, &used));
+      if (used != tok.size()) throw std::invalid_argument(tok);
+    } catch (const std::exception&) {
+      throw InputError(path, 0, name + ": '" + tok + "' is not a number");
+    }
+  }
+  return v;
+}
+
+}  // namespace laser_io_internal
+
+using namespace laser_io_internal;
+
+RangeProfile readHokuyoLog(const std::string& path, double first_angle_deg, double step_deg) {
+  if (!(step_deg > 0)) throw InputError(path + ": the beam step must be > 0 degrees");
+  const std::string text = readTextFile(path);
+  RangeProfile p;
+  p.name = std::filesystem::path(path).stem().string();
+  std::istringstream in(text);
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const auto b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    const std::string tok = line.substr(b, line.find_last_not_of(" \t\r") - b + 1);
+    double r;
+    try {
+      std::size_t used = 0;
+      r = std::stod(tok, &used);
+      if (used != tok.size()) throw std::invalid_argument(tok);
+    } catch (const std::exception&) {
+      throw InputError(path, number, "'" + tok + "' is not a range");
+    }
+    if (!(r >= 0) || !std::isfinite(r)) throw InputError(path, number, "range " + tok + " is negative or not finite");
+    p.angles.push_back((first_angle_deg + step_deg * static_cast<double>(p.ranges.size())) * M_PI / 180.0);
+    p.ranges.push_back(r);
+  }
+  if (p.ranges.size() < 3) throw InputError(path, 0, "fewer than 3 ranges");
+  return p;
+}
+
+std::vector<Eigen::Vector3d> readPointFile(const std::string& path) {
+  const std::string ext = lowerExtension(path);
+  std::vector<Eigen::Vector3d> pts;
+  if (ext == ".ply") {
+    pts = readMesh(path).vertices;
+  } else if (ext == ".xyz" || ext == ".txt") {
+    std::istringstream in(readTextFile(path));
+    std::string line;
+    int number = 0;
+    while (std::getline(in, line)) {
+      ++number;
+      const auto hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      std::istringstream ls(line);
+      std::string a;
+      if (!(ls >> a)) continue;
+      Eigen::Vector3d q;
+      std::string b, c;
+      if (!(ls >> b >> c)) throw InputError(path, number, "expected 'x y z'");
+      try {
+        q = Eigen::Vector3d(std::stod(a), std::stod(b), std::stod(c));
+      } catch (const std::exception&) {
+        throw InputError(path, number, "'" + a + " " + b + " " + c + "' is not three numbers");
+      }
+      if (!q.allFinite()) throw InputError(path, number, "coordinate not finite");
+      pts.push_back(q);
+    }
+  } else {
+    throw InputError(path + ": unknown point file extension '" + ext + "' (expected .xyz or .ply)");
+  }
+  if (pts.empty()) throw InputError(path, 0, "no points");
+  return pts;
+}
+
+LaserScan readLaserScan(const std::string& path) {
+  LaserScan s;
+  s.path = path;
+  s.name = std::filesystem::path(path).stem().string();
+  const std::string ext = lowerExtension(path);
+  if (ext == ".log") {
+    s.profile = readHokuyoLog(path);
+    for (int i = 0; i < s.profile->size(); ++i)
+      if (s.profile->ranges[i] > 0) s.points_in_laser.push_back(s.profile->point(i));
+  } else if (ext == ".xyz" || ext == ".ply" || ext == ".txt") {
+    s.points_in_laser = readPointFile(path);
+  } else {
+    throw InputError(path + ": unknown scan extension '" + ext + "' (expected .log, .xyz or .ply)");
+  }
+  return s;
+}
+
+Camera readBouguetIntrinsics(const std::string& path, int width, int height, bool one_based) {
+  const std::string text = readTextFile(path);
+  const std::vector<double> k = bracketNumbers(text, "K", path);
+  if (k.size() != 9) throw InputError(path, 0, "K has " + std::to_string(k.size()) + " numbers, expected 9");
+  Eigen::Matrix3d K;
+  K << k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8];
+  if (one_based) {
+    K(0, 2) -= 1.0;
+    K(1, 2) -= 1.0;
+  }
+  Distortion d;
+  if (std::regex_search(text, std::regex("(^|[^A-Za-z0-9_])kc\\s*="))) {
+    std::vector<double> kc = bracketNumbers(text, "kc", path);
+    if (kc.size() > 5) throw InputError(path, 0, "kc has " + std::to_string(kc.size()) + " terms, at most 5");
+    kc.resize(5, 0.0);
+    d.k1 = kc[0];
+    d.k2 = kc[1];
+    d.p1 = kc[2];
+    d.p2 = kc[3];
+    d.k3 = kc[4];
+  }
+  try {
+    return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
+  } catch (const InputError& e) {
+    throw InputError(path, 0, e.what());
+  }
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,100 @@
+// Laser–camera calibration with a chessboard (calib/laser_board.h) on the real TAPAS data:
+// a Hokuyo UTM-30LX and a camera, 14 poses of a board of 100 mm squares (8x5 inner corners).
+// No reference extrinsic exists; the checks are the ones the data allows: the laser points
+// found on the board lie on the camera's board plane to the scanner's noise, and projected
+// with the estimate they fall on the board in the images.
+#include <gtest/gtest.h>
+
+#include "support/test_support.h"
+#include "vdbscan/calib/laser_board.h"
+
+namespace vdbscan {
+namespace {
+
+struct Tapas {
+  std::vector<LaserScan> scans;
+  std::vector<std::string> images;
+  Camera camera;
+};
+
+Tapas load(const std::string& dir, int offset) {
+  Tapas t;
+  for (int k = 0; k < 14; ++k) {
+    const int j = k + offset;  // scan k with Image-(06 + j)
+    if (j < 0 || j >= 14) continue;
+    char s[32], i[32];
+    std::snprintf(s, sizeof(s), "/%03d_hokuyo.log", k);
+    std::snprintf(i, sizeof(i), "/Image-%02d.png", 6 + j);
+    t.scans.push_back(readLaserScan(dir + s));
+    t.images.push_back(dir + i);
+  }
+  t.camera = readBouguetIntrinsics(dir + "/camera_intrinsics.txt", 640, 480);
+  return t;
+}
+
+BoardLaserOptions options() {
+  BoardLaserOptions o;
+  o.board = BoardSpec::parse("8x5", 100);
+  return o;
+}
+
+TEST(LaserBoard, TapasEstimatePutsTheLaserOnTheBoard) {
+  VDBSCAN_REQUIRE_DATA(dir, "tapas-laser-camera");
+  const Tapas t = load(dir, 0);
+  const BoardLaserResult r = calibrateWithBoard(t.scans, t.images, t.camera, options());
+  // Image-15 has no complete board (the classic detector finds none); the other 13 are used.
+  EXPECT_EQ(r.used_views, 13);
+  EXPECT_FALSE(r.views[9].board_found);
+  EXPECT_FALSE(r.summary.degenerate) << r.summary.degeneracy;
+  EXPECT_TRUE(r.summary.converged) << r.summary.termination;
+  // The UTM-30LX's noise is about 10 mm (its specification: +-30 mm); the residual RMS over
+  // some 3000 board points is 6.4 mm (measured). 10 mm bounds it.
+  EXPECT_LT(r.summary.final_rms, 10.0);
+  EXPECT_GT(r.summary.constraints, 2000);
+  // 83 % of the board's points project inside the checkered area grown by one square
+  // (measured); the rest fall on the board's white margin and the frame beside it, which
+  // are coplanar with the board (see the overlays in docs/laser-camera.md). Every view must
+  // have most of its points inside.
+  EXPECT_GT(r.fraction_inside, 0.75);
+  for (const auto& v : r.views) {
+    if (!v.board_found) continue;
+    EXPECT_GT(v.projected_inside, 0.6 * v.plane.points_in_laser.size()) << v.image;
+    EXPECT_LT(v.rms, 15.0) << v.image;
+  }
+  // The laser is below and in front of the camera: its origin projects below the image
+  // centre and ahead of the camera (a sanity check on the sign of the solution).
+  EXPECT_GT(r.summary.cam_from_laser.translation().z(), 0);
+  EXPECT_LT(r.summary.rotation_sigma_deg, 0.5);
+  EXPECT_LT(r.summary.translation_sigma, 5.0);
+}
+
+TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
+  VDBSCAN_REQUIRE_DATA(dir, "tapas-laser-camera");
+  // The data README assumes scan 000 goes with Image-06. Shifting the pairing by one either
+  // way must give a much worse fit (measured: 17.6 mm RMS with 913 board points at -1; a
+  // degenerate or failed selection at +1) than the assumed one (6.4 mm, 3178 points).
+  const BoardLaserResult right = calibrateWithBoard(load(dir, 0).scans, load(dir, 0).images, load(dir, 0).camera, options());
+  for (int offset : {-1, 1}) {
+    const Tapas t = load(dir, offset);
+    try {
+      const BoardLaserResult r = calibrateWithBoard(t.scans, t.images, t.camera, options());
+      EXPECT_TRUE(r.summary.degenerate || r.summary.final_rms > 2.0 * right.summary.final_rms)
+          << "offset " << offset << ": " << r.briefReport();
+      EXPECT_LT(r.summary.constraints, right.summary.constraints / 2) << "offset " << offset;
+    } catch (const InputError& e) {
+      SUCCEED() << "offset " << offset << ": " << e.what();
+    }
+  }
+}
+
+TEST(LaserBoard, BadInput) {
+  EXPECT_NE(test::inputErrorOf([] { calibrateWithBoard({LaserScan{}}, {}, Camera(), options()); }).find("1 scans but 0 images"),
+            std::string::npos);
+  LaserScan pts;
+  pts.path = "cloud.xyz";
+  EXPECT_NE(test::inputErrorOf([&] { calibrateWithBoard({pts}, {"a.png"}, Camera(), options()); }).find("cloud.xyz"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace vdbscan
