@@ -6,6 +6,7 @@
 
 #include "command.h"
 #include "vdbscan/calib/calibrate.h"
+#include "vdbscan/calib/image_lines.h"
 #include "vdbscan/calib/laser_board.h"
 #include "vdbscan/calib/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
@@ -68,8 +69,8 @@ void setup(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--detector", args.detector, "Chessboard detector: classic or sb")->check(CLI::IsMember({"classic", "sb"}));
   app.add_option("--overlays", args.overlays,
-                 "Write a PNG per view: board outline (green), laser points projected with the estimate "
-                 "(red on the board, yellow elsewhere)");
+                 "Write a PNG per view: board outline (green), detected image lines (blue), laser points "
+                 "projected with the estimate (red on the board, yellow elsewhere)");
 }
 
 std::string ext(const std::string& path) {
@@ -175,7 +176,11 @@ int run(Context& ctx) {
         const std::string path = (std::filesystem::path(args.overlays) /
                                   (std::filesystem::path(args.images[k]).stem().string() + ".png"))
                                      .string();
-        writeImage(path, drawBoardLaserOverlay(result, scans, intrinsics, static_cast<int>(k)));
+        // Detected image lines (blue, sub-pixel, distortion removed) under the laser points.
+        const cv::Mat image = readImage(args.images[k], cv::IMREAD_GRAYSCALE);
+        cv::Mat overlay = drawBoardLaserOverlay(result, scans, intrinsics, static_cast<int>(k));
+        overlay = drawImageLines(overlay, intrinsics, detectImageLines(image, intrinsics));
+        writeImage(path, overlay);
         ctx.addOutput(path);
       }
   }

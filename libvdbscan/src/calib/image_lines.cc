@@ -76,31 +76,8 @@ Eigen::Vector2d toNormalised(const Camera& cam, const Eigen::Vector2d& px) {
   return Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
 }
 
-}  // namespace image_lines_internal
-
-using namespace image_lines_internal;
-
-void ImageLineOptions::validate() const {
-  if (!(canny_low > 0 && canny_high >= canny_low)) throw InputError("ImageLineOptions: need 0 < canny_low <= canny_high");
-  if (hough_votes < 2) throw InputError("ImageLineOptions.hough_votes must be >= 2");
-  if (!(hough_theta_deg > 0)) throw InputError("ImageLineOptions.hough_theta_deg must be > 0");
-  if (max_candidates < 1) throw InputError("ImageLineOptions.max_candidates must be >= 1");
-  if (!(band_px >= 1)) throw InputError("ImageLineOptions.band_px must be >= 1");
-  if (!(min_gradient > 0)) throw InputError("ImageLineOptions.min_gradient must be > 0");
-  if (!(min_length_px >= 2)) throw InputError("ImageLineOptions.min_length_px must be >= 2");
-  if (!(max_gap_px >= 0)) throw InputError("ImageLineOptions.max_gap_px must be >= 0");
-  if (passes < 1) throw InputError("ImageLineOptions.passes must be >= 1");
-}
-
-PlaneConstraint ImageLine::plane() const {
-  PlaneConstraint c;
-  c.normal_in_cam = line_normalised.normalized();
-  return c;
-}
-
-bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
-                     const ImageLineOptions& o, ImageLine* out) {
-  const Gradients g = gradients(grey);
+bool refineWithGradients(const Gradients& g, const Camera& cam, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
+                         const ImageLineOptions& o, ImageLine* out) {
   // The current line in normalised coordinates: a point and a unit direction.
   Eigen::Vector2d p0 = toNormalised(cam, a_px), p1 = toNormalised(cam, b_px);
   if ((p1 - p0).norm() < 1e-12) return false;
@@ -186,6 +163,34 @@ bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector
   return out->lengthPx() >= o.min_length_px;
 }
 
+}  // namespace image_lines_internal
+
+using namespace image_lines_internal;
+
+void ImageLineOptions::validate() const {
+  if (!(canny_low > 0 && canny_high >= canny_low)) throw InputError("ImageLineOptions: need 0 < canny_low <= canny_high");
+  if (hough_votes < 2) throw InputError("ImageLineOptions.hough_votes must be >= 2");
+  if (!(hough_theta_deg > 0)) throw InputError("ImageLineOptions.hough_theta_deg must be > 0");
+  if (max_candidates < 1) throw InputError("ImageLineOptions.max_candidates must be >= 1");
+  if (!(band_px >= 1)) throw InputError("ImageLineOptions.band_px must be >= 1");
+  if (!(min_gradient > 0)) throw InputError("ImageLineOptions.min_gradient must be > 0");
+  if (!(min_length_px >= 2)) throw InputError("ImageLineOptions.min_length_px must be >= 2");
+  if (!(max_gap_px >= 0)) throw InputError("ImageLineOptions.max_gap_px must be >= 0");
+  if (passes < 1) throw InputError("ImageLineOptions.passes must be >= 1");
+}
+
+PlaneConstraint ImageLine::plane() const {
+  PlaneConstraint c;
+  c.normal_in_cam = line_normalised.normalized();
+  return c;
+}
+
+bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
+                     const ImageLineOptions& o, ImageLine* out) {
+  o.validate();
+  return refineWithGradients(gradients(grey), cam, a_px, b_px, o, out);
+}
+
 std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam, const ImageLineOptions& o) {
   o.validate();
   if (image.empty()) throw InputError("detectImageLines: empty image");
@@ -200,6 +205,7 @@ std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam,
   cv::Canny(grey, edges, o.canny_low, o.canny_high);
   std::vector<cv::Vec3f> hough;  // rho, theta, votes
   cv::HoughLines(edges, hough, 1.0, o.hough_theta_deg * M_PI / 180.0, o.hough_votes);
+  const Gradients g = gradients(grey);
   std::vector<ImageLine> lines;
   int tried = 0;
   for (const auto& h : hough) {
@@ -216,7 +222,7 @@ std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam,
     if (dup) continue;
     ++tried;
     ImageLine line;
-    if (refineImageLine(grey, cam, p - 100 * d, p + 100 * d, o, &line)) {
+    if (refineWithGradients(g, cam, p - 100 * d, p + 100 * d, o, &line)) {
       bool same = false;
       for (auto& l : lines) {
         const Eigen::Vector3d a = l.line_normalised, b = line.line_normalised;
@@ -241,7 +247,7 @@ cv::Mat drawImageLines(const cv::Mat& image, const Camera& cam, const std::vecto
       const Eigen::Vector2d q = toPixel(cam, l.start_normalised + (l.end_normalised - l.start_normalised) * (i / 32.0));
       poly.emplace_back(cvRound(q.x() * 16), cvRound(q.y() * 16));
     }
-    cv::polylines(out, poly, false, cv::Scalar(255, 128, 0), 1, cv::LINE_AA, 4);
+    cv::polylines(out, poly, false, cv::Scalar(255, 96, 0), 1, cv::LINE_AA, 4);
   }
   return out;
 }
