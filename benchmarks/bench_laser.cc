@@ -1,11 +1,13 @@
 // Laser–camera calibration (calib/laser_camera.h): time per calibration on the paper's
 // synthetic scenes (20 and 200 lines at 3 px image noise; closed-form start, LM, covariance),
 // and, with --protocol, the paper's synthetic protocol tables (mean errors over 100 trials per
-// level) that docs/laser-camera.md shows. Peer: benchmarks/laser_peers.py (SciPy's
+// level) that docs/laser-camera.md shows; --dump LINES FILE writes a timed scene for the peer.
+// Peer: benchmarks/laser_peers.py (SciPy's
 // least_squares on the same residuals). Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <algorithm>
 #include <cstring>
 #include <random>
@@ -95,12 +97,33 @@ void protocol() {
 
 }  // namespace
 
+/// Writes the benchmark's scene of `lines` lines for the peer: a line "truth qx qy qz qw tx
+/// ty tz", then one line "nx ny nz d px py pz" per point-plane pair.
+void dump(int lines, const char* path) {
+  const LineScene s = scene(lines, 42);
+  std::FILE* f = std::fopen(path, "w");
+  if (!f) return;
+  const Eigen::Quaterniond q(s.cam_from_laser.rotation());
+  const Eigen::Vector3d t = s.cam_from_laser.translation();
+  std::fprintf(f, "truth %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", q.x(), q.y(), q.z(), q.w(), t.x(), t.y(), t.z());
+  for (const auto& c : s.constraints)
+    for (const auto& p : c.points_in_laser)
+      std::fprintf(f, "%.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", c.normal_in_cam.x(), c.normal_in_cam.y(),
+                   c.normal_in_cam.z(), c.offset, p.x(), p.y(), p.z());
+  std::fclose(f);
+}
+
 int main(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i)
+  for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--protocol") == 0) {
       protocol();
       return 0;
     }
+    if (std::strcmp(argv[i], "--dump") == 0 && i + 2 < argc) {
+      dump(std::atoi(argv[i + 1]), argv[i + 2]);
+      return 0;
+    }
+  }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -111,6 +111,19 @@ TEST(LaserCamera, AnalyticAndAutomaticJacobiansAgree) {
   EXPECT_LT(rotationErrorDeg(sa.cam_from_laser, sb.cam_from_laser), 1e-6);
   EXPECT_LT((sa.cam_from_laser.translation() - sb.cam_from_laser.translation()).norm(), 1e-6);
   EXPECT_NEAR(sa.final_rms, sb.final_rms, 1e-9);
+  // A wrong analytic Jacobian still reaches the minimum, but slowly: on the benchmark's
+  // 200-line scene a rotation block off by 2x took 22 iterations and 4x took 66, against 4
+  // with automatic derivatives. The right one takes as few as the automatic one (the
+  // counts may differ by the last tiny steps at the 1e-15 tolerance).
+  std::mt19937 rng42(42);
+  LineSceneOptions big;
+  big.lines = 200;
+  big.image_noise_px = 3.0;
+  const LineScene scene200 = simulateLineScene(big, rng42);
+  const auto ta = calibrateLaserCamera(scene200.constraints, a);
+  const auto tb = calibrateLaserCamera(scene200.constraints, b);
+  EXPECT_LE(ta.iterations, tb.iterations + 1);
+  EXPECT_LE(sa.iterations, sb.iterations + 1);
 }
 
 TEST(LaserCamera, CovarianceMatchesTheSpreadOfEstimates) {

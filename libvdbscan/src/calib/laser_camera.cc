@@ -49,11 +49,14 @@ struct PointPlaneAuto {
   }
 };
 
-/// The same residual with its Jacobian written out. In the tangent space (left rotation
-/// increment w, translation increment v) dr/dw = (R p) x n and dr/dv = n; Ceres wants the
-/// Jacobian in the 7 ambient coordinates, and J_ambient = J_tangent * 4 P^T (P the 4x3
-/// PlusJacobian of the quaternion manifold, whose columns are orthogonal with norm 1/2 at a
-/// unit quaternion) satisfies J_ambient * P = J_tangent, which is all Ceres uses.
+/// The same residual with its Jacobian written out. For a left rotation increment w (a
+/// rotation vector) and translation increment v, dr/dw = (R p) x n and dr/dv = n. Ceres'
+/// quaternion manifold's tangent delta is half the rotation vector (Plus multiplies by the
+/// quaternion [cos|delta|, sin|delta| delta/|delta|], a turn by 2|delta|), so
+/// dr/ddelta = 2 dr/dw. Ceres wants the Jacobian in the 7 ambient coordinates, and
+/// J_ambient = J_delta * P^T (P the 4x3 PlusJacobian at delta = 0, the matrix of
+/// left-multiplying the quaternion by (0, delta), whose columns are orthonormal at a unit
+/// quaternion) satisfies J_ambient * P = J_delta, which is all Ceres uses.
 class PointPlaneAnalytic final : public ceres::SizedCostFunction<1, 7> {
  public:
   PointPlaneAnalytic(const Eigen::Vector3d& n, double d, const Eigen::Vector3d& p) : n_(n), p_(p), d_(d) {}
@@ -68,7 +71,7 @@ class PointPlaneAnalytic final : public ceres::SizedCostFunction<1, 7> {
       double P[12];
       ceres::EigenQuaternionManifold().PlusJacobian(x, P);
       Eigen::Map<const Eigen::Matrix<double, 4, 3, Eigen::RowMajor>> Pm(P);
-      const Eigen::Vector4d dq = 4.0 * Pm * dw;
+      const Eigen::Vector4d dq = Pm * (2.0 * dw);
       for (int i = 0; i < 4; ++i) jacobians[0][i] = dq[i];
       for (int i = 0; i < 3; ++i) jacobians[0][4 + i] = n_[i];
     }
