@@ -264,6 +264,45 @@ TEST(LaserCamera, BoardPlaneConstraints) {
   }
 }
 
+TEST(LaserCamera, CorrespondencesFromAGuess) {
+  // The protocol's scenes are hard for matching: every crossing lies on the image of the scan
+  // plane, so 20 lines put a plane every degree or two along it. Measured over 50 scenes at
+  // 1 px with the true transform as the guess (1 degree tolerance, ratio 2): 91 % of the
+  // points matched right, 2.2 % wrong, the rest dropped as ambiguous; with a guess 0.3 degree
+  // off, 60 % and 10 %. So the test asserts, over 20 scenes: exact data and the true guess ->
+  // no wrong match and at least 80 % matched; 1 px -> at least 80 % right, at most 5 % wrong.
+  for (double noise : {0.0, 1.0}) {
+    std::mt19937 rng(9);
+    int right = 0, wrong = 0, total = 0;
+    for (int trial = 0; trial < 20; ++trial) {
+      LineSceneOptions so;
+      so.image_noise_px = noise;
+      const LineScene scene = simulateLineScene(so, rng);
+      std::vector<PlaneConstraint> planes;
+      std::vector<Eigen::Vector3d> points;
+      for (const auto& c : scene.constraints) {
+        planes.push_back(c);
+        planes.back().points_in_laser.clear();
+        points.push_back(c.points_in_laser[0]);
+      }
+      for (const auto& m : matchPointsToPlanes(planes, points, scene.cam_from_laser, 1.0))
+        for (const auto& p : m.points_in_laser) {
+          const int k = std::stoi(m.label.substr(5));  // "line K"
+          (scene.constraints[k].points_in_laser[0] == p ? right : wrong)++;
+        }
+      total += so.lines;
+    }
+    if (noise == 0) EXPECT_EQ(wrong, 0);
+    EXPECT_GE(right, 0.8 * total) << "noise " << noise;
+    EXPECT_LE(wrong, 0.05 * total) << "noise " << noise;
+  }
+  PlaneConstraint off;
+  off.offset = 3;
+  EXPECT_NE(test::inputErrorOf([&] { matchPointsToPlanes({off}, {Eigen::Vector3d(1, 0, 0)}, Eigen::Isometry3d::Identity()); })
+                .find("camera centre"),
+            std::string::npos);
+}
+
 TEST(LaserCamera, OptionsAreValidated) {
   LaserCalibrationOptions o;
   EXPECT_NO_THROW(o.validate());

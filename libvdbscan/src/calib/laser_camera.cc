@@ -371,6 +371,48 @@ std::string LaserCalibrationSummary::briefReport() const {
   return o.str();
 }
 
+std::vector<PlaneConstraint> matchPointsToPlanes(const std::vector<PlaneConstraint>& planes,
+                                                 const std::vector<Eigen::Vector3d>& points, const Eigen::Isometry3d& guess,
+                                                 double max_angle_deg, double ambiguity,
+                                                 const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents) {
+  if (!(max_angle_deg > 0) || !(ambiguity >= 1)) throw InputError("matchPointsToPlanes: need max_angle_deg > 0, ambiguity >= 1");
+  if (!extents.empty() && extents.size() != planes.size())
+    throw InputError("matchPointsToPlanes: " + std::to_string(extents.size()) + " extents for " +
+                     std::to_string(planes.size()) + " planes");
+  for (const auto& p : planes)
+    if (p.offset != 0) throw InputError("matchPointsToPlanes: '" + p.label + "' does not pass through the camera centre");
+  std::vector<PlaneConstraint> out(planes);
+  for (auto& p : out) p.points_in_laser.clear();
+  const double max_sin = std::sin(max_angle_deg * M_PI / 180.0);
+  for (const auto& p : points) {
+    const Eigen::Vector3d X = guess * p;
+    if (!(X.norm() > 0)) continue;
+    int best = -1;
+    double b1 = 1e300, b2 = 1e300;
+    for (std::size_t i = 0; i < planes.size(); ++i) {
+      if (!extents.empty()) {
+        if (X.z() <= 0) continue;
+        const Eigen::Vector2d a = extents[i].first, b = extents[i].second, x(X.x() / X.z(), X.y() / X.z());
+        const double len2 = (b - a).squaredNorm();
+        const double u = len2 > 0 ? (x - a).dot(b - a) / len2 : 0.0;
+        if (u < -0.25 || u > 1.25) continue;
+      }
+      const double s = std::abs(planes[i].normal_in_cam.dot(X)) / X.norm();
+      if (s < b1) {
+        b2 = b1;
+        b1 = s;
+        best = static_cast<int>(i);
+      } else if (s < b2) {
+        b2 = s;
+      }
+    }
+    if (best >= 0 && b1 < max_sin && b2 >= ambiguity * b1) out[best].points_in_laser.push_back(p);
+  }
+  out.erase(std::remove_if(out.begin(), out.end(), [](const PlaneConstraint& c) { return c.points_in_laser.empty(); }),
+            out.end());
+  return out;
+}
+
 double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate) {
   const Eigen::Matrix3d D = truth.rotation().transpose() * estimate.rotation();
   return Eigen::AngleAxisd(D).angle() * 180.0 / M_PI;

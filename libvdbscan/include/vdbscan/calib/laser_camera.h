@@ -116,6 +116,21 @@ LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>&
 /// front of the camera. Same InputErrors as calibrateLaserCamera's closed-form start.
 Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& constraints);
 
+/// Correspondences from a rough guess: each laser point (a profile's break point) is given to
+/// the plane through the camera centre (an image line's) it lies closest to in angle, seen
+/// from the camera with `guess` — asin(|n . X| / |X|) for X = guess * p — when that angle is
+/// below max_angle_deg and the second-closest plane is at least `ambiguity` times as far;
+/// other points are left out. With `extents` (one image segment per plane, normalised end
+/// points, e.g. ImageLine::start/end_normalised), a plane is a candidate only when X/z falls
+/// along its segment, within a quarter of its length beyond either end: lines that only
+/// meet in the image far from where they were seen are not confused. Returns copies of
+/// `planes` holding their points (planes without any point are dropped). `planes` must pass
+/// through the centre (offset 0).
+std::vector<PlaneConstraint> matchPointsToPlanes(
+    const std::vector<PlaneConstraint>& planes, const std::vector<Eigen::Vector3d>& points_in_laser,
+    const Eigen::Isometry3d& guess, double max_angle_deg = 1.0, double ambiguity = 2.0,
+    const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {});
+
 /// Rotation error angle(R_true^T R_est) in degrees, and translation error |t - t_est| / |t|
 /// in percent: the paper's e_rot and e_tr.
 double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
