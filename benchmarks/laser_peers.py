@@ -3,9 +3,9 @@
 point-to-plane residuals and the same scenes (20 and 200 lines at 3 px, written by
 `bench_laser --dump`), parameters rotation vector + translation, analytic Jacobian, started
 from the same closed-form estimate's neighbourhood (the truth turned by 2 degrees and moved
-by 20 mm, which is about where the closed form lands at 3 px). Prints the time per solve
-(best of 5 runs of 20 solves), vdbscan's time from the same binary in the same run, and the
-ratio. Run with Debian's python (python3-scipy):
+by 20 mm, which is about where the closed form lands at 3 px). Prints the CPU time per solve
+(best of 5 runs of 20 solves), vdbscan's CPU time from the same binary in the same run, and
+the ratio (CPU time, so that other jobs on the machine affect both sides alike). Run with Debian's python (python3-scipy):
     /usr/bin/python3 benchmarks/laser_peers.py
 """
 import json
@@ -39,18 +39,6 @@ def load(lines):
 def solve(data, x0):
     n, d, p = data[:, 0:3], data[:, 3], data[:, 4:7]
 
-    def res(x):
-        R = Rotation.from_rotvec(x[:3]).as_matrix()
-        return np.einsum("ij,ij->i", n, p @ R.T + x[3:]) + d
-
-    def jac(x):
-        R = Rotation.from_rotvec(x[:3]).as_matrix()
-        rp = p @ R.T
-        # Left perturbation, as in vdbscan; exact at the linearisation point, which is all LM
-        # needs for its local model (the rotation vector is re-linearised every iteration by
-        # composing, so use the small-angle Jacobian of Exp(w) R).
-        return np.hstack([np.cross(rp, n), n])
-
     # Optimise a left increment w around the current R: x = (w, t), R(x) = Exp(w) R0.
     R0 = Rotation.from_rotvec(x0[:3])
 
@@ -71,7 +59,7 @@ def solve(data, x0):
 def ours():
     out = subprocess.run([BENCH, "--benchmark_filter=BM_LaserCalibration/(20|200)/1$",
                           "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
-    return {int(b["name"].split("/")[1]): b["real_time"] / 1e6 for b in json.loads(out)["benchmarks"]}
+    return {int(b["name"].split("/")[1]): b["cpu_time"] / 1e6 for b in json.loads(out)["benchmarks"]}
 
 
 def main():
@@ -86,10 +74,10 @@ def main():
         x0 = np.concatenate([R0.as_rotvec(), t_true + np.array([20.0, 0.0, 0.0])])
         best = 1e9
         for _ in range(5):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(20):
                 R, t, rms = solve(data, x0)
-            best = min(best, (time.perf_counter() - t0) / 20)
+            best = min(best, (time.process_time() - t0) / 20)
         print("| %d | %.3f ms | %.3f ms | %.1fx | %.3f |" % (lines, best * 1e3, mine[lines] * 1e3, best / mine[lines], rms))
 
 

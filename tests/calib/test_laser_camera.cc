@@ -183,10 +183,11 @@ TEST(LaserCamera, RobustLossResistsWrongCorrespondences) {
 
 TEST(LaserCamera, ParallelLinesAreReportedDegenerate) {
   // Lines all parallel to one direction: sliding the laser along it changes no residual. With
-  // and without noise the summary must say so (and name translation as the weak direction),
-  // while random lines at the same noise are not flagged.
-  for (double noise : {0.0, 3.0}) {
-    std::mt19937 rng(6);
+  // and without noise (10 scenes each) the summary must say so (and name translation as the
+  // weak direction), while random lines at the same noise are not flagged.
+  for (double noise : {0.0, 3.0})
+    for (unsigned seed = 0; seed < 10; ++seed) {
+    std::mt19937 rng(60 + seed);
     LineSceneOptions so;
     so.parallel = true;
     so.image_noise_px = noise;
@@ -201,7 +202,7 @@ TEST(LaserCamera, ParallelLinesAreReportedDegenerate) {
     so.parallel = false;
     const auto r = calibrateLaserCamera(simulateLineScene(so, rng).constraints);
     EXPECT_FALSE(r.degenerate) << "noise " << noise << " rcond " << r.rcond;
-  }
+    }
 }
 
 TEST(LaserCamera, TooFewConstraintsIsAnInputError) {

@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages vdbscan builds and tests with, only those that are missing.
 # Needs root (or sudo). Usage: bash tools/scripts/install-deps.sh [--bench]
-#   --bench  also the peers the benchmarks compare against (VTK, scikit-image, Open3D, OctoMap)
+#   --bench  also the peers the benchmarks compare against (VTK, scikit-image, SciPy, Open3D, OctoMap)
 set -euo pipefail
 
 packages=(build-essential cmake ccache pkg-config
   libopenvdb-dev libboost-iostreams-dev libopencv-dev libeigen3-dev libtbb-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libembree-dev libgdcm-dev zlib1g-dev)
 if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(python3-vtk9 python3-skimage python3-numpy python3-open3d liboctomap-dev octomap-tools time)
+  packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
 fi
 
 missing=()

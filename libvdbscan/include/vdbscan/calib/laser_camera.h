@@ -65,9 +65,11 @@ struct LaserCalibrationOptions {
   int max_iterations = 100;
   /// Degeneracy rule: the data is reported degenerate when the reciprocal condition number
   /// of the column-normalised Jacobian (smallest over largest singular value) is below this.
-  /// Random lines give about 1e-1; parallel lines give the noise level of the plane normals
-  /// (about 1e-3 at 3 px) or rounding (1e-9) without noise. See docs/laser-camera.md.
-  double min_rcond = 1e-2;
+  /// Measured on the synthetic protocol (30 scenes each): random lines 0.056 to 0.13;
+  /// lines all parallel 1e-16 without noise and 0.006 to 0.015 at 3 px (the noise of the
+  /// plane normals). So parallel lines are caught up to about 5 px of image noise; beyond,
+  /// their conditioning looks like that of random lines. See docs/laser-camera.md.
+  double min_rcond = 0.03;
   bool covariance = true;
   void validate() const;  ///< InputError naming the bad field
 };
