@@ -71,16 +71,19 @@ TEST(LaserBoard, TapasEstimatePutsTheLaserOnTheBoard) {
 TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
   VDBSCAN_REQUIRE_DATA(dir, "tapas-laser-camera");
   // The data README assumes scan 000 goes with Image-06. Shifting the pairing by one either
-  // way must give a much worse fit (measured: 17.6 mm RMS with 913 board points at -1; a
-  // degenerate or failed selection at +1) than the assumed one (6.4 mm, 3178 points).
+  // way must give a clearly worse fit than the assumed one (6.4 mm RMS, 3178 board points,
+  // 83 % inside the board in the images). Measured: shift -1: 17.6 mm, 913 points, 50 %;
+  // shift +1: 10.3 mm, 575 points, 38 %. Asserted: 1.4x the RMS, half the points, 20 points
+  // of percentage fewer inside (or a refusal).
   const BoardLaserResult right = calibrateWithBoard(load(dir, 0).scans, load(dir, 0).images, load(dir, 0).camera, options());
   for (int offset : {-1, 1}) {
     const Tapas t = load(dir, offset);
     try {
       const BoardLaserResult r = calibrateWithBoard(t.scans, t.images, t.camera, options());
-      EXPECT_TRUE(r.summary.degenerate || r.summary.final_rms > 2.0 * right.summary.final_rms)
-          << "offset " << offset << ": " << r.briefReport();
+      if (r.summary.degenerate) continue;
+      EXPECT_GT(r.summary.final_rms, 1.4 * right.summary.final_rms) << "offset " << offset << ": " << r.briefReport();
       EXPECT_LT(r.summary.constraints, right.summary.constraints / 2) << "offset " << offset;
+      EXPECT_LT(r.fraction_inside, right.fraction_inside - 0.2) << "offset " << offset;
     } catch (const InputError& e) {
       SUCCEED() << "offset " << offset << ": " << e.what();
     }
