@@ -148,7 +148,7 @@ int run(Context& ctx) {
   BoardLaserResult result;
   {
     Timer t(ctx, "calibrate");
-    result = calibrateWithBoard(scans, args.images, intrinsics, opt, ctx.progress);
+    result = calibrateWithBoard(scans, args.images, intrinsics, opt, ctx.parallelism, ctx.progress);
   }
   const LaserCalibrationSummary& s = result.summary;
   if (s.degenerate)

@@ -61,6 +61,10 @@ TEST(LaserBoard, TapasEstimatePutsTheLaserOnTheBoard) {
     EXPECT_GT(v.projected_inside, 0.6 * v.plane.points_in_laser.size()) << v.image;
     EXPECT_LT(v.rms, 15.0) << v.image;
   }
+  // One thread gives the same estimate (board detection is the parallel part).
+  const BoardLaserResult serial = calibrateWithBoard(t.scans, t.images, t.camera, options(), Parallelism{1});
+  EXPECT_EQ(serial.summary.cam_from_laser.matrix(), r.summary.cam_from_laser.matrix());
+  EXPECT_EQ(serial.summary.constraints, r.summary.constraints);
   // The laser is below and in front of the camera: its origin projects below the image
   // centre and ahead of the camera (a sanity check on the sign of the solution).
   EXPECT_GT(r.summary.cam_from_laser.translation().z(), 0);
@@ -75,7 +79,8 @@ TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
   // 83 % inside the board in the images). Measured: shift -1: 17.6 mm, 913 points, 50 %;
   // shift +1: 10.3 mm, 575 points, 38 %. Asserted: 1.4x the RMS, half the points, 20 points
   // of percentage fewer inside (or a refusal).
-  const BoardLaserResult right = calibrateWithBoard(load(dir, 0).scans, load(dir, 0).images, load(dir, 0).camera, options());
+  const Tapas assumed = load(dir, 0);
+  const BoardLaserResult right = calibrateWithBoard(assumed.scans, assumed.images, assumed.camera, options());
   for (int offset : {-1, 1}) {
     const Tapas t = load(dir, offset);
     try {

@@ -70,7 +70,8 @@ bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::
 }
 
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
-                                    const Camera& intrinsics, const BoardLaserOptions& options, Progress* progress) {
+                                    const Camera& intrinsics, const BoardLaserOptions& options, Parallelism parallelism,
+                                    Progress* progress) {
   options.validate();
   if (scans.size() != images.size())
     throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
@@ -80,7 +81,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
   const BoardSpec& board = options.board;
 
   BoardLaserResult result;
-  const std::vector<BoardDetection> detections = detectBoards(images, board, options.detection, {}, progress);
+  const std::vector<BoardDetection> detections = detectBoards(images, board, options.detection, parallelism, progress);
   const std::vector<ViewCalibration> poses = estimateBoardPoses(detections, board, intrinsics, false);
   std::vector<ProfileAnalysis> analyses;
   for (const auto& s : scans) analyses.push_back(analyseProfile(*s.profile, options.profile));

@@ -67,11 +67,12 @@ struct BoardLaserResult {
 };
 
 /// Calibrates from pairs (scan k with image k). Scans must be 2-D profiles (Hokuyo logs) so
-/// that the board's segment can be found. InputError for different list lengths, fewer than
-/// 3 usable views, or a scan without a profile.
+/// that the board's segment can be found. Board detection runs in parallel over images
+/// (`parallelism`); the result does not depend on the thread count. InputError for different
+/// list lengths, fewer than 3 usable views, or a scan without a profile.
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
                                     const Camera& intrinsics, const BoardLaserOptions& options = {},
-                                    Progress* progress = nullptr);
+                                    Parallelism parallelism = {}, Progress* progress = nullptr);
 
 /// The image of view `index` with the board outline (green), the detected corners (blue) and
 /// the scan's points projected with the estimate (red: on the board, yellow: the rest), 8-bit
