@@ -70,7 +70,8 @@ void setup(CLI::App& app) {
   app.add_option("--detector", args.detector, "Chessboard detector: classic or sb")->check(CLI::IsMember({"classic", "sb"}));
   app.add_option("--overlays", args.overlays,
                  "Write a PNG per view: board outline (green), detected image lines (blue), laser points "
-                 "projected with the estimate (red on the board, yellow elsewhere)");
+                 "projected with the estimate (red on the board, yellow elsewhere); and SCAN_profile.png, "
+                 "the scan from above (segments green, corners magenta, jumps cyan, board beams red)");
 }
 
 std::string ext(const std::string& path) {
@@ -182,6 +183,12 @@ int run(Context& ctx) {
         overlay = drawImageLines(overlay, intrinsics, detectImageLines(image, intrinsics));
         writeImage(path, overlay);
         ctx.addOutput(path);
+        // The scan seen from above: segments, break points, the beams taken as the board's.
+        const LaserScan& scan = scans[k];
+        const std::string ppath =
+            (std::filesystem::path(args.overlays) / (scan.name + "_profile.png")).string();
+        writeImage(ppath, drawProfile(*scan.profile, analyseProfile(*scan.profile), result.views[k].beams));
+        ctx.addOutput(ppath);
       }
   }
 

@@ -47,11 +47,17 @@ TEST(CliCalibLaser, Tapas) {
   EXPECT_EQ(rep["summary"]["termination"], "CONVERGENCE");
   EXPECT_EQ(rep["summary"]["views"].size(), 14u);
   EXPECT_TRUE(rep["timings_s"].contains("calibrate"));
-  // One overlay per view with a board (Image-15 has none).
-  int overlays = 0;
-  for (const auto& e : fs::directory_iterator(dir + "/ov")) overlays += e.path().extension() == ".png";
-  EXPECT_EQ(overlays, 13);
+  // One image overlay and one profile view per view with a board (Image-15 has none).
+  int images = 0, profiles = 0;
+  for (const auto& e : fs::directory_iterator(dir + "/ov")) {
+    const std::string name = e.path().filename().string();
+    images += name.rfind("Image-", 0) == 0;
+    profiles += name.find("_profile.png") != std::string::npos;
+  }
+  EXPECT_EQ(images, 13);
+  EXPECT_EQ(profiles, 13);
   EXPECT_FALSE(fs::exists(dir + "/ov/Image-15.png"));
+  EXPECT_FALSE(fs::exists(dir + "/ov/009_hokuyo_profile.png"));
 }
 
 TEST(CliCalibLaser, TooFewPosesAreRefusedWithoutOutput) {

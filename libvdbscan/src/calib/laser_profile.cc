@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
 
 #include "vdbscan/core/error.h"
 
@@ -210,6 +211,35 @@ bool intersectSegments(const ProfileSegment& a, const ProfileSegment& b, Eigen::
   const double s = (d.x() * b.direction.y() - d.y() * b.direction.x()) / den;
   *corner = a.point + s * a.direction;
   return true;
+}
+
+}  // namespace vdbscan
+
+namespace vdbscan {
+
+cv::Mat drawProfile(const RangeProfile& p, const ProfileAnalysis& a, const std::vector<int>& highlight, int size_px,
+                    double max_range) {
+  if (size_px < 16 || !(max_range > 0)) throw InputError("drawProfile: size_px >= 16 and max_range > 0 needed");
+  cv::Mat img(size_px, size_px, CV_8UC3, cv::Scalar(30, 30, 30));
+  const double scale = 0.48 * size_px / max_range;  // pixels per laser unit
+  auto px = [&](const Eigen::Vector3d& q) {
+    return cv::Point(cvRound((0.5 * size_px + q.x() * scale) * 16), cvRound((size_px - 8 - q.y() * scale) * 16));
+  };
+  for (double r = 1000; r <= max_range; r += 1000)
+    cv::circle(img, px(Eigen::Vector3d::Zero()), cvRound(r * scale * 16), cv::Scalar(70, 70, 70), 1, cv::LINE_AA, 4);
+  std::vector<char> hi(p.size(), 0);
+  for (int i : highlight)
+    if (i >= 0 && i < p.size()) hi[i] = 1;
+  for (int i = 0; i < p.size(); ++i)
+    if (p.ranges[i] > 0 && p.ranges[i] <= max_range)
+      cv::circle(img, px(p.point(i)), 16, hi[i] ? cv::Scalar(0, 0, 255) : cv::Scalar(160, 160, 160), -1, cv::LINE_AA, 4);
+  for (const auto& s : a.segments) cv::line(img, px(s.start_point), px(s.end_point), cv::Scalar(0, 200, 0), 1, cv::LINE_AA, 4);
+  for (const auto& b : a.breaks)
+    cv::circle(img, px(b.point_in_laser), 5 * 16, b.jump ? cv::Scalar(255, 255, 0) : cv::Scalar(255, 0, 255), 1, cv::LINE_AA, 4);
+  const cv::Point o = px(Eigen::Vector3d::Zero());
+  cv::line(img, o - cv::Point(6 * 16, 0), o + cv::Point(6 * 16, 0), cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 4);
+  cv::line(img, o - cv::Point(0, 6 * 16), o + cv::Point(0, 6 * 16), cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 4);
+  return img;
 }
 
 }  // namespace vdbscan

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 namespace vdbscan {
 
@@ -94,6 +95,13 @@ struct ProfileAnalysis {
 /// Break points and segments of one profile. InputError when angles and ranges differ in
 /// length or the angles do not increase.
 ProfileAnalysis analyseProfile(const RangeProfile& profile, const ProfileOptions& options = {});
+
+/// A top view of the profile, `size_px` square, 8-bit BGR: the scanner (white cross) at the
+/// bottom centre, +y up, the returns (grey dots; `highlight` beams in red), the segments
+/// (green), corner break points (magenta circles) and jumps (cyan circles), a 1 m grid. The
+/// scale fits the returns within `max_range` (laser units).
+cv::Mat drawProfile(const RangeProfile& profile, const ProfileAnalysis& analysis, const std::vector<int>& highlight = {},
+                    int size_px = 600, double max_range = 4000);
 
 /// The corner where two segments' lines meet (laser frame); false when they are parallel.
 bool intersectSegments(const ProfileSegment& a, const ProfileSegment& b, Eigen::Vector3d* corner);
