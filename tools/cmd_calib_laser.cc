@@ -42,10 +42,10 @@ void setup(CLI::App& app) {
       "`vdbscan calibrate`) or the Caltech toolbox's text (K = [...]; kc = [...]).\n"
       "Translations and residuals in the scan unit (mm); --square in the same unit.\n"
       "\n"
-      "Example, on the TAPAS data (14 poses, board of 100 mm squares, 7x4 inner corners):\n"
+      "Example, on the TAPAS data (14 poses, board of 100 mm squares, 8x5 inner corners):\n"
       "  d=../shared/data/tapas-laser-camera\n"
       "  vdbscan calib-laser --scans $d/0*_hokuyo.log --images $d/Image-*.png \\\n"
-      "      --intrinsics $d/camera_intrinsics.txt --board 7x4 --square 100 \\\n"
+      "      --intrinsics $d/camera_intrinsics.txt --board 8x5 --square 100 \\\n"
       "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json");
   app.add_option("--scans", args.scans, "Laser scans, one per image, in the same order (.log)")->required();
   app.add_option("--images", args.images, "Camera images, one per scan")->required();

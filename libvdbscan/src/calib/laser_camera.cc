@@ -212,6 +212,8 @@ Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& con
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = nearestRotation(M);
   T.translation() = t;
+  if (!T.matrix().allFinite())
+    throw InputError("closed-form start: the linear system has no usable solution (degenerate data); give an initial guess");
   return T;
 }
 
