@@ -47,7 +47,7 @@ void setup(CLI::App& app) {
       "  vdbscan calib-laser --scans $d/0*_hokuyo.log --images $d/Image-*.png \\\n"
       "      --intrinsics $d/camera_intrinsics.txt --board 8x5 --square 100 \\\n"
       "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json");
-  app.add_option("--scans", args.scans, "Laser scans, one per image, in the same order (.log)")->required();
+  app.add_option("--scans", args.scans, "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files with --guess")->required();
   app.add_option("--images", args.images, "Camera images, one per scan")->required();
   app.add_option("--intrinsics", args.intrinsics, "Camera intrinsics: .json, .yml/.yaml/.xml, or Caltech-toolbox .txt")
       ->required();

@@ -7,6 +7,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/calib/laser_board.h"
+#include "vdbscan/core/atomic_file.h"
 
 namespace vdbscan {
 namespace {
@@ -95,10 +96,42 @@ TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
   }
 }
 
+TEST(LaserBoard, TapasFromPointFilesWithAGuess) {
+  VDBSCAN_REQUIRE_DATA(dir, "tapas-laser-camera");
+  // The same scans as .xyz point files (the route of a 3-D scanner): no profile, so the board
+  // points come from a guess ("turned 120 degrees about x, 30 cm down, 60 cm ahead"). The
+  // estimate must be the one from the logs: same points (the zero ranges are not in the
+  // files), same transform to 0.05 degrees and 0.5 mm (measured: 3177 points against 3178,
+  // 0.025 degrees and 0.4 mm apart; the logs without a guess start from the closed form).
+  const Tapas t = load(dir, 0);
+  const BoardLaserResult logs = calibrateWithBoard(t.scans, t.images, t.camera, options());
+  const std::string tmp = test::tempDir("laser_xyz");
+  std::vector<LaserScan> files;
+  for (const auto& s : t.scans) {
+    std::string text;
+    for (const auto& p : s.points_in_laser)
+      text += std::to_string(p.x()) + " " + std::to_string(p.y()) + " " + std::to_string(p.z()) + "\n";
+    writeTextAtomically(tmp + "/" + s.name + ".xyz", text);
+    files.push_back(readLaserScan(tmp + "/" + s.name + ".xyz"));
+  }
+  BoardLaserOptions o = options();
+  EXPECT_NE(test::inputErrorOf([&] { calibrateWithBoard(files, t.images, t.camera, o); }).find("needs an initial guess"),
+            std::string::npos);
+  o.calibration.use_initial_guess = true;
+  o.calibration.initial_cam_from_laser.linear() =
+      Eigen::AngleAxisd(120 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  o.calibration.initial_cam_from_laser.translation() = Eigen::Vector3d(0, 300, 600);
+  const BoardLaserResult pts = calibrateWithBoard(files, t.images, t.camera, o);
+  EXPECT_NEAR(pts.summary.constraints, logs.summary.constraints, 5);
+  EXPECT_LT(rotationErrorDeg(logs.summary.cam_from_laser, pts.summary.cam_from_laser), 0.05);
+  EXPECT_LT((logs.summary.cam_from_laser.translation() - pts.summary.cam_from_laser.translation()).norm(), 0.5);
+  EXPECT_GT(pts.fraction_inside, 0.75);
+}
+
 TEST(LaserBoard, BadInput) {
   EXPECT_NE(test::inputErrorOf([] { calibrateWithBoard({LaserScan{}}, {}, Camera(), options()); }).find("1 scans but 0 images"),
             std::string::npos);
-  LaserScan pts;
+  LaserScan pts;  // a point file without a guess
   pts.path = "cloud.xyz";
   EXPECT_NE(test::inputErrorOf([&] { calibrateWithBoard({pts}, {"a.png"}, Camera(), options()); }).find("cloud.xyz"),
             std::string::npos);

@@ -77,14 +77,16 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
     throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
                      " images: scan k goes with image k");
   for (const auto& s : scans)
-    if (!s.profile) throw InputError(s.path + ": the board constraint needs a 2-D range profile (a .log scan)");
+    if (!s.profile && !options.calibration.use_initial_guess)
+      throw InputError(s.path + ": a point-file scan needs an initial guess (its board points are found with it); "
+                       "2-D range logs (.log) do not");
   const BoardSpec& board = options.board;
 
   BoardLaserResult result;
   const std::vector<BoardDetection> detections = detectBoards(images, board, options.detection, parallelism, progress);
   const std::vector<ViewCalibration> poses = estimateBoardPoses(detections, board, intrinsics, false);
   std::vector<ProfileAnalysis> analyses;
-  for (const auto& s : scans) analyses.push_back(analyseProfile(*s.profile, options.profile));
+  for (const auto& s : scans) analyses.push_back(s.profile ? analyseProfile(*s.profile, options.profile) : ProfileAnalysis{});
 
   result.views.resize(scans.size());
   for (std::size_t k = 0; k < scans.size(); ++k) {
@@ -103,6 +105,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
     v.plane.offset = -v.plane.normal_in_cam.dot(v.cam_from_board.translation());
     for (const auto& q : outlineInBoard(board, options.outline_margin_squares))
       v.outline_px.push_back(intrinsics.project(v.cam_from_board * q));
+    if (options.calibration.use_initial_guess) continue;  // the guess selects the points
     // First guess of the board's beams: the board moves between poses and the room does
     // not, so the board is the straight segment with the most beams among those whose line
     // is not found in most of the other scans.
@@ -129,7 +132,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
       if (!v.board_found || v.beams.size() < 2) continue;
       v.plane.points_in_laser.clear();
       const LaserScan& s = scans[&v - result.views.data()];
-      for (int i : v.beams) v.plane.points_in_laser.push_back(s.profile->point(i));
+      for (int i : v.beams) v.plane.points_in_laser.push_back(s.profile ? s.profile->point(i) : s.points_in_laser[i]);
       cs.push_back(v.plane);
     }
     return cs;
@@ -152,10 +155,14 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
       if (!v.board_found) continue;
       v.beams.clear();
       const Eigen::Isometry3d board_from_laser = v.cam_from_board.inverse() * T;
-      const RangeProfile& p = *scans[k].profile;
-      for (int i = 0; i < p.size(); ++i) {
-        if (p.ranges[i] < options.profile.min_range || p.ranges[i] > options.profile.max_range) continue;
-        const Eigen::Vector3d q = board_from_laser * p.point(i);
+      // Beams of a profile, or the points of a point file (`beams` then indexes those).
+      const LaserScan& scan = scans[k];
+      const int n = scan.profile ? scan.profile->size() : static_cast<int>(scan.points_in_laser.size());
+      for (int i = 0; i < n; ++i) {
+        if (scan.profile && (scan.profile->ranges[i] < options.profile.min_range ||
+                             scan.profile->ranges[i] > options.profile.max_range))
+          continue;
+        const Eigen::Vector3d q = board_from_laser * (scan.profile ? scan.profile->point(i) : scan.points_in_laser[i]);
         // A generous outline for the selection (the board itself is larger than its squares).
         if (std::abs(q.z()) < options.inlier_distance && insideOutline(board, options.outline_margin_squares + 2.0, q))
           v.beams.push_back(i);
@@ -210,7 +217,7 @@ cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<
     for (int i = 0; i < 4; ++i)
       cv::line(img, pt(v.outline_px[i]), pt(v.outline_px[(i + 1) % 4]), cv::Scalar(0, 200, 0), 2, cv::LINE_AA, 4);
   const LaserScan& s = scans.at(index);
-  std::vector<char> on_board(s.profile ? s.profile->size() : 0, 0);
+  std::vector<char> on_board(s.profile ? s.profile->size() : s.points_in_laser.size(), 0);
   for (int i : v.beams)
     if (i < static_cast<int>(on_board.size())) on_board[i] = 1;
   const auto& T = result.summary.cam_from_laser;
@@ -223,7 +230,7 @@ cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<
     for (int i = 0; i < s.profile->size(); ++i)
       if (s.profile->ranges[i] > 0) draw(s.profile->point(i), on_board[i]);
   } else {
-    for (const auto& p : s.points_in_laser) draw(p, false);
+    for (std::size_t i = 0; i < s.points_in_laser.size(); ++i) draw(s.points_in_laser[i], on_board[i]);
   }
   return img;
 }

@@ -49,7 +49,7 @@ struct BoardLaserView {
   Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
   double board_rms_px = 0;  ///< reprojection RMS of the board pose
   PlaneConstraint plane;    ///< board plane in the camera frame and the laser points on it
-  std::vector<int> beams;   ///< the beams of those points
+  std::vector<int> beams;   ///< the beams of those points (indices into a point file's points)
   /// Board outline in the image (pixels, 4 corners, distortion applied).
   std::vector<Eigen::Vector2d> outline_px;
   /// Of the laser points on the board, projected with the estimate: how many fall inside the
@@ -66,10 +66,12 @@ struct BoardLaserResult {
   std::string briefReport() const;
 };
 
-/// Calibrates from pairs (scan k with image k). Scans must be 2-D profiles (Hokuyo logs) so
-/// that the board's segment can be found. Board detection runs in parallel over images
+/// Calibrates from pairs (scan k with image k). Without a guess the scans must be 2-D
+/// profiles (Hokuyo logs), whose straight segments locate the board; with one
+/// (options.calibration.use_initial_guess) point-file scans (.xyz, PLY; any 3-D scanner) work
+/// too, their board points selected by the second rule from the start. Board detection runs in parallel over images
 /// (`parallelism`); the result does not depend on the thread count. InputError for different
-/// list lengths, fewer than 3 usable views, or a scan without a profile.
+/// list lengths, fewer than 3 usable views, or a point-file scan without a guess.
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
                                     const Camera& intrinsics, const BoardLaserOptions& options = {},
                                     Parallelism parallelism = {}, Progress* progress = nullptr);
