@@ -70,6 +70,25 @@ TEST(CliCalibLaser, TooFewPosesAreRefusedWithoutOutput) {
   EXPECT_FALSE(fs::exists(dir + "/T.json"));
 }
 
+TEST(CliCalibLaser, PointFilesNeedAGuess) {
+  VDBSCAN_REQUIRE_DATA(d, "tapas-laser-camera");
+  // .xyz scans carry no profile to find the board in: refused without --guess, by name.
+  const std::string dir = tempDir("cli_laser_xyz");
+  std::string scans;
+  for (int k = 0; k < 3; ++k) {
+    const std::string p = dir + "/s" + std::to_string(k) + ".xyz";
+    std::ofstream(p) << "100 700 0\n-100 700 0\n";
+    scans += " " + shellQuote(p);
+  }
+  auto r = runCli("calib-laser --scans" + scans + " --images " + shellQuote(d + "/Image-06.png") + " " +
+                  shellQuote(d + "/Image-07.png") + " " + shellQuote(d + "/Image-08.png") + " --intrinsics " +
+                  shellQuote(d + "/camera_intrinsics.txt") + " --board 8x5 --square 100 --out " +
+                  shellQuote(dir + "/T.json"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("s0.xyz: a point-file scan needs an initial guess"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/T.json"));
+}
+
 TEST(CliCalibLaser, BadInput) {
   const std::string dir = tempDir("cli_laser_bad");
   {
