@@ -8,7 +8,8 @@
 // distance from the laser matches the camera's distance to the board best (the sensors sit
 // close together, so the two distances differ by the lever arm only), then, with the first
 // estimate, every beam within `inlier_distance` of the board plane and inside the board's
-// outline; a few rounds. With a guess, the second rule from the start.
+// outline grown by two more squares (the board is larger than its checkered area); a few
+// rounds. With a guess, the second rule from the start.
 //
 // Units: the board's (mm, from --square) for translations and residuals; frames as in
 // laser_camera.h; pixels with the Camera convention.
