@@ -1,0 +1,197 @@
+#include "vdbscan/calib/triangulation.h"
+
+#include <cmath>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Eigenvalues>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+void TriangulationOptions::validate() const {
+  if (max_iterations < 1) throw InputError("TriangulationOptions::max_iterations must be >= 1");
+  if (!(pixel_sigma > 0) || !std::isfinite(pixel_sigma))
+    throw InputError("TriangulationOptions::pixel_sigma must be a positive number of pixels");
+}
+
+namespace {
+
+void checkInput(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels) {
+  if (cameras.size() != pixels.size())
+    throw InputError("triangulation: " + std::to_string(cameras.size()) + " cameras for " +
+                     std::to_string(pixels.size()) + " observations");
+  if (cameras.size() < 2) throw InputError("triangulation needs at least 2 views");
+}
+
+/// The camera model of geometry/camera.h for Ceres, on a fixed camera; the point is free.
+struct PointReprojection {
+  PointReprojection(const Camera& cam, const Eigen::Vector2d& observed) : observed_(observed) {
+    const Eigen::Matrix3d R = cam.camFromWorld().linear();
+    for (int i = 0; i < 9; ++i) R_[i] = R(i / 3, i % 3);
+    const Eigen::Vector3d t = cam.camFromWorld().translation();
+    for (int i = 0; i < 3; ++i) t_[i] = t[i];
+    const Distortion& d = cam.distortion();
+    k_[0] = cam.fx(), k_[1] = cam.fy(), k_[2] = cam.cx(), k_[3] = cam.cy(), k_[4] = cam.skew();
+    d_[0] = d.k1, d_[1] = d.k2, d_[2] = d.p1, d_[3] = d.p2, d_[4] = d.k3;
+  }
+
+  template <typename T>
+  bool operator()(const T* X, T* residual) const {
+    T p[3];
+    for (int r = 0; r < 3; ++r) p[r] = T(R_[3 * r]) * X[0] + T(R_[3 * r + 1]) * X[1] + T(R_[3 * r + 2]) * X[2] + T(t_[r]);
+    const T x = p[0] / p[2], y = p[1] / p[2];
+    const T r2 = x * x + y * y;
+    const T radial = T(1) + r2 * (T(d_[0]) + r2 * (T(d_[1]) + r2 * T(d_[4])));
+    const T xd = x * radial + T(2 * d_[2]) * x * y + T(d_[3]) * (r2 + T(2) * x * x);
+    const T yd = y * radial + T(d_[2]) * (r2 + T(2) * y * y) + T(2 * d_[3]) * x * y;
+    residual[0] = T(k_[0]) * xd + T(k_[4]) * yd + T(k_[2]) - T(observed_.x());
+    residual[1] = T(k_[1]) * yd + T(k_[3]) - T(observed_.y());
+    return true;
+  }
+
+  Eigen::Vector2d observed_;
+  double R_[9], t_[3], k_[5], d_[5];
+};
+
+}  // namespace
+
+Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels) {
+  checkInput(cameras, pixels);
+  std::vector<Eigen::Vector3d> dirs;
+  dirs.reserve(pixels.size());
+  for (size_t i = 0; i < pixels.size(); ++i) dirs.push_back(cameras[i]->pixelToCameraDirection(pixels[i]));
+  return triangulateDLTFromDirections(cameras, dirs);
+}
+
+Eigen::Vector3d triangulateDLTFromDirections(const std::vector<const Camera*>& cameras,
+                                             const std::vector<Eigen::Vector3d>& directions_in_camera) {
+  if (cameras.size() != directions_in_camera.size() || cameras.size() < 2)
+    throw InputError("triangulation needs at least 2 views and one direction per view");
+  const int n = static_cast<int>(cameras.size());
+  Eigen::MatrixXd A(2 * n, 4);
+  for (int i = 0; i < n; ++i) {
+    const Camera& cam = *cameras[static_cast<size_t>(i)];
+    const Eigen::Vector3d x = directions_in_camera[static_cast<size_t>(i)] / directions_in_camera[static_cast<size_t>(i)].z();
+    Eigen::Matrix<double, 3, 4> P;
+    P.leftCols<3>() = cam.camFromWorld().linear();
+    P.col(3) = cam.camFromWorld().translation();
+    Eigen::RowVector4d r0 = x.x() * P.row(2) - P.row(0);
+    Eigen::RowVector4d r1 = x.y() * P.row(2) - P.row(1);
+    // Row normalisation makes every view weigh the same whatever its distance.
+    A.row(2 * i) = r0 / r0.norm();
+    A.row(2 * i + 1) = r1 / r1.norm();
+  }
+  Eigen::Matrix4d AtA = A.transpose() * A;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(AtA);
+  const Eigen::Vector4d X = eig.eigenvectors().col(0);
+  if (std::abs(X[3]) < 1e-300) return Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  return X.head<3>() / X[3];
+}
+
+double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Eigen::Vector3d& point_in_world) {
+  double best = 0;
+  for (size_t i = 0; i < cameras.size(); ++i)
+    for (size_t j = i + 1; j < cameras.size(); ++j) {
+      const Eigen::Vector3d a = (point_in_world - cameras[i]->center()).normalized();
+      const Eigen::Vector3d b = (point_in_world - cameras[j]->center()).normalized();
+      best = std::max(best, std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI);
+    }
+  return best;
+}
+
+TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels,
+                                   const TriangulationOptions& options) {
+  options.validate();
+  TriangulatedPoint out;
+  out.views = static_cast<int>(cameras.size());
+  out.dlt_in_world = triangulateDLT(cameras, pixels);
+  double X[3] = {out.dlt_in_world.x(), out.dlt_in_world.y(), out.dlt_in_world.z()};
+  const bool finite = out.dlt_in_world.allFinite();
+  if (finite && (options.refine || options.covariance)) {
+    ceres::Problem::Options po;
+    ceres::Problem problem(po);
+    for (size_t i = 0; i < cameras.size(); ++i) {
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PointReprojection, 2, 3>(
+                                   new PointReprojection(*cameras[i], pixels[i])),
+                               nullptr, X);
+    }
+    if (options.refine) {
+      ceres::Solver::Options so;
+      so.linear_solver_type = ceres::DENSE_QR;
+      so.max_num_iterations = options.max_iterations;
+      so.num_threads = 1;
+      so.logging_type = ceres::SILENT;
+      so.minimizer_progress_to_stdout = false;
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+    }
+    if (options.covariance) {
+      ceres::CRSMatrix J;
+      ceres::Problem::EvaluateOptions eo;
+      eo.num_threads = 1;
+      problem.Evaluate(eo, nullptr, nullptr, nullptr, &J);
+      Eigen::MatrixXd Jd = Eigen::MatrixXd::Zero(J.num_rows, 3);
+      for (int r = 0; r < J.num_rows; ++r)
+        for (int k = J.rows[static_cast<size_t>(r)]; k < J.rows[static_cast<size_t>(r) + 1]; ++k)
+          Jd(r, J.cols[static_cast<size_t>(k)]) = J.values[static_cast<size_t>(k)];
+      const Eigen::Matrix3d JtJ = Jd.transpose() * Jd;
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(JtJ);
+      const double cond = eig.eigenvalues()(0) / eig.eigenvalues()(2);
+      if (cond > 1e-14) {
+        out.covariance = options.pixel_sigma * options.pixel_sigma * JtJ.inverse();
+        out.covariance_ok = true;
+      }
+    }
+  }
+  out.point_in_world = Eigen::Vector3d(X[0], X[1], X[2]);
+  double ss = 0;
+  out.in_front = finite;
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    Eigen::Vector2d px;
+    if (!finite || !cameras[i]->project(out.point_in_world, &px)) {
+      out.in_front = false;
+      continue;
+    }
+    ss += (px - pixels[i]).squaredNorm();
+  }
+  out.rms_px = std::sqrt(ss / (2.0 * static_cast<double>(cameras.size())));
+  out.max_angle_deg = finite ? triangulationAngleDeg(cameras, out.point_in_world) : 0;
+  return out;
+}
+
+std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
+                                                 const TriangulationOptions& options, Parallelism parallelism,
+                                                 Progress* progress) {
+  options.validate();
+  for (size_t p = 0; p < points.size(); ++p) {
+    for (int v : points[p].views)
+      if (v < 0 || v >= static_cast<int>(cameras.size()))
+        throw InputError("triangulatePoints: point " + std::to_string(p) + " names view " + std::to_string(v) +
+                         " of " + std::to_string(cameras.size()));
+  }
+  std::vector<TriangulatedPoint> out(points.size());
+  const size_t chunk = 256;
+  const size_t chunks = (points.size() + chunk - 1) / chunk;
+  for (size_t c0 = 0; c0 < chunks; c0 += 16) {
+    reportOrThrow(progress, chunks ? static_cast<double>(c0) / static_cast<double>(chunks) : 1.0);
+    const size_t begin = c0 * chunk, end = std::min(points.size(), (c0 + 16) * chunk);
+    runWithThreads(parallelism, [&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 16), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<const Camera*> cams;
+        for (size_t p = r.begin(); p != r.end(); ++p) {
+          cams.clear();
+          for (int v : points[p].views) cams.push_back(&cameras[static_cast<size_t>(v)]);
+          out[p] = triangulatePoint(cams, points[p].pixels, options);
+        }
+      });
+    });
+  }
+  reportOrThrow(progress, 1.0);
+  return out;
+}
+
+}  // namespace vdbscan
