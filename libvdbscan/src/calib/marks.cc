@@ -139,6 +139,22 @@ Ellipse fitEllipse(const std::vector<Eigen::Vector2d>& points) {
   return e;
 }
 
+Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center, const Eigen::Vector3d& normal, double radius) {
+  const Eigen::Vector3d n = normal.normalized();
+  const Eigen::Vector3d u = n.unitOrthogonal(), v = n.cross(u);
+  const Eigen::Matrix3d R = camera.camFromWorld().linear();
+  Eigen::Matrix3d H;
+  H.col(0) = R * (u * radius);
+  H.col(1) = R * (v * radius);
+  H.col(2) = R * center + camera.camFromWorld().translation();
+  H = camera.K() * H;
+  const Eigen::Matrix3d Hi = H.inverse();
+  const Eigen::Matrix3d C = Hi.transpose() * Eigen::Vector3d(1, 1, -1).asDiagonal() * Hi;
+  Vector6d conic;
+  conic << C(0, 0), 2 * C(0, 1), C(1, 1), 2 * C(0, 2), 2 * C(1, 2), C(2, 2);
+  return ellipseFromConic(conic);
+}
+
 void MarkDetectionOptions::validate() const {
   if (!(min_area_px > 0)) throw InputError("MarkDetectionOptions::min_area_px must be > 0");
   if (!(max_area_px > min_area_px)) throw InputError("MarkDetectionOptions::max_area_px must be > min_area_px");
@@ -258,17 +274,22 @@ std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vec
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
     return x;
   };
-  auto confirmedElsewhere = [&](int a, int i, int b, int j) {
+  // Number of other views with a point where the pair's triangulated point projects.
+  auto support = [&](int a, int i, int b, int j) {
     const std::vector<const Camera*> cams{&cameras[a], &cameras[b]};
     const Eigen::Vector3d X = triangulateDLT(cams, {points[a][i], points[b][j]});
+    int n = 0;
     for (int c = 0; c < nv; ++c) {
       if (c == a || c == b) continue;
       Eigen::Vector2d px;
       if (!cameras[c].project(X, &px)) continue;
       for (const auto& q : points[c])
-        if ((q - px).norm() <= options.max_epipolar_px) return true;
+        if ((q - px).norm() <= options.max_epipolar_px) {
+          ++n;
+          break;
+        }
     }
-    return false;
+    return n;
   };
   for (int a = 0; a < nv; ++a)
     for (int b = a + 1; b < nv; ++b) {
@@ -294,17 +315,20 @@ std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vec
           join(static_cast<int>(i), c[0]);
           continue;
         }
-        // Ambiguous: the candidates of i, and every other point of view a competing for them.
-        std::vector<int> confirmed;
-        for (int j : c)
-          if (confirmedElsewhere(a, static_cast<int>(i), b, j)) confirmed.push_back(j);
-        if (confirmed.size() == 1) {
-          const int j = confirmed[0];
-          int rivals = 0;  // other points of a that a third view also confirms with j
-          for (int i2 : cand_ba[static_cast<size_t>(j)])
-            if (i2 != static_cast<int>(i) && confirmedElsewhere(a, i2, b, j)) ++rivals;
-          if (rivals == 0) {
-            join(static_cast<int>(i), j);
+        // Ambiguous: take the candidate that the other views support best, when its support
+        // beats every other candidate of i and every rival of i for that candidate.
+        int best_j = -1, best_s = 0, second = 0;
+        for (int j : c) {
+          const int sj = support(a, static_cast<int>(i), b, j);
+          if (sj > best_s) second = best_s, best_s = sj, best_j = j;
+          else second = std::max(second, sj);
+        }
+        if (best_j >= 0 && best_s > second) {
+          bool beaten = false;
+          for (int i2 : cand_ba[static_cast<size_t>(best_j)])
+            if (i2 != static_cast<int>(i) && support(a, i2, b, best_j) >= best_s) beaten = true;
+          if (!beaten) {
+            join(static_cast<int>(i), best_j);
             ++sum.resolved_by_third;
             continue;
           }

@@ -45,6 +45,12 @@ Ellipse fitEllipse(const std::vector<Eigen::Vector2d>& points);
 /// Approximate geometric distance of `p` to the conic (Sampson: |C(p)| / |grad C(p)|), px.
 double conicDistance(const Eigen::Matrix<double, 6, 1>& conic, const Eigen::Vector2d& p);
 
+/// The exact image of a circle (centre, unit normal, radius; world frame) in a camera without
+/// distortion (distortion is ignored): an ellipse whose centre is NOT the projected circle
+/// centre under perspective. Used as ground truth, and to correct a mark's centre.
+Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center_in_world, const Eigen::Vector3d& normal_in_world,
+                        double radius);
+
 enum class MarkPolarity { Dark, Bright };
 
 struct MarkDetectionOptions {
@@ -105,10 +111,12 @@ double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Came
 
 /// Correspondences of points (mark centres) across views. For every pair of views, a point's
 /// candidates are the other view's points within max_epipolar_px of its epipolar line; a
-/// pair is accepted when each is the other's only candidate. When a point has several
-/// candidates (points along one epipolar line), each candidate is triangulated and projected
-/// into the other views; it is accepted when exactly one candidate is confirmed by a point of a
-/// third view (within max_epipolar_px), else all are dropped as ambiguous. Accepted pairs are
+/// pair is accepted when each is the other's only candidate. Otherwise (points along one
+/// epipolar line) each candidate pair is triangulated and projected into the other views; its
+/// support is the number of views with a point there (within max_epipolar_px). The candidate
+/// with the highest support is accepted when that support is at least 1 and beats every other
+/// candidate's and every rival's (another point competing for the same candidate), else the
+/// point is dropped as ambiguous. Accepted pairs are
 /// joined into tracks (connected components); a track holding two points of one view is a
 /// conflict and dropped. Tracks have at least two views, views in increasing order.
 std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vector<std::vector<Eigen::Vector2d>>& points,

@@ -1,0 +1,54 @@
+// The mark-measurement pipeline of `vdbscan triangulate`: marks detected in every view (a view
+// may be a region of a shared image), matched across views by the epipolar constraint,
+// triangulated from all views and from the chosen pair of views, side by side.
+//
+// Frames and units: as views.h (pixels of the whole image) and triangulation.h (world frame
+// and units of the cameras).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "vdbscan/calib/marks.h"
+#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/calib/view_pairs.h"
+#include "vdbscan/calib/views.h"
+
+namespace vdbscan {
+
+struct MarkMeasurementOptions {
+  MarkDetectionOptions detection;
+  MatchOptions matching;
+  TriangulationOptions triangulation;
+  /// Tracks whose all-view reprojection RMS exceeds this (px) are dropped as wrong matches.
+  double max_rms_px = 1.0;
+  void validate() const;  ///< InputError naming the bad field
+};
+
+struct MeasuredMark {
+  std::vector<int> views;                  ///< increasing
+  std::vector<Eigen::Vector2d> pixels;     ///< the mark's centre in each of them
+  TriangulatedPoint all_views;             ///< from every view that sees it
+  TriangulatedPoint best_pair;             ///< from the chosen pair, when it sees the mark in both
+  bool in_best_pair = false;
+};
+
+struct MarkMeasurement {
+  std::vector<std::vector<Mark>> marks;  ///< per view, as detected
+  MatchSummary matching;
+  PointPairChoice pair_choice;           ///< the pair of views for the two-view result
+  std::vector<MeasuredMark> points;
+  int dropped_rms = 0;                   ///< tracks dropped by max_rms_px
+  std::string briefReport() const;
+};
+
+/// `images[v]` is the (grey or colour, 8-bit) image view v is in; views sharing an image may
+/// pass the same cv::Mat. Detection runs per view in parallel; results do not depend on the
+/// thread count. InputError when the counts differ or an image's size is not its camera's.
+MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<cv::Mat>& images,
+                             const MarkMeasurementOptions& options = {}, Parallelism parallelism = {},
+                             Progress* progress = nullptr);
+
+}  // namespace vdbscan

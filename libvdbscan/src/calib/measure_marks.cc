@@ -1,0 +1,112 @@
+#include "vdbscan/calib/measure_marks.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <sstream>
+
+#include <tbb/parallel_for.h>
+
+#include "vdbscan/core/error.h"
+
+namespace vdbscan {
+
+void MarkMeasurementOptions::validate() const {
+  detection.validate();
+  matching.validate();
+  triangulation.validate();
+  if (!(max_rms_px > 0)) throw InputError("MarkMeasurementOptions::max_rms_px must be > 0");
+}
+
+std::string MarkMeasurement::briefReport() const {
+  std::ostringstream s;
+  s << "marks per view:";
+  for (const auto& m : marks) s << " " << m.size();
+  s << "\n" << matching.briefReport();
+  s << "\n" << points.size() << " points triangulated";
+  if (dropped_rms) s << " (" << dropped_rms << " tracks dropped for reprojection error)";
+  s << "\npair for the two-view result: " << pair_choice.reason;
+  return s.str();
+}
+
+MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<cv::Mat>& images,
+                             const MarkMeasurementOptions& options, Parallelism parallelism, Progress* progress) {
+  options.validate();
+  if (views.size() != images.size())
+    throw InputError("measureMarks: " + std::to_string(views.size()) + " views for " + std::to_string(images.size()) + " images");
+  if (views.size() < 2) throw InputError("measureMarks: needs at least 2 views");
+  for (size_t v = 0; v < views.size(); ++v) {
+    if (images[v].cols != views[v].camera.width() || images[v].rows != views[v].camera.height())
+      throw InputError("measureMarks: view " + std::to_string(v) + " ('" + views[v].name + "') has a " +
+                       std::to_string(views[v].camera.width()) + "x" + std::to_string(views[v].camera.height()) +
+                       " camera but a " + std::to_string(images[v].cols) + "x" + std::to_string(images[v].rows) + " image");
+  }
+  MarkMeasurement out;
+  out.marks.resize(views.size());
+  {
+    ProgressStage stage(progress, "detect marks");
+    runWithThreads(parallelism, [&] {
+      tbb::parallel_for(size_t(0), views.size(), [&](size_t v) {
+        out.marks[v] = detectMarks(images[v], views[v].effectiveRegion(), options.detection);
+      });
+    });
+    stage.update(1.0);
+  }
+  CameraSet cameras;
+  std::vector<std::vector<Eigen::Vector2d>> centres(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    cameras.push_back(views[v].camera);
+    for (const Mark& m : out.marks[v]) centres[v].push_back(m.ellipse.center);
+  }
+  const std::vector<MarkTrack> tracks = matchAcrossViews(cameras, centres, options.matching, &out.matching);
+  std::vector<PointObservations> obs;
+  for (const MarkTrack& t : tracks) {
+    PointObservations o;
+    o.views = t.views;
+    for (size_t k = 0; k < t.views.size(); ++k) o.pixels.push_back(centres[static_cast<size_t>(t.views[k])][static_cast<size_t>(t.marks[k])]);
+    obs.push_back(std::move(o));
+  }
+  std::vector<TriangulatedPoint> all;
+  {
+    ProgressStage stage(progress, "triangulate");
+    all = triangulatePoints(cameras, obs, options.triangulation, parallelism, stage.get());
+  }
+  std::vector<std::vector<int>> views_of_point;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<size_t> kept;
+  for (size_t i = 0; i < all.size(); ++i) {
+    if (!all[i].in_front || all[i].rms_px > options.max_rms_px) {
+      ++out.dropped_rms;
+      continue;
+    }
+    kept.push_back(i);
+    views_of_point.push_back(obs[i].views);
+    points.push_back(all[i].point_in_world);
+  }
+  out.pair_choice = choosePointPair(cameras, views_of_point, points);
+  const PointPair* best = out.pair_choice.best();
+  std::vector<PointObservations> pair_obs;
+  std::vector<size_t> pair_index;
+  for (size_t i : kept) {
+    MeasuredMark m;
+    m.views = obs[i].views;
+    m.pixels = obs[i].pixels;
+    m.all_views = all[i];
+    if (best) {
+      auto ia = std::find(m.views.begin(), m.views.end(), best->a), ib = std::find(m.views.begin(), m.views.end(), best->b);
+      if (ia != m.views.end() && ib != m.views.end()) {
+        PointObservations p;
+        p.views = {best->a, best->b};
+        p.pixels = {m.pixels[static_cast<size_t>(ia - m.views.begin())], m.pixels[static_cast<size_t>(ib - m.views.begin())]};
+        pair_obs.push_back(std::move(p));
+        pair_index.push_back(out.points.size());
+        m.in_best_pair = true;
+      }
+    }
+    out.points.push_back(std::move(m));
+  }
+  const std::vector<TriangulatedPoint> two = triangulatePoints(cameras, pair_obs, options.triangulation, parallelism, progress);
+  for (size_t k = 0; k < two.size(); ++k) out.points[pair_index[k]].best_pair = two[k];
+  return out;
+}
+
+}  // namespace vdbscan
