@@ -1,0 +1,255 @@
+// `vdbscan triangulate DATASET --out POINTS.ply`: circular marks seen in several calibrated
+// views (ordinary images, or regions of one image as with a mirror rig) -> 3-D points from all
+// views and from the chosen pair of views, with covariances (docs/triangulation.md).
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "command.h"
+#include "vdbscan/calib/mark_rig.h"
+#include "vdbscan/calib/measure_marks.h"
+#include "vdbscan/calib/views.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/io/mesh_io.h"
+
+namespace vdbscan::cli {
+namespace {
+
+struct TriangulateCliOptions {
+  std::string dataset;
+  std::string out;
+  std::string pair_out;
+  std::string cameras;
+  std::string polarity = "dark";
+  double max_epipolar_px = 1.5;
+  double pixel_sigma = 0.1;
+  double max_rms_px = 1.0;
+  double min_area = 12;
+  double max_area = 40000;
+  std::string simulate;
+  double sim_noise = 2.0;
+} opt;
+
+void setup(CLI::App& app) {
+  app.description(
+      "Detect circular marks (dark dots on a bright background, or --polarity bright) in every\n"
+      "view of DATASET, match them across views with the epipolar constraint, triangulate each\n"
+      "from all the views that see it (DLT, then least squares on the reprojection error with\n"
+      "distortion, and its covariance) and from the pair of views that shares the most marks\n"
+      "weighted by the sine of the triangulation angle. DATASET is a folder of images and a\n"
+      "cameras.json; a camera with a 'region' sees only that rectangle of its 'image' (several\n"
+      "views in one image, as through mirrors: docs/formats.md). When DATASET/truth.json holds\n"
+      "\"points_in_world\", the report gives every point's distance to the nearest true point.\n"
+      "--simulate-mirror-rig DIR writes such a data set (one image, four views) and exits.\n"
+      "Examples:\n"
+      "  vdbscan triangulate --simulate-mirror-rig rig\n"
+      "  vdbscan triangulate rig --out rig-out/marks.ply --pair-out rig-out/pair.ply --json rig-out/report.json");
+  app.add_option("DATASET", opt.dataset, "Folder with images and cameras.json");
+  app.add_option("--out", opt.out, "3-D points from all views (.ply, .obj)");
+  app.add_option("--pair-out", opt.pair_out, "Also write the points from the chosen pair of views");
+  app.add_option("--cameras", opt.cameras, "Camera file to use instead of DATASET/cameras.json");
+  app.add_option("--polarity", opt.polarity, "dark (marks darker than the background) | bright")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dark", "bright"}));
+  app.add_option("--max-epipolar", opt.max_epipolar_px, "Largest distance of a match from its epipolar line, px")
+      ->capture_default_str();
+  app.add_option("--pixel-sigma", opt.pixel_sigma, "Noise of a mark centre, px (scales the covariances)")
+      ->capture_default_str();
+  app.add_option("--max-rms", opt.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")->capture_default_str();
+  app.add_option("--min-area", opt.min_area, "Smallest mark area, px^2")->capture_default_str();
+  app.add_option("--max-area", opt.max_area, "Largest mark area, px^2")->capture_default_str();
+  app.add_option("--simulate-mirror-rig", opt.simulate,
+                 "Write a simulated mirror-rig data set (rig.png, cameras.json, truth.json) to this folder and exit");
+  app.add_option("--noise", opt.sim_noise, "With --simulate-mirror-rig: image noise, grey levels")->capture_default_str();
+}
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+int simulate(Context& ctx) {
+  if (!opt.dataset.empty() || !opt.out.empty())
+    throw InputError("--simulate-mirror-rig writes a data set and takes no DATASET or --out");
+  const std::vector<View> views = mirrorRigViews();
+  const MarkTarget target = gridMarkTarget(5, 4, 15, 1.5, {0, 5});
+  MarkRenderOptions ro;
+  ro.noise_sigma = opt.sim_noise;
+  ro.validate();
+  std::vector<View> named = views;
+  for (View& v : named) v.image = "rig";
+  makeDirectories(opt.simulate);
+  const std::string dir = opt.simulate;
+  writeImage(dir + "/rig.png", renderMarkImage(views, target, ro));
+  writeViews(dir + "/cameras.json", named, "mm");
+  nlohmann::json truth;
+  truth["units"] = "mm";
+  truth["mark_radius"] = target.radius;
+  truth["points_in_world"] = nlohmann::json::array();
+  for (const auto& c : target.centers_in_world) truth["points_in_world"].push_back(vec(c));
+  writeTextAtomically(dir + "/truth.json", truth.dump(2) + "\n");
+  for (const char* f : {"/rig.png", "/cameras.json", "/truth.json"}) ctx.addOutput(dir + f);
+  ctx.report["parameters"] = {{"noise", opt.sim_noise}, {"marks", target.centers_in_world.size()}};
+  ctx.print("wrote " + dir + "/rig.png (four views of " + std::to_string(target.centers_in_world.size()) +
+            " marks), cameras.json, truth.json");
+  return kExitOk;
+}
+
+int run(Context& ctx) {
+  if (!opt.simulate.empty()) return simulate(ctx);
+  if (opt.dataset.empty()) throw InputError("give DATASET (a folder of images and cameras.json)");
+  if (opt.out.empty()) throw InputError("give --out POINTS.ply");
+  MarkMeasurementOptions mo;
+  mo.detection.polarity = opt.polarity == "bright" ? MarkPolarity::Bright : MarkPolarity::Dark;
+  mo.detection.min_area_px = opt.min_area;
+  mo.detection.max_area_px = opt.max_area;
+  mo.matching.max_epipolar_px = opt.max_epipolar_px;
+  mo.triangulation.pixel_sigma = opt.pixel_sigma;
+  mo.max_rms_px = opt.max_rms_px;
+  mo.validate();
+
+  const ViewSet set = [&] {
+    Timer t(ctx, "read");
+    return openViewSet(opt.dataset, opt.cameras);
+  }();
+  ctx.addInput(set.camera_file);
+  std::vector<cv::Mat> loaded(set.image_paths.size());
+  std::vector<cv::Mat> images;
+  for (size_t v = 0; v < set.views.size(); ++v) {
+    const size_t i = static_cast<size_t>(set.image_of_view[v]);
+    if (loaded[i].empty()) {
+      loaded[i] = readImage(set.image_paths[i], cv::IMREAD_GRAYSCALE);
+      ctx.addInput(set.image_paths[i]);
+    }
+    images.push_back(loaded[i]);
+  }
+  const MarkMeasurement m = [&] {
+    Timer t(ctx, "measure");
+    return measureMarks(set.views, images, mo, ctx.parallelism, ctx.progress);
+  }();
+  if (m.points.empty()) throw InputError(opt.dataset + ": no mark was matched in two views (" + m.matching.briefReport() + ")");
+
+  // Optional ground truth.
+  std::vector<Eigen::Vector3d> truth;
+  const std::string truth_file = (std::filesystem::path(opt.dataset) / "truth.json").string();
+  if (std::filesystem::exists(truth_file)) {
+    const nlohmann::json t = nlohmann::json::parse(readTextFile(truth_file), nullptr, false);
+    if (t.is_discarded() || !t.contains("points_in_world") || !t["points_in_world"].is_array())
+      throw InputError(truth_file + ": expected an object with an array 'points_in_world'");
+    for (const auto& p : t["points_in_world"]) {
+      if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
+        throw InputError(truth_file + ": every entry of 'points_in_world' must be 3 numbers");
+      truth.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+    }
+    ctx.addInput(truth_file);
+  }
+  auto nearestTruth = [&](const Eigen::Vector3d& x) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& t : truth) best = std::min(best, (t - x).norm());
+    return best;
+  };
+
+  Mesh all, pair;
+  nlohmann::json points = nlohmann::json::array();
+  double err_all_sum = 0, err_all_max = 0, err_pair_sum = 0, err_pair_max = 0, sigma_sum = 0;
+  int n_pair = 0;
+  for (const MeasuredMark& p : m.points) {
+    all.vertices.push_back(p.all_views.point_in_world);
+    nlohmann::json j;
+    j["views"] = p.views;
+    nlohmann::json px = nlohmann::json::array();
+    for (const auto& q : p.pixels) px.push_back({q.x(), q.y()});
+    j["pixels"] = px;
+    j["all_views"] = {{"point_in_world", vec(p.all_views.point_in_world)},
+                      {"sigma", vec(p.all_views.covariance.diagonal().cwiseSqrt())},
+                      {"rms_px", p.all_views.rms_px},
+                      {"max_angle_deg", p.all_views.max_angle_deg}};
+    sigma_sum += std::sqrt(p.all_views.covariance.trace());
+    if (p.in_best_pair) {
+      pair.vertices.push_back(p.best_pair.point_in_world);
+      j["best_pair"] = {{"point_in_world", vec(p.best_pair.point_in_world)},
+                        {"sigma", vec(p.best_pair.covariance.diagonal().cwiseSqrt())},
+                        {"rms_px", p.best_pair.rms_px},
+                        {"max_angle_deg", p.best_pair.max_angle_deg}};
+      ++n_pair;
+    }
+    if (!truth.empty()) {
+      const double e = nearestTruth(p.all_views.point_in_world);
+      j["all_views"]["error"] = e;
+      err_all_sum += e;
+      err_all_max = std::max(err_all_max, e);
+      if (p.in_best_pair) {
+        const double ep = nearestTruth(p.best_pair.point_in_world);
+        j["best_pair"]["error"] = ep;
+        err_pair_sum += ep;
+        err_pair_max = std::max(err_pair_max, ep);
+      }
+    }
+    points.push_back(std::move(j));
+  }
+  {
+    Timer t(ctx, "write");
+    writeMesh(opt.out, all);
+    ctx.addOutput(opt.out);
+    if (!opt.pair_out.empty()) {
+      writeMesh(opt.pair_out, pair);
+      ctx.addOutput(opt.pair_out);
+    }
+  }
+  auto& par = ctx.report["parameters"];
+  par = {{"polarity", opt.polarity}, {"max_epipolar_px", opt.max_epipolar_px}, {"pixel_sigma", opt.pixel_sigma},
+         {"max_rms_px", opt.max_rms_px}, {"min_area_px", opt.min_area}, {"max_area_px", opt.max_area},
+         {"threads", ctx.parallelism.threads}};
+  auto& s = ctx.report["summary"];
+  s["units"] = set.units;
+  s["views"] = nlohmann::json::array();
+  for (size_t v = 0; v < set.views.size(); ++v) {
+    const cv::Rect r = set.views[v].effectiveRegion();
+    s["views"].push_back({{"name", set.views[v].name},
+                          {"image", set.views[v].image},
+                          {"region", {r.x, r.y, r.width, r.height}},
+                          {"marks", m.marks[v].size()}});
+  }
+  s["matching"] = {{"tracks", m.matching.tracks},
+                   {"pair_matches", m.matching.pair_matches},
+                   {"resolved_by_third_view", m.matching.resolved_by_third},
+                   {"ambiguous", m.matching.ambiguous},
+                   {"conflicts", m.matching.conflicts},
+                   {"dropped_rms", m.dropped_rms}};
+  nlohmann::json pairs = nlohmann::json::array();
+  for (const PointPair& pp : m.pair_choice.pairs)
+    pairs.push_back({{"views", {pp.a, pp.b}}, {"common", pp.common}, {"score", pp.score}, {"mean_angle_deg", pp.mean_angle_deg}});
+  s["pair_choice"] = {{"pairs", pairs}, {"reason", m.pair_choice.reason}};
+  if (m.pair_choice.best()) s["pair_choice"]["selected"] = {m.pair_choice.best()->a, m.pair_choice.best()->b};
+  s["points"] = points;
+  s["point_count"] = m.points.size();
+  s["mean_sigma"] = sigma_sum / static_cast<double>(m.points.size());
+  if (!truth.empty()) {
+    s["truth"] = {{"file", truth_file},
+                  {"all_views_mean_error", err_all_sum / static_cast<double>(m.points.size())},
+                  {"all_views_max_error", err_all_max},
+                  {"best_pair_mean_error", n_pair ? err_pair_sum / n_pair : 0.0},
+                  {"best_pair_max_error", err_pair_max}};
+  }
+
+  ctx.print(m.briefReport());
+  std::ostringstream line;
+  line.precision(3);
+  line << m.points.size() << " points, mean 1-sigma " << sigma_sum / static_cast<double>(m.points.size()) << " "
+       << (set.units.empty() ? "units" : set.units) << " (for " << opt.pixel_sigma << " px)";
+  ctx.print(line.str());
+  if (!truth.empty()) {
+    std::ostringstream t;
+    t.precision(3);
+    t << "against truth.json: all views mean " << err_all_sum / static_cast<double>(m.points.size()) << ", max "
+      << err_all_max << "; pair mean " << (n_pair ? err_pair_sum / n_pair : 0.0) << ", max " << err_pair_max;
+    ctx.print(t.str());
+  }
+  ctx.print("wrote " + opt.out + (opt.pair_out.empty() ? "" : " and " + opt.pair_out));
+  return kExitOk;
+}
+
+const bool registered =
+    registerCommand({"triangulate", "Marks in several calibrated views -> 3-D points (all views and best pair)", 75, setup, run});
+
+}  // namespace
+}  // namespace vdbscan::cli
