@@ -145,7 +145,7 @@ TEST(Triangulation, MirrorRigMarksFromOneImage) {
   for (const MeasuredMark& p : m.points) {
     EXPECT_EQ(p.views.size(), 4u);
     double best = 1e9;
-    Eigen::Vector3d truth;
+    Eigen::Vector3d truth = Eigen::Vector3d::Zero();
     for (const auto& c : target.centers_in_world)
       if ((c - p.all_views.point_in_world).norm() < best) best = (c - p.all_views.point_in_world).norm(), truth = c;
     worst_all = std::max(worst_all, best);

@@ -46,8 +46,8 @@ struct TriangulatedPoint {
   bool covariance_ok = false;
 };
 
-/// Linear N-view triangulation (DLT on undistorted normalised coordinates, each row pair
-/// normalised). `cameras[i]` sees the point at `pixels[i]`. InputError with fewer than 2 views or
+/// Linear N-view triangulation (DLT on undistorted normalised coordinates, one reweighting
+/// pass by 1 / depth so that every view weighs by its reprojection error). `cameras[i]` sees the point at `pixels[i]`. InputError with fewer than 2 views or
 /// different list sizes.
 Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels);
 
