@@ -149,10 +149,12 @@ TEST(ViewPairs, SelectedPairHasTheLargestCommonArcAndIsMostAccurate) {
   constexpr int kTrials = 200;
   std::mt19937 rng(20261214);
   std::vector<double> sum(6, 0), sum2(6, 0);
+  double sum_all = 0;
   int selected_true = 0;
   for (int t = 0; t < kTrials; ++t) {
     const CurveFeatureResult r = measureCircularEdge(cams, edgeImages(cams, vis, 0.3, rng));
     selected_true += r.selected == best_true;
+    sum_all += r.all_views.center_in_world.norm();
     for (size_t i = 0; i < 6; ++i) {
       const double e = r.pairs[i].circle.ok ? r.pairs[i].circle.center_in_world.norm() : 1e3;
       sum[i] += e;
@@ -166,6 +168,7 @@ TEST(ViewPairs, SelectedPairHasTheLargestCommonArcAndIsMostAccurate) {
       const double m = sum[p] / kTrials, se = std::sqrt((sum2[p] / kTrials - m * m) / kTrials);
       std::printf("%d+%d   %6.1f          %.4f  (%.4f)\n", a, b, both[p] * 360.0 / kEdgeSamples, m, se);
     }
+  std::printf("all views             %.4f\n", sum_all / kTrials);
   // The selection uses the arcs measured from noisy data; it must agree with the exact arcs
   // in every trial (the margin between the best and second arc is far above the noise).
   EXPECT_EQ(selected_true, kTrials);
@@ -178,6 +181,8 @@ TEST(ViewPairs, SelectedPairHasTheLargestCommonArcAndIsMostAccurate) {
     // standard errors of the two means: the ranking is not a fluke of the seed.
     EXPECT_LT(m_best + 3 * std::hypot(se_best, se), m) << "pair " << i;
   }
+  // The all-view circle uses every visible edge point of the four views: better again.
+  EXPECT_LT(sum_all / kTrials, m_best);
 }
 
 TEST(ViewPairs, ErrorGrowsSmoothlyWithNoise) {

@@ -129,16 +129,19 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
   double X[3] = {out.dlt_in_world.x(), out.dlt_in_world.y(), out.dlt_in_world.z()};
   const bool finite = out.dlt_in_world.allFinite();
   if (finite && (options.refine || options.covariance)) {
-    ceres::Problem::Options po;
-    ceres::Problem problem(po);
-    for (size_t i = 0; i < cameras.size(); ++i) {
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PointReprojection, 2, 3>(
-                                   new PointReprojection(*cameras[i], pixels[i])),
-                               nullptr, X);
-    }
+    // The cost functions live on the stack and outlive the problem; the covariance evaluates
+    // them directly (cheaper than Problem::Evaluate for one 3-vector).
+    std::vector<ceres::AutoDiffCostFunction<PointReprojection, 2, 3>> costs;
+    costs.reserve(cameras.size());
+    for (size_t i = 0; i < cameras.size(); ++i)
+      costs.emplace_back(new PointReprojection(*cameras[i], pixels[i]));
     if (options.refine) {
+      ceres::Problem::Options po;
+      po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+      ceres::Problem problem(po);
+      for (auto& c : costs) problem.AddResidualBlock(&c, nullptr, X);
       ceres::Solver::Options so;
-      so.linear_solver_type = ceres::DENSE_QR;
+      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
       so.max_num_iterations = options.max_iterations;
       so.num_threads = 1;
       so.logging_type = ceres::SILENT;
@@ -147,15 +150,15 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
       ceres::Solve(so, &problem, &summary);
     }
     if (options.covariance) {
-      ceres::CRSMatrix J;
-      ceres::Problem::EvaluateOptions eo;
-      eo.num_threads = 1;
-      problem.Evaluate(eo, nullptr, nullptr, nullptr, &J);
-      Eigen::MatrixXd Jd = Eigen::MatrixXd::Zero(J.num_rows, 3);
-      for (int r = 0; r < J.num_rows; ++r)
-        for (int k = J.rows[static_cast<size_t>(r)]; k < J.rows[static_cast<size_t>(r) + 1]; ++k)
-          Jd(r, J.cols[static_cast<size_t>(k)]) = J.values[static_cast<size_t>(k)];
-      const Eigen::Matrix3d JtJ = Jd.transpose() * Jd;
+      Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
+      const double* params[1] = {X};
+      for (const auto& c : costs) {
+        double r[2];
+        Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J;
+        double* jac[1] = {J.data()};
+        c.Evaluate(params, r, jac);
+        JtJ += J.transpose() * J;
+      }
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(JtJ);
       const double cond = eig.eigenvalues()(0) / eig.eigenvalues()(2);
       if (cond > 1e-14) {
