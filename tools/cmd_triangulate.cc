@@ -67,6 +67,16 @@ void setup(CLI::App& app) {
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
+nlohmann::json pointJson(const TriangulatedPoint& p) {
+  nlohmann::json cov = nlohmann::json::array();
+  for (int k = 0; k < 9; ++k) cov.push_back(p.covariance(k / 3, k % 3));
+  return {{"point_in_world", vec(p.point_in_world)},
+          {"sigma", vec(p.covariance.diagonal().cwiseSqrt())},
+          {"covariance", cov},
+          {"rms_px", p.rms_px},
+          {"max_angle_deg", p.max_angle_deg}};
+}
+
 int simulate(Context& ctx) {
   if (!opt.dataset.empty() || !opt.out.empty())
     throw InputError("--simulate-mirror-rig writes a data set and takes no DATASET or --out");
@@ -159,17 +169,11 @@ int run(Context& ctx) {
     nlohmann::json px = nlohmann::json::array();
     for (const auto& q : p.pixels) px.push_back({q.x(), q.y()});
     j["pixels"] = px;
-    j["all_views"] = {{"point_in_world", vec(p.all_views.point_in_world)},
-                      {"sigma", vec(p.all_views.covariance.diagonal().cwiseSqrt())},
-                      {"rms_px", p.all_views.rms_px},
-                      {"max_angle_deg", p.all_views.max_angle_deg}};
+    j["all_views"] = pointJson(p.all_views);
     sigma_sum += std::sqrt(p.all_views.covariance.trace());
     if (p.in_best_pair) {
       pair.vertices.push_back(p.best_pair.point_in_world);
-      j["best_pair"] = {{"point_in_world", vec(p.best_pair.point_in_world)},
-                        {"sigma", vec(p.best_pair.covariance.diagonal().cwiseSqrt())},
-                        {"rms_px", p.best_pair.rms_px},
-                        {"max_angle_deg", p.best_pair.max_angle_deg}};
+      j["best_pair"] = pointJson(p.best_pair);
       ++n_pair;
     }
     if (!truth.empty()) {
