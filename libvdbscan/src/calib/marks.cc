@@ -215,14 +215,11 @@ std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, c
     const double level = 0.5 * (in_level + out_level);
     std::vector<Eigen::Vector2d> edge = edgePointsOnFloat(smooth, contour, level);
     if (static_cast<int>(edge.size()) < options.min_edge_points) continue;
-    Ellipse e = fitEllipse(edge);
+    for (auto& p : edge) p += Eigen::Vector2d(region.x, region.y);  // whole-image pixels
+    const Ellipse e = fitEllipse(edge);
     if (!e.ok || e.rms_px > options.max_fit_rms_px || e.semi_major > options.max_axis_ratio * e.semi_minor) continue;
-    const Eigen::Vector2d offset(region.x, region.y);
     Mark m;
-    m.ellipse = fitEllipse([&] {
-      for (auto& p : edge) p += offset;
-      return edge;
-    }());
+    m.ellipse = e;
     m.area_px = area;
     m.edge_points = static_cast<int>(edge.size());
     m.contrast = std::abs(out_level - in_level);
