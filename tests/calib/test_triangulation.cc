@@ -114,6 +114,23 @@ TEST(Triangulation, SerialEqualsParallel) {
   }
 }
 
+TEST(Triangulation, CancelledThroughProgress) {
+  // A progress that asks to stop at its second report: triangulatePoints throws Cancelled.
+  struct StopSoon : Progress {
+    int calls = 0;
+    bool update(double f) override {
+      if (++calls >= 2) requestCancel();
+      return Progress::update(f);
+    }
+  } stop;
+  const CameraSet cams = rigCameras();
+  PointObservations o;
+  o.views = {0, 1};
+  o.pixels = {cams[0].project(Eigen::Vector3d(1, 2, 3)), cams[1].project(Eigen::Vector3d(1, 2, 3))};
+  const std::vector<PointObservations> obs(10000, o);
+  EXPECT_THROW(triangulatePoints(cams, obs, {}, Parallelism{1}, &stop), Cancelled);
+}
+
 TEST(Triangulation, BadInput) {
   const CameraSet cams = rigCameras();
   EXPECT_NE(test::inputErrorOf([&] { triangulateDLT(pointers(cams, 1), {{0, 0}}); }).find("at least 2 views"),
