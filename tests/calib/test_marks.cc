@@ -13,6 +13,7 @@
 #include "vdbscan/calib/views.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 namespace {
@@ -181,6 +182,34 @@ TEST(Marks, ViewsFileRoundTripAndErrors) {
   // A folder without the image the views name.
   const std::string msg2 = test::inputErrorOf([&] { openViewSet(dir); });
   EXPECT_NE(msg2.find("no image"), std::string::npos) << msg2;
+}
+
+TEST(Marks, ViewSetMatchesImagesByFieldNameOrOrder) {
+  // Two ordinary cameras named after their images, then the same without names (by order),
+  // then a camera whose size is not its image's (InputError naming both).
+  const std::string dir = test::tempDir("viewset");
+  std::vector<View> views = mirrorRigViews(64, 48);
+  views.resize(2);
+  for (View& v : views) v.region = {};
+  cv::Mat img(48, 64, CV_8U, cv::Scalar(200));
+  writeImage(dir + "/a.png", img);
+  writeImage(dir + "/b.png", img);
+  views[0].name = "b";  // named after the second image: matched by name, not order
+  views[1].name = "a";
+  writeViews(dir + "/cameras.json", views, "mm");
+  ViewSet set = openViewSet(dir);
+  ASSERT_EQ(set.image_of_view.size(), 2u);
+  EXPECT_EQ(set.image_of_view[0], 1);
+  EXPECT_EQ(set.image_of_view[1], 0);
+  EXPECT_EQ(set.views[0].effectiveRegion(), cv::Rect(0, 0, 64, 48));
+  views[0].name = views[1].name = "";
+  writeViews(dir + "/cameras.json", views, "mm");
+  set = openViewSet(dir);
+  EXPECT_EQ(set.image_of_view[0], 0);
+  EXPECT_EQ(set.image_of_view[1], 1);
+  writeImage(dir + "/b.png", cv::Mat(40, 64, CV_8U, cv::Scalar(0)));
+  const std::string msg = test::inputErrorOf([&] { openViewSet(dir); });
+  EXPECT_NE(msg.find("b.png is 64x40"), std::string::npos) << msg;
 }
 
 }  // namespace
