@@ -619,12 +619,13 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             }
           }
         if (n_in > 0 && n_in < (kBlock + 1) * (kBlock + 1) * (kBlock + 1)) {
-          // The cells with a sign change, in x-fastest order; then room for their records.
+          // The cells with a sign change, in the samples' (z-fastest) order; then room for
+          // their records.
           std::uint16_t surface[kBlock * kBlock * kBlock];
           int n_surface = 0;
-          for (int z = 0; z < kBlock; ++z)
+          for (int x = 0; x < kBlock; ++x)
             for (int y = 0; y < kBlock; ++y)
-              for (int x = 0; x < kBlock; ++x) {
+              for (int z = 0; z < kBlock; ++z) {
                 const int quick = s.config(x, y, z);
                 if (quick != 0 && quick != 255) surface[n_surface++] = std::uint16_t(x + kBlock * (y + kBlock * z));
               }
