@@ -293,7 +293,9 @@ TEST(LaserCamera, CorrespondencesFromAGuess) {
         }
       total += so.lines;
     }
-    if (noise == 0) EXPECT_EQ(wrong, 0);
+    if (noise == 0) {
+      EXPECT_EQ(wrong, 0);
+    }
     EXPECT_GE(right, 0.8 * total) << "noise " << noise;
     EXPECT_LE(wrong, 0.05 * total) << "noise " << noise;
   }

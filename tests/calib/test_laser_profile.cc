@@ -125,8 +125,11 @@ TEST(LaserProfile, SegmentsLieOnTheTrueLines) {
     EXPECT_GT(s.inliers, 0.9 * (s.last - s.first + 1));
   }
   // Both corners are refined to the meeting point of their neighbouring segments.
-  for (const BreakPoint& b : a.breaks)
-    if (!b.jump) EXPECT_TRUE(b.from_lines) << "corner at beam " << b.index;
+  for (const BreakPoint& b : a.breaks) {
+    if (!b.jump) {
+      EXPECT_TRUE(b.from_lines) << "corner at beam " << b.index;
+    }
+  }
 }
 
 TEST(LaserProfile, BadInput) {

@@ -94,7 +94,7 @@ TEST(Stereo, EssentialAndFundamentalMatrices) {
   EXPECT_NEAR(F(2, 2), 1.0, 1e-12);
   const Eigen::Vector3d t = r.right_from_left.translation();
   EXPECT_LT((essentialMatrix(r) * r.right_from_left.linear().transpose() * t).norm(), 1e-9);  // E = [t]x R, not R [t]x
-  for (const Eigen::Vector3d X : {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
+  for (const Eigen::Vector3d& X : {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
     const Eigen::Vector2d a = r.left_camera.project(X), b = r.right_camera.project(X);
     const Eigen::Vector3d line = F * Eigen::Vector3d(a.x(), a.y(), 1);
     EXPECT_LT(std::abs(Eigen::Vector3d(b.x(), b.y(), 1).dot(line)) / line.head<2>().norm(), 1e-9);

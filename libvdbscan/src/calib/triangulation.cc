@@ -154,7 +154,8 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
       const double* params[1] = {X};
       for (const auto& c : costs) {
         double r[2];
-        Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J;
+        // Zero-initialised: Evaluate fills it, but GCC cannot see that through the cost function.
+        Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J = Eigen::Matrix<double, 2, 3, Eigen::RowMajor>::Zero();
         double* jac[1] = {J.data()};
         c.Evaluate(params, r, jac);
         JtJ += J.transpose() * J;
