@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <atomic>
@@ -91,7 +92,8 @@ std::vector<std::uint32_t> mortonOrder(const std::vector<Eigen::Vector3d>& pts) 
                     spread(static_cast<std::uint64_t>(q.z())) << 2,
                 static_cast<std::uint32_t>(i)};
   }
-  std::sort(keyed.begin(), keyed.end());
+  // (key, index) pairs are unique, so the parallel sort gives the one sorted order.
+  tbb::parallel_sort(keyed.begin(), keyed.end());
   std::vector<std::uint32_t> order(pts.size());
   for (std::size_t i = 0; i < pts.size(); ++i) order[i] = keyed[i].second;
   return order;

@@ -114,18 +114,21 @@ using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<
                                                    CloudAdaptor, 3, std::uint32_t>;
 
 struct CloudTargetImpl final : IcpTarget::Impl {
-  CloudTargetImpl(std::vector<Eigen::Vector3d> p, std::vector<Eigen::Vector3d> n)
-      : points(sorted(p, p)), normals(sorted(n, p)), adaptor{&points},
+  CloudTargetImpl(const std::vector<Eigen::Vector3d>& p, const std::vector<Eigen::Vector3d>& n)
+      : CloudTargetImpl(p, n, mortonOrder(p)) {}
+  CloudTargetImpl(const std::vector<Eigen::Vector3d>& p, const std::vector<Eigen::Vector3d>& n,
+                  const std::vector<std::uint32_t>& order)
+      : points(permuted(p, order)), normals(permuted(n, order)), adaptor{&points},
         index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
     index.buildIndex();
   }
-  // `values` in the Morton order of `pts` (hints index the sorted arrays).
-  static std::vector<Eigen::Vector3d> sorted(const std::vector<Eigen::Vector3d>& values,
-                                             const std::vector<Eigen::Vector3d>& pts) {
+  // `values` in the given order (the Morton order of the points; hints index the sorted arrays).
+  static std::vector<Eigen::Vector3d> permuted(const std::vector<Eigen::Vector3d>& values,
+                                               const std::vector<std::uint32_t>& order) {
     if (values.empty()) return {};
     std::vector<Eigen::Vector3d> out;
     out.reserve(values.size());
-    for (std::uint32_t i : mortonOrder(pts)) out.push_back(values[i]);
+    for (std::uint32_t i : order) out.push_back(values[i]);
     return out;
   }
   void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
