@@ -7,8 +7,11 @@
 #include <sstream>
 
 #include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
 
 namespace vdbscan::test {
+
+nlohmann::json readJson(const std::string& path) { return nlohmann::json::parse(readTextFile(path)); }
 
 std::string shellQuote(const std::string& s) {
   std::string q = "'";

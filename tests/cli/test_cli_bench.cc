@@ -59,7 +59,7 @@ TEST(CliBench, RunsSuiteThenPeersAndKeepsTheOutput) {
   ASSERT_NE(peer, std::string::npos) << text;
   EXPECT_LT(table, peer);
   EXPECT_EQ(r.out, text);
-  const auto report = nlohmann::json::parse(readTextFile(f.root + "/r.json"));
+  const auto report = readJson(f.root + "/r.json");
   EXPECT_EQ(report["summary"]["failed"], 0);
   EXPECT_EQ(report["summary"]["suites"][0]["suite"], "alpha");
   EXPECT_EQ(report["summary"]["suites"][0]["peers"].size(), 1u);

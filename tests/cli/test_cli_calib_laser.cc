@@ -34,9 +34,8 @@ TEST(CliCalibLaser, Tapas) {
                   shellQuote(dir + "/ov") + " --json " + shellQuote(dir + "/r.json"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("13 of 14 views used"), std::string::npos) << r.out;
-  std::ifstream tin(dir + "/T.json"), rin(dir + "/r.json");
-  const auto T = nlohmann::json::parse(tin);
-  const auto rep = nlohmann::json::parse(rin);
+  const auto T = readJson(dir + "/T.json");
+  const auto rep = readJson(dir + "/r.json");
   // The same numbers as the library test (tests/calib/test_laser_board.cc): RMS below 10 mm,
   // more than 75 % of the board's points inside the board in the images.
   EXPECT_LT(T["rms"].get<double>(), 10.0);

@@ -24,11 +24,6 @@
 namespace vdbscan::test {
 namespace {
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
-
 Eigen::Matrix3d readMatrix(const cv::FileStorage& fs, const char* name) {
   cv::Mat m;
   fs[name] >> m;

@@ -15,11 +15,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
-
 TEST(CliCt, SimulateThenMeshWithBothMeshers) {
   const std::string dir = tempDir("cli_ct");
   const std::string vol = dir + "/part.nrrd";

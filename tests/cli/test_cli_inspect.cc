@@ -35,8 +35,6 @@ Mesh erodedMoved() {
   return m;
 }
 
-nlohmann::json readJson(const std::string& path) { return nlohmann::json::parse(readTextFile(path)); }
-
 TEST(CliInspect, MeshFilesReportTheErosion) {
   const std::string dir = tempDir("cli_inspect");
   writeMesh(dir + "/cad.stl", cadPart());

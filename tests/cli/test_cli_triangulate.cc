@@ -16,11 +16,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
-
 TEST(CliTriangulate, MirrorRigAgainstTruth) {
   const std::string dir = tempDir("cli_tri");
   const std::string rig = dir + "/rig", out = dir + "/out";

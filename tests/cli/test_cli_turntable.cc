@@ -15,11 +15,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
-
 TEST(CliTurntable, SimulateReconstructInfo) {
   const std::string dir = tempDir("cli_tt");
   const std::string data = dir + "/torus", out = dir + "/recon";
