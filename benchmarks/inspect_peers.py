@@ -16,22 +16,13 @@ Run with Debian's python (python3-open3d):  /usr/bin/python3 benchmarks/inspect_
 """
 import json
 import os
-import time
+from peers_common import best_of
 
 import numpy as np
 import open3d as o3d
 
 tmp = os.environ.get("VDBSCAN_BENCH_TMP", "/tmp/vdbscan-bench-inspect")
 reg = o3d.pipelines.registration
-
-
-def best_of(fn, runs=3):
-    best, out = 1e30, None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def rot_deg(T):

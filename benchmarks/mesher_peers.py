@@ -11,7 +11,7 @@ Run with Debian's python (it has python3-vtk9 and python3-skimage):
 """
 import os
 import sys
-import time
+from peers_common import best_of
 
 import numpy as np
 
@@ -46,15 +46,6 @@ def check(faces):
     boundary = int((counts == 1).sum())
     nonmanifold = int((counts > 2).sum())
     return boundary == 0, nonmanifold == 0, boundary, nonmanifold
-
-
-def best_of(fn, runs=3):
-    best, out = 1e30, None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def vtk_runs(vol, spacing, iso):
