@@ -54,12 +54,14 @@ endfunction()
 
 vdbscan_module(core DEPS OpenVDB::openvdb TBB::tbb nlohmann_json::nlohmann_json)
 target_compile_definitions(vdbscan_core PUBLIC VDBSCAN_VERSION="${PROJECT_VERSION}")
-vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen)
+# Ray casting against triangles (geometry/raycaster): Embree, linked privately (no public
+# header includes it).
+vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen PRIVATE_DEPS embree)
 vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS})
-vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS embree)
+vdbscan_module(synth DEPS vdbscan_io)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 vdbscan_module(carve DEPS vdbscan_io)
-vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_synth)
+vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
 # DICOM series (ct/volume_io): GDCM's image layer only, linked privately; its config file does
 # not pull VTK in. zlib for gzip-encoded NRRD.
 set(GDCM_SKIP_USE_VTK ON)

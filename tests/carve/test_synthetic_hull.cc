@@ -12,7 +12,7 @@
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
-#include "vdbscan/synth/raycaster.h"
+#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "vdbscan/core/error.h"
-#include "vdbscan/synth/raycaster.h"
+#include "vdbscan/geometry/raycaster.h"
 
 namespace vdbscan {
 

@@ -13,7 +13,7 @@
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
-#include "vdbscan/synth/raycaster.h"
+#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/synth/render.h"
 
 namespace vdbscan {

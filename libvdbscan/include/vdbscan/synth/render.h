@@ -16,7 +16,7 @@
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh.h"
-#include "vdbscan/synth/raycaster.h"
+#include "vdbscan/geometry/raycaster.h"
 
 namespace vdbscan {
 

@@ -1,4 +1,4 @@
-#include "vdbscan/synth/raycaster.h"
+#include "vdbscan/geometry/raycaster.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,5 @@
-// Exact ray casting against a triangle mesh, the ground truth of every simulated sensor.
+// Exact ray casting against a triangle mesh: the ground truth of every simulated sensor and
+// the visibility test of colouring and previews.
 //
 // Embree (kept out of this header) finds the hit triangle with a watertight float traversal;
 // the distance, barycentrics and normal are then recomputed in double against that triangle,
