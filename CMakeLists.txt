@@ -61,7 +61,9 @@ vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS})
 vdbscan_module(synth DEPS vdbscan_io)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 vdbscan_module(carve DEPS vdbscan_io)
-vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
+# The turntable pipeline: segmentation, silhouettes of a data set, colour from the views and
+# the end-to-end reconstructTurntable.
+vdbscan_module(turntable DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
 # DICOM series (ct/volume_io): GDCM's image layer only, linked privately; its config file does
 # not pull VTK in. zlib for gzip-encoded NRRD.
 set(GDCM_SKIP_USE_VTK ON)
@@ -72,7 +74,7 @@ vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
 # for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer,
 # ct for CT volumes.
-vdbscan_module(inspect DEPS vdbscan_pipeline vdbscan_ct)
+vdbscan_module(inspect DEPS vdbscan_turntable vdbscan_ct)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

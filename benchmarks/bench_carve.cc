@@ -11,10 +11,10 @@
 
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/turntable/segmentation.h"
 
 namespace {
 

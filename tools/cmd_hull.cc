@@ -5,11 +5,11 @@
 
 #include "command.h"
 #include "turntable_flags.h"
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/pipeline/silhouettes.h"
+#include "vdbscan/turntable/segmentation.h"
+#include "vdbscan/turntable/silhouettes.h"
 
 namespace vdbscan::cli {
 namespace {

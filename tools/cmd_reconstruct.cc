@@ -10,7 +10,7 @@
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
-#include "vdbscan/pipeline/reconstruct.h"
+#include "vdbscan/turntable/reconstruct.h"
 
 namespace vdbscan::cli {
 namespace {

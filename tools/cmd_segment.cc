@@ -4,9 +4,9 @@
 #include <sstream>
 
 #include "command.h"
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/turntable/segmentation.h"
 
 namespace vdbscan::cli {
 namespace {

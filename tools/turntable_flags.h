@@ -10,7 +10,7 @@
 
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/pipeline/silhouettes.h"
+#include "vdbscan/turntable/silhouettes.h"
 
 namespace vdbscan::cli {
 

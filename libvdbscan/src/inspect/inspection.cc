@@ -14,7 +14,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh_topology.h"
-#include "vdbscan/pipeline/colorize.h"
+#include "vdbscan/turntable/colorize.h"
 
 namespace vdbscan {
 

@@ -1,4 +1,4 @@
-#include "vdbscan/pipeline/colorize.h"
+#include "vdbscan/turntable/colorize.h"
 
 #include <gtest/gtest.h>
 

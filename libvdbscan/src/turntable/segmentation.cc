@@ -1,4 +1,4 @@
-#include "vdbscan/carve/segmentation.h"
+#include "vdbscan/turntable/segmentation.h"
 
 #include <opencv2/imgproc.hpp>
 #include <tbb/parallel_for.h>

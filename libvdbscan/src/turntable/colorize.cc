@@ -1,4 +1,4 @@
-#include "vdbscan/pipeline/colorize.h"
+#include "vdbscan/turntable/colorize.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -1,4 +1,4 @@
-#include "vdbscan/pipeline/reconstruct.h"
+#include "vdbscan/turntable/reconstruct.h"
 
 #include <gtest/gtest.h>
 

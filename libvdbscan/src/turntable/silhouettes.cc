@@ -1,4 +1,4 @@
-#include "vdbscan/pipeline/silhouettes.h"
+#include "vdbscan/turntable/silhouettes.h"
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"

@@ -7,11 +7,11 @@
 #include <string>
 #include <vector>
 
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/io/dataset.h"
+#include "vdbscan/turntable/segmentation.h"
 
 namespace vdbscan {
 

@@ -1,4 +1,4 @@
-#include "dino_fixture.h"
+#include "support/dino_fixture.h"
 
 #include <fstream>
 #include <map>
@@ -6,9 +6,9 @@
 #include <set>
 #include <sstream>
 
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/turntable/segmentation.h"
 
 namespace vdbscan::test {
 

@@ -6,10 +6,10 @@
 
 #include <cmath>
 
-#include "dino_fixture.h"
+#include "support/dino_fixture.h"
 #include "support/test_support.h"
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/turntable/segmentation.h"
 
 namespace vdbscan {
 namespace {

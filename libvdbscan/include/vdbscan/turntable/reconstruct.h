@@ -8,7 +8,6 @@
 #include <string>
 #include <vector>
 
-#include "vdbscan/carve/segmentation.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
@@ -16,8 +15,9 @@
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/pipeline/colorize.h"
-#include "vdbscan/pipeline/silhouettes.h"
+#include "vdbscan/turntable/colorize.h"
+#include "vdbscan/turntable/segmentation.h"
+#include "vdbscan/turntable/silhouettes.h"
 
 namespace vdbscan {
 

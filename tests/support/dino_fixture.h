@@ -1,4 +1,4 @@
-// The Middlebury dino sparse ring as the carve tests use it: the 15 good-silhouette views,
+// The Middlebury dino sparse ring as the carve and segmentation tests use it: the 15 good-silhouette views,
 // recipe masks, and the raw P = K [R t] of the par file (parsed here, so the exactness test
 // uses the file's numbers exactly as published, without the camera reader's
 // re-orthonormalisation).
