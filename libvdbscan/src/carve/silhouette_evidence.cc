@@ -5,6 +5,7 @@
 
 #include "index_frame.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
 
@@ -16,18 +17,20 @@ namespace {
 constexpr double kRectSlack = 1e-6;
 /// A closed interval, for a guaranteed (and inclusion-monotone) enclosure of the distortion
 /// over a rectangle: a sub-rectangle always gets a sub-enclosure, so a block's verdict is
-/// never less conservative than its voxels' verdicts.
+/// never less conservative than its voxels' verdicts. It has what the lens model
+/// (geometry/lens.h) needs: sums, products with intervals and numbers, and a tight square.
 struct Interval {
   double lo, hi;
 };
 Interval operator+(Interval a, Interval b) { return {a.lo + b.lo, a.hi + b.hi}; }
 Interval operator+(Interval a, double c) { return {a.lo + c, a.hi + c}; }
-Interval operator*(double c, Interval a) { return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo}; }
+Interval operator*(Interval a, double c) { return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo}; }
 Interval operator*(Interval a, Interval b) {
   const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
   return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])), std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
 }
-Interval sqr(Interval a) {
+/// The square, found by the lens model through argument-dependent lookup: [-1, 2]^2 = [0, 4].
+Interval lensSquare(const Interval& a) {
   const double l = a.lo * a.lo, h = a.hi * a.hi;
   if (a.lo <= 0 && a.hi >= 0) return {0.0, std::max(l, h)};
   return {std::min(l, h), std::max(l, h)};
@@ -85,8 +88,9 @@ SilhouetteEvidence::SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cam
     addView(masks[i], name, cam.width(), cam.height());
     View& v = views_.back();
     v.P = cam.projectionMatrix();
-    v.K = cam.K();
-    v.distortion = cam.distortion();
+    const Distortion& dist = cam.distortion();
+    v.lens = {dist.k1, dist.k2, dist.p1, dist.p2, dist.k3};
+    v.intrinsics = {cam.fx(), cam.fy(), cam.cx(), cam.cy(), cam.skew()};
     v.distorted = !cam.distortion().isZero();
     v.cam_from_world = cam.camFromWorld().matrix().topRows<3>();
     if (v.distorted) {
@@ -215,15 +219,10 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
   x1 = std::min(x1, v.nx1);
   y0 = std::max(y0, v.ny0);
   y1 = std::min(y1, v.ny1);
-  // OpenCV's model evaluated in interval arithmetic over [x0, x1] x [y0, y1].
-  const Distortion& d = v.distortion;
-  const Interval X{x0, x1}, Y{y0, y1};
-  const Interval x2 = sqr(X), y2 = sqr(Y), r2 = x2 + y2, xy = X * Y;
-  const Interval radial = (r2 * ((r2 * ((d.k3 * r2) + d.k2)) + d.k1)) + 1.0;
-  const Interval xd = (X * radial) + ((2.0 * d.p1) * xy) + (d.p2 * (r2 + (2.0 * x2)));
-  const Interval yd = (Y * radial) + (d.p1 * (r2 + (2.0 * y2))) + ((2.0 * d.p2) * xy);
-  const Interval u = (v.K(0, 0) * xd) + (v.K(0, 1) * yd) + v.K(0, 2);
-  const Interval w = (v.K(1, 1) * yd) + v.K(1, 2);
+  // The lens model evaluated in interval arithmetic over [x0, x1] x [y0, y1].
+  Interval xd, yd, u, w;
+  distortNormalized(v.lens.data(), Interval{x0, x1}, Interval{y0, y1}, &xd, &yd);
+  normalizedToPixel(v.intrinsics.data(), xd, yd, &u, &w);
   return classifyRect(v, u.lo, w.lo, u.hi, w.hi, partial);
 }
 
@@ -239,10 +238,9 @@ Classification SilhouetteEvidence::classifyVoxel(int view, const openvdb::Coord&
   } else {
     const double x = h.x() / h.z(), y = h.y() / h.z();
     if (x < v.nx0 || x > v.nx1 || y < v.ny0 || y > v.ny1) return {Verdict::Full, false};
-    const Eigen::Vector2d d = v.distortion.distort(Eigen::Vector2d(x, y));
-    const Eigen::Vector3d p = v.K * Eigen::Vector3d(d.x(), d.y(), 1.0);
-    u = p.x();
-    w = p.y();
+    double xd, yd;
+    distortNormalized(v.lens.data(), x, y, &xd, &yd);
+    normalizedToPixel(v.intrinsics.data(), xd, yd, &u, &w);
   }
   const double fi = std::floor(u + 0.5), fj = std::floor(w + 0.5);
   if (!(fi >= 0 && fi < v.width && fj >= 0 && fj < v.height)) return {Verdict::Full, false};

@@ -1,6 +1,7 @@
 #include "vdbscan/geometry/camera.h"
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
 
 #include <Eigen/LU>
 #include <Eigen/QR>
@@ -13,20 +14,32 @@ namespace vdbscan {
 
 namespace {
 
-// Distorted point and the Jacobian d(distorted)/d(undistorted) of OpenCV's model.
+// Distorted point (the lens model of geometry/lens.h) and the Jacobian
+// d(distorted)/d(undistorted) of OpenCV's model.
 void distortWithJacobian(const Distortion& d, const Eigen::Vector2d& p, Eigen::Vector2d* out,
                          Eigen::Matrix2d* jac) {
-  const double x = p.x(), y = p.y();
-  const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
-  (*out) << x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x),
-      y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
+  const double c[5] = {d.k1, d.k2, d.p1, d.p2, d.k3};
+  double xd, yd;
+  distortNormalized(c, p.x(), p.y(), &xd, &yd);
+  (*out) << xd, yd;
   if (jac) {
+    const double x = p.x(), y = p.y();
+    const double r2 = x * x + y * y;
+    const double radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
     const double dradial = d.k1 + r2 * (2.0 * d.k2 + 3.0 * d.k3 * r2);  // d radial / d r2
     const double cross = 2.0 * x * y * dradial + 2.0 * d.p1 * x + 2.0 * d.p2 * y;
     (*jac) << radial + 2.0 * x * x * dradial + 2.0 * d.p1 * y + 6.0 * d.p2 * x, cross, cross,
         radial + 2.0 * y * y * dradial + 6.0 * d.p1 * y + 2.0 * d.p2 * x;
   }
+}
+
+// Pixel of a point in the camera frame: the lens model, then K.
+Eigen::Vector2d cameraToPixel(const Eigen::Matrix3d& K, const Distortion& distortion, const Eigen::Vector3d& pc) {
+  const Eigen::Vector2d d = distortion.distort(Eigen::Vector2d(pc.x() / pc.z(), pc.y() / pc.z()));
+  const double k[5] = {K(0, 0), K(1, 1), K(0, 2), K(1, 2), K(0, 1)};
+  Eigen::Vector2d pixel;
+  normalizedToPixel(k, d.x(), d.y(), &pixel.x(), &pixel.y());
+  return pixel;
 }
 
 }  // namespace
@@ -174,18 +187,13 @@ Matrix34d Camera::projectionMatrix() const {
 }
 
 Eigen::Vector2d Camera::project(const Eigen::Vector3d& point_in_world) const {
-  const Eigen::Vector3d pc = cam_from_world_ * point_in_world;
-  const Eigen::Vector2d d = distortion_.distort(Eigen::Vector2d(pc.x() / pc.z(), pc.y() / pc.z()));
-  return Eigen::Vector2d(K_(0, 0) * d.x() + K_(0, 1) * d.y() + K_(0, 2),
-                         K_(1, 1) * d.y() + K_(1, 2));
+  return cameraToPixel(K_, distortion_, cam_from_world_ * point_in_world);
 }
 
 bool Camera::project(const Eigen::Vector3d& point_in_world, Eigen::Vector2d* pixel) const {
   const Eigen::Vector3d pc = cam_from_world_ * point_in_world;
   if (!(pc.z() > 0)) return false;
-  const Eigen::Vector2d d = distortion_.distort(Eigen::Vector2d(pc.x() / pc.z(), pc.y() / pc.z()));
-  *pixel = Eigen::Vector2d(K_(0, 0) * d.x() + K_(0, 1) * d.y() + K_(0, 2),
-                           K_(1, 1) * d.y() + K_(1, 2));
+  *pixel = cameraToPixel(K_, distortion_, pc);
   return true;
 }
 

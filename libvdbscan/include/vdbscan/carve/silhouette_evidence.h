@@ -25,6 +25,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -73,8 +74,10 @@ class SilhouetteEvidence : public Evidence {
     bool distorted = false;
     Matrix34d P = Matrix34d::Zero();             ///< world -> homogeneous pixel (pinhole)
     Matrix34d cam_from_world = Matrix34d::Zero();  ///< [R | t], for the distorted path
-    Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-    Distortion distortion;
+    /// The lens model's coefficients (geometry/lens.h) for the distorted path: k1 k2 p1 p2 k3,
+    /// and fx fy cx cy skew.
+    std::array<double, 5> lens{};
+    std::array<double, 5> intrinsics{};
     /// Undistorted normalised coordinates that can reach the image (bounding box of the
     /// undistorted image border, padded): outside it a point projects outside the image.
     double nx0 = 0, nx1 = 0, ny0 = 0, ny1 = 0;
