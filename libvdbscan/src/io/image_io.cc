@@ -1,5 +1,6 @@
 #include "vdbscan/io/image_io.h"
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 
@@ -14,15 +15,9 @@
 namespace vdbscan {
 
 namespace fs = std::filesystem;
+using io_internal::lowerExtension;
 
 namespace {
-
-std::string lowerExtension(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return ext;
-}
 
 // IoError unless `path` is a readable regular file; cv::imread alone cannot tell a missing
 // file from a corrupt one.
@@ -163,6 +158,20 @@ cv::Size readImageSize(const std::string& path) {
   if (ok) return size;
   // Unknown format or a header this parser does not follow: let OpenCV decide.
   return readImage(path, cv::IMREAD_UNCHANGED).size();
+}
+
+std::vector<std::string> listImageFiles(const std::string& folder) {
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) throw IoError(folder + ": not a folder");
+  std::vector<std::string> out;
+  for (const fs::path& f : io_internal::listFiles(folder)) {
+    if (io_internal::isImageExtension(f.extension().string(), io_internal::ImageKind::Photo)) out.push_back(f.string());
+  }
+  if (out.empty()) {
+    throw InputError(folder + ": no image (" + io_internal::imageExtensionList(io_internal::ImageKind::Photo) +
+                     ") in the folder");
+  }
+  return out;
 }
 
 void writeImage(const std::string& path, const cv::Mat& image) {

@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -29,11 +30,7 @@ namespace fs = std::filesystem;
 
 bool isSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
 
-std::string lowerExtension(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
+using io_internal::lowerExtension;
 
 /// A token quoted for an error message, cut short so that a binary blob stays readable.
 std::string quotedToken(std::string_view token) {

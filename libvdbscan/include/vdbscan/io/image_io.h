@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <string>
+#include <vector>
 
 namespace vdbscan {
 
@@ -25,6 +26,10 @@ cv::Mat readMask(const std::string& path);
 /// Width and height in pixels, read from the file header for PNG, JPEG and PPM/PGM/PBM
 /// (no decoding) and by decoding for any other format. Same errors as readImage().
 cv::Size readImageSize(const std::string& path);
+
+/// The photographs directly in `folder` (.png .jpg .jpeg .ppm .pgm .pnm, any case), sorted by
+/// file name. IoError when `folder` is not a folder; InputError when it holds no photograph.
+std::vector<std::string> listImageFiles(const std::string& folder);
 
 /// Writes `image` atomically (temporary file, then rename); the format follows the extension
 /// (case-insensitive): .png (8/16-bit, 1/3/4 channels), .jpg/.jpeg (8-bit, 1/3 channels,
