@@ -5,6 +5,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "mesh/mesh_checks.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
@@ -57,21 +59,25 @@ openvdb::FloatGrid::Ptr boxGrid(const OrientedBox& box, double voxel, float band
   return grid;
 }
 
+// NaN for an empty set, so that every comparison with it fails.
 double median(std::vector<double> v) {
-  if (v.empty()) return -1;
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
   std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
   return v[v.size() / 2];
 }
 
 // Median distance to the true surface of the vertices whose cell (the unit cell of index space
 // holding the vertex; every placement here keeps the vertex in its cell) has its centre within
-// `near` of an edge or corner of the box: the cells the feature passes through.
-double featureError(const std::vector<Eigen::Vector3d>& vertices, const OrientedBox& box, double voxel, double near) {
+// `near` of an edge or corner of the box: the cells the feature passes through. There must be
+// such vertices (`what` names the mesh in the failure).
+double featureError(const std::vector<Eigen::Vector3d>& vertices, const OrientedBox& box, double voxel, double near,
+                    const std::string& what) {
   std::vector<double> d;
   for (const auto& v : vertices) {
     const Eigen::Vector3d centre = ((v / voxel).array().floor() + 0.5).matrix() * voxel;
     if (box.edgeDistance(centre) < near) d.push_back(std::abs(box.sdf(v)));
   }
+  EXPECT_FALSE(d.empty()) << what << ": no vertex in a cell on an edge or corner";
   return median(d);
 }
 
@@ -95,8 +101,9 @@ FeatureResult compare(const OrientedBox& box, double voxel, const std::string& n
   std::vector<Eigen::Vector3d> vdb_vertices;
   for (const auto& p : points) vdb_vertices.emplace_back(p[0], p[1], p[2]);
   const double near = 0.5 * voxel;
-  FeatureResult r{featureError(mp.vertices, box, voxel, near) / voxel, featureError(ms.vertices, box, voxel, near) / voxel,
-                  featureError(vdb_vertices, box, voxel, near) / voxel};
+  FeatureResult r{featureError(mp.vertices, box, voxel, near, name + " plain") / voxel,
+                  featureError(ms.vertices, box, voxel, near, name + " sharp") / voxel,
+                  featureError(vdb_vertices, box, voxel, near, name + " volumeToMesh") / voxel};
   // Volume of the sharp mesh against the exact one.
   const double volume = 8 * box.half.prod();
   const double vs = test::enclosedVolumeOf(ms), vp = test::enclosedVolumeOf(mp);
@@ -116,6 +123,7 @@ TEST(SharpFeatures, RotatedBoxEdgesAreThreeTimesCloserWithTheQEF) {
   const OrientedBox box{{12.3, 8.7, 6.1}, {0.37, -0.21, 0.13}, rotation(23, {1, 2, 3})};
   const FeatureResult r = compare(box, 1.0, "box");
   EXPECT_LT(r.sharp * 3, r.plain);
+  EXPECT_LT(r.sharp * 3, r.openvdb);
 }
 
 TEST(SharpFeatures, CTTestPartEdgesAreThreeTimesCloserWithTheQEF) {
@@ -123,6 +131,7 @@ TEST(SharpFeatures, CTTestPartEdgesAreThreeTimesCloserWithTheQEF) {
   const OrientedBox part{{5.0, 20.0, 45.0}, {0.31, 0.17, -0.42}, rotation(17, {2, -1, 1})};
   const FeatureResult r = compare(part, 1.0, "test-part");
   EXPECT_LT(r.sharp * 3, r.plain);
+  EXPECT_LT(r.sharp * 3, r.openvdb);
 }
 
 }  // namespace
