@@ -70,10 +70,12 @@ void denseBench(benchmark::State& state, bool early_exit) {
     return;
   }
   const int n = static_cast<int>(state.range(0));
-  const Parallelism par{static_cast<int>(state.range(1))};
+  DenseHullOptions opt;
+  opt.early_exit = early_exit;
+  opt.parallelism = Parallelism{static_cast<int>(state.range(1))};
   DenseHullResult r;
   for (auto _ : state) {
-    r = denseVisualHull(d.masks, d.P, d.lo, d.hi, openvdb::Coord(n), DenseHullOptions{early_exit}, par);
+    r = denseVisualHull(d.masks, d.P, d.lo, d.hi, openvdb::Coord(n), opt);
     benchmark::DoNotOptimize(r.kept);
   }
   state.counters["kept"] = static_cast<double>(r.kept);
@@ -90,16 +92,16 @@ void sparseBench(benchmark::State& state) {
   }
   initializeOpenVDB();
   const int n = static_cast<int>(state.range(0));
-  const Parallelism par{static_cast<int>(state.range(1))};
   SilhouetteEvidence ev = SilhouetteEvidence::fromProjectionMatrices(d.masks, d.P);
   const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(d.lo.x(), d.lo.y(), d.lo.z()),
                                                          openvdb::Vec3d(d.hi.x(), d.hi.y(), d.hi.z()), openvdb::Coord(n));
   CarveOptions opt;
   opt.voxel_test = VoxelTest::Centre;
+  opt.parallelism = Parallelism{static_cast<int>(state.range(1))};
   CarveSummary s;
   openvdb::BoolGrid::Ptr grid;
   for (auto _ : state) {
-    grid = carve({&ev}, vol, opt, &s, par);
+    grid = carve({&ev}, vol, opt, &s);
     benchmark::DoNotOptimize(grid.get());
   }
   std::uint64_t visited = 0;

@@ -1,5 +1,6 @@
 // Dual marching cubes against OpenVDB's volumeToMesh on the same in-memory volumes, 1 and 2
-// threads. Peers outside C++ (VTK flying edges, scikit-image) run in benchmarks/mesher_peers.py
+// threads; the classic marching cubes and the topology check of the output beside them.
+// Peers outside C++ (VTK flying edges, scikit-image) run in benchmarks/mesher_peers.py
 // on the same volumes. Results: docs/benchmarks.md.
 //
 // Volumes:
@@ -24,6 +25,7 @@
 
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
+#include "vdbscan/mesh/marching_cubes.h"
 
 namespace {
 
@@ -120,7 +122,7 @@ void runDmc(benchmark::State& state, const std::string& name, bool end_to_end, b
   o.sharp_features = sharp;
   o.parallelism.threads = int(state.range(0));
   auto sparse = [&] {
-    auto grid = denseToSparseForMeshing(v->data.data(), v->dims, v->iso, true, 0.0f, o.parallelism);
+    auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, o);
     grid->setTransform(transformOf(*v));
     return grid;
   };
@@ -131,6 +133,48 @@ void runDmc(benchmark::State& state, const std::string& name, bool end_to_end, b
     benchmark::DoNotOptimize(mesh.vertices.data());
   }
   setTopologyCounters(state, mesh);
+}
+
+// The classic marching cubes (mesh/marching_cubes.h, the CT paper's reconstruction) on the same
+// sparse grid, meshing only.
+void BM_MC_MeshOnly(benchmark::State& state, const std::string& name) {
+  const Volume* v = requireVolume(state, name);
+  if (!v) return;
+  MesherOptions so;
+  so.iso = v->iso;
+  so.inside_above = true;
+  auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, so);
+  grid->setTransform(transformOf(*v));
+  MarchingCubesOptions o;
+  o.iso = v->iso;
+  o.inside_above = true;
+  o.parallelism.threads = int(state.range(0));
+  Mesh mesh;
+  for (auto _ : state) {
+    mesh = marchingCubes(*grid, o);
+    benchmark::DoNotOptimize(mesh.vertices.data());
+  }
+  setTopologyCounters(state, mesh);
+}
+
+// The topology check of a mesher's output (geometry/mesh_topology.h): closed, manifold,
+// oriented, genus of the dual marching cubes mesh of the volume (serial; items = faces).
+void BM_AnalyzeTopology(benchmark::State& state, const std::string& name) {
+  const Volume* v = requireVolume(state, name);
+  if (!v) return;
+  MesherOptions o;
+  o.iso = v->iso;
+  o.inside_above = true;
+  auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, o);
+  const Mesh mesh = meshGrid(*grid, o);
+  MeshTopology t;
+  for (auto _ : state) {
+    t = analyzeTopology(mesh);
+    benchmark::DoNotOptimize(t.genus);
+  }
+  state.SetItemsProcessed(state.iterations() * std::int64_t(mesh.faceCount()));
+  state.counters["faces"] = double(mesh.faceCount());
+  state.counters["genus"] = t.genus;
 }
 
 void BM_DMC_EndToEnd(benchmark::State& state, const std::string& name) { runDmc(state, name, true, false); }
@@ -170,6 +214,12 @@ void BM_VolumeToMesh_EndToEnd(benchmark::State& state, const std::string& name) 
 BENCHMARK_CAPTURE(BM_DMC_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_MeshOnly, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_MC_MeshOnly, synthetic, std::string("synthetic"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_AnalyzeTopology, synthetic, std::string("synthetic"))->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_DMC_Sharp_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -49,24 +49,27 @@ const Fixture& fixture() {
 
 void BM_Silhouette(benchmark::State& state) {
   const Fixture& f = fixture();
-  const Parallelism par{static_cast<int>(state.range(0))};
-  for (auto _ : state) benchmark::DoNotOptimize(renderSilhouette(*f.caster, f.camera, {}, par).data);
+  SilhouetteOptions o;
+  o.parallelism = Parallelism{static_cast<int>(state.range(0))};
+  for (auto _ : state) benchmark::DoNotOptimize(renderSilhouette(*f.caster, f.camera, o).data);
   state.SetItemsProcessed(state.iterations() * f.camera.width() * f.camera.height());
   state.SetLabel(f.scene + " " + std::to_string(f.caster->triangleCount()) + " tris");
 }
 
 void BM_Depth(benchmark::State& state) {
   const Fixture& f = fixture();
-  const Parallelism par{static_cast<int>(state.range(0))};
-  for (auto _ : state) benchmark::DoNotOptimize(renderDepth(*f.caster, f.camera, {}, par).data);
+  DepthOptions o;
+  o.parallelism = Parallelism{static_cast<int>(state.range(0))};
+  for (auto _ : state) benchmark::DoNotOptimize(renderDepth(*f.caster, f.camera, o).data);
   state.SetItemsProcessed(state.iterations() * f.camera.width() * f.camera.height());
   state.SetLabel(f.scene + " " + std::to_string(f.caster->triangleCount()) + " tris");
 }
 
 void BM_Color(benchmark::State& state) {
   const Fixture& f = fixture();
-  const Parallelism par{static_cast<int>(state.range(0))};
-  for (auto _ : state) benchmark::DoNotOptimize(renderColor(*f.caster, f.camera, {}, par).data);
+  ColorOptions o;
+  o.parallelism = Parallelism{static_cast<int>(state.range(0))};
+  for (auto _ : state) benchmark::DoNotOptimize(renderColor(*f.caster, f.camera, o).data);
   state.SetItemsProcessed(state.iterations() * f.camera.width() * f.camera.height());
   state.SetLabel(f.scene + " " + std::to_string(f.caster->triangleCount()) + " tris");
 }

@@ -7,8 +7,8 @@
 #include "turntable_flags.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/workspace.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/turntable/segmentation.h"
 #include "vdbscan/turntable/silhouettes.h"
 
 namespace vdbscan::cli {
@@ -40,28 +40,32 @@ void setup(CLI::App& app) {
 
 int run(Context& ctx) {
   const TurntableFlags& f = opt.turntable;
-  const VisualHullOptions ho = hullOptions(f);
-  const SilhouetteInputOptions so = silhouetteOptions(f);
+  VisualHullOptions ho = hullOptions(f);
+  ho.parallelism = ctx.parallelism;
+  SilhouetteInputOptions so = f.silhouettes;
+  so.parallelism = ctx.parallelism;
   Dataset ds;
   {
     Timer t(ctx, "open");
-    ds = openDataset(f.dataset, datasetOptions(f));
+    ds = openDataset(f.dataset, f.dataset_options);
   }
   ctx.addInput(f.dataset);
   ctx.addInput(ds.camera_file);
   SilhouetteInputs in;
   {
     Timer t(ctx, "masks");
-    in = loadSilhouettes(ds, so, ctx.parallelism, ctx.progress);
+    in = loadSilhouettes(ds, so, ctx.progress);
   }
   const CameraSet& cameras = in.cameras;
   const std::string masks_source = in.masks_source == "files" ? "files" : "segment " + in.masks_source;
   VisualHullSummary hs;
-  Workspace ws(1.0);
+  openvdb::BoolGrid::Ptr solid;
   {
     Timer t(ctx, "carve");
-    ws = visualHull(in.masks, cameras, ho, &hs, ctx.parallelism, ctx.progress);
+    solid = visualHull(in.masks, cameras, ho, &hs, ctx.progress);
   }
+  Workspace ws(solid->transformPtr());
+  ws.insert("solid", solid);
 
   nlohmann::json params = toJson(f);
   params["box"] = {hs.box.min().x(), hs.box.min().y(), hs.box.min().z(), hs.box.max().x(), hs.box.max().y(), hs.box.max().z()};
@@ -79,27 +83,11 @@ int run(Context& ctx) {
   ctx.report["parameters"] = params;
 
   auto& s = ctx.report["summary"];
-  s["views"] = hs.views;
+  s = hs.toJson();
   s["view_names"] = nlohmann::json::array();
   for (const auto& c : cameras) s["view_names"].push_back(c.name());
-  s["kept_voxels"] = hs.carve.kept_voxels;
-  s["volume_voxels"] = hs.carve.volume_voxels;
-  s["resolution"] = {hs.resolution[0], hs.resolution[1], hs.resolution[2]};
-  s["voxel_size"] = {hs.voxel_size[0], hs.voxel_size[1], hs.voxel_size[2]};
-  s["volume"] = hs.volume;
-  s["box_view_tests"] = hs.carve.box_view_tests;
-  s["voxel_view_tests"] = hs.carve.voxel_view_tests;
-  s["levels"] = nlohmann::json::array();
-  for (const auto& l : hs.carve.levels) {
-    s["levels"].push_back({{"block", l.block}, {"visited", l.visited}, {"empty", l.empty}, {"full", l.full}, {"split", l.split}});
-  }
-  s["carve_s"] = hs.carve.carve_s;
 
-  std::ostringstream line;
-  line << "hull of " << hs.views << " views: " << hs.carve.kept_voxels << " voxels kept of " << hs.carve.volume_voxels
-       << " (" << hs.resolution[0] << "x" << hs.resolution[1] << "x" << hs.resolution[2] << ", voxel "
-       << hs.voxel_size[0] << "), " << hs.seconds << " s";
-  ctx.print(line.str());
+  ctx.print(hs.briefReport());
   std::ostringstream box;
   box << "  working box (" << hs.box_source << ") " << hs.box.min().transpose() << " .. " << hs.box.max().transpose()
       << "; hull volume " << hs.volume << " (" << ws.meta("units") << ")^3";

@@ -19,10 +19,7 @@ struct MeshCommandOptions {
   std::string inside = "auto";
   std::string colors;
   std::string labels;
-  double iso = 0.0;
-  bool sharp = false;
-  bool triangles = false;
-  bool no_normals = false;
+  MesherOptions mesher;  ///< --iso, --sharp, --triangles, --no-normals
 } opt;
 
 void setup(CLI::App& app) {
@@ -39,17 +36,19 @@ void setup(CLI::App& app) {
   app.add_option("WORKSPACE", opt.input, "A workspace .vdb (or any .vdb file)")->required()->check(CLI::ExistingFile);
   app.add_option("--grid", opt.grid, "Grid to mesh (default: the only grid of the file, else 'sdf')");
   app.add_option("--out", opt.out, "Output mesh (.ply, .obj or .stl)")->required();
-  app.add_option("--iso", opt.iso, "Iso value in the grid's units (default 0; ignored for masks)");
+  app.add_option("--iso", opt.mesher.iso, "Iso value in the grid's units (ignored for masks)")->capture_default_str();
   app.add_option("--inside", opt.inside,
                  "Which side is inside: 'below' (level sets, distances: value <= iso), 'above' (CT "
                  "density: value >= iso), or 'auto' (above for fog volumes and grids named "
                  "'density', else below)")
       ->check(CLI::IsMember({"auto", "above", "below"}));
-  app.add_flag("--sharp", opt.sharp, "Sharp features: place vertices by a QEF of the tangent planes (keeps edges and corners)");
-  app.add_flag("--triangles", opt.triangles, "Write triangles instead of quads");
+  app.add_flag("--sharp", opt.mesher.sharp_features,
+               "Sharp features: place vertices by a QEF of the tangent planes (keeps edges and corners)");
+  app.add_flag("--triangles", opt.mesher.triangles, "Write triangles instead of quads");
   app.add_option("--colors", opt.colors, "Vec3s grid of per-vertex colours (0..1 or 0..255)");
   app.add_option("--labels", opt.labels, "Int32 grid of per-face labels (value at the inside sample)");
-  app.add_flag("--no-normals", opt.no_normals, "Do not compute vertex normals");
+  app.add_flag_function("--no-normals", [](std::int64_t) { opt.mesher.normals = false; },
+                        "Do not compute vertex normals");
 }
 
 int run(Context& ctx) {
@@ -65,11 +64,7 @@ int run(Context& ctx) {
   }
   const openvdb::GridBase::Ptr base = ws.base(name);
 
-  MesherOptions mo;
-  mo.iso = opt.iso;
-  mo.sharp_features = opt.sharp;
-  mo.triangles = opt.triangles;
-  mo.normals = !opt.no_normals;
+  MesherOptions mo = opt.mesher;
   mo.parallelism = ctx.parallelism;
   if (opt.inside == "auto") {
     mo.inside_above = base->getGridClass() == openvdb::GRID_FOG_VOLUME || name == "density";
@@ -122,9 +117,8 @@ int run(Context& ctx) {
   p["triangles"] = mo.triangles;
   p["threads"] = ctx.parallelism.threads;
   auto& s = ctx.report["summary"];
+  s.update(summary.toJson());
   s.update(meshFacts(mesh, topo));
-  s["cells"] = summary.cells;
-  s["split_vertices"] = summary.split_vertices;
   s["area"] = surfaceArea(mesh);
   s["volume"] = enclosedVolume(mesh);
   std::ostringstream line;

@@ -3,7 +3,6 @@
 #include <sstream>
 
 #include "command.h"
-#include "mesh_report.h"
 #include "turntable_flags.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
@@ -18,10 +17,7 @@ namespace {
 struct ReconstructCliOptions {
   TurntableFlags turntable;
   std::string out;
-  std::string method = "hull";
-  bool no_color = false;
-  bool quads = false;
-  bool sharp = false;
+  ReconstructOptions options;  ///< --method, --no-color, --quads, --sharp
 } opt;
 
 void setup(CLI::App& app) {
@@ -42,34 +38,32 @@ void setup(CLI::App& app) {
       "  vdbscan reconstruct ../shared/data/middlebury/dinoSparseRing --resolution 256 --out out/dino");
   addTurntableFlags(app, opt.turntable);
   app.add_option("--out", opt.out, "Output folder (created)")->required();
-  app.add_option("--method", opt.method, "hull (space-carving and gvc are planned)")->capture_default_str();
-  app.add_flag("--no-color", opt.no_color, "Do not sample vertex colours from the photographs");
-  app.add_flag("--quads", opt.quads, "Write quads instead of triangles");
-  app.add_flag("--sharp", opt.sharp, "Sharp-feature placement of the dual vertices (QEF)");
+  addEnumOption(app, "--method", opt.options.method, "Carving (hull; space-carving and gvc are planned)");
+  ReconstructOptions& ro = opt.options;
+  app.add_flag_function("--no-color", [&ro](std::int64_t) { ro.color = false; },
+                        "Do not sample vertex colours from the photographs");
+  app.add_flag_function("--quads", [&ro](std::int64_t) { ro.triangles = false; }, "Write quads instead of triangles");
+  app.add_flag("--sharp", opt.options.sharp_features, "Sharp-feature placement of the dual vertices (QEF)");
 }
 
 int run(Context& ctx) {
   const TurntableFlags& f = opt.turntable;
-  ReconstructOptions ro;
-  ro.method = opt.method;
+  ReconstructOptions ro = opt.options;
   ro.hull = hullOptions(f);
-  ro.silhouettes = silhouetteOptions(f);
-  ro.color = !opt.no_color;
-  ro.triangles = !opt.quads;
-  ro.sharp_features = opt.sharp;
-  std::string why;
-  if (!ro.validate(&why)) throw InputError(why);
+  ro.silhouettes = f.silhouettes;
+  ro.parallelism = ctx.parallelism;
+  ro.validate();
 
   Dataset ds;
   {
     Timer t_open(ctx, "open");
-    ds = openDataset(f.dataset, datasetOptions(f));
+    ds = openDataset(f.dataset, f.dataset_options);
   }
   ctx.addInput(f.dataset);
   ctx.addInput(ds.camera_file);
 
-  const Reconstruction r = reconstructTurntable(ds, ro, ctx.parallelism, ctx.progress);
-  const ReconstructSummary& s = r.summary;
+  ReconstructSummary s;
+  const Reconstruction r = reconstructTurntable(ds, ro, &s, ctx.progress);
 
   namespace fs = std::filesystem;
   const std::string mesh_path = (fs::path(opt.out) / "mesh.ply").string();
@@ -91,35 +85,12 @@ int run(Context& ctx) {
   timings["mesh"] = s.mesh_s;
   timings["color"] = s.color_s;
   ctx.report["parameters"] = toJson(f);
-  ctx.report["parameters"]["method"] = opt.method;
-  ctx.report["parameters"]["color"] = !opt.no_color;
-  ctx.report["parameters"]["triangles"] = !opt.quads;
-  ctx.report["parameters"]["sharp"] = opt.sharp;
-  const openvdb::Vec3d vs = s.hull.voxel_size;
-  ctx.report["summary"] = {
-      {"images", s.images},
-      {"views_used", s.views_used.size()},
-      {"view_indices", s.views_used},
-      {"masks", s.masks_source},
-      {"foreground_fraction", s.foreground_fraction},
-      {"working_box", {{s.hull.box.min().x(), s.hull.box.min().y(), s.hull.box.min().z()},
-                       {s.hull.box.max().x(), s.hull.box.max().y(), s.hull.box.max().z()}}},
-      {"box_source", s.hull.box_source},
-      {"resolution", {s.hull.resolution.x(), s.hull.resolution.y(), s.hull.resolution.z()}},
-      {"voxel_size", {vs[0], vs[1], vs[2]}},
-      {"kept_voxels", s.kept_voxels},
-      {"volume", s.hull.volume},
-      {"mesh", meshFacts(r.mesh, s.topology)},
-      {"unseen_vertices", s.colorize.unseen_vertices},
-      {"carve", s.hull.carve.briefReport()}};
-
-  std::ostringstream line;
-  line << "reconstructed " << ds.folder << " from " << s.views_used.size() << " of " << s.images << " views ("
-       << s.masks_source << " masks): " << s.kept_voxels << " voxels at " << s.hull.resolution.x() << "x"
-       << s.hull.resolution.y() << "x" << s.hull.resolution.z() << ", mesh " << s.mesh_vertices << " vertices "
-       << s.mesh_faces << " faces (" << meshFactsLine(s.topology) << ")"
-       << ", " << s.total_s << " s";
-  ctx.print(line.str());
+  ctx.report["parameters"]["method"] = toString(ro.method);
+  ctx.report["parameters"]["color"] = ro.color;
+  ctx.report["parameters"]["triangles"] = ro.triangles;
+  ctx.report["parameters"]["sharp"] = ro.sharp_features;
+  ctx.report["summary"] = s.toJson();
+  ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
   ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path);
   return kExitOk;
 }

@@ -1,5 +1,5 @@
 // `vdbscan segment DATASET --method NAME --out MASKDIR`: silhouette masks from photographs.
-#include <algorithm>
+#include <array>
 #include <filesystem>
 #include <sstream>
 
@@ -14,18 +14,16 @@ namespace {
 struct SegmentCliOptions {
   std::string dataset;
   std::string out;
-  std::string method = "threshold";
-  double threshold = 0.19;
-  int dilate = 10;
-  int erode = 7;
-  double edge_threshold = 12.0;
-  int edge_close = 3;
-  std::string background;
-  double difference = 0.1;
-  std::vector<int> key = {0, 0, 255};
-  double key_distance = 0.35;
-  bool largest = false;
+  SegmentOptions segment;  ///< every method's parameters, the library's defaults
+  std::string background;  ///< --background: the plate's file
 } opt;
+
+/// A key colour B, G, R (the library's order) as the command line writes it, R,G,B.
+std::vector<int> rgbOf(const std::array<int, 3>& bgr) { return {bgr[2], bgr[1], bgr[0]}; }
+
+std::string rgbText(const std::array<int, 3>& bgr) {
+  return std::to_string(bgr[2]) + "," + std::to_string(bgr[1]) + "," + std::to_string(bgr[0]);
+}
 
 void setup(CLI::App& app) {
   app.description(
@@ -42,66 +40,44 @@ void setup(CLI::App& app) {
       "Examples:\n"
       "  vdbscan segment ../shared/data/middlebury/dinoSparseRing --out masks/dino\n"
       "  vdbscan segment shots --method colorkey --key 0,0,255 --dilate 2 --erode 2 --out shots/masks");
+  SegmentOptions& so = opt.segment;
   app.add_option("DATASET", opt.dataset, "Folder of photographs (PNG, JPEG, PPM)")->required();
   app.add_option("--out", opt.out, "Mask folder (created)")->required();
-  app.add_option("--method", opt.method, "threshold|otsu|edges|background|colorkey")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"threshold", "otsu", "edges", "background", "colorkey"}));
-  app.add_option("--threshold", opt.threshold, "threshold: brightest channel / 255 above this is object")
+  addEnumOption(app, "--method", so.method, "Segmentation method");
+  app.add_option("--threshold", so.threshold, "threshold: brightest channel / 255 above this is object")
       ->capture_default_str();
-  app.add_option("--dilate", opt.dilate, "Dilation radius after segmenting, px")->capture_default_str();
-  app.add_option("--erode", opt.erode, "Erosion radius after the dilation, px")->capture_default_str();
-  app.add_option("--edge-threshold", opt.edge_threshold, "edges: gradient magnitude, grey levels per px")
+  app.add_option("--dilate", so.dilate_px, "Dilation radius after segmenting, px")->capture_default_str();
+  app.add_option("--erode", so.erode_px, "Erosion radius after the dilation, px")->capture_default_str();
+  app.add_option("--edge-threshold", so.edge_threshold, "edges: gradient magnitude, grey levels per px")
       ->capture_default_str();
-  app.add_option("--edge-close", opt.edge_close, "edges: closing radius joining edge fragments, px")
+  app.add_option("--edge-close", so.edge_close_px, "edges: closing radius joining edge fragments, px")
       ->capture_default_str();
   app.add_option("--background", opt.background, "background: photograph of the empty backdrop");
-  app.add_option("--difference", opt.difference, "background: largest channel difference / 255 above this is object")
+  app.add_option("--difference", so.difference_threshold,
+                 "background: largest channel difference / 255 above this is object")
       ->capture_default_str();
-  app.add_option("--key", opt.key, "colorkey: backdrop colour R,G,B (0..255)")->delimiter(',')->expected(3);
-  app.add_option("--key-distance", opt.key_distance, "colorkey: colour distance / 255 above this is object")
+  app.add_option_function<std::vector<int>>(
+         "--key", [&so](const std::vector<int>& rgb) { so.key_bgr = {rgb[2], rgb[1], rgb[0]}; },
+         "colorkey: backdrop colour R,G,B (0..255)")
+      ->delimiter(',')
+      ->expected(3)
+      ->default_str(rgbText(so.key_bgr));
+  app.add_option("--key-distance", so.key_distance, "colorkey: colour distance / 255 above this is object")
       ->capture_default_str();
-  app.add_flag("--largest", opt.largest, "Keep only the largest object region of each mask");
-}
-
-std::vector<std::string> listImages(const std::string& folder) {
-  namespace fs = std::filesystem;
-  if (!fs::is_directory(folder)) throw IoError(folder + ": not a folder");
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(folder)) {
-    if (!e.is_regular_file()) continue;
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".ppm" || ext == ".pgm" || ext == ".pnm") {
-      out.push_back(e.path().string());
-    }
-  }
-  std::sort(out.begin(), out.end());
-  if (out.empty()) throw InputError(folder + ": no image (PNG, JPEG, PPM, PGM) in the folder");
-  return out;
+  app.add_flag("--largest", so.largest_component, "Keep only the largest object region of each mask");
 }
 
 int run(Context& ctx) {
-  SegmentOptions so;
-  so.method = parseSegmentMethod(opt.method);
-  so.threshold = opt.threshold;
-  so.dilate_px = opt.dilate;
-  so.erode_px = opt.erode;
-  so.edge_threshold = opt.edge_threshold;
-  so.edge_close_px = opt.edge_close;
-  so.difference_threshold = opt.difference;
-  so.key_bgr = {opt.key[2], opt.key[1], opt.key[0]};
-  so.key_distance = opt.key_distance;
-  so.largest_component = opt.largest;
+  SegmentOptions so = opt.segment;
+  so.parallelism = ctx.parallelism;
   if (so.method == SegmentMethod::Background) {
     if (opt.background.empty()) throw InputError("segment: --method background needs --background FILE");
     so.background = readImage(opt.background);
     ctx.addInput(opt.background);
   }
-  std::string why;
-  if (!so.validate(&why)) throw InputError("segment: " + why);
+  so.validate();
 
-  const std::vector<std::string> paths = listImages(opt.dataset);
+  const std::vector<std::string> paths = listImageFiles(opt.dataset);
   ctx.addInput(opt.dataset);
   std::vector<cv::Mat> images;
   {
@@ -117,7 +93,7 @@ int run(Context& ctx) {
   std::vector<cv::Mat> masks;
   {
     Timer t(ctx, "segment");
-    masks = segmentImages(images, so, &summary, ctx.parallelism, ctx.progress);
+    masks = segmentImages(images, so, &summary, ctx.progress);
   }
   {
     Timer t(ctx, "write");
@@ -128,25 +104,25 @@ int run(Context& ctx) {
     }
   }
   auto& p = ctx.report["parameters"];
-  p["method"] = opt.method;
-  p["threshold"] = opt.threshold;
-  p["dilate_px"] = opt.dilate;
-  p["erode_px"] = opt.erode;
+  p["method"] = toString(so.method);
+  p["threshold"] = so.threshold;
+  p["dilate_px"] = so.dilate_px;
+  p["erode_px"] = so.erode_px;
   if (so.method == SegmentMethod::Edges) {
-    p["edge_threshold"] = opt.edge_threshold;
-    p["edge_close_px"] = opt.edge_close;
+    p["edge_threshold"] = so.edge_threshold;
+    p["edge_close_px"] = so.edge_close_px;
   }
-  if (so.method == SegmentMethod::Background) p["difference"] = opt.difference;
+  if (so.method == SegmentMethod::Background) p["difference"] = so.difference_threshold;
   if (so.method == SegmentMethod::ColorKey) {
-    p["key_rgb"] = opt.key;
-    p["key_distance"] = opt.key_distance;
+    p["key_rgb"] = rgbOf(so.key_bgr);
+    p["key_distance"] = so.key_distance;
   }
-  p["largest"] = opt.largest;
+  p["largest"] = so.largest_component;
   auto& s = ctx.report["summary"];
   s["views"] = paths.size();
   s["foreground_fraction"] = nlohmann::json::object();
   s["thresholds"] = nlohmann::json::object();
-  ctx.print("segmented " + std::to_string(paths.size()) + " images with " + opt.method + " into " + opt.out);
+  ctx.print("segmented " + std::to_string(paths.size()) + " images with " + toString(so.method) + " into " + opt.out);
   for (std::size_t i = 0; i < paths.size(); ++i) {
     const std::string name = std::filesystem::path(paths[i]).stem().string();
     s["foreground_fraction"][name] = summary.foreground_fraction[i];

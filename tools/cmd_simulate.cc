@@ -289,6 +289,7 @@ int run(Context& ctx) {
   const bool built_in = isSceneName(args.scene);
   t.scene_name = args.scene;
   t.units = args.units.empty() ? defaultUnits(built_in, t.object_scale) : args.units;
+  t.parallelism = ctx.parallelism;
   t.validate();
   prepareFolder(args.out, args.overwrite);
 
@@ -326,7 +327,7 @@ int run(Context& ctx) {
   TurntableSummary s;
   {
     Timer timer(ctx, "render_and_write");
-    s = writeTurntable(scene, t, args.out, ctx.parallelism, ctx.progress);
+    s = writeTurntable(scene, t, args.out, ctx.progress);
   }
   ctx.addOutput(args.out);
   for (const auto& f : s.images) ctx.addOutput(f);
@@ -336,12 +337,7 @@ int run(Context& ctx) {
   ctx.addOutput(s.manifest);
 
   auto& sum = ctx.report["summary"];
-  sum["views"] = s.views;
-  sum["triangles"] = s.triangles;
-  sum["distance"] = s.distance;
-  sum["min_coverage"] = s.min_coverage;
-  sum["max_coverage"] = s.max_coverage;
-  sum["views_touching_border"] = s.views_touching_border;
+  sum = s.toJson();
   if (built_in) {
     const double k = t.object_scale;
     sum["ground_truth_volume"] = info.volume * k * k * k;
@@ -350,11 +346,7 @@ int run(Context& ctx) {
     sum["ground_truth_volume_exact"] = info.exact;
   }
 
-  std::ostringstream line;
-  line << "wrote " << s.views << " views of '" << args.scene << "' (" << s.triangles << " triangles) to "
-       << args.out << ": " << s.views << " images, " << s.views << " masks, cameras.json, ground_truth.ply, "
-       << "manifest.json";
-  ctx.print(line.str());
+  ctx.print(s.briefReport());
   std::ostringstream detail;
   detail << "  " << t.width << "x" << t.height << " px, focal " << t.focal_px << " px, camera distance "
          << s.distance << " " << (t.units == "unknown" ? "world units" : t.units) << ", elevation " << t.elevation_deg << " deg; object covers "

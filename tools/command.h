@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
@@ -59,6 +60,21 @@ struct CommandSpec {
   std::function<void(CLI::App&)> setup;  ///< adds the command's own flags and help text
   std::function<int(Context&)> run;      ///< returns the exit status (0 on success)
 };
+
+/// Adds the option `name` bound to an Options field of enum type: it takes the names of
+/// EnumNames<E> (only those of `allowed` when given), and --help lists them and shows the
+/// field's value at setup (the library's default) as the default.
+template <typename E>
+CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, const std::string& help,
+                           const std::vector<E>& allowed = {}) {
+  std::vector<std::string> names;
+  if (allowed.empty()) names = enumNames<E>();
+  for (E e : allowed) names.push_back(toString(e));
+  return app.add_option_function<std::string>(name, [&value](const std::string& text) { value = parseEnum<E>(text); },
+                                              help)
+      ->check(CLI::IsMember(names))
+      ->default_str(toString(value));
+}
 
 /// Called from a static initialiser in each cmd_*.cc. Returns true.
 bool registerCommand(CommandSpec spec);

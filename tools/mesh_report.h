@@ -1,5 +1,6 @@
 // What every command reports about a mesh it read or wrote, in one form: the JSON figures and
-// the one-line summary.
+// the one-line summary (the library's meshFactsJson and MeshTopology::briefReport, under the
+// names the commands use).
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -39,7 +39,6 @@ void checkExact(int n, std::uint64_t expected) {
         if (dense.at(i, j, k) && !acc.isValueOn(openvdb::Coord(i, j, k))) ++missing;
   EXPECT_EQ(missing, 0u);
   EXPECT_EQ(grid->activeVoxelCount(), dense.kept);
-  std::cout << summary.fullReport() << "\n";
 }
 
 TEST(Exactness, DinoDenseRule128) { checkExact(128, 533882); }

@@ -43,7 +43,7 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
   opt.resolution = resolution;
   opt.carve.voxel_test = mode;
   VisualHullSummary s;
-  auto solid = visualHull(masks, cameras, opt, &s).get<openvdb::BoolGrid>("solid");
+  const openvdb::BoolGrid::Ptr solid = visualHull(masks, cameras, opt, &s);
   // The automatic working box holds the object.
   const Eigen::AlignedBox3d truth = caster.bounds();
   EXPECT_TRUE(s.box.contains(truth)) << scene_name << ": box " << s.box.min().transpose() << " .. "
@@ -93,9 +93,10 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
   const MeshTopology topo = analyzeTopology(meshMask(*solid));
   r.closed = topo.closed;
   r.manifold = topo.manifold;
-  std::cout << scene_name << (distortion.isZero() ? "" : " (distorted)") << ": " << s.carve.briefReport()
-            << "; min IoU " << r.min_iou << "; completeness checks " << r.checked << ", violations " << r.violations
-            << "\n";
+  const std::string key = scene_name + (distortion.isZero() ? "" : "_distorted") + "_" + toString(mode);
+  ::testing::Test::RecordProperty(key + "_kept_voxels", std::to_string(s.carve.kept_voxels));
+  ::testing::Test::RecordProperty(key + "_min_iou", std::to_string(r.min_iou));
+  ::testing::Test::RecordProperty(key + "_violations", std::to_string(r.violations));
   return r;
 }
 

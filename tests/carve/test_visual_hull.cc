@@ -29,9 +29,9 @@ TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
   // a voxel footprint plus a pixel (IoU 0.946 .. 0.976 at this resolution), measured.
   ASSERT_EQ(opt.carve.voxel_test, VoxelTest::Centre);
   VisualHullSummary s;
-  Workspace ws = visualHull(dino.masks, dino.cameras, opt, &s);
-  auto solid = ws.get<openvdb::BoolGrid>("solid");
-  std::cout << s.carve.fullReport() << "\nbox " << s.box.min().transpose() << " .. " << s.box.max().transpose() << "\n";
+  const openvdb::BoolGrid::Ptr solid = visualHull(dino.masks, dino.cameras, opt, &s);
+  EXPECT_EQ(solid->getName(), "solid");
+  EXPECT_EQ(s.carve.kept_voxels, std::uint64_t(solid->activeVoxelCount()));
   ASSERT_GT(solid->activeVoxelCount(), 0);
   // Every active voxel's cube lies inside the published box grown by 10 % (tolerance: none).
   const Eigen::AlignedBox3d grown = publishedBox(dino, 0.10);
@@ -46,8 +46,8 @@ TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
   for (std::size_t v = 0; v < reproj.size(); ++v) {
     const double iou = maskIoU(reproj[v], dino.masks[v]);
     cv::Mat r = reproj[v] != 0, m = dino.masks[v] != 0;
-    std::cout << dino.names[v] << " IoU " << iou << " extra " << cv::countNonZero(r & ~m) << " missing " << cv::countNonZero(m & ~r) << " mask " << cv::countNonZero(m) << "\n";
-    EXPECT_GE(iou, 0.97) << dino.names[v];
+    EXPECT_GE(iou, 0.97) << dino.names[v] << ": extra " << cv::countNonZero(r & ~m) << " missing "
+                         << cv::countNonZero(m & ~r) << " of " << cv::countNonZero(m) << " mask pixels";
   }
 }
 
@@ -59,8 +59,10 @@ TEST(VisualHull, SerialAndParallelGiveTheSameGrid) {
     opt.resolution = 128;
     opt.box = publishedBox(dino, 0.05);
     opt.carve.voxel_test = mode;
-    auto a = visualHull(dino.masks, dino.cameras, opt, nullptr, Parallelism{1}).get<openvdb::BoolGrid>("solid");
-    auto b = visualHull(dino.masks, dino.cameras, opt, nullptr, Parallelism{2}).get<openvdb::BoolGrid>("solid");
+    opt.parallelism = Parallelism{1};
+    auto a = visualHull(dino.masks, dino.cameras, opt);
+    opt.parallelism = Parallelism{2};
+    auto b = visualHull(dino.masks, dino.cameras, opt);
     EXPECT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
     EXPECT_TRUE(a->tree().hasSameTopology(b->tree()));
     EXPECT_EQ(a->tree().leafCount(), b->tree().leafCount());
@@ -94,7 +96,45 @@ TEST(VisualHull, BadInputsGiveInputError) {
   EXPECT_THROW(visualHull({good}, {cam}, bad), InputError);
   CarveOptions co;
   co.start_block = 100;
-  EXPECT_FALSE(co.validate());
+  EXPECT_NE(test::inputErrorOf([&] { co.validate(); }).find("start_block"), std::string::npos);
+  VisualHullOptions vb;
+  vb.coarse_resolution = 2;
+  EXPECT_NE(test::inputErrorOf([&] { vb.validate(); }).find("coarse resolution"), std::string::npos);
+  vb = VisualHullOptions{};
+  vb.carve.voxel_block = 3;
+  EXPECT_NE(test::inputErrorOf([&] { vb.validate(); }).find("voxel_block"), std::string::npos);
+}
+
+TEST(VisualHull, DefaultOptionsAreValid) {
+  EXPECT_NO_THROW(CarveOptions{}.validate());
+  EXPECT_NO_THROW(VisualHullOptions{}.validate());
+  EXPECT_NO_THROW(ReprojectOptions{}.validate());
+  EXPECT_EQ(toString(VoxelTest::Centre), "centre");
+  EXPECT_EQ(parseEnum<VoxelTest>("footprint"), VoxelTest::Footprint);
+  EXPECT_EQ(parseEnum<ReprojectMode>("centre"), ReprojectMode::Centre);
+  EXPECT_THROW(parseEnum<VoxelTest>("corner"), InputError);
+}
+
+TEST(VisualHull, SummariesSerialiseThemselves) {
+  VisualHullSummary s;
+  s.views = 3;
+  s.carve.kept_voxels = 12;
+  s.carve.volume_voxels = 64;
+  s.carve.levels = {{4, 1, 0, 0, 1}, {1, 8, 2, 6, 0}};
+  s.resolution = openvdb::Coord(4);
+  s.voxel_size = openvdb::Vec3d(0.5);
+  s.box_source = "given";
+  const nlohmann::json j = s.toJson();
+  EXPECT_EQ(j["views"], 3);
+  EXPECT_EQ(j["kept_voxels"], 12);
+  EXPECT_EQ(j["volume_voxels"], 64);
+  EXPECT_EQ(j["levels"].size(), 2u);
+  EXPECT_EQ(j["levels"][1]["full"], 6);
+  EXPECT_EQ(j["resolution"][2], 4);
+  EXPECT_EQ(j["box_source"], "given");
+  EXPECT_EQ(s.briefReport().rfind("hull of 3 views: 12 voxels kept of 64 (4x4x4, voxel 0.5)", 0), 0u)
+      << s.briefReport();
+  EXPECT_EQ(s.carve.toJson()["levels"][0]["block"], 4);
 }
 
 }  // namespace
@@ -124,11 +164,11 @@ TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
   VisualHullOptions opt;
   opt.resolution = 32;
   opt.box = Eigen::AlignedBox3d(Eigen::Vector3d(-0.2, -0.2, -0.2), Eigen::Vector3d(0.2, 0.2, 0.2));
-  const auto base = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  const auto base = visualHull(masks, cams, opt);
   opt.carve.min_views = 4;
-  const auto all = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  const auto all = visualHull(masks, cams, opt);
   opt.carve.min_views = 5;
-  const auto none = visualHull(masks, cams, opt).get<openvdb::BoolGrid>("solid");
+  const auto none = visualHull(masks, cams, opt);
   EXPECT_GT(base->activeVoxelCount(), 1000);
   EXPECT_EQ(all->activeVoxelCount(), base->activeVoxelCount());
   EXPECT_EQ(none->activeVoxelCount(), 0);
@@ -153,7 +193,9 @@ TEST(VisualHull, ProgressCancelsTheCarve) {
   SilhouetteEvidence ev({m}, {cam});
   const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(-1, -1, 1), openvdb::Vec3d(1, 1, 3), openvdb::Coord(64));
   CancelAtOnce progress;
-  EXPECT_THROW(carve({&ev}, vol, CarveOptions{}, nullptr, Parallelism{2}, &progress), Cancelled);
+  CarveOptions co;
+  co.parallelism = Parallelism{2};
+  EXPECT_THROW(carve({&ev}, vol, co, nullptr, &progress), Cancelled);
 }
 
 }  // namespace

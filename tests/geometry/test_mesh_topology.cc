@@ -2,7 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 
 #include "geometry/mesh_fixtures.h"
@@ -154,17 +153,26 @@ TEST(MeshTopology, UnusedVerticesAndDegenerateFacesAreLeftOut) {
   EXPECT_THROW(analyzeTopology(bad), InputError);
 }
 
-TEST(MeshTopology, LargeQuadTorusIsFast) {
-  // 480,000 quads: the size of a mesher's output at moderate resolution.
+TEST(MeshTopology, LargeQuadTorus) {
+  // 480,000 quads: the size of a mesher's output at moderate resolution. Its speed is
+  // benchmarks/bench_mesher.cc's BM_AnalyzeTopology.
   const Mesh m = test::torusMesh(800, 600);
-  const auto t0 = std::chrono::steady_clock::now();
   const MeshTopology t = analyzeTopology(m);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   expectClosedManifoldOriented(t);
   EXPECT_EQ(t.genus, 1);
-  RecordProperty("analyze_seconds", std::to_string(seconds));
-  // Generous: a few hundred ms on one shared core in Release; minutes would mean a quadratic path.
-  EXPECT_LT(seconds, 10.0);
+  EXPECT_EQ(t.face_count, 480000u);
+}
+
+TEST(MeshTopology, BriefReportAndFacts) {
+  const MeshTopology t = analyzeTopology(test::torusMesh(8, 6));
+  EXPECT_EQ(t.briefReport(), "closed, manifold, oriented, 1 component(s), Euler characteristic 0, genus 1");
+  const nlohmann::json j = meshFactsJson(test::torusMesh(8, 6), t);
+  EXPECT_EQ(j["quads"], 48);
+  EXPECT_EQ(j["genus"], 1);
+  EXPECT_EQ(j["closed"], true);
+  Mesh open = test::torusMesh(8, 6);
+  open.quads.pop_back();
+  EXPECT_EQ(analyzeTopology(open).briefReport().rfind("OPEN (4 boundary edges), ", 0), 0u);
 }
 
 TEST(MeshArea, CubeIsExact) {

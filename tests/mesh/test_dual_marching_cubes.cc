@@ -166,7 +166,8 @@ TEST(DualMarchingCubes, SphereAreaAndVolumeWithinHalfPercent) {
     EXPECT_NEAR(a / area, 1.0, 0.005) << "sharp " << sharp;
     EXPECT_NEAR(v / volume, 1.0, 0.005) << "sharp " << sharp;
     std::cout << "[ sphere r=50 ] sharp=" << sharp << " area error " << 100 * (a / area - 1) << " %, volume error "
-              << 100 * (v / volume - 1) << " %, " << s.briefReport() << "\n";
+              << 100 * (v / volume - 1) << " %, " << s.cells << " cells, " << s.quads << " quads\n";
+    EXPECT_EQ(s.toJson()["cells"], s.cells);
     // Normals point outwards.
     ASSERT_EQ(m.normals.size(), m.vertices.size());
     double worst = 1;
@@ -255,10 +256,10 @@ TEST(DualMarchingCubes, MaterialAtTheDataBorderIsClosed) {
   // A dense block whose every sample is inside: the surface closes against the background.
   const openvdb::Coord dims(10, 12, 9);
   std::vector<float> data(std::size_t(dims.x()) * dims.y() * dims.z(), 2000.0f);
-  auto grid = denseToSparseForMeshing(data.data(), dims, 1590, true, 0.0f);
   MesherOptions o;
   o.iso = 1590;
   o.inside_above = true;
+  auto grid = denseToSparseForMeshing(data.data(), dims, 0.0f, o);
   const Mesh m = meshGrid(*grid, o);
   const auto t = test::checkTopology(m);
   EXPECT_TRUE(t.ok()) << t.problem;
@@ -290,7 +291,7 @@ TEST(DualMarchingCubes, DenseToSparseGivesTheSameMeshAsADenseCopy) {
       o.iso = inside_above ? iso : 1000.0 * double(scale) - iso;
       o.inside_above = inside_above;
       o.sharp_features = true;
-      auto sparse = denseToSparseForMeshing(data.data(), dims, o.iso, inside_above, background);
+      auto sparse = denseToSparseForMeshing(data.data(), dims, background, o);
       EXPECT_LT(sparse->tree().leafCount(), dense->tree().leafCount());
       const Mesh a = meshGrid(*dense, o), b = meshGrid(*sparse, o);
       ASSERT_FALSE(a.empty());
@@ -330,7 +331,7 @@ TEST(DualMarchingCubes, SamplesExactlyAtTheIsoValueAreInside) {
         MesherOptions o;
         o.iso = iso;
         o.inside_above = inside_above;
-        auto sparse = denseToSparseForMeshing(data.data(), dims, iso, inside_above, air);
+        auto sparse = denseToSparseForMeshing(data.data(), dims, air, o);
         for (const auto* g : {grid.get(), sparse.get()}) {
           const Mesh m = meshGrid(*g, o);
           EXPECT_EQ(m.quads.size(), 54u);
@@ -415,7 +416,7 @@ TEST(DualMarchingCubes, BadInputsThrowTheDocumentedErrors) {
   EXPECT_THROW(meshGrid(openvdb::FloatGrid(1.0f), o), InputError);
   EXPECT_NO_THROW(MesherOptions{}.validate());
   EXPECT_TRUE(meshGrid(openvdb::FloatGrid(1.0f)).empty());
-  EXPECT_THROW(denseToSparseForMeshing(nullptr, Coord(1), 0, false, 1.0f), InputError);
+  EXPECT_THROW(denseToSparseForMeshing(nullptr, Coord(1), 1.0f), InputError);
 }
 
 TEST(DualMarchingCubes, ProgressCancels) {

@@ -48,8 +48,13 @@ TEST(Turntable, WritesADataSetWhoseCamerasReprojectTheGroundTruthOntoTheMasks) {
   TurntableOptions o = smallRing(8);
   o.scene_name = "box";
   const Mesh box = makeScene("box");
-  const TurntableSummary s = writeTurntable(box, o, dir, Parallelism{2});
+  o.parallelism = Parallelism{2};
+  const TurntableSummary s = writeTurntable(box, o, dir);
   EXPECT_EQ(s.views, 8);
+  EXPECT_EQ(s.toJson()["views"], 8);
+  EXPECT_EQ(s.toJson()["views_touching_border"], 0);
+  EXPECT_EQ(s.briefReport(), "wrote 8 views of 'box' (12 triangles) to " + dir +
+                                 ": 8 images, 8 masks, cameras.json, ground_truth.ply, manifest.json");
   ASSERT_EQ(s.images.size(), 8u);
   EXPECT_EQ(fs::path(s.images[3]).filename(), "view_003.png");
   EXPECT_EQ(fs::path(s.masks[3]).parent_path().filename(), "masks");

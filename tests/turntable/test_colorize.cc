@@ -33,7 +33,9 @@ TEST(Colorize, OppositeViewsColourTheirOwnHemisphere) {
   for (int threads : {1, 2}) {
     Mesh m = sphere;
     ColorizeSummary summary;
-    colorizeFromViews(m, images, cams, {}, &summary, Parallelism{threads});
+    ColorizeOptions co;
+    co.parallelism = Parallelism{threads};
+    colorizeFromViews(m, images, cams, co, &summary);
     ASSERT_EQ(m.colors.size(), m.vertices.size());
     int red = 0, blue = 0, unseen = 0;
     for (std::size_t i = 0; i < m.vertices.size(); ++i) {

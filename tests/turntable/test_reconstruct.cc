@@ -30,14 +30,20 @@ TEST(Reconstruct, SimulatedTorusEndToEnd) {
   ASSERT_TRUE(ds.hasMasks());
   ReconstructOptions ro;
   ro.hull.resolution = 96;
-  const Reconstruction r = reconstructTurntable(ds, ro);
-  const ReconstructSummary& s = r.summary;
+  ReconstructSummary s;
+  const Reconstruction r = reconstructTurntable(ds, ro, &s);
   EXPECT_EQ(s.views_used.size(), 24u);
   EXPECT_EQ(s.masks_source, "files");
   EXPECT_TRUE(s.topology.closed);
   EXPECT_TRUE(s.topology.manifold);
   EXPECT_TRUE(s.topology.oriented);
   EXPECT_EQ(s.topology.genus, 1);
+  const nlohmann::json j = s.toJson();
+  EXPECT_EQ(j["views_used"], 24);
+  EXPECT_EQ(j["mesh"]["genus"], 1);
+  EXPECT_EQ(j["mesh"]["vertices"], r.mesh.vertices.size());
+  EXPECT_EQ(j["kept_voxels"], s.kept_voxels);
+  EXPECT_EQ(s.briefReport().rfind("from 24 of 24 views (files masks): ", 0), 0u) << s.briefReport();
   // The hull contains the object (conservative carving), and 24 views bound it tightly: the
   // torus' hull from a ring of views is at most a few tens of percent larger than the torus.
   const double mesh_volume = enclosedVolume(r.mesh);
@@ -66,10 +72,10 @@ TEST(Reconstruct, SimulatedTorusEndToEnd) {
 
 TEST(Reconstruct, RejectsUnknownMethod) {
   ReconstructOptions ro;
-  ro.method = "gvc";
-  std::string why;
-  EXPECT_FALSE(ro.validate(&why));
-  EXPECT_NE(why.find("gvc"), std::string::npos);
+  ro.method = ReconstructMethod::Gvc;
+  EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("gvc"), std::string::npos);
+  EXPECT_NO_THROW(ReconstructOptions{}.validate());
+  EXPECT_EQ(parseEnum<ReconstructMethod>("space-carving"), ReconstructMethod::SpaceCarving);
   Dataset empty;
   EXPECT_THROW(reconstructTurntable(empty, ro), InputError);
 }

@@ -101,13 +101,20 @@ TEST(Segmentation, BadInputsAndSummary) {
   SegmentOptions bad;
   bad.threshold = 1.5;
   EXPECT_THROW(segmentImage(cv::Mat(4, 4, CV_8UC1, cv::Scalar(0)), bad), InputError);
-  EXPECT_THROW(parseSegmentMethod("magic"), InputError);
-  EXPECT_EQ(parseSegmentMethod("otsu"), SegmentMethod::Otsu);
+  EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("threshold"), std::string::npos);
+  EXPECT_NO_THROW(SegmentOptions{}.validate());
+  EXPECT_THROW(parseEnum<SegmentMethod>("magic"), InputError);
+  EXPECT_EQ(parseEnum<SegmentMethod>("otsu"), SegmentMethod::Otsu);
+  EXPECT_EQ(toString(SegmentMethod::ColorKey), "colorkey");
   const cv::Mat img = discImage(cv::Scalar(150, 160, 170), cv::Scalar(15, 15, 15));
   SegmentSummary s;
-  segmentImages({img, img}, noMorphology(SegmentMethod::Threshold), &s, Parallelism{1});
+  SegmentOptions serial = noMorphology(SegmentMethod::Threshold);
+  serial.parallelism = Parallelism{1};
+  segmentImages({img, img}, serial, &s);
   ASSERT_EQ(s.foreground_fraction.size(), 2u);
   EXPECT_NEAR(s.foreground_fraction[0], kDiscArea / (kW * kH), kTol * kDiscArea / (kW * kH));
+  EXPECT_EQ(s.toJson()["foreground_fraction"].size(), 2u);
+  EXPECT_EQ(s.briefReport().rfind("2 images, foreground ", 0), 0u) << s.briefReport();
 }
 
 TEST(Segmentation, DinoRecipeMatchesTheExactnessMasks) {

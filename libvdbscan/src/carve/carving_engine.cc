@@ -333,19 +333,15 @@ CarveVolume CarveVolume::fromBoxVoxelSize(const openvdb::Vec3d& world_min, const
   return v;
 }
 
-bool CarveOptions::validate(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (min_views < 0) return fail("min_views must be >= 0");
+void CarveOptions::validate() const {
+  if (min_views < 0) throw InputError("carve: min_views must be >= 0, got " + std::to_string(min_views));
   if (!isPowerOfTwo(start_block) || start_block < 2 || start_block > 4096) {
-    return fail("start_block must be a power of two in [2, 4096], got " + std::to_string(start_block));
+    throw InputError("carve: start_block must be a power of two in [2, 4096], got " + std::to_string(start_block));
   }
   if (!isPowerOfTwo(voxel_block) || voxel_block > start_block) {
-    return fail("voxel_block must be a power of two in [1, start_block], got " + std::to_string(voxel_block));
+    throw InputError("carve: voxel_block must be a power of two in [1, start_block], got " +
+                     std::to_string(voxel_block));
   }
-  return true;
 }
 
 std::string CarveSummary::briefReport() const {
@@ -371,11 +367,29 @@ std::string CarveSummary::fullReport() const {
   return s.str();
 }
 
+nlohmann::json CarveSummary::toJson() const {
+  nlohmann::json table = nlohmann::json::array();
+  for (const auto& l : levels) {
+    table.push_back(
+        {{"block", l.block}, {"visited", l.visited}, {"empty", l.empty}, {"full", l.full}, {"split", l.split}});
+  }
+  return {{"kept_voxels", kept_voxels},
+          {"volume_voxels", volume_voxels},
+          {"views", views},
+          {"tasks", tasks},
+          {"box_view_tests", box_view_tests},
+          {"voxel_view_tests", voxel_view_tests},
+          {"voxels_tested", voxels_tested},
+          {"levels", table},
+          {"bind_s", bind_s},
+          {"carve_s", carve_s},
+          {"merge_s", merge_s}};
+}
+
 openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const CarveVolume& volume,
-                             const CarveOptions& options, CarveSummary* summary, const Parallelism& parallelism,
-                             Progress* progress) {
-  std::string why;
-  if (!options.validate(&why)) throw InputError("carve: " + why);
+                             const CarveOptions& options, CarveSummary* summary, Progress* progress) {
+  options.validate();
+  const Parallelism& parallelism = options.parallelism;
   if (!volume.transform || !volume.transform->isLinear()) throw InputError("carve: the volume needs a linear transform");
   if (volume.index_box.empty()) throw InputError("carve: the working volume is empty");
 

@@ -1,8 +1,5 @@
 #include "vdbscan/carve/dense_hull.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -14,7 +11,8 @@ namespace vdbscan {
 DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::vector<Matrix34d>& P,
                                 const Eigen::Vector3d& world_min, const Eigen::Vector3d& world_max,
                                 const openvdb::Coord& resolution, const DenseHullOptions& options,
-                                const Parallelism& parallelism, Progress* progress) {
+                                Progress* progress) {
+  options.validate();
   if (masks.empty()) throw InputError("dense hull: zero views");
   if (masks.size() != P.size()) throw InputError("dense hull: masks and projection matrices differ in number");
   for (std::size_t v = 0; v < masks.size(); ++v) {
@@ -47,43 +45,39 @@ DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::ve
     vd[v].h = masks[v].rows;
   }
   std::atomic<std::uint64_t> kept{0}, projections{0};
-  std::atomic<int> slices{0};
   const auto t0 = std::chrono::steady_clock::now();
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, nz), [&](const tbb::blocked_range<int>& range) {
-      std::uint64_t k_kept = 0, k_proj = 0;
-      for (int k = range.begin(); k != range.end(); ++k) {
-        const double z = world_min.z() + (k + 0.5) * step.z();
-        for (int j = 0; j < ny; ++j) {
-          const double y = world_min.y() + (j + 0.5) * step.y();
-          std::uint8_t* out = &r.occupancy[static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k)];
-          for (int i = 0; i < nx; ++i) {
-            const double x = world_min.x() + (i + 0.5) * step.x();
-            bool keep = true;
-            for (int v = 0; v < views; ++v) {
-              const ViewData& m = vd[v];
-              const double* M = m.p;
-              ++k_proj;
-              const double w = M[8] * x + M[9] * y + M[10] * z + M[11];
-              if (w <= 0) continue;
-              const double u = M[0] * x + M[1] * y + M[2] * z + M[3];
-              const double vv = M[4] * x + M[5] * y + M[6] * z + M[7];
-              const double fi = std::floor(u / w + 0.5), fj = std::floor(vv / w + 0.5);
-              if (!(fi >= 0 && fi < m.w && fj >= 0 && fj < m.h)) continue;
-              if (m.mask[static_cast<std::size_t>(fj) * m.w + static_cast<std::size_t>(fi)] == 0) {
-                keep = false;
-                if (options.early_exit) break;
-              }
+  parallelForChunks(0, nz, 1, options.parallelism, {progress}, [&](std::int64_t k_begin, std::int64_t k_end) {
+    std::uint64_t k_kept = 0, k_proj = 0;
+    for (int k = int(k_begin); k != int(k_end); ++k) {
+      const double z = world_min.z() + (k + 0.5) * step.z();
+      for (int j = 0; j < ny; ++j) {
+        const double y = world_min.y() + (j + 0.5) * step.y();
+        std::uint8_t* out = &r.occupancy[static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k)];
+        for (int i = 0; i < nx; ++i) {
+          const double x = world_min.x() + (i + 0.5) * step.x();
+          bool keep = true;
+          for (int v = 0; v < views; ++v) {
+            const ViewData& m = vd[v];
+            const double* M = m.p;
+            ++k_proj;
+            const double w = M[8] * x + M[9] * y + M[10] * z + M[11];
+            if (w <= 0) continue;
+            const double u = M[0] * x + M[1] * y + M[2] * z + M[3];
+            const double vv = M[4] * x + M[5] * y + M[6] * z + M[7];
+            const double fi = std::floor(u / w + 0.5), fj = std::floor(vv / w + 0.5);
+            if (!(fi >= 0 && fi < m.w && fj >= 0 && fj < m.h)) continue;
+            if (m.mask[static_cast<std::size_t>(fj) * m.w + static_cast<std::size_t>(fi)] == 0) {
+              keep = false;
+              if (options.early_exit) break;
             }
-            out[i] = keep;
-            k_kept += keep;
           }
+          out[i] = keep;
+          k_kept += keep;
         }
-        reportOrThrow(progress, static_cast<double>(++slices) / nz);
       }
-      kept += k_kept;
-      projections += k_proj;
-    });
+    }
+    kept += k_kept;
+    projections += k_proj;
   });
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   r.kept = kept;

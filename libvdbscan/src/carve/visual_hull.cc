@@ -1,10 +1,9 @@
 #include "vdbscan/carve/visual_hull.h"
 
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include "index_frame.h"
 #include "vdbscan/carve/silhouette_evidence.h"
@@ -72,17 +71,46 @@ CarveVolume volumeFor(const Eigen::AlignedBox3d& box, int resolution, double vox
 
 }  // namespace
 
-bool VisualHullOptions::validate(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (voxel_size < 0 || !std::isfinite(voxel_size)) return fail("voxel size must be >= 0 (0 = use the resolution)");
-  if (voxel_size == 0 && (resolution < 1 || resolution > 16384)) return fail("resolution must be in [1, 16384]");
-  if (!box.isEmpty() && !(box.sizes().minCoeff() > 0)) return fail("the working box must have a positive extent on every axis");
-  if (!(frustum_growth >= 0)) return fail("frustum growth must be >= 0");
-  if (coarse_resolution < 4 || coarse_resolution > 1024) return fail("coarse resolution must be in [4, 1024]");
-  return carve.validate(why);
+void VisualHullOptions::validate() const {
+  auto fail = [](const std::string& m) { throw InputError("visual hull: " + m); };
+  if (voxel_size < 0 || !std::isfinite(voxel_size)) {
+    fail("voxel size must be >= 0 (0 = use the resolution), got " + std::to_string(voxel_size));
+  }
+  if (voxel_size == 0 && (resolution < 1 || resolution > 16384)) {
+    fail("resolution must be in [1, 16384], got " + std::to_string(resolution));
+  }
+  if (!box.isEmpty() && !(box.sizes().minCoeff() > 0)) {
+    fail("the working box must have a positive extent on every axis");
+  }
+  if (!(frustum_growth >= 0)) fail("frustum growth must be >= 0, got " + std::to_string(frustum_growth));
+  if (coarse_resolution < 4 || coarse_resolution > 1024) {
+    fail("coarse resolution must be in [4, 1024], got " + std::to_string(coarse_resolution));
+  }
+  try {
+    carve.validate();
+  } catch (const InputError& e) {
+    fail(e.what());
+  }
+}
+
+std::string VisualHullSummary::briefReport() const {
+  std::ostringstream line;
+  line << "hull of " << views << " views: " << carve.kept_voxels << " voxels kept of " << carve.volume_voxels << " ("
+       << resolution[0] << "x" << resolution[1] << "x" << resolution[2] << ", voxel " << voxel_size[0] << "), "
+       << seconds << " s";
+  return line.str();
+}
+
+nlohmann::json VisualHullSummary::toJson() const {
+  nlohmann::json j = carve.toJson();
+  j.update({{"views", views},
+            {"resolution", {resolution[0], resolution[1], resolution[2]}},
+            {"voxel_size", {voxel_size[0], voxel_size[1], voxel_size[2]}},
+            {"volume", volume},
+            {"box", {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}}},
+            {"box_source", box_source},
+            {"seconds", seconds}});
+  return j;
 }
 
 Eigen::AlignedBox3d frustumIntersectionBox(const CameraSet& cameras) {
@@ -124,11 +152,10 @@ Eigen::AlignedBox3d frustumIntersectionBox(const CameraSet& cameras) {
   return box;
 }
 
-Workspace visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras, const VisualHullOptions& options,
-                     VisualHullSummary* summary, const Parallelism& parallelism, Progress* progress) {
+openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                                  const VisualHullOptions& options, VisualHullSummary* summary, Progress* progress) {
   const auto t0 = std::chrono::steady_clock::now();
-  std::string why;
-  if (!options.validate(&why)) throw InputError("visual hull: " + why);
+  options.validate();
   SilhouetteEvidence evidence(masks, cameras);
   const int views = evidence.viewCount();
 
@@ -143,8 +170,9 @@ Workspace visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras
     CarveOptions coarse;
     coarse.voxel_test = VoxelTest::Footprint;
     coarse.min_views = (views + 1) / 2;
+    coarse.parallelism = options.parallelism;
     const CarveVolume cv = volumeFor(f, options.coarse_resolution, 0);
-    auto g = carve({&evidence}, cv, coarse, nullptr, parallelism, progress);
+    auto g = carve({&evidence}, cv, coarse, nullptr, progress);
     if (g->activeVoxelCount() == 0) {
       throw InputError("visual hull: the silhouettes' cones have no common part inside the cameras' common field of view");
     }
@@ -152,11 +180,10 @@ Workspace visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras
   }
 
   const CarveVolume volume = volumeFor(box, options.resolution, options.voxel_size);
+  CarveOptions co = options.carve;
+  co.parallelism = options.parallelism;
   CarveSummary cs;
-  auto grid = carve({&evidence}, volume, options.carve, &cs, parallelism, progress);
-  Workspace ws(volume.transform);
-  ws.insert("solid", grid);
-  ws.setMeta("provenance", "vdbscan visual hull of " + std::to_string(views) + " silhouettes");
+  auto grid = carve({&evidence}, volume, co, &cs, progress);
 
   if (summary) {
     summary->carve = cs;
@@ -169,11 +196,13 @@ Workspace visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras
     summary->volume = static_cast<double>(cs.kept_voxels) * vs[0] * vs[1] * vs[2];
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  return ws;
+  return grid;
 }
 
-std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const CameraSet& cameras, ReprojectMode mode,
-                                    const Parallelism& parallelism) {
+std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const CameraSet& cameras,
+                                    const ReprojectOptions& options, Progress* progress) {
+  options.validate();
+  const ReprojectMode mode = options.mode;
   const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(solid.transform());
   const Eigen::Matrix3d Ainv = A.topLeftCorner<3, 3>().inverse();
   // The voxels to draw, as index coordinates.
@@ -203,74 +232,72 @@ std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const Camera
     }
   }
   std::vector<cv::Mat> out(cameras.size());
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(std::size_t(0), cameras.size(), [&](std::size_t v) {
-      const Camera& cam = cameras[v];
-      cv::Mat m(cam.height(), cam.width(), CV_8UC1, cv::Scalar(0));
-      auto toWorld = [&](double x, double y, double z) {
-        return (A.topLeftCorner<3, 3>() * Eigen::Vector3d(x, y, z) + A.block<3, 1>(0, 3)).eval();
-      };
-      if (mode == ReprojectMode::Centre) {
-        for (const auto& c : draw) {
-          Eigen::Vector2d px;
-          if (!cam.project(toWorld(c.x(), c.y(), c.z()), &px)) continue;
-          const double i = std::floor(px.x() + 0.5), j = std::floor(px.y() + 0.5);
-          if (i >= 0 && i < cam.width() && j >= 0 && j < cam.height()) m.at<std::uint8_t>(int(j), int(i)) = 255;
-        }
-        out[v] = m;
-        return;
-      }
-      // Rays in index space: origin and, per pixel, direction.
-      const Eigen::Vector3d o = Ainv * (cam.center() - A.block<3, 1>(0, 3));
-      const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
-      const bool pinhole = cam.distortion().isZero();
-      const Eigen::Matrix3d B = Ainv * world_from_cam * cam.K().inverse();
+  parallelFor(0, static_cast<std::int64_t>(cameras.size()), options.parallelism, {progress}, [&](std::int64_t v) {
+    const Camera& cam = cameras[v];
+    cv::Mat m(cam.height(), cam.width(), CV_8UC1, cv::Scalar(0));
+    auto toWorld = [&](double x, double y, double z) {
+      return (A.topLeftCorner<3, 3>() * Eigen::Vector3d(x, y, z) + A.block<3, 1>(0, 3)).eval();
+    };
+    if (mode == ReprojectMode::Centre) {
       for (const auto& c : draw) {
-        double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
-        bool front = true;
-        for (int k = 0; k < 8 && front; ++k) {
-          Eigen::Vector2d px;
-          front = cam.project(toWorld(c.x() + ((k & 1) ? 0.5 : -0.5), c.y() + ((k & 2) ? 0.5 : -0.5),
-                                      c.z() + ((k & 4) ? 0.5 : -0.5)),
-                              &px);
-          if (!front) break;
-          u0 = std::min(u0, px.x());
-          u1 = std::max(u1, px.x());
-          w0 = std::min(w0, px.y());
-          w1 = std::max(w1, px.y());
-        }
-        if (!front) continue;
-        const int i0 = std::max(0, static_cast<int>(std::ceil(std::max(u0, -1.0))));
-        const int i1 = std::min(cam.width() - 1, static_cast<int>(std::floor(std::min(u1, 1e9))));
-        const int j0 = std::max(0, static_cast<int>(std::ceil(std::max(w0, -1.0))));
-        const int j1 = std::min(cam.height() - 1, static_cast<int>(std::floor(std::min(w1, 1e9))));
-        const Eigen::Vector3d lo(c.x() - 0.5, c.y() - 0.5, c.z() - 0.5), hi(c.x() + 0.5, c.y() + 0.5, c.z() + 0.5);
-        for (int j = j0; j <= j1; ++j) {
-          std::uint8_t* row = m.ptr<std::uint8_t>(j);
-          for (int i = i0; i <= i1; ++i) {
-            if (row[i]) continue;
-            const Eigen::Vector3d d = pinhole ? (B * Eigen::Vector3d(i, j, 1.0)).eval()
-                                              : (Ainv * world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j))).eval();
-            // Slab test of the ray o + t d (t > 0) against the voxel's cube.
-            double tmin = 0, tmax = 1e300;
-            bool hit = true;
-            for (int a = 0; a < 3 && hit; ++a) {
-              if (std::abs(d[a]) < 1e-300) {
-                hit = o[a] >= lo[a] && o[a] <= hi[a];
-                continue;
-              }
-              double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
-              if (ta > tb) std::swap(ta, tb);
-              tmin = std::max(tmin, ta);
-              tmax = std::min(tmax, tb);
-              hit = tmin <= tmax;
-            }
-            if (hit) row[i] = 255;
-          }
-        }
+        Eigen::Vector2d px;
+        if (!cam.project(toWorld(c.x(), c.y(), c.z()), &px)) continue;
+        const double i = std::floor(px.x() + 0.5), j = std::floor(px.y() + 0.5);
+        if (i >= 0 && i < cam.width() && j >= 0 && j < cam.height()) m.at<std::uint8_t>(int(j), int(i)) = 255;
       }
       out[v] = m;
-    });
+      return;
+    }
+    // Rays in index space: origin and, per pixel, direction.
+    const Eigen::Vector3d o = Ainv * (cam.center() - A.block<3, 1>(0, 3));
+    const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
+    const bool pinhole = cam.distortion().isZero();
+    const Eigen::Matrix3d B = Ainv * world_from_cam * cam.K().inverse();
+    for (const auto& c : draw) {
+      double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
+      bool front = true;
+      for (int k = 0; k < 8 && front; ++k) {
+        Eigen::Vector2d px;
+        front = cam.project(toWorld(c.x() + ((k & 1) ? 0.5 : -0.5), c.y() + ((k & 2) ? 0.5 : -0.5),
+                                    c.z() + ((k & 4) ? 0.5 : -0.5)),
+                            &px);
+        if (!front) break;
+        u0 = std::min(u0, px.x());
+        u1 = std::max(u1, px.x());
+        w0 = std::min(w0, px.y());
+        w1 = std::max(w1, px.y());
+      }
+      if (!front) continue;
+      const int i0 = std::max(0, static_cast<int>(std::ceil(std::max(u0, -1.0))));
+      const int i1 = std::min(cam.width() - 1, static_cast<int>(std::floor(std::min(u1, 1e9))));
+      const int j0 = std::max(0, static_cast<int>(std::ceil(std::max(w0, -1.0))));
+      const int j1 = std::min(cam.height() - 1, static_cast<int>(std::floor(std::min(w1, 1e9))));
+      const Eigen::Vector3d lo(c.x() - 0.5, c.y() - 0.5, c.z() - 0.5), hi(c.x() + 0.5, c.y() + 0.5, c.z() + 0.5);
+      for (int j = j0; j <= j1; ++j) {
+        std::uint8_t* row = m.ptr<std::uint8_t>(j);
+        for (int i = i0; i <= i1; ++i) {
+          if (row[i]) continue;
+          const Eigen::Vector3d d = pinhole ? (B * Eigen::Vector3d(i, j, 1.0)).eval()
+                                            : (Ainv * world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j))).eval();
+          // Slab test of the ray o + t d (t > 0) against the voxel's cube.
+          double tmin = 0, tmax = 1e300;
+          bool hit = true;
+          for (int a = 0; a < 3 && hit; ++a) {
+            if (std::abs(d[a]) < 1e-300) {
+              hit = o[a] >= lo[a] && o[a] <= hi[a];
+              continue;
+            }
+            double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+            if (ta > tb) std::swap(ta, tb);
+            tmin = std::max(tmin, ta);
+            tmax = std::min(tmax, tb);
+            hit = tmin <= tmax;
+          }
+          if (hit) row[i] = 255;
+        }
+      }
+    }
+    out[v] = m;
   });
   return out;
 }

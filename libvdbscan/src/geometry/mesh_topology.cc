@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <numeric>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -427,6 +428,30 @@ Mesh weldVertices(const Mesh& mesh, double tolerance) {
                                quad_triangle_labels.end());
   }
   return out;
+}
+
+std::string MeshTopology::briefReport() const {
+  std::ostringstream s;
+  s << (closed ? "closed" : "OPEN (" + std::to_string(boundary_edges) + " boundary edges)") << ", "
+    << (manifold ? "manifold" : "NOT manifold") << ", " << (oriented ? "oriented" : "NOT oriented") << ", "
+    << components << " component(s), Euler characteristic " << euler_characteristic;
+  if (genus >= 0) s << ", genus " << genus;
+  return s.str();
+}
+
+nlohmann::json meshFactsJson(std::size_t vertices, std::size_t triangles, std::size_t quads, const MeshTopology& t) {
+  return {{"vertices", vertices},
+          {"triangles", triangles},
+          {"quads", quads},
+          {"closed", t.closed},
+          {"manifold", t.manifold},
+          {"oriented", t.oriented},
+          {"boundary_edges", t.boundary_edges},
+          {"nonmanifold_edges", t.nonmanifold_edges},
+          {"nonmanifold_vertices", t.nonmanifold_vertices},
+          {"components", t.components},
+          {"euler_characteristic", t.euler_characteristic},
+          {"genus", t.genus}};
 }
 
 }  // namespace vdbscan

@@ -11,8 +11,6 @@
 #include "vdbscan/mesh/dual_marching_cubes.h"
 
 #include <openvdb/tools/Interpolation.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_sort.h>
 
@@ -466,7 +464,7 @@ inline int countInside(const ValueT* data, int n, double iso, bool inside_above)
 }
 
 template <typename TreeT>
-std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
+std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign, const Parallelism& par) {
   using LeafT = typename TreeT::LeafNodeType;
   const bool inside_above = sign < 0;
   std::vector<const LeafT*> leaves;
@@ -476,9 +474,9 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
   // each thread into its own list; sorted below, so the thread count does not matter).
   using Blocks = std::vector<Coord>;
   tbb::enumerable_thread_specific<Blocks> per_thread;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
+  parallelForChunks(0, static_cast<std::int64_t>(leaves.size()), 64, par, {}, [&](std::int64_t lo, std::int64_t hi) {
     Blocks& found = per_thread.local();
-    for (std::size_t li = r.begin(); li != r.end(); ++li) {
+    for (std::size_t li = std::size_t(lo); li != std::size_t(hi); ++li) {
       const auto* data = leaves[li]->buffer().data();
       if (countInside(data, kBlock * kBlock * kBlock, iso, inside_above) == 0) continue;
       // The lower neighbour block along an axis only has cells reaching into this leaf
@@ -535,7 +533,7 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign) {
       }
     }
   }
-  tbb::parallel_sort(blocks.begin(), blocks.end());
+  runWithThreads(par, [&] { tbb::parallel_sort(blocks.begin(), blocks.end()); });
   blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
   return blocks;
 }
@@ -547,6 +545,12 @@ void MesherOptions::validate() const {
   if (!(qef_singular_cutoff > 0 && qef_singular_cutoff < 1)) {
     throw InputError("mesher: qef_singular_cutoff must be in (0, 1), got " + std::to_string(qef_singular_cutoff));
   }
+}
+
+nlohmann::json MesherSummary::toJson() const {
+  return {{"blocks_visited", blocks_visited}, {"blocks_meshed", blocks_meshed},   {"cells", cells},
+          {"ambiguous_faces", ambiguous_faces}, {"patch_vertices", patch_vertices}, {"split_vertices", split_vertices},
+          {"quads", quads},                   {"triangles", triangles},           {"seconds", seconds}};
 }
 
 std::string MesherSummary::briefReport() const {
@@ -587,23 +591,23 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
 
   Mesh mesh;
   MesherSummary sum;
-  runWithThreads(options_.parallelism, [&] {
+  const Parallelism& par = options_.parallelism;
+  {
     ProgressStage stage(progress, "meshing");
-    const std::vector<Coord> blocks = candidateBlocks(tree, iso, sign);
+    const std::vector<Coord> blocks = candidateBlocks(tree, iso, sign, par);
     const std::size_t nblocks = blocks.size();
+    const auto nb = static_cast<std::int64_t>(nblocks);
     std::vector<BlockOutput> out(nblocks);
-    std::atomic<std::size_t> done{0};
-    const double total_work = 2.0 * std::max<std::size_t>(nblocks, 1);
 
     // Pass 1: cells, patches, vertices.
     // Samples needed around a block: the neighbour cell's corners (doubled-edge check) and the
     // central differences of the normals reach one sample beyond the block, the QEF's 4^3
     // neighbourhood of gradients two.
     const int margin = sharp ? 2 : 1;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nblocks, 4), [&](const tbb::blocked_range<std::size_t>& r) {
+    parallelForChunks(0, nb, 4, par, {progress, 0.0, 0.5}, [&](std::int64_t b_lo, std::int64_t b_hi) {
       openvdb::tree::ValueAccessor<const TreeT> acc(tree);
       Samples s;
-      for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+      for (std::size_t bi = std::size_t(b_lo); bi != std::size_t(b_hi); ++bi) {
         const Coord origin = blocks[bi];
         fetchSamples(acc, origin, margin, iso, sign, s);
         BlockOutput& bo = out[bi];
@@ -677,7 +681,6 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             bo.cells.push_back(rec);
           }
         }
-        reportOrThrow(progress, double(++done) / total_work);
       }
     });
 
@@ -713,10 +716,10 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
       }
       color_scale = range == ColorRange::Byte ? 1.0 : 255.0;
     }
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nblocks, 16), [&](const tbb::blocked_range<std::size_t>& r) {
+    parallelForChunks(0, nb, 16, par, {}, [&](std::int64_t b_lo, std::int64_t b_hi) {
       std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> cacc;
       if (with_colors) cacc.reset(new openvdb::Vec3SGrid::ConstAccessor(colors_->getConstAccessor()));
-      for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+      for (std::size_t bi = std::size_t(b_lo); bi != std::size_t(b_hi); ++bi) {
         BlockOutput& bo = out[bi];
         for (std::size_t i = 0; i < bo.positions.size(); ++i) {
           const std::size_t vi = std::size_t(bo.vertex_offset) + i;
@@ -757,15 +760,12 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
     };
     const bool tris = options_.triangles;
     const bool with_labels = bool(labels_);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nblocks, 4), [&](const tbb::blocked_range<std::size_t>& r) {
+    parallelForChunks(0, nb, 4, par, {progress, 0.5, 1.0}, [&](std::int64_t b_lo, std::int64_t b_hi) {
       std::unique_ptr<openvdb::Int32Grid::ConstAccessor> lacc;
       if (with_labels) lacc.reset(new openvdb::Int32Grid::ConstAccessor(labels_->getConstAccessor()));
-      for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+      for (std::size_t bi = std::size_t(b_lo); bi != std::size_t(b_hi); ++bi) {
         BlockOutput& bo = out[bi];
-        if (bo.cells.empty()) {
-          reportOrThrow(progress, double(++done) / total_work);
-          continue;
-        }
+        if (bo.cells.empty()) continue;
         const Coord origin = blocks[bi];
         const BlockOutput* nb[8];
         for (int c = 0; c < 8; ++c) {
@@ -886,7 +886,6 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             }
           }
         }
-        reportOrThrow(progress, double(++done) / total_work);
       }
     });
 
@@ -912,7 +911,7 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
     }
     sum.quads = nq;
     sum.triangles = nt;
-  });
+  }
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   if (summary) *summary = sum;
   return mesh;
@@ -950,9 +949,13 @@ Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options, Meshe
   return meshMaskImpl(mask, options, summary, progress);
 }
 
-openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims, double iso,
-                                                bool inside_above, float background, const Parallelism& parallelism) {
+openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims, float background,
+                                                const MesherOptions& options) {
   using openvdb::Coord;
+  options.validate();
+  const double iso = options.iso;
+  const bool inside_above = options.inside_above;
+  const Parallelism& parallelism = options.parallelism;
   if (!data) throw InputError("denseToSparseForMeshing: null data");
   if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) throw InputError("denseToSparseForMeshing: empty dimensions");
   const double sign = inside_above ? -1.0 : 1.0;
@@ -963,77 +966,78 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
   std::vector<std::uint8_t> cls(nb);
   std::vector<float> inside_value(nb, background);
   auto grid = openvdb::FloatGrid::create(background);
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t b = r.begin(); b != r.end(); ++b) {
-        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-        const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
-        const int nx = x1 - bx * 8;
-        int n_in = 0;
-        for (int z = bz * 8; z < z1; ++z)
-          for (int y = by * 8; y < y1; ++y) {
-            n_in += dmc_internal::countInside(data + (std::size_t(z) * dims.y() + y) * dims.x() + bx * 8, nx, iso, inside_above);
-          }
-        const bool partial = nx < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;  // partly background
-        const bool any_in = n_in > 0, any_out = partial || n_in < nx * (y1 - by * 8) * (z1 - bz * 8);
-        if (any_in && !any_out) inside_value[b] = data[(std::size_t(bz * 8) * dims.y() + by * 8) * dims.x() + bx * 8];
-        cls[b] = any_in && any_out ? 2 : (any_in ? 1 : 0);
-      }
-    });
-    // A block becomes a leaf when it or any of its 26 neighbours differs from it, so every
-    // sample the mesher reads (corners of sign-changing cells and their central differences,
-    // at most two samples away) is the array's own value.
-    std::vector<std::uint8_t> make_leaf(nb, 0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t b = r.begin(); b != r.end(); ++b) {
-        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-        bool leaf = cls[b] == 2;
-        for (int dz = -1; dz <= 1 && !leaf; ++dz)
-          for (int dy = -1; dy <= 1 && !leaf; ++dy)
-            for (int dx = -1; dx <= 1 && !leaf; ++dx) {
-              const int x = bx + dx, y = by + dy, z = bz + dz;
-              std::uint8_t c = 0;  // beyond the array: background, outside
-              if (x >= 0 && y >= 0 && z >= 0 && x < nbx && y < nby && z < nbz) {
-                c = cls[std::size_t(x) + nbx * (std::size_t(y) + std::size_t(nby) * z)];
-              }
-              if (c != cls[b]) leaf = true;
-            }
-        make_leaf[b] = leaf;
-      }
-    });
-    std::vector<openvdb::FloatTree::LeafNodeType*> leaves(nb, nullptr);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t b = r.begin(); b != r.end(); ++b) {
-        if (!make_leaf[b]) continue;
-        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-        auto* leaf = new openvdb::FloatTree::LeafNodeType(Coord(bx * 8, by * 8, bz * 8), background, true);
-        float* values = leaf->buffer().data();
-        const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
-        // Samples beyond the array stay inactive background.
-        const bool partial = x1 - bx * 8 < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;
-        if (partial) leaf->setValuesOff();
-        for (int z = bz * 8; z < z1; ++z)
-          for (int y = by * 8; y < y1; ++y) {
-            const float* row = data + (std::size_t(z) * dims.y() + y) * dims.x();
-            for (int x = bx * 8; x < x1; ++x) {
-              const openvdb::Index offset = openvdb::Index(((x & 7) << 6) | ((y & 7) << 3) | (z & 7));
-              values[offset] = row[x];
-              if (partial) leaf->setValueOn(offset);
-            }
-          }
-        leaves[b] = leaf;
-      }
-    });
-    auto& tree = grid->tree();
-    for (std::size_t b = 0; b < nb; ++b) {
-      if (leaves[b]) {
-        tree.addLeaf(leaves[b]);
-      } else if (cls[b] == 1) {
-        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-        tree.addTile(1, Coord(bx * 8, by * 8, bz * 8), inside_value[b], true);
-      }
+  // Blocks are independent: chunks of 64 keep the loop's bookkeeping negligible.
+  constexpr std::int64_t kChunk = 64;
+  const auto nblocks = static_cast<std::int64_t>(nb);
+  parallelForChunks(0, nblocks, kChunk, parallelism, {}, [&](std::int64_t b_lo, std::int64_t b_hi) {
+    for (std::size_t b = std::size_t(b_lo); b != std::size_t(b_hi); ++b) {
+      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
+      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
+      const int nx = x1 - bx * 8;
+      int n_in = 0;
+      for (int z = bz * 8; z < z1; ++z)
+        for (int y = by * 8; y < y1; ++y) {
+          n_in += dmc_internal::countInside(data + (std::size_t(z) * dims.y() + y) * dims.x() + bx * 8, nx, iso, inside_above);
+        }
+      const bool partial = nx < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;  // partly background
+      const bool any_in = n_in > 0, any_out = partial || n_in < nx * (y1 - by * 8) * (z1 - bz * 8);
+      if (any_in && !any_out) inside_value[b] = data[(std::size_t(bz * 8) * dims.y() + by * 8) * dims.x() + bx * 8];
+      cls[b] = any_in && any_out ? 2 : (any_in ? 1 : 0);
     }
   });
+  // A block becomes a leaf when it or any of its 26 neighbours differs from it, so every
+  // sample the mesher reads (corners of sign-changing cells and their central differences,
+  // at most two samples away) is the array's own value.
+  std::vector<std::uint8_t> make_leaf(nb, 0);
+  parallelForChunks(0, nblocks, kChunk, parallelism, {}, [&](std::int64_t b_lo, std::int64_t b_hi) {
+    for (std::size_t b = std::size_t(b_lo); b != std::size_t(b_hi); ++b) {
+      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
+      bool leaf = cls[b] == 2;
+      for (int dz = -1; dz <= 1 && !leaf; ++dz)
+        for (int dy = -1; dy <= 1 && !leaf; ++dy)
+          for (int dx = -1; dx <= 1 && !leaf; ++dx) {
+            const int x = bx + dx, y = by + dy, z = bz + dz;
+            std::uint8_t c = 0;  // beyond the array: background, outside
+            if (x >= 0 && y >= 0 && z >= 0 && x < nbx && y < nby && z < nbz) {
+              c = cls[std::size_t(x) + nbx * (std::size_t(y) + std::size_t(nby) * z)];
+            }
+            if (c != cls[b]) leaf = true;
+          }
+      make_leaf[b] = leaf;
+    }
+  });
+  std::vector<openvdb::FloatTree::LeafNodeType*> leaves(nb, nullptr);
+  parallelForChunks(0, nblocks, kChunk, parallelism, {}, [&](std::int64_t b_lo, std::int64_t b_hi) {
+    for (std::size_t b = std::size_t(b_lo); b != std::size_t(b_hi); ++b) {
+      if (!make_leaf[b]) continue;
+      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
+      auto* leaf = new openvdb::FloatTree::LeafNodeType(Coord(bx * 8, by * 8, bz * 8), background, true);
+      float* values = leaf->buffer().data();
+      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
+      // Samples beyond the array stay inactive background.
+      const bool partial = x1 - bx * 8 < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;
+      if (partial) leaf->setValuesOff();
+      for (int z = bz * 8; z < z1; ++z)
+        for (int y = by * 8; y < y1; ++y) {
+          const float* row = data + (std::size_t(z) * dims.y() + y) * dims.x();
+          for (int x = bx * 8; x < x1; ++x) {
+            const openvdb::Index offset = openvdb::Index(((x & 7) << 6) | ((y & 7) << 3) | (z & 7));
+            values[offset] = row[x];
+            if (partial) leaf->setValueOn(offset);
+          }
+        }
+      leaves[b] = leaf;
+    }
+  });
+  auto& tree = grid->tree();
+  for (std::size_t b = 0; b < nb; ++b) {
+    if (leaves[b]) {
+      tree.addLeaf(leaves[b]);
+    } else if (cls[b] == 1) {
+      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
+      tree.addTile(1, Coord(bx * 8, by * 8, bz * 8), inside_value[b], true);
+    }
+  }
   return grid;
 }
 

@@ -1,10 +1,6 @@
 #include "vdbscan/synth/render.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <string>
 
@@ -33,19 +29,9 @@ template <typename RowFn>
 void forEachRow(int height, const Parallelism& parallelism, Progress* progress, const std::string& stage_name,
                 const RowFn& row) {
   ProgressStage stage(progress, stage_name);
-  std::atomic<int> done{0};
-  auto block = [&](int begin, int end) {
-    for (int y = begin; y < end; ++y) row(y);
-    stage.update(static_cast<double>(done += end - begin) / height);
-  };
   constexpr int kRowsPerBlock = 8;
-  if (parallelism.serial()) {
-    for (int y = 0; y < height; y += kRowsPerBlock) block(y, std::min(height, y + kRowsPerBlock));
-    return;
-  }
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, height, kRowsPerBlock),
-                      [&](const tbb::blocked_range<int>& r) { block(r.begin(), r.end()); });
+  parallelForChunks(0, height, kRowsPerBlock, parallelism, {progress}, [&](std::int64_t begin, std::int64_t end) {
+    for (int y = int(begin); y < int(end); ++y) row(y);
   });
 }
 
@@ -98,13 +84,13 @@ void ColorOptions::validate() const {
 }
 
 cv::Mat renderSilhouette(const RayCaster& caster, const Camera& camera, const SilhouetteOptions& options,
-                         Parallelism parallelism, Progress* progress) {
+                         Progress* progress) {
   options.validate();
   checkCamera(camera);
   const int n = options.supersampling;
   const int needed = (n * n + 1) / 2;
   cv::Mat image(camera.height(), camera.width(), CV_8UC1, cv::Scalar(0));
-  forEachRow(camera.height(), parallelism, progress, "silhouette", [&](int y) {
+  forEachRow(camera.height(), options.parallelism, progress, "silhouette", [&](int y) {
     auto* out = image.ptr<std::uint8_t>(y);
     for (int x = 0; x < camera.width(); ++x) {
       int hits = 0;
@@ -121,12 +107,12 @@ cv::Mat renderSilhouette(const RayCaster& caster, const Camera& camera, const Si
 }
 
 cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOptions& options,
-                    Parallelism parallelism, Progress* progress) {
+                    Progress* progress) {
   options.validate();
   checkCamera(camera);
   cv::Mat image(camera.height(), camera.width(), CV_64FC1, cv::Scalar(options.background));
   const Eigen::Vector3d axis = camera.viewDirection();
-  forEachRow(camera.height(), parallelism, progress, "depth", [&](int y) {
+  forEachRow(camera.height(), options.parallelism, progress, "depth", [&](int y) {
     auto* out = image.ptr<double>(y);
     RayHit hit;
     for (int x = 0; x < camera.width(); ++x) {
@@ -141,7 +127,7 @@ cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOp
 }
 
 cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOptions& options,
-                    Parallelism parallelism, Progress* progress, cv::Mat* silhouette) {
+                    cv::Mat* silhouette, Progress* progress) {
   options.validate();
   checkCamera(camera);
   TextureOptions texture = options.texture_options;
@@ -159,7 +145,7 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
   cv::Mat image(camera.height(), camera.width(), CV_8UC3);
   cv::Mat mask;
   if (silhouette) mask.create(camera.height(), camera.width(), CV_8UC1);
-  forEachRow(camera.height(), parallelism, progress, "colour", [&](int y) {
+  forEachRow(camera.height(), options.parallelism, progress, "colour", [&](int y) {
     auto* out = image.ptr<cv::Vec3b>(y);
     auto* mask_row = silhouette ? mask.ptr<std::uint8_t>(y) : nullptr;
     RayHit hit;

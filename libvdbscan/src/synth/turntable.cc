@@ -181,8 +181,25 @@ CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene) {
   return cameras;
 }
 
+std::string TurntableSummary::briefReport() const {
+  std::ostringstream line;
+  line << "wrote " << views << " views of '" << scene << "' (" << triangles << " triangles) to " << folder << ": "
+       << views << " images, " << views << " masks, cameras.json, ground_truth.ply, manifest.json";
+  return line.str();
+}
+
+nlohmann::json TurntableSummary::toJson() const {
+  return {{"views", views},
+          {"triangles", triangles},
+          {"distance", distance},
+          {"min_coverage", min_coverage},
+          {"max_coverage", max_coverage},
+          {"views_touching_border", views_touching_border},
+          {"seconds", seconds}};
+}
+
 TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options, const std::string& out_dir,
-                                Parallelism parallelism, Progress* progress) {
+                                Progress* progress) {
   const auto start = std::chrono::steady_clock::now();
   options.validate();
   const Mesh scaled = scaledScene(scene, options.object_scale);
@@ -198,6 +215,7 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
 
   TurntableSummary summary;
   summary.views = options.views;
+  summary.scene = options.scene_name;
   summary.folder = out_dir;
   summary.distance = distance;
   summary.triangles = scaled.triangles.size();
@@ -208,6 +226,7 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
   color.background = options.background;
   color.texture = options.texture;
   color.shadows = options.shadows;
+  color.parallelism = options.parallelism;
 
   {
     ProgressStage stage(progress, "rendering views");
@@ -217,7 +236,7 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
       SubProgress view_progress(progress, k / n, (k + 1) / n);
       // One pass gives both: the mask is the majority vote of the colour image's samples.
       cv::Mat mask;
-      const cv::Mat image = renderColor(caster, cam, color, parallelism, &view_progress, &mask);
+      const cv::Mat image = renderColor(caster, cam, color, &mask, &view_progress);
       const std::string image_path = (fs::path(out_dir) / (cam.name() + ".png")).string();
       const std::string mask_path = (fs::path(masks_dir) / (cam.name() + ".png")).string();
       writeImage(image_path, image);

@@ -4,7 +4,9 @@
 #include <tbb/parallel_for.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/raycaster.h"
@@ -53,9 +55,34 @@ std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh) {
   return out;
 }
 
+void ColorizeOptions::validate() const {
+  if (!(occlusion_margin >= 0) || !std::isfinite(occlusion_margin)) {
+    throw InputError("colorize: occlusion_margin must be >= 0 (0 = automatic), got " +
+                     std::to_string(occlusion_margin));
+  }
+  if (!(max_angle_deg >= 0 && max_angle_deg <= 90)) {
+    throw InputError("colorize: max_angle_deg must be in [0, 90], got " + std::to_string(max_angle_deg));
+  }
+}
+
+std::string ColorizeSummary::briefReport() const {
+  std::ostringstream s;
+  s << vertices << " vertices, " << unseen_vertices << " unseen, " << mean_views_per_vertex
+    << " views per seen vertex, " << seconds << " s";
+  return s.str();
+}
+
+nlohmann::json ColorizeSummary::toJson() const {
+  return {{"vertices", vertices},
+          {"unseen_vertices", unseen_vertices},
+          {"mean_views_per_vertex", mean_views_per_vertex},
+          {"seconds", seconds}};
+}
+
 void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
-                       const ColorizeOptions& options, ColorizeSummary* summary, const Parallelism& parallelism,
-                       Progress* progress) {
+                       const ColorizeOptions& options, ColorizeSummary* summary, Progress* progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
   if (images.size() != cameras.size()) {
     throw InputError("colorize: " + std::to_string(images.size()) + " images but " + std::to_string(cameras.size()) +
                      " cameras");
@@ -74,9 +101,13 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   ColorizeSummary local;
   local.vertices = mesh.vertices.size();
   mesh.colors.assign(mesh.vertices.size(), options.unseen);
+  auto finish = [&] {
+    local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (summary) *summary = local;
+  };
   if (mesh.faceCount() == 0 || cameras.empty()) {
     local.unseen_vertices = mesh.vertices.size();
-    if (summary) *summary = local;
+    finish();
     return;
   }
   const std::vector<Eigen::Vector3f> normals = mesh.hasNormals() ? mesh.normals : faceAveragedNormals(mesh);
@@ -87,10 +118,11 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   std::vector<Eigen::Vector3d> centers;
   for (const auto& c : cameras) centers.push_back(c.center());
 
-  std::atomic<std::size_t> unseen{0}, view_sum{0}, done{0};
+  std::atomic<std::size_t> unseen{0}, view_sum{0};
   const std::size_t n = mesh.vertices.size();
-  auto body = [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  parallelForChunks(0, static_cast<std::int64_t>(n), 1024, options.parallelism, {progress},
+                    [&](std::int64_t lo, std::int64_t hi) {
+    for (std::size_t i = std::size_t(lo); i != std::size_t(hi); ++i) {
       const Eigen::Vector3d x = mesh.vertices[i];
       const Eigen::Vector3d normal = normals[i].cast<double>();
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -122,19 +154,11 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
         ++unseen;
       }
     }
-    const std::size_t d = done += r.size();
-    reportOrThrow(progress, double(d) / double(n));
-  };
-  const tbb::blocked_range<std::size_t> range(0, n, 1024);
-  if (parallelism.serial()) {
-    for (std::size_t b = 0; b < n; b += 1024) body(tbb::blocked_range<std::size_t>(b, std::min(n, b + 1024)));
-  } else {
-    runWithThreads(parallelism, [&] { tbb::parallel_for(range, body); });
-  }
+  });
   local.unseen_vertices = unseen;
   const std::size_t seen = n - local.unseen_vertices;
   local.mean_views_per_vertex = seen ? double(view_sum) / double(seen) : 0.0;
-  if (summary) *summary = local;
+  finish();
 }
 
 cv::Mat renderMeshPreview(const Mesh& mesh, const Camera& camera, const Color& background,

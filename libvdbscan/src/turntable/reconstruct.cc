@@ -3,6 +3,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <chrono>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -20,33 +21,57 @@ double since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
-bool ReconstructOptions::validate(std::string* why) const {
-  auto fail = [&](const std::string& w) {
-    if (why) *why = w;
-    return false;
-  };
-  if (method != "hull") {
-    return fail("reconstruct: method '" + method +
-                "' is not available; 'hull' is (space-carving and gvc are planned)");
+void ReconstructOptions::validate() const {
+  if (method != ReconstructMethod::Hull) {
+    throw InputError("reconstruct: method '" + toString(method) +
+                     "' is not available; 'hull' is (space-carving and gvc are planned)");
   }
-  std::string inner;
-  if (!hull.validate(&inner)) return fail(inner);
-  if (!silhouettes.segmentation.validate(&inner)) return fail(inner);
-  return true;
+  hull.validate();
+  silhouettes.validate();
+  colorize.validate();
+}
+
+std::string ReconstructSummary::briefReport() const {
+  std::ostringstream line;
+  line << "from " << views_used.size() << " of " << images << " views (" << masks_source << " masks): " << kept_voxels
+       << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y() << "x" << hull.resolution.z() << ", mesh "
+       << mesh_vertices << " vertices " << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")"
+       << ", " << total_s << " s";
+  return line.str();
+}
+
+nlohmann::json ReconstructSummary::toJson() const {
+  const openvdb::Vec3d vs = hull.voxel_size;
+  return {{"images", images},
+          {"views_used", views_used.size()},
+          {"view_indices", views_used},
+          {"masks", masks_source},
+          {"foreground_fraction", foreground_fraction},
+          {"working_box", {{hull.box.min().x(), hull.box.min().y(), hull.box.min().z()},
+                           {hull.box.max().x(), hull.box.max().y(), hull.box.max().z()}}},
+          {"box_source", hull.box_source},
+          {"resolution", {hull.resolution.x(), hull.resolution.y(), hull.resolution.z()}},
+          {"voxel_size", {vs[0], vs[1], vs[2]}},
+          {"kept_voxels", kept_voxels},
+          {"volume", hull.volume},
+          {"mesh", meshFactsJson(mesh_vertices, mesh_triangles, mesh_quads, topology)},
+          {"unseen_vertices", colorize.unseen_vertices},
+          {"carve", hull.carve.briefReport()}};
 }
 
 Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options,
-                                    const Parallelism& parallelism, Progress* progress) {
-  std::string why;
-  if (!options.validate(&why)) throw InputError(why);
+                                    ReconstructSummary* summary, Progress* progress) {
+  options.validate();
   if (dataset.size() == 0) throw InputError(dataset.folder + ": the data set has no images");
+  const Parallelism& parallelism = options.parallelism;
   const auto t_start = std::chrono::steady_clock::now();
   ReconstructSummary s;
   s.images = static_cast<int>(dataset.size());
   auto t0 = std::chrono::steady_clock::now();
   SilhouetteInputOptions so = options.silhouettes;
   so.keep_images = options.color;
-  SilhouetteInputs in = loadSilhouettes(dataset, so, parallelism, progress);
+  so.parallelism = parallelism;
+  SilhouetteInputs in = loadSilhouettes(dataset, so, progress);
   s.views_used = in.views;
   s.masks_source = in.masks_source;
   s.foreground_fraction = in.foreground_fraction;
@@ -54,14 +79,17 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.masks_s = since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  Workspace ws = visualHull(in.masks, cameras, options.hull, &s.hull, parallelism, progress);
+  VisualHullOptions ho = options.hull;
+  ho.parallelism = parallelism;
+  const openvdb::BoolGrid::Ptr solid = visualHull(in.masks, cameras, ho, &s.hull, progress);
   s.carve_s = since(t0);
-  const auto solid = ws.get<openvdb::BoolGrid>("solid");
   s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
   if (s.kept_voxels == 0) {
     throw InputError(dataset.folder + ": the silhouettes carve everything away (no common object in the views; "
                                       "check the masks and the cameras)");
   }
+  Workspace ws(solid->transformPtr());
+  ws.insert("solid", solid);
 
   t0 = std::chrono::steady_clock::now();
   MesherOptions mo;
@@ -82,11 +110,13 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
     // The hull's surface is terraced at the voxel scale: a ray leaving a vertex towards a camera
     // may graze the next terrace, so the self-occlusion margin is a few voxels by default.
     if (co.occlusion_margin <= 0) co.occlusion_margin = 3.0 * ws.voxelSize().length();
-    colorizeFromViews(mesh, in.images, cameras, co, &s.colorize, parallelism, progress);
+    co.parallelism = parallelism;
+    colorizeFromViews(mesh, in.images, cameras, co, &s.colorize, progress);
   }
   s.color_s = since(t0);
   s.mesh_vertices = mesh.vertices.size();
-  s.mesh_faces = mesh.faceCount();
+  s.mesh_triangles = mesh.triangles.size();
+  s.mesh_quads = mesh.quads.size();
   s.topology = analyzeTopology(mesh);
 
   // Preview: the first photograph used beside the reconstruction seen by its camera.
@@ -101,7 +131,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   cv::Mat preview;
   cv::hconcat(photo, rendered, preview);
 
-  nlohmann::json params = {{"method", options.method},
+  nlohmann::json params = {{"method", toString(options.method)},
                            {"resolution", options.hull.resolution},
                            {"voxel_size", options.hull.voxel_size},
                            {"good_views_only", options.silhouettes.good_views_only},
@@ -111,7 +141,8 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   ws.setMeta("parameters", params.dump());
   if (!dataset.units.empty()) ws.setMeta("units", dataset.units);
   s.total_s = since(t_start);
-  return Reconstruction{std::move(ws), std::move(mesh), std::move(preview), std::move(s)};
+  if (summary) *summary = std::move(s);
+  return Reconstruction{std::move(ws), std::move(mesh), std::move(preview)};
 }
 
 }  // namespace vdbscan

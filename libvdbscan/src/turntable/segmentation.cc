@@ -1,10 +1,11 @@
 #include "vdbscan/turntable/segmentation.h"
 
 #include <opencv2/imgproc.hpp>
-#include <tbb/parallel_for.h>
 
-#include <atomic>
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include "vdbscan/core/error.h"
 
@@ -55,41 +56,40 @@ cv::Mat largestComponent(const cv::Mat& mask) {
 
 }  // namespace
 
-std::string segmentMethodName(SegmentMethod method) {
-  switch (method) {
-    case SegmentMethod::Threshold: return "threshold";
-    case SegmentMethod::Otsu: return "otsu";
-    case SegmentMethod::Edges: return "edges";
-    case SegmentMethod::Background: return "background";
-    case SegmentMethod::ColorKey: return "colorkey";
+void SegmentOptions::validate() const {
+  auto fail = [](const std::string& m) { throw InputError("segment: " + m); };
+  if (!(threshold >= 0 && threshold < 1)) fail("threshold must be in [0, 1), got " + std::to_string(threshold));
+  if (dilate_px < 0 || erode_px < 0 || dilate_px > 500 || erode_px > 500) {
+    fail("dilate/erode radii must be in [0, 500] px, got " + std::to_string(dilate_px) + " / " +
+         std::to_string(erode_px));
   }
-  return "?";
-}
-
-SegmentMethod parseSegmentMethod(const std::string& name) {
-  for (SegmentMethod m : {SegmentMethod::Threshold, SegmentMethod::Otsu, SegmentMethod::Edges,
-                          SegmentMethod::Background, SegmentMethod::ColorKey}) {
-    if (segmentMethodName(m) == name) return m;
+  if (!(edge_threshold > 0)) fail("edge threshold must be > 0, got " + std::to_string(edge_threshold));
+  if (edge_close_px < 0 || edge_close_px > 500) {
+    fail("edge closing radius must be in [0, 500] px, got " + std::to_string(edge_close_px));
   }
-  throw InputError("unknown segmentation method '" + name + "' (expected threshold, otsu, edges, background or colorkey)");
-}
-
-bool SegmentOptions::validate(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(threshold >= 0 && threshold < 1)) return fail("threshold must be in [0, 1)");
-  if (dilate_px < 0 || erode_px < 0 || dilate_px > 500 || erode_px > 500) return fail("dilate/erode radii must be in [0, 500] px");
-  if (!(edge_threshold > 0)) return fail("edge threshold must be > 0");
-  if (edge_close_px < 0 || edge_close_px > 500) return fail("edge closing radius must be in [0, 500] px");
-  if (!(difference_threshold >= 0 && difference_threshold < 1)) return fail("difference threshold must be in [0, 1)");
+  if (!(difference_threshold >= 0 && difference_threshold < 1)) {
+    fail("difference threshold must be in [0, 1), got " + std::to_string(difference_threshold));
+  }
   for (int c : key_bgr) {
-    if (c < 0 || c > 255) return fail("key colour channels must be in 0..255");
+    if (c < 0 || c > 255) fail("key colour channels must be in 0..255, got " + std::to_string(c));
   }
-  if (!(key_distance > 0)) return fail("key distance must be > 0");
-  if (method == SegmentMethod::Background && background.empty()) return fail("the background method needs a background plate");
-  return true;
+  if (!(key_distance > 0)) fail("key distance must be > 0, got " + std::to_string(key_distance));
+  if (method == SegmentMethod::Background && background.empty()) fail("the background method needs a background plate");
+}
+
+std::string SegmentSummary::briefReport() const {
+  std::ostringstream s;
+  s << foreground_fraction.size() << " images";
+  if (!foreground_fraction.empty()) {
+    const auto [lo, hi] = std::minmax_element(foreground_fraction.begin(), foreground_fraction.end());
+    s << ", foreground " << 100.0 * *lo << "-" << 100.0 * *hi << " %";
+  }
+  s << ", " << seconds << " s";
+  return s.str();
+}
+
+nlohmann::json SegmentSummary::toJson() const {
+  return {{"foreground_fraction", foreground_fraction}, {"thresholds", thresholds}, {"seconds", seconds}};
 }
 
 cv::Mat dilateErode(const cv::Mat& mask, int dilate_px, int erode_px) {
@@ -105,8 +105,7 @@ double foregroundFraction(const cv::Mat& mask) {
 }
 
 cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double* threshold_used) {
-  std::string why;
-  if (!options.validate(&why)) throw InputError("segment: " + why);
+  options.validate();
   if (image.empty()) throw InputError("segment: empty image");
   if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) {
     throw InputError("segment: the image must be 8-bit grey or BGR, got " + std::to_string(image.channels()) +
@@ -176,23 +175,19 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
 }
 
 std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const SegmentOptions& options,
-                                   SegmentSummary* summary, const Parallelism& parallelism, Progress* progress) {
-  std::string why;
-  if (!options.validate(&why)) throw InputError("segment: " + why);
+                                   SegmentSummary* summary, Progress* progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
   std::vector<cv::Mat> masks(images.size());
   std::vector<double> thresholds(images.size(), 0.0);
   ProgressStage stage(progress, "segmenting");
-  std::atomic<std::size_t> done{0};
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(std::size_t(0), images.size(), [&](std::size_t i) {
-      masks[i] = segmentImage(images[i], options, &thresholds[i]);
-      reportOrThrow(progress, static_cast<double>(++done) / images.size());
-    });
-  });
+  parallelFor(0, static_cast<std::int64_t>(images.size()), options.parallelism, {progress},
+              [&](std::int64_t i) { masks[i] = segmentImage(images[i], options, &thresholds[i]); });
   if (summary) {
     summary->foreground_fraction.clear();
     for (const auto& m : masks) summary->foreground_fraction.push_back(foregroundFraction(m));
     summary->thresholds = thresholds;
+    summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   return masks;
 }

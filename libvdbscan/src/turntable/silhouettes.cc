@@ -5,8 +5,8 @@
 
 namespace vdbscan {
 
-SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options,
-                                 const Parallelism& parallelism, Progress* progress) {
+SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options, Progress* progress) {
+  options.validate();
   SilhouetteInputs in;
   if (options.good_views_only) {
     in.views = dataset.goodViews();
@@ -28,8 +28,10 @@ SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOp
   if (dataset.hasMasks()) {
     in.masks_source = "files";
   } else {
-    in.masks = segmentImages(in.images, options.segmentation, nullptr, parallelism, progress);
-    in.masks_source = segmentMethodName(options.segmentation.method);
+    SegmentOptions so = options.segmentation;
+    so.parallelism = options.parallelism;
+    in.masks = segmentImages(in.images, so, nullptr, progress);
+    in.masks_source = toString(options.segmentation.method);
     if (!options.keep_images) in.images.clear();
   }
   for (const auto& m : in.masks) in.foreground_fraction.push_back(foregroundFraction(m));

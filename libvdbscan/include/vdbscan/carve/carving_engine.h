@@ -9,6 +9,7 @@
 // the view that carved last is asked first. Cost grows with the surface, not the volume.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
@@ -53,9 +54,11 @@ struct CarveOptions {
   int voxel_block = 1;
   /// Ask the views in decreasing Evidence::carvePrior() order, the last carver first.
   bool order_views = true;
+  /// Threads; Parallelism{1} gives the identical grid.
+  Parallelism parallelism{};
 
-  /// True when valid; otherwise false with the reason in `why` (when not null).
-  bool validate(std::string* why = nullptr) const;
+  /// Throws InputError naming the bad field and its value.
+  void validate() const;
 };
 
 struct CarveSummary {
@@ -80,15 +83,18 @@ struct CarveSummary {
   std::string briefReport() const;
   /// Several lines: the per-level table too.
   std::string fullReport() const;
+  /// kept_voxels, volume_voxels, views, tasks, box_view_tests, voxel_view_tests,
+  /// voxels_tested, levels (block, visited, empty, full, split), bind_s, carve_s, merge_s.
+  nlohmann::json toJson() const;
 };
 
 /// Carves `volume` with the intersection of all `evidences` (each bound to the volume's
 /// transform first) and returns a BoolGrid whose active voxels (value true) are the space
 /// that may be occupied; named "solid", with the volume's transform. Throws InputError when
 /// the options are invalid, there are no views or the volume is empty; Cancelled when
-/// `progress` asks. Parallelism{1} gives the identical grid.
+/// `progress` asks.
 openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const CarveVolume& volume,
                              const CarveOptions& options = {}, CarveSummary* summary = nullptr,
-                             const Parallelism& parallelism = {}, Progress* progress = nullptr);
+                             Progress* progress = nullptr);
 
 }  // namespace vdbscan

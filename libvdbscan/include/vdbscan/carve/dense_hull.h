@@ -1,7 +1,7 @@
 // The dense visual-hull baseline: every voxel centre of an N_x x N_y x N_z partition projected
 // into every view, the way common visual-hull codes do it. It is the reference of the sparse
 // engine's exactness test (same kept set in VoxelTest::Centre mode) and the benchmark's
-// baseline (benchmarks/bench_carve.cc). Compiled and parallel over z slices with TBB.
+// baseline (benchmarks/bench_carve.cc). Compiled and parallel over z slices.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -20,6 +20,8 @@ struct DenseHullOptions {
   /// Stop projecting a voxel at the first view that carves it (the faster common variant);
   /// false projects every voxel into every view.
   bool early_exit = true;
+  Parallelism parallelism;  ///< threads, over z slices
+  void validate() const {}  ///< every value is valid
 };
 
 struct DenseHullResult {
@@ -44,6 +46,6 @@ struct DenseHullResult {
 DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::vector<Matrix34d>& P,
                                 const Eigen::Vector3d& world_min, const Eigen::Vector3d& world_max,
                                 const openvdb::Coord& resolution, const DenseHullOptions& options = {},
-                                const Parallelism& parallelism = {}, Progress* progress = nullptr);
+                                Progress* progress = nullptr);
 
 }  // namespace vdbscan

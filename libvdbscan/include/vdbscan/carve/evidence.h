@@ -16,6 +16,9 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
+
+#include "vdbscan/core/enum_names.h"
 
 namespace vdbscan {
 
@@ -34,6 +37,13 @@ enum class VoxelTest : std::uint8_t {
   /// A voxel is its whole cube: it is carved by a view only when its whole footprint is
   /// background (conservative: the hull always contains the object's voxels).
   Footprint
+};
+
+template <>
+struct EnumNames<VoxelTest> {
+  static constexpr const char* what = "voxel test";
+  static constexpr std::pair<VoxelTest, const char*> table[] = {{VoxelTest::Centre, "centre"},
+                                                                {VoxelTest::Footprint, "footprint"}};
 };
 
 /// A classification plus whether the view actually observed the whole box. `seen` is what

@@ -1,17 +1,21 @@
-// The visual hull (Laurentini 1994): masks + cameras -> a workspace with the "solid" grid,
-// carved by the sparse engine (carve/carving_engine.h) with silhouette evidence; the working
+// The visual hull (Laurentini 1994): masks + cameras -> the "solid" grid, carved by the
+// sparse engine (carve/carving_engine.h) with silhouette evidence; the working
 // volume given or found from the cameras; and the reprojection of a solid into the views,
 // which the IoU checks and the reconstruct report use (docs/turntable.md).
 #pragma once
 
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "vdbscan/carve/carving_engine.h"
-#include "vdbscan/core/workspace.h"
+#include "vdbscan/core/enum_names.h"
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
@@ -32,10 +36,14 @@ struct VisualHullOptions {
   /// Engine options (voxel test, min views...). Voxel-centre test by default: the classic
   /// visual hull, which reprojects onto the masks to within a pixel; Footprint is the
   /// conservative choice (never carves a voxel any part of which projects onto an object
-  /// pixel) but grows the hull by about a voxel footprint plus a pixel.
+  /// pixel) but grows the hull by about a voxel footprint plus a pixel. Its `parallelism` is
+  /// not used: the one below applies to every carving run of the hull.
   CarveOptions carve{VoxelTest::Centre};
+  /// Threads of the working-box search and the carving; Parallelism{1} gives the identical grid.
+  Parallelism parallelism;
 
-  bool validate(std::string* why = nullptr) const;
+  /// Throws InputError naming the bad field and its value ("visual hull: ...").
+  void validate() const;
 };
 
 struct VisualHullSummary {
@@ -47,17 +55,22 @@ struct VisualHullSummary {
   int views = 0;
   double volume = 0;             ///< kept voxels x voxel volume, world units^3
   double seconds = 0;            ///< wall time including the working-box search
+
+  /// "hull of 15 views: 533882 voxels kept of 2097152 (128x128x128, voxel 0.0005), 0.02 s".
+  std::string briefReport() const;
+  /// The engine's figures (CarveSummary::toJson) and views, resolution, voxel_size, volume,
+  /// box (min and max corners), box_source, seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Carves the visual hull of `masks` (CV_8UC1, non-zero = object, one per camera, of the
-/// camera's image size) into a new workspace: grid "solid" (BoolGrid, active = may be
-/// occupied), the working volume's transform, metadata "provenance". InputError on zero
-/// views, mismatched counts or sizes, empty masks, invalid options, or a working box that
-/// the cameras do not bound (e.g. a single view without a box). Parallelism{1} gives the
-/// identical grid.
-Workspace visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras,
-                     const VisualHullOptions& options = {}, VisualHullSummary* summary = nullptr,
-                     const Parallelism& parallelism = {}, Progress* progress = nullptr);
+/// camera's image size): a BoolGrid named "solid" (active = may be occupied) with the working
+/// volume's transform; the caller registers it where it keeps its grids. InputError on zero
+/// views, mismatched counts or sizes, empty masks, invalid options, or a working box that the
+/// cameras do not bound (e.g. a single view without a box); Cancelled when `progress` asks.
+openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                                  const VisualHullOptions& options = {}, VisualHullSummary* summary = nullptr,
+                                  Progress* progress = nullptr);
 
 /// The bounding box (world) of the intersection of the cameras' viewing frusta, closed by a
 /// cube around the camera centres (four times their spread) when the frusta alone are
@@ -70,12 +83,25 @@ enum class ReprojectMode {
   Centre      ///< a pixel is set when an active voxel's centre rounds to it
 };
 
+template <>
+struct EnumNames<ReprojectMode> {
+  static constexpr const char* what = "reprojection mode";
+  static constexpr std::pair<ReprojectMode, const char*> table[] = {{ReprojectMode::Footprint, "footprint"},
+                                                                    {ReprojectMode::Centre, "centre"}};
+};
+
+struct ReprojectOptions {
+  ReprojectMode mode = ReprojectMode::Footprint;
+  Parallelism parallelism;  ///< threads, over views
+  void validate() const {}  ///< every value is valid
+};
+
 /// One mask per camera (CV_8UC1, 255 = covered) of the solid's active voxels (tiles
 /// included) seen through the camera. Only voxels with an inactive 6-neighbour are drawn
-/// in Footprint mode (they cover the solid's outline). Parallel over views.
+/// in Footprint mode (they cover the solid's outline). Parallel over views; Cancelled when
+/// `progress` asks (checked between views).
 std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const CameraSet& cameras,
-                                    ReprojectMode mode = ReprojectMode::Footprint,
-                                    const Parallelism& parallelism = {});
+                                    const ReprojectOptions& options = {}, Progress* progress = nullptr);
 
 /// Intersection over union of the non-zero pixels of two masks of the same size (1 when both
 /// are empty). InputError on a size mismatch.

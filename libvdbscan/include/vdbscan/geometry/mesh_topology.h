@@ -6,7 +6,10 @@
 // (degenerate) are counted in `degenerate_faces` and otherwise left out of every count.
 #pragma once
 
+#include <nlohmann/json.hpp>
+
 #include <cstddef>
+#include <string>
 
 #include "vdbscan/geometry/mesh.h"
 
@@ -33,7 +36,21 @@ struct MeshTopology {
   /// Sum of the genera of the components, components - euler_characteristic / 2; valid when
   /// closed, manifold and oriented, -1 otherwise.
   int genus = -1;
+
+  /// "closed, manifold, oriented, 1 component(s), Euler characteristic 0, genus 1", with the
+  /// boundary-edge count when open.
+  std::string briefReport() const;
 };
+
+/// The figures every report gives about a mesh (the `mesh` of the --json reports): vertices,
+/// triangles, quads (counts of the mesh), closed, manifold, oriented, boundary_edges,
+/// nonmanifold_edges, nonmanifold_vertices, components, euler_characteristic, genus (of its
+/// topology; genus -1 when undefined).
+nlohmann::json meshFactsJson(std::size_t vertices, std::size_t triangles, std::size_t quads,
+                             const MeshTopology& topology);
+inline nlohmann::json meshFactsJson(const Mesh& mesh, const MeshTopology& topology) {
+  return meshFactsJson(mesh.vertices.size(), mesh.triangles.size(), mesh.quads.size(), topology);
+}
 
 /// Counts the mesh's topology in O(faces) time and memory (edges are bucketed by their smaller
 /// vertex index, so no comparison sort and no general-purpose hash table). Throws InputError

@@ -24,6 +24,7 @@
 //   the edge of the stored data is closed against it.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstddef>
@@ -87,6 +88,9 @@ struct MesherSummary {
 
   /// One line: counts and time.
   std::string briefReport() const;
+  /// blocks_visited, blocks_meshed, cells, ambiguous_faces, patch_vertices, split_vertices,
+  /// quads, triangles, seconds.
+  nlohmann::json toJson() const;
 };
 
 /// The configurable mesher: options plus optional attribute grids. Reusable; const calls
@@ -132,18 +136,17 @@ Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options = {},
               MesherSummary* summary = nullptr, Progress* progress = nullptr);
 
 /// Builds a sparse grid from a dense x-fastest array of `dims` samples (sample (i,j,k) at
-/// data[i + dims.x * (j + dims.y * k)], index (i,j,k)) for meshing at (`iso`,
-/// `inside_above`): an 8^3 block becomes a leaf when it, or one of its 26 neighbours, is not
-/// uniformly on one side of the iso value; other uniformly inside blocks become active 8^3
-/// tiles holding one of their inside values; the rest stays background (`background`, which
-/// must be outside; samples beyond the array are background). The corners of every
-/// sign-changing cell then lie in leaves, so the cells, the faces and the centroid vertex
-/// positions equal those of the full dense copy exactly; normals and QEF positions read up to
-/// three samples further and can differ where such a read falls into a tile. Only valid for
-/// meshing at this iso value and side. Throws InputError for null data, empty dims, or an
-/// inside background.
-openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims,
-                                                double iso, bool inside_above, float background,
-                                                const Parallelism& parallelism = {});
+/// data[i + dims.x * (j + dims.y * k)], index (i,j,k)) for meshing with `options` (its iso,
+/// inside_above and parallelism are used): an 8^3 block becomes a leaf when it, or one of its
+/// 26 neighbours, is not uniformly on one side of the iso value; other uniformly inside blocks
+/// become active 8^3 tiles holding one of their inside values; the rest stays background
+/// (`background`, which must be outside; samples beyond the array are background). The
+/// corners of every sign-changing cell then lie in leaves, so the cells, the faces and the
+/// centroid vertex positions equal those of the full dense copy exactly; normals and QEF
+/// positions read up to three samples further and can differ where such a read falls into a
+/// tile. Only valid for meshing at this iso value and side. Throws InputError for null data,
+/// empty dims, an inside background or invalid options.
+openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims, float background,
+                                                const MesherOptions& options = {});
 
 }  // namespace vdbscan

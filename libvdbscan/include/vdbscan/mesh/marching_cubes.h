@@ -24,6 +24,7 @@
 // sample of background, so material reaching the edge of the stored data is closed.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstddef>
@@ -51,6 +52,8 @@ struct MarchingCubesSummary {
   std::size_t triangles = 0;
   double seconds = 0.0;
   std::string briefReport() const;
+  /// cells, ambiguous_faces, vertices, triangles, seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Triangle mesh of the iso-surface of `grid`. Throws InputError when the grid's background

@@ -2,9 +2,9 @@
 //
 // Every renderer samples pixel centres (Camera convention: pixel (i, j) is centred at image
 // point (i, j)), with optional n x n supersampling inside each pixel; rays come from
-// Camera::ray, so lens distortion is honoured. Rows are rendered in parallel with TBB; each
-// pixel depends on nothing but its own rays, so any thread count gives the same image bit for
-// bit.
+// Camera::ray, so lens distortion is honoured. Rows are rendered in parallel (the options'
+// `parallelism`); each pixel depends on nothing but its own rays, so any thread count gives
+// the same image bit for bit.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -39,6 +39,7 @@ struct SilhouetteOptions {
   /// Samples per pixel along each axis (1 = pixel centre only); a pixel is set (255) when at
   /// least half of its samples hit the mesh. 1..16.
   int supersampling = 1;
+  Parallelism parallelism;  ///< threads, over rows
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -47,6 +48,7 @@ struct DepthOptions {
   double background = 0.0;
   /// Largest depth reported, world units (camera z).
   double max_depth = std::numeric_limits<double>::infinity();
+  Parallelism parallelism;  ///< threads, over rows
   void validate() const;
 };
 
@@ -69,17 +71,20 @@ struct ColorOptions {
   bool texture = true;
   TextureOptions texture_options;
   Color albedo = {200, 200, 200};  ///< RGB
+  Parallelism parallelism;  ///< threads, over rows
   void validate() const;
 };
 
-/// Binary silhouette, CV_8UC1, 255 where the mesh is seen, 0 elsewhere.
+/// Binary silhouette, CV_8UC1, 255 where the mesh is seen, 0 elsewhere. Every renderer throws
+/// InputError for invalid options or a camera without an image size, Cancelled when
+/// `progress` asks (checked between blocks of rows).
 cv::Mat renderSilhouette(const RayCaster& caster, const Camera& camera, const SilhouetteOptions& options = {},
-                         Parallelism parallelism = {}, Progress* progress = nullptr);
+                         Progress* progress = nullptr);
 
 /// Depth map, CV_64FC1: camera-z depth (not distance along the ray) of the closest hit, world
 /// units, at each pixel centre; DepthOptions::background where nothing is hit.
 cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOptions& options = {},
-                    Parallelism parallelism = {}, Progress* progress = nullptr);
+                    Progress* progress = nullptr);
 
 /// Colour image, CV_8UC3 in OpenCV's BGR order: Lambertian shading
 /// albedo * (ambient + (1 - ambient) * max(0, n.l)) with the geometric normal turned towards
@@ -87,6 +92,6 @@ cv::Mat renderDepth(const RayCaster& caster, const Camera& camera, const DepthOp
 /// also receives the silhouette of the same samples (what renderSilhouette with the same
 /// supersampling gives), at no extra ray cost.
 cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOptions& options = {},
-                    Parallelism parallelism = {}, Progress* progress = nullptr, cv::Mat* silhouette = nullptr);
+                    cv::Mat* silhouette = nullptr, Progress* progress = nullptr);
 
 }  // namespace vdbscan

@@ -8,6 +8,8 @@
 // image's up direction along `up`.
 #pragma once
 
+#include <nlohmann/json.hpp>
+
 #include <string>
 #include <vector>
 
@@ -45,6 +47,8 @@ struct TurntableOptions {
   std::string scene_name;
   /// World unit recorded in cameras.json and manifest.json.
   std::string units = "m";
+  /// Threads of the renderer (rows of each view); any count gives the same images.
+  Parallelism parallelism;
 
   /// Throws InputError naming the bad field.
   void validate() const;
@@ -58,6 +62,7 @@ CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene);
 /// What writeTurntable() wrote.
 struct TurntableSummary {
   int views = 0;
+  std::string scene;                ///< TurntableOptions::scene_name
   std::string folder;
   std::vector<std::string> images;  ///< FOLDER/view_000.png ...
   std::vector<std::string> masks;   ///< FOLDER/masks/view_000.png ...
@@ -71,6 +76,12 @@ struct TurntableSummary {
   /// Views whose mask touches the image border (the object may be cut off there).
   int views_touching_border = 0;
   double seconds = 0;               ///< wall time
+
+  /// "wrote 36 views of 'torus' (8192 triangles) to DIR: 36 images, 36 masks, cameras.json,
+  /// ground_truth.ply, manifest.json".
+  std::string briefReport() const;
+  /// views, triangles, distance, min_coverage, max_coverage, views_touching_border, seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Renders and writes the data-set folder `out_dir` (created with its parents):
@@ -83,6 +94,6 @@ struct TurntableSummary {
 /// complete folder. Progress is reported per view. Throws as turntableCameras, IoError when
 /// a file cannot be written, Cancelled when `progress` asks.
 TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options, const std::string& out_dir,
-                                Parallelism parallelism = {}, Progress* progress = nullptr);
+                                Progress* progress = nullptr);
 
 }  // namespace vdbscan

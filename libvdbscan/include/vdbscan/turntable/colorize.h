@@ -1,8 +1,10 @@
 // Colours of a reconstructed surface sampled from the photographs that see it.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include <string>
 #include <vector>
 
 #include "vdbscan/core/parallel.h"
@@ -21,22 +23,33 @@ struct ColorizeOptions {
   double max_angle_deg = 80.0;
   /// Colour of vertices that no view sees.
   Color unseen = {128, 128, 128};
+  /// Threads, over vertices; any count gives the same colours.
+  Parallelism parallelism;
+
+  /// Throws InputError naming the bad field and its value.
+  void validate() const;
 };
 
 struct ColorizeSummary {
   std::size_t vertices = 0;
   std::size_t unseen_vertices = 0;      ///< no view saw them
   double mean_views_per_vertex = 0;     ///< over seen vertices
+  double seconds = 0;                   ///< wall time
+
+  /// "12345 vertices, 12 unseen, 4.2 views per seen vertex, 0.3 s".
+  std::string briefReport() const;
+  /// vertices, unseen_vertices, mean_views_per_vertex, seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Sets `mesh.colors`: per vertex the average of the images' pixels (bilinear) over the views
 /// that see it, weighted by cos^2 of the angle between the vertex normal and the direction to
 /// the camera. Normals come from `mesh.normals`, or from the faces when absent. `images` are
 /// 8-bit BGR (or grey), one per camera, each of its camera's size (InputError otherwise).
-/// Visibility is exact ray casting against the mesh itself.
+/// Visibility is exact ray casting against the mesh itself. Cancelled when `progress` asks.
 void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
                        const ColorizeOptions& options = {}, ColorizeSummary* summary = nullptr,
-                       const Parallelism& parallelism = {}, Progress* progress = nullptr);
+                       Progress* progress = nullptr);
 
 /// Per-vertex unit normals from the area-weighted face normals (quads split).
 std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh);

@@ -3,12 +3,15 @@
 // mesh by dual marching cubes -> colours from the views -> preview.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/core/workspace.h"
@@ -21,9 +24,25 @@
 
 namespace vdbscan {
 
+/// How the solid is carved.
+enum class ReconstructMethod {
+  Hull,          ///< the visual hull
+  SpaceCarving,  ///< photo-consistent space carving (planned)
+  Gvc            ///< generalized voxel colouring (planned)
+};
+
+template <>
+struct EnumNames<ReconstructMethod> {
+  static constexpr const char* what = "reconstruction method";
+  static constexpr std::pair<ReconstructMethod, const char*> table[] = {{ReconstructMethod::Hull, "hull"},
+                                                                        {ReconstructMethod::SpaceCarving, "space-carving"},
+                                                                        {ReconstructMethod::Gvc, "gvc"}};
+};
+
 struct ReconstructOptions {
-  /// "hull" (the visual hull). Photo-consistent carving ("space-carving", "gvc") is planned.
-  std::string method = "hull";
+  /// Hull (the visual hull). Photo-consistent carving (space-carving, gvc) is planned:
+  /// validate() rejects it.
+  ReconstructMethod method = ReconstructMethod::Hull;
   /// Carving: resolution, working box, engine options.
   VisualHullOptions hull;
   /// Which views, and the segmentation used when the data set has no masks.
@@ -34,9 +53,11 @@ struct ReconstructOptions {
   /// Sample vertex colours from the photographs.
   bool color = true;
   ColorizeOptions colorize;
+  /// Threads of every stage (the nested options' `parallelism` fields are not used).
+  Parallelism parallelism;
 
-  /// True when valid; otherwise false with the reason in `why`.
-  bool validate(std::string* why = nullptr) const;
+  /// Throws InputError naming the bad field (or the stage's options).
+  void validate() const;
 };
 
 struct ReconstructSummary {
@@ -46,22 +67,29 @@ struct ReconstructSummary {
   std::vector<double> foreground_fraction;  ///< per view used
   VisualHullSummary hull;
   std::size_t kept_voxels = 0;
-  std::size_t mesh_vertices = 0, mesh_faces = 0;
+  std::size_t mesh_vertices = 0, mesh_triangles = 0, mesh_quads = 0;
   MeshTopology topology;
   ColorizeSummary colorize;
-  double masks_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;
+  double masks_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;  ///< wall time per stage
+
+  /// "from 12 of 36 views (files masks): 123 voxels at 128x128x128, mesh 1234 vertices 2468
+  /// faces (closed, manifold, ...), 1.2 s".
+  std::string briefReport() const;
+  /// images, views_used, view_indices, masks, foreground_fraction, working_box, box_source,
+  /// resolution, voxel_size, kept_voxels, volume, mesh (meshFactsJson), unseen_vertices,
+  /// carve (the engine's brief report).
+  nlohmann::json toJson() const;
 };
 
 struct Reconstruction {
   Workspace workspace;   ///< grid "solid", metadata (units, provenance, parameters)
   Mesh mesh;             ///< closed, in world units of the data set
   cv::Mat preview;       ///< BGR: the first used photograph beside the mesh rendered from its camera
-  ReconstructSummary summary;
 };
 
 /// Runs the pipeline on an opened data set. InputError on invalid options or unusable inputs
 /// (see openDataset, segmentImages, visualHull); Cancelled when `progress` asks.
 Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options = {},
-                                    const Parallelism& parallelism = {}, Progress* progress = nullptr);
+                                    ReconstructSummary* summary = nullptr, Progress* progress = nullptr);
 
 }  // namespace vdbscan

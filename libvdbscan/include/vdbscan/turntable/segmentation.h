@@ -6,13 +6,16 @@
 // pair. Images are 8-bit BGR (OpenCV's order, as readImage() returns them) or grey.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
@@ -26,10 +29,16 @@ enum class SegmentMethod {
   ColorKey     ///< colour distance from a key colour (blue / green / black backdrop) > threshold
 };
 
-/// "threshold", "otsu", "edges", "background", "colorkey".
-std::string segmentMethodName(SegmentMethod method);
-/// Inverse of segmentMethodName(); InputError listing the names when unknown.
-SegmentMethod parseSegmentMethod(const std::string& name);
+/// "threshold", "otsu", "edges", "background", "colorkey" (toString, parseEnum).
+template <>
+struct EnumNames<SegmentMethod> {
+  static constexpr const char* what = "segmentation method";
+  static constexpr std::pair<SegmentMethod, const char*> table[] = {{SegmentMethod::Threshold, "threshold"},
+                                                                    {SegmentMethod::Otsu, "otsu"},
+                                                                    {SegmentMethod::Edges, "edges"},
+                                                                    {SegmentMethod::Background, "background"},
+                                                                    {SegmentMethod::ColorKey, "colorkey"}};
+};
 
 struct SegmentOptions {
   SegmentMethod method = SegmentMethod::Threshold;
@@ -55,24 +64,32 @@ struct SegmentOptions {
   double key_distance = 0.35;
   /// Keep only the largest connected object region (drops specks). Off for the recipe.
   bool largest_component = false;
+  /// Threads of segmentImages (over images).
+  Parallelism parallelism;
 
-  /// True when valid; otherwise false with the reason in `why`.
-  bool validate(std::string* why = nullptr) const;
+  /// Throws InputError naming the bad field and its value ("segment: ...").
+  void validate() const;
 };
 
 struct SegmentSummary {
   std::vector<double> foreground_fraction;  ///< per image, in [0, 1]
   std::vector<double> thresholds;           ///< per image: the threshold used (Otsu's, in [0, 1])
+  double seconds = 0;                       ///< wall time
+
+  /// "15 images, foreground 12.3-24.5 %, 0.4 s".
+  std::string briefReport() const;
+  /// foreground_fraction and thresholds (arrays, one entry per image), seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Segments one image. InputError when the options are invalid, the image is empty or not
 /// 8-bit with 1 or 3 channels, or the background plate's size/type differs from the image's.
 cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options = {}, double* threshold_used = nullptr);
 
-/// Segments every image (in parallel over images); one mask per image, in order.
+/// Segments every image (in parallel over images); one mask per image, in order. Errors as
+/// segmentImage; Cancelled when `progress` asks.
 std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const SegmentOptions& options = {},
-                                   SegmentSummary* summary = nullptr, const Parallelism& parallelism = {},
-                                   Progress* progress = nullptr);
+                                   SegmentSummary* summary = nullptr, Progress* progress = nullptr);
 
 /// Dilates by `dilate_px` then erodes by `erode_px` with elliptical kernels of 2r + 1 pixels.
 cv::Mat dilateErode(const cv::Mat& mask, int dilate_px, int erode_px);

@@ -23,6 +23,11 @@ struct SilhouetteInputOptions {
   /// Also keep the photographs in memory (colouring needs them); they are read anyway when
   /// there are no masks.
   bool keep_images = false;
+  /// Threads (of the segmentation; `segmentation.parallelism` is not used).
+  Parallelism parallelism;
+
+  /// Throws InputError naming the bad field (the segmentation's).
+  void validate() const { segmentation.validate(); }
 };
 
 struct SilhouetteInputs {
@@ -30,13 +35,13 @@ struct SilhouetteInputs {
   CameraSet cameras;                ///< one per view
   std::vector<cv::Mat> masks;       ///< CV_8UC1, non-zero = object, one per view
   std::vector<cv::Mat> images;      ///< BGR photographs, one per view, when kept or segmented
-  std::string masks_source;         ///< "files", or the segmentation method's name
+  std::string masks_source;         ///< "files", or the segmentation method's name (toString)
   std::vector<double> foreground_fraction;  ///< per view
 };
 
 /// Reads (or segments) the masks of the chosen views. InputError when no view is left or the
 /// files are unusable (see readMask, segmentImages); Cancelled via `progress`.
 SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options = {},
-                                 const Parallelism& parallelism = {}, Progress* progress = nullptr);
+                                 Progress* progress = nullptr);
 
 }  // namespace vdbscan
