@@ -68,9 +68,8 @@ find_package(ZLIB REQUIRED)
 vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
-# for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer,
-# ct for CT volumes.
-vdbscan_module(inspect DEPS vdbscan_pipeline vdbscan_ct)
+# for the k-d tree of point-cloud targets; ct for CT volumes, mesh and io (the report's files).
+vdbscan_module(inspect DEPS vdbscan_ct vdbscan_mesh vdbscan_io)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

@@ -4,6 +4,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"

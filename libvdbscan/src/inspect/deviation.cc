@@ -2,12 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
-#include <random>
 #include <cmath>
 #include <sstream>
-#include <unordered_map>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/inspect/closest_point.h"
 
 namespace vdbscan {
@@ -33,62 +32,6 @@ void VertexClassOptions::validate() const {
   }
 }
 
-namespace {
-
-std::vector<Eigen::Vector3i> allTriangles(const Mesh& mesh) {
-  std::vector<Eigen::Vector3i> tris = mesh.triangles;
-  tris.reserve(mesh.triangles.size() + 2 * mesh.quads.size());
-  for (const auto& q : mesh.quads)
-    for (const auto& t : splitQuad(mesh.vertices, q)) tris.push_back(t);
-  return tris;
-}
-
-std::uint64_t edgeKey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
-}
-
-Eigen::Vector3d faceNormal(const Mesh& m, const Eigen::Vector3i& t) {
-  const Eigen::Vector3d n = (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]);
-  const double len = n.norm();
-  return len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
-}
-
-}  // namespace
-
-std::vector<double> dihedralAngleSums(const Mesh& mesh) {
-  mesh.validate("CAD mesh");
-  const auto tris = allTriangles(mesh);
-  std::vector<Eigen::Vector3d> fn(tris.size());
-  for (std::size_t f = 0; f < tris.size(); ++f) fn[f] = faceNormal(mesh, tris[f]);
-  // Per edge: its first face, and how many faces it has.
-  struct EdgeFaces {
-    int first = -1, second = -1, count = 0;
-  };
-  std::unordered_map<std::uint64_t, EdgeFaces> edges;
-  edges.reserve(tris.size() * 2);
-  for (std::size_t f = 0; f < tris.size(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      const int a = tris[f][k], b = tris[f][(k + 1) % 3];
-      if (a == b) continue;
-      EdgeFaces& e = edges[edgeKey(a, b)];
-      if (e.count == 0) e.first = static_cast<int>(f);
-      else if (e.count == 1) e.second = static_cast<int>(f);
-      ++e.count;
-    }
-  }
-  std::vector<double> sum(mesh.vertices.size(), 0.0);
-  for (const auto& [key, e] : edges) {
-    if (e.count != 2) continue;
-    const double c = std::clamp(fn[e.first].dot(fn[e.second]), -1.0, 1.0);
-    const double s = fn[e.first].cross(fn[e.second]).norm();
-    const double angle = std::atan2(s, c) * 180.0 / M_PI;
-    sum[key >> 32] += angle;
-    sum[key & 0xffffffffu] += angle;
-  }
-  return sum;
-}
-
 std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOptions& options,
                                           std::vector<double>* sums) {
   options.validate();
@@ -102,118 +45,6 @@ std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOpt
   }
   if (sums) *sums = std::move(s);
   return out;
-}
-
-std::vector<Eigen::Vector3d> angleWeightedNormals(const Mesh& mesh) {
-  std::vector<Eigen::Vector3d> n(mesh.vertices.size(), Eigen::Vector3d::Zero());
-  for (const auto& t : allTriangles(mesh)) {
-    const Eigen::Vector3d fn = faceNormal(mesh, t);
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d& p = mesh.vertices[t[k]];
-      const Eigen::Vector3d u = mesh.vertices[t[(k + 1) % 3]] - p, v = mesh.vertices[t[(k + 2) % 3]] - p;
-      n[t[k]] += std::atan2(u.cross(v).norm(), u.dot(v)) * fn;
-    }
-  }
-  for (auto& v : n) {
-    const double len = v.norm();
-    if (len > 0) v /= len;
-  }
-  return n;
-}
-
-Mesh refineMesh(const Mesh& mesh, double max_edge) {
-  if (!(max_edge > 0) || !std::isfinite(max_edge)) throw InputError("refineMesh: max_edge must be a positive length");
-  mesh.validate("CAD mesh");
-  Mesh out;
-  out.vertices = mesh.vertices;
-  out.triangles = allTriangles(mesh);
-  const double max2 = max_edge * max_edge;
-  constexpr std::size_t kMaxTriangles = 50'000'000;
-  for (;;) {
-    std::unordered_map<std::uint64_t, int> mid;
-    for (const auto& t : out.triangles) {
-      for (int k = 0; k < 3; ++k) {
-        const int a = t[k], b = t[(k + 1) % 3];
-        if ((out.vertices[a] - out.vertices[b]).squaredNorm() > max2 && !mid.count(edgeKey(a, b))) {
-          mid[edgeKey(a, b)] = static_cast<int>(out.vertices.size());
-          out.vertices.push_back(0.5 * (out.vertices[a] + out.vertices[b]));
-        }
-      }
-    }
-    if (mid.empty()) break;
-    std::vector<Eigen::Vector3i> next;
-    next.reserve(out.triangles.size() * 3);
-    for (const auto& t : out.triangles) {
-      int m[3];  // m[k]: midpoint of edge (t[k], t[k+1]) or -1
-      int splits = 0;
-      for (int k = 0; k < 3; ++k) {
-        const auto it = mid.find(edgeKey(t[k], t[(k + 1) % 3]));
-        m[k] = it == mid.end() ? -1 : it->second;
-        splits += m[k] >= 0;
-      }
-      if (splits == 0) {
-        next.push_back(t);
-      } else if (splits == 3) {
-        next.emplace_back(t[0], m[0], m[2]);
-        next.emplace_back(m[0], t[1], m[1]);
-        next.emplace_back(m[2], m[1], t[2]);
-        next.emplace_back(m[0], m[1], m[2]);
-      } else if (splits == 1) {
-        int k = 0;
-        while (m[k] < 0) ++k;
-        const int a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
-        next.emplace_back(a, m[k], c);
-        next.emplace_back(m[k], b, c);
-      } else {
-        int k = 0;  // the edge that is not split: (t[k], t[k+1]); the others are split
-        while (m[k] >= 0) ++k;
-        const int a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
-        const int mbc = m[(k + 1) % 3], mca = m[(k + 2) % 3];
-        next.emplace_back(mca, mbc, c);
-        // Quad a, b, mbc, mca: cut along its shorter diagonal.
-        if ((out.vertices[a] - out.vertices[mbc]).squaredNorm() <= (out.vertices[b] - out.vertices[mca]).squaredNorm()) {
-          next.emplace_back(a, b, mbc);
-          next.emplace_back(a, mbc, mca);
-        } else {
-          next.emplace_back(a, b, mca);
-          next.emplace_back(b, mbc, mca);
-        }
-      }
-    }
-    if (next.size() > kMaxTriangles) {
-      throw InputError("refineMesh: edges of at most " + std::to_string(max_edge) + " would need more than " +
-                       std::to_string(kMaxTriangles) + " triangles; choose a larger spacing");
-    }
-    out.triangles = std::move(next);
-  }
-  return out;
-}
-
-void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
-                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals) {
-  mesh.validate("mesh");
-  const auto tris = allTriangles(mesh);
-  std::vector<double> area;
-  double total = 0;
-  for (const auto& t : tris) {
-    area.push_back((mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm());
-    total += area.back();
-  }
-  if (!(total > 0)) throw InputError("samplePointsOnSurface: the mesh has no area");
-  std::mt19937 rng(seed);
-  std::discrete_distribution<std::size_t> face(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
-  for (std::size_t k = 0; k < count; ++k) {
-    const auto& t = tris[face(rng)];
-    double a = u(rng), b = u(rng);
-    if (a + b > 1) {  // fold the square onto the triangle: uniform by area
-      a = 1 - a;
-      b = 1 - b;
-    }
-    const Eigen::Vector3d &p0 = mesh.vertices[t[0]], &p1 = mesh.vertices[t[1]], &p2 = mesh.vertices[t[2]];
-    points->push_back(p0 + a * (p1 - p0) + b * (p2 - p0));
-    if (normals) normals->push_back(faceNormal(mesh, t));
-  }
 }
 
 DeviationStats deviationStats(const std::vector<double>& d) {
@@ -273,7 +104,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
     r.cad = refineMesh(cad, options.sample_spacing);
   } else {
     r.cad.vertices = cad.vertices;
-    r.cad.triangles = allTriangles(cad);
+    r.cad.triangles = triangleList(cad);
   }
   r.classes = classifyVertices(r.cad, options.classes, &r.dihedral_sum_deg);
   r.class_options = options.classes;

@@ -14,7 +14,8 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh_topology.h"
-#include "vdbscan/pipeline/colorize.h"
+#include "vdbscan/geometry/mesh_render.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 
@@ -301,7 +302,9 @@ std::vector<cv::Mat> renderDeviationViews(const DeviationResult& r, double color
   for (const Eigen::Vector3d& dir : {Eigen::Vector3d(1, -1, 0.8), Eigen::Vector3d(-1, 1, 0.8),
                                     Eigen::Vector3d(1, 1, -0.8), Eigen::Vector3d(-1, -1, -0.8)}) {
     const Camera cam = Camera::lookAt(centre + dist * dir.normalized(), centre, Eigen::Vector3d::UnitZ(), K, size, size);
-    out.push_back(renderMeshPreview(colored, cam, {255, 255, 255}, parallelism));
+    MeshPreviewOptions preview;
+    preview.parallelism = parallelism;
+    out.push_back(toBgrMat(renderMeshPreview(colored, cam, preview)));
   }
   return out;
 }

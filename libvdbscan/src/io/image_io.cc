@@ -201,4 +201,16 @@ void writeImage(const std::string& path, const cv::Mat& image) {
   writeTextAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
+cv::Mat toBgrMat(const RgbImage& image) {
+  cv::Mat bgr(image.height, image.width, CV_8UC3);
+  for (int y = 0; y < image.height; ++y) {
+    auto* row = bgr.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < image.width; ++x) {
+      const Color& c = image.at(x, y);
+      row[x] = cv::Vec3b(c[2], c[1], c[0]);
+    }
+  }
+  return bgr;
+}
+
 }  // namespace vdbscan

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/synth/raycaster.h"
 
 namespace vdbscan {
@@ -31,27 +32,6 @@ Eigen::Vector3d sampleBilinear(const cv::Mat& image, double u, double v) {
 }
 
 }  // namespace
-
-std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh) {
-  std::vector<Eigen::Vector3d> acc(mesh.vertices.size(), Eigen::Vector3d::Zero());
-  auto addTriangle = [&](int a, int b, int c) {
-    const Eigen::Vector3d n = (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
-    acc[a] += n;
-    acc[b] += n;
-    acc[c] += n;
-  };
-  for (const auto& t : mesh.triangles) addTriangle(t[0], t[1], t[2]);
-  for (const auto& q : mesh.quads) {
-    addTriangle(q[0], q[1], q[2]);
-    addTriangle(q[0], q[2], q[3]);
-  }
-  std::vector<Eigen::Vector3f> out(acc.size());
-  for (std::size_t i = 0; i < acc.size(); ++i) {
-    const double len = acc[i].norm();
-    out[i] = len > 0 ? Eigen::Vector3f((acc[i] / len).cast<float>()) : Eigen::Vector3f::Zero();
-  }
-  return out;
-}
 
 void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
                        const ColorizeOptions& options, ColorizeSummary* summary, const Parallelism& parallelism,
@@ -135,45 +115,6 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   const std::size_t seen = n - local.unseen_vertices;
   local.mean_views_per_vertex = seen ? double(view_sum) / double(seen) : 0.0;
   if (summary) *summary = local;
-}
-
-cv::Mat renderMeshPreview(const Mesh& mesh, const Camera& camera, const Color& background,
-                          const Parallelism& parallelism) {
-  cv::Mat out(camera.height(), camera.width(), CV_8UC3,
-              cv::Scalar(background[2], background[1], background[0]));
-  if (mesh.faceCount() == 0) return out;
-  const RayCaster caster(mesh);
-  const Mesh& tri = caster.mesh();  // same vertices, quads split
-  const bool colored = mesh.hasColors();
-  auto rows = [&](const tbb::blocked_range<int>& r) {
-    for (int y = r.begin(); y != r.end(); ++y) {
-      for (int x = 0; x < camera.width(); ++x) {
-        const Ray ray = camera.ray(Eigen::Vector2d(x, y));
-        RayHit hit;
-        if (!caster.intersect(ray, &hit)) continue;
-        const Eigen::Vector3i& t = tri.triangles[hit.triangle];
-        Eigen::Vector3d rgb(170, 170, 170);
-        if (colored) {
-          auto c = [&](int v) {
-            return Eigen::Vector3d(mesh.colors[v][0], mesh.colors[v][1], mesh.colors[v][2]);
-          };
-          rgb = (1 - hit.u - hit.v) * c(t[0]) + hit.u * c(t[1]) + hit.v * c(t[2]);
-        }
-        const double shade = 0.35 + 0.65 * std::abs(hit.normal.dot(ray.direction));
-        rgb *= colored ? std::min(1.0, 0.6 + 0.4 * shade) : shade;
-        out.at<cv::Vec3b>(y, x) = cv::Vec3b(cv::saturate_cast<std::uint8_t>(rgb[2]),
-                                            cv::saturate_cast<std::uint8_t>(rgb[1]),
-                                            cv::saturate_cast<std::uint8_t>(rgb[0]));
-      }
-    }
-  };
-  const tbb::blocked_range<int> range(0, camera.height(), 8);
-  if (parallelism.serial()) {
-    rows(range);
-  } else {
-    runWithThreads(parallelism, [&] { tbb::parallel_for(range, rows); });
-  }
-  return out;
 }
 
 }  // namespace vdbscan

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_render.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 
@@ -90,7 +91,9 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.topology = analyzeTopology(mesh);
 
   // Preview: the first photograph used beside the reconstruction seen by its camera.
-  cv::Mat rendered = renderMeshPreview(mesh, cameras.front(), {255, 255, 255}, parallelism);
+  MeshPreviewOptions preview_options;
+  preview_options.parallelism = parallelism;
+  const cv::Mat rendered = toBgrMat(renderMeshPreview(mesh, cameras.front(), preview_options));
   cv::Mat photo;
   const cv::Mat& first = in.images.empty() ? in.masks.front() : in.images.front();
   if (first.channels() == 3) {

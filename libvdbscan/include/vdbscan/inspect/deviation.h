@@ -18,6 +18,7 @@
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/mesh.h"
+#include "vdbscan/geometry/mesh_ops.h"  // refineMesh, dihedralAngleSums, ... (were declared here)
 
 namespace vdbscan {
 
@@ -36,35 +37,9 @@ struct VertexClassOptions {
   void validate() const;
 };
 
-/// Per vertex the sum over its edges of |angle between the normals of the edge's two faces|,
-/// degrees; edges with other than two faces (boundary, non-manifold) count 0. Quads are split
-/// as Mesh::triangulate() does. Throws InputError for an invalid mesh.
-std::vector<double> dihedralAngleSums(const Mesh& mesh);
-
 /// classify(S) for every vertex; `sums` (optional) receives dihedralAngleSums().
 std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOptions& options = {},
                                           std::vector<double>* sums = nullptr);
-
-/// Unit vertex normals, face normals weighted by the face's angle at the vertex (Thürmer &
-/// Wüthrich 1998): independent of how the faces are cut into triangles, so a crease vertex's
-/// normal bisects the crease. Zero for unused vertices.
-std::vector<Eigen::Vector3d> angleWeightedNormals(const Mesh& mesh);
-
-/// Splits every edge longer than `max_edge` (world units) at its midpoint, repeatedly, until
-/// none is (a conforming refinement: 1, 2 or 3 split edges per triangle make 2, 3 or 4
-/// triangles). New vertices lie on the old faces, so the surface is unchanged; it only gains
-/// the dense, evenly spread vertices the deviation statistics are taken at. Quads are split
-/// first; normals, colours and labels are dropped. Throws InputError when max_edge is not
-/// positive or the result would exceed 50 million triangles.
-Mesh refineMesh(const Mesh& mesh, double max_edge);
-
-/// `count` points drawn uniformly (by area) on the mesh's faces (quads split), with the unit
-/// normal of the face each lies on, from a std::mt19937 seeded with `seed`: the same points for
-/// the same arguments on every platform's standard library that implements the distributions
-/// alike (used for independent samples of a surface in tests and benchmarks). Throws
-/// InputError for an invalid mesh or one of zero area.
-void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
-                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals = nullptr);
 
 /// Statistics of signed distances, as the paper's tables: quantiles of the absolute distance
 /// (nearest rank: the smallest value with at least p of the samples at or below it) and the

@@ -10,6 +10,8 @@
 
 #include <string>
 
+#include "vdbscan/geometry/mesh_render.h"
+
 namespace vdbscan {
 
 /// Reads an image with OpenCV's decoders (PNG, JPEG, PPM/PGM, BMP, TIFF...). `flags` are
@@ -32,5 +34,8 @@ cv::Size readImageSize(const std::string& path);
 /// empty image, another extension, or a depth/channel count the format cannot hold;
 /// IoError when the file cannot be written.
 void writeImage(const std::string& path, const cv::Mat& image);
+
+/// `image` as OpenCV holds colour: CV_8UC3 in BGR order (a copy).
+cv::Mat toBgrMat(const RgbImage& image);
 
 }  // namespace vdbscan

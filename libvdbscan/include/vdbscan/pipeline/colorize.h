@@ -38,13 +38,4 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
                        const ColorizeOptions& options = {}, ColorizeSummary* summary = nullptr,
                        const Parallelism& parallelism = {}, Progress* progress = nullptr);
 
-/// Per-vertex unit normals from the area-weighted face normals (quads split).
-std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh);
-
-/// Renders `mesh` (with its vertex colours, grey without) as seen by `camera`: headlight
-/// Lambertian shading of the interpolated colour, `background` where nothing is hit. CV_8UC3 BGR
-/// of the camera's size.
-cv::Mat renderMeshPreview(const Mesh& mesh, const Camera& camera, const Color& background = {255, 255, 255},
-                          const Parallelism& parallelism = {});
-
 }  // namespace vdbscan
