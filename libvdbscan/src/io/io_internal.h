@@ -1,10 +1,14 @@
 // Private helpers of the io module, shared by every reader and writer (one copy each):
 // file-name extensions, the image extensions the data-set folder and stacks accept, listing a
-// folder, and a line tokenizer with '#' comments and strict number parsing.
+// folder, a line tokenizer with '#' comments and strict number parsing, and little-endian bytes.
 #pragma once
 
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace vdbscan::io_internal {
@@ -43,5 +47,19 @@ std::vector<TextLine> tokenizeLines(const std::string& text, bool hash_comments 
 bool parseFiniteDouble(const std::string& token, double* value);
 /// Parses the whole of `token` as a decimal integer in [lo, hi].
 bool parseInteger(const std::string& token, long long lo, long long hi, long long* value);
+
+/// Appends the bytes of `value` to `out` in little-endian order, whatever the host's (binary
+/// PLY and STL bodies).
+template <typename T>
+void appendLittleEndian(std::string& out, T value) {
+  static_assert(std::is_arithmetic_v<T>, "a number");
+  unsigned char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));
+  const std::uint16_t probe = 1;
+  unsigned char low = 0;
+  std::memcpy(&low, &probe, 1);
+  if (low == 0) std::reverse(bytes, bytes + sizeof(T));  // big-endian host
+  out.append(reinterpret_cast<const char*>(bytes), sizeof(T));
+}
 
 }  // namespace vdbscan::io_internal
