@@ -6,4 +6,6 @@ foreach(source ${VDBSCAN_BENCH_SOURCES})
   add_executable(${name} "${source}")
   target_compile_options(${name} PRIVATE ${VDBSCAN_WARNINGS})
   target_link_libraries(${name} PRIVATE vdbscan benchmark::benchmark)
+  # Fixtures shared with the tests (tests/support/*_fixtures.h, header-only).
+  target_include_directories(${name} PRIVATE "${CMAKE_SOURCE_DIR}/tests")
 endforeach()

@@ -24,9 +24,12 @@
 #include <string>
 #include <vector>
 
+#include "support/inspect_fixtures.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/mesh_ops.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/closest_point.h"
-#include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/icp.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/mesh_io.h"
@@ -135,7 +138,7 @@ void BM_IcpPointToPlane100k(benchmark::State& state) {
   const Eigen::Affine3d err = c.truth.inverse() * T;
   state.counters["iterations"] = s.iterations;
   state.counters["rms"] = s.final_rms_distance;
-  state.counters["rot_err_deg"] = rotationAngleDeg(err);
+  state.counters["rot_err_deg"] = rotationAngleDeg(err.linear());
   state.counters["trans_err"] = (T.translation() - c.truth.translation()).norm();
   state.counters["best_s"] = seconds;
   nlohmann::json j;
@@ -145,8 +148,8 @@ void BM_IcpPointToPlane100k(benchmark::State& state) {
   j["rms"] = s.final_rms_distance;
   j["inliers"] = s.inliers;
   j["seconds"] = seconds;  // target build + registration, as Open3D's call
-  for (int i = 0; i < 4; ++i) j["target_from_source"].push_back({T(i, 0), T(i, 1), T(i, 2), T(i, 3)});
-  for (int i = 0; i < 4; ++i) j["truth"].push_back({c.truth(i, 0), c.truth(i, 1), c.truth(i, 2), c.truth(i, 3)});
+  j["target_from_source"] = matrixJson(T);
+  j["truth"] = matrixJson(c.truth);
   writeTextAtomically(tmpDir() + "/icp_ours_" + std::to_string(threads) + ".json", j.dump(2));
 }
 BENCHMARK(BM_IcpPointToPlane100k)->Arg(1)->Arg(2)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -197,7 +200,9 @@ void BM_DistanceQueries1M(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   double sum = 0;
   for (auto _ : state) {
-    const auto hits = tree.closestAll(c.queries, Parallelism{threads});
+    ClosestPointOptions o;
+    o.parallelism.threads = threads;
+    const auto hits = tree.closestAll(c.queries, o);
     sum = 0;
     for (const auto& h : hits) sum += h.distance;
   }
@@ -217,9 +222,7 @@ struct StudyRow {
 };
 
 int runStudy() {
-  SceneOptions so;
-  so.scale = 1000;
-  const Mesh cad = makeScene("test-part", so);
+  const Mesh cad = test::cadPart();
   const StudyRow rows[] = {
       {"reference (0°, 1.5 mm / 1 mm, VPM)", 0, 1.0, 1.5, ThresholdMethod::VolumePreserving},
       {"45° orientation", 45, 1.0, 1.5, ThresholdMethod::VolumePreserving},
@@ -243,12 +246,12 @@ int runStudy() {
       InspectionOptions io;
       io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
       io.deviation.sample_spacing = 0.5;
-      CtSurfaceOptions ct;
-      ct.threshold.method = row.method;
-      ct.sharp_features = sharp;
-      CtSurfaceSummary cs;
-      const InspectionResult r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, ct, io, &cs);
-      const auto& d = r.deviation;
+      io.ct.threshold.method = row.method;
+      io.ct.sharp_features = sharp;
+      InspectionSummary s;
+      inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, io, &s);
+      const CtSurfaceSummary& cs = s.ct;
+      const DeviationSummary& d = s.deviation;
       auto cls = [&](VertexClass c) { return d.per_class[static_cast<int>(c)]; };
       std::printf("| %s | %s | %.1f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", row.name,
                   sharp ? "sharp" : "plain", cs.thresholds.threshold, d.overall.median, d.overall.max_abs,

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "enum_flag.h"
 #include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
@@ -23,26 +24,10 @@ namespace {
 struct InspectCliOptions {
   std::string recon, cad, out;
   double cad_scale = 1.0;
-  // Registration.
-  bool no_register = false;
-  std::string metric = "point-to-plane";
-  std::string rejection = "lmeds";
-  double trim = 0.9;
-  double lmeds_k = 2.5;
-  double max_distance = 0;
-  std::string coarse = "none";
-  std::string initial;
-  bool scale = false;
-  int max_iterations = 100;
-  std::size_t icp_points = 200000;
-  // Measurement.
-  double samples = 0;
-  double planar_max = 2.0, edge_min = 60.0, corner_min = 230.0;
-  // Report.
-  double range = 0;
-  std::string units;
-  int image_size = 480;
+  std::string initial;          // a transform file, read into inspection.icp.initial
   std::string registered_mesh;
+  InspectionOptions inspection;  // the flags below bind to its fields: the library's defaults
+  ReportOptions report;
   // CT input.
   bool ct = false;
   std::string threshold = "otsu";
@@ -76,28 +61,34 @@ void setup(CLI::App& app) {
   app.add_option("CAD", opt.cad, "CAD mesh (PLY, OBJ, STL, OFF) or built-in scene name")->required();
   app.add_option("--out", opt.out, "Output folder")->required();
   app.add_option("--cad-scale", opt.cad_scale, "Multiply the CAD's coordinates (e.g. 1000: metres to mm)")->capture_default_str();
-  app.add_flag("--no-register", opt.no_register, "Measure RECON where it is (already in the CAD frame)");
-  app.add_option("--metric", opt.metric, "ICP metric")->check(CLI::IsMember({"point-to-plane", "point-to-point"}))->capture_default_str();
-  app.add_option("--rejection", opt.rejection, "Far pairs: lmeds (2.5 robust sigma), trimmed, none")
-      ->check(CLI::IsMember({"lmeds", "trimmed", "none"}))
-      ->capture_default_str();
-  app.add_option("--trim", opt.trim, "Trimmed: fraction of pairs kept")->capture_default_str();
-  app.add_option("--lmeds-k", opt.lmeds_k, "Least-median: robust sigmas kept")->capture_default_str();
-  app.add_option("--max-distance", opt.max_distance, "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
-  app.add_option("--coarse", opt.coarse, "Pre-alignment: none (identity or --initial) or moments")
-      ->check(CLI::IsMember({"none", "moments"}))
-      ->capture_default_str();
+  InspectionOptions& io = opt.inspection;
+  IcpOptions& icp = io.icp;
+  VertexClassOptions& classes = io.deviation.classes;
+  app.add_flag_callback("--no-register", [] { opt.inspection.register_icp = false; },
+                        "Measure RECON where it is (already in the CAD frame)");
+  addEnumOption(app, "--metric", icp.metric, "ICP metric");
+  addEnumOption(app, "--rejection", icp.rejection, "Far pairs: lmeds (2.5 robust sigma), trimmed, none");
+  app.add_option("--trim", icp.trim_fraction, "Trimmed: fraction of pairs kept")->capture_default_str();
+  app.add_option("--lmeds-k", icp.lmeds_k, "Least-median: robust sigmas kept")->capture_default_str();
+  app.add_option("--max-distance", icp.max_distance, "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
+  addEnumOption(app, "--coarse", icp.coarse, "Pre-alignment: none (identity or --initial) or moments");
   app.add_option("--initial", opt.initial, "Start transform cad_from_recon: a text file of 16 numbers (4x4, row-major) or 12 (3x4)");
-  app.add_flag("--scale", opt.scale, "Also estimate a uniform scale (RECON in other units)");
-  app.add_option("--max-iterations", opt.max_iterations, "ICP iterations at most")->capture_default_str();
-  app.add_option("--icp-points", opt.icp_points, "Register a subset of at most this many RECON vertices (0 = all)")->capture_default_str();
-  app.add_option("--samples", opt.samples, "Refine the CAD so no edge exceeds this length: dense samples (CAD units; 0 = its vertices)");
-  app.add_option("--planar-max-deg", opt.planar_max, "Dihedral sum at most this: planar")->capture_default_str();
-  app.add_option("--edge-min-deg", opt.edge_min, "Dihedral sum at least this: edge (below: curved)")->capture_default_str();
-  app.add_option("--corner-min-deg", opt.corner_min, "Dihedral sum at least this: corner")->capture_default_str();
-  app.add_option("--range", opt.range, "Deviation at the ends of the colour scale (0 = 95th percentile of |deviation|)");
-  app.add_option("--units", opt.units, "Unit name shown in the report (e.g. mm)");
-  app.add_option("--image-size", opt.image_size, "Pixels of each rendered view")->capture_default_str();
+  app.add_flag("--scale", icp.estimate_scale, "Also estimate a uniform scale (RECON in other units)");
+  app.add_option("--max-iterations", icp.max_iterations, "ICP iterations at most")->capture_default_str();
+  app.add_option("--icp-points", icp.max_points, "Register a subset of at most this many RECON vertices (0 = all)")
+      ->capture_default_str();
+  app.add_option("--samples", io.deviation.sample_spacing,
+                 "Refine the CAD so no edge exceeds this length: dense samples (CAD units; 0 = its vertices)");
+  app.add_option("--planar-max-deg", classes.planar_max_deg, "Dihedral sum at most this: planar")
+      ->capture_default_str();
+  app.add_option("--edge-min-deg", classes.edge_min_deg, "Dihedral sum at least this: edge (below: curved)")
+      ->capture_default_str();
+  app.add_option("--corner-min-deg", classes.corner_min_deg, "Dihedral sum at least this: corner")
+      ->capture_default_str();
+  app.add_option("--range", opt.report.color_range,
+                 "Deviation at the ends of the colour scale (0 = 95th percentile of |deviation|)");
+  app.add_option("--units", opt.report.units, "Unit name shown in the report (e.g. mm)");
+  app.add_option("--image-size", opt.report.image_size, "Pixels of each rendered view")->capture_default_str();
   app.add_option("--registered", opt.registered_mesh, "Also write RECON moved into the CAD frame (mesh file)");
   app.add_flag("--ct", opt.ct, "RECON is a CT volume: mesh it first (flags below as for `vdbscan ct`)");
   app.add_option("--threshold", opt.threshold, "--ct: otsu | mpm | vpm | iso50 | a value")->capture_default_str();
@@ -177,34 +168,23 @@ Workspace readCtVolume(Context& ctx) {
 }
 
 int run(Context& ctx) {
-  InspectionOptions io;
-  io.register_icp = !opt.no_register;
-  io.icp.metric = opt.metric == "point-to-point" ? IcpMetric::PointToPoint : IcpMetric::PointToPlane;
-  io.icp.rejection = opt.rejection == "trimmed" ? IcpRejection::Trimmed
-                     : opt.rejection == "none"  ? IcpRejection::None
-                                                : IcpRejection::LeastMedian;
-  io.icp.trim_fraction = opt.trim;
-  io.icp.lmeds_k = opt.lmeds_k;
-  io.icp.max_distance = opt.max_distance;
-  io.icp.coarse = opt.coarse == "moments" ? CoarseAlignment::Moments : CoarseAlignment::None;
-  io.icp.estimate_scale = opt.scale;
-  io.icp.max_iterations = opt.max_iterations;
-  io.icp.max_points = opt.icp_points;
-  io.deviation.sample_spacing = opt.samples;
-  io.deviation.classes.planar_max_deg = opt.planar_max;
-  io.deviation.classes.edge_min_deg = opt.edge_min;
-  io.deviation.classes.corner_min_deg = opt.corner_min;
+  InspectionOptions& io = opt.inspection;
   io.parallelism = ctx.parallelism;
   if (!opt.initial.empty()) {
     io.icp.initial = readTransform(opt.initial);
     ctx.addInput(opt.initial);
   }
   if (!(opt.cad_scale > 0)) throw InputError("--cad-scale must be positive");
+  if (opt.ct) {
+    CtSurfaceOptions& so = io.ct;
+    so.threshold = thresholdFromFlag(opt.threshold);
+    so.threshold.reference_volume = opt.reference_volume;  // vpm without one: the CAD's volume
+    so.histogram.bins = opt.bins;
+    so.sharp_features = opt.sharp;
+  }
   io.validate();
-  ReportOptions ro;
-  ro.color_range = opt.range;
-  ro.units = opt.units;
-  ro.image_size = opt.image_size;
+  ReportOptions& ro = opt.report;
+  ro.parallelism = ctx.parallelism;
   ro.validate();
 
   SceneOptions cad_scale;
@@ -216,23 +196,16 @@ int run(Context& ctx) {
   ctx.addInput(opt.cad);
   Mesh recon;
   InspectionResult r;
+  InspectionSummary summary;
   if (opt.ct) {
-    CtSurfaceOptions so;
-    so.threshold = thresholdFromFlag(opt.threshold);
-    so.threshold.reference_volume = opt.reference_volume;
-    if (so.threshold.method == ThresholdMethod::VolumePreserving && !so.threshold.reference_volume) {
-      so.threshold.reference_volume = std::abs(enclosedVolume(cad));  // the paper's VPM: the CAD's volume
-    }
-    so.histogram.bins = opt.bins;
-    so.sharp_features = opt.sharp;
-    so.validate();
     const Workspace ws = readCtVolume(ctx);
     ctx.addInput(opt.recon);
-    CtSurfaceSummary ss;
     {
       Timer t(ctx, "mesh_and_inspect");
-      r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, so, io, &ss, &recon, ctx.progress);
+      r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, io, &summary, ctx.progress);
     }
+    recon = std::move(r.reconstruction);
+    const CtSurfaceSummary& ss = summary.ct;
     const ThresholdReport& tr = ss.thresholds;
     auto& s = ctx.report["summary"]["ct"];
     s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
@@ -251,17 +224,20 @@ int run(Context& ctx) {
     }
     ctx.addInput(opt.recon);
     Timer t(ctx, "inspect");
-    r = inspectMesh(recon, cad, io, ctx.progress);
+    r = inspectMesh(recon, cad, io, &summary, ctx.progress);
   }
+  const double samples = io.deviation.sample_spacing;
   ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + opt.threshold + (opt.sharp ? ", sharp" : "") + ")" : "")},
                {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
-               {"registration", opt.no_register ? "none" : opt.metric + ", " + opt.rejection + ", start " + opt.coarse +
-                                                               (opt.initial.empty() ? "" : " from " + opt.initial)},
+               {"registration", !io.register_icp ? "none"
+                                                 : toString(io.icp.metric) + ", " + toString(io.icp.rejection) +
+                                                       ", start " + toString(io.icp.coarse) +
+                                                       (opt.initial.empty() ? "" : " from " + opt.initial)},
                {"CAD vertices", std::to_string(r.deviation.cad.vertices.size()) +
-                                    (opt.samples > 0 ? " (refined to edges <= " + std::to_string(opt.samples) + ")" : "")}};
+                                    (samples > 0 ? " (refined to edges <= " + std::to_string(samples) + ")" : "")}};
   {
     Timer t(ctx, "report");
-    writeInspectionReport(opt.out, r, ro, ctx.parallelism);
+    writeInspectionReport(opt.out, r, summary, ro);
     for (const char* f : {"report.json", "report.html", "deviation.ply"}) ctx.addOutput(opt.out + "/" + f);
     if (!opt.registered_mesh.empty()) {
       Mesh moved = recon;
@@ -271,21 +247,22 @@ int run(Context& ctx) {
     }
   }
   auto& p = ctx.report["parameters"];
-  p["register"] = !opt.no_register;
-  p["metric"] = opt.metric;
-  p["rejection"] = opt.rejection;
-  p["coarse"] = opt.coarse;
-  p["scale"] = opt.scale;
-  p["samples"] = opt.samples;
+  p["register"] = io.register_icp;
+  p["metric"] = toString(io.icp.metric);
+  p["rejection"] = toString(io.icp.rejection);
+  p["coarse"] = toString(io.icp.coarse);
+  p["scale"] = io.icp.estimate_scale;
+  p["samples"] = samples;
   p["cad_scale"] = opt.cad_scale;
-  p["class_thresholds_deg"] = {opt.planar_max, opt.edge_min, opt.corner_min};
+  const VertexClassOptions& classes = io.deviation.classes;
+  p["class_thresholds_deg"] = {classes.planar_max_deg, classes.edge_min_deg, classes.corner_min_deg};
   p["threads"] = ctx.parallelism.threads;
   if (opt.ct) {
     p["threshold"] = opt.threshold;
     p["sharp"] = opt.sharp;
   }
-  ctx.report["summary"]["inspection"] = inspectionJson(r, ro);
-  ctx.print(r.briefReport());
+  ctx.report["summary"]["inspection"] = inspectionJson(r, summary, ro);
+  ctx.print(summary.briefReport());
   ctx.print(opt.out + ": report.html, report.json, deviation.ply");
   return kExitOk;
 }

@@ -8,30 +8,19 @@
 #include <fstream>
 
 #include "cli/cli_runner.h"
+#include "support/inspect_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
-#include "vdbscan/inspect/deviation.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/ct_phantom.h"
-#include "vdbscan/synth/scenes.h"
 
 namespace vdbscan::test {
 namespace {
 
-Mesh cadPart() {
-  SceneOptions so;
-  so.scale = 1000;  // mm
-  return makeScene("test-part", so);
-}
-
 // The CAD eroded by 0.2 mm per side and moved by 1.5° and (0.5, -0.3, 0.8) mm.
 Mesh erodedMoved() {
-  Mesh m = refineMesh(cadPart(), 1.5);
-  for (auto& v : m.vertices) v -= 0.2 * v.cwiseSign();
-  Eigen::Affine3d T = Eigen::Affine3d::Identity();
-  T.linear() = Eigen::AngleAxisd(1.5 * M_PI / 180, Eigen::Vector3d(1, 0.5, -0.2).normalized()).toRotationMatrix();
-  T.translation() = Eigen::Vector3d(0.5, -0.3, 0.8);
-  m.transform(T);
+  Mesh m = offsetPart(1.5, -0.2);
+  m.transform(rigidMotion(1.5, Eigen::Vector3d(1, 0.5, -0.2), Eigen::Vector3d(0.5, -0.3, 0.8)));
   return m;
 }
 
@@ -66,9 +55,7 @@ TEST(CliInspect, MeshFilesReportTheErosion) {
 
 TEST(CliInspect, SceneCadNoRegistrationAndInitialTransform) {
   const std::string dir = tempDir("cli_inspect_scene");
-  Mesh grown = refineMesh(cadPart(), 2.0);
-  for (auto& v : grown.vertices) v += 0.1 * v.cwiseSign();
-  writeMesh(dir + "/grown.ply", grown);
+  writeMesh(dir + "/grown.ply", offsetPart(2.0, 0.1));
   // Already in the CAD frame: measured as is, +0.1 mm everywhere (to the PLY's float storage:
   // 45 mm x 2^-24 = 3e-6 mm, so 1e-5).
   auto r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --no-register --samples 3 --out " +

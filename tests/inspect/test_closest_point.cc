@@ -4,9 +4,10 @@
 
 #include <random>
 
+#include "support/inspect_fixtures.h"
 #include "support/test_support.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/inspect/closest_point.h"
-#include "vdbscan/inspect/deviation.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
@@ -64,9 +65,7 @@ TEST(TriangleTree, PointsAtKnownOffsetsFromAPlane) {
 }
 
 TEST(TriangleTree, BoxDistanceIsTheAnalyticOne) {
-  SceneOptions so;
-  so.scale = 1000;  // the CT paper's part in mm: 10 x 40 x 90
-  const Mesh box = refineMesh(makeScene("test-part", so), 3.0);
+  const Mesh box = refineMesh(test::cadPart(), 3.0);  // the CT paper's part in mm: 10 x 40 x 90
   const Eigen::Vector3d half(5, 20, 45);
   const TriangleTree tree(box);
   std::mt19937 rng(11);
@@ -95,8 +94,11 @@ TEST(TriangleTree, SphereMatchesBruteForceAndParallelMatchesSerial) {
   std::uniform_real_distribution<double> u(-0.08, 0.08);
   std::vector<Eigen::Vector3d> pts(3000);
   for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
-  const auto serial = tree.closestAll(pts, Parallelism{1});
-  const auto parallel = tree.closestAll(pts, Parallelism{2});
+  ClosestPointOptions one, two;
+  one.parallelism.threads = 1;
+  two.parallelism.threads = 2;
+  const auto serial = tree.closestAll(pts, one);
+  const auto parallel = tree.closestAll(pts, two);
   for (std::size_t i = 0; i < pts.size(); ++i) {
     const double expected = bruteForce(sphere, pts[i]);
     EXPECT_NEAR(serial[i].distance, expected, kRel * expected);

@@ -5,17 +5,15 @@
 // (docs/inspection.md).
 #include <gtest/gtest.h>
 
+#include "support/inspect_fixtures.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/synth/ct_phantom.h"
-#include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
 namespace {
 
 TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
-  SceneOptions so;
-  so.scale = 1000;  // mm: the paper's 10 x 40 x 90 mm aluminium block
-  const Mesh cad = makeScene("test-part", so);
+  const Mesh cad = test::cadPart();  // mm: the paper's 10 x 40 x 90 mm aluminium block
   // The paper's reference acquisition: 0.205 mm pixels, 1 mm slice step, 1.5 mm slice
   // thickness, part axis along the scan axis. Point spread: in-plane Gaussian sigma 0.3 mm
   // (FWHM 0.71 mm, a sharp medical kernel), the 1.5 mm box slice profile; noise 0.5 % of the
@@ -35,14 +33,17 @@ TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
   InspectionOptions io;
   io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
   io.deviation.sample_spacing = 1.0;  // a uniform CAD triangulation, as the paper's
-  CtSurfaceOptions ct;
-  ct.threshold.method = ThresholdMethod::MomentPreserving;
+  io.ct.threshold.method = ThresholdMethod::MomentPreserving;
   auto run = [&](bool sharp) {
-    ct.sharp_features = sharp;
-    return inspectCtVolume(density, cad, ct, io);
+    io.ct.sharp_features = sharp;
+    InspectionSummary s;
+    inspectCtVolume(density, cad, io, &s);
+    return s;
   };
-  const InspectionResult plain = run(false), sharp = run(true);
-  auto median = [](const InspectionResult& r, VertexClass c) { return r.deviation.per_class[static_cast<int>(c)].median; };
+  const InspectionSummary plain = run(false), sharp = run(true);
+  auto median = [](const InspectionSummary& s, VertexClass c) {
+    return s.deviation.per_class[static_cast<int>(c)].median;
+  };
   SCOPED_TRACE("plain:\n" + plain.briefReport() + "\nsharp:\n" + sharp.briefReport());
   // The paper, reference parameters (its section 4.2): edges 0.34 mm, corners 0.74 mm,
   // planar 0.03 mm. The study table (docs/inspection.md, MPM, sharp, 0.5 mm CAD spacing) has

@@ -1,52 +1,24 @@
-// Vertex classes from dihedral-angle sums, angle-weighted normals, refinement, and signed
-// deviations against analytic answers (a box offset by a known amount, a sphere).
+// Vertex classes from dihedral-angle sums and signed deviations against analytic answers (a
+// box offset by a known amount, a sphere); the mesh helpers themselves are tested in
+// tests/geometry/test_mesh_ops.cc.
 #include <gtest/gtest.h>
 
+#include "support/inspect_fixtures.h"
 #include "support/test_support.h"
-#include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
 namespace {
 
-Mesh testPart(double edge) {
-  SceneOptions so;
-  so.scale = 1000;  // mm: 10 x 40 x 90
-  return refineMesh(makeScene("test-part", so), edge);
-}
-
-// How many of the box's faces a vertex lies on: 1 face, 2 an edge, 3 a corner.
-int facesOn(const Eigen::Vector3d& v) {
-  const Eigen::Vector3d half(5, 20, 45);
-  int n = 0;
-  for (int k = 0; k < 3; ++k) n += std::abs(std::abs(v[k]) - half[k]) < 1e-9;
-  return n;
-}
-
-TEST(RefineMesh, KeepsTheSurfaceAndBoundsTheEdges) {
-  SceneOptions so;
-  so.scale = 1000;
-  const Mesh box = makeScene("test-part", so);
-  const Mesh fine = refineMesh(box, 2.0);
-  const MeshTopology topo = analyzeTopology(fine);
-  EXPECT_TRUE(topo.closed && topo.manifold && topo.oriented);
-  EXPECT_EQ(topo.genus, 0);
-  // Area and volume of the box exactly (every new vertex is a midpoint on a face).
-  EXPECT_NEAR(surfaceArea(fine), 2 * (10 * 40 + 40 * 90 + 10 * 90), 1e-8);
-  EXPECT_NEAR(enclosedVolume(fine), 10 * 40 * 90, 1e-7);
-  for (const auto& t : fine.triangles)
-    for (int k = 0; k < 3; ++k) EXPECT_LE((fine.vertices[t[k]] - fine.vertices[t[(k + 1) % 3]]).norm(), 2.0 + 1e-12);
-  EXPECT_NE(test::inputErrorOf([&] { refineMesh(box, 0); }).find("max_edge"), std::string::npos);
-}
-
 TEST(VertexClasses, BoxHasEightCornersAndItsEdges) {
-  const Mesh box = testPart(2.0);
+  const Mesh box = refineMesh(test::cadPart(), 2.0);
   std::vector<double> sums;
   const auto cls = classifyVertices(box, {}, &sums);
   int counts[4] = {0, 0, 0, 0};
   for (std::size_t i = 0; i < box.vertices.size(); ++i) {
-    const int on = facesOn(box.vertices[i]);
+    const int on = test::boxFacesAt(box.vertices[i]);
     // Exact sums: 0 on a face, two 90° crease edges on an edge, three at a corner.
     const double expected = on == 1 ? 0.0 : on == 2 ? 180.0 : 270.0;
     EXPECT_NEAR(sums[i], expected, 1e-9);
@@ -73,17 +45,14 @@ TEST(VertexClasses, SphereIsCurvedEverywhere) {
   EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("edge_min_deg"), std::string::npos);
 }
 
-TEST(AngleWeightedNormals, BisectCreasesAndCorners) {
-  const Mesh box = testPart(5.0);
-  const auto n = angleWeightedNormals(box);
-  for (std::size_t i = 0; i < box.vertices.size(); ++i) {
-    const Eigen::Vector3d& v = box.vertices[i];
-    Eigen::Vector3d expected = Eigen::Vector3d::Zero();
-    const Eigen::Vector3d half(5, 20, 45);
-    for (int k = 0; k < 3; ++k)
-      if (std::abs(std::abs(v[k]) - half[k]) < 1e-9) expected[k] = v[k] > 0 ? 1 : -1;
-    EXPECT_LT((n[i] - expected.normalized()).norm(), 1e-12);
+TEST(VertexClasses, NamesRoundTrip) {
+  for (int c = 0; c < kVertexClassCount; ++c) {
+    const auto vc = static_cast<VertexClass>(c);
+    EXPECT_EQ(parseEnum<VertexClass>(toString(vc)), vc);
   }
+  EXPECT_EQ(toString(VertexClass::Corner), "corner");
+  EXPECT_NE(test::inputErrorOf([] { parseEnum<VertexClass>("crease"); }).find("planar, curved, edge, corner"),
+            std::string::npos);
 }
 
 TEST(Deviation, OffsetBoxesGiveTheOffsetAndTheErosion) {
@@ -93,18 +62,14 @@ TEST(Deviation, OffsetBoxesGiveTheOffsetAndTheErosion) {
   // vertex is 0.3 mm outside (more within 0.3 mm of an edge), an edge vertex 0.3 sqrt(2) from
   // the smaller box's edge and a corner 0.3 sqrt(3) from its corner: the erosion pattern of
   // the CT paper, exactly.
-  const Mesh cad = makeScene("test-part", [] {
-    SceneOptions so;
-    so.scale = 1000;
-    return so;
-  }());
+  const Mesh cad = test::cadPart();
   for (double delta : {0.3, -0.3}) {
-    Mesh recon = refineMesh(cad, 1.7);
-    for (auto& v : recon.vertices) v += delta * v.cwiseSign();
+    const Mesh recon = test::offsetPart(1.7, delta);
     DeviationOptions o;
     o.sample_spacing = 2.0;
-    const DeviationResult r = measureDeviation(recon, cad, o);
-    SCOPED_TRACE(r.briefReport());
+    DeviationSummary s;
+    const DeviationResult r = measureDeviation(recon, cad, o, &s);
+    SCOPED_TRACE(s.briefReport());
     for (std::size_t i = 0; i < r.cad.vertices.size(); ++i) {
       // The analytic distance to the offset box (half sizes h + delta): inside it the gap to
       // the nearest face, outside the norm of the excess.
@@ -112,17 +77,17 @@ TEST(Deviation, OffsetBoxesGiveTheOffsetAndTheErosion) {
       const double expected = delta > 0 ? -q.maxCoeff() : -q.cwiseMax(0.0).norm();
       EXPECT_NEAR(r.signed_distance[i], expected, 1e-12);
     }
-    auto cls = [&](VertexClass c) { return r.per_class[static_cast<int>(c)]; };
+    auto cls = [&](VertexClass c) { return s.per_class[static_cast<int>(c)]; };
     const double scale_edge = delta > 0 ? 1 : std::sqrt(2.0), scale_corner = delta > 0 ? 1 : std::sqrt(3.0);
     EXPECT_NEAR(cls(VertexClass::Planar).median, 0.3, 1e-12);
     EXPECT_NEAR(cls(VertexClass::Edge).median, 0.3 * scale_edge, 1e-12);
     EXPECT_NEAR(cls(VertexClass::Corner).median, 0.3 * scale_corner, 1e-12);
-    EXPECT_NEAR(r.overall.median, 0.3, 1e-12);  // most vertices are planar
-    EXPECT_NEAR(delta > 0 ? r.overall.max_positive : r.overall.max_negative, delta * scale_corner, 1e-12);
-    EXPECT_EQ(delta > 0 ? r.overall.max_negative : r.overall.max_positive, 0.0);
+    EXPECT_NEAR(s.overall.median, 0.3, 1e-12);  // most vertices are planar
+    EXPECT_NEAR(delta > 0 ? s.overall.max_positive : s.overall.max_negative, delta * scale_corner, 1e-12);
+    EXPECT_EQ(delta > 0 ? s.overall.max_negative : s.overall.max_positive, 0.0);
     EXPECT_EQ(cls(VertexClass::Corner).count, 8u);
     EXPECT_EQ(cls(VertexClass::Edge).count, 4u * (7 + 31 + 63));
-    EXPECT_EQ(r.overall.count, r.cad.vertices.size());
+    EXPECT_EQ(s.overall.count, r.cad.vertices.size());
   }
 }
 
@@ -138,9 +103,10 @@ TEST(Deviation, SphereOfKnownRadiusAgainstAConcentricOne) {
   const Mesh cad = makeScene("sphere", cad_o);
   Mesh recon = makeScene("sphere", rec_o);
   for (auto& v : recon.vertices) v *= 51.0 / 50.0;
-  const DeviationResult r = measureDeviation(recon, cad);
+  DeviationSummary s;
+  const DeviationResult r = measureDeviation(recon, cad, {}, &s);
   for (double d : r.signed_distance) EXPECT_NEAR(d, 1.0, 0.01);
-  EXPECT_EQ(r.per_class[static_cast<int>(VertexClass::Curved)].count, cad.vertices.size());
+  EXPECT_EQ(s.per_class[static_cast<int>(VertexClass::Curved)].count, cad.vertices.size());
 }
 
 TEST(DeviationStats, QuantilesAndExtremesByNearestRank) {

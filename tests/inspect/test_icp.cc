@@ -4,10 +4,13 @@
 // Units here are voxels (the part is about 60 voxels across).
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <random>
 
 #include "support/test_support.h"
-#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/geometry/mesh_ops.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/icp.h"
 
 namespace vdbscan {
@@ -49,7 +52,7 @@ std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigne
 
 void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel, double tol_deg) {
   const Eigen::Affine3d err = truth.inverse() * found;
-  EXPECT_LT(rotationAngleDeg(err), tol_deg);
+  EXPECT_LT(rotationAngleDeg(err.linear()), tol_deg);
   // Translation error where it matters: the largest displacement of a part corner.
   double worst = 0;
   for (const auto& v : part().vertices) worst = std::max(worst, (found * (truth.inverse() * v) - v).norm());
@@ -67,7 +70,7 @@ TEST(Icp, AcceptanceAgainstAnIndependentMeshFromMoments) {
   const Eigen::Affine3d T = alignIcp(src, target, o, &s);
   SCOPED_TRACE(s.briefReport());
   expectRecovered(T, truth, 0.01, 0.01);
-  EXPECT_EQ(s.stop, IcpStop::Converged);
+  EXPECT_EQ(s.termination, Termination::Converged);
   // The kept pairs are the 90 % inliers (exactly on the surface) less the outliers that
   // happen to lie near it; their residual is round-off.
   EXPECT_GT(s.inliers, 0.85 * src.size());
@@ -142,7 +145,7 @@ TEST(Icp, UniformScaleForDataInOtherUnits) {
     SCOPED_TRACE(s.briefReport());
     // The scale to 1e-6 relative, the pose as above in the part's own units (x 1000).
     EXPECT_NEAR(s.scale, 1000.0, 1e-3);
-    EXPECT_LT(rotationAngleDeg(truth.inverse() * T), 0.01);
+    EXPECT_LT(rotationAngleDeg((truth.inverse() * T).linear()), 0.01);
     EXPECT_LT((T.translation() - truth.translation()).norm(), 0.01 * 1000.0);
   }
 }
@@ -158,6 +161,40 @@ TEST(Icp, SerialAndParallelGiveTheSameTransform) {
   o.parallelism.threads = 2;
   const Eigen::Affine3d b = alignIcp(src, target, o);
   EXPECT_EQ(a.matrix(), b.matrix());
+}
+
+TEST(Icp, SummaryNamesItsTerminationAndSerialisesItself) {
+  const Eigen::Affine3d truth = knownTransform();
+  const auto src = damagedSource(truth, 5);
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  IcpOptions o;
+  o.metric = IcpMetric::PointToPoint;  // converges linearly: 2 steps do not get there
+  o.max_iterations = 2;
+  Eigen::Affine3d start = truth;
+  start.pretranslate(Eigen::Vector3d(1.5, -2, 1));
+  o.initial = start;
+  IcpSummary s;
+  const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+  EXPECT_EQ(s.termination, Termination::IterationLimit);
+  EXPECT_EQ(s.iterations, 2);
+  EXPECT_NE(s.briefReport().find("(iteration-limit)"), std::string::npos) << s.briefReport();
+  EXPECT_NE(s.message.find("iteration limit"), std::string::npos) << s.message;
+  const nlohmann::json j = s.toJson();
+  EXPECT_EQ(j["termination"], "iteration-limit");
+  EXPECT_EQ(j["iterations"], 2);
+  EXPECT_EQ(j["inliers"], s.inliers);
+  EXPECT_EQ(j["target_from_source"][1][3].get<double>(), T(1, 3));
+  EXPECT_EQ(j["rotation_deg"].get<double>(), rotationAngleDeg(T.linear()));
+}
+
+TEST(Icp, EnumNamesAreTheCommandLineNames) {
+  EXPECT_EQ(parseEnum<IcpMetric>("point-to-point"), IcpMetric::PointToPoint);
+  EXPECT_EQ(toString(IcpMetric::PointToPlane), "point-to-plane");
+  EXPECT_EQ(parseEnum<IcpRejection>("lmeds"), IcpRejection::LeastMedian);
+  EXPECT_EQ(toString(IcpRejection::Trimmed), "trimmed");
+  EXPECT_EQ(parseEnum<CoarseAlignment>("moments"), CoarseAlignment::Moments);
+  EXPECT_NE(test::inputErrorOf([] { parseEnum<IcpRejection>("ransac"); }).find("lmeds, trimmed, none"),
+            std::string::npos);
 }
 
 TEST(Icp, BadInputIsRejectedWithTheFieldName) {

@@ -8,29 +8,23 @@
 #include <iomanip>
 #include <sstream>
 
+#include "support/inspect_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/mesh_io.h"
-#include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
 namespace {
 
-Mesh cadPart() {
-  SceneOptions so;
-  so.scale = 1000;  // mm
-  return makeScene("test-part", so);
-}
+using test::cadPart;
 
 // The CAD shrunk by 0.2 mm per side (an eroded reconstruction), then moved by a small known
 // rigid motion, as a scanner's frame would differ from the CAD's.
 Mesh erodedAndMoved(Eigen::Affine3d* recon_from_cad) {
-  Mesh m = refineMesh(cadPart(), 1.3);
-  for (auto& v : m.vertices) v -= 0.2 * v.cwiseSign();
-  Eigen::Affine3d T = Eigen::Affine3d::Identity();
-  T.linear() = Eigen::AngleAxisd(2.0 * M_PI / 180, Eigen::Vector3d(0.3, -1, 0.5).normalized()).toRotationMatrix();
-  T.translation() = Eigen::Vector3d(0.8, -0.5, 1.2);
+  Mesh m = test::offsetPart(1.3, -0.2);
+  const Eigen::Affine3d T = test::rigidMotion(2.0, Eigen::Vector3d(0.3, -1, 0.5), Eigen::Vector3d(0.8, -0.5, 1.2));
   m.transform(T);
   *recon_from_cad = T;
   return m;
@@ -41,9 +35,10 @@ TEST(Inspection, RegistersThenMeasuresTheErosion) {
   const Mesh recon = erodedAndMoved(&moved);
   InspectionOptions o;
   o.deviation.sample_spacing = 2.0;
-  const InspectionResult r = inspectMesh(recon, cadPart(), o);
-  SCOPED_TRACE(r.briefReport());
-  ASSERT_TRUE(r.registered);
+  InspectionSummary s;
+  const InspectionResult r = inspectMesh(recon, cadPart(), o, &s);
+  SCOPED_TRACE(s.briefReport());
+  ASSERT_TRUE(s.registered);
   // The eroded box is centred on the CAD and shares its axes, so the ideal fit undoes the
   // motion. Unlike the exact surfaces of test_icp.cc, no pose fits every pair here: the
   // residuals are 0.2 mm everywhere and the pairs near the edges switch between faces, which
@@ -51,14 +46,14 @@ TEST(Inspection, RegistersThenMeasuresTheErosion) {
   // medians move by at most the pose error times the part's half-size: 0.003 mm for them, the
   // single corner maximum 0.015 mm.
   const Eigen::Affine3d err = r.cad_from_reconstruction * moved;
-  EXPECT_LT(rotationAngleDeg(err), 0.05);
+  EXPECT_LT(rotationAngleDeg(err.linear()), 0.05);
   EXPECT_LT(err.translation().norm(), 0.02);
-  auto cls = [&](VertexClass c) { return r.deviation.per_class[static_cast<int>(c)]; };
+  auto cls = [&](VertexClass c) { return s.deviation.per_class[static_cast<int>(c)]; };
   EXPECT_NEAR(cls(VertexClass::Planar).median, 0.2, 0.003);
   EXPECT_NEAR(cls(VertexClass::Edge).median, 0.2 * std::sqrt(2.0), 0.003);
   EXPECT_NEAR(cls(VertexClass::Corner).median, 0.2 * std::sqrt(3.0), 0.003);
-  EXPECT_NEAR(r.deviation.overall.max_negative, -0.2 * std::sqrt(3.0), 0.015);
-  EXPECT_EQ(r.deviation.overall.max_positive, 0.0);
+  EXPECT_NEAR(s.deviation.overall.max_negative, -0.2 * std::sqrt(3.0), 0.015);
+  EXPECT_EQ(s.deviation.overall.max_positive, 0.0);
 }
 
 TEST(Inspection, ReportFilesSayWhatWasMeasured) {
@@ -66,16 +61,18 @@ TEST(Inspection, ReportFilesSayWhatWasMeasured) {
   const Mesh recon = erodedAndMoved(&moved);
   InspectionOptions o;
   o.deviation.sample_spacing = 2.0;
-  const InspectionResult r = inspectMesh(recon, cadPart(), o);
+  InspectionSummary s;
+  const InspectionResult r = inspectMesh(recon, cadPart(), o, &s);
   const std::string dir = test::tempDir("inspect_report");
   ReportOptions ro;
   ro.units = "mm";
   ro.image_size = 128;
   ro.inputs = {{"reconstruction", "eroded <box>"}};
-  writeInspectionReport(dir, r, ro, Parallelism{1});
+  ro.parallelism.threads = 1;
+  writeInspectionReport(dir, r, s, ro);
 
   const auto j = nlohmann::json::parse(readTextFile(dir + "/report.json"));
-  EXPECT_DOUBLE_EQ(j["classes"]["corner"]["median"].get<double>(), r.deviation.per_class[3].median);
+  EXPECT_DOUBLE_EQ(j["classes"]["corner"]["median"].get<double>(), s.deviation.per_class[3].median);
   EXPECT_EQ(j["classes"]["corner"]["count"].get<int>(), 8);
   EXPECT_EQ(j["overall"]["count"].get<std::size_t>(), r.deviation.cad.vertices.size());
   EXPECT_EQ(j["icp"]["stop"], "converged");
@@ -109,7 +106,7 @@ TEST(Inspection, ReportFilesSayWhatWasMeasured) {
   EXPECT_EQ(html.find("href='http"), std::string::npos);
   EXPECT_NE(html.find("eroded &lt;box&gt;"), std::string::npos);
   std::ostringstream corner;
-  corner << std::setprecision(4) << r.deviation.per_class[3].median;
+  corner << std::setprecision(4) << s.deviation.per_class[3].median;
   EXPECT_NE(html.find("<td>" + corner.str() + "</td>"), std::string::npos);  // the corner median
 }
 
@@ -119,6 +116,17 @@ TEST(Inspection, Base64OfTheRfcVectors) {
   EXPECT_EQ(base64Encode("fo"), "Zm8=");
   EXPECT_EQ(base64Encode("foo"), "Zm9v");
   EXPECT_EQ(base64Encode("foobar"), "Zm9vYmFy");
+}
+
+TEST(Inspection, DefaultOptionsAreValid) {
+  InspectionOptions o;
+  o.validate();
+  ReportOptions{}.validate();
+  // A volume-preserving CT threshold needs no reference volume: inspectCtVolume takes the CAD's.
+  o.ct.threshold.method = ThresholdMethod::VolumePreserving;
+  o.validate();
+  o.deviation.sample_spacing = -1;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("sample_spacing"), std::string::npos);
 }
 
 TEST(Inspection, BadOptionsNameTheField) {

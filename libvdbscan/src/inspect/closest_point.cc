@@ -1,14 +1,12 @@
 #include "vdbscan/inspect/closest_point.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
-#include <atomic>
 #include <numeric>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 
 namespace vdbscan {
 
@@ -103,11 +101,7 @@ TriangleTree::TriangleTree(const Mesh& mesh) {
   mesh.validate("reconstruction mesh");
   if (mesh.faceCount() == 0) throw InputError("closest-point tree: the mesh has no faces");
   vertices_ = mesh.vertices;
-  triangles_ = mesh.triangles;
-  triangles_.reserve(mesh.triangles.size() + 2 * mesh.quads.size());
-  for (const auto& q : mesh.quads) {
-    for (const auto& t : splitQuad(mesh.vertices, q)) triangles_.push_back(t);
-  }
+  triangles_ = triangleList(mesh);
   build();
 }
 
@@ -220,40 +214,28 @@ ClosestHit TriangleTree::closest(const Eigen::Vector3d& p, double max_distance) 
   return hit;
 }
 
+void ClosestPointOptions::validate() const {
+  if (!(max_distance > 0)) throw InputError("closest-point option max_distance must be positive (infinity = no limit)");
+}
+
 std::vector<ClosestHit> TriangleTree::closestAll(const std::vector<Eigen::Vector3d>& points,
-                                                 const Parallelism& parallelism, Progress* progress,
-                                                 double max_distance) const {
+                                                 const ClosestPointOptions& options, Progress* progress) const {
+  options.validate();
   std::vector<ClosestHit> hits(points.size());
   ProgressStage stage(progress, "closest points");
   const std::vector<std::uint32_t> order = mortonOrder(points);
-  constexpr std::size_t kBlock = 4096;
-  const std::size_t blocks = (points.size() + kBlock - 1) / kBlock;
-  std::atomic<std::size_t> done{0};
-  std::atomic<bool> cancel{false};
-  auto run = [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t b = r.begin(); b != r.end(); ++b) {
-      if (cancel.load()) return;
-      const std::size_t end = std::min(points.size(), (b + 1) * kBlock);
-      for (std::size_t k = b * kBlock; k < end; ++k) hits[order[k]] = closest(points[order[k]], max_distance);
-      const double f = static_cast<double>(++done) / static_cast<double>(blocks);
-      if (progress && !progress->update(f)) cancel.store(true);
-    }
-  };
-  const tbb::blocked_range<std::size_t> range(0, blocks, 1);
-  if (parallelism.serial()) {
-    run(range);
-  } else {
-    runWithThreads(parallelism, [&] { tbb::parallel_for(range, run); });
-  }
-  if (cancel.load()) throw Cancelled();
+  parallelForChunks(0, static_cast<std::int64_t>(points.size()), 4096, options.parallelism, {progress},
+                    [&](std::int64_t begin, std::int64_t end) {
+                      for (std::int64_t k = begin; k < end; ++k) {
+                        hits[order[k]] = closest(points[order[k]], options.max_distance);
+                      }
+                    });
   return hits;
 }
 
 Eigen::Vector3d TriangleTree::triangleNormal(int t) const {
   const auto& f = triangles_[t];
-  const Eigen::Vector3d n = (vertices_[f[1]] - vertices_[f[0]]).cross(vertices_[f[2]] - vertices_[f[0]]);
-  const double len = n.norm();
-  return len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
+  return triangleUnitNormal(vertices_[f[0]], vertices_[f[1]], vertices_[f[2]]);
 }
 
 }  // namespace vdbscan

@@ -11,16 +11,6 @@
 
 namespace vdbscan {
 
-const char* vertexClassName(VertexClass c) {
-  switch (c) {
-    case VertexClass::Planar: return "planar";
-    case VertexClass::Curved: return "curved";
-    case VertexClass::Edge: return "edge";
-    case VertexClass::Corner: return "corner";
-  }
-  return "?";
-}
-
 void VertexClassOptions::validate() const {
   auto ok = [](double v) { return v > 0 && std::isfinite(v); };
   if (!ok(planar_max_deg)) throw InputError("vertex class option planar_max_deg must be a positive number of degrees");
@@ -80,26 +70,59 @@ void DeviationOptions::validate() const {
   if (!(max_distance > 0)) throw InputError("deviation option max_distance must be positive (infinity = no limit)");
 }
 
-std::string DeviationResult::briefReport() const {
+std::string DeviationSummary::briefReport() const {
   std::ostringstream s;
   s.precision(4);
   s << "deviation (median, 80 %, max +, max -):";
-  auto line = [&](const char* name, const DeviationStats& st) {
+  auto line = [&](const std::string& name, const DeviationStats& st) {
     s << "\n  " << name << ": " << st.count << " vertices, " << st.median << ", " << st.p80 << ", " << st.max_positive
       << ", " << st.max_negative;
   };
   line("overall", overall);
-  for (int c = 0; c < kVertexClassCount; ++c) line(vertexClassName(static_cast<VertexClass>(c)), per_class[c]);
+  for (int c = 0; c < kVertexClassCount; ++c) line(toString(static_cast<VertexClass>(c)), per_class[c]);
   if (missing) s << "\n  " << missing << " vertices with no reconstruction within reach";
   return s.str();
 }
 
+namespace {
+
+nlohmann::json statsJson(const DeviationStats& s, std::size_t total) {
+  return {{"count", s.count},
+          {"share", total ? static_cast<double>(s.count) / total : 0.0},
+          {"median", s.median},
+          {"p80", s.p80},
+          {"max_abs", s.max_abs},
+          {"max_positive", s.max_positive},
+          {"max_negative", s.max_negative},
+          {"mean", s.mean},
+          {"rms", s.rms}};
+}
+
+}  // namespace
+
+nlohmann::json DeviationSummary::toJson() const {
+  nlohmann::json j;
+  j["cad_vertices"] = cad_vertices;
+  j["missing_vertices"] = missing;
+  j["overall"] = statsJson(overall, overall.count);
+  for (int c = 0; c < kVertexClassCount; ++c) {
+    j["classes"][toString(static_cast<VertexClass>(c))] = statsJson(per_class[c], overall.count);
+  }
+  j["class_thresholds_deg"] = {{"planar_max", class_options.planar_max_deg},
+                               {"edge_min", class_options.edge_min_deg},
+                               {"corner_min", class_options.corner_min_deg}};
+  j["timings_s"] = {{"tree", seconds_tree}, {"queries", seconds_queries}, {"total", seconds}};
+  return j;
+}
+
 DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, const DeviationOptions& options,
-                                 Progress* progress) {
+                                 DeviationSummary* summary, Progress* progress) {
+  const auto t_start = std::chrono::steady_clock::now();
   options.validate();
   cad.validate("CAD mesh");
   if (cad.faceCount() == 0) throw InputError("CAD mesh: no faces");
   DeviationResult r;
+  DeviationSummary s;
   if (options.sample_spacing > 0) {
     r.cad = refineMesh(cad, options.sample_spacing);
   } else {
@@ -107,7 +130,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
     r.cad.triangles = triangleList(cad);
   }
   r.classes = classifyVertices(r.cad, options.classes, &r.dihedral_sum_deg);
-  r.class_options = options.classes;
+  s.class_options = options.classes;
   const auto normals = angleWeightedNormals(r.cad);
   r.cad.normals.resize(normals.size());
   for (std::size_t i = 0; i < normals.size(); ++i) r.cad.normals[i] = normals[i].cast<float>();
@@ -115,10 +138,13 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
   const auto t0 = std::chrono::steady_clock::now();
   const TriangleTree tree(reconstruction);
   const auto t1 = std::chrono::steady_clock::now();
-  const auto hits = tree.closestAll(r.cad.vertices, options.parallelism, progress, options.max_distance);
+  ClosestPointOptions query;
+  query.max_distance = options.max_distance;
+  query.parallelism = options.parallelism;
+  const auto hits = tree.closestAll(r.cad.vertices, query, progress);
   const auto t2 = std::chrono::steady_clock::now();
-  r.seconds_tree = std::chrono::duration<double>(t1 - t0).count();
-  r.seconds_queries = std::chrono::duration<double>(t2 - t1).count();
+  s.seconds_tree = std::chrono::duration<double>(t1 - t0).count();
+  s.seconds_queries = std::chrono::duration<double>(t2 - t1).count();
 
   std::vector<char> used(r.cad.vertices.size(), 0);
   for (const auto& t : r.cad.triangles)
@@ -130,7 +156,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
   for (std::size_t i = 0; i < n; ++i) {
     if (!used[i]) continue;
     if (!hits[i].found()) {
-      ++r.missing;
+      ++s.missing;
       continue;
     }
     const Eigen::Vector3d delta = hits[i].point - r.cad.vertices[i];
@@ -139,8 +165,11 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
     r.closest_point[i] = hits[i].point;
     by_class[static_cast<int>(r.classes[i])].push_back(d);
   }
-  r.overall = deviationStats(r.signed_distance);
-  for (int c = 0; c < kVertexClassCount; ++c) r.per_class[c] = deviationStats(by_class[c]);
+  s.cad_vertices = n;
+  s.overall = deviationStats(r.signed_distance);
+  for (int c = 0; c < kVertexClassCount; ++c) s.per_class[c] = deviationStats(by_class[c]);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (summary) *summary = s;
   return r;
 }
 

@@ -1,8 +1,6 @@
 #include "vdbscan/inspect/icp.h"
 
 #include <nanoflann.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -15,22 +13,11 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/closest_point.h"
 
 namespace vdbscan {
-
-const char* icpMetricName(IcpMetric m) {
-  return m == IcpMetric::PointToPoint ? "point-to-point" : "point-to-plane";
-}
-const char* icpRejectionName(IcpRejection r) {
-  switch (r) {
-    case IcpRejection::None: return "none";
-    case IcpRejection::Trimmed: return "trimmed";
-    case IcpRejection::LeastMedian: return "lmeds";
-  }
-  return "?";
-}
-const char* icpStopName(IcpStop s) { return s == IcpStop::Converged ? "converged" : "max-iterations"; }
 
 // ---------------------------------------------------------------------------------------------
 // Targets
@@ -227,23 +214,31 @@ void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* c
   *covariance = cov;
 }
 
-double rotationAngleDeg(const Eigen::Affine3d& transform) {
-  Eigen::Matrix3d L = transform.linear();
-  L /= std::cbrt(L.determinant());
-  const double c = std::clamp((L.trace() - 1) / 2, -1.0, 1.0);
-  // acos loses precision near 0; the sine from the skew part keeps small angles exact.
-  const Eigen::Vector3d w(L(2, 1) - L(1, 2), L(0, 2) - L(2, 0), L(1, 0) - L(0, 1));
-  return std::atan2(0.5 * w.norm(), c) * 180.0 / M_PI;
-}
-
 std::string IcpSummary::briefReport() const {
   std::ostringstream s;
   s.precision(4);
-  s << "ICP: " << iterations << " iterations (" << icpStopName(stop) << "), RMS " << initial_rms << " -> "
+  s << "ICP: " << iterations << " iterations (" << toString(termination) << "), RMS " << initial_rms << " -> "
     << final_rms_distance << " (plane residual " << final_rms << "), " << inliers << " of " << source_points
     << " pairs kept";
   if (scale != 1.0) s << ", scale " << scale;
   return s.str();
+}
+
+nlohmann::json IcpSummary::toJson() const {
+  return {{"termination", toString(termination)},
+          {"message", message},
+          {"iterations", iterations},
+          {"source_points", source_points},
+          {"inliers", inliers},
+          {"rejection_distance", rejection_distance},
+          {"initial_rms", initial_rms},
+          {"final_rms", final_rms},
+          {"final_rms_distance", final_rms_distance},
+          {"scale", scale},
+          {"rotation_deg", rotationAngleDeg(target_from_source.linear())},
+          {"target_from_source", matrixJson(target_from_source)},
+          {"coarse_candidate", coarse_candidate},
+          {"seconds", seconds}};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -260,15 +255,13 @@ struct Pair {
   bool keep = false;
 };
 
+/// f(chunk, begin, end) for the chunks of kChunk items of [0, n): the chunk layout, and so
+/// every per-chunk sum, is the same for any thread count.
 template <typename F>
 void forChunks(std::size_t n, const Parallelism& par, F&& f) {
-  const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  auto body = [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t c = r.begin(); c != r.end(); ++c) f(c, c * kChunk, std::min(n, (c + 1) * kChunk));
-  };
-  const tbb::blocked_range<std::size_t> range(0, chunks, 1);
-  if (par.serial()) body(range);
-  else runWithThreads(par, [&] { tbb::parallel_for(range, body); });
+  parallelForChunks(0, static_cast<std::int64_t>(n), kChunk, par, {}, [&](std::int64_t b, std::int64_t e) {
+    f(static_cast<std::size_t>(b) / kChunk, static_cast<std::size_t>(b), static_cast<std::size_t>(e));
+  });
 }
 
 class Icp {
@@ -458,8 +451,9 @@ class Icp {
 struct RunResult {
   Eigen::Affine3d T;
   int iterations = 0;
-  IcpStop stop = IcpStop::MaxIterations;
+  Termination termination = Termination::IterationLimit;
   double initial_rms = 0;
+  double last_moved = 0, last_rotation_deg = 0;  ///< the last step's size
 };
 
 void requirePairs(std::size_t kept, bool scale) {
@@ -482,11 +476,14 @@ RunResult runIcp(Icp& icp, Eigen::Affine3d T, const IcpOptions& o, int max_itera
     const Eigen::Vector3d c = T * Eigen::Vector3d::Zero();
     const double moved = (D * c - c).norm();
     const double scale_change = std::abs(std::cbrt(D.linear().determinant()) - 1.0);
+    const double turned = rotationAngleDeg(D.linear());
     T = D * T;
     r.iterations = it + 1;
+    r.last_moved = moved;
+    r.last_rotation_deg = turned;
     reportOrThrow(progress, progress_lo + (progress_hi - progress_lo) * (it + 1) / max_iterations);
-    if (moved < ttol && rotationAngleDeg(D) < rtol && scale_change < 1e-9) {
-      r.stop = IcpStop::Converged;
+    if (moved < ttol && turned < rtol && scale_change < 1e-9) {
+      r.termination = Termination::Converged;
       break;
     }
   }
@@ -590,7 +587,15 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
   s.target_from_source = r.T;
   s.scale = std::cbrt(r.T.linear().determinant());
   s.iterations = r.iterations;
-  s.stop = r.stop;
+  s.termination = r.termination;
+  {
+    std::ostringstream m;
+    m.precision(3);
+    m << (r.termination == Termination::Converged ? "converged: " : "iteration limit: ") << r.iterations
+      << " iterations, the last step moved the source centroid by " << r.last_moved << " and turned it by "
+      << r.last_rotation_deg << " deg (tolerances " << ttol << " and " << options.rotation_tolerance_deg << ")";
+    s.message = m.str();
+  }
   s.source_points = src.size();
   s.inliers = icp.kept();
   s.rejection_distance = icp.rejectionDistance();

@@ -13,31 +13,57 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/camera.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/mesh_topology.h"
-#include "vdbscan/geometry/mesh_render.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/ply_properties.h"
 
 namespace vdbscan {
 
 void InspectionOptions::validate() const {
   icp.validate();
   deviation.validate();
+  // A volume-preserving threshold needs no reference volume here: inspectCtVolume takes the
+  // CAD's. Every other CT option is checked as extractCtSurface will.
+  CtSurfaceOptions surface = ct;
+  if (surface.threshold.method == ThresholdMethod::VolumePreserving && !surface.threshold.reference_volume) {
+    surface.threshold.reference_volume = 1.0;
+  }
+  surface.validate();
 }
 
-std::string InspectionResult::briefReport() const {
+std::string InspectionSummary::briefReport() const {
   std::string s;
   if (registered) s = icp.briefReport() + "\n";
   return s + deviation.briefReport();
 }
 
+nlohmann::json InspectionSummary::toJson() const {
+  nlohmann::json j = deviation.toJson();
+  j["registered"] = registered;
+  if (registered) {
+    j["icp"] = icp.toJson();
+    j["icp"]["stop"] = toString(icp.termination);
+  }
+  j["timings_s"] = {{"icp", seconds_icp},
+                    {"deviation", seconds_deviation},
+                    {"tree", deviation.seconds_tree},
+                    {"queries", deviation.seconds_queries},
+                    {"total", seconds}};
+  return j;
+}
+
 InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options,
-                             Progress* progress) {
+                             InspectionSummary* summary, Progress* progress) {
+  const auto t_start = std::chrono::steady_clock::now();
   options.validate();
   reconstruction.validate("reconstruction");
   cad.validate("CAD");
   if (reconstruction.faceCount() == 0) throw InputError("reconstruction: no faces");
   if (cad.faceCount() == 0) throw InputError("CAD: no faces");
   InspectionResult r;
+  InspectionSummary s;
   Mesh recon = reconstruction;
   recon.normals.clear();
   recon.colors.clear();
@@ -54,29 +80,38 @@ InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const 
     std::vector<Eigen::Vector3d> pts;
     for (std::size_t i = 0; i < recon.vertices.size(); ++i)
       if (used[i]) pts.push_back(recon.vertices[i]);
-    r.cad_from_reconstruction = alignIcp(pts, IcpTarget::fromMesh(cad), icp, &r.icp, progress);
-    r.registered = true;
+    r.cad_from_reconstruction = alignIcp(pts, IcpTarget::fromMesh(cad), icp, &s.icp, progress);
+    s.registered = true;
     recon.transform(r.cad_from_reconstruction);
-    r.seconds_icp = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    s.seconds_icp = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   const auto t1 = std::chrono::steady_clock::now();
   DeviationOptions dev = options.deviation;
   dev.parallelism = options.parallelism;
-  r.deviation = measureDeviation(recon, cad, dev, progress);
-  r.seconds_deviation = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  r.deviation = measureDeviation(recon, cad, dev, &s.deviation, progress);
+  s.seconds_deviation = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (summary) *summary = std::move(s);
   return r;
 }
 
-InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, CtSurfaceOptions ct,
-                                 const InspectionOptions& options, CtSurfaceSummary* ct_summary, Mesh* reconstruction,
-                                 Progress* progress) {
+InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, const InspectionOptions& options,
+                                 InspectionSummary* summary, Progress* progress) {
+  const auto t_start = std::chrono::steady_clock::now();
+  options.validate();
+  CtSurfaceOptions ct = options.ct;
   if (ct.threshold.method == ThresholdMethod::VolumePreserving && !ct.threshold.reference_volume) {
     ct.threshold.reference_volume = std::abs(enclosedVolume(cad));
   }
   ct.parallelism = options.parallelism;
-  const Mesh recon = extractCtSurface(density, ct, ct_summary, progress);
-  InspectionResult r = inspectMesh(recon, cad, options, progress);
-  if (reconstruction) *reconstruction = recon;
+  CtSurfaceSummary ct_summary;
+  Mesh recon = extractCtSurface(density, ct, &ct_summary, progress);
+  InspectionSummary s;
+  InspectionResult r = inspectMesh(recon, cad, options, &s, progress);
+  r.reconstruction = std::move(recon);
+  s.ct = std::move(ct_summary);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (summary) *summary = std::move(s);
   return r;
 }
 
@@ -98,24 +133,6 @@ double reportColorRange(const DeviationResult& result, const ReportOptions& opti
 }
 
 namespace {
-
-nlohmann::json statsJson(const DeviationStats& s, std::size_t total) {
-  return {{"count", s.count},
-          {"share", total ? static_cast<double>(s.count) / total : 0.0},
-          {"median", s.median},
-          {"p80", s.p80},
-          {"max_abs", s.max_abs},
-          {"max_positive", s.max_positive},
-          {"max_negative", s.max_negative},
-          {"mean", s.mean},
-          {"rms", s.rms}};
-}
-
-nlohmann::json matrixJson(const Eigen::Affine3d& T) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (int i = 0; i < 4; ++i) rows.push_back({T(i, 0), T(i, 1), T(i, 2), T(i, 3)});
-  return rows;
-}
 
 std::string htmlEscape(const std::string& s) {
   std::string out;
@@ -145,11 +162,12 @@ std::string colorHex(const Color& c) {
 }
 
 // An SVG histogram of the signed deviations, bars coloured as the views.
-std::string histogramSvg(const DeviationResult& r, double color_range, int bins, const std::string& units) {
+std::string histogramSvg(const DeviationResult& r, const DeviationStats& overall, double color_range, int bins,
+                         const std::string& units) {
   std::vector<double> d;
   for (double v : r.signed_distance)
     if (!std::isnan(v)) d.push_back(v);
-  const double lim = std::max({std::abs(r.overall.max_negative), std::abs(r.overall.max_positive), 1e-12});
+  const double lim = std::max({std::abs(overall.max_negative), std::abs(overall.max_positive), 1e-12});
   std::vector<std::size_t> counts(bins, 0);
   for (double v : d) {
     const int b = std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1);
@@ -207,82 +225,35 @@ std::string colorBarSvg(double range, const std::string& units) {
 
 }  // namespace
 
-nlohmann::json inspectionJson(const InspectionResult& result, const ReportOptions& options) {
-  const DeviationResult& d = result.deviation;
-  nlohmann::json j;
+nlohmann::json inspectionJson(const InspectionResult& result, const InspectionSummary& summary,
+                              const ReportOptions& options) {
+  nlohmann::json j = summary.toJson();
   j["units"] = options.units;
-  j["cad_vertices"] = d.cad.vertices.size();
-  j["missing_vertices"] = d.missing;
-  j["overall"] = statsJson(d.overall, d.overall.count);
-  for (int c = 0; c < kVertexClassCount; ++c) {
-    j["classes"][vertexClassName(static_cast<VertexClass>(c))] = statsJson(d.per_class[c], d.overall.count);
-  }
-  j["class_thresholds_deg"] = {{"planar_max", d.class_options.planar_max_deg},
-                               {"edge_min", d.class_options.edge_min_deg},
-                               {"corner_min", d.class_options.corner_min_deg}};
-  j["color_range"] = reportColorRange(d, options);
-  j["registered"] = result.registered;
+  j["color_range"] = reportColorRange(result.deviation, options);
   j["cad_from_reconstruction"] = matrixJson(result.cad_from_reconstruction);
-  if (result.registered) {
-    const IcpSummary& s = result.icp;
-    j["icp"] = {{"iterations", s.iterations},
-                {"stop", icpStopName(s.stop)},
-                {"source_points", s.source_points},
-                {"inliers", s.inliers},
-                {"rejection_distance", s.rejection_distance},
-                {"initial_rms", s.initial_rms},
-                {"final_rms", s.final_rms},
-                {"final_rms_distance", s.final_rms_distance},
-                {"scale", s.scale},
-                {"rotation_deg", rotationAngleDeg(result.cad_from_reconstruction)},
-                {"coarse_candidate", s.coarse_candidate}};
-  }
-  j["timings_s"] = {{"icp", result.seconds_icp},
-                    {"deviation", result.seconds_deviation},
-                    {"tree", d.seconds_tree},
-                    {"queries", d.seconds_queries}};
   return j;
 }
 
 void writeDeviationPly(const std::string& path, const DeviationResult& r, double color_range) {
-  const Mesh& m = r.cad;
-  std::ostringstream header;
-  header << "ply\nformat binary_little_endian 1.0\ncomment vdbscan inspect: deviation = signed distance to the "
-            "reconstruction (positive outside the CAD), class 0 planar 1 curved 2 edge 3 corner\n"
-         << "element vertex " << m.vertices.size()
-         << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty "
-            "float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty float "
-            "deviation\nproperty uchar class\n"
-         << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
-  std::string bytes = header.str();
-  const std::size_t vertex_bytes = 6 * 4 + 3 + 4 + 1;
-  bytes.reserve(bytes.size() + m.vertices.size() * vertex_bytes + m.triangles.size() * 13);
-  auto put = [&](const void* p, std::size_t n) { bytes.append(static_cast<const char*>(p), n); };
-  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    const float xyz[3] = {static_cast<float>(m.vertices[i].x()), static_cast<float>(m.vertices[i].y()),
-                          static_cast<float>(m.vertices[i].z())};
-    put(xyz, sizeof xyz);
-    const Eigen::Vector3f n = m.normals.empty() ? Eigen::Vector3f::Zero() : m.normals[i];
-    const float nxyz[3] = {n.x(), n.y(), n.z()};
-    put(nxyz, sizeof nxyz);
-    const Color c = deviationColor(r.signed_distance[i], color_range);
-    put(c.data(), 3);
-    const float dev = static_cast<float>(r.signed_distance[i]);
-    put(&dev, 4);
-    const auto cls = static_cast<std::uint8_t>(r.classes[i]);
-    put(&cls, 1);
+  Mesh colored = r.cad;
+  colored.colors.resize(colored.vertices.size());
+  PlyVertexProperty deviation{"deviation", PlyScalarType::Float32, r.signed_distance};
+  PlyVertexProperty classes{"class", PlyScalarType::UInt8, {}};
+  classes.values.reserve(r.classes.size());
+  for (std::size_t i = 0; i < colored.vertices.size(); ++i) {
+    colored.colors[i] = deviationColor(r.signed_distance[i], color_range);
+    classes.values.push_back(static_cast<double>(r.classes[i]));
   }
-  for (const auto& t : m.triangles) {
-    const std::uint8_t three = 3;
-    put(&three, 1);
-    const std::int32_t idx[3] = {t[0], t[1], t[2]};
-    put(idx, sizeof idx);
-  }
-  writeTextAtomically(path, bytes);
+  PlyPropertiesOptions o;
+  o.comments = {"vdbscan inspect: deviation = signed distance to the reconstruction (positive outside the CAD), "
+                "class 0 planar 1 curved 2 edge 3 corner"};
+  writePlyWithProperties(path, colored, {deviation, classes}, o);
 }
 
-std::vector<cv::Mat> renderDeviationViews(const DeviationResult& r, double color_range, int size,
-                                          const Parallelism& parallelism) {
+std::vector<RgbImage> renderDeviationViews(const DeviationResult& r, const ReportOptions& options) {
+  options.validate();
+  const double color_range = reportColorRange(r, options);
+  const int size = options.image_size;
   Mesh colored = r.cad;
   colored.normals.clear();
   colored.colors.resize(colored.vertices.size());
@@ -298,13 +269,13 @@ std::vector<cv::Mat> renderDeviationViews(const DeviationResult& r, double color
   const double f = 0.5 * size / std::tan(half_angle);
   Eigen::Matrix3d K;
   K << f, 0, 0.5 * size - 0.5, 0, f, 0.5 * size - 0.5, 0, 0, 1;
-  std::vector<cv::Mat> out;
+  MeshPreviewOptions preview;
+  preview.parallelism = options.parallelism;
+  std::vector<RgbImage> out;
   for (const Eigen::Vector3d& dir : {Eigen::Vector3d(1, -1, 0.8), Eigen::Vector3d(-1, 1, 0.8),
                                     Eigen::Vector3d(1, 1, -0.8), Eigen::Vector3d(-1, -1, -0.8)}) {
     const Camera cam = Camera::lookAt(centre + dist * dir.normalized(), centre, Eigen::Vector3d::UnitZ(), K, size, size);
-    MeshPreviewOptions preview;
-    preview.parallelism = parallelism;
-    out.push_back(toBgrMat(renderMeshPreview(colored, cam, preview)));
+    out.push_back(renderMeshPreview(colored, cam, preview));
   }
   return out;
 }
@@ -333,10 +304,11 @@ std::string base64Encode(const std::string& bytes) {
   return out;
 }
 
-std::string inspectionHtml(const InspectionResult& result, const ReportOptions& options,
-                           const Parallelism& parallelism) {
+std::string inspectionHtml(const InspectionResult& result, const InspectionSummary& summary,
+                           const ReportOptions& options) {
   options.validate();
   const DeviationResult& d = result.deviation;
+  const DeviationSummary& ds = summary.deviation;
   const double range = reportColorRange(d, options);
   const std::string u = options.units.empty() ? "" : " " + htmlEscape(options.units);
   std::ostringstream h;
@@ -358,30 +330,34 @@ std::string inspectionHtml(const InspectionResult& result, const ReportOptions& 
     << "</th><th>max +" << u << "</th><th>max &minus;" << u << "</th><th>mean" << u << "</th><th>RMS" << u << "</th></tr>\n";
   auto row = [&](const std::string& name, const DeviationStats& s) {
     h << "<tr><td>" << name << "</td><td>" << s.count << "</td><td>"
-      << fmt(d.overall.count ? 100.0 * s.count / d.overall.count : 0.0, 3) << " %</td><td>" << fmt(s.median)
+      << fmt(ds.overall.count ? 100.0 * s.count / ds.overall.count : 0.0, 3) << " %</td><td>" << fmt(s.median)
       << "</td><td>" << fmt(s.p80) << "</td><td>" << fmt(s.max_positive) << "</td><td>" << fmt(s.max_negative)
       << "</td><td>" << fmt(s.mean) << "</td><td>" << fmt(s.rms) << "</td></tr>\n";
   };
-  row("<b>overall</b>", d.overall);
-  for (int c = 0; c < kVertexClassCount; ++c) row(vertexClassName(static_cast<VertexClass>(c)), d.per_class[c]);
+  row("<b>overall</b>", ds.overall);
+  for (int c = 0; c < kVertexClassCount; ++c) row(toString(static_cast<VertexClass>(c)), ds.per_class[c]);
   h << "</table>\n";
-  if (d.missing) h << "<p>" << d.missing << " CAD vertices have no reconstruction within reach (left out, grey).</p>\n";
-  h << "<h2>Distribution</h2>\n" << histogramSvg(d, range, options.histogram_bins, options.units) << "\n";
+  if (ds.missing) {
+    h << "<p>" << ds.missing << " CAD vertices have no reconstruction within reach (left out, grey).</p>\n";
+  }
+  h << "<h2>Distribution</h2>\n" << histogramSvg(d, ds.overall, range, options.histogram_bins, options.units) << "\n";
   h << "<h2>Views</h2>\n<div>" << colorBarSvg(range, options.units) << "</div>\n<div class='views'>";
-  for (const cv::Mat& img : renderDeviationViews(d, range, options.image_size, parallelism)) {
+  ReportOptions views = options;
+  views.color_range = range;
+  for (const RgbImage& img : renderDeviationViews(d, views)) {
     std::vector<unsigned char> png;
-    cv::imencode(".png", img, png);
+    cv::imencode(".png", toBgrMat(img), png);
     h << "<img alt='CAD coloured by deviation' width='" << options.image_size << "' height='" << options.image_size
       << "' src='data:image/png;base64," << base64Encode(std::string(png.begin(), png.end())) << "'>";
   }
   h << "</div>\n";
   h << "<h2>Registration</h2>\n";
-  if (result.registered) {
-    const IcpSummary& s = result.icp;
-    h << "<table><tr><th>ICP</th><td>" << s.iterations << " iterations, " << icpStopName(s.stop) << "</td></tr>"
+  if (summary.registered) {
+    const IcpSummary& s = summary.icp;
+    h << "<table><tr><th>ICP</th><td>" << s.iterations << " iterations, " << toString(s.termination) << "</td></tr>"
       << "<tr><th>pairs kept</th><td>" << s.inliers << " of " << s.source_points << " (limit " << fmt(s.rejection_distance)
       << u << ")</td></tr><tr><th>RMS before / after</th><td>" << fmt(s.initial_rms) << " / " << fmt(s.final_rms_distance)
-      << u << "</td></tr><tr><th>rotation</th><td>" << fmt(rotationAngleDeg(result.cad_from_reconstruction))
+      << u << "</td></tr><tr><th>rotation</th><td>" << fmt(rotationAngleDeg(result.cad_from_reconstruction.linear()))
       << "&deg;</td></tr><tr><th>scale</th><td>" << fmt(s.scale, 8) << "</td></tr></table>\n";
   } else {
     h << "<p>Not registered: the reconstruction was measured where it is.</p>\n";
@@ -398,13 +374,13 @@ std::string inspectionHtml(const InspectionResult& result, const ReportOptions& 
   return h.str();
 }
 
-void writeInspectionReport(const std::string& out_dir, const InspectionResult& result, const ReportOptions& options,
-                           const Parallelism& parallelism) {
+void writeInspectionReport(const std::string& out_dir, const InspectionResult& result,
+                           const InspectionSummary& summary, const ReportOptions& options) {
   options.validate();
   makeDirectories(out_dir);
   const double range = reportColorRange(result.deviation, options);
-  writeTextAtomically(out_dir + "/report.json", inspectionJson(result, options).dump(2) + "\n");
-  writeTextAtomically(out_dir + "/report.html", inspectionHtml(result, options, parallelism));
+  writeTextAtomically(out_dir + "/report.json", inspectionJson(result, summary, options).dump(2) + "\n");
+  writeTextAtomically(out_dir + "/report.html", inspectionHtml(result, summary, options));
   writeDeviationPly(out_dir + "/deviation.ply", result.deviation, range);
 }
 

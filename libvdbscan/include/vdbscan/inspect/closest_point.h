@@ -43,6 +43,16 @@ struct ClosestHit {
   bool found() const { return triangle >= 0; }
 };
 
+/// How TriangleTree::closestAll() searches.
+struct ClosestPointOptions {
+  /// Search only within this distance (world units); a point farther from every triangle gets
+  /// a miss (found() false). Infinity: always the closest point.
+  double max_distance = std::numeric_limits<double>::infinity();
+  Parallelism parallelism;  ///< any thread count gives the same hits
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
 /// An AABB tree over a mesh's triangles: median split of the triangle centroids along the
 /// longest axis of their bounds, leaves of at most 4 triangles; queries visit the nearer child
 /// first and skip every box farther than the best distance so far. Construction copies the
@@ -59,11 +69,9 @@ class TriangleTree {
 
   /// closest() for every point, in parallel (same result for any thread count), visited in
   /// Morton (Z-curve) order so that consecutive queries share tree nodes in cache. Reports to
-  /// `progress` every 4096 points; throws Cancelled.
+  /// `progress` every 4096 points; throws Cancelled, and InputError for bad options.
   std::vector<ClosestHit> closestAll(const std::vector<Eigen::Vector3d>& points,
-                                     const Parallelism& parallelism = {},
-                                     Progress* progress = nullptr,
-                                     double max_distance = std::numeric_limits<double>::infinity()) const;
+                                     const ClosestPointOptions& options = {}, Progress* progress = nullptr) const;
 
   /// Unit geometric normal of triangle `t` ((v1-v0) x (v2-v0)); zero for a degenerate one.
   Eigen::Vector3d triangleNormal(int t) const;

@@ -23,13 +23,18 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <nlohmann/json.hpp>
+
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
 #include "vdbscan/geometry/mesh.h"
 
 namespace vdbscan {
@@ -40,14 +45,26 @@ enum class CoarseAlignment {
   None,     ///< start from IcpOptions::initial (identity when unset)
   Moments,  ///< centroids and principal axes, the 4 proper sign choices tried (see alignIcp)
 };
-enum class IcpStop {
-  Converged,      ///< the last step moved less than the tolerances
-  MaxIterations,  ///< IcpOptions::max_iterations reached
-};
 
-const char* icpMetricName(IcpMetric m);        ///< "point-to-point", "point-to-plane"
-const char* icpRejectionName(IcpRejection r);  ///< "none", "trimmed", "lmeds"
-const char* icpStopName(IcpStop s);            ///< "converged", "max-iterations"
+template <>
+struct EnumNames<IcpMetric> {
+  static constexpr const char* what = "ICP metric";
+  static constexpr std::pair<IcpMetric, const char*> table[] = {{IcpMetric::PointToPlane, "point-to-plane"},
+                                                                {IcpMetric::PointToPoint, "point-to-point"}};
+};
+template <>
+struct EnumNames<IcpRejection> {
+  static constexpr const char* what = "ICP rejection";
+  static constexpr std::pair<IcpRejection, const char*> table[] = {{IcpRejection::LeastMedian, "lmeds"},
+                                                                   {IcpRejection::Trimmed, "trimmed"},
+                                                                   {IcpRejection::None, "none"}};
+};
+template <>
+struct EnumNames<CoarseAlignment> {
+  static constexpr const char* what = "coarse alignment";
+  static constexpr std::pair<CoarseAlignment, const char*> table[] = {{CoarseAlignment::None, "none"},
+                                                                      {CoarseAlignment::Moments, "moments"}};
+};
 
 /// The surface points are registered to: a triangle mesh (exact closest points on its
 /// triangles, inspect/closest_point.h; the normal is the triangle's) or a point cloud (nearest
@@ -114,10 +131,13 @@ struct IcpOptions {
 };
 
 struct IcpSummary {
+  /// Converged: the last step moved less than the tolerances; IterationLimit: max_iterations
+  /// steps were taken first.
+  Termination termination = Termination::IterationLimit;
+  std::string message;  ///< why it stopped, with the last step's size
   Eigen::Affine3d target_from_source = Eigen::Affine3d::Identity();
   double scale = 1.0;        ///< uniform scale inside target_from_source (1 without estimate_scale)
   int iterations = 0;        ///< steps of the final run (coarse candidates not counted)
-  IcpStop stop = IcpStop::MaxIterations;
   std::size_t source_points = 0;  ///< points registered (after max_points)
   std::size_t inliers = 0;        ///< pairs kept by the last rejection
   double rejection_distance = 0;  ///< the last rejection's distance limit (inf for None)
@@ -129,8 +149,12 @@ struct IcpSummary {
   int coarse_candidate = -1;  ///< Moments: which of the 4 sign choices won (0..3)
   double seconds = 0;
 
-  /// One line: metric, iterations, stop reason, RMS before and after, inliers, scale.
+  /// One line: iterations, termination, RMS before and after, inliers, scale.
   std::string briefReport() const;
+  /// {termination, message, iterations, source_points, inliers, rejection_distance,
+  /// initial_rms, final_rms, final_rms_distance, scale, rotation_deg (of target_from_source),
+  /// target_from_source (4x4 rows), coarse_candidate, seconds}.
+  nlohmann::json toJson() const;
 };
 
 /// Registers `source_points` (source frame) to `target`: coarse pre-alignment (Moments: for
@@ -147,8 +171,5 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
 /// Centroid and covariance of a point set (equal weights).
 void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid,
                   Eigen::Matrix3d* covariance);
-
-/// Rotation angle of a (scaled) rotation-translation, degrees.
-double rotationAngleDeg(const Eigen::Affine3d& transform);
 
 }  // namespace vdbscan

@@ -9,15 +9,16 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/geometry/mesh.h"
+#include "vdbscan/geometry/mesh_render.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/icp.h"
 
@@ -37,32 +38,48 @@ struct InspectionOptions {
     return o;
   }();
   DeviationOptions deviation;  ///< its parallelism is overridden by `parallelism`
-  Parallelism parallelism;
+  /// inspectCtVolume only: how the volume is meshed. A volume-preserving threshold without a
+  /// reference volume takes the CAD's enclosed volume, as the paper defines VPM. Its
+  /// parallelism is overridden by `parallelism`.
+  CtSurfaceOptions ct;
+  Parallelism parallelism;  ///< every stage; any thread count gives the same result
+  /// Throws InputError naming the bad field.
   void validate() const;
 };
 
-struct InspectionResult {
-  Eigen::Affine3d cad_from_reconstruction = Eigen::Affine3d::Identity();
+/// The figures of an inspection: the registration, the statistics, the timings.
+struct InspectionSummary {
   bool registered = false;
-  IcpSummary icp;             ///< when registered
-  DeviationResult deviation;  ///< in the CAD frame
+  IcpSummary icp;              ///< when registered
+  DeviationSummary deviation;  ///< in the CAD frame
+  CtSurfaceSummary ct;         ///< inspectCtVolume only: the threshold and the mesh
   double seconds_icp = 0, seconds_deviation = 0;
-  /// ICP line (when registered) and the deviation table.
+  double seconds = 0;  ///< the whole call (the CT surface included)
+  /// The ICP line (when registered) and the deviation table.
   std::string briefReport() const;
+  /// DeviationSummary::toJson() with `registered`, `icp` (IcpSummary::toJson(), plus `stop`,
+  /// its termination under the name report.json has always used) and timings_s.{icp,
+  /// deviation, tree, queries, total}. The CT surface is not in it.
+  nlohmann::json toJson() const;
+};
+
+/// The product of an inspection, in the CAD frame.
+struct InspectionResult {
+  Eigen::Affine3d cad_from_reconstruction = Eigen::Affine3d::Identity();  ///< identity when not registered
+  DeviationResult deviation;  ///< the per-vertex deviations
+  Mesh reconstruction;        ///< inspectCtVolume only: the CT surface, in the volume's frame
 };
 
 /// Registers `reconstruction` to `cad` and measures the deviations. Throws InputError for
 /// invalid meshes or options (and whatever alignIcp / measureDeviation throw); Cancelled.
 InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options = {},
-                             Progress* progress = nullptr);
+                             InspectionSummary* summary = nullptr, Progress* progress = nullptr);
 
-/// The paper's whole chain on a CT volume: extractCtSurface (ct/ct_surface.h) then
-/// inspectMesh. A volume-preserving threshold without a reference volume takes the CAD's
-/// enclosed volume, as the paper defines VPM. `ct.parallelism` is overridden by
-/// `options.parallelism`. `reconstruction` (optional) receives the mesh in the volume's frame.
-InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, CtSurfaceOptions ct,
-                                 const InspectionOptions& options = {}, CtSurfaceSummary* ct_summary = nullptr,
-                                 Mesh* reconstruction = nullptr, Progress* progress = nullptr);
+/// The paper's whole chain on a CT volume: extractCtSurface (ct/ct_surface.h) with
+/// `options.ct`, then inspectMesh; `summary->ct` receives the surface's summary.
+InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad,
+                                 const InspectionOptions& options = {}, InspectionSummary* summary = nullptr,
+                                 Progress* progress = nullptr);
 
 struct ReportOptions {
   std::string title = "Inspection report";
@@ -74,35 +91,38 @@ struct ReportOptions {
   int histogram_bins = 50;  ///< 4..1000
   /// Shown in the report's "inputs" table (name -> value), e.g. file names and parameters.
   std::vector<std::pair<std::string, std::string>> inputs;
+  Parallelism parallelism;  ///< rendering the views
+  /// Throws InputError naming the bad field.
   void validate() const;
 };
 
 /// The colour range ReportOptions::color_range resolves to for `result`.
 double reportColorRange(const DeviationResult& result, const ReportOptions& options);
 
-/// The report as JSON: per class and overall {count, share, median, p80, max_positive,
-/// max_negative, mean, rms}, the ICP summary and transform, missing vertices, timings.
-nlohmann::json inspectionJson(const InspectionResult& result, const ReportOptions& options = {});
+/// report.json: InspectionSummary::toJson() with `units`, `color_range` and the 4x4
+/// `cad_from_reconstruction`.
+nlohmann::json inspectionJson(const InspectionResult& result, const InspectionSummary& summary,
+                              const ReportOptions& options = {});
 
 /// Writes the CAD as measured with per-vertex float `deviation` (NaN where not measured),
-/// uchar `class` (0 planar, 1 curved, 2 edge, 3 corner), normals and deviation colours:
-/// binary little-endian PLY, atomically. readMesh() reads it back (skipping the scalars).
+/// uchar `class` (0 planar, 1 curved, 2 edge, 3 corner), normals and deviation colours
+/// (writePlyWithProperties, io/ply_properties.h). readMesh() reads it back (skipping the
+/// scalars).
 void writeDeviationPly(const std::string& path, const DeviationResult& result, double color_range);
 
-/// The CAD coloured by deviation seen from 4 directions around it (`size` pixels square each,
-/// BGR): from +x-y+z, -x+y+z, +x+y-z, -x-y-z, so that every face of a box is seen at least
-/// once.
-std::vector<cv::Mat> renderDeviationViews(const DeviationResult& result, double color_range, int size,
-                                          const Parallelism& parallelism = {});
+/// The CAD coloured by deviation (colour range as reportColorRange) seen from 4 directions
+/// around it (options.image_size pixels square each): from +x-y+z, -x+y+z, +x+y-z, -x-y-z, so
+/// that every face of a box is seen at least once.
+std::vector<RgbImage> renderDeviationViews(const DeviationResult& result, const ReportOptions& options = {});
 
 /// The self-contained HTML page (no external references).
-std::string inspectionHtml(const InspectionResult& result, const ReportOptions& options = {},
-                           const Parallelism& parallelism = {});
+std::string inspectionHtml(const InspectionResult& result, const InspectionSummary& summary,
+                           const ReportOptions& options = {});
 
 /// Writes `out_dir`/report.json, report.html and deviation.ply, each atomically (the folder
 /// is created). Throws IoError when a file cannot be written, InputError for bad options.
 void writeInspectionReport(const std::string& out_dir, const InspectionResult& result,
-                           const ReportOptions& options = {}, const Parallelism& parallelism = {});
+                           const InspectionSummary& summary, const ReportOptions& options = {});
 
 /// RFC 4648 base64 of `bytes` (for data URIs).
 std::string base64Encode(const std::string& bytes);
