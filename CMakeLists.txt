@@ -55,17 +55,17 @@ endfunction()
 vdbscan_module(core DEPS OpenVDB::openvdb TBB::tbb nlohmann_json::nlohmann_json)
 target_compile_definitions(vdbscan_core PUBLIC VDBSCAN_VERSION="${PROJECT_VERSION}")
 vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen)
-vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS})
+# CT volumes (io/volume_io): DICOM series through GDCM's image layer only, linked privately (its
+# config file does not pull VTK in); zlib for gzip-encoded NRRD.
+set(GDCM_SKIP_USE_VTK ON)
+find_package(GDCM REQUIRED CONFIG)
+find_package(ZLIB REQUIRED)
+vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS} PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS embree)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 vdbscan_module(carve DEPS vdbscan_io)
 vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_synth)
-# DICOM series (ct/volume_io): GDCM's image layer only, linked privately; its config file does
-# not pull VTK in. zlib for gzip-encoded NRRD.
-set(GDCM_SKIP_USE_VTK ON)
-find_package(GDCM REQUIRED CONFIG)
-find_package(ZLIB REQUIRED)
-vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
+vdbscan_module(ct DEPS vdbscan_mesh)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
 # for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer,

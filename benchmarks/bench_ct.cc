@@ -15,7 +15,7 @@
 #include <string>
 
 #include "vdbscan/ct/ct_surface.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
 #include "vdbscan/synth/scenes.h"
 

@@ -10,7 +10,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/ct/filters.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 #include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan::cli {

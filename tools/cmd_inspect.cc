@@ -11,7 +11,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/ct_surface.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/mesh_io.h"

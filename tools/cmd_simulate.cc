@@ -8,7 +8,7 @@
 #include "command.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"

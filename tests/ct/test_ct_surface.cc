@@ -7,7 +7,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/ct_surface.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 
 namespace vdbscan {
 namespace {

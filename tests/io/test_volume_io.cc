@@ -12,7 +12,7 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/ct/threshold.h"
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
 #include "vdbscan/synth/scenes.h"
 

@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 
-namespace vdbscan::ct_internal {
+namespace vdbscan::io_internal {
 
 /// Lowest value of `type` as a double (float: lowest finite float).
 double typeFloor(SampleType type);
@@ -58,4 +58,4 @@ bool isImageFile(const std::string& path);
 /// file, or `wanted_prefix`); InputError when two share a number.
 std::vector<std::string> numberedFiles(const std::string& dir, const std::string* wanted_prefix);
 
-}  // namespace vdbscan::ct_internal
+}  // namespace vdbscan::io_internal

@@ -14,7 +14,7 @@
 
 namespace fs = std::filesystem;
 
-namespace vdbscan::ct_internal {
+namespace vdbscan::io_internal {
 namespace {
 
 constexpr int kFlags = cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE;
@@ -161,4 +161,4 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
   return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, options.raw.origin);
 }
 
-}  // namespace vdbscan::ct_internal
+}  // namespace vdbscan::io_internal

@@ -1,4 +1,4 @@
-#include "vdbscan/ct/volume_io.h"
+#include "vdbscan/io/volume_io.h"
 
 #include <unistd.h>
 #include <zlib.h>
@@ -119,7 +119,7 @@ std::string VolumeSummary::briefReport() const {
   return os.str();
 }
 
-namespace ct_internal {
+namespace io_internal {
 
 double typeFloor(SampleType type) {
   switch (type) {
@@ -231,9 +231,9 @@ Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& n
   return ws;
 }
 
-}  // namespace ct_internal
+}  // namespace io_internal
 
-using namespace ct_internal;
+using namespace io_internal;
 
 namespace {
 
@@ -699,11 +699,11 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
 
 }  // namespace
 
-std::vector<std::string> ct_internal::numberedFiles(const std::string& dir, const std::string* wanted_prefix) {
+std::vector<std::string> io_internal::numberedFiles(const std::string& dir, const std::string* wanted_prefix) {
   return numberedFilesIn(fs::path(dir), wanted_prefix);
 }
 
-bool ct_internal::isImageFile(const std::string& path) {
+bool io_internal::isImageFile(const std::string& path) {
   const std::string ext = lower(fs::path(path).extension().string());
   return ext == ".png" || ext == ".tif" || ext == ".tiff";
 }

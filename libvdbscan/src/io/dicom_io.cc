@@ -20,7 +20,7 @@
 
 namespace fs = std::filesystem;
 
-namespace vdbscan::ct_internal {
+namespace vdbscan::io_internal {
 namespace {
 
 struct SliceHeader {
@@ -308,4 +308,4 @@ Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& op
   return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
 }
 
-}  // namespace vdbscan::ct_internal
+}  // namespace vdbscan::io_internal
