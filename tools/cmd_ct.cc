@@ -303,7 +303,7 @@ int run(Context& ctx) {
   const ThresholdReport& tr = ss.thresholds;
   s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
   if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
-  s["threshold_method"] = thresholdMethodName(tr.method);
+  s["threshold_method"] = toString(tr.method);
   s["threshold"] = tr.threshold;
   s["voxels_above"] = tr.voxels_above;
   s["voxel_volume_above"] = tr.volume_above;

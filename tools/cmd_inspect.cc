@@ -237,7 +237,7 @@ int run(Context& ctx) {
     auto& s = ctx.report["summary"]["ct"];
     s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
     if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
-    s["threshold_method"] = thresholdMethodName(tr.method);
+    s["threshold_method"] = toString(tr.method);
     s["threshold"] = tr.threshold;
     s["mesh"] = meshFacts(recon, ss.topology);
     ctx.print(opt.recon + ": " + ss.briefReport());

@@ -25,7 +25,7 @@ std::string CtSurfaceSummary::briefReport() const {
   os << "thresholds: otsu " << thresholds.otsu << ", mpm " << thresholds.moment_preserving;
   if (thresholds.volume_preserving) os << ", vpm " << *thresholds.volume_preserving;
   os << ", iso50 " << thresholds.iso50 << " (peaks " << thresholds.peaks.background << " / "
-     << thresholds.peaks.material << "); used " << thresholdMethodName(thresholds.method) << " "
+     << thresholds.peaks.material << "); used " << toString(thresholds.method) << " "
      << thresholds.threshold << "\n"
      << "mesh (" << (mc ? "marching cubes" : "dual marching cubes") << "): " << (mc ? 0 : mesher.quads)
      << " quads, " << (mc ? marching_cubes.triangles : mesher.triangles) << " triangles; "
@@ -54,7 +54,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   const double background = double(density.background());
   if (t <= background) {
     std::ostringstream os;
-    os << "threshold " << t << " (" << thresholdMethodName(s.thresholds.method)
+    os << "threshold " << t << " (" << toString(s.thresholds.method)
        << ") is at or below the background value " << background
        << " of grid '" << density.getName() << "': the samples dropped as background would be "
        << "inside; read the volume with a lower background value";
@@ -62,7 +62,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   }
   if (t > s.histogram.max_value) {
     std::ostringstream os;
-    os << "threshold " << t << " (" << thresholdMethodName(s.thresholds.method)
+    os << "threshold " << t << " (" << toString(s.thresholds.method)
        << ") is above every sample (max " << s.histogram.max_value << "): no surface";
     throw InputError(os.str());
   }

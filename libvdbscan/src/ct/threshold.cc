@@ -6,10 +6,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/svg.h"
 
 namespace vdbscan {
 
@@ -271,15 +273,20 @@ double iso50Threshold(const Histogram& h) {
   return 0.5 * (p.background + p.material);
 }
 
-std::string thresholdMethodName(ThresholdMethod method) {
-  switch (method) {
-    case ThresholdMethod::Otsu: return "otsu";
-    case ThresholdMethod::MomentPreserving: return "mpm";
-    case ThresholdMethod::VolumePreserving: return "vpm";
-    case ThresholdMethod::Iso50: return "iso50";
-    case ThresholdMethod::Manual: return "manual";
+void ThresholdOptions::setMethodOrValue(const std::string& text) {
+  for (const auto& [m, name] : EnumNames<ThresholdMethod>::table) {
+    if (m != ThresholdMethod::Manual && text == name) {
+      method = m;
+      return;
+    }
   }
-  return "?";
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0') {
+    throw InputError("threshold '" + text + "': use otsu, mpm, vpm, iso50 or a number");
+  }
+  method = ThresholdMethod::Manual;
+  manual = v;
 }
 
 void ThresholdOptions::validate() const {
@@ -315,101 +322,35 @@ ThresholdReport selectThreshold(const Histogram& h, const ThresholdOptions& opti
   return r;
 }
 
-namespace {
-
-std::string svgEscape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    if (c == '<') out += "&lt;";
-    else if (c == '>') out += "&gt;";
-    else if (c == '&') out += "&amp;";
-    else if (c == '"') out += "&quot;";
-    else out += c;
-  }
-  return out;
-}
-
-/// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `n` ticks over `range`.
-double niceStep(double range, int n) {
-  const double raw = range / n;
-  const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  for (double m : {1.0, 2.0, 5.0}) {
-    if (m * p >= raw) return m * p;
-  }
-  return 10.0 * p;
-}
-
-}  // namespace
-
 std::string histogramSvg(const Histogram& h, const ThresholdReport& report, const std::string& title) {
-  const double W = 800, H = 400, left = 60, right = 20, top = 30, bottom = 50;
-  const double pw = W - left - right, ph = H - top - bottom;
-  const std::size_t nb = h.counts.size();
-  const std::size_t merge = std::max<std::size_t>(1, (nb + 799) / 800);
-  std::vector<double> cols;
-  for (std::size_t b = 0; b < nb; b += merge) {
-    double c = 0;
-    for (std::size_t q = b; q < std::min(nb, b + merge); ++q) c += double(h.counts[q]);
-    cols.push_back(c);
+  HistogramChart chart;
+  chart.lo = h.lo;
+  chart.bin_width = h.width;
+  chart.counts.assign(h.counts.begin(), h.counts.end());
+  chart.log_counts = true;
+  chart.title = title;
+  std::ostringstream x_label;
+  x_label << "value (" << h.total << " samples, " << h.counts.size() << " bins of " << h.width << ")";
+  chart.x_label = x_label.str();
+  chart.y_label = "count (log)";
+  chart.marks = {report.peaks.background, report.peaks.material};
+  struct Method {
+    ThresholdMethod method;
+    double value;
+    const char* colour;
+  };
+  std::vector<Method> methods = {{ThresholdMethod::Otsu, report.otsu, "#d62728"},
+                                 {ThresholdMethod::MomentPreserving, report.moment_preserving, "#2ca02c"},
+                                 {ThresholdMethod::Iso50, report.iso50, "#9467bd"}};
+  if (report.volume_preserving) methods.push_back({ThresholdMethod::VolumePreserving, *report.volume_preserving, "#ff7f0e"});
+  if (report.method == ThresholdMethod::Manual) methods.push_back({ThresholdMethod::Manual, report.threshold, "black"});
+  for (const Method& m : methods) {
+    const bool used = m.method == report.method;
+    std::ostringstream label;
+    label << toString(m.method) << " " << m.value << (used ? " (used)" : "");
+    chart.lines.push_back({m.value, label.str(), m.colour, used ? 2.5 : 1.0});
   }
-  const double lo = h.lo, hi = h.hi();
-  const double maxc = std::max(1.0, *std::max_element(cols.begin(), cols.end()));
-  const double ymax = std::log10(maxc + 1.0);
-  auto X = [&](double v) { return left + pw * (v - lo) / (hi - lo); };
-  auto Y = [&](double c) { return top + ph * (1.0 - std::log10(c + 1.0) / ymax); };
-  std::ostringstream os;
-  os.precision(6);
-  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" font-family=\"sans-serif\" font-size=\"11\">\n"
-     << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  if (!title.empty()) os << "<text x=\"" << left << "\" y=\"18\" font-size=\"13\">" << svgEscape(title) << "</text>\n";
-  // Bars as one filled step outline.
-  os << "<path fill=\"#9ab\" stroke=\"#567\" stroke-width=\"0.5\" d=\"M" << X(lo) << "," << top + ph;
-  for (std::size_t c = 0; c < cols.size(); ++c) {
-    const double v0 = lo + h.width * double(c * merge), v1 = std::min(hi, lo + h.width * double((c + 1) * merge));
-    os << " L" << X(v0) << "," << Y(cols[c]) << " L" << X(v1) << "," << Y(cols[c]);
-  }
-  os << " L" << X(hi) << "," << top + ph << " Z\"/>\n";
-  // Axes and ticks.
-  os << "<line x1=\"" << left << "\" y1=\"" << top + ph << "\" x2=\"" << left + pw << "\" y2=\"" << top + ph << "\" stroke=\"black\"/>\n"
-     << "<line x1=\"" << left << "\" y1=\"" << top << "\" x2=\"" << left << "\" y2=\"" << top + ph << "\" stroke=\"black\"/>\n";
-  const double step = niceStep(hi - lo, 8);
-  for (double v = std::ceil(lo / step) * step; v <= hi; v += step) {
-    os << "<line x1=\"" << X(v) << "\" y1=\"" << top + ph << "\" x2=\"" << X(v) << "\" y2=\"" << top + ph + 4 << "\" stroke=\"black\"/>"
-       << "<text x=\"" << X(v) << "\" y=\"" << top + ph + 16 << "\" text-anchor=\"middle\">" << v << "</text>\n";
-  }
-  for (int e = 0; std::pow(10.0, e) <= maxc; ++e) {
-    const double c = std::pow(10.0, e);
-    os << "<line x1=\"" << left - 4 << "\" y1=\"" << Y(c) << "\" x2=\"" << left << "\" y2=\"" << Y(c) << "\" stroke=\"black\"/>"
-       << "<text x=\"" << left - 6 << "\" y=\"" << Y(c) + 4 << "\" text-anchor=\"end\">1e" << e << "</text>\n";
-  }
-  os << "<text x=\"" << left + pw / 2 << "\" y=\"" << H - 12 << "\" text-anchor=\"middle\">value (" << h.total
-     << " samples, " << nb << " bins of " << h.width << ")</text>\n"
-     << "<text x=\"14\" y=\"" << top + ph / 2 << "\" transform=\"rotate(-90 14 " << top + ph / 2
-     << ")\" text-anchor=\"middle\">count (log)</text>\n";
-  // Peaks and thresholds.
-  for (double p : {report.peaks.background, report.peaks.material}) {
-    os << "<circle cx=\"" << X(p) << "\" cy=\"" << top + ph + 1 << "\" r=\"3\" fill=\"#567\"/>\n";
-  }
-  struct Line { const char* name; double v; const char* colour; };
-  std::vector<Line> lines = {{"otsu", report.otsu, "#d62728"}, {"mpm", report.moment_preserving, "#2ca02c"},
-                             {"iso50", report.iso50, "#9467bd"}};
-  if (report.volume_preserving) lines.push_back({"vpm", *report.volume_preserving, "#ff7f0e"});
-  int row = 0;
-  for (const Line& l : lines) {
-    const bool used = std::string(l.name) == thresholdMethodName(report.method);
-    os << "<line x1=\"" << X(l.v) << "\" y1=\"" << top << "\" x2=\"" << X(l.v) << "\" y2=\"" << top + ph
-       << "\" stroke=\"" << l.colour << "\" stroke-width=\"" << (used ? 2.5 : 1) << "\"/>"
-       << "<text x=\"" << X(l.v) + 3 << "\" y=\"" << top + 12 + 12 * row++ << "\" fill=\"" << l.colour << "\">" << l.name
-       << " " << l.v << (used ? " (used)" : "") << "</text>\n";
-  }
-  if (report.method == ThresholdMethod::Manual) {
-    os << "<line x1=\"" << X(report.threshold) << "\" y1=\"" << top << "\" x2=\"" << X(report.threshold) << "\" y2=\""
-       << top + ph << "\" stroke=\"black\" stroke-width=\"2.5\"/>"
-       << "<text x=\"" << X(report.threshold) + 3 << "\" y=\"" << top + 12 + 12 * row << "\">manual " << report.threshold
-       << " (used)</text>\n";
-  }
-  os << "</svg>\n";
-  return os.str();
+  return histogramChartSvg(chart);
 }
 
 }  // namespace vdbscan

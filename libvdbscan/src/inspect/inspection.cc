@@ -12,6 +12,7 @@
 
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/svg.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/pipeline/colorize.h"
@@ -145,43 +146,24 @@ std::string colorHex(const Color& c) {
 
 // An SVG histogram of the signed deviations, bars coloured as the views.
 std::string histogramSvg(const DeviationResult& r, double color_range, int bins, const std::string& units) {
-  std::vector<double> d;
-  for (double v : r.signed_distance)
-    if (!std::isnan(v)) d.push_back(v);
   const double lim = std::max({std::abs(r.overall.max_negative), std::abs(r.overall.max_positive), 1e-12});
-  std::vector<std::size_t> counts(bins, 0);
-  for (double v : d) {
-    const int b = std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1);
-    ++counts[b];
+  HistogramChart chart;
+  chart.lo = -lim;
+  chart.bin_width = 2 * lim / bins;
+  chart.counts.assign(bins, 0.0);
+  for (double v : r.signed_distance) {
+    if (std::isnan(v)) continue;
+    chart.counts[std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1)] += 1;
   }
-  const std::size_t peak = std::max<std::size_t>(1, *std::max_element(counts.begin(), counts.end()));
-  const double W = 640, H = 240, left = 60, bottom = 40, top = 10, right = 10;
-  const double pw = W - left - right, ph = H - top - bottom;
-  std::ostringstream s;
-  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' viewBox='0 0 " << W << " " << H
-    << "' font-family='sans-serif' font-size='11'>";
   for (int b = 0; b < bins; ++b) {
-    const double h = ph * counts[b] / static_cast<double>(peak);
-    const double centre = -lim + (b + 0.5) * 2 * lim / bins;
-    s << "<rect x='" << left + pw * b / bins << "' y='" << top + ph - h << "' width='" << pw / bins * 0.92
-      << "' height='" << h << "' fill='" << colorHex(deviationColor(centre, color_range)) << "'><title>"
-      << fmt(-lim + b * 2 * lim / bins) << " .. " << fmt(-lim + (b + 1) * 2 * lim / bins) << ": " << counts[b]
-      << "</title></rect>";
+    chart.bar_colors.push_back(colorHex(deviationColor(-lim + (b + 0.5) * 2 * lim / bins, color_range)));
   }
-  s << "<line x1='" << left << "' y1='" << top + ph << "' x2='" << left + pw << "' y2='" << top + ph << "' stroke='black'/>";
-  s << "<line x1='" << left << "' y1='" << top << "' x2='" << left << "' y2='" << top + ph << "' stroke='black'/>";
-  for (int k = 0; k <= 4; ++k) {
-    const double v = -lim + k * lim / 2, x = left + pw * k / 4;
-    s << "<line x1='" << x << "' y1='" << top + ph << "' x2='" << x << "' y2='" << top + ph + 4 << "' stroke='black'/>";
-    s << "<text x='" << x << "' y='" << top + ph + 16 << "' text-anchor='middle'>" << fmt(v, 3) << "</text>";
-  }
-  s << "<text x='" << left + pw / 2 << "' y='" << H - 6 << "' text-anchor='middle'>signed deviation"
-    << (units.empty() ? "" : " (" + htmlEscape(units) + ")") << ", positive = reconstruction outside the CAD</text>";
-  s << "<text x='" << left - 6 << "' y='" << top + 10 << "' text-anchor='end'>" << peak << "</text>";
-  s << "<text x='" << left - 6 << "' y='" << top + ph << "' text-anchor='end'>0</text>";
-  s << "<text x='14' y='" << top + ph / 2 << "' text-anchor='middle' transform='rotate(-90 14 " << top + ph / 2
-    << ")'>vertices</text></svg>";
-  return s.str();
+  chart.width = 640;
+  chart.height = 240;
+  chart.x_label = "signed deviation" + (units.empty() ? "" : " (" + units + ")") +
+                  ", positive = reconstruction outside the CAD";
+  chart.y_label = "vertices";
+  return histogramChartSvg(chart);
 }
 
 std::string colorBarSvg(double range, const std::string& units) {

@@ -18,8 +18,10 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
@@ -88,7 +90,16 @@ double iso50Threshold(const Histogram& h);
 enum class ThresholdMethod { Otsu, MomentPreserving, VolumePreserving, Iso50, Manual };
 
 /// "otsu", "mpm", "vpm", "iso50", "manual".
-std::string thresholdMethodName(ThresholdMethod method);
+template <>
+struct EnumNames<ThresholdMethod> {
+  static constexpr const char* what = "threshold method";
+  static constexpr std::pair<ThresholdMethod, const char*> table[] = {
+      {ThresholdMethod::Otsu, "otsu"},
+      {ThresholdMethod::MomentPreserving, "mpm"},
+      {ThresholdMethod::VolumePreserving, "vpm"},
+      {ThresholdMethod::Iso50, "iso50"},
+      {ThresholdMethod::Manual, "manual"}};
+};
 
 /// Every method's value on one histogram; vpm only when a reference volume is given.
 struct ThresholdReport {
@@ -113,6 +124,11 @@ struct ThresholdOptions {
   /// Reference volume in world units^3 (needed by VolumePreserving; reported when set).
   std::optional<double> reference_volume;
 
+  /// Sets `method` (and `manual`) as the command line's --threshold gives it: the name of a
+  /// method other than manual ("otsu", "mpm", "vpm", "iso50"), or a number, which selects
+  /// Manual with that value. Throws InputError naming the text otherwise.
+  void setMethodOrValue(const std::string& text);
+
   /// Throws InputError: VolumePreserving without a positive reference volume, a non-finite
   /// manual value.
   void validate() const;
@@ -123,8 +139,9 @@ ThresholdReport selectThreshold(const Histogram& h, const ThresholdOptions& opti
 
 /// The histogram as an SVG plot (text of a standalone .svg file, 800 x 400 px): counts on a
 /// log scale (CT histograms are dominated by air), one vertical line per threshold method of
-/// `report` (otsu, mpm, vpm when set, iso50) and the one used drawn thicker, the two peaks
-/// marked, value axis with ticks. Bins are merged (summed) down to at most 800 columns.
+/// `report` (otsu, mpm, vpm when set, iso50; manual when used) and the one used drawn thicker,
+/// the two peaks marked, value axis with ticks: core/svg.h's histogram chart, whose bars merge
+/// (sum) bins down to one per pixel.
 std::string histogramSvg(const Histogram& h, const ThresholdReport& report, const std::string& title = "");
 
 }  // namespace vdbscan
