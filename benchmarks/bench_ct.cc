@@ -14,6 +14,7 @@
 #include <fstream>
 #include <string>
 
+#include "../tests/support/ct_fixtures.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -52,8 +53,8 @@ const VolumeReadOptions& sphere512() {
       po.subsamples = 2;
       po.slice_subsamples = 2;
       CtPhantomSummary ps;
-      Workspace ws = makeCtPhantom(makeScene("sphere", SceneOptions{1.0, 256, 3}), po, &ps);
-      const auto& g = *ws.get<openvdb::FloatGrid>("density");
+      const auto phantom = makeCtPhantom(makeScene("sphere", SceneOptions{1.0, 256, 3}), po, &ps);
+      const auto& g = *phantom;
       std::vector<float> v(std::size_t(ps.dims.x()) * ps.dims.y() * ps.dims.z());
       auto acc = g.getConstAccessor();
       std::size_t n = 0;
@@ -81,15 +82,14 @@ std::string cthead() {
 VolumeReadOptions ctheadOptions() {
   VolumeReadOptions o;
   o.raw.dims = openvdb::Coord(256, 256, 113);
-  parseRawType("int16be", &o.raw.type, &o.raw.order);
+  o.raw.setType("int16be");
   o.raw.spacing = openvdb::Vec3d(1, 1, 2);
   o.background = 900;
   return o;
 }
 
 void BM_Phantom_TestPart(benchmark::State& state) {
-  CtPhantomOptions o;
-  o.blur_sigma = 0.3e-3;
+  CtPhantomOptions o = test::paperScanner();
   o.noise_sigma = 10;
   o.parallelism.threads = int(state.range(0));
   const Mesh part = makeScene("test-part");
@@ -114,8 +114,8 @@ void BM_LoadThresholdMesh(benchmark::State& state, const std::string& volume, bo
   so.parallelism.threads = int(state.range(0));
   CtSurfaceSummary s;
   for (auto _ : state) {
-    Workspace ws = readVolume(path, ro);
-    benchmark::DoNotOptimize(extractCtSurface(*ws.get<openvdb::FloatGrid>("density"), so, &s));
+    const auto density = readVolume(path, ro);
+    benchmark::DoNotOptimize(extractCtSurface(*density, so, &s));
   }
   state.counters["threshold"] = s.thresholds.threshold;
   state.counters["triangles"] = double(mc ? s.marching_cubes.triangles : s.mesher.triangles);

@@ -238,7 +238,7 @@ int runStudy() {
     po.margin = 2.0;
     po.tilt_deg = row.tilt_deg;
     CtPhantomSummary ps;
-    const Workspace ws = makeCtPhantom(cad, po, &ps);
+    const auto density = makeCtPhantom(cad, po, &ps);
     for (bool sharp : {false, true}) {
       InspectionOptions io;
       io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
@@ -247,7 +247,7 @@ int runStudy() {
       ct.threshold.method = row.method;
       ct.sharp_features = sharp;
       CtSurfaceSummary cs;
-      const InspectionResult r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, ct, io, &cs);
+      const InspectionResult r = inspectCtVolume(*density, cad, ct, io, &cs);
       const auto& d = r.deviation;
       auto cls = [&](VertexClass c) { return d.per_class[static_cast<int>(c)]; };
       std::printf("| %s | %s | %.1f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", row.name,

@@ -6,12 +6,12 @@
 #include <sstream>
 
 #include "command.h"
+#include "ct_flags.h"
 #include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/ct_surface.h"
-#include "vdbscan/io/volume_io.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/mesh_io.h"
@@ -45,14 +45,7 @@ struct InspectCliOptions {
   std::string registered_mesh;
   // CT input.
   bool ct = false;
-  std::string threshold = "otsu";
-  std::vector<int> raw_dims;
-  std::string raw_type = "int16le";
-  std::vector<double> spacing, origin;
-  std::optional<double> background;
-  int bins = 0;
-  std::optional<double> reference_volume;
-  bool sharp = false;
+  CtFlags ct_flags;
 } opt;
 
 void setup(CLI::App& app) {
@@ -100,15 +93,9 @@ void setup(CLI::App& app) {
   app.add_option("--image-size", opt.image_size, "Pixels of each rendered view")->capture_default_str();
   app.add_option("--registered", opt.registered_mesh, "Also write RECON moved into the CAD frame (mesh file)");
   app.add_flag("--ct", opt.ct, "RECON is a CT volume: mesh it first (flags below as for `vdbscan ct`)");
-  app.add_option("--threshold", opt.threshold, "--ct: otsu | mpm | vpm | iso50 | a value")->capture_default_str();
-  app.add_option("--raw-dims", opt.raw_dims, "--ct raw input: samples X,Y,Z")->delimiter(',')->expected(3);
-  app.add_option("--raw-type", opt.raw_type, "--ct raw input: sample type, e.g. int16be")->capture_default_str();
-  app.add_option("--spacing", opt.spacing, "--ct raw and image stacks: voxel size SX,SY,SZ")->delimiter(',')->expected(3);
-  app.add_option("--origin", opt.origin, "--ct raw and image stacks: position of sample (0,0,0)")->delimiter(',')->expected(3);
-  app.add_option("--background", opt.background, "--ct: samples <= this are air, left sparse");
-  app.add_option("--bins", opt.bins, "--ct: histogram bins");
-  app.add_option("--reference-volume", opt.reference_volume, "--ct vpm: reference volume (default: the CAD's)");
-  app.add_flag("--sharp", opt.sharp, "--ct: sharp-feature meshing (QEF vertex placement)");
+  addCtThresholdFlags(app, opt.ct_flags, "--ct: ");
+  app.get_option("--reference-volume")->description("--ct vpm: reference volume, world units^3 (default: the CAD's)");
+  addCtVolumeFlags(app, opt.ct_flags, "--ct: ");
 }
 
 Eigen::Affine3d readTransform(const std::string& path) {
@@ -138,41 +125,14 @@ Eigen::Affine3d readTransform(const std::string& path) {
   return T;
 }
 
-ThresholdOptions thresholdFromFlag(const std::string& text) {
-  static const std::map<std::string, ThresholdMethod> methods = {{"otsu", ThresholdMethod::Otsu},
-                                                                 {"mpm", ThresholdMethod::MomentPreserving},
-                                                                 {"vpm", ThresholdMethod::VolumePreserving},
-                                                                 {"iso50", ThresholdMethod::Iso50}};
-  ThresholdOptions t;
-  if (const auto it = methods.find(text); it != methods.end()) {
-    t.method = it->second;
-    return t;
-  }
-  char* end = nullptr;
-  t.manual = std::strtod(text.c_str(), &end);
-  if (text.empty() || *end != '\0') throw InputError("--threshold '" + text + "': use otsu, mpm, vpm, iso50 or a number");
-  t.method = ThresholdMethod::Manual;
-  return t;
-}
-
 // --ct: the volume as `vdbscan ct` reads it, or a .vdb workspace's "density" grid.
-Workspace readCtVolume(Context& ctx) {
+openvdb::FloatGrid::Ptr readCtVolume(Context& ctx, const VolumeReadOptions& ro) {
   Timer t(ctx, "read");
   if (opt.recon.size() > 4 && opt.recon.substr(opt.recon.size() - 4) == ".vdb") {
     Workspace ws = Workspace::load(opt.recon);
     if (!ws.has("density")) throw InputError(opt.recon + ": the workspace has no 'density' grid");
-    return ws;
+    return ws.get<openvdb::FloatGrid>("density");
   }
-  VolumeReadOptions ro;
-  if (!opt.raw_dims.empty()) {
-    ro.format = VolumeFormat::Raw;
-    ro.raw.dims = openvdb::Coord(opt.raw_dims[0], opt.raw_dims[1], opt.raw_dims[2]);
-    parseRawType(opt.raw_type, &ro.raw.type, &ro.raw.order);
-  }
-  if (!opt.spacing.empty()) ro.raw.spacing = openvdb::Vec3d(opt.spacing[0], opt.spacing[1], opt.spacing[2]);
-  if (!opt.origin.empty()) ro.raw.origin = openvdb::Vec3d(opt.origin[0], opt.origin[1], opt.origin[2]);
-  ro.background = opt.background;
-  ro.validate();
   return readVolume(opt.recon, ro, nullptr, ctx.progress);
 }
 
@@ -216,33 +176,27 @@ int run(Context& ctx) {
   ctx.addInput(opt.cad);
   Mesh recon;
   InspectionResult r;
+  const CtFlags& ctf = opt.ct_flags;
   if (opt.ct) {
-    CtSurfaceOptions so;
-    so.threshold = thresholdFromFlag(opt.threshold);
-    so.threshold.reference_volume = opt.reference_volume;
+    CtSurfaceOptions so = surfaceOptions(ctf, ctx.parallelism);
     if (so.threshold.method == ThresholdMethod::VolumePreserving && !so.threshold.reference_volume) {
       so.threshold.reference_volume = std::abs(enclosedVolume(cad));  // the paper's VPM: the CAD's volume
     }
-    so.histogram.bins = opt.bins;
-    so.sharp_features = opt.sharp;
     so.validate();
-    const Workspace ws = readCtVolume(ctx);
+    const openvdb::FloatGrid::Ptr density = readCtVolume(ctx, volumeReadOptions(ctf));
     ctx.addInput(opt.recon);
     CtSurfaceSummary ss;
     {
       Timer t(ctx, "mesh_and_inspect");
-      r = inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, so, io, &ss, &recon, ctx.progress);
+      r = inspectCtVolume(*density, cad, so, io, &ss, &recon, ctx.progress);
     }
-    const ThresholdReport& tr = ss.thresholds;
     auto& s = ctx.report["summary"]["ct"];
-    s["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
-    if (tr.volume_preserving) s["thresholds"]["vpm"] = *tr.volume_preserving;
-    s["threshold_method"] = toString(tr.method);
-    s["threshold"] = tr.threshold;
-    s["mesh"] = meshFacts(recon, ss.topology);
+    s = ss.toJson();
+    s["mesh"].update(meshFacts(recon, ss.topology));
     ctx.print(opt.recon + ": " + ss.briefReport());
   } else {
-    if (!opt.raw_dims.empty() || !opt.spacing.empty() || opt.sharp || opt.background || opt.reference_volume) {
+    if (ctf.raw_dims->count() || ctf.spacing->count() || ctf.surface.sharp_features || ctf.read.background ||
+        ctf.surface.threshold.reference_volume) {
       throw InputError("the CT flags (--raw-dims, --spacing, --sharp, --background, --reference-volume) need --ct");
     }
     {
@@ -253,7 +207,9 @@ int run(Context& ctx) {
     Timer t(ctx, "inspect");
     r = inspectMesh(recon, cad, io, ctx.progress);
   }
-  ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + opt.threshold + (opt.sharp ? ", sharp" : "") + ")" : "")},
+  ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + ctf.threshold +
+                                                           (ctf.surface.sharp_features ? ", sharp" : "") + ")"
+                                                     : "")},
                {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
                {"registration", opt.no_register ? "none" : opt.metric + ", " + opt.rejection + ", start " + opt.coarse +
                                                                (opt.initial.empty() ? "" : " from " + opt.initial)},
@@ -281,8 +237,8 @@ int run(Context& ctx) {
   p["class_thresholds_deg"] = {opt.planar_max, opt.edge_min, opt.corner_min};
   p["threads"] = ctx.parallelism.threads;
   if (opt.ct) {
-    p["threshold"] = opt.threshold;
-    p["sharp"] = opt.sharp;
+    p["threshold"] = ctf.threshold;
+    p["sharp"] = ctf.surface.sharp_features;
   }
   ctx.report["summary"]["inspection"] = inspectionJson(r, ro);
   ctx.print(r.briefReport());

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "ct_flags.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/volume_io.h"
@@ -30,7 +31,7 @@ struct SimulateArgs {
   // simulate ct
   CtPhantomOptions phantom;
   std::vector<double> ct_spacing;
-  std::string ct_type = "float32";
+  SampleType ct_type = SampleType::Float32;
   CLI::Option* ct_thickness = nullptr;  // given on the command line, or the default to scale
   CLI::Option* ct_margin = nullptr;
 } args;
@@ -83,9 +84,8 @@ void setup(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--slice-subsamples", ph.slice_subsamples, "ct: sub-samples across the slice profile")
       ->capture_default_str();
-  app.add_option("--type", args.ct_type, "ct: NRRD sample type: float32 or int16 (rounded)")
-      ->check(CLI::IsMember({"float32", "int16", "uint16"}))
-      ->capture_default_str();
+  addEnumOption(app, "--type", args.ct_type, "ct: NRRD sample type: float32 or int16 (rounded)",
+                {"float32", "int16", "uint16"});
   TurntableOptions& t = args.turntable;
   app.add_option("--views", t.views, "Number of views on the ring")->capture_default_str();
   app.add_option("--width", t.width, "Image width, pixels")->capture_default_str();
@@ -189,9 +189,6 @@ int runCt(Context& ctx) {
   // one occurs once in 1e9 samples), and read them back with that background.
   if (o.noise_sigma > 0) o.grid_background = o.background_value - 6.0 * o.noise_sigma;
   o.validate();
-  SampleType type;
-  ByteOrder order;
-  parseRawType(args.ct_type, &type, &order);
 
   const bool built_in = isSceneName(args.scene);
   SceneInfo info;
@@ -202,56 +199,37 @@ int runCt(Context& ctx) {
   }
   if (!built_in) ctx.addInput(args.scene);
   CtPhantomSummary s;
-  Workspace ws = [&] {
+  const openvdb::FloatGrid::Ptr volume = [&] {
     Timer timer(ctx, "scan");
     return makeCtPhantom(scene, o, &s, ctx.progress);
   }();
   {
     Timer timer(ctx, "write");
-    writeNrrdVolume(args.out, *ws.get<openvdb::FloatGrid>(o.grid_name), s.dims, type, ctx.progress);
+    writeNrrdVolume(args.out, *volume, s.dims, args.ct_type, ctx.progress);
   }
   ctx.addOutput(args.out);
 
   auto& p = ctx.report["parameters"];
+  p = o.toJson();
   p["kind"] = "ct";
   p["scene"] = args.scene;
   p["object_scale"] = scale;
-  p["spacing"] = {o.spacing[0], o.spacing[1], o.spacing[2]};
-  p["slice_thickness"] = o.slice_thickness;
-  p["blur_sigma"] = o.blur_sigma;
-  p["tilt_deg"] = o.tilt_deg;
-  p["air"] = o.background_value;
+  p["air"] = o.background_value;  // the flags' names of background_value and material_value
   p["material"] = o.material_value;
-  p["noise_sigma"] = o.noise_sigma;
-  p["margin"] = o.margin;
-  p["seed"] = o.seed;
-  p["subsamples"] = o.subsamples;
-  p["slice_subsamples"] = o.slice_subsamples;
-  p["type"] = args.ct_type;
+  p["type"] = toString(args.ct_type);
   if (built_in) {
     p["resolution"] = so.resolution;
     p["holes"] = so.holes;
   }
   auto& sum = ctx.report["summary"];
-  sum["dims"] = {s.dims.x(), s.dims.y(), s.dims.z()};
-  sum["origin"] = {s.origin[0], s.origin[1], s.origin[2]};
-  sum["part_volume"] = s.part_volume;
-  sum["coverage_volume"] = s.coverage_volume;
-  sum["active_voxels"] = s.active_voxels;
-  nlohmann::json m = nlohmann::json::array();
-  for (int r = 0; r < 4; ++r) {
-    nlohmann::json row = nlohmann::json::array();
-    for (int c = 0; c < 4; ++c) row.push_back(s.scan_from_part.matrix()(r, c));
-    m.push_back(row);
-  }
-  sum["scan_from_part"] = m;
+  sum = s.toJson();
   if (built_in) {
     sum["ground_truth_volume"] = info.volume;
     sum["ground_truth_area"] = info.area;
   }
   std::ostringstream line;
   line << "wrote " << args.out << ": CT scan of '" << args.scene << "', " << s.dims.x() << "x" << s.dims.y() << "x"
-       << s.dims.z() << " " << args.ct_type << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1] << " x "
+       << s.dims.z() << " " << toString(args.ct_type) << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1] << " x "
        << o.spacing[2] << ", slice thickness " << o.slice_thickness << ", blur " << o.blur_sigma << ", tilt "
        << o.tilt_deg << " deg";
   ctx.print(line.str());

@@ -10,6 +10,7 @@
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/workspace.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -100,7 +101,10 @@ TEST(CliInspect, CtPhantomWorkspace) {
   po.margin = 2.0;
   po.subsamples = 2;
   po.slice_subsamples = 8;
-  makeCtPhantom(cad, po).save(dir + "/phantom.vdb");
+  const auto density = makeCtPhantom(cad, po);
+  Workspace phantom(density->transformPtr());
+  phantom.insert("density", density);
+  phantom.save(dir + "/phantom.vdb");
   const auto r = runCli("inspect --ct " + shellQuote(dir + "/phantom.vdb") + " " + shellQuote(dir + "/cad.ply") +
                         " --threshold vpm --sharp --samples 1 --image-size 96 --out " + shellQuote(dir + "/out") +
                         " --json " + shellQuote(dir + "/run.json"));

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 #include <set>
+#include <vector>
 
 #include "support/test_support.h"
 #include "vdbscan/core/workspace.h"
@@ -27,6 +28,12 @@ openvdb::FloatGrid::Ptr denseGrid(const openvdb::Coord& n, const openvdb::Vec3d&
     for (int j = 0; j < n.y(); ++j)
       for (int i = 0; i < n.x(); ++i) acc.setValue(openvdb::Coord(i, j, k), float(f(i, j, k)));
   return g;
+}
+
+DownsampleOptions factorOf(int factor) {
+  DownsampleOptions o;
+  o.factor = factor;
+  return o;
 }
 
 double sumOf(const openvdb::FloatGrid& g) {
@@ -151,7 +158,7 @@ TEST(CtFilters, DownsampleAveragesBlocksOfALinearRamp) {
   auto ramp = [&](const openvdb::Vec3d& p) { return 500.0 + 3.0 * p.x() - 5.0 * p.y() + 7.0 * p.z(); };
   auto g = denseGrid(openvdb::Coord(16, 12, 5), h, [&](int i, int j, int k) { return ramp(openvdb::Vec3d(i * h[0], j * h[1], k * h[2])); });
   for (int f : {2, 4}) {
-    auto d = downsampleInPlane(*g, f);
+    auto d = downsampleInPlane(*g, factorOf(f));
     EXPECT_EQ(d->activeVoxelCount(), std::int64_t(16 / f) * (12 / f) * 5);
     const openvdb::Vec3d vs = d->transform().voxelSize();
     EXPECT_NEAR(vs[0], f * h[0], 1e-12);
@@ -163,7 +170,7 @@ TEST(CtFilters, DownsampleAveragesBlocksOfALinearRamp) {
     }
     EXPECT_LT(worst, 1e-3);  // float values ~500
   }
-  EXPECT_NE(test::inputErrorOf([&] { downsampleInPlane(*g, 0); }).find("factor"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { downsampleInPlane(*g, factorOf(0)); }).find("factor"), std::string::npos);
 }
 
 TEST(CtFilters, QuantizeTo8BitsOf12) {
@@ -183,6 +190,70 @@ TEST(CtFilters, QuantizeTo8BitsOf12) {
   EXPECT_LE(levels.size(), 256u);
   EXPECT_GE(levels.size(), 255u);
   EXPECT_LE(worst, 0.5 * 4095.0 / 255.0 + 1e-3);  // half a level
+}
+
+TEST(CtFilters, GaussianKernelIsNormalisedAndTruncatedAtFourSigma) {
+  EXPECT_EQ(gaussianKernel(0.0), std::vector<double>{1.0});
+  EXPECT_EQ(gaussianKernel(-1.0), std::vector<double>{1.0});
+  for (double sigma : {0.1, 0.8, 2.5}) {
+    const std::vector<double> k = gaussianKernel(sigma);
+    const int r = std::max(1, int(std::ceil(4.0 * sigma)));
+    ASSERT_EQ(k.size(), std::size_t(2 * r + 1));
+    double sum = 0, var = 0;
+    for (int i = -r; i <= r; ++i) {
+      sum += k[i + r];
+      var += k[i + r] * i * i;
+      EXPECT_EQ(k[i + r], k[r - i]);  // symmetric
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-15);
+    if (sigma > 0.5) {
+      EXPECT_NEAR(var, sigma * sigma, 1e-3 * sigma * sigma);  // the truncation at 4 sigma
+    }
+  }
+}
+
+TEST(CtFilters, ChainRunsTheStepsInOrderAndDefaultsAreValid) {
+  EXPECT_NO_THROW(MedianFilterOptions{}.validate());
+  EXPECT_NO_THROW(DiffusionOptions{}.validate());
+  EXPECT_NO_THROW(GaussianFilterOptions{}.validate());
+  EXPECT_NO_THROW(DownsampleOptions{}.validate());
+  EXPECT_NO_THROW(QuantizeOptions{}.validate());
+  EXPECT_NO_THROW(CtFilterOptions{}.validate());
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 20.0);
+  auto g = denseGrid(openvdb::Coord(20, 18, 6), openvdb::Vec3d(0.5, 0.5, 1.0),
+                     [&](int i, int, int) { return (i < 9 ? 200.0 : 1200.0) + noise(rng); });
+  CtFilterOptions chain;
+  EXPECT_TRUE(chain.empty());
+  EXPECT_EQ(chain.toJson(), nlohmann::json::array());
+  chain.downsample = factorOf(2);
+  chain.quantize = QuantizeOptions{};
+  chain.quantize->bits = 6;
+  chain.median = MedianFilterOptions{};
+  chain.diffusion = DiffusionOptions{};
+  chain.diffusion->iterations = 3;
+  chain.gaussian = GaussianFilterOptions{};
+  chain.gaussian->sigma = 0.7;
+  chain.parallelism.threads = 2;
+  EXPECT_FALSE(chain.empty());
+  EXPECT_EQ(chain.toJson().dump(),
+            R"([{"downsample":2},{"bits":6},{"median":1},{"diffusion":3,"kappa":50.0},{"gaussian":0.7}])");
+  const auto out = filterCtVolume(*g, chain);
+  // The same steps one by one, serially: the same grid, bit for bit.
+  auto step = downsampleInPlane(*g, *chain.downsample);
+  step = quantizeIntensity(*step, *chain.quantize);
+  step = medianFilterSlices(*step, *chain.median);
+  step = anisotropicDiffusion(*step, *chain.diffusion);
+  step = gaussianFilter(*step, *chain.gaussian);
+  ASSERT_EQ(out->activeVoxelCount(), step->activeVoxelCount());
+  std::size_t differ = 0;
+  for (auto it = step->cbeginValueOn(); it; ++it) differ += out->tree().getValue(it.getCoord()) != *it;
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(out->transform(), step->transform());
+  // No step: a copy. An invalid step is named.
+  EXPECT_EQ(filterCtVolume(*g, CtFilterOptions{})->activeVoxelCount(), g->activeVoxelCount());
+  chain.diffusion->kappa = -1;
+  EXPECT_NE(test::inputErrorOf([&] { filterCtVolume(*g, chain); }).find("kappa"), std::string::npos);
 }
 
 }  // namespace

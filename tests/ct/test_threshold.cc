@@ -5,6 +5,7 @@
 #include <cmath>
 #include <random>
 
+#include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/threshold.h"
@@ -213,6 +214,28 @@ TEST(Threshold, Errors) {
   ThresholdOptions o;
   o.method = ThresholdMethod::VolumePreserving;
   EXPECT_THROW(o.validate(), InputError);
+}
+
+TEST(Threshold, MethodNamesAndTheCommandLinesMethodOrValue) {
+  EXPECT_NO_THROW(ThresholdOptions{}.validate());
+  EXPECT_NO_THROW(HistogramOptions{}.validate());
+  EXPECT_EQ(enumNameList<ThresholdMethod>(), "otsu, mpm, vpm, iso50, manual");
+  EXPECT_EQ(parseEnum<ThresholdMethod>("iso50"), ThresholdMethod::Iso50);
+  ThresholdOptions o;
+  o.setMethodOrValue("mpm");
+  EXPECT_EQ(o.method, ThresholdMethod::MomentPreserving);
+  o.setMethodOrValue("-12.5");
+  EXPECT_EQ(o.method, ThresholdMethod::Manual);
+  EXPECT_EQ(o.manual, -12.5);
+  o.setMethodOrValue("vpm");
+  EXPECT_EQ(o.method, ThresholdMethod::VolumePreserving);
+  EXPECT_EQ(o.manual, -12.5);  // the value is kept for a later manual choice
+  for (const char* bad : {"", "manual", "Otsu", "12abc"}) {
+    EXPECT_NE(test::inputErrorOf([&] { o.setMethodOrValue(bad); }).find("use otsu, mpm, vpm, iso50 or a number"),
+              std::string::npos)
+        << bad;
+  }
+  EXPECT_EQ(o.method, ThresholdMethod::VolumePreserving);  // unchanged by a bad text
 }
 
 }  // namespace

@@ -29,8 +29,8 @@ TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
   po.subsamples = 4;
   po.slice_subsamples = 16;
   CtPhantomSummary ps;
-  const Workspace ws = makeCtPhantom(cad, po, &ps);
-  const auto& density = *ws.get<openvdb::FloatGrid>("density");
+  const auto phantom = makeCtPhantom(cad, po, &ps);
+  const auto& density = *phantom;
 
   InspectionOptions io;
   io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());

@@ -13,6 +13,9 @@ TEST(IoInternal, ExtensionsAndImageKinds) {
   EXPECT_FALSE(isImageExtension(".tif", ImageKind::Photo));
   EXPECT_TRUE(isImageExtension(".tif", ImageKind::Mask));
   EXPECT_EQ(imageExtensionList(ImageKind::Photo), "png, jpg, jpeg, ppm, pgm or pnm");
+  EXPECT_TRUE(isImageExtension(".TIFF", ImageKind::Slice));
+  EXPECT_FALSE(isImageExtension(".jpg", ImageKind::Slice));
+  EXPECT_EQ(imageExtensionList(ImageKind::Slice), "png, tif or tiff");
   EXPECT_TRUE(endsWith("dinoSR_par.txt", "_par.txt"));
 }
 

@@ -43,8 +43,10 @@ std::vector<float> pattern(bool is_signed, double scale = 1.0) {
   return v;
 }
 
-void expectGridEquals(const Workspace& ws, const std::vector<float>& values, double background) {
-  auto grid = ws.get<openvdb::FloatGrid>("density");
+void expectGridEquals(const openvdb::FloatGrid::Ptr& grid, const std::vector<float>& values, double background) {
+  ASSERT_TRUE(grid);
+  EXPECT_EQ(grid->getName(), "density");
+  EXPECT_EQ(grid->getGridClass(), openvdb::GRID_FOG_VOLUME);
   auto acc = grid->getConstAccessor();
   std::size_t n = 0, active = 0;
   for (int k = 0; k < kDims.z(); ++k) {
@@ -65,20 +67,44 @@ void expectGridEquals(const Workspace& ws, const std::vector<float>& values, dou
   EXPECT_EQ(std::size_t(grid->activeVoxelCount()), active);
 }
 
-TEST(VolumeIo, ParseRawType) {
-  SampleType t;
-  ByteOrder o;
-  parseRawType("int16be", &t, &o);
-  EXPECT_EQ(t, SampleType::Int16);
-  EXPECT_EQ(o, ByteOrder::Big);
-  parseRawType("uint16le", &t, &o);
-  EXPECT_EQ(t, SampleType::UInt16);
-  EXPECT_EQ(o, ByteOrder::Little);
-  parseRawType("float32", &t, &o);
-  EXPECT_EQ(t, SampleType::Float32);
-  EXPECT_EQ(o, ByteOrder::Little);
-  EXPECT_THROW(parseRawType("int12be", &t, &o), InputError);
-  EXPECT_THROW(parseRawType("", &t, &o), InputError);
+TEST(VolumeIo, RawTypeNames) {
+  RawLayout l;
+  EXPECT_EQ(l.typeName(), "int16le");  // the default layout
+  l.setType("int16be");
+  EXPECT_EQ(l.type, SampleType::Int16);
+  EXPECT_EQ(l.order, ByteOrder::Big);
+  EXPECT_EQ(l.typeName(), "int16be");
+  l.setType("uint16le");
+  EXPECT_EQ(l.type, SampleType::UInt16);
+  EXPECT_EQ(l.order, ByteOrder::Little);
+  l.setType("float32");
+  EXPECT_EQ(l.type, SampleType::Float32);
+  EXPECT_EQ(l.order, ByteOrder::Little);
+  l.setType("uint8");
+  EXPECT_EQ(l.typeName(), "uint8");
+  EXPECT_THROW(l.setType("int12be"), InputError);
+  EXPECT_THROW(l.setType(""), InputError);
+  EXPECT_THROW(l.setType("int16xe"), InputError);
+  EXPECT_NE(test::inputErrorOf([&] { l.setType("int12be"); }).find("int12be"), std::string::npos);
+  // Every type and order round-trips through its name.
+  for (const auto& [t, name] : EnumNames<SampleType>::table) {
+    for (ByteOrder o : {ByteOrder::Little, ByteOrder::Big}) {
+      RawLayout a;
+      a.type = t;
+      a.order = o;
+      RawLayout b;
+      b.setType(a.typeName());
+      EXPECT_EQ(b.type, t) << name;
+      if (sampleBytes(t) > 1) {
+        EXPECT_EQ(b.order, o) << name;
+      }
+    }
+  }
+  EXPECT_EQ(parseEnum<VolumeFormat>("image"), VolumeFormat::ImageStack);
+  EXPECT_EQ(toString(VolumeFormat::Auto), "auto");
+  // The read defaults are valid; a raw layout has no default dims (0 = not raw input).
+  EXPECT_NO_THROW(VolumeReadOptions{}.validate());
+  EXPECT_THROW(RawLayout{}.validate(), InputError);
 }
 
 TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
@@ -92,7 +118,7 @@ TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
     VolumeReadOptions opt;
-    parseRawType(c.name, &opt.raw.type, &opt.raw.order);
+    opt.raw.setType(c.name);
     const std::vector<float> values = pattern(c.is_signed, c.scale);
     const std::string path = dir + "/" + c.name + ".raw";
     writeRawVolume(path, values.data(), kDims, opt.raw.type, opt.raw.order);
@@ -100,22 +126,23 @@ TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
     opt.raw.dims = kDims;
     opt.raw.spacing = openvdb::Vec3d(0.5, 0.75, 2.0);
     VolumeSummary s;
-    Workspace ws = readVolume(path, opt, &s);
+    const auto grid = readVolume(path, opt, &s);
     EXPECT_EQ(s.format, "raw");
+    EXPECT_EQ(s.sample_type, opt.raw.typeName());
     EXPECT_EQ(s.dims, kDims);
     // Default background: the type's floor, below every value written.
-    expectGridEquals(ws, values, s.background);
-    EXPECT_DOUBLE_EQ(ws.voxelSize()[0], 0.5);
-    EXPECT_DOUBLE_EQ(ws.voxelSize()[1], 0.75);
-    EXPECT_DOUBLE_EQ(ws.voxelSize()[2], 2.0);
+    expectGridEquals(grid, values, s.background);
+    EXPECT_DOUBLE_EQ(grid->voxelSize()[0], 0.5);
+    EXPECT_DOUBLE_EQ(grid->voxelSize()[1], 0.75);
+    EXPECT_DOUBLE_EQ(grid->voxelSize()[2], 2.0);
     // Sample (i,j,k) sits at world (i sx, j sy, k sz).
-    const openvdb::Vec3d w = ws.transform().indexToWorld(openvdb::Coord(4, 3, 2));
+    const openvdb::Vec3d w = grid->transform().indexToWorld(openvdb::Coord(4, 3, 2));
     EXPECT_NEAR((w - openvdb::Vec3d(2.0, 2.25, 4.0)).length(), 0.0, 1e-12);
     // An explicit background keeps air sparse: values <= 10 * scale are inactive.
     opt.background = 10.0 * c.scale;
-    Workspace sparse = readVolume(path, opt, &s);
+    const auto sparse = readVolume(path, opt, &s);
     expectGridEquals(sparse, values, *opt.background);
-    EXPECT_EQ(sparse.get<openvdb::FloatGrid>("density")->background(), float(*opt.background));
+    EXPECT_EQ(sparse->background(), float(*opt.background));
   }
 }
 
@@ -137,10 +164,10 @@ TEST(VolumeIo, RawNumberedStackInNumericOrder) {
   opt.raw.spacing = openvdb::Vec3d(1, 1, 2);
   for (const std::string& path : {dir, dir + "/head.1"}) {
     VolumeSummary s;
-    Workspace ws = readVolume(path, opt, &s);
+    const auto grid = readVolume(path, opt, &s);
     EXPECT_EQ(s.format, "raw stack");
     EXPECT_EQ(s.files, 3u);
-    expectGridEquals(ws, values, s.background);
+    expectGridEquals(grid, values, s.background);
   }
   // Wrong slice count.
   opt.raw.dims = openvdb::Coord(kDims.x(), kDims.y(), 4);
@@ -216,11 +243,11 @@ TEST(VolumeIo, NrrdAttachedAndDetached) {
     f << header << "\n" << writeNrrdBody(values, true);
   }
   VolumeSummary s;
-  Workspace a = readVolume(dir + "/a.nrrd", {}, &s);
+  const auto a = readVolume(dir + "/a.nrrd", {}, &s);
   EXPECT_EQ(s.format, "nrrd");
   expectGridEquals(a, values, -32768.0);
-  EXPECT_NEAR((a.voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
-  const openvdb::Vec3d w = a.transform().indexToWorld(openvdb::Coord(2, 2, 2));
+  EXPECT_NEAR((a->voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
+  const openvdb::Vec3d w = a->transform().indexToWorld(openvdb::Coord(2, 2, 2));
   EXPECT_NEAR((w - openvdb::Vec3d(11, 21, 32.5)).length(), 0.0, 1e-12);
 
   // Detached: header .nhdr, data in a .raw file beside it, little-endian, spacings field.
@@ -231,9 +258,9 @@ TEST(VolumeIo, NrrdAttachedAndDetached) {
     std::ofstream d(dir + "/d.raw", std::ios::binary);
     d << writeNrrdBody(values, false);
   }
-  Workspace d = readVolume(dir + "/d.nhdr", {}, &s);
+  const auto d = readVolume(dir + "/d.nhdr", {}, &s);
   expectGridEquals(d, values, -32768.0);
-  EXPECT_NEAR((d.voxelSize() - openvdb::Vec3d(0.7, 0.7, 5)).length(), 0.0, 1e-12);
+  EXPECT_NEAR((d->voxelSize() - openvdb::Vec3d(0.7, 0.7, 5)).length(), 0.0, 1e-12);
   EXPECT_EQ(s.files, 2u);
 
   // Rotated axes (a quarter turn about z) are kept in the transform, not resampled.
@@ -243,13 +270,13 @@ TEST(VolumeIo, NrrdAttachedAndDetached) {
          "space directions: (0,0.5,0) (-0.5,0,0) (0,0,1.25)\nspace origin: (1,2,3)\n\n"
       << writeNrrdBody(values, true);
   }
-  Workspace r = readVolume(dir + "/r.nrrd");
+  const auto r = readVolume(dir + "/r.nrrd");
   expectGridEquals(r, values, -32768.0);
-  const openvdb::Vec3d wi = r.transform().indexToWorld(openvdb::Vec3d(1, 0, 0));
-  const openvdb::Vec3d wj = r.transform().indexToWorld(openvdb::Vec3d(0, 1, 0));
+  const openvdb::Vec3d wi = r->transform().indexToWorld(openvdb::Vec3d(1, 0, 0));
+  const openvdb::Vec3d wj = r->transform().indexToWorld(openvdb::Vec3d(0, 1, 0));
   EXPECT_NEAR((wi - openvdb::Vec3d(1, 2.5, 3)).length(), 0.0, 1e-12);
   EXPECT_NEAR((wj - openvdb::Vec3d(0.5, 2, 3)).length(), 0.0, 1e-12);
-  EXPECT_NEAR((r.voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
+  EXPECT_NEAR((r->voxelSize() - openvdb::Vec3d(0.5, 0.5, 1.25)).length(), 0.0, 1e-12);
 }
 
 TEST(VolumeIo, NrrdGzip) {
@@ -310,6 +337,10 @@ TEST(VolumeIo, NrrdMalformed) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("type.nrrd:2"), std::string::npos) << e.what();
   }
+  write("nan.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nspacings: 1 nan 1\n", 120);
+  expectInputErrorNaming(dir + "/nan.nrrd", "nan.nrrd:6");
+  write("dim.nrrd", "NRRD0004\ntype: short\ndimension: 3d\nsizes: 5 4 3\nendian: big\n", 120);
+  expectInputErrorNaming(dir + "/dim.nrrd", "dim.nrrd:3");
   write("enc.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: hex\n", 120);
   EXPECT_THROW(readVolume(dir + "/enc.nrrd"), InputError);
   write("noendian.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\n", 120);
@@ -360,12 +391,12 @@ TEST(VolumeIo, PngStackAndMultiPageTiff) {
   VolumeReadOptions opt;
   opt.raw.spacing = openvdb::Vec3d(0.2, 0.2, 1.5);
   VolumeSummary s;
-  Workspace ws = readVolume(dir, opt, &s);
+  const auto grid = readVolume(dir, opt, &s);
   EXPECT_EQ(s.format, "image stack");
   EXPECT_EQ(s.sample_type, "uint16");
   EXPECT_EQ(s.dims, openvdb::Coord(5, 4, 3));
-  EXPECT_NEAR((ws.voxelSize() - openvdb::Vec3d(0.2, 0.2, 1.5)).length(), 0.0, 1e-12);
-  auto acc = ws.get<openvdb::FloatGrid>("density")->getConstAccessor();
+  EXPECT_NEAR((grid->voxelSize() - openvdb::Vec3d(0.2, 0.2, 1.5)).length(), 0.0, 1e-12);
+  auto acc = grid->getConstAccessor();
   for (int k = 0; k < 3; ++k)
     for (int j = 0; j < 4; ++j)
       for (int i = 0; i < 5; ++i) {
@@ -380,10 +411,10 @@ TEST(VolumeIo, PngStackAndMultiPageTiff) {
   }
   const std::string tif = test::tempDir("ct_tiff") + "/stack.tif";
   ASSERT_TRUE(cv::imwritemulti(tif, pages));
-  Workspace t = readVolume(tif, opt, &s);
+  const auto t = readVolume(tif, opt, &s);
   EXPECT_EQ(s.dims, openvdb::Coord(5, 4, 3));
   EXPECT_EQ(s.sample_type, "uint8");
-  auto tacc = t.get<openvdb::FloatGrid>("density")->getConstAccessor();
+  auto tacc = t->getConstAccessor();
   for (int k = 0; k < 3; ++k) EXPECT_EQ(tacc.getValue(openvdb::Coord(4, 3, k)), float(pages[k].at<std::uint8_t>(3, 4)));
   // A slice of another size, then an undecodable one: errors naming the file.
   ASSERT_TRUE(cv::imwrite(dir + "/slice_2.png", cv::Mat(3, 5, CV_16U, cv::Scalar(7))));
@@ -398,16 +429,16 @@ TEST(VolumeIoData, CTheadStack) {
   VDBSCAN_REQUIRE_DATA(dir, "ct/CThead");
   VolumeReadOptions opt;
   opt.raw.dims = openvdb::Coord(256, 256, 113);
-  parseRawType("int16be", &opt.raw.type, &opt.raw.order);
+  opt.raw.setType("int16be");
   opt.raw.spacing = openvdb::Vec3d(1, 1, 2);  // aspect 1:1:2; absolute mm not recorded
   VolumeSummary s;
-  Workspace ws = readVolume(dir + "/CThead.1", opt, &s);
+  const auto grid = readVolume(dir + "/CThead.1", opt, &s);
   EXPECT_EQ(s.files, 113u);
   // Published: values 0..3272.
   EXPECT_EQ(s.min_value, 0.0);
   EXPECT_EQ(s.max_value, 3272.0);
   EXPECT_EQ(s.active_voxels, std::size_t(256) * 256 * 113);  // floor -32768: nothing dropped
-  EXPECT_DOUBLE_EQ(ws.voxelSize()[2] / ws.voxelSize()[0], 2.0);
+  EXPECT_DOUBLE_EQ(grid->voxelSize()[2] / grid->voxelSize()[0], 2.0);
 }
 
 /// The mode of the histogram within [lo, hi] (one bin per integer).
@@ -428,7 +459,7 @@ TEST(VolumeIoData, DicomPhantom) {
   VolumeSummary s;
   VolumeReadOptions opt;
   opt.background = -1400.0;  // the padding outside the field of view is -1500
-  Workspace ws = readVolume(dir, opt, &s);
+  const auto grid = readVolume(dir, opt, &s);
   EXPECT_EQ(s.format, "dicom");
   EXPECT_EQ(s.files, 10u);
   EXPECT_EQ(s.skipped_files, 3u);  // README.md, LICENCE.md, slice_names
@@ -436,13 +467,12 @@ TEST(VolumeIoData, DicomPhantom) {
   EXPECT_NEAR(s.spacing[0], 0.69, 1e-6);
   EXPECT_NEAR(s.spacing[1], 0.69, 1e-6);
   EXPECT_NEAR(s.spacing[2], 5.0, 1e-6);
-  const openvdb::Vec3d vs = ws.voxelSize();
+  const openvdb::Vec3d vs = grid->voxelSize();
   EXPECT_NEAR(vs[0], 0.69, 1e-6);
   EXPECT_NEAR(vs[2], 5.0, 1e-6);
   // Slice 0 is the first of slice_names (the data set's z order) at its ImagePositionPatient.
   EXPECT_NEAR((s.origin - openvdb::Vec3d(-176.295, -176.295, s.origin[2])).length(), 0.0, 1e-3);
   // HU: air about -1000, tissue about 8, bone about 408 (data/README.md).
-  auto grid = ws.get<openvdb::FloatGrid>("density");
   const Histogram h = computeHistogram(*grid);
   const double air = modeWithin(h, -1300, -700), tissue = modeWithin(h, -200, 200);
   // Bone has no histogram peak (a broad spread from the partial volume of 5 mm slices): its
@@ -459,8 +489,7 @@ TEST(VolumeIoData, DicomPhantom) {
       break;
     }
   }
-  std::cout << s.briefReport() << "; modes: air " << air << ", tissue " << tissue << ", bone "
-            << bone << "\n";
+  std::cout << "modes: air " << air << ", tissue " << tissue << ", bone " << bone << "\n";
   EXPECT_NEAR(air, -1000.0, 50.0);
   EXPECT_NEAR(tissue, 8.0, 30.0);
   EXPECT_NEAR(bone, 408.0, 0.1 * 408.0);
@@ -557,21 +586,21 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
   po.material_value = 1200.0;
   po.grid_background = -1000.0 - 6 * 15.0;
   CtPhantomSummary ps;
-  Workspace ws = makeCtPhantom(makeScene("torus", SceneOptions{0.3, 24, 3}), po, &ps);
-  const auto& grid = *ws.get<openvdb::FloatGrid>("density");
+  const auto phantom = makeCtPhantom(makeScene("torus", SceneOptions{0.3, 24, 3}), po, &ps);
+  const auto& grid = *phantom;
   for (SampleType type : {SampleType::Float32, SampleType::Int16}) {
-    const std::string path = dir + "/phantom_" + sampleTypeName(type) + ".nrrd";
+    const std::string path = dir + "/phantom_" + toString(type) + ".nrrd";
     writeNrrdVolume(path, grid, ps.dims, type);
     VolumeReadOptions ro;
     ro.background = *po.grid_background;
     VolumeSummary vs;
-    Workspace back = readVolume(path, ro, &vs);
+    const auto back = readVolume(path, ro, &vs);
     EXPECT_EQ(vs.dims, ps.dims);
     for (int a = 0; a < 3; ++a) {
       EXPECT_NEAR(vs.spacing[a], po.spacing[a], 1e-15);
       EXPECT_NEAR(vs.origin[a], ps.origin[a], 1e-15);
     }
-    const auto& g = *back.get<openvdb::FloatGrid>("density");
+    const auto& g = *back;
     auto acc = g.getConstAccessor();
     std::size_t mismatched = 0;
     for (int k = 0; k < ps.dims.z(); ++k)
@@ -581,7 +610,7 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
           const float want = type == SampleType::Float32 ? grid.tree().getValue(c) : std::round(grid.tree().getValue(c));
           if (acc.getValue(c) != want) ++mismatched;
         }
-    EXPECT_EQ(mismatched, 0u) << sampleTypeName(type);
+    EXPECT_EQ(mismatched, 0u) << toString(type);
     if (type == SampleType::Float32) {
       EXPECT_EQ(g.activeVoxelCount(), grid.activeVoxelCount());
     }

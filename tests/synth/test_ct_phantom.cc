@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "support/ct_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -12,14 +13,6 @@
 
 namespace vdbscan {
 namespace {
-
-/// The paper's test part (0.01 x 0.04 x 0.09 m) moved off the lattice so that no face lies on
-/// a sample or sub-sample position.
-Mesh shiftedPart(const Eigen::Vector3d& shift) {
-  Mesh m = makeScene("test-part");
-  m.transform(Eigen::Affine3d(Eigen::Translation3d(shift)));
-  return m;
-}
 
 /// Fraction of the midpoint sub-samples pos0 + (s + 0.5) * h, s < n, inside [a, b].
 double sampledFraction(double centre, double width, int n, double a, double b) {
@@ -36,7 +29,7 @@ double overlap(double lo, double hi, double a, double b) { return std::max(0.0, 
 
 TEST(CtPhantom, BlockCoverageMatchesClosedForm) {
   const Eigen::Vector3d shift(0.123e-3, -0.0377e-3, 0.311e-3);
-  const Mesh part = shiftedPart(shift);
+  const Mesh part = test::shiftedTestPart(shift);
   const Eigen::Vector3d lo = Eigen::Vector3d(-0.005, -0.02, -0.045) + shift;
   const Eigen::Vector3d hi = Eigen::Vector3d(0.005, 0.02, 0.045) + shift;
   for (double thickness : {0.0, 1.5e-3}) {
@@ -45,8 +38,8 @@ TEST(CtPhantom, BlockCoverageMatchesClosedForm) {
     o.slice_thickness = thickness;
     o.material_value = 1000.0;
     CtPhantomSummary s;
-    Workspace ws = makeCtPhantom(part, o, &s);
-    auto grid = ws.get<openvdb::FloatGrid>("density");
+    const auto grid = makeCtPhantom(part, o, &s);
+    EXPECT_EQ(grid->getName(), "density");
     EXPECT_EQ(grid->background(), 0.0f);
     EXPECT_EQ(grid->getGridClass(), openvdb::GRID_FOG_VOLUME);
     // The lattice is fixed in the world: origin a multiple of the spacing, covering the part
@@ -85,7 +78,7 @@ TEST(CtPhantom, BlockCoverageMatchesClosedForm) {
 }
 
 TEST(CtPhantom, BlurAndTiltKeepTheVolume) {
-  const Mesh part = shiftedPart(Eigen::Vector3d(0.05e-3, 0.07e-3, 0.0));
+  const Mesh part = test::shiftedTestPart(Eigen::Vector3d(0.05e-3, 0.07e-3, 0.0));
   for (double tilt : {0.0, 45.0}) {
     CtPhantomOptions o;
     o.spacing = openvdb::Vec3d(0.41e-3, 0.41e-3, 1.0e-3);
@@ -93,8 +86,7 @@ TEST(CtPhantom, BlurAndTiltKeepTheVolume) {
     o.tilt_deg = tilt;
     o.parallelism.threads = 2;
     CtPhantomSummary s;
-    Workspace ws = makeCtPhantom(part, o, &s);
-    auto grid = ws.get<openvdb::FloatGrid>("density");
+    const auto grid = makeCtPhantom(part, o, &s);
     double sum = 0.0;
     for (auto it = grid->cbeginValueOn(); it; ++it) sum += *it;
     const double voxel = o.spacing[0] * o.spacing[1] * o.spacing[2];
@@ -128,12 +120,12 @@ TEST(CtPhantom, NoiseStatisticsAndSerialEqualsParallel) {
   o.material_value = 1000.0;
   o.seed = 7;
   o.parallelism.threads = 1;
-  Workspace serial = makeCtPhantom(part, o);
+  CtPhantomSummary sa, sb;
+  const auto a = makeCtPhantom(part, o, &sa);
   o.parallelism.threads = 2;
-  Workspace parallel = makeCtPhantom(part, o);
-  auto a = serial.get<openvdb::FloatGrid>("density");
-  auto b = parallel.get<openvdb::FloatGrid>("density");
+  const auto b = makeCtPhantom(part, o, &sb);
   ASSERT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
+  EXPECT_EQ(sa.coverage_volume, sb.coverage_volume);  // summed per slice, in slice order
   auto bacc = b->getConstAccessor();
   std::size_t differ = 0;
   for (auto it = a->cbeginValueOn(); it; ++it) {
@@ -159,6 +151,31 @@ TEST(CtPhantom, NoiseStatisticsAndSerialEqualsParallel) {
   // Air stays sparse: about half its samples fall below the background and are not stored.
   const double total = double(a->evalActiveVoxelBoundingBox().volume());
   EXPECT_LT(double(a->activeVoxelCount()), 0.75 * total);
+}
+
+TEST(CtPhantom, SummaryAndOptionsAsJson) {
+  EXPECT_NO_THROW(CtPhantomOptions{}.validate());
+  CtPhantomOptions o = test::paperScanner(test::CtUnits::Millimetres);
+  o.spacing = openvdb::Vec3d(0.8, 0.8, 1.0);
+  o.subsamples = 2;
+  o.slice_subsamples = 4;
+  o.grid_name = "ct";
+  CtPhantomSummary s;
+  SceneOptions mm;
+  mm.scale = 1000;
+  const auto grid = makeCtPhantom(makeScene("test-part", mm), o, &s);
+  EXPECT_EQ(grid->getName(), "ct");
+  const nlohmann::json j = s.toJson();
+  EXPECT_EQ(j["dims"][2].get<int>(), s.dims.z());
+  EXPECT_EQ(j["part_volume"].get<double>(), s.part_volume);
+  EXPECT_EQ(j["active_voxels"].get<std::size_t>(), s.active_voxels);
+  EXPECT_EQ(j["scan_from_part"].size(), 4u);
+  EXPECT_EQ(j["scan_from_part"][3][3].get<double>(), 1.0);
+  const nlohmann::json p = o.toJson();
+  EXPECT_EQ(p["slice_thickness"].get<double>(), 1.5);
+  EXPECT_EQ(p["spacing"][0].get<double>(), 0.8);
+  EXPECT_EQ(p["grid_name"], "ct");
+  EXPECT_FALSE(p.contains("grid_background"));
 }
 
 TEST(CtPhantom, RejectsOpenMeshesAndBadOptions) {

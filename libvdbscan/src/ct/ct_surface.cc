@@ -35,6 +35,41 @@ std::string CtSurfaceSummary::briefReport() const {
   return os.str();
 }
 
+nlohmann::json CtSurfaceSummary::toJson() const {
+  const Histogram& h = histogram;
+  const ThresholdReport& tr = thresholds;
+  nlohmann::json j;
+  j["histogram"] = {{"bins", h.counts.size()}, {"low", h.lo},          {"high", h.hi()},
+                    {"bin_width", h.width},    {"samples", h.total},   {"min", h.min_value},
+                    {"max", h.max_value},      {"background_peak", tr.peaks.background},
+                    {"material_peak", tr.peaks.material}};
+  j["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+  if (tr.volume_preserving) j["thresholds"]["vpm"] = *tr.volume_preserving;
+  j["threshold_method"] = toString(tr.method);
+  j["threshold"] = tr.threshold;
+  j["voxels_above"] = tr.voxels_above;
+  j["voxel_volume_above"] = tr.volume_above;
+  if (vpm_steps > 0) {
+    j["vpm_voxel_count_threshold"] = vpm_count_threshold;
+    j["vpm_meshings"] = vpm_steps;
+    j["termination"] = toString(termination);
+    j["message"] = message;
+  }
+  const bool mc = mesher_used == CtMesher::MarchingCubes;
+  j["mesh"] = {{"mesher", toString(mesher_used)},
+               {"quads", mc ? 0 : mesher.quads},
+               {"triangles", mc ? marching_cubes.triangles : mesher.triangles},
+               {"closed", topology.closed},
+               {"manifold", topology.manifold},
+               {"oriented", topology.oriented},
+               {"components", topology.components},
+               {"genus", topology.genus},
+               {"enclosed_volume", enclosed_volume},
+               {"area", surface_area}};
+  j["seconds"] = {{"histogram", seconds_histogram}, {"mesh", seconds_mesh}};
+  return j;
+}
+
 Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions& options,
                       CtSurfaceSummary* summary, Progress* progress) {
   options.validate();
@@ -127,6 +162,12 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
       va = v;
       mesh = std::move(trial);
     }
+    const double error = va / reference - 1.0;
+    s.termination = std::abs(error) <= options.vpm_tolerance ? Termination::Converged : Termination::IterationLimit;
+    std::ostringstream why;
+    why << "vpm: relative volume error " << error << " after " << s.vpm_steps << " meshings (tolerance "
+        << options.vpm_tolerance << (s.termination == Termination::Converged ? ")" : ", meshing limit reached)");
+    s.message = why.str();
     s.thresholds.volume_preserving = ta;
     s.thresholds.threshold = ta;
     s.thresholds.voxels_above = s.histogram.countAtOrAbove(ta);

@@ -2,13 +2,11 @@
 
 #include <openvdb/tools/Statistics.h>
 #include <openvdb/tree/LeafManager.h>
-#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "vdbscan/core/error.h"
@@ -34,23 +32,11 @@ openvdb::CoordBBox activeBox(const openvdb::FloatGrid& g, const char* what) {
   return box;
 }
 
-/// Runs f(k) for every slice k in [0, n) in parallel, reporting progress once per slice and
-/// throwing Cancelled afterwards when asked to stop.
+/// Runs f(k) for every slice k in [0, n), one slice per chunk, reporting progress from `base`
+/// to `base + span` once per slice and throwing Cancelled when asked to stop.
 template <typename F>
 void forSlices(int n, const Parallelism& par, Progress* progress, double base, double span, F&& f) {
-  std::atomic<int> done{0};
-  std::atomic<bool> stop{false};
-  runWithThreads(par, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, n, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int k = r.begin(); k != r.end(); ++k) {
-        if (stop.load()) return;
-        f(k);
-        const int d = ++done;
-        if (progress && !progress->update(base + span * d / n)) stop.store(true);
-      }
-    });
-  });
-  if (stop.load()) throw Cancelled();
+  parallelFor(0, n, par, LoopProgress{progress, base, base + span}, [&](std::int64_t k) { f(int(k)); });
 }
 
 DenseBox toDense(const openvdb::FloatGrid& g, const char* what, const Parallelism& par) {
@@ -94,6 +80,10 @@ openvdb::FloatGrid::Ptr fromDense(const DenseBox& d, const openvdb::FloatGrid& l
 
 openvdb::Vec3d spacingOf(const openvdb::FloatGrid& g) { return g.transform().voxelSize(); }
 
+}  // namespace ct_filters_internal
+
+using namespace ct_filters_internal;
+
 std::vector<double> gaussianKernel(double sigma) {
   if (!(sigma > 0.0)) return {1.0};
   const int r = std::max(1, int(std::ceil(4.0 * sigma)));
@@ -103,10 +93,6 @@ std::vector<double> gaussianKernel(double sigma) {
   for (auto& v : k) v /= sum;
   return k;
 }
-
-}  // namespace ct_filters_internal
-
-using namespace ct_filters_internal;
 
 void MedianFilterOptions::validate() const {
   if (radius < 1 || radius > 16) throw InputError("median filter radius must be in 1..16, got " + std::to_string(radius));
@@ -123,7 +109,13 @@ void DiffusionOptions::validate() const {
 }
 
 void GaussianFilterOptions::validate() const {
-  if (!(sigma > 0.0) || !std::isfinite(sigma)) throw InputError("gaussian filter sigma must be positive (world units)");
+  if (!(sigma >= 0.0) || !std::isfinite(sigma)) {
+    throw InputError("gaussian filter sigma must be finite and >= 0 (world units)");
+  }
+}
+
+void DownsampleOptions::validate() const {
+  if (factor < 1 || factor > 64) throw InputError("in-plane downsampling factor must be in 1..64, got " + std::to_string(factor));
 }
 
 void QuantizeOptions::validate() const {
@@ -233,9 +225,11 @@ openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const 
   return fromDense(*src, density, options.parallelism);
 }
 
-openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, int factor, const Parallelism& parallelism,
+openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, const DownsampleOptions& options,
                                           Progress* progress) {
-  if (factor < 1 || factor > 64) throw InputError("in-plane downsampling factor must be in 1..64, got " + std::to_string(factor));
+  options.validate();
+  const int factor = options.factor;
+  const Parallelism& parallelism = options.parallelism;
   ProgressStage stage(progress, "in-plane downsampling");
   const openvdb::CoordBBox in = activeBox(density, "in-plane downsampling");
   auto floorDiv = [factor](int v) { return v >= 0 ? v / factor : -((-v + factor - 1) / factor); };
@@ -306,6 +300,44 @@ openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density, con
   });
   reportOrThrow(progress, 1.0);
   return out;
+}
+
+bool CtFilterOptions::empty() const { return !downsample && !quantize && !median && !diffusion && !gaussian; }
+
+void CtFilterOptions::validate() const {
+  if (downsample) downsample->validate();
+  if (quantize) quantize->validate();
+  if (median) median->validate();
+  if (diffusion) diffusion->validate();
+  if (gaussian) gaussian->validate();
+}
+
+nlohmann::json CtFilterOptions::toJson() const {
+  nlohmann::json steps = nlohmann::json::array();
+  if (downsample) steps.push_back({{"downsample", downsample->factor}});
+  if (quantize) steps.push_back({{"bits", quantize->bits}});
+  if (median) steps.push_back({{"median", median->radius}});
+  if (diffusion) steps.push_back({{"diffusion", diffusion->iterations}, {"kappa", diffusion->kappa}});
+  if (gaussian) steps.push_back({{"gaussian", gaussian->sigma}});
+  return steps;
+}
+
+openvdb::FloatGrid::Ptr filterCtVolume(const openvdb::FloatGrid& density, const CtFilterOptions& options,
+                                       Progress* progress) {
+  options.validate();
+  // Each step reads the previous result; the first reads the input.
+  openvdb::FloatGrid::Ptr grid;
+  auto input = [&]() -> const openvdb::FloatGrid& { return grid ? *grid : density; };
+  auto with = [&](auto step) {
+    step.parallelism = options.parallelism;
+    return step;
+  };
+  if (options.downsample) grid = downsampleInPlane(input(), with(*options.downsample), progress);
+  if (options.quantize) grid = quantizeIntensity(input(), with(*options.quantize), progress);
+  if (options.median) grid = medianFilterSlices(input(), with(*options.median), progress);
+  if (options.diffusion) grid = anisotropicDiffusion(input(), with(*options.diffusion), progress);
+  if (options.gaussian) grid = gaussianFilter(input(), with(*options.gaussian), progress);
+  return grid ? grid : density.deepCopy();
 }
 
 }  // namespace vdbscan

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "io_internal.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -141,16 +142,9 @@ std::string vecText(const openvdb::Vec3d& v) {
 
 }  // namespace
 
-Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
-                          VolumeSummary* summary, Progress* progress) {
+openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
+                                        VolumeSummary* summary, Progress* progress) {
   if (!fs::is_directory(folder)) throw IoError(folder + ": not a folder (a DICOM series is read from its folder)");
-  std::vector<std::string> files;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(folder, ec)) {
-    if (e.is_regular_file()) files.push_back(e.path().string());
-  }
-  if (ec) throw IoError(folder + ": cannot list folder: " + ec.message());
-  std::sort(files.begin(), files.end());
   // The library never prints: GDCM's own warnings would go to stderr; our errors say it all.
   gdcm::Trace::WarningOff();
   gdcm::Trace::ErrorOff();
@@ -158,7 +152,8 @@ Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& op
 
   std::vector<SliceHeader> slices;
   std::size_t skipped = 0;
-  for (const auto& f : files) {
+  for (const fs::path& file : listFiles(folder)) {
+    const std::string f = file.string();
     SliceHeader h;
     if (readHeader(f, &h)) {
       slices.push_back(h);
@@ -282,7 +277,7 @@ Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& op
     decodeSamples(reinterpret_cast<const unsigned char*>(buffer.data()), n, type,
                   little ? ByteOrder::Little : ByteOrder::Big, s.slope, s.intercept, values.data());
     sink.addSlice(int(k), values.data());
-    sample_type = sampleTypeName(type);
+    sample_type = toString(type);
   }
   reportOrThrow(progress, 1.0);
 
@@ -305,7 +300,7 @@ Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& op
     summary->rescale_slope = ref.slope;
     summary->rescale_intercept = ref.intercept;
   }
-  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
+  return finishVolumeGrid(sink.grid(), options.grid_name, axes, origin);
 }
 
 }  // namespace vdbscan::io_internal

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "io_internal.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -45,8 +46,8 @@ void toFloat(const cv::Mat& m, std::vector<float>* out) {
 
 }  // namespace
 
-Workspace readImageStack(const std::string& path, const VolumeReadOptions& options,
-                         VolumeSummary* summary, Progress* progress) {
+openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeReadOptions& options,
+                                       VolumeSummary* summary, Progress* progress) {
   for (int a = 0; a < 3; ++a) {
     if (!(options.raw.spacing[a] > 0) || !std::isfinite(options.raw.spacing[a])) {
       throw InputError("image stack spacing must be positive and finite");
@@ -56,11 +57,10 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
   std::vector<std::pair<std::string, int>> slices;
   if (fs::is_directory(path)) {
     std::vector<std::string> images;
-    for (const auto& e : fs::directory_iterator(path)) {
-      if (e.is_regular_file() && isImageFile(e.path().string())) images.push_back(e.path().string());
+    for (const fs::path& f : listFiles(path)) {
+      if (isImageExtension(f.extension().string(), ImageKind::Slice)) images.push_back(f.string());
     }
-    std::sort(images.begin(), images.end());
-    if (images.empty()) throw InputError(path + ": folder holds no .png / .tif / .tiff image");
+    if (images.empty()) throw InputError(path + ": folder holds no " + imageExtensionList(ImageKind::Slice) + " image");
     // Numeric order when the images are numbered like slice files; else alphabetical.
     std::vector<std::string> numbered;
     {
@@ -87,9 +87,8 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
     for (const auto& f : numbered.empty() ? images : numbered) slices.emplace_back(f, -1);
   } else {
     if (!fs::exists(path)) throw IoError(path + ": no such file");
-    const std::string ext = fs::path(path).extension().string();
     std::size_t pages = 1;
-    if (ext != ".png" && ext != ".PNG") {
+    if (lowerExtension(path) != ".png") {
       try {
         pages = cv::imcount(path, kFlags);
       } catch (const cv::Exception& e) {
@@ -137,7 +136,7 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
       throw InputError(os.str());
     }
     if (typeOf(m, where) != type) {
-      throw InputError(where + ": sample type " + sampleTypeName(typeOf(m, where)) + " in a stack of " + sampleTypeName(type));
+      throw InputError(where + ": sample type " + toString(typeOf(m, where)) + " in a stack of " + toString(type));
     }
     toFloat(m, &values);
     sink.addSlice(int(k), values.data());
@@ -147,7 +146,7 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
   const openvdb::Vec3d& sp = options.raw.spacing;
   if (summary) {
     summary->format = "image stack";
-    summary->sample_type = sampleTypeName(type);
+    summary->sample_type = toString(type);
     summary->dims = dims;
     summary->spacing = sp;
     summary->origin = options.raw.origin;
@@ -158,7 +157,7 @@ Workspace readImageStack(const std::string& path, const VolumeReadOptions& optio
   }
   const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(sp[0], 0, 0), openvdb::Vec3d(0, sp[1], 0),
                                               openvdb::Vec3d(0, 0, sp[2])};
-  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, options.raw.origin);
+  return finishVolumeGrid(sink.grid(), options.grid_name, axes, options.raw.origin);
 }
 
 }  // namespace vdbscan::io_internal

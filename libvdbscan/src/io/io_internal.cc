@@ -16,6 +16,7 @@ namespace fs = std::filesystem;
 namespace {
 const char* const kPhoto[] = {".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm"};
 const char* const kMaskExtra[] = {".pbm", ".bmp", ".tif", ".tiff"};
+const char* const kSlice[] = {".png", ".tif", ".tiff"};
 }  // namespace
 
 std::string lowercase(std::string s) {
@@ -31,6 +32,7 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 
 bool isImageExtension(const std::string& extension, ImageKind kind) {
   const std::string e = lowercase(extension);
+  if (kind == ImageKind::Slice) return std::find(std::begin(kSlice), std::end(kSlice), e) != std::end(kSlice);
   for (const char* k : kPhoto)
     if (e == k) return true;
   if (kind == ImageKind::Mask)
@@ -41,6 +43,7 @@ bool isImageExtension(const std::string& extension, ImageKind kind) {
 
 std::string imageExtensionList(ImageKind kind) {
   std::vector<std::string> all(std::begin(kPhoto), std::end(kPhoto));
+  if (kind == ImageKind::Slice) all.assign(std::begin(kSlice), std::end(kSlice));
   if (kind == ImageKind::Mask) all.insert(all.end(), std::begin(kMaskExtra), std::end(kMaskExtra));
   std::string out;
   for (std::size_t i = 0; i < all.size(); ++i) {

@@ -19,7 +19,8 @@ bool endsWith(const std::string& s, const std::string& suffix);
 /// Which images a folder may hold.
 enum class ImageKind {
   Photo,  ///< .png .jpg .jpeg .ppm .pgm .pnm
-  Mask    ///< the photo extensions and .pbm .bmp .tif .tiff
+  Mask,   ///< the photo extensions and .pbm .bmp .tif .tiff
+  Slice   ///< CT slices, 8/16-bit greyscale kept at full depth: .png .tif .tiff
 };
 /// Whether `extension` (with its dot, any case) is an image file of that kind.
 bool isImageExtension(const std::string& extension, ImageKind kind);

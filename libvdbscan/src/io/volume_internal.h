@@ -1,4 +1,6 @@
-// Shared by the CT readers: sample decoding and the slice-by-slice sink into a sparse grid.
+// Private to the CT volume readers (volume_io.cc, dicom_io.cc, image_stack_io.cc): sample
+// decoding, the slice-by-slice sink into a sparse grid, the grid's transform. The file helpers
+// (extensions, listing a folder, number parsing) are io_internal.h's.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -37,25 +39,17 @@ class SliceSink {
   double min_, max_;
 };
 
-/// Workspace with the grid, the voxel steps `axes` (world vector per index step along i, j, k)
-/// and `origin` (world position of sample (0,0,0)); diagonal axes give Workspace::withSpacing.
-Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& name,
-                              const std::array<openvdb::Vec3d, 3>& axes,
-                              const openvdb::Vec3d& origin);
+/// `grid` named `name`, a fog volume, with the voxel steps `axes` (world vector per index step
+/// along i, j, k) and `origin` (world position of sample (0,0,0)) as its transform.
+openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std::string& name,
+                                         const std::array<openvdb::Vec3d, 3>& axes, const openvdb::Vec3d& origin);
 
 /// DICOM series in `folder` (dicom_io.cc).
-Workspace readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
-                          VolumeSummary* summary, Progress* progress);
+openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
+                                        VolumeSummary* summary, Progress* progress);
 
 /// PNG / TIFF slices (image_stack_io.cc).
-Workspace readImageStack(const std::string& path, const VolumeReadOptions& options,
-                         VolumeSummary* summary, Progress* progress);
-
-/// True when `path` is a .png / .tif / .tiff file name (case-insensitive).
-bool isImageFile(const std::string& path);
-
-/// The files of `dir` named PREFIX<number> in numeric order (the prefix of the first such
-/// file, or `wanted_prefix`); InputError when two share a number.
-std::vector<std::string> numberedFiles(const std::string& dir, const std::string* wanted_prefix);
+openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeReadOptions& options,
+                                       VolumeSummary* summary, Progress* progress);
 
 }  // namespace vdbscan::io_internal

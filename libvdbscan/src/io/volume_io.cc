@@ -17,6 +17,7 @@
 
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "io_internal.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -37,49 +38,28 @@ std::size_t sampleBytes(SampleType type) {
   return 1;
 }
 
-std::string sampleTypeName(SampleType type) {
-  switch (type) {
-    case SampleType::Int8: return "int8";
-    case SampleType::UInt8: return "uint8";
-    case SampleType::Int16: return "int16";
-    case SampleType::UInt16: return "uint16";
-    case SampleType::Int32: return "int32";
-    case SampleType::UInt32: return "uint32";
-    case SampleType::Float32: return "float32";
-    case SampleType::Float64: return "float64";
-  }
-  return "?";
-}
-
-void parseRawType(const std::string& text, SampleType* type, ByteOrder* order) {
-  std::string base = text;
-  ByteOrder bo = ByteOrder::Little;
-  auto endsWith = [&](const char* s) {
-    const std::size_t n = std::strlen(s);
-    return base.size() > n && base.compare(base.size() - n, n, s) == 0;
-  };
-  if (endsWith("be")) {
-    bo = ByteOrder::Big;
-    base.resize(base.size() - 2);
-  } else if (endsWith("le")) {
-    base.resize(base.size() - 2);
-  }
-  static const std::pair<const char*, SampleType> names[] = {
-      {"int8", SampleType::Int8},       {"uint8", SampleType::UInt8},
-      {"int16", SampleType::Int16},     {"uint16", SampleType::UInt16},
-      {"int32", SampleType::Int32},     {"uint32", SampleType::UInt32},
-      {"float32", SampleType::Float32}, {"float64", SampleType::Float64}};
-  for (const auto& [name, t] : names) {
-    if (base == name) {
-      if (type) *type = t;
-      if (order) *order = bo;
-      return;
+void RawLayout::setType(const std::string& raw_type) {
+  for (const auto& [t, name] : EnumNames<SampleType>::table) {
+    const std::string base(name);
+    if (raw_type.compare(0, base.size(), base) != 0) continue;
+    const std::string suffix = raw_type.substr(base.size());
+    for (const auto& [o, order_name] : EnumNames<ByteOrder>::table) {
+      if (suffix.empty() || suffix == order_name) {
+        type = t;
+        order = suffix.empty() ? ByteOrder::Little : o;
+        return;
+      }
     }
   }
-  throw InputError("raw sample type '" + text +
-                   "' unknown: use int8, uint8, int16, uint16, int32, uint32, float32 or "
-                   "float64, with 'le' (default) or 'be' appended for the byte order, e.g. "
-                   "int16be");
+  const std::vector<std::string> types = enumNames<SampleType>();
+  std::string list;
+  for (std::size_t i = 0; i < types.size(); ++i) list += (i == 0 ? "" : i + 1 == types.size() ? " or " : ", ") + types[i];
+  throw InputError("raw sample type '" + raw_type + "' unknown: use " + list + ", with '" + toString(ByteOrder::Little) +
+                   "' (default) or '" + toString(ByteOrder::Big) + "' appended for the byte order, e.g. int16be");
+}
+
+std::string RawLayout::typeName() const {
+  return toString(type) + (sampleBytes(type) > 1 ? toString(order) : std::string());
 }
 
 void RawLayout::validate() const {
@@ -117,6 +97,23 @@ std::string VolumeSummary::briefReport() const {
      << " active voxels above background " << background << ", " << files << " file(s), "
      << seconds << " s";
   return os.str();
+}
+
+nlohmann::json VolumeSummary::toJson() const {
+  return {{"format", format},
+          {"sample_type", sample_type},
+          {"dims", {dims.x(), dims.y(), dims.z()}},
+          {"spacing", {spacing[0], spacing[1], spacing[2]}},
+          {"origin", {origin[0], origin[1], origin[2]}},
+          {"files", files},
+          {"skipped_files", skipped_files},
+          {"background", background},
+          {"min", min_value},
+          {"max", max_value},
+          {"active_voxels", active_voxels},
+          {"rescale_slope", rescale_slope},
+          {"rescale_intercept", rescale_intercept},
+          {"seconds", seconds}};
 }
 
 namespace io_internal {
@@ -203,32 +200,19 @@ void SliceSink::addSlice(int k, const float* values) {
   }
 }
 
-Workspace makeVolumeWorkspace(openvdb::FloatGrid::Ptr grid, const std::string& name,
-                              const std::array<openvdb::Vec3d, 3>& axes,
-                              const openvdb::Vec3d& origin) {
-  bool diagonal = true;
+openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std::string& name,
+                                         const std::array<openvdb::Vec3d, 3>& axes, const openvdb::Vec3d& origin) {
+  // OpenVDB applies row vectors: world = index * M, so row a of M is axis a and row 3 the
+  // origin (for diagonal axes the matrix Workspace::withSpacing builds).
+  openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
   for (int a = 0; a < 3; ++a) {
-    for (int b = 0; b < 3; ++b) {
-      if (a != b && axes[a][b] != 0.0) diagonal = false;
-    }
-    if (!(axes[a][a] > 0.0)) diagonal = false;
+    for (int b = 0; b < 3; ++b) m(a, b) = axes[a][b];
+    m(3, a) = origin[a];
   }
-  Workspace ws = [&] {
-    if (diagonal) {
-      return Workspace::withSpacing(openvdb::Vec3d(axes[0][0], axes[1][1], axes[2][2]), origin);
-    }
-    // OpenVDB applies row vectors: world = index * M, so row a of M is axis a.
-    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
-    for (int a = 0; a < 3; ++a) {
-      for (int b = 0; b < 3; ++b) m(a, b) = axes[a][b];
-      m(3, a) = origin[a];
-    }
-    return Workspace(openvdb::math::Transform::createLinearTransform(m));
-  }();
-  grid->setTransform(ws.transformPtr());
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
   grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  ws.insert(name, grid);
-  return ws;
+  grid->setName(name);
+  return grid;
 }
 
 }  // namespace io_internal
@@ -266,14 +250,7 @@ std::vector<std::string> numberedFilesIn(const fs::path& dir, const std::string*
   std::string prefix0;
   bool have_prefix = wanted_prefix != nullptr;
   if (have_prefix) prefix0 = *wanted_prefix;
-  std::error_code ec;
-  std::vector<fs::path> entries;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file()) entries.push_back(e.path());
-  }
-  if (ec) throw IoError(dir.string() + ": cannot list folder: " + ec.message());
-  std::sort(entries.begin(), entries.end());
-  for (const auto& p : entries) {
+  for (const auto& p : listFiles(dir.string())) {
     std::string prefix;
     long number = 0;
     if (!splitNumbered(p.filename().string(), &prefix, &number)) continue;
@@ -296,7 +273,7 @@ std::vector<std::string> numberedFilesIn(const fs::path& dir, const std::string*
   return files;
 }
 
-Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
+openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions& options,
                   VolumeSummary* summary, Progress* progress) {
   const RawLayout& L = options.raw;
   L.validate();
@@ -340,7 +317,7 @@ Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
       std::ostringstream os;
       os << f << ": " << (size < want ? "truncated: " : "wrong dimensions: ") << "file has "
          << size << " bytes, but " << (stack ? "one " : "") << dimsText(stack ? openvdb::Coord(L.dims.x(), L.dims.y(), 1) : L.dims)
-         << " " << sampleTypeName(L.type) << (stack ? " slice" : " volume");
+         << " " << toString(L.type) << (stack ? " slice" : " volume");
       if (L.header_bytes) os << " after a " << L.header_bytes << "-byte header";
       os << " needs " << want;
       if (!stack && size > L.header_bytes && (size - L.header_bytes) % slice_bytes == 0) {
@@ -376,7 +353,7 @@ Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
 
   if (summary) {
     summary->format = stack ? "raw stack" : "raw";
-    summary->sample_type = sampleTypeName(L.type) + (sampleBytes(L.type) > 1 ? (L.order == ByteOrder::Big ? "be" : "le") : "");
+    summary->sample_type = L.typeName();
     summary->dims = L.dims;
     summary->spacing = L.spacing;
     summary->origin = L.origin;
@@ -388,7 +365,7 @@ Workspace readRaw(const std::string& path, const VolumeReadOptions& options,
   const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(L.spacing[0], 0, 0),
                                               openvdb::Vec3d(0, L.spacing[1], 0),
                                               openvdb::Vec3d(0, 0, L.spacing[2])};
-  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, L.origin);
+  return finishVolumeGrid(sink.grid(), options.grid_name, axes, L.origin);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -401,13 +378,8 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-std::string lower(std::string s) {
-  for (auto& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
 SampleType nrrdType(const std::string& file, int line, const std::string& text) {
-  const std::string t = lower(text);
+  const std::string t = lowercase(text);
   static const std::pair<const char*, SampleType> names[] = {
       {"signed char", SampleType::Int8},   {"int8", SampleType::Int8},
       {"int8_t", SampleType::Int8},        {"uchar", SampleType::UInt8},
@@ -435,10 +407,9 @@ std::vector<double> parseNumbers(const std::string& file, int line, const std::s
   std::istringstream is(text);
   std::string tok;
   while (is >> tok) {
-    char* end = nullptr;
-    const double v = std::strtod(tok.c_str(), &end);
-    if (end == tok.c_str() || *end != '\0') {
-      throw InputError(file, line, "NRRD field '" + field + "': '" + tok + "' is not a number");
+    double v = 0.0;
+    if (!parseFiniteDouble(tok, &v)) {
+      throw InputError(file, line, "NRRD field '" + field + "': '" + tok + "' is not a finite number");
     }
     out.push_back(v);
   }
@@ -546,7 +517,7 @@ class DataReader {
   std::ifstream in_;
 };
 
-Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
+openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOptions& options,
                    VolumeSummary* summary, Progress* progress) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path + ": cannot open");
@@ -577,13 +548,15 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
     if (line.find(":=") != std::string::npos && line.find(": ") == std::string::npos) continue;  // key/value pair
     const auto colon = line.find(": ");
     if (colon == std::string::npos) throw InputError(path, lineno, "NRRD header line is not 'field: value': '" + line + "'");
-    const std::string field = lower(trim(line.substr(0, colon)));
+    const std::string field = lowercase(trim(line.substr(0, colon)));
     const std::string value = trim(line.substr(colon + 2));
     if (field == "type") {
       type = nrrdType(path, lineno, value);
       have_type = true;
     } else if (field == "dimension") {
-      dimension = std::atoi(value.c_str());
+      long long d = 0;
+      if (!parseInteger(value, 0, 1000, &d)) throw InputError(path, lineno, "NRRD dimension '" + value + "' is not a number");
+      dimension = int(d);
       if (dimension < 2 || dimension > 3) throw InputError(path, lineno, "NRRD dimension " + value + ": only 2-D slices and 3-D volumes are read");
     } else if (field == "sizes") {
       sizes = parseNumbers(path, lineno, field, value);
@@ -601,7 +574,7 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
       else throw InputError(path, lineno, "NRRD endian '" + value + "' (little or big)");
       have_endian = true;
     } else if (field == "encoding") {
-      encoding = lower(value);
+      encoding = lowercase(value);
       if (encoding == "gz") encoding = "gzip";
       if (encoding != "raw" && encoding != "gzip") {
         throw InputError(path, lineno, "NRRD encoding '" + value + "' is not supported (raw, gzip)");
@@ -612,10 +585,13 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
       }
       data_file = value;
     } else if (field == "line skip" || field == "lineskip") {
-      line_skip = std::atol(value.c_str());
+      long long n = 0;
+      if (!parseInteger(value, 0, 1LL << 40, &n)) throw InputError(path, lineno, "NRRD line skip must be a number >= 0");
+      line_skip = long(n);
     } else if (field == "byte skip" || field == "byteskip") {
-      byte_skip = std::atol(value.c_str());
-      if (byte_skip < -1) throw InputError(path, lineno, "NRRD byte skip must be >= -1");
+      long long n = 0;
+      if (!parseInteger(value, -1, 1LL << 40, &n)) throw InputError(path, lineno, "NRRD byte skip must be a number >= -1");
+      byte_skip = long(n);
     }
     // Other fields (kinds, units, space, content, centerings, ...) do not change the samples.
   }
@@ -685,7 +661,7 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
   reportOrThrow(progress, 1.0);
   if (summary) {
     summary->format = "nrrd";
-    summary->sample_type = sampleTypeName(type);
+    summary->sample_type = toString(type);
     summary->dims = dims;
     summary->spacing = openvdb::Vec3d(axes[0].length(), axes[1].length(), axes[2].length());
     summary->origin = origin;
@@ -694,19 +670,10 @@ Workspace readNrrd(const std::string& path, const VolumeReadOptions& options,
     summary->min_value = sink.minValue();
     summary->max_value = sink.maxValue();
   }
-  return makeVolumeWorkspace(sink.grid(), options.grid_name, axes, origin);
+  return finishVolumeGrid(sink.grid(), options.grid_name, axes, origin);
 }
 
 }  // namespace
-
-std::vector<std::string> io_internal::numberedFiles(const std::string& dir, const std::string* wanted_prefix) {
-  return numberedFilesIn(fs::path(dir), wanted_prefix);
-}
-
-bool io_internal::isImageFile(const std::string& path) {
-  const std::string ext = lower(fs::path(path).extension().string());
-  return ext == ".png" || ext == ".tif" || ext == ".tiff";
-}
 
 namespace {
 
@@ -819,29 +786,26 @@ void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, co
   });
 }
 
-Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
-                     VolumeSummary* summary, Progress* progress) {
+openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options, VolumeSummary* summary,
+                                   Progress* progress) {
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
   ProgressStage stage(progress, "reading volume");
   VolumeFormat format = options.format;
   if (format == VolumeFormat::Auto) {
-    const std::string ext = lower(fs::path(path).extension().string());
+    const std::string ext = lowerExtension(path);
     if (ext == ".nrrd" || ext == ".nhdr") {
       format = VolumeFormat::Nrrd;
     } else if (options.raw.dims.x() != 0) {
       format = VolumeFormat::Raw;
-    } else if (isImageFile(path)) {
+    } else if (isImageExtension(ext, ImageKind::Slice)) {
       format = VolumeFormat::ImageStack;
     } else if (fs::is_directory(path)) {
-      format = VolumeFormat::Dicom;
-      std::error_code ec;
-      for (const auto& e : fs::directory_iterator(path, ec)) {
-        if (e.is_regular_file() && isImageFile(e.path().string())) {
-          format = VolumeFormat::ImageStack;
-          break;
-        }
-      }
+      const auto files = listFiles(path);
+      const bool images = std::any_of(files.begin(), files.end(), [](const fs::path& f) {
+        return isImageExtension(f.extension().string(), ImageKind::Slice);
+      });
+      format = images ? VolumeFormat::ImageStack : VolumeFormat::Dicom;
     } else if (!fs::exists(path)) {
       throw IoError(path + ": no such file or folder");
     } else {
@@ -852,7 +816,7 @@ Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
   VolumeSummary local;
   VolumeSummary* s = summary ? summary : &local;
   *s = VolumeSummary{};
-  Workspace ws = [&] {
+  openvdb::FloatGrid::Ptr grid = [&] {
     switch (format) {
       case VolumeFormat::Nrrd: return readNrrd(path, options, s, progress);
       case VolumeFormat::Dicom: return readDicomSeries(path, options, s, progress);
@@ -860,12 +824,10 @@ Workspace readVolume(const std::string& path, const VolumeReadOptions& options,
       default: return readRaw(path, options, s, progress);
     }
   }();
-  auto grid = ws.get<openvdb::FloatGrid>(options.grid_name);
   s->active_voxels = std::size_t(grid->activeVoxelCount());
   if (!std::isfinite(s->min_value)) s->min_value = s->max_value = s->background;
-  ws.setMeta("provenance", "vdbscan readVolume: " + s->format + " " + path);
   s->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return ws;
+  return grid;
 }
 
 }  // namespace vdbscan

@@ -1,11 +1,8 @@
 #include "vdbscan/synth/ct_phantom.h"
 
-#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -13,6 +10,9 @@
 #include <vector>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/workspace.h"
+#include "vdbscan/ct/filters.h"
+#include "vdbscan/geometry/eigen_json.h"
 
 namespace vdbscan {
 
@@ -63,17 +63,6 @@ std::uint64_t splitmix(std::uint64_t x) {
   x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
   x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
   return x ^ (x >> 31);
-}
-
-/// Normalised discrete Gaussian of `sigma` samples (radius ceil(4 sigma)); {1} for sigma 0.
-std::vector<double> gaussianKernel(double sigma) {
-  if (!(sigma > 0.0)) return {1.0};
-  const int r = std::max(1, int(std::ceil(4.0 * sigma)));
-  std::vector<double> k(2 * r + 1);
-  double sum = 0.0;
-  for (int i = -r; i <= r; ++i) sum += k[i + r] = std::exp(-0.5 * (i * i) / (sigma * sigma));
-  for (auto& v : k) v /= sum;
-  return k;
 }
 
 /// In-place separable convolution of an nx * ny image (x fastest) with zero outside.
@@ -153,6 +142,33 @@ void CtPhantomOptions::validate() const {
   }
 }
 
+nlohmann::json CtPhantomOptions::toJson() const {
+  nlohmann::json j = {{"spacing", {spacing[0], spacing[1], spacing[2]}},
+                      {"slice_thickness", slice_thickness},
+                      {"blur_sigma", blur_sigma},
+                      {"tilt_deg", tilt_deg},
+                      {"background_value", background_value},
+                      {"material_value", material_value},
+                      {"noise_sigma", noise_sigma},
+                      {"margin", margin},
+                      {"seed", seed},
+                      {"subsamples", subsamples},
+                      {"slice_subsamples", slice_subsamples},
+                      {"grid_name", grid_name}};
+  if (grid_background) j["grid_background"] = *grid_background;
+  return j;
+}
+
+nlohmann::json CtPhantomSummary::toJson() const {
+  return {{"dims", {dims.x(), dims.y(), dims.z()}},
+          {"origin", {origin[0], origin[1], origin[2]}},
+          {"scan_from_part", matrixJson(scan_from_part.matrix())},
+          {"part_volume", part_volume},
+          {"coverage_volume", coverage_volume},
+          {"active_voxels", active_voxels},
+          {"seconds", seconds}};
+}
+
 std::string CtPhantomSummary::briefReport() const {
   std::ostringstream os;
   os << dims.x() << "x" << dims.y() << "x" << dims.z() << " samples, " << active_voxels
@@ -161,8 +177,8 @@ std::string CtPhantomSummary::briefReport() const {
   return os.str();
 }
 
-Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPhantomSummary* summary,
-                        Progress* progress) {
+openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPhantomSummary* summary,
+                                      Progress* progress) {
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
   part.validate("ct phantom mesh");
@@ -240,7 +256,6 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
     std::vector<Crossing> crossings, sorted;
     std::vector<std::uint32_t> start;
     std::vector<double> full, frac, cover, tmp;
-    double coverage_sum = 0.0;
     bool open_row = false;
   };
   tbb::enumerable_thread_specific<Local> locals([&] {
@@ -248,8 +263,8 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
     l.grid = openvdb::FloatGrid::create(store_floor);
     return l;
   });
-  std::atomic<int> done{0};
-  std::atomic<bool> cancelled{false};
+  // Coverage summed per slice, then over the slices in order: the same total for any threads.
+  std::vector<double> slice_coverage(std::size_t(nz), 0.0);
 
   auto scanSlice = [&](int k, Local& L) {
     const double zk = origin[2] + k * sp[2];
@@ -348,7 +363,9 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
         out[i] = (run + L.frac[i]) * inv_samples;
       }
     }
-    for (double c : L.cover) L.coverage_sum += c;
+    double coverage = 0.0;
+    for (double c : L.cover) coverage += c;
+    slice_coverage[std::size_t(k)] = coverage;
     blurSlice(&L.cover, nx, ny, kx, ky, &L.tmp);
 
     std::mt19937_64 rng(splitmix(options.seed ^ splitmix(std::uint64_t(k) + 1)));
@@ -366,38 +383,26 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
 
   {
     ProgressStage stage(progress, "ct phantom");
-    runWithThreads(options.parallelism, [&] {
-      tbb::parallel_for(tbb::blocked_range<int>(0, nz, 1), [&](const tbb::blocked_range<int>& r) {
-        Local& L = locals.local();
-        for (int k = r.begin(); k != r.end(); ++k) {
-          if (cancelled.load()) return;
-          scanSlice(k, L);
-          const int n = ++done;
-          if (progress && !progress->update(double(n) / nz)) cancelled.store(true);
-        }
-      });
-    });
-    if (cancelled.load()) throw Cancelled();
+    parallelFor(0, nz, options.parallelism, LoopProgress{progress},
+                [&](std::int64_t k) { scanSlice(int(k), locals.local()); });
   }
 
   openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(store_floor);
-  double coverage_sum = 0.0;
   bool open_row = false;
   // Slices are disjoint, so merging the per-thread trees is order-independent.
   for (Local& L : locals) {
     grid->tree().merge(L.grid->tree(), openvdb::MERGE_ACTIVE_STATES);
-    coverage_sum += L.coverage_sum;
     open_row = open_row || L.open_row;
   }
+  double coverage_sum = 0.0;
+  for (double c : slice_coverage) coverage_sum += c;
   if (open_row) {
     throw InputError("ct phantom: the mesh is not closed (a scan row enters it and never leaves)");
   }
 
-  Workspace ws = Workspace::withSpacing(sp, origin);
-  grid->setTransform(ws.transformPtr());
+  grid->setTransform(Workspace::withSpacing(sp, origin).transformPtr());
   grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  ws.insert(options.grid_name, grid);
-  ws.setMeta("provenance", "vdbscan makeCtPhantom");
+  grid->setName(options.grid_name);
   if (summary) {
     summary->dims = dims;
     summary->origin = origin;
@@ -407,7 +412,7 @@ Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPha
     summary->active_voxels = std::size_t(grid->activeVoxelCount());
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  return ws;
+  return grid;
 }
 
 }  // namespace vdbscan

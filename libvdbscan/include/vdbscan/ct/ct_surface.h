@@ -1,18 +1,22 @@
 // CT volume -> threshold -> isosurface: the histogram, every threshold method, and the project
 // mesher (dual marching cubes, inside = value >= threshold) in one entry point.
 //
-// The density grid is the one readVolume() makes: samples at or below its background value
+// The density grid is the one readVolume() (io/volume_io.h) makes: samples at or below its background value
 // were not stored and read as that background. The threshold must therefore lie above the
 // background (else the dropped air would be inside); material touching the edge of the
 // volume is closed against the background, so the surface is always closed.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <string>
+#include <utility>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -24,6 +28,14 @@ namespace vdbscan {
 /// Which isosurface extractor: the project's dual marching cubes (quads, sharp features
 /// optional) or the CT paper's classic marching cubes (triangles, face-mean disambiguation).
 enum class CtMesher { DualMarchingCubes, MarchingCubes };
+
+/// "dmc", "mc".
+template <>
+struct EnumNames<CtMesher> {
+  static constexpr const char* what = "mesher";
+  static constexpr std::pair<CtMesher, const char*> table[] = {{CtMesher::DualMarchingCubes, "dmc"},
+                                                               {CtMesher::MarchingCubes, "mc"}};
+};
 
 struct CtSurfaceOptions {
   CtMesher mesher = CtMesher::DualMarchingCubes;
@@ -64,9 +76,20 @@ struct CtSurfaceSummary {
   /// not refined).
   double vpm_count_threshold = 0.0;
   int vpm_steps = 0;
+  /// How the vpm refinement stopped: Converged within vpm_tolerance, or IterationLimit after
+  /// vpm_max_steps meshings (the last threshold is kept). Converged when there is no refinement.
+  Termination termination = Termination::Converged;
+  std::string message;  ///< the refinement's relative volume error and meshings ("" when none)
 
   /// Two lines: thresholds, then mesh counts and topology.
   std::string briefReport() const;
+  /// The `summary` of `vdbscan ct --json`: histogram {bins, low, high, bin_width, samples, min,
+  /// max, background_peak, material_peak}, thresholds {otsu, mpm, iso50, vpm when set},
+  /// threshold_method, threshold, voxels_above, voxel_volume_above; with a refined vpm
+  /// vpm_voxel_count_threshold, vpm_meshings, termination, message; mesh {mesher, quads,
+  /// triangles, closed, manifold, oriented, components, genus, enclosed_volume, area}; seconds
+  /// {histogram, mesh}.
+  nlohmann::json toJson() const;
 };
 
 /// Histogram of `density`, thresholds, then the isosurface at the chosen threshold. Throws

@@ -3,7 +3,7 @@
 // (in-plane 512 -> 256, intensity 12 -> 8 bits).
 //
 // Conventions
-// - Input: a density grid as readVolume() makes it (ct/volume_io.h): samples <= the grid's
+// - Input: a density grid as readVolume() makes it (io/volume_io.h): samples <= the grid's
 //   background are not stored and read as the background. A filter works on the box of the
 //   active voxels (the scan), reading unstored samples as the background, and returns a new
 //   grid with the same rule: results <= the background are not stored. Nothing outside that
@@ -16,14 +16,22 @@
 //   same grid, bit for bit.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
 namespace vdbscan {
+
+/// The normalised discrete Gaussian of `sigma` samples, truncated at radius max(1,
+/// ceil(4 sigma)) (2 r + 1 weights summing to 1); {1} when sigma <= 0. The one kernel of the
+/// Gaussian filter below and of the CT phantom's point-spread blur (synth/ct_phantom.h).
+std::vector<double> gaussianKernel(double sigma);
 
 /// 2-D median of the (2 radius + 1)^2 window in each slice; at the edges of the box the window
 /// holds only the samples inside it (for an even count the lower of the two middle values).
@@ -56,11 +64,11 @@ openvdb::FloatGrid::Ptr anisotropicDiffusion(const openvdb::FloatGrid& density,
 /// Separable Gaussian of `sigma` world units (per axis sigma / spacing samples, truncated at 4
 /// sigma, normalised); samples beyond the box repeat the box's edge sample.
 struct GaussianFilterOptions {
-  double sigma = 0.0;  ///< world units; > 0
+  double sigma = 0.0;  ///< world units; >= 0 (0: no smoothing, a copy)
   Parallelism parallelism;
   void validate() const;
 };
-openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const GaussianFilterOptions& options,
+openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const GaussianFilterOptions& options = {},
                                        Progress* progress = nullptr);
 
 /// In-plane under-sampling: sample (I, J, k) of the result is the mean of the factor x factor
@@ -68,8 +76,12 @@ openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const 
 /// unstored samples counting as the background; the result's transform has `factor` times the
 /// in-plane step and its sample (I, J, k) at the centre of its block. 512 x 512 -> 256 x 256 is
 /// factor 2. The slices are not changed.
-openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, int factor,
-                                          const Parallelism& parallelism = {},
+struct DownsampleOptions {
+  int factor = 2;  ///< in-plane block size, samples; 1..64 (1: a copy)
+  Parallelism parallelism;
+  void validate() const;
+};
+openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, const DownsampleOptions& options = {},
                                           Progress* progress = nullptr);
 
 /// Intensity under-sampling: values mapped onto 2^bits evenly spaced levels over [lo, hi]
@@ -84,5 +96,29 @@ struct QuantizeOptions {
 };
 openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density, const QuantizeOptions& options = {},
                                           Progress* progress = nullptr);
+
+/// The CT paper's preprocessing as one chain, in its order: in-plane downsampling, intensity
+/// quantisation, 2-D median, anisotropic diffusion, Gaussian. A step runs when it is set.
+struct CtFilterOptions {
+  std::optional<DownsampleOptions> downsample;
+  std::optional<QuantizeOptions> quantize;
+  std::optional<MedianFilterOptions> median;
+  std::optional<DiffusionOptions> diffusion;
+  std::optional<GaussianFilterOptions> gaussian;
+  Parallelism parallelism;  ///< threads of every step (overrides the steps' own)
+
+  /// True when no step is set.
+  bool empty() const;
+  /// Validates the steps that are set (InputError naming the field).
+  void validate() const;
+  /// The steps in order with their parameters: [{"downsample": 2}, {"bits": 8}, {"median": 1},
+  /// {"diffusion": 10, "kappa": 50}, {"gaussian": 0.5}] (the "filters" of a --json report).
+  nlohmann::json toJson() const;
+};
+
+/// Runs the steps of `options` in order on `density`; a deep copy when none is set. Throws
+/// what the steps throw; Cancelled via `progress`.
+openvdb::FloatGrid::Ptr filterCtVolume(const openvdb::FloatGrid& density, const CtFilterOptions& options,
+                                       Progress* progress = nullptr);
 
 }  // namespace vdbscan

@@ -1,7 +1,8 @@
 // CT volume readers: headerless raw (one file or a numbered stack of slice files), NRRD
 // (attached or detached header; raw or gzip encoding), DICOM series (GDCM) and PNG / TIFF
-// image stacks (OpenCV, 8/16-bit, one file per slice or multi-page TIFF), each into a
-// Workspace holding one FloatGrid "density" with the scan's spacing in its transform.
+// image stacks (OpenCV, 8/16-bit, one file per slice or multi-page TIFF), each into one
+// FloatGrid (named "density" by default) with the scan's spacing in its transform; the caller
+// registers it in a Workspace when it saves one. Writers: headerless raw and NRRD.
 //
 // Conventions
 // - Index space: sample (i, j, k) is column i, row j of slice k (x fastest in the file), at
@@ -29,30 +30,43 @@
 
 #include <openvdb/openvdb.h>
 
+#include <nlohmann/json.hpp>
+
 #include <cstddef>
 #include <optional>
 #include <string>
+#include <utility>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/progress.h"
-#include "vdbscan/core/workspace.h"
 
 namespace vdbscan {
 
 /// Sample type of a raw or NRRD file.
 enum class SampleType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
 
+/// "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64".
+template <>
+struct EnumNames<SampleType> {
+  static constexpr const char* what = "sample type";
+  static constexpr std::pair<SampleType, const char*> table[] = {
+      {SampleType::Int8, "int8"},   {SampleType::UInt8, "uint8"},     {SampleType::Int16, "int16"},
+      {SampleType::UInt16, "uint16"}, {SampleType::Int32, "int32"},   {SampleType::UInt32, "uint32"},
+      {SampleType::Float32, "float32"}, {SampleType::Float64, "float64"}};
+};
+
 /// Byte order of multi-byte samples.
 enum class ByteOrder { Little, Big };
 
+/// "le", "be": the suffixes of a raw type name ("int16be").
+template <>
+struct EnumNames<ByteOrder> {
+  static constexpr const char* what = "byte order";
+  static constexpr std::pair<ByteOrder, const char*> table[] = {{ByteOrder::Little, "le"}, {ByteOrder::Big, "be"}};
+};
+
 /// Bytes per sample of `type`.
 std::size_t sampleBytes(SampleType type);
-/// "int8", "uint16", "float32", ...
-std::string sampleTypeName(SampleType type);
-
-/// Parses "int16be", "uint16le", "uint8", "float32le", "int32", ...: a type name (int8, uint8,
-/// int16, uint16, int32, uint32, float32, float64) and an optional byte order suffix "le"
-/// (default) or "be". Throws InputError naming the text.
-void parseRawType(const std::string& text, SampleType* type, ByteOrder* order);
 
 /// Layout of a headerless raw volume.
 struct RawLayout {
@@ -64,6 +78,13 @@ struct RawLayout {
   /// Bytes skipped at the start of each file (a vendor header). The rest of the file must be
   /// exactly the samples: a single file holds dims.z slices, a stack file one slice.
   std::size_t header_bytes = 0;
+
+  /// Sets type and order from a raw type name: a SampleType name with an optional ByteOrder
+  /// suffix, "le" (the default) or "be": "int16be", "uint16le", "uint8", "float32". Throws
+  /// InputError naming the text and the choices.
+  void setType(const std::string& raw_type);
+  /// The raw type name of type and order ("int16le"; one-byte types without a suffix).
+  std::string typeName() const;
 
   /// Throws InputError naming the bad field.
   void validate() const;
@@ -83,6 +104,17 @@ enum class VolumeFormat {
   ImageStack,
 };
 
+/// "auto", "raw", "nrrd", "dicom", "image".
+template <>
+struct EnumNames<VolumeFormat> {
+  static constexpr const char* what = "volume format";
+  static constexpr std::pair<VolumeFormat, const char*> table[] = {{VolumeFormat::Auto, "auto"},
+                                                                   {VolumeFormat::Raw, "raw"},
+                                                                   {VolumeFormat::Nrrd, "nrrd"},
+                                                                   {VolumeFormat::Dicom, "dicom"},
+                                                                   {VolumeFormat::ImageStack, "image"}};
+};
+
 struct VolumeReadOptions {
   VolumeFormat format = VolumeFormat::Auto;
   /// Layout for raw input (required then: dims, type, order, spacing). Auto picks Raw when
@@ -90,7 +122,7 @@ struct VolumeReadOptions {
   RawLayout raw;
   /// Samples <= this value are inactive background (see the file comment for the default).
   std::optional<double> background;
-  /// Name of the grid in the returned workspace.
+  /// Name of the returned grid.
   std::string grid_name = "density";
 
   /// Throws InputError naming the bad field.
@@ -116,17 +148,20 @@ struct VolumeSummary {
 
   /// One line: format, dims, spacing, range, active voxels, time.
   std::string briefReport() const;
+  /// format, sample_type, dims, spacing, origin, files, skipped_files, background, min, max,
+  /// active_voxels, rescale_slope, rescale_intercept, seconds.
+  nlohmann::json toJson() const;
 };
 
-/// Reads a CT volume into a workspace holding one FloatGrid named options.grid_name (its
-/// grid class fog volume, its background the background value), with the transform described
-/// in the file comment. Raw stacks: the files of the folder (or the siblings of the given
-/// file) whose names end in a number and share the given file's prefix, in numeric order
-/// ("CThead.1" .. "CThead.113"); their count must equal raw.dims.z. DICOM: sorted by
-/// ImagePositionPatient along the slice normal; spacing from PixelSpacing and the positions.
-/// Throws InputError / IoError as described above, Cancelled via `progress` (once per slice).
-Workspace readVolume(const std::string& path, const VolumeReadOptions& options = {},
-                     VolumeSummary* summary = nullptr, Progress* progress = nullptr);
+/// Reads a CT volume: a FloatGrid named options.grid_name (its grid class fog volume, its
+/// background the background value), with the transform described in the file comment. Raw
+/// stacks: the files of the folder (or the siblings of the given file) whose names end in a
+/// number and share the given file's prefix, in numeric order ("CThead.1" .. "CThead.113");
+/// their count must equal raw.dims.z. DICOM: sorted by ImagePositionPatient along the slice
+/// normal; spacing from PixelSpacing and the positions. Throws InputError / IoError as
+/// described above, Cancelled via `progress` (once per slice).
+openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options = {},
+                                   VolumeSummary* summary = nullptr, Progress* progress = nullptr);
 
 /// Writes `values` (x fastest, dims.x * dims.y * dims.z samples, converted to `type` with
 /// rounding and clamping for integer types) as a headerless raw file. For tests and for

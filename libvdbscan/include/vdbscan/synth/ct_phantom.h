@@ -9,23 +9,26 @@
 //   part is rotated by tilt_deg about the scanner x axis through its volume centroid:
 //   point_in_scan = scan_from_part * point_in_part (reported in the summary).
 // - Sample (i, j, k) sits at world origin + (i dx, j dy, k dz), the index convention of
-//   readVolume() (ct/volume_io.h); the origin is a multiple of the spacing on each axis, so the
+//   readVolume() (io/volume_io.h); the origin is a multiple of the spacing on each axis, so the
 //   sample lattice is fixed in the world and does not move with the part's bounds.
 // - Its value is background + (material - background) * c + noise, where c in [0, 1] is the
 //   fraction of the footprint inside the mesh, the footprint being the pixel (dx by dy) times
 //   the slice profile (a box of slice_thickness centred on the slice plane; a point when 0),
-//   then blurred in-plane by a Gaussian of blur_sigma and Gaussian noise of noise_sigma added.
+//   then blurred in-plane by a Gaussian of blur_sigma (ct/filters.h's gaussianKernel) and
+//   Gaussian noise of noise_sigma added.
 // - The coverage is exact along x (each sub-sample row is cut by the mesh at its exact
 //   crossings, found by scan-converting the triangles onto the (y, z) plane with a watertight
 //   edge rule) and sampled by the midpoint rule across y (`subsamples` rows per pixel) and
 //   across the slice profile (`slice_subsamples`): a face perpendicular to y or z is placed to
 //   within dy / (2 subsamples), resp. slice_thickness / (2 slice_subsamples).
 // - Stored like readVolume() with VolumeReadOptions::background = grid_background (default
-//   background_value): a FloatGrid "density" (fog volume, background = that value) whose
-//   samples <= it are not stored; every other sample is an active voxel.
+//   background_value): a FloatGrid named grid_name, "density" by default (fog volume,
+//   background = that value) whose samples <= it are not stored; every other sample is an
+//   active voxel. The caller registers it in a Workspace when it saves one.
 #pragma once
 
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
@@ -34,7 +37,6 @@
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
-#include "vdbscan/core/workspace.h"
 #include "vdbscan/geometry/mesh.h"
 
 namespace vdbscan {
@@ -54,7 +56,7 @@ struct CtPhantomOptions {
   int subsamples = 16;
   /// Sub-samples across the slice profile (1..1024); unused when slice_thickness is 0.
   int slice_subsamples = 32;
-  /// Name of the grid in the returned workspace.
+  /// Name of the returned grid.
   std::string grid_name = "density";
   /// Samples <= this are not stored and the grid's background is this value, as readVolume()
   /// with VolumeReadOptions::background = grid_background. Default: background_value (air
@@ -65,6 +67,9 @@ struct CtPhantomOptions {
 
   /// Throws InputError naming the bad field.
   void validate() const;
+  /// Every field but the parallelism, by its name (spacing as [x, y, z]; grid_background only
+  /// when set).
+  nlohmann::json toJson() const;
 };
 
 struct CtPhantomSummary {
@@ -80,15 +85,18 @@ struct CtPhantomSummary {
 
   /// One line: dims, spacing-independent counts, volumes, time.
   std::string briefReport() const;
+  /// dims, origin, scan_from_part (4 x 4 rows), part_volume, coverage_volume, active_voxels,
+  /// seconds.
+  nlohmann::json toJson() const;
 };
 
 /// Scans the closed mesh `part` (triangles and/or quads, outward or inward faces) as described
-/// in the file comment. Workspace holding a FloatGrid "density" exactly as readVolume() would
-/// make it (transform = spacing, background as VolumeReadOptions::background =
-/// background_value would give). Throws InputError for invalid options, an empty mesh, or a
-/// mesh that is not closed (a row of the scan enters it and never leaves); Cancelled via
-/// `progress` (checked once per slice).
-Workspace makeCtPhantom(const Mesh& part, const CtPhantomOptions& options = {},
-                        CtPhantomSummary* summary = nullptr, Progress* progress = nullptr);
+/// in the file comment: the FloatGrid exactly as readVolume() would make it (transform =
+/// spacing and origin, background as VolumeReadOptions::background = grid_background would
+/// give). Throws InputError for invalid options, an empty mesh, or a mesh that is not closed (a
+/// row of the scan enters it and never leaves); Cancelled via `progress` (checked once per
+/// slice).
+openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& options = {},
+                                      CtPhantomSummary* summary = nullptr, Progress* progress = nullptr);
 
 }  // namespace vdbscan
