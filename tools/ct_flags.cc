@@ -20,6 +20,14 @@ std::string text(const openvdb::Vec3d& v) {
 /// Given on the command line.
 bool given(const CLI::Option* option) { return option && option->count() > 0; }
 
+/// A flag X,Y,Z setting `target`.
+CLI::Option* addVec3Flag(CLI::App& app, const std::string& name, openvdb::Vec3d& target, const std::string& help) {
+  return app.add_option_function<std::vector<double>>(
+                name, [&target](const std::vector<double>& v) { target = vec3(v); }, help)
+      ->delimiter(',')
+      ->expected(3);
+}
+
 }  // namespace
 
 void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
@@ -34,18 +42,12 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
                      " (default) or " + toString(ByteOrder::Big) + " appended, e.g. int16be")
       ->capture_default_str();
   const RawLayout defaults;
-  f.spacing = app.add_option_function<std::vector<double>>(
-                     "--spacing", [&f](const std::vector<double>& v) { f.read.raw.spacing = vec3(v); },
-                     prefix + "Raw and image stacks: voxel size SX,SY,SZ in world units (default " +
-                         text(defaults.spacing) + ")")
-                  ->delimiter(',')
-                  ->expected(3);
-  f.origin = app.add_option_function<std::vector<double>>(
-                    "--origin", [&f](const std::vector<double>& v) { f.read.raw.origin = vec3(v); },
-                    prefix + "Raw and image stacks: world position of sample (0,0,0) (default " +
-                        text(defaults.origin) + ")")
-                 ->delimiter(',')
-                 ->expected(3);
+  f.spacing = addVec3Flag(app, "--spacing", f.read.raw.spacing,
+                          prefix + "Raw and image stacks: voxel size SX,SY,SZ in world units (default " +
+                              text(defaults.spacing) + ")");
+  f.origin = addVec3Flag(app, "--origin", f.read.raw.origin,
+                         prefix + "Raw and image stacks: world position of sample (0,0,0) (default " +
+                             text(defaults.origin) + ")");
   app.add_option("--header-bytes", f.read.raw.header_bytes, prefix + "Raw input: bytes to skip at the start of each file");
   app.add_option("--background", f.read.background,
                  prefix + "Samples <= this value are air/padding, left sparse (default: the DICOM padding value, else "

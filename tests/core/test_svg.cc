@@ -58,6 +58,7 @@ TEST(Svg, HistogramChartLogCountsLinesAndMarks) {
   EXPECT_NE(svg.find("otsu 2.5 (used)"), std::string::npos);
   EXPECT_NE(svg.find("stroke-width=\"2.5\""), std::string::npos);
   EXPECT_EQ(countOf(svg, "<circle"), 2u);
+  EXPECT_EQ(xmlEscape("a<b & 'c' \"d\">"), "a&lt;b &amp; &#39;c&#39; &quot;d&quot;&gt;");
   // An empty histogram still gives a valid document.
   EXPECT_NE(histogramChartSvg(HistogramChart{}).find("</svg>"), std::string::npos);
 }

@@ -320,23 +320,13 @@ TEST(VolumeIo, NrrdMalformed) {
   };
   const std::string good = "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: raw\n";
   write("trunc.nrrd", good, 100);
-  try {
-    readVolume(dir + "/trunc.nrrd");
-    FAIL();
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("trunc.nrrd: truncated"), std::string::npos) << e.what();
-  }
+  expectInputErrorNaming(dir + "/trunc.nrrd", "trunc.nrrd: truncated");
   write("magic.nrrd", "PNRD0004\ntype: short\n", 120);
   EXPECT_THROW(readVolume(dir + "/magic.nrrd"), InputError);
   write("sizes.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4\nendian: big\n", 120);
   EXPECT_THROW(readVolume(dir + "/sizes.nrrd"), InputError);
   write("type.nrrd", "NRRD0004\ntype: block\ndimension: 3\nsizes: 5 4 3\n", 120);
-  try {
-    readVolume(dir + "/type.nrrd");
-    FAIL();
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("type.nrrd:2"), std::string::npos) << e.what();
-  }
+  expectInputErrorNaming(dir + "/type.nrrd", "type.nrrd:2");
   write("nan.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nspacings: 1 nan 1\n", 120);
   expectInputErrorNaming(dir + "/nan.nrrd", "nan.nrrd:6");
   write("dim.nrrd", "NRRD0004\ntype: short\ndimension: 3d\nsizes: 5 4 3\nendian: big\n", 120);

@@ -6,8 +6,6 @@
 
 namespace vdbscan {
 
-namespace {
-
 std::string xmlEscape(const std::string& text) {
   std::string out;
   for (char c : text) {
@@ -22,6 +20,8 @@ std::string xmlEscape(const std::string& text) {
   }
   return out;
 }
+
+namespace {
 
 /// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `n` ticks over `range`.
 double niceStep(double range, int n) {

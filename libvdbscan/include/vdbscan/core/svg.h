@@ -38,6 +38,10 @@ struct HistogramChart {
   std::vector<double> marks;
 };
 
+/// `text` with & < > " ' replaced by their entities: safe as XML / HTML text and attribute
+/// values.
+std::string xmlEscape(const std::string& text);
+
 /// The chart as the text of an SVG document (standalone file or inline in HTML; text is
 /// escaped). Consecutive bins are summed so that there are at most as many bars as the plot is
 /// wide in pixels. Value-axis ticks every 1, 2 or 5 times a power of ten (about 8); count-axis
