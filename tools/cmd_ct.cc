@@ -47,7 +47,8 @@ void setup(CLI::App& app) {
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
       "  vdbscan ct ../shared/data/ct/egsnrc-dicom-phantom --background -1400 --threshold 200 \\\n"
       "      --out bone.ply --workspace phantom.vdb --json report.json");
-  app.add_option("VOLUME", args.volume, "NRRD file, DICOM folder, PNG/TIFF stack, or raw file / slice folder")->required();
+  app.add_option("VOLUME", args.volume, "NRRD file, DICOM folder, PNG/TIFF stack, or raw file / slice folder")
+      ->required();
   app.add_option("--out", args.out, "Output mesh (.ply, .obj or .stl)")->required();
   addCtThresholdFlags(app, args.ct);
   addCtVolumeFlags(app, args.ct);

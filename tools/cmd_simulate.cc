@@ -229,7 +229,8 @@ int runCt(Context& ctx) {
   }
   std::ostringstream line;
   line << "wrote " << args.out << ": CT scan of '" << args.scene << "', " << s.dims.x() << "x" << s.dims.y() << "x"
-       << s.dims.z() << " " << toString(args.ct_type) << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1] << " x "
+       << s.dims.z() << " " << toString(args.ct_type) << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1]
+       << " x "
        << o.spacing[2] << ", slice thickness " << o.slice_thickness << ", blur " << o.blur_sigma << ", tilt "
        << o.tilt_deg << " deg";
   ctx.print(line.str());

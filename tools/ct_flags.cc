@@ -32,9 +32,9 @@ CLI::Option* addVec3Flag(CLI::App& app, const std::string& name, openvdb::Vec3d&
 
 void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
   addEnumOption(app, "--format", f.read.format, prefix + "auto | raw | nrrd | dicom | image (PNG / TIFF stack)");
-  f.raw_dims = app.add_option_function<std::vector<int>>(
-                      "--raw-dims", [&f](const std::vector<int>& d) { f.read.raw.dims = openvdb::Coord(d[0], d[1], d[2]); },
-                      prefix + "Raw input: samples X,Y,Z (columns, rows, slices)")
+  auto setDims = [&f](const std::vector<int>& d) { f.read.raw.dims = openvdb::Coord(d[0], d[1], d[2]); };
+  f.raw_dims = app.add_option_function<std::vector<int>>("--raw-dims", setDims,
+                                                         prefix + "Raw input: samples X,Y,Z (columns, rows, slices)")
                    ->delimiter(',')
                    ->expected(3);
   app.add_option("--raw-type", f.raw_type,
@@ -48,7 +48,8 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
   f.origin = addVec3Flag(app, "--origin", f.read.raw.origin,
                          prefix + "Raw and image stacks: world position of sample (0,0,0) (default " +
                              text(defaults.origin) + ")");
-  app.add_option("--header-bytes", f.read.raw.header_bytes, prefix + "Raw input: bytes to skip at the start of each file");
+  app.add_option("--header-bytes", f.read.raw.header_bytes,
+                 prefix + "Raw input: bytes to skip at the start of each file");
   app.add_option("--background", f.read.background,
                  prefix + "Samples <= this value are air/padding, left sparse (default: the DICOM padding value, else "
                           "the lowest value of the sample type)");
@@ -57,12 +58,14 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
 void addCtFilterFlags(CLI::App& app, CtFlags& f) {
   f.downsample_flag = app.add_option("--downsample", f.downsample.factor,
                                      "In-plane under-sampling factor (2: 512 -> 256; default 1: none)");
-  f.bits_flag = app.add_option("--bits", f.quantize.bits, "Intensity under-sampling: values onto 2^B levels (8: 12 -> 8 bits)");
+  f.bits_flag = app.add_option("--bits", f.quantize.bits,
+                               "Intensity under-sampling: values onto 2^B levels (8: 12 -> 8 bits)");
   app.add_option("--bits-range", f.bits_range, "Value range LO,HI the --bits levels span (default: min..max)")
       ->delimiter(',')
       ->expected(2);
   f.median_flag = app.add_option("--median", f.median.radius, "2-D median per slice of radius R pixels (1 = 3 x 3)");
-  f.diffusion_flag = app.add_option("--diffusion", f.diffusion.iterations, "Perona-Malik anisotropic diffusion, N iterations");
+  f.diffusion_flag =
+      app.add_option("--diffusion", f.diffusion.iterations, "Perona-Malik anisotropic diffusion, N iterations");
   app.add_option("--kappa", f.diffusion.kappa, "Diffusion edge scale, value units per smallest voxel step")
       ->capture_default_str();
   f.gaussian_flag = app.add_option("--gaussian", f.gaussian.sigma, "Gaussian filter sigma, world units");

@@ -115,7 +115,9 @@ void GaussianFilterOptions::validate() const {
 }
 
 void DownsampleOptions::validate() const {
-  if (factor < 1 || factor > 64) throw InputError("in-plane downsampling factor must be in 1..64, got " + std::to_string(factor));
+  if (factor < 1 || factor > 64) {
+    throw InputError("in-plane downsampling factor must be in 1..64, got " + std::to_string(factor));
+  }
 }
 
 void QuantizeOptions::validate() const {

@@ -342,7 +342,9 @@ std::string histogramSvg(const Histogram& h, const ThresholdReport& report, cons
   std::vector<Method> methods = {{ThresholdMethod::Otsu, report.otsu, "#d62728"},
                                  {ThresholdMethod::MomentPreserving, report.moment_preserving, "#2ca02c"},
                                  {ThresholdMethod::Iso50, report.iso50, "#9467bd"}};
-  if (report.volume_preserving) methods.push_back({ThresholdMethod::VolumePreserving, *report.volume_preserving, "#ff7f0e"});
+  if (report.volume_preserving) {
+    methods.push_back({ThresholdMethod::VolumePreserving, *report.volume_preserving, "#ff7f0e"});
+  }
   if (report.method == ThresholdMethod::Manual) methods.push_back({ThresholdMethod::Manual, report.threshold, "black"});
   for (const Method& m : methods) {
     const bool used = m.method == report.method;

@@ -53,9 +53,12 @@ void RawLayout::setType(const std::string& raw_type) {
   }
   const std::vector<std::string> types = enumNames<SampleType>();
   std::string list;
-  for (std::size_t i = 0; i < types.size(); ++i) list += (i == 0 ? "" : i + 1 == types.size() ? " or " : ", ") + types[i];
-  throw InputError("raw sample type '" + raw_type + "' unknown: use " + list + ", with '" + toString(ByteOrder::Little) +
-                   "' (default) or '" + toString(ByteOrder::Big) + "' appended for the byte order, e.g. int16be");
+  for (std::size_t i = 0; i < types.size(); ++i) {
+    list += (i == 0 ? "" : i + 1 == types.size() ? " or " : ", ") + types[i];
+  }
+  throw InputError("raw sample type '" + raw_type + "' unknown: use " + list + ", with '" +
+                   toString(ByteOrder::Little) + "' (default) or '" + toString(ByteOrder::Big) +
+                   "' appended for the byte order, e.g. int16be");
 }
 
 std::string RawLayout::typeName() const {
@@ -555,7 +558,9 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       have_type = true;
     } else if (field == "dimension") {
       long long d = 0;
-      if (!parseInteger(value, 0, 1000, &d)) throw InputError(path, lineno, "NRRD dimension '" + value + "' is not a number");
+      if (!parseInteger(value, 0, 1000, &d)) {
+        throw InputError(path, lineno, "NRRD dimension '" + value + "' is not a number");
+      }
       dimension = int(d);
       if (dimension < 2 || dimension > 3) throw InputError(path, lineno, "NRRD dimension " + value + ": only 2-D slices and 3-D volumes are read");
     } else if (field == "sizes") {
@@ -586,11 +591,15 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       data_file = value;
     } else if (field == "line skip" || field == "lineskip") {
       long long n = 0;
-      if (!parseInteger(value, 0, 1LL << 40, &n)) throw InputError(path, lineno, "NRRD line skip must be a number >= 0");
+      if (!parseInteger(value, 0, 1LL << 40, &n)) {
+        throw InputError(path, lineno, "NRRD line skip must be a number >= 0");
+      }
       line_skip = long(n);
     } else if (field == "byte skip" || field == "byteskip") {
       long long n = 0;
-      if (!parseInteger(value, -1, 1LL << 40, &n)) throw InputError(path, lineno, "NRRD byte skip must be a number >= -1");
+      if (!parseInteger(value, -1, 1LL << 40, &n)) {
+        throw InputError(path, lineno, "NRRD byte skip must be a number >= -1");
+      }
       byte_skip = long(n);
     }
     // Other fields (kinds, units, space, content, centerings, ...) do not change the samples.
