@@ -25,7 +25,7 @@ std::string CtSurfaceSummary::briefReport() const {
   os << "thresholds: otsu " << thresholds.otsu << ", mpm " << thresholds.moment_preserving;
   if (thresholds.volume_preserving) os << ", vpm " << *thresholds.volume_preserving;
   os << ", iso50 " << thresholds.iso50 << " (peaks " << thresholds.peaks.background << " / "
-     << thresholds.peaks.material << "); used " << thresholdMethodName(thresholds.method) << " "
+     << thresholds.peaks.material << "); used " << toString(thresholds.method) << " "
      << thresholds.threshold << "\n"
      << "mesh (" << (mc ? "marching cubes" : "dual marching cubes") << "): " << (mc ? 0 : mesher.quads)
      << " quads, " << (mc ? marching_cubes.triangles : mesher.triangles) << " triangles; "
@@ -33,6 +33,41 @@ std::string CtSurfaceSummary::briefReport() const {
      << ", genus " << topology.genus << ", " << topology.components << " component(s); volume "
      << enclosed_volume << ", area " << surface_area;
   return os.str();
+}
+
+nlohmann::json CtSurfaceSummary::toJson() const {
+  const Histogram& h = histogram;
+  const ThresholdReport& tr = thresholds;
+  nlohmann::json j;
+  j["histogram"] = {{"bins", h.counts.size()}, {"low", h.lo},          {"high", h.hi()},
+                    {"bin_width", h.width},    {"samples", h.total},   {"min", h.min_value},
+                    {"max", h.max_value},      {"background_peak", tr.peaks.background},
+                    {"material_peak", tr.peaks.material}};
+  j["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+  if (tr.volume_preserving) j["thresholds"]["vpm"] = *tr.volume_preserving;
+  j["threshold_method"] = toString(tr.method);
+  j["threshold"] = tr.threshold;
+  j["voxels_above"] = tr.voxels_above;
+  j["voxel_volume_above"] = tr.volume_above;
+  if (vpm_steps > 0) {
+    j["vpm_voxel_count_threshold"] = vpm_count_threshold;
+    j["vpm_meshings"] = vpm_steps;
+    j["termination"] = toString(termination);
+    j["message"] = message;
+  }
+  const bool mc = mesher_used == CtMesher::MarchingCubes;
+  j["mesh"] = {{"mesher", toString(mesher_used)},
+               {"quads", mc ? 0 : mesher.quads},
+               {"triangles", mc ? marching_cubes.triangles : mesher.triangles},
+               {"closed", topology.closed},
+               {"manifold", topology.manifold},
+               {"oriented", topology.oriented},
+               {"components", topology.components},
+               {"genus", topology.genus},
+               {"enclosed_volume", enclosed_volume},
+               {"area", surface_area}};
+  j["seconds"] = {{"histogram", seconds_histogram}, {"mesh", seconds_mesh}};
+  return j;
 }
 
 Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions& options,
@@ -54,7 +89,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   const double background = double(density.background());
   if (t <= background) {
     std::ostringstream os;
-    os << "threshold " << t << " (" << thresholdMethodName(s.thresholds.method)
+    os << "threshold " << t << " (" << toString(s.thresholds.method)
        << ") is at or below the background value " << background
        << " of grid '" << density.getName() << "': the samples dropped as background would be "
        << "inside; read the volume with a lower background value";
@@ -62,7 +97,7 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   }
   if (t > s.histogram.max_value) {
     std::ostringstream os;
-    os << "threshold " << t << " (" << thresholdMethodName(s.thresholds.method)
+    os << "threshold " << t << " (" << toString(s.thresholds.method)
        << ") is above every sample (max " << s.histogram.max_value << "): no surface";
     throw InputError(os.str());
   }
@@ -127,6 +162,12 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
       va = v;
       mesh = std::move(trial);
     }
+    const double error = va / reference - 1.0;
+    s.termination = std::abs(error) <= options.vpm_tolerance ? Termination::Converged : Termination::IterationLimit;
+    std::ostringstream why;
+    why << "vpm: relative volume error " << error << " after " << s.vpm_steps << " meshings (tolerance "
+        << options.vpm_tolerance << (s.termination == Termination::Converged ? ")" : ", meshing limit reached)");
+    s.message = why.str();
     s.thresholds.volume_preserving = ta;
     s.thresholds.threshold = ta;
     s.thresholds.voxels_above = s.histogram.countAtOrAbove(ta);
