@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "support/ct_fixtures.h"
 #include "support/inspect_fixtures.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/geometry/eigen_json.h"
@@ -233,15 +234,13 @@ int runStudy() {
   std::printf("| setting | meshing | threshold | overall median | overall max | edges median | edges max | corners median | corners max | planar median | planar max |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const StudyRow& row : rows) {
-    CtPhantomOptions po;
-    po.spacing = openvdb::Vec3d(0.205, 0.205, row.slice_step);
+    CtPhantomOptions po = test::paperScanner(test::CtUnits::Millimetres);
+    po.spacing.z() = row.slice_step;
     po.slice_thickness = row.slice_thickness;
-    po.blur_sigma = 0.3;
     po.noise_sigma = 5.0;
-    po.margin = 2.0;
     po.tilt_deg = row.tilt_deg;
     CtPhantomSummary ps;
-    const Workspace ws = makeCtPhantom(cad, po, &ps);
+    const auto density = makeCtPhantom(cad, po, &ps);
     for (bool sharp : {false, true}) {
       InspectionOptions io;
       io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());
@@ -249,7 +248,7 @@ int runStudy() {
       io.ct.threshold.method = row.method;
       io.ct.sharp_features = sharp;
       InspectionSummary s;
-      inspectCtVolume(*ws.get<openvdb::FloatGrid>("density"), cad, io, &s);
+      inspectCtVolume(*density, cad, io, &s);
       const CtSurfaceSummary& cs = s.ct;
       const DeviationSummary& d = s.deviation;
       auto cls = [&](VertexClass c) { return d.per_class[static_cast<int>(c)]; };

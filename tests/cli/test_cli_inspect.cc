@@ -8,9 +8,11 @@
 #include <fstream>
 
 #include "cli/cli_runner.h"
+#include "support/ct_fixtures.h"
 #include "support/inspect_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/workspace.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/ct_phantom.h"
 
@@ -80,14 +82,13 @@ TEST(CliInspect, CtPhantomWorkspace) {
   const std::string dir = tempDir("cli_inspect_ct");
   const Mesh cad = cadPart();
   writeMesh(dir + "/cad.ply", cad);
-  CtPhantomOptions po;  // the paper's reference scan, mm (docs/inspection.md)
-  po.spacing = openvdb::Vec3d(0.205, 0.205, 1.0);
-  po.slice_thickness = 1.5;
-  po.blur_sigma = 0.3;
-  po.margin = 2.0;
+  CtPhantomOptions po = paperScanner(CtUnits::Millimetres);  // the paper's reference scan (docs/inspection.md)
   po.subsamples = 2;
   po.slice_subsamples = 8;
-  makeCtPhantom(cad, po).save(dir + "/phantom.vdb");
+  const auto density = makeCtPhantom(cad, po);
+  Workspace phantom(density->transformPtr());
+  phantom.insert("density", density);
+  phantom.save(dir + "/phantom.vdb");
   const auto r = runCli("inspect --ct " + shellQuote(dir + "/phantom.vdb") + " " + shellQuote(dir + "/cad.ply") +
                         " --threshold vpm --sharp --samples 1 --image-size 96 --out " + shellQuote(dir + "/out") +
                         " --json " + shellQuote(dir + "/run.json"));

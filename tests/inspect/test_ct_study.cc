@@ -5,6 +5,7 @@
 // (docs/inspection.md).
 #include <gtest/gtest.h>
 
+#include "support/ct_fixtures.h"
 #include "support/inspect_fixtures.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -18,17 +19,13 @@ TEST(CtStudy, SharpFeaturesBeatThePapersEdgeAndCornerErosion) {
   // thickness, part axis along the scan axis. Point spread: in-plane Gaussian sigma 0.3 mm
   // (FWHM 0.71 mm, a sharp medical kernel), the 1.5 mm box slice profile; noise 0.5 % of the
   // air-to-aluminium contrast.
-  CtPhantomOptions po;
-  po.spacing = openvdb::Vec3d(0.205, 0.205, 1.0);
-  po.slice_thickness = 1.5;
-  po.blur_sigma = 0.3;
+  CtPhantomOptions po = test::paperScanner(test::CtUnits::Millimetres);
   po.noise_sigma = 5.0;
-  po.margin = 2.0;
   po.subsamples = 4;
   po.slice_subsamples = 16;
   CtPhantomSummary ps;
-  const Workspace ws = makeCtPhantom(cad, po, &ps);
-  const auto& density = *ws.get<openvdb::FloatGrid>("density");
+  const auto phantom = makeCtPhantom(cad, po, &ps);
+  const auto& density = *phantom;
 
   InspectionOptions io;
   io.icp.initial = Eigen::Affine3d(ps.scan_from_part.inverse());

@@ -12,6 +12,7 @@
 
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/svg.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -134,20 +135,6 @@ double reportColorRange(const DeviationResult& result, const ReportOptions& opti
 
 namespace {
 
-std::string htmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
-
 std::string fmt(double v, int digits = 4) {
   if (std::isnan(v)) return "&ndash;";
   std::ostringstream s;
@@ -164,43 +151,24 @@ std::string colorHex(const Color& c) {
 // An SVG histogram of the signed deviations, bars coloured as the views.
 std::string histogramSvg(const DeviationResult& r, const DeviationStats& overall, double color_range, int bins,
                          const std::string& units) {
-  std::vector<double> d;
-  for (double v : r.signed_distance)
-    if (!std::isnan(v)) d.push_back(v);
   const double lim = std::max({std::abs(overall.max_negative), std::abs(overall.max_positive), 1e-12});
-  std::vector<std::size_t> counts(bins, 0);
-  for (double v : d) {
-    const int b = std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1);
-    ++counts[b];
+  HistogramChart chart;
+  chart.lo = -lim;
+  chart.bin_width = 2 * lim / bins;
+  chart.counts.assign(bins, 0.0);
+  for (double v : r.signed_distance) {
+    if (std::isnan(v)) continue;
+    chart.counts[std::clamp(static_cast<int>((v + lim) / (2 * lim) * bins), 0, bins - 1)] += 1;
   }
-  const std::size_t peak = std::max<std::size_t>(1, *std::max_element(counts.begin(), counts.end()));
-  const double W = 640, H = 240, left = 60, bottom = 40, top = 10, right = 10;
-  const double pw = W - left - right, ph = H - top - bottom;
-  std::ostringstream s;
-  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' viewBox='0 0 " << W << " " << H
-    << "' font-family='sans-serif' font-size='11'>";
   for (int b = 0; b < bins; ++b) {
-    const double h = ph * counts[b] / static_cast<double>(peak);
-    const double centre = -lim + (b + 0.5) * 2 * lim / bins;
-    s << "<rect x='" << left + pw * b / bins << "' y='" << top + ph - h << "' width='" << pw / bins * 0.92
-      << "' height='" << h << "' fill='" << colorHex(deviationColor(centre, color_range)) << "'><title>"
-      << fmt(-lim + b * 2 * lim / bins) << " .. " << fmt(-lim + (b + 1) * 2 * lim / bins) << ": " << counts[b]
-      << "</title></rect>";
+    chart.bar_colors.push_back(colorHex(deviationColor(-lim + (b + 0.5) * 2 * lim / bins, color_range)));
   }
-  s << "<line x1='" << left << "' y1='" << top + ph << "' x2='" << left + pw << "' y2='" << top + ph << "' stroke='black'/>";
-  s << "<line x1='" << left << "' y1='" << top << "' x2='" << left << "' y2='" << top + ph << "' stroke='black'/>";
-  for (int k = 0; k <= 4; ++k) {
-    const double v = -lim + k * lim / 2, x = left + pw * k / 4;
-    s << "<line x1='" << x << "' y1='" << top + ph << "' x2='" << x << "' y2='" << top + ph + 4 << "' stroke='black'/>";
-    s << "<text x='" << x << "' y='" << top + ph + 16 << "' text-anchor='middle'>" << fmt(v, 3) << "</text>";
-  }
-  s << "<text x='" << left + pw / 2 << "' y='" << H - 6 << "' text-anchor='middle'>signed deviation"
-    << (units.empty() ? "" : " (" + htmlEscape(units) + ")") << ", positive = reconstruction outside the CAD</text>";
-  s << "<text x='" << left - 6 << "' y='" << top + 10 << "' text-anchor='end'>" << peak << "</text>";
-  s << "<text x='" << left - 6 << "' y='" << top + ph << "' text-anchor='end'>0</text>";
-  s << "<text x='14' y='" << top + ph / 2 << "' text-anchor='middle' transform='rotate(-90 14 " << top + ph / 2
-    << ")'>vertices</text></svg>";
-  return s.str();
+  chart.width = 640;
+  chart.height = 240;
+  chart.x_label = "signed deviation" + (units.empty() ? "" : " (" + units + ")") +
+                  ", positive = reconstruction outside the CAD";
+  chart.y_label = "vertices";
+  return histogramChartSvg(chart);
 }
 
 std::string colorBarSvg(double range, const std::string& units) {
@@ -217,7 +185,7 @@ std::string colorBarSvg(double range, const std::string& units) {
   for (int k = 0; k <= 4; ++k) {
     const double x = pad + (W - 2 * pad) * k / 4.0;
     s << "<text x='" << x << "' y='38' text-anchor='middle'>" << (k == 0 ? "&le; " : k == 4 ? "&ge; " : "")
-      << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + htmlEscape(units) : "") << "</text>";
+      << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + xmlEscape(units) : "") << "</text>";
   }
   s << "</svg>";
   return s.str();
@@ -310,17 +278,17 @@ std::string inspectionHtml(const InspectionResult& result, const InspectionSumma
   const DeviationResult& d = result.deviation;
   const DeviationSummary& ds = summary.deviation;
   const double range = reportColorRange(d, options);
-  const std::string u = options.units.empty() ? "" : " " + htmlEscape(options.units);
+  const std::string u = options.units.empty() ? "" : " " + xmlEscape(options.units);
   std::ostringstream h;
-  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" << htmlEscape(options.title)
+  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" << xmlEscape(options.title)
     << "</title><style>body{font-family:sans-serif;margin:24px;color:#222;max-width:1100px}"
        "table{border-collapse:collapse;margin:8px 0 18px}td,th{border:1px solid #bbb;padding:4px 10px;text-align:right}"
        "th{background:#eee}td:first-child,th:first-child{text-align:left}.views img{margin:4px;border:1px solid #ccc}"
        "h2{margin-top:28px}.note{color:#555;font-size:90%}</style></head><body>\n";
-  h << "<h1>" << htmlEscape(options.title) << "</h1>\n";
+  h << "<h1>" << xmlEscape(options.title) << "</h1>\n";
   if (!options.inputs.empty()) {
     h << "<table>";
-    for (const auto& [k, v] : options.inputs) h << "<tr><th>" << htmlEscape(k) << "</th><td>" << htmlEscape(v) << "</td></tr>";
+    for (const auto& [k, v] : options.inputs) h << "<tr><th>" << xmlEscape(k) << "</th><td>" << xmlEscape(v) << "</td></tr>";
     h << "</table>\n";
   }
   h << "<h2>Deviation from the CAD model</h2>\n<p class='note'>Distance from each CAD vertex to the closest point of "
