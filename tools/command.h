@@ -61,18 +61,15 @@ struct CommandSpec {
   std::function<int(Context&)> run;      ///< returns the exit status (0 on success)
 };
 
-/// Adds the option `name` bound to an Options field of enum type: it takes the names of
-/// EnumNames<E> (only those of `allowed` when given), and --help lists them and shows the
-/// field's value at setup (the library's default) as the default.
+/// A flag naming a value of E (EnumNames<E>), bound to `value` (an Options field): checked at
+/// parse time against `allowed` (default: every name), `value`'s name at setup (the library's
+/// default) shown as the default.
 template <typename E>
 CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, const std::string& help,
-                           const std::vector<E>& allowed = {}) {
-  std::vector<std::string> names;
-  if (allowed.empty()) names = enumNames<E>();
-  for (E e : allowed) names.push_back(toString(e));
+                           const std::vector<std::string>& allowed = enumNames<E>()) {
   return app.add_option_function<std::string>(name, [&value](const std::string& text) { value = parseEnum<E>(text); },
                                               help)
-      ->check(CLI::IsMember(names))
+      ->check(CLI::IsMember(allowed))
       ->default_str(toString(value));
 }
 

@@ -17,7 +17,8 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
   app.add_option("--cameras", f.dataset_options.cameras_file, "Camera file to use instead of the folder's");
   app.add_option("--masks", f.dataset_options.masks_dir, "Mask folder to use instead of DATASET/masks");
   addEnumOption(app, "--segment", f.silhouettes.segmentation.method, "Segmentation when there are no masks",
-                {SegmentMethod::Threshold, SegmentMethod::Otsu, SegmentMethod::Edges, SegmentMethod::ColorKey});
+                {toString(SegmentMethod::Threshold), toString(SegmentMethod::Otsu), toString(SegmentMethod::Edges),
+                 toString(SegmentMethod::ColorKey)});
   app.add_option("--threshold", f.silhouettes.segmentation.threshold, "Threshold of --segment threshold, in [0,1)")
       ->capture_default_str();
   app.add_option_function<std::string>(
