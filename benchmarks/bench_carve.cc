@@ -6,76 +6,43 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
-#include <fstream>
-#include <set>
+#include <filesystem>
+#include <string>
 
+#include "support/dino_fixtures.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/core/workspace.h"
-#include "vdbscan/io/image_io.h"
-#include "vdbscan/turntable/segmentation.h"
 
 namespace {
 
 using namespace vdbscan;
 
-struct Dino {
-  bool ok = false;
-  std::vector<cv::Mat> masks;
-  std::vector<Matrix34d> P;
-  Eigen::Vector3d lo{-0.061897, -0.018874, -0.057845}, hi{0.010897, 0.068227, 0.015495};
-};
-
-const Dino& dino() {
-  static Dino d = [] {
-    Dino r;
-    const char* env = std::getenv("VDBSCAN_DATA");
-    if (!env) return r;
-    const std::string folder = std::string(env) + "/middlebury/dinoSparseRing";
-    std::set<std::string> good;
-    std::ifstream g(folder + "/dinoSR_good_silhouette_images.txt");
-    for (std::string s; g >> s;) good.insert(s);
-    std::ifstream par(folder + "/dinoSR_par.txt");
-    int n = 0;
-    par >> n;
-    std::vector<cv::Mat> images;
-    for (int c = 0; c < n && par; ++c) {
-      std::string name;
-      double k[9], rt[12];
-      par >> name;
-      for (double& x : k) par >> x;
-      for (double& x : rt) par >> x;
-      if (!good.count(name)) continue;
-      Eigen::Matrix3d K, R;
-      K << k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8];
-      R << rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6], rt[7], rt[8];
-      Matrix34d Rt;
-      Rt.leftCols<3>() = R;
-      Rt.col(3) = Eigen::Vector3d(rt[9], rt[10], rt[11]);
-      r.P.push_back(K * Rt);
-      images.push_back(readImage(folder + "/" + name));
-    }
-    r.masks = segmentImages(images, SegmentOptions{});
-    r.ok = r.masks.size() == 15;
-    return r;
-  }();
-  return d;
+// The dino of the tests (tests/support/dino_fixtures.h), or null without the data.
+const test::Dino* dino() {
+  const char* env = std::getenv("VDBSCAN_DATA");
+  if (!env) return nullptr;
+  const std::string folder = std::string(env) + "/middlebury/dinoSparseRing";
+  if (!std::filesystem::exists(folder + "/dinoSR_par.txt")) return nullptr;
+  const test::Dino& d = test::loadDino(folder);
+  return d.masks.size() == 15 ? &d : nullptr;
 }
 
 void denseBench(benchmark::State& state, bool early_exit) {
-  const Dino& d = dino();
-  if (!d.ok) {
+  const test::Dino* pd = dino();
+  if (!pd) {
     state.SkipWithError("set VDBSCAN_DATA to the shared data folder");
     return;
   }
+  const test::Dino& d = *pd;
   const int n = static_cast<int>(state.range(0));
   DenseHullOptions opt;
   opt.early_exit = early_exit;
   opt.parallelism = Parallelism{static_cast<int>(state.range(1))};
   DenseHullResult r;
   for (auto _ : state) {
-    r = denseVisualHull(d.masks, d.P, d.lo, d.hi, openvdb::Coord(n), opt);
+    r = denseVisualHull(d.masks, d.P, d.box_min, d.box_max, openvdb::Coord(n), opt);
     benchmark::DoNotOptimize(r.kept);
   }
   state.counters["kept"] = static_cast<double>(r.kept);
@@ -85,16 +52,18 @@ void denseBench(benchmark::State& state, bool early_exit) {
 }
 
 void sparseBench(benchmark::State& state) {
-  const Dino& d = dino();
-  if (!d.ok) {
+  const test::Dino* pd = dino();
+  if (!pd) {
     state.SkipWithError("set VDBSCAN_DATA to the shared data folder");
     return;
   }
+  const test::Dino& d = *pd;
   initializeOpenVDB();
   const int n = static_cast<int>(state.range(0));
   SilhouetteEvidence ev = SilhouetteEvidence::fromProjectionMatrices(d.masks, d.P);
-  const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(d.lo.x(), d.lo.y(), d.lo.z()),
-                                                         openvdb::Vec3d(d.hi.x(), d.hi.y(), d.hi.z()), openvdb::Coord(n));
+  const CarveVolume vol =
+      CarveVolume::fromBoxResolution(openvdb::Vec3d(d.box_min.x(), d.box_min.y(), d.box_min.z()),
+                                     openvdb::Vec3d(d.box_max.x(), d.box_max.y(), d.box_max.z()), openvdb::Coord(n));
   CarveOptions opt;
   opt.voxel_test = VoxelTest::Centre;
   opt.parallelism = Parallelism{static_cast<int>(state.range(1))};

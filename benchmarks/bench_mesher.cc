@@ -111,25 +111,33 @@ const Volume* requireVolume(benchmark::State& state, const std::string& name) {
   return nullptr;
 }
 
+// The mesher's options for `v`: its iso value, inside above.
+MesherOptions optionsFor(const Volume& v) {
+  MesherOptions o;
+  o.iso = v.iso;
+  o.inside_above = true;
+  return o;
+}
+
+// The sparse grid of `v` (denseToSparseForMeshing for `o`) with v's spacing.
+openvdb::FloatGrid::Ptr sparseGridOf(const Volume& v, const MesherOptions& o) {
+  auto grid = denseToSparseForMeshing(v.data.data(), v.dims, 0.0f, o);
+  grid->setTransform(transformOf(v));
+  return grid;
+}
+
 // Ours: end to end from the dense array (dense-to-sparse + mesh), or meshing only an already
 // sparse grid; --sharp (QEF vertex placement) when `sharp`.
 void runDmc(benchmark::State& state, const std::string& name, bool end_to_end, bool sharp) {
   const Volume* v = requireVolume(state, name);
   if (!v) return;
-  MesherOptions o;
-  o.iso = v->iso;
-  o.inside_above = true;
+  MesherOptions o = optionsFor(*v);
   o.sharp_features = sharp;
   o.parallelism.threads = int(state.range(0));
-  auto sparse = [&] {
-    auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, o);
-    grid->setTransform(transformOf(*v));
-    return grid;
-  };
-  openvdb::FloatGrid::Ptr grid = end_to_end ? nullptr : sparse();
+  openvdb::FloatGrid::Ptr grid = end_to_end ? nullptr : sparseGridOf(*v, o);
   Mesh mesh;
   for (auto _ : state) {
-    mesh = meshGrid(end_to_end ? *sparse() : *grid, o);
+    mesh = meshGrid(end_to_end ? *sparseGridOf(*v, o) : *grid, o);
     benchmark::DoNotOptimize(mesh.vertices.data());
   }
   setTopologyCounters(state, mesh);
@@ -140,11 +148,7 @@ void runDmc(benchmark::State& state, const std::string& name, bool end_to_end, b
 void BM_MC_MeshOnly(benchmark::State& state, const std::string& name) {
   const Volume* v = requireVolume(state, name);
   if (!v) return;
-  MesherOptions so;
-  so.iso = v->iso;
-  so.inside_above = true;
-  auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, so);
-  grid->setTransform(transformOf(*v));
+  const auto grid = sparseGridOf(*v, optionsFor(*v));
   MarchingCubesOptions o;
   o.iso = v->iso;
   o.inside_above = true;
@@ -162,11 +166,8 @@ void BM_MC_MeshOnly(benchmark::State& state, const std::string& name) {
 void BM_AnalyzeTopology(benchmark::State& state, const std::string& name) {
   const Volume* v = requireVolume(state, name);
   if (!v) return;
-  MesherOptions o;
-  o.iso = v->iso;
-  o.inside_above = true;
-  auto grid = denseToSparseForMeshing(v->data.data(), v->dims, 0.0f, o);
-  const Mesh mesh = meshGrid(*grid, o);
+  const MesherOptions o = optionsFor(*v);
+  const Mesh mesh = meshGrid(*sparseGridOf(*v, o), o);
   MeshTopology t;
   for (auto _ : state) {
     t = analyzeTopology(mesh);

@@ -13,9 +13,6 @@ set(VDBSCAN_TEST_EXTRA_calib vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
-# Shared fixtures (tests/support) that only some folders use, because of what they link.
-set(VDBSCAN_TEST_SOURCES_carve "${CMAKE_CURRENT_SOURCE_DIR}/support/dino_fixture.cc")
-set(VDBSCAN_TEST_SOURCES_turntable "${CMAKE_CURRENT_SOURCE_DIR}/support/dino_fixture.cc")
 
 file(GLOB VDBSCAN_TEST_DIRS LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"
      CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*")
@@ -28,8 +25,7 @@ foreach(module ${VDBSCAN_TEST_DIRS})
     continue()
   endif()
   set(target test_${module})
-  add_executable(${target} ${module_sources} "${CMAKE_CURRENT_SOURCE_DIR}/support/test_support.cc"
-                 ${VDBSCAN_TEST_SOURCES_${module}})
+  add_executable(${target} ${module_sources} "${CMAKE_CURRENT_SOURCE_DIR}/support/test_support.cc")
   target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   target_compile_options(${target} PRIVATE ${VDBSCAN_WARNINGS})
   set(module_lib vdbscan_${module})

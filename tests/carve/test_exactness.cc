@@ -4,7 +4,7 @@
 // 4,271,117 (N = 256); the sparse engine in Centre mode must keep exactly the same voxels.
 #include <gtest/gtest.h>
 
-#include "support/dino_fixture.h"
+#include "support/dino_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"

@@ -5,7 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "support/dino_fixture.h"
+#include "support/dino_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/carve/visual_hull.h"

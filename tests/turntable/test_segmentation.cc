@@ -6,7 +6,7 @@
 
 #include <cmath>
 
-#include "support/dino_fixture.h"
+#include "support/dino_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/turntable/segmentation.h"
