@@ -65,7 +65,8 @@ find_package(ZLIB REQUIRED)
 vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS} PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(synth DEPS vdbscan_io PRIVATE_DEPS vdbscan_ct)
 vdbscan_module(mesh DEPS vdbscan_geometry)
-vdbscan_module(carve DEPS vdbscan_io)
+# The carving engine uses geometry and OpenCV's core (masks as cv::Mat) only (docs/architecture.md).
+vdbscan_module(carve DEPS vdbscan_geometry opencv_core)
 # The turntable pipeline: segmentation, silhouettes of a data set, colour from the views and
 # the end-to-end reconstructTurntable.
 vdbscan_module(turntable DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
