@@ -4,7 +4,7 @@
 // 4,271,117 (N = 256); the sparse engine in Centre mode must keep exactly the same voxels.
 #include <gtest/gtest.h>
 
-#include "dino_fixture.h"
+#include "support/dino_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"
@@ -39,7 +39,6 @@ void checkExact(int n, std::uint64_t expected) {
         if (dense.at(i, j, k) && !acc.isValueOn(openvdb::Coord(i, j, k))) ++missing;
   EXPECT_EQ(missing, 0u);
   EXPECT_EQ(grid->activeVoxelCount(), dense.kept);
-  std::cout << summary.fullReport() << "\n";
 }
 
 TEST(Exactness, DinoDenseRule128) { checkExact(128, 533882); }
