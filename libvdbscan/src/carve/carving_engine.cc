@@ -33,11 +33,69 @@ struct FlatView {
   int view;
 };
 
+/// How much of a block the seed solid covers.
+enum class Cover { None, Some, All };
+
+using SeedTree = openvdb::BoolTree;
+using SeedAccessor = openvdb::tree::ValueAccessor<const SeedTree>;
+
+/// Edge in voxels of what holds a value at accessor depth `depth`: -1 the root's background
+/// (unbounded), 0 a root tile (a level-2 node's extent), 1 a tile of a level-2 node (a level-1
+/// node's extent), 2 a tile of a level-1 node (a leaf's extent), 3 a leaf voxel.
+int tileEdgeAtDepth(int depth) {
+  using Node2 = SeedTree::RootNodeType::ChildNodeType;
+  using Node1 = Node2::ChildNodeType;
+  static_assert(SeedTree::DEPTH == 4, "written for OpenVDB's standard four-level tree");
+  switch (depth) {
+    case -1: return 1 << 30;
+    case 0: return int(Node2::DIM);
+    case 1: return int(Node1::DIM);
+    case 2: return int(SeedTree::LeafNodeType::DIM);
+    default: return 1;
+  }
+}
+
+/// How much of `box` (inside the aligned block of edge `block`, a power of two) the seed covers.
+/// A tile or leaf voxel holding the box's first voxel that is at least as large as the block
+/// covers it uniformly; otherwise the block is split into its octants (inside one leaf, the
+/// voxels are read directly). Stops as soon as both covered and uncovered voxels are seen.
+Cover seedCover(SeedAccessor& acc, const openvdb::CoordBBox& box, int block) {
+  if (tileEdgeAtDepth(acc.getValueDepth(box.min())) >= block) {
+    return acc.isValueOn(box.min()) ? Cover::All : Cover::None;
+  }
+  if (block <= int(SeedTree::LeafNodeType::DIM)) {
+    const auto* leaf = acc.probeConstLeaf(box.min());
+    if (!leaf) return acc.isValueOn(box.min()) ? Cover::All : Cover::None;
+    bool on = false, off = false;
+    for (auto it = box.begin(); it; ++it) {
+      (leaf->isValueOn(*it) ? on : off) = true;
+      if (on && off) return Cover::Some;
+    }
+    return on ? Cover::All : Cover::None;
+  }
+  const int half = block / 2;
+  const openvdb::Coord origin(box.min().x() & ~(block - 1), box.min().y() & ~(block - 1),
+                              box.min().z() & ~(block - 1));
+  bool on = false, off = false;
+  for (int c = 0; c < 8; ++c) {
+    const openvdb::Coord lo = origin.offsetBy((c & 1) * half, ((c >> 1) & 1) * half, ((c >> 2) & 1) * half);
+    openvdb::CoordBBox child(lo, lo.offsetBy(half - 1));
+    child.intersect(box);
+    if (child.empty()) continue;
+    const Cover k = seedCover(acc, child, half);
+    if (k != Cover::None) on = true;
+    if (k != Cover::All) off = true;
+    if (on && off) return Cover::Some;
+  }
+  return on ? Cover::All : Cover::None;
+}
+
 /// What every task reads.
 struct Shared {
   std::vector<FlatView> views;
   CarveOptions options;
   openvdb::CoordBBox volume;
+  const SeedTree* seed = nullptr;  ///< only its active voxels may be kept
   int levels = 0;  ///< number of block sizes, start_block .. 1
   int levelOf(int block) const { return log2i(options.start_block) - log2i(block); }
 };
@@ -56,6 +114,7 @@ struct PendingBlock {
 class Worker {
  public:
   explicit Worker(const Shared& shared) : shared_(shared), tree_(new openvdb::BoolTree(false)), acc_(*tree_) {
+    if (shared.seed) seed_acc_.reset(new SeedAccessor(*shared.seed));
     levels_.resize(shared.levels);
     for (int l = 0; l < shared.levels; ++l) levels_[l].block = shared.options.start_block >> l;
     // One scratch per evidence (views of one evidence share it).
@@ -140,6 +199,7 @@ class Worker {
 
   /// Decides `box` (aligned edge `block`) and everything below it.
   void visit(const openvdb::CoordBBox& box, int block, const std::uint16_t* views, int n, int seen) {
+    if (outsideSeed(box, block)) return;
     const int depth = shared_.levelOf(block);
     auto& level = levels_[depth];
     ++level.visited;
@@ -206,6 +266,7 @@ class Worker {
 
   /// Classifies one pending block without descending; returns its Split children.
   void expand(const PendingBlock& p, std::vector<PendingBlock>& next) {
+    if (outsideSeed(p.box, p.block)) return;
     const int depth = shared_.levelOf(p.block);
     auto& level = levels_[depth];
     ++level.visited;
@@ -232,6 +293,14 @@ class Worker {
     visit(p.box, p.block, p.views.data(), static_cast<int>(p.views.size()), p.seen);
   }
 
+  /// True (and counted) when the seed holds no voxel of `box`: no view needs to be asked. A
+  /// block the seed covers in part is carved as usual; the result is cut to the seed at the end.
+  bool outsideSeed(const openvdb::CoordBBox& box, int block) {
+    if (!seed_acc_ || seedCover(*seed_acc_, box, block) != Cover::None) return false;
+    ++outside_seed_;
+    return true;
+  }
+
   /// Adds `other`'s voxels and counters (the trees cover disjoint blocks).
   void join(Worker& other) {
     tree_->merge(*other.tree_, openvdb::MERGE_ACTIVE_STATES);
@@ -244,11 +313,13 @@ class Worker {
     }
     box_view_tests_ += other.box_view_tests_;
     voxel_view_tests_ += other.voxel_view_tests_;
+    outside_seed_ += other.outside_seed_;
   }
 
   const std::vector<CarveSummary::Level>& levels() const { return levels_; }
   std::uint64_t boxViewTests() const { return box_view_tests_; }
   std::uint64_t voxelViewTests() const { return voxel_view_tests_; }
+  std::uint64_t outsideSeed() const { return outside_seed_; }
 
  private:
   const Shared& shared_;
@@ -260,7 +331,8 @@ class Worker {
   std::vector<std::vector<std::uint16_t>> buffers_;     // per depth: views passed down
   std::vector<std::vector<Classification>> results_;    // per depth: scratch verdicts
   std::vector<CarveSummary::Level> levels_;
-  std::uint64_t box_view_tests_ = 0, voxel_view_tests_ = 0;
+  std::uint64_t box_view_tests_ = 0, voxel_view_tests_ = 0, outside_seed_ = 0;
+  std::unique_ptr<SeedAccessor> seed_acc_;
   int last_carver_ = -1;
 };
 
@@ -333,6 +405,18 @@ CarveVolume CarveVolume::fromBoxVoxelSize(const openvdb::Vec3d& world_min, const
   return v;
 }
 
+CarveVolume CarveVolume::fromSolid(const openvdb::BoolGrid& solid) {
+  if (!solid.transform().isLinear()) throw InputError("carve: the solid '" + solid.getName() + "' has a non-linear transform");
+  const openvdb::CoordBBox box = solid.evalActiveVoxelBoundingBox();
+  if (box.empty() || solid.activeVoxelCount() == 0)
+    throw InputError("carve: the solid '" + solid.getName() + "' has no active voxel to carve from");
+  CarveVolume v;
+  v.transform = solid.transform().copy();
+  v.index_box = box;
+  v.seed = solid.treePtr();
+  return v;
+}
+
 void CarveOptions::validate() const {
   if (min_views < 0) throw InputError("carve: min_views must be >= 0, got " + std::to_string(min_views));
   if (!isPowerOfTwo(start_block) || start_block < 2 || start_block > 4096) {
@@ -380,6 +464,7 @@ nlohmann::json CarveSummary::toJson() const {
           {"box_view_tests", box_view_tests},
           {"voxel_view_tests", voxel_view_tests},
           {"voxels_tested", voxels_tested},
+          {"outside_seed", outside_seed},
           {"levels", table},
           {"bind_s", bind_s},
           {"carve_s", carve_s},
@@ -397,6 +482,7 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
   Shared shared;
   shared.options = options;
   shared.volume = volume.index_box;
+  shared.seed = volume.seed.get();
   shared.levels = log2i(options.start_block) + 1;
   EvidenceFrame frame;
   frame.index_to_world = volume.transform;
@@ -464,6 +550,13 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
 
   const auto t2 = std::chrono::steady_clock::now();
   top.join(*body.worker);
+  // Blocks the seed covers in part were filled whole: keep only the seed's voxels (the box
+  // bounds them too: a seed may extend beyond the working box).
+  if (volume.seed) {
+    top.tree()->topologyIntersection(*volume.seed);
+    top.tree()->clipUnallocatedNodes();
+    top.tree()->prune();
+  }
   auto grid = openvdb::BoolGrid::create(top.tree());
   grid->setTransform(volume.transform->copy());
   grid->setName("solid");
@@ -476,6 +569,7 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
     summary->box_view_tests = top.boxViewTests();
     summary->voxel_view_tests = top.voxelViewTests();
     summary->voxels_tested = summary->levels.back().visited;
+    summary->outside_seed = top.outsideSeed();
     summary->kept_voxels = grid->activeVoxelCount();
     summary->volume_voxels = volume.index_box.volume();
     summary->views = static_cast<int>(shared.views.size());

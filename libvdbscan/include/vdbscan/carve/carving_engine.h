@@ -22,10 +22,17 @@
 
 namespace vdbscan {
 
-/// Where to carve: an index-space box of voxels and the index -> world transform.
+/// Where to carve: an index-space box of voxels and the index -> world transform, optionally
+/// restricted to an existing solid (the seed).
 struct CarveVolume {
   openvdb::math::Transform::Ptr transform;  ///< index -> world; linear
   openvdb::CoordBBox index_box;             ///< inclusive voxel bounds (non-empty)
+  /// Optional seed solid, in the same index space: only its active voxels may be kept. Blocks
+  /// that hold no seed voxel are dropped without asking any view, so carving a seed costs
+  /// what its surface costs; the result is always a subset of the seed. This is how carving
+  /// goes on from an earlier result (a hull refined by more evidence, a scan added to a fused
+  /// model). Null: the whole box.
+  openvdb::BoolTree::ConstPtr seed;
 
   /// An N_x x N_y x N_z partition of the world box [min, max]: voxel (i, j, k) is centred at
   /// min + (i + 0.5) (max - min) / N, index box [0, N - 1]. Voxels are anisotropic when the box
@@ -37,6 +44,10 @@ struct CarveVolume {
   /// number of voxels, centred). InputError on a bad size or box.
   static CarveVolume fromBoxVoxelSize(const openvdb::Vec3d& world_min, const openvdb::Vec3d& world_max,
                                       double voxel_size);
+  /// The volume of an existing solid: its transform, its active voxels' bounding box, and the
+  /// solid itself as the seed (shared, not copied). InputError when the solid has no active
+  /// voxel or a non-linear transform.
+  static CarveVolume fromSolid(const openvdb::BoolGrid& solid);
 };
 
 struct CarveOptions {
@@ -73,6 +84,7 @@ struct CarveSummary {
   std::uint64_t box_view_tests = 0;   ///< classifyBox calls
   std::uint64_t voxel_view_tests = 0; ///< classifyVoxel calls
   std::uint64_t voxels_tested = 0;    ///< voxels decided one by one
+  std::uint64_t outside_seed = 0;     ///< blocks (and voxels) dropped because the seed has none there
   std::uint64_t kept_voxels = 0;      ///< active voxels of the result (tiles counted in full)
   std::uint64_t volume_voxels = 0;    ///< voxels of the working volume
   int views = 0;                      ///< views of all evidences together
@@ -84,7 +96,7 @@ struct CarveSummary {
   /// Several lines: the per-level table too.
   std::string fullReport() const;
   /// kept_voxels, volume_voxels, views, tasks, box_view_tests, voxel_view_tests,
-  /// voxels_tested, levels (block, visited, empty, full, split), bind_s, carve_s, merge_s.
+  /// voxels_tested, outside_seed, levels (block, visited, empty, full, split), bind_s, carve_s, merge_s.
   nlohmann::json toJson() const;
 };
 
