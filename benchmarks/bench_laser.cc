@@ -1,4 +1,4 @@
-// Laser–camera calibration (calib/laser_camera.h): time per calibration on the paper's
+// Laser–camera calibration (laser/laser_camera.h): time per calibration on the paper's
 // synthetic scenes (20 and 200 lines at 3 px image noise; closed-form start, LM, covariance),
 // and, with --protocol, the paper's synthetic protocol tables (mean errors over 100 trials per
 // level) that docs/laser-camera.md shows; --dump LINES FILE writes a timed scene for the peer.
@@ -12,7 +12,8 @@
 #include <cstring>
 #include <random>
 
-#include "vdbscan/calib/laser_camera.h"
+#include "vdbscan/laser/laser_camera.h"
+#include "vdbscan/synth/line_scene.h"
 
 namespace {
 

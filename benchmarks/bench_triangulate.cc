@@ -14,8 +14,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
-#include "vdbscan/calib/mark_rig.h"
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/synth/mark_rig.h"
+#include "vdbscan/multiview/triangulation.h"
 
 namespace {
 

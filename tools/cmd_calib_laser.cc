@@ -6,9 +6,9 @@
 
 #include "command.h"
 #include "vdbscan/calib/calibrate.h"
-#include "vdbscan/calib/image_lines.h"
-#include "vdbscan/calib/laser_board.h"
-#include "vdbscan/calib/laser_io.h"
+#include "vdbscan/laser/image_lines.h"
+#include "vdbscan/laser/laser_board.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"

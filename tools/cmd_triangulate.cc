@@ -6,8 +6,8 @@
 #include <sstream>
 
 #include "command.h"
-#include "vdbscan/calib/mark_rig.h"
-#include "vdbscan/calib/measure_marks.h"
+#include "vdbscan/synth/mark_rig.h"
+#include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/calib/views.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"

@@ -36,7 +36,7 @@ TEST(CliCalibLaser, Tapas) {
   EXPECT_NE(r.out.find("13 of 14 views used"), std::string::npos) << r.out;
   const auto T = readJson(dir + "/T.json");
   const auto rep = readJson(dir + "/r.json");
-  // The same numbers as the library test (tests/calib/test_laser_board.cc): RMS below 10 mm,
+  // The same numbers as the library test (tests/laser/test_laser_board.cc): RMS below 10 mm,
   // more than 75 % of the board's points inside the board in the images.
   EXPECT_LT(T["rms"].get<double>(), 10.0);
   EXPECT_EQ(T["cam_from_laser"]["rotation"].size(), 3u);

@@ -1,6 +1,6 @@
 // Triangulation: exactness without noise, the covariance against Monte-Carlo spread, two views
 // against four, serial == parallel, and OpenCV's stereo sample calibrated by the project.
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/multiview/triangulation.h"
 
 #include <gtest/gtest.h>
 
@@ -11,8 +11,8 @@
 
 #include "support/test_support.h"
 #include "vdbscan/calib/board.h"
-#include "vdbscan/calib/mark_rig.h"
-#include "vdbscan/calib/measure_marks.h"
+#include "vdbscan/synth/mark_rig.h"
+#include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/error.h"
 

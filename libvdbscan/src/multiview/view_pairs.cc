@@ -1,4 +1,4 @@
-#include "vdbscan/calib/view_pairs.h"
+#include "vdbscan/multiview/view_pairs.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,8 +11,8 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
-#include "vdbscan/calib/marks.h"
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/multiview/marks.h"
+#include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {

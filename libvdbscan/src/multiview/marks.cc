@@ -1,4 +1,4 @@
-#include "vdbscan/calib/marks.h"
+#include "vdbscan/multiview/marks.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 
 #include <Eigen/Eigenvalues>
 
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {

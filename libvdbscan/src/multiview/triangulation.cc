@@ -1,4 +1,4 @@
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/multiview/triangulation.h"
 
 #include <cmath>
 

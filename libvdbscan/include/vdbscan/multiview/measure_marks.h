@@ -11,9 +11,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "vdbscan/calib/marks.h"
-#include "vdbscan/calib/triangulation.h"
-#include "vdbscan/calib/view_pairs.h"
+#include "vdbscan/multiview/marks.h"
+#include "vdbscan/multiview/triangulation.h"
+#include "vdbscan/multiview/view_pairs.h"
 #include "vdbscan/calib/views.h"
 
 namespace vdbscan {

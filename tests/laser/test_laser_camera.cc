@@ -1,11 +1,12 @@
-// Laser–camera calibration (calib/laser_camera.h) against the ground truth of the paper's
+// Laser–camera calibration (laser/laser_camera.h) against the ground truth of the paper's
 // synthetic protocol: random 3-D lines seen by a simulated camera and 2-D laser.
 #include <gtest/gtest.h>
 
 #include <random>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/laser_camera.h"
+#include "vdbscan/laser/laser_camera.h"
+#include "vdbscan/synth/line_scene.h"
 
 namespace vdbscan {
 namespace {

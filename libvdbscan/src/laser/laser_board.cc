@@ -1,4 +1,4 @@
-#include "vdbscan/calib/laser_board.h"
+#include "vdbscan/laser/laser_board.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "vdbscan/calib/measure_marks.h"
+#include "vdbscan/multiview/measure_marks.h"
 
 #include <algorithm>
 #include <cstdio>

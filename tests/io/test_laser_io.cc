@@ -1,11 +1,11 @@
-// Laser scan and intrinsics files (calib/laser_io.h): values read back exactly, bad files
+// Laser scan and intrinsics files (io/laser_io.h): values read back exactly, bad files
 // refused with the file (and line) named.
 #include <gtest/gtest.h>
 
 #include <fstream>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/laser_io.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/io/mesh_io.h"

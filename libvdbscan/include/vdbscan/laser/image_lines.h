@@ -21,7 +21,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "vdbscan/calib/laser_camera.h"
+#include "vdbscan/laser/laser_camera.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {

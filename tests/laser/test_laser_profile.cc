@@ -1,4 +1,4 @@
-// Break points and segments of a 2-D laser profile (calib/laser_profile.h) on a simulated
+// Break points and segments of a 2-D laser profile (laser/laser_profile.h) on a simulated
 // scan of a known polygon scene: a room corner behind a box, UTM-30LX sampling (0 to 180
 // degrees in 0.25 degree steps) with Gaussian range noise.
 #include <gtest/gtest.h>
@@ -8,7 +8,7 @@
 #include <Eigen/LU>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/laser_profile.h"
+#include "vdbscan/laser/laser_profile.h"
 
 namespace vdbscan {
 namespace {

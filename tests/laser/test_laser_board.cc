@@ -1,4 +1,4 @@
-// Laser–camera calibration with a chessboard (calib/laser_board.h) on the real TAPAS data:
+// Laser–camera calibration with a chessboard (laser/laser_board.h) on the real TAPAS data:
 // a Hokuyo UTM-30LX and a camera, 14 poses of a board of 100 mm squares (8x5 inner corners).
 // No reference extrinsic exists; the checks are the ones the data allows: the laser points
 // found on the board lie on the camera's board plane to the scanner's noise, and projected
@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/laser_board.h"
+#include "vdbscan/laser/laser_board.h"
 #include "vdbscan/core/atomic_file.h"
 
 namespace vdbscan {

@@ -1,5 +1,6 @@
-#include "vdbscan/calib/laser_io.h"
+#include "vdbscan/io/laser_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <regex>
@@ -44,6 +45,18 @@ std::vector<double> bracketNumbers(const std::string& text, const std::string& n
 }  // namespace laser_io_internal
 
 using namespace laser_io_internal;
+
+Eigen::Vector3d RangeProfile::point(int i) const {
+  return ranges[i] * Eigen::Vector3d(std::cos(angles[i]), std::sin(angles[i]), 0.0);
+}
+
+Eigen::Vector3d RangeProfile::pointAt(double index) const {
+  const int i = std::clamp(static_cast<int>(std::floor(index)), 0, size() - 1);
+  const int j = std::min(i + 1, size() - 1);
+  const double f = std::clamp(index - i, 0.0, 1.0);
+  const double a = (1 - f) * angles[i] + f * angles[j], r = (1 - f) * ranges[i] + f * ranges[j];
+  return r * Eigen::Vector3d(std::cos(a), std::sin(a), 0.0);
+}
 
 RangeProfile readHokuyoLog(const std::string& path, double first_angle_deg, double step_deg) {
   if (!(step_deg > 0)) throw InputError(path + ": the beam step must be > 0 degrees");

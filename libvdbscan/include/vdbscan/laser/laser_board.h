@@ -22,8 +22,9 @@
 #include <opencv2/core.hpp>
 
 #include "vdbscan/calib/board.h"
-#include "vdbscan/calib/laser_camera.h"
-#include "vdbscan/calib/laser_io.h"
+#include "vdbscan/laser/laser_camera.h"
+#include "vdbscan/laser/laser_profile.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/progress.h"
 
 namespace vdbscan {

@@ -1,4 +1,4 @@
-#include "vdbscan/calib/mark_rig.h"
+#include "vdbscan/synth/mark_rig.h"
 
 #include <cmath>
 #include <random>

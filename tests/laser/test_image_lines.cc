@@ -1,4 +1,4 @@
-// Sub-pixel image lines (calib/image_lines.h) on rendered images of a known quadrilateral:
+// Sub-pixel image lines (laser/image_lines.h) on rendered images of a known quadrilateral:
 // exact area coverage per pixel (supersampled), Gaussian grey-level noise, with and without
 // lens distortion. Ground truth: the quadrilateral's edges in normalised camera coordinates.
 #include <gtest/gtest.h>
@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/image_lines.h"
+#include "vdbscan/laser/image_lines.h"
 
 namespace vdbscan {
 namespace {

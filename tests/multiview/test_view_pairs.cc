@@ -2,7 +2,7 @@
 // edge (circle of radius 10 mm) partly hidden in every view by a misaligned peg standing in it.
 // Ground truth: the circle, and each view's visible azimuths computed exactly from the
 // geometry (segment from the camera to the edge point against the peg's cylinder).
-#include "vdbscan/calib/view_pairs.h"
+#include "vdbscan/multiview/view_pairs.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // Marks: ellipse fit, detection with sub-pixel centres on rendered images (ground truth: the
 // exact image ellipse of each disc), epipolar matching with ambiguities, views with regions.
-#include "vdbscan/calib/marks.h"
+#include "vdbscan/multiview/marks.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <random>
 
 #include "support/test_support.h"
-#include "vdbscan/calib/mark_rig.h"
+#include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/calib/views.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"

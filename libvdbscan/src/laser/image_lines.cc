@@ -1,4 +1,4 @@
-#include "vdbscan/calib/image_lines.h"
+#include "vdbscan/laser/image_lines.h"
 
 #include <algorithm>
 #include <cmath>

@@ -2,7 +2,7 @@
 // files) and camera intrinsics in the Caltech (Bouguet) toolbox's text form.
 //
 // Units: whatever the file holds (mm for the Hokuyo logs of the TAPAS data); the laser frame
-// of a 2-D scan is laser_profile.h's (scan plane z = 0, beam angle from +x towards +y).
+// of a 2-D scan has the scan plane z = 0 and the beam angle from +x towards +y.
 // Errors: IoError when a file cannot be read, InputError naming the file and line when its
 // content is not what the format says.
 #pragma once
@@ -13,10 +13,22 @@
 
 #include <Eigen/Core>
 
-#include "vdbscan/calib/laser_profile.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
+
+/// The profile of one 2-D scan: beams (angle, range) in the scan plane (laser frame z = 0, angle
+/// from +x towards +y, point r (cos theta, sin theta, 0)); a range of 0 is no return.
+struct RangeProfile {
+  std::string name;             ///< for messages ("000_hokuyo")
+  std::vector<double> angles;   ///< radians, increasing
+  std::vector<double> ranges;   ///< same length; 0 = no return
+  int size() const { return static_cast<int>(ranges.size()); }
+  /// r (cos theta, sin theta, 0) of beam i.
+  Eigen::Vector3d point(int i) const;
+  /// The point at a fractional beam index (angle and range interpolated linearly).
+  Eigen::Vector3d pointAt(double index) const;
+};
 
 /// A Hokuyo range log: one range per line (blank lines ignored), beam i at angle
 /// first_angle_deg + i * step_deg. The TAPAS logs hold 721 ranges in mm, 0 to 180 degrees in

@@ -21,7 +21,6 @@
 // translation.
 #pragma once
 
-#include <random>
 #include <string>
 #include <vector>
 
@@ -137,33 +136,5 @@ std::vector<PlaneConstraint> matchPointsToPlanes(
 /// in percent: the paper's e_rot and e_tr.
 double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
 double translationErrorPercent(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
-
-// ---- The paper's synthetic protocol -----------------------------------------------------
-
-struct LineSceneOptions {
-  int lines = 20;
-  double image_noise_px = 0;  ///< std. dev. of the Gaussian noise on each image end point
-  double range_noise = 0;     ///< std. dev. of the laser point along its beam (laser units)
-  /// A 640x480 camera (the TAPAS camera's K) and a laser 120 mm to the side of it, rotated by
-  /// a few degrees; lines cross the scan plane 1 to 3 m away in the camera's view.
-  double focal_px = 646.0;
-  int width = 640, height = 480;
-  Eigen::Isometry3d cam_from_laser = Eigen::Isometry3d::Identity();  ///< set by the constructor
-  /// All lines parallel to one direction (the degenerate case) instead of random directions.
-  bool parallel = false;
-  LineSceneOptions();
-};
-
-struct LineScene {
-  Eigen::Isometry3d cam_from_laser;                 ///< ground truth
-  std::vector<PlaneConstraint> constraints;         ///< one laser point per line
-  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> image_segments;  ///< noisy, pixels
-};
-
-/// One random scene of the protocol: each 3-D line crosses the laser's scan plane at a point
-/// in front of both sensors; its image is the segment between the projections of the points
-/// 250 mm either side of the crossing (kept inside the image), with noise added to both end
-/// points; the plane constraint is built from the noisy segment.
-LineScene simulateLineScene(const LineSceneOptions& options, std::mt19937& rng);
 
 }  // namespace vdbscan

@@ -27,18 +27,9 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-namespace vdbscan {
+#include "vdbscan/io/laser_io.h"
 
-struct RangeProfile {
-  std::string name;             ///< for messages ("000_hokuyo")
-  std::vector<double> angles;   ///< radians, increasing
-  std::vector<double> ranges;   ///< same length; 0 = no return
-  int size() const { return static_cast<int>(ranges.size()); }
-  /// r (cos theta, sin theta, 0) of beam i.
-  Eigen::Vector3d point(int i) const;
-  /// The point at a fractional beam index (angle and range interpolated linearly).
-  Eigen::Vector3d pointAt(double index) const;
-};
+namespace vdbscan {
 
 struct ProfileOptions {
   double min_range = 20;   ///< shorter returns are ignored (laser units)
@@ -46,7 +37,7 @@ struct ProfileOptions {
   /// Half window h of the derivative fit, beams. Larger is smoother: the curvature noise falls
   /// as h^-2.5 while a corner's peak falls as h^-1. 16 suits the UTM-30LX (about 10 mm noise,
   /// 0.25 degree steps) at 0.5 to 3 m: at h = 8 its noise alone makes peaks above 9 (measured
-  /// on the simulated scans of tests/calib/test_laser_profile.cc).
+  /// on the simulated scans of tests/laser/test_laser_profile.cc).
   int half_window = 16;
   /// Threshold on |k| r at a peak (dimensionless). A straight wall gives 0; a 90 degree corner
   /// about pi/2 / (2 h dtheta), 11 at h = 16 and 0.25 degree steps.

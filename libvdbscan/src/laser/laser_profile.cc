@@ -1,4 +1,4 @@
-#include "vdbscan/calib/laser_profile.h"
+#include "vdbscan/laser/laser_profile.h"
 
 #include <algorithm>
 #include <cmath>
@@ -82,18 +82,6 @@ bool fitSegment(const RangeProfile& p, const ProfileOptions& o, int first, int l
 }  // namespace laser_profile_internal
 
 using namespace laser_profile_internal;
-
-Eigen::Vector3d RangeProfile::point(int i) const {
-  return ranges[i] * Eigen::Vector3d(std::cos(angles[i]), std::sin(angles[i]), 0.0);
-}
-
-Eigen::Vector3d RangeProfile::pointAt(double index) const {
-  const int i = std::clamp(static_cast<int>(std::floor(index)), 0, size() - 1);
-  const int j = std::min(i + 1, size() - 1);
-  const double f = std::clamp(index - i, 0.0, 1.0);
-  const double a = (1 - f) * angles[i] + f * angles[j], r = (1 - f) * ranges[i] + f * ranges[j];
-  return r * Eigen::Vector3d(std::cos(a), std::sin(a), 0.0);
-}
 
 void ProfileOptions::validate() const {
   if (!(min_range >= 0 && max_range > min_range)) throw InputError("ProfileOptions: need 0 <= min_range < max_range");
