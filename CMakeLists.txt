@@ -68,7 +68,7 @@ find_package(ZLIB REQUIRED)
 vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(laser DEPS vdbscan_calib PRIVATE_DEPS Ceres::ceres)
-vdbscan_module(multiview DEPS vdbscan_calib PRIVATE_DEPS Ceres::ceres)
+vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
 # for the k-d tree of point-cloud targets; the pipeline module for its mesh preview renderer,
 # ct for CT volumes.

@@ -5,11 +5,12 @@ include(GoogleTest)
 # vdbscan_<module> (plus the extra modules listed below for its ground truth), so that a
 # module's tests build without the rest. tests/cli holds end-to-end tests of the command.
 set(VDBSCAN_TEST_EXTRA_geometry vdbscan_io)
+set(VDBSCAN_TEST_EXTRA_io vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_mesh vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_carve vdbscan_synth vdbscan_mesh)
 set(VDBSCAN_TEST_EXTRA_calib vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_laser vdbscan_synth)
-set(VDBSCAN_TEST_EXTRA_multiview vdbscan_synth)
+set(VDBSCAN_TEST_EXTRA_multiview vdbscan_synth vdbscan_calib)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)

@@ -8,7 +8,8 @@
 #include "command.h"
 #include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/multiview/measure_marks.h"
-#include "vdbscan/calib/views.h"
+#include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/dataset.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
@@ -117,9 +118,12 @@ int run(Context& ctx) {
   mo.max_rms_px = opt.max_rms_px;
   mo.validate();
 
-  const ViewSet set = [&] {
+  const Dataset set = [&] {
     Timer t(ctx, "read");
-    return openViewSet(opt.dataset, opt.cameras);
+    DatasetOptions dso;
+    dso.cameras_file = opt.cameras;
+    dso.shared_images = true;
+    return openDataset(opt.dataset, dso);
   }();
   ctx.addInput(set.camera_file);
   std::vector<cv::Mat> loaded(set.image_paths.size());

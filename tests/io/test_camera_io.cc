@@ -10,6 +10,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
 namespace {
@@ -240,6 +241,28 @@ TEST(CameraIo, DetectsParByContent) {
   writeFile(dir + "/cams", "  {\"version\": 1, \"cameras\": []}");
   EXPECT_EQ(detectCameraFileFormat(dir + "/cams"), CameraFileFormat::Json);
   EXPECT_THROW(detectCameraFileFormat(dir + "/absent.txt"), IoError);
+}
+
+TEST(CameraIo, ViewsFileRoundTripAndErrors) {
+  const std::string dir = test::tempDir("views");
+  std::vector<View> views = mirrorRigViews(640, 480);
+  for (View& v : views) v.image = "rig";
+  writeViews(dir + "/cameras.json", views, "mm");
+  std::string units;
+  const std::vector<View> back = readViews(dir + "/cameras.json", &units);
+  EXPECT_EQ(units, "mm");
+  ASSERT_EQ(back.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(back[i].region, views[i].region);
+    EXPECT_EQ(back[i].image, "rig");
+    EXPECT_LT((back[i].camera.K() - views[i].camera.K()).norm(), 1e-12);
+  }
+  std::string text = readTextFile(dir + "/cameras.json");
+  text.replace(text.find("\"width\": 320"), 12, "\"width\": 999");
+  writeTextAtomically(dir + "/bad.json", text);
+  const std::string msg = test::inputErrorOf([&] { readViews(dir + "/bad.json"); });
+  EXPECT_NE(msg.find("bad.json"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not inside"), std::string::npos) << msg;
 }
 
 }  // namespace

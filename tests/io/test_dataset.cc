@@ -10,6 +10,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
 namespace {
@@ -197,6 +198,67 @@ TEST(Dataset, MiddleburyDino) {
     EXPECT_EQ(ds.cameras[i].name(), fs::path(ds.image_paths[i]).stem().string());
     EXPECT_EQ(ds.cameras[i].width(), 640);
     EXPECT_EQ(ds.cameras[i].height(), 480);
+  }
+}
+
+TEST(Dataset, ViewsMatchImagesByFieldNameOrOrder) {
+  // Two ordinary cameras named after their images, then the same without names (by order),
+  // then a camera whose size is not its image's (InputError naming both).
+  const std::string dir = test::tempDir("viewset");
+  std::vector<View> views = mirrorRigViews(64, 48);
+  views.resize(2);
+  for (View& v : views) v.region = {};
+  cv::Mat img(48, 64, CV_8U, cv::Scalar(200));
+  writeImage(dir + "/a.png", img);
+  writeImage(dir + "/b.png", img);
+  views[0].name = "b";  // named after the second image: matched by name, not order
+  views[1].name = "a";
+  writeViews(dir + "/cameras.json", views, "mm");
+  Dataset set = openDataset(dir);
+  ASSERT_EQ(set.image_of_view.size(), 2u);
+  EXPECT_EQ(set.image_of_view[0], 1);
+  EXPECT_EQ(set.image_of_view[1], 0);
+  EXPECT_EQ(set.views[0].effectiveRegion(), cv::Rect(0, 0, 64, 48));
+  views[0].name = views[1].name = "";
+  writeViews(dir + "/cameras.json", views, "mm");
+  set = openDataset(dir);
+  EXPECT_EQ(set.image_of_view[0], 0);
+  EXPECT_EQ(set.image_of_view[1], 1);
+  writeImage(dir + "/b.png", cv::Mat(40, 64, CV_8U, cv::Scalar(0)));
+  const std::string msg = test::inputErrorOf([&] { openDataset(dir); });
+  EXPECT_NE(msg.find("b.png is 64x40"), std::string::npos) << msg;
+}
+
+TEST(Dataset, ViewsNamingAMissingImage) {
+  // A folder with only the camera file of views that name image 'rig'.
+  const std::string dir = test::tempDir("views_noimage");
+  std::vector<View> views = mirrorRigViews(640, 480);
+  for (View& v : views) v.image = "rig";
+  writeViews(dir + "/cameras.json", views, "mm");
+  const std::string msg2 = test::inputErrorOf([&] { openDataset(dir); });
+  EXPECT_NE(msg2.find("no image"), std::string::npos) << msg2;
+}
+
+TEST(Dataset, ViewsSharingOneImage) {
+  // The mirror rig: four views, regions of one image. Refused unless the caller takes views.
+  const std::string dir = test::tempDir("views_shared");
+  std::vector<View> views = mirrorRigViews(640, 480);
+  for (View& v : views) v.image = "rig.png";  // a file name works too
+  writeViews(dir + "/cameras.json", views, "mm");
+  writeImage(dir + "/rig.png", cv::Mat(480, 640, CV_8U, cv::Scalar(200)));
+  const std::string msg = test::inputErrorOf([&] { openDataset(dir); });
+  EXPECT_NE(msg.find("one camera per image"), std::string::npos) << msg;
+  DatasetOptions options;
+  options.shared_images = true;
+  const Dataset ds = openDataset(dir, options);
+  EXPECT_EQ(ds.units, "mm");
+  ASSERT_EQ(ds.views.size(), 4u);
+  EXPECT_TRUE(ds.cameras.empty());
+  for (size_t v = 0; v < 4; ++v) {
+    EXPECT_EQ(ds.image_of_view[v], 0);
+    EXPECT_EQ(ds.views[v].image, "rig");
+    EXPECT_EQ(ds.views[v].name, views[v].name);
+    EXPECT_EQ(ds.views[v].region, views[v].region);
   }
 }
 

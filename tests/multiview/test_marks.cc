@@ -1,5 +1,5 @@
 // Marks: ellipse fit, detection with sub-pixel centres on rendered images (ground truth: the
-// exact image ellipse of each disc), epipolar matching with ambiguities, views with regions.
+// exact image ellipse of each disc), epipolar matching with ambiguities.
 #include "vdbscan/multiview/marks.h"
 
 #include <gtest/gtest.h>
@@ -10,7 +10,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/synth/mark_rig.h"
-#include "vdbscan/calib/views.h"
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
@@ -157,59 +157,6 @@ TEST(Marks, EpipolarMatchingWithAmbiguities) {
     EXPECT_EQ(truth[0][static_cast<size_t>(t.marks[0])], truth[1][static_cast<size_t>(t.marks[1])]) << "wrong match";
   EXPECT_LE(static_cast<int>(tracks2.size()), 28 - 6);
   EXPECT_GE(sum2.ambiguous, 3) << sum2.briefReport();
-}
-
-TEST(Marks, ViewsFileRoundTripAndErrors) {
-  const std::string dir = test::tempDir("views");
-  std::vector<View> views = mirrorRigViews(640, 480);
-  for (View& v : views) v.image = "rig";
-  writeViews(dir + "/cameras.json", views, "mm");
-  std::string units;
-  const std::vector<View> back = readViews(dir + "/cameras.json", &units);
-  EXPECT_EQ(units, "mm");
-  ASSERT_EQ(back.size(), 4u);
-  for (size_t i = 0; i < 4; ++i) {
-    EXPECT_EQ(back[i].region, views[i].region);
-    EXPECT_EQ(back[i].image, "rig");
-    EXPECT_LT((back[i].camera.K() - views[i].camera.K()).norm(), 1e-12);
-  }
-  std::string text = readTextFile(dir + "/cameras.json");
-  text.replace(text.find("\"width\": 320"), 12, "\"width\": 999");
-  writeTextAtomically(dir + "/bad.json", text);
-  const std::string msg = test::inputErrorOf([&] { readViews(dir + "/bad.json"); });
-  EXPECT_NE(msg.find("bad.json"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("not inside"), std::string::npos) << msg;
-  // A folder without the image the views name.
-  const std::string msg2 = test::inputErrorOf([&] { openViewSet(dir); });
-  EXPECT_NE(msg2.find("no image"), std::string::npos) << msg2;
-}
-
-TEST(Marks, ViewSetMatchesImagesByFieldNameOrOrder) {
-  // Two ordinary cameras named after their images, then the same without names (by order),
-  // then a camera whose size is not its image's (InputError naming both).
-  const std::string dir = test::tempDir("viewset");
-  std::vector<View> views = mirrorRigViews(64, 48);
-  views.resize(2);
-  for (View& v : views) v.region = {};
-  cv::Mat img(48, 64, CV_8U, cv::Scalar(200));
-  writeImage(dir + "/a.png", img);
-  writeImage(dir + "/b.png", img);
-  views[0].name = "b";  // named after the second image: matched by name, not order
-  views[1].name = "a";
-  writeViews(dir + "/cameras.json", views, "mm");
-  ViewSet set = openViewSet(dir);
-  ASSERT_EQ(set.image_of_view.size(), 2u);
-  EXPECT_EQ(set.image_of_view[0], 1);
-  EXPECT_EQ(set.image_of_view[1], 0);
-  EXPECT_EQ(set.views[0].effectiveRegion(), cv::Rect(0, 0, 64, 48));
-  views[0].name = views[1].name = "";
-  writeViews(dir + "/cameras.json", views, "mm");
-  set = openViewSet(dir);
-  EXPECT_EQ(set.image_of_view[0], 0);
-  EXPECT_EQ(set.image_of_view[1], 1);
-  writeImage(dir + "/b.png", cv::Mat(40, 64, CV_8U, cv::Scalar(0)));
-  const std::string msg = test::inputErrorOf([&] { openViewSet(dir); });
-  EXPECT_NE(msg.find("b.png is 64x40"), std::string::npos) << msg;
 }
 
 }  // namespace

@@ -1,14 +1,14 @@
 #include "vdbscan/io/camera_io.h"
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 
 #include <Eigen/SVD>
 
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
+#include <limits>
 #include <filesystem>
 #include <sstream>
 #include <vector>
@@ -16,64 +16,20 @@
 namespace vdbscan {
 
 namespace fs = std::filesystem;
+using namespace io_internal;
 
 namespace {
 
 constexpr const char* kJsonFormatName = "vdbscan-cameras";
 
-struct Line {
-  int number = 0;  // 1-based
-  std::vector<std::string> tokens;
-};
-
-// Non-blank lines with '#' comments and '\r' removed, split on whitespace.
-std::vector<Line> tokenize(const std::string& text) {
-  std::vector<Line> lines;
-  std::istringstream in(text);
-  std::string raw;
-  int number = 0;
-  while (std::getline(in, raw)) {
-    ++number;
-    const auto hash = raw.find('#');
-    if (hash != std::string::npos) raw.erase(hash);
-    std::istringstream words(raw);
-    Line line;
-    line.number = number;
-    std::string w;
-    while (words >> w) line.tokens.push_back(w);
-    if (!line.tokens.empty()) lines.push_back(std::move(line));
-  }
-  return lines;
-}
-
-bool parseDouble(const std::string& token, double* value) {
-  const char* begin = token.c_str();
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(begin, &end);
-  if (end == begin || *end != '\0' || errno == ERANGE || !std::isfinite(v)) return false;
-  *value = v;
-  return true;
-}
-
-double number(const std::string& path, const Line& line, size_t index) {
+double number(const std::string& path, const TextLine& line, size_t index) {
   double v = 0;
-  if (!parseDouble(line.tokens[index], &v)) {
+  if (!parseFiniteDouble(line.tokens[index], &v)) {
     throw InputError(path, line.number,
                      "'" + line.tokens[index] + "' (field " + std::to_string(index + 1) +
                          ") is not a finite number");
   }
   return v;
-}
-
-bool isInteger(const std::string& token, long* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  const long v = std::strtol(token.c_str(), &end, 10);
-  if (*end != '\0' || errno == ERANGE) return false;
-  *value = v;
-  return true;
 }
 
 // A rotation from a file written with limited precision (Middlebury dino: 1.5e-6 off
@@ -124,36 +80,34 @@ std::string formatDouble(double v) {
 
 CameraFileFormat detectCameraFileFormat(const std::string& path) {
   const std::string filename = fs::path(path).filename().string();
-  std::string ext = fs::path(path).extension().string();
-  for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext == ".json") return CameraFileFormat::Json;
-  const std::string par_suffix = "_par.txt";
-  if (filename.size() >= par_suffix.size() &&
-      filename.compare(filename.size() - par_suffix.size(), par_suffix.size(), par_suffix) == 0)
-    return CameraFileFormat::MiddleburyPar;
+  if (lowerExtension(path) == ".json") return CameraFileFormat::Json;
+  if (endsWith(filename, "_par.txt")) return CameraFileFormat::MiddleburyPar;
   const std::string text = readTextFile(path);
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && text[first] == '{') return CameraFileFormat::Json;
-  const auto lines = tokenize(text);
-  long count = 0;
+  const auto lines = tokenizeLines(text);
+  long long count = 0;
   double v = 0;
-  if (lines.size() >= 2 && lines[0].tokens.size() == 1 && isInteger(lines[0].tokens[0], &count) &&
-      !parseDouble(lines[1].tokens[0], &v))
+  if (lines.size() >= 2 && lines[0].tokens.size() == 1 &&
+      parseInteger(lines[0].tokens[0], std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max(),
+                   &count) &&
+      !parseFiniteDouble(lines[1].tokens[0], &v))
     return CameraFileFormat::MiddleburyPar;
   return CameraFileFormat::ProjectionMatrices;
 }
 
 CameraSet readMiddleburyPar(const std::string& path, int width, int height) {
   requireSize(path, width, height);
-  const auto lines = tokenize(readTextFile(path));
+  const auto lines = tokenizeLines(readTextFile(path));
   if (lines.empty()) throw InputError(path + ": empty file (expected the camera count line)");
-  long count = 0;
-  if (lines[0].tokens.size() != 1 || !isInteger(lines[0].tokens[0], &count) || count < 0) {
+  long long count = 0;
+  if (lines[0].tokens.size() != 1 ||
+      !parseInteger(lines[0].tokens[0], 0, std::numeric_limits<long long>::max(), &count)) {
     throw InputError(path, lines[0].number,
                      "the first line must be the camera count (one non-negative integer), found '" +
                          lines[0].tokens[0] + (lines[0].tokens.size() > 1 ? " ...'" : "'"));
   }
-  const long found = static_cast<long>(lines.size()) - 1;
+  const long long found = static_cast<long long>(lines.size()) - 1;
   if (found != count) {
     throw InputError(path, lines[0].number,
                      "the count line says " + std::to_string(count) + " cameras but " +
@@ -162,7 +116,7 @@ CameraSet readMiddleburyPar(const std::string& path, int width, int height) {
   CameraSet cameras;
   cameras.reserve(static_cast<size_t>(count));
   for (size_t i = 1; i < lines.size(); ++i) {
-    const Line& line = lines[i];
+    const TextLine& line = lines[i];
     if (line.tokens.size() != 22) {
       throw InputError(path, line.number,
                        "expected 22 fields (image name, K row-major 9, R row-major 9, t 3), found " +
@@ -194,7 +148,7 @@ CameraSet readMiddleburyPar(const std::string& path, int width, int height) {
 
 CameraSet readProjectionMatrices(const std::string& path, int width, int height) {
   requireSize(path, width, height);
-  const auto lines = tokenize(readTextFile(path));
+  const auto lines = tokenizeLines(readTextFile(path));
   CameraSet cameras;
   Matrix34d P;
   int rows = 0;        // rows of the current camera read from 4-number lines
@@ -207,7 +161,7 @@ CameraSet readProjectionMatrices(const std::string& path, int width, int height)
                        "camera " + std::to_string(cameras.size() + 1) + ": " + e.what());
     }
   };
-  for (const Line& line : lines) {
+  for (const TextLine& line : lines) {
     const size_t n = line.tokens.size();
     if (n == 12) {
       if (rows != 0) {
@@ -363,15 +317,21 @@ CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source,
   return cameras;
 }
 
-CameraSet readCamerasJson(const std::string& path, std::string* units) {
+namespace {
+
+nlohmann::json readJsonDocument(const std::string& path) {
   const std::string text = readTextFile(path);
-  nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(text);
+    return nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(path, lineOfByte(text, e.byte), std::string("invalid JSON: ") + e.what());
   }
-  return camerasFromJson(doc, path, units);
+}
+
+}  // namespace
+
+CameraSet readCamerasJson(const std::string& path, std::string* units) {
+  return camerasFromJson(readJsonDocument(path), path, units);
 }
 
 CameraSet readCameras(const std::string& path, int width, int height) {
@@ -418,6 +378,70 @@ void writeMiddleburyPar(const std::string& path, const CameraSet& cameras,
     out << "\n";
   }
   writeTextAtomically(path, out.str());
+}
+
+cv::Rect View::effectiveRegion() const {
+  if (region.width > 0 && region.height > 0) return region;
+  return cv::Rect(0, 0, camera.width(), camera.height());
+}
+
+std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& source, std::string* units) {
+  const CameraSet cameras = camerasFromJson(doc, source, units);
+  // camerasFromJson has validated the rest; here the two optional fields.
+  const auto& list = doc["cameras"];
+  std::vector<View> views;
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    View v;
+    v.camera = cameras[i];
+    v.name = cameras[i].name();
+    const auto& j = list[i];
+    const std::string who =
+        source + ": cameras[" + std::to_string(i) + "]" + (v.name.empty() ? "" : " ('" + v.name + "')");
+    if (j.contains("image")) {
+      if (!j["image"].is_string() || j["image"].get<std::string>().empty())
+        throw InputError(who + ": 'image' must be a non-empty string");
+      v.image = fileStem(j["image"].get<std::string>());
+    }
+    if (j.contains("region")) {
+      const auto& r = j["region"];
+      int val[4];
+      const char* keys[4] = {"x", "y", "width", "height"};
+      for (int k = 0; k < 4; ++k) {
+        if (!r.is_object() || !r.contains(keys[k]) || !r[keys[k]].is_number_integer())
+          throw InputError(who + ": missing integer field 'region." + keys[k] + "'");
+        val[k] = r[keys[k]].get<int>();
+      }
+      if (val[0] < 0 || val[1] < 0 || val[2] <= 0 || val[3] <= 0 || val[0] + val[2] > v.camera.width() ||
+          val[1] + val[3] > v.camera.height()) {
+        throw InputError(who + ": region " + std::to_string(val[2]) + "x" + std::to_string(val[3]) + " at (" +
+                         std::to_string(val[0]) + ", " + std::to_string(val[1]) + ") is not inside the " +
+                         std::to_string(v.camera.width()) + "x" + std::to_string(v.camera.height()) + " image");
+      }
+      v.region = cv::Rect(val[0], val[1], val[2], val[3]);
+    }
+    views.push_back(std::move(v));
+  }
+  return views;
+}
+
+std::vector<View> readViews(const std::string& cameras_json, std::string* units) {
+  return viewsFromJson(readJsonDocument(cameras_json), cameras_json, units);
+}
+
+void writeViews(const std::string& path, const std::vector<View>& views, const std::string& units) {
+  CameraSet cameras;
+  for (const View& v : views) {
+    cameras.push_back(v.camera);
+    cameras.back().setName(v.name);
+  }
+  nlohmann::json doc = camerasToJson(cameras, units);
+  for (size_t i = 0; i < views.size(); ++i) {
+    if (!views[i].image.empty()) doc["cameras"][i]["image"] = views[i].image;
+    const cv::Rect& r = views[i].region;
+    if (r.width > 0 && r.height > 0)
+      doc["cameras"][i]["region"] = {{"x", r.x}, {"y", r.y}, {"width", r.width}, {"height", r.height}};
+  }
+  writeTextAtomically(path, doc.dump(2) + "\n");
 }
 
 }  // namespace vdbscan

@@ -1,61 +1,26 @@
 #include "vdbscan/io/dataset.h"
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
 
 #include <algorithm>
-#include <cctype>
 #include <filesystem>
 #include <map>
-#include <sstream>
 
 namespace vdbscan {
 
 namespace fs = std::filesystem;
+using namespace io_internal;
 
 namespace {
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-bool isImageExtension(const std::string& ext, bool for_masks) {
-  static const char* const kImages[] = {".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm"};
-  static const char* const kMaskExtra[] = {".pbm", ".bmp", ".tif", ".tiff"};
-  const std::string e = lower(ext);
-  for (const char* k : kImages)
-    if (e == k) return true;
-  if (for_masks)
-    for (const char* k : kMaskExtra)
-      if (e == k) return true;
-  return false;
-}
-
-// Regular files directly in `folder`, sorted by file name.
-std::vector<fs::path> listFiles(const std::string& folder) {
-  std::vector<fs::path> files;
-  std::error_code ec;
-  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
-    if (it->is_regular_file(ec)) files.push_back(it->path());
-  }
-  if (ec) throw IoError(folder + ": cannot list folder: " + ec.message());
-  std::sort(files.begin(), files.end(),
-            [](const fs::path& a, const fs::path& b) { return a.filename() < b.filename(); });
-  return files;
-}
 
 // A camera name as an image base name: "view0001.png" and "view0001" both match view0001.png.
 std::string matchKey(const std::string& name) {
   const fs::path p(name);
-  return isImageExtension(p.extension().string(), true) ? p.stem().string() : name;
+  return isImageExtension(p.extension().string(), ImageKind::Mask) ? p.stem().string() : name;
 }
 
 std::string sizeText(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
@@ -73,7 +38,7 @@ std::string discoverCameraFile(const std::string& folder, const std::vector<fs::
   for (const auto& f : files) {
     const std::string name = f.filename().string();
     if (name == "cameras.json") return f.string();
-    const std::string lname = lower(name);
+    const std::string lname = lowercase(name);
     if (endsWith(lname, "_par.txt")) {
       par.push_back(f);
     } else if (endsWith(lname, ".txt") && lname.rfind("readme", 0) != 0 &&
@@ -105,6 +70,113 @@ std::string discoverCameraFile(const std::string& folder, const std::vector<fs::
   return "";
 }
 
+// One camera per image, by name or by order (camera files without views): `ds.cameras` in
+// image order, renamed to the images, and the views in the file's order.
+void matchCameras(Dataset& ds, CameraFileFormat format, const std::vector<View>& file_views,
+                  const std::vector<std::string>& stems, const std::vector<cv::Size>& sizes) {
+  if (file_views.size() != ds.image_paths.size()) {
+    throw InputError(ds.camera_file + ": holds " + std::to_string(file_views.size()) +
+                     " cameras but the folder " + ds.folder + " has " +
+                     std::to_string(ds.image_paths.size()) + " images");
+  }
+  const bool by_name = std::all_of(file_views.begin(), file_views.end(),
+                                   [](const View& v) { return !v.camera.name().empty(); });
+  std::vector<size_t> camera_of(ds.image_paths.size());
+  if (by_name) {
+    std::map<std::string, size_t> index;
+    for (size_t c = 0; c < file_views.size(); ++c) {
+      if (!index.emplace(matchKey(file_views[c].camera.name()), c).second) {
+        throw InputError(ds.camera_file + ": two cameras are named '" + file_views[c].camera.name() + "'");
+      }
+    }
+    for (size_t i = 0; i < stems.size(); ++i) {
+      const auto it = index.find(stems[i]);
+      if (it == index.end()) {
+        throw InputError(ds.camera_file + ": has no camera named '" + stems[i] + "' for image " +
+                         ds.image_paths[i]);
+      }
+      camera_of[i] = it->second;
+    }
+  } else {
+    for (size_t i = 0; i < camera_of.size(); ++i) camera_of[i] = i;
+  }
+  ds.views = file_views;
+  ds.image_of_view.assign(file_views.size(), -1);
+  for (size_t i = 0; i < ds.image_paths.size(); ++i) {
+    const Camera& src = file_views[camera_of[i]].camera;
+    const int w = sizes[i].width, h = sizes[i].height;
+    if (format == CameraFileFormat::Json) {
+      if (src.width() != w || src.height() != h) {
+        throw InputError("image " + ds.image_paths[i] + " is " + sizeText(w, h) + " but its camera " +
+                         (src.name().empty() ? "#" + std::to_string(camera_of[i] + 1)
+                                             : "'" + src.name() + "'") +
+                         " in " + ds.camera_file + " is " + sizeText(src.width(), src.height()));
+      }
+      ds.cameras.push_back(src);
+    } else {
+      // These formats carry no image size: the camera takes its image's.
+      Camera cam(src.K(), src.camFromWorld(), w, h, src.distortion());
+      cam.setName(src.name());
+      ds.cameras.push_back(std::move(cam));
+    }
+    View& view = ds.views[camera_of[i]];
+    view.camera = ds.cameras.back();
+    view.image = stems[i];
+    ds.image_of_view[camera_of[i]] = static_cast<int>(i);
+    ds.cameras.back().setName(stems[i]);
+  }
+}
+
+// Views (cameras.json with `image` or `region`): each view's image is its `image` field, else
+// the image named like the camera, else the one at its position. `ds.cameras` is filled when
+// every image has exactly one whole-image view.
+void matchViews(Dataset& ds, const std::vector<View>& file_views, const std::vector<std::string>& stems,
+                const std::vector<cv::Size>& sizes) {
+  std::map<std::string, int> by_stem;
+  for (size_t i = 0; i < stems.size(); ++i) by_stem[stems[i]] = static_cast<int>(i);
+  ds.views = file_views;
+  std::vector<int> views_of_image(stems.size(), 0);
+  bool whole = true;
+  for (size_t v = 0; v < ds.views.size(); ++v) {
+    View& view = ds.views[v];
+    int index = -1;
+    const std::string key = !view.image.empty() ? view.image : matchKey(view.name);
+    if (!key.empty()) {
+      const auto it = by_stem.find(key);
+      if (it == by_stem.end()) {
+        throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " ('" + view.name + "') needs image '" +
+                         key + "', which is not in " + ds.folder);
+      }
+      index = it->second;
+    } else {
+      if (ds.views.size() != ds.image_paths.size()) {
+        throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " names no image and the file has " +
+                         std::to_string(ds.views.size()) + " cameras for " + std::to_string(ds.image_paths.size()) +
+                         " images in " + ds.folder);
+      }
+      index = static_cast<int>(v);
+    }
+    const cv::Size& size = sizes[static_cast<size_t>(index)];
+    if (size.width != view.camera.width() || size.height != view.camera.height()) {
+      throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " ('" + view.name + "') is " +
+                       sizeText(view.camera.width(), view.camera.height()) + " but " +
+                       ds.image_paths[static_cast<size_t>(index)] + " is " + sizeText(size.width, size.height));
+    }
+    view.image = stems[static_cast<size_t>(index)];
+    ds.image_of_view.push_back(index);
+    ++views_of_image[static_cast<size_t>(index)];
+    whole = whole && view.effectiveRegion() == cv::Rect(0, 0, size.width, size.height);
+  }
+  if (whole && std::all_of(views_of_image.begin(), views_of_image.end(), [](int n) { return n == 1; })) {
+    ds.cameras.resize(stems.size());
+    for (size_t v = 0; v < ds.views.size(); ++v) {
+      const size_t i = static_cast<size_t>(ds.image_of_view[v]);
+      ds.cameras[i] = ds.views[v].camera;
+      ds.cameras[i].setName(stems[i]);
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<int> Dataset::goodViews() const {
@@ -125,12 +197,12 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   std::vector<std::string> stems;
   std::vector<cv::Size> sizes;
   for (const auto& f : files) {
-    if (!isImageExtension(f.extension().string(), false)) continue;
+    if (!isImageExtension(f.extension().string(), ImageKind::Photo)) continue;
     ds.image_paths.push_back(f.string());
     stems.push_back(f.stem().string());
   }
   if (ds.image_paths.empty()) {
-    throw InputError(folder + ": no images found (expected .png, .jpg, .jpeg, .ppm, .pgm or .pnm files)");
+    throw InputError(folder + ": no images found (expected " + imageExtensionList(ImageKind::Photo) + " files)");
   }
   for (size_t i = 1; i < stems.size(); ++i) {
     for (size_t j = 0; j < i; ++j) {
@@ -158,56 +230,28 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     }
   }
   const CameraFileFormat format = detectCameraFileFormat(ds.camera_file);
-  CameraSet file_cameras;
+  std::vector<View> file_views;
   if (format == CameraFileFormat::Json) {
-    file_cameras = readCamerasJson(ds.camera_file, &ds.units);
+    file_views = readViews(ds.camera_file, &ds.units);
   } else {
-    file_cameras = readCameras(ds.camera_file, sizes[0].width, sizes[0].height);
-  }
-  if (file_cameras.size() != ds.image_paths.size()) {
-    throw InputError(ds.camera_file + ": holds " + std::to_string(file_cameras.size()) +
-                     " cameras but the folder " + folder + " has " +
-                     std::to_string(ds.image_paths.size()) + " images");
-  }
-  const bool by_name = std::all_of(file_cameras.begin(), file_cameras.end(),
-                                   [](const Camera& c) { return !c.name().empty(); });
-  std::vector<size_t> camera_of(ds.image_paths.size());
-  if (by_name) {
-    std::map<std::string, size_t> index;
-    for (size_t c = 0; c < file_cameras.size(); ++c) {
-      if (!index.emplace(matchKey(file_cameras[c].name()), c).second) {
-        throw InputError(ds.camera_file + ": two cameras are named '" + file_cameras[c].name() + "'");
-      }
+    for (const Camera& c : readCameras(ds.camera_file, sizes[0].width, sizes[0].height)) {
+      View v;
+      v.name = c.name();
+      v.camera = c;
+      file_views.push_back(std::move(v));
     }
-    for (size_t i = 0; i < stems.size(); ++i) {
-      const auto it = index.find(stems[i]);
-      if (it == index.end()) {
-        throw InputError(ds.camera_file + ": has no camera named '" + stems[i] + "' for image " +
-                         ds.image_paths[i]);
-      }
-      camera_of[i] = it->second;
+  }
+  const bool shared = std::any_of(file_views.begin(), file_views.end(), [](const View& v) {
+    return !v.image.empty() || (v.region.width > 0 && v.region.height > 0);
+  });
+  if (shared) {
+    matchViews(ds, file_views, stems, sizes);
+    if (!options.shared_images && ds.cameras.empty()) {
+      throw InputError(ds.camera_file + ": its cameras are views that share images or see regions of them; "
+                                        "this command needs one camera per image");
     }
   } else {
-    for (size_t i = 0; i < camera_of.size(); ++i) camera_of[i] = i;
-  }
-  for (size_t i = 0; i < ds.image_paths.size(); ++i) {
-    const Camera& src = file_cameras[camera_of[i]];
-    const int w = sizes[i].width, h = sizes[i].height;
-    if (format == CameraFileFormat::Json) {
-      if (src.width() != w || src.height() != h) {
-        throw InputError("image " + ds.image_paths[i] + " is " + sizeText(w, h) + " but its camera " +
-                         (src.name().empty() ? "#" + std::to_string(camera_of[i] + 1)
-                                             : "'" + src.name() + "'") +
-                         " in " + ds.camera_file + " is " + sizeText(src.width(), src.height()));
-      }
-      ds.cameras.push_back(src);
-    } else {
-      // These formats carry no image size: the camera takes its image's.
-      Camera cam(src.K(), src.camFromWorld(), w, h, src.distortion());
-      cam.setName(src.name());
-      ds.cameras.push_back(std::move(cam));
-    }
-    ds.cameras.back().setName(stems[i]);
+    matchCameras(ds, format, file_views, stems, sizes);
   }
 
   // Masks.
@@ -220,7 +264,7 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   if (!masks_dir.empty()) {
     std::map<std::string, std::vector<fs::path>> by_stem;
     for (const auto& f : listFiles(masks_dir)) {
-      if (isImageExtension(f.extension().string(), true)) by_stem[f.stem().string()].push_back(f);
+      if (isImageExtension(f.extension().string(), ImageKind::Mask)) by_stem[f.stem().string()].push_back(f);
     }
     for (size_t i = 0; i < stems.size(); ++i) {
       const auto it = by_stem.find(stems[i]);
@@ -245,7 +289,7 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   // Middlebury list of the views with usable silhouettes.
   std::vector<fs::path> lists;
   for (const auto& f : files) {
-    if (endsWith(lower(f.filename().string()), "_good_silhouette_images.txt")) lists.push_back(f);
+    if (endsWith(lowercase(f.filename().string()), "_good_silhouette_images.txt")) lists.push_back(f);
   }
   if (lists.size() > 1) {
     throw InputError(folder + ": several good-silhouette lists (" + joinNames(lists) + ")");
@@ -253,16 +297,9 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   if (lists.size() == 1) {
     ds.good_silhouette_file = lists[0].string();
     ds.good_silhouette.assign(ds.image_paths.size(), false);
-    std::istringstream in(readTextFile(ds.good_silhouette_file));
-    std::string line;
-    int number = 0;
-    while (std::getline(in, line)) {
-      ++number;
-      const auto hash = line.find('#');
-      if (hash != std::string::npos) line.erase(hash);
-      std::istringstream words(line);
-      std::string name;
-      if (!(words >> name)) continue;
+    for (const TextLine& line : tokenizeLines(readTextFile(ds.good_silhouette_file))) {
+      const std::string& name = line.tokens[0];
+      const int number = line.number;
       const std::string stem = fs::path(name).stem().string();
       const auto it = std::find(stems.begin(), stems.end(), stem);
       if (it == stems.end()) {

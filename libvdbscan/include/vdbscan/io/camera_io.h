@@ -1,6 +1,6 @@
 // Camera-set files: Middlebury `*_par.txt`, plain lists of 3x4 projection matrices, and the
-// project's own `cameras.json`. Conventions and formats are documented in
-// docs/formats.md.
+// project's own `cameras.json`, whose cameras may be views that see one region of a shared
+// image. Conventions and formats are documented in docs/formats.md.
 //
 // Errors: IoError when a file cannot be read or written; InputError for malformed content,
 // with "FILE:LINE: problem" (wrong number count, non-numeric token, count line disagreeing
@@ -10,8 +10,10 @@
 #include "vdbscan/geometry/camera.h"
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
 #include <string>
+#include <vector>
 
 namespace vdbscan {
 
@@ -67,5 +69,37 @@ void writeCamerasJson(const std::string& path, const CameraSet& cameras,
 /// cannot hold.
 void writeMiddleburyPar(const std::string& path, const CameraSet& cameras,
                         const std::string& image_extension = ".png");
+
+/// One view of a multi-view set: a camera and the part of an image it sees. Ordinary cameras
+/// see a whole image of their own; virtual views are rectangular regions of one image, each
+/// with its own camera (the peg-in-hole paper's mirror rig: one camera sees the scene through
+/// four mirror faces as four views in one image).
+///
+/// Every view's camera works in the pixel coordinates of the WHOLE image it belongs to (Camera
+/// convention: (0,0) is the centre of the top-left pixel), so a virtual view's camera has the
+/// full image's width and height and its principal point may lie outside its region; `region`
+/// only says which pixels belong to the view.
+struct View {
+  std::string name;   ///< the camera's name ("" when the file gives none)
+  Camera camera;      ///< pixel coordinates of the whole image
+  std::string image;  ///< base name of the image (no folder, no extension); "" = match by name/order
+  /// Pixels of the image that belong to the view; empty (0x0) means the whole image.
+  cv::Rect region;
+  /// The region, or the whole image when none is given.
+  cv::Rect effectiveRegion() const;
+};
+
+/// Reads cameras.json with the two optional fields of each camera, `image` (the base name or
+/// file name of the image the view is in) and `region` ({"x","y","width","height"}, pixels,
+/// the top-left pixel of the region and its size); files without them are ordinary
+/// cameras.json files (one image per camera, whole image). InputError naming the file and the
+/// camera when `image` is not a non-empty string or a region is not four integers with
+/// positive size inside the camera's width x height.
+std::vector<View> readViews(const std::string& cameras_json, std::string* units = nullptr);
+/// The same from a parsed document; `source` names it in error messages.
+std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& source, std::string* units = nullptr);
+
+/// Writes views as cameras.json with their `image` and `region` fields (atomically).
+void writeViews(const std::string& path, const std::vector<View>& views, const std::string& units = "m");
 
 }  // namespace vdbscan

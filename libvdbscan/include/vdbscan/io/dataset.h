@@ -7,10 +7,14 @@
 //   FOLDER/masks/  optional: one mask per image, same base name, any image extension
 //
 // Cameras are matched to images by name when the camera file names every camera (Middlebury
-// par and cameras.json do), else by order.
+// par and cameras.json do), else by order. A cameras.json whose cameras carry `image` or
+// `region` fields (io/camera_io.h, View) describes views: several may share one image, each
+// seeing a region of it (a mirror rig); each view's image is its `image` field, else the image
+// named like the camera, else the image at its position.
 #pragma once
 
 #include "vdbscan/geometry/camera.h"
+#include "vdbscan/io/camera_io.h"
 
 #include <string>
 #include <vector>
@@ -23,6 +27,9 @@ struct DatasetOptions {
   std::string cameras_file;
   /// Mask folder to use instead of FOLDER/masks (`--masks DIR`); must exist when given.
   std::string masks_dir;
+  /// Accept views that share an image or see a region of it (Dataset::views). When false, such
+  /// a camera file is an InputError, so that every Dataset has one camera per image.
+  bool shared_images = false;
 };
 
 /// An opened data set; every vector is in image order.
@@ -36,7 +43,15 @@ struct Dataset {
   /// The camera file used.
   std::string camera_file;
   /// One camera per image, renamed to the image's base name; width and height are the image's.
+  /// Empty when the views do not give every image exactly one whole-image view (possible only
+  /// with DatasetOptions::shared_images): use `views` then.
   CameraSet cameras;
+  /// Every camera of the camera file as a view, in the file's order: its name in the file, its
+  /// camera (sized as its image), the base name of its image and the region it sees (empty:
+  /// the whole image).
+  std::vector<View> views;
+  /// One per view: the index of its image in image_paths.
+  std::vector<int> image_of_view;
   /// World unit when the camera file says it (cameras.json), else "".
   std::string units;
   /// The Middlebury `*_good_silhouette_images.txt` list used, or "" when there is none.
@@ -60,7 +75,9 @@ struct Dataset {
 ///
 /// Throws IoError when the folder (or an override) does not exist; InputError, naming the files,
 /// when: no image is found; no camera file is found; the numbers of cameras and images differ
-/// (both counts and both places are named); a named camera file has no camera for an image;
+/// (both counts and both places are named; for views: when a view names no image and the
+/// counts differ); a named camera file has no camera for an image (a view's image is missing);
+/// views share images or have regions and `shared_images` is false;
 /// an image's size differs from its camera's (cameras.json) or a mask's from its image's; a
 /// mask folder exists but lacks the mask of an image (or holds two for one image); the
 /// good-silhouette list names an image that is not in the folder.

@@ -14,7 +14,7 @@
 #include "vdbscan/multiview/marks.h"
 #include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/multiview/view_pairs.h"
-#include "vdbscan/calib/views.h"
+#include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
 

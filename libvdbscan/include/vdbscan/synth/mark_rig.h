@@ -15,7 +15,7 @@
 
 #include <Eigen/Core>
 
-#include "vdbscan/calib/views.h"
+#include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
 
