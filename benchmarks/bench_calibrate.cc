@@ -143,9 +143,7 @@ struct Simulated {
 const Simulated& simulated() {
   static const Simulated s = [] {
     Simulated r;
-    r.board.cols = 6;
-    r.board.rows = 8;
-    r.board.square = 30;
+    r.board = simulatedBoard();
     TurntableCaptureSpec spec;
     const Camera& full = spec.camera;
     Eigen::Matrix3d K = full.K();
@@ -154,16 +152,9 @@ const Simulated& simulated() {
     K(1, 2) = (full.cy() + 0.5) * 0.5 - 0.5;
     spec.camera = Camera(K, Eigen::Isometry3d::Identity(), full.width() / 2, full.height() / 2, full.distortion());
     spec.tilted_views = 24;
-    const ChessboardSpec board;
-    const TurntableCapture capture = makeTurntableCapture(spec, board);
+    const TurntableCapture capture = makeTurntableCapture(spec, r.board);
     r.size = cv::Size(capture.camera.width(), capture.camera.height());
-    ChessboardRenderOptions ro;
-    ro.supersampling = 2;
-    ro.blur_sigma_px = 0.8;
-    ro.noise_sigma = 2;
-    const ChessboardRenderer renderer(board, capture.camera, ro);
-    for (std::size_t i = 0; i < capture.cam_from_board.size(); ++i)
-      r.images.push_back(renderer.render(capture.cam_from_board[i], 10 + i));
+    r.images = renderTurntableCapture(capture, r.board, simulatedPhotoOptions(), 10);
     return r;
   }();
   return s;

@@ -20,25 +20,16 @@ TEST(Stereo, RecoversKnownRelativePose) {
   // 120 mm baseline, 8 degrees convergence, 12 board poses 900 mm away (synth/calibration_rig.h);
   // every board is wholly inside both images (the classic detector can take minutes on a
   // board cut by the image border).
-  const ChessboardSpec spec;  // 7x9 squares of 30 mm
-  const StereoRig rig = makeStereoRig(StereoRigSpec{}, spec);
+  const BoardSpec board = simulatedBoard();  // 7x9 squares of 30 mm
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, board);
   const Eigen::Isometry3d& right_from_left = rig.right_from_left;
-  BoardSpec board;
-  board.cols = 6;
-  board.rows = 8;
-  board.square = 30;
-  ChessboardRenderOptions ro;
-  ro.supersampling = 2;
-  ro.blur_sigma_px = 0.8;
-  ro.noise_sigma = 2;
-  const ChessboardRenderer rl(spec, rig.left, ro), rr(spec, rig.right, ro);
+  const StereoImages images = renderStereoRig(rig, board, simulatedPhotoOptions());
   DetectionOptions dopt;
   dopt.subpix_half_window = 7;
   std::vector<BoardDetection> dl, dr;
   for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
-    const Eigen::Isometry3d& T = rig.left_from_board[i];
-    dl.push_back(detectBoard(rl.render(T, 1 + i), board, dopt));
-    dr.push_back(detectBoard(rr.render(right_from_left * T, 100 + i), board, dopt));
+    dl.push_back(detectBoard(images.left[i], board, dopt));
+    dr.push_back(detectBoard(images.right[i], board, dopt));
     dl.back().name = "L" + std::to_string(i);
     dr.back().name = "R" + std::to_string(i);
   }
@@ -85,7 +76,7 @@ TEST(Stereo, RecoversKnownRelativePose) {
 // E and F follow cv::stereoCalibrate's conventions: exact pinhole projections of any point
 // satisfy x_right^T F x_left = 0, E = [t]x R, F(2,2) = 1.
 TEST(Stereo, EssentialAndFundamentalMatrices) {
-  const StereoRig rig = makeStereoRig(StereoRigSpec{}, ChessboardSpec{});
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, simulatedBoard());
   StereoResult r;
   r.left_camera = Camera(rig.left.K(), Eigen::Isometry3d::Identity(), 1280, 960);
   r.right_camera = Camera(rig.right.K(), rig.right_from_left, 1280, 960);

@@ -14,7 +14,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -30,17 +29,11 @@ constexpr double kNoisePx = 0.3;  // corner noise per coordinate, px (issue 5)
 constexpr int kRuns = 50;         // noisy repetitions (issue 5)
 
 const TurntableCapture& capture() {
-  static const TurntableCapture c = makeTurntableCapture(TurntableCaptureSpec{}, ChessboardSpec{});
+  static const TurntableCapture c = makeTurntableCapture(TurntableCaptureSpec{}, simulatedBoard());
   return c;
 }
 
-BoardSpec board() {
-  BoardSpec b;
-  b.cols = 6;
-  b.rows = 8;
-  b.square = 30;
-  return b;
-}
+BoardSpec board() { return simulatedBoard(); }
 
 // The simulated lens has radial distortion only (k1, k2); the model estimated matches it.
 IntrinsicsOptions simulatedLensModel() {
@@ -58,7 +51,7 @@ std::vector<BoardDetection> exactDetections() {
     d.name = (static_cast<int>(i) < c.positions ? "pos" : "tilt") + std::to_string(i);
     d.found = true;
     d.image_size = cv::Size(c.camera.width(), c.camera.height());
-    d.corners = projectInnerCorners(c.camera, c.cam_from_board[i], ChessboardSpec{});
+    d.corners = projectBoard(board(), c.camera, c.cam_from_board[i]);
     out.push_back(d);
   }
   return out;
@@ -91,11 +84,11 @@ TEST(Turntable, CaptureKeepsEveryBoardInsideTheImage) {
   ASSERT_EQ(c.positions, 24);
   ASSERT_EQ(c.cam_from_board.size(), 72u);
   for (std::size_t i = 0; i < c.cam_from_board.size(); ++i)
-    EXPECT_TRUE(boardInsideImage(c.camera, c.cam_from_board[i], ChessboardSpec{}, 10)) << "view " << i;
+    EXPECT_TRUE(boardInsideImage(c.camera, c.cam_from_board[i], board(), 10)) << "view " << i;
   // A board that cannot fit is refused with the view named.
   TurntableCaptureSpec tight;
   tight.distance = 150;
-  EXPECT_THROW(makeTurntableCapture(tight, ChessboardSpec{}), InputError);
+  EXPECT_THROW(makeTurntableCapture(tight, board()), InputError);
 }
 
 // Renders of a subset of the views (4 table positions and 4 tilted views, the most
@@ -103,22 +96,17 @@ TEST(Turntable, CaptureKeepsEveryBoardInsideTheImage) {
 TEST(Turntable, RendersAreDetectedToSubPixel) {
   const TurntableCapture& c = capture();
   const BoardSpec b = board();
-  ChessboardRenderOptions ro;
-  ro.supersampling = 2;
-  ro.blur_sigma_px = 0.8;
-  ro.noise_sigma = 2.0;
-  const ChessboardRenderer renderer(ChessboardSpec{}, c.camera, ro);
+  const ChessboardRenderer renderer(b, c.camera, simulatedPhotoOptions());
   DetectionOptions dopt;
   dopt.subpix_half_window = 7;  // squares are 60-150 px here
   Eigen::Isometry3d flip;
   flip.matrix() = b.flip();
   double ss = 0;
   int n = 0;
-  const auto t0 = std::chrono::steady_clock::now();
   for (int i : {0, 5, 11, 18, 24, 37, 50, 63}) {
     const BoardDetection d = detectBoard(renderer.render(c.cam_from_board[i], 100 + i), b, dopt);
     ASSERT_TRUE(d.found) << "view " << i << ": " << d.failure;
-    auto truth = projectInnerCorners(c.camera, c.cam_from_board[i], ChessboardSpec{});
+    auto truth = projectBoard(board(), c.camera, c.cam_from_board[i]);
     const auto truth_flipped = projectBoard(b, c.camera, c.cam_from_board[i] * flip);
     if ((truth_flipped[0] - d.corners[0]).norm() < (truth[0] - d.corners[0]).norm()) truth = truth_flipped;
     double vs = 0;
@@ -128,8 +116,7 @@ TEST(Turntable, RendersAreDetectedToSubPixel) {
     // Per view 0.2 px: well under the 0.3 px per coordinate (0.42 px radial) of the noise model.
     EXPECT_LT(std::sqrt(vs / truth.size()), 0.2) << "view " << i;
   }
-  std::printf("8 renders + detections in %.2f s; detected corners vs truth: rms %.4f px (radial)\n",
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), std::sqrt(ss / n));
+  std::printf("8 renders: detected corners vs truth: rms %.4f px (radial)\n", std::sqrt(ss / n));
   EXPECT_LT(std::sqrt(ss / n), 0.15);
 }
 
@@ -155,7 +142,6 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
   double worst_f = 0, worst_pp = 0, worst_deg = 0, worst_rel = 0, worst_reg_deg = 0, worst_reg_rel = 0;
   double worst_axis_deg = 0, worst_angle_deg = 0, ss_deg = 0, ss_rel = 0;
   const Eigen::Vector3d true_axis = c.cam_from_table.linear() * Eigen::Vector3d::UnitZ();
-  const auto t0 = std::chrono::steady_clock::now();
   for (int run = 0; run < kRuns; ++run) {
     std::mt19937 rng(1000 + run);
     std::normal_distribution<double> noise(0.0, kNoisePx);
@@ -204,8 +190,6 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
     worst_axis_deg = std::max(worst_axis_deg, std::acos(std::min(1.0, fit.axis_in_cam.dot(true_axis))) * 180 / M_PI);
   }
   const int samples = kRuns * c.positions;
-  std::printf("%d calibrations of %zu views in %.2f s\n", kRuns, exact.size(),
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   std::printf("worst of %d: focal %.4f %%, principal point %.3f px; axis %.4f deg, table angles %.4f deg\n", kRuns,
               100 * worst_f, worst_pp, worst_axis_deg, worst_angle_deg);
   std::printf("turntable poses as measured: worst %.4f deg %.4f %%, rms %.4f deg %.4f %%; regularised: worst %.4f deg "

@@ -59,20 +59,16 @@ TEST(CliCalibrate, OpenCvLeftImages) {
 // command line is the true one within 4 of its reported standard deviations.
 TEST(CliCalibrate, StereoFromSimulatedPairs) {
   const std::string dir = tempDir("cli_stereo_sim");
-  const ChessboardSpec spec;
+  const BoardSpec board = simulatedBoard();
   StereoRigSpec rs;
   rs.pairs = 6;
-  const StereoRig rig = makeStereoRig(rs, spec);
-  ChessboardRenderOptions ro;
-  ro.supersampling = 2;
-  ro.blur_sigma_px = 0.8;
-  ro.noise_sigma = 2;
-  const ChessboardRenderer rl(spec, rig.left, ro), rr(spec, rig.right, ro);
+  const StereoRig rig = makeStereoRig(rs, board);
+  const StereoImages images = renderStereoRig(rig, board, simulatedPhotoOptions());
   std::string left, right;
   for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
     const std::string l = dir + "/L" + std::to_string(i) + ".png", r = dir + "/R" + std::to_string(i) + ".png";
-    writeImage(l, rl.render(rig.left_from_board[i], 1 + i));
-    writeImage(r, rr.render(rig.right_from_left * rig.left_from_board[i], 100 + i));
+    writeImage(l, images.left[i]);
+    writeImage(r, images.right[i]);
     left += " " + shellQuote(l);
     right += " " + shellQuote(r);
   }

@@ -5,9 +5,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
-#include <cstdio>
-
 #include "vdbscan/synth/calibration_rig.h"
 
 namespace vdbscan {
@@ -24,7 +21,7 @@ TEST(ChessboardRenderer, AdaptiveSupersamplingChangesNothing) {
   d.k2 = 0.09;
   spec.camera = Camera(K, Eigen::Isometry3d::Identity(), 640, 480, d);
   spec.tilted_views = 4;
-  const ChessboardSpec board;
+  const BoardSpec board = simulatedBoard();
   const TurntableCapture capture = makeTurntableCapture(spec, board);
   for (int n : {2, 3}) {
     ChessboardRenderOptions full, adaptive;
@@ -33,15 +30,9 @@ TEST(ChessboardRenderer, AdaptiveSupersamplingChangesNothing) {
     full.blur_sigma_px = adaptive.blur_sigma_px = 0.8;
     full.noise_sigma = adaptive.noise_sigma = 2;
     const ChessboardRenderer rf(board, capture.camera, full), ra(board, capture.camera, adaptive);
-    double tf = 0, ta = 0;
     for (int i : {0, 7, 24, 25, 27}) {
-      const auto t0 = std::chrono::steady_clock::now();
       const cv::Mat a = rf.render(capture.cam_from_board[i], 5 + i);
-      const auto t1 = std::chrono::steady_clock::now();
       const cv::Mat b = ra.render(capture.cam_from_board[i], 5 + i);
-      const auto t2 = std::chrono::steady_clock::now();
-      tf += std::chrono::duration<double>(t1 - t0).count();
-      ta += std::chrono::duration<double>(t2 - t1).count();
       cv::Mat diff;
       cv::absdiff(a, b, diff);
       double worst = 0;
@@ -51,7 +42,6 @@ TEST(ChessboardRenderer, AdaptiveSupersamplingChangesNothing) {
       EXPECT_LE(worst, n == 2 ? 0.0 : 1.0) << "view " << i << ", " << n << "x" << n;
       EXPECT_LT(cv::countNonZero(diff), 10) << "view " << i;
     }
-    std::printf("%dx%d supersampling: every pixel %.3f s, adaptive %.3f s (5 views)\n", n, n, tf, ta);
   }
 }
 

@@ -151,6 +151,15 @@ std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_p
   return out;
 }
 
+std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
+                                          const Eigen::Isometry3d& cam_from_board) {
+  Camera c = camera;
+  c.setCamFromWorld(cam_from_board);
+  std::vector<Eigen::Vector2d> out;
+  for (const auto& X : board.objectPoints()) out.push_back(c.project(X));
+  return out;
+}
+
 void reverseCornerOrder(BoardDetection& detection) {
   std::reverse(detection.corners.begin(), detection.corners.end());
 }

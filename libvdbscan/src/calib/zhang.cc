@@ -202,15 +202,6 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
 
 using namespace calib_internal;
 
-std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
-                                          const Eigen::Isometry3d& cam_from_board) {
-  Camera c = camera;
-  c.setCamFromWorld(cam_from_board);
-  std::vector<Eigen::Vector2d> out;
-  for (const auto& X : board.objectPoints()) out.push_back(c.project(X));
-  return out;
-}
-
 namespace {
 
 void fillResiduals(ViewCalibration& view, const BoardDetection& det, const BoardSpec& board, const Camera& camera) {

@@ -25,12 +25,12 @@ Camera withoutPose(const Camera& c) {
 }
 
 // The centre of the inner corners in the board frame (the point the poses are placed by).
-Eigen::Vector3d innerCentre(const ChessboardSpec& board) {
-  return Eigen::Vector3d((board.squares_x - 2) * board.square_size / 2, (board.squares_y - 2) * board.square_size / 2, 0);
+Eigen::Vector3d innerCentre(const BoardSpec& board) {
+  return Eigen::Vector3d((board.cols - 1) * board.square / 2, (board.rows - 1) * board.square / 2, 0);
 }
 
 // A board centred at `centre` (camera frame) with rotation R (camera from board).
-Eigen::Isometry3d placeBoard(const Eigen::Matrix3d& R, const Eigen::Vector3d& centre, const ChessboardSpec& board) {
+Eigen::Isometry3d placeBoard(const Eigen::Matrix3d& R, const Eigen::Vector3d& centre, const BoardSpec& board) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = R;
   T.translation() = centre - R * innerCentre(board);
@@ -46,9 +46,9 @@ Eigen::Matrix3d tiltedRotation(double tilt, double dir, double spin) {
       .toRotationMatrix();
 }
 
-void requireInside(const Camera& camera, const Eigen::Isometry3d& pose, const ChessboardSpec& board, double margin_px,
-                   const std::string& what) {
-  if (!boardInsideImage(camera, pose, board, margin_px))
+void requireInside(const Camera& camera, const Eigen::Isometry3d& pose, const BoardSpec& board, double margin_px,
+                   double border_squares, const std::string& what) {
+  if (!boardInsideImage(camera, pose, board, margin_px, border_squares))
     throw InputError(what + ": the board is not wholly inside the " + std::to_string(camera.width()) + "x" +
                      std::to_string(camera.height()) + " image (margin " + std::to_string(margin_px) +
                      " px); move it further away or tilt it less");
@@ -66,9 +66,10 @@ void TurntableCaptureSpec::validate() const {
   if (!(tilt_deg >= 0 && tilt_deg < 80)) throw InputError("TurntableCaptureSpec.tilt_deg must be in [0, 80)");
   if (!(tilted_distance > 0)) throw InputError("TurntableCaptureSpec.tilted_distance must be > 0");
   if (!(tilted_shift >= 0)) throw InputError("TurntableCaptureSpec.tilted_shift must be >= 0");
+  if (!(border_squares >= 0)) throw InputError("TurntableCaptureSpec.border_squares must be >= 0");
 }
 
-TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const ChessboardSpec& board, double margin_px) {
+TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board, double margin_px) {
   spec.validate();
   board.validate();
   TurntableCapture c;
@@ -92,7 +93,7 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Ch
     Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
     turn.linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const Eigen::Isometry3d pose = c.cam_from_table * turn * face_up * centre;
-    requireInside(c.camera, pose, board, margin_px, "turntable position " + std::to_string(i));
+    requireInside(c.camera, pose, board, margin_px, spec.border_squares, "turntable position " + std::to_string(i));
     c.cam_from_board.push_back(pose);
     c.angles_rad.push_back(angle);
   }
@@ -106,14 +107,14 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Ch
     const Eigen::Matrix3d R = tiltedRotation(spec.tilt_deg * kDeg, dir, spin);
     const Eigen::Vector3d direction(-shift * std::sin(dir), shift * std::cos(dir), spec.tilted_distance);
     auto at = [&](double scale) { return placeBoard(R, scale * direction, board); };
-    requireInside(c.camera, at(1.0), board, margin_px, "tilted view " + std::to_string(k));
+    requireInside(c.camera, at(1.0), board, margin_px, spec.border_squares, "tilted view " + std::to_string(k));
     if (spec.fill_image) {
       // As a user fills the frame: bring the board closer along its line of sight until it
       // touches the margin (bisection on the distance; 1/256 of it is close enough).
       double inside = 1.0, outside = 0.05;
       for (int it = 0; it < 8; ++it) {
         const double mid = 0.5 * (inside + outside);
-        (boardInsideImage(c.camera, at(mid), board, margin_px) ? inside : outside) = mid;
+        (boardInsideImage(c.camera, at(mid), board, margin_px, spec.border_squares) ? inside : outside) = mid;
       }
       c.cam_from_board.push_back(at(inside));
     } else {
@@ -136,9 +137,10 @@ void StereoRigSpec::validate() const {
   if (pairs < 1) throw InputError("StereoRigSpec.pairs must be >= 1");
   if (!(board_centre_in_left.z() > 0)) throw InputError("StereoRigSpec.board_centre_in_left must have z > 0");
   if (!(tilt_deg >= 0 && tilt_deg < 80)) throw InputError("StereoRigSpec.tilt_deg must be in [0, 80)");
+  if (!(border_squares >= 0)) throw InputError("StereoRigSpec.border_squares must be >= 0");
 }
 
-StereoRig makeStereoRig(const StereoRigSpec& spec, const ChessboardSpec& board, double margin_px) {
+StereoRig makeStereoRig(const StereoRigSpec& spec, const BoardSpec& board, double margin_px) {
   spec.validate();
   board.validate();
   StereoRig rig;
@@ -149,18 +151,38 @@ StereoRig makeStereoRig(const StereoRigSpec& spec, const ChessboardSpec& board, 
     const double dir = i * 2 * M_PI / spec.pairs;
     const Eigen::Isometry3d pose =
         placeBoard(tiltedRotation(spec.tilt_deg * kDeg, dir, 0.3 * i), spec.board_centre_in_left, board);
-    requireInside(rig.left, pose, board, margin_px, "stereo pair " + std::to_string(i) + " (left)");
-    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, "stereo pair " + std::to_string(i) + " (right)");
+    requireInside(rig.left, pose, board, margin_px, spec.border_squares, "stereo pair " + std::to_string(i) + " (left)");
+    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, spec.border_squares, "stereo pair " + std::to_string(i) + " (right)");
     rig.left_from_board.push_back(pose);
   }
   return rig;
 }
 
-bool boardInsideImage(const Camera& camera, const Eigen::Isometry3d& cam_from_board, const ChessboardSpec& board,
-                      double margin_px) {
+std::vector<cv::Mat> renderTurntableCapture(const TurntableCapture& capture, const BoardSpec& board,
+                                            const ChessboardRenderOptions& options, std::uint32_t first_seed) {
+  const ChessboardRenderer renderer(board, capture.camera, options);
+  std::vector<cv::Mat> images;
+  for (std::size_t i = 0; i < capture.cam_from_board.size(); ++i)
+    images.push_back(renderer.render(capture.cam_from_board[i], first_seed + static_cast<std::uint32_t>(i)));
+  return images;
+}
+
+StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board, const ChessboardRenderOptions& options) {
+  const ChessboardRenderer left(board, rig.left, options), right(board, rig.right, options);
+  StereoImages images;
+  for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
+    const Eigen::Isometry3d& T = rig.left_from_board[i];
+    images.left.push_back(left.render(T, 1 + static_cast<std::uint32_t>(i)));
+    images.right.push_back(right.render(rig.right_from_left * T, 100 + static_cast<std::uint32_t>(i)));
+  }
+  return images;
+}
+
+bool boardInsideImage(const Camera& camera, const Eigen::Isometry3d& cam_from_board, const BoardSpec& board,
+                      double margin_px, double border_squares) {
   // The printed outline, sampled along its edges: with lens distortion the edges are curves.
-  const double s = board.square_size, m = board.margin * s;
-  const double x0 = -s - m, x1 = (board.squares_x - 1) * s + m, y0 = -s - m, y1 = (board.squares_y - 1) * s + m;
+  const double s = board.square, m = border_squares * s;
+  const double x0 = -s - m, x1 = board.cols * s + m, y0 = -s - m, y1 = board.rows * s + m;
   Camera cam = camera;
   cam.setCamFromWorld(cam_from_board);
   constexpr int kSamples = 16;
@@ -178,15 +200,6 @@ bool boardInsideImage(const Camera& camera, const Eigen::Isometry3d& cam_from_bo
         return false;
     }
   return true;
-}
-
-std::vector<Eigen::Vector2d> projectInnerCorners(const Camera& camera, const Eigen::Isometry3d& cam_from_board,
-                                                 const ChessboardSpec& board) {
-  Camera cam = camera;
-  cam.setCamFromWorld(cam_from_board);
-  std::vector<Eigen::Vector2d> out;
-  for (const auto& X : board.innerCorners()) out.push_back(cam.project(X));
-  return out;
 }
 
 }  // namespace vdbscan

@@ -13,18 +13,20 @@
 
 namespace vdbscan {
 
-void ChessboardSpec::validate() const {
-  if (squares_x < 3) throw InputError("ChessboardSpec.squares_x must be >= 3");
-  if (squares_y < 3) throw InputError("ChessboardSpec.squares_y must be >= 3");
-  if (!(square_size > 0) || !std::isfinite(square_size)) throw InputError("ChessboardSpec.square_size must be > 0");
-  if (!(margin >= 0)) throw InputError("ChessboardSpec.margin must be >= 0");
+BoardSpec simulatedBoard() {
+  BoardSpec b;
+  b.cols = 6;
+  b.rows = 8;
+  b.square = 30.0;
+  return b;
 }
 
-std::vector<Eigen::Vector3d> ChessboardSpec::innerCorners() const {
-  std::vector<Eigen::Vector3d> corners;
-  for (int j = 0; j < squares_y - 1; ++j)
-    for (int i = 0; i < squares_x - 1; ++i) corners.emplace_back(i * square_size, j * square_size, 0.0);
-  return corners;
+ChessboardRenderOptions simulatedPhotoOptions() {
+  ChessboardRenderOptions o;
+  o.supersampling = 2;
+  o.blur_sigma_px = 0.8;
+  o.noise_sigma = 2.0;
+  return o;
 }
 
 void ChessboardRenderOptions::validate() const {
@@ -33,11 +35,12 @@ void ChessboardRenderOptions::validate() const {
     if (!(v >= 0 && v <= 255)) throw InputError("ChessboardRenderOptions grey levels must be in 0..255");
   if (!(blur_sigma_px >= 0)) throw InputError("ChessboardRenderOptions.blur_sigma_px must be >= 0");
   if (!(noise_sigma >= 0)) throw InputError("ChessboardRenderOptions.noise_sigma must be >= 0");
+  if (!(border_squares >= 0)) throw InputError("ChessboardRenderOptions.border_squares must be >= 0");
 }
 
-ChessboardRenderer::ChessboardRenderer(const ChessboardSpec& board, const Camera& camera,
-                                       const ChessboardRenderOptions& options, Parallelism parallelism)
-    : board_(board), options_(options), parallelism_(parallelism), width_(camera.width()), height_(camera.height()) {
+ChessboardRenderer::ChessboardRenderer(const BoardSpec& board, const Camera& camera,
+                                       const ChessboardRenderOptions& options)
+    : board_(board), options_(options), width_(camera.width()), height_(camera.height()) {
   board_.validate();
   options_.validate();
   if (width_ <= 0 || height_ <= 0) throw InputError("ChessboardRenderer: camera has no image size");
@@ -45,7 +48,7 @@ ChessboardRenderer::ChessboardRenderer(const ChessboardSpec& board, const Camera
   grid_w_ = (width_ + kGridStep - 1) / kGridStep + 1;
   grid_h_ = (height_ + kGridStep - 1) / kGridStep + 1;
   grid_.resize(static_cast<std::size_t>(grid_w_) * grid_h_);
-  runWithThreads(parallelism_, [&] {
+  runWithThreads(options_.parallelism, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, grid_h_), [&](const tbb::blocked_range<int>& rows) {
       for (int gy = rows.begin(); gy != rows.end(); ++gy)
         for (int gx = 0; gx < grid_w_; ++gx) {
@@ -72,11 +75,12 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   const Eigen::Vector3d t = cam_from_board.translation();
   const Eigen::Vector3d normal = R.col(2);
   const double plane = normal.dot(t);
-  const double s = board_.square_size;
-  // Squares span [-s, (squares-1) s] from corner (0,0); the margin adds `margin` squares.
-  const double x0 = -s - board_.margin * s, x1 = (board_.squares_x - 1) * s + board_.margin * s;
-  const double y0 = -s - board_.margin * s, y1 = (board_.squares_y - 1) * s + board_.margin * s;
-  const double sx_max = (board_.squares_x - 1) * s, sy_max = (board_.squares_y - 1) * s;
+  const double s = board_.square;
+  // Squares span [-s, cols s] x [-s, rows s] from corner (0,0); the border adds border_squares.
+  const double m = options_.border_squares * s;
+  const double x0 = -s - m, x1 = board_.cols * s + m;
+  const double y0 = -s - m, y1 = board_.rows * s + m;
+  const double sx_max = board_.cols * s, sy_max = board_.rows * s;
   // Region of a board point: the cell (a, b) of the square grid inside the printed outline
   // (squares and margin; every cell clipped to the outline is convex), else one of four
   // convex background pieces (left of, right of, above, below the outline), or no hit.
@@ -127,7 +131,7 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   const std::size_t stride = static_cast<std::size_t>(width_) + 1;
   if (adaptive) {
     corner_region.resize(stride * (height_ + 1));
-    runWithThreads(parallelism_, [&] {
+    runWithThreads(options_.parallelism, [&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, height_ + 1), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y != rows.end(); ++y)
           for (int x = 0; x <= width_; ++x)
@@ -136,7 +140,7 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
     });
   }
   cv::Mat image(height_, width_, CV_32FC1);
-  runWithThreads(parallelism_, [&] {
+  runWithThreads(options_.parallelism, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
       for (int y = rows.begin(); y != rows.end(); ++y) {
         float* out = image.ptr<float>(y);
@@ -170,9 +174,8 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   return grey;
 }
 
-cv::Mat renderChessboard(const ChessboardSpec& board, const Camera& camera, const ChessboardRenderOptions& options,
-                         Parallelism parallelism) {
-  return ChessboardRenderer(board, camera, options, parallelism).render(camera.camFromWorld());
+cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options) {
+  return ChessboardRenderer(board, camera, options).render(camera.camFromWorld());
 }
 
 }  // namespace vdbscan

@@ -13,9 +13,11 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
 
@@ -91,6 +93,11 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
 std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_paths, const BoardSpec& board,
                                          const DetectionOptions& options = {}, Parallelism parallelism = {},
                                          Progress* progress = nullptr);
+
+/// The board's inner corners projected with `camera` (its intrinsics and distortion; its pose
+/// is ignored) at `cam_from_board`, pixels, in BoardSpec::objectPoints() order.
+std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
+                                          const Eigen::Isometry3d& cam_from_board);
 
 /// Reverses the corner order of a detection (see BoardSpec::flip()).
 void reverseCornerOrder(BoardDetection& detection);

@@ -113,8 +113,4 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
 std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection>& detections, const BoardSpec& board,
                                                 const Camera& intrinsics, bool covariance = true);
 
-/// Projects the board's corners with `camera` (intrinsics) at `cam_from_board`, pixels.
-std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
-                                          const Eigen::Isometry3d& cam_from_board);
-
 }  // namespace vdbscan

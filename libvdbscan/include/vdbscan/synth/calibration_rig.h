@@ -2,15 +2,19 @@
 // photograph of a turntable calibration (the board lying on the turning table, plus tilted
 // views held in front of the camera) and of a two-camera stereo rig.
 //
-// Frames and units: millimetres. The board frame is ChessboardSpec's (inner corner (0, 0) at
-// the origin, board plane z = 0, z pointing away from a camera that sees the board's front).
+// Frames and units: millimetres. The board frame is BoardSpec's (calib/board.h: inner corner
+// (0, 0) at the origin, board plane z = 0, z pointing away from a camera that sees the board's
+// front).
 // Camera frames are the project's (x right, y down the image, z along the optical axis). The
 // table frame has z up along the turntable axis and its origin on the table top at the axis.
 // Poses are cam_from_board, so the exact corner projections of view i are
-// camera.project(cam_from_board[i] * corner).
+// projectBoard(board, camera, cam_from_board[i]) (calib/board.h).
 #pragma once
 
+#include <cstdint>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -47,6 +51,9 @@ struct TurntableCaptureSpec {
   /// just fits in the image, as a user filling the frame would: large boards in the image pin
   /// the principal point down best.
   bool fill_image = true;
+  /// The printed white border around the squares, in squares (as the renderer's
+  /// ChessboardRenderOptions::border_squares): it must be inside the image too.
+  double border_squares = 1.0;
   void validate() const;  ///< InputError naming the bad field
 
   static Camera defaultCamera();
@@ -61,12 +68,15 @@ struct TurntableCapture {
   std::vector<double> angles_rad;
 };
 
+/// Renders every view of the capture with `options` (view i with noise seed first_seed + i).
+std::vector<cv::Mat> renderTurntableCapture(const TurntableCapture& capture, const BoardSpec& board,
+                                            const ChessboardRenderOptions& options, std::uint32_t first_seed = 1);
+
 /// Builds the capture for `board`. InputError when a view would put part of the board (its
 /// margin included) closer than `margin_px` to the image border or behind the camera: the
 /// classic detector is slow and unreliable on cut boards, so a usable capture keeps every
 /// board whole in the image.
-TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const ChessboardSpec& board,
-                                      double margin_px = 10);
+TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board, double margin_px = 10);
 
 /// A stereo rig: two cameras, `right_from_left` between them, both seeing the board at each of
 /// `pairs` poses: the board centre at `board_centre_in_left`, its normal tilted by `tilt_deg`
@@ -79,6 +89,7 @@ struct StereoRigSpec {
   /// mm, left camera frame; z > 0. Default: 900 mm ahead, 20 mm right (between the cameras).
   Eigen::Vector3d board_centre_in_left = Eigen::Vector3d(20, 0, 900);
   double tilt_deg = 31.5;  ///< board normal from the optical axis
+  double border_squares = 1.0;  ///< as TurntableCaptureSpec::border_squares
   void validate() const;   ///< InputError naming the bad field
 
   static Camera defaultLeft();
@@ -94,15 +105,19 @@ struct StereoRig {
 
 /// Builds the rig's poses for `board`; InputError as makeTurntableCapture() when a board is not
 /// wholly inside both images.
-StereoRig makeStereoRig(const StereoRigSpec& spec, const ChessboardSpec& board, double margin_px = 10);
+StereoRig makeStereoRig(const StereoRigSpec& spec, const BoardSpec& board, double margin_px = 10);
 
-/// True when the whole printed board (squares and white margin) at `cam_from_board` is in
-/// front of `camera` and at least `margin_px` inside its image.
-bool boardInsideImage(const Camera& camera, const Eigen::Isometry3d& cam_from_board, const ChessboardSpec& board,
-                      double margin_px);
+/// The rig's photographs, pair by pair.
+struct StereoImages {
+  std::vector<cv::Mat> left, right;
+};
+/// Renders every pair of `rig` with `options` (pair i: noise seed 1 + i on the left image,
+/// 100 + i on the right one).
+StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board, const ChessboardRenderOptions& options);
 
-/// Exact projections of the board's inner corners (ChessboardSpec::innerCorners() order).
-std::vector<Eigen::Vector2d> projectInnerCorners(const Camera& camera, const Eigen::Isometry3d& cam_from_board,
-                                                 const ChessboardSpec& board);
+/// True when the whole printed board (squares and a white border of `border_squares`) at
+/// `cam_from_board` is in front of `camera` and at least `margin_px` inside its image.
+bool boardInsideImage(const Camera& camera, const Eigen::Isometry3d& cam_from_board, const BoardSpec& board,
+                      double margin_px, double border_squares = 1.0);
 
 }  // namespace vdbscan

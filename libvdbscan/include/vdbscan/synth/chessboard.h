@@ -1,12 +1,11 @@
 // Simulated photographs of a planar calibration chessboard, for testing camera calibration
 // against an exact answer.
 //
-// Board frame (millimetres or any unit, the same as `square_size`): the board lies in the
-// plane z = 0; inner corner (i, j) (column i, row j, 0-based) is at (i * square, j * square, 0),
-// so the inner corners are exactly calib::BoardSpec::objectPoints() of a board with
-// squares_x - 1 by squares_y - 1 inner corners. The square that touches corner (0, 0) from
-// the -x/-y side is black; colours alternate. A white margin surrounds the squares (the
-// classic detector needs it); outside it is a uniform background.
+// The board is calib/board.h's BoardSpec (board frame, units of `square`): the board lies in
+// the plane z = 0 and inner corner (i, j) is at (i * square, j * square, 0), so a board of
+// cols x rows inner corners has (cols + 1) x (rows + 1) squares. The square that touches
+// corner (0, 0) from the -x/-y side is black; colours alternate. A white border surrounds the
+// squares (the classic detector needs it); outside it is a uniform background.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -17,21 +16,15 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "vdbscan/calib/board.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
 
-/// The printed board.
-struct ChessboardSpec {
-  int squares_x = 7;          ///< squares along board x (inner corners: squares_x - 1), >= 3
-  int squares_y = 9;          ///< squares along board y, >= 3
-  double square_size = 30.0;  ///< edge of a square, board units (mm), > 0
-  double margin = 1.0;        ///< width of the white border around the squares, in squares, >= 0
-  void validate() const;      ///< InputError naming the bad field
-  /// Inner corners in the board frame, row by row (x fastest), as OpenCV orders them.
-  std::vector<Eigen::Vector3d> innerCorners() const;
-};
+/// The board of the simulated captures (tests, benchmarks): 7 x 9 squares of 30 mm, i.e. 6 x 8
+/// inner corners.
+BoardSpec simulatedBoard();
 
 struct ChessboardRenderOptions {
   /// Samples per pixel along each axis, averaged (anti-aliasing), 1..16.
@@ -49,8 +42,17 @@ struct ChessboardRenderOptions {
   /// get their single value directly. The image is the same as with every pixel supersampled
   /// (see ChessboardRenderer::render) and several times faster to make.
   bool adaptive = true;
+  /// Width of the white border around the squares, in squares, >= 0.
+  double border_squares = 1.0;
+  /// Threads for the undistortion grid and the rows of a render; the image does not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
+
+/// The render options of the simulated photographs of the tests and benchmarks: 2 x 2
+/// supersampling, 0.8 px of optical blur, noise of 2 grey levels (the classic detector finds
+/// the corners of such renders within about 0.1 px of their exact projections).
+ChessboardRenderOptions simulatedPhotoOptions();
 
 /// Renders many views of one board through one lens. Undistortion (Camera::pixelToCameraDirection,
 /// a Newton iteration) is the expensive part, so it is done once at construction on a grid of
@@ -62,8 +64,7 @@ struct ChessboardRenderOptions {
 class ChessboardRenderer {
  public:
   /// `camera` gives K, distortion and image size (its pose is ignored).
-  ChessboardRenderer(const ChessboardSpec& board, const Camera& camera,
-                     const ChessboardRenderOptions& options = {}, Parallelism parallelism = {});
+  ChessboardRenderer(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options = {});
 
   /// 8-bit grey image (CV_8UC1) of the board at `cam_from_board` (board units). `seed`
   /// overrides options.seed for the noise so that views get independent noise.
@@ -71,9 +72,8 @@ class ChessboardRenderer {
   cv::Mat render(const Eigen::Isometry3d& cam_from_board) const { return render(cam_from_board, options_.seed); }
 
  private:
-  ChessboardSpec board_;
+  BoardSpec board_;
   ChessboardRenderOptions options_;
-  Parallelism parallelism_;
   int width_ = 0, height_ = 0;
   static constexpr int kGridStep = 4;  ///< pixels between exactly undistorted grid nodes
   int grid_w_ = 0, grid_h_ = 0;
@@ -82,7 +82,6 @@ class ChessboardRenderer {
 };
 
 /// One view: `camera.camFromWorld()` is taken as cam_from_board.
-cv::Mat renderChessboard(const ChessboardSpec& board, const Camera& camera,
-                         const ChessboardRenderOptions& options = {}, Parallelism parallelism = {});
+cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options = {});
 
 }  // namespace vdbscan
