@@ -1,14 +1,11 @@
 #include "vdbscan/synth/chessboard.h"
 
-#include <opencv2/imgproc.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <random>
 
+#include "photo_internal.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
@@ -48,15 +45,12 @@ ChessboardRenderer::ChessboardRenderer(const BoardSpec& board, const Camera& cam
   grid_w_ = (width_ + kGridStep - 1) / kGridStep + 1;
   grid_h_ = (height_ + kGridStep - 1) / kGridStep + 1;
   grid_.resize(static_cast<std::size_t>(grid_w_) * grid_h_);
-  runWithThreads(options_.parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, grid_h_), [&](const tbb::blocked_range<int>& rows) {
-      for (int gy = rows.begin(); gy != rows.end(); ++gy)
-        for (int gx = 0; gx < grid_w_; ++gx) {
-          const Eigen::Vector3d d =
-              camera.pixelToCameraDirection(Eigen::Vector2d(-0.5 + gx * kGridStep, -0.5 + gy * kGridStep));
-          grid_[static_cast<std::size_t>(gy) * grid_w_ + gx] = Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
-        }
-    });
+  parallelFor(0, grid_h_, options_.parallelism, {}, [&](std::int64_t gy) {
+    for (int gx = 0; gx < grid_w_; ++gx) {
+      const Eigen::Vector3d d =
+          camera.pixelToCameraDirection(Eigen::Vector2d(-0.5 + gx * kGridStep, -0.5 + static_cast<double>(gy) * kGridStep));
+      grid_[static_cast<std::size_t>(gy) * grid_w_ + gx] = Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
+    }
   });
 }
 
@@ -131,47 +125,29 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
   const std::size_t stride = static_cast<std::size_t>(width_) + 1;
   if (adaptive) {
     corner_region.resize(stride * (height_ + 1));
-    runWithThreads(options_.parallelism, [&] {
-      tbb::parallel_for(tbb::blocked_range<int>(0, height_ + 1), [&](const tbb::blocked_range<int>& rows) {
-        for (int y = rows.begin(); y != rows.end(); ++y)
-          for (int x = 0; x <= width_; ++x)
-            corner_region[y * stride + x] = region(ray(x - 0.5, y - 0.5));
-      });
+    parallelFor(0, height_ + 1, options_.parallelism, {}, [&](std::int64_t y) {
+      for (int x = 0; x <= width_; ++x) corner_region[y * stride + x] = region(ray(x - 0.5, y - 0.5));
     });
   }
   cv::Mat image(height_, width_, CV_32FC1);
-  runWithThreads(options_.parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, height_), [&](const tbb::blocked_range<int>& rows) {
-      for (int y = rows.begin(); y != rows.end(); ++y) {
-        float* out = image.ptr<float>(y);
-        for (int x = 0; x < width_; ++x) {
-          if (adaptive) {
-            const std::int64_t c = corner_region[y * stride + x];
-            if (c != kNoHit && c == corner_region[y * stride + x + 1] && c == corner_region[(y + 1) * stride + x] &&
-                c == corner_region[(y + 1) * stride + x + 1]) {
-              out[x] = static_cast<float>(sample(ray(x, y)));
-              continue;
-            }
-          }
-          double sum = 0;
-          for (int q = 0; q < n * n; ++q) sum += sample(ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5));
-          out[x] = static_cast<float>(sum / (n * n));
+  parallelFor(0, height_, options_.parallelism, {}, [&](std::int64_t yy) {
+    const int y = static_cast<int>(yy);
+    float* out = image.ptr<float>(y);
+    for (int x = 0; x < width_; ++x) {
+      if (adaptive) {
+        const std::int64_t c = corner_region[y * stride + x];
+        if (c != kNoHit && c == corner_region[y * stride + x + 1] && c == corner_region[(y + 1) * stride + x] &&
+            c == corner_region[(y + 1) * stride + x + 1]) {
+          out[x] = static_cast<float>(sample(ray(x, y)));
+          continue;
         }
       }
-    });
-  });
-  if (options_.blur_sigma_px > 0) cv::GaussianBlur(image, image, cv::Size(0, 0), options_.blur_sigma_px);
-  if (options_.noise_sigma > 0) {
-    std::mt19937 rng(seed);
-    std::normal_distribution<float> noise(0.0f, static_cast<float>(options_.noise_sigma));
-    for (int y = 0; y < height_; ++y) {
-      float* row = image.ptr<float>(y);
-      for (int x = 0; x < width_; ++x) row[x] += noise(rng);
+      double sum = 0;
+      for (int q = 0; q < n * n; ++q) sum += sample(ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5));
+      out[x] = static_cast<float>(sum / (n * n));
     }
-  }
-  cv::Mat grey;
-  image.convertTo(grey, CV_8UC1);  // rounds and saturates to 0..255
-  return grey;
+  });
+  return photo_internal::photograph(image, options_.blur_sigma_px, options_.noise_sigma, seed);
 }
 
 cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options) {

@@ -1,12 +1,10 @@
 #include "vdbscan/synth/mark_rig.h"
 
 #include <cmath>
-#include <random>
 
-#include <opencv2/imgproc.hpp>
-#include <tbb/parallel_for.h>
-
+#include "photo_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/parallel.h"
 
 namespace vdbscan {
 
@@ -78,7 +76,8 @@ cv::Mat renderMarkImage(const std::vector<View>& views, const MarkTarget& target
                          static_cast<int>(hi.x() - lo.x()) + 6, static_cast<int>(hi.y() - lo.y()) + 6);
       near(box & region).setTo(1);
     }
-    tbb::parallel_for(region.y, region.y + region.height, [&](int y) {
+    parallelFor(region.y, region.y + region.height, options.parallelism, {}, [&](std::int64_t yy) {
+      const int y = static_cast<int>(yy);
       float* row = img.ptr<float>(y);
       const std::uint8_t* mask = near.ptr<std::uint8_t>(y);
       const int n = options.supersampling;
@@ -105,18 +104,7 @@ cv::Mat renderMarkImage(const std::vector<View>& views, const MarkTarget& target
       }
     });
   }
-  if (options.blur_sigma_px > 0) cv::GaussianBlur(img, img, cv::Size(0, 0), options.blur_sigma_px);
-  if (options.noise_sigma > 0) {
-    std::mt19937 rng(options.seed);
-    std::normal_distribution<float> noise(0.0f, static_cast<float>(options.noise_sigma));
-    for (int y = 0; y < height; ++y) {
-      float* row = img.ptr<float>(y);
-      for (int x = 0; x < width; ++x) row[x] += noise(rng);
-    }
-  }
-  cv::Mat out;
-  img.convertTo(out, CV_8U);
-  return out;
+  return photo_internal::photograph(img, options.blur_sigma_px, options.noise_sigma, options.seed);
 }
 
 }  // namespace vdbscan

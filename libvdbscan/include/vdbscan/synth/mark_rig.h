@@ -15,6 +15,7 @@
 
 #include <Eigen/Core>
 
+#include "vdbscan/core/parallel.h"
 #include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
@@ -42,6 +43,8 @@ struct MarkRenderOptions {
   double noise_sigma = 2.0;       ///< grey levels, Gaussian
   std::uint32_t seed = 1;
   int mark_grey = 40, background_grey = 210;
+  /// Threads for the rows of the image; the image does not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
 
