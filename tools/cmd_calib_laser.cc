@@ -12,6 +12,7 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -74,12 +75,6 @@ void setup(CLI::App& app) {
                  "the scan from above (segments green, corners magenta, jumps cyan, board beams red)");
 }
 
-std::string ext(const std::string& path) {
-  std::string e = std::filesystem::path(path).extension().string();
-  for (auto& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
-
 nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
   nlohmann::json j = nlohmann::json::array();
   for (int r = 0; r < m.rows(); ++r) {
@@ -100,14 +95,7 @@ int run(Context& ctx) {
   if (args.scans.size() != args.images.size())
     throw InputError(std::to_string(args.scans.size()) + " scans but " + std::to_string(args.images.size()) +
                      " images: give one image per scan, in the same order");
-  Camera intrinsics;
-  const std::string ie = ext(args.intrinsics);
-  if (ie == ".txt") {
-    const cv::Size size = readImageSize(args.images.front());
-    intrinsics = readBouguetIntrinsics(args.intrinsics, size.width, size.height, args.one_based);
-  } else {
-    intrinsics = readIntrinsics(args.intrinsics);
-  }
+  const Camera intrinsics = readIntrinsics(args.intrinsics, readImageSize(args.images.front()), args.one_based);
   ctx.addInput(args.intrinsics);
   std::vector<LaserScan> scans;
   {

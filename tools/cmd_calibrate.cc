@@ -9,6 +9,7 @@
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan::cli {
 namespace {

@@ -92,29 +92,5 @@ TEST(Stereo, EssentialAndFundamentalMatrices) {
   }
 }
 
-TEST(Stereo, ImageListErrors) {
-  const std::string dir = test::tempDir("stereo_list");
-  EXPECT_THROW(readStereoImageList(dir + "/missing.xml"), IoError);
-  {
-    std::ofstream f(dir + "/pairs.txt");
-    f << "a.png b.png\n";
-  }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"), std::string::npos);
-  {
-    std::ofstream f(dir + "/none.yml");
-    f << "%YAML:1.0\n---\nimages: [ a.png ]\n";
-  }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"), std::string::npos);
-  {
-    std::ofstream f(dir + "/ok.yml");
-    f << "%YAML:1.0\n---\nimagelist: [ l1.png, r1.png, /abs/l2.png, r2.png ]\n";
-  }
-  const auto pairs = readStereoImageList(dir + "/ok.yml");
-  ASSERT_EQ(pairs.size(), 2u);
-  EXPECT_EQ(pairs[0].first, dir + "/l1.png");
-  EXPECT_EQ(pairs[1].first, "/abs/l2.png");
-  EXPECT_EQ(pairs[1].second, dir + "/r2.png");
-}
-
 }  // namespace
 }  // namespace vdbscan

@@ -19,6 +19,7 @@
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 #include "vdbscan/synth/calibration_rig.h"
 
 namespace vdbscan::test {

@@ -16,13 +16,6 @@ Vector6d poseToVector(const Eigen::Isometry3d& T);
 std::array<double, 9> intrinsicsToArray(const Camera& camera);
 Camera cameraFromArray(const std::array<double, 9>& a, int width, int height);
 
-/// Lower-case file name of `path` and whether it ends with `suffix` (output formats by name).
-std::string lowerFileName(const std::string& path);
-bool endsWith(const std::string& s, const std::string& suffix);
-/// K and the five distortion coefficients (k1 k2 p1 p2 k3) as OpenCV matrices.
-cv::Mat cvCameraMatrix(const Camera& camera);
-cv::Mat cvDistortion(const Camera& camera);
-
 struct BundleResult {
   int iterations = 0;
   int corners = 0;

@@ -1,6 +1,5 @@
 #include "vdbscan/calib/calibrate.h"
 
-#include <opencv2/core/persistence.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -12,6 +11,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 
@@ -228,95 +228,44 @@ nlohmann::json calibrationReportJson(const CalibrationResult& r) {
 
 namespace {
 
-void writeOpenCvStorage(const std::string& path, const CalibrationResult& r, bool xml) {
+OpenCvCalibration openCvCalibration(const CalibrationResult& r) {
   const IntrinsicsResult& in = r.intrinsics;
-  cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
-                                                (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
-  fs << "image_width" << in.camera.width() << "image_height" << in.camera.height();
-  fs << "board_width" << r.board.cols << "board_height" << r.board.rows << "square_size" << r.board.square;
-  fs << "camera_matrix" << calib_internal::cvCameraMatrix(in.camera);
-  fs << "distortion_coefficients" << calib_internal::cvDistortion(in.camera);
-  fs << "intrinsics_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(in.sigma.data())).clone();
-  fs << "avg_reprojection_error" << in.rms_px;
-  fs << "residual_std_x" << in.residual_sigma_x << "residual_std_y" << in.residual_sigma_y;
-  // One row per camera of the set: rvec, tvec (OpenCV's extrinsic_parameters layout).
-  cv::Mat ext(static_cast<int>(r.cameras.size()), 6, CV_64F);
-  for (std::size_t i = 0; i < r.cameras.size(); ++i) {
-    const Vector6d v = calib_internal::poseToVector(r.cameras[i].camFromWorld());
-    for (int k = 0; k < 6; ++k) ext.at<double>(static_cast<int>(i), k) = v[k];
-  }
-  if (!r.cameras.empty() && r.mode != CalibrationMode::IntrinsicsOnly) fs << "extrinsic_parameters" << ext;
-  std::vector<std::string> names;
-  for (const auto& c : r.cameras) names.push_back(c.name());
-  fs << "camera_names" << names;
-  writeTextAtomically(path, fs.releaseAndGetString());
+  OpenCvCalibration c;
+  c.camera = in.camera;
+  c.board_width = r.board.cols;
+  c.board_height = r.board.rows;
+  c.square_size = r.board.square;
+  c.intrinsics_sigma = in.sigma;
+  c.avg_reprojection_error = in.rms_px;
+  c.residual_std_x = in.residual_sigma_x;
+  c.residual_std_y = in.residual_sigma_y;
+  if (r.mode != CalibrationMode::IntrinsicsOnly)
+    for (const Camera& cam : r.cameras) c.extrinsics.push_back(calib_internal::poseToVector(cam.camFromWorld()));
+  for (const Camera& cam : r.cameras) c.camera_names.push_back(cam.name());
+  return c;
 }
 
 }  // namespace
 
 void writeCalibration(const std::string& path, const CalibrationResult& result) {
-  using calib_internal::endsWith;
-  const std::string name = calib_internal::lowerFileName(path);
-  if (endsWith(name, ".json")) {
-    writeCamerasJson(path, result.cameras, "mm");
-  } else if (endsWith(name, "_par.txt")) {
-    if (!result.intrinsics.camera.distortion().isZero())
-      throw InputError(path + ": the Middlebury _par.txt format cannot hold lens distortion; calibrate without "
-                              "distortion (--radial 0 --no-tangential) or write .json or .yml");
-    writeMiddleburyPar(path, result.cameras, ".png");
-  } else if (endsWith(name, ".yml") || endsWith(name, ".yaml")) {
-    writeOpenCvStorage(path, result, false);
-  } else if (endsWith(name, ".xml")) {
-    writeOpenCvStorage(path, result, true);
-  } else {
-    throw InputError(path + ": unknown camera-set format; use .json, _par.txt, .yml/.yaml or .xml");
+  switch (calibrationFileFormat(path)) {
+    case CalibrationFileFormat::CamerasJson:
+      writeCamerasJson(path, result.cameras, "mm");
+      return;
+    case CalibrationFileFormat::MiddleburyPar:
+      if (!result.intrinsics.camera.distortion().isZero())
+        throw InputError(path + ": the Middlebury _par.txt format cannot hold lens distortion; calibrate without "
+                                "distortion (--radial 0 --no-tangential) or write .json or .yml");
+      writeMiddleburyPar(path, result.cameras, ".png");
+      return;
+    case CalibrationFileFormat::OpenCvYaml:
+    case CalibrationFileFormat::OpenCvXml:
+      writeOpenCvCalibration(path, openCvCalibration(result));
+      return;
+    case CalibrationFileFormat::Unknown:
+      break;
   }
-}
-
-Camera readIntrinsics(const std::string& path) {
-  using calib_internal::endsWith;
-  const std::string name = calib_internal::lowerFileName(path);
-  if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
-  if (endsWith(name, ".json")) {
-    const CameraSet set = readCamerasJson(path);
-    if (set.empty()) throw InputError(path + ": camera set is empty");
-    const Camera& c = set.front();
-    return Camera(c.K(), Eigen::Isometry3d::Identity(), c.width(), c.height(), c.distortion());
-  }
-  if (!(endsWith(name, ".yml") || endsWith(name, ".yaml") || endsWith(name, ".xml")))
-    throw InputError(path + ": intrinsics must be a .json camera set or an OpenCV .yml/.yaml/.xml file");
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": not a readable OpenCV FileStorage file");
-  }
-  if (!fs.isOpened()) throw IoError(path + ": cannot open");
-  cv::Mat K, dist;
-  int width = 0, height = 0;
-  fs["camera_matrix"] >> K;
-  fs["distortion_coefficients"] >> dist;
-  fs["image_width"] >> width;
-  fs["image_height"] >> height;
-  if (K.rows != 3 || K.cols != 3) throw InputError(path + ": missing or malformed camera_matrix (3x3)");
-  if (width <= 0 || height <= 0) throw InputError(path + ": missing image_width / image_height");
-  K.convertTo(K, CV_64F);
-  Eigen::Matrix3d Ke;
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) Ke(a, b) = K.at<double>(a, b);
-  Distortion d;
-  if (!dist.empty()) {
-    dist.convertTo(dist, CV_64F);
-    const int n = static_cast<int>(dist.total());
-    if (n < 4) throw InputError(path + ": distortion_coefficients needs at least 4 values");
-    const double* v = dist.ptr<double>();
-    d.k1 = v[0];
-    d.k2 = v[1];
-    d.p1 = v[2];
-    d.p2 = v[3];
-    d.k3 = n > 4 ? v[4] : 0.0;
-  }
-  return Camera(Ke, Eigen::Isometry3d::Identity(), width, height, d);
+  throw InputError(path + ": unknown camera-set format; use .json, _par.txt, .yml/.yaml or .xml");
 }
 
 cv::Mat drawCalibrationOverlay(const CalibrationResult& result, int index) {

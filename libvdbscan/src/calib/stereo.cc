@@ -4,16 +4,14 @@
 #include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 
-#include <opencv2/core/persistence.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <memory>
 
 #include "calib_internal.h"
-#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 
@@ -218,38 +216,6 @@ Eigen::Matrix3d fundamentalMatrix(const StereoResult& r) {
   return F;
 }
 
-std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path) {
-  const std::string name = lowerFileName(path);
-  if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
-  if (!(endsWith(name, ".xml") || endsWith(name, ".yml") || endsWith(name, ".yaml")))
-    throw InputError(path + ": an image-pair list must be an OpenCV FileStorage .xml, .yml or .yaml file");
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception&) {
-    throw InputError(path + ": not a readable OpenCV FileStorage file");
-  }
-  if (!fs.isOpened()) throw IoError(path + ": cannot open");
-  const cv::FileNode list = fs["imagelist"];
-  if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
-  std::vector<std::string> names;
-  for (const auto& node : list) {
-    if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
-    names.push_back(node.string());
-  }
-  if (names.empty() || names.size() % 2 != 0)
-    throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +
-                     " names; it must list left, right, left, right, ...");
-  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  auto resolve = [&](const std::string& n) {
-    const std::filesystem::path p(n);
-    return (p.is_absolute() ? p : dir / p).string();
-  };
-  std::vector<std::pair<std::string, std::string>> pairs;
-  for (std::size_t i = 0; i < names.size(); i += 2) pairs.emplace_back(resolve(names[i]), resolve(names[i + 1]));
-  return pairs;
-}
-
 namespace {
 
 nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
@@ -295,8 +261,8 @@ nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
 }
 
 void writeStereoCalibration(const std::string& path, const StereoResult& r, const BoardSpec& board) {
-  const std::string name = lowerFileName(path);
-  if (endsWith(name, ".json")) {
+  const CalibrationFileFormat format = calibrationFileFormat(path);
+  if (format == CalibrationFileFormat::CamerasJson) {
     Camera left = r.left_camera, right = r.right_camera;
     left.setCamFromWorld(Eigen::Isometry3d::Identity());
     right.setCamFromWorld(r.right_from_left);
@@ -305,31 +271,23 @@ void writeStereoCalibration(const std::string& path, const StereoResult& r, cons
     writeCamerasJson(path, {left, right}, "mm");
     return;
   }
-  const bool xml = endsWith(name, ".xml");
-  if (!xml && !endsWith(name, ".yml") && !endsWith(name, ".yaml"))
+  if (format != CalibrationFileFormat::OpenCvYaml && format != CalibrationFileFormat::OpenCvXml)
     throw InputError(path + ": unknown stereo output format; use .json, .yml/.yaml or .xml");
-  cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
-                                                (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
-  auto toCv = [](const Eigen::Matrix3d& M) {
-    cv::Mat m(3, 3, CV_64F);
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) m.at<double>(a, b) = M(a, b);
-    return m;
-  };
-  fs << "image_width" << r.left_camera.width() << "image_height" << r.left_camera.height();
-  fs << "board_width" << board.cols << "board_height" << board.rows << "square_size" << board.square;
-  fs << "M1" << cvCameraMatrix(r.left_camera) << "D1" << cvDistortion(r.left_camera);
-  fs << "M2" << cvCameraMatrix(r.right_camera) << "D2" << cvDistortion(r.right_camera);
-  const Eigen::Vector3d t = r.right_from_left.translation();
-  fs << "R" << toCv(r.right_from_left.linear()) << "T" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-  fs << "E" << toCv(essentialMatrix(r)) << "F" << toCv(fundamentalMatrix(r));
-  fs << "rms" << r.rms_px << "pairs" << r.pairs;
-  fs << "M1_D1_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.left_sigma.data())).clone();
-  fs << "M2_D2_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.right_sigma.data())).clone();
-  cv::Mat sg(6, 1, CV_64F);
-  for (int k = 0; k < 6; ++k) sg.at<double>(k) = r.right_from_left_sigma[k];
-  fs << "rvec_T_std_deviations" << sg;
-  writeTextAtomically(path, fs.releaseAndGetString());
+  OpenCvStereoCalibration c;
+  c.left = r.left_camera;
+  c.right = r.right_camera;
+  c.board_width = board.cols;
+  c.board_height = board.rows;
+  c.square_size = board.square;
+  c.right_from_left = r.right_from_left;
+  c.E = essentialMatrix(r);
+  c.F = fundamentalMatrix(r);
+  c.rms = r.rms_px;
+  c.pairs = r.pairs;
+  c.left_sigma = r.left_sigma;
+  c.right_sigma = r.right_sigma;
+  c.right_from_left_sigma = r.right_from_left_sigma;
+  writeOpenCvStereoCalibration(path, c);
 }
 
 }  // namespace vdbscan

@@ -5,14 +5,13 @@
 #include <opencv2/calib3d.hpp>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
-#include <filesystem>
 #include <memory>
 #include <sstream>
 
 #include "calib_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 
@@ -67,28 +66,6 @@ Camera cameraFromArray(const std::array<double, 9>& a, int width, int height) {
   d.p2 = a[7];
   d.k3 = a[8];
   return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
-}
-
-std::string lowerFileName(const std::string& path) {
-  std::string s = std::filesystem::path(path).filename().string();
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-cv::Mat cvCameraMatrix(const Camera& camera) {
-  cv::Mat K(3, 3, CV_64F);
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = camera.K()(a, b);
-  return K;
-}
-
-cv::Mat cvDistortion(const Camera& camera) {
-  const Distortion& d = camera.distortion();
-  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
 }
 
 /// OpenCV's pinhole + distortion model on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is

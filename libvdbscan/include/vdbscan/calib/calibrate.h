@@ -78,16 +78,11 @@ nlohmann::json calibrationReportJson(const CalibrationResult& result);
 /// Writes the camera set atomically in the format its name asks for: `*.json` the project's
 /// cameras.json (units "mm"), `*_par.txt` Middlebury (InputError when the lens has distortion,
 /// which that format cannot hold: calibrate with radial 0 and no tangential terms), `*.yml`,
-/// `*.yaml` or `*.xml` OpenCV FileStorage (camera_matrix, distortion_coefficients, image size,
-/// per view rvec/tvec and their standard deviations). InputError for another extension.
+/// `*.yaml` or `*.xml` OpenCV FileStorage (io/opencv_calibration.h: camera_matrix,
+/// distortion_coefficients, image size, the intrinsics' standard deviations, per view rvec and
+/// tvec). InputError for another extension. Known intrinsics for CalibrationOptions come from
+/// io/opencv_calibration.h's readIntrinsics().
 void writeCalibration(const std::string& path, const CalibrationResult& result);
-
-/// Reads intrinsics (K, distortion, image size) for the extrinsics-only mode: the first camera
-/// of a camera set (`.json`, via io/camera_io.h), or an OpenCV FileStorage file (`.yml`,
-/// `.yaml`, `.xml`) with camera_matrix, distortion_coefficients (4, 5 or more; only the
-/// first five are used) and image_width / image_height, as written by writeCalibration() and by
-/// OpenCV's calibration sample. IoError when unreadable, InputError when a field is missing.
-Camera readIntrinsics(const std::string& path);
 
 /// Draws the detected corners (green circles) and the reprojected ones (red crosses) on the
 /// image of view `index` (read from its path), 8-bit BGR.

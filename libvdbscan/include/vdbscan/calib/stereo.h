@@ -56,12 +56,6 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
 Eigen::Matrix3d essentialMatrix(const StereoResult& result);
 Eigen::Matrix3d fundamentalMatrix(const StereoResult& result);
 
-/// Reads an image-pair list as OpenCV's stereo sample takes it (`stereo_calib.xml`: a
-/// FileStorage `.xml`/`.yml`/`.yaml` with a sequence `imagelist` of left, right, left, right,
-/// ... names). Relative names are taken relative to the list's folder. IoError when
-/// unreadable, InputError when `imagelist` is missing, empty or of odd length.
-std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path);
-
 /// The JSON report: pairs used and skipped, joint RMS, each camera's intrinsics with standard
 /// deviations (after the joint fit), right_from_left as rotation vector (rad) and translation
 /// (board units) with standard deviations, baseline, E and F.
