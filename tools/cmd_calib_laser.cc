@@ -11,6 +11,7 @@
 #include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/opencv_calibration.h"
 
@@ -73,16 +74,6 @@ void setup(CLI::App& app) {
                  "Write a PNG per view: board outline (green), detected image lines (blue), laser points "
                  "projected with the estimate (red on the board, yellow elsewhere); and SCAN_profile.png, "
                  "the scan from above (segments green, corners magenta, jumps cyan, board beams red)");
-}
-
-nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
-  nlohmann::json j = nlohmann::json::array();
-  for (int r = 0; r < m.rows(); ++r) {
-    nlohmann::json row = nlohmann::json::array();
-    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    j.push_back(row);
-  }
-  return j;
 }
 
 std::string fmt(const char* f, double a, double b = 0, double c = 0) {

@@ -80,12 +80,7 @@ void DetectionOptions::validate() const {
 BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options) {
   board.validate();
   options.validate();
-  if (image.empty()) throw InputError("detectBoard: empty image");
-  cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  else grey = image;
-  if (grey.depth() != CV_8U) throw InputError("detectBoard: expected an 8-bit image");
+  const cv::Mat grey = greyImage8(image, "detectBoard");
 
   BoardDetection d;
   d.image_size = grey.size();

@@ -10,6 +10,9 @@
 
 #include "calib_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/lens.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/opencv_calibration.h"
 
@@ -19,16 +22,14 @@ using namespace calib_internal;
 
 namespace {
 
-// Projection with OpenCV's model of a camera-frame point p (intrinsics[9]).
+// Pixel of a camera-frame point p by the lens model (geometry/lens.h) on intrinsics[9] (fx fy
+// cx cy, then k1 k2 p1 p2 k3).
 template <typename T>
 void projectCamera(const T* intr, const T* p, T* uv) {
-  const T x = p[0] / p[2], y = p[1] / p[2];
-  const T r2 = x * x + y * y;
-  const T radial = T(1) + r2 * (intr[4] + r2 * (intr[5] + r2 * intr[8]));
-  const T xd = x * radial + T(2) * intr[6] * x * y + intr[7] * (r2 + T(2) * x * x);
-  const T yd = y * radial + intr[6] * (r2 + T(2) * y * y) + T(2) * intr[7] * x * y;
-  uv[0] = intr[0] * xd + intr[2];
-  uv[1] = intr[1] * yd + intr[3];
+  T xd, yd;
+  distortNormalized(intr + 4, p[0] / p[2], p[1] / p[2], &xd, &yd);
+  const T k[5] = {intr[0], intr[1], intr[2], intr[3], T(0)};
+  normalizedToPixel(k, xd, yd, &uv[0], &uv[1]);
 }
 
 template <typename T>
@@ -225,12 +226,6 @@ nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>&
   return j;
 }
 
-nlohmann::json matrixJson(const Eigen::Matrix3d& M) {
-  nlohmann::json j = nlohmann::json::array();
-  for (int a = 0; a < 3; ++a) j.push_back({M(a, 0), M(a, 1), M(a, 2)});
-  return j;
-}
-
 }  // namespace
 
 nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
@@ -253,7 +248,7 @@ nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
                           {"rvec_sigma", {sg[0], sg[1], sg[2]}},
                           {"tvec_sigma", {sg[3], sg[4], sg[5]}},
                           {"R", matrixJson(r.right_from_left.linear())},
-                          {"angle_deg", Eigen::AngleAxisd(r.right_from_left.linear()).angle() * 180.0 / M_PI}};
+                          {"angle_deg", rotationAngleDeg(r.right_from_left.linear())}};
   j["baseline"] = r.baseline;
   j["E"] = matrixJson(essentialMatrix(r));
   j["F"] = matrixJson(fundamentalMatrix(r));

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/rigid.h"
 
 namespace vdbscan {
 
@@ -14,8 +15,6 @@ void TurntableFitOptions::validate() const {
 }
 
 namespace {
-
-double rotationAngle(const Eigen::Matrix3d& R) { return Eigen::AngleAxisd(R).angle(); }
 
 Eigen::Isometry3d axisRotation(const Eigen::Vector3d& axis, const Eigen::Vector3d& point, double angle) {
   Eigen::Isometry3d A = Eigen::Isometry3d::Identity();
@@ -34,7 +33,7 @@ std::vector<bool> resolveCornerOrder(std::vector<Eigen::Isometry3d>& poses, cons
   for (std::size_t i = 1; i < poses.size(); ++i) {
     const Eigen::Isometry3d alt = poses[i] * flip;
     const Eigen::Matrix3d prev = poses[i - 1].linear();
-    if (rotationAngle(prev.transpose() * alt.linear()) < rotationAngle(prev.transpose() * poses[i].linear())) {
+    if (rotationErrorDeg(prev, alt.linear()) < rotationErrorDeg(prev, poses[i].linear())) {
       poses[i] = alt;
       flipped[i] = true;
     }
@@ -61,9 +60,9 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
     u[i] = M.translation();
     const Eigen::Matrix3d D = Q[i] - Eigen::Matrix3d::Identity();
     S += D.transpose() * D;
-    largest = std::max(largest, rotationAngle(Q[i]));
+    largest = std::max(largest, rotationAngleDeg(Q[i]));
   }
-  if (largest < 1e-6) throw InputError("turntable: all board poses are the same; the table did not turn");
+  if (largest < 1e-6 * 180.0 / M_PI) throw InputError("turntable: all board poses are the same; the table did not turn");
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
   Eigen::Vector3d axis = eig.eigenvectors().col(0).normalized();
 
@@ -128,12 +127,12 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
   fit.cam_from_world.resize(n);
   for (int i = 0; i < n; ++i) {
     const Eigen::Isometry3d model = axisRotation(axis, fit.axis_point_in_cam, fit.angles_rad[i]) * fit.cam_from_board0;
-    const double dr = rotationAngle(model.linear().transpose() * poses[i].linear());
+    const double dr = rotationErrorDeg(model.linear(), poses[i].linear());
     rot2 += dr * dr;
     tr2 += (model.translation() - poses[i].translation()).squaredNorm();
     fit.cam_from_world[i] = options.regularize ? model : poses[i];
   }
-  fit.rms_rotation_deg = std::sqrt(rot2 / n) * 180.0 / M_PI;
+  fit.rms_rotation_deg = std::sqrt(rot2 / n);
   fit.rms_translation = std::sqrt(tr2 / n);
   return fit;
 }

@@ -11,6 +11,7 @@
 
 #include "calib_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
 #include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
@@ -68,7 +69,7 @@ Camera cameraFromArray(const std::array<double, 9>& a, int width, int height) {
   return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
 }
 
-/// OpenCV's pinhole + distortion model on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
+/// The lens model (geometry/lens.h) on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
 /// fx * aspect_ and intrinsics[1] is ignored (and held constant by the caller).
 struct ReprojectionCost {
   ReprojectionCost(const Eigen::Vector2d& observed, const Eigen::Vector3d& point, double aspect)
@@ -82,14 +83,12 @@ struct ReprojectionCost {
     p[0] += pose[3];
     p[1] += pose[4];
     p[2] += pose[5];
-    const T x = p[0] / p[2], y = p[1] / p[2];
-    const T r2 = x * x + y * y;
-    const T radial = T(1) + r2 * (intr[4] + r2 * (intr[5] + r2 * intr[8]));
-    const T xd = x * radial + T(2) * intr[6] * x * y + intr[7] * (r2 + T(2) * x * x);
-    const T yd = y * radial + intr[6] * (r2 + T(2) * y * y) + T(2) * intr[7] * x * y;
-    const T fy = aspect_ > 0 ? intr[0] * T(aspect_) : intr[1];
-    residual[0] = intr[0] * xd + intr[2] - T(observed_.x());
-    residual[1] = fy * yd + intr[3] - T(observed_.y());
+    T xd, yd, u, v;
+    distortNormalized(intr + 4, p[0] / p[2], p[1] / p[2], &xd, &yd);  // k1 k2 p1 p2 k3 follow fx fy cx cy
+    const T k[5] = {intr[0], aspect_ > 0 ? intr[0] * T(aspect_) : intr[1], intr[2], intr[3], T(0)};
+    normalizedToPixel(k, xd, yd, &u, &v);
+    residual[0] = u - T(observed_.x());
+    residual[1] = v - T(observed_.y());
     return true;
   }
 

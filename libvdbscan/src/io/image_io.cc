@@ -201,4 +201,14 @@ void writeImage(const std::string& path, const cv::Mat& image) {
   writeTextAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
+cv::Mat greyImage8(const cv::Mat& image, const std::string& who) {
+  if (image.empty()) throw InputError(who + ": empty image");
+  cv::Mat grey;
+  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  else grey = image;
+  if (grey.depth() != CV_8U || grey.channels() != 1) throw InputError(who + ": expected an 8-bit image");
+  return grey;
+}
+
 }  // namespace vdbscan

@@ -4,20 +4,16 @@
 #include <cmath>
 #include <filesystem>
 #include <regex>
-#include <sstream>
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
-namespace laser_io_internal {
+namespace {
 
-std::string lowerExtension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
+using namespace io_internal;
 
 /// The numbers between the brackets of "NAME = [ ... ]" in `text`; InputError when absent.
 std::vector<double> bracketNumbers(const std::string& text, const std::string& name, const std::string& path) {
@@ -27,24 +23,17 @@ std::vector<double> bracketNumbers(const std::string& text, const std::string& n
   std::string body = m[2].str();
   for (char& c : body)
     if (c == ';' || c == ',') c = ' ';
-  std::istringstream in(body);
   std::vector<double> v;
-  std::string tok;
-  while (in >> tok) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stod(tok, &used));
-      if (used != tok.size()) throw std::invalid_argument(tok);
-    } catch (const std::exception&) {
-      throw InputError(path, 0, name + ": '" + tok + "' is not a number");
+  for (const TextLine& line : tokenizeLines(body, false))
+    for (const std::string& tok : line.tokens) {
+      double x = 0;
+      if (!parseFiniteDouble(tok, &x)) throw InputError(path, 0, name + ": '" + tok + "' is not a number");
+      v.push_back(x);
     }
-  }
   return v;
 }
 
-}  // namespace laser_io_internal
-
-using namespace laser_io_internal;
+}  // namespace
 
 Eigen::Vector3d RangeProfile::point(int i) const {
   return ranges[i] * Eigen::Vector3d(std::cos(angles[i]), std::sin(angles[i]), 0.0);
@@ -63,23 +52,13 @@ RangeProfile readHokuyoLog(const std::string& path, double first_angle_deg, doub
   const std::string text = readTextFile(path);
   RangeProfile p;
   p.name = std::filesystem::path(path).stem().string();
-  std::istringstream in(text);
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    const auto b = line.find_first_not_of(" \t\r");
-    if (b == std::string::npos) continue;
-    const std::string tok = line.substr(b, line.find_last_not_of(" \t\r") - b + 1);
-    double r;
-    try {
-      std::size_t used = 0;
-      r = std::stod(tok, &used);
-      if (used != tok.size()) throw std::invalid_argument(tok);
-    } catch (const std::exception&) {
-      throw InputError(path, number, "'" + tok + "' is not a range");
-    }
-    if (!(r >= 0) || !std::isfinite(r)) throw InputError(path, number, "range " + tok + " is negative or not finite");
+  for (const TextLine& line : tokenizeLines(text, false)) {
+    std::string tok = line.tokens[0];
+    for (std::size_t k = 1; k < line.tokens.size(); ++k) tok += " " + line.tokens[k];
+    double r = 0;
+    if (line.tokens.size() != 1 || !parseFiniteDouble(line.tokens[0], &r))
+      throw InputError(path, line.number, "'" + tok + "' is not a range");
+    if (!(r >= 0)) throw InputError(path, line.number, "range " + tok + " is negative");
     p.angles.push_back((first_angle_deg + step_deg * static_cast<double>(p.ranges.size())) * M_PI / 180.0);
     p.ranges.push_back(r);
   }
@@ -93,25 +72,13 @@ std::vector<Eigen::Vector3d> readPointFile(const std::string& path) {
   if (ext == ".ply") {
     pts = readMesh(path).vertices;
   } else if (ext == ".xyz" || ext == ".txt") {
-    std::istringstream in(readTextFile(path));
-    std::string line;
-    int number = 0;
-    while (std::getline(in, line)) {
-      ++number;
-      const auto hash = line.find('#');
-      if (hash != std::string::npos) line.resize(hash);
-      std::istringstream ls(line);
-      std::string a;
-      if (!(ls >> a)) continue;
+    for (const TextLine& line : tokenizeLines(readTextFile(path))) {
+      if (line.tokens.size() < 3) throw InputError(path, line.number, "expected 'x y z'");
       Eigen::Vector3d q;
-      std::string b, c;
-      if (!(ls >> b >> c)) throw InputError(path, number, "expected 'x y z'");
-      try {
-        q = Eigen::Vector3d(std::stod(a), std::stod(b), std::stod(c));
-      } catch (const std::exception&) {
-        throw InputError(path, number, "'" + a + " " + b + " " + c + "' is not three numbers");
-      }
-      if (!q.allFinite()) throw InputError(path, number, "coordinate not finite");
+      for (int k = 0; k < 3; ++k)
+        if (!parseFiniteDouble(line.tokens[k], &q[k]))
+          throw InputError(path, line.number,
+                           "'" + line.tokens[0] + " " + line.tokens[1] + " " + line.tokens[2] + "' is not three numbers");
       pts.push_back(q);
     }
   } else {

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 namespace image_lines_internal {
@@ -193,14 +194,10 @@ bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector
 
 std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam, const ImageLineOptions& o) {
   o.validate();
-  if (image.empty()) throw InputError("detectImageLines: empty image");
+  const cv::Mat grey = greyImage8(image, "detectImageLines");
   if (image.cols != cam.width() || image.rows != cam.height())
     throw InputError("detectImageLines: image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
                      " but the camera is " + std::to_string(cam.width()) + "x" + std::to_string(cam.height()));
-  cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  else grey = image;
-  if (grey.depth() != CV_8U) throw InputError("detectImageLines: 8-bit image expected");
   cv::Mat edges;
   cv::Canny(grey, edges, o.canny_low, o.canny_high);
   std::vector<cv::Vec3f> hough;  // rho, theta, votes

@@ -11,6 +11,7 @@
 #include <Eigen/SVD>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/rigid.h"
 
 namespace vdbscan {
 namespace laser_camera_internal {
@@ -416,8 +417,7 @@ std::vector<PlaneConstraint> matchPointsToPlanes(const std::vector<PlaneConstrai
 }
 
 double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate) {
-  const Eigen::Matrix3d D = truth.rotation().transpose() * estimate.rotation();
-  return Eigen::AngleAxisd(D).angle() * 180.0 / M_PI;
+  return rotationErrorDeg(truth.rotation(), estimate.rotation());
 }
 
 double translationErrorPercent(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate) {

@@ -12,6 +12,7 @@
 
 #include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 
@@ -172,12 +173,7 @@ std::vector<Eigen::Vector2d> subpixelEdgePoints(const cv::Mat& grey, const std::
 
 std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, const MarkDetectionOptions& options) {
   options.validate();
-  if (image.empty()) throw InputError("detectMarks: empty image");
-  cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  else grey = image;
-  if (grey.depth() != CV_8U) throw InputError("detectMarks: the image must be 8-bit");
+  const cv::Mat grey = greyImage8(image, "detectMarks");
   const cv::Rect whole(0, 0, grey.cols, grey.rows);
   const cv::Rect region = (region_in.width > 0 && region_in.height > 0) ? (region_in & whole) : whole;
   if (region.width < 3 || region.height < 3) return {};

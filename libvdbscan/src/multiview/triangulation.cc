@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
 
@@ -27,7 +28,7 @@ void checkInput(const std::vector<const Camera*>& cameras, const std::vector<Eig
   if (cameras.size() < 2) throw InputError("triangulation needs at least 2 views");
 }
 
-/// The camera model of geometry/camera.h for Ceres, on a fixed camera; the point is free.
+/// The camera model (geometry/lens.h) for Ceres, on a fixed camera; the point is free.
 struct PointReprojection {
   PointReprojection(const Camera& cam, const Eigen::Vector2d& observed) : observed_(observed) {
     const Eigen::Matrix3d R = cam.camFromWorld().linear();
@@ -43,13 +44,11 @@ struct PointReprojection {
   bool operator()(const T* X, T* residual) const {
     T p[3];
     for (int r = 0; r < 3; ++r) p[r] = T(R_[3 * r]) * X[0] + T(R_[3 * r + 1]) * X[1] + T(R_[3 * r + 2]) * X[2] + T(t_[r]);
-    const T x = p[0] / p[2], y = p[1] / p[2];
-    const T r2 = x * x + y * y;
-    const T radial = T(1) + r2 * (T(d_[0]) + r2 * (T(d_[1]) + r2 * T(d_[4])));
-    const T xd = x * radial + T(2 * d_[2]) * x * y + T(d_[3]) * (r2 + T(2) * x * x);
-    const T yd = y * radial + T(d_[2]) * (r2 + T(2) * y * y) + T(2 * d_[3]) * x * y;
-    residual[0] = T(k_[0]) * xd + T(k_[4]) * yd + T(k_[2]) - T(observed_.x());
-    residual[1] = T(k_[1]) * yd + T(k_[3]) - T(observed_.y());
+    T xd, yd, u, v;
+    distortNormalized(d_, p[0] / p[2], p[1] / p[2], &xd, &yd);
+    normalizedToPixel(k_, xd, yd, &u, &v);
+    residual[0] = u - T(observed_.x());
+    residual[1] = v - T(observed_.y());
     return true;
   }
 

@@ -33,4 +33,8 @@ cv::Size readImageSize(const std::string& path);
 /// IoError when the file cannot be written.
 void writeImage(const std::string& path, const cv::Mat& image);
 
+/// `image` as 8-bit grey (CV_8UC1) for the detectors: a grey image as it is (not copied), BGR
+/// and BGRA converted. InputError "<who>: empty image" or "<who>: expected an 8-bit image".
+cv::Mat greyImage8(const cv::Mat& image, const std::string& who);
+
 }  // namespace vdbscan

@@ -132,8 +132,9 @@ std::vector<PlaneConstraint> matchPointsToPlanes(
     const Eigen::Isometry3d& guess, double max_angle_deg = 1.0, double ambiguity = 2.0,
     const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {});
 
-/// Rotation error angle(R_true^T R_est) in degrees, and translation error |t - t_est| / |t|
-/// in percent: the paper's e_rot and e_tr.
+/// The paper's e_rot and e_tr: the rotation error angle(R_true^T R_est) in degrees (geometry/
+/// rigid.h's rotationErrorDeg on the rotations), and the translation error |t - t_est| / |t| in
+/// percent.
 double rotationErrorDeg(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
 double translationErrorPercent(const Eigen::Isometry3d& truth, const Eigen::Isometry3d& estimate);
 
