@@ -85,8 +85,9 @@ void BM_OpenCvDetect(benchmark::State& state) {
   if (paths.empty()) return state.SkipWithError("VDBSCAN_DATA not set");
   DetectionOptions opt;
   opt.detector = state.range(0) ? DetectorKind::SectorBased : DetectorKind::Classic;
+  opt.parallelism = Parallelism{static_cast<int>(state.range(1))};
   for (auto _ : state) {
-    auto d = detectBoards(paths, BoardSpec::parse("9x6", 25), opt, Parallelism{static_cast<int>(state.range(1))});
+    auto d = detectBoards(paths, BoardSpec::parse("9x6", 25), opt);
     benchmark::DoNotOptimize(d);
   }
   state.SetLabel(std::string(state.range(0) ? "sb" : "classic") + ", 13 views, " + std::to_string(state.range(1)) +

@@ -33,9 +33,9 @@ void BM_LaserCalibration(benchmark::State& state) {
   opt.analytic_jacobian = state.range(1) != 0;
   double rms = 0;
   for (auto _ : state) {
-    const LaserCalibrationSummary r = calibrateLaserCamera(s.constraints, opt);
+    LaserCalibrationSummary r;
+    benchmark::DoNotOptimize(calibrateLaserCamera(s.constraints, opt, &r));
     rms = r.final_rms;
-    benchmark::DoNotOptimize(r);
   }
   state.counters["rms_mm"] = rms;
   state.SetLabel(std::to_string(state.range(0)) + " lines, " + (opt.analytic_jacobian ? "analytic" : "autodiff") +
@@ -60,7 +60,8 @@ void protocolRow(const char* label, double x, int lines, double noise, int trial
     so.lines = lines;
     so.image_noise_px = noise;
     const LineScene sc = simulateLineScene(so, rng);
-    const LaserCalibrationSummary r = calibrateLaserCamera(sc.constraints);
+    LaserCalibrationSummary r;
+    calibrateLaserCamera(sc.constraints, {}, &r);
     rot.push_back(rotationErrorDeg(sc.cam_from_laser, r.cam_from_laser));
     tr.push_back(translationErrorPercent(sc.cam_from_laser, r.cam_from_laser));
     degenerate += r.degenerate;

@@ -105,10 +105,11 @@ void BM_Ours(benchmark::State& state) {
   TriangulationOptions opt;
   opt.refine = refine;
   opt.covariance = refine;
+  opt.parallelism = Parallelism{1};
   std::vector<TriangulatedPoint> r;
   const std::clock_t t0 = std::clock();
   for (auto _ : state) {
-    r = triangulatePoints(data().cameras, obs, opt, Parallelism{1});
+    r = triangulatePoints(data().cameras, obs, opt);
     benchmark::DoNotOptimize(r);
   }
   const double per_run = static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC / static_cast<double>(state.iterations());

@@ -1,35 +1,30 @@
 // `vdbscan calib-laser --scans ... --images ... --intrinsics FILE --out TRANSFORM.json`:
 // laser–camera extrinsic calibration (docs/laser-camera.md).
-#include <cstdio>
 #include <filesystem>
-#include <sstream>
 
 #include "command.h"
+#include "enum_flags.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/laser/image_lines.h"
 #include "vdbscan/laser/laser_board.h"
 #include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
-#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan::cli {
 namespace {
 
+// Flags bound to the library's options (their defaults are the library's), and the inputs.
 struct CalibLaserArgs {
   std::vector<std::string> scans, images;
   std::string intrinsics, out, overlays;
-  std::string board = "";
+  std::string board;
   double square = 0;
   bool one_based = false;
   std::vector<double> guess;
-  std::string loss = "none";
-  double loss_scale = 10;
-  double inlier_distance = 40;
-  double margin = 1.0;
-  std::string detector = "classic";
+  BoardLaserOptions options;
 } args;
 
 void setup(CLI::App& app) {
@@ -62,24 +57,23 @@ void setup(CLI::App& app) {
                  "(default: the closed-form estimate)")
       ->delimiter(',')
       ->expected(6);
-  app.add_option("--loss", args.loss, "Robust loss: none, huber or cauchy")->check(CLI::IsMember({"none", "huber", "cauchy"}));
-  app.add_option("--loss-scale", args.loss_scale, "Robust loss scale, scan units")->check(CLI::PositiveNumber);
-  app.add_option("--inlier-distance", args.inlier_distance,
-                 "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
+  BoardLaserOptions& o = args.options;
+  addEnumOption(app, "--loss", o.calibration.loss, "Robust loss");
+  app.add_option("--loss-scale", o.calibration.loss_scale, "Robust loss scale, scan units")
+      ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  app.add_option("--margin", args.margin, "Board outline: the inner-corner grid grown by this many squares")
+  app.add_option("--inlier-distance", o.inlier_distance,
+                 "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--margin", o.outline_margin_squares, "Board outline: the inner-corner grid grown by this many squares")
+      ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--detector", args.detector, "Chessboard detector: classic or sb")->check(CLI::IsMember({"classic", "sb"}));
+  addEnumOption(app, "--detector", o.detection.detector, "Chessboard detector");
   app.add_option("--overlays", args.overlays,
                  "Write a PNG per view: board outline (green), detected image lines (blue), laser points "
                  "projected with the estimate (red on the board, yellow elsewhere); and SCAN_profile.png, "
                  "the scan from above (segments green, corners magenta, jumps cyan, board beams red)");
-}
-
-std::string fmt(const char* f, double a, double b = 0, double c = 0) {
-  char buf[160];
-  std::snprintf(buf, sizeof(buf), f, a, b, c);
-  return buf;
 }
 
 int run(Context& ctx) {
@@ -98,13 +92,9 @@ int run(Context& ctx) {
     for (const auto& p : args.images) ctx.addInput(p);
   }
 
-  BoardLaserOptions opt;
+  BoardLaserOptions opt = args.options;
   opt.board = BoardSpec::parse(args.board, args.square);
-  opt.detection.detector = parseDetectorKind(args.detector);
-  opt.calibration.loss = parseLaserLoss(args.loss);
-  opt.calibration.loss_scale = args.loss_scale;
-  opt.inlier_distance = args.inlier_distance;
-  opt.outline_margin_squares = args.margin;
+  opt.parallelism = ctx.parallelism;
   if (!args.guess.empty()) {
     opt.calibration.use_initial_guess = true;
     Eigen::Vector3d rv(args.guess[0], args.guess[1], args.guess[2]);
@@ -118,34 +108,29 @@ int run(Context& ctx) {
   par["constraint"] = "board";
   par["board"] = args.board;
   par["square"] = args.square;
-  par["loss"] = args.loss;
-  par["loss_scale"] = args.loss_scale;
-  par["inlier_distance"] = args.inlier_distance;
-  par["margin_squares"] = args.margin;
-  par["detector"] = args.detector;
+  par["loss"] = toString(opt.calibration.loss);
+  par["loss_scale"] = opt.calibration.loss_scale;
+  par["inlier_distance"] = opt.inlier_distance;
+  par["margin_squares"] = opt.outline_margin_squares;
+  par["detector"] = toString(opt.detection.detector);
   par["guess"] = args.guess;
 
   BoardLaserResult result;
   {
     Timer t(ctx, "calibrate");
-    result = calibrateWithBoard(scans, args.images, intrinsics, opt, ctx.parallelism, ctx.progress);
+    result = calibrateWithBoard(scans, args.images, intrinsics, opt, ctx.progress);
   }
   const LaserCalibrationSummary& s = result.summary;
   if (s.degenerate)
     throw InputError("calib-laser: degenerate data, the transform is not determined: " + s.degeneracy);
 
+  // The transform file (docs/formats.md): the estimate and its uncertainty from the summary.
+  const nlohmann::json summary = result.toJson();
   nlohmann::json out;
-  const Eigen::Isometry3d& T = s.cam_from_laser;
-  const Eigen::Quaterniond q(T.rotation());
-  out["cam_from_laser"] = {{"rotation", matrixJson(T.rotation())},
-                           {"quaternion_xyzw", {q.x(), q.y(), q.z(), q.w()}},
-                           {"translation", {T.translation().x(), T.translation().y(), T.translation().z()}}};
+  for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma", "rms",
+                          "constraints"})
+    out[key] = summary[key];
   out["units"] = "scan units (mm for Hokuyo logs)";
-  out["covariance_tangent"] = matrixJson(s.covariance);
-  out["rotation_sigma_deg"] = s.rotation_sigma_deg;
-  out["translation_sigma"] = s.translation_sigma;
-  out["rms"] = s.final_rms;
-  out["constraints"] = s.constraints;
   {
     Timer t(ctx, "write");
     writeTextAtomically(args.out, out.dump(2) + "\n");
@@ -166,54 +151,14 @@ int run(Context& ctx) {
         const LaserScan& scan = scans[k];
         const std::string ppath =
             (std::filesystem::path(args.overlays) / (scan.name + "_profile.png")).string();
+        if (!scan.profile) continue;  // point files have no profile to draw
         writeImage(ppath, drawProfile(*scan.profile, analyseProfile(*scan.profile), result.views[k].beams));
         ctx.addOutput(ppath);
       }
   }
 
-  auto& sum = ctx.report["summary"];
-  sum["cam_from_laser"] = out["cam_from_laser"];
-  sum["rotation_sigma_deg"] = s.rotation_sigma_deg;
-  sum["translation_sigma"] = s.translation_sigma;
-  sum["initial_rms"] = s.initial_rms;
-  sum["rms"] = s.final_rms;
-  sum["max_abs_residual"] = s.max_abs_residual;
-  sum["termination"] = s.termination;
-  sum["iterations"] = s.iterations;
-  sum["initialisation"] = s.initialisation;
-  sum["rcond"] = s.rcond;
-  sum["constraints"] = s.constraints;
-  sum["used_views"] = result.used_views;
-  sum["fraction_inside"] = result.fraction_inside;
-  nlohmann::json views = nlohmann::json::array();
-  for (const auto& v : result.views) {
-    nlohmann::json j = {{"image", v.image}, {"scan", v.scan}, {"used", v.board_found && !v.plane.points_in_laser.empty()}};
-    if (!v.failure.empty()) j["failure"] = v.failure;
-    if (v.board_found) {
-      j["board_rms_px"] = v.board_rms_px;
-      j["board_distance"] = std::abs(v.plane.offset);
-      j["laser_points"] = v.plane.points_in_laser.size();
-      j["projected_inside"] = v.projected_inside;
-      j["rms"] = v.rms;
-    }
-    views.push_back(j);
-  }
-  sum["views"] = views;
-
-  const Eigen::AngleAxisd aa(T.rotation());
-  ctx.print(std::to_string(result.used_views) + " of " + std::to_string(result.views.size()) + " views used, " +
-            std::to_string(s.constraints) + " laser points on the boards; RMS " +
-            fmt("%.2f -> %.2f (max %.2f)", s.initial_rms, s.final_rms, s.max_abs_residual) + ", " +
-            std::to_string(s.iterations) + " iterations, " + s.termination);
-  ctx.print("  cam_from_laser: rotation " + fmt("%.3f deg", aa.angle() * 180 / M_PI) + " about " +
-            fmt("(%.4f, %.4f, %.4f)", aa.axis().x(), aa.axis().y(), aa.axis().z()) + ", translation " +
-            fmt("(%.1f, %.1f, %.1f)", T.translation().x(), T.translation().y(), T.translation().z()));
-  ctx.print("  sigma: rotation " + fmt("%.3f deg", s.rotation_sigma_deg) + ", translation " +
-            fmt("%.1f", s.translation_sigma) + "; rcond " + fmt("%.3g", s.rcond));
-  ctx.print("  " + fmt("%.1f %%", 100 * result.fraction_inside) +
-            " of the board's laser points project inside the board outline");
-  for (const auto& v : result.views)
-    if (!v.failure.empty()) ctx.print("  " + v.image + ": " + v.failure);
+  ctx.report["summary"] = summary;
+  ctx.print(result.briefReport());
   ctx.print("  wrote " + args.out);
   return kExitOk;
 }

@@ -6,8 +6,10 @@
 #include <sstream>
 
 #include "command.h"
+#include "enum_flags.h"
 #include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/multiview/measure_marks.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/core/atomic_file.h"
@@ -18,19 +20,15 @@
 namespace vdbscan::cli {
 namespace {
 
-struct TriangulateCliOptions {
+// Flags bound to the library's options (their defaults are the library's), and the inputs.
+struct TriangulateArgs {
   std::string dataset;
   std::string out;
   std::string pair_out;
   std::string cameras;
-  std::string polarity = "dark";
-  double max_epipolar_px = 1.5;
-  double pixel_sigma = 0.1;
-  double max_rms_px = 1.0;
-  double min_area = 12;
-  double max_area = 40000;
   std::string simulate;
-  double sim_noise = 2.0;
+  MarkMeasurementOptions options;
+  MarkRenderOptions render;
 } opt;
 
 void setup(CLI::App& app) {
@@ -51,31 +49,19 @@ void setup(CLI::App& app) {
   app.add_option("--out", opt.out, "3-D points from all views (.ply, .obj)");
   app.add_option("--pair-out", opt.pair_out, "Also write the points from the chosen pair of views");
   app.add_option("--cameras", opt.cameras, "Camera file to use instead of DATASET/cameras.json");
-  app.add_option("--polarity", opt.polarity, "dark (marks darker than the background) | bright")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"dark", "bright"}));
-  app.add_option("--max-epipolar", opt.max_epipolar_px, "Largest distance of a match from its epipolar line, px")
+  MarkMeasurementOptions& o = opt.options;
+  addEnumOption(app, "--polarity", o.detection.polarity, "Marks darker than the background, or brighter");
+  app.add_option("--max-epipolar", o.matching.max_epipolar_px, "Largest distance of a match from its epipolar line, px")
       ->capture_default_str();
-  app.add_option("--pixel-sigma", opt.pixel_sigma, "Noise of a mark centre, px (scales the covariances)")
+  app.add_option("--pixel-sigma", o.triangulation.pixel_sigma, "Noise of a mark centre, px (scales the covariances)")
       ->capture_default_str();
-  app.add_option("--max-rms", opt.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")->capture_default_str();
-  app.add_option("--min-area", opt.min_area, "Smallest mark area, px^2")->capture_default_str();
-  app.add_option("--max-area", opt.max_area, "Largest mark area, px^2")->capture_default_str();
+  app.add_option("--max-rms", o.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")->capture_default_str();
+  app.add_option("--min-area", o.detection.min_area_px, "Smallest mark area, px^2")->capture_default_str();
+  app.add_option("--max-area", o.detection.max_area_px, "Largest mark area, px^2")->capture_default_str();
   app.add_option("--simulate-mirror-rig", opt.simulate,
                  "Write a simulated mirror-rig data set (rig.png, cameras.json, truth.json) to this folder and exit");
-  app.add_option("--noise", opt.sim_noise, "With --simulate-mirror-rig: image noise, grey levels")->capture_default_str();
-}
-
-nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-nlohmann::json pointJson(const TriangulatedPoint& p) {
-  nlohmann::json cov = nlohmann::json::array();
-  for (int k = 0; k < 9; ++k) cov.push_back(p.covariance(k / 3, k % 3));
-  return {{"point_in_world", vec(p.point_in_world)},
-          {"sigma", vec(p.covariance.diagonal().cwiseSqrt())},
-          {"covariance", cov},
-          {"rms_px", p.rms_px},
-          {"max_angle_deg", p.max_angle_deg}};
+  app.add_option("--noise", opt.render.noise_sigma, "With --simulate-mirror-rig: image noise, grey levels")
+      ->capture_default_str();
 }
 
 int simulate(Context& ctx) {
@@ -83,8 +69,8 @@ int simulate(Context& ctx) {
     throw InputError("--simulate-mirror-rig writes a data set and takes no DATASET or --out");
   const std::vector<View> views = mirrorRigViews();
   const MarkTarget target = gridMarkTarget(5, 4, 15, 1.5, {0, 5});
-  MarkRenderOptions ro;
-  ro.noise_sigma = opt.sim_noise;
+  MarkRenderOptions ro = opt.render;
+  ro.parallelism = ctx.parallelism;
   ro.validate();
   std::vector<View> named = views;
   for (View& v : named) v.image = "rig";
@@ -96,10 +82,10 @@ int simulate(Context& ctx) {
   truth["units"] = "mm";
   truth["mark_radius"] = target.radius;
   truth["points_in_world"] = nlohmann::json::array();
-  for (const auto& c : target.centers_in_world) truth["points_in_world"].push_back(vec(c));
+  for (const auto& c : target.centers_in_world) truth["points_in_world"].push_back(vectorJson(c));
   writeTextAtomically(dir + "/truth.json", truth.dump(2) + "\n");
   for (const char* f : {"/rig.png", "/cameras.json", "/truth.json"}) ctx.addOutput(dir + f);
-  ctx.report["parameters"] = {{"noise", opt.sim_noise}, {"marks", target.centers_in_world.size()}};
+  ctx.report["parameters"] = {{"noise", ro.noise_sigma}, {"marks", target.centers_in_world.size()}};
   ctx.print("wrote " + dir + "/rig.png (four views of " + std::to_string(target.centers_in_world.size()) +
             " marks), cameras.json, truth.json");
   return kExitOk;
@@ -109,13 +95,8 @@ int run(Context& ctx) {
   if (!opt.simulate.empty()) return simulate(ctx);
   if (opt.dataset.empty()) throw InputError("give DATASET (a folder of images and cameras.json)");
   if (opt.out.empty()) throw InputError("give --out POINTS.ply");
-  MarkMeasurementOptions mo;
-  mo.detection.polarity = opt.polarity == "bright" ? MarkPolarity::Bright : MarkPolarity::Dark;
-  mo.detection.min_area_px = opt.min_area;
-  mo.detection.max_area_px = opt.max_area;
-  mo.matching.max_epipolar_px = opt.max_epipolar_px;
-  mo.triangulation.pixel_sigma = opt.pixel_sigma;
-  mo.max_rms_px = opt.max_rms_px;
+  MarkMeasurementOptions mo = opt.options;
+  mo.parallelism = ctx.parallelism;
   mo.validate();
 
   const Dataset set = [&] {
@@ -138,7 +119,7 @@ int run(Context& ctx) {
   }
   const MarkMeasurement m = [&] {
     Timer t(ctx, "measure");
-    return measureMarks(set.views, images, mo, ctx.parallelism, ctx.progress);
+    return measureMarks(set.views, images, mo, ctx.progress);
   }();
   if (m.points.empty()) throw InputError(opt.dataset + ": no mark was matched in two views (" + m.matching.briefReport() + ")");
 
@@ -163,36 +144,9 @@ int run(Context& ctx) {
   };
 
   Mesh all, pair;
-  nlohmann::json points = nlohmann::json::array();
-  double err_all_sum = 0, err_all_max = 0, err_pair_sum = 0, err_pair_max = 0, sigma_sum = 0;
-  int n_pair = 0;
   for (const MeasuredMark& p : m.points) {
     all.vertices.push_back(p.all_views.point_in_world);
-    nlohmann::json j;
-    j["views"] = p.views;
-    nlohmann::json px = nlohmann::json::array();
-    for (const auto& q : p.pixels) px.push_back({q.x(), q.y()});
-    j["pixels"] = px;
-    j["all_views"] = pointJson(p.all_views);
-    sigma_sum += std::sqrt(p.all_views.covariance.trace());
-    if (p.in_best_pair) {
-      pair.vertices.push_back(p.best_pair.point_in_world);
-      j["best_pair"] = pointJson(p.best_pair);
-      ++n_pair;
-    }
-    if (!truth.empty()) {
-      const double e = nearestTruth(p.all_views.point_in_world);
-      j["all_views"]["error"] = e;
-      err_all_sum += e;
-      err_all_max = std::max(err_all_max, e);
-      if (p.in_best_pair) {
-        const double ep = nearestTruth(p.best_pair.point_in_world);
-        j["best_pair"]["error"] = ep;
-        err_pair_sum += ep;
-        err_pair_max = std::max(err_pair_max, ep);
-      }
-    }
-    points.push_back(std::move(j));
+    if (p.in_best_pair) pair.vertices.push_back(p.best_pair.point_in_world);
   }
   {
     Timer t(ctx, "write");
@@ -203,47 +157,46 @@ int run(Context& ctx) {
       ctx.addOutput(opt.pair_out);
     }
   }
-  auto& par = ctx.report["parameters"];
-  par = {{"polarity", opt.polarity}, {"max_epipolar_px", opt.max_epipolar_px}, {"pixel_sigma", opt.pixel_sigma},
-         {"max_rms_px", opt.max_rms_px}, {"min_area_px", opt.min_area}, {"max_area_px", opt.max_area},
-         {"threads", ctx.parallelism.threads}};
-  auto& s = ctx.report["summary"];
+  ctx.report["parameters"] = {{"polarity", toString(mo.detection.polarity)},
+                              {"max_epipolar_px", mo.matching.max_epipolar_px},
+                              {"pixel_sigma", mo.triangulation.pixel_sigma},
+                              {"max_rms_px", mo.max_rms_px},
+                              {"min_area_px", mo.detection.min_area_px},
+                              {"max_area_px", mo.detection.max_area_px},
+                              {"threads", ctx.parallelism.threads}};
+  nlohmann::json s = m.toJson();
   s["units"] = set.units;
-  s["views"] = nlohmann::json::array();
-  for (size_t v = 0; v < set.views.size(); ++v) {
-    const cv::Rect r = set.views[v].effectiveRegion();
-    s["views"].push_back({{"name", set.views[v].name},
-                          {"image", set.views[v].image},
-                          {"region", {r.x, r.y, r.width, r.height}},
-                          {"marks", m.marks[v].size()}});
-  }
-  s["matching"] = {{"tracks", m.matching.tracks},
-                   {"pair_matches", m.matching.pair_matches},
-                   {"resolved_by_third_view", m.matching.resolved_by_third},
-                   {"ambiguous", m.matching.ambiguous},
-                   {"conflicts", m.matching.conflicts},
-                   {"dropped_rms", m.dropped_rms}};
-  nlohmann::json pairs = nlohmann::json::array();
-  for (const PointPair& pp : m.pair_choice.pairs)
-    pairs.push_back({{"views", {pp.a, pp.b}}, {"common", pp.common}, {"score", pp.score}, {"mean_angle_deg", pp.mean_angle_deg}});
-  s["pair_choice"] = {{"pairs", pairs}, {"reason", m.pair_choice.reason}};
-  if (m.pair_choice.best()) s["pair_choice"]["selected"] = {m.pair_choice.best()->a, m.pair_choice.best()->b};
-  s["points"] = points;
-  s["point_count"] = m.points.size();
-  s["mean_sigma"] = sigma_sum / static_cast<double>(m.points.size());
+  // Against the ground truth: every point's distance to the nearest true point.
+  double err_all_sum = 0, err_all_max = 0, err_pair_sum = 0, err_pair_max = 0;
+  int n_pair = 0;
   if (!truth.empty()) {
+    for (std::size_t k = 0; k < m.points.size(); ++k) {
+      const MeasuredMark& p = m.points[k];
+      const double e = nearestTruth(p.all_views.point_in_world);
+      s["points"][k]["all_views"]["error"] = e;
+      err_all_sum += e;
+      err_all_max = std::max(err_all_max, e);
+      if (p.in_best_pair) {
+        const double ep = nearestTruth(p.best_pair.point_in_world);
+        s["points"][k]["best_pair"]["error"] = ep;
+        err_pair_sum += ep;
+        err_pair_max = std::max(err_pair_max, ep);
+        ++n_pair;
+      }
+    }
     s["truth"] = {{"file", truth_file},
                   {"all_views_mean_error", err_all_sum / static_cast<double>(m.points.size())},
                   {"all_views_max_error", err_all_max},
                   {"best_pair_mean_error", n_pair ? err_pair_sum / n_pair : 0.0},
                   {"best_pair_max_error", err_pair_max}};
   }
+  ctx.report["summary"] = s;
 
   ctx.print(m.briefReport());
   std::ostringstream line;
   line.precision(3);
-  line << m.points.size() << " points, mean 1-sigma " << sigma_sum / static_cast<double>(m.points.size()) << " "
-       << (set.units.empty() ? "units" : set.units) << " (for " << opt.pixel_sigma << " px)";
+  line << m.points.size() << " points, mean 1-sigma " << s["mean_sigma"].get<double>() << " "
+       << (set.units.empty() ? "units" : set.units) << " (for " << mo.triangulation.pixel_sigma << " px)";
   ctx.print(line.str());
   if (!truth.empty()) {
     std::ostringstream t;

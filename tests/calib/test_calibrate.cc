@@ -66,7 +66,7 @@ TEST(CalibrateErrors, BadOptions) {
   EXPECT_THROW(BoardSpec::parse("9by6", 25), InputError);
   EXPECT_THROW(BoardSpec::parse("6x6", 25), InputError);
   EXPECT_THROW(BoardSpec::parse("9x6", 0), InputError);
-  EXPECT_THROW(parseDetectorKind("fast"), InputError);
+  EXPECT_THROW(parseEnum<DetectorKind>("fast"), InputError);
   CalibrationOptions o;
   o.mode = CalibrationMode::ExtrinsicsOnly;
   EXPECT_THROW(o.validate(), InputError);  // no intrinsics
@@ -75,8 +75,11 @@ TEST(CalibrateErrors, BadOptions) {
 TEST(CalibrateRealData, SerialAndParallelDetectionAgree) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
   const BoardSpec board = BoardSpec::parse("9x6", 25);
-  const auto serial = detectBoards(leftImages(dir, 6), board, {}, Parallelism{1});
-  const auto parallel = detectBoards(leftImages(dir, 6), board, {}, Parallelism{2});
+  DetectionOptions one, two;
+  one.parallelism = Parallelism{1};
+  two.parallelism = Parallelism{2};
+  const auto serial = detectBoards(leftImages(dir, 6), board, one);
+  const auto parallel = detectBoards(leftImages(dir, 6), board, two);
   ASSERT_EQ(serial.size(), parallel.size());
   for (std::size_t i = 0; i < serial.size(); ++i) {
     EXPECT_EQ(serial[i].name, parallel[i].name);
@@ -108,7 +111,7 @@ TEST(CalibrateRealData, OutputsAndModes) {
   EXPECT_NEAR(K.at<double>(0, 0), r.intrinsics.camera.fx(), 1e-6);
   EXPECT_THROW(writeCalibration(out + "/cams_par.txt", r), InputError);  // distortion
   EXPECT_THROW(writeCalibration(out + "/cams.txt", r), InputError);
-  const nlohmann::json report = calibrationReportJson(r);
+  const nlohmann::json report = r.toJson();
   EXPECT_EQ(report["outlier_views"], nlohmann::json::array({"left02"}));
   EXPECT_GT(report["intrinsics"]["fx"]["sigma"].get<double>(), 0.0);
   const auto overlays = writeCalibrationOverlays(out + "/overlays", r);

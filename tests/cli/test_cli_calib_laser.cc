@@ -43,7 +43,7 @@ TEST(CliCalibLaser, Tapas) {
   EXPECT_EQ(T["covariance_tangent"].size(), 6u);
   EXPECT_EQ(rep["command"], "calib-laser");
   EXPECT_GT(rep["summary"]["fraction_inside"].get<double>(), 0.75);
-  EXPECT_EQ(rep["summary"]["termination"], "CONVERGENCE");
+  EXPECT_EQ(rep["summary"]["termination"], "converged");
   EXPECT_EQ(rep["summary"]["views"].size(), 14u);
   EXPECT_TRUE(rep["timings_s"].contains("calibrate"));
   // One image overlay and one profile view per view with a board (Image-15 has none).

@@ -47,7 +47,7 @@ TEST(LaserBoard, TapasEstimatePutsTheLaserOnTheBoard) {
   EXPECT_EQ(r.used_views, 13);
   EXPECT_FALSE(r.views[9].board_found);
   EXPECT_FALSE(r.summary.degenerate) << r.summary.degeneracy;
-  EXPECT_TRUE(r.summary.converged) << r.summary.termination;
+  EXPECT_TRUE(converged(r.summary.termination)) << r.summary.message;
   // The UTM-30LX's noise is about 10 mm (its specification: +-30 mm); the residual RMS over
   // some 3000 board points is 6.4 mm (measured). 10 mm bounds it.
   EXPECT_LT(r.summary.final_rms, 10.0);
@@ -63,7 +63,9 @@ TEST(LaserBoard, TapasEstimatePutsTheLaserOnTheBoard) {
     EXPECT_LT(v.rms, 15.0) << v.image;
   }
   // One thread gives the same estimate (board detection is the parallel part).
-  const BoardLaserResult serial = calibrateWithBoard(t.scans, t.images, t.camera, options(), Parallelism{1});
+  BoardLaserOptions one_thread = options();
+  one_thread.parallelism = Parallelism{1};
+  const BoardLaserResult serial = calibrateWithBoard(t.scans, t.images, t.camera, one_thread);
   EXPECT_EQ(serial.summary.cam_from_laser.matrix(), r.summary.cam_from_laser.matrix());
   EXPECT_EQ(serial.summary.constraints, r.summary.constraints);
   // The laser is below and in front of the camera: its origin projects below the image

@@ -11,6 +11,14 @@
 namespace vdbscan {
 namespace {
 
+// calibrateLaserCamera's summary (its product, cam_from_laser, is in it too).
+LaserCalibrationSummary solve(const std::vector<PlaneConstraint>& constraints, const LaserCalibrationOptions& options = {}) {
+  LaserCalibrationSummary s;
+  const Eigen::Isometry3d estimate = calibrateLaserCamera(constraints, options, &s);
+  EXPECT_EQ(estimate.matrix(), s.cam_from_laser.matrix());
+  return s;
+}
+
 struct Errors {
   double rot_deg = 0, tr_pct = 0;
 };
@@ -24,7 +32,7 @@ Errors meanErrors(int lines, double noise_px, int trials, unsigned seed) {
     so.lines = lines;
     so.image_noise_px = noise_px;
     const LineScene scene = simulateLineScene(so, rng);
-    const LaserCalibrationSummary s = calibrateLaserCamera(scene.constraints);
+    const LaserCalibrationSummary s = solve(scene.constraints);
     e.rot_deg += rotationErrorDeg(scene.cam_from_laser, s.cam_from_laser) / trials;
     e.tr_pct += translationErrorPercent(scene.cam_from_laser, s.cam_from_laser) / trials;
   }
@@ -37,7 +45,7 @@ TEST(LaserCamera, ZeroNoiseRecoversTheTransform) {
   std::mt19937 rng(1);
   for (int k = 0; k < 10; ++k) {
     const LineScene scene = simulateLineScene(LineSceneOptions{}, rng);
-    const LaserCalibrationSummary s = calibrateLaserCamera(scene.constraints);
+    const LaserCalibrationSummary s = solve(scene.constraints);
     EXPECT_LT(rotationErrorDeg(scene.cam_from_laser, s.cam_from_laser), 1e-6);
     EXPECT_LT(translationErrorPercent(scene.cam_from_laser, s.cam_from_laser), 1e-6);
     EXPECT_LT(s.final_rms, 1e-6);
@@ -58,10 +66,10 @@ TEST(LaserCamera, FromAGuessFarFromTheTruth) {
       Eigen::AngleAxisd(20.0 * M_PI / 180.0, Eigen::Vector3d(0.3, -1, 0.2).normalized()).toRotationMatrix() *
       scene.cam_from_laser.rotation();
   opt.initial_cam_from_laser.translation() += Eigen::Vector3d(150, -100, 80);
-  const LaserCalibrationSummary s = calibrateLaserCamera(scene.constraints, opt);
+  const LaserCalibrationSummary s = solve(scene.constraints, opt);
   EXPECT_EQ(s.initialisation, "user guess");
   EXPECT_GT(s.initial_rms, 10.0);
-  EXPECT_TRUE(s.converged) << s.termination << " " << s.message;
+  EXPECT_TRUE(converged(s.termination)) << toString(s.termination) << " " << s.message;
   EXPECT_LT(rotationErrorDeg(scene.cam_from_laser, s.cam_from_laser), 1e-6);
   EXPECT_LT(translationErrorPercent(scene.cam_from_laser, s.cam_from_laser), 1e-6);
 }
@@ -106,8 +114,8 @@ TEST(LaserCamera, AnalyticAndAutomaticJacobiansAgree) {
   const LineScene scene = simulateLineScene(so, rng);
   LaserCalibrationOptions a, b;
   b.analytic_jacobian = false;
-  const auto sa = calibrateLaserCamera(scene.constraints, a);
-  const auto sb = calibrateLaserCamera(scene.constraints, b);
+  const auto sa = solve(scene.constraints, a);
+  const auto sb = solve(scene.constraints, b);
   // The same minimum of the same cost; tolerances 1e-6 deg and mm, far below the noise effect.
   EXPECT_LT(rotationErrorDeg(sa.cam_from_laser, sb.cam_from_laser), 1e-6);
   EXPECT_LT((sa.cam_from_laser.translation() - sb.cam_from_laser.translation()).norm(), 1e-6);
@@ -121,8 +129,8 @@ TEST(LaserCamera, AnalyticAndAutomaticJacobiansAgree) {
   big.lines = 200;
   big.image_noise_px = 3.0;
   const LineScene scene200 = simulateLineScene(big, rng42);
-  const auto ta = calibrateLaserCamera(scene200.constraints, a);
-  const auto tb = calibrateLaserCamera(scene200.constraints, b);
+  const auto ta = solve(scene200.constraints, a);
+  const auto tb = solve(scene200.constraints, b);
   EXPECT_LE(ta.iterations, tb.iterations + 1);
   EXPECT_LE(sa.iterations, sb.iterations + 1);
 }
@@ -138,7 +146,7 @@ TEST(LaserCamera, CovarianceMatchesTheSpreadOfEstimates) {
     LineSceneOptions so;
     so.image_noise_px = 2.0;
     const LineScene scene = simulateLineScene(so, rng);
-    const auto s = calibrateLaserCamera(scene.constraints);
+    const auto s = solve(scene.constraints);
     ASSERT_TRUE(s.covariance_ok);
     pred_rot += s.rotation_sigma_deg / trials;
     pred_tr += s.translation_sigma / trials;
@@ -161,7 +169,7 @@ TEST(LaserCamera, RobustLossResistsWrongCorrespondences) {
   so.lines = 40;
   so.image_noise_px = 1.0;
   LineScene scene = simulateLineScene(so, rng);
-  const auto clean = calibrateLaserCamera(scene.constraints);
+  const auto clean = solve(scene.constraints);
   for (int k = 0; k < 4; ++k) {
     Eigen::Vector3d& p = scene.constraints[k * 10].points_in_laser[0];
     p += 200.0 * Eigen::Vector3d(-p.y(), p.x(), 0).normalized();
@@ -169,8 +177,8 @@ TEST(LaserCamera, RobustLossResistsWrongCorrespondences) {
   LaserCalibrationOptions plain, robust;
   robust.loss = LaserLoss::Cauchy;
   robust.loss_scale = 5.0;
-  const auto sp = calibrateLaserCamera(scene.constraints, plain);
-  const auto sr = calibrateLaserCamera(scene.constraints, robust);
+  const auto sp = solve(scene.constraints, plain);
+  const auto sr = solve(scene.constraints, robust);
   const Eigen::Isometry3d& T = scene.cam_from_laser;
   const double clean_rot = rotationErrorDeg(T, clean.cam_from_laser), clean_tr = translationErrorPercent(T, clean.cam_from_laser);
   EXPECT_LT(rotationErrorDeg(T, sr.cam_from_laser), 1.5 * clean_rot + 0.05);
@@ -196,12 +204,12 @@ TEST(LaserCamera, ParallelLinesAreReportedDegenerate) {
     LaserCalibrationOptions opt;
     opt.use_initial_guess = true;  // the closed form has no unique null vector either
     opt.initial_cam_from_laser = scene.cam_from_laser;
-    const auto s = calibrateLaserCamera(scene.constraints, opt);
+    const auto s = solve(scene.constraints, opt);
     EXPECT_TRUE(s.degenerate) << "noise " << noise << " rcond " << s.rcond;
     EXPECT_NE(s.degeneracy.find("translation"), std::string::npos) << s.degeneracy;
     EXPECT_FALSE(s.covariance_ok);
     so.parallel = false;
-    const auto r = calibrateLaserCamera(simulateLineScene(so, rng).constraints);
+    const auto r = solve(simulateLineScene(so, rng).constraints);
     EXPECT_FALSE(r.degenerate) << "noise " << noise << " rcond " << r.rcond;
     }
 }
@@ -213,14 +221,14 @@ TEST(LaserCamera, TooFewConstraintsIsAnInputError) {
   const LineScene scene = simulateLineScene(so, rng);
   LaserCalibrationOptions opt;
   opt.use_initial_guess = true;
-  EXPECT_NE(test::inputErrorOf([&] { calibrateLaserCamera(scene.constraints, opt); }).find("at least 6"),
+  EXPECT_NE(test::inputErrorOf([&] { solve(scene.constraints, opt); }).find("at least 6"),
             std::string::npos);
   so.lines = 7;  // enough for LM from a guess, not for the closed form (needs 8 in a plane)
   const LineScene seven = simulateLineScene(so, rng);
-  EXPECT_NE(test::inputErrorOf([&] { calibrateLaserCamera(seven.constraints); }).find("initial guess"),
+  EXPECT_NE(test::inputErrorOf([&] { solve(seven.constraints); }).find("initial guess"),
             std::string::npos);
   opt.initial_cam_from_laser = seven.cam_from_laser;
-  EXPECT_LT(rotationErrorDeg(seven.cam_from_laser, calibrateLaserCamera(seven.constraints, opt).cam_from_laser), 1e-6);
+  EXPECT_LT(rotationErrorDeg(seven.cam_from_laser, calibrateLaserCamera(seven.constraints, opt)), 1e-6);
 }
 
 TEST(LaserCamera, BoardPlaneConstraints) {
@@ -253,7 +261,7 @@ TEST(LaserCamera, BoardPlaneConstraints) {
       }
       cs.push_back(pc);
     }
-    const auto s = calibrateLaserCamera(cs);
+    const auto s = solve(cs);
     EXPECT_FALSE(s.degenerate) << s.briefReport();
     if (noise == 0) {
       EXPECT_LT(rotationErrorDeg(truth, s.cam_from_laser), 1e-6);
@@ -287,7 +295,7 @@ TEST(LaserCamera, CorrespondencesFromAGuess) {
         planes.back().points_in_laser.clear();
         points.push_back(c.points_in_laser[0]);
       }
-      for (const auto& m : matchPointsToPlanes(planes, points, scene.cam_from_laser, 1.0))
+      for (const auto& m : matchPointsToPlanes(planes, points, scene.cam_from_laser))
         for (const auto& p : m.points_in_laser) {
           const int k = std::stoi(m.label.substr(5));  // "line K"
           (scene.constraints[k].points_in_laser[0] == p ? right : wrong)++;
@@ -312,12 +320,12 @@ TEST(LaserCamera, OptionsAreValidated) {
   EXPECT_NO_THROW(o.validate());
   o.loss_scale = 0;
   EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("loss_scale"), std::string::npos);
-  EXPECT_EQ(parseLaserLoss("cauchy"), LaserLoss::Cauchy);
-  EXPECT_NE(test::inputErrorOf([] { parseLaserLoss("l1"); }).find("l1"), std::string::npos);
+  EXPECT_EQ(parseEnum<LaserLoss>("cauchy"), LaserLoss::Cauchy);
+  EXPECT_NE(test::inputErrorOf([] { parseEnum<LaserLoss>("l1"); }).find("l1"), std::string::npos);
   PlaneConstraint bad;
   bad.normal_in_cam = Eigen::Vector3d(0, 0, 2);
   bad.points_in_laser.assign(8, Eigen::Vector3d(1, 2, 0));
-  EXPECT_NE(test::inputErrorOf([&] { calibrateLaserCamera({bad}); }).find("unit length"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { solve({bad}); }).find("unit length"), std::string::npos);
 }
 
 }  // namespace

@@ -105,8 +105,11 @@ TEST(Triangulation, SerialEqualsParallel) {
       }
     obs.push_back(o);
   }
-  const auto serial = triangulatePoints(cams, obs, {}, Parallelism{1});
-  const auto parallel = triangulatePoints(cams, obs, {}, Parallelism{2});
+  TriangulationOptions one, two;
+  one.parallelism = Parallelism{1};
+  two.parallelism = Parallelism{2};
+  const auto serial = triangulatePoints(cams, obs, one);
+  const auto parallel = triangulatePoints(cams, obs, two);
   ASSERT_EQ(serial.size(), parallel.size());
   for (size_t k = 0; k < serial.size(); ++k) {
     EXPECT_EQ(serial[k].point_in_world, parallel[k].point_in_world);
@@ -128,7 +131,9 @@ TEST(Triangulation, CancelledThroughProgress) {
   o.views = {0, 1};
   o.pixels = {cams[0].project(Eigen::Vector3d(1, 2, 3)), cams[1].project(Eigen::Vector3d(1, 2, 3))};
   const std::vector<PointObservations> obs(10000, o);
-  EXPECT_THROW(triangulatePoints(cams, obs, {}, Parallelism{1}, &stop), Cancelled);
+  TriangulationOptions serial;
+  serial.parallelism = Parallelism{1};
+  EXPECT_THROW(triangulatePoints(cams, obs, serial, &stop), Cancelled);
 }
 
 TEST(Triangulation, BadInput) {

@@ -2,10 +2,7 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -63,14 +60,6 @@ Eigen::Matrix4d BoardSpec::flip() const {
   return f;
 }
 
-DetectorKind parseDetectorKind(const std::string& text) {
-  if (text == "classic") return DetectorKind::Classic;
-  if (text == "sb") return DetectorKind::SectorBased;
-  throw InputError("detector '" + text + "': expected classic or sb");
-}
-
-std::string toString(DetectorKind kind) { return kind == DetectorKind::Classic ? "classic" : "sb"; }
-
 void DetectionOptions::validate() const {
   if (subpix_half_window < 1) throw InputError("DetectionOptions.subpix_half_window must be >= 1");
   if (subpix_max_iterations < 1) throw InputError("DetectionOptions.subpix_max_iterations must be >= 1");
@@ -112,8 +101,7 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
 }
 
 std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_paths, const BoardSpec& board,
-                                         const DetectionOptions& options, Parallelism parallelism,
-                                         Progress* progress) {
+                                         const DetectionOptions& options, Progress* progress) {
   board.validate();
   options.validate();
   const int n = static_cast<int>(image_paths.size());
@@ -131,17 +119,11 @@ std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_p
   }
   std::vector<BoardDetection> out(n);
   ProgressStage stage(progress, "detecting");
-  std::atomic<int> done{0};
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, n, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int i = r.begin(); i != r.end(); ++i) {
-        const cv::Mat grey = readImage(image_paths[i], cv::IMREAD_GRAYSCALE);
-        out[i] = detectBoard(grey, board, options);
-        out[i].path = image_paths[i];
-        out[i].name = std::filesystem::path(image_paths[i]).stem().string();
-        stage.update(static_cast<double>(++done) / n);
-      }
-    });
+  parallelFor(0, n, options.parallelism, {progress}, [&](std::int64_t i) {
+    const cv::Mat grey = readImage(image_paths[i], cv::IMREAD_GRAYSCALE);
+    out[i] = detectBoard(grey, board, options);
+    out[i].path = image_paths[i];
+    out[i].name = std::filesystem::path(image_paths[i]).stem().string();
   });
   return out;
 }

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "vdbscan/calib/zhang.h"
@@ -17,6 +18,8 @@ std::array<double, 9> intrinsicsToArray(const Camera& camera);
 Camera cameraFromArray(const std::array<double, 9>& a, int width, int height);
 
 struct BundleResult {
+  Termination termination = Termination::Converged;
+  std::string message;  ///< Ceres' message
   int iterations = 0;
   int corners = 0;
   int free_parameters = 0;
@@ -34,5 +37,11 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
                           const std::vector<Eigen::Vector3d>& object_points, std::array<double, 9>& intrinsics,
                           std::vector<Vector6d>& poses, const std::vector<int>& held_intrinsics, double aspect,
                           bool hold_intrinsics, bool covariance);
+
+/// The intrinsics with their standard deviations: {"fx": {"value", "sigma"}, ...}.
+nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma);
+/// A pose as rotation vector and translation with standard deviations: rvec, tvec, rvec_sigma,
+/// tvec_sigma.
+nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma);
 
 }  // namespace vdbscan::calib_internal

@@ -5,31 +5,17 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <sstream>
 
 #include "calib_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
-
-CalibrationMode parseCalibrationMode(const std::string& text) {
-  if (text == "full") return CalibrationMode::Full;
-  if (text == "intrinsics") return CalibrationMode::IntrinsicsOnly;
-  if (text == "extrinsics") return CalibrationMode::ExtrinsicsOnly;
-  throw InputError("mode '" + text + "': expected full, intrinsics or extrinsics");
-}
-
-std::string toString(CalibrationMode mode) {
-  switch (mode) {
-    case CalibrationMode::Full: return "full";
-    case CalibrationMode::IntrinsicsOnly: return "intrinsics";
-    case CalibrationMode::ExtrinsicsOnly: return "extrinsics";
-  }
-  return "full";
-}
 
 void CalibrationOptions::validate() const {
   detection.validate();
@@ -80,6 +66,9 @@ IntrinsicsResult posesUnderKnownIntrinsics(const std::vector<BoardDetection>& de
   r.residual_sigma_x = n > 1 ? std::sqrt(std::max(0.0, (sxx - sx * sx / n) / (n - 1))) : 0.0;
   r.residual_sigma_y = n > 1 ? std::sqrt(std::max(0.0, (syy - sy * sy / n) / (n - 1))) : 0.0;
   r.covariance_ok = covariance;
+  for (const ViewCalibration& v : r.views)
+    if (v.detected) r.termination = std::max(r.termination, v.termination);
+  r.message = "poses refined view by view under the known intrinsics";
   return r;
 }
 
@@ -151,71 +140,30 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
 }
 
 CalibrationResult calibrateImages(const std::vector<std::string>& image_paths, const BoardSpec& board,
-                                  const CalibrationOptions& options, Parallelism parallelism, Progress* progress) {
+                                  const CalibrationOptions& options, Progress* progress) {
   options.validate();
   if (image_paths.empty()) throw InputError("no calibration images given");
-  auto detections = detectBoards(image_paths, board, options.detection, parallelism, progress);
+  DetectionOptions detection = options.detection;
+  detection.parallelism = options.parallelism;
+  auto detections = detectBoards(image_paths, board, detection, progress);
   return calibrateDetections(std::move(detections), board, options, progress);
 }
 
-namespace {
-
-nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma) {
-  const Vector6d v = calib_internal::poseToVector(T);
-  nlohmann::json j;
-  j["rvec"] = {v[0], v[1], v[2]};
-  j["tvec"] = {v[3], v[4], v[5]};
-  j["rvec_sigma"] = {sigma[0], sigma[1], sigma[2]};
-  j["tvec_sigma"] = {sigma[3], sigma[4], sigma[5]};
-  return j;
-}
-
-}  // namespace
-
-nlohmann::json calibrationReportJson(const CalibrationResult& r) {
-  const IntrinsicsResult& in = r.intrinsics;
-  nlohmann::json j;
-  j["mode"] = toString(r.mode);
-  j["board"] = {{"cols", r.board.cols}, {"rows", r.board.rows}, {"square", r.board.square}, {"units", "mm"}};
-  j["image_size"] = {in.camera.width(), in.camera.height()};
-  j["rms_px"] = in.rms_px;
-  j["opencv_rms_px"] = in.opencv_rms_px;
-  j["residual_sigma_px"] = {{"x", in.residual_sigma_x}, {"y", in.residual_sigma_y}};
-  j["sigma0_px"] = in.sigma0_px;
-  j["corners"] = in.corners;
-  j["free_parameters"] = in.free_parameters;
-  j["used_views"] = in.used_views;
-  j["failed_views"] = in.failed_views;
-  j["outlier_views"] = in.outlier_views;
-  j["refit"] = in.refit;
-  j["covariance"] = in.covariance_ok;
-  const auto values = calib_internal::intrinsicsToArray(in.camera);
-  nlohmann::json intr = nlohmann::json::object();
-  for (int k = 0; k < 9; ++k)
-    intr[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", in.sigma[k]}};
-  j["intrinsics"] = intr;
-  j["views"] = nlohmann::json::array();
-  for (std::size_t i = 0; i < in.views.size(); ++i) {
-    const ViewCalibration& v = in.views[i];
-    nlohmann::json jv;
-    jv["name"] = v.name;
-    if (i < r.detections.size() && !r.detections[i].path.empty()) jv["image"] = r.detections[i].path;
-    jv["detected"] = v.detected;
-    if (!v.detected && i < r.detections.size()) jv["failure"] = r.detections[i].failure;
-    jv["used"] = v.used;
-    jv["outlier"] = v.outlier;
-    if (i < r.flipped.size()) jv["corner_order_reversed"] = static_cast<bool>(r.flipped[i]);
-    if (v.detected) {
-      jv["rms_px"] = v.rms_px;
-      jv["cam_from_board"] = poseJson(v.cam_from_board, v.pose_sigma);
-    }
-    j["views"].push_back(jv);
+nlohmann::json CalibrationResult::toJson() const {
+  nlohmann::json j = intrinsics.toJson();
+  j["mode"] = toString(mode);
+  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
+  for (std::size_t i = 0; i < j["views"].size(); ++i) {
+    nlohmann::json& jv = j["views"][i];
+    if (i < detections.size() && !detections[i].path.empty()) jv["image"] = detections[i].path;
+    if (!intrinsics.views[i].detected && i < detections.size()) jv["failure"] = detections[i].failure;
+    if (i < flipped.size()) jv["corner_order_reversed"] = static_cast<bool>(flipped[i]);
   }
-  if (r.turntable) {
-    const TurntableFit& t = *r.turntable;
+  if (turntable) {
+    const TurntableFit& t = *turntable;
     nlohmann::json jt;
-    jt["axis_in_cam"] = {t.axis_in_cam.x(), t.axis_in_cam.y(), t.axis_in_cam.z()};
-    jt["axis_point_in_cam"] = {t.axis_point_in_cam.x(), t.axis_point_in_cam.y(), t.axis_point_in_cam.z()};
+    jt["axis_in_cam"] = vectorJson(t.axis_in_cam);
+    jt["axis_point_in_cam"] = vectorJson(t.axis_point_in_cam);
     std::vector<double> deg;
     for (double a : t.angles_rad) deg.push_back(a * 180.0 / M_PI);
     jt["angles_deg"] = deg;
@@ -224,6 +172,19 @@ nlohmann::json calibrationReportJson(const CalibrationResult& r) {
     j["turntable"] = jt;
   }
   return j;
+}
+
+std::string CalibrationResult::briefReport() const {
+  std::string out = intrinsics.briefReport(mode != CalibrationMode::ExtrinsicsOnly);
+  if (turntable) {
+    const TurntableFit& t = *turntable;
+    const auto& a = t.axis_in_cam;
+    std::ostringstream line;
+    line << "\n  turntable axis (camera frame) " << a.x() << " " << a.y() << " " << a.z() << ", off-circle RMS "
+         << t.rms_rotation_deg << " deg " << t.rms_translation << " mm";
+    out += line.str();
+  }
+  return out;
 }
 
 namespace {

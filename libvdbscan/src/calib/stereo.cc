@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 
@@ -97,6 +98,7 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
                      " right images; they must come in pairs");
   ProgressStage stage(progress, "stereo");
   StereoResult r;
+  r.board = board;
   r.left = calibrateIntrinsics(left, board, options.intrinsics, nullptr);
   stage.update(0.3);
   r.right = calibrateIntrinsics(right, board, options.intrinsics, nullptr);
@@ -166,6 +168,8 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  r.termination = terminationOfCeres(summary);
+  r.message = summary.message;
   stage.update(0.9);
 
   const int n = 2 * r.pairs * static_cast<int>(object.size());
@@ -217,45 +221,77 @@ Eigen::Matrix3d fundamentalMatrix(const StereoResult& r) {
   return F;
 }
 
+nlohmann::json StereoResult::toJson() const {
+  nlohmann::json j;
+  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
+  j["image_size"] = {{"left", {left_camera.width(), left_camera.height()}},
+                     {"right", {right_camera.width(), right_camera.height()}}};
+  j["pairs"] = pairs;
+  j["skipped_pairs"] = skipped_pairs;
+  j["rms_px"] = rms_px;
+  j["rms_px_alone"] = {{"left", left.rms_px}, {"right", right.rms_px}};
+  j["outlier_views"] = {{"left", left.outlier_views}, {"right", right.outlier_views}};
+  j["covariance"] = covariance_ok;
+  j["termination"] = toString(termination);
+  j["message"] = message;
+  j["intrinsics"] = {{"left", intrinsicsJson(left_camera, left_sigma)},
+                     {"right", intrinsicsJson(right_camera, right_sigma)}};
+  nlohmann::json rel = poseJson(right_from_left, right_from_left_sigma);
+  rel["R"] = matrixJson(right_from_left.linear());
+  rel["angle_deg"] = rotationAngleDeg(right_from_left.linear());
+  j["right_from_left"] = rel;
+  j["baseline"] = baseline;
+  j["E"] = matrixJson(essentialMatrix(*this));
+  j["F"] = matrixJson(fundamentalMatrix(*this));
+  return j;
+}
+
 namespace {
 
-nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
-  const auto values = intrinsicsToArray(camera);
-  nlohmann::json j = nlohmann::json::object();
-  for (int k = 0; k < 9; ++k) j[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", sigma[k]}};
-  return j;
+std::string fmt(const char* f, double a, double b = 0) {
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), f, a, b);
+  return buf;
+}
+
+std::string vec3(const double* v, const char* f) {
+  return "(" + fmt(f, v[0]) + ", " + fmt(f, v[1]) + ", " + fmt(f, v[2]) + ")";
+}
+
+std::string intrinsicsLine(const char* label, const Camera& c, const std::array<double, 9>& sigma) {
+  return std::string("  ") + label + " fx " + fmt("%.2f +- %.2f", c.fx(), sigma[0]) + "  fy " +
+         fmt("%.2f +- %.2f", c.fy(), sigma[1]) + "  cx " + fmt("%.2f +- %.2f", c.cx(), sigma[2]) + "  cy " +
+         fmt("%.2f +- %.2f", c.cy(), sigma[3]) + "  k1 " + fmt("%.4f +- %.4f", c.distortion().k1, sigma[4]);
 }
 
 }  // namespace
 
-nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
-  nlohmann::json j;
-  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
-  j["image_size"] = {{"left", {r.left_camera.width(), r.left_camera.height()}},
-                     {"right", {r.right_camera.width(), r.right_camera.height()}}};
-  j["pairs"] = r.pairs;
-  j["skipped_pairs"] = r.skipped_pairs;
-  j["rms_px"] = r.rms_px;
-  j["rms_px_alone"] = {{"left", r.left.rms_px}, {"right", r.right.rms_px}};
-  j["outlier_views"] = {{"left", r.left.outlier_views}, {"right", r.right.outlier_views}};
-  j["covariance"] = r.covariance_ok;
-  j["intrinsics"] = {{"left", intrinsicsJson(r.left_camera, r.left_sigma)},
-                     {"right", intrinsicsJson(r.right_camera, r.right_sigma)}};
-  const Vector6d v = poseToVector(r.right_from_left);
-  const Vector6d& sg = r.right_from_left_sigma;
-  j["right_from_left"] = {{"rvec", {v[0], v[1], v[2]}},
-                          {"tvec", {v[3], v[4], v[5]}},
-                          {"rvec_sigma", {sg[0], sg[1], sg[2]}},
-                          {"tvec_sigma", {sg[3], sg[4], sg[5]}},
-                          {"R", matrixJson(r.right_from_left.linear())},
-                          {"angle_deg", rotationAngleDeg(r.right_from_left.linear())}};
-  j["baseline"] = r.baseline;
-  j["E"] = matrixJson(essentialMatrix(r));
-  j["F"] = matrixJson(fundamentalMatrix(r));
-  return j;
+std::string StereoResult::briefReport() const {
+  std::string out = std::to_string(pairs) + " of " + std::to_string(pairs + skipped_pairs.size()) +
+                    " pairs used, joint RMS " + fmt("%.3f px", rms_px) + " (each camera alone: left " +
+                    fmt("%.3f", left.rms_px) + ", right " + fmt("%.3f px)", right.rms_px);
+  out += "\n" + intrinsicsLine("left ", left_camera, left_sigma);
+  out += "\n" + intrinsicsLine("right", right_camera, right_sigma);
+  const Vector6d v = poseToVector(right_from_left);
+  const Vector6d& sg = right_from_left_sigma;
+  out += "\n  right_from_left: rotation " + fmt("%.3f deg", rotationAngleDeg(right_from_left.linear())) + ", rvec " +
+         vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad";
+  out += "\n    t " + vec3(v.data() + 3, "%.3f") + " +- " + vec3(sg.data() + 3, "%.3f") + " mm, baseline " +
+         fmt("%.3f mm", baseline);
+  for (const auto& [side, res] : {std::pair<const char*, const IntrinsicsResult*>{"left", &left}, {"right", &right}})
+    if (!res->outlier_views.empty()) {
+      out += std::string("\n  outlier views of the ") + side + " camera" + (res->refit ? " (their pairs left out):" : ":");
+      for (const auto& n : res->outlier_views) out += " " + n;
+    }
+  if (!skipped_pairs.empty()) {
+    out += "\n  pairs left out:";
+    for (const auto& n : skipped_pairs) out += " " + n;
+  }
+  if (!converged(termination)) out += "\n  joint refinement: " + toString(termination) + " (" + message + ")";
+  return out;
 }
 
-void writeStereoCalibration(const std::string& path, const StereoResult& r, const BoardSpec& board) {
+void writeStereoCalibration(const std::string& path, const StereoResult& r) {
   const CalibrationFileFormat format = calibrationFileFormat(path);
   if (format == CalibrationFileFormat::CamerasJson) {
     Camera left = r.left_camera, right = r.right_camera;
@@ -271,9 +307,9 @@ void writeStereoCalibration(const std::string& path, const StereoResult& r, cons
   OpenCvStereoCalibration c;
   c.left = r.left_camera;
   c.right = r.right_camera;
-  c.board_width = board.cols;
-  c.board_height = board.rows;
-  c.square_size = board.square;
+  c.board_width = r.board.cols;
+  c.board_height = r.board.rows;
+  c.square_size = r.board.square;
   c.right_from_left = r.right_from_left;
   c.E = essentialMatrix(r);
   c.F = fundamentalMatrix(r);

@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -136,6 +137,8 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
   ceres::Solve(options, &problem, &summary);
 
   BundleResult r;
+  r.termination = terminationOfCeres(summary);
+  r.message = summary.message;
   r.iterations = static_cast<int>(summary.iterations.size());
   r.corners = n_corners;
   r.free_parameters = free_intrinsics + 6 * static_cast<int>(poses.size());
@@ -172,6 +175,23 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
   }
   r.covariance_ok = true;
   return r;
+}
+
+nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
+  const auto values = intrinsicsToArray(camera);
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < 9; ++k) j[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", sigma[k]}};
+  return j;
+}
+
+nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma) {
+  const Vector6d v = poseToVector(T);
+  nlohmann::json j;
+  j["rvec"] = {v[0], v[1], v[2]};
+  j["tvec"] = {v[3], v[4], v[5]};
+  j["rvec_sigma"] = {sigma[0], sigma[1], sigma[2]};
+  j["tvec_sigma"] = {sigma[3], sigma[4], sigma[5]};
+  return j;
 }
 
 }  // namespace calib_internal
@@ -382,6 +402,8 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
   result.corners = fit.bundle.corners;
   result.free_parameters = fit.bundle.free_parameters;
   result.used_views = static_cast<int>(used.size());
+  result.termination = fit.bundle.termination;
+  result.message = fit.bundle.message;
   result.ceres_iterations = fit.bundle.iterations;
   result.covariance_ok = fit.bundle.covariance_ok;
   double ss = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
@@ -391,6 +413,7 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
     view.used = true;
     view.cam_from_board = poseFromVector(fit.poses[v].data());
     view.pose_sigma = fit.bundle.pose_sigma[v];
+    view.termination = fit.bundle.termination;
     fillResiduals(view, detections[used[v]], board, camera);
     for (const auto& r : view.residuals) {
       ss += r.squaredNorm();
@@ -420,6 +443,7 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
       view.pose_sigma = poses[k].pose_sigma;
       view.residuals = poses[k].residuals;
       view.rms_px = poses[k].rms_px;
+      view.termination = poses[k].termination;
     }
   }
   stage.update(1.0);
@@ -458,9 +482,79 @@ std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection
     view.used = true;
     view.cam_from_board = poseFromVector(pose[0].data());
     view.pose_sigma = b.pose_sigma[0];
+    view.termination = b.termination;
     fillResiduals(view, det, board, intrinsics);
   }
   return out;
+}
+
+namespace {
+
+std::string fmt(const char* f, double a, double b) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), f, a, b);
+  return buf;
+}
+
+}  // namespace
+
+std::string IntrinsicsResult::briefReport(bool with_intrinsics) const {
+  std::ostringstream o;
+  o << used_views << " of " << views.size() << " views used, RMS " << fmt("%.3f px", rms_px, 0) << " (sigma x "
+    << fmt("%.3f", residual_sigma_x, 0) << ", y " << fmt("%.3f px)", residual_sigma_y, 0);
+  if (with_intrinsics) {
+    const Camera& c = camera;
+    const Distortion& d = c.distortion();
+    o << "\n  fx " << fmt("%.2f +- %.2f", c.fx(), sigma[0]) << "  fy " << fmt("%.2f +- %.2f", c.fy(), sigma[1])
+      << "  cx " << fmt("%.2f +- %.2f", c.cx(), sigma[2]) << "  cy " << fmt("%.2f +- %.2f px", c.cy(), sigma[3]);
+    o << "\n  k1 " << fmt("%.4f +- %.4f", d.k1, sigma[4]) << "  k2 " << fmt("%.4f +- %.4f", d.k2, sigma[5])
+      << "  p1 " << fmt("%.5f +- %.5f", d.p1, sigma[6]) << "  p2 " << fmt("%.5f +- %.5f", d.p2, sigma[7]) << "  k3 "
+      << fmt("%.4f +- %.4f", d.k3, sigma[8]);
+  }
+  if (!failed_views.empty()) {
+    o << "\n  no board in:";
+    for (const auto& n : failed_views) o << " " << n;
+  }
+  if (!outlier_views.empty()) {
+    o << "\n  outlier views" << (refit ? " (excluded, refitted):" : ":");
+    for (const auto& n : outlier_views) o << " " << n;
+  }
+  if (!converged(termination)) o << "\n  refinement: " << toString(termination) << " (" << message << ")";
+  return o.str();
+}
+
+nlohmann::json IntrinsicsResult::toJson() const {
+  nlohmann::json j;
+  j["image_size"] = {camera.width(), camera.height()};
+  j["rms_px"] = rms_px;
+  j["opencv_rms_px"] = opencv_rms_px;
+  j["residual_sigma_px"] = {{"x", residual_sigma_x}, {"y", residual_sigma_y}};
+  j["sigma0_px"] = sigma0_px;
+  j["corners"] = corners;
+  j["free_parameters"] = free_parameters;
+  j["used_views"] = used_views;
+  j["failed_views"] = failed_views;
+  j["outlier_views"] = outlier_views;
+  j["refit"] = refit;
+  j["covariance"] = covariance_ok;
+  j["termination"] = toString(termination);
+  j["message"] = message;
+  j["ceres_iterations"] = ceres_iterations;
+  j["intrinsics"] = intrinsicsJson(camera, sigma);
+  j["views"] = nlohmann::json::array();
+  for (const ViewCalibration& v : views) {
+    nlohmann::json jv;
+    jv["name"] = v.name;
+    jv["detected"] = v.detected;
+    jv["used"] = v.used;
+    jv["outlier"] = v.outlier;
+    if (v.detected) {
+      jv["rms_px"] = v.rms_px;
+      jv["cam_from_board"] = poseJson(v.cam_from_board, v.pose_sigma);
+    }
+    j["views"].push_back(jv);
+  }
+  return j;
 }
 
 }  // namespace vdbscan

@@ -2,12 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <cstdio>
 
 #include <opencv2/imgproc.hpp>
 
 #include "vdbscan/calib/zhang.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
@@ -70,8 +71,7 @@ bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::
 }
 
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
-                                    const Camera& intrinsics, const BoardLaserOptions& options, Parallelism parallelism,
-                                    Progress* progress) {
+                                    const Camera& intrinsics, const BoardLaserOptions& options, Progress* progress) {
   options.validate();
   if (scans.size() != images.size())
     throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
@@ -83,7 +83,9 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
   const BoardSpec& board = options.board;
 
   BoardLaserResult result;
-  const std::vector<BoardDetection> detections = detectBoards(images, board, options.detection, parallelism, progress);
+  DetectionOptions detection = options.detection;
+  detection.parallelism = options.parallelism;
+  const std::vector<BoardDetection> detections = detectBoards(images, board, detection, progress);
   const std::vector<ViewCalibration> poses = estimateBoardPoses(detections, board, intrinsics, false);
   std::vector<ProfileAnalysis> analyses;
   for (const auto& s : scans) analyses.push_back(s.profile ? analyseProfile(*s.profile, options.profile) : ProfileAnalysis{});
@@ -146,7 +148,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
   } else {
     cs = collect();
     if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " usable views, at least 3 needed");
-    result.summary = calibrateLaserCamera(cs, copt, progress);
+    calibrateLaserCamera(cs, copt, &result.summary, progress);
   }
   for (int round = 0; round < options.rounds; ++round) {
     const Eigen::Isometry3d T = result.summary.cam_from_laser;
@@ -172,7 +174,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
     if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " views with laser points on the board, at least 3 needed");
     copt.use_initial_guess = true;
     copt.initial_cam_from_laser = T;
-    result.summary = calibrateLaserCamera(cs, copt, progress);
+    calibrateLaserCamera(cs, copt, &result.summary, progress);
     if (!options.calibration.use_initial_guess) result.summary.initialisation = "closed form, then reselected";
   }
 
@@ -201,11 +203,55 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
   return result;
 }
 
+namespace {
+
+std::string fmt(const char* f, double a, double b = 0, double c = 0) {
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), f, a, b, c);
+  return buf;
+}
+
+}  // namespace
+
 std::string BoardLaserResult::briefReport() const {
-  std::ostringstream o;
-  o << used_views << " of " << views.size() << " views used; " << 100.0 * fraction_inside
-    << " % of the board's laser points project inside the board outline; " << summary.briefReport();
-  return o.str();
+  const LaserCalibrationSummary& s = summary;
+  const Eigen::Isometry3d& T = s.cam_from_laser;
+  const Eigen::AngleAxisd aa(T.rotation());
+  std::string out = std::to_string(used_views) + " of " + std::to_string(views.size()) + " views used, " +
+                    std::to_string(s.constraints) + " laser points on the boards; RMS " +
+                    fmt("%.2f -> %.2f (max %.2f)", s.initial_rms, s.final_rms, s.max_abs_residual) + ", " +
+                    std::to_string(s.iterations) + " iterations, " + toString(s.termination);
+  out += "\n  cam_from_laser: rotation " + fmt("%.3f deg", rotationAngleDeg(T.rotation())) + " about " +
+         fmt("(%.4f, %.4f, %.4f)", aa.axis().x(), aa.axis().y(), aa.axis().z()) + ", translation " +
+         fmt("(%.1f, %.1f, %.1f)", T.translation().x(), T.translation().y(), T.translation().z());
+  out += "\n  sigma: rotation " + fmt("%.3f deg", s.rotation_sigma_deg) + ", translation " +
+         fmt("%.1f", s.translation_sigma) + "; rcond " + fmt("%.3g", s.rcond);
+  if (s.degenerate) out += "\n  DEGENERATE: " + s.degeneracy;
+  out += "\n  " + fmt("%.1f %%", 100 * fraction_inside) + " of the board's laser points project inside the board outline";
+  for (const auto& v : views)
+    if (!v.failure.empty()) out += "\n  " + v.image + ": " + v.failure;
+  return out;
+}
+
+nlohmann::json BoardLaserResult::toJson() const {
+  nlohmann::json j = summary.toJson();
+  j["used_views"] = used_views;
+  j["fraction_inside"] = fraction_inside;
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& v : views) {
+    nlohmann::json jv = {{"image", v.image}, {"scan", v.scan}, {"used", v.board_found && !v.plane.points_in_laser.empty()}};
+    if (!v.failure.empty()) jv["failure"] = v.failure;
+    if (v.board_found) {
+      jv["board_rms_px"] = v.board_rms_px;
+      jv["board_distance"] = std::abs(v.plane.offset);
+      jv["laser_points"] = v.plane.points_in_laser.size();
+      jv["projected_inside"] = v.projected_inside;
+      jv["rms"] = v.rms;
+    }
+    list.push_back(jv);
+  }
+  j["views"] = list;
+  return j;
 }
 
 cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<LaserScan>& scans,

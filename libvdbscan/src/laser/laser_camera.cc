@@ -11,6 +11,7 @@
 #include <Eigen/SVD>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/rigid.h"
 
 namespace vdbscan {
@@ -84,8 +85,6 @@ class PointPlaneAnalytic final : public ceres::SizedCostFunction<1, 7> {
   double d_;
 };
 
-std::string terminationName(ceres::TerminationType t) { return ceres::TerminationTypeToString(t); }
-
 Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& M) {
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
@@ -123,21 +122,6 @@ PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a, const Eigen::
   c.normal_in_cam = n.normalized();
   c.offset = 0;
   return c;
-}
-
-LaserLoss parseLaserLoss(const std::string& text) {
-  if (text == "none") return LaserLoss::None;
-  if (text == "huber") return LaserLoss::Huber;
-  if (text == "cauchy") return LaserLoss::Cauchy;
-  throw InputError("loss: '" + text + "' is not one of none, huber, cauchy");
-}
-
-std::string toString(LaserLoss loss) {
-  switch (loss) {
-    case LaserLoss::Huber: return "huber";
-    case LaserLoss::Cauchy: return "cauchy";
-    default: return "none";
-  }
 }
 
 void LaserCalibrationOptions::validate() const {
@@ -218,8 +202,9 @@ Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& con
   return T;
 }
 
-LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
-                                             const LaserCalibrationOptions& options, Progress* progress) {
+Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
+                                       const LaserCalibrationOptions& options, LaserCalibrationSummary* summary,
+                                       Progress* progress) {
   const auto start = std::chrono::steady_clock::now();
   options.validate();
   checkConstraints(constraints);
@@ -269,9 +254,8 @@ LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>&
   stage.update(0.8);
 
   s.cam_from_laser = fromPose7(x);
-  s.termination = terminationName(cs.termination_type);
+  s.termination = terminationOfCeres(cs);
   s.message = cs.message;
-  s.converged = cs.termination_type == ceres::CONVERGENCE;
   s.iterations = static_cast<int>(cs.iterations.size());
 
   // Plain (non-robust) residuals at the start and at the estimate.
@@ -356,7 +340,8 @@ LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>&
   }
   stage.update(1.0);
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return s;
+  if (summary) *summary = std::move(s);
+  return fromPose7(x);
 }
 
 std::string LaserCalibrationSummary::briefReport() const {
@@ -366,7 +351,7 @@ std::string LaserCalibrationSummary::briefReport() const {
   o << "cam_from_laser: rotation " << aa.angle() * 180.0 / M_PI << " deg about (" << aa.axis().x() << ", "
     << aa.axis().y() << ", " << aa.axis().z() << "), translation (" << t.x() << ", " << t.y() << ", " << t.z()
     << "); " << constraints << " point-plane pairs on " << planes << " planes; RMS " << initial_rms << " -> "
-    << final_rms << " (max " << max_abs_residual << "); " << iterations << " iterations, " << termination
+    << final_rms << " (max " << max_abs_residual << "); " << iterations << " iterations, " << toString(termination)
     << " (start: " << initialisation << ")";
   if (covariance_ok) o << "; sigma rotation " << rotation_sigma_deg << " deg, translation " << translation_sigma;
   o << "; rcond " << rcond;
@@ -374,11 +359,44 @@ std::string LaserCalibrationSummary::briefReport() const {
   return o.str();
 }
 
+void PlaneMatchOptions::validate() const {
+  if (!(max_angle_deg > 0)) throw InputError("PlaneMatchOptions.max_angle_deg must be > 0");
+  if (!(ambiguity >= 1)) throw InputError("PlaneMatchOptions.ambiguity must be >= 1");
+}
+
+nlohmann::json LaserCalibrationSummary::toJson() const {
+  nlohmann::json j;
+  const Eigen::Quaterniond q(cam_from_laser.rotation());
+  j["cam_from_laser"] = {{"rotation", matrixJson(cam_from_laser.rotation())},
+                         {"quaternion_xyzw", {q.x(), q.y(), q.z(), q.w()}},
+                         {"translation", vectorJson(cam_from_laser.translation())}};
+  j["initialisation"] = initialisation;
+  j["termination"] = toString(termination);
+  j["message"] = message;
+  j["iterations"] = iterations;
+  j["constraints"] = constraints;
+  j["planes"] = planes;
+  j["initial_rms"] = initial_rms;
+  j["rms"] = final_rms;
+  j["max_abs_residual"] = max_abs_residual;
+  j["rcond"] = rcond;
+  j["weakest_direction"] = vectorJson(weakest_direction);
+  j["degenerate"] = degenerate;
+  if (degenerate) j["degeneracy"] = degeneracy;
+  j["covariance_ok"] = covariance_ok;
+  j["covariance_tangent"] = matrixJson(covariance);
+  j["rotation_sigma_deg"] = rotation_sigma_deg;
+  j["translation_sigma"] = translation_sigma;
+  j["seconds"] = seconds;
+  return j;
+}
+
 std::vector<PlaneConstraint> matchPointsToPlanes(const std::vector<PlaneConstraint>& planes,
                                                  const std::vector<Eigen::Vector3d>& points, const Eigen::Isometry3d& guess,
-                                                 double max_angle_deg, double ambiguity,
-                                                 const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents) {
-  if (!(max_angle_deg > 0) || !(ambiguity >= 1)) throw InputError("matchPointsToPlanes: need max_angle_deg > 0, ambiguity >= 1");
+                                                 const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents,
+                                                 const PlaneMatchOptions& options) {
+  options.validate();
+  const double max_angle_deg = options.max_angle_deg, ambiguity = options.ambiguity;
   if (!extents.empty() && extents.size() != planes.size())
     throw InputError("matchPointsToPlanes: " + std::to_string(extents.size()) + " extents for " +
                      std::to_string(planes.size()) + " planes");

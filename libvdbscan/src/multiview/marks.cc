@@ -239,6 +239,14 @@ std::string MatchSummary::briefReport() const {
   return s.str();
 }
 
+nlohmann::json MatchSummary::toJson() const {
+  return {{"tracks", tracks},
+          {"pair_matches", pair_matches},
+          {"resolved_by_third_view", resolved_by_third},
+          {"ambiguous", ambiguous},
+          {"conflicts", conflicts}};
+}
+
 double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Camera& b, const Eigen::Vector2d& pb) {
   const Eigen::Isometry3d b_from_a = b.camFromWorld() * a.worldFromCam();
   const Eigen::Vector3d t = b_from_a.translation();

@@ -1,10 +1,9 @@
 #include "vdbscan/multiview/measure_marks.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <sstream>
-
-#include <tbb/parallel_for.h>
 
 #include "vdbscan/core/error.h"
 
@@ -28,8 +27,40 @@ std::string MarkMeasurement::briefReport() const {
   return s.str();
 }
 
+nlohmann::json MarkMeasurement::toJson() const {
+  nlohmann::json j;
+  j["views"] = nlohmann::json::array();
+  for (size_t v = 0; v < views.size(); ++v) {
+    const cv::Rect r = views[v].effectiveRegion();
+    j["views"].push_back({{"name", views[v].name},
+                          {"image", views[v].image},
+                          {"region", {r.x, r.y, r.width, r.height}},
+                          {"marks", v < marks.size() ? marks[v].size() : 0}});
+  }
+  j["matching"] = matching.toJson();
+  j["matching"]["dropped_rms"] = dropped_rms;
+  j["pair_choice"] = pair_choice.toJson();
+  nlohmann::json list = nlohmann::json::array();
+  double sigma_sum = 0;
+  for (const MeasuredMark& p : points) {
+    nlohmann::json jp;
+    jp["views"] = p.views;
+    nlohmann::json px = nlohmann::json::array();
+    for (const auto& q : p.pixels) px.push_back({q.x(), q.y()});
+    jp["pixels"] = px;
+    jp["all_views"] = p.all_views.toJson();
+    if (p.in_best_pair) jp["best_pair"] = p.best_pair.toJson();
+    sigma_sum += std::sqrt(p.all_views.covariance.trace());
+    list.push_back(std::move(jp));
+  }
+  j["points"] = list;
+  j["point_count"] = points.size();
+  j["mean_sigma"] = points.empty() ? 0.0 : sigma_sum / static_cast<double>(points.size());
+  return j;
+}
+
 MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<cv::Mat>& images,
-                             const MarkMeasurementOptions& options, Parallelism parallelism, Progress* progress) {
+                             const MarkMeasurementOptions& options, Progress* progress) {
   options.validate();
   if (views.size() != images.size())
     throw InputError("measureMarks: " + std::to_string(views.size()) + " views for " + std::to_string(images.size()) + " images");
@@ -41,16 +72,16 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
                        " camera but a " + std::to_string(images[v].cols) + "x" + std::to_string(images[v].rows) + " image");
   }
   MarkMeasurement out;
+  out.views = views;
   out.marks.resize(views.size());
   {
     ProgressStage stage(progress, "detect marks");
-    runWithThreads(parallelism, [&] {
-      tbb::parallel_for(size_t(0), views.size(), [&](size_t v) {
-        out.marks[v] = detectMarks(images[v], views[v].effectiveRegion(), options.detection);
-      });
+    parallelFor(0, static_cast<std::int64_t>(views.size()), options.parallelism, {progress}, [&](std::int64_t v) {
+      out.marks[v] = detectMarks(images[v], views[v].effectiveRegion(), options.detection);
     });
-    stage.update(1.0);
   }
+  TriangulationOptions triangulation = options.triangulation;
+  triangulation.parallelism = options.parallelism;
   CameraSet cameras;
   std::vector<std::vector<Eigen::Vector2d>> centres(views.size());
   for (size_t v = 0; v < views.size(); ++v) {
@@ -68,7 +99,7 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
   std::vector<TriangulatedPoint> all;
   {
     ProgressStage stage(progress, "triangulate");
-    all = triangulatePoints(cameras, obs, options.triangulation, parallelism, stage.get());
+    all = triangulatePoints(cameras, obs, triangulation, stage.get());
   }
   std::vector<std::vector<int>> views_of_point;
   std::vector<Eigen::Vector3d> points;
@@ -104,7 +135,7 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
     }
     out.points.push_back(std::move(m));
   }
-  const std::vector<TriangulatedPoint> two = triangulatePoints(cameras, pair_obs, options.triangulation, parallelism, progress);
+  const std::vector<TriangulatedPoint> two = triangulatePoints(cameras, pair_obs, triangulation, progress);
   for (size_t k = 0; k < two.size(); ++k) out.points[pair_index[k]].best_pair = two[k];
   return out;
 }

@@ -4,11 +4,11 @@
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
-#include <tbb/parallel_for.h>
 
 #include <Eigen/Eigenvalues>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
@@ -147,6 +147,7 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
       so.minimizer_progress_to_stdout = false;
       ceres::Solver::Summary summary;
       ceres::Solve(so, &problem, &summary);
+      out.termination = terminationOfCeres(summary);
     }
     if (options.covariance) {
       Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
@@ -184,8 +185,7 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
 }
 
 std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
-                                                 const TriangulationOptions& options, Parallelism parallelism,
-                                                 Progress* progress) {
+                                                 const TriangulationOptions& options, Progress* progress) {
   options.validate();
   for (size_t p = 0; p < points.size(); ++p) {
     for (int v : points[p].views)
@@ -194,24 +194,26 @@ std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const
                          " of " + std::to_string(cameras.size()));
   }
   std::vector<TriangulatedPoint> out(points.size());
-  const size_t chunk = 256;
-  const size_t chunks = (points.size() + chunk - 1) / chunk;
-  for (size_t c0 = 0; c0 < chunks; c0 += 16) {
-    reportOrThrow(progress, chunks ? static_cast<double>(c0) / static_cast<double>(chunks) : 1.0);
-    const size_t begin = c0 * chunk, end = std::min(points.size(), (c0 + 16) * chunk);
-    runWithThreads(parallelism, [&] {
-      tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 16), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<const Camera*> cams;
-        for (size_t p = r.begin(); p != r.end(); ++p) {
-          cams.clear();
-          for (int v : points[p].views) cams.push_back(&cameras[static_cast<size_t>(v)]);
-          out[p] = triangulatePoint(cams, points[p].pixels, options);
-        }
-      });
-    });
-  }
-  reportOrThrow(progress, 1.0);
+  const std::int64_t n = static_cast<std::int64_t>(points.size());
+  parallelForChunks(0, n, 256, options.parallelism, {progress}, [&](std::int64_t lo, std::int64_t hi) {
+    std::vector<const Camera*> cams;
+    for (std::int64_t p = lo; p < hi; ++p) {
+      cams.clear();
+      for (int v : points[static_cast<size_t>(p)].views) cams.push_back(&cameras[static_cast<size_t>(v)]);
+      out[static_cast<size_t>(p)] = triangulatePoint(cams, points[static_cast<size_t>(p)].pixels, options);
+    }
+  });
   return out;
+}
+
+nlohmann::json TriangulatedPoint::toJson() const {
+  nlohmann::json cov = nlohmann::json::array();
+  for (int k = 0; k < 9; ++k) cov.push_back(covariance(k / 3, k % 3));
+  return {{"point_in_world", vectorJson(point_in_world)},
+          {"sigma", vectorJson(Eigen::Vector3d(covariance.diagonal().cwiseSqrt()))},
+          {"covariance", cov},
+          {"rms_px", rms_px},
+          {"max_angle_deg", max_angle_deg}};
 }
 
 }  // namespace vdbscan

@@ -10,11 +10,13 @@
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
@@ -50,9 +52,13 @@ enum class DetectorKind {
   SectorBased,  ///< cv::findChessboardCornersSB (Duda and Frese 2018), sub-pixel by design
 };
 
-/// "classic" or "sb"; InputError otherwise.
-DetectorKind parseDetectorKind(const std::string& text);
-std::string toString(DetectorKind kind);
+/// Names "classic" and "sb" (toString, parseEnum: core/enum_names.h).
+template <>
+struct EnumNames<DetectorKind> {
+  static constexpr const char* what = "detector";
+  static constexpr std::pair<DetectorKind, const char*> table[] = {{DetectorKind::Classic, "classic"},
+                                                                   {DetectorKind::SectorBased, "sb"}};
+};
 
 struct DetectionOptions {
   DetectorKind detector = DetectorKind::Classic;
@@ -68,6 +74,8 @@ struct DetectionOptions {
   double subpix_epsilon = 1e-4;
   /// Pass CALIB_CB_FAST_CHECK to the classic detector: faster on images without a board.
   bool fast_check = false;
+  /// Threads of detectBoards (one image per task); the detections do not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -86,13 +94,12 @@ struct BoardDetection {
 /// OpenCV 4.6's classic detector can take minutes on a board cut by the image border.
 BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options = {});
 
-/// Reads every image (grey) and detects the board in each, in parallel over images; the result
-/// is in input order and does not depend on the thread count. Throws IoError/InputError for an
-/// unreadable file and InputError when the images do not all have the same size (naming the
-/// first two that differ).
+/// Reads every image (grey) and detects the board in each, in parallel over images
+/// (options.parallelism); the result is in input order and does not depend on the thread
+/// count. Throws IoError/InputError for an unreadable file, InputError when the images do not
+/// all have the same size (naming the first two that differ), Cancelled through `progress`.
 std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_paths, const BoardSpec& board,
-                                         const DetectionOptions& options = {}, Parallelism parallelism = {},
-                                         Progress* progress = nullptr);
+                                         const DetectionOptions& options = {}, Progress* progress = nullptr);
 
 /// The board's inner corners projected with `camera` (its intrinsics and distortion; its pose
 /// is ignored) at `cam_from_board`, pixels, in BoardSpec::objectPoints() order.

@@ -10,6 +10,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@
 #include "vdbscan/calib/board.h"
 #include "vdbscan/calib/turntable.h"
 #include "vdbscan/calib/zhang.h"
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
@@ -29,9 +31,14 @@ enum class CalibrationMode {
   ExtrinsicsOnly,  ///< poses under known intrinsics (CalibrationOptions::known_intrinsics)
 };
 
-/// "full", "intrinsics" or "extrinsics"; InputError otherwise.
-CalibrationMode parseCalibrationMode(const std::string& text);
-std::string toString(CalibrationMode mode);
+/// Names "full", "intrinsics" and "extrinsics" (toString, parseEnum: core/enum_names.h).
+template <>
+struct EnumNames<CalibrationMode> {
+  static constexpr const char* what = "calibration mode";
+  static constexpr std::pair<CalibrationMode, const char*> table[] = {{CalibrationMode::Full, "full"},
+                                                                      {CalibrationMode::IntrinsicsOnly, "intrinsics"},
+                                                                      {CalibrationMode::ExtrinsicsOnly, "extrinsics"}};
+};
 
 struct CalibrationOptions {
   CalibrationMode mode = CalibrationMode::Full;
@@ -45,6 +52,9 @@ struct CalibrationOptions {
   TurntableFitOptions turntable;
   /// Intrinsics for ExtrinsicsOnly (K, distortion, image size; the pose is ignored).
   std::optional<Camera> known_intrinsics;
+  /// Threads of every stage (the board detection of calibrateImages); detection.parallelism is
+  /// not used. The result does not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -57,6 +67,14 @@ struct CalibrationResult {
   std::optional<TurntableFit> turntable;
   /// The camera set written to --out: see CalibrationOptions::turntable_views and the modes.
   CameraSet cameras;
+
+  /// The intrinsics' report (IntrinsicsResult::briefReport; for ExtrinsicsOnly without the
+  /// intrinsics, which were given) and the turntable axis with its off-circle RMS.
+  std::string briefReport() const;
+  /// The JSON report: mode, board, RMS values, per-view errors and poses with standard
+  /// deviations (with the image, the failure and the corner-order flip), intrinsics with
+  /// standard deviations, turntable axis and angles.
+  nlohmann::json toJson() const;
 };
 
 /// Detects the board in `image_paths` and calibrates. Errors: IoError/InputError for
@@ -64,16 +82,11 @@ struct CalibrationResult {
 /// a turntable position without a board, or ExtrinsicsOnly without (or with mismatched)
 /// intrinsics.
 CalibrationResult calibrateImages(const std::vector<std::string>& image_paths, const BoardSpec& board,
-                                  const CalibrationOptions& options = {}, Parallelism parallelism = {},
-                                  Progress* progress = nullptr);
+                                  const CalibrationOptions& options = {}, Progress* progress = nullptr);
 
 /// The same from detections already made (image order = detection order).
 CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, const BoardSpec& board,
                                       const CalibrationOptions& options = {}, Progress* progress = nullptr);
-
-/// The JSON report: board, RMS, residual sigmas, per-view errors and poses with standard
-/// deviations, intrinsics with standard deviations, turntable axis and angles.
-nlohmann::json calibrationReportJson(const CalibrationResult& result);
 
 /// Writes the camera set atomically in the format its name asks for: `*.json` the project's
 /// cameras.json (units "mm"), `*_par.txt` Middlebury (InputError when the lens has distortion,

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "vdbscan/calib/zhang.h"
+#include "vdbscan/core/termination.h"
 
 namespace vdbscan {
 
@@ -24,6 +25,7 @@ struct StereoOptions {
 };
 
 struct StereoResult {
+  BoardSpec board;  ///< the board the pairs were calibrated with
   /// Each camera calibrated alone, from all its views with a board (first step).
   IntrinsicsResult left, right;
   /// Both cameras' intrinsics after the joint fit (K, distortion, size; identity pose).
@@ -39,6 +41,18 @@ struct StereoResult {
   /// intrinsics.exclude_outliers) either view an outlier of its camera's own fit.
   std::vector<std::string> skipped_pairs;
   bool covariance_ok = false;
+  /// How the joint Ceres refinement stopped, and Ceres' message.
+  Termination termination = Termination::Converged;
+  std::string message;
+
+  /// The pairs used and the joint RMS, both cameras' intrinsics with standard deviations,
+  /// right_from_left with standard deviations and the baseline, the outlier views and the pairs
+  /// left out, one line each.
+  std::string briefReport() const;
+  /// The JSON report: pairs used and skipped, joint RMS, each camera's intrinsics with standard
+  /// deviations (after the joint fit), right_from_left as rotation vector (rad) and translation
+  /// (board units) with standard deviations, baseline, E and F, termination.
+  nlohmann::json toJson() const;
 };
 
 /// Calibrates each camera (calibrateIntrinsics), initialises the relative pose with
@@ -56,16 +70,12 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
 Eigen::Matrix3d essentialMatrix(const StereoResult& result);
 Eigen::Matrix3d fundamentalMatrix(const StereoResult& result);
 
-/// The JSON report: pairs used and skipped, joint RMS, each camera's intrinsics with standard
-/// deviations (after the joint fit), right_from_left as rotation vector (rad) and translation
-/// (board units) with standard deviations, baseline, E and F.
-nlohmann::json stereoReportJson(const StereoResult& result, const BoardSpec& board);
-
 /// Writes the rig atomically by the name's extension: `*.json` the project's camera set with
 /// two cameras, "left" (world = the left camera frame, identity pose) and "right"
 /// (cam_from_world = right_from_left), units mm; `*.yml`, `*.yaml` or `*.xml` OpenCV
 /// FileStorage with the names of OpenCV's stereo sample and of cv::stereoCalibrate (M1 D1 M2
-/// D2 R T E F, image size, rms) plus the standard deviations. InputError for another extension.
-void writeStereoCalibration(const std::string& path, const StereoResult& result, const BoardSpec& board);
+/// D2 R T E F, image size, rms; io/opencv_calibration.h) plus the standard deviations.
+/// InputError for another extension.
+void writeStereoCalibration(const std::string& path, const StereoResult& result);
 
 }  // namespace vdbscan

@@ -19,8 +19,11 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <nlohmann/json.hpp>
+
 #include "vdbscan/calib/board.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
@@ -76,6 +79,9 @@ struct ViewCalibration {
   Vector6d pose_sigma = Vector6d::Zero();
   /// Reprojection residuals (projected - detected), pixels, per corner; empty when not detected.
   std::vector<Eigen::Vector2d> residuals;
+  /// How the Ceres refinement this pose comes from stopped (the joint fit's, or the view's own
+  /// in estimateBoardPoses).
+  Termination termination = Termination::Converged;
 };
 
 /// Everything calibrateIntrinsics() found out.
@@ -97,8 +103,21 @@ struct IntrinsicsResult {
   std::vector<std::string> failed_views;   ///< names of views without a detected board
   std::vector<std::string> outlier_views;  ///< names flagged by the outlier rule
   bool refit = false;                      ///< outliers were excluded and the fit repeated
+  /// How the joint Ceres refinement of the final fit stopped (for known intrinsics: the worst
+  /// of the views' own refinements), and Ceres' message.
+  Termination termination = Termination::Converged;
+  std::string message;
   int ceres_iterations = 0;
   bool covariance_ok = false;  ///< false when the covariance was off or rank deficient
+
+  /// "N of M views used, RMS ... px (sigma x ..., y ... px)", then (`with_intrinsics`) the
+  /// intrinsics with their standard deviations, the views without a board and the outlier
+  /// views, one line each.
+  std::string briefReport(bool with_intrinsics = true) const;
+  /// RMS values, counts, failed and outlier views, termination, the intrinsics with standard
+  /// deviations ({"fx": {"value", "sigma"}, ...}) and per view its errors and pose (rvec and
+  /// tvec with standard deviations).
+  nlohmann::json toJson() const;
 };
 
 /// Zhang's calibration of one camera from board detections (all from images of one size).

@@ -19,6 +19,19 @@ enum class Termination : std::uint8_t {
 /// True for Converged only.
 inline bool converged(Termination t) { return t == Termination::Converged; }
 
+/// The Termination of a Ceres solve, from its ceres::Solver::Summary (a template, so that core
+/// needs no Ceres headers; the one mapping of every Ceres solver): CONVERGENCE and USER_SUCCESS
+/// are Converged, NO_CONVERGENCE (the iteration or time limit) IterationLimit, FAILURE and
+/// USER_FAILURE Failed. The summary's `message` says more.
+template <typename CeresSummary>
+Termination terminationOfCeres(const CeresSummary& summary) {
+  using Type = decltype(summary.termination_type);
+  if (summary.termination_type == Type::CONVERGENCE || summary.termination_type == Type::USER_SUCCESS)
+    return Termination::Converged;
+  if (summary.termination_type == Type::NO_CONVERGENCE) return Termination::IterationLimit;
+  return Termination::Failed;
+}
+
 template <>
 struct EnumNames<Termination> {
   static constexpr const char* what = "termination";

@@ -19,12 +19,14 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "vdbscan/calib/board.h"
 #include "vdbscan/laser/laser_camera.h"
 #include "vdbscan/laser/laser_profile.h"
 #include "vdbscan/io/laser_io.h"
+#include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
 namespace vdbscan {
@@ -41,6 +43,9 @@ struct BoardLaserOptions {
   /// and inside the outline are the board's.
   double inlier_distance = 40.0;
   int rounds = 3;
+  /// Threads of every stage (the board detection); detection.parallelism is not used. The
+  /// result does not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -65,18 +70,26 @@ struct BoardLaserResult {
   LaserCalibrationSummary summary;
   int used_views = 0;
   double fraction_inside = 0;  ///< over all board points of the used views
+  /// "N of M views used, P laser points on the boards; RMS before -> after (max), iterations,
+  /// termination", then the estimate, its standard deviations and rcond, the fraction of the
+  /// board points that project inside the outline, and a line per view not used (why).
   std::string briefReport() const;
+  /// The solver's LaserCalibrationSummary::toJson() with used_views, fraction_inside and per
+  /// view: image, scan, used, failure, board RMS, board distance, laser points, how many
+  /// project inside the outline, point-to-plane RMS.
+  nlohmann::json toJson() const;
 };
 
 /// Calibrates from pairs (scan k with image k). Without a guess the scans must be 2-D
 /// profiles (Hokuyo logs), whose straight segments locate the board; with one
 /// (options.calibration.use_initial_guess) point-file scans (.xyz, PLY; any 3-D scanner) work
-/// too, their board points selected by the second rule from the start. Board detection runs in parallel over images
-/// (`parallelism`); the result does not depend on the thread count. InputError for different
-/// list lengths, fewer than 3 usable views, or a point-file scan without a guess.
+/// too, their board points selected by the second rule from the start. Board detection runs in
+/// parallel over images (options.parallelism); the result does not depend on the thread count.
+/// InputError for different list lengths, fewer than 3 usable views, or a point-file scan
+/// without a guess.
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
                                     const Camera& intrinsics, const BoardLaserOptions& options = {},
-                                    Parallelism parallelism = {}, Progress* progress = nullptr);
+                                    Progress* progress = nullptr);
 
 /// The image of view `index` with the board outline (green), the detected corners (blue) and
 /// the scan's points projected with the estimate (red: on the board, yellow: the rest), 8-bit

@@ -22,12 +22,16 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
 
 namespace vdbscan {
 
@@ -46,9 +50,14 @@ struct PlaneConstraint {
 PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a_normalised, const Eigen::Vector2d& b_normalised);
 
 enum class LaserLoss { None, Huber, Cauchy };
-/// "none", "huber" or "cauchy"; InputError otherwise.
-LaserLoss parseLaserLoss(const std::string& text);
-std::string toString(LaserLoss loss);
+
+/// Names "none", "huber" and "cauchy" (toString, parseEnum: core/enum_names.h).
+template <>
+struct EnumNames<LaserLoss> {
+  static constexpr const char* what = "loss";
+  static constexpr std::pair<LaserLoss, const char*> table[] = {
+      {LaserLoss::None, "none"}, {LaserLoss::Huber, "huber"}, {LaserLoss::Cauchy, "cauchy"}};
+};
 
 struct LaserCalibrationOptions {
   /// Start from `initial_cam_from_laser` instead of the closed-form linear estimate.
@@ -74,12 +83,12 @@ struct LaserCalibrationOptions {
 };
 
 struct LaserCalibrationSummary {
-  Eigen::Isometry3d cam_from_laser = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d cam_from_laser = Eigen::Isometry3d::Identity();  ///< the estimate (as returned)
   Eigen::Isometry3d initial_cam_from_laser = Eigen::Isometry3d::Identity();
   std::string initialisation;  ///< "closed form" or "user guess"
-  std::string termination;     ///< Ceres' termination type ("CONVERGENCE", ...)
-  std::string message;         ///< Ceres' message
-  bool converged = false;
+  /// How Levenberg-Marquardt stopped, and Ceres' message.
+  Termination termination = Termination::Converged;
+  std::string message;
   int iterations = 0;
   int constraints = 0;  ///< point-plane pairs
   int planes = 0;       ///< PlaneConstraint entries
@@ -99,7 +108,12 @@ struct LaserCalibrationSummary {
   double rotation_sigma_deg = 0;     ///< sqrt of the trace of the rotation block, degrees
   double translation_sigma = 0;      ///< sqrt of the trace of the translation block
   double seconds = 0;
+  /// One line: the estimate (angle, axis, translation), pairs and planes, RMS before and after,
+  /// iterations and termination, standard deviations, rcond, degeneracy.
   std::string briefReport() const;
+  /// cam_from_laser (rotation matrix, quaternion x y z w, translation), the RMS values,
+  /// termination, iterations, start, rcond, degeneracy, standard deviations and the covariance.
+  nlohmann::json toJson() const;
 };
 
 /// Estimates cam_from_laser from plane constraints. InputError when there are fewer than 6
@@ -107,9 +121,9 @@ struct LaserCalibrationSummary {
 /// closed-form start is asked for with too few pairs (9 for points in a plane z = 0 of the
 /// laser, 12 otherwise; give a guess instead). Degenerate data (rank loss) is not an error:
 /// the summary says degenerate = true and why; the estimate is then not unique.
-LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
-                                             const LaserCalibrationOptions& options = {},
-                                             Progress* progress = nullptr);
+Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
+                                       const LaserCalibrationOptions& options = {},
+                                       LaserCalibrationSummary* summary = nullptr, Progress* progress = nullptr);
 
 /// The closed-form linear estimate used as the start: n^T (R p + t) + d = 0 is linear in the
 /// entries of R (its first two columns when every z is 0) and t; the null vector of the
@@ -117,11 +131,17 @@ LaserCalibrationSummary calibrateLaserCamera(const std::vector<PlaneConstraint>&
 /// front of the camera. Same InputErrors as calibrateLaserCamera's closed-form start.
 Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& constraints);
 
+struct PlaneMatchOptions {
+  double max_angle_deg = 1.0;  ///< largest angle of a point from its plane, degrees, > 0
+  double ambiguity = 2.0;      ///< the second-closest plane must be this many times as far, >= 1
+  void validate() const;       ///< InputError naming the bad field
+};
+
 /// Correspondences from a rough guess: each laser point (a profile's break point) is given to
 /// the plane through the camera centre (an image line's) it lies closest to in angle, seen
 /// from the camera with `guess` — asin(|n . X| / |X|) for X = guess * p — when that angle is
-/// below max_angle_deg and the second-closest plane is at least `ambiguity` times as far;
-/// other points are left out. With `extents` (one image segment per plane, normalised end
+/// below options.max_angle_deg and the second-closest plane is at least options.ambiguity
+/// times as far; other points are left out. With `extents` (one image segment per plane, normalised end
 /// points, e.g. ImageLine::start/end_normalised), a plane is a candidate only when X/z falls
 /// along its segment, within a quarter of its length beyond either end: lines that only
 /// meet in the image far from where they were seen are not confused. Returns copies of
@@ -129,8 +149,8 @@ Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& con
 /// through the centre (offset 0).
 std::vector<PlaneConstraint> matchPointsToPlanes(
     const std::vector<PlaneConstraint>& planes, const std::vector<Eigen::Vector3d>& points_in_laser,
-    const Eigen::Isometry3d& guess, double max_angle_deg = 1.0, double ambiguity = 2.0,
-    const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {});
+    const Eigen::Isometry3d& guess, const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {},
+    const PlaneMatchOptions& options = {});
 
 /// The paper's e_rot and e_tr: the rotation error angle(R_true^T R_est) in degrees (geometry/
 /// rigid.h's rotationErrorDeg on the rotations), and the translation error |t - t_est| / |t| in

@@ -20,10 +20,13 @@
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
@@ -52,6 +55,14 @@ Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center_in_w
                         double radius);
 
 enum class MarkPolarity { Dark, Bright };
+
+/// Names "dark" and "bright" (toString, parseEnum: core/enum_names.h).
+template <>
+struct EnumNames<MarkPolarity> {
+  static constexpr const char* what = "polarity";
+  static constexpr std::pair<MarkPolarity, const char*> table[] = {{MarkPolarity::Dark, "dark"},
+                                                                   {MarkPolarity::Bright, "bright"}};
+};
 
 struct MarkDetectionOptions {
   MarkPolarity polarity = MarkPolarity::Dark;  ///< dark marks on a bright background, or the reverse
@@ -103,6 +114,8 @@ struct MatchSummary {
   int conflicts = 0;         ///< tracks dropped because two marks of one view joined
   int tracks = 0;
   std::string briefReport() const;
+  /// tracks, pair_matches, resolved_by_third_view, ambiguous, conflicts.
+  nlohmann::json toJson() const;
 };
 
 /// Squared-distance-free epipolar distance (px in view b) of `pb` from the epipolar line of

@@ -15,9 +15,11 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
 #include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
@@ -30,6 +32,8 @@ struct TriangulationOptions {
   /// covariance. 0.1 px is what ellipse-fitted mark centres and refined chessboard corners
   /// reach on sharp images; set it to what your detector gives.
   double pixel_sigma = 0.1;
+  /// Threads of triangulatePoints; the points do not depend on it.
+  Parallelism parallelism;
   void validate() const;  ///< InputError naming the bad field
 };
 
@@ -44,6 +48,10 @@ struct TriangulatedPoint {
   int views = 0;
   bool in_front = false;         ///< in front of every camera (camera z > 0)
   bool covariance_ok = false;
+  /// How the refinement stopped (Converged without refinement: the DLT is closed form).
+  Termination termination = Termination::Converged;
+  /// point_in_world, sigma (per axis), covariance (9 numbers, row-major), rms_px, max_angle_deg.
+  nlohmann::json toJson() const;
 };
 
 /// Linear N-view triangulation (DLT on undistorted normalised coordinates, one reweighting
@@ -65,11 +73,11 @@ struct PointObservations {
   std::vector<Eigen::Vector2d> pixels;
 };
 
-/// Triangulates many points in parallel (results in input order, independent of the thread
-/// count). Throws Cancelled through `progress`; InputError when a view index is out of range.
+/// Triangulates many points in parallel (options.parallelism; results in input order,
+/// independent of the thread count). Throws Cancelled through `progress`; InputError when a
+/// view index is out of range.
 std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
-                                                 const TriangulationOptions& options = {}, Parallelism parallelism = {},
-                                                 Progress* progress = nullptr);
+                                                 const TriangulationOptions& options = {}, Progress* progress = nullptr);
 
 /// Largest angle (degrees) between the rays from the camera centres to `point_in_world`.
 double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Eigen::Vector3d& point_in_world);

@@ -28,6 +28,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "vdbscan/geometry/camera.h"
 
@@ -106,6 +107,8 @@ struct PointPairChoice {
   std::vector<PointPair> pairs;  ///< every pair with a common point, best first
   std::string reason;
   const PointPair* best() const { return pairs.empty() ? nullptr : &pairs.front(); }
+  /// pairs ({views, common, score, mean_angle_deg}), reason, selected (the best pair's views).
+  nlohmann::json toJson() const;
 };
 
 /// `views_of_point[k]` lists the views that see point k (at `point_in_world[k]`).
