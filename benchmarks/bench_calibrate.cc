@@ -16,9 +16,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cstdio>
-#include <cstdlib>
 #include <map>
 
+#include "bench_data.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -29,13 +29,13 @@ using namespace vdbscan;
 
 std::vector<std::string> opencvImages() {
   std::vector<std::string> paths;
-  const char* env = std::getenv("VDBSCAN_DATA");
-  if (!env) return paths;
+  const std::string dir = bench::dataPath("opencv-chessboard");
+  if (dir.empty()) return paths;
   for (int i = 1; i <= 14; ++i) {
     if (i == 10) continue;
     char name[64];
-    std::snprintf(name, sizeof(name), "/opencv-chessboard/left%02d.jpg", i);
-    paths.push_back(std::string(env) + name);
+    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
+    paths.push_back(dir + name);
   }
   return paths;
 }

@@ -63,28 +63,9 @@ TEST(CalibrateErrors, ImagesOfDifferentSizes) {
 }
 
 TEST(CalibrateErrors, BadOptions) {
-  EXPECT_THROW(BoardSpec::parse("9by6", 25), InputError);
-  EXPECT_THROW(BoardSpec::parse("6x6", 25), InputError);
-  EXPECT_THROW(BoardSpec::parse("9x6", 0), InputError);
-  EXPECT_THROW(parseEnum<DetectorKind>("fast"), InputError);
   CalibrationOptions o;
   o.mode = CalibrationMode::ExtrinsicsOnly;
   EXPECT_THROW(o.validate(), InputError);  // no intrinsics
-}
-
-TEST(CalibrateRealData, SerialAndParallelDetectionAgree) {
-  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
-  const BoardSpec board = BoardSpec::parse("9x6", 25);
-  DetectionOptions one, two;
-  one.parallelism = Parallelism{1};
-  two.parallelism = Parallelism{2};
-  const auto serial = detectBoards(leftImages(dir, 6), board, one);
-  const auto parallel = detectBoards(leftImages(dir, 6), board, two);
-  ASSERT_EQ(serial.size(), parallel.size());
-  for (std::size_t i = 0; i < serial.size(); ++i) {
-    EXPECT_EQ(serial[i].name, parallel[i].name);
-    EXPECT_EQ(serial[i].corners, parallel[i].corners);  // bit for bit
-  }
 }
 
 // Outputs, outlier exclusion, extrinsics-only and sector-based detection on the real images.

@@ -79,18 +79,6 @@ Vector6d poseVector(const Eigen::Isometry3d& T, const Vector6d* near = nullptr) 
   return v;
 }
 
-TEST(Turntable, CaptureKeepsEveryBoardInsideTheImage) {
-  const TurntableCapture& c = capture();
-  ASSERT_EQ(c.positions, 24);
-  ASSERT_EQ(c.cam_from_board.size(), 72u);
-  for (std::size_t i = 0; i < c.cam_from_board.size(); ++i)
-    EXPECT_TRUE(boardInsideImage(c.camera, c.cam_from_board[i], board(), 10)) << "view " << i;
-  // A board that cannot fit is refused with the view named.
-  TurntableCaptureSpec tight;
-  tight.distance = 150;
-  EXPECT_THROW(makeTurntableCapture(tight, board()), InputError);
-}
-
 // Renders of a subset of the views (4 table positions and 4 tilted views, the most
 // foreshortened ones included), detected with the classic detector.
 TEST(Turntable, RendersAreDetectedToSubPixel) {

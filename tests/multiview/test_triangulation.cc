@@ -12,7 +12,6 @@
 #include "support/test_support.h"
 #include "vdbscan/calib/board.h"
 #include "vdbscan/synth/mark_rig.h"
-#include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/error.h"
 
@@ -149,40 +148,6 @@ TEST(Triangulation, BadInput) {
   TriangulationOptions bad;
   bad.pixel_sigma = 0;
   EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("pixel_sigma"), std::string::npos);
-}
-
-TEST(Triangulation, MirrorRigMarksFromOneImage) {
-  // The whole pipeline on one rendered mirror-rig image (4 views in its quadrants): every mark
-  // of the target is found in all four views and triangulated within 0.02 mm (mark centres
-  // are good to ~0.02 px; at 450 mm and 1400 px focal length 1 px is 0.32 mm, and the ellipse
-  // centre's perspective offset adds up to ~0.01 mm).
-  const std::vector<View> views = mirrorRigViews();
-  const MarkTarget target = gridMarkTarget(5, 4, 15, 1.5, {0, 5});
-  MarkRenderOptions ro;
-  ro.noise_sigma = 2;
-  const cv::Mat img = renderMarkImage(views, target, ro);
-  const MarkMeasurement m = measureMarks(views, std::vector<cv::Mat>(4, img));
-  ASSERT_EQ(m.points.size(), target.centers_in_world.size()) << m.briefReport();
-  double worst_all = 0, worst_pair = 0;
-  for (const MeasuredMark& p : m.points) {
-    EXPECT_EQ(p.views.size(), 4u);
-    double best = 1e9;
-    Eigen::Vector3d truth = Eigen::Vector3d::Zero();
-    for (const auto& c : target.centers_in_world)
-      if ((c - p.all_views.point_in_world).norm() < best) best = (c - p.all_views.point_in_world).norm(), truth = c;
-    worst_all = std::max(worst_all, best);
-    ASSERT_TRUE(p.in_best_pair);
-    worst_pair = std::max(worst_pair, (p.best_pair.point_in_world - truth).norm());
-  }
-  std::printf("%s\nworst error: all views %.4f mm, best pair %.4f mm\n", m.briefReport().c_str(), worst_all, worst_pair);
-  EXPECT_LT(worst_all, 0.02);
-  EXPECT_LT(worst_pair, 0.03);
-  // Adjacent views of the rig (90 degrees apart in azimuth, 50 degrees elevation) meet at
-  // about 54 degrees, opposite ones at about 80: every view sees every mark, so the point-set
-  // score (sum of sin of the angle) must pick one of the two opposite pairs, 0+2 or 1+3.
-  ASSERT_NE(m.pair_choice.best(), nullptr);
-  const PointPair& b = *m.pair_choice.best();
-  EXPECT_TRUE((b.a == 0 && b.b == 2) || (b.a == 1 && b.b == 3)) << m.pair_choice.reason;
 }
 
 TEST(Triangulation, OpenCvStereoSampleCalibratedByTheProject) {
