@@ -4,7 +4,6 @@
 
 #include "command.h"
 #include "enum_flags.h"
-#include "vdbscan/calib/calibrate.h"
 #include "vdbscan/laser/image_lines.h"
 #include "vdbscan/laser/laser_board.h"
 #include "vdbscan/io/laser_io.h"
