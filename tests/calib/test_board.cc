@@ -7,6 +7,7 @@
 
 #include <cstdio>
 
+#include "calib/opencv_samples.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/calibration_rig.h"
@@ -14,17 +15,6 @@
 
 namespace vdbscan {
 namespace {
-
-std::vector<std::string> leftImages(const std::string& dir, int count) {
-  std::vector<std::string> paths;
-  for (int i = 1; i <= 14 && static_cast<int>(paths.size()) < count; ++i) {
-    if (i == 10) continue;
-    char name[32];
-    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
-    paths.push_back(dir + name);
-  }
-  return paths;
-}
 
 TEST(Board, SpecParseCornersAndFlip) {
   const BoardSpec b = BoardSpec::parse("9x6", 25);
@@ -96,8 +86,8 @@ TEST(BoardRealData, SerialAndParallelDetectionAgree) {
   DetectionOptions one, two;
   one.parallelism = Parallelism{1};
   two.parallelism = Parallelism{2};
-  const auto serial = detectBoards(leftImages(dir, 6), board, one);
-  const auto parallel = detectBoards(leftImages(dir, 6), board, two);
+  const auto serial = detectBoards(test::opencvLeftImages(dir, 6), board, one);
+  const auto parallel = detectBoards(test::opencvLeftImages(dir, 6), board, two);
   ASSERT_EQ(serial.size(), parallel.size());
   for (std::size_t i = 0; i < serial.size(); ++i) {
     EXPECT_EQ(serial[i].name, parallel[i].name);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "calib/opencv_samples.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
@@ -14,17 +15,6 @@
 
 namespace vdbscan {
 namespace {
-
-std::vector<std::string> leftImages(const std::string& dir, int count) {
-  std::vector<std::string> paths;
-  for (int i = 1; i <= 14 && static_cast<int>(paths.size()) < count; ++i) {
-    if (i == 10) continue;
-    char name[32];
-    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
-    paths.push_back(dir + name);
-  }
-  return paths;
-}
 
 template <typename F>
 std::string inputErrorMessage(F&& f) {
@@ -39,7 +29,7 @@ std::string inputErrorMessage(F&& f) {
 TEST(CalibrateErrors, TooFewViews) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
   const std::string msg =
-      inputErrorMessage([&] { calibrateImages(leftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
+      inputErrorMessage([&] { calibrateImages(test::opencvLeftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
   EXPECT_NE(msg.find("only 2 of 2 views"), std::string::npos) << msg;
   EXPECT_NE(msg.find("at least 3"), std::string::npos) << msg;
 }
@@ -47,7 +37,7 @@ TEST(CalibrateErrors, TooFewViews) {
 TEST(CalibrateErrors, BoardThatNeverDetects) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
   const std::string msg =
-      inputErrorMessage([&] { calibrateImages(leftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
+      inputErrorMessage([&] { calibrateImages(test::opencvLeftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
   EXPECT_NE(msg.find("only 0 of 4 views show the 8x5 board"), std::string::npos) << msg;
   EXPECT_NE(msg.find("left01"), std::string::npos) << msg;  // the failed views are named
 }
@@ -74,7 +64,7 @@ TEST(CalibrateRealData, OutputsAndModes) {
   const BoardSpec board = BoardSpec::parse("9x6", 25);
   CalibrationOptions opt;
   opt.intrinsics.exclude_outliers = true;
-  const CalibrationResult r = calibrateImages(leftImages(dir, 13), board, opt);
+  const CalibrationResult r = calibrateImages(test::opencvLeftImages(dir, 13), board, opt);
   EXPECT_TRUE(r.intrinsics.refit);
   EXPECT_EQ(r.intrinsics.used_views, 12);
   EXPECT_LT(r.intrinsics.rms_px, 0.3);  // without left02
@@ -103,7 +93,7 @@ TEST(CalibrateRealData, OutputsAndModes) {
   CalibrationOptions ext;
   ext.mode = CalibrationMode::ExtrinsicsOnly;
   ext.known_intrinsics = r.intrinsics.camera;
-  const CalibrationResult e = calibrateImages(leftImages(dir, 13), board, ext);
+  const CalibrationResult e = calibrateImages(test::opencvLeftImages(dir, 13), board, ext);
   for (std::size_t i = 0; i < 13; ++i) {
     if (i == 1) continue;  // left02 was excluded from the joint fit
     EXPECT_LT((e.cameras[i].camFromWorld().translation() - r.cameras[i].camFromWorld().translation()).norm(), 0.05);
@@ -112,7 +102,7 @@ TEST(CalibrateRealData, OutputsAndModes) {
   // Sector-based detector: Debian 12's OpenCV 4.6 gives about 0.234 px on this set.
   CalibrationOptions sb;
   sb.detection.detector = DetectorKind::SectorBased;
-  const CalibrationResult s = calibrateImages(leftImages(dir, 13), board, sb);
+  const CalibrationResult s = calibrateImages(test::opencvLeftImages(dir, 13), board, sb);
   std::printf("sb: rms %.4f fx %.3f\n", s.intrinsics.rms_px, s.intrinsics.camera.fx());
   EXPECT_NEAR(s.intrinsics.rms_px, 0.234, 0.03);
 }

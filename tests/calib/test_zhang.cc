@@ -9,29 +9,19 @@
 #include <cstdlib>
 #include <random>
 
+#include "calib/opencv_samples.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
 namespace {
 
-std::vector<std::string> opencvLeftImages(const std::string& dir) {
-  std::vector<std::string> paths;
-  for (int i = 1; i <= 14; ++i) {
-    if (i == 10) continue;  // the sample set has no left10
-    char name[32];
-    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
-    paths.push_back(dir + name);
-  }
-  return paths;
-}
-
 // OpenCV's stored result (left_intrinsics.yml): fx = fy = 535.92 px; Debian 12's OpenCV 4.6
 // reproduces RMS 0.409 px with the classic detector; view left02 is the outlier (~1.2 px).
 TEST(ZhangRealData, OpenCvLeftImagesClassic) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
   const BoardSpec board = BoardSpec::parse("9x6", 25.0);
-  const auto detections = detectBoards(opencvLeftImages(dir), board);
+  const auto detections = detectBoards(test::opencvLeftImages(dir), board);
   ASSERT_EQ(detections.size(), 13u);
   for (const auto& d : detections) EXPECT_TRUE(d.found) << d.name;
   const IntrinsicsResult r = calibrateIntrinsics(detections, board);

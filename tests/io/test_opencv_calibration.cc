@@ -27,15 +27,12 @@ Camera lens() {
   return Camera(K, Eigen::Isometry3d::Identity(), 640, 480, d);
 }
 
-void expectSameIntrinsics(const Camera& a, const Camera& b) {
-  EXPECT_EQ(a.K(), b.K());
-  EXPECT_EQ(a.width(), b.width());
-  EXPECT_EQ(a.height(), b.height());
-  EXPECT_EQ(a.distortion().k1, b.distortion().k1);
-  EXPECT_EQ(a.distortion().k2, b.distortion().k2);
-  EXPECT_EQ(a.distortion().p1, b.distortion().p1);
-  EXPECT_EQ(a.distortion().p2, b.distortion().p2);
-  EXPECT_EQ(a.distortion().k3, b.distortion().k3);
+// K, image size and the five distortion coefficients, to compare bit for bit.
+std::vector<double> intrinsics(const Camera& c) {
+  const Distortion& d = c.distortion();
+  std::vector<double> v(c.K().data(), c.K().data() + 9);
+  v.insert(v.end(), {double(c.width()), double(c.height()), d.k1, d.k2, d.p1, d.p2, d.k3});
+  return v;
 }
 
 TEST(OpenCvCalibration, FormatsByName) {
@@ -60,7 +57,7 @@ TEST(OpenCvCalibration, WrittenIntrinsicsReadBackExactly) {
   c.camera_names = {"left01"};
   for (const std::string name : {"/cam.yml", "/cam.xml"}) {
     writeOpenCvCalibration(dir + name, c);
-    expectSameIntrinsics(readIntrinsics(dir + name), c.camera);
+    EXPECT_EQ(intrinsics(readIntrinsics(dir + name)), intrinsics(c.camera)) << name;
     cv::FileStorage fs(dir + name, cv::FileStorage::READ);
     cv::Mat ext, sigma;
     fs["extrinsic_parameters"] >> ext;
@@ -98,7 +95,7 @@ TEST(OpenCvCalibration, IntrinsicsFromEveryCameraFile) {
   posed.setCamFromWorld(Eigen::Isometry3d(Eigen::Translation3d(1, 2, 3)));
   writeCamerasJson(dir + "/cameras.json", {posed});
   const Camera from_json = readIntrinsics(dir + "/cameras.json");
-  expectSameIntrinsics(from_json, lens());
+  EXPECT_EQ(intrinsics(from_json), intrinsics(lens()));
   EXPECT_TRUE(from_json.camFromWorld().isApprox(Eigen::Isometry3d::Identity()));
   std::ofstream(dir + "/k.txt") << "K = [ 812.25 0 319.75 ; 0 810.5 241.125 ; 0 0 1 ];\n";
   const std::string no_size = test::inputErrorOf([&] { readIntrinsics(dir + "/k.txt"); });

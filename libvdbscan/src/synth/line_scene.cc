@@ -21,8 +21,16 @@ LineSceneOptions::LineSceneOptions() {
   cam_from_laser.translation() = Eigen::Vector3d(-120.0, 40.0, 15.0);
 }
 
+void LineSceneOptions::validate() const {
+  if (lines < 1) throw InputError("LineSceneOptions.lines must be >= 1");
+  if (!(image_noise_px >= 0)) throw InputError("LineSceneOptions.image_noise_px must be >= 0");
+  if (!(range_noise >= 0)) throw InputError("LineSceneOptions.range_noise must be >= 0");
+  if (!(focal_px > 0)) throw InputError("LineSceneOptions.focal_px must be > 0");
+  if (width < 2 || height < 2) throw InputError("LineSceneOptions: width and height must be >= 2");
+}
+
 LineScene simulateLineScene(const LineSceneOptions& o, std::mt19937& rng) {
-  if (o.lines < 1) throw InputError("LineSceneOptions.lines must be >= 1");
+  o.validate();
   LineScene scene;
   scene.cam_from_laser = o.cam_from_laser;
   std::uniform_real_distribution<double> uni(0.0, 1.0);

@@ -29,6 +29,7 @@ struct LineSceneOptions {
   /// All lines parallel to one direction (the degenerate case) instead of random directions.
   bool parallel = false;
   LineSceneOptions();
+  void validate() const;  ///< InputError naming the bad field
 };
 
 struct LineScene {
