@@ -65,7 +65,8 @@ void setup(CLI::App& app) {
                  "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  app.add_option("--margin", o.outline_margin_squares, "Board outline: the inner-corner grid grown by this many squares")
+  app.add_option("--margin", o.outline_margin_squares,
+                 "Board outline: the inner-corner grid grown by this many squares")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   addEnumOption(app, "--detector", o.detection.detector, "Chessboard detector");

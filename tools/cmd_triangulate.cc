@@ -55,7 +55,8 @@ void setup(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--pixel-sigma", o.triangulation.pixel_sigma, "Noise of a mark centre, px (scales the covariances)")
       ->capture_default_str();
-  app.add_option("--max-rms", o.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")->capture_default_str();
+  app.add_option("--max-rms", o.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")
+      ->capture_default_str();
   app.add_option("--min-area", o.detection.min_area_px, "Smallest mark area, px^2")->capture_default_str();
   app.add_option("--max-area", o.detection.max_area_px, "Largest mark area, px^2")->capture_default_str();
   app.add_option("--simulate-mirror-rig", opt.simulate,

@@ -12,7 +12,8 @@ namespace vdbscan {
 namespace {
 
 // calibrateLaserCamera's summary (its product, cam_from_laser, is in it too).
-LaserCalibrationSummary solve(const std::vector<PlaneConstraint>& constraints, const LaserCalibrationOptions& options = {}) {
+LaserCalibrationSummary solve(const std::vector<PlaneConstraint>& constraints,
+                              const LaserCalibrationOptions& options = {}) {
   LaserCalibrationSummary s;
   const Eigen::Isometry3d estimate = calibrateLaserCamera(constraints, options, &s);
   EXPECT_EQ(estimate.matrix(), s.cam_from_laser.matrix());

@@ -280,7 +280,8 @@ std::string StereoResult::briefReport() const {
          fmt("%.3f mm", baseline);
   for (const auto& [side, res] : {std::pair<const char*, const IntrinsicsResult*>{"left", &left}, {"right", &right}})
     if (!res->outlier_views.empty()) {
-      out += std::string("\n  outlier views of the ") + side + " camera" + (res->refit ? " (their pairs left out):" : ":");
+      out += std::string("\n  outlier views of the ") + side + " camera" +
+             (res->refit ? " (their pairs left out):" : ":");
       for (const auto& n : res->outlier_views) out += " " + n;
     }
   if (!skipped_pairs.empty()) {

@@ -62,7 +62,8 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
     S += D.transpose() * D;
     largest = std::max(largest, rotationAngleDeg(Q[i]));
   }
-  if (largest < 1e-6 * 180.0 / M_PI) throw InputError("turntable: all board poses are the same; the table did not turn");
+  if (largest < 1e-6 * 180.0 / M_PI)
+    throw InputError("turntable: all board poses are the same; the table did not turn");
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
   Eigen::Vector3d axis = eig.eigenvectors().col(0).normalized();
 

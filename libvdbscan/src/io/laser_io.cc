@@ -78,7 +78,8 @@ std::vector<Eigen::Vector3d> readPointFile(const std::string& path) {
       for (int k = 0; k < 3; ++k)
         if (!parseFiniteDouble(line.tokens[k], &q[k]))
           throw InputError(path, line.number,
-                           "'" + line.tokens[0] + " " + line.tokens[1] + " " + line.tokens[2] + "' is not three numbers");
+                           "'" + line.tokens[0] + " " + line.tokens[1] + " " + line.tokens[2] +
+                               "' is not three numbers");
       pts.push_back(q);
     }
   } else {

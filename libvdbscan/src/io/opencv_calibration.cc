@@ -149,7 +149,8 @@ Camera readIntrinsics(const std::string& path, cv::Size image_size, bool one_bas
   if (isOpenCvStorage(path)) return readOpenCvIntrinsics(path);
   if (lowerExtension(path) == ".txt") {
     if (image_size.width <= 0 || image_size.height <= 0)
-      throw InputError(path + ": Caltech-toolbox intrinsics hold no image size; give it (a .json or OpenCV file has it)");
+      throw InputError(path +
+                       ": Caltech-toolbox intrinsics hold no image size; give it (a .json or OpenCV file has it)");
     return readBouguetIntrinsics(path, image_size.width, image_size.height, one_based);
   }
   throw InputError(path + ": intrinsics must be a .json camera set, an OpenCV .yml/.yaml/.xml file or "

@@ -227,7 +227,8 @@ std::string BoardLaserResult::briefReport() const {
   out += "\n  sigma: rotation " + fmt("%.3f deg", s.rotation_sigma_deg) + ", translation " +
          fmt("%.1f", s.translation_sigma) + "; rcond " + fmt("%.3g", s.rcond);
   if (s.degenerate) out += "\n  DEGENERATE: " + s.degeneracy;
-  out += "\n  " + fmt("%.1f %%", 100 * fraction_inside) + " of the board's laser points project inside the board outline";
+  out += "\n  " + fmt("%.1f %%", 100 * fraction_inside) +
+         " of the board's laser points project inside the board outline";
   for (const auto& v : views)
     if (!v.failure.empty()) out += "\n  " + v.image + ": " + v.failure;
   return out;
@@ -239,7 +240,8 @@ nlohmann::json BoardLaserResult::toJson() const {
   j["fraction_inside"] = fraction_inside;
   nlohmann::json list = nlohmann::json::array();
   for (const auto& v : views) {
-    nlohmann::json jv = {{"image", v.image}, {"scan", v.scan}, {"used", v.board_found && !v.plane.points_in_laser.empty()}};
+    nlohmann::json jv = {
+        {"image", v.image}, {"scan", v.scan}, {"used", v.board_found && !v.plane.points_in_laser.empty()}};
     if (!v.failure.empty()) jv["failure"] = v.failure;
     if (v.board_found) {
       jv["board_rms_px"] = v.board_rms_px;

@@ -391,10 +391,10 @@ nlohmann::json LaserCalibrationSummary::toJson() const {
   return j;
 }
 
-std::vector<PlaneConstraint> matchPointsToPlanes(const std::vector<PlaneConstraint>& planes,
-                                                 const std::vector<Eigen::Vector3d>& points, const Eigen::Isometry3d& guess,
-                                                 const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents,
-                                                 const PlaneMatchOptions& options) {
+std::vector<PlaneConstraint> matchPointsToPlanes(
+    const std::vector<PlaneConstraint>& planes, const std::vector<Eigen::Vector3d>& points,
+    const Eigen::Isometry3d& guess, const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents,
+    const PlaneMatchOptions& options) {
   options.validate();
   const double max_angle_deg = options.max_angle_deg, ambiguity = options.ambiguity;
   if (!extents.empty() && extents.size() != planes.size())

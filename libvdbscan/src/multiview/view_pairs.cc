@@ -488,7 +488,8 @@ PointPairChoice choosePointPair(const CameraSet& cameras, const std::vector<std:
 nlohmann::json PointPairChoice::toJson() const {
   nlohmann::json list = nlohmann::json::array();
   for (const PointPair& pp : pairs)
-    list.push_back({{"views", {pp.a, pp.b}}, {"common", pp.common}, {"score", pp.score}, {"mean_angle_deg", pp.mean_angle_deg}});
+    list.push_back(
+        {{"views", {pp.a, pp.b}}, {"common", pp.common}, {"score", pp.score}, {"mean_angle_deg", pp.mean_angle_deg}});
   nlohmann::json j = {{"pairs", list}, {"reason", reason}};
   if (best()) j["selected"] = {best()->a, best()->b};
   return j;

@@ -151,8 +151,9 @@ StereoRig makeStereoRig(const StereoRigSpec& spec, const BoardSpec& board, doubl
     const double dir = i * 2 * M_PI / spec.pairs;
     const Eigen::Isometry3d pose =
         placeBoard(tiltedRotation(spec.tilt_deg * kDeg, dir, 0.3 * i), spec.board_centre_in_left, board);
-    requireInside(rig.left, pose, board, margin_px, spec.border_squares, "stereo pair " + std::to_string(i) + " (left)");
-    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, spec.border_squares, "stereo pair " + std::to_string(i) + " (right)");
+    const std::string pair = "stereo pair " + std::to_string(i);
+    requireInside(rig.left, pose, board, margin_px, spec.border_squares, pair + " (left)");
+    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, spec.border_squares, pair + " (right)");
     rig.left_from_board.push_back(pose);
   }
   return rig;

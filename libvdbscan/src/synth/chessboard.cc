@@ -46,9 +46,9 @@ ChessboardRenderer::ChessboardRenderer(const BoardSpec& board, const Camera& cam
   grid_h_ = (height_ + kGridStep - 1) / kGridStep + 1;
   grid_.resize(static_cast<std::size_t>(grid_w_) * grid_h_);
   parallelFor(0, grid_h_, options_.parallelism, {}, [&](std::int64_t gy) {
+    const double py = -0.5 + static_cast<double>(gy) * kGridStep;
     for (int gx = 0; gx < grid_w_; ++gx) {
-      const Eigen::Vector3d d =
-          camera.pixelToCameraDirection(Eigen::Vector2d(-0.5 + gx * kGridStep, -0.5 + static_cast<double>(gy) * kGridStep));
+      const Eigen::Vector3d d = camera.pixelToCameraDirection(Eigen::Vector2d(-0.5 + gx * kGridStep, py));
       grid_[static_cast<std::size_t>(gy) * grid_w_ + gx] = Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
     }
   });

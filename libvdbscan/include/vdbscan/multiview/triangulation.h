@@ -77,7 +77,8 @@ struct PointObservations {
 /// independent of the thread count). Throws Cancelled through `progress`; InputError when a
 /// view index is out of range.
 std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
-                                                 const TriangulationOptions& options = {}, Progress* progress = nullptr);
+                                                 const TriangulationOptions& options = {},
+                                                 Progress* progress = nullptr);
 
 /// Largest angle (degrees) between the rays from the camera centres to `point_in_world`.
 double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Eigen::Vector3d& point_in_world);
