@@ -2,25 +2,14 @@
 
 #include <algorithm>
 #include <chrono>
-#include <random>
 #include <cmath>
 #include <sstream>
-#include <unordered_map>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/inspect/closest_point.h"
 
 namespace vdbscan {
-
-const char* vertexClassName(VertexClass c) {
-  switch (c) {
-    case VertexClass::Planar: return "planar";
-    case VertexClass::Curved: return "curved";
-    case VertexClass::Edge: return "edge";
-    case VertexClass::Corner: return "corner";
-  }
-  return "?";
-}
 
 void VertexClassOptions::validate() const {
   auto ok = [](double v) { return v > 0 && std::isfinite(v); };
@@ -31,62 +20,6 @@ void VertexClassOptions::validate() const {
   if (!ok(corner_min_deg) || corner_min_deg <= edge_min_deg) {
     throw InputError("vertex class option corner_min_deg must be finite and above edge_min_deg");
   }
-}
-
-namespace {
-
-std::vector<Eigen::Vector3i> allTriangles(const Mesh& mesh) {
-  std::vector<Eigen::Vector3i> tris = mesh.triangles;
-  tris.reserve(mesh.triangles.size() + 2 * mesh.quads.size());
-  for (const auto& q : mesh.quads)
-    for (const auto& t : splitQuad(mesh.vertices, q)) tris.push_back(t);
-  return tris;
-}
-
-std::uint64_t edgeKey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
-}
-
-Eigen::Vector3d faceNormal(const Mesh& m, const Eigen::Vector3i& t) {
-  const Eigen::Vector3d n = (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]);
-  const double len = n.norm();
-  return len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
-}
-
-}  // namespace
-
-std::vector<double> dihedralAngleSums(const Mesh& mesh) {
-  mesh.validate("CAD mesh");
-  const auto tris = allTriangles(mesh);
-  std::vector<Eigen::Vector3d> fn(tris.size());
-  for (std::size_t f = 0; f < tris.size(); ++f) fn[f] = faceNormal(mesh, tris[f]);
-  // Per edge: its first face, and how many faces it has.
-  struct EdgeFaces {
-    int first = -1, second = -1, count = 0;
-  };
-  std::unordered_map<std::uint64_t, EdgeFaces> edges;
-  edges.reserve(tris.size() * 2);
-  for (std::size_t f = 0; f < tris.size(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      const int a = tris[f][k], b = tris[f][(k + 1) % 3];
-      if (a == b) continue;
-      EdgeFaces& e = edges[edgeKey(a, b)];
-      if (e.count == 0) e.first = static_cast<int>(f);
-      else if (e.count == 1) e.second = static_cast<int>(f);
-      ++e.count;
-    }
-  }
-  std::vector<double> sum(mesh.vertices.size(), 0.0);
-  for (const auto& [key, e] : edges) {
-    if (e.count != 2) continue;
-    const double c = std::clamp(fn[e.first].dot(fn[e.second]), -1.0, 1.0);
-    const double s = fn[e.first].cross(fn[e.second]).norm();
-    const double angle = std::atan2(s, c) * 180.0 / M_PI;
-    sum[key >> 32] += angle;
-    sum[key & 0xffffffffu] += angle;
-  }
-  return sum;
 }
 
 std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOptions& options,
@@ -102,118 +35,6 @@ std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOpt
   }
   if (sums) *sums = std::move(s);
   return out;
-}
-
-std::vector<Eigen::Vector3d> angleWeightedNormals(const Mesh& mesh) {
-  std::vector<Eigen::Vector3d> n(mesh.vertices.size(), Eigen::Vector3d::Zero());
-  for (const auto& t : allTriangles(mesh)) {
-    const Eigen::Vector3d fn = faceNormal(mesh, t);
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d& p = mesh.vertices[t[k]];
-      const Eigen::Vector3d u = mesh.vertices[t[(k + 1) % 3]] - p, v = mesh.vertices[t[(k + 2) % 3]] - p;
-      n[t[k]] += std::atan2(u.cross(v).norm(), u.dot(v)) * fn;
-    }
-  }
-  for (auto& v : n) {
-    const double len = v.norm();
-    if (len > 0) v /= len;
-  }
-  return n;
-}
-
-Mesh refineMesh(const Mesh& mesh, double max_edge) {
-  if (!(max_edge > 0) || !std::isfinite(max_edge)) throw InputError("refineMesh: max_edge must be a positive length");
-  mesh.validate("CAD mesh");
-  Mesh out;
-  out.vertices = mesh.vertices;
-  out.triangles = allTriangles(mesh);
-  const double max2 = max_edge * max_edge;
-  constexpr std::size_t kMaxTriangles = 50'000'000;
-  for (;;) {
-    std::unordered_map<std::uint64_t, int> mid;
-    for (const auto& t : out.triangles) {
-      for (int k = 0; k < 3; ++k) {
-        const int a = t[k], b = t[(k + 1) % 3];
-        if ((out.vertices[a] - out.vertices[b]).squaredNorm() > max2 && !mid.count(edgeKey(a, b))) {
-          mid[edgeKey(a, b)] = static_cast<int>(out.vertices.size());
-          out.vertices.push_back(0.5 * (out.vertices[a] + out.vertices[b]));
-        }
-      }
-    }
-    if (mid.empty()) break;
-    std::vector<Eigen::Vector3i> next;
-    next.reserve(out.triangles.size() * 3);
-    for (const auto& t : out.triangles) {
-      int m[3];  // m[k]: midpoint of edge (t[k], t[k+1]) or -1
-      int splits = 0;
-      for (int k = 0; k < 3; ++k) {
-        const auto it = mid.find(edgeKey(t[k], t[(k + 1) % 3]));
-        m[k] = it == mid.end() ? -1 : it->second;
-        splits += m[k] >= 0;
-      }
-      if (splits == 0) {
-        next.push_back(t);
-      } else if (splits == 3) {
-        next.emplace_back(t[0], m[0], m[2]);
-        next.emplace_back(m[0], t[1], m[1]);
-        next.emplace_back(m[2], m[1], t[2]);
-        next.emplace_back(m[0], m[1], m[2]);
-      } else if (splits == 1) {
-        int k = 0;
-        while (m[k] < 0) ++k;
-        const int a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
-        next.emplace_back(a, m[k], c);
-        next.emplace_back(m[k], b, c);
-      } else {
-        int k = 0;  // the edge that is not split: (t[k], t[k+1]); the others are split
-        while (m[k] >= 0) ++k;
-        const int a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
-        const int mbc = m[(k + 1) % 3], mca = m[(k + 2) % 3];
-        next.emplace_back(mca, mbc, c);
-        // Quad a, b, mbc, mca: cut along its shorter diagonal.
-        if ((out.vertices[a] - out.vertices[mbc]).squaredNorm() <= (out.vertices[b] - out.vertices[mca]).squaredNorm()) {
-          next.emplace_back(a, b, mbc);
-          next.emplace_back(a, mbc, mca);
-        } else {
-          next.emplace_back(a, b, mca);
-          next.emplace_back(b, mbc, mca);
-        }
-      }
-    }
-    if (next.size() > kMaxTriangles) {
-      throw InputError("refineMesh: edges of at most " + std::to_string(max_edge) + " would need more than " +
-                       std::to_string(kMaxTriangles) + " triangles; choose a larger spacing");
-    }
-    out.triangles = std::move(next);
-  }
-  return out;
-}
-
-void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
-                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals) {
-  mesh.validate("mesh");
-  const auto tris = allTriangles(mesh);
-  std::vector<double> area;
-  double total = 0;
-  for (const auto& t : tris) {
-    area.push_back((mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm());
-    total += area.back();
-  }
-  if (!(total > 0)) throw InputError("samplePointsOnSurface: the mesh has no area");
-  std::mt19937 rng(seed);
-  std::discrete_distribution<std::size_t> face(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
-  for (std::size_t k = 0; k < count; ++k) {
-    const auto& t = tris[face(rng)];
-    double a = u(rng), b = u(rng);
-    if (a + b > 1) {  // fold the square onto the triangle: uniform by area
-      a = 1 - a;
-      b = 1 - b;
-    }
-    const Eigen::Vector3d &p0 = mesh.vertices[t[0]], &p1 = mesh.vertices[t[1]], &p2 = mesh.vertices[t[2]];
-    points->push_back(p0 + a * (p1 - p0) + b * (p2 - p0));
-    if (normals) normals->push_back(faceNormal(mesh, t));
-  }
 }
 
 DeviationStats deviationStats(const std::vector<double>& d) {
@@ -249,34 +70,67 @@ void DeviationOptions::validate() const {
   if (!(max_distance > 0)) throw InputError("deviation option max_distance must be positive (infinity = no limit)");
 }
 
-std::string DeviationResult::briefReport() const {
+std::string DeviationSummary::briefReport() const {
   std::ostringstream s;
   s.precision(4);
   s << "deviation (median, 80 %, max +, max -):";
-  auto line = [&](const char* name, const DeviationStats& st) {
+  auto line = [&](const std::string& name, const DeviationStats& st) {
     s << "\n  " << name << ": " << st.count << " vertices, " << st.median << ", " << st.p80 << ", " << st.max_positive
       << ", " << st.max_negative;
   };
   line("overall", overall);
-  for (int c = 0; c < kVertexClassCount; ++c) line(vertexClassName(static_cast<VertexClass>(c)), per_class[c]);
+  for (int c = 0; c < kVertexClassCount; ++c) line(toString(static_cast<VertexClass>(c)), per_class[c]);
   if (missing) s << "\n  " << missing << " vertices with no reconstruction within reach";
   return s.str();
 }
 
+namespace {
+
+nlohmann::json statsJson(const DeviationStats& s, std::size_t total) {
+  return {{"count", s.count},
+          {"share", total ? static_cast<double>(s.count) / total : 0.0},
+          {"median", s.median},
+          {"p80", s.p80},
+          {"max_abs", s.max_abs},
+          {"max_positive", s.max_positive},
+          {"max_negative", s.max_negative},
+          {"mean", s.mean},
+          {"rms", s.rms}};
+}
+
+}  // namespace
+
+nlohmann::json DeviationSummary::toJson() const {
+  nlohmann::json j;
+  j["cad_vertices"] = cad_vertices;
+  j["missing_vertices"] = missing;
+  j["overall"] = statsJson(overall, overall.count);
+  for (int c = 0; c < kVertexClassCount; ++c) {
+    j["classes"][toString(static_cast<VertexClass>(c))] = statsJson(per_class[c], overall.count);
+  }
+  j["class_thresholds_deg"] = {{"planar_max", class_options.planar_max_deg},
+                               {"edge_min", class_options.edge_min_deg},
+                               {"corner_min", class_options.corner_min_deg}};
+  j["timings_s"] = {{"tree", seconds_tree}, {"queries", seconds_queries}, {"total", seconds}};
+  return j;
+}
+
 DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, const DeviationOptions& options,
-                                 Progress* progress) {
+                                 DeviationSummary* summary, Progress* progress) {
+  const auto t_start = std::chrono::steady_clock::now();
   options.validate();
   cad.validate("CAD mesh");
   if (cad.faceCount() == 0) throw InputError("CAD mesh: no faces");
   DeviationResult r;
+  DeviationSummary s;
   if (options.sample_spacing > 0) {
     r.cad = refineMesh(cad, options.sample_spacing);
   } else {
     r.cad.vertices = cad.vertices;
-    r.cad.triangles = allTriangles(cad);
+    r.cad.triangles = triangleList(cad);
   }
   r.classes = classifyVertices(r.cad, options.classes, &r.dihedral_sum_deg);
-  r.class_options = options.classes;
+  s.class_options = options.classes;
   const auto normals = angleWeightedNormals(r.cad);
   r.cad.normals.resize(normals.size());
   for (std::size_t i = 0; i < normals.size(); ++i) r.cad.normals[i] = normals[i].cast<float>();
@@ -284,10 +138,13 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
   const auto t0 = std::chrono::steady_clock::now();
   const TriangleTree tree(reconstruction);
   const auto t1 = std::chrono::steady_clock::now();
-  const auto hits = tree.closestAll(r.cad.vertices, options.parallelism, progress, options.max_distance);
+  ClosestPointOptions query;
+  query.max_distance = options.max_distance;
+  query.parallelism = options.parallelism;
+  const auto hits = tree.closestAll(r.cad.vertices, query, progress);
   const auto t2 = std::chrono::steady_clock::now();
-  r.seconds_tree = std::chrono::duration<double>(t1 - t0).count();
-  r.seconds_queries = std::chrono::duration<double>(t2 - t1).count();
+  s.seconds_tree = std::chrono::duration<double>(t1 - t0).count();
+  s.seconds_queries = std::chrono::duration<double>(t2 - t1).count();
 
   std::vector<char> used(r.cad.vertices.size(), 0);
   for (const auto& t : r.cad.triangles)
@@ -299,7 +156,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
   for (std::size_t i = 0; i < n; ++i) {
     if (!used[i]) continue;
     if (!hits[i].found()) {
-      ++r.missing;
+      ++s.missing;
       continue;
     }
     const Eigen::Vector3d delta = hits[i].point - r.cad.vertices[i];
@@ -308,8 +165,11 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
     r.closest_point[i] = hits[i].point;
     by_class[static_cast<int>(r.classes[i])].push_back(d);
   }
-  r.overall = deviationStats(r.signed_distance);
-  for (int c = 0; c < kVertexClassCount; ++c) r.per_class[c] = deviationStats(by_class[c]);
+  s.cad_vertices = n;
+  s.overall = deviationStats(r.signed_distance);
+  for (int c = 0; c < kVertexClassCount; ++c) s.per_class[c] = deviationStats(by_class[c]);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (summary) *summary = s;
   return r;
 }
 

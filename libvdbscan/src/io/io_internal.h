@@ -1,10 +1,14 @@
 // Private helpers of the io module, shared by every reader and writer (one copy each):
 // file-name extensions, the image extensions the data-set folder and stacks accept, listing a
-// folder, and a line tokenizer with '#' comments and strict number parsing.
+// folder, a line tokenizer with '#' comments and strict number parsing, and little-endian bytes.
 #pragma once
 
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace vdbscan::io_internal {
@@ -19,7 +23,8 @@ bool endsWith(const std::string& s, const std::string& suffix);
 /// Which images a folder may hold.
 enum class ImageKind {
   Photo,  ///< .png .jpg .jpeg .ppm .pgm .pnm
-  Mask    ///< the photo extensions and .pbm .bmp .tif .tiff
+  Mask,   ///< the photo extensions and .pbm .bmp .tif .tiff
+  Slice   ///< CT slices, 8/16-bit greyscale kept at full depth: .png .tif .tiff
 };
 /// Whether `extension` (with its dot, any case) is an image file of that kind.
 bool isImageExtension(const std::string& extension, ImageKind kind);
@@ -43,5 +48,19 @@ std::vector<TextLine> tokenizeLines(const std::string& text, bool hash_comments 
 bool parseFiniteDouble(const std::string& token, double* value);
 /// Parses the whole of `token` as a decimal integer in [lo, hi].
 bool parseInteger(const std::string& token, long long lo, long long hi, long long* value);
+
+/// Appends the bytes of `value` to `out` in little-endian order, whatever the host's (binary
+/// PLY and STL bodies).
+template <typename T>
+void appendLittleEndian(std::string& out, T value) {
+  static_assert(std::is_arithmetic_v<T>, "a number");
+  unsigned char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));
+  const std::uint16_t probe = 1;
+  unsigned char low = 0;
+  std::memcpy(&low, &probe, 1);
+  if (low == 0) std::reverse(bytes, bytes + sizeof(T));  // big-endian host
+  out.append(reinterpret_cast<const char*>(bytes), sizeof(T));
+}
 
 }  // namespace vdbscan::io_internal

@@ -10,6 +10,8 @@
 
 #include <string>
 
+#include "vdbscan/geometry/mesh_render.h"
+
 namespace vdbscan {
 
 /// Reads an image with OpenCV's decoders (PNG, JPEG, PPM/PGM, BMP, TIFF...). `flags` are
@@ -36,5 +38,8 @@ void writeImage(const std::string& path, const cv::Mat& image);
 /// `image` as 8-bit grey (CV_8UC1) for the detectors: a grey image as it is (not copied), BGR
 /// and BGRA converted. InputError "<who>: empty image" or "<who>: expected an 8-bit image".
 cv::Mat greyImage8(const cv::Mat& image, const std::string& who);
+
+/// `image` as OpenCV holds colour: CV_8UC3 in BGR order (a copy).
+cv::Mat toBgrMat(const RgbImage& image);
 
 }  // namespace vdbscan
