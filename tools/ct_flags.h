@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "enum_flags.h"
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/ct/ct_surface.h"
@@ -17,17 +18,6 @@
 #include "vdbscan/io/volume_io.h"
 
 namespace vdbscan::cli {
-
-/// A flag naming a value of E (EnumNames<E>), bound to `value`: checked at parse time against
-/// `allowed` (default: every name), `value`'s name shown as the default.
-template <typename E>
-CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, const std::string& help,
-                           const std::vector<std::string>& allowed = enumNames<E>()) {
-  return app.add_option_function<std::string>(name, [&value](const std::string& text) { value = parseEnum<E>(text); },
-                                              help)
-      ->check(CLI::IsMember(allowed))
-      ->default_str(toString(value));
-}
 
 struct CtFlags {
   // The volume.
