@@ -54,17 +54,22 @@ endfunction()
 
 vdbscan_module(core DEPS OpenVDB::openvdb TBB::tbb nlohmann_json::nlohmann_json)
 target_compile_definitions(vdbscan_core PUBLIC VDBSCAN_VERSION="${PROJECT_VERSION}")
-vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen)
+# Ray casting against triangles (geometry/raycaster): Embree, linked privately (no public
+# header includes it).
+vdbscan_module(geometry DEPS vdbscan_core Eigen3::Eigen PRIVATE_DEPS embree)
 # CT volumes (io/volume_io): DICOM series through GDCM's image layer only, linked privately (its
 # config file does not pull VTK in); zlib for gzip-encoded NRRD.
 set(GDCM_SKIP_USE_VTK ON)
 find_package(GDCM REQUIRED CONFIG)
 find_package(ZLIB REQUIRED)
 vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS} PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
-vdbscan_module(synth DEPS vdbscan_io vdbscan_calib vdbscan_laser PRIVATE_DEPS embree vdbscan_ct)
+vdbscan_module(synth DEPS vdbscan_io vdbscan_calib vdbscan_laser PRIVATE_DEPS vdbscan_ct)
 vdbscan_module(mesh DEPS vdbscan_geometry)
-vdbscan_module(carve DEPS vdbscan_io)
-vdbscan_module(pipeline DEPS vdbscan_carve vdbscan_mesh vdbscan_synth)
+# The carving engine uses geometry and OpenCV's core (masks as cv::Mat) only (docs/architecture.md).
+vdbscan_module(carve DEPS vdbscan_geometry opencv_core)
+# The turntable pipeline: segmentation, silhouettes of a data set, colour from the views and
+# the end-to-end reconstructTurntable.
+vdbscan_module(turntable DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
 vdbscan_module(ct DEPS vdbscan_mesh)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(laser DEPS vdbscan_calib PRIVATE_DEPS Ceres::ceres)

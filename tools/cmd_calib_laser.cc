@@ -3,7 +3,6 @@
 #include <filesystem>
 
 #include "command.h"
-#include "enum_flags.h"
 #include "vdbscan/laser/image_lines.h"
 #include "vdbscan/laser/laser_board.h"
 #include "vdbscan/io/laser_io.h"

@@ -1,7 +1,6 @@
 // `vdbscan calibrate IMAGES... --board COLSxROWS --square MM --out CAMERAS`: chessboard camera
 // calibration (Zhang), with standard deviations, outlier views and the turntable axis.
 #include "command.h"
-#include "enum_flags.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/atomic_file.h"

@@ -6,7 +6,6 @@
 #include <sstream>
 
 #include "command.h"
-#include "enum_flags.h"
 #include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/geometry/eigen_json.h"

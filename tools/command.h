@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 
@@ -59,6 +60,18 @@ struct CommandSpec {
   std::function<void(CLI::App&)> setup;  ///< adds the command's own flags and help text
   std::function<int(Context&)> run;      ///< returns the exit status (0 on success)
 };
+
+/// A flag naming a value of E (EnumNames<E>), bound to `value` (an Options field): checked at
+/// parse time against `allowed` (default: every name), `value`'s name at setup (the library's
+/// default) shown as the default.
+template <typename E>
+CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, const std::string& help,
+                           const std::vector<std::string>& allowed = enumNames<E>()) {
+  return app.add_option_function<std::string>(name, [&value](const std::string& text) { value = parseEnum<E>(text); },
+                                              help)
+      ->check(CLI::IsMember(allowed))
+      ->default_str(toString(value));
+}
 
 /// Called from a static initialiser in each cmd_*.cc. Returns true.
 bool registerCommand(CommandSpec spec);

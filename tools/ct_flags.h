@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "enum_flags.h"
+#include "command.h"
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/ct/ct_surface.h"
