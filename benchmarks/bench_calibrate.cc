@@ -16,9 +16,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cstdio>
-#include <cstdlib>
 #include <map>
 
+#include "bench_data.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -29,13 +29,13 @@ using namespace vdbscan;
 
 std::vector<std::string> opencvImages() {
   std::vector<std::string> paths;
-  const char* env = std::getenv("VDBSCAN_DATA");
-  if (!env) return paths;
+  const std::string dir = bench::dataPath("opencv-chessboard");
+  if (dir.empty()) return paths;
   for (int i = 1; i <= 14; ++i) {
     if (i == 10) continue;
     char name[64];
-    std::snprintf(name, sizeof(name), "/opencv-chessboard/left%02d.jpg", i);
-    paths.push_back(std::string(env) + name);
+    std::snprintf(name, sizeof(name), "/left%02d.jpg", i);
+    paths.push_back(dir + name);
   }
   return paths;
 }
@@ -85,8 +85,9 @@ void BM_OpenCvDetect(benchmark::State& state) {
   if (paths.empty()) return state.SkipWithError("VDBSCAN_DATA not set");
   DetectionOptions opt;
   opt.detector = state.range(0) ? DetectorKind::SectorBased : DetectorKind::Classic;
+  opt.parallelism = Parallelism{static_cast<int>(state.range(1))};
   for (auto _ : state) {
-    auto d = detectBoards(paths, BoardSpec::parse("9x6", 25), opt, Parallelism{static_cast<int>(state.range(1))});
+    auto d = detectBoards(paths, BoardSpec::parse("9x6", 25), opt);
     benchmark::DoNotOptimize(d);
   }
   state.SetLabel(std::string(state.range(0) ? "sb" : "classic") + ", 13 views, " + std::to_string(state.range(1)) +
@@ -143,9 +144,7 @@ struct Simulated {
 const Simulated& simulated() {
   static const Simulated s = [] {
     Simulated r;
-    r.board.cols = 6;
-    r.board.rows = 8;
-    r.board.square = 30;
+    r.board = simulatedBoard();
     TurntableCaptureSpec spec;
     const Camera& full = spec.camera;
     Eigen::Matrix3d K = full.K();
@@ -154,16 +153,9 @@ const Simulated& simulated() {
     K(1, 2) = (full.cy() + 0.5) * 0.5 - 0.5;
     spec.camera = Camera(K, Eigen::Isometry3d::Identity(), full.width() / 2, full.height() / 2, full.distortion());
     spec.tilted_views = 24;
-    const ChessboardSpec board;
-    const TurntableCapture capture = makeTurntableCapture(spec, board);
+    const TurntableCapture capture = makeTurntableCapture(spec, r.board);
     r.size = cv::Size(capture.camera.width(), capture.camera.height());
-    ChessboardRenderOptions ro;
-    ro.supersampling = 2;
-    ro.blur_sigma_px = 0.8;
-    ro.noise_sigma = 2;
-    const ChessboardRenderer renderer(board, capture.camera, ro);
-    for (std::size_t i = 0; i < capture.cam_from_board.size(); ++i)
-      r.images.push_back(renderer.render(capture.cam_from_board[i], 10 + i));
+    r.images = renderTurntableCapture(capture, r.board, simulatedPhotoOptions(), 10);
     return r;
   }();
   return s;

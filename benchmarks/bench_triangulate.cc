@@ -14,8 +14,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
-#include "vdbscan/calib/mark_rig.h"
-#include "vdbscan/calib/triangulation.h"
+#include "vdbscan/synth/mark_rig.h"
+#include "vdbscan/multiview/triangulation.h"
 
 namespace {
 
@@ -105,10 +105,11 @@ void BM_Ours(benchmark::State& state) {
   TriangulationOptions opt;
   opt.refine = refine;
   opt.covariance = refine;
+  opt.parallelism = Parallelism{1};
   std::vector<TriangulatedPoint> r;
   const std::clock_t t0 = std::clock();
   for (auto _ : state) {
-    r = triangulatePoints(data().cameras, obs, opt, Parallelism{1});
+    r = triangulatePoints(data().cameras, obs, opt);
     benchmark::DoNotOptimize(r);
   }
   const double per_run = static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC / static_cast<double>(state.iterations());

@@ -20,25 +20,16 @@ TEST(Stereo, RecoversKnownRelativePose) {
   // 120 mm baseline, 8 degrees convergence, 12 board poses 900 mm away (synth/calibration_rig.h);
   // every board is wholly inside both images (the classic detector can take minutes on a
   // board cut by the image border).
-  const ChessboardSpec spec;  // 7x9 squares of 30 mm
-  const StereoRig rig = makeStereoRig(StereoRigSpec{}, spec);
+  const BoardSpec board = simulatedBoard();  // 7x9 squares of 30 mm
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, board);
   const Eigen::Isometry3d& right_from_left = rig.right_from_left;
-  BoardSpec board;
-  board.cols = 6;
-  board.rows = 8;
-  board.square = 30;
-  ChessboardRenderOptions ro;
-  ro.supersampling = 2;
-  ro.blur_sigma_px = 0.8;
-  ro.noise_sigma = 2;
-  const ChessboardRenderer rl(spec, rig.left, ro), rr(spec, rig.right, ro);
+  const StereoImages images = renderStereoRig(rig, board, simulatedPhotoOptions());
   DetectionOptions dopt;
   dopt.subpix_half_window = 7;
   std::vector<BoardDetection> dl, dr;
   for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
-    const Eigen::Isometry3d& T = rig.left_from_board[i];
-    dl.push_back(detectBoard(rl.render(T, 1 + i), board, dopt));
-    dr.push_back(detectBoard(rr.render(right_from_left * T, 100 + i), board, dopt));
+    dl.push_back(detectBoard(images.left[i], board, dopt));
+    dr.push_back(detectBoard(images.right[i], board, dopt));
     dl.back().name = "L" + std::to_string(i);
     dr.back().name = "R" + std::to_string(i);
   }
@@ -85,7 +76,7 @@ TEST(Stereo, RecoversKnownRelativePose) {
 // E and F follow cv::stereoCalibrate's conventions: exact pinhole projections of any point
 // satisfy x_right^T F x_left = 0, E = [t]x R, F(2,2) = 1.
 TEST(Stereo, EssentialAndFundamentalMatrices) {
-  const StereoRig rig = makeStereoRig(StereoRigSpec{}, ChessboardSpec{});
+  const StereoRig rig = makeStereoRig(StereoRigSpec{}, simulatedBoard());
   StereoResult r;
   r.left_camera = Camera(rig.left.K(), Eigen::Isometry3d::Identity(), 1280, 960);
   r.right_camera = Camera(rig.right.K(), rig.right_from_left, 1280, 960);
@@ -99,30 +90,6 @@ TEST(Stereo, EssentialAndFundamentalMatrices) {
     const Eigen::Vector3d line = F * Eigen::Vector3d(a.x(), a.y(), 1);
     EXPECT_LT(std::abs(Eigen::Vector3d(b.x(), b.y(), 1).dot(line)) / line.head<2>().norm(), 1e-9);
   }
-}
-
-TEST(Stereo, ImageListErrors) {
-  const std::string dir = test::tempDir("stereo_list");
-  EXPECT_THROW(readStereoImageList(dir + "/missing.xml"), IoError);
-  {
-    std::ofstream f(dir + "/pairs.txt");
-    f << "a.png b.png\n";
-  }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"), std::string::npos);
-  {
-    std::ofstream f(dir + "/none.yml");
-    f << "%YAML:1.0\n---\nimages: [ a.png ]\n";
-  }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"), std::string::npos);
-  {
-    std::ofstream f(dir + "/ok.yml");
-    f << "%YAML:1.0\n---\nimagelist: [ l1.png, r1.png, /abs/l2.png, r2.png ]\n";
-  }
-  const auto pairs = readStereoImageList(dir + "/ok.yml");
-  ASSERT_EQ(pairs.size(), 2u);
-  EXPECT_EQ(pairs[0].first, dir + "/l1.png");
-  EXPECT_EQ(pairs[1].first, "/abs/l2.png");
-  EXPECT_EQ(pairs[1].second, dir + "/r2.png");
 }
 
 }  // namespace

@@ -36,14 +36,14 @@ TEST(CliCalibLaser, Tapas) {
   EXPECT_NE(r.out.find("13 of 14 views used"), std::string::npos) << r.out;
   const auto T = readJson(dir + "/T.json");
   const auto rep = readJson(dir + "/r.json");
-  // The same numbers as the library test (tests/calib/test_laser_board.cc): RMS below 10 mm,
+  // The same numbers as the library test (tests/laser/test_laser_board.cc): RMS below 10 mm,
   // more than 75 % of the board's points inside the board in the images.
   EXPECT_LT(T["rms"].get<double>(), 10.0);
   EXPECT_EQ(T["cam_from_laser"]["rotation"].size(), 3u);
   EXPECT_EQ(T["covariance_tangent"].size(), 6u);
   EXPECT_EQ(rep["command"], "calib-laser");
   EXPECT_GT(rep["summary"]["fraction_inside"].get<double>(), 0.75);
-  EXPECT_EQ(rep["summary"]["termination"], "CONVERGENCE");
+  EXPECT_EQ(rep["summary"]["termination"], "converged");
   EXPECT_EQ(rep["summary"]["views"].size(), 14u);
   EXPECT_TRUE(rep["timings_s"].contains("calibrate"));
   // One image overlay and one profile view per view with a board (Image-15 has none).

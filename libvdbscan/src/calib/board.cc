@@ -2,10 +2,7 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -63,14 +60,6 @@ Eigen::Matrix4d BoardSpec::flip() const {
   return f;
 }
 
-DetectorKind parseDetectorKind(const std::string& text) {
-  if (text == "classic") return DetectorKind::Classic;
-  if (text == "sb") return DetectorKind::SectorBased;
-  throw InputError("detector '" + text + "': expected classic or sb");
-}
-
-std::string toString(DetectorKind kind) { return kind == DetectorKind::Classic ? "classic" : "sb"; }
-
 void DetectionOptions::validate() const {
   if (subpix_half_window < 1) throw InputError("DetectionOptions.subpix_half_window must be >= 1");
   if (subpix_max_iterations < 1) throw InputError("DetectionOptions.subpix_max_iterations must be >= 1");
@@ -80,12 +69,7 @@ void DetectionOptions::validate() const {
 BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options) {
   board.validate();
   options.validate();
-  if (image.empty()) throw InputError("detectBoard: empty image");
-  cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  else grey = image;
-  if (grey.depth() != CV_8U) throw InputError("detectBoard: expected an 8-bit image");
+  const cv::Mat grey = greyImage8(image, "detectBoard");
 
   BoardDetection d;
   d.image_size = grey.size();
@@ -117,8 +101,7 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
 }
 
 std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_paths, const BoardSpec& board,
-                                         const DetectionOptions& options, Parallelism parallelism,
-                                         Progress* progress) {
+                                         const DetectionOptions& options, Progress* progress) {
   board.validate();
   options.validate();
   const int n = static_cast<int>(image_paths.size());
@@ -136,18 +119,21 @@ std::vector<BoardDetection> detectBoards(const std::vector<std::string>& image_p
   }
   std::vector<BoardDetection> out(n);
   ProgressStage stage(progress, "detecting");
-  std::atomic<int> done{0};
-  runWithThreads(parallelism, [&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, n, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int i = r.begin(); i != r.end(); ++i) {
-        const cv::Mat grey = readImage(image_paths[i], cv::IMREAD_GRAYSCALE);
-        out[i] = detectBoard(grey, board, options);
-        out[i].path = image_paths[i];
-        out[i].name = std::filesystem::path(image_paths[i]).stem().string();
-        stage.update(static_cast<double>(++done) / n);
-      }
-    });
+  parallelFor(0, n, options.parallelism, {progress}, [&](std::int64_t i) {
+    const cv::Mat grey = readImage(image_paths[i], cv::IMREAD_GRAYSCALE);
+    out[i] = detectBoard(grey, board, options);
+    out[i].path = image_paths[i];
+    out[i].name = std::filesystem::path(image_paths[i]).stem().string();
   });
+  return out;
+}
+
+std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
+                                          const Eigen::Isometry3d& cam_from_board) {
+  Camera c = camera;
+  c.setCamFromWorld(cam_from_board);
+  std::vector<Eigen::Vector2d> out;
+  for (const auto& X : board.objectPoints()) out.push_back(c.project(X));
   return out;
 }
 

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "vdbscan/calib/zhang.h"
@@ -16,14 +17,9 @@ Vector6d poseToVector(const Eigen::Isometry3d& T);
 std::array<double, 9> intrinsicsToArray(const Camera& camera);
 Camera cameraFromArray(const std::array<double, 9>& a, int width, int height);
 
-/// Lower-case file name of `path` and whether it ends with `suffix` (output formats by name).
-std::string lowerFileName(const std::string& path);
-bool endsWith(const std::string& s, const std::string& suffix);
-/// K and the five distortion coefficients (k1 k2 p1 p2 k3) as OpenCV matrices.
-cv::Mat cvCameraMatrix(const Camera& camera);
-cv::Mat cvDistortion(const Camera& camera);
-
 struct BundleResult {
+  Termination termination = Termination::Converged;
+  std::string message;  ///< Ceres' message
   int iterations = 0;
   int corners = 0;
   int free_parameters = 0;
@@ -41,5 +37,11 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
                           const std::vector<Eigen::Vector3d>& object_points, std::array<double, 9>& intrinsics,
                           std::vector<Vector6d>& poses, const std::vector<int>& held_intrinsics, double aspect,
                           bool hold_intrinsics, bool covariance);
+
+/// The intrinsics with their standard deviations: {"fx": {"value", "sigma"}, ...}.
+nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma);
+/// A pose as rotation vector and translation with standard deviations: rvec, tvec, rvec_sigma,
+/// tvec_sigma.
+nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma);
 
 }  // namespace vdbscan::calib_internal

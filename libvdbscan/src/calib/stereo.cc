@@ -4,16 +4,18 @@
 #include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 
-#include <opencv2/core/persistence.hpp>
-
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "calib_internal.h"
-#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/lens.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 
@@ -21,16 +23,14 @@ using namespace calib_internal;
 
 namespace {
 
-// Projection with OpenCV's model of a camera-frame point p (intrinsics[9]).
+// Pixel of a camera-frame point p by the lens model (geometry/lens.h) on intrinsics[9] (fx fy
+// cx cy, then k1 k2 p1 p2 k3).
 template <typename T>
 void projectCamera(const T* intr, const T* p, T* uv) {
-  const T x = p[0] / p[2], y = p[1] / p[2];
-  const T r2 = x * x + y * y;
-  const T radial = T(1) + r2 * (intr[4] + r2 * (intr[5] + r2 * intr[8]));
-  const T xd = x * radial + T(2) * intr[6] * x * y + intr[7] * (r2 + T(2) * x * x);
-  const T yd = y * radial + intr[6] * (r2 + T(2) * y * y) + T(2) * intr[7] * x * y;
-  uv[0] = intr[0] * xd + intr[2];
-  uv[1] = intr[1] * yd + intr[3];
+  T xd, yd;
+  distortNormalized(intr + 4, p[0] / p[2], p[1] / p[2], &xd, &yd);
+  const T k[5] = {intr[0], intr[1], intr[2], intr[3], T(0)};
+  normalizedToPixel(k, xd, yd, &uv[0], &uv[1]);
 }
 
 template <typename T>
@@ -98,6 +98,7 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
                      " right images; they must come in pairs");
   ProgressStage stage(progress, "stereo");
   StereoResult r;
+  r.board = board;
   r.left = calibrateIntrinsics(left, board, options.intrinsics, nullptr);
   stage.update(0.3);
   r.right = calibrateIntrinsics(right, board, options.intrinsics, nullptr);
@@ -167,6 +168,8 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  r.termination = terminationOfCeres(summary);
+  r.message = summary.message;
   stage.update(0.9);
 
   const int n = 2 * r.pairs * static_cast<int>(object.size());
@@ -218,85 +221,80 @@ Eigen::Matrix3d fundamentalMatrix(const StereoResult& r) {
   return F;
 }
 
-std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path) {
-  const std::string name = lowerFileName(path);
-  if (!std::filesystem::exists(path)) throw IoError(path + ": no such file");
-  if (!(endsWith(name, ".xml") || endsWith(name, ".yml") || endsWith(name, ".yaml")))
-    throw InputError(path + ": an image-pair list must be an OpenCV FileStorage .xml, .yml or .yaml file");
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception&) {
-    throw InputError(path + ": not a readable OpenCV FileStorage file");
-  }
-  if (!fs.isOpened()) throw IoError(path + ": cannot open");
-  const cv::FileNode list = fs["imagelist"];
-  if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
-  std::vector<std::string> names;
-  for (const auto& node : list) {
-    if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
-    names.push_back(node.string());
-  }
-  if (names.empty() || names.size() % 2 != 0)
-    throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +
-                     " names; it must list left, right, left, right, ...");
-  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  auto resolve = [&](const std::string& n) {
-    const std::filesystem::path p(n);
-    return (p.is_absolute() ? p : dir / p).string();
-  };
-  std::vector<std::pair<std::string, std::string>> pairs;
-  for (std::size_t i = 0; i < names.size(); i += 2) pairs.emplace_back(resolve(names[i]), resolve(names[i + 1]));
-  return pairs;
+nlohmann::json StereoResult::toJson() const {
+  nlohmann::json j;
+  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
+  j["image_size"] = {{"left", {left_camera.width(), left_camera.height()}},
+                     {"right", {right_camera.width(), right_camera.height()}}};
+  j["pairs"] = pairs;
+  j["skipped_pairs"] = skipped_pairs;
+  j["rms_px"] = rms_px;
+  j["rms_px_alone"] = {{"left", left.rms_px}, {"right", right.rms_px}};
+  j["outlier_views"] = {{"left", left.outlier_views}, {"right", right.outlier_views}};
+  j["covariance"] = covariance_ok;
+  j["termination"] = toString(termination);
+  j["message"] = message;
+  j["intrinsics"] = {{"left", intrinsicsJson(left_camera, left_sigma)},
+                     {"right", intrinsicsJson(right_camera, right_sigma)}};
+  nlohmann::json rel = poseJson(right_from_left, right_from_left_sigma);
+  rel["R"] = matrixJson(right_from_left.linear());
+  rel["angle_deg"] = rotationAngleDeg(right_from_left.linear());
+  j["right_from_left"] = rel;
+  j["baseline"] = baseline;
+  j["E"] = matrixJson(essentialMatrix(*this));
+  j["F"] = matrixJson(fundamentalMatrix(*this));
+  return j;
 }
 
 namespace {
 
-nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
-  const auto values = intrinsicsToArray(camera);
-  nlohmann::json j = nlohmann::json::object();
-  for (int k = 0; k < 9; ++k) j[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", sigma[k]}};
-  return j;
+std::string fmt(const char* f, double a, double b = 0) {
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), f, a, b);
+  return buf;
 }
 
-nlohmann::json matrixJson(const Eigen::Matrix3d& M) {
-  nlohmann::json j = nlohmann::json::array();
-  for (int a = 0; a < 3; ++a) j.push_back({M(a, 0), M(a, 1), M(a, 2)});
-  return j;
+std::string vec3(const double* v, const char* f) {
+  return "(" + fmt(f, v[0]) + ", " + fmt(f, v[1]) + ", " + fmt(f, v[2]) + ")";
+}
+
+std::string intrinsicsLine(const char* label, const Camera& c, const std::array<double, 9>& sigma) {
+  return std::string("  ") + label + " fx " + fmt("%.2f +- %.2f", c.fx(), sigma[0]) + "  fy " +
+         fmt("%.2f +- %.2f", c.fy(), sigma[1]) + "  cx " + fmt("%.2f +- %.2f", c.cx(), sigma[2]) + "  cy " +
+         fmt("%.2f +- %.2f", c.cy(), sigma[3]) + "  k1 " + fmt("%.4f +- %.4f", c.distortion().k1, sigma[4]);
 }
 
 }  // namespace
 
-nlohmann::json stereoReportJson(const StereoResult& r, const BoardSpec& board) {
-  nlohmann::json j;
-  j["board"] = {{"cols", board.cols}, {"rows", board.rows}, {"square", board.square}, {"units", "mm"}};
-  j["image_size"] = {{"left", {r.left_camera.width(), r.left_camera.height()}},
-                     {"right", {r.right_camera.width(), r.right_camera.height()}}};
-  j["pairs"] = r.pairs;
-  j["skipped_pairs"] = r.skipped_pairs;
-  j["rms_px"] = r.rms_px;
-  j["rms_px_alone"] = {{"left", r.left.rms_px}, {"right", r.right.rms_px}};
-  j["outlier_views"] = {{"left", r.left.outlier_views}, {"right", r.right.outlier_views}};
-  j["covariance"] = r.covariance_ok;
-  j["intrinsics"] = {{"left", intrinsicsJson(r.left_camera, r.left_sigma)},
-                     {"right", intrinsicsJson(r.right_camera, r.right_sigma)}};
-  const Vector6d v = poseToVector(r.right_from_left);
-  const Vector6d& sg = r.right_from_left_sigma;
-  j["right_from_left"] = {{"rvec", {v[0], v[1], v[2]}},
-                          {"tvec", {v[3], v[4], v[5]}},
-                          {"rvec_sigma", {sg[0], sg[1], sg[2]}},
-                          {"tvec_sigma", {sg[3], sg[4], sg[5]}},
-                          {"R", matrixJson(r.right_from_left.linear())},
-                          {"angle_deg", Eigen::AngleAxisd(r.right_from_left.linear()).angle() * 180.0 / M_PI}};
-  j["baseline"] = r.baseline;
-  j["E"] = matrixJson(essentialMatrix(r));
-  j["F"] = matrixJson(fundamentalMatrix(r));
-  return j;
+std::string StereoResult::briefReport() const {
+  std::string out = std::to_string(pairs) + " of " + std::to_string(pairs + skipped_pairs.size()) +
+                    " pairs used, joint RMS " + fmt("%.3f px", rms_px) + " (each camera alone: left " +
+                    fmt("%.3f", left.rms_px) + ", right " + fmt("%.3f px)", right.rms_px);
+  out += "\n" + intrinsicsLine("left ", left_camera, left_sigma);
+  out += "\n" + intrinsicsLine("right", right_camera, right_sigma);
+  const Vector6d v = poseToVector(right_from_left);
+  const Vector6d& sg = right_from_left_sigma;
+  out += "\n  right_from_left: rotation " + fmt("%.3f deg", rotationAngleDeg(right_from_left.linear())) + ", rvec " +
+         vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad";
+  out += "\n    t " + vec3(v.data() + 3, "%.3f") + " +- " + vec3(sg.data() + 3, "%.3f") + " mm, baseline " +
+         fmt("%.3f mm", baseline);
+  for (const auto& [side, res] : {std::pair<const char*, const IntrinsicsResult*>{"left", &left}, {"right", &right}})
+    if (!res->outlier_views.empty()) {
+      out += std::string("\n  outlier views of the ") + side + " camera" +
+             (res->refit ? " (their pairs left out):" : ":");
+      for (const auto& n : res->outlier_views) out += " " + n;
+    }
+  if (!skipped_pairs.empty()) {
+    out += "\n  pairs left out:";
+    for (const auto& n : skipped_pairs) out += " " + n;
+  }
+  if (!converged(termination)) out += "\n  joint refinement: " + toString(termination) + " (" + message + ")";
+  return out;
 }
 
-void writeStereoCalibration(const std::string& path, const StereoResult& r, const BoardSpec& board) {
-  const std::string name = lowerFileName(path);
-  if (endsWith(name, ".json")) {
+void writeStereoCalibration(const std::string& path, const StereoResult& r) {
+  const CalibrationFileFormat format = calibrationFileFormat(path);
+  if (format == CalibrationFileFormat::CamerasJson) {
     Camera left = r.left_camera, right = r.right_camera;
     left.setCamFromWorld(Eigen::Isometry3d::Identity());
     right.setCamFromWorld(r.right_from_left);
@@ -305,31 +303,23 @@ void writeStereoCalibration(const std::string& path, const StereoResult& r, cons
     writeCamerasJson(path, {left, right}, "mm");
     return;
   }
-  const bool xml = endsWith(name, ".xml");
-  if (!xml && !endsWith(name, ".yml") && !endsWith(name, ".yaml"))
+  if (format != CalibrationFileFormat::OpenCvYaml && format != CalibrationFileFormat::OpenCvXml)
     throw InputError(path + ": unknown stereo output format; use .json, .yml/.yaml or .xml");
-  cv::FileStorage fs(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
-                                                (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
-  auto toCv = [](const Eigen::Matrix3d& M) {
-    cv::Mat m(3, 3, CV_64F);
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) m.at<double>(a, b) = M(a, b);
-    return m;
-  };
-  fs << "image_width" << r.left_camera.width() << "image_height" << r.left_camera.height();
-  fs << "board_width" << board.cols << "board_height" << board.rows << "square_size" << board.square;
-  fs << "M1" << cvCameraMatrix(r.left_camera) << "D1" << cvDistortion(r.left_camera);
-  fs << "M2" << cvCameraMatrix(r.right_camera) << "D2" << cvDistortion(r.right_camera);
-  const Eigen::Vector3d t = r.right_from_left.translation();
-  fs << "R" << toCv(r.right_from_left.linear()) << "T" << (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-  fs << "E" << toCv(essentialMatrix(r)) << "F" << toCv(fundamentalMatrix(r));
-  fs << "rms" << r.rms_px << "pairs" << r.pairs;
-  fs << "M1_D1_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.left_sigma.data())).clone();
-  fs << "M2_D2_std_deviations" << cv::Mat(9, 1, CV_64F, const_cast<double*>(r.right_sigma.data())).clone();
-  cv::Mat sg(6, 1, CV_64F);
-  for (int k = 0; k < 6; ++k) sg.at<double>(k) = r.right_from_left_sigma[k];
-  fs << "rvec_T_std_deviations" << sg;
-  writeTextAtomically(path, fs.releaseAndGetString());
+  OpenCvStereoCalibration c;
+  c.left = r.left_camera;
+  c.right = r.right_camera;
+  c.board_width = r.board.cols;
+  c.board_height = r.board.rows;
+  c.square_size = r.board.square;
+  c.right_from_left = r.right_from_left;
+  c.E = essentialMatrix(r);
+  c.F = fundamentalMatrix(r);
+  c.rms = r.rms_px;
+  c.pairs = r.pairs;
+  c.left_sigma = r.left_sigma;
+  c.right_sigma = r.right_sigma;
+  c.right_from_left_sigma = r.right_from_left_sigma;
+  writeOpenCvStereoCalibration(path, c);
 }
 
 }  // namespace vdbscan

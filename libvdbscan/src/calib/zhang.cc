@@ -5,14 +5,15 @@
 #include <opencv2/calib3d.hpp>
 
 #include <algorithm>
-#include <cctype>
+#include <cstdio>
 #include <cmath>
-#include <filesystem>
 #include <memory>
 #include <sstream>
 
 #include "calib_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 
@@ -69,29 +70,7 @@ Camera cameraFromArray(const std::array<double, 9>& a, int width, int height) {
   return Camera(K, Eigen::Isometry3d::Identity(), width, height, d);
 }
 
-std::string lowerFileName(const std::string& path) {
-  std::string s = std::filesystem::path(path).filename().string();
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-cv::Mat cvCameraMatrix(const Camera& camera) {
-  cv::Mat K(3, 3, CV_64F);
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) K.at<double>(a, b) = camera.K()(a, b);
-  return K;
-}
-
-cv::Mat cvDistortion(const Camera& camera) {
-  const Distortion& d = camera.distortion();
-  return (cv::Mat_<double>(5, 1) << d.k1, d.k2, d.p1, d.p2, d.k3);
-}
-
-/// OpenCV's pinhole + distortion model on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
+/// The lens model (geometry/lens.h) on (intrinsics[9], pose[6]). When `aspect_` > 0, fy is
 /// fx * aspect_ and intrinsics[1] is ignored (and held constant by the caller).
 struct ReprojectionCost {
   ReprojectionCost(const Eigen::Vector2d& observed, const Eigen::Vector3d& point, double aspect)
@@ -105,14 +84,12 @@ struct ReprojectionCost {
     p[0] += pose[3];
     p[1] += pose[4];
     p[2] += pose[5];
-    const T x = p[0] / p[2], y = p[1] / p[2];
-    const T r2 = x * x + y * y;
-    const T radial = T(1) + r2 * (intr[4] + r2 * (intr[5] + r2 * intr[8]));
-    const T xd = x * radial + T(2) * intr[6] * x * y + intr[7] * (r2 + T(2) * x * x);
-    const T yd = y * radial + intr[6] * (r2 + T(2) * y * y) + T(2) * intr[7] * x * y;
-    const T fy = aspect_ > 0 ? intr[0] * T(aspect_) : intr[1];
-    residual[0] = intr[0] * xd + intr[2] - T(observed_.x());
-    residual[1] = fy * yd + intr[3] - T(observed_.y());
+    T xd, yd, u, v;
+    distortNormalized(intr + 4, p[0] / p[2], p[1] / p[2], &xd, &yd);  // k1 k2 p1 p2 k3 follow fx fy cx cy
+    const T k[5] = {intr[0], aspect_ > 0 ? intr[0] * T(aspect_) : intr[1], intr[2], intr[3], T(0)};
+    normalizedToPixel(k, xd, yd, &u, &v);
+    residual[0] = u - T(observed_.x());
+    residual[1] = v - T(observed_.y());
     return true;
   }
 
@@ -160,6 +137,8 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
   ceres::Solve(options, &problem, &summary);
 
   BundleResult r;
+  r.termination = terminationOfCeres(summary);
+  r.message = summary.message;
   r.iterations = static_cast<int>(summary.iterations.size());
   r.corners = n_corners;
   r.free_parameters = free_intrinsics + 6 * static_cast<int>(poses.size());
@@ -198,18 +177,26 @@ BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>
   return r;
 }
 
+nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma) {
+  const auto values = intrinsicsToArray(camera);
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < 9; ++k) j[intrinsicParameterNames()[k]] = {{"value", values[k]}, {"sigma", sigma[k]}};
+  return j;
+}
+
+nlohmann::json poseJson(const Eigen::Isometry3d& T, const Vector6d& sigma) {
+  const Vector6d v = poseToVector(T);
+  nlohmann::json j;
+  j["rvec"] = {v[0], v[1], v[2]};
+  j["tvec"] = {v[3], v[4], v[5]};
+  j["rvec_sigma"] = {sigma[0], sigma[1], sigma[2]};
+  j["tvec_sigma"] = {sigma[3], sigma[4], sigma[5]};
+  return j;
+}
+
 }  // namespace calib_internal
 
 using namespace calib_internal;
-
-std::vector<Eigen::Vector2d> projectBoard(const BoardSpec& board, const Camera& camera,
-                                          const Eigen::Isometry3d& cam_from_board) {
-  Camera c = camera;
-  c.setCamFromWorld(cam_from_board);
-  std::vector<Eigen::Vector2d> out;
-  for (const auto& X : board.objectPoints()) out.push_back(c.project(X));
-  return out;
-}
 
 namespace {
 
@@ -415,6 +402,8 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
   result.corners = fit.bundle.corners;
   result.free_parameters = fit.bundle.free_parameters;
   result.used_views = static_cast<int>(used.size());
+  result.termination = fit.bundle.termination;
+  result.message = fit.bundle.message;
   result.ceres_iterations = fit.bundle.iterations;
   result.covariance_ok = fit.bundle.covariance_ok;
   double ss = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
@@ -424,6 +413,7 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
     view.used = true;
     view.cam_from_board = poseFromVector(fit.poses[v].data());
     view.pose_sigma = fit.bundle.pose_sigma[v];
+    view.termination = fit.bundle.termination;
     fillResiduals(view, detections[used[v]], board, camera);
     for (const auto& r : view.residuals) {
       ss += r.squaredNorm();
@@ -453,6 +443,7 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
       view.pose_sigma = poses[k].pose_sigma;
       view.residuals = poses[k].residuals;
       view.rms_px = poses[k].rms_px;
+      view.termination = poses[k].termination;
     }
   }
   stage.update(1.0);
@@ -491,9 +482,79 @@ std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection
     view.used = true;
     view.cam_from_board = poseFromVector(pose[0].data());
     view.pose_sigma = b.pose_sigma[0];
+    view.termination = b.termination;
     fillResiduals(view, det, board, intrinsics);
   }
   return out;
+}
+
+namespace {
+
+std::string fmt(const char* f, double a, double b) {
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), f, a, b);
+  return buf;
+}
+
+}  // namespace
+
+std::string IntrinsicsResult::briefReport(bool with_intrinsics) const {
+  std::ostringstream o;
+  o << used_views << " of " << views.size() << " views used, RMS " << fmt("%.3f px", rms_px, 0) << " (sigma x "
+    << fmt("%.3f", residual_sigma_x, 0) << ", y " << fmt("%.3f px)", residual_sigma_y, 0);
+  if (with_intrinsics) {
+    const Camera& c = camera;
+    const Distortion& d = c.distortion();
+    o << "\n  fx " << fmt("%.2f +- %.2f", c.fx(), sigma[0]) << "  fy " << fmt("%.2f +- %.2f", c.fy(), sigma[1])
+      << "  cx " << fmt("%.2f +- %.2f", c.cx(), sigma[2]) << "  cy " << fmt("%.2f +- %.2f px", c.cy(), sigma[3]);
+    o << "\n  k1 " << fmt("%.4f +- %.4f", d.k1, sigma[4]) << "  k2 " << fmt("%.4f +- %.4f", d.k2, sigma[5])
+      << "  p1 " << fmt("%.5f +- %.5f", d.p1, sigma[6]) << "  p2 " << fmt("%.5f +- %.5f", d.p2, sigma[7]) << "  k3 "
+      << fmt("%.4f +- %.4f", d.k3, sigma[8]);
+  }
+  if (!failed_views.empty()) {
+    o << "\n  no board in:";
+    for (const auto& n : failed_views) o << " " << n;
+  }
+  if (!outlier_views.empty()) {
+    o << "\n  outlier views" << (refit ? " (excluded, refitted):" : ":");
+    for (const auto& n : outlier_views) o << " " << n;
+  }
+  if (!converged(termination)) o << "\n  refinement: " << toString(termination) << " (" << message << ")";
+  return o.str();
+}
+
+nlohmann::json IntrinsicsResult::toJson() const {
+  nlohmann::json j;
+  j["image_size"] = {camera.width(), camera.height()};
+  j["rms_px"] = rms_px;
+  j["opencv_rms_px"] = opencv_rms_px;
+  j["residual_sigma_px"] = {{"x", residual_sigma_x}, {"y", residual_sigma_y}};
+  j["sigma0_px"] = sigma0_px;
+  j["corners"] = corners;
+  j["free_parameters"] = free_parameters;
+  j["used_views"] = used_views;
+  j["failed_views"] = failed_views;
+  j["outlier_views"] = outlier_views;
+  j["refit"] = refit;
+  j["covariance"] = covariance_ok;
+  j["termination"] = toString(termination);
+  j["message"] = message;
+  j["ceres_iterations"] = ceres_iterations;
+  j["intrinsics"] = intrinsicsJson(camera, sigma);
+  j["views"] = nlohmann::json::array();
+  for (const ViewCalibration& v : views) {
+    nlohmann::json jv;
+    jv["name"] = v.name;
+    jv["detected"] = v.detected;
+    jv["used"] = v.used;
+    jv["outlier"] = v.outlier;
+    if (v.detected) {
+      jv["rms_px"] = v.rms_px;
+      jv["cam_from_board"] = poseJson(v.cam_from_board, v.pose_sigma);
+    }
+    j["views"].push_back(jv);
+  }
+  return j;
 }
 
 }  // namespace vdbscan
