@@ -18,7 +18,7 @@
 #include <cstdio>
 #include <map>
 
-#include "bench_data.h"
+#include "support/data_dir.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -29,7 +29,7 @@ using namespace vdbscan;
 
 std::vector<std::string> opencvImages() {
   std::vector<std::string> paths;
-  const std::string dir = bench::dataPath("opencv-chessboard");
+  const std::string dir = test::dataPath("opencv-chessboard");
   if (dir.empty()) return paths;
   for (int i = 1; i <= 14; ++i) {
     if (i == 10) continue;

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "support/dino_fixtures.h"
+#include "support/data_dir.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"
 #include "vdbscan/carve/silhouette_evidence.h"
@@ -21,10 +22,8 @@ using namespace vdbscan;
 
 // The dino of the tests (tests/support/dino_fixtures.h), or null without the data.
 const test::Dino* dino() {
-  const char* env = std::getenv("VDBSCAN_DATA");
-  if (!env) return nullptr;
-  const std::string folder = std::string(env) + "/middlebury/dinoSparseRing";
-  if (!std::filesystem::exists(folder + "/dinoSR_par.txt")) return nullptr;
+  const std::string folder = test::dataPath("middlebury/dinoSparseRing");
+  if (folder.empty() || !std::filesystem::exists(folder + "/dinoSR_par.txt")) return nullptr;
   const test::Dino& d = test::loadDino(folder);
   return d.masks.size() == 15 ? &d : nullptr;
 }

@@ -15,6 +15,7 @@
 #include <string>
 
 #include "../tests/support/ct_fixtures.h"
+#include "support/data_dir.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -74,9 +75,7 @@ const VolumeReadOptions& sphere512() {
 }
 
 std::string cthead() {
-  const char* d = std::getenv("VDBSCAN_DATA");
-  const std::string p = std::string(d ? d : "../shared/data") + "/ct/CThead";
-  return fs::exists(p) ? p : "";
+  return test::dataPath("ct/CThead");
 }
 
 VolumeReadOptions ctheadOptions() {

@@ -26,6 +26,7 @@
 
 #include "support/ct_fixtures.h"
 #include "support/inspect_fixtures.h"
+#include "support/data_dir.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/mesh_ops.h"
@@ -47,11 +48,11 @@ std::string tmpDir() {
 }
 
 Mesh icpSurface(std::string* name) {
-  const char* data = std::getenv("VDBSCAN_DATA");
+  const std::string bunny = test::dataPath("meshes/bunny-lowres.obj");
   Mesh m;
-  if (data && *data) {
+  if (!bunny.empty()) {
     try {
-      m = readMesh(std::string(data) + "/meshes/bunny-lowres.obj");
+      m = readMesh(bunny);
       *name = "bunny";
     } catch (const std::exception&) {
     }

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "support/data_dir.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/mesh/marching_cubes.h"
@@ -60,14 +61,14 @@ Volume makeSynthetic() {
 
 Volume loadCThead() {
   Volume v;
-  const char* root = std::getenv("VDBSCAN_DATA");
-  if (!root) return v;
+  const std::string root = test::dataPath("ct/CThead");
+  if (root.empty()) return v;
   v.dims = openvdb::Coord(256, 256, 113);
   v.spacing = openvdb::Vec3d(1, 1, 2);
   v.iso = 1590;
   v.data.resize(256u * 256u * 113u);
   for (int k = 0; k < 113; ++k) {
-    std::ifstream in(std::string(root) + "/ct/CThead/CThead." + std::to_string(k + 1), std::ios::binary);
+    std::ifstream in(root + "/CThead." + std::to_string(k + 1), std::ios::binary);
     std::vector<unsigned char> bytes(256 * 256 * 2);
     if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()))) return Volume{};
     for (int i = 0; i < 256 * 256; ++i) {

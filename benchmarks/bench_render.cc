@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <memory>
 
+#include "support/data_dir.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
@@ -25,8 +26,7 @@ struct Fixture {
 const Fixture& fixture() {
   static const Fixture f = [] {
     Fixture fx;
-    const char* data = std::getenv("VDBSCAN_DATA");
-    const std::string bunny = data ? std::string(data) + "/meshes/bunny-lowres.obj" : "";
+    const std::string bunny = test::dataPath("meshes/bunny-lowres.obj");
     TurntableOptions ring;
     ring.views = 1;
     ring.width = 640;

@@ -10,19 +10,6 @@ namespace vdbscan::test {
 
 namespace fs = std::filesystem;
 
-std::string dataDir() {
-  const char* env = std::getenv("VDBSCAN_DATA");
-  if (!env || !*env || !fs::is_directory(env)) return "";
-  return env;
-}
-
-std::string dataPath(const std::string& relative) {
-  const std::string root = dataDir();
-  if (root.empty()) return "";
-  const fs::path p = fs::path(root) / relative;
-  return fs::exists(p) ? p.string() : "";
-}
-
 namespace {
 struct TempRoot {
   fs::path path;

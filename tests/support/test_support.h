@@ -6,16 +6,10 @@
 #include <exception>
 #include <string>
 
+#include "support/data_dir.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan::test {
-
-/// The shared data folder from $VDBSCAN_DATA, or "" when unset or missing.
-std::string dataDir();
-
-/// Path of `relative` inside the data folder, or "" when the data folder or that entry is
-/// absent. Use with VDBSCAN_REQUIRE_DATA.
-std::string dataPath(const std::string& relative);
 
 /// A fresh empty folder under the system temp folder, removed at the end of the test program.
 std::string tempDir(const std::string& tag);
@@ -38,10 +32,15 @@ std::string inputErrorOf(F&& f) {
 
 }  // namespace vdbscan::test
 
-/// Declares `var` as the path of `relative` in $VDBSCAN_DATA, or skips the test with a message.
-#define VDBSCAN_REQUIRE_DATA(var, relative)                                              \
-  const std::string var = ::vdbscan::test::dataPath(relative);                           \
-  if (var.empty()) {                                                                      \
-    GTEST_SKIP() << "real data '" << (relative)                                          \
-                 << "' not found: set VDBSCAN_DATA to the shared data folder to run this"; \
+/// Declares `var` as the path of `relative` in $VDBSCAN_DATA. When the variable is unset the
+/// test is skipped with a message; when it is set and the entry is missing the test fails.
+#define VDBSCAN_REQUIRE_DATA(var, relative)                                                       \
+  const std::string var = ::vdbscan::test::dataPath(relative);                                    \
+  if (var.empty()) {                                                                               \
+    if (::vdbscan::test::dataRequired()) {                                                         \
+      FAIL() << "VDBSCAN_DATA is set to '" << ::vdbscan::test::dataRoot() << "' but '" << (relative) \
+             << "' is not in it";                                                                  \
+    }                                                                                              \
+    GTEST_SKIP() << "real data '" << (relative)                                                   \
+                 << "' not found: set VDBSCAN_DATA to the shared data folder to run this";          \
   }

@@ -25,6 +25,7 @@ struct Interval {
 Interval operator+(Interval a, Interval b) { return {a.lo + b.lo, a.hi + b.hi}; }
 Interval operator+(Interval a, double c) { return {a.lo + c, a.hi + c}; }
 Interval operator*(Interval a, double c) { return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo}; }
+Interval operator*(double c, Interval a) { return a * c; }
 Interval operator*(Interval a, Interval b) {
   const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
   return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])), std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};

@@ -28,11 +28,13 @@ template <typename T, typename C>
 void distortNormalized(const C* c, const T& x, const T& y, T* xd, T* yd) {
   const T x2 = lensSquare(x);
   const T y2 = lensSquare(y);
-  const T xy = x * y;
   const T r2 = x2 + y2;
   const T radial = r2 * (r2 * (r2 * c[4] + c[1]) + c[0]) + C(1);
-  *xd = x * radial + xy * (C(2) * c[2]) + (r2 + x2 * C(2)) * c[3];
-  *yd = y * radial + (r2 + y2 * C(2)) * c[2] + xy * (C(2) * c[3]);
+  // The cross terms grouped as ((2 p) x) y: the rounding of the formula the calibration's Ceres
+  // functors and Camera always used (another grouping changes results in the last bits, and
+  // the Zhang refinement then takes 13 iterations instead of 7 to the same optimum).
+  *xd = x * radial + C(2) * c[2] * x * y + (r2 + x2 * C(2)) * c[3];
+  *yd = y * radial + (r2 + y2 * C(2)) * c[2] + C(2) * c[3] * x * y;
 }
 
 /// Pixel of a distorted normalised point: intrinsics `k` = fx, fy, cx, cy, skew.
