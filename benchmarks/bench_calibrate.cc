@@ -11,12 +11,11 @@
 // / our CPU time) are printed at the end. Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include <cstdio>
-#include <map>
 
 #include "support/data_dir.h"
 #include "vdbscan/calib/calibrate.h"
@@ -42,11 +41,13 @@ std::vector<std::string> opencvImages() {
 
 // --- the peer: plain OpenCV -------------------------------------------------------------
 
-std::vector<std::vector<cv::Point2f>> peerDetect(const std::vector<cv::Mat>& images, cv::Size pattern, int half_window) {
+std::vector<std::vector<cv::Point2f>> peerDetect(const std::vector<cv::Mat>& images, cv::Size pattern,
+                                                 int half_window) {
   std::vector<std::vector<cv::Point2f>> all;
   for (const auto& grey : images) {
     std::vector<cv::Point2f> corners;
-    if (cv::findChessboardCorners(grey, pattern, corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+    if (cv::findChessboardCorners(grey, pattern, corners,
+                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
       cv::cornerSubPix(grey, corners, cv::Size(half_window, half_window), cv::Size(-1, -1),
                        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 1e-4));
       all.push_back(corners);
@@ -55,8 +56,8 @@ std::vector<std::vector<cv::Point2f>> peerDetect(const std::vector<cv::Mat>& ima
   return all;
 }
 
-double peerCalibrate(const std::vector<std::vector<cv::Point2f>>& corners, const BoardSpec& board, cv::Size size,
-                     int flags, bool std_deviations) {
+double peerCalibrate(const std::vector<std::vector<cv::Point2f>>& corners, const BoardSpec& board,
+                     cv::Size size, int flags, bool std_deviations) {
   std::vector<cv::Point3f> obj;
   for (const auto& X : board.objectPoints()) obj.emplace_back(float(X.x()), float(X.y()), float(X.z()));
   std::vector<std::vector<cv::Point3f>> objs(corners.size(), obj);
@@ -90,8 +91,8 @@ void BM_OpenCvDetect(benchmark::State& state) {
     auto d = detectBoards(paths, BoardSpec::parse("9x6", 25), opt);
     benchmark::DoNotOptimize(d);
   }
-  state.SetLabel(std::string(state.range(0) ? "sb" : "classic") + ", 13 views, " + std::to_string(state.range(1)) +
-                 " thread(s)");
+  state.SetLabel(std::string(state.range(0) ? "sb" : "classic") + ", 13 views, " +
+                 std::to_string(state.range(1)) + " thread(s)");
 }
 BENCHMARK(BM_OpenCvDetect)->Args({0, 1})->Args({0, 2})->Args({1, 2})->Unit(benchmark::kMillisecond);
 
@@ -151,7 +152,8 @@ const Simulated& simulated() {
     K.topRows<2>() *= 0.5;
     K(0, 2) = (full.cx() + 0.5) * 0.5 - 0.5;  // pixel centres: (c + 0.5) scales
     K(1, 2) = (full.cy() + 0.5) * 0.5 - 0.5;
-    spec.camera = Camera(K, Eigen::Isometry3d::Identity(), full.width() / 2, full.height() / 2, full.distortion());
+    spec.camera =
+        Camera(K, Eigen::Isometry3d::Identity(), full.width() / 2, full.height() / 2, full.distortion());
     spec.tilted_views = 24;
     const TurntableCapture capture = makeTurntableCapture(spec, r.board);
     r.size = cv::Size(capture.camera.width(), capture.camera.height());
@@ -190,7 +192,8 @@ void BM_PeerSimulatedDetect(benchmark::State& state) {
   const Simulated& s = simulated();
   std::size_t found = 0;
   for (auto _ : state) found = peerDetect(s.images, cv::Size(6, 8), 7).size();
-  state.SetLabel("OpenCV findChessboardCorners + cornerSubPix, 1 thread, " + std::to_string(found) + " found");
+  state.SetLabel("OpenCV findChessboardCorners + cornerSubPix, 1 thread, " + std::to_string(found) +
+                 " found");
 }
 BENCHMARK(BM_PeerSimulatedDetect)->Unit(benchmark::kMillisecond);
 
@@ -208,7 +211,8 @@ void BM_SimulatedCalibrate(benchmark::State& state) {
     iterations = r.intrinsics.ceres_iterations;
   }
   state.SetLabel(std::string("48 views, turntable fit, ") + (opt.intrinsics.covariance ? "with" : "no") +
-                 " covariance, rms " + std::to_string(rms) + ", ceres iterations " + std::to_string(iterations));
+                 " covariance, rms " + std::to_string(rms) + ", ceres iterations " +
+                 std::to_string(iterations));
 }
 BENCHMARK(BM_SimulatedCalibrate)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 
@@ -236,10 +240,12 @@ class RatioReporter : public benchmark::ConsoleReporter {
     ConsoleReporter::Finalize();
     const char* pairs[][3] = {
         {"BM_PeerOpenCvDetect", "BM_OpenCvDetect/0/1", "OpenCV set, detection (1 thread)"},
-        {"BM_PeerOpenCvCalibrate/1", "BM_OpenCvCalibrate/1", "OpenCV set, calibration with standard deviations"},
+        {"BM_PeerOpenCvCalibrate/1", "BM_OpenCvCalibrate/1",
+         "OpenCV set, calibration with standard deviations"},
         {"BM_PeerOpenCvCalibrate/0", "BM_OpenCvCalibrate/0", "OpenCV set, calibration without"},
         {"BM_PeerSimulatedDetect", "BM_SimulatedDetect", "48 simulated views, detection"},
-        {"BM_PeerSimulatedCalibrate/1", "BM_SimulatedCalibrate/1", "48 simulated views, calibration with standard deviations"},
+        {"BM_PeerSimulatedCalibrate/1", "BM_SimulatedCalibrate/1",
+         "48 simulated views, calibration with standard deviations"},
         {"BM_PeerSimulatedCalibrate/0", "BM_SimulatedCalibrate/0", "48 simulated views, calibration without"},
     };
     std::printf("\nratio OpenCV / vdbscan, CPU time (> 1: vdbscan faster)\n");

@@ -9,8 +9,8 @@
 #include <filesystem>
 #include <string>
 
-#include "support/dino_fixtures.h"
 #include "support/data_dir.h"
+#include "support/dino_fixtures.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/dense_hull.h"
 #include "vdbscan/carve/silhouette_evidence.h"
@@ -60,9 +60,9 @@ void sparseBench(benchmark::State& state) {
   initializeOpenVDB();
   const int n = static_cast<int>(state.range(0));
   SilhouetteEvidence ev = SilhouetteEvidence::fromProjectionMatrices(d.masks, d.P);
-  const CarveVolume vol =
-      CarveVolume::fromBoxResolution(openvdb::Vec3d(d.box_min.x(), d.box_min.y(), d.box_min.z()),
-                                     openvdb::Vec3d(d.box_max.x(), d.box_max.y(), d.box_max.z()), openvdb::Coord(n));
+  const CarveVolume vol = CarveVolume::fromBoxResolution(
+      openvdb::Vec3d(d.box_min.x(), d.box_min.y(), d.box_min.z()),
+      openvdb::Vec3d(d.box_max.x(), d.box_max.y(), d.box_max.z()), openvdb::Coord(n));
   CarveOptions opt;
   opt.voxel_test = VoxelTest::Centre;
   opt.parallelism = Parallelism{static_cast<int>(state.range(1))};

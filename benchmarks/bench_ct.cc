@@ -74,9 +74,7 @@ const VolumeReadOptions& sphere512() {
   return ro;
 }
 
-std::string cthead() {
-  return test::dataPath("ct/CThead");
-}
+std::string cthead() { return test::dataPath("ct/CThead"); }
 
 VolumeReadOptions ctheadOptions() {
   VolumeReadOptions o;
@@ -125,9 +123,27 @@ void BM_LoadThresholdMesh(benchmark::State& state, const std::string& volume, bo
 }  // namespace
 
 BENCHMARK(BM_Phantom_TestPart)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_dmc, std::string("CThead"), false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_mc, std::string("CThead"), true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_dmc, std::string("sphere512"), false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
-BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_mc, std::string("sphere512"), true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_dmc, std::string("CThead"), false)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, CThead_mc, std::string("CThead"), true)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_dmc, std::string("sphere512"), false)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
+BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_mc, std::string("sphere512"), true)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
 
 BENCHMARK_MAIN();

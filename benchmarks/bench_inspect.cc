@@ -12,21 +12,20 @@
 // Distance case: a sphere of radius 50 and 1,046,528 triangles, 1M query points within 0.5 of it.
 #include <benchmark/benchmark.h>
 
-#include <nlohmann/json.hpp>
-
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "support/ct_fixtures.h"
-#include "support/inspect_fixtures.h"
 #include "support/data_dir.h"
+#include "support/inspect_fixtures.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/geometry/mesh_ops.h"
@@ -72,8 +71,8 @@ Mesh icpSurface(std::string* name) {
 }
 
 // Uniform samples of the surface with Gaussian noise, stored as float for both sides.
-void samplePoints(const Mesh& m, std::size_t n, unsigned seed, double noise, std::vector<Eigen::Vector3d>* pts,
-                  std::vector<Eigen::Vector3d>* normals) {
+void samplePoints(const Mesh& m, std::size_t n, unsigned seed, double noise,
+                  std::vector<Eigen::Vector3d>* pts, std::vector<Eigen::Vector3d>* normals) {
   std::vector<Eigen::Vector3d> p, nrm;
   samplePointsOnSurface(m, n, seed, &p, &nrm);
   std::mt19937 rng(seed + 1000);
@@ -94,7 +93,8 @@ const IcpCase& icpCase() {
   static const IcpCase c = [] {
     IcpCase c;
     const Mesh m = icpSurface(&c.surface);
-    c.truth.linear() = Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d(1, 1, 0.3).normalized()).toRotationMatrix();
+    c.truth.linear() =
+        Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d(1, 1, 0.3).normalized()).toRotationMatrix();
     c.truth.translation() = Eigen::Vector3d(0.6, -0.5, 0.6);
     std::vector<Eigen::Vector3d> src_in_target;
     samplePoints(m, 100000, 1, 0.05, &src_in_target, nullptr);
@@ -154,7 +154,12 @@ void BM_IcpPointToPlane100k(benchmark::State& state) {
   j["truth"] = matrixJson(c.truth);
   writeTextAtomically(tmpDir() + "/icp_ours_" + std::to_string(threads) + ".json", j.dump(2));
 }
-BENCHMARK(BM_IcpPointToPlane100k)->Arg(1)->Arg(2)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_IcpPointToPlane100k)
+    ->Arg(1)
+    ->Arg(2)
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 struct DistanceCase {
   Mesh sphere;
@@ -208,8 +213,8 @@ void BM_DistanceQueries1M(benchmark::State& state) {
     sum = 0;
     for (const auto& h : hits) sum += h.distance;
   }
-  state.counters["queries_per_s"] =
-      benchmark::Counter(static_cast<double>(c.queries.size()), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["queries_per_s"] = benchmark::Counter(static_cast<double>(c.queries.size()),
+                                                       benchmark::Counter::kIsIterationInvariantRate);
   state.counters["mean_dist"] = sum / c.queries.size();
 }
 BENCHMARK(BM_DistanceQueries1M)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -232,7 +237,9 @@ int runStudy() {
       {"Otsu threshold", 0, 1.0, 1.5, ThresholdMethod::Otsu},
       {"MPM threshold", 0, 1.0, 1.5, ThresholdMethod::MomentPreserving},
   };
-  std::printf("| setting | meshing | threshold | overall median | overall max | edges median | edges max | corners median | corners max | planar median | planar max |\n");
+  std::printf(
+      "| setting | meshing | threshold | overall median | overall max | edges median | edges max | corners "
+      "median | corners max | planar median | planar max |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const StudyRow& row : rows) {
     CtPhantomOptions po = test::paperScanner(test::CtUnits::Millimetres);
@@ -255,8 +262,9 @@ int runStudy() {
       auto cls = [&](VertexClass c) { return d.per_class[static_cast<int>(c)]; };
       std::printf("| %s | %s | %.1f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", row.name,
                   sharp ? "sharp" : "plain", cs.thresholds.threshold, d.overall.median, d.overall.max_abs,
-                  cls(VertexClass::Edge).median, cls(VertexClass::Edge).max_abs, cls(VertexClass::Corner).median,
-                  cls(VertexClass::Corner).max_abs, cls(VertexClass::Planar).median, cls(VertexClass::Planar).max_abs);
+                  cls(VertexClass::Edge).median, cls(VertexClass::Edge).max_abs,
+                  cls(VertexClass::Corner).median, cls(VertexClass::Corner).max_abs,
+                  cls(VertexClass::Planar).median, cls(VertexClass::Planar).max_abs);
       std::fflush(stdout);
     }
   }

@@ -6,9 +6,9 @@
 // least_squares on the same residuals). Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <algorithm>
 #include <cstring>
 #include <random>
 
@@ -38,10 +38,15 @@ void BM_LaserCalibration(benchmark::State& state) {
     rms = r.final_rms;
   }
   state.counters["rms_mm"] = rms;
-  state.SetLabel(std::to_string(state.range(0)) + " lines, " + (opt.analytic_jacobian ? "analytic" : "autodiff") +
-                 " Jacobian");
+  state.SetLabel(std::to_string(state.range(0)) + " lines, " +
+                 (opt.analytic_jacobian ? "analytic" : "autodiff") + " Jacobian");
 }
-BENCHMARK(BM_LaserCalibration)->Args({20, 1})->Args({200, 1})->Args({20, 0})->Args({200, 0})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LaserCalibration)
+    ->Args({20, 1})
+    ->Args({200, 1})
+    ->Args({20, 0})
+    ->Args({200, 0})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_LaserClosedForm(benchmark::State& state) {
   const LineScene s = scene(static_cast<int>(state.range(0)), 42);
@@ -75,13 +80,14 @@ void protocolRow(const char* label, double x, int lines, double noise, int trial
     std::sort(v.begin(), v.end());
     return 0.5 * (v[(v.size() - 1) / 2] + v[v.size() / 2]);
   };
-  std::printf("| %s %g | %.3g | %.3g | %.3g | %.3g | %d |\n", label, x, mean(rot), median(rot), mean(tr), median(tr),
-              degenerate);
+  std::printf("| %s %g | %.3g | %.3g | %.3g | %.3g | %d |\n", label, x, mean(rot), median(rot), mean(tr),
+              median(tr), degenerate);
 }
 
 void protocol() {
   std::printf("Protocol 1: 20 random lines, image noise 0..10 px, 100 trials per level\n\n");
-  std::printf("| noise (px) | e_rot mean (deg) | e_rot median | e_tr mean (%%) | e_tr median | degenerate |\n");
+  std::printf(
+      "| noise (px) | e_rot mean (deg) | e_rot median | e_tr mean (%%) | e_tr median | degenerate |\n");
   std::printf("|---|---|---|---|---|---|\n");
   for (int noise = 0; noise <= 10; ++noise) protocolRow("", noise, 20, noise, 100, 1000 + noise);
   std::printf("\nProtocol 2: 3 px image noise, 5..200 lines, 100 trials per level\n\n");
@@ -107,7 +113,8 @@ void dump(int lines, const char* path) {
   if (!f) return;
   const Eigen::Quaterniond q(s.cam_from_laser.rotation());
   const Eigen::Vector3d t = s.cam_from_laser.translation();
-  std::fprintf(f, "truth %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", q.x(), q.y(), q.z(), q.w(), t.x(), t.y(), t.z());
+  std::fprintf(f, "truth %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", q.x(), q.y(), q.z(), q.w(), t.x(),
+               t.y(), t.z());
   for (const auto& c : s.constraints)
     for (const auto& p : c.points_in_laser)
       std::fprintf(f, "%.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", c.normal_in_cam.x(), c.normal_in_cam.y(),

@@ -50,10 +50,13 @@ Volume makeSynthetic() {
       for (int x = 0; x < 256; ++x) {
         const double px = x - 127.5, py = y - 127.5, pz = z - 127.5;
         const double torus = std::hypot(std::hypot(px, py) - 70.0, pz) - 25.0;
-        const double ball1 = std::sqrt((px - 40) * (px - 40) + (py + 30) * (py + 30) + (pz - 60) * (pz - 60)) - 35.0;
-        const double ball2 = std::sqrt((px + 50) * (px + 50) + (py - 45) * (py - 45) + (pz + 55) * (pz + 55)) - 28.0;
+        const double ball1 =
+            std::sqrt((px - 40) * (px - 40) + (py + 30) * (py + 30) + (pz - 60) * (pz - 60)) - 35.0;
+        const double ball2 =
+            std::sqrt((px + 50) * (px + 50) + (py - 45) * (py - 45) + (pz + 55) * (pz + 55)) - 28.0;
         const double d = std::min(torus, std::min(ball1, ball2));
-        v.data[std::size_t(x) + 256u * (std::size_t(y) + 256u * z)] = float(1000.0 / (1.0 + std::exp(d / 1.0)));
+        v.data[std::size_t(x) + 256u * (std::size_t(y) + 256u * z)] =
+            float(1000.0 / (1.0 + std::exp(d / 1.0)));
       }
   v.ok = true;
   return v;
@@ -181,7 +184,9 @@ void BM_AnalyzeTopology(benchmark::State& state, const std::string& name) {
 
 void BM_DMC_EndToEnd(benchmark::State& state, const std::string& name) { runDmc(state, name, true, false); }
 void BM_DMC_MeshOnly(benchmark::State& state, const std::string& name) { runDmc(state, name, false, false); }
-void BM_DMC_Sharp_MeshOnly(benchmark::State& state, const std::string& name) { runDmc(state, name, false, true); }
+void BM_DMC_Sharp_MeshOnly(benchmark::State& state, const std::string& name) {
+  runDmc(state, name, false, true);
+}
 
 // OpenVDB: dense copy into a grid, then volumeToMesh (adaptivity 0).
 void BM_VolumeToMesh_EndToEnd(benchmark::State& state, const std::string& name) {
@@ -213,18 +218,48 @@ void BM_VolumeToMesh_EndToEnd(benchmark::State& state, const std::string& name) 
 }  // namespace
 
 // tools::Dense LayoutXYZ is x fastest, like our arrays (LayoutZYX, the default, is z fastest).
-BENCHMARK_CAPTURE(BM_DMC_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_DMC_MeshOnly, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, synthetic, std::string("synthetic"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_EndToEnd, synthetic, std::string("synthetic"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_MeshOnly, synthetic, std::string("synthetic"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, synthetic, std::string("synthetic"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_MC_MeshOnly, synthetic, std::string("synthetic"))
     ->Arg(1)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_AnalyzeTopology, synthetic, std::string("synthetic"))->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_DMC_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_DMC_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_DMC_Sharp_MeshOnly, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, CThead, std::string("CThead"))->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_AnalyzeTopology, synthetic, std::string("synthetic"))
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_EndToEnd, CThead, std::string("CThead"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_MeshOnly, CThead, std::string("CThead"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_DMC_Sharp_MeshOnly, CThead, std::string("CThead"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_VolumeToMesh_EndToEnd, CThead, std::string("CThead"))
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 BENCHMARK_MAIN();

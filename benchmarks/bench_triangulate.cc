@@ -7,15 +7,14 @@
 // measured in the same process (CPU time, because the machine is shared). Results: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
-#include <ctime>
-#include <random>
-
 #include <Eigen/Core>
+#include <ctime>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
+#include <random>
 
-#include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/multiview/triangulation.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace {
 
@@ -40,7 +39,8 @@ const Data& data() {
     for (int k = 0; k < kPoints; ++k) {
       const Eigen::Vector3d X(u(rng), u(rng), 0.3 * u(rng));
       r.truth.push_back(X);
-      for (int v = 0; v < 4; ++v) r.pixels[v].push_back(r.cameras[v].project(X) + Eigen::Vector2d(noise(rng), noise(rng)));
+      for (int v = 0; v < 4; ++v)
+        r.pixels[v].push_back(r.cameras[v].project(X) + Eigen::Vector2d(noise(rng), noise(rng)));
     }
     return r;
   }();
@@ -66,7 +66,7 @@ cv::Mat opencvTriangulate() {
   for (int v = 0; v < 2; ++v) {
     const Camera& c = d.cameras[v];
     cv::Mat K, dist = (cv::Mat_<double>(1, 5) << c.distortion().k1, c.distortion().k2, c.distortion().p1,
-                        c.distortion().p2, c.distortion().k3);
+                       c.distortion().p2, c.distortion().k3);
     cv::eigen2cv(Eigen::Matrix3d(c.K()), K);
     std::vector<cv::Point2d> in;
     in.reserve(kPoints);
@@ -94,7 +94,8 @@ double opencvSecondsPerRun() {
 
 double rmsError(const std::vector<TriangulatedPoint>& r, bool dlt) {
   double ss = 0;
-  for (size_t k = 0; k < r.size(); ++k) ss += ((dlt ? r[k].dlt_in_world : r[k].point_in_world) - data().truth[k]).squaredNorm();
+  for (size_t k = 0; k < r.size(); ++k)
+    ss += ((dlt ? r[k].dlt_in_world : r[k].point_in_world) - data().truth[k]).squaredNorm();
   return std::sqrt(ss / r.size());
 }
 
@@ -112,7 +113,8 @@ void BM_Ours(benchmark::State& state) {
     r = triangulatePoints(data().cameras, obs, opt);
     benchmark::DoNotOptimize(r);
   }
-  const double per_run = static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC / static_cast<double>(state.iterations());
+  const double per_run =
+      static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations() * kPoints);
   state.counters["rms_error_mm"] = rmsError(r, !refine);
   std::string label = std::to_string(views) + " views, " + (refine ? "DLT + Ceres + covariance" : "DLT only");

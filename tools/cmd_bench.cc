@@ -168,10 +168,8 @@ int run(Context& ctx) {
     }
   }
   if (!opt.out.empty()) makeDirectories(opt.out);
-  ctx.report["parameters"] = {{"suites", suites},
-                              {"filter", opt.filter},
-                              {"peers", !opt.no_peers},
-                              {"bench_dir", dir.string()}};
+  ctx.report["parameters"] = {
+      {"suites", suites}, {"filter", opt.filter}, {"peers", !opt.no_peers}, {"bench_dir", dir.string()}};
 
   int failures = 0;
   for (std::size_t i = 0; i < suites.size(); ++i) {
@@ -198,8 +196,7 @@ int run(Context& ctx) {
         if (peer_status == 130 || peer_status == 128 + SIGINT) break;
       }
     }
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     ctx.progress->end();
     if (status != 0) ++failures;
     nlohmann::json entry = {{"suite", s}, {"exit_status", status}, {"seconds", seconds}, {"peers", peers}};
@@ -214,13 +211,15 @@ int run(Context& ctx) {
     if (status == 128 + SIGINT || status == 130 || ctx.progress->cancelRequested()) {
       throw Cancelled();
     }
-    if (status != 0) std::fprintf(stderr, "vdbscan bench: suite %s failed (exit status %d)\n", s.c_str(), status);
+    if (status != 0)
+      std::fprintf(stderr, "vdbscan bench: suite %s failed (exit status %d)\n", s.c_str(), status);
   }
   ctx.report["summary"]["failed"] = failures;
   return failures == 0 ? kExitOk : kExitFailure;
 }
 
-const bool registered = registerCommand({"bench", "Run the benchmark suites and print their tables", 95, setup, run});
+const bool registered =
+    registerCommand({"bench", "Run the benchmark suites and print their tables", 95, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

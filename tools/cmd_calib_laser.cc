@@ -3,13 +3,13 @@
 #include <filesystem>
 
 #include "command.h"
-#include "vdbscan/laser/image_lines.h"
-#include "vdbscan/laser/laser_board.h"
-#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/io/opencv_calibration.h"
+#include "vdbscan/laser/image_lines.h"
+#include "vdbscan/laser/laser_board.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -42,14 +42,21 @@ void setup(CLI::App& app) {
       "  vdbscan calib-laser --scans $d/0*_hokuyo.log --images $d/Image-*.png \\\n"
       "      --intrinsics $d/camera_intrinsics.txt --board 8x5 --square 100 \\\n"
       "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json");
-  app.add_option("--scans", args.scans, "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files with --guess")->required();
+  app.add_option("--scans", args.scans,
+                 "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files "
+                 "with --guess")
+      ->required();
   app.add_option("--images", args.images, "Camera images, one per scan")->required();
-  app.add_option("--intrinsics", args.intrinsics, "Camera intrinsics: .json, .yml/.yaml/.xml, or Caltech-toolbox .txt")
+  app.add_option("--intrinsics", args.intrinsics,
+                 "Camera intrinsics: .json, .yml/.yaml/.xml, or Caltech-toolbox .txt")
       ->required();
   app.add_option("--out", args.out, "Transform to write (JSON, see docs/formats.md)")->required();
   app.add_option("--board", args.board, "Chessboard inner corners COLSxROWS")->required();
-  app.add_option("--square", args.square, "Edge of one square, in the scan unit (mm)")->required()->check(CLI::PositiveNumber);
-  app.add_flag("--one-based", args.one_based, "Caltech-toolbox intrinsics with a one-based principal point (subtract 1)");
+  app.add_option("--square", args.square, "Edge of one square, in the scan unit (mm)")
+      ->required()
+      ->check(CLI::PositiveNumber);
+  app.add_flag("--one-based", args.one_based,
+               "Caltech-toolbox intrinsics with a one-based principal point (subtract 1)");
   app.add_option("--guess", args.guess,
                  "Initial cam_from_laser: rotation vector (degrees) and translation, RX,RY,RZ,TX,TY,TZ "
                  "(default: the closed-form estimate)")
@@ -60,8 +67,9 @@ void setup(CLI::App& app) {
   app.add_option("--loss-scale", o.calibration.loss_scale, "Robust loss scale, scan units")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  app.add_option("--inlier-distance", o.inlier_distance,
-                 "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
+  app.add_option(
+         "--inlier-distance", o.inlier_distance,
+         "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   app.add_option("--margin", o.outline_margin_squares,
@@ -79,7 +87,8 @@ int run(Context& ctx) {
   if (args.scans.size() != args.images.size())
     throw InputError(std::to_string(args.scans.size()) + " scans but " + std::to_string(args.images.size()) +
                      " images: give one image per scan, in the same order");
-  const Camera intrinsics = readIntrinsics(args.intrinsics, readImageSize(args.images.front()), args.one_based);
+  const Camera intrinsics =
+      readIntrinsics(args.intrinsics, readImageSize(args.images.front()), args.one_based);
   ctx.addInput(args.intrinsics);
   std::vector<LaserScan> scans;
   {
@@ -126,8 +135,8 @@ int run(Context& ctx) {
   // The transform file (docs/formats.md): the estimate and its uncertainty from the summary.
   const nlohmann::json summary = result.toJson();
   nlohmann::json out;
-  for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma", "rms",
-                          "constraints"})
+  for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma",
+                          "rms", "constraints"})
     out[key] = summary[key];
   out["units"] = "scan units (mm for Hokuyo logs)";
   {

@@ -41,11 +41,14 @@ void setup(CLI::App& app) {
       "Turntable: list the N table positions first, in order, then any extra tilted views:\n"
       "  vdbscan calibrate pos*.png tilt*.png --board 6x8 --square 30 --turntable 24 --out cameras.json\n"
       "Known intrinsics, poses only:\n"
-      "  vdbscan calibrate obj*.png --board 6x8 --square 30 --mode extrinsics --intrinsics cam.yml --out cameras.json\n"
+      "  vdbscan calibrate obj*.png --board 6x8 --square 30 --mode extrinsics --intrinsics cam.yml --out "
+      "cameras.json\n"
       "Stereo rig (left/right pairs of the same board poses, in the same order; or OpenCV's list):\n"
       "  vdbscan calibrate left*.jpg --right right*.jpg --board 9x6 --square 25 --out stereo.yml\n"
-      "  vdbscan calibrate --stereo-list data/opencv-chessboard/stereo_calib.xml --board 9x6 --square 25 --out rig.json");
-  app.add_option("IMAGES", args.images, "Chessboard photographs (one camera, one image size); with --right the left ones");
+      "  vdbscan calibrate --stereo-list data/opencv-chessboard/stereo_calib.xml --board 9x6 --square 25 "
+      "--out rig.json");
+  app.add_option("IMAGES", args.images,
+                 "Chessboard photographs (one camera, one image size); with --right the left ones");
   app.add_option("--board", args.board, "Inner corners COLSxROWS, e.g. 9x6")->required();
   app.add_option("--square", args.square, "Edge of one square, mm (the unit of all translations)")
       ->required()
@@ -60,11 +63,14 @@ void setup(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   app.add_flag("--exclude-outliers", o.intrinsics.exclude_outliers,
                "Drop views whose RMS is > 3x the median and > median + 3 sigma (MAD), and fit again");
-  app.add_option("--overlays", args.overlays, "Write a PNG per view with detected (green) and reprojected (red) corners");
+  app.add_option("--overlays", args.overlays,
+                 "Write a PNG per view with detected (green) and reprojected (red) corners");
   addEnumOption(app, "--mode", o.mode, "Intrinsics and poses, intrinsics only, or poses under --intrinsics");
-  app.add_option("--intrinsics", args.intrinsics, "Known intrinsics for --mode extrinsics (.json or OpenCV .yml)");
-  app.add_option("--turntable", o.turntable_views,
-                 "The first N images are turntable positions in table order: fit the axis, one camera per position")
+  app.add_option("--intrinsics", args.intrinsics,
+                 "Known intrinsics for --mode extrinsics (.json or OpenCV .yml)");
+  app.add_option(
+         "--turntable", o.turntable_views,
+         "The first N images are turntable positions in table order: fit the axis, one camera per position")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--regularize", o.turntable.regularize, "Put the turntable poses on the fitted exact circle");
@@ -73,11 +79,13 @@ void setup(CLI::App& app) {
       ->check(CLI::Range(0, 3));
   app.add_flag("!--no-tangential", o.intrinsics.tangential, "Hold the tangential terms p1 p2 at zero");
   app.add_flag("--fix-aspect", o.intrinsics.fix_aspect_ratio, "Hold fy = fx (OpenCV CALIB_FIX_ASPECT_RATIO)");
-  app.add_option("--right", args.right,
-                 "Stereo: the right camera's images, pair by pair with IMAGES (the left ones); --out then holds "
-                 "both cameras (.json: 'left' at the origin and 'right'; .yml/.xml: M1 D1 M2 D2 R T E F)");
-  app.add_option("--stereo-list", args.stereo_list,
-                 "Stereo: the pairs from an OpenCV image list (stereo_calib.xml: left, right, left, right, ...)");
+  app.add_option(
+      "--right", args.right,
+      "Stereo: the right camera's images, pair by pair with IMAGES (the left ones); --out then holds "
+      "both cameras (.json: 'left' at the origin and 'right'; .yml/.xml: M1 D1 M2 D2 R T E F)");
+  app.add_option(
+      "--stereo-list", args.stereo_list,
+      "Stereo: the pairs from an OpenCV image list (stereo_calib.xml: left, right, left, right, ...)");
 }
 
 int runStereo(Context& ctx, const BoardSpec& board, const CalibrationOptions& opt) {
@@ -85,8 +93,9 @@ int runStereo(Context& ctx, const BoardSpec& board, const CalibrationOptions& op
     throw InputError("--stereo-list gives the pairs; do not also give IMAGES or --right");
   if (opt.turntable_views > 0 || opt.turntable.regularize || opt.mode != CalibrationMode::Full ||
       !args.intrinsics.empty() || !args.overlays.empty() || opt.intrinsics.fix_aspect_ratio)
-    throw InputError("stereo calibration takes none of --turntable, --regularize, --mode, --intrinsics, --overlays, "
-                     "--fix-aspect");
+    throw InputError(
+        "stereo calibration takes none of --turntable, --regularize, --mode, --intrinsics, --overlays, "
+        "--fix-aspect");
   std::vector<std::string> left = args.images, right = args.right;
   if (!args.stereo_list.empty()) {
     ctx.addInput(args.stereo_list);
@@ -96,7 +105,8 @@ int runStereo(Context& ctx, const BoardSpec& board, const CalibrationOptions& op
     }
   }
   if (left.size() != right.size())
-    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " + std::to_string(right.size()) +
+    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " +
+                     std::to_string(right.size()) +
                      " right images (--right); they must come in pairs, in the same order");
   for (const auto& p : left) ctx.addInput(p);
   for (const auto& p : right) ctx.addInput(p);
@@ -141,7 +151,8 @@ int run(Context& ctx) {
   par0["tangential"] = opt.intrinsics.tangential;
   par0["exclude_outliers"] = opt.intrinsics.exclude_outliers;
   if (!args.right.empty() || !args.stereo_list.empty()) return runStereo(ctx, board, opt);
-  if (args.images.empty()) throw InputError("no calibration images given (IMAGES, or --right / --stereo-list for a rig)");
+  if (args.images.empty())
+    throw InputError("no calibration images given (IMAGES, or --right / --stereo-list for a rig)");
   if (!args.intrinsics.empty()) {
     if (opt.mode != CalibrationMode::ExtrinsicsOnly)
       throw InputError("--intrinsics is only used with --mode extrinsics");
@@ -177,7 +188,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand({"calibrate", "Calibrate a camera from chessboard photographs", 20, setup, run});
+const bool registered =
+    registerCommand({"calibrate", "Calibrate a camera from chessboard photographs", 20, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

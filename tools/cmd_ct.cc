@@ -95,7 +95,8 @@ int run(Context& ctx) {
       ws.insert("density", density);
       ws.setMeta("provenance", "vdbscan readVolume: " + vs.format + " " + args.volume);
       if (vs.format == "dicom") ws.setMeta("units", "mm");  // DICOM positions are in mm
-      ws.setMeta("parameters", nlohmann::json{{"threshold", args.ct.threshold}, {"background", vs.background}}.dump());
+      ws.setMeta("parameters",
+                 nlohmann::json{{"threshold", args.ct.threshold}, {"background", vs.background}}.dump());
       ws.save(args.workspace);
       ctx.addOutput(args.workspace);
     }
@@ -108,7 +109,8 @@ int run(Context& ctx) {
       csv.precision(10);
       csv << "bin_low,bin_high,count\n";
       const Histogram& h = ss.histogram;
-      for (std::size_t b = 0; b < h.counts.size(); ++b) csv << h.edge(b) << "," << h.edge(b + 1) << "," << h.counts[b] << "\n";
+      for (std::size_t b = 0; b < h.counts.size(); ++b)
+        csv << h.edge(b) << "," << h.edge(b + 1) << "," << h.counts[b] << "\n";
       writeTextAtomically(hist, csv.str());
       ctx.addOutput(hist);
     }
@@ -133,7 +135,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand({"ct", "CT volume (raw, NRRD, DICOM, PNG/TIFF) -> threshold -> closed mesh", 70, setup, run});
+const bool registered = registerCommand(
+    {"ct", "CT volume (raw, NRRD, DICOM, PNG/TIFF) -> threshold -> closed mesh", 70, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

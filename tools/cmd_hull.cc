@@ -68,12 +68,14 @@ int run(Context& ctx) {
   ws.insert("solid", solid);
 
   nlohmann::json params = toJson(f);
-  params["box"] = {hs.box.min().x(), hs.box.min().y(), hs.box.min().z(), hs.box.max().x(), hs.box.max().y(), hs.box.max().z()};
+  params["box"] = {hs.box.min().x(), hs.box.min().y(), hs.box.min().z(),
+                   hs.box.max().x(), hs.box.max().y(), hs.box.max().z()};
   params["box_source"] = hs.box_source;
   params["masks"] = masks_source;
   ws.setMeta("units", ds.units.empty() ? "camera world units" : ds.units);
-  ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " hull of " + std::to_string(cameras.size()) + " views of " +
-                               f.dataset + " (cameras " + ds.camera_file + ", masks " + masks_source + ")");
+  ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " hull of " + std::to_string(cameras.size()) +
+                               " views of " + f.dataset + " (cameras " + ds.camera_file + ", masks " +
+                               masks_source + ")");
   ws.setMeta("parameters", params.dump());
   {
     Timer t(ctx, "write");
@@ -89,14 +91,15 @@ int run(Context& ctx) {
 
   ctx.print(hs.briefReport());
   std::ostringstream box;
-  box << "  working box (" << hs.box_source << ") " << hs.box.min().transpose() << " .. " << hs.box.max().transpose()
-      << "; hull volume " << hs.volume << " (" << ws.meta("units") << ")^3";
+  box << "  working box (" << hs.box_source << ") " << hs.box.min().transpose() << " .. "
+      << hs.box.max().transpose() << "; hull volume " << hs.volume << " (" << ws.meta("units") << ")^3";
   ctx.print(box.str());
   ctx.print("  wrote " + opt.out);
   return kExitOk;
 }
 
-const bool registered = registerCommand({"hull", "Visual hull of a data set on the sparse carving engine", 25, setup, run});
+const bool registered =
+    registerCommand({"hull", "Visual hull of a data set on the sparse carving engine", 25, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

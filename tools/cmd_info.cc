@@ -53,12 +53,13 @@ int infoWorkspace(Context& ctx) {
     g["active_voxels"] = grid->activeVoxelCount();
     g["memory_bytes"] = grid->memUsage();
     if (!box.empty()) {
-      g["index_bbox"] = {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}};
+      g["index_bbox"] = {{box.min().x(), box.min().y(), box.min().z()},
+                         {box.max().x(), box.max().y(), box.max().z()}};
     }
     s["grids"].push_back(g);
     std::ostringstream line;
-    line << "  grid " << name << ": " << grid->type() << ", " << grid->activeVoxelCount() << " active voxels, "
-         << grid->memUsage() / 1024 << " KiB";
+    line << "  grid " << name << ": " << grid->type() << ", " << grid->activeVoxelCount()
+         << " active voxels, " << grid->memUsage() / 1024 << " KiB";
     if (!box.empty()) line << ", index box " << box.min() << " - " << box.max();
     ctx.print(line.str());
   }
@@ -72,9 +73,11 @@ int infoMesh(Context& ctx) {
   auto& s = ctx.report["summary"];
   s["kind"] = "mesh";
   s.update(meshFacts(mesh, t));
-  s["attributes"] = {{"normals", mesh.hasNormals()}, {"colors", mesh.hasColors()}, {"labels", mesh.hasLabels()}};
+  s["attributes"] = {
+      {"normals", mesh.hasNormals()}, {"colors", mesh.hasColors()}, {"labels", mesh.hasLabels()}};
   if (!box.isEmpty()) {
-    s["bounds"] = {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}};
+    s["bounds"] = {{box.min().x(), box.min().y(), box.min().z()},
+                   {box.max().x(), box.max().y(), box.max().z()}};
   }
   const double area = surfaceArea(mesh), volume = enclosedVolume(mesh);
   s["area"] = area;
@@ -84,7 +87,8 @@ int infoMesh(Context& ctx) {
        << " triangles, " << mesh.quads.size() << " quads";
   ctx.print(line.str());
   if (!box.isEmpty()) {
-    ctx.print("  bounds " + fmt3(openvdb::Vec3d(box.min().data())) + " - " + fmt3(openvdb::Vec3d(box.max().data())));
+    ctx.print("  bounds " + fmt3(openvdb::Vec3d(box.min().data())) + " - " +
+              fmt3(openvdb::Vec3d(box.max().data())));
   }
   ctx.print("  " + meshFactsLine(t));
   std::ostringstream integrals;
@@ -104,17 +108,18 @@ int infoDataset(Context& ctx) {
   s["good_views"] = ds.goodViews().size();
   if (!ds.cameras.empty()) s["image_size"] = {ds.cameras[0].width(), ds.cameras[0].height()};
   ctx.print(opt.path + ": data set, " + std::to_string(ds.size()) + " images, " +
-            (ds.hasMasks() ? std::to_string(ds.mask_paths.size()) + " masks" : "no masks") + ", cameras from " +
-            ds.camera_file);
+            (ds.hasMasks() ? std::to_string(ds.mask_paths.size()) + " masks" : "no masks") +
+            ", cameras from " + ds.camera_file);
   if (!ds.cameras.empty()) {
     const Camera& c = ds.cameras[0];
     std::ostringstream line;
-    line << "  image size " << c.width() << "x" << c.height() << ", first camera fx " << c.fx() << " fy " << c.fy()
-         << " centre " << c.center().transpose();
+    line << "  image size " << c.width() << "x" << c.height() << ", first camera fx " << c.fx() << " fy "
+         << c.fy() << " centre " << c.center().transpose();
     ctx.print(line.str());
   }
   if (!ds.good_silhouette.empty()) {
-    ctx.print("  " + std::to_string(ds.goodViews().size()) + " views listed as good in " + ds.good_silhouette_file);
+    ctx.print("  " + std::to_string(ds.goodViews().size()) + " views listed as good in " +
+              ds.good_silhouette_file);
   }
   return kExitOk;
 }
@@ -132,7 +137,8 @@ int run(Context& ctx) {
   throw InputError(opt.path + ": not a .vdb workspace, a mesh or a data-set folder");
 }
 
-const bool registered = registerCommand({"info", "Describe a workspace, a mesh or a data set", 90, setup, run});
+const bool registered =
+    registerCommand({"info", "Describe a workspace, a mesh or a data set", 90, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

@@ -23,7 +23,7 @@ namespace {
 struct InspectCliOptions {
   std::string recon, cad, out;
   double cad_scale = 1.0;
-  std::string initial;          // a transform file, read into inspection.icp.initial
+  std::string initial;  // a transform file, read into inspection.icp.initial
   std::string registered_mesh;
   InspectionOptions inspection;  // the flags below bind to its fields: the library's defaults
   ReportOptions report;
@@ -52,25 +52,31 @@ void setup(CLI::App& app) {
   app.add_option("RECON", opt.recon, "Reconstructed mesh (or, with --ct, a CT volume)")->required();
   app.add_option("CAD", opt.cad, "CAD mesh (PLY, OBJ, STL, OFF) or built-in scene name")->required();
   app.add_option("--out", opt.out, "Output folder")->required();
-  app.add_option("--cad-scale", opt.cad_scale, "Multiply the CAD's coordinates (e.g. 1000: metres to mm)")->capture_default_str();
+  app.add_option("--cad-scale", opt.cad_scale, "Multiply the CAD's coordinates (e.g. 1000: metres to mm)")
+      ->capture_default_str();
   InspectionOptions& io = opt.inspection;
   IcpOptions& icp = io.icp;
   VertexClassOptions& classes = io.deviation.classes;
-  app.add_flag_callback("--no-register", [] { opt.inspection.register_icp = false; },
-                        "Measure RECON where it is (already in the CAD frame)");
+  app.add_flag_callback(
+      "--no-register", [] { opt.inspection.register_icp = false; },
+      "Measure RECON where it is (already in the CAD frame)");
   addEnumOption(app, "--metric", icp.metric, "ICP metric");
   addEnumOption(app, "--rejection", icp.rejection, "Far pairs: lmeds (2.5 robust sigma), trimmed, none");
   app.add_option("--trim", icp.trim_fraction, "Trimmed: fraction of pairs kept")->capture_default_str();
   app.add_option("--lmeds-k", icp.lmeds_k, "Least-median: robust sigmas kept")->capture_default_str();
-  app.add_option("--max-distance", icp.max_distance, "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
+  app.add_option("--max-distance", icp.max_distance,
+                 "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
   addEnumOption(app, "--coarse", icp.coarse, "Pre-alignment: none (identity or --initial) or moments");
-  app.add_option("--initial", opt.initial, "Start transform cad_from_recon: a text file of 16 numbers (4x4, row-major) or 12 (3x4)");
+  app.add_option("--initial", opt.initial,
+                 "Start transform cad_from_recon: a text file of 16 numbers (4x4, row-major) or 12 (3x4)");
   app.add_flag("--scale", icp.estimate_scale, "Also estimate a uniform scale (RECON in other units)");
   app.add_option("--max-iterations", icp.max_iterations, "ICP iterations at most")->capture_default_str();
-  app.add_option("--icp-points", icp.max_points, "Register a subset of at most this many RECON vertices (0 = all)")
+  app.add_option("--icp-points", icp.max_points,
+                 "Register a subset of at most this many RECON vertices (0 = all)")
       ->capture_default_str();
-  app.add_option("--samples", io.deviation.sample_spacing,
-                 "Refine the CAD so no edge exceeds this length: dense samples (CAD units; 0 = its vertices)");
+  app.add_option(
+      "--samples", io.deviation.sample_spacing,
+      "Refine the CAD so no edge exceeds this length: dense samples (CAD units; 0 = its vertices)");
   app.add_option("--planar-max-deg", classes.planar_max_deg, "Dihedral sum at most this: planar")
       ->capture_default_str();
   app.add_option("--edge-min-deg", classes.edge_min_deg, "Dihedral sum at least this: edge (below: curved)")
@@ -80,11 +86,14 @@ void setup(CLI::App& app) {
   app.add_option("--range", opt.report.color_range,
                  "Deviation at the ends of the colour scale (0 = 95th percentile of |deviation|)");
   app.add_option("--units", opt.report.units, "Unit name shown in the report (e.g. mm)");
-  app.add_option("--image-size", opt.report.image_size, "Pixels of each rendered view")->capture_default_str();
-  app.add_option("--registered", opt.registered_mesh, "Also write RECON moved into the CAD frame (mesh file)");
+  app.add_option("--image-size", opt.report.image_size, "Pixels of each rendered view")
+      ->capture_default_str();
+  app.add_option("--registered", opt.registered_mesh,
+                 "Also write RECON moved into the CAD frame (mesh file)");
   app.add_flag("--ct", opt.ct, "RECON is a CT volume: mesh it first (flags below as for `vdbscan ct`)");
   addCtThresholdFlags(app, opt.ct_flags, "--ct: ");
-  app.get_option("--reference-volume")->description("--ct vpm: reference volume, world units^3 (default: the CAD's)");
+  app.get_option("--reference-volume")
+      ->description("--ct vpm: reference volume, world units^3 (default: the CAD's)");
   addCtVolumeFlags(app, opt.ct_flags, "--ct: ");
 }
 
@@ -100,11 +109,14 @@ Eigen::Affine3d readTransform(const std::string& path) {
     if (clean.empty()) continue;
     char* end = nullptr;
     const double x = std::strtod(clean.c_str(), &end);
-    if (*end != '\0') throw InputError(path, 0, "not a number: '" + tok + "' (expected 12 or 16 numbers, row-major)");
+    if (*end != '\0')
+      throw InputError(path, 0, "not a number: '" + tok + "' (expected 12 or 16 numbers, row-major)");
     v.push_back(x);
   }
   if (v.size() != 12 && v.size() != 16) {
-    throw InputError(path, 0, "expected 12 or 16 numbers (a 3x4 or 4x4 matrix, row-major), found " + std::to_string(v.size()));
+    throw InputError(
+        path, 0,
+        "expected 12 or 16 numbers (a 3x4 or 4x4 matrix, row-major), found " + std::to_string(v.size()));
   }
   Eigen::Affine3d T = Eigen::Affine3d::Identity();
   for (int i = 0; i < 3; ++i)
@@ -167,7 +179,8 @@ int run(Context& ctx) {
   } else {
     if (ctf.raw_dims->count() || ctf.spacing->count() || ctf.surface.sharp_features || ctf.read.background ||
         ctf.surface.threshold.reference_volume) {
-      throw InputError("the CT flags (--raw-dims, --spacing, --sharp, --background, --reference-volume) need --ct");
+      throw InputError(
+          "the CT flags (--raw-dims, --spacing, --sharp, --background, --reference-volume) need --ct");
     }
     {
       Timer t(ctx, "read_recon");
@@ -178,16 +191,17 @@ int run(Context& ctx) {
     r = inspectMesh(recon, cad, io, &summary, ctx.progress);
   }
   const double samples = io.deviation.sample_spacing;
-  ro.inputs = {{"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + ctf.threshold +
-                                                           (ctf.surface.sharp_features ? ", sharp" : "") + ")"
-                                                     : "")},
-               {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
-               {"registration", !io.register_icp ? "none"
-                                                 : toString(io.icp.metric) + ", " + toString(io.icp.rejection) +
-                                                       ", start " + toString(io.icp.coarse) +
-                                                       (opt.initial.empty() ? "" : " from " + opt.initial)},
-               {"CAD vertices", std::to_string(r.deviation.cad.vertices.size()) +
-                                    (samples > 0 ? " (refined to edges <= " + std::to_string(samples) + ")" : "")}};
+  ro.inputs = {
+      {"reconstruction", opt.recon + (opt.ct ? " (CT, threshold " + ctf.threshold +
+                                                   (ctf.surface.sharp_features ? ", sharp" : "") + ")"
+                                             : "")},
+      {"CAD", opt.cad + (opt.cad_scale != 1 ? " x " + std::to_string(opt.cad_scale) : "")},
+      {"registration", !io.register_icp ? "none"
+                                        : toString(io.icp.metric) + ", " + toString(io.icp.rejection) +
+                                              ", start " + toString(io.icp.coarse) +
+                                              (opt.initial.empty() ? "" : " from " + opt.initial)},
+      {"CAD vertices", std::to_string(r.deviation.cad.vertices.size()) +
+                           (samples > 0 ? " (refined to edges <= " + std::to_string(samples) + ")" : "")}};
   {
     Timer t(ctx, "report");
     writeInspectionReport(opt.out, r, summary, ro);
@@ -220,7 +234,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand({"inspect", "Register a reconstruction to its CAD model; deviation report", 80, setup, run});
+const bool registered = registerCommand(
+    {"inspect", "Register a reconstruction to its CAD model; deviation report", 80, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

@@ -33,10 +33,13 @@ void setup(CLI::App& app) {
       "Examples:\n"
       "  vdbscan mesh out/workspace.vdb --grid sdf --out out/mesh.ply\n"
       "  vdbscan mesh ct.vdb --grid density --iso 1590 --inside above --sharp --out bone.ply");
-  app.add_option("WORKSPACE", opt.input, "A workspace .vdb (or any .vdb file)")->required()->check(CLI::ExistingFile);
+  app.add_option("WORKSPACE", opt.input, "A workspace .vdb (or any .vdb file)")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("--grid", opt.grid, "Grid to mesh (default: the only grid of the file, else 'sdf')");
   app.add_option("--out", opt.out, "Output mesh (.ply, .obj or .stl)")->required();
-  app.add_option("--iso", opt.mesher.iso, "Iso value in the grid's units (ignored for masks)")->capture_default_str();
+  app.add_option("--iso", opt.mesher.iso, "Iso value in the grid's units (ignored for masks)")
+      ->capture_default_str();
   app.add_option("--inside", opt.inside,
                  "Which side is inside: 'below' (level sets, distances: value <= iso), 'above' (CT "
                  "density: value >= iso), or 'auto' (above for fog volumes and grids named "
@@ -47,8 +50,8 @@ void setup(CLI::App& app) {
   app.add_flag("--triangles", opt.mesher.triangles, "Write triangles instead of quads");
   app.add_option("--colors", opt.colors, "Vec3s grid of per-vertex colours (0..1 or 0..255)");
   app.add_option("--labels", opt.labels, "Int32 grid of per-face labels (value at the inside sample)");
-  app.add_flag_function("--no-normals", [](std::int64_t) { opt.mesher.normals = false; },
-                        "Do not compute vertex normals");
+  app.add_flag_function(
+      "--no-normals", [](std::int64_t) { opt.mesher.normals = false; }, "Do not compute vertex normals");
 }
 
 int run(Context& ctx) {
@@ -129,7 +132,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand({"mesh", "Mesh a grid (dual marching cubes): watertight, manifold", 60, setup, run});
+const bool registered =
+    registerCommand({"mesh", "Mesh a grid (dual marching cubes): watertight, manifold", 60, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

@@ -40,9 +40,11 @@ void setup(CLI::App& app) {
   app.add_option("--out", opt.out, "Output folder (created)")->required();
   addEnumOption(app, "--method", opt.options.method, "Carving (hull; space-carving and gvc are planned)");
   ReconstructOptions& ro = opt.options;
-  app.add_flag_function("--no-color", [&ro](std::int64_t) { ro.color = false; },
-                        "Do not sample vertex colours from the photographs");
-  app.add_flag_function("--quads", [&ro](std::int64_t) { ro.triangles = false; }, "Write quads instead of triangles");
+  app.add_flag_function(
+      "--no-color", [&ro](std::int64_t) { ro.color = false; },
+      "Do not sample vertex colours from the photographs");
+  app.add_flag_function(
+      "--quads", [&ro](std::int64_t) { ro.triangles = false; }, "Write quads instead of triangles");
   app.add_flag("--sharp", opt.options.sharp_features, "Sharp-feature placement of the dual vertices (QEF)");
 }
 
@@ -95,8 +97,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered =
-    registerCommand({"reconstruct", "Photographs + cameras -> watertight coloured mesh, in one shot", 30, setup, run});
+const bool registered = registerCommand(
+    {"reconstruct", "Photographs + cameras -> watertight coloured mesh, in one shot", 30, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

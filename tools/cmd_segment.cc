@@ -57,7 +57,10 @@ void setup(CLI::App& app) {
                  "background: largest channel difference / 255 above this is object")
       ->capture_default_str();
   app.add_option_function<std::vector<int>>(
-         "--key", [&so](const std::vector<int>& rgb) { so.key_bgr = {rgb[2], rgb[1], rgb[0]}; },
+         "--key",
+         [&so](const std::vector<int>& rgb) {
+           so.key_bgr = {rgb[2], rgb[1], rgb[0]};
+         },
          "colorkey: backdrop colour R,G,B (0..255)")
       ->delimiter(',')
       ->expected(3)
@@ -98,7 +101,8 @@ int run(Context& ctx) {
   {
     Timer t(ctx, "write");
     for (std::size_t i = 0; i < paths.size(); ++i) {
-      const std::string out = (std::filesystem::path(opt.out) / std::filesystem::path(paths[i]).stem()).string() + ".png";
+      const std::string out =
+          (std::filesystem::path(opt.out) / std::filesystem::path(paths[i]).stem()).string() + ".png";
       writeImage(out, masks[i]);
       ctx.addOutput(out);
     }
@@ -122,7 +126,8 @@ int run(Context& ctx) {
   s["views"] = paths.size();
   s["foreground_fraction"] = nlohmann::json::object();
   s["thresholds"] = nlohmann::json::object();
-  ctx.print("segmented " + std::to_string(paths.size()) + " images with " + toString(so.method) + " into " + opt.out);
+  ctx.print("segmented " + std::to_string(paths.size()) + " images with " + toString(so.method) + " into " +
+            opt.out);
   for (std::size_t i = 0; i < paths.size(); ++i) {
     const std::string name = std::filesystem::path(paths[i]).stem().string();
     s["foreground_fraction"][name] = summary.foreground_fraction[i];
@@ -136,8 +141,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered =
-    registerCommand({"segment", "Silhouette masks from photographs (threshold, Otsu, edges, ...)", 22, setup, run});
+const bool registered = registerCommand(
+    {"segment", "Silhouette masks from photographs (threshold, Otsu, edges, ...)", 22, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

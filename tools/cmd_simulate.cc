@@ -68,17 +68,23 @@ void setup(CLI::App& app) {
   app.add_option("--scene", args.scene, "Built-in scene name or mesh file");
   app.add_option("--out", args.out, "Output data-set folder (created); ct: the NRRD volume file");
   CtPhantomOptions& ph = args.phantom;
-  app.add_option("--spacing", args.ct_spacing, "ct: pixel x, y and slice step z, world units (default 0.205e-3,0.205e-3,1e-3 x scale)")
+  app.add_option("--spacing", args.ct_spacing,
+                 "ct: pixel x, y and slice step z, world units (default 0.205e-3,0.205e-3,1e-3 x scale)")
       ->delimiter(',')
       ->expected(3);
-  args.ct_thickness = app.add_option("--slice-thickness", ph.slice_thickness, "ct: width of the slice profile, world units (default 1.5e-3 x scale; 0 = point)");
-  app.add_option("--blur", ph.blur_sigma, "ct: in-plane Gaussian point-spread sigma, world units (default 0)");
-  app.add_option("--tilt", ph.tilt_deg, "ct: part rotated about the scanner x axis through its centroid, degrees")
+  args.ct_thickness =
+      app.add_option("--slice-thickness", ph.slice_thickness,
+                     "ct: width of the slice profile, world units (default 1.5e-3 x scale; 0 = point)");
+  app.add_option("--blur", ph.blur_sigma,
+                 "ct: in-plane Gaussian point-spread sigma, world units (default 0)");
+  app.add_option("--tilt", ph.tilt_deg,
+                 "ct: part rotated about the scanner x axis through its centroid, degrees")
       ->capture_default_str();
   app.add_option("--air", ph.background_value, "ct: value of empty space")->capture_default_str();
   app.add_option("--material", ph.material_value, "ct: value of fully covered voxels")->capture_default_str();
   app.add_option("--noise", ph.noise_sigma, "ct: Gaussian noise sigma, value units")->capture_default_str();
-  args.ct_margin = app.add_option("--margin", ph.margin, "ct: air around the part, world units (default 2e-3 x scale)");
+  args.ct_margin =
+      app.add_option("--margin", ph.margin, "ct: air around the part, world units (default 2e-3 x scale)");
   app.add_option("--seed", ph.seed, "ct: noise seed")->capture_default_str();
   app.add_option("--subsamples", ph.subsamples, "ct: sub-sample rows per pixel across y (x is exact)")
       ->capture_default_str();
@@ -109,11 +115,13 @@ void setup(CLI::App& app) {
   app.add_option("--distortion", args.distortion, "Lens distortion k1,k2,p1,p2,k3 (OpenCV order)")
       ->delimiter(',')
       ->expected(5);
-  app.add_option("--supersampling", t.supersampling, "Samples per pixel along each axis")->capture_default_str();
+  app.add_option("--supersampling", t.supersampling, "Samples per pixel along each axis")
+      ->capture_default_str();
   app.add_option("--scale", t.object_scale, "Scale the object by this factor (1000: metres -> millimetres)")
       ->capture_default_str();
-  app.add_option("--units", args.units, "World unit recorded in the files (default: m, mm for --scale 1000, "
-                                        "'unknown' for a mesh file)");
+  app.add_option("--units", args.units,
+                 "World unit recorded in the files (default: m, mm for --scale 1000, "
+                 "'unknown' for a mesh file)");
   app.add_option("--resolution", args.scene_options.resolution, "Segments around curved built-in scenes")
       ->capture_default_str();
   app.add_option("--holes", args.scene_options.holes, "Holes of the box-holes scene (its genus)")
@@ -153,8 +161,9 @@ void prepareFolder(const std::string& out, bool overwrite) {
   if (!fs::is_directory(out, ec)) throw InputError(out + ": --out exists and is not a folder");
   if (fs::is_empty(out, ec)) return;
   if (!overwrite && !isSimulatedDataset(out)) {
-    throw InputError(out + ": the folder is not empty and holds no simulated data set; choose another --out "
-                           "or pass --overwrite");
+    throw InputError(out +
+                     ": the folder is not empty and holds no simulated data set; choose another --out "
+                     "or pass --overwrite");
   }
   auto isView = [](const fs::path& p) {
     const std::string name = p.filename().string();
@@ -182,8 +191,9 @@ int runCt(Context& ctx) {
   // Lengths not given follow the scene's scale (their defaults are metres).
   if (args.ct_thickness->count() == 0) o.slice_thickness = defaults.slice_thickness * scale;
   if (args.ct_margin->count() == 0) o.margin = defaults.margin * scale;
-  o.spacing = args.ct_spacing.empty() ? defaults.spacing * scale
-                                      : openvdb::Vec3d(args.ct_spacing[0], args.ct_spacing[1], args.ct_spacing[2]);
+  o.spacing = args.ct_spacing.empty()
+                  ? defaults.spacing * scale
+                  : openvdb::Vec3d(args.ct_spacing[0], args.ct_spacing[1], args.ct_spacing[2]);
   o.parallelism = ctx.parallelism;
   // Keep the noise of the air in the file: store samples down to 6 sigma below it (a lower
   // one occurs once in 1e9 samples), and read them back with that background.
@@ -228,17 +238,17 @@ int runCt(Context& ctx) {
     sum["ground_truth_area"] = info.area;
   }
   std::ostringstream line;
-  line << "wrote " << args.out << ": CT scan of '" << args.scene << "', " << s.dims.x() << "x" << s.dims.y() << "x"
-       << s.dims.z() << " " << toString(args.ct_type) << " samples, spacing " << o.spacing[0] << " x " << o.spacing[1]
-       << " x "
-       << o.spacing[2] << ", slice thickness " << o.slice_thickness << ", blur " << o.blur_sigma << ", tilt "
-       << o.tilt_deg << " deg";
+  line << "wrote " << args.out << ": CT scan of '" << args.scene << "', " << s.dims.x() << "x" << s.dims.y()
+       << "x" << s.dims.z() << " " << toString(args.ct_type) << " samples, spacing " << o.spacing[0] << " x "
+       << o.spacing[1] << " x " << o.spacing[2] << ", slice thickness " << o.slice_thickness << ", blur "
+       << o.blur_sigma << ", tilt " << o.tilt_deg << " deg";
   ctx.print(line.str());
   std::ostringstream detail;
-  detail << "  part volume " << s.part_volume << " (coverage " << s.coverage_volume << "), air " << o.background_value
-         << ", material " << o.material_value << ", noise " << o.noise_sigma << "; read back with: vdbscan ct "
-         << args.out << " --background " << o.grid_background.value_or(o.background_value)
-         << " --threshold vpm --reference-volume " << s.part_volume;
+  detail << "  part volume " << s.part_volume << " (coverage " << s.coverage_volume << "), air "
+         << o.background_value << ", material " << o.material_value << ", noise " << o.noise_sigma
+         << "; read back with: vdbscan ct " << args.out << " --background "
+         << o.grid_background.value_or(o.background_value) << " --threshold vpm --reference-volume "
+         << s.part_volume;
   ctx.print(detail.str());
   return kExitOk;
 }
@@ -246,13 +256,16 @@ int runCt(Context& ctx) {
 int run(Context& ctx) {
   if (args.kind == "ct") return runCt(ctx);
   if (args.kind != "turntable") {
-    throw InputError("simulate " + args.kind + " is not yet available (available: simulate turntable, simulate ct)");
+    throw InputError("simulate " + args.kind +
+                     " is not yet available (available: simulate turntable, simulate ct)");
   }
   if (args.scene.empty()) throw InputError("simulate turntable needs --scene NAME-or-MESH");
   if (args.out.empty()) throw InputError("simulate turntable needs --out DIR");
 
   TurntableOptions t = args.turntable;
-  t.up = args.up == "x" ? Eigen::Vector3d::UnitX() : args.up == "y" ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  t.up = args.up == "x"   ? Eigen::Vector3d::UnitX()
+         : args.up == "y" ? Eigen::Vector3d::UnitY()
+                          : Eigen::Vector3d::UnitZ();
   if (!args.distortion.empty()) {
     t.distortion = Distortion{args.distortion[0], args.distortion[1], args.distortion[2], args.distortion[3],
                               args.distortion[4]};
@@ -328,9 +341,9 @@ int run(Context& ctx) {
   ctx.print(s.briefReport());
   std::ostringstream detail;
   detail << "  " << t.width << "x" << t.height << " px, focal " << t.focal_px << " px, camera distance "
-         << s.distance << " " << (t.units == "unknown" ? "world units" : t.units) << ", elevation " << t.elevation_deg << " deg; object covers "
-         << static_cast<int>(100 * s.min_coverage + 0.5) << "-" << static_cast<int>(100 * s.max_coverage + 0.5)
-         << " % of the image";
+         << s.distance << " " << (t.units == "unknown" ? "world units" : t.units) << ", elevation "
+         << t.elevation_deg << " deg; object covers " << static_cast<int>(100 * s.min_coverage + 0.5) << "-"
+         << static_cast<int>(100 * s.max_coverage + 0.5) << " % of the image";
   ctx.print(detail.str());
   if (s.views_touching_border > 0) {
     ctx.print("  warning: the object touches the image border in " + std::to_string(s.views_touching_border) +
@@ -339,8 +352,8 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered =
-    registerCommand({"simulate", "Render synthetic data sets with exact ground truth (turntable, ct)", 10, setup, run});
+const bool registered = registerCommand(
+    {"simulate", "Render synthetic data sets with exact ground truth (turntable, ct)", 10, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

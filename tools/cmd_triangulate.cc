@@ -6,15 +6,15 @@
 #include <sstream>
 
 #include "command.h"
-#include "vdbscan/synth/mark_rig.h"
-#include "vdbscan/multiview/measure_marks.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
 #include "vdbscan/geometry/eigen_json.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/dataset.h"
-#include "vdbscan/core/atomic_file.h"
-#include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
+#include "vdbscan/multiview/measure_marks.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -43,23 +43,27 @@ void setup(CLI::App& app) {
       "--simulate-mirror-rig DIR writes such a data set (one image, four views) and exits.\n"
       "Examples:\n"
       "  vdbscan triangulate --simulate-mirror-rig rig\n"
-      "  vdbscan triangulate rig --out rig-out/marks.ply --pair-out rig-out/pair.ply --json rig-out/report.json");
+      "  vdbscan triangulate rig --out rig-out/marks.ply --pair-out rig-out/pair.ply --json "
+      "rig-out/report.json");
   app.add_option("DATASET", opt.dataset, "Folder with images and cameras.json");
   app.add_option("--out", opt.out, "3-D points from all views (.ply, .obj)");
   app.add_option("--pair-out", opt.pair_out, "Also write the points from the chosen pair of views");
   app.add_option("--cameras", opt.cameras, "Camera file to use instead of DATASET/cameras.json");
   MarkMeasurementOptions& o = opt.options;
   addEnumOption(app, "--polarity", o.detection.polarity, "Marks darker than the background, or brighter");
-  app.add_option("--max-epipolar", o.matching.max_epipolar_px, "Largest distance of a match from its epipolar line, px")
+  app.add_option("--max-epipolar", o.matching.max_epipolar_px,
+                 "Largest distance of a match from its epipolar line, px")
       ->capture_default_str();
-  app.add_option("--pixel-sigma", o.triangulation.pixel_sigma, "Noise of a mark centre, px (scales the covariances)")
+  app.add_option("--pixel-sigma", o.triangulation.pixel_sigma,
+                 "Noise of a mark centre, px (scales the covariances)")
       ->capture_default_str();
   app.add_option("--max-rms", o.max_rms_px, "Drop points whose reprojection RMS exceeds this, px")
       ->capture_default_str();
   app.add_option("--min-area", o.detection.min_area_px, "Smallest mark area, px^2")->capture_default_str();
   app.add_option("--max-area", o.detection.max_area_px, "Largest mark area, px^2")->capture_default_str();
-  app.add_option("--simulate-mirror-rig", opt.simulate,
-                 "Write a simulated mirror-rig data set (rig.png, cameras.json, truth.json) to this folder and exit");
+  app.add_option(
+      "--simulate-mirror-rig", opt.simulate,
+      "Write a simulated mirror-rig data set (rig.png, cameras.json, truth.json) to this folder and exit");
   app.add_option("--noise", opt.render.noise_sigma, "With --simulate-mirror-rig: image noise, grey levels")
       ->capture_default_str();
 }
@@ -121,7 +125,8 @@ int run(Context& ctx) {
     Timer t(ctx, "measure");
     return measureMarks(set.views, images, mo, ctx.progress);
   }();
-  if (m.points.empty()) throw InputError(opt.dataset + ": no mark was matched in two views (" + m.matching.briefReport() + ")");
+  if (m.points.empty())
+    throw InputError(opt.dataset + ": no mark was matched in two views (" + m.matching.briefReport() + ")");
 
   // Optional ground truth.
   std::vector<Eigen::Vector3d> truth;
@@ -157,13 +162,11 @@ int run(Context& ctx) {
       ctx.addOutput(opt.pair_out);
     }
   }
-  ctx.report["parameters"] = {{"polarity", toString(mo.detection.polarity)},
-                              {"max_epipolar_px", mo.matching.max_epipolar_px},
-                              {"pixel_sigma", mo.triangulation.pixel_sigma},
-                              {"max_rms_px", mo.max_rms_px},
-                              {"min_area_px", mo.detection.min_area_px},
-                              {"max_area_px", mo.detection.max_area_px},
-                              {"threads", ctx.parallelism.threads}};
+  ctx.report["parameters"] = {
+      {"polarity", toString(mo.detection.polarity)}, {"max_epipolar_px", mo.matching.max_epipolar_px},
+      {"pixel_sigma", mo.triangulation.pixel_sigma}, {"max_rms_px", mo.max_rms_px},
+      {"min_area_px", mo.detection.min_area_px},     {"max_area_px", mo.detection.max_area_px},
+      {"threads", ctx.parallelism.threads}};
   nlohmann::json s = m.toJson();
   s["units"] = set.units;
   // Against the ground truth: every point's distance to the nearest true point.
@@ -201,16 +204,18 @@ int run(Context& ctx) {
   if (!truth.empty()) {
     std::ostringstream t;
     t.precision(3);
-    t << "against truth.json: all views mean " << err_all_sum / static_cast<double>(m.points.size()) << ", max "
-      << err_all_max << "; pair mean " << (n_pair ? err_pair_sum / n_pair : 0.0) << ", max " << err_pair_max;
+    t << "against truth.json: all views mean " << err_all_sum / static_cast<double>(m.points.size())
+      << ", max " << err_all_max << "; pair mean " << (n_pair ? err_pair_sum / n_pair : 0.0) << ", max "
+      << err_pair_max;
     ctx.print(t.str());
   }
   ctx.print("wrote " + opt.out + (opt.pair_out.empty() ? "" : " and " + opt.pair_out));
   return kExitOk;
 }
 
-const bool registered =
-    registerCommand({"triangulate", "Marks in several calibrated views -> 3-D points (all views and best pair)", 75, setup, run});
+const bool registered = registerCommand(
+    {"triangulate", "Marks in several calibrated views -> 3-D points (all views and best pair)", 75, setup,
+     run});
 
 }  // namespace
 }  // namespace vdbscan::cli

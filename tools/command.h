@@ -5,10 +5,9 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-
 #include <chrono>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -20,8 +19,8 @@ namespace vdbscan::cli {
 
 /// What a running subcommand can use and must fill in.
 struct Context {
-  Parallelism parallelism;   ///< from --threads
-  bool quiet = false;        ///< from --quiet: print no summary
+  Parallelism parallelism;       ///< from --threads
+  bool quiet = false;            ///< from --quiet: print no summary
   Progress* progress = nullptr;  ///< progress bar on stderr (or silent); never null
   /// The --json report: main sets `command` and `version`; the command fills `inputs`,
   /// `outputs`, `parameters`, `summary`; `timings_s` is filled by Timer.
@@ -55,8 +54,8 @@ class Timer {
 
 struct CommandSpec {
   std::string name;
-  std::string summary;  ///< one line for `vdbscan --help`
-  int order = 100;      ///< position in the help listing
+  std::string summary;                   ///< one line for `vdbscan --help`
+  int order = 100;                       ///< position in the help listing
   std::function<void(CLI::App&)> setup;  ///< adds the command's own flags and help text
   std::function<int(Context&)> run;      ///< returns the exit status (0 on success)
 };
@@ -67,8 +66,9 @@ struct CommandSpec {
 template <typename E>
 CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, const std::string& help,
                            const std::vector<std::string>& allowed = enumNames<E>()) {
-  return app.add_option_function<std::string>(name, [&value](const std::string& text) { value = parseEnum<E>(text); },
-                                              help)
+  return app
+      .add_option_function<std::string>(
+          name, [&value](const std::string& text) { value = parseEnum<E>(text); }, help)
       ->check(CLI::IsMember(allowed))
       ->default_str(toString(value));
 }

@@ -21,9 +21,11 @@ std::string text(const openvdb::Vec3d& v) {
 bool given(const CLI::Option* option) { return option && option->count() > 0; }
 
 /// A flag X,Y,Z setting `target`.
-CLI::Option* addVec3Flag(CLI::App& app, const std::string& name, openvdb::Vec3d& target, const std::string& help) {
-  return app.add_option_function<std::vector<double>>(
-                name, [&target](const std::vector<double>& v) { target = vec3(v); }, help)
+CLI::Option* addVec3Flag(CLI::App& app, const std::string& name, openvdb::Vec3d& target,
+                         const std::string& help) {
+  return app
+      .add_option_function<std::vector<double>>(
+          name, [&target](const std::vector<double>& v) { target = vec3(v); }, help)
       ->delimiter(',')
       ->expected(3);
 }
@@ -31,15 +33,17 @@ CLI::Option* addVec3Flag(CLI::App& app, const std::string& name, openvdb::Vec3d&
 }  // namespace
 
 void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
-  addEnumOption(app, "--format", f.read.format, prefix + "auto | raw | nrrd | dicom | image (PNG / TIFF stack)");
+  addEnumOption(app, "--format", f.read.format,
+                prefix + "auto | raw | nrrd | dicom | image (PNG / TIFF stack)");
   auto setDims = [&f](const std::vector<int>& d) { f.read.raw.dims = openvdb::Coord(d[0], d[1], d[2]); };
-  f.raw_dims = app.add_option_function<std::vector<int>>("--raw-dims", setDims,
-                                                         prefix + "Raw input: samples X,Y,Z (columns, rows, slices)")
+  f.raw_dims = app.add_option_function<std::vector<int>>(
+                      "--raw-dims", setDims, prefix + "Raw input: samples X,Y,Z (columns, rows, slices)")
                    ->delimiter(',')
                    ->expected(3);
   app.add_option("--raw-type", f.raw_type,
-                 prefix + "Raw input: " + enumNameList<SampleType>() + ", with " + toString(ByteOrder::Little) +
-                     " (default) or " + toString(ByteOrder::Big) + " appended, e.g. int16be")
+                 prefix + "Raw input: " + enumNameList<SampleType>() + ", with " +
+                     toString(ByteOrder::Little) + " (default) or " + toString(ByteOrder::Big) +
+                     " appended, e.g. int16be")
       ->capture_default_str();
   const RawLayout defaults;
   f.spacing = addVec3Flag(app, "--spacing", f.read.raw.spacing,
@@ -50,9 +54,11 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
                              text(defaults.origin) + ")");
   app.add_option("--header-bytes", f.read.raw.header_bytes,
                  prefix + "Raw input: bytes to skip at the start of each file");
-  app.add_option("--background", f.read.background,
-                 prefix + "Samples <= this value are air/padding, left sparse (default: the DICOM padding value, else "
-                          "the lowest value of the sample type)");
+  app.add_option(
+      "--background", f.read.background,
+      prefix +
+          "Samples <= this value are air/padding, left sparse (default: the DICOM padding value, else "
+          "the lowest value of the sample type)");
 }
 
 void addCtFilterFlags(CLI::App& app, CtFlags& f) {
@@ -63,16 +69,18 @@ void addCtFilterFlags(CLI::App& app, CtFlags& f) {
   app.add_option("--bits-range", f.bits_range, "Value range LO,HI the --bits levels span (default: min..max)")
       ->delimiter(',')
       ->expected(2);
-  f.median_flag = app.add_option("--median", f.median.radius, "2-D median per slice of radius R pixels (1 = 3 x 3)");
-  f.diffusion_flag =
-      app.add_option("--diffusion", f.diffusion.iterations, "Perona-Malik anisotropic diffusion, N iterations");
+  f.median_flag =
+      app.add_option("--median", f.median.radius, "2-D median per slice of radius R pixels (1 = 3 x 3)");
+  f.diffusion_flag = app.add_option("--diffusion", f.diffusion.iterations,
+                                    "Perona-Malik anisotropic diffusion, N iterations");
   app.add_option("--kappa", f.diffusion.kappa, "Diffusion edge scale, value units per smallest voxel step")
       ->capture_default_str();
   f.gaussian_flag = app.add_option("--gaussian", f.gaussian.sigma, "Gaussian filter sigma, world units");
 }
 
 void addCtThresholdFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
-  app.add_option("--threshold", f.threshold, prefix + "otsu | mpm | vpm | iso50 | a value in the volume's units")
+  app.add_option("--threshold", f.threshold,
+                 prefix + "otsu | mpm | vpm | iso50 | a value in the volume's units")
       ->capture_default_str();
   app.add_option("--bins", f.surface.histogram.bins,
                  prefix + "Histogram bins (default: one per integer for integer data, else 1024)");
@@ -86,7 +94,8 @@ void addCtMesherFlags(CLI::App& app, CtFlags& f) {
   addEnumOption(app, "--mesher", f.surface.mesher,
                 "dmc (dual marching cubes) or mc (classic marching cubes, face-mean disambiguation)");
   app.add_flag("--triangles", f.surface.triangles, "Write triangles instead of quads");
-  app.add_flag_callback("--no-normals", [&f] { f.surface.normals = false; }, "Do not compute vertex normals");
+  app.add_flag_callback(
+      "--no-normals", [&f] { f.surface.normals = false; }, "Do not compute vertex normals");
 }
 
 bool isRawInput(const CtFlags& f) {

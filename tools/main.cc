@@ -90,10 +90,10 @@ double Timer::seconds() const {
 }
 
 int runMain(int argc, char** argv) {
-  CLI::App app{
-      "vdbscan " VDBSCAN_VERSION " - volumetric reconstruction on one sparse OpenVDB workspace.\n"
-      "Turntable photographs, range scans and CT slices in; watertight meshes and reports out.\n"
-      "Run 'vdbscan COMMAND --help' for a command's options and an example."};
+  CLI::App app{"vdbscan " VDBSCAN_VERSION
+               " - volumetric reconstruction on one sparse OpenVDB workspace.\n"
+               "Turntable photographs, range scans and CT slices in; watertight meshes and reports out.\n"
+               "Run 'vdbscan COMMAND --help' for a command's options and an example."};
   app.set_version_flag("--version", std::string("vdbscan ") + VDBSCAN_VERSION);
   app.require_subcommand(1);
 

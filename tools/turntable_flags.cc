@@ -11,15 +11,17 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
       ->capture_default_str()
       ->check(CLI::Range(4, 8192));
   app.add_option("--voxel-size", f.hull.voxel_size, "Voxel edge in world units (overrides --resolution)");
-  app.add_option("--box", f.box, "Working box minx,miny,minz,maxx,maxy,maxz, world units (default: from the cameras)")
+  app.add_option("--box", f.box,
+                 "Working box minx,miny,minz,maxx,maxy,maxz, world units (default: from the cameras)")
       ->delimiter(',')
       ->expected(6);
   app.add_option("--cameras", f.dataset_options.cameras_file, "Camera file to use instead of the folder's");
   app.add_option("--masks", f.dataset_options.masks_dir, "Mask folder to use instead of DATASET/masks");
   addEnumOption(app, "--segment", f.silhouettes.segmentation.method, "Segmentation when there are no masks",
-                {toString(SegmentMethod::Threshold), toString(SegmentMethod::Otsu), toString(SegmentMethod::Edges),
-                 toString(SegmentMethod::ColorKey)});
-  app.add_option("--threshold", f.silhouettes.segmentation.threshold, "Threshold of --segment threshold, in [0,1)")
+                {toString(SegmentMethod::Threshold), toString(SegmentMethod::Otsu),
+                 toString(SegmentMethod::Edges), toString(SegmentMethod::ColorKey)});
+  app.add_option("--threshold", f.silhouettes.segmentation.threshold,
+                 "Threshold of --segment threshold, in [0,1)")
       ->capture_default_str();
   app.add_option_function<std::string>(
          "--views", [&f](const std::string& v) { f.silhouettes.good_views_only = v == "good"; },
@@ -28,7 +30,8 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
       ->check(CLI::IsMember({"good", "all"}));
   addEnumOption(app, "--voxel-test", f.hull.carve.voxel_test,
                 "Voxel rule: the classic hull (centre) or conservative (footprint)");
-  app.add_option("--min-views", f.hull.carve.min_views, "Keep only voxels seen whole by at least this many views")
+  app.add_option("--min-views", f.hull.carve.min_views,
+                 "Keep only voxels seen whole by at least this many views")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
 }
@@ -36,7 +39,8 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
 VisualHullOptions hullOptions(const TurntableFlags& f) {
   VisualHullOptions o = f.hull;
   if (!f.box.empty()) {
-    o.box = Eigen::AlignedBox3d(Eigen::Vector3d(f.box[0], f.box[1], f.box[2]), Eigen::Vector3d(f.box[3], f.box[4], f.box[5]));
+    o.box = Eigen::AlignedBox3d(Eigen::Vector3d(f.box[0], f.box[1], f.box[2]),
+                                Eigen::Vector3d(f.box[3], f.box[4], f.box[5]));
     if (o.box.isEmpty() || (o.box.sizes().array() <= 0).any()) {
       throw InputError("--box: min must be below max on every axis");
     }

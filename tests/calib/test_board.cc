@@ -1,14 +1,13 @@
 // Chessboards (calib/board.h): the board type and its corner order, the one corner projector,
 // detection on a rendered board against the exact projections, on OpenCV's sample images
 // serially and in parallel, and bad input.
-#include "vdbscan/calib/board.h"
-
 #include <gtest/gtest.h>
 
 #include <cstdio>
 
 #include "calib/opencv_samples.h"
 #include "support/test_support.h"
+#include "vdbscan/calib/board.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -23,7 +22,7 @@ TEST(Board, SpecParseCornersAndFlip) {
   EXPECT_EQ(b.cornerCount(), 54);
   const auto pts = b.objectPoints();
   ASSERT_EQ(pts.size(), 54u);
-  EXPECT_EQ(pts[1], Eigen::Vector3d(25, 0, 0));   // column fastest
+  EXPECT_EQ(pts[1], Eigen::Vector3d(25, 0, 0));  // column fastest
   EXPECT_EQ(pts[9], Eigen::Vector3d(0, 25, 0));
   EXPECT_FALSE(b.symmetric());
   EXPECT_TRUE(simulatedBoard().symmetric());  // 7 x 9 squares
@@ -75,7 +74,8 @@ TEST(Board, DetectedCornersOfARenderAreTheProjections) {
   // Nothing to find in a blank image; grey conversion of colour images; bad images refused.
   EXPECT_FALSE(detectBoard(cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 90, 90)), b, o).found);
   EXPECT_NE(test::inputErrorOf([&] { detectBoard(cv::Mat(), b, o); }).find("empty image"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { detectBoard(cv::Mat(8, 8, CV_32F), b, o); }).find("8-bit"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { detectBoard(cv::Mat(8, 8, CV_32F), b, o); }).find("8-bit"),
+            std::string::npos);
   o.subpix_half_window = 0;
   EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("subpix_half_window"), std::string::npos);
 }

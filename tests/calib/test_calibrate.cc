@@ -1,6 +1,4 @@
 // The pipeline's error handling and outputs.
-#include "vdbscan/calib/calibrate.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -8,6 +6,7 @@
 
 #include "calib/opencv_samples.h"
 #include "support/test_support.h"
+#include "vdbscan/calib/calibrate.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
@@ -28,16 +27,16 @@ std::string inputErrorMessage(F&& f) {
 
 TEST(CalibrateErrors, TooFewViews) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
-  const std::string msg =
-      inputErrorMessage([&] { calibrateImages(test::opencvLeftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
+  const std::string msg = inputErrorMessage(
+      [&] { calibrateImages(test::opencvLeftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
   EXPECT_NE(msg.find("only 2 of 2 views"), std::string::npos) << msg;
   EXPECT_NE(msg.find("at least 3"), std::string::npos) << msg;
 }
 
 TEST(CalibrateErrors, BoardThatNeverDetects) {
   VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
-  const std::string msg =
-      inputErrorMessage([&] { calibrateImages(test::opencvLeftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
+  const std::string msg = inputErrorMessage(
+      [&] { calibrateImages(test::opencvLeftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
   EXPECT_NE(msg.find("only 0 of 4 views show the 8x5 board"), std::string::npos) << msg;
   EXPECT_NE(msg.find("left01"), std::string::npos) << msg;  // the failed views are named
 }
@@ -47,8 +46,9 @@ TEST(CalibrateErrors, ImagesOfDifferentSizes) {
   writeImage(dir + "/a.png", cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)));
   writeImage(dir + "/b.png", cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)));
   writeImage(dir + "/c.png", cv::Mat(600, 800, CV_8UC1, cv::Scalar(128)));
-  const std::string msg = inputErrorMessage(
-      [&] { calibrateImages({dir + "/a.png", dir + "/b.png", dir + "/c.png"}, BoardSpec::parse("9x6", 25)); });
+  const std::string msg = inputErrorMessage([&] {
+    calibrateImages({dir + "/a.png", dir + "/b.png", dir + "/c.png"}, BoardSpec::parse("9x6", 25));
+  });
   EXPECT_NE(msg.find("c.png: image is 800x600 but"), std::string::npos) << msg;
 }
 
@@ -74,7 +74,8 @@ TEST(CalibrateRealData, OutputsAndModes) {
   const CameraSet back = readCamerasJson(out + "/cameras.json");
   ASSERT_EQ(back.size(), 13u);
   EXPECT_NEAR(back[3].fx(), r.intrinsics.camera.fx(), 1e-9);
-  EXPECT_NEAR((back[3].camFromWorld().translation() - r.cameras[3].camFromWorld().translation()).norm(), 0, 1e-9);
+  EXPECT_NEAR((back[3].camFromWorld().translation() - r.cameras[3].camFromWorld().translation()).norm(), 0,
+              1e-9);
   writeCalibration(out + "/cameras.yml", r);
   cv::FileStorage fs(out + "/cameras.yml", cv::FileStorage::READ);
   cv::Mat K;
@@ -96,7 +97,8 @@ TEST(CalibrateRealData, OutputsAndModes) {
   const CalibrationResult e = calibrateImages(test::opencvLeftImages(dir, 13), board, ext);
   for (std::size_t i = 0; i < 13; ++i) {
     if (i == 1) continue;  // left02 was excluded from the joint fit
-    EXPECT_LT((e.cameras[i].camFromWorld().translation() - r.cameras[i].camFromWorld().translation()).norm(), 0.05);
+    EXPECT_LT((e.cameras[i].camFromWorld().translation() - r.cameras[i].camFromWorld().translation()).norm(),
+              0.05);
   }
 
   // Sector-based detector: Debian 12's OpenCV 4.6 gives about 0.234 px on this set.

@@ -1,6 +1,4 @@
 // Stereo calibration against a simulated rig with a known relative pose.
-#include "vdbscan/calib/stereo.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,6 +7,7 @@
 #include <fstream>
 
 #include "support/test_support.h"
+#include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -38,12 +37,14 @@ TEST(Stereo, RecoversKnownRelativePose) {
   opt.intrinsics.tangential = false;
   const StereoResult s = calibrateStereo(dl, dr, board, opt);
   const double rot_err =
-      Eigen::AngleAxisd(s.right_from_left.linear().transpose() * right_from_left.linear()).angle() * 180 / M_PI;
+      Eigen::AngleAxisd(s.right_from_left.linear().transpose() * right_from_left.linear()).angle() * 180 /
+      M_PI;
   const Eigen::Vector3d t_err = s.right_from_left.translation() - right_from_left.translation();
-  std::printf("pairs %d rms %.3f px, rotation error %.4f deg, translation error %.3f mm (sigma t %.3f %.3f %.3f), "
-              "baseline %.3f mm\n",
-              s.pairs, s.rms_px, rot_err, t_err.norm(), s.right_from_left_sigma[3], s.right_from_left_sigma[4],
-              s.right_from_left_sigma[5], s.baseline);
+  std::printf(
+      "pairs %d rms %.3f px, rotation error %.4f deg, translation error %.3f mm (sigma t %.3f %.3f %.3f), "
+      "baseline %.3f mm\n",
+      s.pairs, s.rms_px, rot_err, t_err.norm(), s.right_from_left_sigma[3], s.right_from_left_sigma[4],
+      s.right_from_left_sigma[5], s.baseline);
   EXPECT_EQ(s.pairs, 12);
   EXPECT_TRUE(s.covariance_ok);
   EXPECT_LT(rot_err, 0.05);
@@ -58,7 +59,8 @@ TEST(Stereo, RecoversKnownRelativePose) {
   // A view with 3 px errors is an outlier of its camera; with exclude_outliers its pair stays
   // out of the joint fit, and the relative pose is still recovered.
   std::vector<BoardDetection> bad = dl;
-  for (std::size_t k = 0; k < bad[4].corners.size(); ++k) bad[4].corners[k] += Eigen::Vector2d(k % 2 ? 3 : -3, k % 3 ? 2 : -2);
+  for (std::size_t k = 0; k < bad[4].corners.size(); ++k)
+    bad[4].corners[k] += Eigen::Vector2d(k % 2 ? 3 : -3, k % 3 ? 2 : -2);
   opt.intrinsics.exclude_outliers = true;
   const StereoResult e = calibrateStereo(bad, dr, board, opt);
   EXPECT_EQ(e.left.outlier_views, std::vector<std::string>{"L4"});
@@ -84,8 +86,10 @@ TEST(Stereo, EssentialAndFundamentalMatrices) {
   const Eigen::Matrix3d F = fundamentalMatrix(r);
   EXPECT_NEAR(F(2, 2), 1.0, 1e-12);
   const Eigen::Vector3d t = r.right_from_left.translation();
-  EXPECT_LT((essentialMatrix(r) * r.right_from_left.linear().transpose() * t).norm(), 1e-9);  // E = [t]x R, not R [t]x
-  for (const Eigen::Vector3d& X : {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
+  EXPECT_LT((essentialMatrix(r) * r.right_from_left.linear().transpose() * t).norm(),
+            1e-9);  // E = [t]x R, not R [t]x
+  for (const Eigen::Vector3d& X :
+       {Eigen::Vector3d(0, 0, 900), Eigen::Vector3d(-150, 80, 700), Eigen::Vector3d(90, -60, 1500)}) {
     const Eigen::Vector2d a = r.left_camera.project(X), b = r.right_camera.project(X);
     const Eigen::Vector3d line = F * Eigen::Vector3d(a.x(), a.y(), 1);
     EXPECT_LT(std::abs(Eigen::Vector3d(b.x(), b.y(), 1).dot(line)) / line.head<2>().norm(), 1e-9);

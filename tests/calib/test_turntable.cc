@@ -10,14 +10,13 @@
 // detecting is checked separately on a subset of the views: the classic detector's corners are
 // within about 0.1 px of the truth there, so 0.3 px is the pessimistic case, and rendering 72
 // 5-megapixel images per repetition would take minutes.
-#include "vdbscan/calib/calibrate.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <random>
 
+#include "vdbscan/calib/calibrate.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/calibration_rig.h"
 #include "vdbscan/synth/chessboard.h"
@@ -141,7 +140,8 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
     const CalibrationResult r = calibrateDetections(dets, b, opt);
     if (run == 0) reported = r.intrinsics;
     for (int i = 0; i < c.positions; ++i)
-      ASSERT_EQ(r.flipped[i], std::find(reversed.begin(), reversed.end(), i) != reversed.end()) << "position " << i;
+      ASSERT_EQ(r.flipped[i], std::find(reversed.begin(), reversed.end(), i) != reversed.end())
+          << "position " << i;
     ASSERT_TRUE(r.intrinsics.outlier_views.empty());
     const Camera& k = r.intrinsics.camera;
     const Distortion& d = k.distortion();
@@ -154,7 +154,8 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
       const Eigen::Isometry3d& est = r.intrinsics.views[i].cam_from_board;
       measured.push_back(est);
       poses[i].push_back(poseVector(est, poses[i].empty() ? nullptr : &poses[i].front()));
-      const double deg = rotationErrorDeg(est, c.cam_from_board[i]), rel = relativeTranslationError(est, c.cam_from_board[i]);
+      const double deg = rotationErrorDeg(est, c.cam_from_board[i]),
+                   rel = relativeTranslationError(est, c.cam_from_board[i]);
       worst_deg = std::max(worst_deg, deg);
       worst_rel = std::max(worst_rel, rel);
       ss_deg += deg * deg;
@@ -172,18 +173,22 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
     }
     for (int i = 0; i < c.positions; ++i) {
       worst_reg_deg = std::max(worst_reg_deg, rotationErrorDeg(fit.cam_from_world[i], c.cam_from_board[i]));
-      worst_reg_rel = std::max(worst_reg_rel, relativeTranslationError(fit.cam_from_world[i], c.cam_from_board[i]));
+      worst_reg_rel =
+          std::max(worst_reg_rel, relativeTranslationError(fit.cam_from_world[i], c.cam_from_board[i]));
       worst_angle_deg = std::max(worst_angle_deg, std::abs(fit.angles_rad[i] - c.angles_rad[i]) * 180 / M_PI);
     }
-    worst_axis_deg = std::max(worst_axis_deg, std::acos(std::min(1.0, fit.axis_in_cam.dot(true_axis))) * 180 / M_PI);
+    worst_axis_deg =
+        std::max(worst_axis_deg, std::acos(std::min(1.0, fit.axis_in_cam.dot(true_axis))) * 180 / M_PI);
   }
   const int samples = kRuns * c.positions;
-  std::printf("worst of %d: focal %.4f %%, principal point %.3f px; axis %.4f deg, table angles %.4f deg\n", kRuns,
-              100 * worst_f, worst_pp, worst_axis_deg, worst_angle_deg);
-  std::printf("turntable poses as measured: worst %.4f deg %.4f %%, rms %.4f deg %.4f %%; regularised: worst %.4f deg "
-              "%.4f %%\n",
-              worst_deg, 100 * worst_rel, std::sqrt(ss_deg / samples), 100 * std::sqrt(ss_rel / samples),
-              worst_reg_deg, 100 * worst_reg_rel);
+  std::printf("worst of %d: focal %.4f %%, principal point %.3f px; axis %.4f deg, table angles %.4f deg\n",
+              kRuns, 100 * worst_f, worst_pp, worst_axis_deg, worst_angle_deg);
+  std::printf(
+      "turntable poses as measured: worst %.4f deg %.4f %%, rms %.4f deg %.4f %%; regularised: worst %.4f "
+      "deg "
+      "%.4f %%\n",
+      worst_deg, 100 * worst_rel, std::sqrt(ss_deg / samples), 100 * std::sqrt(ss_rel / samples),
+      worst_reg_deg, 100 * worst_reg_rel);
   EXPECT_LT(worst_f, 0.002);
   EXPECT_LT(worst_pp, 1.0);
   EXPECT_LT(worst_reg_deg, 0.1);
@@ -228,8 +233,9 @@ TEST(Turntable, AccuracyAndStandardDeviationsAtPointThreePixels) {
       lo = std::min(lo, ratio);
       hi = std::max(hi, ratio);
     }
-  std::printf("reported / empirical standard deviation: %.2f .. %.2f over 9 intrinsics and 24 x 6 pose parameters\n",
-              lo, hi);
+  std::printf(
+      "reported / empirical standard deviation: %.2f .. %.2f over 9 intrinsics and 24 x 6 pose parameters\n",
+      lo, hi);
 }
 
 // OpenCV initialising on 24 of the 72 views (IntrinsicsOptions::max_initial_views) reaches
@@ -252,7 +258,9 @@ TEST(Turntable, InitialisingOnASubsetReachesTheSameOptimum) {
   EXPECT_NEAR(subset.camera.distortion().k1, all.camera.distortion().k1, 1e-9);
   EXPECT_NEAR(subset.rms_px, all.rms_px, 1e-9);
   for (std::size_t i = 0; i < dets.size(); ++i)
-    EXPECT_LT((subset.views[i].cam_from_board.translation() - all.views[i].cam_from_board.translation()).norm(), 1e-6);
+    EXPECT_LT(
+        (subset.views[i].cam_from_board.translation() - all.views[i].cam_from_board.translation()).norm(),
+        1e-6);
 }
 
 }  // namespace

@@ -1,7 +1,5 @@
 // Zhang calibration against OpenCV's published result on its own sample images, and against a
 // simulated camera (exact ground truth).
-#include "vdbscan/calib/zhang.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,6 +9,7 @@
 
 #include "calib/opencv_samples.h"
 #include "support/test_support.h"
+#include "vdbscan/calib/zhang.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
@@ -26,8 +25,10 @@ TEST(ZhangRealData, OpenCvLeftImagesClassic) {
   for (const auto& d : detections) EXPECT_TRUE(d.found) << d.name;
   const IntrinsicsResult r = calibrateIntrinsics(detections, board);
   std::printf("rms %.4f (opencv %.4f) fx %.3f fy %.3f cx %.3f cy %.3f sigma fx %.3f cx %.3f\n", r.rms_px,
-              r.opencv_rms_px, r.camera.fx(), r.camera.fy(), r.camera.cx(), r.camera.cy(), r.sigma[0], r.sigma[2]);
-  for (const auto& v : r.views) std::printf("  %s %.3f %s\n", v.name.c_str(), v.rms_px, v.outlier ? "OUTLIER" : "");
+              r.opencv_rms_px, r.camera.fx(), r.camera.fy(), r.camera.cx(), r.camera.cy(), r.sigma[0],
+              r.sigma[2]);
+  for (const auto& v : r.views)
+    std::printf("  %s %.3f %s\n", v.name.c_str(), v.rms_px, v.outlier ? "OUTLIER" : "");
   EXPECT_NEAR(r.rms_px, 0.409, 0.03);
   EXPECT_NEAR(r.camera.fx(), 535.92, 0.005 * 535.92);
   EXPECT_NEAR(r.camera.fy(), 535.92, 0.005 * 535.92);

@@ -1,14 +1,13 @@
 // The carving engine's seed: carving inside an existing solid keeps exactly what carving from
 // the box with all the evidence together keeps, never asks a view about space the seed does not
 // hold, and is thread-count independent.
-#include "vdbscan/carve/carving_engine.h"
-
 #include <gtest/gtest.h>
 #include <openvdb/tools/Count.h>
 
 #include <random>
 
 #include "support/test_support.h"
+#include "vdbscan/carve/carving_engine.h"
 
 namespace vdbscan {
 namespace {
@@ -102,7 +101,8 @@ TEST(CarvingEngineSeed, AnySeedIsReproducedExactlyWhenNoViewCarves) {
   // Tiles, dense and sparse leaves, lone voxels, and a part outside the working box.
   openvdb::BoolGrid::Ptr seed = openvdb::BoolGrid::create(false);
   seed->tree().sparseFill(openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(127)), true, true);  // a tile
-  seed->tree().sparseFill(openvdb::CoordBBox(openvdb::Coord(130, 5, 9), openvdb::Coord(170, 44, 61)), true, true);
+  seed->tree().sparseFill(openvdb::CoordBBox(openvdb::Coord(130, 5, 9), openvdb::Coord(170, 44, 61)), true,
+                          true);
   std::mt19937 rng(3);
   std::uniform_int_distribution<int> u(-20, 300);
   for (int i = 0; i < 20000; ++i) seed->tree().setValueOn(openvdb::Coord(u(rng), u(rng), u(rng)), true);
@@ -155,7 +155,8 @@ TEST(CarvingEngineSeed, SerialAndParallelSeededCarvesAreIdentical) {
 TEST(CarvingEngineSeed, AnEmptySeedIsAnInputError) {
   openvdb::BoolGrid::Ptr empty = openvdb::BoolGrid::create(false);
   empty->setName("solid");
-  EXPECT_NE(test::inputErrorOf([&] { CarveVolume::fromSolid(*empty); }).find("no active voxel"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { CarveVolume::fromSolid(*empty); }).find("no active voxel"),
+            std::string::npos);
 }
 
 }  // namespace

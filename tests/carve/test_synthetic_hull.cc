@@ -11,8 +11,8 @@
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/geometry/mesh_topology.h"
-#include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
@@ -51,7 +51,8 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
 
   Result r;
   const auto reproj = reprojectSolid(*solid, cameras);
-  for (std::size_t v = 0; v < cameras.size(); ++v) r.min_iou = std::min(r.min_iou, maskIoU(reproj[v], masks[v]));
+  for (std::size_t v = 0; v < cameras.size(); ++v)
+    r.min_iou = std::min(r.min_iou, maskIoU(reproj[v], masks[v]));
 
   // Completeness: every carved voxel of a lattice sample (every other voxel on each axis) and
   // of the hull's outer shell (carved voxels next to kept ones) is checked against the mesh.
@@ -71,8 +72,10 @@ Result runScene(const std::string& scene_name, const Distortion& distortion, Vox
       }
     return true;
   };
-  const openvdb::Vec3d lo = xf.worldToIndex(openvdb::Vec3d(truth.min().x(), truth.min().y(), truth.min().z()));
-  const openvdb::Vec3d hi = xf.worldToIndex(openvdb::Vec3d(truth.max().x(), truth.max().y(), truth.max().z()));
+  const openvdb::Vec3d lo =
+      xf.worldToIndex(openvdb::Vec3d(truth.min().x(), truth.min().y(), truth.min().z()));
+  const openvdb::Vec3d hi =
+      xf.worldToIndex(openvdb::Vec3d(truth.max().x(), truth.max().y(), truth.max().z()));
   for (int k = int(std::floor(lo.z())); k <= int(std::ceil(hi.z())); ++k)
     for (int j = int(std::floor(lo.y())); j <= int(std::ceil(hi.y())); ++j)
       for (int i = int(std::floor(lo.x())); i <= int(std::ceil(hi.x())); ++i) {
@@ -160,8 +163,8 @@ TEST(SyntheticHull, DistortedHierarchyMatchesPerVoxelRule) {
   for (const auto& cam : cameras) masks.push_back(renderSilhouette(caster, cam));
   for (VoxelTest mode : {VoxelTest::Centre, VoxelTest::Footprint}) {
     SilhouetteEvidence ev(masks, cameras);
-    const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(-0.07, -0.07, -0.03),
-                                                           openvdb::Vec3d(0.07, 0.07, 0.03), openvdb::Coord(96, 96, 48));
+    const CarveVolume vol = CarveVolume::fromBoxResolution(
+        openvdb::Vec3d(-0.07, -0.07, -0.03), openvdb::Vec3d(0.07, 0.07, 0.03), openvdb::Coord(96, 96, 48));
     CarveOptions opt;
     opt.voxel_test = mode;
     auto grid = carve({&ev}, vol, opt);
@@ -169,7 +172,8 @@ TEST(SyntheticHull, DistortedHierarchyMatchesPerVoxelRule) {
     std::uint64_t kept = 0, mismatches = 0;
     for (auto it = vol.index_box.begin(); it; ++it) {
       bool keep = true;
-      for (int v = 0; v < ev.viewCount() && keep; ++v) keep = ev.classifyVoxel(v, *it, nullptr).verdict != Verdict::Empty;
+      for (int v = 0; v < ev.viewCount() && keep; ++v)
+        keep = ev.classifyVoxel(v, *it, nullptr).verdict != Verdict::Empty;
       kept += keep;
       mismatches += keep != acc.isValueOn(*it);
     }

@@ -37,7 +37,8 @@ TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
   const Eigen::AlignedBox3d grown = publishedBox(dino, 0.10);
   const openvdb::CoordBBox ib = solid->evalActiveVoxelBoundingBox();
   for (int c = 0; c < 8; ++c) {
-    const openvdb::Vec3d idx((c & 1) ? ib.max().x() + 0.5 : ib.min().x() - 0.5, (c & 2) ? ib.max().y() + 0.5 : ib.min().y() - 0.5,
+    const openvdb::Vec3d idx((c & 1) ? ib.max().x() + 0.5 : ib.min().x() - 0.5,
+                             (c & 2) ? ib.max().y() + 0.5 : ib.min().y() - 0.5,
                              (c & 4) ? ib.max().z() + 0.5 : ib.min().z() - 0.5);
     const openvdb::Vec3d w = solid->transform().indexToWorld(idx);
     EXPECT_TRUE(grown.contains(Eigen::Vector3d(w[0], w[1], w[2]))) << "hull corner " << w;
@@ -191,7 +192,8 @@ TEST(VisualHull, ProgressCancelsTheCarve) {
   Camera cam(Eigen::Matrix3d::Identity(), Eigen::Isometry3d::Identity(), 64, 48);
   cv::Mat m(48, 64, CV_8UC1, cv::Scalar(255));
   SilhouetteEvidence ev({m}, {cam});
-  const CarveVolume vol = CarveVolume::fromBoxResolution(openvdb::Vec3d(-1, -1, 1), openvdb::Vec3d(1, 1, 3), openvdb::Coord(64));
+  const CarveVolume vol =
+      CarveVolume::fromBoxResolution(openvdb::Vec3d(-1, -1, 1), openvdb::Vec3d(1, 1, 3), openvdb::Coord(64));
   CancelAtOnce progress;
   CarveOptions co;
   co.parallelism = Parallelism{2};

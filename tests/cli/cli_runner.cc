@@ -22,8 +22,8 @@ std::string shellQuote(const std::string& s) {
 CliResult runCli(const std::string& args) {
   const std::string dir = tempDir("cli");
   const std::string out = dir + "/stdout", err = dir + "/stderr";
-  const std::string cmd = shellQuote(VDBSCAN_CLI_PATH) + " " + args + " </dev/null >" + shellQuote(out) +
-                          " 2>" + shellQuote(err);
+  const std::string cmd =
+      shellQuote(VDBSCAN_CLI_PATH) + " " + args + " </dev/null >" + shellQuote(out) + " 2>" + shellQuote(err);
   const int raw = std::system(cmd.c_str());
   CliResult r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;

@@ -2,15 +2,14 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
-
 #include <string>
 
 namespace vdbscan::test {
 
 struct CliResult {
-  int status = -1;    ///< exit status of the command
-  std::string out;    ///< stdout
-  std::string err;    ///< stderr
+  int status = -1;  ///< exit status of the command
+  std::string out;  ///< stdout
+  std::string err;  ///< stderr
 };
 
 /// Runs `vdbscan ARGS` (ARGS is shell-quoted by the caller) with stdin closed.

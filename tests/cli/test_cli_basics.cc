@@ -1,10 +1,9 @@
 // End-to-end checks of the command-line contract (../shared/CLI.md, docs/cli.md).
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"

@@ -2,10 +2,9 @@
 // Uses stand-in suites (shell scripts) so that the test checks the command, not the timings.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -49,8 +48,8 @@ TEST(CliBench, ListsExecutableSuitesWithTheirPeers) {
 TEST(CliBench, RunsSuiteThenPeersAndKeepsTheOutput) {
   FakeSuites f;
   const std::string out = f.root + "/out";
-  auto r = runCli("bench alpha --filter 'BM_x.*'" + f.dirs() + " --out " + shellQuote(out) +
-                  " --json " + shellQuote(f.root + "/r.json"));
+  auto r = runCli("bench alpha --filter 'BM_x.*'" + f.dirs() + " --out " + shellQuote(out) + " --json " +
+                  shellQuote(f.root + "/r.json"));
   ASSERT_EQ(r.status, 0) << r.err;
   const std::string text = readTextFile(out + "/alpha.txt");
   const auto table = text.find("alpha table --benchmark_counters_tabular=true --benchmark_filter=BM_x.*");

@@ -2,10 +2,9 @@
 // user meets first.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -24,14 +23,15 @@ std::string tapasArgs(const std::string& d, int first, int last) {
     scans += " " + shellQuote(d + s);
     images += " " + shellQuote(d + i);
   }
-  return scans + images + " --intrinsics " + shellQuote(d + "/camera_intrinsics.txt") + " --board 8x5 --square 100";
+  return scans + images + " --intrinsics " + shellQuote(d + "/camera_intrinsics.txt") +
+         " --board 8x5 --square 100";
 }
 
 TEST(CliCalibLaser, Tapas) {
   VDBSCAN_REQUIRE_DATA(d, "tapas-laser-camera");
   const std::string dir = tempDir("cli_laser");
-  auto r = runCli("calib-laser" + tapasArgs(d, 0, 13) + " --out " + shellQuote(dir + "/T.json") + " --overlays " +
-                  shellQuote(dir + "/ov") + " --json " + shellQuote(dir + "/r.json"));
+  auto r = runCli("calib-laser" + tapasArgs(d, 0, 13) + " --out " + shellQuote(dir + "/T.json") +
+                  " --overlays " + shellQuote(dir + "/ov") + " --json " + shellQuote(dir + "/r.json"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("13 of 14 views used"), std::string::npos) << r.out;
   const auto T = readJson(dir + "/T.json");
@@ -95,14 +95,15 @@ TEST(CliCalibLaser, BadInput) {
     std::ofstream(dir + "/k.txt") << "K = [1 0 0; 0 1 0];\n";
   }
   // Counts differ.
-  auto r = runCli("calib-laser --scans " + shellQuote(dir + "/a.log") + " --images x.png y.png --intrinsics " +
-                  shellQuote(dir + "/k.txt") + " --board 8x5 --square 100 --out " + shellQuote(dir + "/T.json"));
+  auto r =
+      runCli("calib-laser --scans " + shellQuote(dir + "/a.log") + " --images x.png y.png --intrinsics " +
+             shellQuote(dir + "/k.txt") + " --board 8x5 --square 100 --out " + shellQuote(dir + "/T.json"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("1 scans but 2 images"), std::string::npos) << r.err;
   // A missing image is named.
-  r = runCli("calib-laser --scans " + shellQuote(dir + "/a.log") + " --images " + shellQuote(dir + "/none.png") +
-             " --intrinsics " + shellQuote(dir + "/k.txt") + " --board 8x5 --square 100 --out " +
-             shellQuote(dir + "/T.json"));
+  r = runCli("calib-laser --scans " + shellQuote(dir + "/a.log") + " --images " +
+             shellQuote(dir + "/none.png") + " --intrinsics " + shellQuote(dir + "/k.txt") +
+             " --board 8x5 --square 100 --out " + shellQuote(dir + "/T.json"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("none.png"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/T.json"));

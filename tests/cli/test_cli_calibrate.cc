@@ -3,15 +3,13 @@
 // consistency of the written R, T, E, F with the images), and the errors a user meets.
 #include <gtest/gtest.h>
 
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core/persistence.hpp>
-
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/persistence.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -43,8 +41,8 @@ TEST(CliCalibrate, OpenCvLeftImages) {
   std::string images;
   for (const char* n : {"01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"})
     images += " " + shellQuote(data + "/left" + n + ".jpg");
-  const auto r = runCli("calibrate" + images + " --board 9x6 --square 25 --out " + shellQuote(dir + "/cam.yml") +
-                        " --json " + shellQuote(dir + "/r.json"));
+  const auto r = runCli("calibrate" + images + " --board 9x6 --square 25 --out " +
+                        shellQuote(dir + "/cam.yml") + " --json " + shellQuote(dir + "/r.json"));
   ASSERT_EQ(r.status, 0) << r.err;
   const auto report = readJson(dir + "/r.json");
   // Debian 12's OpenCV 4.6 gives 0.409 px with the classic detector (issue 5); left02 is the
@@ -67,7 +65,8 @@ TEST(CliCalibrate, StereoFromSimulatedPairs) {
   const StereoImages images = renderStereoRig(rig, board, simulatedPhotoOptions());
   std::string left, right;
   for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {
-    const std::string l = dir + "/L" + std::to_string(i) + ".png", r = dir + "/R" + std::to_string(i) + ".png";
+    const std::string l = dir + "/L" + std::to_string(i) + ".png",
+                      r = dir + "/R" + std::to_string(i) + ".png";
     writeImage(l, images.left[i]);
     writeImage(r, images.right[i]);
     left += " " + shellQuote(l);
@@ -90,9 +89,10 @@ TEST(CliCalibrate, StereoFromSimulatedPairs) {
   EXPECT_LT(rot_deg, 0.2);  // 6 pairs, about 0.1 px corner error: under a tenth of a degree
   const Eigen::AngleAxisd est_aa(est.rotation()), true_aa(rig.right_from_left.rotation());
   const Eigen::Vector3d drvec = est_aa.angle() * est_aa.axis() - true_aa.angle() * true_aa.axis();
-  std::printf("rotation error %.4f deg, rvec error %.2e %.2e %.2e rad (sigma %.2e %.2e %.2e)\n", rot_deg, drvec[0],
-              drvec[1], drvec[2], s["right_from_left"]["rvec_sigma"][0].get<double>(),
-              s["right_from_left"]["rvec_sigma"][1].get<double>(), s["right_from_left"]["rvec_sigma"][2].get<double>());
+  std::printf("rotation error %.4f deg, rvec error %.2e %.2e %.2e rad (sigma %.2e %.2e %.2e)\n", rot_deg,
+              drvec[0], drvec[1], drvec[2], s["right_from_left"]["rvec_sigma"][0].get<double>(),
+              s["right_from_left"]["rvec_sigma"][1].get<double>(),
+              s["right_from_left"]["rvec_sigma"][2].get<double>());
   for (int k = 0; k < 3; ++k) {
     const double sigma = s["right_from_left"]["rvec_sigma"][k].get<double>();
     EXPECT_GT(sigma, 0) << k;
@@ -181,7 +181,9 @@ TEST(CliCalibrate, StereoBadInput) {
   EXPECT_NE(r.err.find("3 left images but 2 right images"), std::string::npos) << r.err;
   {
     std::ofstream odd(dir + "/odd.xml");
-    odd << "<?xml version=\"1.0\"?>\n<opencv_storage>\n<imagelist>\n\"left01.jpg\"\n</imagelist>\n</opencv_storage>\n";
+    odd << "<?xml "
+           "version=\"1.0\"?>\n<opencv_storage>\n<imagelist>\n\"left01.jpg\"\n</imagelist>\n</"
+           "opencv_storage>\n";
   }
   r = runCli("calibrate --stereo-list " + shellQuote(dir + "/odd.xml") + common);
   EXPECT_EQ(r.status, 2);

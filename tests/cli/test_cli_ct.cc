@@ -2,10 +2,9 @@
 // histogram plot), checked against the phantom's known volume; and the errors met first.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -20,9 +19,10 @@ TEST(CliCt, SimulateThenMeshWithBothMeshers) {
   const std::string vol = dir + "/part.nrrd";
   // The test part in millimetres on 0.41 mm pixels (twice the paper's, for speed), 1.5 mm
   // slices every 1 mm, 0.3 mm blur, int16 samples.
-  auto sim = runCli("simulate ct --scene test-part --scale 1000 --spacing 0.41,0.41,1 --blur 0.3 --noise 5 "
-                    "--air -1000 --material 2000 --type int16 --out " + shellQuote(vol) + " --json " +
-                    shellQuote(dir + "/sim.json"));
+  auto sim = runCli(
+      "simulate ct --scene test-part --scale 1000 --spacing 0.41,0.41,1 --blur 0.3 --noise 5 "
+      "--air -1000 --material 2000 --type int16 --out " +
+      shellQuote(vol) + " --json " + shellQuote(dir + "/sim.json"));
   ASSERT_EQ(sim.status, 0) << sim.err;
   const auto sj = readJson(dir + "/sim.json");
   const double reference = sj["summary"]["part_volume"];
@@ -30,9 +30,11 @@ TEST(CliCt, SimulateThenMeshWithBothMeshers) {
   EXPECT_NEAR(double(sj["summary"]["coverage_volume"]) / reference, 1.0, 1e-3);
   for (const std::string mesher : {"dmc", "mc"}) {
     const std::string json = dir + "/ct_" + mesher + ".json", svg = dir + "/hist_" + mesher + ".svg";
-    auto ct = runCli("ct " + shellQuote(vol) + " --background -1030 --threshold vpm --reference-volume 36000 "
-                     "--median 1 --mesher " + mesher + " --out " + shellQuote(dir + "/part_" + mesher + ".ply") +
-                     " --histogram " + shellQuote(svg) + " --json " + shellQuote(json));
+    auto ct = runCli("ct " + shellQuote(vol) +
+                     " --background -1030 --threshold vpm --reference-volume 36000 "
+                     "--median 1 --mesher " +
+                     mesher + " --out " + shellQuote(dir + "/part_" + mesher + ".ply") + " --histogram " +
+                     shellQuote(svg) + " --json " + shellQuote(json));
     ASSERT_EQ(ct.status, 0) << ct.err;
     const auto r = readJson(json);
     EXPECT_EQ(r["parameters"]["mesher"], mesher);
@@ -58,8 +60,10 @@ TEST(CliCt, BadInputIsExitTwo) {
   auto r = runCli("ct " + shellQuote(dir + "/missing.nrrd") + " --out " + shellQuote(dir + "/m.ply"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("missing.nrrd"), std::string::npos);
-  EXPECT_EQ(runCli("ct " + shellQuote(dir + "/missing.nrrd") + " --median 0 --mesher mc --diffusion 1 --kappa -1 --out " +
-                   shellQuote(dir + "/m.ply")).status, 2);
+  EXPECT_EQ(runCli("ct " + shellQuote(dir + "/missing.nrrd") +
+                   " --median 0 --mesher mc --diffusion 1 --kappa -1 --out " + shellQuote(dir + "/m.ply"))
+                .status,
+            2);
 }
 
 }  // namespace

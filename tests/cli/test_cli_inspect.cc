@@ -2,10 +2,9 @@
 // a built-in scene as CAD, a user start transform, a CT phantom through --ct, bad input.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/ct_fixtures.h"
@@ -30,9 +29,10 @@ TEST(CliInspect, MeshFilesReportTheErosion) {
   const std::string dir = tempDir("cli_inspect");
   writeMesh(dir + "/cad.stl", cadPart());
   writeMesh(dir + "/recon.obj", erodedMoved());
-  const auto r = runCli("inspect " + shellQuote(dir + "/recon.obj") + " " + shellQuote(dir + "/cad.stl") +
-                        " --samples 2 --units mm --image-size 96 --out " + shellQuote(dir + "/out") + " --json " +
-                        shellQuote(dir + "/run.json") + " --registered " + shellQuote(dir + "/moved.ply"));
+  const auto r =
+      runCli("inspect " + shellQuote(dir + "/recon.obj") + " " + shellQuote(dir + "/cad.stl") +
+             " --samples 2 --units mm --image-size 96 --out " + shellQuote(dir + "/out") + " --json " +
+             shellQuote(dir + "/run.json") + " --registered " + shellQuote(dir + "/moved.ply"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("corner"), std::string::npos) << r.out;
   for (const char* f : {"report.json", "report.html", "deviation.ply"}) {
@@ -60,8 +60,8 @@ TEST(CliInspect, SceneCadNoRegistrationAndInitialTransform) {
   writeMesh(dir + "/grown.ply", offsetPart(2.0, 0.1));
   // Already in the CAD frame: measured as is, +0.1 mm everywhere (to the PLY's float storage:
   // 45 mm x 2^-24 = 3e-6 mm, so 1e-5).
-  auto r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --no-register --samples 3 --out " +
-                  shellQuote(dir + "/a"));
+  auto r = runCli("inspect " + shellQuote(dir + "/grown.ply") +
+                  " test-part --cad-scale 1000 --no-register --samples 3 --out " + shellQuote(dir + "/a"));
   ASSERT_EQ(r.status, 0) << r.err;
   auto j = readJson(dir + "/a/report.json");
   EXPECT_NEAR(j["overall"]["median"].get<double>(), 0.1, 1e-5);
@@ -82,16 +82,18 @@ TEST(CliInspect, CtPhantomWorkspace) {
   const std::string dir = tempDir("cli_inspect_ct");
   const Mesh cad = cadPart();
   writeMesh(dir + "/cad.ply", cad);
-  CtPhantomOptions po = paperScanner(CtUnits::Millimetres);  // the paper's reference scan (docs/inspection.md)
+  CtPhantomOptions po =
+      paperScanner(CtUnits::Millimetres);  // the paper's reference scan (docs/inspection.md)
   po.subsamples = 2;
   po.slice_subsamples = 8;
   const auto density = makeCtPhantom(cad, po);
   Workspace phantom(density->transformPtr());
   phantom.insert("density", density);
   phantom.save(dir + "/phantom.vdb");
-  const auto r = runCli("inspect --ct " + shellQuote(dir + "/phantom.vdb") + " " + shellQuote(dir + "/cad.ply") +
-                        " --threshold vpm --sharp --samples 1 --image-size 96 --out " + shellQuote(dir + "/out") +
-                        " --json " + shellQuote(dir + "/run.json"));
+  const auto r =
+      runCli("inspect --ct " + shellQuote(dir + "/phantom.vdb") + " " + shellQuote(dir + "/cad.ply") +
+             " --threshold vpm --sharp --samples 1 --image-size 96 --out " + shellQuote(dir + "/out") +
+             " --json " + shellQuote(dir + "/run.json"));
   ASSERT_EQ(r.status, 0) << r.err << r.out;
   const auto j = readJson(dir + "/out/report.json");
   // The paper's reference erosion is 0.34 mm at edges and 0.74 mm at corners; sharp-feature
@@ -107,11 +109,12 @@ TEST(CliInspect, CtPhantomWorkspace) {
 TEST(CliInspect, BadInputExitsWithTwoAndNamesTheProblem) {
   const std::string dir = tempDir("cli_inspect_bad");
   writeMesh(dir + "/cad.ply", cadPart());
-  auto r = runCli("inspect /nonexistent/recon.ply " + shellQuote(dir + "/cad.ply") + " --out " + shellQuote(dir + "/o"));
+  auto r = runCli("inspect /nonexistent/recon.ply " + shellQuote(dir + "/cad.ply") + " --out " +
+                  shellQuote(dir + "/o"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("/nonexistent/recon.ply"), std::string::npos) << r.err;
-  r = runCli("inspect " + shellQuote(dir + "/cad.ply") + " " + shellQuote(dir + "/cad.ply") + " --sharp --out " +
-             shellQuote(dir + "/o"));
+  r = runCli("inspect " + shellQuote(dir + "/cad.ply") + " " + shellQuote(dir + "/cad.ply") +
+             " --sharp --out " + shellQuote(dir + "/o"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("--ct"), std::string::npos) << r.err;
   writeTextAtomically(dir + "/bad.txt", "1 0 0 x");

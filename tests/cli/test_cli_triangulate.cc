@@ -2,10 +2,9 @@
 // ground truth, the PLY and JSON outputs, and bad input.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -22,8 +21,9 @@ TEST(CliTriangulate, MirrorRigAgainstTruth) {
   auto sim = runCli("triangulate --simulate-mirror-rig " + shellQuote(rig));
   ASSERT_EQ(sim.status, 0) << sim.err;
   for (const char* f : {"rig.png", "cameras.json", "truth.json"}) EXPECT_TRUE(fs::exists(rig + "/" + f)) << f;
-  auto r = runCli("triangulate " + shellQuote(rig) + " --out " + shellQuote(out + "/marks.ply") + " --pair-out " +
-                  shellQuote(out + "/pair.ply") + " --json " + shellQuote(out + "/report.json"));
+  auto r =
+      runCli("triangulate " + shellQuote(rig) + " --out " + shellQuote(out + "/marks.ply") + " --pair-out " +
+             shellQuote(out + "/pair.ply") + " --json " + shellQuote(out + "/report.json"));
   ASSERT_EQ(r.status, 0) << r.err;
   const auto rep = readJson(out + "/report.json");
   EXPECT_EQ(rep["command"], "triangulate");
@@ -38,7 +38,8 @@ TEST(CliTriangulate, MirrorRigAgainstTruth) {
   const auto sel = s["pair_choice"]["selected"];
   EXPECT_TRUE(sel == nlohmann::json({0, 2}) || sel == nlohmann::json({1, 3})) << sel;
   EXPECT_NE(s["pair_choice"]["reason"].get<std::string>().find("common points"), std::string::npos);
-  for (const char* stage : {"read", "measure", "write"}) EXPECT_TRUE(rep["timings_s"].contains(stage)) << stage;
+  for (const char* stage : {"read", "measure", "write"})
+    EXPECT_TRUE(rep["timings_s"].contains(stage)) << stage;
   // The PLY holds the same points as the report.
   const Mesh ply = readMesh(out + "/marks.ply");
   ASSERT_EQ(ply.vertices.size(), 20u);

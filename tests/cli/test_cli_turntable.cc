@@ -2,10 +2,9 @@
 // errors a user meets first.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -18,8 +17,10 @@ namespace fs = std::filesystem;
 TEST(CliTurntable, SimulateReconstructInfo) {
   const std::string dir = tempDir("cli_tt");
   const std::string data = dir + "/torus", out = dir + "/recon";
-  auto sim = runCli("simulate turntable --scene torus --views 12 --width 200 --height 150 --focal 250 "
-                    "--elevation 45 --out " + shellQuote(data));
+  auto sim = runCli(
+      "simulate turntable --scene torus --views 12 --width 200 --height 150 --focal 250 "
+      "--elevation 45 --out " +
+      shellQuote(data));
   ASSERT_EQ(sim.status, 0) << sim.err;
   auto rec = runCli("reconstruct " + shellQuote(data) + " --resolution 64 --out " + shellQuote(out) +
                     " --json " + shellQuote(dir + "/r.json"));
@@ -48,7 +49,8 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   // The workspace holds the solid grid with the same voxel count.
   auto ws = runCli("info " + shellQuote(out + "/workspace.vdb") + " --json " + shellQuote(dir + "/w.json"));
   ASSERT_EQ(ws.status, 0) << ws.err;
-  EXPECT_EQ(readJson(dir + "/w.json")["summary"]["grids"][0]["active_voxels"], report["summary"]["kept_voxels"]);
+  EXPECT_EQ(readJson(dir + "/w.json")["summary"]["grids"][0]["active_voxels"],
+            report["summary"]["kept_voxels"]);
   // `hull` with the same flags carves the same solid as `reconstruct`.
   auto hull = runCli("hull " + shellQuote(data) + " --resolution 64 --out " + shellQuote(dir + "/h.vdb") +
                      " --json " + shellQuote(dir + "/h.json"));
@@ -67,9 +69,12 @@ TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
   // A camera file with a malformed line: the message names the file and the line.
   const std::string data = dir + "/bad";
   ASSERT_EQ(runCli("simulate turntable --scene sphere --views 3 --width 64 --height 48 --focal 80 --out " +
-                   shellQuote(data)).status, 0);
+                   shellQuote(data))
+                .status,
+            0);
   fs::remove(data + "/cameras.json");
-  std::ofstream(data + "/P.txt") << "# three cameras\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 zero 0 1 0 0 0 0 1 5\n";
+  std::ofstream(data + "/P.txt")
+      << "# three cameras\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 0 0 1 0 0 0 0 1 5\n1 0 0 zero 0 1 0 0 0 0 1 5\n";
   auto m = runCli("reconstruct " + shellQuote(data) + " --out " + shellQuote(dir + "/o2"));
   EXPECT_EQ(m.status, 2);
   EXPECT_NE(m.err.find("P.txt:4"), std::string::npos) << m.err;

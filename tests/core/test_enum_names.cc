@@ -1,9 +1,8 @@
-#include "vdbscan/core/enum_names.h"
-
 #include <gtest/gtest.h>
 
-#include "vdbscan/core/termination.h"
 #include "support/test_support.h"
+#include "vdbscan/core/enum_names.h"
+#include "vdbscan/core/termination.h"
 
 namespace vdbscan {
 namespace {
@@ -31,8 +30,8 @@ TEST(EnumNames, NamesRoundTripAndUnknownNamesListTheChoices) {
 }
 
 TEST(EnumNames, TerminationHasOneNamePerValue) {
-  for (Termination t : {Termination::Converged, Termination::IterationLimit, Termination::NoProgress,
-                        Termination::Failed}) {
+  for (Termination t :
+       {Termination::Converged, Termination::IterationLimit, Termination::NoProgress, Termination::Failed}) {
     EXPECT_EQ(parseEnum<Termination>(toString(t)), t);
   }
   EXPECT_TRUE(converged(Termination::Converged));

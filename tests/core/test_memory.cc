@@ -1,8 +1,7 @@
-#include "vdbscan/core/memory.h"
-
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
+#include "vdbscan/core/memory.h"
 
 namespace vdbscan {
 namespace {
@@ -15,9 +14,12 @@ TEST(MemoryBudget, DefaultIsMostOfThePhysicalMemoryAndScopedBudgetsRestore) {
     ScopedMemoryBudget b(1000);
     EXPECT_EQ(memoryBudget(), 1000u);
     EXPECT_NO_THROW(checkAllocation(1000, "x"));
-    const std::string why = test::inputErrorOf([] { checkAllocation(1001, "a.nrrd: 2 slices", "read a region"); });
-    EXPECT_EQ(why, "a.nrrd: 2 slices would need 1001 bytes, more than the memory budget of 1000 bytes (--max-memory); "
-                   "read a region");
+    const std::string why =
+        test::inputErrorOf([] { checkAllocation(1001, "a.nrrd: 2 slices", "read a region"); });
+    EXPECT_EQ(
+        why,
+        "a.nrrd: 2 slices would need 1001 bytes, more than the memory budget of 1000 bytes (--max-memory); "
+        "read a region");
   }
   EXPECT_EQ(memoryBudget(), d);
 }
@@ -25,8 +27,9 @@ TEST(MemoryBudget, DefaultIsMostOfThePhysicalMemoryAndScopedBudgetsRestore) {
 TEST(MemoryBudget, ProductsThatWrapAreRefused) {
   EXPECT_EQ(checkedProduct({2, 3, 7}, "v"), 42u);
   EXPECT_EQ(checkedProduct({0, ~std::uint64_t(0)}, "v"), 0u);
-  const std::string why =
-      test::inputErrorOf([] { checkedProduct({1073741824ull, 1073741824ull, 8, 4}, "raw volume"); });
+  const std::string why = test::inputErrorOf([] {
+    checkedProduct({1073741824ull, 1073741824ull, 8, 4}, "raw volume");
+  });
   EXPECT_EQ(why, "raw volume: the size does not fit in 64 bits");
 }
 

@@ -1,7 +1,4 @@
-#include "vdbscan/core/parallel.h"
-
 #include <gtest/gtest.h>
-
 #include <tbb/parallel_for.h>
 
 #include <atomic>
@@ -10,6 +7,7 @@
 #include <vector>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/parallel.h"
 
 namespace vdbscan {
 namespace {
@@ -17,7 +15,8 @@ namespace {
 TEST(Parallel, ArenaLimitsTheThreadsAndReturnsTheValue) {
   EXPECT_EQ(runWithThreads(Parallelism{1}, [] { return tbb::this_task_arena::max_concurrency(); }), 1);
   EXPECT_EQ(runWithThreads(Parallelism{2}, [] { return tbb::this_task_arena::max_concurrency(); }), 2);
-  EXPECT_EQ(runWithThreads(Parallelism{0}, [] { return tbb::this_task_arena::max_concurrency(); }), hardwareThreads());
+  EXPECT_EQ(runWithThreads(Parallelism{0}, [] { return tbb::this_task_arena::max_concurrency(); }),
+            hardwareThreads());
   EXPECT_TRUE(Parallelism{1}.serial());
   EXPECT_FALSE(Parallelism{0}.serial());
   // Work inside the arena runs to completion and sees every index once.
@@ -47,7 +46,8 @@ TEST(ParallelFor, VisitsEveryIndexOnceInBothModesAndReportsUpToOne) {
   for (int threads : {1, 2}) {
     std::vector<std::atomic<int>> hits(1003);
     RecordingProgress progress;
-    parallelFor(0, 1003, Parallelism{threads}, {&progress, 0.5, 1.0}, [&](std::int64_t i) { ++hits[i]; }, 10);
+    parallelFor(
+        0, 1003, Parallelism{threads}, {&progress, 0.5, 1.0}, [&](std::int64_t i) { ++hits[i]; }, 10);
     for (const auto& h : hits) ASSERT_EQ(h.load(), 1);
     ASSERT_EQ(progress.fractions.size(), 101u);  // one update per chunk of 10
     double last = 0;
@@ -71,7 +71,8 @@ TEST(ParallelFor, SerialModeRunsChunksInOrderOnTheCallingThread) {
   const std::vector<std::pair<std::int64_t, std::int64_t>> expected = {{5, 13}, {13, 21}, {21, 27}};
   EXPECT_EQ(chunks, expected);
   EXPECT_TRUE(same_thread);
-  parallelForChunks(3, 3, 8, Parallelism{1}, {}, [&](std::int64_t, std::int64_t) { FAIL() << "empty range"; });
+  parallelForChunks(3, 3, 8, Parallelism{1}, {},
+                    [&](std::int64_t, std::int64_t) { FAIL() << "empty range"; });
 }
 
 TEST(ParallelFor, CancellationStopsTakingChunksAndThrows) {

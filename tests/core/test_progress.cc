@@ -1,8 +1,7 @@
-#include "vdbscan/core/progress.h"
-
 #include <gtest/gtest.h>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/progress.h"
 
 namespace vdbscan {
 namespace {

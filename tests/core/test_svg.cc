@@ -53,7 +53,8 @@ TEST(Svg, HistogramChartLogCountsLinesAndMarks) {
   EXPECT_NE(svg.find("scan &amp; &quot;head&quot;"), std::string::npos);
   EXPECT_EQ(countOf(svg, "<path "), 1u);  // one outline, no per-bar rectangles
   EXPECT_EQ(countOf(svg, "<rect x="), 0u);
-  for (const char* tick : {">1e0<", ">1e1<", ">1e2<", ">1e3<", ">1e4<"}) EXPECT_NE(svg.find(tick), std::string::npos);
+  for (const char* tick : {">1e0<", ">1e1<", ">1e2<", ">1e3<", ">1e4<"})
+    EXPECT_NE(svg.find(tick), std::string::npos);
   EXPECT_EQ(svg.find(">1e5<"), std::string::npos);
   EXPECT_NE(svg.find("otsu 2.5 (used)"), std::string::npos);
   EXPECT_NE(svg.find("stroke-width=\"2.5\""), std::string::npos);

@@ -1,5 +1,3 @@
-#include "vdbscan/core/workspace.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -7,6 +5,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/workspace.h"
 
 namespace vdbscan {
 namespace {

@@ -88,7 +88,8 @@ TEST(CtSurface, MesherNamesSummaryJsonAndValidDefaults) {
   EXPECT_NO_THROW(CtSurfaceOptions{}.validate());
   EXPECT_EQ(toString(CtMesher::DualMarchingCubes), "dmc");
   EXPECT_EQ(parseEnum<CtMesher>("mc"), CtMesher::MarchingCubes);
-  EXPECT_NE(test::inputErrorOf([] { parseEnum<CtMesher>("flying-edges"); }).find("dmc, mc"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([] { parseEnum<CtMesher>("flying-edges"); }).find("dmc, mc"),
+            std::string::npos);
   const std::string dir = test::tempDir("ct_surface_json");
   VolumeReadOptions ro;
   ro.raw.dims = openvdb::Coord(24);
@@ -237,11 +238,12 @@ ScanResult scanAndMesh(double tilt_deg) {
 TEST(CtSurfacePaper, VolumePreservingMeshEnclosesTheReferenceVolume) {
   for (double tilt : {0.0, 45.0}) {
     const ScanResult r = scanAndMesh(tilt);
-    std::printf("tilt %g: count vpm %.2f -> mesh volume error %+.4f %%; refined vpm %.2f (%d meshings) -> %+.5f %%; "
-                "median distance all %.4f mm, flat %.4f mm; otsu %.1f, mpm %.1f\n",
-                tilt, r.s.vpm_count_threshold, 100 * r.count_error, r.s.thresholds.threshold, r.s.vpm_steps,
-                100 * r.refined_error, 1e3 * r.median_all, 1e3 * r.median_flat, r.s.thresholds.otsu,
-                r.s.thresholds.moment_preserving);
+    std::printf(
+        "tilt %g: count vpm %.2f -> mesh volume error %+.4f %%; refined vpm %.2f (%d meshings) -> %+.5f %%; "
+        "median distance all %.4f mm, flat %.4f mm; otsu %.1f, mpm %.1f\n",
+        tilt, r.s.vpm_count_threshold, 100 * r.count_error, r.s.thresholds.threshold, r.s.vpm_steps,
+        100 * r.refined_error, 1e3 * r.median_all, 1e3 * r.median_flat, r.s.thresholds.otsu,
+        r.s.thresholds.moment_preserving);
     // The acceptance bound of the issue: 0.1 %. The paper defines vpm by the reconstructed
     // model's volume, which the refinement matches (tolerance 1e-5); the voxel-count first
     // guess is 0.4 % off here.

@@ -57,7 +57,8 @@ TEST(CtFilters, MedianRemovesIsolatedOutliersExactly) {
   EXPECT_EQ(wrong, 0u);
   EXPECT_EQ(m->activeVoxelCount(), g->activeVoxelCount());
   // A straight edge passes a 3 x 3 median unchanged.
-  auto edge = denseGrid(openvdb::Coord(12, 12, 2), openvdb::Vec3d(1), [](int i, int, int) { return i < 5 ? 10.0 : 20.0; });
+  auto edge = denseGrid(openvdb::Coord(12, 12, 2), openvdb::Vec3d(1),
+                        [](int i, int, int) { return i < 5 ? 10.0 : 20.0; });
   auto me = medianFilterSlices(*edge, o);
   for (auto it = edge->cbeginValueOn(); it; ++it) EXPECT_EQ(me->tree().getValue(it.getCoord()), *it);
   o.radius = 0;
@@ -69,7 +70,8 @@ TEST(CtFilters, DiffusionKeepsEdgesAndTheSumGaussianBlursThem) {
   std::mt19937_64 rng(11);
   std::normal_distribution<double> noise(0.0, 20.0);
   const openvdb::Coord n(32, 24, 24);
-  auto g = denseGrid(n, openvdb::Vec3d(1), [&](int i, int, int) { return (i < 16 ? 100.0 : 1100.0) + noise(rng); });
+  auto g = denseGrid(n, openvdb::Vec3d(1),
+                     [&](int i, int, int) { return (i < 16 ? 100.0 : 1100.0) + noise(rng); });
   DiffusionOptions d;  // 10 iterations, kappa 50, lambda 0.15
   d.parallelism.threads = 1;
   auto pm = anisotropicDiffusion(*g, d);
@@ -121,7 +123,8 @@ TEST(CtFilters, DiffusionAndGaussianAreIsotropicInTheWorld) {
   // background 0; small, so float keeps the tails), voxels 1 x 1 x 2.
   const openvdb::Coord n(41, 41, 21);
   const openvdb::Vec3d h(1, 1, 2);
-  auto g = denseGrid(n, h, [](int i, int j, int k) { return 1.0 + (i == 20 && j == 20 && k == 10 ? 1.0 : 0.0); });
+  auto g =
+      denseGrid(n, h, [](int i, int j, int k) { return 1.0 + (i == 20 && j == 20 && k == 10 ? 1.0 : 0.0); });
   auto moments = [&](const openvdb::FloatGrid& f, double* vx, double* vz) {
     double m = 0, mx = 0, mz = 0;
     for (auto it = f.cbeginValueOn(); it; ++it) {
@@ -156,7 +159,8 @@ TEST(CtFilters, DownsampleAveragesBlocksOfALinearRamp) {
   // The mean of a linear function over a block is its value at the block's centre.
   const openvdb::Vec3d h(0.5, 0.25, 2.0);
   auto ramp = [&](const openvdb::Vec3d& p) { return 500.0 + 3.0 * p.x() - 5.0 * p.y() + 7.0 * p.z(); };
-  auto g = denseGrid(openvdb::Coord(16, 12, 5), h, [&](int i, int j, int k) { return ramp(openvdb::Vec3d(i * h[0], j * h[1], k * h[2])); });
+  auto g = denseGrid(openvdb::Coord(16, 12, 5), h,
+                     [&](int i, int j, int k) { return ramp(openvdb::Vec3d(i * h[0], j * h[1], k * h[2])); });
   for (int f : {2, 4}) {
     auto d = downsampleInPlane(*g, factorOf(f));
     EXPECT_EQ(d->activeVoxelCount(), std::int64_t(16 / f) * (12 / f) * 5);
@@ -170,11 +174,13 @@ TEST(CtFilters, DownsampleAveragesBlocksOfALinearRamp) {
     }
     EXPECT_LT(worst, 1e-3);  // float values ~500
   }
-  EXPECT_NE(test::inputErrorOf([&] { downsampleInPlane(*g, factorOf(0)); }).find("factor"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { downsampleInPlane(*g, factorOf(0)); }).find("factor"),
+            std::string::npos);
 }
 
 TEST(CtFilters, QuantizeTo8BitsOf12) {
-  auto g = denseGrid(openvdb::Coord(64, 64, 1), openvdb::Vec3d(1), [](int i, int j, int) { return 1.0 + (i + 64 * j); });
+  auto g = denseGrid(openvdb::Coord(64, 64, 1), openvdb::Vec3d(1),
+                     [](int i, int j, int) { return 1.0 + (i + 64 * j); });
   QuantizeOptions q;
   q.bits = 8;
   q.lo = 0;

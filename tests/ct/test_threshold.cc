@@ -105,8 +105,8 @@ TEST(Threshold, OtsuAndMomentPreservingWithinOnePercentOfTheAnalyticOptimum) {
   EXPECT_NEAR(mpm, mpm_star, 0.01 * mpm_star);
   // They are different thresholds: the test would not tell them apart otherwise.
   EXPECT_GT(std::abs(otsu_star - mpm_star), 3.0);
-  std::cout << "otsu " << otsu << " (analytic " << otsu_star << "), mpm " << mpm
-            << " (analytic " << mpm_star << ")\n";
+  std::cout << "otsu " << otsu << " (analytic " << otsu_star << "), mpm " << mpm << " (analytic " << mpm_star
+            << ")\n";
 
   // ISO-50: the peaks sit at the component means (separation 10 sigma), so the threshold is
   // their midpoint 160, to within two bins of smoothing bias.
@@ -174,8 +174,8 @@ double vpmBoxVolumeError(double aperture, MeshTopology* topo) {
   *topo = analyzeTopology(mesh);
   const double volume = enclosedVolume(mesh);
   const double rel = (volume - reference) / reference;
-  std::cout << "aperture " << aperture << " voxel: vpm threshold " << t << ", mesh volume "
-            << volume << ", reference " << reference << ", relative error " << rel << "\n";
+  std::cout << "aperture " << aperture << " voxel: vpm threshold " << t << ", mesh volume " << volume
+            << ", reference " << reference << ", relative error " << rel << "\n";
   return rel;
 }
 
@@ -231,8 +231,9 @@ TEST(Threshold, MethodNamesAndTheCommandLinesMethodOrValue) {
   EXPECT_EQ(o.method, ThresholdMethod::VolumePreserving);
   EXPECT_EQ(o.manual, -12.5);  // the value is kept for a later manual choice
   for (const char* bad : {"", "manual", "Otsu", "12abc"}) {
-    EXPECT_NE(test::inputErrorOf([&] { o.setMethodOrValue(bad); }).find("use otsu, mpm, vpm, iso50 or a number"),
-              std::string::npos)
+    EXPECT_NE(
+        test::inputErrorOf([&] { o.setMethodOrValue(bad); }).find("use otsu, mpm, vpm, iso50 or a number"),
+        std::string::npos)
         << bad;
   }
   EXPECT_EQ(o.method, ThresholdMethod::VolumePreserving);  // unchanged by a bad text

@@ -1,20 +1,17 @@
-#include "vdbscan/geometry/camera.h"
-
 #include <gtest/gtest.h>
 
 #include <opencv2/calib3d.hpp>
-
 #include <random>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
 namespace {
 
 // A random but plausible camera: focal lengths 400..1200 px, small skew, principal point near
 // the image centre, any orientation, looking at the origin from 2..6 units.
-Camera randomCamera(std::mt19937& rng, int width = 640, int height = 480,
-                    const Distortion& d = {}) {
+Camera randomCamera(std::mt19937& rng, int width = 640, int height = 480, const Distortion& d = {}) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   K(0, 0) = 800 + 400 * u(rng);
@@ -129,8 +126,9 @@ TEST(Camera, ProjectionMatrixAgreesWithProject) {
   const Eigen::Vector3d h = P * x.homogeneous();
   EXPECT_LT((h.hnormalized() - cam.project(x)).norm(), 1e-9);
   // The optical axis projects onto the principal point.
-  EXPECT_LT((cam.project(cam.center() + 2.5 * cam.viewDirection()) -
-             Eigen::Vector2d(cam.cx(), cam.cy())).norm(), 1e-9);
+  EXPECT_LT(
+      (cam.project(cam.center() + 2.5 * cam.viewDirection()) - Eigen::Vector2d(cam.cx(), cam.cy())).norm(),
+      1e-9);
   EXPECT_LT((cam.camFromWorld() * cam.center()).norm(), 1e-12);
 }
 
@@ -184,9 +182,9 @@ TEST(Camera, FromProjectionMatrixRecoversKRt) {
       const Camera got = Camera::fromProjectionMatrix(s * truth.projectionMatrix(), 640, 480);
       worst_K = std::max(worst_K, (got.K() - truth.K()).norm() / truth.K().norm());
       worst_R = std::max(worst_R, (got.camFromWorld().linear() - truth.camFromWorld().linear()).norm());
-      worst_t = std::max(worst_t, (got.camFromWorld().translation() -
-                                   truth.camFromWorld().translation()).norm() /
-                                      truth.camFromWorld().translation().norm());
+      worst_t =
+          std::max(worst_t, (got.camFromWorld().translation() - truth.camFromWorld().translation()).norm() /
+                                truth.camFromWorld().translation().norm());
       EXPECT_GT(got.fx(), 0);
       EXPECT_GT(got.fy(), 0);
       EXPECT_EQ(got.K()(2, 2), 1.0);
@@ -269,14 +267,16 @@ TEST(Camera, LookAtPointsTheAxisAtTheTargetWithUpUp) {
   const Camera cam = Camera::lookAt(centre, target, up, K, 640, 480);
   EXPECT_LT((cam.center() - centre).norm(), 1e-12);
   EXPECT_LT((cam.viewDirection() - (target - centre).normalized()).norm(), 1e-12);
-  EXPECT_LT((cam.project(target) - Eigen::Vector2d(319.5, 239.5)).norm(), 1e-9);  // target at the principal point
+  EXPECT_LT((cam.project(target) - Eigen::Vector2d(319.5, 239.5)).norm(),
+            1e-9);  // target at the principal point
   // A point above the target images above it (smaller v), one to the camera's right to the right.
   EXPECT_LT(cam.project(target + 0.1 * up).y(), 239.5);
   const Eigen::Vector3d right = (target - centre).cross(up).normalized();
   EXPECT_GT(cam.project(target + 0.1 * right).x(), 319.5);
   EXPECT_NEAR(cam.camFromWorld().linear().determinant(), 1.0, 1e-12);
   EXPECT_THROW(Camera::lookAt(centre, centre, up, K, 640, 480), InputError);
-  EXPECT_THROW(Camera::lookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero(), up, K, 640, 480), InputError);
+  EXPECT_THROW(Camera::lookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d::Zero(), up, K, 640, 480),
+               InputError);
 }
 
 }  // namespace

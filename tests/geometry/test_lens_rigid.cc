@@ -1,23 +1,22 @@
 // The shared lens model (geometry/lens.h) against OpenCV's projectPoints, and the rotation
 // angle (geometry/rigid.h) against angle-axis constructions.
-#include "vdbscan/geometry/lens.h"
-#include "vdbscan/geometry/rigid.h"
-#include "vdbscan/geometry/eigen_json.h"
-
 #include <gtest/gtest.h>
-#include <opencv2/calib3d.hpp>
 
 #include <cmath>
+#include <opencv2/calib3d.hpp>
 #include <random>
 
 #include "support/test_support.h"
+#include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/lens.h"
+#include "vdbscan/geometry/rigid.h"
 
 namespace vdbscan {
 namespace {
 
 TEST(Lens, DistortAndPixelAgreeWithOpenCVIncludingSkew) {
   const double dist[5] = {-0.21, 0.09, 0.0012, -0.0007, 0.013};  // k1 k2 p1 p2 k3
-  const double k[5] = {812.5, 790.25, 311.0, -40.5, 3.75};        // fx fy cx cy skew
+  const double k[5] = {812.5, 790.25, 311.0, -40.5, 3.75};       // fx fy cx cy skew
   // cv::projectPoints ignores K(0,1): the distortion is compared with OpenCV without skew, the
   // pixel map with the full K (skew included) applied to the distorted point.
   cv::Mat K = (cv::Mat_<double>(3, 3) << k[0], 0, k[2], 0, k[1], k[3], 0, 0, 1);

@@ -1,11 +1,10 @@
-#include "vdbscan/geometry/mesh.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "geometry/mesh_fixtures.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
 
 namespace vdbscan {
@@ -78,14 +77,13 @@ TEST(Mesh, TransformMovesVerticesAndKeepsNormalsPerpendicular) {
   Mesh s = test::icosphere(2, 1.0);
   const double volume = enclosedVolume(s);
 
-  const Eigen::Affine3d rigid = Eigen::Translation3d(1, 2, 3) *
-                                Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 1, 0).normalized());
+  const Eigen::Affine3d rigid =
+      Eigen::Translation3d(1, 2, 3) * Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 1, 0).normalized());
   Mesh r = s;
   r.transform(rigid);
   for (std::size_t i = 0; i < s.vertices.size(); ++i) {
     EXPECT_LT((r.vertices[i] - rigid * s.vertices[i]).norm(), 1e-12);
-    EXPECT_LT((r.normals[i] - (rigid.linear() * s.normals[i].cast<double>()).cast<float>()).norm(),
-              1e-6);
+    EXPECT_LT((r.normals[i] - (rigid.linear() * s.normals[i].cast<double>()).cast<float>()).norm(), 1e-6);
   }
   EXPECT_NEAR(enclosedVolume(r), volume, 1e-12);
 

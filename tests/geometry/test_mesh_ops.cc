@@ -1,8 +1,6 @@
 // The mesh helpers against analytic answers: adjacency against a brute-force edge map,
 // refinement of a box (area, volume, edge bound), normals at creases and on a sphere,
 // dihedral-angle sums of a box, uniform samples of a surface.
-#include "vdbscan/geometry/mesh_ops.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +12,7 @@
 #include "geometry/mesh_fixtures.h"
 #include "support/inspect_fixtures.h"
 #include "support/test_support.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/geometry/mesh_topology.h"
 
 namespace vdbscan {
@@ -22,10 +21,10 @@ namespace {
 // A 10 x 40 x 90 box centred on the origin (the CT paper's part in mm), of 6 quads.
 Mesh box() {
   Mesh m = test::cubeMesh(1.0);
-  for (auto& v : m.vertices) v = (v - Eigen::Vector3d::Constant(0.5)).cwiseProduct(Eigen::Vector3d(10, 40, 90));
+  for (auto& v : m.vertices)
+    v = (v - Eigen::Vector3d::Constant(0.5)).cwiseProduct(Eigen::Vector3d(10, 40, 90));
   return m;
 }
-
 
 TEST(TriangleList, TrianglesThenTwoPerQuadAsTriangulate) {
   Mesh m = box();
@@ -59,7 +58,8 @@ TEST(MeshAdjacency, MatchesABruteForceEdgeMap) {
     EXPECT_EQ(a.edges[e][0], key.first);
     EXPECT_EQ(a.edges[e][1], key.second);
     ASSERT_EQ(a.facesOnEdge(e), faces.size());
-    for (std::size_t i = 0; i < faces.size(); ++i) EXPECT_EQ(a.edge_faces[a.edge_face_begin[e] + i], faces[i]);
+    for (std::size_t i = 0; i < faces.size(); ++i)
+      EXPECT_EQ(a.edge_faces[a.edge_face_begin[e] + i], faces[i]);
     ++e;
   }
   for (std::size_t f = 0; f < m.triangles.size(); ++f) {
@@ -77,7 +77,8 @@ TEST(MeshAdjacency, MatchesABruteForceEdgeMap) {
   }
   for (std::size_t v = 0; v < m.vertices.size(); ++v) {
     ASSERT_EQ(a.facesAroundVertex(v), around[v].size());
-    EXPECT_TRUE(std::equal(around[v].begin(), around[v].end(), a.vertex_faces.begin() + a.vertex_face_begin[v]));
+    EXPECT_TRUE(
+        std::equal(around[v].begin(), around[v].end(), a.vertex_faces.begin() + a.vertex_face_begin[v]));
   }
   // The closed icosphere: every edge has two faces, the degenerate triangle's two more.
   for (std::size_t i = 0; i < a.edgeCount(); ++i) {
@@ -104,7 +105,8 @@ TEST(RefineMesh, KeepsTheSurfaceAndBoundsTheEdges) {
   EXPECT_NEAR(surfaceArea(fine), 2 * (10 * 40 + 40 * 90 + 10 * 90), 1e-8);
   EXPECT_NEAR(enclosedVolume(fine), 10 * 40 * 90, 1e-7);
   for (const auto& t : fine.triangles)
-    for (int k = 0; k < 3; ++k) EXPECT_LE((fine.vertices[t[k]] - fine.vertices[t[(k + 1) % 3]]).norm(), 2.0 + 1e-12);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_LE((fine.vertices[t[k]] - fine.vertices[t[(k + 1) % 3]]).norm(), 2.0 + 1e-12);
   EXPECT_NE(test::inputErrorOf([&] { refineMesh(box(), 0); }).find("max_edge"), std::string::npos);
 }
 
@@ -127,7 +129,8 @@ TEST(FaceAveragedNormals, PlanesAndSpheres) {
   for (int y = 0; y < 4; ++y)
     for (int x = 0; x < 4; ++x) plane.vertices.emplace_back(x, 0.5 * y * y, 0);
   for (int y = 0; y < 3; ++y)
-    for (int x = 0; x < 3; ++x) plane.quads.emplace_back(4 * y + x, 4 * y + x + 1, 4 * y + x + 5, 4 * y + x + 4);
+    for (int x = 0; x < 3; ++x)
+      plane.quads.emplace_back(4 * y + x, 4 * y + x + 1, 4 * y + x + 5, 4 * y + x + 4);
   for (const auto& nv : faceAveragedNormals(plane)) EXPECT_LT((nv - Eigen::Vector3f::UnitZ()).norm(), 1e-6f);
   // An icosphere (320 faces): within 3 degrees of the radial direction.
   const Mesh sphere = test::icosphere(2);
@@ -190,7 +193,8 @@ TEST(SamplePointsOnSurface, OnTheFacesUniformlyAndRepeatably) {
   Mesh flat;
   flat.vertices = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
   flat.triangles = {{0, 1, 2}};
-  EXPECT_NE(test::inputErrorOf([&] { samplePointsOnSurface(flat, 5, 1, &pts); }).find("no area"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { samplePointsOnSurface(flat, 5, 1, &pts); }).find("no area"),
+            std::string::npos);
 }
 
 }  // namespace

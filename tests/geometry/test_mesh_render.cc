@@ -3,8 +3,6 @@
 // headlight), on spheres, overlapping squares, a distorted lens and a camera inside a box;
 // pixels whose ray passes within 1e-9 of a triangle's edge, or meets two triangles at the same
 // depth, are left out (either answer is right there).
-#include "vdbscan/geometry/mesh_render.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +12,7 @@
 #include "geometry/mesh_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/geometry/mesh_ops.h"
+#include "vdbscan/geometry/mesh_render.h"
 
 namespace vdbscan {
 namespace {
@@ -55,12 +54,15 @@ Expected reference(const Mesh& mesh, const Camera& cam, int x, int y) {
       best = depth;
       Eigen::Vector3d rgb(170, 170, 170);
       if (mesh.hasColors()) {
-        auto col = [&](int i) { return Eigen::Vector3d(mesh.colors[i][0], mesh.colors[i][1], mesh.colors[i][2]); };
+        auto col = [&](int i) {
+          return Eigen::Vector3d(mesh.colors[i][0], mesh.colors[i][1], mesh.colors[i][2]);
+        };
         rgb = (1 - u - v) * col(t[0]) + u * col(t[1]) + v * col(t[2]);
       }
       const double shade = 0.35 + 0.65 * std::abs(e1.cross(e2).normalized().dot(ray.direction));
       rgb *= mesh.hasColors() ? std::min(1.0, 0.6 + 0.4 * shade) : shade;
-      for (int k = 0; k < 3; ++k) e.color[k] = static_cast<std::uint8_t>(std::lrint(std::clamp(rgb[k], 0.0, 255.0)));
+      for (int k = 0; k < 3; ++k)
+        e.color[k] = static_cast<std::uint8_t>(std::lrint(std::clamp(rgb[k], 0.0, 255.0)));
       e.hit = true;
     } else {
       second = std::min(second, depth);
@@ -90,9 +92,10 @@ int expectMatchesDefinition(const Mesh& mesh, const Camera& cam, const Color& ba
       const Color got = img.at(x, y);
       int diff = 0;
       for (int k = 0; k < 3; ++k) diff = std::max(diff, std::abs(int(want[k]) - int(got[k])));
-      if (diff > 1 && ++bad <= 10) ADD_FAILURE() << "pixel (" << x << ", " << y << "): hit " << e.hit << ", want "
-                                                 << int(want[0]) << " " << int(want[1]) << " " << int(want[2])
-                                                 << ", got " << int(got[0]) << " " << int(got[1]) << " " << int(got[2]);
+      if (diff > 1 && ++bad <= 10)
+        ADD_FAILURE() << "pixel (" << x << ", " << y << "): hit " << e.hit << ", want " << int(want[0]) << " "
+                      << int(want[1]) << " " << int(want[2]) << ", got " << int(got[0]) << " " << int(got[1])
+                      << " " << int(got[2]);
     }
   }
   EXPECT_EQ(bad, 0);
@@ -142,8 +145,8 @@ TEST(MeshPreview, TheNearerSquareHidesTheFartherInAnyFaceOrder) {
   Mesh m;
   auto square = [&](double half, double y, const Color& c) {
     const int base = static_cast<int>(m.vertices.size());
-    for (const auto& xz : {Eigen::Vector2d(-half, -half), Eigen::Vector2d(half, -half), Eigen::Vector2d(half, half),
-                           Eigen::Vector2d(-half, half)}) {
+    for (const auto& xz : {Eigen::Vector2d(-half, -half), Eigen::Vector2d(half, -half),
+                           Eigen::Vector2d(half, half), Eigen::Vector2d(-half, half)}) {
       m.vertices.emplace_back(xz.x(), y, xz.y());
       m.colors.push_back(c);
     }

@@ -1,5 +1,3 @@
-#include "vdbscan/geometry/mesh_topology.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +5,7 @@
 #include "geometry/mesh_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {

@@ -1,11 +1,10 @@
-#include "vdbscan/geometry/raycaster.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
@@ -85,7 +84,7 @@ TEST(RayCaster, IntervalAndInsideQueries) {
   EXPECT_TRUE(caster.contains(Eigen::Vector3d(0.01, -0.02, 0.015)));
   EXPECT_FALSE(caster.contains(Eigen::Vector3d(0.05, 0, 0)));
   const RayCaster torus(makeScene("torus"));
-  EXPECT_FALSE(torus.contains(Eigen::Vector3d::Zero()));  // the hole
+  EXPECT_FALSE(torus.contains(Eigen::Vector3d::Zero()));     // the hole
   EXPECT_TRUE(torus.contains(Eigen::Vector3d(0.04, 0, 0)));  // inside the tube
   EXPECT_NEAR(torus.bounds().max().x(), 0.055, 1e-12);
 }

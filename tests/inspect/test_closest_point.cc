@@ -20,7 +20,8 @@ constexpr double kRel = 1e-6;
 double bruteForce(const Mesh& tri, const Eigen::Vector3d& p) {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& t : tri.triangles) {
-    const Eigen::Vector3d q = closestPointOnTriangle(p, tri.vertices[t[0]], tri.vertices[t[1]], tri.vertices[t[2]]);
+    const Eigen::Vector3d q =
+        closestPointOnTriangle(p, tri.vertices[t[0]], tri.vertices[t[1]], tri.vertices[t[2]]);
     best = std::min(best, (q - p).norm());
   }
   return best;
@@ -43,7 +44,8 @@ TEST(ClosestPointOnTriangle, EveryVoronoiRegion) {
   const Eigen::Vector3d m(2, 1.5, 0), n(0.6, 0.8, 0);
   EXPECT_LT((closestPointOnTriangle(m + 2.5 * n + Eigen::Vector3d(0, 0, 1), a, b, c) - m).norm(), 1e-14);
   // Degenerate (collinear) triangle: closest point of its segment.
-  EXPECT_TRUE(closestPointOnTriangle({1, 1, 0}, a, b, Eigen::Vector3d(2, 0, 0)).isApprox(Eigen::Vector3d(1, 0, 0)));
+  EXPECT_TRUE(
+      closestPointOnTriangle({1, 1, 0}, a, b, Eigen::Vector3d(2, 0, 0)).isApprox(Eigen::Vector3d(1, 0, 0)));
 }
 
 TEST(TriangleTree, PointsAtKnownOffsetsFromAPlane) {
@@ -71,7 +73,8 @@ TEST(TriangleTree, BoxDistanceIsTheAnalyticOne) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1, 1);
   for (int i = 0; i < 3000; ++i) {
-    const Eigen::Vector3d p = Eigen::Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(half + Eigen::Vector3d::Constant(8));
+    const Eigen::Vector3d p =
+        Eigen::Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(half + Eigen::Vector3d::Constant(8));
     // Unsigned distance to a box's surface: outside, the norm of the excess; inside, the
     // smallest gap to a face.
     const Eigen::Vector3d q = p.cwiseAbs() - half;

@@ -22,7 +22,9 @@ TEST(VertexClasses, BoxHasEightCornersAndItsEdges) {
     // Exact sums: 0 on a face, two 90° crease edges on an edge, three at a corner.
     const double expected = on == 1 ? 0.0 : on == 2 ? 180.0 : 270.0;
     EXPECT_NEAR(sums[i], expected, 1e-9);
-    const VertexClass want = on == 1 ? VertexClass::Planar : on == 2 ? VertexClass::Edge : VertexClass::Corner;
+    const VertexClass want = on == 1   ? VertexClass::Planar
+                             : on == 2 ? VertexClass::Edge
+                                       : VertexClass::Corner;
     EXPECT_EQ(cls[i], want) << box.vertices[i].transpose();
     ++counts[static_cast<int>(cls[i])];
   }
@@ -73,7 +75,8 @@ TEST(Deviation, OffsetBoxesGiveTheOffsetAndTheErosion) {
     for (std::size_t i = 0; i < r.cad.vertices.size(); ++i) {
       // The analytic distance to the offset box (half sizes h + delta): inside it the gap to
       // the nearest face, outside the norm of the excess.
-      const Eigen::Vector3d q = r.cad.vertices[i].cwiseAbs() - (Eigen::Vector3d(5, 20, 45).array() + delta).matrix();
+      const Eigen::Vector3d q =
+          r.cad.vertices[i].cwiseAbs() - (Eigen::Vector3d(5, 20, 45).array() + delta).matrix();
       const double expected = delta > 0 ? -q.maxCoeff() : -q.cwiseMax(0.0).norm();
       EXPECT_NEAR(r.signed_distance[i], expected, 1e-12);
     }

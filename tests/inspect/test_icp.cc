@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
-
 #include <random>
 
 #include "support/test_support.h"
@@ -50,7 +49,8 @@ std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigne
   return out;
 }
 
-void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel, double tol_deg) {
+void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel,
+                     double tol_deg) {
   const Eigen::Affine3d err = truth.inverse() * found;
   EXPECT_LT(rotationAngleDeg(err.linear()), tol_deg);
   // Translation error where it matters: the largest displacement of a part corner.
@@ -105,7 +105,7 @@ TEST(Icp, PointToPointTrimmedFromAUserStart) {
   o.rejection = IcpRejection::Trimmed;
   o.trim_fraction = 0.8;  // below the 90 % inlier share, so no outlier is kept at the end
   o.max_iterations = 500;
-  o.max_points = 2500;    // a stride subset, to keep this slowly converging case quick
+  o.max_points = 2500;  // a stride subset, to keep this slowly converging case quick
   Eigen::Affine3d start = truth;
   start.prerotate(Eigen::AngleAxisd(4.0 * M_PI / 180, Eigen::Vector3d::UnitX()));
   start.pretranslate(Eigen::Vector3d(1.5, -2, 1));
@@ -217,10 +217,16 @@ TEST(Icp, BadInputIsRejectedWithTheFieldName) {
   o.initial = shear;
   EXPECT_NE(err(o).find("initial"), std::string::npos);
   // Too few points, and point-to-plane without target normals.
-  EXPECT_NE(test::inputErrorOf([&] { alignIcp(std::vector<Eigen::Vector3d>{Eigen::Vector3d::Zero()}, mesh); }).find("at least 6"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              alignIcp(std::vector<Eigen::Vector3d>{Eigen::Vector3d::Zero()}, mesh);
+            }).find("at least 6"),
+            std::string::npos);
   const IcpTarget cloud = IcpTarget::fromPoints(src);
   EXPECT_NE(test::inputErrorOf([&] { alignIcp(src, cloud); }).find("normals"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { IcpTarget::fromPoints(src, std::vector<Eigen::Vector3d>{Eigen::Vector3d::UnitZ()}); }).find("normals"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              IcpTarget::fromPoints(src, std::vector<Eigen::Vector3d>{Eigen::Vector3d::UnitZ()});
+            }).find("normals"),
+            std::string::npos);
 }
 
 }  // namespace

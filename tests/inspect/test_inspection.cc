@@ -2,10 +2,9 @@
 // is the CAD shrunk by a known amount and moved by a known transform.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <cstring>
 #include <iomanip>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "support/inspect_fixtures.h"
@@ -24,7 +23,8 @@ using test::cadPart;
 // rigid motion, as a scanner's frame would differ from the CAD's.
 Mesh erodedAndMoved(Eigen::Affine3d* recon_from_cad) {
   Mesh m = test::offsetPart(1.3, -0.2);
-  const Eigen::Affine3d T = test::rigidMotion(2.0, Eigen::Vector3d(0.3, -1, 0.5), Eigen::Vector3d(0.8, -0.5, 1.2));
+  const Eigen::Affine3d T =
+      test::rigidMotion(2.0, Eigen::Vector3d(0.3, -1, 0.5), Eigen::Vector3d(0.8, -0.5, 1.2));
   m.transform(T);
   *recon_from_cad = T;
   return m;
@@ -75,7 +75,7 @@ TEST(Inspection, ReportFilesSayWhatWasMeasured) {
   EXPECT_DOUBLE_EQ(j["classes"]["corner"]["median"].get<double>(), s.deviation.per_class[3].median);
   EXPECT_EQ(j["classes"]["corner"]["count"].get<int>(), 8);
   EXPECT_EQ(j["overall"]["count"].get<std::size_t>(), r.deviation.cad.vertices.size());
-  EXPECT_EQ(j["icp"]["stop"], "converged");
+  EXPECT_EQ(j["icp"]["termination"], "converged");
 
   // deviation.ply: readMesh sees the geometry and colours; the deviation scalar sits at a
   // fixed offset of each 32-byte vertex record (6 floats, 3 uchar, float, uchar).
@@ -134,7 +134,8 @@ TEST(Inspection, BadOptionsNameTheField) {
   ro.image_size = 8;
   EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("image_size"), std::string::npos);
   Mesh empty;
-  EXPECT_NE(test::inputErrorOf([&] { inspectMesh(empty, cadPart()); }).find("reconstruction"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { inspectMesh(empty, cadPart()); }).find("reconstruction"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -1,15 +1,13 @@
-#include "vdbscan/io/camera_io.h"
-
 #include <gtest/gtest.h>
 
 #include <Eigen/SVD>
-
 #include <fstream>
 #include <random>
 
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
@@ -34,9 +32,7 @@ Camera makeCamera(std::mt19937& rng, const std::string& name, const Distortion& 
   return cam;
 }
 
-void writeFile(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-}
+void writeFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 void expectSameCamera(const Camera& a, const Camera& b, double tol) {
   EXPECT_EQ(a.name(), b.name());
@@ -74,11 +70,9 @@ TEST(CameraIo, JsonRoundTrip) {
 TEST(CameraIo, JsonErrors) {
   const std::string dir = test::tempDir("camio_json");
   writeFile(dir + "/bad.json", "{\n  \"version\": 1,\n  \"cameras\": [ 1, ]\n}\n");
-  EXPECT_NE(inputErrorOf([&] { readCamerasJson(dir + "/bad.json"); }).find("bad.json:3:"),
-            std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readCamerasJson(dir + "/bad.json"); }).find("bad.json:3:"), std::string::npos);
   writeFile(dir + "/v2.json", R"({"version": 2, "cameras": []})");
-  EXPECT_NE(inputErrorOf([&] { readCamerasJson(dir + "/v2.json"); }).find("version 2"),
-            std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { readCamerasJson(dir + "/v2.json"); }).find("version 2"), std::string::npos);
   writeFile(dir + "/nofx.json",
             R"({"version": 1, "cameras": [{"name": "a", "width": 4, "height": 3,
                "K": {"fy": 1, "cx": 1, "cy": 1},
@@ -105,7 +99,8 @@ TEST(CameraIo, ProjectionMatrixListWithComments) {
   for (int k = 0; k < 12; ++k) text << P0(k / 4, k % 4) << (k == 11 ? "  # one line\n" : " ");
   text << "\n   # second camera as three rows, scaled by -3\n";
   const Matrix34d P1 = -3.0 * truth[1].projectionMatrix();
-  for (int r = 0; r < 3; ++r) text << P1(r, 0) << " " << P1(r, 1) << " " << P1(r, 2) << " " << P1(r, 3) << "\r\n";
+  for (int r = 0; r < 3; ++r)
+    text << P1(r, 0) << " " << P1(r, 1) << " " << P1(r, 2) << " " << P1(r, 3) << "\r\n";
   const Matrix34d P2 = 1e-3 * truth[2].projectionMatrix();
   for (int k = 0; k < 12; ++k) text << P2(k / 4, k % 4) << " ";
   text << "\n";
@@ -120,20 +115,23 @@ TEST(CameraIo, ProjectionMatrixListWithComments) {
 TEST(CameraIo, ProjectionMatrixErrors) {
   const std::string dir = test::tempDir("camio_perr");
   writeFile(dir + "/five.txt", "# c\n1 2 3 4 5\n");
-  EXPECT_NE(inputErrorOf([&] { readProjectionMatrices(dir + "/five.txt", 64, 48); })
-                .find("five.txt:2: expected 12 numbers"),
+  EXPECT_NE(inputErrorOf([&] {
+              readProjectionMatrices(dir + "/five.txt", 64, 48);
+            }).find("five.txt:2: expected 12 numbers"),
             std::string::npos);
   writeFile(dir + "/letters.txt", "1 0 0 0\n0 1 x 0\n0 0 1 1\n");
-  EXPECT_NE(inputErrorOf([&] { readProjectionMatrices(dir + "/letters.txt", 64, 48); })
-                .find("letters.txt:2: 'x'"),
-            std::string::npos);
+  EXPECT_NE(
+      inputErrorOf([&] { readProjectionMatrices(dir + "/letters.txt", 64, 48); }).find("letters.txt:2: 'x'"),
+      std::string::npos);
   writeFile(dir + "/partial.txt", "1 0 0 0 0 1 0 0 0 0 1 1\n1 0 0 0\n0 1 0 0\n");
-  EXPECT_NE(inputErrorOf([&] { readProjectionMatrices(dir + "/partial.txt", 64, 48); })
-                .find("partial.txt:2: camera 2 has only 2"),
+  EXPECT_NE(inputErrorOf([&] {
+              readProjectionMatrices(dir + "/partial.txt", 64, 48);
+            }).find("partial.txt:2: camera 2 has only 2"),
             std::string::npos);
   writeFile(dir + "/singular.txt", "\n1 2 3 4 2 4 6 8 0 0 1 1\n");
-  EXPECT_NE(inputErrorOf([&] { readProjectionMatrices(dir + "/singular.txt", 64, 48); })
-                .find("singular.txt:2: camera 1: projection matrix is singular"),
+  EXPECT_NE(inputErrorOf([&] {
+              readProjectionMatrices(dir + "/singular.txt", 64, 48);
+            }).find("singular.txt:2: camera 1: projection matrix is singular"),
             std::string::npos);
   writeFile(dir + "/empty.txt", "# nothing\n");
   EXPECT_THROW(readProjectionMatrices(dir + "/empty.txt", 64, 48), InputError);
@@ -153,33 +151,36 @@ TEST(CameraIo, MiddleburyWriteReadRoundTrip) {
   for (size_t i = 0; i < 2; ++i) expectSameCamera(cams[i], back[i], 1e-15);
 
   cams[0].setDistortion({0.1, 0, 0, 0, 0});
-  EXPECT_NE(inputErrorOf([&] { writeMiddleburyPar(path, cams); }).find("distortion"),
-            std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { writeMiddleburyPar(path, cams); }).find("distortion"), std::string::npos);
 }
 
 TEST(CameraIo, MiddleburyErrors) {
   const std::string dir = test::tempDir("camio_parerr");
-  const std::string good =
-      "x.png 100 0 50 0 100 40 0 0 1 1 0 0 0 1 0 0 0 1 0 0 1\n";
+  const std::string good = "x.png 100 0 50 0 100 40 0 0 1 1 0 0 0 1 0 0 0 1 0 0 1\n";
   writeFile(dir + "/count_par.txt", "3\n" + good + good);
-  EXPECT_NE(inputErrorOf([&] { readMiddleburyPar(dir + "/count_par.txt", 100, 80); })
-                .find("count_par.txt:1: the count line says 3 cameras but 2"),
+  EXPECT_NE(inputErrorOf([&] {
+              readMiddleburyPar(dir + "/count_par.txt", 100, 80);
+            }).find("count_par.txt:1: the count line says 3 cameras but 2"),
             std::string::npos);
   writeFile(dir + "/short_par.txt", "2\n" + good + "y.png 100 0 50 0 100 40 0 0 1 1 0 0\n");
-  EXPECT_NE(inputErrorOf([&] { readMiddleburyPar(dir + "/short_par.txt", 100, 80); })
-                .find("short_par.txt:3: expected 22 fields"),
+  EXPECT_NE(inputErrorOf([&] {
+              readMiddleburyPar(dir + "/short_par.txt", 100, 80);
+            }).find("short_par.txt:3: expected 22 fields"),
             std::string::npos);
   writeFile(dir + "/letters_par.txt", "1\nx.png 100 0 50 0 100 40 0 0 1 1 0 0 0 1 0 0 0 1 0 zero 1\n");
-  EXPECT_NE(inputErrorOf([&] { readMiddleburyPar(dir + "/letters_par.txt", 100, 80); })
-                .find("letters_par.txt:2: 'zero' (field 21) is not a finite number"),
+  EXPECT_NE(inputErrorOf([&] {
+              readMiddleburyPar(dir + "/letters_par.txt", 100, 80);
+            }).find("letters_par.txt:2: 'zero' (field 21) is not a finite number"),
             std::string::npos);
   writeFile(dir + "/nocount_par.txt", good);
-  EXPECT_NE(inputErrorOf([&] { readMiddleburyPar(dir + "/nocount_par.txt", 100, 80); })
-                .find("nocount_par.txt:1: the first line must be the camera count"),
+  EXPECT_NE(inputErrorOf([&] {
+              readMiddleburyPar(dir + "/nocount_par.txt", 100, 80);
+            }).find("nocount_par.txt:1: the first line must be the camera count"),
             std::string::npos);
   writeFile(dir + "/rot_par.txt", "1\nx.png 100 0 50 0 100 40 0 0 1 1 0 0 0 1 0 0 0 -1 0 0 1\n");
-  EXPECT_NE(inputErrorOf([&] { readMiddleburyPar(dir + "/rot_par.txt", 100, 80); })
-                .find("rot_par.txt:2: R is not a rotation"),
+  EXPECT_NE(inputErrorOf([&] {
+              readMiddleburyPar(dir + "/rot_par.txt", 100, 80);
+            }).find("rot_par.txt:2: R is not a rotation"),
             std::string::npos);
 }
 
@@ -199,8 +200,7 @@ TEST(CameraIo, MiddleburyDinoRing) {
   const Eigen::RowVector3d mean = C.colwise().mean();
   const Eigen::MatrixXd D = C.rowwise() - mean;
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(D, Eigen::ComputeThinV);
-  const Eigen::Vector3d e1 = svd.matrixV().col(0), e2 = svd.matrixV().col(1),
-                        normal = svd.matrixV().col(2);
+  const Eigen::Vector3d e1 = svd.matrixV().col(0), e2 = svd.matrixV().col(1), normal = svd.matrixV().col(2);
   // Algebraic (Kasa) circle fit in the plane: x^2 + y^2 = a x + b y + c.
   Eigen::MatrixXd A(16, 3);
   Eigen::VectorXd b(16);

@@ -1,5 +1,3 @@
-#include "vdbscan/io/dataset.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -9,6 +7,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/dataset.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/synth/mark_rig.h"
 
@@ -29,7 +28,8 @@ CameraSet ringCameras(int n, int width, int height) {
     K(0, 0) = K(1, 1) = 50 + i;
     K(0, 2) = (width - 1) / 2.0;
     K(1, 2) = (height - 1) / 2.0;
-    cams.push_back(Camera::lookAt(centre, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), K, width, height));
+    cams.push_back(
+        Camera::lookAt(centre, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY(), K, width, height));
   }
   return cams;
 }

@@ -1,11 +1,10 @@
-#include "vdbscan/io/image_io.h"
-
 #include <gtest/gtest.h>
 
 #include <fstream>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 namespace {
@@ -26,9 +25,7 @@ cv::Mat gradient(int w, int h, int type) {
   return m;
 }
 
-double maxDifference(const cv::Mat& a, const cv::Mat& b) {
-  return cv::norm(a, b, cv::NORM_INF);
-}
+double maxDifference(const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, cv::NORM_INF); }
 
 TEST(ImageIo, LosslessRoundTrips) {
   const std::string dir = test::tempDir("imageio");

@@ -1,7 +1,7 @@
 // The io module's private helpers (libvdbscan/src/io/io_internal.h).
-#include "../../libvdbscan/src/io/io_internal.h"
-
 #include <gtest/gtest.h>
+
+#include "../../libvdbscan/src/io/io_internal.h"
 
 namespace vdbscan::io_internal {
 namespace {
@@ -33,7 +33,8 @@ TEST(IoInternal, NumbersMustBeWholeTokens) {
   long long n = 0;
   EXPECT_TRUE(parseFiniteDouble("-1.5e3", &d));
   EXPECT_EQ(d, -1500);
-  for (const char* bad : {"3abc", "", "1e999", "nan", "inf", " 1"}) EXPECT_FALSE(parseFiniteDouble(bad, &d)) << bad;
+  for (const char* bad : {"3abc", "", "1e999", "nan", "inf", " 1"})
+    EXPECT_FALSE(parseFiniteDouble(bad, &d)) << bad;
   EXPECT_TRUE(parseInteger("721", 0, 1000, &n));
   EXPECT_EQ(n, 721);
   for (const char* bad : {"3abc", "1.5", "1001", "-1", "99999999999999999999"})

@@ -5,9 +5,9 @@
 #include <fstream>
 
 #include "support/test_support.h"
-#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/geometry/mesh.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
@@ -27,11 +27,13 @@ TEST(LaserIo, HokuyoLog) {
   EXPECT_DOUBLE_EQ(p.ranges[1], 2000);
   EXPECT_NEAR(p.angles[3], 0.75 * M_PI / 180.0, 1e-15);
   // Beam 1 at 0.25 degrees: r (cos, sin, 0).
-  EXPECT_NEAR((p.point(1) - 2000 * Eigen::Vector3d(std::cos(M_PI / 720), std::sin(M_PI / 720), 0)).norm(), 0, 1e-9);
+  EXPECT_NEAR((p.point(1) - 2000 * Eigen::Vector3d(std::cos(M_PI / 720), std::sin(M_PI / 720), 0)).norm(), 0,
+              1e-9);
   const LaserScan s = readLaserScan(dir + "/000_hokuyo.log");
   EXPECT_EQ(s.points_in_laser.size(), 3u);  // the 0 (no return) is left out
-  EXPECT_NE(test::inputErrorOf([&] { readHokuyoLog(write(dir, "bad.log", "1000\n12x\n")); }).find("bad.log:2"),
-            std::string::npos);
+  EXPECT_NE(
+      test::inputErrorOf([&] { readHokuyoLog(write(dir, "bad.log", "1000\n12x\n")); }).find("bad.log:2"),
+      std::string::npos);
   EXPECT_NE(test::inputErrorOf([&] { readHokuyoLog(write(dir, "neg.log", "1\n2\n-3\n")); }).find("neg.log:3"),
             std::string::npos);
   EXPECT_THROW(readHokuyoLog(dir + "/missing.log"), IoError);
@@ -42,8 +44,11 @@ TEST(LaserIo, PointFiles) {
   const auto xyz = readPointFile(write(dir, "a.xyz", "# scan\n1 2 3\n4 5 6 255 0 0\n\n"));
   ASSERT_EQ(xyz.size(), 2u);
   EXPECT_EQ(xyz[1], Eigen::Vector3d(4, 5, 6));
-  EXPECT_NE(test::inputErrorOf([&] { readPointFile(write(dir, "b.xyz", "1 2\n")); }).find("b.xyz:1"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { readLaserScan(write(dir, "c.csv", "1,2,3\n")); }).find("unknown scan extension"),
+  EXPECT_NE(test::inputErrorOf([&] { readPointFile(write(dir, "b.xyz", "1 2\n")); }).find("b.xyz:1"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              readLaserScan(write(dir, "c.csv", "1,2,3\n"));
+            }).find("unknown scan extension"),
             std::string::npos);
   Mesh m;
   m.vertices = {{1, 2, 3}, {-1, 0.5, 7}, {0, 0, 1}};
@@ -68,11 +73,13 @@ TEST(LaserIo, BouguetIntrinsics) {
   EXPECT_DOUBLE_EQ(c.distortion().p2, 0.00128);
   EXPECT_EQ(c.width(), 640);
   EXPECT_DOUBLE_EQ(readBouguetIntrinsics(path, 640, 480, true).cx(), 311.5318);
-  EXPECT_NE(test::inputErrorOf([&] { readBouguetIntrinsics(write(dir, "k.txt", "K = [1 0 0; 0 1 0];"), 640, 480); })
-                .find("K has 6 numbers"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              readBouguetIntrinsics(write(dir, "k.txt", "K = [1 0 0; 0 1 0];"), 640, 480);
+            }).find("K has 6 numbers"),
             std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { readBouguetIntrinsics(write(dir, "n.txt", "kc = [0 0 0 0 0];"), 640, 480); })
-                .find("n.txt: no 'K = [ ... ]'"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              readBouguetIntrinsics(write(dir, "n.txt", "kc = [0 0 0 0 0];"), 640, 480);
+            }).find("n.txt: no 'K = [ ... ]'"),
             std::string::npos);
 }
 

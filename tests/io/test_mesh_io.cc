@@ -1,5 +1,3 @@
-#include "vdbscan/io/mesh_io.h"
-
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -12,6 +10,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
 namespace {
@@ -52,7 +51,8 @@ Mesh attributedMesh() {
     m.colors.push_back({static_cast<std::uint8_t>(i * 7), static_cast<std::uint8_t>(255 - i),
                         static_cast<std::uint8_t>(i * 13)});
   }
-  for (std::size_t i = 0; i < m.triangles.size(); ++i) m.triangle_labels.push_back(static_cast<int>(i % 3) - 1);
+  for (std::size_t i = 0; i < m.triangles.size(); ++i)
+    m.triangle_labels.push_back(static_cast<int>(i % 3) - 1);
   Mesh cube = test::cubeMesh(0.7);
   cube.transform(Eigen::Affine3d(Eigen::Translation3d(4, 0, 0)));
   cube.normals.assign(8, Eigen::Vector3f(0, 0, 1));
@@ -375,9 +375,9 @@ TEST(MeshIo, MalformedPlyNamesFileLineAndProblem) {
   const Case cases[] = {
       {"0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", ":13: face 0: vertex index 3"},
       {"0 0 0\n1 0 0\n0 abc 0\n3 0 1 2\n", ":12: vertex 2: non-numeric token 'abc'"},
-      {"0 0 0\n1 0 0\n", "unexpected end of file"},  // a vertex and the face missing
+      {"0 0 0\n1 0 0\n", "unexpected end of file"},                     // a vertex and the face missing
       {"0 0 0\n1 0 0\n3 0 1 2\n", ":12: face 0: face has 2 vertices"},  // one vertex short
-      {"0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n", "face 0"},          // one vertex too many
+      {"0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n", "face 0"},              // one vertex too many
       {"0 0 0\n1 0 0\n0 1 0\n2 0 1\n", "face has 2 vertices"},
       {"0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n", "unexpected data after the last element"},
       {"0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n", "non-finite"},
@@ -399,7 +399,8 @@ TEST(MeshIo, MalformedPlyNamesFileLineAndProblem) {
   EXPECT_TRUE(contains(inputErrorOf(dir + "/noend.ply"), "no 'end_header'"));
   writeBytes(dir + "/type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n");
   EXPECT_TRUE(contains(inputErrorOf(dir + "/type.ply"), ":4: unknown PLY type 'quad'"));
-  writeBytes(dir + "/noxyz.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
+  writeBytes(dir + "/noxyz.ply",
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
   EXPECT_TRUE(contains(inputErrorOf(dir + "/noxyz.ply"), "x, y and z"));
   writeBytes(dir + "/empty.ply", "");
   EXPECT_TRUE(contains(inputErrorOf(dir + "/empty.ply"), "not a PLY file"));

@@ -1,16 +1,14 @@
 // OpenCV calibration files (io/opencv_calibration.h): what is written is what OpenCV's field
 // names say and reads back exactly; intrinsics from every camera file kind; image-pair lists.
-#include "vdbscan/io/opencv_calibration.h"
-
 #include <gtest/gtest.h>
 
-#include <opencv2/core/persistence.hpp>
-
 #include <fstream>
+#include <opencv2/core/persistence.hpp>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/opencv_calibration.h"
 
 namespace vdbscan {
 namespace {
@@ -108,7 +106,8 @@ TEST(OpenCvCalibration, IntrinsicsFromEveryCameraFile) {
   EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/k.ini"); }).find("k.ini"), std::string::npos);
   EXPECT_THROW(readIntrinsics(dir + "/absent.yml"), IoError);
   std::ofstream(dir + "/empty.yml") << "%YAML:1.0\n---\nimage_width: 640\n";
-  EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/empty.yml"); }).find("camera_matrix"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/empty.yml"); }).find("camera_matrix"),
+            std::string::npos);
 }
 
 TEST(OpenCvCalibration, ImageListErrors) {
@@ -118,12 +117,14 @@ TEST(OpenCvCalibration, ImageListErrors) {
     std::ofstream f(dir + "/pairs.txt");
     f << "a.png b.png\n";
   }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/pairs.txt"); }).find("pairs.txt"),
+            std::string::npos);
   {
     std::ofstream f(dir + "/none.yml");
     f << "%YAML:1.0\n---\nimages: [ a.png ]\n";
   }
-  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { readStereoImageList(dir + "/none.yml"); }).find("imagelist"),
+            std::string::npos);
   {
     std::ofstream f(dir + "/ok.yml");
     f << "%YAML:1.0\n---\nimagelist: [ l1.png, r1.png, /abs/l2.png, r2.png ]\n";

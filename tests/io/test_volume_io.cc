@@ -5,7 +5,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "support/test_support.h"
@@ -32,7 +31,6 @@ void expectInputErrorNaming(const std::string& path, const std::string& needle) 
   }
 }
 
-
 /// Values that fit every type: 0..119 with a sign pattern for signed types.
 std::vector<float> pattern(bool is_signed, double scale = 1.0) {
   std::vector<float> v(std::size_t(kDims.x() * kDims.y() * kDims.z()));
@@ -43,7 +41,8 @@ std::vector<float> pattern(bool is_signed, double scale = 1.0) {
   return v;
 }
 
-void expectGridEquals(const openvdb::FloatGrid::Ptr& grid, const std::vector<float>& values, double background) {
+void expectGridEquals(const openvdb::FloatGrid::Ptr& grid, const std::vector<float>& values,
+                      double background) {
   ASSERT_TRUE(grid);
   EXPECT_EQ(grid->getName(), "density");
   EXPECT_EQ(grid->getGridClass(), openvdb::GRID_FOG_VOLUME);
@@ -109,12 +108,15 @@ TEST(VolumeIo, RawTypeNames) {
 
 TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
   const std::string dir = test::tempDir("ct_raw");
-  struct Case { const char* name; bool is_signed; double scale; };
-  const Case cases[] = {{"int8", true, 1.0},        {"uint8", false, 2.0},
-                        {"int16le", true, 250.0},   {"int16be", true, 250.0},
-                        {"uint16le", false, 500.0}, {"uint16be", false, 500.0},
-                        {"int32le", true, 1e5},     {"int32be", true, 1e5},
-                        {"float32le", true, 0.37},  {"float32be", true, 0.37}};
+  struct Case {
+    const char* name;
+    bool is_signed;
+    double scale;
+  };
+  const Case cases[] = {{"int8", true, 1.0},      {"uint8", false, 2.0},      {"int16le", true, 250.0},
+                        {"int16be", true, 250.0}, {"uint16le", false, 500.0}, {"uint16be", false, 500.0},
+                        {"int32le", true, 1e5},   {"int32be", true, 1e5},     {"float32le", true, 0.37},
+                        {"float32be", true, 0.37}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
     VolumeReadOptions opt;
@@ -327,7 +329,8 @@ TEST(VolumeIo, NrrdMalformed) {
   EXPECT_THROW(readVolume(dir + "/sizes.nrrd"), InputError);
   write("type.nrrd", "NRRD0004\ntype: block\ndimension: 3\nsizes: 5 4 3\n", 120);
   expectInputErrorNaming(dir + "/type.nrrd", "type.nrrd:2");
-  write("nan.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nspacings: 1 nan 1\n", 120);
+  write("nan.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nspacings: 1 nan 1\n",
+        120);
   expectInputErrorNaming(dir + "/nan.nrrd", "nan.nrrd:6");
   write("dim.nrrd", "NRRD0004\ntype: short\ndimension: 3d\nsizes: 5 4 3\nendian: big\n", 120);
   expectInputErrorNaming(dir + "/dim.nrrd", "dim.nrrd:3");
@@ -405,7 +408,8 @@ TEST(VolumeIo, PngStackAndMultiPageTiff) {
   EXPECT_EQ(s.dims, openvdb::Coord(5, 4, 3));
   EXPECT_EQ(s.sample_type, "uint8");
   auto tacc = t->getConstAccessor();
-  for (int k = 0; k < 3; ++k) EXPECT_EQ(tacc.getValue(openvdb::Coord(4, 3, k)), float(pages[k].at<std::uint8_t>(3, 4)));
+  for (int k = 0; k < 3; ++k)
+    EXPECT_EQ(tacc.getValue(openvdb::Coord(4, 3, k)), float(pages[k].at<std::uint8_t>(3, 4)));
   // A slice of another size, then an undecodable one: errors naming the file.
   ASSERT_TRUE(cv::imwrite(dir + "/slice_2.png", cv::Mat(3, 5, CV_16U, cv::Scalar(7))));
   expectInputErrorNaming(dir, "slice_2.png");
@@ -469,7 +473,8 @@ TEST(VolumeIoData, DicomPhantom) {
   // median in [150, 1300) HU stands for it (measured 441; a separate small cluster near
   // 1400 HU is left out).
   std::uint64_t above = 0, seen = 0;
-  for (std::size_t b = 0; b < h.counts.size(); ++b) above += h.center(b) >= 150 && h.center(b) < 1300 ? h.counts[b] : 0;
+  for (std::size_t b = 0; b < h.counts.size(); ++b)
+    above += h.center(b) >= 150 && h.center(b) < 1300 ? h.counts[b] : 0;
   double bone = 0;
   for (std::size_t b = 0; b < h.counts.size(); ++b) {
     if (h.center(b) < 150 || h.center(b) >= 1300) continue;
@@ -513,7 +518,6 @@ std::string copyPhantom(const std::string& dir, const std::string& tag) {
   }
   return tmp;
 }
-
 
 /// Replaces the first occurrence of `from` by `to` (same length) in a file.
 void patchFile(const std::string& path, const std::string& from, const std::string& to) {
@@ -597,7 +601,8 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
       for (int j = 0; j < ps.dims.y(); ++j)
         for (int i = 0; i < ps.dims.x(); ++i) {
           const openvdb::Coord c(i, j, k);
-          const float want = type == SampleType::Float32 ? grid.tree().getValue(c) : std::round(grid.tree().getValue(c));
+          const float want =
+              type == SampleType::Float32 ? grid.tree().getValue(c) : std::round(grid.tree().getValue(c));
           if (acc.getValue(c) != want) ++mismatched;
         }
     EXPECT_EQ(mismatched, 0u) << toString(type);
@@ -605,7 +610,9 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
       EXPECT_EQ(g.activeVoxelCount(), grid.activeVoxelCount());
     }
   }
-  EXPECT_NE(test::inputErrorOf([&] { writeNrrdVolume(dir + "/bad.nrrd", grid, openvdb::Coord(0, 4, 4)); }).find("dims"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              writeNrrdVolume(dir + "/bad.nrrd", grid, openvdb::Coord(0, 4, 4));
+            }).find("dims"),
             std::string::npos);
 }
 

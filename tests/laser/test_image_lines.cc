@@ -3,9 +3,8 @@
 // lens distortion. Ground truth: the quadrilateral's edges in normalised camera coordinates.
 #include <gtest/gtest.h>
 
-#include <random>
-
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "support/test_support.h"
 #include "vdbscan/laser/image_lines.h"
@@ -22,9 +21,7 @@ Camera camera(double k1) {
 }
 
 /// The quadrilateral, counter-clockwise, in normalised coordinates.
-std::vector<Eigen::Vector2d> quad() {
-  return {{-0.32, -0.20}, {0.30, -0.26}, {0.36, 0.24}, {-0.28, 0.21}};
-}
+std::vector<Eigen::Vector2d> quad() { return {{-0.32, -0.20}, {0.30, -0.26}, {0.36, 0.24}, {-0.28, 0.21}}; }
 
 bool inside(const std::vector<Eigen::Vector2d>& q, const Eigen::Vector2d& p) {
   for (std::size_t i = 0; i < q.size(); ++i) {
@@ -74,7 +71,8 @@ double edgeError(const std::vector<ImageLine>& lines, int k, double f) {
   for (const auto& l : lines) {
     const Eigen::Vector2d n = l.line_normalised.head<2>();
     if (std::abs(n.dot(d)) > std::sin(M_PI / 180.0)) continue;
-    const double e = std::max(std::abs(n.dot(a) + l.line_normalised.z()), std::abs(n.dot(b) + l.line_normalised.z())) * f;
+    const double e =
+        std::max(std::abs(n.dot(a) + l.line_normalised.z()), std::abs(n.dot(b) + l.line_normalised.z())) * f;
     best = std::min(best, e);
   }
   return best;
@@ -133,13 +131,17 @@ TEST(ImageLines, PlaneThroughTheCentre) {
   const auto lines = detectImageLines(img, cam);
   ASSERT_FALSE(lines.empty());
   const PlaneConstraint p = lines[0].plane();
-  EXPECT_NEAR(p.normal_in_cam.dot(Eigen::Vector3d(lines[0].start_normalised.x(), lines[0].start_normalised.y(), 1)), 0, 1e-9);
+  EXPECT_NEAR(
+      p.normal_in_cam.dot(Eigen::Vector3d(lines[0].start_normalised.x(), lines[0].start_normalised.y(), 1)),
+      0, 1e-9);
   EXPECT_NEAR(p.normal_in_cam.norm(), 1.0, 1e-12);
 }
 
 TEST(ImageLines, BadInput) {
   const Camera cam = camera(0.0);
-  EXPECT_NE(test::inputErrorOf([&] { detectImageLines(cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)), cam); }).find("10x10"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              detectImageLines(cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)), cam);
+            }).find("10x10"),
             std::string::npos);
   ImageLineOptions o;
   o.band_px = 0;

@@ -6,8 +6,8 @@
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
-#include "vdbscan/laser/laser_board.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/laser/laser_board.h"
 
 namespace vdbscan {
 namespace {
@@ -89,7 +89,8 @@ TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
     try {
       const BoardLaserResult r = calibrateWithBoard(t.scans, t.images, t.camera, options());
       if (r.summary.degenerate) continue;
-      EXPECT_GT(r.summary.final_rms, 1.4 * right.summary.final_rms) << "offset " << offset << ": " << r.briefReport();
+      EXPECT_GT(r.summary.final_rms, 1.4 * right.summary.final_rms)
+          << "offset " << offset << ": " << r.briefReport();
       EXPECT_LT(r.summary.constraints, right.summary.constraints / 2) << "offset " << offset;
       EXPECT_LT(r.fraction_inside, right.fraction_inside - 0.2) << "offset " << offset;
     } catch (const InputError& e) {
@@ -117,7 +118,9 @@ TEST(LaserBoard, TapasFromPointFilesWithAGuess) {
     files.push_back(readLaserScan(tmp + "/" + s.name + ".xyz"));
   }
   BoardLaserOptions o = options();
-  EXPECT_NE(test::inputErrorOf([&] { calibrateWithBoard(files, t.images, t.camera, o); }).find("needs an initial guess"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              calibrateWithBoard(files, t.images, t.camera, o);
+            }).find("needs an initial guess"),
             std::string::npos);
   o.calibration.use_initial_guess = true;
   o.calibration.initial_cam_from_laser.linear() =
@@ -126,16 +129,21 @@ TEST(LaserBoard, TapasFromPointFilesWithAGuess) {
   const BoardLaserResult pts = calibrateWithBoard(files, t.images, t.camera, o);
   EXPECT_NEAR(pts.summary.constraints, logs.summary.constraints, 5);
   EXPECT_LT(rotationErrorDeg(logs.summary.cam_from_laser, pts.summary.cam_from_laser), 0.05);
-  EXPECT_LT((logs.summary.cam_from_laser.translation() - pts.summary.cam_from_laser.translation()).norm(), 0.5);
+  EXPECT_LT((logs.summary.cam_from_laser.translation() - pts.summary.cam_from_laser.translation()).norm(),
+            0.5);
   EXPECT_GT(pts.fraction_inside, 0.75);
 }
 
 TEST(LaserBoard, BadInput) {
-  EXPECT_NE(test::inputErrorOf([] { calibrateWithBoard({LaserScan{}}, {}, Camera(), options()); }).find("1 scans but 0 images"),
+  EXPECT_NE(test::inputErrorOf([] {
+              calibrateWithBoard({LaserScan{}}, {}, Camera(), options());
+            }).find("1 scans but 0 images"),
             std::string::npos);
   LaserScan pts;  // a point file without a guess
   pts.path = "cloud.xyz";
-  EXPECT_NE(test::inputErrorOf([&] { calibrateWithBoard({pts}, {"a.png"}, Camera(), options()); }).find("cloud.xyz"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              calibrateWithBoard({pts}, {"a.png"}, Camera(), options());
+            }).find("cloud.xyz"),
             std::string::npos);
 }
 

@@ -181,13 +181,15 @@ TEST(LaserCamera, RobustLossResistsWrongCorrespondences) {
   const auto sp = solve(scene.constraints, plain);
   const auto sr = solve(scene.constraints, robust);
   const Eigen::Isometry3d& T = scene.cam_from_laser;
-  const double clean_rot = rotationErrorDeg(T, clean.cam_from_laser), clean_tr = translationErrorPercent(T, clean.cam_from_laser);
+  const double clean_rot = rotationErrorDeg(T, clean.cam_from_laser),
+               clean_tr = translationErrorPercent(T, clean.cam_from_laser);
   EXPECT_LT(rotationErrorDeg(T, sr.cam_from_laser), 1.5 * clean_rot + 0.05);
   EXPECT_LT(translationErrorPercent(T, sr.cam_from_laser), 1.5 * clean_tr + 0.5);
   EXPECT_GT(rotationErrorDeg(T, sp.cam_from_laser), 2.0 * rotationErrorDeg(T, sr.cam_from_laser));
-  EXPECT_GT(translationErrorPercent(T, sp.cam_from_laser), 2.0 * translationErrorPercent(T, sr.cam_from_laser));
-  std::printf("clean %.3f deg %.2f %%, cauchy %.3f deg %.2f %%, plain %.3f deg %.2f %%\n", clean_rot, clean_tr,
-              rotationErrorDeg(T, sr.cam_from_laser), translationErrorPercent(T, sr.cam_from_laser),
+  EXPECT_GT(translationErrorPercent(T, sp.cam_from_laser),
+            2.0 * translationErrorPercent(T, sr.cam_from_laser));
+  std::printf("clean %.3f deg %.2f %%, cauchy %.3f deg %.2f %%, plain %.3f deg %.2f %%\n", clean_rot,
+              clean_tr, rotationErrorDeg(T, sr.cam_from_laser), translationErrorPercent(T, sr.cam_from_laser),
               rotationErrorDeg(T, sp.cam_from_laser), translationErrorPercent(T, sp.cam_from_laser));
 }
 
@@ -197,21 +199,21 @@ TEST(LaserCamera, ParallelLinesAreReportedDegenerate) {
   // weak direction), while random lines at the same noise are not flagged.
   for (double noise : {0.0, 3.0})
     for (unsigned seed = 0; seed < 10; ++seed) {
-    std::mt19937 rng(60 + seed);
-    LineSceneOptions so;
-    so.parallel = true;
-    so.image_noise_px = noise;
-    const LineScene scene = simulateLineScene(so, rng);
-    LaserCalibrationOptions opt;
-    opt.use_initial_guess = true;  // the closed form has no unique null vector either
-    opt.initial_cam_from_laser = scene.cam_from_laser;
-    const auto s = solve(scene.constraints, opt);
-    EXPECT_TRUE(s.degenerate) << "noise " << noise << " rcond " << s.rcond;
-    EXPECT_NE(s.degeneracy.find("translation"), std::string::npos) << s.degeneracy;
-    EXPECT_FALSE(s.covariance_ok);
-    so.parallel = false;
-    const auto r = solve(simulateLineScene(so, rng).constraints);
-    EXPECT_FALSE(r.degenerate) << "noise " << noise << " rcond " << r.rcond;
+      std::mt19937 rng(60 + seed);
+      LineSceneOptions so;
+      so.parallel = true;
+      so.image_noise_px = noise;
+      const LineScene scene = simulateLineScene(so, rng);
+      LaserCalibrationOptions opt;
+      opt.use_initial_guess = true;  // the closed form has no unique null vector either
+      opt.initial_cam_from_laser = scene.cam_from_laser;
+      const auto s = solve(scene.constraints, opt);
+      EXPECT_TRUE(s.degenerate) << "noise " << noise << " rcond " << s.rcond;
+      EXPECT_NE(s.degeneracy.find("translation"), std::string::npos) << s.degeneracy;
+      EXPECT_FALSE(s.covariance_ok);
+      so.parallel = false;
+      const auto r = solve(simulateLineScene(so, rng).constraints);
+      EXPECT_FALSE(r.degenerate) << "noise " << noise << " rcond " << r.rcond;
     }
 }
 
@@ -222,12 +224,10 @@ TEST(LaserCamera, TooFewConstraintsIsAnInputError) {
   const LineScene scene = simulateLineScene(so, rng);
   LaserCalibrationOptions opt;
   opt.use_initial_guess = true;
-  EXPECT_NE(test::inputErrorOf([&] { solve(scene.constraints, opt); }).find("at least 6"),
-            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { solve(scene.constraints, opt); }).find("at least 6"), std::string::npos);
   so.lines = 7;  // enough for LM from a guess, not for the closed form (needs 8 in a plane)
   const LineScene seven = simulateLineScene(so, rng);
-  EXPECT_NE(test::inputErrorOf([&] { solve(seven.constraints); }).find("initial guess"),
-            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { solve(seven.constraints); }).find("initial guess"), std::string::npos);
   opt.initial_cam_from_laser = seven.cam_from_laser;
   EXPECT_LT(rotationErrorDeg(seven.cam_from_laser, calibrateLaserCamera(seven.constraints, opt)), 1e-6);
 }
@@ -311,8 +311,9 @@ TEST(LaserCamera, CorrespondencesFromAGuess) {
   }
   PlaneConstraint off;
   off.offset = 3;
-  EXPECT_NE(test::inputErrorOf([&] { matchPointsToPlanes({off}, {Eigen::Vector3d(1, 0, 0)}, Eigen::Isometry3d::Identity()); })
-                .find("camera centre"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              matchPointsToPlanes({off}, {Eigen::Vector3d(1, 0, 0)}, Eigen::Isometry3d::Identity());
+            }).find("camera centre"),
             std::string::npos);
 }
 

@@ -3,9 +3,8 @@
 // degrees in 0.25 degree steps) with Gaussian range noise.
 #include <gtest/gtest.h>
 
-#include <random>
-
 #include <Eigen/LU>
+#include <random>
 
 #include "support/test_support.h"
 #include "vdbscan/laser/laser_profile.h"
@@ -121,7 +120,8 @@ TEST(LaserProfile, SegmentsLieOnTheTrueLines) {
     double cos2 = 0;
     const Eigen::Vector3d normal(-s.direction.y(), s.direction.x(), 0);
     for (int i : s.beams) cos2 += std::pow(normal.dot(p.point(i).normalized()), 2) / s.beams.size();
-    EXPECT_NEAR(s.rms, 10.0 * std::sqrt(cos2), 2.5 * std::sqrt(cos2)) << "segment " << s.first << ".." << s.last;
+    EXPECT_NEAR(s.rms, 10.0 * std::sqrt(cos2), 2.5 * std::sqrt(cos2))
+        << "segment " << s.first << ".." << s.last;
     EXPECT_GT(s.inliers, 0.9 * (s.last - s.first + 1));
   }
   // Both corners are refined to the meeting point of their neighbouring segments.

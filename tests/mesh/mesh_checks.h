@@ -16,17 +16,17 @@
 namespace vdbscan::test {
 
 struct TopologyReport {
-  bool closed = false;            ///< every edge has exactly two faces
-  bool oriented = false;          ///< every directed edge occurs once (neighbours agree)
-  bool vertex_manifold = false;   ///< the faces around every vertex form one disc (one cycle)
-  bool no_degenerate = false;     ///< no face repeats a vertex; every vertex is used
-  long long boundary_edges = 0;   ///< edges with one face
+  bool closed = false;              ///< every edge has exactly two faces
+  bool oriented = false;            ///< every directed edge occurs once (neighbours agree)
+  bool vertex_manifold = false;     ///< the faces around every vertex form one disc (one cycle)
+  bool no_degenerate = false;       ///< no face repeats a vertex; every vertex is used
+  long long boundary_edges = 0;     ///< edges with one face
   long long nonmanifold_edges = 0;  ///< edges with three or more faces
   long long bad_vertices = 0;
   int components = 0;
-  long long euler = 0;            ///< V - E + F
-  int genus = -1;                 ///< sum over components, when closed and manifold
-  std::string problem;            ///< first problem found, for the failure message
+  long long euler = 0;  ///< V - E + F
+  int genus = -1;       ///< sum over components, when closed and manifold
+  std::string problem;  ///< first problem found, for the failure message
   bool ok() const { return closed && oriented && vertex_manifold && no_degenerate; }
 };
 
@@ -80,7 +80,8 @@ inline TopologyReport checkTopology(const Mesh& m) {
   for (const auto& [e, c] : undirected) {
     if (c == 1) r.boundary_edges++;
     if (c > 2) r.nonmanifold_edges++;
-    if (c == 2 && !(directed.count({e.first, e.second}) && directed.count({e.second, e.first}))) r.oriented = false;
+    if (c == 2 && !(directed.count({e.first, e.second}) && directed.count({e.second, e.first})))
+      r.oriented = false;
   }
   r.closed = r.boundary_edges == 0 && r.nonmanifold_edges == 0;
   if (!r.closed && r.problem.empty()) {
@@ -129,7 +130,8 @@ inline TopologyReport checkTopology(const Mesh& m) {
   std::iota(parent.begin(), parent.end(), 0);
   auto find = [&](int x) {
     while (parent[static_cast<std::size_t>(x)] != x) {
-      parent[static_cast<std::size_t>(x)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(x)])];
+      parent[static_cast<std::size_t>(x)] =
+          parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(x)])];
       x = parent[static_cast<std::size_t>(x)];
     }
     return x;
@@ -165,7 +167,9 @@ inline double enclosedVolumeOf(const Mesh& m) {
   for (const auto& f : facesOf(m)) {
     const Eigen::Vector3d& p0 = m.vertices[static_cast<std::size_t>(f[0])];
     for (std::size_t i = 1; i + 1 < f.size(); ++i) {
-      v += p0.dot(m.vertices[static_cast<std::size_t>(f[i])].cross(m.vertices[static_cast<std::size_t>(f[i + 1])])) / 6.0;
+      v += p0.dot(m.vertices[static_cast<std::size_t>(f[i])].cross(
+               m.vertices[static_cast<std::size_t>(f[i + 1])])) /
+           6.0;
     }
   }
   return v;

@@ -1,5 +1,3 @@
-#include "vdbscan/mesh/dual_marching_cubes.h"
-
 #include <gtest/gtest.h>
 #include <openvdb/tools/LevelSetSphere.h>
 
@@ -9,6 +7,7 @@
 #include "mesh/mesh_checks.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
 
 namespace vdbscan {
 namespace {
@@ -150,8 +149,8 @@ TEST(DualMarchingCubes, ThousandRandomGridsAreClosedManifolds) {
 
 TEST(DualMarchingCubes, SphereAreaAndVolumeWithinHalfPercent) {
   const double r = 50.0;
-  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(float(r), openvdb::Vec3f(0.3f, -0.2f, 0.1f),
-                                                                         1.0f, 3.0f);
+  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+      float(r), openvdb::Vec3f(0.3f, -0.2f, 0.1f), 1.0f, 3.0f);
   const double area = 4 * M_PI * r * r, volume = 4.0 / 3.0 * M_PI * r * r * r;
   for (bool sharp : {false, true}) {
     MesherOptions o;
@@ -165,8 +164,9 @@ TEST(DualMarchingCubes, SphereAreaAndVolumeWithinHalfPercent) {
     const double a = test::surfaceAreaOf(m), v = test::enclosedVolumeOf(m);
     EXPECT_NEAR(a / area, 1.0, 0.005) << "sharp " << sharp;
     EXPECT_NEAR(v / volume, 1.0, 0.005) << "sharp " << sharp;
-    std::cout << "[ sphere r=50 ] sharp=" << sharp << " area error " << 100 * (a / area - 1) << " %, volume error "
-              << 100 * (v / volume - 1) << " %, " << s.cells << " cells, " << s.quads << " quads\n";
+    std::cout << "[ sphere r=50 ] sharp=" << sharp << " area error " << 100 * (a / area - 1)
+              << " %, volume error " << 100 * (v / volume - 1) << " %, " << s.cells << " cells, " << s.quads
+              << " quads\n";
     EXPECT_EQ(s.toJson()["cells"], s.cells);
     // Normals point outwards.
     ASSERT_EQ(m.normals.size(), m.vertices.size());
@@ -211,7 +211,8 @@ TEST(DualMarchingCubes, TorusHasGenusOne) {
 }
 
 TEST(DualMarchingCubes, OneAndTwoThreadsGiveIdenticalMeshes) {
-  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+  auto sphere =
+      openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
   for (bool sharp : {false, true}) {
     MesherOptions o1, o2;
     o1.parallelism.threads = 1;
@@ -423,7 +424,8 @@ TEST(DualMarchingCubes, ProgressCancels) {
   struct Stop : Progress {
     bool update(double) override { return false; }
   } stop;
-  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0.0f), 1.0f, 3.0f);
+  auto sphere =
+      openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0.0f), 1.0f, 3.0f);
   EXPECT_THROW(meshGrid(*sphere, {}, nullptr, &stop), Cancelled);
 }
 

@@ -39,7 +39,8 @@ TEST(MarchingCubes, RandomFieldsGiveClosedManifoldSurfaces) {
     const Mesh m = marchingCubes(*g, o, &s);
     EXPECT_GT(s.ambiguous_faces, 500u);
     const test::TopologyReport t = test::checkTopology(m);
-    EXPECT_TRUE(t.closed) << t.problem << " boundary " << t.boundary_edges << " nonmanifold " << t.nonmanifold_edges;
+    EXPECT_TRUE(t.closed) << t.problem << " boundary " << t.boundary_edges << " nonmanifold "
+                          << t.nonmanifold_edges;
     EXPECT_TRUE(t.oriented) << t.problem;
     EXPECT_TRUE(t.vertex_manifold) << t.problem;
     // Outward faces enclose a positive volume: half the samples are inside.
@@ -92,8 +93,8 @@ TEST(MarchingCubes, SphereAreaAndVolume) {
   double worst = 0;
   for (const auto& v : m.vertices) worst = std::max(worst, std::abs(v.norm() - R));
   EXPECT_LT(worst, 0.028);  // h^2 / (2 R) for the 0.75 slices (the run: 0.007)
-  std::printf("sphere: area %.5f, volume %.5f of analytic; worst radial error %.4f\n", area / (4 * M_PI * R * R),
-              volume / (4.0 / 3.0 * M_PI * R * R * R), worst);
+  std::printf("sphere: area %.5f, volume %.5f of analytic; worst radial error %.4f\n",
+              area / (4 * M_PI * R * R), volume / (4.0 / 3.0 * M_PI * R * R * R), worst);
 }
 
 TEST(MarchingCubes, BackgroundInsideIsRejected) {

@@ -46,8 +46,10 @@ openvdb::FloatGrid::Ptr boxGrid(const OrientedBox& box, double voxel, float band
   grid->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
   grid->setGridClass(openvdb::GRID_LEVEL_SET);
   const double r = box.half.norm() + (band_voxels + 2) * voxel;
-  const Coord lo = grid->transform().worldToIndexCellCentered(openvdb::Vec3d(box.centre.x() - r, box.centre.y() - r, box.centre.z() - r));
-  const Coord hi = grid->transform().worldToIndexCellCentered(openvdb::Vec3d(box.centre.x() + r, box.centre.y() + r, box.centre.z() + r));
+  const Coord lo = grid->transform().worldToIndexCellCentered(
+      openvdb::Vec3d(box.centre.x() - r, box.centre.y() - r, box.centre.z() - r));
+  const Coord hi = grid->transform().worldToIndexCellCentered(
+      openvdb::Vec3d(box.centre.x() + r, box.centre.y() + r, box.centre.z() + r));
   auto acc = grid->getAccessor();
   const float band = float(band_voxels * voxel);
   for (int z = lo.z(); z <= hi.z(); ++z)
@@ -70,8 +72,8 @@ double median(std::vector<double> v) {
 // holding the vertex; every placement here keeps the vertex in its cell) has its centre within
 // `near` of an edge or corner of the box: the cells the feature passes through. There must be
 // such vertices (`what` names the mesh in the failure).
-double featureError(const std::vector<Eigen::Vector3d>& vertices, const OrientedBox& box, double voxel, double near,
-                    const std::string& what) {
+double featureError(const std::vector<Eigen::Vector3d>& vertices, const OrientedBox& box, double voxel,
+                    double near, const std::string& what) {
   std::vector<double> d;
   for (const auto& v : vertices) {
     const Eigen::Vector3d centre = ((v / voxel).array().floor() + 0.5).matrix() * voxel;
@@ -107,9 +109,11 @@ FeatureResult compare(const OrientedBox& box, double voxel, const std::string& n
   // Volume of the sharp mesh against the exact one.
   const double volume = 8 * box.half.prod();
   const double vs = test::enclosedVolumeOf(ms), vp = test::enclosedVolumeOf(mp);
-  std::cout << "[ " << name << " ] median distance to the surface of the vertices in cells on an edge, in voxels: plain "
-            << r.plain << ", sharp " << r.sharp << ", OpenVDB volumeToMesh " << r.openvdb << "; volume error plain "
-            << 100 * (vp / volume - 1) << " %, sharp " << 100 * (vs / volume - 1) << " %\n";
+  std::cout << "[ " << name
+            << " ] median distance to the surface of the vertices in cells on an edge, in voxels: plain "
+            << r.plain << ", sharp " << r.sharp << ", OpenVDB volumeToMesh " << r.openvdb
+            << "; volume error plain " << 100 * (vp / volume - 1) << " %, sharp " << 100 * (vs / volume - 1)
+            << " %\n";
   // The QEF keeps edges and corners: less volume lost than by centroid placement.
   EXPECT_LT(std::abs(vs / volume - 1) * 2, std::abs(vp / volume - 1)) << name;
   return r;

@@ -1,7 +1,5 @@
 // Marks: ellipse fit, detection with sub-pixel centres on rendered images (ground truth: the
 // exact image ellipse of each disc), epipolar matching with ambiguities.
-#include "vdbscan/multiview/marks.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,17 +7,18 @@
 #include <random>
 
 #include "support/test_support.h"
-#include "vdbscan/synth/mark_rig.h"
-#include "vdbscan/io/camera_io.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/multiview/marks.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
 namespace {
 
-std::vector<Eigen::Vector2d> ellipsePoints(const Eigen::Vector2d& c, double a, double b, double angle, double from,
-                                           double to, int n) {
+std::vector<Eigen::Vector2d> ellipsePoints(const Eigen::Vector2d& c, double a, double b, double angle,
+                                           double from, double to, int n) {
   std::vector<Eigen::Vector2d> pts;
   for (int k = 0; k < n; ++k) {
     const double t = from + (to - from) * k / (n - 1);
@@ -132,7 +131,8 @@ TEST(Marks, EpipolarMatchingWithAmbiguities) {
     std::iota(order.begin(), order.end(), 0);
     std::shuffle(order.begin(), order.end(), rng);
     for (int p : order) {
-      obs[v].push_back(cams[v].project(pts[static_cast<size_t>(p)]) + Eigen::Vector2d(noise(rng), noise(rng)));
+      obs[v].push_back(cams[v].project(pts[static_cast<size_t>(p)]) +
+                       Eigen::Vector2d(noise(rng), noise(rng)));
       truth[v].push_back(p);
     }
   }
@@ -154,7 +154,8 @@ TEST(Marks, EpipolarMatchingWithAmbiguities) {
   MatchSummary sum2;
   const auto tracks2 = matchAcrossViews(two, {obs[0], obs[1]}, {}, &sum2);
   for (const MarkTrack& t : tracks2)
-    EXPECT_EQ(truth[0][static_cast<size_t>(t.marks[0])], truth[1][static_cast<size_t>(t.marks[1])]) << "wrong match";
+    EXPECT_EQ(truth[0][static_cast<size_t>(t.marks[0])], truth[1][static_cast<size_t>(t.marks[1])])
+        << "wrong match";
   EXPECT_LE(static_cast<int>(tracks2.size()), 28 - 6);
   EXPECT_GE(sum2.ambiguous, 3) << sum2.briefReport();
 }

@@ -1,14 +1,13 @@
 // The mark-measurement pipeline (multiview/measure_marks.h) on a rendered image of the
 // simulated mirror rig (synth/mark_rig.h): every mark found in all four views, triangulated
 // against the target's exact centres, the pair of views chosen, serial == parallel.
-#include "vdbscan/multiview/measure_marks.h"
-
 #include <gtest/gtest.h>
 
 #include <cstdio>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
@@ -32,12 +31,14 @@ TEST(MeasureMarks, MirrorRigMarksFromOneImage) {
     double best = 1e9;
     Eigen::Vector3d truth = Eigen::Vector3d::Zero();
     for (const auto& c : target.centers_in_world)
-      if ((c - p.all_views.point_in_world).norm() < best) best = (c - p.all_views.point_in_world).norm(), truth = c;
+      if ((c - p.all_views.point_in_world).norm() < best)
+        best = (c - p.all_views.point_in_world).norm(), truth = c;
     worst_all = std::max(worst_all, best);
     ASSERT_TRUE(p.in_best_pair);
     worst_pair = std::max(worst_pair, (p.best_pair.point_in_world - truth).norm());
   }
-  std::printf("%s\nworst error: all views %.4f mm, best pair %.4f mm\n", m.briefReport().c_str(), worst_all, worst_pair);
+  std::printf("%s\nworst error: all views %.4f mm, best pair %.4f mm\n", m.briefReport().c_str(), worst_all,
+              worst_pair);
   EXPECT_LT(worst_all, 0.02);
   EXPECT_LT(worst_pair, 0.03);
   // Adjacent views of the rig (90 degrees apart in azimuth, 50 degrees elevation) meet at
@@ -73,9 +74,11 @@ TEST(MeasureMarks, SerialEqualsParallelAndReportsItself) {
 TEST(MeasureMarks, BadInput) {
   const std::vector<View> views = mirrorRigViews(64, 48, 50);
   const cv::Mat img(48, 64, CV_8U, cv::Scalar(200));
-  EXPECT_NE(test::inputErrorOf([&] { measureMarks(views, {img}); }).find("4 views for 1 images"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { measureMarks(views, std::vector<cv::Mat>(4, cv::Mat(40, 64, CV_8U))); })
-                .find("64x40 image"),
+  EXPECT_NE(test::inputErrorOf([&] { measureMarks(views, {img}); }).find("4 views for 1 images"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              measureMarks(views, std::vector<cv::Mat>(4, cv::Mat(40, 64, CV_8U)));
+            }).find("64x40 image"),
             std::string::npos);
   MarkMeasurementOptions bad;
   bad.max_rms_px = 0;

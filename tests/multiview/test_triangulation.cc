@@ -1,19 +1,17 @@
 // Triangulation: exactness without noise, the covariance against Monte-Carlo spread, two views
 // against four, serial == parallel, and OpenCV's stereo sample calibrated by the project.
-#include "vdbscan/multiview/triangulation.h"
-
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <random>
 
-#include <Eigen/Eigenvalues>
-
 #include "support/test_support.h"
 #include "vdbscan/calib/board.h"
-#include "vdbscan/synth/mark_rig.h"
 #include "vdbscan/calib/stereo.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/multiview/triangulation.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
 namespace {
@@ -68,7 +66,8 @@ TEST(Triangulation, CovarianceMatchesTheSpreadAndFourViewsBeatTwo) {
     Eigen::Matrix3d predicted = Eigen::Matrix3d::Zero();
     for (int t = 0; t < kTrials; ++t) {
       std::vector<Eigen::Vector2d> px;
-      for (int i = 0; i < n; ++i) px.push_back(cams[static_cast<size_t>(i)].project(X) + Eigen::Vector2d(noise(rng), noise(rng)));
+      for (int i = 0; i < n; ++i)
+        px.push_back(cams[static_cast<size_t>(i)].project(X) + Eigen::Vector2d(noise(rng), noise(rng)));
       const TriangulatedPoint p = triangulatePoint(pointers(cams, n), px, opt);
       ASSERT_TRUE(p.covariance_ok);
       scatter += (p.point_in_world - X) * (p.point_in_world - X).transpose();
@@ -77,8 +76,8 @@ TEST(Triangulation, CovarianceMatchesTheSpreadAndFourViewsBeatTwo) {
     }
     trace_obs[which] = scatter.trace() / kTrials;
     trace_pred[which] = predicted.trace() / kTrials;
-    std::printf("%d views: predicted rms %.4f mm, observed %.4f mm, DLT %.4f mm\n", n, std::sqrt(trace_pred[which]),
-                std::sqrt(trace_obs[which]), std::sqrt(dlt_mse[which]));
+    std::printf("%d views: predicted rms %.4f mm, observed %.4f mm, DLT %.4f mm\n", n,
+                std::sqrt(trace_pred[which]), std::sqrt(trace_obs[which]), std::sqrt(dlt_mse[which]));
     EXPECT_GT(trace_obs[which] / trace_pred[which], 0.9);
     EXPECT_LT(trace_obs[which] / trace_pred[which], 1.1);
     // The refined point is the maximum-likelihood estimate: not worse than the DLT (2 %
@@ -137,9 +136,13 @@ TEST(Triangulation, CancelledThroughProgress) {
 
 TEST(Triangulation, BadInput) {
   const CameraSet cams = rigCameras();
-  EXPECT_NE(test::inputErrorOf([&] { triangulateDLT(pointers(cams, 1), {{0, 0}}); }).find("at least 2 views"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              triangulateDLT(pointers(cams, 1), {{0, 0}});
+            }).find("at least 2 views"),
             std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { triangulateDLT(pointers(cams, 2), {{0, 0}}); }).find("2 cameras for 1"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              triangulateDLT(pointers(cams, 2), {{0, 0}});
+            }).find("2 cameras for 1"),
             std::string::npos);
   PointObservations o;
   o.views = {0, 7};
@@ -191,8 +194,12 @@ TEST(Triangulation, OpenCvStereoSampleCalibratedByTheProject) {
     for (int j = 0; j < board.rows; ++j)
       for (int i = 0; i < board.cols; ++i) {
         const auto& X = pts[static_cast<size_t>(j * board.cols + i)].point_in_world;
-        if (i + 1 < board.cols) sum_rel += (pts[static_cast<size_t>(j * board.cols + i + 1)].point_in_world - X).norm(), ++neighbours;
-        if (j + 1 < board.rows) sum_rel += (pts[static_cast<size_t>((j + 1) * board.cols + i)].point_in_world - X).norm(), ++neighbours;
+        if (i + 1 < board.cols)
+          sum_rel += (pts[static_cast<size_t>(j * board.cols + i + 1)].point_in_world - X).norm(),
+              ++neighbours;
+        if (j + 1 < board.rows)
+          sum_rel += (pts[static_cast<size_t>((j + 1) * board.cols + i)].point_in_world - X).norm(),
+              ++neighbours;
       }
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const auto& t : pts) mean += t.point_in_world;
@@ -212,10 +219,12 @@ TEST(Triangulation, OpenCvStereoSampleCalibratedByTheProject) {
   }
   ASSERT_GE(pairs, 10);
   const double mean_distance = sum_rel / neighbours, diagonal = std::hypot(8.0, 5.0);
-  std::printf("%d pairs, baseline %.3f squares, mean neighbour distance %.5f squares; off-plane: worst board RMS %.3f %%, "
-              "mean of the boards' largest %.3f %%, largest %.3f %% of the diagonal\n",
-              pairs, stereo.baseline, mean_distance, 100 * worst_rms / diagonal, 100 * sum_max / pairs / diagonal,
-              100 * worst_planar / diagonal);
+  std::printf(
+      "%d pairs, baseline %.3f squares, mean neighbour distance %.5f squares; off-plane: worst board RMS "
+      "%.3f %%, "
+      "mean of the boards' largest %.3f %%, largest %.3f %% of the diagonal\n",
+      pairs, stereo.baseline, mean_distance, 100 * worst_rms / diagonal, 100 * sum_max / pairs / diagonal,
+      100 * worst_planar / diagonal);
   EXPECT_NEAR(mean_distance, 1.0, 0.01);
   // Planarity: every board's RMS distance from its plane, and the boards' largest distance on
   // average, below 0.5 % of the diagonal. The single largest distance (0.55 % when written,

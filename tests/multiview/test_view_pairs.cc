@@ -2,8 +2,6 @@
 // edge (circle of radius 10 mm) partly hidden in every view by a misaligned peg standing in it.
 // Ground truth: the circle, and each view's visible azimuths computed exactly from the
 // geometry (segment from the camera to the edge point against the peg's cylinder).
-#include "vdbscan/multiview/view_pairs.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -12,6 +10,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/multiview/view_pairs.h"
 
 namespace vdbscan {
 namespace {
@@ -34,7 +33,8 @@ CameraSet rig() {
   CameraSet cams;
   for (int k = 0; k < 4; ++k) {
     const double az = az_deg[k] * M_PI / 180, el = el_deg[k] * M_PI / 180;
-    const Eigen::Vector3d c = 400 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Eigen::Vector3d c =
+        400 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     cams.push_back(Camera::lookAt(c, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), K, 1024, 1024, d));
   }
   return cams;
@@ -66,13 +66,15 @@ std::vector<std::vector<bool>> visibility(const CameraSet& cams) {
   return vis;
 }
 
-std::vector<std::vector<Eigen::Vector2d>> edgeImages(const CameraSet& cams, const std::vector<std::vector<bool>>& vis,
+std::vector<std::vector<Eigen::Vector2d>> edgeImages(const CameraSet& cams,
+                                                     const std::vector<std::vector<bool>>& vis,
                                                      double sigma_px, std::mt19937& rng) {
   std::normal_distribution<double> noise(0, sigma_px);
   std::vector<std::vector<Eigen::Vector2d>> out(cams.size());
   for (size_t v = 0; v < cams.size(); ++v)
     for (int k = 0; k < kEdgeSamples; ++k)
-      if (vis[v][k]) out[v].push_back(cams[v].project(edgePoint(k)) + Eigen::Vector2d(noise(rng), noise(rng)));
+      if (vis[v][k])
+        out[v].push_back(cams[v].project(edgePoint(k)) + Eigen::Vector2d(noise(rng), noise(rng)));
   return out;
 }
 
@@ -80,8 +82,10 @@ TEST(ViewPairs, ArcArithmetic) {
   // Exact by construction: intervals on the circle, wrap-around included.
   const double d = M_PI / 180;
   EXPECT_NEAR(commonArcLength({-10 * d, 100 * d}, {50 * d, 100 * d}), 40 * d, 1e-12);
-  EXPECT_NEAR(commonArcLength({170 * d - 2 * M_PI, 40 * d}, {-175 * d, 20 * d}), 20 * d, 1e-12);  // across +-180
-  EXPECT_NEAR(commonArcLength({0, 300 * d}, {250 * d - 2 * M_PI, 300 * d}), 240 * d, 1e-12);      // 250..300 and 0..190
+  EXPECT_NEAR(commonArcLength({170 * d - 2 * M_PI, 40 * d}, {-175 * d, 20 * d}), 20 * d,
+              1e-12);  // across +-180
+  EXPECT_NEAR(commonArcLength({0, 300 * d}, {250 * d - 2 * M_PI, 300 * d}), 240 * d,
+              1e-12);  // 250..300 and 0..190
   EXPECT_NEAR(commonArcLength({0, 2 * M_PI}, {1, 1}), 1, 1e-12);
   EXPECT_NEAR(commonArcLength({0, 10 * d}, {20 * d, 10 * d}), 0, 1e-12);
   std::vector<double> az;
@@ -215,8 +219,13 @@ TEST(ViewPairs, ErrorGrowsSmoothlyWithNoise) {
 
 TEST(ViewPairs, BadInput) {
   const CameraSet cams = rig();
-  EXPECT_NE(test::inputErrorOf([&] { measureCircularEdge(cams, {{}, {}}); }).find("edge point lists"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([&] { measureCircularEdge(cams, {{}, {}, {}, {}}); }).find("fewer than 2 views"),
+  EXPECT_NE(test::inputErrorOf([&] {
+              measureCircularEdge(cams, {{}, {}});
+            }).find("edge point lists"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              measureCircularEdge(cams, {{}, {}, {}, {}});
+            }).find("fewer than 2 views"),
             std::string::npos);
   CurvePairOptions o;
   o.min_crossing_deg = 95;
@@ -231,8 +240,8 @@ TEST(ViewPairs, PointPairPrefersSharedPointsWithWideAngles) {
   CameraSet cams;
   for (double a : {0.0, 1.0, 40.0}) {
     const double r = a * M_PI / 180;
-    cams.push_back(Camera::lookAt(Eigen::Vector3d(500 * std::sin(r), 0, -500 * std::cos(r)), Eigen::Vector3d::Zero(),
-                                  -Eigen::Vector3d::UnitY(), K, 640, 480));
+    cams.push_back(Camera::lookAt(Eigen::Vector3d(500 * std::sin(r), 0, -500 * std::cos(r)),
+                                  Eigen::Vector3d::Zero(), -Eigen::Vector3d::UnitY(), K, 640, 480));
   }
   std::vector<std::vector<int>> views;
   std::vector<Eigen::Vector3d> pts;

@@ -5,11 +5,10 @@
 // re-orthonormalisation).
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <opencv2/core.hpp>
 #include <set>
 #include <string>
 #include <vector>

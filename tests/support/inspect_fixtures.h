@@ -6,7 +6,6 @@
 #pragma once
 
 #include <Eigen/Geometry>
-
 #include <cmath>
 
 #include "vdbscan/geometry/mesh.h"

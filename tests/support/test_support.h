@@ -34,13 +34,13 @@ std::string inputErrorOf(F&& f) {
 
 /// Declares `var` as the path of `relative` in $VDBSCAN_DATA. When the variable is unset the
 /// test is skipped with a message; when it is set and the entry is missing the test fails.
-#define VDBSCAN_REQUIRE_DATA(var, relative)                                                       \
-  const std::string var = ::vdbscan::test::dataPath(relative);                                    \
-  if (var.empty()) {                                                                               \
-    if (::vdbscan::test::dataRequired()) {                                                         \
+#define VDBSCAN_REQUIRE_DATA(var, relative)                                                          \
+  const std::string var = ::vdbscan::test::dataPath(relative);                                       \
+  if (var.empty()) {                                                                                 \
+    if (::vdbscan::test::dataRequired()) {                                                           \
       FAIL() << "VDBSCAN_DATA is set to '" << ::vdbscan::test::dataRoot() << "' but '" << (relative) \
-             << "' is not in it";                                                                  \
-    }                                                                                              \
-    GTEST_SKIP() << "real data '" << (relative)                                                   \
-                 << "' not found: set VDBSCAN_DATA to the shared data folder to run this";          \
+             << "' is not in it";                                                                    \
+    }                                                                                                \
+    GTEST_SKIP() << "real data '" << (relative)                                                      \
+                 << "' not found: set VDBSCAN_DATA to the shared data folder to run this";           \
   }

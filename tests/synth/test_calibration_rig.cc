@@ -1,13 +1,12 @@
 // Simulated calibration captures (synth/calibration_rig.h): every board wholly inside the
 // image, the poses as specified, and the rendered photographs the rig's.
-#include "vdbscan/synth/calibration_rig.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/calibration_rig.h"
 
 namespace vdbscan {
 namespace {
@@ -35,8 +34,8 @@ TEST(CalibrationRig, StereoRigPosesAndPhotographs) {
     EXPECT_TRUE(boardInsideImage(rig.left, T, board, 10));
     EXPECT_TRUE(boardInsideImage(rig.right, rig.right_from_left * T, board, 10));
     // The board centre is where the spec puts it.
-    const Eigen::Vector3d centre = T * Eigen::Vector3d((board.cols - 1) * board.square / 2,
-                                                       (board.rows - 1) * board.square / 2, 0);
+    const Eigen::Vector3d centre =
+        T * Eigen::Vector3d((board.cols - 1) * board.square / 2, (board.rows - 1) * board.square / 2, 0);
     EXPECT_LT((centre - spec.board_centre_in_left).norm(), 1e-9);
   }
   const StereoImages images = renderStereoRig(rig, board, simulatedPhotoOptions());

@@ -1,11 +1,10 @@
 // The chessboard renderer's adaptive supersampling gives the same image as supersampling
 // every pixel: the pixels it renders with one sample are exactly those whose samples would
 // all have had the same grey level.
-#include "vdbscan/synth/chessboard.h"
-
 #include <gtest/gtest.h>
 
 #include "vdbscan/synth/calibration_rig.h"
+#include "vdbscan/synth/chessboard.h"
 
 namespace vdbscan {
 namespace {

@@ -25,7 +25,9 @@ double sampledFraction(double centre, double width, int n, double a, double b) {
   return double(in) / n;
 }
 
-double overlap(double lo, double hi, double a, double b) { return std::max(0.0, std::min(hi, b) - std::max(lo, a)); }
+double overlap(double lo, double hi, double a, double b) {
+  return std::max(0.0, std::min(hi, b) - std::max(lo, a));
+}
 
 TEST(CtPhantom, BlockCoverageMatchesClosedForm) {
   const Eigen::Vector3d shift(0.123e-3, -0.0377e-3, 0.311e-3);
@@ -63,7 +65,8 @@ TEST(CtPhantom, BlockCoverageMatchesClosedForm) {
         const double fy = sampledFraction(y, o.spacing[1], o.subsamples, lo.y(), hi.y());
         for (int i = 0; i < s.dims.x(); ++i) {
           const double x = s.origin[0] + i * o.spacing[0];
-          const double fx = overlap(x - 0.5 * o.spacing[0], x + 0.5 * o.spacing[0], lo.x(), hi.x()) / o.spacing[0];
+          const double fx =
+              overlap(x - 0.5 * o.spacing[0], x + 0.5 * o.spacing[0], lo.x(), hi.x()) / o.spacing[0];
           const double want = 1000.0 * fx * fy * fz;
           if (float(want) > 0.0f) ++expected_active;
           worst = std::max(worst, std::abs(double(acc.getValue(openvdb::Coord(i, j, k))) - want));

@@ -1,14 +1,13 @@
 // The laser-camera paper's synthetic protocol (synth/line_scene.h): without noise every laser
 // point lies on its plane under the true transform, the segments are in the image, and the
 // counts are as asked.
-#include "vdbscan/synth/line_scene.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/line_scene.h"
 
 namespace vdbscan {
 namespace {
@@ -44,7 +43,8 @@ TEST(LineScene, ParallelLinesShareADirection) {
   LineSceneOptions o;
   o.parallel = true;
   const LineScene scene = simulateLineScene(o, rng);
-  const Eigen::Vector3d d = scene.constraints[0].normal_in_cam.cross(scene.constraints[1].normal_in_cam).normalized();
+  const Eigen::Vector3d d =
+      scene.constraints[0].normal_in_cam.cross(scene.constraints[1].normal_in_cam).normalized();
   for (const PlaneConstraint& c : scene.constraints) EXPECT_LT(std::abs(c.normal_in_cam.dot(d)), 1e-9);
   o.lines = 0;
   EXPECT_THROW(simulateLineScene(o, rng), InputError);

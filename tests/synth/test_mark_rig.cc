@@ -1,11 +1,10 @@
 // Simulated mark targets and the mirror rig (synth/mark_rig.h): the grid, the four views in the
 // image's quadrants, and renders with dark marks where the views project them.
-#include "vdbscan/synth/mark_rig.h"
-
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/mark_rig.h"
 
 namespace vdbscan {
 namespace {
@@ -14,13 +13,14 @@ TEST(MarkRig, GridAndViews) {
   const MarkTarget t = gridMarkTarget(5, 4, 15, 1.5, {0, 5});
   ASSERT_EQ(t.centers_in_world.size(), 20u);
   EXPECT_EQ(t.centers_in_world[0], Eigen::Vector3d(-30, -22.5, 0));
-  EXPECT_EQ(t.centers_in_world[5].z(), 5.0);  // row 1 at the second height
+  EXPECT_EQ(t.centers_in_world[5].z(), 5.0);               // row 1 at the second height
   EXPECT_THROW(gridMarkTarget(2, 2, 3, 1.5), InputError);  // marks would touch
   const std::vector<View> views = mirrorRigViews(640, 480);
   ASSERT_EQ(views.size(), 4u);
   for (std::size_t v = 0; v < 4; ++v) {
     EXPECT_EQ(views[v].camera.width(), 640);
-    EXPECT_EQ(views[v].region, cv::Rect(static_cast<int>(v % 2) * 320, static_cast<int>(v / 2) * 240, 320, 240));
+    EXPECT_EQ(views[v].region,
+              cv::Rect(static_cast<int>(v % 2) * 320, static_cast<int>(v / 2) * 240, 320, 240));
     Eigen::Vector2d px;
     ASSERT_TRUE(views[v].camera.project(Eigen::Vector3d::Zero(), &px));
     EXPECT_TRUE(views[v].region.contains(cv::Point(static_cast<int>(px.x()), static_cast<int>(px.y())))) << v;

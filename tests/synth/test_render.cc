@@ -1,16 +1,14 @@
-#include "vdbscan/synth/render.h"
-
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <opencv2/imgproc.hpp>
 #include <string>
 
-#include <Eigen/LU>
-#include <opencv2/imgproc.hpp>
-
 #include "vdbscan/core/error.h"
+#include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
@@ -180,7 +178,8 @@ TEST(Render, LambertShadingOfAPlaneFacingTheLight) {
   opt.light_direction = Eigen::Vector3d(std::sin(kPi / 3), 0, std::cos(kPi / 3));
   img = renderColor(caster, cam, opt);
   const double shade = opt.ambient + (1 - opt.ambient) * 0.5;
-  EXPECT_EQ(img.at<cv::Vec3b>(10, 80), cv::Vec3b(std::lround(50 * shade), std::lround(100 * shade), std::lround(200 * shade)));
+  EXPECT_EQ(img.at<cv::Vec3b>(10, 80),
+            cv::Vec3b(std::lround(50 * shade), std::lround(100 * shade), std::lround(200 * shade)));
   // A camera looking away sees only background.
   Eigen::Isometry3d away = Eigen::Isometry3d::Identity();
   away.translation() = Eigen::Vector3d(0, 0, 2);
@@ -245,8 +244,10 @@ TEST(Render, ImagesAreDeterministicAndIndependentOfThreads) {
   EXPECT_TRUE(sameBits(d1, d2));
   // The texture is a function of the 3-D point: the torus shows both checker colours.
   const TextureOptions t{0.01};
-  EXPECT_EQ(textureColor(Eigen::Vector3d(0.001, 0.002, 0.003), t), textureColor(Eigen::Vector3d(0.009, 0.002, 0.003), t));
-  EXPECT_NE(textureColor(Eigen::Vector3d(0.001, 0.002, 0.003), t), textureColor(Eigen::Vector3d(0.011, 0.002, 0.003), t));
+  EXPECT_EQ(textureColor(Eigen::Vector3d(0.001, 0.002, 0.003), t),
+            textureColor(Eigen::Vector3d(0.009, 0.002, 0.003), t));
+  EXPECT_NE(textureColor(Eigen::Vector3d(0.001, 0.002, 0.003), t),
+            textureColor(Eigen::Vector3d(0.011, 0.002, 0.003), t));
 }
 
 struct CancelAfter : Progress {

@@ -1,5 +1,3 @@
-#include "vdbscan/synth/scenes.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +6,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
 namespace {

@@ -1,11 +1,8 @@
-#include "vdbscan/synth/turntable.h"
-
 #include <gtest/gtest.h>
-
-#include <opencv2/imgproc.hpp>
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
@@ -17,6 +14,7 @@
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
+#include "vdbscan/synth/turntable.h"
 
 namespace vdbscan {
 namespace {

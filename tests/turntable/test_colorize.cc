@@ -1,11 +1,10 @@
-#include "vdbscan/turntable/colorize.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/synth/scenes.h"
+#include "vdbscan/turntable/colorize.h"
 
 namespace vdbscan {
 namespace {
@@ -20,7 +19,8 @@ Camera lookingAtOrigin(const Eigen::Vector3d& center, int w, int h, double f) {
 // visibility must give every vertex facing one camera that camera's colour, exactly.
 TEST(Colorize, OppositeViewsColourTheirOwnHemisphere) {
   Mesh sphere = makeScene("sphere");  // radius 0.05 m at the origin
-  const CameraSet cams = {lookingAtOrigin({0.3, 0, 0}, 64, 48, 100), lookingAtOrigin({-0.3, 0, 0}, 64, 48, 100)};
+  const CameraSet cams = {lookingAtOrigin({0.3, 0, 0}, 64, 48, 100),
+                          lookingAtOrigin({-0.3, 0, 0}, 64, 48, 100)};
   const std::vector<cv::Mat> images = {cv::Mat(48, 64, CV_8UC3, cv::Scalar(0, 0, 255)),   // red (BGR)
                                        cv::Mat(48, 64, CV_8UC3, cv::Scalar(255, 0, 0))};  // blue
   // Ground truth per vertex: the cosine between its (radial) normal and the direction to each

@@ -1,5 +1,3 @@
-#include "vdbscan/turntable/reconstruct.h"
-
 #include <gtest/gtest.h>
 
 #include "support/test_support.h"
@@ -8,6 +6,7 @@
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
+#include "vdbscan/turntable/reconstruct.h"
 
 namespace vdbscan {
 namespace {

@@ -2,9 +2,8 @@
 // a stated tolerance for every method; the dino recipe masks are the exactness test's masks.
 #include <gtest/gtest.h>
 
-#include <opencv2/imgproc.hpp>
-
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "support/dino_fixtures.h"
 #include "support/test_support.h"

@@ -1,5 +1,3 @@
-#include "vdbscan/turntable/silhouettes.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -10,6 +8,7 @@
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
+#include "vdbscan/turntable/silhouettes.h"
 
 namespace vdbscan {
 namespace {
@@ -35,7 +34,7 @@ TEST(Silhouettes, MasksFromFilesAndFromSegmentationAgree) {
   const SilhouetteInputs files = loadSilhouettes(with_masks);
   EXPECT_EQ(files.masks_source, "files");
   EXPECT_EQ(files.views, (std::vector<int>{0, 1, 2, 3, 4, 5}));  // no good-view list: all
-  EXPECT_TRUE(files.images.empty());                               // not asked for
+  EXPECT_TRUE(files.images.empty());                             // not asked for
   ASSERT_EQ(files.masks.size(), 6u);
   for (std::size_t k = 0; k < files.masks.size(); ++k) {
     EXPECT_DOUBLE_EQ(files.foreground_fraction[k], foregroundFraction(files.masks[k]));

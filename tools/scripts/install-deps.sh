@@ -7,7 +7,7 @@ set -euo pipefail
 packages=(build-essential cmake ccache pkg-config
   libopenvdb-dev libboost-iostreams-dev libopencv-dev libeigen3-dev libtbb-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libembree-dev libgdcm-dev zlib1g-dev
-  libnanoflann-dev)
+  libnanoflann-dev clang-format clang-tidy)
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
 fi

@@ -1,10 +1,9 @@
 #include "vdbscan/calib/board.h"
 
-#include <opencv2/calib3d.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <cmath>
 #include <filesystem>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
@@ -87,7 +86,8 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
                                         options.subpix_max_iterations, options.subpix_epsilon));
     }
   } else {
-    found = cv::findChessboardCornersSB(grey, pattern, corners, cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_ACCURACY);
+    found = cv::findChessboardCornersSB(grey, pattern, corners,
+                                        cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_ACCURACY);
   }
   if (found && static_cast<int>(corners.size()) == board.cornerCount()) {
     d.found = true;

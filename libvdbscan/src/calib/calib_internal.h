@@ -2,11 +2,10 @@
 #pragma once
 
 #include <array>
-#include <string>
-#include <vector>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <string>
+#include <vector>
 
 #include "vdbscan/calib/zhang.h"
 
@@ -34,9 +33,10 @@ struct BundleResult {
 /// `held_intrinsics` are indices into the 9 intrinsics held constant; `aspect` > 0 ties
 /// fy = aspect * fx.
 BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>& observations,
-                          const std::vector<Eigen::Vector3d>& object_points, std::array<double, 9>& intrinsics,
-                          std::vector<Vector6d>& poses, const std::vector<int>& held_intrinsics, double aspect,
-                          bool hold_intrinsics, bool covariance);
+                          const std::vector<Eigen::Vector3d>& object_points,
+                          std::array<double, 9>& intrinsics, std::vector<Vector6d>& poses,
+                          const std::vector<int>& held_intrinsics, double aspect, bool hold_intrinsics,
+                          bool covariance);
 
 /// The intrinsics with their standard deviations: {"fx": {"value", "sigma"}, ...}.
 nlohmann::json intrinsicsJson(const Camera& camera, const std::array<double, 9>& sigma);

@@ -1,10 +1,9 @@
 #include "vdbscan/calib/calibrate.h"
 
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "calib_internal.h"
@@ -31,10 +30,11 @@ void CalibrationOptions::validate() const {
 namespace {
 
 // Extrinsics-only: poses under the known camera, summarised like an intrinsic calibration.
-IntrinsicsResult posesUnderKnownIntrinsics(const std::vector<BoardDetection>& detections, const BoardSpec& board,
-                                           const Camera& known, bool covariance) {
+IntrinsicsResult posesUnderKnownIntrinsics(const std::vector<BoardDetection>& detections,
+                                           const BoardSpec& board, const Camera& known, bool covariance) {
   IntrinsicsResult r;
-  r.camera = Camera(known.K(), Eigen::Isometry3d::Identity(), known.width(), known.height(), known.distortion());
+  r.camera =
+      Camera(known.K(), Eigen::Isometry3d::Identity(), known.width(), known.height(), known.distortion());
   r.views = estimateBoardPoses(detections, board, r.camera, covariance);
   double ss = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
   int n = 0;
@@ -75,7 +75,8 @@ IntrinsicsResult posesUnderKnownIntrinsics(const std::vector<BoardDetection>& de
 IntrinsicsResult solve(const std::vector<BoardDetection>& detections, const BoardSpec& board,
                        const CalibrationOptions& options, Progress* progress) {
   if (options.mode == CalibrationMode::ExtrinsicsOnly)
-    return posesUnderKnownIntrinsics(detections, board, *options.known_intrinsics, options.intrinsics.covariance);
+    return posesUnderKnownIntrinsics(detections, board, *options.known_intrinsics,
+                                     options.intrinsics.covariance);
   return calibrateIntrinsics(detections, board, options.intrinsics, progress);
 }
 
@@ -92,7 +93,8 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
   for (int i = 0; i < options.turntable_views; ++i)
     if (!detections[i].found)
       throw InputError((detections[i].path.empty() ? detections[i].name : detections[i].path) +
-                       ": turntable position " + std::to_string(i) + " shows no board; every position needs one");
+                       ": turntable position " + std::to_string(i) +
+                       " shows no board; every position needs one");
   CalibrationResult result;
   result.mode = options.mode;
   result.board = board;
@@ -101,7 +103,8 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
 
   if (options.turntable_views > 0) {
     std::vector<Eigen::Isometry3d> poses;
-    for (int i = 0; i < options.turntable_views; ++i) poses.push_back(result.intrinsics.views[i].cam_from_board);
+    for (int i = 0; i < options.turntable_views; ++i)
+      poses.push_back(result.intrinsics.views[i].cam_from_board);
     const std::vector<bool> flipped = resolveCornerOrder(poses, board);
     if (std::find(flipped.begin(), flipped.end(), true) != flipped.end()) {
       // Same intrinsics (the grid maps onto itself), but the poses and their covariance are
@@ -113,7 +116,8 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
         }
       result.intrinsics = solve(detections, board, options, progress);
       poses.clear();
-      for (int i = 0; i < options.turntable_views; ++i) poses.push_back(result.intrinsics.views[i].cam_from_board);
+      for (int i = 0; i < options.turntable_views; ++i)
+        poses.push_back(result.intrinsics.views[i].cam_from_board);
     }
     result.turntable = fitTurntable(poses, options.turntable);
   }
@@ -133,7 +137,8 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
       result.cameras.push_back(viewCamera(i, result.turntable->cam_from_world[i]));
   } else {
     for (int i = 0; i < n; ++i)
-      if (detections[i].found) result.cameras.push_back(viewCamera(i, result.intrinsics.views[i].cam_from_board));
+      if (detections[i].found)
+        result.cameras.push_back(viewCamera(i, result.intrinsics.views[i].cam_from_board));
   }
   result.detections = std::move(detections);
   return result;
@@ -180,8 +185,8 @@ std::string CalibrationResult::briefReport() const {
     const TurntableFit& t = *turntable;
     const auto& a = t.axis_in_cam;
     std::ostringstream line;
-    line << "\n  turntable axis (camera frame) " << a.x() << " " << a.y() << " " << a.z() << ", off-circle RMS "
-         << t.rms_rotation_deg << " deg " << t.rms_translation << " mm";
+    line << "\n  turntable axis (camera frame) " << a.x() << " " << a.y() << " " << a.z()
+         << ", off-circle RMS " << t.rms_rotation_deg << " deg " << t.rms_translation << " mm";
     out += line.str();
   }
   return out;
@@ -201,7 +206,8 @@ OpenCvCalibration openCvCalibration(const CalibrationResult& r) {
   c.residual_std_x = in.residual_sigma_x;
   c.residual_std_y = in.residual_sigma_y;
   if (r.mode != CalibrationMode::IntrinsicsOnly)
-    for (const Camera& cam : r.cameras) c.extrinsics.push_back(calib_internal::poseToVector(cam.camFromWorld()));
+    for (const Camera& cam : r.cameras)
+      c.extrinsics.push_back(calib_internal::poseToVector(cam.camFromWorld()));
   for (const Camera& cam : r.cameras) c.camera_names.push_back(cam.name());
   return c;
 }
@@ -215,8 +221,9 @@ void writeCalibration(const std::string& path, const CalibrationResult& result) 
       return;
     case CalibrationFileFormat::MiddleburyPar:
       if (!result.intrinsics.camera.distortion().isZero())
-        throw InputError(path + ": the Middlebury _par.txt format cannot hold lens distortion; calibrate without "
-                                "distortion (--radial 0 --no-tangential) or write .json or .yml");
+        throw InputError(path +
+                         ": the Middlebury _par.txt format cannot hold lens distortion; calibrate without "
+                         "distortion (--radial 0 --no-tangential) or write .json or .yml");
       writeMiddleburyPar(path, result.cameras, ".png");
       return;
     case CalibrationFileFormat::OpenCvYaml:
@@ -245,10 +252,13 @@ cv::Mat drawCalibrationOverlay(const CalibrationResult& result, int index) {
     }
   }
   if (!d.corners.empty())  // the first corner marks the numbering (board origin)
-    cv::circle(image, cv::Point2d(d.corners[0].x(), d.corners[0].y()), 8, cv::Scalar(255, 0, 0), 2, cv::LINE_AA);
-  const std::string label = d.found ? d.name + "  rms " + cv::format("%.3f px", v.rms_px) + (v.outlier ? "  OUTLIER" : "")
-                                    : d.name + "  no board";
-  cv::putText(image, label, cv::Point(10, 24), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
+    cv::circle(image, cv::Point2d(d.corners[0].x(), d.corners[0].y()), 8, cv::Scalar(255, 0, 0), 2,
+               cv::LINE_AA);
+  const std::string label =
+      d.found ? d.name + "  rms " + cv::format("%.3f px", v.rms_px) + (v.outlier ? "  OUTLIER" : "")
+              : d.name + "  no board";
+  cv::putText(image, label, cv::Point(10, 24), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 255), 2,
+              cv::LINE_AA);
   return image;
 }
 

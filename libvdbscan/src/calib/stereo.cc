@@ -2,12 +2,12 @@
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
-#include <opencv2/calib3d.hpp>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <opencv2/calib3d.hpp>
 
 #include "calib_internal.h"
 #include "vdbscan/core/error.h"
@@ -86,16 +86,18 @@ std::vector<int> heldIntrinsics(const IntrinsicsOptions& o) {
 
 void StereoOptions::validate() const {
   intrinsics.validate();
-  if (intrinsics.fix_aspect_ratio) throw InputError("StereoOptions: fix_aspect_ratio is not supported in the joint fit");
+  if (intrinsics.fix_aspect_ratio)
+    throw InputError("StereoOptions: fix_aspect_ratio is not supported in the joint fit");
 }
 
-StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std::vector<BoardDetection>& right,
-                             const BoardSpec& board, const StereoOptions& options, Progress* progress) {
+StereoResult calibrateStereo(const std::vector<BoardDetection>& left,
+                             const std::vector<BoardDetection>& right, const BoardSpec& board,
+                             const StereoOptions& options, Progress* progress) {
   board.validate();
   options.validate();
   if (left.size() != right.size())
-    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " + std::to_string(right.size()) +
-                     " right images; they must come in pairs");
+    throw InputError("stereo: " + std::to_string(left.size()) + " left images but " +
+                     std::to_string(right.size()) + " right images; they must come in pairs");
   ProgressStage stage(progress, "stereo");
   StereoResult r;
   r.board = board;
@@ -109,12 +111,15 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
     // camera's own fit stays out of the joint fit too.
     const bool excluded = options.intrinsics.exclude_outliers && left[i].found && right[i].found &&
                           !(r.left.views[i].used && r.right.views[i].used);
-    if (left[i].found && right[i].found && !excluded) pairs.push_back(static_cast<int>(i));
-    else r.skipped_pairs.push_back(left[i].name + "/" + right[i].name);
+    if (left[i].found && right[i].found && !excluded)
+      pairs.push_back(static_cast<int>(i));
+    else
+      r.skipped_pairs.push_back(left[i].name + "/" + right[i].name);
   }
   r.pairs = static_cast<int>(pairs.size());
   if (r.pairs < 3)
-    throw InputError("stereo: only " + std::to_string(r.pairs) + " pairs show the board in both images; need at least 3");
+    throw InputError("stereo: only " + std::to_string(r.pairs) +
+                     " pairs show the board in both images; need at least 3");
 
   // Initial relative pose: OpenCV with both intrinsics fixed.
   const auto object = board.objectPoints();
@@ -129,9 +134,10 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
     pl.push_back(a);
     pr.push_back(b);
   }
-  cv::Mat Kl = cvCameraMatrix(r.left.camera), Dl = cvDistortion(r.left.camera), Kr = cvCameraMatrix(r.right.camera),
-          Dr = cvDistortion(r.right.camera), R, T, E, F;
-  cv::stereoCalibrate(objs, pl, pr, Kl, Dl, Kr, Dr, left[pairs[0]].image_size, R, T, E, F, cv::CALIB_FIX_INTRINSIC);
+  cv::Mat Kl = cvCameraMatrix(r.left.camera), Dl = cvDistortion(r.left.camera),
+          Kr = cvCameraMatrix(r.right.camera), Dr = cvDistortion(r.right.camera), R, T, E, F;
+  cv::stereoCalibrate(objs, pl, pr, Kl, Dl, Kr, Dr, left[pairs[0]].image_size, R, T, E, F,
+                      cv::CALIB_FIX_INTRINSIC);
   Eigen::Isometry3d rel = Eigen::Isometry3d::Identity();
   for (int a = 0; a < 3; ++a) {
     for (int b = 0; b < 3; ++b) rel.linear()(a, b) = R.at<double>(a, b);
@@ -148,11 +154,11 @@ StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std:
     const int i = pairs[v];
     for (std::size_t k = 0; k < object.size(); ++k) {
       problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<LeftCost, 2, 9, 6>(new LeftCost{left[i].corners[k], object[k]}), nullptr,
-          il.data(), poses[v].data());
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<RightCost, 2, 9, 6, 6>(new RightCost{right[i].corners[k], object[k]}),
-          nullptr, ir.data(), poses[v].data(), relv.data());
+          new ceres::AutoDiffCostFunction<LeftCost, 2, 9, 6>(new LeftCost{left[i].corners[k], object[k]}),
+          nullptr, il.data(), poses[v].data());
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RightCost, 2, 9, 6, 6>(
+                                   new RightCost{right[i].corners[k], object[k]}),
+                               nullptr, ir.data(), poses[v].data(), relv.data());
     }
   }
   const std::vector<int> held = heldIntrinsics(options.intrinsics);
@@ -216,7 +222,8 @@ Eigen::Matrix3d essentialMatrix(const StereoResult& r) {
 }
 
 Eigen::Matrix3d fundamentalMatrix(const StereoResult& r) {
-  Eigen::Matrix3d F = r.right_camera.K().inverse().transpose() * essentialMatrix(r) * r.left_camera.K().inverse();
+  Eigen::Matrix3d F =
+      r.right_camera.K().inverse().transpose() * essentialMatrix(r) * r.left_camera.K().inverse();
   if (std::abs(F(2, 2)) > 0) F /= F(2, 2);
   return F;
 }
@@ -274,11 +281,12 @@ std::string StereoResult::briefReport() const {
   out += "\n" + intrinsicsLine("right", right_camera, right_sigma);
   const Vector6d v = poseToVector(right_from_left);
   const Vector6d& sg = right_from_left_sigma;
-  out += "\n  right_from_left: rotation " + fmt("%.3f deg", rotationAngleDeg(right_from_left.linear())) + ", rvec " +
-         vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad";
+  out += "\n  right_from_left: rotation " + fmt("%.3f deg", rotationAngleDeg(right_from_left.linear())) +
+         ", rvec " + vec3(v.data(), "%.5f") + " +- " + vec3(sg.data(), "%.5f") + " rad";
   out += "\n    t " + vec3(v.data() + 3, "%.3f") + " +- " + vec3(sg.data() + 3, "%.3f") + " mm, baseline " +
          fmt("%.3f mm", baseline);
-  for (const auto& [side, res] : {std::pair<const char*, const IntrinsicsResult*>{"left", &left}, {"right", &right}})
+  for (const auto& [side, res] :
+       {std::pair<const char*, const IntrinsicsResult*>{"left", &left}, {"right", &right}})
     if (!res->outlier_views.empty()) {
       out += std::string("\n  outlier views of the ") + side + " camera" +
              (res->refit ? " (their pairs left out):" : ":");

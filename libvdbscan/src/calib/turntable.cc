@@ -2,7 +2,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
-
 #include <cmath>
 
 #include "vdbscan/core/error.h"
@@ -45,7 +44,8 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
   options.validate();
   const int n = static_cast<int>(poses.size());
   if (n < options.min_positions)
-    throw InputError("turntable: " + std::to_string(n) + " positions with a detected board; the axis fit needs at least " +
+    throw InputError("turntable: " + std::to_string(n) +
+                     " positions with a detected board; the axis fit needs at least " +
                      std::to_string(options.min_positions));
   // Relative motions in the camera frame: M_i = T_i T_0^-1 = [Q_i | u_i] is a rotation about
   // the axis, so Q_i a = a. The axis is the unit vector minimising sum |(Q_i - I) a|^2.
@@ -110,7 +110,8 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
   Eigen::Matrix3d Rsum = Eigen::Matrix3d::Zero();
   Eigen::Vector3d tsum = Eigen::Vector3d::Zero();
   for (int i = 0; i < n; ++i) {
-    const Eigen::Isometry3d B = axisRotation(axis, fit.axis_point_in_cam, fit.angles_rad[i]).inverse() * poses[i];
+    const Eigen::Isometry3d B =
+        axisRotation(axis, fit.axis_point_in_cam, fit.angles_rad[i]).inverse() * poses[i];
     Rsum += B.linear();
     tsum += B.translation();
   }
@@ -127,7 +128,8 @@ TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& poses, const Tur
   double rot2 = 0, tr2 = 0;
   fit.cam_from_world.resize(n);
   for (int i = 0; i < n; ++i) {
-    const Eigen::Isometry3d model = axisRotation(axis, fit.axis_point_in_cam, fit.angles_rad[i]) * fit.cam_from_board0;
+    const Eigen::Isometry3d model =
+        axisRotation(axis, fit.axis_point_in_cam, fit.angles_rad[i]) * fit.cam_from_board0;
     const double dr = rotationErrorDeg(model.linear(), poses[i].linear());
     rot2 += dr * dr;
     tr2 += (model.translation() - poses[i].translation()).squaredNorm();

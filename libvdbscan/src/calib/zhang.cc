@@ -2,12 +2,12 @@
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
-#include <opencv2/calib3d.hpp>
 
 #include <algorithm>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <memory>
+#include <opencv2/calib3d.hpp>
 #include <sstream>
 
 #include "calib_internal.h"
@@ -26,7 +26,8 @@ void IntrinsicsOptions::validate() const {
   if (radial < 0 || radial > 3) throw InputError("IntrinsicsOptions.radial must be 0, 1, 2 or 3");
   if (!(outlier_k > 0)) throw InputError("IntrinsicsOptions.outlier_k must be > 0");
   if (!(outlier_min_ratio >= 1)) throw InputError("IntrinsicsOptions.outlier_min_ratio must be >= 1");
-  if (min_views < 3) throw InputError("IntrinsicsOptions.min_views must be >= 3 (Zhang needs three views of a plane)");
+  if (min_views < 3)
+    throw InputError("IntrinsicsOptions.min_views must be >= 3 (Zhang needs three views of a plane)");
   if (max_initial_views != 0 && max_initial_views < 3)
     throw InputError("IntrinsicsOptions.max_initial_views must be 0 (all) or >= 3");
 }
@@ -93,8 +94,10 @@ struct ReprojectionCost {
     return true;
   }
 
-  static ceres::CostFunction* create(const Eigen::Vector2d& observed, const Eigen::Vector3d& point, double aspect) {
-    return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 9, 6>(new ReprojectionCost(observed, point, aspect));
+  static ceres::CostFunction* create(const Eigen::Vector2d& observed, const Eigen::Vector3d& point,
+                                     double aspect) {
+    return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 9, 6>(
+        new ReprojectionCost(observed, point, aspect));
   }
 
   Eigen::Vector2d observed_;
@@ -103,16 +106,17 @@ struct ReprojectionCost {
 };
 
 BundleResult refineBundle(const std::vector<const std::vector<Eigen::Vector2d>*>& observations,
-                          const std::vector<Eigen::Vector3d>& object_points, std::array<double, 9>& intrinsics,
-                          std::vector<Vector6d>& poses, const std::vector<int>& held_intrinsics, double aspect,
-                          bool hold_intrinsics, bool covariance) {
+                          const std::vector<Eigen::Vector3d>& object_points,
+                          std::array<double, 9>& intrinsics, std::vector<Vector6d>& poses,
+                          const std::vector<int>& held_intrinsics, double aspect, bool hold_intrinsics,
+                          bool covariance) {
   ceres::Problem::Options problem_options;
   ceres::Problem problem(problem_options);
   int n_corners = 0;
   for (std::size_t v = 0; v < observations.size(); ++v) {
     for (std::size_t k = 0; k < object_points.size(); ++k) {
-      problem.AddResidualBlock(ReprojectionCost::create((*observations[v])[k], object_points[k], aspect), nullptr,
-                               intrinsics.data(), poses[v].data());
+      problem.AddResidualBlock(ReprojectionCost::create((*observations[v])[k], object_points[k], aspect),
+                               nullptr, intrinsics.data(), poses[v].data());
       ++n_corners;
     }
   }
@@ -200,7 +204,8 @@ using namespace calib_internal;
 
 namespace {
 
-void fillResiduals(ViewCalibration& view, const BoardDetection& det, const BoardSpec& board, const Camera& camera) {
+void fillResiduals(ViewCalibration& view, const BoardDetection& det, const BoardSpec& board,
+                   const Camera& camera) {
   const auto projected = projectBoard(board, camera, view.cam_from_board);
   view.residuals.resize(projected.size());
   double ss = 0;
@@ -238,8 +243,8 @@ std::vector<std::size_t> initialViews(std::size_t n, int max_views) {
 // cv::calibrateCamera on the given views (or an evenly spread subset of them, the other
 // views' poses then from solvePnP under its intrinsics), then the Ceres refinement of all
 // views together and the covariance.
-Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& board, const IntrinsicsOptions& opt,
-             cv::Size size) {
+Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& board,
+             const IntrinsicsOptions& opt, cv::Size size) {
   const auto object = board.objectPoints();
   std::vector<cv::Point3f> obj_cv;
   for (const auto& X : object) obj_cv.emplace_back(float(X.x()), float(X.y()), float(X.z()));
@@ -263,10 +268,12 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
   cv::Mat K = cv::Mat::eye(3, 3, CV_64F), dist = cv::Mat::zeros(5, 1, CV_64F);
   std::vector<cv::Mat> rvecs, tvecs;
   Fit fit;
-  fit.opencv_rms = cv::calibrateCamera(object_points, image_points, size, K, dist, rvecs, tvecs, flags,
-                                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, DBL_EPSILON));
-  fit.intrinsics = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), dist.at<double>(0),
-                    dist.at<double>(1), dist.at<double>(2), dist.at<double>(3), dist.at<double>(4)};
+  fit.opencv_rms =
+      cv::calibrateCamera(object_points, image_points, size, K, dist, rvecs, tvecs, flags,
+                          cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, DBL_EPSILON));
+  fit.intrinsics = {K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2),
+                    K.at<double>(1, 2), dist.at<double>(0), dist.at<double>(1),
+                    dist.at<double>(2), dist.at<double>(3), dist.at<double>(4)};
   fit.poses.assign(views.size(), Vector6d::Zero());
   std::vector<bool> have(views.size(), false);
   for (std::size_t k = 0; k < init.size(); ++k) {
@@ -277,7 +284,8 @@ Fit fitViews(const std::vector<const BoardDetection*>& views, const BoardSpec& b
     have[init[k]] = true;
   }
   std::vector<cv::Point3d> obj_d(object.size());
-  for (std::size_t k = 0; k < object.size(); ++k) obj_d[k] = cv::Point3d(object[k].x(), object[k].y(), object[k].z());
+  for (std::size_t k = 0; k < object.size(); ++k)
+    obj_d[k] = cv::Point3d(object[k].x(), object[k].y(), object[k].z());
   for (std::size_t v = 0; v < views.size(); ++v) {
     if (have[v]) continue;
     std::vector<cv::Point2d> pts;
@@ -326,8 +334,8 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
       continue;
     }
     if (static_cast<int>(d.corners.size()) != board.cornerCount())
-      throw InputError(d.name + ": detection has " + std::to_string(d.corners.size()) + " corners, board has " +
-                       std::to_string(board.cornerCount()));
+      throw InputError(d.name + ": detection has " + std::to_string(d.corners.size()) +
+                       " corners, board has " + std::to_string(board.cornerCount()));
     if (found.empty()) size = d.image_size;
     if (d.image_size != size)
       throw InputError(d.name + ": image size differs from " + detections[found.front()].name +
@@ -340,7 +348,8 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
         << board.rows << " board; calibration needs at least " << options.min_views;
     if (!result.failed_views.empty()) {
       msg << " (no board in:";
-      for (std::size_t i = 0; i < result.failed_views.size() && i < 10; ++i) msg << " " << result.failed_views[i];
+      for (std::size_t i = 0; i < result.failed_views.size() && i < 10; ++i)
+        msg << " " << result.failed_views[i];
       if (result.failed_views.size() > 10) msg << " ...";
       msg << ")";
     }
@@ -385,9 +394,9 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
   std::vector<int> used = found;
   if (options.exclude_outliers && kept.size() < found.size()) {
     if (static_cast<int>(kept.size()) < options.min_views)
-      throw InputError("after excluding " + std::to_string(found.size() - kept.size()) + " outlier views only " +
-                       std::to_string(kept.size()) + " remain; calibration needs at least " +
-                       std::to_string(options.min_views));
+      throw InputError("after excluding " + std::to_string(found.size() - kept.size()) +
+                       " outlier views only " + std::to_string(kept.size()) +
+                       " remain; calibration needs at least " + std::to_string(options.min_views));
     fit = fitViews(pointers(kept), board, options, size);
     result.refit = true;
     used = kept;
@@ -450,8 +459,9 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
   return result;
 }
 
-std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection>& detections, const BoardSpec& board,
-                                                const Camera& intrinsics, bool covariance) {
+std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection>& detections,
+                                                const BoardSpec& board, const Camera& intrinsics,
+                                                bool covariance) {
   board.validate();
   const auto object = board.objectPoints();
   std::vector<cv::Point3d> obj_cv;
@@ -466,8 +476,8 @@ std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection
     view.detected = det.found;
     if (!det.found) continue;
     if (static_cast<int>(det.corners.size()) != board.cornerCount())
-      throw InputError(det.name + ": detection has " + std::to_string(det.corners.size()) + " corners, board has " +
-                       std::to_string(board.cornerCount()));
+      throw InputError(det.name + ": detection has " + std::to_string(det.corners.size()) +
+                       " corners, board has " + std::to_string(board.cornerCount()));
     std::vector<cv::Point2d> pts;
     for (const auto& c : det.corners) pts.emplace_back(c.x(), c.y());
     cv::Mat rvec, tvec;
@@ -500,16 +510,17 @@ std::string fmt(const char* f, double a, double b) {
 
 std::string IntrinsicsResult::briefReport(bool with_intrinsics) const {
   std::ostringstream o;
-  o << used_views << " of " << views.size() << " views used, RMS " << fmt("%.3f px", rms_px, 0) << " (sigma x "
-    << fmt("%.3f", residual_sigma_x, 0) << ", y " << fmt("%.3f px)", residual_sigma_y, 0);
+  o << used_views << " of " << views.size() << " views used, RMS " << fmt("%.3f px", rms_px, 0)
+    << " (sigma x " << fmt("%.3f", residual_sigma_x, 0) << ", y " << fmt("%.3f px)", residual_sigma_y, 0);
   if (with_intrinsics) {
     const Camera& c = camera;
     const Distortion& d = c.distortion();
-    o << "\n  fx " << fmt("%.2f +- %.2f", c.fx(), sigma[0]) << "  fy " << fmt("%.2f +- %.2f", c.fy(), sigma[1])
-      << "  cx " << fmt("%.2f +- %.2f", c.cx(), sigma[2]) << "  cy " << fmt("%.2f +- %.2f px", c.cy(), sigma[3]);
+    o << "\n  fx " << fmt("%.2f +- %.2f", c.fx(), sigma[0]) << "  fy "
+      << fmt("%.2f +- %.2f", c.fy(), sigma[1]) << "  cx " << fmt("%.2f +- %.2f", c.cx(), sigma[2]) << "  cy "
+      << fmt("%.2f +- %.2f px", c.cy(), sigma[3]);
     o << "\n  k1 " << fmt("%.4f +- %.4f", d.k1, sigma[4]) << "  k2 " << fmt("%.4f +- %.4f", d.k2, sigma[5])
-      << "  p1 " << fmt("%.5f +- %.5f", d.p1, sigma[6]) << "  p2 " << fmt("%.5f +- %.5f", d.p2, sigma[7]) << "  k3 "
-      << fmt("%.4f +- %.4f", d.k3, sigma[8]);
+      << "  p1 " << fmt("%.5f +- %.5f", d.p1, sigma[6]) << "  p2 " << fmt("%.5f +- %.5f", d.p2, sigma[7])
+      << "  k3 " << fmt("%.4f +- %.4f", d.k3, sigma[8]);
   }
   if (!failed_views.empty()) {
     o << "\n  no board in:";

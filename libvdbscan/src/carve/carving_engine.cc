@@ -47,11 +47,16 @@ int tileEdgeAtDepth(int depth) {
   using Node1 = Node2::ChildNodeType;
   static_assert(SeedTree::DEPTH == 4, "written for OpenVDB's standard four-level tree");
   switch (depth) {
-    case -1: return 1 << 30;
-    case 0: return int(Node2::DIM);
-    case 1: return int(Node1::DIM);
-    case 2: return int(SeedTree::LeafNodeType::DIM);
-    default: return 1;
+    case -1:
+      return 1 << 30;
+    case 0:
+      return int(Node2::DIM);
+    case 1:
+      return int(Node1::DIM);
+    case 2:
+      return int(SeedTree::LeafNodeType::DIM);
+    default:
+      return 1;
   }
 }
 
@@ -96,7 +101,7 @@ struct Shared {
   CarveOptions options;
   openvdb::CoordBBox volume;
   const SeedTree* seed = nullptr;  ///< only its active voxels may be kept
-  int levels = 0;  ///< number of block sizes, start_block .. 1
+  int levels = 0;                  ///< number of block sizes, start_block .. 1
   int levelOf(int block) const { return log2i(options.start_block) - log2i(block); }
 };
 
@@ -273,7 +278,8 @@ class Worker {
     std::uint16_t* out = buffers_[depth].data();
     int nout = 0;
     int seen = p.seen;
-    const Verdict v = classify(p.box, depth, p.views.data(), static_cast<int>(p.views.size()), seen, out, nout);
+    const Verdict v =
+        classify(p.box, depth, p.views.data(), static_cast<int>(p.views.size()), seen, out, nout);
     if (v == Verdict::Empty) {
       ++level.empty;
       return;
@@ -328,8 +334,8 @@ class Worker {
   std::vector<Evidence*> evidences_;
   std::vector<std::unique_ptr<EvidenceState>> states_;
   std::vector<EvidenceState*> view_state_;
-  std::vector<std::vector<std::uint16_t>> buffers_;     // per depth: views passed down
-  std::vector<std::vector<Classification>> results_;    // per depth: scratch verdicts
+  std::vector<std::vector<std::uint16_t>> buffers_;   // per depth: views passed down
+  std::vector<std::vector<Classification>> results_;  // per depth: scratch verdicts
   std::vector<CarveSummary::Level> levels_;
   std::uint64_t box_view_tests_ = 0, voxel_view_tests_ = 0, outside_seed_ = 0;
   std::unique_ptr<SeedAccessor> seed_acc_;
@@ -347,7 +353,10 @@ struct CarveBody {
   CarveBody(const Shared& s, const std::vector<PendingBlock>& t, std::atomic<std::size_t>& d, Progress* p)
       : shared(s), tasks(t), done(d), progress(p), worker(new Worker(s)) {}
   CarveBody(CarveBody& other, tbb::split)
-      : shared(other.shared), tasks(other.tasks), done(other.done), progress(other.progress),
+      : shared(other.shared),
+        tasks(other.tasks),
+        done(other.done),
+        progress(other.progress),
         worker(new Worker(other.shared)) {}
 
   void operator()(const tbb::blocked_range<std::size_t>& range) {
@@ -394,7 +403,8 @@ CarveVolume CarveVolume::fromBoxVoxelSize(const openvdb::Vec3d& world_min, const
       throw InputError("carve: working box is empty on axis " + std::to_string(a));
     }
     const double cells = std::ceil((world_max[a] - world_min[a]) / voxel_size - 1e-9);
-    if (cells > (1 << 20)) throw InputError("carve: more than 2^20 voxels along an axis; voxel size too small");
+    if (cells > (1 << 20))
+      throw InputError("carve: more than 2^20 voxels along an axis; voxel size too small");
     n[a] = std::max(1, static_cast<int>(cells));
     lo[a] = 0.5 * (world_min[a] + world_max[a]) - 0.5 * n[a] * voxel_size;
   }
@@ -406,7 +416,8 @@ CarveVolume CarveVolume::fromBoxVoxelSize(const openvdb::Vec3d& world_min, const
 }
 
 CarveVolume CarveVolume::fromSolid(const openvdb::BoolGrid& solid) {
-  if (!solid.transform().isLinear()) throw InputError("carve: the solid '" + solid.getName() + "' has a non-linear transform");
+  if (!solid.transform().isLinear())
+    throw InputError("carve: the solid '" + solid.getName() + "' has a non-linear transform");
   const openvdb::CoordBBox box = solid.evalActiveVoxelBoundingBox();
   if (box.empty() || solid.activeVoxelCount() == 0)
     throw InputError("carve: the solid '" + solid.getName() + "' has no active voxel to carve from");
@@ -420,7 +431,8 @@ CarveVolume CarveVolume::fromSolid(const openvdb::BoolGrid& solid) {
 void CarveOptions::validate() const {
   if (min_views < 0) throw InputError("carve: min_views must be >= 0, got " + std::to_string(min_views));
   if (!isPowerOfTwo(start_block) || start_block < 2 || start_block > 4096) {
-    throw InputError("carve: start_block must be a power of two in [2, 4096], got " + std::to_string(start_block));
+    throw InputError("carve: start_block must be a power of two in [2, 4096], got " +
+                     std::to_string(start_block));
   }
   if (!isPowerOfTwo(voxel_block) || voxel_block > start_block) {
     throw InputError("carve: voxel_block must be a power of two in [1, start_block], got " +
@@ -454,8 +466,11 @@ std::string CarveSummary::fullReport() const {
 nlohmann::json CarveSummary::toJson() const {
   nlohmann::json table = nlohmann::json::array();
   for (const auto& l : levels) {
-    table.push_back(
-        {{"block", l.block}, {"visited", l.visited}, {"empty", l.empty}, {"full", l.full}, {"split", l.split}});
+    table.push_back({{"block", l.block},
+                     {"visited", l.visited},
+                     {"empty", l.empty},
+                     {"full", l.full},
+                     {"split", l.split}});
   }
   return {{"kept_voxels", kept_voxels},
           {"volume_voxels", volume_voxels},
@@ -475,7 +490,8 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
                              const CarveOptions& options, CarveSummary* summary, Progress* progress) {
   options.validate();
   const Parallelism& parallelism = options.parallelism;
-  if (!volume.transform || !volume.transform->isLinear()) throw InputError("carve: the volume needs a linear transform");
+  if (!volume.transform || !volume.transform->isLinear())
+    throw InputError("carve: the volume needs a linear transform");
   if (volume.index_box.empty()) throw InputError("carve: the working volume is empty");
 
   const auto t0 = std::chrono::steady_clock::now();
@@ -503,7 +519,8 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
   std::vector<std::uint16_t> order(shared.views.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<std::uint16_t>(i);
   if (options.order_views) {
-    std::stable_sort(order.begin(), order.end(), [&](std::uint16_t a, std::uint16_t b) { return priors[a] > priors[b]; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::uint16_t a, std::uint16_t b) { return priors[a] > priors[b]; });
   }
   const double bind_s = secondsSince(t0);
 

@@ -14,10 +14,12 @@ DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::ve
                                 Progress* progress) {
   options.validate();
   if (masks.empty()) throw InputError("dense hull: zero views");
-  if (masks.size() != P.size()) throw InputError("dense hull: masks and projection matrices differ in number");
+  if (masks.size() != P.size())
+    throw InputError("dense hull: masks and projection matrices differ in number");
   for (std::size_t v = 0; v < masks.size(); ++v) {
     if (masks[v].empty() || masks[v].type() != CV_8UC1 || !masks[v].isContinuous()) {
-      throw InputError("dense hull: mask " + std::to_string(v) + " must be a non-empty continuous CV_8UC1 image");
+      throw InputError("dense hull: mask " + std::to_string(v) +
+                       " must be a non-empty continuous CV_8UC1 image");
     }
   }
   for (int a = 0; a < 3; ++a) {
@@ -52,7 +54,8 @@ DenseHullResult denseVisualHull(const std::vector<cv::Mat>& masks, const std::ve
       const double z = world_min.z() + (k + 0.5) * step.z();
       for (int j = 0; j < ny; ++j) {
         const double y = world_min.y() + (j + 0.5) * step.y();
-        std::uint8_t* out = &r.occupancy[static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k)];
+        std::uint8_t* out =
+            &r.occupancy[static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k)];
         for (int i = 0; i < nx; ++i) {
           const double x = world_min.x() + (i + 0.5) * step.x();
           bool keep = true;

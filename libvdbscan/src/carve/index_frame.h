@@ -1,8 +1,9 @@
 // Private helper of the carve module: a linear OpenVDB transform as an Eigen matrix.
 #pragma once
 
-#include <Eigen/Core>
 #include <openvdb/openvdb.h>
+
+#include <Eigen/Core>
 
 namespace vdbscan::carve_internal {
 

@@ -24,11 +24,14 @@ struct Interval {
 };
 Interval operator+(Interval a, Interval b) { return {a.lo + b.lo, a.hi + b.hi}; }
 Interval operator+(Interval a, double c) { return {a.lo + c, a.hi + c}; }
-Interval operator*(Interval a, double c) { return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo}; }
+Interval operator*(Interval a, double c) {
+  return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo};
+}
 Interval operator*(double c, Interval a) { return a * c; }
 Interval operator*(Interval a, Interval b) {
   const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])), std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
+  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])),
+          std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
 }
 /// The square, found by the lens model through argument-dependent lookup: [-1, 2]^2 = [0, 4].
 Interval lensSquare(const Interval& a) {
@@ -42,15 +45,18 @@ int clampToInt(double x) { return static_cast<int>(std::clamp(x, -1e9, 1e9)); }
 }  // namespace
 
 void SilhouetteEvidence::addView(const cv::Mat& mask, const std::string& name, int width, int height) {
-  const std::string label = "silhouette view " + std::to_string(views_.size()) + (name.empty() ? "" : " (" + name + ")");
+  const std::string label =
+      "silhouette view " + std::to_string(views_.size()) + (name.empty() ? "" : " (" + name + ")");
   if (mask.empty()) throw InputError(label + ": the mask is empty (no pixels)");
   if (mask.type() != CV_8UC1) {
-    throw InputError(label + ": the mask must be 8-bit single-channel, got " + std::to_string(mask.channels()) +
-                     " channel(s) of depth code " + std::to_string(mask.depth()));
+    throw InputError(label + ": the mask must be 8-bit single-channel, got " +
+                     std::to_string(mask.channels()) + " channel(s) of depth code " +
+                     std::to_string(mask.depth()));
   }
   if (mask.cols != width || mask.rows != height) {
     throw InputError(label + ": mask is " + std::to_string(mask.cols) + "x" + std::to_string(mask.rows) +
-                     " pixels but the camera's image is " + std::to_string(width) + "x" + std::to_string(height));
+                     " pixels but the camera's image is " + std::to_string(width) + "x" +
+                     std::to_string(height));
   }
   View v;
   v.name = name;
@@ -71,18 +77,21 @@ void SilhouetteEvidence::addView(const cv::Mat& mask, const std::string& name, i
     }
     fg += run;
   }
-  if (fg == 0) throw InputError(label + ": the mask has no object pixel (an empty silhouette would carve everything)");
+  if (fg == 0)
+    throw InputError(label + ": the mask has no object pixel (an empty silhouette would carve everything)");
   v.background_fraction = 1.0 - static_cast<double>(fg) / (static_cast<double>(width) * height);
   views_.push_back(std::move(v));
 }
 
-SilhouetteEvidence::SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cameras, std::vector<std::string> names) {
+SilhouetteEvidence::SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cameras,
+                                       std::vector<std::string> names) {
   if (masks.empty() || cameras.empty()) throw InputError("silhouettes: zero views (no masks or no cameras)");
   if (masks.size() != cameras.size()) {
-    throw InputError("silhouettes: " + std::to_string(masks.size()) + " masks but " + std::to_string(cameras.size()) +
-                     " cameras");
+    throw InputError("silhouettes: " + std::to_string(masks.size()) + " masks but " +
+                     std::to_string(cameras.size()) + " cameras");
   }
-  if (!names.empty() && names.size() != masks.size()) throw InputError("silhouettes: names and masks differ in number");
+  if (!names.empty() && names.size() != masks.size())
+    throw InputError("silhouettes: names and masks differ in number");
   for (std::size_t i = 0; i < masks.size(); ++i) {
     const Camera& cam = cameras[i];
     const std::string name = names.empty() ? cam.name() : names[i];
@@ -125,14 +134,17 @@ SilhouetteEvidence::SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cam
   }
 }
 
-SilhouetteEvidence SilhouetteEvidence::fromProjectionMatrices(std::vector<cv::Mat> masks, const std::vector<Matrix34d>& P,
+SilhouetteEvidence SilhouetteEvidence::fromProjectionMatrices(std::vector<cv::Mat> masks,
+                                                              const std::vector<Matrix34d>& P,
                                                               std::vector<std::string> names) {
-  if (masks.empty() || P.empty()) throw InputError("silhouettes: zero views (no masks or no projection matrices)");
+  if (masks.empty() || P.empty())
+    throw InputError("silhouettes: zero views (no masks or no projection matrices)");
   if (masks.size() != P.size()) {
-    throw InputError("silhouettes: " + std::to_string(masks.size()) + " masks but " + std::to_string(P.size()) +
-                     " projection matrices");
+    throw InputError("silhouettes: " + std::to_string(masks.size()) + " masks but " +
+                     std::to_string(P.size()) + " projection matrices");
   }
-  if (!names.empty() && names.size() != masks.size()) throw InputError("silhouettes: names and masks differ in number");
+  if (!names.empty() && names.size() != masks.size())
+    throw InputError("silhouettes: names and masks differ in number");
   SilhouetteEvidence e;
   for (std::size_t i = 0; i < masks.size(); ++i) {
     e.addView(masks[i], names.empty() ? std::to_string(i) : names[i], masks[i].cols, masks[i].rows);
@@ -158,7 +170,8 @@ std::uint64_t SilhouetteEvidence::foregroundCount(int view, int i0, int j0, int 
   if (i0 > i1 || j0 > j1) return 0;
   const std::size_t w = v.width + 1;
   const std::uint32_t* s = v.sat.data();
-  return static_cast<std::uint64_t>(s[(j1 + 1) * w + i1 + 1]) - s[j0 * w + i1 + 1] - s[(j1 + 1) * w + i0] + s[j0 * w + i0];
+  return static_cast<std::uint64_t>(s[(j1 + 1) * w + i1 + 1]) - s[j0 * w + i1 + 1] - s[(j1 + 1) * w + i0] +
+         s[j0 * w + i0];
 }
 
 Classification SilhouetteEvidence::classifyRect(const View& v, double u0, double v0, double u1, double v1,
@@ -177,12 +190,14 @@ Classification SilhouetteEvidence::classifyRect(const View& v, double u0, double
   const std::uint64_t count = static_cast<std::uint64_t>(s[(cj1 + 1) * w + ci1 + 1]) - s[cj0 * w + ci1 + 1] -
                               s[(cj1 + 1) * w + ci0] + s[cj0 * w + ci0];
   if (count == 0 && inside) return {Verdict::Empty, true};
-  const std::uint64_t area = static_cast<std::uint64_t>(ci1 - ci0 + 1) * static_cast<std::uint64_t>(cj1 - cj0 + 1);
+  const std::uint64_t area =
+      static_cast<std::uint64_t>(ci1 - ci0 + 1) * static_cast<std::uint64_t>(cj1 - cj0 + 1);
   if (count == area) return {Verdict::Full, inside};
   return {Verdict::Split, false};
 }
 
-Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState*) const {
+Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBox& box,
+                                               EvidenceState*) const {
   const View& v = views_[view];
   const double off = voxel_test_ == VoxelTest::Centre ? 0.0 : 0.5;
   const Eigen::Vector4d lo(box.min().x() - off, box.min().y() - off, box.min().z() - off, 1.0);
@@ -200,8 +215,8 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
     zmin = std::min(zmin, h[c].z());
     zmax = std::max(zmax, h[c].z());
   }
-  if (zmax <= 0) return {Verdict::Full, false};  // wholly behind the camera: not observed
-  if (zmin <= 0) return {Verdict::Split, false}; // straddles the camera plane
+  if (zmax <= 0) return {Verdict::Full, false};   // wholly behind the camera: not observed
+  if (zmin <= 0) return {Verdict::Split, false};  // straddles the camera plane
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (int c = 0; c < 8; ++c) {
     const double inv = 1.0 / h[c].z();
@@ -227,7 +242,8 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
   return classifyRect(v, u.lo, w.lo, u.hi, w.hi, partial);
 }
 
-Classification SilhouetteEvidence::classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const {
+Classification SilhouetteEvidence::classifyVoxel(int view, const openvdb::Coord& ijk,
+                                                 EvidenceState* state) const {
   if (voxel_test_ == VoxelTest::Footprint) return classifyBox(view, openvdb::CoordBBox(ijk, ijk), state);
   const View& v = views_[view];
   const Eigen::Vector3d h = v.M * Eigen::Vector4d(ijk.x(), ijk.y(), ijk.z(), 1.0);

@@ -54,7 +54,8 @@ Eigen::AlignedBox3d gridWorldBox(const openvdb::BoolGrid& grid, double pad_voxel
   Eigen::AlignedBox3d box;
   const double p = 0.5 + pad_voxels;
   for (int c = 0; c < 8; ++c) {
-    const openvdb::Vec3d idx((c & 1) ? b.max().x() + p : b.min().x() - p, (c & 2) ? b.max().y() + p : b.min().y() - p,
+    const openvdb::Vec3d idx((c & 1) ? b.max().x() + p : b.min().x() - p,
+                             (c & 2) ? b.max().y() + p : b.min().y() - p,
                              (c & 4) ? b.max().z() + p : b.min().z() - p);
     const openvdb::Vec3d w = grid.transform().indexToWorld(idx);
     box.extend(Eigen::Vector3d(w[0], w[1], w[2]));
@@ -95,9 +96,9 @@ void VisualHullOptions::validate() const {
 
 std::string VisualHullSummary::briefReport() const {
   std::ostringstream line;
-  line << "hull of " << views << " views: " << carve.kept_voxels << " voxels kept of " << carve.volume_voxels << " ("
-       << resolution[0] << "x" << resolution[1] << "x" << resolution[2] << ", voxel " << voxel_size[0] << "), "
-       << seconds << " s";
+  line << "hull of " << views << " views: " << carve.kept_voxels << " voxels kept of " << carve.volume_voxels
+       << " (" << resolution[0] << "x" << resolution[1] << "x" << resolution[2] << ", voxel " << voxel_size[0]
+       << "), " << seconds << " s";
   return line.str();
 }
 
@@ -107,14 +108,16 @@ nlohmann::json VisualHullSummary::toJson() const {
             {"resolution", {resolution[0], resolution[1], resolution[2]}},
             {"voxel_size", {voxel_size[0], voxel_size[1], voxel_size[2]}},
             {"volume", volume},
-            {"box", {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}}},
+            {"box",
+             {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}}},
             {"box_source", box_source},
             {"seconds", seconds}});
   return j;
 }
 
 Eigen::AlignedBox3d frustumIntersectionBox(const CameraSet& cameras) {
-  if (cameras.size() < 2) throw InputError("working box: the frusta of fewer than 2 cameras do not bound a volume; give a box");
+  if (cameras.size() < 2)
+    throw InputError("working box: the frusta of fewer than 2 cameras do not bound a volume; give a box");
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const auto& c : cameras) centre += c.center();
   centre /= static_cast<double>(cameras.size());
@@ -148,12 +151,14 @@ Eigen::AlignedBox3d frustumIntersectionBox(const CameraSet& cameras) {
   Eigen::AlignedBox3d box;
   for (const auto& f : faces)
     for (const auto& p : f) box.extend(p);
-  if (box.isEmpty() || !(box.sizes().minCoeff() > 0)) throw InputError("working box: the cameras' viewing frusta do not intersect");
+  if (box.isEmpty() || !(box.sizes().minCoeff() > 0))
+    throw InputError("working box: the cameras' viewing frusta do not intersect");
   return box;
 }
 
 openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const CameraSet& cameras,
-                                  const VisualHullOptions& options, VisualHullSummary* summary, Progress* progress) {
+                                  const VisualHullOptions& options, VisualHullSummary* summary,
+                                  Progress* progress) {
   const auto t0 = std::chrono::steady_clock::now();
   options.validate();
   SilhouetteEvidence evidence(masks, cameras);
@@ -174,7 +179,8 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     const CarveVolume cv = volumeFor(f, options.coarse_resolution, 0);
     auto g = carve({&evidence}, cv, coarse, nullptr, progress);
     if (g->activeVoxelCount() == 0) {
-      throw InputError("visual hull: the silhouettes' cones have no common part inside the cameras' common field of view");
+      throw InputError(
+          "visual hull: the silhouettes' cones have no common part inside the cameras' common field of view");
     }
     box = gridWorldBox(*g, 1.0);
   }
@@ -232,80 +238,85 @@ std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const Camera
     }
   }
   std::vector<cv::Mat> out(cameras.size());
-  parallelFor(0, static_cast<std::int64_t>(cameras.size()), options.parallelism, {progress}, [&](std::int64_t v) {
-    const Camera& cam = cameras[v];
-    cv::Mat m(cam.height(), cam.width(), CV_8UC1, cv::Scalar(0));
-    auto toWorld = [&](double x, double y, double z) {
-      return (A.topLeftCorner<3, 3>() * Eigen::Vector3d(x, y, z) + A.block<3, 1>(0, 3)).eval();
-    };
-    if (mode == ReprojectMode::Centre) {
-      for (const auto& c : draw) {
-        Eigen::Vector2d px;
-        if (!cam.project(toWorld(c.x(), c.y(), c.z()), &px)) continue;
-        const double i = std::floor(px.x() + 0.5), j = std::floor(px.y() + 0.5);
-        if (i >= 0 && i < cam.width() && j >= 0 && j < cam.height()) m.at<std::uint8_t>(int(j), int(i)) = 255;
-      }
-      out[v] = m;
-      return;
-    }
-    // Rays in index space: origin and, per pixel, direction.
-    const Eigen::Vector3d o = Ainv * (cam.center() - A.block<3, 1>(0, 3));
-    const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
-    const bool pinhole = cam.distortion().isZero();
-    const Eigen::Matrix3d B = Ainv * world_from_cam * cam.K().inverse();
-    for (const auto& c : draw) {
-      double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
-      bool front = true;
-      for (int k = 0; k < 8 && front; ++k) {
-        Eigen::Vector2d px;
-        front = cam.project(toWorld(c.x() + ((k & 1) ? 0.5 : -0.5), c.y() + ((k & 2) ? 0.5 : -0.5),
-                                    c.z() + ((k & 4) ? 0.5 : -0.5)),
-                            &px);
-        if (!front) break;
-        u0 = std::min(u0, px.x());
-        u1 = std::max(u1, px.x());
-        w0 = std::min(w0, px.y());
-        w1 = std::max(w1, px.y());
-      }
-      if (!front) continue;
-      const int i0 = std::max(0, static_cast<int>(std::ceil(std::max(u0, -1.0))));
-      const int i1 = std::min(cam.width() - 1, static_cast<int>(std::floor(std::min(u1, 1e9))));
-      const int j0 = std::max(0, static_cast<int>(std::ceil(std::max(w0, -1.0))));
-      const int j1 = std::min(cam.height() - 1, static_cast<int>(std::floor(std::min(w1, 1e9))));
-      const Eigen::Vector3d lo(c.x() - 0.5, c.y() - 0.5, c.z() - 0.5), hi(c.x() + 0.5, c.y() + 0.5, c.z() + 0.5);
-      for (int j = j0; j <= j1; ++j) {
-        std::uint8_t* row = m.ptr<std::uint8_t>(j);
-        for (int i = i0; i <= i1; ++i) {
-          if (row[i]) continue;
-          const Eigen::Vector3d d = pinhole ? (B * Eigen::Vector3d(i, j, 1.0)).eval()
-                                            : (Ainv * world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j))).eval();
-          // Slab test of the ray o + t d (t > 0) against the voxel's cube.
-          double tmin = 0, tmax = 1e300;
-          bool hit = true;
-          for (int a = 0; a < 3 && hit; ++a) {
-            if (std::abs(d[a]) < 1e-300) {
-              hit = o[a] >= lo[a] && o[a] <= hi[a];
-              continue;
-            }
-            double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
-            if (ta > tb) std::swap(ta, tb);
-            tmin = std::max(tmin, ta);
-            tmax = std::min(tmax, tb);
-            hit = tmin <= tmax;
+  parallelFor(
+      0, static_cast<std::int64_t>(cameras.size()), options.parallelism, {progress}, [&](std::int64_t v) {
+        const Camera& cam = cameras[v];
+        cv::Mat m(cam.height(), cam.width(), CV_8UC1, cv::Scalar(0));
+        auto toWorld = [&](double x, double y, double z) {
+          return (A.topLeftCorner<3, 3>() * Eigen::Vector3d(x, y, z) + A.block<3, 1>(0, 3)).eval();
+        };
+        if (mode == ReprojectMode::Centre) {
+          for (const auto& c : draw) {
+            Eigen::Vector2d px;
+            if (!cam.project(toWorld(c.x(), c.y(), c.z()), &px)) continue;
+            const double i = std::floor(px.x() + 0.5), j = std::floor(px.y() + 0.5);
+            if (i >= 0 && i < cam.width() && j >= 0 && j < cam.height())
+              m.at<std::uint8_t>(int(j), int(i)) = 255;
           }
-          if (hit) row[i] = 255;
+          out[v] = m;
+          return;
         }
-      }
-    }
-    out[v] = m;
-  });
+        // Rays in index space: origin and, per pixel, direction.
+        const Eigen::Vector3d o = Ainv * (cam.center() - A.block<3, 1>(0, 3));
+        const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
+        const bool pinhole = cam.distortion().isZero();
+        const Eigen::Matrix3d B = Ainv * world_from_cam * cam.K().inverse();
+        for (const auto& c : draw) {
+          double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
+          bool front = true;
+          for (int k = 0; k < 8 && front; ++k) {
+            Eigen::Vector2d px;
+            front = cam.project(toWorld(c.x() + ((k & 1) ? 0.5 : -0.5), c.y() + ((k & 2) ? 0.5 : -0.5),
+                                        c.z() + ((k & 4) ? 0.5 : -0.5)),
+                                &px);
+            if (!front) break;
+            u0 = std::min(u0, px.x());
+            u1 = std::max(u1, px.x());
+            w0 = std::min(w0, px.y());
+            w1 = std::max(w1, px.y());
+          }
+          if (!front) continue;
+          const int i0 = std::max(0, static_cast<int>(std::ceil(std::max(u0, -1.0))));
+          const int i1 = std::min(cam.width() - 1, static_cast<int>(std::floor(std::min(u1, 1e9))));
+          const int j0 = std::max(0, static_cast<int>(std::ceil(std::max(w0, -1.0))));
+          const int j1 = std::min(cam.height() - 1, static_cast<int>(std::floor(std::min(w1, 1e9))));
+          const Eigen::Vector3d lo(c.x() - 0.5, c.y() - 0.5, c.z() - 0.5),
+              hi(c.x() + 0.5, c.y() + 0.5, c.z() + 0.5);
+          for (int j = j0; j <= j1; ++j) {
+            std::uint8_t* row = m.ptr<std::uint8_t>(j);
+            for (int i = i0; i <= i1; ++i) {
+              if (row[i]) continue;
+              const Eigen::Vector3d d =
+                  pinhole
+                      ? (B * Eigen::Vector3d(i, j, 1.0)).eval()
+                      : (Ainv * world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j))).eval();
+              // Slab test of the ray o + t d (t > 0) against the voxel's cube.
+              double tmin = 0, tmax = 1e300;
+              bool hit = true;
+              for (int a = 0; a < 3 && hit; ++a) {
+                if (std::abs(d[a]) < 1e-300) {
+                  hit = o[a] >= lo[a] && o[a] <= hi[a];
+                  continue;
+                }
+                double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+                if (ta > tb) std::swap(ta, tb);
+                tmin = std::max(tmin, ta);
+                tmax = std::min(tmax, tb);
+                hit = tmin <= tmax;
+              }
+              if (hit) row[i] = 255;
+            }
+          }
+        }
+        out[v] = m;
+      });
   return out;
 }
 
 double maskIoU(const cv::Mat& a, const cv::Mat& b) {
   if (a.size() != b.size()) {
-    throw InputError("mask IoU: sizes differ (" + std::to_string(a.cols) + "x" + std::to_string(a.rows) + " vs " +
-                     std::to_string(b.cols) + "x" + std::to_string(b.rows) + ")");
+    throw InputError("mask IoU: sizes differ (" + std::to_string(a.cols) + "x" + std::to_string(a.rows) +
+                     " vs " + std::to_string(b.cols) + "x" + std::to_string(b.rows) + ")");
   }
   cv::Mat ua = a != 0, ub = b != 0;
   const double inter = cv::countNonZero(ua & ub), uni = cv::countNonZero(ua | ub);

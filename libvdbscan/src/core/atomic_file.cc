@@ -30,9 +30,9 @@ void writeFileAtomically(const std::string& path,
   if (target.has_parent_path()) makeDirectories(target.parent_path().string());
   // Unique per process and call, in the target's folder so that rename stays on one device.
   static std::atomic<unsigned> counter{0};
-  const std::string tmp = (target.has_parent_path() ? target.parent_path() / "" : fs::path()).string() +
-                          "." + target.filename().string() + ".tmp" + std::to_string(::getpid()) +
-                          "_" + std::to_string(counter++);
+  const std::string tmp = (target.has_parent_path() ? target.parent_path() / "" : fs::path()).string() + "." +
+                          target.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" +
+                          std::to_string(counter++);
   try {
     write(tmp);
   } catch (...) {

@@ -93,7 +93,9 @@ std::string formatBytes(std::uint64_t bytes) {
   return buf;
 }
 
-ScopedMemoryBudget::ScopedMemoryBudget(std::uint64_t bytes) : previous_(g_budget.load()) { setMemoryBudget(bytes); }
+ScopedMemoryBudget::ScopedMemoryBudget(std::uint64_t bytes) : previous_(g_budget.load()) {
+  setMemoryBudget(bytes);
+}
 ScopedMemoryBudget::~ScopedMemoryBudget() { g_budget.store(previous_); }
 
 }  // namespace vdbscan

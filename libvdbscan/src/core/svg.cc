@@ -10,12 +10,23 @@ std::string xmlEscape(const std::string& text) {
   std::string out;
   for (char c : text) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -70,25 +81,26 @@ std::string histogramChartSvg(const HistogramChart& chart) {
 
   std::ostringstream os;
   os.precision(6);
-  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" viewBox=\"0 0 " << W
-     << " " << H << "\" font-family=\"sans-serif\" font-size=\"11\">\n"
+  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
+     << "\" viewBox=\"0 0 " << W << " " << H << "\" font-family=\"sans-serif\" font-size=\"11\">\n"
      << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   if (!chart.title.empty()) {
     os << "<text x=\"" << left << "\" y=\"18\" font-size=\"13\">" << xmlEscape(chart.title) << "</text>\n";
   }
   if (chart.bar_colors.empty()) {
     // One filled step outline.
-    os << "<path fill=\"" << xmlEscape(chart.fill) << "\" stroke=\"#567\" stroke-width=\"0.5\" d=\"M" << X(lo) << ","
-       << base;
-    for (const Bar& b : bars) os << " L" << X(b.v0) << "," << Y(b.count) << " L" << X(b.v1) << "," << Y(b.count);
+    os << "<path fill=\"" << xmlEscape(chart.fill) << "\" stroke=\"#567\" stroke-width=\"0.5\" d=\"M" << X(lo)
+       << "," << base;
+    for (const Bar& b : bars)
+      os << " L" << X(b.v0) << "," << Y(b.count) << " L" << X(b.v1) << "," << Y(b.count);
     os << " L" << X(hi) << "," << base << " Z\"/>\n";
   } else {
     for (const Bar& b : bars) {
       const std::string& colour = chart.bar_colors[std::min(b.first, chart.bar_colors.size() - 1)];
       const double y = Y(b.count);
-      os << "<rect x=\"" << X(b.v0) << "\" y=\"" << y << "\" width=\"" << 0.92 * (X(b.v1) - X(b.v0)) << "\" height=\""
-         << base - y << "\" fill=\"" << xmlEscape(colour) << "\"><title>" << number(b.v0) << " .. " << number(b.v1)
-         << ": " << b.count << "</title></rect>\n";
+      os << "<rect x=\"" << X(b.v0) << "\" y=\"" << y << "\" width=\"" << 0.92 * (X(b.v1) - X(b.v0))
+         << "\" height=\"" << base - y << "\" fill=\"" << xmlEscape(colour) << "\"><title>" << number(b.v0)
+         << " .. " << number(b.v1) << ": " << b.count << "</title></rect>\n";
     }
   }
   // Axes and ticks.
@@ -105,8 +117,8 @@ std::string histogramChartSvg(const HistogramChart& chart) {
   }
   auto countTick = [&](double c, const std::string& label) {
     os << "<line x1=\"" << left - 4 << "\" y1=\"" << Y(c) << "\" x2=\"" << left << "\" y2=\"" << Y(c)
-       << "\" stroke=\"black\"/><text x=\"" << left - 6 << "\" y=\"" << Y(c) + 4 << "\" text-anchor=\"end\">" << label
-       << "</text>\n";
+       << "\" stroke=\"black\"/><text x=\"" << left - 6 << "\" y=\"" << Y(c) + 4 << "\" text-anchor=\"end\">"
+       << label << "</text>\n";
   };
   if (chart.log_counts) {
     for (int e = 0; std::pow(10.0, e) <= maxc; ++e) countTick(std::pow(10.0, e), "1e" + std::to_string(e));
@@ -128,11 +140,11 @@ std::string histogramChartSvg(const HistogramChart& chart) {
   int row = 0;
   for (const ChartLine& l : chart.lines) {
     const std::string colour = xmlEscape(l.color);
-    os << "<line x1=\"" << X(l.x) << "\" y1=\"" << top << "\" x2=\"" << X(l.x) << "\" y2=\"" << base << "\" stroke=\""
-       << colour << "\" stroke-width=\"" << l.width << "\"/>";
+    os << "<line x1=\"" << X(l.x) << "\" y1=\"" << top << "\" x2=\"" << X(l.x) << "\" y2=\"" << base
+       << "\" stroke=\"" << colour << "\" stroke-width=\"" << l.width << "\"/>";
     if (!l.label.empty()) {
-      os << "<text x=\"" << X(l.x) + 3 << "\" y=\"" << top + 12 + 12 * row++ << "\" fill=\"" << colour << "\">"
-         << xmlEscape(l.label) << "</text>";
+      os << "<text x=\"" << X(l.x) + 3 << "\" y=\"" << top + 12 + 12 * row++ << "\" fill=\"" << colour
+         << "\">" << xmlEscape(l.label) << "</text>";
     }
     os << "\n";
   }

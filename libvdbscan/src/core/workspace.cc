@@ -23,7 +23,8 @@ void initializeOpenVDB() {
 }
 
 Workspace::Workspace(double voxel_size, const openvdb::Vec3d& origin) {
-  if (!(voxel_size > 0)) throw InputError("workspace: voxel size must be > 0, got " + std::to_string(voxel_size));
+  if (!(voxel_size > 0))
+    throw InputError("workspace: voxel size must be > 0, got " + std::to_string(voxel_size));
   initializeOpenVDB();
   transform_ = openvdb::math::Transform::createLinearTransform(voxel_size);
   transform_->postTranslate(origin);
@@ -50,7 +51,8 @@ void Workspace::insert(const std::string& name, openvdb::GridBase::Ptr grid) {
   if (name.empty()) throw InputError("workspace: grid name must not be empty");
   if (!grid) throw InputError("workspace: grid '" + name + "' is null");
   if (grid->transform() != *transform_) {
-    throw InputError("workspace: grid '" + name + "' has a transform different from the workspace's (voxel size " +
+    throw InputError("workspace: grid '" + name +
+                     "' has a transform different from the workspace's (voxel size " +
                      std::to_string(grid->voxelSize()[0]) + " vs " + std::to_string(voxelSize()[0]) + ")");
   }
   grid->setTransform(transform_);

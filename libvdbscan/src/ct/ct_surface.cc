@@ -25,8 +25,8 @@ std::string CtSurfaceSummary::briefReport() const {
   os << "thresholds: otsu " << thresholds.otsu << ", mpm " << thresholds.moment_preserving;
   if (thresholds.volume_preserving) os << ", vpm " << *thresholds.volume_preserving;
   os << ", iso50 " << thresholds.iso50 << " (peaks " << thresholds.peaks.background << " / "
-     << thresholds.peaks.material << "); used " << toString(thresholds.method) << " "
-     << thresholds.threshold << "\n"
+     << thresholds.peaks.material << "); used " << toString(thresholds.method) << " " << thresholds.threshold
+     << "\n"
      << "mesh (" << (mc ? "marching cubes" : "dual marching cubes") << "): " << (mc ? 0 : mesher.quads)
      << " quads, " << (mc ? marching_cubes.triangles : mesher.triangles) << " triangles; "
      << (topology.closed ? "closed" : "OPEN") << ", " << (topology.manifold ? "manifold" : "NON-MANIFOLD")
@@ -39,9 +39,14 @@ nlohmann::json CtSurfaceSummary::toJson() const {
   const Histogram& h = histogram;
   const ThresholdReport& tr = thresholds;
   nlohmann::json j;
-  j["histogram"] = {{"bins", h.counts.size()}, {"low", h.lo},          {"high", h.hi()},
-                    {"bin_width", h.width},    {"samples", h.total},   {"min", h.min_value},
-                    {"max", h.max_value},      {"background_peak", tr.peaks.background},
+  j["histogram"] = {{"bins", h.counts.size()},
+                    {"low", h.lo},
+                    {"high", h.hi()},
+                    {"bin_width", h.width},
+                    {"samples", h.total},
+                    {"min", h.min_value},
+                    {"max", h.max_value},
+                    {"background_peak", tr.peaks.background},
                     {"material_peak", tr.peaks.material}};
   j["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
   if (tr.volume_preserving) j["thresholds"]["vpm"] = *tr.volume_preserving;
@@ -90,15 +95,15 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   if (t <= background) {
     std::ostringstream os;
     os << "threshold " << t << " (" << toString(s.thresholds.method)
-       << ") is at or below the background value " << background
-       << " of grid '" << density.getName() << "': the samples dropped as background would be "
+       << ") is at or below the background value " << background << " of grid '" << density.getName()
+       << "': the samples dropped as background would be "
        << "inside; read the volume with a lower background value";
     throw InputError(os.str());
   }
   if (t > s.histogram.max_value) {
     std::ostringstream os;
-    os << "threshold " << t << " (" << toString(s.thresholds.method)
-       << ") is above every sample (max " << s.histogram.max_value << "): no surface";
+    os << "threshold " << t << " (" << toString(s.thresholds.method) << ") is above every sample (max "
+       << s.histogram.max_value << "): no surface";
     throw InputError(os.str());
   }
 
@@ -134,8 +139,15 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
     double lo = s.histogram.min_value, hi = s.histogram.max_value;
     double vlo = NAN, vhi = NAN;  // volumes at the bracket ends, when evaluated
     auto record = [&](double tt, double vv) {
-      if (vv > reference) { if (tt > lo) { lo = tt; vlo = vv; } }
-      else if (tt < hi) { hi = tt; vhi = vv; }
+      if (vv > reference) {
+        if (tt > lo) {
+          lo = tt;
+          vlo = vv;
+        }
+      } else if (tt < hi) {
+        hi = tt;
+        vhi = vv;
+      }
     };
     record(ta, va);
     double tb = NAN, vb = NAN;
@@ -149,7 +161,8 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
       }
       if (!(next > lo && next < hi)) {
         next = (!std::isnan(vlo) && !std::isnan(vhi)) ? 0.5 * (lo + hi)
-               : va > reference ? 0.5 * (ta + hi) : 0.5 * (lo + ta);
+               : va > reference                       ? 0.5 * (ta + hi)
+                                                      : 0.5 * (lo + ta);
       }
       next = std::max(next, std::nextafter(background, 1e300));
       Mesh trial = meshAt(next);
@@ -163,10 +176,12 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
       mesh = std::move(trial);
     }
     const double error = va / reference - 1.0;
-    s.termination = std::abs(error) <= options.vpm_tolerance ? Termination::Converged : Termination::IterationLimit;
+    s.termination =
+        std::abs(error) <= options.vpm_tolerance ? Termination::Converged : Termination::IterationLimit;
     std::ostringstream why;
     why << "vpm: relative volume error " << error << " after " << s.vpm_steps << " meshings (tolerance "
-        << options.vpm_tolerance << (s.termination == Termination::Converged ? ")" : ", meshing limit reached)");
+        << options.vpm_tolerance
+        << (s.termination == Termination::Converged ? ")" : ", meshing limit reached)");
     s.message = why.str();
     s.thresholds.volume_preserving = ta;
     s.thresholds.threshold = ta;

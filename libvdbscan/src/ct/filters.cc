@@ -60,7 +60,8 @@ DenseBox toDense(const openvdb::FloatGrid& g, const char* what, const Parallelis
 /// the background. Each thread fills its own tree (slices are disjoint); the trees are merged.
 openvdb::FloatGrid::Ptr fromDense(const DenseBox& d, const openvdb::FloatGrid& like, const Parallelism& par) {
   const float bg = like.background();
-  tbb::enumerable_thread_specific<openvdb::FloatGrid::Ptr> locals([bg] { return openvdb::FloatGrid::create(bg); });
+  tbb::enumerable_thread_specific<openvdb::FloatGrid::Ptr> locals(
+      [bg] { return openvdb::FloatGrid::create(bg); });
   const openvdb::Coord o = d.box.min();
   forSlices(d.nz, par, nullptr, 0, 0, [&](int k) {
     auto acc = locals.local()->getAccessor();
@@ -95,7 +96,8 @@ std::vector<double> gaussianKernel(double sigma) {
 }
 
 void MedianFilterOptions::validate() const {
-  if (radius < 1 || radius > 16) throw InputError("median filter radius must be in 1..16, got " + std::to_string(radius));
+  if (radius < 1 || radius > 16)
+    throw InputError("median filter radius must be in 1..16, got " + std::to_string(radius));
 }
 
 void DiffusionOptions::validate() const {
@@ -104,7 +106,8 @@ void DiffusionOptions::validate() const {
   }
   if (!(kappa > 0.0) || !std::isfinite(kappa)) throw InputError("diffusion kappa must be positive");
   if (!(lambda > 0.0) || lambda > 1.0 / 6.0 + 1e-12) {
-    throw InputError("diffusion lambda must be in (0, 1/6] for a stable explicit scheme, got " + std::to_string(lambda));
+    throw InputError("diffusion lambda must be in (0, 1/6] for a stable explicit scheme, got " +
+                     std::to_string(lambda));
   }
 }
 
@@ -125,8 +128,8 @@ void QuantizeOptions::validate() const {
   if (!std::isfinite(lo) || !std::isfinite(hi)) throw InputError("quantize range must be finite");
 }
 
-openvdb::FloatGrid::Ptr medianFilterSlices(const openvdb::FloatGrid& density, const MedianFilterOptions& options,
-                                           Progress* progress) {
+openvdb::FloatGrid::Ptr medianFilterSlices(const openvdb::FloatGrid& density,
+                                           const MedianFilterOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "median filter");
   const DenseBox in = toDense(density, "median filter", options.parallelism);
@@ -151,8 +154,8 @@ openvdb::FloatGrid::Ptr medianFilterSlices(const openvdb::FloatGrid& density, co
   return fromDense(out, density, options.parallelism);
 }
 
-openvdb::FloatGrid::Ptr anisotropicDiffusion(const openvdb::FloatGrid& density, const DiffusionOptions& options,
-                                             Progress* progress) {
+openvdb::FloatGrid::Ptr anisotropicDiffusion(const openvdb::FloatGrid& density,
+                                             const DiffusionOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "anisotropic diffusion");
   DenseBox a = toDense(density, "anisotropic diffusion", options.parallelism);
@@ -167,36 +170,37 @@ openvdb::FloatGrid::Ptr anisotropicDiffusion(const openvdb::FloatGrid& density, 
   for (int it = 0; it < options.iterations; ++it) {
     const DenseBox& src = (it % 2 == 0) ? a : b;
     DenseBox& dst = (it % 2 == 0) ? b : a;
-    forSlices(a.nz, options.parallelism, progress, double(it) / options.iterations, 1.0 / options.iterations, [&](int k) {
-      for (int j = 0; j < a.ny; ++j)
-        for (int i = 0; i < a.nx; ++i) {
-          const std::size_t c = src.at(i, j, k);
-          const double u = src.v[c];
-          const int idx[3] = {i, j, k};
-          const int n[3] = {a.nx, a.ny, a.nz};
-          double flux = 0.0;
-          for (int ax = 0; ax < 3; ++ax) {
-            // Faces with no neighbour carry no flux (Neumann), so the sum is kept.
-            if (idx[ax] > 0) {
-              const double d = double(src.v[c - step[ax]]) - u;
-              const double s = d * grad_scale[ax];
-              flux += w[ax] * std::exp(-s * s * inv_k2) * d;
-            }
-            if (idx[ax] + 1 < n[ax]) {
-              const double d = double(src.v[c + step[ax]]) - u;
-              const double s = d * grad_scale[ax];
-              flux += w[ax] * std::exp(-s * s * inv_k2) * d;
-            }
-          }
-          dst.v[c] = float(u + lambda * flux);
-        }
-    });
+    forSlices(a.nz, options.parallelism, progress, double(it) / options.iterations, 1.0 / options.iterations,
+              [&](int k) {
+                for (int j = 0; j < a.ny; ++j)
+                  for (int i = 0; i < a.nx; ++i) {
+                    const std::size_t c = src.at(i, j, k);
+                    const double u = src.v[c];
+                    const int idx[3] = {i, j, k};
+                    const int n[3] = {a.nx, a.ny, a.nz};
+                    double flux = 0.0;
+                    for (int ax = 0; ax < 3; ++ax) {
+                      // Faces with no neighbour carry no flux (Neumann), so the sum is kept.
+                      if (idx[ax] > 0) {
+                        const double d = double(src.v[c - step[ax]]) - u;
+                        const double s = d * grad_scale[ax];
+                        flux += w[ax] * std::exp(-s * s * inv_k2) * d;
+                      }
+                      if (idx[ax] + 1 < n[ax]) {
+                        const double d = double(src.v[c + step[ax]]) - u;
+                        const double s = d * grad_scale[ax];
+                        flux += w[ax] * std::exp(-s * s * inv_k2) * d;
+                      }
+                    }
+                    dst.v[c] = float(u + lambda * flux);
+                  }
+              });
   }
   return fromDense(options.iterations % 2 == 0 ? a : b, density, options.parallelism);
 }
 
-openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const GaussianFilterOptions& options,
-                                       Progress* progress) {
+openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density,
+                                       const GaussianFilterOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "gaussian filter");
   DenseBox a = toDense(density, "gaussian filter", options.parallelism);
@@ -283,12 +287,14 @@ openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density, con
   const float bg = density.background();
   openvdb::tree::LeafManager<openvdb::FloatTree> leaves(out->tree());
   runWithThreads(options.parallelism, [&] {
-    leaves.foreach([&](openvdb::FloatTree::LeafNodeType& leaf, std::size_t) {
+    leaves.foreach ([&](openvdb::FloatTree::LeafNodeType& leaf, std::size_t) {
       for (auto it = leaf.beginValueOn(); it; ++it) {
         const double q = std::round((std::clamp(double(*it), lo, hi) - lo) / step);
         const float v = float(lo + q * step);
-        if (v > bg) it.setValue(v);
-        else leaf.setValueOff(it.pos(), bg);
+        if (v > bg)
+          it.setValue(v);
+        else
+          leaf.setValueOff(it.pos(), bg);
       }
     });
     // Active tiles (a constant region of a large grid) are quantised as one value.
@@ -296,8 +302,10 @@ openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density, con
       if (it.isVoxelValue()) continue;
       const double q = std::round((std::clamp(double(*it), lo, hi) - lo) / step);
       const float v = float(lo + q * step);
-      if (v > bg) it.setValue(v);
-      else it.setValueOff();
+      if (v > bg)
+        it.setValue(v);
+      else
+        it.setValueOff();
     }
   });
   reportOrThrow(progress, 1.0);

@@ -311,11 +311,21 @@ ThresholdReport selectThreshold(const Histogram& h, const ThresholdOptions& opti
   if (options.reference_volume) r.volume_preserving = volumePreservingThreshold(h, *options.reference_volume);
   r.method = options.method;
   switch (options.method) {
-    case ThresholdMethod::Otsu: r.threshold = r.otsu; break;
-    case ThresholdMethod::MomentPreserving: r.threshold = r.moment_preserving; break;
-    case ThresholdMethod::VolumePreserving: r.threshold = *r.volume_preserving; break;
-    case ThresholdMethod::Iso50: r.threshold = r.iso50; break;
-    case ThresholdMethod::Manual: r.threshold = options.manual; break;
+    case ThresholdMethod::Otsu:
+      r.threshold = r.otsu;
+      break;
+    case ThresholdMethod::MomentPreserving:
+      r.threshold = r.moment_preserving;
+      break;
+    case ThresholdMethod::VolumePreserving:
+      r.threshold = *r.volume_preserving;
+      break;
+    case ThresholdMethod::Iso50:
+      r.threshold = r.iso50;
+      break;
+    case ThresholdMethod::Manual:
+      r.threshold = options.manual;
+      break;
   }
   r.voxels_above = h.countAtOrAbove(r.threshold);
   r.volume_above = r.voxels_above * h.voxel_volume;
@@ -345,7 +355,8 @@ std::string histogramSvg(const Histogram& h, const ThresholdReport& report, cons
   if (report.volume_preserving) {
     methods.push_back({ThresholdMethod::VolumePreserving, *report.volume_preserving, "#ff7f0e"});
   }
-  if (report.method == ThresholdMethod::Manual) methods.push_back({ThresholdMethod::Manual, report.threshold, "black"});
+  if (report.method == ThresholdMethod::Manual)
+    methods.push_back({ThresholdMethod::Manual, report.threshold, "black"});
   for (const Method& m : methods) {
     const bool used = m.method == report.method;
     std::ostringstream label;

@@ -1,14 +1,13 @@
 #include "vdbscan/geometry/camera.h"
 
-#include "vdbscan/core/error.h"
-#include "vdbscan/geometry/lens.h"
-
 #include <Eigen/LU>
 #include <Eigen/QR>
-
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
 
@@ -34,7 +33,8 @@ void distortWithJacobian(const Distortion& d, const Eigen::Vector2d& p, Eigen::V
 }
 
 // Pixel of a point in the camera frame: the lens model, then K.
-Eigen::Vector2d cameraToPixel(const Eigen::Matrix3d& K, const Distortion& distortion, const Eigen::Vector3d& pc) {
+Eigen::Vector2d cameraToPixel(const Eigen::Matrix3d& K, const Distortion& distortion,
+                              const Eigen::Vector3d& pc) {
   const Eigen::Vector2d d = distortion.distort(Eigen::Vector2d(pc.x() / pc.z(), pc.y() / pc.z()));
   const double k[5] = {K(0, 0), K(1, 1), K(0, 2), K(1, 2), K(0, 1)};
   Eigen::Vector2d pixel;
@@ -91,20 +91,19 @@ Eigen::Vector2d Distortion::undistort(const Eigen::Vector2d& distorted) const {
   return u;
 }
 
-Camera::Camera(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_from_world, int width,
-               int height, const Distortion& distortion)
-    : K_(K), cam_from_world_(cam_from_world), distortion_(distortion), width_(width),
-      height_(height) {
+Camera::Camera(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_from_world, int width, int height,
+               const Distortion& distortion)
+    : K_(K), cam_from_world_(cam_from_world), distortion_(distortion), width_(width), height_(height) {
   if (width <= 0 || height <= 0) {
     std::ostringstream msg;
     msg << "camera image size " << width << "x" << height << " must be positive";
     throw InputError(msg.str());
   }
-  if (!K.allFinite() || K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 ||
-      std::abs(K(2, 2) - 1.0) > 1e-12 || !(K(0, 0) > 0) || !(K(1, 1) > 0)) {
+  if (!K.allFinite() || K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 || std::abs(K(2, 2) - 1.0) > 1e-12 ||
+      !(K(0, 0) > 0) || !(K(1, 1) > 0)) {
     std::ostringstream msg;
-    msg << "camera matrix K must be upper triangular with fx, fy > 0 and K(2,2) = 1, got ["
-        << K.row(0) << "; " << K.row(1) << "; " << K.row(2) << "]";
+    msg << "camera matrix K must be upper triangular with fx, fy > 0 and K(2,2) = 1, got [" << K.row(0)
+        << "; " << K.row(1) << "; " << K.row(2) << "]";
     throw InputError(msg.str());
   }
   K_(2, 2) = 1.0;
@@ -175,9 +174,7 @@ Eigen::Vector3d Camera::center() const {
   return -(cam_from_world_.linear().transpose() * cam_from_world_.translation());
 }
 
-Eigen::Vector3d Camera::viewDirection() const {
-  return cam_from_world_.linear().row(2).transpose();
-}
+Eigen::Vector3d Camera::viewDirection() const { return cam_from_world_.linear().row(2).transpose(); }
 
 Matrix34d Camera::projectionMatrix() const {
   Matrix34d Rt;
@@ -215,8 +212,7 @@ Ray Camera::ray(const Eigen::Vector2d& pixel) const {
 }
 
 bool Camera::inImage(const Eigen::Vector2d& pixel) const {
-  return pixel.x() >= -0.5 && pixel.x() < width_ - 0.5 && pixel.y() >= -0.5 &&
-         pixel.y() < height_ - 0.5;
+  return pixel.x() >= -0.5 && pixel.x() < width_ - 0.5 && pixel.y() >= -0.5 && pixel.y() < height_ - 0.5;
 }
 
 std::array<Plane, 4> Camera::frustumPlanes() const {

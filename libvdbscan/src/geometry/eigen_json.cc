@@ -10,7 +10,8 @@ Eigen::MatrixXd matrixFromJson(const nlohmann::json& j, Eigen::Index rows, Eigen
                                const std::string& what) {
   const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
   if (!j.is_array() || Eigen::Index(j.size()) != rows)
-    throw InputError(what + ": expected a " + shape + " matrix (an array of " + std::to_string(rows) + " rows)");
+    throw InputError(what + ": expected a " + shape + " matrix (an array of " + std::to_string(rows) +
+                     " rows)");
   Eigen::MatrixXd m(rows, cols);
   for (Eigen::Index r = 0; r < rows; ++r) {
     const auto& row = j[std::size_t(r)];

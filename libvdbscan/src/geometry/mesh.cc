@@ -1,7 +1,6 @@
 #include "vdbscan/geometry/mesh.h"
 
 #include <Eigen/LU>
-
 #include <string>
 
 #include "vdbscan/core/error.h"
@@ -99,8 +98,7 @@ void Mesh::transform(const Eigen::Affine3d& world_from_mesh) {
   for (auto& v : vertices) v = world_from_mesh * v;
   const Eigen::Matrix3d linear = world_from_mesh.linear();
   if (!normals.empty()) {
-    const Eigen::Matrix3f normal_from =
-        linear.inverse().transpose().cast<float>();
+    const Eigen::Matrix3f normal_from = linear.inverse().transpose().cast<float>();
     for (auto& n : normals) {
       const Eigen::Vector3f m = normal_from * n;
       const float len = m.norm();

@@ -19,7 +19,8 @@ std::vector<Eigen::Vector3i> triangleList(const Mesh& mesh) {
   return tris;
 }
 
-Eigen::Vector3d triangleUnitNormal(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+Eigen::Vector3d triangleUnitNormal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                   const Eigen::Vector3d& c) {
   const Eigen::Vector3d n = (b - a).cross(c - a);
   const double len = n.norm();
   return len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
@@ -123,7 +124,8 @@ MeshAdjacency meshAdjacency(const Mesh& mesh) {
 std::vector<Eigen::Vector3f> faceAveragedNormals(const Mesh& mesh) {
   std::vector<Eigen::Vector3d> acc(mesh.vertices.size(), Eigen::Vector3d::Zero());
   auto addTriangle = [&](int a, int b, int c) {
-    const Eigen::Vector3d n = (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
+    const Eigen::Vector3d n =
+        (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
     acc[a] += n;
     acc[b] += n;
     acc[c] += n;
@@ -182,7 +184,8 @@ std::vector<double> dihedralAngleSums(const Mesh& mesh) {
 }
 
 Mesh refineMesh(const Mesh& mesh, double max_edge) {
-  if (!(max_edge > 0) || !std::isfinite(max_edge)) throw InputError("refineMesh: max_edge must be a positive length");
+  if (!(max_edge > 0) || !std::isfinite(max_edge))
+    throw InputError("refineMesh: max_edge must be a positive length");
   mesh.validate("mesh");
   Mesh out;
   out.vertices = mesh.vertices;
@@ -273,7 +276,8 @@ void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t se
   area.reserve(tris.size());
   double total = 0;
   for (const auto& t : tris) {
-    area.push_back((mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm());
+    area.push_back(
+        (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm());
     total += area.back();
   }
   if (!(total > 0)) throw InputError("samplePointsOnSurface: the mesh has no area");

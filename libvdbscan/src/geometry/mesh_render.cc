@@ -79,8 +79,12 @@ RgbImage renderMeshPreview(const Mesh& mesh, const Camera& camera, const MeshPre
   const Eigen::Vector2d lo = extent.min();
   const Eigen::Vector2d cell(extent.sizes().x() > 0 ? extent.sizes().x() / W : 1.0,
                              extent.sizes().y() > 0 ? extent.sizes().y() / H : 1.0);
-  auto cellX = [&](double x) { return std::clamp(static_cast<int>(std::floor((x - lo.x()) / cell.x())), 0, W - 1); };
-  auto cellY = [&](double y) { return std::clamp(static_cast<int>(std::floor((y - lo.y()) / cell.y())), 0, H - 1); };
+  auto cellX = [&](double x) {
+    return std::clamp(static_cast<int>(std::floor((x - lo.x()) / cell.x())), 0, W - 1);
+  };
+  auto cellY = [&](double y) {
+    return std::clamp(static_cast<int>(std::floor((y - lo.y()) / cell.y())), 0, H - 1);
+  };
   std::vector<std::uint32_t> cell_begin(n_pixels + 1, 0), cell_pixels(n_pixels);
   std::vector<std::uint32_t> pixel_cell(n_pixels);
   for (std::size_t p = 0; p < n_pixels; ++p) {
@@ -90,7 +94,8 @@ RgbImage renderMeshPreview(const Mesh& mesh, const Camera& camera, const MeshPre
   for (std::size_t c = 0; c < n_pixels; ++c) cell_begin[c + 1] += cell_begin[c];
   {
     std::vector<std::uint32_t> fill(cell_begin.begin(), cell_begin.end() - 1);
-    for (std::size_t p = 0; p < n_pixels; ++p) cell_pixels[fill[pixel_cell[p]]++] = static_cast<std::uint32_t>(p);
+    for (std::size_t p = 0; p < n_pixels; ++p)
+      cell_pixels[fill[pixel_cell[p]]++] = static_cast<std::uint32_t>(p);
   }
 
   // The cells each triangle may cover: the box of its projected corners (widened by rounding)
@@ -112,8 +117,8 @@ RgbImage renderMeshPreview(const Mesh& mesh, const Camera& camera, const MeshPre
     const Eigen::Vector2d slack = 1e-12 * (box.min().cwiseAbs() + box.max().cwiseAbs()).array() + 1e-300;
     box.min() -= slack;
     box.max() += slack;
-    if (box.max().x() < extent.min().x() || box.min().x() > extent.max().x() || box.max().y() < extent.min().y() ||
-        box.min().y() > extent.max().y()) {
+    if (box.max().x() < extent.min().x() || box.min().x() > extent.max().x() ||
+        box.max().y() < extent.min().y() || box.min().y() > extent.max().y()) {
       continue;
     }
     rect[f] = {cellX(box.min().x()), cellY(box.min().y()), cellX(box.max().x()), cellY(box.max().y())};
@@ -135,7 +140,8 @@ RgbImage renderMeshPreview(const Mesh& mesh, const Camera& camera, const MeshPre
     for (std::size_t f = 0; f < tris.size(); ++f) {
       const CellRect& r = rect[f];
       if (r.x0 > r.x1) continue;
-      for (int b = r.y0 / kBandRows; b <= r.y1 / kBandRows; ++b) band_tris[fill[b]++] = static_cast<std::uint32_t>(f);
+      for (int b = r.y0 / kBandRows; b <= r.y1 / kBandRows; ++b)
+        band_tris[fill[b]++] = static_cast<std::uint32_t>(f);
     }
   }
 

@@ -66,13 +66,10 @@ struct Corners {
   }
 };
 
-bool degenerateTriangle(const Eigen::Vector3i& t) {
-  return t[0] == t[1] || t[1] == t[2] || t[0] == t[2];
-}
+bool degenerateTriangle(const Eigen::Vector3i& t) { return t[0] == t[1] || t[1] == t[2] || t[0] == t[2]; }
 
 bool degenerateQuad(const Eigen::Vector4i& q) {
-  return q[0] == q[1] || q[0] == q[2] || q[0] == q[3] || q[1] == q[2] || q[1] == q[3] ||
-         q[2] == q[3];
+  return q[0] == q[1] || q[0] == q[2] || q[0] == q[3] || q[1] == q[2] || q[1] == q[3] || q[2] == q[3];
 }
 
 }  // namespace mesh_topology_internal
@@ -87,8 +84,7 @@ MeshTopology analyzeTopology(const Mesh& mesh) {
   const std::size_t n_corners = corners.size();
   if (n_corners >= std::numeric_limits<std::uint32_t>::max() ||
       n_vertices >= std::numeric_limits<std::uint32_t>::max()) {
-    throw InputError("analyzeTopology: mesh too large (" + std::to_string(mesh.faceCount()) +
-                     " faces)");
+    throw InputError("analyzeTopology: mesh too large (" + std::to_string(mesh.faceCount()) + " faces)");
   }
 
   // Which faces take part: degenerate ones are set aside once, here.
@@ -114,8 +110,8 @@ MeshTopology analyzeTopology(const Mesh& mesh) {
   }
   for (std::size_t v = 0; v < n_vertices; ++v) offset[v + 1] += offset[v];
   struct Entry {
-    std::int32_t other;   // the larger vertex of the edge
-    std::uint32_t corner; // half-edge leaving this corner
+    std::int32_t other;    // the larger vertex of the edge
+    std::uint32_t corner;  // half-edge leaving this corner
   };
   std::vector<Entry> entries(offset[n_vertices]);
   {
@@ -170,8 +166,7 @@ MeshTopology analyzeTopology(const Mesh& mesh) {
     if (!live_face[corners.face(c)]) continue;
     const int v = corners.vertex(c);
     if (fans.find(static_cast<std::uint32_t>(c)) == c && fan_count[v] < 2) ++fan_count[v];
-    parts.unite(static_cast<std::uint32_t>(v),
-                static_cast<std::uint32_t>(corners.vertex(corners.next(c))));
+    parts.unite(static_cast<std::uint32_t>(v), static_cast<std::uint32_t>(corners.vertex(corners.next(c))));
   }
   for (std::size_t v = 0; v < n_vertices; ++v) {
     if (fan_count[v] == 0) continue;  // unused
@@ -183,8 +178,7 @@ MeshTopology analyzeTopology(const Mesh& mesh) {
   topo.closed = topo.face_count > 0 && topo.boundary_edges == 0;
   topo.manifold = topo.nonmanifold_edges == 0 && topo.nonmanifold_vertices == 0;
   topo.oriented = topo.misoriented_edges == 0;
-  topo.euler_characteristic = static_cast<long>(topo.vertex_count) -
-                              static_cast<long>(topo.edge_count) +
+  topo.euler_characteristic = static_cast<long>(topo.vertex_count) - static_cast<long>(topo.edge_count) +
                               static_cast<long>(topo.face_count);
   if (topo.closed && topo.manifold && topo.oriented) {
     // Each closed orientable component contributes 2 - 2g to the Euler characteristic.
@@ -242,9 +236,7 @@ std::uint64_t mix(std::uint64_t x) {  // splitmix64 finaliser
   return x ^ (x >> 31);
 }
 
-std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
-  return mix(a ^ mix(b ^ mix(c)));
-}
+std::uint64_t hash3(std::uint64_t a, std::uint64_t b, std::uint64_t c) { return mix(a ^ mix(b ^ mix(c))); }
 
 std::uint64_t doubleBits(double x) {
   if (x == 0) x = 0;  // -0 and +0 are the same position
@@ -302,8 +294,7 @@ class IdTable {
 
 Mesh weldVertices(const Mesh& mesh, double tolerance) {
   if (!(tolerance >= 0) || !std::isfinite(tolerance)) {
-    throw InputError("weldVertices: tolerance must be finite and >= 0, got " +
-                     std::to_string(tolerance));
+    throw InputError("weldVertices: tolerance must be finite and >= 0, got " + std::to_string(tolerance));
   }
   mesh.validate("weldVertices");
   const std::size_t n = mesh.vertices.size();
@@ -323,9 +314,8 @@ Mesh weldVertices(const Mesh& mesh, double tolerance) {
     IdTable table(n / 4);
     for (std::size_t i = 0; i < n; ++i) {
       const Eigen::Vector3d& p = mesh.vertices[i];
-      const std::size_t slot = table.find(hash_of_point(p), [&](int k) {
-        return same_point(mesh.vertices[kept[k]], p);
-      });
+      const std::size_t slot =
+          table.find(hash_of_point(p), [&](int k) { return same_point(mesh.vertices[kept[k]], p); });
       int id = table.at(slot);
       if (id < 0) {
         id = table.at(slot) = static_cast<int>(kept.size());
@@ -358,11 +348,9 @@ Mesh weldVertices(const Mesh& mesh, double tolerance) {
       int best = -1;
       std::size_t home_slot = 0;
       for (int corner = 0; corner < 8; ++corner) {
-        const std::array<std::int64_t, 3> c = {corner & 1 ? side[0] : home[0],
-                                               corner & 2 ? side[1] : home[1],
+        const std::array<std::int64_t, 3> c = {corner & 1 ? side[0] : home[0], corner & 2 ? side[1] : home[1],
                                                corner & 4 ? side[2] : home[2]};
-        const std::size_t slot =
-            heads.find(hash_of_cell(c), [&](int k) { return kept_cell[k] == c; });
+        const std::size_t slot = heads.find(hash_of_cell(c), [&](int k) { return kept_cell[k] == c; });
         if (corner == 0) home_slot = slot;
         for (int k = heads.at(slot); k >= 0; k = next_in_cell[k]) {
           if ((best < 0 || k < best) && (mesh.vertices[kept[k]] - p).squaredNorm() <= tol2) {
@@ -439,7 +427,8 @@ std::string MeshTopology::briefReport() const {
   return s.str();
 }
 
-nlohmann::json meshFactsJson(std::size_t vertices, std::size_t triangles, std::size_t quads, const MeshTopology& t) {
+nlohmann::json meshFactsJson(std::size_t vertices, std::size_t triangles, std::size_t quads,
+                             const MeshTopology& t) {
   return {{"vertices", vertices},
           {"triangles", triangles},
           {"quads", quads},

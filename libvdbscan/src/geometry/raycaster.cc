@@ -35,7 +35,8 @@ struct RayCaster::Impl {
     // exact bounds to the refined double distance afterwards.
     const double slack = 1e-5 * (std::abs(t_min) + o.norm() + bounds.diagonal().norm()) + 1e-30;
     r->tnear = static_cast<float>(std::max(0.0, t_min - slack));
-    r->tfar = std::isfinite(t_max) ? static_cast<float>(t_max + slack) : std::numeric_limits<float>::infinity();
+    r->tfar =
+        std::isfinite(t_max) ? static_cast<float>(t_max + slack) : std::numeric_limits<float>::infinity();
     r->time = 0;
     r->mask = 0xFFFFFFFFu;
     r->id = 0;

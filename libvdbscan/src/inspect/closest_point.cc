@@ -215,11 +215,13 @@ ClosestHit TriangleTree::closest(const Eigen::Vector3d& p, double max_distance) 
 }
 
 void ClosestPointOptions::validate() const {
-  if (!(max_distance > 0)) throw InputError("closest-point option max_distance must be positive (infinity = no limit)");
+  if (!(max_distance > 0))
+    throw InputError("closest-point option max_distance must be positive (infinity = no limit)");
 }
 
 std::vector<ClosestHit> TriangleTree::closestAll(const std::vector<Eigen::Vector3d>& points,
-                                                 const ClosestPointOptions& options, Progress* progress) const {
+                                                 const ClosestPointOptions& options,
+                                                 Progress* progress) const {
   options.validate();
   std::vector<ClosestHit> hits(points.size());
   ProgressStage stage(progress, "closest points");

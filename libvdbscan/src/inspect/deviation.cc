@@ -13,7 +13,8 @@ namespace vdbscan {
 
 void VertexClassOptions::validate() const {
   auto ok = [](double v) { return v > 0 && std::isfinite(v); };
-  if (!ok(planar_max_deg)) throw InputError("vertex class option planar_max_deg must be a positive number of degrees");
+  if (!ok(planar_max_deg))
+    throw InputError("vertex class option planar_max_deg must be a positive number of degrees");
   if (!ok(edge_min_deg) || edge_min_deg <= planar_max_deg) {
     throw InputError("vertex class option edge_min_deg must be finite and above planar_max_deg");
   }
@@ -53,7 +54,9 @@ DeviationStats deviationStats(const std::vector<double>& d) {
   s.count = a.size();
   if (a.empty()) return s;
   std::sort(a.begin(), a.end());
-  auto rank = [&](double p) { return a[static_cast<std::size_t>(std::max(0.0, std::ceil(p * a.size()) - 1))]; };
+  auto rank = [&](double p) {
+    return a[static_cast<std::size_t>(std::max(0.0, std::ceil(p * a.size()) - 1))];
+  };
   s.median = rank(0.5);
   s.p80 = rank(0.8);
   s.max_abs = a.back();
@@ -67,7 +70,8 @@ void DeviationOptions::validate() const {
   if (!(sample_spacing >= 0) || !std::isfinite(sample_spacing)) {
     throw InputError("deviation option sample_spacing must be >= 0 (0 = the CAD's vertices)");
   }
-  if (!(max_distance > 0)) throw InputError("deviation option max_distance must be positive (infinity = no limit)");
+  if (!(max_distance > 0))
+    throw InputError("deviation option max_distance must be positive (infinity = no limit)");
 }
 
 std::string DeviationSummary::briefReport() const {
@@ -75,8 +79,8 @@ std::string DeviationSummary::briefReport() const {
   s.precision(4);
   s << "deviation (median, 80 %, max +, max -):";
   auto line = [&](const std::string& name, const DeviationStats& st) {
-    s << "\n  " << name << ": " << st.count << " vertices, " << st.median << ", " << st.p80 << ", " << st.max_positive
-      << ", " << st.max_negative;
+    s << "\n  " << name << ": " << st.count << " vertices, " << st.median << ", " << st.p80 << ", "
+      << st.max_positive << ", " << st.max_negative;
   };
   line("overall", overall);
   for (int c = 0; c < kVertexClassCount; ++c) line(toString(static_cast<VertexClass>(c)), per_class[c]);
@@ -182,7 +186,8 @@ Color deviationColor(double d, double range) {
   const int i = std::min(3, static_cast<int>(x));
   const double f = x - i;
   Color c;
-  for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint8_t>(std::lround(stops[i][k] + f * (stops[i + 1][k] - stops[i][k])));
+  for (int k = 0; k < 3; ++k)
+    c[k] = static_cast<std::uint8_t>(std::lround(stops[i][k] + f * (stops[i + 1][k] - stops[i][k])));
   return c;
 }
 

@@ -1,15 +1,13 @@
 #include "vdbscan/inspect/icp.h"
 
-#include <nanoflann.hpp>
-
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <nanoflann.hpp>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
@@ -24,7 +22,8 @@ namespace vdbscan {
 
 struct IcpTarget::Impl {
   virtual ~Impl() = default;
-  virtual void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const = 0;
+  virtual void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
+                       int* hint) const = 0;
   virtual bool hasNormals() const = 0;
   virtual void moments(Eigen::Vector3d* c, Eigen::Matrix3d* cov) const = 0;
   virtual Eigen::AlignedBox3d bounds() const = 0;
@@ -37,7 +36,8 @@ struct MeshTargetImpl final : IcpTarget::Impl {
     normals.resize(tree.triangles().size());
     for (std::size_t t = 0; t < normals.size(); ++t) normals[t] = tree.triangleNormal(static_cast<int>(t));
   }
-  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
+               int* hint) const override {
     ClosestHit hit;
     if (hint && *hint >= 0) {
       const auto& t = tree.triangles()[*hint];
@@ -95,7 +95,9 @@ struct CloudAdaptor {
   std::size_t kdtree_get_point_count() const { return pts->size(); }
   double kdtree_get_pt(std::size_t i, std::size_t dim) const { return (*pts)[i][static_cast<int>(dim)]; }
   template <class B>
-  bool kdtree_get_bbox(B&) const { return false; }
+  bool kdtree_get_bbox(B&) const {
+    return false;
+  }
 };
 using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
                                                    CloudAdaptor, 3, std::uint32_t>;
@@ -105,7 +107,9 @@ struct CloudTargetImpl final : IcpTarget::Impl {
       : CloudTargetImpl(p, n, mortonOrder(p)) {}
   CloudTargetImpl(const std::vector<Eigen::Vector3d>& p, const std::vector<Eigen::Vector3d>& n,
                   const std::vector<std::uint32_t>& order)
-      : points(permuted(p, order)), normals(permuted(n, order)), adaptor{&points},
+      : points(permuted(p, order)),
+        normals(permuted(n, order)),
+        adaptor{&points},
         index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
     index.buildIndex();
   }
@@ -118,7 +122,8 @@ struct CloudTargetImpl final : IcpTarget::Impl {
     for (std::uint32_t i : order) out.push_back(values[i]);
     return out;
   }
-  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint) const override {
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
+               int* hint) const override {
     std::uint32_t i = 0;
     double dist2 = 0;
     nanoflann::KNNResultSet<double, std::uint32_t> result(1);
@@ -186,15 +191,20 @@ void IcpOptions::validate() const {
   };
   if (!(lmeds_k > 0) || !std::isfinite(lmeds_k)) bad("lmeds_k", "must be a positive number");
   if (!(trim_fraction > 0 && trim_fraction <= 1)) bad("trim_fraction", "must be in (0, 1]");
-  if (!(max_distance >= 0) || !std::isfinite(max_distance)) bad("max_distance", "must be >= 0 (0 = no limit)");
+  if (!(max_distance >= 0) || !std::isfinite(max_distance))
+    bad("max_distance", "must be >= 0 (0 = no limit)");
   if (max_iterations <= 0) bad("max_iterations", "must be positive");
-  if (!(translation_tolerance >= 0) || !std::isfinite(translation_tolerance)) bad("translation_tolerance", "must be >= 0");
-  if (!(rotation_tolerance_deg >= 0) || !std::isfinite(rotation_tolerance_deg)) bad("rotation_tolerance_deg", "must be >= 0");
-  if (coarse == CoarseAlignment::Moments && initial) bad("initial", "cannot be combined with coarse = moments");
+  if (!(translation_tolerance >= 0) || !std::isfinite(translation_tolerance))
+    bad("translation_tolerance", "must be >= 0");
+  if (!(rotation_tolerance_deg >= 0) || !std::isfinite(rotation_tolerance_deg))
+    bad("rotation_tolerance_deg", "must be >= 0");
+  if (coarse == CoarseAlignment::Moments && initial)
+    bad("initial", "cannot be combined with coarse = moments");
   if (initial) {
     const Eigen::Matrix3d L = initial->linear();
     const double det = L.determinant();
-    if (!initial->matrix().allFinite() || !(det > 0)) bad("initial", "must be a finite transform with positive determinant");
+    if (!initial->matrix().allFinite() || !(det > 0))
+      bad("initial", "must be a finite transform with positive determinant");
     const double s = std::cbrt(det);
     const Eigen::Matrix3d R = L / s;
     if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6) {
@@ -203,7 +213,8 @@ void IcpOptions::validate() const {
   }
 }
 
-void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) {
+void pointMoments(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid,
+                  Eigen::Matrix3d* covariance) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (const auto& p : points) c += p;
   c /= std::max<std::size_t>(1, points.size());
@@ -273,7 +284,8 @@ class Icp {
 
   // Correspondences of every source point under T, then the rejection. Returns the number kept.
   std::size_t match(const Eigen::Affine3d& T) {
-    const double cap2 = o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
+    const double cap2 =
+        o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
     forChunks(src_.size(), o_.parallelism, [&](std::size_t, std::size_t b, std::size_t e) {
       for (std::size_t i = b; i < e; ++i) {
         Pair& p = pairs_[i];
@@ -296,7 +308,8 @@ class Icp {
         const double sigma = 1.4826 * std::sqrt(*mid);
         limit2 = std::pow(o_.lmeds_k * sigma, 2);
       } else {
-        const std::size_t keep = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(o_.trim_fraction * d.size())));
+        const std::size_t keep =
+            std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(o_.trim_fraction * d.size())));
         auto kth = d.begin() + (keep - 1);
         std::nth_element(d.begin(), kth, d.end());
         limit2 = *kth;
@@ -347,7 +360,8 @@ class Icp {
       n += ccount[c];
     }
     centroid /= static_cast<double>(n);
-    return o_.metric == IcpMetric::PointToPoint ? stepPointToPoint(centroid, chunks) : stepPointToPlane(centroid, chunks);
+    return o_.metric == IcpMetric::PointToPoint ? stepPointToPoint(centroid, chunks)
+                                                : stepPointToPlane(centroid, chunks);
   }
 
  private:
@@ -421,10 +435,12 @@ class Icp {
     A = A.selfadjointView<Eigen::Upper>();
     Vec7 x = Vec7::Zero();
     x.head(k) = A.topLeftCorner(k, k).ldlt().solve(rhs.head(k));
-    if (!x.allFinite()) throw InputError("ICP: the point-to-plane system is singular (planar or degenerate target?)");
+    if (!x.allFinite())
+      throw InputError("ICP: the point-to-plane system is singular (planar or degenerate target?)");
     const Eigen::Vector3d w = x.head<3>();
     const double angle = w.norm();
-    const Eigen::Matrix3d R = angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    const Eigen::Matrix3d R =
+        angle > 0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
     const double s = o_.estimate_scale ? 1.0 + x[6] : 1.0;
     Eigen::Affine3d D = Eigen::Affine3d::Identity();
     D.linear() = s * R;
@@ -459,8 +475,8 @@ struct RunResult {
 void requirePairs(std::size_t kept, bool scale) {
   const std::size_t need = scale ? 7 : 6;
   if (kept < need) {
-    throw InputError("ICP: only " + std::to_string(kept) + " correspondences kept (need " + std::to_string(need) +
-                     "); the start is too far off or max_distance too small");
+    throw InputError("ICP: only " + std::to_string(kept) + " correspondences kept (need " +
+                     std::to_string(need) + "); the start is too far off or max_distance too small");
   }
 }
 
@@ -492,8 +508,8 @@ RunResult runIcp(Icp& icp, Eigen::Affine3d T, const IcpOptions& o, int max_itera
 }
 
 // The 4 proper rotations taking the source's principal axes onto the target's, and a scale.
-std::vector<Eigen::Affine3d> momentCandidates(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target,
-                                              bool scale) {
+std::vector<Eigen::Affine3d> momentCandidates(const std::vector<Eigen::Vector3d>& src,
+                                              const IcpTarget& target, bool scale) {
   Eigen::Vector3d cs, ct;
   Eigen::Matrix3d Cs, Ct;
   pointMoments(src, &cs, &Cs);
@@ -504,8 +520,8 @@ std::vector<Eigen::Affine3d> momentCandidates(const std::vector<Eigen::Vector3d>
   if (Et.determinant() < 0) Et.col(0) *= -1;
   const double s = scale && Cs.trace() > 0 ? std::sqrt(Ct.trace() / Cs.trace()) : 1.0;
   std::vector<Eigen::Affine3d> out;
-  for (const Eigen::Vector3d& sign : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1, -1, -1), Eigen::Vector3d(-1, 1, -1),
-                                      Eigen::Vector3d(-1, -1, 1)}) {
+  for (const Eigen::Vector3d& sign : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1, -1, -1),
+                                      Eigen::Vector3d(-1, 1, -1), Eigen::Vector3d(-1, -1, 1)}) {
     Eigen::Affine3d T = Eigen::Affine3d::Identity();
     const Eigen::Matrix3d R = Et * sign.asDiagonal() * Es.transpose();
     T.linear() = s * R;
@@ -593,7 +609,8 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
     m.precision(3);
     m << (r.termination == Termination::Converged ? "converged: " : "iteration limit: ") << r.iterations
       << " iterations, the last step moved the source centroid by " << r.last_moved << " and turned it by "
-      << r.last_rotation_deg << " deg (tolerances " << ttol << " and " << options.rotation_tolerance_deg << ")";
+      << r.last_rotation_deg << " deg (tolerances " << ttol << " and " << options.rotation_tolerance_deg
+      << ")";
     s.message = m.str();
   }
   s.source_points = src.size();

@@ -1,13 +1,12 @@
 #include "vdbscan/inspect/inspection.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <iomanip>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "vdbscan/core/atomic_file.h"
@@ -43,10 +42,7 @@ std::string InspectionSummary::briefReport() const {
 nlohmann::json InspectionSummary::toJson() const {
   nlohmann::json j = deviation.toJson();
   j["registered"] = registered;
-  if (registered) {
-    j["icp"] = icp.toJson();
-    j["icp"]["stop"] = toString(icp.termination);
-  }
+  if (registered) j["icp"] = icp.toJson();
   j["timings_s"] = {{"icp", seconds_icp},
                     {"deviation", seconds_deviation},
                     {"tree", deviation.seconds_tree},
@@ -96,8 +92,9 @@ InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const 
   return r;
 }
 
-InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad, const InspectionOptions& options,
-                                 InspectionSummary* summary, Progress* progress) {
+InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& cad,
+                                 const InspectionOptions& options, InspectionSummary* summary,
+                                 Progress* progress) {
   const auto t_start = std::chrono::steady_clock::now();
   options.validate();
   CtSurfaceOptions ct = options.ct;
@@ -117,9 +114,11 @@ InspectionResult inspectCtVolume(const openvdb::FloatGrid& density, const Mesh& 
 }
 
 void ReportOptions::validate() const {
-  if (!(color_range >= 0) || !std::isfinite(color_range)) throw InputError("report option color_range must be >= 0 (0 = automatic)");
+  if (!(color_range >= 0) || !std::isfinite(color_range))
+    throw InputError("report option color_range must be >= 0 (0 = automatic)");
   if (image_size < 64 || image_size > 4096) throw InputError("report option image_size must be in 64..4096");
-  if (histogram_bins < 4 || histogram_bins > 1000) throw InputError("report option histogram_bins must be in 4..1000");
+  if (histogram_bins < 4 || histogram_bins > 1000)
+    throw InputError("report option histogram_bins must be in 4..1000");
 }
 
 double reportColorRange(const DeviationResult& result, const ReportOptions& options) {
@@ -149,8 +148,8 @@ std::string colorHex(const Color& c) {
 }
 
 // An SVG histogram of the signed deviations, bars coloured as the views.
-std::string histogramSvg(const DeviationResult& r, const DeviationStats& overall, double color_range, int bins,
-                         const std::string& units) {
+std::string histogramSvg(const DeviationResult& r, const DeviationStats& overall, double color_range,
+                         int bins, const std::string& units) {
   const double lim = std::max({std::abs(overall.max_negative), std::abs(overall.max_positive), 1e-12});
   HistogramChart chart;
   chart.lo = -lim;
@@ -177,15 +176,19 @@ std::string colorBarSvg(double range, const std::string& units) {
   s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
     << "' font-family='sans-serif' font-size='11'><defs><linearGradient id='bar'>";
   for (int k = 0; k <= 8; ++k) {
-    s << "<stop offset='" << k / 8.0 << "' stop-color='" << colorHex(deviationColor(-range + k * range / 4, range))
-      << "'/>";
+    s << "<stop offset='" << k / 8.0 << "' stop-color='"
+      << colorHex(deviationColor(-range + k * range / 4, range)) << "'/>";
   }
   s << "</linearGradient></defs><rect x='" << pad << "' y='4' width='" << W - 2 * pad
     << "' height='18' fill='url(#bar)' stroke='black'/>";
   for (int k = 0; k <= 4; ++k) {
     const double x = pad + (W - 2 * pad) * k / 4.0;
-    s << "<text x='" << x << "' y='38' text-anchor='middle'>" << (k == 0 ? "&le; " : k == 4 ? "&ge; " : "")
-      << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + xmlEscape(units) : "") << "</text>";
+    s << "<text x='" << x << "' y='38' text-anchor='middle'>"
+      << (k == 0   ? "&le; "
+          : k == 4 ? "&ge; "
+                   : "")
+      << fmt(-range + k * range / 2, 3) << (k == 2 && !units.empty() ? " " + xmlEscape(units) : "")
+      << "</text>";
   }
   s << "</svg>";
   return s.str();
@@ -213,8 +216,9 @@ void writeDeviationPly(const std::string& path, const DeviationResult& r, double
     classes.values.push_back(static_cast<double>(r.classes[i]));
   }
   PlyPropertiesOptions o;
-  o.comments = {"vdbscan inspect: deviation = signed distance to the reconstruction (positive outside the CAD), "
-                "class 0 planar 1 curved 2 edge 3 corner"};
+  o.comments = {
+      "vdbscan inspect: deviation = signed distance to the reconstruction (positive outside the CAD), "
+      "class 0 planar 1 curved 2 edge 3 corner"};
   writePlyWithProperties(path, colored, {deviation, classes}, o);
 }
 
@@ -241,8 +245,9 @@ std::vector<RgbImage> renderDeviationViews(const DeviationResult& r, const Repor
   preview.parallelism = options.parallelism;
   std::vector<RgbImage> out;
   for (const Eigen::Vector3d& dir : {Eigen::Vector3d(1, -1, 0.8), Eigen::Vector3d(-1, 1, 0.8),
-                                    Eigen::Vector3d(1, 1, -0.8), Eigen::Vector3d(-1, -1, -0.8)}) {
-    const Camera cam = Camera::lookAt(centre + dist * dir.normalized(), centre, Eigen::Vector3d::UnitZ(), K, size, size);
+                                     Eigen::Vector3d(1, 1, -0.8), Eigen::Vector3d(-1, -1, -0.8)}) {
+    const Camera cam =
+        Camera::lookAt(centre + dist * dir.normalized(), centre, Eigen::Vector3d::UnitZ(), K, size, size);
     out.push_back(renderMeshPreview(colored, cam, preview));
   }
   return out;
@@ -254,7 +259,8 @@ std::string base64Encode(const std::string& bytes) {
   out.reserve((bytes.size() + 2) / 3 * 4);
   std::size_t i = 0;
   for (; i + 2 < bytes.size(); i += 3) {
-    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) |
+                       (static_cast<unsigned char>(bytes[i + 1]) << 8) |
                        static_cast<unsigned char>(bytes[i + 2]);
     out += table[v >> 18];
     out += table[(v >> 12) & 63];
@@ -282,20 +288,26 @@ std::string inspectionHtml(const InspectionResult& result, const InspectionSumma
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>" << xmlEscape(options.title)
     << "</title><style>body{font-family:sans-serif;margin:24px;color:#222;max-width:1100px}"
-       "table{border-collapse:collapse;margin:8px 0 18px}td,th{border:1px solid #bbb;padding:4px 10px;text-align:right}"
-       "th{background:#eee}td:first-child,th:first-child{text-align:left}.views img{margin:4px;border:1px solid #ccc}"
+       "table{border-collapse:collapse;margin:8px 0 18px}td,th{border:1px solid #bbb;padding:4px "
+       "10px;text-align:right}"
+       "th{background:#eee}td:first-child,th:first-child{text-align:left}.views img{margin:4px;border:1px "
+       "solid #ccc}"
        "h2{margin-top:28px}.note{color:#555;font-size:90%}</style></head><body>\n";
   h << "<h1>" << xmlEscape(options.title) << "</h1>\n";
   if (!options.inputs.empty()) {
     h << "<table>";
-    for (const auto& [k, v] : options.inputs) h << "<tr><th>" << xmlEscape(k) << "</th><td>" << xmlEscape(v) << "</td></tr>";
+    for (const auto& [k, v] : options.inputs)
+      h << "<tr><th>" << xmlEscape(k) << "</th><td>" << xmlEscape(v) << "</td></tr>";
     h << "</table>\n";
   }
-  h << "<h2>Deviation from the CAD model</h2>\n<p class='note'>Distance from each CAD vertex to the closest point of "
-       "the reconstruction, signed by the CAD normal (positive: the reconstruction is outside the CAD model). "
+  h << "<h2>Deviation from the CAD model</h2>\n<p class='note'>Distance from each CAD vertex to the closest "
+       "point of "
+       "the reconstruction, signed by the CAD normal (positive: the reconstruction is outside the CAD "
+       "model). "
        "Median and 80 % are quantiles of the absolute distance.</p>\n";
-  h << "<table><tr><th>vertices</th><th>count</th><th>share</th><th>median (50 %)" << u << "</th><th>80 %" << u
-    << "</th><th>max +" << u << "</th><th>max &minus;" << u << "</th><th>mean" << u << "</th><th>RMS" << u << "</th></tr>\n";
+  h << "<table><tr><th>vertices</th><th>count</th><th>share</th><th>median (50 %)" << u << "</th><th>80 %"
+    << u << "</th><th>max +" << u << "</th><th>max &minus;" << u << "</th><th>mean" << u << "</th><th>RMS"
+    << u << "</th></tr>\n";
   auto row = [&](const std::string& name, const DeviationStats& s) {
     h << "<tr><td>" << name << "</td><td>" << s.count << "</td><td>"
       << fmt(ds.overall.count ? 100.0 * s.count / ds.overall.count : 0.0, 3) << " %</td><td>" << fmt(s.median)
@@ -308,24 +320,29 @@ std::string inspectionHtml(const InspectionResult& result, const InspectionSumma
   if (ds.missing) {
     h << "<p>" << ds.missing << " CAD vertices have no reconstruction within reach (left out, grey).</p>\n";
   }
-  h << "<h2>Distribution</h2>\n" << histogramSvg(d, ds.overall, range, options.histogram_bins, options.units) << "\n";
+  h << "<h2>Distribution</h2>\n"
+    << histogramSvg(d, ds.overall, range, options.histogram_bins, options.units) << "\n";
   h << "<h2>Views</h2>\n<div>" << colorBarSvg(range, options.units) << "</div>\n<div class='views'>";
   ReportOptions views = options;
   views.color_range = range;
   for (const RgbImage& img : renderDeviationViews(d, views)) {
     std::vector<unsigned char> png;
     cv::imencode(".png", toBgrMat(img), png);
-    h << "<img alt='CAD coloured by deviation' width='" << options.image_size << "' height='" << options.image_size
-      << "' src='data:image/png;base64," << base64Encode(std::string(png.begin(), png.end())) << "'>";
+    h << "<img alt='CAD coloured by deviation' width='" << options.image_size << "' height='"
+      << options.image_size << "' src='data:image/png;base64,"
+      << base64Encode(std::string(png.begin(), png.end())) << "'>";
   }
   h << "</div>\n";
   h << "<h2>Registration</h2>\n";
   if (summary.registered) {
     const IcpSummary& s = summary.icp;
-    h << "<table><tr><th>ICP</th><td>" << s.iterations << " iterations, " << toString(s.termination) << "</td></tr>"
-      << "<tr><th>pairs kept</th><td>" << s.inliers << " of " << s.source_points << " (limit " << fmt(s.rejection_distance)
-      << u << ")</td></tr><tr><th>RMS before / after</th><td>" << fmt(s.initial_rms) << " / " << fmt(s.final_rms_distance)
-      << u << "</td></tr><tr><th>rotation</th><td>" << fmt(rotationAngleDeg(result.cad_from_reconstruction.linear()))
+    h << "<table><tr><th>ICP</th><td>" << s.iterations << " iterations, " << toString(s.termination)
+      << "</td></tr>"
+      << "<tr><th>pairs kept</th><td>" << s.inliers << " of " << s.source_points << " (limit "
+      << fmt(s.rejection_distance) << u << ")</td></tr><tr><th>RMS before / after</th><td>"
+      << fmt(s.initial_rms) << " / " << fmt(s.final_rms_distance) << u
+      << "</td></tr><tr><th>rotation</th><td>"
+      << fmt(rotationAngleDeg(result.cad_from_reconstruction.linear()))
       << "&deg;</td></tr><tr><th>scale</th><td>" << fmt(s.scale, 8) << "</td></tr></table>\n";
   } else {
     h << "<p>Not registered: the reconstruction was measured where it is.</p>\n";
@@ -336,7 +353,8 @@ std::string inspectionHtml(const InspectionResult& result, const InspectionSumma
     for (int k = 0; k < 4; ++k) h << "<td>" << fmt(result.cad_from_reconstruction(i, k), 9) << "</td>";
     h << "</tr>";
   }
-  h << "</table>\n<p class='note'>Vertex classes from the sum of absolute dihedral angles around each CAD vertex "
+  h << "</table>\n<p class='note'>Vertex classes from the sum of absolute dihedral angles around each CAD "
+       "vertex "
        "(Delingette et al.). Written by vdbscan "
     << VDBSCAN_VERSION << ".</p>\n</body></html>\n";
   return h.str();

@@ -1,17 +1,16 @@
 #include "vdbscan/io/camera_io.h"
 
+#include <Eigen/SVD>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <sstream>
+#include <vector>
+
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
-
-#include <Eigen/SVD>
-
-#include <cmath>
-#include <cstdio>
-#include <limits>
-#include <filesystem>
-#include <sstream>
-#include <vector>
 
 namespace vdbscan {
 
@@ -25,9 +24,9 @@ constexpr const char* kJsonFormatName = "vdbscan-cameras";
 double number(const std::string& path, const TextLine& line, size_t index) {
   double v = 0;
   if (!parseFiniteDouble(line.tokens[index], &v)) {
-    throw InputError(path, line.number,
-                     "'" + line.tokens[index] + "' (field " + std::to_string(index + 1) +
-                         ") is not a finite number");
+    throw InputError(
+        path, line.number,
+        "'" + line.tokens[index] + "' (field " + std::to_string(index + 1) + ") is not a finite number");
   }
   return v;
 }
@@ -35,13 +34,12 @@ double number(const std::string& path, const TextLine& line, size_t index) {
 // A rotation from a file written with limited precision (Middlebury dino: 1.5e-6 off
 // orthonormal): checked to 1e-4, then projected onto
 // SO(3) so that the Isometry3d is exactly rigid.
-Eigen::Matrix3d checkedRotation(const Eigen::Matrix3d& R, const std::string& where_file,
-                                int where_line, const std::string& who) {
+Eigen::Matrix3d checkedRotation(const Eigen::Matrix3d& R, const std::string& where_file, int where_line,
+                                const std::string& who) {
   const double err = (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (!R.allFinite() || err > 1e-4 || R.determinant() <= 0) {
     std::ostringstream msg;
-    msg << who << "R is not a rotation (|R R^T - I| = " << err << ", det = " << R.determinant()
-        << ")";
+    msg << who << "R is not a rotation (|R R^T - I| = " << err << ", det = " << R.determinant() << ")";
     throw InputError(where_file, where_line, msg.str());
   }
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -89,8 +87,8 @@ CameraFileFormat detectCameraFileFormat(const std::string& path) {
   long long count = 0;
   double v = 0;
   if (lines.size() >= 2 && lines[0].tokens.size() == 1 &&
-      parseInteger(lines[0].tokens[0], std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max(),
-                   &count) &&
+      parseInteger(lines[0].tokens[0], std::numeric_limits<long long>::min(),
+                   std::numeric_limits<long long>::max(), &count) &&
       !parseFiniteDouble(lines[1].tokens[0], &v))
     return CameraFileFormat::MiddleburyPar;
   return CameraFileFormat::ProjectionMatrices;
@@ -157,8 +155,7 @@ CameraSet readProjectionMatrices(const std::string& path, int width, int height)
     try {
       cameras.push_back(Camera::fromProjectionMatrix(P, width, height));
     } catch (const InputError& e) {
-      throw InputError(path, line_number,
-                       "camera " + std::to_string(cameras.size() + 1) + ": " + e.what());
+      throw InputError(path, line_number, "camera " + std::to_string(cameras.size() + 1) + ": " + e.what());
     }
   };
   for (const TextLine& line : lines) {
@@ -186,8 +183,8 @@ CameraSet readProjectionMatrices(const std::string& path, int width, int height)
   }
   if (rows != 0) {
     throw InputError(path, start_line,
-                     "camera " + std::to_string(cameras.size() + 1) + " has only " +
-                         std::to_string(rows) + " of its 3 rows of 4 numbers");
+                     "camera " + std::to_string(cameras.size() + 1) + " has only " + std::to_string(rows) +
+                         " of its 3 rows of 4 numbers");
   }
   if (cameras.empty()) throw InputError(path + ": no projection matrices found");
   return cameras;
@@ -204,8 +201,7 @@ nlohmann::json camerasToJson(const CameraSet& cameras, const std::string& units)
     j["name"] = cam.name();
     j["width"] = cam.width();
     j["height"] = cam.height();
-    j["K"] = {{"fx", cam.fx()}, {"fy", cam.fy()}, {"cx", cam.cx()}, {"cy", cam.cy()},
-              {"skew", cam.skew()}};
+    j["K"] = {{"fx", cam.fx()}, {"fy", cam.fy()}, {"cx", cam.cx()}, {"cy", cam.cy()}, {"skew", cam.skew()}};
     const Distortion& d = cam.distortion();
     j["distortion"] = {{"k1", d.k1}, {"k2", d.k2}, {"p1", d.p1}, {"p2", d.p2}, {"k3", d.k3}};
     const Eigen::Matrix3d R = cam.camFromWorld().linear();
@@ -218,8 +214,7 @@ nlohmann::json camerasToJson(const CameraSet& cameras, const std::string& units)
   return doc;
 }
 
-CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source,
-                          std::string* units) {
+CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source, std::string* units) {
   if (!doc.is_object()) throw InputError(source + ": the top level must be a JSON object");
   if (doc.contains("format") &&
       (!doc["format"].is_string() || doc["format"].get<std::string>() != kJsonFormatName)) {
@@ -233,8 +228,8 @@ CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source,
                      " (this build reads version " + std::to_string(kCamerasJsonVersion) + ")");
   }
   if (units) {
-    *units = doc.contains("units") && doc["units"].is_string() ? doc["units"].get<std::string>()
-                                                                : std::string();
+    *units =
+        doc.contains("units") && doc["units"].is_string() ? doc["units"].get<std::string>() : std::string();
   }
   if (!doc.contains("cameras") || !doc["cameras"].is_array())
     throw InputError(source + ": missing array field 'cameras'");
@@ -415,7 +410,8 @@ std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& so
           val[1] + val[3] > v.camera.height()) {
         throw InputError(who + ": region " + std::to_string(val[2]) + "x" + std::to_string(val[3]) + " at (" +
                          std::to_string(val[0]) + ", " + std::to_string(val[1]) + ") is not inside the " +
-                         std::to_string(v.camera.width()) + "x" + std::to_string(v.camera.height()) + " image");
+                         std::to_string(v.camera.width()) + "x" + std::to_string(v.camera.height()) +
+                         " image");
       }
       v.region = cv::Rect(val[0], val[1], val[2], val[3]);
     }

@@ -1,14 +1,14 @@
 #include "vdbscan/io/dataset.h"
 
+#include <algorithm>
+#include <filesystem>
+#include <map>
+
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
-
-#include <algorithm>
-#include <filesystem>
-#include <map>
 
 namespace vdbscan {
 
@@ -32,8 +32,8 @@ std::string joinNames(const std::vector<fs::path>& paths) {
 }
 
 // The camera file of `folder` by the documented priority; "" when there is none.
-std::string discoverCameraFile(const std::string& folder, const std::vector<fs::path>& files,
-                               int width, int height, std::string* rejected) {
+std::string discoverCameraFile(const std::string& folder, const std::vector<fs::path>& files, int width,
+                               int height, std::string* rejected) {
   std::vector<fs::path> par, matrices;
   for (const auto& f : files) {
     const std::string name = f.filename().string();
@@ -41,8 +41,8 @@ std::string discoverCameraFile(const std::string& folder, const std::vector<fs::
     const std::string lname = lowercase(name);
     if (endsWith(lname, "_par.txt")) {
       par.push_back(f);
-    } else if (endsWith(lname, ".txt") && lname.rfind("readme", 0) != 0 &&
-               !endsWith(lname, "_ang.txt") && !endsWith(lname, "_good_silhouette_images.txt")) {
+    } else if (endsWith(lname, ".txt") && lname.rfind("readme", 0) != 0 && !endsWith(lname, "_ang.txt") &&
+               !endsWith(lname, "_good_silhouette_images.txt")) {
       matrices.push_back(f);
     }
   }
@@ -107,10 +107,10 @@ void matchCameras(Dataset& ds, CameraFileFormat format, const std::vector<View>&
     const int w = sizes[i].width, h = sizes[i].height;
     if (format == CameraFileFormat::Json) {
       if (src.width() != w || src.height() != h) {
-        throw InputError("image " + ds.image_paths[i] + " is " + sizeText(w, h) + " but its camera " +
-                         (src.name().empty() ? "#" + std::to_string(camera_of[i] + 1)
-                                             : "'" + src.name() + "'") +
-                         " in " + ds.camera_file + " is " + sizeText(src.width(), src.height()));
+        throw InputError(
+            "image " + ds.image_paths[i] + " is " + sizeText(w, h) + " but its camera " +
+            (src.name().empty() ? "#" + std::to_string(camera_of[i] + 1) : "'" + src.name() + "'") + " in " +
+            ds.camera_file + " is " + sizeText(src.width(), src.height()));
       }
       ds.cameras.push_back(src);
     } else {
@@ -144,15 +144,15 @@ void matchViews(Dataset& ds, const std::vector<View>& file_views, const std::vec
     if (!key.empty()) {
       const auto it = by_stem.find(key);
       if (it == by_stem.end()) {
-        throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " ('" + view.name + "') needs image '" +
-                         key + "', which is not in " + ds.folder);
+        throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " ('" + view.name +
+                         "') needs image '" + key + "', which is not in " + ds.folder);
       }
       index = it->second;
     } else {
       if (ds.views.size() != ds.image_paths.size()) {
-        throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " names no image and the file has " +
-                         std::to_string(ds.views.size()) + " cameras for " + std::to_string(ds.image_paths.size()) +
-                         " images in " + ds.folder);
+        throw InputError(ds.camera_file + ": camera " + std::to_string(v) +
+                         " names no image and the file has " + std::to_string(ds.views.size()) +
+                         " cameras for " + std::to_string(ds.image_paths.size()) + " images in " + ds.folder);
       }
       index = static_cast<int>(v);
     }
@@ -160,7 +160,8 @@ void matchViews(Dataset& ds, const std::vector<View>& file_views, const std::vec
     if (size.width != view.camera.width() || size.height != view.camera.height()) {
       throw InputError(ds.camera_file + ": camera " + std::to_string(v) + " ('" + view.name + "') is " +
                        sizeText(view.camera.width(), view.camera.height()) + " but " +
-                       ds.image_paths[static_cast<size_t>(index)] + " is " + sizeText(size.width, size.height));
+                       ds.image_paths[static_cast<size_t>(index)] + " is " +
+                       sizeText(size.width, size.height));
     }
     view.image = stems[static_cast<size_t>(index)];
     ds.image_of_view.push_back(index);
@@ -202,13 +203,14 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     stems.push_back(f.stem().string());
   }
   if (ds.image_paths.empty()) {
-    throw InputError(folder + ": no images found (expected " + imageExtensionList(ImageKind::Photo) + " files)");
+    throw InputError(folder + ": no images found (expected " + imageExtensionList(ImageKind::Photo) +
+                     " files)");
   }
   for (size_t i = 1; i < stems.size(); ++i) {
     for (size_t j = 0; j < i; ++j) {
       if (stems[i] == stems[j]) {
-        throw InputError(folder + ": images '" + fs::path(ds.image_paths[j]).filename().string() +
-                         "' and '" + fs::path(ds.image_paths[i]).filename().string() +
+        throw InputError(folder + ": images '" + fs::path(ds.image_paths[j]).filename().string() + "' and '" +
+                         fs::path(ds.image_paths[i]).filename().string() +
                          "' have the same base name; keep one");
       }
     }
@@ -224,8 +226,9 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     std::string rejected;
     ds.camera_file = discoverCameraFile(folder, files, sizes[0].width, sizes[0].height, &rejected);
     if (ds.camera_file.empty()) {
-      throw InputError(folder + ": no camera file found (expected cameras.json, a Middlebury "
-                                "*_par.txt, or a .txt of 3x4 projection matrices); give one with --cameras" +
+      throw InputError(folder +
+                       ": no camera file found (expected cameras.json, a Middlebury "
+                       "*_par.txt, or a .txt of 3x4 projection matrices); give one with --cameras" +
                        (rejected.empty() ? std::string() : "; not camera files: " + rejected));
     }
   }
@@ -247,8 +250,9 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   if (shared) {
     matchViews(ds, file_views, stems, sizes);
     if (!options.shared_images && ds.cameras.empty()) {
-      throw InputError(ds.camera_file + ": its cameras are views that share images or see regions of them; "
-                                        "this command needs one camera per image");
+      throw InputError(ds.camera_file +
+                       ": its cameras are views that share images or see regions of them; "
+                       "this command needs one camera per image");
     }
   } else {
     matchCameras(ds, format, file_views, stems, sizes);
@@ -269,8 +273,8 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     for (size_t i = 0; i < stems.size(); ++i) {
       const auto it = by_stem.find(stems[i]);
       if (it == by_stem.end()) {
-        throw InputError(masks_dir + ": no mask for image " + ds.image_paths[i] + " (expected " +
-                         stems[i] + ".png or another image file with that base name)");
+        throw InputError(masks_dir + ": no mask for image " + ds.image_paths[i] + " (expected " + stems[i] +
+                         ".png or another image file with that base name)");
       }
       if (it->second.size() > 1) {
         throw InputError(masks_dir + ": several masks for image " + ds.image_paths[i] + " (" +

@@ -15,8 +15,8 @@
 #include <set>
 #include <sstream>
 
-#include "vdbscan/core/error.h"
 #include "io_internal.h"
+#include "vdbscan/core/error.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -60,7 +60,8 @@ bool readHeader(const std::string& file, SliceHeader* h) {
   reader.SetFileName(file.c_str());
   const std::set<gdcm::Tag> skip;
   if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010), skip)) {
-    if (hasDicmMagic(file)) throw InputError(file + ": DICOM file that cannot be parsed (truncated or corrupt?)");
+    if (hasDicmMagic(file))
+      throw InputError(file + ": DICOM file that cannot be parsed (truncated or corrupt?)");
     return false;
   }
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
@@ -75,7 +76,9 @@ bool readHeader(const std::string& file, SliceHeader* h) {
   cols.SetFromDataSet(ds);
   h->rows = rows.GetValue();
   h->cols = cols.GetValue();
-  if (!has<0x0020, 0x0032>(ds)) throw InputError(file + ": DICOM slice without ImagePositionPatient (0020,0032): cannot place it in the series");
+  if (!has<0x0020, 0x0032>(ds))
+    throw InputError(file +
+                     ": DICOM slice without ImagePositionPatient (0020,0032): cannot place it in the series");
   gdcm::Attribute<0x0020, 0x0032> ipp;
   ipp.SetFromDataSet(ds);
   h->position = openvdb::Vec3d(ipp.GetValue(0), ipp.GetValue(1), ipp.GetValue(2));
@@ -84,7 +87,8 @@ bool readHeader(const std::string& file, SliceHeader* h) {
     iop.SetFromDataSet(ds);
     h->row_dir = openvdb::Vec3d(iop.GetValue(0), iop.GetValue(1), iop.GetValue(2));
     h->col_dir = openvdb::Vec3d(iop.GetValue(3), iop.GetValue(4), iop.GetValue(5));
-    if (h->row_dir.length() < 0.5 || h->col_dir.length() < 0.5) throw InputError(file + ": ImageOrientationPatient (0020,0037) is degenerate");
+    if (h->row_dir.length() < 0.5 || h->col_dir.length() < 0.5)
+      throw InputError(file + ": ImageOrientationPatient (0020,0037) is degenerate");
     h->row_dir.normalize();
     h->col_dir.normalize();
   }
@@ -93,7 +97,8 @@ bool readHeader(const std::string& file, SliceHeader* h) {
     ps.SetFromDataSet(ds);
     h->pixel_spacing_row = ps.GetValue(0);
     h->pixel_spacing_col = ps.GetValue(1);
-    if (!(h->pixel_spacing_row > 0) || !(h->pixel_spacing_col > 0)) throw InputError(file + ": PixelSpacing (0028,0030) must be positive");
+    if (!(h->pixel_spacing_row > 0) || !(h->pixel_spacing_col > 0))
+      throw InputError(file + ": PixelSpacing (0028,0030) must be positive");
   }
   if (has<0x0028, 0x1053>(ds)) {
     gdcm::Attribute<0x0028, 0x1053> slope;
@@ -144,7 +149,8 @@ std::string vecText(const openvdb::Vec3d& v) {
 
 openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
                                         VolumeSummary* summary, Progress* progress) {
-  if (!fs::is_directory(folder)) throw IoError(folder + ": not a folder (a DICOM series is read from its folder)");
+  if (!fs::is_directory(folder))
+    throw IoError(folder + ": not a folder (a DICOM series is read from its folder)");
   // The library never prints: GDCM's own warnings would go to stderr; our errors say it all.
   gdcm::Trace::WarningOff();
   gdcm::Trace::ErrorOff();
@@ -168,26 +174,29 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
   for (const auto& s : slices) {
     if (s.rows != ref.rows || s.cols != ref.cols) {
       std::ostringstream os;
-      os << s.file << ": slice of " << s.cols << "x" << s.rows << " pixels in a series of "
-         << ref.cols << "x" << ref.rows << " (" << ref.file << ")";
+      os << s.file << ": slice of " << s.cols << "x" << s.rows << " pixels in a series of " << ref.cols << "x"
+         << ref.rows << " (" << ref.file << ")";
       throw InputError(os.str());
     }
     if ((s.row_dir - ref.row_dir).length() > 1e-4 || (s.col_dir - ref.col_dir).length() > 1e-4) {
       throw InputError(s.file + ": orientation " + vecText(s.row_dir) + " " + vecText(s.col_dir) +
-                       " differs from " + vecText(ref.row_dir) + " " + vecText(ref.col_dir) + " of " + ref.file);
+                       " differs from " + vecText(ref.row_dir) + " " + vecText(ref.col_dir) + " of " +
+                       ref.file);
     }
     if (std::abs(s.pixel_spacing_row - ref.pixel_spacing_row) > 1e-6 * ref.pixel_spacing_row ||
         std::abs(s.pixel_spacing_col - ref.pixel_spacing_col) > 1e-6 * ref.pixel_spacing_col) {
       throw InputError(s.file + ": pixel spacing differs from that of " + ref.file);
     }
     if (s.bits_allocated != ref.bits_allocated || s.pixel_representation != ref.pixel_representation) {
-      throw InputError(s.file + ": sample format (BitsAllocated / PixelRepresentation) differs from that of " + ref.file);
+      throw InputError(
+          s.file + ": sample format (BitsAllocated / PixelRepresentation) differs from that of " + ref.file);
     }
   }
   const openvdb::Vec3d normal = ref.row_dir.cross(ref.col_dir).unit();
   for (auto& s : slices) s.along_normal = s.position.dot(normal);
-  std::stable_sort(slices.begin(), slices.end(),
-                   [](const SliceHeader& a, const SliceHeader& b) { return a.along_normal < b.along_normal; });
+  std::stable_sort(slices.begin(), slices.end(), [](const SliceHeader& a, const SliceHeader& b) {
+    return a.along_normal < b.along_normal;
+  });
 
   const double in_plane = std::min(ref.pixel_spacing_row, ref.pixel_spacing_col);
   double step = ref.thickness > 0 ? ref.thickness : in_plane;
@@ -218,14 +227,16 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
   } else {
     bool same_padding = ref.has_padding;
     for (const auto& s : slices) {
-      same_padding = same_padding && s.has_padding && s.padding * s.slope + s.intercept == ref.padding * ref.slope + ref.intercept;
+      same_padding = same_padding && s.has_padding &&
+                     s.padding * s.slope + s.intercept == ref.padding * ref.slope + ref.intercept;
     }
     if (same_padding) {
       background = ref.padding * ref.slope + ref.intercept;
     } else {
-      const SampleType t = ref.bits_allocated <= 8 ? (ref.pixel_representation ? SampleType::Int8 : SampleType::UInt8)
-                           : ref.bits_allocated <= 16 ? (ref.pixel_representation ? SampleType::Int16 : SampleType::UInt16)
-                                                      : (ref.pixel_representation ? SampleType::Int32 : SampleType::UInt32);
+      const SampleType t =
+          ref.bits_allocated <= 8    ? (ref.pixel_representation ? SampleType::Int8 : SampleType::UInt8)
+          : ref.bits_allocated <= 16 ? (ref.pixel_representation ? SampleType::Int16 : SampleType::UInt16)
+                                     : (ref.pixel_representation ? SampleType::Int32 : SampleType::UInt32);
       // The type's floor mapped through the rescale: the lowest value a slice can hold.
       double lo = std::numeric_limits<double>::infinity();
       for (const auto& s : slices) lo = std::min(lo, typeFloor(t) * s.slope + s.intercept);
@@ -244,32 +255,55 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
     const SliceHeader& s = slices[k];
     gdcm::ImageReader reader;
     reader.SetFileName(s.file.c_str());
-    if (!reader.Read()) throw InputError(s.file + ": DICOM pixel data cannot be read (truncated or corrupt file?)");
+    if (!reader.Read())
+      throw InputError(s.file + ": DICOM pixel data cannot be read (truncated or corrupt file?)");
     const gdcm::Image& image = reader.GetImage();
     const gdcm::PixelFormat pf = image.GetPixelFormat();
-    if (pf.GetSamplesPerPixel() != 1) throw InputError(s.file + ": " + std::to_string(pf.GetSamplesPerPixel()) + " samples per pixel; CT slices have 1");
+    if (pf.GetSamplesPerPixel() != 1)
+      throw InputError(s.file + ": " + std::to_string(pf.GetSamplesPerPixel()) +
+                       " samples per pixel; CT slices have 1");
     if (image.GetDimension(0) != unsigned(ref.cols) || image.GetDimension(1) != unsigned(ref.rows)) {
       throw InputError(s.file + ": pixel data size differs from its Rows / Columns");
     }
     SampleType type;
     switch (pf.GetScalarType()) {
-      case gdcm::PixelFormat::INT8: type = SampleType::Int8; break;
-      case gdcm::PixelFormat::UINT8: type = SampleType::UInt8; break;
+      case gdcm::PixelFormat::INT8:
+        type = SampleType::Int8;
+        break;
+      case gdcm::PixelFormat::UINT8:
+        type = SampleType::UInt8;
+        break;
       case gdcm::PixelFormat::INT12:
-      case gdcm::PixelFormat::INT16: type = SampleType::Int16; break;
+      case gdcm::PixelFormat::INT16:
+        type = SampleType::Int16;
+        break;
       case gdcm::PixelFormat::UINT12:
-      case gdcm::PixelFormat::UINT16: type = SampleType::UInt16; break;
-      case gdcm::PixelFormat::INT32: type = SampleType::Int32; break;
-      case gdcm::PixelFormat::UINT32: type = SampleType::UInt32; break;
-      case gdcm::PixelFormat::FLOAT32: type = SampleType::Float32; break;
-      case gdcm::PixelFormat::FLOAT64: type = SampleType::Float64; break;
-      default: throw InputError(s.file + ": unsupported DICOM pixel format");
+      case gdcm::PixelFormat::UINT16:
+        type = SampleType::UInt16;
+        break;
+      case gdcm::PixelFormat::INT32:
+        type = SampleType::Int32;
+        break;
+      case gdcm::PixelFormat::UINT32:
+        type = SampleType::UInt32;
+        break;
+      case gdcm::PixelFormat::FLOAT32:
+        type = SampleType::Float32;
+        break;
+      case gdcm::PixelFormat::FLOAT64:
+        type = SampleType::Float64;
+        break;
+      default:
+        throw InputError(s.file + ": unsupported DICOM pixel format");
     }
     const std::size_t want = n * sampleBytes(type);
     const unsigned long have = image.GetBufferLength();
-    if (have < want) throw InputError(s.file + ": pixel data holds " + std::to_string(have) + " bytes, " + std::to_string(want) + " needed (truncated?)");
+    if (have < want)
+      throw InputError(s.file + ": pixel data holds " + std::to_string(have) + " bytes, " +
+                       std::to_string(want) + " needed (truncated?)");
     buffer.resize(have);
-    if (!image.GetBuffer(buffer.data())) throw InputError(s.file + ": DICOM pixel data cannot be decoded (truncated or corrupt file?)");
+    if (!image.GetBuffer(buffer.data()))
+      throw InputError(s.file + ": DICOM pixel data cannot be decoded (truncated or corrupt file?)");
     // GDCM hands out the samples in the host's byte order.
     const std::uint16_t one = 1;
     unsigned char little = 0;

@@ -1,16 +1,15 @@
 #include "vdbscan/io/image_io.h"
 
-#include "io_internal.h"
-#include "vdbscan/core/atomic_file.h"
-#include "vdbscan/core/error.h"
-
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgproc.hpp>
 #include <vector>
+
+#include "io_internal.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/error.h"
 
 namespace vdbscan {
 
@@ -44,8 +43,7 @@ bool pngSize(std::istream& in, cv::Size* size) {
   in.read(reinterpret_cast<char*>(h), 24);
   if (in.gcount() != 24) return false;
   static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (!std::equal(sig, sig + 8, h) || std::string(reinterpret_cast<char*>(h + 12), 4) != "IHDR")
-    return false;
+  if (!std::equal(sig, sig + 8, h) || std::string(reinterpret_cast<char*>(h + 12), 4) != "IHDR") return false;
   *size = cv::Size(static_cast<int>(be32(h + 16)), static_cast<int>(be32(h + 20)));
   return size->width > 0 && size->height > 0;
 }
@@ -165,11 +163,12 @@ std::vector<std::string> listImageFiles(const std::string& folder) {
   if (!fs::is_directory(folder, ec)) throw IoError(folder + ": not a folder");
   std::vector<std::string> out;
   for (const fs::path& f : io_internal::listFiles(folder)) {
-    if (io_internal::isImageExtension(f.extension().string(), io_internal::ImageKind::Photo)) out.push_back(f.string());
+    if (io_internal::isImageExtension(f.extension().string(), io_internal::ImageKind::Photo))
+      out.push_back(f.string());
   }
   if (out.empty()) {
-    throw InputError(folder + ": no image (" + io_internal::imageExtensionList(io_internal::ImageKind::Photo) +
-                     ") in the folder");
+    throw InputError(folder + ": no image (" +
+                     io_internal::imageExtensionList(io_internal::ImageKind::Photo) + ") in the folder");
   }
   return out;
 }
@@ -182,8 +181,7 @@ void writeImage(const std::string& path, const cv::Mat& image) {
   std::vector<int> params;
   bool fits = false;
   if (ext == ".png") {
-    fits = (depth == CV_8U || depth == CV_16U) &&
-           (channels == 1 || channels == 3 || channels == 4);
+    fits = (depth == CV_8U || depth == CV_16U) && (channels == 1 || channels == 3 || channels == 4);
   } else if (ext == ".jpg" || ext == ".jpeg") {
     fits = depth == CV_8U && (channels == 1 || channels == 3);
     params = {cv::IMWRITE_JPEG_QUALITY, 95};
@@ -213,9 +211,12 @@ void writeImage(const std::string& path, const cv::Mat& image) {
 cv::Mat greyImage8(const cv::Mat& image, const std::string& who) {
   if (image.empty()) throw InputError(who + ": empty image");
   cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  else grey = image;
+  if (image.channels() == 3)
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else if (image.channels() == 4)
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  else
+    grey = image;
   if (grey.depth() != CV_8U || grey.channels() != 1) throw InputError(who + ": expected an 8-bit image");
   return grey;
 }

@@ -1,16 +1,15 @@
 // PNG / TIFF slice stacks through OpenCV, one slice decoded at a time (multi-page TIFF: one
 // page at a time), 8/16-bit greyscale kept at full depth (IMREAD_ANYDEPTH).
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <set>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <sstream>
 
-#include "vdbscan/core/error.h"
 #include "io_internal.h"
+#include "vdbscan/core/error.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -22,14 +21,22 @@ constexpr int kFlags = cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE;
 
 SampleType typeOf(const cv::Mat& m, const std::string& file) {
   switch (m.depth()) {
-    case CV_8U: return SampleType::UInt8;
-    case CV_8S: return SampleType::Int8;
-    case CV_16U: return SampleType::UInt16;
-    case CV_16S: return SampleType::Int16;
-    case CV_32S: return SampleType::Int32;
-    case CV_32F: return SampleType::Float32;
-    case CV_64F: return SampleType::Float64;
-    default: throw InputError(file + ": unsupported image depth");
+    case CV_8U:
+      return SampleType::UInt8;
+    case CV_8S:
+      return SampleType::Int8;
+    case CV_16U:
+      return SampleType::UInt16;
+    case CV_16S:
+      return SampleType::Int16;
+    case CV_32S:
+      return SampleType::Int32;
+    case CV_32F:
+      return SampleType::Float32;
+    case CV_64F:
+      return SampleType::Float64;
+    default:
+      throw InputError(file + ": unsupported image depth");
   }
 }
 
@@ -60,7 +67,8 @@ openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeRead
     for (const fs::path& f : listFiles(path)) {
       if (isImageExtension(f.extension().string(), ImageKind::Slice)) images.push_back(f.string());
     }
-    if (images.empty()) throw InputError(path + ": folder holds no " + imageExtensionList(ImageKind::Slice) + " image");
+    if (images.empty())
+      throw InputError(path + ": folder holds no " + imageExtensionList(ImageKind::Slice) + " image");
     // Numeric order when the images are numbered like slice files; else alphabetical.
     std::vector<std::string> numbered;
     {
@@ -71,7 +79,10 @@ openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeRead
         const std::string stem = fs::path(f).stem().string();
         if (stem.size() <= prefix.size() || stem.compare(0, prefix.size(), prefix) != 0) break;
         const std::string digits = stem.substr(prefix.size());
-        if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) break;
+        if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), [](char c) {
+              return std::isdigit(static_cast<unsigned char>(c));
+            }))
+          break;
         byNumber.emplace_back(std::stol(digits), f);
       }
       if (byNumber.size() == images.size()) {
@@ -128,15 +139,18 @@ openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeRead
   for (std::size_t k = 0; k < slices.size(); ++k) {
     reportOrThrow(progress, double(k) / double(slices.size()));
     cv::Mat m = k == 0 ? first : load(slices[k]);
-    const std::string where = slices[k].first + (slices[k].second >= 0 ? " page " + std::to_string(slices[k].second) : std::string());
+    const std::string where =
+        slices[k].first +
+        (slices[k].second >= 0 ? " page " + std::to_string(slices[k].second) : std::string());
     if (m.cols != dims.x() || m.rows != dims.y()) {
       std::ostringstream os;
-      os << where << ": slice of " << m.cols << "x" << m.rows << " pixels in a stack of " << dims.x()
-         << "x" << dims.y() << " (" << slices.front().first << ")";
+      os << where << ": slice of " << m.cols << "x" << m.rows << " pixels in a stack of " << dims.x() << "x"
+         << dims.y() << " (" << slices.front().first << ")";
       throw InputError(os.str());
     }
     if (typeOf(m, where) != type) {
-      throw InputError(where + ": sample type " + toString(typeOf(m, where)) + " in a stack of " + toString(type));
+      throw InputError(where + ": sample type " + toString(typeOf(m, where)) + " in a stack of " +
+                       toString(type));
     }
     toFloat(m, &values);
     sink.addSlice(int(k), values.data());

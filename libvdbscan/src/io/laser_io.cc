@@ -16,7 +16,8 @@ namespace {
 using namespace io_internal;
 
 /// The numbers between the brackets of "NAME = [ ... ]" in `text`; InputError when absent.
-std::vector<double> bracketNumbers(const std::string& text, const std::string& name, const std::string& path) {
+std::vector<double> bracketNumbers(const std::string& text, const std::string& name,
+                                   const std::string& path) {
   const std::regex re("(^|[^A-Za-z0-9_])" + name + "\\s*=\\s*\\[([^\\]]*)\\]");
   std::smatch m;
   if (!std::regex_search(text, m, re)) throw InputError(path, 0, "no '" + name + " = [ ... ]' found");
@@ -77,9 +78,9 @@ std::vector<Eigen::Vector3d> readPointFile(const std::string& path) {
       Eigen::Vector3d q;
       for (int k = 0; k < 3; ++k)
         if (!parseFiniteDouble(line.tokens[k], &q[k]))
-          throw InputError(path, line.number,
-                           "'" + line.tokens[0] + " " + line.tokens[1] + " " + line.tokens[2] +
-                               "' is not three numbers");
+          throw InputError(
+              path, line.number,
+              "'" + line.tokens[0] + " " + line.tokens[1] + " " + line.tokens[2] + "' is not three numbers");
       pts.push_back(q);
     }
   } else {

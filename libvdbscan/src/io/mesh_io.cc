@@ -148,11 +148,11 @@ bool plyTypeFromName(std::string_view name, PlyType& t) {
   static const struct {
     const char* name;
     PlyType type;
-  } table[] = {{"char", PlyType::Int8},     {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
-               {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},     {"int16", PlyType::Int16},
-               {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
-               {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
-               {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+  } table[] = {{"char", PlyType::Int8},      {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+               {"uint8", PlyType::UInt8},    {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+               {"ushort", PlyType::UInt16},  {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+               {"int32", PlyType::Int32},    {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+               {"float", PlyType::Float32},  {"float32", PlyType::Float32}, {"double", PlyType::Float64},
                {"float64", PlyType::Float64}};
   for (const auto& e : table) {
     if (name == e.name) {
@@ -166,13 +166,17 @@ bool plyTypeFromName(std::string_view name, PlyType& t) {
 std::size_t plySize(PlyType t) {
   switch (t) {
     case PlyType::Int8:
-    case PlyType::UInt8: return 1;
+    case PlyType::UInt8:
+      return 1;
     case PlyType::Int16:
-    case PlyType::UInt16: return 2;
+    case PlyType::UInt16:
+      return 2;
     case PlyType::Int32:
     case PlyType::UInt32:
-    case PlyType::Float32: return 4;
-    case PlyType::Float64: return 8;
+    case PlyType::Float32:
+      return 4;
+    case PlyType::Float64:
+      return 8;
   }
   return 1;
 }
@@ -181,26 +185,46 @@ bool plyIsInteger(PlyType t) { return t != PlyType::Float32 && t != PlyType::Flo
 
 const char* plyTypeName(PlyType t) {
   switch (t) {
-    case PlyType::Int8: return "char";
-    case PlyType::UInt8: return "uchar";
-    case PlyType::Int16: return "short";
-    case PlyType::UInt16: return "ushort";
-    case PlyType::Int32: return "int";
-    case PlyType::UInt32: return "uint";
-    case PlyType::Float32: return "float";
-    case PlyType::Float64: return "double";
+    case PlyType::Int8:
+      return "char";
+    case PlyType::UInt8:
+      return "uchar";
+    case PlyType::Int16:
+      return "short";
+    case PlyType::UInt16:
+      return "ushort";
+    case PlyType::Int32:
+      return "int";
+    case PlyType::UInt32:
+      return "uint";
+    case PlyType::Float32:
+      return "float";
+    case PlyType::Float64:
+      return "double";
   }
   return "?";
 }
 
 void plyIntegerRange(PlyType t, long long& lo, long long& hi) {
   switch (t) {
-    case PlyType::Int8: lo = -128, hi = 127; return;
-    case PlyType::UInt8: lo = 0, hi = 255; return;
-    case PlyType::Int16: lo = -32768, hi = 32767; return;
-    case PlyType::UInt16: lo = 0, hi = 65535; return;
-    case PlyType::Int32: lo = std::numeric_limits<std::int32_t>::min(), hi = std::numeric_limits<std::int32_t>::max(); return;
-    default: lo = 0, hi = std::numeric_limits<std::uint32_t>::max(); return;
+    case PlyType::Int8:
+      lo = -128, hi = 127;
+      return;
+    case PlyType::UInt8:
+      lo = 0, hi = 255;
+      return;
+    case PlyType::Int16:
+      lo = -32768, hi = 32767;
+      return;
+    case PlyType::UInt16:
+      lo = 0, hi = 65535;
+      return;
+    case PlyType::Int32:
+      lo = std::numeric_limits<std::int32_t>::min(), hi = std::numeric_limits<std::int32_t>::max();
+      return;
+    default:
+      lo = 0, hi = std::numeric_limits<std::uint32_t>::max();
+      return;
   }
 }
 
@@ -278,7 +302,8 @@ PlyHeader parsePlyHeader(const std::string& file, std::string_view text) {
         throw InputError(file, ln, "element count " + quotedToken(tok[2]) + " is not a non-negative integer");
       }
       for (const auto& e : h.elements) {
-        if (e.name == tok[1]) throw InputError(file, ln, "element " + quotedToken(tok[1]) + " declared twice");
+        if (e.name == tok[1])
+          throw InputError(file, ln, "element " + quotedToken(tok[1]) + " declared twice");
       }
       PlyElement e;
       e.name = std::string(tok[1]);
@@ -324,7 +349,10 @@ PlyHeader parsePlyHeader(const std::string& file, std::string_view text) {
 class PlyBody {
  public:
   PlyBody(const std::string& file, std::string_view data, const PlyHeader& h)
-      : file_(file), data_(data), pos_(h.body_start), line_(h.body_line),
+      : file_(file),
+        data_(data),
+        pos_(h.body_start),
+        line_(h.body_line),
         ascii_(h.format == PlyFormat::Ascii),
         swap_((h.format == PlyFormat::BinaryBig) != hostIsBigEndian()) {}
 
@@ -405,7 +433,9 @@ class PlyBody {
     const std::string_view tok = token();
     if (plyIsInteger(t)) {
       long long v = 0;
-      if (!parseInt(tok, v)) fail("non-numeric token " + quotedToken(tok) + " where an integer (" + plyTypeName(t) + ") is expected");
+      if (!parseInt(tok, v))
+        fail("non-numeric token " + quotedToken(tok) + " where an integer (" + plyTypeName(t) +
+             ") is expected");
       long long lo, hi;
       plyIntegerRange(t, lo, hi);
       if (v < lo || v > hi) fail("value " + std::to_string(v) + " out of range for " + plyTypeName(t));
@@ -426,14 +456,43 @@ class PlyBody {
     pos_ += n;
     if (swap_) std::reverse(b, b + n);
     switch (t) {
-      case PlyType::Int8: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
-      case PlyType::UInt8: return b[0];
-      case PlyType::Int16: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-      case PlyType::UInt16: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-      case PlyType::Int32: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::UInt32: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::Float32: { float v; std::memcpy(&v, b, 4); return v; }
-      case PlyType::Float64: { double v; std::memcpy(&v, b, 8); return v; }
+      case PlyType::Int8: {
+        std::int8_t v;
+        std::memcpy(&v, b, 1);
+        return v;
+      }
+      case PlyType::UInt8:
+        return b[0];
+      case PlyType::Int16: {
+        std::int16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case PlyType::UInt16: {
+        std::uint16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case PlyType::Int32: {
+        std::int32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::UInt32: {
+        std::uint32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::Float32: {
+        float v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case PlyType::Float64: {
+        double v;
+        std::memcpy(&v, b, 8);
+        return v;
+      }
     }
     return 0;
   }
@@ -473,7 +532,8 @@ Mesh readPly(const std::string& file, const std::string& data) {
                            !vertex_el->properties[pny].list && !vertex_el->properties[pnz].list;
   int pr = vertex_el->find("red"), pg = vertex_el->find("green"), pb = vertex_el->find("blue");
   if (pr < 0 || pg < 0 || pb < 0) {
-    pr = vertex_el->find("diffuse_red"), pg = vertex_el->find("diffuse_green"), pb = vertex_el->find("diffuse_blue");
+    pr = vertex_el->find("diffuse_red"), pg = vertex_el->find("diffuse_green"),
+    pb = vertex_el->find("diffuse_blue");
   }
   const bool has_colors = pr >= 0 && pg >= 0 && pb >= 0 && !vertex_el->properties[pr].list &&
                           !vertex_el->properties[pg].list && !vertex_el->properties[pb].list;
@@ -552,7 +612,8 @@ Mesh readPly(const std::string& file, const std::string& data) {
             }
           } else if (static_cast<int>(k) == pl && labelled) {
             const double v = body.scalar(p.type);
-            if (!(v >= std::numeric_limits<std::int32_t>::min() && v <= std::numeric_limits<std::int32_t>::max()) ||
+            if (!(v >= std::numeric_limits<std::int32_t>::min() &&
+                  v <= std::numeric_limits<std::int32_t>::max()) ||
                 v != std::floor(v)) {
               body.fail("label " + std::to_string(v) + " is not a 32-bit integer");
             }
@@ -639,14 +700,16 @@ Mesh readObj(const std::string& file, const std::string& data) {
     auto number = [&](std::size_t i) {
       double v = 0;
       if (!parseDouble(tok[i], v)) {
-        throw InputError(file, ln, "non-numeric token " + quotedToken(tok[i]) + " in '" + std::string(key) + "'");
+        throw InputError(file, ln,
+                         "non-numeric token " + quotedToken(tok[i]) + " in '" + std::string(key) + "'");
       }
       return v;
     };
     if (key == "v") {
       if (tok.size() != 4 && tok.size() != 5 && tok.size() != 7) {
-        throw InputError(file, ln, "'v' needs x y z, x y z w, or x y z r g b; got " +
-                                       std::to_string(tok.size() - 1) + " values");
+        throw InputError(
+            file, ln,
+            "'v' needs x y z, x y z w, or x y z r g b; got " + std::to_string(tok.size() - 1) + " values");
       }
       const Eigen::Vector3d p(number(1), number(2), number(3));
       if (tok.size() == 5) number(4);  // the weight of rational curves; meaningless for meshes
@@ -670,7 +733,8 @@ Mesh readObj(const std::string& file, const std::string& data) {
       ++vt_count;
     } else if (key == "f") {
       if (tok.size() < 4) {
-        throw InputError(file, ln, "face has " + std::to_string(tok.size() - 1) + " corners, at least 3 are needed");
+        throw InputError(file, ln,
+                         "face has " + std::to_string(tok.size() - 1) + " corners, at least 3 are needed");
       }
       faces.push_back({corner_vertex.size(), static_cast<int>(tok.size() - 1), ln});
       const auto nv = static_cast<long long>(mesh.vertices.size());
@@ -678,7 +742,8 @@ Mesh readObj(const std::string& file, const std::string& data) {
       for (std::size_t c = 1; c < tok.size(); ++c) {
         long long v, t, n;
         if (!parseObjCorner(tok[c], v, t, n)) {
-          throw InputError(file, ln, "bad face corner " + quotedToken(tok[c]) + " (expected v, v/t, v//n or v/t/n)");
+          throw InputError(file, ln,
+                           "bad face corner " + quotedToken(tok[c]) + " (expected v, v/t, v//n or v/t/n)");
         }
         // Negative indices count back from the last element defined so far.
         const long long rv = v < 0 ? nv + v : v - 1;
@@ -687,8 +752,10 @@ Mesh readObj(const std::string& file, const std::string& data) {
         if (rv < 0 || (v < 0 && rv >= nv)) {
           throw InputError(file, ln, "vertex index " + std::to_string(v) + " out of range");
         }
-        if (t != 0 && rt < 0) throw InputError(file, ln, "texture index " + std::to_string(t) + " out of range");
-        if (n != 0 && rn < 0) throw InputError(file, ln, "normal index " + std::to_string(n) + " out of range");
+        if (t != 0 && rt < 0)
+          throw InputError(file, ln, "texture index " + std::to_string(t) + " out of range");
+        if (n != 0 && rn < 0)
+          throw InputError(file, ln, "normal index " + std::to_string(n) + " out of range");
         // Positive indices may point past what is defined so far (checked once all is read).
         const long long int_max = std::numeric_limits<std::int32_t>::max();
         corner_vertex.push_back(static_cast<int>(std::min(rv, int_max)));
@@ -710,13 +777,15 @@ Mesh readObj(const std::string& file, const std::string& data) {
     for (int c = 0; c < f.corners; ++c) {
       const int v = corner_vertex[f.first_corner + c];
       if (v >= nv) {
-        throw InputError(file, f.line, "vertex index " + std::to_string(v + 1) + " out of range [1, " +
-                                           std::to_string(nv) + "]");
+        throw InputError(
+            file, f.line,
+            "vertex index " + std::to_string(v + 1) + " out of range [1, " + std::to_string(nv) + "]");
       }
       const int n = corner_normal[f.first_corner + c];
       if (n >= nn) {
-        throw InputError(file, f.line, "normal index " + std::to_string(n + 1) + " out of range [1, " +
-                                           std::to_string(nn) + "]");
+        throw InputError(
+            file, f.line,
+            "normal index " + std::to_string(n + 1) + " out of range [1, " + std::to_string(nn) + "]");
       }
       if (use_normals && !normal_set[v]) {
         mesh.normals[v] = vn[n];
@@ -779,8 +848,9 @@ Mesh readStlBinary(const std::string& file, const std::string& data) {
       const char* p = data.data() + at + 12 + 12 * k;
       const Eigen::Vector3d v(readFloatLE(p), readFloatLE(p + 4), readFloatLE(p + 8));
       if (!finite3(v)) {
-        throw InputError(file, 0, "byte " + std::to_string(at + 12 + 12 * k) + ", triangle " + std::to_string(i) +
-                                      ": non-finite vertex coordinate");
+        throw InputError(file, 0,
+                         "byte " + std::to_string(at + 12 + 12 * k) + ", triangle " + std::to_string(i) +
+                             ": non-finite vertex coordinate");
       }
       soup.vertices.push_back(v);
     }
@@ -820,7 +890,8 @@ Mesh readStlAscii(const std::string& file, const std::string& data) {
                "'facet normal nx ny nz' or 'endsolid'");
         for (int k = 2; k < 5; ++k) {
           double v;
-          if (!parseDouble(tok[k], v)) throw InputError(file, ln, "non-numeric token " + quotedToken(tok[k]) + " in facet normal");
+          if (!parseDouble(tok[k], v))
+            throw InputError(file, ln, "non-numeric token " + quotedToken(tok[k]) + " in facet normal");
         }
         state = State::InFacet;
         break;
@@ -832,7 +903,8 @@ Mesh readStlAscii(const std::string& file, const std::string& data) {
       case State::InLoop:
         if (equalsNoCase(key, "endloop")) {
           if (loop.size() < 3) {
-            throw InputError(file, ln, "facet has " + std::to_string(loop.size()) + " vertices, at least 3 are needed");
+            throw InputError(file, ln,
+                             "facet has " + std::to_string(loop.size()) + " vertices, at least 3 are needed");
           }
           addPolygon(soup, loop, 0, false);
           state = State::AfterLoop;
@@ -879,12 +951,14 @@ Mesh readStl(const std::string& file, const std::string& data) {
       soup = readStlAscii(file, data);
     } else if (data.size() >= 84) {
       const std::uint32_t n = readU32LE(data.data() + 80);
-      throw InputError(file, 0, "byte 80: binary STL declares " + std::to_string(n) + " triangles (" +
-                                    std::to_string(84 + 50ull * n) + " bytes) but the file has " +
-                                    std::to_string(data.size()) + " bytes (truncated or corrupted)");
+      throw InputError(file, 0,
+                       "byte 80: binary STL declares " + std::to_string(n) + " triangles (" +
+                           std::to_string(84 + 50ull * n) + " bytes) but the file has " +
+                           std::to_string(data.size()) + " bytes (truncated or corrupted)");
     } else {
-      throw InputError(file, 0, "not an STL file: " + std::to_string(data.size()) +
-                                    " bytes, too short for binary STL and no 'solid' keyword");
+      throw InputError(file, 0,
+                       "not an STL file: " + std::to_string(data.size()) +
+                           " bytes, too short for binary STL and no 'solid' keyword");
     }
   }
   return weldVertices(soup, 0.0);
@@ -917,7 +991,9 @@ Mesh readOff(const std::string& file, const std::string& data) {
     } else if (c == 'N' && !has_n) {
       has_n = true;
     } else {
-      throw InputError(file, lines.line(), "unsupported OFF variant " + quotedToken(magic) + " (OFF, COFF, NOFF, CNOFF are read)");
+      throw InputError(
+          file, lines.line(),
+          "unsupported OFF variant " + quotedToken(magic) + " (OFF, COFF, NOFF, CNOFF are read)");
     }
   }
   std::vector<std::string_view> counts(tok.begin() + 1, tok.end());
@@ -933,23 +1009,27 @@ Mesh readOff(const std::string& file, const std::string& data) {
       (counts.size() == 3 && !parseInt(counts[2], ne)) || nv < 0 || nf < 0) {
     throw InputError(file, lines.line(), "expected 'VERTICES FACES [EDGES]' as non-negative integers");
   }
-  if (nv > std::numeric_limits<std::int32_t>::max()) throw InputError(file, lines.line(), "too many vertices");
+  if (nv > std::numeric_limits<std::int32_t>::max())
+    throw InputError(file, lines.line(), "too many vertices");
 
   Mesh mesh;
-  const auto cap = static_cast<std::size_t>(std::min<long long>(nv, static_cast<long long>(data.size() / 4 + 1)));
+  const auto cap =
+      static_cast<std::size_t>(std::min<long long>(nv, static_cast<long long>(data.size() / 4 + 1)));
   mesh.vertices.reserve(cap);
   const std::size_t base = 3 + (has_n ? 3 : 0);
   for (long long i = 0; i < nv; ++i) {
     if (!next_tokens()) {
-      throw InputError(file, lines.line(), "file ends after " + std::to_string(i) + " of " + std::to_string(nv) +
-                                               " vertices (wrong vertex count?)");
+      throw InputError(file, lines.line(),
+                       "file ends after " + std::to_string(i) + " of " + std::to_string(nv) +
+                           " vertices (wrong vertex count?)");
     }
     const int ln = lines.line();
     const std::size_t want_min = base + (has_c ? 3 : 0), want_max = base + (has_c ? 4 : 0);
     if (tok.size() < want_min || tok.size() > want_max) {
-      throw InputError(file, ln, "vertex " + std::to_string(i) + " has " + std::to_string(tok.size()) +
-                                     " values, expected " + std::to_string(want_min) +
-                                     (want_max != want_min ? " or " + std::to_string(want_max) : std::string()));
+      throw InputError(file, ln,
+                       "vertex " + std::to_string(i) + " has " + std::to_string(tok.size()) +
+                           " values, expected " + std::to_string(want_min) +
+                           (want_max != want_min ? " or " + std::to_string(want_max) : std::string()));
     }
     double v[10];
     for (std::size_t k = 0; k < tok.size(); ++k) {
@@ -958,7 +1038,8 @@ Mesh readOff(const std::string& file, const std::string& data) {
     const Eigen::Vector3d p(v[0], v[1], v[2]);
     if (!finite3(p)) throw InputError(file, ln, "non-finite vertex coordinate");
     mesh.vertices.push_back(p);
-    if (has_n) mesh.normals.emplace_back(static_cast<float>(v[3]), static_cast<float>(v[4]), static_cast<float>(v[5]));
+    if (has_n)
+      mesh.normals.emplace_back(static_cast<float>(v[3]), static_cast<float>(v[4]), static_cast<float>(v[5]));
     if (has_c) {
       // Integers are 0..255, numbers with a decimal point or exponent are 0..1 (Geomview).
       bool unit = false;
@@ -973,21 +1054,28 @@ Mesh readOff(const std::string& file, const std::string& data) {
   std::vector<int> idx;
   for (long long i = 0; i < nf; ++i) {
     if (!next_tokens()) {
-      throw InputError(file, lines.line(), "file ends after " + std::to_string(i) + " of " + std::to_string(nf) + " faces");
+      throw InputError(file, lines.line(),
+                       "file ends after " + std::to_string(i) + " of " + std::to_string(nf) + " faces");
     }
     const int ln = lines.line();
     long long n = 0;
-    if (!parseInt(tok[0], n)) throw InputError(file, ln, "non-numeric token " + quotedToken(tok[0]) + " as face size");
-    if (n < 3) throw InputError(file, ln, "face has " + std::to_string(n) + " vertices, at least 3 are needed");
+    if (!parseInt(tok[0], n))
+      throw InputError(file, ln, "non-numeric token " + quotedToken(tok[0]) + " as face size");
+    if (n < 3)
+      throw InputError(file, ln, "face has " + std::to_string(n) + " vertices, at least 3 are needed");
     if (static_cast<long long>(tok.size()) - 1 < n) {
-      throw InputError(file, ln, "face lists " + std::to_string(tok.size() - 1) + " of its " + std::to_string(n) + " vertices");
+      throw InputError(
+          file, ln,
+          "face lists " + std::to_string(tok.size() - 1) + " of its " + std::to_string(n) + " vertices");
     }
     idx.clear();
     for (long long k = 1; k <= n; ++k) {  // a face colour may follow; it is not kept
       long long v = 0;
-      if (!parseInt(tok[k], v)) throw InputError(file, ln, "non-numeric token " + quotedToken(tok[k]) + " as vertex index");
+      if (!parseInt(tok[k], v))
+        throw InputError(file, ln, "non-numeric token " + quotedToken(tok[k]) + " as vertex index");
       if (v < 0 || v >= nv) {
-        throw InputError(file, ln, "vertex index " + std::to_string(v) + " out of range [0, " + std::to_string(nv) + ")");
+        throw InputError(
+            file, ln, "vertex index " + std::to_string(v) + " out of range [0, " + std::to_string(nv) + ")");
       }
       idx.push_back(static_cast<int>(v));
     }
@@ -1027,7 +1115,8 @@ class OutFile {
   }
   void number(double v, bool full) {
     char s[32];
-    const auto r = full ? std::to_chars(s, s + sizeof s, v) : std::to_chars(s, s + sizeof s, static_cast<float>(v));
+    const auto r =
+        full ? std::to_chars(s, s + sizeof s, v) : std::to_chars(s, s + sizeof s, static_cast<float>(v));
     bytes(s, static_cast<std::size_t>(r.ptr - s));
   }
   void integer(long long v) {
@@ -1160,7 +1249,8 @@ void writeStl(OutFile& out, const Mesh& mesh) {
     const Eigen::Vector3f a = mesh.vertices[t[0]].cast<float>();
     const Eigen::Vector3f b = mesh.vertices[t[1]].cast<float>();
     const Eigen::Vector3f c = mesh.vertices[t[2]].cast<float>();
-    const Eigen::Vector3d nd = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    const Eigen::Vector3d nd =
+        (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
     const double len = nd.norm();
     const Eigen::Vector3f nrm = len > 0 ? Eigen::Vector3f((nd / len).cast<float>()) : Eigen::Vector3f::Zero();
     for (const Eigen::Vector3f* v : {&nrm, &a, &b, &c}) {
@@ -1239,7 +1329,8 @@ Mesh readMesh(const std::string& path) {
 void writeMesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options) {
   const std::string ext = lowerExtension(path);
   if (ext != ".ply" && ext != ".obj" && ext != ".stl") {
-    throw InputError(path + ": cannot write mesh format " + (ext.empty() ? std::string("(no extension)") : quotedToken(ext)) +
+    throw InputError(path + ": cannot write mesh format " +
+                     (ext.empty() ? std::string("(no extension)") : quotedToken(ext)) +
                      " (.ply, .obj and .stl are written)");
   }
   mesh.validate(path);

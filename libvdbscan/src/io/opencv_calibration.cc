@@ -1,8 +1,7 @@
 #include "vdbscan/io/opencv_calibration.h"
 
-#include <opencv2/core/persistence.hpp>
-
 #include <filesystem>
+#include <opencv2/core/persistence.hpp>
 
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
@@ -23,7 +22,9 @@ cv::Mat toCv(const Eigen::Matrix3d& M) {
   return m;
 }
 
-cv::Mat column(const double* values, int n) { return cv::Mat(n, 1, CV_64F, const_cast<double*>(values)).clone(); }
+cv::Mat column(const double* values, int n) {
+  return cv::Mat(n, 1, CV_64F, const_cast<double*>(values)).clone();
+}
 
 // A FileStorage in memory of the format `path` asks for; InputError naming `what` otherwise.
 cv::FileStorage openForWriting(const std::string& path, const std::string& what) {
@@ -31,8 +32,9 @@ cv::FileStorage openForWriting(const std::string& path, const std::string& what)
   if (format != CalibrationFileFormat::OpenCvYaml && format != CalibrationFileFormat::OpenCvXml)
     throw InputError(path + ": " + what + " must be an OpenCV .yml/.yaml or .xml file");
   const bool xml = format == CalibrationFileFormat::OpenCvXml;
-  return cv::FileStorage(xml ? ".xml" : ".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
-                                                    (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
+  return cv::FileStorage(xml ? ".xml" : ".yml",
+                         cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
+                             (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
 }
 
 cv::FileStorage openForReading(const std::string& path) {
@@ -149,12 +151,13 @@ Camera readIntrinsics(const std::string& path, cv::Size image_size, bool one_bas
   if (isOpenCvStorage(path)) return readOpenCvIntrinsics(path);
   if (lowerExtension(path) == ".txt") {
     if (image_size.width <= 0 || image_size.height <= 0)
-      throw InputError(path +
-                       ": Caltech-toolbox intrinsics hold no image size; give it (a .json or OpenCV file has it)");
+      throw InputError(
+          path + ": Caltech-toolbox intrinsics hold no image size; give it (a .json or OpenCV file has it)");
     return readBouguetIntrinsics(path, image_size.width, image_size.height, one_based);
   }
-  throw InputError(path + ": intrinsics must be a .json camera set, an OpenCV .yml/.yaml/.xml file or "
-                          "Caltech-toolbox text (.txt)");
+  throw InputError(path +
+                   ": intrinsics must be a .json camera set, an OpenCV .yml/.yaml/.xml file or "
+                   "Caltech-toolbox text (.txt)");
 }
 
 std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::string& path) {
@@ -178,7 +181,8 @@ std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::
     return (p.is_absolute() ? p : dir / p).string();
   };
   std::vector<std::pair<std::string, std::string>> pairs;
-  for (std::size_t i = 0; i < names.size(); i += 2) pairs.emplace_back(resolve(names[i]), resolve(names[i + 1]));
+  for (std::size_t i = 0; i < names.size(); i += 2)
+    pairs.emplace_back(resolve(names[i]), resolve(names[i + 1]));
   return pairs;
 }
 

@@ -44,27 +44,38 @@ void checkProperty(const PlyVertexProperty& p, std::size_t vertices) {
   for (std::size_t i = 0; i < p.values.size(); ++i) {
     const double v = p.values[i];
     if (!(v >= lo && v <= hi) || v != std::floor(v)) {
-      throw InputError("PLY property '" + p.name + "': value " + std::to_string(v) + " of vertex " + std::to_string(i) +
-                       " does not fit a PLY " + toString(p.type));
+      throw InputError("PLY property '" + p.name + "': value " + std::to_string(v) + " of vertex " +
+                       std::to_string(i) + " does not fit a PLY " + toString(p.type));
     }
   }
 }
 
 void appendValue(std::string& out, PlyScalarType type, double v) {
   switch (type) {
-    case PlyScalarType::UInt8: out.push_back(static_cast<char>(static_cast<std::uint8_t>(v))); break;
-    case PlyScalarType::Int32: appendLittleEndian(out, static_cast<std::int32_t>(v)); break;
-    case PlyScalarType::Float32: appendLittleEndian(out, static_cast<float>(v)); break;
-    case PlyScalarType::Float64: appendLittleEndian(out, v); break;
+    case PlyScalarType::UInt8:
+      out.push_back(static_cast<char>(static_cast<std::uint8_t>(v)));
+      break;
+    case PlyScalarType::Int32:
+      appendLittleEndian(out, static_cast<std::int32_t>(v));
+      break;
+    case PlyScalarType::Float32:
+      appendLittleEndian(out, static_cast<float>(v));
+      break;
+    case PlyScalarType::Float64:
+      appendLittleEndian(out, v);
+      break;
   }
 }
 
 std::size_t valueSize(PlyScalarType type) {
   switch (type) {
-    case PlyScalarType::UInt8: return 1;
+    case PlyScalarType::UInt8:
+      return 1;
     case PlyScalarType::Int32:
-    case PlyScalarType::Float32: return 4;
-    case PlyScalarType::Float64: return 8;
+    case PlyScalarType::Float32:
+      return 4;
+    case PlyScalarType::Float64:
+      return 8;
   }
   return 0;
 }
@@ -73,11 +84,13 @@ std::size_t valueSize(PlyScalarType type) {
 
 void PlyPropertiesOptions::validate() const {
   for (const auto& c : comments) {
-    if (c.find_first_of("\r\n") != std::string::npos) throw InputError("PLY comment: no line breaks in a comment");
+    if (c.find_first_of("\r\n") != std::string::npos)
+      throw InputError("PLY comment: no line breaks in a comment");
   }
 }
 
-void writePlyWithProperties(const std::string& path, const Mesh& mesh, const std::vector<PlyVertexProperty>& properties,
+void writePlyWithProperties(const std::string& path, const Mesh& mesh,
+                            const std::vector<PlyVertexProperty>& properties,
                             const PlyPropertiesOptions& options) {
   options.validate();
   mesh.validate(path);
@@ -109,8 +122,8 @@ void writePlyWithProperties(const std::string& path, const Mesh& mesh, const std
   std::size_t vertex_bytes = 3 * (options.double_precision ? 8 : 4) + (normals ? 12 : 0) + (colors ? 3 : 0);
   for (const auto& p : properties) vertex_bytes += valueSize(p.type);
   std::string bytes = std::move(h);
-  bytes.reserve(bytes.size() + mesh.vertices.size() * vertex_bytes + mesh.triangles.size() * (13 + 4 * labels) +
-                mesh.quads.size() * (17 + 4 * labels));
+  bytes.reserve(bytes.size() + mesh.vertices.size() * vertex_bytes +
+                mesh.triangles.size() * (13 + 4 * labels) + mesh.quads.size() * (17 + 4 * labels));
   for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
     for (int k = 0; k < 3; ++k) {
       if (options.double_precision) {

@@ -18,8 +18,8 @@ namespace vdbscan::io_internal {
 double typeFloor(SampleType type);
 
 /// Decodes `count` samples of `type` / `order` from `bytes` into `out`, as slope * v + intercept.
-void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type,
-                   ByteOrder order, double slope, double intercept, float* out);
+void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type, ByteOrder order,
+                   double slope, double intercept, float* out);
 
 /// Receives the slices of a volume in order and keeps the samples above the background.
 class SliceSink {
@@ -42,7 +42,8 @@ class SliceSink {
 /// `grid` named `name`, a fog volume, with the voxel steps `axes` (world vector per index step
 /// along i, j, k) and `origin` (world position of sample (0,0,0)) as its transform.
 openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std::string& name,
-                                         const std::array<openvdb::Vec3d, 3>& axes, const openvdb::Vec3d& origin);
+                                         const std::array<openvdb::Vec3d, 3>& axes,
+                                         const openvdb::Vec3d& origin);
 
 /// DICOM series in `folder` (dicom_io.cc).
 openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,

@@ -3,9 +3,8 @@
 #include <unistd.h>
 #include <zlib.h>
 
-#include <cctype>
-
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -15,9 +14,9 @@
 #include <memory>
 #include <sstream>
 
+#include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
-#include "io_internal.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -27,13 +26,17 @@ namespace vdbscan {
 std::size_t sampleBytes(SampleType type) {
   switch (type) {
     case SampleType::Int8:
-    case SampleType::UInt8: return 1;
+    case SampleType::UInt8:
+      return 1;
     case SampleType::Int16:
-    case SampleType::UInt16: return 2;
+    case SampleType::UInt16:
+      return 2;
     case SampleType::Int32:
     case SampleType::UInt32:
-    case SampleType::Float32: return 4;
-    case SampleType::Float64: return 8;
+    case SampleType::Float32:
+      return 4;
+    case SampleType::Float64:
+      return 8;
   }
   return 1;
 }
@@ -74,8 +77,8 @@ void RawLayout::validate() const {
   for (int a = 0; a < 3; ++a) {
     if (!(spacing[a] > 0.0) || !std::isfinite(spacing[a])) {
       std::ostringstream os;
-      os << "raw spacing must be positive and finite, got " << spacing[0] << "," << spacing[1]
-         << "," << spacing[2];
+      os << "raw spacing must be positive and finite, got " << spacing[0] << "," << spacing[1] << ","
+         << spacing[2];
       throw InputError(os.str());
     }
     if (!std::isfinite(origin[a])) throw InputError("raw origin must be finite");
@@ -95,10 +98,9 @@ void VolumeReadOptions::validate() const {
 std::string VolumeSummary::briefReport() const {
   std::ostringstream os;
   os << format << " " << sample_type << ", " << dims.x() << "x" << dims.y() << "x" << dims.z()
-     << " samples, spacing " << spacing[0] << " x " << spacing[1] << " x " << spacing[2]
-     << ", values " << min_value << " .. " << max_value << ", " << active_voxels
-     << " active voxels above background " << background << ", " << files << " file(s), "
-     << seconds << " s";
+     << " samples, spacing " << spacing[0] << " x " << spacing[1] << " x " << spacing[2] << ", values "
+     << min_value << " .. " << max_value << ", " << active_voxels << " active voxels above background "
+     << background << ", " << files << " file(s), " << seconds << " s";
   return os.str();
 }
 
@@ -123,14 +125,19 @@ namespace io_internal {
 
 double typeFloor(SampleType type) {
   switch (type) {
-    case SampleType::Int8: return -128.0;
+    case SampleType::Int8:
+      return -128.0;
     case SampleType::UInt8:
     case SampleType::UInt16:
-    case SampleType::UInt32: return 0.0;
-    case SampleType::Int16: return -32768.0;
-    case SampleType::Int32: return -2147483648.0;
+    case SampleType::UInt32:
+      return 0.0;
+    case SampleType::Int16:
+      return -32768.0;
+    case SampleType::Int32:
+      return -2147483648.0;
     case SampleType::Float32:
-    case SampleType::Float64: return -double(std::numeric_limits<float>::max());
+    case SampleType::Float64:
+      return -double(std::numeric_limits<float>::max());
   }
   return 0.0;
 }
@@ -150,8 +157,8 @@ T load(const unsigned char* p, bool swap) {
 }
 
 template <typename T>
-void decodeAs(const unsigned char* bytes, std::size_t count, bool swap, double slope,
-              double intercept, float* out) {
+void decodeAs(const unsigned char* bytes, std::size_t count, bool swap, double slope, double intercept,
+              float* out) {
   const bool identity = slope == 1.0 && intercept == 0.0;
   for (std::size_t i = 0; i < count; ++i) {
     const double v = double(load<T>(bytes + i * sizeof(T), swap));
@@ -167,18 +174,34 @@ bool hostIsLittle() {
 }
 }  // namespace
 
-void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type,
-                   ByteOrder order, double slope, double intercept, float* out) {
+void decodeSamples(const unsigned char* bytes, std::size_t count, SampleType type, ByteOrder order,
+                   double slope, double intercept, float* out) {
   const bool swap = (order == ByteOrder::Little) != hostIsLittle();
   switch (type) {
-    case SampleType::Int8: decodeAs<std::int8_t>(bytes, count, false, slope, intercept, out); break;
-    case SampleType::UInt8: decodeAs<std::uint8_t>(bytes, count, false, slope, intercept, out); break;
-    case SampleType::Int16: decodeAs<std::int16_t>(bytes, count, swap, slope, intercept, out); break;
-    case SampleType::UInt16: decodeAs<std::uint16_t>(bytes, count, swap, slope, intercept, out); break;
-    case SampleType::Int32: decodeAs<std::int32_t>(bytes, count, swap, slope, intercept, out); break;
-    case SampleType::UInt32: decodeAs<std::uint32_t>(bytes, count, swap, slope, intercept, out); break;
-    case SampleType::Float32: decodeAs<float>(bytes, count, swap, slope, intercept, out); break;
-    case SampleType::Float64: decodeAs<double>(bytes, count, swap, slope, intercept, out); break;
+    case SampleType::Int8:
+      decodeAs<std::int8_t>(bytes, count, false, slope, intercept, out);
+      break;
+    case SampleType::UInt8:
+      decodeAs<std::uint8_t>(bytes, count, false, slope, intercept, out);
+      break;
+    case SampleType::Int16:
+      decodeAs<std::int16_t>(bytes, count, swap, slope, intercept, out);
+      break;
+    case SampleType::UInt16:
+      decodeAs<std::uint16_t>(bytes, count, swap, slope, intercept, out);
+      break;
+    case SampleType::Int32:
+      decodeAs<std::int32_t>(bytes, count, swap, slope, intercept, out);
+      break;
+    case SampleType::UInt32:
+      decodeAs<std::uint32_t>(bytes, count, swap, slope, intercept, out);
+      break;
+    case SampleType::Float32:
+      decodeAs<float>(bytes, count, swap, slope, intercept, out);
+      break;
+    case SampleType::Float64:
+      decodeAs<double>(bytes, count, swap, slope, intercept, out);
+      break;
   }
 }
 
@@ -204,7 +227,8 @@ void SliceSink::addSlice(int k, const float* values) {
 }
 
 openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std::string& name,
-                                         const std::array<openvdb::Vec3d, 3>& axes, const openvdb::Vec3d& origin) {
+                                         const std::array<openvdb::Vec3d, 3>& axes,
+                                         const openvdb::Vec3d& origin) {
   // OpenVDB applies row vectors: world = index * M, so row a of M is axis a and row 3 the
   // origin (for diagonal axes the matrix Workspace::withSpacing builds).
   openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
@@ -277,7 +301,7 @@ std::vector<std::string> numberedFilesIn(const fs::path& dir, const std::string*
 }
 
 openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions& options,
-                  VolumeSummary* summary, Progress* progress) {
+                                VolumeSummary* summary, Progress* progress) {
   const RawLayout& L = options.raw;
   L.validate();
   const std::size_t slice_samples = std::size_t(L.dims.x()) * std::size_t(L.dims.y());
@@ -308,9 +332,8 @@ openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions
   }
   if (stack && files.size() != std::size_t(L.dims.z())) {
     std::ostringstream os;
-    os << path << ": raw stack has " << files.size() << " numbered slice files ("
-       << files.front() << " .. " << files.back() << ") but dims " << dimsText(L.dims)
-       << " ask for " << L.dims.z();
+    os << path << ": raw stack has " << files.size() << " numbered slice files (" << files.front() << " .. "
+       << files.back() << ") but dims " << dimsText(L.dims) << " ask for " << L.dims.z();
     throw InputError(os.str());
   }
   for (const auto& f : files) {
@@ -318,9 +341,10 @@ openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions
     const std::uintmax_t want = L.header_bytes + (stack ? slice_bytes : volume_bytes);
     if (size != want) {
       std::ostringstream os;
-      os << f << ": " << (size < want ? "truncated: " : "wrong dimensions: ") << "file has "
-         << size << " bytes, but " << (stack ? "one " : "") << dimsText(stack ? openvdb::Coord(L.dims.x(), L.dims.y(), 1) : L.dims)
-         << " " << toString(L.type) << (stack ? " slice" : " volume");
+      os << f << ": " << (size < want ? "truncated: " : "wrong dimensions: ") << "file has " << size
+         << " bytes, but " << (stack ? "one " : "")
+         << dimsText(stack ? openvdb::Coord(L.dims.x(), L.dims.y(), 1) : L.dims) << " " << toString(L.type)
+         << (stack ? " slice" : " volume");
       if (L.header_bytes) os << " after a " << L.header_bytes << "-byte header";
       os << " needs " << want;
       if (!stack && size > L.header_bytes && (size - L.header_bytes) % slice_bytes == 0) {
@@ -383,25 +407,39 @@ std::string trim(const std::string& s) {
 
 SampleType nrrdType(const std::string& file, int line, const std::string& text) {
   const std::string t = lowercase(text);
-  static const std::pair<const char*, SampleType> names[] = {
-      {"signed char", SampleType::Int8},   {"int8", SampleType::Int8},
-      {"int8_t", SampleType::Int8},        {"uchar", SampleType::UInt8},
-      {"unsigned char", SampleType::UInt8}, {"uint8", SampleType::UInt8},
-      {"uint8_t", SampleType::UInt8},      {"short", SampleType::Int16},
-      {"short int", SampleType::Int16},    {"signed short", SampleType::Int16},
-      {"signed short int", SampleType::Int16}, {"int16", SampleType::Int16},
-      {"int16_t", SampleType::Int16},      {"ushort", SampleType::UInt16},
-      {"unsigned short", SampleType::UInt16}, {"unsigned short int", SampleType::UInt16},
-      {"uint16", SampleType::UInt16},      {"uint16_t", SampleType::UInt16},
-      {"int", SampleType::Int32},          {"signed int", SampleType::Int32},
-      {"int32", SampleType::Int32},        {"int32_t", SampleType::Int32},
-      {"uint", SampleType::UInt32},        {"unsigned int", SampleType::UInt32},
-      {"uint32", SampleType::UInt32},      {"uint32_t", SampleType::UInt32},
-      {"float", SampleType::Float32},      {"double", SampleType::Float64}};
+  static const std::pair<const char*, SampleType> names[] = {{"signed char", SampleType::Int8},
+                                                             {"int8", SampleType::Int8},
+                                                             {"int8_t", SampleType::Int8},
+                                                             {"uchar", SampleType::UInt8},
+                                                             {"unsigned char", SampleType::UInt8},
+                                                             {"uint8", SampleType::UInt8},
+                                                             {"uint8_t", SampleType::UInt8},
+                                                             {"short", SampleType::Int16},
+                                                             {"short int", SampleType::Int16},
+                                                             {"signed short", SampleType::Int16},
+                                                             {"signed short int", SampleType::Int16},
+                                                             {"int16", SampleType::Int16},
+                                                             {"int16_t", SampleType::Int16},
+                                                             {"ushort", SampleType::UInt16},
+                                                             {"unsigned short", SampleType::UInt16},
+                                                             {"unsigned short int", SampleType::UInt16},
+                                                             {"uint16", SampleType::UInt16},
+                                                             {"uint16_t", SampleType::UInt16},
+                                                             {"int", SampleType::Int32},
+                                                             {"signed int", SampleType::Int32},
+                                                             {"int32", SampleType::Int32},
+                                                             {"int32_t", SampleType::Int32},
+                                                             {"uint", SampleType::UInt32},
+                                                             {"unsigned int", SampleType::UInt32},
+                                                             {"uint32", SampleType::UInt32},
+                                                             {"uint32_t", SampleType::UInt32},
+                                                             {"float", SampleType::Float32},
+                                                             {"double", SampleType::Float64}};
   for (const auto& [name, type] : names) {
     if (t == name) return type;
   }
-  throw InputError(file, line, "NRRD type '" + text + "' is not supported (8/16/32-bit integers, float, double)");
+  throw InputError(file, line,
+                   "NRRD type '" + text + "' is not supported (8/16/32-bit integers, float, double)");
 }
 
 std::vector<double> parseNumbers(const std::string& file, int line, const std::string& field,
@@ -431,7 +469,8 @@ std::vector<openvdb::Vec3d> parseVectors(const std::string& file, int line, cons
     std::string inner = text.substr(open + 1, close - open - 1);
     std::replace(inner.begin(), inner.end(), ',', ' ');
     const auto v = parseNumbers(file, line, "space directions", inner);
-    if (v.size() != 3) throw InputError(file, line, "NRRD vector '" + text.substr(open, close - open + 1) + "' is not 3-D");
+    if (v.size() != 3)
+      throw InputError(file, line, "NRRD vector '" + text.substr(open, close - open + 1) + "' is not 3-D");
     out.emplace_back(v[0], v[1], v[2]);
     p = close + 1;
   }
@@ -461,7 +500,8 @@ class DataReader {
       std::uintmax_t start = offset;
       if (byte_skip == -1) {
         if (size < data_bytes) {
-          throw InputError(file + ": truncated: " + std::to_string(size) + " bytes, the data alone needs " + std::to_string(data_bytes));
+          throw InputError(file + ": truncated: " + std::to_string(size) + " bytes, the data alone needs " +
+                           std::to_string(data_bytes));
         }
         start = size - data_bytes;
       } else {
@@ -492,7 +532,8 @@ class DataReader {
         const int r = gzread(gz_, out + got, chunk);
         if (r < 0) {
           int err = 0;
-          throw InputError(file_ + ": corrupt gzip data in slice " + std::to_string(slice) + ": " + gzerror(gz_, &err));
+          throw InputError(file_ + ": corrupt gzip data in slice " + std::to_string(slice) + ": " +
+                           gzerror(gz_, &err));
         }
         if (r == 0) break;
         got += std::size_t(r);
@@ -500,7 +541,8 @@ class DataReader {
       if (got != n) throw InputError(file_ + ": truncated: gzip data ends in slice " + std::to_string(slice));
     } else {
       in_.read(reinterpret_cast<char*>(out), std::streamsize(n));
-      if (std::size_t(in_.gcount()) != n) throw InputError(file_ + ": truncated in slice " + std::to_string(slice));
+      if (std::size_t(in_.gcount()) != n)
+        throw InputError(file_ + ": truncated in slice " + std::to_string(slice));
     }
   }
 
@@ -509,7 +551,8 @@ class DataReader {
     std::vector<unsigned char> buf(std::min<std::size_t>(n, 1 << 16));
     while (n > 0) {
       const std::size_t c = std::min(n, buf.size());
-      if (gzread(gz_, buf.data(), unsigned(c)) != int(c)) throw InputError(file_ + ": gzip data shorter than its byte skip");
+      if (gzread(gz_, buf.data(), unsigned(c)) != int(c))
+        throw InputError(file_ + ": gzip data shorter than its byte skip");
       n -= c;
     }
   }
@@ -521,7 +564,7 @@ class DataReader {
 };
 
 openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOptions& options,
-                   VolumeSummary* summary, Progress* progress) {
+                                 VolumeSummary* summary, Progress* progress) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path + ": cannot open");
   std::string line;
@@ -548,9 +591,11 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       break;
     }
     if (line[0] == '#') continue;
-    if (line.find(":=") != std::string::npos && line.find(": ") == std::string::npos) continue;  // key/value pair
+    if (line.find(":=") != std::string::npos && line.find(": ") == std::string::npos)
+      continue;  // key/value pair
     const auto colon = line.find(": ");
-    if (colon == std::string::npos) throw InputError(path, lineno, "NRRD header line is not 'field: value': '" + line + "'");
+    if (colon == std::string::npos)
+      throw InputError(path, lineno, "NRRD header line is not 'field: value': '" + line + "'");
     const std::string field = lowercase(trim(line.substr(0, colon)));
     const std::string value = trim(line.substr(colon + 2));
     if (field == "type") {
@@ -562,7 +607,9 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
         throw InputError(path, lineno, "NRRD dimension '" + value + "' is not a number");
       }
       dimension = int(d);
-      if (dimension < 2 || dimension > 3) throw InputError(path, lineno, "NRRD dimension " + value + ": only 2-D slices and 3-D volumes are read");
+      if (dimension < 2 || dimension > 3)
+        throw InputError(path, lineno,
+                         "NRRD dimension " + value + ": only 2-D slices and 3-D volumes are read");
     } else if (field == "sizes") {
       sizes = parseNumbers(path, lineno, field, value);
     } else if (field == "spacings") {
@@ -574,9 +621,12 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       if (v.size() != 1) throw InputError(path, lineno, "NRRD space origin must be one vector");
       origin_v = {v[0][0], v[0][1], v[0][2]};
     } else if (field == "endian") {
-      if (value == "big") order = ByteOrder::Big;
-      else if (value == "little") order = ByteOrder::Little;
-      else throw InputError(path, lineno, "NRRD endian '" + value + "' (little or big)");
+      if (value == "big")
+        order = ByteOrder::Big;
+      else if (value == "little")
+        order = ByteOrder::Little;
+      else
+        throw InputError(path, lineno, "NRRD endian '" + value + "' (little or big)");
       have_endian = true;
     } else if (field == "encoding") {
       encoding = lowercase(value);
@@ -586,7 +636,8 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       }
     } else if (field == "data file" || field == "datafile") {
       if (value.rfind("LIST", 0) == 0 || value.find('%') != std::string::npos) {
-        throw InputError(path, lineno, "NRRD multi-file data ('" + value + "') is not supported: give one data file");
+        throw InputError(path, lineno,
+                         "NRRD multi-file data ('" + value + "') is not supported: give one data file");
       }
       data_file = value;
     } else if (field == "line skip" || field == "lineskip") {
@@ -606,28 +657,37 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
   }
   if (!have_type) throw InputError(path, lineno, "NRRD header has no 'type' field");
   if (dimension == 0) throw InputError(path, lineno, "NRRD header has no 'dimension' field");
-  if (int(sizes.size()) != dimension) throw InputError(path, lineno, "NRRD 'sizes' must list " + std::to_string(dimension) + " numbers");
-  if (sampleBytes(type) > 1 && !have_endian) throw InputError(path, lineno, "NRRD header has no 'endian' field for multi-byte samples");
-  if (byte_skip == -1 && encoding != "raw") throw InputError(path, lineno, "NRRD byte skip -1 is only allowed with raw encoding");
+  if (int(sizes.size()) != dimension)
+    throw InputError(path, lineno, "NRRD 'sizes' must list " + std::to_string(dimension) + " numbers");
+  if (sampleBytes(type) > 1 && !have_endian)
+    throw InputError(path, lineno, "NRRD header has no 'endian' field for multi-byte samples");
+  if (byte_skip == -1 && encoding != "raw")
+    throw InputError(path, lineno, "NRRD byte skip -1 is only allowed with raw encoding");
 
   openvdb::Coord dims(1, 1, 1);
   for (int a = 0; a < dimension; ++a) {
-    if (!(sizes[a] >= 1) || sizes[a] != std::floor(sizes[a]) || sizes[a] > 1e7) throw InputError(path, lineno, "NRRD size " + std::to_string(sizes[a]) + " is not a positive integer");
+    if (!(sizes[a] >= 1) || sizes[a] != std::floor(sizes[a]) || sizes[a] > 1e7)
+      throw InputError(path, lineno, "NRRD size " + std::to_string(sizes[a]) + " is not a positive integer");
     dims[a] = int(sizes[a]);
   }
-  std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(1, 0, 0), openvdb::Vec3d(0, 1, 0), openvdb::Vec3d(0, 0, 1)};
+  std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(1, 0, 0), openvdb::Vec3d(0, 1, 0),
+                                        openvdb::Vec3d(0, 0, 1)};
   if (!directions.empty()) {
-    if (int(directions.size()) != dimension) throw InputError(path, lineno, "NRRD 'space directions' must give one vector per axis");
+    if (int(directions.size()) != dimension)
+      throw InputError(path, lineno, "NRRD 'space directions' must give one vector per axis");
     for (int a = 0; a < dimension; ++a) axes[a] = directions[a];
   } else if (!spacings.empty()) {
-    if (int(spacings.size()) != dimension) throw InputError(path, lineno, "NRRD 'spacings' must list one number per axis");
+    if (int(spacings.size()) != dimension)
+      throw InputError(path, lineno, "NRRD 'spacings' must list one number per axis");
     for (int a = 0; a < dimension; ++a) {
-      if (!(spacings[a] > 0) || !std::isfinite(spacings[a])) throw InputError(path, lineno, "NRRD spacing must be positive");
+      if (!(spacings[a] > 0) || !std::isfinite(spacings[a]))
+        throw InputError(path, lineno, "NRRD spacing must be positive");
       axes[a] = openvdb::Vec3d(0);
       axes[a][a] = spacings[a];
     }
   }
-  if (std::abs(axes[0].cross(axes[1]).dot(axes[2])) <= 0.0) throw InputError(path, lineno, "NRRD space directions are degenerate");
+  if (std::abs(axes[0].cross(axes[1]).dot(axes[2])) <= 0.0)
+    throw InputError(path, lineno, "NRRD space directions are degenerate");
   openvdb::Vec3d origin(0);
   if (!origin_v.empty()) origin = openvdb::Vec3d(origin_v[0], origin_v[1], origin_v[2]);
 
@@ -635,7 +695,8 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
   std::string data_path = path;
   std::uintmax_t offset = 0;
   if (data_file.empty()) {
-    if (!blank_seen) throw InputError(path, lineno, "NRRD header without a blank line before the data, and no 'data file'");
+    if (!blank_seen)
+      throw InputError(path, lineno, "NRRD header without a blank line before the data, and no 'data file'");
     offset = std::uintmax_t(in.tellg());
   } else {
     fs::path p(data_file);
@@ -713,24 +774,45 @@ void encodeAs(const float* values, std::size_t n, bool swap, unsigned char* out)
 void encodeSamples(const float* values, std::size_t n, SampleType type, ByteOrder order,
                    std::vector<unsigned char>* out) {
   out->resize(n * sampleBytes(type));
-  const bool swap = (order == ByteOrder::Little) != []{ const std::uint16_t one = 1; unsigned char b; std::memcpy(&b, &one, 1); return b == 1; }();
+  const bool swap = (order == ByteOrder::Little) != [] {
+    const std::uint16_t one = 1;
+    unsigned char b;
+    std::memcpy(&b, &one, 1);
+    return b == 1;
+  }();
   unsigned char* p = out->data();
   switch (type) {
-    case SampleType::Int8: encodeAs<std::int8_t>(values, n, false, p); break;
-    case SampleType::UInt8: encodeAs<std::uint8_t>(values, n, false, p); break;
-    case SampleType::Int16: encodeAs<std::int16_t>(values, n, swap, p); break;
-    case SampleType::UInt16: encodeAs<std::uint16_t>(values, n, swap, p); break;
-    case SampleType::Int32: encodeAs<std::int32_t>(values, n, swap, p); break;
-    case SampleType::UInt32: encodeAs<std::uint32_t>(values, n, swap, p); break;
-    case SampleType::Float32: encodeAs<float>(values, n, swap, p); break;
-    case SampleType::Float64: encodeAs<double>(values, n, swap, p); break;
+    case SampleType::Int8:
+      encodeAs<std::int8_t>(values, n, false, p);
+      break;
+    case SampleType::UInt8:
+      encodeAs<std::uint8_t>(values, n, false, p);
+      break;
+    case SampleType::Int16:
+      encodeAs<std::int16_t>(values, n, swap, p);
+      break;
+    case SampleType::UInt16:
+      encodeAs<std::uint16_t>(values, n, swap, p);
+      break;
+    case SampleType::Int32:
+      encodeAs<std::int32_t>(values, n, swap, p);
+      break;
+    case SampleType::UInt32:
+      encodeAs<std::uint32_t>(values, n, swap, p);
+      break;
+    case SampleType::Float32:
+      encodeAs<float>(values, n, swap, p);
+      break;
+    case SampleType::Float64:
+      encodeAs<double>(values, n, swap, p);
+      break;
   }
 }
 
 }  // namespace
 
-void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
-                    SampleType type, ByteOrder order) {
+void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims, SampleType type,
+                    ByteOrder order) {
   if (!values || dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) {
     throw InputError(path + ": writeRawVolume needs data and positive dims");
   }
@@ -761,7 +843,8 @@ void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, co
   const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
   std::ostringstream h;
   h.precision(17);
-  h << "NRRD0004\n# written by vdbscan\ntype: " << nrrdTypeName(type) << "\ndimension: 3\nspace dimension: 3\n"
+  h << "NRRD0004\n# written by vdbscan\ntype: " << nrrdTypeName(type)
+    << "\ndimension: 3\nspace dimension: 3\n"
     << "sizes: " << dims.x() << " " << dims.y() << " " << dims.z() << "\nspace directions:";
   for (int a = 0; a < 3; ++a) {
     openvdb::Vec3d e(0);
@@ -795,8 +878,8 @@ void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, co
   });
 }
 
-openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options, VolumeSummary* summary,
-                                   Progress* progress) {
+openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options,
+                                   VolumeSummary* summary, Progress* progress) {
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
   ProgressStage stage(progress, "reading volume");
@@ -818,7 +901,8 @@ openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOpti
     } else if (!fs::exists(path)) {
       throw IoError(path + ": no such file or folder");
     } else {
-      throw InputError(path + ": unknown volume format: give a .nrrd/.nhdr file, a DICOM folder, "
+      throw InputError(path +
+                       ": unknown volume format: give a .nrrd/.nhdr file, a DICOM folder, "
                        "or the raw layout (dims, sample type, spacing) for headerless raw data");
     }
   }
@@ -827,10 +911,14 @@ openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOpti
   *s = VolumeSummary{};
   openvdb::FloatGrid::Ptr grid = [&] {
     switch (format) {
-      case VolumeFormat::Nrrd: return readNrrd(path, options, s, progress);
-      case VolumeFormat::Dicom: return readDicomSeries(path, options, s, progress);
-      case VolumeFormat::ImageStack: return readImageStack(path, options, s, progress);
-      default: return readRaw(path, options, s, progress);
+      case VolumeFormat::Nrrd:
+        return readNrrd(path, options, s, progress);
+      case VolumeFormat::Dicom:
+        return readDicomSeries(path, options, s, progress);
+      case VolumeFormat::ImageStack:
+        return readImageStack(path, options, s, progress);
+      default:
+        return readRaw(path, options, s, progress);
     }
   }();
   s->active_voxels = std::size_t(grid->activeVoxelCount());

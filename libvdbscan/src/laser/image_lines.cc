@@ -1,9 +1,8 @@
 #include "vdbscan/laser/image_lines.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 
 #include "vdbscan/core/error.h"
@@ -37,8 +36,8 @@ bool bilinear(const cv::Mat& m, double x, double y, double* v) {
 
 /// The edge point across the line at `q` (pixels) along unit normal `m`: maximum of
 /// |grad . m| within +-band, parabolic to a fraction of the 0.25 px step.
-bool edgePoint(const Gradients& g, const Eigen::Vector2d& q, const Eigen::Vector2d& m, const ImageLineOptions& o,
-               Eigen::Vector2d* edge) {
+bool edgePoint(const Gradients& g, const Eigen::Vector2d& q, const Eigen::Vector2d& m,
+               const ImageLineOptions& o, Eigen::Vector2d* edge) {
   const double step = 0.25;
   const int n = static_cast<int>(std::ceil(o.band_px / step));
   std::vector<double> v(2 * n + 1, 0.0);
@@ -77,8 +76,8 @@ Eigen::Vector2d toNormalised(const Camera& cam, const Eigen::Vector2d& px) {
   return Eigen::Vector2d(d.x() / d.z(), d.y() / d.z());
 }
 
-bool refineWithGradients(const Gradients& g, const Camera& cam, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
-                         const ImageLineOptions& o, ImageLine* out) {
+bool refineWithGradients(const Gradients& g, const Camera& cam, const Eigen::Vector2d& a_px,
+                         const Eigen::Vector2d& b_px, const ImageLineOptions& o, ImageLine* out) {
   // The current line in normalised coordinates: a point and a unit direction.
   Eigen::Vector2d p0 = toNormalised(cam, a_px), p1 = toNormalised(cam, b_px);
   if ((p1 - p0).norm() < 1e-12) return false;
@@ -86,7 +85,7 @@ bool refineWithGradients(const Gradients& g, const Camera& cam, const Eigen::Vec
   // Sampling range along the line: far enough to cover the image (in normalised units).
   const double reach = 2.0 * std::hypot(cam.width(), cam.height()) / std::min(cam.fx(), cam.fy());
   const double tstep = 1.0 / cam.fx();  // about one pixel
-  std::vector<Eigen::Vector2d> pts;  // normalised edge points of the kept run
+  std::vector<Eigen::Vector2d> pts;     // normalised edge points of the kept run
   std::vector<double> ts;
   for (int pass = 0; pass < o.passes; ++pass) {
     std::vector<std::pair<double, Eigen::Vector2d>> found;
@@ -169,7 +168,8 @@ bool refineWithGradients(const Gradients& g, const Camera& cam, const Eigen::Vec
 using namespace image_lines_internal;
 
 void ImageLineOptions::validate() const {
-  if (!(canny_low > 0 && canny_high >= canny_low)) throw InputError("ImageLineOptions: need 0 < canny_low <= canny_high");
+  if (!(canny_low > 0 && canny_high >= canny_low))
+    throw InputError("ImageLineOptions: need 0 < canny_low <= canny_high");
   if (hough_votes < 2) throw InputError("ImageLineOptions.hough_votes must be >= 2");
   if (!(hough_theta_deg > 0)) throw InputError("ImageLineOptions.hough_theta_deg must be > 0");
   if (max_candidates < 1) throw InputError("ImageLineOptions.max_candidates must be >= 1");
@@ -186,8 +186,8 @@ PlaneConstraint ImageLine::plane() const {
   return c;
 }
 
-bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
-                     const ImageLineOptions& o, ImageLine* out) {
+bool refineImageLine(const cv::Mat& grey, const Camera& cam, const Eigen::Vector2d& a_px,
+                     const Eigen::Vector2d& b_px, const ImageLineOptions& o, ImageLine* out) {
   o.validate();
   return refineWithGradients(gradients(grey), cam, a_px, b_px, o, out);
 }
@@ -196,8 +196,9 @@ std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam,
   o.validate();
   const cv::Mat grey = greyImage8(image, "detectImageLines");
   if (image.cols != cam.width() || image.rows != cam.height())
-    throw InputError("detectImageLines: image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                     " but the camera is " + std::to_string(cam.width()) + "x" + std::to_string(cam.height()));
+    throw InputError("detectImageLines: image is " + std::to_string(image.cols) + "x" +
+                     std::to_string(image.rows) + " but the camera is " + std::to_string(cam.width()) + "x" +
+                     std::to_string(cam.height()));
   cv::Mat edges;
   cv::Canny(grey, edges, o.canny_low, o.canny_high);
   std::vector<cv::Vec3f> hough;  // rho, theta, votes
@@ -214,7 +215,8 @@ std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam,
     for (const auto& l : lines) {
       const Eigen::Vector2d ld = (l.end_px - l.start_px).normalized();
       const Eigen::Vector2d ln(-ld.y(), ld.x());
-      if (std::abs(ld.dot(d)) > std::cos(2.0 * M_PI / 180.0) && std::abs(ln.dot(p - l.start_px)) < 2.0) dup = true;
+      if (std::abs(ld.dot(d)) > std::cos(2.0 * M_PI / 180.0) && std::abs(ln.dot(p - l.start_px)) < 2.0)
+        dup = true;
     }
     if (dup) continue;
     ++tried;
@@ -230,18 +232,22 @@ std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& cam,
       if (!same) lines.push_back(line);
     }
   }
-  std::sort(lines.begin(), lines.end(), [](const ImageLine& a, const ImageLine& b) { return a.edge_points > b.edge_points; });
+  std::sort(lines.begin(), lines.end(),
+            [](const ImageLine& a, const ImageLine& b) { return a.edge_points > b.edge_points; });
   return lines;
 }
 
 cv::Mat drawImageLines(const cv::Mat& image, const Camera& cam, const std::vector<ImageLine>& lines) {
   cv::Mat out;
-  if (image.channels() == 1) cv::cvtColor(image, out, cv::COLOR_GRAY2BGR);
-  else out = image.clone();
+  if (image.channels() == 1)
+    cv::cvtColor(image, out, cv::COLOR_GRAY2BGR);
+  else
+    out = image.clone();
   for (const auto& l : lines) {
     std::vector<cv::Point> poly;
     for (int i = 0; i <= 32; ++i) {
-      const Eigen::Vector2d q = toPixel(cam, l.start_normalised + (l.end_normalised - l.start_normalised) * (i / 32.0));
+      const Eigen::Vector2d q =
+          toPixel(cam, l.start_normalised + (l.end_normalised - l.start_normalised) * (i / 32.0));
       poly.emplace_back(cvRound(q.x() * 16), cvRound(q.y() * 16));
     }
     cv::polylines(out, poly, false, cv::Scalar(255, 96, 0), 1, cv::LINE_AA, 4);

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-
 #include <opencv2/imgproc.hpp>
 
 #include "vdbscan/calib/zhang.h"
@@ -22,7 +21,8 @@ bool insideOutline(const BoardSpec& b, double margin_squares, const Eigen::Vecto
 }
 
 std::vector<Eigen::Vector3d> outlineInBoard(const BoardSpec& b, double margin_squares) {
-  const double m = margin_squares * b.square, X = (b.cols - 1) * b.square + m, Y = (b.rows - 1) * b.square + m;
+  const double m = margin_squares * b.square, X = (b.cols - 1) * b.square + m,
+               Y = (b.rows - 1) * b.square + m;
   return {{-m, -m, 0}, {X, -m, 0}, {X, Y, 0}, {-m, Y, 0}};
 }
 
@@ -38,7 +38,8 @@ bool lineFoundIn(const ProfileSegment& s, const ProfileAnalysis& analysis) {
     if (std::abs(e - d) > 30.0) continue;
     const double a0 = s.direction.dot(s.start_point), a1 = s.direction.dot(s.end_point);
     const double b0 = s.direction.dot(t.start_point), b1 = s.direction.dot(t.end_point);
-    if (std::max(std::min(a0, a1), std::min(b0, b1)) < std::min(std::max(a0, a1), std::max(b0, b1))) return true;
+    if (std::max(std::min(a0, a1), std::min(b0, b1)) < std::min(std::max(a0, a1), std::max(b0, b1)))
+      return true;
   }
   return false;
 }
@@ -52,7 +53,8 @@ void BoardLaserOptions::validate() const {
   detection.validate();
   profile.validate();
   calibration.validate();
-  if (!(outline_margin_squares >= 0)) throw InputError("BoardLaserOptions.outline_margin_squares must be >= 0");
+  if (!(outline_margin_squares >= 0))
+    throw InputError("BoardLaserOptions.outline_margin_squares must be >= 0");
   if (!(inlier_distance > 0)) throw InputError("BoardLaserOptions.inlier_distance must be > 0");
   if (rounds < 1) throw InputError("BoardLaserOptions.rounds must be >= 1");
 }
@@ -70,15 +72,17 @@ bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::
   return true;
 }
 
-BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
-                                    const Camera& intrinsics, const BoardLaserOptions& options, Progress* progress) {
+BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
+                                    const std::vector<std::string>& images, const Camera& intrinsics,
+                                    const BoardLaserOptions& options, Progress* progress) {
   options.validate();
   if (scans.size() != images.size())
     throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
                      " images: scan k goes with image k");
   for (const auto& s : scans)
     if (!s.profile && !options.calibration.use_initial_guess)
-      throw InputError(s.path + ": a point-file scan needs an initial guess (its board points are found with it); "
+      throw InputError(s.path +
+                       ": a point-file scan needs an initial guess (its board points are found with it); "
                        "2-D range logs (.log) do not");
   const BoardSpec& board = options.board;
 
@@ -88,7 +92,8 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
   const std::vector<BoardDetection> detections = detectBoards(images, board, detection, progress);
   const std::vector<ViewCalibration> poses = estimateBoardPoses(detections, board, intrinsics, false);
   std::vector<ProfileAnalysis> analyses;
-  for (const auto& s : scans) analyses.push_back(s.profile ? analyseProfile(*s.profile, options.profile) : ProfileAnalysis{});
+  for (const auto& s : scans)
+    analyses.push_back(s.profile ? analyseProfile(*s.profile, options.profile) : ProfileAnalysis{});
 
   result.views.resize(scans.size());
   for (std::size_t k = 0; k < scans.size(); ++k) {
@@ -134,7 +139,8 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
       if (!v.board_found || v.beams.size() < 2) continue;
       v.plane.points_in_laser.clear();
       const LaserScan& s = scans[&v - result.views.data()];
-      for (int i : v.beams) v.plane.points_in_laser.push_back(s.profile ? s.profile->point(i) : s.points_in_laser[i]);
+      for (int i : v.beams)
+        v.plane.points_in_laser.push_back(s.profile ? s.profile->point(i) : s.points_in_laser[i]);
       cs.push_back(v.plane);
     }
     return cs;
@@ -147,7 +153,8 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
     result.summary.cam_from_laser = copt.initial_cam_from_laser;
   } else {
     cs = collect();
-    if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " usable views, at least 3 needed");
+    if (cs.size() < 3)
+      throw InputError("board constraint: " + std::to_string(cs.size()) + " usable views, at least 3 needed");
     calibrateLaserCamera(cs, copt, &result.summary, progress);
   }
   for (int round = 0; round < options.rounds; ++round) {
@@ -164,18 +171,23 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const s
         if (scan.profile && (scan.profile->ranges[i] < options.profile.min_range ||
                              scan.profile->ranges[i] > options.profile.max_range))
           continue;
-        const Eigen::Vector3d q = board_from_laser * (scan.profile ? scan.profile->point(i) : scan.points_in_laser[i]);
+        const Eigen::Vector3d q =
+            board_from_laser * (scan.profile ? scan.profile->point(i) : scan.points_in_laser[i]);
         // A generous outline for the selection (the board itself is larger than its squares).
-        if (std::abs(q.z()) < options.inlier_distance && insideOutline(board, options.outline_margin_squares + 2.0, q))
+        if (std::abs(q.z()) < options.inlier_distance &&
+            insideOutline(board, options.outline_margin_squares + 2.0, q))
           v.beams.push_back(i);
       }
     }
     cs = collect();
-    if (cs.size() < 3) throw InputError("board constraint: " + std::to_string(cs.size()) + " views with laser points on the board, at least 3 needed");
+    if (cs.size() < 3)
+      throw InputError("board constraint: " + std::to_string(cs.size()) +
+                       " views with laser points on the board, at least 3 needed");
     copt.use_initial_guess = true;
     copt.initial_cam_from_laser = T;
     calibrateLaserCamera(cs, copt, &result.summary, progress);
-    if (!options.calibration.use_initial_guess) result.summary.initialisation = "closed form, then reselected";
+    if (!options.calibration.use_initial_guess)
+      result.summary.initialisation = "closed form, then reselected";
   }
 
   // The check: the board's laser points, projected with the estimate, inside the outline.
@@ -263,7 +275,8 @@ cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<
   auto pt = [](const Eigen::Vector2d& p) { return cv::Point(cvRound(p.x() * 16), cvRound(p.y() * 16)); };
   if (v.outline_px.size() == 4)
     for (int i = 0; i < 4; ++i)
-      cv::line(img, pt(v.outline_px[i]), pt(v.outline_px[(i + 1) % 4]), cv::Scalar(0, 200, 0), 2, cv::LINE_AA, 4);
+      cv::line(img, pt(v.outline_px[i]), pt(v.outline_px[(i + 1) % 4]), cv::Scalar(0, 200, 0), 2, cv::LINE_AA,
+               4);
   const LaserScan& s = scans.at(index);
   std::vector<char> on_board(s.profile ? s.profile->size() : s.points_in_laser.size(), 0);
   for (int i : v.beams)
@@ -272,7 +285,8 @@ cv::Mat drawBoardLaserOverlay(const BoardLaserResult& result, const std::vector<
   auto draw = [&](const Eigen::Vector3d& p, bool board) {
     Eigen::Vector2d px;
     if (intrinsics.project(T * p, &px) && intrinsics.inImage(px))
-      cv::circle(img, pt(px), 2 * 16, board ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 220, 255), -1, cv::LINE_AA, 4);
+      cv::circle(img, pt(px), 2 * 16, board ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 220, 255), -1,
+                 cv::LINE_AA, 4);
   };
   if (s.profile) {
     for (int i = 0; i < s.profile->size(); ++i)

@@ -3,12 +3,11 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
-
-#include <Eigen/SVD>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/eigen_json.h"
@@ -104,7 +103,8 @@ void checkConstraints(const std::vector<PlaneConstraint>& constraints) {
     const std::string name = c.label.empty() ? "constraint " + std::to_string(i) : c.label;
     if (c.points_in_laser.empty()) throw InputError(name + ": no laser point");
     if (!(std::abs(c.normal_in_cam.norm() - 1.0) < 1e-6))
-      throw InputError(name + ": plane normal is not unit length (norm " + std::to_string(c.normal_in_cam.norm()) + ")");
+      throw InputError(name + ": plane normal is not unit length (norm " +
+                       std::to_string(c.normal_in_cam.norm()) + ")");
     if (!std::isfinite(c.offset)) throw InputError(name + ": plane offset is not finite");
     for (const auto& p : c.points_in_laser)
       if (!p.allFinite()) throw InputError(name + ": a laser point is not finite");
@@ -127,7 +127,8 @@ PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a, const Eigen::
 void LaserCalibrationOptions::validate() const {
   if (!(loss_scale > 0)) throw InputError("LaserCalibrationOptions.loss_scale must be > 0");
   if (max_iterations < 1) throw InputError("LaserCalibrationOptions.max_iterations must be >= 1");
-  if (!(min_rcond >= 0 && min_rcond < 1)) throw InputError("LaserCalibrationOptions.min_rcond must be in [0, 1)");
+  if (!(min_rcond >= 0 && min_rcond < 1))
+    throw InputError("LaserCalibrationOptions.min_rcond must be in [0, 1)");
   const Eigen::Matrix3d R = initial_cam_from_laser.rotation();
   if (use_initial_guess && !((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() < 1e-6))
     throw InputError("LaserCalibrationOptions.initial_cam_from_laser is not a rigid transform");
@@ -155,7 +156,8 @@ Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& con
   if (n < unknowns - 1)
     throw InputError("closed-form start: " + std::to_string(n) + " point-plane pairs, at least " +
                      std::to_string(unknowns - 1) + " needed (" +
-                     (planar ? "points in the laser's z = 0 plane" : "3-D points") + "); give an initial guess");
+                     (planar ? "points in the laser's z = 0 plane" : "3-D points") +
+                     "); give an initial guess");
   // Points and offsets divided by their mean size so that every column is of order 1.
   Eigen::MatrixXd A(n, unknowns);
   int row = 0;
@@ -198,13 +200,15 @@ Eigen::Isometry3d closedFormCamFromLaser(const std::vector<PlaneConstraint>& con
   T.linear() = nearestRotation(M);
   T.translation() = t;
   if (!T.matrix().allFinite())
-    throw InputError("closed-form start: the linear system has no usable solution (degenerate data); give an initial guess");
+    throw InputError(
+        "closed-form start: the linear system has no usable solution (degenerate data); give an initial "
+        "guess");
   return T;
 }
 
 Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
-                                       const LaserCalibrationOptions& options, LaserCalibrationSummary* summary,
-                                       Progress* progress) {
+                                       const LaserCalibrationOptions& options,
+                                       LaserCalibrationSummary* summary, Progress* progress) {
   const auto start = std::chrono::steady_clock::now();
   options.validate();
   checkConstraints(constraints);
@@ -233,7 +237,8 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
       ceres::CostFunction* cost =
           options.analytic_jacobian
               ? static_cast<ceres::CostFunction*>(new PointPlaneAnalytic(c.normal_in_cam, c.offset, p))
-              : new ceres::AutoDiffCostFunction<PointPlaneAuto, 1, 7>(new PointPlaneAuto{c.normal_in_cam, p, c.offset});
+              : new ceres::AutoDiffCostFunction<PointPlaneAuto, 1, 7>(
+                    new PointPlaneAuto{c.normal_in_cam, p, c.offset});
       ceres::LossFunction* loss = nullptr;
       if (options.loss == LaserLoss::Huber) loss = new ceres::HuberLoss(options.loss_scale);
       if (options.loss == LaserLoss::Cauchy) loss = new ceres::CauchyLoss(options.loss_scale);
@@ -310,8 +315,8 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
       why << "translation (" << wt.x() / wt.norm() << ", " << wt.y() / wt.norm() << ", " << wt.z() / wt.norm()
           << ") in the camera frame (e.g. all lines parallel to it)";
     else
-      why << "rotation about (" << wr.x() / wr.norm() << ", " << wr.y() / wr.norm() << ", " << wr.z() / wr.norm()
-          << ") in the camera frame";
+      why << "rotation about (" << wr.x() / wr.norm() << ", " << wr.y() / wr.norm() << ", "
+          << wr.z() / wr.norm() << ") in the camera frame";
     s.degeneracy = why.str();
   }
 
@@ -334,7 +339,8 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
       s.covariance = bread * meat * bread * (static_cast<double>(n) / (n - 6));
       s.covariance = 0.5 * (s.covariance + s.covariance.transpose()).eval();
       s.covariance_ok = true;
-      s.rotation_sigma_deg = std::sqrt(std::max(0.0, s.covariance.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
+      s.rotation_sigma_deg =
+          std::sqrt(std::max(0.0, s.covariance.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
       s.translation_sigma = std::sqrt(std::max(0.0, s.covariance.bottomRightCorner<3, 3>().trace()));
     }
   }
@@ -351,9 +357,10 @@ std::string LaserCalibrationSummary::briefReport() const {
   o << "cam_from_laser: rotation " << aa.angle() * 180.0 / M_PI << " deg about (" << aa.axis().x() << ", "
     << aa.axis().y() << ", " << aa.axis().z() << "), translation (" << t.x() << ", " << t.y() << ", " << t.z()
     << "); " << constraints << " point-plane pairs on " << planes << " planes; RMS " << initial_rms << " -> "
-    << final_rms << " (max " << max_abs_residual << "); " << iterations << " iterations, " << toString(termination)
-    << " (start: " << initialisation << ")";
-  if (covariance_ok) o << "; sigma rotation " << rotation_sigma_deg << " deg, translation " << translation_sigma;
+    << final_rms << " (max " << max_abs_residual << "); " << iterations << " iterations, "
+    << toString(termination) << " (start: " << initialisation << ")";
+  if (covariance_ok)
+    o << "; sigma rotation " << rotation_sigma_deg << " deg, translation " << translation_sigma;
   o << "; rcond " << rcond;
   if (degenerate) o << "; DEGENERATE: " << degeneracy;
   return o.str();
@@ -401,7 +408,8 @@ std::vector<PlaneConstraint> matchPointsToPlanes(
     throw InputError("matchPointsToPlanes: " + std::to_string(extents.size()) + " extents for " +
                      std::to_string(planes.size()) + " planes");
   for (const auto& p : planes)
-    if (p.offset != 0) throw InputError("matchPointsToPlanes: '" + p.label + "' does not pass through the camera centre");
+    if (p.offset != 0)
+      throw InputError("matchPointsToPlanes: '" + p.label + "' does not pass through the camera centre");
   std::vector<PlaneConstraint> out(planes);
   for (auto& p : out) p.points_in_laser.clear();
   const double max_sin = std::sin(max_angle_deg * M_PI / 180.0);
@@ -429,7 +437,8 @@ std::vector<PlaneConstraint> matchPointsToPlanes(
     }
     if (best >= 0 && b1 < max_sin && b2 >= ambiguity * b1) out[best].points_in_laser.push_back(p);
   }
-  out.erase(std::remove_if(out.begin(), out.end(), [](const PlaneConstraint& c) { return c.points_in_laser.empty(); }),
+  out.erase(std::remove_if(out.begin(), out.end(),
+                           [](const PlaneConstraint& c) { return c.points_in_laser.empty(); }),
             out.end());
   return out;
 }

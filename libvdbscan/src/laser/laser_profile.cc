@@ -1,9 +1,8 @@
 #include "vdbscan/laser/laser_profile.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include "vdbscan/core/error.h"
@@ -73,7 +72,9 @@ bool fitSegment(const RangeProfile& p, const ProfileOptions& o, int first, int l
   seg->last = beams.back();
   seg->inliers = static_cast<int>(beams.size());
   seg->beams = beams;
-  auto onLine = [&](const Eigen::Vector3d& q) { return seg->point + seg->direction * seg->direction.dot(q - seg->point); };
+  auto onLine = [&](const Eigen::Vector3d& q) {
+    return seg->point + seg->direction * seg->direction.dot(q - seg->point);
+  };
   seg->start_point = onLine(pts.front());
   seg->end_point = onLine(pts.back());
   return true;
@@ -84,20 +85,23 @@ bool fitSegment(const RangeProfile& p, const ProfileOptions& o, int first, int l
 using namespace laser_profile_internal;
 
 void ProfileOptions::validate() const {
-  if (!(min_range >= 0 && max_range > min_range)) throw InputError("ProfileOptions: need 0 <= min_range < max_range");
+  if (!(min_range >= 0 && max_range > min_range))
+    throw InputError("ProfileOptions: need 0 <= min_range < max_range");
   if (half_window < 2) throw InputError("ProfileOptions.half_window must be >= 2");
   if (!(min_curvature > 0)) throw InputError("ProfileOptions.min_curvature must be > 0");
-  if (!(jump_abs >= 0 && jump_rel >= 0)) throw InputError("ProfileOptions.jump_abs and jump_rel must be >= 0");
+  if (!(jump_abs >= 0 && jump_rel >= 0))
+    throw InputError("ProfileOptions.jump_abs and jump_rel must be >= 0");
   if (min_segment_points < 2) throw InputError("ProfileOptions.min_segment_points must be >= 2");
 }
 
 ProfileAnalysis analyseProfile(const RangeProfile& p, const ProfileOptions& o) {
   o.validate();
   if (p.angles.size() != p.ranges.size())
-    throw InputError(p.name + ": " + std::to_string(p.angles.size()) + " angles but " + std::to_string(p.ranges.size()) +
-                     " ranges");
+    throw InputError(p.name + ": " + std::to_string(p.angles.size()) + " angles but " +
+                     std::to_string(p.ranges.size()) + " ranges");
   for (int i = 1; i < p.size(); ++i)
-    if (!(p.angles[i] > p.angles[i - 1])) throw InputError(p.name + ": beam angles do not increase at beam " + std::to_string(i));
+    if (!(p.angles[i] > p.angles[i - 1]))
+      throw InputError(p.name + ": beam angles do not increase at beam " + std::to_string(i));
   const int n = p.size(), h = o.half_window;
   ProfileAnalysis a;
   a.curvature.assign(n, 0.0);
@@ -154,7 +158,8 @@ ProfileAnalysis analyseProfile(const RangeProfile& p, const ProfileOptions& o) {
     b.point_in_laser = b.peak_in_laser = p.point(static_cast<int>(b.index));
     a.breaks.push_back(b);
   }
-  std::sort(a.breaks.begin(), a.breaks.end(), [](const BreakPoint& x, const BreakPoint& y) { return x.index < y.index; });
+  std::sort(a.breaks.begin(), a.breaks.end(),
+            [](const BreakPoint& x, const BreakPoint& y) { return x.index < y.index; });
 
   // Segments between cuts and corners; the h / 2 beams nearest a corner belong to neither
   // side (the peak may be off the corner by several beams).
@@ -167,7 +172,8 @@ ProfileAnalysis analyseProfile(const RangeProfile& p, const ProfileOptions& o) {
     if (corner_here || cut_after[i] || i == n - 1) {
       const int last = corner_here ? i - gap : i;
       ProfileSegment seg;
-      if (last - start + 1 >= o.min_segment_points && fitSegment(p, o, start, last, &seg)) a.segments.push_back(seg);
+      if (last - start + 1 >= o.min_segment_points && fitSegment(p, o, start, last, &seg))
+        a.segments.push_back(seg);
       start = corner_here ? i + gap : i + 1;
       if (corner_here) ++next_corner;
     }
@@ -205,28 +211,36 @@ bool intersectSegments(const ProfileSegment& a, const ProfileSegment& b, Eigen::
 
 namespace vdbscan {
 
-cv::Mat drawProfile(const RangeProfile& p, const ProfileAnalysis& a, const std::vector<int>& highlight, int size_px,
-                    double max_range) {
-  if (size_px < 16 || !(max_range > 0)) throw InputError("drawProfile: size_px >= 16 and max_range > 0 needed");
+cv::Mat drawProfile(const RangeProfile& p, const ProfileAnalysis& a, const std::vector<int>& highlight,
+                    int size_px, double max_range) {
+  if (size_px < 16 || !(max_range > 0))
+    throw InputError("drawProfile: size_px >= 16 and max_range > 0 needed");
   cv::Mat img(size_px, size_px, CV_8UC3, cv::Scalar(30, 30, 30));
   const double scale = 0.48 * size_px / max_range;  // pixels per laser unit
   auto px = [&](const Eigen::Vector3d& q) {
-    return cv::Point(cvRound((0.5 * size_px + q.x() * scale) * 16), cvRound((size_px - 8 - q.y() * scale) * 16));
+    return cv::Point(cvRound((0.5 * size_px + q.x() * scale) * 16),
+                     cvRound((size_px - 8 - q.y() * scale) * 16));
   };
   for (double r = 1000; r <= max_range; r += 1000)
-    cv::circle(img, px(Eigen::Vector3d::Zero()), cvRound(r * scale * 16), cv::Scalar(70, 70, 70), 1, cv::LINE_AA, 4);
+    cv::circle(img, px(Eigen::Vector3d::Zero()), cvRound(r * scale * 16), cv::Scalar(70, 70, 70), 1,
+               cv::LINE_AA, 4);
   std::vector<char> hi(p.size(), 0);
   for (int i : highlight)
     if (i >= 0 && i < p.size()) hi[i] = 1;
   for (int i = 0; i < p.size(); ++i)
     if (p.ranges[i] > 0 && p.ranges[i] <= max_range)
-      cv::circle(img, px(p.point(i)), 16, hi[i] ? cv::Scalar(0, 0, 255) : cv::Scalar(160, 160, 160), -1, cv::LINE_AA, 4);
-  for (const auto& s : a.segments) cv::line(img, px(s.start_point), px(s.end_point), cv::Scalar(0, 200, 0), 1, cv::LINE_AA, 4);
+      cv::circle(img, px(p.point(i)), 16, hi[i] ? cv::Scalar(0, 0, 255) : cv::Scalar(160, 160, 160), -1,
+                 cv::LINE_AA, 4);
+  for (const auto& s : a.segments)
+    cv::line(img, px(s.start_point), px(s.end_point), cv::Scalar(0, 200, 0), 1, cv::LINE_AA, 4);
   for (const auto& b : a.breaks)
-    cv::circle(img, px(b.point_in_laser), 5 * 16, b.jump ? cv::Scalar(255, 255, 0) : cv::Scalar(255, 0, 255), 1, cv::LINE_AA, 4);
+    cv::circle(img, px(b.point_in_laser), 5 * 16, b.jump ? cv::Scalar(255, 255, 0) : cv::Scalar(255, 0, 255),
+               1, cv::LINE_AA, 4);
   const cv::Point o = px(Eigen::Vector3d::Zero());
-  cv::line(img, o - cv::Point(6 * 16, 0), o + cv::Point(6 * 16, 0), cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 4);
-  cv::line(img, o - cv::Point(0, 6 * 16), o + cv::Point(0, 6 * 16), cv::Scalar(255, 255, 255), 1, cv::LINE_AA, 4);
+  cv::line(img, o - cv::Point(6 * 16, 0), o + cv::Point(6 * 16, 0), cv::Scalar(255, 255, 255), 1, cv::LINE_AA,
+           4);
+  cv::line(img, o - cv::Point(0, 6 * 16), o + cv::Point(0, 6 * 16), cv::Scalar(255, 255, 255), 1, cv::LINE_AA,
+           4);
   return img;
 }
 

@@ -35,9 +35,9 @@ using openvdb::Coord;
 using openvdb::Vec3d;
 
 constexpr std::uint8_t kNone = 0xFF;
-constexpr int kBlock = 8;                 // cells per block side (= leaf side)
-constexpr int kMargin = 2;                // samples read before the block on each axis
-constexpr int kPad = kBlock + 5;          // samples per side: block -2 .. block +10
+constexpr int kBlock = 8;         // cells per block side (= leaf side)
+constexpr int kMargin = 2;        // samples read before the block on each axis
+constexpr int kPad = kBlock + 5;  // samples per side: block -2 .. block +10
 constexpr int kPad2 = kPad * kPad;
 
 // Corner c of a cell has offset (c & 1, (c >> 1) & 1, (c >> 2) & 1). Edge ids: axis * 4 +
@@ -87,9 +87,9 @@ const FaceGeometry& faceGeometry() {
 struct CaseEntry {
   std::uint8_t edge_patch[12];
   std::uint8_t num_patches = 0;
-  std::uint8_t ambiguous = 0;      // bit f: face f has four crossings
-  std::uint8_t same_patch = 0;     // bit f: ambiguous face whose two segments share a patch
-  std::uint8_t split_edge[6][2];   // the segment that gets the split vertex, per face
+  std::uint8_t ambiguous = 0;     // bit f: face f has four crossings
+  std::uint8_t same_patch = 0;    // bit f: ambiguous face whose two segments share a patch
+  std::uint8_t split_edge[6][2];  // the segment that gets the split vertex, per face
 };
 
 class CaseTable {
@@ -119,6 +119,7 @@ class CaseTable {
     }
     return mask;
   }
+
  private:
   static void build(const FaceGeometry& fg, int config, int res, CaseEntry& e) {
     std::fill(std::begin(e.edge_patch), std::end(e.edge_patch), kNone);
@@ -190,9 +191,9 @@ const CaseTable& caseTable() {
 }
 
 struct CellRecord {
-  std::uint16_t local;        // x + 8 (y + 8 z) within the block
-  std::uint16_t entry;        // config * 64 + resolution
-  std::int32_t first_vertex;  // block-local, then global after the prefix sum
+  std::uint16_t local;           // x + 8 (y + 8 z) within the block
+  std::uint16_t entry;           // config * 64 + resolution
+  std::int32_t first_vertex;     // block-local, then global after the prefix sum
   std::int32_t split_vertex[3];  // vertex on the +axis face (doubled-edge fix), or -1
 };
 
@@ -391,7 +392,8 @@ int neighbourhoodPlanes(const Samples& s, int x, int y, int z, const Vec3d& mean
   return n;
 }
 
-Vec3d placeVertex(const Samples& s, int x, int y, int z, const PatchPoint* pts, int n, bool sharp, double cutoff) {
+Vec3d placeVertex(const Samples& s, int x, int y, int z, const PatchPoint* pts, int n, bool sharp,
+                  double cutoff) {
   Vec3d c(0.0);
   for (int i = 0; i < n; ++i) c += pts[i].p;
   c *= 1.0 / n;
@@ -474,41 +476,45 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign, c
   // each thread into its own list; sorted below, so the thread count does not matter).
   using Blocks = std::vector<Coord>;
   tbb::enumerable_thread_specific<Blocks> per_thread;
-  parallelForChunks(0, static_cast<std::int64_t>(leaves.size()), 64, par, {}, [&](std::int64_t lo, std::int64_t hi) {
-    Blocks& found = per_thread.local();
-    for (std::size_t li = std::size_t(lo); li != std::size_t(hi); ++li) {
-      const auto* data = leaves[li]->buffer().data();
-      if (countInside(data, kBlock * kBlock * kBlock, iso, inside_above) == 0) continue;
-      // The lower neighbour block along an axis only has cells reaching into this leaf
-      // through its face at local coordinate 0 on that axis: add it only when an inside
-      // sample is there. Leaf offsets are x-major: offset = x << 6 | y << 3 | z.
-      // reach[c]: an inside sample on the lower faces of all the axes in c.
-      auto inside = [&](int offset) { return sign * (static_cast<double>(data[offset]) - iso) <= 0; };
-      bool reach[8] = {true, false, false, false, false, false, false, false};
-      reach[1] = countInside(data, kBlock * kBlock, iso, inside_above) > 0;  // x = 0: offsets 0..63
-      for (int u = 0; u < kBlock; ++u)
-        for (int v = 0; v < kBlock; ++v) {
-          reach[2] |= inside((u << 6) | v);         // y = 0: (x, z) = (u, v)
-          reach[4] |= inside((u << 6) | (v << 3));  // z = 0: (x, y) = (u, v)
+  parallelForChunks(
+      0, static_cast<std::int64_t>(leaves.size()), 64, par, {}, [&](std::int64_t lo, std::int64_t hi) {
+        Blocks& found = per_thread.local();
+        for (std::size_t li = std::size_t(lo); li != std::size_t(hi); ++li) {
+          const auto* data = leaves[li]->buffer().data();
+          if (countInside(data, kBlock * kBlock * kBlock, iso, inside_above) == 0) continue;
+          // The lower neighbour block along an axis only has cells reaching into this leaf
+          // through its face at local coordinate 0 on that axis: add it only when an inside
+          // sample is there. Leaf offsets are x-major: offset = x << 6 | y << 3 | z.
+          // reach[c]: an inside sample on the lower faces of all the axes in c.
+          auto inside = [&](int offset) { return sign * (static_cast<double>(data[offset]) - iso) <= 0; };
+          bool reach[8] = {true, false, false, false, false, false, false, false};
+          reach[1] = countInside(data, kBlock * kBlock, iso, inside_above) > 0;  // x = 0: offsets 0..63
+          for (int u = 0; u < kBlock; ++u)
+            for (int v = 0; v < kBlock; ++v) {
+              reach[2] |= inside((u << 6) | v);         // y = 0: (x, z) = (u, v)
+              reach[4] |= inside((u << 6) | (v << 3));  // z = 0: (x, y) = (u, v)
+            }
+          for (int v = 0; v < kBlock; ++v) {  // the lines where two faces meet, and their corner
+            reach[3] |= inside(v);            // x = 0, y = 0: z = v
+            reach[5] |= inside(v << 3);       // x = 0, z = 0: y = v
+            reach[6] |= inside(v << 6);       // y = 0, z = 0: x = v
+          }
+          reach[7] = inside(0);
+          const Coord o = leaves[li]->origin();
+          for (int c = 0; c < 8; ++c) {
+            if (reach[c])
+              found.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
+          }
         }
-      for (int v = 0; v < kBlock; ++v) {  // the lines where two faces meet, and their corner
-        reach[3] |= inside(v);       // x = 0, y = 0: z = v
-        reach[5] |= inside(v << 3);  // x = 0, z = 0: y = v
-        reach[6] |= inside(v << 6);  // y = 0, z = 0: x = v
-      }
-      reach[7] = inside(0);
-      const Coord o = leaves[li]->origin();
-      for (int c = 0; c < 8; ++c) {
-        if (reach[c]) found.push_back(o - Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
-      }
-    }
-  });
+      });
   Blocks blocks;
   for (const Blocks& b : per_thread) blocks.insert(blocks.end(), b.begin(), b.end());
   using IterT = typename TreeT::ValueAllCIter;
   IterT it = tree.cbeginValueAll();
   it.setMaxDepth(IterT::LEAF_DEPTH - 1);
-  auto floor8 = [](int v) { return v >= 0 ? (v / kBlock) * kBlock : -(((-v) + kBlock - 1) / kBlock) * kBlock; };
+  auto floor8 = [](int v) {
+    return v >= 0 ? (v / kBlock) * kBlock : -(((-v) + kBlock - 1) / kBlock) * kBlock;
+  };
   for (; it; ++it) {
     if (!(sign * (static_cast<double>(*it) - iso) <= 0)) continue;
     openvdb::CoordBBox bb;
@@ -543,14 +549,21 @@ std::vector<Coord> candidateBlocks(const TreeT& tree, double iso, double sign, c
 void MesherOptions::validate() const {
   if (!std::isfinite(iso)) throw InputError("mesher: iso must be finite");
   if (!(qef_singular_cutoff > 0 && qef_singular_cutoff < 1)) {
-    throw InputError("mesher: qef_singular_cutoff must be in (0, 1), got " + std::to_string(qef_singular_cutoff));
+    throw InputError("mesher: qef_singular_cutoff must be in (0, 1), got " +
+                     std::to_string(qef_singular_cutoff));
   }
 }
 
 nlohmann::json MesherSummary::toJson() const {
-  return {{"blocks_visited", blocks_visited}, {"blocks_meshed", blocks_meshed},   {"cells", cells},
-          {"ambiguous_faces", ambiguous_faces}, {"patch_vertices", patch_vertices}, {"split_vertices", split_vertices},
-          {"quads", quads},                   {"triangles", triangles},           {"seconds", seconds}};
+  return {{"blocks_visited", blocks_visited},
+          {"blocks_meshed", blocks_meshed},
+          {"cells", cells},
+          {"ambiguous_faces", ambiguous_faces},
+          {"patch_vertices", patch_vertices},
+          {"split_vertices", split_vertices},
+          {"quads", quads},
+          {"triangles", triangles},
+          {"seconds", seconds}};
 }
 
 std::string MesherSummary::briefReport() const {
@@ -561,7 +574,9 @@ std::string MesherSummary::briefReport() const {
   return os.str();
 }
 
-DualMarchingCubes::DualMarchingCubes(const MesherOptions& options) : options_(options) { options_.validate(); }
+DualMarchingCubes::DualMarchingCubes(const MesherOptions& options) : options_(options) {
+  options_.validate();
+}
 
 void DualMarchingCubes::setColorGrid(openvdb::Vec3SGrid::ConstPtr colors) { colors_ = std::move(colors); }
 void DualMarchingCubes::setLabelGrid(openvdb::Int32Grid::ConstPtr labels) { labels_ = std::move(labels); }
@@ -631,14 +646,16 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             for (int y = 0; y < kBlock; ++y)
               for (int z = 0; z < kBlock; ++z) {
                 const int quick = s.config(x, y, z);
-                if (quick != 0 && quick != 255) surface[n_surface++] = std::uint16_t(x + kBlock * (y + kBlock * z));
+                if (quick != 0 && quick != 255)
+                  surface[n_surface++] = std::uint16_t(x + kBlock * (y + kBlock * z));
               }
           bo.cell_index.assign(kBlock * kBlock * kBlock, -1);
           bo.cells.reserve(std::size_t(n_surface));
           bo.positions.reserve(std::size_t(n_surface) + 4);
           if (with_normals) bo.gradients.reserve(std::size_t(n_surface) + 4);
           for (int si = 0; si < n_surface; ++si) {
-            const int x = surface[si] % kBlock, y = (surface[si] / kBlock) % kBlock, z = surface[si] / (kBlock * kBlock);
+            const int x = surface[si] % kBlock, y = (surface[si] / kBlock) % kBlock,
+                      z = surface[si] / (kBlock * kBlock);
             double cg[8];
             const int config = cellConfig(s, x, y, z, cg);
             const int res = cellResolution(config, cg);
@@ -770,7 +787,8 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
         const BlockOutput* nb[8];
         for (int c = 0; c < 8; ++c) {
           nb[c] = c == 0 ? &bo
-                         : findBlock(origin + Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock));
+                         : findBlock(origin + Coord((c & 1) * kBlock, ((c >> 1) & 1) * kBlock,
+                                                    ((c >> 2) & 1) * kBlock));
         }
         auto cellAt = [&](int x, int y, int z) -> const CellRecord* {
           const int c = (x >= kBlock) | ((y >= kBlock) << 1) | ((z >= kBlock) << 2);
@@ -782,7 +800,8 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
         };
         std::int32_t poly[8];
         for (const CellRecord& rec : bo.cells) {
-          const int x = rec.local % kBlock, y = (rec.local / kBlock) % kBlock, z = rec.local / (kBlock * kBlock);
+          const int x = rec.local % kBlock, y = (rec.local / kBlock) % kBlock,
+                    z = rec.local / (kBlock * kBlock);
           const CaseEntry& e = table(rec.entry / 64, rec.entry % 64);
           const int config = rec.entry / 64;
           for (int a = 0; a < 3; ++a) {
@@ -917,10 +936,13 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
   return mesh;
 }
 
-template Mesh DualMarchingCubes::mesh<openvdb::FloatGrid>(const openvdb::FloatGrid&, MesherSummary*, Progress*) const;
-template Mesh DualMarchingCubes::mesh<openvdb::DoubleGrid>(const openvdb::DoubleGrid&, MesherSummary*, Progress*) const;
+template Mesh DualMarchingCubes::mesh<openvdb::FloatGrid>(const openvdb::FloatGrid&, MesherSummary*,
+                                                          Progress*) const;
+template Mesh DualMarchingCubes::mesh<openvdb::DoubleGrid>(const openvdb::DoubleGrid&, MesherSummary*,
+                                                           Progress*) const;
 
-Mesh meshGrid(const openvdb::FloatGrid& grid, const MesherOptions& options, MesherSummary* summary, Progress* progress) {
+Mesh meshGrid(const openvdb::FloatGrid& grid, const MesherOptions& options, MesherSummary* summary,
+              Progress* progress) {
   return DualMarchingCubes(options).mesh(grid, summary, progress);
 }
 Mesh meshGrid(const openvdb::DoubleGrid& grid, const MesherOptions& options, MesherSummary* summary,
@@ -930,7 +952,8 @@ Mesh meshGrid(const openvdb::DoubleGrid& grid, const MesherOptions& options, Mes
 
 namespace {
 template <typename MaskGridT>
-Mesh meshMaskImpl(const MaskGridT& mask, const MesherOptions& options, MesherSummary* summary, Progress* progress) {
+Mesh meshMaskImpl(const MaskGridT& mask, const MesherOptions& options, MesherSummary* summary,
+                  Progress* progress) {
   openvdb::FloatGrid field(
       openvdb::FloatTree::Ptr(new openvdb::FloatTree(mask.tree(), 0.0f, 1.0f, openvdb::TopologyCopy())));
   field.setTransform(mask.transform().copy());
@@ -942,24 +965,28 @@ Mesh meshMaskImpl(const MaskGridT& mask, const MesherOptions& options, MesherSum
 }
 }  // namespace
 
-Mesh meshMask(const openvdb::BoolGrid& mask, const MesherOptions& options, MesherSummary* summary, Progress* progress) {
+Mesh meshMask(const openvdb::BoolGrid& mask, const MesherOptions& options, MesherSummary* summary,
+              Progress* progress) {
   return meshMaskImpl(mask, options, summary, progress);
 }
-Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options, MesherSummary* summary, Progress* progress) {
+Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options, MesherSummary* summary,
+              Progress* progress) {
   return meshMaskImpl(mask, options, summary, progress);
 }
 
-openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims, float background,
-                                                const MesherOptions& options) {
+openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims,
+                                                float background, const MesherOptions& options) {
   using openvdb::Coord;
   options.validate();
   const double iso = options.iso;
   const bool inside_above = options.inside_above;
   const Parallelism& parallelism = options.parallelism;
   if (!data) throw InputError("denseToSparseForMeshing: null data");
-  if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) throw InputError("denseToSparseForMeshing: empty dimensions");
+  if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0)
+    throw InputError("denseToSparseForMeshing: empty dimensions");
   const double sign = inside_above ? -1.0 : 1.0;
-  if (sign * (double(background) - iso) <= 0) throw InputError("denseToSparseForMeshing: the background value is inside");
+  if (sign * (double(background) - iso) <= 0)
+    throw InputError("denseToSparseForMeshing: the background value is inside");
   const int nbx = (dims.x() + 7) / 8, nby = (dims.y() + 7) / 8, nbz = (dims.z() + 7) / 8;
   const std::size_t nb = std::size_t(nbx) * nby * nbz;
   // Per block: 0 all outside, 1 all inside, 2 mixed. Samples beyond the array are background.
@@ -972,16 +999,19 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
   parallelForChunks(0, nblocks, kChunk, parallelism, {}, [&](std::int64_t b_lo, std::int64_t b_hi) {
     for (std::size_t b = std::size_t(b_lo); b != std::size_t(b_hi); ++b) {
       const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
-      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
+      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8),
+                z1 = std::min(dims.z(), bz * 8 + 8);
       const int nx = x1 - bx * 8;
       int n_in = 0;
       for (int z = bz * 8; z < z1; ++z)
         for (int y = by * 8; y < y1; ++y) {
-          n_in += dmc_internal::countInside(data + (std::size_t(z) * dims.y() + y) * dims.x() + bx * 8, nx, iso, inside_above);
+          n_in += dmc_internal::countInside(data + (std::size_t(z) * dims.y() + y) * dims.x() + bx * 8, nx,
+                                            iso, inside_above);
         }
       const bool partial = nx < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;  // partly background
       const bool any_in = n_in > 0, any_out = partial || n_in < nx * (y1 - by * 8) * (z1 - bz * 8);
-      if (any_in && !any_out) inside_value[b] = data[(std::size_t(bz * 8) * dims.y() + by * 8) * dims.x() + bx * 8];
+      if (any_in && !any_out)
+        inside_value[b] = data[(std::size_t(bz * 8) * dims.y() + by * 8) * dims.x() + bx * 8];
       cls[b] = any_in && any_out ? 2 : (any_in ? 1 : 0);
     }
   });
@@ -1013,7 +1043,8 @@ openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb
       const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::size_t(nbx) * nby));
       auto* leaf = new openvdb::FloatTree::LeafNodeType(Coord(bx * 8, by * 8, bz * 8), background, true);
       float* values = leaf->buffer().data();
-      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8), z1 = std::min(dims.z(), bz * 8 + 8);
+      const int x1 = std::min(dims.x(), bx * 8 + 8), y1 = std::min(dims.y(), by * 8 + 8),
+                z1 = std::min(dims.z(), bz * 8 + 8);
       // Samples beyond the array stay inactive background.
       const bool partial = x1 - bx * 8 < 8 || y1 - by * 8 < 8 || z1 - bz * 8 < 8;
       if (partial) leaf->setValuesOff();

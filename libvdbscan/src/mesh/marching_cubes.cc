@@ -62,7 +62,9 @@ const Tables& tables() {
   return t;
 }
 
-inline std::array<double, 3> cornerPos(int c) { return {double(c & 1), double((c >> 1) & 1), double((c >> 2) & 1)}; }
+inline std::array<double, 3> cornerPos(int c) {
+  return {double(c & 1), double((c >> 1) & 1), double((c >> 2) & 1)};
+}
 
 inline std::array<double, 3> edgeMid(int e) {
   const auto a = cornerPos(kEdges[e][0]), b = cornerPos(kEdges[e][1]);
@@ -71,8 +73,8 @@ inline std::array<double, 3> edgeMid(int e) {
 
 /// Adds the segment between cell edges ea and eb of face F, oriented so that (b - a) x n
 /// points to `ref` (a point on the inside side, cell-local coordinates).
-inline void addSegment(const Tables::Face& F, int face, int ea, int eb, const std::array<double, 3>& ref, int* next,
-                       int* face_of) {
+inline void addSegment(const Tables::Face& F, int face, int ea, int eb, const std::array<double, 3>& ref,
+                       int* next, int* face_of) {
   const auto A = edgeMid(ea), B = edgeMid(eb);
   double n[3] = {0, 0, 0};
   n[F.axis] = F.sign;
@@ -108,8 +110,8 @@ nlohmann::json MarchingCubesSummary::toJson() const {
 
 std::string MarchingCubesSummary::briefReport() const {
   std::ostringstream os;
-  os << cells << " cells, " << ambiguous_faces << " ambiguous faces, " << vertices << " vertices, " << triangles
-     << " triangles, " << seconds << " s";
+  os << cells << " cells, " << ambiguous_faces << " ambiguous faces, " << vertices << " vertices, "
+     << triangles << " triangles, " << seconds << " s";
   return os.str();
 }
 
@@ -142,8 +144,8 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
   // Planes k0 .. k0 + count - 1 of the padded box, leaf by leaf (tools::copyToDense), into
   // planes[0 .. count).
   auto readPlanes = [&](int k0, int count, Plane* planes) {
-    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
-        openvdb::CoordBBox(openvdb::Coord(lo.x(), lo.y(), k0), openvdb::Coord(hi.x(), hi.y(), k0 + count - 1)));
+    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(openvdb::CoordBBox(
+        openvdb::Coord(lo.x(), lo.y(), k0), openvdb::Coord(hi.x(), hi.y(), k0 + count - 1)));
     openvdb::tools::copyToDense(grid.tree(), dense, /*serial=*/true);
     const std::size_t n = std::size_t(nx) * ny;
     for (int m = 0; m < count; ++m) {
@@ -201,7 +203,7 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
     const Plane& p1 = pl[1];
     const Plane& p2 = pl[2];
     VertexIds& ids = id_buffers.local();
-    std::vector<int>& x0 = ids.x0, &y0 = ids.y0, &z0 = ids.z0, &x1 = ids.x1, &y1 = ids.y1;
+    std::vector<int>&x0 = ids.x0, &y0 = ids.y0, &z0 = ids.z0, &x1 = ids.x1, &y1 = ids.y1;
     for (int s = int(s_lo); s != int(s_hi); ++s) {
       const int k = lo.z() + s;
       const bool last = s + 1 == slabs;
@@ -220,8 +222,8 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
         return Eigen::Vector3d(w[0], w[1], w[2]);
       };
       // Ids in the order pass 1 counted them: per sample (row-major) x, y, then z edge.
-      auto assign = [&](const Plane& a, const Plane* b, std::size_t id, std::vector<int>& xs, std::vector<int>& ys,
-                        std::vector<int>* zs, int kk, bool write) {
+      auto assign = [&](const Plane& a, const Plane* b, std::size_t id, std::vector<int>& xs,
+                        std::vector<int>& ys, std::vector<int>* zs, int kk, bool write) {
         for (int j = 0; j < ny; ++j)
           for (int i = 0; i < nx; ++i) {
             const std::size_t c = std::size_t(j) * nx + i;
@@ -296,7 +298,8 @@ Mesh marchingCubes(const openvdb::FloatGrid& grid, const MarchingCubesOptions& o
               // Cut off the corners on the other side from the centre.
               if (corner_in == centre_inside) continue;
               const int e_before = F.edge[(m + 3) % 4], e_after = F.edge[m];
-              addSegment(F, fi, e_before, e_after, corner_in ? cornerPos(F.corner[m]) : centre, next, face_of);
+              addSegment(F, fi, e_before, e_after, corner_in ? cornerPos(F.corner[m]) : centre, next,
+                         face_of);
             }
           }
           auto vertexOf = [&](int e) {

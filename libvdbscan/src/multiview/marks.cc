@@ -1,18 +1,16 @@
 #include "vdbscan/multiview/marks.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
-#include <opencv2/imgproc.hpp>
-
-#include <Eigen/Eigenvalues>
-
-#include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/multiview/triangulation.h"
 
 namespace vdbscan {
 
@@ -23,7 +21,8 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 Ellipse ellipseFromConic(const Vector6d& conic) {
   Ellipse e;
   e.conic = conic / conic.norm();
-  const double a = e.conic[0], b = e.conic[1], c = e.conic[2], d = e.conic[3], f_e = e.conic[4], f = e.conic[5];
+  const double a = e.conic[0], b = e.conic[1], c = e.conic[2], d = e.conic[3], f_e = e.conic[4],
+               f = e.conic[5];
   Eigen::Matrix2d A;
   A << a, b / 2, b / 2, c;
   if (4 * a * c - b * b <= 0) return e;
@@ -51,7 +50,8 @@ double bilinear(const cv::Mat& img, double x, double y) {
   return (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
 }
 
-std::vector<Eigen::Vector2d> edgePointsOnFloat(const cv::Mat& f, const std::vector<cv::Point>& boundary, double level) {
+std::vector<Eigen::Vector2d> edgePointsOnFloat(const cv::Mat& f, const std::vector<cv::Point>& boundary,
+                                               double level) {
   std::vector<Eigen::Vector2d> out;
   out.reserve(boundary.size());
   for (const cv::Point& p : boundary) {
@@ -140,7 +140,8 @@ Ellipse fitEllipse(const std::vector<Eigen::Vector2d>& points) {
   return e;
 }
 
-Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center, const Eigen::Vector3d& normal, double radius) {
+Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center, const Eigen::Vector3d& normal,
+                        double radius) {
   const Eigen::Vector3d n = normal.normalized();
   const Eigen::Vector3d u = n.unitOrthogonal(), v = n.cross(u);
   const Eigen::Matrix3d R = camera.camFromWorld().linear();
@@ -158,7 +159,8 @@ Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center, con
 
 void MarkDetectionOptions::validate() const {
   if (!(min_area_px > 0)) throw InputError("MarkDetectionOptions::min_area_px must be > 0");
-  if (!(max_area_px > min_area_px)) throw InputError("MarkDetectionOptions::max_area_px must be > min_area_px");
+  if (!(max_area_px > min_area_px))
+    throw InputError("MarkDetectionOptions::max_area_px must be > min_area_px");
   if (!(max_axis_ratio >= 1)) throw InputError("MarkDetectionOptions::max_axis_ratio must be >= 1");
   if (!(max_fit_rms_px > 0)) throw InputError("MarkDetectionOptions::max_fit_rms_px must be > 0");
   if (min_edge_points < 5) throw InputError("MarkDetectionOptions::min_edge_points must be >= 5");
@@ -171,7 +173,8 @@ std::vector<Eigen::Vector2d> subpixelEdgePoints(const cv::Mat& grey, const std::
   return edgePointsOnFloat(f, boundary, level);
 }
 
-std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, const MarkDetectionOptions& options) {
+std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in,
+                              const MarkDetectionOptions& options) {
   options.validate();
   const cv::Mat grey = greyImage8(image, "detectMarks");
   const cv::Rect whole(0, 0, grey.cols, grey.rows);
@@ -179,8 +182,9 @@ std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, c
   if (region.width < 3 || region.height < 3) return {};
   const cv::Mat roi = grey(region);
   cv::Mat binary;
-  cv::threshold(roi, binary, 0, 255,
-                (options.polarity == MarkPolarity::Dark ? cv::THRESH_BINARY_INV : cv::THRESH_BINARY) | cv::THRESH_OTSU);
+  cv::threshold(
+      roi, binary, 0, 255,
+      (options.polarity == MarkPolarity::Dark ? cv::THRESH_BINARY_INV : cv::THRESH_BINARY) | cv::THRESH_OTSU);
   // Smoothing for the edge search: a symmetric blur moves a curved edge's mid-level contour
   // uniformly, which changes a mark's size, not its centre.
   cv::Mat smooth;
@@ -191,11 +195,13 @@ std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, c
   std::vector<Mark> marks;
   for (const auto& contour : contours) {
     const cv::Rect box = cv::boundingRect(contour);
-    if (box.x <= 0 || box.y <= 0 || box.x + box.width >= region.width || box.y + box.height >= region.height) continue;
+    if (box.x <= 0 || box.y <= 0 || box.x + box.width >= region.width || box.y + box.height >= region.height)
+      continue;
     const double area = cv::contourArea(contour) + 0.5 * static_cast<double>(contour.size());
     if (area < options.min_area_px || area > options.max_area_px) continue;
     // Grey levels: inside the blob (eroded) and a ring outside it.
-    const cv::Rect big = cv::Rect(box.x - 4, box.y - 4, box.width + 8, box.height + 8) & cv::Rect(0, 0, roi.cols, roi.rows);
+    const cv::Rect big =
+        cv::Rect(box.x - 4, box.y - 4, box.width + 8, box.height + 8) & cv::Rect(0, 0, roi.cols, roi.rows);
     cv::Mat mask = cv::Mat::zeros(big.size(), CV_8U);
     std::vector<std::vector<cv::Point>> one{contour};
     cv::drawContours(mask, one, 0, cv::Scalar(255), cv::FILLED, cv::LINE_8, cv::noArray(), 0, -big.tl());
@@ -213,7 +219,8 @@ std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, c
     if (static_cast<int>(edge.size()) < options.min_edge_points) continue;
     for (auto& p : edge) p += Eigen::Vector2d(region.x, region.y);  // whole-image pixels
     const Ellipse e = fitEllipse(edge);
-    if (!e.ok || e.rms_px > options.max_fit_rms_px || e.semi_major > options.max_axis_ratio * e.semi_minor) continue;
+    if (!e.ok || e.rms_px > options.max_fit_rms_px || e.semi_major > options.max_axis_ratio * e.semi_minor)
+      continue;
     Mark m;
     m.ellipse = e;
     m.area_px = area;
@@ -222,7 +229,8 @@ std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region_in, c
     marks.push_back(m);
   }
   std::sort(marks.begin(), marks.end(), [](const Mark& a, const Mark& b) {
-    if (std::abs(a.ellipse.center.y() - b.ellipse.center.y()) > 0.5) return a.ellipse.center.y() < b.ellipse.center.y();
+    if (std::abs(a.ellipse.center.y() - b.ellipse.center.y()) > 0.5)
+      return a.ellipse.center.y() < b.ellipse.center.y();
     return a.ellipse.center.x() < b.ellipse.center.x();
   });
   return marks;
@@ -235,7 +243,8 @@ void MatchOptions::validate() const {
 std::string MatchSummary::briefReport() const {
   std::ostringstream s;
   s << tracks << " tracks from " << pair_matches << " pairwise matches (" << resolved_by_third
-    << " resolved by a third view, " << ambiguous << " ambiguous, " << conflicts << " conflicting tracks dropped)";
+    << " resolved by a third view, " << ambiguous << " ambiguous, " << conflicts
+    << " conflicting tracks dropped)";
   return s.str();
 }
 
@@ -247,7 +256,8 @@ nlohmann::json MatchSummary::toJson() const {
           {"conflicts", conflicts}};
 }
 
-double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Camera& b, const Eigen::Vector2d& pb) {
+double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Camera& b,
+                          const Eigen::Vector2d& pb) {
   const Eigen::Isometry3d b_from_a = b.camFromWorld() * a.worldFromCam();
   const Eigen::Vector3d t = b_from_a.translation();
   Eigen::Matrix3d tx;
@@ -259,7 +269,8 @@ double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Came
   return std::abs(line.dot(xb)) / n * std::sqrt(b.fx() * b.fy());
 }
 
-std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vector<std::vector<Eigen::Vector2d>>& points,
+std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras,
+                                        const std::vector<std::vector<Eigen::Vector2d>>& points,
                                         const MatchOptions& options, MatchSummary* summary) {
   options.validate();
   if (cameras.size() != points.size())
@@ -321,8 +332,10 @@ std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vec
         int best_j = -1, best_s = 0, second = 0;
         for (int j : c) {
           const int sj = support(a, static_cast<int>(i), b, j);
-          if (sj > best_s) second = best_s, best_s = sj, best_j = j;
-          else second = std::max(second, sj);
+          if (sj > best_s)
+            second = best_s, best_s = sj, best_j = j;
+          else
+            second = std::max(second, sj);
         }
         if (best_j >= 0 && best_s > second) {
           bool beaten = false;
@@ -339,7 +352,8 @@ std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vec
     }
   std::map<int, std::vector<std::pair<int, int>>> groups;
   for (int v = 0; v < nv; ++v)
-    for (int m = 0; m < static_cast<int>(points[v].size()); ++m) groups[find(offset[v] + m)].push_back({v, m});
+    for (int m = 0; m < static_cast<int>(points[v].size()); ++m)
+      groups[find(offset[v] + m)].push_back({v, m});
   std::vector<MarkTrack> tracks;
   for (auto& [root, members] : groups) {
     (void)root;

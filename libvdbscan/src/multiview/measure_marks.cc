@@ -63,22 +63,25 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
                              const MarkMeasurementOptions& options, Progress* progress) {
   options.validate();
   if (views.size() != images.size())
-    throw InputError("measureMarks: " + std::to_string(views.size()) + " views for " + std::to_string(images.size()) + " images");
+    throw InputError("measureMarks: " + std::to_string(views.size()) + " views for " +
+                     std::to_string(images.size()) + " images");
   if (views.size() < 2) throw InputError("measureMarks: needs at least 2 views");
   for (size_t v = 0; v < views.size(); ++v) {
     if (images[v].cols != views[v].camera.width() || images[v].rows != views[v].camera.height())
       throw InputError("measureMarks: view " + std::to_string(v) + " ('" + views[v].name + "') has a " +
-                       std::to_string(views[v].camera.width()) + "x" + std::to_string(views[v].camera.height()) +
-                       " camera but a " + std::to_string(images[v].cols) + "x" + std::to_string(images[v].rows) + " image");
+                       std::to_string(views[v].camera.width()) + "x" +
+                       std::to_string(views[v].camera.height()) + " camera but a " +
+                       std::to_string(images[v].cols) + "x" + std::to_string(images[v].rows) + " image");
   }
   MarkMeasurement out;
   out.views = views;
   out.marks.resize(views.size());
   {
     ProgressStage stage(progress, "detect marks");
-    parallelFor(0, static_cast<std::int64_t>(views.size()), options.parallelism, {progress}, [&](std::int64_t v) {
-      out.marks[v] = detectMarks(images[v], views[v].effectiveRegion(), options.detection);
-    });
+    parallelFor(0, static_cast<std::int64_t>(views.size()), options.parallelism, {progress},
+                [&](std::int64_t v) {
+                  out.marks[v] = detectMarks(images[v], views[v].effectiveRegion(), options.detection);
+                });
   }
   TriangulationOptions triangulation = options.triangulation;
   triangulation.parallelism = options.parallelism;
@@ -93,7 +96,8 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
   for (const MarkTrack& t : tracks) {
     PointObservations o;
     o.views = t.views;
-    for (size_t k = 0; k < t.views.size(); ++k) o.pixels.push_back(centres[static_cast<size_t>(t.views[k])][static_cast<size_t>(t.marks[k])]);
+    for (size_t k = 0; k < t.views.size(); ++k)
+      o.pixels.push_back(centres[static_cast<size_t>(t.views[k])][static_cast<size_t>(t.marks[k])]);
     obs.push_back(std::move(o));
   }
   std::vector<TriangulatedPoint> all;
@@ -123,11 +127,13 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
     m.pixels = obs[i].pixels;
     m.all_views = all[i];
     if (best) {
-      auto ia = std::find(m.views.begin(), m.views.end(), best->a), ib = std::find(m.views.begin(), m.views.end(), best->b);
+      auto ia = std::find(m.views.begin(), m.views.end(), best->a),
+           ib = std::find(m.views.begin(), m.views.end(), best->b);
       if (ia != m.views.end() && ib != m.views.end()) {
         PointObservations p;
         p.views = {best->a, best->b};
-        p.pixels = {m.pixels[static_cast<size_t>(ia - m.views.begin())], m.pixels[static_cast<size_t>(ib - m.views.begin())]};
+        p.pixels = {m.pixels[static_cast<size_t>(ia - m.views.begin())],
+                    m.pixels[static_cast<size_t>(ib - m.views.begin())]};
         pair_obs.push_back(std::move(p));
         pair_index.push_back(out.points.size());
         m.in_best_pair = true;

@@ -1,11 +1,10 @@
 #include "vdbscan/multiview/triangulation.h"
 
-#include <cmath>
-
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
 #include <Eigen/Eigenvalues>
+#include <cmath>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/eigen_json.h"
@@ -43,7 +42,8 @@ struct PointReprojection {
   template <typename T>
   bool operator()(const T* X, T* residual) const {
     T p[3];
-    for (int r = 0; r < 3; ++r) p[r] = T(R_[3 * r]) * X[0] + T(R_[3 * r + 1]) * X[1] + T(R_[3 * r + 2]) * X[2] + T(t_[r]);
+    for (int r = 0; r < 3; ++r)
+      p[r] = T(R_[3 * r]) * X[0] + T(R_[3 * r + 1]) * X[1] + T(R_[3 * r + 2]) * X[2] + T(t_[r]);
     T xd, yd, u, v;
     distortNormalized(d_, p[0] / p[2], p[1] / p[2], &xd, &yd);
     normalizedToPixel(k_, xd, yd, &u, &v);
@@ -58,7 +58,8 @@ struct PointReprojection {
 
 }  // namespace
 
-Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels) {
+Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras,
+                               const std::vector<Eigen::Vector2d>& pixels) {
   checkInput(cameras, pixels);
   std::vector<Eigen::Vector3d> dirs;
   dirs.reserve(pixels.size());
@@ -83,7 +84,8 @@ Eigen::Vector3d triangulateDLTFromDirections(const std::vector<const Camera*>& c
     const Camera& cam = *cameras[static_cast<size_t>(i)];
     P[static_cast<size_t>(i)].leftCols<3>() = cam.camFromWorld().linear();
     P[static_cast<size_t>(i)].col(3) = cam.camFromWorld().translation();
-    x[static_cast<size_t>(i)] = directions_in_camera[static_cast<size_t>(i)] / directions_in_camera[static_cast<size_t>(i)].z();
+    x[static_cast<size_t>(i)] =
+        directions_in_camera[static_cast<size_t>(i)] / directions_in_camera[static_cast<size_t>(i)].z();
   }
   std::vector<double> weight(static_cast<size_t>(n), 1.0);
   Eigen::Vector4d X = Eigen::Vector4d::Zero();
@@ -100,15 +102,18 @@ Eigen::Vector3d triangulateDLTFromDirections(const std::vector<const Camera*>& c
     bool ok = true;
     for (size_t i = 0; i < static_cast<size_t>(n); ++i) {
       const double depth = P[i].row(2).dot(X) / X[3];
-      if (!(depth > 0)) ok = false;
-      else weight[i] = 1.0 / depth;
+      if (!(depth > 0))
+        ok = false;
+      else
+        weight[i] = 1.0 / depth;
     }
     if (!ok) break;
   }
   return X.head<3>() / X[3];
 }
 
-double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Eigen::Vector3d& point_in_world) {
+double triangulationAngleDeg(const std::vector<const Camera*>& cameras,
+                             const Eigen::Vector3d& point_in_world) {
   double best = 0;
   for (size_t i = 0; i < cameras.size(); ++i)
     for (size_t j = i + 1; j < cameras.size(); ++j) {
@@ -119,7 +124,8 @@ double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Ei
   return best;
 }
 
-TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels,
+TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras,
+                                   const std::vector<Eigen::Vector2d>& pixels,
                                    const TriangulationOptions& options) {
   options.validate();
   TriangulatedPoint out;
@@ -184,14 +190,15 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, co
   return out;
 }
 
-std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
+std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras,
+                                                 const std::vector<PointObservations>& points,
                                                  const TriangulationOptions& options, Progress* progress) {
   options.validate();
   for (size_t p = 0; p < points.size(); ++p) {
     for (int v : points[p].views)
       if (v < 0 || v >= static_cast<int>(cameras.size()))
-        throw InputError("triangulatePoints: point " + std::to_string(p) + " names view " + std::to_string(v) +
-                         " of " + std::to_string(cameras.size()));
+        throw InputError("triangulatePoints: point " + std::to_string(p) + " names view " +
+                         std::to_string(v) + " of " + std::to_string(cameras.size()));
   }
   std::vector<TriangulatedPoint> out(points.size());
   const std::int64_t n = static_cast<std::int64_t>(points.size());

@@ -1,19 +1,18 @@
 #include "vdbscan/multiview/view_pairs.h"
 
-#include <algorithm>
-#include <cmath>
-#include <cstdio>
-#include <sstream>
-
 #include <ceres/ceres.h>
 #include <ceres/dynamic_autodiff_cost_function.h>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
 
+#include "vdbscan/core/error.h"
 #include "vdbscan/multiview/marks.h"
 #include "vdbscan/multiview/triangulation.h"
-#include "vdbscan/core/error.h"
 
 namespace vdbscan {
 
@@ -40,7 +39,8 @@ Eigen::Vector3d worldDirection(const Camera& cam, const Eigen::Vector2d& ideal) 
 }
 
 /// Intersections of the line l (l0 x + l1 y + l2 = 0) with a conic; false when none.
-bool intersectLineConic(const Eigen::Vector3d& l, const Ellipse& e, Eigen::Vector2d* p1, Eigen::Vector2d* p2) {
+bool intersectLineConic(const Eigen::Vector3d& l, const Ellipse& e, Eigen::Vector2d* p1,
+                        Eigen::Vector2d* p2) {
   const double n2 = l.x() * l.x() + l.y() * l.y();
   if (n2 <= 0) return false;
   const Eigen::Vector2d normal(l.x(), l.y());
@@ -169,8 +169,9 @@ void CurvePairOptions::validate() const {
 namespace {
 
 /// Triangulated edge points of the pair (a, b).
-std::vector<Eigen::Vector3d> matchCurvePair(const Camera& ca, const std::vector<Eigen::Vector2d>& ia, const Ellipse& ea,
-                                            const Camera& cb, const std::vector<Eigen::Vector2d>& ib, const Ellipse& eb,
+std::vector<Eigen::Vector3d> matchCurvePair(const Camera& ca, const std::vector<Eigen::Vector2d>& ia,
+                                            const Ellipse& ea, const Camera& cb,
+                                            const std::vector<Eigen::Vector2d>& ib, const Ellipse& eb,
                                             const CurvePairOptions& options) {
   const Eigen::Isometry3d b_from_a = cb.camFromWorld() * ca.worldFromCam();
   const Eigen::Vector3d t = b_from_a.translation();
@@ -217,8 +218,9 @@ std::vector<Eigen::Vector3d> matchCurvePair(const Camera& ca, const std::vector<
     const double s = -(lb.x() * m.x() + lb.y() * m.y() + lb.z()) / den;
     const Eigen::Vector2d qb = m + s * dir;
     if ((qb - q).norm() > options.max_gap_px) continue;
-    const Eigen::Vector3d X = triangulateDLTFromDirections(
-        cams, {ca.K().inverse() * Eigen::Vector3d(p.x(), p.y(), 1), cb.K().inverse() * Eigen::Vector3d(qb.x(), qb.y(), 1)});
+    const Eigen::Vector3d X =
+        triangulateDLTFromDirections(cams, {ca.K().inverse() * Eigen::Vector3d(p.x(), p.y(), 1),
+                                            cb.K().inverse() * Eigen::Vector3d(qb.x(), qb.y(), 1)});
     if (X.allFinite()) out.push_back(X);
   }
   return out;
@@ -250,7 +252,11 @@ Circle3d robustCircle(std::vector<Eigen::Vector3d> pts) {
 /// circle's image conic is built once per evaluation.
 struct CircleViewCost {
   CircleViewCost(const Camera& cam, std::vector<Eigen::Vector2d> ideal, const Eigen::Vector3d& n0)
-      : R_(cam.camFromWorld().linear()), t_(cam.camFromWorld().translation()), K_(cam.K()), p_(std::move(ideal)), n0_(n0) {
+      : R_(cam.camFromWorld().linear()),
+        t_(cam.camFromWorld().translation()),
+        K_(cam.K()),
+        p_(std::move(ideal)),
+        n0_(n0) {
     e1_ = n0.unitOrthogonal();
     e2_ = n0.cross(e1_);
   }
@@ -335,7 +341,8 @@ std::string degrees(double rad) {
 
 }  // namespace
 
-CurveFeatureResult measureCircularEdge(const CameraSet& cameras, const std::vector<std::vector<Eigen::Vector2d>>& edge_points,
+CurveFeatureResult measureCircularEdge(const CameraSet& cameras,
+                                       const std::vector<std::vector<Eigen::Vector2d>>& edge_points,
                                        const CurvePairOptions& options) {
   options.validate();
   if (cameras.size() != edge_points.size())
@@ -350,7 +357,9 @@ CurveFeatureResult measureCircularEdge(const CameraSet& cameras, const std::vect
     if (ideal[v].size() >= 5) ellipses[v] = fitEllipse(ideal[v]);
     if (ellipses[v].ok) ++seen;
   }
-  if (seen < 2) throw InputError("measureCircularEdge: the edge is seen (5 or more points on an ellipse) in fewer than 2 views");
+  if (seen < 2)
+    throw InputError(
+        "measureCircularEdge: the edge is seen (5 or more points on an ellipse) in fewer than 2 views");
   CurveFeatureResult result;
   std::vector<Eigen::Vector3d> all;
   std::vector<std::vector<Eigen::Vector3d>> pair_points;
@@ -381,7 +390,8 @@ CurveFeatureResult measureCircularEdge(const CameraSet& cameras, const std::vect
   }
   // Orient the normal towards the cameras so that azimuths turn the same way for every view.
   Circle3d& c = result.all_views;
-  if ((cameras[0].center() - c.center_in_world).dot(c.normal_in_world) < 0) c.normal_in_world = -c.normal_in_world;
+  if ((cameras[0].center() - c.center_in_world).dot(c.normal_in_world) < 0)
+    c.normal_in_world = -c.normal_in_world;
   const Eigen::Vector3d n = c.normal_in_world;
   const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
   std::vector<std::vector<double>> azimuths(nv);
@@ -430,7 +440,8 @@ CurveFeatureResult measureCircularEdge(const CameraSet& cameras, const std::vect
   result.selected = static_cast<int>(order[0]);
   const CurvePair& best = result.pairs[order[0]];
   std::ostringstream s;
-  s << "views " << best.a << "+" << best.b << ": largest common visible arc, " << degrees(best.common_arc_rad);
+  s << "views " << best.a << "+" << best.b << ": largest common visible arc, "
+    << degrees(best.common_arc_rad);
   if (order.size() > 1) {
     const CurvePair& next = result.pairs[order[1]];
     s << " (next: " << next.a << "+" << next.b << ", " << degrees(next.common_arc_rad) << ")";
@@ -454,9 +465,12 @@ PointPairChoice choosePointPair(const CameraSet& cameras, const std::vector<std:
       double angle_sum = 0;
       for (size_t k = 0; k < views_of_point.size(); ++k) {
         const auto& vs = views_of_point[k];
-        if (std::find(vs.begin(), vs.end(), a) == vs.end() || std::find(vs.begin(), vs.end(), b) == vs.end()) continue;
-        const Eigen::Vector3d da = (point_in_world[k] - cameras[static_cast<size_t>(a)].center()).normalized();
-        const Eigen::Vector3d db = (point_in_world[k] - cameras[static_cast<size_t>(b)].center()).normalized();
+        if (std::find(vs.begin(), vs.end(), a) == vs.end() || std::find(vs.begin(), vs.end(), b) == vs.end())
+          continue;
+        const Eigen::Vector3d da =
+            (point_in_world[k] - cameras[static_cast<size_t>(a)].center()).normalized();
+        const Eigen::Vector3d db =
+            (point_in_world[k] - cameras[static_cast<size_t>(b)].center()).normalized();
         const double angle = std::atan2(da.cross(db).norm(), da.dot(db));
         ++pp.common;
         pp.score += std::sin(angle);
@@ -474,8 +488,10 @@ PointPairChoice choosePointPair(const CameraSet& cameras, const std::vector<std:
   }
   const PointPair& b = choice.pairs.front();
   char buf[256];
-  std::snprintf(buf, sizeof buf, "views %d+%d: %d common points, score %.2f (sum of sin of triangulation angle), mean angle %.1f deg",
-                b.a, b.b, b.common, b.score, b.mean_angle_deg);
+  std::snprintf(
+      buf, sizeof buf,
+      "views %d+%d: %d common points, score %.2f (sum of sin of triangulation angle), mean angle %.1f deg",
+      b.a, b.b, b.common, b.score, b.mean_angle_deg);
   choice.reason = buf;
   if (choice.pairs.size() > 1) {
     const PointPair& n = choice.pairs[1];
@@ -488,8 +504,10 @@ PointPairChoice choosePointPair(const CameraSet& cameras, const std::vector<std:
 nlohmann::json PointPairChoice::toJson() const {
   nlohmann::json list = nlohmann::json::array();
   for (const PointPair& pp : pairs)
-    list.push_back(
-        {{"views", {pp.a, pp.b}}, {"common", pp.common}, {"score", pp.score}, {"mean_angle_deg", pp.mean_angle_deg}});
+    list.push_back({{"views", {pp.a, pp.b}},
+                    {"common", pp.common},
+                    {"score", pp.score},
+                    {"mean_angle_deg", pp.mean_angle_deg}});
   nlohmann::json j = {{"pairs", list}, {"reason", reason}};
   if (best()) j["selected"] = {best()->a, best()->b};
   return j;

@@ -11,7 +11,8 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-Camera makeIntrinsics(double fx, double fy, double cx, double cy, double k1, double k2, int width, int height) {
+Camera makeIntrinsics(double fx, double fy, double cx, double cy, double k1, double k2, int width,
+                      int height) {
   Eigen::Matrix3d K;
   K << fx, 0, cx, 0, fy, cy, 0, 0, 1;
   Distortion d;
@@ -30,7 +31,8 @@ Eigen::Vector3d innerCentre(const BoardSpec& board) {
 }
 
 // A board centred at `centre` (camera frame) with rotation R (camera from board).
-Eigen::Isometry3d placeBoard(const Eigen::Matrix3d& R, const Eigen::Vector3d& centre, const BoardSpec& board) {
+Eigen::Isometry3d placeBoard(const Eigen::Matrix3d& R, const Eigen::Vector3d& centre,
+                             const BoardSpec& board) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = R;
   T.translation() = centre - R * innerCentre(board);
@@ -46,8 +48,8 @@ Eigen::Matrix3d tiltedRotation(double tilt, double dir, double spin) {
       .toRotationMatrix();
 }
 
-void requireInside(const Camera& camera, const Eigen::Isometry3d& pose, const BoardSpec& board, double margin_px,
-                   double border_squares, const std::string& what) {
+void requireInside(const Camera& camera, const Eigen::Isometry3d& pose, const BoardSpec& board,
+                   double margin_px, double border_squares, const std::string& what) {
   if (!boardInsideImage(camera, pose, board, margin_px, border_squares))
     throw InputError(what + ": the board is not wholly inside the " + std::to_string(camera.width()) + "x" +
                      std::to_string(camera.height()) + " image (margin " + std::to_string(margin_px) +
@@ -56,11 +58,14 @@ void requireInside(const Camera& camera, const Eigen::Isometry3d& pose, const Bo
 
 }  // namespace
 
-Camera TurntableCaptureSpec::defaultCamera() { return makeIntrinsics(1400, 1396, 1285.3, 956.2, -0.12, 0.09, 2560, 1920); }
+Camera TurntableCaptureSpec::defaultCamera() {
+  return makeIntrinsics(1400, 1396, 1285.3, 956.2, -0.12, 0.09, 2560, 1920);
+}
 
 void TurntableCaptureSpec::validate() const {
   if (!(distance > 0)) throw InputError("TurntableCaptureSpec.distance must be > 0");
-  if (!(elevation_deg > 0 && elevation_deg < 90)) throw InputError("TurntableCaptureSpec.elevation_deg must be in (0, 90)");
+  if (!(elevation_deg > 0 && elevation_deg < 90))
+    throw InputError("TurntableCaptureSpec.elevation_deg must be in (0, 90)");
   if (positions < 1) throw InputError("TurntableCaptureSpec.positions must be >= 1");
   if (tilted_views < 0) throw InputError("TurntableCaptureSpec.tilted_views must be >= 0");
   if (!(tilt_deg >= 0 && tilt_deg < 80)) throw InputError("TurntableCaptureSpec.tilt_deg must be in [0, 80)");
@@ -69,7 +74,8 @@ void TurntableCaptureSpec::validate() const {
   if (!(border_squares >= 0)) throw InputError("TurntableCaptureSpec.border_squares must be >= 0");
 }
 
-TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board, double margin_px) {
+TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board,
+                                      double margin_px) {
   spec.validate();
   board.validate();
   TurntableCapture c;
@@ -77,10 +83,9 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Bo
   c.positions = spec.positions;
   const double elev = spec.elevation_deg * kDeg;
   const Eigen::Vector3d eye(0, -spec.distance * std::cos(elev), spec.distance * std::sin(elev));
-  c.cam_from_table =
-      Camera::lookAt(eye, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), c.camera.K(), c.camera.width(),
-                     c.camera.height())
-          .camFromWorld();
+  c.cam_from_table = Camera::lookAt(eye, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), c.camera.K(),
+                                    c.camera.width(), c.camera.height())
+                         .camFromWorld();
   // The board lies face up on the table: its z axis points down into the table, away from
   // the camera; its centre is board_offset from the axis.
   Eigen::Isometry3d centre = Eigen::Isometry3d::Identity();
@@ -93,7 +98,8 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Bo
     Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
     turn.linear() = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const Eigen::Isometry3d pose = c.cam_from_table * turn * face_up * centre;
-    requireInside(c.camera, pose, board, margin_px, spec.border_squares, "turntable position " + std::to_string(i));
+    requireInside(c.camera, pose, board, margin_px, spec.border_squares,
+                  "turntable position " + std::to_string(i));
     c.cam_from_board.push_back(pose);
     c.angles_rad.push_back(angle);
   }
@@ -107,7 +113,8 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Bo
     const Eigen::Matrix3d R = tiltedRotation(spec.tilt_deg * kDeg, dir, spin);
     const Eigen::Vector3d direction(-shift * std::sin(dir), shift * std::cos(dir), spec.tilted_distance);
     auto at = [&](double scale) { return placeBoard(R, scale * direction, board); };
-    requireInside(c.camera, at(1.0), board, margin_px, spec.border_squares, "tilted view " + std::to_string(k));
+    requireInside(c.camera, at(1.0), board, margin_px, spec.border_squares,
+                  "tilted view " + std::to_string(k));
     if (spec.fill_image) {
       // As a user fills the frame: bring the board closer along its line of sight until it
       // touches the margin (bisection on the distance; 1/256 of it is close enough).
@@ -124,8 +131,12 @@ TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const Bo
   return c;
 }
 
-Camera StereoRigSpec::defaultLeft() { return makeIntrinsics(1800, 1800 * 0.998, 645.3, 478.2, -0.12, 0.05, 1280, 960); }
-Camera StereoRigSpec::defaultRight() { return makeIntrinsics(1750, 1750 * 0.998, 630.1, 490.4, -0.10, 0.05, 1280, 960); }
+Camera StereoRigSpec::defaultLeft() {
+  return makeIntrinsics(1800, 1800 * 0.998, 645.3, 478.2, -0.12, 0.05, 1280, 960);
+}
+Camera StereoRigSpec::defaultRight() {
+  return makeIntrinsics(1750, 1750 * 0.998, 630.1, 490.4, -0.10, 0.05, 1280, 960);
+}
 Eigen::Isometry3d StereoRigSpec::defaultRightFromLeft() {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = Eigen::AngleAxisd(8 * kDeg, Eigen::Vector3d::UnitY()).toRotationMatrix();
@@ -153,14 +164,16 @@ StereoRig makeStereoRig(const StereoRigSpec& spec, const BoardSpec& board, doubl
         placeBoard(tiltedRotation(spec.tilt_deg * kDeg, dir, 0.3 * i), spec.board_centre_in_left, board);
     const std::string pair = "stereo pair " + std::to_string(i);
     requireInside(rig.left, pose, board, margin_px, spec.border_squares, pair + " (left)");
-    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, spec.border_squares, pair + " (right)");
+    requireInside(rig.right, rig.right_from_left * pose, board, margin_px, spec.border_squares,
+                  pair + " (right)");
     rig.left_from_board.push_back(pose);
   }
   return rig;
 }
 
 std::vector<cv::Mat> renderTurntableCapture(const TurntableCapture& capture, const BoardSpec& board,
-                                            const ChessboardRenderOptions& options, std::uint32_t first_seed) {
+                                            const ChessboardRenderOptions& options,
+                                            std::uint32_t first_seed) {
   const ChessboardRenderer renderer(board, capture.camera, options);
   std::vector<cv::Mat> images;
   for (std::size_t i = 0; i < capture.cam_from_board.size(); ++i)
@@ -168,7 +181,8 @@ std::vector<cv::Mat> renderTurntableCapture(const TurntableCapture& capture, con
   return images;
 }
 
-StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board, const ChessboardRenderOptions& options) {
+StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board,
+                             const ChessboardRenderOptions& options) {
   const ChessboardRenderer left(board, rig.left, options), right(board, rig.right, options);
   StereoImages images;
   for (std::size_t i = 0; i < rig.left_from_board.size(); ++i) {

@@ -1,6 +1,5 @@
 #include "vdbscan/synth/chessboard.h"
 
-
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -27,7 +26,8 @@ ChessboardRenderOptions simulatedPhotoOptions() {
 }
 
 void ChessboardRenderOptions::validate() const {
-  if (supersampling < 1 || supersampling > 16) throw InputError("ChessboardRenderOptions.supersampling must be in 1..16");
+  if (supersampling < 1 || supersampling > 16)
+    throw InputError("ChessboardRenderOptions.supersampling must be in 1..16");
   for (double v : {black, white, background})
     if (!(v >= 0 && v <= 255)) throw InputError("ChessboardRenderOptions grey levels must be in 0..255");
   if (!(blur_sigma_px >= 0)) throw InputError("ChessboardRenderOptions.blur_sigma_px must be >= 0");
@@ -136,21 +136,23 @@ cv::Mat ChessboardRenderer::render(const Eigen::Isometry3d& cam_from_board, std:
     for (int x = 0; x < width_; ++x) {
       if (adaptive) {
         const std::int64_t c = corner_region[y * stride + x];
-        if (c != kNoHit && c == corner_region[y * stride + x + 1] && c == corner_region[(y + 1) * stride + x] &&
-            c == corner_region[(y + 1) * stride + x + 1]) {
+        if (c != kNoHit && c == corner_region[y * stride + x + 1] &&
+            c == corner_region[(y + 1) * stride + x] && c == corner_region[(y + 1) * stride + x + 1]) {
           out[x] = static_cast<float>(sample(ray(x, y)));
           continue;
         }
       }
       double sum = 0;
-      for (int q = 0; q < n * n; ++q) sum += sample(ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5));
+      for (int q = 0; q < n * n; ++q)
+        sum += sample(ray(x + (q % n + 0.5) / n - 0.5, y + (q / n + 0.5) / n - 0.5));
       out[x] = static_cast<float>(sum / (n * n));
     }
   });
   return photo_internal::photograph(image, options_.blur_sigma_px, options_.noise_sigma, seed);
 }
 
-cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options) {
+cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera,
+                         const ChessboardRenderOptions& options) {
   return ChessboardRenderer(board, camera, options).render(camera.camFromWorld());
 }
 

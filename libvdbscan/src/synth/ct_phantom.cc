@@ -115,7 +115,8 @@ void CtPhantomOptions::validate() const {
   }
   auto nonNegative = [](double v, const char* name) {
     if (!(v >= 0.0) || !std::isfinite(v)) {
-      throw InputError(std::string("ct phantom ") + name + " must be finite and >= 0, got " + std::to_string(v));
+      throw InputError(std::string("ct phantom ") + name + " must be finite and >= 0, got " +
+                       std::to_string(v));
     }
   };
   nonNegative(slice_thickness, "slice_thickness");
@@ -134,7 +135,8 @@ void CtPhantomOptions::validate() const {
     throw InputError("ct phantom subsamples must be in 1..256, got " + std::to_string(subsamples));
   }
   if (slice_subsamples < 1 || slice_subsamples > 1024) {
-    throw InputError("ct phantom slice_subsamples must be in 1..1024, got " + std::to_string(slice_subsamples));
+    throw InputError("ct phantom slice_subsamples must be in 1..1024, got " +
+                     std::to_string(slice_subsamples));
   }
   if (grid_name.empty()) throw InputError("ct phantom grid_name must not be empty");
   if (grid_background && !std::isfinite(*grid_background)) {
@@ -172,13 +174,13 @@ nlohmann::json CtPhantomSummary::toJson() const {
 std::string CtPhantomSummary::briefReport() const {
   std::ostringstream os;
   os << dims.x() << "x" << dims.y() << "x" << dims.z() << " samples, " << active_voxels
-     << " active voxels; part volume " << part_volume << ", coverage volume " << coverage_volume
-     << "; " << seconds << " s";
+     << " active voxels; part volume " << part_volume << ", coverage volume " << coverage_volume << "; "
+     << seconds << " s";
   return os.str();
 }
 
-openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& options, CtPhantomSummary* summary,
-                                      Progress* progress) {
+openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& options,
+                                      CtPhantomSummary* summary, Progress* progress) {
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
   part.validate("ct phantom mesh");
@@ -239,7 +241,8 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
 
   const int nx = dims.x(), ny = dims.y(), nz = dims.z();
   const int sub_y = options.subsamples;
-  const int sub_z = options.slice_subsamples > 0 && options.slice_thickness > 0.0 ? options.slice_subsamples : 1;
+  const int sub_z =
+      options.slice_subsamples > 0 && options.slice_thickness > 0.0 ? options.slice_subsamples : 1;
   const double hy = sp[1] / sub_y;
   const double y_first = origin[1] - 0.5 * sp[1] + 0.5 * hy;  // sub-row s at y_first + s * hy
   const int rows_y = ny * sub_y;
@@ -343,7 +346,9 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
           Crossing* e = L.sorted.data() + L.start[row + 1];
           if (b == e) continue;
           any = true;
-          std::sort(b, e, [](const Crossing& p, const Crossing& q) { return p.x < q.x || (p.x == q.x && p.sign > q.sign); });
+          std::sort(b, e, [](const Crossing& p, const Crossing& q) {
+            return p.x < q.x || (p.x == q.x && p.sign > q.sign);
+          });
           int winding = 0;
           double enter = 0.0;
           for (Crossing* c = b; c != e; ++c) {

@@ -13,8 +13,9 @@ LineSceneOptions::LineSceneOptions() {
   Eigen::Matrix3d base;
   base << 1, 0, 0,  //
       0, 0, -1,     //
-      0, 1, 0;     // laser x -> camera x, laser y -> camera z (forward), laser z -> camera -y
-  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+      0, 1, 0;      // laser x -> camera x, laser y -> camera z (forward), laser z -> camera -y
+  const Eigen::Matrix3d tilt =
+      Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const Eigen::Matrix3d wobble =
       Eigen::AngleAxisd(4.0 * M_PI / 180.0, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   cam_from_laser.linear() = wobble * tilt * base;
@@ -38,9 +39,12 @@ LineScene simulateLineScene(const LineSceneOptions& o, std::mt19937& rng) {
   const Eigen::Matrix3d R = o.cam_from_laser.rotation();
   const Eigen::Vector3d lz = R.col(2);  // laser z (scan-plane normal) in the camera frame
   auto project = [&](const Eigen::Vector3d& X) {
-    return Eigen::Vector2d(o.focal_px * X.x() / X.z() + 0.5 * (o.width - 1), o.focal_px * X.y() / X.z() + 0.5 * (o.height - 1));
+    return Eigen::Vector2d(o.focal_px * X.x() / X.z() + 0.5 * (o.width - 1),
+                           o.focal_px * X.y() / X.z() + 0.5 * (o.height - 1));
   };
-  auto inside = [&](const Eigen::Vector2d& u) { return u.x() >= 0 && u.y() >= 0 && u.x() <= o.width - 1 && u.y() <= o.height - 1; };
+  auto inside = [&](const Eigen::Vector2d& u) {
+    return u.x() >= 0 && u.y() >= 0 && u.x() <= o.width - 1 && u.y() <= o.height - 1;
+  };
   const Eigen::Vector3d parallel_dir = (lz + 0.3 * R.col(0)).normalized();
   int guard = 0;
   while (static_cast<int>(scene.constraints.size()) < o.lines) {

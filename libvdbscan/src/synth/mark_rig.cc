@@ -8,7 +8,8 @@
 
 namespace vdbscan {
 
-MarkTarget gridMarkTarget(int cols, int rows, double spacing, double radius, const std::vector<double>& heights) {
+MarkTarget gridMarkTarget(int cols, int rows, double spacing, double radius,
+                          const std::vector<double>& heights) {
   if (cols < 1 || rows < 1 || !(spacing > 0) || !(radius > 0) || radius * 2 >= spacing || heights.empty())
     throw InputError("gridMarkTarget: needs cols, rows >= 1, 0 < 2 radius < spacing and at least one height");
   MarkTarget t;
@@ -20,16 +21,19 @@ MarkTarget gridMarkTarget(int cols, int rows, double spacing, double radius, con
   return t;
 }
 
-std::vector<View> mirrorRigViews(int width, int height, double focal_px, double distance, double elevation_deg,
-                                 double azimuth_jitter_deg, double k1) {
-  if (width < 8 || height < 8 || !(focal_px > 0) || !(distance > 0) || !(elevation_deg > 0 && elevation_deg < 90))
+std::vector<View> mirrorRigViews(int width, int height, double focal_px, double distance,
+                                 double elevation_deg, double azimuth_jitter_deg, double k1) {
+  if (width < 8 || height < 8 || !(focal_px > 0) || !(distance > 0) ||
+      !(elevation_deg > 0 && elevation_deg < 90))
     throw InputError("mirrorRigViews: bad image size, focal length, distance or elevation");
   std::vector<View> views;
   const double jitter[4] = {1, -1, 0.5, -0.5};
   const int qw = width / 2, qh = height / 2;
   for (int k = 0; k < 4; ++k) {
-    const double az = (90.0 * k + azimuth_jitter_deg * jitter[k]) * M_PI / 180, el = elevation_deg * M_PI / 180;
-    const Eigen::Vector3d c = distance * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const double az = (90.0 * k + azimuth_jitter_deg * jitter[k]) * M_PI / 180,
+                 el = elevation_deg * M_PI / 180;
+    const Eigen::Vector3d c =
+        distance * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     const cv::Rect region((k % 2) * qw, (k / 2) * qh, qw, qh);
     Eigen::Matrix3d K;
     K << focal_px, 0, region.x + (qw - 1) / 2.0, 0, focal_px, region.y + (qh - 1) / 2.0, 0, 0, 1;
@@ -46,12 +50,14 @@ std::vector<View> mirrorRigViews(int width, int height, double focal_px, double 
 }
 
 void MarkRenderOptions::validate() const {
-  if (supersampling < 1 || supersampling > 16) throw InputError("MarkRenderOptions::supersampling must be in 1..16");
+  if (supersampling < 1 || supersampling > 16)
+    throw InputError("MarkRenderOptions::supersampling must be in 1..16");
   if (!(blur_sigma_px >= 0)) throw InputError("MarkRenderOptions::blur_sigma_px must be >= 0");
   if (!(noise_sigma >= 0)) throw InputError("MarkRenderOptions::noise_sigma must be >= 0");
 }
 
-cv::Mat renderMarkImage(const std::vector<View>& views, const MarkTarget& target, const MarkRenderOptions& options) {
+cv::Mat renderMarkImage(const std::vector<View>& views, const MarkTarget& target,
+                        const MarkRenderOptions& options) {
   options.validate();
   if (views.empty()) throw InputError("renderMarkImage: no view");
   const int width = views[0].camera.width(), height = views[0].camera.height();
@@ -100,7 +106,8 @@ cv::Mat renderMarkImage(const std::vector<View>& views, const MarkTarget& target
             dark += hit;
           }
         const double f = static_cast<double>(dark) / (n * n);
-        row[x] = static_cast<float>(options.background_grey + f * (options.mark_grey - options.background_grey));
+        row[x] =
+            static_cast<float>(options.background_grey + f * (options.mark_grey - options.background_grey));
       }
     });
   }

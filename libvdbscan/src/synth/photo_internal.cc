@@ -1,7 +1,6 @@
 #include "photo_internal.h"
 
 #include <opencv2/imgproc.hpp>
-
 #include <random>
 
 namespace vdbscan::photo_internal {

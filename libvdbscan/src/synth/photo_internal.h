@@ -2,9 +2,8 @@
 // the one sensor model of their simulated photographs.
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <cstdint>
+#include <opencv2/core.hpp>
 
 namespace vdbscan::photo_internal {
 

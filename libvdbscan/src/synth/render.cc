@@ -18,8 +18,8 @@ void checkSupersampling(int n, const char* who) {
 
 void checkCamera(const Camera& camera) {
   if (camera.width() <= 0 || camera.height() <= 0) {
-    throw InputError("render: camera '" + camera.name() + "' has no image size (" + std::to_string(camera.width()) +
-                     " x " + std::to_string(camera.height()) + ")");
+    throw InputError("render: camera '" + camera.name() + "' has no image size (" +
+                     std::to_string(camera.width()) + " x " + std::to_string(camera.height()) + ")");
   }
 }
 
@@ -30,9 +30,10 @@ void forEachRow(int height, const Parallelism& parallelism, Progress* progress, 
                 const RowFn& row) {
   ProgressStage stage(progress, stage_name);
   constexpr int kRowsPerBlock = 8;
-  parallelForChunks(0, height, kRowsPerBlock, parallelism, {progress}, [&](std::int64_t begin, std::int64_t end) {
-    for (int y = int(begin); y < int(end); ++y) row(y);
-  });
+  parallelForChunks(0, height, kRowsPerBlock, parallelism, {progress},
+                    [&](std::int64_t begin, std::int64_t end) {
+                      for (int y = int(begin); y < int(end); ++y) row(y);
+                    });
 }
 
 /// Offset of sample k of n inside a pixel, in pixels from its centre.
@@ -134,8 +135,9 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
   if (texture.cell_size == 0) texture.cell_size = caster.bounds().diagonal().norm() / 16.0;
   if (!(texture.cell_size > 0)) texture.cell_size = 1.0;  // a degenerate (flat) mesh
   const Eigen::Vector3d light =
-      (options.light_in_camera ? Eigen::Vector3d(camera.camFromWorld().linear().transpose() * options.light_direction)
-                               : options.light_direction)
+      (options.light_in_camera
+           ? Eigen::Vector3d(camera.camFromWorld().linear().transpose() * options.light_direction)
+           : options.light_direction)
           .normalized();
   const Mesh& mesh = caster.mesh();
   const bool vertex_colors = !options.texture && mesh.hasColors();
@@ -160,7 +162,8 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
             continue;
           }
           ++hits;
-          const Eigen::Vector3d normal = hit.frontFacing(ray.direction) ? hit.normal : Eigen::Vector3d(-hit.normal);
+          const Eigen::Vector3d normal =
+              hit.frontFacing(ray.direction) ? hit.normal : Eigen::Vector3d(-hit.normal);
           double lit = std::max(0.0, normal.dot(light));
           if (lit > 0 && options.shadows && caster.occluded(Ray{hit.point, light}, shadow_eps)) lit = 0;
           const double shade = options.ambient + (1.0 - options.ambient) * lit;
@@ -172,7 +175,8 @@ cv::Mat renderColor(const RayCaster& caster, const Camera& camera, const ColorOp
             const auto& tri = mesh.triangles[hit.triangle];
             const double w0 = 1.0 - hit.u - hit.v;
             for (int k = 0; k < 3; ++k) {
-              albedo[k] = w0 * mesh.colors[tri[0]][k] + hit.u * mesh.colors[tri[1]][k] + hit.v * mesh.colors[tri[2]][k];
+              albedo[k] = w0 * mesh.colors[tri[0]][k] + hit.u * mesh.colors[tri[1]][k] +
+                          hit.v * mesh.colors[tri[2]][k];
             }
           } else {
             for (int k = 0; k < 3; ++k) albedo[k] = options.albedo[k];

@@ -17,14 +17,15 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 const std::vector<std::string>& names() {
-  static const std::vector<std::string> list = {"sphere", "torus",  "box",       "box-holes",
-                                                "box-dent", "bowl", "test-part", "city"};
+  static const std::vector<std::string> list = {"sphere",   "torus", "box",       "box-holes",
+                                                "box-dent", "bowl",  "test-part", "city"};
   return list;
 }
 
 [[noreturn]] void throwUnknown(const std::string& name, bool or_file = false) {
   std::ostringstream ss;
-  ss << (or_file ? "'" + name + "' is neither a mesh file nor a built-in scene" : "unknown scene '" + name + "'")
+  ss << (or_file ? "'" + name + "' is neither a mesh file nor a built-in scene"
+                 : "unknown scene '" + name + "'")
      << "; valid scenes:";
   for (const auto& n : names()) ss << " " << n;
   throw InputError(ss.str());
@@ -222,7 +223,7 @@ Mesh makeBuiltIn(const std::string& name, const SceneOptions& o) {
   if (name == "box-dent") return makeBoxDent();
   if (name == "bowl") {
     const int steps = std::max(4, n / 4);
-    auto profile = arc(kBowlOuter, -kPi / 2, 0, steps);  // outside, bottom to rim
+    auto profile = arc(kBowlOuter, -kPi / 2, 0, steps);      // outside, bottom to rim
     const auto inner = arc(kBowlInner, 0, -kPi / 2, steps);  // inside, rim to bottom
     profile.insert(profile.end(), inner.begin(), inner.end());
     profile.front().x() = 0;
@@ -232,7 +233,8 @@ Mesh makeBuiltIn(const std::string& name, const SceneOptions& o) {
     return revolve(profile, false, n);
   }
   if (name == "test-part") {
-    return boxMesh(Eigen::Vector3d(-kPartX, -kPartY, -kPartZ) / 2, Eigen::Vector3d(kPartX, kPartY, kPartZ) / 2);
+    return boxMesh(Eigen::Vector3d(-kPartX, -kPartY, -kPartZ) / 2,
+                   Eigen::Vector3d(kPartX, kPartY, kPartZ) / 2);
   }
   if (name == "city") {
     Mesh mesh;

@@ -1,19 +1,18 @@
 #include "vdbscan/synth/turntable.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
-#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/synth/render.h"
 
 namespace vdbscan {
@@ -143,8 +142,11 @@ nlohmann::json optionsJson(const TurntableOptions& o, double distance) {
   j["elevation_deg"] = o.elevation_deg;
   j["start_azimuth_deg"] = o.start_azimuth_deg;
   j["up"] = {o.up.x(), o.up.y(), o.up.z()};
-  j["distortion"] = {{"k1", o.distortion.k1}, {"k2", o.distortion.k2}, {"p1", o.distortion.p1},
-                     {"p2", o.distortion.p2}, {"k3", o.distortion.k3}};
+  j["distortion"] = {{"k1", o.distortion.k1},
+                     {"k2", o.distortion.k2},
+                     {"p1", o.distortion.p1},
+                     {"p2", o.distortion.p2},
+                     {"k3", o.distortion.k3}};
   j["object_scale"] = o.object_scale;
   j["background_rgb"] = {o.background[0], o.background[1], o.background[2]};
   j["texture"] = o.texture;
@@ -159,7 +161,8 @@ void TurntableOptions::validate() const {
   auto bad = [](const std::string& what) { throw InputError("turntable options: " + what); };
   if (views < 1 || views > 3600) bad("views must be in 1..3600, got " + std::to_string(views));
   if (width < 1 || height < 1 || width > 16384 || height > 16384) {
-    bad("image size must be in 1..16384 pixels, got " + std::to_string(width) + " x " + std::to_string(height));
+    bad("image size must be in 1..16384 pixels, got " + std::to_string(width) + " x " +
+        std::to_string(height));
   }
   if (!(focal_px > 0) || !std::isfinite(focal_px)) bad("focal length must be positive (pixels)");
   if (!(distance >= 0) || !std::isfinite(distance)) bad("distance must be >= 0 (0 = automatic)");
@@ -183,8 +186,8 @@ CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene) {
 
 std::string TurntableSummary::briefReport() const {
   std::ostringstream line;
-  line << "wrote " << views << " views of '" << scene << "' (" << triangles << " triangles) to " << folder << ": "
-       << views << " images, " << views << " masks, cameras.json, ground_truth.ply, manifest.json";
+  line << "wrote " << views << " views of '" << scene << "' (" << triangles << " triangles) to " << folder
+       << ": " << views << " images, " << views << " masks, cameras.json, ground_truth.ply, manifest.json";
   return line.str();
 }
 
@@ -198,8 +201,8 @@ nlohmann::json TurntableSummary::toJson() const {
           {"seconds", seconds}};
 }
 
-TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options, const std::string& out_dir,
-                                Progress* progress) {
+TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options,
+                                const std::string& out_dir, Progress* progress) {
   const auto start = std::chrono::steady_clock::now();
   options.validate();
   const Mesh scaled = scaledScene(scene, options.object_scale);

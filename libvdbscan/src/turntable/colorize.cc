@@ -27,7 +27,8 @@ Eigen::Vector3d sampleBilinear(const cv::Mat& image, double u, double v) {
     const cv::Vec3b& b = image.at<cv::Vec3b>(r, c);
     return {double(b[2]), double(b[1]), double(b[0])};  // BGR -> RGB
   };
-  return (1 - fy) * ((1 - fx) * px(y0, x0) + fx * px(y0, x1)) + fy * ((1 - fx) * px(y1, x0) + fx * px(y1, x1));
+  return (1 - fy) * ((1 - fx) * px(y0, x0) + fx * px(y0, x1)) +
+         fy * ((1 - fx) * px(y1, x0) + fx * px(y1, x1));
 }
 
 }  // namespace
@@ -61,8 +62,8 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   const auto t0 = std::chrono::steady_clock::now();
   options.validate();
   if (images.size() != cameras.size()) {
-    throw InputError("colorize: " + std::to_string(images.size()) + " images but " + std::to_string(cameras.size()) +
-                     " cameras");
+    throw InputError("colorize: " + std::to_string(images.size()) + " images but " +
+                     std::to_string(cameras.size()) + " cameras");
   }
   for (std::size_t i = 0; i < images.size(); ++i) {
     const cv::Mat& im = images[i];
@@ -70,9 +71,9 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
       throw InputError("colorize: image of view " + cameras[i].name() + " is not 8-bit grey or BGR");
     }
     if (im.cols != cameras[i].width() || im.rows != cameras[i].height()) {
-      throw InputError("colorize: image of view " + cameras[i].name() + " is " + std::to_string(im.cols) + "x" +
-                       std::to_string(im.rows) + " but its camera is " + std::to_string(cameras[i].width()) + "x" +
-                       std::to_string(cameras[i].height()));
+      throw InputError("colorize: image of view " + cameras[i].name() + " is " + std::to_string(im.cols) +
+                       "x" + std::to_string(im.rows) + " but its camera is " +
+                       std::to_string(cameras[i].width()) + "x" + std::to_string(cameras[i].height()));
     }
   }
   ColorizeSummary local;
@@ -99,39 +100,40 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   const std::size_t n = mesh.vertices.size();
   parallelForChunks(0, static_cast<std::int64_t>(n), 1024, options.parallelism, {progress},
                     [&](std::int64_t lo, std::int64_t hi) {
-    for (std::size_t i = std::size_t(lo); i != std::size_t(hi); ++i) {
-      const Eigen::Vector3d x = mesh.vertices[i];
-      const Eigen::Vector3d normal = normals[i].cast<double>();
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      double weight = 0;
-      int views = 0;
-      for (std::size_t v = 0; v < cameras.size(); ++v) {
-        Eigen::Vector3d to_cam = centers[v] - x;
-        const double dist = to_cam.norm();
-        if (dist <= margin) continue;
-        to_cam /= dist;
-        const double c = normal.dot(to_cam);
-        if (c < min_cos) continue;
-        Eigen::Vector2d pix;
-        if (!cameras[v].project(x, &pix) || !cameras[v].inImage(pix)) continue;
-        // Cast from the vertex towards the camera, starting past the vertex's own surface.
-        if (caster.occluded(Ray{x, to_cam}, margin, dist)) continue;
-        const double w = c * c;
-        sum += w * sampleBilinear(images[v], pix.x(), pix.y());
-        weight += w;
-        ++views;
-      }
-      if (weight > 0) {
-        const Eigen::Vector3d rgb = sum / weight;
-        mesh.colors[i] = {static_cast<std::uint8_t>(std::lround(std::clamp(rgb[0], 0.0, 255.0))),
-                          static_cast<std::uint8_t>(std::lround(std::clamp(rgb[1], 0.0, 255.0))),
-                          static_cast<std::uint8_t>(std::lround(std::clamp(rgb[2], 0.0, 255.0)))};
-        view_sum += views;
-      } else {
-        ++unseen;
-      }
-    }
-  });
+                      for (std::size_t i = std::size_t(lo); i != std::size_t(hi); ++i) {
+                        const Eigen::Vector3d x = mesh.vertices[i];
+                        const Eigen::Vector3d normal = normals[i].cast<double>();
+                        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+                        double weight = 0;
+                        int views = 0;
+                        for (std::size_t v = 0; v < cameras.size(); ++v) {
+                          Eigen::Vector3d to_cam = centers[v] - x;
+                          const double dist = to_cam.norm();
+                          if (dist <= margin) continue;
+                          to_cam /= dist;
+                          const double c = normal.dot(to_cam);
+                          if (c < min_cos) continue;
+                          Eigen::Vector2d pix;
+                          if (!cameras[v].project(x, &pix) || !cameras[v].inImage(pix)) continue;
+                          // Cast from the vertex towards the camera, starting past the vertex's own surface.
+                          if (caster.occluded(Ray{x, to_cam}, margin, dist)) continue;
+                          const double w = c * c;
+                          sum += w * sampleBilinear(images[v], pix.x(), pix.y());
+                          weight += w;
+                          ++views;
+                        }
+                        if (weight > 0) {
+                          const Eigen::Vector3d rgb = sum / weight;
+                          mesh.colors[i] = {
+                              static_cast<std::uint8_t>(std::lround(std::clamp(rgb[0], 0.0, 255.0))),
+                              static_cast<std::uint8_t>(std::lround(std::clamp(rgb[1], 0.0, 255.0))),
+                              static_cast<std::uint8_t>(std::lround(std::clamp(rgb[2], 0.0, 255.0)))};
+                          view_sum += views;
+                        } else {
+                          ++unseen;
+                        }
+                      }
+                    });
   local.unseen_vertices = unseen;
   const std::size_t seen = n - local.unseen_vertices;
   local.mean_views_per_vertex = seen ? double(view_sum) / double(seen) : 0.0;

@@ -1,11 +1,9 @@
 #include "vdbscan/turntable/reconstruct.h"
 
-#include <opencv2/imgproc.hpp>
-
 #include <chrono>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_render.h"
@@ -34,9 +32,10 @@ void ReconstructOptions::validate() const {
 
 std::string ReconstructSummary::briefReport() const {
   std::ostringstream line;
-  line << "from " << views_used.size() << " of " << images << " views (" << masks_source << " masks): " << kept_voxels
-       << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y() << "x" << hull.resolution.z() << ", mesh "
-       << mesh_vertices << " vertices " << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")"
+  line << "from " << views_used.size() << " of " << images << " views (" << masks_source
+       << " masks): " << kept_voxels << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y()
+       << "x" << hull.resolution.z() << ", mesh " << mesh_vertices << " vertices "
+       << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")"
        << ", " << total_s << " s";
   return line.str();
 }
@@ -48,8 +47,9 @@ nlohmann::json ReconstructSummary::toJson() const {
           {"view_indices", views_used},
           {"masks", masks_source},
           {"foreground_fraction", foreground_fraction},
-          {"working_box", {{hull.box.min().x(), hull.box.min().y(), hull.box.min().z()},
-                           {hull.box.max().x(), hull.box.max().y(), hull.box.max().z()}}},
+          {"working_box",
+           {{hull.box.min().x(), hull.box.min().y(), hull.box.min().z()},
+            {hull.box.max().x(), hull.box.max().y(), hull.box.max().z()}}},
           {"box_source", hull.box_source},
           {"resolution", {hull.resolution.x(), hull.resolution.y(), hull.resolution.z()}},
           {"voxel_size", {vs[0], vs[1], vs[2]}},
@@ -86,8 +86,9 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.carve_s = since(t0);
   s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
   if (s.kept_voxels == 0) {
-    throw InputError(dataset.folder + ": the silhouettes carve everything away (no common object in the views; "
-                                      "check the masks and the cameras)");
+    throw InputError(dataset.folder +
+                     ": the silhouettes carve everything away (no common object in the views; "
+                     "check the masks and the cameras)");
   }
   Workspace ws(solid->transformPtr());
   ws.insert("solid", solid);

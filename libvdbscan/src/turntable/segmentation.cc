@@ -1,10 +1,9 @@
 #include "vdbscan/turntable/segmentation.h"
 
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
@@ -58,7 +57,8 @@ cv::Mat largestComponent(const cv::Mat& mask) {
 
 void SegmentOptions::validate() const {
   auto fail = [](const std::string& m) { throw InputError("segment: " + m); };
-  if (!(threshold >= 0 && threshold < 1)) fail("threshold must be in [0, 1), got " + std::to_string(threshold));
+  if (!(threshold >= 0 && threshold < 1))
+    fail("threshold must be in [0, 1), got " + std::to_string(threshold));
   if (dilate_px < 0 || erode_px < 0 || dilate_px > 500 || erode_px > 500) {
     fail("dilate/erode radii must be in [0, 500] px, got " + std::to_string(dilate_px) + " / " +
          std::to_string(erode_px));
@@ -74,7 +74,8 @@ void SegmentOptions::validate() const {
     if (c < 0 || c > 255) fail("key colour channels must be in 0..255, got " + std::to_string(c));
   }
   if (!(key_distance > 0)) fail("key distance must be > 0, got " + std::to_string(key_distance));
-  if (method == SegmentMethod::Background && background.empty()) fail("the background method needs a background plate");
+  if (method == SegmentMethod::Background && background.empty())
+    fail("the background method needs a background plate");
 }
 
 std::string SegmentSummary::briefReport() const {
@@ -132,7 +133,8 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
       cv::Sobel(g, gy, CV_32F, 0, 1, 3);
       cv::magnitude(gx, gy, mag);
       cv::Mat edges = mag > options.edge_threshold * 8.0;  // 3x3 Sobel weighs a unit step by 8
-      if (options.edge_close_px > 0) cv::morphologyEx(edges, edges, cv::MORPH_CLOSE, disc(options.edge_close_px));
+      if (options.edge_close_px > 0)
+        cv::morphologyEx(edges, edges, cv::MORPH_CLOSE, disc(options.edge_close_px));
       raw = fillEnclosed(edges);
       // A 3x3 Sobel responds one pixel on both sides of a step: take back the outer pixel.
       cv::erode(raw, raw, disc(1));
@@ -142,9 +144,10 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
     case SegmentMethod::Background: {
       const cv::Mat& bg = options.background;
       if (bg.size() != image.size() || bg.type() != image.type()) {
-        throw InputError("segment: the background plate is " + std::to_string(bg.cols) + "x" + std::to_string(bg.rows) +
-                         " of type " + std::to_string(bg.type()) + ", the image " + std::to_string(image.cols) + "x" +
-                         std::to_string(image.rows) + " of type " + std::to_string(image.type()));
+        throw InputError("segment: the background plate is " + std::to_string(bg.cols) + "x" +
+                         std::to_string(bg.rows) + " of type " + std::to_string(bg.type()) + ", the image " +
+                         std::to_string(image.cols) + "x" + std::to_string(image.rows) + " of type " +
+                         std::to_string(image.type()));
       }
       cv::Mat diff;
       cv::absdiff(image, bg, diff);

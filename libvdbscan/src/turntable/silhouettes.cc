@@ -5,7 +5,8 @@
 
 namespace vdbscan {
 
-SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options, Progress* progress) {
+SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options,
+                                 Progress* progress) {
   options.validate();
   SilhouetteInputs in;
   if (options.good_views_only) {

@@ -7,14 +7,12 @@
 // pixel, as OpenCV).
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
@@ -81,18 +79,19 @@ struct DetectionOptions {
 
 /// The outcome of detecting a board in one image.
 struct BoardDetection {
-  std::string name;      ///< base name of the image without extension ("left01")
-  std::string path;      ///< file it came from ("" when detected from memory)
-  cv::Size image_size;   ///< pixels
+  std::string name;     ///< base name of the image without extension ("left01")
+  std::string path;     ///< file it came from ("" when detected from memory)
+  cv::Size image_size;  ///< pixels
   bool found = false;
   /// Corners in pixels, BoardSpec order; empty when not found.
   std::vector<Eigen::Vector2d> corners;
-  std::string failure;   ///< why not found (for the report); "" when found
+  std::string failure;  ///< why not found (for the report); "" when found
 };
 
 /// Detects `board` in an 8-bit grey or colour image. The whole board should be in the image:
 /// OpenCV 4.6's classic detector can take minutes on a board cut by the image border.
-BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const DetectionOptions& options = {});
+BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board,
+                           const DetectionOptions& options = {});
 
 /// Reads every image (grey) and detects the board in each, in parallel over images
 /// (options.parallelism); the result is in input order and does not depend on the thread

@@ -8,12 +8,11 @@
 // turns with the object.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "vdbscan/calib/board.h"
 #include "vdbscan/calib/turntable.h"
@@ -35,9 +34,10 @@ enum class CalibrationMode {
 template <>
 struct EnumNames<CalibrationMode> {
   static constexpr const char* what = "calibration mode";
-  static constexpr std::pair<CalibrationMode, const char*> table[] = {{CalibrationMode::Full, "full"},
-                                                                      {CalibrationMode::IntrinsicsOnly, "intrinsics"},
-                                                                      {CalibrationMode::ExtrinsicsOnly, "extrinsics"}};
+  static constexpr std::pair<CalibrationMode, const char*> table[] = {
+      {CalibrationMode::Full, "full"},
+      {CalibrationMode::IntrinsicsOnly, "intrinsics"},
+      {CalibrationMode::ExtrinsicsOnly, "extrinsics"}};
 };
 
 struct CalibrationOptions {

@@ -5,11 +5,10 @@
 // units, mm): a point X_left = cam_from_board_left X is X_right = right_from_left X_left.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "vdbscan/calib/zhang.h"
 #include "vdbscan/core/termination.h"
@@ -34,9 +33,9 @@ struct StereoResult {
   Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
   /// Standard deviations of right_from_left: rotation vector (rad), translation (board units).
   Vector6d right_from_left_sigma = Vector6d::Zero();
-  double baseline = 0;      ///< |translation|, board units
-  double rms_px = 0;        ///< joint RMS over both cameras' corners of the pairs
-  int pairs = 0;            ///< pairs with the board found in both images
+  double baseline = 0;  ///< |translation|, board units
+  double rms_px = 0;    ///< joint RMS over both cameras' corners of the pairs
+  int pairs = 0;        ///< pairs with the board found in both images
   /// "left/right" names of the pairs left out: a board missing in either image, or (with
   /// intrinsics.exclude_outliers) either view an outlier of its camera's own fit.
   std::vector<std::string> skipped_pairs;
@@ -61,8 +60,9 @@ struct StereoResult {
 /// both images — and takes the covariance there (sigma^2 = SSR / (2N - P)), so the relative
 /// pose's uncertainty includes that of the intrinsics. `left[i]` and `right[i]` are a pair.
 /// InputError when the lists differ in length or fewer than 3 pairs show the board in both.
-StereoResult calibrateStereo(const std::vector<BoardDetection>& left, const std::vector<BoardDetection>& right,
-                             const BoardSpec& board, const StereoOptions& options = {}, Progress* progress = nullptr);
+StereoResult calibrateStereo(const std::vector<BoardDetection>& left,
+                             const std::vector<BoardDetection>& right, const BoardSpec& board,
+                             const StereoOptions& options = {}, Progress* progress = nullptr);
 
 /// The essential matrix E = [t]x R and the fundamental matrix F = K_r^-T E K_l^-1 (scaled so
 /// that F(2,2) = 1, as cv::stereoCalibrate) of right_from_left = [R | t]: corresponding

@@ -8,10 +8,9 @@
 // with A(theta) the rotation by theta about the axis (a line in the camera frame).
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <vector>
 
 #include "vdbscan/calib/board.h"
 
@@ -48,7 +47,8 @@ struct TurntableFit {
 /// Fits the axis, the angles and the reference pose to a sequence of board poses (in table
 /// order). InputError with fewer than options.min_positions poses or when the poses are not
 /// rotations about a common axis (all identical).
-TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& cam_from_board, const TurntableFitOptions& options = {});
+TurntableFit fitTurntable(const std::vector<Eigen::Isometry3d>& cam_from_board,
+                          const TurntableFitOptions& options = {});
 
 /// Resolves the 180-degree corner-order ambiguity along a sequence: each pose after the first
 /// is replaced by pose * board.flip() when that is closer in rotation to the (resolved)

@@ -12,14 +12,12 @@
 // with ceres::Covariance. OpenCV 4.6's own stdDeviations are not used (opencv issue 19803).
 #pragma once
 
-#include <array>
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
+#include <array>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "vdbscan/calib/board.h"
 #include "vdbscan/core/progress.h"
@@ -97,8 +95,8 @@ struct IntrinsicsResult {
   double residual_sigma_x = 0, residual_sigma_y = 0;
   /// sqrt(SSR / (2 N - P)): the noise level the standard deviations are scaled by, pixels.
   double sigma0_px = 0;
-  int corners = 0;           ///< N, corners in the final fit
-  int free_parameters = 0;   ///< P
+  int corners = 0;          ///< N, corners in the final fit
+  int free_parameters = 0;  ///< P
   int used_views = 0;
   std::vector<std::string> failed_views;   ///< names of views without a detected board
   std::vector<std::string> outlier_views;  ///< names flagged by the outlier rule
@@ -129,7 +127,8 @@ IntrinsicsResult calibrateIntrinsics(const std::vector<BoardDetection>& detectio
 /// Extrinsics only: the pose of each detected board under known intrinsics (cv::solvePnP,
 /// then a Ceres refinement), with per-view RMS and pose standard deviations (sigma^2 from that
 /// view's residuals, 2 n - 6 degrees of freedom). Views without a board keep detected = false.
-std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection>& detections, const BoardSpec& board,
-                                                const Camera& intrinsics, bool covariance = true);
+std::vector<ViewCalibration> estimateBoardPoses(const std::vector<BoardDetection>& detections,
+                                                const BoardSpec& board, const Camera& intrinsics,
+                                                bool covariance = true);
 
 }  // namespace vdbscan

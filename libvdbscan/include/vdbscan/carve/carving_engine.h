@@ -9,10 +9,10 @@
 // the view that carved last is asked first. Cost grows with the surface, not the volume.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -74,21 +74,21 @@ struct CarveOptions {
 
 struct CarveSummary {
   struct Level {
-    int block = 0;             ///< block edge in voxels (1 = single voxels)
-    std::uint64_t visited = 0; ///< blocks (or voxels) classified at this level
-    std::uint64_t empty = 0;   ///< dropped
-    std::uint64_t full = 0;    ///< kept whole
-    std::uint64_t split = 0;   ///< descended (at voxel level: kept as undecided)
+    int block = 0;              ///< block edge in voxels (1 = single voxels)
+    std::uint64_t visited = 0;  ///< blocks (or voxels) classified at this level
+    std::uint64_t empty = 0;    ///< dropped
+    std::uint64_t full = 0;     ///< kept whole
+    std::uint64_t split = 0;    ///< descended (at voxel level: kept as undecided)
   };
-  std::vector<Level> levels;          ///< coarse to fine; the last one is single voxels
-  std::uint64_t box_view_tests = 0;   ///< classifyBox calls
-  std::uint64_t voxel_view_tests = 0; ///< classifyVoxel calls
-  std::uint64_t voxels_tested = 0;    ///< voxels decided one by one
-  std::uint64_t outside_seed = 0;     ///< blocks (and voxels) dropped because the seed has none there
-  std::uint64_t kept_voxels = 0;      ///< active voxels of the result (tiles counted in full)
-  std::uint64_t volume_voxels = 0;    ///< voxels of the working volume
-  int views = 0;                      ///< views of all evidences together
-  int tasks = 0;                      ///< parallel tasks
+  std::vector<Level> levels;           ///< coarse to fine; the last one is single voxels
+  std::uint64_t box_view_tests = 0;    ///< classifyBox calls
+  std::uint64_t voxel_view_tests = 0;  ///< classifyVoxel calls
+  std::uint64_t voxels_tested = 0;     ///< voxels decided one by one
+  std::uint64_t outside_seed = 0;      ///< blocks (and voxels) dropped because the seed has none there
+  std::uint64_t kept_voxels = 0;       ///< active voxels of the result (tiles counted in full)
+  std::uint64_t volume_voxels = 0;     ///< voxels of the working volume
+  int views = 0;                       ///< views of all evidences together
+  int tasks = 0;                       ///< parallel tasks
   double bind_s = 0, carve_s = 0, merge_s = 0;  ///< wall time per stage, seconds
 
   /// One line: kept voxels, tests, time.

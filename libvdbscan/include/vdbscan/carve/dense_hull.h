@@ -5,9 +5,9 @@
 #pragma once
 
 #include <openvdb/openvdb.h>
-#include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "vdbscan/core/parallel.h"
@@ -25,16 +25,17 @@ struct DenseHullOptions {
 };
 
 struct DenseHullResult {
-  openvdb::Coord resolution;          ///< N per axis (openvdb::Coord for convenience)
+  openvdb::Coord resolution;  ///< N per axis (openvdb::Coord for convenience)
   /// 1 = kept, index i + N_x (j + N_y k).
   std::vector<std::uint8_t> occupancy;
-  std::uint64_t kept = 0;             ///< kept voxels
-  std::uint64_t projections = 0;      ///< voxel-view projections computed
-  double seconds = 0;                 ///< wall time of the voxel loop
+  std::uint64_t kept = 0;         ///< kept voxels
+  std::uint64_t projections = 0;  ///< voxel-view projections computed
+  double seconds = 0;             ///< wall time of the voxel loop
 
   bool at(int i, int j, int k) const {
-    return occupancy[static_cast<std::size_t>(i) +
-                     static_cast<std::size_t>(resolution[0]) * (j + static_cast<std::size_t>(resolution[1]) * k)] != 0;
+    return occupancy[static_cast<std::size_t>(i) + static_cast<std::size_t>(resolution[0]) *
+                                                       (j + static_cast<std::size_t>(resolution[1]) * k)] !=
+           0;
   }
 };
 

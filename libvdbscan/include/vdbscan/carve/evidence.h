@@ -93,11 +93,9 @@ class Evidence {
   virtual std::unique_ptr<EvidenceState> makeState() const { return nullptr; }
 
   /// Classifies the voxels of `box` (inclusive index-space bounds) for one view.
-  virtual Classification classifyBox(int view, const openvdb::CoordBBox& box,
-                                     EvidenceState* state) const = 0;
+  virtual Classification classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState* state) const = 0;
   /// Classifies one voxel for one view: Empty carves it; Full or Split keep it.
-  virtual Classification classifyVoxel(int view, const openvdb::Coord& ijk,
-                                       EvidenceState* state) const = 0;
+  virtual Classification classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const = 0;
 };
 
 }  // namespace vdbscan

@@ -23,10 +23,9 @@
 // keeps exactly the voxels the per-voxel rule keeps, with or without distortion (tested).
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <array>
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -47,7 +46,8 @@ class SilhouetteEvidence : public Evidence {
   /// The same with raw 3x4 projection matrices P = K [R | t] (world -> homogeneous pixels, no
   /// distortion), used as given: the exactness test follows the published rule on the numbers
   /// of the calibration file. Images are the masks' size.
-  static SilhouetteEvidence fromProjectionMatrices(std::vector<cv::Mat> masks, const std::vector<Matrix34d>& P,
+  static SilhouetteEvidence fromProjectionMatrices(std::vector<cv::Mat> masks,
+                                                   const std::vector<Matrix34d>& P,
                                                    std::vector<std::string> names = {});
 
   std::string name() const override { return "silhouettes"; }
@@ -72,7 +72,7 @@ class SilhouetteEvidence : public Evidence {
     std::vector<std::uint32_t> sat;  ///< (width + 1) x (height + 1) summed-area table
     double background_fraction = 0;
     bool distorted = false;
-    Matrix34d P = Matrix34d::Zero();             ///< world -> homogeneous pixel (pinhole)
+    Matrix34d P = Matrix34d::Zero();               ///< world -> homogeneous pixel (pinhole)
     Matrix34d cam_from_world = Matrix34d::Zero();  ///< [R | t], for the distorted path
     /// The lens model's coefficients (geometry/lens.h) for the distorted path: k1 k2 p1 p2 k3,
     /// and fx fy cx cy skew.

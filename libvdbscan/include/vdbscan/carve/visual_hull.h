@@ -7,7 +7,6 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
@@ -48,13 +47,13 @@ struct VisualHullOptions {
 
 struct VisualHullSummary {
   CarveSummary carve;
-  Eigen::AlignedBox3d box;       ///< working box used, world units
-  std::string box_source;        ///< "given" or "cameras"
-  openvdb::Vec3d voxel_size;     ///< world units per axis
-  openvdb::Coord resolution;     ///< voxels per axis
+  Eigen::AlignedBox3d box;    ///< working box used, world units
+  std::string box_source;     ///< "given" or "cameras"
+  openvdb::Vec3d voxel_size;  ///< world units per axis
+  openvdb::Coord resolution;  ///< voxels per axis
   int views = 0;
-  double volume = 0;             ///< kept voxels x voxel volume, world units^3
-  double seconds = 0;            ///< wall time including the working-box search
+  double volume = 0;   ///< kept voxels x voxel volume, world units^3
+  double seconds = 0;  ///< wall time including the working-box search
 
   /// "hull of 15 views: 533882 voxels kept of 2097152 (128x128x128, voxel 0.0005), 0.02 s".
   std::string briefReport() const;

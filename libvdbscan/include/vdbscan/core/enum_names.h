@@ -58,8 +58,8 @@ template <typename E>
 E parseEnum(const std::string& text) {
   for (const auto& entry : EnumNames<E>::table)
     if (text == entry.second) return entry.first;
-  throw InputError(std::string("unknown ") + EnumNames<E>::what + " '" + text + "' (one of: " +
-                   enumNameList<E>() + ")");
+  throw InputError(std::string("unknown ") + EnumNames<E>::what + " '" + text +
+                   "' (one of: " + enumNameList<E>() + ")");
 }
 
 }  // namespace vdbscan

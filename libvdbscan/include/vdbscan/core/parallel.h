@@ -68,8 +68,7 @@ void parallelForChunks(std::int64_t begin, std::int64_t end, std::int64_t chunk,
     const std::int64_t hi = std::min(end, lo + chunk);
     body(lo, hi);
     const std::int64_t d = done.fetch_add(hi - lo) + (hi - lo);
-    if (lp.progress &&
-        !lp.progress->update(lp.from + (lp.to - lp.from) * double(d) / double(end - begin))) {
+    if (lp.progress && !lp.progress->update(lp.from + (lp.to - lp.from) * double(d) / double(end - begin))) {
       stop.store(true);
     }
   };
@@ -89,8 +88,8 @@ void parallelForChunks(std::int64_t begin, std::int64_t end, std::int64_t chunk,
 
 /// Calls `body(i)` for every i in [begin, end); chunks of `chunk` items (see parallelForChunks).
 template <typename Body>
-void parallelFor(std::int64_t begin, std::int64_t end, const Parallelism& parallelism,
-                 const LoopProgress& lp, Body&& body, std::int64_t chunk = 1) {
+void parallelFor(std::int64_t begin, std::int64_t end, const Parallelism& parallelism, const LoopProgress& lp,
+                 Body&& body, std::int64_t chunk = 1) {
   parallelForChunks(begin, end, chunk, parallelism, lp, [&](std::int64_t lo, std::int64_t hi) {
     for (std::int64_t i = lo; i < hi; ++i) body(i);
   });

@@ -33,9 +33,7 @@ class Progress {
 
   // OpenVDB interrupter concept.
   void start(const char* name = nullptr) { begin(name ? name : ""); }
-  bool wasInterrupted(int percent = -1) {
-    return !update(percent < 0 ? -1.0 : percent / 100.0);
-  }
+  bool wasInterrupted(int percent = -1) { return !update(percent < 0 ? -1.0 : percent / 100.0); }
 
  private:
   std::atomic<bool> cancel_{false};

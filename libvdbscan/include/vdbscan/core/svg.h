@@ -28,8 +28,8 @@ struct HistogramChart {
   std::string fill = "#9ab";
   /// Counts on a log scale, log10(count + 1) (CT histograms are dominated by air).
   bool log_counts = false;
-  int width = 800;   ///< pixels
-  int height = 400;  ///< pixels
+  int width = 800;      ///< pixels
+  int height = 400;     ///< pixels
   std::string title;    ///< above the plot ("" = none)
   std::string x_label;  ///< under the value axis
   std::string y_label;  ///< along the count axis

@@ -38,8 +38,7 @@ class Workspace {
 
   /// Creates (or replaces) a grid of type GridT named `name` with the workspace transform.
   template <typename GridT>
-  typename GridT::Ptr create(const std::string& name,
-                             const typename GridT::ValueType& background = {}) {
+  typename GridT::Ptr create(const std::string& name, const typename GridT::ValueType& background = {}) {
     auto grid = GridT::create(background);
     grid->setTransform(transform_);
     insert(name, grid);

@@ -7,9 +7,9 @@
 // volume is closed against the background, so the surface is always closed.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 
@@ -63,9 +63,9 @@ struct CtSurfaceOptions {
 
 struct CtSurfaceSummary {
   Histogram histogram;
-  ThresholdReport thresholds;   ///< every method's value and the one used
+  ThresholdReport thresholds;  ///< every method's value and the one used
   CtMesher mesher_used = CtMesher::DualMarchingCubes;
-  MesherSummary mesher;            ///< dual marching cubes run (the last one when vpm is refined)
+  MesherSummary mesher;                 ///< dual marching cubes run (the last one when vpm is refined)
   MarchingCubesSummary marching_cubes;  ///< classic marching cubes run, when that mesher is used
   MeshTopology topology;
   double enclosed_volume = 0.0;  ///< world units^3

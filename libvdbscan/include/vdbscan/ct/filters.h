@@ -16,9 +16,9 @@
 //   same grid, bit for bit.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -51,9 +51,9 @@ openvdb::FloatGrid::Ptr medianFilterSlices(const openvdb::FloatGrid& density,
 /// times the smallest step: a difference of kappa between in-plane neighbours 1 pixel apart is
 /// the edge scale. Each iteration: u += lambda * sum_faces g * (u_nb - u) * (h_min / h_axis)^2.
 struct DiffusionOptions {
-  int iterations = 10;     ///< 1..1000
-  double kappa = 50.0;     ///< edge scale, value units per smallest voxel step; > 0
-  double lambda = 0.15;    ///< step, (0, 1/6] (stability of the explicit scheme)
+  int iterations = 10;   ///< 1..1000
+  double kappa = 50.0;   ///< edge scale, value units per smallest voxel step; > 0
+  double lambda = 0.15;  ///< step, (0, 1/6] (stability of the explicit scheme)
   Parallelism parallelism;
   void validate() const;
 };
@@ -68,7 +68,8 @@ struct GaussianFilterOptions {
   Parallelism parallelism;
   void validate() const;
 };
-openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density, const GaussianFilterOptions& options = {},
+openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density,
+                                       const GaussianFilterOptions& options = {},
                                        Progress* progress = nullptr);
 
 /// In-plane under-sampling: sample (I, J, k) of the result is the mean of the factor x factor
@@ -81,7 +82,8 @@ struct DownsampleOptions {
   Parallelism parallelism;
   void validate() const;
 };
-openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, const DownsampleOptions& options = {},
+openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density,
+                                          const DownsampleOptions& options = {},
                                           Progress* progress = nullptr);
 
 /// Intensity under-sampling: values mapped onto 2^bits evenly spaced levels over [lo, hi]
@@ -89,13 +91,13 @@ openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, con
 /// meaning. Default range: the grid's active min .. max. 12 -> 8 bits: bits = 8 over the
 /// 12-bit range.
 struct QuantizeOptions {
-  int bits = 8;             ///< 1..24
+  int bits = 8;               ///< 1..24
   double lo = 0.0, hi = 0.0;  ///< value range; hi <= lo = the grid's min .. max
   Parallelism parallelism;
   void validate() const;
 };
-openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density, const QuantizeOptions& options = {},
-                                          Progress* progress = nullptr);
+openvdb::FloatGrid::Ptr quantizeIntensity(const openvdb::FloatGrid& density,
+                                          const QuantizeOptions& options = {}, Progress* progress = nullptr);
 
 /// The CT paper's preprocessing as one chain, in its order: in-plane downsampling, intensity
 /// quantisation, 2-D median, anisotropic diffusion, Gaussian. A step runs when it is set.

@@ -43,10 +43,10 @@ struct Histogram {
   double lo = 0.0;     ///< lower edge of bin 0, value units
   double width = 1.0;  ///< bin width, value units
   std::vector<std::uint64_t> counts;
-  std::uint64_t total = 0;     ///< active voxels counted
-  double min_value = 0.0;      ///< smallest active value
-  double max_value = 0.0;      ///< largest active value
-  double voxel_volume = 1.0;   ///< world units^3 per voxel (from the grid's transform)
+  std::uint64_t total = 0;    ///< active voxels counted
+  double min_value = 0.0;     ///< smallest active value
+  double max_value = 0.0;     ///< largest active value
+  double voxel_volume = 1.0;  ///< world units^3 per voxel (from the grid's transform)
 
   double hi() const { return lo + width * double(counts.size()); }
   double edge(std::size_t b) const { return lo + width * double(b); }

@@ -9,7 +9,6 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
 #include <array>
 #include <string>
 #include <vector>
@@ -49,8 +48,8 @@ class Camera {
   Camera() = default;
   /// `K` upper triangular with K(2,2) = 1 and fx, fy > 0 (pixels); `width`, `height` in pixels
   /// (> 0). Throws InputError otherwise.
-  Camera(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_from_world, int width,
-         int height, const Distortion& distortion = {});
+  Camera(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_from_world, int width, int height,
+         const Distortion& distortion = {});
 
   /// Decomposes P = s K [R | t] (RQ decomposition): K with positive focal lengths and
   /// K(2,2) = 1, R a proper rotation. Throws InputError when P's left 3x3 block is singular.

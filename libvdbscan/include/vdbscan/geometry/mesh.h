@@ -5,7 +5,6 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
 #include <array>
 #include <cstdint>
 #include <string>
@@ -16,13 +15,13 @@ namespace vdbscan {
 using Color = std::array<std::uint8_t, 3>;  ///< RGB, 0..255
 
 struct Mesh {
-  std::vector<Eigen::Vector3d> vertices;     ///< world units
-  std::vector<Eigen::Vector3f> normals;      ///< empty, or one unit normal per vertex
-  std::vector<Color> colors;                 ///< empty, or one per vertex
-  std::vector<Eigen::Vector3i> triangles;    ///< vertex indices
-  std::vector<Eigen::Vector4i> quads;        ///< vertex indices, planar-ish, in order around
-  std::vector<std::int32_t> triangle_labels; ///< empty, or one per triangle
-  std::vector<std::int32_t> quad_labels;     ///< empty, or one per quad
+  std::vector<Eigen::Vector3d> vertices;      ///< world units
+  std::vector<Eigen::Vector3f> normals;       ///< empty, or one unit normal per vertex
+  std::vector<Color> colors;                  ///< empty, or one per vertex
+  std::vector<Eigen::Vector3i> triangles;     ///< vertex indices
+  std::vector<Eigen::Vector4i> quads;         ///< vertex indices, planar-ish, in order around
+  std::vector<std::int32_t> triangle_labels;  ///< empty, or one per triangle
+  std::vector<std::int32_t> quad_labels;      ///< empty, or one per quad
 
   std::size_t faceCount() const { return triangles.size() + quads.size(); }
   bool empty() const { return vertices.empty(); }

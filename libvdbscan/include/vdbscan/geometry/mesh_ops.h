@@ -8,7 +8,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -23,7 +22,8 @@ namespace vdbscan {
 std::vector<Eigen::Vector3i> triangleList(const Mesh& mesh);
 
 /// Unit normal of the triangle (a, b, c), (b - a) x (c - a) normalised; zero when degenerate.
-Eigen::Vector3d triangleUnitNormal(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+Eigen::Vector3d triangleUnitNormal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                   const Eigen::Vector3d& c);
 
 /// Who touches whom in a triangle list: its undirected edges with the triangles on each, the
 /// edges of each triangle and the triangles around each vertex, all in compressed rows built
@@ -50,7 +50,9 @@ struct MeshAdjacency {
 
   std::size_t edgeCount() const { return edges.size(); }
   std::size_t facesOnEdge(std::size_t e) const { return edge_face_begin[e + 1] - edge_face_begin[e]; }
-  std::size_t facesAroundVertex(std::size_t v) const { return vertex_face_begin[v + 1] - vertex_face_begin[v]; }
+  std::size_t facesAroundVertex(std::size_t v) const {
+    return vertex_face_begin[v + 1] - vertex_face_begin[v];
+  }
 };
 
 /// The adjacency of the mesh's triangle list (quads split). Throws InputError when the mesh is
@@ -89,6 +91,7 @@ Mesh refineMesh(const Mesh& mesh, double max_edge);
 /// (independent samples of a surface for tests and benchmarks). Appends to `points` (and
 /// `normals` when given). Throws InputError for an invalid mesh or one of zero area.
 void samplePointsOnSurface(const Mesh& mesh, std::size_t count, std::uint32_t seed,
-                           std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals = nullptr);
+                           std::vector<Eigen::Vector3d>* points,
+                           std::vector<Eigen::Vector3d>* normals = nullptr);
 
 }  // namespace vdbscan

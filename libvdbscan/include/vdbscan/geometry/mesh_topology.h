@@ -6,9 +6,8 @@
 // (degenerate) are counted in `degenerate_faces` and otherwise left out of every count.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "vdbscan/geometry/mesh.h"
@@ -17,21 +16,21 @@ namespace vdbscan {
 
 /// What analyzeTopology() found.
 struct MeshTopology {
-  std::size_t vertex_count = 0;  ///< vertices used by at least one (non-degenerate) face
-  std::size_t edge_count = 0;    ///< distinct undirected edges
-  std::size_t face_count = 0;    ///< non-degenerate triangles + quads
-  std::size_t degenerate_faces = 0;      ///< faces with a repeated vertex index (ignored)
-  std::size_t boundary_edges = 0;        ///< edges with exactly one face
-  std::size_t nonmanifold_edges = 0;     ///< edges with more than two faces
+  std::size_t vertex_count = 0;       ///< vertices used by at least one (non-degenerate) face
+  std::size_t edge_count = 0;         ///< distinct undirected edges
+  std::size_t face_count = 0;         ///< non-degenerate triangles + quads
+  std::size_t degenerate_faces = 0;   ///< faces with a repeated vertex index (ignored)
+  std::size_t boundary_edges = 0;     ///< edges with exactly one face
+  std::size_t nonmanifold_edges = 0;  ///< edges with more than two faces
   /// Vertices whose fan of faces is not one disc or one half-disc: a bow-tie (two fans meeting
   /// at one vertex), or a vertex on a non-manifold edge.
   std::size_t nonmanifold_vertices = 0;
   /// Edges with exactly two faces that traverse it in the same direction (one face flipped).
   std::size_t misoriented_edges = 0;
-  std::size_t components = 0;  ///< connected components (faces connected through vertices)
-  bool closed = false;    ///< at least one face and no boundary edge
-  bool manifold = false;  ///< no non-manifold edge and no non-manifold vertex
-  bool oriented = false;  ///< no misoriented edge
+  std::size_t components = 0;     ///< connected components (faces connected through vertices)
+  bool closed = false;            ///< at least one face and no boundary edge
+  bool manifold = false;          ///< no non-manifold edge and no non-manifold vertex
+  bool oriented = false;          ///< no misoriented edge
   long euler_characteristic = 0;  ///< V - E + F
   /// Sum of the genera of the components, components - euler_characteristic / 2; valid when
   /// closed, manifold and oriented, -1 otherwise.

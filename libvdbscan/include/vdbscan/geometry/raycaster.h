@@ -8,7 +8,6 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
 #include <limits>
 #include <memory>
 
@@ -19,9 +18,9 @@ namespace vdbscan {
 
 /// The closest intersection of a ray with the mesh.
 struct RayHit {
-  double t = 0;       ///< distance along the (unit) ray direction, world units
-  int triangle = -1;  ///< index into RayCaster::triangles() (quads come after the triangles,
-                      ///< two per quad, as Mesh::triangulate orders them)
+  double t = 0;         ///< distance along the (unit) ray direction, world units
+  int triangle = -1;    ///< index into RayCaster::triangles() (quads come after the triangles,
+                        ///< two per quad, as Mesh::triangulate orders them)
   double u = 0, v = 0;  ///< barycentrics: point = (1-u-v) v0 + u v1 + v v2
   Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< world frame
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();  ///< unit geometric normal, world frame,

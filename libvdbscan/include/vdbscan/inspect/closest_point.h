@@ -10,7 +10,6 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -71,7 +70,8 @@ class TriangleTree {
   /// Morton (Z-curve) order so that consecutive queries share tree nodes in cache. Reports to
   /// `progress` every 4096 points; throws Cancelled, and InputError for bad options.
   std::vector<ClosestHit> closestAll(const std::vector<Eigen::Vector3d>& points,
-                                     const ClosestPointOptions& options = {}, Progress* progress = nullptr) const;
+                                     const ClosestPointOptions& options = {},
+                                     Progress* progress = nullptr) const;
 
   /// Unit geometric normal of triangle `t` ((v1-v0) x (v2-v0)); zero for a degenerate one.
   Eigen::Vector3d triangleNormal(int t) const;

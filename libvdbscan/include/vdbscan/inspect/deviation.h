@@ -9,11 +9,10 @@
 // world units; angles in degrees.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
@@ -42,9 +41,9 @@ struct EnumNames<VertexClass> {
 /// edges (S = 180°), a box corner three (S = 270°), a flat vertex S = 0, a finely tessellated
 /// smooth surface a few degrees per edge.
 struct VertexClassOptions {
-  double planar_max_deg = 2.0;   ///< S <= this: planar
-  double edge_min_deg = 60.0;    ///< planar_max < S < this: curved; otherwise edge ...
-  double corner_min_deg = 230.0; ///< ... unless S >= this: corner
+  double planar_max_deg = 2.0;    ///< S <= this: planar
+  double edge_min_deg = 60.0;     ///< planar_max < S < this: curved; otherwise edge ...
+  double corner_min_deg = 230.0;  ///< ... unless S >= this: corner
   /// Throws InputError naming the bad field (each must be positive and they must increase).
   void validate() const;
 };
@@ -59,8 +58,8 @@ std::vector<VertexClass> classifyVertices(const Mesh& mesh, const VertexClassOpt
 /// extreme signed values.
 struct DeviationStats {
   std::size_t count = 0;
-  double median = 0;        ///< 50 % of |d|
-  double p80 = 0;           ///< 80 % of |d|
+  double median = 0;  ///< 50 % of |d|
+  double p80 = 0;     ///< 80 % of |d|
   double max_abs = 0;
   double max_positive = 0;  ///< largest d (0 when none is positive)
   double max_negative = 0;  ///< smallest d (0 when none is negative)
@@ -85,10 +84,10 @@ struct DeviationOptions {
 /// The per-vertex deviations: the product of measureDeviation.
 struct DeviationResult {
   Mesh cad;  ///< the CAD as measured (refined when sample_spacing > 0), triangles, normals set
-  std::vector<double> signed_distance;  ///< per cad vertex; NaN where missing or unused
+  std::vector<double> signed_distance;         ///< per cad vertex; NaN where missing or unused
   std::vector<Eigen::Vector3d> closest_point;  ///< per cad vertex, on the reconstruction
-  std::vector<VertexClass> classes;     ///< per cad vertex
-  std::vector<double> dihedral_sum_deg; ///< per cad vertex
+  std::vector<VertexClass> classes;            ///< per cad vertex
+  std::vector<double> dihedral_sum_deg;        ///< per cad vertex
 };
 
 /// The statistics of a measurement: the figures of the paper's tables.
@@ -97,7 +96,7 @@ struct DeviationSummary {
   std::size_t missing = 0;       ///< used vertices with no reconstruction within max_distance
   DeviationStats overall;
   std::array<DeviationStats, kVertexClassCount> per_class;  ///< indexed by VertexClass
-  VertexClassOptions class_options;  ///< the thresholds the classes came from
+  VertexClassOptions class_options;                         ///< the thresholds the classes came from
   double seconds_tree = 0;     ///< building the reconstruction's closest-point tree
   double seconds_queries = 0;  ///< the closest-point queries
   double seconds = 0;          ///< the whole measurement
@@ -112,8 +111,9 @@ struct DeviationSummary {
 /// Signed distances from every (used) CAD vertex to the reconstruction and the classes, with
 /// their statistics in `summary`. Throws InputError for an invalid mesh, a reconstruction
 /// without faces or bad options; Cancelled via `progress`.
-DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, const DeviationOptions& options = {},
-                                 DeviationSummary* summary = nullptr, Progress* progress = nullptr);
+DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad,
+                                 const DeviationOptions& options = {}, DeviationSummary* summary = nullptr,
+                                 Progress* progress = nullptr);
 
 /// Diverging colour of a signed deviation: blue (-range) through green (0) to red (+range),
 /// clamped beyond; grey for NaN.

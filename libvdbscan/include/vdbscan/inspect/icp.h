@@ -22,10 +22,8 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-
-#include <nlohmann/json.hpp>
-
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
@@ -55,9 +53,8 @@ struct EnumNames<IcpMetric> {
 template <>
 struct EnumNames<IcpRejection> {
   static constexpr const char* what = "ICP rejection";
-  static constexpr std::pair<IcpRejection, const char*> table[] = {{IcpRejection::LeastMedian, "lmeds"},
-                                                                   {IcpRejection::Trimmed, "trimmed"},
-                                                                   {IcpRejection::None, "none"}};
+  static constexpr std::pair<IcpRejection, const char*> table[] = {
+      {IcpRejection::LeastMedian, "lmeds"}, {IcpRejection::Trimmed, "trimmed"}, {IcpRejection::None, "none"}};
 };
 template <>
 struct EnumNames<CoarseAlignment> {
@@ -76,8 +73,7 @@ class IcpTarget {
   static IcpTarget fromMesh(const Mesh& mesh);
   /// `normals` empty (point-to-point only) or one unit normal per point. Throws InputError for
   /// no points or a normal count that does not match.
-  static IcpTarget fromPoints(std::vector<Eigen::Vector3d> points,
-                              std::vector<Eigen::Vector3d> normals = {});
+  static IcpTarget fromPoints(std::vector<Eigen::Vector3d> points, std::vector<Eigen::Vector3d> normals = {});
   ~IcpTarget();
   IcpTarget(IcpTarget&&) noexcept;
   IcpTarget& operator=(IcpTarget&&) noexcept;
@@ -87,8 +83,8 @@ class IcpTarget {
   /// answer for a nearby query, or -1; its distance bounds the search, which makes the
   /// iterations after the first much cheaper. The answer is the nearest either way (of equally
   /// near ones, possibly another). Receives the index of the answer.
-  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal,
-               double* distance2, int* hint = nullptr) const;
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal, double* distance2,
+               int* hint = nullptr) const;
   bool hasNormals() const;
   /// Area-weighted (mesh) or point (cloud) centroid and covariance of the target surface.
   void moments(Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) const;
@@ -136,12 +132,12 @@ struct IcpSummary {
   Termination termination = Termination::IterationLimit;
   std::string message;  ///< why it stopped, with the last step's size
   Eigen::Affine3d target_from_source = Eigen::Affine3d::Identity();
-  double scale = 1.0;        ///< uniform scale inside target_from_source (1 without estimate_scale)
-  int iterations = 0;        ///< steps of the final run (coarse candidates not counted)
+  double scale = 1.0;             ///< uniform scale inside target_from_source (1 without estimate_scale)
+  int iterations = 0;             ///< steps of the final run (coarse candidates not counted)
   std::size_t source_points = 0;  ///< points registered (after max_points)
   std::size_t inliers = 0;        ///< pairs kept by the last rejection
   double rejection_distance = 0;  ///< the last rejection's distance limit (inf for None)
-  double initial_rms = 0;  ///< RMS point-to-point distance of the kept pairs at the start
+  double initial_rms = 0;         ///< RMS point-to-point distance of the kept pairs at the start
   /// At the result: RMS of the metric's residual (distance to the tangent plane for
   /// point-to-plane) and of the point-to-point distance, over the kept pairs.
   double final_rms = 0;
@@ -160,10 +156,10 @@ struct IcpSummary {
 /// Registers `source_points` (source frame) to `target`: coarse pre-alignment (Moments: for
 /// each of the 4 proper rotations mapping the source's principal axes to the target's, a short
 /// run of at most 8 iterations on at most 2000 points at the moments' scale; the one with the
-/// lowest mean squared distance over its closest 80 % of pairs wins), then ICP until converged or max_iterations. Returns
-/// target_from_source. Throws InputError for invalid options, fewer than 6 source points,
-/// point-to-plane against a target without normals, or when a step keeps too few pairs to fix
-/// a transform (the message says how many); Cancelled via `progress`.
+/// lowest mean squared distance over its closest 80 % of pairs wins), then ICP until converged or
+/// max_iterations. Returns target_from_source. Throws InputError for invalid options, fewer than 6 source
+/// points, point-to-plane against a target without normals, or when a step keeps too few pairs to fix a
+/// transform (the message says how many); Cancelled via `progress`.
 Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, const IcpTarget& target,
                          const IcpOptions& options = {}, IcpSummary* summary = nullptr,
                          Progress* progress = nullptr);

@@ -9,7 +9,6 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
@@ -66,14 +65,15 @@ struct InspectionSummary {
 /// The product of an inspection, in the CAD frame.
 struct InspectionResult {
   Eigen::Affine3d cad_from_reconstruction = Eigen::Affine3d::Identity();  ///< identity when not registered
-  DeviationResult deviation;  ///< the per-vertex deviations
-  Mesh reconstruction;        ///< inspectCtVolume only: the CT surface, in the volume's frame
+  DeviationResult deviation;                                              ///< the per-vertex deviations
+  Mesh reconstruction;  ///< inspectCtVolume only: the CT surface, in the volume's frame
 };
 
 /// Registers `reconstruction` to `cad` and measures the deviations. Throws InputError for
 /// invalid meshes or options (and whatever alignIcp / measureDeviation throw); Cancelled.
-InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options = {},
-                             InspectionSummary* summary = nullptr, Progress* progress = nullptr);
+InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad,
+                             const InspectionOptions& options = {}, InspectionSummary* summary = nullptr,
+                             Progress* progress = nullptr);
 
 /// The paper's whole chain on a CT volume: extractCtSurface (ct/ct_surface.h) with
 /// `options.ct`, then inspectMesh; `summary->ct` receives the surface's summary.

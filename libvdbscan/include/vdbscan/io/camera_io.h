@@ -7,20 +7,19 @@
 // with the camera lines, singular or non-rotation matrix, missing JSON field).
 #pragma once
 
-#include "vdbscan/geometry/camera.h"
-
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <vector>
+
+#include "vdbscan/geometry/camera.h"
 
 namespace vdbscan {
 
 enum class CameraFileFormat {
-  MiddleburyPar,      ///< count line, then `name k11..k33 r11..r33 t1 t2 t3` per camera
-  ProjectionMatrices, ///< 12 numbers per camera (one line, or three lines of 4), image order
-  Json,               ///< the project's cameras.json (format "vdbscan-cameras", version 1)
+  MiddleburyPar,       ///< count line, then `name k11..k33 r11..r33 t1 t2 t3` per camera
+  ProjectionMatrices,  ///< 12 numbers per camera (one line, or three lines of 4), image order
+  Json,                ///< the project's cameras.json (format "vdbscan-cameras", version 1)
 };
 
 /// Version of the cameras.json schema written by writeCamerasJson().
@@ -56,12 +55,10 @@ CameraSet readCameras(const std::string& path, int width = 0, int height = 0);
 /// The cameras.json document for `cameras`; `units` names the world unit.
 nlohmann::json camerasToJson(const CameraSet& cameras, const std::string& units = "m");
 /// Parses a cameras.json document; `source` names it in error messages.
-CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source,
-                          std::string* units = nullptr);
+CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source, std::string* units = nullptr);
 
 /// Writes cameras.json atomically (full double precision, so a read gives the same numbers).
-void writeCamerasJson(const std::string& path, const CameraSet& cameras,
-                      const std::string& units = "m");
+void writeCamerasJson(const std::string& path, const CameraSet& cameras, const std::string& units = "m");
 
 /// Writes a Middlebury `_par.txt` atomically, 17 significant digits. The name column is the
 /// camera's name, with `image_extension` appended when the name has no extension (unnamed
@@ -97,7 +94,8 @@ struct View {
 /// positive size inside the camera's width x height.
 std::vector<View> readViews(const std::string& cameras_json, std::string* units = nullptr);
 /// The same from a parsed document; `source` names it in error messages.
-std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& source, std::string* units = nullptr);
+std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& source,
+                                std::string* units = nullptr);
 
 /// Writes views as cameras.json with their `image` and `region` fields (atomically).
 void writeViews(const std::string& path, const std::vector<View>& views, const std::string& units = "m");

@@ -13,11 +13,11 @@
 // named like the camera, else the image at its position.
 #pragma once
 
-#include "vdbscan/geometry/camera.h"
-#include "vdbscan/io/camera_io.h"
-
 #include <string>
 #include <vector>
+
+#include "vdbscan/geometry/camera.h"
+#include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
 

@@ -7,7 +7,6 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
-
 #include <string>
 #include <vector>
 

@@ -7,11 +7,10 @@
 // content is not what the format says.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "vdbscan/geometry/camera.h"
 
@@ -20,9 +19,9 @@ namespace vdbscan {
 /// The profile of one 2-D scan: beams (angle, range) in the scan plane (laser frame z = 0, angle
 /// from +x towards +y, point r (cos theta, sin theta, 0)); a range of 0 is no return.
 struct RangeProfile {
-  std::string name;             ///< for messages ("000_hokuyo")
-  std::vector<double> angles;   ///< radians, increasing
-  std::vector<double> ranges;   ///< same length; 0 = no return
+  std::string name;            ///< for messages ("000_hokuyo")
+  std::vector<double> angles;  ///< radians, increasing
+  std::vector<double> ranges;  ///< same length; 0 = no return
   int size() const { return static_cast<int>(ranges.size()); }
   /// r (cos theta, sin theta, 0) of beam i.
   Eigen::Vector3d point(int i) const;

@@ -8,14 +8,13 @@
 // InputError naming the file when its content is not what the format says.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
+#include <opencv2/core.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
-#include <opencv2/core.hpp>
 
 #include "vdbscan/geometry/camera.h"
 
@@ -43,7 +42,7 @@ struct OpenCvCalibration {
   double square_size = 0;                 ///< board units (mm)
   /// intrinsics_std_deviations: fx fy cx cy (px), k1 k2 p1 p2 k3.
   std::array<double, 9> intrinsics_sigma{};
-  double avg_reprojection_error = 0;  ///< px
+  double avg_reprojection_error = 0;              ///< px
   double residual_std_x = 0, residual_std_y = 0;  ///< px
   /// extrinsic_parameters: one row per view, rotation vector (rad) then translation (board
   /// units), OpenCV's layout; not written when empty.

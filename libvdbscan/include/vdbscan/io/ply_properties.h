@@ -53,7 +53,8 @@ struct PlyPropertiesOptions {
 /// invalid mesh, a property with a bad or repeated name, a value count other than the vertex
 /// count or a value its integer type cannot hold (each message names the property), IoError
 /// when the file cannot be written.
-void writePlyWithProperties(const std::string& path, const Mesh& mesh, const std::vector<PlyVertexProperty>& properties,
+void writePlyWithProperties(const std::string& path, const Mesh& mesh,
+                            const std::vector<PlyVertexProperty>& properties,
                             const PlyPropertiesOptions& options = {});
 
 }  // namespace vdbscan

@@ -30,9 +30,8 @@
 
 #include <openvdb/openvdb.h>
 
-#include <nlohmann/json.hpp>
-
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
@@ -50,8 +49,8 @@ template <>
 struct EnumNames<SampleType> {
   static constexpr const char* what = "sample type";
   static constexpr std::pair<SampleType, const char*> table[] = {
-      {SampleType::Int8, "int8"},   {SampleType::UInt8, "uint8"},     {SampleType::Int16, "int16"},
-      {SampleType::UInt16, "uint16"}, {SampleType::Int32, "int32"},   {SampleType::UInt32, "uint32"},
+      {SampleType::Int8, "int8"},       {SampleType::UInt8, "uint8"},    {SampleType::Int16, "int16"},
+      {SampleType::UInt16, "uint16"},   {SampleType::Int32, "int32"},    {SampleType::UInt32, "uint32"},
       {SampleType::Float32, "float32"}, {SampleType::Float64, "float64"}};
 };
 
@@ -62,7 +61,8 @@ enum class ByteOrder { Little, Big };
 template <>
 struct EnumNames<ByteOrder> {
   static constexpr const char* what = "byte order";
-  static constexpr std::pair<ByteOrder, const char*> table[] = {{ByteOrder::Little, "le"}, {ByteOrder::Big, "be"}};
+  static constexpr std::pair<ByteOrder, const char*> table[] = {{ByteOrder::Little, "le"},
+                                                                {ByteOrder::Big, "be"}};
 };
 
 /// Bytes per sample of `type`.
@@ -70,7 +70,7 @@ std::size_t sampleBytes(SampleType type);
 
 /// Layout of a headerless raw volume.
 struct RawLayout {
-  openvdb::Coord dims{0, 0, 0};          ///< samples along x (columns), y (rows), z (slices); > 0
+  openvdb::Coord dims{0, 0, 0};  ///< samples along x (columns), y (rows), z (slices); > 0
   SampleType type = SampleType::Int16;
   ByteOrder order = ByteOrder::Little;
   openvdb::Vec3d spacing{1.0, 1.0, 1.0};  ///< voxel size per axis, world units; > 0
@@ -95,7 +95,7 @@ enum class VolumeFormat {
   /// .nrrd / .nhdr -> Nrrd; raw dims given -> Raw; .png / .tif / .tiff, or a folder holding
   /// such images -> ImageStack; another folder -> Dicom.
   Auto,
-  Raw,    ///< headerless: one file, a folder of numbered slice files, or the first of them
+  Raw,  ///< headerless: one file, a folder of numbered slice files, or the first of them
   Nrrd,
   Dicom,  ///< a folder holding one DICOM series (other files in it are skipped)
   /// 8/16-bit greyscale images (OpenCV): a folder of .png / .tif / .tiff slices (numeric order
@@ -131,8 +131,8 @@ struct VolumeReadOptions {
 
 /// What readVolume() read.
 struct VolumeSummary {
-  std::string format;           ///< "raw", "raw stack", "nrrd", "dicom", "image stack"
-  std::string sample_type;      ///< as stored in the file(s), e.g. "int16"
+  std::string format;       ///< "raw", "raw stack", "nrrd", "dicom", "image stack"
+  std::string sample_type;  ///< as stored in the file(s), e.g. "int16"
   openvdb::Coord dims{0, 0, 0};
   openvdb::Vec3d spacing{0.0, 0.0, 0.0};  ///< world units per voxel along i, j, k
   openvdb::Vec3d origin{0.0, 0.0, 0.0};   ///< world position of sample (0,0,0)
@@ -141,8 +141,8 @@ struct VolumeSummary {
   double background = 0.0;                ///< the background value used
   double min_value = 0.0;                 ///< over every sample, after rescaling
   double max_value = 0.0;
-  std::size_t active_voxels = 0;          ///< samples above the background
-  double rescale_slope = 1.0;             ///< DICOM (1 for other formats)
+  std::size_t active_voxels = 0;  ///< samples above the background
+  double rescale_slope = 1.0;     ///< DICOM (1 for other formats)
   double rescale_intercept = 0.0;
   double seconds = 0.0;
 
@@ -167,8 +167,8 @@ openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOpti
 /// rounding and clamping for integer types) as a headerless raw file. For tests and for
 /// exchanging volumes with other tools. Throws InputError for a size mismatch, IoError when
 /// the file cannot be written.
-void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims,
-                    SampleType type, ByteOrder order);
+void writeRawVolume(const std::string& path, const float* values, const openvdb::Coord& dims, SampleType type,
+                    ByteOrder order);
 
 /// Writes samples (0,0,0) .. dims - 1 of `grid` (inactive samples as the grid's background) as
 /// a NRRD file with attached header: `type` (integers rounded and clamped), little-endian, raw

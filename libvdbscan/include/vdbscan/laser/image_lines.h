@@ -16,27 +16,26 @@
 // pixel), distorted as in the image; "normalised" = undistorted x/z, y/z in the camera frame.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <vector>
 
-#include "vdbscan/laser/laser_camera.h"
 #include "vdbscan/geometry/camera.h"
+#include "vdbscan/laser/laser_camera.h"
 
 namespace vdbscan {
 
 struct ImageLineOptions {
   double canny_low = 40, canny_high = 120;  ///< Canny hysteresis thresholds (grey levels)
-  int hough_votes = 60;             ///< fewest edge pixels on a Hough line
-  double hough_theta_deg = 0.5;     ///< Hough angle step
-  int max_candidates = 60;          ///< strongest Hough lines refined
-  double band_px = 3.0;             ///< half width of the search band across the line
-  double min_gradient = 10.0;       ///< grey levels per pixel at an edge point
-  double min_length_px = 30.0;      ///< shortest segment kept
-  double max_gap_px = 4.0;          ///< longest gap inside a segment
-  int passes = 3;                   ///< refinement passes
-  void validate() const;            ///< InputError naming the bad field
+  int hough_votes = 60;                     ///< fewest edge pixels on a Hough line
+  double hough_theta_deg = 0.5;             ///< Hough angle step
+  int max_candidates = 60;                  ///< strongest Hough lines refined
+  double band_px = 3.0;                     ///< half width of the search band across the line
+  double min_gradient = 10.0;               ///< grey levels per pixel at an edge point
+  double min_length_px = 30.0;              ///< shortest segment kept
+  double max_gap_px = 4.0;                  ///< longest gap inside a segment
+  int passes = 3;                           ///< refinement passes
+  void validate() const;                    ///< InputError naming the bad field
 };
 
 struct ImageLine {
@@ -55,13 +54,14 @@ struct ImageLine {
 /// Lines in an 8-bit grey (or colour, converted) image taken by `camera` (its intrinsics and
 /// distortion; the pose is not used). Ordered by number of edge points, most first;
 /// duplicates (the same line found twice) removed.
-std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& camera, const ImageLineOptions& options = {});
+std::vector<ImageLine> detectImageLines(const cv::Mat& image, const Camera& camera,
+                                        const ImageLineOptions& options = {});
 
 /// Refines one line given roughly (two pixel points on it, distorted image): the step the
 /// detector runs on each Hough candidate. False when fewer than min_length_px of edge points
 /// are found.
-bool refineImageLine(const cv::Mat& grey, const Camera& camera, const Eigen::Vector2d& a_px, const Eigen::Vector2d& b_px,
-                     const ImageLineOptions& options, ImageLine* line);
+bool refineImageLine(const cv::Mat& grey, const Camera& camera, const Eigen::Vector2d& a_px,
+                     const Eigen::Vector2d& b_px, const ImageLineOptions& options, ImageLine* line);
 
 /// Draws the lines (segments in pixels; the bent image of each fitted line, sampled) on a copy
 /// of `image` (8-bit BGR result).

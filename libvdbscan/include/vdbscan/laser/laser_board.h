@@ -15,19 +15,18 @@
 // laser_camera.h; pixels with the Camera convention.
 #pragma once
 
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
-
 #include "vdbscan/calib/board.h"
-#include "vdbscan/laser/laser_camera.h"
-#include "vdbscan/laser/laser_profile.h"
-#include "vdbscan/io/laser_io.h"
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
+#include "vdbscan/io/laser_io.h"
+#include "vdbscan/laser/laser_camera.h"
+#include "vdbscan/laser/laser_profile.h"
 
 namespace vdbscan {
 
@@ -52,7 +51,7 @@ struct BoardLaserOptions {
 struct BoardLaserView {
   std::string image, scan;  ///< paths
   bool board_found = false;
-  std::string failure;      ///< why the view was not used
+  std::string failure;  ///< why the view was not used
   Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
   double board_rms_px = 0;  ///< reprojection RMS of the board pose
   PlaneConstraint plane;    ///< board plane in the camera frame and the laser points on it
@@ -62,7 +61,7 @@ struct BoardLaserView {
   /// Of the laser points on the board, projected with the estimate: how many fall inside the
   /// outline in the image.
   int projected_inside = 0;
-  double rms = 0;           ///< point-to-plane RMS at the estimate
+  double rms = 0;  ///< point-to-plane RMS at the estimate
 };
 
 struct BoardLaserResult {
@@ -87,9 +86,9 @@ struct BoardLaserResult {
 /// parallel over images (options.parallelism); the result does not depend on the thread count.
 /// InputError for different list lengths, fewer than 3 usable views, or a point-file scan
 /// without a guess.
-BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans, const std::vector<std::string>& images,
-                                    const Camera& intrinsics, const BoardLaserOptions& options = {},
-                                    Progress* progress = nullptr);
+BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
+                                    const std::vector<std::string>& images, const Camera& intrinsics,
+                                    const BoardLaserOptions& options = {}, Progress* progress = nullptr);
 
 /// The image of view `index` with the board outline (green), the detected corners (blue) and
 /// the scan's points projected with the estimate (red: on the board, yellow: the rest), 8-bit

@@ -21,13 +21,12 @@
 // translation.
 #pragma once
 
-#include <string>
-#include <utility>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/progress.h"
@@ -39,15 +38,16 @@ using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
 /// Laser points constrained to one plane of the camera frame: n . x + offset = 0.
 struct PlaneConstraint {
-  std::string label;                             ///< for reports ("line 3", "Image-06 board")
+  std::string label;                                         ///< for reports ("line 3", "Image-06 board")
   Eigen::Vector3d normal_in_cam = Eigen::Vector3d::UnitZ();  ///< unit length
-  double offset = 0;                             ///< 0 for a plane through the camera centre
-  std::vector<Eigen::Vector3d> points_in_laser;  ///< at least one
+  double offset = 0;                                         ///< 0 for a plane through the camera centre
+  std::vector<Eigen::Vector3d> points_in_laser;              ///< at least one
 };
 
 /// The plane through the camera centre and an image line given by two (undistorted,
 /// normalised) points x/z, y/z. InputError when the points coincide.
-PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a_normalised, const Eigen::Vector2d& b_normalised);
+PlaneConstraint planeThroughCameraCenter(const Eigen::Vector2d& a_normalised,
+                                         const Eigen::Vector2d& b_normalised);
 
 enum class LaserLoss { None, Huber, Cauchy };
 
@@ -90,8 +90,8 @@ struct LaserCalibrationSummary {
   Termination termination = Termination::Converged;
   std::string message;
   int iterations = 0;
-  int constraints = 0;  ///< point-plane pairs
-  int planes = 0;       ///< PlaneConstraint entries
+  int constraints = 0;                    ///< point-plane pairs
+  int planes = 0;                         ///< PlaneConstraint entries
   double initial_rms = 0, final_rms = 0;  ///< sqrt(mean squared distance), laser units
   double max_abs_residual = 0;
   /// Signed distances at the estimate, per plane constraint, per point (laser units).
@@ -105,8 +105,8 @@ struct LaserCalibrationSummary {
   /// sigma0^2 (J^T J)^-1 with sigma0^2 = SSR / (N - 6); zero when not computed.
   Matrix6d covariance = Matrix6d::Zero();
   bool covariance_ok = false;
-  double rotation_sigma_deg = 0;     ///< sqrt of the trace of the rotation block, degrees
-  double translation_sigma = 0;      ///< sqrt of the trace of the translation block
+  double rotation_sigma_deg = 0;  ///< sqrt of the trace of the rotation block, degrees
+  double translation_sigma = 0;   ///< sqrt of the trace of the translation block
   double seconds = 0;
   /// One line: the estimate (angle, axis, translation), pairs and planes, RMS before and after,
   /// iterations and termination, standard deviations, rcond, degeneracy.
@@ -123,7 +123,8 @@ struct LaserCalibrationSummary {
 /// the summary says degenerate = true and why; the estimate is then not unique.
 Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
                                        const LaserCalibrationOptions& options = {},
-                                       LaserCalibrationSummary* summary = nullptr, Progress* progress = nullptr);
+                                       LaserCalibrationSummary* summary = nullptr,
+                                       Progress* progress = nullptr);
 
 /// The closed-form linear estimate used as the start: n^T (R p + t) + d = 0 is linear in the
 /// entries of R (its first two columns when every z is 0) and t; the null vector of the
@@ -149,7 +150,8 @@ struct PlaneMatchOptions {
 /// through the centre (offset 0).
 std::vector<PlaneConstraint> matchPointsToPlanes(
     const std::vector<PlaneConstraint>& planes, const std::vector<Eigen::Vector3d>& points_in_laser,
-    const Eigen::Isometry3d& guess, const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {},
+    const Eigen::Isometry3d& guess,
+    const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& extents = {},
     const PlaneMatchOptions& options = {});
 
 /// The paper's e_rot and e_tr: the rotation error angle(R_true^T R_est) in degrees (geometry/

@@ -21,11 +21,10 @@
 // with outliers (beyond 3 robust sigmas) dropped and the fit repeated.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <string>
+#include <vector>
 
 #include "vdbscan/io/laser_io.h"
 
@@ -53,23 +52,23 @@ struct ProfileOptions {
 };
 
 struct BreakPoint {
-  double index = 0;            ///< fractional beam index after the parabolic refinement
+  double index = 0;  ///< fractional beam index after the parabolic refinement
   /// The break point: the meeting point of the segments either side when both exist
   /// (from_lines), else the parabolic peak.
   Eigen::Vector3d point_in_laser = Eigen::Vector3d::Zero();
   Eigen::Vector3d peak_in_laser = Eigen::Vector3d::Zero();  ///< the profile at `index`
   bool from_lines = false;
-  double curvature = 0;        ///< |k| r at the peak (0 for a jump)
-  bool jump = false;           ///< a range discontinuity rather than a corner
+  double curvature = 0;  ///< |k| r at the peak (0 for a jump)
+  bool jump = false;     ///< a range discontinuity rather than a corner
 };
 
 struct ProfileSegment {
-  int first = 0, last = 0;     ///< beam indices, inclusive (inliers lie between)
+  int first = 0, last = 0;  ///< beam indices, inclusive (inliers lie between)
   int inliers = 0;
   /// The fitted line: a point on it and its unit direction, laser frame (z = 0).
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
   Eigen::Vector3d direction = Eigen::Vector3d::UnitX();
-  double rms = 0;              ///< RMS distance of the inliers to the line
+  double rms = 0;  ///< RMS distance of the inliers to the line
   /// Inlier beam indices.
   std::vector<int> beams;
   /// Ends: the first and last inliers projected onto the line.
@@ -91,8 +90,8 @@ ProfileAnalysis analyseProfile(const RangeProfile& profile, const ProfileOptions
 /// bottom centre, +y up, the returns (grey dots; `highlight` beams in red), the segments
 /// (green), corner break points (magenta circles) and jumps (cyan circles), a 1 m grid. The
 /// scale fits the returns within `max_range` (laser units).
-cv::Mat drawProfile(const RangeProfile& profile, const ProfileAnalysis& analysis, const std::vector<int>& highlight = {},
-                    int size_px = 600, double max_range = 4000);
+cv::Mat drawProfile(const RangeProfile& profile, const ProfileAnalysis& analysis,
+                    const std::vector<int>& highlight = {}, int size_px = 600, double max_range = 4000);
 
 /// The corner where two segments' lines meet (laser frame); false when they are parallel.
 bool intersectSegments(const ProfileSegment& a, const ProfileSegment& b, Eigen::Vector3d* corner);

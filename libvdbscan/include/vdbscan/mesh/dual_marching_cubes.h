@@ -24,10 +24,10 @@
 //   the edge of the stored data is closed against it.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "vdbscan/core/parallel.h"
@@ -84,7 +84,7 @@ struct MesherSummary {
   std::size_t split_vertices = 0;   ///< extra vertices of the doubled-edge configuration
   std::size_t quads = 0;
   std::size_t triangles = 0;
-  double seconds = 0;               ///< wall time of the whole run
+  double seconds = 0;  ///< wall time of the whole run
 
   /// One line: counts and time.
   std::string briefReport() const;
@@ -146,7 +146,7 @@ Mesh meshMask(const openvdb::MaskGrid& mask, const MesherOptions& options = {},
 /// positions read up to three samples further and can differ where such a read falls into a
 /// tile. Only valid for meshing at this iso value and side. Throws InputError for null data,
 /// empty dims, an inside background or invalid options.
-openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims, float background,
-                                                const MesherOptions& options = {});
+openvdb::FloatGrid::Ptr denseToSparseForMeshing(const float* data, const openvdb::Coord& dims,
+                                                float background, const MesherOptions& options = {});
 
 }  // namespace vdbscan

@@ -24,10 +24,10 @@
 // sample of background, so material reaching the edge of the stored data is closed.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "vdbscan/core/parallel.h"
@@ -37,8 +37,8 @@
 namespace vdbscan {
 
 struct MarchingCubesOptions {
-  double iso = 0.0;           ///< iso value, the grid's value units
-  bool inside_above = true;   ///< true: inside where value >= iso (CT); false: value <= iso
+  double iso = 0.0;          ///< iso value, the grid's value units
+  bool inside_above = true;  ///< true: inside where value >= iso (CT); false: value <= iso
   /// Threads; slabs of cells in parallel, the mesh is the same for any count.
   Parallelism parallelism;
   /// Throws InputError for a non-finite iso value.

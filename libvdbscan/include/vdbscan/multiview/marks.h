@@ -17,14 +17,12 @@
 // numerically stable form of Halir and Flusser (1998), on coordinates centred and scaled.
 #pragma once
 
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/geometry/camera.h"
@@ -51,8 +49,8 @@ double conicDistance(const Eigen::Matrix<double, 6, 1>& conic, const Eigen::Vect
 /// The exact image of a circle (centre, unit normal, radius; world frame) in a camera without
 /// distortion (distortion is ignored): an ellipse whose centre is NOT the projected circle
 /// centre under perspective. Used as ground truth, and to correct a mark's centre.
-Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center_in_world, const Eigen::Vector3d& normal_in_world,
-                        double radius);
+Ellipse projectedCircle(const Camera& camera, const Eigen::Vector3d& center_in_world,
+                        const Eigen::Vector3d& normal_in_world, double radius);
 
 enum class MarkPolarity { Dark, Bright };
 
@@ -66,7 +64,7 @@ struct EnumNames<MarkPolarity> {
 
 struct MarkDetectionOptions {
   MarkPolarity polarity = MarkPolarity::Dark;  ///< dark marks on a bright background, or the reverse
-  double min_area_px = 12;       ///< blob area limits, px^2
+  double min_area_px = 12;                     ///< blob area limits, px^2
   double max_area_px = 40000;
   double max_axis_ratio = 5;     ///< semi-major / semi-minor: flatter blobs are not marks
   double max_fit_rms_px = 0.35;  ///< edge points further from the ellipse (RMS) mean "not an ellipse"
@@ -86,7 +84,8 @@ struct Mark {
 /// (empty: the whole image). Blobs touching the region's border are skipped. Otsu's threshold on
 /// the region separates marks from the background; each blob's edge is then placed at its own
 /// local midpoint grey level. Sorted by y, then x.
-std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region = {}, const MarkDetectionOptions& options = {});
+std::vector<Mark> detectMarks(const cv::Mat& image, const cv::Rect& region = {},
+                              const MarkDetectionOptions& options = {});
 
 /// Sub-pixel edge points of the blob whose boundary pixels are `boundary` (pixels), at the
 /// grey level `level`, in an 8-bit grey image; boundary pixels where no crossing is found within
@@ -108,10 +107,10 @@ struct MarkTrack {
 };
 
 struct MatchSummary {
-  int pair_matches = 0;      ///< unique pairwise matches accepted
-  int resolved_by_third = 0; ///< ambiguous pairwise candidates settled by a third view
-  int ambiguous = 0;         ///< candidates left ambiguous (dropped)
-  int conflicts = 0;         ///< tracks dropped because two marks of one view joined
+  int pair_matches = 0;       ///< unique pairwise matches accepted
+  int resolved_by_third = 0;  ///< ambiguous pairwise candidates settled by a third view
+  int ambiguous = 0;          ///< candidates left ambiguous (dropped)
+  int conflicts = 0;          ///< tracks dropped because two marks of one view joined
   int tracks = 0;
   std::string briefReport() const;
   /// tracks, pair_matches, resolved_by_third_view, ambiguous, conflicts.
@@ -120,7 +119,8 @@ struct MatchSummary {
 
 /// Squared-distance-free epipolar distance (px in view b) of `pb` from the epipolar line of
 /// `pa`; both pixels as detected (distortion removed inside).
-double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Camera& b, const Eigen::Vector2d& pb);
+double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Camera& b,
+                          const Eigen::Vector2d& pb);
 
 /// Correspondences of points (mark centres) across views. For every pair of views, a point's
 /// candidates are the other view's points within max_epipolar_px of its epipolar line; a
@@ -132,7 +132,8 @@ double epipolarDistancePx(const Camera& a, const Eigen::Vector2d& pa, const Came
 /// point is dropped as ambiguous. Accepted pairs are
 /// joined into tracks (connected components); a track holding two points of one view is a
 /// conflict and dropped. Tracks have at least two views, views in increasing order.
-std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras, const std::vector<std::vector<Eigen::Vector2d>>& points,
+std::vector<MarkTrack> matchAcrossViews(const CameraSet& cameras,
+                                        const std::vector<std::vector<Eigen::Vector2d>>& points,
                                         const MatchOptions& options = {}, MatchSummary* summary = nullptr);
 
 }  // namespace vdbscan

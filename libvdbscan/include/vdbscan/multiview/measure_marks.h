@@ -6,16 +6,15 @@
 // (world frame and units of the cameras).
 #pragma once
 
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
-
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/multiview/marks.h"
 #include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/multiview/view_pairs.h"
-#include "vdbscan/io/camera_io.h"
 
 namespace vdbscan {
 
@@ -32,10 +31,10 @@ struct MarkMeasurementOptions {
 };
 
 struct MeasuredMark {
-  std::vector<int> views;                  ///< increasing
-  std::vector<Eigen::Vector2d> pixels;     ///< the mark's centre in each of them
-  TriangulatedPoint all_views;             ///< from every view that sees it
-  TriangulatedPoint best_pair;             ///< from the chosen pair, when it sees the mark in both
+  std::vector<int> views;               ///< increasing
+  std::vector<Eigen::Vector2d> pixels;  ///< the mark's centre in each of them
+  TriangulatedPoint all_views;          ///< from every view that sees it
+  TriangulatedPoint best_pair;          ///< from the chosen pair, when it sees the mark in both
   bool in_best_pair = false;
 };
 
@@ -43,9 +42,9 @@ struct MarkMeasurement {
   std::vector<View> views;               ///< the views measured, as given
   std::vector<std::vector<Mark>> marks;  ///< per view, as detected
   MatchSummary matching;
-  PointPairChoice pair_choice;           ///< the pair of views for the two-view result
+  PointPairChoice pair_choice;  ///< the pair of views for the two-view result
   std::vector<MeasuredMark> points;
-  int dropped_rms = 0;                   ///< tracks dropped by max_rms_px
+  int dropped_rms = 0;  ///< tracks dropped by max_rms_px
   /// Marks per view, the matching, the points triangulated, the pair chosen; a few lines.
   std::string briefReport() const;
   /// views ({name, image, region [x, y, width, height], marks}), matching (with dropped_rms),

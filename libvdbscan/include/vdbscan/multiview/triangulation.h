@@ -11,11 +11,10 @@
 // propagation (H&Z sec. 5.2); with distortion J includes it.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
@@ -25,9 +24,9 @@
 namespace vdbscan {
 
 struct TriangulationOptions {
-  bool refine = true;        ///< Ceres refinement after the DLT
-  int max_iterations = 20;   ///< Levenberg-Marquardt iterations of the refinement, >= 1
-  bool covariance = true;    ///< compute TriangulatedPoint::covariance
+  bool refine = true;       ///< Ceres refinement after the DLT
+  int max_iterations = 20;  ///< Levenberg-Marquardt iterations of the refinement, >= 1
+  bool covariance = true;   ///< compute TriangulatedPoint::covariance
   /// Standard deviation of one pixel coordinate of an observation (px, > 0), the scale of the
   /// covariance. 0.1 px is what ellipse-fitted mark centres and refined chessboard corners
   /// reach on sharp images; set it to what your detector gives.
@@ -43,10 +42,10 @@ struct TriangulatedPoint {
   Eigen::Vector3d dlt_in_world = Eigen::Vector3d::Zero();  ///< the linear estimate
   /// 3x3 covariance of point_in_world (world units^2); zero when not computed or not ok.
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  double rms_px = 0;             ///< RMS reprojection error over the views (both coordinates)
-  double max_angle_deg = 0;      ///< largest angle between two of its viewing rays
+  double rms_px = 0;         ///< RMS reprojection error over the views (both coordinates)
+  double max_angle_deg = 0;  ///< largest angle between two of its viewing rays
   int views = 0;
-  bool in_front = false;         ///< in front of every camera (camera z > 0)
+  bool in_front = false;  ///< in front of every camera (camera z > 0)
   bool covariance_ok = false;
   /// How the refinement stopped (Converged without refinement: the DLT is closed form).
   Termination termination = Termination::Converged;
@@ -55,16 +54,18 @@ struct TriangulatedPoint {
 };
 
 /// Linear N-view triangulation (DLT on undistorted normalised coordinates, one reweighting
-/// pass by 1 / depth so that every view weighs by its reprojection error). `cameras[i]` sees the point at `pixels[i]`. InputError with fewer than 2 views or
-/// different list sizes.
-Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels);
+/// pass by 1 / depth so that every view weighs by its reprojection error). `cameras[i]` sees the point at
+/// `pixels[i]`. InputError with fewer than 2 views or different list sizes.
+Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras,
+                               const std::vector<Eigen::Vector2d>& pixels);
 
 /// The same on undistorted camera-frame directions (x, y, 1) (Camera::pixelToCameraDirection).
 Eigen::Vector3d triangulateDLTFromDirections(const std::vector<const Camera*>& cameras,
                                              const std::vector<Eigen::Vector3d>& directions_in_camera);
 
 /// DLT, then (options.refine) Levenberg-Marquardt on the reprojection error, then the covariance.
-TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras, const std::vector<Eigen::Vector2d>& pixels,
+TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras,
+                                   const std::vector<Eigen::Vector2d>& pixels,
                                    const TriangulationOptions& options = {});
 
 /// One point to triangulate: which cameras (indices into a CameraSet) see it, and where.
@@ -76,11 +77,13 @@ struct PointObservations {
 /// Triangulates many points in parallel (options.parallelism; results in input order,
 /// independent of the thread count). Throws Cancelled through `progress`; InputError when a
 /// view index is out of range.
-std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras, const std::vector<PointObservations>& points,
+std::vector<TriangulatedPoint> triangulatePoints(const CameraSet& cameras,
+                                                 const std::vector<PointObservations>& points,
                                                  const TriangulationOptions& options = {},
                                                  Progress* progress = nullptr);
 
 /// Largest angle (degrees) between the rays from the camera centres to `point_in_world`.
-double triangulationAngleDeg(const std::vector<const Camera*>& cameras, const Eigen::Vector3d& point_in_world);
+double triangulationAngleDeg(const std::vector<const Camera*>& cameras,
+                             const Eigen::Vector3d& point_in_world);
 
 }  // namespace vdbscan

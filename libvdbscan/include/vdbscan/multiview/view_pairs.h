@@ -24,11 +24,10 @@
 // world units for points and radii; radians for angles unless the name says _deg.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "vdbscan/geometry/camera.h"
 
@@ -76,23 +75,24 @@ struct CurvePairOptions {
 /// The result for one pair of views.
 struct CurvePair {
   int a = 0, b = 0;
-  int matched = 0;             ///< edge points of a matched in b
-  Circle3d circle;             ///< the pair's estimate
-  double common_arc_rad = 0;   ///< eq. (6) on the all-view circle
+  int matched = 0;            ///< edge points of a matched in b
+  Circle3d circle;            ///< the pair's estimate
+  double common_arc_rad = 0;  ///< eq. (6) on the all-view circle
 };
 
 struct CurveFeatureResult {
-  Circle3d all_views;                 ///< circle through every pair's triangulated edge points
-  std::vector<AzimuthArc> visible;    ///< per view, on the all-view circle (length 0 when unseen)
-  std::vector<CurvePair> pairs;       ///< every pair a < b, in order (0,1), (0,2), ...
-  int selected = -1;                  ///< index into pairs, -1 when no pair gives a circle
-  std::string reason;                 ///< why the selected pair was chosen (for reports)
+  Circle3d all_views;               ///< circle through every pair's triangulated edge points
+  std::vector<AzimuthArc> visible;  ///< per view, on the all-view circle (length 0 when unseen)
+  std::vector<CurvePair> pairs;     ///< every pair a < b, in order (0,1), (0,2), ...
+  int selected = -1;                ///< index into pairs, -1 when no pair gives a circle
+  std::string reason;               ///< why the selected pair was chosen (for reports)
 };
 
 /// Measures one circular edge seen in several views. `edge_points[v]` are view v's visible
 /// edge points (pixels; empty when the feature is not seen there). InputError when the sizes
 /// differ or fewer than 2 views see the feature.
-CurveFeatureResult measureCircularEdge(const CameraSet& cameras, const std::vector<std::vector<Eigen::Vector2d>>& edge_points,
+CurveFeatureResult measureCircularEdge(const CameraSet& cameras,
+                                       const std::vector<std::vector<Eigen::Vector2d>>& edge_points,
                                        const CurvePairOptions& options = {});
 
 /// Pair scores for a set of points seen in several views.

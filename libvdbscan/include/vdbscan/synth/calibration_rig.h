@@ -11,13 +11,11 @@
 // projectBoard(board, camera, cam_from_board[i]) (calib/board.h).
 #pragma once
 
-#include <cstdint>
-#include <vector>
-
-#include <opencv2/core.hpp>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
 
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/synth/chessboard.h"
@@ -34,10 +32,10 @@ struct TurntableCaptureSpec {
   /// that the board can fill the frame from close by), barrel distortion, principal point off
   /// the image centre.
   Camera camera = defaultCamera();
-  double distance = 400;       ///< camera centre to the table origin, mm, > 0
-  double elevation_deg = 40;   ///< of the camera above the table plane, degrees, (0, 90)
-  int positions = 24;          ///< table positions, equally spaced over a full turn, >= 1
-  double board_offset = 20;    ///< board centre from the axis (along table x at angle 0), mm
+  double distance = 400;      ///< camera centre to the table origin, mm, > 0
+  double elevation_deg = 40;  ///< of the camera above the table plane, degrees, (0, 90)
+  int positions = 24;         ///< table positions, equally spaced over a full turn, >= 1
+  double board_offset = 20;   ///< board centre from the axis (along table x at angle 0), mm
   /// Tilted views: `tilted_views` poses with the board centre at `tilted_distance` mm in front
   /// of the camera, the board normal tilted by `tilt_deg` from the optical axis, the tilt
   /// direction going round the circle, each view also turned about the board normal and
@@ -60,9 +58,9 @@ struct TurntableCaptureSpec {
 };
 
 struct TurntableCapture {
-  Camera camera;                 ///< intrinsics, identity pose
+  Camera camera;  ///< intrinsics, identity pose
   Eigen::Isometry3d cam_from_table = Eigen::Isometry3d::Identity();
-  int positions = 0;             ///< the first `positions` poses are the table positions, in order
+  int positions = 0;  ///< the first `positions` poses are the table positions, in order
   std::vector<Eigen::Isometry3d> cam_from_board;  ///< table positions, then the tilted views
   /// Table angle of each position, radians about the table's z axis (i * 2 pi / positions).
   std::vector<double> angles_rad;
@@ -70,13 +68,15 @@ struct TurntableCapture {
 
 /// Renders every view of the capture with `options` (view i with noise seed first_seed + i).
 std::vector<cv::Mat> renderTurntableCapture(const TurntableCapture& capture, const BoardSpec& board,
-                                            const ChessboardRenderOptions& options, std::uint32_t first_seed = 1);
+                                            const ChessboardRenderOptions& options,
+                                            std::uint32_t first_seed = 1);
 
 /// Builds the capture for `board`. InputError when a view would put part of the board (its
 /// margin included) closer than `margin_px` to the image border or behind the camera: the
 /// classic detector is slow and unreliable on cut boards, so a usable capture keeps every
 /// board whole in the image.
-TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board, double margin_px = 10);
+TurntableCapture makeTurntableCapture(const TurntableCaptureSpec& spec, const BoardSpec& board,
+                                      double margin_px = 10);
 
 /// A stereo rig: two cameras, `right_from_left` between them, both seeing the board at each of
 /// `pairs` poses: the board centre at `board_centre_in_left`, its normal tilted by `tilt_deg`
@@ -88,9 +88,9 @@ struct StereoRigSpec {
   int pairs = 12;  ///< >= 1
   /// mm, left camera frame; z > 0. Default: 900 mm ahead, 20 mm right (between the cameras).
   Eigen::Vector3d board_centre_in_left = Eigen::Vector3d(20, 0, 900);
-  double tilt_deg = 31.5;  ///< board normal from the optical axis
+  double tilt_deg = 31.5;       ///< board normal from the optical axis
   double border_squares = 1.0;  ///< as TurntableCaptureSpec::border_squares
-  void validate() const;   ///< InputError naming the bad field
+  void validate() const;        ///< InputError naming the bad field
 
   static Camera defaultLeft();
   static Camera defaultRight();
@@ -113,7 +113,8 @@ struct StereoImages {
 };
 /// Renders every pair of `rig` with `options` (pair i: noise seed 1 + i on the left image,
 /// 100 + i on the right one).
-StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board, const ChessboardRenderOptions& options);
+StereoImages renderStereoRig(const StereoRig& rig, const BoardSpec& board,
+                             const ChessboardRenderOptions& options);
 
 /// True when the whole printed board (squares and a white border of `border_squares`) at
 /// `cam_from_board` is in front of `camera` and at least `margin_px` inside its image.

@@ -8,13 +8,11 @@
 // squares (the classic detector needs it); outside it is a uniform background.
 #pragma once
 
-#include <opencv2/core.hpp>
-
-#include <cstdint>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
 
 #include "vdbscan/calib/board.h"
 #include "vdbscan/core/parallel.h"
@@ -59,17 +57,20 @@ ChessboardRenderOptions simulatedPhotoOptions();
 /// every 4th pixel and interpolated bilinearly per sample: the distortion field is smooth, so
 /// the error is second order in the grid step (on the 1280x960, k1 = -0.12 lens of the tests the
 /// detected corners of the renders are within 0.1 px RMS of the exact projections, detector
-/// error included). Each render is then a ray-plane intersection per sample. Rows are rendered in parallel; the
-/// image does not depend on the thread count.
+/// error included). Each render is then a ray-plane intersection per sample. Rows are rendered in parallel;
+/// the image does not depend on the thread count.
 class ChessboardRenderer {
  public:
   /// `camera` gives K, distortion and image size (its pose is ignored).
-  ChessboardRenderer(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options = {});
+  ChessboardRenderer(const BoardSpec& board, const Camera& camera,
+                     const ChessboardRenderOptions& options = {});
 
   /// 8-bit grey image (CV_8UC1) of the board at `cam_from_board` (board units). `seed`
   /// overrides options.seed for the noise so that views get independent noise.
   cv::Mat render(const Eigen::Isometry3d& cam_from_board, std::uint32_t seed) const;
-  cv::Mat render(const Eigen::Isometry3d& cam_from_board) const { return render(cam_from_board, options_.seed); }
+  cv::Mat render(const Eigen::Isometry3d& cam_from_board) const {
+    return render(cam_from_board, options_.seed);
+  }
 
  private:
   BoardSpec board_;
@@ -77,11 +78,12 @@ class ChessboardRenderer {
   int width_ = 0, height_ = 0;
   static constexpr int kGridStep = 4;  ///< pixels between exactly undistorted grid nodes
   int grid_w_ = 0, grid_h_ = 0;
-  std::vector<Eigen::Vector2d> grid_;  ///< normalised (x/z, y/z) at the grid nodes, row-major
+  std::vector<Eigen::Vector2d> grid_;               ///< normalised (x/z, y/z) at the grid nodes, row-major
   Eigen::Vector2d ray(double px, double py) const;  ///< interpolated normalised ray at a pixel point
 };
 
 /// One view: `camera.camFromWorld()` is taken as cam_from_board.
-cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera, const ChessboardRenderOptions& options = {});
+cv::Mat renderChessboard(const BoardSpec& board, const Camera& camera,
+                         const ChessboardRenderOptions& options = {});
 
 }  // namespace vdbscan

@@ -27,11 +27,11 @@
 //   active voxel. The caller registers it in a Workspace when it saves one.
 #pragma once
 
-#include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include <Eigen/Geometry>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
@@ -42,16 +42,19 @@
 namespace vdbscan {
 
 struct CtPhantomOptions {
-  openvdb::Vec3d spacing{0.205e-3, 0.205e-3, 1.0e-3}; ///< pixel x, y and slice step z, world units (mesh units)
-  double slice_thickness = 1.5e-3;   ///< width of the slice profile along z, world units (>= 0; 0 = a point sample)
-  double blur_sigma = 0.0;           ///< in-plane Gaussian point-spread sigma, world units
-  double tilt_deg = 0.0;             ///< part rotated by this about the scanner x axis (through its centroid) before scanning
-  double background_value = 0.0;     ///< value of empty space (air)
-  double material_value = 1000.0;    ///< value of fully covered voxels (> background_value)
-  double noise_sigma = 0.0;          ///< Gaussian noise, value units
-  double margin = 2.0e-3;            ///< air around the part's bounds, world units
-  std::uint64_t seed = 1;            ///< noise seed; the noise of slice k depends on (seed, k) only
-  Parallelism parallelism;           ///< slices in parallel; 1 thread gives the same grid
+  openvdb::Vec3d spacing{0.205e-3, 0.205e-3,
+                         1.0e-3};  ///< pixel x, y and slice step z, world units (mesh units)
+  double slice_thickness =
+      1.5e-3;               ///< width of the slice profile along z, world units (>= 0; 0 = a point sample)
+  double blur_sigma = 0.0;  ///< in-plane Gaussian point-spread sigma, world units
+  double tilt_deg =
+      0.0;  ///< part rotated by this about the scanner x axis (through its centroid) before scanning
+  double background_value = 0.0;   ///< value of empty space (air)
+  double material_value = 1000.0;  ///< value of fully covered voxels (> background_value)
+  double noise_sigma = 0.0;        ///< Gaussian noise, value units
+  double margin = 2.0e-3;          ///< air around the part's bounds, world units
+  std::uint64_t seed = 1;          ///< noise seed; the noise of slice k depends on (seed, k) only
+  Parallelism parallelism;         ///< slices in parallel; 1 thread gives the same grid
   /// Sub-sample rows per pixel across y (1..256); x is integrated exactly.
   int subsamples = 16;
   /// Sub-samples across the slice profile (1..1024); unused when slice_thickness is 0.
@@ -73,10 +76,10 @@ struct CtPhantomOptions {
 };
 
 struct CtPhantomSummary {
-  openvdb::Coord dims{0, 0, 0};            ///< samples along x, y, z
-  openvdb::Vec3d origin{0.0, 0.0, 0.0};    ///< world position of sample (0,0,0)
+  openvdb::Coord dims{0, 0, 0};                                      ///< samples along x, y, z
+  openvdb::Vec3d origin{0.0, 0.0, 0.0};                              ///< world position of sample (0,0,0)
   Eigen::Isometry3d scan_from_part = Eigen::Isometry3d::Identity();  ///< the tilt applied
-  double part_volume = 0.0;                ///< enclosed volume of the mesh, world units^3
+  double part_volume = 0.0;  ///< enclosed volume of the mesh, world units^3
   /// Sum of the coverage c over all samples times the voxel volume: equals part_volume up to
   /// the sub-sampling error (blur and the profile preserve the sum), world units^3.
   double coverage_volume = 0.0;

@@ -6,12 +6,11 @@
 // forward; laser frame with the scan plane z = 0.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <random>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "vdbscan/laser/laser_camera.h"
 
@@ -33,8 +32,8 @@ struct LineSceneOptions {
 };
 
 struct LineScene {
-  Eigen::Isometry3d cam_from_laser;                 ///< ground truth
-  std::vector<PlaneConstraint> constraints;         ///< one laser point per line
+  Eigen::Isometry3d cam_from_laser;                                         ///< ground truth
+  std::vector<PlaneConstraint> constraints;                                 ///< one laser point per line
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> image_segments;  ///< noisy, pixels
 };
 

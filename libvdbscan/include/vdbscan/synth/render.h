@@ -7,10 +7,9 @@
 // the same image bit for bit.
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <cstdint>
 #include <limits>
+#include <opencv2/core.hpp>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
@@ -40,7 +39,7 @@ struct SilhouetteOptions {
   /// least half of its samples hit the mesh. 1..16.
   int supersampling = 1;
   Parallelism parallelism;  ///< threads, over rows
-  void validate() const;  ///< InputError naming the bad field
+  void validate() const;    ///< InputError naming the bad field
 };
 
 struct DepthOptions {
@@ -71,7 +70,7 @@ struct ColorOptions {
   bool texture = true;
   TextureOptions texture_options;
   Color albedo = {200, 200, 200};  ///< RGB
-  Parallelism parallelism;  ///< threads, over rows
+  Parallelism parallelism;         ///< threads, over rows
   void validate() const;
 };
 

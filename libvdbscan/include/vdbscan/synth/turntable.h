@@ -9,7 +9,6 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
-
 #include <string>
 #include <vector>
 
@@ -21,28 +20,28 @@
 namespace vdbscan {
 
 struct TurntableOptions {
-  int views = 36;            ///< cameras on the ring, 1..3600
-  int width = 640;           ///< image width, pixels
-  int height = 480;          ///< image height, pixels
-  double focal_px = 800;     ///< focal length fx = fy, pixels; principal point at the centre
+  int views = 36;         ///< cameras on the ring, 1..3600
+  int width = 640;        ///< image width, pixels
+  int height = 480;       ///< image height, pixels
+  double focal_px = 800;  ///< focal length fx = fy, pixels; principal point at the centre
   /// Camera centre to object centre, world units; 0 = automatic: the closest distance at
   /// which the object's bounding sphere fits inside `fill` of the smaller image half-size
   /// from every view, so the object is fully in view.
   double distance = 0;
-  double fill = 0.85;        ///< for distance = 0: fraction of the half-size used, (0, 1]
-  double elevation_deg = 20; ///< camera height above the object centre, degrees, (-89, 89)
+  double fill = 0.85;            ///< for distance = 0: fraction of the half-size used, (0, 1]
+  double elevation_deg = 20;     ///< camera height above the object centre, degrees, (-89, 89)
   double start_azimuth_deg = 0;  ///< azimuth of view 0, degrees, from the first horizontal axis
   /// The turntable axis, world frame (need not be unit length). The horizontal axes are the
   /// world axes left when `up` is the closest to x, y or z.
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
-  Distortion distortion;     ///< lens distortion of every camera (none by default)
+  Distortion distortion;  ///< lens distortion of every camera (none by default)
   /// Scales the scene about the origin before anything else (1 = as given); the ground
   /// truth written is the scaled mesh.
   double object_scale = 1.0;
   Color background = {0, 0, 0};  ///< RGB of the colour images where the object is not seen
-  bool texture = true;       ///< procedural solid texture; off: vertex colours or grey
-  int supersampling = 2;     ///< per axis, for colour images and masks (1..16)
-  bool shadows = false;      ///< cast shadows in the colour images
+  bool texture = true;           ///< procedural solid texture; off: vertex colours or grey
+  int supersampling = 2;         ///< per axis, for colour images and masks (1..16)
+  bool shadows = false;          ///< cast shadows in the colour images
   /// Name recorded in manifest.json (the scene name or mesh file given).
   std::string scene_name;
   /// World unit recorded in cameras.json and manifest.json.
@@ -62,7 +61,7 @@ CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene);
 /// What writeTurntable() wrote.
 struct TurntableSummary {
   int views = 0;
-  std::string scene;                ///< TurntableOptions::scene_name
+  std::string scene;  ///< TurntableOptions::scene_name
   std::string folder;
   std::vector<std::string> images;  ///< FOLDER/view_000.png ...
   std::vector<std::string> masks;   ///< FOLDER/masks/view_000.png ...
@@ -75,7 +74,7 @@ struct TurntableSummary {
   double min_coverage = 0, max_coverage = 0;
   /// Views whose mask touches the image border (the object may be cut off there).
   int views_touching_border = 0;
-  double seconds = 0;               ///< wall time
+  double seconds = 0;  ///< wall time
 
   /// "wrote 36 views of 'torus' (8192 triangles) to DIR: 36 images, 36 masks, cameras.json,
   /// ground_truth.ply, manifest.json".
@@ -93,7 +92,7 @@ struct TurntableSummary {
 /// Every file is written atomically; manifest.json is written last, so its presence marks a
 /// complete folder. Progress is reported per view. Throws as turntableCameras, IoError when
 /// a file cannot be written, Cancelled when `progress` asks.
-TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options, const std::string& out_dir,
-                                Progress* progress = nullptr);
+TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& options,
+                                const std::string& out_dir, Progress* progress = nullptr);
 
 }  // namespace vdbscan

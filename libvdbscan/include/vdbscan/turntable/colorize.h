@@ -3,7 +3,6 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <vector>
 
@@ -32,9 +31,9 @@ struct ColorizeOptions {
 
 struct ColorizeSummary {
   std::size_t vertices = 0;
-  std::size_t unseen_vertices = 0;      ///< no view saw them
-  double mean_views_per_vertex = 0;     ///< over seen vertices
-  double seconds = 0;                   ///< wall time
+  std::size_t unseen_vertices = 0;   ///< no view saw them
+  double mean_views_per_vertex = 0;  ///< over seen vertices
+  double seconds = 0;                ///< wall time
 
   /// "12345 vertices, 12 unseen, 4.2 views per seen vertex, 0.3 s".
   std::string briefReport() const;

@@ -5,7 +5,6 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <utility>
 #include <vector>
@@ -34,9 +33,10 @@ enum class ReconstructMethod {
 template <>
 struct EnumNames<ReconstructMethod> {
   static constexpr const char* what = "reconstruction method";
-  static constexpr std::pair<ReconstructMethod, const char*> table[] = {{ReconstructMethod::Hull, "hull"},
-                                                                        {ReconstructMethod::SpaceCarving, "space-carving"},
-                                                                        {ReconstructMethod::Gvc, "gvc"}};
+  static constexpr std::pair<ReconstructMethod, const char*> table[] = {
+      {ReconstructMethod::Hull, "hull"},
+      {ReconstructMethod::SpaceCarving, "space-carving"},
+      {ReconstructMethod::Gvc, "gvc"}};
 };
 
 struct ReconstructOptions {
@@ -61,9 +61,9 @@ struct ReconstructOptions {
 };
 
 struct ReconstructSummary {
-  int images = 0;                       ///< in the data set
-  std::vector<int> views_used;          ///< indices of the views carved with
-  std::string masks_source;             ///< "files" or the segmentation method's name
+  int images = 0;                           ///< in the data set
+  std::vector<int> views_used;              ///< indices of the views carved with
+  std::string masks_source;                 ///< "files" or the segmentation method's name
   std::vector<double> foreground_fraction;  ///< per view used
   VisualHullSummary hull;
   std::size_t kept_voxels = 0;
@@ -82,9 +82,9 @@ struct ReconstructSummary {
 };
 
 struct Reconstruction {
-  Workspace workspace;   ///< grid "solid", metadata (units, provenance, parameters)
-  Mesh mesh;             ///< closed, in world units of the data set
-  cv::Mat preview;       ///< BGR: the first used photograph beside the mesh rendered from its camera
+  Workspace workspace;  ///< grid "solid", metadata (units, provenance, parameters)
+  Mesh mesh;            ///< closed, in world units of the data set
+  cv::Mat preview;      ///< BGR: the first used photograph beside the mesh rendered from its camera
 };
 
 /// Runs the pipeline on an opened data set. InputError on invalid options or unusable inputs

@@ -6,11 +6,10 @@
 // pair. Images are 8-bit BGR (OpenCV's order, as readImage() returns them) or grey.
 #pragma once
 
-#include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
-
 #include <array>
 #include <cstdint>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 #include <utility>
 #include <vector>
@@ -84,7 +83,8 @@ struct SegmentSummary {
 
 /// Segments one image. InputError when the options are invalid, the image is empty or not
 /// 8-bit with 1 or 3 channels, or the background plate's size/type differs from the image's.
-cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options = {}, double* threshold_used = nullptr);
+cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options = {},
+                     double* threshold_used = nullptr);
 
 /// Segments every image (in parallel over images); one mask per image, in order. Errors as
 /// segmentImage; Cancelled when `progress` asks.

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <opencv2/core.hpp>
-
 #include <string>
 #include <vector>
 
@@ -31,11 +30,11 @@ struct SilhouetteInputOptions {
 };
 
 struct SilhouetteInputs {
-  std::vector<int> views;           ///< indices into the data set, in order
-  CameraSet cameras;                ///< one per view
-  std::vector<cv::Mat> masks;       ///< CV_8UC1, non-zero = object, one per view
-  std::vector<cv::Mat> images;      ///< BGR photographs, one per view, when kept or segmented
-  std::string masks_source;         ///< "files", or the segmentation method's name (toString)
+  std::vector<int> views;                   ///< indices into the data set, in order
+  CameraSet cameras;                        ///< one per view
+  std::vector<cv::Mat> masks;               ///< CV_8UC1, non-zero = object, one per view
+  std::vector<cv::Mat> images;              ///< BGR photographs, one per view, when kept or segmented
+  std::string masks_source;                 ///< "files", or the segmentation method's name (toString)
   std::vector<double> foreground_fraction;  ///< per view
 };
 
