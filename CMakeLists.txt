@@ -77,6 +77,8 @@ vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 # Inspection against CAD (ICP, deviations, report): nanoflann (header-only, libnanoflann-dev)
 # for the k-d tree of point-cloud targets; ct for CT volumes, mesh and io (the report's files).
 vdbscan_module(inspect DEPS vdbscan_ct vdbscan_mesh vdbscan_io)
+# Range-scan fusion (docs/range-scans.md): range solids as carving evidence, labels, surface tags.
+vdbscan_module(fusion DEPS vdbscan_carve vdbscan_mesh)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

@@ -14,6 +14,7 @@ set(VDBSCAN_TEST_EXTRA_laser vdbscan_synth)
 set(VDBSCAN_TEST_EXTRA_multiview vdbscan_synth vdbscan_calib)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
+set(VDBSCAN_TEST_EXTRA_fusion vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
 
 file(GLOB VDBSCAN_TEST_DIRS LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"

@@ -1,0 +1,94 @@
+// Range images as carving evidence (docs/range-scans.md; Reed & Allen, "3-D Modeling from
+// Range Imagery", 1999): each range image's solid is the imaged surface swept away from the
+// sensor, i.e. everything that is not provably in front of the measured surface.
+//
+// One view per depth image. Per pixel the *free depth* f is how far along the pixel's ray
+// (camera z) space is proven empty: the reading minus `surface_margin` for a return; for no
+// return 0 (unknown, the default) or `max_range` (NoReturn::Free); pixels outside the image
+// prove nothing (f = 0). A box of voxels (its whole cubes, VoxelTest::Footprint, or its voxel
+// centres, VoxelTest::Centre) with camera-z range [zmin, zmax] and pixel footprint F is
+//   - Empty when it is in front of the camera, F lies inside the image and zmax < min_F f;
+//   - Full when zmin >= max_F f (wholly behind every reading: the occluded volume), when it is
+//     wholly behind the camera or when F misses the image;
+//   - Split otherwise.
+// min_F and max_F come from a min/max pyramid of f over dyadic pixel blocks: a query reads at
+// most 5 x 5 blocks of the level where F spans 2 to 4 blocks, exactly for footprints of at most
+// 16 pixels. Dyadic blocks nest, so a sub-box never gets a looser verdict than its box, and
+// the engine keeps exactly the voxels the per-voxel rule keeps.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "vdbscan/carve/evidence.h"
+#include "vdbscan/core/enum_names.h"
+#include "vdbscan/geometry/range_sensor.h"
+
+namespace vdbscan {
+
+/// What a pixel without a return says.
+enum class NoReturn : std::uint8_t {
+  Unknown,  ///< nothing (the ray may have hit something dark, specular or out of range)
+  Free      ///< free up to RangeEvidenceOptions::max_range (open sky, nothing in range)
+};
+
+template <>
+struct EnumNames<NoReturn> {
+  static constexpr const char* what = "no-return rule";
+  static constexpr std::pair<NoReturn, const char*> table[] = {{NoReturn::Unknown, "unknown"},
+                                                               {NoReturn::Free, "free"}};
+};
+
+struct RangeEvidenceOptions {
+  NoReturn no_return = NoReturn::Unknown;
+  /// Largest trusted reading, camera z in world units; 0 = no limit. Longer readings only prove
+  /// space free up to max_range (as OctoMap's maxrange). NoReturn::Free needs max_range > 0.
+  double max_range = 0;
+  /// Free space ends this far in front of each reading, world units (>= 0): room for noise.
+  double surface_margin = 0;
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+class RangeEvidence : public Evidence {
+ public:
+  /// One view per image (each validated: DepthImage::validate). InputError when there is none
+  /// or the options are invalid.
+  RangeEvidence(const std::vector<DepthImage>& images, const RangeEvidenceOptions& options = {});
+
+  std::string name() const override { return "range"; }
+  int viewCount() const override { return static_cast<int>(views_.size()); }
+  std::string viewName(int view) const override { return views_[view].name; }
+  /// Fraction of pixels with a free depth > 0.
+  double carvePrior(int view) const override { return views_[view].prior; }
+
+  void bind(const EvidenceFrame& frame) override;
+  Classification classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState* state) const override;
+  Classification classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const override;
+
+  /// min and max of the free depth of `view` over the pixel rectangle (clipped to the image;
+  /// exact, by the pyramid): for tests.
+  std::pair<float, float> freeDepthRange(int view, int i0, int j0, int i1, int j1) const;
+
+ private:
+  struct Level {
+    int width = 0, height = 0;
+    std::vector<float> lo, hi;
+  };
+  struct View {
+    std::string name;
+    Eigen::Isometry3d cam_from_world;
+    DepthFootprint footprint;
+    std::vector<Level> levels;  ///< levels[0]: the free depth itself (lo = hi)
+    double prior = 0;
+    Eigen::Matrix<double, 3, 4> cam_from_index = Eigen::Matrix<double, 3, 4>::Zero();
+  };
+  std::pair<float, float> query(const View& v, const PixelRect& r) const;
+
+  std::vector<View> views_;
+  VoxelTest voxel_test_ = VoxelTest::Footprint;
+};
+
+}  // namespace vdbscan

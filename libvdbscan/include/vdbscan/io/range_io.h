@@ -1,0 +1,70 @@
+// Range scans on disk (docs/range-scans.md, "Input layouts"): depth images (16-bit PNG with a
+// scale, PFM float) and the folder layouts users already have for real depth sequences.
+//
+//   3DMatch / 7-Scenes   SCENE/camera-intrinsics.txt (3x3 K) and SCENE/seq-NN/ with
+//                        frame-NNNNNN.depth.png (16-bit, millimetres by default) and
+//                        frame-NNNNNN.pose.txt (4x4 camera-to-world); colour frames beside
+//                        them are ignored. Sequences are read in name order; a folder holding
+//                        frames directly (one sequence) works too. frame-NNNNNN.depth.pfm
+//                        (float, world units) may stand for the PNG. vdbscan's extension:
+//                        SCENE/camera-distortion.txt, k1 k2 p1 p2 k3 (OpenCV order).
+//   TUM RGB-D            SEQ/depth/TIMESTAMP.png (16-bit, 1/5000 m), SEQ/groundtruth.txt
+//                        ("timestamp tx ty tz qx qy qz qw", camera-to-world), each depth frame
+//                        paired with the pose of the nearest timestamp (frames without one
+//                        within max_time_difference are skipped, as TUM's associate.py does);
+//                        intrinsics from SEQ/camera-intrinsics.txt when present, else TUM's
+//                        default (fx = fy = 525, cx = 319.5, cy = 239.5).
+//
+// Errors: InputError naming the file for a malformed one (not a 16-bit single-channel PNG, a
+// size other than the first frame's, a pose that is not a rigid motion, a missing pose file,
+// NaN or negative depth), IoError when a file cannot be read or written.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "vdbscan/geometry/range_sensor.h"
+
+namespace vdbscan {
+
+/// A 16-bit single-channel PNG as depth in world units: value / scale (scale 1000: millimetres
+/// in the file, metres in the world); 0 stays "no return". Sets width and height.
+std::vector<float> readDepthPng(const std::string& path, double scale, int* width, int* height);
+/// Writes `depth` (width x height, world units) as a 16-bit PNG of round(depth * scale),
+/// atomically. InputError when a reading does not fit in 16 bits at that scale.
+void writeDepthPng(const std::string& path, const std::vector<float>& depth, int width, int height,
+                   double scale);
+/// A single-channel PFM ("Pf", either byte order, rows stored bottom to top) as depth in world
+/// units; +infinity (the usual "no data") becomes 0 = no return. Sets width and height.
+std::vector<float> readPfmDepth(const std::string& path, int* width, int* height);
+/// Writes a single-channel little-endian PFM, atomically.
+void writePfmDepth(const std::string& path, const std::vector<float>& depth, int width, int height);
+
+struct RangeReadOptions {
+  /// PNG values per world unit; 0 = the layout's (3DMatch 1000, TUM 5000).
+  double depth_scale = 0;
+  /// TUM: largest gap between a depth frame and its pose, seconds.
+  double max_time_difference = 0.02;
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+/// What readRangeScans() found.
+struct RangeSequence {
+  std::string layout;              ///< "3dmatch" or "tum"
+  std::vector<DepthImage> scans;   ///< named by their depth file's path
+  std::vector<std::string> files;  ///< every file read
+  int skipped_without_pose = 0;    ///< TUM frames with no pose close enough
+};
+
+/// Reads a 3DMatch scene (or sequence) folder or a TUM sequence folder (see the file comment).
+RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& options = {});
+
+/// Writes `scans` (one sequence, all with the same intrinsics) in the 3DMatch layout:
+/// FOLDER/camera-intrinsics.txt, FOLDER/camera-distortion.txt when the lens is distorted, and
+/// FOLDER/seq-01/frame-NNNNNN.depth.png (depth * depth_scale) with frame-NNNNNN.pose.txt.
+/// Returns the files written. InputError when the scans differ in intrinsics.
+std::vector<std::string> write3DMatchScene(const std::string& folder, const std::vector<DepthImage>& scans,
+                                           double depth_scale = 1000);
+
+}  // namespace vdbscan

@@ -1,0 +1,42 @@
+// Simulated range scans (simulation only): pinhole depth cameras on a ring around a scene,
+// each image rendered by exact ray casting (synth/render.h, renderDepth), with optional noise
+// and dropout, as DepthImage (geometry/range_sensor.h) ready for fusion or for writing in the
+// 3DMatch layout (io/range_io.h).
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/mesh.h"
+#include "vdbscan/geometry/range_sensor.h"
+#include "vdbscan/synth/turntable.h"
+
+namespace vdbscan {
+
+/// The ring of depth cameras the range simulator uses by default: 8 views of 320 x 240 pixels,
+/// focal 300 px, 30 degrees above the object centre (TurntableOptions for the geometry).
+TurntableOptions defaultRangeRing();
+
+struct RangeScanOptions {
+  /// Where the cameras are (views, image size, focal, distance, elevation, up, distortion,
+  /// object_scale; the colour fields are not used). Threads: ring.parallelism.
+  TurntableOptions ring = defaultRangeRing();
+  double noise_sigma = 0;  ///< Gaussian noise on each reading, world units (camera z), >= 0
+  double dropout = 0;      ///< fraction of returns dropped to "no return", [0, 1)
+  /// Hits beyond this camera z are no return; world units.
+  double max_depth = std::numeric_limits<double>::infinity();
+  std::uint32_t seed = 1;  ///< noise and dropout seed (per view: seed + view)
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+/// One depth image per ring camera of the (scaled) scene, named like the cameras
+/// ("view_000"...). Noise and dropout are drawn per pixel in row order, so any thread count
+/// gives the same images. Throws InputError for invalid options or a camera inside the scene;
+/// Cancelled when `progress` asks.
+std::vector<DepthImage> simulateDepthScans(const Mesh& scene, const RangeScanOptions& options = {},
+                                           Progress* progress = nullptr);
+
+}  // namespace vdbscan

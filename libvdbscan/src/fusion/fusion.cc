@@ -1,0 +1,360 @@
+#include "vdbscan/fusion/fusion.h"
+
+#include <openvdb/tools/Composite.h>
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "vdbscan/carve/carving_engine.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
+
+namespace vdbscan {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// Whether a reading counts as a return that marks its voxel (within max_range).
+bool isReturn(float d, const RangeEvidenceOptions& o) {
+  return d > 0 && (o.max_range <= 0 || d <= o.max_range);
+}
+
+/// Marks the voxel of every return of `scan` inside `box` in `hits`.
+void addHits(const DepthImage& scan, const RangeEvidenceOptions& o, const openvdb::math::Transform& xform,
+             const openvdb::CoordBBox& box, openvdb::BoolTree& hits) {
+  openvdb::tree::ValueAccessor<openvdb::BoolTree> acc(hits);
+  for (int j = 0; j < scan.height(); ++j) {
+    for (int i = 0; i < scan.width(); ++i) {
+      const float d = scan.at(i, j);
+      if (!isReturn(d, o)) continue;
+      const Eigen::Vector3d p = scan.camera.unproject(Eigen::Vector2d(i, j), d);
+      const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
+      if (box.isInside(c)) acc.setValueOn(c, true);
+    }
+  }
+}
+
+openvdb::Int32Grid::Ptr buildLabels(const openvdb::BoolGrid& solid, const openvdb::BoolTree& hits,
+                                    const openvdb::CoordBBox& box) {
+  using openvdb::Int32Grid;
+  auto labels = Int32Grid::create(static_cast<std::int32_t>(SpaceLabel::Unknown));
+  labels->setTransform(solid.transform().copy());
+  labels->setName("labels");
+  labels->tree().fill(box, static_cast<std::int32_t>(SpaceLabel::Free), true);
+  auto unknown = Int32Grid::create(static_cast<std::int32_t>(SpaceLabel::Unknown));
+  unknown->setTree(std::make_shared<openvdb::Int32Tree>(
+      solid.tree(), static_cast<std::int32_t>(SpaceLabel::Unknown),
+      static_cast<std::int32_t>(SpaceLabel::Unknown), openvdb::TopologyCopy()));
+  openvdb::tools::compReplace(*labels, *unknown);
+  auto acc = labels->getAccessor();
+  openvdb::tree::ValueAccessor<const openvdb::BoolTree> sacc(solid.tree());
+  for (auto it = hits.cbeginValueOn(); it; ++it) {
+    if (sacc.isValueOn(it.getCoord()))
+      acc.setValue(it.getCoord(), static_cast<std::int32_t>(SpaceLabel::Occupied));
+  }
+  labels->tree().prune();
+  return labels;
+}
+
+/// The working volume and the state carried from scan to scan.
+struct Run {
+  openvdb::math::Transform::Ptr transform;
+  openvdb::CoordBBox box;
+  openvdb::BoolGrid::Ptr solid;  ///< null before the first scan: the whole box
+  openvdb::BoolTree::Ptr hits;
+  openvdb::Int32Grid::ConstPtr earlier;  ///< labels of an earlier run (addScans), else null
+};
+
+FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const FusionOptions& options,
+                      FusionSummary* summary, Progress* progress, Clock::time_point t0) {
+  FusionSummary s;
+  const openvdb::Vec3d vs = run.transform->voxelSize();
+  s.voxel_size = vs[0];
+  s.box_min = run.transform->indexToWorld(run.box.min().asVec3d() - openvdb::Vec3d(0.5));
+  s.box_max = run.transform->indexToWorld(run.box.max().asVec3d() + openvdb::Vec3d(0.5));
+  s.volume_voxels = run.box.volume();
+  CarveOptions co;
+  co.parallelism = options.parallelism;
+  std::uint64_t kept = run.solid ? run.solid->activeVoxelCount() : run.box.volume();
+  FusionResult result;
+  const double tolerance = options.tag_tolerance * vs[0];
+  std::vector<const DepthImage*> seen;
+  for (const DepthImage& scan : scans) {
+    seen.push_back(&scan);
+    const auto ts = Clock::now();
+    FusionScanReport r;
+    r.name = scan.name;
+    r.returns = scan.returns();
+    if (kept > 0) {
+      RangeEvidence evidence({scan}, options.range);
+      CarveVolume volume;
+      volume.transform = run.transform;
+      volume.index_box = run.box;
+      if (run.solid) volume.seed = run.solid->treePtr();
+      run.solid = carve({&evidence}, volume, co, nullptr, progress);
+    }
+    addHits(scan, options.range, *run.transform, run.box, *run.hits);
+    const std::uint64_t now = run.solid ? run.solid->activeVoxelCount() : run.box.volume();
+    r.voxels_carved = kept - now;
+    r.kept_voxels = kept = now;
+    r.seconds = secondsSince(ts);
+    if (options.mesh && options.per_scan_areas && &scan != &scans.back()) {
+      const Mesh m = meshTaggedSolid(*run.solid, seen, tolerance, options.range, run.earlier,
+                                     options.parallelism, progress);
+      r.imaged_area = taggedArea(m, SurfaceTag::Imaged);
+      r.occlusion_area = taggedArea(m, SurfaceTag::Occlusion);
+    }
+    s.scans.push_back(r);
+  }
+  run.solid->setName("solid");
+  result.solid = run.solid;
+  result.labels = buildLabels(*run.solid, *run.hits, run.box);
+  for (auto it = result.labels->cbeginValueOn(); it; ++it) {
+    const std::uint64_t n = it.getVoxelCount();
+    switch (static_cast<SpaceLabel>(*it)) {
+      case SpaceLabel::Free:
+        s.free_voxels += n;
+        break;
+      case SpaceLabel::Occupied:
+        s.occupied_voxels += n;
+        break;
+      default:
+        s.unknown_voxels += n;
+        break;
+    }
+  }
+  if (options.mesh) {
+    result.mesh = meshTaggedSolid(*result.solid, seen, tolerance, options.range, run.earlier,
+                                  options.parallelism, progress);
+    s.imaged_area = taggedArea(result.mesh, SurfaceTag::Imaged);
+    s.occlusion_area = taggedArea(result.mesh, SurfaceTag::Occlusion);
+    s.faces = result.mesh.faceCount();
+    if (options.per_scan_areas && !s.scans.empty()) {
+      s.scans.back().imaged_area = s.imaged_area;
+      s.scans.back().occlusion_area = s.occlusion_area;
+    }
+  }
+  s.seconds = secondsSince(t0);
+  if (summary) *summary = std::move(s);
+  return result;
+}
+
+}  // namespace
+
+void FusionOptions::validate() const {
+  if (!(voxel_size >= 0) || !std::isfinite(voxel_size))
+    throw InputError("fusion: voxel_size must be >= 0 (0 = from resolution), got " +
+                     std::to_string(voxel_size));
+  if (resolution < 8 || resolution > 4096)
+    throw InputError("fusion: resolution must be in 8..4096, got " + std::to_string(resolution));
+  if (!(padding >= 0) || !std::isfinite(padding))
+    throw InputError("fusion: padding must be >= 0 voxels, got " + std::to_string(padding));
+  if (!(tag_tolerance > 0) || !std::isfinite(tag_tolerance))
+    throw InputError("fusion: tag_tolerance must be > 0 voxels, got " + std::to_string(tag_tolerance));
+  const bool given = box_min[0] <= box_max[0] && box_min[1] <= box_max[1] && box_min[2] <= box_max[2];
+  if (given) {
+    for (int a = 0; a < 3; ++a) {
+      if (!(box_max[a] > box_min[a]))
+        throw InputError("fusion: the working box is flat on axis " + std::to_string(a));
+    }
+  }
+  range.validate();
+}
+
+nlohmann::json FusionOptions::toJson() const {
+  nlohmann::json j;
+  j["voxel_size"] = voxel_size;
+  j["resolution"] = resolution;
+  j["box"] = {box_min[0], box_min[1], box_min[2], box_max[0], box_max[1], box_max[2]};
+  j["padding_voxels"] = padding;
+  j["tag_tolerance_voxels"] = tag_tolerance;
+  j["no_return"] = toString(range.no_return);
+  j["max_range"] = range.max_range;
+  j["surface_margin"] = range.surface_margin;
+  j["threads"] = parallelism.threads;
+  return j;
+}
+
+std::string FusionSummary::briefReport() const {
+  std::ostringstream ss;
+  ss << "fused " << scans.size() << " scan(s) at voxel " << voxel_size << ": " << free_voxels << " free, "
+     << occupied_voxels << " occupied, " << unknown_voxels << " unknown voxels; surface " << imaged_area
+     << " imaged, " << occlusion_area << " occlusion (units^2); " << seconds << " s";
+  return ss.str();
+}
+
+nlohmann::json FusionSummary::toJson() const {
+  nlohmann::json j;
+  j["voxel_size"] = voxel_size;
+  j["box"] = {box_min[0], box_min[1], box_min[2], box_max[0], box_max[1], box_max[2]};
+  j["volume_voxels"] = volume_voxels;
+  j["free_voxels"] = free_voxels;
+  j["occupied_voxels"] = occupied_voxels;
+  j["unknown_voxels"] = unknown_voxels;
+  j["imaged_area"] = imaged_area;
+  j["occlusion_area"] = occlusion_area;
+  j["faces"] = faces;
+  j["seconds"] = seconds;
+  j["scans"] = nlohmann::json::array();
+  for (const auto& r : scans) {
+    j["scans"].push_back({{"name", r.name},
+                          {"seconds", r.seconds},
+                          {"returns", r.returns},
+                          {"voxels_carved", r.voxels_carved},
+                          {"kept_voxels", r.kept_voxels},
+                          {"imaged_area", r.imaged_area},
+                          {"occlusion_area", r.occlusion_area}});
+  }
+  return j;
+}
+
+FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions& options,
+                       FusionSummary* summary, Progress* progress) {
+  const auto t0 = Clock::now();
+  options.validate();
+  if (scans.empty()) throw InputError("fusion: no scans");
+  for (const auto& s : scans) s.validate();
+  openvdb::Vec3d lo = options.box_min, hi = options.box_max;
+  const bool given = lo[0] <= hi[0] && lo[1] <= hi[1] && lo[2] <= hi[2];
+  if (!given) {
+    lo = openvdb::Vec3d(1e300);
+    hi = openvdb::Vec3d(-1e300);
+    for (const auto& s : scans) {
+      for (int j = 0; j < s.height(); ++j) {
+        for (int i = 0; i < s.width(); ++i) {
+          const float d = s.at(i, j);
+          if (!isReturn(d, options.range)) continue;
+          const Eigen::Vector3d p = s.camera.unproject(Eigen::Vector2d(i, j), d);
+          for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+          }
+        }
+      }
+    }
+    if (lo[0] > hi[0]) throw InputError("fusion: no scan has a return (nothing to bound the working box)");
+  }
+  double voxel = options.voxel_size;
+  if (voxel == 0) {
+    const double side = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+    if (!(side > 0)) throw InputError("fusion: the returns span no volume; give a voxel size or a box");
+    voxel = side / options.resolution;
+  }
+  if (!given) {
+    lo -= openvdb::Vec3d(options.padding * voxel);
+    hi += openvdb::Vec3d(options.padding * voxel);
+  }
+  const CarveVolume base = CarveVolume::fromBoxVoxelSize(lo, hi, voxel);
+  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false)};
+  return runScans(std::move(run), scans, options, summary, progress, t0);
+}
+
+FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage>& scans,
+                      const FusionOptions& options, FusionSummary* summary, Progress* progress) {
+  const auto t0 = Clock::now();
+  options.validate();
+  if (!previous.solid || !previous.labels)
+    throw InputError("fusion: adding scans needs the earlier solid and labels");
+  if (scans.empty()) throw InputError("fusion: no scans");
+  for (const auto& s : scans) s.validate();
+  if (!previous.solid->transform().isLinear() || previous.solid->transform() != previous.labels->transform())
+    throw InputError("fusion: the solid and the labels differ in transform");
+  Run run;
+  run.transform = previous.solid->transform().copy();
+  run.box = previous.labels->evalActiveVoxelBoundingBox();
+  if (run.box.empty()) throw InputError("fusion: the labels grid has no working volume (no active voxel)");
+  run.solid = previous.solid->deepCopy();
+  run.hits = std::make_shared<openvdb::BoolTree>(false);
+  run.earlier = previous.labels;
+  for (auto it = previous.labels->tree().cbeginValueOn(); it; ++it) {
+    if (*it != static_cast<std::int32_t>(SpaceLabel::Occupied)) continue;
+    if (it.isVoxelValue()) {
+      run.hits->setValueOn(it.getCoord(), true);
+    } else {
+      run.hits->fill(it.getBoundingBox(), true, true);
+    }
+  }
+  return runScans(std::move(run), scans, options, summary, progress, t0);
+}
+
+Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const DepthImage*>& scans,
+                     double tolerance, const RangeEvidenceOptions& range,
+                     openvdb::Int32Grid::ConstPtr earlier, const Parallelism& parallelism,
+                     Progress* progress) {
+  if (!(tolerance > 0)) throw InputError("fusion: the tag tolerance must be > 0");
+  auto field = openvdb::FloatGrid::create(0.0f);
+  field->setTree(std::make_shared<openvdb::FloatTree>(solid.tree(), 0.0f, 1.0f, openvdb::TopologyCopy()));
+  field->setTransform(solid.transform().copy());
+  MesherOptions mo;
+  mo.iso = 0.5;
+  mo.inside_above = true;
+  mo.parallelism = parallelism;
+  DualMarchingCubes mesher(mo);
+  if (earlier) mesher.setLabelGrid(earlier);
+  Mesh mesh = mesher.mesh(*field, nullptr, progress);
+  const double tol2 = tolerance * tolerance;
+  // Whether a reading of some scan near the projection of `c` is within the tolerance of it.
+  auto seenBy = [&](const Eigen::Vector3d& c) {
+    for (const DepthImage* s : scans) {
+      Eigen::Vector2d px;
+      if (!s->camera.project(c, &px)) continue;
+      const int i0 = static_cast<int>(std::floor(px.x() + 0.5)),
+                j0 = static_cast<int>(std::floor(px.y() + 0.5));
+      for (int j = j0 - 1; j <= j0 + 1; ++j) {
+        for (int i = i0 - 1; i <= i0 + 1; ++i) {
+          if (i < 0 || j < 0 || i >= s->width() || j >= s->height()) continue;
+          const float d = s->at(i, j);
+          if (!isReturn(d, range)) continue;
+          if ((s->camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
+        }
+      }
+    }
+    return false;
+  };
+  const auto occupied = static_cast<std::int32_t>(SpaceLabel::Occupied);
+  auto tag = [&](bool earlier_occupied, const Eigen::Vector3d& c) {
+    return static_cast<std::int32_t>(earlier_occupied || seenBy(c) ? SurfaceTag::Imaged
+                                                                   : SurfaceTag::Occlusion);
+  };
+  const bool have_earlier = earlier != nullptr;
+  mesh.triangle_labels.resize(mesh.triangles.size(), 0);
+  mesh.quad_labels.resize(mesh.quads.size(), 0);
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const auto& t = mesh.triangles[f];
+    const Eigen::Vector3d c = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0;
+    mesh.triangle_labels[f] = tag(have_earlier && mesh.triangle_labels[f] == occupied, c);
+  }
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    const auto& q = mesh.quads[f];
+    const Eigen::Vector3d c =
+        0.25 * (mesh.vertices[q[0]] + mesh.vertices[q[1]] + mesh.vertices[q[2]] + mesh.vertices[q[3]]);
+    mesh.quad_labels[f] = tag(have_earlier && mesh.quad_labels[f] == occupied, c);
+  }
+  return mesh;
+}
+
+double taggedArea(const Mesh& mesh, SurfaceTag tag) {
+  const auto want = static_cast<std::int32_t>(tag);
+  double area = 0;
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    if (f >= mesh.triangle_labels.size() || mesh.triangle_labels[f] != want) continue;
+    const auto& t = mesh.triangles[f];
+    area +=
+        0.5 *
+        (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+  }
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    if (f >= mesh.quad_labels.size() || mesh.quad_labels[f] != want) continue;
+    for (const auto& t : splitQuad(mesh.vertices, mesh.quads[f])) {
+      area +=
+          0.5 *
+          (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+    }
+  }
+  return area;
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,172 @@
+#include "vdbscan/geometry/range_sensor.h"
+
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/geometry/lens.h"
+
+namespace vdbscan {
+
+namespace {
+
+// A closed interval for a guaranteed enclosure of the lens model over a rectangle of
+// normalised coordinates (what geometry/lens.h needs: sums, products and a tight square).
+struct Span {
+  double lo, hi;
+};
+Span operator+(Span a, Span b) { return {a.lo + b.lo, a.hi + b.hi}; }
+Span operator+(Span a, double c) { return {a.lo + c, a.hi + c}; }
+Span operator*(Span a, double c) { return c >= 0 ? Span{c * a.lo, c * a.hi} : Span{c * a.hi, c * a.lo}; }
+Span operator*(double c, Span a) { return a * c; }
+Span operator*(Span a, Span b) {
+  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])),
+          std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
+}
+Span lensSquare(const Span& a) {
+  const double l = a.lo * a.lo, h = a.hi * a.hi;
+  if (a.lo <= 0 && a.hi >= 0) return {0.0, std::max(l, h)};
+  return {std::min(l, h), std::max(l, h)};
+}
+
+// Slack of the rounding to pixels: corners of a box and of its voxels are projected with
+// different floating-point operations; far more than their differences, far less than a pixel.
+constexpr double kSlack = 1e-6;
+
+int toInt(double x) { return static_cast<int>(std::clamp(x, -1e9, 1e9)); }
+
+}  // namespace
+
+std::size_t DepthImage::returns() const {
+  return static_cast<std::size_t>(std::count_if(depth.begin(), depth.end(), [](float d) { return d > 0; }));
+}
+
+void DepthImage::validate() const {
+  const std::string who = name.empty() ? std::string("depth image") : name;
+  if (camera.width() <= 0 || camera.height() <= 0) throw InputError(who + ": the camera has no image size");
+  const std::size_t n = static_cast<std::size_t>(camera.width()) * camera.height();
+  if (depth.size() != n) {
+    throw InputError(who + ": " + std::to_string(depth.size()) + " depth values for a " +
+                     std::to_string(camera.width()) + "x" + std::to_string(camera.height()) + " camera");
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const float d = depth[k];
+    if (!std::isfinite(d) || d < 0) {
+      std::ostringstream ss;
+      ss << who << ": pixel (" << k % camera.width() << ", " << k / camera.width() << ") has depth " << d
+         << " (readings must be finite and >= 0; 0 = no return)";
+      throw InputError(ss.str());
+    }
+  }
+}
+
+DepthFootprint::DepthFootprint(const Camera& cam)
+    : fx_(cam.fx()),
+      fy_(cam.fy()),
+      cx_(cam.cx()),
+      cy_(cam.cy()),
+      skew_(cam.skew()),
+      lens_{cam.distortion().k1, cam.distortion().k2, cam.distortion().p1, cam.distortion().p2,
+            cam.distortion().k3},
+      distorted_(!cam.distortion().isZero()),
+      width_(cam.width()),
+      height_(cam.height()) {
+  if (!distorted_) return;
+  // Undistorted normalised coordinates that can still reach the image: the bounding box of the
+  // undistorted image border, padded by 5 % for its sampling. Outside it a point projects
+  // outside the image, where a range image proves nothing.
+  const Eigen::Matrix3d Kinv = cam.K().inverse();
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  auto add = [&](double px, double py) {
+    const Eigen::Vector3d d = Kinv * Eigen::Vector3d(px, py, 1.0);
+    const Eigen::Vector2d u = cam.distortion().undistort(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z()));
+    x0 = std::min(x0, u.x());
+    x1 = std::max(x1, u.x());
+    y0 = std::min(y0, u.y());
+    y1 = std::max(y1, u.y());
+  };
+  const int n = 64;
+  const double W = width_ - 0.5, H = height_ - 0.5;
+  for (int s = 0; s <= n; ++s) {
+    const double t = static_cast<double>(s) / n;
+    add(-0.5 + t * (W + 0.5), -0.5);
+    add(-0.5 + t * (W + 0.5), H);
+    add(-0.5, -0.5 + t * (H + 0.5));
+    add(W, -0.5 + t * (H + 0.5));
+  }
+  const double px = 0.05 * (x1 - x0), py = 0.05 * (y1 - y0);
+  nx0_ = x0 - px;
+  nx1_ = x1 + px;
+  ny0_ = y0 - py;
+  ny1_ = y1 + py;
+}
+
+PixelRect DepthFootprint::rect(const Eigen::Vector3d* c, int count) const {
+  // The perspective image of a convex hull is the hull of the corner images.
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (int k = 0; k < count; ++k) {
+    const double inv = 1.0 / c[k].z();
+    x0 = std::min(x0, c[k].x() * inv);
+    x1 = std::max(x1, c[k].x() * inv);
+    y0 = std::min(y0, c[k].y() * inv);
+    y1 = std::max(y1, c[k].y() * inv);
+  }
+  double u0, u1, v0, v1;
+  bool partial = false;
+  if (!distorted_) {
+    u0 = fx_ * x0 + skew_ * (skew_ >= 0 ? y0 : y1) + cx_;
+    u1 = fx_ * x1 + skew_ * (skew_ >= 0 ? y1 : y0) + cx_;
+    v0 = fy_ * y0 + cy_;
+    v1 = fy_ * y1 + cy_;
+  } else {
+    if (x1 < nx0_ || x0 > nx1_ || y1 < ny0_ || y0 > ny1_) return PixelRect{0, 0, -1, -1, true};
+    partial = x0 < nx0_ || x1 > nx1_ || y0 < ny0_ || y1 > ny1_;
+    Span xd, yd, u, v;
+    distortNormalized(lens_, Span{std::max(x0, nx0_), std::min(x1, nx1_)},
+                      Span{std::max(y0, ny0_), std::min(y1, ny1_)}, &xd, &yd);
+    const double k[5] = {fx_, fy_, cx_, cy_, skew_};
+    normalizedToPixel(k, xd, yd, &u, &v);
+    u0 = u.lo;
+    u1 = u.hi;
+    v0 = v.lo;
+    v1 = v.hi;
+  }
+  PixelRect r;
+  r.i0 = toInt(std::floor(u0 + 0.5 - kSlack));
+  r.i1 = toInt(std::floor(u1 + 0.5 + kSlack));
+  r.j0 = toInt(std::floor(v0 + 0.5 - kSlack));
+  r.j1 = toInt(std::floor(v1 + 0.5 + kSlack));
+  r.clipped = partial || r.i0 < 0 || r.j0 < 0 || r.i1 >= width_ || r.j1 >= height_;
+  r.i0 = std::max(r.i0, 0);
+  r.j0 = std::max(r.j0, 0);
+  r.i1 = std::min(r.i1, width_ - 1);
+  r.j1 = std::min(r.j1, height_ - 1);
+  return r;
+}
+
+Eigen::Isometry3d rigidFromMatrix(const Eigen::Matrix4d& m, const std::string& what, double tolerance) {
+  if (!m.allFinite()) throw InputError(what + ": the pose has a non-finite entry");
+  if (std::abs(m(3, 0)) > tolerance || std::abs(m(3, 1)) > tolerance || std::abs(m(3, 2)) > tolerance ||
+      std::abs(m(3, 3) - 1) > tolerance) {
+    throw InputError(what + ": the pose's bottom row is not 0 0 0 1");
+  }
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  const double err = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (err > tolerance || R.determinant() < 0) {
+    std::ostringstream ss;
+    ss << what << ": the pose's 3x3 block is not a rotation (|R^T R - I| = " << err << ", det "
+       << R.determinant() << ")";
+    throw InputError(ss.str());
+  }
+  // Files round their entries: the nearest rotation, so that Camera holds an exact one.
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = svd.matrixU() * svd.matrixV().transpose();
+  T.translation() = m.block<3, 1>(0, 3);
+  return T;
+}
+
+}  // namespace vdbscan

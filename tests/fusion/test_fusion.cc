@@ -1,0 +1,276 @@
+// Range-scan fusion against ground truth: simulated depth cameras around a sphere and the
+// three-box `city` (which hides parts of itself), fused on the carving engine.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "support/test_support.h"
+#include "vdbscan/carve/carving_engine.h"
+#include "vdbscan/core/workspace.h"
+#include "vdbscan/fusion/fusion.h"
+#include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/synth/range.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+/// Voxels active in `a` and not in `b`.
+openvdb::Index64 onlyIn(const openvdb::BoolGrid& a, const openvdb::BoolGrid& b) {
+  auto d = a.deepCopy();
+  d->tree().voxelizeActiveTiles();
+  d->tree().topologyDifference(b.tree());
+  return d->activeVoxelCount();
+}
+
+/// Voxels where two label grids differ (active values compared over both).
+openvdb::Index64 labelDifferences(const openvdb::Int32Grid& a, const openvdb::Int32Grid& b) {
+  openvdb::Index64 n = 0;
+  auto ba = b.getConstAccessor();
+  auto aa = a.getConstAccessor();
+  for (auto it = a.cbeginValueOn(); it; ++it) {
+    for (auto c = it.getBoundingBox().begin(); c; ++c) n += ba.getValue(*c) != *it;
+  }
+  for (auto it = b.cbeginValueOn(); it; ++it) {
+    for (auto c = it.getBoundingBox().begin(); c; ++c) n += !aa.isValueOn(*c);
+  }
+  return n;
+}
+
+/// Distance from `p` to the surface of an axis-aligned box (0 on it, positive inside too).
+double boxSurfaceDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  const Eigen::Vector3d c = 0.5 * (lo + hi), h = 0.5 * (hi - lo);
+  const Eigen::Vector3d q = (p - c).cwiseAbs() - h;
+  const double outside = q.cwiseMax(0.0).norm();
+  const double inside = std::min(q.maxCoeff(), 0.0);
+  return std::abs(outside + inside);
+}
+
+struct Scene {
+  std::string name;
+  Mesh mesh;
+  std::vector<DepthImage> scans;
+};
+
+Scene simulate(const std::string& name, int views) {
+  Scene s{name, makeScene(name), {}};
+  RangeScanOptions o;
+  o.ring.views = views;
+  s.scans = simulateDepthScans(s.mesh, o);
+  return s;
+}
+
+FusionOptions fusionOptions(int threads) {
+  FusionOptions o;
+  o.resolution = 64;
+  o.parallelism.threads = threads;
+  return o;
+}
+
+/// Every voxel whose centre is inside the true object is in the solid.
+void expectContainsObject(const Scene& s, const openvdb::BoolGrid& solid) {
+  const RayCaster caster(s.mesh);
+  const Eigen::AlignedBox3d b = caster.bounds();
+  const openvdb::math::Transform& x = solid.transform();
+  const openvdb::Coord lo = x.worldToIndexCellCentered(openvdb::Vec3d(b.min().x(), b.min().y(), b.min().z()));
+  const openvdb::Coord hi = x.worldToIndexCellCentered(openvdb::Vec3d(b.max().x(), b.max().y(), b.max().z()));
+  auto acc = solid.getConstAccessor();
+  std::size_t inside = 0, missing = 0;
+  for (auto it = openvdb::CoordBBox(lo, hi).begin(); it; ++it) {
+    const openvdb::Vec3d w = x.indexToWorld(*it);
+    if (!caster.contains(Eigen::Vector3d(w[0], w[1], w[2]))) continue;
+    ++inside;
+    missing += !acc.isValueOn(*it);
+  }
+  EXPECT_GT(inside, 1000u) << s.name;
+  EXPECT_EQ(missing, 0u) << s.name << ": object voxels carved, of " << inside;
+}
+
+/// Distance of each imaged face's centroid to the true surface, in voxels.
+std::vector<double> imagedFaceDistances(const Scene& s, const Mesh& mesh, double voxel) {
+  auto dist = [&](const Eigen::Vector3d& p) {
+    if (s.name == "sphere") return std::abs(p.norm() - 0.05);
+    double d = 1e300;
+    const Eigen::AlignedBox3d boxes[3] = {
+        {Eigen::Vector3d(-0.06, -0.02, 0.0), Eigen::Vector3d(-0.02, 0.02, 0.08)},
+        {Eigen::Vector3d(0.00, -0.01, 0.0), Eigen::Vector3d(0.05, 0.04, 0.05)},
+        {Eigen::Vector3d(-0.03, -0.06, 0.0), Eigen::Vector3d(0.03, -0.04, 0.03)}};
+    for (const auto& b : boxes) d = std::min(d, boxSurfaceDistance(p, b.min(), b.max()));
+    return d;
+  };
+  std::vector<double> out;
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    if (mesh.quad_labels[f] != static_cast<int>(SurfaceTag::Imaged)) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) c += 0.25 * mesh.vertices[mesh.quads[f][k]];
+    out.push_back(dist(c) / voxel);
+  }
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    if (mesh.triangle_labels[f] != static_cast<int>(SurfaceTag::Imaged)) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) c += mesh.vertices[mesh.triangles[f][k]] / 3.0;
+    out.push_back(dist(c) / voxel);
+  }
+  return out;
+}
+
+class FusionScenes : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
+  const Scene s = simulate(GetParam(), 8);
+  // The working volume: the object's bounds and a margin (the bottoms are never in view, so
+  // the bounds of the returns would cut them off).
+  FusionOptions o = fusionOptions(2);
+  const Eigen::AlignedBox3d b = s.mesh.bounds();
+  const Eigen::Vector3d pad = 0.1 * b.sizes();
+  for (int a = 0; a < 3; ++a) {
+    o.box_min[a] = b.min()[a] - pad[a];
+    o.box_max[a] = b.max()[a] + pad[a];
+  }
+  FusionSummary sum;
+  const FusionResult r = fuseScans(s.scans, o, &sum);
+  expectContainsObject(s, *r.solid);
+
+  // Something was carved by every scan of the ring and the labels add up.
+  ASSERT_EQ(sum.scans.size(), 8u);
+  EXPECT_GT(sum.scans[0].voxels_carved, sum.volume_voxels / 50);
+  EXPECT_EQ(sum.free_voxels + sum.occupied_voxels + sum.unknown_voxels, sum.volume_voxels);
+  EXPECT_EQ(sum.volume_voxels - sum.free_voxels, r.solid->activeVoxelCount());
+  EXPECT_GT(sum.occupied_voxels, 500u);
+
+  // Imaged faces lie within one voxel of the true surface.
+  const std::vector<double> d = imagedFaceDistances(s, r.mesh, sum.voxel_size);
+  ASSERT_GT(d.size(), 500u);
+  const double worst = *std::max_element(d.begin(), d.end());
+  const double within =
+      std::count_if(d.begin(), d.end(), [](double x) { return x <= 1.0; }) / double(d.size());
+  std::vector<double> sorted = d;
+  std::sort(sorted.begin(), sorted.end());
+  std::printf("%s: %zu imaged faces, median %.3f, max %.3f voxels from the surface, %.4f within 1 voxel\n",
+              s.name.c_str(), d.size(), sorted[sorted.size() / 2], worst, within);
+  EXPECT_LE(worst, 1.0) << s.name << ": imaged face " << worst << " voxels from the surface";
+  EXPECT_GT(sum.imaged_area, 0.0);
+
+  // As views are added the imaged area grows and the solid, and the unknown space in it,
+  // shrink. (The occlusion *area* does not always shrink: docs/range-scans.md.)
+  for (std::size_t k = 0; k < sum.scans.size(); ++k)
+    std::printf("  scan %zu: carved %llu, imaged %.6f, occlusion %.6f\n", k,
+                static_cast<unsigned long long>(sum.scans[k].voxels_carved), sum.scans[k].imaged_area,
+                sum.scans[k].occlusion_area);
+  for (std::size_t k = 1; k < sum.scans.size(); ++k) {
+    EXPECT_GE(sum.scans[k].imaged_area, sum.scans[k - 1].imaged_area) << s.name << ": scan " << k;
+    EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
+  }
+  EXPECT_GT(sum.scans.back().imaged_area, 4 * sum.scans.front().imaged_area);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
+
+TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
+  const Scene s = simulate("city", 4);
+  const FusionResult a = fuseScans(s.scans, fusionOptions(1));
+  const FusionResult b = fuseScans(s.scans, fusionOptions(2));
+  EXPECT_EQ(onlyIn(*a.solid, *b.solid), 0u);
+  EXPECT_EQ(onlyIn(*b.solid, *a.solid), 0u);
+  EXPECT_EQ(labelDifferences(*a.labels, *b.labels), 0u);
+  EXPECT_EQ(a.mesh.quads, b.mesh.quads);
+  EXPECT_EQ(a.mesh.quad_labels, b.mesh.quad_labels);
+}
+
+TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
+  const Scene s = simulate("city", 6);
+  const FusionResult all = fuseScans(s.scans, fusionOptions(2));
+  // Appending the same scans again.
+  FusionSummary again;
+  const FusionResult twice = addScans(all, s.scans, fusionOptions(2), &again);
+  EXPECT_EQ(onlyIn(*all.solid, *twice.solid), 0u);
+  EXPECT_EQ(labelDifferences(*all.labels, *twice.labels), 0u);
+  for (const auto& r : again.scans) EXPECT_EQ(r.voxels_carved, 0u);
+  // Half, then the other half, into the same workspace.
+  const std::vector<DepthImage> first(s.scans.begin(), s.scans.begin() + 3),
+      rest(s.scans.begin() + 3, s.scans.end());
+  FusionOptions o = fusionOptions(2);
+  FusionSummary hs;
+  const FusionResult half = fuseScans(first, o, &hs);
+  // Appended scans carve in the first run's working box: give the one-shot run the same box.
+  o.box_min = hs.box_min;
+  o.box_max = hs.box_max;
+  o.voxel_size = hs.voxel_size;
+  const FusionResult whole = fuseScans(s.scans, o);
+  const FusionResult appended = addScans(half, rest, o);
+  EXPECT_EQ(onlyIn(*whole.solid, *appended.solid), 0u);
+  EXPECT_EQ(onlyIn(*appended.solid, *whole.solid), 0u);
+  EXPECT_EQ(labelDifferences(*whole.labels, *appended.labels), 0u);
+}
+
+TEST(Fusion, HierarchyKeepsExactlyThePerVoxelRule) {
+  // No second traversal: the engine's block verdicts keep the same voxels as asking every view
+  // about every voxel.
+  const Scene s = simulate("city", 3);
+  FusionOptions o = fusionOptions(2);
+  o.resolution = 32;
+  o.mesh = false;
+  FusionSummary sum;
+  const FusionResult r = fuseScans(s.scans, o, &sum);
+  RangeEvidence ev(s.scans);
+  EvidenceFrame frame;
+  frame.index_to_world = r.solid->transformPtr();
+  ev.bind(frame);
+  const openvdb::CoordBBox box = r.labels->evalActiveVoxelBoundingBox();
+  auto acc = r.solid->getConstAccessor();
+  std::size_t mismatch = 0, carved = 0;
+  for (auto it = box.begin(); it; ++it) {
+    bool empty = false;
+    for (int v = 0; v < ev.viewCount() && !empty; ++v)
+      empty = ev.classifyVoxel(v, *it, nullptr).verdict == Verdict::Empty;
+    carved += empty;
+    mismatch += empty == acc.isValueOn(*it);
+  }
+  EXPECT_GT(carved, box.volume() / 4);
+  EXPECT_EQ(mismatch, 0u);
+}
+
+TEST(Fusion, NoReturnIsUnknownByDefaultOrFreeUpToMaxRange) {
+  const Scene s = simulate("sphere", 1);
+  DepthImage blank = s.scans[0];
+  std::fill(blank.depth.begin(), blank.depth.end(), 0.0f);
+  FusionOptions o = fusionOptions(2);
+  o.voxel_size = 0.004;
+  o.box_min = openvdb::Vec3d(-0.06);
+  o.box_max = openvdb::Vec3d(0.06);
+  FusionSummary unknown;
+  fuseScans({blank}, o, &unknown);
+  EXPECT_EQ(unknown.scans[0].voxels_carved, 0u);
+  o.range.no_return = NoReturn::Free;
+  o.range.max_range = 10.0;  // the whole box is within range
+  FusionSummary free;
+  fuseScans({blank}, o, &free);
+  // Everything the camera sees of the box is free; the box is partly outside its frustum.
+  EXPECT_GT(free.scans[0].voxels_carved, free.volume_voxels / 4);
+  EXPECT_EQ(free.occupied_voxels, 0u);
+}
+
+TEST(Fusion, BadScansAndOptionsNameTheProblem) {
+  Scene s = simulate("sphere", 1);
+  s.scans[0].name = "frame-000007.depth.png";
+  s.scans[0].depth[5] = std::nanf("");
+  EXPECT_NE(test::inputErrorOf([&] { fuseScans(s.scans); }).find("frame-000007.depth.png"),
+            std::string::npos);
+  s.scans[0].depth[5] = -1.0f;
+  EXPECT_NE(test::inputErrorOf([&] { fuseScans(s.scans); }).find("pixel (5, 0)"), std::string::npos);
+  s.scans[0].depth.pop_back();
+  EXPECT_NE(test::inputErrorOf([&] { fuseScans(s.scans); }).find("depth values for a"), std::string::npos);
+  FusionOptions o;
+  o.resolution = 2;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("resolution"), std::string::npos);
+  o = FusionOptions{};
+  o.range.no_return = NoReturn::Free;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("max_range"), std::string::npos);
+  EXPECT_NO_THROW(FusionOptions{}.validate());
+  EXPECT_NE(test::inputErrorOf([&] { fuseScans({}); }).find("no scans"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace vdbscan
