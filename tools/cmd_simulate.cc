@@ -1,7 +1,7 @@
 // `vdbscan simulate turntable`: render a synthetic turntable data set (colour images, exact
 // masks, cameras, ground truth) from a built-in scene or a mesh file. `simulate ct`: a CT
-// phantom volume (synth/ct_phantom.h) written as NRRD. `range` is reserved for the range-scan
-// simulator.
+// phantom volume (synth/ct_phantom.h) written as NRRD. `simulate range`: depth cameras on a
+// ring (synth/range.h) written in the 3DMatch layout (io/range_io.h).
 #include <filesystem>
 #include <sstream>
 
@@ -9,8 +9,11 @@
 #include "ct_flags.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/io/range_io.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
+#include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 
@@ -36,6 +39,110 @@ struct SimulateArgs {
   CLI::Option* ct_margin = nullptr;
 } args;
 
+// --- simulate range -----------------------------------------------------------------------
+struct RangeArgs {
+  std::string sensor = "depth";
+  RangeScanOptions scan;
+  double depth_scale = 1000;
+  CLI::App* app = nullptr;  // the ring flags are shared with turntable; range has its own defaults
+} range_args;
+
+void addRangeFlags(CLI::App& app) {
+  range_args.app = &app;
+  app.add_option("--sensor", range_args.sensor, "range: sensor model (depth: a pinhole depth camera)")
+      ->check(CLI::IsMember({"depth"}))
+      ->capture_default_str();
+  app.add_option("--depth-noise", range_args.scan.noise_sigma,
+                 "range: Gaussian noise on each reading, world units")
+      ->capture_default_str();
+  app.add_option("--dropout", range_args.scan.dropout, "range: fraction of returns dropped")
+      ->capture_default_str();
+  app.add_option("--depth-scale", range_args.depth_scale, "range: PNG depth values per world unit")
+      ->capture_default_str();
+}
+
+int runRange(Context& ctx) {
+  if (args.scene.empty()) throw InputError("simulate range needs --scene NAME-or-MESH");
+  if (args.out.empty()) throw InputError("simulate range needs --out DIR");
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(args.out, ec) && !fs::is_empty(args.out, ec) &&
+      !fs::exists(fs::path(args.out) / "camera-intrinsics.txt") && !args.overwrite) {
+    throw InputError(
+        args.out +
+        ": the folder is not empty and holds no simulated range scans; choose another --out or pass "
+        "--overwrite");
+  }
+  fs::remove_all(fs::path(args.out) / "seq-01", ec);  // stale frames would join the new set
+  RangeScanOptions o = range_args.scan;
+  const TurntableOptions& t = args.turntable;
+  // The ring flags: given values, else the range simulator's defaults.
+  auto given = [](const char* flag) { return range_args.app->get_option(flag)->count() > 0; };
+  if (given("--views")) o.ring.views = t.views;
+  if (given("--width")) o.ring.width = t.width;
+  if (given("--height")) o.ring.height = t.height;
+  if (given("--focal")) o.ring.focal_px = t.focal_px;
+  if (given("--elevation")) o.ring.elevation_deg = t.elevation_deg;
+  o.ring.distance = t.distance;
+  o.ring.start_azimuth_deg = t.start_azimuth_deg;
+  o.ring.object_scale = t.object_scale;
+  o.ring.up = args.up == "x"   ? Eigen::Vector3d::UnitX()
+              : args.up == "y" ? Eigen::Vector3d::UnitY()
+                               : Eigen::Vector3d::UnitZ();
+  if (!args.distortion.empty()) {
+    o.ring.distortion = Distortion{args.distortion[0], args.distortion[1], args.distortion[2],
+                                   args.distortion[3], args.distortion[4]};
+  }
+  o.ring.parallelism = ctx.parallelism;
+  o.validate();
+  if (!(range_args.depth_scale > 0)) throw InputError("--depth-scale must be > 0");
+  const bool built_in = isSceneName(args.scene);
+  Mesh scene;
+  {
+    Timer timer(ctx, "load_scene");
+    scene = loadScene(args.scene, args.scene_options);
+  }
+  if (!built_in) ctx.addInput(args.scene);
+  std::vector<DepthImage> scans;
+  {
+    Timer timer(ctx, "render");
+    scans = simulateDepthScans(scene, o, ctx.progress);
+  }
+  std::vector<std::string> files;
+  {
+    Timer timer(ctx, "write");
+    files = write3DMatchScene(args.out, scans, range_args.depth_scale);
+    if (o.ring.object_scale != 1.0) scene.transform(Eigen::Affine3d(Eigen::Scaling(o.ring.object_scale)));
+    const std::string gt = (fs::path(args.out) / "ground_truth.ply").string();
+    writeMesh(gt, scene);
+    files.push_back(gt);
+  }
+  ctx.addOutput(args.out);
+  for (const auto& f : files) ctx.addOutput(f);
+  auto& p = ctx.report["parameters"];
+  p["kind"] = "range";
+  p["sensor"] = range_args.sensor;
+  p["scene"] = args.scene;
+  p["views"] = o.ring.views;
+  p["width"] = o.ring.width;
+  p["height"] = o.ring.height;
+  p["focal_px"] = o.ring.focal_px;
+  p["elevation_deg"] = o.ring.elevation_deg;
+  p["noise"] = o.noise_sigma;
+  p["dropout"] = o.dropout;
+  p["depth_scale"] = range_args.depth_scale;
+  std::size_t returns = 0;
+  for (const auto& s : scans) returns += s.returns();
+  ctx.report["summary"] = {{"views", scans.size()}, {"returns", returns}};
+  std::ostringstream line;
+  line << "wrote " << scans.size() << " depth views of '" << args.scene << "' (" << o.ring.width << "x"
+       << o.ring.height << " px, " << returns << " returns) to " << args.out
+       << " in the 3DMatch layout; fuse with: vdbscan fuse " << args.out << " --out FUSED";
+  ctx.print(line.str());
+  return kExitOk;
+}
+// --- end of simulate range -----------------------------------------------------------------
+
 void setup(CLI::App& app) {
   app.description(
       "Render a synthetic data set with exact ground truth.\n"
@@ -49,7 +156,11 @@ void setup(CLI::App& app) {
       "             that `vdbscan ct` reads. Lengths in the scene's units (metres unless\n"
       "             --scale): the defaults are the CT paper's scanner (0.205 mm pixels, 1.5 mm\n"
       "             slices every 1 mm), multiplied by --scale.\n"
-      "  range      not yet available.\n"
+      "  range      depth cameras on the ring (--sensor depth): DIR/camera-intrinsics.txt,\n"
+      "             DIR/seq-01/frame-NNNNNN.depth.png (16-bit, --depth-scale per world unit,\n"
+      "             millimetres for a scene in metres) + frame-NNNNNN.pose.txt (camera-to-world),\n"
+      "             the 3DMatch layout `vdbscan fuse` reads, and DIR/ground_truth.ply.\n"
+      "             Defaults: 8 views of 320x240 px, focal 300 px, elevation 30 deg.\n"
       "\n"
       "Built-in scenes (metres): sphere, torus, box, box-holes, box-dent (a pit the visual hull\n"
       "cannot see), bowl, test-part (1 x 4 x 9 cm), city (three boxes hiding each other); or\n"
@@ -62,7 +173,7 @@ void setup(CLI::App& app) {
       "--focal 1200 --out data/bunny\n"
       "  vdbscan simulate ct --scene test-part --blur 0.3e-3 --noise 10 --air -1000 --material 2000 "
       "--out part.nrrd");
-  app.add_option("KIND", args.kind, "What to simulate: turntable or ct (range: not yet available)")
+  app.add_option("KIND", args.kind, "What to simulate: turntable, range or ct")
       ->required()
       ->check(CLI::IsMember({"turntable", "range", "ct"}));
   app.add_option("--scene", args.scene, "Built-in scene name or mesh file");
@@ -126,6 +237,7 @@ void setup(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--holes", args.scene_options.holes, "Holes of the box-holes scene (its genus)")
       ->capture_default_str();
+  addRangeFlags(app);
   app.add_flag("--overwrite", args.overwrite,
                "Write into a non-empty --out that holds no simulated data set (a previous one is always "
                "replaced)");
@@ -255,6 +367,7 @@ int runCt(Context& ctx) {
 
 int run(Context& ctx) {
   if (args.kind == "ct") return runCt(ctx);
+  if (args.kind == "range") return runRange(ctx);
   if (args.kind != "turntable") {
     throw InputError("simulate " + args.kind +
                      " is not yet available (available: simulate turntable, simulate ct)");
@@ -352,8 +465,9 @@ int run(Context& ctx) {
   return kExitOk;
 }
 
-const bool registered = registerCommand(
-    {"simulate", "Render synthetic data sets with exact ground truth (turntable, ct)", 10, setup, run});
+const bool registered =
+    registerCommand({"simulate", "Render synthetic data sets with exact ground truth (turntable, range, ct)",
+                     10, setup, run});
 
 }  // namespace
 }  // namespace vdbscan::cli

@@ -1,0 +1,135 @@
+// Range-scan files: 16-bit PNG and PFM depth, the 3DMatch layout (written by the simulator's
+// writer and read back) and the TUM RGB-D layout with nearest-timestamp association.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/io/range_io.h"
+#include "vdbscan/synth/range.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<DepthImage> smallScans(int views) {
+  RangeScanOptions o;
+  o.ring.views = views;
+  o.ring.width = 64;
+  o.ring.height = 48;
+  o.ring.focal_px = 60;
+  return simulateDepthScans(makeScene("box"), o);
+}
+
+TEST(RangeIo, ThreeDMatchRoundTripKeepsDepthToTheMillimetreAndPosesExactly) {
+  const std::vector<DepthImage> scans = smallScans(3);
+  const std::string dir = test::tempDir("range3dm");
+  const auto files = write3DMatchScene(dir, scans);
+  EXPECT_EQ(files.size(), 1u + 2u * 3u);
+  EXPECT_TRUE(fs::exists(dir + "/seq-01/frame-000002.depth.png"));
+  const RangeSequence seq = readRangeScans(dir);
+  EXPECT_EQ(seq.layout, "3dmatch");
+  ASSERT_EQ(seq.scans.size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    const DepthImage& a = scans[k];
+    const DepthImage& b = seq.scans[k];
+    ASSERT_EQ(b.width(), a.width());
+    EXPECT_TRUE(b.camera.K().isApprox(a.camera.K(), 1e-15));
+    EXPECT_LT((b.camera.camFromWorld().matrix() - a.camera.camFromWorld().matrix()).cwiseAbs().maxCoeff(),
+              1e-12);
+    for (std::size_t p = 0; p < a.depth.size(); ++p) {
+      EXPECT_NEAR(b.depth[p], a.depth[p], 0.5e-3 + 1e-7) << "pixel " << p;  // millimetre steps
+      EXPECT_EQ(b.depth[p] > 0, a.depth[p] >= 0.5e-3);
+    }
+  }
+}
+
+TEST(RangeIo, PfmRoundTripIsExactAndInfinityIsNoReturn) {
+  const std::string dir = test::tempDir("rangepfm");
+  std::vector<float> d = {0.5f, 1.25f, 0.0f, 3.0f, 2.0f, 7.5f};
+  writePfmDepth(dir + "/a.pfm", d, 3, 2);
+  int w, h;
+  EXPECT_EQ(readPfmDepth(dir + "/a.pfm", &w, &h), d);
+  EXPECT_EQ(w, 3);
+  EXPECT_EQ(h, 2);
+  d[1] = std::numeric_limits<float>::infinity();
+  writePfmDepth(dir + "/b.pfm", d, 3, 2);
+  EXPECT_EQ(readPfmDepth(dir + "/b.pfm", &w, &h)[1], 0.0f);
+}
+
+/// A two-frame TUM sequence of one flat wall 2 m in front of the camera.
+std::string writeTum(const std::string& dir, double second_frame_time) {
+  fs::create_directories(dir + "/depth");
+  cv::Mat m(480, 640, CV_16UC1, cv::Scalar(10000));  // 2 m at 1/5000
+  writeImage(dir + "/depth/1305031102.100000.png", m);
+  writeImage(dir + "/depth/" + std::to_string(second_frame_time) + ".png", m);
+  writeTextAtomically(dir + "/groundtruth.txt",
+                      "# timestamp tx ty tz qx qy qz qw\n"
+                      "1305031102.0900 0 0 0 0 0 0 1\n"
+                      "1305031102.1050 1 2 3 0 0 0.70710678 0.70710678\n"
+                      "1305031102.5000 5 5 5 0 0 0 1\n");
+  return dir;
+}
+
+TEST(RangeIo, TumPairsEachFrameWithTheNearestPoseAndSkipsFramesWithoutOne) {
+  const std::string dir = writeTum(test::tempDir("rangetum"), 1305031102.3);
+  const RangeSequence seq = readRangeScans(dir);
+  EXPECT_EQ(seq.layout, "tum");
+  ASSERT_EQ(seq.scans.size(), 1u);  // the second frame is 0.2 s from every pose
+  EXPECT_EQ(seq.skipped_without_pose, 1);
+  const DepthImage& s = seq.scans[0];
+  EXPECT_FLOAT_EQ(s.at(10, 10), 2.0f);
+  // 1305031102.1050 is nearer than .0900: translation (1, 2, 3), 90 degrees about z.
+  EXPECT_LT((s.camera.center() - Eigen::Vector3d(1, 2, 3)).norm(), 1e-9);
+  EXPECT_NEAR(s.camera.fx(), 525.0, 0);
+  RangeReadOptions o;
+  o.max_time_difference = 0.3;
+  EXPECT_EQ(readRangeScans(dir, o).scans.size(), 2u);
+}
+
+TEST(RangeIo, MalformedScansNameTheFile) {
+  const std::string dir = test::tempDir("rangebad");
+  write3DMatchScene(dir, smallScans(2));
+  const std::string pose = dir + "/seq-01/frame-000001.pose.txt";
+  // A pose that is not a rotation.
+  writeTextAtomically(pose, "2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+  EXPECT_NE(test::inputErrorOf([&] {
+              readRangeScans(dir);
+            }).find("frame-000001.pose.txt: the pose's 3x3 block is not a rotation"),
+            std::string::npos);
+  // A missing pose.
+  fs::remove(pose);
+  EXPECT_NE(test::inputErrorOf([&] { readRangeScans(dir); }).find("frame-000001.pose.txt: missing pose file"),
+            std::string::npos);
+  write3DMatchScene(dir, smallScans(2));
+  // A frame of another size.
+  writeImage(dir + "/seq-01/frame-000001.depth.png", cv::Mat(10, 10, CV_16UC1, cv::Scalar(0)));
+  EXPECT_NE(test::inputErrorOf([&] { readRangeScans(dir); }).find("frame-000001.depth.png: 10x10 pixels"),
+            std::string::npos);
+  // An 8-bit image.
+  writeImage(dir + "/seq-01/frame-000001.depth.png", cv::Mat(48, 64, CV_8UC1, cv::Scalar(0)));
+  EXPECT_NE(
+      test::inputErrorOf([&] { readRangeScans(dir); }).find("expected a 16-bit single-channel depth PNG"),
+      std::string::npos);
+  // NaN and negative readings in a PFM frame.
+  fs::remove(dir + "/seq-01/frame-000001.depth.png");
+  std::vector<float> d(64 * 48, 1.0f);
+  d[70] = -2.0f;
+  writePfmDepth(dir + "/seq-01/frame-000001.depth.pfm", d, 64, 48);
+  EXPECT_NE(test::inputErrorOf([&] {
+              readRangeScans(dir);
+            }).find("frame-000001.depth.pfm: pixel (6, 1) has depth -2"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              readRangeScans(test::tempDir("rangeempty"));
+            }).find("not a range-scan folder"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace vdbscan
