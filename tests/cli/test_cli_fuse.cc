@@ -1,0 +1,83 @@
+// The range pipeline through the command line: simulate range (3DMatch layout) -> fuse, the
+// outputs and their tags; appending to a workspace; malformed scans exit 2 naming the file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "cli/cli_runner.h"
+#include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/workspace.h"
+
+namespace vdbscan::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(CliFuse, SimulateRangeThenFuseWritesTaggedOutputs) {
+  const std::string dir = tempDir("cli_fuse");
+  auto sim = runCli("simulate range --scene city --views 6 --out " + shellQuote(dir + "/scans"));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  EXPECT_TRUE(fs::exists(dir + "/scans/camera-intrinsics.txt"));
+  EXPECT_TRUE(fs::exists(dir + "/scans/seq-01/frame-000005.depth.png"));
+  EXPECT_TRUE(fs::exists(dir + "/scans/seq-01/frame-000005.pose.txt"));
+  EXPECT_TRUE(fs::exists(dir + "/scans/ground_truth.ply"));
+  auto fuse =
+      runCli("fuse " + shellQuote(dir + "/scans") + " --resolution 64 --out " + shellQuote(dir + "/out"));
+  ASSERT_EQ(fuse.status, 0) << fuse.err;
+  for (const char* f : {"mesh.ply", "workspace.vdb", "preview.png", "report.json"})
+    EXPECT_TRUE(fs::exists(dir + "/out/" + f)) << f;
+  const auto report = readJson(dir + "/out/report.json");
+  EXPECT_EQ(report["command"], "fuse");
+  ASSERT_EQ(report["summary"]["scans"].size(), 6u);
+  double previous = 0;
+  for (const auto& s : report["summary"]["scans"]) {
+    EXPECT_GE(double(s["imaged_area"]), previous);  // grows as scans are added
+    EXPECT_GT(double(s["occlusion_area"]), 0.0);
+    previous = s["imaged_area"];
+  }
+  EXPECT_GT(int(report["summary"]["scans"][0]["voxels_carved"]), 0);
+  // The face property carries the tags.
+  std::ifstream ply(dir + "/out/mesh.ply", std::ios::binary);
+  std::string header;
+  for (std::string line; std::getline(ply, line) && line != "end_header";) header += line + "\n";
+  EXPECT_NE(header.find("property int label"), std::string::npos) << header;
+  const Workspace ws = Workspace::load(dir + "/out/workspace.vdb");
+  EXPECT_TRUE(ws.has("solid"));
+  EXPECT_TRUE(ws.has("labels"));
+
+  // The same scans added to that workspace carve nothing more.
+  auto again = runCli("fuse " + shellQuote(dir + "/scans") + " --workspace " +
+                      shellQuote(dir + "/out/workspace.vdb") + " --out " + shellQuote(dir + "/again"));
+  ASSERT_EQ(again.status, 0) << again.err;
+  for (const auto& s : readJson(dir + "/again/report.json")["summary"]["scans"])
+    EXPECT_EQ(int(s["voxels_carved"]), 0);
+}
+
+TEST(CliFuse, MalformedScansExitTwoNamingTheFileAndWriteNothing) {
+  const std::string dir = tempDir("cli_fuse_bad");
+  ASSERT_EQ(runCli("simulate range --scene sphere --views 2 --width 64 --height 48 --focal 60 --out " +
+                   shellQuote(dir + "/scans"))
+                .status,
+            0);
+  const std::string pose = dir + "/scans/seq-01/frame-000001.pose.txt";
+  writeTextAtomically(pose, "1 0 0 0\n0 1 0 0\n0 0 -1 0\n0 0 0 1\n");  // a mirror, not a rotation
+  auto r = runCli("fuse " + shellQuote(dir + "/scans") + " --out " + shellQuote(dir + "/out"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("frame-000001.pose.txt"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+  fs::remove(pose);
+  r = runCli("fuse " + shellQuote(dir + "/scans") + " --out " + shellQuote(dir + "/out"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("frame-000001.pose.txt: missing pose file"), std::string::npos) << r.err;
+  EXPECT_EQ(runCli("fuse " + shellQuote(dir) + " --out " + shellQuote(dir + "/out")).status, 2);
+  EXPECT_EQ(
+      runCli("fuse " + shellQuote(dir + "/scans") + " --no-return free --out " + shellQuote(dir + "/out"))
+          .status,
+      2);  // free needs --max-range
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+}  // namespace
+}  // namespace vdbscan::test
