@@ -9,3 +9,11 @@ foreach(source ${VDBSCAN_BENCH_SOURCES})
   # Fixtures shared with the tests (tests/support/*_fixtures.h, header-only).
   target_include_directories(${name} PRIVATE "${CMAKE_SOURCE_DIR}/tests")
 endforeach()
+# bench_fusion: OctoMap (Debian's liboctomap-dev) is the peer of the labels.
+find_package(octomap QUIET)
+if(octomap_FOUND AND TARGET bench_fusion)
+  target_include_directories(bench_fusion PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+  target_link_libraries(bench_fusion PRIVATE ${OCTOMAP_LIBRARIES})
+elseif(TARGET bench_fusion)
+  set_target_properties(bench_fusion PROPERTIES EXCLUDE_FROM_ALL TRUE)
+endif()
