@@ -95,6 +95,12 @@ int run(Context& ctx) {
       << hs.box.max().transpose() << "; hull volume " << hs.volume << " (" << ws.meta("units") << ")^3";
   ctx.print(box.str());
   ctx.print("  wrote " + opt.out);
+  // What to check before trusting the hull: implausible masks, a hull touching its box.
+  std::vector<std::string> warnings = in.warnings;
+  warnings.insert(warnings.end(), hs.warnings.begin(), hs.warnings.end());
+  s["warnings"] = warnings;
+  s["status"] = warnings.empty() ? "ok" : "check";
+  for (const auto& w : warnings) ctx.print("  warning: " + w);
   return kExitOk;
 }
 

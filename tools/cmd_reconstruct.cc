@@ -29,7 +29,10 @@ void setup(CLI::App& app) {
       "  mesh.ply        the coloured mesh (binary PLY, world units of the cameras)\n"
       "  workspace.vdb   the workspace with the 'solid' grid (vdbscan info shows it)\n"
       "  preview.png     the first photograph beside the mesh seen by the same camera\n"
-      "  report.json     views used, voxels, mesh checks, time per stage\n"
+      "  report.json     views used, voxels, mesh checks, time per stage, and what to check:\n"
+      "                  status (ok / check), warnings, reprojection IoU per view, components,\n"
+      "                  unseen surface fraction, whether the solid touches the working box\n"
+      "  masks/          the masks carved with, one PNG per view\n"
       "Without masks, silhouettes come from --segment (default: the Middlebury recipe, a\n"
       "threshold of 0.19 on the brightest channel for a dark backdrop).\n"
       "Examples:\n"
@@ -79,6 +82,15 @@ int run(Context& ctx) {
     writeImage(preview_path, r.preview);
   }
   for (const auto& p : {mesh_path, ws_path, preview_path}) ctx.addOutput(p);
+  // The masks carved with (read or segmented), to be checked by eye: DIR/masks/NAME.png.
+  {
+    Timer t(ctx, "write_masks");
+    for (std::size_t v = 0; v < r.masks.size(); ++v) {
+      const std::string path = (fs::path(opt.out) / "masks" / (r.mask_names[v] + ".png")).string();
+      writeImage(path, r.masks[v]);
+      ctx.addOutput(path);
+    }
+  }
   ctx.writeReportTo(report_path);
 
   auto& timings = ctx.report["timings_s"];
@@ -93,7 +105,12 @@ int run(Context& ctx) {
   ctx.report["parameters"]["sharp"] = ro.sharp_features;
   ctx.report["summary"] = s.toJson();
   ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
-  ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path);
+  ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path + " and " +
+            std::to_string(r.masks.size()) + " masks in " + (fs::path(opt.out) / "masks").string());
+  if (!s.warnings.empty()) {
+    ctx.print("status: check (" + std::to_string(s.warnings.size()) +
+              " warning(s) above; the mesh may be wrong where they say)");
+  }
   return kExitOk;
 }
 

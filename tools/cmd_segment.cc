@@ -34,9 +34,12 @@ void setup(CLI::App& app) {
       "  otsu        the same with Otsu's threshold per image\n"
       "  edges       Sobel edges, closed, regions enclosed by them flood-filled\n"
       "  background  difference from a photograph of the empty backdrop (--background)\n"
-      "  colorkey    colour distance from the backdrop colour (--key, e.g. 0,0,255 blue)\n"
+      "  colorkey    colour distance from the backdrop colour (--key, e.g. 0,0,255 blue;\n"
+      "              without --key, the dominant colour of each image's border)\n"
       "Every method then dilates by --dilate and erodes by --erode (disc kernels).\n"
-      "The foreground fraction of each view is printed and written to the --json report.\n"
+      "The foreground fraction and border colour of each view are printed and written to the\n"
+      "--json report. A view whose foreground is below 0.5 % or above 90 % of the image is\n"
+      "named in a warning; when most views are, the command fails (exit 2) and writes nothing.\n"
       "Examples:\n"
       "  vdbscan segment ../shared/data/middlebury/dinoSparseRing --out masks/dino\n"
       "  vdbscan segment shots --method colorkey --key 0,0,255 --dilate 2 --erode 2 --out shots/masks");
@@ -60,11 +63,12 @@ void setup(CLI::App& app) {
          "--key",
          [&so](const std::vector<int>& rgb) {
            so.key_bgr = {rgb[2], rgb[1], rgb[0]};
+           so.estimate_key = false;
          },
-         "colorkey: backdrop colour R,G,B (0..255)")
+         "colorkey: backdrop colour R,G,B (0..255); default: estimated per image, the dominant "
+         "colour of its border")
       ->delimiter(',')
-      ->expected(3)
-      ->default_str(rgbText(so.key_bgr));
+      ->expected(3);
   app.add_option("--key-distance", so.key_distance, "colorkey: colour distance / 255 above this is object")
       ->capture_default_str();
   app.add_flag("--largest", so.largest_component, "Keep only the largest object region of each mask");
@@ -94,9 +98,13 @@ int run(Context& ctx) {
   }
   SegmentSummary summary;
   std::vector<cv::Mat> masks;
+  std::vector<std::string> warnings;
   {
     Timer t(ctx, "segment");
     masks = segmentImages(images, so, &summary, ctx.progress);
+    std::vector<std::string> names;
+    for (const auto& p : paths) names.push_back(std::filesystem::path(p).stem().string());
+    warnings = checkSegmentation(summary, so, names);  // InputError when most views are implausible
   }
   {
     Timer t(ctx, "write");
@@ -118,7 +126,7 @@ int run(Context& ctx) {
   }
   if (so.method == SegmentMethod::Background) p["difference"] = so.difference_threshold;
   if (so.method == SegmentMethod::ColorKey) {
-    p["key_rgb"] = rgbOf(so.key_bgr);
+    p["key_rgb"] = so.estimate_key ? nlohmann::json("estimated") : nlohmann::json(rgbOf(so.key_bgr));
     p["key_distance"] = so.key_distance;
   }
   p["largest"] = so.largest_component;
@@ -126,18 +134,25 @@ int run(Context& ctx) {
   s["views"] = paths.size();
   s["foreground_fraction"] = nlohmann::json::object();
   s["thresholds"] = nlohmann::json::object();
+  s["border_rgb"] = nlohmann::json::object();
+  s["key_estimated"] = summary.key_estimated;
+  s["warnings"] = warnings;
+  s["status"] = warnings.empty() ? "ok" : "check";
   ctx.print("segmented " + std::to_string(paths.size()) + " images with " + toString(so.method) + " into " +
             opt.out);
   for (std::size_t i = 0; i < paths.size(); ++i) {
     const std::string name = std::filesystem::path(paths[i]).stem().string();
     s["foreground_fraction"][name] = summary.foreground_fraction[i];
     s["thresholds"][name] = summary.thresholds[i];
+    s["border_rgb"][name] = rgbOf(summary.border_bgr[i]);
     std::ostringstream line;
     line.precision(4);
     line << "  " << name << ": foreground " << 100.0 * summary.foreground_fraction[i] << " %";
     if (so.method == SegmentMethod::Otsu) line << " (threshold " << summary.thresholds[i] << ")";
+    line << ", border " << rgbText(summary.border_bgr[i]) << (summary.key_estimated ? " (the key)" : "");
     ctx.print(line.str());
   }
+  for (const auto& w : warnings) ctx.print("warning: " + w);
   return kExitOk;
 }
 

@@ -26,6 +26,7 @@ struct SimulateArgs {
   std::string up = "z";
   std::vector<double> distortion;
   std::vector<int> background;
+  std::vector<double> principal_offset, off_frame_shift;  // captures from other rigs
   std::string units;
   bool overwrite = false;
   // simulate ct
@@ -115,6 +116,23 @@ void setup(CLI::App& app) {
   app.add_option("--distortion", args.distortion, "Lens distortion k1,k2,p1,p2,k3 (OpenCV order)")
       ->delimiter(',')
       ->expected(5);
+  // Captures from other rigs: the intrinsics of a cropped sensor or an SfM upgrade, and an
+  // object that leaves some images.
+  app.add_option("--aspect", t.aspect, "Pixel aspect fy / fx (non-square pixels)")->capture_default_str();
+  app.add_option("--skew", t.skew, "Skew K(0,1) as a fraction of fx")->capture_default_str();
+  app.add_option("--principal-offset", args.principal_offset,
+                 "Principal point minus the image centre DX,DY, pixels (the images a crop of a larger "
+                 "sensor; the cameras turn so that the object stays centred)")
+      ->delimiter(',')
+      ->expected(2);
+  app.add_option("--off-frame-every", t.off_frame_every,
+                 "Aim every N-th view off the object so that part of it leaves the image (0 = none)")
+      ->capture_default_str();
+  app.add_option("--off-frame-shift", args.off_frame_shift,
+                 "Where those views put the object centre: image centre + DX,DY times the image size "
+                 "(default 0.35,0)")
+      ->delimiter(',')
+      ->expected(2);
   app.add_option("--supersampling", t.supersampling, "Samples per pixel along each axis")
       ->capture_default_str();
   app.add_option("--scale", t.object_scale, "Scale the object by this factor (1000: metres -> millimetres)")
@@ -278,6 +296,10 @@ int run(Context& ctx) {
       t.background[k] = static_cast<std::uint8_t>(args.background[k]);
     }
   }
+  if (!args.principal_offset.empty())
+    t.principal_offset = Eigen::Vector2d(args.principal_offset[0], args.principal_offset[1]);
+  if (!args.off_frame_shift.empty())
+    t.off_frame_shift = Eigen::Vector2d(args.off_frame_shift[0], args.off_frame_shift[1]);
   const bool built_in = isSceneName(args.scene);
   t.scene_name = args.scene;
   t.units = args.units.empty() ? defaultUnits(built_in, t.object_scale) : args.units;
@@ -311,6 +333,11 @@ int run(Context& ctx) {
   p["units"] = t.units;
   p["distortion"] = {t.distortion.k1, t.distortion.k2, t.distortion.p1, t.distortion.p2, t.distortion.k3};
   p["background_rgb"] = {t.background[0], t.background[1], t.background[2]};
+  p["aspect"] = t.aspect;
+  p["skew"] = t.skew;
+  p["principal_offset"] = {t.principal_offset.x(), t.principal_offset.y()};
+  p["off_frame_every"] = t.off_frame_every;
+  p["off_frame_shift"] = {t.off_frame_shift.x(), t.off_frame_shift.y()};
   if (built_in) {
     p["resolution"] = args.scene_options.resolution;
     p["holes"] = args.scene_options.holes;

@@ -23,6 +23,16 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
   app.add_option("--threshold", f.silhouettes.segmentation.threshold,
                  "Threshold of --segment threshold, in [0,1)")
       ->capture_default_str();
+  SegmentOptions& seg = f.silhouettes.segmentation;
+  app.add_option_function<std::vector<int>>(
+         "--key",
+         [&seg](const std::vector<int>& rgb) {
+           seg.key_bgr = {rgb[2], rgb[1], rgb[0]};
+           seg.estimate_key = false;
+         },
+         "Backdrop colour R,G,B of --segment colorkey (default: estimated from each image's border)")
+      ->delimiter(',')
+      ->expected(3);
   app.add_option_function<std::string>(
          "--views", [&f](const std::string& v) { f.silhouettes.good_views_only = v == "good"; },
          "good (the data set's good-silhouette list, if any) or all")
@@ -31,9 +41,13 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
   addEnumOption(app, "--voxel-test", f.hull.carve.voxel_test,
                 "Voxel rule: the classic hull (centre) or conservative (footprint)");
   app.add_option("--min-views", f.hull.carve.min_views,
-                 "Keep only voxels seen whole by at least this many views")
+                 "Keep only voxels seen by at least this many views (at least --min-view-fraction of them)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--min-view-fraction", f.hull.min_view_fraction,
+                 "Keep only voxels seen by at least this fraction of the views (0 = the classic rule)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {
@@ -56,8 +70,12 @@ nlohmann::json toJson(const TurntableFlags& f) {
                       {"views", f.silhouettes.good_views_only ? "good" : "all"},
                       {"voxel_test", toString(f.hull.carve.voxel_test)},
                       {"min_views", f.hull.carve.min_views},
+                      {"min_view_fraction", f.hull.min_view_fraction},
                       {"segment", toString(seg.method)},
                       {"threshold", seg.threshold}};
+  if (seg.method == SegmentMethod::ColorKey)
+    j["key_rgb"] = seg.estimate_key ? nlohmann::json("estimated")
+                                    : nlohmann::json({seg.key_bgr[2], seg.key_bgr[1], seg.key_bgr[0]});
   if (!f.box.empty()) j["box"] = f.box;
   if (!f.dataset_options.cameras_file.empty()) j["cameras"] = f.dataset_options.cameras_file;
   if (!f.dataset_options.masks_dir.empty()) j["masks"] = f.dataset_options.masks_dir;

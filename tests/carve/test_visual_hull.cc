@@ -33,8 +33,14 @@ TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
   EXPECT_EQ(solid->getName(), "solid");
   EXPECT_EQ(s.carve.kept_voxels, std::uint64_t(solid->activeVoxelCount()));
   ASSERT_GT(solid->activeVoxelCount(), 0);
-  // Every active voxel's cube lies inside the published box grown by 10 % (tolerance: none).
-  const Eigen::AlignedBox3d grown = publishedBox(dino, 0.10);
+  // The working box holds the published box (the object is never cut), and every active
+  // voxel's cube lies inside the published box grown by 45 %: the hull keeps space on the -z
+  // side that half the views see and none carves (measured: 2.9 cm, 40 % of the box's z
+  // extent, beyond it; the frusta's common part used to cut it off, as it cut the parts of an
+  // object that leave some images).
+  EXPECT_TRUE(s.box.contains(Eigen::AlignedBox3d(dino.box_min, dino.box_max)));
+  EXPECT_FALSE(s.touches_box);
+  const Eigen::AlignedBox3d grown = publishedBox(dino, 0.45);
   const openvdb::CoordBBox ib = solid->evalActiveVoxelBoundingBox();
   for (int c = 0; c < 8; ++c) {
     const openvdb::Vec3d idx((c & 1) ? ib.max().x() + 0.5 : ib.min().x() - 0.5,

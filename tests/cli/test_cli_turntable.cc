@@ -84,5 +84,44 @@ TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
   EXPECT_NE(u.err.find("gvc"), std::string::npos) << u.err;
 }
 
+// A capture from another rig (issue 17): cropped-sensor intrinsics, a blue backdrop, no masks
+// and no key. `reconstruct --segment colorkey` estimates the key, writes the masks it carved
+// with and a report that says the result can be trusted; the dark-backdrop recipe on the same
+// photographs is refused with the views named, and nothing is written.
+TEST(CliTurntable, BlueBackdropCropSensorWithoutKey) {
+  const std::string dir = tempDir("cli_tt");
+  const std::string data = dir + "/blue", out = dir + "/recon";
+  auto sim = runCli(
+      "simulate turntable --scene box --views 12 --width 200 --height 160 --focal 250 --aspect 0.71 "
+      "--skew 0.024 --principal-offset 0,-400 --background 0,0,255 --out " +
+      shellQuote(data));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  fs::remove_all(data + "/masks");
+  auto rec = runCli("reconstruct " + shellQuote(data) +
+                    " --segment colorkey --resolution 64 --no-color --out " + shellQuote(out));
+  ASSERT_EQ(rec.status, 0) << rec.err;
+  const auto report = readJson(out + "/report.json");
+  const auto& s = report["summary"];
+  EXPECT_EQ(s["status"], "ok") << rec.out;
+  EXPECT_EQ(s["masks"], "colorkey");
+  EXPECT_EQ(s["segmentation"]["key_estimated"], true);
+  EXPECT_EQ(s["segmentation"]["border_rgb"][0], nlohmann::json({0, 0, 255}));
+  EXPECT_EQ(s["touches_box"], false);
+  EXPECT_EQ(s["components"], 1);
+  ASSERT_EQ(s["view_iou"].size(), 12u);
+  EXPECT_GE(s["min_iou"].get<double>(), 0.9);
+  EXPECT_EQ(report["parameters"]["key_rgb"], "estimated");
+  for (int v = 0; v < 12; ++v) {
+    const std::string name = "view_" + std::string(v < 10 ? "00" : "0") + std::to_string(v) + ".png";
+    EXPECT_TRUE(fs::exists(out + "/masks/" + name)) << name;
+  }
+  auto seg = runCli("segment " + shellQuote(data) + " --out " + shellQuote(dir + "/m"));
+  EXPECT_EQ(seg.status, 2);
+  EXPECT_NE(seg.err.find("implausible foreground in 12 of 12"), std::string::npos) << seg.err;
+  EXPECT_NE(seg.err.find("view_000"), std::string::npos) << seg.err;
+  EXPECT_NE(seg.err.find("not dark"), std::string::npos) << seg.err;
+  EXPECT_FALSE(fs::exists(dir + "/m/view_000.png"));
+}
+
 }  // namespace
 }  // namespace vdbscan::test

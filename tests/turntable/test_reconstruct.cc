@@ -1,9 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <opencv2/imgproc.hpp>
+
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/io/dataset.h"
+#include "vdbscan/io/image_io.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 #include "vdbscan/turntable/reconstruct.h"
@@ -78,6 +82,165 @@ TEST(Reconstruct, RejectsUnknownMethod) {
   EXPECT_EQ(parseEnum<ReconstructMethod>("space-carving"), ReconstructMethod::SpaceCarving);
   Dataset empty;
   EXPECT_THROW(reconstructTurntable(empty, ro), InputError);
+}
+
+}  // namespace
+}  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+// Captures from other rigs (issue 17). Each simulated capture reproduces one way a real
+// capture differs from the Middlebury sets; each must reconstruct without hand-tuning, with the
+// solid reprojecting onto the simulator's exact masks with IoU >= 0.97 in every view and the
+// mesh's volume within 3 % of the scene's, and the report must say it is to be trusted.
+struct CaptureResult {
+  ReconstructSummary summary;
+  Reconstruction reconstruction;
+  CameraSet cameras;                 ///< of the data set
+  std::vector<cv::Mat> truth_masks;  ///< the simulator's exact masks
+  double volume_error = 0;           ///< |mesh volume / scene volume - 1|
+};
+
+TurntableOptions smallRing(int views) {
+  TurntableOptions tt;
+  tt.views = views;
+  tt.width = 240;
+  tt.height = 192;
+  tt.focal_px = 300;
+  // In the plane of the object's centre: a ring above it leaves a cone under the object that no
+  // view can carve (34 % of a box's volume at 25 degrees, measured), which is the visual hull,
+  // not an error. From this ring the hull of the sphere is within 1 % of it (its poles bulge by
+  // 1.8 %, the 24 tangent cones add 0.6 % around the equator).
+  tt.elevation_deg = 0;
+  return tt;
+}
+
+/// Simulates `scene_name` with `tt`, optionally moves the masks away (so that the pipeline
+/// segments the photographs), reconstructs and compares with the ground truth.
+CaptureResult runCapture(const std::string& tag, const std::string& scene_name, const TurntableOptions& tt,
+                         const ReconstructOptions& ro, bool drop_masks) {
+  const std::string dir = test::tempDir("capture") + "/" + tag;
+  writeTurntable(makeScene(scene_name), tt, dir);
+  CaptureResult r;
+  {
+    const Dataset truth = openDataset(dir);
+    for (const auto& p : truth.mask_paths) r.truth_masks.push_back(readMask(p));
+  }
+  if (drop_masks) std::filesystem::rename(dir + "/masks", dir + "_truth_masks");
+  const Dataset ds = openDataset(dir);
+  EXPECT_EQ(ds.hasMasks(), !drop_masks);
+  r.cameras = ds.cameras;
+  r.reconstruction = reconstructTurntable(ds, ro, &r.summary);
+  r.volume_error = std::abs(enclosedVolume(r.reconstruction.mesh) / sceneInfo(scene_name).volume - 1.0);
+  return r;
+}
+
+/// Per-view IoU of the solid against the simulator's masks.
+std::vector<double> truthIoU(const CaptureResult& r) {
+  const auto solid = r.reconstruction.workspace.get<openvdb::BoolGrid>("solid");
+  const auto drawn = reprojectSolid(*solid, r.cameras);
+  std::vector<double> iou;
+  for (std::size_t v = 0; v < drawn.size(); ++v) iou.push_back(maskIoU(drawn[v], r.truth_masks[v]));
+  return iou;
+}
+
+void expectTrustworthy(const CaptureResult& r) {
+  const ReconstructSummary& s = r.summary;
+  EXPECT_EQ(s.status(), "ok") << s.briefReport();
+  EXPECT_FALSE(s.touches_box);
+  EXPECT_EQ(s.topology.components, 1u) << s.briefReport();
+  EXPECT_TRUE(s.topology.closed && s.topology.manifold);
+  EXPECT_LT(r.volume_error, 0.03) << s.briefReport();
+  ASSERT_EQ(s.view_iou.size(), r.truth_masks.size());
+  const std::vector<double> iou = truthIoU(r);
+  for (std::size_t v = 0; v < iou.size(); ++v) {
+    EXPECT_GE(iou[v], 0.97) << "view " << v;
+    EXPECT_GE(s.view_iou[v], 0.97) << "view " << v;
+  }
+  const nlohmann::json j = s.toJson();
+  EXPECT_EQ(j["status"], "ok");
+  EXPECT_EQ(j["touches_box"], false);
+  EXPECT_EQ(j["view_iou"].size(), iou.size());
+  EXPECT_EQ(r.reconstruction.masks.size(), iou.size());
+  // The preview shows the mesh: its rendered half is not all background.
+  const cv::Mat& preview = r.reconstruction.preview;
+  cv::Mat rendered = preview(cv::Rect(preview.cols / 2, 0, preview.cols / 2, preview.rows)).clone();
+  cv::Mat grey;
+  cv::cvtColor(rendered, grey, cv::COLOR_BGR2GRAY);
+  EXPECT_GT(cv::countNonZero(grey != grey.at<std::uint8_t>(0, 0)), 1000);
+}
+
+ReconstructOptions captureOptions() {
+  ReconstructOptions ro;
+  ro.hull.resolution = 200;
+  return ro;
+}
+
+// Cameras as the decomposition of a P matrix gives them (skew 0.024 fx, fy / fx = 0.71, the
+// principal point far above the image: a crop of a larger sensor).
+TEST(ReconstructCapture, CropSensorIntrinsics) {
+  TurntableOptions tt = smallRing(24);
+  tt.aspect = 0.71;
+  tt.skew = 0.024;
+  tt.focal_px = 600;
+  tt.principal_offset = Eigen::Vector2d(0.0, -300.0);
+  const CaptureResult r = runCapture("crop", "sphere", tt, captureOptions(), false);
+  EXPECT_EQ(r.summary.hull.box_source, "cameras");
+  expectTrustworthy(r);
+}
+
+// A third of the views aimed off the object: part of it leaves those images. The working box
+// must not cut it (the frusta's common part does).
+TEST(ReconstructCapture, ObjectPartlyOutOfFrame) {
+  TurntableOptions tt = smallRing(24);
+  tt.off_frame_every = 3;
+  tt.off_frame_shift = Eigen::Vector2d(0.35, 0.0);
+  const CaptureResult r = runCapture("offframe", "sphere", tt, captureOptions(), false);
+  // The simulator really cut the object in those views.
+  int cut = 0;
+  for (const auto& m : r.truth_masks) {
+    cv::Mat right = m.col(m.cols - 1);
+    cut += cv::countNonZero(right) > 0;
+  }
+  EXPECT_EQ(cut, 8);
+  expectTrustworthy(r);
+}
+
+// A blue backdrop and no key given: the key is the border's dominant colour.
+TEST(ReconstructCapture, BlueBackdropWithoutKey) {
+  TurntableOptions tt = smallRing(24);
+  tt.background = {0, 0, 255};
+  ReconstructOptions ro = captureOptions();
+  ro.silhouettes.segmentation.method = SegmentMethod::ColorKey;
+  ro.silhouettes.segmentation.dilate_px = 2;
+  ro.silhouettes.segmentation.erode_px = 2;
+  const CaptureResult r = runCapture("blue", "sphere", tt, ro, true);
+  EXPECT_EQ(r.summary.masks_source, "colorkey");
+  EXPECT_TRUE(r.summary.segmentation.key_estimated);
+  for (const auto& c : r.summary.segmentation.border_bgr) {
+    EXPECT_EQ(c[0], 255);  // B
+    EXPECT_EQ(c[1], 0);
+    EXPECT_EQ(c[2], 0);
+  }
+  for (std::size_t v = 0; v < r.truth_masks.size(); ++v)
+    EXPECT_GE(maskIoU(r.reconstruction.masks[v], r.truth_masks[v]), 0.97) << v;
+  expectTrustworthy(r);
+}
+
+// The dark-backdrop recipe on a blue backdrop takes everything for the object: an error naming
+// the views and the likely cause, not a mesh of the whole box.
+TEST(ReconstructCapture, ThresholdOnABrightBackdropIsAnError) {
+  const std::string dir = test::tempDir("capture") + "/bright";
+  TurntableOptions tt = smallRing(6);
+  tt.background = {0, 0, 255};
+  writeTurntable(makeScene("box"), tt, dir);
+  std::filesystem::remove_all(dir + "/masks");
+  const std::string msg =
+      test::inputErrorOf([&] { reconstructTurntable(openDataset(dir), captureOptions()); });
+  EXPECT_NE(msg.find("implausible foreground in 6 of 6"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("view_000"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not dark"), std::string::npos) << msg;
 }
 
 }  // namespace

@@ -85,6 +85,7 @@ TEST(Segmentation, BackgroundPlateDifference) {
 
 TEST(Segmentation, ColorKeyBlueAndBlackBackdrops) {
   SegmentOptions o = noMorphology(SegmentMethod::ColorKey);
+  o.estimate_key = false;  // the keys as given
   o.key_bgr = {255, 0, 0};
   const cv::Mat blue = discImage(cv::Scalar(40, 160, 220), cv::Scalar(250, 10, 10));
   EXPECT_NEAR(area(segmentImage(blue, o)), kDiscArea, kTol * kDiscArea);
@@ -92,6 +93,58 @@ TEST(Segmentation, ColorKeyBlueAndBlackBackdrops) {
   o.key_distance = 0.2;
   const cv::Mat black = discImage(cv::Scalar(120, 120, 120), cv::Scalar(8, 8, 8));
   EXPECT_NEAR(area(segmentImage(black, o)), kDiscArea, kTol * kDiscArea);
+}
+
+// Without a key, the backdrop colour is the dominant colour of the border, also when the
+// object covers a third of the border; the estimated key segments the disc as the true one does.
+TEST(Segmentation, BackdropColourFromTheBorder) {
+  cv::Mat img = discImage(cv::Scalar(40, 160, 220), cv::Scalar(230, 60, 20));
+  const std::array<int, 3> key = borderColor(img);
+  // The backdrop is 230, 60, 20 with noise in [-6, 6].
+  EXPECT_NEAR(key[0], 230, 6);
+  EXPECT_NEAR(key[1], 60, 6);
+  EXPECT_NEAR(key[2], 20, 6);
+  cv::Mat partly = img.clone();
+  partly(cv::Rect(0, 0, kW / 3, kH)).setTo(cv::Scalar(40, 160, 220));  // the object on the left third
+  const std::array<int, 3> key2 = borderColor(partly);
+  EXPECT_NEAR(key2[0], 230, 6);
+  EXPECT_NEAR(key2[1], 60, 6);
+  EXPECT_NEAR(key2[2], 20, 6);
+  SegmentOptions o = noMorphology(SegmentMethod::ColorKey);
+  ASSERT_TRUE(o.estimate_key);  // the default
+  EXPECT_NEAR(area(segmentImage(img, o)), kDiscArea, kTol * kDiscArea);
+  SegmentSummary s;
+  segmentImages({img}, o, &s);
+  EXPECT_TRUE(s.key_estimated);
+  ASSERT_EQ(s.border_bgr.size(), 1u);
+  EXPECT_EQ(s.border_bgr[0], key);
+  EXPECT_EQ(s.toJson()["border_rgb"][0][0], key[2]);
+  EXPECT_TRUE(s.implausible.empty());
+  EXPECT_TRUE(checkSegmentation(s, o).empty());
+  EXPECT_EQ(borderColor(cv::Mat(8, 8, CV_8UC1, cv::Scalar(77))), (std::array<int, 3>{77, 77, 77}));
+  EXPECT_THROW(borderColor(cv::Mat()), InputError);
+}
+
+// Implausible foreground (the recipe on a bright backdrop takes everything; a key far from
+// everything too): the views are named; a majority of them is an error, a minority a warning.
+TEST(Segmentation, ImplausibleForegroundIsNamed) {
+  const cv::Mat bright = discImage(cv::Scalar(40, 160, 220), cv::Scalar(230, 60, 20));
+  const cv::Mat dark = discImage(cv::Scalar(150, 160, 170), cv::Scalar(15, 15, 15));
+  SegmentOptions o = noMorphology(SegmentMethod::Threshold);
+  SegmentSummary s;
+  segmentImages({bright, bright, dark}, o, &s);
+  EXPECT_EQ(s.implausible, (std::vector<int>{0, 1}));
+  const std::string msg = test::inputErrorOf([&] { checkSegmentation(s, o, {"a", "b", "c"}); });
+  EXPECT_NE(msg.find("implausible foreground in 2 of 3 images"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("a (100 %), b (100 %)"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not dark"), std::string::npos) << msg;
+  segmentImages({bright, dark, dark}, o, &s);
+  const auto warnings = checkSegmentation(s, o, {"a", "b", "c"});
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("1 of 3 images"), std::string::npos) << warnings[0];
+  SegmentOptions bad;
+  bad.max_foreground = 0.001;
+  EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("plausible foreground"), std::string::npos);
 }
 
 TEST(Segmentation, BadInputsAndSummary) {

@@ -196,10 +196,8 @@ Classification SilhouetteEvidence::classifyRect(const View& v, double u0, double
   return {Verdict::Split, false};
 }
 
-Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBox& box,
-                                               EvidenceState*) const {
-  const View& v = views_[view];
-  const double off = voxel_test_ == VoxelTest::Centre ? 0.0 : 0.5;
+SilhouetteEvidence::Footprint SilhouetteEvidence::footprint(const View& v, const openvdb::CoordBBox& box,
+                                                            double off) const {
   const Eigen::Vector4d lo(box.min().x() - off, box.min().y() - off, box.min().z() - off, 1.0);
   const Eigen::Vector3d base = v.M * lo;
   const Eigen::Vector3d ex = v.M.col(0) * (box.max().x() - box.min().x() + 2 * off);
@@ -215,8 +213,15 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
     zmin = std::min(zmin, h[c].z());
     zmax = std::max(zmax, h[c].z());
   }
-  if (zmax <= 0) return {Verdict::Full, false};   // wholly behind the camera: not observed
-  if (zmin <= 0) return {Verdict::Split, false};  // straddles the camera plane
+  Footprint f;
+  if (zmax <= 0) return f;  // wholly behind the camera
+  if (zmin <= 0) {
+    f.kind = Footprint::Straddles;
+    return f;
+  }
+  // In front of the camera a box's image under a projective map is the convex hull of its
+  // corners' images, whatever K is (skew, aspect, principal point anywhere): the rectangle of
+  // the corner pixels bounds it.
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (int c = 0; c < 8; ++c) {
     const double inv = 1.0 / h[c].z();
@@ -226,11 +231,17 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
     y0 = std::min(y0, y);
     y1 = std::max(y1, y);
   }
-  if (!v.distorted) return classifyRect(v, x0, y0, x1, y1, false);
-
+  f.kind = Footprint::Rect;
+  if (!v.distorted) {
+    f.u0 = x0, f.v0 = y0, f.u1 = x1, f.v1 = y1;
+    return f;
+  }
   // Distorted: [x0, x1] x [y0, y1] bounds the box on the undistorted normalised plane.
-  if (x1 < v.nx0 || x0 > v.nx1 || y1 < v.ny0 || y0 > v.ny1) return {Verdict::Full, false};
-  const bool partial = x0 < v.nx0 || x1 > v.nx1 || y0 < v.ny0 || y1 > v.ny1;
+  if (x1 < v.nx0 || x0 > v.nx1 || y1 < v.ny0 || y0 > v.ny1) {
+    f.kind = Footprint::OutsideImage;
+    return f;
+  }
+  f.partial = x0 < v.nx0 || x1 > v.nx1 || y0 < v.ny0 || y1 > v.ny1;
   x0 = std::max(x0, v.nx0);
   x1 = std::min(x1, v.nx1);
   y0 = std::max(y0, v.ny0);
@@ -239,7 +250,43 @@ Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBo
   Interval xd, yd, u, w;
   distortNormalized(v.lens.data(), Interval{x0, x1}, Interval{y0, y1}, &xd, &yd);
   normalizedToPixel(v.intrinsics.data(), xd, yd, &u, &w);
-  return classifyRect(v, u.lo, w.lo, u.hi, w.hi, partial);
+  f.u0 = u.lo, f.v0 = w.lo, f.u1 = u.hi, f.v1 = w.hi;
+  return f;
+}
+
+Classification SilhouetteEvidence::classifyBox(int view, const openvdb::CoordBBox& box,
+                                               EvidenceState*) const {
+  const View& v = views_[view];
+  const Footprint f = footprint(v, box, voxel_test_ == VoxelTest::Centre ? 0.0 : 0.5);
+  switch (f.kind) {
+    case Footprint::Behind:
+    case Footprint::OutsideImage:
+      return {Verdict::Full, false};  // not observed
+    case Footprint::Straddles:
+      return {Verdict::Split, false};  // straddles the camera plane
+    case Footprint::Rect:
+      break;
+  }
+  return classifyRect(v, f.u0, f.v0, f.u1, f.v1, f.partial);
+}
+
+bool SilhouetteEvidence::reachesImage(int view, const openvdb::CoordBBox& box) const {
+  const View& v = views_[view];
+  const Footprint f = footprint(v, box, 0.5);
+  switch (f.kind) {
+    case Footprint::Behind:
+    case Footprint::OutsideImage:
+      return false;
+    case Footprint::Straddles:
+      return true;  // part of it is in front and may project anywhere
+    case Footprint::Rect:
+      break;
+  }
+  const int i0 = clampToInt(std::floor(f.u0 + 0.5 - kRectSlack));
+  const int i1 = clampToInt(std::floor(f.u1 + 0.5 + kRectSlack));
+  const int j0 = clampToInt(std::floor(f.v0 + 0.5 - kRectSlack));
+  const int j1 = clampToInt(std::floor(f.v1 + 0.5 + kRectSlack));
+  return i1 >= 0 && i0 <= v.width - 1 && j1 >= 0 && j0 <= v.height - 1;
 }
 
 Classification SilhouetteEvidence::classifyVoxel(int view, const openvdb::Coord& ijk,

@@ -1,6 +1,7 @@
 #include "vdbscan/carve/visual_hull.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -49,25 +50,139 @@ std::vector<Polygon> clipPolyhedron(const std::vector<Polygon>& faces, const Pla
   return out;
 }
 
-Eigen::AlignedBox3d gridWorldBox(const openvdb::BoolGrid& grid, double pad_voxels) {
-  const openvdb::CoordBBox b = grid.evalActiveVoxelBoundingBox();
+CarveVolume volumeFor(const Eigen::AlignedBox3d& box, int resolution, double voxel_size) {
+  const openvdb::Vec3d lo(box.min().x(), box.min().y(), box.min().z());
+  const openvdb::Vec3d hi(box.max().x(), box.max().y(), box.max().z());
+  if (voxel_size > 0) return CarveVolume::fromBoxVoxelSize(lo, hi, voxel_size);
+  return CarveVolume::fromBoxVoxelSize(lo, hi, box.sizes().maxCoeff() / resolution);
+}
+
+/// The world box of the voxels' cubes of `b` (inclusive index bounds) grown by `pad_voxels`.
+Eigen::AlignedBox3d worldBoxOf(const openvdb::math::Transform& xf, const openvdb::CoordBBox& b,
+                               double pad_voxels) {
   Eigen::AlignedBox3d box;
   const double p = 0.5 + pad_voxels;
   for (int c = 0; c < 8; ++c) {
     const openvdb::Vec3d idx((c & 1) ? b.max().x() + p : b.min().x() - p,
                              (c & 2) ? b.max().y() + p : b.min().y() - p,
                              (c & 4) ? b.max().z() + p : b.min().z() - p);
-    const openvdb::Vec3d w = grid.transform().indexToWorld(idx);
+    const openvdb::Vec3d w = xf.indexToWorld(idx);
     box.extend(Eigen::Vector3d(w[0], w[1], w[2]));
   }
   return box;
 }
 
-CarveVolume volumeFor(const Eigen::AlignedBox3d& box, int resolution, double voxel_size) {
-  const openvdb::Vec3d lo(box.min().x(), box.min().y(), box.min().z());
-  const openvdb::Vec3d hi(box.max().x(), box.max().y(), box.max().z());
-  if (voxel_size > 0) return CarveVolume::fromBoxVoxelSize(lo, hi, voxel_size);
-  return CarveVolume::fromBoxVoxelSize(lo, hi, box.sizes().maxCoeff() / resolution);
+/// A cube around the camera centres (four times their spread on each side): where to start
+/// looking when the frusta have no common part (an object that leaves some images).
+Eigen::AlignedBox3d cameraCube(const CameraSet& cameras) {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& c : cameras) centre += c.center();
+  centre /= static_cast<double>(cameras.size());
+  double spread = 0;
+  for (const auto& c : cameras) spread = std::max(spread, (c.center() - centre).norm());
+  const Eigen::Vector3d h = Eigen::Vector3d::Constant(4 * spread);
+  return Eigen::AlignedBox3d(centre - h, centre + h);
+}
+
+/// Which sides (axis a: 2a low, 2a + 1 high) of `volume` the voxels `kept` reach.
+std::array<bool, 6> sidesTouched(const openvdb::CoordBBox& kept, const openvdb::CoordBBox& volume) {
+  std::array<bool, 6> t{};
+  if (kept.empty()) return t;
+  for (int a = 0; a < 3; ++a) {
+    t[2 * a] = kept.min()[a] <= volume.min()[a];
+    t[2 * a + 1] = kept.max()[a] >= volume.max()[a];
+  }
+  return t;
+}
+
+bool any(const std::array<bool, 6>& t) { return std::find(t.begin(), t.end(), true) != t.end(); }
+
+/// `box` with the touched sides pushed out by `fraction` of its extent.
+Eigen::AlignedBox3d pushOut(Eigen::AlignedBox3d box, const std::array<bool, 6>& sides, double fraction) {
+  const Eigen::Vector3d d = fraction * box.sizes();
+  for (int a = 0; a < 3; ++a) {
+    if (sides[2 * a]) box.min()[a] -= d[a];
+    if (sides[2 * a + 1]) box.max()[a] += d[a];
+  }
+  return box;
+}
+
+std::string sideNames(const std::array<bool, 6>& sides) {
+  static const char* names[6] = {"-x", "+x", "-y", "+y", "-z", "+z"};
+  std::string out;
+  for (int k = 0; k < 6; ++k) {
+    if (!sides[k]) continue;
+    if (!out.empty()) out += ", ";
+    out += names[k];
+  }
+  return out;
+}
+
+/// The working-volume search (VisualHullOptions::box): coarse conservative hulls, each cut to
+/// the voxels at least `min_views` views can see, until the box holds them with a coarse voxel
+/// to spare on every side and stops shrinking. `passes` receives the hulls carved, `clipped`
+/// whether the last one still touched its box.
+Eigen::AlignedBox3d searchWorkingBox(SilhouetteEvidence& evidence, const CameraSet& cameras,
+                                     const VisualHullOptions& options, int min_views, int* passes,
+                                     bool* clipped, Progress* progress) {
+  Eigen::AlignedBox3d box;
+  if (cameras.size() < 2)
+    throw InputError("working box: the frusta of fewer than 2 cameras do not bound a volume; give a box");
+  try {
+    box = frustumIntersectionBox(cameras);
+    const Eigen::Vector3d grow = box.sizes() * options.frustum_growth;
+    box.min() -= grow;
+    box.max() += grow;
+  } catch (const InputError&) {
+    box = cameraCube(cameras);
+    if (!(box.sizes().minCoeff() > 0)) throw;
+  }
+  const int views = evidence.viewCount();
+  constexpr int kMaxPasses = 16;
+  for (int pass = 1; pass <= kMaxPasses; ++pass) {
+    *passes = pass;
+    CarveOptions coarse;
+    coarse.voxel_test = VoxelTest::Footprint;
+    coarse.parallelism = options.parallelism;
+    const CarveVolume cv = volumeFor(box, options.coarse_resolution, 0);
+    const openvdb::BoolGrid::Ptr g = carve({&evidence}, cv, coarse, nullptr, progress);
+    // The coarse voxels enough views can see (any part of their cube in the image).
+    openvdb::BoolTree voxels(g->tree());
+    voxels.voxelizeActiveTiles();
+    std::vector<openvdb::Coord> active;
+    active.reserve(static_cast<std::size_t>(voxels.activeVoxelCount()));
+    for (auto it = voxels.cbeginValueOn(); it; ++it) active.push_back(it.getCoord());
+    std::vector<std::uint8_t> enough(active.size(), 0);
+    parallelForChunks(0, static_cast<std::int64_t>(active.size()), 4096, options.parallelism, {progress},
+                      [&](std::int64_t lo, std::int64_t hi) {
+                        for (std::int64_t i = lo; i < hi; ++i) {
+                          const openvdb::CoordBBox one(active[i], active[i]);
+                          int seen = 0;
+                          for (int v = 0; v < views && seen < min_views; ++v)
+                            seen += evidence.reachesImage(v, one);
+                          enough[i] = seen >= std::max(1, min_views);
+                        }
+                      });
+    openvdb::CoordBBox kept;
+    for (std::size_t i = 0; i < active.size(); ++i)
+      if (enough[i]) kept.expand(active[i]);
+    if (kept.empty()) {
+      throw InputError("visual hull: no part of the silhouettes' cones is seen by at least " +
+                       std::to_string(std::max(1, min_views)) + " of the " + std::to_string(views) +
+                       " views; check the masks and the cameras, or give a working box");
+    }
+    const std::array<bool, 6> touched = sidesTouched(kept, cv.index_box);
+    Eigen::AlignedBox3d next = worldBoxOf(*cv.transform, kept, 1.0);
+    for (int a = 0; a < 3; ++a) {
+      if (touched[2 * a]) next.min()[a] = box.min()[a] - 0.5 * box.sizes()[a];
+      if (touched[2 * a + 1]) next.max()[a] = box.max()[a] + 0.5 * box.sizes()[a];
+    }
+    *clipped = any(touched);
+    const bool settled = (next.sizes().array() >= 0.8 * box.sizes().array()).all();
+    if (!*clipped && settled) return next;
+    box = next;
+  }
+  return box;
 }
 
 }  // namespace
@@ -83,6 +198,10 @@ void VisualHullOptions::validate() const {
   if (!box.isEmpty() && !(box.sizes().minCoeff() > 0)) {
     fail("the working box must have a positive extent on every axis");
   }
+  if (!(min_view_fraction >= 0 && min_view_fraction <= 1)) {
+    fail("min view fraction must be in [0, 1], got " + std::to_string(min_view_fraction));
+  }
+  if (max_box_growths < 0) fail("max box growths must be >= 0, got " + std::to_string(max_box_growths));
   if (!(frustum_growth >= 0)) fail("frustum growth must be >= 0, got " + std::to_string(frustum_growth));
   if (coarse_resolution < 4 || coarse_resolution > 1024) {
     fail("coarse resolution must be in [4, 1024], got " + std::to_string(coarse_resolution));
@@ -111,6 +230,11 @@ nlohmann::json VisualHullSummary::toJson() const {
             {"box",
              {{box.min().x(), box.min().y(), box.min().z()}, {box.max().x(), box.max().y(), box.max().z()}}},
             {"box_source", box_source},
+            {"min_views", min_views},
+            {"box_passes", box_passes},
+            {"box_growths", box_growths},
+            {"touches_box", touches_box},
+            {"warnings", warnings},
             {"seconds", seconds}});
   return j;
 }
@@ -163,33 +287,70 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   options.validate();
   SilhouetteEvidence evidence(masks, cameras);
   const int views = evidence.viewCount();
+  const int min_views = std::max(options.carve.min_views,
+                                 static_cast<int>(std::ceil(options.min_view_fraction * views - 1e-9)));
+  std::vector<std::string> warnings;
 
   Eigen::AlignedBox3d box = options.box;
   std::string source = "given";
+  int passes = 0;
   if (box.isEmpty()) {
     source = "cameras";
-    Eigen::AlignedBox3d f = frustumIntersectionBox(cameras);
-    const Eigen::Vector3d grow = f.sizes() * options.frustum_growth;
-    f.min() -= grow;
-    f.max() += grow;
-    CarveOptions coarse;
-    coarse.voxel_test = VoxelTest::Footprint;
-    coarse.min_views = (views + 1) / 2;
-    coarse.parallelism = options.parallelism;
-    const CarveVolume cv = volumeFor(f, options.coarse_resolution, 0);
-    auto g = carve({&evidence}, cv, coarse, nullptr, progress);
-    if (g->activeVoxelCount() == 0) {
-      throw InputError(
-          "visual hull: the silhouettes' cones have no common part inside the cameras' common field of view");
+    bool clipped = false;
+    // The search keeps what half the views can see: the far continuations of single
+    // silhouette cones, which only a few neighbouring views see, do not inflate the box. A part
+    // of the object fewer views see makes the hull touch the box, which then grows (below).
+    const int box_views = std::max(min_views, (views + 1) / 2);
+    box = searchWorkingBox(evidence, cameras, options, box_views, &passes, &clipped, progress);
+    if (clipped) {
+      warnings.push_back(
+          "the working-box search did not settle: the coarse hull still reached the box after " +
+          std::to_string(passes) + " passes; the object may extend beyond it (give --box)");
     }
-    box = gridWorldBox(*g, 1.0);
   }
 
-  const CarveVolume volume = volumeFor(box, options.resolution, options.voxel_size);
   CarveOptions co = options.carve;
+  co.min_views = min_views;
   co.parallelism = options.parallelism;
   CarveSummary cs;
-  auto grid = carve({&evidence}, volume, co, &cs, progress);
+  CarveVolume volume = volumeFor(box, options.resolution, options.voxel_size);
+  openvdb::BoolGrid::Ptr grid = carve({&evidence}, volume, co, &cs, progress);
+  // A hull that reaches a side of its box may have been cut there: push an automatic box's
+  // touched sides out and carve again; report a given box.
+  int growths = 0;
+  std::array<bool, 6> touched = sidesTouched(grid->evalActiveVoxelBoundingBox(), volume.index_box);
+  while (any(touched) && source == "cameras" && growths < options.max_box_growths) {
+    ++growths;
+    box = pushOut(box, touched, 0.5);
+    // Keep the voxel size of the first carve: the box grows, the resolution follows.
+    const double voxel = volume.transform->voxelSize()[0];
+    volume = volumeFor(box, options.resolution, voxel);
+    grid = carve({&evidence}, volume, co, &cs, progress);
+    touched = sidesTouched(grid->evalActiveVoxelBoundingBox(), volume.index_box);
+  }
+  // The search box is padded by a coarse voxel or two: when the resolution sets the voxel
+  // size, carve once more in the hull's own bounding box (two voxels to spare), so that the
+  // resolution is spent on the object. Kept only if that hull stays clear of its box.
+  if (!any(touched) && source == "cameras" && options.voxel_size == 0 && grid->activeVoxelCount() > 0) {
+    const Eigen::AlignedBox3d tight = worldBoxOf(*volume.transform, grid->evalActiveVoxelBoundingBox(), 2.0);
+    if (tight.sizes().maxCoeff() < 0.97 * box.sizes().maxCoeff()) {
+      const CarveVolume v2 = volumeFor(tight, options.resolution, 0);
+      CarveSummary cs2;
+      openvdb::BoolGrid::Ptr g2 = carve({&evidence}, v2, co, &cs2, progress);
+      if (!any(sidesTouched(g2->evalActiveVoxelBoundingBox(), v2.index_box))) {
+        box = tight;
+        volume = v2;
+        grid = g2;
+        cs = cs2;
+      }
+    }
+  }
+  if (any(touched)) {
+    warnings.push_back("the hull touches the " + source + " working box on its " + sideNames(touched) +
+                       " side(s): the object may be cut off there" +
+                       (source == "given" ? std::string(" (give a larger --box)")
+                                          : " after " + std::to_string(growths) + " growth(s)"));
+  }
 
   if (summary) {
     summary->carve = cs;
@@ -198,6 +359,11 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     summary->voxel_size = volume.transform->voxelSize();
     summary->resolution = volume.index_box.dim();
     summary->views = views;
+    summary->min_views = min_views;
+    summary->box_passes = passes;
+    summary->box_growths = growths;
+    summary->touches_box = any(touched);
+    summary->warnings = warnings;
     const openvdb::Vec3d vs = summary->voxel_size;
     summary->volume = static_cast<double>(cs.kept_voxels) * vs[0] * vs[1] * vs[2];
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -67,8 +67,15 @@ Ring boundingSphere(const Mesh& scene) {
 
 double ringDistance(const TurntableOptions& o, const Ring& ring) {
   if (o.distance > 0) return o.distance;
-  const double half = o.fill * 0.5 * std::min(o.width, o.height);
-  return ring.radius * std::sqrt(1.0 + std::pow(o.focal_px / half, 2));
+  // tan of the half field of view the sphere may fill, along the narrower image direction. Away
+  // from the principal point (a cropped sensor) a small angle covers more pixels, by up to
+  // 1 + |n|^2 at the normalised image position n of the image centre.
+  const double nx = -o.principal_offset.x() / o.focal_px,
+               ny = -o.principal_offset.y() / (o.aspect * o.focal_px);
+  const double stretch = 1.0 + nx * nx + ny * ny;
+  const double tan_half =
+      o.fill * 0.5 * std::min(o.width / o.focal_px, o.height / (o.aspect * o.focal_px)) / stretch;
+  return ring.radius * std::sqrt(1.0 + 1.0 / (tan_half * tan_half));
 }
 
 Mesh scaledScene(const Mesh& scene, double scale) {
@@ -91,10 +98,13 @@ CameraSet ringCameras(const TurntableOptions& o, const Ring& ring, double distan
   Eigen::Vector3d e1, e2;
   horizontalAxes(up, &e1, &e2);
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  K(0, 0) = K(1, 1) = o.focal_px;
+  K(0, 0) = o.focal_px;
+  K(1, 1) = o.aspect * o.focal_px;
+  K(0, 1) = o.skew * o.focal_px;
   // Pixel centres run from 0 to width-1 (camera.h), so the image centre is (width-1)/2.
-  K(0, 2) = 0.5 * (o.width - 1);
-  K(1, 2) = 0.5 * (o.height - 1);
+  const Eigen::Vector2d image_centre(0.5 * (o.width - 1), 0.5 * (o.height - 1));
+  K(0, 2) = image_centre.x() + o.principal_offset.x();
+  K(1, 2) = image_centre.y() + o.principal_offset.y();
   const double el = o.elevation_deg * kPi / 180.0;
   CameraSet cameras;
   for (int k = 0; k < o.views; ++k) {
@@ -102,6 +112,26 @@ CameraSet ringCameras(const TurntableOptions& o, const Ring& ring, double distan
     const Eigen::Vector3d centre =
         ring.center + distance * (std::cos(el) * (std::cos(az) * e1 + std::sin(az) * e2) + std::sin(el) * up);
     Camera camera = Camera::lookAt(centre, ring.center, up, K, o.width, o.height, o.distortion);
+    // Turn the camera about its centre so that the object centre lands on `aim` rather than on
+    // the principal point: the minimal rotation taking the optical axis to the aim's ray.
+    Eigen::Vector2d aim = image_centre;
+    if (o.off_frame_every > 0 && k % o.off_frame_every == 0)
+      aim += o.off_frame_shift.cwiseProduct(Eigen::Vector2d(o.width, o.height));
+    Eigen::Vector2d undistorted = aim;
+    if (!o.distortion.isZero()) {
+      const Eigen::Vector3d n = K.inverse() * Eigen::Vector3d(aim.x(), aim.y(), 1.0);
+      const Eigen::Vector2d u = o.distortion.undistort(n.head<2>());
+      undistorted = (K * Eigen::Vector3d(u.x(), u.y(), 1.0)).head<2>();
+    }
+    const Eigen::Vector3d ray = K.inverse() * Eigen::Vector3d(undistorted.x(), undistorted.y(), 1.0);
+    const Eigen::Matrix3d turn =
+        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), ray.normalized()).toRotationMatrix();
+    if (!turn.isIdentity(0)) {
+      Eigen::Isometry3d cam_from_world = Eigen::Isometry3d::Identity();
+      cam_from_world.linear() = turn * camera.camFromWorld().linear();
+      cam_from_world.translation() = -(cam_from_world.linear() * centre);
+      camera.setCamFromWorld(cam_from_world);
+    }
     camera.setName(viewName(k, o.views));
     cameras.push_back(std::move(camera));
   }
@@ -152,6 +182,11 @@ nlohmann::json optionsJson(const TurntableOptions& o, double distance) {
   j["texture"] = o.texture;
   j["supersampling"] = o.supersampling;
   j["shadows"] = o.shadows;
+  j["aspect"] = o.aspect;
+  j["skew"] = o.skew;
+  j["principal_offset"] = {o.principal_offset.x(), o.principal_offset.y()};
+  j["off_frame_every"] = o.off_frame_every;
+  j["off_frame_shift"] = {o.off_frame_shift.x(), o.off_frame_shift.y()};
   return j;
 }
 
@@ -172,6 +207,11 @@ void TurntableOptions::validate() const {
   if (!(up.norm() > 0) || !up.allFinite()) bad("up must be a non-zero vector");
   if (!(object_scale > 0) || !std::isfinite(object_scale)) bad("object scale must be positive");
   if (supersampling < 1 || supersampling > 16) bad("supersampling must be in 1..16");
+  if (!(aspect > 0) || !std::isfinite(aspect)) bad("aspect (fy / fx) must be positive");
+  if (!std::isfinite(skew)) bad("skew must be finite");
+  if (!principal_offset.allFinite()) bad("principal point offset must be finite");
+  if (off_frame_every < 0) bad("off-frame period must be >= 0 (0 = none)");
+  if (!off_frame_shift.allFinite()) bad("off-frame shift must be finite");
 }
 
 CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene) {

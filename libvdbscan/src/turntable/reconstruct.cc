@@ -1,11 +1,14 @@
 #include "vdbscan/turntable/reconstruct.h"
 
+#include <algorithm>
 #include <chrono>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/geometry/mesh_render.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
@@ -13,6 +16,9 @@
 namespace vdbscan {
 
 namespace {
+
+/// Reprojection IoU below which a view is named in a warning.
+constexpr double kPoorIoU = 0.9;
 
 double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -35,14 +41,26 @@ std::string ReconstructSummary::briefReport() const {
   line << "from " << views_used.size() << " of " << images << " views (" << masks_source
        << " masks): " << kept_voxels << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y()
        << "x" << hull.resolution.z() << ", mesh " << mesh_vertices << " vertices "
-       << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")"
-       << ", " << total_s << " s";
+       << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")";
+  line.precision(3);
+  if (!view_iou.empty())
+    line << ", reprojection IoU " << min_iou << "-" << *std::max_element(view_iou.begin(), view_iou.end());
+  if (unseen_surface_fraction >= 0)
+    line << ", " << 100.0 * unseen_surface_fraction << " % of the surface unseen";
+  line.precision(6);
+  line << ", " << total_s << " s";
+  for (const auto& w : warnings) line << "\n  warning: " << w;
   return line.str();
 }
 
 nlohmann::json ReconstructSummary::toJson() const {
   const openvdb::Vec3d vs = hull.voxel_size;
-  return {{"images", images},
+  nlohmann::json iou = nlohmann::json::object();
+  for (std::size_t v = 0; v < view_iou.size(); ++v)
+    iou[v < view_names.size() ? view_names[v] : std::to_string(v)] = view_iou[v];
+  return {{"status", status()},
+          {"warnings", warnings},
+          {"images", images},
           {"views_used", views_used.size()},
           {"view_indices", views_used},
           {"masks", masks_source},
@@ -51,13 +69,21 @@ nlohmann::json ReconstructSummary::toJson() const {
            {{hull.box.min().x(), hull.box.min().y(), hull.box.min().z()},
             {hull.box.max().x(), hull.box.max().y(), hull.box.max().z()}}},
           {"box_source", hull.box_source},
+          {"touches_box", touches_box},
+          {"min_views", hull.min_views},
           {"resolution", {hull.resolution.x(), hull.resolution.y(), hull.resolution.z()}},
           {"voxel_size", {vs[0], vs[1], vs[2]}},
           {"kept_voxels", kept_voxels},
           {"volume", hull.volume},
           {"mesh", meshFactsJson(mesh_vertices, mesh_triangles, mesh_quads, topology)},
+          {"components", topology.components},
+          {"view_iou", iou},
+          {"min_iou", min_iou},
+          {"mean_iou", mean_iou},
           {"unseen_vertices", colorize.unseen_vertices},
-          {"carve", hull.carve.briefReport()}};
+          {"unseen_surface_fraction", unseen_surface_fraction},
+          {"carve", hull.carve.briefReport()},
+          {"segmentation", masks_source == "files" ? nlohmann::json() : segmentation.toJson()}};
 }
 
 Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options,
@@ -76,6 +102,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.views_used = in.views;
   s.masks_source = in.masks_source;
   s.foreground_fraction = in.foreground_fraction;
+  s.segmentation = in.segmentation;
   const CameraSet& cameras = in.cameras;
   s.masks_s = since(t0);
 
@@ -121,6 +148,54 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.mesh_quads = mesh.quads.size();
   s.topology = analyzeTopology(mesh);
 
+  // The checks a user needs to trust the mesh: does the solid reproject onto the masks it was
+  // carved with, is it in one piece, does it reach the working box, how much of it no
+  // photograph sees.
+  s.warnings = in.warnings;
+  s.warnings.insert(s.warnings.end(), s.hull.warnings.begin(), s.hull.warnings.end());
+  s.touches_box = s.hull.touches_box;
+  for (const Camera& cam : cameras) s.view_names.push_back(cam.name());
+  {
+    ReprojectOptions rp;
+    rp.parallelism = parallelism;
+    const std::vector<cv::Mat> drawn = reprojectSolid(*solid, cameras, rp, progress);
+    std::string poor;
+    for (std::size_t v = 0; v < drawn.size(); ++v) {
+      s.view_iou.push_back(maskIoU(drawn[v], in.masks[v]));
+      if (s.view_iou.back() < kPoorIoU) {
+        std::ostringstream one;
+        one.precision(3);
+        one << (poor.empty() ? "" : ", ") << s.view_names[v] << " " << s.view_iou.back();
+        poor += one.str();
+      }
+    }
+    s.min_iou = *std::min_element(s.view_iou.begin(), s.view_iou.end());
+    s.mean_iou = std::accumulate(s.view_iou.begin(), s.view_iou.end(), 0.0) / s.view_iou.size();
+    if (!poor.empty()) {
+      s.warnings.push_back("the solid reprojects poorly onto the masks of view(s) " + poor + " (IoU below " +
+                           std::to_string(kPoorIoU).substr(0, 4) +
+                           "): masks and cameras disagree there, or the object is cut off");
+    }
+  }
+  if (s.topology.components > 1) {
+    s.warnings.push_back("the mesh has " + std::to_string(s.topology.components) +
+                         " components: stray pieces that the views do not carve (a --box or a larger "
+                         "--min-views drops them) or an object in several parts");
+  }
+  if (options.color) {
+    const std::vector<Eigen::Vector3i> tris = triangleList(mesh);
+    double total = 0, unseen = 0;
+    for (const auto& t : tris) {
+      const double area =
+          0.5 *
+          (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+      total += area;
+      for (int k = 0; k < 3; ++k)
+        if (mesh.colors[t[k]] == options.colorize.unseen) unseen += area / 3.0;
+    }
+    s.unseen_surface_fraction = total > 0 ? unseen / total : 0.0;
+  }
+
   // Preview: the first photograph used beside the reconstruction seen by its camera.
   MeshPreviewOptions preview_options;
   preview_options.parallelism = parallelism;
@@ -145,8 +220,12 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   ws.setMeta("parameters", params.dump());
   if (!dataset.units.empty()) ws.setMeta("units", dataset.units);
   s.total_s = since(t_start);
+  std::vector<cv::Mat> masks_used;
+  for (const cv::Mat& m : in.masks) masks_used.push_back(m != 0);
+  std::vector<std::string> names = s.view_names;
   if (summary) *summary = std::move(s);
-  return Reconstruction{std::move(ws), std::move(mesh), std::move(preview)};
+  return Reconstruction{std::move(ws), std::move(mesh), std::move(preview), std::move(masks_used),
+                        std::move(names)};
 }
 
 }  // namespace vdbscan

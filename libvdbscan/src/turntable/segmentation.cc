@@ -73,6 +73,10 @@ void SegmentOptions::validate() const {
   for (int c : key_bgr) {
     if (c < 0 || c > 255) fail("key colour channels must be in 0..255, got " + std::to_string(c));
   }
+  if (!(min_foreground >= 0 && min_foreground < max_foreground && max_foreground <= 1)) {
+    fail("the plausible foreground range must satisfy 0 <= min < max <= 1, got " +
+         std::to_string(min_foreground) + " .. " + std::to_string(max_foreground));
+  }
   if (!(key_distance > 0)) fail("key distance must be > 0, got " + std::to_string(key_distance));
   if (method == SegmentMethod::Background && background.empty())
     fail("the background method needs a background plate");
@@ -90,7 +94,103 @@ std::string SegmentSummary::briefReport() const {
 }
 
 nlohmann::json SegmentSummary::toJson() const {
-  return {{"foreground_fraction", foreground_fraction}, {"thresholds", thresholds}, {"seconds", seconds}};
+  nlohmann::json border = nlohmann::json::array();
+  for (const auto& c : border_bgr) border.push_back({c[2], c[1], c[0]});
+  return {{"foreground_fraction", foreground_fraction},
+          {"thresholds", thresholds},
+          {"border_rgb", border},
+          {"key_estimated", key_estimated},
+          {"implausible", implausible},
+          {"seconds", seconds}};
+}
+
+std::array<int, 3> borderColor(const cv::Mat& image) {
+  if (image.empty()) throw InputError("border colour: empty image");
+  cv::Mat bgr;
+  if (image.channels() == 1) {
+    cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+  } else {
+    bgr = image;
+  }
+  const int band = std::max(2, std::min(image.cols, image.rows) / 50);
+  std::vector<cv::Vec3b> pixels;
+  for (int y = 0; y < bgr.rows; ++y) {
+    const cv::Vec3b* row = bgr.ptr<cv::Vec3b>(y);
+    const bool edge_row = y < band || y >= bgr.rows - band;
+    for (int x = 0; x < bgr.cols; ++x) {
+      if (edge_row || x < band || x >= bgr.cols - band) pixels.push_back(row[x]);
+    }
+  }
+  // The fullest 3x3x3 neighbourhood of 16^3 colour bins (so that sensor noise spreading the
+  // backdrop over neighbouring bins does not split its vote), then the median of its pixels
+  // per channel.
+  auto level = [](const cv::Vec3b& p, int c) { return p[c] >> 4; };
+  auto bin = [](int b, int g, int r) { return b << 8 | g << 4 | r; };
+  std::vector<int> count(4096, 0);
+  for (const auto& p : pixels) ++count[bin(level(p, 0), level(p, 1), level(p, 2))];
+  int best = 0, best_sum = -1;
+  for (int b = 0; b < 16; ++b)
+    for (int g = 0; g < 16; ++g)
+      for (int r = 0; r < 16; ++r) {
+        if (count[bin(b, g, r)] == 0) continue;
+        int sum = 0;
+        for (int db = std::max(0, b - 1); db <= std::min(15, b + 1); ++db)
+          for (int dg = std::max(0, g - 1); dg <= std::min(15, g + 1); ++dg)
+            for (int dr = std::max(0, r - 1); dr <= std::min(15, r + 1); ++dr) sum += count[bin(db, dg, dr)];
+        if (sum > best_sum) {
+          best_sum = sum;
+          best = bin(b, g, r);
+        }
+      }
+  const int centre[3] = {best >> 8, (best >> 4) & 15, best & 15};
+  std::array<std::vector<int>, 3> channel;
+  for (const auto& p : pixels) {
+    bool near = true;
+    for (int c = 0; c < 3; ++c) near = near && std::abs(level(p, c) - centre[c]) <= 1;
+    if (!near) continue;
+    for (int c = 0; c < 3; ++c) channel[c].push_back(p[c]);
+  }
+  std::array<int, 3> out{};
+  for (int c = 0; c < 3; ++c) {
+    auto& v = channel[c];
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    out[c] = v[v.size() / 2];
+  }
+  return out;
+}
+
+std::vector<std::string> checkSegmentation(const SegmentSummary& summary, const SegmentOptions& options,
+                                           const std::vector<std::string>& names) {
+  std::vector<std::string> warnings;
+  if (summary.implausible.empty()) return warnings;
+  std::ostringstream views;
+  views.precision(3);
+  bool too_much = false;
+  for (std::size_t k = 0; k < summary.implausible.size(); ++k) {
+    const int i = summary.implausible[k];
+    const double f = summary.foreground_fraction[i];
+    too_much = too_much || f > options.max_foreground;
+    views << (k ? ", " : "") << (i < static_cast<int>(names.size()) ? names[i] : std::to_string(i)) << " ("
+          << 100.0 * f << " %)";
+  }
+  std::ostringstream msg;
+  msg << "segment: implausible foreground in " << summary.implausible.size() << " of "
+      << summary.foreground_fraction.size() << " images (outside " << 100.0 * options.min_foreground << "-"
+      << 100.0 * options.max_foreground << " %): " << views.str();
+  const int i0 = summary.implausible.front();
+  if (i0 < static_cast<int>(summary.border_bgr.size())) {
+    const auto& c = summary.border_bgr[i0];
+    msg << "; the border of the first is mostly " << c[2] << "," << c[1] << "," << c[0] << " (R,G,B)";
+    if (options.method == SegmentMethod::Threshold && too_much) {
+      msg << ", a backdrop that is not dark: use --segment colorkey (the key is estimated from the border) "
+             "or a higher --threshold";
+    } else if (options.method == SegmentMethod::ColorKey) {
+      msg << "; give the backdrop colour with --key R,G,B or change --key-distance";
+    }
+  }
+  if (summary.implausible.size() * 2 > summary.foreground_fraction.size()) throw InputError(msg.str());
+  warnings.push_back(msg.str());
+  return warnings;
 }
 
 cv::Mat dilateErode(const cv::Mat& mask, int dilate_px, int erode_px) {
@@ -105,7 +205,22 @@ double foregroundFraction(const cv::Mat& mask) {
   return static_cast<double>(cv::countNonZero(mask)) / (static_cast<double>(mask.rows) * mask.cols);
 }
 
+namespace {
+
+cv::Mat segmentWithKey(const cv::Mat& image, const SegmentOptions& options, double* threshold_used,
+                       std::array<int, 3>* border);
+
+}  // namespace
+
 cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double* threshold_used) {
+  return segmentWithKey(image, options, threshold_used, nullptr);
+}
+
+namespace {
+
+/// segmentImage, also giving the image's border colour (the estimated key for colorkey).
+cv::Mat segmentWithKey(const cv::Mat& image, const SegmentOptions& options, double* threshold_used,
+                       std::array<int, 3>* border) {
   options.validate();
   if (image.empty()) throw InputError("segment: empty image");
   if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) {
@@ -159,7 +274,8 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
       cv::Mat f;
       image.convertTo(f, CV_32F);
       if (f.channels() == 1) cv::cvtColor(f, f, cv::COLOR_GRAY2BGR);
-      const cv::Scalar key(options.key_bgr[0], options.key_bgr[1], options.key_bgr[2]);
+      const std::array<int, 3> k = options.estimate_key ? borderColor(image) : options.key_bgr;
+      const cv::Scalar key(k[0], k[1], k[2]);
       cv::Mat d = f - key;
       d = d.mul(d);
       std::vector<cv::Mat> ch;
@@ -174,8 +290,11 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options, double
   cv::Mat mask = dilateErode(raw, options.dilate_px, options.erode_px);
   if (options.largest_component) mask = largestComponent(mask);
   if (threshold_used) *threshold_used = used;
+  if (border) *border = borderColor(image);
   return mask;
 }
+
+}  // namespace
 
 std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const SegmentOptions& options,
                                    SegmentSummary* summary, Progress* progress) {
@@ -183,13 +302,23 @@ std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const Seg
   options.validate();
   std::vector<cv::Mat> masks(images.size());
   std::vector<double> thresholds(images.size(), 0.0);
+  std::vector<std::array<int, 3>> borders(images.size());
   ProgressStage stage(progress, "segmenting");
-  parallelFor(0, static_cast<std::int64_t>(images.size()), options.parallelism, {progress},
-              [&](std::int64_t i) { masks[i] = segmentImage(images[i], options, &thresholds[i]); });
+  parallelFor(
+      0, static_cast<std::int64_t>(images.size()), options.parallelism, {progress},
+      [&](std::int64_t i) { masks[i] = segmentWithKey(images[i], options, &thresholds[i], &borders[i]); });
   if (summary) {
     summary->foreground_fraction.clear();
-    for (const auto& m : masks) summary->foreground_fraction.push_back(foregroundFraction(m));
+    summary->implausible.clear();
+    for (const auto& m : masks) {
+      const double f = foregroundFraction(m);
+      if (f < options.min_foreground || f > options.max_foreground)
+        summary->implausible.push_back(static_cast<int>(summary->foreground_fraction.size()));
+      summary->foreground_fraction.push_back(f);
+    }
     summary->thresholds = thresholds;
+    summary->border_bgr = borders;
+    summary->key_estimated = options.method == SegmentMethod::ColorKey && options.estimate_key;
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   return masks;

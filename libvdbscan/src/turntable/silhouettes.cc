@@ -31,11 +31,30 @@ SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOp
   } else {
     SegmentOptions so = options.segmentation;
     so.parallelism = options.parallelism;
-    in.masks = segmentImages(in.images, so, nullptr, progress);
+    in.masks = segmentImages(in.images, so, &in.segmentation, progress);
     in.masks_source = toString(options.segmentation.method);
     if (!options.keep_images) in.images.clear();
   }
+  std::vector<std::string> names;
+  for (const auto& cam : in.cameras) names.push_back(cam.name());
   for (const auto& m : in.masks) in.foreground_fraction.push_back(foregroundFraction(m));
+  if (dataset.hasMasks()) {
+    // The user's masks: implausible ones are reported, never refused.
+    SegmentSummary given;
+    const SegmentOptions& so = options.segmentation;
+    for (std::size_t i = 0; i < in.masks.size(); ++i) {
+      const double f = in.foreground_fraction[i];
+      if (f < so.min_foreground || f > so.max_foreground) given.implausible.push_back(static_cast<int>(i));
+    }
+    given.foreground_fraction = in.foreground_fraction;
+    try {
+      in.warnings = checkSegmentation(given, so, names);
+    } catch (const InputError& e) {
+      in.warnings = {std::string(e.what()) + " (masks read from files)"};
+    }
+  } else {
+    in.warnings = checkSegmentation(in.segmentation, options.segmentation, names);
+  }
   return in;
 }
 

@@ -60,6 +60,12 @@ class SilhouetteEvidence : public Evidence {
   Classification classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState* state) const override;
   Classification classifyVoxel(int view, const openvdb::Coord& ijk, EvidenceState* state) const override;
 
+  /// After bind(): whether any part of the voxels' cubes of `box` (inclusive index bounds) may
+  /// project into `view`'s image, in front of the camera. Conservative (true when unsure: a box
+  /// straddling the camera plane; the footprint's bounding rectangle meeting the image). The
+  /// working-volume search counts the views that can see a coarse voxel with it.
+  bool reachesImage(int view, const openvdb::CoordBBox& box) const;
+
   /// Foreground pixels of `view`'s mask in the pixel rectangle [i0, i1] x [j0, j1] (clipped
   /// to the image), by the summed-area table.
   std::uint64_t foregroundCount(int view, int i0, int j0, int i1, int j1) const;
@@ -85,7 +91,18 @@ class SilhouetteEvidence : public Evidence {
     Matrix34d M = Matrix34d::Zero();  ///< index -> homogeneous pixel (pinhole) or camera frame (distorted)
   };
 
+  /// Where a box's corners (grown by `off` voxels) land in a view: behind the camera,
+  /// straddling its plane, outside the region that can reach the image (distorted views), or a
+  /// pixel rectangle [u0, u1] x [v0, v1] that bounds the footprint (`partial`: the part beyond
+  /// that region was cut off).
+  struct Footprint {
+    enum Kind { Behind, Straddles, OutsideImage, Rect } kind = Behind;
+    double u0 = 0, v0 = 0, u1 = 0, v1 = 0;
+    bool partial = false;
+  };
+
   SilhouetteEvidence() = default;
+  Footprint footprint(const View& v, const openvdb::CoordBBox& box, double off) const;
   void addView(const cv::Mat& mask, const std::string& name, int width, int height);
   Classification classifyRect(const View& v, double u0, double v0, double u1, double v1, bool partial) const;
 

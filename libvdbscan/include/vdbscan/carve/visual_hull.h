@@ -25,13 +25,27 @@ struct VisualHullOptions {
   int resolution = 128;
   /// Voxel edge in world units (cubic voxels); > 0 overrides `resolution`.
   double voxel_size = 0;
-  /// Working box in world units; empty (the default) = found from the cameras: the bounding
-  /// box of the intersection of the view frusta, grown by `frustum_growth`, narrowed to the
-  /// bounding box of a coarse hull (`coarse_resolution`, voxels seen by at least half the
-  /// views), padded by one coarse voxel.
+  /// Working box in world units; empty (the default) = found from the silhouettes and the
+  /// cameras (docs/turntable.md, "The working volume"): starting from the bounding box of the
+  /// intersection of the view frusta grown by `frustum_growth` (or, when the frusta have no
+  /// common part, a cube around the cameras), a coarse conservative hull (`coarse_resolution`,
+  /// footprint test) is carved, its voxels that fewer than half the views (or the minimum
+  /// below, when larger) can see are dropped, and the box becomes their bounding box padded by one coarse
+  /// voxel; a side the kept voxels touch is pushed out instead, and the search repeats until the box holds
+  /// them with room to spare and stops shrinking. Every voxel that the silhouettes cannot
+  /// exclude and that enough views see is inside it (so the hull does not touch it).
   Eigen::AlignedBox3d box;
   double frustum_growth = 0.25;  ///< fraction of the frustum box's extent added on each side
   int coarse_resolution = 64;    ///< >= 4
+  /// A kept voxel must be seen by at least ceil(min_view_fraction x views) views (the carving
+  /// rule's `min_views` when that is larger): space only some views see is not constrained by
+  /// the others and would stay as stray pieces (on the Middlebury dino, a quarter leaves
+  /// strays 7 cm out). In [0, 1]; 0 = the classic rule (no minimum).
+  double min_view_fraction = 0.5;
+  /// When the hull touches an automatic working box, the touching sides are pushed out by half
+  /// the box's extent and the hull is carved again, at most this many times (>= 0). A given box
+  /// is never changed: touching it is reported.
+  int max_box_growths = 3;
   /// Engine options (voxel test, min views...). Voxel-centre test by default: the classic
   /// visual hull, which reprojects onto the masks to within a pixel; Footprint is the
   /// conservative choice (never carves a voxel any part of which projects onto an object
@@ -52,13 +66,19 @@ struct VisualHullSummary {
   openvdb::Vec3d voxel_size;  ///< world units per axis
   openvdb::Coord resolution;  ///< voxels per axis
   int views = 0;
-  double volume = 0;   ///< kept voxels x voxel volume, world units^3
-  double seconds = 0;  ///< wall time including the working-box search
+  int min_views = 0;                  ///< views that must see a kept voxel (the effective minimum)
+  int box_passes = 0;                 ///< coarse hulls carved to find the working box (0 when given)
+  int box_growths = 0;                ///< times the hull touched the automatic box and was carved again
+  bool touches_box = false;           ///< the final hull reaches a side of the working box (may be cut)
+  std::vector<std::string> warnings;  ///< what a user must know to trust the hull
+  double volume = 0;                  ///< kept voxels x voxel volume, world units^3
+  double seconds = 0;                 ///< wall time including the working-box search
 
   /// "hull of 15 views: 533882 voxels kept of 2097152 (128x128x128, voxel 0.0005), 0.02 s".
   std::string briefReport() const;
   /// The engine's figures (CarveSummary::toJson) and views, resolution, voxel_size, volume,
-  /// box (min and max corners), box_source, seconds.
+  /// box (min and max corners), box_source, min_views, box_passes, box_growths, touches_box,
+  /// warnings, seconds.
   nlohmann::json toJson() const;
 };
 

@@ -46,6 +46,22 @@ struct TurntableOptions {
   std::string scene_name;
   /// World unit recorded in cameras.json and manifest.json.
   std::string units = "m";
+  // Captures from other rigs (docs/turntable.md, "Captures from other rigs"): the intrinsics a
+  // 3x4 matrix of a structure-from-motion upgrade or a cropped sensor gives, and an object that
+  // leaves some images.
+  /// fy / fx (non-square pixels), > 0; 1 = square pixels.
+  double aspect = 1.0;
+  /// Skew K(0,1) as a fraction of fx (e.g. 0.024), finite.
+  double skew = 0.0;
+  /// The images are a crop of a larger sensor: the principal point lies at the image centre
+  /// plus this offset, pixels (e.g. (0, -1357) puts it far above the image). Each camera is
+  /// turned about its centre so that the object centre still projects to the image centre.
+  Eigen::Vector2d principal_offset = Eigen::Vector2d::Zero();
+  /// Every `off_frame_every`-th view (views 0, n, 2n, ...; 0 = none) is aimed off the object:
+  /// the object centre projects at the image centre plus `off_frame_shift` times the image
+  /// size (fractions of width and height), so part of the object leaves that image.
+  int off_frame_every = 0;
+  Eigen::Vector2d off_frame_shift = Eigen::Vector2d(0.35, 0.0);
   /// Threads of the renderer (rows of each view); any count gives the same images.
   Parallelism parallelism;
 

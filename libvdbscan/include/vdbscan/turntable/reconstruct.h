@@ -70,21 +70,40 @@ struct ReconstructSummary {
   std::size_t mesh_vertices = 0, mesh_triangles = 0, mesh_quads = 0;
   MeshTopology topology;
   ColorizeSummary colorize;
+  // What a user must know to trust the mesh (docs/turntable.md, "Reading the report").
+  std::vector<double> view_iou;  ///< per view used: the solid reprojected vs the mask carved with
+  double min_iou = 0, mean_iou = 0;
+  /// Area fraction of the mesh surface no photograph sees (-1 when colours were not sampled).
+  double unseen_surface_fraction = -1;
+  bool touches_box = false;           ///< the solid reaches a side of the working box
+  std::vector<std::string> warnings;  ///< each problem found, naming the views; empty = "ok"
   double masks_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;  ///< wall time per stage
 
+  /// "ok" when there is no warning, else "check" (the mesh may be wrong: read the warnings).
+  std::string status() const { return warnings.empty() ? "ok" : "check"; }
   /// "from 12 of 36 views (files masks): 123 voxels at 128x128x128, mesh 1234 vertices 2468
-  /// faces (closed, manifold, ...), 1.2 s".
+  /// faces (closed, manifold, ...), reprojection IoU 0.97-0.99, 3 % of the surface unseen,
+  /// 1.2 s", then one "warning: ..." line per warning.
   std::string briefReport() const;
-  /// images, views_used, view_indices, masks, foreground_fraction, working_box, box_source,
-  /// resolution, voxel_size, kept_voxels, volume, mesh (meshFactsJson), unseen_vertices,
-  /// carve (the engine's brief report).
+  /// status, warnings, images, views_used, view_indices, masks, foreground_fraction,
+  /// working_box, box_source, touches_box, min_views, resolution, voxel_size, kept_voxels,
+  /// volume, mesh (meshFactsJson), components, view_iou (per view name), min_iou, mean_iou,
+  /// unseen_vertices, unseen_surface_fraction, carve (the engine's brief report).
   nlohmann::json toJson() const;
+  std::vector<std::string> view_names;  ///< per view used, for the report
+  /// When the masks were segmented: the segmentation's figures (border colours, whether the
+  /// colour key was estimated); in the JSON as "segmentation".
+  SegmentSummary segmentation;
 };
 
 struct Reconstruction {
   Workspace workspace;  ///< grid "solid", metadata (units, provenance, parameters)
   Mesh mesh;            ///< closed, in world units of the data set
   cv::Mat preview;      ///< BGR: the first used photograph beside the mesh rendered from its camera
+  /// The masks carved with (CV_8UC1, 255 = object), one per view used, named by its camera:
+  /// what `reconstruct` writes to masks/ so that they can be checked by eye.
+  std::vector<cv::Mat> masks;
+  std::vector<std::string> mask_names;
 };
 
 /// Runs the pipeline on an opened data set. InputError on invalid options or unusable inputs

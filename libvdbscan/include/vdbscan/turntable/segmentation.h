@@ -57,9 +57,17 @@ struct SegmentOptions {
   /// largest absolute channel difference / 255 exceeds `difference_threshold`.
   cv::Mat background;
   double difference_threshold = 0.1;
-  /// Colour key: backdrop colour as B, G, R (0..255; default pure blue) and the Euclidean
-  /// distance / 255 beyond which a pixel is foreground (e.g. {0, 0, 0} for a black backdrop).
+  /// Colour key: backdrop colour as B, G, R (0..255) and the Euclidean distance / 255 beyond
+  /// which a pixel is foreground (e.g. {0, 0, 0} for a black backdrop). With `estimate_key`
+  /// (the default) the key is estimated per image as the dominant colour of its border
+  /// (borderColor) and `key_bgr` is not used; set it false to use `key_bgr` as given.
   std::array<int, 3> key_bgr = {255, 0, 0};
+  bool estimate_key = true;
+  /// A mask whose foreground fraction lies outside [min_foreground, max_foreground] is
+  /// implausible (a backdrop taken for the object, or the other way round): checkSegmentation
+  /// names such views, and fails when they are the majority.
+  double min_foreground = 0.005;
+  double max_foreground = 0.9;
   double key_distance = 0.35;
   /// Keep only the largest connected object region (drops specks). Off for the recipe.
   bool largest_component = false;
@@ -73,11 +81,18 @@ struct SegmentOptions {
 struct SegmentSummary {
   std::vector<double> foreground_fraction;  ///< per image, in [0, 1]
   std::vector<double> thresholds;           ///< per image: the threshold used (Otsu's, in [0, 1])
-  double seconds = 0;                       ///< wall time
+  /// Per image: the dominant colour of its border, B, G, R (what the backdrop looks like); for
+  /// colorkey with an estimated key, the key used.
+  std::vector<std::array<int, 3>> border_bgr;
+  bool key_estimated = false;  ///< colorkey: the keys are the border colours
+  /// Images whose foreground fraction is outside the plausible range (indices).
+  std::vector<int> implausible;
+  double seconds = 0;  ///< wall time
 
   /// "15 images, foreground 12.3-24.5 %, 0.4 s".
   std::string briefReport() const;
-  /// foreground_fraction and thresholds (arrays, one entry per image), seconds.
+  /// foreground_fraction, thresholds, border_rgb (arrays, one entry per image),
+  /// key_estimated, implausible, seconds.
   nlohmann::json toJson() const;
 };
 
@@ -90,6 +105,20 @@ cv::Mat segmentImage(const cv::Mat& image, const SegmentOptions& options = {},
 /// segmentImage; Cancelled when `progress` asks.
 std::vector<cv::Mat> segmentImages(const std::vector<cv::Mat>& images, const SegmentOptions& options = {},
                                    SegmentSummary* summary = nullptr, Progress* progress = nullptr);
+
+/// The dominant colour (B, G, R) of an image's border: the pixels of a band a fiftieth of the
+/// smaller side wide (at least 2 px) are binned by colour (16 levels per channel), and the
+/// per-channel median of the pixels of the fullest 3x3x3 block of bins is returned. Robust to an object that
+/// covers part of the border. Grey images give three equal channels. InputError on an empty image.
+std::array<int, 3> borderColor(const cv::Mat& image);
+
+/// The plausibility check of a segmentation: warnings naming the images whose foreground
+/// fraction is outside [options.min_foreground, options.max_foreground], with the likely cause
+/// (a backdrop that is not dark for `threshold`, a wrong key for `colorkey`). Throws InputError
+/// (same text) when they are more than half of the images: the masks would carve nonsense.
+/// `names` label the images (indices when empty).
+std::vector<std::string> checkSegmentation(const SegmentSummary& summary, const SegmentOptions& options,
+                                           const std::vector<std::string>& names = {});
 
 /// Dilates by `dilate_px` then erodes by `erode_px` with elliptical kernels of 2r + 1 pixels.
 cv::Mat dilateErode(const cv::Mat& mask, int dilate_px, int erode_px);

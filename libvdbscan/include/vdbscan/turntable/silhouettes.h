@@ -36,10 +36,16 @@ struct SilhouetteInputs {
   std::vector<cv::Mat> images;              ///< BGR photographs, one per view, when kept or segmented
   std::string masks_source;                 ///< "files", or the segmentation method's name (toString)
   std::vector<double> foreground_fraction;  ///< per view
+  /// When segmented: the segmentation's figures (border colours, estimated keys...).
+  SegmentSummary segmentation;
+  /// Views with an implausible foreground fraction (checkSegmentation), named.
+  std::vector<std::string> warnings;
 };
 
-/// Reads (or segments) the masks of the chosen views. InputError when no view is left or the
-/// files are unusable (see readMask, segmentImages); Cancelled via `progress`.
+/// Reads (or segments) the masks of the chosen views. InputError when no view is left, the
+/// files are unusable (see readMask, segmentImages) or a segmentation is implausible in most
+/// views (checkSegmentation; masks read from files are only warned about); Cancelled via
+/// `progress`.
 SilhouetteInputs loadSilhouettes(const Dataset& dataset, const SilhouetteInputOptions& options = {},
                                  Progress* progress = nullptr);
 
