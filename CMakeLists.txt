@@ -32,6 +32,24 @@ find_package(embree 3 REQUIRED)
 
 set(VDBSCAN_WARNINGS -Wall -Wextra)
 
+# Hardening builds (docs/reliability.md). VDBSCAN_SANITIZE: AddressSanitizer + UBSan on all
+# of our code (GCC or clang), for `ctest -L fast` in build-asan. VDBSCAN_FUZZ: clang only,
+# the same plus libFuzzer's coverage; adds the fuzz_readers target (tests/fuzz).
+option(VDBSCAN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VDBSCAN_FUZZ "Build the libFuzzer harnesses of the readers (clang)" OFF)
+if(VDBSCAN_SANITIZE OR VDBSCAN_FUZZ)
+  set(VDBSCAN_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                              -fno-omit-frame-pointer)
+  if(VDBSCAN_FUZZ)
+    if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+      message(FATAL_ERROR "VDBSCAN_FUZZ needs clang (cmake -DCMAKE_CXX_COMPILER=clang++-14)")
+    endif()
+    list(APPEND VDBSCAN_SANITIZER_FLAGS -fsanitize=fuzzer-no-link)
+  endif()
+  add_compile_options(${VDBSCAN_SANITIZER_FLAGS})
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # The library is one static library per module (libvdbscan/src/<module>/*.cc), each linking
 # only the modules it builds on, so a module and its tests build without the others.
 # `vdbscan::vdbscan` is all of them.

@@ -15,6 +15,9 @@ set(VDBSCAN_TEST_EXTRA_multiview vdbscan_synth vdbscan_calib)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
+# The fuzz harnesses' replay test (tests/fuzz) needs the readers only.
+set(VDBSCAN_TEST_LIB_fuzz vdbscan_io)
+set(VDBSCAN_FAST_TEST_MODULES core io fuzz)
 
 file(GLOB VDBSCAN_TEST_DIRS LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"
      CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*")
@@ -34,11 +37,37 @@ foreach(module ${VDBSCAN_TEST_DIRS})
   if(module STREQUAL "cli" OR NOT TARGET ${module_lib})
     set(module_lib vdbscan)
   endif()
+  if(VDBSCAN_TEST_LIB_${module})
+    set(module_lib ${VDBSCAN_TEST_LIB_${module}})
+  endif()
   target_link_libraries(${target} PRIVATE ${module_lib} ${VDBSCAN_TEST_EXTRA_${module}}
                         GTest::gtest GTest::gtest_main)
   if(module STREQUAL "cli")
     target_compile_definitions(${target} PRIVATE VDBSCAN_CLI_PATH="$<TARGET_FILE:vdbscan_cli>")
     add_dependencies(${target} vdbscan_cli)
   endif()
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  # Labels: the module's name, and "fast" for the suites the sanitizer job runs (ctest -L fast;
+  # docs/reliability.md).
+  set(labels ${module})
+  if(module IN_LIST VDBSCAN_FAST_TEST_MODULES)
+    list(APPEND labels fast)
+  endif()
+  if(module STREQUAL "io" OR module STREQUAL "fuzz")
+    target_link_libraries(${target} PRIVATE gdcmMSFF)  # tests write small DICOM files
+  endif()
+  if(module STREQUAL "fuzz")
+    target_compile_definitions(${target} PRIVATE
+                               VDBSCAN_FUZZ_REGRESSIONS="${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions")
+  endif()
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${labels}")
 endforeach()
+
+# libFuzzer harnesses of the readers (VDBSCAN_FUZZ, clang): one binary, the reader picked by
+# VDBSCAN_FUZZ_TARGET (tools/scripts/fuzz.sh runs each).
+if(VDBSCAN_FUZZ)
+  add_executable(fuzz_readers "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/libfuzzer/fuzz_main.cc"
+                              "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_targets.cc")
+  target_include_directories(fuzz_readers PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_link_libraries(fuzz_readers PRIVATE vdbscan_io gdcmMSFF)
+  target_link_options(fuzz_readers PRIVATE -fsanitize=fuzzer)
+endif()

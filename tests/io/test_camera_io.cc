@@ -265,5 +265,49 @@ TEST(CameraIo, ViewsFileRoundTripAndErrors) {
   EXPECT_NE(msg.find("not inside"), std::string::npos) << msg;
 }
 
+TEST(CameraIo, JsonIntegersAreNotNarrowed) {
+  std::mt19937 rng(3);
+  const std::string dir = test::tempDir("camio_narrow");
+  nlohmann::json doc = camerasToJson({makeCamera(rng, "v")});
+  auto read = [&](const nlohmann::json& d) {
+    writeFile(dir + "/cameras.json", d.dump());
+    return readCamerasJson(dir + "/cameras.json");
+  };
+  ASSERT_EQ(read(doc).front().width(), 640);
+  // 2^32 + 640 was narrowed to 640 and accepted.
+  nlohmann::json wide = doc;
+  wide["cameras"][0]["width"] = 4294967936ull;
+  EXPECT_NE(inputErrorOf([&] { read(wide); }).find("'width' is 4294967936, expected 1 .. 1048576 pixels"),
+            std::string::npos);
+  // No upper bound on the size before: a 10^7-pixel-wide camera is not a camera.
+  nlohmann::json huge = doc;
+  huge["cameras"][0]["height"] = 10000000;
+  EXPECT_NE(inputErrorOf([&] { read(huge); }).find("'height' is 10000000"), std::string::npos);
+  nlohmann::json negative = doc;
+  negative["cameras"][0]["width"] = -640;
+  EXPECT_NE(inputErrorOf([&] { read(negative); }).find("'width' is -640"), std::string::npos);
+  nlohmann::json version = doc;
+  version["version"] = 4294967297ull;  // 2^32 + 1: narrowed to 1 before
+  EXPECT_NE(inputErrorOf([&] { read(version); }).find("unsupported cameras.json version 4294967297"),
+            std::string::npos);
+}
+
+TEST(CameraIo, ViewRegionCheckDoesNotOverflow) {
+  std::mt19937 rng(4);
+  const std::string dir = test::tempDir("camio_region");
+  nlohmann::json doc = camerasToJson({makeCamera(rng, "v")});
+  auto read = [&](int x, long long width) {
+    doc["cameras"][0]["region"] = {{"x", x}, {"y", 0}, {"width", width}, {"height", 10}};
+    writeFile(dir + "/cameras.json", doc.dump());
+    return readViews(dir + "/cameras.json");
+  };
+  EXPECT_EQ(read(600, 40).front().region, cv::Rect(600, 0, 40, 10));
+  EXPECT_NE(inputErrorOf([&] { read(600, 41); }).find("is not inside the 640x480 image"), std::string::npos);
+  // x + width wrapped to a negative int (signed overflow) and passed the check.
+  EXPECT_NE(inputErrorOf([&] { read(2147483647, 10); }).find("'region.x' is 2147483647, out of range"),
+            std::string::npos);
+  EXPECT_NE(inputErrorOf([&] { read(10, 4294967296ll); }).find("'region.width'"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace vdbscan

@@ -262,5 +262,42 @@ TEST(Dataset, ViewsSharingOneImage) {
   }
 }
 
+TEST(Dataset, FolderAmbiguitiesAreErrors) {
+  // The folder errors no test reached: two images with one base name, several _par.txt,
+  // several projection-matrix files, several masks for one image.
+  {
+    const std::string dir = makeFolder("ds_dup", 2, 16, 12);
+    writeImage(dir + "/view1.jpg", cv::Mat(12, 16, CV_8UC3, cv::Scalar(1, 2, 3)));
+    writeCamerasJson(dir + "/cameras.json", ringCameras(2, 16, 12));
+    const std::string msg = inputErrorOf([&] { openDataset(dir); });
+    EXPECT_NE(msg.find("images 'view1.jpg' and 'view1.png' have the same base name"), std::string::npos)
+        << msg;
+  }
+  {
+    const std::string dir = makeFolder("ds_pars", 2, 16, 12);
+    writeMiddleburyPar(dir + "/a_par.txt", ringCameras(2, 16, 12));
+    writeMiddleburyPar(dir + "/b_par.txt", ringCameras(2, 16, 12));
+    const std::string msg = inputErrorOf([&] { openDataset(dir); });
+    EXPECT_NE(msg.find("several Middlebury camera files"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("choose one with --cameras"), std::string::npos) << msg;
+  }
+  {
+    const std::string dir = makeFolder("ds_pmats", 2, 16, 12);
+    const std::string P = "50 0 7.5 0\n0 50 5.5 0\n0 0 1 3\n";
+    for (const char* name : {"/p1.txt", "/p2.txt"}) std::ofstream(dir + name) << P << P;
+    const std::string msg = inputErrorOf([&] { openDataset(dir); });
+    EXPECT_NE(msg.find("several projection-matrix files"), std::string::npos) << msg;
+  }
+  {
+    const std::string dir = makeFolder("ds_masks2", 2, 16, 12);
+    writeCamerasJson(dir + "/cameras.json", ringCameras(2, 16, 12));
+    fs::create_directories(dir + "/masks");
+    for (const char* name : {"/masks/view0.png", "/masks/view0.pgm", "/masks/view1.png"})
+      writeImage(dir + name, cv::Mat(12, 16, CV_8UC1, cv::Scalar(255)));
+    const std::string msg = inputErrorOf([&] { openDataset(dir); });
+    EXPECT_NE(msg.find("several masks for image " + dir + "/view0.png"), std::string::npos) << msg;
+  }
+}
+
 }  // namespace
 }  // namespace vdbscan

@@ -4,6 +4,7 @@
 
 #include "support/test_support.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
@@ -122,6 +123,43 @@ TEST(ImageIo, Errors) {
   EXPECT_THROW(writeImage(dir + "/x.jpg", gradient(4, 4, CV_16UC1)), InputError);
   EXPECT_THROW(writeImage(dir + "/x.ppm", gradient(4, 4, CV_8UC1)), InputError);
   EXPECT_THROW(writeImage(dir + "/x.png", cv::Mat(3, 3, CV_32FC1, cv::Scalar(1))), InputError);
+}
+
+/// A PNG signature and IHDR chunk declaring `w` x `h` 8-bit RGBA, and nothing else.
+std::string pngHeader(unsigned w, unsigned h) {
+  std::string s = std::string("\x89PNG\r\n\x1a\n", 8) + std::string("\0\0\0\x0dIHDR", 8);
+  for (unsigned v : {w, h})
+    for (int b = 3; b >= 0; --b) s += char((v >> (8 * b)) & 0xff);
+  s += std::string("\x08\x06\0\0\0", 5);  // bit depth 8, colour type 6 (RGBA)
+  return s + std::string(4, '\0');        // CRC (not checked by the size reader)
+}
+
+TEST(ImageIo, HeaderSizeIsCheckedAgainstTheMemoryBudget) {
+  const std::string dir = test::tempDir("imageio_cap");
+  // 100000 x 100000 RGBA is 37.3 GB decoded: the header alone was taken at its word.
+  std::ofstream(dir + "/huge.png", std::ios::binary) << pngHeader(100000, 100000);
+  {
+    ScopedMemoryBudget budget(std::uint64_t(16) << 30);
+    const std::string e = test::inputErrorOf([&] { readImageSize(dir + "/huge.png"); });
+    EXPECT_NE(e.find("huge.png: a 100000x100000 image would need 37.3 GB"), std::string::npos) << e;
+    EXPECT_NE(test::inputErrorOf([&] { readImage(dir + "/huge.png"); }).find("would need 37.3 GB"),
+              std::string::npos);
+  }
+  // Sides beyond the PNG limit of 2^31 - 1 are not PNG (left to OpenCV, which refuses it).
+  std::ofstream(dir + "/neg.png", std::ios::binary) << pngHeader(0x80000000u, 4);
+  EXPECT_THROW(readImageSize(dir + "/neg.png"), InputError);
+  // A real image within the budget reads; the same image over a budget below its decoded size
+  // (37 x 23 x 3 bytes as PNG colour type 2 = 2553 bytes) is refused before decoding.
+  writeImage(dir + "/ok.png", gradient(37, 23, CV_8UC3));
+  {
+    ScopedMemoryBudget budget(2553);
+    EXPECT_EQ(readImage(dir + "/ok.png").size(), cv::Size(37, 23));
+  }
+  {
+    ScopedMemoryBudget budget(2552);
+    EXPECT_NE(test::inputErrorOf([&] { readImage(dir + "/ok.png"); }).find("would need 2.5 KB"),
+              std::string::npos);
+  }
 }
 
 }  // namespace

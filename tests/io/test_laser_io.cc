@@ -94,5 +94,38 @@ TEST(LaserIo, TapasFilesRead) {
   EXPECT_NEAR(c.distortion().k2, 0.042019, 1e-6);
 }
 
+TEST(LaserIo, BouguetIntrinsicsLongBracketIsLinear) {
+  // ~1 MB inside "K = [": std::regex recursed once per character there (GCC) and overflowed
+  // the stack; the plain parser reads it and counts the numbers.
+  const std::string dir = test::tempDir("laser_io_long");
+  std::string body = "K = [";
+  for (int n = 0; n < 200000; ++n) body += " 1.0;";
+  body += "]";
+  EXPECT_NE(test::inputErrorOf([&] {
+              readBouguetIntrinsics(write(dir, "long.txt", body), 640, 480);
+            }).find("K has 200000 numbers, expected 9"),
+            std::string::npos);
+  // An unclosed bracket over a long file: refused, not a search that backtracks.
+  EXPECT_NE(test::inputErrorOf([&] {
+              readBouguetIntrinsics(write(dir, "open.txt", "K = [" + std::string(1000000, ' ')), 640, 480);
+            }).find("no 'K = [ ... ]'"),
+            std::string::npos);
+  // Names are whole words: "myK = [...]" is not K, and "kc" is optional.
+  const Camera c = readBouguetIntrinsics(
+      write(dir, "w.txt", "myK = [1 2 3];\nK=[ 500 0 320; 0 500 240; 0 0 1 ]\nkcx = [9];"), 640, 480);
+  EXPECT_DOUBLE_EQ(c.fx(), 500.0);
+  EXPECT_DOUBLE_EQ(c.distortion().k1, 0.0);
+}
+
+TEST(LaserIo, PointFileNumbersAreWholeTokens) {
+  // "3abc" was read as 3.
+  const std::string dir = test::tempDir("laser_io_tokens");
+  for (const char* bad : {"3abc 1 2\n", "1 2 3e\n", "1 0x 2\n", "nan 1 2\n", "1 2 1e999\n"}) {
+    EXPECT_NE(test::inputErrorOf([&] { readPointFile(write(dir, "t.xyz", bad)); }).find("t.xyz:1"),
+              std::string::npos)
+        << bad;
+  }
+}
+
 }  // namespace
 }  // namespace vdbscan

@@ -1,8 +1,13 @@
 // Readers: exact round trips against values we wrote, errors on malformed input, and the
 // real data sets with their published facts (data/README.md).
+#include <gdcmAttribute.h>
+#include <gdcmImageWriter.h>
+#include <gdcmReader.h>
+#include <gdcmWriter.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -10,6 +15,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -113,10 +119,11 @@ TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
     bool is_signed;
     double scale;
   };
-  const Case cases[] = {{"int8", true, 1.0},      {"uint8", false, 2.0},      {"int16le", true, 250.0},
-                        {"int16be", true, 250.0}, {"uint16le", false, 500.0}, {"uint16be", false, 500.0},
-                        {"int32le", true, 1e5},   {"int32be", true, 1e5},     {"float32le", true, 0.37},
-                        {"float32be", true, 0.37}};
+  const Case cases[] = {{"int8", true, 1.0},       {"uint8", false, 2.0},      {"int16le", true, 250.0},
+                        {"int16be", true, 250.0},  {"uint16le", false, 500.0}, {"uint16be", false, 500.0},
+                        {"int32le", true, 1e5},    {"int32be", true, 1e5},     {"float32le", true, 0.37},
+                        {"float32be", true, 0.37}, {"uint32le", false, 3e7},   {"uint32be", false, 3e7},
+                        {"float64le", true, 0.37}, {"float64be", true, 0.37}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
     VolumeReadOptions opt;
@@ -614,6 +621,311 @@ TEST(VolumeIo, NrrdWriterRoundTripsAPhantom) {
               writeNrrdVolume(dir + "/bad.nrrd", grid, openvdb::Coord(0, 4, 4));
             }).find("dims"),
             std::string::npos);
+}
+
+// ---------------------------------------------------------------------------------------
+// Hostile headers (#19): each is refused before anything of the declared size is allocated
+// or read, with an InputError naming the file.
+
+/// Writes `text` to `path` (binary).
+void writeBytes(const std::string& path, const std::string& text) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+}
+
+/// The gzip stream of `bytes`, through the system's gzip.
+std::string gzipOf(const std::string& dir, const std::string& bytes) {
+  writeBytes(dir + "/plain.tmp", bytes);
+  const std::string cmd = "gzip -c '" + dir + "/plain.tmp' > '" + dir + "/plain.tmp.gz'";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+  return readTextFile(dir + "/plain.tmp.gz");
+}
+
+TEST(VolumeIoHostile, NrrdGzipSizesAreCheckedBeforeAllocating) {
+  // 100 bytes of header declaring 100000 x 100000 float samples (80 GB) over a tiny gzip
+  // stream: the old reader zero-filled two slice buffers of 40 GB each before reading.
+  const std::string dir = test::tempDir("ct_hostile_gz");
+  const std::string gz = gzipOf(dir, std::string(64, '\0'));
+  writeBytes(dir + "/bomb.nrrd",
+             "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 1\nendian: little\n"
+             "encoding: gzip\n\n" +
+                 gz);
+  const std::string e = test::inputErrorOf([&] { readVolume(dir + "/bomb.nrrd"); });
+  EXPECT_NE(e.find("bomb.nrrd: truncated"), std::string::npos) << e;
+  EXPECT_NE(e.find("cannot hold"), std::string::npos) << e;
+
+  // A size that a short stream could hold but the budget cannot: refused by the budget, with
+  // the size it would need.
+  // Pseudo-random bytes, which deflate cannot shrink: the stream could hold the samples.
+  std::string noise(4000000, '\0');
+  for (std::size_t n = 0; n < noise.size(); ++n) noise[n] = char((n * 2654435761u) >> 13);
+  ScopedMemoryBudget budget(1 << 20);
+  writeBytes(dir + "/big.nrrd",
+             "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1\nendian: little\nencoding: gzip\n\n" +
+                 gzipOf(dir, noise));
+  const std::string b = test::inputErrorOf([&] { readVolume(dir + "/big.nrrd"); });
+  EXPECT_NE(b.find("would need 7.6 MB, more than the memory budget of 1.0 MB (--max-memory)"),
+            std::string::npos)
+      << b;
+}
+
+TEST(VolumeIoHostile, NrrdGzipDataMustBeGzip) {
+  // zlib's transparent mode would read a file without the gzip magic as plain bytes.
+  const std::string dir = test::tempDir("ct_hostile_gzmagic");
+  const std::vector<float> values = pattern(true, 100.0);
+  writeBytes(dir + "/g.nhdr",
+             "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: gzip\n"
+             "data file: g.raw\n");
+  writeBytes(dir + "/g.raw", writeNrrdBody(values, false));
+  const std::string e = test::inputErrorOf([&] { readVolume(dir + "/g.nhdr"); });
+  EXPECT_NE(e.find("g.raw: the data is not gzip-compressed"), std::string::npos) << e;
+}
+
+TEST(VolumeIoHostile, NrrdDataFileRelativeToHeaderRegularAndOfItsSize) {
+  const std::string dir = test::tempDir("ct_hostile_datafile");
+  const std::vector<float> values = pattern(true, 100.0);
+  const std::string header =
+      "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: raw\n";
+  fs::create_directories(dir + "/data");
+  writeBytes(dir + "/data/v.raw", writeNrrdBody(values, false));
+  // Relative to the header's folder, not to the working directory.
+  writeBytes(dir + "/rel.nhdr", header + "data file: data/v.raw\n");
+  expectGridEquals(readVolume(dir + "/rel.nhdr"), values, -32768.0);
+
+  // An absolute path is refused unless allowed.
+  const std::string abs = fs::absolute(dir + "/data/v.raw").string();
+  writeBytes(dir + "/abs.nhdr", header + "data file: " + abs + "\n");
+  const std::string e = test::inputErrorOf([&] { readVolume(dir + "/abs.nhdr"); });
+  EXPECT_NE(e.find("abs.nhdr:7"), std::string::npos) << e;
+  EXPECT_NE(e.find("is an absolute path"), std::string::npos) << e;
+  VolumeReadOptions allow;
+  allow.allow_absolute_data_file = true;
+  expectGridEquals(readVolume(dir + "/abs.nhdr", allow), values, -32768.0);
+
+  // Not a regular file: a device (endless zeros) or a folder, even when absolute paths are allowed.
+  writeBytes(dir + "/dev.nhdr", header + "data file: /dev/zero\n");
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/dev.nhdr", allow); }).find("is not a regular file"),
+            std::string::npos);
+  writeBytes(dir + "/dir.nhdr", header + "data file: data\n");
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/dir.nhdr"); }).find("is not a regular file"),
+            std::string::npos);
+
+  // Detached raw data must be exactly the declared samples (plus its byte skip).
+  writeBytes(dir + "/data/long.raw", writeNrrdBody(values, false) + "extra");
+  writeBytes(dir + "/long.nhdr", header + "data file: data/long.raw\n");
+  const std::string l = test::inputErrorOf([&] { readVolume(dir + "/long.nhdr"); });
+  EXPECT_NE(l.find("long.raw: wrong size: the detached data should be 120 bytes"), std::string::npos) << l;
+  writeBytes(dir + "/skip.nhdr", header + "byte skip: 2\ndata file: data/long.raw\n");
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/skip.nhdr"); }).find("wrong size"),
+            std::string::npos);
+}
+
+TEST(VolumeIoHostile, NrrdDirectionsAndOriginMustBeFinite) {
+  const std::string dir = test::tempDir("ct_hostile_dirs");
+  const std::vector<float> values = pattern(true, 100.0);
+  const std::string head = "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: big\nencoding: raw\n";
+  const std::string body = "\n" + writeNrrdBody(values, true);
+  // Each component finite, but the determinant overflows to inf (the old check `<= 0` let it
+  // through, as it let NaN through).
+  writeBytes(dir + "/huge.nrrd", head + "space directions: (1e200,0,0) (0,1e200,0) (0,0,1e200)\n" + body);
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/huge.nrrd"); }).find("not finite"),
+            std::string::npos);
+  for (const char* bad : {"nan", "inf", "-inf", "1e999"}) {
+    writeBytes(dir + "/o.nrrd", head + "space origin: (0," + std::string(bad) + ",0)\n" + body);
+    EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/o.nrrd"); }).find("o.nrrd:7"), std::string::npos)
+        << bad;
+    writeBytes(dir + "/d.nrrd",
+               head + "space directions: (1,0,0) (0," + std::string(bad) + ",0) (0,0,1)\n" + body);
+    EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/d.nrrd"); }).find("d.nrrd:7"), std::string::npos)
+        << bad;
+  }
+}
+
+TEST(VolumeIoHostile, SizeProductsThatOverflowAreRefused) {
+  const std::string dir = test::tempDir("ct_hostile_overflow");
+  // 2^30 x 2^30 x 8 int16 samples: 2^64 bytes, which wrapped to 0 and matched an empty file,
+  // then a slice buffer of 2^61 bytes was allocated.
+  writeBytes(dir + "/empty.raw", "");
+  VolumeReadOptions opt;
+  opt.raw.dims = openvdb::Coord(1073741824, 1073741824, 8);
+  opt.raw.type = SampleType::Int16;
+  const std::string e = test::inputErrorOf([&] { readVolume(dir + "/empty.raw", opt); });
+  EXPECT_NE(e.find("empty.raw: raw 1073741824x1073741824x8 int16 volume: the size does not fit in 64 bits"),
+            std::string::npos)
+      << e;
+  // The same product in a NRRD header.
+  writeBytes(dir + "/o.nrrd",
+             "NRRD0004\ntype: double\ndimension: 3\nsizes: 1000000000 1000000000 1000000000\n"
+             "endian: little\nencoding: raw\n\n");
+  const std::string n = test::inputErrorOf([&] { readVolume(dir + "/o.nrrd"); });
+  EXPECT_NE(n.find("does not fit in 64 bits"), std::string::npos) << n;
+  // Products that fit but exceed the file are truncation errors, not allocations.
+  writeBytes(
+      dir + "/t.nrrd",
+      "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 1\nendian: little\nencoding: raw\n\n");
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/t.nrrd"); }).find("t.nrrd: truncated"),
+            std::string::npos);
+}
+
+TEST(VolumeIoHostile, MemoryBudgetReadsWhatFitsAndRefusesWhatDoesNot) {
+  // A 300 x 300 x 2 float32 volume: one slice is 90000 samples, 4 + 4 bytes each as stored
+  // and as float = 720000 bytes (703.1 KB) of dense buffers.
+  const std::string dir = test::tempDir("ct_budget");
+  const openvdb::Coord dims(300, 300, 2);
+  std::vector<float> values(std::size_t(dims.x()) * dims.y() * dims.z());
+  for (std::size_t n = 0; n < values.size(); ++n) values[n] = float(n % 7);
+  writeRawVolume(dir + "/v.raw", values.data(), dims, SampleType::Float32, ByteOrder::Little);
+  VolumeReadOptions opt;
+  opt.raw.dims = dims;
+  opt.raw.type = SampleType::Float32;
+  {
+    ScopedMemoryBudget budget(720000);  // exactly what it needs
+    const auto grid = readVolume(dir + "/v.raw", opt);
+    // Every sample is above the float32 floor, so every one is active.
+    EXPECT_EQ(std::size_t(grid->activeVoxelCount()), values.size());
+    EXPECT_EQ(grid->tree().getValue(openvdb::Coord(299, 299, 1)), float((values.size() - 1) % 7));
+  }
+  {
+    ScopedMemoryBudget budget(719999);
+    const std::string e = test::inputErrorOf([&] { readVolume(dir + "/v.raw", opt); });
+    EXPECT_NE(e.find("v.raw: one slice of 90000 samples"), std::string::npos) << e;
+    EXPECT_NE(e.find("would need 703.1 KB, more than the memory budget of 703.1 KB (--max-memory)"),
+              std::string::npos)
+        << e;
+  }
+}
+
+// DICOM, written with GDCM here so that no real data is needed.
+
+/// One uint16 MONOCHROME2 slice at z, `pixels` as its pixel data (whatever its length).
+void writeDicomSlice(const std::string& path, unsigned cols, unsigned rows, double z,
+                     const std::vector<std::uint16_t>& pixels) {
+  gdcm::ImageWriter w;
+  gdcm::Image& im = w.GetImage();
+  im.SetNumberOfDimensions(2);
+  im.SetDimension(0, cols);
+  im.SetDimension(1, rows);
+  im.SetPixelFormat(gdcm::PixelFormat::UINT16);
+  im.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+  im.SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  gdcm::DataElement pixel(gdcm::Tag(0x7fe0, 0x0010));
+  pixel.SetByteValue(reinterpret_cast<const char*>(pixels.data()), std::uint32_t(pixels.size() * 2));
+  im.SetDataElement(pixel);
+  gdcm::DataSet& ds = w.GetFile().GetDataSet();
+  gdcm::Attribute<0x0020, 0x0032> ipp = {{0.0, 0.0, z}};
+  ds.Replace(ipp.GetAsDataElement());
+  w.SetFileName(path.c_str());
+  ASSERT_TRUE(w.Write()) << path;
+}
+
+/// Rewrites Rows / Columns of `path` as a hostile header would carry them.
+void setRowsColumns(const std::string& path, std::uint16_t rows, std::uint16_t cols) {
+  gdcm::Reader r;
+  r.SetFileName(path.c_str());
+  ASSERT_TRUE(r.Read());
+  gdcm::DataSet& ds = r.GetFile().GetDataSet();
+  gdcm::Attribute<0x0028, 0x0010> a_rows;
+  a_rows.SetValue(rows);
+  ds.Replace(a_rows.GetAsDataElement());
+  gdcm::Attribute<0x0028, 0x0011> a_cols;
+  a_cols.SetValue(cols);
+  ds.Replace(a_cols.GetAsDataElement());
+  gdcm::Writer w;
+  w.SetFile(r.GetFile());
+  w.SetFileName(path.c_str());
+  ASSERT_TRUE(w.Write());
+}
+
+TEST(VolumeIoHostile, DicomRowsColumnsAreCheckedBeforeAllocating) {
+  const std::string dir = test::tempDir("ct_hostile_dicom");
+  std::vector<std::uint16_t> pixels(4 * 3);
+  for (std::size_t n = 0; n < pixels.size(); ++n) pixels[n] = std::uint16_t(100 + n);
+  // A good series of two slices first: the writer above makes readable files.
+  writeDicomSlice(dir + "/s0.dcm", 4, 3, 0.0, pixels);
+  writeDicomSlice(dir + "/s1.dcm", 4, 3, 1.0, pixels);
+  VolumeSummary s;
+  const auto grid = readVolume(dir, {}, &s);
+  EXPECT_EQ(s.format, "dicom");
+  EXPECT_EQ(s.dims, openvdb::Coord(4, 3, 2));
+  EXPECT_EQ(grid->tree().getValue(openvdb::Coord(3, 2, 1)), 111.0f);
+
+  // 65535 x 65535 (the largest a header can say) over 24 bytes of pixels: the old reader
+  // zero-filled a 17 GB float slice before reading any pixel. Refused by the budget.
+  fs::remove(dir + "/s1.dcm");
+  setRowsColumns(dir + "/s0.dcm", 65535, 65535);
+  {
+    ScopedMemoryBudget budget(std::uint64_t(16) << 30);
+    const std::string e = test::inputErrorOf([&] { readVolume(dir); });
+    EXPECT_NE(e.find("s0.dcm: one 65535x65535 slice would need 24.0 GB"), std::string::npos) << e;
+  }
+  // 2000 x 2000 fits the budget but not the 24 bytes of pixel data the file holds.
+  setRowsColumns(dir + "/s0.dcm", 2000, 2000);
+  const std::string t = test::inputErrorOf([&] { readVolume(dir); });
+  EXPECT_NE(t.find("s0.dcm: pixel data holds 24 bytes, 8000000 needed"), std::string::npos) << t;
+  // Rows or Columns of 0.
+  setRowsColumns(dir + "/s0.dcm", 0, 4);
+  const std::string z = test::inputErrorOf([&] { readVolume(dir); });
+  EXPECT_NE(z.find("s0.dcm: DICOM image of 4x0 pixels"), std::string::npos) << z;
+}
+
+TEST(VolumeIo, NrrdByteSkipAndLineSkip) {
+  // Untested paths before: `byte skip` N and -1, `line skip` (lines of a vendor header in the
+  // data file before the samples).
+  const std::string dir = test::tempDir("ct_nrrd_skip");
+  const std::vector<float> values = pattern(true, 100.0);
+  const std::string body = writeNrrdBody(values, false);
+  const std::string header =
+      "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: raw\n";
+  writeBytes(dir + "/b.raw", "VENDOR" + body);
+  writeBytes(dir + "/b.nhdr", header + "byte skip: 6\ndata file: b.raw\n");
+  expectGridEquals(readVolume(dir + "/b.nhdr"), values, -32768.0);
+  // -1: the samples are the last bytes of the file, whatever precedes them.
+  writeBytes(dir + "/e.raw", "a header of any length" + body);
+  writeBytes(dir + "/e.nhdr", header + "byte skip: -1\ndata file: e.raw\n");
+  expectGridEquals(readVolume(dir + "/e.nhdr"), values, -32768.0);
+  // Two text lines, then 2 bytes, then the samples.
+  writeBytes(dir + "/l.raw", "line one\nline two\nXY" + body);
+  writeBytes(dir + "/l.nhdr", header + "line skip: 2\nbyte skip: 2\ndata file: l.raw\n");
+  expectGridEquals(readVolume(dir + "/l.nhdr"), values, -32768.0);
+  writeBytes(dir + "/s.nhdr", header + "line skip: 1000\ndata file: l.raw\n");
+  EXPECT_NE(test::inputErrorOf([&] { readVolume(dir + "/s.nhdr"); }).find("shorter than its line skip"),
+            std::string::npos);
+}
+
+TEST(VolumeIoHostile, DicomPaddingValueIsTheBackground) {
+  // The background rule: every slice declares the same PixelPaddingValue -> it is the
+  // background (samples <= it inactive); a slice without it -> the type's floor.
+  const std::string dir = test::tempDir("ct_dicom_padding");
+  std::vector<std::uint16_t> pixels(4 * 3);
+  for (std::size_t n = 0; n < pixels.size(); ++n) pixels[n] = std::uint16_t(100 * n);
+  for (int z = 0; z < 2; ++z) {
+    const std::string f = dir + "/s" + std::to_string(z) + ".dcm";
+    writeDicomSlice(f, 4, 3, double(z), pixels);
+    gdcm::Reader r;
+    r.SetFileName(f.c_str());
+    ASSERT_TRUE(r.Read());
+    gdcm::DataElement pad(gdcm::Tag(0x0028, 0x0120));
+    pad.SetVR(gdcm::VR::US);
+    const std::uint16_t v = 300;  // little-endian US
+    pad.SetByteValue(reinterpret_cast<const char*>(&v), 2);
+    r.GetFile().GetDataSet().Replace(pad);
+    gdcm::Writer w;
+    w.SetFile(r.GetFile());
+    w.SetFileName(f.c_str());
+    ASSERT_TRUE(w.Write());
+  }
+  VolumeSummary s;
+  auto grid = readVolume(dir, {}, &s);
+  EXPECT_EQ(s.background, 300.0);
+  // 12 samples 0, 100, ..., 1100 per slice: 8 above 300 in each of the 2 slices.
+  EXPECT_EQ(s.active_voxels, 16u);
+  EXPECT_FALSE(grid->tree().isValueOn(openvdb::Coord(3, 0, 0)));  // 300: the padding itself
+  EXPECT_EQ(grid->tree().getValue(openvdb::Coord(0, 1, 0)), 400.0f);
+  // One slice without the padding value: the uint16 floor (0), only the zeros inactive.
+  writeDicomSlice(dir + "/s1.dcm", 4, 3, 1.0, pixels);
+  grid = readVolume(dir, {}, &s);
+  EXPECT_EQ(s.background, 0.0);
+  EXPECT_EQ(s.active_voxels, 22u);
 }
 
 }  // namespace

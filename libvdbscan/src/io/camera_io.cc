@@ -214,6 +214,29 @@ nlohmann::json camerasToJson(const CameraSet& cameras, const std::string& units)
   return doc;
 }
 
+namespace {
+
+/// Largest image side cameras.json accepts (pixels): far beyond any camera, small enough that
+/// sizes and region sums computed from it cannot overflow.
+constexpr long long kMaxImageSide = 1 << 20;
+
+/// `v` as an integer in [lo, hi]; false when it is not an integer or out of range (instead of
+/// nlohmann's silent narrowing of 2^32 + 640 to 640).
+bool boundedInteger(const nlohmann::json& v, long long lo, long long hi, long long* out) {
+  if (v.is_number_unsigned()) {
+    const auto u = v.get<std::uint64_t>();
+    if (u > std::uint64_t(hi)) return false;
+    *out = static_cast<long long>(u);
+  } else if (v.is_number_integer()) {
+    *out = v.get<std::int64_t>();
+  } else {
+    return false;
+  }
+  return *out >= lo && *out <= hi;
+}
+
+}  // namespace
+
 CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source, std::string* units) {
   if (!doc.is_object()) throw InputError(source + ": the top level must be a JSON object");
   if (doc.contains("format") &&
@@ -222,9 +245,9 @@ CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source, 
   }
   if (!doc.contains("version") || !doc["version"].is_number_integer())
     throw InputError(source + ": missing integer field 'version'");
-  const int version = doc["version"].get<int>();
-  if (version < 1 || version > kCamerasJsonVersion) {
-    throw InputError(source + ": unsupported cameras.json version " + std::to_string(version) +
+  long long version = 0;
+  if (!boundedInteger(doc["version"], 1, kCamerasJsonVersion, &version)) {
+    throw InputError(source + ": unsupported cameras.json version " + doc["version"].dump() +
                      " (this build reads version " + std::to_string(kCamerasJsonVersion) + ")");
   }
   if (units) {
@@ -259,7 +282,12 @@ CameraSet camerasFromJson(const nlohmann::json& doc, const std::string& source, 
     auto integer = [&](const char* key) -> int {
       if (!j.contains(key) || !j[key].is_number_integer())
         throw InputError(source + ": " + who + ": missing integer field '" + key + "'");
-      return j[key].get<int>();
+      long long v = 0;
+      if (!boundedInteger(j[key], 1, kMaxImageSide, &v)) {
+        throw InputError(source + ": " + who + ": '" + key + "' is " + j[key].dump() + ", expected 1 .. " +
+                         std::to_string(kMaxImageSide) + " pixels");
+      }
+      return static_cast<int>(v);
     };
     const int width = integer("width");
     const int height = integer("height");
@@ -320,6 +348,9 @@ nlohmann::json readJsonDocument(const std::string& path) {
     return nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(path, lineOfByte(text, e.byte), std::string("invalid JSON: ") + e.what());
+  } catch (const nlohmann::json::exception& e) {
+    // e.g. out_of_range 406: a number literal beyond double's range ("1e3082").
+    throw InputError(path + ": invalid JSON: " + e.what());
   }
 }
 
@@ -399,12 +430,14 @@ std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& so
     }
     if (j.contains("region")) {
       const auto& r = j["region"];
-      int val[4];
+      long long val[4];
       const char* keys[4] = {"x", "y", "width", "height"};
       for (int k = 0; k < 4; ++k) {
         if (!r.is_object() || !r.contains(keys[k]) || !r[keys[k]].is_number_integer())
           throw InputError(who + ": missing integer field 'region." + keys[k] + "'");
-        val[k] = r[keys[k]].get<int>();
+        // Bounded before the sums below, which are then exact in 64 bits.
+        if (!boundedInteger(r[keys[k]], -kMaxImageSide, kMaxImageSide, &val[k]))
+          throw InputError(who + ": 'region." + keys[k] + "' is " + r[keys[k]].dump() + ", out of range");
       }
       if (val[0] < 0 || val[1] < 0 || val[2] <= 0 || val[3] <= 0 || val[0] + val[2] > v.camera.width() ||
           val[1] + val[3] > v.camera.height()) {
@@ -413,7 +446,7 @@ std::vector<View> viewsFromJson(const nlohmann::json& doc, const std::string& so
                          std::to_string(v.camera.width()) + "x" + std::to_string(v.camera.height()) +
                          " image");
       }
-      v.region = cv::Rect(val[0], val[1], val[2], val[3]);
+      v.region = cv::Rect(int(val[0]), int(val[1]), int(val[2]), int(val[3]));
     }
     views.push_back(std::move(v));
   }

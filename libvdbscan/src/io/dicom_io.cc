@@ -14,9 +14,11 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <vector>
 
 #include "io_internal.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -49,6 +51,127 @@ bool hasDicmMagic(const std::string& file) {
   return in.gcount() >= 8 && (b[0] == 0x08 || b[0] == 0x02) && b[1] == 0x00 && b[3] == 0x00;
 }
 
+/// The element structure of a DICOM file, walked before GDCM sees it. Debian's GDCM keeps its
+/// assertions, and a file truncated inside an element header aborts the process inside
+/// gdcm::Reader ("Should not happen"); so every element (the File Meta Information, the data
+/// set, nested sequences and items, encapsulated pixel data) must lie inside the file, or the
+/// file is refused. Structures this walk does not follow (big-endian or deflated transfer
+/// syntaxes, odd VRs) are left to GDCM.
+class DicomWalk {
+ public:
+  /// Truncated: an element runs past the end, or the bytes are not an element (corrupt).
+  enum class Result { End, Delimiter, Truncated, Unknown };
+
+  explicit DicomWalk(std::vector<unsigned char> bytes) : b_(std::move(bytes)) {}
+
+  /// Elements from `p` to the end (or to a delimiter when `nested`).
+  Result walk(std::size_t& p, bool explicit_vr, bool meta_only, int depth) const {
+    if (depth > 32) return Result::Unknown;
+    const std::size_t end = b_.size();
+    while (p < end) {
+      if (end - p < 8) return Result::Truncated;
+      const unsigned group = le16(p), element = le16(p + 2);
+      if (meta_only && group != 0x0002) return Result::End;
+      std::uint64_t length = 0;
+      if (group == 0xfffe) {  // item and delimiters: tag + 4-byte length, no VR
+        length = le32(p + 4);
+        p += 8;
+        if (element == 0xe00d || element == 0xe0dd) return Result::Delimiter;
+        if (element != 0xe000) return Result::Truncated;  // not an item: corrupt
+      } else if (explicit_vr || group == 0x0002) {
+        const char v0 = char(b_[p + 4]), v1 = char(b_[p + 5]);
+        if (v0 < 'A' || v0 > 'Z' || v1 < 'A' || v1 > 'Z') return Result::Truncated;  // not a VR: corrupt
+        static const char* const long_vrs[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
+                                               "SV", "UC", "UN", "UR", "UT", "UV"};
+        bool long_form = false;
+        for (const char* vr : long_vrs) long_form = long_form || (vr[0] == v0 && vr[1] == v1);
+        if (long_form) {
+          if (end - p < 12) return Result::Truncated;
+          length = le32(p + 8);
+          p += 12;
+        } else {
+          length = le16(p + 6);
+          p += 8;
+        }
+      } else {
+        length = le32(p + 4);
+        p += 8;
+      }
+      if (length == 0xffffffffu) {  // undefined length: items up to a delimiter
+        const Result r = walk(p, explicit_vr, false, depth + 1);
+        if (r != Result::Delimiter) return r == Result::End ? Result::Truncated : r;
+        continue;
+      }
+      if (length > end - p) return Result::Truncated;
+      p += std::size_t(length);
+    }
+    return Result::End;
+  }
+
+  unsigned le16(std::size_t p) const { return unsigned(b_[p]) | (unsigned(b_[p + 1]) << 8); }
+  std::uint32_t le32(std::size_t p) const {
+    return std::uint32_t(le16(p)) | (std::uint32_t(le16(p + 2)) << 16);
+  }
+  const std::vector<unsigned char>& bytes() const { return b_; }
+
+ private:
+  std::vector<unsigned char> b_;
+};
+
+/// InputError when the element structure of `file` (a DICOM file by its magic) is truncated.
+void checkDicomStructure(const std::string& file) {
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(file, ec);
+  if (ec) return;  // GDCM reports the unreadable file
+  checkAllocation(size, file + ": the DICOM file");
+  std::vector<unsigned char> bytes(size);
+  std::ifstream in(file, std::ios::binary);
+  in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size));
+  if (std::uintmax_t(in.gcount()) != size) return;
+  const DicomWalk w(std::move(bytes));
+  const auto& b = w.bytes();
+  const std::string bad =
+      file + ": DICOM file truncated or corrupt (an element runs past the end of the file)";
+  std::size_t p = 0;
+  bool explicit_vr = false;
+  if (b.size() >= 132 && std::memcmp(b.data() + 128, "DICM", 4) == 0) {
+    p = 132;
+    const std::size_t meta_start = p;
+    if (w.walk(p, true, true, 0) == DicomWalk::Result::Truncated) throw InputError(bad);
+    // The meta group's declared length (0002,0000) must end inside the file too, and a data
+    // set must follow it (GDCM reads past the end otherwise).
+    if (b.size() >= meta_start + 12 && w.le16(meta_start) == 0x0002 && w.le16(meta_start + 2) == 0x0000 &&
+        w.le16(meta_start + 6) == 4) {
+      const std::uint64_t meta_end = meta_start + 12 + std::uint64_t(w.le32(meta_start + 8));
+      if (meta_end >= b.size()) throw InputError(bad);
+    }
+    if (p >= b.size()) throw InputError(bad);
+    // The transfer syntax (0002,0010) among the meta elements just walked.
+    std::string syntax;
+    for (std::size_t q = meta_start; q + 8 <= p;) {
+      const unsigned len = w.le16(q + 6);
+      if (w.le16(q) == 0x0002 && w.le16(q + 2) == 0x0010 && q + 8 + len <= p) {
+        syntax.assign(reinterpret_cast<const char*>(b.data() + q + 8), len);
+        while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' ')) syntax.pop_back();
+        break;
+      }
+      const std::string vr(reinterpret_cast<const char*>(b.data() + q + 4), 2);
+      const bool long_form = vr == "OB" || vr == "OW" || vr == "UN" || vr == "SQ" || vr == "UT";
+      q += long_form ? 12 + std::size_t(w.le32(q + 8)) : 8 + std::size_t(len);
+    }
+    if (syntax == "1.2.840.10008.1.2") {
+      explicit_vr = false;
+    } else if (syntax.empty() || syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99") {
+      return;  // big endian, deflated or unknown: GDCM's job
+    } else {
+      explicit_vr = true;
+    }
+  } else {
+    explicit_vr = b.size() >= 6 && b[4] >= 'A' && b[4] <= 'Z' && b[5] >= 'A' && b[5] <= 'Z';
+  }
+  if (w.walk(p, explicit_vr, false, 0) == DicomWalk::Result::Truncated) throw InputError(bad);
+}
+
 template <std::uint16_t G, std::uint16_t E>
 bool has(const gdcm::DataSet& ds) {
   return ds.FindDataElement(gdcm::Tag(G, E)) && !ds.GetDataElement(gdcm::Tag(G, E)).IsEmpty();
@@ -56,6 +179,7 @@ bool has(const gdcm::DataSet& ds) {
 
 /// Reads the header of `file`; false when it is not a DICOM image at all (skipped).
 bool readHeader(const std::string& file, SliceHeader* h) {
+  if (hasDicmMagic(file)) checkDicomStructure(file);
   gdcm::Reader reader;
   reader.SetFileName(file.c_str());
   const std::set<gdcm::Tag> skip;
@@ -76,6 +200,10 @@ bool readHeader(const std::string& file, SliceHeader* h) {
   cols.SetFromDataSet(ds);
   h->rows = rows.GetValue();
   h->cols = cols.GetValue();
+  if (h->rows <= 0 || h->cols <= 0) {
+    throw InputError(file + ": DICOM image of " + std::to_string(h->cols) + "x" + std::to_string(h->rows) +
+                     " pixels (Rows / Columns must be at least 1)");
+  }
   if (!has<0x0020, 0x0032>(ds))
     throw InputError(file +
                      ": DICOM slice without ImagePositionPatient (0020,0032): cannot place it in the series");
@@ -245,10 +373,17 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
   }
 
   const openvdb::Coord dims(ref.cols, ref.rows, int(slices.size()));
-  SliceSink sink(dims, background);
   const std::size_t n = std::size_t(ref.cols) * std::size_t(ref.rows);
+  // Rows x Columns come from the header (up to 65535 each, 17 GB as float): the dense slice
+  // buffers are checked against the budget here, and the pixel data against the header below,
+  // before anything of that size is allocated.
+  const std::size_t stored_bytes = std::max(1, ref.bits_allocated / 8);
+  checkAllocation(std::uint64_t(n) * (sizeof(float) + stored_bytes),
+                  ref.file + ": one " + std::to_string(ref.cols) + "x" + std::to_string(ref.rows) + " slice",
+                  "check Rows / Columns; if they are right, raise --max-memory");
+  SliceSink sink(dims, background);
   std::vector<char> buffer;
-  std::vector<float> values(n);
+  std::vector<float> values;
   std::string sample_type;
   for (std::size_t k = 0; k < slices.size(); ++k) {
     reportOrThrow(progress, double(k) / double(slices.size()));
@@ -297,11 +432,17 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
         throw InputError(s.file + ": unsupported DICOM pixel format");
     }
     const std::size_t want = n * sampleBytes(type);
-    const unsigned long have = image.GetBufferLength();
+    // GetBufferLength() is computed from the header; for uncompressed data what the file holds
+    // is the pixel element's own length.
+    const gdcm::ByteValue* raw = image.GetDataElement().GetByteValue();
+    const unsigned long have =
+        raw ? std::min<unsigned long>(raw->GetLength(), image.GetBufferLength()) : image.GetBufferLength();
     if (have < want)
       throw InputError(s.file + ": pixel data holds " + std::to_string(have) + " bytes, " +
                        std::to_string(want) + " needed (truncated?)");
-    buffer.resize(have);
+    checkAllocation(std::uint64_t(image.GetBufferLength()) + n * sizeof(float), s.file + ": pixel data");
+    buffer.resize(image.GetBufferLength());
+    values.resize(n);
     if (!image.GetBuffer(buffer.data()))
       throw InputError(s.file + ": DICOM pixel data cannot be decoded (truncated or corrupt file?)");
     // GDCM hands out the samples in the host's byte order.

@@ -10,6 +10,7 @@
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 
 namespace vdbscan {
 
@@ -37,15 +38,25 @@ unsigned be32(const unsigned char* p) {
   return (unsigned(p[0]) << 24) | (unsigned(p[1]) << 16) | (unsigned(p[2]) << 8) | p[3];
 }
 
-// PNG: signature, then the IHDR chunk whose first 8 bytes are width and height.
-bool pngSize(std::istream& in, cv::Size* size) {
-  unsigned char h[24];
-  in.read(reinterpret_cast<char*>(h), 24);
-  if (in.gcount() != 24) return false;
+// PNG: signature, then the IHDR chunk: width, height, bit depth, colour type. `pixel_bytes`
+// (optional): what one decoded pixel takes (channels x bytes per sample).
+bool pngSize(std::istream& in, cv::Size* size, unsigned* pixel_bytes = nullptr) {
+  unsigned char h[26];
+  in.read(reinterpret_cast<char*>(h), 26);
+  if (in.gcount() < 24) return false;
   static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   if (!std::equal(sig, sig + 8, h) || std::string(reinterpret_cast<char*>(h + 12), 4) != "IHDR") return false;
-  *size = cv::Size(static_cast<int>(be32(h + 16)), static_cast<int>(be32(h + 20)));
-  return size->width > 0 && size->height > 0;
+  // The PNG specification bounds both sides by 2^31 - 1: larger values are not PNG.
+  const unsigned w = be32(h + 16), hgt = be32(h + 20);
+  if (w == 0 || hgt == 0 || w > 0x7fffffffu || hgt > 0x7fffffffu) return false;
+  *size = cv::Size(static_cast<int>(w), static_cast<int>(hgt));
+  if (pixel_bytes) {
+    const unsigned depth = in.gcount() == 26 && h[24] == 16 ? 2 : 1;
+    const unsigned type = in.gcount() == 26 ? h[25] : 6;
+    const unsigned channels = type == 0 ? 1 : type == 4 ? 2 : type == 6 ? 4 : 3;  // grey, grey+alpha, RGBA
+    *pixel_bytes = depth * channels;
+  }
+  return true;
 }
 
 // JPEG: walk the marker segments to the first start-of-frame (SOF0..SOF15 except DHT 0xC4,
@@ -113,8 +124,36 @@ bool pnmSize(std::istream& in, cv::Size* size) {
 
 }  // namespace
 
+namespace io_internal {
+
+void checkImageBudget(const std::string& path) {
+  const std::string ext = lowerExtension(path);
+  std::ifstream in(path, std::ios::binary);
+  cv::Size size;
+  unsigned pixel_bytes = 4;  // up to 4 channels of 8 bits; 16-bit grey or RGB as 2 or 6 below
+  bool known = false;
+  if (ext == ".png") {
+    known = pngSize(in, &size, &pixel_bytes);
+  } else if (ext == ".jpg" || ext == ".jpeg") {
+    known = jpegSize(in, &size);
+    pixel_bytes = 3;
+  } else if (ext == ".ppm" || ext == ".pgm" || ext == ".pbm" || ext == ".pnm") {
+    known = pnmSize(in, &size);
+    pixel_bytes = 6;
+  }
+  if (!known) return;  // OpenCV's decoder and its own pixel limit decide
+  const std::uint64_t bytes = checkedProduct(
+      {std::uint64_t(size.width), std::uint64_t(size.height), std::uint64_t(pixel_bytes)}, path);
+  checkAllocation(bytes,
+                  path + ": a " + std::to_string(size.width) + "x" + std::to_string(size.height) + " image",
+                  "the header's size is implausible, or raise --max-memory");
+}
+
+}  // namespace io_internal
+
 cv::Mat readImage(const std::string& path, int flags) {
   requireReadableFile(path);
+  io_internal::checkImageBudget(path);
   cv::Mat image;
   try {
     image = cv::imread(path, flags);
@@ -153,7 +192,10 @@ cv::Size readImageSize(const std::string& path) {
   } else if (ext == ".ppm" || ext == ".pgm" || ext == ".pbm" || ext == ".pnm") {
     ok = pnmSize(in, &size);
   }
-  if (ok) return size;
+  if (ok) {
+    io_internal::checkImageBudget(path);  // the caller will read or allocate an image this size
+    return size;
+  }
   // Unknown format or a header this parser does not follow: let OpenCV decide.
   return readImage(path, cv::IMREAD_UNCHANGED).size();
 }

@@ -112,6 +112,7 @@ openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeRead
 
   auto load = [&](const std::pair<std::string, int>& s) {
     cv::Mat m;
+    checkImageBudget(s.first);
     try {
       if (s.second < 0) {
         m = cv::imread(s.first, kFlags);

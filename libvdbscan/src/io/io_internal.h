@@ -31,6 +31,11 @@ bool isImageExtension(const std::string& extension, ImageKind kind);
 /// "png, jpg, jpeg, ppm, pgm or pnm": the extensions for messages.
 std::string imageExtensionList(ImageKind kind);
 
+/// InputError when decoding the image at `path` would need more than the memory budget, from
+/// the size its header declares (PNG, JPEG, Netpbm; other formats are left to OpenCV's own
+/// pixel limit). Cheap: reads the header only.
+void checkImageBudget(const std::string& path);
+
 /// Regular files directly in `folder`, sorted by file name; IoError naming the folder when it
 /// cannot be listed.
 std::vector<std::filesystem::path> listFiles(const std::string& folder);

@@ -1,9 +1,9 @@
 #include "vdbscan/io/laser_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
-#include <regex>
 
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
@@ -15,13 +15,33 @@ namespace {
 
 using namespace io_internal;
 
+bool isNameChar(char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; }
+
+/// Where the body of "NAME = [" starts in `text` (just after the '['), or npos. A plain scan,
+/// linear in the file: no regular expression, whose backtracking in GCC's implementation
+/// recurses once per character and overflows the stack on a long bracket.
+std::size_t findAssignment(const std::string& text, const std::string& name, bool need_bracket) {
+  for (std::size_t p = text.find(name); p != std::string::npos; p = text.find(name, p + 1)) {
+    if (p > 0 && isNameChar(text[p - 1])) continue;
+    std::size_t q = p + name.size();
+    if (q < text.size() && isNameChar(text[q])) continue;
+    while (q < text.size() && std::isspace(static_cast<unsigned char>(text[q]))) ++q;
+    if (q >= text.size() || text[q] != '=') continue;
+    ++q;
+    if (!need_bracket) return q;
+    while (q < text.size() && std::isspace(static_cast<unsigned char>(text[q]))) ++q;
+    if (q < text.size() && text[q] == '[') return q + 1;
+  }
+  return std::string::npos;
+}
+
 /// The numbers between the brackets of "NAME = [ ... ]" in `text`; InputError when absent.
 std::vector<double> bracketNumbers(const std::string& text, const std::string& name,
                                    const std::string& path) {
-  const std::regex re("(^|[^A-Za-z0-9_])" + name + "\\s*=\\s*\\[([^\\]]*)\\]");
-  std::smatch m;
-  if (!std::regex_search(text, m, re)) throw InputError(path, 0, "no '" + name + " = [ ... ]' found");
-  std::string body = m[2].str();
+  const std::size_t open = findAssignment(text, name, true);
+  const std::size_t close = open == std::string::npos ? open : text.find(']', open);
+  if (close == std::string::npos) throw InputError(path, 0, "no '" + name + " = [ ... ]' found");
+  std::string body = text.substr(open, close - open);
   for (char& c : body)
     if (c == ';' || c == ',') c = ' ';
   std::vector<double> v;
@@ -118,7 +138,7 @@ Camera readBouguetIntrinsics(const std::string& path, int width, int height, boo
     K(1, 2) -= 1.0;
   }
   Distortion d;
-  if (std::regex_search(text, std::regex("(^|[^A-Za-z0-9_])kc\\s*="))) {
+  if (findAssignment(text, "kc", false) != std::string::npos) {
     std::vector<double> kc = bracketNumbers(text, "kc", path);
     if (kc.size() > 5) throw InputError(path, 0, "kc has " + std::to_string(kc.size()) + " terms, at most 5");
     kc.resize(5, 0.0);

@@ -48,6 +48,9 @@ cv::FileStorage openForReading(const std::string& path) {
   return fs;
 }
 
+/// The first line of an OpenCV exception's text ("OpenCV(4.6.0) file:line: error: ...").
+std::string firstLine(const std::string& text) { return text.substr(0, text.find('\n')); }
+
 bool isOpenCvStorage(const std::string& path) {
   const CalibrationFileFormat format = calibrationFileFormat(path);
   return format == CalibrationFileFormat::OpenCvYaml || format == CalibrationFileFormat::OpenCvXml;
@@ -115,11 +118,19 @@ Camera readOpenCvIntrinsics(const std::string& path) {
   cv::FileStorage fs = openForReading(path);
   cv::Mat K, dist;
   int width = 0, height = 0;
-  fs["camera_matrix"] >> K;
-  fs["distortion_coefficients"] >> dist;
-  fs["image_width"] >> width;
-  fs["image_height"] >> height;
-  if (K.rows != 3 || K.cols != 3) throw InputError(path + ": missing or malformed camera_matrix (3x3)");
+  try {
+    fs["camera_matrix"] >> K;
+    fs["distortion_coefficients"] >> dist;
+    fs["image_width"] >> width;
+    fs["image_height"] >> height;
+  } catch (const cv::Exception& e) {
+    // OpenCV asserts on nodes of the wrong kind (a scalar where a map is read, ...).
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
+  }
+  if (K.rows != 3 || K.cols != 3 || K.channels() != 1)
+    throw InputError(path + ": missing or malformed camera_matrix (3x3)");
+  if (!dist.empty() && dist.channels() != 1)
+    throw InputError(path + ": malformed distortion_coefficients (one channel)");
   if (width <= 0 || height <= 0) throw InputError(path + ": missing image_width / image_height");
   K.convertTo(K, CV_64F);
   Eigen::Matrix3d Ke;
@@ -165,12 +176,16 @@ std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::
   if (!isOpenCvStorage(path))
     throw InputError(path + ": an image-pair list must be an OpenCV FileStorage .xml, .yml or .yaml file");
   cv::FileStorage fs = openForReading(path);
-  const cv::FileNode list = fs["imagelist"];
-  if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
   std::vector<std::string> names;
-  for (const auto& node : list) {
-    if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
-    names.push_back(node.string());
+  try {
+    const cv::FileNode list = fs["imagelist"];
+    if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
+    for (const auto& node : list) {
+      if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
+      names.push_back(node.string());
+    }
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
   }
   if (names.empty() || names.size() % 2 != 0)
     throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +

@@ -17,6 +17,7 @@
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "volume_internal.h"
 
 namespace fs = std::filesystem;
@@ -261,6 +262,15 @@ std::string dimsText(const openvdb::Coord& d) {
   return os.str();
 }
 
+/// The budget check of the two dense buffers a slice is read through (its bytes as stored and
+/// as floats), before either is allocated.
+void checkSliceBuffers(const std::string& path, std::uint64_t slice_samples, std::size_t sample_bytes) {
+  const std::uint64_t bytes =
+      checkedProduct({slice_samples, std::uint64_t(sample_bytes + sizeof(float))}, path + ": one slice");
+  checkAllocation(bytes, path + ": one slice of " + std::to_string(slice_samples) + " samples",
+                  "check the sizes in the header; if they are right, raise --max-memory");
+}
+
 /// Splits "CThead.113" into ("CThead.", 113); false when the name does not end in a digit.
 bool splitNumbered(const std::string& name, std::string* prefix, long* number) {
   std::size_t p = name.size();
@@ -304,9 +314,14 @@ openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions
                                 VolumeSummary* summary, Progress* progress) {
   const RawLayout& L = options.raw;
   L.validate();
-  const std::size_t slice_samples = std::size_t(L.dims.x()) * std::size_t(L.dims.y());
-  const std::size_t slice_bytes = slice_samples * sampleBytes(L.type);
-  const std::uintmax_t volume_bytes = std::uintmax_t(slice_bytes) * std::uintmax_t(L.dims.z());
+  // Every size product checked: a wrapped product would pass the file-size check below.
+  const std::string what = path + ": raw " + dimsText(L.dims) + " " + toString(L.type) + " volume";
+  const std::size_t slice_samples =
+      checkedProduct({std::uint64_t(L.dims.x()), std::uint64_t(L.dims.y())}, what);
+  const std::size_t slice_bytes = checkedProduct({slice_samples, sampleBytes(L.type)}, what);
+  const std::uintmax_t volume_bytes = checkedProduct({slice_bytes, std::uint64_t(L.dims.z())}, what);
+  if (volume_bytes > std::numeric_limits<std::uintmax_t>::max() - L.header_bytes)
+    throw InputError(what + ": the size does not fit in 64 bits");
 
   // One file holding the volume, or a stack of one file per slice.
   std::vector<std::string> files;
@@ -355,6 +370,7 @@ openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions
   }
 
   const double background = options.background ? *options.background : typeFloor(L.type);
+  checkSliceBuffers(path, slice_samples, sampleBytes(L.type));
   SliceSink sink(L.dims, background);
   std::vector<unsigned char> bytes(slice_bytes);
   std::vector<float> values(slice_samples);
@@ -480,10 +496,24 @@ std::vector<openvdb::Vec3d> parseVectors(const std::string& file, int line, cons
 /// Reads `n` bytes from either a plain stream or a gzip stream.
 class DataReader {
  public:
+  /// `exact`: the file holds nothing but the skipped bytes and the samples (detached data).
   DataReader(const std::string& file, std::uintmax_t offset, bool gzip, long byte_skip,
-             std::uintmax_t data_bytes)
+             std::uintmax_t data_bytes, bool exact)
       : file_(file), gzip_(gzip) {
     if (gzip) {
+      // Deflate compresses by at most 1032:1, so a stream too short to hold the samples is
+      // refused before reading (a 100-byte file cannot claim 80 GB of samples).
+      const std::uintmax_t size = fileSize(file);
+      const std::uintmax_t compressed = size > offset ? size - offset : 0;
+      const std::uintmax_t most = compressed > std::numeric_limits<std::uintmax_t>::max() / 1032
+                                      ? std::numeric_limits<std::uintmax_t>::max()
+                                      : compressed * 1032 + 64;
+      if (data_bytes + std::uintmax_t(std::max(0L, byte_skip)) > most) {
+        std::ostringstream os;
+        os << file << ": truncated: " << compressed << " bytes of gzip data cannot hold the " << data_bytes
+           << " bytes of samples the header declares";
+        throw InputError(os.str());
+      }
       std::FILE* f = std::fopen(file.c_str(), "rb");
       if (!f) throw IoError(file + ": cannot open");
       if (std::fseek(f, long(offset), SEEK_SET) != 0) {
@@ -494,6 +524,8 @@ class DataReader {
       gz_ = gzdopen(dup(fileno(f)), "rb");
       std::fclose(f);
       if (!gz_) throw IoError(file + ": cannot open the gzip stream");
+      // zlib reads a stream without the gzip magic as plain bytes ("transparent" mode).
+      if (gzdirect(gz_)) throw InputError(file + ": the data is not gzip-compressed (encoding: gzip)");
       if (byte_skip > 0) skip(std::size_t(byte_skip));
     } else {
       const std::uintmax_t size = fileSize(file);
@@ -507,10 +539,16 @@ class DataReader {
       } else {
         start += std::uintmax_t(byte_skip);
       }
-      if (size < start + data_bytes) {
+      if (start > size || size - start < data_bytes) {
         std::ostringstream os;
         os << file << ": truncated: the data needs " << data_bytes << " bytes from offset " << start
            << ", the file has " << size << " bytes";
+        throw InputError(os.str());
+      }
+      if (exact && byte_skip != -1 && size - start != data_bytes) {
+        std::ostringstream os;
+        os << file << ": wrong size: the detached data should be " << data_bytes << " bytes after " << start
+           << " skipped, the file has " << size << " bytes";
         throw InputError(os.str());
       }
       in_.open(file, std::ios::binary);
@@ -666,7 +704,7 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
 
   openvdb::Coord dims(1, 1, 1);
   for (int a = 0; a < dimension; ++a) {
-    if (!(sizes[a] >= 1) || sizes[a] != std::floor(sizes[a]) || sizes[a] > 1e7)
+    if (!(sizes[a] >= 1) || sizes[a] != std::floor(sizes[a]) || sizes[a] > 1e9)
       throw InputError(path, lineno, "NRRD size " + std::to_string(sizes[a]) + " is not a positive integer");
     dims[a] = int(sizes[a]);
   }
@@ -686,10 +724,15 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
       axes[a][a] = spacings[a];
     }
   }
-  if (std::abs(axes[0].cross(axes[1]).dot(axes[2])) <= 0.0)
-    throw InputError(path, lineno, "NRRD space directions are degenerate");
+  // Written so that NaN fails too (a NaN comparison is false), and an overflowing product.
+  const double volume = std::abs(axes[0].cross(axes[1]).dot(axes[2]));
+  if (!(volume > 0.0) || !std::isfinite(volume))
+    throw InputError(path, lineno, "NRRD space directions are degenerate or not finite");
   openvdb::Vec3d origin(0);
   if (!origin_v.empty()) origin = openvdb::Vec3d(origin_v[0], origin_v[1], origin_v[2]);
+  for (int a = 0; a < 3; ++a) {
+    if (!std::isfinite(origin[a])) throw InputError(path, lineno, "NRRD space origin is not finite");
+  }
 
   // Where the samples are: after the blank line, or in the detached data file.
   std::string data_path = path;
@@ -700,9 +743,18 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
     offset = std::uintmax_t(in.tellg());
   } else {
     fs::path p(data_file);
+    if (p.is_absolute() && !options.allow_absolute_data_file) {
+      throw InputError(path, lineno,
+                       "NRRD data file '" + data_file +
+                           "' is an absolute path: detached data is read relative to the header "
+                           "(allow absolute paths with --allow-absolute-data-file)");
+    }
     if (p.is_relative()) p = fs::path(path).parent_path() / p;
     data_path = p.string();
-    if (!fs::exists(data_path)) throw IoError(path + ": data file " + data_path + " not found");
+    std::error_code ec;
+    if (!fs::exists(data_path, ec)) throw IoError(path + ": data file " + data_path + " not found");
+    if (!fs::is_regular_file(data_path, ec))
+      throw InputError(path, lineno, "NRRD data file " + data_path + " is not a regular file");
   }
   if (line_skip > 0) {
     std::ifstream d(data_path, std::ios::binary);
@@ -715,10 +767,14 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
   }
   in.close();
 
-  const std::size_t slice_samples = std::size_t(dims.x()) * std::size_t(dims.y());
-  const std::size_t slice_bytes = slice_samples * sampleBytes(type);
-  DataReader reader(data_path, offset, encoding == "gzip", byte_skip, slice_bytes * std::size_t(dims.z()));
+  const std::string what = path + ": NRRD " + dimsText(dims) + " " + toString(type) + " volume";
+  const std::size_t slice_samples = checkedProduct({std::uint64_t(dims.x()), std::uint64_t(dims.y())}, what);
+  const std::size_t slice_bytes = checkedProduct({slice_samples, sampleBytes(type)}, what);
+  const std::uint64_t data_bytes = checkedProduct({slice_bytes, std::uint64_t(dims.z())}, what);
+  DataReader reader(data_path, offset, encoding == "gzip", byte_skip, data_bytes,
+                    !data_file.empty() && line_skip == 0);
   const double background = options.background ? *options.background : typeFloor(type);
+  checkSliceBuffers(path, slice_samples, sampleBytes(type));
   SliceSink sink(dims, background);
   std::vector<unsigned char> bytes(slice_bytes);
   std::vector<float> values(slice_samples);

@@ -22,6 +22,10 @@
 // - Streaming: files are read one slice at a time; no more than one slice is ever held as a
 //   dense array, so memory grows with the stored (non-background) voxels only.
 //
+// - Memory: every size product is checked for overflow and the dense slice buffers against
+//   the memory budget (core/memory.h, --max-memory) before they are allocated; a refusal is
+//   an InputError giving the size needed.
+//
 // Errors: IoError when a file cannot be opened or read; InputError naming the file for a
 // truncated file, a size that does not match the dimensions, mixed slice sizes, a malformed
 // header (NRRD: with its line), an inconsistent DICOM series (mixed sizes, orientations or
@@ -124,6 +128,10 @@ struct VolumeReadOptions {
   std::optional<double> background;
   /// Name of the returned grid.
   std::string grid_name = "density";
+  /// NRRD `data file:` may be an absolute path. Off by default: detached data is read relative
+  /// to the header's folder, so that a header from elsewhere cannot make the reader open an
+  /// arbitrary file of the machine.
+  bool allow_absolute_data_file = false;
 
   /// Throws InputError naming the bad field.
   void validate() const;
