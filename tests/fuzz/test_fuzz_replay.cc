@@ -107,6 +107,10 @@ TEST(FuzzTargets, MutatedSeedsAreHandled) {
       std::string input = seeds[i % seeds.size()];
       const int edits = 1 + int(rng() % 4);
       for (int e = 0; e < edits; ++e) mutate(input, rng);
+      // A crash kills the test: VDBSCAN_FUZZ_LAST=FILE keeps the input that did it, to be
+      // saved under tests/fuzz/regressions/<target>/.
+      if (const char* last = std::getenv("VDBSCAN_FUZZ_LAST"))
+        std::ofstream(last, std::ios::binary | std::ios::trunc) << input;
       EXPECT_NO_THROW(runTarget(t, reinterpret_cast<const std::uint8_t*>(input.data()), input.size()))
           << t.name << " mutation " << i;
     }

@@ -80,11 +80,17 @@ class DicomWalk {
         if (element != 0xe000) return Result::Truncated;  // not an item: corrupt
       } else if (explicit_vr || group == 0x0002) {
         const char v0 = char(b_[p + 4]), v1 = char(b_[p + 5]);
-        if (v0 < 'A' || v0 > 'Z' || v1 < 'A' || v1 > 'Z') return Result::Truncated;  // not a VR: corrupt
+        // The VRs of PS3.5 6.2; anything else is not an element (GDCM asserts on it).
+        static const char* const vrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FL", "FD",
+                                          "IS", "LO", "LT", "OB", "OD", "OF", "OL", "OV", "OW",
+                                          "PN", "SH", "SL", "SQ", "SS", "ST", "SV", "TM", "UC",
+                                          "UI", "UL", "UN", "UR", "US", "UT", "UV"};
         static const char* const long_vrs[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
                                                "SV", "UC", "UN", "UR", "UT", "UV"};
-        bool long_form = false;
+        bool known = false, long_form = false;
+        for (const char* vr : vrs) known = known || (vr[0] == v0 && vr[1] == v1);
         for (const char* vr : long_vrs) long_form = long_form || (vr[0] == v0 && vr[1] == v1);
+        if (!known) return Result::Truncated;  // not a VR: corrupt
         if (long_form) {
           if (end - p < 12) return Result::Truncated;
           length = le32(p + 8);

@@ -43,6 +43,8 @@ cv::FileStorage openForReading(const std::string& path) {
     fs.open(path, cv::FileStorage::READ);
   } catch (const cv::Exception&) {
     throw InputError(path + ": not a readable OpenCV FileStorage file");
+  } catch (const std::exception& e) {  // std::length_error from the parser on some corrupt files
+    throw InputError(path + ": not a readable OpenCV FileStorage file (" + e.what() + ")");
   }
   if (!fs.isOpened()) throw IoError(path + ": cannot open");
   return fs;
@@ -126,6 +128,8 @@ Camera readOpenCvIntrinsics(const std::string& path) {
   } catch (const cv::Exception& e) {
     // OpenCV asserts on nodes of the wrong kind (a scalar where a map is read, ...).
     throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
+  } catch (const std::exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + e.what());
   }
   if (K.rows != 3 || K.cols != 3 || K.channels() != 1)
     throw InputError(path + ": missing or malformed camera_matrix (3x3)");
@@ -184,8 +188,12 @@ std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::
       if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
       names.push_back(node.string());
     }
+  } catch (const InputError&) {
+    throw;
   } catch (const cv::Exception& e) {
     throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
+  } catch (const std::exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + e.what());
   }
   if (names.empty() || names.size() % 2 != 0)
     throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +
