@@ -59,6 +59,8 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
       prefix +
           "Samples <= this value are air/padding, left sparse (default: the DICOM padding value, else "
           "the lowest value of the sample type)");
+  app.add_flag("--allow-absolute-data-file", f.read.allow_absolute_data_file,
+               prefix + "NRRD: accept an absolute 'data file:' path (default: relative to the header only)");
 }
 
 void addCtFilterFlags(CLI::App& app, CtFlags& f) {

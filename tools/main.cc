@@ -10,6 +10,7 @@
 #include "command.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/core/workspace.h"
 
 namespace vdbscan::cli {
@@ -104,12 +105,18 @@ int runMain(int argc, char** argv) {
   Context ctx;
   std::string json_path;
   int threads = 0;
+  std::string max_memory;
   const CommandSpec* chosen = nullptr;
   for (const auto& spec : commands) {
     CLI::App* sub = app.add_subcommand(spec.name, spec.summary);
     sub->add_option("--threads", threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
     sub->add_flag("--quiet", ctx.quiet, "Print no summary and no progress");
     sub->add_option("--json", json_path, "Also write a machine-readable JSON report to this file");
+    // The memory budget (core/memory.h): inputs needing more are refused up front (exit 2).
+    sub->add_option("--max-memory", max_memory,
+                    "Largest single buffer a reader may allocate, e.g. 512M or 8G (default: 80 % of "
+                    "the machine's memory, " +
+                        formatBytes(defaultMemoryBudget()) + ")");
     spec.setup(*sub);
     // A command may set a long description (what it does, an example): keep the one-line
     // summary for `vdbscan --help` and show the long text after the options.
@@ -129,6 +136,14 @@ int runMain(int argc, char** argv) {
     return code == 0 ? kExitOk : kExitBadInput;
   }
   if (!chosen) return kExitBadInput;
+  if (!max_memory.empty()) {
+    try {
+      setMemoryBudget(parseByteSize(max_memory));
+    } catch (const InputError& e) {
+      std::cerr << "vdbscan " << chosen->name << ": error: --max-memory: " << e.what() << "\n";
+      return kExitBadInput;
+    }
+  }
 
   TerminalProgress progress(!ctx.quiet && ::isatty(2));
   ctx.progress = &progress;

@@ -254,6 +254,31 @@ bool readHeader(const std::string& file, SliceHeader* h) {
     bits.SetFromDataSet(ds);
     h->bits_allocated = bits.GetValue();
   }
+  // GDCM's PixelFormat asserts (process abort) on values outside these; CT slices are one
+  // sample of 8 to 64 bits.
+  if (has<0x0028, 0x0002>(ds)) {
+    gdcm::Attribute<0x0028, 0x0002> spp;
+    spp.SetFromDataSet(ds);
+    if (spp.GetValue() != 1)
+      throw InputError(file + ": SamplesPerPixel (0028,0002) is " + std::to_string(spp.GetValue()) +
+                       "; CT slices have 1");
+  }
+  if (h->bits_allocated != 0 && h->bits_allocated != 8 && h->bits_allocated != 16 &&
+      h->bits_allocated != 32 && h->bits_allocated != 64)
+    throw InputError(file + ": BitsAllocated (0028,0100) is " + std::to_string(h->bits_allocated) +
+                     " (8, 16, 32 or 64)");
+  if (has<0x0028, 0x0101>(ds)) {
+    gdcm::Attribute<0x0028, 0x0101> stored;
+    stored.SetFromDataSet(ds);
+    if (stored.GetValue() == 0 || (h->bits_allocated && stored.GetValue() > h->bits_allocated))
+      throw InputError(file + ": BitsStored (0028,0101) is " + std::to_string(stored.GetValue()));
+  }
+  if (has<0x0028, 0x0102>(ds)) {
+    gdcm::Attribute<0x0028, 0x0102> high;
+    high.SetFromDataSet(ds);
+    if (h->bits_allocated && high.GetValue() >= h->bits_allocated)
+      throw InputError(file + ": HighBit (0028,0102) is " + std::to_string(high.GetValue()));
+  }
   if (has<0x0028, 0x0103>(ds)) {
     gdcm::Attribute<0x0028, 0x0103> rep;
     rep.SetFromDataSet(ds);
