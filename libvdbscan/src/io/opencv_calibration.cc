@@ -38,6 +38,15 @@ cv::FileStorage openForWriting(const std::string& path, const std::string& what)
 }
 
 cv::FileStorage openForReading(const std::string& path) {
+  // OpenCV 4.6's XML parser crashes (SIGSEGV) on a truncated file such as "<?xml version="
+  // (found by the opencv_xml fuzz target): an XML storage must hold its root element.
+  if (calibrationFileFormat(path) == CalibrationFileFormat::OpenCvXml && std::filesystem::exists(path)) {
+    const std::string text = readTextFile(path);
+    if (text.find("<opencv_storage>") == std::string::npos ||
+        text.find("</opencv_storage>") == std::string::npos)
+      throw InputError(path +
+                       ": not an OpenCV FileStorage XML file (no <opencv_storage> ... </opencv_storage>)");
+  }
   cv::FileStorage fs;
   try {
     fs.open(path, cv::FileStorage::READ);
