@@ -38,15 +38,29 @@ cv::FileStorage openForWriting(const std::string& path, const std::string& what)
 }
 
 cv::FileStorage openForReading(const std::string& path) {
+  // OpenCV 4.6's XML parser crashes (SIGSEGV) on a truncated file such as "<?xml version="
+  // (found by the opencv_xml fuzz target): an XML storage must hold its root element.
+  if (calibrationFileFormat(path) == CalibrationFileFormat::OpenCvXml && std::filesystem::exists(path)) {
+    const std::string text = readTextFile(path);
+    if (text.find("<opencv_storage>") == std::string::npos ||
+        text.find("</opencv_storage>") == std::string::npos)
+      throw InputError(path +
+                       ": not an OpenCV FileStorage XML file (no <opencv_storage> ... </opencv_storage>)");
+  }
   cv::FileStorage fs;
   try {
     fs.open(path, cv::FileStorage::READ);
   } catch (const cv::Exception&) {
     throw InputError(path + ": not a readable OpenCV FileStorage file");
+  } catch (const std::exception& e) {  // std::length_error from the parser on some corrupt files
+    throw InputError(path + ": not a readable OpenCV FileStorage file (" + e.what() + ")");
   }
   if (!fs.isOpened()) throw IoError(path + ": cannot open");
   return fs;
 }
+
+/// The first line of an OpenCV exception's text ("OpenCV(4.6.0) file:line: error: ...").
+std::string firstLine(const std::string& text) { return text.substr(0, text.find('\n')); }
 
 bool isOpenCvStorage(const std::string& path) {
   const CalibrationFileFormat format = calibrationFileFormat(path);
@@ -115,11 +129,21 @@ Camera readOpenCvIntrinsics(const std::string& path) {
   cv::FileStorage fs = openForReading(path);
   cv::Mat K, dist;
   int width = 0, height = 0;
-  fs["camera_matrix"] >> K;
-  fs["distortion_coefficients"] >> dist;
-  fs["image_width"] >> width;
-  fs["image_height"] >> height;
-  if (K.rows != 3 || K.cols != 3) throw InputError(path + ": missing or malformed camera_matrix (3x3)");
+  try {
+    fs["camera_matrix"] >> K;
+    fs["distortion_coefficients"] >> dist;
+    fs["image_width"] >> width;
+    fs["image_height"] >> height;
+  } catch (const cv::Exception& e) {
+    // OpenCV asserts on nodes of the wrong kind (a scalar where a map is read, ...).
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
+  } catch (const std::exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + e.what());
+  }
+  if (K.rows != 3 || K.cols != 3 || K.channels() != 1)
+    throw InputError(path + ": missing or malformed camera_matrix (3x3)");
+  if (!dist.empty() && dist.channels() != 1)
+    throw InputError(path + ": malformed distortion_coefficients (one channel)");
   if (width <= 0 || height <= 0) throw InputError(path + ": missing image_width / image_height");
   K.convertTo(K, CV_64F);
   Eigen::Matrix3d Ke;
@@ -165,12 +189,20 @@ std::vector<std::pair<std::string, std::string>> readStereoImageList(const std::
   if (!isOpenCvStorage(path))
     throw InputError(path + ": an image-pair list must be an OpenCV FileStorage .xml, .yml or .yaml file");
   cv::FileStorage fs = openForReading(path);
-  const cv::FileNode list = fs["imagelist"];
-  if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
   std::vector<std::string> names;
-  for (const auto& node : list) {
-    if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
-    names.push_back(node.string());
+  try {
+    const cv::FileNode list = fs["imagelist"];
+    if (list.empty() || !list.isSeq()) throw InputError(path + ": no 'imagelist' sequence of image names");
+    for (const auto& node : list) {
+      if (!node.isString()) throw InputError(path + ": 'imagelist' holds something that is not a file name");
+      names.push_back(node.string());
+    }
+  } catch (const InputError&) {
+    throw;
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + firstLine(e.what()));
+  } catch (const std::exception& e) {
+    throw InputError(path + ": malformed OpenCV FileStorage content: " + e.what());
   }
   if (names.empty() || names.size() % 2 != 0)
     throw InputError(path + ": 'imagelist' has " + std::to_string(names.size()) +
