@@ -11,6 +11,7 @@ namespace vdbscan {
 void CtSurfaceOptions::validate() const {
   threshold.validate();
   histogram.validate();
+  padding.validate();
   if (!(vpm_tolerance > 0.0) || !std::isfinite(vpm_tolerance)) {
     throw InputError("ct surface option vpm_tolerance must be positive");
   }
@@ -22,6 +23,7 @@ void CtSurfaceOptions::validate() const {
 std::string CtSurfaceSummary::briefReport() const {
   const bool mc = mesher_used == CtMesher::MarchingCubes;
   std::ostringstream os;
+  if (padding.found) os << padding.briefReport() << "\n";
   os << "thresholds: otsu " << thresholds.otsu << ", mpm " << thresholds.moment_preserving;
   if (thresholds.volume_preserving) os << ", vpm " << *thresholds.volume_preserving;
   os << ", iso50 " << thresholds.iso50 << " (peaks " << thresholds.peaks.background << " / "
@@ -39,6 +41,7 @@ nlohmann::json CtSurfaceSummary::toJson() const {
   const Histogram& h = histogram;
   const ThresholdReport& tr = thresholds;
   nlohmann::json j;
+  j["padding"] = padding.toJson();
   j["histogram"] = {{"bins", h.counts.size()},
                     {"low", h.lo},
                     {"high", h.hi()},
@@ -87,6 +90,12 @@ Mesh extractCtSurface(const openvdb::FloatGrid& density, const CtSurfaceOptions&
   HistogramOptions ho = options.histogram;
   ho.parallelism = options.parallelism;
   s.histogram = computeHistogram(density, ho, progress);
+  if (options.detect_padding) {
+    PaddingOptions po = options.padding;
+    po.parallelism = options.parallelism;
+    s.padding = detectPadding(density, s.histogram, po, progress);
+    s.histogram = histogramWithoutPadding(s.histogram, s.padding);
+  }
   s.thresholds = selectThreshold(s.histogram, options.threshold);
   s.seconds_histogram = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 

@@ -142,6 +142,9 @@ void CtPhantomOptions::validate() const {
   if (grid_background && !std::isfinite(*grid_background)) {
     throw InputError("ct phantom grid_background must be finite");
   }
+  if (fov_padding && !(std::isfinite(*fov_padding) && *fov_padding < background_value)) {
+    throw InputError("ct phantom fov_padding must be finite and below background_value");
+  }
 }
 
 nlohmann::json CtPhantomOptions::toJson() const {
@@ -158,6 +161,7 @@ nlohmann::json CtPhantomOptions::toJson() const {
                       {"slice_subsamples", slice_subsamples},
                       {"grid_name", grid_name}};
   if (grid_background) j["grid_background"] = *grid_background;
+  if (fov_padding) j["fov_padding"] = *fov_padding;
   return j;
 }
 
@@ -250,7 +254,11 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
   const std::vector<double> kx = gaussianKernel(options.blur_sigma / sp[0]);
   const std::vector<double> ky = gaussianKernel(options.blur_sigma / sp[1]);
   const double bg = options.background_value;
-  const float store_floor = float(options.grid_background.value_or(bg));
+  const float store_floor =
+      float(options.grid_background.value_or(options.fov_padding ? *options.fov_padding - 1 : bg));
+  // The field of view: the circle inscribed in the slice, in index units about its centre.
+  const double fov_cx = 0.5 * (nx - 1), fov_cy = 0.5 * (ny - 1);
+  const double fov_r = 0.5 * std::min(nx * sp[0], ny * sp[1]);
   const double range = options.material_value - options.background_value;
   const double inv_samples = 1.0 / (double(sub_y) * double(sub_z));
 
@@ -380,6 +388,9 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
       for (int i = 0; i < nx; ++i) {
         double v = bg + range * L.cover[std::size_t(j) * nx + i];
         if (options.noise_sigma > 0.0) v += options.noise_sigma * noise(rng);
+        if (options.fov_padding && std::hypot((i - fov_cx) * sp[0], (j - fov_cy) * sp[1]) > fov_r) {
+          v = *options.fov_padding;
+        }
         const float f = float(v);
         if (f > store_floor) acc.setValue(openvdb::Coord(i, j, k), f);
       }

@@ -17,6 +17,7 @@
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/core/termination.h"
+#include "vdbscan/ct/padding.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -55,14 +56,20 @@ struct CtSurfaceOptions {
   bool refine_vpm = true;
   double vpm_tolerance = 1e-5;  ///< relative volume error at which the refinement stops
   int vpm_max_steps = 12;       ///< meshings at most in the refinement
-  Parallelism parallelism;      ///< threads for the histogram and the mesher; 1 = serial, same result
+  /// Find a scanner's padding among the samples (ct/padding.h) and leave it out of the
+  /// histogram, so that the thresholds see air and material; the padding is below the
+  /// threshold, so the surface is the same. false when the caller set the background itself.
+  bool detect_padding = true;
+  PaddingOptions padding;   ///< its parallelism is overridden by `parallelism`
+  Parallelism parallelism;  ///< threads for the histogram and the mesher; 1 = serial, same result
 
   /// Throws InputError naming the bad field.
   void validate() const;
 };
 
 struct CtSurfaceSummary {
-  Histogram histogram;
+  PaddingReport padding;       ///< what padding detection found (found = false when not run)
+  Histogram histogram;         ///< of the samples the thresholds see (without the padding)
   ThresholdReport thresholds;  ///< every method's value and the one used
   CtMesher mesher_used = CtMesher::DualMarchingCubes;
   MesherSummary mesher;                 ///< dual marching cubes run (the last one when vpm is refined)
@@ -81,14 +88,14 @@ struct CtSurfaceSummary {
   Termination termination = Termination::Converged;
   std::string message;  ///< the refinement's relative volume error and meshings ("" when none)
 
-  /// Two lines: thresholds, then mesh counts and topology.
+  /// Two lines: thresholds, then mesh counts and topology; the padding line first when found.
   std::string briefReport() const;
   /// The `summary` of `vdbscan ct --json`: histogram {bins, low, high, bin_width, samples, min,
   /// max, background_peak, material_peak}, thresholds {otsu, mpm, iso50, vpm when set},
   /// threshold_method, threshold, voxels_above, voxel_volume_above; with a refined vpm
   /// vpm_voxel_count_threshold, vpm_meshings, termination, message; mesh {mesher, quads,
   /// triangles, closed, manifold, oriented, components, genus, enclosed_volume, area}; seconds
-  /// {histogram, mesh}.
+  /// {histogram, mesh}; padding (PaddingReport::toJson()).
   nlohmann::json toJson() const;
 };
 

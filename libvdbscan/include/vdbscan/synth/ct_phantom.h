@@ -67,11 +67,18 @@ struct CtPhantomOptions {
   /// background_value - 6 noise_sigma, to keep the air's noise (a NRRD written from the grid
   /// then holds it).
   std::optional<double> grid_background;
+  /// A scanner's padding outside its circular field of view: when set, every sample of a slice
+  /// outside the circle inscribed in the slice's extent (centred on it, diameter the smaller of
+  /// nx dx and ny dy) is this value exactly (no noise), as scanners store the region they do not
+  /// reconstruct; the margin must leave the part inside the circle. Must be below
+  /// background_value. The grid background then defaults to fov_padding - 1, so that the
+  /// padding is stored as a raw reader with no background would store it.
+  std::optional<double> fov_padding;
 
   /// Throws InputError naming the bad field.
   void validate() const;
-  /// Every field but the parallelism, by its name (spacing as [x, y, z]; grid_background only
-  /// when set).
+  /// Every field but the parallelism, by its name (spacing as [x, y, z]; grid_background and
+  /// fov_padding only when set).
   nlohmann::json toJson() const;
 };
 
