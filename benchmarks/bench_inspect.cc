@@ -220,6 +220,77 @@ void BM_DistanceQueries1M(benchmark::State& state) {
 BENCHMARK(BM_DistanceQueries1M)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // ---------------------------------------------------------------------------------------------
+// Registration from any pose at the size of issue #18's real pair: a reconstruction of about
+// 1.5M faces with 1,400 small noise components (cubes of 0.2 units) against a CAD of about
+// 35k vertices, in a random pose (rotation uniform over the sphere). The surface is
+// icpSurface()'s (bunny or its stand-in, 100-unit diagonal): the reconstruction is it refined
+// to 1.5M faces, the CAD refined to 35k vertices. inspectMesh with coarse = global,
+// min_component = 0.01 (drops the specks) and the library's defaults otherwise (200k ICP
+// points, least-median point-to-plane), then the deviations at the CAD's vertices.
+struct GlobalCase {
+  Mesh recon, cad;
+  Eigen::Affine3d recon_from_cad = Eigen::Affine3d::Identity();
+};
+
+const GlobalCase& globalCase() {
+  static const GlobalCase c = [] {
+    GlobalCase c;
+    std::string name;
+    const Mesh m = icpSurface(&name);
+    auto refineTo = [&](std::size_t faces) {
+      double edge = 10.0;
+      Mesh r = refineMesh(m, edge);
+      while (r.faceCount() < faces) {
+        edge *= std::sqrt(double(r.faceCount()) / double(faces)) * 0.98;
+        r = refineMesh(m, edge);
+      }
+      return r;
+    };
+    c.recon = refineTo(1500000);
+    c.cad = refineTo(70000);  // about 35k vertices
+    std::mt19937 rng(18);
+    std::uniform_real_distribution<double> u(-50, 50);
+    Mesh cube = makeScene("box");
+    for (auto& v : cube.vertices) v = v.cwiseQuotient(Eigen::Vector3d(0.08, 0.06, 0.04)) * 0.2;
+    for (int k = 0; k < 1400; ++k) {
+      Mesh speck = cube;
+      const Eigen::Vector3d at(u(rng), u(rng), u(rng));
+      for (auto& v : speck.vertices) v += at;
+      c.recon.append(speck);
+    }
+    std::normal_distribution<double> g;
+    Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+    q.normalize();
+    c.recon_from_cad.linear() = q.toRotationMatrix();
+    c.recon_from_cad.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
+    c.recon.transform(c.recon_from_cad);
+    return c;
+  }();
+  return c;
+}
+
+void BM_InspectFromAnyPose(benchmark::State& state) {
+  const GlobalCase& c = globalCase();
+  InspectionOptions o;
+  o.icp.coarse = CoarseAlignment::Global;
+  o.min_component = 0.01;
+  o.parallelism.threads = static_cast<int>(state.range(0));
+  InspectionSummary s;
+  InspectionResult r;
+  for (auto _ : state) r = inspectMesh(c.recon, c.cad, o, &s);
+  const Eigen::Affine3d err = r.cad_from_reconstruction * c.recon_from_cad;
+  state.counters["recon_faces"] = static_cast<double>(c.recon.faceCount());
+  state.counters["cad_vertices"] = static_cast<double>(c.cad.vertices.size());
+  state.counters["dropped"] = static_cast<double>(s.components_dropped);
+  state.counters["failed"] = s.registration_failed;
+  state.counters["rot_err_deg"] = rotationAngleDeg(err.linear());
+  state.counters["trans_err"] = err.translation().norm();
+  state.counters["icp_s"] = s.seconds_icp;
+  state.counters["deviation_s"] = s.seconds_deviation;
+  state.counters["iterations"] = s.icp.iterations;
+}
+BENCHMARK(BM_InspectFromAnyPose)->Arg(2)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The CT accuracy paper's parameter study on phantoms of its test part.
 
 struct StudyRow {

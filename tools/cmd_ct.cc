@@ -33,7 +33,9 @@ void setup(CLI::App& app) {
       "them) described by --raw-dims, --raw-type and --spacing. The anisotropic\n"
       "spacing is kept (no resampling); the mesh is in world units (DICOM, NRRD: mm).\n"
       "Samples <= --background are dropped as air (sparse) and read as that value; the\n"
-      "histogram and the thresholds use the kept samples only. Thresholds: otsu, mpm\n"
+      "histogram and the thresholds use the kept samples only. Without --background, a\n"
+      "scanner's padding (one value far below the rest, e.g. outside the field of view) is\n"
+      "found, reported and dropped the same way (docs/ct.md, Padding). Thresholds: otsu, mpm\n"
       "(moment-preserving, Tsai), vpm (volume-preserving: needs --reference-volume in world\n"
       "units^3), iso50 (half-way between the background and material histogram peaks), or a\n"
       "number. Every method's value goes into the report.\n"
@@ -74,6 +76,23 @@ int run(Context& ctx) {
   }();
   ctx.addInput(args.volume);
   checkSpacingFlags(args.ct, args.volume, vs);
+  // A scanner's padding (ct/padding.h) found when no --background was given: made sparse
+  // here, before the filters, as if read with --background at the padding value.
+  PaddingReport padding;
+  if (!ro.background) {
+    Timer t(ctx, "padding");
+    HistogramOptions ho = so.histogram;
+    ho.parallelism = ctx.parallelism;
+    PaddingOptions po = so.padding;
+    po.parallelism = ctx.parallelism;
+    padding = detectPadding(*density, computeHistogram(*density, ho, ctx.progress), po, ctx.progress);
+    if (padding.found) {
+      sparsifyPadding(*density, padding.value, ctx.parallelism);
+      vs.background = padding.value;
+      vs.active_voxels -= padding.samples;
+    }
+  }
+  so.detect_padding = false;  // done above, or the user's --background holds
   {
     Timer t(ctx, "filters");
     if (!filters.empty()) density = filterCtVolume(*density, filters, ctx.progress);
@@ -125,9 +144,11 @@ int run(Context& ctx) {
   auto& s = ctx.report["summary"];
   s = ss.toJson();
   s["volume"] = vs.toJson();
+  s["padding"] = padding.toJson();
   s["mesh"].update(meshFacts(mesh, ss.topology));
 
   ctx.print(args.volume + ": " + vs.briefReport());
+  if (padding.found) ctx.print(padding.briefReport());
   ctx.print(ss.briefReport());
   std::ostringstream line;
   line << args.out << ": " << mesh.vertices.size() << " vertices";

@@ -3,6 +3,7 @@
 // deviation.ply (docs/inspection.md).
 #include <cstdlib>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "command.h"
@@ -25,6 +26,7 @@ struct InspectCliOptions {
   double cad_scale = 1.0;
   std::string initial;  // a transform file, read into inspection.icp.initial
   std::string registered_mesh;
+  bool accept_unconverged = false;
   InspectionOptions inspection;  // the flags below bind to its fields: the library's defaults
   ReportOptions report;
   // CT input.
@@ -36,7 +38,8 @@ void setup(CLI::App& app) {
   app.description(
       "Compare a reconstruction with its CAD model as the CT accuracy paper does\n"
       "(docs/inspection.md): register RECON to CAD by a robust ICP (point-to-plane, least-median\n"
-      "rejection; --coarse moments for an arbitrary pose, --initial for a known one), then\n"
+      "rejection; --coarse global from any pose, --coarse moments for a pose the principal axes\n"
+      "fix, --initial for a known one), then"
       "measure at every CAD vertex the distance to the closest point of the reconstruction,\n"
       "signed by the CAD normal (positive: the reconstruction lies outside the CAD). Vertices\n"
       "are classed planar / curved / edge / corner by the sum of the absolute dihedral angles\n"
@@ -66,7 +69,22 @@ void setup(CLI::App& app) {
   app.add_option("--lmeds-k", icp.lmeds_k, "Least-median: robust sigmas kept")->capture_default_str();
   app.add_option("--max-distance", icp.max_distance,
                  "ICP: drop pairs farther than this (CAD units; 0 = no limit)");
-  addEnumOption(app, "--coarse", icp.coarse, "Pre-alignment: none (identity or --initial) or moments");
+  addEnumOption(app, "--coarse", icp.coarse,
+                "Pre-alignment: none (identity or --initial), moments (4 principal-axis starts), global (24+ "
+                "starts about the moment frames, from any pose)");
+  app.add_option("--min-component", io.min_component,
+                 "Drop RECON components smaller than this fraction of the largest's area (0 = keep all)")
+      ->capture_default_str();
+  app.add_flag_callback(
+      "--largest", [] { opt.inspection.min_component = 1.0; }, "Keep only RECON's largest component");
+  app.add_option("--min-inliers", io.min_inlier_fraction,
+                 "Registration fails below this fraction of points kept as pairs")
+      ->capture_default_str();
+  app.add_option("--max-rms", io.max_rms_fraction,
+                 "Registration fails above this RMS distance, as a fraction of the CAD diagonal")
+      ->capture_default_str();
+  app.add_flag("--accept-unconverged", opt.accept_unconverged,
+               "Exit 0 even when the registration failed (the report still says so)");
   app.add_option("--initial", opt.initial,
                  "Start transform cad_from_recon: a text file of 16 numbers (4x4, row-major) or 12 (3x4)");
   app.add_flag("--scale", icp.estimate_scale, "Also estimate a uniform scale (RECON in other units)");
@@ -147,7 +165,10 @@ int run(Context& ctx) {
   }
   if (!(opt.cad_scale > 0)) throw InputError("--cad-scale must be positive");
   const CtFlags& ctf = opt.ct_flags;
-  if (opt.ct) io.ct = surfaceOptions(ctf, ctx.parallelism);  // vpm without a reference: the CAD's volume
+  if (opt.ct) {
+    io.ct = surfaceOptions(ctf, ctx.parallelism);  // vpm without a reference: the CAD's volume
+    io.ct.detect_padding = !ctf.read.background;   // --background overrides padding detection
+  }
   io.validate();
   ReportOptions& ro = opt.report;
   ro.parallelism = ctx.parallelism;
@@ -228,9 +249,19 @@ int run(Context& ctx) {
     p["threshold"] = ctf.threshold;
     p["sharp"] = ctf.surface.sharp_features;
   }
+  p["min_component"] = io.min_component;
+  p["min_inlier_fraction"] = io.min_inlier_fraction;
+  p["max_rms_fraction"] = io.max_rms_fraction;
+  p["accept_unconverged"] = opt.accept_unconverged;
   ctx.report["summary"]["inspection"] = inspectionJson(r, summary, ro);
   ctx.print(summary.briefReport());
   ctx.print(opt.out + ": report.html, report.json, deviation.ply");
+  if (summary.registration_failed) {
+    // Also on stderr, so that --quiet and scripts see it; the report files say it at the top.
+    std::cerr << "vdbscan inspect: registration failed (" << summary.registration_problems.front() << ")"
+              << (opt.accept_unconverged ? "; accepted (--accept-unconverged)" : "") << "\n";
+    if (!opt.accept_unconverged) return kExitFailure;
+  }
   return kExitOk;
 }
 

@@ -106,6 +106,51 @@ TEST(CliInspect, CtPhantomWorkspace) {
   EXPECT_NEAR(run["summary"]["ct"]["threshold"].get<double>(), 500.0, 50.0);
 }
 
+// A registration that cannot succeed (a sphere against a box, test_inspection.cc) writes its
+// report with the failure at the top and exits 1; --accept-unconverged exits 0, still saying so.
+TEST(CliInspect, FailedRegistrationExitsWithOne) {
+  const std::string dir = tempDir("cli_inspect_failed");
+  SceneOptions mm;
+  mm.scale = 1000;
+  writeMesh(dir + "/sphere.ply", makeScene("sphere", mm));
+  const std::string base = "inspect " + shellQuote(dir + "/sphere.ply") +
+                           " box --cad-scale 1000 --coarse global --image-size 64 --out ";
+  auto r = runCli(base + shellQuote(dir + "/a") + " --json " + shellQuote(dir + "/run.json"));
+  EXPECT_EQ(r.status, 1) << r.out << r.err;
+  EXPECT_NE(r.out.find("REGISTRATION FAILED"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("registration failed"), std::string::npos) << r.err;
+  auto j = readJson(dir + "/a/report.json");
+  EXPECT_TRUE(j["registration"]["failed"].get<bool>());
+  EXPECT_NE(readTextFile(dir + "/a/report.html").find("id='registration-failed'"), std::string::npos);
+  EXPECT_TRUE(readJson(dir + "/run.json")["summary"]["inspection"]["registration"]["failed"].get<bool>());
+  r = runCli(base + shellQuote(dir + "/b") + " --accept-unconverged --quiet");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("accepted"), std::string::npos) << r.err;
+  EXPECT_TRUE(readJson(dir + "/b/report.json")["registration"]["failed"].get<bool>());
+}
+
+// From any pose with noise specks: --coarse global and --largest register the eroded part as
+// from the scanner frame (class medians within 0.003 mm, test_inspection.cc).
+TEST(CliInspect, GlobalStartAndLargestComponent) {
+  const std::string dir = tempDir("cli_inspect_global");
+  Mesh recon = offsetPart(1.5, -0.2);
+  Mesh speck = makeScene("box");
+  for (auto& v : speck.vertices) v = 10.0 * v + Eigen::Vector3d(0, 0, 60);
+  recon.append(speck);
+  recon.transform(rigidMotion(137.0, Eigen::Vector3d(0.3, -0.8, 0.5), Eigen::Vector3d(40, -25, 90)));
+  writeMesh(dir + "/recon.ply", recon);
+  const auto r =
+      runCli("inspect " + shellQuote(dir + "/recon.ply") +
+             " test-part --cad-scale 1000 --coarse global --largest --samples 2 --image-size 64 --out " +
+             shellQuote(dir + "/out"));
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  const auto j = readJson(dir + "/out/report.json");
+  EXPECT_EQ(j["components"]["dropped"].get<int>(), 1);
+  EXPECT_FALSE(j["registration"]["failed"].get<bool>());
+  EXPECT_NEAR(j["classes"]["planar"]["median"].get<double>(), 0.2, 0.003);
+  EXPECT_NEAR(j["classes"]["corner"]["median"].get<double>(), 0.2 * std::sqrt(3.0), 0.003);
+}
+
 TEST(CliInspect, BadInputExitsWithTwoAndNamesTheProblem) {
   const std::string dir = tempDir("cli_inspect_bad");
   writeMesh(dir + "/cad.ply", cadPart());

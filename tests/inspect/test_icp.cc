@@ -7,10 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include "support/data_dir.h"
 #include "support/test_support.h"
 #include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/icp.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
 namespace {
@@ -187,7 +189,77 @@ TEST(Icp, SummaryNamesItsTerminationAndSerialisesItself) {
   EXPECT_EQ(j["rotation_deg"].get<double>(), rotationAngleDeg(T.linear()));
 }
 
+// A rotation uniform over SO(3) (a normalised Gaussian quaternion) and a translation of up to
+// `reach` per axis.
+Eigen::Affine3d randomPose(std::mt19937& rng, double reach) {
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(-reach, reach);
+  Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+  q.normalize();
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  T.linear() = q.toRotationMatrix();
+  T.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  return T;
+}
+
+// The acceptance case above from 50 poses drawn over the whole sphere of rotations: the global
+// start finds the basin, ICP the same 0.01 voxel / 0.01 degree as from the moments' start.
+TEST(Icp, GlobalStartFromAnyPose) {
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  std::mt19937 rng(18);
+  int worst_iterations = 0;
+  for (int seed = 0; seed < 50; ++seed) {
+    const Eigen::Affine3d truth = randomPose(rng, 100);
+    const auto src = damagedSource(truth, 100 + seed);
+    IcpOptions o;
+    o.coarse = CoarseAlignment::Global;
+    o.max_points = 3000;
+    IcpSummary s;
+    const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+    SCOPED_TRACE("seed " + std::to_string(seed) + ": " + s.briefReport());
+    expectRecovered(T, truth, 0.01, 0.01);
+    EXPECT_EQ(s.termination, Termination::Converged);
+    EXPECT_GE(s.coarse_candidates, 24);
+    worst_iterations = std::max(worst_iterations, s.iterations);
+  }
+  EXPECT_LT(worst_iterations, 100);
+}
+
+// The Stanford bunny (about 10 units across, no symmetry) against its own mesh: the source is
+// the mesh refined to 0.15-unit edges, 10 % of its vertices pushed up to 0.5 units off, in 50
+// random poses. Recovered to 0.01 unit (0.1 % of its size) and 0.01 degree.
+TEST(Icp, BunnyFromAnyPose) {
+  VDBSCAN_REQUIRE_DATA(path, "meshes/bunny-lowres.obj");
+  const Mesh bunny = readMesh(path);
+  const IcpTarget target = IcpTarget::fromMesh(bunny);
+  const Mesh fine = refineMesh(bunny, 0.15);
+  std::mt19937 rng(1839);
+  std::uniform_real_distribution<double> off(-0.5, 0.5);
+  for (int seed = 0; seed < 50; ++seed) {
+    const Eigen::Affine3d truth = randomPose(rng, 20);
+    std::vector<Eigen::Vector3d> src;
+    for (std::size_t i = 0; i < fine.vertices.size(); ++i) {
+      Eigen::Vector3d p = fine.vertices[i];
+      if (i % 10 == 0) p += Eigen::Vector3d(off(rng), off(rng), off(rng));
+      src.push_back(truth.inverse() * p);
+    }
+    IcpOptions o;
+    o.coarse = CoarseAlignment::Global;
+    o.max_points = 5000;
+    IcpSummary s;
+    const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+    SCOPED_TRACE("seed " + std::to_string(seed) + ": " + s.briefReport());
+    const Eigen::Affine3d err = truth.inverse() * T;
+    EXPECT_LT(rotationAngleDeg(err.linear()), 0.01);
+    double worst = 0;
+    for (const auto& v : bunny.vertices) worst = std::max(worst, (T * (truth.inverse() * v) - v).norm());
+    EXPECT_LT(worst, 0.01);
+    EXPECT_EQ(s.termination, Termination::Converged);
+  }
+}
+
 TEST(Icp, EnumNamesAreTheCommandLineNames) {
+  EXPECT_EQ(parseEnum<CoarseAlignment>("global"), CoarseAlignment::Global);
   EXPECT_EQ(parseEnum<IcpMetric>("point-to-point"), IcpMetric::PointToPoint);
   EXPECT_EQ(toString(IcpMetric::PointToPlane), "point-to-plane");
   EXPECT_EQ(parseEnum<IcpRejection>("lmeds"), IcpRejection::LeastMedian);

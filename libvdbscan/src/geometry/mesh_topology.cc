@@ -201,6 +201,29 @@ void forEachTriangle(const Mesh& mesh, F&& f) {
 
 }  // namespace
 
+std::vector<int> faceComponents(const Mesh& mesh, std::size_t* count) {
+  mesh_topology_internal::DisjointSets sets(mesh.vertices.size());
+  auto unite_face = [&](const auto& f, int n) {
+    for (int k = 1; k < n; ++k)
+      sets.unite(static_cast<std::uint32_t>(f[0]), static_cast<std::uint32_t>(f[k]));
+  };
+  for (const auto& t : mesh.triangles) unite_face(t, 3);
+  for (const auto& q : mesh.quads) unite_face(q, 4);
+  std::vector<int> label_of_root(mesh.vertices.size(), -1);
+  std::vector<int> out;
+  out.reserve(mesh.faceCount());
+  int next = 0;
+  auto label = [&](int v) {
+    int& l = label_of_root[sets.find(static_cast<std::uint32_t>(v))];
+    if (l < 0) l = next++;
+    return l;
+  };
+  for (const auto& t : mesh.triangles) out.push_back(label(t[0]));
+  for (const auto& q : mesh.quads) out.push_back(label(q[0]));
+  if (count) *count = static_cast<std::size_t>(next);
+  return out;
+}
+
 double surfaceArea(const Mesh& mesh) {
   mesh.validate("surfaceArea");
   double twice = 0;

@@ -198,8 +198,8 @@ void IcpOptions::validate() const {
     bad("translation_tolerance", "must be >= 0");
   if (!(rotation_tolerance_deg >= 0) || !std::isfinite(rotation_tolerance_deg))
     bad("rotation_tolerance_deg", "must be >= 0");
-  if (coarse == CoarseAlignment::Moments && initial)
-    bad("initial", "cannot be combined with coarse = moments");
+  if (coarse != CoarseAlignment::None && initial)
+    bad("initial", "cannot be combined with coarse = " + toString(coarse));
   if (initial) {
     const Eigen::Matrix3d L = initial->linear();
     const double det = L.determinant();
@@ -249,6 +249,8 @@ nlohmann::json IcpSummary::toJson() const {
           {"rotation_deg", rotationAngleDeg(target_from_source.linear())},
           {"target_from_source", matrixJson(target_from_source)},
           {"coarse_candidate", coarse_candidate},
+          {"coarse_candidates", coarse_candidates},
+          {"coarse_score", coarse_score},
           {"seconds", seconds}};
 }
 
@@ -507,28 +509,98 @@ RunResult runIcp(Icp& icp, Eigen::Affine3d T, const IcpOptions& o, int max_itera
   return r;
 }
 
-// The 4 proper rotations taking the source's principal axes onto the target's, and a scale.
-std::vector<Eigen::Affine3d> momentCandidates(const std::vector<Eigen::Vector3d>& src,
-                                              const IcpTarget& target, bool scale) {
-  Eigen::Vector3d cs, ct;
+// The moment frames of both sides: centroids, right-handed eigenvector bases (columns, by
+// increasing eigenvalue), eigenvalues, and the scale that matches their spreads.
+struct MomentFrames {
+  Eigen::Vector3d cs, ct, ls, lt;
+  Eigen::Matrix3d Es, Et;
+  double scale = 1;
+};
+
+MomentFrames momentFrames(const std::vector<Eigen::Vector3d>& src, const IcpTarget& target, bool scale) {
+  MomentFrames f;
   Eigen::Matrix3d Cs, Ct;
-  pointMoments(src, &cs, &Cs);
-  target.moments(&ct, &Ct);
+  pointMoments(src, &f.cs, &Cs);
+  target.moments(&f.ct, &Ct);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Cs), et(Ct);
-  Eigen::Matrix3d Es = es.eigenvectors(), Et = et.eigenvectors();
-  if (Es.determinant() < 0) Es.col(0) *= -1;
-  if (Et.determinant() < 0) Et.col(0) *= -1;
-  const double s = scale && Cs.trace() > 0 ? std::sqrt(Ct.trace() / Cs.trace()) : 1.0;
+  f.Es = es.eigenvectors();
+  f.Et = et.eigenvectors();
+  f.ls = es.eigenvalues();
+  f.lt = et.eigenvalues();
+  if (f.Es.determinant() < 0) f.Es.col(0) *= -1;
+  if (f.Et.determinant() < 0) f.Et.col(0) *= -1;
+  f.scale = scale && Cs.trace() > 0 ? std::sqrt(Ct.trace() / Cs.trace()) : 1.0;
+  return f;
+}
+
+// target_from_source mapping the source moment frame through G (a rotation of the frame's
+// coordinates) onto the target's.
+Eigen::Affine3d frameStart(const MomentFrames& f, const Eigen::Matrix3d& G) {
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  const Eigen::Matrix3d R = f.Et * G * f.Es.transpose();
+  T.linear() = f.scale * R;
+  T.translation() = f.ct - f.scale * R * f.cs;
+  return T;
+}
+
+// The 4 proper rotations taking the source's principal axes onto the target's, and a scale.
+std::vector<Eigen::Affine3d> momentCandidates(const MomentFrames& f) {
   std::vector<Eigen::Affine3d> out;
   for (const Eigen::Vector3d& sign : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1, -1, -1),
                                       Eigen::Vector3d(-1, 1, -1), Eigen::Vector3d(-1, -1, 1)}) {
-    Eigen::Affine3d T = Eigen::Affine3d::Identity();
-    const Eigen::Matrix3d R = Et * sign.asDiagonal() * Es.transpose();
-    T.linear() = s * R;
-    T.translation() = ct - s * R * cs;
-    out.push_back(T);
+    out.push_back(frameStart(f, sign.asDiagonal()));
   }
   return out;
+}
+
+// The 24 proper rotations of the cube (signed permutation matrices of determinant +1); the
+// first 4 are the diagonal ones, the moment candidates.
+std::vector<Eigen::Matrix3d> cubeGroup() {
+  std::vector<Eigen::Matrix3d> out;
+  const int perms[6][3] = {{0, 1, 2}, {1, 2, 0}, {2, 0, 1}, {0, 2, 1}, {2, 1, 0}, {1, 0, 2}};
+  for (const auto& p : perms)
+    for (int signs = 0; signs < 8; ++signs) {
+      Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
+      for (int r = 0; r < 3; ++r) G(r, p[r]) = (signs >> r) & 1 ? -1 : 1;
+      if (G.determinant() > 0) out.push_back(G);
+    }
+  return out;
+}
+
+// Axes (in the source moment frame) about which the moments leave the rotation undetermined:
+// the third axis when two eigenvalues of either side are within `close` of each other, every
+// axis when all three are.
+std::vector<int> looseAxes(const MomentFrames& f, double close) {
+  auto near = [&](const Eigen::Vector3d& l, int a, int b) {
+    return std::abs(l[a] - l[b]) <= close * std::max({std::abs(l[a]), std::abs(l[b]), 1e-300});
+  };
+  std::vector<int> axes;
+  for (int k = 0; k < 3; ++k) {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    if (near(f.ls, a, b) || near(f.lt, a, b)) axes.push_back(k);
+  }
+  if (axes.size() >= 2) axes = {0, 1, 2};
+  return axes;
+}
+
+// Mean of the smallest 80 % of the squared distances of `pts` under T: the same score for every
+// start whatever the rejection rule, enough to see a mismatch and robust to 20 % outliers.
+double trimmedScore(const std::vector<Eigen::Vector3d>& pts, const IcpTarget& target,
+                    const Eigen::Affine3d& T, const Parallelism& par) {
+  std::vector<double> d(pts.size());
+  parallelForChunks(0, static_cast<std::int64_t>(pts.size()), 256, par, {},
+                    [&](std::int64_t b, std::int64_t e) {
+                      int hint = -1;
+                      for (std::int64_t i = b; i < e; ++i) {
+                        Eigen::Vector3d q, n;
+                        target.nearest(T * pts[i], &q, &n, &d[i], &hint);
+                      }
+                    });
+  const std::size_t keep = std::max<std::size_t>(1, pts.size() * 4 / 5);
+  std::nth_element(d.begin(), d.begin() + (keep - 1), d.end());
+  double sum = 0;
+  for (std::size_t i = 0; i < keep; ++i) sum += d[i];
+  return sum / keep;
 }
 
 std::vector<Eigen::Vector3d> strideSubset(const std::vector<Eigen::Vector3d>& pts, std::size_t max_points) {
@@ -561,40 +633,59 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
 
   IcpSummary s;
   Eigen::Affine3d start = options.initial.value_or(Eigen::Affine3d::Identity());
-  if (options.coarse == CoarseAlignment::Moments) {
+  if (options.coarse != CoarseAlignment::None) {
     const std::vector<Eigen::Vector3d> few = strideSubset(src, 2000);
     // The short runs keep the moments' scale: free, a wrong candidate could shrink onto
     // part of the target and win.
     IcpOptions short_run = options;
     short_run.estimate_scale = false;
     Icp icp(few, target, short_run);
+    const MomentFrames frames = momentFrames(src, target, options.estimate_scale);
+    std::vector<Eigen::Affine3d> candidates;
+    if (options.coarse == CoarseAlignment::Moments) {
+      candidates = momentCandidates(frames);
+    } else {
+      const std::vector<Eigen::Matrix3d> group = cubeGroup();
+      for (const auto& G : group) candidates.push_back(frameStart(frames, G));
+      // Finer starts about the axes the moments do not fix, prescreened without a run.
+      const std::vector<int> axes = looseAxes(frames, 0.2);
+      if (!axes.empty()) {
+        const std::vector<Eigen::Vector3d> screen = strideSubset(src, 500);
+        std::vector<std::pair<double, Eigen::Affine3d>> extra;
+        for (int axis : axes)
+          for (int step = 1; step < 6; ++step) {  // 15..75 degrees; the group has the multiples of 90
+            const Eigen::Matrix3d Z =
+                Eigen::AngleAxisd(step * M_PI / 12, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
+            for (const auto& G : group) {
+              const Eigen::Affine3d T = frameStart(frames, G * Z);
+              extra.emplace_back(trimmedScore(screen, target, T, options.parallelism), T);
+            }
+          }
+        const std::size_t best = std::min<std::size_t>(8, extra.size());
+        std::partial_sort(extra.begin(), extra.begin() + best, extra.end(),
+                          [](const auto& a, const auto& b) { return a.first < b.first; });
+        for (std::size_t k = 0; k < best; ++k) candidates.push_back(extra[k].second);
+      }
+    }
     double best = std::numeric_limits<double>::infinity();
-    const auto candidates = momentCandidates(src, target, options.estimate_scale);
+    const double share = 0.2 / static_cast<double>(candidates.size());
     for (std::size_t k = 0; k < candidates.size(); ++k) {
       Eigen::Affine3d T = candidates[k];
       try {
-        T = runIcp(icp, T, short_run, 8, ttol, progress, 0.05 * k, 0.05 * (k + 1)).T;
+        T = runIcp(icp, T, short_run, 8, ttol, progress, share * k, share * (k + 1)).T;
       } catch (const InputError&) {
         continue;  // this candidate lost every pair: it is not the answer
       }
-      // Score on the closest 80 % of the pairs, the same for every candidate whatever the
-      // rejection rule (enough to see a mismatch, robust to 20 % outliers).
-      std::vector<double> d(few.size());
-      for (std::size_t i = 0; i < few.size(); ++i) {
-        Eigen::Vector3d q, n;
-        target.nearest(T * few[i], &q, &n, &d[i]);
-      }
-      const std::size_t keep = few.size() * 4 / 5;
-      std::nth_element(d.begin(), d.begin() + keep, d.end());
-      double sum = 0;
-      for (std::size_t i = 0; i < keep; ++i) sum += d[i];
-      if (sum < best) {
-        best = sum;
+      const double score = trimmedScore(few, target, T, options.parallelism);
+      if (score < best) {
+        best = score;
         start = T;
         s.coarse_candidate = static_cast<int>(k);
       }
     }
-    if (s.coarse_candidate < 0) throw InputError("ICP: no moment-based start kept enough correspondences");
+    s.coarse_candidates = static_cast<int>(candidates.size());
+    if (s.coarse_candidate < 0) throw InputError("ICP: no coarse start kept enough correspondences");
+    s.coarse_score = std::sqrt(best);
   }
 
   Icp icp(src, target, options);

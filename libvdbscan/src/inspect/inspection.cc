@@ -24,6 +24,12 @@ namespace vdbscan {
 void InspectionOptions::validate() const {
   icp.validate();
   deviation.validate();
+  if (!(min_component >= 0 && min_component <= 1))
+    throw InputError("inspection option min_component must be in [0, 1]");
+  if (!(min_inlier_fraction > 0 && min_inlier_fraction <= 1))
+    throw InputError("inspection option min_inlier_fraction must be in (0, 1]");
+  if (!(max_rms_fraction > 0 && max_rms_fraction <= 1))
+    throw InputError("inspection option max_rms_fraction must be in (0, 1]");
   // A volume-preserving threshold needs no reference volume here: inspectCtVolume takes the
   // CAD's. Every other CT option is checked as extractCtSurface will.
   CtSurfaceOptions surface = ct;
@@ -35,7 +41,17 @@ void InspectionOptions::validate() const {
 
 std::string InspectionSummary::briefReport() const {
   std::string s;
-  if (registered) s = icp.briefReport() + "\n";
+  if (registration_failed) {
+    s = "REGISTRATION FAILED: ";
+    for (std::size_t k = 0; k < registration_problems.size(); ++k)
+      s += (k ? "; " : "") + registration_problems[k];
+    s += ". The deviations below do not measure the part.\n";
+  }
+  if (components_dropped) {
+    s += "Dropped " + std::to_string(components_dropped) + " of " + std::to_string(components) +
+         " reconstruction components (" + std::to_string(faces_dropped) + " faces)\n";
+  }
+  if (registered) s += icp.briefReport() + "\n";
   return s + deviation.briefReport();
 }
 
@@ -43,6 +59,13 @@ nlohmann::json InspectionSummary::toJson() const {
   nlohmann::json j = deviation.toJson();
   j["registered"] = registered;
   if (registered) j["icp"] = icp.toJson();
+  j["registration"] = {
+      {"failed", registration_failed},
+      {"problems", registration_problems},
+      {"rms_limit", registration_rms_limit},
+      {"inlier_fraction", icp.source_points ? double(icp.inliers) / icp.source_points : 0.0}};
+  j["components"] = {
+      {"count", components}, {"dropped", components_dropped}, {"faces_dropped", faces_dropped}};
   j["timings_s"] = {{"icp", seconds_icp},
                     {"deviation", seconds_deviation},
                     {"tree", deviation.seconds_tree},
@@ -50,6 +73,102 @@ nlohmann::json InspectionSummary::toJson() const {
                     {"total", seconds}};
   return j;
 }
+
+Mesh dropSmallComponents(const Mesh& mesh, double min_fraction, std::size_t* dropped,
+                         std::size_t* faces_dropped, std::size_t* components) {
+  std::size_t count = 0;
+  const std::vector<int> label = faceComponents(mesh, &count);
+  std::vector<double> area(count, 0.0);
+  const std::size_t nt = mesh.triangles.size();
+  auto tri_area = [&](int a, int b, int c) {
+    return 0.5 * (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]).norm();
+  };
+  for (std::size_t f = 0; f < nt; ++f) {
+    const auto& t = mesh.triangles[f];
+    area[label[f]] += tri_area(t[0], t[1], t[2]);
+  }
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    const auto& q = mesh.quads[f];
+    area[label[nt + f]] += tri_area(q[0], q[1], q[2]) + tri_area(q[0], q[2], q[3]);
+  }
+  const double largest = count ? *std::max_element(area.begin(), area.end()) : 0.0;
+  std::vector<char> keep(count, 0);
+  std::size_t n_dropped = 0;
+  for (std::size_t c = 0; c < count; ++c) {
+    // The largest is always kept.
+    keep[c] = area[c] >= min_fraction * largest;
+    n_dropped += !keep[c];
+  }
+  Mesh out;
+  std::vector<int> remap(mesh.vertices.size(), -1);
+  auto vertex = [&](int v) {
+    if (remap[v] < 0) {
+      remap[v] = static_cast<int>(out.vertices.size());
+      out.vertices.push_back(mesh.vertices[v]);
+      if (mesh.hasNormals()) out.normals.push_back(mesh.normals[v]);
+      if (mesh.hasColors()) out.colors.push_back(mesh.colors[v]);
+    }
+    return remap[v];
+  };
+  std::size_t n_faces = 0;
+  for (std::size_t f = 0; f < nt; ++f) {
+    if (!keep[label[f]]) {
+      ++n_faces;
+      continue;
+    }
+    const auto& t = mesh.triangles[f];
+    out.triangles.emplace_back(vertex(t[0]), vertex(t[1]), vertex(t[2]));
+    if (!mesh.triangle_labels.empty()) out.triangle_labels.push_back(mesh.triangle_labels[f]);
+  }
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    if (!keep[label[nt + f]]) {
+      ++n_faces;
+      continue;
+    }
+    const auto& q = mesh.quads[f];
+    out.quads.emplace_back(vertex(q[0]), vertex(q[1]), vertex(q[2]), vertex(q[3]));
+    if (!mesh.quad_labels.empty()) out.quad_labels.push_back(mesh.quad_labels[f]);
+  }
+  if (dropped) *dropped = n_dropped;
+  if (faces_dropped) *faces_dropped = n_faces;
+  if (components) *components = count;
+  return out;
+}
+
+namespace {
+
+// The verdict on a registration (InspectionOptions: min_inlier_fraction, max_rms_fraction).
+void judgeRegistration(const IcpSummary& icp, const Mesh& cad, const InspectionOptions& o,
+                       InspectionSummary* s) {
+  std::ostringstream m;
+  m.precision(4);
+  s->registration_rms_limit = o.max_rms_fraction * cad.bounds().diagonal().norm();
+  auto problem = [&](const std::ostringstream& text) { s->registration_problems.push_back(text.str()); };
+  if (icp.termination != Termination::Converged) {
+    m << "ICP stopped at " << icp.iterations << " iterations (" << toString(icp.termination)
+      << ") without converging";
+    problem(m);
+  }
+  const double fraction = icp.source_points ? double(icp.inliers) / icp.source_points : 0.0;
+  if (fraction < o.min_inlier_fraction) {
+    m.str("");
+    m << "only " << 100 * fraction << " % of the points kept as pairs (at least "
+      << 100 * o.min_inlier_fraction << " % expected)";
+    problem(m);
+  }
+  if (!(icp.final_rms_distance <= s->registration_rms_limit)) {
+    m.str("");
+    m << "RMS distance of the kept pairs " << icp.final_rms_distance << " exceeds "
+      << s->registration_rms_limit << " (" << 100 * o.max_rms_fraction << " % of the CAD diagonal)";
+    problem(m);
+  }
+  s->registration_failed = !s->registration_problems.empty();
+  if (s->registration_failed && o.icp.coarse != CoarseAlignment::Global) {
+    s->registration_problems.push_back("a start from any pose is coarse = global (--coarse global)");
+  }
+}
+
+}  // namespace
 
 InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const InspectionOptions& options,
                              InspectionSummary* summary, Progress* progress) {
@@ -61,7 +180,10 @@ InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const 
   if (cad.faceCount() == 0) throw InputError("CAD: no faces");
   InspectionResult r;
   InspectionSummary s;
-  Mesh recon = reconstruction;
+  Mesh recon = options.min_component > 0
+                   ? dropSmallComponents(reconstruction, options.min_component, &s.components_dropped,
+                                         &s.faces_dropped, &s.components)
+                   : reconstruction;
   recon.normals.clear();
   recon.colors.clear();
   if (options.register_icp) {
@@ -79,6 +201,7 @@ InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad, const 
       if (used[i]) pts.push_back(recon.vertices[i]);
     r.cad_from_reconstruction = alignIcp(pts, IcpTarget::fromMesh(cad), icp, &s.icp, progress);
     s.registered = true;
+    judgeRegistration(s.icp, cad, options, &s);
     recon.transform(r.cad_from_reconstruction);
     s.seconds_icp = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
@@ -294,6 +417,17 @@ std::string inspectionHtml(const InspectionResult& result, const InspectionSumma
        "solid #ccc}"
        "h2{margin-top:28px}.note{color:#555;font-size:90%}</style></head><body>\n";
   h << "<h1>" << xmlEscape(options.title) << "</h1>\n";
+  if (summary.registration_failed) {
+    const IcpSummary& s = summary.icp;
+    h << "<div id='registration-failed' style='background:#fde8e8;border:3px solid #c00;color:#900;"
+         "padding:10px 16px;margin:12px 0'><h2 style='margin:0 0 6px'>Registration failed: the deviations "
+         "below do not measure the part</h2><ul>";
+    for (const std::string& p : summary.registration_problems) h << "<li>" << xmlEscape(p) << "</li>";
+    h << "</ul><p>ICP: " << s.iterations << " iterations (" << toString(s.termination) << "), RMS "
+      << fmt(s.initial_rms) << " &rarr; " << fmt(s.final_rms_distance) << u << " (limit "
+      << fmt(summary.registration_rms_limit) << u << "), " << s.inliers << " of " << s.source_points
+      << " pairs kept.</p></div>\n";
+  }
   if (!options.inputs.empty()) {
     h << "<table>";
     for (const auto& [k, v] : options.inputs)

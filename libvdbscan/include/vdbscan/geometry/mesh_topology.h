@@ -56,6 +56,11 @@ inline nlohmann::json meshFactsJson(const Mesh& mesh, const MeshTopology& topolo
 /// when the mesh is invalid (see Mesh::validate).
 MeshTopology analyzeTopology(const Mesh& mesh);
 
+/// The connected component of every face (faces connected through shared vertices), triangles
+/// first, then quads: labels 0..count-1 numbered in the order of each component's first face.
+/// `count` (optional) receives the number of components. The mesh must be valid.
+std::vector<int> faceComponents(const Mesh& mesh, std::size_t* count = nullptr);
+
 /// Sum of face areas, in squared world units; quads are split as Mesh::triangulate() would.
 double surfaceArea(const Mesh& mesh);
 

@@ -1,7 +1,8 @@
 // Rigid (optionally uniformly scaled) registration of a point set to a target surface by the
 // Iterative Closest Point method (Besl & McKay 1992), as the CT accuracy paper uses it: a
 // robust ICP that drops far correspondences, similarly to least median of squares (Masuda &
-// Yokoya 1995), after an optional coarse pre-alignment by moments.
+// Yokoya 1995), after an optional coarse pre-alignment: by moments, or from any pose by a
+// multi-start over the rotations of the moment frame scored by a trimmed residual.
 //
 // Frames: the source points are in the source frame, the target in the target frame; the
 // result is `target_from_source` (x_target = s R x_source + t). Units: the target's world
@@ -42,6 +43,9 @@ enum class IcpRejection { None, Trimmed, LeastMedian };
 enum class CoarseAlignment {
   None,     ///< start from IcpOptions::initial (identity when unset)
   Moments,  ///< centroids and principal axes, the 4 proper sign choices tried (see alignIcp)
+  /// From any pose: the 24 rotations of the cube group about the moment frames, finer about an
+  /// axis the moments leave undetermined, scored by a trimmed residual (see alignIcp)
+  Global,
 };
 
 template <>
@@ -60,7 +64,8 @@ template <>
 struct EnumNames<CoarseAlignment> {
   static constexpr const char* what = "coarse alignment";
   static constexpr std::pair<CoarseAlignment, const char*> table[] = {{CoarseAlignment::None, "none"},
-                                                                      {CoarseAlignment::Moments, "moments"}};
+                                                                      {CoarseAlignment::Moments, "moments"},
+                                                                      {CoarseAlignment::Global, "global"}};
 };
 
 /// The surface points are registered to: a triangle mesh (exact closest points on its
@@ -108,7 +113,8 @@ struct IcpOptions {
   double max_distance = 0;
   CoarseAlignment coarse = CoarseAlignment::None;
   /// Starting target_from_source when `coarse` is None (identity when unset); a rotation,
-  /// translation and optional uniform scale. Setting it together with Moments is an error.
+  /// translation and optional uniform scale. Setting it together with Moments or Global is an
+  /// error.
   std::optional<Eigen::Affine3d> initial;
   /// Also estimate a uniform scale (data in other units, e.g. metres against millimetres).
   bool estimate_scale = false;
@@ -142,24 +148,33 @@ struct IcpSummary {
   /// point-to-plane) and of the point-to-point distance, over the kept pairs.
   double final_rms = 0;
   double final_rms_distance = 0;
-  int coarse_candidate = -1;  ///< Moments: which of the 4 sign choices won (0..3)
+  /// Moments: which of the 4 sign choices won (0..3); Global: which of the candidates (0..23 the
+  /// cube group, then the finer ones)
+  int coarse_candidate = -1;
+  int coarse_candidates = 0;  ///< Moments / Global: how many starts were tried
+  double coarse_score = 0;    ///< the winner's trimmed RMS distance after its short run
   double seconds = 0;
 
   /// One line: iterations, termination, RMS before and after, inliers, scale.
   std::string briefReport() const;
   /// {termination, message, iterations, source_points, inliers, rejection_distance,
   /// initial_rms, final_rms, final_rms_distance, scale, rotation_deg (of target_from_source),
-  /// target_from_source (4x4 rows), coarse_candidate, seconds}.
+  /// target_from_source (4x4 rows), coarse_candidate, coarse_candidates, coarse_score, seconds}.
   nlohmann::json toJson() const;
 };
 
 /// Registers `source_points` (source frame) to `target`: coarse pre-alignment (Moments: for
 /// each of the 4 proper rotations mapping the source's principal axes to the target's, a short
 /// run of at most 8 iterations on at most 2000 points at the moments' scale; the one with the
-/// lowest mean squared distance over its closest 80 % of pairs wins), then ICP until converged or
-/// max_iterations. Returns target_from_source. Throws InputError for invalid options, fewer than 6 source
-/// points, point-to-plane against a target without normals, or when a step keeps too few pairs to fix a
-/// transform (the message says how many); Cancelled via `progress`.
+/// lowest mean squared distance over its closest 80 % of pairs wins); Global: the same for each
+/// of the 24 rotations of the cube group between the two moment frames, and, when two principal
+/// moments of either side are within 20 % of each other (an axis the moments do not fix), also
+/// for those composed with turns of 15 degrees about the well-defined axis (all three axes when
+/// the moments are nearly isotropic), these extra starts prescreened by their trimmed residual
+/// before the best 8 get a short run. Then ICP until converged or max_iterations. Returns target_from_source.
+/// Throws InputError for invalid options, fewer than 6 source points, point-to-plane against a target without
+/// normals, or when a step keeps too few pairs to fix a transform (the message says how many); Cancelled via
+/// `progress`.
 Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, const IcpTarget& target,
                          const IcpOptions& options = {}, IcpSummary* summary = nullptr,
                          Progress* progress = nullptr);

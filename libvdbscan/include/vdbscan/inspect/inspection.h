@@ -37,6 +37,16 @@ struct InspectionOptions {
     return o;
   }();
   DeviationOptions deviation;  ///< its parallelism is overridden by `parallelism`
+  /// Reconstruction components (faces connected through vertices) whose area is below this
+  /// fraction of the largest one's are dropped before registering and measuring (CT noise
+  /// specks, loose scan fragments): 0 keeps every component, 1 only the largest. In [0, 1].
+  double min_component = 0;
+  /// When a registration counts as failed (docs/inspection.md, "Convergence honesty"): ICP
+  /// stopped at its iteration cap, or kept fewer than `min_inlier_fraction` of the registered
+  /// points as pairs, or the kept pairs' RMS distance exceeds `max_rms_fraction` of the CAD's
+  /// bounding-box diagonal. Both in (0, 1].
+  double min_inlier_fraction = 0.5;
+  double max_rms_fraction = 0.01;
   /// inspectCtVolume only: how the volume is meshed. A volume-preserving threshold without a
   /// reference volume takes the CAD's enclosed volume, as the paper defines VPM. Its
   /// parallelism is overridden by `parallelism`.
@@ -49,16 +59,27 @@ struct InspectionOptions {
 /// The figures of an inspection: the registration, the statistics, the timings.
 struct InspectionSummary {
   bool registered = false;
-  IcpSummary icp;              ///< when registered
-  DeviationSummary deviation;  ///< in the CAD frame
-  CtSurfaceSummary ct;         ///< inspectCtVolume only: the threshold and the mesh
+  IcpSummary icp;  ///< when registered
+  /// The registration did not converge or its fit is implausible (InspectionOptions); the
+  /// deviations are then not a measurement of the part. Every reason, with its numbers, is in
+  /// `registration_problems`.
+  bool registration_failed = false;
+  std::vector<std::string> registration_problems;
+  double registration_rms_limit = 0;   ///< max_rms_fraction x the CAD diagonal, CAD units
+  std::size_t components = 0;          ///< of the reconstruction (when min_component > 0)
+  std::size_t components_dropped = 0;  ///< by min_component
+  std::size_t faces_dropped = 0;       ///< the faces of the dropped components
+  DeviationSummary deviation;          ///< in the CAD frame
+  CtSurfaceSummary ct;                 ///< inspectCtVolume only: the threshold and the mesh
   double seconds_icp = 0, seconds_deviation = 0;
   double seconds = 0;  ///< the whole call (the CT surface included)
-  /// The ICP line (when registered) and the deviation table.
+  /// "REGISTRATION FAILED: ..." first when it failed, the ICP line (when registered) and the
+  /// deviation table.
   std::string briefReport() const;
-  /// DeviationSummary::toJson() with `registered`, `icp` (IcpSummary::toJson(), plus `stop`,
-  /// its termination under the name report.json has always used) and timings_s.{icp,
-  /// deviation, tree, queries, total}. The CT surface is not in it.
+  /// DeviationSummary::toJson() with `registered`, `icp` (IcpSummary::toJson()),
+  /// `registration` {failed, problems, rms_limit, min_inlier_fraction}, `components`
+  /// {count, dropped, faces_dropped} and timings_s.{icp, deviation, tree, queries, total}. The
+  /// CT surface is not in it.
   nlohmann::json toJson() const;
 };
 
@@ -69,7 +90,14 @@ struct InspectionResult {
   Mesh reconstruction;  ///< inspectCtVolume only: the CT surface, in the volume's frame
 };
 
-/// Registers `reconstruction` to `cad` and measures the deviations. Throws InputError for
+/// Drops the components of `mesh` (InspectionOptions::min_component) whose area is below
+/// `min_fraction` of the largest's; unused vertices go too. `dropped` / `faces_dropped` /
+/// `components` (optional) receive the counts.
+Mesh dropSmallComponents(const Mesh& mesh, double min_fraction, std::size_t* dropped = nullptr,
+                         std::size_t* faces_dropped = nullptr, std::size_t* components = nullptr);
+
+/// Registers `reconstruction` to `cad` and measures the deviations; a failed registration
+/// (InspectionOptions) is not an exception: the summary says so. Throws InputError for
 /// invalid meshes or options (and whatever alignIcp / measureDeviation throw); Cancelled.
 InspectionResult inspectMesh(const Mesh& reconstruction, const Mesh& cad,
                              const InspectionOptions& options = {}, InspectionSummary* summary = nullptr,
