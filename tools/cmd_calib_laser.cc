@@ -1,6 +1,7 @@
 // `vdbscan calib-laser --scans ... --images ... --intrinsics FILE --out TRANSFORM.json`:
 // laser–camera extrinsic calibration (docs/laser-camera.md).
 #include <filesystem>
+#include <iostream>
 
 #include "command.h"
 #include "vdbscan/core/atomic_file.h"
@@ -21,6 +22,7 @@ struct CalibLaserArgs {
   std::string board;
   double square = 0;
   bool one_based = false;
+  bool strict = false;
   std::vector<double> guess;
   BoardLaserOptions options;
 } args;
@@ -62,6 +64,9 @@ void setup(CLI::App& app) {
                  "(default: the closed-form estimate)")
       ->delimiter(',')
       ->expected(6);
+  app.add_flag(
+      "--strict", args.strict,
+      "Refuse near-degenerate data (default: warn with the weak direction, still write the transform)");
   BoardLaserOptions& o = args.options;
   addEnumOption(app, "--loss", o.calibration.loss, "Robust loss");
   app.add_option("--loss-scale", o.calibration.loss_scale, "Robust loss scale, scan units")
@@ -122,6 +127,7 @@ int run(Context& ctx) {
   par["margin_squares"] = opt.outline_margin_squares;
   par["detector"] = toString(opt.detection.detector);
   par["guess"] = args.guess;
+  par["strict"] = args.strict;
 
   BoardLaserResult result;
   {
@@ -129,8 +135,14 @@ int run(Context& ctx) {
     result = calibrateWithBoard(scans, args.images, intrinsics, opt, ctx.progress);
   }
   const LaserCalibrationSummary& s = result.summary;
+  // Singular data has no transform to write; near-degenerate data has one with a weak
+  // direction: a warning (stderr, the transform file, the report) unless --strict.
+  if (s.singular || (s.degenerate && args.strict)) {
+    throw InputError(std::string("calib-laser: degenerate data") +
+                     (s.singular ? ", the transform is not determined: " : " (--strict): ") + s.degeneracy);
+  }
   if (s.degenerate)
-    throw InputError("calib-laser: degenerate data, the transform is not determined: " + s.degeneracy);
+    std::cerr << "vdbscan calib-laser: warning: near-degenerate data: " << s.degeneracy << "\n";
 
   // The transform file (docs/formats.md): the estimate and its uncertainty from the summary.
   const nlohmann::json summary = result.toJson();
@@ -139,6 +151,11 @@ int run(Context& ctx) {
                           "rms", "constraints"})
     out[key] = summary[key];
   out["units"] = "scan units (mm for Hokuyo logs)";
+  if (s.degenerate) {
+    out["warning"] = "near-degenerate data: " + s.degeneracy;
+    out["weakest_direction"] = summary["weakest_direction"];
+    out["weakest_sigma"] = s.weakest_sigma;
+  }
   {
     Timer t(ctx, "write");
     writeTextAtomically(args.out, out.dump(2) + "\n");

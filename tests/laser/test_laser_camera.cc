@@ -210,7 +210,27 @@ TEST(LaserCamera, ParallelLinesAreReportedDegenerate) {
       const auto s = solve(scene.constraints, opt);
       EXPECT_TRUE(s.degenerate) << "noise " << noise << " rcond " << s.rcond;
       EXPECT_NE(s.degeneracy.find("translation"), std::string::npos) << s.degeneracy;
-      EXPECT_FALSE(s.covariance_ok);
+      if (noise == 0) {
+        // Noise-free parallel lines: exactly singular, no covariance.
+        EXPECT_TRUE(s.singular) << s.rcond;
+        EXPECT_FALSE(s.covariance_ok);
+      } else {
+        // Noisy: near-degenerate, not singular. The covariance is kept and names the weak
+        // direction's standard deviation; the estimate's actual error along that direction is
+        // within 4 of them (a wrong sigma by 4x or more would show in 10 scenes).
+        EXPECT_FALSE(s.singular) << s.rcond;
+        ASSERT_TRUE(s.covariance_ok);
+        EXPECT_GT(s.weakest_sigma, 0.0);
+        EXPECT_NE(s.degeneracy.find("standard deviation along it"), std::string::npos) << s.degeneracy;
+        // The tangent of the Jacobian: R -> exp(w) R (camera frame), t -> t + dt.
+        const Eigen::AngleAxisd dR(
+            Eigen::Matrix3d(s.cam_from_laser.rotation() * scene.cam_from_laser.rotation().transpose()));
+        Eigen::Matrix<double, 6, 1> e;
+        e.head<3>() = dR.angle() * dR.axis();
+        e.tail<3>() = s.cam_from_laser.translation() - scene.cam_from_laser.translation();
+        EXPECT_LT(std::abs(e.dot(s.weakest_direction)), 4 * s.weakest_sigma)
+            << "error " << e.transpose() << " sigma " << s.weakest_sigma;
+      }
       so.parallel = false;
       const auto r = solve(simulateLineScene(so, rng).constraints);
       EXPECT_FALSE(r.degenerate) << "noise " << noise << " rcond " << r.rcond;

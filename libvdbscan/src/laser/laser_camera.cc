@@ -129,6 +129,8 @@ void LaserCalibrationOptions::validate() const {
   if (max_iterations < 1) throw InputError("LaserCalibrationOptions.max_iterations must be >= 1");
   if (!(min_rcond >= 0 && min_rcond < 1))
     throw InputError("LaserCalibrationOptions.min_rcond must be in [0, 1)");
+  if (!(singular_rcond >= 0 && singular_rcond <= min_rcond))
+    throw InputError("LaserCalibrationOptions.singular_rcond must be in [0, min_rcond]");
   const Eigen::Matrix3d R = initial_cam_from_laser.rotation();
   if (use_initial_guess && !((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() < 1e-6))
     throw InputError("LaserCalibrationOptions.initial_cam_from_laser is not a rigid transform");
@@ -307,6 +309,7 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
   s.weakest_direction = weak.normalized();
   if (s.rcond < options.min_rcond) {
     s.degenerate = true;
+    s.singular = s.rcond < options.singular_rcond;
     std::ostringstream why;
     const Eigen::Vector3d wr = s.weakest_direction.head<3>(), wt = s.weakest_direction.tail<3>();
     why << "the constraints do not fix the transform: reciprocal condition number " << s.rcond << " < "
@@ -320,7 +323,7 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
     s.degeneracy = why.str();
   }
 
-  if (options.covariance && n > 6 && !s.degenerate) {
+  if (options.covariance && n > 6 && !s.singular) {
     // The residual noise is not the same for every point: an error of the image line turns
     // the plane by an angle, and the distance error grows with the point's distance from the
     // camera. The usual sigma0^2 (J^T J)^-1 then understates the spread by about 2x on the
@@ -343,6 +346,15 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
           std::sqrt(std::max(0.0, s.covariance.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
       s.translation_sigma = std::sqrt(std::max(0.0, s.covariance.bottomRightCorner<3, 3>().trace()));
     }
+  }
+  if (s.degenerate && s.covariance_ok) {
+    s.weakest_sigma = std::sqrt(std::max(0.0, s.weakest_direction.dot(s.covariance * s.weakest_direction)));
+    std::ostringstream more;
+    more << "; standard deviation along it " << s.weakest_sigma << " (rotation " << s.rotation_sigma_deg
+         << " deg, translation " << s.translation_sigma << " overall)";
+    s.degeneracy += more.str();
+  } else if (s.singular) {
+    s.degeneracy += "; singular: the transform is not determined";
   }
   stage.update(1.0);
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -389,6 +401,8 @@ nlohmann::json LaserCalibrationSummary::toJson() const {
   j["rcond"] = rcond;
   j["weakest_direction"] = vectorJson(weakest_direction);
   j["degenerate"] = degenerate;
+  j["singular"] = singular;
+  j["weakest_sigma"] = weakest_sigma;
   if (degenerate) j["degeneracy"] = degeneracy;
   j["covariance_ok"] = covariance_ok;
   j["covariance_tangent"] = matrixJson(covariance);

@@ -78,6 +78,11 @@ struct LaserCalibrationOptions {
   /// plane normals). So parallel lines are caught up to about 5 px of image noise; beyond,
   /// their conditioning looks like that of random lines. See docs/laser-camera.md.
   double min_rcond = 0.03;
+  /// Below this reciprocal condition number the data is singular (the transform is not
+  /// determined at all, e.g. noise-free parallel lines: 1e-16); between it and min_rcond it is
+  /// near-degenerate: the estimate and its covariance are still computed, and the summary names
+  /// the weak direction and its standard deviation, for the caller to warn. In [0, min_rcond].
+  double singular_rcond = 1e-9;
   bool covariance = true;
   void validate() const;  ///< InputError naming the bad field
 };
@@ -100,8 +105,12 @@ struct LaserCalibrationSummary {
   /// tangent direction (rotation vector, translation; unit length) it is weakest in.
   double rcond = 0;
   Eigen::Matrix<double, 6, 1> weakest_direction = Eigen::Matrix<double, 6, 1>::Zero();
-  bool degenerate = false;
-  std::string degeneracy;  ///< why, when degenerate
+  bool degenerate = false;  ///< rcond < min_rcond: weakly determined along weakest_direction
+  bool singular = false;    ///< rcond < singular_rcond: not determined (no covariance either)
+  std::string degeneracy;   ///< why, when degenerate (with the weak direction's sigma when known)
+  /// Standard deviation along weakest_direction (sqrt of w^T C w, tangent units: radians and
+  /// laser units mixed as in the direction); 0 when the covariance is not computed.
+  double weakest_sigma = 0;
   /// sigma0^2 (J^T J)^-1 with sigma0^2 = SSR / (N - 6); zero when not computed.
   Matrix6d covariance = Matrix6d::Zero();
   bool covariance_ok = false;
@@ -120,7 +129,8 @@ struct LaserCalibrationSummary {
 /// point-plane pairs (6 unknowns), when a plane has no point or a zero normal, or when the
 /// closed-form start is asked for with too few pairs (9 for points in a plane z = 0 of the
 /// laser, 12 otherwise; give a guess instead). Degenerate data (rank loss) is not an error:
-/// the summary says degenerate = true and why; the estimate is then not unique.
+/// the summary says degenerate = true and why, and singular = true when the estimate is not
+/// unique at all; near-degenerate (not singular) data keeps its covariance.
 Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& constraints,
                                        const LaserCalibrationOptions& options = {},
                                        LaserCalibrationSummary* summary = nullptr,
