@@ -51,6 +51,8 @@ int run(Context& ctx) {
   }
   ctx.addInput(f.dataset);
   ctx.addInput(ds.camera_file);
+  // The data set's support plane, as `reconstruct` uses it (#14).
+  if (!ho.support_plane && !f.no_support_plane && ds.support_plane) ho.support_plane = ds.support_plane;
   SilhouetteInputs in;
   {
     Timer t(ctx, "masks");

@@ -24,7 +24,8 @@ void setup(CLI::App& app) {
   app.description(
       "From a data-set folder of photographs (PNG/JPEG/PPM), one camera file (cameras.json,\n"
       "Middlebury *_par.txt, or a text list of 3x4 projection matrices) and optional masks/,\n"
-      "carve the visual hull on the sparse engine, mesh it watertight with dual marching cubes,\n"
+      "carve the visual hull on the sparse engine (and, with --method gvc, carve it further by\n"
+      "photo-consistency), mesh it watertight with dual marching cubes,\n"
       "colour it from the photographs, and write into DIR:\n"
       "  mesh.ply        the coloured mesh (binary PLY, world units of the cameras)\n"
       "  workspace.vdb   the workspace with the 'solid' grid (vdbscan info shows it)\n"
@@ -38,8 +39,18 @@ void setup(CLI::App& app) {
       "  vdbscan reconstruct ../shared/data/middlebury/dinoSparseRing --resolution 256 --out out/dino");
   addTurntableFlags(app, opt.turntable);
   app.add_option("--out", opt.out, "Output folder (created)")->required();
-  addEnumOption(app, "--method", opt.options.method, "Carving (hull; space-carving and gvc are planned)");
+  addEnumOption(app, "--method", opt.options.method,
+                "Carving: hull (the visual hull) or gvc (the hull, then generalized voxel colouring); "
+                "space-carving is planned");
   ReconstructOptions& ro = opt.options;
+  addEnumOption(app, "--photo-test", ro.photo.test, "Photo-consistency test of gvc");
+  app.add_option("--photo-threshold", ro.photo.threshold,
+                 "gvc: largest RGB standard deviation (0..255) of a consistent voxel, in (0, 255]")
+      ->capture_default_str();
+  app.add_option("--photo-min-views", ro.photo.min_views,
+                 "gvc: a voxel seen by fewer views is never carved by colour (>= 2)")
+      ->capture_default_str();
+  app.add_option("--max-passes", ro.photo.max_passes, "gvc: at most this many passes")->capture_default_str();
   app.add_flag_function(
       "--no-color", [&ro](std::int64_t) { ro.color = false; },
       "Do not sample vertex colours from the photographs");
@@ -52,6 +63,7 @@ int run(Context& ctx) {
   const TurntableFlags& f = opt.turntable;
   ReconstructOptions ro = opt.options;
   ro.hull = hullOptions(f);
+  ro.dataset_support_plane = !f.no_support_plane;
   ro.silhouettes = f.silhouettes;
   ro.parallelism = ctx.parallelism;
   ro.validate();
@@ -84,15 +96,23 @@ int run(Context& ctx) {
   auto& timings = ctx.report["timings_s"];
   timings["masks"] = s.masks_s;
   timings["carve"] = s.carve_s;
+  timings["photo"] = s.photo_s;
   timings["mesh"] = s.mesh_s;
   timings["color"] = s.color_s;
   ctx.report["parameters"] = toJson(f);
   ctx.report["parameters"]["method"] = toString(ro.method);
+  if (ro.method == ReconstructMethod::Gvc) {
+    ctx.report["parameters"]["photo_test"] = toString(ro.photo.test);
+    ctx.report["parameters"]["photo_threshold"] = ro.photo.threshold;
+    ctx.report["parameters"]["photo_min_views"] = ro.photo.min_views;
+    ctx.report["parameters"]["max_passes"] = ro.photo.max_passes;
+  }
   ctx.report["parameters"]["color"] = ro.color;
   ctx.report["parameters"]["triangles"] = ro.triangles;
   ctx.report["parameters"]["sharp"] = ro.sharp_features;
   ctx.report["summary"] = s.toJson();
   ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
+  if (!s.photo.passes.empty()) ctx.print(s.photo.fullReport());
   ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path);
   return kExitOk;
 }

@@ -1,6 +1,7 @@
 #include "turntable_flags.h"
 
 #include "command.h"
+#include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan::cli {
@@ -34,6 +35,10 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
                  "Keep only voxels seen whole by at least this many views")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--support-plane", f.support_plane,
+                 "Plane the object stands on, nx,ny,nz,d (object where n.x + d >= 0, world units); "
+                 "everything beyond it is empty (default: the data set's manifest.json, if any)");
+  app.add_flag("--no-support-plane", f.no_support_plane, "Ignore the data set's support plane");
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {
@@ -44,6 +49,10 @@ VisualHullOptions hullOptions(const TurntableFlags& f) {
     if (o.box.isEmpty() || (o.box.sizes().array() <= 0).any()) {
       throw InputError("--box: min must be below max on every axis");
     }
+  }
+  if (!f.support_plane.empty()) {
+    if (f.no_support_plane) throw InputError("--support-plane and --no-support-plane exclude each other");
+    o.support_plane = parseSupportPlane(f.support_plane, "--support-plane");
   }
   return o;
 }
@@ -59,6 +68,8 @@ nlohmann::json toJson(const TurntableFlags& f) {
                       {"segment", toString(seg.method)},
                       {"threshold", seg.threshold}};
   if (!f.box.empty()) j["box"] = f.box;
+  if (!f.support_plane.empty()) j["support_plane"] = f.support_plane;
+  if (f.no_support_plane) j["support_plane"] = "none";
   if (!f.dataset_options.cameras_file.empty()) j["cameras"] = f.dataset_options.cameras_file;
   if (!f.dataset_options.masks_dir.empty()) j["masks"] = f.dataset_options.masks_dir;
   return j;

@@ -20,12 +20,15 @@ struct TurntableFlags {
   VisualHullOptions hull;              ///< --resolution, --voxel-size, --voxel-test, --min-views
   std::vector<double> box;             ///< --box, applied by hullOptions()
   SilhouetteInputOptions silhouettes;  ///< --views, --segment, --threshold
+  std::string support_plane;           ///< --support-plane nx,ny,nz,d, applied by hullOptions()
+  bool no_support_plane = false;       ///< --no-support-plane: ignore the data set's plane
 };
 
 /// Adds DATASET and the shared flags to `app`, bound to `flags`.
 void addTurntableFlags(CLI::App& app, TurntableFlags& flags);
 
-/// The hull options with --box; InputError for a --box whose min is not below its max.
+/// The hull options with --box and --support-plane; InputError for a --box whose min is not
+/// below its max or a malformed --support-plane.
 VisualHullOptions hullOptions(const TurntableFlags& flags);
 /// The flags as given, for the report's "parameters".
 nlohmann::json toJson(const TurntableFlags& flags);

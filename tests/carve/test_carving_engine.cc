@@ -152,6 +152,38 @@ TEST(CarvingEngineSeed, SerialAndParallelSeededCarvesAreIdentical) {
   EXPECT_EQ(s1->tree().activeTileCount(), s2->tree().activeTileCount());
 }
 
+// The focus: only its voxels may be carved, and blocks without one are kept without asking any
+// view. Carving ball b inside the seed of ball a with a random focus keeps exactly the seed
+// minus (focus voxels outside b), in 1 and 2 threads.
+TEST(CarvingEngineFocus, OnlyFocusVoxelsAreCarvedAndOnlyTheyAreAsked) {
+  BallEvidence a(openvdb::Vec3d(60, 70, 64), 50), b(openvdb::Vec3d(80, 64, 60), 45);
+  const auto first = carve({&a}, unitVolume(160));
+  auto focus = std::make_shared<openvdb::BoolTree>(false);
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> u(0, 159);
+  for (int i = 0; i < 30000; ++i) focus->setValueOn(openvdb::Coord(u(rng), u(rng), u(rng)), true);
+  // Expected: seed minus the focus voxels that b carves (centre outside b).
+  openvdb::BoolTree expected(first->tree()), carved(false);
+  for (auto it = focus->cbeginValueOn(); it; ++it) {
+    if (b.classifyVoxel(0, it.getCoord(), nullptr).verdict == Verdict::Empty)
+      carved.setValueOn(it.getCoord());
+  }
+  expected.topologyDifference(carved);
+  ASSERT_GT(carved.activeVoxelCount(), 1000u);
+  for (int threads : {1, 2}) {
+    CarveVolume vol = CarveVolume::fromSolid(*first);
+    vol.focus = focus;
+    CarveOptions opt;
+    opt.parallelism.threads = threads;
+    CarveSummary s;
+    const auto got = carve({&b}, vol, opt, &s);
+    EXPECT_EQ(symmetricDifference(got->tree(), expected), 0u) << threads << " threads";
+    EXPECT_GT(s.outside_focus, 0u);
+    // Single voxels asked: only focus voxels inside the seed.
+    EXPECT_LE(s.voxel_view_tests, focus->activeVoxelCount());
+  }
+}
+
 TEST(CarvingEngineSeed, AnEmptySeedIsAnInputError) {
   openvdb::BoolGrid::Ptr empty = openvdb::BoolGrid::create(false);
   empty->setName("solid");

@@ -79,9 +79,34 @@ TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
   EXPECT_EQ(m.status, 2);
   EXPECT_NE(m.err.find("P.txt:4"), std::string::npos) << m.err;
 
-  auto u = runCli("reconstruct " + shellQuote(data) + " --method gvc --out " + shellQuote(dir + "/o3"));
+  auto u =
+      runCli("reconstruct " + shellQuote(data) + " --method space-carving --out " + shellQuote(dir + "/o3"));
   EXPECT_EQ(u.status, 2);
-  EXPECT_NE(u.err.find("gvc"), std::string::npos) << u.err;
+  EXPECT_NE(u.err.find("space-carving"), std::string::npos) << u.err;
+}
+
+TEST(CliTurntable, GvcBadInputExitsWithTwoNamingTheFileOrOption) {
+  const std::string dir = tempDir("cli_gvc");
+  const std::string data = dir + "/sphere";
+  ASSERT_EQ(runCli("simulate turntable --scene sphere --views 6 --width 80 --height 60 --focal 100 --out " +
+                   shellQuote(data))
+                .status,
+            0);
+  auto t = runCli("reconstruct " + shellQuote(data) + " --method gvc --photo-threshold 300 --out " +
+                  shellQuote(dir + "/o1"));
+  EXPECT_EQ(t.status, 2);
+  EXPECT_NE(t.err.find("threshold"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(dir + "/o1/mesh.ply"));
+  auto p =
+      runCli("reconstruct " + shellQuote(data) + " --support-plane 0,0,0,1 --out " + shellQuote(dir + "/o2"));
+  EXPECT_EQ(p.status, 2);
+  EXPECT_NE(p.err.find("--support-plane"), std::string::npos) << p.err;
+  // Grey photographs (here: the masks copied over the images) hold no colour evidence.
+  fs::copy_file(data + "/masks/view_003.png", data + "/view_003.png", fs::copy_options::overwrite_existing);
+  auto g = runCli("reconstruct " + shellQuote(data) + " --method gvc --out " + shellQuote(dir + "/o3"));
+  EXPECT_EQ(g.status, 2);
+  EXPECT_NE(g.err.find("view_003.png"), std::string::npos) << g.err;
+  EXPECT_FALSE(fs::exists(dir + "/o3/mesh.ply"));
 }
 
 }  // namespace

@@ -72,8 +72,13 @@ TEST(Reconstruct, SimulatedTorusEndToEnd) {
 
 TEST(Reconstruct, RejectsUnknownMethod) {
   ReconstructOptions ro;
-  ro.method = ReconstructMethod::Gvc;
-  EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("gvc"), std::string::npos);
+  ro.method = ReconstructMethod::SpaceCarving;
+  EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("space-carving"), std::string::npos);
+  ReconstructOptions gvc;
+  gvc.method = ReconstructMethod::Gvc;
+  EXPECT_NO_THROW(gvc.validate());
+  gvc.photo.threshold = 0;
+  EXPECT_NE(test::inputErrorOf([&] { gvc.validate(); }).find("threshold"), std::string::npos);
   EXPECT_NO_THROW(ReconstructOptions{}.validate());
   EXPECT_EQ(parseEnum<ReconstructMethod>("space-carving"), ReconstructMethod::SpaceCarving);
   Dataset empty;

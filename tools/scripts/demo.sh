@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # The main job on a built-in default: installs what is missing, builds, simulates a turntable
 # data set of the built-in torus (36 views from 45 degrees above, so the hole is visible), and
-# reconstructs it: visual hull on the sparse carving engine, dual marching cubes, colours.
+# reconstructs it: visual hull on the sparse carving engine (with the turntable plane the
+# simulator records, which removes the cone under the torus), dual marching cubes, colours.
+# (`--method gvc` refines the hull by photo-consistency; not the default yet, see
+# docs/turntable.md.)
 # Usage: bash tools/scripts/demo.sh [OUT_DIR]   (default: out/demo)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)

@@ -100,8 +100,9 @@ struct Shared {
   std::vector<FlatView> views;
   CarveOptions options;
   openvdb::CoordBBox volume;
-  const SeedTree* seed = nullptr;  ///< only its active voxels may be kept
-  int levels = 0;                  ///< number of block sizes, start_block .. 1
+  const SeedTree* seed = nullptr;   ///< only its active voxels may be kept
+  const SeedTree* focus = nullptr;  ///< only its active voxels may be carved
+  int levels = 0;                   ///< number of block sizes, start_block .. 1
   int levelOf(int block) const { return log2i(options.start_block) - log2i(block); }
 };
 
@@ -120,6 +121,7 @@ class Worker {
  public:
   explicit Worker(const Shared& shared) : shared_(shared), tree_(new openvdb::BoolTree(false)), acc_(*tree_) {
     if (shared.seed) seed_acc_.reset(new SeedAccessor(*shared.seed));
+    if (shared.focus) focus_acc_.reset(new SeedAccessor(*shared.focus));
     levels_.resize(shared.levels);
     for (int l = 0; l < shared.levels; ++l) levels_[l].block = shared.options.start_block >> l;
     // One scratch per evidence (views of one evidence share it).
@@ -204,6 +206,8 @@ class Worker {
 
   /// Decides `box` (aligned edge `block`) and everything below it.
   void visit(const openvdb::CoordBBox& box, int block, const std::uint16_t* views, int n, int seen) {
+    const Cover focus = focusCover(box, block);
+    if (focus == Cover::None) return;
     if (outsideSeed(box, block)) return;
     const int depth = shared_.levelOf(block);
     auto& level = levels_[depth];
@@ -211,6 +215,18 @@ class Worker {
     std::uint16_t* out = buffers_[depth].data();
     int nout = 0;
     const Verdict v = classify(box, depth, views, n, seen, out, nout);
+    if (v == Verdict::Empty && focus == Cover::Some) {
+      // Only the focus may be carved: decide the parts, asking every view again.
+      ++level.split;
+      if (block <= shared_.options.voxel_block) {
+        decideVoxels(box, views, n, seen);
+      } else {
+        forEachChild(box, block, [&](const openvdb::CoordBBox& child, int child_block) {
+          visit(child, child_block, views, n, seen);
+        });
+      }
+      return;
+    }
     if (v == Verdict::Empty) {
       ++level.empty;
       return;
@@ -271,6 +287,8 @@ class Worker {
 
   /// Classifies one pending block without descending; returns its Split children.
   void expand(const PendingBlock& p, std::vector<PendingBlock>& next) {
+    const Cover focus = focusCover(p.box, p.block);
+    if (focus == Cover::None) return;
     if (outsideSeed(p.box, p.block)) return;
     const int depth = shared_.levelOf(p.block);
     auto& level = levels_[depth];
@@ -280,6 +298,13 @@ class Worker {
     int seen = p.seen;
     const Verdict v =
         classify(p.box, depth, p.views.data(), static_cast<int>(p.views.size()), seen, out, nout);
+    if (v == Verdict::Empty && focus == Cover::Some) {
+      ++level.split;
+      forEachChild(p.box, p.block, [&](const openvdb::CoordBBox& child, int child_block) {
+        next.push_back(PendingBlock{child, child_block, p.seen, p.views});
+      });
+      return;
+    }
     if (v == Verdict::Empty) {
       ++level.empty;
       return;
@@ -307,6 +332,19 @@ class Worker {
     return true;
   }
 
+  /// How much of `box` the focus covers (All without a focus). None: nothing in it may be
+  /// carved, so it is filled whole (and counted; the final cut to the seed removes what the
+  /// seed does not hold). Some: an Empty verdict for the box may not be applied to all of it.
+  Cover focusCover(const openvdb::CoordBBox& box, int block) {
+    if (!focus_acc_) return Cover::All;
+    const Cover c = seedCover(*focus_acc_, box, block);
+    if (c == Cover::None) {
+      ++outside_focus_;
+      fill(box);
+    }
+    return c;
+  }
+
   /// Adds `other`'s voxels and counters (the trees cover disjoint blocks).
   void join(Worker& other) {
     tree_->merge(*other.tree_, openvdb::MERGE_ACTIVE_STATES);
@@ -320,12 +358,14 @@ class Worker {
     box_view_tests_ += other.box_view_tests_;
     voxel_view_tests_ += other.voxel_view_tests_;
     outside_seed_ += other.outside_seed_;
+    outside_focus_ += other.outside_focus_;
   }
 
   const std::vector<CarveSummary::Level>& levels() const { return levels_; }
   std::uint64_t boxViewTests() const { return box_view_tests_; }
   std::uint64_t voxelViewTests() const { return voxel_view_tests_; }
   std::uint64_t outsideSeed() const { return outside_seed_; }
+  std::uint64_t outsideFocus() const { return outside_focus_; }
 
  private:
   const Shared& shared_;
@@ -337,8 +377,8 @@ class Worker {
   std::vector<std::vector<std::uint16_t>> buffers_;   // per depth: views passed down
   std::vector<std::vector<Classification>> results_;  // per depth: scratch verdicts
   std::vector<CarveSummary::Level> levels_;
-  std::uint64_t box_view_tests_ = 0, voxel_view_tests_ = 0, outside_seed_ = 0;
-  std::unique_ptr<SeedAccessor> seed_acc_;
+  std::uint64_t box_view_tests_ = 0, voxel_view_tests_ = 0, outside_seed_ = 0, outside_focus_ = 0;
+  std::unique_ptr<SeedAccessor> seed_acc_, focus_acc_;
   int last_carver_ = -1;
 };
 
@@ -480,6 +520,7 @@ nlohmann::json CarveSummary::toJson() const {
           {"voxel_view_tests", voxel_view_tests},
           {"voxels_tested", voxels_tested},
           {"outside_seed", outside_seed},
+          {"outside_focus", outside_focus},
           {"levels", table},
           {"bind_s", bind_s},
           {"carve_s", carve_s},
@@ -499,6 +540,7 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
   shared.options = options;
   shared.volume = volume.index_box;
   shared.seed = volume.seed.get();
+  shared.focus = volume.focus.get();
   shared.levels = log2i(options.start_block) + 1;
   EvidenceFrame frame;
   frame.index_to_world = volume.transform;
@@ -587,6 +629,7 @@ openvdb::BoolGrid::Ptr carve(const std::vector<Evidence*>& evidences, const Carv
     summary->voxel_view_tests = top.voxelViewTests();
     summary->voxels_tested = summary->levels.back().visited;
     summary->outside_seed = top.outsideSeed();
+    summary->outside_focus = top.outsideFocus();
     summary->kept_voxels = grid->activeVoxelCount();
     summary->volume_voxels = volume.index_box.volume();
     summary->views = static_cast<int>(shared.views.size());

@@ -7,6 +7,7 @@
 
 #include "index_frame.h"
 #include "vdbscan/carve/silhouette_evidence.h"
+#include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
@@ -163,6 +164,13 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   options.validate();
   SilhouetteEvidence evidence(masks, cameras);
   const int views = evidence.viewCount();
+  // The support plane (when given) carves beside the silhouettes, in the box search too.
+  std::vector<Evidence*> evidences{&evidence};
+  std::unique_ptr<SupportPlaneEvidence> support;
+  if (options.support_plane) {
+    support = std::make_unique<SupportPlaneEvidence>(*options.support_plane);
+    evidences.push_back(support.get());
+  }
 
   Eigen::AlignedBox3d box = options.box;
   std::string source = "given";
@@ -177,7 +185,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     coarse.min_views = (views + 1) / 2;
     coarse.parallelism = options.parallelism;
     const CarveVolume cv = volumeFor(f, options.coarse_resolution, 0);
-    auto g = carve({&evidence}, cv, coarse, nullptr, progress);
+    auto g = carve(evidences, cv, coarse, nullptr, progress);
     if (g->activeVoxelCount() == 0) {
       throw InputError(
           "visual hull: the silhouettes' cones have no common part inside the cameras' common field of view");
@@ -189,7 +197,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   CarveOptions co = options.carve;
   co.parallelism = options.parallelism;
   CarveSummary cs;
-  auto grid = carve({&evidence}, volume, co, &cs, progress);
+  auto grid = carve(evidences, volume, co, &cs, progress);
 
   if (summary) {
     summary->carve = cs;

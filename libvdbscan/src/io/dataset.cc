@@ -1,8 +1,10 @@
 #include "vdbscan/io/dataset.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
 
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
@@ -311,6 +313,38 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
                          "'" + name + "' is not an image of the data set in " + folder);
       }
       ds.good_silhouette[static_cast<size_t>(it - stems.begin())] = true;
+    }
+  }
+
+  // The support plane of a simulated (or described) turntable, from manifest.json.
+  const fs::path manifest = fs::path(folder) / "manifest.json";
+  if (fs::is_regular_file(manifest, ec)) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(readTextFile(manifest.string()));
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(manifest.string() + ": not valid JSON (" + e.what() + ")");
+    }
+    if (j.is_object() && j.contains("support_plane")) {
+      const auto& sp = j["support_plane"];
+      Plane plane;
+      bool ok = sp.is_object() && sp.contains("normal") && sp["normal"].is_array() &&
+                sp["normal"].size() == 3 && sp.contains("offset") && sp["offset"].is_number();
+      if (ok) {
+        for (int a = 0; a < 3; ++a) {
+          ok = ok && sp["normal"][a].is_number();
+          if (ok) plane.normal[a] = sp["normal"][a].get<double>();
+        }
+      }
+      if (ok) plane.offset = sp["offset"].get<double>();
+      const double n = ok ? plane.normal.norm() : 0.0;
+      if (!ok || !(n > 0) || !std::isfinite(n) || !std::isfinite(plane.offset)) {
+        throw InputError(manifest.string() +
+                         ": support_plane must be {\"normal\": [x, y, z] (non-zero), \"offset\": d}");
+      }
+      plane.normal /= n;
+      plane.offset /= n;
+      ds.support_plane = plane;
     }
   }
   return ds;

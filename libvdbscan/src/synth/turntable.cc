@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -278,6 +279,14 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
                               {"bounds_max", {box.max().x(), box.max().y(), box.max().z()}},
                               {"turntable_center", {ring.center.x(), ring.center.y(), ring.center.z()}},
                               {"bounding_radius", ring.radius}};
+  // The turntable plane the object stands on: through its lowest point along `up`, normal up
+  // (io/dataset.h reads it as Dataset::support_plane).
+  {
+    const Eigen::Vector3d up = options.up.normalized();
+    double lowest = std::numeric_limits<double>::infinity();
+    for (const auto& v : scaled.vertices) lowest = std::min(lowest, up.dot(v));
+    manifest["support_plane"] = {{"normal", {up.x(), up.y(), up.z()}}, {"offset", -lowest}};
+  }
   nlohmann::json images = nlohmann::json::array(), masks = nlohmann::json::array();
   for (const auto& cam : cameras) {
     images.push_back(cam.name() + ".png");

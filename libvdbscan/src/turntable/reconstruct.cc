@@ -21,11 +21,12 @@ double since(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 void ReconstructOptions::validate() const {
-  if (method != ReconstructMethod::Hull) {
+  if (method == ReconstructMethod::SpaceCarving) {
     throw InputError("reconstruct: method '" + toString(method) +
-                     "' is not available; 'hull' is (space-carving and gvc are planned)");
+                     "' is not available; 'hull' and 'gvc' are (space-carving is planned)");
   }
   hull.validate();
+  photo.validate();
   silhouettes.validate();
   colorize.validate();
 }
@@ -34,8 +35,13 @@ std::string ReconstructSummary::briefReport() const {
   std::ostringstream line;
   line << "from " << views_used.size() << " of " << images << " views (" << masks_source
        << " masks): " << kept_voxels << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y()
-       << "x" << hull.resolution.z() << ", mesh " << mesh_vertices << " vertices "
-       << mesh_triangles + mesh_quads << " faces (" << topology.briefReport() << ")"
+       << "x" << hull.resolution.z();
+  if (!photo.passes.empty()) {
+    line << " (gvc carved " << photo.carved_voxels << " of the hull's " << hull_voxels << " in "
+         << photo.passes.size() << " passes, " << toString(photo.termination) << ")";
+  }
+  line << ", mesh " << mesh_vertices << " vertices " << mesh_triangles + mesh_quads << " faces ("
+       << topology.briefReport() << ")"
        << ", " << total_s << " s";
   return line.str();
 }
@@ -57,7 +63,11 @@ nlohmann::json ReconstructSummary::toJson() const {
           {"volume", hull.volume},
           {"mesh", meshFactsJson(mesh_vertices, mesh_triangles, mesh_quads, topology)},
           {"unseen_vertices", colorize.unseen_vertices},
-          {"carve", hull.carve.briefReport()}};
+          {"carve", hull.carve.briefReport()},
+          {"method", method},
+          {"support_plane", support_plane},
+          {"hull_voxels", hull_voxels},
+          {"photo", method == toString(ReconstructMethod::Gvc) ? photo.toJson() : nlohmann::json()}};
 }
 
 Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options,
@@ -70,7 +80,9 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.images = static_cast<int>(dataset.size());
   auto t0 = std::chrono::steady_clock::now();
   SilhouetteInputOptions so = options.silhouettes;
-  so.keep_images = options.color;
+  const bool use_photo = options.method == ReconstructMethod::Gvc;
+  so.keep_images = options.color || use_photo;
+  s.method = toString(options.method);
   so.parallelism = parallelism;
   SilhouetteInputs in = loadSilhouettes(dataset, so, progress);
   s.views_used = in.views;
@@ -82,16 +94,51 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   t0 = std::chrono::steady_clock::now();
   VisualHullOptions ho = options.hull;
   ho.parallelism = parallelism;
-  const openvdb::BoolGrid::Ptr solid = visualHull(in.masks, cameras, ho, &s.hull, progress);
+  s.support_plane = ho.support_plane ? "given" : "none";
+  if (!ho.support_plane && options.dataset_support_plane && dataset.support_plane) {
+    ho.support_plane = dataset.support_plane;
+    s.support_plane = "dataset";
+  }
+  if (use_photo) {
+    // Photo-consistency needs the photographs in colour, of their cameras' size.
+    for (std::size_t k = 0; k < in.images.size(); ++k) {
+      const std::string& file = dataset.image_paths[in.views[k]];
+      const cv::Mat& im = in.images[k];
+      bool grey = im.type() != CV_8UC3;
+      if (!grey) {
+        // Read as BGR, a grey file has three equal channels: it holds no colour evidence.
+        cv::Mat ch[3];
+        cv::split(im, ch);
+        grey = cv::countNonZero(ch[0] != ch[1]) == 0 && cv::countNonZero(ch[1] != ch[2]) == 0;
+      }
+      if (grey) {
+        throw InputError(file + ": method gvc needs colour photographs, and this image is grey (or a mask)");
+      }
+    }
+  }
+  openvdb::BoolGrid::Ptr solid = visualHull(in.masks, cameras, ho, &s.hull, progress);
   s.carve_s = since(t0);
-  s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
-  if (s.kept_voxels == 0) {
+  s.hull_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
+  if (s.hull_voxels == 0) {
     throw InputError(dataset.folder +
                      ": the silhouettes carve everything away (no common object in the views; "
                      "check the masks and the cameras)");
   }
+  openvdb::Vec3SGrid::Ptr color;
+  if (use_photo) {
+    t0 = std::chrono::steady_clock::now();
+    ProgressStage stage(progress, "photo-consistency");
+    PhotoConsistencyOptions po = options.photo;
+    po.parallelism = parallelism;
+    PhotoCarving pc = generalizedVoxelColoring(*solid, in.images, in.masks, cameras, po, &s.photo, progress);
+    solid = pc.solid;
+    color = pc.color;
+    s.photo_s = since(t0);
+  }
+  s.kept_voxels = static_cast<std::size_t>(solid->activeVoxelCount());
   Workspace ws(solid->transformPtr());
   ws.insert("solid", solid);
+  if (color) ws.insert("color", color);
 
   t0 = std::chrono::steady_clock::now();
   MesherOptions mo;
@@ -136,6 +183,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   cv::hconcat(photo, rendered, preview);
 
   nlohmann::json params = {{"method", toString(options.method)},
+                           {"support_plane", s.support_plane},
                            {"resolution", options.hull.resolution},
                            {"voxel_size", options.hull.voxel_size},
                            {"good_views_only", options.silhouettes.good_views_only},

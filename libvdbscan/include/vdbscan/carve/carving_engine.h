@@ -33,6 +33,12 @@ struct CarveVolume {
   /// goes on from an earlier result (a hull refined by more evidence, a scan added to a fused
   /// model). Null: the whole box.
   openvdb::BoolTree::ConstPtr seed;
+  /// Optional focus, in the same index space: only its active voxels may be carved. A block
+  /// that holds no focus voxel is kept whole without asking any view (then cut to the seed),
+  /// so an evidence that judges a few voxels of a large solid (photo-consistency: the surface
+  /// voxels) costs what those voxels cost; a block the focus covers in part is never dropped
+  /// whole (an Empty verdict sends it down to its parts). Null: every voxel may be carved.
+  openvdb::BoolTree::ConstPtr focus;
 
   /// An N_x x N_y x N_z partition of the world box [min, max]: voxel (i, j, k) is centred at
   /// min + (i + 0.5) (max - min) / N, index box [0, N - 1]. Voxels are anisotropic when the box
@@ -85,6 +91,7 @@ struct CarveSummary {
   std::uint64_t voxel_view_tests = 0;  ///< classifyVoxel calls
   std::uint64_t voxels_tested = 0;     ///< voxels decided one by one
   std::uint64_t outside_seed = 0;      ///< blocks (and voxels) dropped because the seed has none there
+  std::uint64_t outside_focus = 0;     ///< blocks (and voxels) kept because the focus has none there
   std::uint64_t kept_voxels = 0;       ///< active voxels of the result (tiles counted in full)
   std::uint64_t volume_voxels = 0;     ///< voxels of the working volume
   int views = 0;                       ///< views of all evidences together

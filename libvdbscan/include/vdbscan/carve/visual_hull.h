@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -38,6 +39,9 @@ struct VisualHullOptions {
   /// pixel) but grows the hull by about a voxel footprint plus a pixel. Its `parallelism` is
   /// not used: the one below applies to every carving run of the hull.
   CarveOptions carve{VoxelTest::Centre};
+  /// The support plane (carve/support_plane.h): everything where signedDistance < 0 is empty.
+  /// None (the default): no plane.
+  std::optional<Plane> support_plane;
   /// Threads of the working-box search and the carving; Parallelism{1} gives the identical grid.
   Parallelism parallelism;
 

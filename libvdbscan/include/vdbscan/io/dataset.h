@@ -13,6 +13,7 @@
 // named like the camera, else the image at its position.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,11 @@ struct Dataset {
   /// (the authors could segment its silhouette).
   std::vector<bool> good_silhouette;
 
+  /// The plane the object stands on (object where signedDistance >= 0), when the folder's
+  /// manifest.json gives one (`"support_plane": {"normal": [x, y, z], "offset": d}`, written by
+  /// the simulator); std::nullopt otherwise.
+  std::optional<Plane> support_plane;
+
   size_t size() const { return image_paths.size(); }
   bool hasMasks() const { return !mask_paths.empty(); }
   /// Indices of the views to carve with: the listed good views, or all when there is no list.
@@ -80,7 +86,8 @@ struct Dataset {
 /// views share images or have regions and `shared_images` is false;
 /// an image's size differs from its camera's (cameras.json) or a mask's from its image's; a
 /// mask folder exists but lacks the mask of an image (or holds two for one image); the
-/// good-silhouette list names an image that is not in the folder.
+/// good-silhouette list names an image that is not in the folder; manifest.json is not JSON or
+/// its support_plane is malformed.
 Dataset openDataset(const std::string& folder, const DatasetOptions& options = {});
 
 }  // namespace vdbscan

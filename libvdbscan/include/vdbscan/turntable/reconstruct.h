@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "vdbscan/carve/photo_consistency.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/parallel.h"
@@ -26,8 +27,8 @@ namespace vdbscan {
 /// How the solid is carved.
 enum class ReconstructMethod {
   Hull,          ///< the visual hull
-  SpaceCarving,  ///< photo-consistent space carving (planned)
-  Gvc            ///< generalized voxel colouring (planned)
+  SpaceCarving,  ///< photo-consistent space carving (planned; validate() rejects it)
+  Gvc            ///< generalized voxel colouring of the hull (carve/photo_consistency.h)
 };
 
 template <>
@@ -40,11 +41,17 @@ struct EnumNames<ReconstructMethod> {
 };
 
 struct ReconstructOptions {
-  /// Hull (the visual hull). Photo-consistent carving (space-carving, gvc) is planned:
-  /// validate() rejects it.
+  /// Hull (the visual hull) or Gvc (the hull, then generalized voxel colouring inside it).
+  /// Space carving is planned: validate() rejects it.
   ReconstructMethod method = ReconstructMethod::Hull;
-  /// Carving: resolution, working box, engine options.
+  /// Carving: resolution, working box, engine options, support plane.
   VisualHullOptions hull;
+  /// Use the data set's support plane (Dataset::support_plane) when `hull.support_plane` is
+  /// not given.
+  bool dataset_support_plane = true;
+  /// Photo-consistency (method Gvc): test, threshold, min views, passes. Its `parallelism` is
+  /// not used.
+  PhotoConsistencyOptions photo;
   /// Which views, and the segmentation used when the data set has no masks.
   SilhouetteInputOptions silhouettes;
   /// Mesh with triangles (true) or quads (false); sharp-feature placement of the dual vertices.
@@ -66,23 +73,29 @@ struct ReconstructSummary {
   std::string masks_source;                 ///< "files" or the segmentation method's name
   std::vector<double> foreground_fraction;  ///< per view used
   VisualHullSummary hull;
+  std::string support_plane;      ///< "dataset", "given" or "none"
+  std::string method;             ///< toString(ReconstructMethod)
+  PhotoConsistencySummary photo;  ///< method Gvc
+  std::size_t hull_voxels = 0;    ///< of the visual hull
   std::size_t kept_voxels = 0;
   std::size_t mesh_vertices = 0, mesh_triangles = 0, mesh_quads = 0;
   MeshTopology topology;
   ColorizeSummary colorize;
-  double masks_s = 0, carve_s = 0, mesh_s = 0, color_s = 0, total_s = 0;  ///< wall time per stage
+  double masks_s = 0, carve_s = 0, photo_s = 0, mesh_s = 0, color_s = 0,
+         total_s = 0;  ///< wall time per stage
 
   /// "from 12 of 36 views (files masks): 123 voxels at 128x128x128, mesh 1234 vertices 2468
   /// faces (closed, manifold, ...), 1.2 s".
   std::string briefReport() const;
   /// images, views_used, view_indices, masks, foreground_fraction, working_box, box_source,
   /// resolution, voxel_size, kept_voxels, volume, mesh (meshFactsJson), unseen_vertices,
-  /// carve (the engine's brief report).
+  /// carve (the engine's brief report), method, support_plane, hull_voxels, photo (method gvc:
+  /// PhotoConsistencySummary::toJson, with the per-pass table).
   nlohmann::json toJson() const;
 };
 
 struct Reconstruction {
-  Workspace workspace;  ///< grid "solid", metadata (units, provenance, parameters)
+  Workspace workspace;  ///< grids "solid" (and "color" for gvc), metadata (units, provenance, parameters)
   Mesh mesh;            ///< closed, in world units of the data set
   cv::Mat preview;      ///< BGR: the first used photograph beside the mesh rendered from its camera
 };

@@ -1,0 +1,144 @@
+// Photo-consistency on the carving engine (docs/carving-engine.md, "Photo-consistency"):
+// generalized voxel colouring (Culbertson, Malzbender & Slabaugh 1999; the turntable paper's
+// Table 1) starting from a solid (the visual hull), which it only ever carves.
+//
+// Each pass:
+//   1. item buffers: per view and pixel, the surface voxel of the current solid that the
+//      pixel's ray meets first (the ray through the pixel centre, pixel = floor(u + 0.5), as
+//      the hull's footprints; voxel cubes of index space). Built from scratch once, then
+//      updated incrementally: the solid only shrinks, so only pixels whose voxel was carved
+//      are marched again (the from-scratch rebuild is kept as the reference);
+//   2. vis(V): the photograph pixels that see each surface voxel, object pixels of the masks
+//      only (background never counts as colour evidence);
+//   3. the carving engine, seeded with the solid and focused on the surface voxels seen by at
+//      least `min_views` views, asks a PhotoConsistencyEvidence per voxel: inconsistent ones
+//      are carved (one traversal, the engine's);
+//   4. the surface set is updated: carved voxels leave it, their solid 6-neighbours join it.
+// Passes repeat until a pass carves nothing (Termination::Converged) or `max_passes`.
+// Within a pass the item buffers are those of the pass's start (the pseudo-code's), so a
+// pass's verdicts do not depend on the order voxels are visited: any thread count gives the
+// identical solid and colours.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "vdbscan/core/enum_names.h"
+#include "vdbscan/core/parallel.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/core/termination.h"
+#include "vdbscan/geometry/camera.h"
+
+namespace vdbscan {
+
+/// The consistency test of a surface voxel's pixels.
+enum class PhotoTest : std::uint8_t {
+  /// The papers' test: the RGB standard deviation of all its pixels, sqrt of the mean of the
+  /// three channel variances (0..255 units), at most `threshold`.
+  StdDev,
+  /// Adaptive (Slabaugh et al.): at most threshold + adaptive_gain x the mean over its views of
+  /// the standard deviation within each view, so a voxel whose footprint straddles texture in
+  /// every view is not carved for that texture alone.
+  Adaptive,
+  /// Brightness-invariant and adaptive: the standard deviation of the pixels' chromaticity
+  /// (r, g, b) / (r + g + b), scaled by 255, at most threshold + adaptive_gain x the mean
+  /// within-view chromaticity standard deviation. On a turntable the light stays with the
+  /// camera while the object turns, so a Lambertian point changes brightness from view to view
+  /// but not chromaticity (under white light). Pixels darker than r + g + b < 15 are not used.
+  Chroma
+};
+
+template <>
+struct EnumNames<PhotoTest> {
+  static constexpr const char* what = "photo-consistency test";
+  static constexpr std::pair<PhotoTest, const char*> table[] = {
+      {PhotoTest::StdDev, "stddev"}, {PhotoTest::Adaptive, "adaptive"}, {PhotoTest::Chroma, "chroma"}};
+};
+
+/// One pass of the loop.
+struct PhotoPass {
+  int pass = 0;                      ///< 1-based
+  std::uint64_t surface_voxels = 0;  ///< of the solid at the pass's start
+  std::uint64_t tested = 0;          ///< surface voxels seen by >= min_views views (the focus)
+  std::uint64_t carved = 0;          ///< removed by this pass
+  std::uint64_t pixels_marched = 0;  ///< item-buffer rays marched before the pass
+  double visibility_s = 0;           ///< item buffers (before this pass)
+  double stats_s = 0;                ///< vis(V) colour statistics
+  double carve_s = 0;                ///< the engine's traversal
+  double seconds = 0;                ///< the whole pass
+};
+
+struct PhotoConsistencyOptions {
+  PhotoTest test = PhotoTest::StdDev;
+  /// RGB standard deviation, 0..255 units, in (0, 255].
+  double threshold = 24;
+  /// Adaptive and Chroma: weight of the mean within-view standard deviation, in [0, 10].
+  double adaptive_gain = 1.0;
+  /// A voxel seen (by at least one object pixel) in fewer views is never carved by colour; >= 2.
+  int min_views = 2;
+  /// Upper bound of passes, >= 1 (Termination::IterationLimit when reached).
+  int max_passes = 500;
+  /// Incremental item buffers (true) or rebuilt from scratch every pass (the reference; both
+  /// give the identical result, the rebuild costs the whole visibility every pass).
+  bool incremental = true;
+  /// Threads (item buffers over views, the engine's traversal); any count gives the same solid.
+  Parallelism parallelism;
+  /// Called after every pass with its record and the solid after it (tests compare passes).
+  std::function<void(const PhotoPass&, const openvdb::BoolGrid&)> after_pass;
+
+  /// Throws InputError naming the field and the value.
+  void validate() const;
+};
+
+struct PhotoConsistencySummary {
+  Termination termination = Termination::Converged;
+  std::string message;
+  std::vector<PhotoPass> passes;
+  std::uint64_t seed_voxels = 0;     ///< active voxels of the seed
+  std::uint64_t kept_voxels = 0;     ///< of the result
+  std::uint64_t carved_voxels = 0;   ///< seed - result
+  std::uint64_t surface_voxels = 0;  ///< of the result
+  std::uint64_t colored_voxels = 0;  ///< surface voxels of the result with a colour
+  std::uint64_t voxels_tested = 0;   ///< consistency tests over all passes
+  double visibility_s = 0, stats_s = 0, carve_s = 0, seconds = 0;
+
+  /// "gvc: 3 passes (converged), carved 1234 of 56789 voxels, 0.8 s".
+  std::string briefReport() const;
+  /// The line above and the per-pass table.
+  std::string fullReport() const;
+  /// termination, message, seed/kept/carved/surface/colored voxels, voxels_tested,
+  /// passes (pass, surface_voxels, tested, carved, pixels_marched, visibility_s, stats_s,
+  /// carve_s, seconds), visibility_s, stats_s, carve_s, seconds, voxels_tested_per_s.
+  nlohmann::json toJson() const;
+};
+
+struct PhotoCarving {
+  openvdb::BoolGrid::Ptr solid;  ///< "solid": the seed minus what was carved
+  /// "color": linear RGB in [0, 1] per surface voxel of the result that some object pixel
+  /// sees (the mean of its pixels); the solid's transform.
+  openvdb::Vec3SGrid::Ptr color;
+};
+
+/// Generalized voxel colouring of `seed` (its transform maps index to the cameras' world).
+/// `images`: 8-bit BGR, `masks`: CV_8UC1 (non-zero = object), one of each per camera, each of
+/// its camera's size. InputError on invalid options, mismatched counts, an image that is not
+/// 3-channel 8-bit ("view NAME has no colour image"), a size that differs from the camera's,
+/// an empty seed or a non-linear transform; Cancelled (checked between and inside passes) when
+/// `progress` asks.
+PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::vector<cv::Mat>& images,
+                                      const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                                      const PhotoConsistencyOptions& options = {},
+                                      PhotoConsistencySummary* summary = nullptr,
+                                      Progress* progress = nullptr);
+
+/// The surface voxels of `solid`: its active voxels (tiles included) with an inactive
+/// 6-neighbour, as leaf voxels.
+openvdb::BoolTree::Ptr surfaceVoxels(const openvdb::BoolTree& solid);
+
+}  // namespace vdbscan

@@ -1,0 +1,143 @@
+// Generalized voxel colouring on the carving engine, against simulated turntables of textured
+// scenes: the incremental item buffers give the carved set of the from-scratch rebuild on
+// every pass, any thread count gives the same solid and colours, bad input is an InputError.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "support/test_support.h"
+#include "vdbscan/carve/photo_consistency.h"
+#include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/synth/render.h"
+#include "vdbscan/synth/scenes.h"
+#include "vdbscan/synth/turntable.h"
+
+namespace vdbscan {
+namespace {
+
+struct Scene {
+  Mesh mesh;
+  std::unique_ptr<RayCaster> caster;
+  CameraSet cameras;
+  std::vector<cv::Mat> images, masks;
+  Plane support;
+};
+
+Scene simulate(const std::string& name, int views, int width, int height, double focal, double elevation) {
+  Scene s;
+  s.mesh = makeScene(name);
+  s.caster = std::make_unique<RayCaster>(s.mesh);
+  TurntableOptions tt;
+  tt.views = views;
+  tt.width = width;
+  tt.height = height;
+  tt.focal_px = focal;
+  tt.elevation_deg = elevation;
+  s.cameras = turntableCameras(tt, s.mesh);
+  ColorOptions co;
+  co.supersampling = 2;
+  for (const auto& cam : s.cameras) {
+    cv::Mat mask;
+    s.images.push_back(renderColor(*s.caster, cam, co, &mask));
+    s.masks.push_back(mask);
+  }
+  s.support.normal = Eigen::Vector3d::UnitZ();
+  s.support.offset = -s.caster->bounds().min().z();
+  return s;
+}
+
+openvdb::BoolGrid::Ptr hullOf(const Scene& s, int resolution) {
+  VisualHullOptions ho;
+  ho.resolution = resolution;
+  ho.support_plane = s.support;
+  return visualHull(s.masks, s.cameras, ho);
+}
+
+openvdb::Index64 symmetricDifference(const openvdb::BoolTree& a, const openvdb::BoolTree& b) {
+  openvdb::BoolTree x(a), y(b);
+  x.topologyDifference(b);
+  y.topologyDifference(a);
+  return x.activeVoxelCount() + y.activeVoxelCount();
+}
+
+TEST(PhotoConsistency, IncrementalItemBuffersCarveWhatTheRebuildCarvesEveryPass) {
+  const Scene s = simulate("torus", 12, 200, 150, 250, 45);
+  const auto hull = hullOf(s, 64);
+  std::vector<openvdb::BoolTree::Ptr> solids[2];
+  std::vector<PhotoPass> passes[2];
+  for (int mode = 0; mode < 2; ++mode) {
+    PhotoConsistencyOptions po;
+    po.incremental = mode == 0;
+    po.after_pass = [&, mode](const PhotoPass& p, const openvdb::BoolGrid& g) {
+      passes[mode].push_back(p);
+      solids[mode].push_back(std::make_shared<openvdb::BoolTree>(g.tree()));
+    };
+    PhotoConsistencySummary sum;
+    generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, po, &sum);
+    EXPECT_EQ(sum.termination, Termination::Converged) << sum.message;
+  }
+  ASSERT_EQ(solids[0].size(), solids[1].size());
+  ASSERT_GE(solids[0].size(), 3u);  // several passes carve
+  std::uint64_t marched_incremental = 0, marched_rebuild = 0;
+  for (std::size_t k = 0; k < solids[0].size(); ++k) {
+    EXPECT_EQ(symmetricDifference(*solids[0][k], *solids[1][k]), 0u) << "pass " << k + 1;
+    EXPECT_EQ(passes[0][k].carved, passes[1][k].carved) << "pass " << k + 1;
+    if (k > 0) {
+      marched_incremental += passes[0][k].pixels_marched;
+      marched_rebuild += passes[1][k].pixels_marched;
+    }
+  }
+  EXPECT_GT(passes[0].front().carved, 0u);
+  // After the first pass only the pixels whose voxel was carved are marched again.
+  EXPECT_LT(marched_incremental * 4, marched_rebuild);
+}
+
+TEST(PhotoConsistency, OneAndTwoThreadsGiveTheSameSolidAndColours) {
+  const Scene s = simulate("torus", 12, 200, 150, 250, 45);
+  const auto hull = hullOf(s, 64);
+  PhotoCarving r[2];
+  for (int t = 0; t < 2; ++t) {
+    PhotoConsistencyOptions po;
+    po.parallelism.threads = t + 1;
+    r[t] = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, po);
+  }
+  EXPECT_EQ(symmetricDifference(r[0].solid->tree(), r[1].solid->tree()), 0u);
+  EXPECT_EQ(r[0].solid->tree().leafCount(), r[1].solid->tree().leafCount());
+  ASSERT_GT(r[0].color->activeVoxelCount(), 1000u);
+  ASSERT_EQ(r[0].color->activeVoxelCount(), r[1].color->activeVoxelCount());
+  auto acc = r[1].color->getConstAccessor();
+  std::uint64_t differ = 0;
+  for (auto it = r[0].color->cbeginValueOn(); it; ++it) differ += !(acc.getValue(it.getCoord()) == *it);
+  EXPECT_EQ(differ, 0u);
+  EXPECT_LT(r[0].solid->activeVoxelCount(), hull->activeVoxelCount());
+}
+
+TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
+  const Scene s = simulate("sphere", 4, 80, 60, 100, 30);
+  VisualHullOptions ho;
+  ho.resolution = 16;
+  ho.box = s.caster->bounds();
+  const auto hull = visualHull(s.masks, s.cameras, ho);
+  PhotoConsistencyOptions po;
+  po.threshold = 300;
+  EXPECT_NE(test::inputErrorOf([&] { po.validate(); }).find("threshold"), std::string::npos);
+  po = {};
+  po.min_views = 1;
+  EXPECT_NE(test::inputErrorOf([&] { po.validate(); }).find("min_views"), std::string::npos);
+  EXPECT_NO_THROW(PhotoConsistencyOptions{}.validate());
+  std::vector<cv::Mat> grey = s.masks;  // masks only: no colour
+  EXPECT_NE(test::inputErrorOf([&] {
+              generalizedVoxelColoring(*hull, grey, s.masks, s.cameras);
+            }).find("has no colour image"),
+            std::string::npos);
+  std::vector<cv::Mat> small = s.images;
+  cv::resize(s.images[2], small[2], cv::Size(40, 30));
+  const std::string e =
+      test::inputErrorOf([&] { generalizedVoxelColoring(*hull, small, s.masks, s.cameras); });
+  EXPECT_NE(e.find(s.cameras[2].name()), std::string::npos) << e;
+  EXPECT_NE(e.find("40x30"), std::string::npos) << e;
+}
+
+}  // namespace
+}  // namespace vdbscan
