@@ -1,6 +1,7 @@
 #include "turntable_flags.h"
 
 #include "command.h"
+#include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan::cli {
@@ -48,6 +49,10 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
                  "Keep only voxels seen by at least this fraction of the views (0 = the classic rule)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--support-plane", f.support_plane,
+                 "Plane the object stands on, nx,ny,nz,d (object where n.x + d >= 0, world units); "
+                 "everything beyond it is empty (default: the data set's manifest.json, if any)");
+  app.add_flag("--no-support-plane", f.no_support_plane, "Ignore the data set's support plane");
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {
@@ -58,6 +63,10 @@ VisualHullOptions hullOptions(const TurntableFlags& f) {
     if (o.box.isEmpty() || (o.box.sizes().array() <= 0).any()) {
       throw InputError("--box: min must be below max on every axis");
     }
+  }
+  if (!f.support_plane.empty()) {
+    if (f.no_support_plane) throw InputError("--support-plane and --no-support-plane exclude each other");
+    o.support_plane = parseSupportPlane(f.support_plane, "--support-plane");
   }
   return o;
 }
@@ -77,6 +86,8 @@ nlohmann::json toJson(const TurntableFlags& f) {
     j["key_rgb"] = seg.estimate_key ? nlohmann::json("estimated")
                                     : nlohmann::json({seg.key_bgr[2], seg.key_bgr[1], seg.key_bgr[0]});
   if (!f.box.empty()) j["box"] = f.box;
+  if (!f.support_plane.empty()) j["support_plane"] = f.support_plane;
+  if (f.no_support_plane) j["support_plane"] = "none";
   if (!f.dataset_options.cameras_file.empty()) j["cameras"] = f.dataset_options.cameras_file;
   if (!f.dataset_options.masks_dir.empty()) j["masks"] = f.dataset_options.masks_dir;
   return j;

@@ -8,6 +8,7 @@
 
 #include "index_frame.h"
 #include "vdbscan/carve/silhouette_evidence.h"
+#include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
 
 namespace vdbscan {
@@ -122,9 +123,9 @@ std::string sideNames(const std::array<bool, 6>& sides) {
 /// the voxels at least `min_views` views can see, until the box holds them with a coarse voxel
 /// to spare on every side and stops shrinking. `passes` receives the hulls carved, `clipped`
 /// whether the last one still touched its box.
-Eigen::AlignedBox3d searchWorkingBox(SilhouetteEvidence& evidence, const CameraSet& cameras,
-                                     const VisualHullOptions& options, int min_views, int* passes,
-                                     bool* clipped, Progress* progress) {
+Eigen::AlignedBox3d searchWorkingBox(SilhouetteEvidence& evidence, const std::vector<Evidence*>& evidences,
+                                     const CameraSet& cameras, const VisualHullOptions& options,
+                                     int min_views, int* passes, bool* clipped, Progress* progress) {
   Eigen::AlignedBox3d box;
   if (cameras.size() < 2)
     throw InputError("working box: the frusta of fewer than 2 cameras do not bound a volume; give a box");
@@ -145,7 +146,7 @@ Eigen::AlignedBox3d searchWorkingBox(SilhouetteEvidence& evidence, const CameraS
     coarse.voxel_test = VoxelTest::Footprint;
     coarse.parallelism = options.parallelism;
     const CarveVolume cv = volumeFor(box, options.coarse_resolution, 0);
-    const openvdb::BoolGrid::Ptr g = carve({&evidence}, cv, coarse, nullptr, progress);
+    const openvdb::BoolGrid::Ptr g = carve(evidences, cv, coarse, nullptr, progress);
     // The coarse voxels enough views can see (any part of their cube in the image).
     openvdb::BoolTree voxels(g->tree());
     voxels.voxelizeActiveTiles();
@@ -291,6 +292,14 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
                                  static_cast<int>(std::ceil(options.min_view_fraction * views - 1e-9)));
   std::vector<std::string> warnings;
 
+  // The support plane (when given) carves beside the silhouettes, in the box search too.
+  std::vector<Evidence*> evidences{&evidence};
+  std::unique_ptr<SupportPlaneEvidence> support;
+  if (options.support_plane) {
+    support = std::make_unique<SupportPlaneEvidence>(*options.support_plane);
+    evidences.push_back(support.get());
+  }
+
   Eigen::AlignedBox3d box = options.box;
   std::string source = "given";
   int passes = 0;
@@ -301,7 +310,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     // silhouette cones, which only a few neighbouring views see, do not inflate the box. A part
     // of the object fewer views see makes the hull touch the box, which then grows (below).
     const int box_views = std::max(min_views, (views + 1) / 2);
-    box = searchWorkingBox(evidence, cameras, options, box_views, &passes, &clipped, progress);
+    box = searchWorkingBox(evidence, evidences, cameras, options, box_views, &passes, &clipped, progress);
     if (clipped) {
       warnings.push_back(
           "the working-box search did not settle: the coarse hull still reached the box after " +
@@ -314,7 +323,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   co.parallelism = options.parallelism;
   CarveSummary cs;
   CarveVolume volume = volumeFor(box, options.resolution, options.voxel_size);
-  openvdb::BoolGrid::Ptr grid = carve({&evidence}, volume, co, &cs, progress);
+  openvdb::BoolGrid::Ptr grid = carve(evidences, volume, co, &cs, progress);
   // A hull that reaches a side of its box may have been cut there: push an automatic box's
   // touched sides out and carve again; report a given box.
   int growths = 0;
@@ -325,7 +334,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     // Keep the voxel size of the first carve: the box grows, the resolution follows.
     const double voxel = volume.transform->voxelSize()[0];
     volume = volumeFor(box, options.resolution, voxel);
-    grid = carve({&evidence}, volume, co, &cs, progress);
+    grid = carve(evidences, volume, co, &cs, progress);
     touched = sidesTouched(grid->evalActiveVoxelBoundingBox(), volume.index_box);
   }
   // The search box is padded by a coarse voxel or two: when the resolution sets the voxel
@@ -336,7 +345,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     if (tight.sizes().maxCoeff() < 0.97 * box.sizes().maxCoeff()) {
       const CarveVolume v2 = volumeFor(tight, options.resolution, 0);
       CarveSummary cs2;
-      openvdb::BoolGrid::Ptr g2 = carve({&evidence}, v2, co, &cs2, progress);
+      openvdb::BoolGrid::Ptr g2 = carve(evidences, v2, co, &cs2, progress);
       if (!any(sidesTouched(g2->evalActiveVoxelBoundingBox(), v2.index_box))) {
         box = tight;
         volume = v2;
