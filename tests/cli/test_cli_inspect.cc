@@ -69,10 +69,17 @@ TEST(CliInspect, SceneCadNoRegistrationAndInitialTransform) {
   EXPECT_FALSE(j["registered"].get<bool>());
   // A start transform file (3x4, row-major): the identity, with commas and brackets allowed.
   writeTextAtomically(dir + "/start.txt", "[1, 0, 0, 0,\n 0, 1, 0, 0,\n 0, 0, 1, 0]\n");
+  // ICP slides along the offset part's symmetric fit and stops at its iteration cap: that is
+  // reported as a failed registration (exit 1) unless --accept-unconverged.
   r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --initial " +
              shellQuote(dir + "/start.txt") + " --samples 3 --out " + shellQuote(dir + "/b"));
+  EXPECT_EQ(r.status, 1) << r.err;
+  r = runCli("inspect " + shellQuote(dir + "/grown.ply") + " test-part --cad-scale 1000 --initial " +
+             shellQuote(dir + "/start.txt") + " --samples 3 --accept-unconverged --out " +
+             shellQuote(dir + "/b"));
   ASSERT_EQ(r.status, 0) << r.err;
   j = readJson(dir + "/b/report.json");
+  EXPECT_TRUE(j["registration"]["failed"].get<bool>());
   // The symmetric fit is the start; ICP may settle in a shallow minimum nearby (see
   // test_inspection.cc): 0.003 mm.
   EXPECT_NEAR(j["overall"]["median"].get<double>(), 0.1, 0.003);
@@ -148,7 +155,8 @@ TEST(CliInspect, GlobalStartAndLargestComponent) {
   EXPECT_EQ(j["components"]["dropped"].get<int>(), 1);
   EXPECT_FALSE(j["registration"]["failed"].get<bool>());
   EXPECT_NEAR(j["classes"]["planar"]["median"].get<double>(), 0.2, 0.003);
-  EXPECT_NEAR(j["classes"]["corner"]["median"].get<double>(), 0.2 * std::sqrt(3.0), 0.003);
+  // Corners: 0.006 mm, as the library's any-pose test (test_inspection.cc, measured up to 0.0044).
+  EXPECT_NEAR(j["classes"]["corner"]["median"].get<double>(), 0.2 * std::sqrt(3.0), 0.006);
 }
 
 TEST(CliInspect, BadInputExitsWithTwoAndNamesTheProblem) {

@@ -248,7 +248,7 @@ FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions
     hi += openvdb::Vec3d(options.padding * voxel);
   }
   const CarveVolume base = CarveVolume::fromBoxVoxelSize(lo, hi, voxel);
-  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false)};
+  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false), nullptr};
   return runScans(std::move(run), scans, options, summary, progress, t0);
 }
 
