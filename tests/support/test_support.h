@@ -36,7 +36,7 @@ std::string inputErrorOf(F&& f) {
 /// test is skipped with a message; when it is set and the entry is missing the test fails.
 #define VDBSCAN_REQUIRE_DATA(var, relative)                                                          \
   const std::string var = ::vdbscan::test::dataPath(relative);                                       \
-  if (var.empty()) {                                                                                 \
+  if ((var).empty()) {                                                                               \
     if (::vdbscan::test::dataRequired()) {                                                           \
       FAIL() << "VDBSCAN_DATA is set to '" << ::vdbscan::test::dataRoot() << "' but '" << (relative) \
              << "' is not in it";                                                                    \
