@@ -5,6 +5,7 @@
 
 #include "index_frame.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/interval.h"
 #include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
@@ -15,30 +16,9 @@ namespace {
 // projected with different floating-point operations, so the rectangle is grown by far more
 // than their rounding differences (1e-13 px) and far less than anything that matters.
 constexpr double kRectSlack = 1e-6;
-/// A closed interval, for a guaranteed (and inclusion-monotone) enclosure of the distortion
-/// over a rectangle: a sub-rectangle always gets a sub-enclosure, so a block's verdict is
-/// never less conservative than its voxels' verdicts. It has what the lens model
-/// (geometry/lens.h) needs: sums, products with intervals and numbers, and a tight square.
-struct Interval {
-  double lo, hi;
-};
-Interval operator+(Interval a, Interval b) { return {a.lo + b.lo, a.hi + b.hi}; }
-Interval operator+(Interval a, double c) { return {a.lo + c, a.hi + c}; }
-Interval operator*(Interval a, double c) {
-  return c >= 0 ? Interval{c * a.lo, c * a.hi} : Interval{c * a.hi, c * a.lo};
-}
-Interval operator*(double c, Interval a) { return a * c; }
-Interval operator*(Interval a, Interval b) {
-  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])),
-          std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
-}
-/// The square, found by the lens model through argument-dependent lookup: [-1, 2]^2 = [0, 4].
-Interval lensSquare(const Interval& a) {
-  const double l = a.lo * a.lo, h = a.hi * a.hi;
-  if (a.lo <= 0 && a.hi >= 0) return {0.0, std::max(l, h)};
-  return {std::min(l, h), std::max(l, h)};
-}
+// Distortion over a rectangle is enclosed with geometry/interval.h: inclusion-monotone, so a
+// sub-rectangle always gets a sub-enclosure and a block's verdict is never less conservative
+// than its voxels' verdicts.
 
 int clampToInt(double x) { return static_cast<int>(std::clamp(x, -1e9, 1e9)); }
 

@@ -6,31 +6,12 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/interval.h"
 #include "vdbscan/geometry/lens.h"
 
 namespace vdbscan {
 
 namespace {
-
-// A closed interval for a guaranteed enclosure of the lens model over a rectangle of
-// normalised coordinates (what geometry/lens.h needs: sums, products and a tight square).
-struct Span {
-  double lo, hi;
-};
-Span operator+(Span a, Span b) { return {a.lo + b.lo, a.hi + b.hi}; }
-Span operator+(Span a, double c) { return {a.lo + c, a.hi + c}; }
-Span operator*(Span a, double c) { return c >= 0 ? Span{c * a.lo, c * a.hi} : Span{c * a.hi, c * a.lo}; }
-Span operator*(double c, Span a) { return a * c; }
-Span operator*(Span a, Span b) {
-  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  return {std::min(std::min(p[0], p[1]), std::min(p[2], p[3])),
-          std::max(std::max(p[0], p[1]), std::max(p[2], p[3]))};
-}
-Span lensSquare(const Span& a) {
-  const double l = a.lo * a.lo, h = a.hi * a.hi;
-  if (a.lo <= 0 && a.hi >= 0) return {0.0, std::max(l, h)};
-  return {std::min(l, h), std::max(l, h)};
-}
 
 // Slack of the rounding to pixels: corners of a box and of its voxels are projected with
 // different floating-point operations; far more than their differences, far less than a pixel.
@@ -124,9 +105,9 @@ PixelRect DepthFootprint::rect(const Eigen::Vector3d* c, int count) const {
   } else {
     if (x1 < nx0_ || x0 > nx1_ || y1 < ny0_ || y0 > ny1_) return PixelRect{0, 0, -1, -1, true};
     partial = x0 < nx0_ || x1 > nx1_ || y0 < ny0_ || y1 > ny1_;
-    Span xd, yd, u, v;
-    distortNormalized(lens_, Span{std::max(x0, nx0_), std::min(x1, nx1_)},
-                      Span{std::max(y0, ny0_), std::min(y1, ny1_)}, &xd, &yd);
+    Interval xd, yd, u, v;
+    distortNormalized(lens_, Interval{std::max(x0, nx0_), std::min(x1, nx1_)},
+                      Interval{std::max(y0, ny0_), std::min(y1, ny1_)}, &xd, &yd);
     const double k[5] = {fx_, fy_, cx_, cy_, skew_};
     normalizedToPixel(k, xd, yd, &u, &v);
     u0 = u.lo;
