@@ -9,10 +9,10 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "index_frame.h"
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/carve/evidence.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/grid_transform.h"
 
 namespace vdbscan {
 
@@ -317,7 +317,7 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
   const Parallelism& par = options.parallelism;
 
   // Rays per view, in index space.
-  const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(seed.transform());
+  const Eigen::Matrix4d A = indexToWorldMatrix(seed.transform());
   const Eigen::Matrix3d Ainv = A.topLeftCorner<3, 3>().inverse();
   std::vector<ViewRays> rays(nv);
   for (std::size_t v = 0; v < nv; ++v) {

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "index_frame.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/grid_transform.h"
 #include "vdbscan/geometry/interval.h"
 #include "vdbscan/geometry/lens.h"
 
@@ -135,7 +135,7 @@ SilhouetteEvidence SilhouetteEvidence::fromProjectionMatrices(std::vector<cv::Ma
 
 void SilhouetteEvidence::bind(const EvidenceFrame& frame) {
   if (!frame.index_to_world) throw InputError("silhouettes: bind() without a transform");
-  const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(*frame.index_to_world);
+  const Eigen::Matrix4d A = indexToWorldMatrix(*frame.index_to_world);
   for (View& v : views_) v.M = (v.distorted ? v.cam_from_world : v.P) * A;
   voxel_test_ = frame.voxel_test;
   bound_ = true;

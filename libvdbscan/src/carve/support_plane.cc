@@ -5,8 +5,8 @@
 #include <sstream>
 #include <vector>
 
-#include "index_frame.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/grid_transform.h"
 
 namespace vdbscan {
 
@@ -20,7 +20,7 @@ SupportPlaneEvidence::SupportPlaneEvidence(const Plane& plane) {
 }
 
 void SupportPlaneEvidence::bind(const EvidenceFrame& frame) {
-  const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(*frame.index_to_world);
+  const Eigen::Matrix4d A = indexToWorldMatrix(*frame.index_to_world);
   // d(ijk) = n . (L ijk + t) + offset.
   const Eigen::Vector3d a = A.block<3, 3>(0, 0).transpose() * plane_.normal;
   a_ = openvdb::Vec3d(a.x(), a.y(), a.z());

@@ -6,10 +6,10 @@
 #include <cmath>
 #include <sstream>
 
-#include "index_frame.h"
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/grid_transform.h"
 
 namespace vdbscan {
 
@@ -384,7 +384,7 @@ std::vector<cv::Mat> reprojectSolid(const openvdb::BoolGrid& solid, const Camera
                                     const ReprojectOptions& options, Progress* progress) {
   options.validate();
   const ReprojectMode mode = options.mode;
-  const Eigen::Matrix4d A = carve_internal::indexToWorldMatrix(solid.transform());
+  const Eigen::Matrix4d A = indexToWorldMatrix(solid.transform());
   const Eigen::Matrix3d Ainv = A.topLeftCorner<3, 3>().inverse();
   // The voxels to draw, as index coordinates.
   openvdb::BoolTree voxels(solid.tree());

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/grid_transform.h"
 
 namespace vdbscan {
 
@@ -67,17 +68,7 @@ RangeEvidence::RangeEvidence(const std::vector<DepthImage>& images, const RangeE
 
 void RangeEvidence::bind(const EvidenceFrame& frame) {
   if (!frame.index_to_world) throw InputError("range evidence: bind() without a transform");
-  // index -> world from the images of the basis (any linear map, anisotropic included).
-  const openvdb::math::Transform& x = *frame.index_to_world;
-  const openvdb::Vec3d o = x.indexToWorld(openvdb::Vec3d(0, 0, 0));
-  Eigen::Matrix4d world_from_index = Eigen::Matrix4d::Identity();
-  for (int a = 0; a < 3; ++a) {
-    openvdb::Vec3d e(0, 0, 0);
-    e[a] = 1;
-    const openvdb::Vec3d w = x.indexToWorld(e) - o;
-    world_from_index.block<3, 1>(0, a) = Eigen::Vector3d(w[0], w[1], w[2]);
-  }
-  world_from_index.block<3, 1>(0, 3) = Eigen::Vector3d(o[0], o[1], o[2]);
+  const Eigen::Matrix4d world_from_index = indexToWorldMatrix(*frame.index_to_world);
   for (View& v : views_) v.cam_from_index = (v.cam_from_world.matrix() * world_from_index).topRows<3>();
   voxel_test_ = frame.voxel_test;
 }

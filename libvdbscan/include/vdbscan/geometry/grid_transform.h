@@ -1,11 +1,12 @@
-// Private helper of the carve module: a linear OpenVDB transform as an Eigen matrix.
+// A linear OpenVDB transform as an Eigen matrix: what evidences (carve, fusion) and the
+// reprojection of solids use to map index space into a camera.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 #include <Eigen/Core>
 
-namespace vdbscan::carve_internal {
+namespace vdbscan {
 
 /// index -> world as a 4x4 affine matrix, built from the images of the basis (so it does not
 /// depend on OpenVDB's row-vector matrix layout).
@@ -22,4 +23,4 @@ inline Eigen::Matrix4d indexToWorldMatrix(const openvdb::math::Transform& xform)
   return A;
 }
 
-}  // namespace vdbscan::carve_internal
+}  // namespace vdbscan
