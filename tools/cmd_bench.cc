@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
+#include <regex>
 #include <thread>
 
 #include "command.h"
@@ -165,6 +166,16 @@ int run(Context& ctx) {
       std::string known;
       for (const auto& f : found) known += (known.empty() ? "" : ", ") + f;
       throw InputError(s, 0, "no such benchmark suite (known: " + known + ")");
+    }
+  }
+  if (!opt.filter.empty()) {
+    // Google Benchmark compiles the filter with std::regex (extended grammar) and, when it
+    // cannot, prints a warning and runs nothing with exit status 0: refuse it here instead.
+    try {
+      const std::regex compiled(opt.filter, std::regex::extended);
+      (void)compiled;
+    } catch (const std::regex_error& e) {
+      throw InputError("--filter '" + opt.filter + "': not a valid regular expression (" + e.what() + ")");
     }
   }
   if (!opt.out.empty()) makeDirectories(opt.out);

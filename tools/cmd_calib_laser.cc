@@ -54,7 +54,7 @@ void setup(CLI::App& app) {
   app.add_option("--board", args.board, "Chessboard inner corners COLSxROWS")->required();
   app.add_option("--square", args.square, "Edge of one square, in the scan unit (mm)")
       ->required()
-      ->check(CLI::PositiveNumber);
+      ->check(kFinitePositive);
   app.add_flag("--one-based", args.one_based,
                "Caltech-toolbox intrinsics with a one-based principal point (subtract 1)");
   app.add_option("--guess", args.guess,
@@ -66,16 +66,16 @@ void setup(CLI::App& app) {
   addEnumOption(app, "--loss", o.calibration.loss, "Robust loss");
   app.add_option("--loss-scale", o.calibration.loss_scale, "Robust loss scale, scan units")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(kFinitePositive);
   app.add_option(
          "--inlier-distance", o.inlier_distance,
          "Laser points this close to a board plane (scan units) are the board's, after the first estimate")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(kFinitePositive);
   app.add_option("--margin", o.outline_margin_squares,
                  "Board outline: the inner-corner grid grown by this many squares")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kFiniteNonNegative);
   addEnumOption(app, "--detector", o.detection.detector, "Chessboard detector");
   app.add_option("--overlays", args.overlays,
                  "Write a PNG per view: board outline (green), detected image lines (blue), laser points "

@@ -52,7 +52,7 @@ void setup(CLI::App& app) {
   app.add_option("--board", args.board, "Inner corners COLSxROWS, e.g. 9x6")->required();
   app.add_option("--square", args.square, "Edge of one square, mm (the unit of all translations)")
       ->required()
-      ->check(CLI::PositiveNumber);
+      ->check(kFinitePositive);
   app.add_option("--out", args.out, "Camera set to write: .json, _par.txt, .yml/.yaml or .xml")->required();
   CalibrationOptions& o = args.options;
   addEnumOption(app, "--detector", o.detection.detector,
@@ -60,7 +60,7 @@ void setup(CLI::App& app) {
   app.add_option("--subpix-window", o.detection.subpix_half_window,
                  "cornerSubPix half window in px (classic detector; 11 = OpenCV's sample)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(kFinitePositive);
   app.add_flag("--exclude-outliers", o.intrinsics.exclude_outliers,
                "Drop views whose RMS is > 3x the median and > median + 3 sigma (MAD), and fit again");
   app.add_option("--overlays", args.overlays,
@@ -72,7 +72,7 @@ void setup(CLI::App& app) {
          "--turntable", o.turntable_views,
          "The first N images are turntable positions in table order: fit the axis, one camera per position")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kFiniteNonNegative);
   app.add_flag("--regularize", o.turntable.regularize, "Put the turntable poses on the fitted exact circle");
   app.add_option("--radial", o.intrinsics.radial, "Radial distortion terms to estimate: 0..3 (k1 k2 k3)")
       ->capture_default_str()

@@ -62,6 +62,9 @@ void setup(CLI::App& app) {
 
 int run(Context& ctx) {
   // Everything the flags can get wrong is checked before the volume is read.
+  checkOutputPath(args.out, "--out");
+  checkOutputPath(args.workspace, "--workspace");
+  checkOutputPath(args.histogram, "--histogram");
   CtSurfaceOptions so = surfaceOptions(args.ct, ctx.parallelism);
   so.validate();
   const CtFilterOptions filters = filterOptions(args.ct, ctx.parallelism);

@@ -6,6 +6,7 @@
 #include "command.h"
 #include "turntable_flags.h"
 #include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/io/dataset.h"
@@ -39,6 +40,7 @@ void setup(CLI::App& app) {
 }
 
 int run(Context& ctx) {
+  checkOutputPath(opt.out, "--out");
   const TurntableFlags& f = opt.turntable;
   VisualHullOptions ho = hullOptions(f);
   ho.parallelism = ctx.parallelism;

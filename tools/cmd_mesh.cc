@@ -3,6 +3,7 @@
 
 #include "command.h"
 #include "mesh_report.h"
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/geometry/mesh_topology.h"
@@ -55,6 +56,7 @@ void setup(CLI::App& app) {
 }
 
 int run(Context& ctx) {
+  checkOutputPath(opt.out, "--out");
   Workspace ws = [&] {
     Timer t(ctx, "load");
     return Workspace::load(opt.input);
@@ -65,7 +67,13 @@ int run(Context& ctx) {
     const auto names = ws.names();
     name = names.size() == 1 ? names.front() : "sdf";
   }
-  const openvdb::GridBase::Ptr base = ws.base(name);
+  const openvdb::GridBase::Ptr base = [&] {
+    try {
+      return ws.base(name);
+    } catch (const InputError& e) {
+      throw InputError(opt.input + ": " + e.what());  // say which file has no such grid
+    }
+  }();
 
   MesherOptions mo = opt.mesher;
   mo.parallelism = ctx.parallelism;

@@ -49,6 +49,7 @@ void setup(CLI::App& app) {
 }
 
 int run(Context& ctx) {
+  checkOutputFolder(opt.out, "--out");
   const TurntableFlags& f = opt.turntable;
   ReconstructOptions ro = opt.options;
   ro.hull = hullOptions(f);

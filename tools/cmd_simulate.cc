@@ -152,8 +152,9 @@ bool isSimulatedDataset(const std::string& folder) {
 }
 
 /// A previous simulated data set in --out is replaced; any other non-empty folder only with
-/// --overwrite. Either way only the files a turntable data set consists of are removed first,
-/// since stale views would otherwise join the new set.
+/// --overwrite. Either way only the files a turntable data set consists of are removed, since
+/// stale views would otherwise join the new set, and only when the new set is committed (a
+/// run that is stopped or fails leaves the previous set whole, core/atomic_file.h).
 void prepareFolder(const std::string& out, bool overwrite) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -172,17 +173,18 @@ void prepareFolder(const std::string& out, bool overwrite) {
   for (const fs::path& dir : {fs::path(out), fs::path(out) / "masks"}) {
     if (!fs::is_directory(dir, ec)) continue;
     for (const auto& entry : fs::directory_iterator(dir)) {
-      if (entry.is_regular_file() && isView(entry.path())) fs::remove(entry.path(), ec);
+      if (entry.is_regular_file() && isView(entry.path())) removeAtCommit(entry.path().string());
     }
   }
   for (const char* name : {"cameras.json", "ground_truth.ply", "manifest.json"}) {
-    fs::remove(fs::path(out) / name, ec);
+    removeAtCommit((fs::path(out) / name).string());
   }
 }
 
 int runCt(Context& ctx) {
   if (args.scene.empty()) throw InputError("simulate ct needs --scene NAME-or-MESH");
   if (args.out.empty()) throw InputError("simulate ct needs --out VOLUME.nrrd");
+  checkOutputPath(args.out, "--out");
   const double scale = args.turntable.object_scale;
   SceneOptions so = args.scene_options;
   so.scale = scale;
@@ -261,6 +263,7 @@ int run(Context& ctx) {
   }
   if (args.scene.empty()) throw InputError("simulate turntable needs --scene NAME-or-MESH");
   if (args.out.empty()) throw InputError("simulate turntable needs --out DIR");
+  checkOutputFolder(args.out, "--out");
 
   TurntableOptions t = args.turntable;
   t.up = args.up == "x"   ? Eigen::Vector3d::UnitX()

@@ -6,6 +6,8 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -72,6 +74,24 @@ CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, con
       ->check(CLI::IsMember(allowed))
       ->default_str(toString(value));
 }
+
+/// Number checks for flags. CLI11's PositiveNumber / NonNegativeNumber accept inf and print
+/// their bound (DBL_MAX) as 309 digits; these refuse inf and NaN and say "a finite number > 0".
+inline CLI::Validator finiteNumber(bool allow_zero) {
+  return CLI::Validator(
+      [allow_zero](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        const bool ok =
+            end != text.c_str() && *end == '\0' && std::isfinite(v) && (allow_zero ? v >= 0 : v > 0);
+        if (ok) return "";
+        return std::string("must be a finite number ") + (allow_zero ? ">= 0" : "> 0") + ", got '" + text +
+               "'";
+      },
+      allow_zero ? "NUMBER>=0" : "NUMBER>0");
+}
+inline const CLI::Validator kFinitePositive = finiteNumber(false);
+inline const CLI::Validator kFiniteNonNegative = finiteNumber(true);
 
 /// Called from a static initialiser in each cmd_*.cc. Returns true.
 bool registerCommand(CommandSpec spec);

@@ -39,7 +39,8 @@ void addCtVolumeFlags(CLI::App& app, CtFlags& f, const std::string& prefix) {
   f.raw_dims = app.add_option_function<std::vector<int>>(
                       "--raw-dims", setDims, prefix + "Raw input: samples X,Y,Z (columns, rows, slices)")
                    ->delimiter(',')
-                   ->expected(3);
+                   ->expected(3)
+                   ->check(CLI::Range(1, 1 << 30).description(""));
   app.add_option("--raw-type", f.raw_type,
                  prefix + "Raw input: " + enumNameList<SampleType>() + ", with " +
                      toString(ByteOrder::Little) + " (default) or " + toString(ByteOrder::Big) +

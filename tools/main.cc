@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <iostream>
 #include <mutex>
+#include <opencv2/core.hpp>
 
 #include "command.h"
 #include "vdbscan/core/atomic_file.h"
@@ -63,10 +64,42 @@ class TerminalProgress : public Progress {
 
 Progress* g_progress = nullptr;
 
-extern "C" void onInterrupt(int) {
-  // First Ctrl-C asks the running work to stop cleanly; a second one kills the process.
+// ---- Signals and exit codes (docs/cli.md, "Signals") ----
+
+extern "C" void onInterrupt(int sig) {
+  // The first SIGINT / SIGTERM asks the running work to stop cleanly (cancellation through the
+  // Progress) and abandons every write not yet renamed over its target; a second one kills
+  // the process (its temporaries are removed by the next write to the same target).
   if (g_progress) g_progress->requestCancel();
-  std::signal(SIGINT, SIG_DFL);
+  abortWrites();
+  std::signal(sig, SIG_DFL);
+}
+
+void installSignalHandlers() {
+  struct sigaction sa {};
+  sa.sa_handler = onInterrupt;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART | SA_RESETHAND;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+/// Every value given on the command line that names an existing path must be a regular file
+/// or a folder: a FIFO blocks a reader forever, a device never ends (issue #23 row 13).
+void refuseSpecialFiles(const CLI::App& sub) {
+  for (const CLI::Option* option : sub.get_options()) {
+    for (const std::string& value : option->results()) {
+      if (value.empty() || value == "-") continue;
+      requireRegularOrFolder(value, option->get_name().empty() ? "" : option->get_name());
+    }
+  }
+}
+
+/// The command names, for "unknown command" and the like.
+std::string commandList() {
+  std::string list;
+  for (const auto& spec : registry()) list += (list.empty() ? "" : ", ") + spec.name;
+  return list;
 }
 
 }  // namespace
@@ -107,7 +140,7 @@ int runMain(int argc, char** argv) {
   const CommandSpec* chosen = nullptr;
   for (const auto& spec : commands) {
     CLI::App* sub = app.add_subcommand(spec.name, spec.summary);
-    sub->add_option("--threads", threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+    sub->add_option("--threads", threads, "Worker threads (0 = all cores)")->check(kFiniteNonNegative);
     sub->add_flag("--quiet", ctx.quiet, "Print no summary and no progress");
     sub->add_option("--json", json_path, "Also write a machine-readable JSON report to this file");
     spec.setup(*sub);
@@ -122,9 +155,20 @@ int runMain(int argc, char** argv) {
     sub->callback([&chosen, &spec] { chosen = &spec; });
   }
 
+  if (argc > 1 && argv[1][0] != '-' &&
+      std::none_of(commands.begin(), commands.end(),
+                   [&](const CommandSpec& spec) { return spec.name == argv[1]; })) {
+    std::cerr << "vdbscan: unknown command '" << argv[1] << "'; the commands are: " << commandList()
+              << " (vdbscan --help)\n";
+    return kExitBadInput;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
+    if (e.get_name() == "RequiredError" && app.get_subcommands().empty()) {
+      std::cerr << "vdbscan: give a command: " << commandList() << " (vdbscan --help)\n";
+      return kExitBadInput;
+    }
     const int code = app.exit(e);
     return code == 0 ? kExitOk : kExitBadInput;
   }
@@ -133,7 +177,7 @@ int runMain(int argc, char** argv) {
   TerminalProgress progress(!ctx.quiet && ::isatty(2));
   ctx.progress = &progress;
   g_progress = &progress;
-  std::signal(SIGINT, onInterrupt);
+  installSignalHandlers();
   ctx.parallelism.threads = threads;
   ctx.report["command"] = chosen->name;
   ctx.report["version"] = VDBSCAN_VERSION;
@@ -144,39 +188,69 @@ int runMain(int argc, char** argv) {
   ctx.report["summary"] = nlohmann::json::object();
 
   const std::string prefix = "vdbscan " + chosen->name + ": ";
+  // Every output of the run is committed together at the end, or none (core/atomic_file.h).
+  auto fail = [&](int code, const std::string& kind, const std::string& what) {
+    progress.end();
+    abandonOutputs();
+    std::cerr << prefix << kind << what << "\n";
+    // The --json report of a failed run says so; it is the only file a failure writes.
+    if (!json_path.empty() && code != kExitCancelled) {
+      ctx.report["error"] = what;
+      ctx.report["exit_status"] = code;
+      try {
+        writeTextAtomically(json_path, ctx.report.dump(2) + "\n");
+      } catch (const std::exception&) {
+      }
+    }
+    return code;
+  };
   int status = kExitFailure;
   try {
+    refuseSpecialFiles(*app.get_subcommand(chosen->name));
+    checkOutputPath(json_path, "--json");
+    beginOutputTransaction();
     initializeOpenVDB();
-    Timer total(ctx, "total");
-    status = runWithThreads(ctx.parallelism, [&] { return chosen->run(ctx); });
-  } catch (const Cancelled&) {
-    progress.end();
-    std::cerr << prefix << "cancelled; nothing was written for the unfinished step\n";
-    return kExitCancelled;
-  } catch (const InputError& e) {
-    progress.end();
-    std::cerr << prefix << "error: " << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const IoError& e) {
-    progress.end();
-    std::cerr << prefix << "error: " << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    progress.end();
-    std::cerr << prefix << "failed: " << e.what() << "\n";
-    return kExitFailure;
-  }
-  if (status == kExitOk && !json_path.empty()) ctx.report_copies.push_back(json_path);
-  if (status != kExitOk && !json_path.empty()) ctx.report_copies = {json_path};
-  const std::string text = ctx.report.dump(2) + "\n";
-  for (const auto& path : ctx.report_copies) {
-    try {
-      writeTextAtomically(path, text);
-    } catch (const std::exception& e) {
-      std::cerr << prefix << "error: " << e.what() << "\n";
-      return kExitBadInput;
+    {
+      Timer total(ctx, "total");
+      status = runWithThreads(ctx.parallelism, [&] { return chosen->run(ctx); });
     }
+    if (status != kExitOk) {
+      abandonOutputs();
+      ctx.report_copies = {};
+      if (!json_path.empty()) {
+        ctx.report["exit_status"] = status;
+        writeTextAtomically(json_path, ctx.report.dump(2) + "\n");
+      }
+      return status;
+    }
+    if (!json_path.empty()) ctx.report_copies.push_back(json_path);
+    const std::string text = ctx.report.dump(2) + "\n";
+    for (const auto& path : ctx.report_copies) writeTextAtomically(path, text);
+    commitOutputs();
+  } catch (const Cancelled&) {
+    return fail(kExitCancelled, "", "cancelled; no output was written or changed");
+  } catch (const WriteError& e) {  // a full disk, a read-only folder: exit 1 (docs/cli.md)
+    return fail(kExitFailure, "error: ", e.what());
+  } catch (const InputError& e) {
+    return fail(kExitBadInput, "error: ", e.what());
+  } catch (const IoError& e) {
+    return fail(kExitBadInput, "error: ", e.what());
+  } catch (const nlohmann::json::exception& e) {
+    // A JSON input the reader did not vet; the library names files in its own errors.
+    return fail(kExitBadInput, "error: malformed JSON input: ", e.what());
+  } catch (const cv::Exception& e) {
+    return fail(kExitFailure,
+                "failed: OpenCV could not process the input: ", e.err.empty() ? e.what() : e.err);
+  } catch (const openvdb::Exception& e) {
+    return fail(kExitFailure, "failed: OpenVDB: ", e.what());
+  } catch (const std::bad_alloc&) {
+    return fail(kExitFailure, "failed: ",
+                "out of memory (the input or the options need more memory than the machine has; "
+                "reduce --resolution or the input size)");
+  } catch (const std::exception& e) {
+    return fail(kExitFailure, "failed: ", e.what());
   }
+  // A signal that arrived after the outputs were committed changes nothing: the run is done.
   return status;
 }
 

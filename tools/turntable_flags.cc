@@ -7,10 +7,14 @@ namespace vdbscan::cli {
 
 void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
   app.add_option("DATASET", f.dataset, "Data-set folder")->required();
-  app.add_option("--resolution", f.hull.resolution, "Voxels along the longest side of the working box")
+  app.add_option("--resolution", f.hull.resolution,
+                 "Voxels along the longest side of the working box (voxel edges must stay >= 1.44e-5 world "
+                 "units, OpenVDB's smallest)")
       ->capture_default_str()
       ->check(CLI::Range(4, 8192));
-  app.add_option("--voxel-size", f.hull.voxel_size, "Voxel edge in world units (overrides --resolution)");
+  app.add_option(
+      "--voxel-size", f.hull.voxel_size,
+      "Voxel edge in world units (overrides --resolution); at least 1.44e-5, OpenVDB's smallest voxel");
   app.add_option("--box", f.box,
                  "Working box minx,miny,minz,maxx,maxy,maxz, world units (default: from the cameras)")
       ->delimiter(',')
@@ -33,7 +37,7 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
   app.add_option("--min-views", f.hull.carve.min_views,
                  "Keep only voxels seen whole by at least this many views")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kFiniteNonNegative);
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {

@@ -4,6 +4,7 @@
 // second moments, block means of a linear ramp, and the levels of the quantiser.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
@@ -216,6 +217,47 @@ TEST(CtFilters, GaussianKernelIsNormalisedAndTruncatedAtFourSigma) {
       EXPECT_NEAR(var, sigma * sigma, 1e-3 * sigma * sigma);  // the truncation at 4 sigma
     }
   }
+}
+
+/// One axis of the filter: signal `s` convolved with `k` (radius k.size()/2), the edge sample
+/// repeated, as gaussianFilter does.
+std::vector<double> convolveClamped(const std::vector<double>& s, const std::vector<double>& k) {
+  const int n = int(s.size()), r = int(k.size() / 2);
+  std::vector<double> out(s.size());
+  for (int i = 0; i < n; ++i) {
+    double v = 0;
+    for (int d = -r; d <= r; ++d) v += k[d + r] * s[std::clamp(i + d, 0, n - 1)];
+    out[i] = v;
+  }
+  return out;
+}
+
+// Issue #23 row 3: sigma 1e6 on 32 samples made a kernel of 8e6 taps per sample (minutes).
+TEST(CtFilters, KernelOnAnAxisIsBoundedByTheAxisAndExact) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 1000);
+  for (int n : {1, 2, 5, 32}) {
+    std::vector<double> s(n);
+    for (auto& v : s) v = u(rng);
+    // Short kernels are the plain one; long ones are folded to 2n + 1 taps, with the same
+    // result as the full kernel to 1e-12 (exact tails) and 1e-9 (integrated tails, sigma 1e6).
+    for (double sigma : {0.3, 2.0, 7.9, 40.0, 1e6}) {
+      const std::vector<double> full = gaussianKernel(sigma), axis = gaussianKernelOnAxis(sigma, n);
+      EXPECT_LE(axis.size(), std::min(full.size(), std::size_t(2 * n + 1))) << n << " " << sigma;
+      const auto a = convolveClamped(s, full), b = convolveClamped(s, axis);
+      for (int i = 0; i < n; ++i)
+        EXPECT_NEAR(a[i], b[i], (sigma > 1e5 ? 1e-9 : 1e-12) * 1000) << n << " " << sigma;
+    }
+  }
+  // A sigma no int radius could hold still gives 2n + 1 finite weights summing to 1.
+  const std::vector<double> k = gaussianKernelOnAxis(1e300, 4);
+  ASSERT_EQ(k.size(), 9u);
+  double sum = 0;
+  for (double w : k) {
+    EXPECT_TRUE(std::isfinite(w));
+    sum += w;
+  }
+  EXPECT_NEAR(sum, 1.0, 1e-12);
 }
 
 TEST(CtFilters, ChainRunsTheStepsInOrderAndDefaultsAreValid) {

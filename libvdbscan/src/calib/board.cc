@@ -75,6 +75,20 @@ BoardDetection detectBoard(const cv::Mat& image, const BoardSpec& board, const D
   const cv::Size pattern(board.cols, board.rows);
   std::vector<cv::Point2f> corners;
   bool found = false;
+  // OpenCV asserts (an exception naming its own source line) on images too small for the
+  // board or the refinement window: say so about this image instead (issue #23 row 11).
+  if (grey.cols < 2 * (board.cols + 1) || grey.rows < 2 * (board.rows + 1)) {
+    d.failure = "the image (" + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                " px) is too small for a " + std::to_string(board.cols) + "x" + std::to_string(board.rows) +
+                " board";
+    return d;
+  }
+  if (options.detector == DetectorKind::Classic &&
+      (2 * options.subpix_half_window + 5 >= grey.cols || 2 * options.subpix_half_window + 5 >= grey.rows)) {
+    throw InputError("subpix_half_window " + std::to_string(options.subpix_half_window) +
+                     " (--subpix-window): the refinement window does not fit a " + std::to_string(grey.cols) +
+                     "x" + std::to_string(grey.rows) + " image (2 x window + 5 must be below both sides)");
+  }
   if (options.detector == DetectorKind::Classic) {
     int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE;
     if (options.fast_check) flags |= cv::CALIB_CB_FAST_CHECK;

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/workspace.h"
 
 namespace vdbscan {
 
@@ -382,6 +383,7 @@ CarveVolume CarveVolume::fromBoxResolution(const openvdb::Vec3d& world_min, cons
     if (resolution[a] < 1) throw InputError("carve: resolution must be >= 1 on every axis");
     spacing[a] = (world_max[a] - world_min[a]) / resolution[a];
   }
+  checkVoxelSpacing(spacing, "carve");
   openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
   m.setToScale(spacing);
   m.setTranslation(world_min + 0.5 * spacing);
@@ -396,6 +398,7 @@ CarveVolume CarveVolume::fromBoxVoxelSize(const openvdb::Vec3d& world_min, const
   if (!(voxel_size > 0) || !std::isfinite(voxel_size)) {
     throw InputError("carve: voxel size must be > 0, got " + std::to_string(voxel_size));
   }
+  checkVoxelSpacing(openvdb::Vec3d(voxel_size), "carve");
   openvdb::Coord n;
   openvdb::Vec3d lo;
   for (int a = 0; a < 3; ++a) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <sstream>
 
 #include "index_frame.h"
@@ -163,6 +164,33 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   options.validate();
   SilhouetteEvidence evidence(masks, cameras);
   const int views = evidence.viewCount();
+  // Lenient options gave absurd hulls without a word (issue #23 row 14).
+  if (options.carve.min_views > views) {
+    throw InputError("visual hull: min_views (--min-views) " + std::to_string(options.carve.min_views) +
+                     " is more than the " + std::to_string(views) + " views; no voxel could be kept");
+  }
+  if (!options.box.isEmpty() && cameras.size() >= 2) {
+    Eigen::AlignedBox3d seen;
+    try {
+      seen = frustumIntersectionBox(cameras);
+    } catch (const InputError&) {
+      // Cameras that do not bound a volume: the given box is all there is.
+    }
+    if (!seen.isEmpty()) {
+      const double ratio = options.box.diagonal().norm() / seen.diagonal().norm();
+      if (!options.box.intersects(seen)) {
+        throw InputError(
+            "visual hull: the working box (--box) lies outside the cameras' common field of view");
+      }
+      if (!(ratio <= 1e3)) {
+        std::ostringstream os;
+        os << "visual hull: the working box (--box) is " << std::setprecision(3) << ratio
+           << " times the size of the cameras' common field of view; its voxels would be larger than the "
+              "object";
+        throw InputError(os.str());
+      }
+    }
+  }
 
   Eigen::AlignedBox3d box = options.box;
   std::string source = "given";

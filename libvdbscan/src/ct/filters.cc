@@ -95,6 +95,32 @@ std::vector<double> gaussianKernel(double sigma) {
   return k;
 }
 
+std::vector<double> gaussianKernelOnAxis(double sigma, int n) {
+  if (!(sigma > 0.0)) return {1.0};
+  // The radius gaussianKernel would use, without overflowing an int for a huge sigma.
+  const double r = std::max(1.0, std::ceil(4.0 * sigma));
+  if (r < n) return gaussianKernel(sigma);
+  const int R = std::max(1, n);
+  auto g = [sigma](double d) { return std::exp(-0.5 * d * d / (sigma * sigma)); };
+  std::vector<double> k(2 * std::size_t(R) + 1);
+  double sum = 0.0;
+  for (int i = -R + 1; i <= R - 1; ++i) sum += k[i + R] = g(i);
+  // Tail: sum of g(d) for d in [R, r]; exact when short, else the trapezoid rule, whose error
+  // for a Gaussian this much wider than the volume is far below float precision.
+  double tail = 0.0;
+  if (r - R < 1e6) {
+    for (double d = R; d <= r; d += 1.0) tail += g(d);
+  } else {
+    tail = sigma * std::sqrt(M_PI / 2.0) *
+               (std::erfc(R / (sigma * M_SQRT2)) - std::erfc(r / (sigma * M_SQRT2))) +
+           0.5 * (g(R) + g(r));
+  }
+  k[0] = k[2 * std::size_t(R)] = tail;
+  sum += 2.0 * tail;
+  for (auto& v : k) v /= sum;
+  return k;
+}
+
 void MedianFilterOptions::validate() const {
   if (radius < 1 || radius > 16)
     throw InputError("median filter radius must be in 1..16, got " + std::to_string(radius));
@@ -211,7 +237,7 @@ openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density,
   DenseBox* src = &a;
   DenseBox* dst = &b;
   for (int ax = 0; ax < 3; ++ax) {
-    const std::vector<double> kern = gaussianKernel(options.sigma / h[ax]);
+    const std::vector<double> kern = gaussianKernelOnAxis(options.sigma / h[ax], n[ax]);
     const int r = int(kern.size() / 2);
     forSlices(a.nz, options.parallelism, progress, ax / 3.0, 1.0 / 3.0, [&](int k) {
       for (int j = 0; j < a.ny; ++j)

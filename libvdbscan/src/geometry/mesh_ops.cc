@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <limits>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include "vdbscan/core/error.h"
@@ -192,6 +194,23 @@ Mesh refineMesh(const Mesh& mesh, double max_edge) {
   out.triangles = triangleList(mesh);
   const double max2 = max_edge * max_edge;
   constexpr std::size_t kMaxTriangles = 50'000'000;
+  // Every triangle of the result has edges <= max_edge, hence an area <= sqrt(3)/4 max_edge^2:
+  // the input's area over that is a lower bound on the count, known before any work (issue
+  // #23: --samples 1e-9 refined for a minute and 3 GB before this check failed).
+  {
+    double area = 0;
+    for (const auto& t : out.triangles) {
+      area += 0.5 *
+              (out.vertices[t[1]] - out.vertices[t[0]]).cross(out.vertices[t[2]] - out.vertices[t[0]]).norm();
+    }
+    const double at_least = area / (std::sqrt(3.0) / 4.0 * max2);
+    if (!(at_least <= double(kMaxTriangles))) {
+      std::ostringstream os;
+      os << "refineMesh: edges of at most " << max_edge << " would need at least " << std::setprecision(3)
+         << at_least << " triangles (the limit is " << kMaxTriangles << "); choose a larger spacing";
+      throw InputError(os.str());
+    }
+  }
   MeshAdjacency a;
   for (;;) {
     a.triangles = std::move(out.triangles);
@@ -260,8 +279,10 @@ Mesh refineMesh(const Mesh& mesh, double max_edge) {
       }
     }
     if (next.size() > kMaxTriangles) {
-      throw InputError("refineMesh: edges of at most " + std::to_string(max_edge) + " would need more than " +
-                       std::to_string(kMaxTriangles) + " triangles; choose a larger spacing");
+      std::ostringstream os;
+      os << "refineMesh: edges of at most " << max_edge << " would need more than " << kMaxTriangles
+         << " triangles; choose a larger spacing";
+      throw InputError(os.str());
     }
     out.triangles = std::move(next);
   }

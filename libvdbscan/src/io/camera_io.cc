@@ -320,6 +320,8 @@ nlohmann::json readJsonDocument(const std::string& path) {
     return nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(path, lineOfByte(text, e.byte), std::string("invalid JSON: ") + e.what());
+  } catch (const nlohmann::json::exception& e) {  // e.g. a number out of range: "fx": 1e999
+    throw InputError(path + ": invalid JSON: " + e.what());
   }
 }
 

@@ -692,11 +692,21 @@ Mesh readObj(const std::string& file, const std::string& data) {
   Lines lines(data);
   std::string_view line;
   std::vector<std::string_view> tok;
+  int unknown_line = 0;  // the first line that is no OBJ statement (a text file named .obj)
+  std::string unknown_key;
   while (lines.next(line)) {
     tokenize(line, tok, true);
     if (tok.empty()) continue;
     const int ln = lines.line();
     const std::string_view key = tok[0];
+    if (unknown_line == 0 && key != "v" && key != "vn" && key != "vt" && key != "f" && key != "o" &&
+        key != "g" && key != "s" && key != "usemtl" && key != "mtllib" && key != "l" && key != "p" &&
+        key != "vp" && key != "mg" && key != "cstype" && key != "deg" && key != "curv" && key != "curv2" &&
+        key != "surf" && key != "parm" && key != "end" && key != "lod" && key != "shadow_obj" &&
+        key != "trace_obj" && key != "bevel" && key != "c_interp" && key != "d_interp") {
+      unknown_line = ln;
+      unknown_key = std::string(key.substr(0, 40));
+    }
     auto number = [&](std::size_t i) {
       double v = 0;
       if (!parseDouble(tok[i], v)) {
@@ -764,6 +774,10 @@ Mesh readObj(const std::string& file, const std::string& data) {
       }
     }
     // Other statements (o, g, s, usemtl, mtllib, l, p, vp, ...) carry nothing a Mesh keeps.
+  }
+  if (mesh.vertices.empty() && faces.empty() && unknown_line > 0) {
+    throw InputError(file, unknown_line,
+                     "not an OBJ file: no vertex or face, and '" + unknown_key + "' is no OBJ statement");
   }
 
   const auto nv = static_cast<long long>(mesh.vertices.size());

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/filters.h"
 #include "vdbscan/geometry/eigen_json.h"
@@ -239,6 +240,14 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
     tris.push_back(p);
   }
 
+  // The volume is written dense (NRRD) and mostly stored: refuse what cannot fit before any
+  // work (issue #23: --spacing 2e-5 ran for a minute and 7.6 GB, then std::bad_alloc).
+  checkAllocation(checkedProduct({std::uint64_t(dims.x()), std::uint64_t(dims.y()), std::uint64_t(dims.z()),
+                                  sizeof(float)},
+                                 "ct phantom volume"),
+                  "ct phantom: a " + std::to_string(dims.x()) + "x" + std::to_string(dims.y()) + "x" +
+                      std::to_string(dims.z()) + " volume of float samples",
+                  "raise the spacing");
   const int nx = dims.x(), ny = dims.y(), nz = dims.z();
   const int sub_y = options.subsamples;
   const int sub_z =

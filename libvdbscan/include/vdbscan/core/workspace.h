@@ -20,6 +20,18 @@ namespace vdbscan {
 /// Initialises OpenVDB's grid registry once (thread-safe, idempotent).
 void initializeOpenVDB();
 
+/// The smallest voxel OpenVDB accepts: a linear transform whose voxel volume (the product of
+/// the edges) is below 3e-15 world units^3 is refused ("Non-zero scale values required"), so
+/// cubic voxels must be at least about 1.44e-5 world units. Give such data in smaller units
+/// (mm instead of m).
+constexpr double kMinVoxelVolume = 3e-15;
+/// kMinVoxelVolume's cube root, for messages and --help: 1.44e-5 world units.
+constexpr double kMinVoxelEdge = 1.4423e-5;
+
+/// Throws InputError naming `what` when `spacing` (world units per axis) is not finite and
+/// positive or is below OpenVDB's minimum (kMinVoxelVolume), before OpenVDB would throw.
+void checkVoxelSpacing(const openvdb::Vec3d& spacing, const std::string& what);
+
 class Workspace {
  public:
   /// Uniform voxels of `voxel_size` world units; voxel (0,0,0) is centred at `origin`.

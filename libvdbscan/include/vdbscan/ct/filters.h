@@ -33,6 +33,13 @@ namespace vdbscan {
 /// Gaussian filter below and of the CT phantom's point-spread blur (synth/ct_phantom.h).
 std::vector<double> gaussianKernel(double sigma);
 
+/// gaussianKernel(sigma) applied along an axis of `n` samples whose edge sample repeats: the
+/// same weights for every offset shorter than `n`, and each tail beyond (every tap that lands
+/// on the first or the last sample, whatever the position) folded into the tap at offset -n or
+/// +n. The result equals the full kernel's on that axis, with at most 2n + 1 taps however
+/// large sigma is (issue #23: sigma 1e6 on 32 samples took minutes). n >= 1.
+std::vector<double> gaussianKernelOnAxis(double sigma, int n);
+
 /// 2-D median of the (2 radius + 1)^2 window in each slice; at the edges of the box the window
 /// holds only the samples inside it (for an even count the lower of the two middle values).
 struct MedianFilterOptions {

@@ -1,0 +1,224 @@
+// Outputs survive being killed (issue #19, "Outputs survive being killed"; docs/cli.md): for
+// every command that writes, SIGKILL at several points of a run leaves each target absent, the
+// previous complete file or the new complete file, never a partial one; SIGINT during the run
+// exits 130 with every previous output unchanged and no temporary file; the temporaries a
+// SIGKILL leaves are removed by the next run writing the same targets.
+#include <gtest/gtest.h>
+#include <openvdb/tools/LevelSetSphere.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <thread>
+
+#include "cli/cli_runner.h"
+#include "support/test_support.h"
+#include "vdbscan/core/workspace.h"
+
+namespace vdbscan::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Inputs {
+  std::string dataset, workspace, raw, chessboard;
+};
+
+const Inputs& inputs() {
+  static const Inputs in = [] {
+    Inputs x;
+    const std::string root = tempDir("kill_inputs");
+    x.dataset = root + "/ds";
+    EXPECT_EQ(
+        runCli("simulate turntable --scene torus --views 12 --width 320 --height 240 --focal 400 --out " +
+               shellQuote(x.dataset) + " --quiet")
+            .status,
+        0);
+    // A level-set sphere of radius 160 voxels: its mesh is a write of tens of MB.
+    x.workspace = root + "/sphere.vdb";
+    Workspace ws(1.0);
+    ws.insert("sdf",
+              openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(160.f, openvdb::Vec3f(0.f), 1.f));
+    ws.save(x.workspace);
+    // A 96^3 uint8 ball for ct.
+    x.raw = root + "/ball.raw";
+    const int n = 96;
+    std::string raw(std::size_t(n) * n * n, '\0');
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          const double r2 = (i - 47.5) * (i - 47.5) + (j - 47.5) * (j - 47.5) + (k - 47.5) * (k - 47.5);
+          raw[(std::size_t(k) * n + j) * n + i] = char(r2 <= 40.0 * 40.0 ? 200 : 10);
+        }
+    std::ofstream(x.raw, std::ios::binary) << raw;
+    x.chessboard = dataPath("opencv-chessboard");
+    return x;
+  }();
+  return in;
+}
+
+/// One command that writes: its arguments for the previous and the new run (into `out`), and
+/// the files both write, relative to `out`.
+struct Writer {
+  std::string name;
+  std::function<std::string(const std::string& out, bool next)> args;
+  std::vector<std::string> targets;
+};
+
+std::vector<Writer> writers() {
+  const Inputs& in = inputs();
+  auto Q = [](const std::string& s) { return shellQuote(s); };
+  std::vector<Writer> w;
+  w.push_back({"mesh",
+               [=](const std::string& out, bool next) {
+                 return "mesh " + Q(in.workspace) + " --grid sdf --out " + Q(out + "/t.obj") +
+                        (next ? "" : " --no-normals");
+               },
+               {"t.obj"}});
+  w.push_back({"hull",
+               [=](const std::string& out, bool next) {
+                 return "hull " + Q(in.dataset) + " --resolution " + (next ? "256" : "128") + " --out " +
+                        Q(out + "/h.vdb") + " --json " + Q(out + "/h.json");
+               },
+               {"h.vdb"}});
+  w.push_back({"reconstruct",
+               [=](const std::string& out, bool next) {
+                 return "reconstruct " + Q(in.dataset) + " --resolution " + (next ? "128" : "64") +
+                        " --out " + Q(out + "/rec");
+               },
+               {"rec/mesh.ply", "rec/workspace.vdb", "rec/preview.png"}});
+  w.push_back({"segment",
+               [=](const std::string& out, bool next) {
+                 return "segment " + Q(in.dataset) + " --dilate " + (next ? "2" : "0") + " --out " +
+                        Q(out + "/m");
+               },
+               {"m/view_000.png", "m/view_005.png", "m/view_011.png"}});
+  w.push_back({"ct",
+               [=](const std::string& out, bool next) {
+                 return "ct " + Q(in.raw) +
+                        " --raw-dims 96,96,96 --raw-type uint8 --spacing 1,1,1 --background 5 --threshold " +
+                        (next ? "150" : "100") + " --out " + Q(out + "/c.ply") + " --workspace " +
+                        Q(out + "/c.vdb") + " --histogram " + Q(out + "/c.csv");
+               },
+               {"c.ply", "c.vdb", "c.csv"}});
+  w.push_back(
+      {"simulate-turntable",
+       [=](const std::string& out, bool next) {
+         return std::string(
+                    "simulate turntable --scene sphere --width 320 --height 240 --focal 400 --views ") +
+                (next ? "24" : "12") + " --out " + Q(out + "/sim");
+       },
+       {"sim/view_000.png", "sim/view_011.png", "sim/masks/view_000.png", "sim/cameras.json",
+        "sim/ground_truth.ply"}});
+  w.push_back({"simulate-ct",
+               [=](const std::string& out, bool next) {
+                 return std::string("simulate ct --scene sphere --spacing ") +
+                        (next ? "0.002,0.002,0.002" : "0.004,0.004,0.004") + " --out " + Q(out + "/s.nrrd");
+               },
+               {"s.nrrd"}});
+  if (!in.chessboard.empty()) {
+    std::string images;
+    for (const char* n : {"01", "03", "04", "05", "06", "07", "08", "09"})
+      images += " " + Q(in.chessboard + "/left" + n + ".jpg");
+    w.push_back({"calibrate",
+                 [=](const std::string& out, bool next) {
+                   return "calibrate" + images + " --board 9x6 --square " + (next ? "25" : "20") + " --out " +
+                          Q(out + "/cam.json");
+                 },
+                 {"cam.json"}});
+  }
+  return w;
+}
+
+std::map<std::string, std::string> snapshot(const std::string& out, const std::vector<std::string>& targets) {
+  std::map<std::string, std::string> s;
+  for (const auto& t : targets)
+    s[t] = fs::exists(out + "/" + t) ? fileBytes(out + "/" + t) : std::string("<absent>");
+  return s;
+}
+
+/// True once process `pid` has a temporary file under `dir` (older ones may be lying around).
+bool writing(const std::string& dir, int pid) {
+  const std::string tag = ".tmp" + std::to_string(pid) + "_";
+  for (const auto& t : temporariesIn(dir))
+    if (t.find(tag) != std::string::npos) return true;
+  return false;
+}
+
+class KillTest : public ::testing::TestWithParam<int> {};
+
+TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
+  const auto all = writers();
+  if (GetParam() >= int(all.size())) GTEST_SKIP() << "no such writer here (calibrate needs VDBSCAN_DATA)";
+  const Writer& w = all[GetParam()];
+  const std::string dir = tempDir("kill_" + w.name);
+  // The new outputs, for reference, and how long a run takes.
+  const std::string ref = dir + "/ref";
+  auto start = std::chrono::steady_clock::now();
+  CliResult r = runCli(w.args(ref, true) + " --quiet");
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto fresh = snapshot(ref, w.targets);
+  const std::string out = dir + "/out";
+  ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
+  const auto previous = snapshot(out, w.targets);
+  for (const auto& t : w.targets) {
+    ASSERT_NE(previous.at(t), "<absent>") << t;
+    ASSERT_NE(previous.at(t), fresh.at(t)) << t << ": the two runs must differ to tell them apart";
+  }
+
+  // SIGKILL at fractions of a run, and right when the first temporary appears.
+  int killed_running = 0;
+  for (double fraction : {-1.0, 0.25, 0.5, 0.75, 0.95}) {
+    CliProcess p(w.args(out, true) + " --quiet");
+    if (fraction < 0) {
+      waitUntil(p, [&] { return writing(out, p.pid()); });
+    } else {
+      std::this_thread::sleep_for(std::chrono::duration<double>(fraction * seconds));
+    }
+    killed_running += p.running() ? 1 : 0;
+    p.signal(SIGKILL);
+    p.wait();
+    const auto now = snapshot(out, w.targets);
+    for (const auto& t : w.targets) {
+      const std::string& bytes = now.at(t);
+      EXPECT_TRUE(bytes == previous.at(t) || bytes == fresh.at(t))
+          << w.name << " killed at " << fraction << ": " << t << " is neither the previous nor the new file ("
+          << bytes.size() << " bytes, previous " << previous.at(t).size() << ", new " << fresh.at(t).size()
+          << ")";
+    }
+    // Back to the previous set for the next kill.
+    if (now != previous) ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
+  }
+  EXPECT_GT(killed_running, 0) << "no kill landed while the command ran";
+
+  // SIGINT half-way through the run (stopped first, so that it lands before the end; the
+  // signal during the write itself is Row08 of test_cli_contract.cc).
+  {
+    CliProcess p(w.args(out, true));
+    std::this_thread::sleep_for(std::chrono::duration<double>(0.5 * seconds));
+    p.signal(SIGSTOP);
+    if (p.running()) {
+      p.signal(SIGINT);
+      p.signal(SIGCONT);
+      const CliResult c = p.wait();
+      EXPECT_EQ(c.status, 130) << w.name << ": " << c.err;
+      EXPECT_TRUE(snapshot(out, w.targets) == previous) << w.name << ": SIGINT changed the previous outputs";
+    } else {
+      ADD_FAILURE() << w.name << " ended within half its reference time; no SIGINT was sent";
+    }
+    // Only the temporaries SIGKILL left may remain; the next run removes them.
+  }
+  r = runCli(w.args(out, true) + " --quiet");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(snapshot(out, w.targets) == fresh) << w.name;
+  EXPECT_TRUE(temporariesIn(out).empty()) << w.name << ": " << testing::PrintToString(temporariesIn(out));
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryCommandThatWrites, KillTest, ::testing::Range(0, 8));
+
+}  // namespace
+}  // namespace vdbscan::test
