@@ -28,7 +28,8 @@ case_() {
   kb=$(awk -F: '/Maximum resident set size/ {gsub(/ /, "", $2); print $2}' "$tv" 2>/dev/null)
   kb=${kb:-0}
   local lines
-  lines=$(wc -l <"$err")
+  # CLI11's usage errors add "Run with --help for more information." after the reason.
+  lines=$(grep -vc '^Run with --help for more information.$' "$err")
   local verdict=ok why=""
   if [ "$status" -eq 137 ] && [ ! -s "$tv" ]; then
     verdict=FAIL why="timed out after ${TIMEOUT}s"
