@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 
