@@ -141,8 +141,9 @@ TEST(Workspace, CorruptedBytesAreRefusedOrReadNeverHang) {
 TEST(Workspace, VoxelsBelowOpenVDBsMinimumAreRefusedUpFront) {
   EXPECT_NO_THROW(Workspace(1.5e-5));
   EXPECT_NE(test::inputErrorOf([] { Workspace(1.4e-5); }).find("1.44e-05"), std::string::npos);
-  EXPECT_NE(test::inputErrorOf([] { Workspace::withSpacing(openvdb::Vec3d(1e-6, 1e-6, 1.0)); }).find("voxel"),
-            std::string::npos);
+  EXPECT_NE(
+      test::inputErrorOf([] { Workspace::withSpacing(openvdb::Vec3d(1e-6, 1e-6, 1e-3)); }).find("voxel"),
+      std::string::npos);
   // The bound is OpenVDB's own: just above it OpenVDB builds the transform.
   EXPECT_NO_THROW(openvdb::math::Transform::createLinearTransform(1.4423e-5 * 1.001));
   EXPECT_THROW(openvdb::math::Transform::createLinearTransform(1.44e-5), openvdb::ArithmeticError);
