@@ -174,11 +174,11 @@ TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
   const auto base = visualHull(masks, cams, opt);
   opt.carve.min_views = 4;
   const auto all = visualHull(masks, cams, opt);
-  opt.carve.min_views = 5;
-  const auto none = visualHull(masks, cams, opt);
   EXPECT_GT(base->activeVoxelCount(), 1000);
   EXPECT_EQ(all->activeVoxelCount(), base->activeVoxelCount());
-  EXPECT_EQ(none->activeVoxelCount(), 0);
+  // More views than there are could keep no voxel: refused up front (issue #23 row 14).
+  opt.carve.min_views = 5;
+  EXPECT_NE(test::inputErrorOf([&] { visualHull(masks, cams, opt); }).find("min_views"), std::string::npos);
 }
 
 }  // namespace
