@@ -68,7 +68,8 @@ TEST(AtomicFile, CommitRefusesATargetThatBecameAFolder) {
   writeTextAtomically(dir + "/a.txt", "a");
   writeTextAtomically(dir + "/b.txt", "b");
   fs::create_directories(dir + "/b.txt");
-  EXPECT_NE(test::inputErrorOf([&] { commitOutputs(); }).find("b.txt"), std::string::npos);
+  const std::string why = test::inputErrorOf([&] { commitOutputs(); });
+  EXPECT_NE(why.find("b.txt"), std::string::npos) << why;
   EXPECT_FALSE(fs::exists(dir + "/a.txt")) << "nothing is renamed when one target cannot be";
   EXPECT_FALSE(outputTransactionOpen());
   EXPECT_EQ(temporaries(dir), 0);

@@ -360,7 +360,7 @@ TEST(MeshIo, WritesAreAtomicAndValidated) {
 
   // A folder where the file should go cannot be replaced by it.
   fs::create_directories(dir + "/taken.obj/inside");
-  EXPECT_THROW(writeMesh(dir + "/taken.obj", test::cubeMesh()), IoError);
+  EXPECT_THROW(writeMesh(dir + "/taken.obj", test::cubeMesh()), InputError);  // exit 2: a usage error
 }
 
 TEST(MeshIo, MalformedPlyNamesFileLineAndProblem) {

@@ -288,9 +288,11 @@ std::vector<std::string> commitOutputs() {
   std::error_code ec;
   for (const auto& [target, tmp] : t.pending) {
     if (fs::is_directory(target, ec)) {
+      // abandonOutputs() clears `pending`, which `target` refers into: build the message first.
+      const InputError error(target + ": is a folder; cannot write a file there (nothing was written)");
       lock.unlock();
       abandonOutputs();
-      throw InputError(target + ": is a folder; cannot write a file there (nothing was written)");
+      throw error;
     }
   }
   std::vector<std::string> written;

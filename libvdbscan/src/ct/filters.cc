@@ -90,7 +90,7 @@ std::vector<double> gaussianKernel(double sigma) {
   const int r = std::max(1, int(std::ceil(4.0 * sigma)));
   std::vector<double> k(2 * r + 1);
   double sum = 0.0;
-  for (int i = -r; i <= r; ++i) sum += k[i + r] = std::exp(-0.5 * double(i * i) / (sigma * sigma));
+  for (int i = -r; i <= r; ++i) sum += k[i + r] = std::exp(-0.5 * double(i) * double(i) / (sigma * sigma));
   for (auto& v : k) v /= sum;
   return k;
 }
@@ -101,7 +101,10 @@ std::vector<double> gaussianKernelOnAxis(double sigma, int n) {
   const double r = std::max(1.0, std::ceil(4.0 * sigma));
   if (r < n) return gaussianKernel(sigma);
   const int R = std::max(1, n);
-  auto g = [sigma](double d) { return std::exp(-0.5 * d * d / (sigma * sigma)); };
+  auto g = [sigma](double d) {
+    const double t = d / sigma;  // not d * d / (sigma * sigma), which is inf / inf for a huge sigma
+    return std::exp(-0.5 * t * t);
+  };
   std::vector<double> k(2 * std::size_t(R) + 1);
   double sum = 0.0;
   for (int i = -R + 1; i <= R - 1; ++i) sum += k[i + R] = g(i);
