@@ -260,7 +260,10 @@ int run(Context& ctx) {
     // Also on stderr, so that --quiet and scripts see it; the report files say it at the top.
     std::cerr << "vdbscan inspect: registration failed (" << summary.registration_problems.front() << ")"
               << (opt.accept_unconverged ? "; accepted (--accept-unconverged)" : "") << "\n";
-    if (!opt.accept_unconverged) return kExitFailure;
+    if (!opt.accept_unconverged) {
+      ctx.commit_on_failure = true;  // the report is what tells the user the registration failed
+      return kExitFailure;
+    }
   }
   return kExitOk;
 }

@@ -39,6 +39,10 @@ struct Context {
     addOutput(path);
   }
   std::vector<std::string> report_copies;
+  /// Set by a command whose outputs are complete but describe a failed result (a registration
+  /// that did not converge): main commits them although the command returns 1, so that the
+  /// user can read why. Any other non-zero status abandons every output.
+  bool commit_on_failure = false;
 };
 
 /// Records the wall time of a stage into report["timings_s"][name] when it goes out of scope.

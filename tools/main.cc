@@ -124,6 +124,9 @@ double Timer::seconds() const {
 }
 
 int runMain(int argc, char** argv) {
+  // First, so that a Ctrl-C while the command line is parsed is not the default death either:
+  // writes are abandoned and the cancellation is handed to the Progress once there is one.
+  installSignalHandlers();
   CLI::App app{"vdbscan " VDBSCAN_VERSION
                " - volumetric reconstruction on one sparse OpenVDB workspace.\n"
                "Turntable photographs, range scans and CT slices in; watertight meshes and reports out.\n"
@@ -192,7 +195,7 @@ int runMain(int argc, char** argv) {
   TerminalProgress progress(!ctx.quiet && ::isatty(2));
   ctx.progress = &progress;
   g_progress = &progress;
-  installSignalHandlers();
+  if (writesAborted()) progress.requestCancel();  // interrupted before the Progress existed
   ctx.parallelism.threads = threads;
   ctx.report["command"] = chosen->name;
   ctx.report["version"] = VDBSCAN_VERSION;
@@ -229,7 +232,7 @@ int runMain(int argc, char** argv) {
       Timer total(ctx, "total");
       status = runWithThreads(ctx.parallelism, [&] { return chosen->run(ctx); });
     }
-    if (status != kExitOk) {
+    if (status != kExitOk && !(status == kExitFailure && ctx.commit_on_failure)) {
       abandonOutputs();
       ctx.report_copies = {};
       if (!json_path.empty()) {
@@ -238,6 +241,7 @@ int runMain(int argc, char** argv) {
       }
       return status;
     }
+    if (status != kExitOk) ctx.report["exit_status"] = status;
     if (!json_path.empty()) ctx.report_copies.push_back(json_path);
     const std::string text = ctx.report.dump(2) + "\n";
     for (const auto& path : ctx.report_copies) writeTextAtomically(path, text);

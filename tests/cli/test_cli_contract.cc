@@ -285,13 +285,14 @@ TEST(CliContract, Row09TemporariesAreRemovedOnSigtermAndCleanedAfterSigkill) {
   EXPECT_TRUE(temporariesIn(dir).empty()) << "the dead process's temporary stays";
 }
 
-// Row 10: voxel edges below OpenVDB's minimum ended in "ArithmeticError: Non-zero scale
-// values required", exit 1.
+// Row 10 (a box of 0.1 at 8192 voxels: edges of 1.2e-5): voxel edges below OpenVDB's minimum ended in
+// "ArithmeticError: Non-zero scale values required", exit 1.
 TEST(CliContract, Row10TooSmallVoxelsAreRefusedWithTheReason) {
   const Fixtures& f = fixtures();
   const std::string dir = tempDir("row10");
   for (const std::string& cmd :
-       {"hull " + shellQuote(f.dataset) + " --resolution 8192 --out " + shellQuote(dir + "/h.vdb"),
+       {"hull " + shellQuote(f.dataset) + " --resolution 8192 --box -0.05,-0.05,-0.05,0.05,0.05,0.05 --out " +
+            shellQuote(dir + "/h.vdb"),
         "reconstruct " + shellQuote(f.dataset) + " --voxel-size 1e-6 --out " + shellQuote(dir + "/r")}) {
     const CliResult r = runCli(cmd);
     EXPECT_EQ(r.status, 2) << cmd << ": " << r.err;

@@ -98,21 +98,23 @@ std::vector<Writer> writers() {
                {"m/view_000.png", "m/view_005.png", "m/view_011.png"}});
   w.push_back({"ct",
                [=](const std::string& out, bool next) {
-                 return "ct " + Q(in.raw) +
-                        " --raw-dims 96,96,96 --raw-type uint8 --spacing 1,1,1 --background 5 --threshold " +
-                        (next ? "150" : "100") + " --out " + Q(out + "/c.ply") + " --workspace " +
-                        Q(out + "/c.vdb") + " --histogram " + Q(out + "/c.csv");
+                 return "ct " + Q(in.raw) + " --raw-dims 96,96,96 --raw-type uint8 --spacing 1,1,1 " +
+                        // Down-sampled too, so that the histogram differs.
+                        (next ? "--background 5 --downsample 2 --threshold 150"
+                              : "--background 5 --threshold 100") +
+                        " --out " + Q(out + "/c.ply") + " --workspace " + Q(out + "/c.vdb") +
+                        " --histogram " + Q(out + "/c.csv");
                },
                {"c.ply", "c.vdb", "c.csv"}});
-  w.push_back(
-      {"simulate-turntable",
-       [=](const std::string& out, bool next) {
-         return std::string(
-                    "simulate turntable --scene sphere --width 320 --height 240 --focal 400 --views ") +
-                (next ? "24" : "12") + " --out " + Q(out + "/sim");
-       },
-       {"sim/view_000.png", "sim/view_011.png", "sim/masks/view_000.png", "sim/cameras.json",
-        "sim/ground_truth.ply"}});
+  w.push_back({"simulate-turntable",
+               [=](const std::string& out, bool next) {
+                 // Another scene and view count, so that every file differs (view 0 and the ground truth
+                 // of one scene are the same for any number of views).
+                 return std::string("simulate turntable --width 320 --height 240 --focal 400 --scene ") +
+                        (next ? "torus --views 24" : "sphere --views 12") + " --out " + Q(out + "/sim");
+               },
+               {"sim/view_000.png", "sim/view_011.png", "sim/masks/view_000.png", "sim/cameras.json",
+                "sim/ground_truth.ply"}});
   w.push_back({"simulate-ct",
                [=](const std::string& out, bool next) {
                  return std::string("simulate ct --scene sphere --spacing ") +
@@ -133,11 +135,34 @@ std::vector<Writer> writers() {
   return w;
 }
 
+/// The bytes of a file, with the random UUID an OpenVDB file carries in its header (bytes 21 to
+/// 56: after the magic, the format and library versions and the grid-offsets flag) blanked, so
+/// that two writes of the same grids compare equal.
+std::string contentOf(const std::string& path) {
+  std::string bytes = fileBytes(path);
+  if (fs::path(path).extension() == ".vdb" && bytes.size() >= 57) bytes.replace(21, 36, 36, '-');
+  return bytes;
+}
+
 std::map<std::string, std::string> snapshot(const std::string& out, const std::vector<std::string>& targets) {
   std::map<std::string, std::string> s;
   for (const auto& t : targets)
-    s[t] = fs::exists(out + "/" + t) ? fileBytes(out + "/" + t) : std::string("<absent>");
+    s[t] = fs::exists(out + "/" + t) ? contentOf(out + "/" + t) : std::string("<absent>");
   return s;
+}
+
+/// True once process `pid` is vdbscan (the shell that started it has exec'ed it; the shell's
+/// own handlers do not count) and catches `sig` (/proc/PID/status SigCgt).
+bool catches(int pid, int sig) {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/" + std::to_string(pid) + "/exe", ec);
+  if (ec || exe.filename() != fs::path(VDBSCAN_CLI_PATH).filename()) return false;
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("SigCgt:", 0) == 0) return (std::stoull(line.substr(7), nullptr, 16) >> (sig - 1)) & 1;
+  }
+  return false;
 }
 
 /// True once process `pid` has a temporary file under `dir` (older ones may be lying around).
@@ -157,10 +182,21 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
   const std::string dir = tempDir("kill_" + w.name);
   // The new outputs, for reference, and how long a run takes.
   const std::string ref = dir + "/ref";
-  auto start = std::chrono::steady_clock::now();
-  CliResult r = runCli(w.args(ref, true) + " --quiet");
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  ASSERT_EQ(r.status, 0) << r.err;
+  // `seconds` is the whole run; `working` the part after the program's signal handlers are
+  // installed (the loader alone takes a good part of a short run).
+  double seconds = 0, working = 0;
+  {
+    const auto start = std::chrono::steady_clock::now();
+    CliProcess p(w.args(ref, true) + " --quiet");
+    waitUntil(p, [&] { return catches(p.pid(), SIGINT); });
+    const auto ready = std::chrono::steady_clock::now();
+    const CliResult c = p.wait();
+    const auto end = std::chrono::steady_clock::now();
+    ASSERT_EQ(c.status, 0) << c.err;
+    seconds = std::chrono::duration<double>(end - start).count();
+    working = std::chrono::duration<double>(end - ready).count();
+  }
+  CliResult r;
   const auto fresh = snapshot(ref, w.targets);
   const std::string out = dir + "/out";
   ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
@@ -199,7 +235,9 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
   // signal during the write itself is Row08 of test_cli_contract.cc).
   {
     CliProcess p(w.args(out, true));
-    std::this_thread::sleep_for(std::chrono::duration<double>(0.5 * seconds));
+    // Past the loader (a signal before main is the default death, whatever the program does).
+    waitUntil(p, [&] { return catches(p.pid(), SIGINT); });
+    std::this_thread::sleep_for(std::chrono::duration<double>(0.3 * working));
     p.signal(SIGSTOP);
     if (p.running()) {
       p.signal(SIGINT);
@@ -208,7 +246,7 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
       EXPECT_EQ(c.status, 130) << w.name << ": " << c.err;
       EXPECT_TRUE(snapshot(out, w.targets) == previous) << w.name << ": SIGINT changed the previous outputs";
     } else {
-      ADD_FAILURE() << w.name << " ended within half its reference time; no SIGINT was sent";
+      ADD_FAILURE() << w.name << " ended within a third of its reference time; no SIGINT was sent";
     }
     // Only the temporaries SIGKILL left may remain; the next run removes them.
   }
