@@ -110,7 +110,9 @@ case_ 2 r05-simulate-ct-tiny -- simulate ct --scene sphere --spacing 2e-5,2e-5,2
 expect_absent r05 o/y.nrrd
 case_ 2 r07-histogram-isdir -- ct "${CT32[@]}" --threshold 100 --histogram o/isdir.ply --out o/z05.ply
 expect_absent r07 o/z05.ply
-case_ 2 r10-hull-8192 -- hull in/ds_ok --resolution 8192 --out o/r10.vdb
+# The working box of ds_ok is 0.139 wide since the box search of #17, so 8192 voxels (edges of
+# 1.7e-5) are legal there, and slow; a 0.1 box at 8192 gives 1.2e-5, below OpenVDB's minimum.
+case_ 2 r10-hull-8192 -- hull in/ds_ok --resolution 8192 --box -0.05,-0.05,-0.05,0.05,0.05,0.05 --out o/r10.vdb
 case_ 2 r10-voxel-1e-6 -- reconstruct in/ds_ok --voxel-size 1e-6 --out o/r10r
 expect_absent r10 o/r10.vdb o/r10r/mesh.ply
 case_ 2 r11-hull-fx-inf -- hull in/ds_inf --resolution 32 --out o/r11.vdb
