@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
@@ -60,10 +63,21 @@ TEST(CliCt, BadInputIsExitTwo) {
   auto r = runCli("ct " + shellQuote(dir + "/missing.nrrd") + " --out " + shellQuote(dir + "/m.ply"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("missing.nrrd"), std::string::npos);
-  EXPECT_EQ(runCli("ct " + shellQuote(dir + "/missing.nrrd") +
-                   " --median 0 --mesher mc --diffusion 1 --kappa -1 --out " + shellQuote(dir + "/m.ply"))
-                .status,
-            2);
+  // Each invalid flag on its own, against a volume that reads: exit 2 naming the option, no mesh.
+  const std::string vol = dir + "/ok.nrrd";
+  ASSERT_EQ(runCli("simulate ct --scene sphere --spacing 0.01,0.01,0.01 --out " + shellQuote(vol)).status, 0);
+  ASSERT_EQ(runCli("ct " + shellQuote(vol) + " --out " + shellQuote(dir + "/ok.ply")).status, 0);
+  for (const auto& [flags, named] :
+       std::vector<std::pair<std::string, std::string>>{{"--median 17", "median"},
+                                                        {"--diffusion 1 --kappa -1", "kappa"},
+                                                        {"--gaussian -2", "gaussian"},
+                                                        {"--threshold nonsense", "threshold"},
+                                                        {"--mesher nonsense", "mesher"}}) {
+    r = runCli("ct " + shellQuote(vol) + " " + flags + " --out " + shellQuote(dir + "/m.ply"));
+    EXPECT_EQ(r.status, 2) << flags << ": " << r.err;
+    EXPECT_NE(r.err.find(named), std::string::npos) << flags << ": " << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/m.ply")) << flags;
+  }
 }
 
 }  // namespace
