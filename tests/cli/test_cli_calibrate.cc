@@ -158,7 +158,7 @@ TEST(CliCalibrate, StereoFromOpenCvList) {
   // distance to the epipolar line is of that order; a wrong F or a swapped pair gives pixels.
   const double rms = std::sqrt(ss / n);
   std::printf("epipolar distance of %d right corners: rms %.3f px\n", n, rms);
-  EXPECT_LT(rms, 0.6);
+  EXPECT_LT(rms, 0.35);  // measured 0.271 px; 0.6 allowed twice that
   // The JSON camera set holds the same rig.
   const auto rj = runCli("calibrate --stereo-list " + shellQuote(list) + " --board 9x6 --square 25 --out " +
                          shellQuote(dir + "/rig.json") + " --quiet");

@@ -162,8 +162,11 @@ TEST(DualMarchingCubes, SphereAreaAndVolumeWithinHalfPercent) {
     EXPECT_EQ(t.genus, 0);
     EXPECT_EQ(t.components, 1);
     const double a = test::surfaceAreaOf(m), v = test::enclosedVolumeOf(m);
-    EXPECT_NEAR(a / area, 1.0, 0.005) << "sharp " << sharp;
-    EXPECT_NEAR(v / volume, 1.0, 0.005) << "sharp " << sharp;
+    // Measured: area -0.025 % / volume -0.046 % plain, +0.097 % / +0.138 % sharp; bounded at
+    // about twice that (0.5 % was 10-20x what the mesher does).
+    const double tolerance = sharp ? 0.0025 : 0.001;
+    EXPECT_NEAR(a / area, 1.0, tolerance) << "sharp " << sharp;
+    EXPECT_NEAR(v / volume, 1.0, tolerance) << "sharp " << sharp;
     std::cout << "[ sphere r=50 ] sharp=" << sharp << " area error " << 100 * (a / area - 1)
               << " %, volume error " << 100 * (v / volume - 1) << " %, " << s.cells << " cells, " << s.quads
               << " quads\n";

@@ -107,7 +107,8 @@ TEST(ViewPairs, CircleFitOnAnArc) {
   ASSERT_TRUE(c.ok);
   EXPECT_LT((c.center_in_world - Eigen::Vector3d(1, -2, 3)).norm(), 1e-9);
   EXPECT_NEAR(c.radius, 7, 1e-9);
-  EXPECT_LT(std::abs(c.normal_in_world.dot(R.col(2))) - 1, 1e-12);
+  // The fitted normal is the arc plane's, up to sign (abs(dot) - 1 < tol held for any unit vector).
+  EXPECT_NEAR(std::abs(c.normal_in_world.dot(R.col(2))), 1.0, 1e-12);
 }
 
 TEST(ViewPairs, NoiseFreeRigGivesExactCircles) {
