@@ -247,7 +247,12 @@ TEST(CtSurfacePaper, VolumePreservingMeshEnclosesTheReferenceVolume) {
     // The acceptance bound of the issue: 0.1 %. The paper defines vpm by the reconstructed
     // model's volume, which the refinement matches (tolerance 1e-5); the voxel-count first
     // guess is 0.4 % off here.
+    // That bound is the refinement's own stopping rule; what checks the estimator
+    // independently is the flat-face distance below (the CAD model's faces) and the voxel-count
+    // first guess against the analytic volume: -0.40 % (0 deg) and -0.45 % (45 deg) measured,
+    // as docs/ct.md says, each to 0.05 %.
     EXPECT_LT(std::abs(r.refined_error), 1e-3) << "tilt " << tilt;
+    EXPECT_NEAR(r.count_error, tilt == 0.0 ? -0.0040 : -0.0045, 0.0005) << "tilt " << tilt;
     EXPECT_LE(r.s.vpm_steps, 8);
     EXPECT_EQ(r.s.termination, Termination::Converged) << r.s.message;
     EXPECT_TRUE(r.s.topology.closed);
@@ -260,6 +265,9 @@ TEST(CtSurfacePaper, VolumePreservingMeshEnclosesTheReferenceVolume) {
     // (rounded by the 0.3 mm blur) keep the overall median under half a pixel.
     EXPECT_LT(r.median_flat, 0.02e-3) << "tilt " << tilt;
     EXPECT_LT(r.median_all, 0.1e-3) << "tilt " << tilt;
+    // Near what is measured (flat 0.0081 / 0.0086 mm, all 0.0086 / 0.0095 mm), 40 % margin.
+    EXPECT_LT(r.median_flat, 0.012e-3) << "tilt " << tilt;
+    EXPECT_LT(r.median_all, 0.013e-3) << "tilt " << tilt;
     // The threshold lies between the two levels.
     EXPECT_GT(r.s.thresholds.threshold, 0.0);
     EXPECT_LT(r.s.thresholds.threshold, 1000.0);
