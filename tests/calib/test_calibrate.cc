@@ -6,6 +6,7 @@
 
 #include "calib/opencv_samples.h"
 #include "support/test_support.h"
+#include "vdbscan/calib/board.h"
 #include "vdbscan/calib/calibrate.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/camera_io.h"
@@ -25,20 +26,42 @@ std::string inputErrorMessage(F&& f) {
   return "(no InputError)";
 }
 
+/// `n` rendered photographs of the simulated board (6 x 8 inner corners) about 0.9 m in front
+/// of a 320x240 camera, each turned a little, as PNG files in a fresh folder: the error paths
+/// need no real data (and small images, since a search that finds no board takes seconds each).
+std::vector<std::string> renderedBoardImages(int n) {
+  const std::string dir = test::tempDir("calib-rendered");
+  Eigen::Matrix3d K;
+  K << 350, 0, 160, 0, 350, 120, 0, 0, 1;
+  const Camera camera(K, Eigen::Isometry3d::Identity(), 320, 240);
+  const ChessboardRenderer renderer(simulatedBoard(), camera, simulatedPhotoOptions());
+  std::vector<std::string> paths;
+  for (int i = 0; i < n; ++i) {
+    Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
+    cam_from_board.linear() =
+        Eigen::AngleAxisd(0.15 * (i - 1), Eigen::Vector3d(1, 1, 0).normalized()).matrix();
+    cam_from_board.translation() = Eigen::Vector3d(-90, -120, 900);
+    paths.push_back(dir + "/view" + std::to_string(i) + ".png");
+    writeImage(paths.back(), renderer.render(cam_from_board, 10 + i));
+  }
+  return paths;
+}
+
 TEST(CalibrateErrors, TooFewViews) {
-  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
-  const std::string msg = inputErrorMessage(
-      [&] { calibrateImages(test::opencvLeftImages(dir, 2), BoardSpec::parse("9x6", 25)); });
+  const BoardSpec board = simulatedBoard();
+  const std::vector<std::string> images = renderedBoardImages(2);
+  ASSERT_TRUE(detectBoard(readImage(images[0], cv::IMREAD_GRAYSCALE), board).found)
+      << "the render must show the board";
+  const std::string msg = inputErrorMessage([&] { calibrateImages(images, board); });
   EXPECT_NE(msg.find("only 2 of 2 views"), std::string::npos) << msg;
   EXPECT_NE(msg.find("at least 3"), std::string::npos) << msg;
 }
 
 TEST(CalibrateErrors, BoardThatNeverDetects) {
-  VDBSCAN_REQUIRE_DATA(dir, "opencv-chessboard");
-  const std::string msg = inputErrorMessage(
-      [&] { calibrateImages(test::opencvLeftImages(dir, 4), BoardSpec::parse("8x5", 25)); });
-  EXPECT_NE(msg.find("only 0 of 4 views show the 8x5 board"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("left01"), std::string::npos) << msg;  // the failed views are named
+  const std::string msg =
+      inputErrorMessage([&] { calibrateImages(renderedBoardImages(3), BoardSpec::parse("8x5", 25)); });
+  EXPECT_NE(msg.find("only 0 of 3 views show the 8x5 board"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("view0"), std::string::npos) << msg;  // the failed views are named
 }
 
 TEST(CalibrateErrors, ImagesOfDifferentSizes) {
