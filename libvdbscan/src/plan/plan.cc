@@ -1,0 +1,396 @@
+#include "vdbscan/plan/plan.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <sstream>
+#include <tuple>
+
+#include "vdbscan/core/error.h"
+#include "vdbscan/geometry/ray_march.h"
+
+namespace vdbscan {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+double rad(double deg) { return deg * kPi / 180.0; }
+
+// The latitude-longitude direction table: theta from +z in [0, pi), phi in [-pi, pi).
+struct DirectionTable {
+  int nt = 0, np = 0;
+  int cell(const Eigen::Vector3d& u) const {
+    const double theta = std::acos(std::clamp(u.z(), -1.0, 1.0));
+    const double phi = std::atan2(u.y(), u.x());
+    const int i = std::min(nt - 1, static_cast<int>(theta / kPi * nt));
+    const int j = std::min(np - 1, std::max(0, static_cast<int>((phi + kPi) / (2 * kPi) * np)));
+    return i * np + j;
+  }
+  Eigen::Vector3d centre(int c) const {
+    const int i = c / np, j = c % np;
+    const double theta = (i + 0.5) * kPi / nt, phi = -kPi + (j + 0.5) * 2 * kPi / np;
+    return {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
+  }
+};
+
+Eigen::Vector3d toEigen(const openvdb::Vec3d& v) { return {v[0], v[1], v[2]}; }
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+void PlanOptions::validate() const {
+  auto finite = [](double v) { return std::isfinite(v); };
+  if (!(standoff_min >= 0) || !finite(standoff_min))
+    throw InputError("plan: standoff_min must be >= 0, got " + std::to_string(standoff_min));
+  if (!(standoff_max >= 0) || !finite(standoff_max) || (standoff_max > 0 && standoff_max <= standoff_min))
+    throw InputError("plan: standoff_max must be 0 (no limit) or > standoff_min, got " +
+                     std::to_string(standoff_max));
+  if (!(breakdown_deg > 0 && breakdown_deg < 90))
+    throw InputError("plan: breakdown_deg must be in (0, 90), got " + std::to_string(breakdown_deg));
+  if (!(fov_deg > 0 && fov_deg < 180))
+    throw InputError("plan: fov_deg must be in (0, 180), got " + std::to_string(fov_deg));
+  if (candidates < 1) throw InputError("plan: candidates must be >= 1, got " + std::to_string(candidates));
+  if (!(radius >= 0) || !finite(radius))
+    throw InputError("plan: radius must be >= 0, got " + std::to_string(radius));
+  if (!(elevation_min_deg >= -90 && elevation_max_deg <= 90 && elevation_min_deg <= elevation_max_deg))
+    throw InputError("plan: elevations must satisfy -90 <= elevation_min_deg <= elevation_max_deg <= 90");
+  if (ring_levels < 1) throw InputError("plan: ring_levels must be >= 1, got " + std::to_string(ring_levels));
+  if (placement == Placement::Poses && positions.empty())
+    throw InputError("plan: placement 'poses' needs at least one position");
+  for (const auto& p : positions) {
+    if (!p.allFinite()) throw InputError("plan: a position is not finite");
+  }
+  if (!(cluster_voxels > 0) || !finite(cluster_voxels))
+    throw InputError("plan: cluster_voxels must be > 0, got " + std::to_string(cluster_voxels));
+  if (direction_bins < 4 || direction_bins > 1024)
+    throw InputError("plan: direction_bins must be in 4..1024, got " + std::to_string(direction_bins));
+  if (views < 1) throw InputError("plan: views must be >= 1, got " + std::to_string(views));
+}
+
+nlohmann::json PlanOptions::toJson() const {
+  nlohmann::json j;
+  j["standoff_min"] = standoff_min;
+  j["standoff_max"] = standoff_max;
+  j["breakdown_deg"] = breakdown_deg;
+  j["fov_deg"] = fov_deg;
+  j["unknown"] = toString(unknown);
+  j["placement"] = toString(placement);
+  j["candidates"] = candidates;
+  j["radius"] = radius;
+  j["elevation_deg"] = {elevation_min_deg, elevation_max_deg};
+  j["ring_levels"] = ring_levels;
+  j["positions"] = positions.size();
+  j["cluster_voxels"] = cluster_voxels;
+  j["direction_bins"] = direction_bins;
+  j["views"] = views;
+  return j;
+}
+
+nlohmann::json PlanResult::toJson() const {
+  nlohmann::json j;
+  j["views"] = nlohmann::json::array();
+  for (const auto& v : views) {
+    j["views"].push_back({{"rank", v.rank},
+                          {"candidate", v.candidate},
+                          {"position", vec(v.position)},
+                          {"look_at", vec(v.look_at)},
+                          {"predicted_gain", v.predicted_gain},
+                          {"visible_area", v.visible_area},
+                          {"targets", v.targets.size()}});
+  }
+  j["targets"] = nlohmann::json::array();
+  for (const auto& t : targets) {
+    j["targets"].push_back({{"name", t.name},
+                            {"area", t.area},
+                            {"centroid", vec(t.centroid)},
+                            {"normal", vec(t.normal)},
+                            {"faces", t.faces},
+                            {"seen_by", t.seen_by}});
+  }
+  j["unreachable"] = nlohmann::json::array();
+  for (int u : unreachable) {
+    j["unreachable"].push_back(
+        {{"name", targets[u].name}, {"area", targets[u].area}, {"centroid", vec(targets[u].centroid)}});
+  }
+  return j;
+}
+
+std::string PlanSummary::briefReport() const {
+  std::ostringstream ss;
+  ss << "planned over " << targets << " occlusion patch(es) of area " << target_area << " with " << admissible
+     << " of " << candidates << " candidate(s) admissible: gain " << planned_gain << "; " << unreachable
+     << " unreachable patch(es) of area " << unreachable_area << " (units^2); " << rays << " rays, "
+     << seconds << " s";
+  return ss.str();
+}
+
+nlohmann::json PlanSummary::toJson() const {
+  return {{"targets", targets},
+          {"target_area", target_area},
+          {"unreachable", unreachable},
+          {"unreachable_area", unreachable_area},
+          {"candidates", candidates},
+          {"admissible", admissible},
+          {"planned_gain", planned_gain},
+          {"rays", rays},
+          {"lookups", lookups},
+          {"seconds", seconds},
+          {"march_seconds", march_seconds},
+          {"score_seconds", score_seconds}};
+}
+
+openvdb::BoolGrid::Ptr blockingGrid(const openvdb::BoolGrid& solid, const openvdb::Int32Grid& labels,
+                                    UnknownSpace unknown) {
+  openvdb::BoolGrid::Ptr out = solid.deepCopy();
+  if (unknown == UnknownSpace::Blocks) return out;
+  out->tree().voxelizeActiveTiles();
+  auto acc = labels.getConstAccessor();
+  for (auto it = out->tree().beginValueOn(); it; ++it) {
+    if (acc.getValue(it.getCoord()) != static_cast<std::int32_t>(SpaceLabel::Occupied)) it.setValueOff();
+  }
+  out->tree().prune();
+  return out;
+}
+
+std::vector<PlanTarget> occlusionTargets(const Mesh& tagged, double cell) {
+  struct Acc {
+    double area = 0;
+    Eigen::Vector3d moment = Eigen::Vector3d::Zero(), area_vector = Eigen::Vector3d::Zero();
+    int faces = 0;
+  };
+  std::map<std::tuple<int, int, int, int>, Acc> cells;  // ordered: deterministic names
+  // A face's area and area vector as fusion's taggedArea counts it (quads split by splitQuad).
+  auto add = [&](const std::vector<Eigen::Vector3i>& tris) {
+    Eigen::Vector3d av = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
+    double area = 0;
+    for (const auto& tri : tris) {
+      const Eigen::Vector3d &a = tagged.vertices[tri[0]], &b = tagged.vertices[tri[1]],
+                            &c3 = tagged.vertices[tri[2]];
+      const Eigen::Vector3d v = 0.5 * (b - a).cross(c3 - a);
+      av += v;
+      area += v.norm();
+      moment += v.norm() * (a + b + c3) / 3.0;
+    }
+    if (!(area > 0)) return;
+    const Eigen::Vector3d c = moment / area;
+    int axis = 0;
+    av.cwiseAbs().maxCoeff(&axis);
+    const int dir = 2 * axis + (av[axis] < 0 ? 1 : 0);
+    const auto key = std::make_tuple(static_cast<int>(std::floor(c.x() / cell)),
+                                     static_cast<int>(std::floor(c.y() / cell)),
+                                     static_cast<int>(std::floor(c.z() / cell)), dir);
+    Acc& a = cells[key];
+    a.area += area;
+    a.moment += moment;
+    a.area_vector += av;
+    ++a.faces;
+  };
+  const int occl = static_cast<int>(SurfaceTag::Occlusion);
+  for (std::size_t f = 0; f < tagged.quads.size(); ++f) {
+    if (f >= tagged.quad_labels.size() || tagged.quad_labels[f] != occl) continue;
+    const auto split = splitQuad(tagged.vertices, tagged.quads[f]);
+    add({split[0], split[1]});
+  }
+  for (std::size_t f = 0; f < tagged.triangles.size(); ++f) {
+    if (f >= tagged.triangle_labels.size() || tagged.triangle_labels[f] != occl) continue;
+    add({tagged.triangles[f]});
+  }
+  std::vector<PlanTarget> out;
+  for (const auto& [key, a] : cells) {
+    PlanTarget t;
+    char name[32];
+    std::snprintf(name, sizeof name, "target_%03zu", out.size());
+    t.name = name;
+    t.area = a.area;
+    t.centroid = a.moment / a.area;
+    const int dir = std::get<3>(key);
+    t.normal = a.area_vector.norm() > 1e-12 * a.area
+                   ? a.area_vector.normalized()
+                   : Eigen::Vector3d::Unit(dir / 2) * (dir % 2 ? -1.0 : 1.0);
+    t.faces = a.faces;
+    out.push_back(t);
+  }
+  return out;
+}
+
+PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, PlanSummary* summary,
+                     Progress* progress) {
+  options.validate();
+  if (!workspace.solid || !workspace.labels)
+    throw InputError("plan: the workspace needs the grids 'solid' and 'labels'");
+  const auto t_start = std::chrono::steady_clock::now();
+  const openvdb::BoolGrid& solid = *workspace.solid;
+  const double voxel = solid.transform().voxelSize()[0];
+  const openvdb::CoordBBox ibox = workspace.labels->evalActiveVoxelBoundingBox();
+  if (ibox.empty()) throw InputError("plan: the workspace's labels grid has no working volume");
+  const Eigen::Vector3d box_lo =
+      toEigen(solid.transform().indexToWorld(ibox.min().asVec3d() - openvdb::Vec3d(0.5)));
+  const Eigen::Vector3d box_hi =
+      toEigen(solid.transform().indexToWorld(ibox.max().asVec3d() + openvdb::Vec3d(0.5)));
+  const Eigen::Vector3d centre = 0.5 * (box_lo + box_hi);
+  const double half_diag = 0.5 * (box_hi - box_lo).norm();
+  const double half_fov = rad(0.5 * options.fov_deg);
+
+  ProgressStage stage(progress, "planning views");
+  PlanResult result;
+  {
+    Mesh made;
+    const Mesh* tagged = &workspace.mesh;
+    if (workspace.mesh.faceCount() == 0) {
+      made = meshTaggedSolid(solid, {}, 0.5 * voxel, {}, workspace.labels, options.parallelism);
+      tagged = &made;
+    }
+    result.targets = occlusionTargets(*tagged, options.cluster_voxels * voxel);
+  }
+
+  // Candidates and the placement constraints.
+  const double radius = options.radius > 0 ? options.radius : half_diag / std::sin(half_fov);
+  auto onSphere = [&](double elevation, double azimuth) {
+    return Eigen::Vector3d(centre + radius * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                                             std::cos(elevation) * std::sin(azimuth),
+                                                             std::sin(elevation)));
+  };
+  const double emin = rad(options.elevation_min_deg), emax = rad(options.elevation_max_deg);
+  if (options.placement == Placement::Sphere) {
+    const double golden = kPi * (3.0 - std::sqrt(5.0));
+    for (int k = 0; k < options.candidates; ++k) {
+      const double z = 1.0 - 2.0 * (k + 0.5) / options.candidates;
+      const double elevation = std::asin(z);
+      if (elevation < emin - 1e-12 || elevation > emax + 1e-12) continue;
+      result.candidates.push_back(onSphere(elevation, golden * k));
+    }
+  } else if (options.placement == Placement::Ring) {
+    for (int l = 0; l < options.ring_levels; ++l) {
+      const double e = options.ring_levels == 1 ? 0.5 * (emin + emax)
+                                                : emin + (emax - emin) * l / (options.ring_levels - 1);
+      for (int k = 0; k < options.candidates; ++k)
+        result.candidates.push_back(onSphere(e, 2 * kPi * k / options.candidates));
+    }
+  } else {
+    result.candidates = options.positions;
+  }
+  const std::size_t nc = result.candidates.size();
+  result.admissible.assign(nc, true);
+  {
+    auto acc = solid.getConstAccessor();
+    for (std::size_t c = 0; c < nc; ++c) {
+      const openvdb::Coord ijk = solid.transform().worldToIndexNodeCentered(
+          openvdb::Vec3d(result.candidates[c].x(), result.candidates[c].y(), result.candidates[c].z()));
+      if (acc.isValueOn(ijk)) result.admissible[c] = false;  // inside the solid
+    }
+  }
+
+  // Visibility tables: one march per patch and front-facing direction cell.
+  const openvdb::BoolGrid::Ptr blocking = blockingGrid(solid, *workspace.labels, options.unknown);
+  const RayMarcher marcher(blocking, ibox);
+  DirectionTable table{options.direction_bins, 2 * options.direction_bins};
+  const int ncell = table.nt * table.np;
+  std::vector<Eigen::Vector3d> cell_dirs(ncell);
+  for (int c = 0; c < ncell; ++c) cell_dirs[c] = table.centre(c);
+  const std::size_t nt = result.targets.size();
+  std::vector<std::uint8_t> visible(nt * ncell, 0);
+  std::vector<std::uint64_t> rays(nt, 0);
+  const double cos_breakdown = std::cos(rad(options.breakdown_deg));
+  const double reach = options.standoff_max > 0 ? options.standoff_max : radius + 2 * half_diag;
+  const auto t_march = std::chrono::steady_clock::now();
+  parallelForChunks(0, static_cast<std::int64_t>(nt), 4, options.parallelism, {progress, 0.0, 0.8},
+                    [&](std::int64_t lo, std::int64_t hi) {
+                      for (std::int64_t t = lo; t < hi; ++t) {
+                        const PlanTarget& tg = result.targets[t];
+                        const Eigen::Vector3d start = tg.centroid + 0.75 * voxel * tg.normal;
+                        const openvdb::Vec3d o(start.x(), start.y(), start.z());
+                        for (int c = 0; c < ncell; ++c) {
+                          const Eigen::Vector3d& u = cell_dirs[c];
+                          if (u.dot(tg.normal) < cos_breakdown) continue;
+                          ++rays[t];
+                          const RayHit h = marcher.marchWorld(o, openvdb::Vec3d(u.x(), u.y(), u.z()), reach);
+                          visible[t * ncell + c] = h.hit ? 0 : 1;
+                        }
+                      }
+                    });
+  const auto t_score = std::chrono::steady_clock::now();
+
+  // Scoring by lookup: which admissible candidate sees which patch.
+  std::vector<std::vector<int>> sees(nc);
+  parallelForChunks(0, static_cast<std::int64_t>(nc), 16, options.parallelism, {progress, 0.8, 1.0},
+                    [&](std::int64_t lo, std::int64_t hi) {
+                      for (std::int64_t c = lo; c < hi; ++c) {
+                        if (!result.admissible[c]) continue;
+                        const Eigen::Vector3d& p = result.candidates[c];
+                        const Eigen::Vector3d axis = (centre - p).normalized();
+                        for (std::size_t t = 0; t < nt; ++t) {
+                          const PlanTarget& tg = result.targets[t];
+                          const Eigen::Vector3d w = p - tg.centroid;
+                          const double dist = w.norm();
+                          if (!(dist > 0) || dist < options.standoff_min) continue;
+                          if (options.standoff_max > 0 && dist > options.standoff_max) continue;
+                          const Eigen::Vector3d u = w / dist;
+                          if (u.dot(tg.normal) < cos_breakdown) continue;
+                          if ((-u).dot(axis) < std::cos(half_fov)) continue;
+                          if (visible[t * ncell + table.cell(u)]) sees[c].push_back(static_cast<int>(t));
+                        }
+                      }
+                    });
+  std::uint64_t admissible = 0;
+  for (std::size_t c = 0; c < nc; ++c) {
+    if (!result.admissible[c]) continue;
+    ++admissible;
+    for (int t : sees[c]) ++result.targets[t].seen_by;
+  }
+  for (std::size_t t = 0; t < nt; ++t) {
+    if (result.targets[t].seen_by == 0) result.unreachable.push_back(static_cast<int>(t));
+  }
+
+  // Greedy ranking by the area no better-ranked view sees; ties to the lower candidate index.
+  std::vector<bool> covered(nt, false);
+  for (int rank = 1; rank <= options.views; ++rank) {
+    int best = -1;
+    double best_gain = 0;
+    for (std::size_t c = 0; c < nc; ++c) {
+      double gain = 0;
+      for (int t : sees[c]) {
+        if (!covered[t]) gain += result.targets[t].area;
+      }
+      if (gain > best_gain) {
+        best_gain = gain;
+        best = static_cast<int>(c);
+      }
+    }
+    if (best < 0) break;
+    PlannedView v;
+    v.rank = rank;
+    v.candidate = best;
+    v.position = result.candidates[best];
+    v.look_at = centre;
+    v.predicted_gain = best_gain;
+    v.targets = sees[best];
+    for (int t : sees[best]) {
+      v.visible_area += result.targets[t].area;
+      covered[t] = true;
+    }
+    result.views.push_back(std::move(v));
+  }
+
+  if (summary) {
+    PlanSummary s;
+    s.targets = nt;
+    s.candidates = nc;
+    s.admissible = admissible;
+    for (const auto& t : result.targets) s.target_area += t.area;
+    s.unreachable = result.unreachable.size();
+    for (int u : result.unreachable) s.unreachable_area += result.targets[u].area;
+    for (const auto& v : result.views) s.planned_gain += v.predicted_gain;
+    for (auto r : rays) s.rays += r;
+    s.lookups = admissible * nt;
+    const auto t_end = std::chrono::steady_clock::now();
+    s.seconds = std::chrono::duration<double>(t_end - t_start).count();
+    s.march_seconds = std::chrono::duration<double>(t_score - t_march).count();
+    s.score_seconds = std::chrono::duration<double>(t_end - t_score).count();
+    *summary = s;
+  }
+  return result;
+}
+
+}  // namespace vdbscan

@@ -1,0 +1,225 @@
+// View planning against ground truth: simulated range scans of the three-box `city` fused at
+// low resolution, planned over with the fusion's own occlusion tags.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "support/test_support.h"
+#include "vdbscan/fusion/fusion.h"
+#include "vdbscan/geometry/ray_march.h"
+#include "vdbscan/plan/plan.h"
+#include "vdbscan/synth/range.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+struct Fused {
+  Mesh scene;
+  FusionResult ws;
+};
+
+// Four views of the city from the default 30-degree ring, fused at 48 voxels.
+const Fused& city() {
+  static const Fused f = [] {
+    Fused out;
+    out.scene = makeScene("city");
+    RangeScanOptions o;
+    o.ring.views = 4;
+    o.ring.width = 160;
+    o.ring.height = 120;
+    o.ring.focal_px = 150;
+    FusionOptions fo;
+    fo.resolution = 48;
+    out.ws = fuseScans(simulateDepthScans(out.scene, o), fo);
+    return out;
+  }();
+  return f;
+}
+
+TEST(PlanOptions, DefaultsAreValidAndBadFieldsAreNamed) {
+  EXPECT_NO_THROW(PlanOptions{}.validate());
+  PlanOptions o;
+  o.breakdown_deg = 95;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("breakdown_deg"), std::string::npos);
+  o = {};
+  o.placement = Placement::Poses;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("poses"), std::string::npos);
+  o = {};
+  o.standoff_min = 1;
+  o.standoff_max = 0.5;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("standoff_max"), std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { planViews(FusionResult{}); }).find("solid"), std::string::npos);
+}
+
+TEST(PlanTargets, PatchesCoverEveryOcclusionFaceOnce) {
+  const Fused& f = city();
+  const double voxel = f.ws.solid->transform().voxelSize()[0];
+  const auto targets = occlusionTargets(f.ws.mesh, 4 * voxel);
+  ASSERT_FALSE(targets.empty());
+  double area = 0;
+  int faces = 0;
+  for (const auto& t : targets) {
+    area += t.area;
+    faces += t.faces;
+    EXPECT_NEAR(t.normal.norm(), 1.0, 1e-9);
+  }
+  int occlusion_faces = 0;
+  for (int l : f.ws.mesh.quad_labels) occlusion_faces += l == static_cast<int>(SurfaceTag::Occlusion);
+  for (int l : f.ws.mesh.triangle_labels) occlusion_faces += l == static_cast<int>(SurfaceTag::Occlusion);
+  EXPECT_EQ(faces, occlusion_faces);
+  EXPECT_NEAR(area, taggedArea(f.ws.mesh, SurfaceTag::Occlusion), 1e-9 * area);
+}
+
+TEST(PlanRays, TheMarchAgreesWithTheVoxelWalkOnTheFusedSolid) {
+  // Every direction cell of a set of patches, over the real workspace (tiles from the engine).
+  const Fused& f = city();
+  const RayMarcher marcher(f.ws.solid, f.ws.labels->evalActiveVoxelBoundingBox());
+  const double voxel = f.ws.solid->transform().voxelSize()[0];
+  const auto targets = occlusionTargets(f.ws.mesh, 4 * voxel);
+  int hits = 0, rays = 0;
+  std::int64_t walk = 0, march = 0;
+  for (std::size_t t = 0; t < targets.size(); t += 7) {
+    const Eigen::Vector3d s = targets[t].centroid + 0.75 * voxel * targets[t].normal;
+    for (int k = 0; k < 200; ++k) {
+      const double z = 1.0 - 2.0 * (k + 0.5) / 200, r = std::sqrt(1 - z * z), a = 2.39996323 * k;
+      const openvdb::Vec3d d(r * std::cos(a), r * std::sin(a), z);
+      const RayHit w = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::VoxelWalk);
+      const RayHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::Hierarchical);
+      ASSERT_EQ(w.hit, h.hit);
+      if (w.hit) {
+        ASSERT_EQ(w.voxel, h.voxel);
+        ASSERT_EQ(w.t, h.t);
+        ++hits;
+      }
+      ++rays;
+      walk += w.cells;
+      march += h.cells;
+    }
+  }
+  EXPECT_GT(hits, rays / 10);
+  EXPECT_LT(hits, rays);
+  EXPECT_LE(march, walk);
+}
+
+TEST(Plan, TheFloorUnderTheCityIsUnreachableFromTheUpperHemisphere) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.elevation_min_deg = 0;
+  PlanSummary s;
+  const PlanResult r = planViews(f.ws, o, &s);
+  ASSERT_FALSE(r.targets.empty());
+  std::vector<bool> unreachable(r.targets.size(), false);
+  for (int u : r.unreachable) unreachable[u] = true;
+  // The floor of the solid under the boxes (below z = 0, facing down within 20 degrees) needs a
+  // sensor under the horizon. All of its patches are reported, with their names.
+  int down = 0;
+  double down_area = 0;
+  for (std::size_t t = 0; t < r.targets.size(); ++t) {
+    if (r.targets[t].centroid.z() < 0 && r.targets[t].normal.z() < -std::cos(3.14159265358979 * 20 / 180)) {
+      ++down;
+      down_area += r.targets[t].area;
+      EXPECT_TRUE(unreachable[t]) << r.targets[t].name << " n " << r.targets[t].normal.transpose() << " c "
+                                  << r.targets[t].centroid.transpose() << " seen " << r.targets[t].seen_by;
+    }
+  }
+  ASSERT_GT(down, 0);
+  // The solid contains the boxes, so what lies under them is at least their footprint.
+  double footprint = 0;
+  for (const auto& tri : f.scene.triangles) {
+    const Eigen::Vector3d n = (f.scene.vertices[tri[1]] - f.scene.vertices[tri[0]])
+                                  .cross(f.scene.vertices[tri[2]] - f.scene.vertices[tri[0]]);
+    if (n.z() < 0 && std::abs(n.normalized().z()) > 0.99) footprint += 0.5 * n.norm();
+  }
+  EXPECT_GE(s.unreachable_area, down_area - 1e-12);
+  EXPECT_GE(down_area, footprint);
+  const nlohmann::json j = r.toJson();
+  ASSERT_EQ(j["unreachable"].size(), r.unreachable.size());
+  EXPECT_EQ(j["unreachable"][0]["name"], r.targets[r.unreachable[0]].name);
+  // From the whole sphere the downward patches can be seen.
+  PlanSummary all;
+  planViews(f.ws, PlanOptions{}, &all);
+  EXPECT_LT(all.unreachable_area, 0.5 * down_area);
+}
+
+TEST(Plan, RankedViewsSeeWhatTheyPredictAlongExactRays) {
+  // The lookup table answers for a direction cell; the exact ray from each patch to the chosen
+  // sensor position agrees for at least 90 % of the predicted area.
+  const Fused& f = city();
+  PlanOptions o;
+  o.elevation_min_deg = 0;
+  o.views = 3;
+  const PlanResult r = planViews(f.ws, o);
+  ASSERT_EQ(r.views.size(), 3u);
+  const RayMarcher marcher(f.ws.solid, f.ws.labels->evalActiveVoxelBoundingBox());
+  const double voxel = f.ws.solid->transform().voxelSize()[0];
+  double prev = 1e300;
+  for (const auto& v : r.views) {
+    EXPECT_GT(v.predicted_gain, 0);
+    EXPECT_LE(v.predicted_gain, prev);  // greedy: gains never increase
+    EXPECT_LE(v.predicted_gain, v.visible_area + 1e-15);
+    prev = v.predicted_gain;
+    double agree = 0;
+    for (int t : v.targets) {
+      const PlanTarget& tg = r.targets[t];
+      const Eigen::Vector3d s = tg.centroid + 0.75 * voxel * tg.normal;
+      const Eigen::Vector3d d = v.position - s;
+      const RayHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, {d.x(), d.y(), d.z()}, d.norm());
+      if (!h.hit) agree += tg.area;
+    }
+    EXPECT_GE(agree, 0.9 * v.visible_area) << "view " << v.rank;
+  }
+}
+
+TEST(Plan, OneAndTwoThreadsGiveTheSameRankedViews) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.views = 4;
+  o.parallelism.threads = 1;
+  const PlanResult a = planViews(f.ws, o);
+  o.parallelism.threads = 2;
+  const PlanResult b = planViews(f.ws, o);
+  ASSERT_EQ(a.views.size(), b.views.size());
+  for (std::size_t k = 0; k < a.views.size(); ++k) {
+    EXPECT_EQ(a.views[k].candidate, b.views[k].candidate);
+    EXPECT_EQ(a.views[k].predicted_gain, b.views[k].predicted_gain);
+    EXPECT_EQ(a.views[k].targets, b.views[k].targets);
+  }
+  EXPECT_EQ(a.unreachable, b.unreachable);
+  EXPECT_EQ(a.toJson().dump(), b.toJson().dump());
+}
+
+TEST(Plan, RingAndPosePlacementsAndTheTransparentRule) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.placement = Placement::Ring;
+  o.candidates = 12;
+  o.elevation_min_deg = o.elevation_max_deg = 30;
+  const PlanResult ring = planViews(f.ws, o);
+  ASSERT_EQ(ring.candidates.size(), 12u);
+  for (const auto& c : ring.candidates) EXPECT_GT(c.z(), 0);
+  // A single pose inside the solid is inadmissible: nothing is reachable, and every patch is
+  // reported so.
+  o = {};
+  o.placement = Placement::Poses;
+  const openvdb::Vec3d inside = f.ws.solid->indexToWorld(f.ws.solid->tree().cbeginValueOn().getCoord());
+  o.positions = {Eigen::Vector3d(inside[0], inside[1], inside[2])};
+  PlanSummary s;
+  const PlanResult poses = planViews(f.ws, o, &s);
+  ASSERT_EQ(poses.candidates.size(), 1u);
+  EXPECT_FALSE(poses.admissible[0]);
+  EXPECT_EQ(s.admissible, 0u);
+  EXPECT_TRUE(poses.views.empty());
+  EXPECT_EQ(poses.unreachable.size(), poses.targets.size());
+  EXPECT_NEAR(s.unreachable_area, taggedArea(f.ws.mesh, SurfaceTag::Occlusion), 1e-9);
+  // Unknown space transparent: only Occupied voxels block, so at least as much is visible.
+  PlanOptions blocks, transparent;
+  transparent.unknown = UnknownSpace::Transparent;
+  PlanSummary sb, st;
+  planViews(f.ws, blocks, &sb);
+  planViews(f.ws, transparent, &st);
+  EXPECT_LE(st.unreachable_area, sb.unreachable_area);
+}
+
+}  // namespace
+}  // namespace vdbscan
