@@ -1,0 +1,65 @@
+// `vdbscan plan` through the command line: simulate range -> fuse -> plan; the views file,
+// the unreachable floor of the city from the upper hemisphere, and bad input (exit 2, the file
+// or option named, nothing written).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "cli/cli_runner.h"
+#include "support/test_support.h"
+
+namespace vdbscan::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(CliPlan, FuseThenPlanWritesRankedViewsAndUnreachableTargets) {
+  const std::string dir = tempDir("cli_plan");
+  ASSERT_EQ(runCli("simulate range --scene city --views 4 --width 160 --height 120 --focal 150 --out " +
+                   shellQuote(dir + "/scans"))
+                .status,
+            0);
+  ASSERT_EQ(
+      runCli("fuse " + shellQuote(dir + "/scans") + " --resolution 48 --out " + shellQuote(dir + "/fused"))
+          .status,
+      0);
+  const std::string views = dir + "/views.json";
+  auto plan = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --mesh " +
+                     shellQuote(dir + "/fused/mesh.ply") + " --elevation 0,90 --views 3 --out " +
+                     shellQuote(views) + " --json " + shellQuote(dir + "/report.json"));
+  ASSERT_EQ(plan.status, 0) << plan.err;
+  const auto j = readJson(views);
+  ASSERT_EQ(j["views"].size(), 3u);
+  double prev = 1e300;
+  for (const auto& v : j["views"]) {
+    EXPECT_GT(double(v["predicted_gain"]), 0.0);
+    EXPECT_LE(double(v["predicted_gain"]), prev);
+    EXPECT_GE(double(v["position"][2]), double(v["look_at"][2]) - 1e-9);  // upper hemisphere
+    prev = v["predicted_gain"];
+  }
+  ASSERT_GT(j["unreachable"].size(), 0u);
+  EXPECT_EQ(std::string(j["unreachable"][0]["name"]).rfind("target_", 0), 0u);
+  EXPECT_GT(double(j["summary"]["unreachable_area"]), 0.0);
+  EXPECT_EQ(readJson(dir + "/report.json")["command"], "plan");
+
+  // Bad input: exit 2, one line naming the file or option, no views file.
+  const std::string bad = dir + "/bad.json";
+  auto r = runCli("plan " + shellQuote(dir + "/fused/mesh.ply") + " --out " + shellQuote(bad));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("mesh.ply"), std::string::npos) << r.err;
+  r = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --placement poses --out " +
+             shellQuote(bad));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("poses"), std::string::npos) << r.err;
+  r = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --views 0 --out " + shellQuote(bad));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--views"), std::string::npos) << r.err;
+  r = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") +
+             " --positions 1,2 --placement poses --out " + shellQuote(bad));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--positions"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
+}  // namespace
+}  // namespace vdbscan::test
