@@ -71,8 +71,8 @@ TEST(RayMarch, HierarchicalAgreesWithTheVoxelWalkOnEveryRay) {
   const auto rays = testRays();
   for (std::size_t i = 0; i < rays.size(); ++i) {
     const auto& r = rays[i];
-    const RayHit w = marcher.marchIndex(r.o, r.d, 0, 1e5, MarchMode::VoxelWalk);
-    const RayHit h = marcher.marchIndex(r.o, r.d, 0, 1e5, MarchMode::Hierarchical);
+    const MarchHit w = marcher.marchIndex(r.o, r.d, 0, 1e5, MarchMode::VoxelWalk);
+    const MarchHit h = marcher.marchIndex(r.o, r.d, 0, 1e5, MarchMode::Hierarchical);
     ASSERT_EQ(w.hit, h.hit) << "ray " << i << " " << r.o << " " << r.d;
     if (!w.hit) continue;
     ASSERT_EQ(w.voxel, h.voxel) << "ray " << i << " " << r.o << " " << r.d;
@@ -86,7 +86,7 @@ TEST(RayMarch, HierarchicalAgreesWithTheVoxelWalkOnEveryRay) {
   EXPECT_GT(hits, 300);
   EXPECT_GT(grazing_hits, 80);
   // The far voxels are found across 4000 voxels of absent nodes.
-  const RayHit far = marcher.marchIndex({-5000, 7, 7}, {1, 0, 0}, 0, 1e5);
+  const MarchHit far = marcher.marchIndex({-5000, 7, 7}, {1, 0, 0}, 0, 1e5);
   ASSERT_TRUE(far.hit);
   EXPECT_EQ(far.voxel, openvdb::Coord(-4200, 7, 7));
   EXPECT_LT(far.cells, 20);
@@ -104,7 +104,7 @@ TEST(RayMarch, TheWalkFindsTheFirstActiveVoxelAlongTheRay) {
   for (int i = 0; i < 200; ++i) {
     openvdb::Vec3d o(u(rng), u(rng), u(rng)), d(s(rng), s(rng), s(rng));
     d.normalize();
-    const RayHit w = marcher.marchIndex(o, d, 0, 300, MarchMode::VoxelWalk);
+    const MarchHit w = marcher.marchIndex(o, d, 0, 300, MarchMode::VoxelWalk);
     const double end = w.hit ? w.t - 1e-6 : 300;
     for (double t = 0; t < end; t += 1.0 / 64) {
       const openvdb::Vec3d p = o + t * d;
@@ -125,7 +125,7 @@ TEST(RayMarch, WorldRaysUseTheGridTransformAndTheMaximumDistance) {
   grid->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
   grid->tree().setValueOn(openvdb::Coord(40, 0, 0), true);  // world x in [9.875, 10.125)
   const RayMarcher marcher(grid, openvdb::CoordBBox(openvdb::Coord(-100), openvdb::Coord(100)));
-  const RayHit h = marcher.marchWorld({0, 0, 0}, {2, 0, 0}, 20);
+  const MarchHit h = marcher.marchWorld({0, 0, 0}, {2, 0, 0}, 20);
   ASSERT_TRUE(h.hit);
   EXPECT_EQ(h.voxel, openvdb::Coord(40, 0, 0));
   EXPECT_NEAR(h.t, 9.875, 1e-12);  // world distance to the voxel's face

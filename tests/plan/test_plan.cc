@@ -84,8 +84,8 @@ TEST(PlanRays, TheMarchAgreesWithTheVoxelWalkOnTheFusedSolid) {
     for (int k = 0; k < 200; ++k) {
       const double z = 1.0 - 2.0 * (k + 0.5) / 200, r = std::sqrt(1 - z * z), a = 2.39996323 * k;
       const openvdb::Vec3d d(r * std::cos(a), r * std::sin(a), z);
-      const RayHit w = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::VoxelWalk);
-      const RayHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::Hierarchical);
+      const MarchHit w = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::VoxelWalk);
+      const MarchHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, d, 10, MarchMode::Hierarchical);
       ASSERT_EQ(w.hit, h.hit);
       if (w.hit) {
         ASSERT_EQ(w.voxel, h.voxel);
@@ -164,7 +164,7 @@ TEST(Plan, RankedViewsSeeWhatTheyPredictAlongExactRays) {
       const PlanTarget& tg = r.targets[t];
       const Eigen::Vector3d s = tg.centroid + 0.75 * voxel * tg.normal;
       const Eigen::Vector3d d = v.position - s;
-      const RayHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, {d.x(), d.y(), d.z()}, d.norm());
+      const MarchHit h = marcher.marchWorld({s.x(), s.y(), s.z()}, {d.x(), d.y(), d.z()}, d.norm());
       if (!h.hit) agree += tg.area;
     }
     EXPECT_GE(agree, 0.9 * v.visible_area) << "view " << v.rank;

@@ -50,7 +50,7 @@ RayMarcher::RayMarcher(openvdb::BoolGrid::ConstPtr grid, const openvdb::CoordBBo
   if (bounds_.empty()) bounds_ = grid_->evalActiveVoxelBoundingBox();
 }
 
-RayHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction,
+MarchHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction,
                               double max_distance, MarchMode mode) const {
   const double len = direction.length();
   if (!(len > 0) || !std::isfinite(len)) return {};
@@ -61,9 +61,9 @@ RayHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d
   return marchIndex(o, d, 0.0, max_distance, mode);
 }
 
-RayHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0,
+MarchHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0,
                               double t1, MarchMode mode) const {
-  RayHit out;
+  MarchHit out;
   if (bounds_.empty() || !(t1 >= t0)) return out;
   CellRay r;
   double tin = t0, tout = t1;

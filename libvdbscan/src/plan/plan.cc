@@ -128,6 +128,7 @@ std::string PlanSummary::briefReport() const {
 
 nlohmann::json PlanSummary::toJson() const {
   return {{"targets", targets},
+          {"skipped", skipped},
           {"target_area", target_area},
           {"unreachable", unreachable},
           {"unreachable_area", unreachable_area},
@@ -139,6 +140,25 @@ nlohmann::json PlanSummary::toJson() const {
           {"seconds", seconds},
           {"march_seconds", march_seconds},
           {"score_seconds", score_seconds}};
+}
+
+double placementRadius(double half_diagonal, double fov_deg) {
+  return half_diagonal / std::sin(rad(0.5 * fov_deg));
+}
+
+bool withinImagingConstraints(const PlanTarget& target, const Eigen::Vector3d& position,
+                              const Eigen::Vector3d& look_at, const PlanOptions& options,
+                              Eigen::Vector3d* direction) {
+  const Eigen::Vector3d w = position - target.centroid;
+  const double dist = w.norm();
+  if (!(dist > 0) || dist < options.standoff_min) return false;
+  if (options.standoff_max > 0 && dist > options.standoff_max) return false;
+  const Eigen::Vector3d u = w / dist;
+  if (u.dot(target.normal) < std::cos(rad(options.breakdown_deg))) return false;
+  const Eigen::Vector3d axis = look_at - position;
+  if (!(axis.norm() > 0) || (-u).dot(axis.normalized()) < std::cos(rad(0.5 * options.fov_deg))) return false;
+  if (direction) *direction = u;
+  return true;
 }
 
 openvdb::BoolGrid::Ptr blockingGrid(const openvdb::BoolGrid& solid, const openvdb::Int32Grid& labels,
@@ -231,7 +251,6 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
       toEigen(solid.transform().indexToWorld(ibox.max().asVec3d() + openvdb::Vec3d(0.5)));
   const Eigen::Vector3d centre = 0.5 * (box_lo + box_hi);
   const double half_diag = 0.5 * (box_hi - box_lo).norm();
-  const double half_fov = rad(0.5 * options.fov_deg);
 
   ProgressStage stage(progress, "planning views");
   PlanResult result;
@@ -244,9 +263,23 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
     }
     result.targets = occlusionTargets(*tagged, options.cluster_voxels * voxel);
   }
+  std::size_t skipped = 0;
+  if (options.skip_target) {
+    std::vector<PlanTarget> kept;
+    for (auto& t : result.targets) {
+      if (options.skip_target(t)) {
+        ++skipped;
+      } else {
+        kept.push_back(std::move(t));
+      }
+    }
+    result.targets = std::move(kept);
+  }
 
   // Candidates and the placement constraints.
-  const double radius = options.radius > 0 ? options.radius : half_diag / std::sin(half_fov);
+  const double radius = options.radius > 0 ? options.radius : placementRadius(half_diag, options.fov_deg);
+  result.look_at = centre;
+  result.radius = radius;
   auto onSphere = [&](double elevation, double azimuth) {
     return Eigen::Vector3d(centre + radius * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
                                                              std::cos(elevation) * std::sin(azimuth),
@@ -305,7 +338,8 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
                           const Eigen::Vector3d& u = cell_dirs[c];
                           if (u.dot(tg.normal) < cos_breakdown) continue;
                           ++rays[t];
-                          const RayHit h = marcher.marchWorld(o, openvdb::Vec3d(u.x(), u.y(), u.z()), reach);
+                          const MarchHit h =
+                              marcher.marchWorld(o, openvdb::Vec3d(u.x(), u.y(), u.z()), reach);
                           visible[t * ncell + c] = h.hit ? 0 : 1;
                         }
                       }
@@ -319,16 +353,9 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
                       for (std::int64_t c = lo; c < hi; ++c) {
                         if (!result.admissible[c]) continue;
                         const Eigen::Vector3d& p = result.candidates[c];
-                        const Eigen::Vector3d axis = (centre - p).normalized();
                         for (std::size_t t = 0; t < nt; ++t) {
-                          const PlanTarget& tg = result.targets[t];
-                          const Eigen::Vector3d w = p - tg.centroid;
-                          const double dist = w.norm();
-                          if (!(dist > 0) || dist < options.standoff_min) continue;
-                          if (options.standoff_max > 0 && dist > options.standoff_max) continue;
-                          const Eigen::Vector3d u = w / dist;
-                          if (u.dot(tg.normal) < cos_breakdown) continue;
-                          if ((-u).dot(axis) < std::cos(half_fov)) continue;
+                          Eigen::Vector3d u;
+                          if (!withinImagingConstraints(result.targets[t], p, centre, options, &u)) continue;
                           if (visible[t * ncell + table.cell(u)]) sees[c].push_back(static_cast<int>(t));
                         }
                       }
@@ -376,6 +403,7 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
   if (summary) {
     PlanSummary s;
     s.targets = nt;
+    s.skipped = skipped;
     s.candidates = nc;
     s.admissible = admissible;
     for (const auto& t : result.targets) s.target_area += t.area;

@@ -29,6 +29,34 @@ void RangeScanOptions::validate() const {
   if (!(max_depth > 0)) throw InputError("range simulator: max_depth must be > 0");
 }
 
+DepthImage simulateDepthImage(const RayCaster& caster, const Camera& camera, const RangeScanOptions& options,
+                              std::uint32_t view) {
+  options.validate();
+  DepthOptions d;
+  d.background = 0.0;
+  d.max_depth = options.max_depth;
+  d.parallelism = options.ring.parallelism;
+  const cv::Mat depth = renderDepth(caster, camera, d);
+  DepthImage img;
+  img.camera = camera;
+  img.name = camera.name();
+  img.depth.resize(static_cast<std::size_t>(depth.cols) * depth.rows);
+  std::mt19937 rng(options.seed + view);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  for (int j = 0; j < depth.rows; ++j) {
+    for (int i = 0; i < depth.cols; ++i) {
+      double z = depth.at<double>(j, i);
+      if (z > 0) {
+        if (options.dropout > 0 && uniform(rng) < options.dropout) z = 0;
+        if (z > 0 && options.noise_sigma > 0) z = std::max(0.0, z + options.noise_sigma * noise(rng));
+      }
+      img.depth[static_cast<std::size_t>(j) * depth.cols + i] = static_cast<float>(z);
+    }
+  }
+  return img;
+}
+
 std::vector<DepthImage> simulateDepthScans(const Mesh& scene, const RangeScanOptions& options,
                                            Progress* progress) {
   options.validate();
@@ -40,32 +68,10 @@ std::vector<DepthImage> simulateDepthScans(const Mesh& scene, const RangeScanOpt
   ring.object_scale = 1.0;
   const CameraSet cameras = turntableCameras(ring, scaled);
   const RayCaster caster(scaled);
-  DepthOptions d;
-  d.background = 0.0;
-  d.max_depth = options.max_depth;
-  d.parallelism = options.ring.parallelism;
   std::vector<DepthImage> scans;
   ProgressStage stage(progress, "simulating range scans");
   for (std::size_t v = 0; v < cameras.size(); ++v) {
-    const cv::Mat depth = renderDepth(caster, cameras[v], d);
-    DepthImage img;
-    img.camera = cameras[v];
-    img.name = cameras[v].name();
-    img.depth.resize(static_cast<std::size_t>(depth.cols) * depth.rows);
-    std::mt19937 rng(options.seed + static_cast<std::uint32_t>(v));
-    std::normal_distribution<double> noise(0.0, 1.0);
-    std::uniform_real_distribution<double> uniform(0.0, 1.0);
-    for (int j = 0; j < depth.rows; ++j) {
-      for (int i = 0; i < depth.cols; ++i) {
-        double z = depth.at<double>(j, i);
-        if (z > 0) {
-          if (options.dropout > 0 && uniform(rng) < options.dropout) z = 0;
-          if (z > 0 && options.noise_sigma > 0) z = std::max(0.0, z + options.noise_sigma * noise(rng));
-        }
-        img.depth[static_cast<std::size_t>(j) * depth.cols + i] = static_cast<float>(z);
-      }
-    }
-    scans.push_back(std::move(img));
+    scans.push_back(simulateDepthImage(caster, cameras[v], options, static_cast<std::uint32_t>(v)));
     stage.update(static_cast<double>(v + 1) / static_cast<double>(cameras.size()));
   }
   return scans;

@@ -25,7 +25,7 @@ enum class MarchMode : std::uint8_t {
 };
 
 /// The first active voxel along a ray.
-struct RayHit {
+struct MarchHit {
   bool hit = false;
   openvdb::Coord voxel{0};  ///< index space; meaningful when hit
   double t = 0;             ///< where the ray enters that voxel, in the ray's parameter
@@ -44,11 +44,11 @@ class RayMarcher {
   /// Ray `origin + t * direction` in world units, t in [0, max_distance]: `direction` is
   /// normalised first, so t is a distance in world units. Starts in the voxel holding the
   /// origin (or where the ray enters the bounds); the first active voxel at t <= max_distance.
-  RayHit marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double max_distance,
+  MarchHit marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double max_distance,
                     MarchMode mode = MarchMode::Hierarchical) const;
 
   /// The same in index space, t in [t0, t1] of `origin + t * direction` (not normalised).
-  RayHit marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0, double t1,
+  MarchHit marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0, double t1,
                     MarchMode mode = MarchMode::Hierarchical) const;
 
   const openvdb::CoordBBox& bounds() const { return bounds_; }

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
@@ -64,6 +65,8 @@ struct EnumNames<Placement> {
       {Placement::Sphere, "sphere"}, {Placement::Ring, "ring"}, {Placement::Poses, "poses"}};
 };
 
+struct PlanTarget;
+
 struct PlanOptions {
   /// Imaging constraints. Standoff in world units; standoff_max 0 = no upper limit.
   double standoff_min = 0;
@@ -84,6 +87,10 @@ struct PlanOptions {
   double cluster_voxels = 4;
   int direction_bins = 32;
   int views = 5;  ///< ranked views to return, >= 1
+  /// Optional: patches for which it returns true are left out of the plan (counted in
+  /// PlanSummary::skipped), e.g. those an earlier scan of the acquisition loop already read
+  /// without resolving them (the surface there is too sparse or grazing to be tagged imaged).
+  std::function<bool(const PlanTarget&)> skip_target;
   Parallelism parallelism;
   /// Throws InputError naming the bad field.
   void validate() const;
@@ -116,13 +123,15 @@ struct PlanResult {
   std::vector<PlannedView> views;
   std::vector<int> unreachable;  ///< indices of the patches no admissible candidate sees
   std::vector<Eigen::Vector3d> candidates;
-  std::vector<bool> admissible;  ///< per candidate: placement constraints hold
+  std::vector<bool> admissible;                       ///< per candidate: placement constraints hold
+  Eigen::Vector3d look_at = Eigen::Vector3d::Zero();  ///< every sensor's aim: the box centre
+  double radius = 0;                                  ///< of the sphere and ring, as used
   /// The views.json document: ranked views, gains, targets, unreachable targets.
   nlohmann::json toJson() const;
 };
 
 struct PlanSummary {
-  std::size_t targets = 0, unreachable = 0, candidates = 0, admissible = 0;
+  std::size_t targets = 0, skipped = 0, unreachable = 0, candidates = 0, admissible = 0;
   double target_area = 0, unreachable_area = 0, planned_gain = 0;  ///< world units^2
   std::uint64_t rays = 0, lookups = 0;
   double seconds = 0, march_seconds = 0, score_seconds = 0;
@@ -134,6 +143,17 @@ struct PlanSummary {
 /// voxels (Transparent), with the solid's transform.
 openvdb::BoolGrid::Ptr blockingGrid(const openvdb::BoolGrid& solid, const openvdb::Int32Grid& labels,
                                     UnknownSpace unknown);
+
+/// The automatic placement radius: the distance at which a sphere of `half_diagonal` fills a
+/// viewing cone of full angle `fov_deg`.
+double placementRadius(double half_diagonal, double fov_deg);
+
+/// The imaging constraints of a sensor at `position` aimed at `look_at` for one patch
+/// (standoff, breakdown angle, field of view; not occlusion). Returns false when one fails,
+/// else the unit direction from the patch to the sensor in `direction` (nullable).
+bool withinImagingConstraints(const PlanTarget& target, const Eigen::Vector3d& position,
+                              const Eigen::Vector3d& look_at, const PlanOptions& options,
+                              Eigen::Vector3d* direction = nullptr);
 
 /// The occlusion-tagged faces of `tagged` (labels = SurfaceTag) clustered into patches, sorted
 /// by cell. `cell` is the cluster edge in world units.

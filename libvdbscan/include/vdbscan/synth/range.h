@@ -11,6 +11,7 @@
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/range_sensor.h"
+#include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/synth/turntable.h"
 
 namespace vdbscan {
@@ -38,5 +39,11 @@ struct RangeScanOptions {
 /// Cancelled when `progress` asks.
 std::vector<DepthImage> simulateDepthScans(const Mesh& scene, const RangeScanOptions& options = {},
                                            Progress* progress = nullptr);
+
+/// One depth image of the scene in `caster` from `camera` (any pose: the acquisition loop's
+/// sensor), with the noise and dropout of `options` drawn from seed + `view` as
+/// simulateDepthScans does for its view `view`; `options.ring` gives only the threads.
+DepthImage simulateDepthImage(const RayCaster& caster, const Camera& camera, const RangeScanOptions& options,
+                              std::uint32_t view = 0);
 
 }  // namespace vdbscan
