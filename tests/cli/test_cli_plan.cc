@@ -7,6 +7,7 @@
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
 
 namespace vdbscan::test {
 namespace {
@@ -59,6 +60,36 @@ TEST(CliPlan, FuseThenPlanWritesRankedViewsAndUnreachableTargets) {
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("--positions"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(bad));
+}
+
+TEST(CliAcquire, TheLoopWritesCoverageForEveryRunAndRefusesBadInput) {
+  const std::string dir = tempDir("cli_acquire");
+  auto r = runCli(
+      "acquire --scene city --views 4 --resolution 32 --width 96 --height 72 --focal 90 --compare --out " +
+      shellQuote(dir + "/out"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (const char* f : {"coverage.csv", "coverage.svg", "mesh.ply", "workspace.vdb", "report.json"})
+    EXPECT_TRUE(fs::exists(dir + "/out/" + f)) << f;
+  const auto report = readJson(dir + "/out/report.json");
+  ASSERT_EQ(report["summary"]["runs"].size(), 3u);
+  EXPECT_EQ(report["summary"]["runs"][0]["policy"], "planned");
+  double previous = 0;
+  for (const auto& st : report["summary"]["runs"][0]["steps"]) {
+    EXPECT_GE(double(st["imaged_fraction"]), previous);  // views only add readings
+    previous = st["imaged_fraction"];
+  }
+  const std::string csv = readTextFile(dir + "/out/coverage.csv");
+  EXPECT_EQ(csv.rfind("policy,views,imaged_fraction", 0), 0u);
+  EXPECT_NE(csv.find("\nring,4,"), std::string::npos) << csv;
+  EXPECT_NE(readTextFile(dir + "/out/coverage.svg").find("<polyline"), std::string::npos);
+
+  auto bad = runCli("acquire --scene nosuch --views 3 --out " + shellQuote(dir + "/bad"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("nosuch"), std::string::npos) << bad.err;
+  bad = runCli("acquire --scene city --baseline spiral --out " + shellQuote(dir + "/bad"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("--baseline"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir + "/bad"));
 }
 
 }  // namespace

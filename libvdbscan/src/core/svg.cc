@@ -152,4 +152,55 @@ std::string histogramChartSvg(const HistogramChart& chart) {
   return os.str();
 }
 
+std::string lineChartSvg(const LineChart& chart) {
+  double x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  bool any = false;
+  for (const auto& s : chart.series) {
+    for (std::size_t k = 0; k < s.x.size() && k < s.y.size(); ++k) {
+      if (!any) x0 = std::min(0.0, s.x[k]), x1 = s.x[k], y0 = std::min(0.0, s.y[k]), y1 = s.y[k];
+      x0 = std::min(x0, s.x[k]), x1 = std::max(x1, s.x[k]), y0 = std::min(y0, s.y[k]),
+      y1 = std::max(y1, s.y[k]);
+      any = true;
+    }
+  }
+  if (!(x1 > x0)) x1 = x0 + 1;
+  if (!(y1 > y0)) y1 = y0 + 1;
+  const double left = 70, right = 160, top = 40, bottom = 50;
+  const double pw = chart.width - left - right, ph = chart.height - top - bottom;
+  auto X = [&](double x) { return left + pw * (x - x0) / (x1 - x0); };
+  auto Y = [&](double y) { return top + ph * (1 - (y - y0) / (y1 - y0)); };
+  std::ostringstream os;
+  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << chart.width << "\" height=\"" << chart.height
+     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" "
+        "fill=\"white\"/>\n";
+  if (!chart.title.empty())
+    os << "<text x=\"" << chart.width / 2 << "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\">"
+       << xmlEscape(chart.title) << "</text>\n";
+  os << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << pw << "\" height=\"" << ph
+     << "\" fill=\"none\" stroke=\"black\"/>\n";
+  for (int k = 0; k <= 4; ++k) {
+    const double xv = x0 + (x1 - x0) * k / 4, yv = y0 + (y1 - y0) * k / 4;
+    os << "<text x=\"" << X(xv) << "\" y=\"" << top + ph + 16 << "\" text-anchor=\"middle\">" << xv
+       << "</text>\n";
+    os << "<text x=\"" << left - 6 << "\" y=\"" << Y(yv) + 4 << "\" text-anchor=\"end\">" << yv
+       << "</text>\n";
+  }
+  os << "<text x=\"" << left + pw / 2 << "\" y=\"" << chart.height - 10 << "\" text-anchor=\"middle\">"
+     << xmlEscape(chart.x_label) << "</text>\n";
+  os << "<text x=\"16\" y=\"" << top + ph / 2 << "\" text-anchor=\"middle\" transform=\"rotate(-90 16 "
+     << top + ph / 2 << ")\">" << xmlEscape(chart.y_label) << "</text>\n";
+  int row = 0;
+  for (const auto& s : chart.series) {
+    os << "<polyline fill=\"none\" stroke=\"" << xmlEscape(s.color) << "\" stroke-width=\"2\" points=\"";
+    for (std::size_t k = 0; k < s.x.size() && k < s.y.size(); ++k) os << X(s.x[k]) << ',' << Y(s.y[k]) << ' ';
+    os << "\"/>\n";
+    const double ly = top + 16 + 18 * row++;
+    os << "<line x1=\"" << left + pw + 10 << "\" y1=\"" << ly << "\" x2=\"" << left + pw + 30 << "\" y2=\""
+       << ly << "\" stroke=\"" << xmlEscape(s.color) << "\" stroke-width=\"2\"/><text x=\"" << left + pw + 36
+       << "\" y=\"" << ly + 4 << "\">" << xmlEscape(s.label) << "</text>\n";
+  }
+  os << "</svg>\n";
+  return os.str();
+}
+
 }  // namespace vdbscan

@@ -48,4 +48,22 @@ std::string xmlEscape(const std::string& text);
 /// ticks at powers of ten (log) or at 0 and the highest count (linear).
 std::string histogramChartSvg(const HistogramChart& chart);
 
+/// One polyline of a line chart.
+struct ChartSeries {
+  std::string label;  ///< in the legend
+  std::vector<double> x, y;
+  std::string color = "black";
+};
+
+/// A line chart (e.g. coverage against views): axes from 0 (or the data's minimum) to the
+/// data's maximum, a legend of the series' labels.
+struct LineChart {
+  std::vector<ChartSeries> series;
+  int width = 800, height = 400;  ///< pixels
+  std::string title, x_label, y_label;
+};
+
+/// The chart as the text of an SVG document (text escaped).
+std::string lineChartSvg(const LineChart& chart);
+
 }  // namespace vdbscan
