@@ -85,6 +85,63 @@ BENCHMARK(BM_RayMarch)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// Rays across the working box: from 64 positions on the planner's sphere to 256 points of a
+// Fibonacci lattice inside the box (sensor-to-scene rays through mostly free space).
+const Rays& crossingRays(int resolution) {
+  static std::map<int, Rays> cache;
+  auto it = cache.find(resolution);
+  if (it != cache.end()) return it->second;
+  const FusionResult& ws = workspace(resolution);
+  const openvdb::CoordBBox b = ws.labels->evalActiveVoxelBoundingBox();
+  const openvdb::Vec3d lo = ws.solid->indexToWorld(b.min()), hi = ws.solid->indexToWorld(b.max());
+  const openvdb::Vec3d c = 0.5 * (lo + hi);
+  const double half = 0.5 * (hi - lo).length(), radius = placementRadius(half, 40);
+  Rays r;
+  r.length = 2 * radius;
+  for (int p = 0; p < 64; ++p) {
+    const double z = 1.0 - 2.0 * (p + 0.5) / 64, q = std::sqrt(1 - z * z), a = 2.399963229728653 * p;
+    const openvdb::Vec3d o = c + radius * openvdb::Vec3d(q * std::cos(a), q * std::sin(a), z);
+    for (int k = 0; k < 256; ++k) {
+      const openvdb::Vec3d f((k * 0.618034) - std::floor(k * 0.618034),
+                             (k * 0.754878) - std::floor(k * 0.754878),
+                             (k * 0.569840) - std::floor(k * 0.569840));
+      const openvdb::Vec3d target =
+          lo + openvdb::Vec3d(f[0] * (hi - lo)[0], f[1] * (hi - lo)[1], f[2] * (hi - lo)[2]);
+      r.origins.push_back(o);
+      r.directions.push_back(target - o);
+    }
+  }
+  return cache[resolution] = r;
+}
+
+void BM_RayMarchCrossing(benchmark::State& state) {
+  const int resolution = static_cast<int>(state.range(0));
+  const MarchMode mode = state.range(1) ? MarchMode::VoxelWalk : MarchMode::Hierarchical;
+  const FusionResult& ws = workspace(resolution);
+  const Rays& r = crossingRays(resolution);
+  const RayMarcher marcher(ws.solid, ws.labels->evalActiveVoxelBoundingBox());
+  std::int64_t cells = 0, hits = 0;
+  for (auto _ : state) {
+    for (std::size_t k = 0; k < r.origins.size(); ++k) {
+      const MarchHit h = marcher.marchWorld(r.origins[k], r.directions[k], r.length, mode);
+      cells += h.cells;
+      hits += h.hit;
+    }
+  }
+  const double n = static_cast<double>(state.iterations()) * r.origins.size();
+  state.counters["rays_per_s"] = benchmark::Counter(n, benchmark::Counter::kIsRate);
+  state.counters["cells_per_ray"] = cells / n;
+  state.counters["hit_fraction"] = hits / n;
+  state.SetLabel(mode == MarchMode::VoxelWalk ? "voxel walk" : "hierarchical");
+}
+BENCHMARK(BM_RayMarchCrossing)
+    ->Args({128, 0})
+    ->Args({128, 1})
+    ->Args({256, 0})
+    ->Args({256, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
 void BM_Plan(benchmark::State& state) {
   const FusionResult& ws = workspace(static_cast<int>(state.range(0)));
   PlanOptions o;
