@@ -20,6 +20,8 @@ namespace {
 
 using namespace vdbscan;
 
+// Resolution 128 or 256; a resolution + 1 (129, 257) fuses with no return = free up to 1 m, so
+// that the workspace is mostly carved, empty space (the acquisition loop's setting).
 const FusionResult& workspace(int resolution) {
   static std::map<int, FusionResult> cache;
   auto it = cache.find(resolution);
@@ -27,7 +29,16 @@ const FusionResult& workspace(int resolution) {
   RangeScanOptions o;
   o.ring.views = 8;
   FusionOptions fo;
-  fo.resolution = resolution;
+  fo.resolution = resolution & ~1;
+  if (resolution & 1) {
+    fo.range.no_return = NoReturn::Free;
+    fo.range.max_range = 1.0;
+    const Eigen::AlignedBox3d b = makeScene("city").bounds();
+    for (int a = 0; a < 3; ++a) {
+      fo.box_min[a] = b.min()[a] - 0.02;
+      fo.box_max[a] = b.max()[a] + 0.02;
+    }
+  }
   return cache[resolution] = fuseScans(simulateDepthScans(makeScene("city"), o), fo);
 }
 
@@ -139,6 +150,10 @@ BENCHMARK(BM_RayMarchCrossing)
     ->Args({128, 1})
     ->Args({256, 0})
     ->Args({256, 1})
+    ->Args({129, 0})
+    ->Args({129, 1})
+    ->Args({257, 0})
+    ->Args({257, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -51,7 +51,7 @@ RayMarcher::RayMarcher(openvdb::BoolGrid::ConstPtr grid, const openvdb::CoordBBo
 }
 
 MarchHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction,
-                              double max_distance, MarchMode mode) const {
+                                double max_distance, MarchMode mode) const {
   const double len = direction.length();
   if (!(len > 0) || !std::isfinite(len)) return {};
   const openvdb::Vec3d u = direction / len;
@@ -62,7 +62,7 @@ MarchHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec
 }
 
 MarchHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0,
-                              double t1, MarchMode mode) const {
+                                double t1, MarchMode mode) const {
   MarchHit out;
   if (bounds_.empty() || !(t1 >= t0)) return out;
   CellRay r;
@@ -94,12 +94,20 @@ MarchHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec
   double t = tin;
   auto acc = grid_->getConstAccessor();
   const bool skip = mode == MarchMode::Hierarchical;
+  // The leaf the walk is in (voxel steps inside it read its mask without the accessor).
+  const Tree::LeafNodeType* leaf = nullptr;
+  openvdb::Coord leaf_origin(std::numeric_limits<openvdb::Int32>::max());
+  constexpr int kLeafMask = ~((1 << kLog2Leaf) - 1);
   while (true) {
     ++out.cells;
     int log2 = 0;  // size of the empty cell to cross: 0 = one voxel
     if (!skip) {
       if (acc.isValueOn(v)) break;
-    } else if (const auto* leaf = acc.probeConstLeaf(v)) {
+    } else if (leaf && (v[0] & kLeafMask) == leaf_origin[0] && (v[1] & kLeafMask) == leaf_origin[1] &&
+               (v[2] & kLeafMask) == leaf_origin[2]) {
+      if (leaf->isValueOn(v)) break;
+    } else if ((leaf = acc.probeConstLeaf(v)) != nullptr) {
+      leaf_origin = leaf->origin();
       if (leaf->isValueOn(v)) break;
     } else {
       if (acc.isValueOn(v)) break;  // an active tile
