@@ -45,11 +45,11 @@ class RayMarcher {
   /// normalised first, so t is a distance in world units. Starts in the voxel holding the
   /// origin (or where the ray enters the bounds); the first active voxel at t <= max_distance.
   MarchHit marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double max_distance,
-                    MarchMode mode = MarchMode::Hierarchical) const;
+                      MarchMode mode = MarchMode::Hierarchical) const;
 
   /// The same in index space, t in [t0, t1] of `origin + t * direction` (not normalised).
   MarchHit marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction, double t0, double t1,
-                    MarchMode mode = MarchMode::Hierarchical) const;
+                      MarchMode mode = MarchMode::Hierarchical) const;
 
   const openvdb::CoordBBox& bounds() const { return bounds_; }
   const openvdb::BoolGrid& grid() const { return *grid_; }
