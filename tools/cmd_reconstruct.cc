@@ -48,7 +48,15 @@ void setup(CLI::App& app) {
   ReconstructOptions& ro = opt.options;
   addEnumOption(app, "--photo-test", ro.photo.test, "Photo-consistency test of gvc");
   app.add_option("--photo-threshold", ro.photo.threshold,
-                 "gvc: largest RGB standard deviation (0..255) of a consistent voxel, in (0, 255]")
+                 "gvc: largest standard deviation (0..255; RGB, or chromaticity x 255 for chroma) of a "
+                 "consistent voxel, in (0, 255]")
+      ->capture_default_str();
+  app.add_option("--photo-window", ro.photo.adaptive_radius,
+                 "gvc adaptive/chroma: radius (pixels, 0..16) of the window around a voxel's pixels whose "
+                 "texture variation raises its threshold; 0 = its own pixels")
+      ->capture_default_str();
+  app.add_option("--photo-min-component", ro.photo.min_component,
+                 "gvc: drop pieces smaller than this fraction of the largest, in [0, 1); 0 keeps all")
       ->capture_default_str();
   app.add_option("--photo-min-views", ro.photo.min_views,
                  "gvc: a voxel seen by fewer views is never carved by colour (>= 2)")
@@ -118,6 +126,8 @@ int run(Context& ctx) {
     ctx.report["parameters"]["photo_test"] = toString(ro.photo.test);
     ctx.report["parameters"]["photo_threshold"] = ro.photo.threshold;
     ctx.report["parameters"]["photo_min_views"] = ro.photo.min_views;
+    ctx.report["parameters"]["photo_window"] = ro.photo.adaptive_radius;
+    ctx.report["parameters"]["photo_min_component"] = ro.photo.min_component;
     ctx.report["parameters"]["max_passes"] = ro.photo.max_passes;
   }
   ctx.report["parameters"]["color"] = ro.color;

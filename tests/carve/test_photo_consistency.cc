@@ -8,7 +8,9 @@
 #include "support/test_support.h"
 #include "vdbscan/carve/photo_consistency.h"
 #include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/synth/render.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
@@ -113,6 +115,57 @@ TEST(PhotoConsistency, OneAndTwoThreadsGiveTheSameSolidAndColours) {
   EXPECT_LT(r[0].solid->activeVoxelCount(), hull->activeVoxelCount());
 }
 
+// The README's demo scene at half its image size: the textured torus, 36 views from 45 degrees
+// above (so the hole is seen), the hull with the support plane at 64^3, then GVC with the
+// default (chromaticity, window-adaptive) test. Ground truth: the analytic torus (major radius
+// 0.04, tube 0.015) for every voxel, the simulator's mesh for the volume. The hull keeps a cap
+// over the hole (genus 0 there); GVC must carve it (one component, genus 1), carve no voxel
+// lying more than one voxel inside the torus, at most 0.5 % of the voxels whose centre is
+// inside, and bring the volume to within 8 % (the hull: over 12 %).
+TEST(PhotoConsistency, DemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheObject) {
+  const Scene s = simulate("torus", 36, 480, 360, 600, 45);
+  const auto hull = hullOf(s, 96);
+  const double vs = hull->voxelSize().x();
+  auto depthInside = [&](const openvdb::Coord& c) {  // voxels, > 0 inside the torus
+    const openvdb::Vec3d p = hull->indexToWorld(c);
+    return (0.015 - std::hypot(std::hypot(p.x(), p.y()) - 0.04, p.z())) / vs;
+  };
+  PhotoConsistencySummary sum;
+  const PhotoCarving r = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, {}, &sum);
+  EXPECT_EQ(sum.termination, Termination::Converged) << sum.message;
+  openvdb::BoolTree carved(hull->tree());
+  carved.topologyDifference(r.solid->tree());
+  std::uint64_t inside = 0, carved_inside = 0, carved_deep = 0;
+  for (auto it = hull->tree().cbeginValueOn(); it; ++it) {
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    for (auto c = b.begin(); c; ++c) inside += depthInside(*c) > 0;
+  }
+  for (auto it = carved.cbeginValueOn(); it; ++it) {
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    for (auto c = b.begin(); c; ++c) {
+      carved_inside += depthInside(*c) > 0;
+      carved_deep += depthInside(*c) > 1;
+    }
+  }
+  EXPECT_GT(sum.carved_voxels, 1000u);
+  EXPECT_EQ(carved_deep, 0u);
+  EXPECT_LE(carved_inside * 200, inside) << carved_inside << " of " << inside;
+
+  const double truth = enclosedVolume(s.mesh);
+  const Mesh hull_mesh = meshMask(*hull);
+  const Mesh mesh = meshMask(*r.solid);
+  const MeshTopology topo = analyzeTopology(mesh);
+  EXPECT_GE(analyzeTopology(hull_mesh).components, 2u);  // the cap: what the hull cannot carve
+  EXPECT_TRUE(topo.closed && topo.manifold) << topo.briefReport();
+  EXPECT_EQ(topo.components, 1u) << topo.briefReport();
+  EXPECT_EQ(topo.genus, 1) << topo.briefReport();
+  const double hull_error = enclosedVolume(hull_mesh) / truth - 1, error = enclosedVolume(mesh) / truth - 1;
+  EXPECT_GT(hull_error, 0.12);
+  EXPECT_LT(std::abs(error), 0.08) << "hull " << hull_error;
+}
+
 TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
   const Scene s = simulate("sphere", 4, 80, 60, 100, 30);
   VisualHullOptions ho;
@@ -125,6 +178,12 @@ TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
   po = {};
   po.min_views = 1;
   EXPECT_NE(test::inputErrorOf([&] { po.validate(); }).find("min_views"), std::string::npos);
+  po = {};
+  po.adaptive_radius = 17;
+  EXPECT_NE(test::inputErrorOf([&] { po.validate(); }).find("adaptive radius"), std::string::npos);
+  po = {};
+  po.min_component = 1;
+  EXPECT_NE(test::inputErrorOf([&] { po.validate(); }).find("min_component"), std::string::npos);
   EXPECT_NO_THROW(PhotoConsistencyOptions{}.validate());
   std::vector<cv::Mat> grey = s.masks;  // masks only: no colour
   EXPECT_NE(test::inputErrorOf([&] {

@@ -1,11 +1,13 @@
 #include "vdbscan/carve/photo_consistency.h"
 
+#include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tools/Morphology.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <unordered_map>
 
@@ -62,7 +64,40 @@ struct ViewRays {
   Eigen::Matrix3d Ainv_world_from_cam;  ///< for the distorted path
   int i0 = 0, j0 = 0, w = 0, h = 0;     ///< the rectangle that can see the seed
   std::vector<std::uint64_t> item;      ///< w x h, packed voxel or kNone
+  /// w x h: the RGB and chromaticity standard deviation of the object pixels in the
+  /// (2 radius + 1)^2 window around each pixel (the texture's own variation there).
+  cv::Mat window_sigma, window_chroma_sigma;
 };
+
+/// The standard deviation (sqrt of the mean channel variance) of the `weight`ed pixels of
+/// `values` (CV_32FC3) in the (2 radius + 1)^2 window around each pixel, CV_32FC1.
+cv::Mat windowSigma(const cv::Mat& values, const cv::Mat& weight, int radius) {
+  const cv::Size k(2 * radius + 1, 2 * radius + 1);
+  cv::Mat w3, wv, wvv, n, sum, sq;
+  cv::merge(std::vector<cv::Mat>{weight, weight, weight}, w3);
+  wv = values.mul(w3);
+  wvv = wv.mul(values);
+  cv::boxFilter(weight, n, CV_32F, k, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::boxFilter(wv, sum, CV_32F, k, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::boxFilter(wvv, sq, CV_32F, k, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::Mat out(values.size(), CV_32FC1, cv::Scalar(0));
+  for (int j = 0; j < values.rows; ++j) {
+    const float* np = n.ptr<float>(j);
+    const cv::Vec3f* sp = sum.ptr<cv::Vec3f>(j);
+    const cv::Vec3f* qp = sq.ptr<cv::Vec3f>(j);
+    float* op = out.ptr<float>(j);
+    for (int i = 0; i < values.cols; ++i) {
+      if (np[i] < 0.5f) continue;
+      double var = 0;
+      for (int c = 0; c < 3; ++c) {
+        const double m = sp[i][c] / np[i];
+        var += std::max(0.0, qp[i][c] / np[i] - m * m);
+      }
+      op[i] = static_cast<float>(std::sqrt(var / 3.0));
+    }
+  }
+  return out;
+}
 
 /// The first active voxel of `solid` met by the ray o + t d (t > 0) inside the index box
 /// [lo - 1/2, hi + 1/2]: a 3-D DDA (Amanatides & Woo) over voxel cubes, which skips the uniform
@@ -151,6 +186,7 @@ struct VoxelStats {
   double chroma_sum[3] = {0, 0, 0}, chroma_sq[3] = {0, 0, 0};  ///< of 255 (r, g, b) / (r + g + b)
   double view_chroma_sigma = 0;  ///< sum over views of the within-view chromaticity sigma
   std::uint32_t ccn = 0;         ///< the view being accumulated: chromaticity
+  double cw = 0, ccw = 0;        ///< the view being accumulated: sums of window sigmas
   double ccs[3] = {0, 0, 0}, ccsq[3] = {0, 0, 0};
   // The view being accumulated.
   int cur_view = -1;
@@ -215,6 +251,10 @@ void PhotoConsistencyOptions::validate() const {
     fail("threshold must be in (0, 255] (RGB standard deviation), got " + std::to_string(threshold));
   if (!(adaptive_gain >= 0 && adaptive_gain <= 10))
     fail("adaptive gain must be in [0, 10], got " + std::to_string(adaptive_gain));
+  if (adaptive_radius < 0 || adaptive_radius > 16)
+    fail("adaptive radius must be in 0..16 pixels, got " + std::to_string(adaptive_radius));
+  if (!(min_component >= 0 && min_component < 1))
+    fail("min_component must be in [0, 1), got " + std::to_string(min_component));
   if (min_views < 2) fail("min_views must be >= 2, got " + std::to_string(min_views));
   if (max_passes < 1) fail("max_passes must be >= 1, got " + std::to_string(max_passes));
 }
@@ -222,7 +262,10 @@ void PhotoConsistencyOptions::validate() const {
 std::string PhotoConsistencySummary::briefReport() const {
   std::ostringstream s;
   s << "gvc: " << passes.size() << " passes (" << toString(termination) << "), carved " << carved_voxels
-    << " of " << seed_voxels << " voxels, " << surface_voxels << " surface voxels, " << seconds << " s";
+    << " of " << seed_voxels << " voxels";
+  if (dropped_components > 0)
+    s << " (of which " << dropped_voxels << " in " << dropped_components << " detached fragment(s))";
+  s << ", " << surface_voxels << " surface voxels, " << seconds << " s";
   return s.str();
 }
 
@@ -261,6 +304,8 @@ nlohmann::json PhotoConsistencySummary::toJson() const {
           {"surface_voxels", surface_voxels},
           {"colored_voxels", colored_voxels},
           {"voxels_tested", voxels_tested},
+          {"dropped_components", dropped_components},
+          {"dropped_voxels", dropped_voxels},
           {"passes", table},
           {"visibility_s", visibility_s},
           {"stats_s", stats_s},
@@ -358,6 +403,30 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
     r.h = j1 - r.j0 + 1;
     r.item.assign(std::size_t(r.w) * r.h, kNone);
   }
+  // The texture's own variation around every pixel (Adaptive, Chroma): the window sigmas.
+  const int radius = options.test == PhotoTest::StdDev ? 0 : options.adaptive_radius;
+  if (radius > 0) {
+    parallelFor(0, static_cast<std::int64_t>(nv), par, {}, [&](std::int64_t v) {
+      ViewRays& r = rays[v];
+      const cv::Rect rect(r.i0, r.j0, r.w, r.h);
+      cv::Mat rgb, weight, chroma(r.h, r.w, CV_32FC3), chroma_weight(r.h, r.w, CV_32FC1);
+      images[v](rect).convertTo(rgb, CV_32FC3);
+      cv::cvtColor(rgb, rgb, cv::COLOR_BGR2RGB);
+      masks[v](rect).convertTo(weight, CV_32FC1);
+      weight = cv::min(weight, 1.0f);
+      for (int j = 0; j < r.h; ++j) {
+        for (int i = 0; i < r.w; ++i) {
+          const cv::Vec3f& c = rgb.at<cv::Vec3f>(j, i);
+          const float total = c[0] + c[1] + c[2];
+          const bool bright = weight.at<float>(j, i) > 0 && total >= 15;
+          chroma_weight.at<float>(j, i) = bright ? 1.0f : 0.0f;
+          chroma.at<cv::Vec3f>(j, i) = bright ? c * (255.0f / total) : cv::Vec3f(0, 0, 0);
+        }
+      }
+      r.window_sigma = windowSigma(rgb, weight, radius);
+      r.window_chroma_sigma = windowSigma(chroma, chroma_weight, radius);
+    });
+  }
   auto rayDir = [&](const ViewRays& r, const Camera& cam, int i, int j) -> Eigen::Vector3d {
     if (r.pinhole) return r.B * Eigen::Vector3d(i, j, 1.0);
     return r.Ainv_world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j));
@@ -443,6 +512,7 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
           const cv::Vec3b& bgr = irow[r.i0 + i];
           const double rgb[3] = {double(bgr[2]), double(bgr[1]), double(bgr[0])};
           ++e.cn;
+          if (radius > 0) e.cw += r.window_sigma.at<float>(j, i);
           for (int c = 0; c < 3; ++c) {
             e.cs[c] += rgb[c];
             e.csq[c] += rgb[c] * rgb[c];
@@ -450,6 +520,7 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
           const double total = rgb[0] + rgb[1] + rgb[2];
           if (total >= 15) {
             ++e.ccn;
+            if (radius > 0) e.ccw += r.window_chroma_sigma.at<float>(j, i);
             for (int c = 0; c < 3; ++c) {
               const double q = 255.0 * rgb[c] / total;
               e.ccs[c] += q;
@@ -462,8 +533,14 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
         VoxelStats& e = stats.voxels[idx];
         ++e.views;
         e.n += e.cn;
-        e.view_sigma += sigmaOf(e.cn, e.cs, e.csq);
-        e.view_chroma_sigma += sigmaOf(e.ccn, e.ccs, e.ccsq);
+        if (radius > 0) {
+          e.view_sigma += e.cw / e.cn;
+          e.view_chroma_sigma += e.ccn ? e.ccw / e.ccn : 0.0;
+        } else {
+          e.view_sigma += sigmaOf(e.cn, e.cs, e.csq);
+          e.view_chroma_sigma += sigmaOf(e.ccn, e.ccs, e.ccsq);
+        }
+        e.cw = e.ccw = 0;
         e.chroma_n += e.ccn;
         for (int c = 0; c < 3; ++c) {
           e.sum[c] += e.cs[c];
@@ -542,6 +619,28 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
       s.termination = Termination::Converged;
       s.message = "a pass carved nothing";
       break;
+    }
+  }
+
+  // Fragments: pieces of the solid far smaller than its largest, left floating where too few
+  // views see them to carve them (the remains of the hull's cap over a hole).
+  if (options.min_component > 0 && solid->activeVoxelCount() > 0) {
+    std::vector<openvdb::BoolTree::Ptr> pieces;
+    openvdb::tools::extractActiveVoxelSegmentMasks(*solid, pieces);  // largest first
+    const double largest = pieces.empty() ? 0.0 : double(pieces.front()->activeVoxelCount());
+    auto dropped = std::make_shared<openvdb::BoolTree>(false);
+    for (std::size_t k = 1; k < pieces.size(); ++k) {
+      if (double(pieces[k]->activeVoxelCount()) < options.min_component * largest) {
+        dropped->topologyUnion(*pieces[k]);
+        ++s.dropped_components;
+      }
+    }
+    s.dropped_voxels = dropped->activeVoxelCount();
+    if (s.dropped_voxels > 0) {
+      solid->topologyDifference(*dropped);
+      solid->prune();
+      surface->topologyDifference(*dropped);
+      surface->prune();
     }
   }
 

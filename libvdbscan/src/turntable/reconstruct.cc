@@ -203,8 +203,8 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.touches_box = s.hull.touches_box;
   if (use_photo) {
     s.warnings.push_back(
-        "method gvc is experimental: on the simulated test scenes it still carves into the object "
-        "(docs/turntable.md); compare with --method hull before trusting this mesh");
+        "method gvc is checked against ground truth on the simulated torus only (docs/turntable.md); "
+        "compare with --method hull before trusting this mesh");
   }
   for (const Camera& cam : cameras) s.view_names.push_back(cam.name());
   {

@@ -75,13 +75,26 @@ struct PhotoPass {
 };
 
 struct PhotoConsistencyOptions {
-  PhotoTest test = PhotoTest::StdDev;
-  /// RGB standard deviation, 0..255 units, in (0, 255].
-  double threshold = 24;
+  /// Chroma by default: under the turntable's light (which stays with the camera) and a
+  /// textured object, StdDev carves into the object (docs/turntable.md, "Photo-consistency").
+  PhotoTest test = PhotoTest::Chroma;
+  /// Standard deviation, 0..255 units (RGB, or the chromaticity times 255), in (0, 255]. The
+  /// default suits Chroma; StdDev needs more (the papers use 20..60 with fixed light).
+  double threshold = 8;
   /// Adaptive and Chroma: weight of the mean within-view standard deviation, in [0, 10].
   double adaptive_gain = 1.0;
+  /// Adaptive and Chroma: the within-view standard deviation is that of the texture around
+  /// the voxel's pixels, over object pixels in a (2 adaptive_radius + 1)^2 window around each
+  /// (averaged over its pixels), so a voxel beside a colour edge is protected in every view
+  /// even where its own few pixels fall on one side of the edge; 0 = its own pixels only.
+  /// Pixels, in [0, 16].
+  int adaptive_radius = 2;
   /// A voxel seen (by at least one object pixel) in fewer views is never carved by colour; >= 2.
   int min_views = 2;
+  /// After the last pass, pieces of the solid (6-connected) with fewer voxels than this
+  /// fraction of the largest piece are dropped: fragments left floating where too few views
+  /// see them to carve them. In [0, 1); 0 keeps every piece.
+  double min_component = 0.01;
   /// Upper bound of passes, >= 1 (Termination::IterationLimit when reached).
   int max_passes = 500;
   /// Incremental item buffers (true) or rebuilt from scratch every pass (the reference; both
@@ -100,12 +113,13 @@ struct PhotoConsistencySummary {
   Termination termination = Termination::Converged;
   std::string message;
   std::vector<PhotoPass> passes;
-  std::uint64_t seed_voxels = 0;     ///< active voxels of the seed
-  std::uint64_t kept_voxels = 0;     ///< of the result
-  std::uint64_t carved_voxels = 0;   ///< seed - result
-  std::uint64_t surface_voxels = 0;  ///< of the result
-  std::uint64_t colored_voxels = 0;  ///< surface voxels of the result with a colour
-  std::uint64_t voxels_tested = 0;   ///< consistency tests over all passes
+  std::uint64_t seed_voxels = 0;                             ///< active voxels of the seed
+  std::uint64_t kept_voxels = 0;                             ///< of the result
+  std::uint64_t carved_voxels = 0;                           ///< seed - result
+  std::uint64_t surface_voxels = 0;                          ///< of the result
+  std::uint64_t colored_voxels = 0;                          ///< surface voxels of the result with a colour
+  std::uint64_t voxels_tested = 0;                           ///< consistency tests over all passes
+  std::uint64_t dropped_components = 0, dropped_voxels = 0;  ///< by min_component
   double visibility_s = 0, stats_s = 0, carve_s = 0, seconds = 0;
 
   /// "gvc: 3 passes (converged), carved 1234 of 56789 voxels, 0.8 s".
@@ -113,6 +127,7 @@ struct PhotoConsistencySummary {
   /// The line above and the per-pass table.
   std::string fullReport() const;
   /// termination, message, seed/kept/carved/surface/colored voxels, voxels_tested,
+  /// dropped_components, dropped_voxels,
   /// passes (pass, surface_voxels, tested, carved, pixels_marched, visibility_s, stats_s,
   /// carve_s, seconds), visibility_s, stats_s, carve_s, seconds, voxels_tested_per_s.
   nlohmann::json toJson() const;
