@@ -231,25 +231,35 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
   }
   EXPECT_GT(killed_running, 0) << "no kill landed while the command ran";
 
-  // SIGINT half-way through the run (stopped first, so that it lands before the end; the
-  // signal during the write itself is Row08 of test_cli_contract.cc).
-  {
+  // SIGINT during the run (stopped first, so that it lands before the end; the signal during
+  // the write itself is Row08 of test_cli_contract.cc). A run whose work is a fraction of a
+  // second on a loaded machine can reach its commit before the signal: exit 0 with every output
+  // new is what the contract says then (docs/cli.md, "Signals"), so the attempt is repeated
+  // earlier in the run, down to right after the handler is installed.
+  int interrupted = 0;
+  for (double fraction : {0.3, 0.1, 0.0}) {
     CliProcess p(w.args(out, true));
     // Past the loader (a signal before main is the default death, whatever the program does).
     waitUntil(p, [&] { return catches(p.pid(), SIGINT); });
-    std::this_thread::sleep_for(std::chrono::duration<double>(0.3 * working));
+    std::this_thread::sleep_for(std::chrono::duration<double>(fraction * working));
     p.signal(SIGSTOP);
-    if (p.running()) {
-      p.signal(SIGINT);
-      p.signal(SIGCONT);
-      const CliResult c = p.wait();
-      EXPECT_EQ(c.status, 130) << w.name << ": " << c.err;
-      EXPECT_TRUE(snapshot(out, w.targets) == previous) << w.name << ": SIGINT changed the previous outputs";
-    } else {
-      ADD_FAILURE() << w.name << " ended within a third of its reference time; no SIGINT was sent";
+    if (!p.running()) continue;
+    p.signal(SIGINT);
+    p.signal(SIGCONT);
+    const CliResult c = p.wait();
+    const auto now = snapshot(out, w.targets);
+    if (c.status == 0) {
+      EXPECT_TRUE(now == fresh) << w.name << ": exit 0 after SIGINT, but not every output is new";
+      ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
+      continue;
     }
-    // Only the temporaries SIGKILL left may remain; the next run removes them.
+    EXPECT_EQ(c.status, 130) << w.name << ": " << c.err;
+    EXPECT_TRUE(now == previous) << w.name << ": SIGINT changed the previous outputs";
+    ++interrupted;
+    break;
   }
+  EXPECT_EQ(interrupted, 1) << w.name << ": no SIGINT landed before the commit";
+  // Only the temporaries SIGKILL left may remain; the next run removes them.
   r = runCli(w.args(out, true) + " --quiet");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(snapshot(out, w.targets) == fresh) << w.name;
