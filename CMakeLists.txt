@@ -11,6 +11,12 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(VDBSCAN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VDBSCAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
+# The Python module (python/, docs/python.md): built when pybind11 is found. Its static
+# libraries are linked into a shared module, so every target is position-independent.
+option(VDBSCAN_BUILD_PYTHON "Build the pybind11 module vdbscan when pybind11 is found" ON)
+if(VDBSCAN_BUILD_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -116,6 +122,9 @@ set_source_files_properties(tools/cmd_bench.cc PROPERTIES COMPILE_DEFINITIONS
 if(VDBSCAN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(VDBSCAN_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(VDBSCAN_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

@@ -8,6 +8,10 @@ packages=(build-essential cmake ccache pkg-config
   libopenvdb-dev libboost-iostreams-dev libopencv-dev libeigen3-dev libtbb-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libembree-dev libgdcm-dev zlib1g-dev
   libnanoflann-dev clang-format clang-tidy)
+# The Python module and its tests (docs/python.md), pyopenvdb for the interop test, and the
+# viewer's three.js and the headless browser its tests run in (docs/viewer.md).
+packages+=(pybind11-dev python3-pybind11 python3-dev python3-pytest python3-numpy python3-openvdb
+  libjs-three chromium)
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
 fi

@@ -1,0 +1,926 @@
+// The `vdbscan` Python module (docs/python.md): a thin pybind11 layer over the library's entry
+// points. Meshes and volumes cross as NumPy arrays, options as keyword arguments with the C++
+// defaults, summaries as dicts (filled in place when `summary=` is given), the library's
+// errors as Python exceptions. Long calls release the GIL, report to `progress=` and stop on
+// Ctrl-C through the library's Progress.
+#include <openvdb/tools/Dense.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstring>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/core/enum_names.h"
+#include "vdbscan/core/error.h"
+#include "vdbscan/core/progress.h"
+#include "vdbscan/core/workspace.h"
+#include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/threshold.h"
+#include "vdbscan/geometry/mesh.h"
+#include "vdbscan/inspect/icp.h"
+#include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/dataset.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/io/volume_io.h"
+#include "vdbscan/mesh/dual_marching_cubes.h"
+#include "vdbscan/synth/scenes.h"
+#include "vdbscan/synth/turntable.h"
+#include "vdbscan/turntable/reconstruct.h"
+#include "vdbscan/turntable/silhouettes.h"
+
+namespace py = pybind11;
+using namespace vdbscan;
+
+namespace {
+
+// ---- exceptions ---------------------------------------------------------------------------
+
+// Leaked on purpose: exception classes live as long as the interpreter.
+PyObject* g_error = nullptr;
+PyObject* g_input_error = nullptr;
+PyObject* g_io_error = nullptr;
+PyObject* g_cancelled = nullptr;
+
+PyObject* newException(py::module_& m, const char* name, py::object bases) {
+  const std::string full = std::string("vdbscan.") + name;
+  PyObject* cls = PyErr_NewException(full.c_str(), bases.ptr(), nullptr);
+  if (!cls) throw py::error_already_set();
+  m.attr(name) = py::handle(cls);
+  return cls;
+}
+
+// ---- summaries ----------------------------------------------------------------------------
+
+py::object jsonToPy(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(
+      j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+}
+
+void fillSummary(const py::object& summary, const nlohmann::json& j) {
+  if (summary.is_none()) return;
+  if (!py::isinstance<py::dict>(summary)) throw InputError("summary: must be a dict (or None)");
+  summary.cast<py::dict>().attr("update")(jsonToPy(j));
+}
+
+// ---- progress, cancellation and Ctrl-C ----------------------------------------------------
+
+class PyProgress : public Progress {
+ public:
+  explicit PyProgress(py::object callback) : callback_(std::move(callback)) {}
+  ~PyProgress() override {
+    py::gil_scoped_acquire gil;
+    callback_ = py::object();
+    error_ = nullptr;
+  }
+  void begin(const std::string& stage) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stage_ = stage;
+  }
+  bool update(double fraction) override {
+    if (cancelRequested()) return false;
+    if (!callback_) return true;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (cancelRequested()) return false;
+    py::gil_scoped_acquire gil;
+    try {
+      py::object r = callback_(stage_, fraction);
+      if (!r.is_none() && !r.cast<bool>()) requestCancel();
+    } catch (py::error_already_set&) {
+      error_ = std::current_exception();
+      requestCancel();
+    }
+    return !cancelRequested();
+  }
+  std::exception_ptr error() const { return error_; }
+
+ private:
+  py::object callback_;
+  std::mutex mutex_;
+  std::string stage_;
+  std::exception_ptr error_;
+};
+
+std::atomic<Progress*> g_running{nullptr};
+std::atomic<bool> g_interrupted{false};
+
+extern "C" void onSigint(int) {
+  g_interrupted.store(true);
+  if (Progress* p = g_running.load()) p->requestCancel();
+}
+
+// Ctrl-C during a call: Python's own handler only runs between bytecodes, i.e. after the call;
+// ours cancels the library's work at its next progress check. Restored afterwards.
+class SigintGuard {
+ public:
+  explicit SigintGuard(Progress* p) {
+    g_interrupted.store(false);
+    g_running.store(p);
+    struct sigaction sa;
+    std::memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = onSigint;
+    sigemptyset(&sa.sa_mask);
+    installed_ = sigaction(SIGINT, &sa, &previous_) == 0;
+  }
+  ~SigintGuard() {
+    if (installed_) sigaction(SIGINT, &previous_, nullptr);
+    g_running.store(nullptr);
+  }
+
+ private:
+  struct sigaction previous_;
+  bool installed_ = false;
+};
+
+/// Runs `f(progress)` without the GIL. Cancellation becomes KeyboardInterrupt (Ctrl-C), the
+/// progress callable's own exception, or vdbscan.Cancelled (the callable returned False).
+template <typename F>
+auto runLong(const py::object& callback, F&& f) {
+  if (!callback.is_none() && !PyCallable_Check(callback.ptr()))
+    throw InputError("progress: must be a callable progress(stage, fraction) (or None)");
+  PyProgress progress(callback.is_none() ? py::object() : callback);
+  SigintGuard guard(&progress);
+  try {
+    py::gil_scoped_release release;
+    return f(&progress);
+  } catch (const Cancelled&) {
+    if (progress.error()) std::rethrow_exception(progress.error());
+    if (g_interrupted.load()) {
+      PyErr_SetNone(PyExc_KeyboardInterrupt);
+      throw py::error_already_set();
+    }
+    throw;
+  }
+}
+
+// ---- NumPy arrays -------------------------------------------------------------------------
+
+template <typename T>
+struct DtypeName;
+template <>
+struct DtypeName<double> {
+  static constexpr const char* name = "float64";
+};
+template <>
+struct DtypeName<float> {
+  static constexpr const char* name = "float32";
+};
+template <>
+struct DtypeName<std::int32_t> {
+  static constexpr const char* name = "int32";
+};
+template <>
+struct DtypeName<std::uint8_t> {
+  static constexpr const char* name = "uint8";
+};
+
+/// `obj` as a C-contiguous array of T with `cols` columns (0: one-dimensional); InputError
+/// naming `what` otherwise. No conversion: a wrong dtype is the caller's mistake to see.
+template <typename T>
+py::array checkArray(const py::handle& obj, const std::string& what, int cols) {
+  if (!py::isinstance<py::array>(obj)) throw InputError(what + ": must be a NumPy array");
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  const py::dtype want = py::dtype::of<T>();
+  if (a.dtype().kind() != want.kind() || a.dtype().itemsize() != want.itemsize())
+    throw InputError(what + ": dtype must be " + DtypeName<T>::name + ", got " +
+                     std::string(py::str(a.dtype())));
+  if (cols == 0 ? a.ndim() != 1 : (a.ndim() != 2 || a.shape(1) != cols)) {
+    std::string shape = "(";
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+    shape += a.ndim() == 1 ? ",)" : ")";
+    throw InputError(what + ": shape must be " + (cols == 0 ? "(N,)" : "(N, " + std::to_string(cols) + ")") +
+                     ", got " + shape);
+  }
+  if (!(a.flags() & py::array::c_style))
+    throw InputError(what + ": array is not C-contiguous (use numpy.ascontiguousarray)");
+  return a;
+}
+
+template <typename V, typename T, int C>
+std::vector<V> rowsFrom(const py::handle& obj, const std::string& what) {
+  py::array a = checkArray<T>(obj, what, C);
+  std::vector<V> out(static_cast<std::size_t>(a.shape(0)));
+  const T* p = static_cast<const T*>(a.data());
+  for (std::size_t i = 0; i < out.size(); ++i)
+    for (int c = 0; c < C; ++c) out[i][c] = p[i * C + c];
+  return out;
+}
+
+template <typename T, typename V, int C>
+py::array_t<T> rowsTo(const std::vector<V>& rows) {
+  py::array_t<T> a({static_cast<py::ssize_t>(rows.size()), static_cast<py::ssize_t>(C)});
+  T* p = a.mutable_data();
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (int c = 0; c < C; ++c) p[i * C + c] = rows[i][c];
+  return a;
+}
+
+std::vector<std::int32_t> labelsFrom(const py::handle& obj, const std::string& what) {
+  py::array a = checkArray<std::int32_t>(obj, what, 0);
+  const auto* p = static_cast<const std::int32_t*>(a.data());
+  return std::vector<std::int32_t>(p, p + a.shape(0));
+}
+
+py::array_t<std::int32_t> labelsTo(const std::vector<std::int32_t>& v) {
+  py::array_t<std::int32_t> a(static_cast<py::ssize_t>(v.size()));
+  if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(std::int32_t));
+  return a;
+}
+
+openvdb::Vec3d vec3(const std::vector<double>& v, const std::string& what) {
+  if (v.size() != 3) throw InputError(what + ": must have 3 values, got " + std::to_string(v.size()));
+  return openvdb::Vec3d(v[0], v[1], v[2]);
+}
+
+Eigen::Affine3d affineFrom(const py::handle& obj, const std::string& what) {
+  py::array a = checkArray<double>(obj, what, 4);
+  if (a.shape(0) != 4) throw InputError(what + ": shape must be (4, 4)");
+  const double* p = static_cast<const double*>(a.data());
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = p[r * 4 + c];
+  Eigen::Affine3d t;
+  t.matrix() = m;
+  return t;
+}
+
+py::array_t<double> affineTo(const Eigen::Affine3d& t) {
+  py::array_t<double> a({4, 4});
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) a.mutable_at(r, c) = t.matrix()(r, c);
+  return a;
+}
+
+// ---- grids --------------------------------------------------------------------------------
+
+/// A grid of a workspace (or a reader's result). Holds the OpenVDB grid shared, not copied.
+struct Grid {
+  openvdb::GridBase::Ptr grid;
+};
+
+openvdb::CoordBBox bboxFrom(const Grid& g, const py::object& bbox) {
+  if (bbox.is_none()) {
+    openvdb::CoordBBox b = g.grid->evalActiveVoxelBoundingBox();
+    if (b.empty()) throw InputError("grid '" + g.grid->getName() + "' has no active voxel: give bbox=");
+    return b;
+  }
+  auto corners = bbox.cast<std::vector<std::vector<int>>>();
+  if (corners.size() != 2 || corners[0].size() != 3 || corners[1].size() != 3)
+    throw InputError("bbox: must be ((i0, j0, k0), (i1, j1, k1)), inclusive index corners");
+  openvdb::CoordBBox b(openvdb::Coord(corners[0][0], corners[0][1], corners[0][2]),
+                       openvdb::Coord(corners[1][0], corners[1][1], corners[1][2]));
+  if (b.empty()) throw InputError("bbox: the max corner is below the min corner");
+  return b;
+}
+
+template <typename GridT, typename T>
+py::array denseCopy(const GridT& grid, const openvdb::CoordBBox& b) {
+  const openvdb::Coord d = b.dim();
+  const double n = double(d.x()) * d.y() * d.z();
+  if (n > 4e9) throw InputError("to_numpy: bbox of " + std::to_string(n) + " voxels is too large");
+  py::array_t<T> out({py::ssize_t(d.x()), py::ssize_t(d.y()), py::ssize_t(d.z())});
+  // LayoutZYX: z fastest, i.e. C order of an array indexed [i, j, k], as pyopenvdb uses.
+  openvdb::tools::Dense<T, openvdb::tools::LayoutZYX> dense(b, out.mutable_data());
+  {
+    py::gil_scoped_release release;
+    openvdb::tools::copyToDense(grid, dense);
+  }
+  return out;
+}
+
+py::array gridToNumpy(const Grid& g, const py::object& bbox) {
+  const openvdb::CoordBBox b = bboxFrom(g, bbox);
+  if (auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(g.grid))
+    return denseCopy<openvdb::FloatGrid, float>(*f, b);
+  if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(g.grid))
+    return denseCopy<openvdb::DoubleGrid, double>(*d, b);
+  if (auto i = openvdb::gridPtrCast<openvdb::Int32Grid>(g.grid))
+    return denseCopy<openvdb::Int32Grid, std::int32_t>(*i, b);
+  if (auto m = openvdb::gridPtrCast<openvdb::BoolGrid>(g.grid)) {
+    // Active state, which is what a solid means (its values are not used).
+    const openvdb::Coord d = b.dim();
+    py::array_t<bool> out({py::ssize_t(d.x()), py::ssize_t(d.y()), py::ssize_t(d.z())});
+    bool* p = out.mutable_data();
+    auto acc = m->getConstAccessor();
+    std::size_t n = 0;
+    for (int i = b.min().x(); i <= b.max().x(); ++i)
+      for (int j = b.min().y(); j <= b.max().y(); ++j)
+        for (int k = b.min().z(); k <= b.max().z(); ++k) p[n++] = acc.isValueOn(openvdb::Coord(i, j, k));
+    return out;
+  }
+  throw InputError("to_numpy: grid '" + g.grid->getName() + "' of type " + g.grid->valueType() +
+                   " is not supported (float, double, int32, bool)");
+}
+
+/// A NumPy volume indexed [i, j, k] (C or Fortran order) as x-fastest float samples.
+std::vector<float> xFastest(const py::handle& obj, const std::string& what, openvdb::Coord* dims) {
+  if (!py::isinstance<py::array>(obj)) throw InputError(what + ": must be a NumPy array");
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() != 3)
+    throw InputError(what + ": must be 3-D, indexed [i, j, k], got " + std::to_string(a.ndim()) + "-D");
+  const char kind = a.dtype().kind();
+  const auto size = a.dtype().itemsize();
+  if (kind != 'f' || (size != 4 && size != 8))
+    throw InputError(what + ": dtype must be float32 or float64, got " + std::string(py::str(a.dtype())));
+  const bool c = a.flags() & py::array::c_style, f = a.flags() & py::array::f_style;
+  if (!c && !f) throw InputError(what + ": array is not contiguous (use numpy.ascontiguousarray)");
+  for (int d = 0; d < 3; ++d)
+    if (a.shape(d) < 1 || a.shape(d) > (1 << 30)) throw InputError(what + ": empty or too large dimension");
+  *dims = openvdb::Coord(int(a.shape(0)), int(a.shape(1)), int(a.shape(2)));
+  const std::size_t nx = a.shape(0), ny = a.shape(1), nz = a.shape(2);
+  std::vector<float> out(nx * ny * nz);
+  auto copy = [&](auto* p) {
+    for (std::size_t k = 0; k < nz; ++k)
+      for (std::size_t j = 0; j < ny; ++j)
+        for (std::size_t i = 0; i < nx; ++i) {
+          const std::size_t src = f ? i + nx * (j + ny * k) : k + nz * (j + ny * i);
+          const float v = static_cast<float>(p[src]);
+          if (!std::isfinite(v))
+            throw InputError(what + ": sample (" + std::to_string(i) + ", " + std::to_string(j) + ", " +
+                             std::to_string(k) + ") is not finite");
+          out[i + nx * (j + ny * k)] = v;
+        }
+  };
+  if (size == 4)
+    copy(static_cast<const float*>(a.data()));
+  else
+    copy(static_cast<const double*>(a.data()));
+  return out;
+}
+
+openvdb::math::Transform::Ptr spacingTransform(const std::vector<double>& spacing,
+                                               const std::vector<double>& origin) {
+  const openvdb::Vec3d s = vec3(spacing, "spacing");
+  checkVoxelSpacing(s, "spacing");
+  return Workspace::withSpacing(s, vec3(origin, "origin")).transformPtr();
+}
+
+Grid gridFromNumpy(const py::handle& array, const std::vector<double>& spacing,
+                   const std::vector<double>& origin, float background, const std::string& name) {
+  openvdb::Coord dims;
+  std::vector<float> values = xFastest(array, "array", &dims);
+  auto grid = openvdb::FloatGrid::create(background);
+  grid->setTransform(spacingTransform(spacing, origin));
+  grid->setName(name);
+  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
+      openvdb::CoordBBox(openvdb::Coord(0), dims - openvdb::Coord(1)), values.data());
+  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  return Grid{grid};
+}
+
+// ---- options ------------------------------------------------------------------------------
+
+template <typename E>
+E enumFrom(const std::string& text) {
+  return parseEnum<E>(text);
+}
+
+Mesh meshAnyGrid(const Grid& g, const MesherOptions& o, const std::optional<Grid>& colors,
+                 const std::optional<Grid>& labels, MesherSummary* s, Progress* p) {
+  DualMarchingCubes dmc(o);
+  if (colors) {
+    auto c = openvdb::gridPtrCast<openvdb::Vec3SGrid>(colors->grid);
+    if (!c) throw InputError("color_grid: must be a vec3s grid, got " + colors->grid->valueType());
+    dmc.setColorGrid(c);
+  }
+  if (labels) {
+    auto l = openvdb::gridPtrCast<openvdb::Int32Grid>(labels->grid);
+    if (!l) throw InputError("label_grid: must be an int32 grid, got " + labels->grid->valueType());
+    dmc.setLabelGrid(l);
+  }
+  if (auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(g.grid)) return dmc.mesh(*f, s, p);
+  if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(g.grid)) return dmc.mesh(*d, s, p);
+  if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(g.grid)) return meshMask(*b, o, s, p);
+  if (auto m = openvdb::gridPtrCast<openvdb::MaskGrid>(g.grid)) return meshMask(*m, o, s, p);
+  throw InputError("mesh_grid: grid '" + g.grid->getName() + "' of type " + g.grid->valueType() +
+                   " cannot be meshed (float, double, bool, mask)");
+}
+
+MesherOptions mesherOptions(double iso, bool inside_above, bool triangles, bool sharp, bool normals,
+                            int threads) {
+  MesherOptions o;
+  o.iso = iso;
+  o.inside_above = inside_above;
+  o.triangles = triangles;
+  o.sharp_features = sharp;
+  o.normals = normals;
+  o.parallelism.threads = threads;
+  o.validate();
+  return o;
+}
+
+Mesh meshFromArrays(const py::object& vertices, const py::object& faces, const py::object& quads,
+                    const py::object& normals, const py::object& colors, const py::object& face_labels,
+                    const py::object& quad_labels) {
+  Mesh m;
+  m.vertices = rowsFrom<Eigen::Vector3d, double, 3>(vertices, "vertices");
+  if (!faces.is_none()) m.triangles = rowsFrom<Eigen::Vector3i, std::int32_t, 3>(faces, "faces");
+  if (!quads.is_none()) m.quads = rowsFrom<Eigen::Vector4i, std::int32_t, 4>(quads, "quads");
+  if (!normals.is_none()) m.normals = rowsFrom<Eigen::Vector3f, float, 3>(normals, "normals");
+  if (!colors.is_none()) m.colors = rowsFrom<Color, std::uint8_t, 3>(colors, "colors");
+  if (!face_labels.is_none()) m.triangle_labels = labelsFrom(face_labels, "face_labels");
+  if (!quad_labels.is_none()) m.quad_labels = labelsFrom(quad_labels, "quad_labels");
+  m.validate("mesh");
+  return m;
+}
+
+struct TurntableResult {
+  Mesh mesh;
+  Workspace workspace;
+};
+
+struct InspectResult {
+  Eigen::Affine3d cad_from_reconstruction;
+  Mesh cad;
+  std::vector<double> signed_distance;
+  std::vector<std::int32_t> classes;
+};
+
+}  // namespace
+
+PYBIND11_MODULE(vdbscan, m) {
+  m.doc() = "vdbscan: volumetric reconstruction on OpenVDB (docs/python.md)";
+  initializeOpenVDB();
+  m.attr("__version__") = VDBSCAN_VERSION;
+
+  g_error = newException(m, "Error", py::make_tuple(py::handle(PyExc_RuntimeError)));
+  g_input_error =
+      newException(m, "InputError", py::make_tuple(py::handle(PyExc_ValueError), py::handle(g_error)));
+  g_io_error = newException(m, "IoError", py::make_tuple(py::handle(PyExc_OSError), py::handle(g_error)));
+  g_cancelled = newException(m, "Cancelled", py::make_tuple(py::handle(g_error)));
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(g_input_error, e.what());
+    } catch (const IoError& e) {
+      PyErr_SetString(g_io_error, e.what());
+    } catch (const Cancelled& e) {
+      PyErr_SetString(g_cancelled, e.what());
+    } catch (const Error& e) {
+      PyErr_SetString(g_error, e.what());
+    } catch (const openvdb::Exception& e) {
+      PyErr_SetString(g_error, e.what());
+    }
+  });
+
+  // ---- Mesh ----
+  py::class_<Mesh>(m, "Mesh", "Vertices, triangles and/or quads, optional normals, colours and face labels.")
+      .def(py::init(&meshFromArrays), py::arg("vertices"), py::arg("faces") = py::none(),
+           py::arg("quads") = py::none(), py::arg("normals") = py::none(), py::arg("colors") = py::none(),
+           py::arg("face_labels") = py::none(), py::arg("quad_labels") = py::none())
+      .def_property(
+          "vertices", [](const Mesh& s) { return rowsTo<double, Eigen::Vector3d, 3>(s.vertices); },
+          [](Mesh& s, const py::object& a) {
+            s.vertices = rowsFrom<Eigen::Vector3d, double, 3>(a, "vertices");
+          },
+          "N x 3 float64, world units (a copy)")
+      .def_property(
+          "faces", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector3i, 3>(s.triangles); },
+          [](Mesh& s, const py::object& a) {
+            s.triangles = rowsFrom<Eigen::Vector3i, std::int32_t, 3>(a, "faces");
+          },
+          "M x 3 int32 triangles (a copy)")
+      .def_property(
+          "quads", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector4i, 4>(s.quads); },
+          [](Mesh& s, const py::object& a) {
+            s.quads = rowsFrom<Eigen::Vector4i, std::int32_t, 4>(a, "quads");
+          },
+          "K x 4 int32 quads (a copy)")
+      .def_property(
+          "normals", [](const Mesh& s) { return rowsTo<float, Eigen::Vector3f, 3>(s.normals); },
+          [](Mesh& s, const py::object& a) { s.normals = rowsFrom<Eigen::Vector3f, float, 3>(a, "normals"); },
+          "N x 3 float32 or 0 x 3")
+      .def_property(
+          "colors", [](const Mesh& s) { return rowsTo<std::uint8_t, Color, 3>(s.colors); },
+          [](Mesh& s, const py::object& a) { s.colors = rowsFrom<Color, std::uint8_t, 3>(a, "colors"); },
+          "N x 3 uint8 or 0 x 3")
+      .def_property(
+          "face_labels", [](const Mesh& s) { return labelsTo(s.triangle_labels); },
+          [](Mesh& s, const py::object& a) { s.triangle_labels = labelsFrom(a, "face_labels"); },
+          "per-triangle int32 labels or empty")
+      .def_property(
+          "quad_labels", [](const Mesh& s) { return labelsTo(s.quad_labels); },
+          [](Mesh& s, const py::object& a) { s.quad_labels = labelsFrom(a, "quad_labels"); },
+          "per-quad int32 labels or empty")
+      .def("triangulate", &Mesh::triangulate, "Splits every quad into two triangles (shorter diagonal).")
+      .def("validate", &Mesh::validate, py::arg("what") = "mesh", "Raises InputError when inconsistent.")
+      .def("face_count", &Mesh::faceCount)
+      .def("bounds",
+           [](const Mesh& s) {
+             const auto b = s.bounds();
+             return py::make_tuple(rowsTo<double, Eigen::Vector3d, 3>({b.min()}).attr("ravel")(),
+                                   rowsTo<double, Eigen::Vector3d, 3>({b.max()}).attr("ravel")());
+           })
+      .def("__repr__", [](const Mesh& s) {
+        return "<vdbscan.Mesh " + std::to_string(s.vertices.size()) + " vertices, " +
+               std::to_string(s.triangles.size()) + " triangles, " + std::to_string(s.quads.size()) +
+               " quads>";
+      });
+
+  m.def("read_mesh", &readMesh, py::arg("path"), "Reads a PLY, OBJ, STL or OFF mesh.");
+  m.def(
+      "write_mesh",
+      [](const Mesh& mesh, const std::string& path, bool double_precision, bool normals, bool colors,
+         bool labels) {
+        MeshWriteOptions o;
+        o.double_precision = double_precision;
+        o.normals = normals;
+        o.colors = colors;
+        o.labels = labels;
+        py::gil_scoped_release release;
+        writeMesh(path, mesh, o);
+      },
+      py::arg("mesh"), py::arg("path"), py::arg("double_precision") = false, py::arg("normals") = true,
+      py::arg("colors") = true, py::arg("labels") = true, "Writes a mesh by extension, atomically.");
+
+  // ---- grids and workspaces ----
+  py::class_<Grid>(m, "Grid", "An OpenVDB grid (shared with its workspace, not copied).")
+      .def_static("from_numpy", &gridFromNumpy, py::arg("array"),
+                  py::arg("spacing") = std::vector<double>{1, 1, 1},
+                  py::arg("origin") = std::vector<double>{0, 0, 0}, py::arg("background") = 0.0f,
+                  py::arg("name") = "density",
+                  "A float grid from a 3-D float array indexed [i, j, k]; sample (0,0,0) at `origin`.")
+      .def("to_numpy", &gridToNumpy, py::arg("bbox") = py::none(),
+           "Dense copy of the inclusive index box ((i0,j0,k0),(i1,j1,k1)), default the active bounding box; "
+           "indexed [i - i0, j - j0, k - k0]. Bool grids give their active state.")
+      .def_property_readonly("name", [](const Grid& g) { return g.grid->getName(); })
+      .def_property_readonly("type", [](const Grid& g) { return g.grid->valueType(); })
+      .def_property_readonly("voxel_size",
+                             [](const Grid& g) {
+                               const auto v = g.grid->voxelSize();
+                               return py::make_tuple(v.x(), v.y(), v.z());
+                             })
+      .def_property_readonly("active_voxel_count", [](const Grid& g) { return g.grid->activeVoxelCount(); })
+      .def_property_readonly("bbox",
+                             [](const Grid& g) {
+                               const auto b = g.grid->evalActiveVoxelBoundingBox();
+                               return py::make_tuple(py::make_tuple(b.min().x(), b.min().y(), b.min().z()),
+                                                     py::make_tuple(b.max().x(), b.max().y(), b.max().z()));
+                             })
+      .def("index_to_world",
+           [](const Grid& g, const std::vector<double>& ijk) {
+             const auto w = g.grid->transform().indexToWorld(vec3(ijk, "ijk"));
+             return py::make_tuple(w.x(), w.y(), w.z());
+           })
+      .def("__repr__", [](const Grid& g) {
+        return "<vdbscan.Grid '" + g.grid->getName() + "' " + g.grid->valueType() + ", " +
+               std::to_string(g.grid->activeVoxelCount()) + " active voxels>";
+      });
+
+  py::class_<Workspace>(m, "Workspace", "Named grids sharing one transform, saved as one .vdb file.")
+      .def(py::init([](double voxel_size, const std::vector<double>& origin) {
+             checkVoxelSpacing(openvdb::Vec3d(voxel_size), "voxel_size");
+             return Workspace(voxel_size, vec3(origin, "origin"));
+           }),
+           py::arg("voxel_size") = 1.0, py::arg("origin") = std::vector<double>{0, 0, 0})
+      .def_static(
+          "load",
+          [](const std::string& path) {
+            py::gil_scoped_release release;
+            return Workspace::load(path);
+          },
+          py::arg("path"))
+      .def(
+          "save",
+          [](const Workspace& w, const std::string& path) {
+            py::gil_scoped_release release;
+            w.save(path);
+          },
+          py::arg("path"))
+      .def("names", &Workspace::names)
+      .def("__contains__", &Workspace::has)
+      .def("__getitem__", [](const Workspace& w, const std::string& name) { return Grid{w.base(name)}; })
+      .def(
+          "insert", [](Workspace& w, const std::string& name, const Grid& g) { w.insert(name, g.grid); },
+          py::arg("name"), py::arg("grid"), "Adds or replaces; the grid's transform must be the workspace's.")
+      .def("remove", &Workspace::remove)
+      .def_property_readonly("voxel_size",
+                             [](const Workspace& w) {
+                               const auto v = w.voxelSize();
+                               return py::make_tuple(v.x(), v.y(), v.z());
+                             })
+      .def_property_readonly("meta", [](const Workspace& w) { return w.allMeta(); })
+      .def("set_meta", &Workspace::setMeta);
+
+  // ---- the mesher ----
+  m.def(
+      "mesh_volume",
+      [](const py::object& volume, double iso, const std::vector<double>& spacing,
+         const std::vector<double>& origin, bool inside_above, bool triangles, bool sharp_features,
+         bool normals, int threads, const py::object& summary, const py::object& progress) {
+        const MesherOptions o = mesherOptions(iso, inside_above, triangles, sharp_features, normals, threads);
+        openvdb::Coord dims;
+        std::vector<float> values = xFastest(volume, "volume", &dims);
+        auto transform = spacingTransform(spacing, origin);
+        // Outside by one unit beyond the iso value: material reaching the array's edge is closed.
+        const float background = static_cast<float>(inside_above ? iso - 1.0 : iso + 1.0);
+        MesherSummary s;
+        Mesh mesh = runLong(progress, [&](Progress* p) {
+          auto grid = denseToSparseForMeshing(values.data(), dims, background, o);
+          grid->setTransform(transform);
+          return meshGrid(*grid, o, &s, p);
+        });
+        fillSummary(summary, s.toJson());
+        return mesh;
+      },
+      py::arg("volume"), py::arg("iso") = 0.0, py::arg("spacing") = std::vector<double>{1, 1, 1},
+      py::arg("origin") = std::vector<double>{0, 0, 0}, py::arg("inside_above") = false,
+      py::arg("triangles") = false, py::arg("sharp_features") = false, py::arg("normals") = true,
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Dual marching cubes of a 3-D float array indexed [i, j, k]; sample (i,j,k) at origin + (i,j,k) * "
+      "spacing.");
+
+  m.def(
+      "mesh_grid",
+      [](const Grid& grid, double iso, bool inside_above, bool triangles, bool sharp_features, bool normals,
+         std::optional<Grid> color_grid, std::optional<Grid> label_grid, int threads,
+         const py::object& summary, const py::object& progress) {
+        const MesherOptions o = mesherOptions(iso, inside_above, triangles, sharp_features, normals, threads);
+        MesherSummary s;
+        Mesh mesh = runLong(progress,
+                            [&](Progress* p) { return meshAnyGrid(grid, o, color_grid, label_grid, &s, p); });
+        fillSummary(summary, s.toJson());
+        return mesh;
+      },
+      py::arg("grid"), py::arg("iso") = 0.0, py::arg("inside_above") = false, py::arg("triangles") = false,
+      py::arg("sharp_features") = false, py::arg("normals") = true, py::arg("color_grid") = py::none(),
+      py::arg("label_grid") = py::none(), py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Dual marching cubes of a float/double grid, or of the active voxels of a bool/mask grid (a solid).");
+
+  // ---- CT ----
+  m.def(
+      "read_volume",
+      [](const std::string& path, const std::string& format, const std::optional<std::vector<int>>& raw_dims,
+         const std::optional<std::string>& raw_type, const std::optional<std::vector<double>>& spacing,
+         const std::optional<std::vector<double>>& origin, std::size_t header_bytes,
+         const std::optional<double>& background, const py::object& summary, const py::object& progress) {
+        VolumeReadOptions o;
+        o.format = enumFrom<VolumeFormat>(format);
+        if (raw_dims) {
+          if (raw_dims->size() != 3) throw InputError("raw_dims: must have 3 values (X, Y, Z)");
+          o.raw.dims = openvdb::Coord((*raw_dims)[0], (*raw_dims)[1], (*raw_dims)[2]);
+        }
+        if (raw_type) o.raw.setType(*raw_type);
+        if (spacing) o.raw.spacing = vec3(*spacing, "spacing");
+        if (origin) o.raw.origin = vec3(*origin, "origin");
+        o.raw.header_bytes = header_bytes;
+        o.background = background;
+        o.validate();
+        VolumeSummary s;
+        auto grid = runLong(progress, [&](Progress* p) { return readVolume(path, o, &s, p); });
+        fillSummary(summary, s.toJson());
+        return Grid{grid};
+      },
+      py::arg("path"), py::arg("format") = "auto", py::arg("raw_dims") = py::none(),
+      py::arg("raw_type") = py::none(), py::arg("spacing") = py::none(), py::arg("origin") = py::none(),
+      py::arg("header_bytes") = 0, py::arg("background") = py::none(), py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Reads a CT volume (raw, raw stack, NRRD, DICOM, image stack) as a float grid 'density'.");
+
+  m.def(
+      "threshold",
+      [](const Grid& grid, const std::string& method, const std::optional<double>& reference_volume, int bins,
+         int threads) {
+        auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(grid.grid);
+        if (!f) throw InputError("threshold: grid must be a float grid, got " + grid.grid->valueType());
+        ThresholdOptions t;
+        t.setMethodOrValue(method);
+        t.reference_volume = reference_volume;
+        t.validate();
+        HistogramOptions h;
+        h.bins = bins;
+        h.parallelism.threads = threads;
+        h.validate();
+        ThresholdReport r;
+        {
+          py::gil_scoped_release release;
+          r = selectThreshold(computeHistogram(*f, h), t);
+        }
+        py::dict d;
+        d["method"] = toString(r.method);
+        d["threshold"] = r.threshold;
+        d["otsu"] = r.otsu;
+        d["mpm"] = r.moment_preserving;
+        d["vpm"] =
+            r.volume_preserving ? py::object(py::float_(*r.volume_preserving)) : py::object(py::none());
+        d["iso50"] = r.iso50;
+        d["background_peak"] = r.peaks.background;
+        d["material_peak"] = r.peaks.material;
+        d["voxels_above"] = r.voxels_above;
+        d["volume_above"] = r.volume_above;
+        return d;
+      },
+      py::arg("grid"), py::arg("method") = "otsu", py::arg("reference_volume") = py::none(),
+      py::arg("bins") = 0, py::arg("threads") = 0,
+      "Every threshold method's value on the grid's histogram and the one chosen.");
+
+  m.def(
+      "ct_surface",
+      [](const Grid& grid, const std::string& threshold, const std::optional<double>& reference_volume,
+         const std::string& mesher, bool sharp_features, bool triangles, bool normals, bool detect_padding,
+         int threads, const py::object& summary, const py::object& progress) {
+        auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(grid.grid);
+        if (!f) throw InputError("ct_surface: grid must be a float grid, got " + grid.grid->valueType());
+        CtSurfaceOptions o;
+        o.threshold.setMethodOrValue(threshold);
+        o.threshold.reference_volume = reference_volume;
+        o.mesher = enumFrom<CtMesher>(mesher);
+        o.sharp_features = sharp_features;
+        o.triangles = triangles;
+        o.normals = normals;
+        o.detect_padding = detect_padding;
+        o.parallelism.threads = threads;
+        o.validate();
+        CtSurfaceSummary s;
+        Mesh mesh = runLong(progress, [&](Progress* p) { return extractCtSurface(*f, o, &s, p); });
+        fillSummary(summary, s.toJson());
+        return mesh;
+      },
+      py::arg("grid"), py::arg("threshold") = "otsu", py::arg("reference_volume") = py::none(),
+      py::arg("mesher") = "dmc", py::arg("sharp_features") = false, py::arg("triangles") = false,
+      py::arg("normals") = true, py::arg("detect_padding") = true, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "The CT surface: threshold (otsu|mpm|vpm|iso50|VALUE), then the isosurface (dmc|mc).");
+
+  // ---- turntable ----
+  py::class_<TurntableResult>(m, "Reconstruction")
+      .def_readonly("mesh", &TurntableResult::mesh)
+      .def_readonly("workspace", &TurntableResult::workspace);
+
+  m.def(
+      "visual_hull",
+      [](const std::string& dataset, int resolution, double voxel_size, bool support_plane,
+         bool good_views_only, int threads, const py::object& summary, const py::object& progress) {
+        VisualHullOptions ho;
+        ho.resolution = resolution;
+        ho.voxel_size = voxel_size;
+        ho.parallelism.threads = threads;
+        ho.validate();
+        SilhouetteInputOptions so;
+        so.good_views_only = good_views_only;
+        so.parallelism.threads = threads;
+        so.validate();
+        VisualHullSummary s;
+        auto solid = runLong(progress, [&](Progress* p) {
+          const Dataset ds = openDataset(dataset);
+          // The data set's support plane, as `vdbscan hull` uses it.
+          if (support_plane && ds.support_plane) ho.support_plane = ds.support_plane;
+          const SilhouetteInputs in = loadSilhouettes(ds, so, p);
+          return visualHull(in.masks, in.cameras, ho, &s, p);
+        });
+        fillSummary(summary, s.toJson());
+        return Grid{solid};
+      },
+      py::arg("dataset"), py::arg("resolution") = 128, py::arg("voxel_size") = 0.0,
+      py::arg("support_plane") = true, py::arg("good_views_only") = true, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "The visual hull of a data-set folder as a bool grid 'solid' (what `vdbscan hull` writes).");
+
+  m.def(
+      "reconstruct",
+      [](const std::string& dataset, const std::string& method, int resolution, double voxel_size,
+         bool triangles, bool sharp_features, bool color, int threads, const py::object& summary,
+         const py::object& progress) {
+        ReconstructOptions o;
+        o.method = enumFrom<ReconstructMethod>(method);
+        o.hull.resolution = resolution;
+        o.hull.voxel_size = voxel_size;
+        o.triangles = triangles;
+        o.sharp_features = sharp_features;
+        o.color = color;
+        o.parallelism.threads = threads;
+        o.validate();
+        ReconstructSummary s;
+        TurntableResult r = runLong(progress, [&](Progress* p) {
+          Reconstruction rec = reconstructTurntable(openDataset(dataset), o, &s, p);
+          return TurntableResult{std::move(rec.mesh), std::move(rec.workspace)};
+        });
+        fillSummary(summary, s.toJson());
+        return r;
+      },
+      py::arg("dataset"), py::arg("method") = "hull", py::arg("resolution") = 128,
+      py::arg("voxel_size") = 0.0, py::arg("triangles") = true, py::arg("sharp_features") = false,
+      py::arg("color") = true, py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "The turntable pipeline on a data-set folder (what `vdbscan reconstruct` runs).");
+
+  // ---- registration and inspection ----
+  m.def(
+      "icp",
+      [](const py::object& source, const Mesh& target, const std::string& metric,
+         const std::string& rejection, const std::string& coarse, int max_iterations,
+         const py::object& initial, bool estimate_scale, int threads, const py::object& summary,
+         const py::object& progress) {
+        std::vector<Eigen::Vector3d> points = py::isinstance<Mesh>(source)
+                                                  ? source.cast<const Mesh&>().vertices
+                                                  : rowsFrom<Eigen::Vector3d, double, 3>(source, "source");
+        IcpOptions o;
+        o.metric = enumFrom<IcpMetric>(metric);
+        o.rejection = enumFrom<IcpRejection>(rejection);
+        o.coarse = enumFrom<CoarseAlignment>(coarse);
+        o.max_iterations = max_iterations;
+        if (!initial.is_none()) o.initial = affineFrom(initial, "initial");
+        o.estimate_scale = estimate_scale;
+        o.parallelism.threads = threads;
+        o.validate();
+        IcpSummary s;
+        const Eigen::Affine3d t = runLong(progress, [&](Progress* p) {
+          const IcpTarget tgt = IcpTarget::fromMesh(target);
+          return alignIcp(points, tgt, o, &s, p);
+        });
+        fillSummary(summary, s.toJson());
+        return affineTo(t);
+      },
+      py::arg("source"), py::arg("target"), py::arg("metric") = "point-to-plane",
+      py::arg("rejection") = "lmeds", py::arg("coarse") = "none", py::arg("max_iterations") = 100,
+      py::arg("initial") = py::none(), py::arg("estimate_scale") = false, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "ICP of points (Nx3 float64 or a Mesh's vertices) to a mesh: target_from_source 4x4.");
+
+  py::class_<InspectResult>(m, "Inspection")
+      .def_property_readonly("cad_from_reconstruction",
+                             [](const InspectResult& r) { return affineTo(r.cad_from_reconstruction); })
+      .def_readonly("cad", &InspectResult::cad, "the CAD as measured")
+      .def_property_readonly("signed_distance",
+                             [](const InspectResult& r) {
+                               py::array_t<double> a(static_cast<py::ssize_t>(r.signed_distance.size()));
+                               std::copy(r.signed_distance.begin(), r.signed_distance.end(),
+                                         a.mutable_data());
+                               return a;
+                             })
+      .def_property_readonly("classes", [](const InspectResult& r) { return labelsTo(r.classes); });
+
+  m.def(
+      "inspect",
+      [](const Mesh& reconstruction, const Mesh& cad, bool register_icp, const std::string& coarse,
+         int threads, const py::object& summary, const py::object& progress) {
+        InspectionOptions o;
+        o.register_icp = register_icp;
+        o.icp.coarse = enumFrom<CoarseAlignment>(coarse);
+        o.parallelism.threads = threads;
+        o.validate();
+        InspectionSummary s;
+        InspectResult r = runLong(progress, [&](Progress* p) {
+          InspectionResult res = inspectMesh(reconstruction, cad, o, &s, p);
+          InspectResult out{res.cad_from_reconstruction,
+                            std::move(res.deviation.cad),
+                            std::move(res.deviation.signed_distance),
+                            {}};
+          for (VertexClass c : res.deviation.classes) out.classes.push_back(static_cast<std::int32_t>(c));
+          return out;
+        });
+        fillSummary(summary, s.toJson());
+        return r;
+      },
+      py::arg("reconstruction"), py::arg("cad"), py::arg("register") = true, py::arg("coarse") = "none",
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Registers the reconstruction to the CAD and measures the deviations (what `vdbscan inspect` does).");
+
+  // ---- simulation ----
+  m.def("scene_names", &sceneNames);
+  m.def(
+      "make_scene",
+      [](const std::string& name, double scale, int resolution, int holes) {
+        SceneOptions o;
+        o.scale = scale;
+        o.resolution = resolution;
+        o.holes = holes;
+        o.validate();
+        return loadScene(name, o);
+      },
+      py::arg("name"), py::arg("scale") = 1.0, py::arg("resolution") = 64, py::arg("holes") = 3,
+      "A built-in scene (sphere, torus, box, ...) or a mesh file, as `--scene` takes it.");
+  m.def(
+      "simulate_turntable",
+      [](const std::string& scene, const std::string& out, int views, int width, int height, double focal_px,
+         double elevation_deg, bool texture, int threads, const py::object& summary,
+         const py::object& progress) {
+        TurntableOptions t;
+        t.views = views;
+        t.width = width;
+        t.height = height;
+        t.focal_px = focal_px;
+        t.elevation_deg = elevation_deg;
+        t.texture = texture;
+        t.scene_name = scene;
+        t.parallelism.threads = threads;
+        t.validate();
+        TurntableSummary s =
+            runLong(progress, [&](Progress* p) { return writeTurntable(loadScene(scene), t, out, p); });
+        fillSummary(summary, s.toJson());
+      },
+      py::arg("scene"), py::arg("out"), py::arg("views") = 36, py::arg("width") = 640,
+      py::arg("height") = 480, py::arg("focal_px") = 800.0, py::arg("elevation_deg") = 20.0,
+      py::arg("texture") = true, py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Renders a turntable data set of a scene into folder `out` (images, masks, cameras.json, ground "
+      "truth).");
+}
