@@ -103,6 +103,8 @@ vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(inspect DEPS vdbscan_ct vdbscan_mesh vdbscan_io)
 # Range-scan fusion (docs/range-scans.md): range solids as carving evidence, labels, surface tags.
 vdbscan_module(fusion DEPS vdbscan_carve vdbscan_mesh)
+# The browser viewer (docs/viewer.md): self-contained HTML of a mesh, workspace or result folder.
+vdbscan_module(view DEPS vdbscan_inspect vdbscan_fusion)
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)

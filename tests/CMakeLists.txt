@@ -15,6 +15,7 @@ set(VDBSCAN_TEST_EXTRA_multiview vdbscan_synth vdbscan_calib)
 set(VDBSCAN_TEST_EXTRA_ct vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_inspect vdbscan_synth vdbscan_io vdbscan_ct)
 set(VDBSCAN_TEST_EXTRA_fusion vdbscan_synth vdbscan_io)
+set(VDBSCAN_TEST_EXTRA_view vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
 # The fuzz harnesses' replay test (tests/fuzz) needs the readers only.
 set(VDBSCAN_TEST_LIB_fuzz vdbscan_io)

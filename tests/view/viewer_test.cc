@@ -1,0 +1,269 @@
+// The browser viewer: the page's embedded geometry decodes to the mesh, decimation keeps the
+// budget and the shape, and a real browser (headless Chromium, software WebGL) draws the
+// object where it should be, with the colour bar of an inspection and no script error.
+#include "vdbscan/view/viewer.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+
+#include "support/test_support.h"
+#include "vdbscan/core/atomic_file.h"
+#include "vdbscan/inspect/deviation.h"
+#include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/scenes.h"
+
+namespace vdbscan {
+namespace {
+
+namespace fs = std::filesystem;
+
+Mesh sphere(int resolution = 64) {
+  SceneOptions o;
+  o.resolution = resolution;
+  Mesh m = makeScene("sphere", o);  // radius 0.05 m at the origin
+  m.triangulate();
+  return m;
+}
+
+std::string base64Decode(const std::string& in) {
+  static const std::string chars = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  int value = 0, bits = -8;
+  for (char c : in) {
+    if (c == '=') break;
+    value = (value << 6) + static_cast<int>(chars.find(c));
+    bits += 6;
+    if (bits >= 0) {
+      out.push_back(static_cast<char>((value >> bits) & 0xFF));
+      bits -= 8;
+    }
+  }
+  return out;
+}
+
+/// The DATA object embedded in a page.
+nlohmann::json pageData(const std::string& html) {
+  const std::string key = "var DATA = ";
+  const auto at = html.find(key);
+  EXPECT_NE(at, std::string::npos);
+  const auto end = html.find(";\n", at);
+  return nlohmann::json::parse(html.substr(at + key.size(), end - at - key.size()));
+}
+
+TEST(Viewer, EmbeddedGeometryDecodesToTheMesh) {
+  const Mesh m = sphere(24);
+  ViewerScene scene;
+  scene.title = "sphere <test>";
+  scene.layers.push_back({"mesh", m, {200, 190, 170}});
+  ViewerSummary s;
+  const std::string html = viewerHtml(scene, {}, &s);
+  // Self-contained: no external script, style or image.
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
+  EXPECT_EQ(html.find("<script src"), std::string::npos);
+  EXPECT_EQ(html.find("<link"), std::string::npos);
+  EXPECT_NE(html.find("sphere &lt;test&gt;"), std::string::npos);
+  const nlohmann::json data = pageData(html);
+  ASSERT_EQ(data["layers"].size(), 1u);
+  const auto& layer = data["layers"][0];
+  const std::string pos = base64Decode(layer["positions"].get<std::string>());
+  const std::string idx = base64Decode(layer["indices"].get<std::string>());
+  ASSERT_EQ(pos.size(), m.vertices.size() * 3 * sizeof(float));
+  ASSERT_EQ(idx.size(), m.triangles.size() * 3 * sizeof(std::uint32_t));
+  const Eigen::Vector3d centre = m.bounds().center();
+  const float* p = reinterpret_cast<const float*>(pos.data());
+  for (std::size_t v = 0; v < m.vertices.size(); ++v)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(p[3 * v + c], static_cast<float>(m.vertices[v][c] - centre[c]));
+  const std::uint32_t* t = reinterpret_cast<const std::uint32_t*>(idx.data());
+  for (std::size_t f = 0; f < m.triangles.size(); ++f)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(t[3 * f + c], static_cast<std::uint32_t>(m.triangles[f][c]));
+  EXPECT_FALSE(s.decimated);
+  EXPECT_EQ(s.triangles, m.triangles.size());
+  EXPECT_EQ(s.bytes, html.size());
+}
+
+TEST(Viewer, DecimationKeepsTheBudgetAndTheShape) {
+  const Mesh m = sphere(256);  // ~65 k triangles
+  ASSERT_GT(m.triangles.size(), 50000u);
+  const std::size_t budget = 5000;
+  const Mesh d = decimateForDisplay(m, budget);
+  EXPECT_LE(d.triangles.size(), budget);
+  // Bisection finds the finest grid within the budget: not far below it.
+  EXPECT_GE(d.triangles.size(), budget / 4);
+  // Cluster means of points on the sphere lie within a cell diagonal of it; the grid has at
+  // least 30 cells across 0.1 m here, so within 0.1 * sqrt(3) / 30 = 5.8 mm; stated: 6 mm.
+  for (const auto& v : d.vertices) EXPECT_NEAR(v.norm(), 0.05, 0.006);
+  ViewerScene scene;
+  scene.layers.push_back({"mesh", m, {200, 190, 170}});
+  ViewerOptions o;
+  o.max_triangles = budget;
+  ViewerSummary s;
+  const std::string html = viewerHtml(scene, o, &s);
+  EXPECT_TRUE(s.decimated);
+  EXPECT_LE(s.triangles, budget);
+  EXPECT_NE(html.find("id=\"decimation\""), std::string::npos);
+}
+
+TEST(Viewer, BadInputsAreRefusedNamingThePath) {
+  EXPECT_NE(test::inputErrorOf([] {
+              ViewerOptions o;
+              o.max_triangles = 10;
+              o.validate();
+            }).find("max_triangles"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([] { viewerHtml(ViewerScene{}); }).find("nothing to show"), std::string::npos);
+  const std::string dir = test::tempDir("viewer_empty");
+  EXPECT_NE(test::inputErrorOf([&] { loadViewerScene(dir); }).find(dir), std::string::npos);
+  EXPECT_THROW(loadViewerScene(dir + "/missing.ply"), IoError);
+  ViewerScene scene;
+  scene.layers.push_back({"mesh", sphere(16), {1, 2, 3}});
+  ViewerOptions o;
+  o.three_js = dir + "/three.min.js";
+  EXPECT_THROW(viewerHtml(scene, o), IoError);
+}
+
+TEST(Viewer, FuseFolderGivesOneLayerPerTag) {
+  const std::string dir = test::tempDir("viewer_fuse");
+  Mesh m = sphere(16);
+  for (std::size_t f = 0; f < m.triangles.size(); ++f)
+    m.triangle_labels.push_back(m.vertices[m.triangles[f][0]].z() > 0 ? 1 : 0);  // top imaged
+  writeMesh(dir + "/mesh.ply", m);
+  writeTextAtomically(dir + "/report.json", R"({"command": "fuse"})");
+  std::string kind;
+  const ViewerScene scene = loadViewerScene(dir, &kind);
+  EXPECT_EQ(kind, "fuse");
+  ASSERT_EQ(scene.layers.size(), 2u);
+  EXPECT_EQ(scene.layers[0].name, "imaged");
+  EXPECT_EQ(scene.layers[1].name, "occlusion");
+  std::size_t imaged = 0;
+  for (int l : m.triangle_labels) imaged += l == 1;
+  EXPECT_EQ(scene.layers[0].mesh.triangles.size(), imaged);
+  EXPECT_EQ(scene.layers[1].mesh.triangles.size(), m.triangles.size() - imaged);
+}
+
+// ---- in a real browser -----------------------------------------------------------------
+
+std::string chromium() {
+  for (const char* name : {"chromium", "chromium-browser"}) {
+    const std::string cmd = std::string("command -v ") + name + " >/dev/null 2>&1";
+    if (std::system(cmd.c_str()) == 0) return name;
+  }
+  return "";
+}
+
+struct BrowserRun {
+  cv::Mat screenshot;  ///< BGR, 800 x 600
+  std::string status;  ///< the page's status line after loading
+};
+
+BrowserRun openInBrowser(const std::string& html_path, const std::string& tag) {
+  BrowserRun run;
+  const std::string dir = test::tempDir(tag);
+  const std::string flags =
+      " --headless --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader"
+      " --user-data-dir=" +
+      dir + "/profile --window-size=800,600 --hide-scrollbars";
+  const std::string url = "file://" + fs::absolute(html_path).string();
+  const std::string png = dir + "/shot.png", dom = dir + "/dom.html";
+  const std::string shot = "timeout 120 " + chromium() + flags + " --screenshot=" + png + " " + url + " >" +
+                           dir + "/shot.log 2>&1";
+  const std::string dump =
+      "timeout 120 " + chromium() + flags + " --dump-dom " + url + " >" + dom + " 2>" + dir + "/dom.log";
+  EXPECT_EQ(std::system(shot.c_str()), 0) << shot;
+  EXPECT_EQ(std::system(dump.c_str()), 0) << dump;
+  run.screenshot = cv::imread(png, cv::IMREAD_COLOR);
+  const std::string text = readTextFile(dom);
+  const auto at = text.find("id=\"status\"");
+  if (at != std::string::npos) {
+    const auto open = text.find('>', at), close = text.find('<', at);
+    run.status = text.substr(open + 1, close - open - 1);
+  }
+  return run;
+}
+
+/// Fraction of the pixels of `roi` farther than 30 (sum of channel differences) from the
+/// page background #1e2228.
+double nonBackground(const cv::Mat& image, const cv::Rect& roi) {
+  int n = 0;
+  for (int y = roi.y; y < roi.y + roi.height; ++y)
+    for (int x = roi.x; x < roi.x + roi.width; ++x) {
+      const cv::Vec3b p = image.at<cv::Vec3b>(y, x);
+      n += std::abs(p[0] - 0x28) + std::abs(p[1] - 0x22) + std::abs(p[2] - 0x1e) > 30;
+    }
+  return double(n) / roi.area();
+}
+
+TEST(ViewerBrowser, DrawsTheMeshInTheCentreWithoutError) {
+  if (chromium().empty()) GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
+  const std::string dir = test::tempDir("viewer_mesh");
+  writeMesh(dir + "/sphere.ply", sphere(48));
+  const ViewerScene scene = loadViewerScene(dir + "/sphere.ply");
+  writeTextAtomically(dir + "/view.html", viewerHtml(scene));
+  const BrowserRun run = openInBrowser(dir + "/view.html", "viewer_mesh_browser");
+  ASSERT_FALSE(run.screenshot.empty());
+  ASSERT_EQ(run.screenshot.cols, 800);
+  EXPECT_EQ(run.status.rfind("rendered", 0), 0u) << run.status;
+  // The sphere (radius 0.05 at distance 3.1 radii of its bounding sphere, 40 degree field of
+  // view) covers the centre of the view: its central 100 x 100 pixels are all drawn; the
+  // bottom corners (no panel there) are background.
+  EXPECT_GT(nonBackground(run.screenshot, cv::Rect(350, 250, 100, 100)), 0.99);
+  EXPECT_LT(nonBackground(run.screenshot, cv::Rect(0, 560, 40, 40)), 0.01);
+  EXPECT_LT(nonBackground(run.screenshot, cv::Rect(760, 560, 40, 40)), 0.01);
+}
+
+TEST(ViewerBrowser, InspectionShowsTheDeviationColoursAndTheColourBar) {
+  if (chromium().empty()) GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
+  const std::string dir = test::tempDir("viewer_inspect");
+  // An inspect folder: the CAD with a deviation equal to its height (blue below, red above).
+  DeviationResult r;
+  r.cad = sphere(48);
+  for (const auto& v : r.cad.vertices) {
+    r.signed_distance.push_back(v.z());
+    r.classes.push_back(VertexClass::Curved);
+  }
+  writeDeviationPly(dir + "/deviation.ply", r, 0.05);
+  writeTextAtomically(dir + "/report.json", R"({"command": "inspect", "color_range": 0.05})");
+  std::string kind;
+  const ViewerScene scene = loadViewerScene(dir, &kind);
+  EXPECT_EQ(kind, "inspect");
+  ASSERT_EQ(scene.color_bars.size(), 1u);
+  writeTextAtomically(dir + "/view.html", viewerHtml(scene));
+  const BrowserRun run = openInBrowser(dir + "/view.html", "viewer_inspect_browser");
+  ASSERT_FALSE(run.screenshot.empty());
+  EXPECT_EQ(run.status.rfind("rendered", 0), 0u) << run.status;
+  EXPECT_GT(nonBackground(run.screenshot, cv::Rect(350, 250, 100, 100)), 0.99);
+  // The colour bar: right 24 px, 28 px wide, from 20 % to 80 % of the height; red at the top
+  // (+range), blue at the bottom (-range), as deviationColor; 40 levels of tolerance for the
+  // gradient's interpolation over a few pixels.
+  const cv::Vec3b top = run.screenshot.at<cv::Vec3b>(126, 762),
+                  bottom = run.screenshot.at<cv::Vec3b>(474, 762);
+  const Color red = deviationColor(0.05, 0.05), blue = deviationColor(-0.05, 0.05);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(top[2 - c], red[c], 40) << "channel " << c;
+    EXPECT_NEAR(bottom[2 - c], blue[c], 40) << "channel " << c;
+  }
+  // The sphere is coloured by the deviation (its height): 8 pixels inside the top of its
+  // outline on the centre column it is red (the top limb, z near +0.045), 8 pixels inside the
+  // bottom blue (the bottom limb, z near -0.045, as the view looks down at about 27 degrees).
+  int first = -1, last = -1;
+  for (int y = 0; y < run.screenshot.rows; ++y) {
+    if (nonBackground(run.screenshot, cv::Rect(400, y, 1, 1)) > 0) {
+      if (first < 0) first = y;
+      last = y;
+    }
+  }
+  ASSERT_GT(last - first, 100) << "the sphere's outline on the centre column";
+  const cv::Vec3b upper = run.screenshot.at<cv::Vec3b>(first + 8, 400);
+  const cv::Vec3b lower = run.screenshot.at<cv::Vec3b>(last - 8, 400);
+  EXPECT_GT(int(upper[2]), int(upper[0])) << "upper part red > blue";
+  EXPECT_GT(int(lower[0]), int(lower[2])) << "lower part blue > red";
+}
+
+}  // namespace
+}  // namespace vdbscan
