@@ -11,6 +11,12 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(VDBSCAN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VDBSCAN_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks" ON)
+# The Python module (python/, docs/python.md): built when pybind11 is found. Its static
+# libraries are linked into a shared module, so every target is position-independent.
+option(VDBSCAN_BUILD_PYTHON "Build the pybind11 module vdbscan when pybind11 is found" ON)
+if(VDBSCAN_BUILD_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -97,8 +103,13 @@ vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(inspect DEPS vdbscan_ct vdbscan_mesh vdbscan_io)
 # Range-scan fusion (docs/range-scans.md): range solids as carving evidence, labels, surface tags.
 vdbscan_module(fusion DEPS vdbscan_carve vdbscan_mesh)
+<<<<<<< HEAD
 # Next-best-view planning (docs/range-scans.md, "Planning"): ray marching over the fusion solid.
 vdbscan_module(plan DEPS vdbscan_fusion)
+=======
+# The browser viewer (docs/viewer.md): self-contained HTML of a mesh, workspace or result folder.
+vdbscan_module(view DEPS vdbscan_inspect vdbscan_fusion)
+>>>>>>> i20-python
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)
@@ -118,6 +129,9 @@ set_source_files_properties(tools/cmd_bench.cc PROPERTIES COMPILE_DEFINITIONS
 if(VDBSCAN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(VDBSCAN_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(VDBSCAN_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
