@@ -103,13 +103,10 @@ vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(inspect DEPS vdbscan_ct vdbscan_mesh vdbscan_io)
 # Range-scan fusion (docs/range-scans.md): range solids as carving evidence, labels, surface tags.
 vdbscan_module(fusion DEPS vdbscan_carve vdbscan_mesh)
-<<<<<<< HEAD
 # Next-best-view planning (docs/range-scans.md, "Planning"): ray marching over the fusion solid.
 vdbscan_module(plan DEPS vdbscan_fusion)
-=======
 # The browser viewer (docs/viewer.md): self-contained HTML of a mesh, workspace or result folder.
 vdbscan_module(view DEPS vdbscan_inspect vdbscan_fusion)
->>>>>>> i20-python
 
 get_property(VDBSCAN_ALL_MODULES GLOBAL PROPERTY VDBSCAN_MODULES)
 add_library(vdbscan INTERFACE)
