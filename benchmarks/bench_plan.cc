@@ -68,11 +68,13 @@ const Rays& rays(int resolution) {
   return cache[resolution] = r;
 }
 
-void BM_RayMarch(benchmark::State& state) {
+/// Marches `rays(resolution)` through the fused workspace at state.range(0) voxels, in the
+/// mode state.range(1) picks (0 hierarchical, 1 voxel walk), and reports rays/s.
+void marchRays(benchmark::State& state, const Rays& (*rays_for)(int)) {
   const int resolution = static_cast<int>(state.range(0));
   const MarchMode mode = state.range(1) ? MarchMode::VoxelWalk : MarchMode::Hierarchical;
   const FusionResult& ws = workspace(resolution);
-  const Rays& r = rays(resolution);
+  const Rays& r = rays_for(resolution);
   const RayMarcher marcher(ws.solid, ws.labels->evalActiveVoxelBoundingBox());
   std::int64_t cells = 0, hits = 0;
   for (auto _ : state) {
@@ -88,6 +90,8 @@ void BM_RayMarch(benchmark::State& state) {
   state.counters["hit_fraction"] = hits / n;
   state.SetLabel(mode == MarchMode::VoxelWalk ? "voxel walk" : "hierarchical");
 }
+
+void BM_RayMarch(benchmark::State& state) { marchRays(state, rays); }
 BENCHMARK(BM_RayMarch)
     ->Args({128, 0})
     ->Args({128, 1})
@@ -125,26 +129,7 @@ const Rays& crossingRays(int resolution) {
   return cache[resolution] = r;
 }
 
-void BM_RayMarchCrossing(benchmark::State& state) {
-  const int resolution = static_cast<int>(state.range(0));
-  const MarchMode mode = state.range(1) ? MarchMode::VoxelWalk : MarchMode::Hierarchical;
-  const FusionResult& ws = workspace(resolution);
-  const Rays& r = crossingRays(resolution);
-  const RayMarcher marcher(ws.solid, ws.labels->evalActiveVoxelBoundingBox());
-  std::int64_t cells = 0, hits = 0;
-  for (auto _ : state) {
-    for (std::size_t k = 0; k < r.origins.size(); ++k) {
-      const MarchHit h = marcher.marchWorld(r.origins[k], r.directions[k], r.length, mode);
-      cells += h.cells;
-      hits += h.hit;
-    }
-  }
-  const double n = static_cast<double>(state.iterations()) * r.origins.size();
-  state.counters["rays_per_s"] = benchmark::Counter(n, benchmark::Counter::kIsRate);
-  state.counters["cells_per_ray"] = cells / n;
-  state.counters["hit_fraction"] = hits / n;
-  state.SetLabel(mode == MarchMode::VoxelWalk ? "voxel walk" : "hierarchical");
-}
+void BM_RayMarchCrossing(benchmark::State& state) { marchRays(state, crossingRays); }
 BENCHMARK(BM_RayMarchCrossing)
     ->Args({128, 0})
     ->Args({128, 1})
