@@ -11,6 +11,7 @@
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/svg.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/fusion/fusion.h"
 #include "vdbscan/inspect/deviation.h"
@@ -80,29 +81,6 @@ Mesh cluster(const Mesh& mesh, const Eigen::AlignedBox3d& box, int cells) {
 
 std::string bytesOf(const void* data, std::size_t n) {
   return std::string(static_cast<const char*>(data), n);
-}
-
-std::string escapeHtml(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '&':
-        out += "&amp;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
 }
 
 /// Script text that cannot close the <script> element it is inlined in.
@@ -317,9 +295,9 @@ std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, V
 
   std::ostringstream html;
   html << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>"
-       << escapeHtml(scene.title) << "</title>\n<style>" << kStyle
-       << "</style></head>\n<body>\n<div id=\"panel\"><h1>" << escapeHtml(scene.title) << "</h1>\n";
-  for (const std::string& note : scene.notes) html << "<p class=\"note\">" << escapeHtml(note) << "</p>\n";
+       << xmlEscape(scene.title) << "</title>\n<style>" << kStyle
+       << "</style></head>\n<body>\n<div id=\"panel\"><h1>" << xmlEscape(scene.title) << "</h1>\n";
+  for (const std::string& note : scene.notes) html << "<p class=\"note\">" << xmlEscape(note) << "</p>\n";
   if (decimate) {
     html << "<p class=\"note\" id=\"decimation\">decimated for display: " << s.triangles << " of "
          << input_triangles << " triangles (budget " << options.max_triangles
@@ -328,7 +306,7 @@ std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, V
   html << "<p>drag: orbit &middot; right-drag or shift-drag: pan &middot; wheel: zoom</p>\n"
        << "<div id=\"layers\"></div><p id=\"status\">loading</p></div>\n";
   for (const ViewerColorBar& bar : scene.color_bars) {
-    html << "<div id=\"barlabel\">" << escapeHtml(bar.label)
+    html << "<div id=\"barlabel\">" << xmlEscape(bar.label)
          << "</div><div id=\"colorbar\" style=\"background: "
          << "linear-gradient(to top";
     for (const Color& c : bar.stops) html << ", " << hex(c);
