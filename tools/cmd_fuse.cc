@@ -125,15 +125,11 @@ int run(Context& ctx) {
                        : fuseScans(seq.scans, fo, &s, ctx.progress);
   }
 
-  namespace fs = std::filesystem;
   makeDirectories(opt.out);
-  const std::string mesh_path = (fs::path(opt.out) / "mesh.ply").string();
-  const std::string ws_path = (fs::path(opt.out) / "workspace.vdb").string();
-  const std::string preview_path = (fs::path(opt.out) / "preview.png").string();
-  const std::string report_path = (fs::path(opt.out) / "report.json").string();
+  const ResultFolder files(opt.out);
   {
     Timer t(ctx, "write");
-    writeMesh(mesh_path, r.mesh);
+    writeMesh(files.mesh, r.mesh);
     Workspace ws(r.solid->transformPtr());
     ws.insert("solid", r.solid);
     ws.insert("labels", r.labels);
@@ -142,20 +138,20 @@ int run(Context& ctx) {
                                  seq.layout + " scans of " + opt.scans +
                                  (opt.workspace.empty() ? "" : " added to " + opt.workspace));
     ws.setMeta("parameters", fo.toJson().dump());
-    ws.save(ws_path);
+    ws.save(files.workspace);
     MeshPreviewOptions po;
     po.parallelism = ctx.parallelism;
-    writeImage(preview_path, toBgrMat(renderMeshPreview(tagColoured(r.mesh), seq.scans.front().camera, po)));
+    writeImage(files.preview, toBgrMat(renderMeshPreview(tagColoured(r.mesh), seq.scans.front().camera, po)));
   }
-  for (const auto& p : {mesh_path, ws_path, preview_path}) ctx.addOutput(p);
-  ctx.writeReportTo(report_path);
+  for (const auto& p : {files.mesh, files.workspace, files.preview}) ctx.addOutput(p);
+  ctx.writeReportTo(files.report);
   ctx.report["parameters"] = fo.toJson();
   ctx.report["parameters"]["layout"] = seq.layout;
   ctx.report["parameters"]["depth_scale"] = opt.read.depth_scale;
   ctx.report["summary"] = s.toJson();
   ctx.report["summary"]["skipped_without_pose"] = seq.skipped_without_pose;
   ctx.print(s.briefReport());
-  ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path);
+  ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report);
   return kExitOk;
 }
 

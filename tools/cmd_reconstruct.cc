@@ -92,17 +92,14 @@ int run(Context& ctx) {
   const Reconstruction r = reconstructTurntable(ds, ro, &s, ctx.progress);
 
   namespace fs = std::filesystem;
-  const std::string mesh_path = (fs::path(opt.out) / "mesh.ply").string();
-  const std::string ws_path = (fs::path(opt.out) / "workspace.vdb").string();
-  const std::string preview_path = (fs::path(opt.out) / "preview.png").string();
-  const std::string report_path = (fs::path(opt.out) / "report.json").string();
+  const ResultFolder files(opt.out);
   {
     Timer t(ctx, "write");
-    writeMesh(mesh_path, r.mesh);
-    r.workspace.save(ws_path);
-    writeImage(preview_path, r.preview);
+    writeMesh(files.mesh, r.mesh);
+    r.workspace.save(files.workspace);
+    writeImage(files.preview, r.preview);
   }
-  for (const auto& p : {mesh_path, ws_path, preview_path}) ctx.addOutput(p);
+  for (const auto& p : {files.mesh, files.workspace, files.preview}) ctx.addOutput(p);
   // The masks carved with (read or segmented), to be checked by eye: DIR/masks/NAME.png.
   {
     Timer t(ctx, "write_masks");
@@ -112,7 +109,7 @@ int run(Context& ctx) {
       ctx.addOutput(path);
     }
   }
-  ctx.writeReportTo(report_path);
+  ctx.writeReportTo(files.report);
 
   auto& timings = ctx.report["timings_s"];
   timings["masks"] = s.masks_s;
@@ -136,8 +133,8 @@ int run(Context& ctx) {
   ctx.report["summary"] = s.toJson();
   ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
   if (!s.photo.passes.empty()) ctx.print(s.photo.fullReport());
-  ctx.print("wrote " + mesh_path + ", " + ws_path + ", " + preview_path + ", " + report_path + " and " +
-            std::to_string(r.masks.size()) + " masks in " + (fs::path(opt.out) / "masks").string());
+  ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report +
+            " and " + std::to_string(r.masks.size()) + " masks in " + (fs::path(opt.out) / "masks").string());
   if (!s.warnings.empty()) {
     ctx.print("status: check (" + std::to_string(s.warnings.size()) +
               " warning(s) above; the mesh may be wrong where they say)");

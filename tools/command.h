@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -78,6 +79,21 @@ CLI::Option* addEnumOption(CLI::App& app, const std::string& name, E& value, con
       ->check(CLI::IsMember(allowed))
       ->default_str(toString(value));
 }
+
+/// The files of a result folder (`reconstruct`, `fuse`: ../shared/CLI.md), as paths in `dir`.
+struct ResultFolder {
+  explicit ResultFolder(const std::string& dir)
+      : mesh(in(dir, "mesh.ply")),
+        workspace(in(dir, "workspace.vdb")),
+        preview(in(dir, "preview.png")),
+        report(in(dir, "report.json")) {}
+  std::string mesh, workspace, preview, report;
+
+ private:
+  static std::string in(const std::string& dir, const char* name) {
+    return (std::filesystem::path(dir) / name).string();
+  }
+};
 
 /// Number checks for flags. CLI11's PositiveNumber / NonNegativeNumber accept inf and print
 /// their bound (DBL_MAX) as 309 digits; these refuse inf and NaN and say "a finite number > 0".
