@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "support/test_support.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/filters.h"
 
@@ -302,6 +303,46 @@ TEST(CtFilters, ChainRunsTheStepsInOrderAndDefaultsAreValid) {
   EXPECT_EQ(filterCtVolume(*g, CtFilterOptions{})->activeVoxelCount(), g->activeVoxelCount());
   chain.diffusion->kappa = -1;
   EXPECT_NE(test::inputErrorOf([&] { filterCtVolume(*g, chain); }).find("kappa"), std::string::npos);
+}
+
+// The filters' dense scratch (two float copies of the scanned box; one for the down-sampled
+// output) is checked against the memory budget before it is allocated: a box that fits to the
+// byte is filtered, one byte less is refused, and a sparse grid whose box would need 80 GB is
+// refused with the size it would need instead of allocating.
+TEST(CtFilters, DenseScratchIsCheckedAgainstTheMemoryBudget) {
+  auto g =
+      denseGrid(openvdb::Coord(16, 16, 16), openvdb::Vec3d(1, 1, 1), [](int i, int, int) { return 1 + i; });
+  const std::uint64_t two_copies = 2ull * 16 * 16 * 16 * sizeof(float);
+  MedianFilterOptions median;
+  GaussianFilterOptions gauss;
+  gauss.sigma = 1.0;
+  DiffusionOptions diff;
+  {
+    ScopedMemoryBudget budget(two_copies);
+    EXPECT_NO_THROW(medianFilterSlices(*g, median));
+    EXPECT_NO_THROW(gaussianFilter(*g, gauss));
+    EXPECT_NO_THROW(anisotropicDiffusion(*g, diff));
+  }
+  {
+    ScopedMemoryBudget budget(two_copies - 1);
+    for (const std::string& msg : {test::inputErrorOf([&] { medianFilterSlices(*g, median); }),
+                                   test::inputErrorOf([&] { gaussianFilter(*g, gauss); }),
+                                   test::inputErrorOf([&] { anisotropicDiffusion(*g, diff); })}) {
+      EXPECT_NE(msg.find("2 dense copies of the 16x16x16 scanned box"), std::string::npos) << msg;
+      EXPECT_NE(msg.find("--max-memory"), std::string::npos) << msg;
+    }
+  }
+  // Two samples 100,000 voxels apart in x and y: 2 x 4 x 1e10 bytes of box.
+  auto sparse = openvdb::FloatGrid::create(0.0f);
+  sparse->setName("density");
+  sparse->tree().setValue(openvdb::Coord(0, 0, 0), 1.0f);
+  sparse->tree().setValue(openvdb::Coord(99999, 99999, 0), 1.0f);
+  ScopedMemoryBudget budget(std::uint64_t(1) << 30);
+  const std::string msg = test::inputErrorOf([&] { medianFilterSlices(*sparse, median); });
+  EXPECT_NE(msg.find("median filter of grid 'density'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("74.5 GB"), std::string::npos) << msg;
+  const std::string down = test::inputErrorOf([&] { downsampleInPlane(*sparse, factorOf(2)); });
+  EXPECT_NE(down.find("1 dense copy of the 50000x50000x1"), std::string::npos) << down;
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 
 namespace vdbscan {
 
@@ -39,9 +40,25 @@ void forSlices(int n, const Parallelism& par, Progress* progress, double base, d
   parallelFor(0, n, par, LoopProgress{progress, base, base + span}, [&](std::int64_t k) { f(int(k)); });
 }
 
-DenseBox toDense(const openvdb::FloatGrid& g, const char* what, const Parallelism& par) {
+/// The memory budget check of `copies` dense float arrays over `box`, before any is allocated.
+void checkDenseCopies(const openvdb::CoordBBox& box, int copies, const std::string& what) {
+  const openvdb::Coord e = box.dim();
+  const std::uint64_t bytes = checkedProduct({std::uint64_t(e.x()), std::uint64_t(e.y()),
+                                              std::uint64_t(e.z()), sizeof(float), std::uint64_t(copies)},
+                                             what);
+  checkAllocation(bytes,
+                  what + ": " + std::to_string(copies) + " dense cop" + (copies == 1 ? "y" : "ies") +
+                      " of the " + std::to_string(e.x()) + "x" + std::to_string(e.y()) + "x" +
+                      std::to_string(e.z()) + " scanned box",
+                  "down-sample in the plane first (--downsample), or raise --max-memory");
+}
+
+/// The active box of `g` as a dense array, after checking that `copies` such arrays (the
+/// filter's whole scratch) fit the memory budget.
+DenseBox toDense(const openvdb::FloatGrid& g, const char* what, const Parallelism& par, int copies) {
   DenseBox d;
   d.box = activeBox(g, what);
+  checkDenseCopies(d.box, copies, std::string(what) + " of grid '" + g.getName() + "'");
   const openvdb::Coord e = d.box.dim();
   d.nx = e.x();
   d.ny = e.y();
@@ -161,7 +178,7 @@ openvdb::FloatGrid::Ptr medianFilterSlices(const openvdb::FloatGrid& density,
                                            const MedianFilterOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "median filter");
-  const DenseBox in = toDense(density, "median filter", options.parallelism);
+  const DenseBox in = toDense(density, "median filter", options.parallelism, 2);
   DenseBox out = in;
   const int r = options.radius;
   forSlices(in.nz, options.parallelism, progress, 0.0, 1.0, [&](int k) {
@@ -187,7 +204,7 @@ openvdb::FloatGrid::Ptr anisotropicDiffusion(const openvdb::FloatGrid& density,
                                              const DiffusionOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "anisotropic diffusion");
-  DenseBox a = toDense(density, "anisotropic diffusion", options.parallelism);
+  DenseBox a = toDense(density, "anisotropic diffusion", options.parallelism, 2);
   DenseBox b = a;
   const openvdb::Vec3d h = spacingOf(density);
   const double hmin = std::min({h[0], h[1], h[2]});
@@ -232,7 +249,7 @@ openvdb::FloatGrid::Ptr gaussianFilter(const openvdb::FloatGrid& density,
                                        const GaussianFilterOptions& options, Progress* progress) {
   options.validate();
   ProgressStage stage(progress, "gaussian filter");
-  DenseBox a = toDense(density, "gaussian filter", options.parallelism);
+  DenseBox a = toDense(density, "gaussian filter", options.parallelism, 2);
   DenseBox b = a;
   const openvdb::Vec3d h = spacingOf(density);
   const int n[3] = {a.nx, a.ny, a.nz};
@@ -275,6 +292,7 @@ openvdb::FloatGrid::Ptr downsampleInPlane(const openvdb::FloatGrid& density, con
   out.nx = hi.x() - lo.x() + 1;
   out.ny = hi.y() - lo.y() + 1;
   out.nz = hi.z() - lo.z() + 1;
+  checkDenseCopies(out.box, 1, "in-plane downsampling");
   out.v.resize(std::size_t(out.nx) * out.ny * out.nz);
   const double inv = 1.0 / (double(factor) * factor);
   forSlices(out.nz, parallelism, progress, 0.0, 1.0, [&](int k) {
