@@ -90,8 +90,11 @@ TEST(CalibrateRealData, OutputsAndModes) {
   const CalibrationResult r = calibrateImages(test::opencvLeftImages(dir, 13), board, opt);
   EXPECT_TRUE(r.intrinsics.refit);
   EXPECT_EQ(r.intrinsics.used_views, 12);
-  EXPECT_LT(r.intrinsics.rms_px, 0.3);  // without left02
-  EXPECT_EQ(r.cameras.size(), 13u);     // left02 still gets its pose
+  // docs/calibration.md's worked example: RMS 0.234 px and fx 534.13 on the 12 views without
+  // left02 (Debian 12's OpenCV 4.6; the margins allow a rounding of the printed values).
+  EXPECT_NEAR(r.intrinsics.rms_px, 0.234, 0.0015);
+  EXPECT_NEAR(r.intrinsics.camera.fx(), 534.13, 0.01);
+  EXPECT_EQ(r.cameras.size(), 13u);  // left02 still gets its pose
   const std::string out = test::tempDir("calib-out");
   writeCalibration(out + "/cameras.json", r);
   const CameraSet back = readCamerasJson(out + "/cameras.json");
@@ -124,12 +127,12 @@ TEST(CalibrateRealData, OutputsAndModes) {
               0.05);
   }
 
-  // Sector-based detector: Debian 12's OpenCV 4.6 gives about 0.234 px on this set.
+  // Sector-based detector: docs/calibration.md says 0.256 px with Debian 12's OpenCV 4.6.
   CalibrationOptions sb;
   sb.detection.detector = DetectorKind::SectorBased;
   const CalibrationResult s = calibrateImages(test::opencvLeftImages(dir, 13), board, sb);
   std::printf("sb: rms %.4f fx %.3f\n", s.intrinsics.rms_px, s.intrinsics.camera.fx());
-  EXPECT_NEAR(s.intrinsics.rms_px, 0.234, 0.03);
+  EXPECT_NEAR(s.intrinsics.rms_px, 0.256, 0.0015);
 }
 
 }  // namespace

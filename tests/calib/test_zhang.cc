@@ -29,11 +29,15 @@ TEST(ZhangRealData, OpenCvLeftImagesClassic) {
               r.sigma[2]);
   for (const auto& v : r.views)
     std::printf("  %s %.3f %s\n", v.name.c_str(), v.rms_px, v.outlier ? "OUTLIER" : "");
-  EXPECT_NEAR(r.rms_px, 0.409, 0.03);
+  // docs/calibration.md's worked example prints RMS 0.409, fx 536.07, fy 536.02 (margins: the
+  // rounding of the printed values).
+  EXPECT_NEAR(r.rms_px, 0.409, 0.0015);
+  EXPECT_NEAR(r.camera.fx(), 536.07, 0.01);
+  EXPECT_NEAR(r.camera.fy(), 536.02, 0.01);
   // The peer in the same run: OpenCV's calibrateCamera on the same detections reaches the same
   // RMS (0.4088 both, measured); ours may be better, never worse by more than 0.001 px.
   EXPECT_LE(r.rms_px, r.opencv_rms_px + 1e-3);
-  EXPECT_NEAR(r.opencv_rms_px, 0.409, 0.03);
+  EXPECT_NEAR(r.opencv_rms_px, 0.409, 0.0015);
   EXPECT_NEAR(r.camera.fx(), 535.92, 0.005 * 535.92);
   EXPECT_NEAR(r.camera.fy(), 535.92, 0.005 * 535.92);
   ASSERT_EQ(r.outlier_views, std::vector<std::string>{"left02"});

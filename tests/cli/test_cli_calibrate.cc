@@ -133,6 +133,12 @@ TEST(CliCalibrate, StereoFromOpenCvList) {
   tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
   EXPECT_LT((E - tx * R).norm(), 1e-9 * E.norm());
   EXPECT_NEAR(s["baseline"].get<double>(), t.norm(), 1e-9);
+  // docs/calibration.md's stereo example prints baseline 83.453 mm and joint RMS 0.445 px
+  // (Debian 12's OpenCV 4.6; margins: the rounding of the printed values).
+  EXPECT_NEAR(t.norm(), 83.453, 0.0015);
+  EXPECT_NEAR(s["rms_px"].get<double>(), 0.445, 0.0015);
+  EXPECT_NEAR(s["rms_px_alone"]["left"].get<double>(), 0.409, 0.0015);
+  EXPECT_NEAR(s["rms_px_alone"]["right"].get<double>(), 0.459, 0.0015);
 
   const BoardSpec board = BoardSpec::parse("9x6", 25);
   const auto pairs = readStereoImageList(list);
