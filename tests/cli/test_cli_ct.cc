@@ -80,5 +80,32 @@ TEST(CliCt, BadInputIsExitTwo) {
   }
 }
 
+// docs/mesher.md's worked example on CThead: `ct --workspace` stacks the slices into a density
+// workspace (spacing 1:1:2), then `mesh --iso 1590 --sharp` gives the counts the page prints.
+// They are exact integers of a deterministic mesher, so they are compared exactly.
+TEST(CliCt, MesherDocExampleOnCThead) {
+  VDBSCAN_REQUIRE_DATA(cthead, "ct/CThead");
+  const std::string dir = tempDir("cli_ct_mesher_doc");
+  auto ct =
+      runCli("ct " + shellQuote(cthead) +
+             " --raw-dims 256,256,113 --raw-type int16be --spacing 1,1,2 --threshold 1590 --out " +
+             shellQuote(dir + "/ct.ply") + " --workspace " + shellQuote(dir + "/cthead.vdb") + " --quiet");
+  ASSERT_EQ(ct.status, 0) << ct.err;
+  auto mesh =
+      runCli("mesh " + shellQuote(dir + "/cthead.vdb") + " --iso 1590 --sharp --out " +
+             shellQuote(dir + "/bone.ply") + " --json " + shellQuote(dir + "/mesh.json") + " --quiet");
+  ASSERT_EQ(mesh.status, 0) << mesh.err;
+  const auto s = readJson(dir + "/mesh.json")["summary"];
+  EXPECT_EQ(s["vertices"], 259967);
+  EXPECT_EQ(s["quads"], 260074);
+  EXPECT_EQ(s["triangles"], 490);
+  EXPECT_EQ(s["genus"], 554);
+  EXPECT_EQ(s["components"], 378);
+  EXPECT_EQ(s["euler_characteristic"], -352);
+  EXPECT_TRUE(s["closed"].get<bool>());
+  EXPECT_TRUE(s["manifold"].get<bool>());
+  EXPECT_EQ(readJson(dir + "/mesh.json")["parameters"]["inside"], "above");  // --inside auto
+}
+
 }  // namespace
 }  // namespace vdbscan::test
