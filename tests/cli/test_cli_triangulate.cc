@@ -38,6 +38,16 @@ TEST(CliTriangulate, MirrorRigAgainstTruth) {
   const auto sel = s["pair_choice"]["selected"];
   EXPECT_TRUE(sel == nlohmann::json({0, 2}) || sel == nlohmann::json({1, 3})) << sel;
   EXPECT_NE(s["pair_choice"]["reason"].get<std::string>().find("common points"), std::string::npos);
+  // docs/triangulation.md's worked example prints these; the simulation and the measurement are
+  // deterministic, so the counts are exact and the errors are pinned to the printed digits.
+  EXPECT_EQ(s["matching"]["pair_matches"], 120);
+  EXPECT_EQ(s["matching"]["resolved_by_third_view"], 30);
+  EXPECT_EQ(s["matching"]["ambiguous"], 0);
+  EXPECT_NEAR(s["truth"]["all_views_mean_error"].get<double>(), 0.00591, 5e-6);
+  EXPECT_NEAR(s["truth"]["all_views_max_error"].get<double>(), 0.0117, 5e-5);
+  EXPECT_NEAR(s["truth"]["best_pair_mean_error"].get<double>(), 0.00695, 5e-6);
+  EXPECT_NEAR(s["mean_sigma"].get<double>(), 0.0355, 5e-5);
+  EXPECT_NEAR(s["pair_choice"]["pairs"][0]["score"].get<double>(), 19.71, 0.005);
   for (const char* stage : {"read", "measure", "write"})
     EXPECT_TRUE(rep["timings_s"].contains(stage)) << stage;
   // The PLY holds the same points as the report.
