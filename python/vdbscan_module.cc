@@ -16,12 +16,14 @@
 #include <string>
 #include <vector>
 
+#include "vdbscan/calib/calibrate.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/enum_names.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/filters.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/inspect/icp.h"
@@ -30,6 +32,7 @@
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
+#include "vdbscan/multiview/measure_marks.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 #include "vdbscan/turntable/reconstruct.h"
@@ -255,6 +258,28 @@ py::array_t<double> affineTo(const Eigen::Affine3d& t) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) a.mutable_at(r, c) = t.matrix()(r, c);
   return a;
+}
+
+/// A camera as a dict: K (3x3), distortion [k1, k2, p1, p2, k3] (OpenCV's order), width,
+/// height, cam_from_world (4x4) and name.
+py::dict cameraToPy(const Camera& c) {
+  py::array_t<double> K({3, 3});
+  for (int r = 0; r < 3; ++r)
+    for (int col = 0; col < 3; ++col) K.mutable_at(r, col) = c.K()(r, col);
+  const Distortion& d = c.distortion();
+  py::dict out;
+  out["K"] = K;
+  out["distortion"] = std::vector<double>{d.k1, d.k2, d.p1, d.p2, d.k3};
+  out["width"] = c.width();
+  out["height"] = c.height();
+  out["cam_from_world"] = affineTo(Eigen::Affine3d(c.camFromWorld().matrix()));
+  out["name"] = c.name();
+  return out;
+}
+
+/// Rows of points as an N x 3 float64 array.
+py::array_t<double> pointsTo(const std::vector<Eigen::Vector3d>& points) {
+  return rowsTo<double, Eigen::Vector3d, 3>(points);
 }
 
 // ---- grids --------------------------------------------------------------------------------
@@ -749,6 +774,128 @@ PYBIND11_MODULE(vdbscan, m) {
       py::arg("normals") = true, py::arg("detect_padding") = true, py::arg("threads") = 0,
       py::arg("summary") = py::none(), py::arg("progress") = py::none(),
       "The CT surface: threshold (otsu|mpm|vpm|iso50|VALUE), then the isosurface (dmc|mc).");
+
+  m.def(
+      "filter_ct",
+      [](const Grid& grid, int downsample, int bits, const std::optional<std::vector<double>>& bits_range,
+         int median, int diffusion, double kappa, double lambda, double gaussian, int threads,
+         const py::object& progress) {
+        auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(grid.grid);
+        if (!f) throw InputError("filter_ct: grid must be a float grid, got " + grid.grid->valueType());
+        CtFilterOptions o;
+        if (downsample != 1) o.downsample = DownsampleOptions{downsample, {}};
+        if (bits != 0) {
+          QuantizeOptions q;
+          q.bits = bits;
+          if (bits_range) {
+            if (bits_range->size() != 2) throw InputError("bits_range: must be (lo, hi)");
+            q.lo = (*bits_range)[0];
+            q.hi = (*bits_range)[1];
+          }
+          o.quantize = q;
+        }
+        if (median != 0) o.median = MedianFilterOptions{median, {}};
+        if (diffusion != 0) {
+          DiffusionOptions d;
+          d.iterations = diffusion;
+          d.kappa = kappa;
+          d.lambda = lambda;
+          o.diffusion = d;
+        }
+        if (gaussian != 0.0) o.gaussian = GaussianFilterOptions{gaussian, {}};
+        o.parallelism.threads = threads;
+        o.validate();
+        auto out = runLong(progress, [&](Progress* p) { return filterCtVolume(*f, o, p); });
+        return Grid{out};
+      },
+      py::arg("grid"), py::arg("downsample") = 1, py::arg("bits") = 0, py::arg("bits_range") = py::none(),
+      py::arg("median") = 0, py::arg("diffusion") = 0, py::arg("kappa") = 50.0, py::arg("lambda_") = 0.15,
+      py::arg("gaussian") = 0.0, py::arg("threads") = 0, py::arg("progress") = py::none(),
+      "The CT preprocessing chain of `vdbscan ct` in its order (in-plane downsample factor, bits, 2-D "
+      "median radius, diffusion iterations with kappa and lambda_, Gaussian sigma in world units); a step "
+      "runs when it is set. Returns a new float grid.");
+
+  // ---- calibration and triangulation ----
+  m.def(
+      "calibrate",
+      [](const std::vector<std::string>& images, const std::string& board, double square,
+         const std::string& detector, int subpix_window, int radial, bool tangential, bool fix_aspect,
+         bool exclude_outliers, int turntable_views, const std::optional<std::string>& out, int threads,
+         const py::object& summary, const py::object& progress) {
+        const BoardSpec spec = BoardSpec::parse(board, square);
+        CalibrationOptions o;
+        o.detection.detector = enumFrom<DetectorKind>(detector);
+        o.detection.subpix_half_window = subpix_window;
+        o.intrinsics.radial = radial;
+        o.intrinsics.tangential = tangential;
+        o.intrinsics.fix_aspect_ratio = fix_aspect;
+        o.intrinsics.exclude_outliers = exclude_outliers;
+        o.turntable_views = turntable_views;
+        o.parallelism.threads = threads;
+        o.validate();
+        CalibrationResult r = runLong(progress, [&](Progress* p) {
+          CalibrationResult res = calibrateImages(images, spec, o, p);
+          if (out) writeCalibration(*out, res);
+          return res;
+        });
+        fillSummary(summary, r.toJson());
+        py::dict d;
+        d["rms_px"] = r.intrinsics.rms_px;
+        d["camera"] = cameraToPy(r.intrinsics.camera);
+        d["outlier_views"] = r.intrinsics.outlier_views;
+        py::list cams;
+        for (const Camera& c : r.cameras) cams.append(cameraToPy(c));
+        d["cameras"] = cams;
+        return d;
+      },
+      py::arg("images"), py::arg("board"), py::arg("square"), py::arg("detector") = "classic",
+      py::arg("subpix_window") = 11, py::arg("radial") = 3, py::arg("tangential") = true,
+      py::arg("fix_aspect") = false, py::arg("exclude_outliers") = false, py::arg("turntable_views") = 0,
+      py::arg("out") = py::none(), py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Chessboard calibration of one camera (what `vdbscan calibrate IMAGES --board COLSxROWS --square S` "
+      "does): {'rms_px', 'camera' (intrinsics), 'outlier_views', 'cameras' (one per view, with its pose)}; "
+      "`out=` also writes the camera set (.json, _par.txt, .yml).");
+
+  m.def(
+      "triangulate",
+      [](const std::string& dataset, const std::optional<std::string>& cameras, const std::string& polarity,
+         double max_rms_px, double pixel_sigma, int threads, const py::object& summary,
+         const py::object& progress) {
+        MarkMeasurementOptions o;
+        o.detection.polarity = enumFrom<MarkPolarity>(polarity);
+        o.max_rms_px = max_rms_px;
+        o.triangulation.pixel_sigma = pixel_sigma;
+        o.parallelism.threads = threads;
+        o.validate();
+        MarkMeasurement r = runLong(progress, [&](Progress* p) {
+          DatasetOptions dso;
+          if (cameras) dso.cameras_file = *cameras;
+          dso.shared_images = true;
+          return measureMarks(openDataset(dataset, dso), o, p);
+        });
+        fillSummary(summary, r.toJson());
+        std::vector<Eigen::Vector3d> all, pair;
+        py::array_t<double> sigma({static_cast<py::ssize_t>(r.points.size()), py::ssize_t(3)});
+        for (std::size_t i = 0; i < r.points.size(); ++i) {
+          all.push_back(r.points[i].all_views.point_in_world);
+          for (int c = 0; c < 3; ++c)
+            sigma.mutable_at(py::ssize_t(i), c) = std::sqrt(r.points[i].all_views.covariance(c, c));
+          if (r.points[i].in_best_pair) pair.push_back(r.points[i].best_pair.point_in_world);
+        }
+        py::dict d;
+        d["points"] = pointsTo(all);
+        d["sigma"] = sigma;
+        d["pair_points"] = pointsTo(pair);
+        const PointPair* best = r.pair_choice.best();
+        d["pair"] = best ? py::object(py::make_tuple(best->a, best->b)) : py::object(py::none());
+        return d;
+      },
+      py::arg("dataset"), py::arg("cameras") = py::none(), py::arg("polarity") = "dark",
+      py::arg("max_rms_px") = 1.0, py::arg("pixel_sigma") = 0.1, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Marks in the calibrated views of a data-set folder -> 3-D points (what `vdbscan triangulate` does): "
+      "{'points' (N x 3, all views), 'sigma' (N x 3 standard deviations), 'pair_points', 'pair'}.");
 
   // ---- turntable ----
   py::class_<TurntableResult>(m, "Reconstruction")

@@ -111,19 +111,15 @@ int run(Context& ctx) {
     return openDataset(opt.dataset, dso);
   }();
   ctx.addInput(set.camera_file);
-  std::vector<cv::Mat> loaded(set.image_paths.size());
-  std::vector<cv::Mat> images;
-  for (size_t v = 0; v < set.views.size(); ++v) {
-    const size_t i = static_cast<size_t>(set.image_of_view[v]);
-    if (loaded[i].empty()) {
-      loaded[i] = readImage(set.image_paths[i], cv::IMREAD_GRAYSCALE);
-      ctx.addInput(set.image_paths[i]);
+  std::vector<bool> listed(set.image_paths.size(), false);
+  for (const int i : set.image_of_view)
+    if (!listed[static_cast<size_t>(i)]) {
+      listed[static_cast<size_t>(i)] = true;
+      ctx.addInput(set.image_paths[static_cast<size_t>(i)]);
     }
-    images.push_back(loaded[i]);
-  }
   const MarkMeasurement m = [&] {
     Timer t(ctx, "measure");
-    return measureMarks(set.views, images, mo, ctx.progress);
+    return measureMarks(set, mo, ctx.progress);
   }();
   if (m.points.empty())
     throw InputError(opt.dataset + ": no mark was matched in two views (" + m.matching.briefReport() + ")");

@@ -2,6 +2,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import vdbscan
 from conftest import data_path, run_cli
@@ -66,3 +67,33 @@ def test_cthead_bone_from_numpy_spans_the_skull():
     # voxel beyond, so the extent stays below (n + 1) voxels.
     assert np.all(hi - lo > np.array([120.0, 150.0, 150.0]))
     assert np.all(hi - lo < np.array([257.0, 257.0, 228.0]))
+
+
+def test_filter_chain_removes_an_outlier_and_equals_the_command_line(tmp_path):
+    path, volume, spacing = ball_phantom(tmp_path)
+    spiked = volume.copy()
+    spiked[3, 4, 5] = 3000  # one isolated outlier in the air: a 3 x 3 median removes it exactly
+    spiked.transpose(2, 1, 0).tofile(path)
+    dims = ",".join(map(str, volume.shape))
+    grid = vdbscan.read_volume(path, raw_dims=volume.shape, raw_type="int16le", spacing=spacing)
+    median = vdbscan.filter_ct(grid, median=1)
+    dense = median.to_numpy(bbox=((0, 0, 0), tuple(d - 1 for d in volume.shape)))
+    assert dense[3, 4, 5] == 20
+    assert grid.to_numpy(bbox=((3, 4, 5), (3, 4, 5)))[0, 0, 0] == 3000  # the input is not changed
+    # The whole chain as `vdbscan ct --median 1 --gaussian 0.7` runs it: the same mesh.
+    mesh = vdbscan.ct_surface(vdbscan.filter_ct(grid, median=1, gaussian=0.7), threshold="otsu")
+    out = tmp_path / "cli.ply"
+    run_cli("ct", path, "--raw-dims", dims, "--raw-type", "int16le", "--spacing", ",".join(map(str, spacing)),
+            "--median", "1", "--gaussian", "0.7", "--threshold", "otsu", "--out", out)
+    cli = vdbscan.read_mesh(str(out))
+    assert len(mesh.quads) > 0 and np.array_equal(cli.quads, mesh.quads)
+    assert np.array_equal(cli.vertices, mesh.vertices.astype(np.float32).astype(np.float64))
+
+
+def test_filter_ct_bad_options_name_the_field(tmp_path):
+    path, volume, spacing = ball_phantom(tmp_path)
+    grid = vdbscan.read_volume(path, raw_dims=volume.shape, raw_type="int16le", spacing=spacing)
+    with pytest.raises(ValueError, match="radius"):
+        vdbscan.filter_ct(grid, median=99)
+    with pytest.raises(ValueError, match="kappa"):
+        vdbscan.filter_ct(grid, diffusion=3, kappa=-1)

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan {
 
@@ -144,6 +145,20 @@ MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<c
   const std::vector<TriangulatedPoint> two = triangulatePoints(cameras, pair_obs, triangulation, progress);
   for (size_t k = 0; k < two.size(); ++k) out.points[pair_index[k]].best_pair = two[k];
   return out;
+}
+
+MarkMeasurement measureMarks(const Dataset& dataset, const MarkMeasurementOptions& options,
+                             Progress* progress) {
+  options.validate();
+  std::vector<cv::Mat> loaded(dataset.image_paths.size());
+  std::vector<cv::Mat> images;
+  images.reserve(dataset.views.size());
+  for (std::size_t v = 0; v < dataset.views.size(); ++v) {
+    const auto i = static_cast<std::size_t>(dataset.image_of_view.at(v));
+    if (loaded[i].empty()) loaded[i] = readImage(dataset.image_paths[i], cv::IMREAD_GRAYSCALE);
+    images.push_back(loaded[i]);
+  }
+  return measureMarks(dataset.views, images, options, progress);
 }
 
 }  // namespace vdbscan

@@ -63,7 +63,7 @@ struct DetectionOptions {
   /// cornerSubPix half window, pixels (the search window is 2 h + 1 wide); classic only. The
   /// default is OpenCV's calibration sample's (11, a 23 px window), which reproduces the
   /// published results on its images (RMS 0.409 px on the left set); on those 640x480 images
-  /// a window of 5 gives better corners (0.196 px) because the large one reaches neighbouring
+  /// a window of 5 gives better corners (0.195 px) because the large one reaches neighbouring
   /// corners in the strongly foreshortened views.
   int subpix_half_window = 11;
   /// cornerSubPix stopping rule: at most this many iterations or a step below `subpix_epsilon`

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/dataset.h"
 #include "vdbscan/multiview/marks.h"
 #include "vdbscan/multiview/triangulation.h"
 #include "vdbscan/multiview/view_pairs.h"
@@ -58,5 +59,11 @@ struct MarkMeasurement {
 /// thread count. InputError when the counts differ or an image's size is not its camera's.
 MarkMeasurement measureMarks(const std::vector<View>& views, const std::vector<cv::Mat>& images,
                              const MarkMeasurementOptions& options = {}, Progress* progress = nullptr);
+
+/// The same on a data-set folder opened with shared images (io/dataset.h: `Dataset::views`,
+/// one view may be a region of an image several views share): each image is read once, grey.
+/// What `vdbscan triangulate DATASET` measures.
+MarkMeasurement measureMarks(const Dataset& dataset, const MarkMeasurementOptions& options = {},
+                             Progress* progress = nullptr);
 
 }  // namespace vdbscan
