@@ -94,8 +94,9 @@ TEST(Viewer, DecimationKeepsTheBudgetAndTheShape) {
   const std::size_t budget = 5000;
   const Mesh d = decimateForDisplay(m, budget);
   EXPECT_LE(d.triangles.size(), budget);
-  // Bisection finds the finest grid within the budget: not far below it.
-  EXPECT_GE(d.triangles.size(), budget / 4);
+  // The search stops within 95 % of the budget (or at the finest grid that fits when the
+  // bracket closes first); 85 % is the bound stated here.
+  EXPECT_GE(d.triangles.size(), budget * 85 / 100);
   // Cluster means of points on the sphere lie within a cell diagonal of it; the grid has at
   // least 30 cells across 0.1 m here, so within 0.1 * sqrt(3) / 30 = 5.8 mm; stated: 6 mm.
   for (const auto& v : d.vertices) EXPECT_NEAR(v.norm(), 0.05, 0.006);

@@ -227,18 +227,28 @@ Mesh decimateForDisplay(const Mesh& input, std::size_t max_triangles) {
   mesh.normals.clear();
   if (mesh.triangles.size() <= max_triangles) return mesh;
   const Eigen::AlignedBox3d box = mesh.bounds();
-  // Bisection on the cells along the longest side: more cells keep more triangles.
+  // The finest grid (cells along the longest side) whose result fits the budget. A surface
+  // clustered on c cells keeps about k c^2 triangles, so each pass predicts the next c from the
+  // last count (aiming at 97 % of the budget) inside the bracket [lo fits, hi does not], and
+  // bisects when the prediction leaves it. Stops at 95 % of the budget or when the bracket
+  // closes: usually 2-4 passes, where plain bisection over 1 .. 2^20 took 20.
+  const double target = 0.97 * double(max_triangles);
   int lo = 1, hi = 1 << 20;
   Mesh best = cluster(mesh, box, lo);
+  int cells = std::clamp(int(std::lround(std::sqrt(double(max_triangles) / 2.0))), 2, hi - 1);
   while (hi - lo > 1) {
-    const int mid = lo + (hi - lo) / 2;
-    Mesh m = cluster(mesh, box, mid);
+    Mesh m = cluster(mesh, box, cells);
+    const double kept = double(m.triangles.size());
     if (m.triangles.size() <= max_triangles) {
-      lo = mid;
+      lo = cells;
       best = std::move(m);
+      if (kept >= 0.95 * double(max_triangles)) break;
     } else {
-      hi = mid;
+      hi = cells;
     }
+    const double predicted = cells * std::sqrt(target / std::max(kept, 1.0));
+    cells = int(std::lround(predicted));
+    if (!(cells > lo && cells < hi)) cells = lo + (hi - lo) / 2;
   }
   return best;
 }
