@@ -117,6 +117,10 @@ add_library(vdbscan::vdbscan ALIAS vdbscan)
 file(GLOB VDBSCAN_TOOL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc")
 add_executable(vdbscan_cli ${VDBSCAN_TOOL_SOURCES})
 set_target_properties(vdbscan_cli PROPERTIES OUTPUT_NAME vdbscan)
+# `cmake --install build` puts the command in PREFIX/bin (default /usr/local) and the Python
+# module in the interpreter's site-packages (python/CMakeLists.txt).
+include(GNUInstallDirs)
+install(TARGETS vdbscan_cli RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 target_compile_options(vdbscan_cli PRIVATE ${VDBSCAN_WARNINGS})
 target_link_libraries(vdbscan_cli PRIVATE vdbscan CLI11::CLI11)
 # `vdbscan bench` finds the peer scripts in the source tree.
