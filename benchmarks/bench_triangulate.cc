@@ -1,5 +1,6 @@
-// Points triangulated per second: ours (N-view DLT on undistorted coordinates, then the Ceres
-// refinement through the distorted camera model and the 3x3 covariance; or the DLT alone)
+// Points triangulated per second: ours (N-view DLT on undistorted coordinates, then the
+// Levenberg-Marquardt refinement through the distorted camera model and the 3x3 covariance;
+// or the DLT alone)
 // for two and four views of the simulated mirror rig, beside OpenCV's cv::triangulatePoints
 // (two views only, linear), with cv::undistortPoints first so that both start from distorted
 // pixels. 20,000 points in a 60 mm box with 0.2 px noise, generated once outside the timing;
@@ -117,7 +118,8 @@ void BM_Ours(benchmark::State& state) {
       static_cast<double>(std::clock() - t0) / CLOCKS_PER_SEC / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations() * kPoints);
   state.counters["rms_error_mm"] = rmsError(r, !refine);
-  std::string label = std::to_string(views) + " views, " + (refine ? "DLT + Ceres + covariance" : "DLT only");
+  std::string label =
+      std::to_string(views) + " views, " + (refine ? "DLT + LM refinement + covariance" : "DLT only");
   if (views == 2) {
     char buf[64];
     std::snprintf(buf, sizeof buf, ", %.2fx OpenCV's time", per_run / opencvSecondsPerRun());

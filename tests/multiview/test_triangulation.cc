@@ -47,6 +47,32 @@ TEST(Triangulation, ExactWithoutNoiseIncludingDistortion) {
   }
 }
 
+// The linear step solves the 3x3 inhomogeneous system, falling back to the homogeneous
+// eigenvector where it is singular. A point at infinity (both views see the same direction)
+// must come out non-finite or beyond 1e9 (the rig is 0.1 m across; measured 1.7e18), never as
+// a finite wrong point nearby; a point 1e6 away is still found to 1e-6 relative.
+TEST(Triangulation, PointsAtInfinityStayAtInfinity) {
+  const CameraSet cams = rigCameras();
+  const std::vector<const Camera*> two = pointers(cams, 2);
+  // A direction in front of both cameras (between their viewing directions).
+  const Eigen::Vector3d direction = (two[0]->viewDirection() + two[1]->viewDirection()).normalized();
+  const auto pixelsOf = [&](const Eigen::Vector3d& X, bool at_infinity) {
+    std::vector<Eigen::Vector2d> px;
+    for (const Camera* c : two) {
+      // At infinity, each camera sees the direction itself, wherever it stands.
+      const Eigen::Vector3d point = at_infinity ? Eigen::Vector3d(c->center() + 1e30 * direction) : X;
+      Eigen::Vector2d p;
+      EXPECT_TRUE(c->project(point, &p));
+      px.push_back(p);
+    }
+    return px;
+  };
+  const Eigen::Vector3d inf = triangulateDLT(two, pixelsOf({}, true));
+  EXPECT_TRUE(!inf.allFinite() || inf.norm() > 1e9) << inf.transpose();
+  const Eigen::Vector3d far = 1e6 * direction;
+  EXPECT_LT((triangulateDLT(two, pixelsOf(far, false)) - far).norm(), 1e-6 * far.norm());
+}
+
 TEST(Triangulation, CovarianceMatchesTheSpreadAndFourViewsBeatTwo) {
   // 2000 noisy trials (0.3 px) of one point: the empirical covariance must match the predicted
   // one. For 2000 samples the relative standard error of a variance is sqrt(2/2000) = 3 %, so

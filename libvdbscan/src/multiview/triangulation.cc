@@ -1,10 +1,10 @@
 #include "vdbscan/multiview/triangulation.h"
 
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
+#include <ceres/jet.h>
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/eigen_json.h"
@@ -56,6 +56,77 @@ struct PointReprojection {
   double R_[9], t_[3], k_[5], d_[5];
 };
 
+/// Half the sum of squared residuals at `X`; infinity where a residual is not finite.
+double halfCost(const std::vector<PointReprojection>& costs, const Eigen::Vector3d& X) {
+  double c = 0;
+  for (const PointReprojection& f : costs) {
+    double r[2];
+    f(X.data(), r);
+    c += 0.5 * (r[0] * r[0] + r[1] * r[1]);
+  }
+  return std::isfinite(c) ? c : std::numeric_limits<double>::infinity();
+}
+
+/// J^T J and J^T r at `X` (forward-mode derivatives through the same camera model); returns
+/// half the sum of squared residuals.
+double normalEquations(const std::vector<PointReprojection>& costs, const Eigen::Vector3d& X,
+                       Eigen::Matrix3d* JtJ, Eigen::Vector3d* Jtr) {
+  using Jet = ceres::Jet<double, 3>;
+  const Jet x[3] = {Jet(X[0], 0), Jet(X[1], 1), Jet(X[2], 2)};
+  JtJ->setZero();
+  Jtr->setZero();
+  double c = 0;
+  for (const PointReprojection& f : costs) {
+    Jet r[2];
+    f(x, r);
+    for (const Jet& ri : r) {
+      *JtJ += ri.v * ri.v.transpose();
+      *Jtr += ri.v * ri.a;
+      c += 0.5 * ri.a * ri.a;
+    }
+  }
+  return std::isfinite(c) ? c : std::numeric_limits<double>::infinity();
+}
+
+/// Levenberg–Marquardt on the reprojection error of one point (3 unknowns: the normal
+/// equations are 3x3, so a Ceres problem per point costs more than the solve). Stops like
+/// Ceres' defaults: a step below 1e-8 of |X| (parameter tolerance), a relative decrease of
+/// the cost below 1e-6 (function tolerance), or a gradient below 1e-10 is Converged; the
+/// iteration cap is IterationLimit; a cost that no damping can decrease is Converged when the
+/// gradient is already at rounding level and NoProgress otherwise.
+Termination refinePoint(const std::vector<PointReprojection>& costs, int max_iterations, Eigen::Vector3d* X) {
+  Eigen::Matrix3d H;
+  Eigen::Vector3d g;
+  double cost = normalEquations(costs, *X, &H, &g);
+  if (!std::isfinite(cost)) return Termination::Failed;
+  double lambda = 1e-4;
+  for (int it = 0; it < max_iterations; ++it) {
+    if (g.lpNorm<Eigen::Infinity>() <= 1e-10) return Termination::Converged;
+    for (;;) {
+      Eigen::Matrix3d A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12);
+      const Eigen::Vector3d step = A.ldlt().solve(-g);
+      if (!step.allFinite()) return Termination::Failed;
+      if (step.norm() <= 1e-8 * (X->norm() + 1e-8)) return Termination::Converged;
+      const Eigen::Vector3d next = *X + step;
+      const double next_cost = halfCost(costs, next);
+      if (next_cost < cost) {
+        const double decrease = (cost - next_cost) / cost;
+        *X = next;
+        lambda = std::max(lambda * 0.1, 1e-12);
+        cost = normalEquations(costs, *X, &H, &g);
+        if (decrease <= 1e-6) return Termination::Converged;
+        break;
+      }
+      lambda *= 10;
+      if (lambda > 1e12)
+        return g.norm() <= 1e-6 * (std::sqrt(2 * cost) + 1) ? Termination::Converged
+                                                            : Termination::NoProgress;
+    }
+  }
+  return Termination::IterationLimit;
+}
+
 }  // namespace
 
 Eigen::Vector3d triangulateDLT(const std::vector<const Camera*>& cameras,
@@ -96,9 +167,24 @@ Eigen::Vector3d triangulateDLTFromDirections(const std::vector<const Camera*>& c
       const Eigen::RowVector4d r1 = (x[i].y() * P[i].row(2) - P[i].row(1)) * weight[i];
       AtA += r0.transpose() * r0 + r1.transpose() * r1;
     }
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(AtA);
-    X = eig.eigenvectors().col(0);
-    if (std::abs(X[3]) < 1e-300) return Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    // Inhomogeneous solve (X = (x, 1), H&Z sec. 12.2): the 3x3 normal equations, which is
+    // the weighted reprojection error this pass minimises; a tenth of the cost of the 4x4
+    // eigen-decomposition. Points (nearly) at infinity, where that system is singular, take
+    // the homogeneous least eigenvector instead.
+    const Eigen::Matrix3d M = AtA.topLeftCorner<3, 3>();
+    Eigen::Matrix3d M_inv;
+    double det = 0;
+    bool invertible = false;
+    M.computeInverseAndDetWithCheck(M_inv, det, invertible, 0.0);
+    const double scale = M.trace();
+    if (invertible && det > 1e-14 * scale * scale * scale) {
+      X << -(M_inv * AtA.topRightCorner<3, 1>()), 1.0;
+    } else {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(AtA);
+      X = eig.eigenvectors().col(0);
+    }
+    if (!X.allFinite() || std::abs(X[3]) < 1e-300)
+      return Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
     bool ok = true;
     for (size_t i = 0; i < static_cast<size_t>(n); ++i) {
       const double depth = P[i].row(2).dot(X) / X[3];
@@ -134,38 +220,18 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras,
   double X[3] = {out.dlt_in_world.x(), out.dlt_in_world.y(), out.dlt_in_world.z()};
   const bool finite = out.dlt_in_world.allFinite();
   if (finite && (options.refine || options.covariance)) {
-    // The cost functions live on the stack and outlive the problem; the covariance evaluates
-    // them directly (cheaper than Problem::Evaluate for one 3-vector).
-    std::vector<ceres::AutoDiffCostFunction<PointReprojection, 2, 3>> costs;
-    costs.reserve(cameras.size());
-    for (size_t i = 0; i < cameras.size(); ++i)
-      costs.emplace_back(new PointReprojection(*cameras[i], pixels[i]));
-    if (options.refine) {
-      ceres::Problem::Options po;
-      po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-      ceres::Problem problem(po);
-      for (auto& c : costs) problem.AddResidualBlock(&c, nullptr, X);
-      ceres::Solver::Options so;
-      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-      so.max_num_iterations = options.max_iterations;
-      so.num_threads = 1;
-      so.logging_type = ceres::SILENT;
-      so.minimizer_progress_to_stdout = false;
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, &problem, &summary);
-      out.termination = terminationOfCeres(summary);
-    }
+    const std::vector<PointReprojection> costs = [&] {
+      std::vector<PointReprojection> c;
+      c.reserve(cameras.size());
+      for (size_t i = 0; i < cameras.size(); ++i) c.emplace_back(*cameras[i], pixels[i]);
+      return c;
+    }();
+    Eigen::Vector3d point(X[0], X[1], X[2]);
+    if (options.refine) out.termination = refinePoint(costs, options.max_iterations, &point);
     if (options.covariance) {
-      Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
-      const double* params[1] = {X};
-      for (const auto& c : costs) {
-        double r[2];
-        // Zero-initialised: Evaluate fills it, but GCC cannot see that through the cost function.
-        Eigen::Matrix<double, 2, 3, Eigen::RowMajor> J = Eigen::Matrix<double, 2, 3, Eigen::RowMajor>::Zero();
-        double* jac[1] = {J.data()};
-        c.Evaluate(params, r, jac);
-        JtJ += J.transpose() * J;
-      }
+      Eigen::Matrix3d JtJ;
+      Eigen::Vector3d Jtr;
+      normalEquations(costs, point, &JtJ, &Jtr);
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(JtJ);
       const double cond = eig.eigenvalues()(0) / eig.eigenvalues()(2);
       if (cond > 1e-14) {
@@ -173,6 +239,7 @@ TriangulatedPoint triangulatePoint(const std::vector<const Camera*>& cameras,
         out.covariance_ok = true;
       }
     }
+    for (int k = 0; k < 3; ++k) X[k] = point[k];
   }
   out.point_in_world = Eigen::Vector3d(X[0], X[1], X[2]);
   double ss = 0;

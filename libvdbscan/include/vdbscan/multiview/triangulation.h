@@ -1,6 +1,7 @@
 // Triangulation of points seen in several calibrated views: N-view linear (DLT) estimate, then
-// Ceres refinement of the reprojection error through the full camera model (distortion
-// included), and the covariance of each 3-D point.
+// Levenberg–Marquardt refinement of the reprojection error through the full camera model
+// (distortion included; a 3x3 solve per step, derivatives by Ceres' Jets, no Ceres problem per
+// point), and the covariance of each 3-D point.
 //
 // Frames and units: observations are pixels of each camera (Camera convention, distorted, as
 // detected); points are in the world frame of the cameras (`point_in_world`, world units).
@@ -24,7 +25,7 @@
 namespace vdbscan {
 
 struct TriangulationOptions {
-  bool refine = true;       ///< Ceres refinement after the DLT
+  bool refine = true;       ///< Levenberg-Marquardt refinement after the DLT
   int max_iterations = 20;  ///< Levenberg-Marquardt iterations of the refinement, >= 1
   bool covariance = true;   ///< compute TriangulatedPoint::covariance
   /// Standard deviation of one pixel coordinate of an observation (px, > 0), the scale of the
