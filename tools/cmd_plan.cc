@@ -15,6 +15,9 @@ struct PlanCliOptions {
   std::string out;
   std::string mesh;
   std::vector<double> positions;
+  std::string mask;
+  std::string mask_grid = "placement";
+  std::string plan_volume;
   PlanOptions plan;
 } opt;
 
@@ -30,7 +33,10 @@ void setup(CLI::App& app) {
       "Example:\n"
       "  vdbscan fuse data/city --out city-fused\n"
       "  vdbscan plan city-fused/workspace.vdb --mesh city-fused/mesh.ply --elevation 0,90 \\\n"
-      "      --out city-views.json");
+      "      --out city-views.json --plan-volume city-plan.vdb\n"
+      "--placement mask --mask ARM.vdb takes the candidate positions from the active voxels of a\n"
+      "bool grid (e.g. what an arm can reach); --plan-volume FILE.vdb writes the plan volume, the\n"
+      "visible target area from every cell of a grid over the placement region (Reed & Allen).");
   app.add_option("WORKSPACE", opt.workspace, "workspace.vdb of `fuse` (grids 'solid' and 'labels')")
       ->required()
       ->check(CLI::ExistingFile);
@@ -42,7 +48,18 @@ void setup(CLI::App& app) {
   app.add_option("--views", p.views, "Ranked views to return")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
-  addEnumOption(app, "--placement", p.placement, "Sensor positions: sphere, ring or poses (--positions)");
+  addEnumOption(app, "--placement", p.placement,
+                "Sensor positions: sphere, ring, poses (--positions) or mask (--mask)");
+  app.add_option("--mask", opt.mask,
+                 "Placement mask: a .vdb whose bool grid's active voxels are the allowed positions")
+      ->check(CLI::ExistingFile);
+  app.add_option("--mask-grid", opt.mask_grid, "Grid of --mask to use")->capture_default_str();
+  app.add_option("--plan-volume", opt.plan_volume,
+                 "Also write the plan volume (grid 'plan_volume': visible target area per sensor position) "
+                 "to this .vdb");
+  app.add_option("--plan-volume-cells", p.plan_volume_cells,
+                 "Cells per side of the plan volume (with --plan-volume)")
+      ->check(CLI::Range(2, 512));
   app.add_option("--candidates", p.candidates, "Sphere points, or ring azimuths per level")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
@@ -91,6 +108,19 @@ int run(Context& ctx) {
   if (opt.positions.size() % 3 != 0) throw InputError("--positions: expected x,y,z triples");
   for (std::size_t k = 0; k + 2 < opt.positions.size(); k += 3)
     po.positions.emplace_back(opt.positions[k], opt.positions[k + 1], opt.positions[k + 2]);
+  if (!opt.plan_volume.empty() && po.plan_volume_cells == 0) po.plan_volume_cells = 64;
+  if (opt.plan_volume.empty() && po.plan_volume_cells != 0)
+    throw InputError("--plan-volume-cells: give --plan-volume FILE.vdb to write the plan volume to");
+  if (po.placement == Placement::Mask) {
+    if (opt.mask.empty()) throw InputError("--placement mask: give --mask MASK.vdb");
+    const Workspace m = Workspace::load(opt.mask);
+    if (!m.has(opt.mask_grid)) throw InputError(opt.mask + ": no grid '" + opt.mask_grid + "' (--mask-grid)");
+    po.placement_mask = m.get<openvdb::BoolGrid>(opt.mask_grid);
+    ctx.addInput(opt.mask);
+  } else if (!opt.mask.empty()) {
+    throw InputError("--mask: only with --placement mask");
+  }
+  if (!opt.plan_volume.empty()) checkOutputPath(opt.plan_volume, "--plan-volume");
   try {
     po.validate();
   } catch (const InputError& e) {
@@ -123,6 +153,14 @@ int run(Context& ctx) {
   doc["summary"] = s.toJson();
   writeTextAtomically(opt.out, doc.dump(2) + "\n");
   ctx.addOutput(opt.out);
+  if (r.plan_volume) {
+    Workspace pv(r.plan_volume->transformPtr());
+    pv.insert("plan_volume", r.plan_volume);
+    pv.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " plan of " + opt.workspace);
+    pv.setMeta("parameters", po.toJson().dump());
+    pv.save(opt.plan_volume);
+    ctx.addOutput(opt.plan_volume);
+  }
   ctx.report["parameters"] = po.toJson();
   ctx.report["summary"] = s.toJson();
   ctx.print(s.briefReport());

@@ -8,6 +8,7 @@
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/workspace.h"
 
 namespace vdbscan::test {
 namespace {
@@ -42,6 +43,27 @@ TEST(CliPlan, FuseThenPlanWritesRankedViewsAndUnreachableTargets) {
   EXPECT_EQ(std::string(j["unreachable"][0]["name"]).rfind("target_", 0), 0u);
   EXPECT_GT(double(j["summary"]["unreachable_area"]), 0.0);
   EXPECT_EQ(readJson(dir + "/report.json")["command"], "plan");
+
+  // The plan volume, written beside; then a mask placement from a bool grid of the same file
+  // layout: a grid of the wrong type is refused naming it.
+  const std::string pv = dir + "/plan.vdb";
+  auto withVolume = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --plan-volume " +
+                           shellQuote(pv) + " --plan-volume-cells 8 --out " + shellQuote(dir + "/v2.json"));
+  ASSERT_EQ(withVolume.status, 0) << withVolume.err;
+  const Workspace planned = Workspace::load(pv);
+  ASSERT_TRUE(planned.has("plan_volume"));
+  const auto grid = planned.get<openvdb::FloatGrid>("plan_volume");
+  EXPECT_GT(grid->activeVoxelCount(), 0u);
+  EXPECT_EQ(readJson(dir + "/v2.json")["parameters"]["plan_volume_cells"], 8);
+  auto wrongType = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --placement mask --mask " +
+                          shellQuote(pv) + " --mask-grid plan_volume --out " + shellQuote(dir + "/v3.json"));
+  EXPECT_EQ(wrongType.status, 2) << wrongType.err;
+  EXPECT_NE(wrongType.err.find("plan_volume"), std::string::npos) << wrongType.err;
+  auto noMask = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --placement mask --out " +
+                       shellQuote(dir + "/v3.json"));
+  EXPECT_EQ(noMask.status, 2);
+  EXPECT_NE(noMask.err.find("--mask"), std::string::npos) << noMask.err;
+  EXPECT_FALSE(fs::exists(dir + "/v3.json"));
 
   // Bad input: exit 2, one line naming the file or option, no views file.
   const std::string bad = dir + "/bad.json";

@@ -221,5 +221,87 @@ TEST(Plan, RingAndPosePlacementsAndTheTransparentRule) {
   EXPECT_LE(st.unreachable_area, sb.unreachable_area);
 }
 
+// The plan volume is the same lookup as the candidates' scores at every cell of a grid over
+// the placement region: no cell inside the solid is active, no value exceeds the total target
+// area, 1 and 2 threads give the same grid, and a mask placement on the plan volume's own
+// cells ranks first the cell of the largest value, with that value as its visible area
+// (float rounding: 1e-6 relative), which exact rays confirm for 90 % of it.
+TEST(Plan, PlanVolumeScoresEveryPositionAndAMaskPlacesOnIt) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.plan_volume_cells = 12;
+  o.parallelism.threads = 1;
+  PlanSummary s;
+  const PlanResult r = planViews(f.ws, o, &s);
+  ASSERT_TRUE(r.plan_volume);
+  EXPECT_EQ(r.plan_volume->getName(), "plan_volume");
+  ASSERT_GT(r.plan_volume->activeVoxelCount(), 0u);
+  const openvdb::CoordBBox pb = r.plan_volume->evalActiveVoxelBoundingBox();
+  EXPECT_GE(pb.min().x(), 0);
+  EXPECT_LE(pb.max().x(), 11);
+  auto inside = f.ws.solid->getConstAccessor();
+  float best = 0;
+  openvdb::Coord best_ijk;
+  for (auto it = r.plan_volume->cbeginValueOn(); it; ++it) {
+    const openvdb::Vec3d w = r.plan_volume->indexToWorld(it.getCoord());
+    EXPECT_FALSE(inside.isValueOn(f.ws.solid->transform().worldToIndexNodeCentered(w)));
+    EXPECT_GT(*it, 0.0f);
+    EXPECT_LE(*it, s.target_area * (1 + 1e-6));
+    if (*it > best) {
+      best = *it;
+      best_ijk = it.getCoord();
+    }
+  }
+  o.parallelism.threads = 2;
+  const PlanResult r2 = planViews(f.ws, o);
+  ASSERT_EQ(r2.plan_volume->activeVoxelCount(), r.plan_volume->activeVoxelCount());
+  auto acc2 = r2.plan_volume->getConstAccessor();
+  for (auto it = r.plan_volume->cbeginValueOn(); it; ++it) EXPECT_EQ(acc2.getValue(it.getCoord()), *it);
+
+  // The plan volume's active cells as a placement mask.
+  auto mask = openvdb::BoolGrid::create(false);
+  mask->setTransform(r.plan_volume->transform().copy());
+  for (auto it = r.plan_volume->cbeginValueOn(); it; ++it) mask->tree().setValueOn(it.getCoord(), true);
+  PlanOptions m;
+  m.placement = Placement::Mask;
+  m.placement_mask = mask;
+  m.views = 1;
+  const PlanResult rm = planViews(f.ws, m);
+  ASSERT_EQ(rm.candidates.size(), r.plan_volume->activeVoxelCount());
+  ASSERT_EQ(rm.views.size(), 1u);
+  EXPECT_NEAR(rm.views[0].visible_area, best, 1e-6 * best);
+  const openvdb::Vec3d bw = r.plan_volume->indexToWorld(best_ijk);
+  // Ties of the largest value go to the lower candidate index; the chosen cell has the value.
+  const openvdb::Coord chosen = r.plan_volume->transform().worldToIndexNodeCentered(
+      openvdb::Vec3d(rm.views[0].position.x(), rm.views[0].position.y(), rm.views[0].position.z()));
+  EXPECT_EQ(r.plan_volume->tree().getValue(chosen), best) << bw;
+  const RayMarcher marcher(f.ws.solid, f.ws.labels->evalActiveVoxelBoundingBox());
+  const double voxel = f.ws.solid->transform().voxelSize()[0];
+  double agree = 0;
+  for (int t : rm.views[0].targets) {
+    const PlanTarget& tg = rm.targets[t];
+    const Eigen::Vector3d st = tg.centroid + 0.75 * voxel * tg.normal;
+    const Eigen::Vector3d d = rm.views[0].position - st;
+    if (!marcher.marchWorld({st.x(), st.y(), st.z()}, {d.x(), d.y(), d.z()}, d.norm()).hit) agree += tg.area;
+  }
+  EXPECT_GE(agree, 0.9 * rm.views[0].visible_area);
+
+  // One mask voxel: one candidate, at its centre.
+  auto one = openvdb::BoolGrid::create(false);
+  one->setTransform(openvdb::math::Transform::createLinearTransform(0.01));
+  one->tree().setValueOn(openvdb::Coord(30, -20, 40), true);
+  m.placement_mask = one;
+  const PlanResult r1 = planViews(f.ws, m);
+  ASSERT_EQ(r1.candidates.size(), 1u);
+  EXPECT_LT((r1.candidates[0] - Eigen::Vector3d(0.30, -0.20, 0.40)).norm(), 1e-12);
+
+  PlanOptions bad;
+  bad.placement = Placement::Mask;
+  EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("placement mask"), std::string::npos);
+  bad = {};
+  bad.plan_volume_cells = 1;
+  EXPECT_NE(test::inputErrorOf([&] { bad.validate(); }).find("plan_volume_cells"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace vdbscan

@@ -59,6 +59,14 @@ void PlanOptions::validate() const {
   if (ring_levels < 1) throw InputError("plan: ring_levels must be >= 1, got " + std::to_string(ring_levels));
   if (placement == Placement::Poses && positions.empty())
     throw InputError("plan: placement 'poses' needs at least one position");
+  if (placement == Placement::Mask && (!placement_mask || placement_mask->activeVoxelCount() == 0))
+    throw InputError("plan: placement 'mask' needs a placement mask grid with active voxels");
+  if (placement == Placement::Mask && placement_mask->activeVoxelCount() > 1000000)
+    throw InputError("plan: the placement mask has " + std::to_string(placement_mask->activeVoxelCount()) +
+                     " active voxels, more than 1,000,000 candidate positions; use a coarser mask");
+  if (plan_volume_cells != 0 && (plan_volume_cells < 2 || plan_volume_cells > 512))
+    throw InputError("plan: plan_volume_cells must be 0 (none) or in 2..512, got " +
+                     std::to_string(plan_volume_cells));
   for (const auto& p : positions) {
     if (!p.allFinite()) throw InputError("plan: a position is not finite");
   }
@@ -85,6 +93,8 @@ nlohmann::json PlanOptions::toJson() const {
   j["cluster_voxels"] = cluster_voxels;
   j["direction_bins"] = direction_bins;
   j["views"] = views;
+  j["plan_volume_cells"] = plan_volume_cells;
+  if (placement_mask) j["placement_mask_voxels"] = placement_mask->activeVoxelCount();
   return j;
 }
 
@@ -301,6 +311,11 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
       for (int k = 0; k < options.candidates; ++k)
         result.candidates.push_back(onSphere(e, 2 * kPi * k / options.candidates));
     }
+  } else if (options.placement == Placement::Mask) {
+    openvdb::BoolGrid::Ptr mask = options.placement_mask->deepCopy();
+    mask->tree().voxelizeActiveTiles();
+    for (auto it = mask->cbeginValueOn(); it; ++it)
+      result.candidates.push_back(toEigen(mask->transform().indexToWorld(it.getCoord())));
   } else {
     result.candidates = options.positions;
   }
@@ -346,20 +361,62 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
                     });
   const auto t_score = std::chrono::steady_clock::now();
 
-  // Scoring by lookup: which admissible candidate sees which patch.
+  // Scoring by lookup: which patches a sensor at `p` sees (imaging constraints, then the
+  // direction's entry in the patch's visibility table).
+  const auto seenFrom = [&](const Eigen::Vector3d& p, std::vector<int>* seen) {
+    for (std::size_t t = 0; t < nt; ++t) {
+      Eigen::Vector3d u;
+      if (!withinImagingConstraints(result.targets[t], p, centre, options, &u)) continue;
+      if (visible[t * ncell + table.cell(u)]) seen->push_back(static_cast<int>(t));
+    }
+  };
+  const double score_end = options.plan_volume_cells > 0 ? 0.9 : 1.0;
   std::vector<std::vector<int>> sees(nc);
-  parallelForChunks(0, static_cast<std::int64_t>(nc), 16, options.parallelism, {progress, 0.8, 1.0},
+  parallelForChunks(0, static_cast<std::int64_t>(nc), 16, options.parallelism, {progress, 0.8, score_end},
                     [&](std::int64_t lo, std::int64_t hi) {
                       for (std::int64_t c = lo; c < hi; ++c) {
-                        if (!result.admissible[c]) continue;
-                        const Eigen::Vector3d& p = result.candidates[c];
-                        for (std::size_t t = 0; t < nt; ++t) {
-                          Eigen::Vector3d u;
-                          if (!withinImagingConstraints(result.targets[t], p, centre, options, &u)) continue;
-                          if (visible[t * ncell + table.cell(u)]) sees[c].push_back(static_cast<int>(t));
-                        }
+                        if (result.admissible[c]) seenFrom(result.candidates[c], &sees[c]);
                       }
                     });
+
+  // The plan volume: the same lookup at every cell centre of a cube over the candidates and
+  // the working box; one z slice per task, each into its own tree.
+  if (options.plan_volume_cells > 0) {
+    Eigen::AlignedBox3d region(box_lo, box_hi);
+    for (const auto& c : result.candidates) region.extend(c);
+    const int n = options.plan_volume_cells;
+    const double edge = 1.001 * region.sizes().maxCoeff() / n;
+    const Eigen::Vector3d origin = region.center() - Eigen::Vector3d::Constant(0.5 * n * edge);
+    openvdb::math::Transform::Ptr xf = openvdb::math::Transform::createLinearTransform(edge);
+    xf->postTranslate(
+        openvdb::Vec3d(origin.x() + 0.5 * edge, origin.y() + 0.5 * edge, origin.z() + 0.5 * edge));
+    std::vector<openvdb::FloatGrid::Ptr> slices(static_cast<std::size_t>(n));
+    parallelForChunks(
+        0, n, 1, options.parallelism, {progress, score_end, 1.0}, [&](std::int64_t lo, std::int64_t hi) {
+          auto inside = solid.getConstAccessor();
+          std::vector<int> seen;
+          for (std::int64_t k = lo; k < hi; ++k) {
+            auto slice = openvdb::FloatGrid::create(0.0f);
+            auto acc = slice->getAccessor();
+            for (int j = 0; j < n; ++j)
+              for (int i = 0; i < n; ++i) {
+                const openvdb::Vec3d w = xf->indexToWorld(openvdb::Coord(i, j, static_cast<int>(k)));
+                if (inside.isValueOn(solid.transform().worldToIndexNodeCentered(w))) continue;
+                seen.clear();
+                seenFrom(toEigen(w), &seen);
+                double area = 0;
+                for (int t : seen) area += result.targets[t].area;
+                if (area > 0)
+                  acc.setValue(openvdb::Coord(i, j, static_cast<int>(k)), static_cast<float>(area));
+              }
+            slices[static_cast<std::size_t>(k)] = slice;
+          }
+        });
+    result.plan_volume = openvdb::FloatGrid::create(0.0f);
+    for (auto& sl : slices) result.plan_volume->tree().merge(sl->tree(), openvdb::MERGE_ACTIVE_STATES);
+    result.plan_volume->setTransform(xf);
+    result.plan_volume->setName("plan_volume");
+  }
   std::uint64_t admissible = 0;
   for (std::size_t c = 0; c < nc; ++c) {
     if (!result.admissible[c]) continue;

@@ -23,6 +23,8 @@
 // listed by name and area.
 #pragma once
 
+#include <openvdb/openvdb.h>
+
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
@@ -48,7 +50,8 @@ enum class UnknownSpace : std::uint8_t {
 enum class Placement : std::uint8_t {
   Sphere,  ///< `candidates` positions on a sphere of `radius` around the box centre (Fibonacci)
   Ring,    ///< a turntable ring: `candidates` azimuths on each of `ring_levels` elevations
-  Poses    ///< the user's `positions`
+  Poses,   ///< the user's `positions`
+  Mask     ///< the centres of the active voxels of `placement_mask` (a grid of allowed positions)
 };
 
 template <>
@@ -61,8 +64,10 @@ struct EnumNames<UnknownSpace> {
 template <>
 struct EnumNames<Placement> {
   static constexpr const char* what = "placement";
-  static constexpr std::pair<Placement, const char*> table[] = {
-      {Placement::Sphere, "sphere"}, {Placement::Ring, "ring"}, {Placement::Poses, "poses"}};
+  static constexpr std::pair<Placement, const char*> table[] = {{Placement::Sphere, "sphere"},
+                                                                {Placement::Ring, "ring"},
+                                                                {Placement::Poses, "poses"},
+                                                                {Placement::Mask, "mask"}};
 };
 
 struct PlanTarget;
@@ -83,6 +88,14 @@ struct PlanOptions {
   double elevation_min_deg = -90, elevation_max_deg = 90;
   int ring_levels = 1;                     ///< ring elevations, evenly in [min, max] (1: their mean)
   std::vector<Eigen::Vector3d> positions;  ///< Placement::Poses, world units
+  /// Placement::Mask: the allowed sensor positions as the active voxels of a grid (its own
+  /// transform, world units), e.g. the reachable space of an arm; at most 1,000,000 voxels.
+  openvdb::BoolGrid::ConstPtr placement_mask;
+  /// The plan volume (Reed & Allen): the visible target area from every position of a cubic
+  /// grid of this many cells per side over the placement region (the cube that holds the
+  /// candidates and the working box), sensor aimed at the box centre under the same
+  /// constraints; PlanResult::plan_volume. 0 = not computed; else 2..512.
+  int plan_volume_cells = 0;
   /// Targets: cluster cell edge in voxels (> 0); direction table resolution (>= 4).
   double cluster_voxels = 4;
   int direction_bins = 32;
@@ -126,6 +139,10 @@ struct PlanResult {
   std::vector<bool> admissible;                       ///< per candidate: placement constraints hold
   Eigen::Vector3d look_at = Eigen::Vector3d::Zero();  ///< every sensor's aim: the box centre
   double radius = 0;                                  ///< of the sphere and ring, as used
+  /// PlanOptions::plan_volume_cells > 0: a float grid "plan_volume", value = visible target
+  /// area (world units^2) from a sensor at the voxel centre; active where it sees any target
+  /// and is outside the solid. Its own transform (cubic voxels over the placement region).
+  openvdb::FloatGrid::Ptr plan_volume;
   /// The views.json document: ranked views, gains, targets, unreachable targets.
   nlohmann::json toJson() const;
 };
