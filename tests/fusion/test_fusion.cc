@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "support/test_support.h"
 #include "vdbscan/carve/carving_engine.h"
@@ -116,6 +118,58 @@ std::vector<double> imagedFaceDistances(const Scene& s, const Mesh& mesh, double
   return out;
 }
 
+/// Imaged recall: the fraction of the true surface points the scans read (every 3rd pixel of
+/// every scan: the simulator's exact ray hits) whose nearest face centroid of `mesh` is tagged
+/// imaged (a point with no face centroid within two voxels counts as not imaged).
+double imagedRecall(const Scene& s, const Mesh& mesh, double voxel) {
+  std::map<std::array<long, 3>, std::vector<std::pair<Eigen::Vector3d, bool>>> cells;
+  auto key = [&](const Eigen::Vector3d& p) {
+    return std::array<long, 3>{std::lround(std::floor(p.x() / voxel)), std::lround(std::floor(p.y() / voxel)),
+                               std::lround(std::floor(p.z() / voxel))};
+  };
+  const int imaged = static_cast<int>(SurfaceTag::Imaged);
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) c += 0.25 * mesh.vertices[mesh.quads[f][k]];
+    cells[key(c)].push_back({c, mesh.quad_labels[f] == imaged});
+  }
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) c += mesh.vertices[mesh.triangles[f][k]] / 3.0;
+    cells[key(c)].push_back({c, mesh.triangle_labels[f] == imaged});
+  }
+  std::size_t points = 0, hits = 0;
+  for (const DepthImage& scan : s.scans) {
+    for (int j = 0; j < scan.height(); j += 3) {
+      for (int i = 0; i < scan.width(); i += 3) {
+        if (!(scan.at(i, j) > 0)) continue;
+        const Eigen::Vector3d p = scan.camera.unproject(Eigen::Vector2d(i, j), scan.at(i, j));
+        const auto k = key(p);
+        double best = 4 * voxel * voxel;
+        bool tag = false;
+        for (long dz = -2; dz <= 2; ++dz) {
+          for (long dy = -2; dy <= 2; ++dy) {
+            for (long dx = -2; dx <= 2; ++dx) {
+              const auto it = cells.find({k[0] + dx, k[1] + dy, k[2] + dz});
+              if (it == cells.end()) continue;
+              for (const auto& [c, t] : it->second) {
+                const double d2 = (c - p).squaredNorm();
+                if (d2 < best) {
+                  best = d2;
+                  tag = t;
+                }
+              }
+            }
+          }
+        }
+        ++points;
+        hits += tag;
+      }
+    }
+  }
+  return points ? double(hits) / double(points) : 0.0;
+}
+
 class FusionScenes : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
@@ -152,6 +206,8 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
               s.name.c_str(), d.size(), sorted[sorted.size() / 2], worst, within);
   EXPECT_LE(worst, 1.0) << s.name << ": imaged face " << worst << " voxels from the surface";
   EXPECT_GT(sum.imaged_area, 0.0);
+  const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
+  std::printf("%s: imaged recall %.4f\n", s.name.c_str(), recall);
 
   // As views are added the imaged area grows and the solid, and the unknown space in it,
   // shrink. (The occlusion *area* does not always shrink: docs/range-scans.md.)
@@ -186,10 +242,10 @@ TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
   FusionSummary again;
   const FusionResult twice = addScans(all, s.scans, fusionOptions(2), &again);
   EXPECT_EQ(onlyIn(*all.solid, *twice.solid), 0u);
-  // Known defect (#15, found when the turntable ring's camera distance changed): on this ring 2
-  // of the ~1M labels differ after the same scans are appended, though the solid is identical
-  // and nothing is carved. Bounded at the measured value until the labelling is made idempotent.
-  EXPECT_LE(labelDifferences(*all.labels, *twice.labels), 2u);
+  EXPECT_EQ(onlyIn(*twice.solid, *all.solid), 0u);
+  // Not one label changes (returns lying exactly on a voxel face, as on the city's walls, find
+  // the same voxel in both runs).
+  EXPECT_EQ(labelDifferences(*all.labels, *twice.labels), 0u);
   for (const auto& r : again.scans) EXPECT_EQ(r.voxels_carved, 0u);
   // Half, then the other half, into the same workspace.
   const std::vector<DepthImage> first(s.scans.begin(), s.scans.begin() + 3),

@@ -37,6 +37,19 @@ void addHits(const DepthImage& scan, const RangeEvidenceOptions& o, const openvd
   }
 }
 
+/// The transform the voxel of a return is found with: `x`'s voxel size and origin rounded to
+/// single precision. Every copy of a transform (the carved grid's, the one addScans starts
+/// from) moves its voxel size by an ulp or two, so a return lying on a voxel face (the city's
+/// walls lie on voxel boundaries) fell on one side in a run and on the other when the same scans
+/// were appended to its workspace; the rounded numbers are the same for all copies.
+openvdb::math::Transform::Ptr hitTransform(const openvdb::math::Transform& x) {
+  auto t = openvdb::math::Transform::createLinearTransform(static_cast<float>(x.voxelSize()[0]));
+  const openvdb::Vec3d o = x.indexToWorld(openvdb::Vec3d(0.0));
+  t->postTranslate(
+      openvdb::Vec3d(static_cast<float>(o[0]), static_cast<float>(o[1]), static_cast<float>(o[2])));
+  return t;
+}
+
 openvdb::Int32Grid::Ptr buildLabels(const openvdb::BoolGrid& solid, const openvdb::BoolTree& hits,
                                     const openvdb::CoordBBox& box) {
   using openvdb::Int32Grid;
@@ -82,6 +95,7 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   FusionResult result;
   const double tolerance = options.tag_tolerance * vs[0];
   std::vector<const DepthImage*> seen;
+  const openvdb::math::Transform::Ptr hit_xform = hitTransform(*run.transform);
   for (const DepthImage& scan : scans) {
     seen.push_back(&scan);
     const auto ts = Clock::now();
@@ -96,7 +110,7 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
       if (run.solid) volume.seed = run.solid->treePtr();
       run.solid = carve({&evidence}, volume, co, nullptr, progress);
     }
-    addHits(scan, options.range, *run.transform, run.box, *run.hits);
+    addHits(scan, options.range, *hit_xform, run.box, *run.hits);
     const std::uint64_t now = run.solid ? run.solid->activeVoxelCount() : run.box.volume();
     r.voxels_carved = kept - now;
     r.kept_voxels = kept = now;
@@ -296,19 +310,29 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
   if (earlier) mesher.setLabelGrid(earlier);
   Mesh mesh = mesher.mesh(*field, nullptr, progress);
   const double tol2 = tolerance * tolerance;
-  // Whether a reading of some scan near the projection of `c` is within the tolerance of it.
+  std::vector<DepthFootprint> footprints;
+  footprints.reserve(scans.size());
+  for (const DepthImage* s : scans) footprints.emplace_back(s->camera);
+  // Whether a reading of some scan is a point within the tolerance of `c`: every pixel whose
+  // reading can be such a point projects into the footprint of the cube of half-side
+  // `tolerance` around `c` (in camera axes), so only that rectangle is searched (at grazing
+  // views and where a voxel spans several pixels the nearest reading is not at the pixel of
+  // `c` itself).
   auto seenBy = [&](const Eigen::Vector3d& c) {
-    for (const DepthImage* s : scans) {
-      Eigen::Vector2d px;
-      if (!s->camera.project(c, &px)) continue;
-      const int i0 = static_cast<int>(std::floor(px.x() + 0.5)),
-                j0 = static_cast<int>(std::floor(px.y() + 0.5));
-      for (int j = j0 - 1; j <= j0 + 1; ++j) {
-        for (int i = i0 - 1; i <= i0 + 1; ++i) {
-          if (i < 0 || j < 0 || i >= s->width() || j >= s->height()) continue;
-          const float d = s->at(i, j);
-          if (!isReturn(d, range)) continue;
-          if ((s->camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
+    for (std::size_t k = 0; k < scans.size(); ++k) {
+      const DepthImage& s = *scans[k];
+      const Eigen::Vector3d cc = s.camera.camFromWorld() * c;
+      if (cc.z() - tolerance <= 0) continue;
+      Eigen::Vector3d corners[8];
+      for (int q = 0; q < 8; ++q)
+        corners[q] = cc + tolerance * Eigen::Vector3d(q & 1 ? 1 : -1, q & 2 ? 1 : -1, q & 4 ? 1 : -1);
+      const PixelRect r = footprints[k].rect(corners, 8);
+      if (r.empty()) continue;
+      for (int j = std::max(r.j0 - 1, 0); j <= std::min(r.j1 + 1, s.height() - 1); ++j) {
+        for (int i = std::max(r.i0 - 1, 0); i <= std::min(r.i1 + 1, s.width() - 1); ++i) {
+          const float d = s.at(i, j);
+          if (!isReturn(d, range) || std::abs(d - cc.z()) > tolerance) continue;
+          if ((s.camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
         }
       }
     }
