@@ -183,6 +183,11 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
     o.box_min[a] = b.min()[a] - pad[a];
     o.box_max[a] = b.max()[a] + pad[a];
   }
+  // The paper's setting: the simulated background is empty, so a pixel with no return saw
+  // free space (up to a range beyond the working box). With NoReturn::Unknown the occlusion
+  // area can grow (see FusionScenes.UnknownNoReturn below).
+  o.range.no_return = NoReturn::Free;
+  o.range.max_range = 10;
   FusionSummary sum;
   const FusionResult r = fuseScans(s.scans, o, &sum);
   expectContainsObject(s, *r.solid);
@@ -208,9 +213,13 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
   EXPECT_GT(sum.imaged_area, 0.0);
   const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
   std::printf("%s: imaged recall %.4f\n", s.name.c_str(), recall);
+  // Measured 0.742 (sphere) and 0.693 (city): the faces of the voxel solid farther than one
+  // voxel from every reading (the conservative footprint test at grazing views) cannot be
+  // imaged under the one-voxel rule.
+  EXPECT_GT(recall, s.name == "sphere" ? 0.72 : 0.67) << s.name;
 
-  // As views are added the imaged area grows and the solid, and the unknown space in it,
-  // shrink. (The occlusion *area* does not always shrink: docs/range-scans.md.)
+  // As views are added the imaged area grows and the solid, the unknown space in it and the
+  // occlusion area shrink.
   for (std::size_t k = 0; k < sum.scans.size(); ++k)
     std::printf("  scan %zu: carved %llu, imaged %.6f, occlusion %.6f\n", k,
                 static_cast<unsigned long long>(sum.scans[k].voxels_carved), sum.scans[k].imaged_area,
@@ -218,8 +227,23 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
   for (std::size_t k = 1; k < sum.scans.size(); ++k) {
     EXPECT_GE(sum.scans[k].imaged_area, sum.scans[k - 1].imaged_area) << s.name << ": scan " << k;
     EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
+    EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
   }
   EXPECT_GT(sum.scans.back().imaged_area, 4 * sum.scans.front().imaged_area);
+}
+
+TEST_P(FusionScenes, UnknownNoReturnShrinksTheUnknownVolume) {
+  // With no return = unknown a view carves only the cone of rays that hit the object: the cone's
+  // side is a new boundary between free space and space no ray has crossed (occlusion), and
+  // its area can exceed the wall area the cone removes, so the occlusion area may grow (it does
+  // here after the second view); the unknown volume never grows.
+  const Scene s = simulate(GetParam(), 4);
+  FusionOptions o = fusionOptions(2);
+  FusionSummary sum;
+  fuseScans(s.scans, o, &sum);
+  for (std::size_t k = 1; k < sum.scans.size(); ++k)
+    EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
+  EXPECT_GT(sum.scans[1].occlusion_area, sum.scans[0].occlusion_area) << s.name;
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
