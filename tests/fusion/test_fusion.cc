@@ -172,10 +172,12 @@ double imagedRecall(const Scene& s, const Mesh& mesh, double voxel) {
 
 class FusionScenes : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
-  const Scene s = simulate(GetParam(), 8);
-  // The working volume: the object's bounds and a margin (the bottoms are never in view, so
-  // the bounds of the returns would cut them off).
+/// The scenes' fusion options: the object's bounds and a margin as the working volume (the
+/// bottoms are never in view, so the bounds of the returns would cut them off), and the
+/// paper's setting: the simulated background is empty, so a pixel with no return saw free
+/// space (up to a range beyond the working box). With NoReturn::Unknown the occlusion area can
+/// grow (see FusionScenes.UnknownNoReturnShrinksTheUnknownVolume).
+FusionOptions sceneOptions(const Scene& s) {
   FusionOptions o = fusionOptions(2);
   const Eigen::AlignedBox3d b = s.mesh.bounds();
   const Eigen::Vector3d pad = 0.1 * b.sizes();
@@ -183,11 +185,31 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
     o.box_min[a] = b.min()[a] - pad[a];
     o.box_max[a] = b.max()[a] + pad[a];
   }
-  // The paper's setting: the simulated background is empty, so a pixel with no return saw
-  // free space (up to a range beyond the working box). With NoReturn::Unknown the occlusion
-  // area can grow (see FusionScenes.UnknownNoReturn below).
   o.range.no_return = NoReturn::Free;
   o.range.max_range = 10;
+  return o;
+}
+
+/// Every edge of the mesh is shared by exactly two faces, each way once (closed, oriented).
+void expectClosed(const Mesh& m) {
+  std::map<std::pair<int, int>, int> edges;
+  auto add = [&](int a, int b) { ++edges[{a, b}]; };
+  for (const auto& q : m.quads)
+    for (int k = 0; k < 4; ++k) add(q[k], q[(k + 1) % 4]);
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) add(t[k], t[(k + 1) % 3]);
+  std::size_t bad = 0;
+  for (const auto& [e, n] : edges) {
+    const auto back = edges.find({e.second, e.first});
+    bad += n != 1 || back == edges.end() || back->second != 1;
+  }
+  EXPECT_GT(edges.size(), 1000u);
+  EXPECT_EQ(bad, 0u) << "edges not shared by exactly two faces, of " << edges.size();
+}
+
+TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
+  const Scene s = simulate(GetParam(), 8);
+  const FusionOptions o = sceneOptions(s);
   FusionSummary sum;
   const FusionResult r = fuseScans(s.scans, o, &sum);
   expectContainsObject(s, *r.solid);
@@ -246,6 +268,33 @@ TEST_P(FusionScenes, UnknownNoReturnShrinksTheUnknownVolume) {
   EXPECT_GT(sum.scans[1].occlusion_area, sum.scans[0].occlusion_area) << s.name;
 }
 
+TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
+  const Scene s = simulate(GetParam(), 8);
+  FusionOptions o = sceneOptions(s);
+  o.tsdf = true;
+  FusionSummary sum;
+  const FusionResult r = fuseScans(s.scans, o, &sum);
+  expectContainsObject(s, *r.solid);
+  ASSERT_TRUE(r.tsdf && r.tsdf_weight);
+  expectClosed(r.mesh);
+  std::vector<double> d = imagedFaceDistances(s, r.mesh, sum.voxel_size);
+  ASSERT_GT(d.size(), 1000u);
+  std::sort(d.begin(), d.end());
+  const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
+  std::printf(
+      "%s TSDF: %zu imaged faces, median %.3f, 90%% %.3f, max %.3f voxels from the surface; recall %.4f\n",
+      s.name.c_str(), d.size(), d[d.size() / 2], d[d.size() * 9 / 10], d.back(), recall);
+  // Measured: median 0.054 / 0.038 voxels (sphere / city), max 0.96 / 0.99, recall 0.9997.
+  EXPECT_LE(d[d.size() / 2], 0.1) << s.name;
+  EXPECT_LE(d.back(), 1.0) << s.name;
+  EXPECT_GT(recall, 0.99) << s.name;
+  for (std::size_t k = 0; k < sum.scans.size(); ++k)
+    std::printf("  scan %zu: imaged %.6f, occlusion %.6f\n", k, sum.scans[k].imaged_area,
+                sum.scans[k].occlusion_area);
+  for (std::size_t k = 1; k < sum.scans.size(); ++k)
+    EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
+}
+
 INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
 
 TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
@@ -257,6 +306,21 @@ TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
   EXPECT_EQ(labelDifferences(*a.labels, *b.labels), 0u);
   EXPECT_EQ(a.mesh.quads, b.mesh.quads);
   EXPECT_EQ(a.mesh.quad_labels, b.mesh.quad_labels);
+  FusionOptions o1 = fusionOptions(1), o2 = fusionOptions(2);
+  o1.tsdf = o2.tsdf = true;
+  const FusionResult ta = fuseScans(s.scans, o1), tb = fuseScans(s.scans, o2);
+  std::size_t differ = 0, n = 0;
+  auto wb = tb.tsdf_weight->getConstAccessor();
+  auto tbacc = tb.tsdf->getConstAccessor();
+  auto taacc = ta.tsdf->getConstAccessor();
+  for (auto it = ta.tsdf_weight->cbeginValueOn(); it; ++it, ++n)
+    differ +=
+        *it != wb.getValue(it.getCoord()) || taacc.getValue(it.getCoord()) != tbacc.getValue(it.getCoord());
+  EXPECT_GT(n, 10000u);
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(ta.tsdf_weight->activeVoxelCount(), tb.tsdf_weight->activeVoxelCount());
+  EXPECT_EQ(ta.mesh.vertices.size(), tb.mesh.vertices.size());
+  EXPECT_EQ(ta.mesh.quads, tb.mesh.quads);
 }
 
 TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
@@ -286,6 +350,19 @@ TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
   EXPECT_EQ(onlyIn(*whole.solid, *appended.solid), 0u);
   EXPECT_EQ(onlyIn(*appended.solid, *whole.solid), 0u);
   EXPECT_EQ(labelDifferences(*whole.labels, *appended.labels), 0u);
+  // With the TSDF, appending integrates the same readings in the same order: identical grids.
+  o.tsdf = true;
+  const FusionResult twhole = fuseScans(s.scans, o);
+  const FusionResult tappended = addScans(fuseScans(first, o), rest, o);
+  std::size_t differ = 0;
+  auto ta = tappended.tsdf->getConstAccessor();
+  auto wa = tappended.tsdf_weight->getConstAccessor();
+  auto tw = twhole.tsdf->getConstAccessor();
+  for (auto it = twhole.tsdf_weight->cbeginValueOn(); it; ++it)
+    differ += *it != wa.getValue(it.getCoord()) || tw.getValue(it.getCoord()) != ta.getValue(it.getCoord());
+  EXPECT_GT(twhole.tsdf_weight->activeVoxelCount(), 10000u);
+  EXPECT_EQ(twhole.tsdf_weight->activeVoxelCount(), tappended.tsdf_weight->activeVoxelCount());
+  EXPECT_EQ(differ, 0u);
 }
 
 TEST(Fusion, HierarchyKeepsExactlyThePerVoxelRule) {

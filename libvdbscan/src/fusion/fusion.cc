@@ -2,9 +2,11 @@
 
 #include <openvdb/tools/Composite.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <vector>
 
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/core/error.h"
@@ -79,7 +81,17 @@ struct Run {
   openvdb::BoolGrid::Ptr solid;  ///< null before the first scan: the whole box
   openvdb::BoolTree::Ptr hits;
   openvdb::Int32Grid::ConstPtr earlier;  ///< labels of an earlier run (addScans), else null
+  openvdb::FloatGrid::Ptr tsdf, weight;  ///< with FusionOptions::tsdf
 };
+
+void newTsdf(Run& run) {
+  run.tsdf = openvdb::FloatGrid::create(1.0f);
+  run.tsdf->setName("tsdf");
+  run.tsdf->setTransform(run.transform->copy());
+  run.weight = openvdb::FloatGrid::create(0.0f);
+  run.weight->setName("tsdf_weight");
+  run.weight->setTransform(run.transform->copy());
+}
 
 FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const FusionOptions& options,
                       FusionSummary* summary, Progress* progress, Clock::time_point t0) {
@@ -111,13 +123,16 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
       run.solid = carve({&evidence}, volume, co, nullptr, progress);
     }
     addHits(scan, options.range, *hit_xform, run.box, *run.hits);
+    if (run.tsdf)
+      integrateTsdf(scan, options.range, options.tsdf_truncation * vs[0], *hit_xform, run.box,
+                    run.tsdf->tree(), run.weight->tree(), options.parallelism);
     const std::uint64_t now = run.solid ? run.solid->activeVoxelCount() : run.box.volume();
     r.voxels_carved = kept - now;
     r.kept_voxels = kept = now;
     r.seconds = secondsSince(ts);
     if (options.mesh && options.per_scan_areas && &scan != &scans.back()) {
       const Mesh m = meshTaggedSolid(*run.solid, seen, tolerance, options.range, run.earlier,
-                                     options.parallelism, progress);
+                                     options.parallelism, progress, run.tsdf.get(), run.weight.get());
       r.imaged_area = taggedArea(m, SurfaceTag::Imaged);
       r.occlusion_area = taggedArea(m, SurfaceTag::Occlusion);
     }
@@ -125,6 +140,8 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   }
   run.solid->setName("solid");
   result.solid = run.solid;
+  result.tsdf = run.tsdf;
+  result.tsdf_weight = run.weight;
   result.labels = buildLabels(*run.solid, *run.hits, run.box);
   for (auto it = result.labels->cbeginValueOn(); it; ++it) {
     const std::uint64_t n = it.getVoxelCount();
@@ -142,7 +159,7 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   }
   if (options.mesh) {
     result.mesh = meshTaggedSolid(*result.solid, seen, tolerance, options.range, run.earlier,
-                                  options.parallelism, progress);
+                                  options.parallelism, progress, run.tsdf.get(), run.weight.get());
     s.imaged_area = taggedArea(result.mesh, SurfaceTag::Imaged);
     s.occlusion_area = taggedArea(result.mesh, SurfaceTag::Occlusion);
     s.faces = result.mesh.faceCount();
@@ -166,6 +183,8 @@ void FusionOptions::validate() const {
     throw InputError("fusion: resolution must be in 8..4096, got " + std::to_string(resolution));
   if (!(padding >= 0) || !std::isfinite(padding))
     throw InputError("fusion: padding must be >= 0 voxels, got " + std::to_string(padding));
+  if (!(tsdf_truncation >= 1) || !std::isfinite(tsdf_truncation))
+    throw InputError("fusion: tsdf_truncation must be >= 1 voxel, got " + std::to_string(tsdf_truncation));
   if (!(tag_tolerance > 0) || !std::isfinite(tag_tolerance))
     throw InputError("fusion: tag_tolerance must be > 0 voxels, got " + std::to_string(tag_tolerance));
   const bool given = box_min[0] <= box_max[0] && box_min[1] <= box_max[1] && box_min[2] <= box_max[2];
@@ -188,6 +207,8 @@ nlohmann::json FusionOptions::toJson() const {
   j["no_return"] = toString(range.no_return);
   j["max_range"] = range.max_range;
   j["surface_margin"] = range.surface_margin;
+  j["tsdf"] = tsdf;
+  j["tsdf_truncation_voxels"] = tsdf_truncation;
   j["threads"] = parallelism.threads;
   return j;
 }
@@ -262,7 +283,9 @@ FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions
     hi += openvdb::Vec3d(options.padding * voxel);
   }
   const CarveVolume base = CarveVolume::fromBoxVoxelSize(lo, hi, voxel);
-  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false), nullptr};
+  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false),
+          nullptr,        nullptr,        nullptr};
+  if (options.tsdf) newTsdf(run);
   return runScans(std::move(run), scans, options, summary, progress, t0);
 }
 
@@ -283,6 +306,19 @@ FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage
   run.solid = previous.solid->deepCopy();
   run.hits = std::make_shared<openvdb::BoolTree>(false);
   run.earlier = previous.labels;
+  if (bool(previous.tsdf) != bool(previous.tsdf_weight))
+    throw InputError("fusion: an earlier TSDF needs both its grids, 'tsdf' and 'tsdf_weight'");
+  if (options.tsdf) {
+    if (previous.tsdf) {
+      if (previous.tsdf->transform() != previous.solid->transform() ||
+          previous.tsdf_weight->transform() != previous.solid->transform())
+        throw InputError("fusion: the TSDF grids and the solid differ in transform");
+      run.tsdf = previous.tsdf->deepCopy();
+      run.weight = previous.tsdf_weight->deepCopy();
+    } else {
+      newTsdf(run);
+    }
+  }
   for (auto it = previous.labels->tree().cbeginValueOn(); it; ++it) {
     if (*it != static_cast<std::int32_t>(SpaceLabel::Occupied)) continue;
     if (it.isVoxelValue()) {
@@ -296,12 +332,10 @@ FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage
 
 Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const DepthImage*>& scans,
                      double tolerance, const RangeEvidenceOptions& range,
-                     openvdb::Int32Grid::ConstPtr earlier, const Parallelism& parallelism,
-                     Progress* progress) {
+                     openvdb::Int32Grid::ConstPtr earlier, const Parallelism& parallelism, Progress* progress,
+                     const openvdb::FloatGrid* tsdf, const openvdb::FloatGrid* tsdf_weight) {
   if (!(tolerance > 0)) throw InputError("fusion: the tag tolerance must be > 0");
-  auto field = openvdb::FloatGrid::create(0.0f);
-  field->setTree(std::make_shared<openvdb::FloatTree>(solid.tree(), 0.0f, 1.0f, openvdb::TopologyCopy()));
-  field->setTransform(solid.transform().copy());
+  const openvdb::FloatGrid::Ptr field = surfaceField(solid, tsdf, tsdf_weight);
   MesherOptions mo;
   mo.iso = 0.5;
   mo.inside_above = true;
@@ -358,6 +392,106 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
     mesh.quad_labels[f] = tag(have_earlier && mesh.quad_labels[f] == occupied, c);
   }
   return mesh;
+}
+
+openvdb::FloatGrid::Ptr surfaceField(const openvdb::BoolGrid& solid, const openvdb::FloatGrid* tsdf,
+                                     const openvdb::FloatGrid* tsdf_weight) {
+  if (bool(tsdf) != bool(tsdf_weight)) throw InputError("fusion: a TSDF needs both its grids");
+  auto field = openvdb::FloatGrid::create(0.0f);
+  field->setTree(std::make_shared<openvdb::FloatTree>(solid.tree(), 0.0f, 1.0f, openvdb::TopologyCopy()));
+  field->setTransform(solid.transform().copy());
+  if (!tsdf) return field;
+  field->tree().voxelizeActiveTiles();
+  auto facc = field->getAccessor();
+  auto tacc = tsdf->getConstAccessor();
+  for (auto it = tsdf_weight->tree().cbeginValueOn(); it; ++it) {
+    if (!(*it > 0) || !it.isVoxelValue()) continue;
+    const openvdb::Coord c = it.getCoord();
+    if (facc.isValueOn(c)) facc.setValue(c, 0.5f - 0.5f * tacc.getValue(c));
+  }
+  return field;
+}
+
+void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
+                   const openvdb::math::Transform& xform, const openvdb::CoordBBox& box,
+                   openvdb::FloatTree& tsdf, openvdb::FloatTree& weight, const Parallelism& parallelism) {
+  if (!(truncation > 0)) throw InputError("fusion: the TSDF truncation must be > 0");
+  const double voxel = xform.voxelSize()[0];
+  // The band: the voxels along each return's ray within the truncation of the reading (steps
+  // of 0.4 voxel in camera z, at most ~0.55 voxel in space for fields of view below 90 degrees).
+  openvdb::BoolTree band(false);
+  {
+    openvdb::tree::ValueAccessor<openvdb::BoolTree> acc(band);
+    const double step = 0.4 * voxel;
+    const int n = static_cast<int>(std::ceil(2 * truncation / step));
+    for (int j = 0; j < scan.height(); ++j) {
+      for (int i = 0; i < scan.width(); ++i) {
+        const float d = scan.at(i, j);
+        if (!isReturn(d, range)) continue;
+        const Eigen::Vector3d a = scan.camera.unproject(Eigen::Vector2d(i, j), 1.0);
+        const Eigen::Vector3d o = scan.camera.unproject(Eigen::Vector2d(i, j), 0.0);
+        for (int k = 0; k <= n; ++k) {
+          const double z = d - truncation + k * (2 * truncation / n);
+          if (z <= 0) continue;
+          const Eigen::Vector3d p = o + z * (a - o);
+          const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
+          if (box.isInside(c)) acc.setValueOn(c, true);
+        }
+      }
+    }
+  }
+  tsdf.topologyUnion(band);
+  weight.topologyUnion(band);
+  std::vector<const openvdb::BoolTree::LeafNodeType*> leaves;
+  leaves.reserve(band.leafCount());
+  for (auto it = band.cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
+  const Eigen::Isometry3d cam_from_world = scan.camera.camFromWorld();
+  const float trunc = static_cast<float>(truncation);
+  auto depthAt = [&](const Eigen::Vector2d& px, float* out) {
+    const int i0 = static_cast<int>(std::floor(px.x())), j0 = static_cast<int>(std::floor(px.y()));
+    if (i0 >= 0 && j0 >= 0 && i0 + 1 < scan.width() && j0 + 1 < scan.height()) {
+      const float d00 = scan.at(i0, j0), d10 = scan.at(i0 + 1, j0), d01 = scan.at(i0, j0 + 1),
+                  d11 = scan.at(i0 + 1, j0 + 1);
+      if (isReturn(d00, range) && isReturn(d10, range) && isReturn(d01, range) && isReturn(d11, range) &&
+          std::max({d00, d10, d01, d11}) - std::min({d00, d10, d01, d11}) <= trunc) {
+        const float fx = static_cast<float>(px.x() - i0), fy = static_cast<float>(px.y() - j0);
+        *out = (1 - fy) * ((1 - fx) * d00 + fx * d10) + fy * ((1 - fx) * d01 + fx * d11);
+        return true;
+      }
+    }
+    const int i = static_cast<int>(std::floor(px.x() + 0.5)), j = static_cast<int>(std::floor(px.y() + 0.5));
+    if (i < 0 || j < 0 || i >= scan.width() || j >= scan.height()) return false;
+    const float d = scan.at(i, j);
+    if (!isReturn(d, range)) return false;
+    *out = d;
+    return true;
+  };
+  parallelForChunks(0, static_cast<std::int64_t>(leaves.size()), 64, parallelism, {},
+                    [&](std::int64_t lo, std::int64_t hi) {
+                      for (std::int64_t l = lo; l < hi; ++l) {
+                        const auto* b = leaves[l];
+                        auto* tl = tsdf.probeLeaf(b->origin());
+                        auto* wl = weight.probeLeaf(b->origin());
+                        if (!tl || !wl) continue;
+                        for (auto v = b->cbeginValueOn(); v; ++v) {
+                          const openvdb::Coord c = v.getCoord();
+                          const openvdb::Vec3d w = xform.indexToWorld(c);
+                          const Eigen::Vector3d pw(w[0], w[1], w[2]);
+                          const double z = (cam_from_world * pw).z();
+                          Eigen::Vector2d px;
+                          if (z <= 0 || !scan.camera.project(pw, &px)) continue;
+                          float d = 0;
+                          if (!depthAt(px, &d)) continue;
+                          const float sdf = d - static_cast<float>(z);
+                          if (sdf < -trunc) continue;
+                          const float t = std::min(1.0f, sdf / trunc);
+                          const openvdb::Index n = v.pos();
+                          const float w0 = wl->getValue(n);
+                          tl->setValueOnly(n, (tl->getValue(n) * w0 + t) / (w0 + 1));
+                          wl->setValueOnly(n, w0 + 1);
+                        }
+                      }
+                    });
 }
 
 double taggedArea(const Mesh& mesh, SurfaceTag tag) {

@@ -16,6 +16,11 @@
 //     measured point), Occlusion otherwise (it bounds space no sensor has seen). Scans of an
 //     earlier run (addScans) count through their Occupied voxels: a face whose solid voxel is
 //     Occupied by them is Imaged.
+// With FusionOptions::tsdf a weighted truncated signed distance (projective, along the pixel
+// rays, as KinectFusion / VDBFusion) is integrated from the same scans in the same workspace,
+// and the mesh is made from it where it is defined inside the solid (its zero crossing: a
+// sub-voxel surface) and from the solid elsewhere; the solid stays the authority for what is
+// empty (a carved voxel is outside whatever the TSDF says), and the mesh stays closed.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -60,6 +65,11 @@ struct FusionOptions {
   /// A face is Imaged when a reading lies within this many voxels of its centroid; > 0.
   double tag_tolerance = 1.0;
   RangeEvidenceOptions range;
+  /// Integrate a TSDF and mesh the imaged surfaces from it (see the file comment).
+  bool tsdf = false;
+  /// Truncation of the TSDF, voxels (>= 1): distances are clamped to +-truncation and a voxel
+  /// farther than that behind a reading is not updated by it.
+  double tsdf_truncation = 3;
   /// Mesh the result (tagged) and, with per_scan_areas, after each scan for its areas.
   bool mesh = true;
   bool per_scan_areas = true;
@@ -97,6 +107,9 @@ struct FusionResult {
   openvdb::BoolGrid::Ptr solid;    ///< "solid": active = may be occupied
   openvdb::Int32Grid::Ptr labels;  ///< "labels": SpaceLabel per voxel of the working volume
   Mesh mesh;                       ///< the tagged surface (FusionOptions::mesh), labels = SurfaceTag
+  /// With FusionOptions::tsdf: "tsdf" (distance / truncation in [-1, 1], positive in front of
+  /// the surface, background 1) and "tsdf_weight" (readings averaged into it; 0 = undefined).
+  openvdb::FloatGrid::Ptr tsdf, tsdf_weight;
 };
 
 /// Fuses `scans` into a new working volume (see the file comment). InputError for invalid
@@ -108,7 +121,8 @@ FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions
 /// Adds `scans` to an earlier result (`previous.solid` and `previous.labels`, e.g. read back
 /// from a workspace): carving goes on inside the solid, in the working volume of the labels;
 /// earlier Occupied voxels stay Occupied while they stay in the solid. The voxel size and box
-/// options are ignored.
+/// options are ignored. With FusionOptions::tsdf the scans are integrated into
+/// `previous.tsdf` / `tsdf_weight` when given (both or neither), else into a new TSDF.
 FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage>& scans,
                       const FusionOptions& options = {}, FusionSummary* summary = nullptr,
                       Progress* progress = nullptr);
@@ -116,11 +130,29 @@ FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage
 /// The solid's boundary by dual marching cubes (the solid as a 0/1 field at iso 0.5, closed
 /// against the background), quads, each face tagged as in the file comment by the readings of
 /// `scans` (within `tolerance` world units, up to `range`'s max_range) and by the Occupied
-/// voxels of `earlier` (nullable: the labels of an earlier run).
+/// voxels of `earlier` (nullable: the labels of an earlier run). With `tsdf` and
+/// `tsdf_weight` (both or neither) the field is surfaceField's.
 Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const DepthImage*>& scans,
                      double tolerance, const RangeEvidenceOptions& range = {},
                      openvdb::Int32Grid::ConstPtr earlier = nullptr, const Parallelism& parallelism = {},
-                     Progress* progress = nullptr);
+                     Progress* progress = nullptr, const openvdb::FloatGrid* tsdf = nullptr,
+                     const openvdb::FloatGrid* tsdf_weight = nullptr);
+
+/// The field the mesh is made from (iso 0.5, inside above): 1 on the solid's voxels, 0 off it
+/// (the background), and 0.5 - 0.5 * tsdf on the solid's voxels where the weight is > 0.
+openvdb::FloatGrid::Ptr surfaceField(const openvdb::BoolGrid& solid, const openvdb::FloatGrid* tsdf = nullptr,
+                                     const openvdb::FloatGrid* tsdf_weight = nullptr);
+
+/// Integrates one scan into a TSDF (`tsdf` background 1, `weight` background 0, both in the
+/// index space of `xform`): every voxel of `box` within `truncation` (world units) of a return
+/// along its ray gets the projective distance d(pixel) - z (camera z; d bilinear in the four
+/// nearest readings when they lie within the truncation of each other, else the nearest),
+/// divided by the truncation and clamped to 1, averaged in with weight 1 unless it is farther
+/// than the truncation behind the reading. Voxels are updated independently: the result does
+/// not depend on the thread count.
+void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
+                   const openvdb::math::Transform& xform, const openvdb::CoordBBox& box,
+                   openvdb::FloatTree& tsdf, openvdb::FloatTree& weight, const Parallelism& parallelism = {});
 
 /// Area of the faces tagged `tag`, world units^2.
 double taggedArea(const Mesh& mesh, SurfaceTag tag);
