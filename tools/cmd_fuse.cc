@@ -33,7 +33,9 @@ void setup(CLI::App& app) {
       "  mesh.ply        the solid's surface (dual marching cubes), face property 'label':\n"
       "                  1 = imaged (a scan saw it), 0 = occlusion (bounds space no scan saw)\n"
       "  workspace.vdb   grids 'solid' (BoolGrid, active = may be occupied) and 'labels'\n"
-      "                  (Int32Grid: 0 unknown, 1 free, 2 occupied)\n"
+      "                  (Int32Grid: 0 unknown, 1 free, 2 occupied); with --tsdf also 'tsdf'\n"
+      "                  and 'tsdf_weight' (FloatGrids), and the mesh follows the TSDF's zero\n"
+      "                  crossing where it is defined inside the solid\n"
       "  preview.png     the mesh from the first scan's camera, imaged green, occlusion red\n"
       "  report.json     per scan: time, returns, voxels carved, imaged and occlusion area\n"
       "SCANS is a 3DMatch / 7-Scenes scene folder (camera-intrinsics.txt, seq-NN/frame-NNNNNN.\n"
@@ -70,6 +72,10 @@ void setup(CLI::App& app) {
                  "TUM: largest depth-to-pose gap, seconds")
       ->capture_default_str();
   app.add_option("--workspace", opt.workspace, "Earlier workspace.vdb of `fuse` to add the scans to");
+  app.add_flag("--tsdf", f.tsdf,
+               "Integrate a truncated signed distance and mesh the imaged surfaces from it (sub-voxel)");
+  app.add_option("--tsdf-truncation", f.tsdf_truncation, "TSDF truncation, voxels (>= 1)")
+      ->capture_default_str();
 }
 
 /// The mesh with one vertex per face corner, coloured by the face's tag, for the preview.
@@ -115,6 +121,12 @@ int run(Context& ctx) {
       throw InputError(opt.workspace + ": not a fused workspace (needs the grids 'solid' and 'labels')");
     previous.solid = ws.get<openvdb::BoolGrid>("solid");
     previous.labels = ws.get<openvdb::Int32Grid>("labels");
+    if (ws.has("tsdf") != ws.has("tsdf_weight"))
+      throw InputError(opt.workspace + ": has only one of the TSDF grids 'tsdf' and 'tsdf_weight'");
+    if (ws.has("tsdf")) {
+      previous.tsdf = ws.get<openvdb::FloatGrid>("tsdf");
+      previous.tsdf_weight = ws.get<openvdb::FloatGrid>("tsdf_weight");
+    }
     ctx.addInput(opt.workspace);
   }
   FusionSummary s;
@@ -133,6 +145,10 @@ int run(Context& ctx) {
     Workspace ws(r.solid->transformPtr());
     ws.insert("solid", r.solid);
     ws.insert("labels", r.labels);
+    if (r.tsdf) {
+      ws.insert("tsdf", r.tsdf);
+      ws.insert("tsdf_weight", r.tsdf_weight);
+    }
     ws.setMeta("units", seq.layout == "tum" || seq.layout == "3dmatch" ? "m" : "scan world units");
     ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " fuse of " + std::to_string(seq.scans.size()) + " " +
                                  seq.layout + " scans of " + opt.scans +

@@ -1,6 +1,7 @@
 // The range pipeline through the command line: simulate range (3DMatch layout) -> fuse, the
 // outputs and their tags; appending to a workspace; malformed scans exit 2 naming the file.
 #include <gtest/gtest.h>
+#include <openvdb/tools/Statistics.h>
 
 #include <filesystem>
 #include <fstream>
@@ -53,6 +54,31 @@ TEST(CliFuse, SimulateRangeThenFuseWritesTaggedOutputs) {
   ASSERT_EQ(again.status, 0) << again.err;
   for (const auto& s : readJson(dir + "/again/report.json")["summary"]["scans"])
     EXPECT_EQ(int(s["voxels_carved"]), 0);
+}
+
+TEST(CliFuse, TsdfGridsAreWrittenAndCarriedOnWhenAppending) {
+  const std::string dir = tempDir("cli_fuse_tsdf");
+  ASSERT_EQ(runCli("simulate range --scene sphere --views 3 --out " + shellQuote(dir + "/scans")).status, 0);
+  auto fuse = runCli("fuse " + shellQuote(dir + "/scans") + " --resolution 48 --tsdf --out " +
+                     shellQuote(dir + "/out"));
+  ASSERT_EQ(fuse.status, 0) << fuse.err;
+  EXPECT_EQ(readJson(dir + "/out/report.json")["parameters"]["tsdf"], true);
+  const Workspace ws = Workspace::load(dir + "/out/workspace.vdb");
+  ASSERT_TRUE(ws.has("tsdf") && ws.has("tsdf_weight"));
+  const float w1 = openvdb::tools::minMax(ws.get<openvdb::FloatGrid>("tsdf_weight")->tree()).max();
+  EXPECT_GE(w1, 1.0f);
+  // Appending integrates into the saved TSDF: the same three scans again double the weights.
+  auto again = runCli("fuse " + shellQuote(dir + "/scans") + " --tsdf --workspace " +
+                      shellQuote(dir + "/out/workspace.vdb") + " --out " + shellQuote(dir + "/again"));
+  ASSERT_EQ(again.status, 0) << again.err;
+  const Workspace ws2 = Workspace::load(dir + "/again/workspace.vdb");
+  ASSERT_TRUE(ws2.has("tsdf_weight"));
+  EXPECT_EQ(openvdb::tools::minMax(ws2.get<openvdb::FloatGrid>("tsdf_weight")->tree()).max(), 2 * w1);
+  auto bad = runCli("fuse " + shellQuote(dir + "/scans") + " --tsdf --tsdf-truncation 0.5 --out " +
+                    shellQuote(dir + "/bad"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("tsdf_truncation"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir + "/bad"));
 }
 
 TEST(CliFuse, MalformedScansExitTwoNamingTheFileAndWriteNothing) {
