@@ -419,27 +419,36 @@ void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, do
   const double voxel = xform.voxelSize()[0];
   // The band: the voxels along each return's ray within the truncation of the reading (steps
   // of 0.4 voxel in camera z, at most ~0.55 voxel in space for fields of view below 90 degrees).
-  openvdb::BoolTree band(false);
-  {
-    openvdb::tree::ValueAccessor<openvdb::BoolTree> acc(band);
-    const double step = 0.4 * voxel;
-    const int n = static_cast<int>(std::ceil(2 * truncation / step));
-    for (int j = 0; j < scan.height(); ++j) {
-      for (int i = 0; i < scan.width(); ++i) {
-        const float d = scan.at(i, j);
-        if (!isReturn(d, range)) continue;
-        const Eigen::Vector3d a = scan.camera.unproject(Eigen::Vector2d(i, j), 1.0);
-        const Eigen::Vector3d o = scan.camera.unproject(Eigen::Vector2d(i, j), 0.0);
-        for (int k = 0; k <= n; ++k) {
-          const double z = d - truncation + k * (2 * truncation / n);
-          if (z <= 0) continue;
-          const Eigen::Vector3d p = o + z * (a - o);
-          const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
-          if (box.isInside(c)) acc.setValueOn(c, true);
+  // Rows in chunks of 8, each into its own tree, united in chunk order afterwards.
+  const int rows = 8;
+  std::vector<openvdb::BoolTree> parts(static_cast<std::size_t>((scan.height() + rows - 1) / rows),
+                                       openvdb::BoolTree(false));
+  const double step = 0.4 * voxel;
+  const int n = static_cast<int>(std::ceil(2 * truncation / step));
+  parallelForChunks(
+      0, static_cast<std::int64_t>(parts.size()), 1, parallelism, {}, [&](std::int64_t lo, std::int64_t hi) {
+        for (std::int64_t part = lo; part < hi; ++part) {
+          openvdb::tree::ValueAccessor<openvdb::BoolTree> acc(parts[part]);
+          const int j1 = std::min(scan.height(), static_cast<int>(part + 1) * rows);
+          for (int j = static_cast<int>(part) * rows; j < j1; ++j) {
+            for (int i = 0; i < scan.width(); ++i) {
+              const float d = scan.at(i, j);
+              if (!isReturn(d, range)) continue;
+              const Eigen::Vector3d a = scan.camera.unproject(Eigen::Vector2d(i, j), 1.0);
+              const Eigen::Vector3d o = scan.camera.unproject(Eigen::Vector2d(i, j), 0.0);
+              for (int k = 0; k <= n; ++k) {
+                const double z = d - truncation + k * (2 * truncation / n);
+                if (z <= 0) continue;
+                const Eigen::Vector3d p = o + z * (a - o);
+                const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
+                if (box.isInside(c)) acc.setValueOn(c, true);
+              }
+            }
+          }
         }
-      }
-    }
-  }
+      });
+  openvdb::BoolTree band(false);
+  for (const auto& part : parts) band.topologyUnion(part);
   tsdf.topologyUnion(band);
   weight.topologyUnion(band);
   std::vector<const openvdb::BoolTree::LeafNodeType*> leaves;
