@@ -65,6 +65,15 @@ foreach(module ${VDBSCAN_TEST_DIRS})
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${labels}")
 endforeach()
 
+# test_fusion's OctoMap agreement test links Debian's liboctomap-dev when CMake finds it (it
+# skips with a message otherwise; tools/scripts/install-deps.sh --bench installs it).
+find_package(octomap QUIET)
+if(octomap_FOUND AND TARGET test_fusion)
+  target_include_directories(test_fusion PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+  target_link_libraries(test_fusion PRIVATE ${OCTOMAP_LIBRARIES})
+  target_compile_definitions(test_fusion PRIVATE VDBSCAN_HAVE_OCTOMAP=1)
+endif()
+
 # libFuzzer harnesses of the readers (VDBSCAN_FUZZ, clang): one binary, the reader picked by
 # VDBSCAN_FUZZ_TARGET (tools/scripts/fuzz.sh runs each).
 if(VDBSCAN_FUZZ)

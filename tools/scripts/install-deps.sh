@@ -12,6 +12,8 @@ packages=(build-essential cmake ccache pkg-config
 # viewer's three.js and the headless browser its tests run in (docs/viewer.md).
 packages+=(pybind11-dev python3-pybind11 python3-dev python3-pytest python3-numpy python3-openvdb
   libjs-three chromium)
+# The OctoMap agreement test of test_fusion (docs/range-scans.md).
+packages+=(liboctomap-dev)
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
 fi
