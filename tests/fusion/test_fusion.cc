@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "support/test_support.h"
 #include "vdbscan/carve/carving_engine.h"
@@ -116,12 +118,66 @@ std::vector<double> imagedFaceDistances(const Scene& s, const Mesh& mesh, double
   return out;
 }
 
+/// Imaged recall: the fraction of the true surface points the scans read (every 3rd pixel of
+/// every scan: the simulator's exact ray hits) whose nearest face centroid of `mesh` is tagged
+/// imaged (a point with no face centroid within two voxels counts as not imaged).
+double imagedRecall(const Scene& s, const Mesh& mesh, double voxel) {
+  std::map<std::array<long, 3>, std::vector<std::pair<Eigen::Vector3d, bool>>> cells;
+  auto key = [&](const Eigen::Vector3d& p) {
+    return std::array<long, 3>{std::lround(std::floor(p.x() / voxel)), std::lround(std::floor(p.y() / voxel)),
+                               std::lround(std::floor(p.z() / voxel))};
+  };
+  const int imaged = static_cast<int>(SurfaceTag::Imaged);
+  for (std::size_t f = 0; f < mesh.quads.size(); ++f) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) c += 0.25 * mesh.vertices[mesh.quads[f][k]];
+    cells[key(c)].push_back({c, mesh.quad_labels[f] == imaged});
+  }
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) c += mesh.vertices[mesh.triangles[f][k]] / 3.0;
+    cells[key(c)].push_back({c, mesh.triangle_labels[f] == imaged});
+  }
+  std::size_t points = 0, hits = 0;
+  for (const DepthImage& scan : s.scans) {
+    for (int j = 0; j < scan.height(); j += 3) {
+      for (int i = 0; i < scan.width(); i += 3) {
+        if (!(scan.at(i, j) > 0)) continue;
+        const Eigen::Vector3d p = scan.camera.unproject(Eigen::Vector2d(i, j), scan.at(i, j));
+        const auto k = key(p);
+        double best = 4 * voxel * voxel;
+        bool tag = false;
+        for (long dz = -2; dz <= 2; ++dz) {
+          for (long dy = -2; dy <= 2; ++dy) {
+            for (long dx = -2; dx <= 2; ++dx) {
+              const auto it = cells.find({k[0] + dx, k[1] + dy, k[2] + dz});
+              if (it == cells.end()) continue;
+              for (const auto& [c, t] : it->second) {
+                const double d2 = (c - p).squaredNorm();
+                if (d2 < best) {
+                  best = d2;
+                  tag = t;
+                }
+              }
+            }
+          }
+        }
+        ++points;
+        hits += tag;
+      }
+    }
+  }
+  return points ? double(hits) / double(points) : 0.0;
+}
+
 class FusionScenes : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
-  const Scene s = simulate(GetParam(), 8);
-  // The working volume: the object's bounds and a margin (the bottoms are never in view, so
-  // the bounds of the returns would cut them off).
+/// The scenes' fusion options: the object's bounds and a margin as the working volume (the
+/// bottoms are never in view, so the bounds of the returns would cut them off), and the
+/// paper's setting: the simulated background is empty, so a pixel with no return saw free
+/// space (up to a range beyond the working box). With NoReturn::Unknown the occlusion area can
+/// grow (see FusionScenes.UnknownNoReturnShrinksTheUnknownVolume).
+FusionOptions sceneOptions(const Scene& s) {
   FusionOptions o = fusionOptions(2);
   const Eigen::AlignedBox3d b = s.mesh.bounds();
   const Eigen::Vector3d pad = 0.1 * b.sizes();
@@ -129,6 +185,31 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
     o.box_min[a] = b.min()[a] - pad[a];
     o.box_max[a] = b.max()[a] + pad[a];
   }
+  o.range.no_return = NoReturn::Free;
+  o.range.max_range = 10;
+  return o;
+}
+
+/// Every edge of the mesh is shared by exactly two faces, each way once (closed, oriented).
+void expectClosed(const Mesh& m) {
+  std::map<std::pair<int, int>, int> edges;
+  auto add = [&](int a, int b) { ++edges[{a, b}]; };
+  for (const auto& q : m.quads)
+    for (int k = 0; k < 4; ++k) add(q[k], q[(k + 1) % 4]);
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) add(t[k], t[(k + 1) % 3]);
+  std::size_t bad = 0;
+  for (const auto& [e, n] : edges) {
+    const auto back = edges.find({e.second, e.first});
+    bad += n != 1 || back == edges.end() || back->second != 1;
+  }
+  EXPECT_GT(edges.size(), 1000u);
+  EXPECT_EQ(bad, 0u) << "edges not shared by exactly two faces, of " << edges.size();
+}
+
+TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
+  const Scene s = simulate(GetParam(), 8);
+  const FusionOptions o = sceneOptions(s);
   FusionSummary sum;
   const FusionResult r = fuseScans(s.scans, o, &sum);
   expectContainsObject(s, *r.solid);
@@ -152,9 +233,15 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
               s.name.c_str(), d.size(), sorted[sorted.size() / 2], worst, within);
   EXPECT_LE(worst, 1.0) << s.name << ": imaged face " << worst << " voxels from the surface";
   EXPECT_GT(sum.imaged_area, 0.0);
+  const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
+  std::printf("%s: imaged recall %.4f\n", s.name.c_str(), recall);
+  // Measured 0.742 (sphere) and 0.693 (city): the faces of the voxel solid farther than one
+  // voxel from every reading (the conservative footprint test at grazing views) cannot be
+  // imaged under the one-voxel rule.
+  EXPECT_GT(recall, s.name == "sphere" ? 0.72 : 0.67) << s.name;
 
-  // As views are added the imaged area grows and the solid, and the unknown space in it,
-  // shrink. (The occlusion *area* does not always shrink: docs/range-scans.md.)
+  // As views are added the imaged area grows and the solid, the unknown space in it and the
+  // occlusion area shrink.
   for (std::size_t k = 0; k < sum.scans.size(); ++k)
     std::printf("  scan %zu: carved %llu, imaged %.6f, occlusion %.6f\n", k,
                 static_cast<unsigned long long>(sum.scans[k].voxels_carved), sum.scans[k].imaged_area,
@@ -162,8 +249,50 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
   for (std::size_t k = 1; k < sum.scans.size(); ++k) {
     EXPECT_GE(sum.scans[k].imaged_area, sum.scans[k - 1].imaged_area) << s.name << ": scan " << k;
     EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
+    EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
   }
   EXPECT_GT(sum.scans.back().imaged_area, 4 * sum.scans.front().imaged_area);
+}
+
+TEST_P(FusionScenes, UnknownNoReturnShrinksTheUnknownVolume) {
+  // With no return = unknown a view carves only the cone of rays that hit the object: the cone's
+  // side is a new boundary between free space and space no ray has crossed (occlusion), and
+  // its area can exceed the wall area the cone removes, so the occlusion area may grow (it does
+  // here after the second view); the unknown volume never grows.
+  const Scene s = simulate(GetParam(), 4);
+  FusionOptions o = fusionOptions(2);
+  FusionSummary sum;
+  fuseScans(s.scans, o, &sum);
+  for (std::size_t k = 1; k < sum.scans.size(); ++k)
+    EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
+  EXPECT_GT(sum.scans[1].occlusion_area, sum.scans[0].occlusion_area) << s.name;
+}
+
+TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
+  const Scene s = simulate(GetParam(), 8);
+  FusionOptions o = sceneOptions(s);
+  o.tsdf = true;
+  FusionSummary sum;
+  const FusionResult r = fuseScans(s.scans, o, &sum);
+  expectContainsObject(s, *r.solid);
+  ASSERT_TRUE(r.tsdf && r.tsdf_weight);
+  expectClosed(r.mesh);
+  std::vector<double> d = imagedFaceDistances(s, r.mesh, sum.voxel_size);
+  ASSERT_GT(d.size(), 1000u);
+  std::sort(d.begin(), d.end());
+  const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
+  std::printf(
+      "%s TSDF: %zu imaged faces, median %.3f, 90%% %.3f, max %.3f voxels from the surface; recall %.4f\n",
+      s.name.c_str(), d.size(), d[d.size() / 2], d[d.size() * 9 / 10], d.back(), recall);
+  // Measured: median 0.054 / 0.038 voxels (sphere / city), max 0.96 / 0.99, recall 0.9997.
+  EXPECT_LE(d[d.size() / 2], 0.1) << s.name;
+  EXPECT_LE(d.back(), 1.0) << s.name;
+  EXPECT_GT(recall, 0.99) << s.name;
+  for (std::size_t k = 0; k < sum.scans.size(); ++k)
+    std::printf("  scan %zu: imaged %.6f, occlusion %.6f\n", k, sum.scans[k].imaged_area,
+                sum.scans[k].occlusion_area);
+  for (std::size_t k = 1; k < sum.scans.size(); ++k)
+    EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
@@ -177,6 +306,21 @@ TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
   EXPECT_EQ(labelDifferences(*a.labels, *b.labels), 0u);
   EXPECT_EQ(a.mesh.quads, b.mesh.quads);
   EXPECT_EQ(a.mesh.quad_labels, b.mesh.quad_labels);
+  FusionOptions o1 = fusionOptions(1), o2 = fusionOptions(2);
+  o1.tsdf = o2.tsdf = true;
+  const FusionResult ta = fuseScans(s.scans, o1), tb = fuseScans(s.scans, o2);
+  std::size_t differ = 0, n = 0;
+  auto wb = tb.tsdf_weight->getConstAccessor();
+  auto tbacc = tb.tsdf->getConstAccessor();
+  auto taacc = ta.tsdf->getConstAccessor();
+  for (auto it = ta.tsdf_weight->cbeginValueOn(); it; ++it, ++n)
+    differ +=
+        *it != wb.getValue(it.getCoord()) || taacc.getValue(it.getCoord()) != tbacc.getValue(it.getCoord());
+  EXPECT_GT(n, 10000u);
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(ta.tsdf_weight->activeVoxelCount(), tb.tsdf_weight->activeVoxelCount());
+  EXPECT_EQ(ta.mesh.vertices.size(), tb.mesh.vertices.size());
+  EXPECT_EQ(ta.mesh.quads, tb.mesh.quads);
 }
 
 TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
@@ -186,10 +330,10 @@ TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
   FusionSummary again;
   const FusionResult twice = addScans(all, s.scans, fusionOptions(2), &again);
   EXPECT_EQ(onlyIn(*all.solid, *twice.solid), 0u);
-  // Known defect (#15, found when the turntable ring's camera distance changed): on this ring 2
-  // of the ~1M labels differ after the same scans are appended, though the solid is identical
-  // and nothing is carved. Bounded at the measured value until the labelling is made idempotent.
-  EXPECT_LE(labelDifferences(*all.labels, *twice.labels), 2u);
+  EXPECT_EQ(onlyIn(*twice.solid, *all.solid), 0u);
+  // Not one label changes (returns lying exactly on a voxel face, as on the city's walls, find
+  // the same voxel in both runs).
+  EXPECT_EQ(labelDifferences(*all.labels, *twice.labels), 0u);
   for (const auto& r : again.scans) EXPECT_EQ(r.voxels_carved, 0u);
   // Half, then the other half, into the same workspace.
   const std::vector<DepthImage> first(s.scans.begin(), s.scans.begin() + 3),
@@ -206,6 +350,19 @@ TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
   EXPECT_EQ(onlyIn(*whole.solid, *appended.solid), 0u);
   EXPECT_EQ(onlyIn(*appended.solid, *whole.solid), 0u);
   EXPECT_EQ(labelDifferences(*whole.labels, *appended.labels), 0u);
+  // With the TSDF, appending integrates the same readings in the same order: identical grids.
+  o.tsdf = true;
+  const FusionResult twhole = fuseScans(s.scans, o);
+  const FusionResult tappended = addScans(fuseScans(first, o), rest, o);
+  std::size_t differ = 0;
+  auto ta = tappended.tsdf->getConstAccessor();
+  auto wa = tappended.tsdf_weight->getConstAccessor();
+  auto tw = twhole.tsdf->getConstAccessor();
+  for (auto it = twhole.tsdf_weight->cbeginValueOn(); it; ++it)
+    differ += *it != wa.getValue(it.getCoord()) || tw.getValue(it.getCoord()) != ta.getValue(it.getCoord());
+  EXPECT_GT(twhole.tsdf_weight->activeVoxelCount(), 10000u);
+  EXPECT_EQ(twhole.tsdf_weight->activeVoxelCount(), tappended.tsdf_weight->activeVoxelCount());
+  EXPECT_EQ(differ, 0u);
 }
 
 TEST(Fusion, HierarchyKeepsExactlyThePerVoxelRule) {

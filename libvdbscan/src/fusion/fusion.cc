@@ -2,9 +2,11 @@
 
 #include <openvdb/tools/Composite.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <vector>
 
 #include "vdbscan/carve/carving_engine.h"
 #include "vdbscan/core/error.h"
@@ -37,6 +39,19 @@ void addHits(const DepthImage& scan, const RangeEvidenceOptions& o, const openvd
   }
 }
 
+/// The transform the voxel of a return is found with: `x`'s voxel size and origin rounded to
+/// single precision. Every copy of a transform (the carved grid's, the one addScans starts
+/// from) moves its voxel size by an ulp or two, so a return lying on a voxel face (the city's
+/// walls lie on voxel boundaries) fell on one side in a run and on the other when the same scans
+/// were appended to its workspace; the rounded numbers are the same for all copies.
+openvdb::math::Transform::Ptr hitTransform(const openvdb::math::Transform& x) {
+  auto t = openvdb::math::Transform::createLinearTransform(static_cast<float>(x.voxelSize()[0]));
+  const openvdb::Vec3d o = x.indexToWorld(openvdb::Vec3d(0.0));
+  t->postTranslate(
+      openvdb::Vec3d(static_cast<float>(o[0]), static_cast<float>(o[1]), static_cast<float>(o[2])));
+  return t;
+}
+
 openvdb::Int32Grid::Ptr buildLabels(const openvdb::BoolGrid& solid, const openvdb::BoolTree& hits,
                                     const openvdb::CoordBBox& box) {
   using openvdb::Int32Grid;
@@ -66,7 +81,17 @@ struct Run {
   openvdb::BoolGrid::Ptr solid;  ///< null before the first scan: the whole box
   openvdb::BoolTree::Ptr hits;
   openvdb::Int32Grid::ConstPtr earlier;  ///< labels of an earlier run (addScans), else null
+  openvdb::FloatGrid::Ptr tsdf, weight;  ///< with FusionOptions::tsdf
 };
+
+void newTsdf(Run& run) {
+  run.tsdf = openvdb::FloatGrid::create(1.0f);
+  run.tsdf->setName("tsdf");
+  run.tsdf->setTransform(run.transform->copy());
+  run.weight = openvdb::FloatGrid::create(0.0f);
+  run.weight->setName("tsdf_weight");
+  run.weight->setTransform(run.transform->copy());
+}
 
 FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const FusionOptions& options,
                       FusionSummary* summary, Progress* progress, Clock::time_point t0) {
@@ -82,6 +107,7 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   FusionResult result;
   const double tolerance = options.tag_tolerance * vs[0];
   std::vector<const DepthImage*> seen;
+  const openvdb::math::Transform::Ptr hit_xform = hitTransform(*run.transform);
   for (const DepthImage& scan : scans) {
     seen.push_back(&scan);
     const auto ts = Clock::now();
@@ -96,14 +122,17 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
       if (run.solid) volume.seed = run.solid->treePtr();
       run.solid = carve({&evidence}, volume, co, nullptr, progress);
     }
-    addHits(scan, options.range, *run.transform, run.box, *run.hits);
+    addHits(scan, options.range, *hit_xform, run.box, *run.hits);
+    if (run.tsdf)
+      integrateTsdf(scan, options.range, options.tsdf_truncation * vs[0], *hit_xform, run.box,
+                    run.tsdf->tree(), run.weight->tree(), options.parallelism);
     const std::uint64_t now = run.solid ? run.solid->activeVoxelCount() : run.box.volume();
     r.voxels_carved = kept - now;
     r.kept_voxels = kept = now;
     r.seconds = secondsSince(ts);
     if (options.mesh && options.per_scan_areas && &scan != &scans.back()) {
       const Mesh m = meshTaggedSolid(*run.solid, seen, tolerance, options.range, run.earlier,
-                                     options.parallelism, progress);
+                                     options.parallelism, progress, run.tsdf.get(), run.weight.get());
       r.imaged_area = taggedArea(m, SurfaceTag::Imaged);
       r.occlusion_area = taggedArea(m, SurfaceTag::Occlusion);
     }
@@ -111,6 +140,8 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   }
   run.solid->setName("solid");
   result.solid = run.solid;
+  result.tsdf = run.tsdf;
+  result.tsdf_weight = run.weight;
   result.labels = buildLabels(*run.solid, *run.hits, run.box);
   for (auto it = result.labels->cbeginValueOn(); it; ++it) {
     const std::uint64_t n = it.getVoxelCount();
@@ -128,7 +159,7 @@ FusionResult runScans(Run run, const std::vector<DepthImage>& scans, const Fusio
   }
   if (options.mesh) {
     result.mesh = meshTaggedSolid(*result.solid, seen, tolerance, options.range, run.earlier,
-                                  options.parallelism, progress);
+                                  options.parallelism, progress, run.tsdf.get(), run.weight.get());
     s.imaged_area = taggedArea(result.mesh, SurfaceTag::Imaged);
     s.occlusion_area = taggedArea(result.mesh, SurfaceTag::Occlusion);
     s.faces = result.mesh.faceCount();
@@ -152,6 +183,8 @@ void FusionOptions::validate() const {
     throw InputError("fusion: resolution must be in 8..4096, got " + std::to_string(resolution));
   if (!(padding >= 0) || !std::isfinite(padding))
     throw InputError("fusion: padding must be >= 0 voxels, got " + std::to_string(padding));
+  if (!(tsdf_truncation >= 1) || !std::isfinite(tsdf_truncation))
+    throw InputError("fusion: tsdf_truncation must be >= 1 voxel, got " + std::to_string(tsdf_truncation));
   if (!(tag_tolerance > 0) || !std::isfinite(tag_tolerance))
     throw InputError("fusion: tag_tolerance must be > 0 voxels, got " + std::to_string(tag_tolerance));
   const bool given = box_min[0] <= box_max[0] && box_min[1] <= box_max[1] && box_min[2] <= box_max[2];
@@ -174,6 +207,8 @@ nlohmann::json FusionOptions::toJson() const {
   j["no_return"] = toString(range.no_return);
   j["max_range"] = range.max_range;
   j["surface_margin"] = range.surface_margin;
+  j["tsdf"] = tsdf;
+  j["tsdf_truncation_voxels"] = tsdf_truncation;
   j["threads"] = parallelism.threads;
   return j;
 }
@@ -248,7 +283,9 @@ FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions
     hi += openvdb::Vec3d(options.padding * voxel);
   }
   const CarveVolume base = CarveVolume::fromBoxVoxelSize(lo, hi, voxel);
-  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false), nullptr};
+  Run run{base.transform, base.index_box, nullptr, std::make_shared<openvdb::BoolTree>(false),
+          nullptr,        nullptr,        nullptr};
+  if (options.tsdf) newTsdf(run);
   return runScans(std::move(run), scans, options, summary, progress, t0);
 }
 
@@ -269,6 +306,19 @@ FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage
   run.solid = previous.solid->deepCopy();
   run.hits = std::make_shared<openvdb::BoolTree>(false);
   run.earlier = previous.labels;
+  if (bool(previous.tsdf) != bool(previous.tsdf_weight))
+    throw InputError("fusion: an earlier TSDF needs both its grids, 'tsdf' and 'tsdf_weight'");
+  if (options.tsdf) {
+    if (previous.tsdf) {
+      if (previous.tsdf->transform() != previous.solid->transform() ||
+          previous.tsdf_weight->transform() != previous.solid->transform())
+        throw InputError("fusion: the TSDF grids and the solid differ in transform");
+      run.tsdf = previous.tsdf->deepCopy();
+      run.weight = previous.tsdf_weight->deepCopy();
+    } else {
+      newTsdf(run);
+    }
+  }
   for (auto it = previous.labels->tree().cbeginValueOn(); it; ++it) {
     if (*it != static_cast<std::int32_t>(SpaceLabel::Occupied)) continue;
     if (it.isVoxelValue()) {
@@ -282,12 +332,10 @@ FusionResult addScans(const FusionResult& previous, const std::vector<DepthImage
 
 Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const DepthImage*>& scans,
                      double tolerance, const RangeEvidenceOptions& range,
-                     openvdb::Int32Grid::ConstPtr earlier, const Parallelism& parallelism,
-                     Progress* progress) {
+                     openvdb::Int32Grid::ConstPtr earlier, const Parallelism& parallelism, Progress* progress,
+                     const openvdb::FloatGrid* tsdf, const openvdb::FloatGrid* tsdf_weight) {
   if (!(tolerance > 0)) throw InputError("fusion: the tag tolerance must be > 0");
-  auto field = openvdb::FloatGrid::create(0.0f);
-  field->setTree(std::make_shared<openvdb::FloatTree>(solid.tree(), 0.0f, 1.0f, openvdb::TopologyCopy()));
-  field->setTransform(solid.transform().copy());
+  const openvdb::FloatGrid::Ptr field = surfaceField(solid, tsdf, tsdf_weight);
   MesherOptions mo;
   mo.iso = 0.5;
   mo.inside_above = true;
@@ -296,19 +344,29 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
   if (earlier) mesher.setLabelGrid(earlier);
   Mesh mesh = mesher.mesh(*field, nullptr, progress);
   const double tol2 = tolerance * tolerance;
-  // Whether a reading of some scan near the projection of `c` is within the tolerance of it.
+  std::vector<DepthFootprint> footprints;
+  footprints.reserve(scans.size());
+  for (const DepthImage* s : scans) footprints.emplace_back(s->camera);
+  // Whether a reading of some scan is a point within the tolerance of `c`: every pixel whose
+  // reading can be such a point projects into the footprint of the cube of half-side
+  // `tolerance` around `c` (in camera axes), so only that rectangle is searched (at grazing
+  // views and where a voxel spans several pixels the nearest reading is not at the pixel of
+  // `c` itself).
   auto seenBy = [&](const Eigen::Vector3d& c) {
-    for (const DepthImage* s : scans) {
-      Eigen::Vector2d px;
-      if (!s->camera.project(c, &px)) continue;
-      const int i0 = static_cast<int>(std::floor(px.x() + 0.5)),
-                j0 = static_cast<int>(std::floor(px.y() + 0.5));
-      for (int j = j0 - 1; j <= j0 + 1; ++j) {
-        for (int i = i0 - 1; i <= i0 + 1; ++i) {
-          if (i < 0 || j < 0 || i >= s->width() || j >= s->height()) continue;
-          const float d = s->at(i, j);
-          if (!isReturn(d, range)) continue;
-          if ((s->camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
+    for (std::size_t k = 0; k < scans.size(); ++k) {
+      const DepthImage& s = *scans[k];
+      const Eigen::Vector3d cc = s.camera.camFromWorld() * c;
+      if (cc.z() - tolerance <= 0) continue;
+      Eigen::Vector3d corners[8];
+      for (int q = 0; q < 8; ++q)
+        corners[q] = cc + tolerance * Eigen::Vector3d(q & 1 ? 1 : -1, q & 2 ? 1 : -1, q & 4 ? 1 : -1);
+      const PixelRect r = footprints[k].rect(corners, 8);
+      if (r.empty()) continue;
+      for (int j = std::max(r.j0 - 1, 0); j <= std::min(r.j1 + 1, s.height() - 1); ++j) {
+        for (int i = std::max(r.i0 - 1, 0); i <= std::min(r.i1 + 1, s.width() - 1); ++i) {
+          const float d = s.at(i, j);
+          if (!isReturn(d, range) || std::abs(d - cc.z()) > tolerance) continue;
+          if ((s.camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
         }
       }
     }
@@ -334,6 +392,115 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
     mesh.quad_labels[f] = tag(have_earlier && mesh.quad_labels[f] == occupied, c);
   }
   return mesh;
+}
+
+openvdb::FloatGrid::Ptr surfaceField(const openvdb::BoolGrid& solid, const openvdb::FloatGrid* tsdf,
+                                     const openvdb::FloatGrid* tsdf_weight) {
+  if (bool(tsdf) != bool(tsdf_weight)) throw InputError("fusion: a TSDF needs both its grids");
+  auto field = openvdb::FloatGrid::create(0.0f);
+  field->setTree(std::make_shared<openvdb::FloatTree>(solid.tree(), 0.0f, 1.0f, openvdb::TopologyCopy()));
+  field->setTransform(solid.transform().copy());
+  if (!tsdf) return field;
+  field->tree().voxelizeActiveTiles();
+  auto facc = field->getAccessor();
+  auto tacc = tsdf->getConstAccessor();
+  for (auto it = tsdf_weight->tree().cbeginValueOn(); it; ++it) {
+    if (!(*it > 0) || !it.isVoxelValue()) continue;
+    const openvdb::Coord c = it.getCoord();
+    if (facc.isValueOn(c)) facc.setValue(c, 0.5f - 0.5f * tacc.getValue(c));
+  }
+  return field;
+}
+
+void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
+                   const openvdb::math::Transform& xform, const openvdb::CoordBBox& box,
+                   openvdb::FloatTree& tsdf, openvdb::FloatTree& weight, const Parallelism& parallelism) {
+  if (!(truncation > 0)) throw InputError("fusion: the TSDF truncation must be > 0");
+  const double voxel = xform.voxelSize()[0];
+  // The band: the voxels along each return's ray within the truncation of the reading (steps
+  // of 0.4 voxel in camera z, at most ~0.55 voxel in space for fields of view below 90 degrees).
+  // Rows in chunks of 8, each into its own tree, united in chunk order afterwards.
+  const int rows = 8;
+  std::vector<openvdb::BoolTree> parts(static_cast<std::size_t>((scan.height() + rows - 1) / rows),
+                                       openvdb::BoolTree(false));
+  const double step = 0.4 * voxel;
+  const int n = static_cast<int>(std::ceil(2 * truncation / step));
+  parallelForChunks(
+      0, static_cast<std::int64_t>(parts.size()), 1, parallelism, {}, [&](std::int64_t lo, std::int64_t hi) {
+        for (std::int64_t part = lo; part < hi; ++part) {
+          openvdb::tree::ValueAccessor<openvdb::BoolTree> acc(parts[part]);
+          const int j1 = std::min(scan.height(), static_cast<int>(part + 1) * rows);
+          for (int j = static_cast<int>(part) * rows; j < j1; ++j) {
+            for (int i = 0; i < scan.width(); ++i) {
+              const float d = scan.at(i, j);
+              if (!isReturn(d, range)) continue;
+              const Eigen::Vector3d a = scan.camera.unproject(Eigen::Vector2d(i, j), 1.0);
+              const Eigen::Vector3d o = scan.camera.unproject(Eigen::Vector2d(i, j), 0.0);
+              for (int k = 0; k <= n; ++k) {
+                const double z = d - truncation + k * (2 * truncation / n);
+                if (z <= 0) continue;
+                const Eigen::Vector3d p = o + z * (a - o);
+                const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
+                if (box.isInside(c)) acc.setValueOn(c, true);
+              }
+            }
+          }
+        }
+      });
+  openvdb::BoolTree band(false);
+  for (const auto& part : parts) band.topologyUnion(part);
+  tsdf.topologyUnion(band);
+  weight.topologyUnion(band);
+  std::vector<const openvdb::BoolTree::LeafNodeType*> leaves;
+  leaves.reserve(band.leafCount());
+  for (auto it = band.cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
+  const Eigen::Isometry3d cam_from_world = scan.camera.camFromWorld();
+  const float trunc = static_cast<float>(truncation);
+  auto depthAt = [&](const Eigen::Vector2d& px, float* out) {
+    const int i0 = static_cast<int>(std::floor(px.x())), j0 = static_cast<int>(std::floor(px.y()));
+    if (i0 >= 0 && j0 >= 0 && i0 + 1 < scan.width() && j0 + 1 < scan.height()) {
+      const float d00 = scan.at(i0, j0), d10 = scan.at(i0 + 1, j0), d01 = scan.at(i0, j0 + 1),
+                  d11 = scan.at(i0 + 1, j0 + 1);
+      if (isReturn(d00, range) && isReturn(d10, range) && isReturn(d01, range) && isReturn(d11, range) &&
+          std::max({d00, d10, d01, d11}) - std::min({d00, d10, d01, d11}) <= trunc) {
+        const float fx = static_cast<float>(px.x() - i0), fy = static_cast<float>(px.y() - j0);
+        *out = (1 - fy) * ((1 - fx) * d00 + fx * d10) + fy * ((1 - fx) * d01 + fx * d11);
+        return true;
+      }
+    }
+    const int i = static_cast<int>(std::floor(px.x() + 0.5)), j = static_cast<int>(std::floor(px.y() + 0.5));
+    if (i < 0 || j < 0 || i >= scan.width() || j >= scan.height()) return false;
+    const float d = scan.at(i, j);
+    if (!isReturn(d, range)) return false;
+    *out = d;
+    return true;
+  };
+  parallelForChunks(0, static_cast<std::int64_t>(leaves.size()), 64, parallelism, {},
+                    [&](std::int64_t lo, std::int64_t hi) {
+                      for (std::int64_t l = lo; l < hi; ++l) {
+                        const auto* b = leaves[l];
+                        auto* tl = tsdf.probeLeaf(b->origin());
+                        auto* wl = weight.probeLeaf(b->origin());
+                        if (!tl || !wl) continue;
+                        for (auto v = b->cbeginValueOn(); v; ++v) {
+                          const openvdb::Coord c = v.getCoord();
+                          const openvdb::Vec3d w = xform.indexToWorld(c);
+                          const Eigen::Vector3d pw(w[0], w[1], w[2]);
+                          const double z = (cam_from_world * pw).z();
+                          Eigen::Vector2d px;
+                          if (z <= 0 || !scan.camera.project(pw, &px)) continue;
+                          float d = 0;
+                          if (!depthAt(px, &d)) continue;
+                          const float sdf = d - static_cast<float>(z);
+                          if (sdf < -trunc) continue;
+                          const float t = std::min(1.0f, sdf / trunc);
+                          const openvdb::Index n = v.pos();
+                          const float w0 = wl->getValue(n);
+                          tl->setValueOnly(n, (tl->getValue(n) * w0 + t) / (w0 + 1));
+                          wl->setValueOnly(n, w0 + 1);
+                        }
+                      }
+                    });
 }
 
 double taggedArea(const Mesh& mesh, SurfaceTag tag) {
