@@ -101,11 +101,12 @@ TEST(LaserBoard, TapasPairingIsScanKWithImage06PlusK) {
 
 TEST(LaserBoard, TapasFromPointFilesWithAGuess) {
   VDBSCAN_REQUIRE_DATA(dir, "tapas-laser-camera");
-  // The same scans as .xyz point files (the route of a 3-D scanner): no profile, so the board
-  // points come from a guess ("turned 120 degrees about x, 30 cm down, 60 cm ahead"). The
-  // estimate must be the one from the logs: same points (the zero ranges are not in the
-  // files), same transform to 0.05 degrees and 0.5 mm (measured: 3177 points against 3178,
-  // 0.025 degrees and 0.4 mm apart; the logs without a guess start from the closed form).
+  // The same scans as .xyz point files (the route of a 3-D scanner): no profile, and all points
+  // of a scan in one plane, so no board patch is found (refused without a guess, naming the
+  // first file); the board points come from a guess ("turned 120 degrees about x, 30 cm down, 60 cm ahead").
+  // The estimate must be the one from the logs: same points (the zero ranges are not in the files), same
+  // transform to 0.05 degrees and 0.5 mm (measured: 3177 points against 3178, 0.025 degrees and 0.4 mm apart;
+  // the logs without a guess start from the closed form).
   const Tapas t = load(dir, 0);
   const BoardLaserResult logs = calibrateWithBoard(t.scans, t.images, t.camera, options());
   const std::string tmp = test::tempDir("laser_xyz");
@@ -120,7 +121,7 @@ TEST(LaserBoard, TapasFromPointFilesWithAGuess) {
   BoardLaserOptions o = options();
   EXPECT_NE(test::inputErrorOf([&] {
               calibrateWithBoard(files, t.images, t.camera, o);
-            }).find("needs an initial guess"),
+            }).find("give an initial guess"),
             std::string::npos);
   o.calibration.use_initial_guess = true;
   o.calibration.initial_cam_from_laser.linear() =
@@ -138,12 +139,6 @@ TEST(LaserBoard, BadInput) {
   EXPECT_NE(test::inputErrorOf([] {
               calibrateWithBoard({LaserScan{}}, {}, Camera(), options());
             }).find("1 scans but 0 images"),
-            std::string::npos);
-  LaserScan pts;  // a point file without a guess
-  pts.path = "cloud.xyz";
-  EXPECT_NE(test::inputErrorOf([&] {
-              calibrateWithBoard({pts}, {"a.png"}, Camera(), options());
-            }).find("cloud.xyz"),
             std::string::npos);
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "io_internal.h"
@@ -108,6 +109,19 @@ std::vector<Eigen::Vector3d> readPointFile(const std::string& path) {
   }
   if (pts.empty()) throw InputError(path, 0, "no points");
   return pts;
+}
+
+void writePointFile(const std::string& path, const std::vector<Eigen::Vector3d>& points) {
+  if (lowerExtension(path) != ".xyz")
+    throw InputError(path + ": point files are written as .xyz (x y z per line)");
+  std::string text;
+  text.reserve(points.size() * 40);
+  char buf[96];
+  for (const auto& p : points) {
+    std::snprintf(buf, sizeof(buf), "%.9g %.9g %.9g\n", p.x(), p.y(), p.z());
+    text += buf;
+  }
+  writeTextAtomically(path, text);
 }
 
 LaserScan readLaserScan(const std::string& path) {

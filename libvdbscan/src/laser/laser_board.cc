@@ -1,5 +1,6 @@
 #include "vdbscan/laser/laser_board.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -9,6 +10,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/rigid.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/laser/scan_planes.h"
 
 namespace vdbscan {
 namespace laser_board_internal {
@@ -44,6 +46,144 @@ bool lineFoundIn(const ProfileSegment& s, const ProfileAnalysis& analysis) {
   return false;
 }
 
+/// A board candidate of one point-file scan: a planar patch of the board's size.
+struct Candidate {
+  Eigen::Vector3d normal, centroid;  ///< laser frame, normal towards the scanner
+  double offset = 0;
+  const ScanPlane* patch = nullptr;
+};
+
+/// The patches that could be the board: no larger than the selection outline (the grid grown
+/// by the margin and two more squares) allows, at least two squares long, flat to the noise.
+std::vector<Candidate> boardCandidates(const std::vector<ScanPlane>& planes, const BoardSpec& b,
+                                       const BoardLaserOptions& o) {
+  const double grow = 2 * (o.outline_margin_squares + 2.0) * b.square;
+  const double W = (b.cols - 1) * b.square + grow, H = (b.rows - 1) * b.square + grow;
+  std::vector<Candidate> out;
+  for (const ScanPlane& p : planes) {
+    if (p.extent_major > 1.25 * std::hypot(W, H) || p.extent_minor > 1.25 * std::max(W, H) ||
+        p.extent_major < 2 * b.square || p.rms > o.plane_distance)
+      continue;
+    out.push_back({p.normal, p.centroid, p.offset, &p});
+    if (out.size() == 8) break;  // the largest eight (planes come largest first)
+  }
+  return out;
+}
+
+/// Rotation R minimising sum |R a_i - b_i|^2 (Kabsch), proper.
+Eigen::Matrix3d kabsch(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b) {
+  Eigen::Matrix3d Hm = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < a.size(); ++i) Hm += a[i] * b[i].transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(Hm, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  return svd.matrixV() * D * svd.matrixU().transpose();
+}
+
+/// The board patch per view (index into cands[k], or -1) that makes cam_from_laser consistent
+/// over the most views: every triple of views and candidates gives a hypothesis (rotation from
+/// the three normals, translation from the three offsets), scored by the views it explains;
+/// ties by the smaller normalised misfit. The winner is refitted on all its views and
+/// rescored. Returns the number of views assigned (0 when no hypothesis explains 3).
+int assignBoardPlanes(const std::vector<std::vector<Candidate>>& cands,
+                      const std::vector<BoardLaserView>& views, const BoardSpec& board,
+                      const BoardLaserOptions& o, std::vector<int>* chosen) {
+  const std::size_t V = cands.size();
+  std::vector<Eigen::Vector3d> nc(V);
+  std::vector<double> dc(V, 0);
+  std::vector<int> usable;
+  for (std::size_t k = 0; k < V; ++k) {
+    if (cands[k].empty()) continue;
+    nc[k] = -views[k].plane.normal_in_cam;  // towards the camera, as the candidates' normals
+    dc[k] = -views[k].plane.offset;
+    usable.push_back(static_cast<int>(k));
+  }
+  const double tol = o.plane_match_angle_deg * M_PI / 180.0, dist = o.inlier_distance;
+  const double margin = o.outline_margin_squares + 2.0;
+  // Views explained by (R, t), their candidates and the summed normalised misfit.
+  auto score = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t, std::vector<int>* pick) {
+    int count = 0;
+    double cost = 0;
+    pick->assign(V, -1);
+    for (int k : usable) {
+      double best = 1e300;
+      for (std::size_t i = 0; i < cands[k].size(); ++i) {
+        const Candidate& c = cands[k][i];
+        const double ang = std::acos(std::clamp((R * c.normal).dot(nc[k]), -1.0, 1.0));
+        const double off = c.offset - nc[k].dot(t) - dc[k];
+        if (ang > tol || std::abs(off) > dist) continue;
+        const Eigen::Vector3d q = views[k].cam_from_board.inverse() * (R * c.centroid + t);
+        if (!insideOutline(board, margin, q)) continue;
+        const double e = (ang / tol) * (ang / tol) + (off / dist) * (off / dist);
+        if (e < best) {
+          best = e;
+          (*pick)[k] = static_cast<int>(i);
+        }
+      }
+      if ((*pick)[k] >= 0) {
+        ++count;
+        cost += best;
+      }
+    }
+    return std::make_pair(count, cost);
+  };
+  auto fit = [&](const std::vector<int>& pick, Eigen::Matrix3d* R, Eigen::Vector3d* t) {
+    std::vector<Eigen::Vector3d> a, b;
+    Eigen::Matrix3d NtN = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d Ntr = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < V; ++k) {
+      if (pick[k] < 0) continue;
+      a.push_back(cands[k][pick[k]].normal);
+      b.push_back(nc[k]);
+      NtN += nc[k] * nc[k].transpose();
+      Ntr += nc[k] * (cands[k][pick[k]].offset - dc[k]);
+    }
+    *R = kabsch(a, b);
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(NtN);
+    // The translation needs three independent board normals (smallest singular value of the
+    // stacked unit normals above 0.1, squared here).
+    if (svd.singularValues()(2) < 0.01 * std::max<double>(1.0, a.size() / 3.0)) return false;
+    *t = NtN.ldlt().solve(Ntr);
+    return true;
+  };
+  int best_count = 0;
+  double best_cost = 1e300;
+  std::vector<int> best_pick, pick(V, -1), trial;
+  for (std::size_t x = 0; x < usable.size(); ++x)
+    for (std::size_t y = x + 1; y < usable.size(); ++y)
+      for (std::size_t z = y + 1; z < usable.size(); ++z) {
+        const int a = usable[x], b = usable[y], c = usable[z];
+        for (std::size_t i = 0; i < cands[a].size(); ++i)
+          for (std::size_t j = 0; j < cands[b].size(); ++j)
+            for (std::size_t l = 0; l < cands[c].size(); ++l) {
+              std::fill(pick.begin(), pick.end(), -1);
+              pick[a] = static_cast<int>(i);
+              pick[b] = static_cast<int>(j);
+              pick[c] = static_cast<int>(l);
+              Eigen::Matrix3d R;
+              Eigen::Vector3d t;
+              if (!fit(pick, &R, &t)) continue;
+              const auto [count, cost] = score(R, t, &trial);
+              if (count > best_count || (count == best_count && cost < best_cost)) {
+                best_count = count;
+                best_cost = cost;
+                best_pick = trial;
+              }
+            }
+      }
+  if (best_count < 3) return 0;
+  // Refit on every view of the winner, rescore once.
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  if (fit(best_pick, &R, &t)) {
+    const auto [count, cost] = score(R, t, &trial);
+    (void)cost;
+    if (count >= best_count) best_pick = trial;
+  }
+  *chosen = best_pick;
+  return static_cast<int>(std::count_if(best_pick.begin(), best_pick.end(), [](int i) { return i >= 0; }));
+}
+
 }  // namespace laser_board_internal
 
 using namespace laser_board_internal;
@@ -57,6 +197,9 @@ void BoardLaserOptions::validate() const {
     throw InputError("BoardLaserOptions.outline_margin_squares must be >= 0");
   if (!(inlier_distance > 0)) throw InputError("BoardLaserOptions.inlier_distance must be > 0");
   if (rounds < 1) throw InputError("BoardLaserOptions.rounds must be >= 1");
+  if (!(plane_distance > 0)) throw InputError("BoardLaserOptions.plane_distance must be > 0");
+  if (!(plane_match_angle_deg > 0 && plane_match_angle_deg < 90))
+    throw InputError("BoardLaserOptions.plane_match_angle_deg must be in (0, 90)");
 }
 
 bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
@@ -79,11 +222,10 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
   if (scans.size() != images.size())
     throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
                      " images: scan k goes with image k");
+  const bool have_guess = options.calibration.use_initial_guess;
+  const LaserScan* first_point_file = nullptr;
   for (const auto& s : scans)
-    if (!s.profile && !options.calibration.use_initial_guess)
-      throw InputError(s.path +
-                       ": a point-file scan needs an initial guess (its board points are found with it); "
-                       "2-D range logs (.log) do not");
+    if (!s.profile && !first_point_file) first_point_file = &s;
   const BoardSpec& board = options.board;
 
   BoardLaserResult result;
@@ -112,7 +254,7 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
     v.plane.offset = -v.plane.normal_in_cam.dot(v.cam_from_board.translation());
     for (const auto& q : outlineInBoard(board, options.outline_margin_squares))
       v.outline_px.push_back(intrinsics.project(v.cam_from_board * q));
-    if (options.calibration.use_initial_guess) continue;  // the guess selects the points
+    if (have_guess || !scans[k].profile) continue;  // the guess or the plane assignment
     // First guess of the board's beams: the board moves between poses and the room does
     // not, so the board is the straight segment with the most beams among those whose line
     // is not found in most of the other scans.
@@ -146,12 +288,48 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
     return cs;
   };
 
+  // Point-file scans: planar patches in each (in parallel), then the assignment of patches to
+  // views that makes the transform consistent.
+  bool assigned = false;
+  if (first_point_file) {
+    std::vector<std::vector<ScanPlane>> planes(scans.size());
+    ScanPlaneOptions popt;
+    popt.distance = options.plane_distance;
+    popt.cell = board.square;
+    parallelFor(0, static_cast<std::int64_t>(scans.size()), options.parallelism, LoopProgress{},
+                [&](std::int64_t k) {
+                  if (!scans[k].profile && result.views[k].board_found)
+                    planes[k] = findScanPlanes(scans[k].points_in_laser, popt);
+                });
+    std::vector<std::vector<Candidate>> cands(scans.size());
+    for (std::size_t k = 0; k < scans.size(); ++k) cands[k] = boardCandidates(planes[k], board, options);
+    std::vector<int> chosen;
+    result.assigned_views = assignBoardPlanes(cands, result.views, board, options, &chosen);
+    int point_views = 0;
+    for (std::size_t k = 0; k < scans.size(); ++k)
+      if (!scans[k].profile && result.views[k].board_found) ++point_views;
+    if (result.assigned_views >= 3) {
+      assigned = true;
+      for (std::size_t k = 0; k < scans.size(); ++k)
+        if (chosen[k] >= 0) result.views[k].beams = cands[k][chosen[k]].patch->points;
+      result.board_points_from = "board planes assigned in " + std::to_string(result.assigned_views) +
+                                 " of " + std::to_string(point_views) + " point-file scans";
+    } else if (!have_guess) {
+      throw InputError(first_point_file->path +
+                       ": no board plane found consistently over the point-file scans (" +
+                       std::to_string(result.assigned_views) + " of " + std::to_string(point_views) +
+                       " views agree, at least 3 needed); give an initial guess");
+    }
+  }
+  if (!assigned) result.board_points_from = have_guess ? "guess" : "profile segments";
+
   LaserCalibrationOptions copt = options.calibration;
   std::vector<PlaneConstraint> cs;
-  if (copt.use_initial_guess) {
+  if (have_guess && !assigned) {
     // Select by the guess from the start.
     result.summary.cam_from_laser = copt.initial_cam_from_laser;
   } else {
+    copt.use_initial_guess = false;  // the closed form on the segments' or patches' points
     cs = collect();
     if (cs.size() < 3)
       throw InputError("board constraint: " + std::to_string(cs.size()) + " usable views, at least 3 needed");
@@ -186,7 +364,9 @@ BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
     copt.use_initial_guess = true;
     copt.initial_cam_from_laser = T;
     calibrateLaserCamera(cs, copt, &result.summary, progress);
-    if (!options.calibration.use_initial_guess)
+    if (assigned)
+      result.summary.initialisation = "board planes assigned, closed form, then reselected";
+    else if (!have_guess)
       result.summary.initialisation = "closed form, then reselected";
   }
 
@@ -239,6 +419,8 @@ std::string BoardLaserResult::briefReport() const {
   out += "\n  sigma: rotation " + fmt("%.3f deg", s.rotation_sigma_deg) + ", translation " +
          fmt("%.1f", s.translation_sigma) + "; rcond " + fmt("%.3g", s.rcond);
   if (s.degenerate) out += "\n  DEGENERATE: " + s.degeneracy;
+  if (!board_points_from.empty() && board_points_from != "profile segments")
+    out += "\n  board points from " + board_points_from;
   out += "\n  " + fmt("%.1f %%", 100 * fraction_inside) +
          " of the board's laser points project inside the board outline";
   for (const auto& v : views)
@@ -250,6 +432,8 @@ nlohmann::json BoardLaserResult::toJson() const {
   nlohmann::json j = summary.toJson();
   j["used_views"] = used_views;
   j["fraction_inside"] = fraction_inside;
+  j["board_points_from"] = board_points_from;
+  j["assigned_views"] = assigned_views;
   nlohmann::json list = nlohmann::json::array();
   for (const auto& v : views) {
     nlohmann::json jv = {

@@ -334,10 +334,16 @@ Eigen::Isometry3d calibrateLaserCamera(const std::vector<PlaneConstraint>& const
     int row = 0;
     for (const auto& v : s.residuals)
       for (double e : v) r[row++] = e;
-    const Matrix6d JtJ = J.transpose() * J;
-    Eigen::JacobiSVD<Matrix6d> js(JtJ, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    if (js.singularValues()[5] > 1e-12 * js.singularValues()[0]) {
-      const Matrix6d bread = js.solve(Matrix6d::Identity());
+    // (J^T J)^-1 from the column-normalised Jacobian, D^-1 (Jn^T Jn)^-1 D^-1: its condition
+    // is rcond^-2, so every data set not singular by the rule above has one (the raw J^T J
+    // mixes radians and laser units, and its own conditioning would refuse near-degenerate
+    // sets the rule keeps).
+    const Matrix6d JntJn = Jn.transpose() * Jn;
+    Eigen::JacobiSVD<Matrix6d> js(JntJn, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    if (js.singularValues()[5] > 1e-15 * js.singularValues()[0]) {
+      Matrix6d bread = js.solve(Matrix6d::Identity());
+      for (int a = 0; a < 6; ++a)
+        for (int b = 0; b < 6; ++b) bread(a, b) /= std::max(norms[a], 1e-300) * std::max(norms[b], 1e-300);
       const Matrix6d meat = J.transpose() * r.array().square().matrix().asDiagonal() * J;
       s.covariance = bread * meat * bread * (static_cast<double>(n) / (n - 6));
       s.covariance = 0.5 * (s.covariance + s.covariance.transpose()).eval();

@@ -38,6 +38,11 @@ RangeProfile readHokuyoLog(const std::string& path, double first_angle_deg = 0.0
 /// `.ply` (the vertices; faces, if any, are ignored).
 std::vector<Eigen::Vector3d> readPointFile(const std::string& path);
 
+/// Writes `points` as an `.xyz` file readPointFile() reads back (one "x y z" line per point,
+/// 9 significant digits, so a round trip is exact to 1e-9 relative), atomically
+/// (core/atomic_file.h). InputError for another extension than `.xyz`.
+void writePointFile(const std::string& path, const std::vector<Eigen::Vector3d>& points);
+
 /// One scan as the command line takes it: a Hokuyo `.log` (profile and its points) or a point
 /// file (points only). InputError for another extension.
 struct LaserScan {

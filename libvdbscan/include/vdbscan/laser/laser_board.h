@@ -11,6 +11,17 @@
 // outline grown by two more squares (the board is larger than its checkered area); a few
 // rounds. With a guess, the second rule from the start.
 //
+// Point-file scans (any 3-D scanner) have no profile: in each, the planar patches are found
+// (laser/scan_planes.h) and those of the board's size kept as candidates; the board is the
+// candidate, one per view, that makes the transform consistent over all views: every triple
+// of views and candidates gives a transform (rotation from the three normals, translation
+// from the three offsets), scored by how many views have a candidate that it maps onto the
+// camera's board plane (normal within `plane_match_angle_deg`, offset within
+// `inlier_distance`, the patch centre inside the board outline); the best one's patches are
+// the board points, then the closed-form start, LM and the rounds of reselection as above.
+// No guess is needed; a guess is used only when no consistent assignment exists (a 2-D
+// scanner's profiles written as point files, whose points lie in one plane).
+//
 // Units: the board's (mm, from --square) for translations and residuals; frames as in
 // laser_camera.h; pixels with the Camera convention.
 #pragma once
@@ -42,6 +53,11 @@ struct BoardLaserOptions {
   /// and inside the outline are the board's.
   double inlier_distance = 40.0;
   int rounds = 3;
+  /// Point-file scans: the inlier distance of the plane search (about 3 range-noise sigmas,
+  /// scan units) and the largest angle between a candidate's normal, mapped by a hypothesis,
+  /// and the camera's board normal, degrees.
+  double plane_distance = 10.0;
+  double plane_match_angle_deg = 3.0;
   /// Threads of every stage (the board detection); detection.parallelism is not used. The
   /// result does not depend on it.
   Parallelism parallelism;
@@ -66,6 +82,10 @@ struct BoardLaserView {
 
 struct BoardLaserResult {
   std::vector<BoardLaserView> views;
+  /// Point-file scans: how the board points were found ("planes assigned over N of M views",
+  /// or "guess" / "profile segments"), and the views whose board patch was assigned.
+  std::string board_points_from;
+  int assigned_views = 0;
   LaserCalibrationSummary summary;
   int used_views = 0;
   double fraction_inside = 0;  ///< over all board points of the used views
@@ -79,12 +99,13 @@ struct BoardLaserResult {
   nlohmann::json toJson() const;
 };
 
-/// Calibrates from pairs (scan k with image k). Without a guess the scans must be 2-D
-/// profiles (Hokuyo logs), whose straight segments locate the board; with one
-/// (options.calibration.use_initial_guess) point-file scans (.xyz, PLY; any 3-D scanner) work
-/// too, their board points selected by the second rule from the start. Board detection runs in
-/// parallel over images (options.parallelism); the result does not depend on the thread count.
-/// InputError for different list lengths, fewer than 3 usable views, or a point-file scan
+/// Calibrates from pairs (scan k with image k). 2-D profiles (Hokuyo logs) locate the board by
+/// their straight segments; point-file scans (.xyz, PLY; any 3-D scanner) by the plane
+/// assignment above, or, when none is consistent, by the guess
+/// (options.calibration.use_initial_guess) with the second rule from the start. Board
+/// detection and the plane search run in parallel over views (options.parallelism); the
+/// result does not depend on the thread count. InputError for different list lengths, fewer
+/// than 3 usable views, or point-file scans without a consistent plane assignment and
 /// without a guess.
 BoardLaserResult calibrateWithBoard(const std::vector<LaserScan>& scans,
                                     const std::vector<std::string>& images, const Camera& intrinsics,
