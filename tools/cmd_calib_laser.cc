@@ -30,12 +30,16 @@ struct CalibLaserArgs {
 void setup(CLI::App& app) {
   app.description(
       "Laser-camera extrinsic calibration: the rigid transform cam_from_laser that puts the\n"
-      "points of a 2-D laser range scanner on what a calibrated camera sees. Constraint: a\n"
-      "chessboard in several poses (Zhang & Pless 2004): the camera finds the board plane, the\n"
+      "points of a laser range scanner (2-D or 3-D) on what a calibrated camera sees. Constraint:\n"
+      "a chessboard in several poses (Zhang & Pless 2004): the camera finds the board plane, the\n"
       "laser points on the board must lie on it; point-to-plane distances minimised by\n"
       "Levenberg-Marquardt on SE(3) (Ceres), closed-form start, covariance, degeneracy check.\n"
       "Scan k goes with image k. Scans: Hokuyo range logs (.log: one range per line, 0 to 180\n"
-      "degrees in 0.25 degree steps, mm). Intrinsics: cameras.json / OpenCV .yml (as written by\n"
+      "degrees in 0.25 degree steps, mm; the board is the profile's straight segment that moves\n"
+      "between poses), or point files of a 3-D scanner (.xyz, .ply; the board is the planar\n"
+      "patch, one per scan, that makes the transform consistent over all poses). No guess is\n"
+      "needed; --guess selects the board points of point files whose points lie in one plane.\n"
+      "Intrinsics: cameras.json / OpenCV .yml (as written by\n"
       "`vdbscan calibrate`) or the Caltech toolbox's text (K = [...]; kc = [...]).\n"
       "Translations and residuals in the scan unit (mm); --square in the same unit.\n"
       "\n"
@@ -43,10 +47,12 @@ void setup(CLI::App& app) {
       "  d=../shared/data/tapas-laser-camera\n"
       "  vdbscan calib-laser --scans $d/0*_hokuyo.log --images $d/Image-*.png \\\n"
       "      --intrinsics $d/camera_intrinsics.txt --board 8x5 --square 100 \\\n"
-      "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json");
+      "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json\n"
+      "Exit status: 0 with the transform written, also for near-degenerate data (a warning on\n"
+      "stderr, in the transform file and in the report's summary: status check); 2 (nothing\n"
+      "written) for bad input, singular data, or near-degenerate data with --strict.");
   app.add_option("--scans", args.scans,
-                 "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files "
-                 "with --guess")
+                 "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files")
       ->required();
   app.add_option("--images", args.images, "Camera images, one per scan")->required();
   app.add_option("--intrinsics", args.intrinsics,
@@ -60,8 +66,9 @@ void setup(CLI::App& app) {
   app.add_flag("--one-based", args.one_based,
                "Caltech-toolbox intrinsics with a one-based principal point (subtract 1)");
   app.add_option("--guess", args.guess,
-                 "Initial cam_from_laser: rotation vector (degrees) and translation, RX,RY,RZ,TX,TY,TZ "
-                 "(default: the closed-form estimate)")
+                 "Initial cam_from_laser: rotation vector (degrees) and translation, RX,RY,RZ,TX,TY,TZ; "
+                 "selects the board points from the start (not used for point files whose board planes "
+                 "are found; default: the closed-form estimate)")
       ->delimiter(',')
       ->expected(6);
   app.add_flag(
@@ -145,7 +152,10 @@ int run(Context& ctx) {
     std::cerr << "vdbscan calib-laser: warning: near-degenerate data: " << s.degeneracy << "\n";
 
   // The transform file (docs/formats.md): the estimate and its uncertainty from the summary.
-  const nlohmann::json summary = result.toJson();
+  nlohmann::json summary = result.toJson();
+  summary["warnings"] = nlohmann::json::array();
+  if (s.degenerate) summary["warnings"].push_back("near-degenerate data: " + s.degeneracy);
+  summary["status"] = s.degenerate ? "check" : "ok";
   nlohmann::json out;
   for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma",
                           "rms", "constraints"})

@@ -8,6 +8,8 @@
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
+#include "vdbscan/geometry/rigid.h"
+#include "vdbscan/synth/board_scans.h"
 
 namespace vdbscan::test {
 namespace {
@@ -69,9 +71,10 @@ TEST(CliCalibLaser, TooFewPosesAreRefusedWithoutOutput) {
   EXPECT_FALSE(fs::exists(dir + "/T.json"));
 }
 
-TEST(CliCalibLaser, PointFilesNeedAGuess) {
+TEST(CliCalibLaser, PointFilesWithoutBoardPlanesNeedAGuess) {
   VDBSCAN_REQUIRE_DATA(d, "tapas-laser-camera");
-  // .xyz scans carry no profile to find the board in: refused without --guess, by name.
+  // .xyz scans of two points hold no plane to find the board by: refused without --guess, by
+  // name.
   const std::string dir = tempDir("cli_laser_xyz");
   std::string scans;
   for (int k = 0; k < 3; ++k) {
@@ -84,8 +87,106 @@ TEST(CliCalibLaser, PointFilesNeedAGuess) {
                   shellQuote(d + "/camera_intrinsics.txt") + " --board 8x5 --square 100 --out " +
                   shellQuote(dir + "/T.json"));
   EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.err.find("s0.xyz: a point-file scan needs an initial guess"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("s0.xyz: no board plane found"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/T.json"));
+}
+
+// Simulated 3-D scans (synth/board_scans.h) written as point files, with their photographs and
+// intrinsics: the command end to end against the simulator's exact transform.
+struct Simulated {
+  std::string args;
+  Eigen::Isometry3d truth;
+};
+
+Simulated simulated(const BoardScanOptions& o, const std::string& dir) {
+  const BoardScans set = simulateBoardScans(o);
+  const auto paths = writeBoardScans(set, o, dir);
+  std::string scans = " --scans", images = " --images";
+  for (const auto& p : paths.first) scans += " " + shellQuote(p);
+  for (const auto& p : paths.second) images += " " + shellQuote(p);
+  return {
+      scans + images + " --intrinsics " + shellQuote(dir + "/intrinsics.yml") + " --board 7x5 --square 30",
+      set.cam_from_laser};
+}
+
+Eigen::Isometry3d transformOf(const nlohmann::json& j) {
+  const auto& q = j["cam_from_laser"]["quaternion_xyzw"];
+  const auto& t = j["cam_from_laser"]["translation"];
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() =
+      Eigen::Quaterniond(q[3].get<double>(), q[0].get<double>(), q[1].get<double>(), q[2].get<double>())
+          .normalized()
+          .toRotationMatrix();
+  T.translation() = Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
+  return T;
+}
+
+TEST(CliCalibLaser, SimulatedPointFilesWithoutAGuess) {
+  // 10 poses of the 7x5 board in clutter, 3 mm range noise: no guess, the transform within
+  // 0.1 degrees and 2 mm of the truth (the library test has the 15 poses).
+  const std::string dir = tempDir("cli_laser_sim");
+  BoardScanOptions o;
+  o.poses = 10;
+  const Simulated sim = simulated(o, dir + "/data");
+  auto r = runCli("calib-laser" + sim.args + " --out " + shellQuote(dir + "/T.json") + " --json " +
+                  shellQuote(dir + "/r.json"));
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("10 of 10 views used"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("board points from board planes assigned"), std::string::npos) << r.out;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  const auto T = readJson(dir + "/T.json");
+  EXPECT_FALSE(T.contains("warning"));
+  const Eigen::Isometry3d est = transformOf(T);
+  EXPECT_LT(rotationErrorDeg(sim.truth.rotation(), est.rotation()), 0.1);
+  EXPECT_LT((est.translation() - sim.truth.translation()).norm(), 2.0);
+  const auto rep = readJson(dir + "/r.json");
+  EXPECT_EQ(rep["summary"]["status"], "ok");
+  EXPECT_EQ(rep["summary"]["assigned_views"], 10);
+}
+
+TEST(CliCalibLaser, NearDegenerateWarnsAndWritesUnlessStrict) {
+  // Parallel boards: the laser cannot fix the translation along them. Without a guess no
+  // consistent plane assignment exists (exit 2, the first scan named); with one the transform
+  // is written with the warning (stderr, the file, the report: status check), exit 0; with
+  // --strict exit 2 and nothing written.
+  const std::string dir = tempDir("cli_laser_degenerate");
+  BoardScanOptions o;
+  o.parallel = true;
+  o.min_tilt_deg = o.max_tilt_deg = 20;
+  o.poses = 8;
+  o.rays = 100;
+  const Simulated sim = simulated(o, dir + "/data");
+  auto r = runCli("calib-laser" + sim.args + " --out " + shellQuote(dir + "/T0.json"));
+  EXPECT_EQ(r.status, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("scan_00.xyz"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/T0.json"));
+
+  // The guess: the truth turned by 2 degrees and shifted by 17 mm.
+  Eigen::Isometry3d g = sim.truth;
+  g.linear() = Eigen::AngleAxisd(2 * M_PI / 180, Eigen::Vector3d::UnitY()) * g.linear();
+  g.translation() += Eigen::Vector3d(10, -10, 10);
+  const Eigen::AngleAxisd aa(g.rotation());
+  const Eigen::Vector3d rv = aa.axis() * aa.angle() * 180 / M_PI;
+  char guess[200];
+  std::snprintf(guess, sizeof(guess), " --guess %.6f,%.6f,%.6f,%.6f,%.6f,%.6f", rv.x(), rv.y(), rv.z(),
+                g.translation().x(), g.translation().y(), g.translation().z());
+  r = runCli("calib-laser" + sim.args + guess + " --out " + shellQuote(dir + "/T.json") + " --json " +
+             shellQuote(dir + "/r.json"));
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  EXPECT_NE(r.err.find("warning: near-degenerate data"), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("DEGENERATE"), std::string::npos) << r.out;
+  const auto T = readJson(dir + "/T.json");
+  EXPECT_NE(T.value("warning", "").find("near-degenerate"), std::string::npos);
+  EXPECT_GT(T["weakest_sigma"].get<double>(), 0);
+  const auto rep = readJson(dir + "/r.json");
+  EXPECT_EQ(rep["summary"]["status"], "check");
+  EXPECT_EQ(rep["summary"]["warnings"].size(), 1u);
+  EXPECT_TRUE(rep["summary"]["degenerate"].get<bool>());
+
+  r = runCli("calib-laser" + sim.args + guess + " --strict --out " + shellQuote(dir + "/T2.json"));
+  EXPECT_EQ(r.status, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("--strict"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/T2.json"));
 }
 
 TEST(CliCalibLaser, BadInput) {
