@@ -12,6 +12,7 @@
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/io/range_io.h"
 #include "vdbscan/io/volume_io.h"
+#include "vdbscan/synth/board_scans.h"
 #include "vdbscan/synth/ct_phantom.h"
 #include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
@@ -144,6 +145,62 @@ int runRange(Context& ctx) {
 }
 // --- end of simulate range -----------------------------------------------------------------
 
+// --- simulate laser-board (#18) ------------------------------------------------------------
+// 3-D laser scans of a board in clutter with the camera's photographs (synth/board_scans.h),
+// the point files, images and intrinsics `vdbscan calib-laser` reads (docs/laser-camera.md).
+struct LaserBoardArgs {
+  BoardScanOptions scan;
+} laser_board_args;
+
+void addLaserBoardFlags(CLI::App& app) {
+  BoardScanOptions& o = laser_board_args.scan;
+  app.add_option("--board-poses", o.poses, "laser-board: board poses (views)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--range-noise", o.range_noise, "laser-board: Gaussian range noise along each ray, mm")
+      ->capture_default_str()
+      ->check(kFiniteNonNegative);
+  app.add_flag("--parallel-boards", o.parallel,
+               "laser-board: every board with the same normal (degenerate data, for the warning path)");
+  app.add_option("--board-seed", o.seed, "laser-board: seed of the poses and the noise")
+      ->capture_default_str();
+}
+
+int runLaserBoard(Context& ctx) {
+  if (args.out.empty()) throw InputError("simulate laser-board needs --out DIR");
+  BoardScanOptions o = laser_board_args.scan;
+  if (o.parallel) o.min_tilt_deg = o.max_tilt_deg = 20;
+  BoardScans set;
+  std::pair<std::vector<std::string>, std::vector<std::string>> paths;
+  {
+    Timer timer(ctx, "render_and_write");
+    set = simulateBoardScans(o);
+    paths = writeBoardScans(set, o, args.out);
+  }
+  for (const auto& f : paths.first) ctx.addOutput(f);
+  for (const auto& f : paths.second) ctx.addOutput(f);
+  ctx.addOutput(args.out + "/intrinsics.yml");
+  ctx.addOutput(args.out + "/truth.json");
+  auto& p = ctx.report["parameters"];
+  p["kind"] = "laser-board";
+  p["poses"] = o.poses;
+  p["range_noise"] = o.range_noise;
+  p["parallel_boards"] = o.parallel;
+  p["seed"] = o.seed;
+  std::size_t points = 0;
+  for (const auto& s : set.scans) points += s.size();
+  const Eigen::AngleAxisd aa(set.cam_from_laser.rotation());
+  const Eigen::Vector3d t = set.cam_from_laser.translation();
+  char line[256];
+  std::snprintf(line, sizeof(line),
+                "%d views of a 7x5 board (30 mm squares) in clutter, %zu points in all, range noise %.3g mm; "
+                "cam_from_laser: rotation %.3f deg, translation (%.1f, %.1f, %.1f) mm (truth.json)",
+                o.poses, points, o.range_noise, aa.angle() * 180 / M_PI, t.x(), t.y(), t.z());
+  ctx.report["summary"] = {{"views", o.poses}, {"points", points}};
+  ctx.print(line);
+  return kExitOk;
+}
+
 void setup(CLI::App& app) {
   app.description(
       "Render a synthetic data set with exact ground truth.\n"
@@ -174,9 +231,9 @@ void setup(CLI::App& app) {
       "--focal 1200 --out data/bunny\n"
       "  vdbscan simulate ct --scene test-part --blur 0.3e-3 --noise 10 --air -1000 --material 2000 "
       "--out part.nrrd");
-  app.add_option("KIND", args.kind, "What to simulate: turntable, range or ct")
+  app.add_option("KIND", args.kind, "What to simulate: turntable, range, ct or laser-board")
       ->required()
-      ->check(CLI::IsMember({"turntable", "range", "ct"}));
+      ->check(CLI::IsMember({"turntable", "range", "ct", "laser-board"}));
   app.add_option("--scene", args.scene, "Built-in scene name or mesh file");
   app.add_option("--out", args.out, "Output data-set folder (created); ct: the NRRD volume file");
   CtPhantomOptions& ph = args.phantom;
@@ -256,6 +313,7 @@ void setup(CLI::App& app) {
   app.add_option("--holes", args.scene_options.holes, "Holes of the box-holes scene (its genus)")
       ->capture_default_str();
   addRangeFlags(app);
+  addLaserBoardFlags(app);
   app.add_flag("--overwrite", args.overwrite,
                "Write into a non-empty --out that holds no simulated data set (a previous one is always "
                "replaced)");
@@ -388,6 +446,7 @@ int runCt(Context& ctx) {
 int run(Context& ctx) {
   if (args.kind == "ct") return runCt(ctx);
   if (args.kind == "range") return runRange(ctx);
+  if (args.kind == "laser-board") return runLaserBoard(ctx);
   if (args.kind != "turntable") {
     throw InputError("simulate " + args.kind +
                      " is not yet available (available: simulate turntable, simulate ct)");
