@@ -9,6 +9,7 @@
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
 #include "vdbscan/geometry/rigid.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/synth/board_scans.h"
 
 namespace vdbscan::test {
@@ -187,6 +188,32 @@ TEST(CliCalibLaser, NearDegenerateWarnsAndWritesUnlessStrict) {
   EXPECT_EQ(r.status, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("--strict"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/T2.json"));
+}
+
+TEST(CliCalibLaser, SimulateLaserBoardWritesTheSetCalibLaserReads) {
+  // `vdbscan simulate laser-board` writes the library simulator's set: the same points (the
+  // .xyz files at 9 significant digits) and the exact transform in truth.json; bad flags exit 2.
+  const std::string dir = tempDir("cli_laser_simulate");
+  auto r = runCli("simulate laser-board --board-poses 3 --board-seed 7 --out " + shellQuote(dir + "/set"));
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  BoardScanOptions o;
+  o.poses = 3;
+  o.seed = 7;
+  const BoardScans set = simulateBoardScans(o);
+  for (int k = 0; k < 3; ++k) {
+    const auto pts = readPointFile(dir + "/set/scan_0" + std::to_string(k) + ".xyz");
+    ASSERT_EQ(pts.size(), set.scans[k].size());
+    for (std::size_t i = 0; i < pts.size(); i += 97) EXPECT_LT((pts[i] - set.scans[k][i]).norm(), 1e-5);
+    EXPECT_TRUE(fs::exists(dir + "/set/image_0" + std::to_string(k) + ".png"));
+  }
+  const auto truth = readJson(dir + "/set/truth.json");
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(truth["cam_from_laser"][i][3].get<double>(), set.cam_from_laser.translation()[i], 1e-12);
+  EXPECT_TRUE(fs::exists(dir + "/set/intrinsics.yml"));
+  r = runCli("simulate laser-board --range-noise -1 --out " + shellQuote(dir + "/bad"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--range-noise"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/bad"));
 }
 
 TEST(CliCalibLaser, BadInput) {
