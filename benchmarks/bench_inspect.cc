@@ -291,6 +291,72 @@ void BM_InspectFromAnyPose(benchmark::State& state) {
 }
 BENCHMARK(BM_InspectFromAnyPose)->Arg(2)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The any-pose acceptance, 50 poses (the unit tests in tests/inspect/test_icp.cc run 3
+// and 6 of them): Arg 0 the irregular tetrahedron against its own surface cut into 0.9-voxel
+// triangles (source: 1.5-voxel refinement, 10 % outliers, a hole; 3000 ICP points); Arg 1 the
+// Stanford bunny against its own mesh (0.15-unit refinement, 10 % of the vertices up to 0.5
+// off; 5000 points; skipped without $VDBSCAN_DATA). Global coarse start, then the robust ICP.
+// `misses` counts the poses outside 0.01 voxel (unit) / 0.01 degree or not converged: the
+// acceptance is misses = 0; worst_* are the largest errors over the 50.
+void BM_IcpFromAnyPose50(benchmark::State& state) {
+  const bool bunny_case = state.range(0) == 1;
+  Mesh target_mesh, fine;
+  std::vector<Eigen::Vector3d> check;
+  if (bunny_case) {
+    const std::string path = test::dataPath("meshes/bunny-lowres.obj");
+    if (path.empty()) {
+      state.SkipWithError("needs $VDBSCAN_DATA/meshes/bunny-lowres.obj");
+      return;
+    }
+    target_mesh = readMesh(path);
+    fine = refineMesh(target_mesh, 0.15);
+    check = target_mesh.vertices;
+  } else {
+    target_mesh = refineMesh(test::icpPart(), 0.9);
+    check = test::icpPart().vertices;
+  }
+  const IcpTarget target = IcpTarget::fromMesh(target_mesh);
+  int misses = 0;
+  double worst_deg = 0, worst_dist = 0, seconds = 0;
+  for (auto _ : state) {
+    std::mt19937 rng(bunny_case ? 1839 : 18);
+    std::uniform_real_distribution<double> off(-0.5, 0.5);
+    for (int seed = 0; seed < 50; ++seed) {
+      const Eigen::Affine3d truth = test::randomPose(rng, bunny_case ? 20 : 100);
+      std::vector<Eigen::Vector3d> src;
+      if (bunny_case) {
+        for (std::size_t i = 0; i < fine.vertices.size(); ++i) {
+          Eigen::Vector3d p = fine.vertices[i];
+          if (i % 10 == 0) p += Eigen::Vector3d(off(rng), off(rng), off(rng));
+          src.push_back(truth.inverse() * p);
+        }
+      } else {
+        src = test::damagedSource(truth, 100 + seed);
+      }
+      IcpOptions o;
+      o.coarse = CoarseAlignment::Global;
+      o.max_points = bunny_case ? 5000 : 3000;
+      IcpSummary s;
+      const auto t0 = std::chrono::steady_clock::now();
+      const Eigen::Affine3d T = alignIcp(src, target, o, &s);
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const Eigen::Affine3d err = truth.inverse() * T;
+      const double deg = rotationAngleDeg(err.linear());
+      double dist = 0;
+      for (const auto& v : check) dist = std::max(dist, (T * (truth.inverse() * v) - v).norm());
+      worst_deg = std::max(worst_deg, deg);
+      worst_dist = std::max(worst_dist, dist);
+      if (deg >= 0.01 || dist >= 0.01 || s.termination != Termination::Converged) ++misses;
+    }
+  }
+  state.counters["poses"] = 50;
+  state.counters["misses"] = misses;
+  state.counters["worst_deg"] = worst_deg;
+  state.counters["worst_dist"] = worst_dist;
+  state.counters["s_per_pose"] = seconds / 50;
+}
+BENCHMARK(BM_IcpFromAnyPose50)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The CT accuracy paper's parameter study on phantoms of its test part.
 
 struct StudyRow {

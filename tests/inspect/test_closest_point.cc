@@ -2,12 +2,14 @@
 // and against brute force over every triangle (a sphere).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "support/inspect_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/inspect/closest_point.h"
+#include "vdbscan/inspect/icp.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan {
@@ -107,6 +109,69 @@ TEST(TriangleTree, SphereMatchesBruteForceAndParallelMatchesSerial) {
     EXPECT_NEAR(serial[i].distance, expected, kRel * expected);
     EXPECT_EQ(serial[i].distance, parallel[i].distance);
     EXPECT_EQ(serial[i].triangle, parallel[i].triangle);
+  }
+}
+
+// The ICP's warm start (IcpTarget::nearest with the previous match as a hint, whose distance
+// bounds the tree search) must return exactly what the cold query returns: same triangle, same
+// point, same distance, also when several triangles are equally near (to rounding). A box of 12 triangles
+// queried on a grid of symmetric positions has many exact ties (points above a face
+// diagonal, beyond an edge or a corner); a refined sphere gives ordinary queries. Every query
+// is repeated with the hint set to each triangle tied with the answer and to random triangles.
+TEST(TriangleTree, WarmQueriesReturnTheColdAnswerTiesIncluded) {
+  SceneOptions so;
+  so.resolution = 24;
+  for (const bool is_box : {true, false}) {
+    const Mesh mesh = is_box ? makeScene("box") : makeScene("sphere", so);
+    const IcpTarget target = IcpTarget::fromMesh(mesh);
+    const TriangleTree tree(mesh);
+    const auto& V = tree.vertices();
+    const auto& F = tree.triangles();
+    std::mt19937 rng(7);
+    std::uniform_int_distribution<int> any(0, static_cast<int>(F.size()) - 1);
+    std::vector<Eigen::Vector3d> queries;
+    const Eigen::AlignedBox3d box = target.bounds();
+    const Eigen::Vector3d c = box.center(), h = box.sizes() / 2;
+    for (int i = -3; i <= 3; ++i)
+      for (int j = -3; j <= 3; ++j)
+        for (int k = -3; k <= 3; ++k)
+          queries.push_back(c + Eigen::Vector3d(i * h.x(), j * h.y(), k * h.z()) / 2);
+    std::uniform_real_distribution<double> u(-2, 2);
+    for (int n = 0; n < 300; ++n)
+      queries.push_back(c + h.cwiseProduct(Eigen::Vector3d(u(rng), u(rng), u(rng))));
+    int ties = 0;
+    for (const auto& p : queries) {
+      Eigen::Vector3d q0, n0;
+      double d0 = 0;
+      int t0 = -1;
+      target.nearest(p, &q0, &n0, &d0, &t0);
+      // The triangles as near as the nearest (brute force), to rounding: the tree's box test
+      // and the triangles' closest points round differently, so of two triangles meeting at
+      // the closest point either may come out an ulp nearer. The answer is the nearest to
+      // rounding, and every one of them is used as a hint below.
+      std::vector<double> d2(F.size());
+      for (std::size_t t = 0; t < F.size(); ++t)
+        d2[t] = (closestPointOnTriangle(p, V[F[t][0]], V[F[t][1]], V[F[t][2]]) - p).squaredNorm();
+      const double least = *std::min_element(d2.begin(), d2.end());
+      EXPECT_NEAR(d0, least, 1e-12 * least);
+      std::vector<int> tied;
+      for (std::size_t t = 0; t < F.size(); ++t)
+        if (d2[t] <= least * (1 + 1e-12)) tied.push_back(static_cast<int>(t));
+      if (tied.size() > 1) ++ties;
+      std::vector<int> hints = tied;
+      for (int r = 0; r < 4; ++r) hints.push_back(any(rng));
+      for (int hint : hints) {
+        Eigen::Vector3d q, n;
+        double d = 0;
+        int t = hint;
+        target.nearest(p, &q, &n, &d, &t);
+        EXPECT_EQ(t, t0) << "hint " << hint;
+        EXPECT_EQ(q, q0);
+        EXPECT_EQ(n, n0);
+        EXPECT_EQ(d, d0);
+      }
+    }
+    if (is_box) EXPECT_GT(ties, 100);  // the box: ties are what is tested
   }
 }
 

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "support/data_dir.h"
+#include "support/inspect_fixtures.h"
 #include "support/test_support.h"
 #include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/geometry/rigid.h"
@@ -17,13 +18,9 @@
 namespace vdbscan {
 namespace {
 
-// An irregular tetrahedron: no symmetry, distinct principal axes, so its pose is unique.
-Mesh part() {
-  Mesh m;
-  m.vertices = {{0, 0, 0}, {60, 0, 0}, {10, 45, 0}, {15, 12, 35}};
-  m.triangles = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {2, 0, 3}};
-  return m;
-}
+using test::damagedSource;
+using test::icpPart;
+using test::randomPose;
 
 Eigen::Affine3d knownTransform() {
   Eigen::Affine3d T = Eigen::Affine3d::Identity();
@@ -32,32 +29,14 @@ Eigen::Affine3d knownTransform() {
   return T;
 }
 
-// Source: the part refined to 1.5-voxel edges, in the source frame (truth^-1 applied, so that
-// target_from_source = truth), 10 % of the vertices replaced by outliers up to 10 voxels off
-// the surface, and every vertex within 8 voxels of one point of a face removed (the hole).
-std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigned seed) {
-  const Mesh fine = refineMesh(part(), 1.5);
-  const Eigen::Vector3d hole_center(20, 15, 0);  // on the bottom face z = 0
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-10, 10);
-  std::vector<Eigen::Vector3d> out;
-  std::size_t i = 0;
-  for (const auto& v : fine.vertices) {
-    if ((v - hole_center).norm() < 8) continue;
-    Eigen::Vector3d p = v;
-    if (i++ % 10 == 0) p += Eigen::Vector3d(u(rng), u(rng), u(rng));  // outlier
-    out.push_back(truth.inverse() * p);
-  }
-  return out;
-}
-
 void expectRecovered(const Eigen::Affine3d& found, const Eigen::Affine3d& truth, double tol_voxel,
                      double tol_deg) {
   const Eigen::Affine3d err = truth.inverse() * found;
   EXPECT_LT(rotationAngleDeg(err.linear()), tol_deg);
   // Translation error where it matters: the largest displacement of a part corner.
   double worst = 0;
-  for (const auto& v : part().vertices) worst = std::max(worst, (found * (truth.inverse() * v) - v).norm());
+  for (const auto& v : icpPart().vertices)
+    worst = std::max(worst, (found * (truth.inverse() * v) - v).norm());
   EXPECT_LT(worst, tol_voxel);
 }
 
@@ -65,7 +44,7 @@ TEST(Icp, AcceptanceAgainstAnIndependentMeshFromMoments) {
   const Eigen::Affine3d truth = knownTransform();
   const auto src = damagedSource(truth, 1);
   // Target: the same surface cut into different triangles (0.9-voxel edges).
-  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(icpPart(), 0.9));
   IcpOptions o;
   o.coarse = CoarseAlignment::Moments;
   IcpSummary s;
@@ -86,7 +65,7 @@ TEST(Icp, AcceptanceAgainstAnIndependentPointCloud) {
   std::vector<Eigen::Vector3d> pts, normals;
   // Random points of the faces with their exact normals: a copy of the surface that shares
   // no point with the source; about 0.05 voxel^2 per sample.
-  samplePointsOnSurface(part(), 200000, 5, &pts, &normals);
+  samplePointsOnSurface(icpPart(), 200000, 5, &pts, &normals);
   const IcpTarget target = IcpTarget::fromPoints(pts, normals);
   IcpOptions o;
   o.coarse = CoarseAlignment::Moments;
@@ -101,7 +80,7 @@ TEST(Icp, AcceptanceAgainstAnIndependentPointCloud) {
 TEST(Icp, PointToPointTrimmedFromAUserStart) {
   const Eigen::Affine3d truth = knownTransform();
   const auto src = damagedSource(truth, 3);
-  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(icpPart(), 0.9));
   IcpOptions o;
   o.metric = IcpMetric::PointToPoint;
   o.rejection = IcpRejection::Trimmed;
@@ -126,8 +105,8 @@ TEST(Icp, UniformScaleForDataInOtherUnits) {
   truth.linear() *= 1000.0;
   truth.translation() *= 1000.0;
   std::vector<Eigen::Vector3d> src;
-  const Mesh fine = refineMesh(part(), 2.0);
-  Mesh cad = part();
+  const Mesh fine = refineMesh(icpPart(), 2.0);
+  Mesh cad = icpPart();
   for (auto& v : cad.vertices) v *= 1000.0;
   for (const auto& v : fine.vertices) src.push_back(truth.inverse() * (1000.0 * v));
   for (int metric = 0; metric < 2; ++metric) {
@@ -155,7 +134,7 @@ TEST(Icp, UniformScaleForDataInOtherUnits) {
 TEST(Icp, SerialAndParallelGiveTheSameTransform) {
   const Eigen::Affine3d truth = knownTransform();
   const auto src = damagedSource(truth, 4);
-  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(icpPart(), 0.9));
   IcpOptions o;
   o.coarse = CoarseAlignment::Moments;
   o.parallelism.threads = 1;
@@ -168,7 +147,7 @@ TEST(Icp, SerialAndParallelGiveTheSameTransform) {
 TEST(Icp, SummaryNamesItsTerminationAndSerialisesItself) {
   const Eigen::Affine3d truth = knownTransform();
   const auto src = damagedSource(truth, 5);
-  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(icpPart(), 0.9));
   IcpOptions o;
   o.metric = IcpMetric::PointToPoint;  // converges linearly: 2 steps do not get there
   o.max_iterations = 2;
@@ -189,27 +168,15 @@ TEST(Icp, SummaryNamesItsTerminationAndSerialisesItself) {
   EXPECT_EQ(j["rotation_deg"].get<double>(), rotationAngleDeg(T.linear()));
 }
 
-// A rotation uniform over SO(3) (a normalised Gaussian quaternion) and a translation of up to
-// `reach` per axis.
-Eigen::Affine3d randomPose(std::mt19937& rng, double reach) {
-  std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(-reach, reach);
-  Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
-  q.normalize();
-  Eigen::Affine3d T = Eigen::Affine3d::Identity();
-  T.linear() = q.toRotationMatrix();
-  T.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
-  return T;
-}
-
-// The acceptance case above from 20 poses drawn over the whole sphere of rotations (50 took two
-// minutes of test time; the poses are uniform random rotations, so 20 still cover it): the global
-// start finds the basin, ICP the same 0.01 voxel / 0.01 degree as from the moments' start.
+// The acceptance case above from 3 poses drawn over the whole sphere of rotations: the global
+// start finds the basin, ICP the same 0.01 voxel / 0.01 degree as from the moments' start. The
+// issue's 50 poses (about 5 s each on the shared 2 cores) are benchmarks/bench_inspect.cc's
+// BM_IcpFromAnyPose50, which counts the poses outside these tolerances (docs/benchmarks.md).
 TEST(Icp, GlobalStartFromAnyPose) {
-  const IcpTarget target = IcpTarget::fromMesh(refineMesh(part(), 0.9));
+  const IcpTarget target = IcpTarget::fromMesh(refineMesh(icpPart(), 0.9));
   std::mt19937 rng(18);
   int worst_iterations = 0;
-  for (int seed = 0; seed < 20; ++seed) {
+  for (int seed = 0; seed < 3; ++seed) {
     const Eigen::Affine3d truth = randomPose(rng, 100);
     const auto src = damagedSource(truth, 100 + seed);
     IcpOptions o;
@@ -227,8 +194,9 @@ TEST(Icp, GlobalStartFromAnyPose) {
 }
 
 // The Stanford bunny (about 10 units across, no symmetry) against its own mesh: the source is
-// the mesh refined to 0.15-unit edges, 10 % of its vertices pushed up to 0.5 units off, in 16
-// random poses. Recovered to 0.01 unit (0.1 % of its size) and 0.01 degree.
+// the mesh refined to 0.15-unit edges, 10 % of its vertices pushed up to 0.5 units off, in 6
+// random poses (16 before; BM_IcpFromAnyPose50 runs 50). Recovered to 0.01 unit (0.1 % of its
+// size) and 0.01 degree.
 TEST(Icp, BunnyFromAnyPose) {
   VDBSCAN_REQUIRE_DATA(path, "meshes/bunny-lowres.obj");
   const Mesh bunny = readMesh(path);
@@ -236,7 +204,7 @@ TEST(Icp, BunnyFromAnyPose) {
   const Mesh fine = refineMesh(bunny, 0.15);
   std::mt19937 rng(1839);
   std::uniform_real_distribution<double> off(-0.5, 0.5);
-  for (int seed = 0; seed < 16; ++seed) {
+  for (int seed = 0; seed < 6; ++seed) {
     const Eigen::Affine3d truth = randomPose(rng, 20);
     std::vector<Eigen::Vector3d> src;
     for (std::size_t i = 0; i < fine.vertices.size(); ++i) {
@@ -271,8 +239,8 @@ TEST(Icp, EnumNamesAreTheCommandLineNames) {
 }
 
 TEST(Icp, BadInputIsRejectedWithTheFieldName) {
-  const IcpTarget mesh = IcpTarget::fromMesh(part());
-  const std::vector<Eigen::Vector3d> src = refineMesh(part(), 20.0).vertices;  // enough points
+  const IcpTarget mesh = IcpTarget::fromMesh(icpPart());
+  const std::vector<Eigen::Vector3d> src = refineMesh(icpPart(), 20.0).vertices;  // enough points
   auto err = [&](IcpOptions o) { return test::inputErrorOf([&] { alignIcp(src, mesh, o); }); };
   IcpOptions o;
   o.trim_fraction = 0;

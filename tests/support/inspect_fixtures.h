@@ -7,6 +7,8 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <random>
+#include <vector>
 
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_ops.h"
@@ -46,6 +48,48 @@ inline Eigen::Affine3d rigidMotion(double degrees, const Eigen::Vector3d& axis, 
   Eigen::Affine3d T = Eigen::Affine3d::Identity();
   T.linear() = Eigen::AngleAxisd(degrees * M_PI / 180, axis.normalized()).toRotationMatrix();
   T.translation() = t;
+  return T;
+}
+
+// The any-pose ICP cases of tests/inspect/test_icp.cc and of benchmarks/bench_inspect.cc's
+// 50-pose acceptance (BM_IcpFromAnyPose50).
+// An irregular tetrahedron: no symmetry, distinct principal axes, so its pose is unique.
+inline Mesh icpPart() {
+  Mesh m;
+  m.vertices = {{0, 0, 0}, {60, 0, 0}, {10, 45, 0}, {15, 12, 35}};
+  m.triangles = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {2, 0, 3}};
+  return m;
+}
+
+// Source: the part refined to 1.5-voxel edges, in the source frame (truth^-1 applied, so that
+// target_from_source = truth), 10 % of the vertices replaced by outliers up to 10 voxels off
+// the surface, and every vertex within 8 voxels of one point of a face removed (the hole).
+inline std::vector<Eigen::Vector3d> damagedSource(const Eigen::Affine3d& truth, unsigned seed) {
+  const Mesh fine = refineMesh(icpPart(), 1.5);
+  const Eigen::Vector3d hole_center(20, 15, 0);  // on the bottom face z = 0
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-10, 10);
+  std::vector<Eigen::Vector3d> out;
+  std::size_t i = 0;
+  for (const auto& v : fine.vertices) {
+    if ((v - hole_center).norm() < 8) continue;
+    Eigen::Vector3d p = v;
+    if (i++ % 10 == 0) p += Eigen::Vector3d(u(rng), u(rng), u(rng));  // outlier
+    out.push_back(truth.inverse() * p);
+  }
+  return out;
+}
+
+// A rotation uniform over SO(3) (a normalised Gaussian quaternion) and a translation of up to
+// `reach` per axis.
+inline Eigen::Affine3d randomPose(std::mt19937& rng, double reach) {
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(-reach, reach);
+  Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+  q.normalize();
+  Eigen::Affine3d T = Eigen::Affine3d::Identity();
+  T.linear() = q.toRotationMatrix();
+  T.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
   return T;
 }
 

@@ -86,8 +86,10 @@ class IcpTarget {
   /// Nearest target point to `p`, its unit normal (zero when the target has none) and the
   /// squared distance. `hint` (optional, in/out): the triangle or point index of an earlier
   /// answer for a nearby query, or -1; its distance bounds the search, which makes the
-  /// iterations after the first much cheaper. The answer is the nearest either way (of equally
-  /// near ones, possibly another). Receives the index of the answer.
+  /// iterations after the first much cheaper. The answer is the nearest either way; for a mesh
+  /// target it is the cold query's exactly, ties between equally near triangles included
+  /// (tests/inspect/test_closest_point.cc); for a cloud, of equally near points possibly
+  /// another. Receives the index of the answer.
   void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal, double* distance2,
                int* hint = nullptr) const;
   bool hasNormals() const;
