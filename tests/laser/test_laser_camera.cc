@@ -160,6 +160,58 @@ TEST(LaserCamera, CovarianceMatchesTheSpreadOfEstimates) {
   EXPECT_LT(pred_tr, 2.0 * std::sqrt(sq_tr));
 }
 
+TEST(LaserCamera, CovarianceIsTheMonteCarloCovarianceOfOneScene) {
+  // One scene's geometry (20 lines, the laser points exact), its image end points re-drawn
+  // with 2 px of noise in each of 400 trials: the Monte-Carlo covariance of the estimates
+  // (tangent space: the rotation vector of R_est R_true^T, then t_est - t_true) against the
+  // predicted covariance averaged over the trials. Per tangent axis, the standard deviations
+  // must agree within 10 % (the sample standard deviation of 400 trials is itself uncertain by
+  // 1/sqrt(800) = 3.5 %; measured: ratios 0.963 to 1.037), and every correlation coefficient
+  // within 0.15 (measured: at most 0.084 apart; their sampling error is about 0.05).
+  std::mt19937 rng(41);
+  LineSceneOptions so;
+  so.image_noise_px = 0.0;
+  const LineScene scene = simulateLineScene(so, rng);
+  const Eigen::Isometry3d& truth = scene.cam_from_laser;
+  const Eigen::Vector2d c(0.5 * (so.width - 1), 0.5 * (so.height - 1));
+  std::normal_distribution<double> gauss(0.0, 2.0);
+  const int trials = 400;
+  Matrix6d mc = Matrix6d::Zero(), predicted = Matrix6d::Zero();
+  for (int k = 0; k < trials; ++k) {
+    std::vector<PlaneConstraint> cs;
+    for (std::size_t i = 0; i < scene.constraints.size(); ++i) {
+      const Eigen::Vector2d a = scene.image_segments[i].first + Eigen::Vector2d(gauss(rng), gauss(rng));
+      const Eigen::Vector2d b = scene.image_segments[i].second + Eigen::Vector2d(gauss(rng), gauss(rng));
+      PlaneConstraint pc = planeThroughCameraCenter((a - c) / so.focal_px, (b - c) / so.focal_px);
+      pc.points_in_laser = scene.constraints[i].points_in_laser;
+      cs.push_back(pc);
+    }
+    const auto s = solve(cs);
+    ASSERT_TRUE(s.covariance_ok);
+    const Eigen::AngleAxisd aa(s.cam_from_laser.rotation() * truth.rotation().transpose());
+    Eigen::Matrix<double, 6, 1> e;
+    e.head<3>() = aa.angle() * aa.axis();
+    e.tail<3>() = s.cam_from_laser.translation() - truth.translation();
+    mc += e * e.transpose() / trials;
+    predicted += s.covariance / trials;
+  }
+  for (int j = 0; j < 6; ++j) {
+    const double ratio = std::sqrt(predicted(j, j) / mc(j, j));
+    std::printf("axis %d: predicted sigma %.4g, Monte-Carlo %.4g, ratio %.3f\n", j,
+                std::sqrt(predicted(j, j)), std::sqrt(mc(j, j)), ratio);
+    EXPECT_NEAR(ratio, 1.0, 0.10) << "tangent axis " << j;
+  }
+  double worst = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = i + 1; j < 6; ++j) {
+      const double rp = predicted(i, j) / std::sqrt(predicted(i, i) * predicted(j, j));
+      const double rm = mc(i, j) / std::sqrt(mc(i, i) * mc(j, j));
+      worst = std::max(worst, std::abs(rp - rm));
+      EXPECT_NEAR(rp, rm, 0.15) << "tangent axes " << i << ", " << j;
+    }
+  std::printf("largest correlation difference %.3f\n", worst);
+}
+
 TEST(LaserCamera, RobustLossResistsWrongCorrespondences) {
   // 40 lines at 1 px, 4 of them with the laser point moved 200 mm sideways in the scan plane
   // (a wrong break point picked on a neighbouring object). Cauchy at 5 mm (about the 1-px
