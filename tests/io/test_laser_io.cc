@@ -39,6 +39,21 @@ TEST(LaserIo, HokuyoLog) {
   EXPECT_THROW(readHokuyoLog(dir + "/missing.log"), IoError);
 }
 
+TEST(LaserIo, WrittenPointFilesReadBack) {
+  // writePointFile at 9 significant digits: each coordinate back within 5e-9 of its magnitude
+  // (half a unit of the 9th digit); other extensions are refused by name.
+  const std::string dir = test::tempDir("laser_io_write");
+  const std::vector<Eigen::Vector3d> pts = {{1234.56789012, -0.000123456789, 3e5}, {-1.5, 2.25, -1e-3}};
+  writePointFile(dir + "/p.xyz", pts);
+  const auto back = readPointFile(dir + "/p.xyz");
+  ASSERT_EQ(back.size(), pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(back[i][k], pts[i][k], 5e-9 * std::abs(pts[i][k])) << i << "," << k;
+  EXPECT_NE(test::inputErrorOf([&] { writePointFile(dir + "/p.ply", pts); }).find("p.ply"),
+            std::string::npos);
+}
+
 TEST(LaserIo, PointFiles) {
   const std::string dir = test::tempDir("laser_io_pts");
   const auto xyz = readPointFile(write(dir, "a.xyz", "# scan\n1 2 3\n4 5 6 255 0 0\n\n"));
