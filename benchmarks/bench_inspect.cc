@@ -357,6 +357,52 @@ void BM_IcpFromAnyPose50(benchmark::State& state) {
 }
 BENCHMARK(BM_IcpFromAnyPose50)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The CAD part and its 0.2 mm erosion from 50 poses (tests/inspect/test_inspection.cc's
+// ErodedPartFromAnyPose runs the first 15): inspectMesh with the global start; `misses` counts
+// the poses reported failed or outside 0.05 deg / 0.02 mm (up to the box's symmetry) or with a
+// planar median off 0.2 mm by 0.003 or a corner median off 0.2 sqrt 3 by 0.006.
+void BM_InspectErodedPartFromAnyPose50(benchmark::State& state) {
+  const Mesh cad = test::cadPart();
+  const Mesh eroded = test::offsetPart(1.3, -0.2);
+  int misses = 0;
+  double worst_deg = 0, worst_mm = 0, worst_corner = 0;
+  for (auto _ : state) {
+    std::mt19937 rng(2026);
+    std::normal_distribution<double> g;
+    std::uniform_real_distribution<double> u(-200, 200);
+    for (int seed = 0; seed < 50; ++seed) {
+      Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+      q.normalize();
+      Eigen::Affine3d moved = Eigen::Affine3d::Identity();
+      moved.linear() = q.toRotationMatrix();
+      moved.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
+      Mesh recon = eroded;
+      recon.transform(moved);
+      InspectionOptions o;
+      o.icp.coarse = CoarseAlignment::Global;
+      o.deviation.sample_spacing = 2.0;
+      InspectionSummary s;
+      const InspectionResult r = inspectMesh(recon, cad, o, &s);
+      const auto [deg, mm] = test::errorUpToBoxSymmetry(r.cad_from_reconstruction * moved);
+      const double planar = s.deviation.per_class[static_cast<int>(VertexClass::Planar)].median;
+      const double corner = std::abs(s.deviation.per_class[static_cast<int>(VertexClass::Corner)].median -
+                                     0.2 * std::sqrt(3.0));
+      worst_deg = std::max(worst_deg, deg);
+      worst_mm = std::max(worst_mm, mm);
+      worst_corner = std::max(worst_corner, corner);
+      if (s.registration_failed || deg >= 0.05 || mm >= 0.02 || std::abs(planar - 0.2) > 0.003 ||
+          corner > 0.006)
+        ++misses;
+    }
+  }
+  state.counters["poses"] = 50;
+  state.counters["misses"] = misses;
+  state.counters["worst_deg"] = worst_deg;
+  state.counters["worst_mm"] = worst_mm;
+  state.counters["worst_corner_mm"] = worst_corner;
+}
+BENCHMARK(BM_InspectErodedPartFromAnyPose50)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The CT accuracy paper's parameter study on phantoms of its test part.
 
 struct StudyRow {

@@ -8,10 +8,12 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/geometry/mesh_ops.h"
+#include "vdbscan/geometry/rigid.h"
 #include "vdbscan/synth/scenes.h"
 
 namespace vdbscan::test {
@@ -91,6 +93,23 @@ inline Eigen::Affine3d randomPose(std::mt19937& rng, double reach) {
   T.linear() = q.toRotationMatrix();
   T.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
   return T;
+}
+
+// The pose error of a registration of the box-shaped part, up to the part's symmetry: a box
+// centred on the origin is the same after a half turn about any of its axes, so any of these 4
+// poses measures the same deviations. Returns the smallest rotation error (degrees) and that
+// pose's translation error.
+inline std::pair<double, double> errorUpToBoxSymmetry(const Eigen::Affine3d& err) {
+  std::pair<double, double> best{1e9, 1e9};
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(1, -1, -1),
+                                   Eigen::Vector3d(-1, 1, -1), Eigen::Vector3d(-1, -1, 1)}) {
+    Eigen::Affine3d S = Eigen::Affine3d::Identity();
+    S.linear() = d.asDiagonal();
+    const Eigen::Affine3d e = S * err;
+    const double deg = rotationAngleDeg(e.linear());
+    if (deg < best.first) best = {deg, e.translation().norm()};
+  }
+  return best;
 }
 
 }  // namespace vdbscan::test
