@@ -166,6 +166,75 @@ TEST(PhotoConsistency, DemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheOb
   EXPECT_LT(std::abs(error), 0.08) << "hull " << hull_error;
 }
 
+/// Signed distance to the surface of the analytic scene, world units, > 0 inside.
+double depthInScene(const std::string& name, const openvdb::Vec3d& p) {
+  if (name == "box-dent") {  // 0.08 x 0.08 x 0.05 centred, pit |x|, |y| < 0.02 from z = 0 up
+    const double block = std::min({0.04 - std::abs(p.x()), 0.04 - std::abs(p.y()), 0.025 - std::abs(p.z())});
+    const double dx = std::abs(p.x()) - 0.02, dy = std::abs(p.y()) - 0.02, dz = -p.z();
+    const double out = std::hypot(std::max(dx, 0.0), std::max(dy, 0.0), std::max(dz, 0.0));
+    return std::min(block, out > 0 ? out : std::max({dx, dy, dz}));
+  }
+  const double r = p.length();  // bowl: shell 0.04..0.05 below its rim at z = 0
+  return std::min({0.05 - r, r - 0.04, -p.z()});
+}
+
+// The concave scene box-dent (issue #14): textured, 36 views from 45 degrees, hull with the
+// support plane at 64^3 (the issue's 128^3 takes 100 s: measured in docs/turntable.md), then
+// GVC with the defaults. Ground truth: the analytic scene for every voxel. Asserted: no carved
+// voxel lies more than one voxel inside the object, and GVC carves into the pit the hull fills
+// (its depth on the centre column: hull 0, truth 17.9 voxels, measured 4.9). NOT met yet
+// (docs/turntable.md): the pit's full depth and genus 0 (consistent air is left in the pit,
+// genus 10 here); the bowl, whose 10 mm shell is 6.4 voxels thick at 64^3, is carved inside
+// at this resolution (236 voxels deeper than a voxel; none at 128^3), so it is not asserted.
+TEST(PhotoConsistency, BoxDentIsCarvedIntoButNeverInsideTheObject) {
+  for (const std::string name : {"box-dent"}) {
+    const Scene s = simulate(name, 36, 480, 360, 600, 45);
+    const auto hull = hullOf(s, 64);
+    const double vs = hull->voxelSize().x();
+    PhotoConsistencySummary sum;
+    const PhotoCarving r = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, {}, &sum);
+    EXPECT_EQ(sum.termination, Termination::Converged) << name << ": " << sum.message;
+    openvdb::BoolTree carved(hull->tree());
+    carved.topologyDifference(r.solid->tree());
+    std::uint64_t carved_inside = 0, carved_deep = 0;
+    for (auto it = carved.cbeginValueOn(); it; ++it) {
+      openvdb::CoordBBox b;
+      it.getBoundingBox(b);
+      for (auto c = b.begin(); c; ++c) {
+        const double d = depthInScene(name, hull->indexToWorld(*c)) / vs;
+        carved_inside += d > 0;
+        carved_deep += d > 1;
+      }
+    }
+    // The concavity on the centre column: from the rim (box-dent z = 0.025, bowl z = 0) down to
+    // the first solid voxel; the truth is 0.025 and 0.04.
+    const double rim = name == "box-dent" ? 0.025 : 0.0, truth = name == "box-dent" ? 0.025 : 0.04;
+    auto depthOf = [&](const openvdb::BoolGrid& g) {
+      auto acc = g.getConstAccessor();
+      const openvdb::Coord top = openvdb::Coord::round(g.worldToIndex(openvdb::Vec3d(0, 0, rim)));
+      for (int k = 0; k < 200; ++k) {
+        const openvdb::Coord c = top.offsetBy(0, 0, -k);
+        if (acc.isValueOn(c)) return rim - (g.indexToWorld(c).z() + 0.5 * vs);
+      }
+      return -1.0;
+    };
+    const double hull_depth = depthOf(*hull), depth = depthOf(*r.solid);
+    const MeshTopology topo = analyzeTopology(meshMask(*r.solid));
+    std::printf(
+        "%s at 64^3: carved %llu (centre inside %llu, deeper than a voxel %llu); concavity %.1f of %.1f "
+        "voxels "
+        "(hull %.1f); %s\n",
+        name.c_str(), static_cast<unsigned long long>(sum.carved_voxels),
+        static_cast<unsigned long long>(carved_inside), static_cast<unsigned long long>(carved_deep),
+        depth / vs, truth / vs, hull_depth / vs, topo.briefReport().c_str());
+    EXPECT_GT(sum.carved_voxels, 1000u) << name;
+    EXPECT_EQ(carved_deep, 0u) << name;
+    EXPECT_LE(hull_depth, vs) << name;
+    EXPECT_GT(depth, 0.25 * truth) << name;
+    EXPECT_LE(depth, truth + vs) << name;  // never below the concavity's floor
+  }
+}
+
 TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
   const Scene s = simulate("sphere", 4, 80, 60, 100, 30);
   VisualHullOptions ho;
