@@ -72,6 +72,42 @@ TEST(Reconstruct, SimulatedTorusEndToEnd) {
   EXPECT_EQ(r.preview.rows, tt.height);
   EXPECT_TRUE(r.workspace.has("solid"));
   EXPECT_FALSE(r.workspace.meta("parameters").empty());
+  EXPECT_EQ(s.color_source, "views");
+}
+
+// Method gvc colours the mesh from the workspace's colour grid (one visibility computation, the
+// item buffers'): the mesh's colours are exactly colorizeFromGrid's of the saved grid, the
+// report says so, and the upward faces the cameras see are coloured (at most 5 % grey).
+TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) {
+  const std::string dir = test::tempDir("recon_gvc") + "/torus";
+  TurntableOptions tt;
+  tt.views = 24;
+  tt.width = 240;
+  tt.height = 180;
+  tt.focal_px = 300;
+  tt.elevation_deg = 50;
+  writeTurntable(makeScene("torus"), tt, dir);
+  ReconstructOptions ro;
+  ro.method = ReconstructMethod::Gvc;
+  ro.hull.resolution = 64;
+  ReconstructSummary s;
+  const Reconstruction r = reconstructTurntable(openDataset(dir), ro, &s);
+  EXPECT_EQ(s.color_source, "grid");
+  EXPECT_EQ(s.toJson()["color_source"], "grid");
+  ASSERT_TRUE(r.workspace.has("color"));
+  Mesh again = r.mesh;
+  colorizeFromGrid(again, *r.workspace.get<openvdb::Vec3SGrid>("color"));
+  EXPECT_EQ(again.colors, r.mesh.colors);
+  const auto normals = faceAveragedNormals(r.mesh);
+  std::size_t up = 0, up_unseen = 0;
+  for (std::size_t i = 0; i < r.mesh.vertices.size(); ++i) {
+    if (r.mesh.vertices[i].z() > 0 && normals[i].z() > 0.5f) {
+      ++up;
+      if (r.mesh.colors[i] == ColorizeOptions().unseen) ++up_unseen;
+    }
+  }
+  EXPECT_GT(up, r.mesh.vertices.size() / 10);
+  EXPECT_LT(up_unseen, up / 20) << up_unseen << " of " << up;
 }
 
 TEST(Reconstruct, RejectsUnknownMethod) {

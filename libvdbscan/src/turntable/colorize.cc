@@ -140,4 +140,71 @@ void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const Cam
   finish();
 }
 
+void GridColorOptions::validate() const {
+  if (!(radius_voxels >= 0.5 && radius_voxels <= 8)) {
+    throw InputError("colorize: radius_voxels must be in [0.5, 8], got " + std::to_string(radius_voxels));
+  }
+}
+
+void colorizeFromGrid(Mesh& mesh, const openvdb::Vec3SGrid& color, const GridColorOptions& options,
+                      ColorizeSummary* summary, Progress* progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
+  if (!color.transform().isLinear() || !color.hasUniformVoxels()) {
+    throw InputError("colorize: the colour grid \"" + color.getName() +
+                     "\" needs a linear transform with cubic voxels");
+  }
+  ColorizeSummary local;
+  local.vertices = mesh.vertices.size();
+  mesh.colors.assign(mesh.vertices.size(), options.unseen);
+  const double r = options.radius_voxels, r2 = r * r;
+  const int reach = static_cast<int>(std::ceil(r));
+  std::atomic<std::size_t> unseen{0}, used_sum{0};
+  parallelForChunks(0, static_cast<std::int64_t>(mesh.vertices.size()), 4096, options.parallelism, {progress},
+                    [&](std::int64_t lo, std::int64_t hi) {
+                      auto acc = color.getConstAccessor();  // one accessor per chunk, never shared
+                      std::size_t chunk_unseen = 0, chunk_used = 0;
+                      for (std::int64_t i = lo; i < hi; ++i) {
+                        const Eigen::Vector3d& x = mesh.vertices[std::size_t(i)];
+                        const openvdb::Vec3d p = color.worldToIndex(openvdb::Vec3d(x.x(), x.y(), x.z()));
+                        const openvdb::Coord c0 = openvdb::Coord::round(p);
+                        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+                        double weight = 0;
+                        int used = 0;
+                        for (int dx = -reach; dx <= reach; ++dx) {
+                          for (int dy = -reach; dy <= reach; ++dy) {
+                            for (int dz = -reach; dz <= reach; ++dz) {
+                              const openvdb::Coord c = c0.offsetBy(dx, dy, dz);
+                              const double d2 = (openvdb::Vec3d(c.x(), c.y(), c.z()) - p).lengthSqr();
+                              if (d2 > r2) continue;
+                              openvdb::Vec3s v;
+                              if (!acc.probeValue(c, v)) continue;
+                              const double w = 1.0 / (0.25 + d2);
+                              sum += w * Eigen::Vector3d(v.x(), v.y(), v.z());
+                              weight += w;
+                              ++used;
+                            }
+                          }
+                        }
+                        if (used == 0) {
+                          ++chunk_unseen;
+                          continue;
+                        }
+                        const Eigen::Vector3d rgb = 255.0 * sum / weight;
+                        mesh.colors[std::size_t(i)] = {
+                            static_cast<std::uint8_t>(std::lround(std::clamp(rgb[0], 0.0, 255.0))),
+                            static_cast<std::uint8_t>(std::lround(std::clamp(rgb[1], 0.0, 255.0))),
+                            static_cast<std::uint8_t>(std::lround(std::clamp(rgb[2], 0.0, 255.0)))};
+                        chunk_used += std::size_t(used);
+                      }
+                      unseen += chunk_unseen;
+                      used_sum += chunk_used;
+                    });
+  local.unseen_vertices = unseen;
+  const std::size_t seen = local.vertices - local.unseen_vertices;
+  local.mean_views_per_vertex = seen ? double(used_sum) / double(seen) : 0.0;
+  local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (summary) *summary = local;
+}
+
 }  // namespace vdbscan

@@ -87,6 +87,7 @@ nlohmann::json ReconstructSummary::toJson() const {
           {"min_iou", min_iou},
           {"mean_iou", mean_iou},
           {"unseen_vertices", colorize.unseen_vertices},
+          {"color_source", color_source},
           {"unseen_surface_fraction", unseen_surface_fraction},
           {"carve", hull.carve.briefReport()},
           {"segmentation", masks_source == "files" ? nlohmann::json() : segmentation.toJson()},
@@ -180,8 +181,18 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.mesh_s = since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  if (options.color) {
+  if (options.color && color) {
+    // Photo-consistency coloured every kept surface voxel from exactly the pixels that see it:
+    // the mesh takes those colours (no second visibility computation).
     ProgressStage stage(progress, "colouring");
+    GridColorOptions go;
+    go.unseen = options.colorize.unseen;
+    go.parallelism = parallelism;
+    colorizeFromGrid(mesh, *color, go, &s.colorize, progress);
+    s.color_source = "grid";
+  } else if (options.color) {
+    ProgressStage stage(progress, "colouring");
+    s.color_source = "views";
     ColorizeOptions co = options.colorize;
     // The hull's surface is terraced at the voxel scale: a ray leaving a vertex towards a camera
     // may graze the next terrace, so the self-occlusion margin is a few voxels by default.

@@ -135,8 +135,8 @@ struct PhotoConsistencySummary {
 
 struct PhotoCarving {
   openvdb::BoolGrid::Ptr solid;  ///< "solid": the seed minus what was carved
-  /// "color": linear RGB in [0, 1] per surface voxel of the result that some object pixel
-  /// sees (the mean of its pixels); the solid's transform.
+  /// "color": RGB in [0, 1] (the photographs' 8-bit values / 255, not linearised) per surface voxel of the
+  /// result that some object pixel sees (the mean of its pixels); the solid's transform.
   openvdb::Vec3SGrid::Ptr color;
 };
 

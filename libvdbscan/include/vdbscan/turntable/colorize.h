@@ -1,6 +1,8 @@
 // Colours of a reconstructed surface sampled from the photographs that see it.
 #pragma once
 
+#include <openvdb/openvdb.h>
+
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
@@ -49,5 +51,30 @@ struct ColorizeSummary {
 void colorizeFromViews(Mesh& mesh, const std::vector<cv::Mat>& images, const CameraSet& cameras,
                        const ColorizeOptions& options = {}, ColorizeSummary* summary = nullptr,
                        Progress* progress = nullptr);
+
+struct GridColorOptions {
+  /// A vertex takes the colours of the coloured voxels whose centres lie within this distance
+  /// of it, in voxels of the colour grid, in [0.5, 8]. A marching-cubes vertex of a voxel mask
+  /// lies half a voxel outside the surface voxels it separates from empty space, so 1.5
+  /// reaches its face and edge neighbours.
+  double radius_voxels = 1.5;
+  /// Colour of vertices with no coloured voxel within the radius.
+  Color unseen = {128, 128, 128};
+  /// Threads, over vertices; any count gives the same colours.
+  Parallelism parallelism;
+
+  /// Throws InputError naming the bad field and its value.
+  void validate() const;
+};
+
+/// Sets `mesh.colors` from a colour grid (photo-consistency's "color": per surface voxel the
+/// mean of the 8-bit RGB of its pixels / 255; vertices in the grid's world frame): per vertex
+/// the mean of the voxels within `radius_voxels`, weighted by 1 / (1/4 + d^2) with d the
+/// distance in voxels (the nearest dominate, a voxel under the vertex is not averaged away),
+/// rounded to 8 bits. `summary->mean_views_per_vertex` is the mean number of voxels used per
+/// coloured vertex. InputError for invalid options or a grid with a non-uniform or non-linear
+/// transform; Cancelled when `progress` asks.
+void colorizeFromGrid(Mesh& mesh, const openvdb::Vec3SGrid& color, const GridColorOptions& options = {},
+                      ColorizeSummary* summary = nullptr, Progress* progress = nullptr);
 
 }  // namespace vdbscan

@@ -57,7 +57,8 @@ struct ReconstructOptions {
   /// Mesh with triangles (true) or quads (false); sharp-feature placement of the dual vertices.
   bool triangles = true;
   bool sharp_features = false;
-  /// Sample vertex colours from the photographs.
+  /// Vertex colours: from the colour grid of photo-consistency (method gvc), else sampled from
+  /// the photographs (`colorize`).
   bool color = true;
   ColorizeOptions colorize;
   /// Threads of every stage (the nested options' `parallelism` fields are not used).
@@ -81,6 +82,10 @@ struct ReconstructSummary {
   std::size_t mesh_vertices = 0, mesh_triangles = 0, mesh_quads = 0;
   MeshTopology topology;
   ColorizeSummary colorize;
+  /// Where the vertex colours come from: "grid" (method gvc: the colour grid of the kept
+  /// surface voxels, colorizeFromGrid), "views" (the photographs, colorizeFromViews), "" when
+  /// colours were not sampled.
+  std::string color_source;
   // What a user must know to trust the mesh (docs/turntable.md, "Reading the report").
   std::vector<double> view_iou;  ///< per view used: the solid reprojected vs the mask carved with
   double min_iou = 0, mean_iou = 0;
@@ -100,7 +105,7 @@ struct ReconstructSummary {
   /// status, warnings, images, views_used, view_indices, masks, foreground_fraction,
   /// working_box, box_source, touches_box, min_views, resolution, voxel_size, kept_voxels,
   /// volume, mesh (meshFactsJson), components, view_iou (per view name), min_iou, mean_iou,
-  /// unseen_vertices, unseen_surface_fraction, carve (the engine's brief report), method,
+  /// unseen_vertices, color_source, unseen_surface_fraction, carve (the engine's brief report), method,
   /// support_plane, hull_voxels, photo (method gvc: PhotoConsistencySummary::toJson, with the
   /// per-pass table).
   nlohmann::json toJson() const;
