@@ -84,32 +84,12 @@ SilhouetteEvidence::SilhouetteEvidence(std::vector<cv::Mat> masks, CameraSet cam
     v.distorted = !cam.distortion().isZero();
     v.cam_from_world = cam.camFromWorld().matrix().topRows<3>();
     if (v.distorted) {
-      // Where undistorted normalised coordinates can still reach the image: the bounding box
-      // of the undistorted image border, padded by 5 % for the sampling of the border.
-      const Eigen::Matrix3d Kinv = cam.K().inverse();
-      double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-      const int n = 64;
-      auto addBorder = [&](double px, double py) {
-        const Eigen::Vector3d d = Kinv * Eigen::Vector3d(px, py, 1.0);
-        const Eigen::Vector2d u = cam.distortion().undistort(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z()));
-        x0 = std::min(x0, u.x());
-        x1 = std::max(x1, u.x());
-        y0 = std::min(y0, u.y());
-        y1 = std::max(y1, u.y());
-      };
-      const double W = cam.width() - 0.5, H = cam.height() - 0.5;
-      for (int s = 0; s <= n; ++s) {
-        const double t = static_cast<double>(s) / n;
-        addBorder(-0.5 + t * (W + 0.5), -0.5);
-        addBorder(-0.5 + t * (W + 0.5), H);
-        addBorder(-0.5, -0.5 + t * (H + 0.5));
-        addBorder(W, -0.5 + t * (H + 0.5));
-      }
-      const double px = 0.05 * (x1 - x0), py = 0.05 * (y1 - y0);
-      v.nx0 = x0 - px;
-      v.nx1 = x1 + px;
-      v.ny0 = y0 - py;
-      v.ny1 = y1 + py;
+      // Where undistorted normalised coordinates can still reach the image.
+      const Eigen::AlignedBox2d bounds = cam.undistortedImageBounds();
+      v.nx0 = bounds.min().x();
+      v.nx1 = bounds.max().x();
+      v.ny0 = bounds.min().y();
+      v.ny1 = bounds.max().y();
     }
   }
 }

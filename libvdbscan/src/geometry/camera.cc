@@ -261,4 +261,23 @@ std::array<Plane, 4> Camera::frustumPlanes() const {
   return planes;
 }
 
+Eigen::AlignedBox2d Camera::undistortedImageBounds() const {
+  Eigen::AlignedBox2d box;
+  auto add = [&](double px, double py) {
+    const Eigen::Vector3d d = K_inv_ * Eigen::Vector3d(px, py, 1.0);
+    box.extend(distortion_.undistort(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z())));
+  };
+  const int n = 64;
+  const double W = width_ - 0.5, H = height_ - 0.5;
+  for (int s = 0; s <= n; ++s) {
+    const double t = static_cast<double>(s) / n;
+    add(-0.5 + t * (W + 0.5), -0.5);
+    add(-0.5 + t * (W + 0.5), H);
+    add(-0.5, -0.5 + t * (H + 0.5));
+    add(W, -0.5 + t * (H + 0.5));
+  }
+  const Eigen::Vector2d pad = 0.05 * box.sizes();
+  return Eigen::AlignedBox2d(box.min() - pad, box.max() + pad);
+}
+
 }  // namespace vdbscan

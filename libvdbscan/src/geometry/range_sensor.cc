@@ -56,33 +56,14 @@ DepthFootprint::DepthFootprint(const Camera& cam)
       width_(cam.width()),
       height_(cam.height()) {
   if (!distorted_) return;
-  // Undistorted normalised coordinates that can still reach the image: the bounding box of the
-  // undistorted image border, padded by 5 % for its sampling. Outside it a point projects
-  // outside the image, where a range image proves nothing.
-  const Eigen::Matrix3d Kinv = cam.K().inverse();
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  auto add = [&](double px, double py) {
-    const Eigen::Vector3d d = Kinv * Eigen::Vector3d(px, py, 1.0);
-    const Eigen::Vector2d u = cam.distortion().undistort(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z()));
-    x0 = std::min(x0, u.x());
-    x1 = std::max(x1, u.x());
-    y0 = std::min(y0, u.y());
-    y1 = std::max(y1, u.y());
-  };
-  const int n = 64;
-  const double W = width_ - 0.5, H = height_ - 0.5;
-  for (int s = 0; s <= n; ++s) {
-    const double t = static_cast<double>(s) / n;
-    add(-0.5 + t * (W + 0.5), -0.5);
-    add(-0.5 + t * (W + 0.5), H);
-    add(-0.5, -0.5 + t * (H + 0.5));
-    add(W, -0.5 + t * (H + 0.5));
-  }
-  const double px = 0.05 * (x1 - x0), py = 0.05 * (y1 - y0);
-  nx0_ = x0 - px;
-  nx1_ = x1 + px;
-  ny0_ = y0 - py;
-  ny1_ = y1 + py;
+  // Undistorted normalised coordinates that can still reach the image (Camera's padded box of
+  // the undistorted border). Outside it a point projects outside the image, where a range
+  // image proves nothing.
+  const Eigen::AlignedBox2d bounds = cam.undistortedImageBounds();
+  nx0_ = bounds.min().x();
+  nx1_ = bounds.max().x();
+  ny0_ = bounds.min().y();
+  ny1_ = bounds.max().y();
 }
 
 PixelRect DepthFootprint::rect(const Eigen::Vector3d* c, int count) const {

@@ -107,6 +107,12 @@ class Camera {
   /// so every point that projects into the image is inside all four.
   std::array<Plane, 4> frustumPlanes() const;
 
+  /// Where undistorted normalised coordinates (x/z, y/z) can still reach the image: the
+  /// bounding box of the undistorted image border (65 samples per side), padded by 5 % of its
+  /// size for that sampling. A point outside it projects outside the image. Without
+  /// distortion, the exact box of the image's corners, padded the same way.
+  Eigen::AlignedBox2d undistortedImageBounds() const;
+
  private:
   Eigen::Matrix3d K_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix3d K_inv_ = Eigen::Matrix3d::Identity();
