@@ -481,6 +481,11 @@ TEST(MeshIo, MalformedObjStlOff) {
       {"d.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n", ":3: face has 2 corners"},
       {"e.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 0 2\n", ":4: bad face corner '0'"},
       {"f.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n", ":5: normal index 2 out of range"},
+      // Indices past int32 (libFuzzer found the message's index + 1 overflowing an int).
+      {"s.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1888888888888888888 2 3\n",
+       ":4: vertex index 2147483648 out of range"},
+      {"t.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//99999999999\n",
+       ":5: normal index 2147483648 out of range"},
       {"g.obj", "v 0 0\n", ":1: 'v' needs"},
       {"h.stl", std::string(84, '\0') + std::string(10, 'x'), "byte 80: binary STL declares 0 triangles"},
       {"i.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\n",

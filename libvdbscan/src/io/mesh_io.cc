@@ -791,15 +791,15 @@ Mesh readObj(const std::string& file, const std::string& data) {
     for (int c = 0; c < f.corners; ++c) {
       const int v = corner_vertex[f.first_corner + c];
       if (v >= nv) {
-        throw InputError(
-            file, f.line,
-            "vertex index " + std::to_string(v + 1) + " out of range [1, " + std::to_string(nv) + "]");
+        throw InputError(file, f.line,
+                         "vertex index " + std::to_string(static_cast<long long>(v) + 1) +
+                             " out of range [1, " + std::to_string(nv) + "]");
       }
       const int n = corner_normal[f.first_corner + c];
       if (n >= nn) {
-        throw InputError(
-            file, f.line,
-            "normal index " + std::to_string(n + 1) + " out of range [1, " + std::to_string(nn) + "]");
+        throw InputError(file, f.line,
+                         "normal index " + std::to_string(static_cast<long long>(n) + 1) +
+                             " out of range [1, " + std::to_string(nn) + "]");
       }
       if (use_normals && !normal_set[v]) {
         mesh.normals[v] = vn[n];
