@@ -40,12 +40,14 @@ void setup(CLI::App& app) {
       "  report.json     per scan: time, returns, voxels carved, imaged and occlusion area\n"
       "SCANS is a 3DMatch / 7-Scenes scene folder (camera-intrinsics.txt, seq-NN/frame-NNNNNN.\n"
       "depth.png in mm + frame-NNNNNN.pose.txt camera-to-world) or a TUM RGB-D sequence\n"
-      "(depth/*.png at 1/5000 m, groundtruth.txt). --workspace adds the scans to an earlier\n"
+      "(depth/*.png at 1/5000 m, groundtruth.txt) or a folder of PLY point clouds\n"
+      "(cloud-NNNNNN.ply in the sensor frame + cloud-NNNNNN.pose.txt sensor-to-world). --workspace adds the "
+      "scans to an earlier\n"
       "result (carving inside its solid).\n"
       "Example:\n"
       "  vdbscan simulate range --scene city --views 8 --out data/city\n"
       "  vdbscan fuse data/city --voxel-size 0.002 --out city-fused");
-  app.add_option("SCANS", opt.scans, "Scan folder (3DMatch scene or TUM sequence)")->required();
+  app.add_option("SCANS", opt.scans, "Scan folder (3DMatch scene, TUM sequence or PLY clouds)")->required();
   app.add_option("--out", opt.out, "Output folder (created)")->required();
   FusionOptions& f = opt.fusion;
   app.add_option("--voxel-size", f.voxel_size, "Voxel edge, world units (0 = from --resolution)")
@@ -113,6 +115,10 @@ int run(Context& ctx) {
     seq = readRangeScans(opt.scans, opt.read);
   }
   ctx.addInput(opt.scans);
+  if (seq.layout == "ply" && fo.range.no_return == NoReturn::Free)
+    throw InputError(
+        "--no-return free: point clouds (" + opt.scans +
+        ") have no 'no return'; the empty pixels of their virtual images are gaps between points");
   FusionResult previous;
   if (!opt.workspace.empty()) {
     Timer t(ctx, "read_workspace");

@@ -46,7 +46,8 @@ struct RangeArgs {
   std::string sensor = "depth";
   RangeScanOptions scan;
   double depth_scale = 1000;
-  CLI::App* app = nullptr;  // the ring flags are shared with turntable; range has its own defaults
+  std::string format = "3dmatch";  // or "ply": point clouds with their sensor poses
+  CLI::App* app = nullptr;         // the ring flags are shared with turntable; range has its own defaults
 } range_args;
 
 void addRangeFlags(CLI::App& app) {
@@ -61,6 +62,11 @@ void addRangeFlags(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--depth-scale", range_args.depth_scale, "range: PNG depth values per world unit")
       ->capture_default_str();
+  app.add_option("--format", range_args.format,
+                 "range: 3dmatch (depth PNGs) or ply (cloud-NNNNNN.ply point clouds in the sensor frame "
+                 "with cloud-NNNNNN.pose.txt)")
+      ->check(CLI::IsMember({"3dmatch", "ply"}))
+      ->capture_default_str();
 }
 
 int runRange(Context& ctx) {
@@ -69,13 +75,20 @@ int runRange(Context& ctx) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (fs::exists(args.out, ec) && !fs::is_empty(args.out, ec) &&
-      !fs::exists(fs::path(args.out) / "camera-intrinsics.txt") && !args.overwrite) {
+      !fs::exists(fs::path(args.out) / "camera-intrinsics.txt") &&
+      !fs::exists(fs::path(args.out) / "cloud-000000.ply") && !args.overwrite) {
     throw InputError(
         args.out +
         ": the folder is not empty and holds no simulated range scans; choose another --out or pass "
         "--overwrite");
   }
   fs::remove_all(fs::path(args.out) / "seq-01", ec);  // stale frames would join the new set
+  if (fs::is_directory(args.out, ec)) {
+    std::vector<fs::path> stale;  // stale clouds too
+    for (const auto& e : fs::directory_iterator(args.out, ec))
+      if (e.path().filename().string().rfind("cloud-", 0) == 0) stale.push_back(e.path());
+    for (const auto& f : stale) fs::remove(f, ec);
+  }
   RangeScanOptions o = range_args.scan;
   const TurntableOptions& t = args.turntable;
   // The ring flags: given values, else the range simulator's defaults.
@@ -113,7 +126,8 @@ int runRange(Context& ctx) {
   std::vector<std::string> files;
   {
     Timer timer(ctx, "write");
-    files = write3DMatchScene(args.out, scans, range_args.depth_scale);
+    files = range_args.format == "ply" ? writePlyCloudScene(args.out, scans)
+                                       : write3DMatchScene(args.out, scans, range_args.depth_scale);
     if (o.ring.object_scale != 1.0) scene.transform(Eigen::Affine3d(Eigen::Scaling(o.ring.object_scale)));
     const std::string gt = (fs::path(args.out) / "ground_truth.ply").string();
     writeMesh(gt, scene);
@@ -133,13 +147,15 @@ int runRange(Context& ctx) {
   p["noise"] = o.noise_sigma;
   p["dropout"] = o.dropout;
   p["depth_scale"] = range_args.depth_scale;
+  p["format"] = range_args.format;
   std::size_t returns = 0;
   for (const auto& s : scans) returns += s.returns();
   ctx.report["summary"] = {{"views", scans.size()}, {"returns", returns}};
   std::ostringstream line;
   line << "wrote " << scans.size() << " depth views of '" << args.scene << "' (" << o.ring.width << "x"
        << o.ring.height << " px, " << returns << " returns) to " << args.out
-       << " in the 3DMatch layout; fuse with: vdbscan fuse " << args.out << " --out FUSED";
+       << (range_args.format == "ply" ? " as PLY point clouds" : " in the 3DMatch layout")
+       << "; fuse with: vdbscan fuse " << args.out << " --out FUSED";
   ctx.print(line.str());
   return kExitOk;
 }

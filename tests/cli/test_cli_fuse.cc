@@ -105,5 +105,41 @@ TEST(CliFuse, MalformedScansExitTwoNamingTheFileAndWriteNothing) {
   EXPECT_FALSE(fs::exists(dir + "/out"));
 }
 
+TEST(CliFuse, PlyCloudsWithPosesFuseAndMalformedCloudsExitTwoNamingTheFile) {
+  const std::string dir = tempDir("cli_fuse_ply");
+  auto sim =
+      runCli("simulate range --scene sphere --views 3 --width 64 --height 48 --focal 60 --format ply --out " +
+             shellQuote(dir + "/scans"));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  EXPECT_TRUE(fs::exists(dir + "/scans/cloud-000002.ply"));
+  EXPECT_TRUE(fs::exists(dir + "/scans/cloud-000002.pose.txt"));
+  EXPECT_TRUE(fs::exists(dir + "/scans/ground_truth.ply"));
+  auto fuse =
+      runCli("fuse " + shellQuote(dir + "/scans") + " --resolution 32 --out " + shellQuote(dir + "/out"));
+  ASSERT_EQ(fuse.status, 0) << fuse.err;
+  const auto report = readJson(dir + "/out/report.json");
+  EXPECT_EQ(report["parameters"]["layout"], "ply");
+  ASSERT_EQ(report["summary"]["scans"].size(), 3u);
+  EXPECT_GT(double(report["summary"]["imaged_area"]), 0.0);
+  // Point clouds have no "no return": --no-return free is refused.
+  auto r = runCli("fuse " + shellQuote(dir + "/scans") + " --no-return free --max-range 10 --out " +
+                  shellQuote(dir + "/free"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--no-return free"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/free"));
+  // A NaN coordinate, then a missing pose.
+  writeTextAtomically(dir + "/scans/cloud-000001.ply",
+                      "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                      "property float z\nend_header\nnan 0 1\n");
+  r = runCli("fuse " + shellQuote(dir + "/scans") + " --out " + shellQuote(dir + "/bad"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("cloud-000001.ply"), std::string::npos) << r.err;
+  fs::remove(dir + "/scans/cloud-000000.pose.txt");
+  r = runCli("fuse " + shellQuote(dir + "/scans") + " --out " + shellQuote(dir + "/bad"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("cloud-000000.pose.txt: missing pose file"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/bad"));
+}
+
 }  // namespace
 }  // namespace vdbscan::test

@@ -13,6 +13,7 @@
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/fusion/fusion.h"
 #include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/io/range_io.h"
 #include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
 
@@ -296,6 +297,45 @@ TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
+
+/// The same scans as PLY point clouds with their sensor origins (io/range_io.h,
+/// depthImageFromCloud: a virtual camera per cloud) and as depth images: both solids contain
+/// the object voxel by voxel. The depth images' imaged faces lie within one voxel of the
+/// surface; the clouds' within 1.15 voxels at the 95th percentile and 1.5 voxels at most: the
+/// virtual pixels are coarser (1.25 x the points' spacing, so that few are empty), a reading
+/// stands for its whole pixel, so carving stops up to a slope x pixel earlier, and a reading is
+/// unprojected through its pixel's centre, up to half a pixel beside the point it came from
+/// (measured: 95th percentile 1.00 sphere, 1.08 city; max 1.08, 1.26).
+/// No return is unknown for both (a cloud's empty virtual pixels are gaps, not free space).
+TEST_P(FusionScenes, PlyCloudsAndDepthImagesBothContainTheObjectWithImagedFacesOnIt) {
+  Scene s = simulate(GetParam(), 8);
+  FusionOptions o = sceneOptions(s);
+  o.range.no_return = NoReturn::Unknown;
+  std::vector<DepthImage> clouds;
+  for (const DepthImage& d : s.scans)
+    clouds.push_back(depthImageFromCloud(cloudFromDepthImage(d), d.camera.worldFromCam(), d.name + ".ply"));
+  double imaged[2];
+  for (int k = 0; k < 2; ++k) {
+    FusionSummary sum;
+    const FusionResult r = fuseScans(k ? clouds : s.scans, o, &sum);
+    SCOPED_TRACE(k ? "ply clouds" : "depth images");
+    expectContainsObject(s, *r.solid);
+    std::vector<double> d = imagedFaceDistances(s, r.mesh, sum.voxel_size);
+    ASSERT_GT(d.size(), 300u);
+    std::sort(d.begin(), d.end());
+    const double worst = d.back(), p95 = d[d.size() * 95 / 100];
+    std::printf(
+        "%s from %s: %zu imaged faces, 95th percentile %.3f, max %.3f voxels from the surface, "
+        "imaged area %.6f\n",
+        s.name.c_str(), k ? "PLY clouds" : "depth images", d.size(), p95, worst, sum.imaged_area);
+    EXPECT_LE(p95, k ? 1.15 : 1.0);
+    EXPECT_LE(worst, k ? 1.5 : 1.0);
+    imaged[k] = sum.imaged_area;
+  }
+  // The clouds lose no imaged surface: measured +44 % (sphere) and +16 % (city) over the depth
+  // images, whose finer pixels leave more faces of the voxel solid beyond one voxel of a reading.
+  EXPECT_GT(imaged[1], 0.9 * imaged[0]);
+}
 
 TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
   const Scene s = simulate("city", 4);

@@ -131,5 +131,94 @@ TEST(RangeIo, MalformedScansNameTheFile) {
             std::string::npos);
 }
 
+/// Every reading of the virtual image is the nearest point in its pixel: each point projects
+/// into the image, no point of a pixel is nearer than its reading (1e-6 relative, float), and
+/// every pixel with points holds one of them.
+TEST(RangeIo, PointCloudBecomesTheNearestReturnPerPixelOfAVirtualCameraAtTheOrigin) {
+  const std::vector<DepthImage> scans = smallScans(2);
+  const DepthImage& src = scans[1];
+  const std::vector<Eigen::Vector3d> cam_points = cloudFromDepthImage(src);
+  ASSERT_EQ(cam_points.size(), src.returns());
+  const DepthImage img = depthImageFromCloud(cam_points, src.camera.worldFromCam(), "cloud.ply");
+  EXPECT_EQ(img.name, "cloud.ply");
+  // The virtual camera sits at the sensor origin and the pixel follows the points' spacing:
+  // 1.25 times the source's 1/60 in the tangent plane, within 30 %.
+  EXPECT_LT((img.camera.worldFromCam().translation() - src.camera.worldFromCam().translation()).norm(),
+            1e-12);
+  EXPECT_NEAR(1.0 / img.camera.fx(), 1.25 / 60, 0.3 * 1.25 / 60);
+  std::vector<float> nearest(img.depth.size(), 0.0f);
+  for (const Eigen::Vector3d& pc : cam_points) {
+    const Eigen::Vector3d w = src.camera.worldFromCam() * pc;
+    Eigen::Vector2d px;
+    ASSERT_TRUE(img.camera.project(w, &px));
+    const int i = static_cast<int>(std::floor(px.x() + 0.5)), j = static_cast<int>(std::floor(px.y() + 0.5));
+    ASSERT_TRUE(i >= 0 && i < img.width() && j >= 0 && j < img.height())
+        << px.transpose() << " in " << img.width() << "x" << img.height();
+    const float z = static_cast<float>((img.camera.camFromWorld() * w).z());
+    float& n = nearest[static_cast<std::size_t>(j) * img.width() + i];
+    if (n == 0 || z < n) n = z;
+  }
+  for (std::size_t k = 0; k < nearest.size(); ++k)
+    EXPECT_NEAR(img.depth[k], nearest[k], 1e-6 * nearest[k] + 1e-9);
+  // Most points keep a pixel of their own (the rest share one with a nearer point).
+  EXPECT_GT(img.returns(), cam_points.size() / 2);
+
+  EXPECT_NE(test::inputErrorOf([&] {
+              depthImageFromCloud({}, Eigen::Isometry3d::Identity(), "e.ply");
+            }).find("e.ply: the point cloud is empty"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              depthImageFromCloud({Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 0, NAN)},
+                                  Eigen::Isometry3d::Identity(), "n.ply");
+            }).find("n.ply: point 1 is not finite"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] {
+              depthImageFromCloud({Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(-1, 0.1, 0)},
+                                  Eigen::Isometry3d::Identity(), "w.ply");
+            }).find("more than 70 degrees"),
+            std::string::npos);
+}
+
+TEST(RangeIo, PlyCloudFolderRoundTripAndMalformedCloudsNameTheFile) {
+  const std::vector<DepthImage> scans = smallScans(3);
+  const std::string dir = test::tempDir("rangeply");
+  EXPECT_EQ(writePlyCloudScene(dir, scans).size(), 6u);
+  RangeSequence seq = readRangeScans(dir);
+  EXPECT_EQ(seq.layout, "ply");
+  ASSERT_EQ(seq.scans.size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(seq.scans[k].name, (fs::path(dir) / ("cloud-00000" + std::to_string(k) + ".ply")).string());
+    // Same sensor origin; float coordinates keep the returns to 1e-6 relative.
+    EXPECT_LT(
+        (seq.scans[k].camera.worldFromCam().translation() - scans[k].camera.worldFromCam().translation())
+            .norm(),
+        1e-12);
+    EXPECT_GT(seq.scans[k].returns(), scans[k].returns() / 2);
+  }
+  const std::string cloud = dir + "/cloud-000001.ply";
+  auto errorOf = [&] { return test::inputErrorOf([&] { readRangeScans(dir); }); };
+  // A missing pose.
+  fs::rename(dir + "/cloud-000001.pose.txt", dir + "/keep.txt");
+  EXPECT_NE(errorOf().find("cloud-000001.pose.txt: missing pose file"), std::string::npos) << errorOf();
+  fs::rename(dir + "/keep.txt", dir + "/cloud-000001.pose.txt");
+  const std::string header = "ply\nformat ascii 1.0\nelement vertex 2\n";
+  // NaN coordinates, an empty cloud, a list where z should be a scalar, no z at all.
+  writeTextAtomically(cloud, header +
+                                 "property float x\nproperty float y\nproperty float z\nend_header\n"
+                                 "0 0 1\n0 nan 1\n");
+  EXPECT_NE(errorOf().find("cloud-000001.ply"), std::string::npos) << errorOf();
+  writeTextAtomically(cloud,
+                      "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+                      "property float z\nend_header\n");
+  EXPECT_NE(errorOf().find("cloud-000001.ply: the point cloud is empty"), std::string::npos) << errorOf();
+  writeTextAtomically(cloud, header +
+                                 "property float x\nproperty float y\nproperty list uchar float z\n"
+                                 "end_header\n0 0 1 1\n0 0 1 2\n");
+  EXPECT_NE(errorOf().find("cloud-000001.ply"), std::string::npos) << errorOf();
+  EXPECT_NE(errorOf().find("x, y and z"), std::string::npos) << errorOf();
+  writeTextAtomically(cloud, header + "property float x\nproperty float y\nend_header\n0 0\n0 1\n");
+  EXPECT_NE(errorOf().find("cloud-000001.ply"), std::string::npos) << errorOf();
+}
+
 }  // namespace
 }  // namespace vdbscan

@@ -9,11 +9,13 @@
 #include <limits>
 #include <map>
 #include <sstream>
+#include <unordered_map>
 
 #include "io_internal.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan {
 
@@ -203,7 +205,159 @@ void readTum(const std::string& folder, const RangeReadOptions& o, RangeSequence
                      std::to_string(o.max_time_difference) + " s in groundtruth.txt");
 }
 
+void readPlyClouds(const std::string& folder, RangeSequence* seq) {
+  for (const fs::path& p : io_internal::listFiles(folder)) {
+    const std::string name = p.filename().string();
+    if (name.rfind("cloud-", 0) != 0 || io_internal::lowerExtension(name) != ".ply") continue;
+    const std::string stem = name.substr(0, name.size() - 4);
+    const std::string pose = (fs::path(folder) / (stem + ".pose.txt")).string();
+    const Eigen::Isometry3d world_from_sensor = readPoseMatrix(pose);
+    const Mesh cloud = readMesh(p.string());
+    seq->scans.push_back(depthImageFromCloud(cloud.vertices, world_from_sensor, p.string()));
+    seq->files.push_back(p.string());
+    seq->files.push_back(pose);
+  }
+  if (seq->scans.empty()) throw InputError(folder + ": no cloud-NNNNNN.ply point cloud");
+}
+
+bool hasPlyClouds(const std::string& folder) {
+  for (const fs::path& p : io_internal::listFiles(folder)) {
+    const std::string name = p.filename().string();
+    if (name.rfind("cloud-", 0) == 0 && io_internal::lowerExtension(name) == ".ply") return true;
+  }
+  return false;
+}
+
 }  // namespace
+
+DepthImage depthImageFromCloud(const std::vector<Eigen::Vector3d>& points,
+                               const Eigen::Isometry3d& world_from_sensor, const std::string& name) {
+  if (points.empty()) throw InputError(name + ": the point cloud is empty");
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const Eigen::Vector3d& p = points[k];
+    if (!p.allFinite()) throw InputError(name + ": point " + std::to_string(k) + " is not finite");
+    const double n = p.norm();
+    if (!(n > 0)) throw InputError(name + ": point " + std::to_string(k) + " lies at the sensor origin");
+    mean += p / n;
+  }
+  const double mean_norm = mean.norm();
+  // The camera frame: z along the mean direction, x and y completing a right-handed frame.
+  const Eigen::Vector3d z = mean_norm > 0 ? Eigen::Vector3d(mean / mean_norm) : Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d helper = std::abs(z.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d y = z.cross(helper).normalized();
+  const Eigen::Vector3d x = y.cross(z);
+  Eigen::Matrix3d sensor_from_cam;
+  sensor_from_cam.col(0) = x;
+  sensor_from_cam.col(1) = y;
+  sensor_from_cam.col(2) = z;
+  const double min_cos = std::cos(70.0 * M_PI / 180.0);
+  std::vector<Eigen::Vector3d> q(points.size());  // (u, v, camera z)
+  double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const Eigen::Vector3d c = sensor_from_cam.transpose() * points[k];
+    if (!(c.z() >= min_cos * c.norm())) {
+      throw InputError(name + ": point " + std::to_string(k) +
+                       " lies more than 70 degrees from the cloud's mean direction; one pinhole image "
+                       "cannot hold the cloud (split the scan)");
+    }
+    q[k] = Eigen::Vector3d(c.x() / c.z(), c.y() / c.z(), c.z());
+    u0 = std::min(u0, q[k].x());
+    u1 = std::max(u1, q[k].x());
+    v0 = std::min(v0, q[k].y());
+    v1 = std::max(v1, q[k].y());
+  }
+  // Median nearest-neighbour spacing in the tangent plane, from a hash of cells of the mean
+  // spacing sqrt(area / n) (at least the true spacing, so a neighbour is within 3 x 3 cells).
+  const double extent = std::max({u1 - u0, v1 - v0, 1e-9});
+  const double cell =
+      std::max(std::sqrt(std::max((u1 - u0) * (v1 - v0), 1e-18) / points.size()), extent / 65536);
+  std::unordered_map<std::int64_t, std::vector<std::uint32_t>> cells;
+  auto key = [&](long a, long b) {
+    return (static_cast<std::int64_t>(a) << 32) ^ static_cast<std::int64_t>(b & 0xffffffff);
+  };
+  auto cellOf = [&](double u, double u_lo) { return static_cast<long>(std::floor((u - u_lo) / cell)); };
+  for (std::size_t k = 0; k < q.size(); ++k)
+    cells[key(cellOf(q[k].x(), u0), cellOf(q[k].y(), v0))].push_back(static_cast<std::uint32_t>(k));
+  std::vector<double> nn;
+  const std::size_t stride = std::max<std::size_t>(1, q.size() / 4096);
+  for (std::size_t k = 0; k < q.size(); k += stride) {
+    const long a = cellOf(q[k].x(), u0), b = cellOf(q[k].y(), v0);
+    double best = std::numeric_limits<double>::infinity();
+    for (long da = -1; da <= 1; ++da) {
+      for (long db = -1; db <= 1; ++db) {
+        const auto it = cells.find(key(a + da, b + db));
+        if (it == cells.end()) continue;
+        for (const std::uint32_t m : it->second) {
+          const double d = std::hypot(q[m].x() - q[k].x(), q[m].y() - q[k].y());
+          if (d > 0 && d < best) best = d;
+        }
+      }
+    }
+    if (std::isfinite(best)) nn.push_back(best);
+  }
+  double pixel = extent;  // a lone point (or only duplicates): one pixel
+  if (!nn.empty()) {
+    std::nth_element(nn.begin(), nn.begin() + nn.size() / 2, nn.end());
+    pixel = 1.25 * nn[nn.size() / 2];
+  }
+  pixel = std::max(pixel, extent / 4095);
+  const int w = static_cast<int>(std::floor((u1 - u0) / pixel + 0.5)) + 1;
+  const int h = static_cast<int>(std::floor((v1 - v0) / pixel + 0.5)) + 1;
+  Eigen::Matrix3d K;
+  K << 1 / pixel, 0, -u0 / pixel, 0, 1 / pixel, -v0 / pixel, 0, 0, 1;
+  std::vector<float> depth(static_cast<std::size_t>(w) * h, 0.0f);
+  for (const Eigen::Vector3d& c : q) {
+    const int i = std::clamp(static_cast<int>(std::floor((c.x() - u0) / pixel + 0.5)), 0, w - 1);
+    const int j = std::clamp(static_cast<int>(std::floor((c.y() - v0) / pixel + 0.5)), 0, h - 1);
+    float& d = depth[static_cast<std::size_t>(j) * w + i];
+    const float z = static_cast<float>(c.z());
+    if (d == 0 || z < d) d = z;
+  }
+  Eigen::Isometry3d cam_to_sensor = Eigen::Isometry3d::Identity();
+  cam_to_sensor.linear() = sensor_from_cam;
+  return makeImage(name, std::move(depth), w, h, K, Distortion{}, world_from_sensor * cam_to_sensor);
+}
+
+std::vector<Eigen::Vector3d> cloudFromDepthImage(const DepthImage& image) {
+  image.validate();
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(image.returns());
+  for (int j = 0; j < image.height(); ++j) {
+    for (int i = 0; i < image.width(); ++i) {
+      const float d = image.at(i, j);
+      if (d > 0) out.push_back(d * image.camera.pixelToCameraDirection(Eigen::Vector2d(i, j)));
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> writePlyCloudScene(const std::string& folder, const std::vector<DepthImage>& scans) {
+  if (scans.empty()) throw InputError(folder + ": no scans to write");
+  makeDirectories(folder);
+  std::vector<std::string> files;
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    std::ostringstream stem;
+    stem << "cloud-" << std::setw(6) << std::setfill('0') << k;
+    const std::string cpath = (fs::path(folder) / (stem.str() + ".ply")).string();
+    const std::string ppath = (fs::path(folder) / (stem.str() + ".pose.txt")).string();
+    Mesh cloud;
+    cloud.vertices = cloudFromDepthImage(scans[k]);
+    if (cloud.vertices.empty()) throw InputError(scans[k].name + ": no return to write as a point cloud");
+    writeMesh(cpath, cloud);
+    std::ostringstream pose;
+    pose << std::setprecision(17);
+    const Eigen::Matrix4d m = scans[k].camera.worldFromCam().matrix();
+    for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < 4; ++c) pose << (c ? " " : "") << m(r, c);
+      pose << "\n";
+    }
+    writeTextAtomically(ppath, pose.str());
+    files.push_back(cpath);
+    files.push_back(ppath);
+  }
+  return files;
+}
 
 std::vector<float> readDepthPng(const std::string& path, double scale, int* width, int* height) {
   if (!(scale > 0)) throw InputError(path + ": the depth scale must be > 0");
@@ -314,11 +468,15 @@ RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& 
              fs::is_directory(fs::path(folder) / "depth")) {
     seq.layout = "tum";
     readTum(folder, options, &seq);
+  } else if (hasPlyClouds(folder)) {
+    seq.layout = "ply";
+    readPlyClouds(folder, &seq);
   } else {
     throw InputError(
         folder +
         ": not a range-scan folder (a 3DMatch scene has camera-intrinsics.txt and seq-NN/frame-NNNNNN."
-        "depth.png with .pose.txt; a TUM sequence has depth/ and groundtruth.txt)");
+        "depth.png with .pose.txt; a TUM sequence has depth/ and groundtruth.txt; a point-cloud folder "
+        "has cloud-NNNNNN.ply with cloud-NNNNNN.pose.txt)");
   }
   return seq;
 }

@@ -14,6 +14,12 @@
 //                        within max_time_difference are skipped, as TUM's associate.py does);
 //                        intrinsics from SEQ/camera-intrinsics.txt when present, else TUM's
 //                        default (fx = fy = 525, cx = 319.5, cy = 239.5).
+//   PLY point clouds     FOLDER/cloud-NNNNNN.ply (vertex x y z, any numeric PLY type, in the
+//                        sensor frame; other properties and faces ignored) with
+//                        FOLDER/cloud-NNNNNN.pose.txt (4x4 sensor-to-world, as 3DMatch's
+//                        poses; the sensor origin is its translation). Each cloud becomes one
+//                        depth image of a virtual pinhole camera at the sensor origin
+//                        (depthImageFromCloud).
 //
 // Errors: InputError naming the file for a malformed one (not a 16-bit single-channel PNG, a
 // size other than the first frame's, a pose that is not a rigid motion, a missing pose file,
@@ -51,13 +57,38 @@ struct RangeReadOptions {
 
 /// What readRangeScans() found.
 struct RangeSequence {
-  std::string layout;              ///< "3dmatch" or "tum"
+  std::string layout;              ///< "3dmatch", "tum" or "ply"
   std::vector<DepthImage> scans;   ///< named by their depth file's path
   std::vector<std::string> files;  ///< every file read
   int skipped_without_pose = 0;    ///< TUM frames with no pose close enough
 };
 
-/// Reads a 3DMatch scene (or sequence) folder or a TUM sequence folder (see the file comment).
+/// A point cloud seen from one sensor origin as the depth image of a virtual pinhole camera at
+/// that origin: its optical axis is the mean direction of the points, its pixels are square in
+/// the tangent plane with an edge of 1.25 times the median angular spacing of the points
+/// (nearest neighbour in the tangent plane, over up to 4096 sampled points; capped so that
+/// the image has at most 4096 pixels a side), and the image just covers the points. Each
+/// pixel keeps the nearest return (smallest camera z) of the points in it; pixels without a
+/// point are "no return". `points_in_sensor` are in the sensor frame, `world_from_sensor`
+/// places the sensor. What is lost: the points' exact directions (a reading stands for its
+/// whole pixel, as a depth camera's does) and the farther points sharing a pixel.
+/// InputError naming `name` when the cloud is empty, a point is not finite or lies at the
+/// origin, or the points spread more than 70 degrees from their mean direction (one pinhole
+/// image cannot hold them: split the scan).
+DepthImage depthImageFromCloud(const std::vector<Eigen::Vector3d>& points_in_sensor,
+                               const Eigen::Isometry3d& world_from_sensor, const std::string& name);
+
+/// The returns of a depth image as points in its camera frame (pixel centres, distortion
+/// removed), the inverse of depthImageFromCloud up to its pixel grid.
+std::vector<Eigen::Vector3d> cloudFromDepthImage(const DepthImage& image);
+
+/// Writes `scans` in the PLY point-cloud layout: FOLDER/cloud-NNNNNN.ply (binary, float
+/// x y z of the returns in the camera frame) and FOLDER/cloud-NNNNNN.pose.txt (4x4
+/// camera-to-world), atomically. Returns the files written.
+std::vector<std::string> writePlyCloudScene(const std::string& folder, const std::vector<DepthImage>& scans);
+
+/// Reads a 3DMatch scene (or sequence) folder, a TUM sequence folder or a PLY point-cloud
+/// folder (see the file comment).
 RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& options = {});
 
 /// Writes `scans` (one sequence, all with the same intrinsics) in the 3DMatch layout:
