@@ -41,9 +41,9 @@ void setup(CLI::App& app) {
       "SCANS is a 3DMatch / 7-Scenes scene folder (camera-intrinsics.txt, seq-NN/frame-NNNNNN.\n"
       "depth.png in mm + frame-NNNNNN.pose.txt camera-to-world) or a TUM RGB-D sequence\n"
       "(depth/*.png at 1/5000 m, groundtruth.txt) or a folder of PLY point clouds\n"
-      "(cloud-NNNNNN.ply in the sensor frame + cloud-NNNNNN.pose.txt sensor-to-world). --workspace adds the "
-      "scans to an earlier\n"
-      "result (carving inside its solid).\n"
+      "(cloud-NNNNNN.ply in the sensor frame + cloud-NNNNNN.pose.txt sensor-to-world); 3DMatch\n"
+      "frames may also be .depth.pfm or .depth.exr (float, world units).\n"
+      "--workspace adds the scans to an earlier result (carving inside its solid).\n"
       "Example:\n"
       "  vdbscan simulate range --scene city --views 8 --out data/city\n"
       "  vdbscan fuse data/city --voxel-size 0.002 --out city-fused");

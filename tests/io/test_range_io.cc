@@ -76,6 +76,40 @@ std::string writeTum(const std::string& dir, double second_frame_time) {
   return dir;
 }
 
+TEST(RangeIo, ExrRoundTripIsExactInfinityIsNoReturnAndExrFramesReadIn3DMatch) {
+  const std::string dir = test::tempDir("rangeexr");
+  std::vector<float> d = {0.5f, 1.2345678f, 0.0f, 3.0f, 2.0f, 7.5e-3f};
+  writeExrDepth(dir + "/a.exr", d, 3, 2);
+  int w = 0, h = 0;
+  EXPECT_EQ(readExrDepth(dir + "/a.exr", &w, &h), d);  // 32-bit float: bit for bit
+  EXPECT_EQ(w, 3);
+  EXPECT_EQ(h, 2);
+  d[1] = std::numeric_limits<float>::infinity();
+  writeExrDepth(dir + "/b.exr", d, 3, 2);
+  EXPECT_EQ(readExrDepth(dir + "/b.exr", &w, &h)[1], 0.0f);
+  // A 3-channel EXR and a file that is not an EXR are refused by name.
+  setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  std::vector<uchar> bytes;
+  ASSERT_TRUE(cv::imencode(".exr", cv::Mat(2, 2, CV_32FC3, cv::Scalar(1, 2, 3)), bytes));
+  writeTextAtomically(dir + "/c.exr", std::string(bytes.begin(), bytes.end()));
+  EXPECT_NE(test::inputErrorOf([&] {
+              readExrDepth(dir + "/c.exr", &w, &h);
+            }).find("c.exr: expected a single-channel float OpenEXR"),
+            std::string::npos);
+  writeTextAtomically(dir + "/e.exr", "not an exr");
+  EXPECT_NE(test::inputErrorOf([&] { readExrDepth(dir + "/e.exr", &w, &h); }).find("e.exr"),
+            std::string::npos);
+  // A 3DMatch frame stored as .depth.exr reads exactly.
+  const std::vector<DepthImage> scans = smallScans(1);
+  write3DMatchScene(dir + "/scene", scans);
+  fs::remove(dir + "/scene/seq-01/frame-000000.depth.png");
+  writeExrDepth(dir + "/scene/seq-01/frame-000000.depth.exr", scans[0].depth, scans[0].width(),
+                scans[0].height());
+  const RangeSequence seq = readRangeScans(dir + "/scene");
+  ASSERT_EQ(seq.scans.size(), 1u);
+  EXPECT_EQ(seq.scans[0].depth, scans[0].depth);
+}
+
 TEST(RangeIo, TumPairsEachFrameWithTheNearestPoseAndSkipsFramesWithoutOne) {
   const std::string dir = writeTum(test::tempDir("rangetum"), 1305031102.3);
   const RangeSequence seq = readRangeScans(dir);

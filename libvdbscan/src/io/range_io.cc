@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -83,6 +84,7 @@ DepthImage makeImage(const std::string& path, std::vector<float> depth, int w, i
 
 std::vector<float> readDepthFile(const std::string& path, double scale, int* w, int* h) {
   if (io_internal::lowerExtension(path) == ".pfm") return readPfmDepth(path, w, h);
+  if (io_internal::lowerExtension(path) == ".exr") return readExrDepth(path, w, h);
   return readDepthPng(path, scale, w, h);
 }
 
@@ -117,7 +119,7 @@ void read3DMatch(const std::string& folder, const RangeReadOptions& o, RangeSequ
       std::string stem;
       if (io_internal::endsWith(name, ".depth.png"))
         stem = name.substr(0, name.size() - 10);
-      else if (io_internal::endsWith(name, ".depth.pfm"))
+      else if (io_internal::endsWith(name, ".depth.pfm") || io_internal::endsWith(name, ".depth.exr"))
         stem = name.substr(0, name.size() - 10);
       else
         continue;
@@ -445,6 +447,58 @@ void writePfmDepth(const std::string& path, const std::vector<float>& depth, int
       io_internal::appendLittleEndian(body, depth[static_cast<std::size_t>(j) * width + i]);
   }
   writeTextAtomically(path, body);
+}
+
+namespace {
+
+/// OpenCV 4 decodes and encodes OpenEXR only when OPENCV_IO_ENABLE_OPENEXR is set (read when
+/// an EXR is first met); set it for this process unless the environment already decides.
+void enableOpenExr() { setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0); }
+
+}  // namespace
+
+std::vector<float> readExrDepth(const std::string& path, int* width, int* height) {
+  enableOpenExr();
+  if (!fs::exists(path)) throw IoError(path + ": cannot open");
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": OpenCV cannot read this OpenEXR file (" + e.what() + ")");
+  }
+  if (m.empty()) throw InputError(path + ": not a readable OpenEXR image");
+  if (m.channels() != 1 || (m.depth() != CV_32F && m.depth() != CV_16F))
+    throw InputError(path + ": expected a single-channel float OpenEXR depth image, got " +
+                     std::to_string(m.channels()) + " channel(s) of depth code " + std::to_string(m.depth()));
+  if (m.depth() != CV_32F) m.convertTo(m, CV_32F);
+  *width = m.cols;
+  *height = m.rows;
+  std::vector<float> out(static_cast<std::size_t>(m.cols) * m.rows);
+  for (int j = 0; j < m.rows; ++j) {
+    const float* row = m.ptr<float>(j);
+    for (int i = 0; i < m.cols; ++i) {
+      const float v = row[i];
+      out[static_cast<std::size_t>(j) * m.cols + i] = std::isinf(v) && v > 0 ? 0.0f : v;
+    }
+  }
+  return out;
+}
+
+void writeExrDepth(const std::string& path, const std::vector<float>& depth, int width, int height) {
+  if (width <= 0 || height <= 0 || depth.size() != static_cast<std::size_t>(width) * height)
+    throw InputError(path + ": the depth array does not match " + std::to_string(width) + "x" +
+                     std::to_string(height));
+  enableOpenExr();
+  const cv::Mat m(height, width, CV_32FC1, const_cast<float*>(depth.data()));
+  std::vector<uchar> bytes;
+  bool ok = false;
+  try {
+    ok = cv::imencode(".exr", m, bytes, {cv::IMWRITE_EXR_TYPE, cv::IMWRITE_EXR_TYPE_FLOAT});
+  } catch (const cv::Exception& e) {
+    throw IoError(path + ": OpenCV cannot write OpenEXR (" + e.what() + ")");
+  }
+  if (!ok) throw IoError(path + ": OpenCV cannot write OpenEXR");
+  writeTextAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
 void RangeReadOptions::validate() const {

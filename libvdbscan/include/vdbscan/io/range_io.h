@@ -1,13 +1,14 @@
-// Range scans on disk (docs/range-scans.md, "Input layouts"): depth images (16-bit PNG with a
-// scale, PFM float) and the folder layouts users already have for real depth sequences.
+// Range scans on disk (docs/range-scans.md, "Inputs"): depth images (16-bit PNG with a scale,
+// PFM and OpenEXR float), PLY point clouds with their sensor poses, and the folder layouts
+// users already have for real depth sequences.
 //
 //   3DMatch / 7-Scenes   SCENE/camera-intrinsics.txt (3x3 K) and SCENE/seq-NN/ with
 //                        frame-NNNNNN.depth.png (16-bit, millimetres by default) and
 //                        frame-NNNNNN.pose.txt (4x4 camera-to-world); colour frames beside
 //                        them are ignored. Sequences are read in name order; a folder holding
 //                        frames directly (one sequence) works too. frame-NNNNNN.depth.pfm
-//                        (float, world units) may stand for the PNG. vdbscan's extension:
-//                        SCENE/camera-distortion.txt, k1 k2 p1 p2 k3 (OpenCV order).
+//                        or frame-NNNNNN.depth.exr (float, world units) may stand for the PNG. vdbscan's
+//                        extension: SCENE/camera-distortion.txt, k1 k2 p1 p2 k3 (OpenCV order).
 //   TUM RGB-D            SEQ/depth/TIMESTAMP.png (16-bit, 1/5000 m), SEQ/groundtruth.txt
 //                        ("timestamp tx ty tz qx qy qz qw", camera-to-world), each depth frame
 //                        paired with the pose of the nearest timestamp (frames without one
@@ -45,6 +46,14 @@ void writeDepthPng(const std::string& path, const std::vector<float>& depth, int
 std::vector<float> readPfmDepth(const std::string& path, int* width, int* height);
 /// Writes a single-channel little-endian PFM, atomically.
 void writePfmDepth(const std::string& path, const std::vector<float>& depth, int width, int height);
+
+/// A single-channel float OpenEXR image (half or float; OpenCV's reader, OpenEXR enabled for
+/// this process: OPENCV_IO_ENABLE_OPENEXR=1 is set unless the environment sets it) as depth in
+/// world units; +infinity and 0 are no return. Sets width and height. InputError naming the
+/// file for an image that is not single-channel float, or when OpenCV cannot decode it.
+std::vector<float> readExrDepth(const std::string& path, int* width, int* height);
+/// Writes a single-channel 32-bit float OpenEXR, atomically.
+void writeExrDepth(const std::string& path, const std::vector<float>& depth, int width, int height);
 
 struct RangeReadOptions {
   /// PNG values per world unit; 0 = the layout's (3DMatch 1000, TUM 5000).
