@@ -89,6 +89,10 @@ int runRange(Context& ctx) {
       if (e.path().filename().string().rfind("cloud-", 0) == 0) stale.push_back(e.path());
     for (const auto& f : stale) fs::remove(f, ec);
   }
+  if (range_args.format == "ply") {  // a 3DMatch camera would hide the clouds from the reader
+    fs::remove(fs::path(args.out) / "camera-intrinsics.txt", ec);
+    fs::remove(fs::path(args.out) / "camera-distortion.txt", ec);
+  }
   RangeScanOptions o = range_args.scan;
   const TurntableOptions& t = args.turntable;
   // The ring flags: given values, else the range simulator's defaults.
