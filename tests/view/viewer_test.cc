@@ -14,8 +14,10 @@
 
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/workspace.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/scenes.h"
 
@@ -147,6 +149,173 @@ TEST(Viewer, FuseFolderGivesOneLayerPerTag) {
   EXPECT_EQ(scene.layers[0].mesh.triangles.size(), imaged);
   EXPECT_EQ(scene.layers[1].mesh.triangles.size(), m.triangles.size() - imaged);
 }
+/// Float triples of a base64 array.
+std::vector<Eigen::Vector3d> decodePoints(const nlohmann::json& text) {
+  std::vector<Eigen::Vector3d> out;
+  if (text.is_null()) return out;
+  const std::string bytes = base64Decode(text.get<std::string>());
+  EXPECT_EQ(bytes.size() % (3 * sizeof(float)), 0u);
+  const float* f = reinterpret_cast<const float*>(bytes.data());
+  for (std::size_t i = 0; i + 3 <= bytes.size() / sizeof(float); i += 3)
+    out.emplace_back(f[i], f[i + 1], f[i + 2]);
+  return out;
+}
+
+/// A ring of `n` cameras (640 x 480, f = 600, principal point off centre) at radius 0.12 m and
+/// height 0.03 m around the origin, looking at it.
+CameraSet ring(int n) {
+  Eigen::Matrix3d K;
+  K << 600, 0, 330, 0, 610, 230, 0, 0, 1;
+  CameraSet cameras;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * M_PI * i / n;
+    cameras.push_back(
+        Camera::lookAt({0.12 * std::cos(a), 0.12 * std::sin(a), 0.03}, {0, 0, 0}, {0, 0, 1}, K, 640, 480));
+  }
+  return cameras;
+}
+
+TEST(Viewer, FrustaDecodeToTheRaysThroughTheImageCorners) {
+  const CameraSet cameras = ring(5);
+  const double depth = 0.04;
+  ViewerScene scene;
+  scene.layers.push_back({"mesh", sphere(16), {200, 190, 170}});
+  scene.lines.push_back(cameraFrusta(cameras, depth));
+  ViewerSummary s;
+  const nlohmann::json data = pageData(viewerHtml(scene, {}, &s));
+  ASSERT_EQ(data["lines"].size(), 1u);
+  const auto& L = data["lines"][0];
+  EXPECT_EQ(L["name"], "cameras");
+  EXPECT_EQ(L["segment_count"], 8u * cameras.size());
+  EXPECT_EQ(s.segments, 8u * cameras.size());
+  const Eigen::Vector3d centre = scene.layers[0].mesh.bounds().center();
+  const std::vector<Eigen::Vector3d> seg = decodePoints(L["segments"]);
+  const std::vector<Eigen::Vector3d> dots = decodePoints(L["points"]);
+  ASSERT_EQ(seg.size(), 16u * cameras.size());
+  ASSERT_EQ(dots.size(), cameras.size());
+  // Ground truth, independent of unproject: the corner is the camera centre plus the world ray
+  // through the image corner, scaled to reach camera z = depth. float32 positions: 1e-7 m.
+  const double tol = 1e-7;
+  for (std::size_t c = 0; c < cameras.size(); ++c) {
+    const Camera& cam = cameras[c];
+    const Eigen::Vector3d o = cam.center();
+    const double w = cam.width() - 0.5, h = cam.height() - 0.5;
+    const Eigen::Vector2d pix[4] = {{-0.5, -0.5}, {w, -0.5}, {w, h}, {-0.5, h}};
+    Eigen::Vector3d corner[4];
+    for (int k = 0; k < 4; ++k) {
+      const Ray r = cam.ray(pix[k]);
+      corner[k] = o + r.direction * (depth / r.direction.dot(cam.viewDirection()));
+      // and back: the corner projects to the image corner
+      EXPECT_LT((cam.project(corner[k]) - pix[k]).norm(), 1e-6);
+    }
+    EXPECT_LT((dots[c] + centre - o).norm(), tol);
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_LT((seg[16 * c + 2 * k] + centre - o).norm(), tol) << "camera " << c << " ray " << k;
+      EXPECT_LT((seg[16 * c + 2 * k + 1] + centre - corner[k]).norm(), tol) << "camera " << c << " ray " << k;
+      EXPECT_LT((seg[16 * c + 8 + 2 * k] + centre - corner[k]).norm(), tol)
+          << "camera " << c << " edge " << k;
+      EXPECT_LT((seg[16 * c + 8 + 2 * k + 1] + centre - corner[(k + 1) % 4]).norm(), tol)
+          << "camera " << c << " edge " << k;
+    }
+  }
+  EXPECT_NE(test::inputErrorOf([&] { cameraFrusta(cameras, 0); }).find("frustum depth"), std::string::npos);
+}
+
+TEST(Viewer, PlannedViewsAreDotsWithALineToTheirAim) {
+  const std::string dir = test::tempDir("viewer_views");
+  // As `vdbscan plan` writes it (PlanResult::toJson), ranks out of order.
+  writeTextAtomically(dir + "/VIEWS.json", R"({"views": [
+    {"rank": 2, "candidate": 7, "position": [0.5, -0.25, 0.125], "look_at": [0, 0, 0.01],
+     "predicted_gain": 0.002, "visible_area": 0.003, "targets": 1},
+    {"rank": 1, "candidate": 3, "position": [-0.375, 0.25, 0.5], "look_at": [0.01, 0, 0],
+     "predicted_gain": 0.004, "visible_area": 0.005, "targets": 2}], "targets": [], "unreachable": []})");
+  const std::vector<ViewerPlannedView> views = readPlannedViews(dir + "/VIEWS.json");
+  ASSERT_EQ(views.size(), 2u);
+  EXPECT_EQ(views[0].rank, 1);
+  EXPECT_EQ(views[0].predicted_gain, 0.004);
+  EXPECT_EQ(views[1].position, Eigen::Vector3d(0.5, -0.25, 0.125));
+  ViewerScene scene;
+  scene.layers.push_back({"mesh", sphere(16), {200, 190, 170}});
+  addCamerasAndViews(scene, "", dir + "/VIEWS.json");
+  ASSERT_EQ(scene.lines.size(), 1u);
+  const nlohmann::json data = pageData(viewerHtml(scene));
+  const auto& L = data["lines"][0];
+  const Eigen::Vector3d centre = scene.layers[0].mesh.bounds().center();
+  const auto seg = decodePoints(L["segments"]), dots = decodePoints(L["points"]);
+  ASSERT_EQ(seg.size(), 4u);
+  ASSERT_EQ(dots.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_LT((dots[i] + centre - views[i].position).norm(), 1e-7);
+    EXPECT_LT((seg[2 * i] + centre - views[i].position).norm(), 1e-7);
+    EXPECT_LT((seg[2 * i + 1] + centre - views[i].look_at).norm(), 1e-7);
+  }
+  // Malformed files name the file and the view.
+  writeTextAtomically(dir + "/bad.json",
+                      R"({"views": [{"rank": 1, "position": [0, 0, 0], "look_at": [1, 0, 0],
+    "predicted_gain": 1}, {"rank": 2, "position": [0, 0], "look_at": [1, 0, 0], "predicted_gain": 1}]})");
+  const std::string e = test::inputErrorOf([&] { readPlannedViews(dir + "/bad.json"); });
+  EXPECT_NE(e.find("bad.json: views[1]: 'position'"), std::string::npos) << e;
+  writeTextAtomically(dir + "/none.json", R"({"cameras": []})");
+  EXPECT_NE(test::inputErrorOf([&] { readPlannedViews(dir + "/none.json"); }).find("none.json: no 'views'"),
+            std::string::npos);
+}
+
+TEST(Viewer, ActiveVoxelsArePointsAtTheirCentresExactlyBelowTheBudget) {
+  // 60 single voxels and one 8^3 tile of a bool grid with 5 mm voxels and an offset.
+  auto grid = openvdb::BoolGrid::create(false);
+  grid->setName("solid");
+  auto xform = openvdb::math::Transform::createLinearTransform(0.005);
+  xform->postTranslate(openvdb::Vec3d(0.1, -0.2, 0.3));
+  grid->setTransform(xform);
+  std::set<std::array<double, 3>> expected;
+  auto acc = grid->getAccessor();
+  for (int i = 0; i < 60; ++i) {
+    const openvdb::Coord ijk(i * 3 - 50, (i * 7) % 23 - 11, -i);
+    acc.setValueOn(ijk, true);
+  }
+  grid->tree().addTile(1, openvdb::Coord(64, 64, 64), true, true);
+  for (auto it = grid->cbeginValueOn(); it; ++it) {
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    for (auto ijk = b.begin(); ijk; ++ijk) {
+      const openvdb::Vec3d w = xform->indexToWorld(*ijk);
+      expected.insert({w.x(), w.y(), w.z()});
+    }
+  }
+  ASSERT_EQ(expected.size(), 60u + 512u);
+  std::size_t total = 0;
+  const ViewerLines all = activeVoxelPoints(*grid, 1000, &total);
+  EXPECT_EQ(total, 572u);
+  ASSERT_EQ(all.points.size(), 572u);
+  std::set<std::array<double, 3>> got;
+  for (const auto& p : all.points) got.insert({p.x(), p.y(), p.z()});
+  EXPECT_EQ(got, expected);
+  // Over the budget: every ceil(572 / 100) = 6th voxel, 96 of them, all active voxel centres.
+  const ViewerLines some = activeVoxelPoints(*grid, 100);
+  EXPECT_EQ(some.points.size(), 96u);
+  for (const auto& p : some.points) EXPECT_TRUE(expected.count({p.x(), p.y(), p.z()}));
+
+  // Through a workspace file and the page: the decoded points are the voxel centres (float32).
+  const std::string dir = test::tempDir("viewer_points");
+  Workspace ws(xform);
+  ws.insert("solid", grid);
+  ws.save(dir + "/workspace.vdb");
+  const ViewerScene scene = workspacePointsScene(dir + "/workspace.vdb", "solid", 1000);
+  ASSERT_EQ(scene.lines.size(), 1u);
+  EXPECT_NE(scene.notes[0].find("all 572 active voxels"), std::string::npos) << scene.notes[0];
+  const nlohmann::json data = pageData(viewerHtml(scene));
+  EXPECT_EQ(data["layers"].size(), 0u);
+  const Eigen::Vector3d centre(data["center"][0].get<double>(), data["center"][1].get<double>(),
+                               data["center"][2].get<double>());
+  const auto dots = decodePoints(data["lines"][0]["points"]);
+  ASSERT_EQ(dots.size(), 572u);
+  for (std::size_t i = 0; i < dots.size(); ++i) EXPECT_LT((dots[i] + centre - all.points[i]).norm(), 1e-6);
+  const ViewerScene decimated = workspacePointsScene(dir, "solid", 100);
+  EXPECT_NE(decimated.notes[0].find("decimated for display: 96 of 572"), std::string::npos)
+      << decimated.notes[0];
+  const std::string e = test::inputErrorOf([&] { workspacePointsScene(dir + "/workspace.vdb", "sdf", 100); });
+  EXPECT_NE(e.find("no grid 'sdf' (grids: solid)"), std::string::npos) << e;
+}
 
 // ---- in a real browser -----------------------------------------------------------------
 
@@ -216,6 +385,42 @@ TEST(ViewerBrowser, DrawsTheMeshInTheCentreWithoutError) {
   EXPECT_GT(nonBackground(run.screenshot, cv::Rect(350, 250, 100, 100)), 0.99);
   EXPECT_LT(nonBackground(run.screenshot, cv::Rect(0, 560, 40, 40)), 0.01);
   EXPECT_LT(nonBackground(run.screenshot, cv::Rect(760, 560, 40, 40)), 0.01);
+}
+
+TEST(ViewerBrowser, DrawsTheFrustaAndThePlannedViewsBesideTheMesh) {
+  if (chromium().empty()) GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
+  const std::string dir = test::tempDir("viewer_frusta");
+  writeMesh(dir + "/mesh.ply", sphere(48));
+  writeCamerasJson(dir + "/cameras.json", ring(8));
+  writeTextAtomically(dir + "/VIEWS.json", R"({"views": [
+    {"rank": 1, "position": [0.09, -0.09, 0.08], "look_at": [0, 0, 0], "predicted_gain": 0.004},
+    {"rank": 2, "position": [-0.1, -0.06, -0.06], "look_at": [0, 0, 0], "predicted_gain": 0.002}]})");
+  ViewerScene scene = loadViewerScene(dir);
+  addCamerasAndViews(scene, dir + "/cameras.json", dir + "/VIEWS.json", 0.03);
+  ASSERT_EQ(scene.lines.size(), 2u);
+  ViewerSummary s;
+  writeTextAtomically(dir + "/view.html", viewerHtml(scene, {}, &s));
+  EXPECT_EQ(s.segments, 8u * 8u + 2u);
+  EXPECT_EQ(s.points, 8u + 2u);
+  const BrowserRun run = openInBrowser(dir + "/view.html", "viewer_frusta_browser");
+  ASSERT_FALSE(run.screenshot.empty());
+  EXPECT_EQ(run.status, "rendered " + std::to_string(s.triangles) + " triangles, 66 segments, 10 points");
+  EXPECT_GT(nonBackground(run.screenshot, cv::Rect(350, 250, 100, 100)), 0.99);
+  // Pixels of the frusta's green (120, 230, 140) and of the planned views' magenta
+  // (255, 80, 200), within 60 levels per channel (antialiasing), outside the panel.
+  int green = 0, magenta = 0;
+  for (int y = 0; y < run.screenshot.rows; ++y)
+    for (int x = 0; x < run.screenshot.cols; ++x) {
+      if (x < 340 && y < 160) continue;  // the panel
+      const cv::Vec3b p = run.screenshot.at<cv::Vec3b>(y, x);
+      const auto near = [&](int r, int g, int b) {
+        return std::abs(p[2] - r) < 60 && std::abs(p[1] - g) < 60 && std::abs(p[0] - b) < 60;
+      };
+      green += near(120, 230, 140);
+      magenta += near(255, 80, 200);
+    }
+  EXPECT_GT(green, 200) << "frustum lines drawn";
+  EXPECT_GT(magenta, 40) << "planned view dots and lines drawn";
 }
 
 TEST(ViewerBrowser, InspectionShowsTheDeviationColoursAndTheColourBar) {

@@ -16,6 +16,7 @@
 #include "vdbscan/fusion/fusion.h"
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/inspection.h"
+#include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 
@@ -156,6 +157,40 @@ const char* kPageScript = R"JS(
       label.appendChild(document.createTextNode(L.name + ' (' + L.triangles + ' triangles)'));
       toggles.appendChild(label);
     });
+    var segments = 0, points = 0;
+    (DATA.lines || []).forEach(function (L) {
+      var group = new THREE.Group();
+      var color = new THREE.Color(L.color[0] / 255, L.color[1] / 255, L.color[2] / 255);
+      if (L.segments) {
+        var g = new THREE.BufferGeometry();
+        g.setAttribute('position', new THREE.BufferAttribute(decode(L.segments, Float32Array), 3));
+        group.add(new THREE.LineSegments(g, new THREE.LineBasicMaterial({color: color})));
+      }
+      if (L.points) {
+        var p = new THREE.BufferGeometry();
+        p.setAttribute('position', new THREE.BufferAttribute(decode(L.points, Float32Array), 3));
+        group.add(new THREE.Points(p, new THREE.PointsMaterial(
+            {color: color, size: L.point_size, sizeAttenuation: false})));
+      }
+      scene.add(group);
+      segments += L.segment_count;
+      points += L.point_count;
+      var label = document.createElement('label');
+      var box = document.createElement('input');
+      box.type = 'checkbox';
+      box.checked = true;
+      box.addEventListener('change', function () { group.visible = box.checked; render(); });
+      var swatch = document.createElement('span');
+      swatch.className = 'swatch';
+      swatch.style.background = 'rgb(' + L.color.join(',') + ')';
+      label.appendChild(box);
+      label.appendChild(swatch);
+      var what = [];
+      if (L.segment_count) what.push(L.segment_count + ' segments');
+      if (L.point_count) what.push(L.point_count + ' points');
+      label.appendChild(document.createTextNode(L.name + ' (' + what.join(', ') + ')'));
+      toggles.appendChild(label);
+    });
     var controls = new THREE.OrbitControls(camera, renderer.domElement);
     controls.target.set(0, 0, 0);
     controls.screenSpacePanning = true;
@@ -169,7 +204,8 @@ const char* kPageScript = R"JS(
       render();
     });
     render();
-    status.textContent = 'rendered ' + triangles + ' triangles';
+    status.textContent = 'rendered ' + triangles + ' triangles' +
+        (segments ? ', ' + segments + ' segments' : '') + (points ? ', ' + points + ' points' : '');
     status.className = 'ok';
   } catch (e) {
     fail(e.message || String(e));
@@ -207,6 +243,8 @@ std::string ViewerSummary::briefReport() const {
   std::ostringstream s;
   s << input_kind << ": " << layers << " layer(s), " << triangles << " triangles";
   if (decimated) s << " (decimated from " << input_triangles << ")";
+  if (segments) s << ", " << segments << " segments";
+  if (points) s << ", " << points << " points";
   s << ", " << (bytes + 512) / 1024 << " KiB, " << seconds << " s";
   return s.str();
 }
@@ -218,6 +256,8 @@ nlohmann::json ViewerSummary::toJson() const {
           {"triangles", triangles},
           {"input_triangles", input_triangles},
           {"decimated", decimated},
+          {"segments", segments},
+          {"points", points},
           {"bytes", bytes},
           {"seconds", seconds}};
 }
@@ -256,7 +296,7 @@ Mesh decimateForDisplay(const Mesh& input, std::size_t max_triangles) {
 std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, ViewerSummary* summary) {
   const auto start = std::chrono::steady_clock::now();
   options.validate();
-  if (scene.layers.empty()) throw InputError("viewer: nothing to show (no layer)");
+  if (scene.layers.empty() && scene.lines.empty()) throw InputError("viewer: nothing to show (no layer)");
   std::size_t input_triangles = 0;
   Eigen::AlignedBox3d box;
   for (const ViewerLayer& layer : scene.layers) {
@@ -264,7 +304,20 @@ std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, V
     input_triangles += layer.mesh.triangles.size() + 2 * layer.mesh.quads.size();
     if (!layer.mesh.empty()) box.extend(layer.mesh.bounds());
   }
-  if (input_triangles == 0) throw InputError("viewer: nothing to show (no face in any layer)");
+  std::size_t line_items = 0;
+  for (const ViewerLines& lines : scene.lines) {
+    if (lines.segments.size() % 2)
+      throw InputError("viewer: layer '" + lines.name + "' has an odd number of segment end points");
+    line_items += lines.segments.size() + lines.points.size();
+  }
+  if (input_triangles == 0 && line_items == 0)
+    throw InputError("viewer: nothing to show (no face in any layer)");
+  if (box.isEmpty()) {  // no mesh: frame the lines and points
+    for (const ViewerLines& lines : scene.lines) {
+      for (const Eigen::Vector3d& p : lines.segments) box.extend(p);
+      for (const Eigen::Vector3d& p : lines.points) box.extend(p);
+    }
+  }
   const std::string three = readTextFile(options.three_js);
   const std::string orbit = readTextFile(options.orbit_controls_js);
 
@@ -299,7 +352,27 @@ std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, V
     s.vertices += m.vertices.size();
     s.triangles += m.triangles.size();
   }
+  nlohmann::json line_layers = nlohmann::json::array();
+  const auto packed = [&](const std::vector<Eigen::Vector3d>& points) -> nlohmann::json {
+    if (points.empty()) return nullptr;
+    std::vector<float> xyz(3 * points.size());
+    for (std::size_t v = 0; v < points.size(); ++v)
+      for (int c = 0; c < 3; ++c) xyz[3 * v + c] = static_cast<float>(points[v][c] - centre[c]);
+    return base64Encode(bytesOf(xyz.data(), xyz.size() * sizeof(float)));
+  };
+  for (const ViewerLines& lines : scene.lines) {
+    line_layers.push_back({{"name", lines.name},
+                           {"color", {lines.color[0], lines.color[1], lines.color[2]}},
+                           {"point_size", lines.point_size},
+                           {"segment_count", lines.segments.size() / 2},
+                           {"point_count", lines.points.size()},
+                           {"segments", packed(lines.segments)},
+                           {"points", packed(lines.points)}});
+    s.segments += lines.segments.size() / 2;
+    s.points += lines.points.size();
+  }
   const nlohmann::json data = {{"layers", layers},
+                               {"lines", line_layers},
                                {"radius", 0.5 * box.diagonal().norm()},
                                {"center", {centre.x(), centre.y(), centre.z()}}};
 
@@ -334,13 +407,169 @@ std::string viewerHtml(const ViewerScene& scene, const ViewerOptions& options, V
        << "<script>\nvar DATA = " << inlineScript(data.dump()) << ";\n"
        << kPageScript << "</script>\n</body></html>\n";
   std::string page = html.str();
-  s.layers = scene.layers.size();
+  s.layers = scene.layers.size() + scene.lines.size();
   s.input_triangles = input_triangles;
   s.decimated = decimate;
   s.bytes = page.size();
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (summary) *summary = s;
   return page;
+}
+
+std::array<Eigen::Vector3d, 4> frustumCorners(const Camera& camera, double depth) {
+  const double w = camera.width() - 0.5, h = camera.height() - 0.5;
+  return {camera.unproject({-0.5, -0.5}, depth), camera.unproject({w, -0.5}, depth),
+          camera.unproject({w, h}, depth), camera.unproject({-0.5, h}, depth)};
+}
+
+ViewerLines cameraFrusta(const CameraSet& cameras, double depth, const std::string& name) {
+  if (!(depth > 0) || !std::isfinite(depth))
+    throw InputError("viewer: frustum depth must be > 0, got " + std::to_string(depth));
+  ViewerLines lines;
+  lines.name = name;
+  lines.color = {120, 230, 140};
+  lines.point_size = 4;
+  for (const Camera& camera : cameras) {
+    const Eigen::Vector3d c = camera.center();
+    const auto corners = frustumCorners(camera, depth);
+    for (const Eigen::Vector3d& k : corners) {
+      lines.segments.push_back(c);
+      lines.segments.push_back(k);
+    }
+    for (int k = 0; k < 4; ++k) {
+      lines.segments.push_back(corners[k]);
+      lines.segments.push_back(corners[(k + 1) % 4]);
+    }
+    lines.points.push_back(c);
+  }
+  return lines;
+}
+
+double defaultFrustumDepth(const CameraSet& cameras, const ViewerScene& scene) {
+  Eigen::AlignedBox3d box;
+  for (const ViewerLayer& layer : scene.layers)
+    if (!layer.mesh.empty()) box.extend(layer.mesh.bounds());
+  const Eigen::Vector3d centre =
+      box.isEmpty() ? Eigen::Vector3d(Eigen::Vector3d::Zero()) : Eigen::Vector3d(box.center());
+  std::vector<double> d;
+  for (const Camera& camera : cameras) d.push_back((camera.center() - centre).norm());
+  if (d.empty()) return 1;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  const double median = d[d.size() / 2];
+  return median > 0 ? 0.25 * median : 1;
+}
+
+std::vector<ViewerPlannedView> readPlannedViews(const std::string& path) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(readTextFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path + ": not JSON (" + e.what() + ")");
+  }
+  if (!doc.is_object() || !doc.contains("views") || !doc["views"].is_array())
+    throw InputError(path + ": no 'views' array (not a VIEWS.json of vdbscan plan)");
+  std::vector<ViewerPlannedView> views;
+  for (std::size_t i = 0; i < doc["views"].size(); ++i) {
+    const nlohmann::json& v = doc["views"][i];
+    const std::string where = path + ": views[" + std::to_string(i) + "]";
+    const auto point = [&](const char* key) {
+      if (!v.is_object() || !v.contains(key) || !v[key].is_array() || v[key].size() != 3)
+        throw InputError(where + ": '" + key + "' is not 3 numbers");
+      Eigen::Vector3d p;
+      for (int c = 0; c < 3; ++c) {
+        if (!v[key][c].is_number()) throw InputError(where + ": '" + key + "' is not 3 numbers");
+        p[c] = v[key][c].get<double>();
+      }
+      return p;
+    };
+    ViewerPlannedView view;
+    view.position = point("position");
+    view.look_at = point("look_at");
+    if (!v.contains("rank") || !v["rank"].is_number_integer())
+      throw InputError(where + ": no integer 'rank'");
+    view.rank = v["rank"].get<int>();
+    if (!v.contains("predicted_gain") || !v["predicted_gain"].is_number())
+      throw InputError(where + ": no number 'predicted_gain'");
+    view.predicted_gain = v["predicted_gain"].get<double>();
+    views.push_back(view);
+  }
+  std::stable_sort(views.begin(), views.end(),
+                   [](const ViewerPlannedView& a, const ViewerPlannedView& b) { return a.rank < b.rank; });
+  return views;
+}
+
+ViewerLines plannedViewLines(const std::vector<ViewerPlannedView>& views, const std::string& name) {
+  ViewerLines lines;
+  lines.name = name;
+  lines.color = {255, 80, 200};
+  lines.point_size = 9;
+  for (const ViewerPlannedView& v : views) {
+    lines.points.push_back(v.position);
+    lines.segments.push_back(v.position);
+    lines.segments.push_back(v.look_at);
+  }
+  return lines;
+}
+
+ViewerLines activeVoxelPoints(const openvdb::GridBase& grid, std::size_t max_points, std::size_t* total) {
+  if (max_points == 0) throw InputError("viewer: max_points must be >= 1");
+  const std::size_t count = static_cast<std::size_t>(grid.activeVoxelCount());
+  if (total) *total = count;
+  const std::size_t stride = std::max<std::size_t>(1, (count + max_points - 1) / max_points);
+  ViewerLines lines;
+  lines.name = grid.getName().empty() ? std::string("active voxels") : grid.getName();
+  lines.color = {255, 220, 90};
+  lines.point_size = 3;
+  const openvdb::math::Transform& xform = grid.transform();
+  std::size_t n = 0;
+  const auto visit = [&](const openvdb::Coord& ijk) {
+    if (n++ % stride == 0) {
+      const openvdb::Vec3d w = xform.indexToWorld(ijk);
+      lines.points.emplace_back(w.x(), w.y(), w.z());
+    }
+  };
+  const bool known = grid.apply<openvdb::GridTypes>([&](const auto& typed) {
+    for (auto it = typed.cbeginValueOn(); it; ++it) {
+      if (it.isVoxelValue()) {
+        visit(it.getCoord());
+      } else {
+        openvdb::CoordBBox b;
+        it.getBoundingBox(b);
+        for (auto ijk = b.begin(); ijk; ++ijk) visit(*ijk);
+      }
+    }
+  });
+  if (!known)
+    throw InputError("viewer: grid '" + grid.getName() + "' has an unsupported type " + grid.type());
+  return lines;
+}
+
+void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
+                        double frustum_depth) {
+  if (!cameras_file.empty()) {
+    const CameraSet cameras = readCameras(cameras_file);
+    if (cameras.empty()) throw InputError(cameras_file + ": no camera");
+    const double depth = frustum_depth > 0 ? frustum_depth : defaultFrustumDepth(cameras, scene);
+    scene.lines.push_back(cameraFrusta(cameras, depth));
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.4g", depth);
+    scene.notes.push_back(std::to_string(cameras.size()) + " camera frusta from " +
+                          fs::path(cameras_file).filename().string() + " (depth " + buf + ")");
+  }
+  if (!views_file.empty()) {
+    const std::vector<ViewerPlannedView> views = readPlannedViews(views_file);
+    scene.lines.push_back(plannedViewLines(views));
+    std::string note = std::to_string(views.size()) + " planned views from " +
+                       fs::path(views_file).filename().string() + " (sensor dot, line to its aim)";
+    for (std::size_t i = 0; i < views.size() && i < 5; ++i) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "%s#%d gain %.4g", i ? ", " : ": ", views[i].rank,
+                    views[i].predicted_gain);
+      note += buf;
+    }
+    if (views.size() > 5) note += ", ...";
+    scene.notes.push_back(note);
+  }
 }
 
 namespace {
@@ -388,6 +617,33 @@ ViewerScene workspaceScene(const std::string& path, Progress* progress) {
 }
 
 }  // namespace
+
+ViewerScene workspacePointsScene(const std::string& path, const std::string& grid, std::size_t max_points) {
+  if (!fs::exists(path)) throw IoError(path + ": no such file or folder");
+  const std::string file = fs::is_directory(path) ? (fs::path(path) / "workspace.vdb").string() : path;
+  const Workspace ws = Workspace::load(file);
+  if (!ws.has(grid)) {
+    std::string names;
+    for (const std::string& n : ws.names()) names += (names.empty() ? "" : ", ") + n;
+    throw InputError(file + ": no grid '" + grid + "' (grids: " + (names.empty() ? "none" : names) + ")");
+  }
+  ViewerScene scene;
+  scene.title = fs::path(file).filename().string() + ": " + grid;
+  std::size_t total = 0;
+  ViewerLines points = activeVoxelPoints(*ws.base(grid), max_points, &total);
+  points.name = grid;
+  if (points.points.size() < total) {
+    scene.notes.push_back("active voxels of grid '" + grid + "' decimated for display: " +
+                          std::to_string(points.points.size()) + " of " + std::to_string(total) + " (every " +
+                          std::to_string((total + max_points - 1) / max_points) + "th, budget " +
+                          std::to_string(max_points) + ")");
+  } else {
+    scene.notes.push_back("all " + std::to_string(total) + " active voxels of grid '" + grid +
+                          "' as points at their centres");
+  }
+  scene.lines.push_back(std::move(points));
+  return scene;
+}
 
 ViewerScene loadViewerScene(const std::string& path, std::string* kind, Progress* progress) {
   if (!fs::exists(path)) throw IoError(path + ": no such file or folder");

@@ -3,12 +3,16 @@
 // embedded as base64 binary arrays, orbit / pan / zoom, vertex colours, the deviation colour
 // bar of an inspection, the imaged / occlusion tags of a fusion as toggles.
 #pragma once
+#include <openvdb/openvdb.h>
+
+#include <array>
 #include <cstddef>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "vdbscan/core/progress.h"
+#include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh.h"
 
 namespace vdbscan {
@@ -27,10 +31,21 @@ struct ViewerColorBar {
   std::vector<Color> stops;
 };
 
+/// Line segments and points drawn by the viewer (camera frusta, planned views, active voxels),
+/// with their own toggle. World coordinates.
+struct ViewerLines {
+  std::string name;                       ///< shown beside its toggle
+  std::vector<Eigen::Vector3d> segments;  ///< pairs of end points: segment i is [2i, 2i+1]
+  std::vector<Eigen::Vector3d> points;    ///< drawn as dots of `point_size` pixels
+  Color color = {255, 255, 255};
+  double point_size = 6;  ///< pixels on screen
+};
+
 /// What the page shows.
 struct ViewerScene {
   std::string title;
   std::vector<ViewerLayer> layers;
+  std::vector<ViewerLines> lines;          ///< drawn with the layers; the view is framed on the meshes
   std::vector<ViewerColorBar> color_bars;  ///< empty or one
   std::vector<std::string> notes;          ///< lines under the title (what was loaded, decimation)
 };
@@ -55,7 +70,9 @@ struct ViewerSummary {
   std::size_t triangles = 0;        ///< drawn
   std::size_t input_triangles = 0;  ///< before decimation (quads count as two)
   bool decimated = false;
-  std::size_t bytes = 0;  ///< of the HTML
+  std::size_t segments = 0;  ///< line segments drawn (frusta, planned views)
+  std::size_t points = 0;    ///< points drawn (camera centres, sensor positions, active voxels)
+  std::size_t bytes = 0;     ///< of the HTML
   double seconds = 0;
   std::string briefReport() const;
   nlohmann::json toJson() const;
@@ -69,6 +86,58 @@ struct ViewerSummary {
 /// the path is none of these, IoError when unreadable. `kind` receives the input kind.
 ViewerScene loadViewerScene(const std::string& path, std::string* kind = nullptr,
                             Progress* progress = nullptr);
+
+/// The four corners of `camera`'s viewing frustum at `depth` (camera z, world units): the
+/// camera centre plus the rays through the image corners (-0.5, -0.5), (w-0.5, -0.5),
+/// (w-0.5, h-0.5), (-0.5, h-0.5) (Camera::unproject, distortion removed), in that order.
+std::array<Eigen::Vector3d, 4> frustumCorners(const Camera& camera, double depth);
+
+/// A layer of 8 segments per camera: centre to each corner of frustumCorners(camera, depth),
+/// then the four edges corner k to corner k+1, with the camera centres as points.
+/// InputError when depth <= 0.
+ViewerLines cameraFrusta(const CameraSet& cameras, double depth, const std::string& name = "cameras");
+
+/// A frustum depth that keeps the frusta small beside the scene: a quarter of the median
+/// distance from the camera centres to the centre of the scene's meshes (1 when that is 0).
+double defaultFrustumDepth(const CameraSet& cameras, const ViewerScene& scene);
+
+/// One ranked view of `vdbscan plan`'s VIEWS.json.
+struct ViewerPlannedView {
+  int rank = 0;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d look_at = Eigen::Vector3d::Zero();
+  double predicted_gain = 0;
+};
+
+/// The `views` of a VIEWS.json (`vdbscan plan --out`): rank, position, look_at, predicted_gain
+/// each. InputError naming the file and the view when a field is missing or malformed, IoError
+/// when unreadable.
+std::vector<ViewerPlannedView> readPlannedViews(const std::string& path);
+
+/// A layer with each view's sensor position as a point and one segment from the position to
+/// its look_at, in rank order.
+ViewerLines plannedViewLines(const std::vector<ViewerPlannedView>& views,
+                             const std::string& name = "planned views");
+
+/// The active voxels of `grid` (any type) as points at their centres (world coordinates), in
+/// the grid's iteration order; beyond `max_points` (>= 1) every k-th voxel with
+/// k = ceil(count / max_points). `total`, when given, receives the active voxel count.
+/// InputError when max_points is 0.
+ViewerLines activeVoxelPoints(const openvdb::GridBase& grid, std::size_t max_points,
+                              std::size_t* total = nullptr);
+
+/// What `vdbscan view WORKSPACE.vdb --points GRID` shows: the active voxels of grid `grid` of
+/// the workspace (or of a result folder's workspace.vdb) as points, at most `max_points`
+/// (activeVoxelPoints), with a note saying how many of how many. InputError when the grid is
+/// missing (naming the grids there are).
+ViewerScene workspacePointsScene(const std::string& path, const std::string& grid, std::size_t max_points);
+
+/// Adds to `scene` what `vdbscan view` adds beside RESULT: the frusta of the cameras in
+/// `cameras_file` (any format readCameras reads; depth `frustum_depth`, or
+/// defaultFrustumDepth when <= 0) and the planned views of `views_file`; empty paths are
+/// skipped. A note says what was added.
+void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
+                        double frustum_depth = 0);
 
 /// Decimates by vertex clustering on a uniform grid, the coarsest found by bisection that
 /// keeps at most `max_triangles` triangles: each cell's vertices merge at their mean (colours
