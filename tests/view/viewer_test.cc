@@ -411,7 +411,7 @@ TEST(ViewerBrowser, DrawsTheFrustaAndThePlannedViewsBesideTheMesh) {
   int green = 0, magenta = 0;
   for (int y = 0; y < run.screenshot.rows; ++y)
     for (int x = 0; x < run.screenshot.cols; ++x) {
-      if (x < 340 && y < 160) continue;  // the panel
+      if (x < 360 && y < 300) continue;  // the panel
       const cv::Vec3b p = run.screenshot.at<cv::Vec3b>(y, x);
       const auto near = [&](int r, int g, int b) {
         return std::abs(p[2] - r) < 60 && std::abs(p[1] - g) < 60 && std::abs(p[0] - b) < 60;
