@@ -149,17 +149,6 @@ TEST(Viewer, FuseFolderGivesOneLayerPerTag) {
   EXPECT_EQ(scene.layers[0].mesh.triangles.size(), imaged);
   EXPECT_EQ(scene.layers[1].mesh.triangles.size(), m.triangles.size() - imaged);
 }
-/// Float triples of a base64 array.
-std::vector<Eigen::Vector3d> decodePoints(const nlohmann::json& text) {
-  std::vector<Eigen::Vector3d> out;
-  if (text.is_null()) return out;
-  const std::string bytes = base64Decode(text.get<std::string>());
-  EXPECT_EQ(bytes.size() % (3 * sizeof(float)), 0u);
-  const float* f = reinterpret_cast<const float*>(bytes.data());
-  for (std::size_t i = 0; i + 3 <= bytes.size() / sizeof(float); i += 3)
-    out.emplace_back(f[i], f[i + 1], f[i + 2]);
-  return out;
-}
 
 /// A ring of `n` cameras (640 x 480, f = 600, principal point off centre) at radius 0.12 m and
 /// height 0.03 m around the origin, looking at it.
@@ -173,6 +162,55 @@ CameraSet ring(int n) {
         Camera::lookAt({0.12 * std::cos(a), 0.12 * std::sin(a), 0.03}, {0, 0, 0}, {0, 0, 1}, K, 640, 480));
   }
   return cameras;
+}
+
+TEST(Viewer, InMemoryScenesEqualTheFolderScenes) {
+  const std::string dir = test::tempDir("viewer_memory");
+  // An inspection as `inspect` writes it (deviation = height) and as it holds it in memory.
+  DeviationResult r;
+  r.cad = sphere(16);
+  for (const auto& v : r.cad.vertices) {
+    r.signed_distance.push_back(v.z());
+    r.classes.push_back(VertexClass::Curved);
+  }
+  writeDeviationPly(dir + "/deviation.ply", r, 0.05);
+  writeTextAtomically(dir + "/report.json", R"({"command": "inspect", "color_range": 0.05, "units": "m"})");
+  const ViewerScene folder = loadViewerScene(dir);
+  const ViewerScene memory = inspectionScene(r, 0.05, "m", folder.title);
+  ASSERT_EQ(memory.layers.size(), 1u);
+  EXPECT_EQ(memory.layers[0].mesh.colors, folder.layers[0].mesh.colors);
+  ASSERT_EQ(memory.color_bars.size(), 1u);
+  EXPECT_EQ(memory.color_bars[0].label, "signed deviation (m)");
+  EXPECT_EQ(memory.color_bars[0].stops, folder.color_bars[0].stops);
+  EXPECT_NE(test::inputErrorOf([&] { inspectionScene(r, 0, "m", "t"); }).find("color_range"),
+            std::string::npos);
+  // A fusion with its scans' cameras: the tag layers and one frustum layer of 8 segments each.
+  Mesh m = sphere(16);
+  for (std::size_t f = 0; f < m.triangles.size(); ++f) m.triangle_labels.push_back(f % 3 == 0 ? 1 : 0);
+  const ViewerScene fused = fusionScene(m, "fuse", ring(3));
+  ASSERT_EQ(fused.layers.size(), 2u);
+  EXPECT_EQ(fused.layers[0].mesh.triangles.size() + fused.layers[1].mesh.triangles.size(),
+            m.triangles.size());
+  ASSERT_EQ(fused.lines.size(), 1u);
+  EXPECT_EQ(fused.lines[0].segments.size(), 3u * 16u);
+  // defaultFrustumDepth: a quarter of the median camera distance to the mesh centre (0.12 m
+  // horizontally, 0.03 m up).
+  EXPECT_NEAR(defaultFrustumDepth(ring(3), fused), 0.25 * std::hypot(0.12, 0.03), 1e-12);
+  const ViewerScene mesh = meshScene(m, "reconstruct", ring(4));
+  ASSERT_EQ(mesh.lines.size(), 1u);
+  EXPECT_EQ(mesh.lines[0].points.size(), 4u);
+}
+
+/// Float triples of a base64 array.
+std::vector<Eigen::Vector3d> decodePoints(const nlohmann::json& text) {
+  std::vector<Eigen::Vector3d> out;
+  if (text.is_null()) return out;
+  const std::string bytes = base64Decode(text.get<std::string>());
+  EXPECT_EQ(bytes.size() % (3 * sizeof(float)), 0u);
+  const float* f = reinterpret_cast<const float*>(bytes.data());
+  for (std::size_t i = 0; i + 3 <= bytes.size() / sizeof(float); i += 3)
+    out.emplace_back(f[i], f[i + 1], f[i + 2]);
+  return out;
 }
 
 TEST(Viewer, FrustaDecodeToTheRaysThroughTheImageCorners) {

@@ -618,6 +618,81 @@ ViewerScene workspaceScene(const std::string& path, Progress* progress) {
 
 }  // namespace
 
+namespace {
+
+ViewerScene coloredInspectionScene(Mesh colored, double range, const std::string& units,
+                                   const std::string& title) {
+  ViewerScene scene;
+  scene.title = title;
+  ViewerColorBar bar{
+      units.empty() ? "signed deviation" : "signed deviation (" + units + ")", -range, range, {}};
+  for (int i = 0; i <= 16; ++i) bar.stops.push_back(deviationColor(-range + 2 * range * i / 16.0, range));
+  scene.color_bars.push_back(bar);
+  scene.notes.push_back("CAD coloured by the signed deviation of the reconstruction (deviation.ply)");
+  scene.layers.push_back({"deviation", std::move(colored), {200, 200, 200}});
+  return scene;
+}
+
+void addFrusta(ViewerScene& scene, const CameraSet& cameras, const std::string& name) {
+  if (cameras.empty()) return;
+  const double depth = defaultFrustumDepth(cameras, scene);
+  scene.lines.push_back(cameraFrusta(cameras, depth, name));
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.4g", depth);
+  scene.notes.push_back(std::to_string(cameras.size()) + " " + name + " as frusta (depth " + buf + ")");
+}
+
+}  // namespace
+
+ViewerScene inspectionScene(const DeviationResult& r, double color_range, const std::string& units,
+                            const std::string& title) {
+  if (!(color_range > 0) || !std::isfinite(color_range))
+    throw InputError("viewer: inspection color_range must be > 0, got " + std::to_string(color_range));
+  if (r.signed_distance.size() != r.cad.vertices.size())
+    throw InputError("viewer: inspection has " + std::to_string(r.signed_distance.size()) +
+                     " deviations for " + std::to_string(r.cad.vertices.size()) + " CAD vertices");
+  Mesh colored = r.cad;
+  colored.normals.clear();
+  colored.colors.resize(colored.vertices.size());
+  for (std::size_t i = 0; i < colored.vertices.size(); ++i)
+    colored.colors[i] = deviationColor(r.signed_distance[i], color_range);
+  return coloredInspectionScene(std::move(colored), color_range, units, title);
+}
+
+ViewerScene fusionScene(const Mesh& tagged, const std::string& title, const CameraSet& scan_cameras) {
+  ViewerScene scene;
+  scene.title = title;
+  if (tagged.hasLabels()) {
+    Mesh mesh = triangulated(tagged);
+    for (SurfaceTag tag : {SurfaceTag::Imaged, SurfaceTag::Occlusion}) {
+      Mesh part;
+      part.vertices = mesh.vertices;
+      for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+        if (mesh.triangle_labels[f] == static_cast<std::int32_t>(tag))
+          part.triangles.push_back(mesh.triangles[f]);
+      const Color c = tag == SurfaceTag::Imaged ? Color{90, 170, 255} : Color{255, 150, 40};
+      scene.layers.push_back({toString(tag), std::move(part), c});  // the tag's colour, not the scan's
+    }
+    scene.notes.push_back(
+        "surface tags of mesh.ply: imaged (seen by a scan) and occlusion (bounds unseen space)");
+  } else {
+    scene.notes.push_back("fused surface (no face tags)");
+    scene.layers.push_back({"mesh", tagged, {200, 190, 170}});
+  }
+  addFrusta(scene, scan_cameras, "scans");
+  return scene;
+}
+
+ViewerScene meshScene(const Mesh& mesh, const std::string& title, const CameraSet& cameras) {
+  ViewerScene scene;
+  scene.title = title;
+  scene.notes.push_back(std::to_string(mesh.vertices.size()) + " vertices, " +
+                        std::to_string(mesh.faceCount()) + " faces");
+  scene.layers.push_back({"mesh", mesh, {200, 190, 170}});
+  addFrusta(scene, cameras, "cameras");
+  return scene;
+}
+
 ViewerScene workspacePointsScene(const std::string& path, const std::string& grid, std::size_t max_points) {
   if (!fs::exists(path)) throw IoError(path + ": no such file or folder");
   const std::string file = fs::is_directory(path) ? (fs::path(path) / "workspace.vdb").string() : path;
@@ -655,8 +730,6 @@ ViewerScene loadViewerScene(const std::string& path, std::string* kind, Progress
     const nlohmann::json report = readJsonIfPresent(dir / "report.json");
     const std::string command = report.is_object() ? report.value("command", std::string()) : std::string();
     if (fs::exists(dir / "deviation.ply")) {
-      ViewerScene scene;
-      scene.title = "inspection: " + dir.filename().string();
       Mesh mesh = readMesh((dir / "deviation.ply").string());
       double range = 0;
       if (report.is_object()) {
@@ -667,34 +740,16 @@ ViewerScene loadViewerScene(const std::string& path, std::string* kind, Progress
       }
       if (!(range > 0)) throw InputError((dir / "report.json").string() + ": no positive color_range");
       const std::string units = report.is_object() ? report.value("units", std::string()) : std::string();
-      ViewerColorBar bar{
-          units.empty() ? "signed deviation" : "signed deviation (" + units + ")", -range, range, {}};
-      for (int i = 0; i <= 16; ++i) bar.stops.push_back(deviationColor(-range + 2 * range * i / 16.0, range));
-      scene.color_bars.push_back(bar);
-      scene.notes.push_back("CAD coloured by the signed deviation of the reconstruction (deviation.ply)");
-      scene.layers.push_back({"deviation", std::move(mesh), {200, 200, 200}});
       setKind("inspect");
-      return scene;
+      return coloredInspectionScene(std::move(mesh), range, units, "inspection: " + dir.filename().string());
     }
     if (fs::exists(dir / "mesh.ply")) {
       Mesh mesh = readMesh((dir / "mesh.ply").string());
       ViewerScene scene;
       scene.title = (command.empty() ? std::string("result") : command) + ": " + dir.filename().string();
       if (command == "fuse" && mesh.hasLabels()) {
-        mesh.triangulate();
-        for (SurfaceTag tag : {SurfaceTag::Imaged, SurfaceTag::Occlusion}) {
-          Mesh part;
-          part.vertices = mesh.vertices;
-          if (mesh.hasColors()) part.colors = mesh.colors;
-          for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
-            if (mesh.triangle_labels[f] == static_cast<std::int32_t>(tag))
-              part.triangles.push_back(mesh.triangles[f]);
-          const Color c = tag == SurfaceTag::Imaged ? Color{90, 170, 255} : Color{255, 150, 40};
-          part.colors.clear();  // the tag's colour, not the scan's
-          scene.layers.push_back({toString(tag), std::move(part), c});
-        }
-        scene.notes.push_back(
-            "surface tags of mesh.ply: imaged (seen by a scan) and occlusion (bounds unseen space)");
+        const std::string title = scene.title;
+        scene = fusionScene(mesh, title);
         setKind("fuse");
       } else {
         scene.notes.push_back("mesh.ply");

@@ -14,6 +14,7 @@
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/camera.h"
 #include "vdbscan/geometry/mesh.h"
+#include "vdbscan/inspect/deviation.h"
 
 namespace vdbscan {
 
@@ -131,6 +132,23 @@ ViewerLines activeVoxelPoints(const openvdb::GridBase& grid, std::size_t max_poi
 /// (activeVoxelPoints), with a note saying how many of how many. InputError when the grid is
 /// missing (naming the grids there are).
 ViewerScene workspacePointsScene(const std::string& path, const std::string& grid, std::size_t max_points);
+
+// ---- Scenes of results held in memory (what a command writes as view.html beside its outputs)
+
+/// An inspection: the CAD coloured by the signed deviation (deviationColor over
+/// [-color_range, color_range], as deviation.ply) with the colour bar labelled with `units`.
+/// InputError when color_range <= 0 or the deviations do not match the CAD's vertices.
+ViewerScene inspectionScene(const DeviationResult& deviation, double color_range, const std::string& units,
+                            const std::string& title);
+
+/// A fusion: a mesh with SurfaceTag face labels split into an imaged (blue) and an occlusion
+/// (orange) layer; a mesh without labels is one layer. The scans' cameras, when given, are
+/// drawn as frusta (defaultFrustumDepth).
+ViewerScene fusionScene(const Mesh& tagged, const std::string& title, const CameraSet& scan_cameras = {});
+
+/// A mesh result (reconstruct): the mesh with its colours, and the frusta of `cameras` (the
+/// data set's; defaultFrustumDepth) when given.
+ViewerScene meshScene(const Mesh& mesh, const std::string& title, const CameraSet& cameras = {});
 
 /// Adds to `scene` what `vdbscan view` adds beside RESULT: the frusta of the cameras in
 /// `cameras_file` (any format readCameras reads; depth `frustum_depth`, or
