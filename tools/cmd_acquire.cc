@@ -13,6 +13,7 @@
 #include "vdbscan/plan/acquire.h"
 #include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
+#include "view_output.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -22,6 +23,7 @@ struct AcquireCliOptions {
   std::string out;
   std::string baseline;  ///< "" = planned
   bool compare = false;
+  bool no_view = false;
   double padding = 0.1;
   AcquireOptions loop;
 } opt;
@@ -39,10 +41,13 @@ void setup(CLI::App& app) {
       "  coverage.svg    imaged fraction against views, one line per run\n"
       "  mesh.ply        the tagged surface of the (first) run; workspace.vdb its grids\n"
       "  report.json     options, every step of every run\n"
+      "  view.html       the tagged surface and the scans' frusta in 3-D (docs/viewer.md;\n"
+      "                  --no-view skips it)\n"
       "Example:\n"
       "  vdbscan acquire --scene city --views 8 --compare --out city-acquire");
   app.add_option("--scene", opt.scene, "Built-in scene name or a mesh file (PLY, OBJ, STL, OFF)")->required();
   app.add_option("--out", opt.out, "Output folder (created)")->required();
+  addNoViewFlag(app, &opt.no_view);
   AcquireOptions& o = opt.loop;
   app.add_option("--views", o.views, "View budget, the first view included")
       ->capture_default_str()
@@ -170,6 +175,15 @@ int run(Context& ctx) {
     ws.save(path("workspace.vdb"));
   }
   for (const char* f : {"coverage.csv", "coverage.svg", "mesh.ply", "workspace.vdb"}) ctx.addOutput(path(f));
+  bool wrote_view = false;
+  if (!opt.no_view) {
+    CameraSet scans;
+    for (const DepthImage& d : first.scans) scans.push_back(d.camera);
+    wrote_view = writeViewHtml(
+        ctx, path("view.html"),
+        fusionScene(first.workspace.mesh, "acquire (" + runs.front().policy + "): " + opt.scene, scans),
+        "acquire");
+  }
   ctx.writeReportTo(path("report.json"));
   ctx.report["parameters"] = {{"scene", opt.scene},
                               {"views", o.views},
@@ -182,7 +196,8 @@ int run(Context& ctx) {
     ctx.report["summary"]["runs"].push_back(s.toJson());
     ctx.print(s.briefReport());
   }
-  ctx.print("wrote " + opt.out + "/{coverage.csv,coverage.svg,mesh.ply,workspace.vdb,report.json}");
+  ctx.print("wrote " + opt.out + "/{coverage.csv,coverage.svg,mesh.ply,workspace.vdb,report.json" +
+            (wrote_view ? ",view.html}" : "}"));
   return kExitOk;
 }
 

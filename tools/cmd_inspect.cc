@@ -2,6 +2,7 @@
 // the signed deviation at every CAD vertex, and write report.json, report.html and
 // deviation.ply (docs/inspection.md).
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -17,6 +18,7 @@
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/synth/scenes.h"
+#include "view_output.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -27,6 +29,7 @@ struct InspectCliOptions {
   std::string initial;  // a transform file, read into inspection.icp.initial
   std::string registered_mesh;
   bool accept_unconverged = false;
+  bool no_view = false;
   InspectionOptions inspection;  // the flags below bind to its fields: the library's defaults
   ReportOptions report;
   // CT input.
@@ -44,8 +47,9 @@ void setup(CLI::App& app) {
       "signed by the CAD normal (positive: the reconstruction lies outside the CAD). Vertices\n"
       "are classed planar / curved / edge / corner by the sum of the absolute dihedral angles\n"
       "around them. Writes DIR/report.json, DIR/report.html (tables, histogram, coloured\n"
-      "views; self-contained) and DIR/deviation.ply (CAD with a per-vertex 'deviation'\n"
-      "property and colours). Meshes: PLY, OBJ, STL, OFF; CAD may also be a built-in scene\n"
+      "views; self-contained), DIR/deviation.ply (CAD with a per-vertex 'deviation'\n"
+      "property and colours) and DIR/view.html (the same in 3-D, docs/viewer.md; --no-view\n"
+      "skips it). Meshes: PLY, OBJ, STL, OFF; CAD may also be a built-in scene\n"
       "name (vdbscan simulate --help). With --ct, RECON is a CT volume (as for `vdbscan ct`,\n"
       "or a .vdb workspace with a 'density' grid) meshed first; --threshold vpm then takes the\n"
       "CAD's volume as its reference unless --reference-volume is given.\n"
@@ -55,6 +59,7 @@ void setup(CLI::App& app) {
   app.add_option("RECON", opt.recon, "Reconstructed mesh (or, with --ct, a CT volume)")->required();
   app.add_option("CAD", opt.cad, "CAD mesh (PLY, OBJ, STL, OFF) or built-in scene name")->required();
   app.add_option("--out", opt.out, "Output folder")->required();
+  addNoViewFlag(app, &opt.no_view);
   app.add_option("--cad-scale", opt.cad_scale, "Multiply the CAD's coordinates (e.g. 1000: metres to mm)")
       ->capture_default_str();
   InspectionOptions& io = opt.inspection;
@@ -223,10 +228,17 @@ int run(Context& ctx) {
                                               (opt.initial.empty() ? "" : " from " + opt.initial)},
       {"CAD vertices", std::to_string(r.deviation.cad.vertices.size()) +
                            (samples > 0 ? " (refined to edges <= " + std::to_string(samples) + ")" : "")}};
+  bool wrote_view = false;
   {
     Timer t(ctx, "report");
     writeInspectionReport(opt.out, r, summary, ro);
     for (const char* f : {"report.json", "report.html", "deviation.ply"}) ctx.addOutput(opt.out + "/" + f);
+    if (!opt.no_view) {
+      const std::string title = "inspection: " + std::filesystem::path(opt.out).filename().string();
+      wrote_view = writeViewHtml(
+          ctx, opt.out + "/view.html",
+          inspectionScene(r.deviation, reportColorRange(r.deviation, ro), ro.units, title), "inspect");
+    }
     if (!opt.registered_mesh.empty()) {
       Mesh moved = recon;
       moved.transform(r.cad_from_reconstruction);
@@ -255,7 +267,8 @@ int run(Context& ctx) {
   p["accept_unconverged"] = opt.accept_unconverged;
   ctx.report["summary"]["inspection"] = inspectionJson(r, summary, ro);
   ctx.print(summary.briefReport());
-  ctx.print(opt.out + ": report.html, report.json, deviation.ply");
+  ctx.print(opt.out + ": report.html, report.json, deviation.ply" +
+            std::string(wrote_view ? ", view.html" : ""));
   if (summary.registration_failed) {
     // Also on stderr, so that --quiet and scripts see it; the report files say it at the top.
     std::cerr << "vdbscan inspect: registration failed (" << summary.registration_problems.front() << ")"

@@ -20,6 +20,14 @@ namespace vdbscan::test {
 
 nlohmann::json readJson(const std::string& path) { return nlohmann::json::parse(readTextFile(path)); }
 
+nlohmann::json viewPageData(const std::string& path) {
+  const std::string html = readTextFile(path), key = "var DATA = ";
+  const auto at = html.find(key);
+  if (at == std::string::npos) throw std::runtime_error(path + ": no DATA");
+  const auto end = html.find(";\n", at);
+  return nlohmann::json::parse(html.substr(at + key.size(), end - at - key.size()));
+}
+
 std::string shellQuote(const std::string& s) {
   std::string q = "'";
   for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);

@@ -61,4 +61,8 @@ std::string shellQuote(const std::string& s);
 /// it is missing or not JSON.
 nlohmann::json readJson(const std::string& path);
 
+/// The DATA object (layers, lines, centre) embedded in a view.html the command wrote
+/// (docs/viewer.md); throws when the file is missing or holds none.
+nlohmann::json viewPageData(const std::string& path);
+
 }  // namespace vdbscan::test

@@ -48,7 +48,18 @@ TEST(CliInspect, MeshFilesReportTheErosion) {
   const auto run = readJson(dir + "/run.json");
   EXPECT_EQ(run["command"], "inspect");
   EXPECT_EQ(run["summary"]["inspection"]["overall"]["count"], j["overall"]["count"]);
-  EXPECT_EQ(run["outputs"].size(), 4u);
+  EXPECT_EQ(run["outputs"].size(), 5u);  // report.json, report.html, deviation.ply, view.html, moved.ply
+  // view.html: the CAD of deviation.ply with its colours, and the colour bar of color_range.
+  const Mesh deviation = readMesh(dir + "/out/deviation.ply");
+  const auto page = viewPageData(dir + "/out/view.html");
+  ASSERT_EQ(page["layers"].size(), 1u);
+  EXPECT_EQ(page["layers"][0]["triangles"].get<std::size_t>(), deviation.triangles.size());
+  EXPECT_EQ(page["layers"][0]["colors"].get<std::string>().size(),
+            (3 * deviation.vertices.size() + 2) / 3 * 4);  // base64 of 3 bytes a vertex
+  const std::string html = readTextFile(dir + "/out/view.html");
+  EXPECT_NE(html.find("signed deviation (mm)"), std::string::npos);
+  EXPECT_NE(html.find("id=\"colorbar\""), std::string::npos);
+  EXPECT_EQ(run["summary"]["view"]["triangles"], deviation.triangles.size());
   // The registered copy sits on the eroded box around the CAD: its bounds are the CAD's
   // shrunk by 0.2 mm, to the registration tolerance.
   const Eigen::AlignedBox3d b = readMesh(dir + "/moved.ply").bounds();
@@ -134,6 +145,13 @@ TEST(CliInspect, FailedRegistrationExitsWithOne) {
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("accepted"), std::string::npos) << r.err;
   EXPECT_TRUE(readJson(dir + "/b/report.json")["registration"]["failed"].get<bool>());
+  // The failed registration's outputs are committed together, view.html with them.
+  EXPECT_TRUE(std::filesystem::exists(dir + "/a/view.html"));
+  // --no-view: no view.html, the rest as ever.
+  r = runCli(base + shellQuote(dir + "/c") + " --accept-unconverged --quiet --no-view");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/c/report.html"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/c/view.html"));
 }
 
 // From any pose with noise specks: --coarse global and --largest register the eroded part as
@@ -180,6 +198,7 @@ TEST(CliInspect, BadInputExitsWithTwoAndNamesTheProblem) {
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("trim_fraction"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/o/report.html"));  // nothing half-written
+  EXPECT_FALSE(std::filesystem::exists(dir + "/o/view.html"));
 }
 
 }  // namespace

@@ -3,12 +3,15 @@
 // or option named, nothing written).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/workspace.h"
+#include "vdbscan/fusion/fusion.h"
+#include "vdbscan/io/mesh_io.h"
 
 namespace vdbscan::test {
 namespace {
@@ -104,6 +107,27 @@ TEST(CliAcquire, TheLoopWritesCoverageForEveryRunAndRefusesBadInput) {
   EXPECT_EQ(csv.rfind("policy,views,imaged_fraction", 0), 0u);
   EXPECT_NE(csv.find("\nring,4,"), std::string::npos) << csv;
   EXPECT_NE(readTextFile(dir + "/out/coverage.svg").find("<polyline"), std::string::npos);
+  // view.html: the tagged surface of mesh.ply as an imaged and an occlusion layer, and the
+  // planned run's scans (one per step) as frusta (8 segments and a centre each).
+  Mesh fused = readMesh(dir + "/out/mesh.ply");
+  fused.triangulate();  // quads split, labels following, as the viewer draws them
+  const auto page = viewPageData(dir + "/out/view.html");
+  ASSERT_EQ(page["layers"].size(), 2u);
+  EXPECT_EQ(page["layers"][0]["name"], "imaged");
+  EXPECT_EQ(page["layers"][1]["name"], "occlusion");
+  ASSERT_EQ(fused.triangle_labels.size(), fused.triangles.size());
+  std::size_t tagged[2] = {0, 0};
+  for (std::size_t f = 0; f < fused.triangle_labels.size(); ++f)
+    tagged[fused.triangle_labels[f] == static_cast<int>(SurfaceTag::Imaged) ? 0 : 1] += 1;
+  EXPECT_EQ(page["layers"][0]["triangles"].get<std::size_t>(), tagged[0]);
+  EXPECT_EQ(page["layers"][1]["triangles"].get<std::size_t>(), tagged[1]);
+  ASSERT_EQ(page["lines"].size(), 1u);
+  const std::size_t scans = report["summary"]["runs"][0]["steps"].size();
+  EXPECT_GE(scans, 1u);
+  EXPECT_EQ(page["lines"][0]["segment_count"], scans * 8u);
+  EXPECT_EQ(page["lines"][0]["point_count"], scans);
+  EXPECT_NE(std::find(report["outputs"].begin(), report["outputs"].end(), dir + "/out/view.html"),
+            report["outputs"].end());
 
   auto bad = runCli("acquire --scene nosuch --views 3 --out " + shellQuote(dir + "/bad"));
   EXPECT_EQ(bad.status, 2);
@@ -112,6 +136,12 @@ TEST(CliAcquire, TheLoopWritesCoverageForEveryRunAndRefusesBadInput) {
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("--baseline"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(dir + "/bad"));
+  r = runCli(
+      "acquire --scene city --views 1 --resolution 16 --width 48 --height 36 --focal 45 --no-view --out " +
+      shellQuote(dir + "/noview"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir + "/noview/mesh.ply"));
+  EXPECT_FALSE(fs::exists(dir + "/noview/view.html"));
 }
 
 }  // namespace
