@@ -46,9 +46,10 @@ void setup(CLI::App& app) {
   app.add_option("--out", opt.out, "The HTML file to write")->required();
   app.add_option("--max-triangles", opt.viewer.max_triangles, "Display budget in triangles (>= 1000)")
       ->capture_default_str();
-  app.add_option("--cameras", opt.cameras,
-                 "Camera file (cameras.json, *_par.txt, P matrices) drawn as frusta (default: RESULT "
-                 "folder's cameras.json)");
+  app.add_option(
+      "--cameras", opt.cameras,
+      "Camera file (cameras.json) or data-set folder (any camera file) drawn as frusta (default: RESULT "
+      "folder's cameras.json)");
   app.add_option("--views", opt.views,
                  "VIEWS.json of vdbscan plan drawn as planned sensor positions (default: RESULT folder's "
                  "VIEWS.json or views.json)");
@@ -93,7 +94,7 @@ int run(Context& ctx) {
         if (views.empty() && fs::exists(dir / name)) views = (dir / name).string();
     }
     for (const auto& [file, flag] : {std::pair{cameras, "--cameras"}, std::pair{views, "--views"}})
-      if (!file.empty() && !fs::is_regular_file(file))
+      if (!file.empty() && !fs::exists(file))
         throw InputError(std::string(flag) + ": " + file + ": no such file");
     addCamerasAndViews(scene, cameras, views, opt.frustum_depth);
     if (!cameras.empty()) ctx.addInput(cameras);

@@ -79,6 +79,20 @@ TEST(CliView, FolderCamerasAndPlannedViewsAreLayers) {
   EXPECT_FALSE(fs::exists(dir + "/c.html"));
 }
 
+TEST(CliView, ADataSetFolderGivesItsCameras) {
+  // Middlebury's *_par.txt does not store the image size; the folder's images give it.
+  VDBSCAN_REQUIRE_DATA(dino, "middlebury/dinoSparseRing");
+  const std::string dir = tempDir("cli_view_dino");
+  writeMesh(dir + "/sphere.ply", makeScene("sphere"));
+  auto r = runCli("view " + shellQuote(dir + "/sphere.ply") + " --cameras " + shellQuote(dino) + " --out " +
+                  shellQuote(dir + "/d.html"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto page = viewPageData(dir + "/d.html");
+  ASSERT_EQ(page["lines"].size(), 1u);
+  EXPECT_EQ(page["lines"][0]["segment_count"], 16u * 8u);  // the 16 views of dinoSparseRing
+  EXPECT_EQ(page["lines"][0]["point_count"], 16u);
+}
+
 TEST(CliView, PointsShowAGridsActiveVoxels) {
   const std::string dir = tempDir("cli_view_points");
   Workspace ws(0.01);

@@ -17,6 +17,7 @@
 #include "vdbscan/inspect/deviation.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/camera_io.h"
+#include "vdbscan/io/dataset.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 
@@ -547,7 +548,10 @@ ViewerLines activeVoxelPoints(const openvdb::GridBase& grid, std::size_t max_poi
 void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
                         double frustum_depth) {
   if (!cameras_file.empty()) {
-    const CameraSet cameras = readCameras(cameras_file);
+    // A data-set folder gives its cameras with the image sizes the Middlebury and P-matrix
+    // files do not store (openDataset).
+    const CameraSet cameras =
+        fs::is_directory(cameras_file) ? openDataset(cameras_file).cameras : readCameras(cameras_file);
     if (cameras.empty()) throw InputError(cameras_file + ": no camera");
     const double depth = frustum_depth > 0 ? frustum_depth : defaultFrustumDepth(cameras, scene);
     scene.lines.push_back(cameraFrusta(cameras, depth));

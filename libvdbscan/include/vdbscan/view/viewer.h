@@ -151,7 +151,8 @@ ViewerScene fusionScene(const Mesh& tagged, const std::string& title, const Came
 ViewerScene meshScene(const Mesh& mesh, const std::string& title, const CameraSet& cameras = {});
 
 /// Adds to `scene` what `vdbscan view` adds beside RESULT: the frusta of the cameras in
-/// `cameras_file` (any format readCameras reads; depth `frustum_depth`, or
+/// `cameras_file` (any format readCameras reads, or a data-set folder: openDataset's cameras, which
+/// also gives Middlebury and P-matrix files their image size; depth `frustum_depth`, or
 /// defaultFrustumDepth when <= 0) and the planned views of `views_file`; empty paths are
 /// skipped. A note says what was added.
 void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
