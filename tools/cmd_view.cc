@@ -46,10 +46,10 @@ void setup(CLI::App& app) {
   app.add_option("--out", opt.out, "The HTML file to write")->required();
   app.add_option("--max-triangles", opt.viewer.max_triangles, "Display budget in triangles (>= 1000)")
       ->capture_default_str();
-  app.add_option(
-      "--cameras", opt.cameras,
-      "Camera file (cameras.json) or data-set folder (any camera file) drawn as frusta (default: RESULT "
-      "folder's cameras.json)");
+  app.add_option("--cameras", opt.cameras,
+                 "Camera file (cameras.json), data-set folder or range-scan folder (3DMatch, TUM) drawn as "
+                 "frusta (default: RESULT "
+                 "folder's cameras.json)");
   app.add_option("--views", opt.views,
                  "VIEWS.json of vdbscan plan drawn as planned sensor positions (default: RESULT folder's "
                  "VIEWS.json or views.json)");

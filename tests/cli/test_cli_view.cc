@@ -93,6 +93,27 @@ TEST(CliView, ADataSetFolderGivesItsCameras) {
   EXPECT_EQ(page["lines"][0]["point_count"], 16u);
 }
 
+TEST(CliView, ARangeScanFolderGivesItsScansCameras) {
+  const std::string dir = tempDir("cli_view_scans");
+  ASSERT_EQ(runCli("simulate range --scene city --views 3 --width 64 --height 48 --focal 60 --out " +
+                   shellQuote(dir + "/scans"))
+                .status,
+            0);
+  auto r = runCli("view " + shellQuote(dir + "/scans/ground_truth.ply") + " --cameras " +
+                  shellQuote(dir + "/scans") + " --out " + shellQuote(dir + "/s.html"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto page = viewPageData(dir + "/s.html");
+  ASSERT_EQ(page["lines"].size(), 1u);
+  EXPECT_EQ(page["lines"][0]["segment_count"], 3u * 8u);
+  // A folder that is neither a data set nor range scans is refused naming it.
+  fs::create_directories(dir + "/empty");
+  r = runCli("view " + shellQuote(dir + "/scans/ground_truth.ply") + " --cameras " +
+             shellQuote(dir + "/empty") + " --out " + shellQuote(dir + "/e.html"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("empty: neither a data-set folder"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/e.html"));
+}
+
 TEST(CliView, PointsShowAGridsActiveVoxels) {
   const std::string dir = tempDir("cli_view_points");
   Workspace ws(0.01);

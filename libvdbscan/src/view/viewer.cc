@@ -19,6 +19,7 @@
 #include "vdbscan/io/camera_io.h"
 #include "vdbscan/io/dataset.h"
 #include "vdbscan/io/mesh_io.h"
+#include "vdbscan/io/range_io.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 
 namespace vdbscan {
@@ -545,13 +546,36 @@ ViewerLines activeVoxelPoints(const openvdb::GridBase& grid, std::size_t max_poi
   return lines;
 }
 
+namespace {
+
+/// The cameras of a data-set folder (openDataset) or, failing that, of a range-scan folder
+/// (readRangeScans: 3DMatch or TUM), i.e. the scans `fuse` reads.
+CameraSet folderCameras(const std::string& folder) {
+  try {
+    return openDataset(folder).cameras;
+  } catch (const InputError& as_dataset) {
+    RangeSequence seq;
+    try {
+      seq = readRangeScans(folder);
+    } catch (const InputError& as_scans) {
+      throw InputError(folder + ": neither a data-set folder (" + as_dataset.what() +
+                       ") nor a range-scan folder (" + as_scans.what() + ")");
+    }
+    CameraSet cameras;
+    for (const DepthImage& d : seq.scans) cameras.push_back(d.camera);
+    return cameras;
+  }
+}
+
+}  // namespace
+
 void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
                         double frustum_depth) {
   if (!cameras_file.empty()) {
     // A data-set folder gives its cameras with the image sizes the Middlebury and P-matrix
     // files do not store (openDataset).
     const CameraSet cameras =
-        fs::is_directory(cameras_file) ? openDataset(cameras_file).cameras : readCameras(cameras_file);
+        fs::is_directory(cameras_file) ? folderCameras(cameras_file) : readCameras(cameras_file);
     if (cameras.empty()) throw InputError(cameras_file + ": no camera");
     const double depth = frustum_depth > 0 ? frustum_depth : defaultFrustumDepth(cameras, scene);
     scene.lines.push_back(cameraFrusta(cameras, depth));

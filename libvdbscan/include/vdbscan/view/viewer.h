@@ -152,7 +152,8 @@ ViewerScene meshScene(const Mesh& mesh, const std::string& title, const CameraSe
 
 /// Adds to `scene` what `vdbscan view` adds beside RESULT: the frusta of the cameras in
 /// `cameras_file` (any format readCameras reads, or a data-set folder: openDataset's cameras, which
-/// also gives Middlebury and P-matrix files their image size; depth `frustum_depth`, or
+/// also gives Middlebury and P-matrix files their image size, or a range-scan folder of `fuse`:
+/// its scans' cameras; depth `frustum_depth`, or
 /// defaultFrustumDepth when <= 0) and the planned views of `views_file`; empty paths are
 /// skipped. A note says what was added.
 void addCamerasAndViews(ViewerScene& scene, const std::string& cameras_file, const std::string& views_file,
