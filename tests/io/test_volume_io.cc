@@ -836,6 +836,21 @@ void setRowsColumns(const std::string& path, std::uint16_t rows, std::uint16_t c
   ASSERT_TRUE(w.Write());
 }
 
+// libFuzzer found a 549-byte file with the 'DICM' prefix but no group-0002 meta information
+// that made GDCM allocate 2.2 GB (tests/fuzz/regressions/dicom/oom-d529...): refused up front.
+TEST(VolumeIoHostile, DicomWithoutFileMetaInformationIsRefused) {
+  const std::string dir = test::tempDir("ct_hostile_nometa");
+  std::string bytes(128, '\0');
+  bytes += "DICM";
+  // (0082,0000) UL 4: a first element outside group 0002, then an OB element.
+  const unsigned char rest[] = {0x82, 0x00, 0x00, 0x00, 'U', 'L',  0x04, 0x00, 0xee, 0x00, 0x00, 0x08, 0x02,
+                                0x00, 0x01, 0x00, 'O',  'B', 0x00, 0x00, 0x02, 0x00, 0x00, 0x00, 0x00, 0x01};
+  bytes.append(reinterpret_cast<const char*>(rest), sizeof rest);
+  writeBytes(dir + "/nometa.dcm", bytes);
+  const std::string msg = test::inputErrorOf([&] { readVolume(dir); });
+  EXPECT_NE(msg.find("nometa.dcm: DICOM file corrupt: no File Meta Information"), std::string::npos) << msg;
+}
+
 TEST(VolumeIoHostile, DicomRowsColumnsAreCheckedBeforeAllocating) {
   const std::string dir = test::tempDir("ct_hostile_dicom");
   std::vector<std::uint16_t> pixels(4 * 3);

@@ -144,6 +144,11 @@ void checkDicomStructure(const std::string& file) {
     p = 132;
     const std::size_t meta_start = p;
     if (w.walk(p, true, true, 0) == DicomWalk::Result::Truncated) throw InputError(bad);
+    // A Part 10 file holds its File Meta Information (group 0002) right after the prefix;
+    // without it GDCM guesses, and a 549-byte file made it allocate 2 GB (found by libFuzzer).
+    if (p == meta_start)
+      throw InputError(file +
+                       ": DICOM file corrupt: no File Meta Information (group 0002) after the 'DICM' prefix");
     // The meta group's declared length (0002,0000) must end inside the file too, and a data
     // set must follow it (GDCM reads past the end otherwise).
     if (b.size() >= meta_start + 12 && w.le16(meta_start) == 0x0002 && w.le16(meta_start + 2) == 0x0000 &&
