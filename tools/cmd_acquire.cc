@@ -183,6 +183,8 @@ int run(Context& ctx) {
         ctx, path("view.html"),
         fusionScene(first.workspace.mesh, "acquire (" + runs.front().policy + "): " + opt.scene, scans),
         "acquire");
+  } else {
+    dropViewHtml(path("view.html"));
   }
   ctx.writeReportTo(path("report.json"));
   ctx.report["parameters"] = {{"scene", opt.scene},

@@ -12,6 +12,7 @@
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/io/range_io.h"
+#include "view_output.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -23,6 +24,7 @@ struct FuseCliOptions {
   std::vector<double> box;
   FusionOptions fusion;
   RangeReadOptions read;
+  bool no_view = false;
 } opt;
 
 void setup(CLI::App& app) {
@@ -74,6 +76,7 @@ void setup(CLI::App& app) {
                  "TUM: largest depth-to-pose gap, seconds")
       ->capture_default_str();
   app.add_option("--workspace", opt.workspace, "Earlier workspace.vdb of `fuse` to add the scans to");
+  addNoViewFlag(app, &opt.no_view);
   app.add_flag("--tsdf", f.tsdf,
                "Integrate a truncated signed distance and mesh the imaged surfaces from it (sub-voxel)");
   app.add_option("--tsdf-truncation", f.tsdf_truncation, "TSDF truncation, voxels (>= 1)")
@@ -172,6 +175,16 @@ int run(Context& ctx) {
   ctx.report["parameters"]["depth_scale"] = opt.read.depth_scale;
   ctx.report["summary"] = s.toJson();
   ctx.report["summary"]["skipped_without_pose"] = seq.skipped_without_pose;
+  if (!opt.no_view) {
+    CameraSet cameras;
+    for (const auto& scan : seq.scans) cameras.push_back(scan.camera);
+    writeViewHtml(
+        ctx, (std::filesystem::path(opt.out) / "view.html").string(),
+        fusionScene(r.mesh, "fuse: " + std::filesystem::path(opt.scans).filename().string(), cameras),
+        "fuse");
+  } else {
+    dropViewHtml((std::filesystem::path(opt.out) / "view.html").string());
+  }
   ctx.print(s.briefReport());
   ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report);
   return kExitOk;

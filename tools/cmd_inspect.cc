@@ -238,6 +238,8 @@ int run(Context& ctx) {
       wrote_view = writeViewHtml(
           ctx, opt.out + "/view.html",
           inspectionScene(r.deviation, reportColorRange(r.deviation, ro), ro.units, title), "inspect");
+    } else {
+      dropViewHtml(opt.out + "/view.html");
     }
     if (!opt.registered_mesh.empty()) {
       Mesh moved = recon;

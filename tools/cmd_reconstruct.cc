@@ -10,6 +10,7 @@
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/turntable/reconstruct.h"
+#include "view_output.h"
 
 namespace vdbscan::cli {
 namespace {
@@ -18,6 +19,7 @@ struct ReconstructCliOptions {
   TurntableFlags turntable;
   std::string out;
   ReconstructOptions options;  ///< --method, --no-color, --quads, --sharp
+  bool no_view = false;
 } opt;
 
 void setup(CLI::App& app) {
@@ -68,6 +70,7 @@ void setup(CLI::App& app) {
   app.add_flag_function(
       "--quads", [&ro](std::int64_t) { ro.triangles = false; }, "Write quads instead of triangles");
   app.add_flag("--sharp", opt.options.sharp_features, "Sharp-feature placement of the dual vertices (QEF)");
+  addNoViewFlag(app, &opt.no_view);
 }
 
 int run(Context& ctx) {
@@ -131,6 +134,13 @@ int run(Context& ctx) {
   ctx.report["parameters"]["triangles"] = ro.triangles;
   ctx.report["parameters"]["sharp"] = ro.sharp_features;
   ctx.report["summary"] = s.toJson();
+  if (!opt.no_view) {
+    writeViewHtml(ctx, (fs::path(opt.out) / "view.html").string(),
+                  meshScene(r.mesh, "reconstruct: " + fs::path(ds.folder).filename().string(), ds.cameras),
+                  "reconstruct");
+  } else {
+    dropViewHtml((fs::path(opt.out) / "view.html").string());
+  }
   ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
   if (!s.photo.passes.empty()) ctx.print(s.photo.fullReport());
   ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report +

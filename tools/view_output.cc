@@ -18,6 +18,7 @@ bool writeViewHtml(Context& ctx, const std::string& path, const ViewerScene& sce
     if (!std::filesystem::exists(js)) {
       std::cerr << "vdbscan: " << path << " not written: " << js
                 << " is missing (apt-get install libjs-three; --no-view to skip)\n";
+      dropViewHtml(path);
       return false;
     }
   }
@@ -29,6 +30,10 @@ bool writeViewHtml(Context& ctx, const std::string& path, const ViewerScene& sce
   ctx.addOutput(path);
   ctx.report["summary"]["view"] = summary.toJson();
   return true;
+}
+
+void dropViewHtml(const std::string& path) {
+  if (std::filesystem::exists(path)) removeAtCommit(path);
 }
 
 }  // namespace vdbscan::cli

@@ -15,8 +15,13 @@ void addNoViewFlag(CLI::App& app, bool* no_view);
 
 /// Writes `path` (the result's view.html) showing `scene` with the default ViewerOptions and
 /// lists it among the outputs; the report's `summary.view` gets the ViewerSummary. When
-/// three.js (Debian's libjs-three) is not installed, says so on stderr and writes nothing:
-/// the command's own results do not depend on the viewer. Returns whether it was written.
+/// three.js (Debian's libjs-three) is not installed, says so on stderr and writes nothing (an
+/// earlier page at `path` is dropped): the command's own results do not depend on the viewer.
+/// Returns whether it was written.
 bool writeViewHtml(Context& ctx, const std::string& path, const ViewerScene& scene, const std::string& kind);
+
+/// For a run that writes no page (`--no-view`): a view.html an earlier run left at `path` would
+/// no longer show these outputs, so it is removed when the run's outputs are committed.
+void dropViewHtml(const std::string& path);
 
 }  // namespace vdbscan::cli

@@ -31,6 +31,10 @@ TEST(CliFuse, SimulateRangeThenFuseWritesTaggedOutputs) {
     EXPECT_TRUE(fs::exists(dir + "/out/" + f)) << f;
   const auto report = readJson(dir + "/out/report.json");
   EXPECT_EQ(report["command"], "fuse");
+  // view.html: the tagged surface and the 6 scans' frusta (docs/viewer.md).
+  EXPECT_TRUE(fs::exists(dir + "/out/view.html"));
+  EXPECT_EQ(report["summary"]["view"]["input_kind"], "fuse");
+  EXPECT_GT(int(report["summary"]["view"]["triangles"]), 0);
   ASSERT_EQ(report["summary"]["scans"].size(), 6u);
   double previous = 0;
   for (const auto& s : report["summary"]["scans"]) {

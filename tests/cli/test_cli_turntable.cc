@@ -31,6 +31,10 @@ TEST(CliTurntable, SimulateReconstructInfo) {
   const auto report = readJson(out + "/report.json");
   EXPECT_EQ(report, readJson(dir + "/r.json"));
   EXPECT_EQ(report["command"], "reconstruct");
+  // view.html: the coloured mesh and the 12 cameras (docs/viewer.md); --no-view skips it.
+  EXPECT_TRUE(fs::exists(out + "/view.html"));
+  EXPECT_EQ(report["summary"]["view"]["input_kind"], "reconstruct");
+  EXPECT_GT(int(report["summary"]["view"]["triangles"]), 0);
   EXPECT_EQ(report["summary"]["views_used"], 12);
   EXPECT_EQ(report["summary"]["mesh"]["closed"], true);
   EXPECT_EQ(report["summary"]["mesh"]["manifold"], true);
@@ -56,6 +60,13 @@ TEST(CliTurntable, SimulateReconstructInfo) {
                      " --json " + shellQuote(dir + "/h.json"));
   ASSERT_EQ(hull.status, 0) << hull.err;
   EXPECT_EQ(readJson(dir + "/h.json")["summary"]["kept_voxels"], report["summary"]["kept_voxels"]);
+  // --no-view: the same outputs without the page (and a previous page is removed at commit).
+  auto nv = runCli("reconstruct " + shellQuote(data) + " --resolution 64 --no-view --quiet --out " +
+                   shellQuote(out));
+  ASSERT_EQ(nv.status, 0) << nv.err;
+  EXPECT_TRUE(fs::exists(out + "/mesh.ply"));
+  EXPECT_FALSE(fs::exists(out + "/view.html"));
+  EXPECT_FALSE(readJson(out + "/report.json")["summary"].contains("view"));
 }
 
 TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
