@@ -26,8 +26,11 @@ def test_cmake_install_gives_a_working_command_and_module(tmp_path):
     # The module is installed for this interpreter: its site-packages path under DESTDIR.
     assert "site-packages" in modules[0] or "dist-packages" in modules[0]
     check = "import vdbscan, sys; m = vdbscan.make_scene('sphere'); print(vdbscan.__file__, len(m.vertices))"
+    # cwd: `python -c` puts the working folder first on sys.path, and ctest runs in build/python,
+    # which holds the build tree's module.
     out = subprocess.run([sys.executable, "-c", check], check=True, capture_output=True, text=True,
-                         env=dict(os.environ, PYTHONPATH=os.path.dirname(modules[0])), timeout=120)
+                         env=dict(os.environ, PYTHONPATH=os.path.dirname(modules[0])), timeout=120,
+                         cwd=str(tmp_path))
     assert out.stdout.startswith(modules[0]) and int(out.stdout.split()[1]) > 100
     version = subprocess.run([commands[0], "--version"], check=True, capture_output=True, text=True, timeout=60)
     assert "vdbscan" in version.stdout

@@ -227,7 +227,9 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
           << ")";
     }
     // Back to the previous set for the next kill.
-    if (now != previous) ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
+    if (now != previous) {
+      ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
+    }
   }
   EXPECT_GT(killed_running, 0) << "no kill landed while the command ran";
 

@@ -67,7 +67,7 @@ TEST(Triangulation, PointsAtInfinityStayAtInfinity) {
     }
     return px;
   };
-  const Eigen::Vector3d inf = triangulateDLT(two, pixelsOf({}, true));
+  const Eigen::Vector3d inf = triangulateDLT(two, pixelsOf(Eigen::Vector3d::Zero(), true));
   EXPECT_TRUE(!inf.allFinite() || inf.norm() > 1e9) << inf.transpose();
   const Eigen::Vector3d far = 1e6 * direction;
   EXPECT_LT((triangulateDLT(two, pixelsOf(far, false)) - far).norm(), 1e-6 * far.norm());
