@@ -136,5 +136,26 @@ TEST(OpenCvCalibration, ImageListErrors) {
   EXPECT_EQ(pairs[1].second, dir + "/r2.png");
 }
 
+// OpenCV 4.6's FileStorage parsers allocate what a matrix's rows and cols say (48 GB for a
+// mangled size) and crash on sizes that are not numbers or on NUL bytes (libFuzzer found 14
+// such inputs, now in tests/fuzz/regressions/opencv_*): the text is checked first.
+TEST(OpenCvCalibration, MalformedMatrixSizesAndNulBytesAreRefusedBeforeOpenCvParses) {
+  const std::string dir = test::tempDir("opencv_hostile");
+  const std::string head =
+      "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n";
+  const std::string tail = "   dt: d\n   data: [ 800., 0., 320., 0., 800., 240., 0., 0., 1. ]\n";
+  std::ofstream(dir + "/a.yml") << head << "   rows: M)%Y03\n   cols: 3\n" << tail;
+  std::ofstream(dir + "/b.yml") << head << "   rows: 3\n   cols: 99999\n" << tail;
+  std::ofstream(dir + "/c.yml") << head << "   rows: 3\n   cols: 3\n" << tail;
+  std::ofstream(dir + "/d.xml", std::ios::binary)
+      << "<?xml version=" + std::string(2, '\0') + "\"1.0\"?>\n<opencv_storage>\n</opencv_storage>\n";
+  EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/a.yml"); }).find("rows 'M)%Y03' is not a size"),
+            std::string::npos);
+  EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/b.yml"); }).find("cols 99999 is above 10000"),
+            std::string::npos);
+  EXPECT_EQ(readIntrinsics(dir + "/c.yml").fx(), 800.0);  // the same file, well formed
+  EXPECT_NE(test::inputErrorOf([&] { readIntrinsics(dir + "/d.xml"); }).find("NUL bytes"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace vdbscan

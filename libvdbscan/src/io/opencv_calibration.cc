@@ -37,15 +37,59 @@ cv::FileStorage openForWriting(const std::string& path, const std::string& what)
                              (xml ? cv::FileStorage::FORMAT_XML : cv::FileStorage::FORMAT_YAML));
 }
 
+/// The matrix sizes of a FileStorage text (YAML `rows: N` / `cols: N`, XML `<rows>N</rows>`):
+/// each must be a plain integer in 0..10000, the product at most 10^7. OpenCV 4.6 allocates
+/// what they say before reading the data (48 GB for a mangled size) and crashes on some that
+/// are not numbers (found by the opencv_yaml / opencv_xml fuzz targets).
+void checkMatrixSizes(const std::string& path, const std::string& text, bool xml) {
+  const auto value = [&](const std::string& key, std::size_t at) {
+    std::size_t b = at, e = at;
+    if (xml) {
+      e = text.find("</" + key + ">", at);
+      if (e == std::string::npos) e = at;
+    } else {
+      e = text.find_first_of("\r\n", at);
+      if (e == std::string::npos) e = text.size();
+    }
+    while (b < e && (text[b] == ' ' || text[b] == '\t')) ++b;
+    while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\t')) --e;
+    if (b == e || e - b > 5 || text.find_first_not_of("0123456789", b) < e)
+      throw InputError(path + ": OpenCV FileStorage matrix " + key + " '" +
+                       text.substr(b, std::min<std::size_t>(e - b, 20)) + "' is not a size in 0..10000");
+    const long v = std::stol(text.substr(b, e - b));
+    if (v > 10000)
+      throw InputError(path + ": OpenCV FileStorage matrix " + key + " " + std::to_string(v) +
+                       " is above 10000");
+    return v;
+  };
+  long rows = -1;
+  for (const std::string key : {"rows", "cols"}) {
+    const std::string tag = xml ? "<" + key + ">" : key + ":";
+    for (std::size_t at = text.find(tag); at != std::string::npos; at = text.find(tag, at + 1)) {
+      const long v = value(key, at + tag.size());
+      if (key == "rows") rows = std::max(rows, v);
+      if (key == "cols" && rows >= 0 && rows * v > 10000000)
+        throw InputError(path + ": OpenCV FileStorage matrix of more than 10^7 elements");
+    }
+  }
+}
+
 cv::FileStorage openForReading(const std::string& path) {
-  // OpenCV 4.6's XML parser crashes (SIGSEGV) on a truncated file such as "<?xml version="
-  // (found by the opencv_xml fuzz target): an XML storage must hold its root element.
-  if (calibrationFileFormat(path) == CalibrationFileFormat::OpenCvXml && std::filesystem::exists(path)) {
+  // OpenCV 4.6's parsers crash on some malformed files (found by the opencv_xml and opencv_yaml
+  // fuzz targets): a truncated XML such as "<?xml version=" (SIGSEGV), NUL bytes in the text,
+  // matrix sizes that are not numbers or are huge. The text is checked before OpenCV reads it.
+  const CalibrationFileFormat format = calibrationFileFormat(path);
+  if ((format == CalibrationFileFormat::OpenCvXml || format == CalibrationFileFormat::OpenCvYaml) &&
+      std::filesystem::exists(path)) {
     const std::string text = readTextFile(path);
-    if (text.find("<opencv_storage>") == std::string::npos ||
-        text.find("</opencv_storage>") == std::string::npos)
+    const bool xml = format == CalibrationFileFormat::OpenCvXml;
+    if (text.find('\0') != std::string::npos)
+      throw InputError(path + ": not an OpenCV FileStorage text file (it holds NUL bytes)");
+    if (xml && (text.find("<opencv_storage>") == std::string::npos ||
+                text.find("</opencv_storage>") == std::string::npos))
       throw InputError(path +
                        ": not an OpenCV FileStorage XML file (no <opencv_storage> ... </opencv_storage>)");
+    checkMatrixSizes(path, text, xml);
   }
   cv::FileStorage fs;
   try {
