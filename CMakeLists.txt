@@ -39,7 +39,8 @@ find_package(embree 3 REQUIRED)
 set(VDBSCAN_WARNINGS -Wall -Wextra)
 
 # Hardening builds (docs/reliability.md). VDBSCAN_SANITIZE: AddressSanitizer + UBSan on all
-# of our code (GCC or clang), for `ctest -L fast` in build-asan. VDBSCAN_FUZZ: clang only,
+# of our code (GCC or clang), for the core, io and fuzz suites in build-asan
+# (tools/scripts/sanitize.sh). VDBSCAN_FUZZ: clang only,
 # the same plus libFuzzer's coverage; adds the fuzz_readers target (tests/fuzz).
 option(VDBSCAN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VDBSCAN_FUZZ "Build the libFuzzer harnesses of the readers (clang)" OFF)

@@ -20,7 +20,6 @@ set(VDBSCAN_TEST_EXTRA_view vdbscan_synth vdbscan_io)
 set(VDBSCAN_TEST_EXTRA_cli vdbscan)
 # The fuzz harnesses' replay test (tests/fuzz) needs the readers only.
 set(VDBSCAN_TEST_LIB_fuzz vdbscan_io)
-set(VDBSCAN_FAST_TEST_MODULES core io fuzz)
 
 file(GLOB VDBSCAN_TEST_DIRS LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"
      CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*")
@@ -49,12 +48,10 @@ foreach(module ${VDBSCAN_TEST_DIRS})
     target_compile_definitions(${target} PRIVATE VDBSCAN_CLI_PATH="$<TARGET_FILE:vdbscan_cli>")
     add_dependencies(${target} vdbscan_cli)
   endif()
-  # Labels: the module's name, and "fast" for the suites the sanitizer job runs (ctest -L fast;
-  # docs/reliability.md).
+  # Label: the module's name (the sanitizer job selects its suites with
+  # `ctest -L '^(core|io|fuzz)$'`; a second label per test was dropped by gtest_discover_tests,
+  # which splits a list-valued property into separate arguments).
   set(labels ${module})
-  if(module IN_LIST VDBSCAN_FAST_TEST_MODULES)
-    list(APPEND labels fast)
-  endif()
   if(module STREQUAL "io" OR module STREQUAL "fuzz")
     target_link_libraries(${target} PRIVATE gdcmMSFF)  # tests write small DICOM files
   endif()

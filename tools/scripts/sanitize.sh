@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The sanitizer job (docs/reliability.md): AddressSanitizer + UBSan (VDBSCAN_SANITIZE) in
-# build-asan, building only the suites labelled "fast" (core, io and the fuzz replay) and
-# running them with `ctest -L fast`. Any invalid access or undefined behaviour aborts the test.
+# build-asan, building only the core, io and fuzz-replay suites and running them with
+# `ctest -L '^(core|io|fuzz)$'`. Any invalid access or undefined behaviour aborts the test.
 # Usage: bash tools/scripts/sanitize.sh [build-dir]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -13,5 +13,5 @@ cmake --build "$build" -j"$(nproc 2>/dev/null || echo 2)" --target test_core tes
 built=$(date +%s)
 cd "$build"
 ASAN_OPTIONS="detect_leaks=0:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
-  ctest -L fast --output-on-failure -j"$(nproc 2>/dev/null || echo 2)"
+  ctest -L '^(core|io|fuzz)$' --output-on-failure -j"$(nproc 2>/dev/null || echo 2)"
 echo "sanitize: build $((built - start)) s, tests $(($(date +%s) - built)) s"

@@ -276,7 +276,9 @@ DepthImage depthImageFromCloud(const std::vector<Eigen::Vector3d>& points,
       std::max(std::sqrt(std::max((u1 - u0) * (v1 - v0), 1e-18) / points.size()), extent / 65536);
   std::unordered_map<std::int64_t, std::vector<std::uint32_t>> cells;
   auto key = [&](long a, long b) {
-    return (static_cast<std::int64_t>(a) << 32) ^ static_cast<std::int64_t>(b & 0xffffffff);
+    // Unsigned shift: a neighbour cell's index can be -1 (a left shift of a negative is UB).
+    return static_cast<std::int64_t>((static_cast<std::uint64_t>(a) << 32) ^
+                                     (static_cast<std::uint64_t>(b) & 0xffffffffu));
   };
   auto cellOf = [&](double u, double u_lo) { return static_cast<long>(std::floor((u - u_lo) / cell)); };
   for (std::size_t k = 0; k < q.size(); ++k)
