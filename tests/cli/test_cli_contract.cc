@@ -231,17 +231,20 @@ TEST(CliContract, Row07OutputsAreCheckedFirstAndCommittedTogether) {
   EXPECT_TRUE(temporariesIn(dir).empty());
 }
 
+/// A workspace `dir`/big.vdb with a level-set sphere `sdf` of `radius` voxels: meshed to an OBJ it
+/// is a write long enough (radius 250: ~80 MB) for a signal to land while it runs.
+std::string bigSphereWorkspace(const std::string& dir, float radius) {
+  const std::string ws = dir + "/big.vdb";
+  Workspace w(1.0);
+  w.insert("sdf", openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(radius, openvdb::Vec3f(0.f), 1.f));
+  w.save(ws);
+  return ws;
+}
+
 // Row 8: SIGINT while the output was being written was ignored and the run exited 0.
 TEST(CliContract, Row08InterruptDuringTheWriteAbortsIt) {
   const std::string dir = tempDir("row08");
-  // A large write: a level-set sphere of radius 250 voxels meshed to an OBJ of ~80 MB.
-  const std::string ws = dir + "/big.vdb";
-  {
-    Workspace w(1.0);
-    auto sdf = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(250.f, openvdb::Vec3f(0.f), 1.f);
-    w.insert("sdf", sdf);
-    w.save(ws);
-  }
+  const std::string ws = bigSphereWorkspace(dir, 250.f);
   const std::string target = dir + "/o/t.obj";
   fs::create_directories(dir + "/o");
   std::ofstream(target) << "previous\n";
@@ -259,30 +262,33 @@ TEST(CliContract, Row08InterruptDuringTheWriteAbortsIt) {
 
 // Row 9: SIGTERM left the temporary file behind; SIGKILL's are cleaned at the next write.
 TEST(CliContract, Row09TemporariesAreRemovedOnSigtermAndCleanedAfterSigkill) {
-  const Fixtures& f = fixtures();
+  // A write long enough to be caught while its temporary exists (the 64^3 hull's mesh was
+  // written in milliseconds, and a run on a quiet machine could finish between two polls).
   const std::string dir = tempDir("row09");
-  const std::string target = dir + "/t.ply";
-  const std::string cmd = "mesh " + shellQuote(f.workspace) + " --grid solid --out " + shellQuote(target);
+  const std::string ws = bigSphereWorkspace(dir, 250.f);
+  const std::string target = dir + "/o/t.obj";
+  fs::create_directories(dir + "/o");
+  const std::string cmd = "mesh " + shellQuote(ws) + " --grid sdf --out " + shellQuote(target);
   {
     CliProcess p(cmd);
-    ASSERT_TRUE(waitUntil(p, [&] { return !temporariesIn(dir).empty(); }));
+    ASSERT_TRUE(waitUntil(p, [&] { return !temporariesIn(dir + "/o").empty(); }));
     p.signal(SIGSTOP);
     p.signal(SIGTERM);
     p.signal(SIGCONT);
     EXPECT_EQ(p.wait().status, 130);
-    EXPECT_TRUE(temporariesIn(dir).empty());
+    EXPECT_TRUE(temporariesIn(dir + "/o").empty());
     EXPECT_FALSE(fs::exists(target));
   }
   {
     CliProcess p(cmd);
-    ASSERT_TRUE(waitUntil(p, [&] { return !temporariesIn(dir).empty(); }));
+    ASSERT_TRUE(waitUntil(p, [&] { return !temporariesIn(dir + "/o").empty(); }));
     p.signal(SIGKILL);
     p.wait();
-    EXPECT_EQ(temporariesIn(dir).size(), 1u);  // a killed process cannot clean up
+    EXPECT_EQ(temporariesIn(dir + "/o").size(), 1u);  // a killed process cannot clean up
   }
   const CliResult r = runCli(cmd);
   EXPECT_EQ(r.status, 0) << r.err;
-  EXPECT_TRUE(temporariesIn(dir).empty()) << "the dead process's temporary stays";
+  EXPECT_TRUE(temporariesIn(dir + "/o").empty()) << "the dead process's temporary stays";
 }
 
 // Row 10 (a box of 0.1 at 8192 voxels: edges of 1.2e-5): voxel edges below OpenVDB's minimum ended in
