@@ -368,14 +368,8 @@ void BM_InspectErodedPartFromAnyPose50(benchmark::State& state) {
   double worst_deg = 0, worst_mm = 0, worst_corner = 0;
   for (auto _ : state) {
     std::mt19937 rng(2026);
-    std::normal_distribution<double> g;
-    std::uniform_real_distribution<double> u(-200, 200);
     for (int seed = 0; seed < 50; ++seed) {
-      Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
-      q.normalize();
-      Eigen::Affine3d moved = Eigen::Affine3d::Identity();
-      moved.linear() = q.toRotationMatrix();
-      moved.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
+      const Eigen::Affine3d moved = test::randomPose(rng, 200);
       Mesh recon = eroded;
       recon.transform(moved);
       InspectionOptions o;

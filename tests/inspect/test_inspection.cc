@@ -121,17 +121,11 @@ TEST(Inspection, ReportFilesSayWhatWasMeasured) {
 // BM_InspectErodedPartFromAnyPose50, which counts the poses outside these tolerances.
 TEST(Inspection, ErodedPartFromAnyPose) {
   std::mt19937 rng(2026);
-  std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(-200, 200);
   const Mesh cad = cadPart();
   const Mesh eroded = test::offsetPart(1.3, -0.2);
   double worst_corner = 0;
   for (int seed = 0; seed < 15; ++seed) {
-    Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
-    q.normalize();
-    Eigen::Affine3d moved = Eigen::Affine3d::Identity();
-    moved.linear() = q.toRotationMatrix();
-    moved.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const Eigen::Affine3d moved = test::randomPose(rng, 200);
     Mesh recon = eroded;
     recon.transform(moved);
     InspectionOptions o;
