@@ -164,15 +164,22 @@ CameraSet ring(int n) {
   return cameras;
 }
 
-TEST(Viewer, InMemoryScenesEqualTheFolderScenes) {
-  const std::string dir = test::tempDir("viewer_memory");
-  // An inspection as `inspect` writes it (deviation = height) and as it holds it in memory.
+/// An inspection of a sphere of `segments` whose deviation is each vertex's height (blue below,
+/// red above), every vertex curved.
+DeviationResult heightDeviation(int segments) {
   DeviationResult r;
-  r.cad = sphere(16);
+  r.cad = sphere(segments);
   for (const auto& v : r.cad.vertices) {
     r.signed_distance.push_back(v.z());
     r.classes.push_back(VertexClass::Curved);
   }
+  return r;
+}
+
+TEST(Viewer, InMemoryScenesEqualTheFolderScenes) {
+  const std::string dir = test::tempDir("viewer_memory");
+  // An inspection as `inspect` writes it (deviation = height) and as it holds it in memory.
+  const DeviationResult r = heightDeviation(16);
   writeDeviationPly(dir + "/deviation.ply", r, 0.05);
   writeTextAtomically(dir + "/report.json", R"({"command": "inspect", "color_range": 0.05, "units": "m"})");
   const ViewerScene folder = loadViewerScene(dir);
@@ -465,12 +472,7 @@ TEST(ViewerBrowser, InspectionShowsTheDeviationColoursAndTheColourBar) {
   if (chromium().empty()) GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
   const std::string dir = test::tempDir("viewer_inspect");
   // An inspect folder: the CAD with a deviation equal to its height (blue below, red above).
-  DeviationResult r;
-  r.cad = sphere(48);
-  for (const auto& v : r.cad.vertices) {
-    r.signed_distance.push_back(v.z());
-    r.classes.push_back(VertexClass::Curved);
-  }
+  const DeviationResult r = heightDeviation(48);
   writeDeviationPly(dir + "/deviation.ply", r, 0.05);
   writeTextAtomically(dir + "/report.json", R"({"command": "inspect", "color_range": 0.05})");
   std::string kind;
