@@ -176,16 +176,15 @@ int run(Context& ctx) {
   }
   for (const char* f : {"coverage.csv", "coverage.svg", "mesh.ply", "workspace.vdb"}) ctx.addOutput(path(f));
   bool wrote_view = false;
-  if (!opt.no_view) {
-    CameraSet scans;
-    for (const DepthImage& d : first.scans) scans.push_back(d.camera);
-    wrote_view = writeViewHtml(
-        ctx, path("view.html"),
-        fusionScene(first.workspace.mesh, "acquire (" + runs.front().policy + "): " + opt.scene, scans),
-        "acquire");
-  } else {
-    dropViewHtml(path("view.html"));
-  }
+  wrote_view = writeViewHtml(
+      ctx, path("view.html"), opt.no_view,
+      [&] {
+        CameraSet scans;
+        for (const DepthImage& d : first.scans) scans.push_back(d.camera);
+        return fusionScene(first.workspace.mesh, "acquire (" + runs.front().policy + "): " + opt.scene,
+                           scans);
+      },
+      "acquire");
   ctx.writeReportTo(path("report.json"));
   ctx.report["parameters"] = {{"scene", opt.scene},
                               {"views", o.views},

@@ -175,16 +175,14 @@ int run(Context& ctx) {
   ctx.report["parameters"]["depth_scale"] = opt.read.depth_scale;
   ctx.report["summary"] = s.toJson();
   ctx.report["summary"]["skipped_without_pose"] = seq.skipped_without_pose;
-  if (!opt.no_view) {
-    CameraSet cameras;
-    for (const auto& scan : seq.scans) cameras.push_back(scan.camera);
-    writeViewHtml(
-        ctx, (std::filesystem::path(opt.out) / "view.html").string(),
-        fusionScene(r.mesh, "fuse: " + std::filesystem::path(opt.scans).filename().string(), cameras),
-        "fuse");
-  } else {
-    dropViewHtml((std::filesystem::path(opt.out) / "view.html").string());
-  }
+  writeViewHtml(
+      ctx, (std::filesystem::path(opt.out) / "view.html").string(), opt.no_view,
+      [&] {
+        CameraSet cameras;
+        for (const auto& scan : seq.scans) cameras.push_back(scan.camera);
+        return fusionScene(r.mesh, "fuse: " + std::filesystem::path(opt.scans).filename().string(), cameras);
+      },
+      "fuse");
   ctx.print(s.briefReport());
   ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report);
   return kExitOk;

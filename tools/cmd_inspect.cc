@@ -233,14 +233,13 @@ int run(Context& ctx) {
     Timer t(ctx, "report");
     writeInspectionReport(opt.out, r, summary, ro);
     for (const char* f : {"report.json", "report.html", "deviation.ply"}) ctx.addOutput(opt.out + "/" + f);
-    if (!opt.no_view) {
-      const std::string title = "inspection: " + std::filesystem::path(opt.out).filename().string();
-      wrote_view = writeViewHtml(
-          ctx, opt.out + "/view.html",
-          inspectionScene(r.deviation, reportColorRange(r.deviation, ro), ro.units, title), "inspect");
-    } else {
-      dropViewHtml(opt.out + "/view.html");
-    }
+    wrote_view = writeViewHtml(
+        ctx, opt.out + "/view.html", opt.no_view,
+        [&] {
+          return inspectionScene(r.deviation, reportColorRange(r.deviation, ro), ro.units,
+                                 "inspection: " + std::filesystem::path(opt.out).filename().string());
+        },
+        "inspect");
     if (!opt.registered_mesh.empty()) {
       Mesh moved = recon;
       moved.transform(r.cad_from_reconstruction);

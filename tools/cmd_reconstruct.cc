@@ -134,13 +134,12 @@ int run(Context& ctx) {
   ctx.report["parameters"]["triangles"] = ro.triangles;
   ctx.report["parameters"]["sharp"] = ro.sharp_features;
   ctx.report["summary"] = s.toJson();
-  if (!opt.no_view) {
-    writeViewHtml(ctx, (fs::path(opt.out) / "view.html").string(),
-                  meshScene(r.mesh, "reconstruct: " + fs::path(ds.folder).filename().string(), ds.cameras),
-                  "reconstruct");
-  } else {
-    dropViewHtml((fs::path(opt.out) / "view.html").string());
-  }
+  writeViewHtml(
+      ctx, (fs::path(opt.out) / "view.html").string(), opt.no_view,
+      [&] {
+        return meshScene(r.mesh, "reconstruct: " + fs::path(ds.folder).filename().string(), ds.cameras);
+      },
+      "reconstruct");
   ctx.print("reconstructed " + ds.folder + " " + s.briefReport());
   if (!s.photo.passes.empty()) ctx.print(s.photo.fullReport());
   ctx.print("wrote " + files.mesh + ", " + files.workspace + ", " + files.preview + ", " + files.report +

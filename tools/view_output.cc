@@ -12,28 +12,29 @@ void addNoViewFlag(CLI::App& app, bool* no_view) {
                "Do not write view.html (the result in 3-D in a browser, docs/viewer.md)");
 }
 
-bool writeViewHtml(Context& ctx, const std::string& path, const ViewerScene& scene, const std::string& kind) {
+bool writeViewHtml(Context& ctx, const std::string& path, bool no_view,
+                   const std::function<ViewerScene()>& scene, const std::string& kind) {
   const ViewerOptions options;
+  const auto drop = [&] {
+    if (std::filesystem::exists(path)) removeAtCommit(path);
+    return false;
+  };
+  if (no_view) return drop();
   for (const std::string& js : {options.three_js, options.orbit_controls_js}) {
     if (!std::filesystem::exists(js)) {
       std::cerr << "vdbscan: " << path << " not written: " << js
                 << " is missing (apt-get install libjs-three; --no-view to skip)\n";
-      dropViewHtml(path);
-      return false;
+      return drop();
     }
   }
   Timer t(ctx, "view");
   ViewerSummary summary;
-  const std::string html = viewerHtml(scene, options, &summary);
+  const std::string html = viewerHtml(scene(), options, &summary);
   summary.input_kind = kind;
   writeTextAtomically(path, html);
   ctx.addOutput(path);
   ctx.report["summary"]["view"] = summary.toJson();
   return true;
-}
-
-void dropViewHtml(const std::string& path) {
-  if (std::filesystem::exists(path)) removeAtCommit(path);
 }
 
 }  // namespace vdbscan::cli

@@ -3,6 +3,7 @@
 // belongs to the run's output set: committed with the other outputs at exit, or not at all.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "command.h"
@@ -13,15 +14,14 @@ namespace vdbscan::cli {
 /// Adds `--no-view` (do not write view.html) to `app`, bound to `*no_view`.
 void addNoViewFlag(CLI::App& app, bool* no_view);
 
-/// Writes `path` (the result's view.html) showing `scene` with the default ViewerOptions and
-/// lists it among the outputs; the report's `summary.view` gets the ViewerSummary. When
-/// three.js (Debian's libjs-three) is not installed, says so on stderr and writes nothing (an
-/// earlier page at `path` is dropped): the command's own results do not depend on the viewer.
-/// Returns whether it was written.
-bool writeViewHtml(Context& ctx, const std::string& path, const ViewerScene& scene, const std::string& kind);
-
-/// For a run that writes no page (`--no-view`): a view.html an earlier run left at `path` would
-/// no longer show these outputs, so it is removed when the run's outputs are committed.
-void dropViewHtml(const std::string& path);
+/// The result's view.html at `path`, as `--no-view` says. Without it: builds the page from
+/// `scene()` with the default ViewerOptions, writes it into the run's output set and lists it
+/// among the outputs; the report's `summary.view` gets the ViewerSummary. With it, or when
+/// three.js (Debian's libjs-three) is not installed (said on stderr): writes nothing, and a
+/// page an earlier run left at `path` is removed when the outputs are committed, since it would
+/// no longer show them. The command's own results never depend on the viewer. Returns whether
+/// the page was written.
+bool writeViewHtml(Context& ctx, const std::string& path, bool no_view,
+                   const std::function<ViewerScene()>& scene, const std::string& kind);
 
 }  // namespace vdbscan::cli
