@@ -408,7 +408,7 @@ double nonBackground(const cv::Mat& image, const cv::Rect& roi) {
   int n = 0;
   for (int y = roi.y; y < roi.y + roi.height; ++y)
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
-      const cv::Vec3b p = image.at<cv::Vec3b>(y, x);
+      const cv::Vec3b& p = image.at<cv::Vec3b>(y, x);
       n += std::abs(p[0] - 0x28) + std::abs(p[1] - 0x22) + std::abs(p[2] - 0x1e) > 30;
     }
   return double(n) / roi.area();
