@@ -8,8 +8,10 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 
 #include "support/test_support.h"
@@ -799,7 +801,8 @@ TEST(VolumeIoHostile, MemoryBudgetReadsWhatFitsAndRefusesWhatDoesNot) {
 
 /// One uint16 MONOCHROME2 slice at z, `pixels` as its pixel data (whatever its length).
 void writeDicomSlice(const std::string& path, unsigned cols, unsigned rows, double z,
-                     const std::vector<std::uint16_t>& pixels) {
+                     const std::vector<std::uint16_t>& pixels,
+                     gdcm::TransferSyntax::TSType syntax = gdcm::TransferSyntax::ExplicitVRLittleEndian) {
   gdcm::ImageWriter w;
   gdcm::Image& im = w.GetImage();
   im.SetNumberOfDimensions(2);
@@ -807,7 +810,7 @@ void writeDicomSlice(const std::string& path, unsigned cols, unsigned rows, doub
   im.SetDimension(1, rows);
   im.SetPixelFormat(gdcm::PixelFormat::UINT16);
   im.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
-  im.SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  im.SetTransferSyntax(syntax);
   gdcm::DataElement pixel(gdcm::Tag(0x7fe0, 0x0010));
   pixel.SetByteValue(reinterpret_cast<const char*>(pixels.data()), std::uint32_t(pixels.size() * 2));
   im.SetDataElement(pixel);
@@ -881,6 +884,90 @@ TEST(VolumeIoHostile, DicomRowsColumnsAreCheckedBeforeAllocating) {
   setRowsColumns(dir + "/s0.dcm", 0, 4);
   const std::string z = test::inputErrorOf([&] { readVolume(dir); });
   EXPECT_NE(z.find("s0.dcm: DICOM image of 4x0 pixels"), std::string::npos) << z;
+}
+
+std::string bytesOf(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+/// Replaces the Transfer Syntax UID (0002,0010) of a Part 10 file by `uid` (padded to even
+/// length with NUL), adjusting the meta group length (0002,0000).
+void setTransferSyntax(const std::string& path, std::string uid) {
+  std::string b = bytesOf(path);
+  if (uid.size() % 2) uid += '\0';
+  const std::string tag("\x02\x00\x10\x00UI", 6);
+  const std::size_t at = b.find(tag, 132);
+  ASSERT_NE(at, std::string::npos) << path;
+  const std::size_t old_len = std::uint8_t(b[at + 6]) | (std::uint8_t(b[at + 7]) << 8);
+  b.replace(at + 8, old_len, uid);
+  b[at + 6] = char(uid.size() & 0xff);
+  b[at + 7] = char(uid.size() >> 8);
+  // (0002,0000) UL: the first meta element.
+  ASSERT_EQ(b.compare(132, 6, std::string("\x02\x00\x00\x00UL", 6)), 0) << path;
+  std::uint32_t group = 0;
+  std::memcpy(&group, b.data() + 140, 4);
+  group = std::uint32_t(group + uid.size() - old_len);
+  std::memcpy(b.data() + 140, &group, 4);
+  writeBytes(path, b);
+}
+
+// libFuzzer found a 641-byte file with a well-formed meta group on which GDCM asked for more
+// than 2 GB: the element walk returned the file to GDCM unchecked for transfer syntaxes it did
+// not follow (big endian, deflated, missing or not a UID). Big endian is now walked in its
+// byte order, the others are refused before GDCM guesses.
+TEST(VolumeIoHostile, DicomTransferSyntaxesTheWalkCannotFollowAreRefused) {
+  const std::string dir = test::tempDir("ct_hostile_syntax");
+  std::vector<std::uint16_t> pixels(4 * 3);
+  for (std::size_t n = 0; n < pixels.size(); ++n) pixels[n] = std::uint16_t(100 + n);
+  // Explicit big endian, written by GDCM: read, values as written.
+  fs::create_directories(dir + "/be");
+  writeDicomSlice(dir + "/be/s.dcm", 4, 3, 0.0, pixels, gdcm::TransferSyntax::ExplicitVRBigEndian);
+  {
+    const std::string b = bytesOf(dir + "/be/s.dcm");
+    ASSERT_NE(b.find(std::string("1.2.840.10008.1.2.2")), std::string::npos)
+        << "GDCM did not write big endian";
+    VolumeSummary s;
+    const auto grid = readVolume(dir + "/be", {}, &s);
+    EXPECT_EQ(s.dims, openvdb::Coord(4, 3, 1));
+    EXPECT_EQ(grid->tree().getValue(openvdb::Coord(3, 2, 0)), 111.0f);
+    // A big-endian length running far past the end (the walk used to hand big-endian files
+    // to GDCM unchecked): the 2-byte length of Rows (0028,0010) US becomes 0x7f02.
+    std::string hostile = b;
+    const std::string rows_tag("\x00\x28\x00\x10US", 6);
+    const std::size_t at = hostile.find(rows_tag, 132);
+    ASSERT_NE(at, std::string::npos);
+    hostile[at + 6] = char(0x7f);  // big-endian length 0x7f02: past the end of the file
+    fs::create_directories(dir + "/hostile");
+    writeBytes(dir + "/hostile/be.dcm", hostile);
+    const std::string e = test::inputErrorOf([&] { readVolume(dir + "/hostile"); });
+    EXPECT_NE(e.find("be.dcm: DICOM file truncated or corrupt"), std::string::npos) << e;
+  }
+  fs::create_directories(dir + "/ts");
+  writeDicomSlice(dir + "/ts/ts.dcm", 4, 3, 0.0, pixels);
+  setTransferSyntax(dir + "/ts/ts.dcm", "1.2.840.10008.1.2.1.99");
+  std::string e = test::inputErrorOf([&] { readVolume(dir + "/ts"); });
+  EXPECT_NE(e.find("ts.dcm: deflated DICOM (transfer syntax 1.2.840.10008.1.2.1.99) is not supported"),
+            std::string::npos)
+      << e;
+  setTransferSyntax(dir + "/ts/ts.dcm", "");
+  e = test::inputErrorOf([&] { readVolume(dir + "/ts"); });
+  EXPECT_NE(e.find("ts.dcm: DICOM file corrupt: no Transfer Syntax UID (0002,0010)"), std::string::npos) << e;
+  setTransferSyntax(dir + "/ts/ts.dcm", "1.2.8x0");
+  e = test::inputErrorOf([&] { readVolume(dir + "/ts"); });
+  EXPECT_NE(e.find("ts.dcm: DICOM file corrupt: the Transfer Syntax UID (0002,0010) is not a UID"),
+            std::string::npos)
+      << e;
+  setTransferSyntax(dir + "/ts/ts.dcm", "1.2.3.4");
+  e = test::inputErrorOf([&] { readVolume(dir + "/ts"); });
+  EXPECT_NE(e.find("ts.dcm: DICOM transfer syntax '1.2.3.4' is not a DICOM transfer syntax"),
+            std::string::npos)
+      << e;
+  // The explicit little-endian original still reads after a round trip through the helper.
+  fs::create_directories(dir + "/ok");
+  writeDicomSlice(dir + "/ok/ok.dcm", 4, 3, 0.0, pixels);
+  setTransferSyntax(dir + "/ok/ok.dcm", "1.2.840.10008.1.2.1");
+  EXPECT_EQ(readVolume(dir + "/ok")->tree().getValue(openvdb::Coord(3, 2, 0)), 111.0f);
 }
 
 TEST(VolumeIo, NrrdByteSkipAndLineSkip) {

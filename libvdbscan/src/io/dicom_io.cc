@@ -55,8 +55,10 @@ bool hasDicmMagic(const std::string& file) {
 /// assertions, and a file truncated inside an element header aborts the process inside
 /// gdcm::Reader ("Should not happen"); so every element (the File Meta Information, the data
 /// set, nested sequences and items, encapsulated pixel data) must lie inside the file, or the
-/// file is refused. Structures this walk does not follow (big-endian or deflated transfer
-/// syntaxes, odd VRs) are left to GDCM.
+/// file is refused. The data set is walked in the byte order of its transfer syntax (explicit
+/// big endian too); a file whose transfer syntax the walk cannot follow (deflated, missing,
+/// not a DICOM UID) is refused before GDCM guesses at it: a 641-byte file with a well-formed
+/// meta group and such a syntax made GDCM ask for more than 2 GB (found by libFuzzer).
 class DicomWalk {
  public:
   /// Truncated: an element runs past the end, or the bytes are not an element (corrupt).
@@ -64,17 +66,24 @@ class DicomWalk {
 
   explicit DicomWalk(std::vector<unsigned char> bytes) : b_(std::move(bytes)) {}
 
+  /// The data set (not the File Meta Information, always little endian) is big endian.
+  void setBigEndian(bool big) { big_ = big; }
+
   /// Elements from `p` to the end (or to a delimiter when `nested`).
   Result walk(std::size_t& p, bool explicit_vr, bool meta_only, int depth) const {
     if (depth > 32) return Result::Unknown;
     const std::size_t end = b_.size();
     while (p < end) {
       if (end - p < 8) return Result::Truncated;
-      const unsigned group = le16(p), element = le16(p + 2);
-      if (meta_only && group != 0x0002) return Result::End;
+      // Group 0002 is little endian in every transfer syntax; the tag decides the byte order.
+      const bool meta = le16(p) == 0x0002;
+      const auto u16 = [&](std::size_t q) { return big_ && !meta ? be16(q) : le16(q); };
+      const auto u32 = [&](std::size_t q) { return big_ && !meta ? be32(q) : le32(q); };
+      const unsigned group = u16(p), element = u16(p + 2);
+      if (meta_only && !meta) return Result::End;
       std::uint64_t length = 0;
       if (group == 0xfffe) {  // item and delimiters: tag + 4-byte length, no VR
-        length = le32(p + 4);
+        length = u32(p + 4);
         p += 8;
         if (element == 0xe00d || element == 0xe0dd) return Result::Delimiter;
         if (element != 0xe000) return Result::Truncated;  // not an item: corrupt
@@ -93,14 +102,14 @@ class DicomWalk {
         if (!known) return Result::Truncated;  // not a VR: corrupt
         if (long_form) {
           if (end - p < 12) return Result::Truncated;
-          length = le32(p + 8);
+          length = u32(p + 8);
           p += 12;
         } else {
-          length = le16(p + 6);
+          length = u16(p + 6);
           p += 8;
         }
       } else {
-        length = le32(p + 4);
+        length = u32(p + 4);
         p += 8;
       }
       if (length == 0xffffffffu) {  // undefined length: items up to a delimiter
@@ -118,10 +127,15 @@ class DicomWalk {
   std::uint32_t le32(std::size_t p) const {
     return std::uint32_t(le16(p)) | (std::uint32_t(le16(p + 2)) << 16);
   }
+  unsigned be16(std::size_t p) const { return (unsigned(b_[p]) << 8) | unsigned(b_[p + 1]); }
+  std::uint32_t be32(std::size_t p) const {
+    return (std::uint32_t(be16(p)) << 16) | std::uint32_t(be16(p + 2));
+  }
   const std::vector<unsigned char>& bytes() const { return b_; }
 
  private:
   std::vector<unsigned char> b_;
+  bool big_ = false;
 };
 
 /// InputError when the element structure of `file` (a DICOM file by its magic) is truncated.
@@ -134,7 +148,7 @@ void checkDicomStructure(const std::string& file) {
   std::ifstream in(file, std::ios::binary);
   in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size));
   if (std::uintmax_t(in.gcount()) != size) return;
-  const DicomWalk w(std::move(bytes));
+  DicomWalk w(std::move(bytes));
   const auto& b = w.bytes();
   const std::string bad =
       file + ": DICOM file truncated or corrupt (an element runs past the end of the file)";
@@ -170,13 +184,25 @@ void checkDicomStructure(const std::string& file) {
       const bool long_form = vr == "OB" || vr == "OW" || vr == "UN" || vr == "SQ" || vr == "UT";
       q += long_form ? 12 + std::size_t(w.le32(q + 8)) : 8 + std::size_t(len);
     }
-    if (syntax == "1.2.840.10008.1.2") {
-      explicit_vr = false;
-    } else if (syntax.empty() || syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99") {
-      return;  // big endian, deflated or unknown: GDCM's job
-    } else {
-      explicit_vr = true;
-    }
+    // The syntaxes of PS3.5 10 and Annex A: implicit little endian; explicit big endian
+    // (retired); deflated (refused: the walk would have to inflate it); every other one,
+    // encapsulated (JPEG, RLE, JPEG 2000, ...) included, explicit little endian.
+    if (syntax.empty())
+      throw InputError(
+          file + ": DICOM file corrupt: no Transfer Syntax UID (0002,0010) in the File Meta Information");
+    if (syntax.find_first_not_of("0123456789.") != std::string::npos || syntax.size() > 64)
+      throw InputError(
+          file + ": DICOM file corrupt: the Transfer Syntax UID (0002,0010) is not a UID (digits and dots)");
+    if (syntax == "1.2.840.10008.1.2.1.99")
+      throw InputError(
+          file +
+          ": deflated DICOM (transfer syntax 1.2.840.10008.1.2.1.99) is not supported; convert it "
+          "first, e.g. `gdcmconv --raw IN OUT`");
+    if (syntax.rfind("1.2.840.10008.1.2", 0) != 0)
+      throw InputError(file + ": DICOM transfer syntax '" + syntax +
+                       "' is not a DICOM transfer syntax (1.2.840.10008.1.2...)");
+    explicit_vr = syntax != "1.2.840.10008.1.2";
+    w.setBigEndian(syntax == "1.2.840.10008.1.2.2");
   } else {
     explicit_vr = b.size() >= 6 && b[4] >= 'A' && b[4] <= 'Z' && b[5] >= 'A' && b[5] <= 'Z';
   }
