@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iostream>
 #include <map>
 #include <thread>
 
@@ -180,20 +181,18 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
   if (GetParam() >= int(all.size())) GTEST_SKIP() << "no such writer here (calibrate needs VDBSCAN_DATA)";
   const Writer& w = all[GetParam()];
   const std::string dir = tempDir("kill_" + w.name);
-  // The new outputs, for reference, and how long a run takes.
+  // The new outputs, for reference, and how long the run's work takes: `working` is the part
+  // after the program's signal handlers are installed (the loader alone takes a good part of a
+  // short run); the SIGINT attempts below are placed in it.
   const std::string ref = dir + "/ref";
-  // `seconds` is the whole run; `working` the part after the program's signal handlers are
-  // installed (the loader alone takes a good part of a short run).
-  double seconds = 0, working = 0;
+  double working = 0;
   {
-    const auto start = std::chrono::steady_clock::now();
     CliProcess p(w.args(ref, true) + " --quiet");
     waitUntil(p, [&] { return catches(p.pid(), SIGINT); });
     const auto ready = std::chrono::steady_clock::now();
     const CliResult c = p.wait();
     const auto end = std::chrono::steady_clock::now();
     ASSERT_EQ(c.status, 0) << c.err;
-    seconds = std::chrono::duration<double>(end - start).count();
     working = std::chrono::duration<double>(end - ready).count();
   }
   CliResult r;
@@ -206,32 +205,94 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
     ASSERT_NE(previous.at(t), fresh.at(t)) << t << ": the two runs must differ to tell them apart";
   }
 
-  // SIGKILL at fractions of a run, and right when the first temporary appears.
-  int killed_running = 0;
-  for (double fraction : {-1.0, 0.25, 0.5, 0.75, 0.95}) {
+  // SIGKILL at points of the write itself, found from the outputs' temporaries rather than
+  // from the clock: the process is stopped (SIGSTOP) as soon as the point is seen, the point is
+  // checked again on the frozen process, and only then killed. The points: the first temporary
+  // appears; the largest output is half written; every output is complete but not yet renamed
+  // (the commit follows at once, so that one may be missed on a fast run). Outputs of a few
+  // kilobytes (calibrate's camera file) are written and renamed within microseconds, too fast
+  // to stop the process between them; for those the kills land at fractions of the run's work
+  // instead.
+  std::size_t largest = 0;
+  for (std::size_t i = 0; i < w.targets.size(); ++i)
+    if (fresh.at(w.targets[i]).size() > fresh.at(w.targets[largest]).size()) largest = i;
+  const bool observable = fresh.at(w.targets[largest]).size() >= 64 * 1024;
+  const auto tempSize = [&](int pid, const std::string& target) -> long long {
+    const fs::path t = fs::path(out) / target;
+    const std::string tag = "." + t.filename().string() + ".tmp" + std::to_string(pid) + "_";
+    std::error_code ec;
+    for (fs::directory_iterator it(t.parent_path(), ec), end; !ec && it != end; it.increment(ec))
+      if (it->path().filename().string().rfind(tag, 0) == 0) {
+        const auto size = fs::file_size(it->path(), ec);
+        return ec ? 0 : (long long)size;
+      }
+    return -1;
+  };
+  struct Point {
+    const char* name;
+    std::function<bool(int pid)> reached;
+    bool must_land;
+  };
+  std::vector<Point> points = {
+      {"first temporary", [&](int pid) { return writing(out, pid); }, true},
+      {"largest output half written",
+       [&](int pid) {
+         return 2 * tempSize(pid, w.targets[largest]) >= (long long)fresh.at(w.targets[largest]).size();
+       },
+       false},
+      {"every output complete, before the commit",
+       [&](int pid) {
+         for (const auto& t : w.targets)
+           if (tempSize(pid, t) != (long long)fresh.at(t).size()) return false;
+         return true;
+       },
+       false},
+  };
+  if (!observable) {
+    points.clear();
+    for (const char* name : {"a quarter of the work", "half of the work", "three quarters of the work"})
+      points.push_back({name, [](int) { return true; }, false});
+  }
+  int landed = 0;
+  for (const Point& point : points) {
     CliProcess p(w.args(out, true) + " --quiet");
-    if (fraction < 0) {
-      waitUntil(p, [&] { return writing(out, p.pid()); });
+    if (observable) {
+      waitUntil(p, [&] { return point.reached(p.pid()); });
     } else {
-      std::this_thread::sleep_for(std::chrono::duration<double>(fraction * seconds));
+      waitUntil(p, [&] { return catches(p.pid(), SIGINT); });
+      const double fraction = 0.25 * double(1 + (&point - points.data()));
+      std::this_thread::sleep_for(std::chrono::duration<double>(fraction * working));
     }
-    killed_running += p.running() ? 1 : 0;
+    p.signal(SIGSTOP);
+    const bool at_point = p.running() && point.reached(p.pid());
     p.signal(SIGKILL);
     p.wait();
+    landed += at_point ? 1 : 0;
+    if (point.must_land) {
+      EXPECT_TRUE(at_point) << w.name << ": the kill did not land at " << point.name;
+    }
     const auto now = snapshot(out, w.targets);
     for (const auto& t : w.targets) {
       const std::string& bytes = now.at(t);
       EXPECT_TRUE(bytes == previous.at(t) || bytes == fresh.at(t))
-          << w.name << " killed at " << fraction << ": " << t << " is neither the previous nor the new file ("
-          << bytes.size() << " bytes, previous " << previous.at(t).size() << ", new " << fresh.at(t).size()
-          << ")";
+          << w.name << " killed at " << point.name << ": " << t
+          << " is neither the previous nor the new file (" << bytes.size() << " bytes, previous "
+          << previous.at(t).size() << ", new " << fresh.at(t).size() << ")";
+    }
+    // Killed with every output complete but none renamed: the previous set is untouched.
+    if (observable && at_point && &point == &points.back()) {
+      EXPECT_TRUE(now == previous) << w.name << " killed at " << point.name;
     }
     // Back to the previous set for the next kill.
     if (now != previous) {
       ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
     }
   }
-  EXPECT_GT(killed_running, 0) << "no kill landed while the command ran";
+  if (!observable) {
+    EXPECT_GT(landed, 0) << w.name << ": no kill landed while the command ran";
+  }
+  std::cout << "[ kill     ] " << w.name << ": " << landed << " of " << points.size()
+            << " kills landed at their point\n";
 
   // SIGINT during the run (stopped first, so that it lands before the end; the signal during
   // the write itself is Row08 of test_cli_contract.cc). A run whose work is a fraction of a
