@@ -20,7 +20,7 @@ namespace {
 
 using namespace vdbscan;
 
-// Resolution 128 or 256; a resolution + 1 (129, 257) fuses with no return = free up to 1 m, so
+// Resolution 128 or 256; a resolution + 1 (129, 257, 513, 1025) fuses with no return = free up to 1 m, so
 // that the workspace is mostly carved, empty space (the acquisition loop's setting).
 const FusionResult& workspace(int resolution) {
   static std::map<int, FusionResult> cache;
@@ -139,6 +139,10 @@ BENCHMARK(BM_RayMarchCrossing)
     ->Args({129, 1})
     ->Args({257, 0})
     ->Args({257, 1})
+    ->Args({513, 0})
+    ->Args({513, 1})
+    ->Args({1025, 0})
+    ->Args({1025, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

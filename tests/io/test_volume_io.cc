@@ -160,7 +160,7 @@ TEST(VolumeIo, RawRoundTripEveryTypeAndByteOrder) {
 TEST(VolumeIo, RawNumberedStackInNumericOrder) {
   const std::string dir = test::tempDir("ct_stack");
   const std::vector<float> values = pattern(false, 3.0);
-  const std::size_t slice = std::size_t(kDims.x() * kDims.y());
+  const std::size_t slice = std::size_t(kDims.x()) * std::size_t(kDims.y());
   // Numbers 1, 2, 10: numeric order differs from the alphabetical one.
   const int numbers[] = {1, 2, 10};
   for (int k = 0; k < 3; ++k) {

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "vdbscan/core/error.h"
+#include "vdbscan/core/memory.h"
 
 namespace vdbscan {
 
@@ -12,7 +13,6 @@ namespace {
 
 using Tree = openvdb::BoolTree;
 using Root = Tree::RootNodeType;
-constexpr int kLog2Root = Root::ChildNodeType::TOTAL;                  // 12: a root child
 constexpr int kLog2Upper = Root::ChildNodeType::ChildNodeType::TOTAL;  // 7: an internal child
 constexpr int kLog2Leaf = Tree::LeafNodeType::TOTAL;                   // 3: a leaf
 
@@ -43,11 +43,46 @@ bool leftBefore(const CellRay& r, int b, int v, double T, int a) {
 
 }  // namespace
 
+void RayMarcher::Occupancy::build(const openvdb::BoolTree& tree, const openvdb::CoordBBox& bounds, int l) {
+  log2 = l;
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = bounds.min()[a] >> log2;
+    dims[a] = (bounds.max()[a] >> log2) - lo[a] + 1;
+  }
+  const std::uint64_t n = std::uint64_t(dims[0]) * std::uint64_t(dims[1]) * std::uint64_t(dims[2]);
+  checkAllocation((n + 63) / 64 * 8, "ray march: the occupancy of " + std::to_string(n) + " blocks",
+                  "plan over a smaller box");
+  bits.assign(std::size_t((n + 63) / 64), 0);
+  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
+    if (!leaf->isEmpty()) mark(leaf->getNodeBoundingBox());
+  // Active tiles only (the leaf level is covered above).
+  auto tile = tree.cbeginValueOn();
+  tile.setMaxDepth(openvdb::BoolTree::ValueOnCIter::LEAF_DEPTH - 1);
+  for (; tile; ++tile) mark(tile.getBoundingBox());
+}
+
+void RayMarcher::Occupancy::mark(const openvdb::CoordBBox& voxels) {
+  openvdb::Coord b0, b1;
+  for (int a = 0; a < 3; ++a) {
+    b0[a] = std::max(voxels.min()[a] >> log2, lo[a]);
+    b1[a] = std::min(voxels.max()[a] >> log2, lo[a] + dims[a] - 1);
+    if (b0[a] > b1[a]) return;
+  }
+  for (int z = b0[2]; z <= b1[2]; ++z)
+    for (int y = b0[1]; y <= b1[1]; ++y)
+      for (int x = b0[0]; x <= b1[0]; ++x) {
+        const std::int64_t i = (std::int64_t(z - lo[2]) * dims[1] + (y - lo[1])) * dims[0] + (x - lo[0]);
+        bits[std::size_t(i) >> 6] |= std::uint64_t(1) << (i & 63);
+      }
+}
+
 RayMarcher::RayMarcher(openvdb::BoolGrid::ConstPtr grid, const openvdb::CoordBBox& bounds)
     : grid_(std::move(grid)), bounds_(bounds) {
   if (!grid_) throw InputError("ray march: no grid");
   if (!grid_->transform().isLinear()) throw InputError("ray march: the grid's transform is not linear");
   if (bounds_.empty()) bounds_ = grid_->evalActiveVoxelBoundingBox();
+  if (bounds_.empty()) return;
+  for (int l = kLog2Upper; l >= kLog2Leaf; --l) levels_.emplace_back().build(grid_->tree(), bounds_, l);
 }
 
 MarchHit RayMarcher::marchWorld(const openvdb::Vec3d& origin, const openvdb::Vec3d& direction,
@@ -92,7 +127,9 @@ MarchHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec
     v[a] = std::clamp(static_cast<int>(std::floor(x)), bounds_.min()[a], bounds_.max()[a]);
   }
   double t = tin;
-  auto acc = grid_->getConstAccessor();
+  // Unregistered (IsSafe = false): the tree is not modified while the marcher lives, and a
+  // registered accessor costs a concurrent hash-map insert and erase per ray.
+  openvdb::tree::ValueAccessor<const Tree, false> acc(grid_->tree());
   const bool skip = mode == MarchMode::Hierarchical;
   // The leaf the walk is in (voxel steps inside it read its mask without the accessor).
   const Tree::LeafNodeType* leaf = nullptr;
@@ -106,13 +143,18 @@ MarchHit RayMarcher::marchIndex(const openvdb::Vec3d& origin, const openvdb::Vec
     } else if (leaf && (v[0] & kLeafMask) == leaf_origin[0] && (v[1] & kLeafMask) == leaf_origin[1] &&
                (v[2] & kLeafMask) == leaf_origin[2]) {
       if (leaf->isValueOn(v)) break;
+    } else if (!levels_.back().occupied(v)) {
+      // The largest empty block around v (a block is empty when its parent is).
+      for (const Occupancy& level : levels_)
+        if (!level.occupied(v)) {
+          log2 = level.log2;
+          break;
+        }
     } else if ((leaf = acc.probeConstLeaf(v)) != nullptr) {
       leaf_origin = leaf->origin();
       if (leaf->isValueOn(v)) break;
     } else {
-      if (acc.isValueOn(v)) break;  // an active tile
-      const int depth = acc.getValueDepth(v);
-      log2 = depth <= 0 ? kLog2Root : depth == 1 ? kLog2Upper : kLog2Leaf;
+      break;  // an occupied block without a leaf lies in an active tile
     }
     int a;
     double T;

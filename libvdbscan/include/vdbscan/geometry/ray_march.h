@@ -6,15 +6,20 @@
 // convention). The march is the Amanatides–Woo voxel walk ("A Fast Voxel Traversal Algorithm
 // for Ray Tracing", 1987) with every boundary time computed in closed form from the ray's
 // origin (never accumulated), ties between axes broken towards the lower axis. The
-// hierarchical mode crosses an inactive tile or an absent node of the tree (of 8^3, 128^3 or
-// 4096^3 voxels) in one step, computing from the same closed forms the voxel the walk would be
-// in when it leaves the node, so both modes visit the same voxels where it matters and return
-// the same first hit, bit for bit, including rays that graze tiles and node borders.
+// hierarchical mode crosses the largest empty aligned block around the current voxel (of 8^3,
+// 16^3, 32^3, 64^3 or 128^3 voxels, holding no active voxel or tile) in one step, computing
+// from the same closed forms the voxel the walk would be in when it leaves the block, so both
+// modes visit the same voxels where it matters and return the same first hit, bit for bit,
+// including rays that graze tiles and node borders. Which blocks are empty is read from bit
+// sets over the bounds, one per block size, that the constructor fills from the tree's leaves
+// and active tiles (a bit per 8^3 block: 32 KB for 512^3 bounds, the coarser ones 1/8 of the
+// finer each), so a step across empty space costs a few bit tests, not a descent of the tree.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <vector>
 
 namespace vdbscan {
 
@@ -55,8 +60,24 @@ class RayMarcher {
   const openvdb::BoolGrid& grid() const { return *grid_; }
 
  private:
+  /// One bit per block of 2^log2 voxels (aligned like the tree's nodes) over the bounds: set
+  /// when the block holds an active voxel or lies in an active tile.
+  struct Occupancy {
+    int log2 = 0;
+    openvdb::Coord lo{0}, dims{0};  // the first block (index >> log2) and the block counts
+    std::vector<std::uint64_t> bits;
+    void build(const openvdb::BoolTree& tree, const openvdb::CoordBBox& bounds, int log2);
+    void mark(const openvdb::CoordBBox& voxels);
+    bool occupied(const openvdb::Coord& v) const {
+      const std::int64_t i =
+          (std::int64_t((v[2] >> log2) - lo[2]) * dims[1] + ((v[1] >> log2) - lo[1])) * dims[0] +
+          ((v[0] >> log2) - lo[0]);
+      return (bits[std::size_t(i) >> 6] >> (i & 63)) & 1;
+    }
+  };
   openvdb::BoolGrid::ConstPtr grid_;
   openvdb::CoordBBox bounds_;
+  std::vector<Occupancy> levels_;  // blocks of 128^3, 64^3, ..., 8^3 voxels: coarse to fine
 };
 
 }  // namespace vdbscan
