@@ -17,8 +17,8 @@ pybind11_add_module(vdbscan_python vdbscan_module.cc)
 set_target_properties(vdbscan_python PROPERTIES OUTPUT_NAME vdbscan
                       LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/python")
 target_compile_options(vdbscan_python PRIVATE ${VDBSCAN_WARNINGS})
-# Only the modules it binds (not fusion, plan, view).
-target_link_libraries(vdbscan_python PRIVATE vdbscan_turntable vdbscan_inspect vdbscan_synth vdbscan_ct
+# Only the modules it binds (not view).
+target_link_libraries(vdbscan_python PRIVATE vdbscan_turntable vdbscan_inspect vdbscan_synth vdbscan_ct vdbscan_fusion vdbscan_plan vdbscan_laser
                                              vdbscan_calib vdbscan_multiview)
 # Python dlopens the module with its dependencies in its local scope, module first: any inline
 # OpenVDB symbol it exported (e.g. the std::call_once trampolines of Tree::treeType()) would

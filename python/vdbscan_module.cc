@@ -25,14 +25,23 @@
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/ct/filters.h"
 #include "vdbscan/ct/threshold.h"
+#include "vdbscan/fusion/fusion.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/inspect/icp.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/dataset.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/io/mesh_io.h"
+#include "vdbscan/io/opencv_calibration.h"
+#include "vdbscan/io/range_io.h"
 #include "vdbscan/io/volume_io.h"
+#include "vdbscan/laser/laser_board.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/multiview/measure_marks.h"
+#include "vdbscan/plan/plan.h"
+#include "vdbscan/synth/board_scans.h"
+#include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 #include "vdbscan/turntable/reconstruct.h"
@@ -183,6 +192,13 @@ struct DtypeName<std::uint8_t> {
   static constexpr const char* name = "uint8";
 };
 
+/// NumPy's spelling of a shape: (3,) or (2, 3).
+std::string shapeText(const py::array& a) {
+  std::string shape = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+  return shape + (a.ndim() == 1 ? ",)" : ")");
+}
+
 /// `obj` as a C-contiguous array of T with `cols` columns (0: one-dimensional); InputError
 /// naming `what` otherwise. No conversion: a wrong dtype is the caller's mistake to see.
 template <typename T>
@@ -193,13 +209,9 @@ py::array checkArray(const py::handle& obj, const std::string& what, int cols) {
   if (a.dtype().kind() != want.kind() || a.dtype().itemsize() != want.itemsize())
     throw InputError(what + ": dtype must be " + DtypeName<T>::name + ", got " +
                      std::string(py::str(a.dtype())));
-  if (cols == 0 ? a.ndim() != 1 : (a.ndim() != 2 || a.shape(1) != cols)) {
-    std::string shape = "(";
-    for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
-    shape += a.ndim() == 1 ? ",)" : ")";
+  if (cols == 0 ? a.ndim() != 1 : (a.ndim() != 2 || a.shape(1) != cols))
     throw InputError(what + ": shape must be " + (cols == 0 ? "(N,)" : "(N, " + std::to_string(cols) + ")") +
-                     ", got " + shape);
-  }
+                     ", got " + shapeText(a));
   if (!(a.flags() & py::array::c_style))
     throw InputError(what + ": array is not C-contiguous (use numpy.ascontiguousarray)");
   return a;
@@ -242,8 +254,12 @@ openvdb::Vec3d vec3(const std::vector<double>& v, const std::string& what) {
 }
 
 Eigen::Affine3d affineFrom(const py::handle& obj, const std::string& what) {
+  if (py::isinstance<py::array>(obj)) {
+    py::array shaped = py::reinterpret_borrow<py::array>(obj);
+    if (shaped.ndim() != 2 || shaped.shape(0) != 4 || shaped.shape(1) != 4)
+      throw InputError(what + ": shape must be (4, 4), got " + shapeText(shaped));
+  }
   py::array a = checkArray<double>(obj, what, 4);
-  if (a.shape(0) != 4) throw InputError(what + ": shape must be (4, 4)");
   const double* p = static_cast<const double*>(a.data());
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r)
@@ -458,6 +474,12 @@ Mesh meshFromArrays(const py::object& vertices, const py::object& faces, const p
 struct TurntableResult {
   Mesh mesh;
   Workspace workspace;
+};
+
+struct FusionOutput {
+  Mesh mesh;
+  Workspace workspace;
+  std::string layout;
 };
 
 struct InspectResult {
@@ -897,6 +919,246 @@ PYBIND11_MODULE(vdbscan, m) {
       "Marks in the calibrated views of a data-set folder -> 3-D points (what `vdbscan triangulate` does): "
       "{'points' (N x 3, all views), 'sigma' (N x 3 standard deviations), 'pair_points', 'pair'}.");
 
+  // ---- range scans: fusion and planning ----
+  py::class_<FusionOutput>(m, "Fusion", "What `fuse` returns: the tagged mesh and the workspace.")
+      .def_readonly("mesh", &FusionOutput::mesh,
+                    "the solid's surface, face_labels / quad_labels 1 = imaged, 0 = occlusion")
+      .def_readonly("workspace", &FusionOutput::workspace,
+                    "grids 'solid' (bool), 'labels' (int32: 0 unknown, 1 free, 2 occupied), with tsdf=True "
+                    "also 'tsdf' and 'tsdf_weight'")
+      .def_readonly("layout", &FusionOutput::layout, "the scan folder's layout: 3dmatch, tum or ply");
+
+  m.def(
+      "fuse",
+      [](const std::string& scans, double voxel_size, int resolution,
+         const std::optional<std::vector<double>>& box, double padding, double tag_tolerance,
+         double max_range, const std::string& no_return, double margin, bool tsdf, double tsdf_truncation,
+         double depth_scale, double max_time_difference, const py::object& workspace, bool mesh,
+         bool per_scan_areas, int threads, const py::object& summary, const py::object& progress) {
+        FusionOptions o;
+        o.voxel_size = voxel_size;
+        o.resolution = resolution;
+        if (box) {
+          if (box->size() != 6) throw InputError("box: must be (x0, y0, z0, x1, y1, z1), world units");
+          o.box_min = openvdb::Vec3d((*box)[0], (*box)[1], (*box)[2]);
+          o.box_max = openvdb::Vec3d((*box)[3], (*box)[4], (*box)[5]);
+          for (int a = 0; a < 3; ++a)
+            if (!(o.box_max[a] > o.box_min[a])) throw InputError("box: x1, y1, z1 must exceed x0, y0, z0");
+        }
+        o.padding = padding;
+        o.tag_tolerance = tag_tolerance;
+        o.range.max_range = max_range;
+        o.range.no_return = enumFrom<NoReturn>(no_return);
+        o.range.surface_margin = margin;
+        o.tsdf = tsdf;
+        o.tsdf_truncation = tsdf_truncation;
+        o.mesh = mesh;
+        o.per_scan_areas = per_scan_areas;
+        o.parallelism.threads = threads;
+        o.validate();
+        RangeReadOptions ro;
+        ro.depth_scale = depth_scale;
+        ro.max_time_difference = max_time_difference;
+        ro.validate();
+        FusionResult previous;
+        if (!workspace.is_none()) {
+          if (!py::isinstance<Workspace>(workspace))
+            throw InputError("workspace: must be a vdbscan.Workspace of an earlier fuse (or None)");
+          const auto& w = workspace.cast<const Workspace&>();
+          if (!w.has("solid") || !w.has("labels"))
+            throw InputError("workspace: not a fused workspace (needs the grids 'solid' and 'labels')");
+          previous.solid = w.get<openvdb::BoolGrid>("solid");
+          previous.labels = w.get<openvdb::Int32Grid>("labels");
+          if (w.has("tsdf") != w.has("tsdf_weight"))
+            throw InputError("workspace: has only one of the TSDF grids 'tsdf' and 'tsdf_weight'");
+          if (w.has("tsdf")) {
+            previous.tsdf = w.get<openvdb::FloatGrid>("tsdf");
+            previous.tsdf_weight = w.get<openvdb::FloatGrid>("tsdf_weight");
+          }
+        }
+        FusionSummary s;
+        int skipped = 0;
+        FusionOutput out = runLong(progress, [&](Progress* p) {
+          RangeSequence seq = readRangeScans(scans, ro);
+          skipped = seq.skipped_without_pose;
+          if (seq.layout == "ply" && o.range.no_return == NoReturn::Free)
+            throw InputError(
+                "no_return='free': point clouds (" + scans +
+                ") have no 'no return'; the empty pixels of their virtual images are gaps between "
+                "points");
+          FusionResult r =
+              previous.solid ? addScans(previous, seq.scans, o, &s, p) : fuseScans(seq.scans, o, &s, p);
+          // The workspace `vdbscan fuse` writes (workspace.vdb), with its metadata.
+          Workspace ws(r.solid->transformPtr());
+          ws.insert("solid", r.solid);
+          ws.insert("labels", r.labels);
+          if (r.tsdf) {
+            ws.insert("tsdf", r.tsdf);
+            ws.insert("tsdf_weight", r.tsdf_weight);
+          }
+          ws.setMeta("units", seq.layout == "tum" || seq.layout == "3dmatch" ? "m" : "scan world units");
+          ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " (Python) fuse of " +
+                                       std::to_string(seq.scans.size()) + " " + seq.layout + " scans of " +
+                                       scans);
+          ws.setMeta("parameters", o.toJson().dump());
+          return FusionOutput{std::move(r.mesh), std::move(ws), seq.layout};
+        });
+        nlohmann::json j = s.toJson();
+        j["skipped_without_pose"] = skipped;
+        fillSummary(summary, j);
+        return out;
+      },
+      py::arg("scans"), py::arg("voxel_size") = 0.0, py::arg("resolution") = 128, py::arg("box") = py::none(),
+      py::arg("padding") = 2.0, py::arg("tag_tolerance") = 1.0, py::arg("max_range") = 0.0,
+      py::arg("no_return") = "unknown", py::arg("margin") = 0.0, py::arg("tsdf") = false,
+      py::arg("tsdf_truncation") = 3.0, py::arg("depth_scale") = 0.0, py::arg("max_time_difference") = 0.02,
+      py::arg("workspace") = py::none(), py::arg("mesh") = true, py::arg("per_scan_areas") = true,
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Fuses the range scans of a folder (3DMatch / 7-Scenes, TUM RGB-D or PLY clouds) into a labelled solid "
+      "and an imaged/occlusion-tagged mesh (what `vdbscan fuse` writes); workspace= adds them to an earlier "
+      "result.");
+
+  m.def(
+      "plan",
+      [](const Workspace& workspace, const py::object& mesh, int views, const std::string& placement,
+         const py::object& mask, const py::object& positions, int candidates, double radius,
+         const std::vector<double>& elevation, int ring_levels, double standoff_min, double standoff_max,
+         double breakdown_deg, double fov_deg, const std::string& unknown, double cluster_voxels,
+         int direction_bins, int plan_volume_cells, int threads, const py::object& summary,
+         const py::object& progress) {
+        PlanOptions o;
+        o.views = views;
+        o.placement = enumFrom<Placement>(placement);
+        o.candidates = candidates;
+        o.radius = radius;
+        if (elevation.size() != 2) throw InputError("elevation: must be (min, max), degrees");
+        o.elevation_min_deg = elevation[0];
+        o.elevation_max_deg = elevation[1];
+        o.ring_levels = ring_levels;
+        if (!positions.is_none()) o.positions = rowsFrom<Eigen::Vector3d, double, 3>(positions, "positions");
+        o.standoff_min = standoff_min;
+        o.standoff_max = standoff_max;
+        o.breakdown_deg = breakdown_deg;
+        o.fov_deg = fov_deg;
+        o.unknown = enumFrom<UnknownSpace>(unknown);
+        o.cluster_voxels = cluster_voxels;
+        o.direction_bins = direction_bins;
+        o.plan_volume_cells = plan_volume_cells;
+        o.parallelism.threads = threads;
+        if (!mask.is_none()) {
+          if (o.placement != Placement::Mask) throw InputError("mask: only with placement='mask'");
+          if (!py::isinstance<Grid>(mask)) throw InputError("mask: must be a vdbscan.Grid (a bool grid)");
+          const Grid& g = mask.cast<const Grid&>();
+          auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(g.grid);
+          if (!b)
+            throw InputError("mask: must be a bool grid, got '" + g.grid->getName() + "' of type " +
+                             g.grid->valueType());
+          o.placement_mask = b;
+        } else if (o.placement == Placement::Mask) {
+          throw InputError("placement='mask': give mask= (a bool grid of the allowed sensor positions)");
+        }
+        o.validate();
+        FusionResult fused;
+        if (!workspace.has("solid") || !workspace.has("labels"))
+          throw InputError("workspace: not a fused workspace (needs the grids 'solid' and 'labels')");
+        fused.solid = workspace.get<openvdb::BoolGrid>("solid");
+        fused.labels = workspace.get<openvdb::Int32Grid>("labels");
+        if (!mesh.is_none()) {
+          if (!py::isinstance<Mesh>(mesh))
+            throw InputError("mesh: must be a vdbscan.Mesh (fuse's tagged mesh)");
+          fused.mesh = mesh.cast<const Mesh&>();
+          if (!fused.mesh.hasLabels()) throw InputError("mesh: no face labels (not a tagged mesh of fuse)");
+        }
+        PlanSummary s;
+        PlanResult r = runLong(progress, [&](Progress* p) { return planViews(fused, o, &s, p); });
+        fillSummary(summary, s.toJson());
+        py::dict d = jsonToPy(r.toJson());
+        d["plan_volume"] = r.plan_volume ? py::cast(Grid{r.plan_volume}) : py::none();
+        return d;
+      },
+      py::arg("workspace"), py::arg("mesh") = py::none(), py::arg("views") = 5,
+      py::arg("placement") = "sphere", py::arg("mask") = py::none(), py::arg("positions") = py::none(),
+      py::arg("candidates") = 256, py::arg("radius") = 0.0,
+      py::arg("elevation") = std::vector<double>{-90.0, 90.0}, py::arg("ring_levels") = 1,
+      py::arg("standoff_min") = 0.0, py::arg("standoff_max") = 0.0, py::arg("breakdown_deg") = 70.0,
+      py::arg("fov_deg") = 40.0, py::arg("unknown") = "blocks", py::arg("cluster_voxels") = 4.0,
+      py::arg("direction_bins") = 32, py::arg("plan_volume_cells") = 0, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Next-best-view planning over a fused workspace (what `vdbscan plan` writes): the views.json document "
+      "as a dict ('views' ranked with 'predicted_gain', 'targets', 'unreachable', ...) and 'plan_volume' "
+      "(a float grid with plan_volume_cells > 0, else None).");
+
+  // ---- laser-camera calibration ----
+  m.def(
+      "calib_laser",
+      [](const std::vector<std::string>& scans, const std::vector<std::string>& images,
+         const std::string& intrinsics, const std::string& board, double square, bool one_based,
+         const py::object& guess, bool strict, const std::string& loss, double loss_scale,
+         double inlier_distance, double margin, const std::string& detector, int threads,
+         const py::object& summary, const py::object& progress) {
+        if (scans.size() != images.size())
+          throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
+                           " images: give one image per scan, in the same order");
+        if (images.empty()) throw InputError("images: no scan and image given");
+        BoardLaserOptions o;
+        o.board = BoardSpec::parse(board, square);
+        o.calibration.loss = enumFrom<LaserLoss>(loss);
+        o.calibration.loss_scale = loss_scale;
+        o.inlier_distance = inlier_distance;
+        o.outline_margin_squares = margin;
+        o.detection.detector = enumFrom<DetectorKind>(detector);
+        if (!guess.is_none()) {
+          o.calibration.use_initial_guess = true;
+          o.calibration.initial_cam_from_laser.matrix() = affineFrom(guess, "guess").matrix();
+        }
+        o.parallelism.threads = threads;
+        o.validate();
+        BoardLaserResult r = runLong(progress, [&](Progress* p) {
+          const Camera camera = readIntrinsics(intrinsics, readImageSize(images.front()), one_based);
+          std::vector<LaserScan> laser;
+          for (const auto& path : scans) laser.push_back(readLaserScan(path));
+          return calibrateWithBoard(laser, images, camera, o, p);
+        });
+        const LaserCalibrationSummary& s = r.summary;
+        // As `vdbscan calib-laser`: singular data has no transform; near-degenerate data warns
+        // (a RuntimeWarning here) unless strict.
+        if (s.singular || (s.degenerate && strict))
+          throw InputError(std::string("calib-laser: degenerate data") +
+                           (s.singular ? ", the transform is not determined: " : " (strict): ") +
+                           s.degeneracy);
+        nlohmann::json j = r.toJson();
+        j["status"] = s.degenerate ? "check" : "ok";
+        fillSummary(summary, j);
+        if (s.degenerate && PyErr_WarnEx(PyExc_RuntimeWarning,
+                                         ("calib_laser: near-degenerate data: " + s.degeneracy).c_str(), 1))
+          throw py::error_already_set();
+        py::array_t<double> covariance({6, 6});
+        for (int a = 0; a < 6; ++a)
+          for (int b = 0; b < 6; ++b) covariance.mutable_at(a, b) = s.covariance(a, b);
+        py::dict d;
+        d["cam_from_laser"] = affineTo(Eigen::Affine3d(s.cam_from_laser.matrix()));
+        d["covariance"] = covariance;
+        d["rotation_sigma_deg"] = s.rotation_sigma_deg;
+        d["translation_sigma"] = s.translation_sigma;
+        d["rms"] = s.final_rms;
+        d["initial_rms"] = s.initial_rms;
+        d["rcond"] = s.rcond;
+        d["degenerate"] = s.degenerate;
+        d["degeneracy"] = s.degeneracy;
+        d["termination"] = toString(s.termination);
+        d["used_views"] = r.used_views;
+        d["fraction_inside"] = r.fraction_inside;
+        return d;
+      },
+      py::arg("scans"), py::arg("images"), py::arg("intrinsics"), py::arg("board"), py::arg("square"),
+      py::arg("one_based") = false, py::arg("guess") = py::none(), py::arg("strict") = false,
+      py::arg("loss") = "none", py::arg("loss_scale") = 10.0, py::arg("inlier_distance") = 40.0,
+      py::arg("margin") = 1.0, py::arg("detector") = "classic", py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Laser-camera extrinsic calibration from board poses (what `vdbscan calib-laser` does): scan k (Hokuyo "
+      ".log, .xyz or .ply) with image k; {'cam_from_laser' (4x4), 'covariance' (6x6, rotation vector then "
+      "translation), 'rms', ...}. guess= a 4x4 cam_from_laser to start from.");
+
   // ---- turntable ----
   py::class_<TurntableResult>(m, "Reconstruction")
       .def_readonly("mesh", &TurntableResult::mesh)
@@ -1070,4 +1332,78 @@ PYBIND11_MODULE(vdbscan, m) {
       py::arg("progress") = py::none(),
       "Renders a turntable data set of a scene into folder `out` (images, masks, cameras.json, ground "
       "truth).");
+  const TurntableOptions range_ring = defaultRangeRing();
+  m.def(
+      "simulate_range",
+      [](const std::string& scene, const std::string& out, int views, int width, int height, double focal_px,
+         double elevation_deg, double noise, double dropout, double depth_scale, const std::string& format,
+         int threads, const py::object& summary, const py::object& progress) {
+        RangeScanOptions o;
+        o.ring.views = views;
+        o.ring.width = width;
+        o.ring.height = height;
+        o.ring.focal_px = focal_px;
+        o.ring.elevation_deg = elevation_deg;
+        o.ring.parallelism.threads = threads;
+        o.noise_sigma = noise;
+        o.dropout = dropout;
+        o.validate();
+        if (!(depth_scale > 0)) throw InputError("depth_scale: must be > 0");
+        if (format != "3dmatch" && format != "ply")
+          throw InputError("format: must be '3dmatch' (depth PNGs) or 'ply' (point clouds), got '" + format +
+                           "'");
+        std::size_t returns = 0, count = 0;
+        runLong(progress, [&](Progress* p) {
+          const Mesh mesh = loadScene(scene);
+          const std::vector<DepthImage> scans = simulateDepthScans(mesh, o, p);
+          // The files `vdbscan simulate range` writes: the scans, then the ground truth.
+          if (format == "ply")
+            writePlyCloudScene(out, scans);
+          else
+            write3DMatchScene(out, scans, depth_scale);
+          writeMesh(out + "/ground_truth.ply", mesh);
+          for (const auto& s : scans) returns += s.returns();
+          count = scans.size();
+          return 0;
+        });
+        fillSummary(summary, nlohmann::json{{"views", count}, {"returns", returns}});
+      },
+      py::arg("scene"), py::arg("out"), py::arg("views") = range_ring.views,
+      py::arg("width") = range_ring.width, py::arg("height") = range_ring.height,
+      py::arg("focal_px") = range_ring.focal_px, py::arg("elevation_deg") = range_ring.elevation_deg,
+      py::arg("noise") = 0.0, py::arg("dropout") = 0.0, py::arg("depth_scale") = 1000.0,
+      py::arg("format") = "3dmatch", py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Renders depth cameras on a ring around a scene into folder `out` in the 3DMatch layout (or PLY point "
+      "clouds), with ground_truth.ply, as `vdbscan simulate range` does; `fuse` reads it.");
+
+  m.def(
+      "simulate_laser_board",
+      [](const std::string& out, int poses, double range_noise, bool parallel, std::uint32_t seed) {
+        BoardScanOptions o;
+        o.poses = poses;
+        o.range_noise = range_noise;
+        o.parallel = parallel;
+        if (parallel) o.min_tilt_deg = o.max_tilt_deg = 20;  // as `vdbscan simulate laser-board`
+        o.seed = seed;
+        o.validate();
+        BoardScans set;
+        std::pair<std::vector<std::string>, std::vector<std::string>> paths;
+        {
+          py::gil_scoped_release release;
+          set = simulateBoardScans(o);
+          paths = writeBoardScans(set, o, out);
+        }
+        py::dict d;
+        d["scans"] = paths.first;
+        d["images"] = paths.second;
+        d["intrinsics"] = out + "/intrinsics.yml";
+        d["cam_from_laser"] = affineTo(Eigen::Affine3d(set.cam_from_laser.matrix()));
+        return d;
+      },
+      py::arg("out"), py::arg("poses") = 15, py::arg("range_noise") = 3.0, py::arg("parallel") = false,
+      py::arg("seed") = 1,
+      "3-D laser scans of a 7x5 chessboard (30 mm squares) in clutter with the camera's photographs, written "
+      "as `vdbscan simulate laser-board` writes them: {'scans', 'images', 'intrinsics', 'cam_from_laser' "
+      "(the truth)}.");
 }
