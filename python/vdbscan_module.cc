@@ -14,6 +14,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "vdbscan/calib/calibrate.h"
@@ -293,6 +294,62 @@ py::dict cameraToPy(const Camera& c) {
   return out;
 }
 
+// ---- zero-copy views of a Mesh's arrays ---------------------------------------------------
+
+static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double) && sizeof(Eigen::Vector3f) == 3 * sizeof(float) &&
+                  sizeof(Eigen::Vector3i) == 3 * sizeof(int) && sizeof(Eigen::Vector4i) == 4 * sizeof(int) &&
+                  sizeof(Color) == 3 && sizeof(int) == sizeof(std::int32_t),
+              "a Mesh's rows are packed: its vectors are N x C arrays");
+
+/// NumPy arrays alive that view each Mesh's storage (touched with the GIL held only). Like
+/// bytearray's buffer exports: a mesh with live views cannot be resized (setters, triangulate),
+/// which would free the memory under them.
+std::unordered_map<const Mesh*, int>& meshExports() {
+  static auto* exports = new std::unordered_map<const Mesh*, int>();  // leaked: lives with the interpreter
+  return *exports;
+}
+
+struct MeshExport {
+  py::object owner;  ///< the Python Mesh: alive while a view is
+  const Mesh* mesh;
+};
+
+/// `rows` rows of `cols` values of T at `data`, a view into the Mesh `owner` (no copy), kept
+/// alive by the view; read-only when `writeable` is false.
+template <typename T>
+py::array meshView(const py::object& owner, const void* data, std::size_t rows, int cols, bool writeable) {
+  const auto shape = std::vector<py::ssize_t>{py::ssize_t(rows), cols};
+  if (rows == 0) return py::array_t<T>(shape);  // nothing to share (and no storage to point at)
+  const Mesh* mesh = owner.cast<const Mesh*>();
+  auto* token = new MeshExport{owner, mesh};
+  py::capsule base(token, [](void* p) {
+    auto* t = static_cast<MeshExport*>(p);
+    auto& exports = meshExports();
+    if (--exports[t->mesh] == 0) exports.erase(t->mesh);
+    delete t;
+  });
+  ++meshExports()[mesh];
+  const auto strides = std::vector<py::ssize_t>{py::ssize_t(cols * sizeof(T)), py::ssize_t(sizeof(T))};
+  py::array a(py::dtype::of<T>(), shape, strides, data, base);
+  if (!writeable) a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+template <typename T>
+py::array labelView(const py::object& owner, const std::vector<T>& v) {
+  py::array a = meshView<T>(owner, v.data(), v.size(), 1, true);
+  return a.attr("reshape")(py::ssize_t(v.size()));
+}
+
+/// Refuses to resize a mesh that NumPy arrays still view (BufferError, as bytearray does).
+void checkResizable(const Mesh& mesh) {
+  const auto it = meshExports().find(&mesh);
+  if (it == meshExports().end()) return;
+  throw py::buffer_error("Mesh: " + std::to_string(it->second) +
+                         " NumPy array(s) still view its data; delete them or take copies (numpy.array(a)) "
+                         "before replacing its arrays or triangulating it");
+}
+
 /// Rows of points as an N x 3 float64 array.
 py::array_t<double> pointsTo(const std::vector<Eigen::Vector3d>& points) {
   return rowsTo<double, Eigen::Vector3d, 3>(points);
@@ -359,10 +416,26 @@ py::array gridToNumpy(const Grid& g, const py::object& bbox) {
                    " is not supported (float, double, int32, bool)");
 }
 
-/// A NumPy volume indexed [i, j, k] (C or Fortran order) as x-fastest float samples.
-std::vector<float> xFastest(const py::handle& obj, const std::string& what, openvdb::Coord* dims) {
+/// A checked NumPy volume indexed [i, j, k]: 3-D, float32 or float64, C- or Fortran-contiguous,
+/// every sample finite. Holds the array; the samples are read where they are.
+struct VolumeView {
+  py::array array;
+  openvdb::Coord dims;
+  bool fortran = false;  ///< x (i) fastest; else C order, z (k) fastest
+  bool f32 = false;
+
+  std::size_t count() const { return std::size_t(dims.x()) * dims.y() * dims.z(); }
+  /// The samples themselves when they are float32 with x fastest (no copy), else nullptr.
+  const float* xFastestFloats() const {
+    return f32 && fortran ? static_cast<const float*>(array.data()) : nullptr;
+  }
+};
+
+VolumeView volumeView(const py::handle& obj, const std::string& what) {
   if (!py::isinstance<py::array>(obj)) throw InputError(what + ": must be a NumPy array");
-  py::array a = py::reinterpret_borrow<py::array>(obj);
+  VolumeView v;
+  v.array = py::reinterpret_borrow<py::array>(obj);
+  const py::array& a = v.array;
   if (a.ndim() != 3)
     throw InputError(what + ": must be 3-D, indexed [i, j, k], got " + std::to_string(a.ndim()) + "-D");
   const char kind = a.dtype().kind();
@@ -373,25 +446,59 @@ std::vector<float> xFastest(const py::handle& obj, const std::string& what, open
   if (!c && !f) throw InputError(what + ": array is not contiguous (use numpy.ascontiguousarray)");
   for (int d = 0; d < 3; ++d)
     if (a.shape(d) < 1 || a.shape(d) > (1 << 30)) throw InputError(what + ": empty or too large dimension");
-  *dims = openvdb::Coord(int(a.shape(0)), int(a.shape(1)), int(a.shape(2)));
-  const std::size_t nx = a.shape(0), ny = a.shape(1), nz = a.shape(2);
-  std::vector<float> out(nx * ny * nz);
-  auto copy = [&](auto* p) {
-    for (std::size_t k = 0; k < nz; ++k)
-      for (std::size_t j = 0; j < ny; ++j)
-        for (std::size_t i = 0; i < nx; ++i) {
-          const std::size_t src = f ? i + nx * (j + ny * k) : k + nz * (j + ny * i);
-          const float v = static_cast<float>(p[src]);
-          if (!std::isfinite(v))
-            throw InputError(what + ": sample (" + std::to_string(i) + ", " + std::to_string(j) + ", " +
-                             std::to_string(k) + ") is not finite");
-          out[i + nx * (j + ny * k)] = v;
+  v.dims = openvdb::Coord(int(a.shape(0)), int(a.shape(1)), int(a.shape(2)));
+  // Both flags hold for arrays with at most one dimension above 1: either order reads alike.
+  v.fortran = f;
+  v.f32 = size == 4;
+  // The first sample that is not finite, named by its index (GIL released: a read-only scan).
+  std::size_t bad = 0;
+  bool found = false;
+  {
+    py::gil_scoped_release release;
+    auto scan = [&](const auto* p) {
+      const std::size_t n = v.count();
+      for (std::size_t q = 0; q < n; ++q)
+        if (!std::isfinite(static_cast<float>(p[q]))) {
+          bad = q;
+          found = true;
+          return;
         }
+    };
+    if (v.f32)
+      scan(static_cast<const float*>(a.data()));
+    else
+      scan(static_cast<const double*>(a.data()));
+  }
+  if (found) {
+    const std::size_t nx = v.dims.x(), ny = v.dims.y(), nz = v.dims.z();
+    const std::size_t i = v.fortran ? bad % nx : bad / (ny * nz);
+    const std::size_t j = v.fortran ? bad / nx % ny : bad / nz % ny;
+    const std::size_t k = v.fortran ? bad / (nx * ny) : bad % nz;
+    throw InputError(what + ": sample (" + std::to_string(i) + ", " + std::to_string(j) + ", " +
+                     std::to_string(k) + ") is not finite");
+  }
+  return v;
+}
+
+/// The samples as x-fastest floats: a copy (converted, transposed) of what xFastestFloats()
+/// cannot give in place. Call without the GIL.
+std::vector<float> xFastestCopy(const VolumeView& v) {
+  const std::size_t nx = v.dims.x(), ny = v.dims.y(), nz = v.dims.z();
+  std::vector<float> out(v.count());
+  auto copy = [&](const auto* p) {
+    if (v.fortran) {
+      for (std::size_t q = 0; q < out.size(); ++q) out[q] = static_cast<float>(p[q]);
+      return;
+    }
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = 0; j < ny; ++j)
+        for (std::size_t k = 0; k < nz; ++k)
+          out[i + nx * (j + ny * k)] = static_cast<float>(p[k + nz * (j + ny * i)]);
   };
-  if (size == 4)
-    copy(static_cast<const float*>(a.data()));
+  if (v.f32)
+    copy(static_cast<const float*>(v.array.data()));
   else
-    copy(static_cast<const double*>(a.data()));
+    copy(static_cast<const double*>(v.array.data()));
   return out;
 }
 
@@ -404,14 +511,26 @@ openvdb::math::Transform::Ptr spacingTransform(const std::vector<double>& spacin
 
 Grid gridFromNumpy(const py::handle& array, const std::vector<double>& spacing,
                    const std::vector<double>& origin, float background, const std::string& name) {
-  openvdb::Coord dims;
-  std::vector<float> values = xFastest(array, "array", &dims);
+  const VolumeView v = volumeView(array, "array");
   auto grid = openvdb::FloatGrid::create(background);
   grid->setTransform(spacingTransform(spacing, origin));
   grid->setName(name);
-  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
-      openvdb::CoordBBox(openvdb::Coord(0), dims - openvdb::Coord(1)), values.data());
-  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  const openvdb::CoordBBox box(openvdb::Coord(0), v.dims - openvdb::Coord(1));
+  py::gil_scoped_release release;
+  // float32 samples are read in place, in either order (openvdb::tools::Dense only reads
+  // them here: the const_cast does not lead to a write); float64 ones through a float copy.
+  if (v.f32 && !v.fortran) {
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> dense(
+        box, const_cast<float*>(static_cast<const float*>(v.array.data())));
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  } else if (const float* p = v.xFastestFloats()) {
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, const_cast<float*>(p));
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  } else {
+    std::vector<float> values = xFastestCopy(v);
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  }
   return Grid{grid};
 }
 
@@ -523,40 +642,83 @@ PYBIND11_MODULE(vdbscan, m) {
            py::arg("quads") = py::none(), py::arg("normals") = py::none(), py::arg("colors") = py::none(),
            py::arg("face_labels") = py::none(), py::arg("quad_labels") = py::none())
       .def_property(
-          "vertices", [](const Mesh& s) { return rowsTo<double, Eigen::Vector3d, 3>(s.vertices); },
+          "vertices",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<double>(self, s.vertices.data(), s.vertices.size(), 3, true);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.vertices = rowsFrom<Eigen::Vector3d, double, 3>(a, "vertices");
           },
-          "N x 3 float64, world units (a copy)")
+          "N x 3 float64, world units (a view: writes change the mesh)")
       .def_property(
-          "faces", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector3i, 3>(s.triangles); },
+          "faces",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::int32_t>(self, s.triangles.data(), s.triangles.size(), 3, false);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.triangles = rowsFrom<Eigen::Vector3i, std::int32_t, 3>(a, "faces");
           },
-          "M x 3 int32 triangles (a copy)")
+          "M x 3 int32 triangles (a read-only view; assign to replace)")
       .def_property(
-          "quads", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector4i, 4>(s.quads); },
+          "quads",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::int32_t>(self, s.quads.data(), s.quads.size(), 4, false);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.quads = rowsFrom<Eigen::Vector4i, std::int32_t, 4>(a, "quads");
           },
-          "K x 4 int32 quads (a copy)")
+          "K x 4 int32 quads (a read-only view; assign to replace)")
       .def_property(
-          "normals", [](const Mesh& s) { return rowsTo<float, Eigen::Vector3f, 3>(s.normals); },
-          [](Mesh& s, const py::object& a) { s.normals = rowsFrom<Eigen::Vector3f, float, 3>(a, "normals"); },
-          "N x 3 float32 or 0 x 3")
+          "normals",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<float>(self, s.normals.data(), s.normals.size(), 3, true);
+          },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.normals = rowsFrom<Eigen::Vector3f, float, 3>(a, "normals");
+          },
+          "N x 3 float32 or 0 x 3 (a view)")
       .def_property(
-          "colors", [](const Mesh& s) { return rowsTo<std::uint8_t, Color, 3>(s.colors); },
-          [](Mesh& s, const py::object& a) { s.colors = rowsFrom<Color, std::uint8_t, 3>(a, "colors"); },
-          "N x 3 uint8 or 0 x 3")
+          "colors",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::uint8_t>(self, s.colors.data(), s.colors.size(), 3, true);
+          },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.colors = rowsFrom<Color, std::uint8_t, 3>(a, "colors");
+          },
+          "N x 3 uint8 or 0 x 3 (a view)")
       .def_property(
-          "face_labels", [](const Mesh& s) { return labelsTo(s.triangle_labels); },
-          [](Mesh& s, const py::object& a) { s.triangle_labels = labelsFrom(a, "face_labels"); },
-          "per-triangle int32 labels or empty")
+          "face_labels",
+          [](const py::object& self) { return labelView(self, self.cast<const Mesh&>().triangle_labels); },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.triangle_labels = labelsFrom(a, "face_labels");
+          },
+          "per-triangle int32 labels or empty (a view)")
       .def_property(
-          "quad_labels", [](const Mesh& s) { return labelsTo(s.quad_labels); },
-          [](Mesh& s, const py::object& a) { s.quad_labels = labelsFrom(a, "quad_labels"); },
-          "per-quad int32 labels or empty")
-      .def("triangulate", &Mesh::triangulate, "Splits every quad into two triangles (shorter diagonal).")
+          "quad_labels",
+          [](const py::object& self) { return labelView(self, self.cast<const Mesh&>().quad_labels); },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.quad_labels = labelsFrom(a, "quad_labels");
+          },
+          "per-quad int32 labels or empty (a view)")
+      .def(
+          "triangulate",
+          [](Mesh& s) {
+            checkResizable(s);
+            s.triangulate();
+          },
+          "Splits every quad into two triangles (shorter diagonal).")
       .def("validate", &Mesh::validate, py::arg("what") = "mesh", "Raises InputError when inconsistent.")
       .def("face_count", &Mesh::faceCount)
       .def("bounds",
@@ -663,14 +825,20 @@ PYBIND11_MODULE(vdbscan, m) {
          const std::vector<double>& origin, bool inside_above, bool triangles, bool sharp_features,
          bool normals, int threads, const py::object& summary, const py::object& progress) {
         const MesherOptions o = mesherOptions(iso, inside_above, triangles, sharp_features, normals, threads);
-        openvdb::Coord dims;
-        std::vector<float> values = xFastest(volume, "volume", &dims);
+        const VolumeView v = volumeView(volume, "volume");
         auto transform = spacingTransform(spacing, origin);
         // Outside by one unit beyond the iso value: material reaching the array's edge is closed.
         const float background = static_cast<float>(inside_above ? iso - 1.0 : iso + 1.0);
         MesherSummary s;
         Mesh mesh = runLong(progress, [&](Progress* p) {
-          auto grid = denseToSparseForMeshing(values.data(), dims, background, o);
+          // float32 in Fortran order is what the library reads: no copy.
+          std::vector<float> copy;
+          const float* samples = v.xFastestFloats();
+          if (!samples) {
+            copy = xFastestCopy(v);
+            samples = copy.data();
+          }
+          auto grid = denseToSparseForMeshing(samples, v.dims, background, o);
           grid->setTransform(transform);
           return meshGrid(*grid, o, &s, p);
         });
