@@ -3,12 +3,14 @@
 // defaults, summaries as dicts (filled in place when `summary=` is given), the library's
 // errors as Python exceptions. Long calls release the GIL, report to `progress=` and stop on
 // Ctrl-C through the library's Progress.
+#include <dlfcn.h>
 #include <openvdb/tools/Dense.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
 #include <atomic>
+#include <boost/python/object.hpp>
 #include <csignal>
 #include <cstring>
 #include <mutex>
@@ -534,6 +536,103 @@ Grid gridFromNumpy(const py::handle& array, const std::vector<double>& spacing,
   return Grid{grid};
 }
 
+// ---- pyopenvdb: grids shared in memory ----------------------------------------------------
+
+#define VDBSCAN_STRINGIFY2(x) #x
+#define VDBSCAN_STRINGIFY(x) VDBSCAN_STRINGIFY2(x)
+
+/// OpenVDB's own glue (openvdb/python/pyopenvdb.h): getGridFromPyObject and
+/// getPyObjectFromGrid, defined in Debian's pyopenvdb module (Boost.Python). Looked up in the
+/// loaded module by their mangled names for this build's OpenVDB ABI namespace, and only used
+/// when pyopenvdb resolves libopenvdb to the very library this module uses: then a grid object
+/// is one C++ grid seen from both modules.
+struct PyOpenVdbGlue {
+  openvdb::GridBase::Ptr (*gridFromObject)(const boost::python::api::object&) = nullptr;
+  boost::python::api::object (*objectFromGrid)(const openvdb::GridBase::Ptr&) = nullptr;
+};
+
+const PyOpenVdbGlue& pyopenvdbGlue() {
+  static PyOpenVdbGlue glue;
+  if (glue.gridFromObject) return glue;
+  py::module_ mod;
+  try {
+    mod = py::module_::import("pyopenvdb");
+  } catch (py::error_already_set&) {
+    throw InputError("pyopenvdb is not importable (Debian: apt-get install python3-openvdb)");
+  }
+  const std::string file = mod.attr("__file__").cast<std::string>();
+  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_NOLOAD);
+  if (!handle) throw InputError("pyopenvdb: cannot open its module " + file);
+  const std::string ns = VDBSCAN_STRINGIFY(OPENVDB_VERSION_NAME);
+  const std::string abi = std::to_string(ns.size()) + ns;
+  // The libopenvdb pyopenvdb resolves, against ours: one library, or no sharing.
+  const std::string initialize = "_ZN7openvdb" + abi + "10initializeEv";
+  void* theirs = dlsym(handle, initialize.c_str());
+  void (*ours)() = &openvdb::initialize;
+  Dl_info a{}, b{};
+  if (!theirs || !dladdr(theirs, &a) || !dladdr(reinterpret_cast<void*>(ours), &b) ||
+      std::string(a.dli_fname) != std::string(b.dli_fname)) {
+    dlclose(handle);
+    throw InputError("pyopenvdb (" + file + ") does not use this module's libopenvdb (" +
+                     (b.dli_fname ? b.dli_fname : "?") +
+                     "): grids cannot be shared in memory; exchange them through a .vdb file");
+  }
+  void* from = dlsym(handle, ("_ZN9pyopenvdb19getGridFromPyObjectERKN5boost6python3api6objectE"));
+  void* to =
+      dlsym(handle,
+            ("_ZN9pyopenvdb19getPyObjectFromGridERKSt10shared_ptrIN7openvdb" + abi + "8GridBaseEE").c_str());
+  if (!from || !to) {
+    dlclose(handle);
+    throw InputError("pyopenvdb (" + file +
+                     ") does not export getGridFromPyObject / getPyObjectFromGrid for "
+                     "OpenVDB " +
+                     ns + ": grids cannot be shared in memory; exchange them through a .vdb file");
+  }
+  // The handle stays open: pyopenvdb is imported, it is never unloaded.
+  glue.objectFromGrid = reinterpret_cast<decltype(glue.objectFromGrid)>(to);
+  glue.gridFromObject = reinterpret_cast<decltype(glue.gridFromObject)>(from);
+  return glue;
+}
+
+/// The pyopenvdb grid object holding the same C++ grid (no copy).
+py::object gridToPyopenvdb(const Grid& g) {
+  const PyOpenVdbGlue& glue = pyopenvdbGlue();
+  try {
+    const boost::python::api::object o = glue.objectFromGrid(g.grid);
+    return py::reinterpret_borrow<py::object>(o.ptr());
+  } catch (const openvdb::TypeError&) {
+    throw InputError("to_pyopenvdb: grid '" + g.grid->getName() + "' of type " + g.grid->valueType() +
+                     " has no pyopenvdb class (" +
+                     std::string(py::str(py::module_::import("pyopenvdb").attr("GridTypes"))) +
+                     "); exchange it through a .vdb file");
+  }
+}
+
+/// The C++ grid a pyopenvdb grid object holds (no copy: changes show on both sides).
+Grid gridFromPyopenvdb(const py::object& obj) {
+  const PyOpenVdbGlue& glue = pyopenvdbGlue();
+  // Checked here: what pyopenvdb raises for another object is not an openvdb exception.
+  const py::object types = py::module_::import("pyopenvdb").attr("GridTypes");
+  const py::tuple classes(types);
+  const int is_grid = PyObject_IsInstance(obj.ptr(), classes.ptr());
+  if (is_grid < 0) throw py::error_already_set();
+  if (is_grid == 0)
+    throw InputError("from_pyopenvdb: expected a pyopenvdb grid (" + std::string(py::str(types)) + "), got " +
+                     std::string(py::str(py::type::of(obj))));
+  // Through Boost.Python's inline borrowed-reference constructor: the module links no Boost.Python
+  // (pyopenvdb's module brings it), so only header-inline parts of it may be used here.
+  const boost::python::api::object o{reinterpret_cast<boost::python::detail::borrowed_reference>(obj.ptr())};
+  try {
+    openvdb::GridBase::Ptr g = glue.gridFromObject(o);
+    if (!g) throw openvdb::TypeError("null grid");
+    return Grid{g};
+  } catch (const openvdb::TypeError&) {
+    throw InputError("from_pyopenvdb: expected a pyopenvdb grid (" +
+                     std::string(py::str(py::module_::import("pyopenvdb").attr("GridTypes"))) + "), got " +
+                     std::string(py::str(py::type::of(obj))));
+  }
+}
+
 // ---- options ------------------------------------------------------------------------------
 
 template <typename E>
@@ -759,6 +858,11 @@ PYBIND11_MODULE(vdbscan, m) {
       .def("to_numpy", &gridToNumpy, py::arg("bbox") = py::none(),
            "Dense copy of the inclusive index box ((i0,j0,k0),(i1,j1,k1)), default the active bounding box; "
            "indexed [i - i0, j - j0, k - k0]. Bool grids give their active state.")
+      .def("to_pyopenvdb", &gridToPyopenvdb,
+           "The same grid as a pyopenvdb grid object (Debian's python3-openvdb), shared in memory, not "
+           "copied: FloatGrid, BoolGrid and Vec3SGrid (the types Debian's pyopenvdb wraps).")
+      .def_static("from_pyopenvdb", &gridFromPyopenvdb, py::arg("grid"),
+                  "The C++ grid a pyopenvdb grid object holds, shared in memory, not copied.")
       .def_property_readonly("name", [](const Grid& g) { return g.grid->getName(); })
       .def_property_readonly("type", [](const Grid& g) { return g.grid->valueType(); })
       .def_property_readonly("voxel_size",
