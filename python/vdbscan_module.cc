@@ -13,7 +13,9 @@
 #include <boost/python/object.hpp>
 #include <csignal>
 #include <cstring>
+#include <filesystem>
 #include <mutex>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
 #include <unordered_map>
@@ -48,6 +50,7 @@
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 #include "vdbscan/turntable/reconstruct.h"
+#include "vdbscan/turntable/segmentation.h"
 #include "vdbscan/turntable/silhouettes.h"
 
 namespace py = pybind11;
@@ -355,6 +358,23 @@ void checkResizable(const Mesh& mesh) {
 /// Rows of points as an N x 3 float64 array.
 py::array_t<double> pointsTo(const std::vector<Eigen::Vector3d>& points) {
   return rowsTo<double, Eigen::Vector3d, 3>(points);
+}
+
+/// An 8-bit cv::Mat (1 or 3 channels) as an H x W (x 3) uint8 array viewing the Mat's pixels
+/// (no copy: the array holds a reference of the Mat's shared buffer).
+py::array matToNumpy(const cv::Mat& image) {
+  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3))
+    throw InputError("image: expected 8-bit with 1 or 3 channels");
+  auto* owner = new cv::Mat(image.isContinuous() ? image : image.clone());
+  py::capsule base(owner, [](void* p) { delete static_cast<cv::Mat*>(p); });
+  const auto rows = py::ssize_t(owner->rows), cols = py::ssize_t(owner->cols),
+             ch = py::ssize_t(owner->channels());
+  std::vector<py::ssize_t> shape{rows, cols}, strides{cols * ch, ch};
+  if (ch == 3) {
+    shape.push_back(3);
+    strides.push_back(1);
+  }
+  return py::array(py::dtype::of<std::uint8_t>(), shape, strides, owner->data, base);
 }
 
 // ---- grids --------------------------------------------------------------------------------
@@ -1430,6 +1450,121 @@ PYBIND11_MODULE(vdbscan, m) {
       "Laser-camera extrinsic calibration from board poses (what `vdbscan calib-laser` does): scan k (Hokuyo "
       ".log, .xyz or .ply) with image k; {'cam_from_laser' (4x4), 'covariance' (6x6, rotation vector then "
       "translation), 'rms', ...}. guess= a 4x4 cam_from_laser to start from.");
+
+  // ---- data sets, images and segmentation ----
+  m.def(
+      "open_dataset",
+      [](const std::string& folder, const std::optional<std::string>& cameras,
+         const std::optional<std::string>& masks) {
+        DatasetOptions o;
+        if (cameras) o.cameras_file = *cameras;
+        if (masks) o.masks_dir = *masks;
+        const Dataset ds = openDataset(folder, o);
+        py::dict d;
+        d["folder"] = ds.folder;
+        d["images"] = ds.image_paths;
+        d["masks"] = ds.mask_paths;
+        d["camera_file"] = ds.camera_file;
+        py::list cams;
+        for (const Camera& c : ds.cameras) cams.append(cameraToPy(c));
+        d["cameras"] = cams;
+        d["units"] = ds.units;
+        d["good_views"] = ds.goodViews();
+        d["support_plane"] =
+            ds.support_plane ? py::object(py::make_tuple(pointsTo({ds.support_plane->normal}).attr("ravel")(),
+                                                         ds.support_plane->offset))
+                             : py::object(py::none());
+        return d;
+      },
+      py::arg("folder"), py::arg("cameras") = py::none(), py::arg("masks") = py::none(),
+      "A data-set folder as every turntable command opens it: {'images', 'masks' (paths, image order), "
+      "'camera_file', 'cameras' (one dict per image: K, distortion, width, height, cam_from_world, name), "
+      "'units', 'good_views' (indices), 'support_plane' ((normal, offset) or None)}.");
+
+  m.def(
+      "read_image",
+      [](const std::string& path, bool grey) {
+        cv::Mat image;
+        {
+          py::gil_scoped_release release;
+          image = readImage(path, grey ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
+          if (!grey) cv::cvtColor(image, image, cv::COLOR_BGR2RGB);
+        }
+        return matToNumpy(image);
+      },
+      py::arg("path"), py::arg("grey") = false,
+      "An 8-bit image as H x W x 3 uint8 RGB (or H x W with grey=True), read by the library (OpenCV).");
+
+  m.def(
+      "segment",
+      [](const py::object& images, const std::string& method, double threshold, int dilate, int erode,
+         double edge_threshold, int edge_close, const std::optional<std::string>& background,
+         double difference, const std::optional<std::vector<int>>& key, double key_distance, bool largest,
+         const std::optional<std::string>& out, int threads, const py::object& summary,
+         const py::object& progress) {
+        SegmentOptions so;
+        so.method = enumFrom<SegmentMethod>(method);
+        so.threshold = threshold;
+        so.dilate_px = dilate;
+        so.erode_px = erode;
+        so.edge_threshold = edge_threshold;
+        so.edge_close_px = edge_close;
+        so.difference_threshold = difference;
+        if (key) {
+          if (key->size() != 3) throw InputError("key: must be (R, G, B), 0..255");
+          so.key_bgr = {(*key)[2], (*key)[1], (*key)[0]};
+          so.estimate_key = false;
+        }
+        so.key_distance = key_distance;
+        so.largest_component = largest;
+        so.parallelism.threads = threads;
+        if (so.method == SegmentMethod::Background && !background)
+          throw InputError(
+              "segment: method='background' needs background= (the empty backdrop's photograph)");
+        // A folder (its images, as `vdbscan segment DATASET` lists them) or a list of image paths.
+        const std::vector<std::string> paths = py::isinstance<py::str>(images)
+                                                   ? listImageFiles(images.cast<std::string>())
+                                                   : images.cast<std::vector<std::string>>();
+        SegmentSummary s;
+        std::vector<std::string> warnings;
+        std::vector<cv::Mat> masks = runLong(progress, [&](Progress* p) {
+          if (background) so.background = readImage(*background);
+          so.validate();
+          std::vector<cv::Mat> in;
+          for (const auto& path : paths) {
+            in.push_back(readImage(path));
+            if (background && in.back().size() != so.background.size())
+              throw InputError(path + ": image size differs from the background plate " + *background);
+          }
+          std::vector<cv::Mat> result = segmentImages(in, so, &s, p);
+          std::vector<std::string> names;
+          for (const auto& path : paths) names.push_back(std::filesystem::path(path).stem().string());
+          warnings = checkSegmentation(s, so, names);  // InputError when most views are implausible
+          if (out)
+            for (std::size_t i = 0; i < paths.size(); ++i)
+              writeImage(
+                  (std::filesystem::path(*out) / std::filesystem::path(paths[i]).stem()).string() + ".png",
+                  result[i]);
+          return result;
+        });
+        nlohmann::json j = s.toJson();
+        j["warnings"] = warnings;
+        j["status"] = warnings.empty() ? "ok" : "check";
+        fillSummary(summary, j);
+        for (const auto& w : warnings)
+          if (PyErr_WarnEx(PyExc_RuntimeWarning, ("segment: " + w).c_str(), 1)) throw py::error_already_set();
+        py::list list;
+        for (const cv::Mat& mask : masks) list.append(matToNumpy(mask));
+        return list;
+      },
+      py::arg("images"), py::arg("method") = "threshold", py::arg("threshold") = 0.19, py::arg("dilate") = 10,
+      py::arg("erode") = 7, py::arg("edge_threshold") = 12.0, py::arg("edge_close") = 3,
+      py::arg("background") = py::none(), py::arg("difference") = 0.1, py::arg("key") = py::none(),
+      py::arg("key_distance") = 0.35, py::arg("largest") = false, py::arg("out") = py::none(),
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Silhouette masks of a folder's images (or a list of image paths), as `vdbscan segment` makes them: "
+      "one H x W uint8 array per image (255 object, 0 backdrop); out= also writes OUT/<image name>.png. "
+      "Implausible masks warn (RuntimeWarning); most of them implausible is an InputError.");
 
   // ---- turntable ----
   py::class_<TurntableResult>(m, "Reconstruction")

@@ -61,3 +61,55 @@ def test_dino_hull_from_python():
     voxel = solid.voxel_size[0]
     assert np.all(lo < box_lo + 2 * voxel) and np.all(hi > box_hi - 2 * voxel)
     assert np.all(hi - lo < 1.5 * (box_hi - box_lo))
+
+
+def test_open_dataset_gives_the_simulated_cameras(sphere_dataset):
+    ds = vdbscan.open_dataset(str(sphere_dataset))
+    assert len(ds["images"]) == len(ds["masks"]) == len(ds["cameras"]) == 12
+    assert ds["units"] == "m" and ds["good_views"] == list(range(12))
+    normal, offset = ds["support_plane"]
+    assert np.array_equal(normal, [0, 0, 1])
+    truth = vdbscan.read_mesh(str(sphere_dataset / "ground_truth.ply"))
+    lo, hi = truth.bounds()
+    centre = np.append((lo + hi) / 2, 1.0)
+    for camera in ds["cameras"]:
+        # The simulator's ring: f = 200 px, principal point at the image centre, every camera
+        # aimed at the object's centre, which projects onto the principal point.
+        assert np.array_equal(camera["K"], [[200, 0, 79.5], [0, 200, 59.5], [0, 0, 1]])
+        assert (camera["width"], camera["height"]) == (160, 120)
+        x = camera["K"] @ (camera["cam_from_world"] @ centre)[:3]
+        assert np.allclose(x[:2] / x[2], [79.5, 59.5], atol=1e-9)
+    image = vdbscan.read_image(ds["images"][0])
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+
+
+def test_segmentation_finds_the_exact_masks_up_to_their_edge(sphere_dataset):
+    # The sphere on a black (0) backdrop, thresholded at 0.05 (13 of 255: below the darkest
+    # shading of the lit sphere, about 40) without clean-up: only the antialiased pixels along
+    # the silhouette's edge (supersampled renders) may differ from the exact masks.
+    ds = vdbscan.open_dataset(str(sphere_dataset))
+    summary = {}
+    masks = vdbscan.segment(str(sphere_dataset), threshold=0.05, dilate=0, erode=0, summary=summary)
+    assert len(masks) == 12 and summary["status"] == "ok"
+    for mask, path in zip(masks, ds["masks"]):
+        truth = vdbscan.read_image(path, grey=True) > 0
+        assert mask.shape == truth.shape and set(np.unique(mask)) <= {0, 255}
+        padded = np.pad(truth, 1, mode="edge")
+        edge = np.zeros_like(truth)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                edge |= padded[1 + di:padded.shape[0] - 1 + di, 1 + dj:padded.shape[1] - 1 + dj] != truth
+        wrong = (mask > 0) != truth
+        assert np.all(edge[wrong]), "every differing pixel lies on the silhouette's edge"
+        assert wrong.sum() < 0.03 * truth.sum()
+
+
+def test_segment_equals_vdbscan_segment_on_the_dino(tmp_path):
+    dino = data_path("middlebury/dinoSparseRing")
+    masks = vdbscan.segment(dino, out=str(tmp_path / "py"))
+    run_cli("segment", dino, "--out", tmp_path / "cli")
+    names = sorted(p.name for p in (tmp_path / "cli").iterdir())
+    assert len(names) == len(masks) == 16 and names == sorted(p.name for p in (tmp_path / "py").iterdir())
+    for name, mask in zip(names, masks):
+        assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes()
+        assert np.array_equal(vdbscan.read_image(str(tmp_path / "cli" / name), grey=True), mask)
