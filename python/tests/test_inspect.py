@@ -1,7 +1,10 @@
 """ICP and inspection on a scene moved by a known rigid transform."""
+import json
+
 import numpy as np
 
 import vdbscan
+from conftest import run_cli
 
 
 def rotation(axis, deg):
@@ -44,3 +47,22 @@ def test_inspection_of_the_moved_scene_finds_no_deviation():
     size = np.linalg.norm(np.subtract(*cad.bounds()))
     assert np.nanmax(np.abs(d)) < 1e-6 * size
     assert summary["registered"] is True
+
+
+def test_inspection_equals_vdbscan_inspect(tmp_path):
+    cad, moved, t = moved_part()
+    path = tmp_path / "moved.ply"
+    vdbscan.write_mesh(moved, str(path), double_precision=True)  # the same numbers for both
+    summary = {}
+    result = vdbscan.inspect(moved, cad, summary=summary)
+    report = tmp_path / "report.json"
+    run_cli("inspect", path, "box-dent", "--out", tmp_path / "out", "--json", report)
+    cli = json.loads(report.read_text())["summary"]["inspection"]
+    # The same registration (to rounding: the CAD is triangulated here, inside the command
+    # there) and the same deviation statistics per vertex class.
+    assert np.allclose(result.cad_from_reconstruction, cli["cad_from_reconstruction"], rtol=0, atol=1e-12)
+    assert summary["registered"] == cli["registered"] is True
+    assert summary["cad_vertices"] == cli["cad_vertices"]
+    for name, stats in cli["classes"].items():
+        assert summary["classes"][name]["count"] == stats["count"], name
+        assert abs(summary["classes"][name]["max_abs"] - stats["max_abs"]) < 1e-12, name

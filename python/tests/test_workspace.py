@@ -1,7 +1,10 @@
 """Workspaces and grids: NumPy in, .vdb out and back, dense copies of index boxes."""
+import json
+
 import numpy as np
 
 import vdbscan
+from conftest import run_cli
 
 
 def test_grid_from_numpy_round_trips_through_a_workspace_file(tmp_path):
@@ -37,3 +40,29 @@ def test_mesh_grid_of_a_level_set_equals_mesh_volume():
     a = vdbscan.mesh_grid(grid)
     b = vdbscan.mesh_volume(sdf)
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.quads, b.quads)
+
+
+def test_mesh_grid_equals_vdbscan_mesh_on_a_workspace(tmp_path, sphere_dataset):
+    n, r = 24, 7.0
+    c = (n - 1) / 2
+    i, j, k = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
+    sdf = (np.sqrt((i - c) ** 2 + (j - c) ** 2 + (k - c) ** 2) - r).astype(np.float32)
+    ws = vdbscan.Workspace(0.5)
+    ws.insert("sdf", vdbscan.Grid.from_numpy(sdf, spacing=(0.5, 0.5, 0.5), background=100.0, name="sdf"))
+    path = tmp_path / "ws.vdb"
+    ws.save(str(path))
+    hull = tmp_path / "hull.vdb"  # a solid (bool grid) as `vdbscan hull` writes it
+    run_cli("hull", sphere_dataset, "--resolution", 24, "--out", hull)
+    for name, file in (("sdf", path), ("solid", hull)):
+        summary = {}
+        mesh = vdbscan.mesh_grid(vdbscan.Workspace.load(str(file))[name], summary=summary)
+        out, report = tmp_path / f"{name}.ply", tmp_path / f"{name}.json"
+        run_cli("mesh", file, "--grid", name, "--out", out, "--json", report)
+        cli = vdbscan.read_mesh(str(out))
+        assert len(mesh.quads) > 0 and np.array_equal(cli.quads, mesh.quads), name
+        assert np.array_equal(cli.vertices, mesh.vertices.astype(np.float32).astype(np.float64)), name
+        stats = json.loads(report.read_text())["summary"]
+        # The mesher's summary is the report's (the command adds topology, area and volume).
+        for key, value in summary.items():
+            if "seconds" not in key:
+                assert stats[key] == value, (name, key)
