@@ -835,6 +835,7 @@ PYBIND11_MODULE(vdbscan, m) {
           "triangulate",
           [](Mesh& s) {
             checkResizable(s);
+            s.validate("mesh");  // its arrays may have been replaced one by one since
             s.triangulate();
           },
           "Splits every quad into two triangles (shorter diagonal).")
@@ -857,6 +858,7 @@ PYBIND11_MODULE(vdbscan, m) {
       "write_mesh",
       [](const Mesh& mesh, const std::string& path, bool double_precision, bool normals, bool colors,
          bool labels) {
+        mesh.validate("mesh");
         MeshWriteOptions o;
         o.double_precision = double_precision;
         o.normals = normals;
@@ -1359,6 +1361,7 @@ PYBIND11_MODULE(vdbscan, m) {
           if (!py::isinstance<Mesh>(mesh))
             throw InputError("mesh: must be a vdbscan.Mesh (fuse's tagged mesh)");
           fused.mesh = mesh.cast<const Mesh&>();
+          fused.mesh.validate("mesh");
           if (!fused.mesh.hasLabels()) throw InputError("mesh: no face labels (not a tagged mesh of fuse)");
         }
         PlanSummary s;
@@ -1635,6 +1638,7 @@ PYBIND11_MODULE(vdbscan, m) {
          const std::string& rejection, const std::string& coarse, int max_iterations,
          const py::object& initial, bool estimate_scale, int threads, const py::object& summary,
          const py::object& progress) {
+        target.validate("target");
         std::vector<Eigen::Vector3d> points = py::isinstance<Mesh>(source)
                                                   ? source.cast<const Mesh&>().vertices
                                                   : rowsFrom<Eigen::Vector3d, double, 3>(source, "source");
@@ -1678,6 +1682,8 @@ PYBIND11_MODULE(vdbscan, m) {
       "inspect",
       [](const Mesh& reconstruction, const Mesh& cad, bool register_icp, const std::string& coarse,
          int threads, const py::object& summary, const py::object& progress) {
+        reconstruction.validate("reconstruction");
+        cad.validate("cad");
         InspectionOptions o;
         o.register_icp = register_icp;
         o.icp.coarse = enumFrom<CoarseAlignment>(coarse);

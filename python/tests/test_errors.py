@@ -87,3 +87,38 @@ def test_unwritable_paths_are_refused(tmp_path):
         vdbscan.write_mesh(mesh, str(target / "m.ply"))  # parent is a file
     with pytest.raises(vdbscan.InputError, match="cannot write mesh format"):
         vdbscan.write_mesh(mesh, str(tmp_path / "m.xyz"))
+
+
+def test_hostile_calls_raise_and_never_crash(tmp_path):
+    garbage = tmp_path / "garbage"
+    garbage.write_bytes(b"\x00\xff not a file of any format \x01" * 40)
+    for suffix, reader in ((".vdb", vdbscan.Workspace.load), (".ply", vdbscan.read_mesh),
+                           (".nrrd", vdbscan.read_volume)):
+        path = tmp_path / ("garbage" + suffix)
+        path.write_bytes(garbage.read_bytes())
+        with pytest.raises(vdbscan.Error, match="garbage"):
+            reader(str(path))
+    # A raw volume larger than its file, a dense copy too large to allocate, an empty axis.
+    with pytest.raises(vdbscan.Error, match="garbage"):
+        vdbscan.read_volume(str(garbage), raw_dims=(100, 100, 100), raw_type="uint8", spacing=(1, 1, 1))
+    grid = vdbscan.Grid.from_numpy(np.ones((2, 2, 2), dtype=np.float32))
+    with pytest.raises(vdbscan.InputError, match="too large"):
+        grid.to_numpy(bbox=((0, 0, 0), (100000, 100000, 100000)))
+    with pytest.raises(vdbscan.InputError, match="empty or too large dimension"):
+        vdbscan.Grid.from_numpy(np.zeros((0, 3, 3), dtype=np.float32))
+    # A mesh made inconsistent one array at a time is refused wherever it is used.
+    mesh = vdbscan.Mesh(np.eye(3), faces=np.array([[0, 1, 2]], dtype=np.int32))
+    mesh.vertices = np.zeros((2, 3))  # the face now names vertex 2 of 2
+    for call in (mesh.triangulate, lambda: vdbscan.write_mesh(mesh, str(tmp_path / "m.ply")),
+                 lambda: vdbscan.icp(np.zeros((3, 3)), mesh),
+                 lambda: vdbscan.inspect(mesh, mesh)):
+        with pytest.raises(vdbscan.InputError, match="out of range|index"):
+            call()
+    assert not (tmp_path / "m.ply").exists()
+    # Wrong Python types are TypeErrors from the binding layer, not crashes.
+    with pytest.raises(TypeError):
+        vdbscan.mesh_volume(np.zeros((4, 4, 4)), iso="high")
+    with pytest.raises(TypeError):
+        vdbscan.Workspace.load(None)
+    with pytest.raises(vdbscan.InputError, match="must be a NumPy array"):
+        vdbscan.Mesh([[0.0, 0.0, 0.0]])
