@@ -172,3 +172,38 @@ def test_range_errors_are_the_librarys(city, tmp_path):
         vdbscan.plan(ws, placement="orbit")
     with pytest.raises(vdbscan.InputError, match="views"):
         vdbscan.plan(ws, views=0)
+
+
+def test_tsdf_fusion_equals_vdbscan_fuse_tsdf(city, tmp_path):
+    scans, _ = city
+    run_cli("fuse", scans, "--resolution", 48, "--tsdf", "--out", tmp_path / "cli", "--no-view")
+    result = vdbscan.fuse(str(scans), resolution=48, tsdf=True)
+    cli_ws = vdbscan.Workspace.load(str(tmp_path / "cli" / "workspace.vdb"))
+    assert sorted(result.workspace.names()) == sorted(cli_ws.names()) == ["labels", "solid", "tsdf", "tsdf_weight"]
+    for name in ("tsdf", "tsdf_weight"):
+        assert np.array_equal(result.workspace[name].to_numpy(), cli_ws[name].to_numpy()), name
+    # The TSDF is distance / truncation: within [-1, 1].
+    assert np.abs(result.workspace["tsdf"].to_numpy()).max() <= 1.0
+    cli_mesh = vdbscan.read_mesh(str(tmp_path / "cli" / "mesh.ply"))
+    assert np.array_equal(cli_mesh.quads, result.mesh.quads)
+    assert np.array_equal(cli_mesh.vertices, result.mesh.vertices.astype(np.float32).astype(np.float64))
+
+
+def test_plan_from_given_positions_ranks_only_those(city):
+    _, fused = city
+    ws = vdbscan.Workspace.load(str(fused / "workspace.vdb"))
+    centre = np.array(vdbscan.plan(ws, views=1)["views"][0]["look_at"])  # the working box's centre
+    positions = centre + np.array([[0.5, 0, 0.3], [-0.5, 0, 0.3], [0, 0.5, 0.3], [0, 0, 0.6]])
+    plan = vdbscan.plan(ws, placement="poses", positions=positions, views=4)
+    assert 1 <= len(plan["views"]) <= 4
+    for view in plan["views"]:
+        assert np.min(np.linalg.norm(positions - view["position"], axis=1)) < 1e-12
+
+
+def test_point_clouds_have_no_free_no_return(tmp_path):
+    scans = tmp_path / "clouds"
+    vdbscan.simulate_range("sphere", str(scans), views=2, width=48, height=36, focal_px=45.0, format="ply")
+    assert (scans / "cloud-000001.ply").exists() and (scans / "cloud-000001.pose.txt").exists()
+    assert vdbscan.fuse(str(scans), resolution=16).layout == "ply"
+    with pytest.raises(vdbscan.InputError, match="point clouds"):
+        vdbscan.fuse(str(scans), no_return="free", max_range=1.0)
