@@ -70,3 +70,18 @@ def test_long_calls_release_the_gil():
     # end of each call; released, it wakes about every 2 ms (at least a quarter of that here).
     assert elapsed > 0.2, "the work is long enough to tell"
     assert ticks > elapsed / 0.002 / 4
+
+
+def test_the_range_pipeline_reports_progress_and_cancels(tmp_path):
+    scans = tmp_path / "scans"
+    vdbscan.simulate_range("city", str(scans), views=3, width=96, height=72, focal_px=90.0)
+    stages = []
+    fused = vdbscan.fuse(str(scans), resolution=32, progress=lambda stage, f: stages.append(stage))
+    assert stages and all(isinstance(s, str) for s in stages)
+    with pytest.raises(vdbscan.Cancelled):
+        vdbscan.fuse(str(scans), resolution=32, threads=1, progress=lambda stage, f: False)
+    seen = []
+    vdbscan.plan(fused.workspace, progress=lambda stage, f: seen.append(f))
+    assert seen and all(0.0 <= f <= 1.0 for f in seen)
+    with pytest.raises(vdbscan.Cancelled):
+        vdbscan.plan(fused.workspace, threads=1, progress=lambda stage, f: False)
