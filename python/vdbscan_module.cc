@@ -248,12 +248,6 @@ std::vector<std::int32_t> labelsFrom(const py::handle& obj, const std::string& w
   return std::vector<std::int32_t>(p, p + a.shape(0));
 }
 
-py::array_t<std::int32_t> labelsTo(const std::vector<std::int32_t>& v) {
-  py::array_t<std::int32_t> a(static_cast<py::ssize_t>(v.size()));
-  if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(std::int32_t));
-  return a;
-}
-
 openvdb::Vec3d vec3(const std::vector<double>& v, const std::string& what) {
   if (v.size() != 3) throw InputError(what + ": must have 3 values, got " + std::to_string(v.size()));
   return openvdb::Vec3d(v[0], v[1], v[2]);
@@ -344,6 +338,15 @@ template <typename T>
 py::array labelView(const py::object& owner, const std::vector<T>& v) {
   py::array a = meshView<T>(owner, v.data(), v.size(), 1, true);
   return a.attr("reshape")(py::ssize_t(v.size()));
+}
+
+/// A read-only 1-D view of `v`, a vector of the immutable object `owner` (which it holds).
+template <typename T>
+py::array vectorView(const py::object& owner, const std::vector<T>& v) {
+  if (v.empty()) return py::array_t<T>(0);
+  py::array a(py::dtype::of<T>(), {py::ssize_t(v.size())}, {py::ssize_t(sizeof(T))}, v.data(), owner);
+  a.attr("setflags")(py::arg("write") = false);
+  return a;
 }
 
 /// Refuses to resize a mesh that NumPy arrays still view (BufferError, as bytearray does).
@@ -853,7 +856,8 @@ PYBIND11_MODULE(vdbscan, m) {
                " quads>";
       });
 
-  m.def("read_mesh", &readMesh, py::arg("path"), "Reads a PLY, OBJ, STL or OFF mesh.");
+  m.def("read_mesh", &readMesh, py::arg("path"), py::call_guard<py::gil_scoped_release>(),
+        "Reads a PLY, OBJ, STL or OFF mesh.");
   m.def(
       "write_mesh",
       [](const Mesh& mesh, const std::string& path, bool double_precision, bool normals, bool colors,
@@ -1669,14 +1673,17 @@ PYBIND11_MODULE(vdbscan, m) {
       .def_property_readonly("cad_from_reconstruction",
                              [](const InspectResult& r) { return affineTo(r.cad_from_reconstruction); })
       .def_readonly("cad", &InspectResult::cad, "the CAD as measured")
-      .def_property_readonly("signed_distance",
-                             [](const InspectResult& r) {
-                               py::array_t<double> a(static_cast<py::ssize_t>(r.signed_distance.size()));
-                               std::copy(r.signed_distance.begin(), r.signed_distance.end(),
-                                         a.mutable_data());
-                               return a;
-                             })
-      .def_property_readonly("classes", [](const InspectResult& r) { return labelsTo(r.classes); });
+      // Read-only views of the result's vectors (it never changes them), holding the result.
+      .def_property_readonly(
+          "signed_distance",
+          [](const py::object& self) {
+            return vectorView(self, self.cast<const InspectResult&>().signed_distance);
+          },
+          "per CAD vertex, world units (NaN where it has no counterpart)")
+      .def_property_readonly(
+          "classes",
+          [](const py::object& self) { return vectorView(self, self.cast<const InspectResult&>().classes); },
+          "per CAD vertex: its class (0 planar, 1 curved, 2 edge, 3 corner)");
 
   m.def(
       "inspect",

@@ -66,3 +66,15 @@ def test_inspection_equals_vdbscan_inspect(tmp_path):
     for name, stats in cli["classes"].items():
         assert summary["classes"][name]["count"] == stats["count"], name
         assert abs(summary["classes"][name]["max_abs"] - stats["max_abs"]) < 1e-12, name
+
+
+def test_inspection_arrays_are_read_only_views_of_the_result():
+    cad, moved, _ = moved_part()
+    result = vdbscan.inspect(moved, cad)
+    d = result.signed_distance
+    assert np.shares_memory(d, result.signed_distance) and not d.flags.writeable
+    classes = result.classes
+    assert classes.dtype == np.int32 and classes.shape == d.shape == (len(result.cad.vertices),)
+    assert set(np.unique(classes)) <= {0, 1, 2, 3}
+    del result  # the views hold the result
+    assert np.nanmax(np.abs(d)) < 1e-6
