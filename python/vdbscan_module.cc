@@ -1772,8 +1772,28 @@ PYBIND11_MODULE(vdbscan, m) {
         if (format != "3dmatch" && format != "ply")
           throw InputError("format: must be '3dmatch' (depth PNGs) or 'ply' (point clouds), got '" + format +
                            "'");
+        // As `vdbscan simulate range`: a folder of earlier simulated scans is overwritten (its
+        // stale frames would join the new set), any other non-empty folder is refused.
+        namespace fs = std::filesystem;
+        std::error_code ec;
+        if (fs::exists(out, ec) && !fs::is_empty(out, ec) &&
+            !fs::exists(fs::path(out) / "camera-intrinsics.txt") &&
+            !fs::exists(fs::path(out) / "cloud-000000.ply"))
+          throw InputError(
+              out + ": the folder is not empty and holds no simulated range scans; choose another out");
         std::size_t returns = 0, count = 0;
         runLong(progress, [&](Progress* p) {
+          fs::remove_all(fs::path(out) / "seq-01", ec);
+          if (fs::is_directory(out, ec)) {
+            std::vector<fs::path> stale;
+            for (const auto& e : fs::directory_iterator(out, ec))
+              if (e.path().filename().string().rfind("cloud-", 0) == 0) stale.push_back(e.path());
+            for (const auto& f : stale) fs::remove(f, ec);
+          }
+          if (format == "ply") {  // a 3DMatch camera file would hide the clouds from the reader
+            fs::remove(fs::path(out) / "camera-intrinsics.txt", ec);
+            fs::remove(fs::path(out) / "camera-distortion.txt", ec);
+          }
           const Mesh mesh = loadScene(scene);
           const std::vector<DepthImage> scans = simulateDepthScans(mesh, o, p);
           // The files `vdbscan simulate range` writes: the scans, then the ground truth.

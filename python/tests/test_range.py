@@ -207,3 +207,20 @@ def test_point_clouds_have_no_free_no_return(tmp_path):
     assert vdbscan.fuse(str(scans), resolution=16).layout == "ply"
     with pytest.raises(vdbscan.InputError, match="point clouds"):
         vdbscan.fuse(str(scans), no_return="free", max_range=1.0)
+
+
+def test_simulating_again_replaces_the_scans_and_refuses_other_folders(tmp_path):
+    scans = tmp_path / "scans"
+    vdbscan.simulate_range("sphere", str(scans), views=4, width=48, height=36, focal_px=45.0)
+    vdbscan.simulate_range("sphere", str(scans), views=2, width=48, height=36, focal_px=45.0)
+    frames = sorted(p.name for p in (scans / "seq-01").iterdir() if p.name.endswith(".depth.png"))
+    assert frames == ["frame-000000.depth.png", "frame-000001.depth.png"]  # no stale frame 2, 3
+    summary = {}
+    vdbscan.fuse(str(scans), resolution=16, summary=summary)
+    assert len(summary["scans"]) == 2
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "keep.txt").write_text("mine")
+    with pytest.raises(vdbscan.InputError, match="not empty"):
+        vdbscan.simulate_range("sphere", str(other), views=2)
+    assert (other / "keep.txt").read_text() == "mine"
