@@ -3,17 +3,22 @@
 // defaults, summaries as dicts (filled in place when `summary=` is given), the library's
 // errors as Python exceptions. Long calls release the GIL, report to `progress=` and stop on
 // Ctrl-C through the library's Progress.
+#include <dlfcn.h>
 #include <openvdb/tools/Dense.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
 #include <atomic>
+#include <boost/python/object.hpp>
 #include <csignal>
 #include <cstring>
+#include <filesystem>
 #include <mutex>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "vdbscan/calib/calibrate.h"
@@ -25,17 +30,27 @@
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/ct/filters.h"
 #include "vdbscan/ct/threshold.h"
+#include "vdbscan/fusion/fusion.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/inspect/icp.h"
 #include "vdbscan/inspect/inspection.h"
 #include "vdbscan/io/dataset.h"
+#include "vdbscan/io/image_io.h"
+#include "vdbscan/io/laser_io.h"
 #include "vdbscan/io/mesh_io.h"
+#include "vdbscan/io/opencv_calibration.h"
+#include "vdbscan/io/range_io.h"
 #include "vdbscan/io/volume_io.h"
+#include "vdbscan/laser/laser_board.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
 #include "vdbscan/multiview/measure_marks.h"
+#include "vdbscan/plan/plan.h"
+#include "vdbscan/synth/board_scans.h"
+#include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
 #include "vdbscan/synth/turntable.h"
 #include "vdbscan/turntable/reconstruct.h"
+#include "vdbscan/turntable/segmentation.h"
 #include "vdbscan/turntable/silhouettes.h"
 
 namespace py = pybind11;
@@ -183,6 +198,13 @@ struct DtypeName<std::uint8_t> {
   static constexpr const char* name = "uint8";
 };
 
+/// NumPy's spelling of a shape: (3,) or (2, 3).
+std::string shapeText(const py::array& a) {
+  std::string shape = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+  return shape + (a.ndim() == 1 ? ",)" : ")");
+}
+
 /// `obj` as a C-contiguous array of T with `cols` columns (0: one-dimensional); InputError
 /// naming `what` otherwise. No conversion: a wrong dtype is the caller's mistake to see.
 template <typename T>
@@ -193,13 +215,9 @@ py::array checkArray(const py::handle& obj, const std::string& what, int cols) {
   if (a.dtype().kind() != want.kind() || a.dtype().itemsize() != want.itemsize())
     throw InputError(what + ": dtype must be " + DtypeName<T>::name + ", got " +
                      std::string(py::str(a.dtype())));
-  if (cols == 0 ? a.ndim() != 1 : (a.ndim() != 2 || a.shape(1) != cols)) {
-    std::string shape = "(";
-    for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
-    shape += a.ndim() == 1 ? ",)" : ")";
+  if (cols == 0 ? a.ndim() != 1 : (a.ndim() != 2 || a.shape(1) != cols))
     throw InputError(what + ": shape must be " + (cols == 0 ? "(N,)" : "(N, " + std::to_string(cols) + ")") +
-                     ", got " + shape);
-  }
+                     ", got " + shapeText(a));
   if (!(a.flags() & py::array::c_style))
     throw InputError(what + ": array is not C-contiguous (use numpy.ascontiguousarray)");
   return a;
@@ -230,20 +248,18 @@ std::vector<std::int32_t> labelsFrom(const py::handle& obj, const std::string& w
   return std::vector<std::int32_t>(p, p + a.shape(0));
 }
 
-py::array_t<std::int32_t> labelsTo(const std::vector<std::int32_t>& v) {
-  py::array_t<std::int32_t> a(static_cast<py::ssize_t>(v.size()));
-  if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(std::int32_t));
-  return a;
-}
-
 openvdb::Vec3d vec3(const std::vector<double>& v, const std::string& what) {
   if (v.size() != 3) throw InputError(what + ": must have 3 values, got " + std::to_string(v.size()));
   return openvdb::Vec3d(v[0], v[1], v[2]);
 }
 
 Eigen::Affine3d affineFrom(const py::handle& obj, const std::string& what) {
+  if (py::isinstance<py::array>(obj)) {
+    py::array shaped = py::reinterpret_borrow<py::array>(obj);
+    if (shaped.ndim() != 2 || shaped.shape(0) != 4 || shaped.shape(1) != 4)
+      throw InputError(what + ": shape must be (4, 4), got " + shapeText(shaped));
+  }
   py::array a = checkArray<double>(obj, what, 4);
-  if (a.shape(0) != 4) throw InputError(what + ": shape must be (4, 4)");
   const double* p = static_cast<const double*>(a.data());
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r)
@@ -277,9 +293,91 @@ py::dict cameraToPy(const Camera& c) {
   return out;
 }
 
+// ---- zero-copy views of a Mesh's arrays ---------------------------------------------------
+
+static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double) && sizeof(Eigen::Vector3f) == 3 * sizeof(float) &&
+                  sizeof(Eigen::Vector3i) == 3 * sizeof(int) && sizeof(Eigen::Vector4i) == 4 * sizeof(int) &&
+                  sizeof(Color) == 3 && sizeof(int) == sizeof(std::int32_t),
+              "a Mesh's rows are packed: its vectors are N x C arrays");
+
+/// NumPy arrays alive that view each Mesh's storage (touched with the GIL held only). Like
+/// bytearray's buffer exports: a mesh with live views cannot be resized (setters, triangulate),
+/// which would free the memory under them.
+std::unordered_map<const Mesh*, int>& meshExports() {
+  static auto* exports = new std::unordered_map<const Mesh*, int>();  // leaked: lives with the interpreter
+  return *exports;
+}
+
+struct MeshExport {
+  py::object owner;  ///< the Python Mesh: alive while a view is
+  const Mesh* mesh;
+};
+
+/// `rows` rows of `cols` values of T at `data`, a view into the Mesh `owner` (no copy), kept
+/// alive by the view; read-only when `writeable` is false.
+template <typename T>
+py::array meshView(const py::object& owner, const void* data, std::size_t rows, int cols, bool writeable) {
+  const auto shape = std::vector<py::ssize_t>{py::ssize_t(rows), cols};
+  if (rows == 0) return py::array_t<T>(shape);  // nothing to share (and no storage to point at)
+  const Mesh* mesh = owner.cast<const Mesh*>();
+  auto* token = new MeshExport{owner, mesh};
+  py::capsule base(token, [](void* p) {
+    auto* t = static_cast<MeshExport*>(p);
+    auto& exports = meshExports();
+    if (--exports[t->mesh] == 0) exports.erase(t->mesh);
+    delete t;
+  });
+  ++meshExports()[mesh];
+  const auto strides = std::vector<py::ssize_t>{py::ssize_t(cols * sizeof(T)), py::ssize_t(sizeof(T))};
+  py::array a(py::dtype::of<T>(), shape, strides, data, base);
+  if (!writeable) a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+template <typename T>
+py::array labelView(const py::object& owner, const std::vector<T>& v) {
+  py::array a = meshView<T>(owner, v.data(), v.size(), 1, true);
+  return a.attr("reshape")(py::ssize_t(v.size()));
+}
+
+/// A read-only 1-D view of `v`, a vector of the immutable object `owner` (which it holds).
+template <typename T>
+py::array vectorView(const py::object& owner, const std::vector<T>& v) {
+  if (v.empty()) return py::array_t<T>(0);
+  py::array a(py::dtype::of<T>(), {py::ssize_t(v.size())}, {py::ssize_t(sizeof(T))}, v.data(), owner);
+  a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+/// Refuses to resize a mesh that NumPy arrays still view (BufferError, as bytearray does).
+void checkResizable(const Mesh& mesh) {
+  const auto it = meshExports().find(&mesh);
+  if (it == meshExports().end()) return;
+  throw py::buffer_error("Mesh: " + std::to_string(it->second) +
+                         " NumPy array(s) still view its data; delete them or take copies (numpy.array(a)) "
+                         "before replacing its arrays or triangulating it");
+}
+
 /// Rows of points as an N x 3 float64 array.
 py::array_t<double> pointsTo(const std::vector<Eigen::Vector3d>& points) {
   return rowsTo<double, Eigen::Vector3d, 3>(points);
+}
+
+/// An 8-bit cv::Mat (1 or 3 channels) as an H x W (x 3) uint8 array viewing the Mat's pixels
+/// (no copy: the array holds a reference of the Mat's shared buffer).
+py::array matToNumpy(const cv::Mat& image) {
+  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3))
+    throw InputError("image: expected 8-bit with 1 or 3 channels");
+  auto* owner = new cv::Mat(image.isContinuous() ? image : image.clone());
+  py::capsule base(owner, [](void* p) { delete static_cast<cv::Mat*>(p); });
+  const auto rows = py::ssize_t(owner->rows), cols = py::ssize_t(owner->cols),
+             ch = py::ssize_t(owner->channels());
+  std::vector<py::ssize_t> shape{rows, cols}, strides{cols * ch, ch};
+  if (ch == 3) {
+    shape.push_back(3);
+    strides.push_back(1);
+  }
+  return py::array(py::dtype::of<std::uint8_t>(), shape, strides, owner->data, base);
 }
 
 // ---- grids --------------------------------------------------------------------------------
@@ -343,10 +441,26 @@ py::array gridToNumpy(const Grid& g, const py::object& bbox) {
                    " is not supported (float, double, int32, bool)");
 }
 
-/// A NumPy volume indexed [i, j, k] (C or Fortran order) as x-fastest float samples.
-std::vector<float> xFastest(const py::handle& obj, const std::string& what, openvdb::Coord* dims) {
+/// A checked NumPy volume indexed [i, j, k]: 3-D, float32 or float64, C- or Fortran-contiguous,
+/// every sample finite. Holds the array; the samples are read where they are.
+struct VolumeView {
+  py::array array;
+  openvdb::Coord dims;
+  bool fortran = false;  ///< x (i) fastest; else C order, z (k) fastest
+  bool f32 = false;
+
+  std::size_t count() const { return std::size_t(dims.x()) * dims.y() * dims.z(); }
+  /// The samples themselves when they are float32 with x fastest (no copy), else nullptr.
+  const float* xFastestFloats() const {
+    return f32 && fortran ? static_cast<const float*>(array.data()) : nullptr;
+  }
+};
+
+VolumeView volumeView(const py::handle& obj, const std::string& what) {
   if (!py::isinstance<py::array>(obj)) throw InputError(what + ": must be a NumPy array");
-  py::array a = py::reinterpret_borrow<py::array>(obj);
+  VolumeView v;
+  v.array = py::reinterpret_borrow<py::array>(obj);
+  const py::array& a = v.array;
   if (a.ndim() != 3)
     throw InputError(what + ": must be 3-D, indexed [i, j, k], got " + std::to_string(a.ndim()) + "-D");
   const char kind = a.dtype().kind();
@@ -357,25 +471,59 @@ std::vector<float> xFastest(const py::handle& obj, const std::string& what, open
   if (!c && !f) throw InputError(what + ": array is not contiguous (use numpy.ascontiguousarray)");
   for (int d = 0; d < 3; ++d)
     if (a.shape(d) < 1 || a.shape(d) > (1 << 30)) throw InputError(what + ": empty or too large dimension");
-  *dims = openvdb::Coord(int(a.shape(0)), int(a.shape(1)), int(a.shape(2)));
-  const std::size_t nx = a.shape(0), ny = a.shape(1), nz = a.shape(2);
-  std::vector<float> out(nx * ny * nz);
-  auto copy = [&](auto* p) {
-    for (std::size_t k = 0; k < nz; ++k)
-      for (std::size_t j = 0; j < ny; ++j)
-        for (std::size_t i = 0; i < nx; ++i) {
-          const std::size_t src = f ? i + nx * (j + ny * k) : k + nz * (j + ny * i);
-          const float v = static_cast<float>(p[src]);
-          if (!std::isfinite(v))
-            throw InputError(what + ": sample (" + std::to_string(i) + ", " + std::to_string(j) + ", " +
-                             std::to_string(k) + ") is not finite");
-          out[i + nx * (j + ny * k)] = v;
+  v.dims = openvdb::Coord(int(a.shape(0)), int(a.shape(1)), int(a.shape(2)));
+  // Both flags hold for arrays with at most one dimension above 1: either order reads alike.
+  v.fortran = f;
+  v.f32 = size == 4;
+  // The first sample that is not finite, named by its index (GIL released: a read-only scan).
+  std::size_t bad = 0;
+  bool found = false;
+  {
+    py::gil_scoped_release release;
+    auto scan = [&](const auto* p) {
+      const std::size_t n = v.count();
+      for (std::size_t q = 0; q < n; ++q)
+        if (!std::isfinite(static_cast<float>(p[q]))) {
+          bad = q;
+          found = true;
+          return;
         }
+    };
+    if (v.f32)
+      scan(static_cast<const float*>(a.data()));
+    else
+      scan(static_cast<const double*>(a.data()));
+  }
+  if (found) {
+    const std::size_t nx = v.dims.x(), ny = v.dims.y(), nz = v.dims.z();
+    const std::size_t i = v.fortran ? bad % nx : bad / (ny * nz);
+    const std::size_t j = v.fortran ? bad / nx % ny : bad / nz % ny;
+    const std::size_t k = v.fortran ? bad / (nx * ny) : bad % nz;
+    throw InputError(what + ": sample (" + std::to_string(i) + ", " + std::to_string(j) + ", " +
+                     std::to_string(k) + ") is not finite");
+  }
+  return v;
+}
+
+/// The samples as x-fastest floats: a copy (converted, transposed) of what xFastestFloats()
+/// cannot give in place. Call without the GIL.
+std::vector<float> xFastestCopy(const VolumeView& v) {
+  const std::size_t nx = v.dims.x(), ny = v.dims.y(), nz = v.dims.z();
+  std::vector<float> out(v.count());
+  auto copy = [&](const auto* p) {
+    if (v.fortran) {
+      for (std::size_t q = 0; q < out.size(); ++q) out[q] = static_cast<float>(p[q]);
+      return;
+    }
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = 0; j < ny; ++j)
+        for (std::size_t k = 0; k < nz; ++k)
+          out[i + nx * (j + ny * k)] = static_cast<float>(p[k + nz * (j + ny * i)]);
   };
-  if (size == 4)
-    copy(static_cast<const float*>(a.data()));
+  if (v.f32)
+    copy(static_cast<const float*>(v.array.data()));
   else
-    copy(static_cast<const double*>(a.data()));
+    copy(static_cast<const double*>(v.array.data()));
   return out;
 }
 
@@ -388,15 +536,124 @@ openvdb::math::Transform::Ptr spacingTransform(const std::vector<double>& spacin
 
 Grid gridFromNumpy(const py::handle& array, const std::vector<double>& spacing,
                    const std::vector<double>& origin, float background, const std::string& name) {
-  openvdb::Coord dims;
-  std::vector<float> values = xFastest(array, "array", &dims);
+  const VolumeView v = volumeView(array, "array");
   auto grid = openvdb::FloatGrid::create(background);
   grid->setTransform(spacingTransform(spacing, origin));
   grid->setName(name);
-  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
-      openvdb::CoordBBox(openvdb::Coord(0), dims - openvdb::Coord(1)), values.data());
-  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  const openvdb::CoordBBox box(openvdb::Coord(0), v.dims - openvdb::Coord(1));
+  py::gil_scoped_release release;
+  // float32 samples are read in place, in either order (openvdb::tools::Dense only reads
+  // them here: the const_cast does not lead to a write); float64 ones through a float copy.
+  if (v.f32 && !v.fortran) {
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> dense(
+        box, const_cast<float*>(static_cast<const float*>(v.array.data())));
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  } else if (const float* p = v.xFastestFloats()) {
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, const_cast<float*>(p));
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  } else {
+    std::vector<float> values = xFastestCopy(v);
+    const openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  }
   return Grid{grid};
+}
+
+// ---- pyopenvdb: grids shared in memory ----------------------------------------------------
+
+#define VDBSCAN_STRINGIFY2(x) #x
+#define VDBSCAN_STRINGIFY(x) VDBSCAN_STRINGIFY2(x)
+
+/// OpenVDB's own glue (openvdb/python/pyopenvdb.h): getGridFromPyObject and
+/// getPyObjectFromGrid, defined in Debian's pyopenvdb module (Boost.Python). Looked up in the
+/// loaded module by their mangled names for this build's OpenVDB ABI namespace, and only used
+/// when pyopenvdb resolves libopenvdb to the very library this module uses: then a grid object
+/// is one C++ grid seen from both modules.
+struct PyOpenVdbGlue {
+  openvdb::GridBase::Ptr (*gridFromObject)(const boost::python::api::object&) = nullptr;
+  boost::python::api::object (*objectFromGrid)(const openvdb::GridBase::Ptr&) = nullptr;
+};
+
+const PyOpenVdbGlue& pyopenvdbGlue() {
+  static PyOpenVdbGlue glue;
+  if (glue.gridFromObject) return glue;
+  py::module_ mod;
+  try {
+    mod = py::module_::import("pyopenvdb");
+  } catch (py::error_already_set&) {
+    throw InputError("pyopenvdb is not importable (Debian: apt-get install python3-openvdb)");
+  }
+  const std::string file = mod.attr("__file__").cast<std::string>();
+  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_NOLOAD);
+  if (!handle) throw InputError("pyopenvdb: cannot open its module " + file);
+  const std::string ns = VDBSCAN_STRINGIFY(OPENVDB_VERSION_NAME);
+  const std::string abi = std::to_string(ns.size()) + ns;
+  // The libopenvdb pyopenvdb resolves, against ours: one library, or no sharing.
+  const std::string initialize = "_ZN7openvdb" + abi + "10initializeEv";
+  void* theirs = dlsym(handle, initialize.c_str());
+  void (*ours)() = &openvdb::initialize;
+  Dl_info a{}, b{};
+  if (!theirs || !dladdr(theirs, &a) || !dladdr(reinterpret_cast<void*>(ours), &b) ||
+      std::string(a.dli_fname) != std::string(b.dli_fname)) {
+    dlclose(handle);
+    throw InputError("pyopenvdb (" + file + ") does not use this module's libopenvdb (" +
+                     (b.dli_fname ? b.dli_fname : "?") +
+                     "): grids cannot be shared in memory; exchange them through a .vdb file");
+  }
+  void* from = dlsym(handle, ("_ZN9pyopenvdb19getGridFromPyObjectERKN5boost6python3api6objectE"));
+  void* to =
+      dlsym(handle,
+            ("_ZN9pyopenvdb19getPyObjectFromGridERKSt10shared_ptrIN7openvdb" + abi + "8GridBaseEE").c_str());
+  if (!from || !to) {
+    dlclose(handle);
+    throw InputError("pyopenvdb (" + file +
+                     ") does not export getGridFromPyObject / getPyObjectFromGrid for "
+                     "OpenVDB " +
+                     ns + ": grids cannot be shared in memory; exchange them through a .vdb file");
+  }
+  // The handle stays open: pyopenvdb is imported, it is never unloaded.
+  glue.objectFromGrid = reinterpret_cast<decltype(glue.objectFromGrid)>(to);
+  glue.gridFromObject = reinterpret_cast<decltype(glue.gridFromObject)>(from);
+  return glue;
+}
+
+/// The pyopenvdb grid object holding the same C++ grid (no copy).
+py::object gridToPyopenvdb(const Grid& g) {
+  const PyOpenVdbGlue& glue = pyopenvdbGlue();
+  try {
+    const boost::python::api::object o = glue.objectFromGrid(g.grid);
+    return py::reinterpret_borrow<py::object>(o.ptr());
+  } catch (const openvdb::TypeError&) {
+    throw InputError("to_pyopenvdb: grid '" + g.grid->getName() + "' of type " + g.grid->valueType() +
+                     " has no pyopenvdb class (" +
+                     std::string(py::str(py::module_::import("pyopenvdb").attr("GridTypes"))) +
+                     "); exchange it through a .vdb file");
+  }
+}
+
+/// The C++ grid a pyopenvdb grid object holds (no copy: changes show on both sides).
+Grid gridFromPyopenvdb(const py::object& obj) {
+  const PyOpenVdbGlue& glue = pyopenvdbGlue();
+  // Checked here: what pyopenvdb raises for another object is not an openvdb exception.
+  const py::object types = py::module_::import("pyopenvdb").attr("GridTypes");
+  const py::tuple classes(types);
+  const int is_grid = PyObject_IsInstance(obj.ptr(), classes.ptr());
+  if (is_grid < 0) throw py::error_already_set();
+  if (is_grid == 0)
+    throw InputError("from_pyopenvdb: expected a pyopenvdb grid (" + std::string(py::str(types)) + "), got " +
+                     std::string(py::str(py::type::of(obj))));
+  // Through Boost.Python's inline borrowed-reference constructor: the module links no Boost.Python
+  // (pyopenvdb's module brings it), so only header-inline parts of it may be used here.
+  const boost::python::api::object o{reinterpret_cast<boost::python::detail::borrowed_reference>(obj.ptr())};
+  try {
+    openvdb::GridBase::Ptr g = glue.gridFromObject(o);
+    if (!g) throw openvdb::TypeError("null grid");
+    return Grid{g};
+  } catch (const openvdb::TypeError&) {
+    throw InputError("from_pyopenvdb: expected a pyopenvdb grid (" +
+                     std::string(py::str(py::module_::import("pyopenvdb").attr("GridTypes"))) + "), got " +
+                     std::string(py::str(py::type::of(obj))));
+  }
 }
 
 // ---- options ------------------------------------------------------------------------------
@@ -460,6 +717,12 @@ struct TurntableResult {
   Workspace workspace;
 };
 
+struct FusionOutput {
+  Mesh mesh;
+  Workspace workspace;
+  std::string layout;
+};
+
 struct InspectResult {
   Eigen::Affine3d cad_from_reconstruction;
   Mesh cad;
@@ -501,40 +764,84 @@ PYBIND11_MODULE(vdbscan, m) {
            py::arg("quads") = py::none(), py::arg("normals") = py::none(), py::arg("colors") = py::none(),
            py::arg("face_labels") = py::none(), py::arg("quad_labels") = py::none())
       .def_property(
-          "vertices", [](const Mesh& s) { return rowsTo<double, Eigen::Vector3d, 3>(s.vertices); },
+          "vertices",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<double>(self, s.vertices.data(), s.vertices.size(), 3, true);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.vertices = rowsFrom<Eigen::Vector3d, double, 3>(a, "vertices");
           },
-          "N x 3 float64, world units (a copy)")
+          "N x 3 float64, world units (a view: writes change the mesh)")
       .def_property(
-          "faces", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector3i, 3>(s.triangles); },
+          "faces",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::int32_t>(self, s.triangles.data(), s.triangles.size(), 3, false);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.triangles = rowsFrom<Eigen::Vector3i, std::int32_t, 3>(a, "faces");
           },
-          "M x 3 int32 triangles (a copy)")
+          "M x 3 int32 triangles (a read-only view; assign to replace)")
       .def_property(
-          "quads", [](const Mesh& s) { return rowsTo<std::int32_t, Eigen::Vector4i, 4>(s.quads); },
+          "quads",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::int32_t>(self, s.quads.data(), s.quads.size(), 4, false);
+          },
           [](Mesh& s, const py::object& a) {
+            checkResizable(s);
             s.quads = rowsFrom<Eigen::Vector4i, std::int32_t, 4>(a, "quads");
           },
-          "K x 4 int32 quads (a copy)")
+          "K x 4 int32 quads (a read-only view; assign to replace)")
       .def_property(
-          "normals", [](const Mesh& s) { return rowsTo<float, Eigen::Vector3f, 3>(s.normals); },
-          [](Mesh& s, const py::object& a) { s.normals = rowsFrom<Eigen::Vector3f, float, 3>(a, "normals"); },
-          "N x 3 float32 or 0 x 3")
+          "normals",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<float>(self, s.normals.data(), s.normals.size(), 3, true);
+          },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.normals = rowsFrom<Eigen::Vector3f, float, 3>(a, "normals");
+          },
+          "N x 3 float32 or 0 x 3 (a view)")
       .def_property(
-          "colors", [](const Mesh& s) { return rowsTo<std::uint8_t, Color, 3>(s.colors); },
-          [](Mesh& s, const py::object& a) { s.colors = rowsFrom<Color, std::uint8_t, 3>(a, "colors"); },
-          "N x 3 uint8 or 0 x 3")
+          "colors",
+          [](const py::object& self) {
+            const Mesh& s = self.cast<const Mesh&>();
+            return meshView<std::uint8_t>(self, s.colors.data(), s.colors.size(), 3, true);
+          },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.colors = rowsFrom<Color, std::uint8_t, 3>(a, "colors");
+          },
+          "N x 3 uint8 or 0 x 3 (a view)")
       .def_property(
-          "face_labels", [](const Mesh& s) { return labelsTo(s.triangle_labels); },
-          [](Mesh& s, const py::object& a) { s.triangle_labels = labelsFrom(a, "face_labels"); },
-          "per-triangle int32 labels or empty")
+          "face_labels",
+          [](const py::object& self) { return labelView(self, self.cast<const Mesh&>().triangle_labels); },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.triangle_labels = labelsFrom(a, "face_labels");
+          },
+          "per-triangle int32 labels or empty (a view)")
       .def_property(
-          "quad_labels", [](const Mesh& s) { return labelsTo(s.quad_labels); },
-          [](Mesh& s, const py::object& a) { s.quad_labels = labelsFrom(a, "quad_labels"); },
-          "per-quad int32 labels or empty")
-      .def("triangulate", &Mesh::triangulate, "Splits every quad into two triangles (shorter diagonal).")
+          "quad_labels",
+          [](const py::object& self) { return labelView(self, self.cast<const Mesh&>().quad_labels); },
+          [](Mesh& s, const py::object& a) {
+            checkResizable(s);
+            s.quad_labels = labelsFrom(a, "quad_labels");
+          },
+          "per-quad int32 labels or empty (a view)")
+      .def(
+          "triangulate",
+          [](Mesh& s) {
+            checkResizable(s);
+            s.validate("mesh");  // its arrays may have been replaced one by one since
+            s.triangulate();
+          },
+          "Splits every quad into two triangles (shorter diagonal).")
       .def("validate", &Mesh::validate, py::arg("what") = "mesh", "Raises InputError when inconsistent.")
       .def("face_count", &Mesh::faceCount)
       .def("bounds",
@@ -549,11 +856,13 @@ PYBIND11_MODULE(vdbscan, m) {
                " quads>";
       });
 
-  m.def("read_mesh", &readMesh, py::arg("path"), "Reads a PLY, OBJ, STL or OFF mesh.");
+  m.def("read_mesh", &readMesh, py::arg("path"), py::call_guard<py::gil_scoped_release>(),
+        "Reads a PLY, OBJ, STL or OFF mesh.");
   m.def(
       "write_mesh",
       [](const Mesh& mesh, const std::string& path, bool double_precision, bool normals, bool colors,
          bool labels) {
+        mesh.validate("mesh");
         MeshWriteOptions o;
         o.double_precision = double_precision;
         o.normals = normals;
@@ -575,6 +884,11 @@ PYBIND11_MODULE(vdbscan, m) {
       .def("to_numpy", &gridToNumpy, py::arg("bbox") = py::none(),
            "Dense copy of the inclusive index box ((i0,j0,k0),(i1,j1,k1)), default the active bounding box; "
            "indexed [i - i0, j - j0, k - k0]. Bool grids give their active state.")
+      .def("to_pyopenvdb", &gridToPyopenvdb,
+           "The same grid as a pyopenvdb grid object (Debian's python3-openvdb), shared in memory, not "
+           "copied: FloatGrid, BoolGrid and Vec3SGrid (the types Debian's pyopenvdb wraps).")
+      .def_static("from_pyopenvdb", &gridFromPyopenvdb, py::arg("grid"),
+                  "The C++ grid a pyopenvdb grid object holds, shared in memory, not copied.")
       .def_property_readonly("name", [](const Grid& g) { return g.grid->getName(); })
       .def_property_readonly("type", [](const Grid& g) { return g.grid->valueType(); })
       .def_property_readonly("voxel_size",
@@ -641,14 +955,20 @@ PYBIND11_MODULE(vdbscan, m) {
          const std::vector<double>& origin, bool inside_above, bool triangles, bool sharp_features,
          bool normals, int threads, const py::object& summary, const py::object& progress) {
         const MesherOptions o = mesherOptions(iso, inside_above, triangles, sharp_features, normals, threads);
-        openvdb::Coord dims;
-        std::vector<float> values = xFastest(volume, "volume", &dims);
+        const VolumeView v = volumeView(volume, "volume");
         auto transform = spacingTransform(spacing, origin);
         // Outside by one unit beyond the iso value: material reaching the array's edge is closed.
         const float background = static_cast<float>(inside_above ? iso - 1.0 : iso + 1.0);
         MesherSummary s;
         Mesh mesh = runLong(progress, [&](Progress* p) {
-          auto grid = denseToSparseForMeshing(values.data(), dims, background, o);
+          // float32 in Fortran order is what the library reads: no copy.
+          std::vector<float> copy;
+          const float* samples = v.xFastestFloats();
+          if (!samples) {
+            copy = xFastestCopy(v);
+            samples = copy.data();
+          }
+          auto grid = denseToSparseForMeshing(samples, v.dims, background, o);
           grid->setTransform(transform);
           return meshGrid(*grid, o, &s, p);
         });
@@ -897,6 +1217,362 @@ PYBIND11_MODULE(vdbscan, m) {
       "Marks in the calibrated views of a data-set folder -> 3-D points (what `vdbscan triangulate` does): "
       "{'points' (N x 3, all views), 'sigma' (N x 3 standard deviations), 'pair_points', 'pair'}.");
 
+  // ---- range scans: fusion and planning ----
+  py::class_<FusionOutput>(m, "Fusion", "What `fuse` returns: the tagged mesh and the workspace.")
+      .def_readonly("mesh", &FusionOutput::mesh,
+                    "the solid's surface, face_labels / quad_labels 1 = imaged, 0 = occlusion")
+      .def_readonly("workspace", &FusionOutput::workspace,
+                    "grids 'solid' (bool), 'labels' (int32: 0 unknown, 1 free, 2 occupied), with tsdf=True "
+                    "also 'tsdf' and 'tsdf_weight'")
+      .def_readonly("layout", &FusionOutput::layout, "the scan folder's layout: 3dmatch, tum or ply");
+
+  m.def(
+      "fuse",
+      [](const std::string& scans, double voxel_size, int resolution,
+         const std::optional<std::vector<double>>& box, double padding, double tag_tolerance,
+         double max_range, const std::string& no_return, double margin, bool tsdf, double tsdf_truncation,
+         double depth_scale, double max_time_difference, const py::object& workspace, bool mesh,
+         bool per_scan_areas, int threads, const py::object& summary, const py::object& progress) {
+        FusionOptions o;
+        o.voxel_size = voxel_size;
+        o.resolution = resolution;
+        if (box) {
+          if (box->size() != 6) throw InputError("box: must be (x0, y0, z0, x1, y1, z1), world units");
+          o.box_min = openvdb::Vec3d((*box)[0], (*box)[1], (*box)[2]);
+          o.box_max = openvdb::Vec3d((*box)[3], (*box)[4], (*box)[5]);
+          for (int a = 0; a < 3; ++a)
+            if (!(o.box_max[a] > o.box_min[a])) throw InputError("box: x1, y1, z1 must exceed x0, y0, z0");
+        }
+        o.padding = padding;
+        o.tag_tolerance = tag_tolerance;
+        o.range.max_range = max_range;
+        o.range.no_return = enumFrom<NoReturn>(no_return);
+        o.range.surface_margin = margin;
+        o.tsdf = tsdf;
+        o.tsdf_truncation = tsdf_truncation;
+        o.mesh = mesh;
+        o.per_scan_areas = per_scan_areas;
+        o.parallelism.threads = threads;
+        o.validate();
+        RangeReadOptions ro;
+        ro.depth_scale = depth_scale;
+        ro.max_time_difference = max_time_difference;
+        ro.validate();
+        FusionResult previous;
+        if (!workspace.is_none()) {
+          if (!py::isinstance<Workspace>(workspace))
+            throw InputError("workspace: must be a vdbscan.Workspace of an earlier fuse (or None)");
+          const auto& w = workspace.cast<const Workspace&>();
+          if (!w.has("solid") || !w.has("labels"))
+            throw InputError("workspace: not a fused workspace (needs the grids 'solid' and 'labels')");
+          previous.solid = w.get<openvdb::BoolGrid>("solid");
+          previous.labels = w.get<openvdb::Int32Grid>("labels");
+          if (w.has("tsdf") != w.has("tsdf_weight"))
+            throw InputError("workspace: has only one of the TSDF grids 'tsdf' and 'tsdf_weight'");
+          if (w.has("tsdf")) {
+            previous.tsdf = w.get<openvdb::FloatGrid>("tsdf");
+            previous.tsdf_weight = w.get<openvdb::FloatGrid>("tsdf_weight");
+          }
+        }
+        FusionSummary s;
+        int skipped = 0;
+        FusionOutput out = runLong(progress, [&](Progress* p) {
+          RangeSequence seq = readRangeScans(scans, ro);
+          skipped = seq.skipped_without_pose;
+          if (seq.layout == "ply" && o.range.no_return == NoReturn::Free)
+            throw InputError(
+                "no_return='free': point clouds (" + scans +
+                ") have no 'no return'; the empty pixels of their virtual images are gaps between "
+                "points");
+          FusionResult r =
+              previous.solid ? addScans(previous, seq.scans, o, &s, p) : fuseScans(seq.scans, o, &s, p);
+          // The workspace `vdbscan fuse` writes (workspace.vdb), with its metadata.
+          Workspace ws(r.solid->transformPtr());
+          ws.insert("solid", r.solid);
+          ws.insert("labels", r.labels);
+          if (r.tsdf) {
+            ws.insert("tsdf", r.tsdf);
+            ws.insert("tsdf_weight", r.tsdf_weight);
+          }
+          ws.setMeta("units", seq.layout == "tum" || seq.layout == "3dmatch" ? "m" : "scan world units");
+          ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " (Python) fuse of " +
+                                       std::to_string(seq.scans.size()) + " " + seq.layout + " scans of " +
+                                       scans);
+          ws.setMeta("parameters", o.toJson().dump());
+          return FusionOutput{std::move(r.mesh), std::move(ws), seq.layout};
+        });
+        nlohmann::json j = s.toJson();
+        j["skipped_without_pose"] = skipped;
+        fillSummary(summary, j);
+        return out;
+      },
+      py::arg("scans"), py::arg("voxel_size") = 0.0, py::arg("resolution") = 128, py::arg("box") = py::none(),
+      py::arg("padding") = 2.0, py::arg("tag_tolerance") = 1.0, py::arg("max_range") = 0.0,
+      py::arg("no_return") = "unknown", py::arg("margin") = 0.0, py::arg("tsdf") = false,
+      py::arg("tsdf_truncation") = 3.0, py::arg("depth_scale") = 0.0, py::arg("max_time_difference") = 0.02,
+      py::arg("workspace") = py::none(), py::arg("mesh") = true, py::arg("per_scan_areas") = true,
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Fuses the range scans of a folder (3DMatch / 7-Scenes, TUM RGB-D or PLY clouds) into a labelled solid "
+      "and an imaged/occlusion-tagged mesh (what `vdbscan fuse` writes); workspace= adds them to an earlier "
+      "result.");
+
+  m.def(
+      "plan",
+      [](const Workspace& workspace, const py::object& mesh, int views, const std::string& placement,
+         const py::object& mask, const py::object& positions, int candidates, double radius,
+         const std::vector<double>& elevation, int ring_levels, double standoff_min, double standoff_max,
+         double breakdown_deg, double fov_deg, const std::string& unknown, double cluster_voxels,
+         int direction_bins, int plan_volume_cells, int threads, const py::object& summary,
+         const py::object& progress) {
+        PlanOptions o;
+        o.views = views;
+        o.placement = enumFrom<Placement>(placement);
+        o.candidates = candidates;
+        o.radius = radius;
+        if (elevation.size() != 2) throw InputError("elevation: must be (min, max), degrees");
+        o.elevation_min_deg = elevation[0];
+        o.elevation_max_deg = elevation[1];
+        o.ring_levels = ring_levels;
+        if (!positions.is_none()) o.positions = rowsFrom<Eigen::Vector3d, double, 3>(positions, "positions");
+        o.standoff_min = standoff_min;
+        o.standoff_max = standoff_max;
+        o.breakdown_deg = breakdown_deg;
+        o.fov_deg = fov_deg;
+        o.unknown = enumFrom<UnknownSpace>(unknown);
+        o.cluster_voxels = cluster_voxels;
+        o.direction_bins = direction_bins;
+        o.plan_volume_cells = plan_volume_cells;
+        o.parallelism.threads = threads;
+        if (!mask.is_none()) {
+          if (o.placement != Placement::Mask) throw InputError("mask: only with placement='mask'");
+          if (!py::isinstance<Grid>(mask)) throw InputError("mask: must be a vdbscan.Grid (a bool grid)");
+          const Grid& g = mask.cast<const Grid&>();
+          auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(g.grid);
+          if (!b)
+            throw InputError("mask: must be a bool grid, got '" + g.grid->getName() + "' of type " +
+                             g.grid->valueType());
+          o.placement_mask = b;
+        } else if (o.placement == Placement::Mask) {
+          throw InputError("placement='mask': give mask= (a bool grid of the allowed sensor positions)");
+        }
+        o.validate();
+        FusionResult fused;
+        if (!workspace.has("solid") || !workspace.has("labels"))
+          throw InputError("workspace: not a fused workspace (needs the grids 'solid' and 'labels')");
+        fused.solid = workspace.get<openvdb::BoolGrid>("solid");
+        fused.labels = workspace.get<openvdb::Int32Grid>("labels");
+        if (!mesh.is_none()) {
+          if (!py::isinstance<Mesh>(mesh))
+            throw InputError("mesh: must be a vdbscan.Mesh (fuse's tagged mesh)");
+          fused.mesh = mesh.cast<const Mesh&>();
+          fused.mesh.validate("mesh");
+          if (!fused.mesh.hasLabels()) throw InputError("mesh: no face labels (not a tagged mesh of fuse)");
+        }
+        PlanSummary s;
+        PlanResult r = runLong(progress, [&](Progress* p) { return planViews(fused, o, &s, p); });
+        fillSummary(summary, s.toJson());
+        py::dict d = jsonToPy(r.toJson());
+        d["plan_volume"] = r.plan_volume ? py::cast(Grid{r.plan_volume}) : py::none();
+        return d;
+      },
+      py::arg("workspace"), py::arg("mesh") = py::none(), py::arg("views") = 5,
+      py::arg("placement") = "sphere", py::arg("mask") = py::none(), py::arg("positions") = py::none(),
+      py::arg("candidates") = 256, py::arg("radius") = 0.0,
+      py::arg("elevation") = std::vector<double>{-90.0, 90.0}, py::arg("ring_levels") = 1,
+      py::arg("standoff_min") = 0.0, py::arg("standoff_max") = 0.0, py::arg("breakdown_deg") = 70.0,
+      py::arg("fov_deg") = 40.0, py::arg("unknown") = "blocks", py::arg("cluster_voxels") = 4.0,
+      py::arg("direction_bins") = 32, py::arg("plan_volume_cells") = 0, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Next-best-view planning over a fused workspace (what `vdbscan plan` writes): the views.json document "
+      "as a dict ('views' ranked with 'predicted_gain', 'targets', 'unreachable', ...) and 'plan_volume' "
+      "(a float grid with plan_volume_cells > 0, else None).");
+
+  // ---- laser-camera calibration ----
+  m.def(
+      "calib_laser",
+      [](const std::vector<std::string>& scans, const std::vector<std::string>& images,
+         const std::string& intrinsics, const std::string& board, double square, bool one_based,
+         const py::object& guess, bool strict, const std::string& loss, double loss_scale,
+         double inlier_distance, double margin, const std::string& detector, int threads,
+         const py::object& summary, const py::object& progress) {
+        if (scans.size() != images.size())
+          throw InputError(std::to_string(scans.size()) + " scans but " + std::to_string(images.size()) +
+                           " images: give one image per scan, in the same order");
+        if (images.empty()) throw InputError("images: no scan and image given");
+        BoardLaserOptions o;
+        o.board = BoardSpec::parse(board, square);
+        o.calibration.loss = enumFrom<LaserLoss>(loss);
+        o.calibration.loss_scale = loss_scale;
+        o.inlier_distance = inlier_distance;
+        o.outline_margin_squares = margin;
+        o.detection.detector = enumFrom<DetectorKind>(detector);
+        if (!guess.is_none()) {
+          o.calibration.use_initial_guess = true;
+          o.calibration.initial_cam_from_laser.matrix() = affineFrom(guess, "guess").matrix();
+        }
+        o.parallelism.threads = threads;
+        o.validate();
+        BoardLaserResult r = runLong(progress, [&](Progress* p) {
+          const Camera camera = readIntrinsics(intrinsics, readImageSize(images.front()), one_based);
+          std::vector<LaserScan> laser;
+          for (const auto& path : scans) laser.push_back(readLaserScan(path));
+          return calibrateWithBoard(laser, images, camera, o, p);
+        });
+        const LaserCalibrationSummary& s = r.summary;
+        // As `vdbscan calib-laser`: singular data has no transform; near-degenerate data warns
+        // (a RuntimeWarning here) unless strict.
+        if (s.singular || (s.degenerate && strict))
+          throw InputError(std::string("calib-laser: degenerate data") +
+                           (s.singular ? ", the transform is not determined: " : " (strict): ") +
+                           s.degeneracy);
+        nlohmann::json j = r.toJson();
+        j["status"] = s.degenerate ? "check" : "ok";
+        fillSummary(summary, j);
+        if (s.degenerate && PyErr_WarnEx(PyExc_RuntimeWarning,
+                                         ("calib_laser: near-degenerate data: " + s.degeneracy).c_str(), 1))
+          throw py::error_already_set();
+        py::array_t<double> covariance({6, 6});
+        for (int a = 0; a < 6; ++a)
+          for (int b = 0; b < 6; ++b) covariance.mutable_at(a, b) = s.covariance(a, b);
+        py::dict d;
+        d["cam_from_laser"] = affineTo(Eigen::Affine3d(s.cam_from_laser.matrix()));
+        d["covariance"] = covariance;
+        d["rotation_sigma_deg"] = s.rotation_sigma_deg;
+        d["translation_sigma"] = s.translation_sigma;
+        d["rms"] = s.final_rms;
+        d["initial_rms"] = s.initial_rms;
+        d["rcond"] = s.rcond;
+        d["degenerate"] = s.degenerate;
+        d["degeneracy"] = s.degeneracy;
+        d["termination"] = toString(s.termination);
+        d["used_views"] = r.used_views;
+        d["fraction_inside"] = r.fraction_inside;
+        return d;
+      },
+      py::arg("scans"), py::arg("images"), py::arg("intrinsics"), py::arg("board"), py::arg("square"),
+      py::arg("one_based") = false, py::arg("guess") = py::none(), py::arg("strict") = false,
+      py::arg("loss") = "none", py::arg("loss_scale") = 10.0, py::arg("inlier_distance") = 40.0,
+      py::arg("margin") = 1.0, py::arg("detector") = "classic", py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Laser-camera extrinsic calibration from board poses (what `vdbscan calib-laser` does): scan k (Hokuyo "
+      ".log, .xyz or .ply) with image k; {'cam_from_laser' (4x4), 'covariance' (6x6, rotation vector then "
+      "translation), 'rms', ...}. guess= a 4x4 cam_from_laser to start from.");
+
+  // ---- data sets, images and segmentation ----
+  m.def(
+      "open_dataset",
+      [](const std::string& folder, const std::optional<std::string>& cameras,
+         const std::optional<std::string>& masks) {
+        DatasetOptions o;
+        if (cameras) o.cameras_file = *cameras;
+        if (masks) o.masks_dir = *masks;
+        const Dataset ds = openDataset(folder, o);
+        py::dict d;
+        d["folder"] = ds.folder;
+        d["images"] = ds.image_paths;
+        d["masks"] = ds.mask_paths;
+        d["camera_file"] = ds.camera_file;
+        py::list cams;
+        for (const Camera& c : ds.cameras) cams.append(cameraToPy(c));
+        d["cameras"] = cams;
+        d["units"] = ds.units;
+        d["good_views"] = ds.goodViews();
+        d["support_plane"] =
+            ds.support_plane ? py::object(py::make_tuple(pointsTo({ds.support_plane->normal}).attr("ravel")(),
+                                                         ds.support_plane->offset))
+                             : py::object(py::none());
+        return d;
+      },
+      py::arg("folder"), py::arg("cameras") = py::none(), py::arg("masks") = py::none(),
+      "A data-set folder as every turntable command opens it: {'images', 'masks' (paths, image order), "
+      "'camera_file', 'cameras' (one dict per image: K, distortion, width, height, cam_from_world, name), "
+      "'units', 'good_views' (indices), 'support_plane' ((normal, offset) or None)}.");
+
+  m.def(
+      "read_image",
+      [](const std::string& path, bool grey) {
+        cv::Mat image;
+        {
+          py::gil_scoped_release release;
+          image = readImage(path, grey ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
+          if (!grey) cv::cvtColor(image, image, cv::COLOR_BGR2RGB);
+        }
+        return matToNumpy(image);
+      },
+      py::arg("path"), py::arg("grey") = false,
+      "An 8-bit image as H x W x 3 uint8 RGB (or H x W with grey=True), read by the library (OpenCV).");
+
+  m.def(
+      "segment",
+      [](const py::object& images, const std::string& method, double threshold, int dilate, int erode,
+         double edge_threshold, int edge_close, const std::optional<std::string>& background,
+         double difference, const std::optional<std::vector<int>>& key, double key_distance, bool largest,
+         const std::optional<std::string>& out, int threads, const py::object& summary,
+         const py::object& progress) {
+        SegmentOptions so;
+        so.method = enumFrom<SegmentMethod>(method);
+        so.threshold = threshold;
+        so.dilate_px = dilate;
+        so.erode_px = erode;
+        so.edge_threshold = edge_threshold;
+        so.edge_close_px = edge_close;
+        so.difference_threshold = difference;
+        if (key) {
+          if (key->size() != 3) throw InputError("key: must be (R, G, B), 0..255");
+          so.key_bgr = {(*key)[2], (*key)[1], (*key)[0]};
+          so.estimate_key = false;
+        }
+        so.key_distance = key_distance;
+        so.largest_component = largest;
+        so.parallelism.threads = threads;
+        if (so.method == SegmentMethod::Background && !background)
+          throw InputError(
+              "segment: method='background' needs background= (the empty backdrop's photograph)");
+        // A folder (its images, as `vdbscan segment DATASET` lists them) or a list of image paths.
+        const std::vector<std::string> paths = py::isinstance<py::str>(images)
+                                                   ? listImageFiles(images.cast<std::string>())
+                                                   : images.cast<std::vector<std::string>>();
+        SegmentSummary s;
+        std::vector<std::string> warnings;
+        std::vector<cv::Mat> masks = runLong(progress, [&](Progress* p) {
+          if (background) so.background = readImage(*background);
+          so.validate();
+          std::vector<cv::Mat> in;
+          for (const auto& path : paths) {
+            in.push_back(readImage(path));
+            if (background && in.back().size() != so.background.size())
+              throw InputError(path + ": image size differs from the background plate " + *background);
+          }
+          std::vector<cv::Mat> result = segmentImages(in, so, &s, p);
+          std::vector<std::string> names;
+          for (const auto& path : paths) names.push_back(std::filesystem::path(path).stem().string());
+          warnings = checkSegmentation(s, so, names);  // InputError when most views are implausible
+          if (out)
+            for (std::size_t i = 0; i < paths.size(); ++i)
+              writeImage(
+                  (std::filesystem::path(*out) / std::filesystem::path(paths[i]).stem()).string() + ".png",
+                  result[i]);
+          return result;
+        });
+        nlohmann::json j = s.toJson();
+        j["warnings"] = warnings;
+        j["status"] = warnings.empty() ? "ok" : "check";
+        fillSummary(summary, j);
+        for (const auto& w : warnings)
+          if (PyErr_WarnEx(PyExc_RuntimeWarning, ("segment: " + w).c_str(), 1)) throw py::error_already_set();
+        py::list list;
+        for (const cv::Mat& mask : masks) list.append(matToNumpy(mask));
+        return list;
+      },
+      py::arg("images"), py::arg("method") = "threshold", py::arg("threshold") = 0.19, py::arg("dilate") = 10,
+      py::arg("erode") = 7, py::arg("edge_threshold") = 12.0, py::arg("edge_close") = 3,
+      py::arg("background") = py::none(), py::arg("difference") = 0.1, py::arg("key") = py::none(),
+      py::arg("key_distance") = 0.35, py::arg("largest") = false, py::arg("out") = py::none(),
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      "Silhouette masks of a folder's images (or a list of image paths), as `vdbscan segment` makes them: "
+      "one H x W uint8 array per image (255 object, 0 backdrop); out= also writes OUT/<image name>.png. "
+      "Implausible masks warn (RuntimeWarning); most of them implausible is an InputError.");
+
   // ---- turntable ----
   py::class_<TurntableResult>(m, "Reconstruction")
       .def_readonly("mesh", &TurntableResult::mesh)
@@ -966,6 +1642,7 @@ PYBIND11_MODULE(vdbscan, m) {
          const std::string& rejection, const std::string& coarse, int max_iterations,
          const py::object& initial, bool estimate_scale, int threads, const py::object& summary,
          const py::object& progress) {
+        target.validate("target");
         std::vector<Eigen::Vector3d> points = py::isinstance<Mesh>(source)
                                                   ? source.cast<const Mesh&>().vertices
                                                   : rowsFrom<Eigen::Vector3d, double, 3>(source, "source");
@@ -996,19 +1673,24 @@ PYBIND11_MODULE(vdbscan, m) {
       .def_property_readonly("cad_from_reconstruction",
                              [](const InspectResult& r) { return affineTo(r.cad_from_reconstruction); })
       .def_readonly("cad", &InspectResult::cad, "the CAD as measured")
-      .def_property_readonly("signed_distance",
-                             [](const InspectResult& r) {
-                               py::array_t<double> a(static_cast<py::ssize_t>(r.signed_distance.size()));
-                               std::copy(r.signed_distance.begin(), r.signed_distance.end(),
-                                         a.mutable_data());
-                               return a;
-                             })
-      .def_property_readonly("classes", [](const InspectResult& r) { return labelsTo(r.classes); });
+      // Read-only views of the result's vectors (it never changes them), holding the result.
+      .def_property_readonly(
+          "signed_distance",
+          [](const py::object& self) {
+            return vectorView(self, self.cast<const InspectResult&>().signed_distance);
+          },
+          "per CAD vertex, world units (NaN where it has no counterpart)")
+      .def_property_readonly(
+          "classes",
+          [](const py::object& self) { return vectorView(self, self.cast<const InspectResult&>().classes); },
+          "per CAD vertex: its class (0 planar, 1 curved, 2 edge, 3 corner)");
 
   m.def(
       "inspect",
       [](const Mesh& reconstruction, const Mesh& cad, bool register_icp, const std::string& coarse,
          int threads, const py::object& summary, const py::object& progress) {
+        reconstruction.validate("reconstruction");
+        cad.validate("cad");
         InspectionOptions o;
         o.register_icp = register_icp;
         o.icp.coarse = enumFrom<CoarseAlignment>(coarse);
@@ -1070,4 +1752,98 @@ PYBIND11_MODULE(vdbscan, m) {
       py::arg("progress") = py::none(),
       "Renders a turntable data set of a scene into folder `out` (images, masks, cameras.json, ground "
       "truth).");
+  const TurntableOptions range_ring = defaultRangeRing();
+  m.def(
+      "simulate_range",
+      [](const std::string& scene, const std::string& out, int views, int width, int height, double focal_px,
+         double elevation_deg, double noise, double dropout, double depth_scale, const std::string& format,
+         int threads, const py::object& summary, const py::object& progress) {
+        RangeScanOptions o;
+        o.ring.views = views;
+        o.ring.width = width;
+        o.ring.height = height;
+        o.ring.focal_px = focal_px;
+        o.ring.elevation_deg = elevation_deg;
+        o.ring.parallelism.threads = threads;
+        o.noise_sigma = noise;
+        o.dropout = dropout;
+        o.validate();
+        if (!(depth_scale > 0)) throw InputError("depth_scale: must be > 0");
+        if (format != "3dmatch" && format != "ply")
+          throw InputError("format: must be '3dmatch' (depth PNGs) or 'ply' (point clouds), got '" + format +
+                           "'");
+        // As `vdbscan simulate range`: a folder of earlier simulated scans is overwritten (its
+        // stale frames would join the new set), any other non-empty folder is refused.
+        namespace fs = std::filesystem;
+        std::error_code ec;
+        if (fs::exists(out, ec) && !fs::is_empty(out, ec) &&
+            !fs::exists(fs::path(out) / "camera-intrinsics.txt") &&
+            !fs::exists(fs::path(out) / "cloud-000000.ply"))
+          throw InputError(
+              out + ": the folder is not empty and holds no simulated range scans; choose another out");
+        std::size_t returns = 0, count = 0;
+        runLong(progress, [&](Progress* p) {
+          fs::remove_all(fs::path(out) / "seq-01", ec);
+          if (fs::is_directory(out, ec)) {
+            std::vector<fs::path> stale;
+            for (const auto& e : fs::directory_iterator(out, ec))
+              if (e.path().filename().string().rfind("cloud-", 0) == 0) stale.push_back(e.path());
+            for (const auto& f : stale) fs::remove(f, ec);
+          }
+          if (format == "ply") {  // a 3DMatch camera file would hide the clouds from the reader
+            fs::remove(fs::path(out) / "camera-intrinsics.txt", ec);
+            fs::remove(fs::path(out) / "camera-distortion.txt", ec);
+          }
+          const Mesh mesh = loadScene(scene);
+          const std::vector<DepthImage> scans = simulateDepthScans(mesh, o, p);
+          // The files `vdbscan simulate range` writes: the scans, then the ground truth.
+          if (format == "ply")
+            writePlyCloudScene(out, scans);
+          else
+            write3DMatchScene(out, scans, depth_scale);
+          writeMesh(out + "/ground_truth.ply", mesh);
+          for (const auto& s : scans) returns += s.returns();
+          count = scans.size();
+          return 0;
+        });
+        fillSummary(summary, nlohmann::json{{"views", count}, {"returns", returns}});
+      },
+      py::arg("scene"), py::arg("out"), py::arg("views") = range_ring.views,
+      py::arg("width") = range_ring.width, py::arg("height") = range_ring.height,
+      py::arg("focal_px") = range_ring.focal_px, py::arg("elevation_deg") = range_ring.elevation_deg,
+      py::arg("noise") = 0.0, py::arg("dropout") = 0.0, py::arg("depth_scale") = 1000.0,
+      py::arg("format") = "3dmatch", py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Renders depth cameras on a ring around a scene into folder `out` in the 3DMatch layout (or PLY point "
+      "clouds), with ground_truth.ply, as `vdbscan simulate range` does; `fuse` reads it.");
+
+  m.def(
+      "simulate_laser_board",
+      [](const std::string& out, int poses, double range_noise, bool parallel, std::uint32_t seed) {
+        BoardScanOptions o;
+        o.poses = poses;
+        o.range_noise = range_noise;
+        o.parallel = parallel;
+        if (parallel) o.min_tilt_deg = o.max_tilt_deg = 20;  // as `vdbscan simulate laser-board`
+        o.seed = seed;
+        o.validate();
+        BoardScans set;
+        std::pair<std::vector<std::string>, std::vector<std::string>> paths;
+        {
+          py::gil_scoped_release release;
+          set = simulateBoardScans(o);
+          paths = writeBoardScans(set, o, out);
+        }
+        py::dict d;
+        d["scans"] = paths.first;
+        d["images"] = paths.second;
+        d["intrinsics"] = out + "/intrinsics.yml";
+        d["cam_from_laser"] = affineTo(Eigen::Affine3d(set.cam_from_laser.matrix()));
+        return d;
+      },
+      py::arg("out"), py::arg("poses") = 15, py::arg("range_noise") = 3.0, py::arg("parallel") = false,
+      py::arg("seed") = 1,
+      "3-D laser scans of a 7x5 chessboard (30 mm squares) in clutter with the camera's photographs, written "
+      "as `vdbscan simulate laser-board` writes them: {'scans', 'images', 'intrinsics', 'cam_from_laser' "
+      "(the truth)}.");
 }
