@@ -321,6 +321,9 @@ void setup(CLI::App& app) {
                  "(default 0.35,0)")
       ->delimiter(',')
       ->expected(2);
+  app.add_flag("--projection-matrices", t.projection_matrices,
+               "Write the cameras as projections.txt (one 3x4 matrix P = s K [R | t] per line, each with "
+               "its own scale and sign, as structure from motion gives them) instead of cameras.json");
   app.add_option("--supersampling", t.supersampling, "Samples per pixel along each axis")
       ->capture_default_str();
   app.add_option("--scale", t.object_scale, "Scale the object by this factor (1000: metres -> millimetres)")
@@ -533,6 +536,7 @@ int run(Context& ctx) {
   p["principal_offset"] = {t.principal_offset.x(), t.principal_offset.y()};
   p["off_frame_every"] = t.off_frame_every;
   p["off_frame_shift"] = {t.off_frame_shift.x(), t.off_frame_shift.y()};
+  p["projection_matrices"] = t.projection_matrices;
   if (built_in) {
     p["resolution"] = args.scene_options.resolution;
     p["holes"] = args.scene_options.holes;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
@@ -148,6 +149,55 @@ TEST(Turntable, DistortionAndObjectScaleReachTheFiles) {
   // With distortion the mask still matches a re-render from the cameras read back.
   const RayCaster caster(truth);
   EXPECT_GE(iou(readMask(dir + "/masks/view_001.png"), renderSilhouette(caster, cams[1])), 0.999);
+}
+
+// Cameras written as a structure-from-motion upgrade gives them (projections.txt: P = s K [R | t]
+// with a scale of its own per view and the sign flipped in every other one): the data set reads
+// back the simulator's cameras, skew, aspect and off-image principal point included.
+TEST(Turntable, ProjectionMatricesWithTheirOwnScalesReadBackAsTheCameras) {
+  const std::string dir = test::tempDir("turntable") + "/pmat";
+  TurntableOptions o = smallRing(4);
+  o.aspect = 0.71;
+  o.skew = 0.024;
+  o.principal_offset = Eigen::Vector2d(0, -300);
+  o.projection_matrices = true;
+  o.texture = false;
+  const Mesh sphere = makeScene("sphere");
+  const TurntableSummary s = writeTurntable(sphere, o, dir);
+  EXPECT_EQ(fs::path(s.cameras_file).filename(), "projections.txt");
+  EXPECT_NE(s.briefReport().find("4 masks, projections.txt, ground_truth.ply"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir + "/cameras.json"));
+  const Dataset ds = openDataset(dir);
+  EXPECT_EQ(ds.camera_file, s.cameras_file);
+  const CameraSet truth = turntableCameras(o, sphere);
+  ASSERT_EQ(ds.cameras.size(), truth.size());
+  // The written matrices: their bottom rows differ in scale and alternate in sign.
+  const std::string text = readTextFile(s.cameras_file);
+  std::istringstream lines(text);
+  std::string line;
+  std::vector<double> depth_scale;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream row(line);
+    Matrix34d P;
+    for (int i = 0; i < 12; ++i) row >> P(i / 4, i % 4);
+    ASSERT_LT(depth_scale.size(), truth.size());
+    const Matrix34d Pn = truth[depth_scale.size()].projectionMatrix();
+    const double s_k = P.norm() / Pn.norm() * (P.cwiseProduct(Pn).sum() >= 0 ? 1.0 : -1.0);
+    EXPECT_LT((P - s_k * Pn).norm(), 1e-12 * P.norm());
+    depth_scale.push_back(s_k);
+  }
+  ASSERT_EQ(depth_scale.size(), 4u);
+  for (std::size_t k = 0; k < 4; ++k)
+    EXPECT_NEAR(depth_scale[k], (k % 2 ? -1.0 : 1.0) * (1.0 + k) / 180.0, 1e-12);
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_LT((ds.cameras[k].K() - truth[k].K()).norm(), 1e-9 * truth[k].K().norm());
+    EXPECT_LT((ds.cameras[k].center() - truth[k].center()).norm(), 1e-12);
+    EXPECT_LT((ds.cameras[k].camFromWorld().linear() - truth[k].camFromWorld().linear()).norm(), 1e-12);
+  }
+  o.distortion.k1 = -0.1;
+  EXPECT_NE(test::inputErrorOf([&] { o.validate(); }).find("distortion"), std::string::npos);
 }
 
 TEST(Turntable, BadInputIsAnInputError) {

@@ -231,6 +231,53 @@ TEST(ReconstructCapture, CropSensorIntrinsics) {
   expectTrustworthy(r);
 }
 
+// The capture of issue 17, part 1, as it came: 36 views of 720x576 whose cameras exist only as
+// 3x4 projection matrices, each with its own scale and every other one with its sign flipped
+// (projections.txt), which decompose into skew 0.024 fx, fy / fx = 0.71 and a principal point
+// 1070 px above the image (cy = -1070). The automatic working box used to fail ("the cameras'
+// viewing frusta do not intersect") and a given box was kept whole (every view called the top
+// block Full): both ways must carve the sphere.
+TEST(ReconstructCapture, ProjectionMatricesOfACroppedSensor) {
+  TurntableOptions tt = smallRing(36);
+  tt.width = 720;
+  tt.height = 576;
+  tt.focal_px = 900;
+  tt.aspect = 0.71;
+  tt.skew = 0.024;
+  tt.principal_offset = Eigen::Vector2d(0.0, -1357.5);  // cy = 287.5 - 1357.5
+  tt.projection_matrices = true;
+  tt.supersampling = 1;  // masks sampled at the pixel centres (the issue's size, in less time)
+  const CaptureResult r = runCapture("pmatrices", "sphere", tt, captureOptions(), false);
+  ASSERT_EQ(r.cameras.size(), 36u);
+  for (const Camera& cam : r.cameras) {
+    EXPECT_NEAR(cam.skew() / cam.fx(), 0.024, 1e-9) << cam.name();
+    EXPECT_NEAR(cam.fy() / cam.fx(), 0.71, 1e-9) << cam.name();
+    EXPECT_NEAR(cam.cy(), -1070.0, 1e-6) << cam.name();
+    EXPECT_NEAR(cam.fx(), 900.0, 1e-6) << cam.name();
+  }
+  EXPECT_EQ(r.summary.hull.box_source, "cameras");
+  expectTrustworthy(r);
+  // The frusta's common part holds the sphere (radius 0.05 about the origin).
+  const Eigen::AlignedBox3d frusta = frustumIntersectionBox(r.cameras);
+  EXPECT_TRUE(frusta.contains(
+      Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-0.05), Eigen::Vector3d::Constant(0.05))));
+  // A box given by hand, twice the sphere's: the hull is carved out of it, not kept whole (the
+  // top 128^3 block is split, and blocks are found empty).
+  VisualHullOptions given;
+  given.box = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-0.1), Eigen::Vector3d::Constant(0.1));
+  given.resolution = 128;
+  VisualHullSummary hs;
+  const auto solid = visualHull(r.truth_masks, r.cameras, given, &hs);
+  EXPECT_FALSE(hs.touches_box);
+  ASSERT_FALSE(hs.carve.levels.empty());
+  EXPECT_EQ(hs.carve.levels.front().block, 128);
+  EXPECT_EQ(hs.carve.levels.front().split, 1u);
+  EXPECT_GT(hs.carve.levels[2].empty, 0u);
+  EXPECT_LT(std::abs(hs.volume / sceneInfo("sphere").volume - 1.0), 0.03) << hs.briefReport();
+  const auto drawn = reprojectSolid(*solid, r.cameras);
+  for (std::size_t v = 0; v < drawn.size(); ++v) EXPECT_GE(maskIoU(drawn[v], r.truth_masks[v]), 0.97) << v;
+}
+
 // A third of the views aimed off the object: part of it leaves those images. The working box
 // must not cut it (the frusta's common part does).
 TEST(ReconstructCapture, ObjectPartlyOutOfFrame) {

@@ -161,6 +161,24 @@ bool touchesBorder(const cv::Mat& mask) {
   return false;
 }
 
+/// The cameras as a structure-from-motion upgrade writes them: P = s K [R | t] per line, with
+/// a scale of its own in each view and the sign flipped in every other one, so that a reader
+/// that assumes a normalised P (K(2,2) = 1, positive depth) gets them wrong.
+std::string projectionMatricesText(const CameraSet& cameras) {
+  std::ostringstream out;
+  out << "# " << cameras.size()
+      << " cameras, one 3x4 projection matrix per line (row by row), in image order; each P = s K [R | t]"
+         " with its own scale s\n";
+  out.precision(17);
+  for (std::size_t k = 0; k < cameras.size(); ++k) {
+    const double s = (k % 2 ? -1.0 : 1.0) * (1.0 + static_cast<double>(k)) / cameras[k].fx();
+    const Matrix34d P = s * cameras[k].projectionMatrix();
+    for (int i = 0; i < 12; ++i) out << (i ? " " : "") << P(i / 4, i % 4);
+    out << "\n";
+  }
+  return out.str();
+}
+
 nlohmann::json optionsJson(const TurntableOptions& o, double distance) {
   nlohmann::json j;
   j["views"] = o.views;
@@ -188,6 +206,7 @@ nlohmann::json optionsJson(const TurntableOptions& o, double distance) {
   j["principal_offset"] = {o.principal_offset.x(), o.principal_offset.y()};
   j["off_frame_every"] = o.off_frame_every;
   j["off_frame_shift"] = {o.off_frame_shift.x(), o.off_frame_shift.y()};
+  j["projection_matrices"] = o.projection_matrices;
   return j;
 }
 
@@ -213,6 +232,8 @@ void TurntableOptions::validate() const {
   if (!principal_offset.allFinite()) bad("principal point offset must be finite");
   if (off_frame_every < 0) bad("off-frame period must be >= 0 (0 = none)");
   if (!off_frame_shift.allFinite()) bad("off-frame shift must be finite");
+  if (projection_matrices && !distortion.isZero())
+    bad("projection matrices cannot hold lens distortion; write cameras.json (no --projection-matrices)");
 }
 
 CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene) {
@@ -228,7 +249,8 @@ CameraSet turntableCameras(const TurntableOptions& options, const Mesh& scene) {
 std::string TurntableSummary::briefReport() const {
   std::ostringstream line;
   line << "wrote " << views << " views of '" << scene << "' (" << triangles << " triangles) to " << folder
-       << ": " << views << " images, " << views << " masks, cameras.json, ground_truth.ply, manifest.json";
+       << ": " << views << " images, " << views << " masks, "
+       << std::filesystem::path(cameras_file).filename().string() << ", ground_truth.ply, manifest.json";
   return line.str();
 }
 
@@ -295,8 +317,13 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
     }
   }
 
-  summary.cameras_file = (fs::path(out_dir) / "cameras.json").string();
-  writeCamerasJson(summary.cameras_file, cameras, options.units);
+  if (options.projection_matrices) {
+    summary.cameras_file = (fs::path(out_dir) / "projections.txt").string();
+    writeTextAtomically(summary.cameras_file, projectionMatricesText(cameras));
+  } else {
+    summary.cameras_file = (fs::path(out_dir) / "cameras.json").string();
+    writeCamerasJson(summary.cameras_file, cameras, options.units);
+  }
   summary.ground_truth = (fs::path(out_dir) / "ground_truth.ply").string();
   // Double-precision vertices: the ground truth must be exactly what was rendered.
   MeshWriteOptions exact;
@@ -332,7 +359,8 @@ TurntableSummary writeTurntable(const Mesh& scene, const TurntableOptions& optio
     images.push_back(cam.name() + ".png");
     masks.push_back("masks/" + cam.name() + ".png");
   }
-  manifest["files"] = {{"images", images}, {"masks", masks}, {"cameras", "cameras.json"}};
+  manifest["files"] = {
+      {"images", images}, {"masks", masks}, {"cameras", fs::path(summary.cameras_file).filename().string()}};
   manifest["coverage"] = {{"min", summary.min_coverage}, {"max", summary.max_coverage}};
   manifest["views_touching_border"] = summary.views_touching_border;
   summary.manifest = (fs::path(out_dir) / "manifest.json").string();

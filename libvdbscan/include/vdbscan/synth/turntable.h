@@ -62,6 +62,12 @@ struct TurntableOptions {
   /// size (fractions of width and height), so part of the object leaves that image.
   int off_frame_every = 0;
   Eigen::Vector2d off_frame_shift = Eigen::Vector2d(0.35, 0.0);
+  /// Write the cameras as `projections.txt` instead of cameras.json: one 3x4 projection matrix
+  /// per line (12 numbers, row by row, in image order), as a structure-from-motion upgrade
+  /// gives them: P = s K [R | t] with a scale s of its own in each view, negative in every
+  /// other one (view k: s = (-1)^k (1 + k) / fx), which a reader must decompose back into
+  /// K, R and t. The matrices hold no lens distortion: validate() refuses both together.
+  bool projection_matrices = false;
   /// Threads of the renderer (rows of each view); any count gives the same images.
   Parallelism parallelism;
 
@@ -81,7 +87,7 @@ struct TurntableSummary {
   std::string folder;
   std::vector<std::string> images;  ///< FOLDER/view_000.png ...
   std::vector<std::string> masks;   ///< FOLDER/masks/view_000.png ...
-  std::string cameras_file;         ///< FOLDER/cameras.json
+  std::string cameras_file;         ///< FOLDER/cameras.json (or projections.txt)
   std::string ground_truth;         ///< FOLDER/ground_truth.ply
   std::string manifest;             ///< FOLDER/manifest.json
   double distance = 0;              ///< camera to object centre, world units (as used)
@@ -93,7 +99,7 @@ struct TurntableSummary {
   double seconds = 0;  ///< wall time
 
   /// "wrote 36 views of 'torus' (8192 triangles) to DIR: 36 images, 36 masks, cameras.json,
-  /// ground_truth.ply, manifest.json".
+  /// ground_truth.ply, manifest.json" (projections.txt for the projection matrices).
   std::string briefReport() const;
   /// views, triangles, distance, min_coverage, max_coverage, views_touching_border, seconds.
   nlohmann::json toJson() const;
@@ -103,6 +109,7 @@ struct TurntableSummary {
 ///   view_NNN.png        colour images (8-bit BGR PNG)
 ///   masks/view_NNN.png  exact silhouettes (8-bit, 255 = object)
 ///   cameras.json        the cameras (io/camera_io.h), image sizes and distortion included
+///                       (or projections.txt, TurntableOptions::projection_matrices)
 ///   ground_truth.ply    the (scaled, triangulated) scene mesh, world units
 ///   manifest.json       scene, options, counts, units and the file list
 /// Every file is written atomically; manifest.json is written last, so its presence marks a
