@@ -102,10 +102,9 @@ int run(Context& ctx) {
   // What to check before trusting the hull: implausible masks, a hull touching its box.
   std::vector<std::string> warnings = in.warnings;
   warnings.insert(warnings.end(), hs.warnings.begin(), hs.warnings.end());
-  s["warnings"] = warnings;
-  s["status"] = warnings.empty() ? "ok" : "check";
   for (const auto& w : warnings) ctx.print("  warning: " + w);
-  return kExitOk;
+  if (!warnings.empty()) ctx.print("status: check (the hull may be wrong where the warnings say)");
+  return trustStatus(ctx, "hull", warnings, f.strict);
 }
 
 const bool registered =

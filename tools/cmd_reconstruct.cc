@@ -148,7 +148,7 @@ int run(Context& ctx) {
     ctx.print("status: check (" + std::to_string(s.warnings.size()) +
               " warning(s) above; the mesh may be wrong where they say)");
   }
-  return kExitOk;
+  return trustStatus(ctx, "reconstruct", s.warnings, f.strict);
 }
 
 const bool registered = registerCommand(

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "turntable_flags.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/turntable/segmentation.h"
@@ -16,6 +17,7 @@ struct SegmentCliOptions {
   std::string out;
   SegmentOptions segment;  ///< every method's parameters, the library's defaults
   std::string background;  ///< --background: the plate's file
+  bool strict = false;     ///< --strict: implausible masks exit 1 (written, to be looked at)
 } opt;
 
 /// A key colour B, G, R (the library's order) as the command line writes it, R,G,B.
@@ -72,6 +74,7 @@ void setup(CLI::App& app) {
   app.add_option("--key-distance", so.key_distance, "colorkey: colour distance / 255 above this is object")
       ->capture_default_str();
   app.add_flag("--largest", so.largest_component, "Keep only the largest object region of each mask");
+  addStrictFlag(app, &opt.strict);
 }
 
 int run(Context& ctx) {
@@ -136,8 +139,6 @@ int run(Context& ctx) {
   s["thresholds"] = nlohmann::json::object();
   s["border_rgb"] = nlohmann::json::object();
   s["key_estimated"] = summary.key_estimated;
-  s["warnings"] = warnings;
-  s["status"] = warnings.empty() ? "ok" : "check";
   ctx.print("segmented " + std::to_string(paths.size()) + " images with " + toString(so.method) + " into " +
             opt.out);
   for (std::size_t i = 0; i < paths.size(); ++i) {
@@ -153,7 +154,8 @@ int run(Context& ctx) {
     ctx.print(line.str());
   }
   for (const auto& w : warnings) ctx.print("warning: " + w);
-  return kExitOk;
+  p["strict"] = opt.strict;
+  return trustStatus(ctx, "segment", warnings, opt.strict);
 }
 
 const bool registered = registerCommand(

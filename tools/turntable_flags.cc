@@ -1,5 +1,7 @@
 #include "turntable_flags.h"
 
+#include <iostream>
+
 #include "command.h"
 #include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
@@ -57,6 +59,31 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
                  "Plane the object stands on, nx,ny,nz,d (object where n.x + d >= 0, world units); "
                  "everything beyond it is empty (default: the data set's manifest.json, if any)");
   app.add_flag("--no-support-plane", f.no_support_plane, "Ignore the data set's support plane");
+  addStrictFlag(app, &f.strict);
+}
+
+void addStrictFlag(CLI::App& app, bool* strict) {
+  app.add_flag("--strict", *strict,
+               "A result with warnings (status 'check') exits 1; its outputs are still written, to be "
+               "looked at (default: exit 0, the status said on stderr)");
+}
+
+int trustStatus(Context& ctx, const std::string& command, const std::vector<std::string>& warnings,
+                bool strict) {
+  auto& summary = ctx.report["summary"];
+  summary["status"] = warnings.empty() ? "ok" : "check";
+  summary["warnings"] = warnings;
+  if (warnings.empty()) return kExitOk;
+  const std::string prefix = "vdbscan " + command + ": ";
+  if (ctx.quiet) {
+    for (const auto& w : warnings) std::cerr << prefix << "warning: " << w << "\n";
+  }
+  std::cerr << prefix << "status check: " << warnings.size()
+            << " warning(s); the result may be wrong where they say"
+            << (strict ? " (--strict: exit 1, the outputs are written to be looked at)" : "") << "\n";
+  if (!strict) return kExitOk;
+  ctx.commit_on_failure = true;
+  return kExitFailure;
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {
@@ -92,6 +119,7 @@ nlohmann::json toJson(const TurntableFlags& f) {
   if (!f.box.empty()) j["box"] = f.box;
   if (!f.support_plane.empty()) j["support_plane"] = f.support_plane;
   if (f.no_support_plane) j["support_plane"] = "none";
+  if (f.strict) j["strict"] = true;
   if (!f.dataset_options.cameras_file.empty()) j["cameras"] = f.dataset_options.cameras_file;
   if (!f.dataset_options.masks_dir.empty()) j["masks"] = f.dataset_options.masks_dir;
   return j;

@@ -8,6 +8,7 @@
 
 #include "cli/cli_runner.h"
 #include "support/test_support.h"
+#include "vdbscan/io/image_io.h"
 
 namespace vdbscan::test {
 namespace {
@@ -157,6 +158,79 @@ TEST(CliTurntable, BlueBackdropCropSensorWithoutKey) {
   EXPECT_NE(seg.err.find("view_000"), std::string::npos) << seg.err;
   EXPECT_NE(seg.err.find("not dark"), std::string::npos) << seg.err;
   EXPECT_FALSE(fs::exists(dir + "/m/view_000.png"));
+}
+
+}  // namespace
+}  // namespace vdbscan::test
+
+namespace vdbscan::test {
+namespace {
+
+// A result whose trust checks fail (status "check") says so on stderr, also under --quiet, and
+// exits 0; with --strict it exits 1 and still writes its outputs (they are what the user must
+// look at), the report saying why. Here a --box that cuts the sphere (radius 0.05) in half makes
+// the hull touch the box on every side; one black photograph gives an implausible mask.
+TEST(CliTurntable, StrictTurnsAResultToCheckIntoExitOne) {
+  const std::string dir = tempDir("cli_tt");
+  const std::string data = dir + "/sphere";
+  auto sim = runCli(
+      "simulate turntable --scene sphere --views 8 --width 160 --height 120 --focal 200 --elevation 0 "
+      "--no-texture --out " +
+      shellQuote(data));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  const std::string box = " --box -0.025,-0.025,-0.025,0.025,0.025,0.025 --resolution 32";
+
+  auto hull = runCli("hull " + shellQuote(data) + box + " --quiet --out " + shellQuote(dir + "/h.vdb") +
+                     " --json " + shellQuote(dir + "/h.json"));
+  ASSERT_EQ(hull.status, 0) << hull.err;
+  EXPECT_TRUE(hull.out.empty()) << hull.out;
+  EXPECT_NE(hull.err.find("vdbscan hull: warning: the hull touches the given working box"), std::string::npos)
+      << hull.err;
+  EXPECT_NE(hull.err.find("vdbscan hull: status check: 1 warning(s)"), std::string::npos) << hull.err;
+  EXPECT_EQ(readJson(dir + "/h.json")["summary"]["status"], "check");
+
+  auto strict = runCli("hull " + shellQuote(data) + box + " --strict --out " + shellQuote(dir + "/s.vdb") +
+                       " --json " + shellQuote(dir + "/s.json"));
+  EXPECT_EQ(strict.status, 1) << strict.err;
+  EXPECT_NE(strict.err.find("--strict: exit 1"), std::string::npos) << strict.err;
+  EXPECT_NE(strict.out.find("warning: the hull touches"), std::string::npos) << strict.out;
+  EXPECT_TRUE(fs::exists(dir + "/s.vdb"));
+  const auto sj = readJson(dir + "/s.json");
+  EXPECT_EQ(sj["summary"]["status"], "check");
+  EXPECT_EQ(sj["exit_status"], 1);
+  EXPECT_EQ(sj["parameters"]["strict"], true);
+
+  const std::string out = dir + "/recon";
+  auto rec = runCli("reconstruct " + shellQuote(data) + box + " --strict --no-color --no-view --out " +
+                    shellQuote(out));
+  EXPECT_EQ(rec.status, 1) << rec.err;
+  for (const char* f : {"mesh.ply", "workspace.vdb", "preview.png", "report.json", "masks/view_000.png"})
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  const auto rj = readJson(out + "/report.json");
+  EXPECT_EQ(rj["summary"]["status"], "check");
+  EXPECT_EQ(rj["summary"]["touches_box"], true);
+  EXPECT_EQ(rj["exit_status"], 1);
+  // Without the box the same data set is fine, --strict or not.
+  auto ok = runCli("reconstruct " + shellQuote(data) +
+                   " --resolution 32 --strict --no-color --no-view --out " + shellQuote(dir + "/ok"));
+  EXPECT_EQ(ok.status, 0) << ok.err << ok.out;
+  EXPECT_EQ(ok.err.find("status check"), std::string::npos) << ok.err;
+  EXPECT_EQ(readJson(dir + "/ok/report.json")["summary"]["status"], "ok");
+
+  // One photograph black: its mask is empty (implausible, one of eight views: a warning).
+  fs::remove_all(data + "/masks");
+  writeImage(data + "/view_003.png", cv::Mat(120, 160, CV_8UC3, cv::Scalar(0, 0, 0)));
+  auto seg = runCli("segment " + shellQuote(data) + " --out " + shellQuote(dir + "/m"));
+  EXPECT_EQ(seg.status, 0) << seg.err;
+  EXPECT_NE(seg.err.find("vdbscan segment: status check"), std::string::npos) << seg.err;
+  auto seg_strict = runCli("segment " + shellQuote(data) + " --strict --out " + shellQuote(dir + "/ms") +
+                           " --json " + shellQuote(dir + "/ms.json"));
+  EXPECT_EQ(seg_strict.status, 1) << seg_strict.err;
+  EXPECT_TRUE(fs::exists(dir + "/ms/view_003.png"));
+  const auto mj = readJson(dir + "/ms.json");
+  EXPECT_EQ(mj["summary"]["status"], "check");
+  ASSERT_EQ(mj["summary"]["warnings"].size(), 1u);
+  EXPECT_NE(mj["summary"]["warnings"][0].get<std::string>().find("view_003"), std::string::npos);
 }
 
 }  // namespace
