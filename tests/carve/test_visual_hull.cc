@@ -1,6 +1,6 @@
 // The visual hull on the real Middlebury dino (15 good views, recipe masks): inside the
 // published box grown by 10 %, reprojecting onto every view's mask with IoU >= 0.97; serial
-// and parallel runs give the same grid; bad inputs give InputError.
+// and parallel runs give the same grid; bad inputs give InputError; stray pieces dropped.
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
@@ -10,6 +10,10 @@
 #include "vdbscan/carve/silhouette_evidence.h"
 #include "vdbscan/carve/visual_hull.h"
 #include "vdbscan/core/error.h"
+#include "vdbscan/geometry/raycaster.h"
+#include "vdbscan/synth/render.h"
+#include "vdbscan/synth/scenes.h"
+#include "vdbscan/synth/turntable.h"
 
 namespace vdbscan {
 namespace {
@@ -34,13 +38,15 @@ TEST(VisualHull, DinoInsideGrownBoxAndReprojectsOntoMasks) {
   EXPECT_EQ(s.carve.kept_voxels, std::uint64_t(solid->activeVoxelCount()));
   ASSERT_GT(solid->activeVoxelCount(), 0);
   // The working box holds the published box (the object is never cut), and every active
-  // voxel's cube lies inside the published box grown by 45 %: the hull keeps space on the -z
-  // side that half the views see and none carves (measured: 2.9 cm, 40 % of the box's z
-  // extent, beyond it; the frusta's common part used to cut it off, as it cut the parts of an
-  // object that leave some images).
+  // voxel's cube lies inside the published box grown by 10 % (measured: 8.8 % beyond it on -y,
+  // under 2 % elsewhere). The pieces on the -z side that only 8 of the 15 views see (2.9 cm
+  // beyond the box) are dropped as strays; before, they took the box to +45 %.
   EXPECT_TRUE(s.box.contains(Eigen::AlignedBox3d(dino.box_min, dino.box_max)));
   EXPECT_FALSE(s.touches_box);
-  const Eigen::AlignedBox3d grown = publishedBox(dino, 0.45);
+  EXPECT_GT(s.stray_pieces, 0);
+  EXPECT_LT(s.stray_most_views, s.best_piece_views);
+  EXPECT_EQ(s.best_piece_views, 15);
+  const Eigen::AlignedBox3d grown = publishedBox(dino, 0.10);
   const openvdb::CoordBBox ib = solid->evalActiveVoxelBoundingBox();
   for (int c = 0; c < 8; ++c) {
     const openvdb::Vec3d idx((c & 1) ? ib.max().x() + 0.5 : ib.min().x() - 0.5,
@@ -186,6 +192,73 @@ TEST(VisualHull, MinViewsCountsViewsThatSeeTheVoxel) {
 
 namespace vdbscan {
 namespace {
+
+// Stray pieces (issue 17): 8 views in a ring around a sphere (radius 0.05) leave pieces beyond
+// the ring that only the 4 views facing them see, each inside those views' silhouettes (every
+// other view has them behind it or outside its image), and that min_view_fraction 0.5 keeps.
+// The views do not agree on them (4 of 8, the sphere 8 of 8): dropped by default, reported; with
+// stray_view_fraction 0 they stay.
+TEST(VisualHull, StrayPiecesTheViewsDoNotAgreeOnAreDropped) {
+  const Mesh sphere = makeScene("sphere");
+  const RayCaster caster(sphere);
+  TurntableOptions tt;
+  tt.views = 8;
+  tt.width = 160;
+  tt.height = 120;
+  tt.focal_px = 200;
+  tt.elevation_deg = 0;
+  const CameraSet cameras = turntableCameras(tt, sphere);
+  std::vector<cv::Mat> masks;
+  for (const auto& cam : cameras) masks.push_back(renderSilhouette(caster, cam));
+
+  // The automatic box: one piece, the box fitted to the sphere.
+  VisualHullOptions opt;
+  opt.resolution = 64;
+  VisualHullSummary s;
+  const auto solid = visualHull(masks, cameras, opt, &s);
+  EXPECT_EQ(s.pieces, 1);
+  EXPECT_GE(s.stray_pieces, 4);
+  EXPECT_EQ(s.stray_most_views, 4);
+  EXPECT_EQ(s.best_piece_views, 8);
+  EXPECT_GT(s.stray_volume, 0);
+  EXPECT_FALSE(s.touches_box);
+  EXPECT_LT(s.box.sizes().maxCoeff(), 0.15) << s.box.min().transpose() << " .. " << s.box.max().transpose();
+  EXPECT_NE(s.briefReport().find("stray piece(s)"), std::string::npos);
+  EXPECT_EQ(s.toJson()["stray_most_views"], 4);
+  EXPECT_EQ(s.carve.kept_voxels, std::uint64_t(solid->activeVoxelCount()));
+
+  // A given box that holds the pieces: with the filter off they stay; on, only they go, none
+  // of their voxels within 1.5 radii of the centre (measured: the nearest at 1.7, where most
+  // views no longer see it: the sphere fills 85 % of the image height).
+  opt.box = Eigen::AlignedBox3d(Eigen::Vector3d(-0.35, -0.35, -0.1), Eigen::Vector3d(0.35, 0.35, 0.1));
+  opt.resolution = 140;
+  VisualHullSummary kept_s, cut_s;
+  VisualHullOptions keep = opt;
+  keep.stray_view_fraction = 0;
+  const auto all = visualHull(masks, cameras, keep, &kept_s);
+  const auto cut = visualHull(masks, cameras, opt, &cut_s);
+  EXPECT_GE(kept_s.pieces, 9);
+  EXPECT_EQ(kept_s.stray_pieces, 0);
+  EXPECT_EQ(cut_s.pieces, 1);
+  EXPECT_EQ(cut_s.stray_pieces, kept_s.pieces - 1);
+  EXPECT_EQ(cut_s.stray_most_views, 4);
+  std::uint64_t dropped = 0;
+  double nearest = 1e9;
+  auto cut_acc = cut->getConstAccessor();
+  openvdb::BoolTree all_voxels(all->tree());
+  all_voxels.voxelizeActiveTiles();
+  for (auto it = all_voxels.cbeginValueOn(); it; ++it) {
+    if (cut_acc.isValueOn(it.getCoord())) continue;
+    ++dropped;
+    const openvdb::Vec3d w = all->transform().indexToWorld(it.getCoord());
+    nearest = std::min(nearest, w.length());
+  }
+  EXPECT_GT(nearest, 0.075);
+  EXPECT_GT(dropped, 0u);
+  EXPECT_EQ(std::uint64_t(all->activeVoxelCount()) - dropped, std::uint64_t(cut->activeVoxelCount()));
+  opt.stray_view_fraction = 1.5;
+  EXPECT_NE(test::inputErrorOf([&] { opt.validate(); }).find("stray view fraction"), std::string::npos);
+}
 
 struct CancelAtOnce : Progress {
   bool update(double f) override {

@@ -1,5 +1,7 @@
 #include "vdbscan/carve/visual_hull.h"
 
+#include <openvdb/tools/LevelSetUtil.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -187,6 +189,74 @@ Eigen::AlignedBox3d searchWorkingBox(SilhouetteEvidence& evidence, const std::ve
   return box;
 }
 
+struct StrayPieces {
+  int kept = 0, dropped = 0;
+  std::uint64_t dropped_voxels = 0;  ///< in the grid carved
+  double dropped_volume = 0;         ///< world units^3
+  int most_views = 0;                ///< of a dropped piece
+  int best_views = 0;                ///< of the best-seen piece
+};
+
+/// Drops the face-connected pieces of `grid` seen by fewer than `fraction` x the views that
+/// see the best-seen piece (VisualHullOptions::stray_view_fraction). A view sees a piece when
+/// the centre of one of its voxels projects into the image, in front of the camera.
+StrayPieces dropStrayPieces(openvdb::BoolGrid& grid, const CameraSet& cameras, double fraction,
+                            const Parallelism& parallelism, Progress* progress) {
+  StrayPieces out;
+  if (grid.activeVoxelCount() == 0) return out;
+  std::vector<openvdb::BoolTree::Ptr> pieces;
+  openvdb::tools::extractActiveVoxelSegmentMasks(grid.tree(), pieces);  // largest first
+  out.kept = static_cast<int>(pieces.size());
+  if (pieces.size() < 2 || fraction <= 0) return out;
+  // The voxel centres of each piece, world coordinates (tiles voxelized: the pieces that matter
+  // are small, and the first voxel of a large one settles most views).
+  std::vector<std::vector<Eigen::Vector3d>> points(pieces.size());
+  const openvdb::math::Transform& xf = grid.transform();
+  for (std::size_t p = 0; p < pieces.size(); ++p) {
+    openvdb::BoolTree voxels(*pieces[p]);
+    voxels.voxelizeActiveTiles();
+    points[p].reserve(static_cast<std::size_t>(voxels.activeVoxelCount()));
+    for (auto it = voxels.cbeginValueOn(); it; ++it) {
+      const openvdb::Vec3d w = xf.indexToWorld(it.getCoord());
+      points[p].emplace_back(w[0], w[1], w[2]);
+    }
+  }
+  // seen[v][p]: view v sees piece p.
+  std::vector<std::vector<std::uint8_t>> seen(cameras.size(), std::vector<std::uint8_t>(pieces.size(), 0));
+  parallelFor(0, static_cast<std::int64_t>(cameras.size()), parallelism, {progress}, [&](std::int64_t v) {
+    const Camera& cam = cameras[v];
+    for (std::size_t p = 0; p < pieces.size(); ++p) {
+      for (const Eigen::Vector3d& x : points[p]) {
+        Eigen::Vector2d px;
+        if (cam.project(x, &px) && cam.inImage(px)) {
+          seen[v][p] = 1;
+          break;
+        }
+      }
+    }
+  });
+  std::vector<int> views(pieces.size(), 0);
+  for (const auto& row : seen)
+    for (std::size_t p = 0; p < pieces.size(); ++p) views[p] += row[p];
+  out.best_views = *std::max_element(views.begin(), views.end());
+  openvdb::BoolTree dropped(false);
+  for (std::size_t p = 0; p < pieces.size(); ++p) {
+    if (views[p] >= fraction * out.best_views) continue;
+    dropped.topologyUnion(*pieces[p]);
+    ++out.dropped;
+    out.most_views = std::max(out.most_views, views[p]);
+  }
+  if (out.dropped > 0) {
+    out.dropped_voxels = static_cast<std::uint64_t>(dropped.activeVoxelCount());
+    const openvdb::Vec3d vs = xf.voxelSize();
+    out.dropped_volume = static_cast<double>(out.dropped_voxels) * vs[0] * vs[1] * vs[2];
+    grid.tree().topologyDifference(dropped);
+    grid.tree().prune();
+    out.kept -= out.dropped;
+  }
+  return out;
+}
+
 }  // namespace
 
 void VisualHullOptions::validate() const {
@@ -202,6 +272,9 @@ void VisualHullOptions::validate() const {
   }
   if (!(min_view_fraction >= 0 && min_view_fraction <= 1)) {
     fail("min view fraction must be in [0, 1], got " + std::to_string(min_view_fraction));
+  }
+  if (!(stray_view_fraction >= 0 && stray_view_fraction <= 1)) {
+    fail("stray view fraction must be in [0, 1], got " + std::to_string(stray_view_fraction));
   }
   if (max_box_growths < 0) fail("max box growths must be >= 0, got " + std::to_string(max_box_growths));
   if (!(frustum_growth >= 0)) fail("frustum growth must be >= 0, got " + std::to_string(frustum_growth));
@@ -220,6 +293,11 @@ std::string VisualHullSummary::briefReport() const {
   line << "hull of " << views << " views: " << carve.kept_voxels << " voxels kept of " << carve.volume_voxels
        << " (" << resolution[0] << "x" << resolution[1] << "x" << resolution[2] << ", voxel " << voxel_size[0]
        << "), " << seconds << " s";
+  if (stray_pieces > 0) {
+    line << "; dropped " << stray_pieces << " stray piece(s) of volume " << stray_volume
+         << " seen by at most " << stray_most_views << " of the " << views
+         << " views (the object: " << best_piece_views << ")";
+  }
   return line.str();
 }
 
@@ -236,6 +314,11 @@ nlohmann::json VisualHullSummary::toJson() const {
             {"box_passes", box_passes},
             {"box_growths", box_growths},
             {"touches_box", touches_box},
+            {"pieces", pieces},
+            {"stray_pieces", stray_pieces},
+            {"stray_volume", stray_volume},
+            {"stray_most_views", stray_most_views},
+            {"best_piece_views", best_piece_views},
             {"warnings", warnings},
             {"seconds", seconds}});
   return j;
@@ -349,9 +432,17 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   CarveOptions co = options.carve;
   co.min_views = min_views;
   co.parallelism = options.parallelism;
+  // Every carve of the hull drops the pieces the views do not agree on, before the box is
+  // checked: a stray piece must neither grow the box nor take the resolution from the object.
+  StrayPieces strays;
+  auto carveHull = [&](const CarveVolume& vol, CarveSummary* sum, StrayPieces* st) {
+    openvdb::BoolGrid::Ptr g = carve(evidences, vol, co, sum, progress);
+    *st = dropStrayPieces(*g, cameras, options.stray_view_fraction, options.parallelism, progress);
+    return g;
+  };
   CarveSummary cs;
   CarveVolume volume = volumeFor(box, options.resolution, options.voxel_size);
-  openvdb::BoolGrid::Ptr grid = carve(evidences, volume, co, &cs, progress);
+  openvdb::BoolGrid::Ptr grid = carveHull(volume, &cs, &strays);
   // A hull that reaches a side of its box may have been cut there: push an automatic box's
   // touched sides out and carve again; report a given box.
   int growths = 0;
@@ -362,7 +453,7 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     // Keep the voxel size of the first carve: the box grows, the resolution follows.
     const double voxel = volume.transform->voxelSize()[0];
     volume = volumeFor(box, options.resolution, voxel);
-    grid = carve(evidences, volume, co, &cs, progress);
+    grid = carveHull(volume, &cs, &strays);
     touched = sidesTouched(grid->evalActiveVoxelBoundingBox(), volume.index_box);
   }
   // The search box is padded by a coarse voxel or two: when the resolution sets the voxel
@@ -373,12 +464,19 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     if (tight.sizes().maxCoeff() < 0.97 * box.sizes().maxCoeff()) {
       const CarveVolume v2 = volumeFor(tight, options.resolution, 0);
       CarveSummary cs2;
-      openvdb::BoolGrid::Ptr g2 = carve(evidences, v2, co, &cs2, progress);
+      StrayPieces st2;
+      openvdb::BoolGrid::Ptr g2 = carveHull(v2, &cs2, &st2);
       if (!any(sidesTouched(g2->evalActiveVoxelBoundingBox(), v2.index_box))) {
         box = tight;
         volume = v2;
         grid = g2;
         cs = cs2;
+        // The pieces dropped in the larger box stay reported (the tight box holds a subset of
+        // them, at most).
+        strays.kept = st2.kept;
+        strays.dropped = std::max(strays.dropped, st2.dropped);
+        strays.dropped_volume = std::max(strays.dropped_volume, st2.dropped_volume);
+        strays.most_views = std::max(strays.most_views, st2.most_views);
       }
     }
   }
@@ -390,7 +488,6 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
   }
 
   if (summary) {
-    summary->carve = cs;
     summary->box = box;
     summary->box_source = source;
     summary->voxel_size = volume.transform->voxelSize();
@@ -400,7 +497,15 @@ openvdb::BoolGrid::Ptr visualHull(const std::vector<cv::Mat>& masks, const Camer
     summary->box_passes = passes;
     summary->box_growths = growths;
     summary->touches_box = any(touched);
+    summary->pieces = strays.kept;
+    summary->stray_pieces = strays.dropped;
+    summary->stray_volume = strays.dropped_volume;
+    summary->stray_most_views = strays.most_views;
+    summary->best_piece_views = strays.best_views;
     summary->warnings = warnings;
+    // The engine counted what it carved; the stray pieces are gone from the grid since.
+    cs.kept_voxels = static_cast<std::uint64_t>(grid->activeVoxelCount());
+    summary->carve = cs;
     const openvdb::Vec3d vs = summary->voxel_size;
     summary->volume = static_cast<double>(cs.kept_voxels) * vs[0] * vs[1] * vs[2];
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

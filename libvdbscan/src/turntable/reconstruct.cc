@@ -55,6 +55,10 @@ std::string ReconstructSummary::briefReport() const {
     line << ", " << 100.0 * unseen_surface_fraction << " % of the surface unseen";
   line.precision(6);
   line << ", " << total_s << " s";
+  if (hull.stray_pieces > 0) {
+    line << "; dropped " << hull.stray_pieces << " stray piece(s) of volume " << hull.stray_volume
+         << " seen by at most " << hull.stray_most_views << " of the " << hull.views << " views";
+  }
   for (const auto& w : warnings) line << "\n  warning: " << w;
   return line.str();
 }
@@ -77,6 +81,9 @@ nlohmann::json ReconstructSummary::toJson() const {
           {"box_source", hull.box_source},
           {"touches_box", touches_box},
           {"min_views", hull.min_views},
+          {"stray_pieces", hull.stray_pieces},
+          {"stray_volume", hull.stray_volume},
+          {"stray_most_views", hull.stray_most_views},
           {"resolution", {hull.resolution.x(), hull.resolution.y(), hull.resolution.z()}},
           {"voxel_size", {vs[0], vs[1], vs[2]}},
           {"kept_voxels", kept_voxels},

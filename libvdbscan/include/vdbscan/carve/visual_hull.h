@@ -43,6 +43,14 @@ struct VisualHullOptions {
   /// the others and would stay as stray pieces (on the Middlebury dino, a quarter leaves
   /// strays 7 cm out). In [0, 1]; 0 = the classic rule (no minimum).
   double min_view_fraction = 0.5;
+  /// Pieces of the hull (its face-connected components) that the views do not agree on are
+  /// dropped: a piece seen (a voxel centre inside the image, in front of the camera) by fewer
+  /// than stray_view_fraction x the views that see the best-seen piece. These are the far
+  /// continuations of silhouette cones beyond the object, which only the few views facing
+  /// them see, inside each of their silhouettes (8 views in a ring leave 8 such pieces around
+  /// a sphere, each seen by 4 views, the sphere by all 8). A part of the object seen by most views
+  /// stays, also when it leaves some images. In [0, 1]; 0 keeps every piece.
+  double stray_view_fraction = 0.75;
   /// When the hull touches an automatic working box, the touching sides are pushed out by half
   /// the box's extent and the hull is carved again, at most this many times (>= 0). A given box
   /// is never changed: touching it is reported.
@@ -70,19 +78,28 @@ struct VisualHullSummary {
   openvdb::Vec3d voxel_size;  ///< world units per axis
   openvdb::Coord resolution;  ///< voxels per axis
   int views = 0;
-  int min_views = 0;                  ///< views that must see a kept voxel (the effective minimum)
-  int box_passes = 0;                 ///< coarse hulls carved to find the working box (0 when given)
-  int box_growths = 0;                ///< times the hull touched the automatic box and was carved again
-  bool touches_box = false;           ///< the final hull reaches a side of the working box (may be cut)
+  int min_views = 0;         ///< views that must see a kept voxel (the effective minimum)
+  int box_passes = 0;        ///< coarse hulls carved to find the working box (0 when given)
+  int box_growths = 0;       ///< times the hull touched the automatic box and was carved again
+  bool touches_box = false;  ///< the final hull reaches a side of the working box (may be cut)
+  int pieces = 0;            ///< face-connected components of the hull kept
+  /// Pieces dropped by stray_view_fraction, in any carve of the hull (also those that a
+  /// later, tighter box no longer holds), and their volume, world units^3.
+  int stray_pieces = 0;
+  double stray_volume = 0;
+  int stray_most_views = 0;           ///< the most views any dropped piece is seen by
+  int best_piece_views = 0;           ///< views that see the best-seen piece
   std::vector<std::string> warnings;  ///< what a user must know to trust the hull
   double volume = 0;                  ///< kept voxels x voxel volume, world units^3
   double seconds = 0;                 ///< wall time including the working-box search
 
-  /// "hull of 15 views: 533882 voxels kept of 2097152 (128x128x128, voxel 0.0005), 0.02 s".
+  /// "hull of 15 views: 533882 voxels kept of 2097152 (128x128x128, voxel 0.0005), 0.02 s", and
+  /// "; dropped 8 stray piece(s) of volume 1.2e-06 seen by at most 4 of the 8 views (the
+  /// object: 8)" when there are.
   std::string briefReport() const;
   /// The engine's figures (CarveSummary::toJson) and views, resolution, voxel_size, volume,
   /// box (min and max corners), box_source, min_views, box_passes, box_growths, touches_box,
-  /// warnings, seconds.
+  /// pieces, stray_pieces, stray_volume, stray_most_views, best_piece_views, warnings, seconds.
   nlohmann::json toJson() const;
 };
 

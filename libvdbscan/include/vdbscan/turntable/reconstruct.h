@@ -103,10 +103,11 @@ struct ReconstructSummary {
   /// 1.2 s", then one "warning: ..." line per warning.
   std::string briefReport() const;
   /// status, warnings, images, views_used, view_indices, masks, foreground_fraction,
-  /// working_box, box_source, touches_box, min_views, resolution, voxel_size, kept_voxels,
-  /// volume, mesh (meshFactsJson), components, view_iou (per view name), min_iou, mean_iou,
-  /// unseen_vertices, color_source, unseen_surface_fraction, carve (the engine's brief report), method,
-  /// support_plane, hull_voxels, photo (method gvc: PhotoConsistencySummary::toJson, with the
+  /// working_box, box_source, touches_box, min_views, stray_pieces, stray_volume,
+  /// stray_most_views (the hull's pieces dropped: VisualHullOptions::stray_view_fraction), resolution,
+  /// voxel_size, kept_voxels, volume, mesh (meshFactsJson), components, view_iou (per view name), min_iou,
+  /// mean_iou, unseen_vertices, color_source, unseen_surface_fraction, carve (the engine's brief report),
+  /// method, support_plane, hull_voxels, photo (method gvc: PhotoConsistencySummary::toJson, with the
   /// per-pass table).
   nlohmann::json toJson() const;
   std::vector<std::string> view_names;  ///< per view used, for the report
