@@ -387,7 +387,7 @@ void prepareFolder(const std::string& out, bool overwrite) {
       if (entry.is_regular_file() && isView(entry.path())) removeAtCommit(entry.path().string());
     }
   }
-  for (const char* name : {"cameras.json", "ground_truth.ply", "manifest.json"}) {
+  for (const char* name : {"cameras.json", "projections.txt", "ground_truth.ply", "manifest.json"}) {
     removeAtCommit((fs::path(out) / name).string());
   }
 }

@@ -55,6 +55,12 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
                  "Keep only voxels seen by at least this fraction of the views (0 = the classic rule)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  app.add_option(
+         "--stray-view-fraction", f.hull.stray_view_fraction,
+         "Drop pieces of the hull seen by fewer than this fraction of the views that see its best-seen "
+         "piece (stray cone ends; 0 keeps every piece)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--support-plane", f.support_plane,
                  "Plane the object stands on, nx,ny,nz,d (object where n.x + d >= 0, world units); "
                  "everything beyond it is empty (default: the data set's manifest.json, if any)");
@@ -111,6 +117,7 @@ nlohmann::json toJson(const TurntableFlags& f) {
                       {"voxel_test", toString(f.hull.carve.voxel_test)},
                       {"min_views", f.hull.carve.min_views},
                       {"min_view_fraction", f.hull.min_view_fraction},
+                      {"stray_view_fraction", f.hull.stray_view_fraction},
                       {"segment", toString(seg.method)},
                       {"threshold", seg.threshold}};
   if (seg.method == SegmentMethod::ColorKey)

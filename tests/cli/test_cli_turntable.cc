@@ -169,7 +169,9 @@ namespace {
 // A result whose trust checks fail (status "check") says so on stderr, also under --quiet, and
 // exits 0; with --strict it exits 1 and still writes its outputs (they are what the user must
 // look at), the report saying why. Here a --box that cuts the sphere (radius 0.05) in half makes
-// the hull touch the box on every side; one black photograph gives an implausible mask.
+// the hull touch the box on every side; one black photograph gives an implausible mask. On
+// the same 8-view capture: stray pieces dropped (--stray-view-fraction), and cameras written as
+// projection matrices replacing an earlier cameras.json.
 TEST(CliTurntable, StrictTurnsAResultToCheckIntoExitOne) {
   const std::string dir = tempDir("cli_tt");
   const std::string data = dir + "/sphere";
@@ -217,6 +219,23 @@ TEST(CliTurntable, StrictTurnsAResultToCheckIntoExitOne) {
   EXPECT_EQ(ok.err.find("status check"), std::string::npos) << ok.err;
   EXPECT_EQ(readJson(dir + "/ok/report.json")["summary"]["status"], "ok");
 
+  // The 8 views leave pieces beyond the ring that only 4 of them see: dropped by default, kept
+  // with --stray-view-fraction 0.
+  auto strays = runCli("hull " + shellQuote(data) + " --resolution 48 --out " + shellQuote(dir + "/st.vdb") +
+                       " --json " + shellQuote(dir + "/st.json"));
+  ASSERT_EQ(strays.status, 0) << strays.err;
+  EXPECT_NE(strays.out.find("stray piece(s)"), std::string::npos) << strays.out;
+  const auto stj = readJson(dir + "/st.json");
+  EXPECT_EQ(stj["summary"]["pieces"], 1);
+  EXPECT_GE(stj["summary"]["stray_pieces"].get<int>(), 4);
+  EXPECT_EQ(stj["summary"]["stray_most_views"], 4);
+  EXPECT_EQ(stj["parameters"]["stray_view_fraction"], 0.75);
+  auto all = runCli("hull " + shellQuote(data) + " --resolution 48 --stray-view-fraction 0 --out " +
+                    shellQuote(dir + "/all.vdb") + " --json " + shellQuote(dir + "/all.json"));
+  ASSERT_EQ(all.status, 0) << all.err;
+  EXPECT_GE(readJson(dir + "/all.json")["summary"]["pieces"].get<int>(), 9);
+  EXPECT_EQ(readJson(dir + "/all.json")["summary"]["stray_pieces"], 0);
+
   // One photograph black: its mask is empty (implausible, one of eight views: a warning).
   fs::remove_all(data + "/masks");
   writeImage(data + "/view_003.png", cv::Mat(120, 160, CV_8UC3, cv::Scalar(0, 0, 0)));
@@ -231,6 +250,23 @@ TEST(CliTurntable, StrictTurnsAResultToCheckIntoExitOne) {
   EXPECT_EQ(mj["summary"]["status"], "check");
   ASSERT_EQ(mj["summary"]["warnings"].size(), 1u);
   EXPECT_NE(mj["summary"]["warnings"][0].get<std::string>().find("view_003"), std::string::npos);
+
+  // The same folder simulated again with the cameras as projection matrices: the old
+  // cameras.json goes (it would take precedence), and the data set reads the matrices.
+  auto pm = runCli(
+      "simulate turntable --scene sphere --views 8 --width 160 --height 120 --focal 200 --elevation 0 "
+      "--aspect 0.71 --skew 0.024 --principal-offset 0,-200 --projection-matrices --out " +
+      shellQuote(data));
+  ASSERT_EQ(pm.status, 0) << pm.err;
+  EXPECT_FALSE(fs::exists(data + "/cameras.json"));
+  EXPECT_TRUE(fs::exists(data + "/projections.txt"));
+  auto pmh = runCli("hull " + shellQuote(data) + " --resolution 48 --out " + shellQuote(dir + "/pm.vdb") +
+                    " --json " + shellQuote(dir + "/pm.json"));
+  ASSERT_EQ(pmh.status, 0) << pmh.err;
+  const auto pj = readJson(dir + "/pm.json");
+  EXPECT_EQ(pj["summary"]["status"], "ok");
+  EXPECT_EQ(pj["summary"]["pieces"], 1);
+  EXPECT_NE(pj["inputs"][1].get<std::string>().find("projections.txt"), std::string::npos) << pj["inputs"];
 }
 
 }  // namespace
