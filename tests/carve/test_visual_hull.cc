@@ -91,8 +91,8 @@ TEST(VisualHull, BadInputsGiveInputError) {
   EXPECT_THROW(SilhouetteEvidence({}, {}), InputError);
   // Mask size different from the camera's image size; the message names the sizes.
   try {
-    SilhouetteEvidence({cv::Mat(40, 64, CV_8UC1, cv::Scalar(255))}, {cam});
-    FAIL() << "no exception";
+    const SilhouetteEvidence ev({cv::Mat(40, 64, CV_8UC1, cv::Scalar(255))}, {cam});
+    FAIL() << "no exception for " << ev.viewCount() << " view(s)";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("64x40"), std::string::npos) << e.what();
   }
