@@ -208,32 +208,44 @@ StrayPieces dropStrayPieces(openvdb::BoolGrid& grid, const CameraSet& cameras, d
   openvdb::tools::extractActiveVoxelSegmentMasks(grid.tree(), pieces);  // largest first
   out.kept = static_cast<int>(pieces.size());
   if (pieces.size() < 2 || fraction <= 0) return out;
-  // The voxel centres of each piece, world coordinates (tiles voxelized: the pieces that matter
-  // are small, and the first voxel of a large one settles most views).
-  std::vector<std::vector<Eigen::Vector3d>> points(pieces.size());
+  // seen[v][p]: view v sees piece p. Each view walks a piece's active values until one is in
+  // its image (no copy of the voxels: the first values of the object settle most views). A
+  // tile counts as seen when the rectangle of its corner voxels' pixels meets the image (it
+  // may then hold no voxel centre in the image: the safe side, which keeps the piece).
   const openvdb::math::Transform& xf = grid.transform();
-  for (std::size_t p = 0; p < pieces.size(); ++p) {
-    openvdb::BoolTree voxels(*pieces[p]);
-    voxels.voxelizeActiveTiles();
-    points[p].reserve(static_cast<std::size_t>(voxels.activeVoxelCount()));
-    for (auto it = voxels.cbeginValueOn(); it; ++it) {
-      const openvdb::Vec3d w = xf.indexToWorld(it.getCoord());
-      points[p].emplace_back(w[0], w[1], w[2]);
-    }
-  }
-  // seen[v][p]: view v sees piece p.
-  std::vector<std::vector<std::uint8_t>> seen(cameras.size(), std::vector<std::uint8_t>(pieces.size(), 0));
-  parallelFor(0, static_cast<std::int64_t>(cameras.size()), parallelism, {progress}, [&](std::int64_t v) {
-    const Camera& cam = cameras[v];
-    for (std::size_t p = 0; p < pieces.size(); ++p) {
-      for (const Eigen::Vector3d& x : points[p]) {
-        Eigen::Vector2d px;
-        if (cam.project(x, &px) && cam.inImage(px)) {
-          seen[v][p] = 1;
-          break;
+  auto toPixel = [&xf](const Camera& cam, const openvdb::Coord& c, Eigen::Vector2d* px) {
+    const openvdb::Vec3d w = xf.indexToWorld(c);
+    return cam.project(Eigen::Vector3d(w[0], w[1], w[2]), px);
+  };
+  auto sees = [&](const Camera& cam, const openvdb::BoolTree& piece) {
+    for (auto it = piece.cbeginValueOn(); it; ++it) {
+      Eigen::Vector2d px;
+      if (it.isVoxelValue()) {
+        if (toPixel(cam, it.getCoord(), &px) && cam.inImage(px)) return true;
+        continue;
+      }
+      const openvdb::CoordBBox b = it.getBoundingBox();
+      Eigen::AlignedBox2d rect;
+      int front = 0;
+      for (int c = 0; c < 8; ++c) {
+        const openvdb::Coord k((c & 1) ? b.max().x() : b.min().x(), (c & 2) ? b.max().y() : b.min().y(),
+                               (c & 4) ? b.max().z() : b.min().z());
+        if (toPixel(cam, k, &px)) {
+          ++front;
+          rect.extend(px);
         }
       }
+      if (front == 0) continue;    // wholly behind the camera
+      if (front < 8) return true;  // straddles the camera plane: part of it may be anywhere in view
+      const Eigen::AlignedBox2d image(Eigen::Vector2d(-0.5, -0.5),
+                                      Eigen::Vector2d(cam.width() - 0.5, cam.height() - 0.5));
+      if (rect.intersects(image)) return true;
     }
+    return false;
+  };
+  std::vector<std::vector<std::uint8_t>> seen(cameras.size(), std::vector<std::uint8_t>(pieces.size(), 0));
+  parallelFor(0, static_cast<std::int64_t>(cameras.size()), parallelism, {progress}, [&](std::int64_t v) {
+    for (std::size_t p = 0; p < pieces.size(); ++p) seen[v][p] = sees(cameras[v], *pieces[p]);
   });
   std::vector<int> views(pieces.size(), 0);
   for (const auto& row : seen)
