@@ -1,5 +1,7 @@
 #include "turntable_flags.h"
 
+#include <iostream>
+
 #include "command.h"
 #include "vdbscan/carve/support_plane.h"
 #include "vdbscan/core/error.h"
@@ -53,10 +55,41 @@ void addTurntableFlags(CLI::App& app, TurntableFlags& f) {
                  "Keep only voxels seen by at least this fraction of the views (0 = the classic rule)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  app.add_option(
+         "--stray-view-fraction", f.hull.stray_view_fraction,
+         "Drop pieces of the hull seen by fewer than this fraction of the views that see its best-seen "
+         "piece (stray cone ends; 0 keeps every piece)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--support-plane", f.support_plane,
                  "Plane the object stands on, nx,ny,nz,d (object where n.x + d >= 0, world units); "
                  "everything beyond it is empty (default: the data set's manifest.json, if any)");
   app.add_flag("--no-support-plane", f.no_support_plane, "Ignore the data set's support plane");
+  addStrictFlag(app, &f.strict);
+}
+
+void addStrictFlag(CLI::App& app, bool* strict) {
+  app.add_flag("--strict", *strict,
+               "A result with warnings (status 'check') exits 1; its outputs are still written, to be "
+               "looked at (default: exit 0, the status said on stderr)");
+}
+
+int trustStatus(Context& ctx, const std::string& command, const std::vector<std::string>& warnings,
+                bool strict) {
+  auto& summary = ctx.report["summary"];
+  summary["status"] = warnings.empty() ? "ok" : "check";
+  summary["warnings"] = warnings;
+  if (warnings.empty()) return kExitOk;
+  const std::string prefix = "vdbscan " + command + ": ";
+  if (ctx.quiet) {
+    for (const auto& w : warnings) std::cerr << prefix << "warning: " << w << "\n";
+  }
+  std::cerr << prefix << "status check: " << warnings.size()
+            << " warning(s); the result may be wrong where they say"
+            << (strict ? " (--strict: exit 1, the outputs are written to be looked at)" : "") << "\n";
+  if (!strict) return kExitOk;
+  ctx.commit_on_failure = true;
+  return kExitFailure;
 }
 
 VisualHullOptions hullOptions(const TurntableFlags& f) {
@@ -84,6 +117,7 @@ nlohmann::json toJson(const TurntableFlags& f) {
                       {"voxel_test", toString(f.hull.carve.voxel_test)},
                       {"min_views", f.hull.carve.min_views},
                       {"min_view_fraction", f.hull.min_view_fraction},
+                      {"stray_view_fraction", f.hull.stray_view_fraction},
                       {"segment", toString(seg.method)},
                       {"threshold", seg.threshold}};
   if (seg.method == SegmentMethod::ColorKey)
@@ -92,6 +126,7 @@ nlohmann::json toJson(const TurntableFlags& f) {
   if (!f.box.empty()) j["box"] = f.box;
   if (!f.support_plane.empty()) j["support_plane"] = f.support_plane;
   if (f.no_support_plane) j["support_plane"] = "none";
+  if (f.strict) j["strict"] = true;
   if (!f.dataset_options.cameras_file.empty()) j["cameras"] = f.dataset_options.cameras_file;
   if (!f.dataset_options.masks_dir.empty()) j["masks"] = f.dataset_options.masks_dir;
   return j;
