@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <map>
@@ -173,6 +174,80 @@ inline double enclosedVolumeOf(const Mesh& m) {
     }
   }
   return v;
+}
+
+/// A mesh in a canonical order, for comparing meshes "up to order": vertices (position, then
+/// normal, then colour) sorted, faces renumbered, each face's cycle started at its smallest
+/// vertex number and the faces sorted (triangles and quads apart). Two meshes with the same
+/// vertices and the same faces (as cycles of vertices) give equal canonical meshes; vertices
+/// that coincide in every attribute are merged first, so their order cannot matter.
+inline Mesh canonicalMesh(const Mesh& m) {
+  using Key = std::array<double, 9>;
+  auto key = [&](std::size_t i) {
+    Key k{};
+    for (int a = 0; a < 3; ++a) k[std::size_t(a)] = m.vertices[i][a];
+    if (m.hasNormals())
+      for (int a = 0; a < 3; ++a) k[std::size_t(3 + a)] = m.normals[i][a];
+    if (m.hasColors())
+      for (int a = 0; a < 3; ++a) k[std::size_t(6 + a)] = m.colors[i][std::size_t(a)];
+    return k;
+  };
+  std::vector<std::size_t> order(m.vertices.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::vector<Key> keys(m.vertices.size());
+  for (std::size_t i = 0; i < keys.size(); ++i) keys[i] = key(i);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return keys[a] < keys[b]; });
+  Mesh c;
+  std::vector<int> renumber(m.vertices.size(), -1);
+  for (std::size_t r = 0; r < order.size(); ++r) {
+    const std::size_t i = order[r];
+    if (r > 0 && keys[i] == keys[order[r - 1]]) {
+      renumber[i] = int(c.vertices.size()) - 1;
+      continue;
+    }
+    renumber[i] = int(c.vertices.size());
+    c.vertices.push_back(m.vertices[i]);
+    if (m.hasNormals()) c.normals.push_back(m.normals[i]);
+    if (m.hasColors()) c.colors.push_back(m.colors[i]);
+  }
+  auto rotated = [](std::vector<int> f) {
+    std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
+    return f;
+  };
+  std::vector<std::vector<int>> tris, quads;
+  for (const auto& t : m.triangles)
+    tris.push_back(
+        rotated({renumber[std::size_t(t[0])], renumber[std::size_t(t[1])], renumber[std::size_t(t[2])]}));
+  for (const auto& q : m.quads)
+    quads.push_back(rotated({renumber[std::size_t(q[0])], renumber[std::size_t(q[1])],
+                             renumber[std::size_t(q[2])], renumber[std::size_t(q[3])]}));
+  std::sort(tris.begin(), tris.end());
+  std::sort(quads.begin(), quads.end());
+  for (const auto& t : tris) c.triangles.emplace_back(t[0], t[1], t[2]);
+  for (const auto& q : quads) c.quads.emplace_back(q[0], q[1], q[2], q[3]);
+  return c;
+}
+
+/// Empty when `a` and `b` are the same mesh up to order (canonicalMesh), else the first
+/// difference.
+inline std::string compareUpToOrder(const Mesh& a, const Mesh& b) {
+  const Mesh ca = canonicalMesh(a), cb = canonicalMesh(b);
+  if (ca.vertices.size() != cb.vertices.size())
+    return "vertices " + std::to_string(ca.vertices.size()) + " vs " + std::to_string(cb.vertices.size());
+  if (ca.triangles.size() != cb.triangles.size())
+    return "triangles " + std::to_string(ca.triangles.size()) + " vs " + std::to_string(cb.triangles.size());
+  if (ca.quads.size() != cb.quads.size())
+    return "quads " + std::to_string(ca.quads.size()) + " vs " + std::to_string(cb.quads.size());
+  for (std::size_t i = 0; i < ca.vertices.size(); ++i) {
+    if (ca.vertices[i] != cb.vertices[i]) return "vertex " + std::to_string(i) + " differs";
+    if (ca.hasNormals() != cb.hasNormals() || (ca.hasNormals() && ca.normals[i] != cb.normals[i]))
+      return "normal " + std::to_string(i) + " differs";
+  }
+  for (std::size_t i = 0; i < ca.triangles.size(); ++i)
+    if (ca.triangles[i] != cb.triangles[i]) return "triangle " + std::to_string(i) + " differs";
+  for (std::size_t i = 0; i < ca.quads.size(); ++i)
+    if (ca.quads[i] != cb.quads[i]) return "quad " + std::to_string(i) + " differs";
+  return "";
 }
 
 }  // namespace vdbscan::test

@@ -203,6 +203,7 @@ struct BlockOutput {
   std::vector<Vec3d> positions;          // index space
   std::vector<Vec3d> gradients;          // index space, of g (outward)
   std::int64_t vertex_offset = 0;
+  std::vector<Eigen::Vector3d> world;  // slab meshing: world positions of a block below the slab
   std::size_t ambiguous_faces = 0;
   std::size_t split_vertices = 0;
   // Pass 2.
@@ -581,8 +582,32 @@ DualMarchingCubes::DualMarchingCubes(const MesherOptions& options) : options_(op
 void DualMarchingCubes::setColorGrid(openvdb::Vec3SGrid::ConstPtr colors) { colors_ = std::move(colors); }
 void DualMarchingCubes::setLabelGrid(openvdb::Int32Grid::ConstPtr labels) { labels_ = std::move(labels); }
 
+void MeshSlab::validate() const {
+  constexpr int kLow = std::numeric_limits<int>::min(), kHigh = std::numeric_limits<int>::max();
+  if ((z_begin != kLow && z_begin % dmc_internal::kBlock != 0) ||
+      (z_end != kHigh && z_end % dmc_internal::kBlock != 0)) {
+    throw InputError("mesher: slab bounds " + std::to_string(z_begin) + " .. " + std::to_string(z_end) +
+                     " must be multiples of 8");
+  }
+  if (z_end <= z_begin) throw InputError("mesher: empty slab");
+  if (vertex_base < 0) throw InputError("mesher: negative slab vertex base");
+}
+
 template <typename GridT>
 Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress* progress) const {
+  return meshImpl(grid, nullptr, nullptr, nullptr, summary, progress);
+}
+
+template <typename GridT>
+Mesh DualMarchingCubes::meshSlab(const GridT& grid, const MeshSlab& slab, const MeshSeam& below,
+                                 MeshSeam* above, MesherSummary* summary, Progress* progress) const {
+  slab.validate();
+  return meshImpl(grid, &slab, &below, above, summary, progress);
+}
+
+template <typename GridT>
+Mesh DualMarchingCubes::meshImpl(const GridT& grid, const MeshSlab* slab, const MeshSeam* below,
+                                 MeshSeam* above, MesherSummary* summary, Progress* progress) const {
   using namespace dmc_internal;
   using TreeT = typename GridT::TreeType;
   const auto t_start = std::chrono::steady_clock::now();
@@ -609,7 +634,20 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
   const Parallelism& par = options_.parallelism;
   {
     ProgressStage stage(progress, "meshing");
-    const std::vector<Coord> blocks = candidateBlocks(tree, iso, sign, par);
+    // A slab keeps its own blocks and the block layer below it, whose cells the faces across
+    // the seam join (their vertices are the previous slab's, numbered by `below`).
+    const std::int64_t z_lo = slab ? std::int64_t(slab->z_begin) : 0;
+    const std::int64_t z_hi = slab ? std::int64_t(slab->z_end) : 0;
+    const std::vector<Coord> blocks = [&] {
+      std::vector<Coord> all = candidateBlocks(tree, iso, sign, par);
+      if (!slab) return all;
+      std::vector<Coord> kept;
+      for (const Coord& b : all) {
+        if (b.z() >= z_lo - kBlock && b.z() < z_hi) kept.push_back(b);
+      }
+      return kept;
+    }();
+    auto ownedBlock = [&](const Coord& o) { return !slab || o.z() >= z_lo; };
     const std::size_t nblocks = blocks.size();
     const auto nb = static_cast<std::int64_t>(nblocks);
     std::vector<BlockOutput> out(nblocks);
@@ -701,20 +739,44 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
       }
     });
 
-    // Global vertex numbering in block order.
+    // Global vertex numbering in block order (a slab: from its vertex base; the blocks below
+    // it keep the numbers the previous slab gave them).
+    const std::int64_t vertex_base = slab ? slab->vertex_base : 0;
     std::int64_t nverts = 0;
     for (std::size_t bi = 0; bi < nblocks; ++bi) {
-      out[bi].vertex_offset = nverts;
+      if (!ownedBlock(blocks[bi])) {
+        if (out[bi].positions.empty()) continue;
+        const auto& seam = below->blocks;
+        auto it = std::lower_bound(
+            seam.begin(), seam.end(), blocks[bi],
+            [](const std::pair<Coord, std::int64_t>& e, const Coord& c) { return e.first < c; });
+        if (it == seam.end() || it->first != blocks[bi]) {
+          throw Error("mesher: slab seam does not hold the block below the slab at z " +
+                      std::to_string(blocks[bi].z()) + " (slabs meshed out of order?)");
+        }
+        out[bi].vertex_offset = it->second;
+        continue;
+      }
+      out[bi].vertex_offset = vertex_base + nverts;
       nverts += std::int64_t(out[bi].positions.size());
       sum.split_vertices += out[bi].split_vertices;
       sum.ambiguous_faces += out[bi].ambiguous_faces;
       sum.cells += out[bi].cells.size();
       if (!out[bi].cells.empty()) ++sum.blocks_meshed;
     }
-    if (nverts > std::numeric_limits<std::int32_t>::max()) {
+    if (vertex_base + nverts > std::numeric_limits<std::int32_t>::max()) {
       throw Error("mesher: more than 2^31 vertices; split the grid into bricks");
     }
-    sum.blocks_visited = nblocks;
+    if (above) {
+      above->blocks.clear();
+      for (std::size_t bi = 0; bi < nblocks; ++bi) {
+        if (ownedBlock(blocks[bi]) && std::int64_t(blocks[bi].z()) == z_hi - kBlock &&
+            !out[bi].positions.empty())
+          above->blocks.emplace_back(blocks[bi], out[bi].vertex_offset);
+      }
+    }
+    sum.blocks_visited = std::size_t(
+        std::count_if(blocks.begin(), blocks.end(), [&](const Coord& o) { return ownedBlock(o); }));
     sum.patch_vertices = std::size_t(nverts) - sum.split_vertices;
     mesh.vertices.resize(std::size_t(nverts));
     if (options_.normals) mesh.normals.resize(std::size_t(nverts));
@@ -738,8 +800,17 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
       if (with_colors) cacc.reset(new openvdb::Vec3SGrid::ConstAccessor(colors_->getConstAccessor()));
       for (std::size_t bi = std::size_t(b_lo); bi != std::size_t(b_hi); ++bi) {
         BlockOutput& bo = out[bi];
-        for (std::size_t i = 0; i < bo.positions.size(); ++i) {
-          const std::size_t vi = std::size_t(bo.vertex_offset) + i;
+        const bool owned = ownedBlock(blocks[bi]);
+        if (!owned) {
+          // Below the slab: only its positions, for the triangle split of the seam's faces.
+          bo.world.reserve(bo.positions.size());
+          for (const Vec3d& p : bo.positions) {
+            const Vec3d w = xform.indexToWorld(p);
+            bo.world.emplace_back(w[0], w[1], w[2]);
+          }
+        }
+        for (std::size_t i = 0; i < bo.positions.size() && owned; ++i) {
+          const std::size_t vi = std::size_t(bo.vertex_offset - vertex_base) + i;
           const Vec3d w = xform.indexToWorld(bo.positions[i]);
           mesh.vertices[vi] = Eigen::Vector3d(w[0], w[1], w[2]);
           if (options_.normals) {
@@ -777,6 +848,24 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
     };
     const bool tris = options_.triangles;
     const bool with_labels = bool(labels_);
+    // Position of a vertex by its global number: this slab's, or one of the blocks below it.
+    std::vector<std::pair<std::int64_t, const BlockOutput*>> below_blocks;
+    for (std::size_t bi = 0; bi < nblocks; ++bi) {
+      if (!ownedBlock(blocks[bi]) && !out[bi].world.empty())
+        below_blocks.emplace_back(out[bi].vertex_offset, &out[bi]);
+    }
+    std::sort(below_blocks.begin(), below_blocks.end());
+    auto vertexAt = [&](std::int32_t v) -> const Eigen::Vector3d& {
+      if (std::int64_t(v) >= vertex_base) return mesh.vertices[std::size_t(v - vertex_base)];
+      auto it = std::upper_bound(below_blocks.begin(), below_blocks.end(), std::int64_t(v),
+                                 [](std::int64_t x, const auto& e) { return x < e.first; });
+      if (it == below_blocks.begin()) throw Error("mesher: internal error: seam vertex not found");
+      --it;
+      const auto& w = it->second->world;
+      if (std::int64_t(v) - it->first >= std::int64_t(w.size()))
+        throw Error("mesher: internal error: seam vertex not found");
+      return w[std::size_t(v - it->first)];
+    };
     parallelForChunks(0, nb, 4, par, {progress, 0.5, 1.0}, [&](std::int64_t b_lo, std::int64_t b_hi) {
       std::unique_ptr<openvdb::Int32Grid::ConstAccessor> lacc;
       if (with_labels) lacc.reset(new openvdb::Int32Grid::ConstAccessor(labels_->getConstAccessor()));
@@ -809,6 +898,11 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             const int base = (1 << u) | (1 << v);
             const int edge0 = edgeId(a, base);
             if (e.edge_patch[edge0] == kNone) continue;
+            if (slab) {
+              // The face belongs to the slab of its highest cell: z + 1 unless the edge is along z.
+              const std::int64_t top = std::int64_t(origin.z()) + z + (a == 2 ? 0 : 1);
+              if (top < z_lo || top >= z_hi) continue;
+            }
             // The four cells around the edge, counter-clockwise about +a.
             const int du[4] = {0, 1, 1, 0}, dv[4] = {0, 0, 1, 1};
             const CellRecord* cells[4];
@@ -853,9 +947,8 @@ Mesh DualMarchingCubes::mesh(const GridT& grid, MesherSummary* summary, Progress
             }
             if (n == 4) {
               if (tris) {
-                const auto& V = mesh.vertices;
-                const double d02 = (V[std::size_t(poly[0])] - V[std::size_t(poly[2])]).squaredNorm();
-                const double d13 = (V[std::size_t(poly[1])] - V[std::size_t(poly[3])]).squaredNorm();
+                const double d02 = (vertexAt(poly[0]) - vertexAt(poly[2])).squaredNorm();
+                const double d13 = (vertexAt(poly[1]) - vertexAt(poly[3])).squaredNorm();
                 if (d02 <= d13) {
                   bo.triangles.emplace_back(poly[0], poly[1], poly[2]);
                   bo.triangles.emplace_back(poly[0], poly[2], poly[3]);
@@ -940,6 +1033,12 @@ template Mesh DualMarchingCubes::mesh<openvdb::FloatGrid>(const openvdb::FloatGr
                                                           Progress*) const;
 template Mesh DualMarchingCubes::mesh<openvdb::DoubleGrid>(const openvdb::DoubleGrid&, MesherSummary*,
                                                            Progress*) const;
+template Mesh DualMarchingCubes::meshSlab<openvdb::FloatGrid>(const openvdb::FloatGrid&, const MeshSlab&,
+                                                              const MeshSeam&, MeshSeam*, MesherSummary*,
+                                                              Progress*) const;
+template Mesh DualMarchingCubes::meshSlab<openvdb::DoubleGrid>(const openvdb::DoubleGrid&, const MeshSlab&,
+                                                               const MeshSeam&, MeshSeam*, MesherSummary*,
+                                                               Progress*) const;
 
 Mesh meshGrid(const openvdb::FloatGrid& grid, const MesherOptions& options, MesherSummary* summary,
               Progress* progress) {

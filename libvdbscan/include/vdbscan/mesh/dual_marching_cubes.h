@@ -27,8 +27,12 @@
 #include <openvdb/openvdb.h>
 
 #include <cstddef>
+#include <cstdint>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
@@ -93,6 +97,33 @@ struct MesherSummary {
   nlohmann::json toJson() const;
 };
 
+/// One slab of a volume meshed on its own, for streaming and distributed meshing
+/// (docs/scaling.md): the slab owns the cells whose minimum corner z lies in
+/// [z_begin, z_end), and the faces whose highest cell (of the four around the face's grid
+/// edge) it owns. Bounds are multiples of 8, so ownership follows the mesher's 8^3 blocks; the
+/// first slab of a volume starts at the lowest int and the last ends at the highest, so that
+/// every cell is owned by exactly one slab whatever the slab size.
+struct MeshSlab {
+  int z_begin = std::numeric_limits<int>::min();  ///< first owned cell layer (index z)
+  int z_end = std::numeric_limits<int>::max();    ///< one past the last owned cell layer
+  std::int64_t vertex_base = 0;                   ///< global number of the slab's first vertex
+  /// Slices of samples the grid must hold below z_begin and from z_end on (the slab's
+  /// overlap): the cells of the block layer below are recomputed for the faces across the
+  /// seam, and their normals and QEF read two samples beyond.
+  static constexpr int kSamplesBelow = 10;
+  static constexpr int kSamplesAbove = 3;
+  /// Throws InputError when a bound that is not the open end is not a multiple of 8 or the
+  /// range is empty.
+  void validate() const;
+};
+
+/// What consecutive slabs pass on: the global number of the first vertex of each 8^3 block
+/// of the top block layer of a slab (origin z = z_end - 8) that holds vertices, sorted by
+/// origin. The next slab's faces across the seam refer to those vertices.
+struct MeshSeam {
+  std::vector<std::pair<openvdb::Coord, std::int64_t>> blocks;
+};
+
 /// The configurable mesher: options plus optional attribute grids. Reusable; const calls
 /// are thread-safe.
 class DualMarchingCubes {
@@ -114,7 +145,24 @@ class DualMarchingCubes {
   template <typename GridT>
   Mesh mesh(const GridT& grid, MesherSummary* summary = nullptr, Progress* progress = nullptr) const;
 
+  /// Meshes the part of `grid` that `slab` owns. `grid` holds the volume's samples of slices
+  /// slab.z_begin - MeshSlab::kSamplesBelow .. slab.z_end + MeshSlab::kSamplesAbove - 1 (the
+  /// others may be missing). The returned mesh holds the vertices of the owned cells, globally
+  /// numbered from slab.vertex_base, in block order; its faces use global numbers, those below
+  /// vertex_base being the vertices `below` (the previous slab's seam) points at. `above`
+  /// receives this slab's seam. Concatenating the slabs of a volume in order gives the
+  /// vertices and faces of mesh() of the whole volume (the same faces with the same vertex
+  /// cycles; vertices and faces in another order). Labels and colours as in mesh(). Throws as
+  /// mesh() does, and InputError for an invalid slab.
+  template <typename GridT>
+  Mesh meshSlab(const GridT& grid, const MeshSlab& slab, const MeshSeam& below, MeshSeam* above,
+                MesherSummary* summary = nullptr, Progress* progress = nullptr) const;
+
  private:
+  template <typename GridT>
+  Mesh meshImpl(const GridT& grid, const MeshSlab* slab, const MeshSeam* below, MeshSeam* above,
+                MesherSummary* summary, Progress* progress) const;
+
   MesherOptions options_;
   openvdb::Vec3SGrid::ConstPtr colors_;
   openvdb::Int32Grid::ConstPtr labels_;
