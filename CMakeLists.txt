@@ -89,14 +89,14 @@ set(GDCM_SKIP_USE_VTK ON)
 find_package(GDCM REQUIRED CONFIG)
 find_package(ZLIB REQUIRED)
 vdbscan_module(io DEPS vdbscan_geometry ${OpenCV_LIBS} PRIVATE_DEPS gdcmMSFF ZLIB::ZLIB)
-vdbscan_module(synth DEPS vdbscan_io vdbscan_calib vdbscan_laser PRIVATE_DEPS vdbscan_ct)
+vdbscan_module(synth DEPS vdbscan_io vdbscan_calib vdbscan_laser PRIVATE_DEPS vdbscan_ct ZLIB::ZLIB)
 vdbscan_module(mesh DEPS vdbscan_geometry)
 # The carving engine uses geometry and OpenCV's core (masks as cv::Mat) only (docs/architecture.md).
 vdbscan_module(carve DEPS vdbscan_geometry opencv_core)
 # The turntable pipeline: segmentation, silhouettes of a data set, colour from the views and
 # the end-to-end reconstructTurntable.
 vdbscan_module(turntable DEPS vdbscan_carve vdbscan_mesh vdbscan_io)
-vdbscan_module(ct DEPS vdbscan_mesh)
+vdbscan_module(ct DEPS vdbscan_mesh vdbscan_io)
 vdbscan_module(calib DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(laser DEPS vdbscan_calib PRIVATE_DEPS Ceres::ceres)
 vdbscan_module(multiview DEPS vdbscan_io PRIVATE_DEPS Ceres::ceres)

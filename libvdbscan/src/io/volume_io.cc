@@ -310,9 +310,25 @@ std::vector<std::string> numberedFilesIn(const fs::path& dir, const std::string*
   return files;
 }
 
-openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions& options,
-                                VolumeSummary* summary, Progress* progress) {
-  const RawLayout& L = options.raw;
+/// Headerless raw volumes: one file or a stack of one file per slice.
+class RawSlices final : public VolumeSliceReader {
+ public:
+  RawSlices(const std::string& path, const VolumeReadOptions& options);
+  void readSlice(int k, float* out) override;
+
+ private:
+  RawLayout layout_;
+  std::vector<std::string> files_;
+  bool stack_ = false;
+  std::size_t slice_samples_ = 0, slice_bytes_ = 0;
+  std::vector<unsigned char> bytes_;
+  std::ifstream in_;
+  int open_file_ = -1;  // index into files_ of the open stream
+  int next_ = 0;        // lowest slice that may be read next
+};
+
+RawSlices::RawSlices(const std::string& path, const VolumeReadOptions& options) : layout_(options.raw) {
+  const RawLayout& L = layout_;
   L.validate();
   // Every size product checked: a wrapped product would pass the file-size check below.
   const std::string what = path + ": raw " + dimsText(L.dims) + " " + toString(L.type) + " volume";
@@ -371,44 +387,46 @@ openvdb::FloatGrid::Ptr readRaw(const std::string& path, const VolumeReadOptions
 
   const double background = options.background ? *options.background : typeFloor(L.type);
   checkSliceBuffers(path, slice_samples, sampleBytes(L.type));
-  SliceSink sink(L.dims, background);
-  std::vector<unsigned char> bytes(slice_bytes);
-  std::vector<float> values(slice_samples);
-  std::ifstream in;
-  for (int k = 0; k < L.dims.z(); ++k) {
-    reportOrThrow(progress, double(k) / L.dims.z());
-    const std::string& f = stack ? files[k] : files[0];
-    if (stack || k == 0) {
-      in.close();
-      in.clear();
-      in.open(f, std::ios::binary);
-      if (!in) throw IoError(f + ": cannot open");
-      in.seekg(std::streamoff(L.header_bytes));
-    }
-    in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(slice_bytes));
-    if (std::size_t(in.gcount()) != slice_bytes) {
-      throw InputError(f + ": truncated while reading slice " + std::to_string(k));
-    }
-    decodeSamples(bytes.data(), slice_samples, L.type, L.order, 1.0, 0.0, values.data());
-    sink.addSlice(k, values.data());
-  }
-  reportOrThrow(progress, 1.0);
+  files_ = std::move(files);
+  stack_ = stack;
+  slice_samples_ = slice_samples;
+  slice_bytes_ = slice_bytes;
+  bytes_.resize(slice_bytes);
+  info_.format = stack ? "raw stack" : "raw";
+  info_.sample_type = L.typeName();
+  info_.dims = L.dims;
+  info_.spacing = L.spacing;
+  info_.origin = L.origin;
+  info_.files = files_.size();
+  info_.background = background;
+  axes_ = {openvdb::Vec3d(L.spacing[0], 0, 0), openvdb::Vec3d(0, L.spacing[1], 0),
+           openvdb::Vec3d(0, 0, L.spacing[2])};
+  origin_ = L.origin;
+}
 
-  if (summary) {
-    summary->format = stack ? "raw stack" : "raw";
-    summary->sample_type = L.typeName();
-    summary->dims = L.dims;
-    summary->spacing = L.spacing;
-    summary->origin = L.origin;
-    summary->files = files.size();
-    summary->background = background;
-    summary->min_value = sink.minValue();
-    summary->max_value = sink.maxValue();
+void RawSlices::readSlice(int k, float* out) {
+  const RawLayout& L = layout_;
+  if (k < next_ || k >= L.dims.z()) throw Error("raw reader: slice " + std::to_string(k) + " out of order");
+  const int fi = stack_ ? k : 0;
+  const std::string& f = files_[std::size_t(fi)];
+  if (fi != open_file_ || k != next_) {
+    if (fi != open_file_) {
+      in_.close();
+      in_.clear();
+      in_.open(f, std::ios::binary);
+      if (!in_) throw IoError(f + ": cannot open");
+      open_file_ = fi;
+    }
+    const std::uintmax_t at = L.header_bytes + (stack_ ? 0 : std::uintmax_t(k) * slice_bytes_);
+    in_.seekg(std::streamoff(at));
   }
-  const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(L.spacing[0], 0, 0),
-                                              openvdb::Vec3d(0, L.spacing[1], 0),
-                                              openvdb::Vec3d(0, 0, L.spacing[2])};
-  return finishVolumeGrid(sink.grid(), options.grid_name, axes, L.origin);
+  in_.read(reinterpret_cast<char*>(bytes_.data()), std::streamsize(slice_bytes_));
+  if (std::size_t(in_.gcount()) != slice_bytes_) {
+    throw InputError(f + ": truncated while reading slice " + std::to_string(k));
+  }
+  bytes_read_ += slice_bytes_;
+  decodeSamples(bytes_.data(), slice_samples_, L.type, L.order, 1.0, 0.0, out);
+  next_ = k + 1;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -562,6 +580,15 @@ class DataReader {
   DataReader(const DataReader&) = delete;
   DataReader& operator=(const DataReader&) = delete;
 
+  /// Skips `n` bytes of samples (seek, or decompress and drop).
+  void skipBytes(std::uintmax_t n) {
+    if (gzip_) {
+      skip(std::size_t(n));
+    } else {
+      in_.seekg(std::streamoff(n), std::ios::cur);
+    }
+  }
+
   void read(unsigned char* out, std::size_t n, int slice) {
     if (gzip_) {
       std::size_t got = 0;
@@ -601,8 +628,23 @@ class DataReader {
   std::ifstream in_;
 };
 
-openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOptions& options,
-                                 VolumeSummary* summary, Progress* progress) {
+/// NRRD volumes, attached or detached, raw or gzip.
+class NrrdSlices final : public VolumeSliceReader {
+ public:
+  NrrdSlices(const std::string& path, const VolumeReadOptions& options);
+  void readSlice(int k, float* out) override;
+
+ private:
+  std::string path_;
+  SampleType type_ = SampleType::UInt8;
+  ByteOrder order_ = ByteOrder::Little;
+  std::size_t slice_samples_ = 0, slice_bytes_ = 0;
+  std::vector<unsigned char> bytes_;
+  std::unique_ptr<DataReader> reader_;
+  int next_ = 0;
+};
+
+NrrdSlices::NrrdSlices(const std::string& path, const VolumeReadOptions& options) : path_(path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path + ": cannot open");
   std::string line;
@@ -771,32 +813,54 @@ openvdb::FloatGrid::Ptr readNrrd(const std::string& path, const VolumeReadOption
   const std::size_t slice_samples = checkedProduct({std::uint64_t(dims.x()), std::uint64_t(dims.y())}, what);
   const std::size_t slice_bytes = checkedProduct({slice_samples, sampleBytes(type)}, what);
   const std::uint64_t data_bytes = checkedProduct({slice_bytes, std::uint64_t(dims.z())}, what);
-  DataReader reader(data_path, offset, encoding == "gzip", byte_skip, data_bytes,
-                    !data_file.empty() && line_skip == 0);
+  reader_ = std::make_unique<DataReader>(data_path, offset, encoding == "gzip", byte_skip, data_bytes,
+                                         !data_file.empty() && line_skip == 0);
   const double background = options.background ? *options.background : typeFloor(type);
   checkSliceBuffers(path, slice_samples, sampleBytes(type));
-  SliceSink sink(dims, background);
-  std::vector<unsigned char> bytes(slice_bytes);
-  std::vector<float> values(slice_samples);
-  for (int k = 0; k < dims.z(); ++k) {
-    reportOrThrow(progress, double(k) / dims.z());
-    reader.read(bytes.data(), slice_bytes, k);
-    decodeSamples(bytes.data(), slice_samples, type, order, 1.0, 0.0, values.data());
+  type_ = type;
+  order_ = order;
+  slice_samples_ = slice_samples;
+  slice_bytes_ = slice_bytes;
+  bytes_.resize(slice_bytes);
+  info_.format = "nrrd";
+  info_.sample_type = toString(type);
+  info_.dims = dims;
+  info_.spacing = openvdb::Vec3d(axes[0].length(), axes[1].length(), axes[2].length());
+  info_.origin = origin;
+  info_.files = data_file.empty() ? 1 : 2;
+  info_.background = background;
+  axes_ = axes;
+  origin_ = origin;
+}
+
+void NrrdSlices::readSlice(int k, float* out) {
+  if (k < next_ || k >= info_.dims.z())
+    throw Error("NRRD reader: slice " + std::to_string(k) + " out of order");
+  if (k > next_) reader_->skipBytes(std::uintmax_t(k - next_) * slice_bytes_);
+  reader_->read(bytes_.data(), slice_bytes_, k);
+  bytes_read_ += slice_bytes_;
+  decodeSamples(bytes_.data(), slice_samples_, type_, order_, 1.0, 0.0, out);
+  next_ = k + 1;
+}
+
+/// Every slice of `reader` into a sparse grid (the readers' background rule).
+openvdb::FloatGrid::Ptr readAllSlices(VolumeSliceReader& reader, const std::string& name,
+                                      VolumeSummary* summary, Progress* progress) {
+  const VolumeSummary& info = reader.info();
+  SliceSink sink(info.dims, info.background);
+  std::vector<float> values(std::size_t(info.dims.x()) * std::size_t(info.dims.y()));
+  for (int k = 0; k < info.dims.z(); ++k) {
+    reportOrThrow(progress, double(k) / info.dims.z());
+    reader.readSlice(k, values.data());
     sink.addSlice(k, values.data());
   }
   reportOrThrow(progress, 1.0);
   if (summary) {
-    summary->format = "nrrd";
-    summary->sample_type = toString(type);
-    summary->dims = dims;
-    summary->spacing = openvdb::Vec3d(axes[0].length(), axes[1].length(), axes[2].length());
-    summary->origin = origin;
-    summary->files = data_file.empty() ? 1 : 2;
-    summary->background = background;
+    *summary = info;
     summary->min_value = sink.minValue();
     summary->max_value = sink.maxValue();
   }
-  return finishVolumeGrid(sink.grid(), options.grid_name, axes, origin);
+  return finishVolumeGrid(sink.grid(), name, reader.axes(), reader.origin());
 }
 
 }  // namespace
@@ -934,11 +998,11 @@ void writeNrrdVolume(const std::string& path, const openvdb::FloatGrid& grid, co
   });
 }
 
-openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options,
-                                   VolumeSummary* summary, Progress* progress) {
-  options.validate();
-  const auto t0 = std::chrono::steady_clock::now();
-  ProgressStage stage(progress, "reading volume");
+openvdb::FloatGrid::Ptr VolumeSliceReader::makeGrid(const std::string& name) const {
+  return finishVolumeGrid(openvdb::FloatGrid::create(float(info_.background)), name, axes_, origin_);
+}
+
+VolumeFormat detectVolumeFormat(const std::string& path, const VolumeReadOptions& options) {
   VolumeFormat format = options.format;
   if (format == VolumeFormat::Auto) {
     const std::string ext = lowerExtension(path);
@@ -962,19 +1026,47 @@ openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOpti
                        "or the raw layout (dims, sample type, spacing) for headerless raw data");
     }
   }
+  return format;
+}
+
+std::unique_ptr<VolumeSliceReader> openVolumeSlices(const std::string& path,
+                                                    const VolumeReadOptions& options) {
+  options.validate();
+  switch (detectVolumeFormat(path, options)) {
+    case VolumeFormat::Nrrd:
+      return std::make_unique<NrrdSlices>(path, options);
+    case VolumeFormat::Raw:
+      return std::make_unique<RawSlices>(path, options);
+    default:
+      throw InputError(path +
+                       ": slice-by-slice reading (streaming) is implemented for raw and NRRD volumes; "
+                       "read DICOM series and image stacks whole (without --slab)");
+  }
+}
+
+openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options,
+                                   VolumeSummary* summary, Progress* progress) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  ProgressStage stage(progress, "reading volume");
+  const VolumeFormat format = detectVolumeFormat(path, options);
   VolumeSummary local;
   VolumeSummary* s = summary ? summary : &local;
   *s = VolumeSummary{};
   openvdb::FloatGrid::Ptr grid = [&] {
     switch (format) {
-      case VolumeFormat::Nrrd:
-        return readNrrd(path, options, s, progress);
+      case VolumeFormat::Nrrd: {
+        NrrdSlices reader(path, options);
+        return readAllSlices(reader, options.grid_name, s, progress);
+      }
       case VolumeFormat::Dicom:
         return readDicomSeries(path, options, s, progress);
       case VolumeFormat::ImageStack:
         return readImageStack(path, options, s, progress);
-      default:
-        return readRaw(path, options, s, progress);
+      default: {
+        RawSlices reader(path, options);
+        return readAllSlices(reader, options.grid_name, s, progress);
+      }
     }
   }();
   s->active_voxels = std::size_t(grid->activeVoxelCount());

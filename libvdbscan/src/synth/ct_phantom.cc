@@ -1,14 +1,19 @@
 #include "vdbscan/synth/ct_phantom.h"
 
 #include <tbb/enumerable_thread_specific.h>
+#include <unistd.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <random>
 #include <sstream>
 #include <vector>
 
+#include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/memory.h"
 #include "vdbscan/core/workspace.h"
@@ -438,6 +443,128 @@ openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& 
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   return grid;
+}
+
+}  // namespace vdbscan
+
+// ---------------------------------------------------------------------------------------
+// The streamed analytic phantom.
+
+namespace vdbscan {
+
+void StreamPhantomOptions::validate() const {
+  if (dims.x() < 8 || dims.y() < 8 || dims.z() < 8) throw InputError("stream phantom: dims must be >= 8");
+  for (int a = 0; a < 3; ++a) {
+    if (!(spacing[a] > 0) || !std::isfinite(spacing[a]))
+      throw InputError("stream phantom: spacing must be > 0");
+  }
+  if (!(material > air)) throw InputError("stream phantom: material must be above air");
+  if (!(noise >= 0) || !(blur_voxels > 0)) throw InputError("stream phantom: noise >= 0 and blur > 0 needed");
+  if (type != SampleType::Int16 && type != SampleType::UInt16 && type != SampleType::Float32) {
+    throw InputError("stream phantom: sample type int16, uint16 or float32");
+  }
+}
+
+namespace {
+
+/// Signed distance (voxels, negative inside) of the phantom's solid at index (i, j, k).
+double phantomDistance(const openvdb::Vec3d& p, const openvdb::Vec3d& c, double r) {
+  const openvdb::Vec3d d = p - c;
+  const double rho = d.length();
+  const double shell = std::max(rho - 0.45 * r, 0.27 * r - rho);
+  const double tunnel = 0.07 * r - std::sqrt(d[1] * d[1] + d[2] * d[2]);  // > 0 inside the tunnel
+  const double holed = std::max(shell, tunnel);
+  return std::min(holed, rho - 0.14 * r);
+}
+
+}  // namespace
+
+void writeStreamPhantom(const std::string& path, const StreamPhantomOptions& o, Progress* progress) {
+  o.validate();
+  const bool nrrd = path.size() > 5 && path.compare(path.size() - 5, 5, ".nrrd") == 0;
+  if (o.gzip && !nrrd) throw InputError(path + ": gzip needs a .nrrd name");
+  const openvdb::Coord dims = o.dims;
+  const std::size_t n = std::size_t(dims.x()) * std::size_t(dims.y());
+  const std::size_t bytes = sampleBytes(o.type);
+  const openvdb::Vec3d c(0.5 * (dims.x() - 1), 0.5 * (dims.y() - 1), 0.5 * (dims.z() - 1));
+  const double r = 2.0 * double(std::min({dims.x(), dims.y(), dims.z()}) / 2);
+  const double scale = 1.0 / (std::sqrt(2.0) * o.blur_voxels);
+  ProgressStage stage(progress, "writing phantom");
+  writeFileAtomically(path, [&](const std::string& tmp) {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw IoError(tmp + ": cannot open for writing");
+    gzFile gz = nullptr;
+    auto fail = [&](const std::string& why) {
+      if (gz) gzclose(gz);
+      if (f) std::fclose(f);
+      throw IoError(path + ": " + why);
+    };
+    if (nrrd) {
+      static const char* names[] = {"", "", "int16", "uint16", "", "", "float"};
+      std::ostringstream h;
+      h.precision(17);
+      h << "NRRD0004\n# vdbscan stream phantom\ntype: " << names[int(o.type)]
+        << "\ndimension: 3\nsizes: " << dims.x() << " " << dims.y() << " " << dims.z()
+        << "\nspacings: " << o.spacing[0] << " " << o.spacing[1] << " " << o.spacing[2]
+        << "\nendian: little\nencoding: " << (o.gzip ? "gzip" : "raw") << "\n\n";
+      const std::string text = h.str();
+      if (std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fflush(f) != 0)
+        fail("write failed (disk full?)");
+      if (o.gzip) {
+        gz = gzdopen(dup(fileno(f)), "wb6");
+        if (!gz) fail("cannot open the gzip stream");
+      }
+    }
+    std::vector<float> values(n);
+    std::vector<unsigned char> out(n * bytes);
+    for (int k = 0; k < dims.z(); ++k) {
+      stage.update(double(k) / dims.z());
+      parallelFor(
+          0, dims.y(), {}, {},
+          [&](std::int64_t j) {
+            for (int i = 0; i < dims.x(); ++i) {
+              const double d = phantomDistance(openvdb::Vec3d(i, double(j), k), c, r);
+              const std::uint64_t index =
+                  std::uint64_t(i) +
+                  std::uint64_t(dims.x()) * (std::uint64_t(j) + std::uint64_t(dims.y()) * std::uint64_t(k));
+              const double u =
+                  double(ct_phantom_internal::splitmix(index) >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
+              const double v =
+                  o.air + (o.material - o.air) * 0.5 * std::erfc(d * scale) + o.noise * (2.0 * u - 1.0);
+              values[std::size_t(j) * std::size_t(dims.x()) + std::size_t(i)] = float(v);
+            }
+          },
+          8);
+      for (std::size_t m = 0; m < n; ++m) {
+        const double v = values[m];
+        unsigned char* p = out.data() + m * bytes;
+        if (o.type == SampleType::Int16) {
+          const auto x = std::int16_t(std::clamp(std::round(v), -32768.0, 32767.0));
+          std::memcpy(p, &x, 2);
+        } else if (o.type == SampleType::UInt16) {
+          const auto x = std::uint16_t(std::clamp(std::round(v), 0.0, 65535.0));
+          std::memcpy(p, &x, 2);
+        } else {
+          const float x = float(v);
+          std::memcpy(p, &x, 4);
+        }
+      }
+      if (gz) {
+        if (gzwrite(gz, out.data(), unsigned(out.size())) != int(out.size())) fail("gzip write failed");
+      } else if (std::fwrite(out.data(), 1, out.size(), f) != out.size()) {
+        fail("write failed (disk full?)");
+      }
+    }
+    if (gz && gzclose(gz) != Z_OK) {
+      gz = nullptr;
+      fail("gzip write failed");
+    }
+    gz = nullptr;
+    if (std::fclose(f) != 0) {
+      f = nullptr;
+      fail("write failed (disk full?)");
+    }
+  });
 }
 
 }  // namespace vdbscan

@@ -34,7 +34,10 @@
 
 #include <openvdb/openvdb.h>
 
+#include <array>
 #include <cstddef>
+#include <cstdint>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -170,6 +173,47 @@ struct VolumeSummary {
 /// described above, Cancelled via `progress` (once per slice).
 openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOptions& options = {},
                                    VolumeSummary* summary = nullptr, Progress* progress = nullptr);
+
+/// A volume opened for reading one slice at a time (streaming, docs/scaling.md): the header
+/// is parsed and every size and the slice buffers are checked when it is opened, exactly as
+/// readVolume() does (the same errors); slices are then read in increasing order. readVolume()
+/// reads raw and NRRD volumes through it. Formats: raw (one file or a stack), NRRD (raw and
+/// gzip encodings).
+class VolumeSliceReader {
+ public:
+  virtual ~VolumeSliceReader() = default;
+  /// What is known before any sample is read: format, sample_type, dims, spacing, origin,
+  /// files, background (the value readVolume() would use); min, max and active voxels stay 0.
+  const VolumeSummary& info() const { return info_; }
+  /// Voxel steps (world vector per index step along i, j, k) and the world position of sample
+  /// (0,0,0), as in the grid readVolume() returns.
+  const std::array<openvdb::Vec3d, 3>& axes() const { return axes_; }
+  const openvdb::Vec3d& origin() const { return origin_; }
+  /// Reads slice `k` (0 <= k < dims.z, not below a slice read before) into `out`: dims.x *
+  /// dims.y values, x fastest, as readVolume() stores them (NaN and inf included: the caller
+  /// drops them). Throws InputError / IoError naming the file.
+  virtual void readSlice(int k, float* out) = 0;
+  /// Bytes read from the files so far (compressed bytes for gzip).
+  std::uint64_t bytesRead() const { return bytes_read_; }
+  /// An empty grid (no voxel) with the volume's transform, background, class and `name`.
+  openvdb::FloatGrid::Ptr makeGrid(const std::string& name) const;
+
+ protected:
+  VolumeSummary info_;
+  std::array<openvdb::Vec3d, 3> axes_{};
+  openvdb::Vec3d origin_{0.0, 0.0, 0.0};
+  std::uint64_t bytes_read_ = 0;
+};
+
+/// Opens `path` for slice-by-slice reading with `options` (format detection as readVolume()).
+/// Throws InputError for a format that is not streamed (DICOM and image stacks: read them with
+/// readVolume()), and what readVolume() throws for a bad header.
+std::unique_ptr<VolumeSliceReader> openVolumeSlices(const std::string& path,
+                                                    const VolumeReadOptions& options = {});
+
+/// The format readVolume() reads `path` as with `options` (never Auto). Throws IoError when the
+/// path does not exist, InputError when the format cannot be told.
+VolumeFormat detectVolumeFormat(const std::string& path, const VolumeReadOptions& options = {});
 
 /// Writes `values` (x fastest, dims.x * dims.y * dims.z samples, converted to `type` with
 /// rounding and clamping for integer types) as a headerless raw file. For tests and for

@@ -38,6 +38,7 @@
 #include "vdbscan/core/parallel.h"
 #include "vdbscan/core/progress.h"
 #include "vdbscan/geometry/mesh.h"
+#include "vdbscan/io/volume_io.h"
 
 namespace vdbscan {
 
@@ -108,5 +109,30 @@ struct CtPhantomSummary {
 /// slice).
 openvdb::FloatGrid::Ptr makeCtPhantom(const Mesh& part, const CtPhantomOptions& options = {},
                                       CtPhantomSummary* summary = nullptr, Progress* progress = nullptr);
+
+/// A large analytic phantom written slice by slice, for the streaming tests and benchmarks
+/// (docs/scaling.md): a spherical shell (outer radius 0.45 of the smallest side, inner 0.27)
+/// with a tunnel of radius 0.07 along x through it and a ball of radius 0.14 at the centre,
+/// blurred by a Gaussian point spread of `blur_voxels` (coverage 0.5 erfc(d / (sqrt(2) sigma))
+/// of the signed distance d in voxels), plus deterministic noise (a hash of the sample index:
+/// the same volume on every run and machine). Never holds more than one slice.
+struct StreamPhantomOptions {
+  openvdb::Coord dims{64, 64, 64};
+  openvdb::Vec3d spacing{1.0, 1.0, 1.0};  ///< written to the NRRD header (raw: the reader's --spacing)
+  double air = 0.0, material = 1000.0;    ///< values of empty and full samples
+  double noise = 20.0;                    ///< noise amplitude (uniform, +- noise), value units
+  double blur_voxels = 0.8;               ///< point-spread sigma, voxels
+  SampleType type = SampleType::Int16;    ///< integers rounded and clamped
+  /// NRRD only: gzip encoding instead of raw.
+  bool gzip = false;
+  /// Throws InputError naming the bad field.
+  void validate() const;
+};
+
+/// Writes the phantom to `path`: headerless little-endian raw, or a NRRD with attached header
+/// when `path` ends in .nrrd. Written atomically; Cancelled via `progress` once per slice.
+/// Throws InputError for invalid options, IoError when the file cannot be written.
+void writeStreamPhantom(const std::string& path, const StreamPhantomOptions& options,
+                        Progress* progress = nullptr);
 
 }  // namespace vdbscan
