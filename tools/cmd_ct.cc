@@ -1,12 +1,15 @@
 // `vdbscan ct VOLUME --threshold otsu|mpm|vpm|iso50|VALUE --out MESH`: CT volume -> threshold
 // -> isosurface (docs/ct.md).
+#include <cctype>
 #include <sstream>
 
 #include "command.h"
 #include "ct_flags.h"
 #include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
+#include "vdbscan/core/memory.h"
 #include "vdbscan/core/workspace.h"
+#include "vdbscan/ct/ct_stream.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/ct/filters.h"
 #include "vdbscan/io/mesh_io.h"
@@ -20,6 +23,8 @@ struct CtArgs {
   std::string out;
   std::string workspace;
   std::string histogram;
+  int slab = 0;
+  bool stream = false;
   CtFlags ct;
 } args;
 
@@ -44,6 +49,11 @@ void setup(CLI::App& app) {
       "slice), --diffusion N (Perona-Malik, N iterations, --kappa), --gaussian SIGMA (world\n"
       "units). --mesher mc: the CT paper's classic marching cubes instead of dual marching\n"
       "cubes. vpm is refined until the mesh encloses the reference volume.\n"
+      "Streaming (docs/scaling.md): with --slab N or --stream, or on its own when the volume's\n"
+      "samples as float would exceed --max-memory, a raw or NRRD volume is read and meshed N\n"
+      "slices at a time (plus the overlap the mesher needs) and the PLY mesh written as it\n"
+      "goes: the same mesh as in memory, with memory bounded by the slab. Needs --background,\n"
+      "a .ply output, the dmc mesher, a threshold method other than vpm and no filters.\n"
       "Examples:\n"
       "  vdbscan ct ../shared/data/ct/CThead --raw-dims 256,256,113 --raw-type int16be \\\n"
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
@@ -57,9 +67,98 @@ void setup(CLI::App& app) {
   addCtMesherFlags(app, args.ct);
   addCtFilterFlags(app, args.ct);
   app.add_option("--workspace", args.workspace, "Also save the density grid as a workspace .vdb");
+  app.add_option("--slab", args.slab,
+                 "Stream the volume in slabs of this many slices (a multiple of 8; docs/scaling.md)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--stream", args.stream,
+               "Stream the volume in slabs sized from --max-memory (a third of it per slab)");
   app.add_option("--histogram", args.histogram,
                  "Also write the histogram: FILE.svg a plot (log counts, every threshold), else CSV "
                  "(bin_low,bin_high,count)");
+}
+
+/// --histogram: an SVG plot or the bins as CSV.
+void writeHistogram(Context& ctx, const Histogram& h, const ThresholdReport& thresholds) {
+  const std::string& hist = args.histogram;
+  if (hist.size() > 4 && hist.compare(hist.size() - 4, 4, ".svg") == 0) {
+    writeTextAtomically(hist, histogramSvg(h, thresholds, args.volume));
+    ctx.addOutput(hist);
+  } else if (!hist.empty()) {
+    std::ostringstream csv;
+    csv.precision(10);
+    csv << "bin_low,bin_high,count\n";
+    for (std::size_t b = 0; b < h.counts.size(); ++b)
+      csv << h.edge(b) << "," << h.edge(b + 1) << "," << h.counts[b] << "\n";
+    writeTextAtomically(hist, csv.str());
+    ctx.addOutput(hist);
+  }
+}
+
+/// Whether to stream: asked for, or a raw / NRRD volume whose samples as float exceed the
+/// memory budget.
+bool wantStreaming(const VolumeReadOptions& ro) {
+  if (args.stream || args.slab > 0) return true;
+  const VolumeFormat format = detectVolumeFormat(args.volume, ro);
+  if (format != VolumeFormat::Raw && format != VolumeFormat::Nrrd) return false;
+  const openvdb::Coord d = openVolumeSlices(args.volume, ro)->info().dims;
+  const double bytes = double(d.x()) * double(d.y()) * double(d.z()) * sizeof(float);
+  return bytes > double(memoryBudget());
+}
+
+int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
+                 const CtFilterOptions& filters) {
+  const std::string why = "streaming (--slab, --stream, or a volume larger than --max-memory)";
+  if (!ro.background) {
+    throw InputError(why +
+                     " needs --background: padding detection looks at the whole volume; give the "
+                     "value below which samples are air or padding");
+  }
+  if (!filters.empty()) throw InputError(why + " does not run the filters yet (docs/scaling.md)");
+  if (!args.workspace.empty()) throw InputError(why + ": --workspace would hold the whole volume");
+  const std::string& out = args.out;
+  std::string ext = out.size() >= 4 ? out.substr(out.size() - 4) : "";
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".ply") {
+    throw InputError(why + " writes the mesh incrementally as binary PLY: give --out NAME.ply");
+  }
+  CtStreamOptions o;
+  o.slab_slices = args.slab;
+  o.surface = so;
+  o.validate();
+  CtStreamSummary ss;
+  {
+    Timer t(ctx, "stream");
+    writeFileAtomically(out, [&](const std::string& tmp) {
+      PlyStreamOptions po;
+      po.normals = so.normals;
+      PlyStreamWriter writer(tmp, po);
+      PlyPartSink sink(writer);
+      streamCtSurface(args.volume, ro, o, sink, &ss, ctx.progress);
+      writer.finish();
+    });
+    ctx.addOutput(out);
+  }
+  ctx.addInput(args.volume);
+  checkSpacingFlags(args.ct, args.volume, ss.volume);
+  ctx.report["timings_s"]["histogram"] = ss.seconds_histogram;
+  ctx.report["timings_s"]["mesh"] = ss.seconds_mesh;
+  writeHistogram(ctx, ss.histogram, ss.thresholds);
+  auto& p = ctx.report["parameters"];
+  p = ctParameters(args.ct);
+  p["format"] = ss.volume.format;
+  p["background"] = ss.volume.background;
+  p["bins"] = ss.histogram.counts.size();
+  p["threads"] = ctx.parallelism.threads;
+  p["slab"] = ss.slab_slices;
+  auto& s = ctx.report["summary"];
+  s = ss.toJson();
+  s["volume"] = ss.volume.toJson();
+  ctx.print(args.volume + ": " + ss.volume.briefReport());
+  ctx.print(ss.briefReport());
+  std::ostringstream line;
+  line << out << ": " << ss.vertices << " vertices (written slab by slab)";
+  ctx.print(line.str());
+  return kExitOk;
 }
 
 int run(Context& ctx) {
@@ -71,6 +170,9 @@ int run(Context& ctx) {
   so.validate();
   const CtFilterOptions filters = filterOptions(args.ct, ctx.parallelism);
   const VolumeReadOptions ro = volumeReadOptions(args.ct);
+  if (args.slab % 8 != 0)
+    throw InputError("--slab must be a multiple of 8, got " + std::to_string(args.slab));
+  if (wantStreaming(ro)) return runStreaming(ctx, ro, so, filters);
 
   VolumeSummary vs;
   openvdb::FloatGrid::Ptr density = [&] {
@@ -122,20 +224,7 @@ int run(Context& ctx) {
       ws.save(args.workspace);
       ctx.addOutput(args.workspace);
     }
-    const std::string& hist = args.histogram;
-    if (hist.size() > 4 && hist.compare(hist.size() - 4, 4, ".svg") == 0) {
-      writeTextAtomically(hist, histogramSvg(ss.histogram, ss.thresholds, args.volume));
-      ctx.addOutput(hist);
-    } else if (!hist.empty()) {
-      std::ostringstream csv;
-      csv.precision(10);
-      csv << "bin_low,bin_high,count\n";
-      const Histogram& h = ss.histogram;
-      for (std::size_t b = 0; b < h.counts.size(); ++b)
-        csv << h.edge(b) << "," << h.edge(b + 1) << "," << h.counts[b] << "\n";
-      writeTextAtomically(hist, csv.str());
-      ctx.addOutput(hist);
-    }
+    writeHistogram(ctx, ss.histogram, ss.thresholds);
   }
 
   auto& p = ctx.report["parameters"];

@@ -2,15 +2,20 @@
 // histogram plot), checked against the phantom's known volume; and the errors met first.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "cli/cli_runner.h"
+#include "mesh/mesh_checks.h"
 #include "support/test_support.h"
+#include "vdbscan/io/mesh_io.h"
+#include "vdbscan/synth/ct_phantom.h"
 
 namespace vdbscan::test {
 namespace {
@@ -105,6 +110,142 @@ TEST(CliCt, MesherDocExampleOnCThead) {
   EXPECT_TRUE(s["closed"].get<bool>());
   EXPECT_TRUE(s["manifold"].get<bool>());
   EXPECT_EQ(readJson(dir + "/mesh.json")["parameters"]["inside"], "above");  // --inside auto
+}
+
+}  // namespace
+}  // namespace vdbscan::test
+
+// ---------------------------------------------------------------------------------------
+// Streaming (docs/scaling.md): `vdbscan ct --slab N` writes the mesh slab by slab.
+
+namespace vdbscan::test {
+namespace {
+
+std::string phantomFlags(const openvdb::Coord& d) {
+  return " --raw-dims " + std::to_string(d.x()) + "," + std::to_string(d.y()) + "," + std::to_string(d.z()) +
+         " --raw-type int16le --spacing 0.5,0.5,0.8 --background 150";
+}
+
+TEST(CliCtStream, SlabMeshEqualsTheInMemoryMesh) {
+  const std::string dir = tempDir("cli_ct_stream");
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(64, 56, 150);
+  p.noise = 40;
+  writeStreamPhantom(dir + "/p.raw", p);
+  const std::string vol = shellQuote(dir + "/p.raw") + phantomFlags(p.dims) + " --threshold iso50";
+  auto mem = runCli("ct " + vol + " --out " + shellQuote(dir + "/mem.ply") + " --json " +
+                    shellQuote(dir + "/mem.json"));
+  ASSERT_EQ(mem.status, 0) << mem.err;
+  auto str = runCli("ct " + vol + " --slab 16 --out " + shellQuote(dir + "/str.ply") + " --histogram " +
+                    shellQuote(dir + "/h.csv") + " --json " + shellQuote(dir + "/str.json"));
+  ASSERT_EQ(str.status, 0) << str.err;
+  const auto m = readJson(dir + "/mem.json"), s = readJson(dir + "/str.json");
+  EXPECT_EQ(s["summary"]["stream"]["slabs"], 10);
+  EXPECT_EQ(s["parameters"]["slab"], 16);
+  EXPECT_EQ(s["summary"]["threshold"], m["summary"]["threshold"]);
+  EXPECT_EQ(s["summary"]["histogram"]["samples"], m["summary"]["histogram"]["samples"]);
+  EXPECT_EQ(s["summary"]["volume"]["active_voxels"], m["summary"]["volume"]["active_voxels"]);
+  EXPECT_EQ(s["summary"]["mesh"]["quads"], m["summary"]["mesh"]["quads"]);
+  EXPECT_TRUE(fs::exists(dir + "/h.csv"));
+  const Mesh a = readMesh(dir + "/str.ply"), b = readMesh(dir + "/mem.ply");
+  ASSERT_GT(b.faceCount(), 5000u);
+  EXPECT_EQ(compareUpToOrder(a, b), "");
+  EXPECT_TRUE(checkTopology(a).ok());
+  EXPECT_TRUE(temporariesIn(dir).empty());
+  // A budget below the volume's float size (2.1 MB) streams on its own, slabs sized from it:
+  // a third of 2 MB less the overlap window (2 x 13 slices of 14 KB) is 23 slices of 17.5 KB
+  // (a slice and a quarter), 16 as a multiple of 8.
+  auto small = runCli("ct " + vol + " --max-memory 2M --out " + shellQuote(dir + "/auto.ply") + " --json " +
+                      shellQuote(dir + "/auto.json"));
+  ASSERT_EQ(small.status, 0) << small.err;
+  const auto j = readJson(dir + "/auto.json");
+  EXPECT_EQ(j["summary"]["stream"]["slab_slices"], 16);
+  EXPECT_EQ(compareUpToOrder(readMesh(dir + "/auto.ply"), b), "");
+}
+
+TEST(CliCtStream, UnsupportedCombinationsAreExitTwo) {
+  const std::string dir = tempDir("cli_ct_stream_bad");
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(16, 16, 16);
+  writeStreamPhantom(dir + "/p.raw", p);
+  const std::string vol = shellQuote(dir + "/p.raw") + phantomFlags(p.dims) + " --out ";
+  struct Case {
+    std::string flags, message;
+  };
+  const std::string raw_no_bg =
+      shellQuote(dir + "/p.raw") + " --raw-dims 16,16,16 --slab 8 --out " + shellQuote(dir + "/x.ply");
+  EXPECT_NE(runCli("ct " + raw_no_bg).err.find("--background"), std::string::npos);
+  const std::string ply = shellQuote(dir + "/x.ply");
+  for (const Case& c :
+       {Case{shellQuote(dir + "/x.obj") + " --slab 8", ".ply"}, Case{ply + " --slab 8 --median 1", "filters"},
+        Case{ply + " --stream --mesher mc", "dual marching cubes"},
+        Case{ply + " --slab 8 --workspace " + shellQuote(dir + "/w.vdb"), "--workspace"},
+        Case{ply + " --slab 8 --threshold vpm --reference-volume 10", "volume-preserving"},
+        Case{ply + " --slab 12", "multiple of 8"}}) {
+    auto r = runCli("ct " + vol + c.flags);
+    EXPECT_EQ(r.status, 2) << c.flags;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << c.flags << ": " << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir + "/x.ply"));
+  EXPECT_FALSE(fs::exists(dir + "/x.obj"));
+}
+
+// The acceptance runs of issue #22 (minutes, tens of GB of disk): only with
+// VDBSCAN_BIG_TESTS=1. Their measured numbers are in docs/scaling.md.
+bool bigTests() {
+  const char* e = std::getenv("VDBSCAN_BIG_TESTS");
+  return e && std::string(e) == "1";
+}
+
+std::string bigDir(const std::string& tag) {
+  const char* t = std::getenv("VDBSCAN_BIG_DIR");
+  return t ? std::string(t) + "/" + tag : tempDir(tag);
+}
+
+TEST(CliCtStreamBig, Phantom768StreamedEqualsInMemory) {
+  if (!bigTests()) GTEST_SKIP() << "set VDBSCAN_BIG_TESTS=1 for the 768^3 acceptance run (docs/scaling.md)";
+  const std::string dir = bigDir("ct768");
+  fs::create_directories(dir);
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(768, 768, 768);
+  writeStreamPhantom(dir + "/p.raw", p);
+  const std::string vol = shellQuote(dir + "/p.raw") + phantomFlags(p.dims) + " --threshold 500";
+  CliProcess mem("ct " + vol + " --out " + shellQuote(dir + "/mem.ply") + " --json " +
+                 shellQuote(dir + "/mem.json"));
+  const CliResult rm = mem.wait(3600);
+  ASSERT_EQ(rm.status, 0) << rm.err;
+  CliProcess str("ct " + vol + " --slab 64 --out " + shellQuote(dir + "/str.ply") + " --json " +
+                 shellQuote(dir + "/str.json"));
+  const CliResult rs = str.wait(3600);
+  ASSERT_EQ(rs.status, 0) << rs.err;
+  const auto m = readJson(dir + "/mem.json"), s = readJson(dir + "/str.json");
+  std::cout << "768^3 in memory: " << double(m["timings_s"]["total"]) << " s, peak " << mem.peak_rss_kb / 1024
+            << " MB; streamed (64 slices): " << double(s["timings_s"]["total"]) << " s, peak "
+            << str.peak_rss_kb / 1024 << " MB" << std::endl;
+  const Mesh a = readMesh(dir + "/str.ply"), b = readMesh(dir + "/mem.ply");
+  EXPECT_EQ(compareUpToOrder(a, b), "");
+  EXPECT_LT(str.peak_rss_kb, mem.peak_rss_kb);
+  fs::remove_all(dir);
+}
+
+TEST(CliCtStreamBig, Phantom1536StreamsWithin2GB) {
+  if (!bigTests()) GTEST_SKIP() << "set VDBSCAN_BIG_TESTS=1 for the 1536^3 acceptance run (docs/scaling.md)";
+  const std::string dir = bigDir("ct1536");
+  fs::create_directories(dir);
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(1536, 1536, 1536);
+  writeStreamPhantom(dir + "/p.raw", p);  // 7.2 GB
+  CliProcess str("ct " + shellQuote(dir + "/p.raw") + phantomFlags(p.dims) +
+                 " --threshold 500 --max-memory 2G --stream --out " + shellQuote(dir + "/str.ply") +
+                 " --json " + shellQuote(dir + "/str.json"));
+  const CliResult rs = str.wait(7200);
+  ASSERT_EQ(rs.status, 0) << rs.err;
+  const auto s = readJson(dir + "/str.json");
+  std::cout << "1536^3 streamed with --max-memory 2G: " << double(s["timings_s"]["total"]) << " s, peak "
+            << str.peak_rss_kb / 1024 << " MB, " << s["summary"]["stream"].dump() << ", "
+            << s["summary"]["mesh"].dump() << std::endl;
+  EXPECT_LT(str.peak_rss_kb * 1024.0, 2.0 * 1024 * 1024 * 1024);
+  fs::remove_all(dir);
 }
 
 }  // namespace
