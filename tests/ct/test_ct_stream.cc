@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
 
 #include "mesh/mesh_checks.h"
 #include "support/test_support.h"
@@ -18,6 +20,8 @@
 
 namespace vdbscan {
 namespace {
+
+namespace fs = std::filesystem;
 
 struct InMemory {
   Mesh mesh;
@@ -227,6 +231,60 @@ TEST(CtStream, AutomaticSlabsFollowTheMemoryBudget) {
     EXPECT_NE(test::inputErrorOf([&] { streamCtSurface(dir + "/p.raw", ro, so, sink); }).find("--max-memory"),
               std::string::npos);
   }
+}
+
+TEST(CtStream, PngStackStreamedEqualsInMemory) {
+  // 16-bit PNG slices of the phantom (air 100, material 1100), one file per slice.
+  const std::string dir = test::tempDir("ct_stream_png");
+  const openvdb::Coord dims(40, 36, 42);
+  StreamPhantomOptions p = phantom(dims);
+  p.type = SampleType::UInt16;
+  p.air = 100;
+  p.material = 1100;
+  writeStreamPhantom(dir + "/p.raw", p);
+  std::ifstream in(dir + "/p.raw", std::ios::binary);
+  fs::create_directories(dir + "/png");
+  for (int k = 0; k < dims.z(); ++k) {
+    cv::Mat slice(dims.y(), dims.x(), CV_16U);
+    in.read(reinterpret_cast<char*>(slice.data), std::streamsize(dims.x() * dims.y() * 2));
+    ASSERT_TRUE(cv::imwrite(dir + "/png/s" + std::to_string(k) + ".png", slice));
+  }
+  VolumeReadOptions ro;
+  ro.background = 250;
+  ro.raw.spacing = p.spacing;
+  CtStreamOptions so;
+  so.slab_slices = 16;
+  const InMemory ref = inMemory(dir + "/png", ro, so.surface);
+  ASSERT_GT(ref.mesh.faceCount(), 1000u);
+  MeshCollector collect;
+  CtStreamSummary ss;
+  streamCtSurface(dir + "/png", ro, so, collect, &ss);
+  EXPECT_EQ(ss.volume.format, "image stack");
+  EXPECT_EQ(ss.volume.files, std::size_t(dims.z()));
+  expectSameHistogram(ss.histogram, ref.summary.histogram);
+  EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref.mesh), "");
+}
+
+TEST(CtStream, DicomSeriesStreamedEqualsInMemory) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/egsnrc-dicom-phantom");
+  // 10 slices of 512 x 512 in two slabs of 8; bone at 200 HU (docs/ct.md).
+  VolumeReadOptions ro;
+  ro.background = -1400;
+  CtStreamOptions so;
+  so.slab_slices = 8;
+  so.surface.threshold.method = ThresholdMethod::Manual;
+  so.surface.threshold.manual = 200;
+  const InMemory ref = inMemory(dir, ro, so.surface);
+  ASSERT_GT(ref.mesh.faceCount(), 1000u);
+  MeshCollector collect;
+  CtStreamSummary ss;
+  streamCtSurface(dir, ro, so, collect, &ss);
+  EXPECT_EQ(ss.slabs, 2);
+  EXPECT_EQ(ss.volume.format, "dicom");
+  EXPECT_EQ(ss.volume.sample_type, ref.volume.sample_type);
+  EXPECT_EQ(ss.volume.spacing, ref.volume.spacing);
+  expectSameHistogram(ss.histogram, ref.summary.histogram);
+  EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref.mesh), "");
 }
 
 }  // namespace

@@ -217,7 +217,7 @@ void streamCtSurface(const std::string& path, const VolumeReadOptions& read, con
   }
   s.bytes_read += reader->bytesRead();
   s.passes = 1;
-  s.volume = info;
+  s.volume = reader->info();  // DICOM: the sample type is known once a slice was decoded
   s.volume.active_voxels = std::size_t(stats.active);
   s.volume.min_value = std::isfinite(stats.min_all) ? stats.min_all : info.background;
   s.volume.max_value = std::isfinite(stats.max_all) ? stats.max_all : info.background;

@@ -309,10 +309,23 @@ std::string vecText(const openvdb::Vec3d& v) {
   return os.str();
 }
 
+/// A DICOM series, one slice decoded per readSlice().
+class DicomSlices final : public VolumeSliceReader {
+ public:
+  DicomSlices(const std::string& folder, const VolumeReadOptions& options);
+  void readSlice(int k, float* out) override;
+
+ private:
+  std::vector<SliceHeader> slices_;
+  SliceHeader ref_;
+  std::size_t n_ = 0;
+  std::vector<char> buffer_;
+  int next_ = 0;
+};
+
 }  // namespace
 
-openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
-                                        VolumeSummary* summary, Progress* progress) {
+DicomSlices::DicomSlices(const std::string& folder, const VolumeReadOptions& options) {
   if (!fs::is_directory(folder))
     throw IoError(folder + ": not a folder (a DICOM series is read from its folder)");
   // The library never prints: GDCM's own warnings would go to stderr; our errors say it all.
@@ -417,13 +430,32 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
   checkAllocation(std::uint64_t(n) * (sizeof(float) + stored_bytes),
                   ref.file + ": one " + std::to_string(ref.cols) + "x" + std::to_string(ref.rows) + " slice",
                   "check Rows / Columns; if they are right, raise --max-memory");
-  SliceSink sink(dims, background);
-  std::vector<char> buffer;
-  std::vector<float> values;
-  std::string sample_type;
-  for (std::size_t k = 0; k < slices.size(); ++k) {
-    reportOrThrow(progress, double(k) / double(slices.size()));
-    const SliceHeader& s = slices[k];
+  // Column index i steps along the row direction by the spacing between columns, and row index
+  // j along the column direction by the spacing between rows (DICOM PS3.3 C.7.6.2.1.1).
+  axes_ = {ref.row_dir * ref.pixel_spacing_col, ref.col_dir * ref.pixel_spacing_row, normal * step};
+  origin_ = slices.front().position;
+  info_.format = "dicom";
+  info_.dims = dims;
+  info_.spacing = openvdb::Vec3d(ref.pixel_spacing_col, ref.pixel_spacing_row, step);
+  info_.origin = origin_;
+  info_.files = slices.size();
+  info_.skipped_files = skipped;
+  info_.background = background;
+  info_.rescale_slope = ref.slope;
+  info_.rescale_intercept = ref.intercept;
+  n_ = n;
+  ref_ = ref;
+  slices_ = std::move(slices);
+}
+
+void DicomSlices::readSlice(int k, float* out) {
+  if (k < next_ || k >= info_.dims.z())
+    throw Error("DICOM reader: slice " + std::to_string(k) + " out of order");
+  const SliceHeader& ref = ref_;
+  const std::size_t n = n_;
+  std::vector<char>& buffer = buffer_;
+  {
+    const SliceHeader& s = slices_[std::size_t(k)];
     gdcm::ImageReader reader;
     reader.SetFileName(s.file.c_str());
     if (!reader.Read())
@@ -478,7 +510,6 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
                        std::to_string(want) + " needed (truncated?)");
     checkAllocation(std::uint64_t(image.GetBufferLength()) + n * sizeof(float), s.file + ": pixel data");
     buffer.resize(image.GetBufferLength());
-    values.resize(n);
     if (!image.GetBuffer(buffer.data()))
       throw InputError(s.file + ": DICOM pixel data cannot be decoded (truncated or corrupt file?)");
     // GDCM hands out the samples in the host's byte order.
@@ -486,32 +517,23 @@ openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeR
     unsigned char little = 0;
     std::memcpy(&little, &one, 1);
     decodeSamples(reinterpret_cast<const unsigned char*>(buffer.data()), n, type,
-                  little ? ByteOrder::Little : ByteOrder::Big, s.slope, s.intercept, values.data());
-    sink.addSlice(int(k), values.data());
-    sample_type = toString(type);
+                  little ? ByteOrder::Little : ByteOrder::Big, s.slope, s.intercept, out);
+    // The type GDCM decodes (known once the first slice is read).
+    info_.sample_type = toString(type);
+    bytes_read_ += want;
   }
-  reportOrThrow(progress, 1.0);
+  next_ = k + 1;
+}
 
-  // Column index i steps along the row direction by the spacing between columns, and row index
-  // j along the column direction by the spacing between rows (DICOM PS3.3 C.7.6.2.1.1).
-  const std::array<openvdb::Vec3d, 3> axes = {ref.row_dir * ref.pixel_spacing_col,
-                                              ref.col_dir * ref.pixel_spacing_row, normal * step};
-  const openvdb::Vec3d origin = slices.front().position;
-  if (summary) {
-    summary->format = "dicom";
-    summary->sample_type = sample_type;
-    summary->dims = dims;
-    summary->spacing = openvdb::Vec3d(ref.pixel_spacing_col, ref.pixel_spacing_row, step);
-    summary->origin = origin;
-    summary->files = slices.size();
-    summary->skipped_files = skipped;
-    summary->background = background;
-    summary->min_value = sink.minValue();
-    summary->max_value = sink.maxValue();
-    summary->rescale_slope = ref.slope;
-    summary->rescale_intercept = ref.intercept;
-  }
-  return finishVolumeGrid(sink.grid(), options.grid_name, axes, origin);
+std::unique_ptr<VolumeSliceReader> openDicomSlices(const std::string& folder,
+                                                   const VolumeReadOptions& options) {
+  return std::make_unique<DicomSlices>(folder, options);
+}
+
+openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,
+                                        VolumeSummary* summary, Progress* progress) {
+  DicomSlices reader(folder, options);
+  return readAllSlices(reader, options.grid_name, summary, progress);
 }
 
 }  // namespace vdbscan::io_internal

@@ -51,17 +51,51 @@ void toFloat(const cv::Mat& m, std::vector<float>* out) {
   }
 }
 
+/// PNG / TIFF slices, one decoded per readSlice().
+class ImageStackSlices final : public VolumeSliceReader {
+ public:
+  ImageStackSlices(const std::string& path, const VolumeReadOptions& options);
+  void readSlice(int k, float* out) override;
+
+ private:
+  cv::Mat load(const std::pair<std::string, int>& s) const;
+  std::vector<std::pair<std::string, int>> slices_;  // (file, page or -1)
+  cv::Mat first_;
+  SampleType type_ = SampleType::UInt8;
+  std::vector<float> values_;
+  int next_ = 0;
+};
+
+cv::Mat ImageStackSlices::load(const std::pair<std::string, int>& s) const {
+  cv::Mat m;
+  checkImageBudget(s.first);
+  try {
+    if (s.second < 0) {
+      m = cv::imread(s.first, kFlags);
+    } else {
+      std::vector<cv::Mat> one;
+      if (cv::imreadmulti(s.first, one, s.second, 1, kFlags) && !one.empty()) m = one.front();
+    }
+  } catch (const cv::Exception& e) {
+    throw InputError(s.first + ": cannot decode image: " + e.what());
+  }
+  if (m.empty()) {
+    throw InputError(s.first + (s.second >= 0 ? " page " + std::to_string(s.second) : std::string()) +
+                     ": cannot decode image (truncated or not an image?)");
+  }
+  return m;
+}
+
 }  // namespace
 
-openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeReadOptions& options,
-                                       VolumeSummary* summary, Progress* progress) {
+ImageStackSlices::ImageStackSlices(const std::string& path, const VolumeReadOptions& options) {
+  std::vector<std::pair<std::string, int>>& slices = slices_;
   for (int a = 0; a < 3; ++a) {
     if (!(options.raw.spacing[a] > 0) || !std::isfinite(options.raw.spacing[a])) {
       throw InputError("image stack spacing must be positive and finite");
     }
   }
   // The slices: (file, page) pairs.
-  std::vector<std::pair<std::string, int>> slices;
   if (fs::is_directory(path)) {
     std::vector<std::string> images;
     for (const fs::path& f : listFiles(path)) {
@@ -110,69 +144,57 @@ openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeRead
     for (std::size_t p = 0; p < pages; ++p) slices.emplace_back(path, pages > 1 ? int(p) : -1);
   }
 
-  auto load = [&](const std::pair<std::string, int>& s) {
-    cv::Mat m;
-    checkImageBudget(s.first);
-    try {
-      if (s.second < 0) {
-        m = cv::imread(s.first, kFlags);
-      } else {
-        std::vector<cv::Mat> one;
-        if (cv::imreadmulti(s.first, one, s.second, 1, kFlags) && !one.empty()) m = one.front();
-      }
-    } catch (const cv::Exception& e) {
-      throw InputError(s.first + ": cannot decode image: " + e.what());
-    }
-    if (m.empty()) {
-      throw InputError(s.first + (s.second >= 0 ? " page " + std::to_string(s.second) : std::string()) +
-                       ": cannot decode image (truncated or not an image?)");
-    }
-    return m;
-  };
-
-  cv::Mat first = load(slices.front());
-  const openvdb::Coord dims(first.cols, first.rows, int(slices.size()));
-  const SampleType type = typeOf(first, slices.front().first);
-  const double background = options.background ? *options.background : typeFloor(type);
-  SliceSink sink(dims, background);
-  std::vector<float> values;
+  first_ = load(slices.front());
+  const openvdb::Coord dims(first_.cols, first_.rows, int(slices.size()));
+  type_ = typeOf(first_, slices.front().first);
   std::set<std::string> files;
-  for (std::size_t k = 0; k < slices.size(); ++k) {
-    reportOrThrow(progress, double(k) / double(slices.size()));
-    cv::Mat m = k == 0 ? first : load(slices[k]);
-    const std::string where =
-        slices[k].first +
-        (slices[k].second >= 0 ? " page " + std::to_string(slices[k].second) : std::string());
-    if (m.cols != dims.x() || m.rows != dims.y()) {
-      std::ostringstream os;
-      os << where << ": slice of " << m.cols << "x" << m.rows << " pixels in a stack of " << dims.x() << "x"
-         << dims.y() << " (" << slices.front().first << ")";
-      throw InputError(os.str());
-    }
-    if (typeOf(m, where) != type) {
-      throw InputError(where + ": sample type " + toString(typeOf(m, where)) + " in a stack of " +
-                       toString(type));
-    }
-    toFloat(m, &values);
-    sink.addSlice(int(k), values.data());
-    files.insert(slices[k].first);
-  }
-  reportOrThrow(progress, 1.0);
+  for (const auto& sl : slices) files.insert(sl.first);
   const openvdb::Vec3d& sp = options.raw.spacing;
-  if (summary) {
-    summary->format = "image stack";
-    summary->sample_type = toString(type);
-    summary->dims = dims;
-    summary->spacing = sp;
-    summary->origin = options.raw.origin;
-    summary->files = files.size();
-    summary->background = background;
-    summary->min_value = sink.minValue();
-    summary->max_value = sink.maxValue();
+  info_.format = "image stack";
+  info_.sample_type = toString(type_);
+  info_.dims = dims;
+  info_.spacing = sp;
+  info_.origin = options.raw.origin;
+  info_.files = files.size();
+  info_.background = options.background ? *options.background : typeFloor(type_);
+  axes_ = {openvdb::Vec3d(sp[0], 0, 0), openvdb::Vec3d(0, sp[1], 0), openvdb::Vec3d(0, 0, sp[2])};
+  origin_ = options.raw.origin;
+}
+
+void ImageStackSlices::readSlice(int k, float* out) {
+  const openvdb::Coord& dims = info_.dims;
+  if (k < next_ || k >= dims.z())
+    throw Error("image stack reader: slice " + std::to_string(k) + " out of order");
+  const auto& sl = slices_[std::size_t(k)];
+  cv::Mat m = k == 0 ? first_ : load(sl);
+  if (k == 0) first_ = cv::Mat();  // decoded once; not kept
+  const std::string where =
+      sl.first + (sl.second >= 0 ? " page " + std::to_string(sl.second) : std::string());
+  if (m.cols != dims.x() || m.rows != dims.y()) {
+    std::ostringstream os;
+    os << where << ": slice of " << m.cols << "x" << m.rows << " pixels in a stack of " << dims.x() << "x"
+       << dims.y() << " (" << slices_.front().first << ")";
+    throw InputError(os.str());
   }
-  const std::array<openvdb::Vec3d, 3> axes = {openvdb::Vec3d(sp[0], 0, 0), openvdb::Vec3d(0, sp[1], 0),
-                                              openvdb::Vec3d(0, 0, sp[2])};
-  return finishVolumeGrid(sink.grid(), options.grid_name, axes, options.raw.origin);
+  if (typeOf(m, where) != type_) {
+    throw InputError(where + ": sample type " + toString(typeOf(m, where)) + " in a stack of " +
+                     toString(type_));
+  }
+  toFloat(m, &values_);
+  std::copy(values_.begin(), values_.end(), out);
+  bytes_read_ += std::uint64_t(m.total() * m.elemSize());
+  next_ = k + 1;
+}
+
+std::unique_ptr<VolumeSliceReader> openImageStackSlices(const std::string& path,
+                                                        const VolumeReadOptions& options) {
+  return std::make_unique<ImageStackSlices>(path, options);
+}
+
+openvdb::FloatGrid::Ptr readImageStack(const std::string& path, const VolumeReadOptions& options,
+                                       VolumeSummary* summary, Progress* progress) {
+  ImageStackSlices reader(path, options);
+  return readAllSlices(reader, options.grid_name, summary, progress);
 }
 
 }  // namespace vdbscan::io_internal

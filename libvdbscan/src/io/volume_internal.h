@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,17 @@ class SliceSink {
 openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std::string& name,
                                          const std::array<openvdb::Vec3d, 3>& axes,
                                          const openvdb::Vec3d& origin);
+
+/// Every slice of `reader` into a sparse grid named `name` (the readers' background rule);
+/// `summary` gets the reader's info with the range of the samples (volume_io.cc).
+openvdb::FloatGrid::Ptr readAllSlices(VolumeSliceReader& reader, const std::string& name,
+                                      VolumeSummary* summary, Progress* progress);
+
+/// The slice readers of DICOM series and image stacks (dicom_io.cc, image_stack_io.cc).
+std::unique_ptr<VolumeSliceReader> openDicomSlices(const std::string& folder,
+                                                   const VolumeReadOptions& options);
+std::unique_ptr<VolumeSliceReader> openImageStackSlices(const std::string& path,
+                                                        const VolumeReadOptions& options);
 
 /// DICOM series in `folder` (dicom_io.cc).
 openvdb::FloatGrid::Ptr readDicomSeries(const std::string& folder, const VolumeReadOptions& options,

@@ -247,6 +247,29 @@ openvdb::FloatGrid::Ptr finishVolumeGrid(openvdb::FloatGrid::Ptr grid, const std
 
 using namespace io_internal;
 
+namespace io_internal {
+
+openvdb::FloatGrid::Ptr readAllSlices(VolumeSliceReader& reader, const std::string& name,
+                                      VolumeSummary* summary, Progress* progress) {
+  const VolumeSummary& info = reader.info();
+  SliceSink sink(info.dims, info.background);
+  std::vector<float> values(std::size_t(info.dims.x()) * std::size_t(info.dims.y()));
+  for (int k = 0; k < info.dims.z(); ++k) {
+    reportOrThrow(progress, double(k) / info.dims.z());
+    reader.readSlice(k, values.data());
+    sink.addSlice(k, values.data());
+  }
+  reportOrThrow(progress, 1.0);
+  if (summary) {
+    *summary = info;
+    summary->min_value = sink.minValue();
+    summary->max_value = sink.maxValue();
+  }
+  return finishVolumeGrid(sink.grid(), name, reader.axes(), reader.origin());
+}
+
+}  // namespace io_internal
+
 namespace {
 
 std::uintmax_t fileSize(const std::string& path) {
@@ -843,26 +866,6 @@ void NrrdSlices::readSlice(int k, float* out) {
   next_ = k + 1;
 }
 
-/// Every slice of `reader` into a sparse grid (the readers' background rule).
-openvdb::FloatGrid::Ptr readAllSlices(VolumeSliceReader& reader, const std::string& name,
-                                      VolumeSummary* summary, Progress* progress) {
-  const VolumeSummary& info = reader.info();
-  SliceSink sink(info.dims, info.background);
-  std::vector<float> values(std::size_t(info.dims.x()) * std::size_t(info.dims.y()));
-  for (int k = 0; k < info.dims.z(); ++k) {
-    reportOrThrow(progress, double(k) / info.dims.z());
-    reader.readSlice(k, values.data());
-    sink.addSlice(k, values.data());
-  }
-  reportOrThrow(progress, 1.0);
-  if (summary) {
-    *summary = info;
-    summary->min_value = sink.minValue();
-    summary->max_value = sink.maxValue();
-  }
-  return finishVolumeGrid(sink.grid(), name, reader.axes(), reader.origin());
-}
-
 }  // namespace
 
 namespace {
@@ -1037,10 +1040,10 @@ std::unique_ptr<VolumeSliceReader> openVolumeSlices(const std::string& path,
       return std::make_unique<NrrdSlices>(path, options);
     case VolumeFormat::Raw:
       return std::make_unique<RawSlices>(path, options);
+    case VolumeFormat::Dicom:
+      return openDicomSlices(path, options);
     default:
-      throw InputError(path +
-                       ": slice-by-slice reading (streaming) is implemented for raw and NRRD volumes; "
-                       "read DICOM series and image stacks whole (without --slab)");
+      return openImageStackSlices(path, options);
   }
 }
 
