@@ -19,8 +19,9 @@
 //   of the sample type (float: the lowest finite float), so that nothing but samples at that
 //   floor is dropped. Set it to the scanner's padding (outside the field of view) or to just
 //   above the air value to keep air sparse.
-// - Streaming: files are read one slice at a time; no more than one slice is ever held as a
-//   dense array, so memory grows with the stored (non-background) voxels only.
+// - Streaming: files are read one slice at a time (VolumeSliceReader); no more than one slice
+//   is ever held as a dense array, so memory grows with the stored (non-background) voxels
+//   only. Volumes larger than memory are meshed slab by slab (ct/ct_stream.h).
 //
 // - Memory: every size product is checked for overflow and the dense slice buffers against
 //   the memory budget (core/memory.h, --max-memory) before they are allocated; a refusal is
@@ -177,13 +178,14 @@ openvdb::FloatGrid::Ptr readVolume(const std::string& path, const VolumeReadOpti
 /// A volume opened for reading one slice at a time (streaming, docs/scaling.md): the header
 /// is parsed and every size and the slice buffers are checked when it is opened, exactly as
 /// readVolume() does (the same errors); slices are then read in increasing order. readVolume()
-/// reads raw and NRRD volumes through it. Formats: raw (one file or a stack), NRRD (raw and
-/// gzip encodings).
+/// reads every format through it: raw (one file or a stack), NRRD (raw and gzip encodings),
+/// DICOM series, PNG / TIFF stacks.
 class VolumeSliceReader {
  public:
   virtual ~VolumeSliceReader() = default;
-  /// What is known before any sample is read: format, sample_type, dims, spacing, origin,
-  /// files, background (the value readVolume() would use); min, max and active voxels stay 0.
+  /// What is known before any sample is read: format, sample_type (DICOM: once a slice was
+  /// read), dims, spacing, origin, files, background (the value readVolume() would use); min,
+  /// max and active voxels stay 0.
   const VolumeSummary& info() const { return info_; }
   /// Voxel steps (world vector per index step along i, j, k) and the world position of sample
   /// (0,0,0), as in the grid readVolume() returns.
@@ -193,7 +195,8 @@ class VolumeSliceReader {
   /// dims.y values, x fastest, as readVolume() stores them (NaN and inf included: the caller
   /// drops them). Throws InputError / IoError naming the file.
   virtual void readSlice(int k, float* out) = 0;
-  /// Bytes read from the files so far (compressed bytes for gzip).
+  /// Sample bytes read so far, as stored (uncompressed for gzip NRRD; skipped slices not
+  /// counted).
   std::uint64_t bytesRead() const { return bytes_read_; }
   /// An empty grid (no voxel) with the volume's transform, background, class and `name`.
   openvdb::FloatGrid::Ptr makeGrid(const std::string& name) const;
@@ -206,8 +209,7 @@ class VolumeSliceReader {
 };
 
 /// Opens `path` for slice-by-slice reading with `options` (format detection as readVolume()).
-/// Throws InputError for a format that is not streamed (DICOM and image stacks: read them with
-/// readVolume()), and what readVolume() throws for a bad header.
+/// Throws what readVolume() throws for a bad header.
 std::unique_ptr<VolumeSliceReader> openVolumeSlices(const std::string& path,
                                                     const VolumeReadOptions& options = {});
 
