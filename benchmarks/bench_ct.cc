@@ -7,6 +7,11 @@
 // The 512^3 phantom (a sphere of radius 0.05 m, 0.2 mm voxels, air -1000, material 1000,
 // 1-pixel blur, noise 20) is written once to $TMPDIR/vdbscan_bench_ct/sphere512.raw (float32
 // little-endian, 512 MB) with its dims in sphere512.txt, for ct_peers.py to read too.
+//
+// Streaming (docs/scaling.md): the same int16 512^3 stream phantom (writeStreamPhantom, 256 MB,
+// $TMPDIR/vdbscan_bench_ct/stream512.raw) meshed in memory (readVolume + extractCtSurface) and
+// streamed in slabs of 64 slices (streamCtSurface, parts dropped as a PLY writer would), 1 and
+// 2 threads; ct_peers.py runs both as `vdbscan ct` processes for the peak memory.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -16,6 +21,7 @@
 
 #include "../tests/support/ct_fixtures.h"
 #include "support/data_dir.h"
+#include "vdbscan/ct/ct_stream.h"
 #include "vdbscan/ct/ct_surface.h"
 #include "vdbscan/io/volume_io.h"
 #include "vdbscan/synth/ct_phantom.h"
@@ -72,6 +78,62 @@ const VolumeReadOptions& sphere512() {
     return o;
   }();
   return ro;
+}
+
+/// The int16 512^3 stream phantom and its read options (written on first use).
+const VolumeReadOptions& stream512() {
+  static const VolumeReadOptions ro = [] {
+    const std::string raw = benchDir() + "/stream512.raw", txt = benchDir() + "/stream512.txt";
+    StreamPhantomOptions p;
+    p.dims = openvdb::Coord(512, 512, 512);
+    if (!fs::exists(txt)) {
+      writeStreamPhantom(raw, p);
+      std::ofstream(txt) << "512 512 512\n";
+    }
+    VolumeReadOptions o;
+    o.raw.dims = p.dims;
+    o.raw.type = SampleType::Int16;
+    o.background = 150;
+    return o;
+  }();
+  return ro;
+}
+
+/// Counts the parts and drops them, as the PLY writer does once they are written.
+class CountingSink : public MeshPartSink {
+ public:
+  void addPart(const Mesh& part) override { faces += part.faceCount(); }
+  std::size_t faces = 0;
+};
+
+void BM_Stream512(benchmark::State& state, bool streamed) {
+  const std::string path = benchDir() + "/stream512.raw";
+  const VolumeReadOptions ro = stream512();
+  CtStreamOptions so;
+  so.slab_slices = 64;
+  so.surface.threshold.method = ThresholdMethod::Manual;
+  so.surface.threshold.manual = 500;
+  so.surface.detect_padding = false;
+  so.surface.parallelism.threads = int(state.range(0));
+  std::size_t faces = 0;
+  CtStreamSummary ss;
+  for (auto _ : state) {
+    if (streamed) {
+      CountingSink sink;
+      streamCtSurface(path, ro, so, sink, &ss);
+      faces = sink.faces;
+    } else {
+      const auto density = readVolume(path, ro);
+      CtSurfaceSummary s;
+      faces = extractCtSurface(*density, so.surface, &s).faceCount();
+    }
+  }
+  state.counters["faces"] = double(faces);
+  if (streamed) {
+    state.counters["slabs"] = ss.slabs;
+    state.counters["bytes_read"] = double(ss.bytes_read);
+    state.counters["peak_slab_voxels"] = double(ss.peak_slab_voxels);
+  }
 }
 
 std::string cthead() { return test::dataPath("ct/CThead"); }
@@ -145,5 +207,18 @@ BENCHMARK_CAPTURE(BM_LoadThresholdMesh, sphere512_mc, std::string("sphere512"), 
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);
+
+BENCHMARK_CAPTURE(BM_Stream512, in_memory, false)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
+BENCHMARK_CAPTURE(BM_Stream512, streamed_slab64, true)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
 
 BENCHMARK_MAIN();

@@ -13,6 +13,10 @@ takes Otsu's threshold over the samples above the background, and meshes at it:
   data, skimage.filters.threshold_otsu on the samples above the background.
 - scikit-image measure.marching_cubes (lewiner, one thread), same loading and threshold.
 
+Streaming (docs/scaling.md): the int16 512^3 stream phantom bench_ct writes to
+$TMPDIR/vdbscan_bench_ct/stream512.raw meshed by `vdbscan ct` in memory and with --slab 64 (and
+--slab 32), each in its own process: wall time, peak memory and their ratios to in memory.
+
 Peak memory is the process's maximum resident set; the Python peers' interpreter and imports
 (their baseline, also printed) are part of it. Run with Debian's python:
     VDBSCAN_DATA=/work/shared/data /usr/bin/python3 benchmarks/ct_peers.py
@@ -115,10 +119,45 @@ def vdbscan_run(v, mesher, threads, work):
             "iso": r["summary"]["threshold"], "triangles": tris, "peak_mb": rss, "base_mb": float("nan")}
 
 
+def streaming_table(work):
+    """`vdbscan ct` in memory vs streamed on the stream phantom: time and peak memory."""
+    tmp = os.path.join(os.environ.get("TMPDIR", "/tmp"), "vdbscan_bench_ct")
+    raw = os.path.join(tmp, "stream512.raw")
+    if not os.path.exists(os.path.join(tmp, "stream512.txt")):
+        print("no stream phantom: run bench_ct first (it writes stream512.raw)", file=sys.stderr)
+        return
+    exe = os.path.join(ROOT, "build", "vdbscan")
+    print()
+    print("| volume | run | threads | total s | x in memory | peak MB | x in memory | slabs | bytes read |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for threads in (1, 2):
+        ref = None
+        for label, extra in (("in memory", []), ("--slab 64", ["--slab", "64"]), ("--slab 32", ["--slab", "32"])):
+            rep = os.path.join(work, "s.json")
+            cmd = ["/usr/bin/time", "-f", "MAXRSS %M", exe, "ct", raw, "--raw-dims", "512,512,512", "--raw-type",
+                   "int16le", "--background", "150", "--threshold", "500", "--threads", str(threads), "--quiet",
+                   "--out", os.path.join(work, "s.ply"), "--json", rep] + extra
+            p = subprocess.run(cmd, capture_output=True, text=True, check=True)
+            rss = [float(l.split()[1]) / 1024.0 for l in p.stderr.splitlines() if l.startswith("MAXRSS")][0]
+            r = json.load(open(rep))
+            total = r["timings_s"]["total"]
+            stream = r["summary"].get("stream", {})
+            if ref is None:
+                ref = (total, rss)
+            print("| stream phantom 512^3 int16 | %s | %d | %.2f | %.2f | %.0f | %.2f | %s | %s |" % (
+                label, threads, total, total / ref[0], rss, rss / ref[1], stream.get("slabs", "-"),
+                stream.get("bytes_read", "-")))
+            sys.stdout.flush()
+
+
 def main():
     if len(sys.argv) == 4 and sys.argv[1] in ("vtk", "skimage"):
         v = [x for x in volumes() if x["name"] == sys.argv[2]][0]
         peer(sys.argv[1], v, int(sys.argv[3]))
+        return
+    if len(sys.argv) == 2 and sys.argv[1] == "streaming":
+        with tempfile.TemporaryDirectory() as work:
+            streaming_table(work)
         return
     vs = volumes()
     if not vs:
@@ -146,6 +185,7 @@ def main():
                         v["name"], label, threads, r["load"], r["threshold"], r["mesh"], total, total / ref,
                         r["peak_mb"], base, r["triangles"], r["iso"]))
                 sys.stdout.flush()
+        streaming_table(work)
 
 
 if __name__ == "__main__":

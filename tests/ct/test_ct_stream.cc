@@ -246,7 +246,7 @@ TEST(CtStream, PngStackStreamedEqualsInMemory) {
   fs::create_directories(dir + "/png");
   for (int k = 0; k < dims.z(); ++k) {
     cv::Mat slice(dims.y(), dims.x(), CV_16U);
-    in.read(reinterpret_cast<char*>(slice.data), std::streamsize(dims.x() * dims.y() * 2));
+    in.read(reinterpret_cast<char*>(slice.data), std::streamsize(dims.x()) * dims.y() * 2);
     ASSERT_TRUE(cv::imwrite(dir + "/png/s" + std::to_string(k) + ".png", slice));
   }
   VolumeReadOptions ro;

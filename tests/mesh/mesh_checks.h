@@ -187,9 +187,9 @@ inline Mesh canonicalMesh(const Mesh& m) {
     Key k{};
     for (int a = 0; a < 3; ++a) k[std::size_t(a)] = m.vertices[i][a];
     if (m.hasNormals())
-      for (int a = 0; a < 3; ++a) k[std::size_t(3 + a)] = m.normals[i][a];
+      for (int a = 0; a < 3; ++a) k[3 + std::size_t(a)] = m.normals[i][a];
     if (m.hasColors())
-      for (int a = 0; a < 3; ++a) k[std::size_t(6 + a)] = m.colors[i][std::size_t(a)];
+      for (int a = 0; a < 3; ++a) k[6 + std::size_t(a)] = m.colors[i][std::size_t(a)];
     return k;
   };
   std::vector<std::size_t> order(m.vertices.size());

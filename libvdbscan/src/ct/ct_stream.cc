@@ -174,7 +174,8 @@ openvdb::FloatGrid::Ptr slabGrid(const VolumeSliceReader& reader, SliceWindow& w
 int automaticSlabSlices(const std::string& path, const VolumeSummary& info) {
   const std::uint64_t slice_bytes =
       std::uint64_t(info.dims.x()) * std::uint64_t(info.dims.y()) * sizeof(float);
-  const std::uint64_t overlap = std::uint64_t(MeshSlab::kSamplesBelow + MeshSlab::kSamplesAbove);
+  const std::uint64_t overlap =
+      std::uint64_t(MeshSlab::kSamplesBelow) + std::uint64_t(MeshSlab::kSamplesAbove);
   const std::uint64_t share = memoryBudget() / 3;
   const std::uint64_t fixed = overlap * slice_bytes * 2;  // the window and the slab's overlap slices
   const std::uint64_t per_slice = slice_bytes + slice_bytes / 4;

@@ -422,7 +422,7 @@ Vec3d placeVertex(const Samples& s, int x, int y, int z, const PatchPoint* pts, 
   }
   if (used == 0) return c;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
-  const Eigen::Vector3d lambda = eig.eigenvalues();
+  const Eigen::Vector3d& lambda = eig.eigenvalues();
   const double lmax = lambda.maxCoeff();
   if (!(lmax > 0)) return c;
   Eigen::Vector3d delta = Eigen::Vector3d::Zero();

@@ -487,7 +487,7 @@ void writeStreamPhantom(const std::string& path, const StreamPhantomOptions& o, 
   const std::size_t n = std::size_t(dims.x()) * std::size_t(dims.y());
   const std::size_t bytes = sampleBytes(o.type);
   const openvdb::Vec3d c(0.5 * (dims.x() - 1), 0.5 * (dims.y() - 1), 0.5 * (dims.z() - 1));
-  const double r = 2.0 * double(std::min({dims.x(), dims.y(), dims.z()}) / 2);
+  const double r = double(std::min({dims.x(), dims.y(), dims.z()}));
   const double scale = 1.0 / (std::sqrt(2.0) * o.blur_voxels);
   ProgressStage stage(progress, "writing phantom");
   writeFileAtomically(path, [&](const std::string& tmp) {
