@@ -108,7 +108,7 @@ class CountingSink : public MeshPartSink {
 
 void BM_Stream512(benchmark::State& state, bool streamed) {
   const std::string path = benchDir() + "/stream512.raw";
-  const VolumeReadOptions ro = stream512();
+  const VolumeReadOptions& ro = stream512();
   CtStreamOptions so;
   so.slab_slices = 64;
   so.surface.threshold.method = ThresholdMethod::Manual;
