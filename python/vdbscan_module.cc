@@ -1580,11 +1580,14 @@ PYBIND11_MODULE(vdbscan, m) {
 
   m.def(
       "visual_hull",
-      [](const std::string& dataset, int resolution, double voxel_size, bool support_plane,
-         bool good_views_only, int threads, const py::object& summary, const py::object& progress) {
+      [](const std::string& dataset, int resolution, double voxel_size, double min_view_fraction,
+         double stray_view_fraction, bool support_plane, bool good_views_only, int threads,
+         const py::object& summary, const py::object& progress) {
         VisualHullOptions ho;
         ho.resolution = resolution;
         ho.voxel_size = voxel_size;
+        ho.min_view_fraction = min_view_fraction;
+        ho.stray_view_fraction = stray_view_fraction;
         ho.parallelism.threads = threads;
         ho.validate();
         SilhouetteInputOptions so;
@@ -1603,6 +1606,8 @@ PYBIND11_MODULE(vdbscan, m) {
         return Grid{solid};
       },
       py::arg("dataset"), py::arg("resolution") = 128, py::arg("voxel_size") = 0.0,
+      py::arg("min_view_fraction") = VisualHullOptions{}.min_view_fraction,
+      py::arg("stray_view_fraction") = VisualHullOptions{}.stray_view_fraction,
       py::arg("support_plane") = true, py::arg("good_views_only") = true, py::arg("threads") = 0,
       py::arg("summary") = py::none(), py::arg("progress") = py::none(),
       "The visual hull of a data-set folder as a bool grid 'solid' (what `vdbscan hull` writes).");
@@ -1610,12 +1615,14 @@ PYBIND11_MODULE(vdbscan, m) {
   m.def(
       "reconstruct",
       [](const std::string& dataset, const std::string& method, int resolution, double voxel_size,
-         bool triangles, bool sharp_features, bool color, int threads, const py::object& summary,
-         const py::object& progress) {
+         double min_view_fraction, double stray_view_fraction, bool triangles, bool sharp_features,
+         bool color, int threads, const py::object& summary, const py::object& progress) {
         ReconstructOptions o;
         o.method = enumFrom<ReconstructMethod>(method);
         o.hull.resolution = resolution;
         o.hull.voxel_size = voxel_size;
+        o.hull.min_view_fraction = min_view_fraction;
+        o.hull.stray_view_fraction = stray_view_fraction;
         o.triangles = triangles;
         o.sharp_features = sharp_features;
         o.color = color;
@@ -1630,9 +1637,10 @@ PYBIND11_MODULE(vdbscan, m) {
         return r;
       },
       py::arg("dataset"), py::arg("method") = "hull", py::arg("resolution") = 128,
-      py::arg("voxel_size") = 0.0, py::arg("triangles") = true, py::arg("sharp_features") = false,
-      py::arg("color") = true, py::arg("threads") = 0, py::arg("summary") = py::none(),
-      py::arg("progress") = py::none(),
+      py::arg("voxel_size") = 0.0, py::arg("min_view_fraction") = VisualHullOptions{}.min_view_fraction,
+      py::arg("stray_view_fraction") = VisualHullOptions{}.stray_view_fraction, py::arg("triangles") = true,
+      py::arg("sharp_features") = false, py::arg("color") = true, py::arg("threads") = 0,
+      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
       "The turntable pipeline on a data-set folder (what `vdbscan reconstruct` runs).");
 
   // ---- registration and inspection ----

@@ -113,3 +113,28 @@ def test_segment_equals_vdbscan_segment_on_the_dino(tmp_path):
     for name, mask in zip(names, masks):
         assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes()
         assert np.array_equal(vdbscan.read_image(str(tmp_path / "cli" / name), grey=True), mask)
+
+
+def test_stray_pieces_as_vdbscan_hull(tmp_path):
+    # 8 views in the sphere's centre plane leave pieces that only 4 of the 8 views see
+    # (tests/carve/test_visual_hull.cc); the default drops them, stray_view_fraction=0 keeps them,
+    # both as `vdbscan hull` with the same flag.
+    folder = tmp_path / "ring8"
+    vdbscan.simulate_turntable("sphere", str(folder), views=8, width=160, height=120, focal_px=200.0,
+                               elevation_deg=0.0)
+    for fraction in (None, 0.0):
+        summary = {}
+        kw = {} if fraction is None else {"stray_view_fraction": fraction}
+        solid = vdbscan.visual_hull(str(folder), resolution=64, summary=summary, **kw)
+        out = tmp_path / f"hull{fraction}.vdb"
+        flags = [] if fraction is None else ["--stray-view-fraction", fraction]
+        run_cli("hull", folder, "--resolution", 64, *flags, "--out", out)
+        cli = vdbscan.Workspace.load(str(out))["solid"]
+        assert cli.active_voxel_count == solid.active_voxel_count
+        if fraction is None:
+            assert summary["stray_pieces"] >= 4 and summary["stray_most_views"] == 4
+            assert summary["best_piece_views"] == 8
+            assert summary["pieces"] == 1
+        else:
+            # The pieces stay (and the automatic box grows around them).
+            assert summary["stray_pieces"] == 0 and summary["pieces"] >= 2
