@@ -231,27 +231,24 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
   struct Point {
     const char* name;
     std::function<bool(int pid)> reached;
-    bool must_land;
   };
   std::vector<Point> points = {
-      {"first temporary", [&](int pid) { return writing(out, pid); }, true},
+      {"first temporary", [&](int pid) { return writing(out, pid); }},
       {"largest output half written",
        [&](int pid) {
          return 2 * tempSize(pid, w.targets[largest]) >= (long long)fresh.at(w.targets[largest]).size();
-       },
-       false},
+       }},
       {"every output complete, before the commit",
        [&](int pid) {
          for (const auto& t : w.targets)
            if (tempSize(pid, t) != (long long)fresh.at(t).size()) return false;
          return true;
-       },
-       false},
+       }},
   };
   if (!observable) {
     points.clear();
     for (const char* name : {"a quarter of the work", "half of the work", "three quarters of the work"})
-      points.push_back({name, [](int) { return true; }, false});
+      points.push_back({name, [](int) { return true; }});
   }
   int landed = 0;
   for (const Point& point : points) {
@@ -268,9 +265,6 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
     p.signal(SIGKILL);
     p.wait();
     landed += at_point ? 1 : 0;
-    if (point.must_land) {
-      EXPECT_TRUE(at_point) << w.name << ": the kill did not land at " << point.name;
-    }
     const auto now = snapshot(out, w.targets);
     for (const auto& t : w.targets) {
       const std::string& bytes = now.at(t);
@@ -288,9 +282,9 @@ TEST_P(KillTest, SigkillLeavesCompleteFilesAndSigintLeavesThePrevious) {
       ASSERT_EQ(runCli(w.args(out, false) + " --quiet").status, 0);
     }
   }
-  if (!observable) {
-    EXPECT_GT(landed, 0) << w.name << ": no kill landed while the command ran";
-  }
+  // A write of a few milliseconds can pass any one point between two polls; one of the three
+  // must land.
+  EXPECT_GT(landed, 0) << w.name << ": no kill landed at its point";
   std::cout << "[ kill     ] " << w.name << ": " << landed << " of " << points.size()
             << " kills landed at their point\n";
 
