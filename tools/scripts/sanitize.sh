@@ -7,8 +7,10 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 build="${1:-$root/build-asan}"
 start=$(date +%s)
-cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVDBSCAN_SANITIZE=ON \
-  -DVDBSCAN_BUILD_BENCHMARKS=OFF >/dev/null
+# -O1 -g1: line tables for the reports' stack traces at a fraction of the compile time of full
+# debug information; NDEBUG as in the release build, so the same code paths are checked.
+cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1 -DNDEBUG" \
+  -DVDBSCAN_SANITIZE=ON -DVDBSCAN_BUILD_BENCHMARKS=OFF -DVDBSCAN_BUILD_PYTHON=OFF >/dev/null
 cmake --build "$build" -j"$(nproc 2>/dev/null || echo 2)" --target test_core test_io test_fuzz
 built=$(date +%s)
 cd "$build"
