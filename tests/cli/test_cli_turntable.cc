@@ -2,6 +2,7 @@
 // errors a user meets first.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -267,6 +268,48 @@ TEST(CliTurntable, StrictTurnsAResultToCheckIntoExitOne) {
   EXPECT_EQ(pj["summary"]["status"], "ok");
   EXPECT_EQ(pj["summary"]["pieces"], 1);
   EXPECT_NE(pj["inputs"][1].get<std::string>().find("projections.txt"), std::string::npos) << pj["inputs"];
+}
+
+}  // namespace
+}  // namespace vdbscan::test
+
+namespace vdbscan::test {
+namespace {
+
+// docs/turntable.md's worked example, `reconstruct dinoSparseRing --resolution 256`: the counts
+// the page prints are exact integers of a deterministic pipeline (the hull and the mesher give
+// the same grid and mesh on any number of threads), so they are compared exactly; the IoU and
+// the unseen fraction to the digits the page gives.
+TEST(CliTurntable, ReconstructDocExampleOnTheDino) {
+  VDBSCAN_REQUIRE_DATA(dino, "middlebury/dinoSparseRing");
+  const std::string dir = tempDir("cli_turntable_dino_doc");
+  const auto r = runCli("reconstruct " + shellQuote(dino) + " --resolution 256 --no-view --quiet --out " +
+                        shellQuote(dir + "/out"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto s = readJson(dir + "/out/report.json")["summary"];
+  EXPECT_EQ(s["views_used"], 15);
+  EXPECT_EQ(s["kept_voxels"], 2258778);
+  EXPECT_EQ(s["resolution"], nlohmann::json::array({201, 256, 202}));
+  EXPECT_EQ(s["stray_pieces"], 4);
+  EXPECT_EQ(s["stray_most_views"], 8);
+  EXPECT_EQ(s["mesh"]["vertices"], 258292);
+  EXPECT_EQ(s["mesh"]["triangles"], 516620);
+  EXPECT_EQ(s["mesh"]["components"], 9);
+  EXPECT_EQ(s["mesh"]["genus"], 18);
+  EXPECT_TRUE(s["mesh"]["closed"].get<bool>());
+  EXPECT_TRUE(s["mesh"]["manifold"].get<bool>());
+  EXPECT_NEAR(s["min_iou"].get<double>(), 0.978, 0.0005);
+  EXPECT_NEAR(s["mean_iou"].get<double>(), 0.984, 0.0005);
+  double max_iou = 0;
+  for (const auto& [view, iou] : s["view_iou"].items()) max_iou = std::max(max_iou, iou.get<double>());
+  EXPECT_NEAR(max_iou, 0.989, 0.0005);
+  EXPECT_NEAR(s["unseen_surface_fraction"].get<double>(), 0.277, 0.0005);
+  EXPECT_FALSE(s["touches_box"].get<bool>());
+  // The page's working box, to its 4 decimals.
+  const double box[2][3] = {{-0.0628, -0.0273, -0.0596}, {0.0130, 0.0696, 0.0168}};
+  for (int c = 0; c < 2; ++c)
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(s["working_box"][c][a].get<double>(), box[c][a], 0.00005);
+  EXPECT_EQ(s["status"], "check");  // the 9 components are warned about
 }
 
 }  // namespace
