@@ -216,7 +216,11 @@ bool has(const gdcm::DataSet& ds) {
 
 /// Reads the header of `file`; false when it is not a DICOM image at all (skipped).
 bool readHeader(const std::string& file, SliceHeader* h) {
-  if (hasDicmMagic(file)) checkDicomStructure(file);
+  // A file that neither carries the Part 10 prefix nor starts like a data set is not DICOM,
+  // and GDCM is never asked: on a few stray bytes (4 bytes `02 00 00 da`, found by libFuzzer)
+  // its meta-information reader aborts the process ("Should not happen").
+  if (!hasDicmMagic(file)) return false;
+  checkDicomStructure(file);
   gdcm::Reader reader;
   reader.SetFileName(file.c_str());
   const std::set<gdcm::Tag> skip;
