@@ -214,6 +214,19 @@ bool has(const gdcm::DataSet& ds) {
   return ds.FindDataElement(gdcm::Tag(G, E)) && !ds.GetDataElement(gdcm::Tag(G, E)).IsEmpty();
 }
 
+/// InputError when element (G,E) of `ds` is present with a VR its attribute cannot take:
+/// GDCM's Attribute::SetFromDataSet asserts on that (found by libFuzzer: Rows as a string).
+template <std::uint16_t G, std::uint16_t E>
+void checkVr(const gdcm::DataSet& ds, const std::string& file) {
+  if (!ds.FindDataElement(gdcm::Tag(G, E))) return;
+  const gdcm::VR vr = ds.GetDataElement(gdcm::Tag(G, E)).GetVR();
+  gdcm::Attribute<G, E> a{};
+  if (a.GetVR().Compatible(vr) || vr == gdcm::VR::INVALID) return;
+  std::ostringstream os;
+  os << file << ": DICOM element " << gdcm::Tag(G, E) << " has VR " << vr << ", not " << a.GetVR();
+  throw InputError(os.str());
+}
+
 /// Reads the header of `file`; false when it is not a DICOM image at all (skipped).
 bool readHeader(const std::string& file, SliceHeader* h) {
   // A file that neither carries the Part 10 prefix nor starts like a data set is not DICOM,
@@ -230,9 +243,33 @@ bool readHeader(const std::string& file, SliceHeader* h) {
     return false;
   }
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  // Every attribute read below.
+  checkVr<0x0028, 0x0010>(ds, file);
+  checkVr<0x0028, 0x0011>(ds, file);
+  checkVr<0x0020, 0x0032>(ds, file);
+  checkVr<0x0020, 0x0037>(ds, file);
+  checkVr<0x0028, 0x0030>(ds, file);
+  checkVr<0x0028, 0x1053>(ds, file);
+  checkVr<0x0028, 0x1052>(ds, file);
+  checkVr<0x0018, 0x0050>(ds, file);
+  checkVr<0x0028, 0x0100>(ds, file);
+  checkVr<0x0028, 0x0002>(ds, file);
+  checkVr<0x0028, 0x0101>(ds, file);
+  checkVr<0x0028, 0x0102>(ds, file);
+  checkVr<0x0028, 0x0103>(ds, file);
   if (!has<0x0028, 0x0010>(ds) || !has<0x0028, 0x0011>(ds)) {
     if (hasDicmMagic(file)) throw InputError(file + ": DICOM file without an image (no Rows / Columns)");
     return false;
+  }
+  // The retired Recognition Code (0008,0010): GDCM's image reader asserts that it names
+  // ACR-NEMA when present (gdcmPixmapReader.cxx:633, found by libFuzzer), so anything else is
+  // refused here.
+  if (ds.FindDataElement(gdcm::Tag(0x0008, 0x0010))) {
+    const gdcm::ByteValue* bv = ds.GetDataElement(gdcm::Tag(0x0008, 0x0010)).GetByteValue();
+    const std::string code = bv ? std::string(bv->GetPointer(), bv->GetLength()) : std::string();
+    if (!code.empty() && code.rfind("ACR-NEMA", 0) != 0 && code.rfind("ACRNEMA", 0) != 0 &&
+        code.rfind("MIPS 2.0", 0) != 0)
+      throw InputError(file + ": DICOM Recognition Code (0008,0010) is not ACR-NEMA");
   }
   h->file = file;
   gdcm::Attribute<0x0028, 0x0010> rows;
