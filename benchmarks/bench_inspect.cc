@@ -193,13 +193,15 @@ const DistanceCase& distanceCase() {
 
 void BM_TreeBuild1M(benchmark::State& state) {
   const DistanceCase& c = distanceCase();
+  Parallelism par;
+  par.threads = static_cast<int>(state.range(0));
   for (auto _ : state) {
-    TriangleTree tree(c.sphere);
+    TriangleTree tree(c.sphere, par);
     benchmark::DoNotOptimize(tree.nodeCount());
   }
   state.counters["triangles"] = static_cast<double>(c.sphere.triangles.size());
 }
-BENCHMARK(BM_TreeBuild1M)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_TreeBuild1M)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DistanceQueries1M(benchmark::State& state) {
   const DistanceCase& c = distanceCase();

@@ -112,6 +112,37 @@ TEST(TriangleTree, SphereMatchesBruteForceAndParallelMatchesSerial) {
   }
 }
 
+// The build splits the halves of ranges above 16,384 triangles in parallel: with 1 and with 2
+// threads it must make the same tree (node count) and answer every query identically, and the
+// answers must be the brute-force distances (relative kRel).
+TEST(TriangleTree, ParallelBuildIsTheSerialTree) {
+  SceneOptions so;
+  so.resolution = 320;
+  const Mesh sphere = makeScene("sphere", so);
+  ASSERT_GT(sphere.faceCount(), 4u * 16384u);  // several levels of parallel splits
+  Parallelism one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const TriangleTree serial(sphere, one), parallel(sphere, two);
+  EXPECT_EQ(serial.nodeCount(), parallel.nodeCount());
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.08, 0.08);
+  std::vector<Eigen::Vector3d> pts(2000);
+  for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  ClosestPointOptions q;
+  q.parallelism = one;
+  const auto a = serial.closestAll(pts, q), b = parallel.closestAll(pts, q);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    EXPECT_EQ(a[i].distance, b[i].distance);
+    EXPECT_EQ(a[i].triangle, b[i].triangle);
+    EXPECT_EQ(a[i].point, b[i].point);
+    if (i % 20 == 0) {
+      const double expected = bruteForce(sphere, pts[i]);
+      EXPECT_NEAR(a[i].distance, expected, kRel * expected);
+    }
+  }
+}
+
 // The ICP's warm start (IcpTarget::nearest with the previous match as a hint, whose distance
 // bounds the tree search) must return exactly what the cold query returns: same triangle, same
 // point, same distance, also when several triangles are equally near (to rounding). A box of 12 triangles
@@ -171,7 +202,9 @@ TEST(TriangleTree, WarmQueriesReturnTheColdAnswerTiesIncluded) {
         EXPECT_EQ(d, d0);
       }
     }
-    if (is_box) EXPECT_GT(ties, 100);  // the box: ties are what is tested
+    if (is_box) {
+      EXPECT_GT(ties, 100);  // the box: ties are what is tested
+    }
   }
 }
 

@@ -1,8 +1,10 @@
 #include "vdbscan/inspect/closest_point.h"
 
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <map>
 #include <numeric>
 
 #include "vdbscan/core/error.h"
@@ -97,68 +99,118 @@ std::vector<std::uint32_t> mortonOrder(const std::vector<Eigen::Vector3d>& pts) 
   return order;
 }
 
-TriangleTree::TriangleTree(const Mesh& mesh) {
+TriangleTree::TriangleTree(const Mesh& mesh, const Parallelism& parallelism) {
   mesh.validate("reconstruction mesh");
   if (mesh.faceCount() == 0) throw InputError("closest-point tree: the mesh has no faces");
   vertices_ = mesh.vertices;
   triangles_ = triangleList(mesh);
-  build();
+  build(parallelism);
 }
 
-void TriangleTree::build() {
+namespace {
+// Ranges of more than this many triangles split their two halves in parallel.
+constexpr std::int32_t kParallelTriangles = 16384;
+
+// The tree's shape is a function of the triangle count alone (median splits down to leaves of
+// at most 4), so the nodes a range needs are known before it is split, and parallel halves
+// can write their nodes straight into their own part of one array.
+class NodeCounts {
+ public:
+  explicit NodeCounts(std::int32_t n) { add(n); }
+  std::int32_t operator()(std::int32_t count) const { return counts_.at(count); }
+
+ private:
+  std::int32_t add(std::int32_t count) {
+    if (const auto it = counts_.find(count); it != counts_.end()) return it->second;
+    const std::int32_t nodes = count <= 4 ? 1 : 1 + add(count / 2) + add(count - count / 2);
+    counts_.emplace(count, nodes);
+    return nodes;
+  }
+  std::map<std::int32_t, std::int32_t> counts_;  // at most two counts per level
+};
+}  // namespace
+
+// A triangle while the tree is built: its bounds, centroid and index, moved as one so that
+// the splits read memory in order.
+struct TriangleTree::BuildItem {
+  Eigen::AlignedBox3d box;
+  Eigen::Vector3d centroid;
+  std::int32_t index;
+};
+
+struct TriangleTree::SplitInput {
+  BuildItem* items;
+  std::int32_t* next;       ///< per node: where its children pair goes
+  const NodeCounts& nodes;  ///< nodes of a range of n triangles
+  bool parallel;
+};
+
+void TriangleTree::split(std::int32_t node, std::int32_t begin, std::int32_t end, const SplitInput& in) {
+  const std::int32_t count = end - begin;
+  Eigen::AlignedBox3d box, cbox;
+  for (std::int32_t i = begin; i < end; ++i) {
+    box.extend(in.items[i].box);
+    cbox.extend(in.items[i].centroid);
+  }
+  nodes_[node].box = box;
+  if (count <= 4) {
+    nodes_[node].first = begin;
+    nodes_[node].count = count;
+    return;
+  }
+  int axis = 0;
+  cbox.sizes().maxCoeff(&axis);
+  const std::int32_t mid = begin + count / 2;
+  std::nth_element(in.items + begin, in.items + mid, in.items + end,
+                   [axis](const BuildItem& x, const BuildItem& y) {
+                     const double cx = x.centroid[axis], cy = y.centroid[axis];
+                     return cx < cy || (cx == cy && x.index < y.index);
+                   });
+  // The children are a pair at `first`; the left child's descendants follow the pair, then
+  // the right child's (depth first, as a serial build appends them).
+  const std::int32_t first = in.next[node];
+  nodes_[node].first = first;
+  nodes_[node].count = 0;
+  in.next[first] = first + 2;
+  in.next[first + 1] = first + 2 + in.nodes(mid - begin) - 1;
+  if (count > kParallelTriangles && in.parallel) {
+    tbb::parallel_invoke([&] { split(first, begin, mid, in); }, [&] { split(first + 1, mid, end, in); });
+  } else {
+    split(first, begin, mid, in);
+    split(first + 1, mid, end, in);
+  }
+}
+
+void TriangleTree::build(const Parallelism& parallelism) {
   const std::size_t n = triangles_.size();
+  const auto count = static_cast<std::int64_t>(n);
+  std::vector<BuildItem> items(n);
+  parallelForChunks(0, count, 65536, parallelism, {}, [&](std::int64_t lo, std::int64_t hi) {
+    for (std::int64_t i = lo; i < hi; ++i) {
+      const auto& t = triangles_[i];
+      BuildItem& item = items[i];
+      item.centroid = (vertices_[t[0]] + vertices_[t[1]] + vertices_[t[2]]) / 3.0;
+      item.box = Eigen::AlignedBox3d(vertices_[t[0]]);
+      item.box.extend(vertices_[t[1]]);
+      item.box.extend(vertices_[t[2]]);
+      item.index = static_cast<std::int32_t>(i);
+    }
+  });
+  const NodeCounts nodes(static_cast<std::int32_t>(n));
+  const std::int32_t total = nodes(static_cast<std::int32_t>(n));
+  nodes_.assign(static_cast<std::size_t>(total), Node{});
+  std::vector<std::int32_t> next(static_cast<std::size_t>(total), 0);
+  next[0] = 1;
+  const SplitInput in{items.data(), next.data(), nodes, !parallelism.serial()};
+  runWithThreads(parallelism, [&] { split(0, 0, static_cast<std::int32_t>(n), in); });
   order_.resize(n);
-  std::iota(order_.begin(), order_.end(), 0);
-  std::vector<Eigen::Vector3d> centroid(n);
-  std::vector<Eigen::AlignedBox3d> tri_box(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto& t = triangles_[i];
-    centroid[i] = (vertices_[t[0]] + vertices_[t[1]] + vertices_[t[2]]) / 3.0;
-    tri_box[i] = Eigen::AlignedBox3d(vertices_[t[0]]);
-    tri_box[i].extend(vertices_[t[1]]);
-    tri_box[i].extend(vertices_[t[2]]);
-  }
-  nodes_.reserve(2 * (n / 2 + 1));
-  nodes_.push_back(Node{});
-  struct Task {
-    std::int32_t node, begin, end;
-  };
-  std::vector<Task> stack{{0, 0, static_cast<std::int32_t>(n)}};
-  while (!stack.empty()) {
-    const Task task = stack.back();
-    stack.pop_back();
-    Eigen::AlignedBox3d box, cbox;
-    for (std::int32_t i = task.begin; i < task.end; ++i) {
-      box.extend(tri_box[order_[i]]);
-      cbox.extend(centroid[order_[i]]);
-    }
-    nodes_[task.node].box = box;
-    const std::int32_t count = task.end - task.begin;
-    int axis = 0;
-    cbox.sizes().maxCoeff(&axis);
-    if (count <= 4 || cbox.sizes()[axis] <= 0) {
-      nodes_[task.node].first = task.begin;
-      nodes_[task.node].count = count;
-      continue;
-    }
-    const std::int32_t mid = task.begin + count / 2;
-    std::nth_element(order_.begin() + task.begin, order_.begin() + mid, order_.begin() + task.end,
-                     [&](std::int32_t x, std::int32_t y) {
-                       const double cx = centroid[x][axis], cy = centroid[y][axis];
-                       return cx < cy || (cx == cy && x < y);
-                     });
-    const auto left = static_cast<std::int32_t>(nodes_.size());
-    nodes_.push_back(Node{});
-    nodes_.push_back(Node{});
-    nodes_[task.node].first = left;
-    nodes_[task.node].count = 0;
-    stack.push_back({left + 1, mid, task.end});
-    stack.push_back({left, task.begin, mid});
-  }
   corners_.resize(3 * n);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) corners_[3 * i + k] = vertices_[triangles_[order_[i]][k]];
-  }
+  parallelForChunks(0, count, 65536, parallelism, {}, [&](std::int64_t lo, std::int64_t hi) {
+    for (std::int64_t i = lo; i < hi; ++i) {
+      order_[i] = items[i].index;
+      for (int k = 0; k < 3; ++k) corners_[3 * i + k] = vertices_[triangles_[order_[i]][k]];
+    }
+  });
 }
 
 namespace {

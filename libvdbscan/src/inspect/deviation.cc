@@ -140,7 +140,7 @@ DeviationResult measureDeviation(const Mesh& reconstruction, const Mesh& cad, co
   for (std::size_t i = 0; i < normals.size(); ++i) r.cad.normals[i] = normals[i].cast<float>();
 
   const auto t0 = std::chrono::steady_clock::now();
-  const TriangleTree tree(reconstruction);
+  const TriangleTree tree(reconstruction, options.parallelism);
   const auto t1 = std::chrono::steady_clock::now();
   ClosestPointOptions query;
   query.max_distance = options.max_distance;

@@ -55,11 +55,14 @@ struct ClosestPointOptions {
 /// An AABB tree over a mesh's triangles: median split of the triangle centroids along the
 /// longest axis of their bounds, leaves of at most 4 triangles; queries visit the nearer child
 /// first and skip every box farther than the best distance so far. Construction copies the
-/// vertices and triangles (quads split); queries are const and thread-safe.
+/// vertices and triangles (quads split) and splits the two halves of large ranges in parallel
+/// (the tree and its node layout do not depend on the thread count); queries are const and
+/// thread-safe.
 class TriangleTree {
  public:
-  /// Throws InputError when the mesh is invalid (Mesh::validate) or has no faces.
-  explicit TriangleTree(const Mesh& mesh);
+  /// Throws InputError when the mesh is invalid (Mesh::validate) or has no faces. The build
+  /// runs on up to `parallelism.threads` threads; the tree is the same for any thread count.
+  explicit TriangleTree(const Mesh& mesh, const Parallelism& parallelism = {});
 
   /// The closest point of the mesh to `p`, searching only within `max_distance` (world
   /// units); a miss leaves `found()` false.
@@ -86,7 +89,11 @@ class TriangleTree {
     std::int32_t first = 0;  ///< leaf: first index into order_; inner: left child
     std::int32_t count = 0;  ///< leaf: triangle count; inner: 0 (right child = left + 1)
   };
-  void build();
+  struct BuildItem;
+  struct SplitInput;
+  void build(const Parallelism& parallelism);
+  /// Splits order_[begin, end) into the subtree rooted at nodes_[node].
+  void split(std::int32_t node, std::int32_t begin, std::int32_t end, const SplitInput& in);
 
   std::vector<Eigen::Vector3d> vertices_;
   std::vector<Eigen::Vector3i> triangles_;
