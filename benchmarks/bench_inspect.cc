@@ -266,6 +266,15 @@ const GlobalCase& globalCase() {
     c.recon_from_cad.linear() = q.toRotationMatrix();
     c.recon_from_cad.translation() = Eigen::Vector3d(u(rng), u(rng), u(rng));
     c.recon.transform(c.recon_from_cad);
+    // The pair for inspect_peers.py (Open3D's FPFH + RANSAC + ICP, and `vdbscan inspect` from
+    // the files), with the true pose.
+    makeDirectories(tmpDir());
+    writeMesh(tmpDir() + "/anypose_recon.ply", c.recon);
+    writeMesh(tmpDir() + "/anypose_cad.ply", c.cad);
+    nlohmann::json j;
+    j["recon_from_cad"] = matrixJson(c.recon_from_cad);
+    j["surface"] = name;
+    writeTextAtomically(tmpDir() + "/anypose_truth.json", j.dump(2));
     return c;
   }();
   return c;
@@ -279,7 +288,12 @@ void BM_InspectFromAnyPose(benchmark::State& state) {
   o.parallelism.threads = static_cast<int>(state.range(0));
   InspectionSummary s;
   InspectionResult r;
-  for (auto _ : state) r = inspectMesh(c.recon, c.cad, o, &s);
+  double seconds = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    r = inspectMesh(c.recon, c.cad, o, &s);
+    seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
   const Eigen::Affine3d err = r.cad_from_reconstruction * c.recon_from_cad;
   state.counters["recon_faces"] = static_cast<double>(c.recon.faceCount());
   state.counters["cad_vertices"] = static_cast<double>(c.cad.vertices.size());
@@ -290,6 +304,15 @@ void BM_InspectFromAnyPose(benchmark::State& state) {
   state.counters["icp_s"] = s.seconds_icp;
   state.counters["deviation_s"] = s.seconds_deviation;
   state.counters["iterations"] = s.icp.iterations;
+  nlohmann::json j;
+  j["seconds"] = seconds;
+  j["seconds_icp"] = s.seconds_icp;
+  j["seconds_deviation"] = s.seconds_deviation;
+  j["rotation_error_deg"] = rotationAngleDeg(err.linear());
+  j["translation_error"] = err.translation().norm();
+  j["failed"] = s.registration_failed;
+  j["threads"] = state.range(0);
+  writeTextAtomically(tmpDir() + "/anypose_ours.json", j.dump(2));
 }
 BENCHMARK(BM_InspectFromAnyPose)->Arg(2)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 

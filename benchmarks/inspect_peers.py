@@ -12,10 +12,20 @@ it inside). Both results are then scored the same way: Open3D's evaluate_registr
 Distances: open3d.t.geometry.RaycastingScene.compute_distance (unsigned distance to the
 mesh) for the same 1M points on the same 1M-triangle sphere, best of 3, BVH build apart.
 
+Registration from any pose (issue #18's size, the pair BM_InspectFromAnyPose wrote): Open3D's
+global pipeline as its tutorial gives it (voxel down-sampling to 1/50 of the diagonal, normals,
+FPFH at 5 voxels, RANSAC on feature matches with the mutual filter, 100k iterations at 0.999,
+then point-to-plane ICP at 1.5 voxels), one run with the down-sampling included; beside it
+`vdbscan inspect --coarse global --min-component 0.01` on the same two PLY files (reading,
+registration, deviations and the report; --no-view), and bench_inspect's in-memory time. All
+three are scored against the known pose.
+
 Run with Debian's python (python3-open3d):  /usr/bin/python3 benchmarks/inspect_peers.py
 """
 import json
 import os
+import subprocess
+import time
 from peers_common import best_of
 
 import numpy as np
@@ -88,5 +98,68 @@ def _scene(tmesh):
     return s
 
 
+def any_pose():
+    truth_path = os.path.join(tmp, "anypose_truth.json")
+    if not os.path.exists(truth_path):
+        return
+    truth = np.array(json.load(open(truth_path))["recon_from_cad"])
+    recon_path, cad_path = os.path.join(tmp, "anypose_recon.ply"), os.path.join(tmp, "anypose_cad.ply")
+    rows = []
+    ours_path = os.path.join(tmp, "anypose_ours.json")
+    if os.path.exists(ours_path):
+        ours = json.load(open(ours_path))
+        rows.append(("vdbscan inspectMesh (in memory)", ours["threads"], ours["seconds"], ours["rotation_error_deg"],
+                     ours["translation_error"], "failed" if ours["failed"] else "ok"))
+    exe = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "build", "vdbscan")
+    if os.path.exists(exe):
+        out = os.path.join(tmp, "anypose_cli")
+        report = os.path.join(tmp, "anypose_cli.json")
+        t0 = time.perf_counter()
+        status = subprocess.run([exe, "inspect", recon_path, cad_path, "--coarse", "global", "--min-component", "0.01",
+                                 "--out", out, "--no-view", "--quiet", "--json", report]).returncode
+        t = time.perf_counter() - t0
+        T = np.array(json.load(open(report))["summary"]["inspection"]["cad_from_reconstruction"])
+        err = T @ truth
+        rows.append(("vdbscan inspect (files to report)", os.cpu_count(), t, rot_deg(err), np.linalg.norm(err[:3, 3]),
+                     "exit %d" % status))
+    recon = o3d.io.read_triangle_mesh(recon_path)
+    cad = o3d.io.read_triangle_mesh(cad_path)
+    src = o3d.geometry.PointCloud(recon.vertices)
+    tgt = o3d.geometry.PointCloud(cad.vertices)
+    diag = np.linalg.norm(tgt.get_max_bound() - tgt.get_min_bound())
+    voxel = diag / 50
+
+    def pipeline():
+        feats = []
+        for pc in (src, tgt):
+            down = pc.voxel_down_sample(voxel)
+            down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
+            f = reg.compute_fpfh_feature(down, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100))
+            feats.append((down, f))
+        (sd, sf), (td, tf) = feats
+        coarse = reg.registration_ransac_based_on_feature_matching(
+            sd, td, sf, tf, True, 1.5 * voxel, reg.TransformationEstimationPointToPoint(False), 3,
+            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
+            reg.RANSACConvergenceCriteria(100000, 0.999))
+        tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
+        return reg.registration_icp(src, tgt, 1.5 * voxel, coarse.transformation,
+                                    reg.TransformationEstimationPointToPlane())
+
+    o3d.utility.random.seed(18)
+    t, res = best_of(pipeline, 1)
+    err = res.transformation @ truth
+    rows.append(("Open3D FPFH + RANSAC + ICP", os.cpu_count(), t, rot_deg(err), np.linalg.norm(err[:3, 3]),
+                 "fitness %.3f" % res.fitness))
+    print("Registration from any pose: %d-face reconstruction (%d vertices) against a %d-vertex CAD, "
+          "known pose (Open3D %s)" % (len(recon.triangles), len(recon.vertices), len(cad.vertices), o3d.__version__))
+    print("| implementation | threads | wall (s) | rotation error (deg) | translation error | result |")
+    print("|---|---|---|---|---|---|")
+    for name, th, sec, deg, dist, res_text in rows:
+        print("| %s | %s | %.2f | %.3g | %.3g | %s |" % (name, th, sec, deg, dist, res_text))
+    for name, th, sec, *_ in rows[:-1]:
+        print("time ratio %s / Open3D: %.2f" % (name, sec / t))
+
+
 icp()
 distances()
+any_pose()

@@ -208,6 +208,72 @@ TEST(TriangleTree, WarmQueriesReturnTheColdAnswerTiesIncluded) {
   }
 }
 
+// A bounded query (max_distance) is the unbounded one when the answer lies within reach and a
+// miss (+inf, hint -1) when it does not, for a mesh target and for a cloud target, with and
+// without a hint.
+TEST(IcpTarget, BoundedQueriesMissBeyondReachOnly) {
+  SceneOptions so;
+  so.resolution = 32;
+  const Mesh sphere = makeScene("sphere", so);  // radius 0.05
+  std::vector<Eigen::Vector3d> cloud_normals;
+  for (const auto& v : sphere.vertices) cloud_normals.push_back(v.normalized());
+  const IcpTarget mesh = IcpTarget::fromMesh(sphere),
+                  cloud = IcpTarget::fromPoints(sphere.vertices, cloud_normals);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.12, 0.12);
+  for (const IcpTarget* target : {&mesh, &cloud}) {
+    for (int k = 0; k < 300; ++k) {
+      const Eigen::Vector3d p(u(rng), u(rng), u(rng));
+      Eigen::Vector3d q0, n0, q, n;
+      double d0 = 0, d = 0;
+      int t0 = -1;
+      target->nearest(p, &q0, &n0, &d0, &t0);
+      for (const double reach : {0.5 * std::sqrt(d0), 2.0 * std::sqrt(d0)}) {
+        for (const int start : {-1, k % 50}) {
+          int t = start;
+          target->nearest(p, &q, &n, &d, &t, reach);
+          if (reach < std::sqrt(d0)) {
+            EXPECT_EQ(d, std::numeric_limits<double>::infinity());
+            EXPECT_EQ(t, -1);
+          } else {
+            EXPECT_EQ(d, d0);
+            EXPECT_EQ(q, q0);
+          }
+        }
+      }
+    }
+  }
+}
+
+// The coarse starts' sample of a mesh target: its points lie on the surface (to rounding) with
+// their triangle's normal, and a cloud target's sample is a subset of its points.
+TEST(IcpTarget, SamplesLieOnTheTargetSurface) {
+  Mesh box = makeScene("box");
+  const IcpTarget target = IcpTarget::fromMesh(box);
+  const IcpTarget sample = target.sampled(5000);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  std::vector<Eigen::Vector3d> reached;
+  for (int k = 0; k < 2000; ++k) {
+    Eigen::Vector3d q, nrm, on, n_on;
+    double d2 = 0, d_on = 0;
+    sample.nearest(Eigen::Vector3d(u(rng), u(rng), u(rng)), &q, &nrm, &d2);
+    target.nearest(q, &on, &n_on, &d_on);
+    EXPECT_LT(std::sqrt(d_on), 1e-12);
+    EXPECT_NEAR(std::abs(nrm.dot(n_on)), 1.0, 1e-12);
+    reached.push_back(q);
+  }
+  const IcpTarget cloud = IcpTarget::fromPoints(reached);
+  const IcpTarget part = cloud.sampled(100);
+  for (int k = 0; k < 200; ++k) {
+    Eigen::Vector3d q, nrm, on, n_on;
+    double d2 = 0, d_on = 0;
+    part.nearest(Eigen::Vector3d(u(rng), u(rng), u(rng)), &q, &nrm, &d2);
+    cloud.nearest(q, &on, &n_on, &d_on);
+    EXPECT_EQ(d_on, 0.0);  // one of the cloud's points
+  }
+}
+
 TEST(TriangleTree, QuadsAreSplitAndBadMeshesRejected) {
   Mesh quad;
   quad.vertices = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};

@@ -12,6 +12,7 @@
 
 #include "vdbscan/core/error.h"
 #include "vdbscan/geometry/eigen_json.h"
+#include "vdbscan/geometry/mesh_ops.h"
 #include "vdbscan/geometry/rigid.h"
 #include "vdbscan/inspect/closest_point.h"
 
@@ -23,10 +24,11 @@ namespace vdbscan {
 struct IcpTarget::Impl {
   virtual ~Impl() = default;
   virtual void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
-                       int* hint) const = 0;
+                       int* hint, double max_distance) const = 0;
   virtual bool hasNormals() const = 0;
   virtual void moments(Eigen::Vector3d* c, Eigen::Matrix3d* cov) const = 0;
   virtual Eigen::AlignedBox3d bounds() const = 0;
+  virtual IcpTarget sampled(std::size_t n) const = 0;
 };
 
 namespace {
@@ -36,8 +38,8 @@ struct MeshTargetImpl final : IcpTarget::Impl {
     normals.resize(tree.triangles().size());
     for (std::size_t t = 0; t < normals.size(); ++t) normals[t] = tree.triangleNormal(static_cast<int>(t));
   }
-  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
-               int* hint) const override {
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint,
+               double max_distance) const override {
     ClosestHit hit;
     if (hint && *hint >= 0) {
       const auto& t = tree.triangles()[*hint];
@@ -46,16 +48,25 @@ struct MeshTargetImpl final : IcpTarget::Impl {
       // The hint's own distance bounds the search (a hair more, for rounding); if nothing is
       // found within it, the hint itself is the answer.
       const double bound = (h - p).norm();
-      hit = tree.closest(p, bound * (1 + 1e-12) + 1e-300);
-      if (!hit.found()) {
-        hit.point = h;
-        hit.triangle = *hint;
-        hit.distance = bound;
+      if (bound <= max_distance) {
+        hit = tree.closest(p, bound * (1 + 1e-12) + 1e-300);
+        if (!hit.found()) {
+          hit.point = h;
+          hit.triangle = *hint;
+          hit.distance = bound;
+        }
+      } else {
+        hit = tree.closest(p, max_distance);
       }
     } else {
-      hit = tree.closest(p);
+      hit = tree.closest(p, max_distance);
     }
     if (hint) *hint = hit.triangle;
+    if (!hit.found()) {
+      *q = *n = Eigen::Vector3d::Zero();
+      *d2 = std::numeric_limits<double>::infinity();
+      return;
+    }
     *q = hit.point;
     *n = normals[hit.triangle];
     *d2 = hit.distance * hit.distance;
@@ -85,6 +96,16 @@ struct MeshTargetImpl final : IcpTarget::Impl {
     for (const auto& t : tree.triangles())
       for (int k = 0; k < 3; ++k) box.extend(tree.vertices()[t[k]]);
     return box;
+  }
+  // n points drawn uniformly by area (samplePointsOnSurface, a fixed seed), each with its
+  // triangle's normal.
+  IcpTarget sampled(std::size_t n) const override {
+    Mesh mesh;
+    mesh.vertices = tree.vertices();
+    mesh.triangles = tree.triangles();
+    std::vector<Eigen::Vector3d> points, point_normals;
+    samplePointsOnSurface(mesh, n, 1, &points, &point_normals);
+    return IcpTarget::fromPoints(std::move(points), std::move(point_normals));
   }
   TriangleTree tree;
   std::vector<Eigen::Vector3d> normals;
@@ -122,19 +143,30 @@ struct CloudTargetImpl final : IcpTarget::Impl {
     for (std::uint32_t i : order) out.push_back(values[i]);
     return out;
   }
-  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2,
-               int* hint) const override {
-    std::uint32_t i = 0;
+  void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* q, Eigen::Vector3d* n, double* d2, int* hint,
+               double max_distance) const override {
+    constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+    std::uint32_t i = kNone;
     double dist2 = 0;
     nanoflann::KNNResultSet<double, std::uint32_t> result(1);
     result.init(&i, &dist2);
+    // Seed the result with the reach, or the hint when it is nearer: the search then only
+    // visits cells closer than that.
+    dist2 = max_distance * max_distance;
     if (hint && *hint >= 0) {
-      // Seed the result with the hint: the search then only visits cells closer than it.
-      i = static_cast<std::uint32_t>(*hint);
-      dist2 = (points[i] - p).squaredNorm();
+      const double h2 = (points[*hint] - p).squaredNorm();
+      if (h2 <= dist2) {
+        i = static_cast<std::uint32_t>(*hint);
+        dist2 = h2;
+      }
     }
     index.findNeighbors(result, p.data(), nanoflann::SearchParams(0, 0, false));
-    if (hint) *hint = static_cast<int>(i);
+    if (hint) *hint = i == kNone ? -1 : static_cast<int>(i);
+    if (i == kNone) {
+      *q = *n = Eigen::Vector3d::Zero();
+      *d2 = std::numeric_limits<double>::infinity();
+      return;
+    }
     *q = points[i];
     *n = normals.empty() ? Eigen::Vector3d::Zero() : normals[i];
     *d2 = dist2;
@@ -145,6 +177,17 @@ struct CloudTargetImpl final : IcpTarget::Impl {
     Eigen::AlignedBox3d box;
     for (const auto& p : points) box.extend(p);
     return box;
+  }
+  // Every (size / n)-th point of the Morton order, which spreads them over the cloud.
+  IcpTarget sampled(std::size_t n) const override {
+    if (n == 0 || points.size() <= n) return IcpTarget::fromPoints(points, normals);
+    std::vector<Eigen::Vector3d> p, q;
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::size_t i = k * points.size() / n;
+      p.push_back(points[i]);
+      if (!normals.empty()) q.push_back(normals[i]);
+    }
+    return IcpTarget::fromPoints(std::move(p), std::move(q));
   }
   std::vector<Eigen::Vector3d> points, normals;
   CloudAdaptor adaptor;
@@ -173,10 +216,11 @@ IcpTarget IcpTarget::fromPoints(std::vector<Eigen::Vector3d> points, std::vector
 }
 
 void IcpTarget::nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal,
-                        double* distance2, int* hint) const {
-  impl_->nearest(p, point, normal, distance2, hint);
+                        double* distance2, int* hint, double max_distance) const {
+  impl_->nearest(p, point, normal, distance2, hint, max_distance);
 }
 bool IcpTarget::hasNormals() const { return impl_->hasNormals(); }
+IcpTarget IcpTarget::sampled(std::size_t n) const { return impl_->sampled(n); }
 void IcpTarget::moments(Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) const {
   impl_->moments(centroid, covariance);
 }
@@ -260,6 +304,8 @@ nlohmann::json IcpSummary::toJson() const {
 namespace {
 
 constexpr std::size_t kChunk = 4096;
+// Target points the coarse starts are matched against (IcpTarget::sampled).
+constexpr std::size_t kCoarseSamples = 10000;
 
 struct Pair {
   Eigen::Vector3d x, q, n;  ///< transformed source point, target point, target normal
@@ -286,13 +332,13 @@ class Icp {
 
   // Correspondences of every source point under T, then the rejection. Returns the number kept.
   std::size_t match(const Eigen::Affine3d& T) {
-    const double cap2 =
-        o_.max_distance > 0 ? o_.max_distance * o_.max_distance : std::numeric_limits<double>::infinity();
+    const double reach = o_.max_distance > 0 ? o_.max_distance : std::numeric_limits<double>::infinity();
+    const double cap2 = reach * reach;
     forChunks(src_.size(), o_.parallelism, [&](std::size_t, std::size_t b, std::size_t e) {
       for (std::size_t i = b; i < e; ++i) {
         Pair& p = pairs_[i];
         p.x = T * src_[i];
-        target_.nearest(p.x, &p.q, &p.n, &p.d2, &p.hint);
+        target_.nearest(p.x, &p.q, &p.n, &p.d2, &p.hint, reach);
         p.keep = p.d2 <= cap2;
       }
     });
@@ -583,17 +629,19 @@ std::vector<int> looseAxes(const MomentFrames& f, double close) {
   return axes;
 }
 
-// Mean of the smallest 80 % of the squared distances of `pts` under T: the same score for every
-// start whatever the rejection rule, enough to see a mismatch and robust to 20 % outliers.
+// Mean of the smallest 80 % of the squared distances of `pts` under T, each at most reach^2
+// (the search goes no farther): the same score for every start whatever the rejection rule,
+// enough to see a mismatch and robust to 20 % outliers.
 double trimmedScore(const std::vector<Eigen::Vector3d>& pts, const IcpTarget& target,
-                    const Eigen::Affine3d& T, const Parallelism& par) {
+                    const Eigen::Affine3d& T, double reach, const Parallelism& par) {
   std::vector<double> d(pts.size());
   parallelForChunks(0, static_cast<std::int64_t>(pts.size()), 256, par, {},
                     [&](std::int64_t b, std::int64_t e) {
                       int hint = -1;
                       for (std::int64_t i = b; i < e; ++i) {
                         Eigen::Vector3d q, n;
-                        target.nearest(T * pts[i], &q, &n, &d[i], &hint);
+                        target.nearest(T * pts[i], &q, &n, &d[i], &hint, reach);
+                        d[i] = std::min(d[i], reach * reach);
                       }
                     });
   const std::size_t keep = std::max<std::size_t>(1, pts.size() * 4 / 5);
@@ -639,7 +687,13 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
     // part of the target and win.
     IcpOptions short_run = options;
     short_run.estimate_scale = false;
-    Icp icp(few, target, short_run);
+    // A wrong start puts the points far from the target, where an exact closest-point query
+    // visits every triangle within that distance. The short runs and the scores therefore
+    // match against a sample of the target's surface; the final run below uses the target.
+    const IcpTarget coarse_target = target.sampled(kCoarseSamples);
+    const double reach =
+        options.max_distance > 0 ? options.max_distance : std::numeric_limits<double>::infinity();
+    Icp icp(few, coarse_target, short_run);
     const MomentFrames frames = momentFrames(src, target, options.estimate_scale);
     std::vector<Eigen::Affine3d> candidates;
     if (options.coarse == CoarseAlignment::Moments) {
@@ -658,7 +712,7 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
                 Eigen::AngleAxisd(step * M_PI / 12, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
             for (const auto& G : group) {
               const Eigen::Affine3d T = frameStart(frames, G * Z);
-              extra.emplace_back(trimmedScore(screen, target, T, options.parallelism), T);
+              extra.emplace_back(trimmedScore(screen, coarse_target, T, reach, options.parallelism), T);
             }
           }
         const std::size_t best = std::min<std::size_t>(8, extra.size());
@@ -676,7 +730,7 @@ Eigen::Affine3d alignIcp(const std::vector<Eigen::Vector3d>& source_points, cons
       } catch (const InputError&) {
         continue;  // this candidate lost every pair: it is not the answer
       }
-      const double score = trimmedScore(few, target, T, options.parallelism);
+      const double score = trimmedScore(few, coarse_target, T, reach, options.parallelism);
       if (score < best) {
         best = score;
         start = T;

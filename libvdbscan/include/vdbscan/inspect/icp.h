@@ -23,6 +23,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -89,10 +90,17 @@ class IcpTarget {
   /// iterations after the first much cheaper. The answer is the nearest either way; for a mesh
   /// target it is the cold query's exactly, ties between equally near triangles included
   /// (tests/inspect/test_closest_point.cc); for a cloud, of equally near points possibly
-  /// another. Receives the index of the answer.
+  /// another. Receives the index of the answer. Only target points within `max_distance` are
+  /// searched (a bounded search is much cheaper for a query far from the target); when there
+  /// is none, `distance2` is +infinity, point and normal are zero and `hint` becomes -1.
   void nearest(const Eigen::Vector3d& p, Eigen::Vector3d* point, Eigen::Vector3d* normal, double* distance2,
-               int* hint = nullptr) const;
+               int* hint = nullptr, double max_distance = std::numeric_limits<double>::infinity()) const;
   bool hasNormals() const;
+  /// A point-cloud target of about `n` points of this target's surface, with its normals: a
+  /// mesh's spread in proportion to area (deterministic), a cloud's every k-th point (all of
+  /// them when it has at most n). The coarse starts are scored against it: cheaper queries,
+  /// close enough to rank starts.
+  IcpTarget sampled(std::size_t n) const;
   /// Area-weighted (mesh) or point (cloud) centroid and covariance of the target surface.
   void moments(Eigen::Vector3d* centroid, Eigen::Matrix3d* covariance) const;
   Eigen::AlignedBox3d bounds() const;
