@@ -1322,8 +1322,8 @@ PYBIND11_MODULE(vdbscan, m) {
          const py::object& mask, const py::object& positions, int candidates, double radius,
          const std::vector<double>& elevation, int ring_levels, double standoff_min, double standoff_max,
          double breakdown_deg, double fov_deg, const std::string& unknown, double cluster_voxels,
-         int direction_bins, int plan_volume_cells, int threads, const py::object& summary,
-         const py::object& progress) {
+         int direction_bins, int plan_volume_cells, const std::vector<std::string>& plan_volume_targets,
+         const std::string& score, int threads, const py::object& summary, const py::object& progress) {
         PlanOptions o;
         o.views = views;
         o.placement = enumFrom<Placement>(placement);
@@ -1342,6 +1342,8 @@ PYBIND11_MODULE(vdbscan, m) {
         o.cluster_voxels = cluster_voxels;
         o.direction_bins = direction_bins;
         o.plan_volume_cells = plan_volume_cells;
+        o.plan_volume_targets = plan_volume_targets;
+        o.score = enumFrom<PlanScore>(score);
         o.parallelism.threads = threads;
         if (!mask.is_none()) {
           if (o.placement != Placement::Mask) throw InputError("mask: only with placement='mask'");
@@ -1373,6 +1375,9 @@ PYBIND11_MODULE(vdbscan, m) {
         fillSummary(summary, s.toJson());
         py::dict d = jsonToPy(r.toJson());
         d["plan_volume"] = r.plan_volume ? py::cast(Grid{r.plan_volume}) : py::none();
+        py::dict per_target;
+        for (const auto& g : r.target_plan_volumes) per_target[py::str(g->getName())] = py::cast(Grid{g});
+        d["target_plan_volumes"] = per_target;
         return d;
       },
       py::arg("workspace"), py::arg("mesh") = py::none(), py::arg("views") = 5,
@@ -1381,11 +1386,13 @@ PYBIND11_MODULE(vdbscan, m) {
       py::arg("elevation") = std::vector<double>{-90.0, 90.0}, py::arg("ring_levels") = 1,
       py::arg("standoff_min") = 0.0, py::arg("standoff_max") = 0.0, py::arg("breakdown_deg") = 70.0,
       py::arg("fov_deg") = 40.0, py::arg("unknown") = "blocks", py::arg("cluster_voxels") = 4.0,
-      py::arg("direction_bins") = 32, py::arg("plan_volume_cells") = 0, py::arg("threads") = 0,
-      py::arg("summary") = py::none(), py::arg("progress") = py::none(),
+      py::arg("direction_bins") = 32, py::arg("plan_volume_cells") = 0,
+      py::arg("plan_volume_targets") = std::vector<std::string>{}, py::arg("score") = "area",
+      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
       "Next-best-view planning over a fused workspace (what `vdbscan plan` writes): the views.json document "
-      "as a dict ('views' ranked with 'predicted_gain', 'targets', 'unreachable', ...) and 'plan_volume' "
-      "(a float grid with plan_volume_cells > 0, else None).");
+      "as a dict ('views' ranked with 'predicted_gain' and 'score', 'targets', 'unreachable', ...), "
+      "'plan_volume' (a float grid with plan_volume_cells > 0, else None) and 'target_plan_volumes' (name -> "
+      "grid, one per plan_volume_targets name). score='density' ranks by area x samples per unit area.");
 
   // ---- laser-camera calibration ----
   m.def(

@@ -36,7 +36,10 @@ void setup(CLI::App& app) {
       "      --out city-views.json --plan-volume city-plan.vdb\n"
       "--placement mask --mask ARM.vdb takes the candidate positions from the active voxels of a\n"
       "bool grid (e.g. what an arm can reach); --plan-volume FILE.vdb writes the plan volume, the\n"
-      "visible target area from every cell of a grid over the placement region (Reed & Allen).");
+      "visible target area from every cell of a grid over the placement region (Reed & Allen);\n"
+      "--plan-volume-target target_007 adds the positions that see that one patch (grid\n"
+      "plan_volume_target_007). --score density ranks views by expected samples (area x\n"
+      "cos(angle) x (radius / distance)^2) instead of area.");
   app.add_option("WORKSPACE", opt.workspace, "workspace.vdb of `fuse` (grids 'solid' and 'labels')")
       ->required()
       ->check(CLI::ExistingFile);
@@ -60,6 +63,12 @@ void setup(CLI::App& app) {
   app.add_option("--plan-volume-cells", p.plan_volume_cells,
                  "Cells per side of the plan volume (with --plan-volume)")
       ->check(CLI::Range(2, 512));
+  app.add_option("--plan-volume-target", p.plan_volume_targets,
+                 "Also write the plan volume of this target (a name from VIEWS.json, e.g. target_007; "
+                 "repeatable) as grid plan_volume_NAME (with --plan-volume)");
+  addEnumOption(app, "--score", p.score,
+                "Rank views by the area they see, or by density: area x the samples per unit area "
+                "relative to a head-on view from the placement radius");
   app.add_option("--candidates", p.candidates, "Sphere points, or ring azimuths per level")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
@@ -111,6 +120,8 @@ int run(Context& ctx) {
   if (!opt.plan_volume.empty() && po.plan_volume_cells == 0) po.plan_volume_cells = 64;
   if (opt.plan_volume.empty() && po.plan_volume_cells != 0)
     throw InputError("--plan-volume-cells: give --plan-volume FILE.vdb to write the plan volume to");
+  if (opt.plan_volume.empty() && !po.plan_volume_targets.empty())
+    throw InputError("--plan-volume-target: give --plan-volume FILE.vdb to write the plan volumes to");
   if (po.placement == Placement::Mask) {
     if (opt.mask.empty()) throw InputError("--placement mask: give --mask MASK.vdb");
     const Workspace m = Workspace::load(opt.mask);
@@ -156,6 +167,7 @@ int run(Context& ctx) {
   if (r.plan_volume) {
     Workspace pv(r.plan_volume->transformPtr());
     pv.insert("plan_volume", r.plan_volume);
+    for (const auto& g : r.target_plan_volumes) pv.insert(g->getName(), g);
     pv.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " plan of " + opt.workspace);
     pv.setMeta("parameters", po.toJson().dump());
     pv.save(opt.plan_volume);

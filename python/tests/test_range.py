@@ -149,6 +149,18 @@ def test_plan_volume_and_mask_placement(city):
         vdbscan.plan(ws, placement="mask", mask=volume)
     with pytest.raises(vdbscan.InputError, match="give mask="):
         vdbscan.plan(ws, placement="mask")
+    # One target's own plan volume: a subset of the plan volume's cells, valued at its area;
+    # density scoring ranks by a score other than the area.
+    name, area = plan["targets"][0]["name"], plan["targets"][0]["area"]
+    one = vdbscan.plan(ws, plan_volume_cells=8, views=2, plan_volume_targets=[name])
+    grid = one["target_plan_volumes"]["plan_volume_" + name]
+    values = grid.to_numpy()
+    assert 0 < grid.active_voxel_count <= volume.active_voxel_count
+    assert np.allclose(values[values > 0], area, rtol=1e-6)
+    dense = vdbscan.plan(ws, views=2, score="density")
+    assert dense["views"][0]["score"] != dense["views"][0]["predicted_gain"]
+    with pytest.raises(vdbscan.InputError, match="no target 'nothing'"):
+        vdbscan.plan(ws, plan_volume_cells=8, plan_volume_targets=["nothing"])
 
 
 def test_range_errors_are_the_librarys(city, tmp_path):

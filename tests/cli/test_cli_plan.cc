@@ -50,14 +50,30 @@ TEST(CliPlan, FuseThenPlanWritesRankedViewsAndUnreachableTargets) {
   // The plan volume, written beside; then a mask placement from a bool grid of the same file
   // layout: a grid of the wrong type is refused naming it.
   const std::string pv = dir + "/plan.vdb";
+  // With one target's own plan volume beside it, and views ranked by density.
+  const std::string target = j["targets"][0]["name"];
   auto withVolume = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --plan-volume " +
-                           shellQuote(pv) + " --plan-volume-cells 8 --out " + shellQuote(dir + "/v2.json"));
+                           shellQuote(pv) + " --plan-volume-cells 8 --plan-volume-target " + target +
+                           " --score density --out " + shellQuote(dir + "/v2.json"));
   ASSERT_EQ(withVolume.status, 0) << withVolume.err;
   const Workspace planned = Workspace::load(pv);
   ASSERT_TRUE(planned.has("plan_volume"));
+  ASSERT_TRUE(planned.has("plan_volume_" + target));
   const auto grid = planned.get<openvdb::FloatGrid>("plan_volume");
   EXPECT_GT(grid->activeVoxelCount(), 0u);
-  EXPECT_EQ(readJson(dir + "/v2.json")["parameters"]["plan_volume_cells"], 8);
+  const auto one = planned.get<openvdb::FloatGrid>("plan_volume_" + target);
+  EXPECT_LE(one->activeVoxelCount(), grid->activeVoxelCount());
+  const auto v2 = readJson(dir + "/v2.json");
+  EXPECT_EQ(v2["parameters"]["plan_volume_cells"], 8);
+  EXPECT_EQ(v2["parameters"]["score"], "density");
+  EXPECT_NE(double(v2["views"][0]["score"]), double(v2["views"][0]["predicted_gain"]));
+  auto noTarget = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --plan-volume " +
+                         shellQuote(dir + "/p4.vdb") + " --plan-volume-target target_999999 --out " +
+                         shellQuote(dir + "/v4.json"));
+  EXPECT_EQ(noTarget.status, 2);
+  EXPECT_NE(noTarget.err.find("target_999999"), std::string::npos) << noTarget.err;
+  EXPECT_FALSE(fs::exists(dir + "/v4.json"));
+  EXPECT_FALSE(fs::exists(dir + "/p4.vdb"));
   auto wrongType = runCli("plan " + shellQuote(dir + "/fused/workspace.vdb") + " --placement mask --mask " +
                           shellQuote(pv) + " --mask-grid plan_volume --out " + shellQuote(dir + "/v3.json"));
   EXPECT_EQ(wrongType.status, 2) << wrongType.err;

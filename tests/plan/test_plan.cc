@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 
 #include "support/test_support.h"
 #include "vdbscan/fusion/fusion.h"
@@ -304,4 +305,82 @@ TEST(Plan, PlanVolumeScoresEveryPositionAndAMaskPlacesOnIt) {
 }
 
 }  // namespace
+// The sample-density weight against its closed form: head-on from the reference distance 1,
+// half the density at 60 degrees, a quarter at twice the distance, none from behind.
+TEST(PlanScore, SampleDensityWeightIsCosineOverDistanceSquared) {
+  PlanTarget t;
+  t.centroid = Eigen::Vector3d(1, 2, 3);
+  t.normal = Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(sampleDensityWeight(t, t.centroid + Eigen::Vector3d(0, 0, 2), 2.0), 1.0, 1e-15);
+  const double s60 = std::sin(M_PI / 3), c60 = std::cos(M_PI / 3);
+  EXPECT_NEAR(sampleDensityWeight(t, t.centroid + 2 * Eigen::Vector3d(s60, 0, c60), 2.0), 0.5, 1e-15);
+  EXPECT_NEAR(sampleDensityWeight(t, t.centroid + Eigen::Vector3d(0, 0, 4), 2.0), 0.25, 1e-15);
+  EXPECT_EQ(sampleDensityWeight(t, t.centroid - Eigen::Vector3d(0, 0, 1), 2.0), 0.0);
+}
+
+// Density scoring ranks by expected samples: of two poses in the same direction from the box
+// centre, the farther one sees more area and the nearer one more samples. Each view's score is
+// the sum of its new patches' area x weight, recomputed here from the targets.
+TEST(PlanScore, DensityPrefersTheNearerOfTwoPosesThatSeeTheSame) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.views = 1;
+  o.parallelism.threads = 1;
+  const PlanResult first = planViews(f.ws, o);
+  ASSERT_EQ(first.views.size(), 1u);
+  // The best sphere position and the same direction 1.25x farther from the box centre, the
+  // farther one first; both aim at the centre, so the patches' directions are nearly equal.
+  const Eigen::Vector3d c = first.look_at, p = first.views[0].position;
+  PlanOptions poses = o;
+  poses.placement = Placement::Poses;
+  poses.positions = {c + 1.25 * (p - c), p};
+  poses.fov_deg = 60;  // both keep every patch in view
+  const PlanResult area = planViews(f.ws, poses);
+  poses.score = PlanScore::Density;
+  const PlanResult density = planViews(f.ws, poses);
+  ASSERT_EQ(area.views.size(), 1u);
+  ASSERT_EQ(density.views.size(), 1u);
+  EXPECT_EQ(density.views[0].candidate, 1);
+  double expected = 0;
+  for (int t : density.views[0].targets)
+    expected += density.targets[t].area * sampleDensityWeight(density.targets[t], p, density.radius);
+  EXPECT_NEAR(density.views[0].score, expected, 1e-12 * expected);
+  EXPECT_EQ(area.views[0].score, area.views[0].predicted_gain);
+  // The farther pose keeps more of the city in its cone and wins on area; the nearer one gives
+  // (1.25)^2 = 1.56x the samples per unit area and wins on density.
+  EXPECT_EQ(area.views[0].candidate, 0);
+  EXPECT_GT(area.views[0].visible_area, density.views[0].visible_area);
+}
+
+// Per-target plan volumes: with every target requested, the plan volume at each cell is the
+// sum of the per-target volumes there (float rounding, 1e-5 relative), each per-target value
+// is that target's area, and an unknown name is refused by name.
+TEST(Plan, PerTargetPlanVolumesSumToThePlanVolume) {
+  const Fused& f = city();
+  PlanOptions o;
+  o.plan_volume_cells = 8;
+  const PlanResult probe = planViews(f.ws, o);
+  for (const auto& t : probe.targets) o.plan_volume_targets.push_back(t.name);
+  const PlanResult r = planViews(f.ws, o);
+  ASSERT_EQ(r.target_plan_volumes.size(), r.targets.size());
+  std::map<openvdb::Coord, double> sum;
+  for (std::size_t k = 0; k < r.targets.size(); ++k) {
+    const auto& g = r.target_plan_volumes[k];
+    EXPECT_EQ(g->getName(), "plan_volume_" + r.targets[k].name);
+    EXPECT_EQ(g->transform(), r.plan_volume->transform());
+    for (auto it = g->cbeginValueOn(); it; ++it) {
+      EXPECT_NEAR(*it, r.targets[k].area, 1e-6 * r.targets[k].area);
+      sum[it.getCoord()] += *it;
+    }
+  }
+  ASSERT_EQ(sum.size(), r.plan_volume->activeVoxelCount());
+  auto acc = r.plan_volume->getConstAccessor();
+  for (const auto& [ijk, v] : sum) EXPECT_NEAR(acc.getValue(ijk), v, 1e-5 * v);
+  o.plan_volume_targets = {"target_999999"};
+  EXPECT_NE(test::inputErrorOf([&] { planViews(f.ws, o); }).find("target_999999"), std::string::npos);
+  PlanOptions no_volume;
+  no_volume.plan_volume_targets = {"target_000"};
+  EXPECT_NE(test::inputErrorOf([&] { no_volume.validate(); }).find("plan_volume_cells"), std::string::npos);
+}
+
 }  // namespace vdbscan

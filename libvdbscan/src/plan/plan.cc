@@ -75,6 +75,8 @@ void PlanOptions::validate() const {
   if (direction_bins < 4 || direction_bins > 1024)
     throw InputError("plan: direction_bins must be in 4..1024, got " + std::to_string(direction_bins));
   if (views < 1) throw InputError("plan: views must be >= 1, got " + std::to_string(views));
+  if (!plan_volume_targets.empty() && plan_volume_cells == 0)
+    throw InputError("plan: plan_volume_targets needs plan_volume_cells > 0 (a plan volume)");
 }
 
 nlohmann::json PlanOptions::toJson() const {
@@ -94,6 +96,8 @@ nlohmann::json PlanOptions::toJson() const {
   j["direction_bins"] = direction_bins;
   j["views"] = views;
   j["plan_volume_cells"] = plan_volume_cells;
+  j["plan_volume_targets"] = plan_volume_targets;
+  j["score"] = toString(score);
   if (placement_mask) j["placement_mask_voxels"] = placement_mask->activeVoxelCount();
   return j;
 }
@@ -107,6 +111,7 @@ nlohmann::json PlanResult::toJson() const {
                           {"position", vec(v.position)},
                           {"look_at", vec(v.look_at)},
                           {"predicted_gain", v.predicted_gain},
+                          {"score", v.score},
                           {"visible_area", v.visible_area},
                           {"targets", v.targets.size()}});
   }
@@ -150,6 +155,15 @@ nlohmann::json PlanSummary::toJson() const {
           {"seconds", seconds},
           {"march_seconds", march_seconds},
           {"score_seconds", score_seconds}};
+}
+
+double sampleDensityWeight(const PlanTarget& target, const Eigen::Vector3d& position,
+                           double reference_distance) {
+  const Eigen::Vector3d w = position - target.centroid;
+  const double d2 = w.squaredNorm();
+  if (!(d2 > 0)) return 0;
+  const double cos_angle = std::max(0.0, w.dot(target.normal) / std::sqrt(d2));
+  return cos_angle * reference_distance * reference_distance / d2;
 }
 
 double placementRadius(double half_diagonal, double fov_deg) {
@@ -370,6 +384,21 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
       if (visible[t * ncell + table.cell(u)]) seen->push_back(static_cast<int>(t));
     }
   };
+  // What a patch is worth to a sensor at `p`: its area, or with PlanScore::Density its area
+  // times the samples per unit area relative to a head-on view from the placement radius.
+  const auto worth = [&](int t, const Eigen::Vector3d& p) {
+    const PlanTarget& tg = result.targets[t];
+    return options.score == PlanScore::Density ? tg.area * sampleDensityWeight(tg, p, radius) : tg.area;
+  };
+  std::vector<int> volume_targets;
+  for (const auto& name : options.plan_volume_targets) {
+    const auto it = std::find_if(result.targets.begin(), result.targets.end(),
+                                 [&](const PlanTarget& t) { return t.name == name; });
+    if (it == result.targets.end())
+      throw InputError("plan: plan_volume_targets: no target '" + name + "' (the plan has " +
+                       std::to_string(result.targets.size()) + " targets, target_000 ...)");
+    volume_targets.push_back(static_cast<int>(it - result.targets.begin()));
+  }
   const double score_end = options.plan_volume_cells > 0 ? 0.9 : 1.0;
   std::vector<std::vector<int>> sees(nc);
   parallelForChunks(0, static_cast<std::int64_t>(nc), 16, options.parallelism, {progress, 0.8, score_end},
@@ -390,32 +419,50 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
     openvdb::math::Transform::Ptr xf = openvdb::math::Transform::createLinearTransform(edge);
     xf->postTranslate(
         openvdb::Vec3d(origin.x() + 0.5 * edge, origin.y() + 0.5 * edge, origin.z() + 0.5 * edge));
-    std::vector<openvdb::FloatGrid::Ptr> slices(static_cast<std::size_t>(n));
-    parallelForChunks(
-        0, n, 1, options.parallelism, {progress, score_end, 1.0}, [&](std::int64_t lo, std::int64_t hi) {
-          auto inside = solid.getConstAccessor();
-          std::vector<int> seen;
-          for (std::int64_t k = lo; k < hi; ++k) {
-            auto slice = openvdb::FloatGrid::create(0.0f);
-            auto acc = slice->getAccessor();
-            for (int j = 0; j < n; ++j)
-              for (int i = 0; i < n; ++i) {
-                const openvdb::Vec3d w = xf->indexToWorld(openvdb::Coord(i, j, static_cast<int>(k)));
-                if (inside.isValueOn(solid.transform().worldToIndexNodeCentered(w))) continue;
-                seen.clear();
-                seenFrom(toEigen(w), &seen);
-                double area = 0;
-                for (int t : seen) area += result.targets[t].area;
-                if (area > 0)
-                  acc.setValue(openvdb::Coord(i, j, static_cast<int>(k)), static_cast<float>(area));
-              }
-            slices[static_cast<std::size_t>(k)] = slice;
-          }
-        });
-    result.plan_volume = openvdb::FloatGrid::create(0.0f);
-    for (auto& sl : slices) result.plan_volume->tree().merge(sl->tree(), openvdb::MERGE_ACTIVE_STATES);
-    result.plan_volume->setTransform(xf);
-    result.plan_volume->setName("plan_volume");
+    // Per z slice: the plan volume's tree, then one per requested target.
+    const std::size_t grids = 1 + volume_targets.size();
+    std::vector<std::vector<openvdb::FloatGrid::Ptr>> slices(static_cast<std::size_t>(n));
+    parallelForChunks(0, n, 1, options.parallelism, {progress, score_end, 1.0},
+                      [&](std::int64_t lo, std::int64_t hi) {
+                        auto inside = solid.getConstAccessor();
+                        std::vector<int> seen;
+                        for (std::int64_t k = lo; k < hi; ++k) {
+                          std::vector<openvdb::FloatGrid::Ptr>& slice = slices[static_cast<std::size_t>(k)];
+                          std::vector<openvdb::FloatGrid::Accessor> acc;
+                          for (std::size_t g = 0; g < grids; ++g) {
+                            slice.push_back(openvdb::FloatGrid::create(0.0f));
+                            acc.push_back(slice.back()->getAccessor());
+                          }
+                          for (int j = 0; j < n; ++j)
+                            for (int i = 0; i < n; ++i) {
+                              const openvdb::Coord ijk(i, j, static_cast<int>(k));
+                              const openvdb::Vec3d w = xf->indexToWorld(ijk);
+                              if (inside.isValueOn(solid.transform().worldToIndexNodeCentered(w))) continue;
+                              seen.clear();
+                              seenFrom(toEigen(w), &seen);
+                              double value = 0;
+                              for (int t : seen) value += worth(t, toEigen(w));
+                              if (value > 0) acc[0].setValue(ijk, static_cast<float>(value));
+                              for (std::size_t g = 1; g < grids; ++g) {
+                                const int t = volume_targets[g - 1];
+                                if (std::binary_search(seen.begin(), seen.end(), t))
+                                  acc[g].setValue(ijk, static_cast<float>(worth(t, toEigen(w))));
+                              }
+                            }
+                        }
+                      });
+    for (std::size_t g = 0; g < grids; ++g) {
+      auto grid = openvdb::FloatGrid::create(0.0f);
+      for (auto& sl : slices) grid->tree().merge(sl[g]->tree(), openvdb::MERGE_ACTIVE_STATES);
+      grid->setTransform(xf);
+      if (g == 0) {
+        grid->setName("plan_volume");
+        result.plan_volume = grid;
+      } else {
+        grid->setName("plan_volume_" + result.targets[volume_targets[g - 1]].name);
+        result.target_plan_volumes.push_back(grid);
+      }
+    }
   }
   std::uint64_t admissible = 0;
   for (std::size_t c = 0; c < nc; ++c) {
@@ -427,17 +474,21 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
     if (result.targets[t].seen_by == 0) result.unreachable.push_back(static_cast<int>(t));
   }
 
-  // Greedy ranking by the area no better-ranked view sees; ties to the lower candidate index.
+  // Greedy ranking by the worth of the patches no better-ranked view sees; ties to the lower
+  // candidate index.
   std::vector<bool> covered(nt, false);
   for (int rank = 1; rank <= options.views; ++rank) {
     int best = -1;
-    double best_gain = 0;
+    double best_score = 0, best_gain = 0;
     for (std::size_t c = 0; c < nc; ++c) {
-      double gain = 0;
+      double score = 0, gain = 0;
       for (int t : sees[c]) {
-        if (!covered[t]) gain += result.targets[t].area;
+        if (covered[t]) continue;
+        gain += result.targets[t].area;
+        score += worth(t, result.candidates[c]);
       }
-      if (gain > best_gain) {
+      if (score > best_score) {
+        best_score = score;
         best_gain = gain;
         best = static_cast<int>(c);
       }
@@ -449,6 +500,7 @@ PlanResult planViews(const FusionResult& workspace, const PlanOptions& options, 
     v.position = result.candidates[best];
     v.look_at = centre;
     v.predicted_gain = best_gain;
+    v.score = best_score;
     v.targets = sees[best];
     for (int t : sees[best]) {
       v.visible_area += result.targets[t].area;

@@ -19,8 +19,9 @@
 // candidate reads the cell of its direction. Rays: patches x front-facing cells, independent of
 // the number of candidates; scoring: candidates x patches lookups.
 // Views are ranked greedily: each next view maximises the area of the patches no earlier ranked
-// view sees (its predicted gain). A patch no admissible candidate sees is unreachable and is
-// listed by name and area.
+// view sees (its predicted gain), or with PlanScore::Density that area weighted by the sample
+// density the view would give each patch. A patch no admissible candidate sees is unreachable
+// and is listed by name and area.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -52,6 +53,19 @@ enum class Placement : std::uint8_t {
   Ring,    ///< a turntable ring: `candidates` azimuths on each of `ring_levels` elevations
   Poses,   ///< the user's `positions`
   Mask     ///< the centres of the active voxels of `placement_mask` (a grid of allowed positions)
+};
+
+/// What a view is ranked by.
+enum class PlanScore : std::uint8_t {
+  Area,    ///< the area of the patches it sees
+  Density  ///< that area weighted by sampleDensityWeight (expected samples, not just area)
+};
+
+template <>
+struct EnumNames<PlanScore> {
+  static constexpr const char* what = "plan score";
+  static constexpr std::pair<PlanScore, const char*> table[] = {{PlanScore::Area, "area"},
+                                                                {PlanScore::Density, "density"}};
 };
 
 template <>
@@ -96,6 +110,10 @@ struct PlanOptions {
   /// candidates and the working box), sensor aimed at the box centre under the same
   /// constraints; PlanResult::plan_volume. 0 = not computed; else 2..512.
   int plan_volume_cells = 0;
+  /// Also one plan volume per named target ("target_007": the positions that see that patch,
+  /// value its scored area), PlanResult::target_plan_volumes; needs plan_volume_cells > 0.
+  std::vector<std::string> plan_volume_targets;
+  PlanScore score = PlanScore::Area;
   /// Targets: cluster cell edge in voxels (> 0); direction table resolution (>= 4).
   double cluster_voxels = 4;
   int direction_bins = 32;
@@ -127,6 +145,7 @@ struct PlannedView {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   Eigen::Vector3d look_at = Eigen::Vector3d::Zero();
   double predicted_gain = 0;  ///< area of the patches it sees that no better-ranked view sees
+  double score = 0;           ///< what it was ranked by: predicted_gain, or its density-weighted value
   double visible_area = 0;    ///< area of all patches it sees
   std::vector<int> targets;   ///< indices of the patches it sees
 };
@@ -143,6 +162,9 @@ struct PlanResult {
   /// area (world units^2) from a sensor at the voxel centre; active where it sees any target
   /// and is outside the solid. Its own transform (cubic voxels over the placement region).
   openvdb::FloatGrid::Ptr plan_volume;
+  /// PlanOptions::plan_volume_targets, in that order: grids "plan_volume_<target name>" on the
+  /// plan volume's transform, active where a sensor sees that target, value its scored area.
+  std::vector<openvdb::FloatGrid::Ptr> target_plan_volumes;
   /// The views.json document: ranked views, gains, targets, unreachable targets.
   nlohmann::json toJson() const;
 };
@@ -160,6 +182,12 @@ struct PlanSummary {
 /// voxels (Transparent), with the solid's transform.
 openvdb::BoolGrid::Ptr blockingGrid(const openvdb::BoolGrid& solid, const openvdb::Int32Grid& labels,
                                     UnknownSpace unknown);
+
+/// The sample-density weight of a patch seen from `position`: the samples a pinhole sensor puts
+/// on it per unit area, relative to a head-on view from `reference_distance`:
+/// cos(angle between normal and view ray) * (reference_distance / distance)^2.
+double sampleDensityWeight(const PlanTarget& target, const Eigen::Vector3d& position,
+                           double reference_distance);
 
 /// The automatic placement radius: the distance at which a sphere of `half_diagonal` fills a
 /// viewing cone of full angle `fov_deg`.
