@@ -74,6 +74,9 @@ void setup(CLI::App& app) {
   app.add_option("--candidates", o.plan.candidates, "Planner: sphere positions")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
+  addEnumOption(app, "--unknown", o.plan.unknown,
+                "Planner: Unknown space is transparent to visibility rays (only Occupied voxels block), or "
+                "blocks (conservative: predicts 8-13 % less than the scans then measure)");
   app.add_option("--padding", opt.padding, "Working box: the scene's bounds grown by this fraction")
       ->capture_default_str()
       ->check(kFinitePositive);

@@ -81,7 +81,7 @@ TEST_P(AcquireScene, PlannedViewsReachNinetyFivePercentBeforeTheBaselines) {
   const double first = planned.steps[0].occlusion_area;
   for (const auto& st : planned.steps) {
     if (st.view == 0 || st.predicted_gain < 0.05 * first) continue;
-    EXPECT_NEAR(st.measured_gain, st.predicted_gain, 0.15 * st.predicted_gain) << "view " << st.view + 1;
+    EXPECT_NEAR(st.measured_gain, st.predicted_gain, 0.10 * st.predicted_gain) << "view " << st.view + 1;
   }
   const AcquireSummary ring = run(s, ViewPolicy::Ring);
   double random = 0;

@@ -47,8 +47,15 @@ struct AcquireOptions {
   /// Fusion of every scan; its working box must be given (box_min < box_max: the loop cannot
   /// grow it). Its parallelism is replaced by `parallelism`.
   FusionOptions fusion;
-  /// Planning (and the sphere of the Random baseline: its radius and elevation limits).
-  PlanOptions plan;
+  /// Planning (and the sphere of the Random baseline: its radius and elevation limits). The
+  /// loop plans with Unknown space transparent (only Occupied voxels block): on `city` and
+  /// `bowl` its predicted gains are within 10 % of the measured ones (-9 % to +4 %), where the
+  /// conservative Blocks rule predicts 8 to 13 % too little (docs/range-scans.md).
+  PlanOptions plan = [] {
+    PlanOptions p;
+    p.unknown = UnknownSpace::Transparent;
+    return p;
+  }();
   /// Ground truth for the imaged fraction (optional): points on the true surface. A point is
   /// imaged when some scan reads it within `truth_tolerance` voxels.
   std::vector<Eigen::Vector3d> truth_points;
