@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages vdbscan builds and tests with, only those that are missing.
 # Needs root (or sudo). Usage: bash tools/scripts/install-deps.sh [--bench]
-#   --bench  also the peers the benchmarks compare against (VTK, scikit-image, SciPy, Open3D, OctoMap)
+#   --bench  also the peers the benchmarks compare against (VTK, scikit-image, SciPy, Open3D, OpenCV, OctoMap)
 set -euo pipefail
 
 packages=(build-essential cmake ccache pkg-config
@@ -15,7 +15,7 @@ packages+=(pybind11-dev python3-pybind11 python3-dev python3-pytest python3-nump
 # The OctoMap agreement test of test_fusion (docs/range-scans.md).
 packages+=(liboctomap-dev)
 if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
+  packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d python3-opencv liboctomap-dev octomap-tools time)
 fi
 
 missing=()
