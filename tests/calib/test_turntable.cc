@@ -78,6 +78,28 @@ Vector6d poseVector(const Eigen::Isometry3d& T, const Vector6d* near = nullptr) 
   return v;
 }
 
+// The support plane of a turntable calibration: the board plane z = 0 of the world frame, its
+// normal towards the cameras (every camera centre on the object's side), which is the table's
+// plane: in the camera frame its normal is the table axis (to 1e-9, exact corners).
+TEST(Turntable, SupportPlaneIsTheBoardPlaneOnTheCamerasSide) {
+  const TurntableCapture& c = capture();
+  CalibrationOptions opt;
+  opt.turntable_views = c.positions;
+  opt.intrinsics = simulatedLensModel();
+  opt.intrinsics.covariance = false;
+  const CalibrationResult r = calibrateDetections(exactDetections(), board(), opt);
+  ASSERT_TRUE(r.support_plane);
+  EXPECT_EQ(r.support_plane->offset, 0.0);
+  EXPECT_EQ(std::abs(r.support_plane->normal.z()), 1.0);
+  for (const Camera& cam : r.cameras) EXPECT_GT(r.support_plane->signedDistance(cam.center()), 0.0);
+  const Eigen::Vector3d up_in_cam = r.cameras[0].camFromWorld().linear() * r.support_plane->normal;
+  const Eigen::Vector3d true_axis = c.cam_from_table.linear() * Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(std::abs(up_in_cam.dot(true_axis)), 1.0, 1e-9);
+  // Without a turntable there is no plane.
+  opt.turntable_views = 0;
+  EXPECT_FALSE(calibrateDetections(exactDetections(), board(), opt).support_plane);
+}
+
 // Renders of a subset of the views (4 table positions and 4 tilted views, the most
 // foreshortened ones included), detected with the classic detector.
 TEST(Turntable, RendersAreDetectedToSubPixel) {

@@ -72,6 +72,34 @@ TEST(Dataset, JsonCamerasMatchedByName) {
   EXPECT_EQ(ds.goodViews(), (std::vector<int>{0, 1, 2}));
 }
 
+// The support plane: from cameras.json (as `calibrate --turntable` writes it) when there is no
+// manifest.json, the manifest's when both give one, normalised; a malformed one names the file.
+TEST(Dataset, SupportPlaneFromTheCameraFileOrTheManifest) {
+  const std::string dir = makeFolder("ds_plane", 3, 32, 24);
+  CameraSet cams = ringCameras(3, 32, 24);
+  for (int i = 0; i < 3; ++i) cams[static_cast<size_t>(i)].setName("view" + std::to_string(i));
+  nlohmann::json doc = camerasToJson(cams);
+  writeCamerasJson(dir + "/cameras.json", cams);
+  EXPECT_FALSE(openDataset(dir).support_plane);
+  doc["support_plane"] = {{"normal", {0, 2, 0}}, {"offset", 1}};
+  std::ofstream(dir + "/cameras.json") << doc.dump(2);
+  const Dataset from_cameras = openDataset(dir);
+  ASSERT_TRUE(from_cameras.support_plane);
+  EXPECT_EQ(from_cameras.support_plane->normal, Eigen::Vector3d(0, 1, 0));
+  EXPECT_EQ(from_cameras.support_plane->offset, 0.5);
+  std::ofstream(dir + "/manifest.json") << R"({"support_plane": {"normal": [0, 0, 1], "offset": -0.25}})";
+  const Dataset from_manifest = openDataset(dir);
+  ASSERT_TRUE(from_manifest.support_plane);
+  EXPECT_EQ(from_manifest.support_plane->normal, Eigen::Vector3d(0, 0, 1));
+  EXPECT_EQ(from_manifest.support_plane->offset, -0.25);
+  fs::remove(dir + "/manifest.json");
+  doc["support_plane"] = {{"normal", {0, 0, 0}}, {"offset", 1}};
+  std::ofstream(dir + "/cameras.json") << doc.dump(2);
+  const std::string msg = inputErrorOf([&] { openDataset(dir); });
+  EXPECT_NE(msg.find("cameras.json"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("support_plane"), std::string::npos) << msg;
+}
+
 TEST(Dataset, ProjectionMatricesByOrderTakeImageSize) {
   const std::string dir = makeFolder("ds_p", 4, 40, 30);
   std::ofstream out(dir + "/projections.txt");

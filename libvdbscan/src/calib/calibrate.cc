@@ -135,6 +135,13 @@ CalibrationResult calibrateDetections(std::vector<BoardDetection> detections, co
   } else if (result.turntable) {
     for (int i = 0; i < options.turntable_views; ++i)
       result.cameras.push_back(viewCamera(i, result.turntable->cam_from_world[i]));
+    // The board lies on the table: the object is on the cameras' side of its plane.
+    double side = 0;
+    for (const Camera& c : result.cameras) side += c.center().z();
+    Plane plane;
+    plane.normal = Eigen::Vector3d(0, 0, side >= 0 ? 1.0 : -1.0);
+    plane.offset = 0;
+    result.support_plane = plane;
   } else {
     for (int i = 0; i < n; ++i)
       if (detections[i].found)
@@ -174,6 +181,9 @@ nlohmann::json CalibrationResult::toJson() const {
     jt["angles_deg"] = deg;
     jt["rms_rotation_deg"] = t.rms_rotation_deg;
     jt["rms_translation_mm"] = t.rms_translation;
+    if (support_plane)
+      jt["support_plane"] = {{"normal", vectorJson(support_plane->normal)},
+                             {"offset", support_plane->offset}};
     j["turntable"] = jt;
   }
   return j;
@@ -216,9 +226,15 @@ OpenCvCalibration openCvCalibration(const CalibrationResult& r) {
 
 void writeCalibration(const std::string& path, const CalibrationResult& result) {
   switch (calibrationFileFormat(path)) {
-    case CalibrationFileFormat::CamerasJson:
-      writeCamerasJson(path, result.cameras, "mm");
+    case CalibrationFileFormat::CamerasJson: {
+      nlohmann::json doc = camerasToJson(result.cameras, "mm");
+      if (result.support_plane) {
+        doc["support_plane"] = {{"normal", vectorJson(result.support_plane->normal)},
+                                {"offset", result.support_plane->offset}};
+      }
+      writeTextAtomically(path, doc.dump(2) + "\n");
       return;
+    }
     case CalibrationFileFormat::MiddleburyPar:
       if (!result.intrinsics.camera.distortion().isZero())
         throw InputError(path +

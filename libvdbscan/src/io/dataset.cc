@@ -190,6 +190,34 @@ std::vector<int> Dataset::goodViews() const {
   return views;
 }
 
+namespace {
+
+// The "support_plane" of a JSON document ({"normal": [x, y, z], "offset": d}, normalised), or
+// none when it has no such field; InputError naming `source` when it is malformed.
+std::optional<Plane> supportPlaneOf(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object() || !j.contains("support_plane")) return std::nullopt;
+  const auto& sp = j["support_plane"];
+  Plane plane;
+  bool ok = sp.is_object() && sp.contains("normal") && sp["normal"].is_array() && sp["normal"].size() == 3 &&
+            sp.contains("offset") && sp["offset"].is_number();
+  if (ok) {
+    for (int a = 0; a < 3; ++a) {
+      ok = ok && sp["normal"][a].is_number();
+      if (ok) plane.normal[a] = sp["normal"][a].get<double>();
+    }
+  }
+  if (ok) plane.offset = sp["offset"].get<double>();
+  const double n = ok ? plane.normal.norm() : 0.0;
+  if (!ok || !(n > 0) || !std::isfinite(n) || !std::isfinite(plane.offset)) {
+    throw InputError(source + ": support_plane must be {\"normal\": [x, y, z] (non-zero), \"offset\": d}");
+  }
+  plane.normal /= n;
+  plane.offset /= n;
+  return plane;
+}
+
+}  // namespace
+
 Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) throw IoError(folder + ": no such data-set folder");
@@ -316,7 +344,8 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     }
   }
 
-  // The support plane of a simulated (or described) turntable, from manifest.json.
+  // The support plane: manifest.json (a simulated or described turntable), else the camera
+  // file's (cameras.json as `vdbscan calibrate --turntable` writes it).
   const fs::path manifest = fs::path(folder) / "manifest.json";
   if (fs::is_regular_file(manifest, ec)) {
     nlohmann::json j;
@@ -325,28 +354,10 @@ Dataset openDataset(const std::string& folder, const DatasetOptions& options) {
     } catch (const nlohmann::json::exception& e) {
       throw InputError(manifest.string() + ": not valid JSON (" + e.what() + ")");
     }
-    if (j.is_object() && j.contains("support_plane")) {
-      const auto& sp = j["support_plane"];
-      Plane plane;
-      bool ok = sp.is_object() && sp.contains("normal") && sp["normal"].is_array() &&
-                sp["normal"].size() == 3 && sp.contains("offset") && sp["offset"].is_number();
-      if (ok) {
-        for (int a = 0; a < 3; ++a) {
-          ok = ok && sp["normal"][a].is_number();
-          if (ok) plane.normal[a] = sp["normal"][a].get<double>();
-        }
-      }
-      if (ok) plane.offset = sp["offset"].get<double>();
-      const double n = ok ? plane.normal.norm() : 0.0;
-      if (!ok || !(n > 0) || !std::isfinite(n) || !std::isfinite(plane.offset)) {
-        throw InputError(manifest.string() +
-                         ": support_plane must be {\"normal\": [x, y, z] (non-zero), \"offset\": d}");
-      }
-      plane.normal /= n;
-      plane.offset /= n;
-      ds.support_plane = plane;
-    }
+    ds.support_plane = supportPlaneOf(j, manifest.string());
   }
+  if (!ds.support_plane && format == CameraFileFormat::Json)
+    ds.support_plane = supportPlaneOf(nlohmann::json::parse(readTextFile(ds.camera_file)), ds.camera_file);
   return ds;
 }
 

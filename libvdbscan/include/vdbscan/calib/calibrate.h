@@ -67,6 +67,10 @@ struct CalibrationResult {
   std::optional<TurntableFit> turntable;
   /// The camera set written to --out: see CalibrationOptions::turntable_views and the modes.
   CameraSet cameras;
+  /// Turntable: the plane the object stands on, in the world (= board) frame of `cameras`: the
+  /// board plane z = 0, its normal towards the cameras (the object's side; all camera centres
+  /// are on it). Written to cameras.json as "support_plane", where `openDataset` finds it.
+  std::optional<Plane> support_plane;
 
   /// The intrinsics' report (IntrinsicsResult::briefReport; for ExtrinsicsOnly without the
   /// intrinsics, which were given) and the turntable axis with its off-circle RMS.

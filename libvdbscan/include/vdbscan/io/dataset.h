@@ -63,7 +63,8 @@ struct Dataset {
 
   /// The plane the object stands on (object where signedDistance >= 0), when the folder's
   /// manifest.json gives one (`"support_plane": {"normal": [x, y, z], "offset": d}`, written by
-  /// the simulator); std::nullopt otherwise.
+  /// the simulator), else when its cameras.json does (written by `vdbscan calibrate
+  /// --turntable`: the board plane); std::nullopt otherwise.
   std::optional<Plane> support_plane;
 
   size_t size() const { return image_paths.size(); }
@@ -87,7 +88,7 @@ struct Dataset {
 /// an image's size differs from its camera's (cameras.json) or a mask's from its image's; a
 /// mask folder exists but lacks the mask of an image (or holds two for one image); the
 /// good-silhouette list names an image that is not in the folder; manifest.json is not JSON or
-/// its support_plane is malformed.
+/// its (or cameras.json's) support_plane is malformed.
 Dataset openDataset(const std::string& folder, const DatasetOptions& options = {});
 
 }  // namespace vdbscan
