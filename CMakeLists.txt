@@ -117,6 +117,7 @@ add_library(vdbscan::vdbscan ALIAS vdbscan)
 
 # The command: tools/*.cc; each subcommand registers itself (tools/command.h).
 file(GLOB VDBSCAN_TOOL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc")
+list(REMOVE_ITEM VDBSCAN_TOOL_SOURCES "${CMAKE_CURRENT_SOURCE_DIR}/tools/ct_mpi.cc")  # below
 add_executable(vdbscan_cli ${VDBSCAN_TOOL_SOURCES})
 set_target_properties(vdbscan_cli PROPERTIES OUTPUT_NAME vdbscan)
 # `cmake --install build` puts the command in PREFIX/bin (default /usr/local) and the Python
@@ -125,6 +126,21 @@ include(GNUInstallDirs)
 install(TARGETS vdbscan_cli RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 target_compile_options(vdbscan_cli PRIVATE ${VDBSCAN_WARNINGS})
 target_link_libraries(vdbscan_cli PRIVATE vdbscan CLI11::CLI11)
+# `mpirun -np N vdbscan ct` over MPI ranks (docs/scaling.md), on when CMake finds MPI (Debian:
+# libopenmpi-dev openmpi-bin); the library and the tests do not need it. Only tools/ct_mpi.cc
+# sees mpi.h.
+set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the deprecated C++ bindings
+find_package(MPI QUIET COMPONENTS CXX)
+option(VDBSCAN_MPI "Build vdbscan ct over MPI ranks" ${MPI_CXX_FOUND})
+add_library(vdbscan_cli_mpi STATIC tools/ct_mpi.cc)
+target_compile_options(vdbscan_cli_mpi PRIVATE ${VDBSCAN_WARNINGS})
+target_link_libraries(vdbscan_cli_mpi PUBLIC vdbscan_ct)
+if(VDBSCAN_MPI)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  target_link_libraries(vdbscan_cli_mpi PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(vdbscan_cli_mpi PRIVATE VDBSCAN_HAVE_MPI=1)
+endif()
+target_link_libraries(vdbscan_cli PRIVATE vdbscan_cli_mpi)
 # `vdbscan bench` finds the peer scripts in the source tree.
 set_source_files_properties(tools/cmd_bench.cc PROPERTIES COMPILE_DEFINITIONS
                             VDBSCAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

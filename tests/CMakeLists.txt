@@ -62,6 +62,12 @@ foreach(module ${VDBSCAN_TEST_DIRS})
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${labels}")
 endforeach()
 
+# The MPI test of `vdbscan ct` (tests/cli/test_cli_ct.cc, CliCtMpi.*) runs mpirun when the
+# command is built with MPI; it skips with a message otherwise.
+if(VDBSCAN_MPI AND TARGET test_cli)
+  target_compile_definitions(test_cli PRIVATE VDBSCAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
+
 # test_fusion's OctoMap agreement test links Debian's liboctomap-dev when CMake finds it (it
 # skips with a message otherwise; tools/scripts/install-deps.sh --bench installs it).
 find_package(octomap QUIET)

@@ -1,10 +1,15 @@
 // `vdbscan ct VOLUME --threshold otsu|mpm|vpm|iso50|VALUE --out MESH`: CT volume -> threshold
 // -> isosurface (docs/ct.md).
 #include <cctype>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
 #include <sstream>
 
 #include "command.h"
 #include "ct_flags.h"
+#include "ct_mpi.h"
 #include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/memory.h"
@@ -105,9 +110,12 @@ bool wantStreaming(const VolumeReadOptions& ro) {
   return bytes > double(memoryBudget());
 }
 
+/// Streams the volume; with `comm` (mpirun) over its ranks, rank 0 writing the mesh and the
+/// report.
 int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
-                 const CtFilterOptions& filters) {
-  const std::string why = "streaming (--slab, --stream, or a volume larger than --max-memory)";
+                 const CtFilterOptions& filters, SlabCommunicator* comm = nullptr) {
+  const std::string why = comm ? "a run over MPI ranks (streamed, docs/scaling.md)"
+                               : "streaming (--slab, --stream, or a volume larger than --max-memory)";
   if (!ro.background) {
     throw InputError(why +
                      " needs --background: padding detection looks at the whole volume; give the "
@@ -128,12 +136,20 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
   CtStreamSummary ss;
   {
     Timer t(ctx, "stream");
+    if (comm && comm->rank() != 0) {
+      streamCtSurfaceDistributed(args.volume, ro, o, *comm, nullptr, &ss, ctx.progress);
+      return kExitOk;
+    }
     writeFileAtomically(out, [&](const std::string& tmp) {
       PlyStreamOptions po;
       po.normals = so.normals;
       PlyStreamWriter writer(tmp, po);
       PlyPartSink sink(writer);
-      streamCtSurface(args.volume, ro, o, sink, &ss, ctx.progress);
+      if (comm) {
+        streamCtSurfaceDistributed(args.volume, ro, o, *comm, &sink, &ss, ctx.progress);
+      } else {
+        streamCtSurface(args.volume, ro, o, sink, &ss, ctx.progress);
+      }
       writer.finish();
     });
     ctx.addOutput(out);
@@ -150,15 +166,57 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
   p["bins"] = ss.histogram.counts.size();
   p["threads"] = ctx.parallelism.threads;
   p["slab"] = ss.slab_slices;
+  p["ranks"] = ss.ranks;
   auto& s = ctx.report["summary"];
   s = ss.toJson();
   s["volume"] = ss.volume.toJson();
   ctx.print(args.volume + ": " + ss.volume.briefReport());
   ctx.print(ss.briefReport());
   std::ostringstream line;
-  line << out << ": " << ss.vertices << " vertices (written slab by slab)";
+  line << out << ": " << ss.vertices << " vertices (written slab by slab";
+  if (comm) line << ", " << ss.ranks << " MPI rank(s)";
+  line << ")";
   ctx.print(line.str());
   return kExitOk;
+}
+
+/// `mpirun -np N vdbscan ct ...`: every rank runs this; rank 0 prints, writes the mesh and the
+/// report, the others exit here with their status (an error on any rank reaches rank 0 through
+/// the library, which names the rank). The exit status maps as main's does.
+int runOverMpi(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
+               const CtFilterOptions& filters) {
+  std::optional<MpiSession> session;
+  session.emplace();
+  SlabCommunicator& comm = session->communicator();
+  const bool lead = comm.rank() == 0;
+  if (!lead) {
+    ctx.quiet = true;
+    std::cerr.rdbuf(nullptr);  // rank 0 says what went wrong, once
+  }
+  int status = kExitFailure;
+  try {
+    status = runStreaming(ctx, ro, so, filters, &comm);
+  } catch (...) {
+    if (lead) throw;  // main prints it and abandons the outputs (MpiSession finalizes first)
+    try {
+      throw;
+    } catch (const Cancelled&) {
+      status = kExitCancelled;
+    } catch (const WriteError&) {
+      status = kExitFailure;
+    } catch (const InputError&) {
+      status = kExitBadInput;
+    } catch (const IoError&) {
+      status = kExitBadInput;
+    } catch (...) {
+      status = kExitFailure;
+    }
+  }
+  if (lead) return status;
+  // The other ranks write nothing, not even the --json report rank 0 writes.
+  session.reset();
+  std::fflush(stdout);
+  std::_Exit(status);
 }
 
 int run(Context& ctx) {
@@ -172,6 +230,7 @@ int run(Context& ctx) {
   const VolumeReadOptions ro = volumeReadOptions(args.ct);
   if (args.slab % 8 != 0)
     throw InputError("--slab must be a multiple of 8, got " + std::to_string(args.slab));
+  if (mpiLaunchRanks() > 0) return runOverMpi(ctx, ro, so, filters);
   if (wantStreaming(ro)) return runStreaming(ctx, ro, so, filters);
 
   VolumeSummary vs;

@@ -2,9 +2,16 @@
 // extractCtSurface) on the same files: same histogram, same thresholds, same mesh up to order.
 #include <gtest/gtest.h>
 
+#include <condition_variable>
+#include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
+#include <mutex>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "mesh/mesh_checks.h"
 #include "support/test_support.h"
@@ -285,6 +292,294 @@ TEST(CtStream, DicomSeriesStreamedEqualsInMemory) {
   EXPECT_EQ(ss.volume.spacing, ref.volume.spacing);
   expectSameHistogram(ss.histogram, ref.summary.histogram);
   EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref.mesh), "");
+}
+
+// ---------------------------------------------------------------------------------------
+// Distributed streaming (streamCtSurfaceDistributed) with the ranks as threads of this process;
+// the same over MPI processes is tests/cli/test_cli_ct.cc's CliCtMpi.
+
+/// The meeting point of N ranks run as threads: a collective waits for every rank's input and
+/// hands each the combination; messages queue per (from, to).
+class ThreadHub {
+ public:
+  explicit ThreadHub(int n) : n_(n), inputs_(std::size_t(n)) {}
+  using Combine = std::function<std::vector<std::uint8_t>(const std::vector<std::vector<std::uint8_t>>&)>;
+  std::vector<std::uint8_t> collective(int rank, std::vector<std::uint8_t> input, const Combine& combine) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    inputs_[std::size_t(rank)] = std::move(input);
+    const std::uint64_t generation = generation_;
+    if (++arrived_ == n_) {
+      result_ = combine(inputs_);
+      arrived_ = 0;
+      ++generation_;
+      cv_.notify_all();
+    } else {
+      cv_.wait(lock, [&] { return generation_ != generation; });
+    }
+    // The next collective cannot complete before this rank joins it: result_ is still this one.
+    return result_;
+  }
+  void send(int from, int to, std::vector<std::uint8_t> bytes) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    queues_[{from, to}].push_back(std::move(bytes));
+    cv_.notify_all();
+  }
+  std::vector<std::uint8_t> receive(int from, int to) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    auto& q = queues_[{from, to}];
+    cv_.wait(lock, [&] { return !q.empty(); });
+    std::vector<std::uint8_t> bytes = std::move(q.front());
+    q.pop_front();
+    return bytes;
+  }
+  int size() const { return n_; }
+
+ private:
+  int n_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  int arrived_ = 0;
+  std::uint64_t generation_ = 0;
+  std::vector<std::vector<std::uint8_t>> inputs_;
+  std::vector<std::uint8_t> result_;
+  std::map<std::pair<int, int>, std::deque<std::vector<std::uint8_t>>> queues_;
+};
+
+class ThreadCommunicator : public SlabCommunicator {
+ public:
+  ThreadCommunicator(ThreadHub& hub, int rank) : hub_(hub), rank_(rank) {}
+  int rank() const override { return rank_; }
+  int size() const override { return hub_.size(); }
+  void sum(std::vector<std::uint64_t>& v) override {
+    reduce(v, [](std::uint64_t a, std::uint64_t b) { return a + b; });
+  }
+  void min(std::vector<double>& v) override {
+    reduce(v, [](double a, double b) { return std::min(a, b); });
+  }
+  void max(std::vector<double>& v) override {
+    reduce(v, [](double a, double b) { return std::max(a, b); });
+  }
+  void broadcast(std::vector<std::uint8_t>& bytes, int root) override {
+    bytes = hub_.collective(rank_, bytes, [root](const auto& all) { return all[std::size_t(root)]; });
+  }
+  void send(int to, const std::vector<std::uint8_t>& bytes) override { hub_.send(rank_, to, bytes); }
+  std::vector<std::uint8_t> receive(int from) override { return hub_.receive(from, rank_); }
+
+ private:
+  template <typename T, typename Op>
+  void reduce(std::vector<T>& v, Op op) {
+    std::vector<std::uint8_t> in(v.size() * sizeof(T));
+    std::memcpy(in.data(), v.data(), in.size());
+    const auto out = hub_.collective(rank_, in, [op](const std::vector<std::vector<std::uint8_t>>& all) {
+      const std::size_t n = all[0].size() / sizeof(T);
+      std::vector<T> acc(n), x(n);
+      std::memcpy(acc.data(), all[0].data(), all[0].size());
+      for (std::size_t r = 1; r < all.size(); ++r) {
+        if (all[r].size() != all[0].size()) throw std::logic_error("ranks reduce vectors of different sizes");
+        std::memcpy(x.data(), all[r].data(), all[r].size());
+        for (std::size_t i = 0; i < n; ++i) acc[i] = op(acc[i], x[i]);
+      }
+      std::vector<std::uint8_t> bytes(n * sizeof(T));
+      std::memcpy(bytes.data(), acc.data(), bytes.size());
+      return bytes;
+    });
+    std::memcpy(v.data(), out.data(), out.size());
+  }
+  ThreadHub& hub_;
+  int rank_;
+};
+
+/// What one rank of a threaded run saw.
+struct RankResult {
+  CtStreamSummary summary;
+  std::string error;       ///< what() of the exception it threw, "" if none
+  std::string error_type;  ///< "input", "write", "cancelled", "other"
+};
+
+/// Runs streamCtSurfaceDistributed on `ranks` threads; rank 0's sink is `sink`; `progress[r]`
+/// (when given) is rank r's.
+std::vector<RankResult> runRanks(int ranks, const std::string& path, const VolumeReadOptions& ro,
+                                 const CtStreamOptions& so, MeshPartSink& sink,
+                                 const std::vector<Progress*>& progress = {}) {
+  ThreadHub hub(ranks);
+  std::vector<RankResult> results(static_cast<std::size_t>(ranks));
+  std::vector<std::thread> threads;
+  for (int r = 0; r < ranks; ++r) {
+    threads.emplace_back([&, r] {
+      ThreadCommunicator comm(hub, r);
+      RankResult& res = results[std::size_t(r)];
+      try {
+        streamCtSurfaceDistributed(path, ro, so, comm, r == 0 ? &sink : nullptr, &res.summary,
+                                   progress.empty() ? nullptr : progress[std::size_t(r)]);
+      } catch (const Cancelled& e) {
+        res.error = e.what(), res.error_type = "cancelled";
+      } catch (const WriteError& e) {
+        res.error = e.what(), res.error_type = "write";
+      } catch (const InputError& e) {
+        res.error = e.what(), res.error_type = "input";
+      } catch (const std::exception& e) {
+        res.error = e.what(), res.error_type = "other";
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  return results;
+}
+
+bool sameMeshInOrder(const Mesh& a, const Mesh& b) {
+  return a.vertices == b.vertices && a.normals == b.normals && a.quads == b.quads &&
+         a.triangles == b.triangles;
+}
+
+TEST(CtStreamDistributed, AnyRankCountGivesTheSingleProcessMesh) {
+  const std::string dir = test::tempDir("ct_stream_ranks");
+  const openvdb::Coord dims(70, 61, 83);  // 6 slabs of 16, the last partial
+  StreamPhantomOptions p = phantom(dims);
+  writeStreamPhantom(dir + "/p.raw", p);
+  p.type = SampleType::Float32;
+  p.gzip = true;
+  writeStreamPhantom(dir + "/f.nrrd", p);
+  VolumeReadOptions raw;
+  raw.raw.dims = dims;
+  raw.raw.spacing = p.spacing;
+  raw.background = 150;
+  VolumeReadOptions nrrd;
+  nrrd.background = 150;
+  struct Case {
+    std::string file;
+    VolumeReadOptions ro;
+    ThresholdMethod method;
+    bool sharp, triangles;
+    int slab;
+  };
+  for (const Case& c : {Case{"p.raw", raw, ThresholdMethod::Otsu, false, false, 16},
+                        Case{"p.raw", raw, ThresholdMethod::Iso50, true, true, 8},
+                        Case{"f.nrrd", nrrd, ThresholdMethod::MomentPreserving, false, false, 16}}) {
+    CtStreamOptions so;
+    so.slab_slices = c.slab;
+    so.surface.threshold.method = c.method;
+    so.surface.sharp_features = c.sharp;
+    so.surface.triangles = c.triangles;
+    const std::string path = dir + "/" + c.file;
+    const InMemory ref = inMemory(path, c.ro, so.surface);
+    ASSERT_GT(ref.mesh.faceCount(), 5000u);
+    MeshCollector serial;
+    CtStreamSummary ss;
+    streamCtSurface(path, c.ro, so, serial, &ss);
+    // 7 ranks and 6 slabs of 16: one rank gets none.
+    for (int ranks : {1, 2, 3, 4, 7}) {
+      const std::string what =
+          c.file + " slabs of " + std::to_string(c.slab) + ", " + std::to_string(ranks) + " ranks";
+      MeshCollector collect;
+      const std::vector<RankResult> res = runRanks(ranks, path, c.ro, so, collect);
+      for (const RankResult& r : res) ASSERT_EQ(r.error, "") << what;
+      const CtStreamSummary& d = res[0].summary;
+      expectSameHistogram(d.histogram, ref.summary.histogram);
+      EXPECT_EQ(d.thresholds.threshold, ref.summary.thresholds.threshold) << what;
+      EXPECT_EQ(d.volume.active_voxels, ref.volume.active_voxels) << what;
+      EXPECT_EQ(d.volume.min_value, ref.volume.min_value) << what;
+      EXPECT_EQ(d.volume.max_value, ref.volume.max_value) << what;
+      EXPECT_EQ(d.passes, ss.passes) << what;
+      EXPECT_EQ(d.vertices, ss.vertices) << what;
+      EXPECT_EQ(d.quads, ss.quads) << what;
+      EXPECT_EQ(d.triangles, ss.triangles) << what;
+      EXPECT_EQ(d.ranks, ranks) << what;
+      // Every rank knows the totals.
+      for (const RankResult& r : res) EXPECT_EQ(r.summary.vertices, d.vertices) << what;
+      // The same slabs in the same order: the serial stream's mesh exactly, vertex numbers
+      // included; so the in-memory mesh up to order, closed and manifold.
+      EXPECT_TRUE(sameMeshInOrder(collect.mesh, serial.mesh)) << what;
+      EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref.mesh), "") << what;
+      const auto topo = test::checkTopology(collect.mesh);
+      EXPECT_TRUE(topo.ok()) << what << ": " << topo.problem;
+      EXPECT_EQ(topo.genus, ref.summary.topology.genus) << what;
+      // Slabs split as evenly as they go, each rank reading its own slices.
+      int slabs = 0;
+      std::uint64_t bytes = 0;
+      for (int r = 0; r < ranks; ++r) {
+        slabs += d.rank_slabs[std::size_t(r)];
+        bytes += d.rank_bytes_read[std::size_t(r)];
+        EXPECT_LE(d.rank_slabs[std::size_t(r)], (d.slabs + ranks - 1) / ranks) << what;
+      }
+      EXPECT_EQ(slabs, d.slabs) << what;
+      EXPECT_EQ(bytes, d.bytes_read) << what;
+    }
+  }
+}
+
+TEST(CtStreamDistributed, RanksReadTheirOwnSlicesAndTheOverlap) {
+  // 2 ranks, 6 slabs of 16 over 96 slices of int16: rank 0 owns slices 0..47, rank 1 48..95.
+  // Histogram pass: the owned slices. Mesh pass: rank 0 its slices and 3 above (48..50); rank 1
+  // from 18 below its first slab (the recomputed block layer 40..47 and its 10 slices below).
+  const std::string dir = test::tempDir("ct_stream_rank_bytes");
+  const openvdb::Coord dims(40, 36, 96);
+  writeStreamPhantom(dir + "/p.raw", phantom(dims));
+  VolumeReadOptions ro;
+  ro.raw.dims = dims;
+  ro.background = 150;
+  CtStreamOptions so;
+  so.slab_slices = 16;
+  MeshCollector collect;
+  const auto res = runRanks(2, dir + "/p.raw", ro, so, collect);
+  ASSERT_EQ(res[0].error, "");
+  const std::uint64_t slice = 40 * 36 * 2;
+  EXPECT_EQ(res[0].summary.rank_slabs, (std::vector<int>{3, 3}));
+  EXPECT_EQ(res[0].summary.rank_bytes_read[0], (48 + 51) * slice);
+  EXPECT_EQ(res[0].summary.rank_bytes_read[1], (48 + 48 + 18) * slice);
+}
+
+/// Throws a WriteError from the second part on.
+class FailingSink : public MeshPartSink {
+ public:
+  void addPart(const Mesh&) override {
+    if (++parts_ > 1) throw WriteError("disk full (test)");
+  }
+
+ private:
+  int parts_ = 0;
+};
+
+TEST(CtStreamDistributed, AnErrorOnOneRankStopsEveryRank) {
+  const std::string dir = test::tempDir("ct_stream_rank_errors");
+  const openvdb::Coord dims(40, 36, 96);
+  writeStreamPhantom(dir + "/p.raw", phantom(dims));
+  VolumeReadOptions ro;
+  ro.raw.dims = dims;
+  ro.background = 150;
+  CtStreamOptions so;
+  so.slab_slices = 16;
+  // Bad input on every rank: each throws it (rank 0's message unprefixed).
+  VolumeReadOptions truncated = ro;
+  truncated.raw.dims = openvdb::Coord(40, 36, 97);
+  MeshCollector none;
+  for (const RankResult& r : runRanks(3, dir + "/p.raw", truncated, so, none)) {
+    EXPECT_EQ(r.error_type, "input");
+    EXPECT_NE(r.error.find("truncated"), std::string::npos) << r.error;
+  }
+  // The sink of rank 0 fails while it writes rank 1's parts: every rank throws the write error.
+  FailingSink failing;
+  for (const RankResult& r : runRanks(2, dir + "/p.raw", ro, so, failing)) {
+    EXPECT_EQ(r.error_type, "write");
+    EXPECT_NE(r.error.find("disk full (test)"), std::string::npos) << r.error;
+  }
+  // Rank 2 of 3 cancelled (its Ctrl-C): every rank stops with Cancelled, none hangs.
+  Progress quiet, cancelled;
+  cancelled.requestCancel();
+  MeshCollector sink;
+  for (const RankResult& r : runRanks(3, dir + "/p.raw", ro, so, sink, {&quiet, &quiet, &cancelled}))
+    EXPECT_EQ(r.error_type, "cancelled") << r.error;
+  // An error on rank 1 only (its reader failing while it meshes) reaches the others with its
+  // type and message, named with its rank.
+  class Failing : public Progress {
+   public:
+    bool update(double) override { throw InputError("p.raw: slice unreadable (test)"); }
+  } failing_reads;
+  MeshCollector sink2;
+  const auto res = runRanks(3, dir + "/p.raw", ro, so, sink2, {&quiet, &failing_reads, &quiet});
+  EXPECT_EQ(res[0].error, "rank 1: p.raw: slice unreadable (test)");
+  EXPECT_EQ(res[1].error, "p.raw: slice unreadable (test)");
+  EXPECT_EQ(res[2].error, "rank 1: p.raw: slice unreadable (test)");
+  for (const RankResult& r : res) EXPECT_EQ(r.error_type, "input");
 }
 
 }  // namespace

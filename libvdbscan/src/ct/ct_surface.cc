@@ -38,25 +38,9 @@ std::string CtSurfaceSummary::briefReport() const {
 }
 
 nlohmann::json CtSurfaceSummary::toJson() const {
-  const Histogram& h = histogram;
-  const ThresholdReport& tr = thresholds;
   nlohmann::json j;
   j["padding"] = padding.toJson();
-  j["histogram"] = {{"bins", h.counts.size()},
-                    {"low", h.lo},
-                    {"high", h.hi()},
-                    {"bin_width", h.width},
-                    {"samples", h.total},
-                    {"min", h.min_value},
-                    {"max", h.max_value},
-                    {"background_peak", tr.peaks.background},
-                    {"material_peak", tr.peaks.material}};
-  j["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
-  if (tr.volume_preserving) j["thresholds"]["vpm"] = *tr.volume_preserving;
-  j["threshold_method"] = toString(tr.method);
-  j["threshold"] = tr.threshold;
-  j["voxels_above"] = tr.voxels_above;
-  j["voxel_volume_above"] = tr.volume_above;
+  j.update(vdbscan::toJson(histogram, thresholds));
   if (vpm_steps > 0) {
     j["vpm_voxel_count_threshold"] = vpm_count_threshold;
     j["vpm_meshings"] = vpm_steps;

@@ -366,4 +366,24 @@ std::string histogramSvg(const Histogram& h, const ThresholdReport& report, cons
   return histogramChartSvg(chart);
 }
 
+nlohmann::json toJson(const Histogram& h, const ThresholdReport& tr) {
+  nlohmann::json j;
+  j["histogram"] = {{"bins", h.counts.size()},
+                    {"low", h.lo},
+                    {"high", h.hi()},
+                    {"bin_width", h.width},
+                    {"samples", h.total},
+                    {"min", h.min_value},
+                    {"max", h.max_value},
+                    {"background_peak", tr.peaks.background},
+                    {"material_peak", tr.peaks.material}};
+  j["thresholds"] = {{"otsu", tr.otsu}, {"mpm", tr.moment_preserving}, {"iso50", tr.iso50}};
+  if (tr.volume_preserving) j["thresholds"]["vpm"] = *tr.volume_preserving;
+  j["threshold_method"] = toString(tr.method);
+  j["threshold"] = tr.threshold;
+  j["voxels_above"] = tr.voxels_above;
+  j["voxel_volume_above"] = tr.volume_above;
+  return j;
+}
+
 }  // namespace vdbscan

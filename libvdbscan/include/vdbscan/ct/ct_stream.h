@@ -5,11 +5,17 @@
 // incremental PLY writer, io/ply_stream.h) and drops it. The result is the mesh that
 // extractCtSurface() makes of the whole volume read by readVolume(): the same vertices and
 // faces, in slab order.
+//
+// The same run distributed over ranks (streamCtSurfaceDistributed, docs/scaling.md "Many
+// machines"): each rank streams a contiguous range of slabs, the histogram is summed over the
+// ranks, and the ranks' parts are renumbered and handed to rank 0's sink in slab order, so the
+// mesh is the same whatever the number of ranks.
 #pragma once
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "vdbscan/core/progress.h"
 #include "vdbscan/ct/ct_surface.h"
@@ -71,14 +77,38 @@ struct CtStreamSummary {
   std::uint64_t bytes_read = 0;  ///< sample bytes read, every pass
   std::uint64_t vertices = 0;    ///< of the whole mesh
   std::uint64_t quads = 0, triangles = 0;
-  std::size_t peak_slab_voxels = 0;  ///< most voxels a slab grid held
+  std::size_t peak_slab_voxels = 0;  ///< most voxels a slab grid held (over every rank)
   double seconds_histogram = 0.0, seconds_mesh = 0.0;
+  int ranks = 1;                               ///< ranks of the run (1 for streamCtSurface)
+  std::vector<std::uint64_t> rank_bytes_read;  ///< sample bytes each rank read (sum: bytes_read)
+  std::vector<int> rank_slabs;                 ///< slabs each rank meshed
 
   /// Two lines: thresholds, then slabs and mesh counts.
   std::string briefReport() const;
   /// {histogram, thresholds, threshold_method, threshold, voxels_above, mesh {mesher, vertices,
-  /// quads, triangles}, stream {slab_slices, slabs, passes, bytes_read, peak_slab_voxels}, seconds}.
+  /// quads, triangles}, stream {slab_slices, slabs, passes, bytes_read, peak_slab_voxels, and with
+  /// more than one rank ranks, rank_bytes_read, rank_slabs}, seconds}.
   nlohmann::json toJson() const;
+};
+
+/// What the ranks of a distributed run exchange: MPI in the command (tools/ct_mpi.cc), one rank
+/// in streamCtSurface(), threads in the tests. sum, min, max and broadcast are collective (every
+/// rank calls them in the same order); send and receive pair two ranks, and the messages
+/// between two ranks arrive in the order they were sent.
+class SlabCommunicator {
+ public:
+  virtual ~SlabCommunicator() = default;
+  virtual int rank() const = 0;
+  virtual int size() const = 0;
+  /// Element-wise sum, minimum, maximum over the ranks (the same length on every rank); the
+  /// result on every rank.
+  virtual void sum(std::vector<std::uint64_t>& values) = 0;
+  virtual void min(std::vector<double>& values) = 0;
+  virtual void max(std::vector<double>& values) = 0;
+  /// Rank `root`'s `bytes` on every rank.
+  virtual void broadcast(std::vector<std::uint8_t>& bytes, int root) = 0;
+  virtual void send(int to, const std::vector<std::uint8_t>& bytes) = 0;
+  virtual std::vector<std::uint8_t> receive(int from) = 0;
 };
 
 /// Streams the volume at `path` (raw or NRRD, read with `read`) through the histogram, the
@@ -87,5 +117,22 @@ struct CtStreamSummary {
 /// `progress`.
 void streamCtSurface(const std::string& path, const VolumeReadOptions& read, const CtStreamOptions& options,
                      MeshPartSink& sink, CtStreamSummary* summary = nullptr, Progress* progress = nullptr);
+
+/// streamCtSurface() over the ranks of `comm`, called by every rank with the same arguments.
+/// Rank r of A (the ranks that get slabs, at most the number of slabs) meshes slabs
+/// [r S / A, (r + 1) S / A) of the S slabs, reading only their slices and the overlap below
+/// (it recomputes the block layer below its first slab, whose vertices the previous rank
+/// numbers); the histogram tables are summed over the ranks (exactly: integer counts), so every
+/// rank uses the same threshold; the vertex counts give each rank its global numbers, the
+/// previous rank's seam the numbers of the faces across a rank boundary. Rank 0 hands its own
+/// slabs' parts to `sink` as it meshes them, then every other rank's in rank order (the other
+/// ranks hold their part until then; their `sink` is not used and may be null), so the sink
+/// receives the mesh streamCtSurface() makes, in the same order. `summary` (every rank) holds
+/// the totals of the run. An error on any rank is thrown on every rank: the same exception
+/// type, the message of the lowest failing rank (prefixed "rank R: " on the others when R is
+/// not 0); Cancelled when any rank was cancelled.
+void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions& read,
+                                const CtStreamOptions& options, SlabCommunicator& comm, MeshPartSink* sink,
+                                CtStreamSummary* summary = nullptr, Progress* progress = nullptr);
 
 }  // namespace vdbscan

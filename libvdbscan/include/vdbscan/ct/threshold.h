@@ -16,6 +16,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
@@ -136,6 +137,12 @@ struct ThresholdOptions {
 
 /// Computes every method on `h` and picks the one asked for.
 ThresholdReport selectThreshold(const Histogram& h, const ThresholdOptions& options);
+
+/// The report's part on the histogram and the thresholds, one object shared by every CT report
+/// (in memory and streamed): `histogram` {bins, low, high, bin_width, samples, min, max,
+/// background_peak, material_peak}, `thresholds` {otsu, mpm, iso50, vpm when set},
+/// `threshold_method`, `threshold`, `voxels_above`, `voxel_volume_above`.
+nlohmann::json toJson(const Histogram& h, const ThresholdReport& report);
 
 /// The histogram as an SVG plot (text of a standalone .svg file, 800 x 400 px): counts on a
 /// log scale (CT histograms are dominated by air), one vertical line per threshold method of
