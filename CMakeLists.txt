@@ -126,19 +126,24 @@ include(GNUInstallDirs)
 install(TARGETS vdbscan_cli RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 target_compile_options(vdbscan_cli PRIVATE ${VDBSCAN_WARNINGS})
 target_link_libraries(vdbscan_cli PRIVATE vdbscan CLI11::CLI11)
-# `mpirun -np N vdbscan ct` over MPI ranks (docs/scaling.md), on when CMake finds MPI (Debian:
+# `mpirun -np N vdbscan ct` over MPI ranks (docs/scaling.md), used when CMake finds MPI (Debian:
 # libopenmpi-dev openmpi-bin); the library and the tests do not need it. Only tools/ct_mpi.cc
 # sees mpi.h.
-set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the deprecated C++ bindings
-find_package(MPI QUIET COMPONENTS CXX)
-option(VDBSCAN_MPI "Build vdbscan ct over MPI ranks" ${MPI_CXX_FOUND})
+option(VDBSCAN_MPI "Build vdbscan ct over MPI ranks when MPI is found" ON)
 add_library(vdbscan_cli_mpi STATIC tools/ct_mpi.cc)
 target_compile_options(vdbscan_cli_mpi PRIVATE ${VDBSCAN_WARNINGS})
 target_link_libraries(vdbscan_cli_mpi PUBLIC vdbscan_ct)
+set(VDBSCAN_HAVE_MPI OFF)
 if(VDBSCAN_MPI)
-  find_package(MPI REQUIRED COMPONENTS CXX)
-  target_link_libraries(vdbscan_cli_mpi PRIVATE MPI::MPI_CXX)
-  target_compile_definitions(vdbscan_cli_mpi PRIVATE VDBSCAN_HAVE_MPI=1)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API only, not the deprecated C++ bindings
+  find_package(MPI QUIET COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    set(VDBSCAN_HAVE_MPI ON)
+    target_link_libraries(vdbscan_cli_mpi PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(vdbscan_cli_mpi PRIVATE VDBSCAN_HAVE_MPI=1)
+  else()
+    message(STATUS "vdbscan: MPI not found, `vdbscan ct` runs on one process only")
+  endif()
 endif()
 target_link_libraries(vdbscan_cli PRIVATE vdbscan_cli_mpi)
 # `vdbscan bench` finds the peer scripts in the source tree.

@@ -64,7 +64,7 @@ endforeach()
 
 # The MPI test of `vdbscan ct` (tests/cli/test_cli_ct.cc, CliCtMpi.*) runs mpirun when the
 # command is built with MPI; it skips with a message otherwise.
-if(VDBSCAN_MPI AND TARGET test_cli)
+if(VDBSCAN_HAVE_MPI AND TARGET test_cli)
   target_compile_definitions(test_cli PRIVATE VDBSCAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 endif()
 

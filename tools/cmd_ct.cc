@@ -181,45 +181,29 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
 }
 
 /// `mpirun -np N vdbscan ct ...`: every rank runs this; rank 0 prints, writes the mesh and the
-/// report, the others exit here with their status (an error on any rank reaches rank 0 through
-/// the library, which names the rank). The exit status maps as main's does.
+/// report and its exit status is the run's. The library hands an error on any rank to rank 0
+/// (naming the rank), so the others exit 0 once MPI is finalized: a non-zero status there would
+/// make mpirun kill rank 0 before it reported the error and abandoned its outputs.
 int runOverMpi(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
                const CtFilterOptions& filters) {
   std::optional<MpiSession> session;
   session.emplace();
   SlabCommunicator& comm = session->communicator();
-  const bool lead = comm.rank() == 0;
-  if (!lead) {
-    ctx.quiet = true;
-    std::cerr.rdbuf(nullptr);  // rank 0 says what went wrong, once
-  }
-  int status = kExitFailure;
+  if (comm.rank() == 0) return runStreaming(ctx, ro, so, filters, &comm);  // finalized on the way out
+  ctx.quiet = true;
   try {
-    status = runStreaming(ctx, ro, so, filters, &comm);
-  } catch (...) {
-    if (lead) throw;  // main prints it and abandons the outputs (MpiSession finalizes first)
-    try {
-      throw;
-    } catch (const Cancelled&) {
-      status = kExitCancelled;
-    } catch (const WriteError&) {
-      status = kExitFailure;
-    } catch (const InputError&) {
-      status = kExitBadInput;
-    } catch (const IoError&) {
-      status = kExitBadInput;
-    } catch (...) {
-      status = kExitFailure;
-    }
+    runStreaming(ctx, ro, so, filters, &comm);
+  } catch (const std::exception&) {  // rank 0 reports it
   }
-  if (lead) return status;
   // The other ranks write nothing, not even the --json report rank 0 writes.
   session.reset();
   std::fflush(stdout);
-  std::_Exit(status);
+  std::_Exit(kExitOk);
 }
 
 int run(Context& ctx) {
+  // Under mpirun only rank 0 speaks (a flag error is every rank's).
+  if (mpiLaunchRank() > 0) std::cerr.rdbuf(nullptr);
   // Everything the flags can get wrong is checked before the volume is read.
   checkOutputPath(args.out, "--out");
   checkOutputPath(args.workspace, "--workspace");

@@ -21,6 +21,13 @@ int mpiLaunchRanks() {
   return 0;
 }
 
+int mpiLaunchRank() {
+  for (const char* name : {"OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"}) {
+    if (const char* v = std::getenv(name)) return std::max(0, std::atoi(v));
+  }
+  return 0;
+}
+
 #ifdef VDBSCAN_HAVE_MPI
 namespace {
 

@@ -14,6 +14,8 @@ namespace vdbscan::cli {
 /// Ranks in the environment mpirun / mpiexec sets (OpenMPI, MPICH, PMIx); 0 when the process
 /// was not started by one.
 int mpiLaunchRanks();
+/// This process's rank in that environment; 0 when not started by mpirun.
+int mpiLaunchRank();
 
 /// MPI_Init on construction (MPI_THREAD_SERIALIZED: only the thread that calls the library
 /// talks to MPI), MPI_Finalize on destruction.

@@ -1,6 +1,7 @@
 // The CT pipeline through the command line: simulate ct -> ct (both meshers, filters, the
 // histogram plot), checked against the phantom's known volume; and the errors met first.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -188,6 +189,128 @@ TEST(CliCtStream, UnsupportedCombinationsAreExitTwo) {
   }
   EXPECT_FALSE(fs::exists(dir + "/x.ply"));
   EXPECT_FALSE(fs::exists(dir + "/x.obj"));
+}
+
+// ---------------------------------------------------------------------------------------
+// Over MPI (docs/scaling.md, "Many machines"): `mpirun -np N vdbscan ct` when the command is
+// built with MPI (VDBSCAN_MPI); skipped with a message otherwise or where mpirun cannot start.
+
+/// Runs `mpirun -np N vdbscan ARGS` (as root too, more ranks than cores allowed).
+CliResult runMpi(int ranks, const std::string& args) {
+#ifdef VDBSCAN_MPIEXEC
+  const std::string dir = tempDir("cli_mpi_run");
+  const std::string out = dir + "/stdout", err = dir + "/stderr";
+  const std::string cmd = shellQuote(VDBSCAN_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
+                          std::to_string(ranks) + " " + shellQuote(VDBSCAN_CLI_PATH) + " " + args +
+                          " </dev/null >" + shellQuote(out) + " 2>" + shellQuote(err);
+  const int raw = std::system(cmd.c_str());
+  CliResult r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  r.out = fileBytes(out);
+  r.err = fileBytes(err);
+  return r;
+#else
+  (void)ranks, (void)args;
+  return {};
+#endif
+}
+
+/// Why the MPI tests cannot run here, "" when they can.
+std::string mpiUnavailable() {
+#ifdef VDBSCAN_MPIEXEC
+  static const std::string why = [] {
+    const std::string dir = tempDir("cli_mpi_probe");
+    const std::string cmd = shellQuote(VDBSCAN_MPIEXEC) +
+                            " --allow-run-as-root --oversubscribe -np 2 true >" + shellQuote(dir + "/log") +
+                            " 2>&1";
+    const int raw = std::system(cmd.c_str());
+    if (WIFEXITED(raw) && WEXITSTATUS(raw) == 0) return std::string();
+    return std::string(VDBSCAN_MPIEXEC) + " cannot start 2 ranks here: " + fileBytes(dir + "/log");
+  }();
+  return why;
+#else
+  return "vdbscan was built without MPI (VDBSCAN_MPI off: Debian's libopenmpi-dev and openmpi-bin not found)";
+#endif
+}
+
+std::size_t occurrences(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+TEST(CliCtMpi, OneTwoAndThreeRanksGiveTheSingleProcessMesh) {
+  if (const std::string why = mpiUnavailable(); !why.empty()) GTEST_SKIP() << why;
+  const std::string dir = tempDir("cli_ct_mpi");
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(64, 56, 150);
+  p.noise = 40;
+  writeStreamPhantom(dir + "/p.raw", p);
+  const std::string vol = shellQuote(dir + "/p.raw") + phantomFlags(p.dims) + " --threshold iso50";
+  auto mem = runCli("ct " + vol + " --out " + shellQuote(dir + "/mem.ply") + " --json " +
+                    shellQuote(dir + "/mem.json"));
+  ASSERT_EQ(mem.status, 0) << mem.err;
+  const Mesh ref = readMesh(dir + "/mem.ply");
+  ASSERT_GT(ref.faceCount(), 5000u);
+  const auto m = readJson(dir + "/mem.json");
+  for (int ranks : {1, 2, 3}) {
+    const std::string tag = "np" + std::to_string(ranks);
+    auto r = runMpi(ranks, "ct " + vol + " --out " + shellQuote(dir + "/" + tag + ".ply") + " --json " +
+                               shellQuote(dir + "/" + tag + ".json"));
+    ASSERT_EQ(r.status, 0) << tag << ": " << r.err;
+    // One summary, from rank 0.
+    EXPECT_EQ(
+        occurrences(r.out, "vertices (written slab by slab, " + std::to_string(ranks) + " MPI rank(s))"), 1u)
+        << r.out;
+    const Mesh a = readMesh(dir + "/" + tag + ".ply");
+    EXPECT_EQ(compareUpToOrder(a, ref), "") << tag;  // bit-identical vertices, the same faces
+    const auto topo = checkTopology(a);
+    EXPECT_TRUE(topo.ok()) << tag << ": " << topo.problem;
+    const auto j = readJson(dir + "/" + tag + ".json");
+    EXPECT_EQ(j["summary"]["threshold"], m["summary"]["threshold"]) << tag;
+    EXPECT_EQ(j["summary"]["histogram"]["samples"], m["summary"]["histogram"]["samples"]) << tag;
+    EXPECT_EQ(j["parameters"]["ranks"], ranks) << tag;
+    // Slabs sized so that every rank gets one: 150 slices over 2 ranks are 2 slabs of 80.
+    if (ranks == 2) {
+      EXPECT_EQ(j["summary"]["stream"]["slab_slices"], 80);
+    }
+  }
+  // With the same slabs the file is the single-process streamed file, byte for byte.
+  auto one = runCli("ct " + vol + " --slab 16 --out " + shellQuote(dir + "/s16.ply"));
+  ASSERT_EQ(one.status, 0) << one.err;
+  auto two = runMpi(2, "ct " + vol + " --slab 16 --out " + shellQuote(dir + "/m16.ply"));
+  ASSERT_EQ(two.status, 0) << two.err;
+  EXPECT_TRUE(fileBytes(dir + "/s16.ply") == fileBytes(dir + "/m16.ply"));
+  EXPECT_TRUE(temporariesIn(dir).empty());
+}
+
+TEST(CliCtMpi, BadInputIsExitTwoWithOneMessageAndNoOutput) {
+  if (const std::string why = mpiUnavailable(); !why.empty()) GTEST_SKIP() << why;
+  const std::string dir = tempDir("cli_ct_mpi_bad");
+  StreamPhantomOptions p;
+  p.dims = openvdb::Coord(32, 32, 40);
+  writeStreamPhantom(dir + "/p.raw", p);
+  const std::string out = " --out " + shellQuote(dir + "/x.ply") + " --json " + shellQuote(dir + "/x.json");
+  // A truncated file (found by every rank), a threshold below the background (from the summed
+  // histogram), no --background (refused before MPI starts).
+  struct Case {
+    std::string flags, message;
+  };
+  for (const Case& c : {Case{" --raw-dims 32,32,41 --raw-type int16le --background 150", "truncated"},
+                        Case{" --raw-dims 32,32,40 --raw-type int16le --background 150 --threshold 100",
+                             "at or below the background"},
+                        Case{" --raw-dims 32,32,40 --raw-type int16le", "--background"}}) {
+    auto r = runMpi(2, "ct " + shellQuote(dir + "/p.raw") + c.flags + out);
+    EXPECT_EQ(r.status, 2) << c.flags << ": " << r.err;
+    EXPECT_EQ(occurrences(r.err, "vdbscan ct: error: "), 1u) << c.flags << ": " << r.err;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << c.flags << ": " << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/x.ply")) << c.flags;
+    // The --json report of the failed run is rank 0's and says why.
+    if (fs::exists(dir + "/x.json")) {
+      EXPECT_EQ(readJson(dir + "/x.json")["exit_status"], 2) << c.flags;
+    }
+  }
+  EXPECT_TRUE(temporariesIn(dir).empty());
 }
 
 // The acceptance runs of issue #22 (minutes, tens of GB of disk): only with

@@ -14,6 +14,8 @@ packages+=(pybind11-dev python3-pybind11 python3-dev python3-pytest python3-nump
   libjs-three chromium)
 # The OctoMap agreement test of test_fusion (docs/range-scans.md).
 packages+=(liboctomap-dev)
+# `mpirun -np N vdbscan ct` and its test (docs/scaling.md).
+packages+=(libopenmpi-dev openmpi-bin)
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-vtk9 python3-skimage python3-numpy python3-scipy python3-open3d liboctomap-dev octomap-tools time)
 fi
