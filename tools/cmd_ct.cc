@@ -57,8 +57,10 @@ void setup(CLI::App& app) {
       "Streaming (docs/scaling.md): with --slab N or --stream, or on its own when the volume's\n"
       "samples as float would exceed --max-memory, a raw or NRRD volume is read and meshed N\n"
       "slices at a time (plus the overlap the mesher needs) and the PLY mesh written as it\n"
-      "goes: the same mesh as in memory, with memory bounded by the slab. Needs --background,\n"
-      "a .ply output, the dmc mesher, a threshold method other than vpm and no filters.\n"
+      "goes: the same mesh as in memory, with memory bounded by the slab. Needs a .ply\n"
+      "output, the dmc mesher, a threshold method other than vpm and no filters (and\n"
+      "--background for samples that are not integers). Under mpirun (mpirun -np N vdbscan\n"
+      "ct ...) the ranks share the slabs; rank 0 writes the mesh, the same as one process's.\n"
       "Examples:\n"
       "  vdbscan ct ../shared/data/ct/CThead --raw-dims 256,256,113 --raw-type int16be \\\n"
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
@@ -116,11 +118,6 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
                  const CtFilterOptions& filters, SlabCommunicator* comm = nullptr) {
   const std::string why = comm ? "a run over MPI ranks (streamed, docs/scaling.md)"
                                : "streaming (--slab, --stream, or a volume larger than --max-memory)";
-  if (!ro.background) {
-    throw InputError(why +
-                     " needs --background: padding detection looks at the whole volume; give the "
-                     "value below which samples are air or padding");
-  }
   if (!filters.empty()) throw InputError(why + " does not run the filters yet (docs/scaling.md)");
   if (!args.workspace.empty()) throw InputError(why + ": --workspace would hold the whole volume");
   const std::string& out = args.out;
@@ -171,6 +168,7 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
   s = ss.toJson();
   s["volume"] = ss.volume.toJson();
   ctx.print(args.volume + ": " + ss.volume.briefReport());
+  if (ss.padding.found) ctx.print(ss.padding.briefReport());
   ctx.print(ss.briefReport());
   std::ostringstream line;
   line << out << ": " << ss.vertices << " vertices (written slab by slab";

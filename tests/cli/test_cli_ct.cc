@@ -173,8 +173,13 @@ TEST(CliCtStream, UnsupportedCombinationsAreExitTwo) {
   struct Case {
     std::string flags, message;
   };
-  const std::string raw_no_bg =
-      shellQuote(dir + "/p.raw") + " --raw-dims 16,16,16 --slab 8 --out " + shellQuote(dir + "/x.ply");
+  // Padding detection while streaming needs integer samples: float ones need --background.
+  StreamPhantomOptions f = p;
+  f.type = SampleType::Float32;
+  writeStreamPhantom(dir + "/f.raw", f);
+  const std::string raw_no_bg = shellQuote(dir + "/f.raw") +
+                                " --raw-dims 16,16,16 --raw-type float32le --slab 8 --out " +
+                                shellQuote(dir + "/x.ply");
   EXPECT_NE(runCli("ct " + raw_no_bg).err.find("--background"), std::string::npos);
   const std::string ply = shellQuote(dir + "/x.ply");
   for (const Case& c :
@@ -292,15 +297,18 @@ TEST(CliCtMpi, BadInputIsExitTwoWithOneMessageAndNoOutput) {
   writeStreamPhantom(dir + "/p.raw", p);
   const std::string out = " --out " + shellQuote(dir + "/x.ply") + " --json " + shellQuote(dir + "/x.json");
   // A truncated file (found by every rank), a threshold below the background (from the summed
-  // histogram), no --background (refused before MPI starts).
+  // histogram), float samples without --background (no padding detection for them).
   struct Case {
     std::string flags, message;
   };
-  for (const Case& c : {Case{" --raw-dims 32,32,41 --raw-type int16le --background 150", "truncated"},
-                        Case{" --raw-dims 32,32,40 --raw-type int16le --background 150 --threshold 100",
+  StreamPhantomOptions f = p;
+  f.type = SampleType::Float32;
+  writeStreamPhantom(dir + "/f.raw", f);
+  for (const Case& c : {Case{"p.raw --raw-dims 32,32,41 --raw-type int16le --background 150", "truncated"},
+                        Case{"p.raw --raw-dims 32,32,40 --raw-type int16le --background 150 --threshold 100",
                              "at or below the background"},
-                        Case{" --raw-dims 32,32,40 --raw-type int16le", "--background"}}) {
-    auto r = runMpi(2, "ct " + shellQuote(dir + "/p.raw") + c.flags + out);
+                        Case{"f.raw --raw-dims 32,32,40 --raw-type float32le", "give --background"}}) {
+    auto r = runMpi(2, "ct " + shellQuote(dir + "/") + c.flags + out);
     EXPECT_EQ(r.status, 2) << c.flags << ": " << r.err;
     EXPECT_EQ(occurrences(r.err, "vdbscan ct: error: "), 1u) << c.flags << ": " << r.err;
     EXPECT_NE(r.err.find(c.message), std::string::npos) << c.flags << ": " << r.err;

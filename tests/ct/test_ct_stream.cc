@@ -20,6 +20,7 @@
 #include "vdbscan/core/memory.h"
 #include "vdbscan/ct/ct_stream.h"
 #include "vdbscan/ct/ct_surface.h"
+#include "vdbscan/ct/padding.h"
 #include "vdbscan/io/mesh_io.h"
 #include "vdbscan/io/ply_stream.h"
 #include "vdbscan/io/volume_io.h"
@@ -580,6 +581,87 @@ TEST(CtStreamDistributed, AnErrorOnOneRankStopsEveryRank) {
   EXPECT_EQ(res[1].error, "p.raw: slice unreadable (test)");
   EXPECT_EQ(res[2].error, "rank 1: p.raw: slice unreadable (test)");
   for (const RankResult& r : res) EXPECT_EQ(r.error_type, "input");
+}
+
+/// The phantom as int16 with a scanner's padding (-2000) outside the circle inscribed in each
+/// slice, as test_padding.cc's simulated scan has it.
+void writePaddedPhantom(const std::string& path, const openvdb::Coord& dims) {
+  writeStreamPhantom(path, phantom(dims));
+  std::vector<std::int16_t> v(std::size_t(dims.x()) * dims.y() * dims.z());
+  {
+    std::ifstream in(path, std::ios::binary);
+    in.read(reinterpret_cast<char*>(v.data()), std::streamsize(v.size() * 2));
+  }
+  const double cx = 0.5 * (dims.x() - 1), cy = 0.5 * (dims.y() - 1), r = 0.5 * std::min(dims.x(), dims.y());
+  std::size_t n = 0;
+  for (int k = 0; k < dims.z(); ++k)
+    for (int j = 0; j < dims.y(); ++j)
+      for (int i = 0; i < dims.x(); ++i, ++n)
+        if (std::hypot(i - cx, j - cy) > r) v[n] = -2000;
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * 2));
+}
+
+TEST(CtStream, PaddingIsFoundWhileStreamingAsInMemory) {
+  const std::string dir = test::tempDir("ct_stream_padding");
+  const openvdb::Coord dims(64, 60, 70);
+  writePaddedPhantom(dir + "/pad.raw", dims);
+  writeStreamPhantom(dir + "/plain.raw", phantom(dims));
+  VolumeReadOptions ro;  // no background: the reader keeps every sample above -32768
+  ro.raw.dims = dims;
+  ro.raw.spacing = openvdb::Vec3d(0.5, 0.5, 0.8);
+  for (const std::string file : {"pad.raw", "plain.raw"}) {
+    // In memory, as vdbscan ct does it: detect, make the padding sparse, then mesh.
+    const std::string path = dir + "/" + file;
+    VolumeSummary vs;
+    const auto grid = readVolume(path, ro, &vs);
+    CtStreamOptions so;
+    so.slab_slices = 16;
+    so.surface.threshold.method = ThresholdMethod::Iso50;
+    const PaddingReport pad = detectPadding(*grid, computeHistogram(*grid), so.surface.padding);
+    if (pad.found) sparsifyPadding(*grid, pad.value);
+    CtSurfaceOptions mem = so.surface;
+    mem.detect_padding = false;
+    CtSurfaceSummary ms;
+    const Mesh ref = extractCtSurface(*grid, mem, &ms);
+    ASSERT_GT(ref.faceCount(), 3000u) << file;
+    EXPECT_EQ(pad.found, file == "pad.raw") << pad.message;
+    for (int ranks : {1, 3}) {
+      const std::string what = file + ", " + std::to_string(ranks) + " rank(s)";
+      MeshCollector collect;
+      const auto res = runRanks(ranks, path, ro, so, collect);
+      ASSERT_EQ(res[0].error, "") << what;
+      const CtStreamSummary& ss = res[0].summary;
+      EXPECT_EQ(ss.padding.found, pad.found) << what << ": " << ss.padding.message;
+      EXPECT_EQ(ss.padding.value, pad.value) << what;
+      EXPECT_EQ(ss.padding.samples, pad.samples) << what;
+      EXPECT_DOUBLE_EQ(ss.padding.fraction, pad.fraction) << what;
+      EXPECT_EQ(ss.padding.next_value, pad.next_value) << what;
+      EXPECT_DOUBLE_EQ(ss.padding.outside_fov, pad.outside_fov) << what;
+      expectSameHistogram(ss.histogram, ms.histogram);
+      EXPECT_EQ(ss.thresholds.threshold, ms.thresholds.threshold) << what;
+      EXPECT_EQ(ss.volume.active_voxels, vs.active_voxels - pad.samples) << what;
+      EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref), "") << what;
+    }
+    if (pad.found) {
+      // All of the padding lies outside the circle; ISO-50 between air (0) and material (1000).
+      EXPECT_EQ(pad.value, -2000);
+      EXPECT_DOUBLE_EQ(pad.outside_fov, 1.0);
+      EXPECT_NEAR(ms.thresholds.threshold, 500, 60);
+    }
+  }
+  // Samples that are not integers need the background given.
+  StreamPhantomOptions p = phantom(dims);
+  p.type = SampleType::Float32;
+  writeStreamPhantom(dir + "/f.raw", p);
+  VolumeReadOptions fo = ro;
+  fo.raw.setType("float32le");
+  CtStreamOptions so;
+  so.slab_slices = 16;
+  MeshCollector none;
+  const std::string msg = test::inputErrorOf([&] { streamCtSurface(dir + "/f.raw", fo, so, none); });
+  EXPECT_NE(msg.find("--background"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not integers"), std::string::npos) << msg;
 }
 
 }  // namespace

@@ -56,6 +56,7 @@ std::string CtStreamSummary::briefReport() const {
 nlohmann::json CtStreamSummary::toJson() const {
   nlohmann::json j;
   j.update(vdbscan::toJson(histogram, thresholds));
+  j["padding"] = padding.toJson();
   j["mesh"] = {{"mesher", toString(CtMesher::DualMarchingCubes)},
                {"vertices", vertices},
                {"quads", quads},
@@ -69,6 +70,7 @@ nlohmann::json CtStreamSummary::toJson() const {
     j["stream"]["ranks"] = ranks;
     j["stream"]["rank_bytes_read"] = rank_bytes_read;
     j["stream"]["rank_slabs"] = rank_slabs;
+    j["stream"]["rank_seconds_mesh"] = rank_seconds_mesh;
   }
   j["seconds"] = {{"histogram", seconds_histogram}, {"mesh", seconds_mesh}};
   return j;
@@ -90,6 +92,10 @@ struct ActiveStats {
   bool table_ok = true;
   double table_base = 0.0;
   std::vector<std::uint64_t> table;
+  // For padding detection (when asked): per pixel column (x, y) the lowest active value and
+  // how many samples hold it.
+  std::vector<float> column_min;
+  std::vector<std::uint32_t> column_count;
 
   void addSlice(const float* v, std::size_t n, float background) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -99,6 +105,15 @@ struct ActiveStats {
       max_all = std::max(max_all, double(x));
       if (!(x > background)) continue;
       ++active;
+      if (!column_min.empty()) {
+        float& m = column_min[i];
+        if (x < m) {
+          m = x;
+          column_count[i] = 1;
+        } else if (x == m) {
+          ++column_count[i];
+        }
+      }
       lo = std::min(lo, double(x));
       hi = std::max(hi, double(x));
       if (integers && x != std::floor(x)) integers = false;
@@ -140,13 +155,13 @@ class SliceWindow {
   std::map<int, std::vector<float>> slices_;
 };
 
-/// Slices [z0, z1) of the volume as readVolume() stores them: finite samples above the
-/// background, active.
+/// Slices [z0, z1) of the volume as readVolume() stores them: finite samples above
+/// `background` (the reader's, or the padding value found), active.
 openvdb::FloatGrid::Ptr slabGrid(const VolumeSliceReader& reader, SliceWindow& window, int z0, int z1,
-                                 const std::string& name) {
+                                 const std::string& name, float background) {
   openvdb::FloatGrid::Ptr grid = reader.makeGrid(name);
+  grid->tree().root().setBackground(background, true);  // the padding value, when found
   const VolumeSummary& info = reader.info();
-  const float background = float(info.background);
   auto acc = grid->getAccessor();
   for (int k = z0; k < z1; ++k) {
     const std::vector<float>& v = window.slice(k);
@@ -421,6 +436,11 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
 
   // Pass 1: the histogram (and the volume's summary) from this rank's slices.
   ActiveStats stats;
+  const bool detect_padding = !read.background && options.surface.detect_padding;
+  if (detect_padding) {
+    stats.column_min.assign(slice_samples, std::numeric_limits<float>::infinity());
+    stats.column_count.assign(slice_samples, 0);
+  }
   collectively(comm, [&] {
     ProgressStage stage(progress, "histogram pass");
     std::vector<float> values(slice_samples);
@@ -491,16 +511,86 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
   if (!integer_bins) ++s.passes;
   comm.sum(h.counts);  // exact: integer counts
   for (auto c : h.counts) h.total += c;
+
+  // Padding (ct/padding.h) when no background was given, found as vdbscan ct finds it in
+  // memory: the rule on the summed histogram, the samples at its lowest value counted from the
+  // pixel columns of pass 1 (the circle is inscribed in the active samples' x-y bounding box).
+  float mesh_background = background;
+  if (detect_padding && integer_bins) {
+    const float pad = float(h.min_value);
+    std::vector<double> box_lo{std::numeric_limits<double>::infinity(),
+                               std::numeric_limits<double>::infinity()};
+    std::vector<double> box_hi{-box_lo[0], -box_lo[0]};
+    const int W = dims.x();
+    for (std::size_t i = 0; i < slice_samples; ++i) {
+      if (!std::isfinite(stats.column_min[i])) continue;
+      const double x = double(int(i) % W), y = double(int(i) / W);
+      box_lo[0] = std::min(box_lo[0], x), box_lo[1] = std::min(box_lo[1], y);
+      box_hi[0] = std::max(box_hi[0], x), box_hi[1] = std::max(box_hi[1], y);
+    }
+    comm.min(box_lo);
+    comm.max(box_hi);
+    const openvdb::Vec3d vs = reader->makeGrid(read.grid_name)->voxelSize();
+    const double cx = 0.5 * (box_lo[0] + box_hi[0]), cy = 0.5 * (box_lo[1] + box_hi[1]);
+    const double radius =
+        0.5 * std::min((box_hi[0] - box_lo[0] + 1) * vs[0], (box_hi[1] - box_lo[1] + 1) * vs[1]);
+    std::vector<std::uint64_t> at_pad{0, 0};  // exact, outside
+    for (std::size_t i = 0; i < slice_samples; ++i) {
+      if (stats.column_min[i] != pad) continue;
+      const double x = double(int(i) % W), y = double(int(i) / W);
+      at_pad[0] += stats.column_count[i];
+      if (std::hypot((x - cx) * vs[0], (y - cy) * vs[1]) > radius) at_pad[1] += stats.column_count[i];
+    }
+    comm.sum(at_pad);
+    std::vector<float>().swap(stats.column_min);
+    std::vector<std::uint32_t>().swap(stats.column_count);
+    collectively(comm, [&] {
+      PaddingOptions po = options.surface.padding;
+      po.parallelism = options.surface.parallelism;
+      s.padding = detectPadding(h, po, [&](float) {
+        PaddingCounts c{at_pad[0], at_pad[1], h.max_value};
+        for (std::size_t b = h.bin(pad) + 1; b < h.counts.size(); ++b) {
+          if (h.counts[b] > 0) {
+            c.next = h.lo + double(b) + 0.5;  // one bin per integer
+            break;
+          }
+        }
+        return c;
+      });
+    });
+    if (s.padding.found) {
+      // The histogram of the samples above the padding: computeHistogram's of the grid with
+      // the padding made sparse (one bin per integer from the next value on).
+      const std::size_t first = h.bin(s.padding.next_value);
+      Histogram rest = h;
+      rest.counts.assign(h.counts.begin() + std::ptrdiff_t(first), h.counts.end());
+      rest.lo = s.padding.next_value - 0.5;
+      rest.min_value = s.padding.next_value;
+      rest.total = h.total - s.padding.samples;
+      h = std::move(rest);
+      mesh_background = pad;
+      s.volume.background = s.padding.value;
+      s.volume.active_voxels -= std::size_t(s.padding.samples);
+    }
+  } else if (detect_padding) {
+    collectively(comm, [&] {
+      throw InputError(path +
+                       ": padding detection while streaming needs integer samples spanning fewer than 65,536 "
+                       "values (these " +
+                       (stats.integers ? std::string("span more") : std::string("are not integers")) +
+                       "); give --background, the value below which samples are air or padding");
+    });
+  }
   s.seconds_histogram = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // Every rank computes the same thresholds from the same histogram.
   collectively(comm, [&] {
     s.thresholds = selectThreshold(h, options.surface.threshold);
     const double t = s.thresholds.threshold;
-    if (t <= info.background) {
+    if (t <= mesh_background) {
       std::ostringstream os;
-      os << path << ": threshold " << t << " (" << toString(s.thresholds.method)
-         << ") is at or below the background value " << info.background
+      os << path << ": threshold " << t << " (" << toString(s.thresholds.method) << ") is at or below the "
+         << (s.padding.found ? "padding" : "background") << " value " << mesh_background
          << ": the samples dropped as background would be inside; read the volume with a lower "
             "background value";
       throw InputError(os.str());
@@ -528,6 +618,7 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
   MeshSeam seam, first_seam;
   std::int64_t ghost_vertices = 0, own_vertices = 0;
   std::vector<Mesh> held;
+  double my_mesh_seconds = 0.0;
   std::vector<std::uint64_t> counters(9, 0);  // quads, triangles, then the mesher's counts
   collectively(comm, [&] {
     if (!active) return;
@@ -542,7 +633,8 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
       ghost.z_end = z0;
       const int lo = std::max(0, z0 - 8 - MeshSlab::kSamplesBelow);
       openvdb::FloatGrid::Ptr grid =
-          slabGrid(*reader, window, lo, std::min(dims.z(), z0 + MeshSlab::kSamplesAbove), read.grid_name);
+          slabGrid(*reader, window, lo, std::min(dims.z(), z0 + MeshSlab::kSamplesAbove), read.grid_name,
+                   mesh_background);
       window.dropBelow(z0 - MeshSlab::kSamplesBelow);
       ghost_vertices = std::int64_t(mesher.meshSlab(*grid, ghost, MeshSeam{}, &seam).vertices.size());
       first_seam = seam;
@@ -556,7 +648,7 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
       slab.vertex_base = ghost_vertices + own_vertices;
       const int lo = std::max(0, z0 - MeshSlab::kSamplesBelow);
       const int hi = std::min(dims.z(), z1 + MeshSlab::kSamplesAbove);
-      openvdb::FloatGrid::Ptr grid = slabGrid(*reader, window, lo, hi, read.grid_name);
+      openvdb::FloatGrid::Ptr grid = slabGrid(*reader, window, lo, hi, read.grid_name, mesh_background);
       window.dropBelow(std::min(dims.z(), z1) - MeshSlab::kSamplesBelow);
       s.peak_slab_voxels = std::max(s.peak_slab_voxels, std::size_t(grid->activeVoxelCount()));
       MeshSeam next;
@@ -577,7 +669,15 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
       }
     }
     my_bytes += reader->bytesRead();
+    my_mesh_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   });
+
+  {
+    std::vector<double> seconds(std::size_t(nranks), 0.0);
+    seconds[std::size_t(rank)] = my_mesh_seconds;
+    comm.max(seconds);
+    s.rank_seconds_mesh = seconds;
+  }
 
   // Global numbers: the ranks' vertex counts in order.
   std::vector<std::uint64_t> vertex_counts(std::size_t(nranks), 0);

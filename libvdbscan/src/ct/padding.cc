@@ -53,8 +53,8 @@ struct PassCounts {
 
 }  // namespace
 
-PaddingReport detectPadding(const openvdb::FloatGrid& grid, const Histogram& h, const PaddingOptions& options,
-                            Progress* progress) {
+PaddingReport detectPadding(const Histogram& h, const PaddingOptions& options,
+                            const std::function<PaddingCounts(float pad)>& count) {
   options.validate();
   PaddingReport r;
   std::ostringstream m;
@@ -92,54 +92,8 @@ PaddingReport detectPadding(const openvdb::FloatGrid& grid, const Histogram& h, 
     return r;
   }
 
-  // One pass: is the bottom bin one value, and where do its samples lie?
-  ProgressStage stage(progress, "padding");
-  const Tree& tree = grid.tree();
-  const float pad = float(v0);
-  const openvdb::CoordBBox box = grid.evalActiveVoxelBoundingBox();
-  const openvdb::Vec3d vs = grid.voxelSize();
-  const double cx = 0.5 * (box.min().x() + box.max().x()), cy = 0.5 * (box.min().y() + box.max().y());
-  const double radius = 0.5 * std::min(box.dim().x() * vs[0], box.dim().y() * vs[1]);
-  auto outside = [&](const openvdb::Coord& c) {
-    return std::hypot((c.x() - cx) * vs[0], (c.y() - cy) * vs[1]) > radius;
-  };
-  openvdb::tree::LeafManager<const Tree> leaves(tree);
-  PassCounts counts = runWithThreads(options.parallelism, [&] {
-    return tbb::parallel_reduce(
-        leaves.leafRange(), PassCounts(),
-        [&](const LeafRange& lr, PassCounts acc) {
-          for (auto leaf = lr.begin(); leaf; ++leaf) {
-            for (auto v = leaf->cbeginValueOn(); v; ++v) {
-              if (*v == pad) {
-                ++acc.exact;
-                acc.outside += outside(v.getCoord());
-              } else if (*v > pad) {
-                acc.next = std::min(acc.next, double(*v));
-              }
-            }
-          }
-          return acc;
-        },
-        [](PassCounts a, const PassCounts& b) {
-          a.join(b);
-          return a;
-        });
-  });
-  {
-    // Active tiles above the leaf level, counted at their first voxel.
-    auto it = tree.cbeginValueOn();
-    it.setMaxDepth(Tree::ValueOnCIter::LEAF_DEPTH - 1);
-    for (; it; ++it) {
-      if (it.getDepth() >= int(Tree::ValueOnCIter::LEAF_DEPTH)) continue;
-      if (*it == pad) {
-        counts.exact += it.getVoxelCount();
-        if (outside(it.getCoord())) counts.outside += it.getVoxelCount();
-      } else if (*it > pad) {
-        counts.next = std::min(counts.next, double(*it));
-      }
-    }
-  }
-  stage.update(1.0);
+  // Is the bottom bin one value, and where do its samples lie?
+  const PaddingCounts counts = count(float(v0));
   r.next_value = counts.next;
   if (counts.exact != c0) {
     m << "the lowest histogram bin holds " << c0 << " samples but only " << counts.exact << " equal " << v0
@@ -156,6 +110,60 @@ PaddingReport detectPadding(const openvdb::FloatGrid& grid, const Histogram& h, 
     << " % of them lie outside the circle inscribed in the slices";
   r.message = m.str();
   return r;
+}
+
+PaddingReport detectPadding(const openvdb::FloatGrid& grid, const Histogram& h, const PaddingOptions& options,
+                            Progress* progress) {
+  return detectPadding(h, options, [&](float pad) {
+    // One pass over the grid's active values.
+    ProgressStage stage(progress, "padding");
+    const Tree& tree = grid.tree();
+    const openvdb::CoordBBox box = grid.evalActiveVoxelBoundingBox();
+    const openvdb::Vec3d vs = grid.voxelSize();
+    const double cx = 0.5 * (box.min().x() + box.max().x()), cy = 0.5 * (box.min().y() + box.max().y());
+    const double radius = 0.5 * std::min(box.dim().x() * vs[0], box.dim().y() * vs[1]);
+    auto outside = [&](const openvdb::Coord& c) {
+      return std::hypot((c.x() - cx) * vs[0], (c.y() - cy) * vs[1]) > radius;
+    };
+    openvdb::tree::LeafManager<const Tree> leaves(tree);
+    PassCounts counts = runWithThreads(options.parallelism, [&] {
+      return tbb::parallel_reduce(
+          leaves.leafRange(), PassCounts(),
+          [&](const LeafRange& lr, PassCounts acc) {
+            for (auto leaf = lr.begin(); leaf; ++leaf) {
+              for (auto v = leaf->cbeginValueOn(); v; ++v) {
+                if (*v == pad) {
+                  ++acc.exact;
+                  acc.outside += outside(v.getCoord());
+                } else if (*v > pad) {
+                  acc.next = std::min(acc.next, double(*v));
+                }
+              }
+            }
+            return acc;
+          },
+          [](PassCounts a, const PassCounts& b) {
+            a.join(b);
+            return a;
+          });
+    });
+    {
+      // Active tiles above the leaf level, counted at their first voxel.
+      auto it = tree.cbeginValueOn();
+      it.setMaxDepth(Tree::ValueOnCIter::LEAF_DEPTH - 1);
+      for (; it; ++it) {
+        if (it.getDepth() >= int(Tree::ValueOnCIter::LEAF_DEPTH)) continue;
+        if (*it == pad) {
+          counts.exact += it.getVoxelCount();
+          if (outside(it.getCoord())) counts.outside += it.getVoxelCount();
+        } else if (*it > pad) {
+          counts.next = std::min(counts.next, double(*it));
+        }
+      }
+    }
+    stage.update(1.0);
+    return PaddingCounts{counts.exact, counts.outside, counts.next};
+  });
 }
 
 Histogram histogramWithoutPadding(const Histogram& h, const PaddingReport& padding) {

@@ -57,9 +57,12 @@ struct CtStreamOptions {
   /// Slices per slab, a multiple of 8; 0 = the most that keep a slab's dense estimate within a
   /// third of the memory budget (core/memory.h, --max-memory).
   int slab_slices = 0;
-  /// Threshold, histogram and mesher options as for extractCtSurface(). Streaming meshes with
-  /// dual marching cubes; it does not detect padding (give the background when reading) and
-  /// does not refine vpm (that meshes the whole volume several times): both are refused.
+  /// Threshold, histogram, padding and mesher options as for extractCtSurface(). Streaming
+  /// meshes with dual marching cubes and does not refine vpm (that meshes the whole volume
+  /// several times: refused). Padding is detected (`surface.detect_padding`) when the volume is
+  /// read with no background, as `vdbscan ct` does in memory: the padding is then the
+  /// background, left out of the histogram; this needs integer samples spanning fewer than
+  /// 65,536 values (InputError otherwise).
   CtSurfaceOptions surface;
 
   /// Throws InputError naming the bad field.
@@ -68,6 +71,7 @@ struct CtStreamOptions {
 
 struct CtStreamSummary {
   VolumeSummary volume;        ///< as readVolume() would report it (min, max, active voxels)
+  PaddingReport padding;       ///< what padding detection found (not run with a background)
   Histogram histogram;         ///< of the active samples, equal to computeHistogram's
   ThresholdReport thresholds;  ///< every method's value and the one used
   MesherSummary mesher;        ///< summed over the slabs
@@ -82,12 +86,15 @@ struct CtStreamSummary {
   int ranks = 1;                               ///< ranks of the run (1 for streamCtSurface)
   std::vector<std::uint64_t> rank_bytes_read;  ///< sample bytes each rank read (sum: bytes_read)
   std::vector<int> rank_slabs;                 ///< slabs each rank meshed
+  /// Each rank's time for its own slabs (mesh pass, before the exchange); the rest of
+  /// seconds_mesh is waiting for the other ranks and writing their parts.
+  std::vector<double> rank_seconds_mesh;
 
   /// Two lines: thresholds, then slabs and mesh counts.
   std::string briefReport() const;
-  /// {histogram, thresholds, threshold_method, threshold, voxels_above, mesh {mesher, vertices,
+  /// {padding, histogram, thresholds, threshold_method, threshold, voxels_above, mesh {mesher, vertices,
   /// quads, triangles}, stream {slab_slices, slabs, passes, bytes_read, peak_slab_voxels, and with
-  /// more than one rank ranks, rank_bytes_read, rank_slabs}, seconds}.
+  /// more than one rank ranks, rank_bytes_read, rank_slabs, rank_seconds_mesh}, seconds}.
   nlohmann::json toJson() const;
 };
 

@@ -17,6 +17,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -54,6 +55,22 @@ struct PaddingReport {
 /// (computeHistogram of the same grid). Throws InputError for invalid options; Cancelled.
 PaddingReport detectPadding(const openvdb::FloatGrid& grid, const Histogram& h,
                             const PaddingOptions& options = {}, Progress* progress = nullptr);
+
+/// What the rule needs to know of the samples beyond their histogram, for a candidate padding
+/// value `pad`: how many samples equal it exactly, how many of those lie outside the circle
+/// inscribed in the slices (centred on the active samples' bounding box in x and y, radius half
+/// its smaller extent in world units), and the lowest sample value above it.
+struct PaddingCounts {
+  std::uint64_t exact = 0;
+  std::uint64_t outside = 0;
+  double next = 0.0;
+};
+
+/// detectPadding() with the samples counted by `count` (called once, only when the histogram
+/// admits padding at its lowest value): one rule for a grid in memory and for streamed slices
+/// (ct/ct_stream.h). Throws InputError for invalid options.
+PaddingReport detectPadding(const Histogram& h, const PaddingOptions& options,
+                            const std::function<PaddingCounts(float pad)>& count);
 
 /// The histogram of the samples that are not padding: the padding bins emptied, `total`
 /// lowered and `min_value` raised to the next value. `h` unchanged when `padding.found` is
