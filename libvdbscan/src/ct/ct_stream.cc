@@ -524,7 +524,8 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
     const int W = dims.x();
     for (std::size_t i = 0; i < slice_samples; ++i) {
       if (!std::isfinite(stats.column_min[i])) continue;
-      const double x = double(int(i) % W), y = double(int(i) / W);
+      const int row = int(i) / W;  // pixel (i % W, row)
+      const double x = double(int(i) - row * W), y = double(row);
       box_lo[0] = std::min(box_lo[0], x), box_lo[1] = std::min(box_lo[1], y);
       box_hi[0] = std::max(box_hi[0], x), box_hi[1] = std::max(box_hi[1], y);
     }
@@ -537,7 +538,8 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
     std::vector<std::uint64_t> at_pad{0, 0};  // exact, outside
     for (std::size_t i = 0; i < slice_samples; ++i) {
       if (stats.column_min[i] != pad) continue;
-      const double x = double(int(i) % W), y = double(int(i) / W);
+      const int row = int(i) / W;  // pixel (i % W, row)
+      const double x = double(int(i) - row * W), y = double(row);
       at_pad[0] += stats.column_count[i];
       if (std::hypot((x - cx) * vs[0], (y - cy) * vs[1]) > radius) at_pad[1] += stats.column_count[i];
     }
@@ -661,7 +663,7 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
       counters[1] += part.triangles.size();
       const std::size_t c[7] = {ms.blocks_visited, ms.blocks_meshed,  ms.cells, ms.ambiguous_faces,
                                 ms.patch_vertices, ms.split_vertices, ms.quads};
-      for (int k = 0; k < 7; ++k) counters[std::size_t(2 + k)] += c[k];
+      for (std::size_t k = 0; k < 7; ++k) counters[2 + k] += c[k];
       if (rank == 0) {
         sink->addPart(part);
       } else {
