@@ -17,6 +17,12 @@ Streaming (docs/scaling.md): the int16 512^3 stream phantom bench_ct writes to
 $TMPDIR/vdbscan_bench_ct/stream512.raw meshed by `vdbscan ct` in memory and with --slab 64 (and
 --slab 32), each in its own process: wall time, peak memory and their ratios to in memory.
 
+MPI (docs/scaling.md, "Many machines"): the same stream phantom with --slab 64 as one process and
+under `mpirun -np 1` and `-np 2` (1 thread per rank), when mpirun is installed: wall and CPU time
+(user + system of mpirun and every rank, /usr/bin/time), the largest process's peak memory, each
+rank's meshing time and bytes read, and whether the file equals the single-process one. Alone:
+    /usr/bin/python3 benchmarks/ct_peers.py mpi
+
 Peak memory is the process's maximum resident set; the Python peers' interpreter and imports
 (their baseline, also printed) are part of it. Run with Debian's python:
     VDBSCAN_DATA=/work/shared/data /usr/bin/python3 benchmarks/ct_peers.py
@@ -150,6 +156,45 @@ def streaming_table(work):
             sys.stdout.flush()
 
 
+def mpi_table(work):
+    """One process vs `mpirun -np 1` and `-np 2` on the stream phantom, slabs of 64."""
+    tmp = os.path.join(os.environ.get("TMPDIR", "/tmp"), "vdbscan_bench_ct")
+    raw = os.path.join(tmp, "stream512.raw")
+    if not os.path.exists(os.path.join(tmp, "stream512.txt")):
+        print("no stream phantom: run bench_ct first (it writes stream512.raw)", file=sys.stderr)
+        return
+    mpirun = "/usr/bin/mpirun"
+    if not os.path.exists(mpirun):
+        print("no %s: install openmpi-bin (and build vdbscan with libopenmpi-dev)" % mpirun, file=sys.stderr)
+        return
+    exe = os.path.join(ROOT, "build", "vdbscan")
+    flags = [exe, "ct", raw, "--raw-dims", "512,512,512", "--raw-type", "int16le", "--background", "150",
+             "--threshold", "500", "--slab", "64", "--threads", "1", "--quiet"]
+    print()
+    print("load average before: %s" % open("/proc/loadavg").read().split()[0])
+    print("| run | wall s | x one process | CPU s | peak MB | each rank's slabs s | bytes read per rank | same file |")
+    print("|---|---|---|---|---|---|---|---|")
+    ref = None
+    mpi = [mpirun, "--allow-run-as-root", "--oversubscribe", "-np"]
+    for label, prefix in (("one process", []), ("mpirun -np 1", mpi + ["1"]), ("mpirun -np 2", mpi + ["2"])):
+        rep, out = os.path.join(work, "p.json"), os.path.join(work, "p%d.ply" % len(prefix))
+        cmd = ["/usr/bin/time", "-f", "TIME %e %U %S %M"] + prefix + flags + ["--out", out, "--json", rep]
+        p = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        wall, user, system, rss = [float(x) for x in
+                                   [l for l in p.stderr.splitlines() if l.startswith("TIME")][0].split()[1:]]
+        st = json.load(open(rep))["summary"]["stream"]
+        data = open(out, "rb").read()
+        if ref is None:
+            ref = (wall, data)
+        print("| %s | %.2f | %.2f | %.2f | %.0f | %s | %s | %s |" % (
+            label, wall, wall / ref[0], user + system, rss / 1024.0,
+            " / ".join("%.2f" % x for x in st.get("rank_seconds_mesh", [])) or "-",
+            " / ".join(str(x) for x in st.get("rank_bytes_read", [st["bytes_read"]])),
+            "yes" if data == ref[1] else "NO"))
+        sys.stdout.flush()
+    print("load average after: %s" % open("/proc/loadavg").read().split()[0])
+
+
 def main():
     if len(sys.argv) == 4 and sys.argv[1] in ("vtk", "skimage"):
         v = [x for x in volumes() if x["name"] == sys.argv[2]][0]
@@ -158,6 +203,10 @@ def main():
     if len(sys.argv) == 2 and sys.argv[1] == "streaming":
         with tempfile.TemporaryDirectory() as work:
             streaming_table(work)
+        return
+    if len(sys.argv) == 2 and sys.argv[1] == "mpi":
+        with tempfile.TemporaryDirectory() as work:
+            mpi_table(work)
         return
     vs = volumes()
     if not vs:
@@ -186,6 +235,7 @@ def main():
                         r["peak_mb"], base, r["triangles"], r["iso"]))
                 sys.stdout.flush()
         streaming_table(work)
+        mpi_table(work)
 
 
 if __name__ == "__main__":
