@@ -666,3 +666,37 @@ TEST(CtStream, PaddingIsFoundWhileStreamingAsInMemory) {
 
 }  // namespace
 }  // namespace vdbscan
+
+namespace vdbscan {
+namespace {
+
+TEST(CtStreamDistributed, DicomPaddingFoundOverRanksAsInMemory) {
+  VDBSCAN_REQUIRE_DATA(dir, "ct/egsnrc-dicom-phantom");
+  // No background: the phantom's -1500 outside the field of view is padding (docs/ct.md).
+  VolumeReadOptions ro;
+  const auto grid = readVolume(dir, ro);
+  CtStreamOptions so;
+  so.slab_slices = 8;
+  so.surface.threshold.method = ThresholdMethod::Iso50;
+  const PaddingReport pad = detectPadding(*grid, computeHistogram(*grid), so.surface.padding);
+  ASSERT_TRUE(pad.found) << pad.message;
+  EXPECT_EQ(pad.value, -1500);
+  sparsifyPadding(*grid, pad.value);
+  CtSurfaceOptions mem = so.surface;
+  mem.detect_padding = false;
+  CtSurfaceSummary ms;
+  const Mesh ref = extractCtSurface(*grid, mem, &ms);
+  MeshCollector collect;
+  const auto res = runRanks(2, dir, ro, so, collect);
+  ASSERT_EQ(res[0].error, "");
+  const CtStreamSummary& ss = res[0].summary;
+  EXPECT_EQ(ss.padding.value, pad.value);
+  EXPECT_EQ(ss.padding.samples, pad.samples);
+  EXPECT_DOUBLE_EQ(ss.padding.outside_fov, pad.outside_fov);
+  expectSameHistogram(ss.histogram, ms.histogram);
+  EXPECT_EQ(ss.thresholds.threshold, ms.thresholds.threshold);
+  EXPECT_EQ(test::compareUpToOrder(collect.mesh, ref), "");
+}
+
+}  // namespace
+}  // namespace vdbscan
