@@ -437,11 +437,13 @@ void streamCtSurfaceDistributed(const std::string& path, const VolumeReadOptions
   // Pass 1: the histogram (and the volume's summary) from this rank's slices.
   ActiveStats stats;
   const bool detect_padding = !read.background && options.surface.detect_padding;
-  if (detect_padding) {
-    stats.column_min.assign(slice_samples, std::numeric_limits<float>::infinity());
-    stats.column_count.assign(slice_samples, 0);
-  }
   collectively(comm, [&] {
+    if (detect_padding) {
+      checkAllocation(std::uint64_t(slice_samples) * 8, path + ": padding detection's per-pixel counts",
+                      "give --background or raise --max-memory");
+      stats.column_min.assign(slice_samples, std::numeric_limits<float>::infinity());
+      stats.column_count.assign(slice_samples, 0);
+    }
     ProgressStage stage(progress, "histogram pass");
     std::vector<float> values(slice_samples);
     for (int k = own_z0; k < own_z1; ++k) {
