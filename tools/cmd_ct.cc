@@ -1,10 +1,15 @@
 // `vdbscan ct VOLUME --threshold otsu|mpm|vpm|iso50|VALUE --out MESH`: CT volume -> threshold
 // -> isosurface (docs/ct.md).
 #include <cctype>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
 #include <sstream>
 
 #include "command.h"
 #include "ct_flags.h"
+#include "ct_mpi.h"
 #include "mesh_report.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/memory.h"
@@ -52,8 +57,10 @@ void setup(CLI::App& app) {
       "Streaming (docs/scaling.md): with --slab N or --stream, or on its own when the volume's\n"
       "samples as float would exceed --max-memory, a raw or NRRD volume is read and meshed N\n"
       "slices at a time (plus the overlap the mesher needs) and the PLY mesh written as it\n"
-      "goes: the same mesh as in memory, with memory bounded by the slab. Needs --background,\n"
-      "a .ply output, the dmc mesher, a threshold method other than vpm and no filters.\n"
+      "goes: the same mesh as in memory, with memory bounded by the slab. Needs a .ply\n"
+      "output, the dmc mesher, a threshold method other than vpm and no filters (and\n"
+      "--background for samples that are not integers). Under mpirun (mpirun -np N vdbscan\n"
+      "ct ...) the ranks share the slabs; rank 0 writes the mesh, the same as one process's.\n"
       "Examples:\n"
       "  vdbscan ct ../shared/data/ct/CThead --raw-dims 256,256,113 --raw-type int16be \\\n"
       "      --spacing 1,1,2 --background 900 --threshold iso50 --out skull.ply\n"
@@ -105,14 +112,12 @@ bool wantStreaming(const VolumeReadOptions& ro) {
   return bytes > double(memoryBudget());
 }
 
+/// Streams the volume; with `comm` (mpirun) over its ranks, rank 0 writing the mesh and the
+/// report.
 int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
-                 const CtFilterOptions& filters) {
-  const std::string why = "streaming (--slab, --stream, or a volume larger than --max-memory)";
-  if (!ro.background) {
-    throw InputError(why +
-                     " needs --background: padding detection looks at the whole volume; give the "
-                     "value below which samples are air or padding");
-  }
+                 const CtFilterOptions& filters, SlabCommunicator* comm = nullptr) {
+  const std::string why = comm ? "a run over MPI ranks (streamed, docs/scaling.md)"
+                               : "streaming (--slab, --stream, or a volume larger than --max-memory)";
   if (!filters.empty()) throw InputError(why + " does not run the filters yet (docs/scaling.md)");
   if (!args.workspace.empty()) throw InputError(why + ": --workspace would hold the whole volume");
   const std::string& out = args.out;
@@ -128,12 +133,20 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
   CtStreamSummary ss;
   {
     Timer t(ctx, "stream");
+    if (comm && comm->rank() != 0) {
+      streamCtSurfaceDistributed(args.volume, ro, o, *comm, nullptr, &ss, ctx.progress);
+      return kExitOk;
+    }
     writeFileAtomically(out, [&](const std::string& tmp) {
       PlyStreamOptions po;
       po.normals = so.normals;
       PlyStreamWriter writer(tmp, po);
       PlyPartSink sink(writer);
-      streamCtSurface(args.volume, ro, o, sink, &ss, ctx.progress);
+      if (comm) {
+        streamCtSurfaceDistributed(args.volume, ro, o, *comm, &sink, &ss, ctx.progress);
+      } else {
+        streamCtSurface(args.volume, ro, o, sink, &ss, ctx.progress);
+      }
       writer.finish();
     });
     ctx.addOutput(out);
@@ -150,18 +163,45 @@ int runStreaming(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptio
   p["bins"] = ss.histogram.counts.size();
   p["threads"] = ctx.parallelism.threads;
   p["slab"] = ss.slab_slices;
+  p["ranks"] = ss.ranks;
   auto& s = ctx.report["summary"];
   s = ss.toJson();
   s["volume"] = ss.volume.toJson();
   ctx.print(args.volume + ": " + ss.volume.briefReport());
+  if (ss.padding.found) ctx.print(ss.padding.briefReport());
   ctx.print(ss.briefReport());
   std::ostringstream line;
-  line << out << ": " << ss.vertices << " vertices (written slab by slab)";
+  line << out << ": " << ss.vertices << " vertices (written slab by slab";
+  if (comm) line << ", " << ss.ranks << " MPI rank(s)";
+  line << ")";
   ctx.print(line.str());
   return kExitOk;
 }
 
+/// `mpirun -np N vdbscan ct ...`: every rank runs this; rank 0 prints, writes the mesh and the
+/// report and its exit status is the run's. The library hands an error on any rank to rank 0
+/// (naming the rank), so the others exit 0 once MPI is finalized: a non-zero status there would
+/// make mpirun kill rank 0 before it reported the error and abandoned its outputs.
+int runOverMpi(Context& ctx, const VolumeReadOptions& ro, const CtSurfaceOptions& so,
+               const CtFilterOptions& filters) {
+  std::optional<MpiSession> session;
+  session.emplace();
+  SlabCommunicator& comm = session->communicator();
+  if (comm.rank() == 0) return runStreaming(ctx, ro, so, filters, &comm);  // finalized on the way out
+  ctx.quiet = true;
+  try {
+    runStreaming(ctx, ro, so, filters, &comm);
+  } catch (const std::exception&) {  // rank 0 reports it
+  }
+  // The other ranks write nothing, not even the --json report rank 0 writes.
+  session.reset();
+  std::fflush(stdout);
+  std::_Exit(kExitOk);
+}
+
 int run(Context& ctx) {
+  // Under mpirun only rank 0 speaks (a flag error is every rank's).
+  if (mpiLaunchRank() > 0) std::cerr.rdbuf(nullptr);
   // Everything the flags can get wrong is checked before the volume is read.
   checkOutputPath(args.out, "--out");
   checkOutputPath(args.workspace, "--workspace");
@@ -172,6 +212,7 @@ int run(Context& ctx) {
   const VolumeReadOptions ro = volumeReadOptions(args.ct);
   if (args.slab % 8 != 0)
     throw InputError("--slab must be a multiple of 8, got " + std::to_string(args.slab));
+  if (mpiLaunchRanks() > 0) return runOverMpi(ctx, ro, so, filters);
   if (wantStreaming(ro)) return runStreaming(ctx, ro, so, filters);
 
   VolumeSummary vs;
