@@ -26,8 +26,8 @@ void setup(CLI::App& app) {
   app.description(
       "From a data-set folder of photographs (PNG/JPEG/PPM), one camera file (cameras.json,\n"
       "Middlebury *_par.txt, or a text list of 3x4 projection matrices) and optional masks/,\n"
-      "carve the visual hull on the sparse engine (and, with --method gvc, carve it further by\n"
-      "photo-consistency), mesh it watertight with dual marching cubes,\n"
+      "carve the visual hull on the sparse engine (and, with --method gvc or space-carving, carve\n"
+      "it further by photo-consistency), mesh it watertight with dual marching cubes,\n"
       "colour it from the photographs, and write into DIR:\n"
       "  mesh.ply        the coloured mesh (binary PLY, world units of the cameras)\n"
       "  workspace.vdb   the workspace with the 'solid' grid (vdbscan info shows it)\n"
@@ -45,25 +45,30 @@ void setup(CLI::App& app) {
   addTurntableFlags(app, opt.turntable);
   app.add_option("--out", opt.out, "Output folder (created)")->required();
   addEnumOption(app, "--method", opt.options.method,
-                "Carving: hull (the visual hull) or gvc (the hull, then generalized voxel colouring); "
-                "space-carving is planned");
+                "Carving: hull (the visual hull), gvc (the hull, then generalized voxel colouring) or "
+                "space-carving (the hull, then plane sweeps along the six axis directions)");
   ReconstructOptions& ro = opt.options;
-  addEnumOption(app, "--photo-test", ro.photo.test, "Photo-consistency test of gvc");
+  addEnumOption(app, "--photo-test", ro.photo.test, "Photo-consistency test of gvc and space-carving");
   app.add_option("--photo-threshold", ro.photo.threshold,
-                 "gvc: largest standard deviation (0..255; RGB, or chromaticity x 255 for chroma) of a "
+                 "gvc, space-carving: largest standard deviation (0..255; RGB, or chromaticity x 255 for "
+                 "chroma) of a "
                  "consistent voxel, in (0, 255]")
       ->capture_default_str();
   app.add_option("--photo-window", ro.photo.adaptive_radius,
-                 "gvc adaptive/chroma: radius (pixels, 0..16) of the window around a voxel's pixels whose "
+                 "gvc, space-carving with adaptive/chroma: radius (pixels, 0..16) of the window around a "
+                 "voxel's pixels whose "
                  "texture variation raises its threshold; 0 = its own pixels")
       ->capture_default_str();
-  app.add_option("--photo-min-component", ro.photo.min_component,
-                 "gvc: drop pieces smaller than this fraction of the largest, in [0, 1); 0 keeps all")
+  app.add_option(
+         "--photo-min-component", ro.photo.min_component,
+         "gvc, space-carving: drop pieces smaller than this fraction of the largest, in [0, 1); 0 keeps all")
       ->capture_default_str();
   app.add_option("--photo-min-views", ro.photo.min_views,
-                 "gvc: a voxel seen by fewer views is never carved by colour (>= 2)")
+                 "gvc, space-carving: a voxel seen by fewer views (space-carving: cameras in front of the "
+                 "plane) is never carved by colour (>= 2)")
       ->capture_default_str();
-  app.add_option("--max-passes", ro.photo.max_passes, "gvc: at most this many passes")->capture_default_str();
+  app.add_option("--max-passes", ro.photo.max_passes, "gvc: at most this many passes; space-carving: sweeps")
+      ->capture_default_str();
   app.add_flag_function(
       "--no-color", [&ro](std::int64_t) { ro.color = false; },
       "Do not sample vertex colours from the photographs");
@@ -122,7 +127,7 @@ int run(Context& ctx) {
   timings["color"] = s.color_s;
   ctx.report["parameters"] = toJson(f);
   ctx.report["parameters"]["method"] = toString(ro.method);
-  if (ro.method == ReconstructMethod::Gvc) {
+  if (ro.method != ReconstructMethod::Hull) {
     ctx.report["parameters"]["photo_test"] = toString(ro.photo.test);
     ctx.report["parameters"]["photo_threshold"] = ro.photo.threshold;
     ctx.report["parameters"]["photo_min_views"] = ro.photo.min_views;

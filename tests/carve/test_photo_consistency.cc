@@ -63,9 +63,14 @@ openvdb::Index64 symmetricDifference(const openvdb::BoolTree& a, const openvdb::
   return x.activeVoxelCount() + y.activeVoxelCount();
 }
 
-TEST(PhotoConsistency, IncrementalItemBuffersCarveWhatTheRebuildCarvesEveryPass) {
+/// Generalized voxel colouring or space carving: the same inputs, options and outputs.
+using PhotoMethod = PhotoCarving (*)(const openvdb::BoolGrid&, const std::vector<cv::Mat>&,
+                                     const std::vector<cv::Mat>&, const CameraSet&,
+                                     const PhotoConsistencyOptions&, PhotoConsistencySummary*, Progress*);
+
+void expectIncrementalEqualsRebuild(PhotoMethod method, int resolution) {
   const Scene s = simulate("torus", 12, 200, 150, 250, 45);
-  const auto hull = hullOf(s, 64);
+  const auto hull = hullOf(s, resolution);
   std::vector<openvdb::BoolTree::Ptr> solids[2];
   std::vector<PhotoPass> passes[2];
   for (int mode = 0; mode < 2; ++mode) {
@@ -76,7 +81,7 @@ TEST(PhotoConsistency, IncrementalItemBuffersCarveWhatTheRebuildCarvesEveryPass)
       solids[mode].push_back(std::make_shared<openvdb::BoolTree>(g.tree()));
     };
     PhotoConsistencySummary sum;
-    generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, po, &sum);
+    method(*hull, s.images, s.masks, s.cameras, po, &sum, nullptr);
     EXPECT_EQ(sum.termination, Termination::Converged) << sum.message;
   }
   ASSERT_EQ(solids[0].size(), solids[1].size());
@@ -91,18 +96,31 @@ TEST(PhotoConsistency, IncrementalItemBuffersCarveWhatTheRebuildCarvesEveryPass)
     }
   }
   EXPECT_GT(passes[0].front().carved, 0u);
+  for (std::size_t k = 0; k < passes[0].size(); ++k) EXPECT_EQ(passes[0][k].tested, passes[1][k].tested);
   // After the first pass only the pixels whose voxel was carved are marched again.
   EXPECT_LT(marched_incremental * 4, marched_rebuild);
 }
 
-TEST(PhotoConsistency, OneAndTwoThreadsGiveTheSameSolidAndColours) {
+TEST(PhotoConsistency, IncrementalItemBuffersCarveWhatTheRebuildCarvesEveryPass) {
+  expectIncrementalEqualsRebuild(&generalizedVoxelColoring, 64);
+}
+
+// Space carving: the item buffers of the cameras in front are updated after every plane that
+// carves (and the others at the end of the sweep); the reference rebuilds them from scratch
+// after every such plane (at 40^3: the rebuild costs every pixel after every plane).
+// Every sweep's solid must be the same.
+TEST(PhotoConsistency, SpaceCarvingIncrementalItemBuffersCarveWhatTheRebuildCarvesEverySweep) {
+  expectIncrementalEqualsRebuild(&spaceCarving, 40);
+}
+
+void expectThreadsAgree(PhotoMethod method) {
   const Scene s = simulate("torus", 12, 200, 150, 250, 45);
   const auto hull = hullOf(s, 64);
   PhotoCarving r[2];
   for (int t = 0; t < 2; ++t) {
     PhotoConsistencyOptions po;
     po.parallelism.threads = t + 1;
-    r[t] = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, po);
+    r[t] = method(*hull, s.images, s.masks, s.cameras, po, nullptr, nullptr);
   }
   EXPECT_EQ(symmetricDifference(r[0].solid->tree(), r[1].solid->tree()), 0u);
   EXPECT_EQ(r[0].solid->tree().leafCount(), r[1].solid->tree().leafCount());
@@ -115,14 +133,28 @@ TEST(PhotoConsistency, OneAndTwoThreadsGiveTheSameSolidAndColours) {
   EXPECT_LT(r[0].solid->activeVoxelCount(), hull->activeVoxelCount());
 }
 
-// The README's demo scene at half its image size: the textured torus, 36 views from 45 degrees
-// above (so the hole is seen), the hull with the support plane at 64^3, then GVC with the
-// default (chromaticity, window-adaptive) test. Ground truth: the analytic torus (major radius
-// 0.04, tube 0.015) for every voxel, the simulator's mesh for the volume. The hull keeps a cap
-// over the hole (genus 0 there); GVC must carve it (one component, genus 1), carve no voxel
-// lying more than one voxel inside the torus, at most 0.5 % of the voxels whose centre is
-// inside, and bring the volume to within 8 % (the hull: over 12 %).
-TEST(PhotoConsistency, DemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheObject) {
+TEST(PhotoConsistency, OneAndTwoThreadsGiveTheSameSolidAndColours) {
+  expectThreadsAgree(&generalizedVoxelColoring);
+}
+
+TEST(PhotoConsistency, SpaceCarvingOneAndTwoThreadsGiveTheSameSolidAndColours) {
+  expectThreadsAgree(&spaceCarving);
+}
+
+/// What a method makes of the README's demo scene at half its image size: the textured torus,
+/// 36 views from 45 degrees above (so the hole is seen), the hull with the support plane at
+/// 96^3, then the method with the default (chromaticity, window-adaptive) test. Ground truth:
+/// the analytic torus (major radius 0.04, tube 0.015) for every voxel, the simulator's mesh
+/// for the volume.
+struct TorusOutcome {
+  PhotoConsistencySummary sum;
+  std::uint64_t inside = 0, carved_inside = 0, carved_deep = 0;
+  MeshTopology topo, hull_topo;
+  double hull_error = 0, error = 0;  ///< enclosed volume against the simulator's mesh, - 1
+};
+
+TorusOutcome carveDemoTorus(PhotoMethod method) {
+  TorusOutcome o;
   const Scene s = simulate("torus", 36, 480, 360, 600, 45);
   const auto hull = hullOf(s, 96);
   const double vs = hull->voxelSize().x();
@@ -130,40 +162,67 @@ TEST(PhotoConsistency, DemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheOb
     const openvdb::Vec3d p = hull->indexToWorld(c);
     return (0.015 - std::hypot(std::hypot(p.x(), p.y()) - 0.04, p.z())) / vs;
   };
-  PhotoConsistencySummary sum;
-  const PhotoCarving r = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, {}, &sum);
-  EXPECT_EQ(sum.termination, Termination::Converged) << sum.message;
+  const PhotoCarving r = method(*hull, s.images, s.masks, s.cameras, {}, &o.sum, nullptr);
   openvdb::BoolTree carved(hull->tree());
   carved.topologyDifference(r.solid->tree());
-  std::uint64_t inside = 0, carved_inside = 0, carved_deep = 0;
   for (auto it = hull->tree().cbeginValueOn(); it; ++it) {
     openvdb::CoordBBox b;
     it.getBoundingBox(b);
-    for (auto c = b.begin(); c; ++c) inside += depthInside(*c) > 0;
+    for (auto c = b.begin(); c; ++c) o.inside += depthInside(*c) > 0;
   }
   for (auto it = carved.cbeginValueOn(); it; ++it) {
     openvdb::CoordBBox b;
     it.getBoundingBox(b);
     for (auto c = b.begin(); c; ++c) {
-      carved_inside += depthInside(*c) > 0;
-      carved_deep += depthInside(*c) > 1;
+      o.carved_inside += depthInside(*c) > 0;
+      o.carved_deep += depthInside(*c) > 1;
     }
   }
-  EXPECT_GT(sum.carved_voxels, 1000u);
-  EXPECT_EQ(carved_deep, 0u);
-  EXPECT_LE(carved_inside * 200, inside) << carved_inside << " of " << inside;
-
   const double truth = enclosedVolume(s.mesh);
   const Mesh hull_mesh = meshMask(*hull);
   const Mesh mesh = meshMask(*r.solid);
-  const MeshTopology topo = analyzeTopology(mesh);
-  EXPECT_GE(analyzeTopology(hull_mesh).components, 2u);  // the cap: what the hull cannot carve
-  EXPECT_TRUE(topo.closed && topo.manifold) << topo.briefReport();
-  EXPECT_EQ(topo.components, 1u) << topo.briefReport();
-  EXPECT_EQ(topo.genus, 1) << topo.briefReport();
-  const double hull_error = enclosedVolume(hull_mesh) / truth - 1, error = enclosedVolume(mesh) / truth - 1;
-  EXPECT_GT(hull_error, 0.12);
-  EXPECT_LT(std::abs(error), 0.08) << "hull " << hull_error;
+  o.topo = analyzeTopology(mesh);
+  o.hull_topo = analyzeTopology(hull_mesh);
+  o.hull_error = enclosedVolume(hull_mesh) / truth - 1;
+  o.error = enclosedVolume(mesh) / truth - 1;
+  std::printf(
+      "%s on the demo torus at 96^3: %zu passes, carved %llu (centre inside %llu of %llu, deeper than a "
+      "voxel %llu), volume %+.1f %% (hull %+.1f %%), %s, %.1f s\n",
+      o.sum.method.c_str(), o.sum.passes.size(), static_cast<unsigned long long>(o.sum.carved_voxels),
+      static_cast<unsigned long long>(o.carved_inside), static_cast<unsigned long long>(o.inside),
+      static_cast<unsigned long long>(o.carved_deep), 100 * o.error, 100 * o.hull_error,
+      o.topo.briefReport().c_str(), o.sum.seconds);
+  return o;
+}
+
+// GVC must carve the hull's cap over the hole (one component, genus 1), carve no voxel lying
+// more than one voxel inside the torus, at most 0.5 % of the voxels whose centre is inside,
+// and bring the volume to within 8 % (the hull: over 12 %).
+TEST(PhotoConsistency, DemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheObject) {
+  const TorusOutcome o = carveDemoTorus(&generalizedVoxelColoring);
+  EXPECT_EQ(o.sum.termination, Termination::Converged) << o.sum.message;
+  EXPECT_GT(o.sum.carved_voxels, 1000u);
+  EXPECT_EQ(o.carved_deep, 0u);
+  EXPECT_LE(o.carved_inside * 200, o.inside) << o.carved_inside << " of " << o.inside;
+  EXPECT_GE(o.hull_topo.components, 2u);  // the cap: what the hull cannot carve
+  EXPECT_TRUE(o.topo.closed && o.topo.manifold) << o.topo.briefReport();
+  EXPECT_EQ(o.topo.components, 1u) << o.topo.briefReport();
+  EXPECT_EQ(o.topo.genus, 1) << o.topo.briefReport();
+  EXPECT_GT(o.hull_error, 0.12);
+  EXPECT_LT(std::abs(o.error), 0.08) << "hull " << o.hull_error;
+}
+
+// Space carving on the same scene, same test and threshold: the same acceptance.
+TEST(PhotoConsistency, SpaceCarvingDemoTorusBecomesOneComponentOfGenusOneWithoutCarvingTheObject) {
+  const TorusOutcome o = carveDemoTorus(&spaceCarving);
+  EXPECT_EQ(o.sum.termination, Termination::Converged) << o.sum.message;
+  EXPECT_GT(o.sum.carved_voxels, 1000u);
+  EXPECT_EQ(o.carved_deep, 0u);
+  EXPECT_LE(o.carved_inside * 200, o.inside) << o.carved_inside << " of " << o.inside;
+  EXPECT_TRUE(o.topo.closed && o.topo.manifold) << o.topo.briefReport();
+  EXPECT_EQ(o.topo.components, 1u) << o.topo.briefReport();
+  EXPECT_EQ(o.topo.genus, 1) << o.topo.briefReport();
+  EXPECT_LT(std::abs(o.error), 0.08) << "hull " << o.hull_error;
 }
 
 /// Signed distance to the surface of the analytic scene, world units, > 0 inside.
@@ -178,61 +237,83 @@ double depthInScene(const std::string& name, const openvdb::Vec3d& p) {
   return std::min({0.05 - r, r - 0.04, -p.z()});
 }
 
-// The concave scene box-dent (issue #14): textured, 36 views from 45 degrees, hull with the
-// support plane at 64^3 (the issue's 128^3 takes 100 s: measured in docs/turntable.md), then
-// GVC with the defaults. Ground truth: the analytic scene for every voxel. Asserted: no carved
-// voxel lies more than one voxel inside the object, and GVC carves into the pit the hull fills
-// (its depth on the centre column: hull 0, truth 17.9 voxels, measured 4.9). NOT met yet
+/// What a method makes of the concave scene box-dent (issue #14): textured, 36 views from 45
+/// degrees, hull with the support plane at 64^3 (the issue's 128^3 takes 100 s: measured in
+/// docs/turntable.md), then the method with the defaults. Ground truth: the analytic scene for
+/// every voxel, and the pit's depth on the centre column (from the rim z = 0.025 down to the
+/// first solid voxel; the truth is 0.025, 17.9 voxels).
+struct DentOutcome {
+  PhotoConsistencySummary sum;
+  std::uint64_t carved_inside = 0, carved_deep = 0;
+  double vs = 0, depth = 0, hull_depth = 0, truth = 0.025;
+  MeshTopology topo;
+};
+
+DentOutcome carveBoxDent(PhotoMethod method) {
+  DentOutcome o;
+  const std::string name = "box-dent";
+  const Scene s = simulate(name, 36, 480, 360, 600, 45);
+  const auto hull = hullOf(s, 64);
+  const double vs = o.vs = hull->voxelSize().x();
+  const PhotoCarving r = method(*hull, s.images, s.masks, s.cameras, {}, &o.sum, nullptr);
+  openvdb::BoolTree carved(hull->tree());
+  carved.topologyDifference(r.solid->tree());
+  for (auto it = carved.cbeginValueOn(); it; ++it) {
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    for (auto c = b.begin(); c; ++c) {
+      const double d = depthInScene(name, hull->indexToWorld(*c)) / vs;
+      o.carved_inside += d > 0;
+      o.carved_deep += d > 1;
+    }
+  }
+  const double rim = 0.025;
+  auto depthOf = [&](const openvdb::BoolGrid& g) {
+    auto acc = g.getConstAccessor();
+    const openvdb::Coord top = openvdb::Coord::round(g.worldToIndex(openvdb::Vec3d(0, 0, rim)));
+    for (int k = 0; k < 200; ++k) {
+      const openvdb::Coord c = top.offsetBy(0, 0, -k);
+      if (acc.isValueOn(c)) return rim - (g.indexToWorld(c).z() + 0.5 * vs);
+    }
+    return -1.0;
+  };
+  o.hull_depth = depthOf(*hull);
+  o.depth = depthOf(*r.solid);
+  o.topo = analyzeTopology(meshMask(*r.solid));
+  std::printf(
+      "%s on box-dent at 64^3: %zu passes, carved %llu (centre inside %llu, deeper than a voxel %llu); "
+      "concavity %.1f of %.1f voxels (hull %.1f); %s, %.1f s\n",
+      o.sum.method.c_str(), o.sum.passes.size(), static_cast<unsigned long long>(o.sum.carved_voxels),
+      static_cast<unsigned long long>(o.carved_inside), static_cast<unsigned long long>(o.carved_deep),
+      o.depth / vs, o.truth / vs, o.hull_depth / vs, o.topo.briefReport().c_str(), o.sum.seconds);
+  return o;
+}
+
+// GVC carves into the pit the hull fills (its depth on the centre column: hull 0, truth 17.9
+// voxels, measured 4.9) and no voxel more than one voxel inside the object. NOT met yet
 // (docs/turntable.md): the pit's full depth and genus 0 (consistent air is left in the pit,
 // genus 10 here); the bowl, whose 10 mm shell is 6.4 voxels thick at 64^3, is carved inside
 // at this resolution (236 voxels deeper than a voxel; none at 128^3), so it is not asserted.
 TEST(PhotoConsistency, BoxDentIsCarvedIntoButNeverInsideTheObject) {
-  for (const std::string name : {"box-dent"}) {
-    const Scene s = simulate(name, 36, 480, 360, 600, 45);
-    const auto hull = hullOf(s, 64);
-    const double vs = hull->voxelSize().x();
-    PhotoConsistencySummary sum;
-    const PhotoCarving r = generalizedVoxelColoring(*hull, s.images, s.masks, s.cameras, {}, &sum);
-    EXPECT_EQ(sum.termination, Termination::Converged) << name << ": " << sum.message;
-    openvdb::BoolTree carved(hull->tree());
-    carved.topologyDifference(r.solid->tree());
-    std::uint64_t carved_inside = 0, carved_deep = 0;
-    for (auto it = carved.cbeginValueOn(); it; ++it) {
-      openvdb::CoordBBox b;
-      it.getBoundingBox(b);
-      for (auto c = b.begin(); c; ++c) {
-        const double d = depthInScene(name, hull->indexToWorld(*c)) / vs;
-        carved_inside += d > 0;
-        carved_deep += d > 1;
-      }
-    }
-    // The concavity on the centre column: from the rim (box-dent z = 0.025, bowl z = 0) down to
-    // the first solid voxel; the truth is 0.025 and 0.04.
-    const double rim = name == "box-dent" ? 0.025 : 0.0, truth = name == "box-dent" ? 0.025 : 0.04;
-    auto depthOf = [&](const openvdb::BoolGrid& g) {
-      auto acc = g.getConstAccessor();
-      const openvdb::Coord top = openvdb::Coord::round(g.worldToIndex(openvdb::Vec3d(0, 0, rim)));
-      for (int k = 0; k < 200; ++k) {
-        const openvdb::Coord c = top.offsetBy(0, 0, -k);
-        if (acc.isValueOn(c)) return rim - (g.indexToWorld(c).z() + 0.5 * vs);
-      }
-      return -1.0;
-    };
-    const double hull_depth = depthOf(*hull), depth = depthOf(*r.solid);
-    const MeshTopology topo = analyzeTopology(meshMask(*r.solid));
-    std::printf(
-        "%s at 64^3: carved %llu (centre inside %llu, deeper than a voxel %llu); concavity %.1f of %.1f "
-        "voxels "
-        "(hull %.1f); %s\n",
-        name.c_str(), static_cast<unsigned long long>(sum.carved_voxels),
-        static_cast<unsigned long long>(carved_inside), static_cast<unsigned long long>(carved_deep),
-        depth / vs, truth / vs, hull_depth / vs, topo.briefReport().c_str());
-    EXPECT_GT(sum.carved_voxels, 1000u) << name;
-    EXPECT_EQ(carved_deep, 0u) << name;
-    EXPECT_LE(hull_depth, vs) << name;
-    EXPECT_GT(depth, 0.25 * truth) << name;
-    EXPECT_LE(depth, truth + vs) << name;  // never below the concavity's floor
-  }
+  const DentOutcome o = carveBoxDent(&generalizedVoxelColoring);
+  EXPECT_EQ(o.sum.termination, Termination::Converged) << o.sum.message;
+  EXPECT_GT(o.sum.carved_voxels, 1000u);
+  EXPECT_EQ(o.carved_deep, 0u);
+  EXPECT_LE(o.hull_depth, o.vs);
+  EXPECT_GT(o.depth, 0.25 * o.truth);
+  EXPECT_LE(o.depth, o.truth + o.vs);  // never below the concavity's floor
+}
+
+// Space carving, the same scene and defaults: the same acceptance (the pit carved deeper than
+// the hull's, never below its floor, nothing more than a voxel inside the object).
+TEST(PhotoConsistency, SpaceCarvingBoxDentIsCarvedIntoButNeverInsideTheObject) {
+  const DentOutcome o = carveBoxDent(&spaceCarving);
+  EXPECT_EQ(o.sum.termination, Termination::Converged) << o.sum.message;
+  EXPECT_GT(o.sum.carved_voxels, 1000u);
+  EXPECT_EQ(o.carved_deep, 0u);
+  EXPECT_LE(o.hull_depth, o.vs);
+  EXPECT_GT(o.depth, 0.25 * o.truth);
+  EXPECT_LE(o.depth, o.truth + o.vs);
 }
 
 TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
@@ -259,6 +340,14 @@ TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
               generalizedVoxelColoring(*hull, grey, s.masks, s.cameras);
             }).find("has no colour image"),
             std::string::npos);
+  EXPECT_NE(
+      test::inputErrorOf([&] { spaceCarving(*hull, grey, s.masks, s.cameras); }).find("has no colour image"),
+      std::string::npos);
+  po = {};
+  po.max_passes = 0;
+  EXPECT_NE(
+      test::inputErrorOf([&] { spaceCarving(*hull, s.images, s.masks, s.cameras, po); }).find("max_passes"),
+      std::string::npos);
   std::vector<cv::Mat> small = s.images;
   cv::resize(s.images[2], small[2], cv::Size(40, 30));
   const std::string e =

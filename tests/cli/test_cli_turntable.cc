@@ -93,9 +93,9 @@ TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
   EXPECT_NE(m.err.find("P.txt:4"), std::string::npos) << m.err;
 
   auto u =
-      runCli("reconstruct " + shellQuote(data) + " --method space-carving --out " + shellQuote(dir + "/o3"));
+      runCli("reconstruct " + shellQuote(data) + " --method voxel-coloring --out " + shellQuote(dir + "/o3"));
   EXPECT_EQ(u.status, 2);
-  EXPECT_NE(u.err.find("space-carving"), std::string::npos) << u.err;
+  EXPECT_NE(u.err.find("voxel-coloring"), std::string::npos) << u.err;
 }
 
 TEST(CliTurntable, GvcBadInputExitsWithTwoNamingTheFileOrOption) {

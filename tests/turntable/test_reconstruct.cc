@@ -110,10 +110,13 @@ TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) {
   EXPECT_LT(up_unseen, up / 20) << up_unseen << " of " << up;
 }
 
-TEST(Reconstruct, RejectsUnknownMethod) {
+TEST(Reconstruct, ValidatesTheMethodsOptions) {
   ReconstructOptions ro;
   ro.method = ReconstructMethod::SpaceCarving;
-  EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("space-carving"), std::string::npos);
+  EXPECT_NO_THROW(ro.validate());
+  ro.photo.min_views = 1;
+  EXPECT_NE(test::inputErrorOf([&] { ro.validate(); }).find("min_views"), std::string::npos);
+  ro.photo.min_views = 2;
   ReconstructOptions gvc;
   gvc.method = ReconstructMethod::Gvc;
   EXPECT_NO_THROW(gvc.validate());

@@ -27,10 +27,6 @@ double since(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 void ReconstructOptions::validate() const {
-  if (method == ReconstructMethod::SpaceCarving) {
-    throw InputError("reconstruct: method '" + toString(method) +
-                     "' is not available; 'hull' and 'gvc' are (space-carving is planned)");
-  }
   hull.validate();
   photo.validate();
   silhouettes.validate();
@@ -43,8 +39,9 @@ std::string ReconstructSummary::briefReport() const {
        << " masks): " << kept_voxels << " voxels at " << hull.resolution.x() << "x" << hull.resolution.y()
        << "x" << hull.resolution.z();
   if (!photo.passes.empty()) {
-    line << " (gvc carved " << photo.carved_voxels << " of the hull's " << hull_voxels << " in "
-         << photo.passes.size() << " passes, " << toString(photo.termination) << ")";
+    line << " (" << photo.method << " carved " << photo.carved_voxels << " of the hull's " << hull_voxels
+         << " in " << photo.passes.size() << (photo.method == "space-carving" ? " sweeps, " : " passes, ")
+         << toString(photo.termination) << ")";
   }
   line << ", mesh " << mesh_vertices << " vertices " << mesh_triangles + mesh_quads << " faces ("
        << topology.briefReport() << ")";
@@ -101,7 +98,7 @@ nlohmann::json ReconstructSummary::toJson() const {
           {"method", method},
           {"support_plane", support_plane},
           {"hull_voxels", hull_voxels},
-          {"photo", method == toString(ReconstructMethod::Gvc) ? photo.toJson() : nlohmann::json()}};
+          {"photo", method != toString(ReconstructMethod::Hull) ? photo.toJson() : nlohmann::json()}};
 }
 
 Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOptions& options,
@@ -114,7 +111,7 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.images = static_cast<int>(dataset.size());
   auto t0 = std::chrono::steady_clock::now();
   SilhouetteInputOptions so = options.silhouettes;
-  const bool use_photo = options.method == ReconstructMethod::Gvc;
+  const bool use_photo = options.method != ReconstructMethod::Hull;
   so.keep_images = options.color || use_photo;
   s.method = toString(options.method);
   so.parallelism = parallelism;
@@ -147,7 +144,8 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
         grey = cv::countNonZero(ch[0] != ch[1]) == 0 && cv::countNonZero(ch[1] != ch[2]) == 0;
       }
       if (grey) {
-        throw InputError(file + ": method gvc needs colour photographs, and this image is grey (or a mask)");
+        throw InputError(file + ": method " + toString(options.method) +
+                         " needs colour photographs, and this image is grey (or a mask)");
       }
     }
   }
@@ -165,7 +163,10 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
     ProgressStage stage(progress, "photo-consistency");
     PhotoConsistencyOptions po = options.photo;
     po.parallelism = parallelism;
-    PhotoCarving pc = generalizedVoxelColoring(*solid, in.images, in.masks, cameras, po, &s.photo, progress);
+    PhotoCarving pc =
+        options.method == ReconstructMethod::Gvc
+            ? generalizedVoxelColoring(*solid, in.images, in.masks, cameras, po, &s.photo, progress)
+            : spaceCarving(*solid, in.images, in.masks, cameras, po, &s.photo, progress);
     solid = pc.solid;
     color = pc.color;
     s.photo_s = since(t0);
@@ -220,9 +221,9 @@ Reconstruction reconstructTurntable(const Dataset& dataset, const ReconstructOpt
   s.warnings.insert(s.warnings.end(), s.hull.warnings.begin(), s.hull.warnings.end());
   s.touches_box = s.hull.touches_box;
   if (use_photo) {
-    s.warnings.push_back(
-        "method gvc is checked against ground truth on the simulated torus only (docs/turntable.md); "
-        "compare with --method hull before trusting this mesh");
+    s.warnings.push_back("method " + s.method +
+                         " is checked against ground truth on simulated scenes only (docs/turntable.md); "
+                         "compare with --method hull before trusting this mesh");
   }
   for (const Camera& cam : cameras) s.view_names.push_back(cam.name());
   {

@@ -61,17 +61,21 @@ struct EnumNames<PhotoTest> {
       {PhotoTest::StdDev, "stddev"}, {PhotoTest::Adaptive, "adaptive"}, {PhotoTest::Chroma, "chroma"}};
 };
 
-/// One pass of the loop.
+/// One pass of the loop (space carving: one plane sweep).
 struct PhotoPass {
   int pass = 0;                      ///< 1-based
+  std::string sweep;                 ///< space carving: the direction, "+x" .. "-z" (GVC: empty)
+  int planes = 0;                    ///< space carving: planes tested (tests repeated while a plane carves)
   std::uint64_t surface_voxels = 0;  ///< of the solid at the pass's start
   std::uint64_t tested = 0;          ///< surface voxels seen by >= min_views views (the focus)
   std::uint64_t carved = 0;          ///< removed by this pass
-  std::uint64_t pixels_marched = 0;  ///< item-buffer rays marched before the pass
-  double visibility_s = 0;           ///< item buffers (before this pass)
-  double stats_s = 0;                ///< vis(V) colour statistics
-  double carve_s = 0;                ///< the engine's traversal
-  double seconds = 0;                ///< the whole pass
+  /// Item-buffer rays marched: GVC before the pass, space carving during the sweep (the
+  /// first pass of either also counts the from-scratch build).
+  std::uint64_t pixels_marched = 0;
+  double visibility_s = 0;  ///< item buffers (the rays above)
+  double stats_s = 0;       ///< vis(V) colour statistics
+  double carve_s = 0;       ///< the engine's traversal
+  double seconds = 0;       ///< the whole pass
 };
 
 struct PhotoConsistencyOptions {
@@ -110,6 +114,7 @@ struct PhotoConsistencyOptions {
 };
 
 struct PhotoConsistencySummary {
+  std::string method = "gvc";  ///< "gvc" or "space-carving"
   Termination termination = Termination::Converged;
   std::string message;
   std::vector<PhotoPass> passes;
@@ -122,14 +127,16 @@ struct PhotoConsistencySummary {
   std::uint64_t dropped_components = 0, dropped_voxels = 0;  ///< by min_component
   double visibility_s = 0, stats_s = 0, carve_s = 0, seconds = 0;
 
-  /// "gvc: 3 passes (converged), carved 1234 of 56789 voxels, 0.8 s".
+  /// "gvc: 3 passes (converged), carved 1234 of 56789 voxels, 0.8 s" ("space-carving: 12
+  /// sweeps ...").
   std::string briefReport() const;
   /// The line above and the per-pass table.
   std::string fullReport() const;
-  /// termination, message, seed/kept/carved/surface/colored voxels, voxels_tested,
+  /// method, termination, message, seed/kept/carved/surface/colored voxels, voxels_tested,
   /// dropped_components, dropped_voxels,
   /// passes (pass, surface_voxels, tested, carved, pixels_marched, visibility_s, stats_s,
-  /// carve_s, seconds), visibility_s, stats_s, carve_s, seconds, voxels_tested_per_s.
+  /// carve_s, seconds; space carving also sweep and planes), visibility_s, stats_s, carve_s, seconds,
+  /// voxels_tested_per_s.
   nlohmann::json toJson() const;
 };
 
@@ -151,6 +158,25 @@ PhotoCarving generalizedVoxelColoring(const openvdb::BoolGrid& seed, const std::
                                       const PhotoConsistencyOptions& options = {},
                                       PhotoConsistencySummary* summary = nullptr,
                                       Progress* progress = nullptr);
+
+/// Space carving (Kutulakos & Seitz 2000, the plane-sweep algorithm with multiple sweeps) of
+/// `seed` on the same machinery: planes of voxels are swept along the six index-axis
+/// directions (+x, -x, +y, -y, +z, -z, repeated), and on each plane the surface voxels of the
+/// current solid are tested with the pixels of the cameras *in front of* the plane only (whose
+/// centre lies strictly before the plane's slab of voxels in the sweep's direction, so the
+/// planes already swept are the only ones that can hide a plane's voxels from them). The
+/// cameras' item buffers are those of the current solid, updated incrementally after every
+/// plane that carves (`incremental = false`: rebuilt from scratch, the reference); each plane
+/// is one traversal of the carving engine (its slab, the solid as seed, the plane's tested
+/// voxels as focus), repeated while it carves. Stops when six sweeps in a row carve nothing
+/// (Termination::Converged) or after `max_passes` sweeps. Same options (the test, threshold,
+/// min_views among the cameras in front), inputs, errors, colours and fragment filter as
+/// generalizedVoxelColoring; the colours are the mean of every view's pixels on the final
+/// solid. The summary's passes are the sweeps.
+PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::Mat>& images,
+                          const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                          const PhotoConsistencyOptions& options = {},
+                          PhotoConsistencySummary* summary = nullptr, Progress* progress = nullptr);
 
 /// The surface voxels of `solid`: its active voxels (tiles included) with an inactive
 /// 6-neighbour, as leaf voxels.

@@ -27,7 +27,7 @@ namespace vdbscan {
 /// How the solid is carved.
 enum class ReconstructMethod {
   Hull,          ///< the visual hull
-  SpaceCarving,  ///< photo-consistent space carving (planned; validate() rejects it)
+  SpaceCarving,  ///< space carving of the hull: plane sweeps (carve/photo_consistency.h)
   Gvc            ///< generalized voxel colouring of the hull (carve/photo_consistency.h)
 };
 
@@ -41,16 +41,16 @@ struct EnumNames<ReconstructMethod> {
 };
 
 struct ReconstructOptions {
-  /// Hull (the visual hull) or Gvc (the hull, then generalized voxel colouring inside it).
-  /// Space carving is planned: validate() rejects it.
+  /// Hull (the visual hull), Gvc (the hull, then generalized voxel colouring inside it) or
+  /// SpaceCarving (the hull, then Kutulakos & Seitz's plane sweeps inside it).
   ReconstructMethod method = ReconstructMethod::Hull;
   /// Carving: resolution, working box, engine options, support plane.
   VisualHullOptions hull;
   /// Use the data set's support plane (Dataset::support_plane) when `hull.support_plane` is
   /// not given.
   bool dataset_support_plane = true;
-  /// Photo-consistency (method Gvc): test, threshold, min views, passes. Its `parallelism` is
-  /// not used.
+  /// Photo-consistency (methods Gvc and SpaceCarving): test, threshold, min views, passes. Its `parallelism`
+  /// is not used.
   PhotoConsistencyOptions photo;
   /// Which views, and the segmentation used when the data set has no masks.
   SilhouetteInputOptions silhouettes;
@@ -76,7 +76,7 @@ struct ReconstructSummary {
   VisualHullSummary hull;
   std::string support_plane;      ///< "dataset", "given" or "none"
   std::string method;             ///< toString(ReconstructMethod)
-  PhotoConsistencySummary photo;  ///< method Gvc
+  PhotoConsistencySummary photo;  ///< methods Gvc and SpaceCarving
   std::size_t hull_voxels = 0;    ///< of the visual hull
   std::size_t kept_voxels = 0;
   std::size_t mesh_vertices = 0, mesh_triangles = 0, mesh_quads = 0;
@@ -107,7 +107,7 @@ struct ReconstructSummary {
   /// stray_most_views (the hull's pieces dropped: VisualHullOptions::stray_view_fraction), resolution,
   /// voxel_size, kept_voxels, volume, mesh (meshFactsJson), components, view_iou (per view name), min_iou,
   /// mean_iou, unseen_vertices, color_source, unseen_surface_fraction, carve (the engine's brief report),
-  /// method, support_plane, hull_voxels, photo (method gvc: PhotoConsistencySummary::toJson, with the
+  /// method, support_plane, hull_voxels, photo (gvc, space-carving: PhotoConsistencySummary::toJson, with the
   /// per-pass table).
   nlohmann::json toJson() const;
   std::vector<std::string> view_names;  ///< per view used, for the report
