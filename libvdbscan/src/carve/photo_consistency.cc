@@ -256,6 +256,49 @@ Eigen::Vector3d rayDir(const ViewRays& r, const Camera& cam, int i, int j) {
   return r.Ainv_world_from_cam * cam.pixelToCameraDirection(Eigen::Vector2d(i, j));
 }
 
+/// The rays of `cam` in the index space of `xform`, over the pixels that can see `box` (its
+/// projection grown by a pixel; the whole image when a corner is behind the camera or the lens
+/// distorts), with an empty item buffer.
+ViewRays viewRays(const Camera& cam, const openvdb::math::Transform& xform, const openvdb::CoordBBox& box) {
+  const Eigen::Matrix4d A = indexToWorldMatrix(xform);
+  const Eigen::Matrix3d Ainv = A.topLeftCorner<3, 3>().inverse();
+  ViewRays r;
+  r.origin = Ainv * (cam.center() - A.block<3, 1>(0, 3));
+  const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
+  r.pinhole = cam.distortion().isZero();
+  r.B = Ainv * world_from_cam * cam.K().inverse();
+  r.Ainv_world_from_cam = Ainv * world_from_cam;
+  double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
+  bool all_front = true;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector4d idx((k & 1) ? box.max().x() + 0.5 : box.min().x() - 0.5,
+                              (k & 2) ? box.max().y() + 0.5 : box.min().y() - 0.5,
+                              (k & 4) ? box.max().z() + 0.5 : box.min().z() - 0.5, 1.0);
+    Eigen::Vector2d px;
+    if (!cam.project((A * idx).head<3>(), &px)) {
+      all_front = false;
+      break;
+    }
+    u0 = std::min(u0, px.x());
+    u1 = std::max(u1, px.x());
+    w0 = std::min(w0, px.y());
+    w1 = std::max(w1, px.y());
+  }
+  if (!all_front || !r.pinhole) {
+    u0 = w0 = 0;
+    u1 = cam.width() - 1;
+    w1 = cam.height() - 1;
+  }
+  r.i0 = std::clamp(static_cast<int>(std::floor(u0)) - 1, 0, cam.width() - 1);
+  r.j0 = std::clamp(static_cast<int>(std::floor(w0)) - 1, 0, cam.height() - 1);
+  const int i1 = std::clamp(static_cast<int>(std::ceil(u1)) + 1, 0, cam.width() - 1);
+  const int j1 = std::clamp(static_cast<int>(std::ceil(w1)) + 1, 0, cam.height() - 1);
+  r.w = i1 - r.i0 + 1;
+  r.h = j1 - r.j0 + 1;
+  r.item.assign(std::size_t(r.w) * r.h, kNone);
+  return r;
+}
+
 PhotoViews preparePhotoViews(const openvdb::BoolGrid& seed, const std::vector<cv::Mat>& images,
                              const std::vector<cv::Mat>& masks, const CameraSet& cameras,
                              const PhotoConsistencyOptions& options) {
@@ -293,47 +336,8 @@ PhotoViews preparePhotoViews(const openvdb::BoolGrid& seed, const std::vector<cv
     throw InputError("photo-consistency: the seed solid is empty");
 
   // Rays per view, in index space.
-  const Eigen::Matrix4d A = indexToWorldMatrix(seed.transform());
-  const Eigen::Matrix3d Ainv = A.topLeftCorner<3, 3>().inverse();
   pv.rays.resize(nv);
-  for (std::size_t v = 0; v < nv; ++v) {
-    const Camera& cam = cameras[v];
-    ViewRays& r = pv.rays[v];
-    r.origin = Ainv * (cam.center() - A.block<3, 1>(0, 3));
-    const Eigen::Matrix3d world_from_cam = cam.camFromWorld().linear().transpose();
-    r.pinhole = cam.distortion().isZero();
-    r.B = Ainv * world_from_cam * cam.K().inverse();
-    r.Ainv_world_from_cam = Ainv * world_from_cam;
-    // The pixels that can see the seed: its box's projection, grown by a pixel.
-    double u0 = 1e300, u1 = -1e300, w0 = 1e300, w1 = -1e300;
-    bool all_front = true;
-    for (int k = 0; k < 8; ++k) {
-      const Eigen::Vector4d idx((k & 1) ? box.max().x() + 0.5 : box.min().x() - 0.5,
-                                (k & 2) ? box.max().y() + 0.5 : box.min().y() - 0.5,
-                                (k & 4) ? box.max().z() + 0.5 : box.min().z() - 0.5, 1.0);
-      Eigen::Vector2d px;
-      if (!cam.project((A * idx).head<3>(), &px)) {
-        all_front = false;
-        break;
-      }
-      u0 = std::min(u0, px.x());
-      u1 = std::max(u1, px.x());
-      w0 = std::min(w0, px.y());
-      w1 = std::max(w1, px.y());
-    }
-    if (!all_front || !r.pinhole) {
-      u0 = w0 = 0;
-      u1 = cam.width() - 1;
-      w1 = cam.height() - 1;
-    }
-    r.i0 = std::clamp(static_cast<int>(std::floor(u0)) - 1, 0, cam.width() - 1);
-    r.j0 = std::clamp(static_cast<int>(std::floor(w0)) - 1, 0, cam.height() - 1);
-    const int i1 = std::clamp(static_cast<int>(std::ceil(u1)) + 1, 0, cam.width() - 1);
-    const int j1 = std::clamp(static_cast<int>(std::ceil(w1)) + 1, 0, cam.height() - 1);
-    r.w = i1 - r.i0 + 1;
-    r.h = j1 - r.j0 + 1;
-    r.item.assign(std::size_t(r.w) * r.h, kNone);
-  }
+  for (std::size_t v = 0; v < nv; ++v) pv.rays[v] = viewRays(cameras[v], seed.transform(), box);
   // The texture's own variation around every pixel (Adaptive, Chroma): the window sigmas.
   pv.radius = options.test == PhotoTest::StdDev ? 0 : options.adaptive_radius;
   const int radius = pv.radius;
@@ -977,6 +981,79 @@ PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::M
   if (!s.passes.empty()) s.passes.back().stats_s += since(t0);
   PhotoCarving out = finishPhoto(seed, solid, *surface, stats, options, s, t_start);
   if (summary) *summary = std::move(s);
+  return out;
+}
+
+}  // namespace vdbscan
+
+namespace vdbscan {
+
+openvdb::Vec3SGrid::Ptr surfaceColors(const openvdb::BoolGrid& solid, const std::vector<cv::Mat>& images,
+                                      const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                                      const Parallelism& parallelism) {
+  const auto t_start = Clock::now();
+  PhotoConsistencyOptions options;
+  options.min_component = 0;  // colour what is there, drop nothing
+  options.parallelism = parallelism;
+  PhotoViews pv = preparePhotoViews(solid, images, masks, cameras, options);
+  auto tree = std::make_shared<openvdb::BoolTree>(solid.tree());
+  openvdb::BoolTree::Ptr surface = surfaceVoxels(*tree);
+  updateItemBuffers(pv, cameras, *tree, nullptr, {}, parallelism);
+  Stats stats;
+  StatsBuilder builder{stats, pv, images, {}};
+  for (std::size_t v = 0; v < cameras.size(); ++v) builder.addView(int(v), masks[v]);
+  PhotoConsistencySummary s;
+  s.seed_voxels = tree->activeVoxelCount();
+  return finishPhoto(solid, tree, *surface, stats, options, s, t_start).color;
+}
+
+ColorRendering renderSolidColors(const openvdb::BoolGrid& solid, const openvdb::Vec3SGrid& color,
+                                 const Camera& camera, const Parallelism& parallelism) {
+  if (!solid.transform().isLinear())
+    throw InputError("renderSolidColors: the solid has a non-linear transform");
+  ColorRendering out;
+  out.bgr = cv::Mat(camera.height(), camera.width(), CV_8UC3, cv::Scalar(0, 0, 0));
+  out.hit = cv::Mat(camera.height(), camera.width(), CV_8UC1, cv::Scalar(0));
+  out.colored = cv::Mat(camera.height(), camera.width(), CV_8UC1, cv::Scalar(0));
+  const openvdb::CoordBBox box = solid.evalActiveVoxelBoundingBox();
+  if (box.empty()) return out;
+  const ViewRays r = viewRays(camera, solid.transform(), box);
+  // The colour grid's index space must be the solid's (a colour grid of another transform would
+  // colour the wrong voxels).
+  const Eigen::Matrix4d a = indexToWorldMatrix(solid.transform()), b = indexToWorldMatrix(color.transform());
+  if (!a.isApprox(b, 1e-9))
+    throw InputError("renderSolidColors: the colour grid has another transform than the solid");
+  parallelFor(0, r.h, parallelism, {}, [&](std::int64_t j) {
+    BoolAccessor acc(solid.tree());
+    openvdb::Vec3SGrid::ConstAccessor cacc = color.getConstAccessor();
+    for (int i = 0; i < r.w; ++i) {
+      const std::uint64_t item = march(acc, r.origin, rayDir(r, camera, r.i0 + i, r.j0 + int(j)), box);
+      if (item == kNone) continue;
+      const int u = r.i0 + i, w = r.j0 + int(j);
+      out.hit.at<std::uint8_t>(w, u) = 255;
+      const openvdb::Coord c = unpackKey(item);
+      openvdb::Vec3s rgb(0, 0, 0);
+      int n = 0;
+      if (cacc.isValueOn(c)) {
+        rgb = cacc.getValue(c);
+        n = 1;
+      } else {
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const openvdb::Coord q = c.offsetBy(dx, dy, dz);
+              if (!cacc.isValueOn(q)) continue;
+              rgb += cacc.getValue(q);
+              ++n;
+            }
+        if (n > 0) rgb /= float(n);
+      }
+      if (n == 0) continue;
+      out.colored.at<std::uint8_t>(w, u) = 255;
+      auto to8 = [](float x) { return cv::saturate_cast<std::uint8_t>(std::lround(255.0f * x)); };
+      out.bgr.at<cv::Vec3b>(w, u) = cv::Vec3b(to8(rgb[2]), to8(rgb[1]), to8(rgb[0]));
+    }
+  });
   return out;
 }
 

@@ -178,6 +178,28 @@ PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::M
                           const PhotoConsistencyOptions& options = {},
                           PhotoConsistencySummary* summary = nullptr, Progress* progress = nullptr);
 
+/// The colour grid of `solid` without carving it (e.g. of a visual hull, to compare with the
+/// photo-consistent results): every surface voxel that some object pixel sees (the first hit
+/// of its ray, the item buffers of generalizedVoxelColoring) gets the mean RGB (0..1) of those
+/// pixels. Same input checks as generalizedVoxelColoring.
+openvdb::Vec3SGrid::Ptr surfaceColors(const openvdb::BoolGrid& solid, const std::vector<cv::Mat>& images,
+                                      const std::vector<cv::Mat>& masks, const CameraSet& cameras,
+                                      const Parallelism& parallelism = {});
+
+/// A coloured solid seen by a camera (e.g. a view left out of the reconstruction).
+struct ColorRendering {
+  cv::Mat bgr;      ///< CV_8UC3, the camera's size: the colour seen (0 where none)
+  cv::Mat hit;      ///< CV_8UC1: 255 where the pixel's ray meets the solid (its silhouette)
+  cv::Mat colored;  ///< CV_8UC1: 255 where a colour was found
+};
+
+/// Per pixel of `camera` (ray through the pixel centre, the item-buffer convention), the first
+/// voxel of `solid` met, and its colour in `color` or else the mean of the coloured voxels of
+/// its 3x3x3 neighbourhood (a surface voxel no other view saw). InputError when the colour
+/// grid's transform differs from the solid's or the solid's is not linear.
+ColorRendering renderSolidColors(const openvdb::BoolGrid& solid, const openvdb::Vec3SGrid& color,
+                                 const Camera& camera, const Parallelism& parallelism = {});
+
 /// The surface voxels of `solid`: its active voxels (tiles included) with an inactive
 /// 6-neighbour, as leaf voxels.
 openvdb::BoolTree::Ptr surfaceVoxels(const openvdb::BoolTree& solid);
