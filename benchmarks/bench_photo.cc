@@ -1,7 +1,8 @@
 // Photo-consistency on the Middlebury temple (templeSparseRing, its 16 views, masks by the
 // recipe with threshold 0.3 as in docs/turntable.md), side by side in one run: the visual hull
 // it starts from, generalized voxel colouring and space carving, at 128^3 and 256^3, 1 and 2
-// threads; GVC with its incremental item buffers and with the from-scratch rebuild every pass.
+// threads (256^3: 2 threads only); GVC with its incremental item buffers and with the
+// from-scratch rebuild every pass.
 // Counters: passes (GVC) or sweeps (space carving), carved and kept voxels, seconds in
 // visibility (item buffers), statistics and the engine, surface voxels tested per second of
 // the whole method. Needs VDBSCAN_DATA; skips otherwise. Results: docs/benchmarks.md.
@@ -78,8 +79,9 @@ void photoBench(benchmark::State& state, Method method) {
   po.incremental = method != kGvcRebuild;
   PhotoConsistencySummary s;
   for (auto _ : state) {
-    PhotoCarving r = method == kSpaceCarving ? spaceCarving(*hull, in->images, in->masks, in->cameras, po, &s)
-                                             : generalizedVoxelColoring(*hull, in->images, in->masks, in->cameras, po, &s);
+    PhotoCarving r = method == kSpaceCarving
+                         ? spaceCarving(*hull, in->images, in->masks, in->cameras, po, &s)
+                         : generalizedVoxelColoring(*hull, in->images, in->masks, in->cameras, po, &s);
     benchmark::DoNotOptimize(r.solid.get());
   }
   state.counters["hull_s"] = hull_s;
@@ -101,8 +103,7 @@ void BM_GvcRebuild(benchmark::State& s) { photoBench(s, kGvcRebuild); }
 void BM_SpaceCarving(benchmark::State& s) { photoBench(s, kSpaceCarving); }
 
 void args(benchmark::internal::Benchmark* b) {
-  for (int n : {128, 256})
-    for (int t : {1, 2}) b->Args({n, t});
+  b->Args({128, 1})->Args({128, 2})->Args({256, 2});
   b->ArgNames({"N", "threads"})->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 }
 void rebuildArgs(benchmark::internal::Benchmark* b) {

@@ -26,7 +26,8 @@ struct Scene {
   Plane support;
 };
 
-Scene simulate(const std::string& name, int views, int width, int height, double focal, double elevation) {
+Scene simulate(const std::string& name, int views, int width, int height, double focal, double elevation,
+               double ambient = ColorOptions{}.ambient) {
   Scene s;
   s.mesh = makeScene(name);
   s.caster = std::make_unique<RayCaster>(s.mesh);
@@ -39,6 +40,7 @@ Scene simulate(const std::string& name, int views, int width, int height, double
   s.cameras = turntableCameras(tt, s.mesh);
   ColorOptions co;
   co.supersampling = 2;
+  co.ambient = ambient;
   for (const auto& cam : s.cameras) {
     cv::Mat mask;
     s.images.push_back(renderColor(*s.caster, cam, co, &mask));
@@ -314,6 +316,45 @@ TEST(PhotoConsistency, SpaceCarvingBoxDentIsCarvedIntoButNeverInsideTheObject) {
   EXPECT_LE(o.hull_depth, o.vs);
   EXPECT_GT(o.depth, 0.25 * o.truth);
   EXPECT_LE(o.depth, o.truth + o.vs);
+}
+
+// renderSolidColors and surfaceColors against the simulator: the hull of the textured sphere
+// lit uniformly (ambient 1: every pixel is the texture's albedo, the same in every view), seen
+// from a ring in the plane of its centre (whose hull is close to the sphere), coloured by
+// surfaceColors and rendered into one of its own views, covers the view's mask (IoU >= 0.96 at
+// 64^3: voxel terraces of 1.5 px against the exact outline) and has the photograph's colours
+// (MAD over the coloured mask pixels below 15 of 255: a voxel's colour is the mean of the
+// checker over the voxel, so pixels near a checker edge differ); a colour grid of another
+// transform is an InputError.
+TEST(PhotoConsistency, RenderedColourGridMatchesTheViewItWasColouredFrom) {
+  const Scene s = simulate("sphere", 24, 200, 150, 250, 0, 1.0);
+  const auto hull = hullOf(s, 64);
+  const openvdb::Vec3SGrid::Ptr color = surfaceColors(*hull, s.images, s.masks, s.cameras);
+  EXPECT_GT(color->activeVoxelCount(), 1000u);
+  const ColorRendering out = renderSolidColors(*hull, *color, s.cameras[3]);
+  std::uint64_t inter = 0, uni = 0, n = 0, in_mask = 0;
+  double mad = 0;
+  for (int j = 0; j < out.hit.rows; ++j) {
+    for (int i = 0; i < out.hit.cols; ++i) {
+      const bool m = s.masks[3].at<std::uint8_t>(j, i) != 0, h = out.hit.at<std::uint8_t>(j, i) != 0;
+      inter += m && h;
+      uni += m || h;
+      in_mask += m;
+      if (!m || !out.colored.at<std::uint8_t>(j, i)) continue;
+      const cv::Vec3b a = out.bgr.at<cv::Vec3b>(j, i), b = s.images[3].at<cv::Vec3b>(j, i);
+      mad += (std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) + std::abs(a[2] - b[2])) / 3.0;
+      ++n;
+    }
+  }
+  std::printf("sphere hull at 64^3 rendered into view 3: IoU %.4f, MAD %.2f over %.3f of the mask\n",
+              double(inter) / uni, mad / n, double(n) / in_mask);
+  ASSERT_GT(n, in_mask * 9 / 10);
+  EXPECT_GE(double(inter) / uni, 0.96);
+  EXPECT_LT(mad / n, 15.0);  // measured 12.9
+  openvdb::Vec3SGrid::Ptr moved = color->deepCopy();
+  moved->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+  EXPECT_NE(test::inputErrorOf([&] { renderSolidColors(*hull, *moved, s.cameras[3]); }).find("transform"),
+            std::string::npos);
 }
 
 TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
