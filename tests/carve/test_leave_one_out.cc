@@ -35,7 +35,8 @@ Measure compare(const ColorRendering& r, const cv::Mat& photo, const cv::Mat& ma
       if (!m) continue;
       ++in_mask;
       if (!r.colored.at<std::uint8_t>(j, i)) continue;
-      const cv::Vec3b a = r.bgr.at<cv::Vec3b>(j, i), b = photo.at<cv::Vec3b>(j, i);
+      const cv::Vec3b& a = r.bgr.at<cv::Vec3b>(j, i);
+      const cv::Vec3b& b = photo.at<cv::Vec3b>(j, i);
       sum += (std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) + std::abs(a[2] - b[2])) / 3.0;
       ++n;
     }

@@ -341,7 +341,8 @@ TEST(PhotoConsistency, RenderedColourGridMatchesTheViewItWasColouredFrom) {
       uni += m || h;
       in_mask += m;
       if (!m || !out.colored.at<std::uint8_t>(j, i)) continue;
-      const cv::Vec3b a = out.bgr.at<cv::Vec3b>(j, i), b = s.images[3].at<cv::Vec3b>(j, i);
+      const cv::Vec3b& a = out.bgr.at<cv::Vec3b>(j, i);
+      const cv::Vec3b& b = s.images[3].at<cv::Vec3b>(j, i);
       mad += (std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) + std::abs(a[2] - b[2])) / 3.0;
       ++n;
     }
