@@ -882,8 +882,6 @@ PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::M
         rec.visibility_s += since(t0);
       }
       if (static_cast<int>(active.size()) < options.min_views) continue;
-      openvdb::CoordBBox slab = box;
-      slab.min()[a] = slab.max()[a] = p;
       // The plane is tested again while it carves: a carved voxel exposes its neighbours in
       // the plane to the cameras in front.
       for (;;) {
@@ -911,6 +909,10 @@ PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::M
         rec.tested += tested;
         ++rec.planes;
         t0 = Clock::now();
+        // The engine's volume: the plane's slab, cut to the bounding box of its tested voxels
+        // (all on the plane; the rest of the slab is kept whole, so need not be visited).
+        openvdb::CoordBBox slab;
+        focus->evalActiveVoxelBoundingBox(slab);
         openvdb::BoolTree::Ptr carved =
             carveInconsistent(stats, options, seed, solid, focus, slab, &s.voxels_tested);
         const std::uint64_t n = carved->activeVoxelCount();
