@@ -78,8 +78,8 @@ TEST(Reconstruct, SimulatedTorusEndToEnd) {
 // Method gvc colours the mesh from the workspace's colour grid (one visibility computation, the
 // item buffers'): the mesh's colours are exactly colorizeFromGrid's of the saved grid, the
 // report says so, and the upward faces the cameras see are coloured (at most 5 % grey).
-TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) {
-  const std::string dir = test::tempDir("recon_gvc") + "/torus";
+void expectColouredFromTheGrid(ReconstructMethod method) {
+  const std::string dir = test::tempDir("recon_" + toString(method)) + "/torus";
   TurntableOptions tt;
   tt.views = 24;
   tt.width = 240;
@@ -88,10 +88,16 @@ TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) {
   tt.elevation_deg = 50;
   writeTurntable(makeScene("torus"), tt, dir);
   ReconstructOptions ro;
-  ro.method = ReconstructMethod::Gvc;
+  ro.method = method;
   ro.hull.resolution = 64;
   ReconstructSummary s;
   const Reconstruction r = reconstructTurntable(openDataset(dir), ro, &s);
+  // The per-pass table is in the report (space carving: one row per sweep, with its direction).
+  const nlohmann::json photo = s.toJson()["photo"];
+  EXPECT_EQ(photo["method"], toString(method));
+  ASSERT_GE(photo["passes"].size(), 2u);
+  EXPECT_EQ(photo["passes"][0].contains("sweep"), method == ReconstructMethod::SpaceCarving);
+  EXPECT_LT(s.kept_voxels, s.hull_voxels);
   EXPECT_EQ(s.color_source, "grid");
   EXPECT_EQ(s.toJson()["color_source"], "grid");
   ASSERT_TRUE(r.workspace.has("color"));
@@ -108,6 +114,12 @@ TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) {
   }
   EXPECT_GT(up, r.mesh.vertices.size() / 10);
   EXPECT_LT(up_unseen, up / 20) << up_unseen << " of " << up;
+}
+
+TEST(Reconstruct, GvcColoursTheMeshFromTheColourGrid) { expectColouredFromTheGrid(ReconstructMethod::Gvc); }
+
+TEST(Reconstruct, SpaceCarvingColoursTheMeshFromTheColourGrid) {
+  expectColouredFromTheGrid(ReconstructMethod::SpaceCarving);
 }
 
 TEST(Reconstruct, ValidatesTheMethodsOptions) {
