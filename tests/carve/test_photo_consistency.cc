@@ -8,6 +8,7 @@
 #include "support/test_support.h"
 #include "vdbscan/carve/photo_consistency.h"
 #include "vdbscan/carve/visual_hull.h"
+#include "vdbscan/core/error.h"
 #include "vdbscan/geometry/mesh_topology.h"
 #include "vdbscan/geometry/raycaster.h"
 #include "vdbscan/mesh/dual_marching_cubes.h"
@@ -356,6 +357,24 @@ TEST(PhotoConsistency, RenderedColourGridMatchesTheViewItWasColouredFrom) {
   moved->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
   EXPECT_NE(test::inputErrorOf([&] { renderSolidColors(*hull, *moved, s.cameras[3]); }).find("transform"),
             std::string::npos);
+}
+
+// Ctrl-C: a cancellation requested after the first pass (sweep) stops both methods with
+// Cancelled before another pass completes (the command then writes nothing).
+TEST(PhotoConsistency, CancellationStopsBetweenPasses) {
+  const Scene s = simulate("torus", 12, 200, 150, 250, 45);
+  const auto hull = hullOf(s, 40);
+  for (PhotoMethod method : {PhotoMethod(&generalizedVoxelColoring), PhotoMethod(&spaceCarving)}) {
+    Progress progress;
+    int passes = 0;
+    PhotoConsistencyOptions po;
+    po.after_pass = [&](const PhotoPass&, const openvdb::BoolGrid&) {
+      ++passes;
+      progress.requestCancel();
+    };
+    EXPECT_THROW(method(*hull, s.images, s.masks, s.cameras, po, nullptr, &progress), Cancelled);
+    EXPECT_EQ(passes, 1);
+  }
 }
 
 TEST(PhotoConsistency, BadInputIsAnInputErrorNamingTheViewOrOption) {
