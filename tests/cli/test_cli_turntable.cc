@@ -98,6 +98,31 @@ TEST(CliTurntable, BadDataSetsExitWithTwoAndNameTheProblem) {
   EXPECT_NE(u.err.find("voxel-coloring"), std::string::npos) << u.err;
 }
 
+// --method space-carving end to end: exit 0, the per-sweep table printed and in report.json
+// (one row per sweep with its direction), fewer voxels than the hull, colours from the grid.
+TEST(CliTurntable, SpaceCarvingReportsItsSweeps) {
+  const std::string dir = tempDir("cli_sc");
+  const std::string data = dir + "/torus";
+  ASSERT_EQ(runCli("simulate turntable --scene torus --views 12 --width 200 --height 150 --focal 250 --out " +
+                   shellQuote(data))
+                .status,
+            0);
+  auto r = runCli("reconstruct " + shellQuote(data) +
+                  " --method space-carving --resolution 40 --no-view --out " + shellQuote(dir + "/o"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("space-carving:"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" sweep planes "), std::string::npos) << r.out;
+  const auto report = readJson(dir + "/o/report.json");
+  const auto& photo = report["summary"]["photo"];
+  EXPECT_EQ(photo["method"], "space-carving");
+  ASSERT_GE(photo["passes"].size(), 6u);
+  EXPECT_EQ(photo["passes"][0]["sweep"], "+x");
+  EXPECT_EQ(photo["passes"][5]["sweep"], "-z");
+  EXPECT_LT(report["summary"]["kept_voxels"].get<double>(), report["summary"]["hull_voxels"].get<double>());
+  EXPECT_EQ(report["summary"]["color_source"], "grid");
+  EXPECT_EQ(report["parameters"]["method"], "space-carving");
+}
+
 TEST(CliTurntable, GvcBadInputExitsWithTwoNamingTheFileOrOption) {
   const std::string dir = tempDir("cli_gvc");
   const std::string data = dir + "/sphere";
