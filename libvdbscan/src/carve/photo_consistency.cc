@@ -862,7 +862,6 @@ PhotoCarving spaceCarving(const openvdb::BoolGrid& seed, const std::vector<cv::M
 
     for (int k = 0; k < planes; ++k) {
       reportOrThrow(progress, std::min(0.99, (pass - 1 + k / double(planes)) / double(pass + 10)));
-      const int p = sw.sign > 0 ? lo + k : hi - k;
       // Cameras that come in front of this plane: their item buffers are brought up to date
       // with what this sweep carved so far (deferred until now), then bucketed.
       std::vector<int> joining;
