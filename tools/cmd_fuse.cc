@@ -8,6 +8,7 @@
 #include "vdbscan/core/error.h"
 #include "vdbscan/core/workspace.h"
 #include "vdbscan/fusion/fusion.h"
+#include "vdbscan/fusion/fusion_workspace.h"
 #include "vdbscan/geometry/mesh_render.h"
 #include "vdbscan/io/image_io.h"
 #include "vdbscan/io/mesh_io.h"
@@ -44,12 +45,17 @@ void setup(CLI::App& app) {
       "depth.png in mm + frame-NNNNNN.pose.txt camera-to-world) or a TUM RGB-D sequence\n"
       "(depth/*.png at 1/5000 m, groundtruth.txt) or a folder of PLY point clouds\n"
       "(cloud-NNNNNN.ply in the sensor frame + cloud-NNNNNN.pose.txt sensor-to-world); 3DMatch\n"
-      "frames may also be .depth.pfm or .depth.exr (float, world units).\n"
+      "frames may also be .depth.pfm or .depth.exr (float, world units). Laser stripe scans:\n"
+      "stripe-scanner.txt + stripe-NNNNNN.range.pfm with stripe-NNNNNN.pose.txt; line scans\n"
+      "(turntable or arm): line-scanner.txt + line-NNNNNN.range.pfm with line-NNNNNN.poses.txt\n"
+      "(one profile-to-world 3x4 per row); see docs/formats.md.\n"
       "--workspace adds the scans to an earlier result (carving inside its solid).\n"
       "Example:\n"
       "  vdbscan simulate range --scene city --views 8 --out data/city\n"
       "  vdbscan fuse data/city --voxel-size 0.002 --out city-fused");
-  app.add_option("SCANS", opt.scans, "Scan folder (3DMatch scene, TUM sequence or PLY clouds)")->required();
+  app.add_option("SCANS", opt.scans,
+                 "Scan folder (3DMatch scene, TUM sequence, PLY clouds, stripe or line scans)")
+      ->required();
   app.add_option("--out", opt.out, "Output folder (created)")->required();
   FusionOptions& f = opt.fusion;
   app.add_option("--voxel-size", f.voxel_size, "Voxel edge, world units (0 = from --resolution)")
@@ -101,6 +107,25 @@ Mesh tagColoured(const Mesh& tagged) {
   return out;
 }
 
+/// The camera a scan is shown from: a depth camera's own; for a fan sensor a 320 x 240 pinhole
+/// at the sensor's origin aimed at the mesh (a fan has no pinhole image).
+Camera previewCamera(const DepthImage& scan, const Mesh& mesh) {
+  if (scan.model == RangeModel::Pinhole) return scan.camera;
+  const Eigen::Vector3d origin = scan.sensorFromWorld(0).inverse().translation();
+  const Eigen::Vector3d target =
+      mesh.vertices.empty() ? scan.point(scan.width() / 2, 0, 1.0) : mesh.bounds().center();
+  const Eigen::Vector3d forward = (target - origin).normalized();
+  // Up: the sensor's fan axis or its sweep axis, whichever is farther from the line of sight.
+  const Eigen::Matrix3d axes = scan.sensorFromWorld(0).linear().transpose();
+  const Eigen::Vector3d up =
+      std::abs(axes.col(0).dot(forward)) < std::abs(axes.col(1).dot(forward)) ? axes.col(0) : axes.col(1);
+  Eigen::Matrix3d K;
+  K << 300, 0, 159.5, 0, 300, 119.5, 0, 0, 1;
+  Camera c = Camera::lookAt(origin, target, up, K, 320, 240);
+  c.setName(scan.camera.name());
+  return c;
+}
+
 int run(Context& ctx) {
   FusionOptions fo = opt.fusion;
   fo.parallelism = ctx.parallelism;
@@ -125,17 +150,7 @@ int run(Context& ctx) {
   FusionResult previous;
   if (!opt.workspace.empty()) {
     Timer t(ctx, "read_workspace");
-    const Workspace ws = Workspace::load(opt.workspace);
-    if (!ws.has("solid") || !ws.has("labels"))
-      throw InputError(opt.workspace + ": not a fused workspace (needs the grids 'solid' and 'labels')");
-    previous.solid = ws.get<openvdb::BoolGrid>("solid");
-    previous.labels = ws.get<openvdb::Int32Grid>("labels");
-    if (ws.has("tsdf") != ws.has("tsdf_weight"))
-      throw InputError(opt.workspace + ": has only one of the TSDF grids 'tsdf' and 'tsdf_weight'");
-    if (ws.has("tsdf")) {
-      previous.tsdf = ws.get<openvdb::FloatGrid>("tsdf");
-      previous.tsdf_weight = ws.get<openvdb::FloatGrid>("tsdf_weight");
-    }
+    previous = fusionFromWorkspace(Workspace::load(opt.workspace), opt.workspace);
     ctx.addInput(opt.workspace);
   }
   FusionSummary s;
@@ -151,22 +166,15 @@ int run(Context& ctx) {
   {
     Timer t(ctx, "write");
     writeMesh(files.mesh, r.mesh);
-    Workspace ws(r.solid->transformPtr());
-    ws.insert("solid", r.solid);
-    ws.insert("labels", r.labels);
-    if (r.tsdf) {
-      ws.insert("tsdf", r.tsdf);
-      ws.insert("tsdf_weight", r.tsdf_weight);
-    }
-    ws.setMeta("units", seq.layout == "tum" || seq.layout == "3dmatch" ? "m" : "scan world units");
-    ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " fuse of " + std::to_string(seq.scans.size()) + " " +
-                                 seq.layout + " scans of " + opt.scans +
-                                 (opt.workspace.empty() ? "" : " added to " + opt.workspace));
-    ws.setMeta("parameters", fo.toJson().dump());
-    ws.save(files.workspace);
+    fusionWorkspace(r, fo, seq.layout,
+                    "vdbscan " VDBSCAN_VERSION " fuse of " + std::to_string(seq.scans.size()) + " " +
+                        seq.layout + " scans of " + opt.scans +
+                        (opt.workspace.empty() ? "" : " added to " + opt.workspace))
+        .save(files.workspace);
     MeshPreviewOptions po;
     po.parallelism = ctx.parallelism;
-    writeImage(files.preview, toBgrMat(renderMeshPreview(tagColoured(r.mesh), seq.scans.front().camera, po)));
+    writeImage(files.preview, toBgrMat(renderMeshPreview(tagColoured(r.mesh),
+                                                         previewCamera(seq.scans.front(), r.mesh), po)));
   }
   for (const auto& p : {files.mesh, files.workspace, files.preview}) ctx.addOutput(p);
   ctx.writeReportTo(files.report);
@@ -179,7 +187,7 @@ int run(Context& ctx) {
       ctx, (std::filesystem::path(opt.out) / "view.html").string(), opt.no_view,
       [&] {
         CameraSet cameras;
-        for (const auto& scan : seq.scans) cameras.push_back(scan.camera);
+        for (const auto& scan : seq.scans) cameras.push_back(previewCamera(scan, r.mesh));
         return fusionScene(r.mesh, "fuse: " + std::filesystem::path(opt.scans).filename().string(), cameras);
       },
       "fuse");

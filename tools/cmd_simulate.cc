@@ -52,8 +52,14 @@ struct RangeArgs {
 
 void addRangeFlags(CLI::App& app) {
   range_args.app = &app;
-  app.add_option("--sensor", range_args.sensor, "range: sensor model (depth: a pinhole depth camera)")
-      ->check(CLI::IsMember({"depth"}))
+  app.add_option("--sensor", range_args.sensor,
+                 "range: sensor model: depth (a pinhole depth camera), stripe (a laser stripe scanner swept "
+                 "linearly), line (a line scanner beside a turntable)")
+      ->check(CLI::IsMember({"depth", "stripe", "line"}))
+      ->capture_default_str();
+  app.add_option("--profiles", range_args.scan.line_profiles, "range, line: profiles per scan")
+      ->capture_default_str();
+  app.add_option("--sweep", range_args.scan.line_sweep_deg, "range, line: turntable sweep per scan, degrees")
       ->capture_default_str();
   app.add_option("--depth-noise", range_args.scan.noise_sigma,
                  "range: Gaussian noise on each reading, world units")
@@ -76,7 +82,9 @@ int runRange(Context& ctx) {
   std::error_code ec;
   if (fs::exists(args.out, ec) && !fs::is_empty(args.out, ec) &&
       !fs::exists(fs::path(args.out) / "camera-intrinsics.txt") &&
-      !fs::exists(fs::path(args.out) / "cloud-000000.ply") && !args.overwrite) {
+      !fs::exists(fs::path(args.out) / "cloud-000000.ply") &&
+      !fs::exists(fs::path(args.out) / "stripe-scanner.txt") &&
+      !fs::exists(fs::path(args.out) / "line-scanner.txt") && !args.overwrite) {
     throw InputError(
         args.out +
         ": the folder is not empty and holds no simulated range scans; choose another --out or pass "
@@ -84,16 +92,26 @@ int runRange(Context& ctx) {
   }
   fs::remove_all(fs::path(args.out) / "seq-01", ec);  // stale frames would join the new set
   if (fs::is_directory(args.out, ec)) {
-    std::vector<fs::path> stale;  // stale clouds too
-    for (const auto& e : fs::directory_iterator(args.out, ec))
-      if (e.path().filename().string().rfind("cloud-", 0) == 0) stale.push_back(e.path());
+    std::vector<fs::path> stale;  // stale clouds and fan scans too
+    for (const auto& e : fs::directory_iterator(args.out, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("cloud-", 0) == 0 || name.rfind("stripe-", 0) == 0 || name.rfind("line-", 0) == 0)
+        stale.push_back(e.path());
+    }
     for (const auto& f : stale) fs::remove(f, ec);
   }
-  if (range_args.format == "ply") {  // a 3DMatch camera would hide the clouds from the reader
+  const RangeModel sensor = parseEnum<RangeModel>(range_args.sensor);
+  if (sensor != RangeModel::Pinhole && range_args.app->get_option("--format")->count() > 0)
+    throw InputError(
+        "--format: stripe and line scans have their own layout (docs/formats.md); --format is for "
+        "--sensor depth");
+  if (range_args.format == "ply" || sensor != RangeModel::Pinhole) {
+    // A 3DMatch camera would hide the clouds or the fan scans from the reader.
     fs::remove(fs::path(args.out) / "camera-intrinsics.txt", ec);
     fs::remove(fs::path(args.out) / "camera-distortion.txt", ec);
   }
   RangeScanOptions o = range_args.scan;
+  o.sensor = sensor;
   const TurntableOptions& t = args.turntable;
   // The ring flags: given values, else the range simulator's defaults.
   auto given = [](const char* flag) { return range_args.app->get_option(flag)->count() > 0; };
@@ -125,13 +143,14 @@ int runRange(Context& ctx) {
   std::vector<DepthImage> scans;
   {
     Timer timer(ctx, "render");
-    scans = simulateDepthScans(scene, o, ctx.progress);
+    scans = simulateRangeScans(scene, o, ctx.progress);
   }
   std::vector<std::string> files;
   {
     Timer timer(ctx, "write");
-    files = range_args.format == "ply" ? writePlyCloudScene(args.out, scans)
-                                       : write3DMatchScene(args.out, scans, range_args.depth_scale);
+    files = sensor != RangeModel::Pinhole ? writeFanScene(args.out, scans)
+            : range_args.format == "ply"  ? writePlyCloudScene(args.out, scans)
+                                          : write3DMatchScene(args.out, scans, range_args.depth_scale);
     if (o.ring.object_scale != 1.0) scene.transform(Eigen::Affine3d(Eigen::Scaling(o.ring.object_scale)));
     const std::string gt = (fs::path(args.out) / "ground_truth.ply").string();
     writeMesh(gt, scene);
@@ -151,14 +170,24 @@ int runRange(Context& ctx) {
   p["noise"] = o.noise_sigma;
   p["dropout"] = o.dropout;
   p["depth_scale"] = range_args.depth_scale;
-  p["format"] = range_args.format;
+  p["format"] = sensor == RangeModel::Pinhole ? range_args.format : range_args.sensor;
+  if (sensor == RangeModel::Line) {
+    p["profiles"] = o.line_profiles;
+    p["sweep_deg"] = o.line_sweep_deg;
+  }
   std::size_t returns = 0;
   for (const auto& s : scans) returns += s.returns();
   ctx.report["summary"] = {{"views", scans.size()}, {"returns", returns}};
   std::ostringstream line;
-  line << "wrote " << scans.size() << " depth views of '" << args.scene << "' (" << o.ring.width << "x"
-       << o.ring.height << " px, " << returns << " returns) to " << args.out
-       << (range_args.format == "ply" ? " as PLY point clouds" : " in the 3DMatch layout")
+  const char* what = sensor == RangeModel::Stripe ? " stripe scans"
+                     : sensor == RangeModel::Line ? " line scans"
+                                                  : " depth views";
+  line << "wrote " << scans.size() << what << " of '" << args.scene << "' (" << scans.front().width() << "x"
+       << scans.front().height() << " readings, " << returns << " returns) to " << args.out
+       << (sensor == RangeModel::Stripe ? " in the stripe layout"
+           : sensor == RangeModel::Line ? " in the line layout"
+           : range_args.format == "ply" ? " as PLY point clouds"
+                                        : " in the 3DMatch layout")
        << "; fuse with: vdbscan fuse " << args.out << " --out FUSED";
   ctx.print(line.str());
   return kExitOk;
@@ -239,6 +268,12 @@ void setup(CLI::App& app) {
       "             millimetres for a scene in metres) + frame-NNNNNN.pose.txt (camera-to-world),\n"
       "             the 3DMatch layout `vdbscan fuse` reads, and DIR/ground_truth.ply.\n"
       "             Defaults: 8 views of 320x240 px, focal 300 px, elevation 30 deg.\n"
+      "             --sensor stripe: a laser stripe scanner at each ring position (--width rays\n"
+      "             per fan, --height stripe positions): DIR/stripe-scanner.txt and\n"
+      "             DIR/stripe-NNNNNN.range.pfm + .pose.txt. --sensor line: a line scanner\n"
+      "             beside a turntable (--profiles per --sweep degrees, elevations from\n"
+      "             +--elevation to -): DIR/line-scanner.txt, DIR/line-NNNNNN.range.pfm +\n"
+      "             .poses.txt (docs/formats.md).\n"
       "\n"
       "Built-in scenes (metres): sphere, torus, box, box-holes, box-dent (a pit the visual hull\n"
       "cannot see), bowl, test-part (1 x 4 x 9 cm), city (three boxes hiding each other); or\n"

@@ -1,5 +1,6 @@
-// The range pipeline through the command line: simulate range (3DMatch layout) -> fuse, the
-// outputs and their tags; appending to a workspace; malformed scans exit 2 naming the file.
+// The range pipeline through the command line: simulate range (3DMatch layout, stripe and
+// line scans) -> fuse, the outputs and their tags; appending to a workspace; malformed scans
+// exit 2 naming the file.
 #include <gtest/gtest.h>
 #include <openvdb/tools/Statistics.h>
 
@@ -10,6 +11,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/core/workspace.h"
+#include "vdbscan/io/range_io.h"
 
 namespace vdbscan::test {
 namespace {
@@ -144,6 +146,80 @@ TEST(CliFuse, PlyCloudsWithPosesFuseAndMalformedCloudsExitTwoNamingTheFile) {
   EXPECT_NE(r.err.find("cloud-000000.pose.txt: missing pose file"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/bad"));
 }
+
+/// Stripe and line scans: simulate writes their layout, fuse reads it; a malformed scan (wrong
+/// size, NaN or negative range, a pose that is not a rotation, a missing pose) exits 2 naming
+/// the file and writes nothing.
+class CliFuseFan : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(CliFuseFan, SimulateFuseAndMalformedScansExitTwoNamingTheFile) {
+  const std::string sensor = GetParam();
+  const std::string dir = tempDir("cli_fuse_" + sensor);
+  const std::string scans = dir + "/scans";
+  auto sim = runCli("simulate range --scene sphere --sensor " + sensor +
+                    " --views 3 --width 64 --height 48 --focal 60 --profiles 180 --out " + shellQuote(scans));
+  ASSERT_EQ(sim.status, 0) << sim.err;
+  EXPECT_NE(sim.out.find("in the " + sensor + " layout"), std::string::npos) << sim.out;
+  const std::string scanner = scans + "/" + sensor + "-scanner.txt";
+  const std::string range = scans + "/" + sensor + "-000001.range.pfm";
+  const std::string pose =
+      scans + "/" + sensor + (sensor == "stripe" ? "-000001.pose.txt" : "-000001.poses.txt");
+  for (const std::string& f : {scanner, range, pose, scans + "/ground_truth.ply"})
+    EXPECT_TRUE(fs::exists(f)) << f;
+  EXPECT_FALSE(fs::exists(scans + "/camera-intrinsics.txt"));
+  auto fuse = runCli("fuse " + shellQuote(scans) + " --resolution 32 --no-return free --max-range 10 --out " +
+                     shellQuote(dir + "/out"));
+  ASSERT_EQ(fuse.status, 0) << fuse.err;
+  const auto report = readJson(dir + "/out/report.json");
+  EXPECT_EQ(report["parameters"]["layout"], sensor);
+  ASSERT_EQ(report["summary"]["scans"].size(), 3u);
+  EXPECT_GT(int(report["summary"]["scans"][0]["voxels_carved"]), 0);
+  EXPECT_GT(double(report["summary"]["imaged_area"]), 0.0);
+  for (const char* f : {"mesh.ply", "workspace.vdb", "preview.png"})
+    EXPECT_TRUE(fs::exists(dir + "/out/" + f)) << f;
+  auto expectBad = [&](const std::string& file, const std::string& what) {
+    const auto r = runCli("fuse " + shellQuote(scans) + " --out " + shellQuote(dir + "/bad"));
+    EXPECT_EQ(r.status, 2) << what;
+    EXPECT_NE(r.err.find(file), std::string::npos) << what << ": " << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/bad"));
+  };
+  // Bad size: a range image with other columns than the scanner file says.
+  int w = 0, h = 0;
+  const std::vector<float> good = readPfmDepth(range, &w, &h);
+  writePfmDepth(range, std::vector<float>(static_cast<std::size_t>(w - 1) * h, 0.5f), w - 1, h);
+  expectBad(range, "columns");
+  // NaN and negative ranges.
+  std::vector<float> bad = good;
+  bad[5] = std::nanf("");
+  writePfmDepth(range, bad, w, h);
+  expectBad(range, "pixel (5, ");
+  bad[5] = -0.25f;
+  writePfmDepth(range, bad, w, h);
+  expectBad(range, "pixel (5, ");
+  writePfmDepth(range, good, w, h);
+  // A pose that is not a rotation (a mirror), then a missing pose.
+  const std::string saved = readTextFile(pose);
+  if (sensor == "stripe") {
+    writeTextAtomically(pose, "1 0 0 0\n0 1 0 0\n0 0 -1 0\n0 0 0 1\n");
+  } else {
+    // Line 1 is the comment; line 2, the first profile, becomes a mirror.
+    const std::size_t comment = saved.find('\n'), first = saved.find('\n', comment + 1);
+    writeTextAtomically(
+        pose, saved.substr(0, comment + 1) + "1 0 0 0 0 1 0 0 0 0 -1 0\n" + saved.substr(first + 1));
+  }
+  expectBad(pose, "not a rotation");
+  if (sensor == "line") {  // one profile pose short
+    std::string text = saved;
+    text = text.substr(0, text.rfind('\n', text.size() - 2) + 1);
+    writeTextAtomically(pose, text);
+    expectBad(pose, "profile poses for the");
+  }
+  fs::remove(pose);
+  expectBad(pose, "missing");
+}
+
+INSTANTIATE_TEST_SUITE_P(Sensors, CliFuseFan, ::testing::Values("stripe", "line"));
 
 }  // namespace
 }  // namespace vdbscan::test

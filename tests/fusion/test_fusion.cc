@@ -1,5 +1,6 @@
-// Range-scan fusion against ground truth: simulated depth cameras around a sphere and the
-// three-box `city` (which hides parts of itself), fused on the carving engine.
+// Range-scan fusion against ground truth: simulated depth cameras, laser stripe scanners and
+// line scanners on a turntable around a sphere and the three-box `city` (which hides parts of
+// itself), fused on the carving engine. The checks are parameterised over the sensor model.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -51,19 +52,32 @@ double boxSurfaceDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& lo, c
   return std::abs(outside + inside);
 }
 
+/// The imaged recall each sensor must reach (solid, or with the TSDF). Measured with the solid:
+/// depth camera 0.742 / 0.693 (sphere / city), stripe 0.639 / 0.640, line 0.988 / 0.639; with
+/// the TSDF 0.997 or more for all.
+double minimumRecall(const std::string& scene, RangeModel sensor, bool tsdf) {
+  if (tsdf) return 0.99;
+  if (sensor == RangeModel::Pinhole) return scene == "sphere" ? 0.72 : 0.67;
+  if (sensor == RangeModel::Line && scene == "sphere") return 0.97;
+  return 0.62;
+}
+
 struct Scene {
   std::string name;
   Mesh mesh;
   std::vector<DepthImage> scans;
 };
 
-Scene simulate(const std::string& name, int views) {
+Scene simulate(const std::string& name, int views, RangeModel sensor = RangeModel::Pinhole) {
   Scene s{name, makeScene(name), {}};
   RangeScanOptions o;
   o.ring.views = views;
-  s.scans = simulateDepthScans(s.mesh, o);
+  o.sensor = sensor;
+  s.scans = simulateRangeScans(s.mesh, o);
   return s;
 }
+
+std::string sensorName(RangeModel m) { return toString(m); }
 
 FusionOptions fusionOptions(int threads) {
   FusionOptions o;
@@ -144,7 +158,7 @@ double imagedRecall(const Scene& s, const Mesh& mesh, double voxel) {
     for (int j = 0; j < scan.height(); j += 3) {
       for (int i = 0; i < scan.width(); i += 3) {
         if (!(scan.at(i, j) > 0)) continue;
-        const Eigen::Vector3d p = scan.camera.unproject(Eigen::Vector2d(i, j), scan.at(i, j));
+        const Eigen::Vector3d p = scan.point(i, j, scan.at(i, j));
         const auto k = key(p);
         double best = 4 * voxel * voxel;
         bool tag = false;
@@ -171,7 +185,15 @@ double imagedRecall(const Scene& s, const Mesh& mesh, double voxel) {
   return points ? double(hits) / double(points) : 0.0;
 }
 
-class FusionScenes : public ::testing::TestWithParam<std::string> {};
+/// A scene and a sensor model.
+class FusionScenes : public ::testing::TestWithParam<std::tuple<std::string, RangeModel>> {
+ protected:
+  std::string scene() const { return std::get<0>(GetParam()); }
+  RangeModel sensor() const { return std::get<1>(GetParam()); }
+  std::string label() const { return scene() + " (" + sensorName(sensor()) + ")"; }
+};
+/// The depth camera only (point clouds, the no-return study).
+class FusionDepthScenes : public ::testing::TestWithParam<std::string> {};
 
 /// The scenes' fusion options: the object's bounds and a margin as the working volume (the
 /// bottoms are never in view, so the bounds of the returns would cut them off), and the
@@ -209,7 +231,8 @@ void expectClosed(const Mesh& m) {
 }
 
 TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
-  const Scene s = simulate(GetParam(), 8);
+  const Scene s = simulate(scene(), 8, sensor());
+  SCOPED_TRACE(label());
   const FusionOptions o = sceneOptions(s);
   FusionSummary sum;
   const FusionResult r = fuseScans(s.scans, o, &sum);
@@ -231,15 +254,15 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
   std::vector<double> sorted = d;
   std::sort(sorted.begin(), sorted.end());
   std::printf("%s: %zu imaged faces, median %.3f, max %.3f voxels from the surface, %.4f within 1 voxel\n",
-              s.name.c_str(), d.size(), sorted[sorted.size() / 2], worst, within);
+              label().c_str(), d.size(), sorted[sorted.size() / 2], worst, within);
   EXPECT_LE(worst, 1.0) << s.name << ": imaged face " << worst << " voxels from the surface";
   EXPECT_GT(sum.imaged_area, 0.0);
   const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
-  std::printf("%s: imaged recall %.4f\n", s.name.c_str(), recall);
-  // Measured 0.742 (sphere) and 0.693 (city): the faces of the voxel solid farther than one
-  // voxel from every reading (the conservative footprint test at grazing views) cannot be
-  // imaged under the one-voxel rule.
-  EXPECT_GT(recall, s.name == "sphere" ? 0.72 : 0.67) << s.name;
+  std::printf("%s: imaged recall %.4f\n", label().c_str(), recall);
+  // Depth camera: measured 0.742 (sphere) and 0.693 (city): the faces of the voxel solid farther
+  // than one voxel from every reading (the conservative footprint test at grazing views) cannot
+  // be imaged under the one-voxel rule. The fan sensors: see minimumRecall.
+  EXPECT_GT(recall, minimumRecall(scene(), sensor(), false)) << s.name;
 
   // As views are added the imaged area grows and the solid, the unknown space in it and the
   // occlusion area shrink.
@@ -252,10 +275,13 @@ TEST_P(FusionScenes, ContainsObjectImagedFacesNearSurfaceAndViewsAccumulate) {
     EXPECT_LE(sum.scans[k].kept_voxels, sum.scans[k - 1].kept_voxels) << s.name << ": scan " << k;
     EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
   }
-  EXPECT_GT(sum.scans.back().imaged_area, 4 * sum.scans.front().imaged_area);
+  // A line scan is a whole turntable revolution: its first scan images more (measured 2.9x and
+  // 3.2x from the first to the eighth scan, sphere and city, against > 4x for the others).
+  EXPECT_GT(sum.scans.back().imaged_area,
+            (sensor() == RangeModel::Line ? 2 : 4) * sum.scans.front().imaged_area);
 }
 
-TEST_P(FusionScenes, UnknownNoReturnShrinksTheUnknownVolume) {
+TEST_P(FusionDepthScenes, UnknownNoReturnShrinksTheUnknownVolume) {
   // With no return = unknown a view carves only the cone of rays that hit the object: the cone's
   // side is a new boundary between free space and space no ray has crossed (occlusion), and
   // its area can exceed the wall area the cone removes, so the occlusion area may grow (it does
@@ -270,7 +296,8 @@ TEST_P(FusionScenes, UnknownNoReturnShrinksTheUnknownVolume) {
 }
 
 TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
-  const Scene s = simulate(GetParam(), 8);
+  const Scene s = simulate(scene(), 8, sensor());
+  SCOPED_TRACE(label());
   FusionOptions o = sceneOptions(s);
   o.tsdf = true;
   FusionSummary sum;
@@ -284,11 +311,12 @@ TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
   const double recall = imagedRecall(s, r.mesh, sum.voxel_size);
   std::printf(
       "%s TSDF: %zu imaged faces, median %.3f, 90%% %.3f, max %.3f voxels from the surface; recall %.4f\n",
-      s.name.c_str(), d.size(), d[d.size() / 2], d[d.size() * 9 / 10], d.back(), recall);
-  // Measured: median 0.054 / 0.038 voxels (sphere / city), max 0.96 / 0.99, recall 0.9997.
+      label().c_str(), d.size(), d[d.size() / 2], d[d.size() * 9 / 10], d.back(), recall);
+  // Depth camera, measured: median 0.054 / 0.038 voxels (sphere / city), max 0.96 / 0.99,
+  // recall 0.9997.
   EXPECT_LE(d[d.size() / 2], 0.1) << s.name;
   EXPECT_LE(d.back(), 1.0) << s.name;
-  EXPECT_GT(recall, 0.99) << s.name;
+  EXPECT_GT(recall, minimumRecall(scene(), sensor(), true)) << s.name;
   for (std::size_t k = 0; k < sum.scans.size(); ++k)
     std::printf("  scan %zu: imaged %.6f, occlusion %.6f\n", k, sum.scans[k].imaged_area,
                 sum.scans[k].occlusion_area);
@@ -296,7 +324,12 @@ TEST_P(FusionScenes, TsdfPutsImagedFacesOnTheSurfaceAndKeepsTheMeshClosed) {
     EXPECT_LE(sum.scans[k].occlusion_area, sum.scans[k - 1].occlusion_area) << s.name << ": scan " << k;
 }
 
-INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city"));
+INSTANTIATE_TEST_SUITE_P(
+    Scenes, FusionScenes,
+    ::testing::Combine(::testing::Values("sphere", "city"),
+                       ::testing::Values(RangeModel::Pinhole, RangeModel::Stripe, RangeModel::Line)),
+    [](const auto& info) { return std::get<0>(info.param) + "_" + sensorName(std::get<1>(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Scenes, FusionDepthScenes, ::testing::Values("sphere", "city"));
 
 /// The same scans as PLY point clouds with their sensor origins (io/range_io.h,
 /// depthImageFromCloud: a virtual camera per cloud) and as depth images: both solids contain
@@ -307,7 +340,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, FusionScenes, ::testing::Values("sphere", "city
 /// unprojected through its pixel's centre, up to half a pixel beside the point it came from
 /// (measured: 95th percentile 1.00 sphere, 1.08 city; max 1.08, 1.26).
 /// No return is unknown for both (a cloud's empty virtual pixels are gaps, not free space).
-TEST_P(FusionScenes, PlyCloudsAndDepthImagesBothContainTheObjectWithImagedFacesOnIt) {
+TEST_P(FusionDepthScenes, PlyCloudsAndDepthImagesBothContainTheObjectWithImagedFacesOnIt) {
   Scene s = simulate(GetParam(), 8);
   FusionOptions o = sceneOptions(s);
   o.range.no_return = NoReturn::Unknown;
@@ -337,8 +370,10 @@ TEST_P(FusionScenes, PlyCloudsAndDepthImagesBothContainTheObjectWithImagedFacesO
   EXPECT_GT(imaged[1], 0.9 * imaged[0]);
 }
 
-TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
-  const Scene s = simulate("city", 4);
+class FusionSensors : public ::testing::TestWithParam<RangeModel> {};
+
+TEST_P(FusionSensors, OneAndTwoThreadsGiveIdenticalGrids) {
+  const Scene s = simulate("city", 4, GetParam());
   const FusionResult a = fuseScans(s.scans, fusionOptions(1));
   const FusionResult b = fuseScans(s.scans, fusionOptions(2));
   EXPECT_EQ(onlyIn(*a.solid, *b.solid), 0u);
@@ -363,8 +398,8 @@ TEST(Fusion, OneAndTwoThreadsGiveIdenticalGrids) {
   EXPECT_EQ(ta.mesh.quads, tb.mesh.quads);
 }
 
-TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
-  const Scene s = simulate("city", 6);
+TEST_P(FusionSensors, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
+  const Scene s = simulate("city", 6, GetParam());
   const FusionResult all = fuseScans(s.scans, fusionOptions(2));
   // Appending the same scans again.
   FusionSummary again;
@@ -405,16 +440,16 @@ TEST(Fusion, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
   EXPECT_EQ(differ, 0u);
 }
 
-TEST(Fusion, HierarchyKeepsExactlyThePerVoxelRule) {
+TEST_P(FusionSensors, HierarchyKeepsExactlyThePerVoxelRule) {
   // No second traversal: the engine's block verdicts keep the same voxels as asking every view
   // about every voxel.
-  const Scene s = simulate("city", 3);
+  const Scene s = simulate("city", 3, GetParam());
   FusionOptions o = fusionOptions(2);
   o.resolution = 32;
   o.mesh = false;
   FusionSummary sum;
   const FusionResult r = fuseScans(s.scans, o, &sum);
-  RangeEvidence ev(s.scans);
+  RangeEvidence ev(s.scans, o.range);
   EvidenceFrame frame;
   frame.index_to_world = r.solid->transformPtr();
   ev.bind(frame);
@@ -431,6 +466,10 @@ TEST(Fusion, HierarchyKeepsExactlyThePerVoxelRule) {
   EXPECT_GT(carved, box.volume() / 4);
   EXPECT_EQ(mismatch, 0u);
 }
+
+INSTANTIATE_TEST_SUITE_P(Sensors, FusionSensors,
+                         ::testing::Values(RangeModel::Pinhole, RangeModel::Stripe, RangeModel::Line),
+                         [](const auto& info) { return sensorName(info.param); });
 
 TEST(Fusion, NoReturnIsUnknownByDefaultOrFreeUpToMaxRange) {
   const Scene s = simulate("sphere", 1);

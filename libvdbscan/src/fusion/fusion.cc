@@ -32,7 +32,7 @@ void addHits(const DepthImage& scan, const RangeEvidenceOptions& o, const openvd
     for (int i = 0; i < scan.width(); ++i) {
       const float d = scan.at(i, j);
       if (!isReturn(d, o)) continue;
-      const Eigen::Vector3d p = scan.camera.unproject(Eigen::Vector2d(i, j), d);
+      const Eigen::Vector3d p = scan.point(i, j, d);
       const openvdb::Coord c = xform.worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
       if (box.isInside(c)) acc.setValueOn(c, true);
     }
@@ -262,7 +262,7 @@ FusionResult fuseScans(const std::vector<DepthImage>& scans, const FusionOptions
         for (int i = 0; i < s.width(); ++i) {
           const float d = s.at(i, j);
           if (!isReturn(d, options.range)) continue;
-          const Eigen::Vector3d p = s.camera.unproject(Eigen::Vector2d(i, j), d);
+          const Eigen::Vector3d p = s.point(i, j, d);
           for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
             hi[a] = std::max(hi[a], p[a]);
@@ -344,29 +344,48 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
   if (earlier) mesher.setLabelGrid(earlier);
   Mesh mesh = mesher.mesh(*field, nullptr, progress);
   const double tol2 = tolerance * tolerance;
-  std::vector<DepthFootprint> footprints;
-  footprints.reserve(scans.size());
-  for (const DepthImage* s : scans) footprints.emplace_back(s->camera);
+  // Line scans project per profile (rangeViews); other scans as they are.
+  std::vector<DepthImage> profiles;
+  for (const DepthImage* s : scans) {
+    if (s->model != RangeModel::Line) continue;
+    std::vector<DepthImage> v = rangeViews(*s);
+    profiles.insert(profiles.end(), std::make_move_iterator(v.begin()), std::make_move_iterator(v.end()));
+  }
+  std::vector<const DepthImage*> views;
+  for (const DepthImage* s : scans)
+    if (s->model != RangeModel::Line) views.push_back(s);
+  for (const DepthImage& p : profiles) views.push_back(&p);
+  std::vector<RangeFootprint> footprints;
+  footprints.reserve(views.size());
+  for (const DepthImage* s : views) footprints.emplace_back(*s);
+  std::vector<char> profile(views.size(), 0);
+  for (std::size_t k = views.size() - profiles.size(); k < views.size(); ++k) profile[k] = 1;
   // Whether a reading of some scan is a point within the tolerance of `c`: every pixel whose
   // reading can be such a point projects into the footprint of the cube of half-side
   // `tolerance` around `c` (in camera axes), so only that rectangle is searched (at grazing
   // views and where a voxel spans several pixels the nearest reading is not at the pixel of
   // `c` itself).
   auto seenBy = [&](const Eigen::Vector3d& c) {
-    for (std::size_t k = 0; k < scans.size(); ++k) {
-      const DepthImage& s = *scans[k];
-      const Eigen::Vector3d cc = s.camera.camFromWorld() * c;
-      if (cc.z() - tolerance <= 0) continue;
+    for (std::size_t k = 0; k < views.size(); ++k) {
+      const DepthImage& s = *views[k];
+      const Eigen::Isometry3d& sensor_from_world = s.camera.camFromWorld();
+      // A profile of a line scan: only points within its slab (and the tolerance) can match.
+      if (profile[k] && std::abs(sensor_from_world.linear().row(1).dot(c) +
+                                 sensor_from_world.translation().y()) > tolerance + 0.5 * s.fan.pitch)
+        continue;
+      const Eigen::Vector3d cc = sensor_from_world * c;
       Eigen::Vector3d corners[8];
       for (int q = 0; q < 8; ++q)
         corners[q] = cc + tolerance * Eigen::Vector3d(q & 1 ? 1 : -1, q & 2 ? 1 : -1, q & 4 ? 1 : -1);
-      const PixelRect r = footprints[k].rect(corners, 8);
+      const RangeBox b = footprints[k].box(corners);
+      if (b.place != RangeBox::Place::InView) continue;
+      const PixelRect& r = b.rect;
       if (r.empty()) continue;
       for (int j = std::max(r.j0 - 1, 0); j <= std::min(r.j1 + 1, s.height() - 1); ++j) {
         for (int i = std::max(r.i0 - 1, 0); i <= std::min(r.i1 + 1, s.width() - 1); ++i) {
           const float d = s.at(i, j);
-          if (!isReturn(d, range) || std::abs(d - cc.z()) > tolerance) continue;
-          if ((s.camera.unproject(Eigen::Vector2d(i, j), d) - c).squaredNorm() <= tol2) return true;
+          if (!isReturn(d, range) || d < b.near || d > b.far) continue;
+          if ((s.point(i, j, d) - c).squaredNorm() <= tol2) return true;
         }
       }
     }
@@ -412,10 +431,12 @@ openvdb::FloatGrid::Ptr surfaceField(const openvdb::BoolGrid& solid, const openv
   return field;
 }
 
-void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
+namespace {
+
+/// integrateTsdf for one Pinhole or Stripe image.
+void integrateView(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
                    const openvdb::math::Transform& xform, const openvdb::CoordBBox& box,
                    openvdb::FloatTree& tsdf, openvdb::FloatTree& weight, const Parallelism& parallelism) {
-  if (!(truncation > 0)) throw InputError("fusion: the TSDF truncation must be > 0");
   const double voxel = xform.voxelSize()[0];
   // The band: the voxels along each return's ray within the truncation of the reading (steps
   // of 0.4 voxel in camera z, at most ~0.55 voxel in space for fields of view below 90 degrees).
@@ -434,8 +455,8 @@ void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, do
             for (int i = 0; i < scan.width(); ++i) {
               const float d = scan.at(i, j);
               if (!isReturn(d, range)) continue;
-              const Eigen::Vector3d a = scan.camera.unproject(Eigen::Vector2d(i, j), 1.0);
-              const Eigen::Vector3d o = scan.camera.unproject(Eigen::Vector2d(i, j), 0.0);
+              const Eigen::Vector3d a = scan.point(i, j, 1.0);
+              const Eigen::Vector3d o = scan.point(i, j, 0.0);
               for (int k = 0; k <= n; ++k) {
                 const double z = d - truncation + k * (2 * truncation / n);
                 if (z <= 0) continue;
@@ -454,7 +475,6 @@ void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, do
   std::vector<const openvdb::BoolTree::LeafNodeType*> leaves;
   leaves.reserve(band.leafCount());
   for (auto it = band.cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
-  const Eigen::Isometry3d cam_from_world = scan.camera.camFromWorld();
   const float trunc = static_cast<float>(truncation);
   auto depthAt = [&](const Eigen::Vector2d& px, float* out) {
     const int i0 = static_cast<int>(std::floor(px.x())), j0 = static_cast<int>(std::floor(px.y()));
@@ -486,9 +506,9 @@ void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, do
                           const openvdb::Coord c = v.getCoord();
                           const openvdb::Vec3d w = xform.indexToWorld(c);
                           const Eigen::Vector3d pw(w[0], w[1], w[2]);
-                          const double z = (cam_from_world * pw).z();
                           Eigen::Vector2d px;
-                          if (z <= 0 || !scan.camera.project(pw, &px)) continue;
+                          double z = 0;
+                          if (!scan.project(pw, &px, &z)) continue;
                           float d = 0;
                           if (!depthAt(px, &d)) continue;
                           const float sdf = d - static_cast<float>(z);
@@ -501,6 +521,20 @@ void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, do
                         }
                       }
                     });
+}
+
+}  // namespace
+
+void integrateTsdf(const DepthImage& scan, const RangeEvidenceOptions& range, double truncation,
+                   const openvdb::math::Transform& xform, const openvdb::CoordBBox& box,
+                   openvdb::FloatTree& tsdf, openvdb::FloatTree& weight, const Parallelism& parallelism) {
+  if (!(truncation > 0)) throw InputError("fusion: the TSDF truncation must be > 0");
+  if (scan.model != RangeModel::Line) {
+    integrateView(scan, range, truncation, xform, box, tsdf, weight, parallelism);
+    return;
+  }
+  for (const DepthImage& profile : rangeViews(scan))
+    integrateView(profile, range, truncation, xform, box, tsdf, weight, parallelism);
 }
 
 double taggedArea(const Mesh& mesh, SurfaceTag tag) {

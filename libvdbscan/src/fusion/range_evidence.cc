@@ -23,53 +23,78 @@ RangeEvidence::RangeEvidence(const std::vector<DepthImage>& images, const RangeE
   options.validate();
   if (images.empty()) throw InputError("range evidence: no depth images");
   views_.reserve(images.size());
-  for (const DepthImage& img : images) {
-    img.validate();
-    View v{img.name, img.camera.camFromWorld(), DepthFootprint(img.camera), {}, 0.0, {}};
-    const int W = img.width(), H = img.height();
-    Level base;
-    base.width = W;
-    base.height = H;
-    base.lo.resize(static_cast<std::size_t>(W) * H);
-    const float margin = static_cast<float>(options.surface_margin);
-    const float range = options.max_range > 0 ? static_cast<float>(options.max_range)
-                                              : std::numeric_limits<float>::infinity();
-    const float none = options.no_return == NoReturn::Free ? range : 0.0f;
-    std::size_t positive = 0;
-    for (std::size_t k = 0; k < base.lo.size(); ++k) {
-      const float d = img.depth[k];
-      const float f = d > 0 ? std::max(0.0f, std::min(d, range) - (d <= range ? margin : 0.0f)) : none;
-      base.lo[k] = f;
-      positive += f > 0;
+  for (const DepthImage& scan : images) {
+    scan.validate();
+    if (scan.model != RangeModel::Line) {
+      views_.push_back(makeView(scan, options, false));
+      continue;
     }
-    base.hi = base.lo;
-    v.prior = static_cast<double>(positive) / static_cast<double>(base.lo.size());
-    v.levels.push_back(std::move(base));
-    while (v.levels.back().width > 1 || v.levels.back().height > 1) {
-      const Level& p = v.levels.back();
-      Level q;
-      q.width = (p.width + 1) / 2;
-      q.height = (p.height + 1) / 2;
-      q.lo.assign(static_cast<std::size_t>(q.width) * q.height, std::numeric_limits<float>::infinity());
-      q.hi.assign(q.lo.size(), -std::numeric_limits<float>::infinity());
-      for (int j = 0; j < p.height; ++j) {
-        for (int i = 0; i < p.width; ++i) {
-          const std::size_t a = static_cast<std::size_t>(j) * p.width + i;
-          const std::size_t b = static_cast<std::size_t>(j / 2) * q.width + i / 2;
-          q.lo[b] = std::min(q.lo[b], p.lo[a]);
-          q.hi[b] = std::max(q.hi[b], p.hi[a]);
-        }
-      }
-      v.levels.push_back(std::move(q));
+    const std::vector<DepthImage> rows = rangeViews(scan);
+    View line{scan.name,
+              scan.sensorFromWorld(0),
+              RangeFootprint(rows.front(), true),
+              {},
+              0.0,
+              {},
+              0.5 * scan.fan.pitch,
+              {}};
+    for (const DepthImage& img : rows) {
+      line.profiles.push_back(makeView(img, options, true));
+      line.prior += line.profiles.back().prior / scan.height();
     }
-    views_.push_back(std::move(v));
+    views_.push_back(std::move(line));
   }
+}
+
+RangeEvidence::View RangeEvidence::makeView(const DepthImage& img, const RangeEvidenceOptions& options,
+                                            bool profile) const {
+  View v{img.name, img.sensorFromWorld(0), RangeFootprint(img, profile), {}, 0.0, {}, 0.0, {}};
+  const int W = img.width(), H = img.height();
+  Level base;
+  base.width = W;
+  base.height = H;
+  base.lo.resize(static_cast<std::size_t>(W) * H);
+  const float margin = static_cast<float>(options.surface_margin);
+  const float range =
+      options.max_range > 0 ? static_cast<float>(options.max_range) : std::numeric_limits<float>::infinity();
+  const float none = options.no_return == NoReturn::Free ? range : 0.0f;
+  std::size_t positive = 0;
+  for (std::size_t k = 0; k < base.lo.size(); ++k) {
+    const float d = img.depth[k];
+    const float f = d > 0 ? std::max(0.0f, std::min(d, range) - (d <= range ? margin : 0.0f)) : none;
+    base.lo[k] = f;
+    positive += f > 0;
+  }
+  base.hi = base.lo;
+  v.prior = static_cast<double>(positive) / static_cast<double>(base.lo.size());
+  v.levels.push_back(std::move(base));
+  while (v.levels.back().width > 1 || v.levels.back().height > 1) {
+    const Level& p = v.levels.back();
+    Level q;
+    q.width = (p.width + 1) / 2;
+    q.height = (p.height + 1) / 2;
+    q.lo.assign(static_cast<std::size_t>(q.width) * q.height, std::numeric_limits<float>::infinity());
+    q.hi.assign(q.lo.size(), -std::numeric_limits<float>::infinity());
+    for (int j = 0; j < p.height; ++j) {
+      for (int i = 0; i < p.width; ++i) {
+        const std::size_t a = static_cast<std::size_t>(j) * p.width + i;
+        const std::size_t b = static_cast<std::size_t>(j / 2) * q.width + i / 2;
+        q.lo[b] = std::min(q.lo[b], p.lo[a]);
+        q.hi[b] = std::max(q.hi[b], p.hi[a]);
+      }
+    }
+    v.levels.push_back(std::move(q));
+  }
+  return v;
 }
 
 void RangeEvidence::bind(const EvidenceFrame& frame) {
   if (!frame.index_to_world) throw InputError("range evidence: bind() without a transform");
   const Eigen::Matrix4d world_from_index = indexToWorldMatrix(*frame.index_to_world);
-  for (View& v : views_) v.cam_from_index = (v.cam_from_world.matrix() * world_from_index).topRows<3>();
+  for (View& v : views_) {
+    v.cam_from_index = (v.cam_from_world.matrix() * world_from_index).topRows<3>();
+    for (View& p : v.profiles) p.cam_from_index = (p.cam_from_world.matrix() * world_from_index).topRows<3>();
+  }
   voxel_test_ = frame.voxel_test;
 }
 
@@ -109,6 +134,81 @@ std::pair<float, float> RangeEvidence::freeDepthRange(int view, int i0, int j0, 
 
 Classification RangeEvidence::classifyBox(int view, const openvdb::CoordBBox& box, EvidenceState*) const {
   const View& v = views_[view];
+  return v.profiles.empty() ? classifyView(v, box) : classifyLine(v, box);
+}
+
+Classification RangeEvidence::classifyLine(const View& v, const openvdb::CoordBBox& box) const {
+  const double off = voxel_test_ == VoxelTest::Centre ? 0.0 : 0.5;
+  const Eigen::Vector3d size(box.max().x() - box.min().x() + 2 * off, box.max().y() - box.min().y() + 2 * off,
+                             box.max().z() - box.min().z() + 2 * off);
+  const Eigen::Vector4d centre(box.min().x() - off + 0.5 * size.x(), box.min().y() - off + 0.5 * size.y(),
+                               box.min().z() - off + 0.5 * size.z(), 1.0);
+  const double h = v.half_thickness;
+  // An affine function of index space over the box: its value at the centre and half its spread.
+  auto centreAndSpread = [&](const Eigen::Matrix<double, 1, 4>& f) {
+    return std::make_pair(
+        f.dot(centre.transpose()),
+        0.5 * (std::abs(f(0)) * size.x() + std::abs(f(1)) * size.y() + std::abs(f(2)) * size.z()));
+  };
+  auto plane = [&](std::size_t r) -> Eigen::Matrix<double, 1, 4> {
+    return v.profiles[r].cam_from_index.row(1);
+  };
+  // The profiles whose slab (|y| <= h about the plane y = 0 of their frame) reaches the box,
+  // in runs of consecutive profiles.
+  const std::size_t n = v.profiles.size();
+  std::vector<char> touch(n, 0);
+  bool any = false;
+  for (std::size_t r = 0; r < n; ++r) {
+    const auto [y, e] = centreAndSpread(plane(r));
+    touch[r] = std::abs(y) - e <= h;
+    any = any || touch[r];
+  }
+  if (!any) return {Verdict::Full, false};  // no profile reads any point of the box
+  // Every point of the box lies within h of some profile plane when, for some run a .. b, the
+  // signed distances s_r over the box of the profiles a-1 .. b+1 fall monotonically in steps
+  // of at most 2h, from >= -h to <= h: a point's first s_r <= h is then > -h. (A turntable's
+  // profiles 180 degrees apart share their plane: one run per side.)
+  auto runCovers = [&](std::size_t a, std::size_t b) {
+    const std::size_t A = a > 0 ? a - 1 : a, B = std::min(b + 1, n - 1);
+    if (A == B) return false;
+    const double sign = centreAndSpread(plane(A)).first >= centreAndSpread(plane(B)).first ? 1.0 : -1.0;
+    const auto [ya, ea] = centreAndSpread(sign * plane(A));
+    const auto [yb, eb] = centreAndSpread(sign * plane(B));
+    if (ya - ea < -h || yb + eb > h) return false;
+    for (std::size_t r = A; r < B; ++r) {
+      const auto [d, e] = centreAndSpread(sign * (plane(r) - plane(r + 1)));
+      if (d - e < 0 || d + e > 2 * h) return false;
+    }
+    return true;
+  };
+  // Each run is one side of the turntable (one sweep of the sensor past the box): the box is
+  // Empty when a run covers it and each of its profiles says Empty (each point then lies in
+  // front of the readings of a profile whose slab holds it), Full when every profile that
+  // reaches it says Full.
+  bool all_full = true, seen = true;
+  for (std::size_t r = 0; r < n;) {
+    if (!touch[r]) {
+      ++r;
+      continue;
+    }
+    std::size_t e = r;
+    while (e + 1 < n && touch[e + 1]) ++e;
+    bool run_empty = true;
+    for (std::size_t q = r; q <= e; ++q) {
+      const Classification c = classifyView(v.profiles[q], box);
+      run_empty = run_empty && c.verdict == Verdict::Empty;
+      if (c.verdict != Verdict::Full) all_full = false;
+      seen = seen && c.seen;
+      if (!run_empty && !all_full) break;
+    }
+    if (run_empty && runCovers(r, e)) return {Verdict::Empty, true};
+    r = e + 1;
+  }
+  if (all_full) return {Verdict::Full, false};  // points in no slab are not observed: not `seen`
+  return {Verdict::Split, false};
+}
+
+Classification RangeEvidence::classifyView(const View& v, const openvdb::CoordBBox& box) const {
   const double off = voxel_test_ == VoxelTest::Centre ? 0.0 : 0.5;
   const Eigen::Vector3d base =
       v.cam_from_index * Eigen::Vector4d(box.min().x() - off, box.min().y() - off, box.min().z() - off, 1.0);
@@ -116,22 +216,20 @@ Classification RangeEvidence::classifyBox(int view, const openvdb::CoordBBox& bo
   const Eigen::Vector3d ey = v.cam_from_index.col(1) * (box.max().y() - box.min().y() + 2 * off);
   const Eigen::Vector3d ez = v.cam_from_index.col(2) * (box.max().z() - box.min().z() + 2 * off);
   Eigen::Vector3d c[8];
-  double zmin = 1e300, zmax = -1e300;
   for (int k = 0; k < 8; ++k) {
     c[k] = base;
     if (k & 1) c[k] += ex;
     if (k & 2) c[k] += ey;
     if (k & 4) c[k] += ez;
-    zmin = std::min(zmin, c[k].z());
-    zmax = std::max(zmax, c[k].z());
   }
-  if (zmax <= 0) return {Verdict::Full, false};   // wholly behind the camera: not observed
-  if (zmin <= 0) return {Verdict::Split, false};  // straddles the camera plane
-  const PixelRect r = v.footprint.rect(c, 8);
+  const RangeBox b = v.footprint.box(c);
+  if (b.place == RangeBox::Place::Behind) return {Verdict::Full, false};      // not observed
+  if (b.place == RangeBox::Place::Straddles) return {Verdict::Split, false};  // the sensor plane
+  const PixelRect& r = b.rect;
   if (r.empty()) return {Verdict::Full, false};  // misses the image
   const auto [lo, hi] = query(v, r);
-  if (!r.clipped && zmax < lo) return {Verdict::Empty, true};
-  if (zmin >= hi) return {Verdict::Full, !r.clipped};
+  if (!r.clipped && b.far < lo) return {Verdict::Empty, true};
+  if (b.near >= hi) return {Verdict::Full, !r.clipped};
   return {Verdict::Split, false};
 }
 

@@ -33,6 +33,22 @@ void DepthImage::validate() const {
     throw InputError(who + ": " + std::to_string(depth.size()) + " depth values for a " +
                      std::to_string(camera.width()) + "x" + std::to_string(camera.height()) + " camera");
   }
+  if (model != RangeModel::Pinhole) {
+    const double last = fan.angle0 + fan.angle_step * (camera.width() - 1);
+    const double limit = M_PI / 2 - 1e-9;
+    if (!(fan.angle_step > 0) || !std::isfinite(fan.angle_step) || !std::isfinite(fan.angle0))
+      throw InputError(who + ": the fan's angle step must be > 0");
+    if (!(std::abs(fan.angle0) < limit) || !(std::abs(last) < limit))
+      throw InputError(who + ": the fan must lie within 90 degrees of the sensor's +z axis (columns from " +
+                       std::to_string(fan.angle0 * 180 / M_PI) + " to " + std::to_string(last * 180 / M_PI) +
+                       " degrees)");
+    if (!(fan.pitch > 0) || !std::isfinite(fan.pitch))
+      throw InputError(who + (model == RangeModel::Stripe ? ": the stripe pitch must be > 0"
+                                                          : ": the profile thickness must be > 0"));
+    if (model == RangeModel::Line && fan.profiles.size() != static_cast<std::size_t>(camera.height()))
+      throw InputError(who + ": " + std::to_string(fan.profiles.size()) + " profile poses for " +
+                       std::to_string(camera.height()) + " profiles");
+  }
   for (std::size_t k = 0; k < n; ++k) {
     const float d = depth[k];
     if (!std::isfinite(d) || d < 0) {
@@ -42,6 +58,123 @@ void DepthImage::validate() const {
       throw InputError(ss.str());
     }
   }
+}
+
+Eigen::Isometry3d DepthImage::sensorFromWorld(int j) const {
+  return model == RangeModel::Line ? fan.profiles[static_cast<std::size_t>(j)] : camera.camFromWorld();
+}
+
+Eigen::Vector3d DepthImage::point(int i, int j, double range) const {
+  if (model == RangeModel::Pinhole) return camera.unproject(Eigen::Vector2d(i, j), range);
+  const double a = fan.angle0 + fan.angle_step * i;
+  const double y = model == RangeModel::Stripe ? fan.pitch * j : 0.0;
+  return sensorFromWorld(j).inverse() * Eigen::Vector3d(range * std::sin(a), y, range * std::cos(a));
+}
+
+bool DepthImage::project(const Eigen::Vector3d& w, Eigen::Vector2d* px, double* range) const {
+  if (model == RangeModel::Pinhole) {
+    const double z = (camera.camFromWorld() * w).z();
+    if (!(z > 0) || !camera.project(w, px)) return false;
+    *range = z;
+    return true;
+  }
+  if (model == RangeModel::Line) throw InputError(name + ": a line scan projects per profile (rangeViews)");
+  const Eigen::Vector3d p = camera.camFromWorld() * w;
+  if (!(p.z() > 0)) return false;
+  *px = Eigen::Vector2d((std::atan2(p.x(), p.z()) - fan.angle0) / fan.angle_step, p.y() / fan.pitch);
+  *range = std::hypot(p.x(), p.z());
+  return true;
+}
+
+std::vector<DepthImage> rangeViews(const DepthImage& image) {
+  if (image.model != RangeModel::Line) return {image};
+  std::vector<DepthImage> out;
+  out.reserve(static_cast<std::size_t>(image.height()));
+  for (int j = 0; j < image.height(); ++j) {
+    DepthImage v;
+    v.model = RangeModel::Stripe;
+    v.fan.angle0 = image.fan.angle0;
+    v.fan.angle_step = image.fan.angle_step;
+    v.fan.pitch = image.fan.pitch;
+    v.camera = Camera(Eigen::Matrix3d::Identity(), image.fan.profiles[static_cast<std::size_t>(j)],
+                      image.width(), 1);
+    v.name = image.name + " row " + std::to_string(j);
+    const auto row = image.depth.begin() + static_cast<std::ptrdiff_t>(j) * image.width();
+    v.depth.assign(row, row + image.width());
+    out.push_back(std::move(v));
+  }
+  return out;
+}
+
+RangeFootprint::RangeFootprint(const DepthImage& image, bool profile)
+    : model_(image.model),
+      profile_(profile),
+      pinhole_(image.camera),
+      angle0_(image.fan.angle0),
+      angle_step_(image.fan.angle_step),
+      pitch_(image.fan.pitch),
+      width_(image.width()),
+      height_(image.height()) {
+  if (model_ == RangeModel::Line)
+    throw InputError(image.name + ": a line scan has one footprint per profile (rangeViews)");
+}
+
+RangeBox RangeFootprint::box(const Eigen::Vector3d* c) const {
+  RangeBox b;
+  double zmin = 1e300, zmax = -1e300;
+  for (int k = 0; k < 8; ++k) {
+    zmin = std::min(zmin, c[k].z());
+    zmax = std::max(zmax, c[k].z());
+  }
+  if (zmax <= 0) return b;
+  if (zmin <= 0) {
+    b.place = RangeBox::Place::Straddles;
+    return b;
+  }
+  b.place = RangeBox::Place::InView;
+  if (model_ == RangeModel::Pinhole) {
+    b.rect = pinhole_.rect(c, 8);
+    b.near = zmin;
+    b.far = zmax;
+    return b;
+  }
+  // Fan: with z > 0 the angle atan(x / z) is monotone in x / z, whose range over a convex set is
+  // that of its corners (a perspective map); the distance from the y axis is convex (largest at
+  // a corner) and smallest on the box's outline in the x-z plane (its 12 edges there).
+  double t0 = 1e300, t1 = -1e300, y0 = 1e300, y1 = -1e300, far2 = 0;
+  for (int k = 0; k < 8; ++k) {
+    const double t = c[k].x() / c[k].z();
+    t0 = std::min(t0, t);
+    t1 = std::max(t1, t);
+    y0 = std::min(y0, c[k].y());
+    y1 = std::max(y1, c[k].y());
+    far2 = std::max(far2, c[k].x() * c[k].x() + c[k].z() * c[k].z());
+  }
+  double near2 = 1e300;
+  for (int k = 0; k < 8; ++k) {
+    for (int bit = 1; bit < 8; bit <<= 1) {
+      if (k & bit) continue;
+      const Eigen::Vector2d a(c[k].x(), c[k].z()), e = Eigen::Vector2d(c[k | bit].x(), c[k | bit].z()) - a;
+      const double len2 = e.squaredNorm();
+      const double s = len2 > 0 ? std::clamp(-a.dot(e) / len2, 0.0, 1.0) : 0.0;
+      near2 = std::min(near2, (a + s * e).squaredNorm());
+    }
+  }
+  b.near = std::sqrt(near2);
+  b.far = std::sqrt(far2);
+  const double u0 = (std::atan(t0) - angle0_) / angle_step_, u1 = (std::atan(t1) - angle0_) / angle_step_;
+  const double v0 = y0 / pitch_, v1 = y1 / pitch_;
+  PixelRect& r = b.rect;
+  r.i0 = toInt(std::floor(u0 + 0.5 - kSlack));
+  r.i1 = toInt(std::floor(u1 + 0.5 + kSlack));
+  r.j0 = profile_ ? 0 : toInt(std::floor(v0 + 0.5 - kSlack));
+  r.j1 = profile_ ? 0 : toInt(std::floor(v1 + 0.5 + kSlack));
+  r.clipped = r.i0 < 0 || r.j0 < 0 || r.i1 >= width_ || r.j1 >= height_;
+  r.i0 = std::max(r.i0, 0);
+  r.j0 = std::max(r.j0, 0);
+  r.i1 = std::min(r.i1, width_ - 1);
+  r.j1 = std::min(r.j1, height_ - 1);
+  return b;
 }
 
 DepthFootprint::DepthFootprint(const Camera& cam)

@@ -222,6 +222,94 @@ void readPlyClouds(const std::string& folder, RangeSequence* seq) {
   if (seq->scans.empty()) throw InputError(folder + ": no cloud-NNNNNN.ply point cloud");
 }
 
+/// The fan geometry of a stripe or line folder: "columns first_angle_deg angle_step_deg pitch".
+FanGeometry readFanGeometry(const std::string& path, int* columns) {
+  const std::vector<double> v = readNumbers(path);
+  if (v.size() != 4)
+    throw InputError(path + ": expected 4 numbers (columns, first angle and angle step in degrees, " +
+                     "pitch or thickness in world units), got " + std::to_string(v.size()));
+  if (!(v[0] >= 1) || v[0] != std::floor(v[0]) || v[0] > 1e6)
+    throw InputError(path + ": the column count must be a positive integer, got " + std::to_string(v[0]));
+  *columns = static_cast<int>(v[0]);
+  FanGeometry g;
+  g.angle0 = v[1] * M_PI / 180;
+  g.angle_step = v[2] * M_PI / 180;
+  g.pitch = v[3];
+  if (!(g.angle_step > 0)) throw InputError(path + ": the angle step must be > 0 degrees");
+  if (!(g.pitch > 0)) throw InputError(path + ": the pitch (stripe spacing / profile thickness) must be > 0");
+  return g;
+}
+
+/// One sensor_from_world per line of a line scan's poses file: 12 numbers, the 3x4 [R | t] of
+/// profile-to-world row by row.
+std::vector<Eigen::Isometry3d> readProfilePoses(const std::string& path, int rows) {
+  if (!fs::exists(path)) throw InputError(path + ": missing profile poses file");
+  std::vector<Eigen::Isometry3d> out;
+  for (const auto& line : tokenizeLines(readTextFile(path))) {
+    if (line.tokens.size() != 12)
+      throw InputError(
+          path, line.number,
+          "expected 12 numbers (a 3x4 profile-to-world [R | t]), got " + std::to_string(line.tokens.size()));
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    for (int k = 0; k < 12; ++k) {
+      double x;
+      if (!parseFiniteDouble(line.tokens[static_cast<std::size_t>(k)], &x))
+        throw InputError(path, line.number,
+                         "'" + line.tokens[static_cast<std::size_t>(k)] + "' is not a finite number");
+      m(k / 4, k % 4) = x;
+    }
+    out.push_back(rigidFromMatrix(m, path + ":" + std::to_string(line.number)).inverse());
+  }
+  if (static_cast<int>(out.size()) != rows)
+    throw InputError(path + ": " + std::to_string(out.size()) + " profile poses for the " +
+                     std::to_string(rows) + " profiles (rows) of the range image");
+  return out;
+}
+
+/// "stripe" or "line" folders: PREFIX-scanner.txt, PREFIX-NNNNNN.range.pfm with
+/// PREFIX-NNNNNN.pose.txt (stripe) or PREFIX-NNNNNN.poses.txt (line).
+void readFanScans(const std::string& folder, RangeModel model, RangeSequence* seq) {
+  const std::string prefix = model == RangeModel::Stripe ? "stripe" : "line";
+  const std::string gpath = (fs::path(folder) / (prefix + "-scanner.txt")).string();
+  int columns = 0;
+  const FanGeometry geometry = readFanGeometry(gpath, &columns);
+  seq->files.push_back(gpath);
+  const std::string suffix = ".range.pfm";
+  for (const fs::path& p : io_internal::listFiles(folder)) {
+    const std::string name = p.filename().string();
+    if (name.rfind(prefix + "-", 0) != 0 || name.size() <= suffix.size() ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
+      continue;
+    const std::string stem = name.substr(0, name.size() - suffix.size());
+    int w = 0, h = 0;
+    DepthImage img;
+    img.depth = readPfmDepth(p.string(), &w, &h);
+    if (w != columns)
+      throw InputError(p.string() + ": " + std::to_string(w) + " columns, but " + gpath + " says " +
+                       std::to_string(columns));
+    img.model = model;
+    img.fan = geometry;
+    img.name = p.string();
+    Eigen::Isometry3d sensor_from_world;
+    std::string pose;
+    if (model == RangeModel::Stripe) {
+      pose = (fs::path(folder) / (stem + ".pose.txt")).string();
+      sensor_from_world = readPoseMatrix(pose).inverse();
+    } else {
+      pose = (fs::path(folder) / (stem + ".poses.txt")).string();
+      img.fan.profiles = readProfilePoses(pose, h);
+      sensor_from_world = img.fan.profiles.front();
+    }
+    img.camera = Camera(Eigen::Matrix3d::Identity(), sensor_from_world, w, h);
+    img.camera.setName(name);
+    img.validate();
+    seq->scans.push_back(std::move(img));
+    seq->files.push_back(p.string());
+    seq->files.push_back(pose);
+  }
+  if (seq->scans.empty()) throw InputError(folder + ": no " + prefix + "-NNNNNN.range.pfm scan");
+}
+
 bool hasPlyClouds(const std::string& folder) {
   for (const fs::path& p : io_internal::listFiles(folder)) {
     const std::string name = p.filename().string();
@@ -524,6 +612,12 @@ RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& 
              fs::is_directory(fs::path(folder) / "depth")) {
     seq.layout = "tum";
     readTum(folder, options, &seq);
+  } else if (fs::exists(fs::path(folder) / "stripe-scanner.txt")) {
+    seq.layout = "stripe";
+    readFanScans(folder, RangeModel::Stripe, &seq);
+  } else if (fs::exists(fs::path(folder) / "line-scanner.txt")) {
+    seq.layout = "line";
+    readFanScans(folder, RangeModel::Line, &seq);
   } else if (hasPlyClouds(folder)) {
     seq.layout = "ply";
     readPlyClouds(folder, &seq);
@@ -532,7 +626,8 @@ RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& 
         folder +
         ": not a range-scan folder (a 3DMatch scene has camera-intrinsics.txt and seq-NN/frame-NNNNNN."
         "depth.png with .pose.txt; a TUM sequence has depth/ and groundtruth.txt; a point-cloud folder "
-        "has cloud-NNNNNN.ply with cloud-NNNNNN.pose.txt)");
+        "has cloud-NNNNNN.ply with cloud-NNNNNN.pose.txt; a stripe or line scan folder has "
+        "stripe-scanner.txt or line-scanner.txt)");
   }
   return seq;
 }
@@ -580,6 +675,66 @@ std::vector<std::string> write3DMatchScene(const std::string& folder, const std:
     writeDepthPng(dpath, scans[k].depth, scans[k].width(), scans[k].height(), depth_scale);
     writeTextAtomically(ppath, matrixText(scans[k].camera.worldFromCam().matrix()));
     files.push_back(dpath);
+    files.push_back(ppath);
+  }
+  return files;
+}
+
+}  // namespace vdbscan
+
+namespace vdbscan {
+
+std::vector<std::string> writeFanScene(const std::string& folder, const std::vector<DepthImage>& scans) {
+  if (scans.empty()) throw InputError(folder + ": no scans to write");
+  const DepthImage& s0 = scans[0];
+  if (s0.model == RangeModel::Pinhole)
+    throw InputError(s0.name +
+                     ": a depth camera's scans are written in the 3DMatch layout (write3DMatchScene)");
+  for (const auto& s : scans) {
+    s.validate();
+    if (s.model != s0.model || s.width() != s0.width() || s.fan.angle0 != s0.fan.angle0 ||
+        s.fan.angle_step != s0.fan.angle_step || s.fan.pitch != s0.fan.pitch)
+      throw InputError(s.name +
+                       ": a scan folder has one scanner; this scan's model or fan differs from the first's");
+  }
+  const std::string prefix = s0.model == RangeModel::Stripe ? "stripe" : "line";
+  makeDirectories(folder);
+  std::vector<std::string> files;
+  std::ostringstream g;
+  g << std::setprecision(17) << "# columns, first angle (deg), angle step (deg), "
+    << (s0.model == RangeModel::Stripe ? "stripe pitch" : "profile thickness") << " (world units)\n"
+    << s0.width() << " " << s0.fan.angle0 * 180 / M_PI << " " << s0.fan.angle_step * 180 / M_PI << " "
+    << s0.fan.pitch << "\n";
+  const std::string gpath = (fs::path(folder) / (prefix + "-scanner.txt")).string();
+  writeTextAtomically(gpath, g.str());
+  files.push_back(gpath);
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    std::ostringstream stem;
+    stem << prefix << "-" << std::setw(6) << std::setfill('0') << k;
+    const std::string rpath = (fs::path(folder) / (stem.str() + ".range.pfm")).string();
+    writePfmDepth(rpath, scans[k].depth, scans[k].width(), scans[k].height());
+    std::ostringstream pose;
+    pose << std::setprecision(17);
+    std::string ppath;
+    if (s0.model == RangeModel::Stripe) {
+      ppath = (fs::path(folder) / (stem.str() + ".pose.txt")).string();
+      const Eigen::Matrix4d m = scans[k].camera.worldFromCam().matrix();
+      for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 4; ++c) pose << (c ? " " : "") << m(r, c);
+        pose << "\n";
+      }
+    } else {
+      ppath = (fs::path(folder) / (stem.str() + ".poses.txt")).string();
+      pose << "# per profile (row of the range image): profile-to-world [R | t], 3x4 row by row\n";
+      for (const Eigen::Isometry3d& sensor_from_world : scans[k].fan.profiles) {
+        const Eigen::Matrix4d m = sensor_from_world.inverse().matrix();
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 4; ++c) pose << (r || c ? " " : "") << m(r, c);
+        pose << "\n";
+      }
+    }
+    writeTextAtomically(ppath, pose.str());
+    files.push_back(rpath);
     files.push_back(ppath);
   }
   return files;

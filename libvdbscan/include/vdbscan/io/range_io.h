@@ -21,6 +21,15 @@
 //                        poses; the sensor origin is its translation). Each cloud becomes one
 //                        depth image of a virtual pinhole camera at the sensor origin
 //                        (depthImageFromCloud).
+//   stripe scans         FOLDER/stripe-scanner.txt ("columns first_angle_deg angle_step_deg
+//                        pitch": the fan and the spacing of the stripe positions, world units),
+//                        FOLDER/stripe-NNNNNN.range.pfm (rows = stripe positions, columns = fan
+//                        angles; distance along the ray, world units; 0 or +inf = no return)
+//                        with FOLDER/stripe-NNNNNN.pose.txt (4x4 sensor-to-world).
+//   line scans           FOLDER/line-scanner.txt (the same four numbers, the last the profile
+//                        thickness), FOLDER/line-NNNNNN.range.pfm (rows = profiles) with
+//                        FOLDER/line-NNNNNN.poses.txt: one line per profile, 12 numbers, the
+//                        3x4 profile-to-world [R | t] row by row (a turntable's or an arm's).
 //
 // Errors: InputError naming the file for a malformed one (not a 16-bit single-channel PNG, a
 // size other than the first frame's, a pose that is not a rigid motion, a missing pose file,
@@ -66,7 +75,7 @@ struct RangeReadOptions {
 
 /// What readRangeScans() found.
 struct RangeSequence {
-  std::string layout;              ///< "3dmatch", "tum" or "ply"
+  std::string layout;              ///< "3dmatch", "tum", "ply", "stripe" or "line"
   std::vector<DepthImage> scans;   ///< named by their depth file's path
   std::vector<std::string> files;  ///< every file read
   int skipped_without_pose = 0;    ///< TUM frames with no pose close enough
@@ -99,6 +108,11 @@ std::vector<std::string> writePlyCloudScene(const std::string& folder, const std
 /// Reads a 3DMatch scene (or sequence) folder, a TUM sequence folder or a PLY point-cloud
 /// folder (see the file comment).
 RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& options = {});
+
+/// Writes stripe or line scans (all of one model and one fan geometry) in their layout (see
+/// the file comment), atomically. Returns the files written. InputError for depth-camera
+/// scans or scans that differ in model or fan.
+std::vector<std::string> writeFanScene(const std::string& folder, const std::vector<DepthImage>& scans);
 
 /// Writes `scans` (one sequence, all with the same intrinsics) in the 3DMatch layout:
 /// FOLDER/camera-intrinsics.txt, FOLDER/camera-distortion.txt when the lens is distorted, and
