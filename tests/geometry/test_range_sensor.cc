@@ -128,12 +128,26 @@ TEST(StripeFootprint, EnclosesEveryPointOfTheBoxWithItsExactRangeAndNests) {
       EXPECT_TRUE(i >= b.rect.i0 && i <= b.rect.i1 && j >= b.rect.j0 && j <= b.rect.j1) << "trial " << trial;
       ++checked;
     }
+    // The nearest point lies on the surface: sample the six faces finely.
+    for (int f = 0; f < 6; ++f) {
+      for (int a = 0; a <= 30; ++a) {
+        for (int q = 0; q <= 30; ++q) {
+          Eigen::Vector3d w;
+          w[f / 2] = f % 2;
+          w[(f / 2 + 1) % 3] = a / 30.0;
+          w[(f / 2 + 2) % 3] = q / 30.0;
+          const Eigen::Vector3d x = c0 + R * w.cwiseProduct(e);
+          lo = std::min(lo, std::hypot(x.x(), x.z()));
+        }
+      }
+    }
+    EXPECT_GE(lo, b.near - 1e-12);
     worst_near = std::max(worst_near, (lo - b.near) / e.maxCoeff());
   }
   EXPECT_GT(checked, 20000);
-  // `near` is the box's distance from the y axis, not a loose bound: 300 samples come within a
-  // tenth of the box's size of it.
-  EXPECT_LT(worst_near, 0.1);
+  // `near` is the box's distance from the y axis, not a loose bound: a 31 x 31 grid on each face
+  // comes within 1/30 of the box's size of it.
+  EXPECT_LT(worst_near, 1.0 / 30);
 }
 
 TEST(StripeFootprint, ReadingsUnprojectAndProjectBackAndLineScansSplitIntoProfiles) {

@@ -105,8 +105,8 @@ std::vector<DepthImage> simulateRangeScans(const Mesh& scene, const RangeScanOpt
     Eigen::Isometry3d sensor_from_world;
     int rows = H;
     if (options.sensor == RangeModel::Stripe) {
-      const double distance = (cam.center() - centre).norm();
-      img.fan.pitch = distance / ring.focal_px;
+      // One pitch for all scans (one scanner): the first ring camera's distance.
+      img.fan.pitch = (cameras.front().center() - centre).norm() / ring.focal_px;
       Eigen::Isometry3d cam_from_sensor = Eigen::Isometry3d::Identity();
       cam_from_sensor.translation() = Eigen::Vector3d(0, -0.5 * (H - 1) * img.fan.pitch, 0);
       sensor_from_world = (world_from_cam * cam_from_sensor).inverse();
