@@ -108,17 +108,18 @@ Mesh tagColoured(const Mesh& tagged) {
 }
 
 /// The camera a scan is shown from: a depth camera's own; for a fan sensor a 320 x 240 pinhole
-/// at the sensor's origin aimed at the mesh (a fan has no pinhole image).
+/// at the sensor's origin (a line scan's first profile) aimed at the mesh (a fan has no
+/// pinhole image).
 Camera previewCamera(const DepthImage& scan, const Mesh& mesh) {
   if (scan.model == RangeModel::Pinhole) return scan.camera;
   const Eigen::Vector3d origin = scan.sensorFromWorld(0).inverse().translation();
   const Eigen::Vector3d target =
       mesh.vertices.empty() ? scan.point(scan.width() / 2, 0, 1.0) : mesh.bounds().center();
-  const Eigen::Vector3d forward = (target - origin).normalized();
-  // Up: the sensor's fan axis or its sweep axis, whichever is farther from the line of sight.
+  // Up: the image up of the ring camera the simulator derives the sensor from (a stripe
+  // scanner's -y, its sweep direction being image down; a line scanner's fan axis x).
   const Eigen::Matrix3d axes = scan.sensorFromWorld(0).linear().transpose();
   const Eigen::Vector3d up =
-      std::abs(axes.col(0).dot(forward)) < std::abs(axes.col(1).dot(forward)) ? axes.col(0) : axes.col(1);
+      scan.model == RangeModel::Stripe ? Eigen::Vector3d(-axes.col(1)) : Eigen::Vector3d(axes.col(0));
   Eigen::Matrix3d K;
   K << 300, 0, 159.5, 0, 300, 119.5, 0, 0, 1;
   Camera c = Camera::lookAt(origin, target, up, K, 320, 240);

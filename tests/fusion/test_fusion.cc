@@ -68,11 +68,14 @@ struct Scene {
   std::vector<DepthImage> scans;
 };
 
-Scene simulate(const std::string& name, int views, RangeModel sensor = RangeModel::Pinhole) {
+/// `profiles`: of a line scan (0 = the simulator's 720, a full revolution).
+Scene simulate(const std::string& name, int views, RangeModel sensor = RangeModel::Pinhole,
+               int profiles = 0) {
   Scene s{name, makeScene(name), {}};
   RangeScanOptions o;
   o.ring.views = views;
   o.sensor = sensor;
+  if (profiles > 0) o.line_profiles = profiles;
   s.scans = simulateRangeScans(s.mesh, o);
   return s;
 }
@@ -370,10 +373,13 @@ TEST_P(FusionDepthScenes, PlyCloudsAndDepthImagesBothContainTheObjectWithImagedF
   EXPECT_GT(imaged[1], 0.9 * imaged[0]);
 }
 
+/// The sensor models; line scans of 240 profiles a revolution here (the threads and append
+/// checks fuse many times; the property does not depend on the profile count).
 class FusionSensors : public ::testing::TestWithParam<RangeModel> {};
+constexpr int kFewProfiles = 240;
 
 TEST_P(FusionSensors, OneAndTwoThreadsGiveIdenticalGrids) {
-  const Scene s = simulate("city", 4, GetParam());
+  const Scene s = simulate("city", 4, GetParam(), kFewProfiles);
   const FusionResult a = fuseScans(s.scans, fusionOptions(1));
   const FusionResult b = fuseScans(s.scans, fusionOptions(2));
   EXPECT_EQ(onlyIn(*a.solid, *b.solid), 0u);
@@ -399,7 +405,7 @@ TEST_P(FusionSensors, OneAndTwoThreadsGiveIdenticalGrids) {
 }
 
 TEST_P(FusionSensors, AScanAddedTwiceChangesNothingAndAppendingEqualsOneRun) {
-  const Scene s = simulate("city", 6, GetParam());
+  const Scene s = simulate("city", 6, GetParam(), kFewProfiles);
   const FusionResult all = fuseScans(s.scans, fusionOptions(2));
   // Appending the same scans again.
   FusionSummary again;

@@ -344,48 +344,87 @@ Mesh meshTaggedSolid(const openvdb::BoolGrid& solid, const std::vector<const Dep
   if (earlier) mesher.setLabelGrid(earlier);
   Mesh mesh = mesher.mesh(*field, nullptr, progress);
   const double tol2 = tolerance * tolerance;
-  // Line scans project per profile (rangeViews); other scans as they are.
+  // Line scans project per profile (rangeViews); other scans as they are. A line scan's
+  // profiles are searched in blocks of 16 consecutive ones, skipped when no profile of the
+  // block can have its slab within the tolerance of the point: for every profile r of the block
+  // |y_r(x) - y_first(x)| <= slope |x - x0| + offset (y_r: the signed distance to r's plane).
+  struct Span {
+    std::size_t first = 0, end = 0;
+    bool line = false;
+    double slope = 0, offset = 0, reach = 0;
+    Eigen::Vector3d x0 = Eigen::Vector3d::Zero();
+  };
   std::vector<DepthImage> profiles;
-  for (const DepthImage* s : scans) {
-    if (s->model != RangeModel::Line) continue;
-    std::vector<DepthImage> v = rangeViews(*s);
-    profiles.insert(profiles.end(), std::make_move_iterator(v.begin()), std::make_move_iterator(v.end()));
-  }
   std::vector<const DepthImage*> views;
-  for (const DepthImage* s : scans)
-    if (s->model != RangeModel::Line) views.push_back(s);
-  for (const DepthImage& p : profiles) views.push_back(&p);
+  std::vector<Span> spans;
+  std::size_t line_profiles = 0;
+  for (const DepthImage* s : scans) line_profiles += s->model == RangeModel::Line ? s->height() : 0;
+  profiles.reserve(line_profiles);  // stable addresses for `views`
+  for (const DepthImage* s : scans) {
+    if (s->model != RangeModel::Line) {
+      spans.push_back(Span{views.size(), views.size() + 1});
+      views.push_back(s);
+      continue;
+    }
+    const std::size_t base = profiles.size();
+    for (DepthImage& v : rangeViews(*s)) profiles.push_back(std::move(v));
+    Eigen::Vector3d x0 = Eigen::Vector3d::Zero();
+    for (std::size_t r = base; r < profiles.size(); ++r) x0 += profiles[r].camera.center() / s->height();
+    for (std::size_t b = base; b < profiles.size(); b += 16) {
+      Span sp{views.size(), views.size(), true};
+      sp.x0 = x0;
+      sp.reach = (tolerance + 0.5 * s->fan.pitch) * (1 + 1e-9) + 1e-12;
+      const Eigen::Isometry3d& f = profiles[b].camera.camFromWorld();
+      for (std::size_t r = b; r < std::min(b + 16, profiles.size()); ++r) {
+        const Eigen::Isometry3d& q = profiles[r].camera.camFromWorld();
+        const Eigen::Vector3d d = q.linear().row(1).transpose() - f.linear().row(1).transpose();
+        sp.slope = std::max(sp.slope, d.norm() * (1 + 1e-9));
+        sp.offset =
+            std::max(sp.offset, std::abs(d.dot(x0) + q.translation().y() - f.translation().y()) * (1 + 1e-9));
+        views.push_back(&profiles[r]);
+      }
+      sp.end = views.size();
+      spans.push_back(sp);
+    }
+  }
   std::vector<RangeFootprint> footprints;
   footprints.reserve(views.size());
   for (const DepthImage* s : views) footprints.emplace_back(*s);
-  std::vector<char> profile(views.size(), 0);
-  for (std::size_t k = views.size() - profiles.size(); k < views.size(); ++k) profile[k] = 1;
   // Whether a reading of some scan is a point within the tolerance of `c`: every pixel whose
   // reading can be such a point projects into the footprint of the cube of half-side
   // `tolerance` around `c` (in camera axes), so only that rectangle is searched (at grazing
   // views and where a voxel spans several pixels the nearest reading is not at the pixel of
   // `c` itself).
   auto seenBy = [&](const Eigen::Vector3d& c) {
-    for (std::size_t k = 0; k < views.size(); ++k) {
-      const DepthImage& s = *views[k];
-      const Eigen::Isometry3d& sensor_from_world = s.camera.camFromWorld();
-      // A profile of a line scan: only points within its slab (and the tolerance) can match.
-      if (profile[k] && std::abs(sensor_from_world.linear().row(1).dot(c) +
-                                 sensor_from_world.translation().y()) > tolerance + 0.5 * s.fan.pitch)
-        continue;
-      const Eigen::Vector3d cc = sensor_from_world * c;
-      Eigen::Vector3d corners[8];
-      for (int q = 0; q < 8; ++q)
-        corners[q] = cc + tolerance * Eigen::Vector3d(q & 1 ? 1 : -1, q & 2 ? 1 : -1, q & 4 ? 1 : -1);
-      const RangeBox b = footprints[k].box(corners);
-      if (b.place != RangeBox::Place::InView) continue;
-      const PixelRect& r = b.rect;
-      if (r.empty()) continue;
-      for (int j = std::max(r.j0 - 1, 0); j <= std::min(r.j1 + 1, s.height() - 1); ++j) {
-        for (int i = std::max(r.i0 - 1, 0); i <= std::min(r.i1 + 1, s.width() - 1); ++i) {
-          const float d = s.at(i, j);
-          if (!isReturn(d, range) || d < b.near || d > b.far) continue;
-          if ((s.point(i, j, d) - c).squaredNorm() <= tol2) return true;
+    for (const Span& sp : spans) {
+      if (sp.line) {
+        const Eigen::Isometry3d& f = views[sp.first]->camera.camFromWorld();
+        if (std::abs(f.linear().row(1).dot(c) + f.translation().y()) - sp.slope * (c - sp.x0).norm() -
+                sp.offset >
+            sp.reach)
+          continue;
+      }
+      for (std::size_t k = sp.first; k < sp.end; ++k) {
+        const DepthImage& s = *views[k];
+        const Eigen::Isometry3d& sensor_from_world = s.camera.camFromWorld();
+        // A profile of a line scan: only points within its slab (and the tolerance) can match.
+        if (sp.line && std::abs(sensor_from_world.linear().row(1).dot(c) +
+                                sensor_from_world.translation().y()) > tolerance + 0.5 * s.fan.pitch)
+          continue;
+        const Eigen::Vector3d cc = sensor_from_world * c;
+        Eigen::Vector3d corners[8];
+        for (int q = 0; q < 8; ++q)
+          corners[q] = cc + tolerance * Eigen::Vector3d(q & 1 ? 1 : -1, q & 2 ? 1 : -1, q & 4 ? 1 : -1);
+        const RangeBox b = footprints[k].box(corners);
+        if (b.place != RangeBox::Place::InView) continue;
+        const PixelRect& r = b.rect;
+        if (r.empty()) continue;
+        for (int j = std::max(r.j0 - 1, 0); j <= std::min(r.j1 + 1, s.height() - 1); ++j) {
+          for (int i = std::max(r.i0 - 1, 0); i <= std::min(r.i1 + 1, s.width() - 1); ++i) {
+            const float d = s.at(i, j);
+            if (!isReturn(d, range) || d < b.near || d > b.far) continue;
+            if ((s.point(i, j, d) - c).squaredNorm() <= tol2) return true;
+          }
         }
       }
     }

@@ -41,6 +41,7 @@ RangeEvidence::RangeEvidence(const std::vector<DepthImage>& images, const RangeE
     for (const DepthImage& img : rows) {
       line.profiles.push_back(makeView(img, options, true));
       line.prior += line.profiles.back().prior / scan.height();
+      line.x0_world += img.camera.center() / scan.height();
     }
     views_.push_back(std::move(line));
   }
@@ -94,6 +95,27 @@ void RangeEvidence::bind(const EvidenceFrame& frame) {
   for (View& v : views_) {
     v.cam_from_index = (v.cam_from_world.matrix() * world_from_index).topRows<3>();
     for (View& p : v.profiles) p.cam_from_index = (p.cam_from_world.matrix() * world_from_index).topRows<3>();
+    if (v.profiles.empty()) continue;
+    const Eigen::Vector4d x0 = world_from_index.inverse() * v.x0_world.homogeneous();
+    v.x0_index = x0.head<3>();
+    v.plane_norm = v.profiles.front().cam_from_index.row(1).head<3>().norm();
+    v.blocks.clear();
+    constexpr std::size_t kBlock = 16;
+    for (std::size_t b = 0; b < v.profiles.size(); b += kBlock) {
+      View::Block blk;
+      blk.first = b;
+      blk.end = std::min(b + kBlock, v.profiles.size());
+      const Eigen::Matrix<double, 1, 4> y0 = v.profiles[b].cam_from_index.row(1);
+      for (std::size_t r = b; r < blk.end; ++r) {
+        const Eigen::Matrix<double, 1, 4> d = v.profiles[r].cam_from_index.row(1) - y0;
+        blk.slope = std::max(blk.slope, d.head<3>().norm());
+        blk.offset = std::max(blk.offset, std::abs(d.dot(x0.transpose())));
+      }
+      // Rounding: the bound is used to skip, so err on the side of not skipping.
+      blk.slope = blk.slope * (1 + 1e-9) + 1e-12;
+      blk.offset = blk.offset * (1 + 1e-9) + 1e-9;
+      v.blocks.push_back(blk);
+    }
   }
   voxel_test_ = frame.voxel_test;
 }
@@ -158,10 +180,16 @@ Classification RangeEvidence::classifyLine(const View& v, const openvdb::CoordBB
   const std::size_t n = v.profiles.size();
   std::vector<char> touch(n, 0);
   bool any = false;
-  for (std::size_t r = 0; r < n; ++r) {
-    const auto [y, e] = centreAndSpread(plane(r));
-    touch[r] = std::abs(y) - e <= h;
-    any = any || touch[r];
+  const double spread = 0.5 * v.plane_norm * size.norm() * (1 + 1e-9);  // >= every profile's
+  const double from_x0 = (centre.head<3>() - v.x0_index).norm();
+  for (const View::Block& blk : v.blocks) {
+    if (std::abs(plane(blk.first).dot(centre.transpose())) - blk.slope * from_x0 - blk.offset - spread > h)
+      continue;  // no profile of the block reaches the box
+    for (std::size_t r = blk.first; r < blk.end; ++r) {
+      const auto [y, e] = centreAndSpread(plane(r));
+      touch[r] = std::abs(y) - e <= h;
+      any = any || touch[r];
+    }
   }
   if (!any) return {Verdict::Full, false};  // no profile reads any point of the box
   // Every point of the box lies within h of some profile plane when, for some run a .. b, the

@@ -98,6 +98,17 @@ class RangeEvidence : public Evidence {
     Eigen::Matrix<double, 3, 4> cam_from_index = Eigen::Matrix<double, 3, 4>::Zero();
     double half_thickness = 0;   ///< a line scan's profile slab, world units
     std::vector<View> profiles;  ///< a line scan: one single-row view per profile
+    /// A line scan's profiles in blocks of consecutive ones, to skip those no box near a point
+    /// can touch: for x in index space, |y_r(x) - y_first(x)| <= slope |x - x0| + offset for
+    /// every profile r of the block (bind()).
+    struct Block {
+      std::size_t first = 0, end = 0;
+      double slope = 0, offset = 0;
+    };
+    std::vector<Block> blocks;
+    Eigen::Vector3d x0_world = Eigen::Vector3d::Zero();  ///< the mean profile origin
+    Eigen::Vector3d x0_index = Eigen::Vector3d::Zero();
+    double plane_norm = 0;  ///< |gradient of y_r| in index space (the voxel size)
   };
   Classification classifyView(const View& v, const openvdb::CoordBBox& box) const;
   Classification classifyLine(const View& v, const openvdb::CoordBBox& box) const;
