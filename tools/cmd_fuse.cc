@@ -81,6 +81,8 @@ void setup(CLI::App& app) {
   app.add_option("--max-time-difference", opt.read.max_time_difference,
                  "TUM: largest depth-to-pose gap, seconds")
       ->capture_default_str();
+  addEnumOption(app, "--cloud-frame", opt.read.cloud_frame,
+                "PLY clouds: the frame of their points, sensor or world (moved by the inverse pose)");
   app.add_option("--workspace", opt.workspace, "Earlier workspace.vdb of `fuse` to add the scans to");
   addNoViewFlag(app, &opt.no_view);
   app.add_flag("--tsdf", f.tsdf,
@@ -182,6 +184,7 @@ int run(Context& ctx) {
   ctx.report["parameters"] = fo.toJson();
   ctx.report["parameters"]["layout"] = seq.layout;
   ctx.report["parameters"]["depth_scale"] = opt.read.depth_scale;
+  ctx.report["parameters"]["cloud_frame"] = toString(opt.read.cloud_frame);
   ctx.report["summary"] = s.toJson();
   ctx.report["summary"]["skipped_without_pose"] = seq.skipped_without_pose;
   writeViewHtml(

@@ -8,6 +8,7 @@
 #include "support/test_support.h"
 #include "vdbscan/core/atomic_file.h"
 #include "vdbscan/io/image_io.h"
+#include "vdbscan/io/mesh_io.h"
 #include "vdbscan/io/range_io.h"
 #include "vdbscan/synth/range.h"
 #include "vdbscan/synth/scenes.h"
@@ -211,6 +212,69 @@ TEST(RangeIo, PointCloudBecomesTheNearestReturnPerPixelOfAVirtualCameraAtTheOrig
                                   Eigen::Isometry3d::Identity(), "w.ply");
             }).find("more than 70 degrees"),
             std::string::npos);
+}
+
+TEST(RangeIo, StripeAndLineScanFoldersRoundTrip) {
+  for (RangeModel model : {RangeModel::Stripe, RangeModel::Line}) {
+    RangeScanOptions o;
+    o.ring.views = 2;
+    o.ring.width = 40;
+    o.ring.height = 30;
+    o.ring.focal_px = 40;
+    o.sensor = model;
+    o.line_profiles = 50;
+    const std::vector<DepthImage> scans = simulateRangeScans(makeScene("box"), o);
+    const std::string dir = test::tempDir(model == RangeModel::Stripe ? "rangestripe" : "rangeline");
+    EXPECT_EQ(writeFanScene(dir, scans).size(), 5u);
+    const RangeSequence seq = readRangeScans(dir);
+    EXPECT_EQ(seq.layout, model == RangeModel::Stripe ? "stripe" : "line");
+    ASSERT_EQ(seq.scans.size(), 2u);
+    for (std::size_t k = 0; k < 2; ++k) {
+      const DepthImage &a = scans[k], &b = seq.scans[k];
+      EXPECT_EQ(b.model, model);
+      EXPECT_EQ(b.depth, a.depth);  // float PFM: exact
+      EXPECT_GT(b.returns(), 100u);
+      EXPECT_NEAR(b.fan.angle0, a.fan.angle0, 1e-12);
+      EXPECT_NEAR(b.fan.angle_step, a.fan.angle_step, 1e-12);
+      EXPECT_EQ(b.fan.pitch, a.fan.pitch);
+      // Every reading lands on the same world point (poses to 17 digits).
+      for (int j = 0; j < a.height(); j += 7)
+        for (int i = 0; i < a.width(); i += 5)
+          EXPECT_LT((b.point(i, j, 0.3) - a.point(i, j, 0.3)).norm(), 1e-12);
+    }
+  }
+  DepthImage pinhole = smallScans(1).front();
+  EXPECT_NE(
+      test::inputErrorOf([&] { writeFanScene(test::tempDir("rangefanbad"), {pinhole}); }).find("3DMatch"),
+      std::string::npos);
+}
+
+TEST(RangeIo, WorldFrameCloudsReadAsTheSameScansAsSensorFrameOnes) {
+  const std::vector<DepthImage> scans = smallScans(2);
+  const std::string sensor = test::tempDir("rangeply_sensor"), world = test::tempDir("rangeply_world");
+  writePlyCloudScene(sensor, scans);
+  writePlyCloudScene(world, scans);
+  // The same clouds with their points moved into the world frame.
+  for (int k = 0; k < 2; ++k) {
+    const std::string cloud = world + "/cloud-00000" + std::to_string(k) + ".ply";
+    Mesh m = readMesh(cloud);
+    for (Eigen::Vector3d& v : m.vertices) v = scans[static_cast<std::size_t>(k)].camera.worldFromCam() * v;
+    writeMesh(cloud, m);
+  }
+  RangeReadOptions o;
+  o.cloud_frame = CloudFrame::World;
+  const RangeSequence a = readRangeScans(sensor), b = readRangeScans(world, o);
+  ASSERT_EQ(b.scans.size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    ASSERT_EQ(a.scans[k].depth.size(), b.scans[k].depth.size());
+    EXPECT_EQ(a.scans[k].width(), b.scans[k].width());
+    // Float coordinates moved and back: each reading within 1e-5 relative.
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < a.scans[k].depth.size(); ++i)
+      differ += std::abs(a.scans[k].depth[i] - b.scans[k].depth[i]) > 1e-5f * a.scans[k].depth[i] + 1e-7f;
+    EXPECT_LE(differ, a.scans[k].depth.size() / 1000) << "scan " << k;
+    EXPECT_GT(b.scans[k].returns(), a.scans[k].returns() * 99 / 100);
+  }
 }
 
 TEST(RangeIo, PlyCloudFolderRoundTripAndMalformedCloudsNameTheFile) {

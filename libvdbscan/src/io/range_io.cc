@@ -207,14 +207,18 @@ void readTum(const std::string& folder, const RangeReadOptions& o, RangeSequence
                      std::to_string(o.max_time_difference) + " s in groundtruth.txt");
 }
 
-void readPlyClouds(const std::string& folder, RangeSequence* seq) {
+void readPlyClouds(const std::string& folder, CloudFrame frame, RangeSequence* seq) {
   for (const fs::path& p : io_internal::listFiles(folder)) {
     const std::string name = p.filename().string();
     if (name.rfind("cloud-", 0) != 0 || io_internal::lowerExtension(name) != ".ply") continue;
     const std::string stem = name.substr(0, name.size() - 4);
     const std::string pose = (fs::path(folder) / (stem + ".pose.txt")).string();
     const Eigen::Isometry3d world_from_sensor = readPoseMatrix(pose);
-    const Mesh cloud = readMesh(p.string());
+    Mesh cloud = readMesh(p.string());
+    if (frame == CloudFrame::World) {
+      const Eigen::Isometry3d sensor_from_world = world_from_sensor.inverse();
+      for (Eigen::Vector3d& v : cloud.vertices) v = sensor_from_world * v;
+    }
     seq->scans.push_back(depthImageFromCloud(cloud.vertices, world_from_sensor, p.string()));
     seq->files.push_back(p.string());
     seq->files.push_back(pose);
@@ -620,7 +624,7 @@ RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& 
     readFanScans(folder, RangeModel::Line, &seq);
   } else if (hasPlyClouds(folder)) {
     seq.layout = "ply";
-    readPlyClouds(folder, &seq);
+    readPlyClouds(folder, options.cloud_frame, &seq);
   } else {
     throw InputError(
         folder +

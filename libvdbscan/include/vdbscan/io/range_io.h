@@ -16,7 +16,8 @@
 //                        intrinsics from SEQ/camera-intrinsics.txt when present, else TUM's
 //                        default (fx = fy = 525, cx = 319.5, cy = 239.5).
 //   PLY point clouds     FOLDER/cloud-NNNNNN.ply (vertex x y z, any numeric PLY type, in the
-//                        sensor frame; other properties and faces ignored) with
+//                        sensor frame, or the world frame with RangeReadOptions::cloud_frame;
+//                        other properties and faces ignored) with
 //                        FOLDER/cloud-NNNNNN.pose.txt (4x4 sensor-to-world, as 3DMatch's
 //                        poses; the sensor origin is its translation). Each cloud becomes one
 //                        depth image of a virtual pinhole camera at the sensor origin
@@ -36,9 +37,12 @@
 // NaN or negative depth), IoError when a file cannot be read or written.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/geometry/range_sensor.h"
 
 namespace vdbscan {
@@ -64,11 +68,24 @@ std::vector<float> readExrDepth(const std::string& path, int* width, int* height
 /// Writes a single-channel 32-bit float OpenEXR, atomically.
 void writeExrDepth(const std::string& path, const std::vector<float>& depth, int width, int height);
 
+/// The frame of a PLY cloud's points.
+enum class CloudFrame : std::uint8_t { Sensor, World };
+
+template <>
+struct EnumNames<CloudFrame> {
+  static constexpr const char* what = "cloud frame";
+  static constexpr std::pair<CloudFrame, const char*> table[] = {{CloudFrame::Sensor, "sensor"},
+                                                                 {CloudFrame::World, "world"}};
+};
+
 struct RangeReadOptions {
   /// PNG values per world unit; 0 = the layout's (3DMatch 1000, TUM 5000).
   double depth_scale = 0;
   /// TUM: largest gap between a depth frame and its pose, seconds.
   double max_time_difference = 0.02;
+  /// PLY clouds: the frame their points are in; World: each cloud is moved into its sensor's
+  /// frame by the inverse of its pose first (the pose still gives the sensor origin).
+  CloudFrame cloud_frame = CloudFrame::Sensor;
   /// Throws InputError naming the bad field.
   void validate() const;
 };
