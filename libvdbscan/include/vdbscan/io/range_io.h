@@ -16,20 +16,33 @@
 //                        intrinsics from SEQ/camera-intrinsics.txt when present, else TUM's
 //                        default (fx = fy = 525, cx = 319.5, cy = 239.5).
 //   PLY point clouds     FOLDER/cloud-NNNNNN.ply (vertex x y z, any numeric PLY type, in the
-//                        sensor frame; other properties and faces ignored) with
+//                        sensor frame, or the world frame with RangeReadOptions::cloud_frame;
+//                        other properties and faces ignored) with
 //                        FOLDER/cloud-NNNNNN.pose.txt (4x4 sensor-to-world, as 3DMatch's
 //                        poses; the sensor origin is its translation). Each cloud becomes one
 //                        depth image of a virtual pinhole camera at the sensor origin
 //                        (depthImageFromCloud).
+//   stripe scans         FOLDER/stripe-scanner.txt ("columns first_angle_deg angle_step_deg
+//                        pitch": the fan and the spacing of the stripe positions, world units),
+//                        FOLDER/stripe-NNNNNN.range.pfm (rows = stripe positions, columns = fan
+//                        angles; distance along the ray, world units; 0 or +inf = no return)
+//                        with FOLDER/stripe-NNNNNN.pose.txt (4x4 sensor-to-world).
+//   line scans           FOLDER/line-scanner.txt (the same four numbers, the last the profile
+//                        thickness), FOLDER/line-NNNNNN.range.pfm (rows = profiles) with
+//                        FOLDER/line-NNNNNN.poses.txt: one line per profile, 12 numbers, the
+//                        3x4 profile-to-world [R | t] row by row (a turntable's or an arm's).
 //
 // Errors: InputError naming the file for a malformed one (not a 16-bit single-channel PNG, a
 // size other than the first frame's, a pose that is not a rigid motion, a missing pose file,
 // NaN or negative depth), IoError when a file cannot be read or written.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vdbscan/core/enum_names.h"
 #include "vdbscan/geometry/range_sensor.h"
 
 namespace vdbscan {
@@ -55,18 +68,31 @@ std::vector<float> readExrDepth(const std::string& path, int* width, int* height
 /// Writes a single-channel 32-bit float OpenEXR, atomically.
 void writeExrDepth(const std::string& path, const std::vector<float>& depth, int width, int height);
 
+/// The frame of a PLY cloud's points.
+enum class CloudFrame : std::uint8_t { Sensor, World };
+
+template <>
+struct EnumNames<CloudFrame> {
+  static constexpr const char* what = "cloud frame";
+  static constexpr std::pair<CloudFrame, const char*> table[] = {{CloudFrame::Sensor, "sensor"},
+                                                                 {CloudFrame::World, "world"}};
+};
+
 struct RangeReadOptions {
   /// PNG values per world unit; 0 = the layout's (3DMatch 1000, TUM 5000).
   double depth_scale = 0;
   /// TUM: largest gap between a depth frame and its pose, seconds.
   double max_time_difference = 0.02;
+  /// PLY clouds: the frame their points are in; World: each cloud is moved into its sensor's
+  /// frame by the inverse of its pose first (the pose still gives the sensor origin).
+  CloudFrame cloud_frame = CloudFrame::Sensor;
   /// Throws InputError naming the bad field.
   void validate() const;
 };
 
 /// What readRangeScans() found.
 struct RangeSequence {
-  std::string layout;              ///< "3dmatch", "tum" or "ply"
+  std::string layout;              ///< "3dmatch", "tum", "ply", "stripe" or "line"
   std::vector<DepthImage> scans;   ///< named by their depth file's path
   std::vector<std::string> files;  ///< every file read
   int skipped_without_pose = 0;    ///< TUM frames with no pose close enough
@@ -99,6 +125,11 @@ std::vector<std::string> writePlyCloudScene(const std::string& folder, const std
 /// Reads a 3DMatch scene (or sequence) folder, a TUM sequence folder or a PLY point-cloud
 /// folder (see the file comment).
 RangeSequence readRangeScans(const std::string& folder, const RangeReadOptions& options = {});
+
+/// Writes stripe or line scans (all of one model and one fan geometry) in their layout (see
+/// the file comment), atomically. Returns the files written. InputError for depth-camera
+/// scans or scans that differ in model or fan.
+std::vector<std::string> writeFanScene(const std::string& folder, const std::vector<DepthImage>& scans);
 
 /// Writes `scans` (one sequence, all with the same intrinsics) in the 3DMatch layout:
 /// FOLDER/camera-intrinsics.txt, FOLDER/camera-distortion.txt when the lens is distorted, and
