@@ -31,6 +31,7 @@
 #include "vdbscan/ct/filters.h"
 #include "vdbscan/ct/threshold.h"
 #include "vdbscan/fusion/fusion.h"
+#include "vdbscan/fusion/fusion_workspace.h"
 #include "vdbscan/geometry/mesh.h"
 #include "vdbscan/inspect/icp.h"
 #include "vdbscan/inspect/inspection.h"
@@ -1231,8 +1232,9 @@ PYBIND11_MODULE(vdbscan, m) {
       [](const std::string& scans, double voxel_size, int resolution,
          const std::optional<std::vector<double>>& box, double padding, double tag_tolerance,
          double max_range, const std::string& no_return, double margin, bool tsdf, double tsdf_truncation,
-         double depth_scale, double max_time_difference, const py::object& workspace, bool mesh,
-         bool per_scan_areas, int threads, const py::object& summary, const py::object& progress) {
+         double depth_scale, double max_time_difference, const std::string& cloud_frame,
+         const py::object& workspace, bool mesh, bool per_scan_areas, int threads, const py::object& summary,
+         const py::object& progress) {
         FusionOptions o;
         o.voxel_size = voxel_size;
         o.resolution = resolution;
@@ -1257,22 +1259,13 @@ PYBIND11_MODULE(vdbscan, m) {
         RangeReadOptions ro;
         ro.depth_scale = depth_scale;
         ro.max_time_difference = max_time_difference;
+        ro.cloud_frame = enumFrom<CloudFrame>(cloud_frame);
         ro.validate();
         FusionResult previous;
         if (!workspace.is_none()) {
           if (!py::isinstance<Workspace>(workspace))
             throw InputError("workspace: must be a vdbscan.Workspace of an earlier fuse (or None)");
-          const auto& w = workspace.cast<const Workspace&>();
-          if (!w.has("solid") || !w.has("labels"))
-            throw InputError("workspace: not a fused workspace (needs the grids 'solid' and 'labels')");
-          previous.solid = w.get<openvdb::BoolGrid>("solid");
-          previous.labels = w.get<openvdb::Int32Grid>("labels");
-          if (w.has("tsdf") != w.has("tsdf_weight"))
-            throw InputError("workspace: has only one of the TSDF grids 'tsdf' and 'tsdf_weight'");
-          if (w.has("tsdf")) {
-            previous.tsdf = w.get<openvdb::FloatGrid>("tsdf");
-            previous.tsdf_weight = w.get<openvdb::FloatGrid>("tsdf_weight");
-          }
+          previous = fusionFromWorkspace(workspace.cast<const Workspace&>(), "workspace");
         }
         FusionSummary s;
         int skipped = 0;
@@ -1287,18 +1280,10 @@ PYBIND11_MODULE(vdbscan, m) {
           FusionResult r =
               previous.solid ? addScans(previous, seq.scans, o, &s, p) : fuseScans(seq.scans, o, &s, p);
           // The workspace `vdbscan fuse` writes (workspace.vdb), with its metadata.
-          Workspace ws(r.solid->transformPtr());
-          ws.insert("solid", r.solid);
-          ws.insert("labels", r.labels);
-          if (r.tsdf) {
-            ws.insert("tsdf", r.tsdf);
-            ws.insert("tsdf_weight", r.tsdf_weight);
-          }
-          ws.setMeta("units", seq.layout == "tum" || seq.layout == "3dmatch" ? "m" : "scan world units");
-          ws.setMeta("provenance", "vdbscan " VDBSCAN_VERSION " (Python) fuse of " +
-                                       std::to_string(seq.scans.size()) + " " + seq.layout + " scans of " +
-                                       scans);
-          ws.setMeta("parameters", o.toJson().dump());
+          Workspace ws =
+              fusionWorkspace(r, o, seq.layout,
+                              "vdbscan " VDBSCAN_VERSION " (Python) fuse of " +
+                                  std::to_string(seq.scans.size()) + " " + seq.layout + " scans of " + scans);
           return FusionOutput{std::move(r.mesh), std::move(ws), seq.layout};
         });
         nlohmann::json j = s.toJson();
@@ -1310,9 +1295,11 @@ PYBIND11_MODULE(vdbscan, m) {
       py::arg("padding") = 2.0, py::arg("tag_tolerance") = 1.0, py::arg("max_range") = 0.0,
       py::arg("no_return") = "unknown", py::arg("margin") = 0.0, py::arg("tsdf") = false,
       py::arg("tsdf_truncation") = 3.0, py::arg("depth_scale") = 0.0, py::arg("max_time_difference") = 0.02,
-      py::arg("workspace") = py::none(), py::arg("mesh") = true, py::arg("per_scan_areas") = true,
-      py::arg("threads") = 0, py::arg("summary") = py::none(), py::arg("progress") = py::none(),
-      "Fuses the range scans of a folder (3DMatch / 7-Scenes, TUM RGB-D or PLY clouds) into a labelled solid "
+      py::arg("cloud_frame") = "sensor", py::arg("workspace") = py::none(), py::arg("mesh") = true,
+      py::arg("per_scan_areas") = true, py::arg("threads") = 0, py::arg("summary") = py::none(),
+      py::arg("progress") = py::none(),
+      "Fuses the range scans of a folder (3DMatch / 7-Scenes, TUM RGB-D, PLY clouds (cloud_frame 'sensor' or "
+      "'world'), stripe or line scanner folders) into a labelled solid "
       "and an imaged/occlusion-tagged mesh (what `vdbscan fuse` writes); workspace= adds them to an earlier "
       "result.");
 
