@@ -49,8 +49,10 @@ void setup(CLI::App& app) {
       "      --intrinsics $d/camera_intrinsics.txt --board 8x5 --square 100 \\\n"
       "      --out laser/cam_from_laser.json --overlays laser/overlays --json laser/report.json\n"
       "Exit status: 0 with the transform written, also for near-degenerate data (a warning on\n"
-      "stderr, in the transform file and in the report's summary: status check); 2 (nothing\n"
-      "written) for bad input, singular data, or near-degenerate data with --strict.");
+      "stderr, in the transform file and in the report's summary: status check); 1 with the\n"
+      "transform written but marked failed when fewer than half of the board's laser points\n"
+      "project inside the board outline with it (status failed); 2 (nothing written) for bad\n"
+      "input, singular data, or near-degenerate data with --strict.");
   app.add_option("--scans", args.scans,
                  "Laser scans, one per image, in the same order: .log (Hokuyo), or .xyz / .ply point files")
       ->required();
@@ -155,12 +157,29 @@ int run(Context& ctx) {
   nlohmann::json summary = result.toJson();
   summary["warnings"] = nlohmann::json::array();
   if (s.degenerate) summary["warnings"].push_back("near-degenerate data: " + s.degeneracy);
-  summary["status"] = s.degenerate ? "check" : "ok";
+  // The independent check: with a right transform the board's laser points project onto the
+  // board in the images. A transform that puts most of them off it is wrong, whatever the
+  // residuals say (e.g. a near-degenerate problem that drifted along its weak direction).
+  constexpr double kMinInside = 0.5;
+  const bool check_failed = result.fraction_inside < kMinInside;
+  std::string check_message;
+  if (check_failed) {
+    char line[200];
+    std::snprintf(
+        line, sizeof line,
+        "only %.1f %% of the board's laser points project inside the board outline (at least %.0f %% "
+        "expected): the transform is wrong",
+        100 * result.fraction_inside, 100 * kMinInside);
+    check_message = line;
+    summary["warnings"].push_back(check_message);
+  }
+  summary["status"] = check_failed ? "failed" : s.degenerate ? "check" : "ok";
   nlohmann::json out;
   for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma",
                           "rms", "constraints"})
     out[key] = summary[key];
   out["units"] = "scan units (mm for Hokuyo logs)";
+  if (check_failed) out["failed"] = check_message;
   if (s.degenerate) {
     out["warning"] = "near-degenerate data: " + s.degeneracy;
     out["weakest_direction"] = summary["weakest_direction"];
@@ -195,6 +214,11 @@ int run(Context& ctx) {
   ctx.report["summary"] = summary;
   ctx.print(result.briefReport());
   ctx.print("  wrote " + args.out);
+  if (check_failed) {
+    std::cerr << "vdbscan calib-laser: failed: " << check_message << "\n";
+    ctx.commit_on_failure = true;  // the written transform says it failed
+    return kExitFailure;
+  }
   return kExitOk;
 }
 

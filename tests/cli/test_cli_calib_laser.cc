@@ -148,8 +148,10 @@ TEST(CliCalibLaser, SimulatedPointFilesWithoutAGuess) {
 TEST(CliCalibLaser, NearDegenerateWarnsAndWritesUnlessStrict) {
   // Parallel boards: the laser cannot fix the translation along them. Without a guess no
   // consistent plane assignment exists (exit 2, the first scan named); with one the transform
-  // is written with the warning (stderr, the file, the report: status check), exit 0; with
-  // --strict exit 2 and nothing written.
+  // is written with the warning (stderr, the file, the report), and since the solver drifts
+  // along the weak direction until 71 % of the board's points project off the board, the
+  // check fails it: status failed, exit 1, the file written and marked; with --strict exit 2
+  // and nothing written.
   const std::string dir = tempDir("cli_laser_degenerate");
   BoardScanOptions o;
   o.parallel = true;
@@ -173,21 +175,47 @@ TEST(CliCalibLaser, NearDegenerateWarnsAndWritesUnlessStrict) {
                 g.translation().x(), g.translation().y(), g.translation().z());
   r = runCli("calib-laser" + sim.args + guess + " --out " + shellQuote(dir + "/T.json") + " --json " +
              shellQuote(dir + "/r.json"));
-  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  ASSERT_EQ(r.status, 1) << r.out << r.err;
   EXPECT_NE(r.err.find("warning: near-degenerate data"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("DEGENERATE"), std::string::npos) << r.out;
   const auto T = readJson(dir + "/T.json");
   EXPECT_NE(T.value("warning", "").find("near-degenerate"), std::string::npos);
   EXPECT_GT(T["weakest_sigma"].get<double>(), 0);
   const auto rep = readJson(dir + "/r.json");
-  EXPECT_EQ(rep["summary"]["status"], "check");
-  EXPECT_EQ(rep["summary"]["warnings"].size(), 1u);
+  EXPECT_EQ(rep["summary"]["status"], "failed");
+  EXPECT_EQ(rep["summary"]["warnings"].size(), 2u);  // near-degenerate, and the failed check
+  EXPECT_LT(rep["summary"]["fraction_inside"].get<double>(), 0.5);
   EXPECT_TRUE(rep["summary"]["degenerate"].get<bool>());
 
   r = runCli("calib-laser" + sim.args + guess + " --strict --out " + shellQuote(dir + "/T2.json"));
   EXPECT_EQ(r.status, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("--strict"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/T2.json"));
+}
+
+// The same degenerate set-up with the simulator's default scan window: started from the exact
+// transform, the solver drifts along the weak direction until none of the board's laser points
+// project onto the board. That result must not look like a success: exit 1, status failed,
+// the transform file written and marked.
+TEST(CliCalibLaser, ATransformThatMissesTheBoardIsAFailure) {
+  const std::string dir = tempDir("cli_laser_missed");
+  BoardScanOptions o;
+  o.parallel = true;
+  o.min_tilt_deg = o.max_tilt_deg = 20;
+  const Simulated sim = simulated(o, dir + "/data");
+  const Eigen::AngleAxisd aa(sim.truth.rotation());
+  const Eigen::Vector3d rv = aa.axis() * aa.angle() * 180 / M_PI;
+  char guess[200];
+  std::snprintf(guess, sizeof(guess), " --guess %.6f,%.6f,%.6f,%.6f,%.6f,%.6f", rv.x(), rv.y(), rv.z(),
+                sim.truth.translation().x(), sim.truth.translation().y(), sim.truth.translation().z());
+  auto r = runCli("calib-laser" + sim.args + guess + " --out " + shellQuote(dir + "/T.json") + " --json " +
+                  shellQuote(dir + "/r.json"));
+  EXPECT_EQ(r.status, 1) << r.out << r.err;
+  EXPECT_NE(r.err.find("failed: only"), std::string::npos) << r.err;
+  const auto rep = readJson(dir + "/r.json");
+  EXPECT_EQ(rep["summary"]["status"], "failed");
+  EXPECT_LT(rep["summary"]["fraction_inside"].get<double>(), 0.5);
+  EXPECT_NE(readJson(dir + "/T.json").value("failed", "").find("board outline"), std::string::npos);
 }
 
 TEST(CliCalibLaser, SimulateLaserBoardWritesTheSetCalibLaserReads) {
