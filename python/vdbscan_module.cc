@@ -1420,10 +1420,16 @@ PYBIND11_MODULE(vdbscan, m) {
                            (s.singular ? ", the transform is not determined: " : " (strict): ") +
                            s.degeneracy);
         nlohmann::json j = r.toJson();
-        j["status"] = s.degenerate ? "check" : "ok";
+        const std::string status = r.checkFailed() ? "failed" : s.degenerate ? "check" : "ok";
+        j["status"] = status;
         fillSummary(summary, j);
         if (s.degenerate && PyErr_WarnEx(PyExc_RuntimeWarning,
                                          ("calib_laser: near-degenerate data: " + s.degeneracy).c_str(), 1))
+          throw py::error_already_set();
+        // A transform that misses the board: `vdbscan calib-laser` exits 1; here a warning and
+        // status 'failed'.
+        if (r.checkFailed() &&
+            PyErr_WarnEx(PyExc_RuntimeWarning, ("calib_laser: failed: " + r.checkFailure()).c_str(), 1))
           throw py::error_already_set();
         py::array_t<double> covariance({6, 6});
         for (int a = 0; a < 6; ++a)
@@ -1441,6 +1447,7 @@ PYBIND11_MODULE(vdbscan, m) {
         d["termination"] = toString(s.termination);
         d["used_views"] = r.used_views;
         d["fraction_inside"] = r.fraction_inside;
+        d["status"] = status;
         return d;
       },
       py::arg("scans"), py::arg("images"), py::arg("intrinsics"), py::arg("board"), py::arg("square"),

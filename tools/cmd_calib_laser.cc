@@ -157,22 +157,10 @@ int run(Context& ctx) {
   nlohmann::json summary = result.toJson();
   summary["warnings"] = nlohmann::json::array();
   if (s.degenerate) summary["warnings"].push_back("near-degenerate data: " + s.degeneracy);
-  // The independent check: with a right transform the board's laser points project onto the
-  // board in the images. A transform that puts most of them off it is wrong, whatever the
-  // residuals say (e.g. a near-degenerate problem that drifted along its weak direction).
-  constexpr double kMinInside = 0.5;
-  const bool check_failed = result.fraction_inside < kMinInside;
-  std::string check_message;
-  if (check_failed) {
-    char line[200];
-    std::snprintf(
-        line, sizeof line,
-        "only %.1f %% of the board's laser points project inside the board outline (at least %.0f %% "
-        "expected): the transform is wrong",
-        100 * result.fraction_inside, 100 * kMinInside);
-    check_message = line;
-    summary["warnings"].push_back(check_message);
-  }
+  // The independent check (BoardLaserResult::checkFailed): a failure, the file still written.
+  const bool check_failed = result.checkFailed();
+  const std::string check_message = result.checkFailure();
+  if (check_failed) summary["warnings"].push_back(check_message);
   summary["status"] = check_failed ? "failed" : s.degenerate ? "check" : "ok";
   nlohmann::json out;
   for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma",

@@ -77,10 +77,21 @@ def test_parallel_boards_warn_with_a_guess_and_fail_when_strict(tmp_path):
     with pytest.warns(RuntimeWarning, match="near-degenerate"):
         r = vdbscan.calib_laser(*args, board="7x5", square=30.0, guess=guess)
     assert r["degenerate"] and r["degeneracy"]
+    assert r["status"] == ("failed" if r["fraction_inside"] < 0.5 else "check")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(vdbscan.InputError, match="degenerate"):
             vdbscan.calib_laser(*args, board="7x5", square=30.0, guess=guess, strict=True)
+
+
+def test_a_transform_that_misses_the_board_is_failed(tmp_path):
+    # As `vdbscan calib-laser` (exit 1 there): the default parallel-board set from the exact
+    # transform drifts until fewer than half of the board's laser points project onto the board.
+    sim = vdbscan.simulate_laser_board(str(tmp_path / "miss"), parallel=True)
+    with pytest.warns(RuntimeWarning, match="failed: only"):
+        r = vdbscan.calib_laser(sim["scans"], sim["images"], sim["intrinsics"], board="7x5", square=30.0,
+                                guess=sim["cam_from_laser"])
+    assert r["status"] == "failed" and r["fraction_inside"] < 0.5
 
 
 def test_calib_laser_bad_input(boards, tmp_path):

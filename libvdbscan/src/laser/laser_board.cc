@@ -405,6 +405,16 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 
 }  // namespace
 
+std::string BoardLaserResult::checkFailure() const {
+  if (!checkFailed()) return {};
+  char line[200];
+  std::snprintf(line, sizeof line,
+                "only %.1f %% of the board's laser points project inside the board outline (at least %.0f %% "
+                "expected): the transform is wrong",
+                100 * fraction_inside, 100 * kMinFractionInside);
+  return line;
+}
+
 std::string BoardLaserResult::briefReport() const {
   const LaserCalibrationSummary& s = summary;
   const Eigen::Isometry3d& T = s.cam_from_laser;

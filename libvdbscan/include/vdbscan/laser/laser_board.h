@@ -89,6 +89,14 @@ struct BoardLaserResult {
   LaserCalibrationSummary summary;
   int used_views = 0;
   double fraction_inside = 0;  ///< over all board points of the used views
+  /// The independent check: with a right transform the board's laser points project onto the
+  /// board in the images. Below this fraction the transform is wrong, whatever the residuals
+  /// say (e.g. a near-degenerate problem that drifted along its weak direction).
+  static constexpr double kMinFractionInside = 0.5;
+  bool checkFailed() const { return fraction_inside < kMinFractionInside; }
+  /// "only N % of the board's laser points project inside the board outline (at least 50 %
+  /// expected): the transform is wrong"; empty when the check passes.
+  std::string checkFailure() const;
   /// "N of M views used, P laser points on the boards; RMS before -> after (max), iterations,
   /// termination", then the estimate, its standard deviations and rcond, the fraction of the
   /// board points that project inside the outline, and a line per view not used (why).
