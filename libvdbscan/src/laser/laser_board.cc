@@ -205,7 +205,8 @@ void BoardLaserOptions::validate() const {
 bool insideConvexPolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
   int sign = 0;
   for (std::size_t i = 0; i < poly.size(); ++i) {
-    const Eigen::Vector2d a = poly[i], b = poly[(i + 1) % poly.size()];
+    const Eigen::Vector2d& a = poly[i];
+    const Eigen::Vector2d& b = poly[(i + 1) % poly.size()];
     const double c = (b - a).x() * (p - a).y() - (b - a).y() * (p - a).x();
     const int s = c > 0 ? 1 : (c < 0 ? -1 : 0);
     if (s == 0) continue;
