@@ -140,12 +140,12 @@ struct TriangleTree::BuildItem {
 
 struct TriangleTree::SplitInput {
   BuildItem* items;
-  std::int32_t* next;       ///< per node: where its children pair goes
   const NodeCounts& nodes;  ///< nodes of a range of n triangles
   bool parallel;
 };
 
-void TriangleTree::split(std::int32_t node, std::int32_t begin, std::int32_t end, const SplitInput& in) {
+void TriangleTree::split(std::int32_t node, std::int32_t children, std::int32_t begin, std::int32_t end,
+                         const SplitInput& in) {
   const std::int32_t count = end - begin;
   Eigen::AlignedBox3d box, cbox;
   for (std::int32_t i = begin; i < end; ++i) {
@@ -166,18 +166,17 @@ void TriangleTree::split(std::int32_t node, std::int32_t begin, std::int32_t end
                      const double cx = x.centroid[axis], cy = y.centroid[axis];
                      return cx < cy || (cx == cy && x.index < y.index);
                    });
-  // The children are a pair at `first`; the left child's descendants follow the pair, then
+  // The children are a pair at `children`; the left child's descendants follow the pair, then
   // the right child's (depth first, as a serial build appends them).
-  const std::int32_t first = in.next[node];
-  nodes_[node].first = first;
+  nodes_[node].first = children;
   nodes_[node].count = 0;
-  in.next[first] = first + 2;
-  in.next[first + 1] = first + 2 + in.nodes(mid - begin) - 1;
+  const std::int32_t left_children = children + 2, right_children = children + 2 + in.nodes(mid - begin) - 1;
   if (count > kParallelTriangles && in.parallel) {
-    tbb::parallel_invoke([&] { split(first, begin, mid, in); }, [&] { split(first + 1, mid, end, in); });
+    tbb::parallel_invoke([&] { split(children, left_children, begin, mid, in); },
+                         [&] { split(children + 1, right_children, mid, end, in); });
   } else {
-    split(first, begin, mid, in);
-    split(first + 1, mid, end, in);
+    split(children, left_children, begin, mid, in);
+    split(children + 1, right_children, mid, end, in);
   }
 }
 
@@ -199,10 +198,8 @@ void TriangleTree::build(const Parallelism& parallelism) {
   const NodeCounts nodes(static_cast<std::int32_t>(n));
   const std::int32_t total = nodes(static_cast<std::int32_t>(n));
   nodes_.assign(static_cast<std::size_t>(total), Node{});
-  std::vector<std::int32_t> next(static_cast<std::size_t>(total), 0);
-  next[0] = 1;
-  const SplitInput in{items.data(), next.data(), nodes, !parallelism.serial()};
-  runWithThreads(parallelism, [&] { split(0, 0, static_cast<std::int32_t>(n), in); });
+  const SplitInput in{items.data(), nodes, !parallelism.serial()};
+  runWithThreads(parallelism, [&] { split(0, 1, 0, static_cast<std::int32_t>(n), in); });
   order_.resize(n);
   corners_.resize(3 * n);
   parallelForChunks(0, count, 65536, parallelism, {}, [&](std::int64_t lo, std::int64_t hi) {

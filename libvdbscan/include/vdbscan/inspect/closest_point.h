@@ -92,8 +92,10 @@ class TriangleTree {
   struct BuildItem;
   struct SplitInput;
   void build(const Parallelism& parallelism);
-  /// Splits order_[begin, end) into the subtree rooted at nodes_[node].
-  void split(std::int32_t node, std::int32_t begin, std::int32_t end, const SplitInput& in);
+  /// Splits items [begin, end) into the subtree rooted at nodes_[node], whose children pair
+  /// (when it is not a leaf) goes at nodes_[children].
+  void split(std::int32_t node, std::int32_t children, std::int32_t begin, std::int32_t end,
+             const SplitInput& in);
 
   std::vector<Eigen::Vector3d> vertices_;
   std::vector<Eigen::Vector3i> triangles_;
