@@ -1420,7 +1420,7 @@ PYBIND11_MODULE(vdbscan, m) {
                            (s.singular ? ", the transform is not determined: " : " (strict): ") +
                            s.degeneracy);
         nlohmann::json j = r.toJson();
-        const std::string status = r.checkFailed() ? "failed" : s.degenerate ? "check" : "ok";
+        const std::string status = r.status();
         j["status"] = status;
         fillSummary(summary, j);
         if (s.degenerate && PyErr_WarnEx(PyExc_RuntimeWarning,

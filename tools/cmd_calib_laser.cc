@@ -161,7 +161,7 @@ int run(Context& ctx) {
   const bool check_failed = result.checkFailed();
   const std::string check_message = result.checkFailure();
   if (check_failed) summary["warnings"].push_back(check_message);
-  summary["status"] = check_failed ? "failed" : s.degenerate ? "check" : "ok";
+  summary["status"] = result.status();
   nlohmann::json out;
   for (const char* key : {"cam_from_laser", "covariance_tangent", "rotation_sigma_deg", "translation_sigma",
                           "rms", "constraints"})

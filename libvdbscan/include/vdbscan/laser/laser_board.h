@@ -97,6 +97,8 @@ struct BoardLaserResult {
   /// "only N % of the board's laser points project inside the board outline (at least 50 %
   /// expected): the transform is wrong"; empty when the check passes.
   std::string checkFailure() const;
+  /// "failed" (checkFailed), "check" (near-degenerate data), else "ok": the report's status.
+  const char* status() const { return checkFailed() ? "failed" : summary.degenerate ? "check" : "ok"; }
   /// "N of M views used, P laser points on the boards; RMS before -> after (max), iterations,
   /// termination", then the estimate, its standard deviations and rcond, the fraction of the
   /// board points that project inside the outline, and a line per view not used (why).
